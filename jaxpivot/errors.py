@@ -67,3 +67,7 @@ class InfeasibleTrajectoryError(TimingError):
 
 class TaskInfeasibleError(JaxPivotError):
     """The integrated planner found no plan; the message lists the fallbacks tried."""
+
+
+class TimingInputError(TimingError, InvalidInputError):
+    """Bad input to the timing law (NaN, wrong shape, negative end speed, non-positive limits)."""

@@ -1,0 +1,206 @@
+"""Tests of jaxpivot.robot and the robot file format (robots/baxter/robot.toml)."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jaxpivot.errors import InvalidInputError, RobotFileError, UnreachablePoseError
+from jaxpivot.robot import load_robot
+from jaxpivot.robot_file import read_robot_file, robots_dir
+
+BAXTER_TOML = robots_dir() / "baxter" / "robot.toml"
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("baxter")
+
+
+def pose(R, p):
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, p
+    return T
+
+
+def random_qs(robot, n, seed=0, shrink=0.05):
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(robot.lower + shrink, robot.upper - shrink) for _ in range(n)]
+
+
+def rot_log(R):
+    """World-frame rotation vector of a small rotation R (numpy only)."""
+    c = np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)
+    a = math.acos(c)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return w / 2 if a < 1e-9 else a / (2 * math.sin(a)) * w
+
+
+def test_baxter_loads_with_urdf_limits(robot):
+    assert robot.joint_names == ("right_s0", "right_s1", "right_e0", "right_e1",
+                                 "right_w0", "right_w1", "right_w2")
+    assert robot.nq == 7
+    np.testing.assert_allclose(robot.velocity_limits, [1.5] * 4 + [4.0] * 3)
+    np.testing.assert_allclose(robot.acceleration_limits, [4.0] * 4 + [8.0] * 3)
+    assert robot.lower[1] == pytest.approx(-2.147) and robot.upper[3] == pytest.approx(2.618)
+    for a in (robot.lower, robot.upper, robot.neutral, robot.velocity_limits):
+        assert a.dtype == np.float64 and a.shape == (7,)
+    assert robot.in_limits(robot.neutral)
+    assert not robot.in_limits(robot.upper + 0.01)
+    assert robot.in_limits(robot.upper + 0.01, tol=0.02)
+
+
+def test_left_arm_and_path_loading():
+    left = load_robot(BAXTER_TOML, arm="left")
+    assert left.joint_names[0] == "left_s0"
+    # the left hand mirrors the right one across the base's xz plane
+    right = load_robot(str(BAXTER_TOML))
+    pl, pr = left.gripper_pose(left.neutral)[:3, 3], right.gripper_pose(right.neutral)[:3, 3]
+    np.testing.assert_allclose(pl, pr * [1, -1, 1], atol=1e-9)
+
+
+def test_robots_env_var(tmp_path, monkeypatch):
+    (tmp_path / "mybot").mkdir()
+    (tmp_path / "mybot" / "robot.toml").write_text(BAXTER_TOML.read_text())
+    monkeypatch.setenv("JAXPIVOT_ROBOTS", str(tmp_path))
+    assert read_robot_file("mybot").source == tmp_path / "mybot" / "robot.toml"
+    with pytest.raises(RobotFileError, match="unknown robot"):
+        read_robot_file("nobot")
+
+
+def test_gripper_frame_convention(robot):
+    """Fingers close along gripper y; the gripper frame sits 0.27125 m along the w2 axis."""
+    T = robot.gripper_pose(robot.neutral)
+    assert T.shape == (4, 4) and T[3, 3] == 1.0
+    np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-12)
+    P = robot.plane_frame(robot.neutral)
+    np.testing.assert_allclose(P[:3, 2], T[:3, 1], atol=1e-12)       # plane z = closing axis
+    np.testing.assert_allclose(P[:3, 0], T[:3, 2], atol=1e-12)       # theta = 0 along approach
+    np.testing.assert_allclose(P[:3, 3], T[:3, 3] - 0.015 * T[:3, 2], atol=1e-12)
+
+
+def test_jacobian_matches_finite_differences(robot):
+    h = 1e-6
+    for q in random_qs(robot, 5, seed=3):
+        for point in (None, robot.pivot_point, np.array([0.03, -0.02, 0.1])):
+            J = robot.jacobian(q, point=point)
+            assert J.shape == (6, 7)
+            off = np.zeros(3) if point is None else point
+            for i in range(7):
+                dq = np.zeros(7)
+                dq[i] = h
+                Tp, Tm = robot.gripper_pose(q + dq), robot.gripper_pose(q - dq)
+                dp = ((Tp[:3, :3] @ off + Tp[:3, 3]) - (Tm[:3, :3] @ off + Tm[:3, 3])) / (2 * h)
+                np.testing.assert_allclose(J[:3, i], dp, atol=1e-7)
+                np.testing.assert_allclose(J[3:, i], rot_log(Tp[:3, :3] @ Tm[:3, :3].T) / (2 * h),
+                                           atol=1e-7)
+
+
+def test_ik_round_trips(robot):
+    for k, q in enumerate(random_qs(robot, 12, seed=4)):
+        T = robot.gripper_pose(q)
+        q_ik = robot.ik(T, seed=k)
+        assert robot.in_limits(q_ik)
+        T_ik = robot.gripper_pose(q_ik)
+        assert np.linalg.norm(T_ik[:3, 3] - T[:3, 3]) < 1e-4
+        assert np.linalg.norm(rot_log(T_ik[:3, :3] @ T[:3, :3].T)) < 1e-3
+
+
+def test_ik_is_reproducible_and_position_only(robot):
+    T = robot.gripper_pose(random_qs(robot, 1, seed=5)[0])
+    q_start = robot.neutral + 1.0
+    q_start = np.clip(q_start, robot.lower, robot.upper)
+    a, b = robot.ik(T, q_seed=q_start, seed=7), robot.ik(T, q_seed=q_start, seed=7)
+    np.testing.assert_array_equal(a, b)
+    T2 = T.copy()
+    T2[:3, :3] = np.eye(3)
+    q = robot.ik(T2, position_only=True)
+    assert np.linalg.norm(robot.gripper_pose(q)[:3, 3] - T[:3, 3]) < 1e-4
+
+
+def test_ik_unreachable_raises(robot):
+    T = pose(np.eye(3), [3.0, 0.0, 0.0])
+    with pytest.raises(UnreachablePoseError, match=r"residual position [12]\.\d+ m") as info:
+        robot.ik(T, restarts=3)
+    assert "[3.0, 0.0, 0.0]" in str(info.value)
+
+
+# fingers parallel to the ground (approach = world x), gripper x up: plane vertical, -y_plane down
+R_HORIZONTAL = np.column_stack([[0.0, 0, 1], [0, -1.0, 0], [1.0, 0, 0]])
+
+
+def rot_about(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+@pytest.mark.parametrize("R, g_p, alpha_deg", [
+    (R_HORIZONTAL, 9.81, -90.0),
+    # roll 60 deg about the approach axis: the plane tilts, g_p = 9.81 cos 60, alpha unchanged
+    (R_HORIZONTAL @ rot_about([0, 0, 1], math.radians(60)), 9.81 * 0.5, -90.0),
+    # approach pitched 20 deg down (about the closing axis): gravity at -70 deg, alpha = -110
+    (rot_about([0, 1, 0], math.radians(20)) @ R_HORIZONTAL, 9.81, -110.0),
+])
+def test_gravity_in_plane_at_constructed_poses(robot, R, g_p, alpha_deg):
+    q = robot.ik(pose(R, [0.75, -0.45, 0.2]))
+    got_g, got_alpha = robot.gravity_in_plane(q)
+    assert got_g == pytest.approx(g_p, abs=1e-3)
+    assert math.degrees(got_alpha) == pytest.approx(alpha_deg, abs=0.05)
+
+
+def test_r_perp_and_pivot_velocity_sign(robot):
+    """omega0 = v . r_perp / r is positive when the pivot moves along r_perp (eq. 6)."""
+    q = robot.ik(pose(R_HORIZONTAL, [0.75, -0.45, 0.2]))
+    np.testing.assert_allclose(robot.r_perp(q, 0.0), [0, 0, 1], atol=1e-4)   # theta 0: up
+    np.testing.assert_allclose(robot.r_perp(q, math.pi / 2), [-1, 0, 0], atol=1e-4)
+    Jp = robot.jacobian(q, point=robot.pivot_point)
+    dq = np.linalg.lstsq(Jp[:3], [0.0, 0.0, 0.2], rcond=None)[0]          # pivot moves up
+    assert (Jp[:3] @ dq) @ robot.r_perp(q, 0.0) / 0.084 == pytest.approx(0.2 / 0.084, rel=1e-6)
+
+
+def test_invalid_q(robot):
+    with pytest.raises(InvalidInputError, match="finite"):
+        robot.gripper_pose(np.full(7, np.nan))
+    with pytest.raises(InvalidInputError, match="shape"):
+        robot.jacobian(np.zeros(6))
+    with pytest.raises(InvalidInputError):
+        robot.in_limits([0, 0, 0, 0, 0, 0, float("nan")])
+
+
+def _edited(tmp_path: Path, old: str, new: str) -> Path:
+    text = BAXTER_TOML.read_text()
+    assert old in text
+    path = tmp_path / "robot.toml"
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ('default_arm = "right"', 'default_arm = "right"\ncolour = "red"', "colour"),
+    ('gripper_frame = "right_gripper"', 'gripper_frame = "right_gripper"\nspeed = 1', "speed"),
+    ('acceleration_limits = [4.0, 4.0, 4.0, 4.0, 8.0, 8.0, 8.0]\n', "",
+     "arms.right.acceleration_limits"),
+    ('acceleration_limits = [4.0, 4.0, 4.0, 4.0, 8.0, 8.0, 8.0]',
+     'acceleration_limits = { value = [4.0, 4.0, 4.0, 4.0, 8.0, 8.0, 8.0], unit = "m/s" }',
+     "arms.right.acceleration_limits"),
+    ('positions = ["5.7 mm", "-5.7 mm"]', 'positions = ["5.7 deg", "-5.7 mm"]',
+     r"arms.right.fingers.positions\[0\]"),
+    ('origin = [0.0, 0.0, -0.015]', 'origin = [0.0, 0.0, -15.0]', "arms.right.plane.origin"),
+    ('x_axis = [0.0, 0.0, 1.0]', 'x_axis = [0.0, 1.0, 0.0]', "arms.right.plane"),
+    ('"right_w2"]', '"right_w9"]', "arms.right.joints"),
+    ('urdf = "example-robot-data', 'urdf = "nowhere', "urdf"),
+])
+def test_robot_file_errors_name_the_key(tmp_path, old, new, key):
+    with pytest.raises(RobotFileError, match=key):
+        load_robot(_edited(tmp_path, old, new))
+
+
+def test_robot_file_units_convert(tmp_path):
+    path = _edited(tmp_path, "acceleration_limits = [4.0, 4.0, 4.0, 4.0, 8.0, 8.0, 8.0]",
+                   'acceleration_limits = { value = [180, 180, 180, 180, 360, 360, 360], '
+                   'unit = "deg/s^2" }')
+    spec = read_robot_file(path)
+    np.testing.assert_allclose(spec.arm.acceleration_limits, np.radians([180] * 4 + [360] * 3))
+    assert spec.arm.finger_positions[0] == pytest.approx(0.0057)
