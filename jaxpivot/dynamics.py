@@ -174,6 +174,7 @@ def swing_core(
     state = dict(
         theta=theta0s, omega=omega0s, t=zero, h=jnp.minimum(0.02 * tau, h_max), hl=zero, s=s,
         mode=jnp.zeros(shape, bool), done=done, regime=regime, n=jnp.zeros(shape, jnp.int32),
+        gap=zero,  # creep: distance to theta* when the creep was recognised, rad
     )  # fmt: skip
     flat = lambda tree: jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, shape).ravel(), tree)  # noqa: E731
     consts, state = flat(consts), flat(state)
@@ -188,14 +189,18 @@ def swing_core(
         extra = (None, None, None)
     st = jax.tree_util.tree_map(lambda x: x.reshape(shape), state)
     theta_f = jnp.where(held & valid, st["theta"], jnp.nan)
-    return SwingResult(theta_f, st["t"], st["regime"], st["n"], *extra)
+    # creep: add the linearised time to close the remaining gap to within _SETTLE
+    slow = consts["slow"].reshape(shape)
+    settle = jnp.log(jnp.maximum(st["gap"], _SETTLE) / _SETTLE) / slow
+    t_stop = jnp.where(st["regime"] == int(Regime.CREEP), st["t"] + settle, st["t"])
+    return SwingResult(theta_f, t_stop, st["regime"], st["n"], *extra)
 
 
 def _rk_step(theta, omega, h, cs, c, rtol, atol):
     """One Dormand-Prince 5(4) step of (theta, omega) over time h.
 
     Returns the 5th-order solution, the error ratio (<= 1: accepted) and the angular
-    acceleration at the new point (the tableau's last stage, first-same-as-last).
+    accelerations at the start and at the new point (the last stage, first-same-as-last).
     """
     gJ, mJ, alpha = c["gJ"], c["mJ"], c["alpha"]
     k1, k2 = [], []
@@ -206,8 +211,7 @@ def _rk_step(theta, omega, h, cs, c, rtol, atol):
             z1 = theta + h * sum(a * k for a, k in zip(_A[i], k1, strict=False) if a != 0)
             z2 = omega + h * sum(a * k for a, k in zip(_A[i], k2, strict=False) if a != 0)
         k1.append(z2)
-        # the barrier stops XLA from re-computing the stage inside every consumer
-        k2.append(jax.lax.optimization_barrier(gJ * jnp.sin(z1 + alpha) - mJ * z2 - cs))
+        k2.append(gJ * jnp.sin(z1 + alpha) - mJ * z2 - cs)
     n1 = theta + h * sum(b * k for b, k in zip(_B5, k1, strict=True) if b != 0)
     n2 = omega + h * sum(b * k for b, k in zip(_B5, k2, strict=True) if b != 0)
     e1 = h * sum(e * k for e, k in zip(_E, k1, strict=True) if e != 0)
@@ -215,7 +219,7 @@ def _rk_step(theta, omega, h, cs, c, rtol, atol):
     sc1 = atol + rtol * jnp.maximum(jnp.abs(theta), jnp.abs(n1))
     sc2 = atol + rtol * jnp.maximum(jnp.abs(omega), jnp.abs(n2))
     err = jnp.maximum(jnp.abs(e1) / sc1, jnp.abs(e2) / sc2)
-    return jax.lax.optimization_barrier((n1, n2, err, k2[6]))
+    return n1, n2, err, k2[0], k2[6]
 
 
 def _new_size(h, err):
@@ -223,7 +227,24 @@ def _new_size(h, err):
     return jax.lax.stop_gradient(h * jnp.clip(fac, 0.2, 5.0))
 
 
-_ARRIVE = 1e-10  # rad/s: |omega| below this ends a stop's Newton search
+_ARRIVE = 1e-6  # rad/s: |omega| below this ends a stop's Newton search (the neglected travel
+# omega^2 / (2 |theta''|) is below 1e-12 rad)
+
+
+def _hermite_root(w0, d0, w1, d1):
+    """Root in (0, 1) of the cubic Hermite interpolant of omega over a step.
+
+    w0, w1: omega at the ends (opposite signs); d0, d1: their derivatives times the step.
+    A few Newton iterations from the secant root; the result seeds the exact search.
+    """
+    tau = w0 / jnp.where(w0 != w1, w0 - w1, 1.0)
+    for _ in range(3):
+        t2, t3 = tau * tau, tau * tau * tau
+        p = (2 * t3 - 3 * t2 + 1) * w0 + (t3 - 2 * t2 + tau) * d0 + (-2 * t3 + 3 * t2) * w1
+        p = p + (t3 - t2) * d1
+        dp = (6 * t2 - 6 * tau) * (w0 - w1) + (3 * t2 - 4 * tau + 1) * d0 + (3 * t2 - 2 * tau) * d1
+        tau = jnp.clip(tau - p / jnp.where(dp != 0, dp, 1.0), 0.0, 1.0)
+    return tau
 
 
 def _step(st, c, *, rtol, atol, h_max):
@@ -253,11 +274,10 @@ def _step(st, c, *, rtol, atol, h_max):
     # between the unstable equilibrium behind and theta*.
     creep = active & ~mode & c["can_creep"] & (v >= 0) & (-x < c["span"])
     creep = creep & (c["fast"] * x + v < 0)
-    settle = jnp.log(jnp.maximum(-x, _SETTLE) / _SETTLE) / c["slow"]
 
     # -- one step of length h (mode 0) or hl (mode 1) from the current state ---------------
     hh = jnp.where(mode, hl, h)
-    n1, n2, err, a_end = _rk_step(theta, omega, hh, c["cJ"] * s, c, rtol, atol)
+    n1, n2, err, a_start, a_end = _rk_step(theta, omega, hh, c["cJ"] * s, c, rtol, atol)
     finite = jnp.isfinite(err) & jnp.isfinite(n1) & jnp.isfinite(n2)
     ok = finite & (err <= 1.0)
     err = jnp.where(jnp.isfinite(err), err, 1e10)
@@ -267,7 +287,7 @@ def _step(st, c, *, rtol, atol, h_max):
     crossed = free & ok & (s * n2 < 0)
     take = free & ok & ~crossed
     h_next = jnp.minimum(_new_size(h, err), h_max)
-    secant = h * omega / jnp.where(crossed, omega - n2, 1.0)
+    first = h * _hermite_root(omega, a_start * h, n2, a_end * h)
     # mode 1: Newton on the step length, kept inside (0, h]
     search = active & mode & finite
     arrive = search & (jnp.abs(n2) <= _ARRIVE)
@@ -277,7 +297,7 @@ def _step(st, c, *, rtol, atol, h_max):
     moved = take | arrive
     theta_new = jnp.where(moved, n1, jnp.where(creep, th_star, theta))
     omega_new = jnp.where(take, n2, jnp.where(arrive | creep, 0.0, omega))
-    t_new = jnp.where(moved, t + hh, jnp.where(creep, t + settle, t))
+    t_new = jnp.where(moved, t + hh, t)
 
     # at a stop: stick or reverse (Karnopp: static friction takes whatever torque it can hold)
     tau_g = c["G"] * jnp.sin(theta_new + alpha)
@@ -290,12 +310,13 @@ def _step(st, c, *, rtol, atol, h_max):
         omega=omega_new,
         t=t_new,
         h=jnp.where(free & ~crossed, h_next, h),
-        hl=jnp.where(crossed, jnp.clip(secant, 1e-3 * h, h), jnp.where(search, newton, hl)),
+        hl=jnp.where(crossed, jnp.clip(first, 1e-3 * h, h), jnp.where(search, newton, hl)),
         s=jnp.where(reverse, jnp.sign(tau_g), s),
         mode=jnp.where(crossed, True, jnp.where(arrive, False, mode)),
         done=done | stick | creep,
         regime=regime,
         n=st["n"] + active.astype(jnp.int32),
+        gap=jnp.where(creep, -x, st["gap"]),
     )
 
 

@@ -1,11 +1,21 @@
 """Collision-free joint paths with OMPL RRTConnect, soft waypoints and a dense final re-check.
 
-The arm's joint space (bounds = the robot's joint limits) is searched with RRTConnect; the
-state validity checker is the scene's collision checker (arm, obstacles, grasped object held at
-a fixed angle in the gripper, with a safety margin). Every returned path is densely
-interpolated (no joint moves more than ``resolution`` rad between consecutive rows) and every
-row has been re-checked for limits and collisions: a path that fails the re-check is re-planned
-and never returned as a success.
+Each segment first tries the straight joint-space line (checked densely, coarse rows first);
+when it collides, the arm's joint space (bounds = the joint limits) is searched with OMPL's
+RRTConnect, whose state validity checker is the scene's collision checker (arm, obstacles, the
+grasped object held at a fixed angle in the gripper, with a safety margin), and the path is
+shortened (vertex reduction, shortcuts). Every returned path is densely interpolated (no joint
+moves more than ``resolution`` rad between consecutive rows) and every row has been re-checked
+for limits and collisions: a path that fails the re-check is re-planned with finer motion
+checks and never returned as a success. The same ``seed`` gives the same path
+(``ompl.util.RNG.setSeed`` before each planner is made, seeded IK).
+
+Example::
+
+    scene = load_scene("exp2")
+    checker = scene.collision_checker(robot)
+    res = plan_path(robot, checker, scene.start.q, scene.goal.pose, object_angle=scene.theta0)
+    res.q, res.positions, res.planning_time, res.collision_share
 
 Soft waypoints (paper sec. V-B.2): ``plan_path(..., waypoints=[Pw])`` plans start -> Pw -> goal
 in parts and joins them. A waypoint whose IK, collision check or planning fails is *reported* in
@@ -17,7 +27,9 @@ in parts and joins them. A waypoint whose IK, collision check or planning fails 
   ``"waypoint_failed"`` and an empty path (0 rows).
 
 :func:`check_waypoint` answers "can this waypoint be used?" cheaply (IK + one collision check,
-no planning). Straight Cartesian segments are in :mod:`jaxpivot.cartesian`.
+no planning). Straight Cartesian segments are in :mod:`jaxpivot.cartesian`; the checks shared
+by both (limits + collisions with counters, IK of pose targets, dense paths) in
+:mod:`jaxpivot.pathcheck`.
 
 OMPL objects live only inside functions (module-level nanobind objects leak at exit). OMPL's
 console output is silenced unless ``verbose=True``.
@@ -198,7 +210,10 @@ def _plan_dense(robot, check, q_a, q_b, *, time_limit, seed, simplify, resolutio
         if verify_path(robot, check, dense, max_step=resolution, stride=16) is None:
             return dense
     for attempt in range(retries + 1):
+        level = ou.getLogLevel()
+        ou.setLogLevel(ou.LOG_NONE)  # re-seeding after the first plan logs a spurious error
         ou.RNG.setSeed(int(seed) + 7919 * attempt)
+        ou.setLogLevel(level)
         sparse, status = _ompl_segment(robot, check, q_a, q_b, time_limit=time_limit,
                                        simplify=simplify, motion_resolution=motion_resolution)
         if sparse is None:
@@ -231,10 +246,12 @@ def plan_path(robot, checker, start, goal, *, waypoints: Sequence = (), object_a
         start: start joint vector (n,), rad (a 4x4 gripper pose is also accepted, via IK).
         goal: goal joint vector (n,) or 4x4 gripper pose in the base frame (m).
         waypoints: soft waypoints, each a joint vector or a 4x4 pose, visited in order.
-        object_angle: angle of the grasped object in the gripper, rad (None: checker default).
-        time_limit: RRTConnect time per segment, s.
+        object_angle: angle of the grasped object in the gripper, rad (None: the object is
+            not checked).
+        time_limit: RRTConnect time per segment (start -> waypoint, ..., -> goal), s.
         seed: OMPL and IK seed (int >= 1); the same seed gives the same path.
-        simplify: shortcut and smooth the RRTConnect path (OMPL's simplifier).
+        simplify: shorten the RRTConnect path (OMPL PathSimplifier: vertex reduction,
+            partial shortcuts).
         resolution: largest joint step between returned (and re-checked) rows, rad.
         motion_resolution: joint-space step of OMPL's own motion checks while planning, rad.
         n_ik_seeds: IK attempts per pose target.

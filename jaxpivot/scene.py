@@ -554,7 +554,7 @@ def load_scene(path_or_name: str | Path) -> Scene:
     if "object" in data:
         obj = _object(ctx, data["object"])
     else:
-        obj = ObjectSpec(ObjectParams.paper(), length=0.2, width=0.02, thickness=0.01, back=0.0)
+        obj = ObjectSpec(ObjectParams.paper(), length=0.17, width=0.025, thickness=0.018)
     name = data.get("name", path.stem)
     description = data.get("description", "")
     for k, v in (("name", name), ("description", description)):

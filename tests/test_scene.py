@@ -60,7 +60,6 @@ def test_experiment_scenes_load(name):
     s = load_scene(name)
     assert s.path == scenes_dir() / f"{name}.toml"
     assert s.robot == "baxter" and s.arm == "right"
-    assert s.object.params == s.object.params  # frozen dataclass
     assert s.integration.h == pytest.approx(0.3)
     assert s.integration.cos_phi_range == (0.5, 1.0)
     assert s.goal.q is not None or s.goal.pose.shape == (4, 4)
@@ -84,7 +83,7 @@ def test_minimal_scene_in_si_units(tmp_path):
     box, cyl = s.obstacles
     assert box.kind == "box" and box.size.tolist() == [0.8, 1.2, 0.05]
     assert cyl.kind == "cylinder" and cyl.radius == 0.04 and cyl.length == 0.1
-    # rpy (0, 90, 0): the cylinder's local z axis points along base +x... no: R_y(90) z = +x
+    # rpy (0, 90, 0) = R_y(90 deg): the cylinder's local z axis points along base +x
     np.testing.assert_allclose(cyl.pose[:3, 2], [1, 0, 0], atol=1e-12)
     assert s.object.params == ObjectParams.paper().replace(mass=0.03)
     assert s.object.back == 0.02
@@ -112,7 +111,8 @@ def test_rpy_convention():
     [
         ("theta0_deg = 10.0", "theta0 = 0.17", ["theta0", "theta0_deg", "degrees"]),
         ("theta_d_deg = 0.0", "theta_d_rad = 0.0", ["theta_d_rad", "theta_d_deg"]),
-        ("[planner]\n", "[planner]\ntime_limt = 2.0\n", ["time_limt", "did you mean", "time_limit"]),
+        ("[planner]\n", "[planner]\ntime_limt = 2.0\n",
+         ["time_limt", "did you mean", "time_limit"]),
         ('radius = 0.04', 'radius = 0.04\nradis = 0.1', ["radis", "obstacles[1]", "'cup'"]),
         ("q_deg = [0, -30, 0, 60, 0, 60, 0]", "q = [0, -0.5, 0, 1, 0, 1, 0]", ["'q'", "q_deg"]),
         ("[object]\n", "[object]\ncolour = 1\n", ["colour", "object"]),
