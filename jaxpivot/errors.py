@@ -71,3 +71,8 @@ class TaskInfeasibleError(JaxPivotError):
 
 class TimingInputError(TimingError, InvalidInputError):
     """Bad input to the timing law (NaN, wrong shape, negative end speed, non-positive limits)."""
+
+
+class FitWarning(UserWarning):
+    """A friction fit is doubtful: a coefficient is not identified by the trials, coefficients
+    cannot be told apart, or the fit did not converge (``jaxpivot.estimation``)."""

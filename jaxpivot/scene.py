@@ -167,18 +167,23 @@ class IntegrationSettings:
     Attributes:
         h: waypoint distance from the goal, m (paper: 0.3).
         cos_phi_range: accepted range of |cos phi| for the velocity transmission (paper: 0.5-1).
-        action_method: how the pivoting action is chosen (e.g. ``"grid"``, ``"qlearning"``).
+        action_method: how the pivoting action is chosen (``"robust"``, ``"refine"``,
+            ``"grid"``, ``"qlearning"``).
         d_set: candidate finger distances, m.
         omega_max: largest initial angular velocity, rad/s.
         delta: success tolerance on the final angle, rad.
+        waypoints: kinds of waypoint direction Algorithm 1 tries, in order: ``"eq11"`` (the
+            in-plane optimum of eq. 11) and ``"up"`` (straight up from P_f, an approach from
+            above, kept only where its direction is acceptable).
     """
 
     h: float = 0.3
     cos_phi_range: tuple[float, float] = (0.5, 1.0)
-    action_method: str = "grid"
+    action_method: str = "robust"
     d_set: tuple[float, ...] = PAPER_FINGER_DISTANCES
     omega_max: float = PAPER_OMEGA_MAX
     delta: float = PAPER_TOLERANCE
+    waypoints: tuple[str, ...] = ("eq11", "up")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -269,6 +274,7 @@ _INTEGRATION = {
     "d_set": "optional",
     "omega_max": "optional",
     "delta_deg": "optional",
+    "waypoints": "optional",
 }
 _PATH_KINDS = ("rrt", "cartesian_line")
 _PRESETS = {"paper": ObjectParams.paper}
@@ -477,7 +483,7 @@ def _integration(ctx: _Ctx, table: Any) -> IntegrationSettings:
     d_set = tuple(_vec(ctx, w, "d_set", t.get("d_set", list(PAPER_FINGER_DISTANCES))))
     if not d_set or any(d <= 0 or d > 0.2 for d in d_set):
         raise ctx.error(w, f"'d_set' must be finger distances in m (0 < d <= 0.2), got {d_set}")
-    method = t.get("action_method", "grid")
+    method = t.get("action_method", "robust")
     if not isinstance(method, str):
         raise ctx.error(w, f"'action_method' must be a string, got {method!r}")
     return IntegrationSettings(
@@ -488,7 +494,15 @@ def _integration(ctx: _Ctx, table: Any) -> IntegrationSettings:
         omega_max=_num(ctx, w, "omega_max", t.get("omega_max", PAPER_OMEGA_MAX), positive=True),
         delta=_deg(ctx, w, "delta_deg", t.get("delta_deg", math.degrees(PAPER_TOLERANCE)),
                    limit=90.0),
+        waypoints=_waypoint_kinds(ctx, w, t.get("waypoints", ["eq11", "up"])),
     )
+
+
+def _waypoint_kinds(ctx: _Ctx, where: str, value: Any) -> tuple[str, ...]:
+    kinds = ("eq11", "up")
+    if not isinstance(value, list) or not value or any(v not in kinds for v in value):
+        raise ctx.error(where, f"'waypoints' must be a non-empty list of {kinds}, got {value!r}")
+    return tuple(value)
 
 
 # --------------------------------------------------------------------------------------------
