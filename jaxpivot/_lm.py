@@ -136,7 +136,7 @@ def lm_solve(z0, base, conds, meas, mask, sigma, f_scale, prior_mean, prior_prec
         small_step = jnp.max(jnp.abs(step), axis=-1) <= xtol
         small_drop = st["cost"] - cost_n <= ftol * st["cost"]
         # stationary: the gradient is orthogonal to every Jacobian column (MINPACK's gtol test)
-        total = 2.0 * st["cost"] + 1e-300
+        total = 2.0 * st["cost"][:, None] + 1e-300
         gcos = jnp.max(jnp.abs(g) / jnp.sqrt(diag * total + 1e-300), axis=-1)
         conv = ~done & ((accept & (small_step | small_drop)) | (gcos <= 1e-10))
         lam_n = jnp.where(accept, jnp.maximum(lam / 3.0, _LAM_MIN), jnp.minimum(lam * 4.0, _LAM_MAX))

@@ -25,6 +25,7 @@ from .dynamics import swing_core
 # root finder tolerances: the hit lanes (rad, rad/s), the band-edge lanes (rad, rad/s)
 HIT_TOL = (1e-9, 1e-9)
 EDGE_TOL = (1e-6, 1e-5)
+JUMP_WIDTH, JUMP_RATIO = 1e-2, 50.0  # rad/s, -: see _root_step
 _FULL_ITERS = 4  # iterations on all lanes before packing the stragglers together
 _PACK_SHARE = 8
 
@@ -112,29 +113,38 @@ def brackets(e, omegas, delta):
 
 
 def _root_step(g_fn, st):
-    """One safeguarded Newton step on every lane of ``st`` (flat arrays)."""
+    """One safeguarded Newton step on every lane of ``st`` (flat arrays).
+
+    A lane stops when ``|g| <= tol_g``, when its bracket is narrower than ``tol_x``, or when
+    the bracket (narrower than ``JUMP_WIDTH``) holds a jump: the change of ``g`` across it is
+    ``JUMP_RATIO`` times what the slopes at its ends explain. There no exact root exists and
+    bisecting on would only locate the jump more finely.
+    """
     g, dg = g_fn(st["x"], st["lane"])
     same = jnp.sign(g) == jnp.sign(st["ga"])
-    a = jnp.where(same, st["x"], st["a"])
-    ga = jnp.where(same, g, st["ga"])
-    b = jnp.where(same, st["b"], st["x"])
+    a, b = jnp.where(same, st["x"], st["a"]), jnp.where(same, st["b"], st["x"])
+    ga, gb = jnp.where(same, g, st["ga"]), jnp.where(same, st["gb"], g)
+    da, db = jnp.where(same, dg, st["da"]), jnp.where(same, st["db"], dg)
     newton = st["x"] - g / dg
     inside = jnp.isfinite(newton) & (newton > jnp.minimum(a, b)) & (newton < jnp.maximum(a, b))
     x_new = jnp.where(inside, newton, 0.5 * (a + b))
-    better = jnp.abs(g) < jnp.abs(st["gbest"])  # NaN g never better
-    conv = (jnp.abs(g) <= st["tol_g"]) | (jnp.abs(b - a) <= st["tol_x"]) | ~jnp.isfinite(g)
+    w = jnp.abs(b - a)
+    slope = jnp.maximum(jnp.maximum(jnp.abs(da), jnp.abs(db)), 1e-3)
+    jump = (w <= JUMP_WIDTH) & (jnp.abs(gb - ga) > JUMP_RATIO * w * slope)
+    better = jnp.abs(g) < jnp.abs(st["gbest"])  # a NaN g is never better
+    conv = (jnp.abs(g) <= st["tol_g"]) | (w <= st["tol_x"]) | jump | ~jnp.isfinite(g)
     keep = st["done"]
-    new = dict(st)
-    new.update(
-        a=jnp.where(keep, st["a"], a), b=jnp.where(keep, st["b"], b),
-        ga=jnp.where(keep, st["ga"], ga),
-        x=jnp.where(keep, st["x"], x_new),
+    upd = lambda new, old: jnp.where(keep, old, new)  # noqa: E731
+    out = dict(st)
+    out.update(
+        a=upd(a, st["a"]), b=upd(b, st["b"]), ga=upd(ga, st["ga"]), gb=upd(gb, st["gb"]),
+        da=upd(da, st["da"]), db=upd(db, st["db"]), x=upd(x_new, st["x"]),
         xbest=jnp.where(keep | ~better, st["xbest"], st["x"]),
         gbest=jnp.where(keep | ~better, st["gbest"], g),
         done=keep | conv | (st["it"] + 1 >= st["max_it"]),
         it=st["it"] + jnp.where(keep, 0, 1),
     )  # fmt: skip
-    return new
+    return out
 
 
 def _root_loop(g_fn, st, budget):
@@ -161,7 +171,7 @@ def find_roots(g_fn, a, b, ga, gb, tol_g, tol_x, active, max_iter):
     w = b - a
     x0 = jnp.clip(jnp.where(jnp.isfinite(secant), secant, 0.5 * (a + b)), a + 0.01 * w, b - 0.01 * w)
     st = dict(
-        a=a, b=b, ga=ga, x=x0, xbest=x0, gbest=jnp.where(active, jnp.inf, 0.0),
+        a=a, b=b, ga=ga, gb=gb, da=jnp.zeros(n), db=jnp.zeros(n), x=x0, xbest=x0, gbest=jnp.where(active, jnp.inf, 0.0),
         tol_g=tol_g, tol_x=tol_x, done=~active, it=jnp.zeros(n, jnp.int32),
         max_it=jnp.full(n, max_iter, jnp.int32), lane=jnp.arange(n),
     )  # fmt: skip
@@ -262,31 +272,37 @@ def grid_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing_o
                 hit=jnp.zeros_like(ok), iters=jnp.zeros(ok.shape, jnp.int32), grid_e=e)
 
 
-def choose(per_d, d_set):
+def choose(per_d, omegas):
     """Pick, per task, the ``d`` with the widest margin among successes, else the nearest.
 
-    Returns (T,) arrays: ``index`` into d_set, ``omega`` (magnitude), ``e``, ``margin``,
-    ``lo``, ``hi``, ``ok``.
+    ``omegas`` (W,) is the grid behind ``per_d["grid_e"]``. Returns (T,) arrays: ``index``
+    into d_set, ``omega`` (magnitude, rad/s), ``e`` (rad), ``margin``, ``lo``, ``hi`` (rad/s),
+    ``ok``, ``hit``, ``iters``. Infeasible tasks get the nearest achievable ``e`` seen (grid
+    points and refined points) and margin 0.
     """
     ok = per_d["ok"]
-    score = jnp.where(ok, per_d["margin"], -jnp.inf)
-    best = jnp.argmax(score, axis=-1)
-    # infeasible: nearest over the per-d results and the whole grid
-    ge = per_d["grid_e"]
-    gabs = jnp.where(jnp.isfinite(ge), jnp.abs(ge), jnp.inf)
-    flat = gabs.reshape(gabs.shape[0], -1)
-    k = jnp.argmin(flat, axis=-1)
-    kd, kw = k // ge.shape[-1], k % ge.shape[-1]
-    pd_abs = jnp.where(jnp.isfinite(per_d["e"]), jnp.abs(per_d["e"]), jnp.inf)
-    hd = jnp.argmin(pd_abs, axis=-1)
-    use_grid = jnp.min(flat, axis=-1) < jnp.min(pd_abs, axis=-1)
+    T = ok.shape[0]
+    best = jnp.argmax(jnp.where(ok, per_d["margin"], -jnp.inf), axis=-1)
     feasible = jnp.any(ok, axis=-1)
     sel = lambda x, i: jnp.take_along_axis(x, i[:, None], axis=-1)[:, 0]  # noqa: E731
-    near_idx = jnp.where(use_grid, kd, hd)
-    idx = jnp.where(feasible, best, near_idx)
-    out = {k2: sel(per_d[k2], idx) for k2 in ("omega", "e", "margin", "lo", "hi")}
+    out = {k: sel(per_d[k], best) for k in ("omega", "e", "margin", "lo", "hi", "hit", "iters")}
+    # nearest: over the whole grid and the per-d results
+    ge = per_d["grid_e"]
+    gabs = jnp.where(jnp.isfinite(ge), jnp.abs(ge), jnp.inf).reshape(T, -1)
+    k = jnp.argmin(gabs, axis=-1)
+    kd, kw = k // ge.shape[-1], k % ge.shape[-1]
+    pabs = jnp.where(jnp.isfinite(per_d["e"]), jnp.abs(per_d["e"]), jnp.inf)
+    hd = jnp.argmin(pabs, axis=-1)
+    use_grid = jnp.min(gabs, axis=-1) < jnp.min(pabs, axis=-1)
+    near = dict(
+        index=jnp.where(use_grid, kd, hd),
+        omega=jnp.where(use_grid, omegas[kw], sel(per_d["omega"], hd)),
+        e=jnp.where(use_grid, ge.reshape(T, -1)[jnp.arange(T), k], sel(per_d["e"], hd)),
+    )
+    out["index"] = jnp.where(feasible, best, near["index"])
+    out["omega"] = jnp.where(feasible, out["omega"], near["omega"])
+    out["e"] = jnp.where(feasible, out["e"], near["e"])
+    for key in ("margin", "lo", "hi"):
+        out[key] = jnp.where(feasible, out[key], jnp.where(key == "margin", 0.0, near["omega"]))
     out["ok"] = feasible
-    out["index"] = idx
-    out["hit"] = sel(per_d["hit"], idx)
-    out["iters"] = sel(per_d["iters"], idx)
-    return out, (use_grid & ~feasible, kw)
+    return out

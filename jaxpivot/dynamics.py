@@ -37,6 +37,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _integrator as _ig
 from ._x64 import x64
 from .errors import InvalidInputError, NotHeldError
 from .params import ObjectParams
@@ -69,23 +70,8 @@ class SwingResult(NamedTuple):
     trace_omega: jax.Array | None = None  # S + (K,), rad/s
 
 
-# Dormand-Prince 5(4) tableau
-_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
-_A = (
-    (),
-    (1 / 5,),
-    (3 / 40, 9 / 40),
-    (44 / 45, -56 / 15, 32 / 9),
-    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
-    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
-    (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
-)
-_B5 = _A[6] + (0.0,)
-_B4 = (5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40)
-_E = tuple(b5 - b4 for b5, b4 in zip(_B5, _B4, strict=True))
-
 _SETTLE = 1e-6  # rad: creep "stop time" is when |theta - theta*| falls below this
-_TWO_PI = 2.0 * np.pi
+_H0 = 0.05  # first step as a fraction of the swing's time scale (tuned: fewest iterations)
 
 
 def _coefficients(params: ObjectParams, d, g_p):
@@ -96,18 +82,12 @@ def _coefficients(params: ObjectParams, d, g_p):
     return J, G, C, jnp.maximum(Cs, C), params.mu
 
 
-def _init_state(theta0, omega0, J, G, C, Cthr, alpha, held, valid):
+def _init_state(theta0, omega0, G, Cthr, alpha):
     tau_g = G * jnp.sin(theta0 + alpha)
     at_rest = omega0 == 0.0
     static = at_rest & (jnp.abs(tau_g) <= Cthr)
     s = jnp.where(at_rest, jnp.sign(tau_g), jnp.sign(omega0))
-    s = jnp.where(s == 0, 1.0, s)
-    regime = jnp.full(jnp.shape(theta0), int(Regime.MAX_STEPS), jnp.int32)
-    regime = jnp.where(static, int(Regime.STATIC), regime)
-    regime = jnp.where(~held, int(Regime.NOT_HELD), regime)
-    regime = jnp.where(~valid, int(Regime.INVALID), regime)
-    done = static | ~held | ~valid
-    return s, regime, done
+    return jnp.where(s == 0, 1.0, s), static
 
 
 def swing_core(
@@ -129,12 +109,16 @@ def swing_core(
     Args:
         params: object parameters (fields broadcast with the other arguments).
         theta0: initial angle, rad. omega0: commanded initial angular velocity, rad/s (scaled by
-            ``params.transmission``). d: finger distance, m. g_p: in-plane gravity, m/s^2.
+            ``params.transmission``). d: finger distance, m. g_p: in-plane gravity, m/s^2 (a
+            negative value is gravity pointing the other way, i.e. alpha + pi).
             alpha: angle between gravity and the gripper, rad (eq. 1).
-        rtol, atol: integrator tolerances (relative; absolute in rad, rad/s and s).
+        rtol, atol: integrator tolerances (relative; absolute in rad and rad/s).
         max_steps: iteration cap; lanes still moving then get ``Regime.MAX_STEPS``.
         h_max: largest time step, s (use a small one for smooth traces).
         trace: record the state after each iteration (for plotting one swing).
+
+    Returns:
+        ``SwingResult`` with fields of the broadcast shape ``S`` (see there).
     """
     omega0 = omega0 * params.transmission
     args = jnp.broadcast_arrays(
@@ -146,15 +130,20 @@ def swing_core(
     params = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), args[5:])
     J, G, C, Cthr, mu = _coefficients(params, d, g_p)
     finite = jnp.isfinite(theta0) & jnp.isfinite(omega0) & jnp.isfinite(d)
-    finite = finite & jnp.isfinite(g_p) & jnp.isfinite(alpha)
+    valid = finite & jnp.isfinite(g_p) & jnp.isfinite(alpha)
     held = d < params.d0
-    valid = finite
+    run = held & valid
+    # gravity pointing the other way: G sin(theta + alpha) = |G| sin(theta + alpha + pi)
+    alpha = jnp.where(G < 0, alpha + np.pi, alpha)
     # work on safe values in lanes that are done from the start
-    safe = lambda x, v: jnp.where(held & valid, x, v)  # noqa: E731
+    safe = lambda x, v: jnp.where(run, x, v)  # noqa: E731
     theta0s, omega0s, alphas = safe(theta0, 0.0), safe(omega0, 0.0), safe(alpha, 0.0)
-    C, Cthr = safe(C, 1.0), safe(Cthr, 1.0)
-    G = safe(jnp.abs(G), 0.0)
-    s, regime, done = _init_state(theta0s, omega0s, J, G, C, Cthr, alphas, held, valid)
+    C, Cthr, G = safe(C, 1.0), safe(Cthr, 1.0), safe(jnp.abs(G), 0.0)
+    s, static = _init_state(theta0s, omega0s, G, Cthr, alphas)
+    regime = jnp.full(shape, int(Regime.MAX_STEPS), jnp.int32)
+    regime = jnp.where(static, int(Regime.STATIC), regime)
+    regime = jnp.where(~held, int(Regime.NOT_HELD), regime)
+    regime = jnp.where(~valid, int(Regime.INVALID), regime)
     tau = jnp.minimum(J / jnp.maximum(mu, 1e-300), jnp.sqrt(J / jnp.maximum(jnp.maximum(G, C), 1e-300)))
 
     # per-lane constants, hoisted out of the loop (flattened to 1-D)
@@ -164,7 +153,8 @@ def swing_core(
     sq = jnp.sqrt(jnp.maximum(disc, 0.0))
     asr = jnp.arcsin(ratio)
     consts = dict(
-        gJ=G / J, mJ=mu / J, cJ=C / J, alpha=alphas, G=G, Cthr=Cthr, asr=asr,
+        G=G, mu=mu, C=C, J=J, alpha=alphas, Cthr=Cthr, asr=asr,
+        one=J / J,  # an opaque 1.0 per lane: dividing by it keeps XLA from duplicating work
         fast=(mu + sq) / (2.0 * J),  # 1/s, rates of the linearised overdamped motion at theta*
         slow=jnp.maximum((mu - sq) / (2.0 * J), 1e-300),
         span=np.pi - 2.0 * asr,  # from the unstable equilibrium behind to theta*
@@ -172,249 +162,29 @@ def swing_core(
     )  # fmt: skip
     zero = jnp.zeros(shape)
     state = dict(
-        theta=theta0s, omega=omega0s, t=zero, h=jnp.minimum(0.02 * tau, h_max), hl=zero, s=s,
-        mode=jnp.zeros(shape, bool), done=done, regime=regime, n=jnp.zeros(shape, jnp.int32),
+        theta=theta0s, omega=omega0s, acc=zero, t=zero, h=jnp.minimum(_H0 * tau, h_max), s=s,
+        done=static | ~run, regime=regime, n=jnp.zeros(shape, jnp.int32),
         gap=zero,  # creep: distance to theta* when the creep was recognised, rad
     )  # fmt: skip
     flat = lambda tree: jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, shape).ravel(), tree)  # noqa: E731
     consts, state = flat(consts), flat(state)
-    step = partial(_step, rtol=rtol, atol=atol, h_max=h_max)
+    state["acc"] = _ig.acceleration(state["theta"], state["omega"], state["s"], consts)
+    step = partial(_ig.step, rtol=rtol, atol=atol, h_max=h_max, max_steps=max_steps)
     size = int(np.prod(shape))
 
     if trace:
-        state, (bt, bth, bom) = _run_traced(step, state, consts, max_steps)
-        extra = tuple(b.reshape(shape + (max_steps + 1,)) for b in (bt, bth, bom))
+        state, bufs = _ig.run_traced(step, state, consts, max_steps)
+        extra = tuple(b.reshape(shape + (max_steps + 1,)) for b in bufs)
     else:
-        state = _run_chunked(step, state, consts, max_steps, size)
+        state = _ig.run_chunked(step, state, consts, max_steps, size)
         extra = (None, None, None)
     st = jax.tree_util.tree_map(lambda x: x.reshape(shape), state)
-    theta_f = jnp.where(held & valid, st["theta"], jnp.nan)
+    theta_f = jnp.where(run, st["theta"], jnp.nan)
     # creep: add the linearised time to close the remaining gap to within _SETTLE
     slow = consts["slow"].reshape(shape)
     settle = jnp.log(jnp.maximum(st["gap"], _SETTLE) / _SETTLE) / slow
     t_stop = jnp.where(st["regime"] == int(Regime.CREEP), st["t"] + settle, st["t"])
     return SwingResult(theta_f, t_stop, st["regime"], st["n"], *extra)
-
-
-def _rk_step(theta, omega, h, cs, c, rtol, atol):
-    """One Dormand-Prince 5(4) step of (theta, omega) over time h.
-
-    Returns the 5th-order solution, the error ratio (<= 1: accepted) and the angular
-    accelerations at the start and at the new point (the last stage, first-same-as-last).
-    """
-    gJ, mJ, alpha = c["gJ"], c["mJ"], c["alpha"]
-    k1, k2 = [], []
-    for i in range(7):
-        if i == 0:
-            z1, z2 = theta, omega
-        else:
-            z1 = theta + h * sum(a * k for a, k in zip(_A[i], k1, strict=False) if a != 0)
-            z2 = omega + h * sum(a * k for a, k in zip(_A[i], k2, strict=False) if a != 0)
-        k1.append(z2)
-        k2.append(gJ * jnp.sin(z1 + alpha) - mJ * z2 - cs)
-    n1 = theta + h * sum(b * k for b, k in zip(_B5, k1, strict=True) if b != 0)
-    n2 = omega + h * sum(b * k for b, k in zip(_B5, k2, strict=True) if b != 0)
-    e1 = h * sum(e * k for e, k in zip(_E, k1, strict=True) if e != 0)
-    e2 = h * sum(e * k for e, k in zip(_E, k2, strict=True) if e != 0)
-    sc1 = atol + rtol * jnp.maximum(jnp.abs(theta), jnp.abs(n1))
-    sc2 = atol + rtol * jnp.maximum(jnp.abs(omega), jnp.abs(n2))
-    err = jnp.maximum(jnp.abs(e1) / sc1, jnp.abs(e2) / sc2)
-    return n1, n2, err, k2[0], k2[6]
-
-
-def _new_size(h, err):
-    fac = 0.9 * jnp.where(err > 0, err, 1e-10) ** -0.2
-    return jax.lax.stop_gradient(h * jnp.clip(fac, 0.2, 5.0))
-
-
-_ARRIVE = 1e-6  # rad/s: |omega| below this ends a stop's Newton search (the neglected travel
-# omega^2 / (2 |theta''|) is below 1e-12 rad)
-
-
-def _hermite_root(w0, d0, w1, d1):
-    """Root in (0, 1) of the cubic Hermite interpolant of omega over a step.
-
-    w0, w1: omega at the ends (opposite signs); d0, d1: their derivatives times the step.
-    A few Newton iterations from the secant root; the result seeds the exact search.
-    """
-    tau = w0 / jnp.where(w0 != w1, w0 - w1, 1.0)
-    for _ in range(3):
-        t2, t3 = tau * tau, tau * tau * tau
-        p = (2 * t3 - 3 * t2 + 1) * w0 + (t3 - 2 * t2 + tau) * d0 + (-2 * t3 + 3 * t2) * w1
-        p = p + (t3 - t2) * d1
-        dp = (6 * t2 - 6 * tau) * (w0 - w1) + (3 * t2 - 4 * tau + 1) * d0 + (3 * t2 - 2 * tau) * d1
-        tau = jnp.clip(tau - p / jnp.where(dp != 0, dp, 1.0), 0.0, 1.0)
-    return tau
-
-
-def _step(st, c, *, rtol, atol, h_max):
-    """Advance every active lane by one integrator iteration.
-
-    Mode 0 takes adaptive steps. When an accepted step would carry omega through zero, the lane
-    switches to mode 1 and searches the step length that ends at omega = 0 by Newton's method
-    (from the same start; the derivative of omega at the end is the last stage), then applies
-    the static test there.
-    """
-    theta, omega, t, h, hl, s = (st[k] for k in ("theta", "omega", "t", "h", "hl", "s"))
-    mode, done = st["mode"], st["done"]
-    active = ~done
-    alpha = c["alpha"]
-
-    # -- creep test (mode 0) ----------------------------------------------------------------
-    # theta*: nearest stable sliding equilibrium ahead, G sin(theta* + alpha) = C s
-    base = np.pi - s * c["asr"]
-    u = theta + alpha
-    k = jnp.where(s > 0, jnp.ceil((u - base) / _TWO_PI), jnp.floor((u - base) / _TWO_PI))
-    th_star = base + _TWO_PI * k - alpha
-    x = s * (theta - th_star)  # <= 0: still behind theta*
-    v = s * omega
-    # Below the fast eigen-line of the linearisation the object cannot cross theta*: the true
-    # restoring torque f(x) = K sin(-x) - C (1 - cos x) never exceeds the linear K (-x), so the
-    # linear motion bounds the true one from above in the phase plane. This holds anywhere
-    # between the unstable equilibrium behind and theta*.
-    creep = active & ~mode & c["can_creep"] & (v >= 0) & (-x < c["span"])
-    creep = creep & (c["fast"] * x + v < 0)
-
-    # -- one step of length h (mode 0) or hl (mode 1) from the current state ---------------
-    hh = jnp.where(mode, hl, h)
-    n1, n2, err, a_start, a_end = _rk_step(theta, omega, hh, c["cJ"] * s, c, rtol, atol)
-    finite = jnp.isfinite(err) & jnp.isfinite(n1) & jnp.isfinite(n2)
-    ok = finite & (err <= 1.0)
-    err = jnp.where(jnp.isfinite(err), err, 1e10)
-
-    # mode 0
-    free = active & ~mode & ~creep
-    crossed = free & ok & (s * n2 < 0)
-    take = free & ok & ~crossed
-    h_next = jnp.minimum(_new_size(h, err), h_max)
-    first = h * _hermite_root(omega, a_start * h, n2, a_end * h)
-    # mode 1: Newton on the step length, kept inside (0, h]
-    search = active & mode & finite
-    arrive = search & (jnp.abs(n2) <= _ARRIVE)
-    newton = hl - n2 / jnp.where(a_end != 0, a_end, 1.0)
-    newton = jnp.where((newton > 0) & (newton <= h), newton, 0.5 * hl)
-
-    moved = take | arrive
-    theta_new = jnp.where(moved, n1, jnp.where(creep, th_star, theta))
-    omega_new = jnp.where(take, n2, jnp.where(arrive | creep, 0.0, omega))
-    t_new = jnp.where(moved, t + hh, t)
-
-    # at a stop: stick or reverse (Karnopp: static friction takes whatever torque it can hold)
-    tau_g = c["G"] * jnp.sin(theta_new + alpha)
-    stick = arrive & (jnp.abs(tau_g) <= c["Cthr"])
-    reverse = arrive & ~stick
-    regime = jnp.where(stick, int(Regime.STICK), st["regime"])
-    regime = jnp.where(creep, int(Regime.CREEP), regime)
-    return dict(
-        theta=theta_new,
-        omega=omega_new,
-        t=t_new,
-        h=jnp.where(free & ~crossed, h_next, h),
-        hl=jnp.where(crossed, jnp.clip(first, 1e-3 * h, h), jnp.where(search, newton, hl)),
-        s=jnp.where(reverse, jnp.sign(tau_g), s),
-        mode=jnp.where(crossed, True, jnp.where(arrive, False, mode)),
-        done=done | stick | creep,
-        regime=regime,
-        n=st["n"] + active.astype(jnp.int32),
-        gap=jnp.where(creep, -x, st["gap"]),
-    )
-
-
-_COMPACT_AFTER = 16  # iterations before the unfinished lanes are packed together
-_COMPACT_SHARE = 8  # the packed batch is 1/8 of the full one
-
-
-def _live(st, max_steps):
-    return ~st["done"] & (st["n"] < max_steps)
-
-
-def _loop(step, st, c, max_steps, budget=None):
-    def cond(carry):
-        st, it = carry
-        more = jnp.any(_live(st, max_steps))
-        return more if budget is None else more & (it < budget)
-
-    def body(carry):
-        st, it = carry
-        new = step(st, c)
-        # lanes past their step cap stay frozen
-        frozen = st["n"] >= max_steps
-        new = jax.tree_util.tree_map(lambda a, b: jnp.where(frozen, b, a), new, st)
-        return new, it + 1
-
-    return jax.lax.while_loop(cond, body, (st, jnp.asarray(0, jnp.int32)))[0]
-
-
-def _run(step, st, c, max_steps, size):
-    """Run all lanes to the end; after a few iterations, pack the stragglers together.
-
-    A batched while loop costs as many iterations as its slowest lane needs. Most swings end
-    in about a dozen iterations, a few need three times that: after ``_COMPACT_AFTER``
-    iterations the unfinished lanes are gathered into a batch 1/8 the size, run to the end and
-    scattered back (repeatedly, if more than 1/8 remain).
-    """
-    cap = size // _COMPACT_SHARE
-    if cap < 64:
-        return _loop(step, st, c, max_steps)
-    st = _loop(step, st, c, max_steps, budget=_COMPACT_AFTER)
-
-    def cond(st):
-        return jnp.any(_live(st, max_steps))
-
-    def body(st):
-        (idx,) = jnp.nonzero(_live(st, max_steps), size=cap, fill_value=size)
-        gather = lambda x: jnp.take(x, idx, mode="clip")  # noqa: E731
-        sub, subc = jax.tree_util.tree_map(gather, st), jax.tree_util.tree_map(gather, c)
-        sub["done"] = sub["done"] | (idx >= size)
-        sub = _loop(step, sub, subc, max_steps)
-        return jax.tree_util.tree_map(lambda x, y: x.at[idx].set(y, mode="drop"), st, sub)
-
-    return jax.lax.while_loop(cond, body, st)
-
-
-_CHUNK = 8192  # lanes per chunk: keeps the loop's working set in cache
-
-
-def _run_chunked(step, st, c, max_steps, size):
-    """Run large batches chunk by chunk (``lax.map``): same result, better cache use."""
-    if size <= 2 * _CHUNK:
-        return _run(step, st, c, max_steps, size)
-    n_chunks = -(-size // _CHUNK)
-    pad = n_chunks * _CHUNK - size
-
-    def split(x):
-        x = jnp.concatenate([x, jnp.broadcast_to(x[:1], (pad,))]) if pad else x
-        return x.reshape(n_chunks, _CHUNK)
-
-    st_c, c_c = jax.tree_util.tree_map(split, st), jax.tree_util.tree_map(split, c)
-    out = jax.lax.map(lambda sc: _run(step, sc[0], sc[1], max_steps, _CHUNK), (st_c, c_c))
-    return jax.tree_util.tree_map(lambda x: x.reshape(-1)[:size], out)
-
-
-def _run_traced(step, st, c, max_steps):
-    """Like ``_run`` without packing, recording (t, theta, omega) after every iteration."""
-    steps = jnp.arange(max_steps + 1)
-
-    def body(i, carry):
-        st, bufs = carry
-        new = step(st, c)
-        new = jax.tree_util.tree_map(lambda a, b: jnp.where(st["done"], b, a), new, st)
-        rec = steps[None, :] >= i + 1
-        bufs = tuple(jnp.where(rec, new[k][:, None], b) for k, b in zip(("t", "theta", "omega"), bufs, strict=True))
-        return new, bufs
-
-    init = tuple(jnp.broadcast_to(st[k][:, None], st[k].shape + (max_steps + 1,)) for k in ("t", "theta", "omega"))
-
-    def cond(carry):
-        i, (st, _) = carry
-        return jnp.any(~st["done"]) & (i < max_steps)
-
-    def wbody(carry):
-        i, inner = carry
-        return i + 1, body(i, inner)
-
-    _, (st, bufs) = jax.lax.while_loop(cond, wbody, (jnp.asarray(0, jnp.int32), (st, init)))
-    return st, bufs
 
 
 @partial(jax.jit, static_argnames=("rtol", "atol", "max_steps", "h_max", "trace"))

@@ -152,12 +152,15 @@ class Target:
 @dataclasses.dataclass(frozen=True)
 class PlannerSettings:
     """Path-planner settings: ``time_limit`` (s, per planned segment), ``seed`` (int >= 1),
-    ``margin`` (collision safety distance, m), ``path`` (``"rrt"`` or ``"cartesian_line"``)."""
+    ``margin`` (collision safety distance, m), ``path`` (``"rrt"`` or ``"cartesian_line"``),
+    ``final_approach`` (m, (3,), base frame, or None: the path to the goal ends with this
+    straight Cartesian move at constant orientation, e.g. a place motion)."""
 
     path: str = "rrt"
     time_limit: float = 1.0
     seed: int = 1
     margin: float = 0.01
+    final_approach: tuple[float, float, float] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -266,7 +269,8 @@ _PARAM_KEYS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", 
 _OBJECT = {"preset": "optional", "shape": "required", **{k: "optional" for k in _PARAM_KEYS}}
 _SHAPE = {"length": "required", "width": "required", "thickness": "required", "back": "optional"}
 _TARGET = {"q_deg": "optional", "position": "optional", "rpy_deg": "optional"}
-_PLANNER = {"path": "optional", "time_limit": "optional", "seed": "optional", "margin": "optional"}
+_PLANNER = {"path": "optional", "time_limit": "optional", "seed": "optional", "margin": "optional",
+            "final_approach": "optional"}
 _INTEGRATION = {
     "h": "optional",
     "cos_phi_range": "optional",
@@ -471,7 +475,18 @@ def _planner(ctx: _Ctx, table: Any) -> PlannerSettings:
         time_limit=_num(ctx, "planner", "time_limit", p.get("time_limit", 1.0), positive=True),
         seed=seed,
         margin=_num(ctx, "planner", "margin", p.get("margin", 0.01), nonneg=True),
+        final_approach=_approach(ctx, p.get("final_approach")),
     )
+
+
+def _approach(ctx: _Ctx, value: Any):
+    if value is None:
+        return None
+    v = _vec(ctx, "planner", "final_approach", value, 3)
+    if not 1e-3 <= float(np.linalg.norm(v)) <= 1.0:
+        raise ctx.error("planner", f"'final_approach' must be a displacement of 1 mm to 1 m, "
+                        f"got {v.tolist()}")
+    return tuple(float(x) for x in v)
 
 
 def _integration(ctx: _Ctx, table: Any) -> IntegrationSettings:

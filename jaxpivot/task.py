@@ -38,6 +38,7 @@ from .plan import Plan, PivotEvent, Segment, WaypointAttempt
 
 _SPLIT_CANDIDATES = 6  # eq. 12 points tried, best first
 _SWING_CHECKS = 12  # object angles checked for collisions during the swing
+_MIN_PLANAR = 0.25  # smallest share of the final velocity that must lie in the rotation plane
 
 
 @dataclasses.dataclass
@@ -203,26 +204,54 @@ def _pivot_position(robot, q) -> np.ndarray:
 # paths
 
 
-def _plan(ctx, q_a, q_b, theta, *, line: bool | None = None):
-    """A checked joint path from q_a to q_b with the object at ``theta``; _Fail on failure."""
+def _plan(ctx, q_a, q_b, theta, *, line: bool | None = None, waypoints=()):
+    """A checked joint path from q_a to the goal q_b with the object at ``theta``.
+
+    Uses the scene's straight Cartesian line (``planner.path = "cartesian_line"``, no
+    waypoints) or RRTConnect; with ``planner.final_approach`` the path ends with that straight
+    move into the goal. Raises _Fail with the reason (waypoint failures included).
+    """
     from .cartesian import plan_cartesian_line
     from .planning import plan_path
 
+    rb, planner = ctx.robot, ctx.scene.planner
     t0 = time.perf_counter()
     if line is None:
-        line = ctx.scene.planner.path == "cartesian_line"
+        line = planner.path == "cartesian_line" and not waypoints
     try:
         if line:
-            res = plan_cartesian_line(ctx.robot, ctx.checker, q_a, ctx.robot.gripper_pose(q_b),
+            res = plan_cartesian_line(rb, ctx.checker, q_a, rb.gripper_pose(q_b),
                                       object_angle=theta)  # fmt: skip
-        else:
-            res = plan_path(ctx.robot, ctx.checker, q_a, q_b, object_angle=theta,
-                            time_limit=ctx.time_limit, seed=ctx.seed)  # fmt: skip
-    except (PlanningError, JaxPivotError) as e:
+            return np.asarray(res.q)
+        q_end, tail = q_b, None
+        if planner.final_approach is not None:
+            q_end = _pre_approach(ctx, q_b, theta)
+        res = plan_path(rb, ctx.checker, q_a, q_end, waypoints=list(waypoints),
+                        object_angle=theta, time_limit=ctx.time_limit, seed=ctx.seed,
+                        on_waypoint_failure="return")  # fmt: skip
+        if res.status == "waypoint_failed":
+            w = res.waypoints[0]
+            raise _Fail(f"waypoint {w.status}: {w.message or w.status}")
+        if planner.final_approach is not None:
+            tail = plan_cartesian_line(rb, ctx.checker, q_end, rb.gripper_pose(q_b),
+                                       object_angle=theta)  # fmt: skip
+            return np.vstack([res.q, np.asarray(tail.q)[1:]])
+        return np.asarray(res.q)
+    except JaxPivotError as e:
         raise _Fail(f"{type(e).__name__}: {e}") from None
     finally:
         ctx.timings["planning"] += time.perf_counter() - t0
-    return np.asarray(res.q)
+
+
+def _pre_approach(ctx, qf, theta):
+    """Joint vector at the start of the final approach (goal pose shifted by -approach)."""
+    from .pathcheck import TimedChecker, resolve_target
+
+    pose = ctx.robot.gripper_pose(qf)
+    pose[:3, 3] -= np.asarray(ctx.scene.planner.final_approach)
+    check = TimedChecker(ctx.robot, ctx.checker, theta)
+    return resolve_target(ctx.robot, check, pose, q_seed=qf, n_seeds=8, seed=ctx.seed,
+                          what="pre-approach")  # fmt: skip
 
 
 def _waypoint_directions(ctx, qf, sign):
@@ -273,8 +302,6 @@ def _try_waypoint(ctx, q0, qf, kind, u):
     The waypoint is soft: first a joint-space waypoint that ends the path in the best
     transmitting joint direction (:func:`_approach_waypoint`), then the pose P_w itself (IK).
     """
-    from .planning import plan_path
-
     sc, rb = ctx.scene, ctx.robot
     pose_w = rb.gripper_pose(qf)
     pose_w[:3, 3] += ctx.h * u
@@ -286,27 +313,12 @@ def _try_waypoint(ctx, q0, qf, kind, u):
         if target is None:
             reasons.append("joint-space approach leaves the joint limits")
             continue
-        t0 = time.perf_counter()
         try:
-            res = plan_path(rb, ctx.checker, q0, qf, waypoints=[target], object_angle=sc.theta0,
-                            time_limit=ctx.time_limit, seed=ctx.seed,
-                            on_waypoint_failure="return")  # fmt: skip
-        except JaxPivotError as e:
-            reasons.append(f"{type(e).__name__}: {e}")
-            continue
-        finally:
-            ctx.timings["planning"] += time.perf_counter() - t0
-        if res.status == "waypoint_failed":
-            w = res.waypoints[0]
-            reasons.append(f"{w.status}: {getattr(w, 'message', '') or w.status}")
-            continue
-        try:
-            out = _pivot_at_end(ctx, np.asarray(res.q), sc.theta0, 0.0)
+            path = _plan(ctx, q0, qf, sc.theta0, waypoints=[target])
+            out = _pivot_at_end(ctx, path, sc.theta0, 0.0)
         except _Fail as e:
             reasons.append(str(e))
             continue
-        q_w = res.waypoints[0].q
-        pw = tuple(float(x) for x in _pivot_position(rb, q_w))
         return WaypointAttempt(pw, tuple(u), c, kind, "used"), out
     return WaypointAttempt(pw, tuple(u), c, kind, "failed", "; ".join(reasons)), None
 
@@ -369,6 +381,10 @@ def _pivot_at_end(ctx, path, theta0, t_start, segment=0):
         c = float(transmission.cos_phi(v_hat, R, theta0))
     except InvalidInputError as e:
         raise _Fail(f"final direction has no component in the rotation plane ({e})") from None
+    _, planar = transmission.planar_projection(v_hat, R)
+    if planar < _MIN_PLANAR:
+        raise _Fail(f"final direction lies almost normal to the rotation plane (in-plane share "
+                    f"{planar:.3f} < {_MIN_PLANAR})")
     if not transmission.direction_acceptable(c, sign, ctx.cos_range):
         raise _Fail(f"final direction has cos(phi) = {c:+.3f}, outside the accepted "
                     f"{'+' if sign > 0 else '-'}[{ctx.cos_range[0]}, {ctx.cos_range[1]}]")

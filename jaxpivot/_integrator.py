@@ -1,0 +1,256 @@
+"""Batched adaptive integrator of the sliding pivot (used by ``jaxpivot.dynamics``).
+
+Every lane (one swing) is integrated by its own adaptive Dormand-Prince 5(4) step sequence; all
+lanes advance together in one ``lax.while_loop`` (one *iteration* = one trial step per lane).
+
+* FSAL: the acceleration at the current point is carried in the state (``acc``), so a trial
+  step costs six ``sin`` evaluations; the seventh stage is the acceleration at the new point.
+* Stops (theta' = 0) cost no extra iteration: when an accepted step carries omega through zero,
+  the quintic Hermite interpolant of theta over the step (values, velocities and accelerations
+  at both ends; local error O(h^6), like the step) is solved for omega = 0 by safeguarded Newton
+  on the step fraction, and the state moves to that point. The static test there decides
+  between sticking and a reversal (Karnopp's switch without a velocity band).
+* Creep is resolved in closed form by a phase-plane test (see ``_creep_test``).
+
+XLA on CPU fuses elementwise producers into *each* consumer, duplicating them: written naively,
+the stage ``sin`` values would be recomputed for every output of the loop body (measured: 68
+``sin`` per iteration instead of 7, 8x the cost). It does not duplicate divisions, so every
+value that several outputs need ends in a division (by J, or by ``one``, an opaque per-lane
+1.0); the compiled loop then evaluates each ``sin`` once.
+
+Shapes: every array here is 1-D, one entry per lane (the caller flattens and broadcasts).
+Units: rad, rad/s, rad/s^2, s.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+# Dormand-Prince 5(4): stage nodes are implicit in A; B5 is the last row of A (FSAL)
+_A = (
+    (),
+    (1 / 5,),
+    (3 / 40, 9 / 40),
+    (44 / 45, -56 / 15, 32 / 9),
+    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+    (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
+)
+_B5 = _A[6] + (0.0,)
+_B4 = (5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40)
+_E = tuple(b5 - b4 for b5, b4 in zip(_B5, _B4, strict=True))
+
+_TWO_PI = 2.0 * np.pi
+_NEWTON = 5  # safeguarded Newton iterations for the stop inside a step
+STICK, CREEP = 0, 1  # Regime codes used here (see jaxpivot.dynamics.Regime)
+
+
+def _comb(coef, ks, h):
+    return h * sum(a * k for a, k in zip(coef, ks, strict=False) if a != 0)
+
+
+def acceleration(theta, omega, s, c):
+    """theta'' (rad/s^2) while sliding in direction s (+-1), shape of theta."""
+    return (c["G"] * jnp.sin(theta + c["alpha"]) - c["mu"] * omega - c["C"] * s) / c["J"]
+
+
+def _dp5(theta, omega, acc, h, s, c, rtol, atol):
+    """One Dormand-Prince 5(4) trial step; returns (theta1, omega1, acc1, err ratio)."""
+    k1, k2 = [omega], [acc]
+    for i in range(1, 7):
+        z1 = theta + _comb(_A[i], k1, h)
+        z2 = omega + _comb(_A[i], k2, h)
+        k1.append(z2)
+        k2.append(acceleration(z1, z2, s, c))  # ends in a division: computed once
+    n1, n2, a1 = theta + _comb(_B5, k1, h), k1[6], k2[6]
+    e1, e2 = _comb(_E, k1, h), _comb(_E, k2, h)
+    sc1 = atol + rtol * jnp.maximum(jnp.abs(theta), jnp.abs(n1))
+    sc2 = atol + rtol * jnp.maximum(jnp.abs(omega), jnp.abs(n2))
+    err = jnp.maximum(jnp.abs(e1) / sc1, jnp.abs(e2) / sc2)
+    return n1, n2, a1, err
+
+
+def _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, one):
+    """Where omega = 0 inside a step that carries s*omega from > 0 to < 0.
+
+    The quintic Hermite interpolant p(u), u in [0, 1], matches theta, h*omega and h^2*theta''
+    at both ends. Returns (u, theta at u); u is found by Newton on p'(u) = 0, kept inside the
+    bracket [lo, hi] (s p' >= 0 at lo, < 0 at hi) by bisection.
+    """
+    r0 = n1 - theta - h * omega - 0.5 * h * h * acc
+    r1 = h * (n2 - omega) - h * h * acc
+    r2 = h * h * (a1 - acc)
+    c3 = 10.0 * r0 - 4.0 * r1 + 0.5 * r2
+    c4 = -15.0 * r0 + 7.0 * r1 - r2
+    c5 = 6.0 * r0 - 3.0 * r1 + 0.5 * r2
+    v0, a0 = h * omega, h * h * acc
+
+    def dp(u):  # h * omega(u) and h^2 * theta''(u)
+        return (
+            v0 + u * (a0 + u * (3.0 * c3 + u * (4.0 * c4 + u * 5.0 * c5))),
+            a0 + u * (6.0 * c3 + u * (12.0 * c4 + u * 20.0 * c5)),
+        )
+
+    lo, hi = jnp.zeros_like(theta), jnp.ones_like(theta)
+    u = jnp.clip(omega / jnp.where(omega != n2, omega - n2, 1.0), 0.0, 1.0)
+    for _ in range(_NEWTON):
+        f, df = dp(u)
+        fwd = s * f >= 0
+        lo, hi = jnp.where(fwd, u, lo), jnp.where(fwd, hi, u)
+        nu = u - f / jnp.where(df != 0, df, 1.0)
+        u = jnp.where((nu > lo) & (nu < hi), nu, 0.5 * (lo + hi)) / one
+    th = theta + u * (v0 + u * (0.5 * a0 + u * (c3 + u * (c4 + u * c5))))
+    return u, th / one
+
+
+def _creep_test(theta, omega, s, c):
+    """Creep detection: (creeping, theta*, distance to theta* in rad).
+
+    theta* is the nearest stable sliding equilibrium ahead, G sin(theta* + alpha) = C s. Below
+    the fast eigen-line of the linearisation at theta* the object cannot cross theta*: the true
+    restoring torque f(x) = K sin(-x) - C (1 - cos x) never exceeds the linear K (-x), so the
+    linear motion bounds the true one from above in the phase plane. This holds anywhere
+    between the unstable equilibrium behind and theta*.
+    """
+    base = np.pi - s * c["asr"]
+    u = (theta + c["alpha"] - base) / _TWO_PI
+    k = jnp.where(s > 0, jnp.ceil(u), jnp.floor(u))
+    th_star = base + _TWO_PI * k - c["alpha"]
+    x = s * (theta - th_star)  # <= 0: still behind theta*
+    v = s * omega
+    creep = c["can_creep"] & (v >= 0) & (-x < c["span"]) & (c["fast"] * x + v < 0)
+    return creep, th_star, -x
+
+
+def step(st, c, *, rtol, atol, h_max, max_steps):
+    """Advance every active lane by one trial step (state dict -> state dict, same shapes)."""
+    theta, omega, acc, t, h, s = (st[k] for k in ("theta", "omega", "acc", "t", "h", "s"))
+    done = st["done"]
+    active = ~done & (st["n"] < max_steps)
+
+    creep, th_star, gap = _creep_test(theta, omega, s, c)
+    creep = creep & active
+    n1, n2, a1, err = _dp5(theta, omega, acc, h, s, c, rtol, atol)
+    finite = jnp.isfinite(err) & jnp.isfinite(n1) & jnp.isfinite(n2)
+    ok = finite & (err <= 1.0)
+    go = active & ~creep
+    crossed = go & ok & (s * n2 < 0)
+    take = go & ok & ~crossed
+
+    u, th_stop = _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, c["one"])
+    gs = c["G"] * jnp.sin(th_stop + c["alpha"]) / c["one"]  # gravity torque at the stop, N m
+    stick = crossed & (jnp.abs(gs) <= c["Cthr"])
+    reverse = crossed & ~stick
+    s_new = jnp.where(reverse, jnp.sign(gs), s)
+
+    err = jnp.where(jnp.isfinite(err), err, 1e10)
+    fac = 0.9 * jnp.where(err > 0, err, 1e-10) ** -0.2
+    h_next = jnp.minimum(jax.lax.stop_gradient(h * jnp.clip(fac, 0.2, 5.0)), h_max)
+
+    return dict(
+        theta=jnp.where(take, n1, jnp.where(crossed, th_stop, jnp.where(creep, th_star, theta))),
+        omega=jnp.where(take, n2, jnp.where(crossed | creep, 0.0, omega)),
+        acc=jnp.where(take, a1, jnp.where(reverse, (gs - c["C"] * s_new) / c["J"], acc)),
+        t=jnp.where(take, t + h, jnp.where(crossed, t + u * h, t)),
+        h=jnp.where(go, h_next, h),
+        s=s_new,
+        done=done | stick | creep,
+        regime=jnp.where(stick, STICK, jnp.where(creep, CREEP, st["regime"])),
+        n=st["n"] + active.astype(jnp.int32),
+        gap=jnp.where(creep, gap, st["gap"]),
+    )
+
+
+def _live(st, max_steps):
+    return ~st["done"] & (st["n"] < max_steps)
+
+
+def _loop(step_fn, st, c, max_steps, budget=None):
+    """Iterate until no lane is live (or ``budget`` iterations)."""
+
+    def cond(carry):
+        st, it = carry
+        more = jnp.any(_live(st, max_steps))
+        return more if budget is None else more & (it < budget)
+
+    def body(carry):
+        st, it = carry
+        return step_fn(st, c), it + 1
+
+    return jax.lax.while_loop(cond, body, (st, jnp.asarray(0, jnp.int32)))[0]
+
+
+COMPACT_AFTER = 12  # iterations on the full batch before the stragglers are packed together
+COMPACT_SHARE = 8  # each packing level is 1/8 of the one above
+
+
+def run(step_fn, st, c, max_steps, size, budget=COMPACT_AFTER, share=COMPACT_SHARE):
+    """Run all lanes to the end, packing stragglers into smaller batches (recursively).
+
+    A batched while loop costs as many iterations as its slowest lane needs. After ``budget``
+    iterations the unfinished lanes are gathered into a batch ``1/share`` the size, which is
+    run the same way (so its own stragglers are packed again), and scattered back; repeated
+    while more than that many remain.
+    """
+    cap = size // share
+    if cap < 64:
+        return _loop(step_fn, st, c, max_steps)
+    st = _loop(step_fn, st, c, max_steps, budget=budget)
+
+    def cond(st):
+        return jnp.any(_live(st, max_steps))
+
+    def body(st):
+        (idx,) = jnp.nonzero(_live(st, max_steps), size=cap, fill_value=size)
+        gather = lambda x: jnp.take(x, idx, mode="clip")  # noqa: E731
+        sub, subc = jax.tree_util.tree_map(gather, st), jax.tree_util.tree_map(gather, c)
+        sub["done"] = sub["done"] | (idx >= size)
+        sub = run(step_fn, sub, subc, max_steps, cap, budget, share)
+        return jax.tree_util.tree_map(lambda x, y: x.at[idx].set(y, mode="drop"), st, sub)
+
+    return jax.lax.while_loop(cond, body, st)
+
+
+CHUNK = 8192  # lanes per chunk: keeps the loop's working set in cache
+
+
+def run_chunked(step_fn, st, c, max_steps, size):
+    """Run large batches chunk by chunk (``lax.map``): same result, better cache use."""
+    if size <= 2 * CHUNK:
+        return run(step_fn, st, c, max_steps, size)
+    n_chunks = -(-size // CHUNK)
+    pad = n_chunks * CHUNK - size
+
+    def split(x):
+        x = jnp.concatenate([x, jnp.broadcast_to(x[:1], (pad,))]) if pad else x
+        return x.reshape(n_chunks, CHUNK)
+
+    st_c, c_c = jax.tree_util.tree_map(split, st), jax.tree_util.tree_map(split, c)
+    out = jax.lax.map(lambda sc: run(step_fn, sc[0], sc[1], max_steps, CHUNK), (st_c, c_c))
+    return jax.tree_util.tree_map(lambda x: x.reshape(-1)[:size], out)
+
+
+def run_traced(step_fn, st, c, max_steps):
+    """Like ``run`` without packing, recording (t, theta, omega) after every iteration.
+
+    Returns the final state and three arrays of shape (lanes, max_steps + 1); past a lane's
+    last iteration they repeat its final state.
+    """
+    steps = jnp.arange(max_steps + 1)
+    init = tuple(jnp.broadcast_to(st[k][:, None], st[k].shape + (max_steps + 1,)) for k in ("t", "theta", "omega"))
+
+    def cond(carry):
+        i, st, _ = carry
+        return jnp.any(_live(st, max_steps)) & (i < max_steps)
+
+    def body(carry):
+        i, st, bufs = carry
+        new = step_fn(st, c)
+        rec = steps[None, :] >= i + 1
+        bufs = tuple(jnp.where(rec, new[k][:, None], b) for k, b in zip(("t", "theta", "omega"), bufs, strict=True))
+        return i + 1, new, bufs
+
+    _, st, bufs = jax.lax.while_loop(cond, body, (jnp.asarray(0, jnp.int32), st, init))
+    return st, bufs

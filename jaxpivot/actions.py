@@ -1,0 +1,348 @@
+"""The optimal pivoting action (paper sec. III-B, IV-B): a finger distance and an initial velocity.
+
+Given the object, the initial angle ``theta0``, the wanted angle ``theta_d`` (rad) and the
+gravity at the pivoting pose (``g_p`` in m/s^2, ``alpha`` in rad), find a finger distance ``d``
+(m) from the allowed set and an initial angular velocity ``omega0`` (rad/s, ``|omega0| <=
+omega_max``, signed towards ``theta_d - theta0``) whose rest angle lies within ``delta`` (rad) of
+``theta_d`` (the reward of eq. 5). Methods:
+
+* ``"grid"``: every (d, omega0) of a fine grid in one batched call; the centre of the widest
+  contiguous success interval in omega0 over all d.
+* ``"refine"`` (default): a coarse grid, then Newton's method on omega0 per d (derivative by
+  ``jax.jvp`` through the swing, bisection where theta_f(omega0) jumps) so that theta_f hits
+  theta_d, and the band edges theta_d +- delta; the d with the widest margin wins.
+* ``"robust"``: among refine's success intervals, the action with the highest Monte Carlo
+  probability of success under :class:`ActionNoise` (see :mod:`jaxpivot.robust`).
+* ``"qlearning"``: the paper's tabular Q-learning (see :mod:`jaxpivot.qlearning`).
+
+``margin`` is in rad/s: how far omega0 may move either way and still land within delta (the
+success interval is ``interval``, signed like omega0). For ``grid`` it is measured to the last
+grid success on each side; for ``refine`` and ``robust`` to the refined band edges.
+
+Example:
+    >>> a = solve_action(ObjectParams.paper(), np.deg2rad(24), 0.0, 9.7, np.deg2rad(-169))
+    >>> a.d, a.omega0, a.feasible  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import partial
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _search
+from ._x64 import x64
+from .errors import InfeasibleActionError, InvalidInputError, NotHeldError
+from .params import PAPER_FINGER_DISTANCES, PAPER_OMEGA_MAX, PAPER_TOLERANCE, ObjectParams
+from .robust import ActionNoise  # noqa: F401  (re-exported)
+
+METHODS = ("refine", "grid", "robust", "qlearning")
+SWING_OPTS = (("rtol", 1e-6), ("atol", 1e-8), ("max_steps", 4000))
+
+
+@dataclasses.dataclass(frozen=True)
+class Action:
+    """One pivoting action and what the model predicts for it (SI units, angles in rad).
+
+    ``omega0`` is signed (towards theta_d); ``interval`` = (lo, hi) is the success interval of
+    omega0 around it (rad/s, lo <= hi); ``margin`` = distance from omega0 to its nearer end.
+    Infeasible: ``feasible`` False, the action giving the nearest ``theta_f`` and a ``reason``.
+    """
+
+    d: float
+    omega0: float
+    theta_f: float
+    feasible: bool
+    margin: float
+    method: str
+    theta0: float
+    theta_d: float
+    delta: float
+    interval: tuple[float, float] = (math.nan, math.nan)
+    reason: str = ""
+    success_probability: float | None = None
+    episodes: int | None = None
+    rollouts: int | None = None
+    info: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def error(self) -> float:
+        """theta_f - theta_d, rad."""
+        return self.theta_f - self.theta_d
+
+    def raise_if_infeasible(self) -> Action:
+        """Return self, or raise :class:`InfeasibleActionError` with the reason."""
+        if not self.feasible:
+            raise InfeasibleActionError(self.reason or "no action reaches theta_d within delta")
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (floats, lists), for JSON."""
+        out = dataclasses.asdict(self)
+        out["interval"] = list(self.interval)
+        out["error"] = self.error
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Actions:
+    """Actions for many tasks: every field is an array of the tasks' broadcast shape ``S``.
+
+    ``status``: 0 feasible, 1 infeasible, 2 invalid task (NaN input). ``success_probability``
+    is present for ``robust`` only. ``action(i)`` gives task ``i`` (flat index) as an Action.
+    """
+
+    d: np.ndarray  # S, m
+    omega0: np.ndarray  # S, rad/s (signed)
+    theta_f: np.ndarray  # S, rad (predicted)
+    feasible: np.ndarray  # S, bool
+    margin: np.ndarray  # S, rad/s
+    interval_lo: np.ndarray  # S, rad/s
+    interval_hi: np.ndarray  # S, rad/s
+    status: np.ndarray  # S, int
+    theta0: np.ndarray  # S, rad
+    theta_d: np.ndarray  # S, rad
+    method: str
+    delta: float
+    success_probability: np.ndarray | None = None  # S
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.d.shape
+
+    def action(self, i: int) -> Action:
+        """Task ``i`` (index into the flattened arrays) as an :class:`Action`."""
+        f = lambda x: x.reshape(-1)[i].item()  # noqa: E731
+        p = None if self.success_probability is None else f(self.success_probability)
+        reason = "" if f(self.feasible) else ("invalid input" if f(self.status) == 2 else "infeasible")
+        return Action(
+            d=f(self.d), omega0=f(self.omega0), theta_f=f(self.theta_f), feasible=f(self.feasible),
+            margin=f(self.margin), method=self.method, theta0=f(self.theta0), theta_d=f(self.theta_d),
+            delta=self.delta, interval=(f(self.interval_lo), f(self.interval_hi)), reason=reason,
+            success_probability=p,
+        )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# validation
+
+
+def _real(name, value):
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a real number or array, got {value!r}") from exc
+
+
+def finger_distances(params: ObjectParams, d_set=None, d_range=None, n_d: int = 9) -> np.ndarray:
+    """The candidate finger distances (m), checked: finite, >= 0 and < d0.
+
+    ``d_set``: any sequence (default the paper's five); ``d_range=(lo, hi)``: a continuous range,
+    searched at ``n_d`` evenly spaced values.
+    """
+    if d_range is not None:
+        lo, hi = (float(v) for v in _real("d_range", d_range).reshape(-1)[:2])
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi) or n_d < 1:
+            raise InvalidInputError(f"d_range must be finite with 0 <= lo <= hi, got {d_range!r}")
+        d = np.linspace(lo, hi, int(n_d))
+    else:
+        d = _real("d_set", PAPER_FINGER_DISTANCES if d_set is None else d_set).reshape(-1)
+    if d.size == 0 or not np.all(np.isfinite(d)):
+        raise InvalidInputError(f"d_set must be non-empty and finite (m), got {d!r}")
+    if np.any(d < 0):
+        raise InvalidInputError(f"finger distances must be >= 0 m, got {d!r}")
+    d0 = np.min(np.asarray(params.d0, float))
+    if np.any(d >= d0):
+        raise NotHeldError(
+            f"finger distances {d[d >= d0]!r} m are not below d0={d0:g} m: the object would not "
+            f"be held; allowed 0 <= d < {d0:g} m"
+        )
+    return d
+
+
+def check_options(omega_max, delta):
+    """Validate omega_max (rad/s) and delta (rad): finite and > 0."""
+    for name, v, unit in (("omega_max", omega_max, "rad/s"), ("delta", delta, "rad")):
+        v = float(_real(name, v))
+        if not (math.isfinite(v) and v > 0):
+            raise InvalidInputError(f"{name} must be finite and > 0 {unit}, got {v!r}")
+
+
+def check_task(theta0, theta_d, g_p, alpha):
+    """Single task: every value must be a finite scalar."""
+    for name, v in dict(theta0=theta0, theta_d=theta_d, g_p=g_p, alpha=alpha).items():
+        a = _real(name, v)
+        if a.ndim != 0:
+            raise InvalidInputError(f"{name} must be a scalar here (use solve_actions), got {a.shape}")
+        if not np.isfinite(a):
+            raise InvalidInputError(f"{name} must be finite, got {float(a)!r}")
+
+
+def omega_grid(omega_max: float, step: float) -> np.ndarray:
+    """Magnitudes 0..omega_max (rad/s) with spacing at most ``step``."""
+    if not (math.isfinite(step) and step > 0):
+        raise InvalidInputError(f"grid step must be finite and > 0 rad/s, got {step!r}")
+    n = int(math.ceil(omega_max / step - 1e-9)) + 1
+    return np.linspace(0.0, float(omega_max), max(n, 2))
+
+
+# ---------------------------------------------------------------------------------------------
+# jitted cores (built once per shape and option set)
+
+
+@partial(jax.jit, static_argnames=("method", "swing_opts", "max_iter"))
+def _search_jit(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, *, method,
+                swing_opts, max_iter):  # fmt: skip
+    opts = dict(swing_opts)
+    if method == "grid":
+        per_d = _search.grid_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, opts)
+    else:
+        per_d = _search.refine_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta,
+                                    opts, max_iter)  # fmt: skip
+    return _search.choose(per_d, omegas), per_d
+
+
+def _flatten_tasks(params, theta0, theta_d, g_p, alpha):
+    arrays = [_real(n, v) for n, v in (("theta0", theta0), ("theta_d", theta_d), ("g_p", g_p),
+                                       ("alpha", alpha))]  # fmt: skip
+    leaves = [np.asarray(x, float) for x in jax.tree_util.tree_leaves(params)]
+    try:
+        shape = np.broadcast_shapes(*(a.shape for a in arrays), *(x.shape for x in leaves))
+    except ValueError as exc:
+        raise InvalidInputError(f"task arrays and params do not broadcast: {exc}") from exc
+    T = int(np.prod(shape))
+    Tp = 1 << max(T - 1, 0).bit_length()  # pad to a power of two: fewer compiled shapes
+    flat = lambda x: np.pad(np.broadcast_to(x, shape).reshape(-1), (0, Tp - T), mode="edge")  # noqa: E731
+    scalar_leaves = all(x.ndim == 0 for x in leaves)
+    p = params if scalar_leaves else jax.tree_util.tree_map(flat, params)
+    valid = np.all([np.isfinite(np.broadcast_to(a, shape)) for a in arrays], axis=0).reshape(-1)
+    return p, [jnp.asarray(flat(a)) for a in arrays], shape, T, valid
+
+
+def run_search(params, theta0, theta_d, g_p, alpha, d, *, method, omega_max, delta, step,
+               max_iter=16):  # fmt: skip
+    """Run grid or refine on flat (T,) tasks; returns (chosen dict, per_d dict) of numpy."""
+    omegas = jnp.asarray(omega_grid(omega_max, step))
+    chosen, per_d = _search_jit(
+        params, theta0, theta_d, g_p, alpha, jnp.asarray(d), omegas, jnp.float64(delta),
+        method=method, swing_opts=SWING_OPTS, max_iter=int(max_iter),
+    )  # fmt: skip
+    to_np = lambda t: {k: np.asarray(v) for k, v in t.items()}  # noqa: E731
+    return to_np(chosen), to_np(per_d)
+
+
+DEFAULT_STEPS = {"grid": 0.05, "refine": 1.0}
+
+
+@x64
+def solve_actions(
+    params: ObjectParams, theta0, theta_d, g_p, alpha, *, method: str = "refine", d_set=None,
+    d_range=None, n_d: int = 9, omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
+    grid_step: float | None = None, noise=None, seed: int = 0, n_samples: int = 64,
+    **qlearning_options,
+) -> Actions:
+    """Actions for many tasks at once (arrays broadcast like numpy, params fields too).
+
+    Tasks with NaN inputs get ``status`` 2 and ``feasible`` False; nothing raises per task.
+    Options (d_set, omega_max, delta) are validated and raise :class:`InvalidInputError`.
+    ``grid_step`` (rad/s) is the omega0 grid spacing (grid 0.05, refine's coarse grid 1.0).
+    """
+    if method not in METHODS:
+        raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}")
+    if not isinstance(params, ObjectParams):
+        raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
+    check_options(omega_max, delta)
+    d = finger_distances(params, d_set, d_range, n_d)
+    p, (t0, td, gp, al), shape, T, valid = _flatten_tasks(params, theta0, theta_d, g_p, alpha)
+    prob = None
+    if method == "qlearning":
+        from .qlearning import learn_batch
+
+        res = learn_batch(p, t0, td, gp, al, d, omega_max=omega_max, delta=delta, seed=seed,
+                          **qlearning_options)  # fmt: skip
+        chosen = res.chosen
+    else:
+        step = grid_step or DEFAULT_STEPS["grid" if method == "grid" else "refine"]
+        chosen, per_d = run_search(p, t0, td, gp, al, d, method="grid" if method == "grid"
+                                   else "refine", omega_max=omega_max, delta=delta, step=step)  # fmt: skip
+        if method == "robust":
+            from .robust import robust_choice
+
+            chosen, prob = robust_choice(p, t0, td, gp, al, d, per_d, chosen, noise=noise,
+                                         seed=seed, n_samples=n_samples, delta=delta)  # fmt: skip
+    s = np.where(np.asarray(td) >= np.asarray(t0), 1.0, -1.0)
+    cut = lambda x: np.asarray(x)[:T].reshape(shape)  # noqa: E731
+    ok = cut(chosen["ok"]).astype(bool) & valid.reshape(shape)
+    w, lo, hi = chosen["omega"], chosen["lo"], chosen["hi"]
+    ends = np.sort(np.stack([s * lo, s * hi]), axis=0)
+    return Actions(
+        d=cut(d[chosen["index"]]), omega0=cut(s * w), theta_f=cut(np.asarray(td) + s * chosen["e"]),
+        feasible=ok, margin=np.where(ok, cut(chosen["margin"]), 0.0), interval_lo=cut(ends[0]),
+        interval_hi=cut(ends[1]), status=np.where(valid.reshape(shape), np.where(ok, 0, 1), 2),
+        theta0=cut(t0), theta_d=cut(td), method=method, delta=float(delta),
+        success_probability=None if prob is None else cut(prob),
+    )  # fmt: skip
+
+
+def _reason(a: Actions, params, d, omega_max) -> str:
+    err = float(a.theta_f.reshape(-1)[0] - a.theta_d.reshape(-1)[0])
+    w = float(a.omega0.reshape(-1)[0])
+    msg = (
+        f"no finger distance in {np.round(d, 5).tolist()} m with |omega0| <= {omega_max:g} rad/s "
+        f"brings the object within delta={a.delta:g} rad of theta_d={float(a.theta_d.reshape(-1)[0]):.4f}"
+        f" rad; nearest theta_f={float(a.theta_f.reshape(-1)[0]):.4f} rad (error {err:+.4f} rad, "
+        f"{math.degrees(err):+.2f} deg) at d={float(a.d.reshape(-1)[0]):g} m, omega0={w:.3f} rad/s"
+    )
+    if abs(abs(w) - omega_max) < 1e-9 and err * math.copysign(1.0, w) < 0:
+        msg += "; the object stops short even at omega_max: a larger omega_max may help"
+    return msg
+
+
+@x64
+def solve_action(
+    params: ObjectParams, theta0, theta_d, g_p, alpha, *, method: str = "refine", d_set=None,
+    d_range=None, n_d: int = 9, omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
+    grid_step: float | None = None, noise=None, seed: int = 0, n_samples: int = 64,
+    **qlearning_options,
+) -> Action:
+    """The pivoting action for one task (angles rad, g_p m/s^2); see the module docstring.
+
+    Raises :class:`InvalidInputError` on NaN inputs, d >= d0 in the set, omega_max <= 0 or
+    delta <= 0. An infeasible task returns ``feasible=False`` with the nearest theta_f and a
+    ``reason``; call ``.raise_if_infeasible()`` to turn that into an exception.
+
+    Args:
+        method: "refine" (default), "grid", "robust" or "qlearning".
+        d_set: allowed finger distances, m (default the paper's five); or ``d_range=(lo, hi)``
+            searched at ``n_d`` values. omega_max: rad/s. delta: tolerance, rad.
+        noise: :class:`ActionNoise` (robust; default ActionNoise()). seed: robust and qlearning.
+        n_samples: Monte Carlo samples per candidate (robust).
+        qlearning_options: see :func:`jaxpivot.qlearning.learn` (omega_step, epsilon, ...).
+    """
+    if not isinstance(params, ObjectParams):
+        raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
+    check_task(theta0, theta_d, g_p, alpha)
+    for name, x in zip(("params", ), (params,), strict=True):
+        if any(np.ndim(v) for v in jax.tree_util.tree_leaves(x)):
+            raise InvalidInputError(f"{name} must have scalar fields here (use solve_actions)")
+    if method == "qlearning":
+        from .qlearning import learn
+
+        check_options(omega_max, delta)
+        d = finger_distances(params, d_set, d_range, n_d)
+        return learn(params, theta0, theta_d, g_p, alpha, d_set=d, omega_max=omega_max,
+                     delta=delta, seed=seed, **qlearning_options).action  # fmt: skip
+    a = solve_actions(params, theta0, theta_d, g_p, alpha, method=method, d_set=d_set,
+                      d_range=d_range, n_d=n_d, omega_max=omega_max, delta=delta,
+                      grid_step=grid_step, noise=noise, seed=seed, n_samples=n_samples)  # fmt: skip
+    out = a.action(0)
+    if not out.feasible:
+        out = dataclasses.replace(out, reason=_reason(a, params, finger_distances(params, d_set,
+                                                                                  d_range, n_d),
+                                                      omega_max))  # fmt: skip
+    return out

@@ -1,0 +1,223 @@
+"""Simulated execution of a plan with the paper's error sources: outcomes and success rates.
+
+``simulate(plan)`` executes the plan's pivot event(s) ``n`` times with errors drawn from a
+:class:`jaxpivot.noise.NoiseModel` (default ``NoiseModel.paper()``), one batched
+:func:`jaxpivot.dynamics.swing` call per stage, no Python loop over samples:
+
+1. Each pivot: the action (d, omega0) and the velocity direction were planned for the
+   *perceived* angle ``pivot.theta0``; the true angle is ``theta0 - e_theta0``. The finger
+   distance is ``d + e_d``, the object gets ``omega0 (1 + e_speed) cos(phi + e_dir - dtheta) /
+   cos(phi)`` (see :func:`jaxpivot.noise.executed_omega`). A split plan's mid-path pivot is
+   treated the same way; a later pivot of the same plan starts from the true outcome of the
+   one before, with its planned (open-loop) action.
+2. With ``corrective=True``: the camera reports ``theta_f + e_theta_f``; where that misses
+   theta_d by more than ``delta``, a correction is planned from the perceived angle at the stop
+   pose (:mod:`jaxpivot.correction`) and executed with fresh errors, at most ``max_repivots``
+   times.
+
+The direction coupling ``dtheta`` (r_perp turns with the true object angle) needs the signed
+angle phi, computed from the stop pose with the robot model; without ``scene``/``robot`` it is
+left out (``record["phi_coupling"]`` says which).
+
+Not modelled: delays between the stop and the opening, slip of the grasp (r changes), a
+velocity loss at the stop beyond ``params.transmission``, collisions during the swing, and
+the extra time a correction takes (it is planned, see ``CorrectionPlan.lines``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from .correction import _perturbed, _scene_robot, plan_corrections
+from .dynamics import swing
+from .errors import InvalidInputError
+from .noise import NoiseModel, _count, executed_omega
+from .params import PAPER_TOLERANCE, ObjectParams
+from .progress import progress
+
+__all__ = ["SimulationResult", "simulate", "signed_phi"]
+
+FIVE_DEG = math.radians(5.0)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Outcome of ``n`` simulated executions of a plan.
+
+    Attributes:
+        scene: scene name. label: free text (e.g. the policy).
+        theta_d: desired angle, rad. delta: success tolerance, rad.
+        theta_f: final true angle per sample, rad, (n,) (NaN where the object was not held).
+        errors: ``theta_f - theta_d``, rad, (n,).
+        success_rate: share with |error| <= delta (NaN counts as a failure).
+        within_5deg: share with |error| <= 5 deg.
+        first_success_rate: the same as ``success_rate`` after the planned pivot(s) only.
+        repivot_rate: share of samples where a corrective re-pivot was executed.
+        record: per-sample arrays (n,) (see :func:`simulate`).
+        noise: the NoiseModel used. n, seed: sample count and seed.
+    """
+
+    scene: str
+    label: str
+    theta_d: float
+    delta: float
+    theta_f: np.ndarray
+    errors: np.ndarray
+    success_rate: float
+    within_5deg: float
+    first_success_rate: float
+    repivot_rate: float
+    record: dict
+    noise: NoiseModel
+    n: int
+    seed: int
+
+    @property
+    def errors_deg(self) -> np.ndarray:
+        """Reorientation errors in degrees, (n,)."""
+        return np.rad2deg(self.errors)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready figures (rates in [0, 1], errors in degrees)."""
+        e = self.errors_deg
+        ok = np.isfinite(e)
+        return {
+            "scene": self.scene, "label": self.label, "n": self.n, "seed": self.seed,
+            "success_rate": self.success_rate, "within_5deg": self.within_5deg,
+            "first_success_rate": self.first_success_rate, "repivot_rate": self.repivot_rate,
+            "not_held_rate": float(np.mean(~ok)),
+            "median_error_deg": float(np.median(e[ok])) if ok.any() else math.nan,
+            "std_error_deg": float(np.std(e[ok])) if ok.any() else math.nan,
+            "max_abs_error_deg": float(np.max(np.abs(e[ok]))) if ok.any() else math.nan,
+            "noise": self.noise.to_dict(),
+        }  # fmt: skip
+
+
+def signed_phi(robot, pivot) -> float:
+    """Signed angle (rad) from r_perp(theta0) to the planar part of ``pivot.v_star`` (eq. 7),
+    in the rotation plane at ``pivot.q_stop``; cos of it equals ``pivot.cos_phi``."""
+    R = robot.plane_frame(np.asarray(pivot.q_stop, float))[:3, :3]
+    v = R.T @ np.asarray(pivot.v_star, float)
+    psi = math.atan2(v[1], v[0])
+    return math.remainder(psi - float(pivot.theta0) - math.pi / 2, 2 * math.pi)
+
+
+def _rates(theta_f, theta_d, delta):
+    err = np.asarray(theta_f) - theta_d
+    with np.errstate(invalid="ignore"):
+        return err, np.abs(err) <= delta, np.abs(err) <= FIVE_DEG
+
+
+def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0, *,
+             params: ObjectParams | None = None, corrective: bool = False,
+             max_repivots: int = 1, delta: float = PAPER_TOLERANCE, scene=None, robot=None,
+             corrections=None, label: str = "") -> SimulationResult:  # fmt: skip
+    """Execute ``plan``'s pivot(s) ``n`` times with sampled errors (see the module docstring).
+
+    Args:
+        plan: a :class:`jaxpivot.plan.Plan` with at least one pivot event.
+        noise: error spreads (default ``NoiseModel.paper()``; ``NoiseModel.none()`` reproduces
+            the plan).
+        n: number of executions. seed: numpy seed (same seed, same samples).
+        params: object parameters of the true object (default: the scene's, else the paper's).
+        corrective: re-pivot where the perceived final angle misses theta_d by > ``delta``.
+        max_repivots: most corrections per execution. delta: success tolerance, rad.
+        scene: a Scene or scene name: gives the robot (signed phi, return lines), obstacles
+            and the object. robot: a loaded robot (instead of the scene's).
+        corrections: a :class:`jaxpivot.correction.CorrectionPlan` to use (default: planned
+            with :func:`jaxpivot.correction.plan_corrections`, cached per plan).
+        label: a name for the result (e.g. the policy).
+
+    Returns:
+        :class:`SimulationResult`. ``record`` holds (n,) arrays: ``theta0_error`` (rad),
+        ``theta0_true`` (rad), ``d_error`` (m), ``d`` (m), ``speed_error``, ``direction_error``
+        (rad), ``omega0`` (executed, rad/s), ``regime`` (a ``Regime`` code), ``theta_f_first``
+        (rad), ``theta_f_perceived`` (rad), ``repivots`` (count), ``repivot`` (bool), and per
+        correction k = 1.. ``repivot{k}_d``, ``_omega0`` (executed), ``_regime`` (-1 where not
+        applied); plus ``phi_coupling`` (bool, scalar).
+
+    Example:
+        >>> res = simulate(plan, NoiseModel.paper(), n=1000, corrective=True, scene="exp2")  # doctest: +SKIP
+        >>> res.success_rate, res.within_5deg  # doctest: +SKIP
+    """
+    noise = NoiseModel.paper() if noise is None else noise
+    if not isinstance(noise, NoiseModel):
+        raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
+    n = _count(n)
+    if not plan.pivots:
+        raise InvalidInputError(f"plan for {plan.scene!r} has no pivot event to execute")
+    if not (isinstance(max_repivots, int) and max_repivots >= 0):
+        raise InvalidInputError(f"max_repivots must be an integer >= 0, got {max_repivots!r}")
+    if not (math.isfinite(delta) and delta > 0):
+        raise InvalidInputError(f"delta must be > 0 rad, got {delta!r}")
+    sc, rb = _scene_robot(scene)
+    rb = robot if robot is not None else rb
+    if params is None:
+        params = sc.object.params if sc is not None else ObjectParams.paper()
+    rng = np.random.default_rng(seed)
+    stages = len(plan.pivots) + (max_repivots if corrective else 0)
+    rec: dict[str, Any] = {"phi_coupling": rb is not None}
+    with progress(stages, f"simulate {plan.scene}") as bar:
+        theta_true = None
+        for k, piv in enumerate(plan.pivots):
+            e = noise.sample(n, rng)
+            if k == 0:
+                planned = float(piv.theta0)
+                theta_true = planned - e.theta0
+                rec["theta0_error"], rec["theta0_true"] = e.theta0, theta_true
+            if rb is not None:
+                phi = signed_phi(rb, piv)
+                dtheta = theta_true - float(piv.theta0)
+            else:
+                phi, dtheta = float(piv.phi), 0.0
+            omega = executed_omega(float(piv.omega0), phi, e.speed, e.direction, dtheta)
+            d = float(piv.d) + e.d
+            res = swing(_perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
+                        theta_true, omega, d, float(piv.g_p), float(piv.alpha))  # fmt: skip
+            theta_true = np.asarray(res.theta_f)
+            if k == 0:
+                rec.update(d_error=e.d, d=d, speed_error=e.speed, direction_error=e.direction,
+                           omega0=omega, regime=np.asarray(res.regime))  # fmt: skip
+            bar.update(1, f"pivot {k + 1}")
+        last = plan.pivots[-1]
+        theta_d = float(last.theta_d)
+        rec["theta_f_first"] = theta_true
+        _, first_ok, _ = _rates(theta_true, theta_d, delta)
+        e = noise.sample(n, rng)
+        perceived = theta_true + e.theta_f
+        rec["theta_f_perceived"] = perceived
+        count = np.zeros(n, np.int32)
+        if corrective and max_repivots > 0:
+            cp = corrections or plan_corrections(plan, sc if sc is not None else rb,
+                                                 params=params, delta=delta)  # fmt: skip
+            for j in range(1, max_repivots + 1):
+                need = np.isfinite(perceived) & (np.abs(perceived - theta_d) > delta)
+                act = cp.solve(perceived, noise, seed=seed + 7919 * j, active=need)
+                e = noise.sample(n, rng)
+                angle_err = theta_true - perceived  # true minus planned angle
+                w = executed_omega(act["omega0"], act["phi"], e.speed, e.direction, angle_err)
+                w = np.where(need, w, 0.0)
+                res = swing(_perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
+                            np.where(need, theta_true, theta_d), w, act["d"] + e.d,
+                            cp.g_p, cp.alpha)  # fmt: skip
+                theta_true = np.where(need, np.asarray(res.theta_f), theta_true)
+                count += need
+                rec[f"repivot{j}_d"] = np.where(need, act["d"] + e.d, np.nan)
+                rec[f"repivot{j}_omega0"] = np.where(need, w, np.nan)
+                rec[f"repivot{j}_regime"] = np.where(need, np.asarray(res.regime), -1)
+                rec[f"repivot{j}_feasible"] = act["feasible"]
+                e = noise.sample(n, rng)
+                perceived = np.where(need, theta_true + e.theta_f, perceived)
+                bar.update(1, f"re-pivot {j}")
+    rec["repivots"], rec["repivot"] = count, count > 0
+    err, ok, ok5 = _rates(theta_true, theta_d, delta)
+    return SimulationResult(
+        scene=plan.scene, label=label, theta_d=theta_d, delta=float(delta), theta_f=theta_true,
+        errors=err, success_rate=float(ok.mean()), within_5deg=float(ok5.mean()),
+        first_success_rate=float(first_ok.mean()), repivot_rate=float((count > 0).mean()),
+        record=rec, noise=noise, n=n, seed=int(seed),
+    )  # fmt: skip
