@@ -24,31 +24,38 @@ Units: rad, rad/s, rad/s^2, s.
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-# Dormand-Prince 5(4): stage nodes are implicit in A; B5 is the last row of A (FSAL)
+# Dormand-Prince 5(4) tableau, exact. B5 is the last row of A (first-same-as-last).
+_F = Fraction
 _A = (
     (),
-    (1 / 5,),
-    (3 / 40, 9 / 40),
-    (44 / 45, -56 / 15, 32 / 9),
-    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
-    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
-    (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
+    (_F(1, 5),),
+    (_F(3, 40), _F(9, 40)),
+    (_F(44, 45), _F(-56, 15), _F(32, 9)),
+    (_F(19372, 6561), _F(-25360, 2187), _F(64448, 6561), _F(-212, 729)),
+    (_F(9017, 3168), _F(-355, 33), _F(46732, 5247), _F(49, 176), _F(-5103, 18656)),
+    (_F(35, 384), _F(0), _F(500, 1113), _F(125, 192), _F(-2187, 6784), _F(11, 84)),
 )
-_B5 = _A[6] + (0.0,)
-_B4 = (5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40)
-_E = tuple(b5 - b4 for b5, b4 in zip(_B5, _B4, strict=True))
+_B4 = (_F(5179, 57600), _F(0), _F(7571, 16695), _F(393, 640), _F(-92097, 339200), _F(187, 2100), _F(1, 40))
+_E = tuple(b5 - b4 for b5, b4 in zip(_A[6] + (_F(0),), _B4, strict=True))
+# theta' = omega exactly, so the angle stages need only the accelerations k (Nystrom form):
+#   z1_i = theta + c_i h omega + h^2 sum_l (A A)_il k_l,   z2_i = omega + h sum_l A_il k_l
+_NODE = tuple(sum(row, _F(0)) for row in _A)
+_AA = tuple(tuple(sum((_A[i][j] * _A[j][m] for j in range(m + 1, i)), _F(0)) for m in range(i)) for i in range(7))
+_EA = tuple(sum((_E[j] * _A[j][m] for j in range(m + 1, 7)), _F(0)) for m in range(7))
 
 _TWO_PI = 2.0 * np.pi
-_NEWTON = 5  # safeguarded Newton iterations for the stop inside a step
+_NEWTON = 4  # safeguarded Newton iterations for the stop inside a step
 STICK, CREEP = 0, 1  # Regime codes used here (see jaxpivot.dynamics.Regime)
 
 
-def _comb(coef, ks, h):
-    return h * sum(a * k for a, k in zip(coef, ks, strict=False) if a != 0)
+def _comb(coef, ks):
+    return sum(float(a) * k for a, k in zip(coef, ks, strict=False) if a != 0)
 
 
 def acceleration(theta, omega, s, c):
@@ -58,18 +65,20 @@ def acceleration(theta, omega, s, c):
 
 def _dp5(theta, omega, acc, h, s, c, rtol, atol):
     """One Dormand-Prince 5(4) trial step; returns (theta1, omega1, acc1, err ratio)."""
-    k1, k2 = [omega], [acc]
+    k = [acc]
+    hh = h * h
     for i in range(1, 7):
-        z1 = theta + _comb(_A[i], k1, h)
-        z2 = omega + _comb(_A[i], k2, h)
-        k1.append(z2)
-        k2.append(acceleration(z1, z2, s, c))  # ends in a division: computed once
-    n1, n2, a1 = theta + _comb(_B5, k1, h), k1[6], k2[6]
-    e1, e2 = _comb(_E, k1, h), _comb(_E, k2, h)
+        z1 = theta + float(_NODE[i]) * h * omega + hh * _comb(_AA[i], k)
+        z2 = omega + h * _comb(_A[i], k)
+        k.append(acceleration(z1, z2, s, c))  # ends in a division: computed once
+    one = c["one"]
+    n1 = (theta + h * omega + hh * _comb(_AA[6], k)) / one
+    n2 = (omega + h * _comb(_A[6], k)) / one
+    e1, e2 = hh * _comb(_EA, k), h * _comb(_E, k)
     sc1 = atol + rtol * jnp.maximum(jnp.abs(theta), jnp.abs(n1))
     sc2 = atol + rtol * jnp.maximum(jnp.abs(omega), jnp.abs(n2))
     err = jnp.maximum(jnp.abs(e1) / sc1, jnp.abs(e2) / sc2)
-    return n1, n2, a1, err
+    return n1, n2, k[6], err
 
 
 def _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, one):
@@ -82,9 +91,9 @@ def _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, one):
     r0 = n1 - theta - h * omega - 0.5 * h * h * acc
     r1 = h * (n2 - omega) - h * h * acc
     r2 = h * h * (a1 - acc)
-    c3 = 10.0 * r0 - 4.0 * r1 + 0.5 * r2
-    c4 = -15.0 * r0 + 7.0 * r1 - r2
-    c5 = 6.0 * r0 - 3.0 * r1 + 0.5 * r2
+    c3 = (10.0 * r0 - 4.0 * r1 + 0.5 * r2) / one
+    c4 = (-15.0 * r0 + 7.0 * r1 - r2) / one
+    c5 = (6.0 * r0 - 3.0 * r1 + 0.5 * r2) / one
     v0, a0 = h * omega, h * h * acc
 
     def dp(u):  # h * omega(u) and h^2 * theta''(u)
@@ -106,7 +115,7 @@ def _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, one):
 
 
 def _creep_test(theta, omega, s, c):
-    """Creep detection: (creeping, theta*, distance to theta* in rad).
+    """Creep detection: (distance to theta* in rad where creeping, else -1; theta*).
 
     theta* is the nearest stable sliding equilibrium ahead, G sin(theta* + alpha) = C s. Below
     the fast eigen-line of the linearisation at theta* the object cannot cross theta*: the true
@@ -121,7 +130,7 @@ def _creep_test(theta, omega, s, c):
     x = s * (theta - th_star)  # <= 0: still behind theta*
     v = s * omega
     creep = c["can_creep"] & (v >= 0) & (-x < c["span"]) & (c["fast"] * x + v < 0)
-    return creep, th_star, -x
+    return jnp.where(creep, -x, -1.0) / c["one"], th_star / c["one"]
 
 
 def step(st, c, *, rtol, atol, h_max, max_steps):
@@ -130,8 +139,8 @@ def step(st, c, *, rtol, atol, h_max, max_steps):
     done = st["done"]
     active = ~done & (st["n"] < max_steps)
 
-    creep, th_star, gap = _creep_test(theta, omega, s, c)
-    creep = creep & active
+    gap, th_star = _creep_test(theta, omega, s, c)
+    creep = active & (gap >= 0)
     n1, n2, a1, err = _dp5(theta, omega, acc, h, s, c, rtol, atol)
     finite = jnp.isfinite(err) & jnp.isfinite(n1) & jnp.isfinite(n2)
     ok = finite & (err <= 1.0)

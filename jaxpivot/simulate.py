@@ -11,9 +11,10 @@
    treated the same way; a later pivot of the same plan starts from the true outcome of the
    one before, with its planned (open-loop) action.
 2. With ``corrective=True``: the camera reports ``theta_f + e_theta_f``; where that misses
-   theta_d by more than ``delta``, a correction is planned from the perceived angle at the stop
-   pose (:mod:`jaxpivot.correction`) and executed with fresh errors, at most ``max_repivots``
-   times.
+   theta_d by more than ``repivot_threshold`` (default ``delta``), a correction is planned from
+   the perceived angle at the stop pose (:mod:`jaxpivot.correction`) and, where its estimated
+   success probability beats the probability that the object is already within ``delta``
+   (given the camera's error), executed with fresh errors; at most ``max_repivots`` times.
 
 The direction coupling ``dtheta`` (r_perp turns with the true object angle) needs the signed
 angle phi, computed from the stop pose with the robot model; without ``scene``/``robot`` it is
@@ -106,6 +107,18 @@ def signed_phi(robot, pivot) -> float:
     return math.remainder(psi - float(pivot.theta0) - math.pi / 2, 2 * math.pi)
 
 
+_erf = np.vectorize(math.erf, otypes=[float])
+
+
+def _p_within(perceived_error, delta, sigma):
+    """P(|true error| <= delta | perceived error), camera error normal(0, sigma), flat prior."""
+    e = np.nan_to_num(np.asarray(perceived_error, float), nan=np.inf)
+    if sigma == 0:
+        return (np.abs(e) <= delta).astype(float)
+    s = sigma * math.sqrt(2.0)
+    return 0.5 * (_erf((delta - e) / s) - _erf((-delta - e) / s))
+
+
 def _rates(theta_f, theta_d, delta):
     err = np.asarray(theta_f) - theta_d
     with np.errstate(invalid="ignore"):
@@ -115,7 +128,8 @@ def _rates(theta_f, theta_d, delta):
 def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0, *,
              params: ObjectParams | None = None, corrective: bool = False,
              max_repivots: int = 1, delta: float = PAPER_TOLERANCE, scene=None, robot=None,
-             corrections=None, label: str = "") -> SimulationResult:  # fmt: skip
+             corrections=None, repivot_threshold: float | None = None,
+             label: str = "") -> SimulationResult:  # fmt: skip
     """Execute ``plan``'s pivot(s) ``n`` times with sampled errors (see the module docstring).
 
     Args:
@@ -130,13 +144,16 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
             and the object. robot: a loaded robot (instead of the scene's).
         corrections: a :class:`jaxpivot.correction.CorrectionPlan` to use (default: planned
             with :func:`jaxpivot.correction.plan_corrections`, cached per plan).
+        repivot_threshold: re-pivot where the perceived error exceeds this, rad (default
+            ``delta``; a smaller one also corrects samples that only look successful).
         label: a name for the result (e.g. the policy).
 
     Returns:
         :class:`SimulationResult`. ``record`` holds (n,) arrays: ``theta0_error`` (rad),
         ``theta0_true`` (rad), ``d_error`` (m), ``d`` (m), ``speed_error``, ``direction_error``
         (rad), ``omega0`` (executed, rad/s), ``regime`` (a ``Regime`` code), ``theta_f_first``
-        (rad), ``theta_f_perceived`` (rad), ``repivots`` (count), ``repivot`` (bool), and per
+        (rad), ``theta_f_perceived_first`` and ``theta_f_perceived`` (after the pivot(s) and
+        after the last correction, rad), ``repivots`` (count), ``repivot`` (bool), and per
         correction k = 1.. ``repivot{k}_d``, ``_omega0`` (executed), ``_regime`` (-1 where not
         applied); plus ``phi_coupling`` (bool, scalar).
 
@@ -154,6 +171,9 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         raise InvalidInputError(f"max_repivots must be an integer >= 0, got {max_repivots!r}")
     if not (math.isfinite(delta) and delta > 0):
         raise InvalidInputError(f"delta must be > 0 rad, got {delta!r}")
+    trigger = delta if repivot_threshold is None else float(repivot_threshold)
+    if not (math.isfinite(trigger) and trigger >= 0):
+        raise InvalidInputError(f"repivot_threshold must be >= 0 rad, got {repivot_threshold!r}")
     sc, rb = _scene_robot(scene)
     rb = robot if robot is not None else rb
     if params is None:
@@ -189,14 +209,18 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         _, first_ok, _ = _rates(theta_true, theta_d, delta)
         e = noise.sample(n, rng)
         perceived = theta_true + e.theta_f
-        rec["theta_f_perceived"] = perceived
+        rec["theta_f_perceived_first"] = perceived
         count = np.zeros(n, np.int32)
         if corrective and max_repivots > 0:
             cp = corrections or plan_corrections(plan, sc if sc is not None else rb,
                                                  params=params, delta=delta)  # fmt: skip
             for j in range(1, max_repivots + 1):
-                need = np.isfinite(perceived) & (np.abs(perceived - theta_d) > delta)
+                need = np.isfinite(perceived) & (np.abs(perceived - theta_d) > trigger)
                 act = cp.solve(perceived, noise, seed=seed + 7919 * j, active=need)
+                # only where the correction is likelier to succeed than the current angle is
+                # to be within delta already (given the camera's error)
+                need = need & (act["probability"] > _p_within(perceived - theta_d, delta,
+                                                              noise.theta_f))  # fmt: skip
                 e = noise.sample(n, rng)
                 angle_err = theta_true - perceived  # true minus planned angle
                 w = executed_omega(act["omega0"], act["phi"], e.speed, e.direction, angle_err)
@@ -213,6 +237,7 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
                 e = noise.sample(n, rng)
                 perceived = np.where(need, theta_true + e.theta_f, perceived)
                 bar.update(1, f"re-pivot {j}")
+    rec["theta_f_perceived"] = perceived
     rec["repivots"], rec["repivot"] = count, count > 0
     err, ok, ok5 = _rates(theta_true, theta_d, delta)
     return SimulationResult(
@@ -221,3 +246,124 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         first_success_rate=float(first_ok.mean()), repivot_rate=float((count > 0).mean()),
         record=rec, noise=noise, n=n, seed=int(seed),
     )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# the demo's table and figure
+
+POLICIES = {
+    "paper": ("qlearning", False),  # Q-learning's greedy action, single shot
+    "robust": ("robust", False),  # jaxpivot's robust action, single shot
+    "full": ("robust", True),  # robust action plus the corrective re-pivot
+}
+"""policy name -> (action method of the plan, corrective re-pivot)."""
+
+
+def _policy_plans(item, methods, plan_options):
+    """(scene or None, {method: Plan}) for one entry of ``success_table``."""
+    from .plan import Plan
+
+    if isinstance(item, Plan):
+        return None, {m: item for m in methods}
+    if isinstance(item, dict):
+        scene = item.get("scene")
+        plans = {m: item[m] for m in methods if m in item}
+        by_policy = {POLICIES[p][0]: item[p] for p in POLICIES if p in item}
+        plans = {**by_policy, **plans}
+        missing = [m for m in methods if m not in plans]
+        if missing:
+            raise InvalidInputError(f"success_table entry lacks plans for {missing}; give "
+                                    f"'paper'/'robust' (or method-named) plans")  # fmt: skip
+        return scene, plans
+    from .scene import Scene, load_scene
+    from .task import plan_task
+
+    scene = item if isinstance(item, Scene) else load_scene(item)
+    return scene, {m: plan_task(scene, method=m, **(plan_options or {})) for m in methods}
+
+
+def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
+                  noise: NoiseModel | None = None, policies=("paper", "robust", "full"),
+                  max_repivots: int = 1, repivot_threshold: float | None = None,
+                  plan_options: dict | None = None, return_results: bool = False):  # fmt: skip
+    """Simulated success rates per experiment and policy (see ``POLICIES``), for the demo.
+
+    Args:
+        scenes_or_plans: entries, each a scene (name, path or Scene: planned with
+            :func:`jaxpivot.task.plan_task` once per action method), a dict with plans under
+            ``"paper"``/``"robust"`` (or ``"qlearning"``/``"robust"``) and optionally
+            ``"scene"``, or a single Plan used for every policy.
+        n, seed: samples per (experiment, policy) and the seed (the same samples for all).
+        noise: default ``NoiseModel.paper()``.
+        policies: which rows to make, in order. max_repivots, repivot_threshold: for the
+            corrective policy (see :func:`simulate`).
+        plan_options: extra keywords for ``plan_task``.
+        return_results: also return ``{(scene, policy): SimulationResult}`` (for
+            :func:`plot_errors`).
+
+    Returns:
+        rows: list of dicts with ``scene``, ``policy``, ``method``, ``corrective``,
+        ``success_rate``, ``within_5deg``, ``first_success_rate``, ``repivot_rate``,
+        ``median_error_deg``, ``max_abs_error_deg``, ``d`` (m), ``omega0`` (rad/s),
+        ``strategy``, ``n``, ``seed``; (rows, results) with ``return_results``.
+    """
+    unknown = [p for p in policies if p not in POLICIES]
+    if unknown:
+        raise InvalidInputError(f"unknown policies {unknown}; known: {sorted(POLICIES)}")
+    methods = list(dict.fromkeys(POLICIES[p][0] for p in policies))
+    rows, results = [], {}
+    items = [scenes_or_plans] if isinstance(scenes_or_plans, str | dict) else scenes_or_plans
+    for item in progress(list(items), "success table"):
+        scene, plans = _policy_plans(item, methods, plan_options)
+        for pol in policies:
+            method, corr = POLICIES[pol]
+            plan = plans[method]
+            res = simulate(plan, noise, n, seed, corrective=corr, max_repivots=max_repivots,
+                           repivot_threshold=repivot_threshold, scene=scene, label=pol)
+            s = res.summary()
+            piv = plan.pivots[0]
+            rows.append({"scene": plan.scene, "policy": pol, "method": method,
+                         "corrective": corr, **{k: s[k] for k in (
+                             "success_rate", "within_5deg", "first_success_rate",
+                             "repivot_rate", "median_error_deg", "max_abs_error_deg")},
+                         "d": float(piv.d), "omega0": float(piv.omega0),
+                         "strategy": plan.strategy, "n": n, "seed": seed})  # fmt: skip
+            results[(plan.scene, pol)] = res
+    return (rows, results) if return_results else rows
+
+
+def plot_errors(results, path, *, title: str = "Reorientation error (simulated)"):
+    """Box plot of the reorientation error per experiment/policy, in the style of Fig. 6.
+
+    ``results``: ``{(scene, policy): SimulationResult}`` or a list of results (labelled by
+    ``scene``/``label``). Green lines at +-delta (2.86 deg), red median, whiskers from the
+    minimum to the maximum. Writes ``path`` (PNG, PDF, ... by extension) and returns it.
+    Matplotlib is imported here, with the Agg backend.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if isinstance(results, dict):
+        labels = [f"{s}\n{p}" for s, p in results]
+        values = list(results.values())
+    else:
+        values = list(results)
+        labels = [f"{r.scene}\n{r.label}" if r.label else r.scene for r in values]
+    if not values:
+        raise InvalidInputError("plot_errors needs at least one SimulationResult")
+    data = [r.errors_deg[np.isfinite(r.errors_deg)] for r in values]
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.3 * len(data)), 4.0))
+    ax.boxplot(data, whis=(0, 100), widths=0.5, medianprops={"color": "red"}, showfliers=False)
+    ax.set_xticks(range(1, len(data) + 1), labels)
+    tol = math.degrees(values[0].delta)
+    for y in (-tol, tol):
+        ax.axhline(y, color="green", lw=1)
+    ax.set_ylabel("θ_f − θ_d (deg)")
+    ax.set_title(title)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

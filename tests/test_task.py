@@ -1,0 +1,162 @@
+"""The integrated planner (Algorithms 1 and 2) on the paper's three experiments."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxpivot import transmission
+from jaxpivot.dynamics import rest_angle
+from jaxpivot.errors import JaxPivotError, TaskInfeasibleError, UnreachablePoseError
+from jaxpivot.scene import load_scene
+from jaxpivot.task import _ROBOTS, plan_task
+
+EXPECTED = {
+    # scene: (strategy, g_p, alpha_deg, theta0_deg, theta_d_deg)
+    "exp1": ("direct", 9.8, -90.0, 6.0, 0.0),
+    "exp2": ("waypoint", 9.7, -169.0, 24.0, 0.0),
+    "exp3": ("split", 9.8, -70.0, 70.0, 90.0),
+}
+
+
+@pytest.fixture(scope="module")
+def plans():
+    return {name: plan_task(name) for name in EXPECTED}
+
+
+def _robot(scene):
+    plan_task  # noqa: B018 - the planner caches the robot it loaded
+    return _ROBOTS[(scene.robot, scene.arm)]
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_scene_plans_with_the_papers_conditions(plans, name):
+    plan = plans[name]
+    strategy, g_p, alpha_deg, th0, thd = EXPECTED[name]
+    assert plan.strategy == strategy
+    p = plan.pivot
+    assert abs(p.g_p - g_p) <= 0.1
+    # alpha: exp3's pivot point comes from the randomised path; the paper says "around -70"
+    tol = 3.0 if name != "exp3" else 8.0
+    assert abs(np.rad2deg(p.alpha) - alpha_deg) <= tol
+    assert np.rad2deg(p.theta0) == pytest.approx(th0)
+    assert np.rad2deg(p.theta_d) == pytest.approx(thd)
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_v_star_gives_omega0_through_eq7(plans, name):
+    plan = plans[name]
+    scene = load_scene(name)
+    robot = _robot(scene)
+    p = plan.pivot
+    R = robot.plane_frame(p.q_stop)[:3, :3]
+    r = scene.object.params.r
+    # eq. 6 from the imposed end velocity returns the action's omega0
+    assert transmission.omega_from_velocity(p.v_star, R, p.theta0, r) == pytest.approx(
+        p.omega0, rel=1e-9
+    )
+    # the timed trajectory really ends with that pivot-point velocity (same direction, speed)
+    seg = plan.segments[p.segment]
+    tr = seg.trajectory
+    v_end = robot.jacobian(tr.q[-1], point=robot.pivot_point)[:3] @ tr.qd[-1]
+    assert np.linalg.norm(v_end - p.v_star) <= 1e-3 * np.linalg.norm(p.v_star)
+    # the accepted direction range of sec. VI-A
+    assert 0.5 <= abs(p.cos_phi) <= 1.0
+    assert np.sign(p.cos_phi) == np.sign(p.theta_d - p.theta0)
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_resimulated_swing_lands_within_delta(plans, name):
+    scene = load_scene(name)
+    p = plans[name].pivot
+    theta_f = float(rest_angle(scene.object.params, p.theta0, p.omega0, p.d, p.g_p, p.alpha))
+    assert theta_f == pytest.approx(p.theta_f, abs=1e-6)
+    assert abs(theta_f - p.theta_d) <= scene.integration.delta
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_trajectories_within_limits_and_collision_free(plans, name):
+    plan = plans[name]
+    scene = load_scene(name)
+    robot = _robot(scene)
+    checker = scene.collision_checker(robot)
+    t_prev = 0.0
+    for k, seg in enumerate(plan.segments):
+        tr = seg.trajectory
+        assert tr.feasible
+        assert seg.t_start == pytest.approx(t_prev)
+        t_prev = seg.t_start + tr.duration
+        assert np.all(np.abs(tr.qd) <= robot.velocity_limits * 1.01)
+        assert np.all(np.abs(tr.qdd) <= robot.acceleration_limits * 1.01)
+        assert np.all(tr.q >= robot.lower - 1e-9) and np.all(tr.q <= robot.upper + 1e-9)
+        assert np.allclose(tr.qd[0], 0.0)  # every segment starts at rest
+        for q in tr.q[:: max(1, len(tr.q) // 60)]:
+            assert checker.is_free(q, object_angle=seg.object_angle)
+        if not seg.ends_with_pivot:
+            assert np.allclose(tr.qd[-1], 0.0, atol=1e-9)  # the last segment ends at rest
+        else:
+            assert k == plan.pivot.segment
+    if plan.strategy == "split":
+        # the object changed angle at the pivot; the last segment carries it
+        assert plan.segments[-1].object_angle == pytest.approx(plan.pivot.theta_f)
+        assert plan.pivot.t_stop < plan.duration
+
+
+def test_waypoint_attempts_and_fallbacks_are_recorded(plans):
+    exp2 = plans["exp2"]
+    assert exp2.waypoints and exp2.waypoints[-1].status == "used"
+    assert any("direction check failed" in f for f in exp2.fallbacks)
+    exp3 = plans["exp3"]
+    assert exp3.waypoints and all(w.status != "used" for w in exp3.waypoints)
+    assert any("direct path" in f for f in exp3.fallbacks)
+    assert plans["exp1"].fallbacks == ()
+
+
+def test_plan_summary_is_json(plans):
+    text = json.dumps(plans["exp2"].summary())
+    back = json.loads(text)
+    assert back["strategy"] == "waypoint"
+    assert back["pivots"][0]["d"] == pytest.approx(plans["exp2"].pivot.d)
+
+
+def _variant(tmp_path, name, edit):
+    src = load_scene(name).path.read_text()
+    path = tmp_path / f"{name}_variant.toml"
+    path.write_text(edit(src))
+    return path
+
+
+def test_unreachable_goal_fails_clearly_and_writes_nothing(tmp_path):
+    from jaxpivot.cli import main
+
+    bad = _variant(tmp_path, "exp2", lambda s: s.replace("position = [0.65, -0.2, 0.10]",
+                                                         "position = [2.5, -0.2, 0.10]"))  # fmt: skip
+    with pytest.raises(UnreachablePoseError):
+        plan_task(bad)
+    out = tmp_path / "out"
+    assert main(["plan", str(bad), "--out", str(out)]) == 1
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".jaxpivot-")]
+
+
+def test_impossible_rotation_fails_with_the_fallbacks():
+    # no finger distance holds the object at 0 deg against gravity with a weak grip set
+    with pytest.raises(TaskInfeasibleError) as err:
+        plan_task("exp1", action_options={}, allow_split=True, method="grid",
+                  params=load_scene("exp1").object.params.replace(sigma_k=2.0))  # fmt: skip
+    assert "tried" in str(err.value)
+    assert isinstance(err.value, JaxPivotError)
+
+
+def test_cli_plan_writes_files(tmp_path):
+    from jaxpivot.cli import main
+
+    out = tmp_path / "exp1"
+    assert main(["plan", "exp1", "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"plan.json", "trajectory_0.json", "trajectory_0.csv", "joints.png", "speed.png",
+            "swing.png"} <= names  # fmt: skip
+    data = json.loads((out / "trajectory_0.json").read_text())
+    assert data["final_velocity_nonzero"] is True
