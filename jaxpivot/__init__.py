@@ -89,10 +89,13 @@ _EXPORTS: dict[str, str] = {
     "write_plan": "jaxpivot.output",
     # simulated execution
     "NoiseModel": "jaxpivot.noise",
-    "SimulationResult": "jaxpivot.simulate",
-    "simulate": "jaxpivot.simulate",
-    "success_table": "jaxpivot.simulate",
+    "SimulationResult": "jaxpivot.simulation",
+    "simulate": "jaxpivot.simulation",
+    "success_table": "jaxpivot.simulation",
+    "plot_errors": "jaxpivot.simulation",
     "plan_corrections": "jaxpivot.correction",
+    "CorrectionPlan": "jaxpivot.correction",
+    "executed_omega": "jaxpivot.noise",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -50,8 +50,10 @@ _AA = tuple(tuple(sum((_A[i][j] * _A[j][m] for j in range(m + 1, i)), _F(0)) for
 _EA = tuple(sum((_E[j] * _A[j][m] for j in range(m + 1, 7)), _F(0)) for m in range(7))
 
 _TWO_PI = 2.0 * np.pi
-_NEWTON = 4  # safeguarded Newton iterations for the stop inside a step
+_NEWTON = 2  # safeguarded Newton iterations for the stop inside a step
 STICK, CREEP = 0, 1  # Regime codes used here (see jaxpivot.dynamics.Regime)
+SLIDING, STOPPING = -1, -2  # internal codes of lanes still running (mode 0 and mode 1)
+_IDLE, _TAKE, _REJECT, _CROSS, _CREEP, _ARRIVE = 0.0, 1.0, 2.0, 3.0, 4.0, 5.0  # per-iteration action
 
 
 def _comb(coef, ks):
@@ -75,18 +77,20 @@ def _dp5(theta, omega, acc, h, s, c, rtol, atol):
     n1 = (theta + h * omega + hh * _comb(_AA[6], k)) / one
     n2 = (omega + h * _comb(_A[6], k)) / one
     e1, e2 = hh * _comb(_EA, k), h * _comb(_E, k)
-    sc1 = atol + rtol * jnp.maximum(jnp.abs(theta), jnp.abs(n1))
-    sc2 = atol + rtol * jnp.maximum(jnp.abs(omega), jnp.abs(n2))
-    err = jnp.maximum(jnp.abs(e1) / sc1, jnp.abs(e2) / sc2)
+    # error scales: angles against 1 rad (they are not wrapped, so |theta| means nothing),
+    # velocities against max(|omega|, 1 rad / tau), so the tolerance does not vanish at a stop
+    sc1 = atol + rtol
+    sc2 = atol + rtol * jnp.maximum(jnp.maximum(jnp.abs(omega), jnp.abs(n2)), c["wscale"])
+    err = jnp.maximum(jnp.abs(e1) / sc1, jnp.abs(e2) / sc2) / one
     return n1, n2, k[6], err
 
 
 def _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, one):
-    """Where omega = 0 inside a step that carries s*omega from > 0 to < 0.
+    """Fraction u in [0, 1] of a step where omega = 0 (the step carries s*omega from > 0 to < 0).
 
-    The quintic Hermite interpolant p(u), u in [0, 1], matches theta, h*omega and h^2*theta''
-    at both ends. Returns (u, theta at u); u is found by Newton on p'(u) = 0, kept inside the
-    bracket [lo, hi] (s p' >= 0 at lo, < 0 at hi) by bisection.
+    The quintic Hermite interpolant p(u) matches theta, h*omega and h^2*theta'' at both ends;
+    u is found by Newton on p'(u) = 0, kept inside the bracket [lo, hi] (s p' >= 0 at lo,
+    < 0 at hi) by bisection.
     """
     r0 = n1 - theta - h * omega - 0.5 * h * h * acc
     r1 = h * (n2 - omega) - h * h * acc
@@ -110,8 +114,7 @@ def _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, one):
         lo, hi = jnp.where(fwd, u, lo), jnp.where(fwd, hi, u)
         nu = u - f / jnp.where(df != 0, df, 1.0)
         u = jnp.where((nu > lo) & (nu < hi), nu, 0.5 * (lo + hi)) / one
-    th = theta + u * (v0 + u * (0.5 * a0 + u * (c3 + u * (c4 + u * c5))))
-    return u, th / one
+    return u
 
 
 def _creep_test(theta, omega, s, c):
@@ -134,24 +137,38 @@ def _creep_test(theta, omega, s, c):
 
 
 def step(st, c, *, rtol, atol, h_max, max_steps):
-    """Advance every active lane by one trial step (state dict -> state dict, same shapes)."""
+    """Advance every active lane by one trial step (state dict -> state dict, same shapes).
+
+    Mode 0 takes adaptive steps. When an accepted step carries omega through zero, the lane
+    stays put and switches to mode 1 with ``hp``, the step length to the stop from the Hermite
+    interpolant. Mode 1 takes that step from the same start and moves to its end, corrected to
+    omega = 0 by the local quadratic (theta += -omega^2 / (2 theta'')), then applies the static
+    test: stick, or reverse and go on in mode 0.
+    """
     theta, omega, acc, t, h, s = (st[k] for k in ("theta", "omega", "acc", "t", "h", "s"))
-    done = st["done"]
-    active = ~done & (st["n"] < max_steps)
+    regime = st["regime"]
+    mode = regime == STOPPING
+    active = (regime < 0) & (st["n"] < max_steps)
 
     gap, th_star = _creep_test(theta, omega, s, c)
-    creep = active & (gap >= 0)
-    n1, n2, a1, err = _dp5(theta, omega, acc, h, s, c, rtol, atol)
-    finite = jnp.isfinite(err) & jnp.isfinite(n1) & jnp.isfinite(n2)
-    ok = finite & (err <= 1.0)
-    go = active & ~creep
-    crossed = go & ok & (s * n2 < 0)
-    take = go & ok & ~crossed
+    hh = jnp.where(mode, st["hp"], h)
+    n1, n2, a1, err = _dp5(theta, omega, acc, hh, s, c, rtol, atol)
+    # what each lane does, as one materialised code (so the outputs do not recompute the tests)
+    ok = jnp.isfinite(err) & jnp.isfinite(n1) & jnp.isfinite(n2) & (err <= 1.0)
+    code = jnp.where(
+        ~active, _IDLE,
+        jnp.where(mode, _ARRIVE, jnp.where(gap >= 0, _CREEP, jnp.where(~ok, _REJECT, jnp.where(s * n2 < 0, _CROSS, _TAKE)))),
+    ) / c["one"]  # fmt: skip
+    take, crossed, creep, arrive = code == _TAKE, code == _CROSS, code == _CREEP, code == _ARRIVE
+    go = take | crossed | (code == _REJECT)
+    u = _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, c["one"])
 
-    u, th_stop = _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, c["one"])
+    # mode 1: the step to the stop, then the quadratic correction to omega = 0
+    dt = -n2 / jnp.where(a1 != 0, a1, 1.0)
+    th_stop = n1 + 0.5 * n2 * dt
     gs = c["G"] * jnp.sin(th_stop + c["alpha"]) / c["one"]  # gravity torque at the stop, N m
-    stick = crossed & (jnp.abs(gs) <= c["Cthr"])
-    reverse = crossed & ~stick
+    stick = arrive & (jnp.abs(gs) <= c["Cthr"])
+    reverse = arrive & ~stick
     s_new = jnp.where(reverse, jnp.sign(gs), s)
 
     err = jnp.where(jnp.isfinite(err), err, 1e10)
@@ -159,21 +176,23 @@ def step(st, c, *, rtol, atol, h_max, max_steps):
     h_next = jnp.minimum(jax.lax.stop_gradient(h * jnp.clip(fac, 0.2, 5.0)), h_max)
 
     return dict(
-        theta=jnp.where(take, n1, jnp.where(crossed, th_stop, jnp.where(creep, th_star, theta))),
-        omega=jnp.where(take, n2, jnp.where(crossed | creep, 0.0, omega)),
-        acc=jnp.where(take, a1, jnp.where(reverse, (gs - c["C"] * s_new) / c["J"], acc)),
-        t=jnp.where(take, t + h, jnp.where(crossed, t + u * h, t)),
+        theta=jnp.where(take, n1, jnp.where(arrive, th_stop, jnp.where(creep, th_star, theta))),
+        omega=jnp.where(take, n2, jnp.where(arrive | creep, 0.0, omega)),
+        acc=jnp.where(take, a1, jnp.where(arrive, (gs - c["C"] * s_new) / c["J"], acc)),
+        t=jnp.where(take, t + h, jnp.where(arrive, t + hh + dt, t)),
         h=jnp.where(go, h_next, h),
         s=s_new,
-        done=done | stick | creep,
-        regime=jnp.where(stick, STICK, jnp.where(creep, CREEP, st["regime"])),
+        hp=jnp.where(crossed, u * h, st["hp"]),
+        regime=jnp.where(
+            stick, STICK, jnp.where(creep, CREEP, jnp.where(crossed, STOPPING, jnp.where(reverse, SLIDING, regime)))
+        ),
         n=st["n"] + active.astype(jnp.int32),
         gap=jnp.where(creep, gap, st["gap"]),
     )
 
 
 def _live(st, max_steps):
-    return ~st["done"] & (st["n"] < max_steps)
+    return (st["regime"] < 0) & (st["n"] < max_steps)
 
 
 def _loop(step_fn, st, c, max_steps, budget=None):
@@ -191,8 +210,8 @@ def _loop(step_fn, st, c, max_steps, budget=None):
     return jax.lax.while_loop(cond, body, (st, jnp.asarray(0, jnp.int32)))[0]
 
 
-COMPACT_AFTER = 12  # iterations on the full batch before the stragglers are packed together
-COMPACT_SHARE = 8  # each packing level is 1/8 of the one above
+COMPACT_AFTER = 8  # iterations on the full batch before the stragglers are packed together
+COMPACT_SHARE = 4  # each packing level is 1/4 of the one above
 
 
 def run(step_fn, st, c, max_steps, size, budget=COMPACT_AFTER, share=COMPACT_SHARE):
@@ -215,14 +234,14 @@ def run(step_fn, st, c, max_steps, size, budget=COMPACT_AFTER, share=COMPACT_SHA
         (idx,) = jnp.nonzero(_live(st, max_steps), size=cap, fill_value=size)
         gather = lambda x: jnp.take(x, idx, mode="clip")  # noqa: E731
         sub, subc = jax.tree_util.tree_map(gather, st), jax.tree_util.tree_map(gather, c)
-        sub["done"] = sub["done"] | (idx >= size)
+        sub["n"] = jnp.where(idx >= size, max_steps, sub["n"])  # padding: not live
         sub = run(step_fn, sub, subc, max_steps, cap, budget, share)
         return jax.tree_util.tree_map(lambda x, y: x.at[idx].set(y, mode="drop"), st, sub)
 
     return jax.lax.while_loop(cond, body, st)
 
 
-CHUNK = 8192  # lanes per chunk: keeps the loop's working set in cache
+CHUNK = 2048  # lanes per chunk: keeps the loop's working set in cache
 
 
 def run_chunked(step_fn, st, c, max_steps, size):

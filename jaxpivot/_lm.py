@@ -1,19 +1,21 @@
-"""Batched Levenberg-Marquardt through the swing rollout (pure JAX core of ``estimation``).
+"""Batched Levenberg-Marquardt through the swing rollout (the numerical core of ``estimation``).
 
-Everything here works on a batch of ``B`` independent problems (objects, bootstrap resamples or
-starting points) of ``n`` trials each, solved together: one ``swing_core`` call over ``B * n``
-lanes per iteration serves all of them. Unknowns are the logarithms ``z`` (shape ``(B, k)``) of
-the fitted ``ObjectParams`` fields ``fit``, which keeps them positive.
-
-Per problem the objective is
+P independent problems (objects, bootstrap resamples, starting points) of n trials each are
+solved together. Unknowns are the logarithms ``z`` (P, k) of the fitted ``ObjectParams``
+fields ``fit`` (positivity). Per problem the objective is
 
     cost(z) = 1/2 sum_i f^2 rho((r_i / s)^2 / f^2) + 1/2 sum_j prec_j (z_j - m_j)^2
 
-with residuals ``r_i = theta_f_model - theta_f_measured`` (rad, zero where ``mask`` is 0), noise
-scale ``s`` (rad), robust loss ``rho`` of scale ``f`` (rad / s) and an optional Gaussian prior
-(mean ``m``, precision ``prec``) in log space. Steps solve the IRLS-weighted, damped normal
-equations (J^T W J + P + lam D) dz = -g, with forward-mode Jacobians (``jax.jvp``, one
-tangent per fitted field: the primal swing is computed once).
+with residuals ``r_i = theta_f_model - theta_f_measured`` (rad; trials with mask 0 left out),
+noise scale ``s`` (rad), robust loss ``rho`` of scale ``f`` and an optional Gaussian prior
+(mean ``m``, precision ``prec``) in log space.
+
+Design: the expensive part, the swings and their forward-mode Jacobian (``jax.jvp`` through
+``swing_core``, one tangent per fitted field, the primal computed once), is one jitted kernel
+on a fixed block of ``CHUNK`` lanes, compiled once per process for every log length and batch
+size. Each iteration packs the trials of the problems that are still running into blocks, so
+converged problems cost nothing. The k x k algebra (k <= 4) of the damped, IRLS-weighted normal
+equations is batched numpy.
 """
 
 from __future__ import annotations
@@ -22,149 +24,225 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .dynamics import swing_core
+from .params import ObjectParams
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
+CHUNK = 256  # lanes per kernel call
 _LAM0, _LAM_MIN, _LAM_MAX = 1e-3, 1e-12, 1e10
 _MAX_STEP = 2.0  # largest change of a log-parameter in one step (a factor e^2)
+_BOX = np.log(1e3)  # log-parameters stay within a factor 1000 of the prior mean / start
 
 
 def rho(loss: str, zz):
-    """Robust loss rho(zz) and its derivative for zz = (r/f)^2 (scipy's convention)."""
+    """Robust loss rho(zz) and its derivative for zz = (r/f)^2 (scipy's convention), numpy."""
     if loss == "linear":
-        return zz, jnp.ones_like(zz)
+        return zz, np.ones_like(zz)
     if loss == "huber":
-        sq = jnp.sqrt(jnp.maximum(zz, 1.0))
-        return jnp.where(zz <= 1.0, zz, 2.0 * sq - 1.0), jnp.where(zz <= 1.0, 1.0, 1.0 / sq)
+        sq = np.sqrt(np.maximum(zz, 1.0))
+        return np.where(zz <= 1.0, zz, 2.0 * sq - 1.0), np.where(zz <= 1.0, 1.0, 1.0 / sq)
     if loss == "soft_l1":
-        sq = jnp.sqrt(1.0 + zz)
+        sq = np.sqrt(1.0 + zz)
         return 2.0 * (sq - 1.0), 1.0 / sq
     if loss == "cauchy":
-        return jnp.log1p(zz), 1.0 / (1.0 + zz)
-    raise ValueError(loss)
+        return np.log1p(zz), 1.0 / (1.0 + zz)
+    raise ValueError(f"unknown loss {loss!r}")
 
 
-def model(z, base, conds, *, fit, rtol, max_steps):
-    """Predicted rest angles (rad, shape (B, n)) and regimes at log-parameters z (B, k).
+_ORDER = ("mu", "sigma_k", "sigma_k_static", "transmission")  # the fittable fields
+_FIXED = ("inertia", "mass", "r", "d0")
 
-    ``base`` is an ``ObjectParams`` whose leaves broadcast against (B, n); ``conds`` is
-    (theta0, omega0, d, g_p, alpha), each (B, n).
+
+@partial(jax.jit, static_argnames=("jac",))
+def kernel(z4, tied, fixed, conds, tangents, rtol, max_steps, *, jac):
+    """Swing one block of C lanes: theta_f (C,), [d theta_f / d z (C, k)], regime (C,).
+
+    z4: (C, 4) logs of (mu, sigma_k, sigma_k_static, transmission); tied: (C,) bool, the static
+    level follows sigma_k (``sigma_k_static=None``); fixed: (C,) arrays of inertia, mass, r, d0;
+    conds: (theta0, omega0, d, g_p, alpha), each (C,); tangents: (k, 4) directions in z4 (rows
+    of the identity for the fitted fields); rtol, max_steps: integrator settings (traced).
+    Compiled once per k (and once without Jacobian), whatever is fitted, for any tolerance.
     """
-    changes = {name: jnp.exp(z[:, i : i + 1]) for i, name in enumerate(fit)}
-    res = swing_core(base.replace(**changes), *conds, rtol=rtol, max_steps=max_steps)
-    return res.theta_f, res.regime
+
+    def f(z4):
+        e = jnp.exp(z4)
+        p = ObjectParams(*fixed, mu=e[:, 0], sigma_k=e[:, 1],
+                         sigma_k_static=jnp.where(tied, e[:, 1], e[:, 2]), transmission=e[:, 3])  # fmt: skip
+        res = swing_core(p, *conds, rtol=rtol, max_steps=max_steps)
+        return res.theta_f, res.regime
+
+    if not jac:
+        return f(z4)
+    basis = jnp.broadcast_to(tangents[:, None, :], (tangents.shape[0], *z4.shape))
+    th, dth, reg = jax.vmap(lambda t: jax.jvp(f, (z4,), (t,), has_aux=True),
+                            out_axes=(None, 0, None))(basis)  # fmt: skip
+    return th, dth.T, reg
 
 
-def value_and_jac(z, base, conds, *, fit, rtol, max_steps):
-    """(theta_f (B, n), d theta_f / d z (B, n, k), regime (B, n)) in one forward-mode pass."""
+def evaluate(z, base, conds, mask, *, fit, jac, rtol, max_steps):
+    """Model at z (P, k) for P problems, only on lanes with mask > 0 (numpy in and out).
+
+    z: logs of the fields ``fit``; base: dict field -> (P,) array or None (all ObjectParams
+    fields); conds: 5 x (P, n). Returns theta_f (P, n) (0 where masked), J = d theta_f / d z
+    (P, n, k) or None, regime (P, n).
+    """
+    P, n = mask.shape
     k = z.shape[1]
-    f = partial(model, base=base, conds=conds, fit=fit, rtol=rtol, max_steps=max_steps)
-    basis = jnp.broadcast_to(jnp.eye(k, dtype=z.dtype)[:, None, :], (k, *z.shape))
+    tied = np.full(P, base["sigma_k_static"] is None)
+    z4 = np.stack([np.log(base["sigma_k"] if f == "sigma_k_static" and base[f] is None
+                          else base[f]) for f in _ORDER], axis=1)  # fmt: skip
+    cols = [_ORDER.index(f) for f in fit]
+    z4[:, cols] = z
+    if "sigma_k_static" in fit:
+        tied[:] = False
+    tangents = np.eye(4)[cols]
+    rtol, max_steps = np.float64(rtol), np.int32(max_steps)
+    pi, ti = np.nonzero(mask > 0)
+    N = pi.size
+    th = np.zeros((P, n))
+    J = np.zeros((P, n, k)) if jac else None
+    reg = np.zeros((P, n), np.int32)
+    if N == 0:
+        return th, J, reg
+    m = -(-N // CHUNK)
+    idx = np.concatenate([np.arange(N), np.zeros(m * CHUNK - N, int)]).reshape(m, CHUNK)
+    outs = []
+    for block in idx:
+        p, t = pi[block], ti[block]
+        fixed = tuple(np.broadcast_to(base[f], (P,))[p] for f in _FIXED)
+        outs.append(kernel(z4[p], tied[p], fixed, tuple(c[p, t] for c in conds), tangents,
+                           rtol, max_steps, jac=jac))  # fmt: skip
+    outs = [np.concatenate([np.asarray(o[j]) for o in outs])[:N] for j in range(len(outs[0]))]
+    th[pi, ti] = outs[0]
+    reg[pi, ti] = outs[-1]
+    if jac:
+        J[pi, ti] = outs[1]
+    return th, J, reg
 
-    def one(t):
-        th, dth, reg = jax.jvp(f, (z,), (t,), has_aux=True)
-        return th, dth, reg
 
-    th, dth, reg = jax.vmap(one, out_axes=(None, 0, None))(basis)
-    return th, jnp.moveaxis(dth, 0, -1), reg
-
-
-def _cost(r, z, mask, sigma, f_scale, prior_mean, prior_prec, loss):
-    f = f_scale / sigma
-    rr = jnp.where(mask > 0, r / sigma, 0.0)
-    val, _ = rho(loss, (rr / f) ** 2)
-    data = 0.5 * jnp.sum(mask * f**2 * val, axis=-1)
-    return data + 0.5 * jnp.sum(prior_prec * (z - prior_mean) ** 2, axis=-1)
+def _terms(r, z, prob):
+    """Cost (P,), IRLS weights (P, n) in 1/rad^2 for the problem set ``prob``."""
+    s, f = prob["sigma"][:, None], prob["f_scale"][:, None] / prob["sigma"][:, None]
+    rr = r / s
+    val, w = rho(prob["loss"], (rr / f) ** 2)
+    mask = prob["mask"]
+    cost = 0.5 * np.sum(mask * f**2 * val, -1)
+    cost = cost + 0.5 * np.sum(prob["prior_prec"] * (z - prob["prior_mean"]) ** 2, -1)
+    return cost, mask * w / s**2
 
 
-def normal_equations(r, J, z, mask, sigma, f_scale, prior_mean, prior_prec, loss):
-    """IRLS Gauss-Newton matrix A (B, k, k) and gradient g (B, k) of the cost."""
-    f = f_scale / sigma
-    rr = jnp.where(mask > 0, r / sigma, 0.0)
-    _, w = rho(loss, (rr / f) ** 2)
-    w = mask * w / sigma**2
-    J = jnp.where(mask[..., None] > 0, J, 0.0)
-    A = jnp.einsum("bn,bni,bnj->bij", w, J, J) + jax.vmap(jnp.diag)(prior_prec)
-    g = jnp.einsum("bn,bni->bi", w * jnp.where(mask > 0, r, 0.0), J)
-    g = g + prior_prec * (z - prior_mean)
+def _normal(r, J, z, w, prob):
+    A = np.einsum("pn,pni,pnj->pij", w, J, J)
+    A = A + prob["prior_prec"][:, :, None] * np.eye(z.shape[1])
+    g = np.einsum("pn,pni->pi", w * r, J) + prob["prior_prec"] * (z - prob["prior_mean"])
     return A, g
 
 
-@partial(jax.jit, static_argnames=("fit", "loss", "max_iter", "rtol", "max_steps"))
-def lm_solve(z0, base, conds, meas, mask, sigma, f_scale, prior_mean, prior_prec, xtol, ftol,
-             *, fit, loss, max_iter, rtol, max_steps):  # fmt: skip
-    """Levenberg-Marquardt on B problems at once (a jitted ``lax.while_loop``).
+def _secant(S, step, y, ysharp):
+    """Dennis-Gay-Welsch update of the second-order term S (as in NL2SOL), sized first."""
+    Ss = np.einsum("pij,pj->pi", S, step)
+    sSs = np.sum(step * Ss, -1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(sSs > 0, np.minimum(1.0, np.abs(np.sum(step * ysharp, -1)) / sSs), 1.0)
+    S = S * tau[:, None, None]
+    u = ysharp - np.einsum("pij,pj->pi", S, step)
+    ys = np.sum(y * step, -1)
+    ok = ys > 1e-12 * np.linalg.norm(y, axis=-1) * np.linalg.norm(step, axis=-1)
+    ys = np.where(ok, ys, 1.0)[:, None, None]
+    uy = u[:, :, None] * y[:, None, :]
+    new = S + (uy + np.swapaxes(uy, 1, 2)) / ys
+    new = new - np.sum(u * step, -1)[:, None, None] * (y[:, :, None] * y[:, None, :]) / ys**2
+    keep = ok & np.all(np.isfinite(new), axis=(1, 2))
+    return np.where(keep[:, None, None], new, S)
 
-    Args (arrays): z0 (B, k) start; conds 5 x (B, n); meas (B, n) rad; mask (B, n) 0/1;
-        sigma, f_scale (B, 1) rad; prior_mean, prior_prec (B, k); xtol (step in log space) and
-        ftol (relative cost decrease) scalars.
 
-    Returns a dict: z (B, k), r (B, n) rad, J (B, n, k), regime (B, n), cost (B,), n_iter (B,),
-    converged (B,) bool.
+def lm_solve(z0, base, conds, meas, prob, *, fit, max_iter, xtol, ftol, rtol, max_steps):
+    """Levenberg-Marquardt on P problems at once.
+
+    The Gauss-Newton matrix J^T W J is completed by a secant estimate S of the second-order
+    term sum_i w_i r_i Hess(r_i) (NL2SOL's structured update: no extra swings), used while it
+    predicts the cost better than Gauss-Newton alone. With few noisy trials the residuals are
+    as large as the model's curvature allows and plain Gauss-Newton zig-zags along the
+    mu-sigma_k valley for dozens of iterations; with S it converges in a handful.
+
+    Args: z0 (P, k); base dict of (P,) fields; conds 5 x (P, n); meas (P, n) rad; prob: dict of
+        mask (P, n), sigma, f_scale (P,) rad, prior_mean, prior_prec (P, k), loss (str).
+    Returns a dict of numpy arrays: z, r (model - measured), J, regime, cost, n_iter, converged.
     """
-    vj = partial(value_and_jac, base=base, conds=conds, fit=fit, rtol=rtol, max_steps=max_steps)
-    cost_of = partial(_cost, mask=mask, sigma=sigma, f_scale=f_scale, prior_mean=prior_mean,
-                      prior_prec=prior_prec, loss=loss)  # fmt: skip
-    B = z0.shape[0]
-    th, J, reg = vj(z0)
-    r = jnp.where(mask > 0, th - meas, 0.0)
-    state = dict(
-        z=z0, r=r, J=J, regime=reg, cost=cost_of(r, z0), lam=jnp.full((B,), _LAM0),
-        n_iter=jnp.zeros((B,), jnp.int32), done=jnp.zeros((B,), bool),
-        converged=jnp.zeros((B,), bool),
-    )  # fmt: skip
+    ev = partial(evaluate, base=base, conds=conds, fit=fit, jac=True, rtol=rtol, max_steps=max_steps)
+    P, k = z0.shape
+    eye = np.eye(k)
+    lo, hi = prob["prior_mean"] - _BOX, prob["prior_mean"] + _BOX
+    z = np.clip(z0, lo, hi)
+    th, J, reg = ev(z, mask=prob["mask"])
+    r = np.where(prob["mask"] > 0, th - meas, 0.0)
+    cost, w = _terms(r, z, prob)
+    A, g = _normal(r, J, z, w, prob)
+    S = np.zeros((P, k, k))
+    use_S = np.zeros(P, bool)
+    lam = np.full(P, _LAM0)
+    n_iter = np.zeros(P, int)
+    done = ~np.isfinite(cost)
+    converged = np.zeros(P, bool)
+    while not np.all(done):
+        a = np.nonzero(~done)[0]
+        sub = {key: (v[a] if isinstance(v, np.ndarray) else v) for key, v in prob.items()}
+        diag = np.diagonal(A[a], axis1=1, axis2=2)
+        D = np.maximum(diag, 1e-9 * diag.max(-1, keepdims=True)) + 1e-300
+        H = A[a] + S[a]
+        pd = np.all(np.linalg.eigvalsh(H) > 1e-12 * diag.max(-1, keepdims=True), -1)
+        H = np.where((pd & use_S[a])[:, None, None], H, A[a])
+        step = np.linalg.solve(H + (lam[a][:, None] * D)[:, :, None] * eye, -g[a][..., None])[..., 0]
+        step = np.clip(np.where(np.isfinite(step), step, 0.0), -_MAX_STEP, _MAX_STEP)
+        z_new = np.clip(z[a] + step, lo[a], hi[a])
+        step = z_new - z[a]
+        th_n, J_n, reg_n = ev(z_new, base={f: (None if v is None else v[a]) for f, v in base.items()},
+                              conds=tuple(c[a] for c in conds), mask=sub["mask"])  # fmt: skip
+        r_n = np.where(sub["mask"] > 0, th_n - meas[a], 0.0)
+        cost_n, w_n = _terms(r_n, z_new, sub)
+        A_n, g_n = _normal(r_n, J_n, z_new, w_n, sub)
+        ok = np.isfinite(cost_n) & np.all(np.isfinite(J_n), axis=(1, 2))
+        accept = ok & (cost_n <= cost[a])
+        # secant data: y = change of the gradient, y# = its part due to the change of J
+        ysharp = np.einsum("pni,pn->pi", J_n - J[a], w_n * r_n)
+        S_n = _secant(S[a], step, g_n - g[a], ysharp)
+        drop = cost[a] - cost_n
+        lin = -np.sum(g[a] * step, -1)
+        pred_gn = lin - 0.5 * np.einsum("pi,pij,pj->p", step, A[a], step)
+        pred_s = lin - 0.5 * np.einsum("pi,pij,pj->p", step, A[a] + S[a], step)
+        use_S[a] = np.where(ok, np.abs(pred_s - drop) < np.abs(pred_gn - drop), use_S[a])
+        # converged: tiny step or decrease, or the Gauss-Newton step still to go is a tiny
+        # fraction of a standard error (Newton decrement against the residual variance)
+        dn = np.diagonal(A_n, axis1=1, axis2=2)
+        ridge = (1e-12 * dn.max(-1) + 1e-300)[:, None, None] * eye
+        with np.errstate(invalid="ignore", over="ignore"):
+            dec = np.sum(g_n * np.linalg.solve(A_n + ridge, g_n[..., None])[..., 0], -1)
+            s2 = 2.0 * cost_n / np.maximum(sub["mask"].sum(-1) - k, 1.0)
+            conv = accept & ((np.max(np.abs(step), -1) <= xtol) | (drop <= ftol * cost[a])
+                             | (dec <= 1e-6 * s2))  # fmt: skip
+        lam[a] = np.where(accept, np.maximum(lam[a] / 3.0, _LAM_MIN), np.minimum(lam[a] * 4.0, _LAM_MAX))
+        n_iter[a] += 1
+        acc = a[accept]
+        z[acc], r[acc], J[acc], reg[acc] = z_new[accept], r_n[accept], J_n[accept], reg_n[accept]
+        cost[acc], A[acc], g[acc], S[acc] = cost_n[accept], A_n[accept], g_n[accept], S_n[accept]
+        # at a bound or stationary while every step fails: stop
+        stuck = lam[a] >= _LAM_MAX
+        converged[a] |= conv
+        done[a] |= conv | stuck | (n_iter[a] >= max_iter)
+    return dict(z=z, r=r, J=J, regime=reg, cost=cost, n_iter=n_iter, converged=converged)
 
-    def cond(st):
-        return jnp.any(~st["done"])
 
-    def body(st):
-        z, r, J, lam, done = st["z"], st["r"], st["J"], st["lam"], st["done"]
-        A, g = normal_equations(r, J, z, mask, sigma, f_scale, prior_mean, prior_prec, loss)
-        diag = jnp.diagonal(A, axis1=-2, axis2=-1)
-        D = jnp.maximum(diag, 1e-9 * jnp.max(diag, axis=-1, keepdims=True)) + 1e-300
-        M = A + (lam[:, None] * D)[..., None] * jnp.eye(z.shape[1])
-        step = jnp.linalg.solve(M, -g[..., None])[..., 0]
-        step = jnp.clip(jnp.where(jnp.isfinite(step), step, 0.0), -_MAX_STEP, _MAX_STEP)
-        step = jnp.where(done[:, None], 0.0, step)
-        z_new = z + step
-        th_n, J_n, reg_n = vj(z_new)
-        r_n = jnp.where(mask > 0, th_n - meas, 0.0)
-        cost_n = cost_of(r_n, z_new)
-        ok = jnp.isfinite(cost_n) & jnp.all(jnp.isfinite(J_n), axis=(-2, -1))
-        accept = ~done & ok & (cost_n <= st["cost"])
-        small_step = jnp.max(jnp.abs(step), axis=-1) <= xtol
-        small_drop = st["cost"] - cost_n <= ftol * st["cost"]
-        # stationary: the gradient is orthogonal to every Jacobian column (MINPACK's gtol test)
-        total = 2.0 * st["cost"][:, None] + 1e-300
-        gcos = jnp.max(jnp.abs(g) / jnp.sqrt(diag * total + 1e-300), axis=-1)
-        conv = ~done & ((accept & (small_step | small_drop)) | (gcos <= 1e-10))
-        lam_n = jnp.where(accept, jnp.maximum(lam / 3.0, _LAM_MIN), jnp.minimum(lam * 4.0, _LAM_MAX))
-        n_iter = st["n_iter"] + (~done).astype(jnp.int32)
-        stuck = lam_n >= _LAM_MAX
-        pick = lambda new, old: jnp.where(  # noqa: E731
-            accept.reshape(accept.shape + (1,) * (new.ndim - 1)), new, old)
-        return dict(
-            z=pick(z_new, z), r=pick(r_n, r), J=pick(J_n, J), regime=pick(reg_n, st["regime"]),
-            cost=pick(cost_n, st["cost"]), lam=lam_n, n_iter=n_iter,
-            done=done | conv | stuck | (n_iter >= max_iter),
-            converged=st["converged"] | conv | (stuck & (gcos <= 1e-6)),
-        )  # fmt: skip
-
-    st = jax.lax.while_loop(cond, body, state)
-    return {k: st[k] for k in ("z", "r", "J", "regime", "cost", "n_iter", "converged")}
-
-
-@partial(jax.jit, static_argnames=("fit", "loss", "rtol", "max_steps"))
-def grid_costs(zs, base, conds, meas, mask, sigma, f_scale, prior_mean, prior_prec,
-               *, fit, loss, rtol, max_steps):  # fmt: skip
-    """Cost of every candidate zs (B, G, k) for each of the B problems: (B, G), one swing call."""
-    B, G, k = zs.shape
-    rep = lambda x: jnp.repeat(x, G, axis=0)  # noqa: E731
-    base_r = jax.tree_util.tree_map(lambda x: rep(jnp.broadcast_to(x, (B, 1))), base)
-    conds_r = tuple(rep(c) for c in conds)
-    z = zs.reshape(B * G, k)
-    th, _ = model(z, base_r, conds_r, fit=fit, rtol=rtol, max_steps=max_steps)
-    r = jnp.where(rep(mask) > 0, th - rep(meas), 0.0)
-    c = _cost(r, z, rep(mask), rep(sigma), rep(f_scale), rep(prior_mean), rep(prior_prec), loss)
-    return jnp.where(jnp.isfinite(c), c, jnp.inf).reshape(B, G)
+def grid_costs(zs, base, conds, meas, prob, *, fit, rtol, max_steps):
+    """Cost of every candidate zs (P, G, k) of each problem, (P, G): forward swings only."""
+    P, G, k = zs.shape
+    rep = lambda x: np.repeat(x, G, axis=0)  # noqa: E731
+    sub = {key: (rep(v) if isinstance(v, np.ndarray) else v) for key, v in prob.items()}
+    z = zs.reshape(P * G, k)
+    th, _, _ = evaluate(z, {f: (None if v is None else rep(v)) for f, v in base.items()},
+                        tuple(rep(c) for c in conds), sub["mask"], fit=fit, jac=False,
+                        rtol=rtol, max_steps=max_steps)  # fmt: skip
+    r = np.where(sub["mask"] > 0, th - rep(meas), 0.0)
+    cost, _ = _terms(r, z, sub)
+    return np.where(np.isfinite(cost), cost, np.inf).reshape(P, G)

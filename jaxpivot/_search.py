@@ -26,8 +26,7 @@ from .dynamics import swing_core
 HIT_TOL = (1e-9, 1e-9)
 EDGE_TOL = (1e-6, 1e-5)
 JUMP_WIDTH, JUMP_RATIO = 1e-2, 50.0  # rad/s, -: see _root_step
-_FULL_ITERS = 4  # iterations on all lanes before packing the stragglers together
-_PACK_SHARE = 8
+_PACK_MIN, _PACK_SHARE = 256, 8  # lanes from which the root finder steps 1/8 at a time
 
 
 def lane_params(params, shape):
@@ -60,9 +59,16 @@ def grid_errors(params, theta0, theta_d, g_p, alpha, d_set, omegas, swing_opts):
     p = lane_params(params, (T, 1, 1))
     s = direction(theta0, theta_d)
     e, _ = oriented_error(
-        p, col(theta0), col(theta_d), col(s), col(g_p), col(alpha),
-        d_set[None, :, None], omegas[None, None, :], swing_opts,
-    )  # fmt: skip
+        p,
+        col(theta0),
+        col(theta_d),
+        col(s),
+        col(g_p),
+        col(alpha),
+        d_set[None, :, None],
+        omegas[None, None, :],
+        swing_opts,
+    )
     return jnp.broadcast_to(e, (T, D, W))
 
 
@@ -92,7 +98,11 @@ def brackets(e, omegas, delta):
     W = e.shape[-1]
     e0, e1 = e[..., :-1], e[..., 1:]
     cross = ((e0 <= 0) & (e1 >= 0)) | ((e0 >= 0) & (e1 <= 0))
-    score = jnp.where(cross, jnp.abs(e1 - e0), jnp.inf)
+    # prefer crossings touching the widest success run, then the flattest
+    _, lo, hi, _ = widest_runs(jnp.abs(e) <= delta, jnp.arange(W))
+    jj = jnp.arange(W - 1)
+    near_run = (jj >= lo[..., None] - 1) & (jj <= hi[..., None])
+    score = jnp.where(cross, jnp.abs(e1 - e0) + jnp.where(near_run, 0.0, 1e3), jnp.inf)
     j = jnp.argmin(score, axis=-1)  # (T, D): hit in [omegas[j], omegas[j + 1]]
     has = jnp.any(cross, axis=-1)
     out = jnp.abs(e) > delta  # NaN counts as inside: then no edge bracket, grid fallback
@@ -108,7 +118,9 @@ def brackets(e, omegas, delta):
     target = jnp.stack([jnp.zeros_like(y_lo), y_lo, y_hi], axis=-1)
     active = jnp.stack([has, has & (jlo >= 0), has & (jhi < W)], axis=-1)
     # a band reaching the end of the range: the edge is the range's end
-    fixed = jnp.stack([omegas[j], jnp.full_like(y_lo, omegas[0]), jnp.full_like(y_lo, omegas[-1])], -1)
+    fixed = jnp.stack(
+        [omegas[j], jnp.full_like(y_lo, omegas[0]), jnp.full_like(y_lo, omegas[-1])], -1
+    )
     return a, b, target, active, fixed, has
 
 
@@ -137,66 +149,72 @@ def _root_step(g_fn, st):
     upd = lambda new, old: jnp.where(keep, old, new)  # noqa: E731
     out = dict(st)
     out.update(
-        a=upd(a, st["a"]), b=upd(b, st["b"]), ga=upd(ga, st["ga"]), gb=upd(gb, st["gb"]),
-        da=upd(da, st["da"]), db=upd(db, st["db"]), x=upd(x_new, st["x"]),
+        a=upd(a, st["a"]),
+        b=upd(b, st["b"]),
+        ga=upd(ga, st["ga"]),
+        gb=upd(gb, st["gb"]),
+        da=upd(da, st["da"]),
+        db=upd(db, st["db"]),
+        x=upd(x_new, st["x"]),
         xbest=jnp.where(keep | ~better, st["xbest"], st["x"]),
         gbest=jnp.where(keep | ~better, st["gbest"], g),
         done=keep | conv | (st["it"] + 1 >= st["max_it"]),
         it=st["it"] + jnp.where(keep, 0, 1),
-    )  # fmt: skip
+    )
     return out
-
-
-def _root_loop(g_fn, st, budget):
-    def cond(c):
-        st, k = c
-        return jnp.any(~st["done"]) & (k < budget)
-
-    def body(c):
-        st, k = c
-        return _root_step(g_fn, st), k + 1
-
-    return jax.lax.while_loop(cond, body, (st, 0))[0]
 
 
 def find_roots(g_fn, a, b, ga, gb, tol_g, tol_x, active, max_iter):
     """Safeguarded Newton on flat lanes: roots of ``g(x, lane)`` in brackets ``[a, b]``.
 
-    ``g_fn(x, lane) -> (g, dg/dx)`` evaluates lanes ``lane`` (int indices) at ``x``. After a few
-    iterations on all lanes the unfinished ones are packed into a batch 1/8 the size (the
-    batched swing costs as much as its number of lanes). Returns ``(x_best, g_best, iters)``.
+    ``g_fn(x, lane) -> (g, dg/dx)`` evaluates lanes ``lane`` (int indices) at ``x``. Each
+    iteration gathers up to ``m`` unfinished lanes (all of them for small problems, 1/8 of them
+    for large ones), steps them and scatters them back, so that converged lanes cost nothing
+    (a batched swing costs as much as its number of lanes) and the swing is traced once.
+    Returns ``(x_best, g_best, iters)``.
     """
     n = a.shape[0]
     secant = a - ga * (b - a) / (gb - ga)
     w = b - a
-    x0 = jnp.clip(jnp.where(jnp.isfinite(secant), secant, 0.5 * (a + b)), a + 0.01 * w, b - 0.01 * w)
+    x0 = jnp.clip(
+        jnp.where(jnp.isfinite(secant), secant, 0.5 * (a + b)), a + 0.01 * w, b - 0.01 * w
+    )
     st = dict(
-        a=a, b=b, ga=ga, gb=gb, da=jnp.zeros(n), db=jnp.zeros(n), x=x0, xbest=x0, gbest=jnp.where(active, jnp.inf, 0.0),
-        tol_g=tol_g, tol_x=tol_x, done=~active, it=jnp.zeros(n, jnp.int32),
-        max_it=jnp.full(n, max_iter, jnp.int32), lane=jnp.arange(n),
-    )  # fmt: skip
-    # the bracket ends are candidates too
-    for xe, ge in ((a, ga), (b, gb)):
+        a=a,
+        b=b,
+        ga=ga,
+        gb=gb,
+        da=jnp.zeros(n),
+        db=jnp.zeros(n),
+        x=x0,
+        xbest=x0,
+        gbest=jnp.where(active, jnp.inf, 0.0),
+        tol_g=tol_g,
+        tol_x=tol_x,
+        done=~active,
+        it=jnp.zeros(n, jnp.int32),
+        max_it=jnp.full(n, max_iter, jnp.int32),
+        lane=jnp.arange(n),
+    )
+    for xe, ge in ((a, ga), (b, gb)):  # the bracket ends are candidates too
         better = active & (jnp.abs(ge) < jnp.abs(st["gbest"]))
         st["xbest"] = jnp.where(better, xe, st["xbest"])
         st["gbest"] = jnp.where(better, ge, st["gbest"])
-    cap = n // _PACK_SHARE
-    if cap < 16:
-        st = _root_loop(g_fn, st, max_iter)
-    else:
-        st = _root_loop(g_fn, st, _FULL_ITERS)
+    m = n if n < _PACK_MIN else n // _PACK_SHARE
 
-        def cond(st):
-            return jnp.any(~st["done"])
+    def cond(st):
+        return jnp.any(~st["done"])
 
-        def body(st):
-            (idx,) = jnp.nonzero(~st["done"], size=cap, fill_value=n)
-            sub = jax.tree_util.tree_map(lambda x: jnp.take(x, idx, mode="clip"), st)
-            sub["done"] = sub["done"] | (idx >= n)
-            sub = _root_loop(g_fn, sub, max_iter)
-            return jax.tree_util.tree_map(lambda x, y: x.at[idx].set(y, mode="drop"), st, sub)
+    def body(st):
+        if m == n:
+            return _root_step(g_fn, st)
+        (idx,) = jnp.nonzero(~st["done"], size=m, fill_value=n)
+        sub = jax.tree_util.tree_map(lambda x: jnp.take(x, idx, mode="clip"), st)
+        sub["done"] = sub["done"] | (idx >= n)
+        sub = _root_step(g_fn, sub)
+        return jax.tree_util.tree_map(lambda x, y: x.at[idx].set(y, mode="drop"), st, sub)
 
-        st = jax.lax.while_loop(cond, body, st)
+    st = jax.lax.while_loop(cond, body, st)
     return st["xbest"], st["gbest"], st["it"]
 
 
@@ -217,17 +235,30 @@ def refine_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing
     col = lambda x: x[:, None, None]  # noqa: E731
     lanes = dict(
         params=jax.tree_util.tree_map(flat, lane_params(params, shape)),
-        theta0=flat(col(theta0)), theta_d=flat(col(theta_d)), s=flat(col(s)),
-        g_p=flat(col(g_p)), alpha=flat(col(alpha)), d=flat(d_set[None, :, None]),
+        theta0=flat(col(theta0)),
+        theta_d=flat(col(theta_d)),
+        s=flat(col(s)),
+        g_p=flat(col(g_p)),
+        alpha=flat(col(alpha)),
+        d=flat(d_set[None, :, None]),
         y=flat(target),
-    )  # fmt: skip
+    )
 
     def g_fn(x, lane):
         L = jax.tree_util.tree_map(lambda v: jnp.take(v, lane, mode="clip"), lanes)
 
         def g(x):
-            ee, _ = oriented_error(L["params"], L["theta0"], L["theta_d"], L["s"], L["g_p"],
-                                   L["alpha"], L["d"], x, swing_opts)  # fmt: skip
+            ee, _ = oriented_error(
+                L["params"],
+                L["theta0"],
+                L["theta_d"],
+                L["s"],
+                L["g_p"],
+                L["alpha"],
+                L["d"],
+                x,
+                swing_opts,
+            )
             return ee - L["y"]
 
         return jax.jvp(g, (x,), (jnp.ones_like(x),))
@@ -242,25 +273,38 @@ def refine_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing
     tol_g = jnp.where(is_hit, HIT_TOL[0], EDGE_TOL[0])
     tol_x = jnp.where(is_hit, HIT_TOL[1], EDGE_TOL[1])
     act = active & jnp.isfinite(ga) & jnp.isfinite(gb)
-    x, g, it = find_roots(g_fn, flat(a), flat(b), flat(ga), flat(gb), flat(tol_g), flat(tol_x),
-                          flat(act), max_iter)  # fmt: skip
+    x, g, it = find_roots(
+        g_fn, flat(a), flat(b), flat(ga), flat(gb), flat(tol_g), flat(tol_x), flat(act), max_iter
+    )
     x, g, it = (v.reshape(shape) for v in (x, g, it))
     x = jnp.where(act, x, fixed)
     e_hit = g[..., 0]
-    w_hit, w_lo, w_hi = x[..., 0], jnp.minimum(x[..., 1], x[..., 0]), jnp.maximum(x[..., 2], x[..., 0])
+    w_hit, w_lo, w_hi = (
+        x[..., 0],
+        jnp.minimum(x[..., 1], x[..., 0]),
+        jnp.maximum(x[..., 2], x[..., 0]),
+    )
     hit_ok = act[..., 0] & (jnp.abs(e_hit) <= delta)
     # fallback: the coarse grid's widest run
     c, glo, ghi, gok = widest_runs(jnp.abs(e) <= delta, omegas)
     ge = _pick(e, c)
     margin_hit = jnp.minimum(w_hit - w_lo, w_hi - w_hit)
     margin_grid = jnp.minimum(omegas[c] - glo, ghi - omegas[c])
-    use_hit = hit_ok & (~gok | (margin_hit >= 0.5 * margin_grid))
+    # the hit wins unless the grid found a clearly wider success run elsewhere
+    in_run = (w_hit >= glo) & (w_hit <= ghi)
+    use_hit = hit_ok & (~gok | in_run | (margin_hit >= 0.5 * margin_grid))
     pick = lambda u, v: jnp.where(use_hit, u, v)  # noqa: E731
     return dict(
-        omega=pick(w_hit, omegas[c]), e=pick(e_hit, ge), lo=pick(w_lo, glo), hi=pick(w_hi, ghi),
-        margin=pick(margin_hit, margin_grid), ok=hit_ok | gok, hit=use_hit,
-        iters=it[..., 0], grid_e=e,
-    )  # fmt: skip
+        omega=pick(w_hit, omegas[c]),
+        e=pick(e_hit, ge),
+        lo=pick(w_lo, glo),
+        hi=pick(w_hi, ghi),
+        margin=pick(margin_hit, margin_grid),
+        ok=hit_ok | gok,
+        hit=use_hit,
+        iters=it[..., 0],
+        grid_e=e,
+    )
 
 
 def grid_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing_opts):
@@ -268,8 +312,17 @@ def grid_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing_o
     e = grid_errors(params, theta0, theta_d, g_p, alpha, d_set, omegas, swing_opts)
     c, lo, hi, ok = widest_runs(jnp.abs(e) <= delta, omegas)
     w = omegas[c]
-    return dict(omega=w, e=_pick(e, c), lo=lo, hi=hi, margin=jnp.minimum(w - lo, hi - w), ok=ok,
-                hit=jnp.zeros_like(ok), iters=jnp.zeros(ok.shape, jnp.int32), grid_e=e)
+    return dict(
+        omega=w,
+        e=_pick(e, c),
+        lo=lo,
+        hi=hi,
+        margin=jnp.minimum(w - lo, hi - w),
+        ok=ok,
+        hit=jnp.zeros_like(ok),
+        iters=jnp.zeros(ok.shape, jnp.int32),
+        grid_e=e,
+    )
 
 
 def choose(per_d, omegas):

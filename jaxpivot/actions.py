@@ -32,7 +32,6 @@ from functools import partial
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from . import _search
@@ -119,13 +118,23 @@ class Actions:
         """Task ``i`` (index into the flattened arrays) as an :class:`Action`."""
         f = lambda x: x.reshape(-1)[i].item()  # noqa: E731
         p = None if self.success_probability is None else f(self.success_probability)
-        reason = "" if f(self.feasible) else ("invalid input" if f(self.status) == 2 else "infeasible")
+        reason = (
+            "" if f(self.feasible) else ("invalid input" if f(self.status) == 2 else "infeasible")
+        )
         return Action(
-            d=f(self.d), omega0=f(self.omega0), theta_f=f(self.theta_f), feasible=f(self.feasible),
-            margin=f(self.margin), method=self.method, theta0=f(self.theta0), theta_d=f(self.theta_d),
-            delta=self.delta, interval=(f(self.interval_lo), f(self.interval_hi)), reason=reason,
+            d=f(self.d),
+            omega0=f(self.omega0),
+            theta_f=f(self.theta_f),
+            feasible=f(self.feasible),
+            margin=f(self.margin),
+            method=self.method,
+            theta0=f(self.theta0),
+            theta_d=f(self.theta_d),
+            delta=self.delta,
+            interval=(f(self.interval_lo), f(self.interval_hi)),
+            reason=reason,
             success_probability=p,
-        )  # fmt: skip
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -178,7 +187,9 @@ def check_task(theta0, theta_d, g_p, alpha):
     for name, v in dict(theta0=theta0, theta_d=theta_d, g_p=g_p, alpha=alpha).items():
         a = _real(name, v)
         if a.ndim != 0:
-            raise InvalidInputError(f"{name} must be a scalar here (use solve_actions), got {a.shape}")
+            raise InvalidInputError(
+                f"{name} must be a scalar here (use solve_actions), got {a.shape}"
+            )
         if not np.isfinite(a):
             raise InvalidInputError(f"{name} must be finite, got {float(a)!r}")
 
@@ -196,61 +207,87 @@ def omega_grid(omega_max: float, step: float) -> np.ndarray:
 
 
 @partial(jax.jit, static_argnames=("method", "swing_opts", "max_iter"))
-def _search_jit(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, *, method,
-                swing_opts, max_iter):  # fmt: skip
+def _search_jit(
+    params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, *, method, swing_opts, max_iter
+):
     opts = dict(swing_opts)
     if method == "grid":
         per_d = _search.grid_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, opts)
     else:
-        per_d = _search.refine_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta,
-                                    opts, max_iter)  # fmt: skip
+        per_d = _search.refine_core(
+            params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, opts, max_iter
+        )
     return _search.choose(per_d, omegas), per_d
 
 
 def _flatten_tasks(params, theta0, theta_d, g_p, alpha):
-    arrays = [_real(n, v) for n, v in (("theta0", theta0), ("theta_d", theta_d), ("g_p", g_p),
-                                       ("alpha", alpha))]  # fmt: skip
+    arrays = [
+        _real(n, v)
+        for n, v in (("theta0", theta0), ("theta_d", theta_d), ("g_p", g_p), ("alpha", alpha))
+    ]
     leaves = [np.asarray(x, float) for x in jax.tree_util.tree_leaves(params)]
     try:
         shape = np.broadcast_shapes(*(a.shape for a in arrays), *(x.shape for x in leaves))
     except ValueError as exc:
         raise InvalidInputError(f"task arrays and params do not broadcast: {exc}") from exc
     T = int(np.prod(shape))
-    Tp = 1 << max(T - 1, 0).bit_length()  # pad to a power of two: fewer compiled shapes
+    Tp = 1 if T == 1 else max(8, 1 << (T - 1).bit_length())  # few compiled shapes
     flat = lambda x: np.pad(np.broadcast_to(x, shape).reshape(-1), (0, Tp - T), mode="edge")  # noqa: E731
-    scalar_leaves = all(x.ndim == 0 for x in leaves)
-    p = params if scalar_leaves else jax.tree_util.tree_map(flat, params)
+    # batches always get (Tp,) leaves: one compiled shape for scalar and array params alike
+    p = params if Tp == 1 else jax.tree_util.tree_map(flat, params)
     valid = np.all([np.isfinite(np.broadcast_to(a, shape)) for a in arrays], axis=0).reshape(-1)
-    return p, [jnp.asarray(flat(a)) for a in arrays], shape, T, valid
+    return p, [flat(a) for a in arrays], shape, T, valid
 
 
-def run_search(params, theta0, theta_d, g_p, alpha, d, *, method, omega_max, delta, step,
-               max_iter=16):  # fmt: skip
+def run_search(
+    params, theta0, theta_d, g_p, alpha, d, *, method, omega_max, delta, step, max_iter=16
+):
     """Run grid or refine on flat (T,) tasks; returns (chosen dict, per_d dict) of numpy."""
-    omegas = jnp.asarray(omega_grid(omega_max, step))
-    chosen, per_d = _search_jit(
-        params, theta0, theta_d, g_p, alpha, jnp.asarray(d), omegas, jnp.float64(delta),
-        method=method, swing_opts=SWING_OPTS, max_iter=int(max_iter),
-    )  # fmt: skip
-    to_np = lambda t: {k: np.asarray(v) for k, v in t.items()}  # noqa: E731
-    return to_np(chosen), to_np(per_d)
+    omegas = omega_grid(omega_max, step)
+    out = _search_jit(
+        params,
+        theta0,
+        theta_d,
+        g_p,
+        alpha,
+        d,
+        omegas,
+        np.float64(delta),
+        method=method,
+        swing_opts=SWING_OPTS,
+        max_iter=int(max_iter),
+    )
+    return jax.device_get(out)
 
 
-DEFAULT_STEPS = {"grid": 0.05, "refine": 1.0}
+DEFAULT_STEPS = {"grid": 0.05, "refine": 1.5}
 
 
 @x64
 def solve_actions(
-    params: ObjectParams, theta0, theta_d, g_p, alpha, *, method: str = "refine", d_set=None,
-    d_range=None, n_d: int = 9, omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
-    grid_step: float | None = None, noise=None, seed: int = 0, n_samples: int = 64,
+    params: ObjectParams,
+    theta0,
+    theta_d,
+    g_p,
+    alpha,
+    *,
+    method: str = "refine",
+    d_set=None,
+    d_range=None,
+    n_d: int = 9,
+    omega_max: float = PAPER_OMEGA_MAX,
+    delta: float = PAPER_TOLERANCE,
+    grid_step: float | None = None,
+    noise=None,
+    seed: int = 0,
+    n_samples: int = 64,
     **qlearning_options,
 ) -> Actions:
     """Actions for many tasks at once (arrays broadcast like numpy, params fields too).
 
     Tasks with NaN inputs get ``status`` 2 and ``feasible`` False; nothing raises per task.
     Options (d_set, omega_max, delta) are validated and raise :class:`InvalidInputError`.
-    ``grid_step`` (rad/s) is the omega0 grid spacing (grid 0.05, refine's coarse grid 1.0).
+    ``grid_step`` (rad/s) is the omega0 grid spacing (grid 0.05, refine's coarse grid 1.5).
     """
     if method not in METHODS:
         raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}")
@@ -258,45 +295,79 @@ def solve_actions(
         raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
     check_options(omega_max, delta)
     d = finger_distances(params, d_set, d_range, n_d)
+    if method != "qlearning":
+        d = np.pad(d, (0, -d.size % 5), mode="edge")  # D a multiple of 5: fewer compiled shapes
     p, (t0, td, gp, al), shape, T, valid = _flatten_tasks(params, theta0, theta_d, g_p, alpha)
     prob = None
     if method == "qlearning":
         from .qlearning import learn_batch
 
-        res = learn_batch(p, t0, td, gp, al, d, omega_max=omega_max, delta=delta, seed=seed,
-                          **qlearning_options)  # fmt: skip
+        res = learn_batch(
+            p, t0, td, gp, al, d, omega_max=omega_max, delta=delta, seed=seed, **qlearning_options
+        )
         chosen = res.chosen
     else:
         step = grid_step or DEFAULT_STEPS["grid" if method == "grid" else "refine"]
-        chosen, per_d = run_search(p, t0, td, gp, al, d, method="grid" if method == "grid"
-                                   else "refine", omega_max=omega_max, delta=delta, step=step)  # fmt: skip
+        chosen, per_d = run_search(
+            p,
+            t0,
+            td,
+            gp,
+            al,
+            d,
+            method="grid" if method == "grid" else "refine",
+            omega_max=omega_max,
+            delta=delta,
+            step=step,
+        )
         if method == "robust":
             from .robust import robust_choice
 
-            chosen, prob = robust_choice(p, t0, td, gp, al, d, per_d, chosen, noise=noise,
-                                         seed=seed, n_samples=n_samples, delta=delta)  # fmt: skip
+            chosen, prob = robust_choice(
+                p,
+                t0,
+                td,
+                gp,
+                al,
+                d,
+                per_d,
+                chosen,
+                noise=noise,
+                seed=seed,
+                n_samples=n_samples,
+                delta=delta,
+            )
     s = np.where(np.asarray(td) >= np.asarray(t0), 1.0, -1.0)
     cut = lambda x: np.asarray(x)[:T].reshape(shape)  # noqa: E731
     ok = cut(chosen["ok"]).astype(bool) & valid.reshape(shape)
     w, lo, hi = chosen["omega"], chosen["lo"], chosen["hi"]
     ends = np.sort(np.stack([s * lo, s * hi]), axis=0)
     return Actions(
-        d=cut(d[chosen["index"]]), omega0=cut(s * w), theta_f=cut(np.asarray(td) + s * chosen["e"]),
-        feasible=ok, margin=np.where(ok, cut(chosen["margin"]), 0.0), interval_lo=cut(ends[0]),
-        interval_hi=cut(ends[1]), status=np.where(valid.reshape(shape), np.where(ok, 0, 1), 2),
-        theta0=cut(t0), theta_d=cut(td), method=method, delta=float(delta),
+        d=cut(d[chosen["index"]]),
+        omega0=cut(s * w),
+        theta_f=cut(np.asarray(td) + s * chosen["e"]),
+        feasible=ok,
+        margin=np.where(ok, cut(chosen["margin"]), 0.0),
+        interval_lo=np.where(ok, cut(ends[0]), np.nan),
+        interval_hi=np.where(ok, cut(ends[1]), np.nan),
+        status=np.where(valid.reshape(shape), np.where(ok, 0, 1), 2),
+        theta0=cut(t0),
+        theta_d=cut(td),
+        method=method,
+        delta=float(delta),
         success_probability=None if prob is None else cut(prob),
-    )  # fmt: skip
+    )
 
 
 def _reason(a: Actions, params, d, omega_max) -> str:
     err = float(a.theta_f.reshape(-1)[0] - a.theta_d.reshape(-1)[0])
     w = float(a.omega0.reshape(-1)[0])
+    td, tf = float(a.theta_d.reshape(-1)[0]), float(a.theta_f.reshape(-1)[0])
     msg = (
         f"no finger distance in {np.round(d, 5).tolist()} m with |omega0| <= {omega_max:g} rad/s "
-        f"brings the object within delta={a.delta:g} rad of theta_d={float(a.theta_d.reshape(-1)[0]):.4f}"
-        f" rad; nearest theta_f={float(a.theta_f.reshape(-1)[0]):.4f} rad (error {err:+.4f} rad, "
-        f"{math.degrees(err):+.2f} deg) at d={float(a.d.reshape(-1)[0]):g} m, omega0={w:.3f} rad/s"
+        f"brings the object within delta={a.delta:g} rad of theta_d={td:.4f} rad; nearest "
+        f"theta_f={tf:.4f} rad (error {err:+.4f} rad, {math.degrees(err):+.2f} deg) at "
+        f"d={float(a.d.reshape(-1)[0]):g} m, omega0={w:.3f} rad/s"
     )
     if abs(abs(w) - omega_max) < 1e-9 and err * math.copysign(1.0, w) < 0:
         msg += "; the object stops short even at omega_max: a larger omega_max may help"
@@ -305,9 +376,22 @@ def _reason(a: Actions, params, d, omega_max) -> str:
 
 @x64
 def solve_action(
-    params: ObjectParams, theta0, theta_d, g_p, alpha, *, method: str = "refine", d_set=None,
-    d_range=None, n_d: int = 9, omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
-    grid_step: float | None = None, noise=None, seed: int = 0, n_samples: int = 64,
+    params: ObjectParams,
+    theta0,
+    theta_d,
+    g_p,
+    alpha,
+    *,
+    method: str = "refine",
+    d_set=None,
+    d_range=None,
+    n_d: int = 9,
+    omega_max: float = PAPER_OMEGA_MAX,
+    delta: float = PAPER_TOLERANCE,
+    grid_step: float | None = None,
+    noise=None,
+    seed: int = 0,
+    n_samples: int = 64,
     **qlearning_options,
 ) -> Action:
     """The pivoting action for one task (angles rad, g_p m/s^2); see the module docstring.
@@ -327,7 +411,7 @@ def solve_action(
     if not isinstance(params, ObjectParams):
         raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
     check_task(theta0, theta_d, g_p, alpha)
-    for name, x in zip(("params", ), (params,), strict=True):
+    for name, x in zip(("params",), (params,), strict=True):
         if any(np.ndim(v) for v in jax.tree_util.tree_leaves(x)):
             raise InvalidInputError(f"{name} must have scalar fields here (use solve_actions)")
     if method == "qlearning":
@@ -335,14 +419,38 @@ def solve_action(
 
         check_options(omega_max, delta)
         d = finger_distances(params, d_set, d_range, n_d)
-        return learn(params, theta0, theta_d, g_p, alpha, d_set=d, omega_max=omega_max,
-                     delta=delta, seed=seed, **qlearning_options).action  # fmt: skip
-    a = solve_actions(params, theta0, theta_d, g_p, alpha, method=method, d_set=d_set,
-                      d_range=d_range, n_d=n_d, omega_max=omega_max, delta=delta,
-                      grid_step=grid_step, noise=noise, seed=seed, n_samples=n_samples)  # fmt: skip
+        return learn(
+            params,
+            theta0,
+            theta_d,
+            g_p,
+            alpha,
+            d_set=d,
+            omega_max=omega_max,
+            delta=delta,
+            seed=seed,
+            **qlearning_options,
+        ).action
+    a = solve_actions(
+        params,
+        theta0,
+        theta_d,
+        g_p,
+        alpha,
+        method=method,
+        d_set=d_set,
+        d_range=d_range,
+        n_d=n_d,
+        omega_max=omega_max,
+        delta=delta,
+        grid_step=grid_step,
+        noise=noise,
+        seed=seed,
+        n_samples=n_samples,
+    )
     out = a.action(0)
     if not out.feasible:
-        out = dataclasses.replace(out, reason=_reason(a, params, finger_distances(params, d_set,
-                                                                                  d_range, n_d),
-                                                      omega_max))  # fmt: skip
+        out = dataclasses.replace(
+            out, reason=_reason(a, params, finger_distances(params, d_set, d_range, n_d), omega_max)
+        )
     return out

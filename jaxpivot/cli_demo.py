@@ -68,14 +68,23 @@ def run(args) -> int:
 
 
 def _simulate(plans, args, out):
-    try:
-        from . import simulate as sim
-    except ModuleNotFoundError:
-        return []
-    rows, results = sim.success_table({k: v for k, v in plans.items()}, n=args.n,
-                                      seed=args.seed)  # fmt: skip
+    """Success rates under NoiseModel.paper() for three policies (issue 9): the paper's
+    (Q-learning action, single shot), the robust choice (single shot), and the full strategy
+    (robust + at most one corrective re-pivot where the perceived error exceeds delta/2)."""
+    from . import simulation as sim
+    from .task import plan_task
+
+    entries = []
+    for _name, (scene, plan) in plans.items():
+        entries.append({"scene": scene, "robust": plan,
+                        "paper": plan_task(scene, method="qlearning")})  # fmt: skip
+    delta = min(scene.integration.delta for scene, _ in plans.values())
+    rows, results = sim.success_table(entries, n=args.n, seed=args.seed, return_results=True,
+                                      repivot_threshold=delta / 2)  # fmt: skip
     sim.plot_errors(results, out / "errors_boxplot.png")
-    return rows
+    keep = ("scene", "policy", "method", "success_rate", "within_5deg", "repivot_rate",
+            "median_error_deg", "d", "omega0")  # fmt: skip
+    return [{k: r[k] for k in keep if k in r} for r in rows]
 
 
 def _table(head, rows) -> str:

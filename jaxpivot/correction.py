@@ -84,6 +84,7 @@ class CorrectionPlan:
         lines: ``{+1: ReturnLine, -1: ReturnLine}``.
         d_set: candidate finger distances, m. omega_max: |omega0'| bound, rad/s.
         delta: success tolerance, rad. n_mc: Monte-Carlo draws per candidate in ``solve``.
+        swing_options: tolerances passed to ``swing`` (rtol, atol, max_steps).
     """
 
     params: ObjectParams
@@ -95,7 +96,8 @@ class CorrectionPlan:
     d_set: tuple
     omega_max: float
     delta: float
-    n_mc: int = 32
+    n_mc: int = 24
+    swing_options: dict = dataclasses.field(default_factory=dict)
 
     def phi_at(self, theta_perceived, sign):
         """Signed phi (rad) of the return line of ``sign`` for objects at ``theta_perceived``."""
@@ -131,8 +133,9 @@ class CorrectionPlan:
         hi = np.broadcast_to(cap[:, None], lo.shape).copy()
 
         def landing(u):  # s (theta_f - theta_d), increasing in u >= 0
-            r = swing(self.params, ths[:, None], sign[:, None] * u, d, self.g_p, self.alpha)
-            return sign[:, None] * (np.asarray(r.theta_f) - self.theta_d)
+            tf, _ = swing_flat(self.params, ths[:, None], sign[:, None] * u, d, self.g_p,
+                               self.alpha, **self.swing_options)  # fmt: skip
+            return sign[:, None] * (tf - self.theta_d)
 
         reach = landing(hi)
         for _ in range(_BISECTIONS):
@@ -142,16 +145,19 @@ class CorrectionPlan:
             lo = np.where(above, lo, mid)
         u = np.where(np.nan_to_num(reach, nan=-np.inf) > 0, 0.5 * (lo + hi), hi)
         omega = sign[:, None] * u  # (m, K)
-        # success probability of each (lane, d) under the noise, common random numbers
+        # success probability of each (lane, d) under the noise: the same n_mc draws for all
+        # (common random numbers), one batched swing per draw (same shape as the bisection)
         e = noise.sample(self.n_mc, np.random.default_rng(seed))
-        phi = self.phi_at(ths, sign)[:, None, None]
-        true0 = ths[:, None, None] - e.theta_f[None, None, :]
-        w = executed_omega(omega[:, :, None], phi, e.speed, e.direction, true0 - ths[:, None, None])
-        dd = d[:, :, None] + e.d[None, None, :]
-        params = _perturbed(self.params, e.mu_factor, e.sigma_k_factor, noise.friction)
-        r = swing(params, true0, w, dd, self.g_p, self.alpha)
-        hit = np.abs(np.asarray(r.theta_f) - self.theta_d) <= self.delta  # NaN -> False
-        prob = hit.mean(axis=2)  # (m, K)
+        phi = self.phi_at(ths, sign)[:, None]
+        hits = np.zeros(omega.shape)
+        for j in range(self.n_mc):
+            true0 = ths[:, None] - e.theta_f[j]
+            w = executed_omega(omega, phi, e.speed[j], e.direction[j], -e.theta_f[j])
+            params = _perturbed(self.params, e.mu_factor[j], e.sigma_k_factor[j], noise.friction)
+            tf, _ = swing_flat(params, true0, w, d + e.d[j], self.g_p, self.alpha,
+                               **self.swing_options)  # fmt: skip
+            hits += np.abs(tf - self.theta_d) <= self.delta  # NaN (not held) -> miss
+        prob = hits / self.n_mc  # (m, K)
         nominal = landing(u) * sign[:, None] + self.theta_d
         feas = np.abs(nominal - self.theta_d) <= self.delta
         score = prob + 1e-3 * feas  # ties: a nominally feasible one, then the tighter grip
@@ -167,6 +173,36 @@ class CorrectionPlan:
         )
 
 
+def _bucket(size: int) -> int:
+    """Lane count a batch is padded to: a power of two >= 64 (few shapes, few compilations)."""
+    return max(64, 1 << max(0, int(size) - 1).bit_length())
+
+
+def swing_flat(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
+    """:func:`jaxpivot.dynamics.swing` on the broadcast arguments, flattened and padded to a
+    power-of-two lane count so that batches of nearby sizes share one compilation.
+
+    Array fields of ``params`` broadcast too. Returns (theta_f, regime) as numpy arrays of the
+    broadcast shape (rad; ``Regime`` codes).
+    """
+    fields = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+    arrays = {k: v for k, v in fields.items() if v is not None and np.ndim(v) > 0}
+    args = [np.asarray(a, float) for a in (theta0, omega0, d, g_p, alpha)]
+    shape = np.broadcast_shapes(*(a.shape for a in args), *(np.shape(v) for v in arrays.values()))
+    size = int(np.prod(shape))
+    pad = _bucket(size) - size
+
+    def flat(a):
+        a = np.broadcast_to(np.asarray(a, float), shape).reshape(-1)
+        return np.concatenate([a, np.repeat(a[-1:], pad)]) if pad else a
+
+    if arrays:
+        params = params.replace(**{k: flat(v) for k, v in arrays.items()})
+    r = swing(params, *(flat(a) for a in args), **options)
+    cut = lambda x: np.asarray(x)[:size].reshape(shape)  # noqa: E731
+    return cut(r.theta_f), cut(r.regime)
+
+
 def _perturbed(params: ObjectParams, mu_factor, sigma_k_factor, spread: float) -> ObjectParams:
     """``params`` with per-sample friction factors (unchanged when the spread is 0)."""
     if spread == 0.0:
@@ -180,7 +216,8 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
                      backoff: float = 0.15, d_set=PAPER_FINGER_DISTANCES,
                      omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
                      ideal_speed: float = 0.5, angle_span: float = math.radians(10.0),
-                     n_mc: int = 32) -> CorrectionPlan:  # fmt: skip
+                     n_mc: int = 24,
+                     swing_options: dict | None = None) -> CorrectionPlan:  # fmt: skip
     """Plan the corrective re-pivot at the last pivot's stop pose of ``plan`` (cached per plan).
 
     Args:
@@ -193,6 +230,7 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
         ideal_speed: gripper speed cap of an ideal line, m/s (only without a robot).
         angle_span: object angles theta_d +- this (rad) are checked for collisions.
         n_mc: Monte-Carlo draws per candidate when choosing the finger distance.
+        swing_options: tolerances for ``swing`` (rtol, atol, max_steps).
 
     Example:
         >>> cp = plan_corrections(plan, "exp2")                 # doctest: +SKIP
@@ -205,8 +243,9 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
     scene, robot = _scene_robot(scene_or_robot)
     if params is None:
         params = scene.object.params if scene is not None else ObjectParams.paper()
-    key = (id(scene_or_robot), id(params), backoff, tuple(d_set), omega_max, delta, ideal_speed,
-           angle_span, n_mc)  # fmt: skip
+    swing_options = dict(swing_options or {})
+    key = (id(scene_or_robot), repr(params.to_dict()), backoff, tuple(d_set), omega_max, delta,
+           ideal_speed, angle_span, n_mc, repr(sorted(swing_options.items())))  # fmt: skip
     per_plan = _CACHE.setdefault(plan, {})
     if key in per_plan:
         return per_plan[key]
@@ -222,7 +261,7 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
                                  omega_max, angle_span) for s in (1, -1)}  # fmt: skip
     out = CorrectionPlan(params, float(piv.theta_d), float(piv.theta_d), float(piv.g_p),
                          float(piv.alpha), lines, tuple(float(x) for x in d_set),
-                         float(omega_max), float(delta), int(n_mc))  # fmt: skip
+                         float(omega_max), float(delta), int(n_mc), swing_options)  # fmt: skip
     per_plan[key] = out
     return out
 
@@ -274,7 +313,8 @@ def _return_line(robot, checker, q_stop, theta_ref, sign, backoff, r, omega_max,
                 for q in path[::4]:
                     for th in (theta_ref - span, theta_ref + span):
                         if not checker.is_free(q, object_angle=th):
-                            raise InvalidInputError(f"object collides at {math.degrees(th):.1f} deg")
+                            deg = math.degrees(th)
+                            raise InvalidInputError(f"object collides at {deg:.1f} deg")
                 probe = time_path(robot, path, 0.0)
             except (JaxPivotError, ValueError) as e:
                 reasons.append(f"{where}: {type(e).__name__}")

@@ -71,7 +71,7 @@ class SwingResult(NamedTuple):
 
 
 _SETTLE = 1e-6  # rad: creep "stop time" is when |theta - theta*| falls below this
-_H0 = 0.05  # first step as a fraction of the swing's time scale (tuned: fewest iterations)
+_H0 = 0.2  # first step as a fraction of the swing's time scale (tuned: fewest iterations)
 
 
 def _coefficients(params: ObjectParams, d, g_p):
@@ -140,7 +140,7 @@ def swing_core(
     theta0s, omega0s, alphas = safe(theta0, 0.0), safe(omega0, 0.0), safe(alpha, 0.0)
     C, Cthr, G = safe(C, 1.0), safe(Cthr, 1.0), safe(jnp.abs(G), 0.0)
     s, static = _init_state(theta0s, omega0s, G, Cthr, alphas)
-    regime = jnp.full(shape, int(Regime.MAX_STEPS), jnp.int32)
+    regime = jnp.full(shape, _ig.SLIDING, jnp.int32)
     regime = jnp.where(static, int(Regime.STATIC), regime)
     regime = jnp.where(~held, int(Regime.NOT_HELD), regime)
     regime = jnp.where(~valid, int(Regime.INVALID), regime)
@@ -154,6 +154,7 @@ def swing_core(
     asr = jnp.arcsin(ratio)
     consts = dict(
         G=G, mu=mu, C=C, J=J, alpha=alphas, Cthr=Cthr, asr=asr,
+        wscale=1.0 / tau,
         one=J / J,  # an opaque 1.0 per lane: dividing by it keeps XLA from duplicating work
         fast=(mu + sq) / (2.0 * J),  # 1/s, rates of the linearised overdamped motion at theta*
         slow=jnp.maximum((mu - sq) / (2.0 * J), 1e-300),
@@ -163,7 +164,7 @@ def swing_core(
     zero = jnp.zeros(shape)
     state = dict(
         theta=theta0s, omega=omega0s, acc=zero, t=zero, h=jnp.minimum(_H0 * tau, h_max), s=s,
-        done=static | ~run, regime=regime, n=jnp.zeros(shape, jnp.int32),
+        hp=zero, regime=regime, n=jnp.zeros(shape, jnp.int32),
         gap=zero,  # creep: distance to theta* when the creep was recognised, rad
     )  # fmt: skip
     flat = lambda tree: jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, shape).ravel(), tree)  # noqa: E731
@@ -179,6 +180,7 @@ def swing_core(
         state = _ig.run_chunked(step, state, consts, max_steps, size)
         extra = (None, None, None)
     st = jax.tree_util.tree_map(lambda x: x.reshape(shape), state)
+    st["regime"] = jnp.where(st["regime"] < 0, int(Regime.MAX_STEPS), st["regime"])
     theta_f = jnp.where(run, st["theta"], jnp.nan)
     # creep: add the linearised time to close the remaining gap to within _SETTLE
     slow = consts["slow"].reshape(shape)

@@ -16,11 +16,8 @@ coefficients get an infinite standard error and a :class:`~jaxpivot.errors.FitWa
 from __future__ import annotations
 
 import warnings
-from functools import partial
 from typing import Any, NamedTuple
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from . import _lm
@@ -124,83 +121,92 @@ def check_fit(fit) -> tuple:
 
 
 def prepare(params: ObjectParams, fit: tuple, B: int):
-    """Base params with (B, 1) leaves, and the starting log-values z0 (B, k)."""
+    """Base fields as a dict of (B,) float arrays (None kept), and the start z0 (B, k)."""
     if not isinstance(params, ObjectParams):
         raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
     if "sigma_k_static" in fit and params.sigma_k_static is None:
         params = params.replace(sigma_k_static=params.sigma_k)
-    leaves = {}
+    base = {}
     for f in _FIELDS:
         v = getattr(params, f)
         if v is None:
-            leaves[f] = None
+            base[f] = None
             continue
         v = np.asarray(v, float).reshape(-1)
         if v.size not in (1, B):
             raise InvalidInputError(f"params.{f} has {v.size} values for {B} problems")
-        leaves[f] = jnp.asarray(np.broadcast_to(v, (B,)).reshape(B, 1))
-    base = ObjectParams(**leaves)
-    z0 = jnp.concatenate([jnp.log(_value_j(base, n)) for n in fit], axis=1)
+        base[f] = np.broadcast_to(v, (B,)).copy()
+    for n in fit:
+        if not np.all(base[n] > 0):
+            raise InvalidInputError(f"the starting {n} must be > 0 to be fitted, got {base[n]!r}")
+    z0 = np.stack([np.log(base[n]) for n in fit], axis=1)
     return base, z0
 
 
-def _value_j(base, name):
-    return base.static_coefficient if name == "sigma_k_static" else getattr(base, name)
-
-
-def _grid_start(z0, base, conds, meas, mask, sig, fsc, pm, pp, fit, loss, n_starts):
+def _grid_start(z0, base, conds, meas, prob, fit, n_starts):
     """The n_starts best points of a coarse log grid around each start: (B * n_starts, k)."""
     B, k = z0.shape
     axes = [np.log(np.geomspace(*_GRID_SPAN[n], _GRID_POINTS[k])) for n in fit]
     offs = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, k)
     offs = np.concatenate([np.zeros((1, k)), offs])  # the start itself comes first
     n = meas.shape[1]
-    sub = np.unique(np.linspace(0, n - 1, min(n, _GRID_TRIALS)).round().astype(int))
-    cut = lambda x: x[:, sub]  # noqa: E731
+    if n > _GRID_TRIALS:
+        sub = np.unique(np.linspace(0, n - 1, _GRID_TRIALS).round().astype(int))
+        conds, meas = tuple(c[:, sub] for c in conds), meas[:, sub]
+        prob = dict(prob, mask=prob["mask"][:, sub])
     zs = z0[:, None, :] + offs[None]
-    costs = _lm.grid_costs(zs, base, tuple(cut(c) for c in conds), cut(meas), cut(mask), sig, fsc,
-                           pm, pp, fit=fit, loss=loss, **OPTIONS)  # fmt: skip
+    costs = _lm.grid_costs(zs, base, conds, meas, prob, fit=fit, **OPTIONS)
     # ties (a coefficient the data do not see) go to the point nearest the start
     costs = costs * (1.0 + 1e-9 * np.sum(offs**2, axis=1))[None]
-    best = np.argsort(np.asarray(costs), axis=1, kind="stable")[:, :n_starts]
-    return jnp.take_along_axis(zs, jnp.asarray(best)[..., None], axis=1).reshape(-1, k)
+    best = np.argsort(costs, axis=1, kind="stable")[:, :n_starts]
+    return np.take_along_axis(zs, best[..., None], axis=1).reshape(-1, k)
 
 
 def solve(trials: Trials, params, fit, *, loss="linear", f_scale=None, noise_std=None,
           mask=None, z0=None, prior_mean=None, prior_prec=None, init="grid", n_starts=1,
-          max_iter=50, xtol=1e-6, ftol=1e-9):  # fmt: skip
+          max_iter=50, xtol=1e-5, ftol=1e-10, robust_start=True):  # fmt: skip
     """Run the batched fit on trials of shape (B, n); returns the raw arrays (numpy dict)."""
     if loss not in _lm.LOSSES:
         raise InvalidInputError(f"loss must be one of {_lm.LOSSES}, got {loss!r}")
-    arrays = [jnp.atleast_2d(jnp.asarray(a)) for a in trials.arrays()]
+    arrays = [np.atleast_2d(np.asarray(a, float)) for a in trials.arrays()]
     conds, meas = tuple(arrays[:5]), arrays[5]
     B, n = meas.shape
-    base, z_start = prepare(params, fit, B)
-    z_start = z_start if z0 is None else jnp.asarray(z0, float).reshape(B, len(fit))
-    mask = jnp.ones((B, n)) if mask is None else jnp.asarray(mask, float).reshape(B, n)
-    sig = jnp.full((B, 1), 1.0 if noise_std is None else float(noise_std))
-    fsc = jnp.full((B, 1), float(np.deg2rad(4.0) if f_scale is None else f_scale))
     k = len(fit)
-    pm = z_start if prior_mean is None else jnp.asarray(prior_mean, float).reshape(B, k)
-    pp = jnp.zeros((B, k)) if prior_prec is None else jnp.broadcast_to(jnp.asarray(prior_prec, float), (B, k))
+    base, z_start = prepare(params, fit, B)
+    z_start = z_start if z0 is None else np.asarray(z0, float).reshape(B, k)
+    prob = dict(
+        mask=np.ones((B, n)) if mask is None else np.asarray(mask, float).reshape(B, n),
+        sigma=np.full(B, 1.0 if noise_std is None else float(noise_std)),
+        f_scale=np.full(B, float(np.deg2rad(4.0) if f_scale is None else f_scale)),
+        prior_mean=z_start if prior_mean is None else np.asarray(prior_mean, float).reshape(B, k),
+        prior_prec=np.zeros((B, k)) if prior_prec is None
+        else np.broadcast_to(np.asarray(prior_prec, float), (B, k)).copy(),
+        loss=loss,
+    )  # fmt: skip
+    # robust first pass: a trial that lands in another regime or branch at a wrong estimate
+    # (creep instead of a stop, one more turn) has a residual of tens of degrees and traps a
+    # least-squares fit at a step of the cost; soft_l1 first, then the requested loss
+    pre = dict(prob, loss="soft_l1") if robust_start and loss in ("linear", "huber") else None
     if init == "grid":
-        zs = _grid_start(z_start, base, conds, meas, mask, sig, fsc, pm, pp, fit, loss, n_starts)
+        zs = _grid_start(z_start, base, conds, meas, pre or prob, fit, n_starts)
     elif init == "start":
         zs, n_starts = z_start, 1
     else:
         raise InvalidInputError(f"init must be 'grid' or 'start', got {init!r}")
-    rep = (lambda x: jnp.repeat(x, n_starts, axis=0)) if n_starts > 1 else (lambda x: x)
-    out = _lm.lm_solve(
-        zs, jax.tree_util.tree_map(rep, base), tuple(rep(c) for c in conds), rep(meas), rep(mask),
-        rep(sig), rep(fsc), rep(pm), rep(pp), xtol, ftol, fit=fit, loss=loss, max_iter=max_iter,
-        **OPTIONS,
-    )  # fmt: skip
-    out = {key: np.asarray(v) for key, v in out.items()}
+    rep = (lambda x: np.repeat(x, n_starts, axis=0)) if n_starts > 1 else (lambda x: x)
+    args = ({f: (None if v is None else rep(v)) for f, v in base.items()},
+            tuple(rep(c) for c in conds), rep(meas))  # fmt: skip
+    reps = lambda pr: {key: (rep(v) if isinstance(v, np.ndarray) else v) for key, v in pr.items()}  # noqa: E731
+    opts = dict(fit=fit, xtol=float(xtol), ftol=float(ftol), **OPTIONS)
+    if pre is not None:
+        zs = _lm.lm_solve(zs, *args, reps(pre), max_iter=min(int(max_iter), 20), **opts)["z"]
+    out = _lm.lm_solve(zs, *args, reps(prob), max_iter=int(max_iter), **opts)
     if n_starts > 1:  # keep each problem's best start
         best = np.argmin(out["cost"].reshape(B, n_starts), axis=1) + np.arange(B) * n_starts
         out = {key: v[best] for key, v in out.items()}
-    out.update(mask=np.asarray(mask), meas=np.asarray(meas), sigma_given=noise_std, base=base,
-               prior_prec=np.asarray(pp), loss=loss, f_scale=np.asarray(fsc), sig=np.asarray(sig))
+    out.update(mask=prob["mask"], meas=meas, sigma_given=noise_std, base=base,
+               prior_prec=prob["prior_prec"], loss=loss, f_scale=prob["f_scale"][:, None],
+               sig=prob["sigma"][:, None])  # fmt: skip
     return out
 
 
@@ -281,8 +287,7 @@ def finish(out, fit) -> BatchFitResult:
     cov = cov_z * pv[:, :, None] * pv[:, None, :]
     stderr = {n: np.sqrt(np.abs(np.diagonal(cov, axis1=1, axis2=2)[:, j])) for j, n in enumerate(fit)}
     base = out["base"]
-    fields = {f: (None if getattr(base, f) is None else np.asarray(getattr(base, f))[:, 0])
-              for f in _FIELDS}  # fmt: skip
+    fields = dict(base)
     fields.update(values)
     msgs = _messages(out, fit, seen, cond, cov, values)
     predicted = np.where(out["mask"] > 0, out["r"] + out["meas"], np.nan)
@@ -299,7 +304,7 @@ def _as_trials(trials, params) -> Trials:
 @x64
 def fit_friction_batch(trials_batch, params: ObjectParams, *, fit=("mu", "sigma_k"),
                        loss="linear", f_scale=None, noise_std=None, mask=None, init="start",
-                       n_starts=1, max_iter=50, xtol=1e-6, ftol=1e-9) -> BatchFitResult:  # fmt: skip
+                       n_starts=1, max_iter=50, xtol=1e-5, ftol=1e-10) -> BatchFitResult:  # fmt: skip
     """Fit B objects (or resamples) at once: one batched Levenberg-Marquardt.
 
     Args:
@@ -330,7 +335,7 @@ def fit_friction_batch(trials_batch, params: ObjectParams, *, fit=("mu", "sigma_
 @x64
 def fit_friction(trials, params: ObjectParams, *, fit=("mu", "sigma_k"), loss="linear",
                  f_scale=None, noise_std=None, init="grid", n_starts=3, max_iter=50,
-                 xtol=1e-6, ftol=1e-9) -> FitResult:  # fmt: skip
+                 xtol=1e-5, ftol=1e-10) -> FitResult:  # fmt: skip
     """Fit friction coefficients to logged trials by nonlinear least squares.
 
     Args:
@@ -399,20 +404,17 @@ def bootstrap(trials, params: ObjectParams, *, n: int = 200, seed: int = 0, fit=
 
 
 @x64
-def prediction_jacobian(trials, params: ObjectParams, fit=("mu", "sigma_k")):
+def prediction_jacobian(trials, params: ObjectParams, fit=("mu", "sigma_k"), *, rtol=None):
     """theta_f (n,) rad, d theta_f / d p (n, k) in rad per unit of each field, regimes (n,).
 
-    The forward-mode Jacobian the fit uses (converted from log space), for checks.
+    The forward-mode Jacobian the fit uses (converted from log space), for checks. It is the
+    exact derivative of the integrator's result at tolerance ``rtol`` (default: the fit's
+    1e-4, where sensitivities are good to a few per cent; they converge as rtol shrinks).
     """
     fit = check_fit(fit)
     t = _as_trials(trials, params)
-    arrays = [jnp.atleast_2d(jnp.asarray(a)) for a in t.arrays()]
+    arrays = [np.asarray(a, float)[None] for a in t.arrays()]
     base, z = prepare(params, fit, 1)
-    th, J, reg = _jac_jit(z, base, tuple(arrays[:5]), fit=fit)
-    pv = np.exp(np.asarray(z))[0]
-    return np.asarray(th)[0], np.asarray(J)[0] / pv[None, :], np.asarray(reg)[0]
-
-
-@partial(jax.jit, static_argnames=("fit",))
-def _jac_jit(z, base, conds, *, fit):
-    return _lm.value_and_jac(z, base, conds, fit=fit, **OPTIONS)
+    th, J, reg = _lm.evaluate(z, base, tuple(arrays[:5]), np.ones_like(arrays[0]), fit=fit,
+                              jac=True, **dict(OPTIONS, rtol=rtol or OPTIONS["rtol"]))  # fmt: skip
+    return th[0], J[0] / np.exp(z[0])[None, :], reg[0]

@@ -17,8 +17,9 @@ at signed angle ``phi`` from r_perp (eq. 7, ``cos phi = v_p . r_perp / |v_p|``):
   perceived angle);
 * finger distance ``d_true = d + e_d``;
 * executed planar speed ``|v_p| (1 + e_speed)``, direction rotated in the rotation plane by
-  ``e_dir``; the object's true r_perp is at the true angle, so (eq. 7)
-  ``omega0_true = omega0 (1 + e_speed) cos(phi + e_dir - (theta0_true - theta0_planned)) / cos(phi)``;
+  ``e_dir``; the object's true r_perp is at the true angle, so (eq. 7), with
+  ``dtheta = theta0_true - theta0_planned``,
+  ``omega0_true = omega0 (1 + e_speed) cos(phi + e_dir - dtheta) / cos(phi)``;
 * optionally the friction coefficients ``mu (1 + e_mu)``, ``sigma_k (1 + e_sigma)``;
 * the angle the camera reports after the swing, ``theta_f + e_theta_f`` (used only by the
   corrective re-pivot to decide whether and how to correct).

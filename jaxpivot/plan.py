@@ -28,7 +28,8 @@ class PivotEvent:
         theta_f: predicted rest angle, rad.
         v_star: pivot-point velocity when the arm stops (eq. 10), m/s, (3,), world frame.
         cos_phi: cosine of the angle between the planar velocity and r_perp (eq. 7).
-        phi: that angle, rad, in [0, pi].
+        phi: that angle, signed, rad in (-pi, pi]: from r_perp to the planar velocity,
+            counter-clockwise about the plane's z axis.
         q_stop: joint vector where the arm stops, rad, (n,).
         position: pivot-point position there, m, (3,), world frame.
         t_stop: time from the start of the plan at which the arm stops, s.

@@ -68,8 +68,15 @@ def _step(consts, st, *, batch, swing_opts):
     a = jnp.where(explore, jax.random.randint(k_rand, (T, batch), 0, A), greedy)
     d, omega = consts["d_set"][a // W], consts["omegas"][a % W]
     col = lambda x: x[:, None]  # noqa: E731
-    r = swing_core(_lanes(consts["params"], (T, batch)), col(consts["theta0"]), omega, d,
-                   col(consts["g_p"]), col(consts["alpha"]), **dict(swing_opts))  # fmt: skip
+    r = swing_core(
+        _lanes(consts["params"], (T, batch)),
+        col(consts["theta0"]),
+        omega,
+        d,
+        col(consts["g_p"]),
+        col(consts["alpha"]),
+        **dict(swing_opts),
+    )
     thf = jnp.broadcast_to(r.theta_f, (T, batch))
     reward = (jnp.abs(thf - col(consts["theta_d"])) <= consts["delta"]).astype(Q.dtype)
     live = ~st["done"]
@@ -88,11 +95,18 @@ def _step(consts, st, *, batch, swing_opts):
     stable_since = jnp.where(changed, ep_new, st["stable_since"])
     done = st["done"] | ((g_new >= 0) & (ep_new - stable_since >= consts["patience"]))
     done = done | (ep_new >= consts["max_episodes"])
+    i32 = lambda x: x.astype(jnp.int32)  # noqa: E731  (argmax gives int64 under x64)
     return dict(
-        Q=Q_new, key=key, theta_f=seen, visits=st["visits"] + counts.astype(jnp.int32),
-        episode=ep_new, first_success=jnp.where(got, ep + first_b + 1, st["first_success"]),
-        greedy=jnp.where(live, g_new, st["greedy"]), stable_since=stable_since, done=done,
-    )  # fmt: skip
+        Q=Q_new,
+        key=key,
+        theta_f=seen,
+        visits=st["visits"] + i32(counts),
+        episode=i32(ep_new),
+        first_success=i32(jnp.where(got, ep + first_b + 1, st["first_success"])),
+        greedy=i32(jnp.where(live, g_new, st["greedy"])),
+        stable_since=i32(stable_since),
+        done=done,
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,9 +131,25 @@ class LearnResult:
     omegas: np.ndarray
 
 
-def learn_batch(params, theta0, theta_d, g_p, alpha, d_set, *, omega_max=PAPER_OMEGA_MAX,
-                delta=PAPER_TOLERANCE, omega_step=0.1, epsilon=0.1, learning_rate=0.5,
-                q_init=0.99, batch=32, max_episodes=None, patience=100, seed=0) -> LearnResult:  # fmt: skip
+def learn_batch(
+    params,
+    theta0,
+    theta_d,
+    g_p,
+    alpha,
+    d_set,
+    *,
+    omega_max=PAPER_OMEGA_MAX,
+    delta=PAPER_TOLERANCE,
+    omega_step=0.1,
+    epsilon=0.1,
+    learning_rate=0.5,
+    q_init=0.99,
+    batch=32,
+    max_episodes=None,
+    patience=100,
+    seed=0,
+) -> LearnResult:
     """Q-learning for flat (T,) tasks (already validated). See the module docstring."""
     if not (0 <= epsilon <= 1 and 0 < learning_rate <= 1 and 0 <= q_init < 1 and batch >= 1):
         raise InvalidInputError(
@@ -135,21 +165,34 @@ def learn_batch(params, theta0, theta_d, g_p, alpha, d_set, *, omega_max=PAPER_O
     s, t0, td, al = mirror(np.asarray(theta0), np.asarray(theta_d), np.asarray(alpha))
     T = t0.shape[0]
     consts = dict(
-        params=params, theta0=jnp.asarray(t0), theta_d=jnp.asarray(td), g_p=jnp.asarray(g_p),
-        alpha=jnp.asarray(al), d_set=jnp.asarray(d_set), omegas=jnp.asarray(omegas),
-        epsilon=jnp.float64(epsilon), learning_rate=jnp.float64(learning_rate),
-        q_init=jnp.float64(q_init), delta=jnp.float64(delta), patience=jnp.int32(patience),
+        params=params,
+        theta0=jnp.asarray(t0),
+        theta_d=jnp.asarray(td),
+        g_p=jnp.asarray(g_p),
+        alpha=jnp.asarray(al),
+        d_set=jnp.asarray(d_set),
+        omegas=jnp.asarray(omegas),
+        epsilon=jnp.float64(epsilon),
+        learning_rate=jnp.float64(learning_rate),
+        q_init=jnp.float64(q_init),
+        delta=jnp.float64(delta),
+        patience=jnp.int32(patience),
         max_episodes=jnp.int32(max_episodes),
-    )  # fmt: skip
+    )
 
     def init():
         neg = jnp.full((T,), -1, jnp.int32)
         return dict(
-            Q=jnp.full((T, A), float(q_init)), key=jax.random.PRNGKey(int(seed)),
-            theta_f=jnp.full((T, A), jnp.nan), visits=jnp.zeros((T, A), jnp.int32),
-            episode=jnp.zeros((T,), jnp.int32), first_success=neg, greedy=neg,
-            stable_since=jnp.zeros((T,), jnp.int32), done=jnp.zeros((T,), bool),
-        )  # fmt: skip
+            Q=jnp.full((T, A), q_init, jnp.float64),
+            key=jax.random.PRNGKey(int(seed)),
+            theta_f=jnp.full((T, A), jnp.nan, jnp.float64),
+            visits=jnp.zeros((T, A), jnp.int32),
+            episode=jnp.zeros((T,), jnp.int32),
+            first_success=neg,
+            greedy=neg,
+            stable_since=jnp.zeros((T,), jnp.int32),
+            done=jnp.zeros((T,), bool),
+        )
 
     run = partial(_step, consts, batch=batch, swing_opts=SWING_OPTS)
     jax.block_until_ready(run(init()))  # compile (and warm) outside the clock
@@ -192,15 +235,27 @@ def _result(st, s, td, d_set, omegas, delta, t_first, t_stable, wall):
             while hi_i[t] < W - 1 and known[t, hi_i[t] + 1]:
                 hi_i[t] += 1
     w = omegas[wi]
-    chosen = dict(index=di, omega=w, e=e, lo=omegas[lo_i], hi=omegas[hi_i],
-                  margin=np.where(ok, np.minimum(w - omegas[lo_i], omegas[hi_i] - w), 0.0), ok=ok)  # fmt: skip
+    chosen = dict(
+        index=di,
+        omega=w,
+        e=e,
+        lo=omegas[lo_i],
+        hi=omegas[hi_i],
+        margin=np.where(ok, np.minimum(w - omegas[lo_i], omegas[hi_i] - w), 0.0),
+        ok=ok,
+    )
     since = np.asarray(st["stable_since"])
     return LearnResult(
-        chosen=chosen, q=Q.reshape(T, D, W), episodes=np.asarray(st["episode"]),
-        first_success=np.asarray(st["first_success"]), stable=np.where(ok, since, -1),
-        time_first_success=t_first, time_stable=np.where(ok, t_stable, np.nan), wall_time=wall,
+        chosen=chosen,
+        q=Q.reshape(T, D, W),
+        episodes=np.asarray(st["episode"]),
+        first_success=np.asarray(st["first_success"]),
+        stable=np.where(ok, since, -1),
+        time_first_success=t_first,
+        time_stable=np.where(ok, t_stable, np.nan),
+        wall_time=wall,
         omegas=omegas,
-    )  # fmt: skip
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -212,8 +267,19 @@ class QLearningOutcome:
 
 
 @x64
-def learn(params: ObjectParams, theta0, theta_d, g_p, alpha, *, d_set=None,
-          omega_max=PAPER_OMEGA_MAX, delta=PAPER_TOLERANCE, seed=0, **options) -> QLearningOutcome:  # fmt: skip
+def learn(
+    params: ObjectParams,
+    theta0,
+    theta_d,
+    g_p,
+    alpha,
+    *,
+    d_set=None,
+    omega_max=PAPER_OMEGA_MAX,
+    delta=PAPER_TOLERANCE,
+    seed=0,
+    **options,
+) -> QLearningOutcome:
     """Learn the action for one task (angles rad, g_p m/s^2, d_set m, omega_max rad/s).
 
     ``options``: omega_step (rad/s, 0.1), epsilon (0.1), learning_rate (0.5), q_init (0.99),
@@ -229,27 +295,54 @@ def learn(params: ObjectParams, theta0, theta_d, g_p, alpha, *, d_set=None,
     check_options(omega_max, delta)
     d = finger_distances(params, d_set)
     arr = lambda x: np.asarray([float(x)])  # noqa: E731
-    res = learn_batch(params, arr(theta0), arr(theta_d), arr(g_p), arr(alpha), d,
-                      omega_max=omega_max, delta=delta, seed=seed, **options)  # fmt: skip
+    res = learn_batch(
+        params,
+        arr(theta0),
+        arr(theta_d),
+        arr(g_p),
+        arr(alpha),
+        d,
+        omega_max=omega_max,
+        delta=delta,
+        seed=seed,
+        **options,
+    )
     c = {k: np.asarray(v).reshape(-1)[0] for k, v in res.chosen.items()}
     s = 1.0 if theta_d >= theta0 else -1.0
     ends = sorted((s * float(c["lo"]), s * float(c["hi"])))
     ep = int(res.episodes[0])
     ok = bool(c["ok"])
     info = dict(
-        episodes_to_first_success=int(res.first_success[0]), episodes_to_stable=int(res.stable[0]),
+        episodes_to_first_success=int(res.first_success[0]),
+        episodes_to_stable=int(res.stable[0]),
         time_to_first_success=float(res.time_first_success[0]),
-        time_to_stable=float(res.time_stable[0]), wall_time=res.wall_time,
-        n_actions=int(res.q[0].size), margin_is_lower_bound=True,
-    )  # fmt: skip
-    reason = "" if ok else (
-        f"Q-learning found no action within delta={delta:g} rad in {ep} episodes over "
-        f"{res.q[0].size} actions; nearest theta_f={float(theta_d) + s * float(c['e']):.4f} rad"
+        time_to_stable=float(res.time_stable[0]),
+        wall_time=res.wall_time,
+        n_actions=int(res.q[0].size),
+        margin_is_lower_bound=True,
+    )
+    reason = (
+        ""
+        if ok
+        else (
+            f"Q-learning found no action within delta={delta:g} rad in {ep} episodes over "
+            f"{res.q[0].size} actions; nearest theta_f={float(theta_d) + s * float(c['e']):.4f} rad"
+        )
     )
     action = Action(
-        d=float(d[int(c["index"])]), omega0=s * float(c["omega"]), theta_f=float(theta_d) + s * float(c["e"]),
-        feasible=ok, margin=float(c["margin"]), method="qlearning", theta0=float(theta0),
-        theta_d=float(theta_d), delta=float(delta), interval=(ends[0], ends[1]), reason=reason,
-        episodes=ep, rollouts=ep, info=info,
-    )  # fmt: skip
+        d=float(d[int(c["index"])]),
+        omega0=s * float(c["omega"]),
+        theta_f=float(theta_d) + s * float(c["e"]),
+        feasible=ok,
+        margin=float(c["margin"]),
+        method="qlearning",
+        theta0=float(theta0),
+        theta_d=float(theta_d),
+        delta=float(delta),
+        interval=(ends[0], ends[1]),
+        reason=reason,
+        episodes=ep,
+        rollouts=ep,
+        info=info,
+    )
     return QLearningOutcome(action=action, result=res)

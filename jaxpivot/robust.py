@@ -32,7 +32,8 @@ from .errors import InvalidInputError
 
 @dataclasses.dataclass(frozen=True)
 class ActionNoise:
-    """Per-trial execution noise (SI units). Any object with these attributes is accepted.
+    """Per-trial execution noise (SI units). Any object with these attributes is accepted, and so
+    is :class:`jaxpivot.noise.NoiseModel` (``finger_distance``, ``speed``, ``theta0``).
 
     Attributes:
         d_halfwidth: finger distance error, uniform in +-d_halfwidth, m (default 0.5 mm).
@@ -51,16 +52,28 @@ class ActionNoise:
                 raise InvalidInputError(f"ActionNoise.{f.name} must be finite and >= 0, got {v!r}")
 
 
+# compatible field names: ours, then jaxpivot.noise.NoiseModel's
+_ALIASES = (
+    ("d_halfwidth", "finger_distance"),
+    ("omega_rel_std", "speed"),
+    ("theta0_std", "theta0"),
+)
+
+
 def _noise_values(noise) -> tuple[float, float, float]:
+    """(d half-width m, relative omega sigma, theta0 sigma rad) from ActionNoise or NoiseModel.
+
+    A ``NoiseModel``'s other errors (direction, friction, theta_f) are not modelled here.
+    """
     noise = ActionNoise() if noise is None else noise
-    try:
-        vals = tuple(float(getattr(noise, k)) for k in ("d_halfwidth", "omega_rel_std", "theta0_std"))
-    except AttributeError as exc:
-        raise InvalidInputError(
-            f"noise must have d_halfwidth, omega_rel_std, theta0_std, got {noise!r}"
-        ) from exc
+    vals = []
+    for names in _ALIASES:
+        found = [getattr(noise, n) for n in names if hasattr(noise, n)]
+        if not found:
+            raise InvalidInputError(f"noise needs one of {names}, got {noise!r}")
+        vals.append(float(found[0]))
     ActionNoise(*vals)  # validates
-    return vals
+    return tuple(vals)
 
 
 def draws(seed: int, n: int):
@@ -75,27 +88,67 @@ def draws(seed: int, n: int):
     return tuple(out)
 
 
-def _success_rate(params, theta0, theta_d, g_p, alpha, d, omega, u_d, z_w, z_t, scale, delta,
-                  swing_opts):  # fmt: skip
-    """Fraction of noisy trials within delta; ``d``, ``omega`` (T, C), draws (N,). -> (T, C)."""
-    T, C = d.shape
-    N = u_d.shape[0]
-    s = direction(theta0, theta_d)[:, None, None]
-    col = lambda x: x[:, None, None]  # noqa: E731
-    p = lane_params(params, (T, 1, 1))
+def _hits(params, theta0, theta_d, g_p, alpha, d, omega, u_d, z_w, z_t, scale, delta, swing_opts):
+    """Success of each lane: ``d``, ``omega`` (T, L) (magnitudes), standard draws (L,).
+
+    Returns the success (T, L) and the oriented error (T, L), rad.
+    """
+    s = direction(theta0, theta_d)[:, None]
+    col = lambda x: x[:, None]  # noqa: E731
     r = swing_core(
-        p, col(theta0) + scale[2] * z_t, s * omega[..., None] * (1.0 + scale[1] * z_w),
-        d[..., None] + scale[0] * u_d, col(g_p), col(alpha), **swing_opts,
-    )  # fmt: skip
-    hit = jnp.abs(jnp.broadcast_to(r.theta_f, (T, C, N)) - col(theta_d)) <= delta
-    return jnp.mean(hit, axis=-1)
+        lane_params(params, (theta0.shape[0], 1)),
+        col(theta0) + scale[2] * z_t,
+        s * omega * (1.0 + scale[1] * z_w),
+        d + scale[0] * u_d,
+        col(g_p),
+        col(alpha),
+        **swing_opts,
+    )
+    return jnp.abs(jnp.broadcast_to(r.theta_f, d.shape) - col(theta_d)) <= delta, s * (
+        r.theta_f - col(theta_d)
+    )
 
 
 @partial(jax.jit, static_argnames=("swing_opts",))
-def _rate_jit(params, theta0, theta_d, g_p, alpha, d, omega, u_d, z_w, z_t, scale, delta, *,
-              swing_opts):  # fmt: skip
-    return _success_rate(params, theta0, theta_d, g_p, alpha, d, omega, u_d, z_w, z_t, scale,
-                         delta, dict(swing_opts))  # fmt: skip
+def _hits_jit(
+    params, theta0, theta_d, g_p, alpha, d, omega, u_d, z_w, z_t, scale, delta, *, swing_opts
+):
+    return _hits(
+        params, theta0, theta_d, g_p, alpha, d, omega, u_d, z_w, z_t, scale, delta, dict(swing_opts)
+    )
+
+
+def _rates(params, tasks, d, omega, n, seed, scale, delta, nominal=False):
+    """Success rates (T, C) of candidates ``d``, ``omega`` (T, C) on ``n`` shared draws each.
+
+    With ``nominal`` the last of the ``n`` lanes per candidate is noise-free and its oriented
+    error is returned too (T, C). Lanes are laid out flat (T, C n) so that both stages of
+    :func:`robust_choice` reuse one compiled swing.
+    """
+    from .actions import SWING_OPTS
+
+    T, C = d.shape
+    u_d, z_w, z_t = draws(seed, n)
+    if nominal:
+        u_d, z_w, z_t = (x.at[-1].set(0.0) for x in (u_d, z_w, z_t))
+    rep = lambda x: np.repeat(x, n, axis=-1)  # noqa: E731
+    tile = lambda x: jnp.tile(x, C)  # noqa: E731
+    hit, e = _hits_jit(
+        params,
+        *tasks,
+        jnp.asarray(rep(d)),
+        jnp.asarray(rep(omega)),
+        tile(u_d),
+        tile(z_w),
+        tile(z_t),
+        scale,
+        np.float64(delta),
+        swing_opts=SWING_OPTS,
+    )
+    hit, e = np.asarray(hit).reshape(T, C, n), np.asarray(e).reshape(T, C, n)
+    if nominal:
+        return hit[..., :-1].mean(axis=-1), e[..., -1]
+    return hit.mean(axis=-1), None
 
 
 def candidates(per_d, n_cand: int):
@@ -107,8 +160,23 @@ def candidates(per_d, n_cand: int):
     return w, ok
 
 
-def robust_choice(params, theta0, theta_d, g_p, alpha, d_set, per_d, chosen, *, noise, seed,
-                  n_samples, delta, n_cand: int = 5, n_final: int = 4):  # fmt: skip
+def robust_choice(
+    params,
+    theta0,
+    theta_d,
+    g_p,
+    alpha,
+    d_set,
+    per_d,
+    chosen,
+    *,
+    noise,
+    seed,
+    n_samples,
+    delta,
+    n_cand: int = 5,
+    n_final: int = 4,
+):
     """Replace refine's ``chosen`` (T,) by the candidate with the highest success estimate.
 
     Two stages, both with common random numbers: every candidate on ``n_samples`` draws; then
@@ -117,7 +185,6 @@ def robust_choice(params, theta0, theta_d, g_p, alpha, d_set, per_d, chosen, *, 
     dict, success probability (T,) from the second stage). Tasks without any success keep
     refine's nearest action with probability 0.
     """
-    from .actions import SWING_OPTS
 
     scale = jnp.asarray(_noise_values(noise))
     w, ok = candidates(per_d, n_cand)
@@ -126,33 +193,31 @@ def robust_choice(params, theta0, theta_d, g_p, alpha, d_set, per_d, chosen, *, 
     wf, okf = w.reshape(T, -1), ok.reshape(T, -1)
     lo, hi = (np.broadcast_to(per_d[k][..., None], w.shape).reshape(T, -1) for k in ("lo", "hi"))
     margin = np.minimum(wf - lo, hi - wf)
-
-    def rates(cols, n, stream):
-        u_d, z_w, z_t = draws(seed * 7919 + stream, int(n))
-        take = lambda x: np.take_along_axis(x, cols, axis=-1)  # noqa: E731
-        r = _rate_jit(params, theta0, theta_d, g_p, alpha, jnp.asarray(take(dd)),
-                      jnp.asarray(take(wf)), u_d, z_w, z_t, scale, jnp.float64(delta),
-                      swing_opts=SWING_OPTS)  # fmt: skip
-        return np.where(take(okf), np.asarray(r), -1.0)
-
-    all_cols = np.broadcast_to(np.arange(D * K), (T, D * K))
-    r1 = rates(all_cols, n_samples, 0)
+    tasks = (theta0, theta_d, g_p, alpha)
+    r1, _ = _rates(params, tasks, dd, wf, int(n_samples), seed * 7919, scale, delta)
+    r1 = np.where(okf, r1, -1.0)
     top = np.argsort(-(r1 + 1e-9 * np.tanh(margin)), axis=-1, kind="stable")[:, :n_final]
     ref = (np.asarray(chosen["index"]) * K + K - 1)[:, None]  # refine's own point
     cols = np.concatenate([top, ref], axis=-1)
-    r2 = rates(cols, 4 * n_samples, 1)
-    pick = _argbest(r2, np.take_along_axis(margin, cols, axis=-1))
+    take2 = lambda x: np.take_along_axis(x, cols, axis=-1)  # noqa: E731
+    n2 = (D * K * int(n_samples)) // cols.shape[1]  # same lane count: same compiled swing
+    r2, e2 = _rates(params, tasks, take2(dd), take2(wf), n2, seed * 7919 + 1, scale, delta, True)
+    r2 = np.where(take2(okf), r2, -1.0)
+    pick = _argbest(r2, take2(margin))
     best = np.take_along_axis(cols, pick[:, None], axis=-1)[:, 0]
     take = lambda x: np.take_along_axis(x, best[:, None], axis=-1)[:, 0]  # noqa: E731
     feasible = np.asarray(chosen["ok"]).astype(bool)
     di = best // K
-    e_nom = _nominal_error(params, theta0, theta_d, g_p, alpha, np.asarray(d_set)[di], take(wf))
+    e_nom = np.take_along_axis(e2, pick[:, None], axis=-1)[:, 0]
     out = dict(chosen)
     out.update(
-        index=np.where(feasible, di, chosen["index"]), omega=np.where(feasible, take(wf), chosen["omega"]),
-        e=np.where(feasible, e_nom, chosen["e"]), margin=np.where(feasible, take(margin), 0.0),
-        lo=np.where(feasible, take(lo), chosen["lo"]), hi=np.where(feasible, take(hi), chosen["hi"]),
-    )  # fmt: skip
+        index=np.where(feasible, di, chosen["index"]),
+        omega=np.where(feasible, take(wf), chosen["omega"]),
+        e=np.where(feasible, e_nom, chosen["e"]),
+        margin=np.where(feasible, take(margin), 0.0),
+        lo=np.where(feasible, take(lo), chosen["lo"]),
+        hi=np.where(feasible, take(hi), chosen["hi"]),
+    )
     out["ok"] = feasible & (np.abs(out["e"]) <= delta)
     p = np.take_along_axis(r2, pick[:, None], axis=-1)[:, 0]
     return out, np.where(feasible, np.maximum(p, 0.0), 0.0)
@@ -163,35 +228,36 @@ def _argbest(rate, margin):
     return np.argmax(key, axis=-1)
 
 
-@partial(jax.jit, static_argnames=("swing_opts",))
-def _nominal_jit(params, theta0, theta_d, g_p, alpha, d, omega, *, swing_opts):
-    s = direction(theta0, theta_d)
-    r = swing_core(lane_params(params, theta0.shape), theta0, s * omega, d, g_p, alpha,
-                   **dict(swing_opts))  # fmt: skip
-    return s * (r.theta_f - theta_d)
-
-
-def _nominal_error(params, theta0, theta_d, g_p, alpha, d, omega):
-    from .actions import SWING_OPTS
-
-    return np.asarray(_nominal_jit(params, theta0, theta_d, g_p, alpha, jnp.asarray(d),
-                                   jnp.asarray(omega), swing_opts=SWING_OPTS))  # fmt: skip
-
-
 @x64
-def success_probability(params, theta0, theta_d, g_p, alpha, d, omega0, *, noise=None,
-                        n_samples: int = 2000, seed: int = 1, delta: float = 0.05) -> float:  # fmt: skip
+def success_probability(
+    params,
+    theta0,
+    theta_d,
+    g_p,
+    alpha,
+    d,
+    omega0,
+    *,
+    noise=None,
+    n_samples: int = 2000,
+    seed: int = 1,
+    delta: float = 0.05,
+) -> float:
     """Monte Carlo probability (in [0, 1]) that the action (d m, omega0 rad/s signed) succeeds.
 
     For checking a choice on fresh samples (use a seed other than the one that chose it).
     """
-    from .actions import SWING_OPTS
-
     scale = jnp.asarray(_noise_values(noise))
-    u_d, z_w, z_t = draws(seed, int(n_samples))
     arr = lambda x: jnp.asarray([float(x)])  # noqa: E731
     s = 1.0 if theta_d >= theta0 else -1.0
-    rate = _rate_jit(params, arr(theta0), arr(theta_d), arr(g_p), arr(alpha),
-                     jnp.asarray([[float(d)]]), jnp.asarray([[s * float(omega0)]]), u_d, z_w, z_t,
-                     scale, jnp.float64(delta), swing_opts=SWING_OPTS)  # fmt: skip
+    rate, _ = _rates(
+        params,
+        tuple(arr(v) for v in (theta0, theta_d, g_p, alpha)),
+        np.array([[float(d)]]),
+        np.array([[s * float(omega0)]]),
+        int(n_samples),
+        seed,
+        scale,
+        delta,
+    )
     return float(rate[0, 0])

@@ -204,7 +204,7 @@ def _pivot_position(robot, q) -> np.ndarray:
 # paths
 
 
-def _plan(ctx, q_a, q_b, theta, *, line: bool | None = None, waypoints=()):
+def _plan(ctx, q_a, q_b, theta, *, line: bool | None = None, waypoints=(), to_goal=True):
     """A checked joint path from q_a to the goal q_b with the object at ``theta``.
 
     Uses the scene's straight Cartesian line (``planner.path = "cartesian_line"``, no
@@ -223,8 +223,9 @@ def _plan(ctx, q_a, q_b, theta, *, line: bool | None = None, waypoints=()):
             res = plan_cartesian_line(rb, ctx.checker, q_a, rb.gripper_pose(q_b),
                                       object_angle=theta)  # fmt: skip
             return np.asarray(res.q)
+        approach = planner.final_approach if to_goal else None
         q_end, tail = q_b, None
-        if planner.final_approach is not None:
+        if approach is not None:
             q_end = _pre_approach(ctx, q_b, theta)
         res = plan_path(rb, ctx.checker, q_a, q_end, waypoints=list(waypoints),
                         object_angle=theta, time_limit=ctx.time_limit, seed=ctx.seed,
@@ -232,7 +233,7 @@ def _plan(ctx, q_a, q_b, theta, *, line: bool | None = None, waypoints=()):
         if res.status == "waypoint_failed":
             w = res.waypoints[0]
             raise _Fail(f"waypoint {w.status}: {w.message or w.status}")
-        if planner.final_approach is not None:
+        if approach is not None:
             tail = plan_cartesian_line(rb, ctx.checker, q_end, rb.gripper_pose(q_b),
                                        object_angle=theta)  # fmt: skip
             return np.vstack([res.q, np.asarray(tail.q)[1:]])
@@ -276,7 +277,7 @@ def _waypoint_directions(ctx, qf, sign):
     return found
 
 
-def _approach_waypoint(ctx, qf, u):
+def _approach_waypoint(ctx, qf, u, scales=(1.0, 0.75, 0.5)):
     """A joint-space waypoint q_w whose straight joint line to q_f ends moving along -u.
 
     The line's direction is the velocity-limit-weighted pseudo-inverse of the wanted pivot
@@ -289,7 +290,7 @@ def _approach_waypoint(ctx, qf, u):
     W = np.diag(np.asarray(rb.velocity_limits, float) ** 2)
     dq = W @ J.T @ np.linalg.solve(J @ W @ J.T, -u)
     dq /= np.linalg.norm(J @ dq)  # unit pivot speed per unit joint step
-    for scale in (1.0, 0.75, 0.5):
+    for scale in scales:
         qw = qf - scale * ctx.h * dq
         if rb.in_limits(qw):
             return qw
@@ -342,7 +343,7 @@ def _end_motion(robot, path):
     return vp / n, float(np.linalg.norm(vg)) / n
 
 
-def _solve(ctx, theta0, g_p, alpha, omega_cap):
+def _solve(ctx, theta0, g_p, alpha, omega_cap, cos_phi):
     from .actions import solve_action
 
     t0 = time.perf_counter()
@@ -350,10 +351,13 @@ def _solve(ctx, theta0, g_p, alpha, omega_cap):
     omega_max = float(min(integ.omega_max, omega_cap))
     if omega_max <= 0:
         raise _Fail("the arm cannot move the pivot point in a transmitting direction here")
+    options = dict(ctx.action_options)
+    if ctx.method == "robust" and "noise" not in options:
+        options["noise"] = _action_noise(cos_phi)
     try:
         act = solve_action(ctx.params, theta0, ctx.scene.theta_d, g_p, alpha, method=ctx.method,
                            d_set=integ.d_set, omega_max=omega_max, delta=integ.delta,
-                           seed=ctx.seed, **ctx.action_options)  # fmt: skip
+                           seed=ctx.seed, **options)  # fmt: skip
     finally:
         ctx.timings["action"] += time.perf_counter() - t0
     if not act.feasible:
@@ -362,6 +366,19 @@ def _solve(ctx, theta0, g_p, alpha, omega_cap):
                     f"alpha = {np.rad2deg(alpha):.1f} deg (nearest theta_f "
                     f"{np.rad2deg(act.theta_f):.2f} deg)")  # fmt: skip
     return act
+
+
+def _action_noise(cos_phi):
+    """The robust solver's noise at this stop: the paper's error sources (``NoiseModel.paper``)
+    with the direction error on phi folded into the relative omega0 error,
+    omega0 (1 + e_v) cos(phi + e_phi) / cos(phi) ~ omega0 (1 + e_v - tan(phi) e_phi)."""
+    from .noise import NoiseModel
+    from .robust import ActionNoise
+
+    nm = NoiseModel.paper()
+    tan = np.sqrt(max(1.0 - cos_phi**2, 0.0)) / max(abs(cos_phi), 1e-6)
+    rel = float(np.hypot(nm.speed, tan * nm.direction))
+    return ActionNoise(d_halfwidth=nm.finger_distance, omega_rel_std=rel, theta0_std=nm.theta0)
 
 
 def _pivot_at_end(ctx, path, theta0, t_start, segment=0):
@@ -395,7 +412,7 @@ def _pivot_at_end(ctx, path, theta0, t_start, segment=0):
     _, norm = transmission.planar_projection(v_hat, R)
     # the fastest pivot speed the limits allow -> the fastest omega0 (eqs. 7, 9)
     omega_cap = 0.98 * probe.max_end_speed / g_ratio * norm * abs(c) / r
-    act = _solve(ctx, theta0, g_p, alpha, omega_cap)
+    act = _solve(ctx, theta0, g_p, alpha, omega_cap, c)
     v_star = transmission.end_velocity(v_hat, R, theta0, r, float(act.omega0))
     speed = float(np.linalg.norm(v_star))
     t0 = time.perf_counter()
@@ -408,12 +425,20 @@ def _pivot_at_end(ctx, path, theta0, t_start, segment=0):
     piv = PivotEvent(
         theta0=theta0, theta_d=sc.theta_d, d=float(act.d), omega0=float(act.omega0),
         g_p=float(g_p), alpha=float(alpha), theta_f=float(act.theta_f), v_star=v_star,
-        cos_phi=c, phi=float(np.arccos(np.clip(c, -1, 1))), q_stop=q_end.copy(),
+        cos_phi=c, phi=_signed_phi(v_hat, R, theta0), q_stop=q_end.copy(),
         position=_pivot_position(rb, q_end), t_stop=t_start + float(traj.duration),
         segment=segment, r_perp=rb.r_perp(q_end, theta0), gripper_end_speed=speed * g_ratio,
         action=act,
     )  # fmt: skip
     return [seg], [piv]
+
+
+def _signed_phi(v, R, theta) -> float:
+    """Angle from r_perp to the planar velocity, rad in (-pi, pi], counter-clockwise about the
+    plane's z axis (cos of it is eq. 7's cos phi)."""
+    x, y = (R.T @ np.asarray(v, float))[:2]
+    rx, ry = -np.sin(theta), np.cos(theta)
+    return float(np.arctan2(rx * y - ry * x, rx * x + ry * y))
 
 
 def _check_swing(ctx, q, theta0, theta_f):
@@ -426,6 +451,15 @@ def _check_swing(ctx, q, theta0, theta_f):
 
 # ---------------------------------------------------------------------------------------------
 # eq. 12: split the path
+
+
+def _success(pivot) -> float:
+    """The action's estimated success probability (robust), else its margin as a proxy."""
+    p = getattr(pivot.action, "success_probability", None)
+    if p is not None and np.isfinite(p):
+        return float(p)
+    m = getattr(pivot.action, "margin", 0.0)
+    return float(m) if m is not None and np.isfinite(m) else 0.0
 
 
 def _split(ctx, path, qf):
@@ -463,11 +497,30 @@ def _split(ctx, path, qf):
             break
     if not picked:
         raise _Fail(f"no path point transmits better than the end (|cos phi| = {end_score:.3f})")
-    reasons = []
+    reasons, found = [], []
     for i in picked:
+        # the path as planned up to P_i, and the same stop reached by a joint-space approach
+        # that moves the pivot point along r_perp as fast as the velocity limits allow
+        u = -sign * rb.r_perp(path[i], theta0)
+        q_a = _approach_waypoint(ctx, path[i], u, scales=(0.5, 0.3))
+        variants = [path[: i + 1]]
+        if q_a is not None:
+            try:
+                variants.append(_plan(ctx, path[0], path[i], theta0, waypoints=[q_a],
+                                      line=False, to_goal=False))  # fmt: skip
+            except _Fail as e:
+                reasons.append(f"P_{i} approach: {e}")
+        for seg_path in variants:
+            try:
+                segs, pivs = _pivot_at_end(ctx, seg_path, theta0, 0.0)
+            except _Fail as e:
+                reasons.append(f"P_{i}: {e}")
+                continue
+            found.append((_success(pivs[0]), i, segs, pivs))
+    # the action recomputed at each P_i (eq. 12 ranks by direction); keep the likeliest success
+    for _, i, segs, pivs in sorted(found, key=lambda f: -f[0]):
+        theta_after = pivs[0].theta_f
         try:
-            segs, pivs = _pivot_at_end(ctx, path[: i + 1], theta0, 0.0)
-            theta_after = pivs[0].theta_f
             rest = _plan(ctx, path[i], qf, theta_after, line=False)
             t0 = time.perf_counter()
             traj = time_path(rb, rest, 0.0, n_grid=ctx.n_grid)
@@ -477,8 +530,7 @@ def _split(ctx, path, qf):
         except _Fail as e:
             reasons.append(f"P_{i}: {e}")
             continue
-        t1 = pivs[0].t_stop
-        segs.append(Segment(traj, theta_after, rest, False, t1))
+        segs.append(Segment(traj, theta_after, rest, False, pivs[0].t_stop))
         if reasons:
             ctx.fallbacks.append("split points rejected: " + "; ".join(reasons))
         return segs, pivs

@@ -327,7 +327,7 @@ def simulate_trials(
     *,
     batch: int | None = None,
     theta0_deg=(-30.0, 30.0),
-    omega_range=(4.0, 21.0),
+    omega_range=(8.0, 21.0),
     d_set=PAPER_FINGER_DISTANCES,
     g_p_range=(0.0, 9.81),
     alpha_deg=(-180.0, 180.0),
@@ -341,8 +341,10 @@ def simulate_trials(
     horizontal to vertical) and alpha in ``alpha_deg``. theta_f is the model's rest angle plus
     Gaussian noise of ``noise_deg`` degrees (the paper's camera accuracy is about 2 deg).
 
-    With the defaults roughly a quarter of the trials end in creep (gravity beats the Coulomb
-    level: theta_f then depends on sigma_k but not on mu); none are static (omega0 >= 4 rad/s).
+    Default ranges and why: |omega0| of 8-21 rad/s because, with the paper's coefficients, a
+    slower swing travels about 10 deg or less, a few times the camera noise, so it says little;
+    gravity and alpha anywhere (random poses). About a quarter of the trials then end in creep
+    (gravity beats the Coulomb level: theta_f depends on sigma_k but not on mu); none are static.
 
     Args:
         params: the true object (scalar fields).
@@ -352,7 +354,8 @@ def simulate_trials(
     Example:
         >>> t = simulate_trials(ObjectParams.paper(), 8, seed=1)  # doctest: +SKIP
     """
-    from .dynamics import rest_angle
+    from . import _lm
+    from ._x64 import x64
 
     rng = np.random.default_rng(seed)
     shape = (n,) if batch is None else (batch, n)
@@ -362,7 +365,15 @@ def simulate_trials(
     d = rng.choice(np.asarray(d_set, float), shape)
     g_p = rng.uniform(*g_p_range, shape)
     alpha = rng.uniform(*alpha_deg, shape) * deg
-    theta_f = np.asarray(rest_angle(params, theta0, omega0, d, g_p, alpha))
+    # the rest angles at the swing's default tolerances, through the fixed-size kernel of the
+    # fits (compiled once for every n and batch size)
+    flat = tuple(np.reshape(x, (1, -1)) for x in (theta0, omega0, d, g_p, alpha))
+    base = {f.name: (None if getattr(params, f.name) is None else np.atleast_1d(
+        np.asarray(getattr(params, f.name), float))) for f in dataclasses.fields(params)}  # fmt: skip
+    ev = x64(_lm.evaluate)
+    theta_f, _, reg = ev(np.log(base["mu"])[None], base, flat, np.ones_like(flat[0]), fit=("mu",),
+                         jac=False, rtol=1e-6, max_steps=4000)  # fmt: skip
+    theta_f = theta_f.reshape(shape)
     theta_f = theta_f + rng.normal(0.0, noise_deg * deg, shape)
     extra = {} if batch is not None else {"object": (object_id,) * n, "notes": ("simulated",) * n}
     return Trials(theta0=theta0, omega0=omega0, d=d, g_p=g_p, alpha=alpha, theta_f=theta_f, **extra)

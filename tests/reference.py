@@ -6,9 +6,11 @@ C = sigma_k (d0 - d) and C_s = sigma_k_static (d0 - d),
 * sliding in direction s = sgn(theta'):  J theta'' = G sin(theta + alpha) - mu theta' - C s
 * a stop (theta' = 0, found by an event) sticks if |G sin(theta + alpha)| <= max(C_s, C);
   otherwise the object restarts in the direction of the gravity torque.
-* no stop before ``horizon`` seconds: the object is creeping into theta*, the angle ahead where
-  G sin(theta* + alpha) = C s; the reference reports the angle at the horizon and its distance
-  to theta*.
+* creep: the object slides towards theta*, the angle ahead where G sin(theta* + alpha) = C s,
+  and may never stop. The reference ends the phase when it comes within ``near`` rad of theta*
+  with |theta'| sqrt(J / K) <= near as well (K = sqrt(G^2 - C^2), the stiffness there, so the
+  linearised motion cannot move more than ~``near`` further; an event) or at ``horizon`` s, and reports the angle there (kind "creep"); compare
+  ``abs(theta_f - theta_star)`` to see how far from theta* it still was.
 
 Angles in rad, velocities in rad/s, times in s.
 """
@@ -44,9 +46,9 @@ def creep_target(theta, s, G, C, alpha):
 
 def reference_swing(
     *, inertia, mass, r, d0, mu, sigma_k, sigma_k_static=None, transmission=1.0,
-    theta0, omega0, d, g_p, alpha, rtol=1e-12, atol=1e-13, horizon=60.0, max_stops=200,
+    theta0, omega0, d, g_p, alpha, rtol=1e-12, atol=1e-13, horizon=30.0, near=1e-7, max_stops=200, method="LSODA",
 ) -> RefResult:  # fmt: skip
-    """One swing to rest, event-based (DOP853). All arguments are floats in SI units."""
+    """One swing to rest, event-based (LSODA by default). All arguments are floats in SI units."""
     if d >= d0:
         return RefResult(math.nan, "not_held", 0.0, math.nan, True, 0)
     J = inertia + mass * r * r
@@ -66,6 +68,9 @@ def reference_swing(
         s = 1.0 if omega > 0 else -1.0
     energy_ok = True
     e_scale = G + C + 0.5 * J * omega * omega  # J
+    # sqrt(J / K), K = sqrt(G^2 - C^2) the stiffness at theta*: |omega| sqrt(J / K) bounds the
+    # further excursion of the linearised motion about theta* (damping only shrinks it)
+    w_scale = math.sqrt(J / math.sqrt(G * G - C * C)) if C < G else 0.0
     sin = math.sin
     for n in range(max_stops):
 
@@ -75,24 +80,30 @@ def reference_swing(
         def stop(_t, y):
             return y[1]
 
-        stop.terminal = True
+        star = creep_target(theta, s, G, C, alpha)
+
+        def arrive(_t, y, star=star):  # within `near` rad of theta*, kinetic energy to match
+            return max(abs(star - y[0]), abs(y[1]) * w_scale) - near
+
+        stop.terminal = arrive.terminal = True
         stop.direction = -s
+        events = [stop] if math.isnan(star) else [stop, arrive]
         sol = solve_ivp(
-            rhs, (t, t + horizon), (theta, omega), method="DOP853", rtol=rtol, atol=atol,
-            events=stop, dense_output=True,
+            rhs, (t, t + horizon), (theta, omega), method=method, rtol=rtol, atol=atol,
+            events=events, dense_output=True,
         )  # fmt: skip
         # energy along the dense output of this sliding phase
         ts = np.linspace(sol.t[0], sol.t[-1], 400)
         y = sol.sol(ts)
         E = 0.5 * J * y[1] ** 2 + G * np.cos(y[0] + alpha)
         energy_ok &= bool(np.all(np.diff(E) <= 1e-10 * e_scale))
-        star = creep_target(theta, s, G, C, alpha)
-        if sol.status == 1:  # stopped: theta' = 0
+        if sol.status == 1 and sol.t_events[0].size:  # stopped: theta' = 0
             t = float(sol.t_events[0][0])
             theta = float(sol.y_events[0][0][0])
             omega = 0.0
             tau = G * math.sin(theta + alpha)
-            if abs(tau) <= Cthr:
+            # relative slack: a creep that reaches theta* numerically stops with |tau| = C
+            if abs(tau) <= Cthr * (1 + 1e-9):
                 return RefResult(theta, "stick", t, star, energy_ok, n)
             s = 1.0 if tau > 0 else -1.0
             continue

@@ -259,4 +259,5 @@ def test_plan_experiment_scene(robot, name):
                     time_limit=scene.planner.time_limit)
     assert res.ok
     assert verify_path(robot, checker, res.q, object_angle=scene.theta0) is None
-    np.testing.assert_allclose(res.positions[-1], scene.goal.pose[:3, 3], atol=2e-4)
+    goal = scene.goal.pose if scene.goal.pose is not None else robot.gripper_pose(scene.goal.q)
+    np.testing.assert_allclose(res.positions[-1], goal[:3, 3], atol=2e-4)

@@ -33,8 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .correction import _perturbed, _scene_robot, plan_corrections
-from .dynamics import swing
+from .correction import _perturbed, _scene_robot, plan_corrections, swing_flat
 from .errors import InvalidInputError
 from .noise import NoiseModel, _count, executed_omega
 from .params import PAPER_TOLERANCE, ObjectParams
@@ -129,7 +128,7 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
              params: ObjectParams | None = None, corrective: bool = False,
              max_repivots: int = 1, delta: float = PAPER_TOLERANCE, scene=None, robot=None,
              corrections=None, repivot_threshold: float | None = None,
-             label: str = "") -> SimulationResult:  # fmt: skip
+             swing_options: dict | None = None, label: str = "") -> SimulationResult:  # fmt: skip
     """Execute ``plan``'s pivot(s) ``n`` times with sampled errors (see the module docstring).
 
     Args:
@@ -146,6 +145,9 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
             with :func:`jaxpivot.correction.plan_corrections`, cached per plan).
         repivot_threshold: re-pivot where the perceived error exceeds this, rad (default
             ``delta``; a smaller one also corrects samples that only look successful).
+        swing_options: integrator options for ``swing`` (rtol, atol, max_steps). The
+            integrator's tolerance also bounds how far a batched swing may differ from a
+            one-case call (~1e-7 rad at the default rtol 1e-6).
         label: a name for the result (e.g. the policy).
 
     Returns:
@@ -158,7 +160,7 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         applied); plus ``phi_coupling`` (bool, scalar).
 
     Example:
-        >>> res = simulate(plan, NoiseModel.paper(), n=1000, corrective=True, scene="exp2")  # doctest: +SKIP
+        >>> res = simulate(plan, n=1000, corrective=True, scene="exp2")  # doctest: +SKIP
         >>> res.success_rate, res.within_5deg  # doctest: +SKIP
     """
     noise = NoiseModel.paper() if noise is None else noise
@@ -178,6 +180,7 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
     rb = robot if robot is not None else rb
     if params is None:
         params = sc.object.params if sc is not None else ObjectParams.paper()
+    opts = dict(swing_options or {})
     rng = np.random.default_rng(seed)
     stages = len(plan.pivots) + (max_repivots if corrective else 0)
     rec: dict[str, Any] = {"phi_coupling": rb is not None}
@@ -196,12 +199,12 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
                 phi, dtheta = float(piv.phi), 0.0
             omega = executed_omega(float(piv.omega0), phi, e.speed, e.direction, dtheta)
             d = float(piv.d) + e.d
-            res = swing(_perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
-                        theta_true, omega, d, float(piv.g_p), float(piv.alpha))  # fmt: skip
-            theta_true = np.asarray(res.theta_f)
+            theta_true, regime = swing_flat(
+                _perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
+                theta_true, omega, d, float(piv.g_p), float(piv.alpha), **opts)  # fmt: skip
             if k == 0:
                 rec.update(d_error=e.d, d=d, speed_error=e.speed, direction_error=e.direction,
-                           omega0=omega, regime=np.asarray(res.regime))  # fmt: skip
+                           omega0=omega, regime=regime)  # fmt: skip
             bar.update(1, f"pivot {k + 1}")
         last = plan.pivots[-1]
         theta_d = float(last.theta_d)
@@ -213,7 +216,8 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         count = np.zeros(n, np.int32)
         if corrective and max_repivots > 0:
             cp = corrections or plan_corrections(plan, sc if sc is not None else rb,
-                                                 params=params, delta=delta)  # fmt: skip
+                                                 params=params, delta=delta,
+                                                 swing_options=opts)  # fmt: skip
             for j in range(1, max_repivots + 1):
                 need = np.isfinite(perceived) & (np.abs(perceived - theta_d) > trigger)
                 act = cp.solve(perceived, noise, seed=seed + 7919 * j, active=need)
@@ -225,14 +229,15 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
                 angle_err = theta_true - perceived  # true minus planned angle
                 w = executed_omega(act["omega0"], act["phi"], e.speed, e.direction, angle_err)
                 w = np.where(need, w, 0.0)
-                res = swing(_perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
-                            np.where(need, theta_true, theta_d), w, act["d"] + e.d,
-                            cp.g_p, cp.alpha)  # fmt: skip
-                theta_true = np.where(need, np.asarray(res.theta_f), theta_true)
+                tf, regime = swing_flat(
+                    _perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
+                    np.where(need, theta_true, theta_d), w, act["d"] + e.d, cp.g_p, cp.alpha,
+                    **opts)  # fmt: skip
+                theta_true = np.where(need, tf, theta_true)
                 count += need
                 rec[f"repivot{j}_d"] = np.where(need, act["d"] + e.d, np.nan)
                 rec[f"repivot{j}_omega0"] = np.where(need, w, np.nan)
-                rec[f"repivot{j}_regime"] = np.where(need, np.asarray(res.regime), -1)
+                rec[f"repivot{j}_regime"] = np.where(need, regime, -1)
                 rec[f"repivot{j}_feasible"] = act["feasible"]
                 e = noise.sample(n, rng)
                 perceived = np.where(need, theta_true + e.theta_f, perceived)
@@ -319,7 +324,7 @@ def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
             method, corr = POLICIES[pol]
             plan = plans[method]
             res = simulate(plan, noise, n, seed, corrective=corr, max_repivots=max_repivots,
-                           repivot_threshold=repivot_threshold, scene=scene, label=pol)
+                           repivot_threshold=repivot_threshold, scene=scene, label=pol)  # fmt: skip
             s = res.summary()
             piv = plan.pivots[0]
             rows.append({"scene": plan.scene, "policy": pol, "method": method,

@@ -1,0 +1,115 @@
+"""Tests of jaxpivot.sweep: batched, sharded parameter sweeps, and the ``sweep`` CLI."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jaxpivot.dynamics import rest_angle
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.params import PAPER_FINGER_DISTANCES, ObjectParams
+from jaxpivot.sweep import sweep
+
+P = ObjectParams.paper()
+AXES = {
+    "omega0": np.linspace(-21, 0, 40),
+    "d": np.array(PAPER_FINGER_DISTANCES),
+    "mu": [0.005, 0.00568],
+}
+FIXED = {"theta0": float(np.radians(6)), "g_p": 9.8, "alpha": float(np.radians(-90))}
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def result():
+    return sweep(P, AXES, FIXED, theta_d=0.0)
+
+
+def test_values_equal_direct_rest_angle(result):
+    W, D, M = np.meshgrid(*AXES.values(), indexing="ij")
+    ref = np.asarray(
+        rest_angle(P.replace(mu=M), FIXED["theta0"], W, D, FIXED["g_p"], FIXED["alpha"])
+    )
+    assert result.theta_f.shape == (40, 5, 2)
+    # equal up to the integrator's tolerance (XLA fuses the two batch shapes differently)
+    np.testing.assert_allclose(result.theta_f, ref, atol=1e-6)
+    np.testing.assert_array_equal(result.success, np.abs(ref) <= 0.05)
+    assert result.success[:, 0].any() and not result.success[:, 2:].any()  # exp1: tight fingers
+
+
+def test_save_writes_npz_and_png(result, tmp_path):
+    npz, png = result.save(tmp_path / "exp1")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    z = np.load(npz)
+    assert list(z["axes"]) == ["omega0", "d", "mu"]
+    np.testing.assert_array_equal(z["axis_d"], AXES["d"])
+    np.testing.assert_array_equal(z["theta_f"], result.theta_f)
+    meta = json.loads(str(z["metadata"]))
+    assert meta["theta_d"] == 0.0 and meta["units"]["omega0"] == "rad/s"
+
+
+def test_sharded_over_two_host_devices_equals_one(result, tmp_path):
+    np.savez(tmp_path / "axes.npz", **{k: np.asarray(v) for k, v in AXES.items()})
+    code = f"""
+import jax, numpy as np
+from jaxpivot.params import ObjectParams
+from jaxpivot.sweep import sweep
+z = np.load({str(tmp_path / "axes.npz")!r})
+axes = {{k: z[k] for k in ("omega0", "d", "mu")}}
+r = sweep(ObjectParams.paper(), axes, {{k: float(v) for k, v in {FIXED!r}.items()}}, theta_d=0.0)
+assert len(jax.devices()) == 2 and r.metadata["n_devices"] == 2
+np.save({str(tmp_path / "two.npy")!r}, r.theta_f)
+"""
+    env = dict(
+        os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=ROOT, timeout=300)
+    np.testing.assert_array_equal(np.load(tmp_path / "two.npy"), result.theta_f)
+
+
+def test_bad_sweeps_raise():
+    with pytest.raises(InvalidInputError, match="unknown"):
+        sweep(P, {"omega": [1.0]}, FIXED)
+    with pytest.raises(InvalidInputError, match="omega0"):
+        sweep(P, {"d": [0.017]}, FIXED)
+    with pytest.raises(InvalidInputError, match="both"):
+        sweep(P, {"g_p": [9.8]}, dict(FIXED, omega0=1.0, d=0.017))
+    with pytest.raises(InvalidInputError, match="mass"):
+        sweep(P, {"mass": [-1.0]}, dict(FIXED, omega0=1.0, d=0.017))
+
+
+def test_cli_sweep(tmp_path, capsys):
+    from jaxpivot.cli import main
+
+    out = tmp_path / "s"
+    rc = main(
+        [
+            "sweep",
+            "--axis",
+            "omega0=-21:0:40",
+            "--axis",
+            "d=" + ",".join(map(str, PAPER_FINGER_DISTANCES)),
+            "--axis",
+            "mu=0.005,0.00568",
+            "--theta0-deg",
+            "6",
+            "--alpha-deg",
+            "-90",
+            "--g-p",
+            "9.8",
+            "--theta-d-deg",
+            "0",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["shape"] == [40, 5, 2] and Path(summary["png"]).exists()
+    assert main(["sweep", "--axis", "omega0=0:21:5", "--out", str(out)]) == 2
+    assert "theta0" in capsys.readouterr().err
