@@ -44,6 +44,10 @@ _EXPORTS: dict[str, str] = {
     "Actions": "jaxpivot.actions",
     "solve_action": "jaxpivot.actions",
     "solve_actions": "jaxpivot.actions",
+    "ActionNoise": "jaxpivot.robust",
+    "success_probability": "jaxpivot.robust",
+    "sweep": "jaxpivot.sweeps",
+    "SweepResult": "jaxpivot.sweeps",
     # friction fitting
     "Trials": "jaxpivot.trials",
     "load_trials": "jaxpivot.trials",

@@ -34,10 +34,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from ._cache import enable_compilation_cache
     from .errors import JaxPivotError
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    enable_compilation_cache()
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2

@@ -78,7 +78,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     from .cli_action import object_params
     from .errors import InvalidInputError
-    from .sweep import sweep
+    from .sweeps import sweep
 
     try:
         fixed = {

@@ -188,6 +188,7 @@ class OnlineEstimator:
         var = np.einsum("ni,ij,nj->n", J, self._cov_z, J)
         gain = np.log1p(var / self.noise_std**2)
         valid = np.isin(reg, [int(Regime.STICK), int(Regime.CREEP)]) & np.isfinite(gain)
+        valid &= self._linear_enough(th, J, reg, (theta0, ww, dd, g_p, alpha))
         if theta_d is not None:
             past = sign * (th - theta_d)
             keep = valid & (past <= overshoot)
@@ -199,6 +200,29 @@ class OnlineEstimator:
         i = int(np.argmax(np.where(valid, gain, -np.inf)))
         return Proposal(float(dd[i]), float(ww[i]), float(th[i]), float(np.sqrt(var[i])),
                         float(gain[i]), int(valid.sum()))  # fmt: skip
+
+    @x64
+    def _linear_enough(self, th, J, reg, conds):
+        """Candidates whose outcome stays linear in the coefficients over +-1 posterior sigma.
+
+        The information gain is a linearisation; near a bifurcation (a swing that ends near the
+        unstable top and may fall either way, or that switches regime) it is huge and false,
+        and such trials are slow to simulate and fit. Each candidate is re-simulated at the
+        2k sigma points z +- sqrt(l_i) v_i of the posterior; it is kept if every one ends in
+        the same regime and within 25 % (plus the noise) of the linear prediction.
+        """
+        lam, vec = np.linalg.eigh(self._cov_z)
+        deltas = (np.sqrt(np.maximum(lam, 0.0)) * vec).T  # (k, k) rows: principal sigma steps
+        deltas = np.concatenate([deltas, -deltas])
+        base, _ = prepare(self.params, self.fit, len(deltas))
+        z = self._z[None] + deltas
+        conds = tuple(np.broadcast_to(np.asarray(c, float), th.shape)[None].repeat(len(z), 0)
+                      for c in conds)  # fmt: skip
+        th_s, _, reg_s = _lm.evaluate(z, base, conds, np.ones_like(conds[0]), fit=self.fit,
+                                      jac=False, **OPTIONS)  # fmt: skip
+        lin = th[None] + deltas @ J.T
+        ok = np.all(reg_s == reg[None], 0)
+        return ok & np.all(np.abs(th_s - lin) <= 0.25 * np.abs(lin - th[None]) + self.noise_std, 0)
 
     def __repr__(self) -> str:
         body = ", ".join(f"{n}={_value(self.params, n):.4g}+-{s:.2g}" for n, s in self.stderr.items())
