@@ -4,19 +4,25 @@ Every lane (one swing) is integrated by its own adaptive Dormand-Prince 5(4) ste
 lanes advance together in one ``lax.while_loop`` (one *iteration* = one trial step per lane).
 
 * FSAL: the acceleration at the current point is carried in the state (``acc``), so a trial
-  step costs six ``sin`` evaluations; the seventh stage is the acceleration at the new point.
-* Stops (theta' = 0) cost no extra iteration: when an accepted step carries omega through zero,
-  the quintic Hermite interpolant of theta over the step (values, velocities and accelerations
-  at both ends; local error O(h^6), like the step) is solved for omega = 0 by safeguarded Newton
-  on the step fraction, and the state moves to that point. The static test there decides
-  between sticking and a reversal (Karnopp's switch without a velocity band).
+  step evaluates six new stages; the seventh is the acceleration at the new point.
+* No float64 ``sin`` in the loop: sin and cos of theta + alpha are carried in the state
+  (``sn``, ``cs``) and each stage's value comes from them by the angle-addition formulas with
+  Taylor series of the (small) angle change (``rotate``, to ~1 ulp; steps that would turn by
+  more than ``_MAX_TURN`` are rejected). Seven ``sin`` calls were two thirds of an iteration.
+* Stops (theta' = 0): when an accepted step carries omega through zero, the quintic Hermite
+  interpolant of theta over the step (values, velocities and accelerations at both ends) is
+  solved for omega = 0 by safeguarded Newton; the lane then takes one step of that length from
+  the same start (mode 1), corrects it to omega = 0 by the local quadratic and applies the
+  static test: stick, or reverse (Karnopp's switch without a velocity band).
 * Creep is resolved in closed form by a phase-plane test (see ``_creep_test``).
+* Utilisation: a batched loop costs as many iterations as its slowest lane; ``run`` packs the
+  stragglers into smaller batches, ``run_chunked`` runs large batches in cache-sized chunks.
 
 XLA on CPU fuses elementwise producers into *each* consumer, duplicating them: written naively,
-the stage ``sin`` values would be recomputed for every output of the loop body (measured: 68
-``sin`` per iteration instead of 7, 8x the cost). It does not duplicate divisions, so every
-value that several outputs need ends in a division (by J, or by ``one``, an opaque per-lane
-1.0); the compiled loop then evaluates each ``sin`` once.
+the stage values would be recomputed for every output of the loop body (measured: 68 ``sin``
+per iteration instead of 7, 8x the cost). It does not duplicate divisions, so every value that
+several outputs need ends in a division (by J, or by ``one``, an opaque per-lane 1.0); the
+compiled loop then computes each once.
 
 Shapes: every array here is 1-D, one entry per lane (the caller flattens and broadcasts).
 Units: rad, rad/s, rad/s^2, s.
@@ -41,19 +47,37 @@ _A = (
     (_F(9017, 3168), _F(-355, 33), _F(46732, 5247), _F(49, 176), _F(-5103, 18656)),
     (_F(35, 384), _F(0), _F(500, 1113), _F(125, 192), _F(-2187, 6784), _F(11, 84)),
 )
-_B4 = (_F(5179, 57600), _F(0), _F(7571, 16695), _F(393, 640), _F(-92097, 339200), _F(187, 2100), _F(1, 40))
+_B4 = (
+    _F(5179, 57600),
+    _F(0),
+    _F(7571, 16695),
+    _F(393, 640),
+    _F(-92097, 339200),
+    _F(187, 2100),
+    _F(1, 40),
+)
 _E = tuple(b5 - b4 for b5, b4 in zip(_A[6] + (_F(0),), _B4, strict=True))
 # theta' = omega exactly, so the angle stages need only the accelerations k (Nystrom form):
 #   z1_i = theta + c_i h omega + h^2 sum_l (A A)_il k_l,   z2_i = omega + h sum_l A_il k_l
 _NODE = tuple(sum(row, _F(0)) for row in _A)
-_AA = tuple(tuple(sum((_A[i][j] * _A[j][m] for j in range(m + 1, i)), _F(0)) for m in range(i)) for i in range(7))
+_AA = tuple(
+    tuple(sum((_A[i][j] * _A[j][m] for j in range(m + 1, i)), _F(0)) for m in range(i))
+    for i in range(7)
+)
 _EA = tuple(sum((_E[j] * _A[j][m] for j in range(m + 1, 7)), _F(0)) for m in range(7))
 
 _TWO_PI = 2.0 * np.pi
 _NEWTON = 2  # safeguarded Newton iterations for the stop inside a step
 STICK, CREEP = 0, 1  # Regime codes used here (see jaxpivot.dynamics.Regime)
 SLIDING, STOPPING = -1, -2  # internal codes of lanes still running (mode 0 and mode 1)
-_IDLE, _TAKE, _REJECT, _CROSS, _CREEP, _ARRIVE = 0.0, 1.0, 2.0, 3.0, 4.0, 5.0  # per-iteration action
+_IDLE, _TAKE, _REJECT, _CROSS, _CREEP, _ARRIVE = (
+    0.0,
+    1.0,
+    2.0,
+    3.0,
+    4.0,
+    5.0,
+)  # per-iteration action
 
 
 def _comb(coef, ks):
@@ -65,24 +89,65 @@ def acceleration(theta, omega, s, c):
     return (c["G"] * jnp.sin(theta + c["alpha"]) - c["mu"] * omega - c["C"] * s) / c["J"]
 
 
-def _dp5(theta, omega, acc, h, s, c, rtol, atol):
-    """One Dormand-Prince 5(4) trial step; returns (theta1, omega1, acc1, err ratio)."""
+_MAX_TURN = 1.0  # rad: largest angle change within a step (the rotation series holds to ~1.2)
+_SIN = (-1 / 6, 1 / 120, -1 / 5040, 1 / 362880, -1 / 39916800, 1 / 6227020800)
+_COS = (-1 / 2, 1 / 24, -1 / 720, 1 / 40320, -1 / 3628800, 1 / 479001600, -1 / 87178291200)
+
+
+def _horner(x2, coef):
+    out = coef[-1]
+    for a in coef[-2::-1]:
+        out = a + x2 * out
+    return 1.0 + x2 * out
+
+
+def rotate(sn, cs, d, *, cos=True):
+    """sin and cos of (u + d) from sn = sin u, cs = cos u, for |d| <= ~1.2 rad (to ~1 ulp).
+
+    Taylor series of sin and cos at d / 2 (|d / 2| <= 0.6: the first omitted terms are below
+    4e-16), then the double-angle formulas. Seven float64 ``sin`` calls per step cost two
+    thirds of an iteration; this costs a third of that.
+    """
+    x = 0.5 * d
+    x2 = x * x
+    sx, cx = x * _horner(x2, _SIN), _horner(x2, _COS)
+    sd, cm1 = 2.0 * sx * cx, -2.0 * sx * sx  # sin d, cos d - 1
+    new_sn = sn + (sn * cm1 + cs * sd)
+    return (new_sn, cs + (cs * cm1 - sn * sd)) if cos else new_sn
+
+
+def _dp5(theta, omega, acc, sn, cs, h, s, c, rtol, atol):
+    """One Dormand-Prince 5(4) trial step from theta, omega (sn, cs: sin, cos of theta + alpha).
+
+    Returns theta1, omega1, acc1, the error ratio (<= 1: accepted; inf where an angle change
+    inside the step exceeds _MAX_TURN), and sin, cos of theta1 + alpha.
+    """
     k = [acc]
     hh = h * h
+    G, mu, Cs, J = c["G"], c["mu"], c["C"] * s, c["J"]
+    turn = jnp.abs(h * omega)
     for i in range(1, 7):
-        z1 = theta + float(_NODE[i]) * h * omega + hh * _comb(_AA[i], k)
+        d1 = float(_NODE[i]) * h * omega + hh * _comb(_AA[i], k)
         z2 = omega + h * _comb(_A[i], k)
-        k.append(acceleration(z1, z2, s, c))  # ends in a division: computed once
+        turn = jnp.maximum(turn, jnp.abs(d1))
+        if i < 6:
+            sin_z = rotate(sn, cs, d1, cos=False)
+        else:  # the last stage is the new point (first-same-as-last)
+            sin_z, cos_z = rotate(sn, cs, d1)
+            n1 = theta + d1
+        k.append((G * sin_z - mu * z2 - Cs) / J)  # ends in a division: computed once
     one = c["one"]
-    n1 = (theta + h * omega + hh * _comb(_AA[6], k)) / one
-    n2 = (omega + h * _comb(_A[6], k)) / one
+    n1, n2 = n1 / one, z2 / one
     e1, e2 = hh * _comb(_EA, k), h * _comb(_E, k)
     # error scales: angles against 1 rad (they are not wrapped, so |theta| means nothing),
     # velocities against max(|omega|, 1 rad / tau), so the tolerance does not vanish at a stop
     sc1 = atol + rtol
     sc2 = atol + rtol * jnp.maximum(jnp.maximum(jnp.abs(omega), jnp.abs(n2)), c["wscale"])
-    err = jnp.maximum(jnp.abs(e1) / sc1, jnp.abs(e2) / sc2) / one
-    return n1, n2, k[6], err
+    err = jnp.maximum(jnp.abs(e1) / sc1, jnp.abs(e2) / sc2)
+    err = jnp.where(turn <= _MAX_TURN, err, jnp.inf) / one
+    # keep sin^2 + cos^2 = 1 (one Newton step on the norm) so rounding cannot drift
+    f = 1.5 - 0.5 * (sin_z * sin_z + cos_z * cos_z)
+    return n1, n2, k[6], err, sin_z * f / one, cos_z * f / one
 
 
 def _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, one):
@@ -152,13 +217,14 @@ def step(st, c, *, rtol, atol, h_max, max_steps):
 
     gap, th_star = _creep_test(theta, omega, s, c)
     hh = jnp.where(mode, st["hp"], h)
-    n1, n2, a1, err = _dp5(theta, omega, acc, hh, s, c, rtol, atol)
+    n1, n2, a1, err, sn1, cs1 = _dp5(theta, omega, acc, st["sn"], st["cs"], hh, s, c, rtol, atol)
     # what each lane does, as one materialised code (so the outputs do not recompute the tests)
     ok = jnp.isfinite(err) & jnp.isfinite(n1) & jnp.isfinite(n2) & (err <= 1.0)
-    code = jnp.where(
-        ~active, _IDLE,
-        jnp.where(mode, _ARRIVE, jnp.where(gap >= 0, _CREEP, jnp.where(~ok, _REJECT, jnp.where(s * n2 < 0, _CROSS, _TAKE)))),
-    ) / c["one"]  # fmt: skip
+    code = jnp.where(s * n2 < 0, _CROSS, _TAKE)
+    code = jnp.where(~ok, _REJECT, code)
+    code = jnp.where(gap >= 0, _CREEP, code)
+    code = jnp.where(mode, _ARRIVE, code)
+    code = jnp.where(active, code, _IDLE) / c["one"]
     take, crossed, creep, arrive = code == _TAKE, code == _CROSS, code == _CREEP, code == _ARRIVE
     go = take | crossed | (code == _REJECT)
     u = _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, c["one"])
@@ -166,12 +232,13 @@ def step(st, c, *, rtol, atol, h_max, max_steps):
     # mode 1: the step to the stop, then the quadratic correction to omega = 0
     dt = -n2 / jnp.where(a1 != 0, a1, 1.0)
     th_stop = n1 + 0.5 * n2 * dt
-    gs = c["G"] * jnp.sin(th_stop + c["alpha"]) / c["one"]  # gravity torque at the stop, N m
+    sn_stop, cs_stop = rotate(sn1, cs1, 0.5 * n2 * dt)
+    gs = c["G"] * sn_stop / c["one"]  # gravity torque at the stop, N m
     stick = arrive & (jnp.abs(gs) <= c["Cthr"])
     reverse = arrive & ~stick
     s_new = jnp.where(reverse, jnp.sign(gs), s)
 
-    err = jnp.where(jnp.isfinite(err), err, 1e10)
+    err = jnp.where(jnp.isfinite(err), err, 1e10)  # (also a step that turns too far)
     fac = 0.9 * jnp.where(err > 0, err, 1e-10) ** -0.2
     h_next = jnp.minimum(jax.lax.stop_gradient(h * jnp.clip(fac, 0.2, 5.0)), h_max)
 
@@ -182,9 +249,15 @@ def step(st, c, *, rtol, atol, h_max, max_steps):
         t=jnp.where(take, t + h, jnp.where(arrive, t + hh + dt, t)),
         h=jnp.where(go, h_next, h),
         s=s_new,
+        sn=jnp.where(take, sn1, jnp.where(arrive, sn_stop, st["sn"])),
+        cs=jnp.where(take, cs1, jnp.where(arrive, cs_stop, st["cs"])),
         hp=jnp.where(crossed, u * h, st["hp"]),
         regime=jnp.where(
-            stick, STICK, jnp.where(creep, CREEP, jnp.where(crossed, STOPPING, jnp.where(reverse, SLIDING, regime)))
+            stick,
+            STICK,
+            jnp.where(
+                creep, CREEP, jnp.where(crossed, STOPPING, jnp.where(reverse, SLIDING, regime))
+            ),
         ),
         n=st["n"] + active.astype(jnp.int32),
         gap=jnp.where(creep, gap, st["gap"]),
@@ -267,7 +340,10 @@ def run_traced(step_fn, st, c, max_steps):
     last iteration they repeat its final state.
     """
     steps = jnp.arange(max_steps + 1)
-    init = tuple(jnp.broadcast_to(st[k][:, None], st[k].shape + (max_steps + 1,)) for k in ("t", "theta", "omega"))
+    init = tuple(
+        jnp.broadcast_to(st[k][:, None], st[k].shape + (max_steps + 1,))
+        for k in ("t", "theta", "omega")
+    )
 
     def cond(carry):
         i, st, _ = carry
@@ -277,7 +353,10 @@ def run_traced(step_fn, st, c, max_steps):
         i, st, bufs = carry
         new = step_fn(st, c)
         rec = steps[None, :] >= i + 1
-        bufs = tuple(jnp.where(rec, new[k][:, None], b) for k, b in zip(("t", "theta", "omega"), bufs, strict=True))
+        bufs = tuple(
+            jnp.where(rec, new[k][:, None], b)
+            for k, b in zip(("t", "theta", "omega"), bufs, strict=True)
+        )
         return i + 1, new, bufs
 
     _, st, bufs = jax.lax.while_loop(cond, body, (jnp.asarray(0, jnp.int32), st, init))

@@ -32,7 +32,7 @@ from .params import ObjectParams
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
 CHUNK = 256  # lanes per kernel call
 _LAM0, _LAM_MIN, _LAM_MAX = 1e-3, 1e-12, 1e10
-_MAX_STEP = 2.0  # largest change of a log-parameter in one step (a factor e^2)
+_MAX_STEP = 0.7  # largest change of a log-parameter in one step (a factor 2)
 _BOX = np.log(1e3)  # log-parameters stay within a factor 1000 of the prior mean / start
 
 
@@ -68,16 +68,22 @@ def kernel(z4, tied, fixed, conds, tangents, rtol, max_steps, *, jac):
 
     def f(z4):
         e = jnp.exp(z4)
-        p = ObjectParams(*fixed, mu=e[:, 0], sigma_k=e[:, 1],
-                         sigma_k_static=jnp.where(tied, e[:, 1], e[:, 2]), transmission=e[:, 3])  # fmt: skip
+        p = ObjectParams(
+            *fixed,
+            mu=e[:, 0],
+            sigma_k=e[:, 1],
+            sigma_k_static=jnp.where(tied, e[:, 1], e[:, 2]),
+            transmission=e[:, 3],
+        )
         res = swing_core(p, *conds, rtol=rtol, max_steps=max_steps)
         return res.theta_f, res.regime
 
     if not jac:
         return f(z4)
     basis = jnp.broadcast_to(tangents[:, None, :], (tangents.shape[0], *z4.shape))
-    th, dth, reg = jax.vmap(lambda t: jax.jvp(f, (z4,), (t,), has_aux=True),
-                            out_axes=(None, 0, None))(basis)  # fmt: skip
+    th, dth, reg = jax.vmap(
+        lambda t: jax.jvp(f, (z4,), (t,), has_aux=True), out_axes=(None, 0, None)
+    )(basis)
     return th, dth.T, reg
 
 
@@ -91,8 +97,13 @@ def evaluate(z, base, conds, mask, *, fit, jac, rtol, max_steps):
     P, n = mask.shape
     k = z.shape[1]
     tied = np.full(P, base["sigma_k_static"] is None)
-    z4 = np.stack([np.log(base["sigma_k"] if f == "sigma_k_static" and base[f] is None
-                          else base[f]) for f in _ORDER], axis=1)  # fmt: skip
+    z4 = np.stack(
+        [
+            np.log(base["sigma_k"] if f == "sigma_k_static" and base[f] is None else base[f])
+            for f in _ORDER
+        ],
+        axis=1,
+    )
     cols = [_ORDER.index(f) for f in fit]
     z4[:, cols] = z
     if "sigma_k_static" in fit:
@@ -112,8 +123,18 @@ def evaluate(z, base, conds, mask, *, fit, jac, rtol, max_steps):
     for block in idx:
         p, t = pi[block], ti[block]
         fixed = tuple(np.broadcast_to(base[f], (P,))[p] for f in _FIXED)
-        outs.append(kernel(z4[p], tied[p], fixed, tuple(c[p, t] for c in conds), tangents,
-                           rtol, max_steps, jac=jac))  # fmt: skip
+        outs.append(
+            kernel(
+                z4[p],
+                tied[p],
+                fixed,
+                tuple(c[p, t] for c in conds),
+                tangents,
+                rtol,
+                max_steps,
+                jac=jac,
+            )
+        )
     outs = [np.concatenate([np.asarray(o[j]) for o in outs])[:N] for j in range(len(outs[0]))]
     th[pi, ti] = outs[0]
     reg[pi, ti] = outs[-1]
@@ -171,7 +192,9 @@ def lm_solve(z0, base, conds, meas, prob, *, fit, max_iter, xtol, ftol, rtol, ma
         mask (P, n), sigma, f_scale (P,) rad, prior_mean, prior_prec (P, k), loss (str).
     Returns a dict of numpy arrays: z, r (model - measured), J, regime, cost, n_iter, converged.
     """
-    ev = partial(evaluate, base=base, conds=conds, fit=fit, jac=True, rtol=rtol, max_steps=max_steps)
+    ev = partial(
+        evaluate, base=base, conds=conds, fit=fit, jac=True, rtol=rtol, max_steps=max_steps
+    )
     P, k = z0.shape
     eye = np.eye(k)
     lo, hi = prob["prior_mean"] - _BOX, prob["prior_mean"] + _BOX
@@ -194,12 +217,18 @@ def lm_solve(z0, base, conds, meas, prob, *, fit, max_iter, xtol, ftol, rtol, ma
         H = A[a] + S[a]
         pd = np.all(np.linalg.eigvalsh(H) > 1e-12 * diag.max(-1, keepdims=True), -1)
         H = np.where((pd & use_S[a])[:, None, None], H, A[a])
-        step = np.linalg.solve(H + (lam[a][:, None] * D)[:, :, None] * eye, -g[a][..., None])[..., 0]
+        step = np.linalg.solve(H + (lam[a][:, None] * D)[:, :, None] * eye, -g[a][..., None])[
+            ..., 0
+        ]
         step = np.clip(np.where(np.isfinite(step), step, 0.0), -_MAX_STEP, _MAX_STEP)
         z_new = np.clip(z[a] + step, lo[a], hi[a])
         step = z_new - z[a]
-        th_n, J_n, reg_n = ev(z_new, base={f: (None if v is None else v[a]) for f, v in base.items()},
-                              conds=tuple(c[a] for c in conds), mask=sub["mask"])  # fmt: skip
+        th_n, J_n, reg_n = ev(
+            z_new,
+            base={f: (None if v is None else v[a]) for f, v in base.items()},
+            conds=tuple(c[a] for c in conds),
+            mask=sub["mask"],
+        )
         r_n = np.where(sub["mask"] > 0, th_n - meas[a], 0.0)
         cost_n, w_n = _terms(r_n, z_new, sub)
         A_n, g_n = _normal(r_n, J_n, z_new, w_n, sub)
@@ -220,9 +249,12 @@ def lm_solve(z0, base, conds, meas, prob, *, fit, max_iter, xtol, ftol, rtol, ma
         with np.errstate(invalid="ignore", over="ignore"):
             dec = np.sum(g_n * np.linalg.solve(A_n + ridge, g_n[..., None])[..., 0], -1)
             s2 = 2.0 * cost_n / np.maximum(sub["mask"].sum(-1) - k, 1.0)
-            conv = accept & ((np.max(np.abs(step), -1) <= xtol) | (drop <= ftol * cost[a])
-                             | (dec <= 1e-6 * s2))  # fmt: skip
-        lam[a] = np.where(accept, np.maximum(lam[a] / 3.0, _LAM_MIN), np.minimum(lam[a] * 4.0, _LAM_MAX))
+            conv = accept & (
+                (np.max(np.abs(step), -1) <= xtol) | (drop <= ftol * cost[a]) | (dec <= 1e-6 * s2)
+            )
+        lam[a] = np.where(
+            accept, np.maximum(lam[a] / 3.0, _LAM_MIN), np.minimum(lam[a] * 4.0, _LAM_MAX)
+        )
         n_iter[a] += 1
         acc = a[accept]
         z[acc], r[acc], J[acc], reg[acc] = z_new[accept], r_n[accept], J_n[accept], reg_n[accept]
@@ -240,9 +272,16 @@ def grid_costs(zs, base, conds, meas, prob, *, fit, rtol, max_steps):
     rep = lambda x: np.repeat(x, G, axis=0)  # noqa: E731
     sub = {key: (rep(v) if isinstance(v, np.ndarray) else v) for key, v in prob.items()}
     z = zs.reshape(P * G, k)
-    th, _, _ = evaluate(z, {f: (None if v is None else rep(v)) for f, v in base.items()},
-                        tuple(rep(c) for c in conds), sub["mask"], fit=fit, jac=False,
-                        rtol=rtol, max_steps=max_steps)  # fmt: skip
+    th, _, _ = evaluate(
+        z,
+        {f: (None if v is None else rep(v)) for f, v in base.items()},
+        tuple(rep(c) for c in conds),
+        sub["mask"],
+        fit=fit,
+        jac=False,
+        rtol=rtol,
+        max_steps=max_steps,
+    )
     r = np.where(sub["mask"] > 0, th - rep(meas), 0.0)
     cost, _ = _terms(r, z, sub)
     return np.where(np.isfinite(cost), cost, np.inf).reshape(P, G)

@@ -27,15 +27,25 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "lines; columns theta0, omega0, d, g_p, alpha, theta_f in rad and SI, or *_deg forms).",
     )
     p.add_argument("trials", help="trial log (.csv, .jsonl)")
-    p.add_argument("--object", default="paper",
-                   help="object: 'paper' or a JSON file of ObjectParams fields (SI); its "
-                   "coefficients are the starting guess (default: paper)")  # fmt: skip
-    p.add_argument("--fit", default="mu,sigma_k",
-                   help="comma-separated fields to fit: mu, sigma_k, sigma_k_static, transmission")
+    p.add_argument(
+        "--object",
+        default="paper",
+        help="object: 'paper' or a JSON file of ObjectParams fields (SI); its "
+        "coefficients are the starting guess (default: paper)",
+    )
+    p.add_argument(
+        "--fit",
+        default="mu,sigma_k",
+        help="comma-separated fields to fit: mu, sigma_k, sigma_k_static, transmission",
+    )
     p.add_argument("--loss", default="linear", choices=("linear", "huber", "soft_l1", "cauchy"))
     p.add_argument("--f-scale-deg", type=float, default=4.0, help="robust loss scale, deg")
-    p.add_argument("--noise-deg", type=float, default=None,
-                   help="known measurement noise, deg (default: estimated from residuals)")
+    p.add_argument(
+        "--noise-deg",
+        type=float,
+        default=None,
+        help="known measurement noise, deg (default: estimated from residuals)",
+    )
     p.add_argument("--max-iter", type=int, default=50)
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
     p.add_argument("--plot", metavar="DIR", default=None, help="write figures to DIR")
@@ -56,7 +66,9 @@ def _load_object(spec: str):
         raise InvalidInputError(f"object file {spec!r} is not JSON: {exc.msg}") from None
     unknown = sorted(set(data) - set(_FIELDS))
     if unknown:
-        raise InvalidInputError(f"object file {spec!r}: unknown field(s) {unknown}; allowed {_FIELDS}")
+        raise InvalidInputError(
+            f"object file {spec!r}: unknown field(s) {unknown}; allowed {_FIELDS}"
+        )
     try:
         return ObjectParams(**data)
     except TypeError as exc:
@@ -103,9 +115,15 @@ def run(args) -> int:
         noise = None if args.noise_deg is None else float(np.deg2rad(args.noise_deg))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FitWarning)
-            res = fit_friction(trials, params, fit=args.fit, loss=args.loss,
-                               f_scale=float(np.deg2rad(args.f_scale_deg)), noise_std=noise,
-                               max_iter=args.max_iter)  # fmt: skip
+            res = fit_friction(
+                trials,
+                params,
+                fit=args.fit,
+                loss=args.loss,
+                f_scale=float(np.deg2rad(args.f_scale_deg)),
+                noise_std=noise,
+                max_iter=args.max_iter,
+            )
     except JaxPivotError as exc:
         print(f"jaxpivot fit: error: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, ValueError) else 1
@@ -114,29 +132,47 @@ def run(args) -> int:
     if args.json:
         fin = lambda v: float(v) if np.isfinite(v) else None  # noqa: E731
         doc = {
-            "coefficients": {n: {"value": float(_value(res.params, n)), "stderr": fin(res.stderr[n])}
-                             for n in res.fit},  # fmt: skip
+            "coefficients": {
+                n: {"value": float(_value(res.params, n)), "stderr": fin(res.stderr[n])}
+                for n in res.fit
+            },
             "covariance": [[fin(v) for v in row] for row in res.covariance],
-            "converged": res.converged, "n_iter": res.n_iter, "cost": res.cost,
-            "sigma_rad": fin(res.sigma), "loss": args.loss, "warnings": list(res.warnings),
-            "trials": [{"row": i + 1, "theta_f": float(m), "predicted": float(p),
-                        "residual": float(r), "regime": g}
-                       for i, (m, p, r, g) in enumerate(zip(trials.theta_f, res.predicted,
-                                                            res.residuals, names, strict=True))],
+            "converged": res.converged,
+            "n_iter": res.n_iter,
+            "cost": res.cost,
+            "sigma_rad": fin(res.sigma),
+            "loss": args.loss,
+            "warnings": list(res.warnings),
+            "trials": [
+                {
+                    "row": i + 1,
+                    "theta_f": float(m),
+                    "predicted": float(p),
+                    "residual": float(r),
+                    "regime": g,
+                }
+                for i, (m, p, r, g) in enumerate(
+                    zip(trials.theta_f, res.predicted, res.residuals, names, strict=True)
+                )
+            ],
             "figures": figures,
-        }  # fmt: skip
+        }
         print(json.dumps(doc, indent=2))
         return 0
-    print(f"fit of {len(trials)} trials ({args.loss} loss), converged={res.converged} "
-          f"in {res.n_iter} iterations, residual scale {np.degrees(res.sigma):.3g} deg")  # fmt: skip
+    print(
+        f"fit of {len(trials)} trials ({args.loss} loss), converged={res.converged} "
+        f"in {res.n_iter} iterations, residual scale {np.degrees(res.sigma):.3g} deg"
+    )
     for n in res.fit:
         v, s = float(_value(res.params, n)), res.stderr[n]
         rel = f"({100 * s / v:.2g} %)" if np.isfinite(s) and v else "(not identified)"
         print(f"  {n:15s} = {v:.6g} +- {s:.3g} {rel}")
     print(f"\n{'row':>4} {'theta_f deg':>12} {'predicted':>10} {'residual':>9}  regime")
     for i in range(len(trials)):
-        print(f"{i + 1:4d} {np.degrees(trials.theta_f[i]):12.3f} {np.degrees(res.predicted[i]):10.3f}"
-              f" {np.degrees(res.residuals[i]):9.3f}  {names[i]}")  # fmt: skip
+        print(
+            f"{i + 1:4d} {np.degrees(trials.theta_f[i]):12.3f} {np.degrees(res.predicted[i]):10.3f}"
+            f" {np.degrees(res.residuals[i]):9.3f}  {names[i]}"
+        )
     for w in res.warnings:
         print(f"warning: {w}")
     for f in figures:

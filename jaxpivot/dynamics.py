@@ -8,19 +8,27 @@ Model, with J = I + m r^2, G = m g_p r, C = sigma_k (d0 - d) and C_s = sigma_k_s
 
 Angles are in rad and never wrapped; times in s; torques in N m.
 
-Integration (all arrays, elementwise, so one code path serves one case and a million):
+Integration (``jaxpivot._integrator``; all arrays, elementwise, so one code path serves one
+case and a million):
 
-* Dormand-Prince 5(4) with per-lane adaptive steps (``rtol``/``atol``) in a single
-  ``lax.while_loop`` that runs until every lane is done.
-* A stop (theta' = 0) is located by Newton's method on the length of the step that crosses it
-  (|theta'| < 1e-10 rad/s at the end). There the static condition decides between sticking and
-  a reversal (Karnopp's switch without a velocity band, so there is no chatter).
+* Dormand-Prince 5(4) with per-lane adaptive steps in a batched ``lax.while_loop``; the error
+  of an angle is measured against 1 rad (angles are not wrapped), that of an angular velocity
+  against max(|theta'|, 1 rad / tau), tau = min(J / mu, sqrt(J / max(G, C))) the swing's time
+  scale. Measured against an LSODA reference at rtol 1e-12: max |error| ~1e-6 rad at the
+  default rtol 1e-6 (~5e-7 on the paper's object), ~8 iterations per swing on average.
+* A stop (theta' = 0) inside an accepted step is located on the quintic Hermite interpolant of
+  the step, then reached by one more step of that length, corrected to theta' = 0 to second
+  order. There the static test decides between sticking and a reversal (Karnopp's switch
+  without a velocity band, so there is no chatter).
 * Creep: when gravity's torque exceeds the Coulomb level, the sliding object approaches the angle
   theta* where G sin(theta* + alpha) = C sgn(theta') and, if that equilibrium is overdamped, never
   reaches theta' = 0 in finite time. A closed-form phase-plane test (below the fast eigen-line of
   the linearisation at theta*, which bounds the nonlinear motion) proves that the object will
   never cross theta*; the rest angle is then theta* exactly (regime CREEP) and ``t_stop`` is the
   linearised time to come within 1e-6 rad of it.
+* Speed: no float64 ``sin`` inside the loop (sin and cos of theta + alpha are carried and rotated
+  by short Taylor series), values that several outputs need are materialised once, stragglers
+  are packed into smaller batches, and large batches run in cache-sized chunks.
 
 ``rest_angle`` and ``swing`` validate concrete inputs and run in float64 (see ``jaxpivot._x64``);
 ``swing_core`` is the pure, jittable, forward-differentiable core with no checks. Forward mode
@@ -112,7 +120,8 @@ def swing_core(
             ``params.transmission``). d: finger distance, m. g_p: in-plane gravity, m/s^2 (a
             negative value is gravity pointing the other way, i.e. alpha + pi).
             alpha: angle between gravity and the gripper, rad (eq. 1).
-        rtol, atol: integrator tolerances (relative; absolute in rad and rad/s).
+        rtol, atol: integrator tolerances per step: angles to atol + rtol * (1 rad), angular
+            velocities to atol + rtol * max(|theta'|, 1 rad / tau), tau the swing's time scale.
         max_steps: iteration cap; lanes still moving then get ``Regime.MAX_STEPS``.
         h_max: largest time step, s (use a small one for smooth traces).
         trace: record the state after each iteration (for plotting one swing).
@@ -144,7 +153,9 @@ def swing_core(
     regime = jnp.where(static, int(Regime.STATIC), regime)
     regime = jnp.where(~held, int(Regime.NOT_HELD), regime)
     regime = jnp.where(~valid, int(Regime.INVALID), regime)
-    tau = jnp.minimum(J / jnp.maximum(mu, 1e-300), jnp.sqrt(J / jnp.maximum(jnp.maximum(G, C), 1e-300)))
+    tau = jnp.minimum(
+        J / jnp.maximum(mu, 1e-300), jnp.sqrt(J / jnp.maximum(jnp.maximum(G, C), 1e-300))
+    )
 
     # per-lane constants, hoisted out of the loop (flattened to 1-D)
     ratio = jnp.clip(C / jnp.where(G > 0, G, 1.0), 0.0, 1.0)
@@ -170,6 +181,8 @@ def swing_core(
     flat = lambda tree: jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, shape).ravel(), tree)  # noqa: E731
     consts, state = flat(consts), flat(state)
     state["acc"] = _ig.acceleration(state["theta"], state["omega"], state["s"], consts)
+    state["sn"] = jnp.sin(state["theta"] + consts["alpha"])
+    state["cs"] = jnp.cos(state["theta"] + consts["alpha"])
     step = partial(_ig.step, rtol=rtol, atol=atol, h_max=h_max, max_steps=max_steps)
     size = int(np.prod(shape))
 
@@ -198,30 +211,44 @@ def _swing_jit(params, theta0, omega0, d, g_p, alpha, *, rtol, atol, max_steps, 
 
 
 def _as_f64(name, value):
+    """float64 numpy array (jnp array for tracers); InvalidInputError if not numeric."""
+    if isinstance(value, jax.core.Tracer):
+        return jnp.asarray(value, dtype=jnp.float64)
     try:
-        arr = jnp.asarray(value, dtype=jnp.float64)
+        return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(f"{name} must be a real number or array, got {value!r}") from exc
-    return arr
 
 
-def _check(params, d, arrays, *, allow_bad_lanes: bool):
+def _prepare(params, theta0, omega0, d, g_p, alpha, *, strict: bool):
+    """Convert the inputs; with ``strict``, raise on NaN/inf, d >= d0 or d < 0."""
     if not isinstance(params, ObjectParams):
         raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
-    if allow_bad_lanes:
-        return
-    for name, arr in arrays.items():
-        if not bool(jnp.all(jnp.isfinite(arr))):
-            raise InvalidInputError(f"{name} must be finite (got NaN or inf in {np.asarray(arr)!r})")
-    d0 = jnp.asarray(params.d0)
-    if bool(jnp.any(d >= d0)):
-        raise NotHeldError(
-            f"finger distance d={np.asarray(d)!r} m is not below d0={np.asarray(d0)!r} m: "
-            "the fingers exert no normal force and the object is not held; "
-            f"allowed 0 <= d < d0"
-        )
-    if bool(jnp.any(d < 0)):
-        raise InvalidInputError(f"finger distance d must be >= 0 m, got {np.asarray(d)!r}")
+    arrays = dict(theta0=theta0, omega0=omega0, d=d, g_p=g_p, alpha=alpha)
+    arrays = {k: _as_f64(k, v) for k, v in arrays.items()}
+    concrete = not any(isinstance(a, jax.core.Tracer) for a in arrays.values())
+    if strict and concrete:
+        for name, arr in arrays.items():
+            if not np.all(np.isfinite(arr)):
+                raise InvalidInputError(f"{name} must be finite (got NaN or inf in {arr!r})")
+        d, d0 = arrays["d"], np.asarray(params.d0)
+        if np.any(d >= d0):
+            raise NotHeldError(
+                f"finger distance d={d!r} m is not below d0={d0!r} m: the fingers exert no "
+                "normal force and the object is not held; allowed 0 <= d < d0"
+            )
+        if np.any(d < 0):
+            raise InvalidInputError(f"finger distance d must be >= 0 m, got {d!r}")
+    return arrays
+
+
+def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4000, h_max=None):
+    if h_max is None:
+        h_max = 2e-3 if trace else float("inf")
+    return _swing_jit(
+        params, *arrays.values(), rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
+        h_max=float(h_max), trace=bool(trace),
+    )  # fmt: skip
 
 
 @x64
@@ -249,20 +276,16 @@ def swing(
         g_p: in-plane gravity, m/s^2. alpha: rad (eq. 1).
         trace: also return theta(t), omega(t) at every integrator step (for one swing's plot;
             ``h_max`` defaults to 2 ms then).
+        rtol, atol, max_steps, h_max: as for :func:`swing_core` (defaults give ~1e-6 rad).
 
     Example:
         >>> r = swing(ObjectParams.paper(), 0.42, 3.0, 0.0179, 9.7, np.deg2rad(-169), trace=True)
         >>> r.regime, r.theta_f  # doctest: +SKIP
     """
-    arrays = {k: _as_f64(k, v) for k, v in dict(theta0=theta0, omega0=omega0, d=d, g_p=g_p,
-                                                  alpha=alpha).items()}  # fmt: skip
-    _check(params, arrays["d"], arrays, allow_bad_lanes=True)
-    if h_max is None:
-        h_max = 2e-3 if trace else float("inf")
-    return _swing_jit(
-        params, *arrays.values(), rtol=rtol, atol=atol, max_steps=max_steps,
-        h_max=float(h_max), trace=trace,
-    )  # fmt: skip
+    arrays = _prepare(params, theta0, omega0, d, g_p, alpha, strict=False)
+    return _run_swing(
+        params, arrays, trace=trace, rtol=rtol, atol=atol, max_steps=max_steps, h_max=h_max
+    )
 
 
 @x64
@@ -273,18 +296,17 @@ def rest_angle(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
     shape out. Raises ``NotHeldError`` if any ``d >= d0`` and ``InvalidInputError`` on NaN
     inputs (use :func:`swing` for per-lane status codes instead).
 
+    Options (keyword): ``rtol``, ``atol``, ``max_steps``, ``h_max`` as for :func:`swing`.
+
     Example:
         >>> float(rest_angle(ObjectParams.paper(), 0.0, 5.0, 0.0179, 0.0, 0.0))  # doctest: +SKIP
     """
-    arrays = {k: _as_f64(k, v) for k, v in dict(theta0=theta0, omega0=omega0, d=d, g_p=g_p,
-                                                  alpha=alpha).items()}  # fmt: skip
-    _check(params, arrays["d"], arrays, allow_bad_lanes=False)
-    res = swing(params, *arrays.values(), **options)
-    return res.theta_f
+    arrays = _prepare(params, theta0, omega0, d, g_p, alpha, strict=True)
+    return _run_swing(params, arrays, **options).theta_f
 
 
 def static_equilibrium(alpha, theta_ref=0.0):
-    """Frictionless stable rest angle pi - alpha (rad), shifted by 2 pi k to lie nearest theta_ref."""
+    """Frictionless stable rest angle pi - alpha (rad), shifted by 2 pi k nearest theta_ref."""
     alpha = np.asarray(alpha, dtype=float)
     base = np.pi - alpha
     return base + 2 * np.pi * np.round((np.asarray(theta_ref) - base) / (2 * np.pi))

@@ -35,6 +35,8 @@ from .estimation import OPTIONS, _value, check_fit, finish, prepare, solve
 from .params import PAPER_FINGER_DISTANCES, PAPER_OMEGA_MAX, PAPER_TOLERANCE, ObjectParams
 from .trials import FIELDS, Trials
 
+_NOISE = float(np.deg2rad(2.0))  # rad, the paper's camera accuracy
+
 
 class Proposal(NamedTuple):
     """The next trial to run and what the current estimate expects of it."""
@@ -59,12 +61,21 @@ class OnlineEstimator:
         loss: ``"linear"`` or a robust loss (``"huber"``, ...), scale ``f_scale`` rad.
     """
 
-    def __init__(self, params: ObjectParams, fit=("mu", "sigma_k"), prior_std=0.7,
-                 noise_std=float(np.deg2rad(2.0)), loss="linear", f_scale=None, max_iter=30):  # fmt: skip
+    def __init__(
+        self,
+        params: ObjectParams,
+        fit=("mu", "sigma_k"),
+        prior_std=0.7,
+        noise_std=_NOISE,
+        loss="linear",
+        f_scale=None,
+        max_iter=30,
+    ):
         self.fit = check_fit(fit)
         _, z = prepare(params, self.fit, 1)
-        std = np.array([prior_std[n] if isinstance(prior_std, dict) else prior_std for n in self.fit],
-                       float)  # fmt: skip
+        std = np.array(
+            [prior_std[n] if isinstance(prior_std, dict) else prior_std for n in self.fit], float
+        )
         if not np.all(std > 0) or not np.all(np.isfinite(std)):
             raise InvalidInputError(f"prior_std must be positive and finite, got {prior_std!r}")
         if not noise_std > 0:
@@ -74,7 +85,12 @@ class OnlineEstimator:
         self._prec = 1.0 / std**2
         self._z = z[0].copy()
         self._cov_z = np.diag(std**2)
-        self.noise_std, self.loss, self.f_scale, self.max_iter = float(noise_std), loss, f_scale, max_iter
+        self.noise_std, self.loss, self.f_scale, self.max_iter = (
+            float(noise_std),
+            loss,
+            f_scale,
+            max_iter,
+        )
         self._rows: list[tuple[float, ...]] = []
         self.history: list[ObjectParams] = [self.params]
         self.warnings: tuple = ()
@@ -83,7 +99,9 @@ class OnlineEstimator:
     @property
     def params(self) -> ObjectParams:
         """Current estimate (the prior's object with the fitted fields replaced)."""
-        return self._prior.replace(**{n: float(np.exp(v)) for n, v in zip(self.fit, self._z, strict=True)})
+        return self._prior.replace(
+            **{n: float(np.exp(v)) for n, v in zip(self.fit, self._z, strict=True)}
+        )
 
     @property
     def covariance(self) -> np.ndarray:
@@ -94,7 +112,9 @@ class OnlineEstimator:
     @property
     def stderr(self) -> dict:
         """Posterior standard deviation per fitted field, in its unit."""
-        return {n: float(s) for n, s in zip(self.fit, np.sqrt(np.diag(self.covariance)), strict=True)}
+        return {
+            n: float(s) for n, s in zip(self.fit, np.sqrt(np.diag(self.covariance)), strict=True)
+        }
 
     @property
     def n_trials(self) -> int:
@@ -127,10 +147,19 @@ class OnlineEstimator:
         t2 = Trials(*(a[None] for a in trials.arrays()))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FitWarning)
-            out = solve(t2, self.params, self.fit, loss=self.loss, f_scale=self.f_scale,
-                        noise_std=self.noise_std, prior_mean=self._z_prior[None],
-                        prior_prec=self._prec[None], init="grid", n_starts=2,
-                        max_iter=self.max_iter)  # fmt: skip
+            out = solve(
+                t2,
+                self.params,
+                self.fit,
+                loss=self.loss,
+                f_scale=self.f_scale,
+                noise_std=self.noise_std,
+                prior_mean=self._z_prior[None],
+                prior_prec=self._prec[None],
+                init="grid",
+                n_starts=2,
+                max_iter=self.max_iter,
+            )
             res = finish(out, self.fit)
         self._z = np.asarray(out["z"][0], float)
         cov_z = res.covariance[0] / np.outer(np.exp(self._z), np.exp(self._z))
@@ -147,9 +176,12 @@ class OnlineEstimator:
     @x64
     def _jacobian(self, conds):
         base, z = prepare(self.params, self.fit, 1)
-        conds = tuple(np.atleast_1d(np.asarray(c, float))[None] for c in np.broadcast_arrays(*conds))
-        th, J, reg = _lm.evaluate(z, base, conds, np.ones_like(conds[0]), fit=self.fit, jac=True,
-                                  **OPTIONS)  # fmt: skip
+        conds = tuple(
+            np.atleast_1d(np.asarray(c, float))[None] for c in np.broadcast_arrays(*conds)
+        )
+        th, J, reg = _lm.evaluate(
+            z, base, conds, np.ones_like(conds[0]), fit=self.fit, jac=True, **OPTIONS
+        )
         return th[0], J[0], reg[0]
 
     def predict_std(self, theta0, omega0, d, g_p, alpha):
@@ -157,9 +189,18 @@ class OnlineEstimator:
         th, J, _ = self._jacobian((theta0, omega0, d, g_p, alpha))
         return th, np.sqrt(np.einsum("ni,ij,nj->n", J, self._cov_z, J))
 
-    def propose_next(self, theta0, g_p, alpha, *, theta_d=None, d_set=PAPER_FINGER_DISTANCES,
-                     omega_range=(1.0, PAPER_OMEGA_MAX), n_omega=21,
-                     overshoot=PAPER_TOLERANCE) -> Proposal:  # fmt: skip
+    def propose_next(
+        self,
+        theta0,
+        g_p,
+        alpha,
+        *,
+        theta_d=None,
+        d_set=PAPER_FINGER_DISTANCES,
+        omega_range=(1.0, PAPER_OMEGA_MAX),
+        n_omega=21,
+        overshoot=PAPER_TOLERANCE,
+    ) -> Proposal:
         """The (d, omega0) for the next trial that most reduces the uncertainty (D-optimal).
 
         Args:
@@ -173,7 +214,9 @@ class OnlineEstimator:
 
         The candidates (len(d_set) * n_omega) are simulated in one batched call with the
         forward-mode Jacobian; the gain of a candidate with sensitivity g (log space) is
-        log(1 + g Sigma g^T / noise^2), Sigma the current posterior covariance.
+        log(1 + g Sigma g^T / noise^2), Sigma the current posterior covariance. Candidates
+        whose outcome is not close to linear over the posterior (near a bifurcation) are
+        skipped while others remain (see ``_linear_enough``).
         """
         d_set = np.asarray(d_set, float).ravel()
         if d_set.size == 0 or np.any(d_set <= 0) or np.any(d_set >= float(np.max(self._prior.d0))):
@@ -188,7 +231,8 @@ class OnlineEstimator:
         var = np.einsum("ni,ij,nj->n", J, self._cov_z, J)
         gain = np.log1p(var / self.noise_std**2)
         valid = np.isin(reg, [int(Regime.STICK), int(Regime.CREEP)]) & np.isfinite(gain)
-        valid &= self._linear_enough(th, J, reg, (theta0, ww, dd, g_p, alpha))
+        linear = valid & self._linear_enough(th, J, reg, (theta0, ww, dd, g_p, alpha))
+        valid = linear if np.any(linear) else valid
         if theta_d is not None:
             past = sign * (th - theta_d)
             keep = valid & (past <= overshoot)
@@ -198,8 +242,14 @@ class OnlineEstimator:
         if not np.any(valid):
             raise InvalidInputError("no candidate trial simulates to a rest angle")
         i = int(np.argmax(np.where(valid, gain, -np.inf)))
-        return Proposal(float(dd[i]), float(ww[i]), float(th[i]), float(np.sqrt(var[i])),
-                        float(gain[i]), int(valid.sum()))  # fmt: skip
+        return Proposal(
+            float(dd[i]),
+            float(ww[i]),
+            float(th[i]),
+            float(np.sqrt(var[i])),
+            float(gain[i]),
+            int(valid.sum()),
+        )
 
     @x64
     def _linear_enough(self, th, J, reg, conds):
@@ -216,14 +266,18 @@ class OnlineEstimator:
         deltas = np.concatenate([deltas, -deltas])
         base, _ = prepare(self.params, self.fit, len(deltas))
         z = self._z[None] + deltas
-        conds = tuple(np.broadcast_to(np.asarray(c, float), th.shape)[None].repeat(len(z), 0)
-                      for c in conds)  # fmt: skip
-        th_s, _, reg_s = _lm.evaluate(z, base, conds, np.ones_like(conds[0]), fit=self.fit,
-                                      jac=False, **OPTIONS)  # fmt: skip
+        conds = tuple(
+            np.broadcast_to(np.asarray(c, float), th.shape)[None].repeat(len(z), 0) for c in conds
+        )
+        th_s, _, reg_s = _lm.evaluate(
+            z, base, conds, np.ones_like(conds[0]), fit=self.fit, jac=False, **OPTIONS
+        )
         lin = th[None] + deltas @ J.T
         ok = np.all(reg_s == reg[None], 0)
         return ok & np.all(np.abs(th_s - lin) <= 0.25 * np.abs(lin - th[None]) + self.noise_std, 0)
 
     def __repr__(self) -> str:
-        body = ", ".join(f"{n}={_value(self.params, n):.4g}+-{s:.2g}" for n, s in self.stderr.items())
+        body = ", ".join(
+            f"{n}={_value(self.params, n):.4g}+-{s:.2g}" for n, s in self.stderr.items()
+        )
         return f"OnlineEstimator({body}, n_trials={self.n_trials})"

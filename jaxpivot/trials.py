@@ -147,7 +147,9 @@ class Trials:
             writer = csv.DictWriter(fh, fieldnames=[*FIELDS, *_TEXT])
             writer.writeheader()
             for row in self.to_rows():
-                writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+                writer.writerow(
+                    {k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()}
+                )
         return path
 
     def to_jsonl(self, path) -> Path:
@@ -172,9 +174,7 @@ def _check_columns(columns: Iterable[str], where: str) -> dict[str, tuple[str, f
         elif col in _ALTERNATIVES:
             q, factor = _ALTERNATIVES[col]
         else:
-            raise TrialLogError(
-                f"{where}: unknown column {col!r}; allowed: {', '.join(_KNOWN)}"
-            )
+            raise TrialLogError(f"{where}: unknown column {col!r}; allowed: {', '.join(_KNOWN)}")
         if q in found:
             raise TrialLogError(
                 f"{where}: columns {found[q][0]!r} and {col!r} both give {q}; keep one"
@@ -211,14 +211,14 @@ def _parse_rows(records: list[tuple[int | None, Mapping]], params: ObjectParams 
                     raise ValueError
                 v = float(raw.strip() if isinstance(raw, str) else raw)
             except (TypeError, ValueError):
-                raise TrialLogError(
-                    f"{where}, column {col!r}: not a number: {raw!r}"
-                ) from None
+                raise TrialLogError(f"{where}, column {col!r}: not a number: {raw!r}") from None
             if not math.isfinite(v):
                 raise TrialLogError(f"{where}, column {col!r}: must be finite, got {raw!r}")
             v *= factor
             if q == "d" and v <= 0:
-                raise TrialLogError(f"{where}, column {col!r}: finger distance must be > 0 m, got {v!r} m")
+                raise TrialLogError(
+                    f"{where}, column {col!r}: finger distance must be > 0 m, got {v!r} m"
+                )
             if q == "d" and d0 is not None and v >= d0:
                 raise TrialLogError(
                     f"{where}, column {col!r}: finger distance d = {v!r} m is not below "
@@ -230,12 +230,17 @@ def _parse_rows(records: list[tuple[int | None, Mapping]], params: ObjectParams 
         for t in _TEXT:
             val = rec.get(t, "")
             text[t].append("" if val is None else str(val))
-    return Trials(**{q: np.asarray(v) for q, v in values.items()}, **{t: tuple(v) for t, v in text.items()})
+    return Trials(
+        **{q: np.asarray(v) for q, v in values.items()}, **{t: tuple(v) for t, v in text.items()}
+    )
 
 
 def _read_csv(text: str) -> list[tuple[int, dict]]:
-    lines = [(i, ln) for i, ln in enumerate(text.splitlines(), start=1)
-             if ln.strip() and not ln.lstrip().startswith("#")]  # fmt: skip
+    lines = [
+        (i, ln)
+        for i, ln in enumerate(text.splitlines(), start=1)
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
     if not lines:
         raise TrialLogError("the trial log is empty: no header and no trials")
     header_line = lines[0][0]
@@ -251,9 +256,8 @@ def _read_csv(text: str) -> list[tuple[int, dict]]:
     out = []
     for (line_no, _), cells in zip(lines[1:], rows[1:], strict=True):
         if len(cells) != len(header):
-            raise TrialLogError(
-                f"row {len(out) + 1} (line {line_no}): {len(cells)} values for {len(header)} columns"
-            )
+            where = f"row {len(out) + 1} (line {line_no})"
+            raise TrialLogError(f"{where}: {len(cells)} values for {len(header)} columns")
         out.append((line_no, dict(zip(header, cells, strict=True))))
     return out
 
@@ -266,7 +270,9 @@ def _read_jsonl(text: str) -> list[tuple[int, dict]]:
         try:
             rec = json.loads(ln)
         except json.JSONDecodeError as exc:
-            raise TrialLogError(f"row {len(out) + 1} (line {line_no}): invalid JSON: {exc.msg}") from None
+            raise TrialLogError(
+                f"row {len(out) + 1} (line {line_no}): invalid JSON: {exc.msg}"
+            ) from None
         out.append((line_no, rec))
     return out
 
@@ -368,11 +374,25 @@ def simulate_trials(
     # the rest angles at the swing's default tolerances, through the fixed-size kernel of the
     # fits (compiled once for every n and batch size)
     flat = tuple(np.reshape(x, (1, -1)) for x in (theta0, omega0, d, g_p, alpha))
-    base = {f.name: (None if getattr(params, f.name) is None else np.atleast_1d(
-        np.asarray(getattr(params, f.name), float))) for f in dataclasses.fields(params)}  # fmt: skip
+    base = {
+        f.name: (
+            None
+            if getattr(params, f.name) is None
+            else np.atleast_1d(np.asarray(getattr(params, f.name), float))
+        )
+        for f in dataclasses.fields(params)
+    }
     ev = x64(_lm.evaluate)
-    theta_f, _, reg = ev(np.log(base["mu"])[None], base, flat, np.ones_like(flat[0]), fit=("mu",),
-                         jac=False, rtol=1e-6, max_steps=4000)  # fmt: skip
+    theta_f, _, reg = ev(
+        np.log(base["mu"])[None],
+        base,
+        flat,
+        np.ones_like(flat[0]),
+        fit=("mu",),
+        jac=False,
+        rtol=1e-6,
+        max_steps=4000,
+    )
     theta_f = theta_f.reshape(shape)
     theta_f = theta_f + rng.normal(0.0, noise_deg * deg, shape)
     extra = {} if batch is not None else {"object": (object_id,) * n, "notes": ("simulated",) * n}

@@ -9,8 +9,9 @@ C = sigma_k (d0 - d) and C_s = sigma_k_static (d0 - d),
 * creep: the object slides towards theta*, the angle ahead where G sin(theta* + alpha) = C s,
   and may never stop. The reference ends the phase when it comes within ``near`` rad of theta*
   with |theta'| sqrt(J / K) <= near as well (K = sqrt(G^2 - C^2), the stiffness there, so the
-  linearised motion cannot move more than ~``near`` further; an event) or at ``horizon`` s, and reports the angle there (kind "creep"); compare
-  ``abs(theta_f - theta_star)`` to see how far from theta* it still was.
+  linearised motion cannot move more than ~``near`` further; an event) or at ``horizon`` s,
+  and reports the angle there (kind "creep"); compare ``abs(theta_f - theta_star)`` to see how
+  far from theta* it still was.
 
 Angles in rad, velocities in rad/s, times in s.
 """
@@ -46,7 +47,8 @@ def creep_target(theta, s, G, C, alpha):
 
 def reference_swing(
     *, inertia, mass, r, d0, mu, sigma_k, sigma_k_static=None, transmission=1.0,
-    theta0, omega0, d, g_p, alpha, rtol=1e-12, atol=1e-13, horizon=30.0, near=1e-7, max_stops=200, method="LSODA",
+    theta0, omega0, d, g_p, alpha,
+    rtol=1e-12, atol=1e-13, horizon=30.0, near=1e-7, max_stops=200, method="LSODA",
 ) -> RefResult:  # fmt: skip
     """One swing to rest, event-based (LSODA by default). All arguments are floats in SI units."""
     if d >= d0:

@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from reference import closed_form_no_gravity, random_cases, reference_swing
 
 from jaxpivot.dynamics import (
     Regime,
@@ -27,8 +28,6 @@ from jaxpivot.dynamics import (
 )
 from jaxpivot.errors import InvalidInputError, NotHeldError
 from jaxpivot.params import ObjectParams
-
-from reference import closed_form_no_gravity, random_cases, reference_swing
 
 P = ObjectParams.paper()
 J = P.inertia + P.mass * P.r**2
@@ -101,14 +100,20 @@ def test_matches_reference(batch):
             assert regime[i] == Regime.CREEP, i
             assert abs(theta[i] - ref.theta_star) <= 1e-9, i
             # and the reference was approaching it from behind
-            assert np.sign(ref.theta_star - ref.theta_f) == np.sign(ref.theta_star - cases["theta0"][i]) or ref.n_stops
+            assert (
+                np.sign(ref.theta_star - ref.theta_f)
+                == np.sign(ref.theta_star - cases["theta0"][i])
+                or ref.n_stops
+            )
             continue
         err.append(abs(theta[i] - ref.theta_f))
         expect = {"stick": Regime.STICK, "creep": Regime.CREEP, "static": Regime.STATIC}[ref.kind]
         if regime[i] != expect:
             # creep vs overshoot-and-stick at theta*: both end within NEAR of theta*
             assert {regime[i], expect} == {Regime.STICK, Regime.CREEP}, i
-            assert abs(theta[i] - ref.theta_star) <= NEAR and abs(ref.theta_f - ref.theta_star) <= NEAR, i
+            assert (
+                abs(theta[i] - ref.theta_star) <= NEAR and abs(ref.theta_f - ref.theta_star) <= NEAR
+            ), i
     assert len(err) >= 0.8 * N_RANDOM
     assert max(err) <= 1e-5, max(err)
 
@@ -122,7 +127,11 @@ def test_stop_time_matches_reference(batch):
     _, res, refs = batch
     t, regime = np.asarray(res.t_stop), np.asarray(res.regime)
     clear = lambda r: math.isnan(r.theta_star) or abs(r.theta_f - r.theta_star) > 1e-2  # noqa: E731
-    stick = [i for i, r in enumerate(refs) if r.kind == "stick" and regime[i] == Regime.STICK and clear(r)]
+    stick = [
+        i
+        for i, r in enumerate(refs)
+        if r.kind == "stick" and regime[i] == Regime.STICK and clear(r)
+    ]
     assert len(stick) >= 50
     assert max(abs(t[i] - refs[i].t_end) for i in stick) <= 1e-4
 
@@ -174,7 +183,14 @@ def test_final_state_is_static(batch):
 
 def test_mirrored_inputs_give_mirrored_angle(batch):
     cases, res, _ = batch
-    neg = swing(_params(cases), -cases["theta0"], -cases["omega0"], cases["d"], cases["g_p"], -cases["alpha"])
+    neg = swing(
+        _params(cases),
+        -cases["theta0"],
+        -cases["omega0"],
+        cases["d"],
+        cases["g_p"],
+        -cases["alpha"],
+    )
     np.testing.assert_allclose(np.asarray(neg.theta_f), -np.asarray(res.theta_f), rtol=0, atol=1e-9)
     np.testing.assert_array_equal(np.asarray(neg.regime), np.asarray(res.regime))
 
@@ -193,17 +209,30 @@ def test_vmap_equals_loop():
     d, g_p, alpha = jnp.array([0.0179, 0.0175, 0.0186, 0.0183]), 9.7, np.deg2rad(-169)
     with jax.enable_x64(True):
         f = jax.jit(jax.vmap(lambda a, b, c: swing_core(P, a, b, c, g_p, alpha).theta_f))
-        vm = np.asarray(f(jnp.asarray(theta0, jnp.float64), jnp.asarray(omega0, jnp.float64), jnp.asarray(d, jnp.float64)))
-    loop = [float(rest_angle(P, float(a), float(b), float(c), g_p, alpha)) for a, b, c in zip(theta0, omega0, d)]
+        vm = np.asarray(
+            f(
+                jnp.asarray(theta0, jnp.float64),
+                jnp.asarray(omega0, jnp.float64),
+                jnp.asarray(d, jnp.float64),
+            )
+        )
+    loop = [
+        float(rest_angle(P, float(a), float(b), float(c), g_p, alpha))
+        for a, b, c in zip(theta0, omega0, d, strict=True)
+    ]
     np.testing.assert_allclose(vm, loop, rtol=0, atol=1e-12)
 
 
 def test_broadcasting_rules():
     out = rest_angle(P, 0.0, 5.0, 0.0179, 9.7, 0.2)
     assert out.shape == () and out.dtype == jnp.float64
-    grid = rest_angle(P, 0.1, np.linspace(1, 10, 4), np.array([[0.0171], [0.0179], [0.0187]]), 9.7, 0.2)
+    grid = rest_angle(
+        P, 0.1, np.linspace(1, 10, 4), np.array([[0.0171], [0.0179], [0.0187]]), 9.7, 0.2
+    )
     assert grid.shape == (3, 4)
-    assert float(grid[1, 2]) == pytest.approx(float(rest_angle(P, 0.1, 7.0, 0.0179, 9.7, 0.2)), abs=1e-12)
+    assert float(grid[1, 2]) == pytest.approx(
+        float(rest_angle(P, 0.1, 7.0, 0.0179, 9.7, 0.2)), abs=1e-12
+    )
     mus = P.replace(mu=np.array([[0.004], [0.006], [0.008]]))
     res = swing(mus, 0.1, np.linspace(1, 10, 4), 0.0179, 9.7, 0.2)
     assert res.theta_f.shape == res.regime.shape == res.t_stop.shape == (3, 4)
@@ -213,7 +242,10 @@ def test_broadcasting_rules():
 
 def test_no_retrace_for_new_values_of_the_same_shape():
     rng = np.random.default_rng(3)
-    args = lambda: (rng.uniform(-1, 1, 5), rng.uniform(-20, 20, 5), 0.018, 9.7, rng.uniform(-3, 3, 5))  # noqa: E731
+
+    def args():
+        return rng.uniform(-1, 1, 5), rng.uniform(-20, 20, 5), 0.018, 9.7, rng.uniform(-3, 3, 5)
+
     swing(P, *args())
     n = _swing_jit._cache_size()
     swing(P, *args())
@@ -224,7 +256,9 @@ def test_no_retrace_for_new_values_of_the_same_shape():
 def test_experiment2_static_equilibrium():
     alpha = np.deg2rad(-169.0)
     assert static_equilibrium(alpha) == pytest.approx(np.deg2rad(-11.0), abs=1e-12)
-    assert static_equilibrium(alpha, theta_ref=6.0) == pytest.approx(np.deg2rad(-11.0) + 2 * np.pi, abs=1e-12)
+    assert static_equilibrium(alpha, theta_ref=6.0) == pytest.approx(
+        np.deg2rad(-11.0) + 2 * np.pi, abs=1e-12
+    )
     # released at rest from 24 deg with a weak grip: slides back towards -11 deg
     d = 0.01889
     th = float(rest_angle(P, np.deg2rad(24.0), 0.0, d, 9.7, alpha))
@@ -236,7 +270,12 @@ def test_experiment2_static_equilibrium():
 
 def test_not_held_and_invalid_lanes():
     res = swing(P, [0.0, 0.0, np.nan, 0.0], 5.0, [0.018, P.d0, 0.018, 0.02], 9.7, 0.0)
-    assert list(np.asarray(res.regime)) == [Regime.STICK, Regime.NOT_HELD, Regime.INVALID, Regime.NOT_HELD]
+    assert list(np.asarray(res.regime)) == [
+        Regime.STICK,
+        Regime.NOT_HELD,
+        Regime.INVALID,
+        Regime.NOT_HELD,
+    ]
     assert np.isfinite(res.theta_f[0]) and np.all(np.isnan(np.asarray(res.theta_f[1:])))
     with pytest.raises(NotHeldError, match="d0"):
         rest_angle(P, 0.0, 5.0, P.d0, 9.7, 0.0)
@@ -280,33 +319,44 @@ _SMOOTH = dict(  # away from regime switches: a plain stop, a stop against gravi
 )
 
 
-def _theta_f(x, opts):
-    omega0, d, mu, sk, sks = x
-    params = P.replace(mu=mu, sigma_k=sk, sigma_k_static=sks)
-    c = _SMOOTH
-    return swing_core(params, c["theta0"], omega0, d, c["g_p"], c["alpha"], **opts).theta_f
-
-
 def test_derivatives_match_finite_differences():
+    """d theta_f / d (omega0, d, mu, sigma_k, sigma_k_static) by jax.jvp vs central differences.
+
+    Five groups of the three cases: group k carries the tangent (and the finite-difference step)
+    of argument k only, so one jvp and two plain calls give all 15 derivatives.
+    """
     opts = dict(rtol=1e-11, atol=1e-13)
-    x0 = (_SMOOTH["omega0"], _SMOOTH["d"], np.full(3, P.mu), np.full(3, P.sigma_k), np.full(3, 1.2 * P.sigma_k))
+    rep = lambda x: np.tile(np.asarray(x, float), 5)  # noqa: E731
+    x0 = [
+        rep(_SMOOTH["omega0"]),
+        rep(_SMOOTH["d"]),
+        rep([P.mu] * 3),
+        rep([P.sigma_k] * 3),
+        rep([1.2 * P.sigma_k] * 3),
+    ]
+    group = np.repeat(np.arange(5), 3)
+    tangents = tuple((group == k).astype(float) for k in range(5))
+    cond = {k: rep(_SMOOTH[k]) for k in ("theta0", "g_p", "alpha")}
+
+    def theta_f(omega0, d, mu, sk, sks):
+        params = P.replace(mu=mu, sigma_k=sk, sigma_k_static=sks)
+        return swing_core(params, cond["theta0"], omega0, d, cond["g_p"], cond["alpha"], **opts)
+
     with jax.enable_x64(True):
-        x0 = tuple(jnp.asarray(x, jnp.float64) for x in x0)
-        res = swing_core(P.replace(sigma_k_static=1.2 * P.sigma_k), *(jnp.asarray(_SMOOTH[k]) for k in COND_KEYS), **opts)
-        assert list(np.asarray(res.regime)) == [Regime.STICK, Regime.STICK, Regime.CREEP]
-        f = jax.jit(lambda *x: _theta_f(x, opts))
-        jac = jax.jit(jax.jacfwd(lambda *x: _theta_f(x, opts), argnums=(0, 1, 2, 3, 4)))(*x0)
-        for k in range(5):
-            dk = np.diag(np.asarray(jac[k]))
-            step = 1e-4 * np.abs(np.asarray(x0[k]))
-            hi = [x if j != k else x + step for j, x in enumerate(x0)]
-            lo = [x if j != k else x - step for j, x in enumerate(x0)]
-            fd = (np.asarray(f(*hi)) - np.asarray(f(*lo))) / (2 * step)
-            np.testing.assert_allclose(dk, fd, rtol=1e-5, atol=1e-7 * np.max(np.abs(fd) + 1e-3), err_msg=str(k))
-        # theta_f really depends on omega0 where the object sticks, not where it creeps into theta*
-        assert np.all(np.abs(np.diag(np.asarray(jac[0]))[:2]) > 1e-3)
-        assert np.all(np.abs(np.diag(np.asarray(jac[1]))) > 1.0)  # and on d (rad/m) everywhere
-        np.testing.assert_array_equal(np.diag(np.asarray(jac[4])), 0.0)  # the static level only decides
+        f = jax.jit(theta_f)
+        regime = np.asarray(f(*x0).regime)
+        assert list(regime[:3]) == [Regime.STICK, Regime.STICK, Regime.CREEP]
+        _, deriv = jax.jit(lambda *x: jax.jvp(lambda *y: theta_f(*y).theta_f, x, tangents))(*x0)
+        step = [1e-4 * np.abs(x) * t for x, t in zip(x0, tangents, strict=True)]
+        hi = np.asarray(f(*(x + h for x, h in zip(x0, step, strict=True))).theta_f)
+        lo = np.asarray(f(*(x - h for x, h in zip(x0, step, strict=True))).theta_f)
+    deriv = np.asarray(deriv)
+    fd = (hi - lo) / (2 * sum(step))
+    np.testing.assert_allclose(deriv, fd, rtol=1e-5, atol=1e-7 * np.max(np.abs(fd)))
+    # theta_f really depends on omega0 where the object sticks, not where it creeps into theta*
+    assert np.all(np.abs(deriv[:2]) > 1e-3) and deriv[2] == 0.0
+    assert np.all(np.abs(deriv[3:6]) > 1.0)  # and on d (rad/m) everywhere
+    np.testing.assert_array_equal(deriv[12:], 0.0)  # the static level only decides
 
 
 def test_creep_angle_is_the_closed_form():

@@ -11,7 +11,13 @@ import pytest
 from jaxpivot import _lm
 from jaxpivot.dynamics import Regime, rest_angle, swing
 from jaxpivot.errors import FitWarning, InvalidInputError
-from jaxpivot.estimation import _value, bootstrap, fit_friction, fit_friction_batch, prediction_jacobian
+from jaxpivot.estimation import (
+    _value,
+    bootstrap,
+    fit_friction,
+    fit_friction_batch,
+    prediction_jacobian,
+)
 from jaxpivot.params import ObjectParams
 from jaxpivot.trials import Trials, simulate_trials
 
@@ -158,7 +164,9 @@ def test_cli_fit(tmp_path, capsys):
     from jaxpivot.cli import main
 
     path = simulate_trials(TRUE, 8, seed=1).to_csv(tmp_path / "t.csv")
-    assert main(["fit", str(path), "--json", "--loss", "huber", "--plot", str(tmp_path / "fig")]) == 0
+    assert (
+        main(["fit", str(path), "--json", "--loss", "huber", "--plot", str(tmp_path / "fig")]) == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     assert set(doc["coefficients"]) == {"mu", "sigma_k"} and len(doc["trials"]) == 8
     assert (tmp_path / "fig" / "residuals.png").exists()

@@ -23,7 +23,11 @@ def run(seed: int, active: bool):
     est = OnlineEstimator(WRONG)
     pred = [float(est.predict(*TASK))]
     for _ in range(N_TRIALS):
-        theta0, g_p, alpha = rng.uniform(-0.5, 0.5), rng.uniform(0, 9.81), rng.uniform(-np.pi, np.pi)
+        theta0, g_p, alpha = (
+            rng.uniform(-0.5, 0.5),
+            rng.uniform(0, 9.81),
+            rng.uniform(-np.pi, np.pi),
+        )
         if active:
             prop = est.propose_next(theta0, g_p, alpha, omega_range=(8.0, 21.0))
             d, omega0 = prop.d, prop.omega0

@@ -16,7 +16,14 @@ FIELDS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", "tran
 
 def test_paper_values():
     p = ObjectParams.paper()
-    assert (p.inertia, p.mass, p.r, p.d0, p.mu, p.sigma_k) == (0.000057248, 0.024, 0.084, 0.0189, 0.00568, 11.976)
+    assert (p.inertia, p.mass, p.r, p.d0, p.mu, p.sigma_k) == (
+        0.000057248,
+        0.024,
+        0.084,
+        0.0189,
+        0.00568,
+        11.976,
+    )
     assert p.sigma_k_static is None and p.transmission == 1.0
     assert p.static_coefficient == p.sigma_k
     assert p.total_inertia == pytest.approx(0.000057248 + 0.024 * 0.084**2, rel=1e-15)
@@ -24,7 +31,9 @@ def test_paper_values():
     assert p.coulomb_torque(0.0179) == pytest.approx(11.976 * 0.001, rel=1e-12)
 
 
-@pytest.mark.parametrize("field", ["inertia", "mass", "r", "d0", "sigma_k", "sigma_k_static", "transmission"])
+@pytest.mark.parametrize(
+    "field", ["inertia", "mass", "r", "d0", "sigma_k", "sigma_k_static", "transmission"]
+)
 @pytest.mark.parametrize("bad", [-1.0, 0.0, float("nan"), float("inf")])
 def test_rejects_non_positive_or_non_finite(field, bad):
     with pytest.raises(InvalidInputError, match=field):
@@ -50,7 +59,11 @@ def test_pytree_round_trip():
     assert len(leaves) == len(FIELDS)
     assert jax.tree_util.tree_unflatten(tree, leaves) == p
     doubled = jax.tree_util.tree_map(lambda x: 2 * x, p)
-    assert isinstance(doubled, ObjectParams) and doubled.mu == 2 * p.mu and doubled.sigma_k_static == 26.0
+    assert (
+        isinstance(doubled, ObjectParams)
+        and doubled.mu == 2 * p.mu
+        and doubled.sigma_k_static == 26.0
+    )
     # None (static level = dynamic) is an empty subtree, not a leaf
     assert len(jax.tree_util.tree_leaves(ObjectParams.paper())) == len(FIELDS) - 1
 
@@ -61,7 +74,9 @@ def test_traced_values_pass_unchecked():
         return ObjectParams.paper().replace(mu=mu).mu * 2
 
     assert float(f(-1.0)) == -2.0  # no validation inside jit (the pure core stays transformable)
-    stacked = jax.vmap(lambda m: ObjectParams.paper().replace(mu=m).total_inertia + 0 * m)(np.ones(3))
+    stacked = jax.vmap(lambda m: ObjectParams.paper().replace(mu=m).total_inertia + 0 * m)(
+        np.ones(3)
+    )
     assert stacked.shape == (3,)
 
 

@@ -29,11 +29,15 @@ def test_load_csv_si_and_comments(tmp_path):
 
 
 def test_degree_and_mm_columns(tmp_path):
-    lines = ["theta0_deg,omega0_deg_s,d_mm,g_p,alpha_deg,theta_f_deg,object,notes",
-             "90,180,17.9,9.81,-90,45,mug,first try"]  # fmt: skip
+    lines = [
+        "theta0_deg,omega0_deg_s,d_mm,g_p,alpha_deg,theta_f_deg,object,notes",
+        "90,180,17.9,9.81,-90,45,mug,first try",
+    ]
     t = load_trials(write(tmp_path, lines))
-    np.testing.assert_allclose([t.theta0[0], t.omega0[0], t.d[0], t.alpha[0], t.theta_f[0]],
-                               [np.pi / 2, np.pi, 0.0179, -np.pi / 2, np.pi / 4])  # fmt: skip
+    np.testing.assert_allclose(
+        [t.theta0[0], t.omega0[0], t.d[0], t.alpha[0], t.theta_f[0]],
+        [np.pi / 2, np.pi, 0.0179, -np.pi / 2, np.pi / 4],
+    )
     assert t.object == ("mug",) and t.notes == ("first try",)
 
 
@@ -62,9 +66,15 @@ def test_roundtrip_csv(tmp_path):
         ([HEADER], "empty"),
         (["theta0,omega0,d,g_p,alpha", "0,1,0.017,9.8,0"], "missing column 'theta_f'"),
         ([HEADER + ",colour", GOOD[0] + ",red"], "unknown column 'colour'"),
-        (["theta0,theta0_deg,omega0,d,g_p,alpha,theta_f", "0,0,1,0.017,9.8,0,0"], "both give theta0"),
+        (
+            ["theta0,theta0_deg,omega0,d,g_p,alpha,theta_f", "0,0,1,0.017,9.8,0,0"],
+            "both give theta0",
+        ),
         ([HEADER, GOOD[0], "0.1,nan,0.0179,9.81,-1.5,0.4"], r"row 2 \(line 3\), column 'omega0'"),
-        ([HEADER, "0.1,fast,0.0179,9.81,-1.5,0.4"], r"row 1 \(line 2\), column 'omega0': not a number"),
+        (
+            [HEADER, "0.1,fast,0.0179,9.81,-1.5,0.4"],
+            r"row 1 \(line 2\), column 'omega0': not a number",
+        ),
         ([HEADER, GOOD[0], GOOD[1], "0.1,5,0.0189,9.81,-1.5,0.4"], r"row 3 .*column 'd'.*d0"),
         ([HEADER, "0.1,5,0,9.81,-1.5,0.4"], r"row 1 .*'d'.*> 0"),
         ([HEADER, "0.1,5,0.017,-9.81,-1.5,0.4"], r"row 1 .*'g_p'"),
@@ -79,8 +89,12 @@ def test_bad_logs_name_row_and_column(tmp_path, lines, match):
 
 def test_bad_rows_and_missing_file(tmp_path):
     with pytest.raises(TrialLogError, match="row 2, column 'theta_f'"):
-        load_trials([dict(theta0=0, omega0=1, d=0.017, g_p=0, alpha=0, theta_f=0.1),
-                     dict(theta0=0, omega0=1, d=0.017, g_p=0, alpha=0, theta_f="x")])  # fmt: skip
+        load_trials(
+            [
+                dict(theta0=0, omega0=1, d=0.017, g_p=0, alpha=0, theta_f=0.1),
+                dict(theta0=0, omega0=1, d=0.017, g_p=0, alpha=0, theta_f="x"),
+            ]
+        )
     with pytest.raises(TrialLogError, match="cannot read"):
         load_trials(tmp_path / "nope.csv")
     with pytest.raises(TrialLogError, match="empty"):
