@@ -182,7 +182,7 @@ def _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, one):
     return u
 
 
-def _creep_test(theta, omega, s, c):
+def _creep_test(theta, omega, s, c, rtol=0.0):
     """Creep detection: (distance to theta* in rad where creeping, else -1; theta*).
 
     theta* is the nearest stable sliding equilibrium ahead, G sin(theta* + alpha) = C s. Below
@@ -198,7 +198,17 @@ def _creep_test(theta, omega, s, c):
     x = s * (theta - th_star)  # <= 0: still behind theta*
     v = s * omega
     creep = c["can_creep"] & (v >= 0) & (-x < c["span"]) & (c["fast"] * x + v < 0)
-    return jnp.where(creep, -x, -1.0) / c["one"], th_star / c["one"]
+    # A lane that sits within the integrator's resolution of theta* (either side: the one
+    # ahead or the one just passed), with |theta'| below the velocity resolution, is at theta*:
+    # where gravity barely beats friction the tolerance-limited steps would otherwise hover there.
+    th_prev = th_star - s * _TWO_PI
+    near_prev = jnp.abs(theta - th_prev) < rtol
+    near = (jnp.abs(x) < rtol) | near_prev
+    slow = jnp.abs(omega) < rtol * c["wscale"]
+    settled = c["can_creep"] & near & slow & ~creep
+    th_star = jnp.where(settled & near_prev, th_prev, th_star)
+    gap = jnp.where(creep, -x, jnp.where(settled, 0.0, -1.0))
+    return gap / c["one"], th_star / c["one"]
 
 
 def step(st, c, *, rtol, atol, h_max, max_steps):
@@ -215,7 +225,7 @@ def step(st, c, *, rtol, atol, h_max, max_steps):
     mode = regime == STOPPING
     active = (regime < 0) & (st["n"] < max_steps)
 
-    gap, th_star = _creep_test(theta, omega, s, c)
+    gap, th_star = _creep_test(theta, omega, s, c, rtol)
     hh = jnp.where(mode, st["hp"], h)
     n1, n2, a1, err, sn1, cs1 = _dp5(theta, omega, acc, st["sn"], st["cs"], hh, s, c, rtol, atol)
     # what each lane does, as one materialised code (so the outputs do not recompute the tests)
@@ -230,7 +240,8 @@ def step(st, c, *, rtol, atol, h_max, max_steps):
     u = _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, c["one"])
 
     # mode 1: the step to the stop, then the quadratic correction to omega = 0
-    dt = -n2 / jnp.where(a1 != 0, a1, 1.0)
+    # (only where the motion really decelerates into the stop; else no extrapolation)
+    dt = jnp.where(n2 * a1 < 0, -n2 / jnp.where(a1 != 0, a1, 1.0), 0.0)
     th_stop = n1 + 0.5 * n2 * dt
     sn_stop, cs_stop = rotate(sn1, cs1, 0.5 * n2 * dt)
     gs = c["G"] * sn_stop / c["one"]  # gravity torque at the stop, N m

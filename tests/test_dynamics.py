@@ -366,3 +366,17 @@ def test_creep_angle_is_the_closed_form():
     assert int(res.regime) == Regime.CREEP
     star = math.pi - math.asin(C / G) - 1.0
     assert float(res.theta_f) == pytest.approx(star, abs=1e-12)
+
+
+def test_near_degenerate_creep_finishes_at_loose_tolerance():
+    # gravity barely beats friction (C/G = 0.997): tolerance-limited steps used to hover near
+    # theta* until max_steps (found by the friction fitter at rtol 1e-4)
+    from jaxpivot import ObjectParams, Regime, swing
+
+    args = (0.27067715707242035, -17.115860818323203, 0.0179, 5.95960485560399,
+            -1.2444845037813161)
+    loose = swing(ObjectParams.paper(), *args, rtol=1e-4, max_steps=4000)
+    tight = swing(ObjectParams.paper(), *args, rtol=1e-10)
+    assert int(loose.regime) in (Regime.STICK, Regime.CREEP)
+    assert int(loose.n_steps) < 400
+    assert abs(float(loose.theta_f) - float(tight.theta_f)) < 2e-3
