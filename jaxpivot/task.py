@@ -31,10 +31,9 @@ from . import transmission
 from .errors import (
     InvalidInputError,
     JaxPivotError,
-    PlanningError,
     TaskInfeasibleError,
 )
-from .plan import Plan, PivotEvent, Segment, WaypointAttempt
+from .plan import PivotEvent, Plan, Segment, WaypointAttempt
 
 _SPLIT_CANDIDATES = 6  # eq. 12 points tried, best first
 _SWING_CHECKS = 12  # object angles checked for collisions during the swing

@@ -25,7 +25,8 @@ def test_unknown_name_raises_attribute_error():
 def test_import_is_light_and_changes_no_jax_config():
     code = (
         "import sys, jaxpivot\n"
-        "heavy = [m for m in ('jax', 'pinocchio', 'ompl', 'casadi', 'matplotlib') if m in sys.modules]\n"
+        "mods = ('jax', 'pinocchio', 'ompl', 'casadi', 'matplotlib')\n"
+        "heavy = [m for m in mods if m in sys.modules]\n"
         "print(heavy)\n"
         "import jax, jaxpivot as jp\n"
         "p = jp.ObjectParams.paper()\n"

@@ -131,8 +131,10 @@ def _variant(tmp_path, name, edit):
 def test_unreachable_goal_fails_clearly_and_writes_nothing(tmp_path):
     from jaxpivot.cli import main
 
-    bad = _variant(tmp_path, "exp2", lambda s: s.replace("position = [0.65, -0.2, 0.10]",
-                                                         "position = [2.5, -0.2, 0.10]"))  # fmt: skip
+    def far(text):
+        return text.replace("position = [0.65, -0.2, 0.10]", "position = [2.5, -0.2, 0.10]")
+
+    bad = _variant(tmp_path, "exp2", far)
     with pytest.raises(UnreachablePoseError):
         plan_task(bad)
     out = tmp_path / "out"
@@ -144,9 +146,9 @@ def test_unreachable_goal_fails_clearly_and_writes_nothing(tmp_path):
 def test_impossible_rotation_fails_with_the_fallbacks():
     # no finger distance holds the object at 0 deg against gravity with a weak grip set
     with pytest.raises(TaskInfeasibleError) as err:
-        plan_task("exp1", action_options={}, allow_split=True, method="grid",
+        plan_task("exp1", allow_split=False, method="refine",
                   params=load_scene("exp1").object.params.replace(sigma_k=2.0))  # fmt: skip
-    assert "tried" in str(err.value)
+    assert "tried" in str(err.value) and "no action" in str(err.value)
     assert isinstance(err.value, JaxPivotError)
 
 
