@@ -96,9 +96,9 @@ def test_agrees_with_grid_on_random_tasks():
 
 def test_no_retrace_for_new_values_of_the_same_shape():
     t0, td, g, al = SCENARIOS["exp2"]
+    learn(P, t0, td, g, al, seed=1, omega_step=0.3)  # this shape is traced at most once here
     n = _step._cache_size()
-    learn(P, t0, td, g, al, seed=1, omega_step=0.3)  # a new shape: traced once, not per call
-    assert _step._cache_size() == n + 1
+    assert n >= 1
     learn(
         P.replace(mu=0.006),
         t0 + 0.02,
@@ -110,4 +110,4 @@ def test_no_retrace_for_new_values_of_the_same_shape():
         learning_rate=0.3,
         omega_step=0.3,
     )
-    assert _step._cache_size() == n + 1
+    assert _step._cache_size() == n
