@@ -65,6 +65,7 @@ _EXPORTS: dict[str, str] = {
     # arm side
     "Robot": "jaxpivot.robot",
     "load_robot": "jaxpivot.robot",
+    "shared_robot": "jaxpivot.robot",
     "Box": "jaxpivot.collision",
     "Cylinder": "jaxpivot.collision",
     "ObjectShape": "jaxpivot.collision",

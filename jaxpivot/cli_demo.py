@@ -33,8 +33,9 @@ def run(args) -> int:
 
     from .cli_plan import format_plan
     from .output import write_plan
+    from .robot import shared_robot
     from .scene import load_scene
-    from .task import _ROBOTS, plan_task
+    from .task import plan_task
 
     out = Path(args.out)
     rows, plans = [], {}
@@ -44,7 +45,7 @@ def run(args) -> int:
         plan = plan_task(scene)
         dt = time.perf_counter() - t0
         plans[name] = (scene, plan)
-        robot = _ROBOTS[(scene.robot, scene.arm)]
+        robot = shared_robot(scene.robot, scene.arm)
         write_plan(plan, robot, out / name)
         p = plan.pivot
         rows.append((name, plan.strategy, p.d * 1000, p.omega0, p.speed,

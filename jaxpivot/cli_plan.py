@@ -26,11 +26,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     from .output import write_plan
-    from .task import _ROBOTS, plan_task
+    from .robot import shared_robot
+    from .scene import load_scene
+    from .task import plan_task
 
     t0 = time.perf_counter()
-    plan = plan_task(args.scene, method=args.method, seed=args.seed)
-    robot = next(iter(_ROBOTS.values()))
+    scene = load_scene(args.scene)
+    plan = plan_task(scene, method=args.method, seed=args.seed)
+    robot = shared_robot(scene.robot, scene.arm)
     files = write_plan(plan, robot, args.out, figures=not args.no_figures)
     print(format_plan(plan, time.perf_counter() - t0))
     print(f"wrote {len(files)} files to {args.out}", file=sys.stderr)

@@ -42,7 +42,6 @@ __all__ = ["CorrectionPlan", "ReturnLine", "plan_corrections"]
 _ROTATIONS_DEG = (0.0, 20.0, -20.0, 40.0, -40.0, 55.0, -55.0)
 _BISECTIONS = 18
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_ROBOTS: dict = {}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -275,12 +274,9 @@ def _scene_robot(obj):
     if isinstance(obj, str) or hasattr(obj, "__fspath__"):
         obj = load_scene(obj)
     if isinstance(obj, Scene):
-        key = (obj.robot, obj.arm)
-        if key not in _ROBOTS:
-            from .robot import load_robot
+        from .robot import shared_robot
 
-            _ROBOTS[key] = load_robot(obj.robot, arm=obj.arm)
-        return obj, _ROBOTS[key]
+        return obj, shared_robot(obj.robot, obj.arm)
     if hasattr(obj, "plane_frame") and hasattr(obj, "gripper_pose"):
         return None, obj
     raise InvalidInputError(f"scene_or_robot must be a Scene, a scene name, a robot or None, "

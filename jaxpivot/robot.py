@@ -33,7 +33,7 @@ from jaxpivot import transmission
 from jaxpivot.errors import InvalidInputError, RobotFileError, UnreachablePoseError
 from jaxpivot.robot_file import RobotSpec, read_robot_file
 
-__all__ = ["Robot", "load_robot"]
+__all__ = ["Robot", "load_robot", "shared_robot"]
 
 
 def load_robot(name_or_path: str | os.PathLike = "baxter", *, arm: str | None = None) -> Robot:
@@ -46,6 +46,21 @@ def load_robot(name_or_path: str | os.PathLike = "baxter", *, arm: str | None = 
     (4, 4)
     """
     return Robot(read_robot_file(name_or_path, arm))
+
+
+_SHARED: dict = {}
+
+
+def shared_robot(name: str = "baxter", arm: str | None = None) -> Robot:
+    """``load_robot(name, arm=arm)``, loaded once per (name, arm) in this process.
+
+    The integrated planner, the simulation and the CLI share it, so a scene's robot is built
+    once (loading takes 50-70 ms). Use :func:`load_robot` for a private copy.
+    """
+    key = (str(name), arm)
+    if key not in _SHARED:
+        _SHARED[key] = load_robot(name, arm=arm)
+    return _SHARED[key]
 
 
 class Robot:

@@ -162,21 +162,15 @@ def plan_task(
 # set-up
 
 
-_ROBOTS: dict = {}
-
-
 def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_grid, options):
     from .scene import Scene, load_scene
 
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     if robot is None:
-        key = (scene.robot, scene.arm)
-        if key not in _ROBOTS:
-            from .robot import load_robot
+        from .robot import shared_robot
 
-            _ROBOTS[key] = load_robot(scene.robot, arm=scene.arm)
-        robot = _ROBOTS[key]
+        robot = shared_robot(scene.robot, scene.arm)
     integ, planner = scene.integration, scene.planner
     cos_range = tuple(integ.cos_phi_range if cos_range is None else cos_range)
     if not (len(cos_range) == 2 and 0.0 <= cos_range[0] < cos_range[1] <= 1.0):

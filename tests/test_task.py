@@ -10,8 +10,9 @@ import pytest
 from jaxpivot import transmission
 from jaxpivot.dynamics import rest_angle
 from jaxpivot.errors import JaxPivotError, TaskInfeasibleError, UnreachablePoseError
+from jaxpivot.robot import shared_robot
 from jaxpivot.scene import load_scene
-from jaxpivot.task import _ROBOTS, plan_task
+from jaxpivot.task import plan_task
 
 EXPECTED = {
     # scene: (strategy, g_p, alpha_deg, theta0_deg, theta_d_deg)
@@ -27,8 +28,7 @@ def plans():
 
 
 def _robot(scene):
-    plan_task  # noqa: B018 - the planner caches the robot it loaded
-    return _ROBOTS[(scene.robot, scene.arm)]
+    return shared_robot(scene.robot, scene.arm)
 
 
 @pytest.mark.parametrize("name", list(EXPECTED))
