@@ -16,9 +16,8 @@
    success probability beats the probability that the object is already within ``delta``
    (given the camera's error), executed with fresh errors; at most ``max_repivots`` times.
 
-The direction coupling ``dtheta`` (r_perp turns with the true object angle) needs the signed
-angle phi, computed from the stop pose with the robot model; without ``scene``/``robot`` it is
-left out (``record["phi_coupling"]`` says which).
+The direction coupling ``dtheta`` (r_perp turns with the true object angle) uses the signed
+angle ``pivot.phi`` that the planner records.
 
 Not modelled: delays between the stop and the opening, slip of the grasp (r changes), a
 velocity loss at the stop beyond ``params.transmission``, collisions during the swing, and
@@ -39,7 +38,7 @@ from .noise import NoiseModel, _count, executed_omega
 from .params import PAPER_TOLERANCE, ObjectParams
 from .progress import progress
 
-__all__ = ["SimulationResult", "simulate", "signed_phi"]
+__all__ = ["SimulationResult", "simulate"]
 
 FIVE_DEG = math.radians(5.0)
 
@@ -97,15 +96,6 @@ class SimulationResult:
         }  # fmt: skip
 
 
-def signed_phi(robot, pivot) -> float:
-    """Signed angle (rad) from r_perp(theta0) to the planar part of ``pivot.v_star`` (eq. 7),
-    in the rotation plane at ``pivot.q_stop``; cos of it equals ``pivot.cos_phi``."""
-    R = robot.plane_frame(np.asarray(pivot.q_stop, float))[:3, :3]
-    v = R.T @ np.asarray(pivot.v_star, float)
-    psi = math.atan2(v[1], v[0])
-    return math.remainder(psi - float(pivot.theta0) - math.pi / 2, 2 * math.pi)
-
-
 _erf = np.vectorize(math.erf, otypes=[float])
 
 
@@ -157,7 +147,7 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         (rad), ``theta_f_perceived_first`` and ``theta_f_perceived`` (after the pivot(s) and
         after the last correction, rad), ``repivots`` (count), ``repivot`` (bool), and per
         correction k = 1.. ``repivot{k}_d``, ``_omega0`` (executed), ``_regime`` (-1 where not
-        applied); plus ``phi_coupling`` (bool, scalar).
+        applied).
 
     Example:
         >>> res = simulate(plan, n=1000, corrective=True, scene="exp2")  # doctest: +SKIP
@@ -183,7 +173,7 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
     opts = dict(swing_options or {})
     rng = np.random.default_rng(seed)
     stages = len(plan.pivots) + (max_repivots if corrective else 0)
-    rec: dict[str, Any] = {"phi_coupling": rb is not None}
+    rec: dict[str, Any] = {}
     with progress(stages, f"simulate {plan.scene}") as bar:
         theta_true = None
         for k, piv in enumerate(plan.pivots):
@@ -192,12 +182,8 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
                 planned = float(piv.theta0)
                 theta_true = planned - e.theta0
                 rec["theta0_error"], rec["theta0_true"] = e.theta0, theta_true
-            if rb is not None:
-                phi = signed_phi(rb, piv)
-                dtheta = theta_true - float(piv.theta0)
-            else:
-                phi, dtheta = float(piv.phi), 0.0
-            omega = executed_omega(float(piv.omega0), phi, e.speed, e.direction, dtheta)
+            dtheta = theta_true - float(piv.theta0)
+            omega = executed_omega(float(piv.omega0), float(piv.phi), e.speed, e.direction, dtheta)
             d = float(piv.d) + e.d
             theta_true, regime = swing_flat(
                 _perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),

@@ -69,7 +69,8 @@ def test_success_rate_matches_a_python_loop(plans):
     e = noise.sample(n, np.random.default_rng(seed))  # simulate's first draw
     theta_f = []
     for i in range(n):
-        w = float(executed_omega(piv.omega0, piv.phi, e.speed[i], e.direction[i]))
+        # r_perp turns with the true angle: dtheta = true - planned = -e_theta0
+        w = float(executed_omega(piv.omega0, piv.phi, e.speed[i], e.direction[i], -e.theta0[i]))
         r = swing(P, piv.theta0 - e.theta0[i], w, piv.d + e.d[i], piv.g_p, piv.alpha)
         theta_f.append(float(r.theta_f))
     theta_f = np.array(theta_f)
