@@ -1,4 +1,4 @@
-"""Benchmark: pivoting-action solvers (jaxpivot.actions) against the paper's Q-learning.
+"""Benchmark: pivoting-action solvers (jaxpivot.action.solve) against the paper's Q-learning.
 
 Run:  .venv/bin/python benchmarks/actions.py [--repeats 7] [--tasks 1000]
 
@@ -49,9 +49,9 @@ def main() -> None:
     ap.add_argument("--tasks", type=int, default=1000)
     args = ap.parse_args()
 
-    from jaxpivot.actions import solve_action, solve_actions
-    from jaxpivot.params import ObjectParams
-    from jaxpivot.qlearning import learn
+    from jaxpivot.action.qlearning import learn
+    from jaxpivot.action.solve import solve_action, solve_actions
+    from jaxpivot.pivot.params import ObjectParams
 
     P = ObjectParams.paper()
     print(f"# {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")

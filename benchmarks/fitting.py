@@ -1,4 +1,4 @@
-"""Benchmark: friction fitting (jaxpivot.estimation) against scipy least_squares on rest_angle.
+"""Benchmark: friction fitting (jaxpivot.fit.estimation) against scipy least_squares on rest_angle.
 
 Run:  .venv/bin/python benchmarks/fitting.py [--repeats 5] [--quick]
 
@@ -43,7 +43,7 @@ def timed(fn, repeats):
 def scipy_fit(trials, start):
     from scipy.optimize import least_squares
 
-    from jaxpivot.dynamics import rest_angle
+    from jaxpivot.pivot.dynamics import rest_angle
 
     conds = trials.arrays()[:5]
 
@@ -63,9 +63,9 @@ def main() -> None:
     args = ap.parse_args()
 
     from jaxpivot.errors import FitWarning
-    from jaxpivot.estimation import fit_friction, fit_friction_batch
-    from jaxpivot.params import ObjectParams
-    from jaxpivot.trials import simulate_trials
+    from jaxpivot.fit.estimation import fit_friction, fit_friction_batch
+    from jaxpivot.fit.trials import simulate_trials
+    from jaxpivot.pivot.params import ObjectParams
 
     warnings.simplefilter("ignore", FitWarning)
     true = ObjectParams.paper()

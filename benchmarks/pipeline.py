@@ -27,14 +27,14 @@ def cold(scene: str, method: str, disk_cache: str | None = None) -> dict:
         setup = (
             "import os\n"
             f"os.environ['JAXPIVOT_XLA_CACHE'] = {disk_cache!r}\n"
-            "from jaxpivot._cache import enable_compilation_cache\n"
+            "from jaxpivot.cli._cache import enable_compilation_cache\n"
             "enable_compilation_cache()\n"
         )
     code = (
         "import json, time\n"
         "t0 = time.perf_counter()\n"
         + setup
-        + "from jaxpivot.task import plan_task\n"
+        + "from jaxpivot.task.algorithm1 import plan_task\n"
         f"plan = plan_task({scene!r}, method={method!r})\n"
         "print(json.dumps({'total': time.perf_counter() - t0, **plan.timings}))\n"
     )
@@ -43,7 +43,7 @@ def cold(scene: str, method: str, disk_cache: str | None = None) -> dict:
 
 
 def warm(scene: str, method: str, repeat: int) -> dict:
-    from jaxpivot.task import plan_task
+    from jaxpivot.task.algorithm1 import plan_task
 
     plan_task(scene, method=method)  # compile / load
     runs = []

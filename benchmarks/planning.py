@@ -23,11 +23,11 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from jaxpivot.cartesian import plan_cartesian_line
-from jaxpivot.pathcheck import TimedChecker, resolve_target, verify_path
-from jaxpivot.planning import plan_path
-from jaxpivot.robot import load_robot
-from jaxpivot.scene import load_scene
+from jaxpivot.arm.robot import load_robot
+from jaxpivot.path.cartesian import plan_cartesian_line
+from jaxpivot.path.check import TimedChecker, resolve_target, verify_path
+from jaxpivot.path.rrt import plan_path
+from jaxpivot.task.scene import load_scene
 
 
 class PairwiseChecker:

@@ -36,8 +36,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import jax  # noqa: E402
 from reference import PAPER, reference_swing  # noqa: E402
 
-from jaxpivot.dynamics import rest_angle, swing  # noqa: E402
-from jaxpivot.params import ObjectParams  # noqa: E402
+from jaxpivot.pivot.dynamics import rest_angle, swing  # noqa: E402
+from jaxpivot.pivot.params import ObjectParams  # noqa: E402
 
 KEYS = ("theta0", "omega0", "d", "g_p", "alpha")
 

@@ -1,4 +1,4 @@
-"""Benchmark: timing law (jaxpivot.timing.time_path) against TOPP-RA on Baxter paths.
+"""Benchmark: timing law (jaxpivot.timing.law.time_path) against TOPP-RA on Baxter paths.
 
 Run:  .venv/bin/python benchmarks/timing.py [--paths 4] [--repeats 7]
 
@@ -81,8 +81,8 @@ def main() -> None:
     args = ap.parse_args()
     logging.getLogger("toppra").setLevel(logging.ERROR)
 
-    from jaxpivot.robot import load_robot
-    from jaxpivot.timing import time_path
+    from jaxpivot.arm.robot import load_robot
+    from jaxpivot.timing.law import time_path
 
     robot = load_robot("baxter")
     paths = make_paths(robot, args.paths)

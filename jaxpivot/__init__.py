@@ -1,126 +1,85 @@
 """jaxpivot: integrate path planning and pivoting (Cruciani & Smith).
 
-The public API is listed in ``__all__``. Names are imported lazily, so ``import jaxpivot`` is
-light: JAX is imported on first use of a pivot-side name, Pinocchio/OMPL/CasADi only when the
-arm side is used. No global JAX configuration is changed (see ``jaxpivot._x64``).
+The names a user needs are here; everything else is importable from its subpackage, whose
+folders show the layers (imports only go down):
+
+* pivot side (JAX): ``pivot`` (the swing, eqs. 1-4), ``action`` (choosing d*, omega0*),
+  ``fit`` (friction fitting);
+* arm side (numpy): ``arm`` (robot, kinematics, collisions), ``path`` (RRTConnect, lines),
+  ``timing`` (the timing law);
+* ``task`` (scenes, Algorithms 1 and 2, plans and their files) on both; ``sim`` (executing a
+  plan with noise) and ``cli`` (the ``jaxpivot`` command) on top.
+
+Names load lazily, so ``import jaxpivot`` is light: JAX is imported on first use of a pivot-side
+name, Pinocchio/OMPL/CasADi only when the arm side is used. No global JAX configuration is
+changed (see ``jaxpivot._x64``).
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING
 
-__version__ = "0.1.0"
+from jaxpivot._lazy import attach
+
+try:
+    __version__ = version("jaxpivot")
+except PackageNotFoundError:  # pragma: no cover - a source tree that was never installed
+    __version__ = "0+unknown"
 
 # public name -> module that defines it
 _EXPORTS: dict[str, str] = {
-    # errors
     "JaxPivotError": "jaxpivot.errors",
-    "InvalidInputError": "jaxpivot.errors",
-    "NotHeldError": "jaxpivot.errors",
-    "InfeasibleActionError": "jaxpivot.errors",
-    "RobotFileError": "jaxpivot.errors",
-    "SceneFileError": "jaxpivot.errors",
-    "TrialLogError": "jaxpivot.errors",
-    "UnreachablePoseError": "jaxpivot.errors",
-    "PlanningError": "jaxpivot.errors",
-    "StartInCollisionError": "jaxpivot.errors",
-    "GoalInCollisionError": "jaxpivot.errors",
-    "NoPathFoundError": "jaxpivot.errors",
-    "TimingError": "jaxpivot.errors",
-    "InfeasibleTrajectoryError": "jaxpivot.errors",
-    "TaskInfeasibleError": "jaxpivot.errors",
-    # pivot physics
-    "ObjectParams": "jaxpivot.params",
-    "Regime": "jaxpivot.dynamics",
-    "SwingResult": "jaxpivot.dynamics",
-    "rest_angle": "jaxpivot.dynamics",
-    "swing": "jaxpivot.dynamics",
-    "swing_core": "jaxpivot.dynamics",
-    "static_equilibrium": "jaxpivot.dynamics",
-    "rest_band": "jaxpivot.dynamics",
-    # pivoting actions
-    "Action": "jaxpivot.actions",
-    "Actions": "jaxpivot.actions",
-    "solve_action": "jaxpivot.actions",
-    "solve_actions": "jaxpivot.actions",
-    "ActionNoise": "jaxpivot.robust",
-    "success_probability": "jaxpivot.robust",
-    "sweep": "jaxpivot.sweeps",
-    "SweepResult": "jaxpivot.sweeps",
-    # friction fitting
-    "Trials": "jaxpivot.trials",
-    "load_trials": "jaxpivot.trials",
-    "simulate_trials": "jaxpivot.trials",
-    "FitResult": "jaxpivot.fitresult",
-    "BatchFitResult": "jaxpivot.fitresult",
-    "fit_friction": "jaxpivot.estimation",
-    "fit_friction_batch": "jaxpivot.estimation",
-    "bootstrap": "jaxpivot.estimation",
-    "BootstrapResult": "jaxpivot.estimation",
-    "prediction_jacobian": "jaxpivot.estimation",
-    "OnlineEstimator": "jaxpivot.online",
-    "Proposal": "jaxpivot.online",
-    "FitWarning": "jaxpivot.errors",
-    # arm side
-    "Robot": "jaxpivot.robot",
-    "load_robot": "jaxpivot.robot",
-    "shared_robot": "jaxpivot.robot",
-    "Box": "jaxpivot.collision",
-    "Cylinder": "jaxpivot.collision",
-    "ObjectShape": "jaxpivot.collision",
-    "CollisionChecker": "jaxpivot.collision",
-    "gravity_in_plane": "jaxpivot.transmission",
-    "r_perp_world": "jaxpivot.transmission",
-    "planar_projection": "jaxpivot.transmission",
-    "cos_phi": "jaxpivot.transmission",
-    "omega_from_velocity": "jaxpivot.transmission",
-    "planar_speed_for_omega": "jaxpivot.transmission",
-    "end_velocity": "jaxpivot.transmission",
-    "direction_acceptable": "jaxpivot.transmission",
-    "Scene": "jaxpivot.scene",
-    "load_scene": "jaxpivot.scene",
-    "PathResult": "jaxpivot.planning",
-    "WaypointResult": "jaxpivot.planning",
-    "plan_path": "jaxpivot.planning",
-    "check_waypoint": "jaxpivot.planning",
-    "plan_cartesian_line": "jaxpivot.cartesian",
-    "verify_path": "jaxpivot.pathcheck",
-    "JointSpline": "jaxpivot.spline",
-    "Trajectory": "jaxpivot.timing",
-    "time_path": "jaxpivot.timing",
-    "path_end_direction": "jaxpivot.timing",
-    "TimingInputError": "jaxpivot.errors",
-    # integration
-    "Plan": "jaxpivot.plan",
-    "PivotEvent": "jaxpivot.plan",
-    "Segment": "jaxpivot.plan",
-    "WaypointAttempt": "jaxpivot.plan",
-    "plan_task": "jaxpivot.task",
-    "write_plan": "jaxpivot.output",
-    # simulated execution
-    "NoiseModel": "jaxpivot.noise",
-    "SimulationResult": "jaxpivot.simulation",
-    "simulate": "jaxpivot.simulation",
-    "success_table": "jaxpivot.simulation",
-    "plot_errors": "jaxpivot.simulation",
-    "plan_corrections": "jaxpivot.correction",
-    "CorrectionPlan": "jaxpivot.correction",
-    "executed_omega": "jaxpivot.noise",
+    "ObjectParams": "jaxpivot.pivot.params",
+    "Regime": "jaxpivot.pivot.dynamics",
+    "SwingResult": "jaxpivot.pivot.dynamics",
+    "swing": "jaxpivot.pivot.dynamics",
+    "rest_angle": "jaxpivot.pivot.dynamics",
+    "rest_band": "jaxpivot.pivot.dynamics",
+    "static_equilibrium": "jaxpivot.pivot.dynamics",
+    "sweep": "jaxpivot.pivot.sweeps",
+    "Action": "jaxpivot.action.types",
+    "solve_action": "jaxpivot.action.solve",
+    "solve_actions": "jaxpivot.action.solve",
+    "load_trials": "jaxpivot.fit.trials",
+    "fit_friction": "jaxpivot.fit.estimation",
+    "fit_friction_batch": "jaxpivot.fit.estimation",
+    "OnlineEstimator": "jaxpivot.fit.online",
+    "Robot": "jaxpivot.arm.robot",
+    "load_robot": "jaxpivot.arm.robot",
+    "Scene": "jaxpivot.task.scene",
+    "load_scene": "jaxpivot.task.scene",
+    "Plan": "jaxpivot.task.records",
+    "plan_task": "jaxpivot.task.algorithm1",
+    "write_plan": "jaxpivot.task.output",
+    "NoiseModel": "jaxpivot.action.noise",
+    "simulate": "jaxpivot.sim.execution",
 }
 
-__all__ = sorted(_EXPORTS) + ["__version__"]
+__getattr__, __dir__, _names = attach(__name__, _EXPORTS)
+__all__ = [*_names, "__version__"]
 
-
-def __getattr__(name: str) -> Any:
-    try:
-        module = _EXPORTS[name]
-    except KeyError:
-        raise AttributeError(f"module 'jaxpivot' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+if TYPE_CHECKING:
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.action.solve import solve_action, solve_actions
+    from jaxpivot.action.types import Action
+    from jaxpivot.arm.robot import Robot, load_robot
+    from jaxpivot.errors import JaxPivotError
+    from jaxpivot.fit.estimation import fit_friction, fit_friction_batch
+    from jaxpivot.fit.online import OnlineEstimator
+    from jaxpivot.fit.trials import load_trials
+    from jaxpivot.pivot.dynamics import (
+        Regime,
+        SwingResult,
+        rest_angle,
+        rest_band,
+        static_equilibrium,
+        swing,
+    )
+    from jaxpivot.pivot.params import ObjectParams
+    from jaxpivot.pivot.sweeps import sweep
+    from jaxpivot.sim.execution import simulate
+    from jaxpivot.task.algorithm1 import plan_task
+    from jaxpivot.task.output import write_plan
+    from jaxpivot.task.records import Plan
+    from jaxpivot.task.scene import Scene, load_scene

@@ -4,7 +4,7 @@ The pivot physics needs float64 (the tests ask for 1e-8 rad against closed forms
 setting ``jax_enable_x64`` for the whole process, which would change the dtypes of a user's
 float32 program, every public entry point runs its JAX work inside ``jax.enable_x64(True)``,
 a thread-local context. Jitted functions compiled there are cached separately from a user's
-float32 ones. Users who call the pure core (``jaxpivot.dynamics.swing_core``) inside their own
+float32 ones. Users who call the pure core (``jaxpivot.pivot.dynamics.swing_core``) inside their own
 ``jit`` should enable x64 themselves; the core then sees float64 inputs.
 """
 

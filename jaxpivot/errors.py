@@ -3,7 +3,8 @@
 Every error the library raises on purpose derives from :class:`JaxPivotError`. Errors about
 bad user input also derive from :class:`ValueError`, so ``except ValueError`` keeps working.
 Messages carry the offending value and the allowed range. Inside jitted, batched code the
-library never raises: it returns a status code per lane instead (see ``jaxpivot.dynamics.Regime``).
+library never raises: it returns a status code per lane instead (see
+``jaxpivot.pivot.dynamics.Regime``).
 """
 
 from __future__ import annotations
@@ -75,4 +76,4 @@ class TimingInputError(TimingError, InvalidInputError):
 
 class FitWarning(UserWarning):
     """A friction fit is doubtful: a coefficient is not identified by the trials, coefficients
-    cannot be told apart, or the fit did not converge (``jaxpivot.estimation``)."""
+    cannot be told apart, or the fit did not converge (``jaxpivot.fit.estimation``)."""

@@ -1,6 +1,6 @@
 """Independent high-accuracy reference for the pivot swing (scipy ``solve_ivp``, no JAX).
 
-Written from the equations, not from ``jaxpivot.dynamics``: with J = I + m r^2, G = m g_p r,
+Written from the equations, not from ``jaxpivot.pivot.dynamics``: with J = I + m r^2, G = m g_p r,
 C = sigma_k (d0 - d) and C_s = sigma_k_static (d0 - d),
 
 * sliding in direction s = sgn(theta'):  J theta'' = G sin(theta + alpha) - mu theta' - C s

@@ -1,4 +1,4 @@
-"""Tests of jaxpivot.actions (grid, refine, robust) and jaxpivot.robust."""
+"""Tests of jaxpivot.action.solve (grid, refine, robust) and jaxpivot.action.robust."""
 
 import json
 import math
@@ -8,12 +8,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxpivot import _search
-from jaxpivot.actions import _search_jit, solve_action, solve_actions
-from jaxpivot.dynamics import rest_angle
+from jaxpivot.action import _search
+from jaxpivot.action.robust import ActionNoise, success_probability
+from jaxpivot.action.solve import _search_jit, solve_action, solve_actions
 from jaxpivot.errors import InfeasibleActionError, InvalidInputError, NotHeldError
-from jaxpivot.params import PAPER_FINGER_DISTANCES, ObjectParams
-from jaxpivot.robust import ActionNoise, success_probability
+from jaxpivot.pivot.dynamics import rest_angle
+from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
 
 P = ObjectParams.paper()
 DELTA = 0.05
@@ -221,7 +221,7 @@ def test_no_retrace_for_new_values_of_the_same_shape():
 
 
 def test_cli_action(capsys):
-    from jaxpivot.cli import main
+    from jaxpivot.cli.app import main
 
     assert main(["action", "--scenario", "exp2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -1,4 +1,4 @@
-"""Tests of jaxpivot.collision with the Baxter right arm."""
+"""Tests of jaxpivot.arm.collision with the Baxter right arm."""
 
 import gc
 import math
@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from jaxpivot.collision import Box, Cylinder, ObjectShape
+from jaxpivot.arm.collision import Box, Cylinder, ObjectShape
+from jaxpivot.arm.robot import load_robot
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.robot import load_robot
 
 OBJECT = ObjectShape(length=0.2, width=0.03, thickness=0.018, back=0.02)
 

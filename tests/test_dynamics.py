@@ -1,4 +1,5 @@
-"""Tests of the pivot swing (jaxpivot.dynamics) against closed forms and an independent reference.
+"""Tests of the pivot swing (jaxpivot.pivot.dynamics) against closed forms and an
+independent reference.
 
 The random cases are batched into one ``swing`` call; the scipy reference (tests/reference.py,
 LSODA at rtol 1e-12) runs once per session.
@@ -17,7 +18,8 @@ import numpy as np
 import pytest
 from reference import closed_form_no_gravity, random_cases, reference_swing
 
-from jaxpivot.dynamics import (
+from jaxpivot.errors import InvalidInputError, NotHeldError
+from jaxpivot.pivot.dynamics import (
     Regime,
     _swing_jit,
     rest_angle,
@@ -26,8 +28,7 @@ from jaxpivot.dynamics import (
     swing,
     swing_core,
 )
-from jaxpivot.errors import InvalidInputError, NotHeldError
-from jaxpivot.params import ObjectParams
+from jaxpivot.pivot.params import ObjectParams
 
 P = ObjectParams.paper()
 J = P.inertia + P.mass * P.r**2

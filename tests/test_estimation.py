@@ -8,18 +8,18 @@ import warnings
 import numpy as np
 import pytest
 
-from jaxpivot import _lm
-from jaxpivot.dynamics import Regime, rest_angle, swing
 from jaxpivot.errors import FitWarning, InvalidInputError
-from jaxpivot.estimation import (
+from jaxpivot.fit import _lm
+from jaxpivot.fit.estimation import (
     _value,
     bootstrap,
     fit_friction,
     fit_friction_batch,
     prediction_jacobian,
 )
-from jaxpivot.params import ObjectParams
-from jaxpivot.trials import Trials, simulate_trials
+from jaxpivot.fit.trials import Trials, simulate_trials
+from jaxpivot.pivot.dynamics import Regime, rest_angle, swing
+from jaxpivot.pivot.params import ObjectParams
 
 TRUE = ObjectParams.paper()
 START = TRUE.replace(mu=TRUE.mu * 1.5, sigma_k=TRUE.sigma_k * 0.7)  # a wrong starting guess
@@ -161,7 +161,7 @@ def test_bad_arguments():
 
 
 def test_cli_fit(tmp_path, capsys):
-    from jaxpivot.cli import main
+    from jaxpivot.cli.app import main
 
     path = simulate_trials(TRUE, 8, seed=1).to_csv(tmp_path / "t.csv")
     assert (

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from jaxpivot.action.noise import NoiseModel, executed_omega
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.noise import NoiseModel, executed_omega
 from jaxpivot.progress import progress, progress_enabled
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jaxpivot.dynamics import rest_angle
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.online import OnlineEstimator, Proposal
-from jaxpivot.params import PAPER_FINGER_DISTANCES, ObjectParams
+from jaxpivot.fit.online import OnlineEstimator, Proposal
+from jaxpivot.pivot.dynamics import rest_angle
+from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
 
 TRUE = ObjectParams.paper()
 WRONG = TRUE.replace(mu=TRUE.mu * 1.6, sigma_k=TRUE.sigma_k * 0.6)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.params import ObjectParams
+from jaxpivot.pivot.params import ObjectParams
 
 FIELDS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", "transmission")
 

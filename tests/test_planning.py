@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from jaxpivot.cartesian import plan_cartesian_line, rotation_log
-from jaxpivot.collision import Box, ObjectShape
+from jaxpivot.arm.collision import Box, ObjectShape
+from jaxpivot.arm.robot import load_robot
 from jaxpivot.errors import (
     GoalInCollisionError,
     InvalidInputError,
@@ -17,10 +17,10 @@ from jaxpivot.errors import (
     StartInCollisionError,
     UnreachablePoseError,
 )
-from jaxpivot.pathcheck import densify, verify_path
-from jaxpivot.planning import check_waypoint, plan_path
-from jaxpivot.robot import load_robot
-from jaxpivot.scene import load_scene, pose_from_xyz_rpy
+from jaxpivot.path.cartesian import plan_cartesian_line, rotation_log
+from jaxpivot.path.check import densify, verify_path
+from jaxpivot.path.rrt import check_waypoint, plan_path
+from jaxpivot.task.scene import load_scene, pose_from_xyz_rpy
 
 DOWN = np.radians([180.0, 0.0, 90.0])  # gripper pointing down
 # two configurations, gripper pointing down 0.55 m apart in y, separated by a wall

@@ -1,14 +1,14 @@
-"""Tests of jaxpivot.qlearning: the paper's tabular Q-learning of the pivoting action."""
+"""Tests of jaxpivot.action.qlearning: the paper's tabular Q-learning of the pivoting action."""
 
 import math
 
 import numpy as np
 import pytest
 
-from jaxpivot.actions import solve_action, solve_actions
-from jaxpivot.dynamics import rest_angle, swing
-from jaxpivot.params import ObjectParams
-from jaxpivot.qlearning import _step, learn
+from jaxpivot.action.qlearning import _step, learn
+from jaxpivot.action.solve import solve_action, solve_actions
+from jaxpivot.pivot.dynamics import rest_angle, swing
+from jaxpivot.pivot.params import ObjectParams
 
 P = ObjectParams.paper()
 SCENARIOS = {

@@ -1,4 +1,4 @@
-"""Tests of jaxpivot.robot and the robot file format (robots/baxter/robot.toml)."""
+"""Tests of jaxpivot.arm.robot and the robot file format (robots/baxter/robot.toml)."""
 
 import math
 from pathlib import Path
@@ -6,9 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from jaxpivot.arm.robot import load_robot
+from jaxpivot.arm.robot_file import read_robot_file
 from jaxpivot.errors import InvalidInputError, RobotFileError, UnreachablePoseError
-from jaxpivot.robot import load_robot
-from jaxpivot.robot_file import read_robot_file, robots_dir
+from jaxpivot.resources import robots_dir
 
 BAXTER_TOML = robots_dir() / "baxter" / "robot.toml"
 

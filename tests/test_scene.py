@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from jaxpivot.errors import SceneFileError
-from jaxpivot.params import ObjectParams
-from jaxpivot.scene import load_scene, pose_from_xyz_rpy, rpy_to_matrix, scenes_dir
+from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.resources import scenes_dir
+from jaxpivot.task.scene import load_scene, pose_from_xyz_rpy, rpy_to_matrix
 
 MINIMAL = """
 theta0_deg = 10.0

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from jaxpivot.correction import plan_corrections
-from jaxpivot.dynamics import swing
+from jaxpivot.action.noise import NoiseModel, executed_omega
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.noise import NoiseModel, executed_omega
-from jaxpivot.params import ObjectParams
-from jaxpivot.plan import PivotEvent, Plan
-from jaxpivot.simulation import plot_errors, simulate, success_table
+from jaxpivot.pivot.dynamics import swing
+from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.sim.correction import plan_corrections
+from jaxpivot.sim.execution import plot_errors, simulate, success_table
+from jaxpivot.task.records import PivotEvent, Plan
 
 P = ObjectParams.paper()
 # the paper's experiments: g_p (m/s^2), alpha, theta0, theta_d (deg), an assumed cos(phi)
@@ -100,8 +100,8 @@ def test_corrective_repivot_helps_and_only_where_needed(plans):
 
 @pytest.mark.slow  # the robust and Q-learning solvers compile for ~40 s on a cold start
 def test_robust_beats_the_paper_policy():
-    pytest.importorskip("jaxpivot.qlearning")
-    from jaxpivot.actions import solve_actions
+    pytest.importorskip("jaxpivot.action.qlearning")
+    from jaxpivot.action.solve import solve_actions
 
     g_p, alpha, t0, td, _ = (np.array(x) for x in zip(*CASES.values(), strict=True))
     tasks = (P, np.radians(t0), np.radians(td), g_p, np.radians(alpha))
@@ -125,11 +125,11 @@ def test_plan_corrections_ideal_and_cached(plans):
 
 
 def test_plan_corrections_with_the_robot():
-    from jaxpivot.pathcheck import TimedChecker, resolve_target
-    from jaxpivot.scene import load_scene
+    from jaxpivot.path.check import TimedChecker, resolve_target
+    from jaxpivot.task.scene import load_scene
 
     scene = load_scene("exp2")
-    from jaxpivot.correction import _scene_robot
+    from jaxpivot.sim.correction import _scene_robot
 
     _, robot = _scene_robot(scene)
     check = TimedChecker(robot, scene.collision_checker(robot), scene.theta0)

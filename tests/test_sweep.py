@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxpivot.dynamics import rest_angle
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.params import PAPER_FINGER_DISTANCES, ObjectParams
-from jaxpivot.sweeps import sweep
+from jaxpivot.pivot.dynamics import rest_angle
+from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
+from jaxpivot.pivot.sweeps import sweep
 
 P = ObjectParams.paper()
 AXES = {
@@ -56,8 +56,8 @@ def test_sharded_over_two_host_devices_equals_one(result, tmp_path):
     np.savez(tmp_path / "axes.npz", **{k: np.asarray(v) for k, v in AXES.items()})
     code = f"""
 import jax, numpy as np
-from jaxpivot.params import ObjectParams
-from jaxpivot.sweeps import sweep
+from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.sweeps import sweep
 z = np.load({str(tmp_path / "axes.npz")!r})
 axes = {{k: z[k] for k in ("omega0", "d", "mu")}}
 r = sweep(ObjectParams.paper(), axes, {{k: float(v) for k, v in {FIXED!r}.items()}}, theta_d=0.0)
@@ -83,7 +83,7 @@ def test_bad_sweeps_raise():
 
 
 def test_cli_sweep(tmp_path, capsys):
-    from jaxpivot.cli import main
+    from jaxpivot.cli.app import main
 
     out = tmp_path / "s"
     rc = main(

@@ -7,12 +7,12 @@ import json
 import numpy as np
 import pytest
 
-from jaxpivot import transmission
-from jaxpivot.dynamics import rest_angle
+from jaxpivot.arm import transmission
+from jaxpivot.arm.robot import shared_robot
 from jaxpivot.errors import JaxPivotError, TaskInfeasibleError, UnreachablePoseError
-from jaxpivot.robot import shared_robot
-from jaxpivot.scene import load_scene
-from jaxpivot.task import plan_task
+from jaxpivot.pivot.dynamics import rest_angle
+from jaxpivot.task.algorithm1 import plan_task
+from jaxpivot.task.scene import load_scene
 
 EXPECTED = {
     # scene: (strategy, g_p, alpha_deg, theta0_deg, theta_d_deg)
@@ -129,7 +129,7 @@ def _variant(tmp_path, name, edit):
 
 
 def test_unreachable_goal_fails_clearly_and_writes_nothing(tmp_path):
-    from jaxpivot.cli import main
+    from jaxpivot.cli.app import main
 
     def far(text):
         return text.replace("position = [0.65, -0.2, 0.10]", "position = [2.5, -0.2, 0.10]")
@@ -153,7 +153,7 @@ def test_impossible_rotation_fails_with_the_fallbacks():
 
 
 def test_cli_plan_writes_files(tmp_path):
-    from jaxpivot.cli import main
+    from jaxpivot.cli.app import main
 
     out = tmp_path / "exp1"
     assert main(["plan", "exp1", "--out", str(out)]) == 0

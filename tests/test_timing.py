@@ -1,4 +1,4 @@
-"""Tests of the timing law (jaxpivot.timing, jaxpivot.topp, jaxpivot.spline, trajectory_io)."""
+"""Tests of the timing law (jaxpivot.timing: law, topp, spline, trajectory)."""
 
 from __future__ import annotations
 
@@ -8,11 +8,11 @@ import logging
 import numpy as np
 import pytest
 
-from jaxpivot import topp
 from jaxpivot.errors import InfeasibleTrajectoryError, TimingError, TimingInputError
-from jaxpivot.spline import JointSpline
-from jaxpivot.timing import Trajectory, path_end_direction, time_path
-from jaxpivot.trajectory_io import hermite5
+from jaxpivot.timing import topp
+from jaxpivot.timing.law import Trajectory, path_end_direction, time_path
+from jaxpivot.timing.spline import JointSpline
+from jaxpivot.timing.trajectory import hermite5
 
 TOL = 0.01
 
@@ -59,7 +59,7 @@ def arm():
 
 @pytest.fixture(scope="module")
 def baxter():
-    robot_mod = pytest.importorskip("jaxpivot.robot")
+    robot_mod = pytest.importorskip("jaxpivot.arm.robot")
     return robot_mod.load_robot("baxter")
 
 

@@ -1,12 +1,11 @@
-"""Tests of jaxpivot.transmission: eq. 1 gravity convention and eqs. 6-10."""
+"""Tests of jaxpivot.arm.transmission: eq. 1 gravity convention and eqs. 6-10."""
 
 import math
 
 import numpy as np
 import pytest
 
-from jaxpivot.errors import InvalidInputError
-from jaxpivot.transmission import (
+from jaxpivot.arm.transmission import (
     cos_phi,
     direction_acceptable,
     end_velocity,
@@ -17,6 +16,7 @@ from jaxpivot.transmission import (
     r_perp_world,
     wrap_angle,
 )
+from jaxpivot.errors import InvalidInputError
 
 G = np.array([0.0, 0.0, -9.81])
 # plane x horizontal (world x), plane y up (world z), plane z = world -y: experiment 1

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from jaxpivot.errors import TrialLogError
-from jaxpivot.params import ObjectParams
-from jaxpivot.trials import Trials, load_trials, simulate_trials
+from jaxpivot.fit.trials import Trials, load_trials, simulate_trials
+from jaxpivot.pivot.params import ObjectParams
 
 HEADER = "theta0,omega0,d,g_p,alpha,theta_f"
 GOOD = ["0.1,5.0,0.0179,9.81,-1.5,0.4", "0.0,-3.0,0.0175,0.0,0.0,-0.2"]

@@ -1,0 +1,7 @@
+"""``python -m jaxpivot`` is the ``jaxpivot`` command."""
+
+import sys
+
+from jaxpivot.cli.app import main
+
+sys.exit(main())

@@ -1,0 +1,267 @@
+"""One robot arm (numpy in/out, float64): kinematics, limits, the pivot plane, IK, collision.
+
+``load_robot("baxter")`` reads ``robots/baxter/robot.toml`` (see :mod:`jaxpivot.arm.robot_file`),
+builds the URDF model with Pinocchio and reduces it to one arm (``pin.buildReducedModel``: every
+other joint, the fingers included, is locked at the value the file gives).
+
+Frames and conventions
+----------------------
+* World = the robot's base frame (URDF root), z up, gravity (0, 0, −9.81) m/s² unless the file
+  says otherwise.
+* Gripper frame: the file's ``gripper_frame`` (Baxter: ``right_gripper``; z = approach axis,
+  fingers close along y).
+* Plane frame: fixed in the gripper frame; origin = pivot point, xy = the object's rotation
+  plane, z = finger-closing axis. θ = 0 along plane x, counter-clockwise about plane z.
+* ``gravity_in_plane(q) -> (g_p, α)`` for eq. 1, ``J θ̈ = m g_p r sin(θ + α) + τ_f``:
+  α = π − β, β = atan2(g·ŷ_plane, g·x̂_plane), wrapped to (−π, π]; the frictionless rest angle is
+  θ = π − α = β. Fingers horizontal, plane vertical, gravity along −ŷ_plane → (9.81, −π/2).
+* ``r_perp(q, θ) = R_plane @ (−sin θ, cos θ, 0)``; ω0 = (v · r̂⊥)/r for the pivot velocity v
+  (``jacobian(q, point=robot.pivot_point)[:3] @ dq``). See :mod:`jaxpivot.arm.transmission`.
+* Jacobians are LOCAL_WORLD_ALIGNED, linear rows first: rows 0–2 = d(point position)/dq in the
+  world frame, rows 3–5 = angular velocity in the world frame.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pinocchio as pin
+
+from jaxpivot.arm import transmission
+from jaxpivot.arm.robot_file import RobotSpec, read_robot_file
+from jaxpivot.errors import InvalidInputError, RobotFileError, UnreachablePoseError
+
+__all__ = ["Robot", "load_robot", "shared_robot"]
+
+
+def load_robot(name_or_path: str | os.PathLike = "baxter", *, arm: str | None = None) -> Robot:
+    """Load a robot description: a name under ``robots/`` (or ``$JAXPIVOT_ROBOTS``) or a .toml path.
+
+    ``arm``: which ``[arms.<arm>]`` table to use; None = the file's ``default_arm``.
+
+    >>> robot = load_robot("baxter")            # right arm
+    >>> robot.gripper_pose(robot.neutral).shape
+    (4, 4)
+    """
+    return Robot(read_robot_file(name_or_path, arm))
+
+
+_SHARED: dict = {}
+
+
+def shared_robot(name: str = "baxter", arm: str | None = None) -> Robot:
+    """``load_robot(name, arm=arm)``, loaded once per (name, arm) in this process.
+
+    The integrated planner, the simulation and the CLI share it, so a scene's robot is built
+    once (loading takes 50-70 ms). Use :func:`load_robot` for a private copy.
+    """
+    key = (str(name), arm)
+    if key not in _SHARED:
+        _SHARED[key] = load_robot(name, arm=arm)
+    return _SHARED[key]
+
+
+class Robot:
+    """A one-arm kinematic model. All arrays float64; q in rad, shape (nq,)."""
+
+    def __init__(self, spec: RobotSpec):
+        self.spec = spec
+        full = pin.buildModelFromUrdf(str(spec.urdf))
+        geom = pin.buildGeomFromUrdf(full, str(spec.urdf), pin.COLLISION,
+                                     package_dirs=list(spec.package_dirs))
+        arm = spec.arm
+        for key, names in ((f"arms.{arm.name}.joints", arm.joints),
+                           (f"arms.{arm.name}.fingers.joints", arm.finger_joints),
+                           ("locked", tuple(spec.locked))):
+            for n in names:
+                if not full.existJointName(n):
+                    raise RobotFileError(f"{key}: joint {n!r} is not in {spec.urdf.name}")
+        if not full.existFrame(arm.gripper_frame):
+            raise RobotFileError(f"arms.{arm.name}.gripper_frame: frame {arm.gripper_frame!r} "
+                                 f"is not in {spec.urdf.name}")
+        q_ref = pin.neutral(full)
+        values = dict(spec.locked)
+        for other in spec.other_arms:
+            values.update(zip(other.joints, other.park if other.park is not None
+                              else other.neutral, strict=True))
+            values.update(zip(other.finger_joints, other.finger_positions, strict=True))
+        values.update(zip(arm.finger_joints, arm.finger_positions, strict=True))
+        for name, value in values.items():
+            if full.existJointName(name):
+                j = full.joints[full.getJointId(name)]
+                if j.nq != 1:
+                    raise RobotFileError(f"joint {name!r} has {j.nq} coordinates; only 1-dof "
+                                         "joints can be locked at a value")
+                q_ref[j.idx_q] = value
+        lock = [full.getJointId(n) for n in full.names[1:] if n not in arm.joints]
+        self._model, self._geom = pin.buildReducedModel(full, geom, lock, q_ref)
+        self._data = self._model.createData()
+        order = [self._model.getJointId(n) for n in arm.joints]
+        if order != sorted(order):
+            raise RobotFileError(f"arms.{arm.name}.joints: list the joints base to tip "
+                                 f"(URDF order), got {list(arm.joints)}")
+        self._fid = self._model.getFrameId(arm.gripper_frame)
+
+        self.name = spec.name
+        self.arm = arm.name
+        self.joint_names: tuple[str, ...] = arm.joints
+        self.nq = int(self._model.nq)
+        m = self._model
+        self.lower = _override(arm.lower, m.lowerPositionLimit, f"arms.{arm.name}.lower")
+        self.upper = _override(arm.upper, m.upperPositionLimit, f"arms.{arm.name}.upper")
+        if np.any(self.lower >= self.upper):
+            raise RobotFileError(f"arms.{arm.name}: lower {self.lower.tolist()} must be below "
+                                 f"upper {self.upper.tolist()}")
+        self.velocity_limits = _override(arm.velocity_limits, m.velocityLimit,
+                                         f"arms.{arm.name}.velocity_limits")
+        self.acceleration_limits = np.array(arm.acceleration_limits, dtype=np.float64)
+        self.neutral = np.array(arm.neutral, dtype=np.float64)
+        if not self.in_limits(self.neutral):
+            raise RobotFileError(f"arms.{arm.name}.neutral: {self.neutral.tolist()} is outside "
+                                 f"[{self.lower.tolist()}, {self.upper.tolist()}]")
+        self.gravity = np.array(spec.gravity, dtype=np.float64)
+        self.plane_in_gripper = np.array(arm.plane_in_gripper, dtype=np.float64)
+        self.pivot_point = self.plane_in_gripper[:3, 3].copy()   # m, gripper frame
+        self.touch_links = arm.touch_links
+        self.srdf = spec.srdf
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, arm={self.arm!r}, nq={self.nq})"
+
+    # -- input checking -------------------------------------------------------------------
+    def check_q(self, q) -> np.ndarray:
+        """q as a float64 (nq,) array; InvalidInputError for a wrong shape or NaN/inf."""
+        q = np.asarray(q, dtype=np.float64)
+        if q.shape != (self.nq,):
+            raise InvalidInputError(f"q must have shape ({self.nq},), got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise InvalidInputError(f"q must be finite, got {q.tolist()}")
+        return q
+
+    def in_limits(self, q, tol: float = 0.0) -> bool:
+        """True when lower − tol ≤ q ≤ upper + tol for every joint (rad)."""
+        q = self.check_q(q)
+        return bool(np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
+
+    # -- kinematics ---------------------------------------------------------------------------
+    def gripper_pose(self, q) -> np.ndarray:
+        """(4, 4) homogeneous transform of the gripper frame in the base frame (m)."""
+        pin.framesForwardKinematics(self._model, self._data, self.check_q(q))
+        return self._data.oMf[self._fid].homogeneous.copy()
+
+    def jacobian(self, q, point=None) -> np.ndarray:
+        """(6, nq) LOCAL_WORLD_ALIGNED Jacobian of the gripper frame, linear rows first.
+
+        ``point``: optional offset (m, (3,)) in the gripper frame, e.g. ``self.pivot_point``:
+        the linear rows then give that point's velocity, ``v = J[:3] @ dq`` (world frame).
+        """
+        q = self.check_q(q)
+        J = pin.computeFrameJacobian(self._model, self._data, q, self._fid,
+                                     pin.LOCAL_WORLD_ALIGNED).copy()
+        if point is not None:
+            p = np.asarray(point, dtype=np.float64)
+            if p.shape != (3,) or not np.all(np.isfinite(p)):
+                raise InvalidInputError(f"point must be a finite 3-vector (m), got {point!r}")
+            r = self._data.oMf[self._fid].rotation @ p          # frame origin -> point, world
+            skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+            J[:3] -= skew @ J[3:]                               # v_point = v + w x r
+        return J
+
+    def plane_frame(self, q) -> np.ndarray:
+        """(4, 4) rotation-plane frame in the base frame; origin = pivot point."""
+        return self.gripper_pose(q) @ self.plane_in_gripper
+
+    def gravity_in_plane(self, q) -> tuple[float, float]:
+        """(g_p in m/s², α in rad) at configuration q; see the module docstring."""
+        return transmission.gravity_in_plane(self.plane_frame(q)[:3, :3], self.gravity)
+
+    def r_perp(self, q, theta) -> np.ndarray:
+        """Unit vector (world, (3,)) the COM at object angle θ (rad) moves along for θ̇ > 0."""
+        return transmission.r_perp_world(self.plane_frame(q)[:3, :3], theta)
+
+    # -- inverse kinematics -----------------------------------------------------------------
+    def ik(self, pose, *, q_seed=None, seed: int = 0, restarts: int = 30,
+           pos_tol: float = 1e-4, rot_tol: float = 1e-3, position_only: bool = False,
+           max_iters: int = 150, damping: float = 1e-3) -> np.ndarray:
+        """Joint vector within limits whose gripper pose matches ``pose`` ((4, 4), base frame).
+
+        Damped least squares on the world-frame error (position in m, rotation vector in rad),
+        clamped to the joint limits. The first try starts at ``q_seed`` (or ``neutral``); then
+        ``restarts`` tries from uniform random q drawn by ``np.random.default_rng(seed)`` — the
+        result is reproducible. ``position_only`` ignores orientation. Raises
+        UnreachablePoseError (with the smallest residuals found) when no try converges.
+        """
+        T = np.asarray(pose, dtype=np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise InvalidInputError(f"pose must be a finite (4, 4) transform, got {T.shape}")
+        R_t = T[:3, :3]
+        if np.abs(R_t.T @ R_t - np.eye(3)).max() > 1e-6:
+            raise InvalidInputError("pose[:3, :3] must be a rotation matrix")
+        p_t = T[:3, 3]
+        rng = np.random.default_rng(seed)
+        starts = [self.check_q(q_seed) if q_seed is not None else self.neutral]
+        best = (math.inf, math.inf)
+        rows = slice(0, 3) if position_only else slice(0, 6)
+        for attempt in range(restarts + 1):
+            q = np.clip(starts[0] if attempt == 0 else rng.uniform(self.lower, self.upper),
+                        self.lower, self.upper)
+            for _ in range(max_iters):
+                pin.framesForwardKinematics(self._model, self._data, q)
+                M = self._data.oMf[self._fid]
+                e = np.empty(6)
+                e[:3] = p_t - M.translation
+                e[3:] = M.rotation @ pin.log3(M.rotation.T @ R_t)
+                ep, er = np.linalg.norm(e[:3]), (0.0 if position_only else np.linalg.norm(e[3:]))
+                if ep < pos_tol and er < rot_tol:
+                    return q
+                if ep + er < best[0] + best[1]:
+                    best = (ep, er)
+                J = pin.computeFrameJacobian(self._model, self._data, q, self._fid,
+                                             pin.LOCAL_WORLD_ALIGNED)[rows]
+                lam = damping + 0.1 * min(ep + er, 1.0) ** 2
+                dq = J.T @ np.linalg.solve(J @ J.T + lam * np.eye(J.shape[0]), e[rows])
+                step = np.abs(dq).max()
+                if step > 0.5:
+                    dq *= 0.5 / step
+                q = np.clip(q + dq, self.lower, self.upper)
+        raise UnreachablePoseError(
+            f"IK failed after {restarts + 1} tries: best residual position {best[0]:.3g} m "
+            f"(tol {pos_tol:g}), orientation {best[1]:.3g} rad (tol {rot_tol:g}); target "
+            f"position {p_t.tolist()} m, rotation {R_t.tolist()}")
+
+    # -- collision -----------------------------------------------------------------------------
+    def collision_checker(self, obstacles=(), grasped=None, margin: float = 0.01):
+        """A :class:`jaxpivot.arm.collision.CollisionChecker` for this arm, a scene and an object.
+
+        ``obstacles``: ``Box``/``Cylinder`` (base frame); ``grasped``: ``ObjectShape`` or None;
+        ``margin`` (m): pairs involving an obstacle or the object collide below this distance.
+        """
+        from jaxpivot.arm.collision import CollisionChecker
+
+        return CollisionChecker(self, obstacles=obstacles, grasped=grasped, margin=margin)
+
+    # -- internals shared with jaxpivot.arm.collision --------------------------------------------
+    @property
+    def pin_model(self):
+        """The reduced Pinocchio model (shared; do not modify)."""
+        return self._model
+
+    @property
+    def pin_geometry(self):
+        """The reduced collision GeometryModel (pristine; copy before adding objects)."""
+        return self._geom
+
+    @property
+    def gripper_frame_id(self) -> int:
+        return self._fid
+
+
+def _override(value, urdf_value, key: str) -> np.ndarray:
+    out = np.array(urdf_value if value is None else value, dtype=np.float64)
+    if not np.all(np.isfinite(out)):
+        raise RobotFileError(f"{key}: the URDF gives no finite value ({out.tolist()}); set it "
+                             "in the robot file")
+    return out
+

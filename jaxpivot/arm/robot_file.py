@@ -1,0 +1,288 @@
+"""Robot description files (``robots/<name>/robot.toml``): parse, check units, resolve paths.
+
+Pure Python (``tomllib`` + numpy); nothing here imports Pinocchio. :func:`read_robot_file`
+returns a :class:`RobotSpec` for one arm; :mod:`jaxpivot.arm.robot` turns it into a model. The
+format is documented in the header of ``robots/baxter/robot.toml`` and in ``robots/README.md``.
+
+Quantities: a number is read in the key's SI unit (rad, rad/s, rad/s², m). A quantity may also
+be written with its unit, as a string ``"90 deg"``, a list of numbers/strings, or a table
+``{ value = [...], unit = "deg/s^2" }``. A unit of the wrong kind (``"4 m/s"`` for an
+acceleration limit) raises :class:`~jaxpivot.errors.RobotFileError` naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tomllib
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from jaxpivot.errors import RobotFileError
+from jaxpivot.resources import robot_file
+
+# unit name -> (kind, factor to SI)
+_UNITS: dict[str, tuple[str, float]] = {
+    "rad": ("angle", 1.0),
+    "deg": ("angle", math.pi / 180.0),
+    "rad/s": ("angular_velocity", 1.0),
+    "deg/s": ("angular_velocity", math.pi / 180.0),
+    "rad/s^2": ("angular_acceleration", 1.0),
+    "deg/s^2": ("angular_acceleration", math.pi / 180.0),
+    "m": ("length", 1.0),
+    "cm": ("length", 0.01),
+    "mm": ("length", 0.001),
+    "m/s^2": ("acceleration", 1.0),
+    "1": ("dimensionless", 1.0),
+}
+_QUANTITY = re.compile(r"^\s*([-+0-9.eE]+)\s*([A-Za-z/^0-9]+)\s*$")
+
+_TOP_KEYS = {"name", "package", "urdf", "srdf", "default_arm", "gravity", "locked", "arms"}
+_ARM_KEYS = {"joints", "gripper_frame", "neutral", "park", "lower", "upper",
+             "velocity_limits", "acceleration_limits", "fingers", "plane"}
+_FINGER_KEYS = {"joints", "positions", "touch_links"}
+_PLANE_KEYS = {"origin", "x_axis", "z_axis"}
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """One arm's table ``[arms.<arm>]`` with every quantity in SI units (numpy float64)."""
+
+    name: str
+    joints: tuple[str, ...]
+    gripper_frame: str
+    neutral: np.ndarray                     # rad, (n,)
+    park: np.ndarray | None                 # rad, (n,): pose while another arm moves
+    lower: np.ndarray | None                # rad, (n,) override of the URDF, or None
+    upper: np.ndarray | None
+    velocity_limits: np.ndarray | None      # rad/s, (n,)
+    acceleration_limits: np.ndarray         # rad/s^2, (n,)
+    finger_joints: tuple[str, ...]
+    finger_positions: np.ndarray            # m, one per finger joint
+    touch_links: tuple[str, ...]            # links the grasped object may touch
+    plane_in_gripper: np.ndarray            # (4, 4): rotation-plane frame in the gripper frame
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A parsed robot file for one chosen arm."""
+
+    name: str
+    source: Path                            # the .toml file
+    urdf: Path
+    srdf: Path | None
+    package_dirs: tuple[str, ...]           # where ``package://`` mesh URIs resolve
+    gravity: np.ndarray                     # m/s^2, (3,), base frame
+    locked: dict[str, float]                # joint -> value (rad or m) for joints of no arm
+    arm: ArmSpec
+    other_arms: tuple[ArmSpec, ...] = field(default=())
+
+
+def find_robot_file(name_or_path: str | os.PathLike) -> Path:
+    """Resolve ``"baxter"`` to ``robots/baxter/robot.toml``; a .toml path (or a folder) as is."""
+    text = str(name_or_path)
+    path = Path(text).expanduser()
+    if text.endswith(".toml") or os.sep in text or path.exists():
+        if path.is_dir():
+            path = path / "robot.toml"
+        if not path.is_file():
+            raise RobotFileError(f"robot file {str(path)!r} does not exist")
+        return path.resolve()
+    return robot_file(text)
+
+
+def _quantity(value, key: str, kind: str) -> np.ndarray:
+    """Read a number, a ``"<number> <unit>"`` string, a list of either, or {value, unit}."""
+    if isinstance(value, dict):
+        extra = set(value) - {"value", "unit"}
+        if extra or "value" not in value or "unit" not in value:
+            raise RobotFileError(f"{key}: a quantity table needs exactly 'value' and 'unit', "
+                                 f"got keys {sorted(value)}")
+        factor = _unit_factor(value["unit"], key, kind)
+        return _quantity(value["value"], key, kind) * factor
+    if isinstance(value, list):
+        return np.array([float(_quantity(v, f"{key}[{i}]", kind)) for i, v in enumerate(value)],
+                        dtype=np.float64)
+    if isinstance(value, bool):
+        raise RobotFileError(f"{key}: expected a number, got {value!r}")
+    if isinstance(value, int | float):
+        return np.float64(value)
+    if isinstance(value, str):
+        m = _QUANTITY.match(value)
+        if m is None:
+            raise RobotFileError(f"{key}: cannot read quantity {value!r} (write e.g. '90 deg')")
+        try:
+            number = float(m.group(1))
+        except ValueError:
+            raise RobotFileError(f"{key}: cannot read number in {value!r}") from None
+        return np.float64(number * _unit_factor(m.group(2), key, kind))
+    raise RobotFileError(f"{key}: expected a quantity, got {type(value).__name__} {value!r}")
+
+
+def _unit_factor(unit, key: str, kind: str) -> float:
+    if unit not in _UNITS:
+        raise RobotFileError(f"{key}: unknown unit {unit!r}; known units: {sorted(_UNITS)}")
+    unit_kind, factor = _UNITS[unit]
+    if unit_kind != kind:
+        allowed = sorted(u for u, (k, _) in _UNITS.items() if k == kind)
+        raise RobotFileError(f"{key}: unit {unit!r} is a {unit_kind}, expected a {kind} "
+                             f"(one of {allowed})")
+    return factor
+
+
+def _vector(table: dict, key: str, prefix: str, kind: str, n: int | None,
+            required: bool = True) -> np.ndarray | None:
+    full = f"{prefix}.{key}"
+    if key not in table:
+        if required:
+            raise RobotFileError(f"missing field {full!r}")
+        return None
+    arr = np.atleast_1d(_quantity(table[key], full, kind)).astype(np.float64)
+    if n is not None and arr.shape != (n,):
+        raise RobotFileError(f"{full}: expected {n} values, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise RobotFileError(f"{full}: values must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _strings(table: dict, key: str, prefix: str, required: bool = True) -> tuple[str, ...]:
+    full = f"{prefix}.{key}"
+    if key not in table:
+        if required:
+            raise RobotFileError(f"missing field {full!r}")
+        return ()
+    value = table[key]
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise RobotFileError(f"{full}: expected a list of strings, got {value!r}")
+    return tuple(value)
+
+
+def _string(table: dict, key: str, prefix: str) -> str:
+    full = f"{prefix}.{key}" if prefix else key
+    if key not in table:
+        raise RobotFileError(f"missing field {full!r}")
+    if not isinstance(table[key], str):
+        raise RobotFileError(f"{full}: expected a string, got {table[key]!r}")
+    return table[key]
+
+
+def _check_keys(table, allowed: set[str], prefix: str) -> None:
+    if not isinstance(table, dict):
+        raise RobotFileError(f"{prefix}: expected a table, got {table!r}")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        where = f"{prefix}." if prefix else ""
+        raise RobotFileError(f"unknown key {where}{unknown[0]!r} (allowed: {sorted(allowed)})")
+
+
+def _positive(arr: np.ndarray, key: str, upper_bound: float) -> None:
+    if np.any(arr <= 0) or np.any(arr > upper_bound):
+        raise RobotFileError(f"{key}: values must lie in (0, {upper_bound}] (SI units), got "
+                             f"{arr.tolist()}; is the unit right?")
+
+
+def _plane(table: dict, prefix: str) -> np.ndarray:
+    _check_keys(table, _PLANE_KEYS, prefix)
+    origin = _vector(table, "origin", prefix, "length", 3)
+    x = _vector(table, "x_axis", prefix, "dimensionless", 3)
+    z = _vector(table, "z_axis", prefix, "dimensionless", 3)
+    for key, axis in (("x_axis", x), ("z_axis", z)):
+        if abs(np.linalg.norm(axis) - 1.0) > 1e-6:
+            raise RobotFileError(f"{prefix}.{key}: must be a unit vector, got {axis.tolist()}")
+    if abs(float(x @ z)) > 1e-6:
+        raise RobotFileError(f"{prefix}: x_axis and z_axis must be orthogonal, x·z = {x @ z:g}")
+    if np.linalg.norm(origin) > 1.0:
+        raise RobotFileError(f"{prefix}.origin: {origin.tolist()} m is over 1 m from the "
+                             "gripper frame; is the unit right?")
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, origin
+    return T
+
+
+def _arm(name: str, table: dict) -> ArmSpec:
+    prefix = f"arms.{name}"
+    _check_keys(table, _ARM_KEYS, prefix)
+    joints = _strings(table, "joints", prefix)
+    if not joints or len(set(joints)) != len(joints):
+        raise RobotFileError(f"{prefix}.joints: need distinct joint names, got {list(joints)}")
+    n = len(joints)
+    acc = _vector(table, "acceleration_limits", prefix, "angular_acceleration", n)
+    _positive(acc, f"{prefix}.acceleration_limits", 1000.0)
+    vel = _vector(table, "velocity_limits", prefix, "angular_velocity", n, required=False)
+    if vel is not None:
+        _positive(vel, f"{prefix}.velocity_limits", 100.0)
+    lower = _vector(table, "lower", prefix, "angle", n, required=False)
+    upper = _vector(table, "upper", prefix, "angle", n, required=False)
+    fingers = table.get("fingers", {})
+    _check_keys(fingers, _FINGER_KEYS, f"{prefix}.fingers")
+    finger_joints = _strings(fingers, "joints", f"{prefix}.fingers", required=False)
+    positions = _vector(fingers, "positions", f"{prefix}.fingers", "length",
+                        len(finger_joints), required=bool(finger_joints))
+    if "plane" not in table:
+        raise RobotFileError(f"missing field '{prefix}.plane'")
+    return ArmSpec(
+        name=name, joints=joints, gripper_frame=_string(table, "gripper_frame", prefix),
+        neutral=_vector(table, "neutral", prefix, "angle", n),
+        park=_vector(table, "park", prefix, "angle", n, required=False),
+        lower=lower, upper=upper, velocity_limits=vel, acceleration_limits=acc,
+        finger_joints=finger_joints,
+        finger_positions=positions if positions is not None else np.zeros(0),
+        touch_links=_strings(fingers, "touch_links", f"{prefix}.fingers", required=False),
+        plane_in_gripper=_plane(table["plane"], f"{prefix}.plane"))
+
+
+def _data_path(text: str, key: str, share: Path | None, base: Path) -> Path:
+    path = Path(text).expanduser()
+    if not path.is_absolute():
+        path = (share / path) if share is not None and not text.startswith(".") else base / path
+    if not path.is_file():
+        raise RobotFileError(f"{key}: file {str(path)!r} does not exist")
+    return path
+
+
+def read_robot_file(name_or_path: str | os.PathLike = "baxter", arm: str | None = None
+                    ) -> RobotSpec:
+    """Parse and check a robot file; ``arm=None`` picks the file's ``default_arm``."""
+    path = find_robot_file(name_or_path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise RobotFileError(f"{path}: not valid TOML: {exc}") from None
+    _check_keys(doc, _TOP_KEYS, "")
+    arms = doc.get("arms")
+    if not isinstance(arms, dict) or not arms:
+        raise RobotFileError("missing field 'arms' (one table [arms.<name>] per arm)")
+    default_arm = doc.get("default_arm", next(iter(arms)))
+    chosen = default_arm if arm is None else arm
+    if chosen not in arms:
+        raise RobotFileError(f"arm {chosen!r} is not in {path.name}; arms: {sorted(arms)}")
+    share = None
+    package = doc.get("package")
+    if package is not None:
+        try:
+            share = Path(str(metadata.distribution(package).locate_file("cmeel.prefix/share")))
+        except metadata.PackageNotFoundError:
+            raise RobotFileError(f"package: distribution {package!r} is not installed") from None
+    urdf = _data_path(_string(doc, "urdf", ""), "urdf", share, path.parent)
+    srdf = (_data_path(_string(doc, "srdf", ""), "srdf", share, path.parent)
+            if "srdf" in doc else None)
+    gravity = (_vector(doc, "gravity", "", "acceleration", 3) if "gravity" in doc
+               else np.array([0.0, 0.0, -9.81]))
+    locked_table = doc.get("locked", {})
+    _check_keys(locked_table, set(locked_table), "locked")
+    locked = {}
+    for joint, value in locked_table.items():
+        m = _QUANTITY.match(value) if isinstance(value, str) else None
+        kind = _UNITS.get(m.group(2), ("angle", 1.0))[0] if m else "angle"
+        kind = kind if kind in ("angle", "length") else "angle"   # rad or m (prismatic)
+        locked[joint] = float(_quantity(value, f"locked.{joint}", kind))
+    specs = {a: _arm(a, t) for a, t in arms.items()}
+    return RobotSpec(
+        name=str(doc.get("name", path.parent.name)), source=path, urdf=urdf, srdf=srdf,
+        package_dirs=(str(share),) if share is not None else (str(path.parent),),
+        gravity=gravity, locked=locked, arm=specs[chosen],
+        other_arms=tuple(s for a, s in specs.items() if a != chosen))

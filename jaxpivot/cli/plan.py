@@ -1,0 +1,59 @@
+"""``jaxpivot plan SCENE --out DIR``: plan one scene and write its files."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "plan",
+        help="plan one scene (Algorithms 1 and 2) and write trajectories, summary and figures",
+        description="Plan a scene: path, pivoting action and timing law. Writes plan.json, "
+        "trajectory_<k>.json/.csv per segment and joints/speed/swing figures to --out.",
+    )
+    p.add_argument("scene", help="scene name under robots/<robot>/scenes (exp1, exp2, exp3) or a "
+                   ".toml path")  # fmt: skip
+    p.add_argument("--out", required=True, help="output folder (created)")
+    p.add_argument("--method", choices=("robust", "refine", "grid", "qlearning"), default=None,
+                   help="action solver (default: the scene's, normally robust)")
+    p.add_argument("--seed", type=int, default=None, help="planner seed (>= 1)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    return p
+
+
+def run(args) -> int:
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.task.algorithm1 import plan_task
+    from jaxpivot.task.output import write_plan
+    from jaxpivot.task.scene import load_scene
+
+    t0 = time.perf_counter()
+    scene = load_scene(args.scene)
+    plan = plan_task(scene, method=args.method, seed=args.seed)
+    robot = shared_robot(scene.robot, scene.arm)
+    files = write_plan(plan, robot, args.out, figures=not args.no_figures)
+    print(format_plan(plan, time.perf_counter() - t0))
+    print(f"wrote {len(files)} files to {args.out}", file=sys.stderr)
+    return 0
+
+
+def format_plan(plan, seconds: float | None = None) -> str:
+    import numpy as np
+
+    lines = [f"scene {plan.scene}: strategy {plan.strategy}, duration {plan.duration:.3f} s"]
+    for k, p in enumerate(plan.pivots):
+        lines.append(
+            f"  pivot {k}: theta {np.rad2deg(p.theta0):.2f} -> {np.rad2deg(p.theta_f):.2f} deg "
+            f"(wanted {np.rad2deg(p.theta_d):.2f}), d = {p.d * 1000:.2f} mm, "
+            f"omega0 = {p.omega0:+.3f} rad/s, |v*| = {p.speed:.3f} m/s, cos(phi) = "
+            f"{p.cos_phi:+.3f}, g_p = {p.g_p:.3f} m/s^2, alpha = {np.rad2deg(p.alpha):.1f} deg, "
+            f"stop at t = {p.t_stop:.3f} s"
+        )
+    for f in plan.fallbacks:
+        lines.append(f"  fallback: {f}")
+    if seconds is not None:
+        lines.append(f"  planned in {seconds:.2f} s")
+    return "\n".join(lines)

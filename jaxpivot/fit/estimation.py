@@ -1,0 +1,380 @@
+"""Friction coefficients from logged trials (paper sec. IV-C): nonlinear least squares.
+
+The measured rest angles theta_f are fitted by the model's (``swing_core``) over the fitted
+``ObjectParams`` fields (any of ``mu``, ``sigma_k``, ``sigma_k_static``, ``transmission``):
+Levenberg-Marquardt on their logarithms (positivity), forward-mode Jacobians through the
+rollout, an optional robust loss by IRLS weights, a coarse grid of starting points, and the
+covariance ``s^2 (J^T W J)^-1`` mapped back from log space (delta method). Many objects or
+bootstrap resamples are fitted in one batched call (``fit_friction_batch``, ``bootstrap``).
+
+Identifiability: in the CREEP regime theta_f = theta* with G sin(theta* + alpha) = sigma_k (d0-d),
+independent of mu and transmission; STATIC trials depend on nothing; sigma_k_static changes
+theta_f only through the stick-or-reverse decision at a stop (a step, zero gradient). Such
+coefficients get an infinite standard error and a :class:`~jaxpivot.errors.FitWarning`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from jaxpivot._x64 import x64
+from jaxpivot.errors import FitWarning, InvalidInputError
+from jaxpivot.fit import _lm
+from jaxpivot.fit.fitresult import _FIELDS, BatchFitResult, FitResult, _value, finish
+from jaxpivot.fit.trials import Trials, load_trials
+from jaxpivot.pivot.params import ObjectParams
+
+FITTABLE = ("mu", "sigma_k", "sigma_k_static", "transmission")
+_GRID_SPAN = {  # factors around the start spanned by the coarse grid
+    "mu": (0.1, 10.0),
+    "sigma_k": (0.1, 10.0),
+    "sigma_k_static": (0.2, 5.0),
+    "transmission": (0.5, 1.5),
+}
+_GRID_POINTS = {1: 17, 2: 9, 3: 5, 4: 4}
+_GRID_TRIALS = 256  # the grid search uses at most this many trials (evenly spaced)
+OPTIONS = dict(rtol=1e-4, max_steps=200)  # integrator settings used by the fit (normal swings
+# take <= 20 steps at this tolerance; the cap bounds the cost of a rare stuck lane)
+
+
+def check_fit(fit) -> tuple:
+    """Validate the names to fit (a sequence or a comma-separated string)."""
+    if isinstance(fit, str):
+        fit = tuple(s.strip() for s in fit.split(",") if s.strip())
+    fit = tuple(fit)
+    bad = [n for n in fit if n not in FITTABLE]
+    if bad or not fit or len(set(fit)) != len(fit):
+        raise InvalidInputError(f"fit must be distinct names from {FITTABLE}, got {fit!r}")
+    return fit
+
+
+def prepare(params: ObjectParams, fit: tuple, B: int):
+    """Base fields as a dict of (B,) float arrays (None kept), and the start z0 (B, k)."""
+    if not isinstance(params, ObjectParams):
+        raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
+    if "sigma_k_static" in fit and params.sigma_k_static is None:
+        params = params.replace(sigma_k_static=params.sigma_k)
+    base = {}
+    for f in _FIELDS:
+        v = getattr(params, f)
+        if v is None:
+            base[f] = None
+            continue
+        v = np.asarray(v, float).reshape(-1)
+        if v.size not in (1, B):
+            raise InvalidInputError(f"params.{f} has {v.size} values for {B} problems")
+        base[f] = np.broadcast_to(v, (B,)).copy()
+    for n in fit:
+        if not np.all(base[n] > 0):
+            raise InvalidInputError(f"the starting {n} must be > 0 to be fitted, got {base[n]!r}")
+    z0 = np.stack([np.log(base[n]) for n in fit], axis=1)
+    return base, z0
+
+
+def _grid_start(z0, base, conds, meas, prob, fit, n_starts):
+    """The n_starts best points of a coarse log grid around each start: (B * n_starts, k)."""
+    B, k = z0.shape
+    axes = [np.log(np.geomspace(*_GRID_SPAN[n], _GRID_POINTS[k])) for n in fit]
+    offs = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, k)
+    offs = np.concatenate([np.zeros((1, k)), offs])  # the start itself comes first
+    n = meas.shape[1]
+    if n > _GRID_TRIALS:
+        sub = np.unique(np.linspace(0, n - 1, _GRID_TRIALS).round().astype(int))
+        conds, meas = tuple(c[:, sub] for c in conds), meas[:, sub]
+        prob = dict(prob, mask=prob["mask"][:, sub])
+    zs = z0[:, None, :] + offs[None]
+    costs = _lm.grid_costs(zs, base, conds, meas, prob, fit=fit, **OPTIONS)
+    # ties (a coefficient the data do not see) go to the point nearest the start
+    costs = costs * (1.0 + 1e-9 * np.sum(offs**2, axis=1))[None]
+    best = np.argsort(costs, axis=1, kind="stable")[:, :n_starts]
+    return np.take_along_axis(zs, best[..., None], axis=1).reshape(-1, k)
+
+
+def _retry_trapped(out, zs, args, prob, opts, max_iter):
+    """Refit the problems with a residual beyond 4 sigma: soft_l1 first, then the loss.
+
+    A trial that lands in another regime or branch at a wrong estimate (creep instead of a
+    stop, one more turn) has a residual of tens of degrees and can trap a least-squares fit at
+    a step of the cost. Such problems are refitted from their start with soft_l1 and then the
+    requested loss; the lower cost wins. Others are not touched (no extra swings).
+    """
+    k = zs.shape[1]
+    mask = prob["mask"]
+    dof = np.maximum(mask.sum(-1) - k, 1.0)
+    s = np.sqrt(np.sum(mask * out["r"] ** 2, -1) / dof)
+    scale = np.maximum(s, 0.5 * prob["f_scale"])
+    bad = np.nonzero(np.max(np.abs(out["r"]) * mask, -1) > 4.0 * scale)[0]
+    if bad.size == 0:
+        return out
+    pick = lambda d: {key: (v[bad] if isinstance(v, np.ndarray) else v) for key, v in d.items()}  # noqa: E731
+    sub_args = (pick(args[0]), tuple(c[bad] for c in args[1]), args[2][bad])
+    sub = pick(prob)
+    z1 = _lm.lm_solve(
+        zs[bad], *sub_args, dict(sub, loss="soft_l1"), max_iter=min(int(max_iter), 20), **opts
+    )["z"]
+    again = _lm.lm_solve(z1, *sub_args, sub, max_iter=int(max_iter), **opts)
+    better = again["cost"] < out["cost"][bad]
+    for key, v in out.items():
+        v[bad[better]] = again[key][better]
+    return out
+
+
+def solve(
+    trials: Trials,
+    params,
+    fit,
+    *,
+    loss="linear",
+    f_scale=None,
+    noise_std=None,
+    mask=None,
+    z0=None,
+    prior_mean=None,
+    prior_prec=None,
+    init="grid",
+    n_starts=1,
+    max_iter=50,
+    xtol=1e-5,
+    ftol=1e-10,
+    robust_start=True,
+):
+    """Run the batched fit on trials of shape (B, n); returns the raw arrays (numpy dict)."""
+    if loss not in _lm.LOSSES:
+        raise InvalidInputError(f"loss must be one of {_lm.LOSSES}, got {loss!r}")
+    arrays = [np.atleast_2d(np.asarray(a, float)) for a in trials.arrays()]
+    conds, meas = tuple(arrays[:5]), arrays[5]
+    B, n = meas.shape
+    k = len(fit)
+    base, z_start = prepare(params, fit, B)
+    z_start = z_start if z0 is None else np.asarray(z0, float).reshape(B, k)
+    prob = dict(
+        mask=np.ones((B, n)) if mask is None else np.asarray(mask, float).reshape(B, n),
+        sigma=np.full(B, 1.0 if noise_std is None else float(noise_std)),
+        f_scale=np.full(B, float(np.deg2rad(4.0) if f_scale is None else f_scale)),
+        prior_mean=z_start if prior_mean is None else np.asarray(prior_mean, float).reshape(B, k),
+        prior_prec=np.zeros((B, k))
+        if prior_prec is None
+        else np.broadcast_to(np.asarray(prior_prec, float), (B, k)).copy(),
+        loss=loss,
+    )
+    if init == "grid":
+        zs = _grid_start(z_start, base, conds, meas, prob, fit, n_starts)
+    elif init == "start":
+        zs, n_starts = z_start, 1
+    else:
+        raise InvalidInputError(f"init must be 'grid' or 'start', got {init!r}")
+    rep = (lambda x: np.repeat(x, n_starts, axis=0)) if n_starts > 1 else (lambda x: x)
+    args = (
+        {f: (None if v is None else rep(v)) for f, v in base.items()},
+        tuple(rep(c) for c in conds),
+        rep(meas),
+    )
+    reps = lambda pr: {key: (rep(v) if isinstance(v, np.ndarray) else v) for key, v in pr.items()}  # noqa: E731
+    opts = dict(fit=fit, xtol=float(xtol), ftol=float(ftol), **OPTIONS)
+    out = _lm.lm_solve(zs, *args, reps(prob), max_iter=int(max_iter), **opts)
+    if robust_start and loss in ("linear", "huber"):
+        out = _retry_trapped(out, zs, args, reps(prob), opts, max_iter)
+    if n_starts > 1:  # keep each problem's best start
+        best = np.argmin(out["cost"].reshape(B, n_starts), axis=1) + np.arange(B) * n_starts
+        out = {key: v[best] for key, v in out.items()}
+    out.update(
+        mask=prob["mask"],
+        meas=meas,
+        sigma_given=noise_std,
+        base=base,
+        prior_prec=prob["prior_prec"],
+        loss=loss,
+        f_scale=prob["f_scale"][:, None],
+        sig=prob["sigma"][:, None],
+    )
+    return out
+
+
+def _as_trials(trials, params) -> Trials:
+    return load_trials(trials, params if np.ndim(params.d0) == 0 else None)
+
+
+@x64
+def fit_friction_batch(
+    trials_batch,
+    params: ObjectParams,
+    *,
+    fit=("mu", "sigma_k"),
+    loss="linear",
+    f_scale=None,
+    noise_std=None,
+    mask=None,
+    init="start",
+    n_starts=1,
+    max_iter=50,
+    xtol=1e-5,
+    ftol=1e-10,
+) -> BatchFitResult:
+    """Fit B objects (or resamples) at once: one batched Levenberg-Marquardt.
+
+    Args:
+        trials_batch: ``Trials`` with arrays of shape (B, n) (``Trials.stack``).
+        params: the start; fields scalar (shared) or of shape (B,) (one object each).
+        mask: optional (B, n) 0/1 weights, to pad logs of unequal length.
+        init: ``"start"`` (default: LM from ``params``) or ``"grid"`` (a coarse log grid of
+            starts per object first; 10-80x the swings). Other options as ``fit_friction``.
+
+    Returns:
+        ``BatchFitResult``; ``result[i]`` is the ``FitResult`` of problem i. One summary
+        ``FitWarning`` is emitted if any problem has warnings.
+    """
+    fit = check_fit(fit)
+    if not isinstance(trials_batch, Trials) or trials_batch.theta0.ndim != 2:
+        raise InvalidInputError("trials_batch must be a Trials of shape (B, n) (Trials.stack)")
+    out = solve(
+        trials_batch,
+        params,
+        fit,
+        loss=loss,
+        f_scale=f_scale,
+        noise_std=noise_std,
+        mask=mask,
+        init=init,
+        n_starts=n_starts,
+        max_iter=max_iter,
+        xtol=xtol,
+        ftol=ftol,
+    )
+    res = finish(out, fit)
+    flagged = sum(1 for m in res.warnings if m)
+    if flagged:
+        first = next(m for m in res.warnings if m)[0]
+        warnings.warn(
+            f"{flagged} of {len(res)} fits have warnings, e.g.: {first}", FitWarning, stacklevel=2
+        )
+    return res
+
+
+@x64
+def fit_friction(
+    trials,
+    params: ObjectParams,
+    *,
+    fit=("mu", "sigma_k"),
+    loss="linear",
+    f_scale=None,
+    noise_std=None,
+    init="grid",
+    n_starts=None,
+    max_iter=50,
+    xtol=1e-5,
+    ftol=1e-10,
+) -> FitResult:
+    """Fit friction coefficients to logged trials by nonlinear least squares.
+
+    Args:
+        trials: a path to a trial log (see ``jaxpivot.fit.trials``) or a 1-D ``Trials``.
+        params: the known object (inertia, mass, r, d0) and the starting coefficients.
+        fit: fields to fit, from ``FITTABLE`` (or a comma-separated string).
+        loss: ``"linear"`` (least squares), ``"huber"``, ``"soft_l1"`` or ``"cauchy"``.
+        f_scale: robust loss scale, rad (default 4 deg, twice the paper's camera accuracy).
+        noise_std: measurement noise, rad; ``None`` estimates it from the residuals.
+        init: ``"grid"`` (default: a coarse log grid around ``params``, x0.1-x10 for mu and
+            sigma_k, then LM from the ``n_starts`` best points; default 3 up to 64 trials,
+            else 1) or ``"start"``. A problem left with a residual beyond 4 sigma is refitted
+            from a soft_l1 solution (a trial in the wrong regime can trap least squares).
+        max_iter: LM iteration cap. xtol: step size (in log space) for convergence.
+            ftol: relative cost decrease for convergence.
+
+    Returns:
+        ``FitResult``; doubtful fits also emit a ``FitWarning`` per message.
+
+    Example:
+        >>> res = fit_friction("trials.csv", ObjectParams.paper(), loss="huber")  # doctest: +SKIP
+        >>> res.params.mu, res.stderr["mu"]  # doctest: +SKIP
+    """
+    fit = check_fit(fit)
+    t = _as_trials(trials, params)
+    n_starts = (3 if len(t) <= 64 else 1) if n_starts is None else int(n_starts)
+    if t.theta0.ndim != 1:
+        raise InvalidInputError("fit_friction takes one log; use fit_friction_batch for (B, n)")
+    out = solve(
+        Trials(*(a[None] for a in t.arrays())),
+        params,
+        fit,
+        loss=loss,
+        f_scale=f_scale,
+        noise_std=noise_std,
+        init=init,
+        n_starts=n_starts,
+        max_iter=max_iter,
+        xtol=xtol,
+        ftol=ftol,
+    )
+    res = finish(out, fit)[0]
+    res = res._replace(params=params.replace(**{n: float(_value(res.params, n)) for n in fit}))
+    for msg in res.warnings:
+        warnings.warn(msg, FitWarning, stacklevel=2)
+    return res
+
+
+class BootstrapResult(NamedTuple):
+    """Bootstrap of a fit: ``samples[name]`` (n,), ``std`` and 95 % ``interval`` per name."""
+
+    point: FitResult
+    samples: dict
+    std: dict
+    interval: dict
+    fits: BatchFitResult
+
+
+@x64
+def bootstrap(
+    trials,
+    params: ObjectParams,
+    *,
+    n: int = 200,
+    seed: int = 0,
+    fit=("mu", "sigma_k"),
+    loss="linear",
+    **options: Any,
+) -> BootstrapResult:
+    """Refit ``n`` resamples (trials drawn with replacement) in one batched call.
+
+    The resample fits start from the full-data fit. Returns the spread of the coefficients.
+    """
+    fit = check_fit(fit)
+    t = _as_trials(trials, params)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FitWarning)
+        point = fit_friction(t, params, fit=fit, loss=loss, **options)
+        idx = np.random.default_rng(seed).integers(0, len(t), (n, len(t)))
+        batch = Trials(*(a[idx] for a in t.arrays()))
+        opts = {k: v for k, v in options.items() if k not in ("init", "n_starts")}
+        fits = fit_friction_batch(batch, point.params, fit=fit, loss=loss, **opts)
+    samples = {name: _value(fits.params, name) for name in fit}
+    std = {k: float(np.std(v, ddof=1)) for k, v in samples.items()}
+    interval = {k: tuple(np.percentile(v, [2.5, 97.5]).tolist()) for k, v in samples.items()}
+    return BootstrapResult(point, samples, std, interval, fits)
+
+
+@x64
+def prediction_jacobian(trials, params: ObjectParams, fit=("mu", "sigma_k"), *, rtol=None):
+    """theta_f (n,) rad, d theta_f / d p (n, k) in rad per unit of each field, regimes (n,).
+
+    The forward-mode Jacobian the fit uses (converted from log space), for checks. It is the
+    exact derivative of the integrator's result at tolerance ``rtol`` (default: the fit's
+    1e-4, where sensitivities are good to a few per cent; they converge as rtol shrinks).
+    """
+    fit = check_fit(fit)
+    t = _as_trials(trials, params)
+    arrays = [np.asarray(a, float)[None] for a in t.arrays()]
+    base, z = prepare(params, fit, 1)
+    th, J, reg = _lm.evaluate(
+        z,
+        base,
+        tuple(arrays[:5]),
+        np.ones_like(arrays[0]),
+        fit=fit,
+        jac=True,
+        **dict(OPTIONS, rtol=rtol or OPTIONS["rtol"]),
+    )
+    return th[0], J[0] / np.exp(z[0])[None, :], reg[0]

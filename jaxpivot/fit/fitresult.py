@@ -1,0 +1,210 @@
+"""Results of friction fits and their uncertainty (used by ``jaxpivot.fit.estimation``).
+
+``FitResult`` / ``BatchFitResult`` hold the fitted ``ObjectParams``, standard errors, covariance
+and residuals. ``covariance`` turns the final Jacobian into ``s^2 (J^T W J)^-1`` in log space,
+inverting only the block of coefficients the trials identify, and ``finish`` maps it back to
+the fields' units (delta method) and writes the ``FitWarning`` texts.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from jaxpivot.fit import _lm
+from jaxpivot.pivot.dynamics import Regime
+from jaxpivot.pivot.params import ObjectParams
+
+_DEPENDS = {  # regimes in which theta_f varies smoothly with the coefficient
+    "mu": (Regime.STICK,),
+    "sigma_k": (Regime.STICK, Regime.CREEP),
+    "transmission": (Regime.STICK,),
+    "sigma_k_static": (),
+}
+
+
+class FitResult(NamedTuple):
+    """One object's fit. Units: SI (``ObjectParams``); residuals and sigma in rad."""
+
+    params: ObjectParams  # fitted parameters (the fitted fields replaced)
+    stderr: dict  # name -> standard error, same unit as the field (inf: not identified)
+    covariance: np.ndarray  # (k, k) in the fields' units, order of ``fit``
+    residuals: np.ndarray  # (n,) rad, model - measured
+    predicted: np.ndarray  # (n,) rad, the fitted model's theta_f
+    regimes: np.ndarray  # (n,) Regime codes at the fit
+    converged: bool
+    n_iter: int
+    cost: float  # 1/2 sum rho(r^2) (rad^2 for the linear loss)
+    sigma: float  # residual scale s, rad (the given noise_std where one was given)
+    fit: tuple  # fitted field names
+    warnings: tuple  # human-readable FitWarning messages
+
+    def summary(self) -> str:
+        lines = [f"{n} = {_value(self.params, n):.6g} +- {self.stderr[n]:.3g}" for n in self.fit]
+        lines.append(
+            f"residual rms {np.degrees(np.sqrt(np.mean(self.residuals**2))):.3g} deg, "
+            f"{self.n_iter} iterations, converged={self.converged}"
+        )
+        return "\n".join(lines + list(self.warnings))
+
+
+class BatchFitResult(NamedTuple):
+    """Fits of B objects / resamples; fields as in ``FitResult`` with a leading axis B."""
+
+    params: ObjectParams  # fitted fields have shape (B,)
+    stderr: dict  # name -> (B,)
+    covariance: np.ndarray  # (B, k, k)
+    residuals: np.ndarray  # (B, n)
+    predicted: np.ndarray  # (B, n)
+    regimes: np.ndarray  # (B, n)
+    converged: np.ndarray  # (B,)
+    n_iter: np.ndarray  # (B,)
+    cost: np.ndarray  # (B,)
+    sigma: np.ndarray  # (B,)
+    fit: tuple
+    warnings: tuple  # per object: a tuple of messages
+
+    def __len__(self) -> int:
+        return len(self.cost)
+
+    def __getitem__(self, i: int) -> FitResult:
+        """The ``i``-th object's fit as a ``FitResult``."""
+        fields = {f: _scalar(getattr(self.params, f), i) for f in _FIELDS}
+        fields.update({n: float(_value(self.params, n)[i]) for n in self.fit})
+        params = self.params.replace(**fields)
+        return FitResult(
+            params,
+            {n: float(s[i]) for n, s in self.stderr.items()},
+            self.covariance[i],
+            self.residuals[i],
+            self.predicted[i],
+            self.regimes[i],
+            bool(self.converged[i]),
+            int(self.n_iter[i]),
+            float(self.cost[i]),
+            float(self.sigma[i]),
+            self.fit,
+            self.warnings[i],
+        )
+
+
+_FIELDS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", "transmission")
+
+
+def _value(params, name):
+    v = params.static_coefficient if name == "sigma_k_static" else getattr(params, name)
+    return np.asarray(v, dtype=float)
+
+
+def _scalar(v, i):
+    if v is None:
+        return None
+    v = np.asarray(v, float)
+    return float(v.reshape(-1)[i] if v.size > 1 else v.reshape(-1)[0])
+
+
+def covariance(out, fit):
+    """Log-space covariance (B, k, k), residual scale s (B,) and per-coefficient information."""
+    r, J, mask = out["r"], out["J"], out["mask"]
+    sig, fsc = out["sig"], out["f_scale"]
+    _, w = _lm.rho(out["loss"], ((r / sig) / (fsc / sig)) ** 2)
+    w = np.asarray(w) * mask
+    B, n, k = J.shape
+    A = np.einsum("bn,bni,bnj->bij", w, J, J)
+    dof = mask.sum(axis=1) - (k if out["sigma_given"] is None else 0)
+    if out["sigma_given"] is None:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            s2 = np.where(dof > 0, np.sum(w * r**2, axis=1) / np.maximum(dof, 1), np.nan)
+    else:
+        s2 = np.full(B, float(out["sigma_given"]) ** 2)
+    info = A / s2[:, None, None] + np.stack([np.diag(p) for p in out["prior_prec"]])
+    scale = np.sqrt(np.maximum(np.diagonal(info, axis1=1, axis2=2), 1e-300))
+    corr = info / (scale[:, :, None] * scale[:, None, :])
+    cov = np.full((B, k, k), np.nan)
+    col = np.sqrt(np.maximum(np.diagonal(A, axis1=1, axis2=2), 0.0)) / np.sqrt(s2)[:, None]
+    seen = col >= 1.0  # one sigma of noise moves the coefficient by less than e^1
+    seen |= out["prior_prec"] > 0
+    cond = np.full(B, np.inf)
+    for b in range(B):  # k <= 4: cheap; only the identified block is inverted
+        idx = np.nonzero(seen[b])[0]
+        if idx.size and np.all(np.isfinite(corr[b])):
+            sub = corr[b][np.ix_(idx, idx)]
+            ev = np.linalg.eigvalsh(sub)
+            cond[b] = ev[-1] / max(ev[0], 1e-300)
+            inv = np.linalg.pinv(sub, rcond=1e-14) / np.outer(scale[b, idx], scale[b, idx])
+            cov[b][np.ix_(idx, idx)] = inv
+        cov[b][~seen[b], ~seen[b]] = np.inf
+    return cov, np.sqrt(s2), seen, cond
+
+
+def _messages(out, fit, seen, cond, cov, values):
+    """FitWarning texts for each problem (tuple of tuples)."""
+    regimes, mask = out["regime"], out["mask"] > 0
+    msgs = []
+    for b in range(len(cond)):
+        m = []
+        reg = regimes[b][mask[b]]
+        counts = {Regime(c).name: int(np.sum(reg == c)) for c in np.unique(reg)}
+        ntr = int(mask[b].sum())
+        for j, name in enumerate(fit):
+            if seen[b, j]:
+                continue
+            informative = int(np.sum(np.isin(reg, [int(x) for x in _DEPENDS[name]])))
+            why = (
+                f"every one of the {ntr} trials ends in "
+                f"{'/'.join(c for c in counts)}, where theta_f does not depend on {name}"
+                if informative == 0
+                else f"{informative} of {ntr} trials depend on it, weakly"
+            )
+            if name == "sigma_k_static":
+                why = "theta_f depends on it only through the stick-or-reverse decision at a stop"
+            m.append(
+                f"{name} is not identified by these trials ({why}); it stays near "
+                f"{values[name][b]:.4g} with an infinite standard error"
+            )
+        if np.isfinite(cond[b]) and cond[b] > 1e8:
+            m.append(
+                f"the fitted coefficients {fit} are nearly collinear (condition number "
+                f"{cond[b]:.2g}): the trials cannot tell them apart"
+            )
+        bad = int(np.sum(np.isin(reg, [Regime.MAX_STEPS, Regime.INVALID, Regime.NOT_HELD])))
+        if bad:
+            m.append(f"{bad} trials did not simulate to a rest angle (MAX_STEPS/INVALID)")
+        if not out["converged"][b]:
+            m.append(f"the fit did not converge in {int(out['n_iter'][b])} iterations")
+        if ntr <= len(fit) and out["sigma_given"] is None:
+            m.append(f"{ntr} trials for {len(fit)} coefficients: no residual scale, no errors")
+        msgs.append(tuple(m))
+    return tuple(msgs)
+
+
+def finish(out, fit) -> BatchFitResult:
+    """Assemble a BatchFitResult from ``solve``'s arrays."""
+    z = out["z"]
+    values = {n: np.exp(z[:, j]) for j, n in enumerate(fit)}
+    cov_z, s, seen, cond = covariance(out, fit)
+    pv = np.stack([values[n] for n in fit], axis=1)
+    cov = cov_z * pv[:, :, None] * pv[:, None, :]
+    stderr = {
+        n: np.sqrt(np.abs(np.diagonal(cov, axis1=1, axis2=2)[:, j])) for j, n in enumerate(fit)
+    }
+    base = out["base"]
+    fields = dict(base)
+    fields.update(values)
+    msgs = _messages(out, fit, seen, cond, cov, values)
+    predicted = np.where(out["mask"] > 0, out["r"] + out["meas"], np.nan)
+    return BatchFitResult(
+        ObjectParams(**fields),
+        stderr,
+        cov,
+        out["r"],
+        predicted,
+        out["regime"],
+        out["converged"],
+        out["n_iter"],
+        out["cost"],
+        s,
+        fit,
+        msgs,
+    )

@@ -1,0 +1,399 @@
+"""Logged pivoting trials: load, validate, save and simulate.
+
+A trial log holds one pivoting trial per row: the conditions (theta0, omega0, d, g_p, alpha) and
+the measured rest angle theta_f. Two file formats, chosen by the suffix:
+
+* CSV (``.csv``, anything else): a header row, then one trial per row. Lines starting with
+  ``#`` and blank lines are skipped.
+* JSON lines (``.jsonl``, ``.ndjson``): one JSON object per line, keys as the CSV columns.
+
+Columns (radians and SI by default; each quantity in exactly one form):
+
+============  =========================  ==========================================
+quantity      column (SI)                alternative column
+============  =========================  ==========================================
+theta0        ``theta0`` (rad)           ``theta0_deg`` (deg)
+omega0        ``omega0`` (rad/s, signed) ``omega0_deg_s`` (deg/s)
+d             ``d`` (m)                  ``d_mm`` (mm)
+g_p           ``g_p`` (m/s^2, >= 0)      --
+alpha         ``alpha`` (rad)            ``alpha_deg`` (deg)
+theta_f       ``theta_f`` (rad, measured) ``theta_f_deg`` (deg)
+============  =========================  ==========================================
+
+Optional: ``object`` (an id string, e.g. ``mug-3``) and ``notes`` (free text). Any other column
+is an error, as is giving both forms of one quantity. Angles are not wrapped: theta_f must be on
+the same branch as theta0 (the swing is continuous). Every problem raises
+:class:`~jaxpivot.errors.TrialLogError` naming the row (1 = first trial) and, for files, the line.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from jaxpivot.errors import TrialLogError
+from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
+
+FIELDS = ("theta0", "omega0", "d", "g_p", "alpha", "theta_f")
+"""The numeric quantities of a trial, in order (SI column names)."""
+
+_ALTERNATIVES = {  # alternative column -> (quantity, factor to SI)
+    "theta0_deg": ("theta0", math.pi / 180),
+    "omega0_deg_s": ("omega0", math.pi / 180),
+    "d_mm": ("d", 1e-3),
+    "alpha_deg": ("alpha", math.pi / 180),
+    "theta_f_deg": ("theta_f", math.pi / 180),
+}
+_TEXT = ("object", "notes")
+_KNOWN = (*FIELDS, *_ALTERNATIVES, *_TEXT)
+
+
+@dataclasses.dataclass(frozen=True)
+class Trials:
+    """Pivoting trials as float64 arrays of one shape ``S``: ``(n,)`` for one log, ``(B, n)``
+    for a batch of logs (many objects or bootstrap resamples, see ``Trials.stack``).
+
+    Attributes:
+        theta0: initial angle, rad. omega0: commanded initial angular velocity, rad/s (signed).
+        d: finger distance, m. g_p: in-plane gravity, m/s^2. alpha: gravity angle, rad.
+        theta_f: measured rest angle, rad.
+        object: per-trial object id (tuple of str, "" where none), for 1-D logs; else ``()``.
+        notes: per-trial free text (tuple of str), for 1-D logs; else ``()``.
+    """
+
+    theta0: np.ndarray
+    omega0: np.ndarray
+    d: np.ndarray
+    g_p: np.ndarray
+    alpha: np.ndarray
+    theta_f: np.ndarray
+    object: tuple = ()
+    notes: tuple = ()
+
+    def __post_init__(self) -> None:
+        shape = None
+        for name in FIELDS:
+            arr = np.array(getattr(self, name), dtype=np.float64)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+            if shape is None:
+                shape = arr.shape
+            elif arr.shape != shape:
+                raise TrialLogError(f"Trials.{name} has shape {arr.shape}, expected {shape}")
+        if not shape or shape[-1] == 0:
+            raise TrialLogError("the trial log is empty: no trials")
+        for name in _TEXT:
+            val = tuple(getattr(self, name))
+            if len(shape) == 1 and not val:
+                val = ("",) * shape[0]
+            if val and len(val) != int(np.prod(shape)):
+                raise TrialLogError(f"Trials.{name} has {len(val)} entries for {shape[0]} trials")
+            object.__setattr__(self, name, val)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.theta0.shape
+
+    def __len__(self) -> int:
+        """Number of trials (the last axis)."""
+        return self.shape[-1]
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """(theta0, omega0, d, g_p, alpha, theta_f)."""
+        return tuple(getattr(self, k) for k in FIELDS)
+
+    def take(self, index) -> Trials:
+        """The trials at ``index`` along the last axis (ints, a slice or an index array)."""
+        idx = np.arange(len(self))[index]
+        arrays = {k: np.take(getattr(self, k), idx, axis=-1) for k in FIELDS}
+        if self.theta0.ndim == 1:
+            sel = np.atleast_1d(idx)
+            arrays.update({t: tuple(getattr(self, t)[i] for i in sel) for t in _TEXT})
+        return Trials(**arrays)
+
+    @staticmethod
+    def stack(logs: Iterable[Trials]) -> Trials:
+        """Stack 1-D logs of equal length into a batch of shape ``(B, n)``."""
+        logs = list(logs)
+        if not logs:
+            raise TrialLogError("Trials.stack needs at least one log")
+        lengths = {len(t) for t in logs}
+        if len(lengths) != 1:
+            raise TrialLogError(f"Trials.stack needs logs of equal length, got {sorted(lengths)}")
+        return Trials(**{k: np.stack([getattr(t, k) for t in logs]) for k in FIELDS})
+
+    def to_rows(self) -> list[dict]:
+        """One dict per trial (SI columns), for a 1-D log."""
+        if self.theta0.ndim != 1:
+            raise TrialLogError("to_rows/to_csv need a 1-D log (use .take on a batch row)")
+        rows = []
+        for i in range(len(self)):
+            row = {k: float(getattr(self, k)[i]) for k in FIELDS}
+            row["object"], row["notes"] = self.object[i], self.notes[i]
+            rows.append(row)
+        return rows
+
+    def to_csv(self, path) -> Path:
+        """Write the log as CSV (SI columns plus ``object`` and ``notes``); returns the path."""
+        path = Path(path)
+        with path.open("w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=[*FIELDS, *_TEXT])
+            writer.writeheader()
+            for row in self.to_rows():
+                writer.writerow(
+                    {k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()}
+                )
+        return path
+
+    def to_jsonl(self, path) -> Path:
+        """Write the log as JSON lines; returns the path."""
+        path = Path(path)
+        path.write_text("".join(json.dumps(r) + "\n" for r in self.to_rows()))
+        return path
+
+
+def _where(row_no: int, line_no: int | None) -> str:
+    return f"row {row_no}" + (f" (line {line_no})" if line_no is not None else "")
+
+
+def _check_columns(columns: Iterable[str], where: str) -> dict[str, tuple[str, float]]:
+    """Map each quantity to (column, factor to SI); raise on unknown / duplicate / missing."""
+    found: dict[str, tuple[str, float]] = {}
+    for col in columns:
+        if col in _TEXT:
+            continue
+        if col in FIELDS:
+            q, factor = col, 1.0
+        elif col in _ALTERNATIVES:
+            q, factor = _ALTERNATIVES[col]
+        else:
+            raise TrialLogError(f"{where}: unknown column {col!r}; allowed: {', '.join(_KNOWN)}")
+        if q in found:
+            raise TrialLogError(
+                f"{where}: columns {found[q][0]!r} and {col!r} both give {q}; keep one"
+            )
+        found[q] = (col, factor)
+    missing = [q for q in FIELDS if q not in found]
+    if missing:
+        alts = {q: [a for a, (qq, _) in _ALTERNATIVES.items() if qq == q] for q in missing}
+        text = ", ".join(f"{q!r}" + (f" (or {alts[q][0]!r})" if alts[q] else "") for q in missing)
+        raise TrialLogError(f"{where}: missing column {text}")
+    return found
+
+
+def _parse_rows(records: list[tuple[int | None, Mapping]], params: ObjectParams | None) -> Trials:
+    if not records:
+        raise TrialLogError("the trial log is empty: no trials")
+    values = {q: [] for q in FIELDS}
+    text = {t: [] for t in _TEXT}
+    d0 = None if params is None else float(np.max(np.asarray(params.d0, float)))
+    columns, col_keys = None, None
+    for row_no, (line_no, rec) in enumerate(records, start=1):
+        where = _where(row_no, line_no)
+        if not isinstance(rec, Mapping):
+            raise TrialLogError(f"{where}: expected a mapping of column -> value, got {rec!r}")
+        keys = tuple(k for k in rec if k is not None)
+        if None in rec:
+            raise TrialLogError(f"{where}: more values than header columns")
+        if columns is None or keys != col_keys:
+            columns, col_keys = _check_columns(keys, where), keys
+        for q, (col, factor) in columns.items():
+            raw = rec[col]
+            try:
+                if isinstance(raw, bool) or raw is None:
+                    raise ValueError
+                v = float(raw.strip() if isinstance(raw, str) else raw)
+            except (TypeError, ValueError):
+                raise TrialLogError(f"{where}, column {col!r}: not a number: {raw!r}") from None
+            if not math.isfinite(v):
+                raise TrialLogError(f"{where}, column {col!r}: must be finite, got {raw!r}")
+            v *= factor
+            if q == "d" and v <= 0:
+                raise TrialLogError(
+                    f"{where}, column {col!r}: finger distance must be > 0 m, got {v!r} m"
+                )
+            if q == "d" and d0 is not None and v >= d0:
+                raise TrialLogError(
+                    f"{where}, column {col!r}: finger distance d = {v!r} m is not below "
+                    f"d0 = {d0!r} m (object not held); allowed 0 < d < d0"
+                )
+            if q == "g_p" and v < 0:
+                raise TrialLogError(f"{where}, column {col!r}: g_p must be >= 0 m/s^2, got {v!r}")
+            values[q].append(v)
+        for t in _TEXT:
+            val = rec.get(t, "")
+            text[t].append("" if val is None else str(val))
+    return Trials(
+        **{q: np.asarray(v) for q, v in values.items()}, **{t: tuple(v) for t, v in text.items()}
+    )
+
+
+def _read_csv(text: str) -> list[tuple[int, dict]]:
+    lines = [
+        (i, ln)
+        for i, ln in enumerate(text.splitlines(), start=1)
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
+    if not lines:
+        raise TrialLogError("the trial log is empty: no header and no trials")
+    header_line = lines[0][0]
+    reader = csv.reader(io.StringIO("\n".join(ln for _, ln in lines)))
+    rows = list(reader)
+    header = [h.strip() for h in rows[0]]
+    if len(set(header)) != len(header):
+        dup = sorted({h for h in header if header.count(h) > 1})
+        raise TrialLogError(f"header (line {header_line}): duplicate column {dup[0]!r}")
+    _check_columns(header, f"header (line {header_line})")
+    if len(rows) == 1:
+        raise TrialLogError(f"the trial log is empty: a header (line {header_line}) and no trials")
+    out = []
+    for (line_no, _), cells in zip(lines[1:], rows[1:], strict=True):
+        if len(cells) != len(header):
+            where = f"row {len(out) + 1} (line {line_no})"
+            raise TrialLogError(f"{where}: {len(cells)} values for {len(header)} columns")
+        out.append((line_no, dict(zip(header, cells, strict=True))))
+    return out
+
+
+def _read_jsonl(text: str) -> list[tuple[int, dict]]:
+    out = []
+    for line_no, ln in enumerate(text.splitlines(), start=1):
+        if not ln.strip() or ln.lstrip().startswith("#"):
+            continue
+        try:
+            rec = json.loads(ln)
+        except json.JSONDecodeError as exc:
+            raise TrialLogError(
+                f"row {len(out) + 1} (line {line_no}): invalid JSON: {exc.msg}"
+            ) from None
+        out.append((line_no, rec))
+    return out
+
+
+def load_trials(source, params: ObjectParams | None = None) -> Trials:
+    """Read and validate a trial log.
+
+    Args:
+        source: a path (``.csv``; ``.jsonl``/``.ndjson`` for JSON lines), a ``Trials`` (returned
+            as is, after the ``d0`` check), or an iterable of dicts (one per trial, keys as the
+            CSV columns).
+        params: if given, finger distances must be below ``params.d0``.
+
+    Returns:
+        ``Trials`` with arrays of shape ``(n,)`` in SI units and radians.
+
+    Raises:
+        TrialLogError: empty log, unknown, duplicate or missing column, a non-numeric, NaN or
+            infinite value, ``d <= 0``, ``d >= d0`` or ``g_p < 0``; the message names the row
+            (1-based trial number), the file line and the column.
+
+    Example:
+        >>> trials = load_trials("trials.csv", ObjectParams.paper())  # doctest: +SKIP
+        >>> len(trials), trials.theta_f[:3]  # doctest: +SKIP
+    """
+    if isinstance(source, Trials):
+        if params is not None:
+            bad = np.nonzero(source.d >= float(np.max(np.asarray(params.d0, float))))[-1]
+            if bad.size:
+                raise TrialLogError(
+                    f"row {int(bad[0]) + 1}, column 'd': finger distance is not below d0 = "
+                    f"{float(np.max(params.d0))!r} m (object not held)"
+                )
+        return source
+    if isinstance(source, (str, Path)):
+        path = Path(source)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise TrialLogError(f"cannot read trial log {str(path)!r}: {exc.strerror}") from None
+        reader = _read_jsonl if path.suffix.lower() in (".jsonl", ".ndjson") else _read_csv
+        try:
+            return _parse_rows(reader(text), params)
+        except TrialLogError as exc:
+            raise TrialLogError(f"{path.name}: {exc}") from None
+    try:
+        records = [(None, r) for r in source]
+    except TypeError:
+        raise TrialLogError(f"cannot read trials from {type(source).__name__}") from None
+    return _parse_rows(records, params)
+
+
+def simulate_trials(
+    params: ObjectParams,
+    n: int,
+    seed: int = 0,
+    noise_deg: float = 2.0,
+    *,
+    batch: int | None = None,
+    theta0_deg=(-30.0, 30.0),
+    omega_range=(8.0, 21.0),
+    d_set=PAPER_FINGER_DISTANCES,
+    g_p_range=(0.0, 9.81),
+    alpha_deg=(-180.0, 180.0),
+    object_id: str = "sim",
+) -> Trials:
+    """Synthetic trials from known coefficients, for tests and benchmarks.
+
+    Conditions are drawn uniformly: theta0 in ``theta0_deg`` (deg), |omega0| in ``omega_range``
+    (rad/s, the paper's upper bound 21) with a random sign, d from ``d_set`` (m, default the
+    paper's five distances), g_p in ``g_p_range`` (m/s^2: the plane of rotation anywhere from
+    horizontal to vertical) and alpha in ``alpha_deg``. theta_f is the model's rest angle plus
+    Gaussian noise of ``noise_deg`` degrees (the paper's camera accuracy is about 2 deg).
+
+    Default ranges and why: |omega0| of 8-21 rad/s because, with the paper's coefficients, a
+    slower swing travels about 10 deg or less, a few times the camera noise, so it says little;
+    gravity and alpha anywhere (random poses). About a quarter of the trials then end in creep
+    (gravity beats the Coulomb level: theta_f depends on sigma_k but not on mu); none are static.
+
+    Args:
+        params: the true object (scalar fields).
+        n: trials per log. seed: random seed. noise_deg: measurement noise std, deg.
+        batch: if given, ``batch`` independent logs stacked to shape ``(batch, n)``.
+
+    Example:
+        >>> t = simulate_trials(ObjectParams.paper(), 8, seed=1)  # doctest: +SKIP
+    """
+    from jaxpivot._x64 import x64
+    from jaxpivot.fit import _lm
+
+    rng = np.random.default_rng(seed)
+    shape = (n,) if batch is None else (batch, n)
+    deg = np.pi / 180
+    theta0 = rng.uniform(*theta0_deg, shape) * deg
+    omega0 = rng.uniform(*omega_range, shape) * rng.choice([-1.0, 1.0], shape)
+    d = rng.choice(np.asarray(d_set, float), shape)
+    g_p = rng.uniform(*g_p_range, shape)
+    alpha = rng.uniform(*alpha_deg, shape) * deg
+    # the rest angles at the swing's default tolerances, through the fixed-size kernel of the
+    # fits (compiled once for every n and batch size)
+    flat = tuple(np.reshape(x, (1, -1)) for x in (theta0, omega0, d, g_p, alpha))
+    base = {
+        f.name: (
+            None
+            if getattr(params, f.name) is None
+            else np.atleast_1d(np.asarray(getattr(params, f.name), float))
+        )
+        for f in dataclasses.fields(params)
+    }
+    ev = x64(_lm.evaluate)
+    theta_f, _, reg = ev(
+        np.log(base["mu"])[None],
+        base,
+        flat,
+        np.ones_like(flat[0]),
+        fit=("mu",),
+        jac=False,
+        rtol=1e-6,
+        max_steps=4000,
+    )
+    theta_f = theta_f.reshape(shape)
+    theta_f = theta_f + rng.normal(0.0, noise_deg * deg, shape)
+    extra = {} if batch is not None else {"object": (object_id,) * n, "notes": ("simulated",) * n}
+    return Trials(theta0=theta0, omega0=omega0, d=d, g_p=g_p, alpha=alpha, theta_f=theta_f, **extra)

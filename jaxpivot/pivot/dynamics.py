@@ -1,0 +1,327 @@
+"""The pivot swing (paper eqs. 1-4): from (theta0, omega0) to the rest angle, batched in JAX.
+
+Model, with J = I + m r^2, G = m g_p r, C = sigma_k (d0 - d) and C_s = sigma_k_static (d0 - d):
+
+* sliding:  J theta'' = G sin(theta + alpha) - mu theta' - C sgn(theta')
+* at rest:  the object stays put while |G sin(theta + alpha)| <= max(C_s, C). (Where C_s < C a
+  stopped object cannot start moving either: sliding either way would decelerate at once.)
+
+Angles are in rad and never wrapped; times in s; torques in N m.
+
+Integration (``jaxpivot.pivot._integrator``; all arrays, elementwise, so one code path serves one
+case and a million):
+
+* Dormand-Prince 5(4) with per-lane adaptive steps in a batched ``lax.while_loop``; the error
+  of an angle is measured against 1 rad (angles are not wrapped), that of an angular velocity
+  against max(|theta'|, 1 rad / tau), tau = min(J / mu, sqrt(J / max(G, C))) the swing's time
+  scale. Measured against an LSODA reference at rtol 1e-12: max |error| ~1e-6 rad at the
+  default rtol 1e-6 (~5e-7 on the paper's object), ~8 iterations per swing on average.
+* A stop (theta' = 0) inside an accepted step is located on the quintic Hermite interpolant of
+  the step, then reached by one more step of that length, corrected to theta' = 0 to second
+  order. There the static test decides between sticking and a reversal (Karnopp's switch
+  without a velocity band, so there is no chatter).
+* Creep: when gravity's torque exceeds the Coulomb level, the sliding object approaches the angle
+  theta* where G sin(theta* + alpha) = C sgn(theta') and, if that equilibrium is overdamped, never
+  reaches theta' = 0 in finite time. A closed-form phase-plane test (below the fast eigen-line of
+  the linearisation at theta*, which bounds the nonlinear motion) proves that the object will
+  never cross theta*; the rest angle is then theta* exactly (regime CREEP) and ``t_stop`` is the
+  linearised time to come within 1e-6 rad of it.
+* Speed: no float64 ``sin`` inside the loop (sin and cos of theta + alpha are carried and rotated
+  by short Taylor series), values that several outputs need are materialised once, stragglers
+  are packed into smaller batches, and large batches run in cache-sized chunks.
+
+``rest_angle`` and ``swing`` validate concrete inputs and run in float64 (see ``jaxpivot._x64``);
+``swing_core`` is the pure, jittable, forward-differentiable core with no checks. Forward mode
+(``jax.jvp``, ``jax.jacfwd``) works through it; reverse mode does not go through ``while_loop``.
+"""
+
+from __future__ import annotations
+
+import enum
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxpivot._x64 import x64
+from jaxpivot.errors import InvalidInputError, NotHeldError
+from jaxpivot.pivot import _integrator as _ig
+from jaxpivot.pivot.params import ObjectParams
+
+
+class Regime(enum.IntEnum):
+    """How a swing ended (one code per lane)."""
+
+    STICK = 0  #: came to rest (theta' = 0) and static friction holds it
+    CREEP = 1  #: slides asymptotically into the angle where gravity equals the Coulomb level
+    STATIC = 2  #: never moved: omega0 = 0 and static friction holds at theta0
+    NOT_HELD = 3  #: d >= d0, no normal force; theta_f is NaN
+    MAX_STEPS = 4  #: did not finish within max_steps; theta_f is the last angle reached
+    INVALID = 5  #: a NaN or infinite input; theta_f is NaN
+
+
+class SwingResult(NamedTuple):
+    """Outcome of swings, each field broadcast to the inputs' common shape ``S``.
+
+    ``trace_*`` fields are present (shape ``S + (max_steps + 1,)``) only when ``trace=True``;
+    past ``n_steps`` they repeat the final state.
+    """
+
+    theta_f: jax.Array  # S, rad, rest angle (NaN where not held / invalid)
+    t_stop: jax.Array  # S, s, time of the stop (creep: time to within 1e-6 rad)
+    regime: jax.Array  # S, int32, a Regime code
+    n_steps: jax.Array  # S, int32, integrator iterations used
+    trace_t: jax.Array | None = None  # S + (K,), s
+    trace_theta: jax.Array | None = None  # S + (K,), rad
+    trace_omega: jax.Array | None = None  # S + (K,), rad/s
+
+
+_SETTLE = 1e-6  # rad: creep "stop time" is when |theta - theta*| falls below this
+_H0 = 0.2  # first step as a fraction of the swing's time scale (tuned: fewest iterations)
+
+
+def _coefficients(params: ObjectParams, d, g_p):
+    J = params.total_inertia
+    G = params.gravity_torque(g_p)
+    C = params.coulomb_torque(d)
+    Cs = params.static_coefficient * (params.d0 - d)
+    return J, G, C, jnp.maximum(Cs, C), params.mu
+
+
+def _init_state(theta0, omega0, G, Cthr, alpha):
+    tau_g = G * jnp.sin(theta0 + alpha)
+    at_rest = omega0 == 0.0
+    static = at_rest & (jnp.abs(tau_g) <= Cthr)
+    s = jnp.where(at_rest, jnp.sign(tau_g), jnp.sign(omega0))
+    return jnp.where(s == 0, 1.0, s), static
+
+
+def swing_core(
+    params: ObjectParams,
+    theta0,
+    omega0,
+    d,
+    g_p,
+    alpha,
+    *,
+    rtol: float = 1e-6,
+    atol: float = 1e-8,
+    max_steps: int = 4000,
+    h_max: float = np.inf,
+    trace: bool = False,
+) -> SwingResult:
+    """Pure swing for arrays that broadcast together (no validation, traceable).
+
+    Args:
+        params: object parameters (fields broadcast with the other arguments).
+        theta0: initial angle, rad. omega0: commanded initial angular velocity, rad/s (scaled by
+            ``params.transmission``). d: finger distance, m. g_p: in-plane gravity, m/s^2 (a
+            negative value is gravity pointing the other way, i.e. alpha + pi).
+            alpha: angle between gravity and the gripper, rad (eq. 1).
+        rtol, atol: integrator tolerances per step: angles to atol + rtol * (1 rad), angular
+            velocities to atol + rtol * max(|theta'|, 1 rad / tau), tau the swing's time scale.
+        max_steps: iteration cap; lanes still moving then get ``Regime.MAX_STEPS``.
+        h_max: largest time step, s (use a small one for smooth traces).
+        trace: record the state after each iteration (for plotting one swing).
+
+    Returns:
+        ``SwingResult`` with fields of the broadcast shape ``S`` (see there).
+    """
+    omega0 = omega0 * params.transmission
+    args = jnp.broadcast_arrays(
+        *(jnp.asarray(a) for a in (theta0, omega0, d, g_p, alpha)),
+        *(jnp.asarray(x) for x in jax.tree_util.tree_leaves(params)),
+    )
+    shape = args[0].shape
+    theta0, omega0, d, g_p, alpha = args[:5]
+    params = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), args[5:])
+    J, G, C, Cthr, mu = _coefficients(params, d, g_p)
+    finite = jnp.isfinite(theta0) & jnp.isfinite(omega0) & jnp.isfinite(d)
+    valid = finite & jnp.isfinite(g_p) & jnp.isfinite(alpha)
+    held = d < params.d0
+    run = held & valid
+    # gravity pointing the other way: G sin(theta + alpha) = |G| sin(theta + alpha + pi)
+    alpha = jnp.where(G < 0, alpha + np.pi, alpha)
+    # work on safe values in lanes that are done from the start
+    safe = lambda x, v: jnp.where(run, x, v)  # noqa: E731
+    theta0s, omega0s, alphas = safe(theta0, 0.0), safe(omega0, 0.0), safe(alpha, 0.0)
+    C, Cthr, G = safe(C, 1.0), safe(Cthr, 1.0), safe(jnp.abs(G), 0.0)
+    s, static = _init_state(theta0s, omega0s, G, Cthr, alphas)
+    regime = jnp.full(shape, _ig.SLIDING, jnp.int32)
+    regime = jnp.where(static, int(Regime.STATIC), regime)
+    regime = jnp.where(~held, int(Regime.NOT_HELD), regime)
+    regime = jnp.where(~valid, int(Regime.INVALID), regime)
+    tau = jnp.minimum(
+        J / jnp.maximum(mu, 1e-300), jnp.sqrt(J / jnp.maximum(jnp.maximum(G, C), 1e-300))
+    )
+
+    # per-lane constants, hoisted out of the loop (flattened to 1-D)
+    ratio = jnp.clip(C / jnp.where(G > 0, G, 1.0), 0.0, 1.0)
+    K = G * jnp.sqrt(jnp.maximum(1.0 - ratio**2, 0.0))  # stiffness at theta*, N m / rad
+    disc = mu**2 - 4.0 * J * K
+    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
+    asr = jnp.arcsin(ratio)
+    consts = dict(
+        G=G, mu=mu, C=C, J=J, alpha=alphas, Cthr=Cthr, asr=asr,
+        wscale=1.0 / tau,
+        one=J / J,  # an opaque 1.0 per lane: dividing by it keeps XLA from duplicating work
+        fast=(mu + sq) / (2.0 * J),  # 1/s, rates of the linearised overdamped motion at theta*
+        slow=jnp.maximum((mu - sq) / (2.0 * J), 1e-300),
+        span=np.pi - 2.0 * asr,  # from the unstable equilibrium behind to theta*
+        can_creep=(G > 0) & (C < G) & (disc > 0),
+    )  # fmt: skip
+    zero = jnp.zeros(shape)
+    state = dict(
+        theta=theta0s, omega=omega0s, acc=zero, t=zero, h=jnp.minimum(_H0 * tau, h_max), s=s,
+        hp=zero, regime=regime, n=jnp.zeros(shape, jnp.int32),
+        gap=zero,  # creep: distance to theta* when the creep was recognised, rad
+    )  # fmt: skip
+    flat = lambda tree: jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, shape).ravel(), tree)  # noqa: E731
+    consts, state = flat(consts), flat(state)
+    state["acc"] = _ig.acceleration(state["theta"], state["omega"], state["s"], consts)
+    state["sn"] = jnp.sin(state["theta"] + consts["alpha"])
+    state["cs"] = jnp.cos(state["theta"] + consts["alpha"])
+    step = partial(_ig.step, rtol=rtol, atol=atol, h_max=h_max, max_steps=max_steps)
+    size = int(np.prod(shape))
+
+    if trace:
+        state, bufs = _ig.run_traced(step, state, consts, max_steps)
+        extra = tuple(b.reshape(shape + (max_steps + 1,)) for b in bufs)
+    else:
+        state = _ig.run_chunked(step, state, consts, max_steps, size)
+        extra = (None, None, None)
+    st = jax.tree_util.tree_map(lambda x: x.reshape(shape), state)
+    st["regime"] = jnp.where(st["regime"] < 0, int(Regime.MAX_STEPS), st["regime"])
+    theta_f = jnp.where(run, st["theta"], jnp.nan)
+    # creep: add the linearised time to close the remaining gap to within _SETTLE
+    slow = consts["slow"].reshape(shape)
+    settle = jnp.log(jnp.maximum(st["gap"], _SETTLE) / _SETTLE) / slow
+    t_stop = jnp.where(st["regime"] == int(Regime.CREEP), st["t"] + settle, st["t"])
+    return SwingResult(theta_f, t_stop, st["regime"], st["n"], *extra)
+
+
+@partial(jax.jit, static_argnames=("rtol", "atol", "max_steps", "h_max", "trace"))
+def _swing_jit(params, theta0, omega0, d, g_p, alpha, *, rtol, atol, max_steps, h_max, trace):
+    return swing_core(
+        params, theta0, omega0, d, g_p, alpha,
+        rtol=rtol, atol=atol, max_steps=max_steps, h_max=h_max, trace=trace,
+    )  # fmt: skip
+
+
+def _as_f64(name, value):
+    """float64 numpy array (jnp array for tracers); InvalidInputError if not numeric."""
+    if isinstance(value, jax.core.Tracer):
+        return jnp.asarray(value, dtype=jnp.float64)
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a real number or array, got {value!r}") from exc
+
+
+def _prepare(params, theta0, omega0, d, g_p, alpha, *, strict: bool):
+    """Convert the inputs; with ``strict``, raise on NaN/inf, d >= d0 or d < 0."""
+    if not isinstance(params, ObjectParams):
+        raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
+    arrays = dict(theta0=theta0, omega0=omega0, d=d, g_p=g_p, alpha=alpha)
+    arrays = {k: _as_f64(k, v) for k, v in arrays.items()}
+    concrete = not any(isinstance(a, jax.core.Tracer) for a in arrays.values())
+    if strict and concrete:
+        for name, arr in arrays.items():
+            if not np.all(np.isfinite(arr)):
+                raise InvalidInputError(f"{name} must be finite (got NaN or inf in {arr!r})")
+        d, d0 = arrays["d"], np.asarray(params.d0)
+        if np.any(d >= d0):
+            raise NotHeldError(
+                f"finger distance d={d!r} m is not below d0={d0!r} m: the fingers exert no "
+                "normal force and the object is not held; allowed 0 <= d < d0"
+            )
+        if np.any(d < 0):
+            raise InvalidInputError(f"finger distance d must be >= 0 m, got {d!r}")
+    return arrays
+
+
+def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4000, h_max=None):
+    if h_max is None:
+        h_max = 2e-3 if trace else float("inf")
+    return _swing_jit(
+        params, *arrays.values(), rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
+        h_max=float(h_max), trace=bool(trace),
+    )  # fmt: skip
+
+
+@x64
+def swing(
+    params: ObjectParams,
+    theta0,
+    omega0,
+    d,
+    g_p,
+    alpha,
+    *,
+    trace: bool = False,
+    rtol: float = 1e-6,
+    atol: float = 1e-8,
+    max_steps: int = 4000,
+    h_max: float | None = None,
+) -> SwingResult:
+    """Swing(s) to rest with the stop time and regime; never raises per lane.
+
+    Broadcasts all arguments (and array fields of ``params``) like numpy. Lanes with ``d >= d0``
+    get ``Regime.NOT_HELD``, lanes with NaN inputs ``Regime.INVALID``, both with theta_f = NaN.
+
+    Args:
+        params: object parameters. theta0: rad. omega0: rad/s (signed). d: finger distance, m.
+        g_p: in-plane gravity, m/s^2. alpha: rad (eq. 1).
+        trace: also return theta(t), omega(t) at every integrator step (for one swing's plot;
+            ``h_max`` defaults to 2 ms then).
+        rtol, atol, max_steps, h_max: as for :func:`swing_core` (defaults give ~1e-6 rad).
+
+    Example:
+        >>> r = swing(ObjectParams.paper(), 0.42, 3.0, 0.0179, 9.7, np.deg2rad(-169), trace=True)
+        >>> r.regime, r.theta_f  # doctest: +SKIP
+    """
+    arrays = _prepare(params, theta0, omega0, d, g_p, alpha, strict=False)
+    return _run_swing(
+        params, arrays, trace=trace, rtol=rtol, atol=atol, max_steps=max_steps, h_max=h_max
+    )
+
+
+@x64
+def rest_angle(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
+    """Rest angle theta_f in rad after the swing (paper eqs. 1-4).
+
+    Broadcasts like numpy: scalars in, a 0-d array out; arrays in, an array of the broadcast
+    shape out. Raises ``NotHeldError`` if any ``d >= d0`` and ``InvalidInputError`` on NaN
+    inputs (use :func:`swing` for per-lane status codes instead).
+
+    Options (keyword): ``rtol``, ``atol``, ``max_steps``, ``h_max`` as for :func:`swing`.
+
+    Example:
+        >>> float(rest_angle(ObjectParams.paper(), 0.0, 5.0, 0.0179, 0.0, 0.0))  # doctest: +SKIP
+    """
+    arrays = _prepare(params, theta0, omega0, d, g_p, alpha, strict=True)
+    return _run_swing(params, arrays, **options).theta_f
+
+
+def static_equilibrium(alpha, theta_ref=0.0):
+    """Frictionless stable rest angle pi - alpha (rad), shifted by 2 pi k nearest theta_ref."""
+    alpha = np.asarray(alpha, dtype=float)
+    base = np.pi - alpha
+    return base + 2 * np.pi * np.round((np.asarray(theta_ref) - base) / (2 * np.pi))
+
+
+def rest_band(params: ObjectParams, d, g_p, alpha, theta_ref=0.0):
+    """Angles (lo, hi) in rad where the object can rest: |G sin(theta + alpha)| <= max(C_s, C).
+
+    The band is centred on the frictionless equilibrium nearest ``theta_ref``; where friction
+    alone can hold the object at every angle, returns (-inf, inf).
+    """
+    J, G, C, Cthr, _ = _coefficients(params, np.asarray(d, float), np.asarray(g_p, float))
+    G = np.abs(np.asarray(G, float))
+    Cthr = np.asarray(Cthr, float)
+    centre = static_equilibrium(alpha, theta_ref)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        half = np.where(Cthr >= G, np.inf, np.arcsin(np.clip(Cthr / np.where(G > 0, G, 1), 0, 1)))
+    return centre - half, centre + half

@@ -1,0 +1,149 @@
+"""Object parameters for the pivot model (paper eqs. 1-4), as a frozen JAX pytree.
+
+``ObjectParams`` holds the grasped object's inertia and the friction model. Every field may be a
+Python float or an array (for sweeps and batched fitting); the model broadcasts them. Values
+given as concrete numbers are checked at construction (positive, finite, ``d0 > 0``); traced
+values (inside ``jit``/``vmap``) are not, so the pure core can be transformed freely.
+
+Friction, with the finger distance ``d`` (m) and the normal force ``k (d0 - d)`` of eq. 4
+folded into the lumped coefficient ``sigma_k = sigma * k`` (N/m) as the paper does (sec. VI-A):
+
+* sliding (eq. 3): ``tau_f = -mu * omega - sigma_k * (d0 - d) * sign(omega)``
+* sticking (eq. 2): ``|tau_s| <= sigma_k_static * (d0 - d)``; ``sigma_k_static=None`` means
+  "equal to sigma_k" (the paper's single lumped coefficient).
+
+``transmission`` (dimensionless, default 1) scales the commanded initial angular velocity before
+the swing: ``omega_actual = transmission * omega0``. It models the velocity loss at the stop that
+the paper folds into its friction estimate (sec. V-C) and can be fitted from trials.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import numpy as np
+
+from jaxpivot.errors import InvalidInputError
+
+_POSITIVE = ("inertia", "mass", "r", "d0", "mu", "sigma_k")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ObjectParams:
+    """Grasped object and friction parameters (SI units).
+
+    Attributes:
+        inertia: moment of inertia about the centre of mass, kg m^2.
+        mass: kg.
+        r: distance from the pivot point to the centre of mass, m.
+        d0: finger distance at which the fingertips stop deforming (no normal force), m.
+        mu: viscous friction coefficient, kg m^2 / s (N m s).
+        sigma_k: dynamic Coulomb coefficient times fingertip stiffness, N/m; the sliding
+            Coulomb torque is ``sigma_k * (d0 - d)`` in N m.
+        sigma_k_static: static level, N/m; ``None`` means equal to ``sigma_k``.
+        transmission: factor on the initial angular velocity (1 = lossless), dimensionless.
+    """
+
+    inertia: Any
+    mass: Any
+    r: Any
+    d0: Any
+    mu: Any
+    sigma_k: Any
+    sigma_k_static: Any = None
+    transmission: Any = 1.0
+
+    def __post_init__(self) -> None:
+        for name in (*_POSITIVE, "sigma_k_static", "transmission"):
+            value = getattr(self, name)
+            if value is None or isinstance(value, jax.core.Tracer):
+                continue
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                # abstract values (e.g. jax.ShapeDtypeStruct) pass through unchecked
+                continue
+            if not np.all(np.isfinite(arr)):
+                raise InvalidInputError(f"ObjectParams.{name} must be finite, got {value!r}")
+            if name == "mu":
+                ok = np.all(arr >= 0)
+                allowed = ">= 0"
+            else:
+                ok = np.all(arr > 0)
+                allowed = "> 0"
+            if not ok:
+                raise InvalidInputError(
+                    f"ObjectParams.{name} must be {allowed} (SI units), got {value!r}"
+                )
+
+    # -- derived quantities (work on floats and arrays alike) -------------------------------
+    @property
+    def total_inertia(self):
+        """J = I + m r^2 about the pivot, kg m^2."""
+        return self.inertia + self.mass * self.r**2
+
+    @property
+    def static_coefficient(self):
+        """The static level sigma_k_static, or sigma_k where it is None, N/m."""
+        return self.sigma_k if self.sigma_k_static is None else self.sigma_k_static
+
+    def gravity_torque(self, g_p):
+        """G = m g_p r, N m, for the in-plane gravity g_p in m/s^2."""
+        return self.mass * g_p * self.r
+
+    def coulomb_torque(self, d):
+        """Sliding Coulomb torque C = sigma_k (d0 - d), N m, at finger distance d (m)."""
+        return self.sigma_k * (self.d0 - d)
+
+    def replace(self, **changes) -> ObjectParams:
+        """A copy with some fields changed (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of the fields (floats where possible), for JSON."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if v is not None and np.ndim(v) == 0:
+                v = float(v)
+            elif v is not None:
+                v = np.asarray(v).tolist()
+            out[f.name] = v
+        return out
+
+    @classmethod
+    def paper(cls) -> ObjectParams:
+        """The object of the paper's sec. VI-A (Cruciani & Smith)."""
+        return cls(
+            inertia=0.000057248,
+            mass=0.024,
+            r=0.084,
+            d0=0.0189,
+            mu=0.00568,
+            sigma_k=11.976,
+        )
+
+    def __repr__(self) -> str:
+        def fmt(v):
+            if v is None:
+                return "None"
+            if np.ndim(v) == 0 and not isinstance(v, jax.core.Tracer):
+                return f"{float(v):.6g}"
+            return f"array{tuple(np.shape(v))}"
+
+        body = ", ".join(f"{f.name}={fmt(getattr(self, f.name))}" for f in dataclasses.fields(self))
+        return f"ObjectParams({body})"
+
+
+PAPER_FINGER_DISTANCES = (0.0171, 0.0175, 0.0179, 0.0183, 0.0187)
+"""The paper's finger distance set, m (sec. VI-A: 0.0171 to 0.0187 in steps of 0.0004)."""
+
+PAPER_OMEGA_MAX = 21.0
+"""The paper's largest initial angular velocity, rad/s (sec. VI-A)."""
+
+PAPER_TOLERANCE = 0.05
+"""The paper's success tolerance delta, rad (+-2.86 deg)."""
+

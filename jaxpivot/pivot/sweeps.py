@@ -1,0 +1,228 @@
+"""Batched parameter sweeps of the swing: rest angles or success maps over a grid of any inputs.
+
+Any of the swing's inputs may be an axis (a 1-D array of values) or fixed (a scalar): the
+object's fields (``inertia, mass, r, d0, mu, sigma_k, sigma_k_static, transmission``, SI),
+the pose (``g_p`` m/s^2, ``alpha`` rad), the action (``d`` m, ``omega0`` rad/s signed) and
+``theta0`` (rad). Object fields default to ``params``; the others must be given. The grid is
+the outer product of the axes (``indexing="ij"``: the result's shape is the axes' lengths in
+the order given). With ``theta_d`` the result also holds the success map
+``|theta_f - theta_d| <= delta``.
+
+The lanes are split over every JAX device (``jax.devices()``): a 1-D ``Mesh`` with
+``NamedSharding``, padded to a multiple of the device count, each device swinging its own
+shard (``jax.shard_map``). On a CPU, ``XLA_FLAGS=--xla_force_host_platform_device_count=N``
+gives N host devices.
+
+Example:
+    >>> res = sweep(ObjectParams.paper(), axes={"omega0": np.linspace(0, 21, 200),
+    ...             "d": PAPER_FINGER_DISTANCES}, fixed={"theta0": 0.1, "g_p": 9.8,
+    ...             "alpha": -np.pi / 2}, theta_d=0.0)
+    >>> res.save("sweep_out")  # sweep_out.npz, sweep_out.png  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from jaxpivot._x64 import x64
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.pivot.dynamics import Regime, swing_core
+from jaxpivot.pivot.params import ObjectParams
+
+PARAM_FIELDS = tuple(f.name for f in dataclasses.fields(ObjectParams))
+TASK_FIELDS = ("theta0", "omega0", "d", "g_p", "alpha")
+NAMES = TASK_FIELDS + PARAM_FIELDS
+UNITS = dict(
+    theta0="rad",
+    omega0="rad/s",
+    d="m",
+    g_p="m/s^2",
+    alpha="rad",
+    inertia="kg m^2",
+    mass="kg",
+    r="m",
+    d0="m",
+    mu="N m s",
+    sigma_k="N/m",
+    sigma_k_static="N/m",
+    transmission="-",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepResult:
+    """A sweep: ``theta_f`` (rad) and ``regime`` with shape ``tuple(len(v) for v in axes)``.
+
+    ``success`` (bool, same shape) is present when ``theta_d`` was given. ``metadata`` holds
+    the fixed values, theta_d, delta, units and the device count.
+    """
+
+    axes: dict[str, np.ndarray]
+    theta_f: np.ndarray
+    regime: np.ndarray
+    success: np.ndarray | None
+    metadata: dict[str, Any]
+
+    def save(self, out, *, png: bool = True) -> tuple[Path, Path | None]:
+        """Write ``<out>.npz`` (axes, values, metadata as JSON) and ``<out>.png`` (heat map)."""
+        out = Path(out)
+        base = out.with_suffix("") if out.suffix in (".npz", ".png") else out
+        base.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {f"axis_{k}": v for k, v in self.axes.items()}
+        arrays.update(theta_f=self.theta_f, regime=self.regime)
+        if self.success is not None:
+            arrays["success"] = self.success
+        npz = base.with_name(base.name + ".npz")
+        np.savez(npz, axes=np.array(list(self.axes)), metadata=json.dumps(self.metadata), **arrays)
+        return npz, (self.plot(base.with_name(base.name + ".png")) if png else None)
+
+    def plot(self, path) -> Path:
+        """Heat map PNG of the first two axes (others at their first value), Agg canvas."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        names = list(self.axes)
+        idx = tuple([slice(None)] * min(2, len(names)) + [0] * max(len(names) - 2, 0))
+        show_success = self.success is not None
+        z = (self.success if show_success else np.degrees(self.theta_f))[idx].astype(float)
+        fig = Figure(figsize=(6.4, 4.8))
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        label = "success (|theta_f - theta_d| <= delta)" if show_success else "theta_f, deg"
+        if len(names) == 1:
+            ax.plot(self.axes[names[0]], z)
+            ax.set_xlabel(f"{names[0]} [{UNITS[names[0]]}]")
+            ax.set_ylabel(label)
+        else:
+            x, y = self.axes[names[1]], self.axes[names[0]]
+            im = ax.pcolormesh(x, y, z, shading="nearest", cmap="viridis")
+            fig.colorbar(im, ax=ax, label=label)
+            ax.set_xlabel(f"{names[1]} [{UNITS[names[1]]}]")
+            ax.set_ylabel(f"{names[0]} [{UNITS[names[0]]}]")
+        rest = ", ".join(f"{n}={self.axes[n][0]:.4g}" for n in names[2:])
+        ax.set_title("pivot sweep" + (f" ({rest})" if rest else ""))
+        fig.savefig(path, dpi=100)
+        return Path(path)
+
+
+@functools.lru_cache(maxsize=16)
+def _sweep_fn(n_dev: int, names: tuple[str, ...], opts: tuple):
+    mesh = Mesh(np.array(jax.devices()[:n_dev]), ("lanes",))
+    spec = PartitionSpec("lanes")
+
+    def local(lanes):
+        fields = {k: lanes[k] for k in PARAM_FIELDS if k in lanes}
+        p = ObjectParams(**fields)
+        r = swing_core(p, *(lanes[k] for k in TASK_FIELDS), **dict(opts))
+        return r.theta_f, r.regime
+
+    # the swing builds constants inside its loops: skip the varying-axes type check
+    fn = jax.shard_map(
+        local,
+        mesh=mesh,
+        in_specs=({k: spec for k in names},),
+        out_specs=(spec, spec),
+        check_vma=False,
+    )
+    return jax.jit(fn), NamedSharding(mesh, spec)
+
+
+def _vector(name, v):
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"sweep value {name} must be real, got {v!r}") from exc
+    if not np.all(np.isfinite(a)):
+        raise InvalidInputError(f"sweep value {name} must be finite, got {a!r}")
+    return a
+
+
+@x64
+def sweep(
+    params: ObjectParams,
+    axes: dict[str, Any],
+    fixed: dict[str, Any] | None = None,
+    *,
+    theta_d: float | None = None,
+    delta: float = 0.05,
+    n_devices: int | None = None,
+    rtol: float = 1e-6,
+    atol: float = 1e-8,
+    max_steps: int = 4000,
+) -> SweepResult:
+    """Rest angles (and success map) over the outer product of ``axes``; see the module doc.
+
+    Args:
+        params: the object; its fields are the defaults for object-field names.
+        axes: name -> 1-D array of values (SI units, rad); at least one.
+        fixed: name -> scalar for the task inputs not swept (theta0, omega0, d, g_p, alpha).
+        theta_d: wanted angle (rad) for a success map; delta: tolerance (rad).
+        n_devices: how many of ``jax.devices()`` to shard over (default all).
+    """
+    if not isinstance(params, ObjectParams):
+        raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
+    fixed = dict(fixed or {})
+    if not axes:
+        raise InvalidInputError("sweep needs at least one axis")
+    for name in (*axes, *fixed):
+        if name not in NAMES:
+            raise InvalidInputError(f"unknown sweep name {name!r}; allowed: {', '.join(NAMES)}")
+    both = set(axes) & set(fixed)
+    if both:
+        raise InvalidInputError(f"{sorted(both)} given both as axis and fixed")
+    missing = [k for k in TASK_FIELDS if k not in axes and k not in fixed]
+    if missing:
+        raise InvalidInputError(f"sweep needs values for {missing} (as axes or fixed)")
+    ax = {k: _vector(k, v).reshape(-1) for k, v in axes.items()}
+    if any(v.size == 0 for v in ax.values()):
+        raise InvalidInputError("every sweep axis needs at least one value")
+    if theta_d is not None and not (math.isfinite(delta) and delta > 0):
+        raise InvalidInputError(f"delta must be finite and > 0 rad, got {delta!r}")
+    shape = tuple(v.size for v in ax.values())
+    grids = np.meshgrid(*ax.values(), indexing="ij") if ax else []
+    values = {k: g.reshape(-1) for k, g in zip(ax, grids, strict=True)}
+    values.update({k: np.full(1, float(_vector(k, v))) for k, v in fixed.items()})
+    for f in PARAM_FIELDS:
+        if f not in values and getattr(params, f) is not None:
+            values[f] = np.asarray(getattr(params, f), float).reshape(1)
+    params.replace(**{k: v for k, v in values.items() if k in PARAM_FIELDS})  # validates
+    n = int(np.prod(shape))
+    devices = jax.devices()
+    n_dev = len(devices) if n_devices is None else int(n_devices)
+    if not 1 <= n_dev <= len(devices):
+        raise InvalidInputError(f"n_devices must be in 1..{len(devices)}, got {n_devices!r}")
+    n_pad = -(-n // n_dev) * n_dev
+    names = tuple(sorted(values))
+    fn, sharding = _sweep_fn(
+        n_dev, names, (("rtol", rtol), ("atol", atol), ("max_steps", max_steps))
+    )
+    lanes = {}
+    for k in names:
+        v = np.broadcast_to(values[k], (n,))
+        v = np.concatenate([v, np.broadcast_to(v[:1], (n_pad - n,))])
+        lanes[k] = jax.device_put(jnp.asarray(v), sharding)
+    theta_f, regime = fn(lanes)
+    theta_f = np.asarray(theta_f)[:n].reshape(shape)
+    regime = np.asarray(regime)[:n].reshape(shape)
+    success = None if theta_d is None else np.abs(theta_f - float(theta_d)) <= delta
+    meta = dict(
+        fixed={k: float(_vector(k, v)) for k, v in fixed.items()},
+        axes=list(ax),
+        theta_d=None if theta_d is None else float(theta_d),
+        delta=float(delta),
+        units=UNITS,
+        params=params.to_dict(),
+        n_devices=n_dev,
+        regimes={r.name: int(r) for r in Regime},
+    )
+    return SweepResult(axes=ax, theta_f=theta_f, regime=regime, success=success, metadata=meta)

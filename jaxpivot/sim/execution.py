@@ -1,0 +1,360 @@
+"""Simulated execution of a plan with the paper's error sources: outcomes and success rates.
+
+``simulate(plan)`` executes the plan's pivot event(s) ``n`` times with errors drawn from a
+:class:`jaxpivot.action.noise.NoiseModel` (default ``NoiseModel.paper()``), one batched
+:func:`jaxpivot.pivot.dynamics.swing` call per stage, no Python loop over samples:
+
+1. Each pivot: the action (d, omega0) and the velocity direction were planned for the
+   *perceived* angle ``pivot.theta0``; the true angle is ``theta0 - e_theta0``. The finger
+   distance is ``d + e_d``, the object gets ``omega0 (1 + e_speed) cos(phi + e_dir - dtheta) /
+   cos(phi)`` (see :func:`jaxpivot.action.noise.executed_omega`). A split plan's mid-path pivot is
+   treated the same way; a later pivot of the same plan starts from the true outcome of the
+   one before, with its planned (open-loop) action.
+2. With ``corrective=True``: the camera reports ``theta_f + e_theta_f``; where that misses
+   theta_d by more than ``repivot_threshold`` (default ``delta``), a correction is planned from
+   the perceived angle at the stop pose (:mod:`jaxpivot.sim.correction`) and, where its estimated
+   success probability beats the probability that the object is already within ``delta``
+   (given the camera's error), executed with fresh errors; at most ``max_repivots`` times.
+
+The direction coupling ``dtheta`` (r_perp turns with the true object angle) uses the signed
+angle ``pivot.phi`` that the planner records.
+
+Not modelled: delays between the stop and the opening, slip of the grasp (r changes), a
+velocity loss at the stop beyond ``params.transmission``, collisions during the swing, and
+the extra time a correction takes (it is planned, see ``CorrectionPlan.lines``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from jaxpivot.action.noise import NoiseModel, _count, executed_omega
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.pivot.params import PAPER_TOLERANCE, ObjectParams
+from jaxpivot.progress import progress
+from jaxpivot.sim.correction import _perturbed, _scene_robot, plan_corrections, swing_flat
+
+__all__ = ["SimulationResult", "simulate"]
+
+FIVE_DEG = math.radians(5.0)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Outcome of ``n`` simulated executions of a plan.
+
+    Attributes:
+        scene: scene name. label: free text (e.g. the policy).
+        theta_d: desired angle, rad. delta: success tolerance, rad.
+        theta_f: final true angle per sample, rad, (n,) (NaN where the object was not held).
+        errors: ``theta_f - theta_d``, rad, (n,).
+        success_rate: share with |error| <= delta (NaN counts as a failure).
+        within_5deg: share with |error| <= 5 deg.
+        first_success_rate: the same as ``success_rate`` after the planned pivot(s) only.
+        repivot_rate: share of samples where a corrective re-pivot was executed.
+        record: per-sample arrays (n,) (see :func:`simulate`).
+        noise: the NoiseModel used. n, seed: sample count and seed.
+    """
+
+    scene: str
+    label: str
+    theta_d: float
+    delta: float
+    theta_f: np.ndarray
+    errors: np.ndarray
+    success_rate: float
+    within_5deg: float
+    first_success_rate: float
+    repivot_rate: float
+    record: dict
+    noise: NoiseModel
+    n: int
+    seed: int
+
+    @property
+    def errors_deg(self) -> np.ndarray:
+        """Reorientation errors in degrees, (n,)."""
+        return np.rad2deg(self.errors)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready figures (rates in [0, 1], errors in degrees)."""
+        e = self.errors_deg
+        ok = np.isfinite(e)
+        return {
+            "scene": self.scene, "label": self.label, "n": self.n, "seed": self.seed,
+            "success_rate": self.success_rate, "within_5deg": self.within_5deg,
+            "first_success_rate": self.first_success_rate, "repivot_rate": self.repivot_rate,
+            "not_held_rate": float(np.mean(~ok)),
+            "median_error_deg": float(np.median(e[ok])) if ok.any() else math.nan,
+            "std_error_deg": float(np.std(e[ok])) if ok.any() else math.nan,
+            "max_abs_error_deg": float(np.max(np.abs(e[ok]))) if ok.any() else math.nan,
+            "noise": self.noise.to_dict(),
+        }  # fmt: skip
+
+
+_erf = np.vectorize(math.erf, otypes=[float])
+
+
+def _p_within(perceived_error, delta, sigma):
+    """P(|true error| <= delta | perceived error), camera error normal(0, sigma), flat prior."""
+    e = np.nan_to_num(np.asarray(perceived_error, float), nan=np.inf)
+    if sigma == 0:
+        return (np.abs(e) <= delta).astype(float)
+    s = sigma * math.sqrt(2.0)
+    return 0.5 * (_erf((delta - e) / s) - _erf((-delta - e) / s))
+
+
+def _rates(theta_f, theta_d, delta):
+    err = np.asarray(theta_f) - theta_d
+    with np.errstate(invalid="ignore"):
+        return err, np.abs(err) <= delta, np.abs(err) <= FIVE_DEG
+
+
+def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0, *,
+             params: ObjectParams | None = None, corrective: bool = False,
+             max_repivots: int = 1, delta: float = PAPER_TOLERANCE, scene=None, robot=None,
+             corrections=None, repivot_threshold: float | None = None,
+             swing_options: dict | None = None, label: str = "") -> SimulationResult:  # fmt: skip
+    """Execute ``plan``'s pivot(s) ``n`` times with sampled errors (see the module docstring).
+
+    Args:
+        plan: a :class:`jaxpivot.task.records.Plan` with at least one pivot event.
+        noise: error spreads (default ``NoiseModel.paper()``; ``NoiseModel.none()`` reproduces
+            the plan).
+        n: number of executions. seed: numpy seed (same seed, same samples).
+        params: object parameters of the true object (default: the scene's, else the paper's).
+        corrective: re-pivot where the perceived final angle misses theta_d by > ``delta``.
+        max_repivots: most corrections per execution. delta: success tolerance, rad.
+        scene: a Scene or scene name: gives the robot (signed phi, return lines), obstacles
+            and the object. robot: a loaded robot (instead of the scene's).
+        corrections: a :class:`jaxpivot.sim.correction.CorrectionPlan` to use (default: planned
+            with :func:`jaxpivot.sim.correction.plan_corrections`, cached per plan).
+        repivot_threshold: re-pivot where the perceived error exceeds this, rad (default
+            ``delta``; a smaller one also corrects samples that only look successful).
+        swing_options: integrator options for ``swing`` (rtol, atol, max_steps). The
+            integrator's tolerance also bounds how far a batched swing may differ from a
+            one-case call (~1e-7 rad at the default rtol 1e-6).
+        label: a name for the result (e.g. the policy).
+
+    Returns:
+        :class:`SimulationResult`. ``record`` holds (n,) arrays: ``theta0_error`` (rad),
+        ``theta0_true`` (rad), ``d_error`` (m), ``d`` (m), ``speed_error``, ``direction_error``
+        (rad), ``omega0`` (executed, rad/s), ``regime`` (a ``Regime`` code), ``theta_f_first``
+        (rad), ``theta_f_perceived_first`` and ``theta_f_perceived`` (after the pivot(s) and
+        after the last correction, rad), ``repivots`` (count), ``repivot`` (bool), and per
+        correction k = 1.. ``repivot{k}_d``, ``_omega0`` (executed), ``_regime`` (-1 where not
+        applied).
+
+    Example:
+        >>> res = simulate(plan, n=1000, corrective=True, scene="exp2")  # doctest: +SKIP
+        >>> res.success_rate, res.within_5deg  # doctest: +SKIP
+    """
+    noise = NoiseModel.paper() if noise is None else noise
+    if not isinstance(noise, NoiseModel):
+        raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
+    n = _count(n)
+    if not plan.pivots:
+        raise InvalidInputError(f"plan for {plan.scene!r} has no pivot event to execute")
+    if not (isinstance(max_repivots, int) and max_repivots >= 0):
+        raise InvalidInputError(f"max_repivots must be an integer >= 0, got {max_repivots!r}")
+    if not (math.isfinite(delta) and delta > 0):
+        raise InvalidInputError(f"delta must be > 0 rad, got {delta!r}")
+    trigger = delta if repivot_threshold is None else float(repivot_threshold)
+    if not (math.isfinite(trigger) and trigger >= 0):
+        raise InvalidInputError(f"repivot_threshold must be >= 0 rad, got {repivot_threshold!r}")
+    sc, rb = _scene_robot(scene)
+    rb = robot if robot is not None else rb
+    if params is None:
+        params = sc.object.params if sc is not None else ObjectParams.paper()
+    opts = dict(swing_options or {})
+    rng = np.random.default_rng(seed)
+    stages = len(plan.pivots) + (max_repivots if corrective else 0)
+    rec: dict[str, Any] = {}
+    with progress(stages, f"simulate {plan.scene}") as bar:
+        theta_true = None
+        for k, piv in enumerate(plan.pivots):
+            e = noise.sample(n, rng)
+            if k == 0:
+                planned = float(piv.theta0)
+                theta_true = planned - e.theta0
+                rec["theta0_error"], rec["theta0_true"] = e.theta0, theta_true
+            dtheta = theta_true - float(piv.theta0)
+            omega = executed_omega(float(piv.omega0), float(piv.phi), e.speed, e.direction, dtheta)
+            d = float(piv.d) + e.d
+            theta_true, regime = swing_flat(
+                _perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
+                theta_true, omega, d, float(piv.g_p), float(piv.alpha), **opts)  # fmt: skip
+            if k == 0:
+                rec.update(d_error=e.d, d=d, speed_error=e.speed, direction_error=e.direction,
+                           omega0=omega, regime=regime)  # fmt: skip
+            bar.update(1, f"pivot {k + 1}")
+        last = plan.pivots[-1]
+        theta_d = float(last.theta_d)
+        rec["theta_f_first"] = theta_true
+        _, first_ok, _ = _rates(theta_true, theta_d, delta)
+        e = noise.sample(n, rng)
+        perceived = theta_true + e.theta_f
+        rec["theta_f_perceived_first"] = perceived
+        count = np.zeros(n, np.int32)
+        if corrective and max_repivots > 0:
+            cp = corrections or plan_corrections(plan, sc if sc is not None else rb,
+                                                 params=params, delta=delta,
+                                                 swing_options=opts)  # fmt: skip
+            for j in range(1, max_repivots + 1):
+                need = np.isfinite(perceived) & (np.abs(perceived - theta_d) > trigger)
+                act = cp.solve(perceived, noise, seed=seed + 7919 * j, active=need)
+                # only where the correction is likelier to succeed than the current angle is
+                # to be within delta already (given the camera's error)
+                need = need & (act["probability"] > _p_within(perceived - theta_d, delta,
+                                                              noise.theta_f))  # fmt: skip
+                e = noise.sample(n, rng)
+                angle_err = theta_true - perceived  # true minus planned angle
+                w = executed_omega(act["omega0"], act["phi"], e.speed, e.direction, angle_err)
+                w = np.where(need, w, 0.0)
+                tf, regime = swing_flat(
+                    _perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
+                    np.where(need, theta_true, theta_d), w, act["d"] + e.d, cp.g_p, cp.alpha,
+                    **opts)  # fmt: skip
+                theta_true = np.where(need, tf, theta_true)
+                count += need
+                rec[f"repivot{j}_d"] = np.where(need, act["d"] + e.d, np.nan)
+                rec[f"repivot{j}_omega0"] = np.where(need, w, np.nan)
+                rec[f"repivot{j}_regime"] = np.where(need, regime, -1)
+                rec[f"repivot{j}_feasible"] = act["feasible"]
+                e = noise.sample(n, rng)
+                perceived = np.where(need, theta_true + e.theta_f, perceived)
+                bar.update(1, f"re-pivot {j}")
+    rec["theta_f_perceived"] = perceived
+    rec["repivots"], rec["repivot"] = count, count > 0
+    err, ok, ok5 = _rates(theta_true, theta_d, delta)
+    return SimulationResult(
+        scene=plan.scene, label=label, theta_d=theta_d, delta=float(delta), theta_f=theta_true,
+        errors=err, success_rate=float(ok.mean()), within_5deg=float(ok5.mean()),
+        first_success_rate=float(first_ok.mean()), repivot_rate=float((count > 0).mean()),
+        record=rec, noise=noise, n=n, seed=int(seed),
+    )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# the demo's table and figure
+
+POLICIES = {
+    "paper": ("qlearning", False),  # Q-learning's greedy action, single shot
+    "robust": ("robust", False),  # jaxpivot's robust action, single shot
+    "full": ("robust", True),  # robust action plus the corrective re-pivot
+}
+"""policy name -> (action method of the plan, corrective re-pivot)."""
+
+
+def _policy_plans(item, methods, plan_options):
+    """(scene or None, {method: Plan}) for one entry of ``success_table``."""
+    from jaxpivot.task.records import Plan
+
+    if isinstance(item, Plan):
+        return None, {m: item for m in methods}
+    if isinstance(item, dict):
+        scene = item.get("scene")
+        plans = {m: item[m] for m in methods if m in item}
+        by_policy = {POLICIES[p][0]: item[p] for p in POLICIES if p in item}
+        plans = {**by_policy, **plans}
+        missing = [m for m in methods if m not in plans]
+        if missing:
+            raise InvalidInputError(f"success_table entry lacks plans for {missing}; give "
+                                    f"'paper'/'robust' (or method-named) plans")  # fmt: skip
+        return scene, plans
+    from jaxpivot.task.algorithm1 import plan_task
+    from jaxpivot.task.scene import Scene, load_scene
+
+    scene = item if isinstance(item, Scene) else load_scene(item)
+    return scene, {m: plan_task(scene, method=m, **(plan_options or {})) for m in methods}
+
+
+def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
+                  noise: NoiseModel | None = None, policies=("paper", "robust", "full"),
+                  max_repivots: int = 1, repivot_threshold: float | None = None,
+                  plan_options: dict | None = None, return_results: bool = False):  # fmt: skip
+    """Simulated success rates per experiment and policy (see ``POLICIES``), for the demo.
+
+    Args:
+        scenes_or_plans: entries, each a scene (name, path or Scene: planned with
+            :func:`jaxpivot.task.plan_task` once per action method), a dict with plans under
+            ``"paper"``/``"robust"`` (or ``"qlearning"``/``"robust"``) and optionally
+            ``"scene"``, or a single Plan used for every policy.
+        n, seed: samples per (experiment, policy) and the seed (the same samples for all).
+        noise: default ``NoiseModel.paper()``.
+        policies: which rows to make, in order. max_repivots, repivot_threshold: for the
+            corrective policy (see :func:`simulate`).
+        plan_options: extra keywords for ``plan_task``.
+        return_results: also return ``{(scene, policy): SimulationResult}`` (for
+            :func:`plot_errors`).
+
+    Returns:
+        rows: list of dicts with ``scene``, ``policy``, ``method``, ``corrective``,
+        ``success_rate``, ``within_5deg``, ``first_success_rate``, ``repivot_rate``,
+        ``median_error_deg``, ``max_abs_error_deg``, ``d`` (m), ``omega0`` (rad/s),
+        ``strategy``, ``n``, ``seed``; (rows, results) with ``return_results``.
+    """
+    unknown = [p for p in policies if p not in POLICIES]
+    if unknown:
+        raise InvalidInputError(f"unknown policies {unknown}; known: {sorted(POLICIES)}")
+    methods = list(dict.fromkeys(POLICIES[p][0] for p in policies))
+    rows, results = [], {}
+    items = [scenes_or_plans] if isinstance(scenes_or_plans, str | dict) else scenes_or_plans
+    for item in progress(list(items), "success table"):
+        scene, plans = _policy_plans(item, methods, plan_options)
+        for pol in policies:
+            method, corr = POLICIES[pol]
+            plan = plans[method]
+            res = simulate(plan, noise, n, seed, corrective=corr, max_repivots=max_repivots,
+                           repivot_threshold=repivot_threshold, scene=scene, label=pol)  # fmt: skip
+            s = res.summary()
+            piv = plan.pivots[0]
+            rows.append({"scene": plan.scene, "policy": pol, "method": method,
+                         "corrective": corr, **{k: s[k] for k in (
+                             "success_rate", "within_5deg", "first_success_rate",
+                             "repivot_rate", "median_error_deg", "max_abs_error_deg")},
+                         "d": float(piv.d), "omega0": float(piv.omega0),
+                         "strategy": plan.strategy, "n": n, "seed": seed})  # fmt: skip
+            results[(plan.scene, pol)] = res
+    return (rows, results) if return_results else rows
+
+
+def plot_errors(results, path, *, title: str = "Reorientation error (simulated)"):
+    """Box plot of the reorientation error per experiment/policy, in the style of Fig. 6.
+
+    ``results``: ``{(scene, policy): SimulationResult}`` or a list of results (labelled by
+    ``scene``/``label``). Green lines at +-delta (2.86 deg), red median, whiskers from the
+    minimum to the maximum. Writes ``path`` (PNG, PDF, ... by extension) and returns it.
+    Matplotlib is imported here, with the Agg backend.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if isinstance(results, dict):
+        labels = [f"{s}\n{p}" for s, p in results]
+        values = list(results.values())
+    else:
+        values = list(results)
+        labels = [f"{r.scene}\n{r.label}" if r.label else r.scene for r in values]
+    if not values:
+        raise InvalidInputError("plot_errors needs at least one SimulationResult")
+    data = [r.errors_deg[np.isfinite(r.errors_deg)] for r in values]
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.3 * len(data)), 4.0))
+    ax.boxplot(data, whis=(0, 100), widths=0.5, medianprops={"color": "red"}, showfliers=False)
+    ax.set_xticks(range(1, len(data) + 1), labels)
+    tol = math.degrees(values[0].delta)
+    for y in (-tol, tol):
+        ax.axhline(y, color="green", lw=1)
+    ax.set_ylabel("θ_f − θ_d (deg)")
+    ax.set_title(title)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,23 @@
+"""The timing law: a C2 spline through a joint path and the minimum-time parameterisation that
+ends at a given speed (eqs. 6-10) within joint limits.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from jaxpivot._lazy import attach
+
+_EXPORTS: dict[str, str] = {
+    "Trajectory": "jaxpivot.timing.trajectory",
+    "path_end_direction": "jaxpivot.timing.law",
+    "time_path": "jaxpivot.timing.law",
+    "JointSpline": "jaxpivot.timing.spline",
+}
+
+__getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
+
+if TYPE_CHECKING:
+    from jaxpivot.timing.law import path_end_direction, time_path
+    from jaxpivot.timing.spline import JointSpline
+    from jaxpivot.timing.trajectory import Trajectory
