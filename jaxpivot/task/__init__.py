@@ -15,15 +15,18 @@ _EXPORTS: dict[str, str] = {
     "Plan": "jaxpivot.task.records",
     "Segment": "jaxpivot.task.records",
     "WaypointAttempt": "jaxpivot.task.records",
-    "IntegrationSettings": "jaxpivot.task.scene",
-    "ObjectSpec": "jaxpivot.task.scene",
-    "ObstacleSpec": "jaxpivot.task.scene",
-    "PlannerSettings": "jaxpivot.task.scene",
-    "Scene": "jaxpivot.task.scene",
-    "Target": "jaxpivot.task.scene",
+    "IntegrationSettings": "jaxpivot.task.scene_records",
+    "ObjectSpec": "jaxpivot.task.scene_records",
+    "ObstacleKind": "jaxpivot.task.scene_records",
+    "ObstacleSpec": "jaxpivot.task.scene_records",
+    "PathKind": "jaxpivot.task.scene_records",
+    "PlannerSettings": "jaxpivot.task.scene_records",
+    "Scene": "jaxpivot.task.scene_records",
+    "Target": "jaxpivot.task.scene_records",
+    "WaypointKind": "jaxpivot.task.scene_records",
     "load_scene": "jaxpivot.task.scene",
-    "pose_from_xyz_rpy": "jaxpivot.task.scene",
-    "rpy_to_matrix": "jaxpivot.task.scene",
+    "pose_from_xyz_rpy": "jaxpivot.task.poses",
+    "rpy_to_matrix": "jaxpivot.task.poses",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
@@ -31,15 +34,17 @@ __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 if TYPE_CHECKING:
     from jaxpivot.task.algorithm1 import plan_task
     from jaxpivot.task.output import write_plan
+    from jaxpivot.task.poses import pose_from_xyz_rpy, rpy_to_matrix
     from jaxpivot.task.records import PivotEvent, Plan, Segment, WaypointAttempt
-    from jaxpivot.task.scene import (
+    from jaxpivot.task.scene import load_scene
+    from jaxpivot.task.scene_records import (
         IntegrationSettings,
         ObjectSpec,
+        ObstacleKind,
         ObstacleSpec,
+        PathKind,
         PlannerSettings,
         Scene,
         Target,
-        load_scene,
-        pose_from_xyz_rpy,
-        rpy_to_matrix,
+        WaypointKind,
     )
