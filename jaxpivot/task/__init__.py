@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 from jaxpivot._lazy import attach
 
 _EXPORTS: dict[str, str] = {
+    "Strategy": "jaxpivot.task.algorithm1",
     "plan_task": "jaxpivot.task.algorithm1",
     "write_plan": "jaxpivot.task.output",
     "PivotEvent": "jaxpivot.task.records",
@@ -32,7 +33,7 @@ _EXPORTS: dict[str, str] = {
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
-    from jaxpivot.task.algorithm1 import plan_task
+    from jaxpivot.task.algorithm1 import Strategy, plan_task
     from jaxpivot.task.output import write_plan
     from jaxpivot.task.poses import pose_from_xyz_rpy, rpy_to_matrix
     from jaxpivot.task.records import PivotEvent, Plan, Segment, WaypointAttempt

@@ -16,27 +16,68 @@ to theta_d when the arm stops:
    transmits best, pivot there (action recomputed for the pose at P_i), and re-plan the last
    segment with the object at its new angle.
 
-This module (with its parts `jaxpivot.task.algorithm2`, Algorithm 2 and eq. 12, and
-`jaxpivot.task._context`)
-is the only place that joins the pivot side (JAX) and the arm side (numpy).
+The outcome is a :class:`Strategy`. This module (with its parts
+:mod:`jaxpivot.task.algorithm2`, Algorithm 2 and eq. 12, and :mod:`jaxpivot.task._context`) is
+the only place that joins the pivot side (JAX) and the arm side (numpy).
 Angles in rad, lengths in m, world = robot base frame.
 """
 
+from __future__ import annotations
 
+import dataclasses
+import enum
 import time
+from typing import NamedTuple
 
 import numpy as np
 
 from jaxpivot.arm import transmission
 from jaxpivot.errors import InvalidInputError, TaskInfeasibleError
-from jaxpivot.task._context import Ctx as _Ctx
-from jaxpivot.task._context import Fail as _Fail
+from jaxpivot.progress import progress
+from jaxpivot.task._context import (
+    CandidateFailed,
+    PlanningContext,
+    StageReporter,
+    plan_segment_path,
+)
 from jaxpivot.task._context import approach_waypoint as _approach_waypoint
 from jaxpivot.task._context import pivot_position as _pivot_position
-from jaxpivot.task._context import plan_segment_path
 from jaxpivot.task.algorithm2 import pivot_at_end as _pivot_at_end
 from jaxpivot.task.algorithm2 import split as _split
-from jaxpivot.task.records import Plan, WaypointAttempt
+from jaxpivot.task.records import PivotEvent, Plan, Segment, WaypointAttempt
+from jaxpivot.task.scene_records import WaypointKind
+
+
+class Strategy(enum.StrEnum):
+    """How Algorithm 1 reached the goal: ``Plan.strategy`` (plan.json holds its value).
+
+    * ``DIRECT``: the path P_0 -> P_f, timed so the arm pivots the object at P_f.
+    * ``WAYPOINT``: P_0 -> P_w -> P_f through a soft waypoint h from P_f (eq. 11).
+    * ``SPLIT``: a pivot mid-path at the best-transmitting point P_i (eq. 12), then P_i -> P_f
+      with the object at its new angle.
+    """
+
+    DIRECT = "direct"
+    WAYPOINT = "waypoint"
+    SPLIT = "split"
+
+
+class TaskEnds(NamedTuple):
+    """The task's two ends and Algorithm 1's direction check on them (world frame)."""
+
+    q0: np.ndarray  # start joint vector, rad, (n,)
+    qf: np.ndarray  # goal joint vector, rad, (n,)
+    sign: float  # +1 for a positive rotation theta0 -> theta_d, else -1
+    along_r_perp: float  # d . r_perp at P_f of the unit direction d = P_0 -> P_f
+    concordant: bool  # the straight direction agrees with the rotation
+
+
+class Outcome(NamedTuple):
+    """A strategy that worked: its segments and pivot events, in order."""
+
+    strategy: Strategy
+    segments: list[Segment]
+    pivots: list[PivotEvent]
 
 
 def plan_task(
@@ -56,8 +97,12 @@ def plan_task(
 ) -> Plan:
     """Plan a task (Algorithms 1 and 2): segments, pivot event(s) and the strategy used.
 
+    On a terminal the stages (start/goal IK, each path, action, timing, waypoint and split
+    candidate) are shown on a :func:`jaxpivot.progress.progress` bar on stderr.
+
     Args:
-        scene: a :class:`jaxpivot.task.scene.Scene`, a scene file path, or a built-in scene name.
+        scene: a :class:`jaxpivot.task.scene_records.Scene`, a scene file path, or a built-in
+            scene name.
         robot: a loaded robot (default: the scene's robot, loaded once and cached).
         params: object parameters overriding the scene's (e.g. an on-line friction estimate).
         method: action solver (``"robust"`` default, ``"refine"``, ``"grid"``, ``"qlearning"``).
@@ -70,18 +115,41 @@ def plan_task(
         action_options: extra keywords for ``jaxpivot.action.solve.solve_action``.
 
     Returns:
-        :class:`jaxpivot.task.records.Plan`.
+        :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
 
     Raises:
+        InvalidInputError: a bad option, a non-finite object angle, or a finger distance of the
+            scene's ``d_set`` that is not below the object's d0 (NotHeldError).
         UnreachablePoseError, StartInCollisionError, GoalInCollisionError: bad scene poses.
         TaskInfeasibleError: no strategy worked; the message lists every fallback and why.
     """
     t_total = time.perf_counter()
     ctx = _context(scene, robot, params, method, seed, time_limit, cos_phi_range, h, n_grid,
                    action_options)  # fmt: skip
-    sc, rb = ctx.scene, ctx.robot
+    sc = ctx.scene
+    tried: list[WaypointAttempt] = []
+    with progress(None, f"plan {sc.name}") as bar:
+        ctx.stages = StageReporter(bar)
+        ctx.stages.enter("start and goal (IK)")
+        ends = _task_ends(ctx)
+        outcome = _first_strategy(ctx, ends, tried, allow_waypoints, allow_split)
+        ctx.stages.enter(f"done: {outcome.strategy}" if outcome else "no plan")
+    ctx.timings.total = time.perf_counter() - t_total
+    if outcome is None:
+        raise TaskInfeasibleError(
+            f"scene {sc.name!r}: no plan rotates the object from {np.rad2deg(sc.theta0):.2f} to "
+            f"{np.rad2deg(sc.theta_d):.2f} deg; tried: " + "; ".join(ctx.fallbacks)
+        )
+    return Plan(sc.name, outcome.strategy, tuple(outcome.segments), tuple(outcome.pivots),
+                tuple(tried), tuple(ctx.fallbacks), dataclasses.asdict(ctx.timings),
+                tuple(ctx.robot.joint_names))  # fmt: skip
+
+
+def _task_ends(ctx: PlanningContext) -> TaskEnds:
+    """Resolve start and goal to collision-free joint vectors and check the direction."""
     from jaxpivot.path.check import TimedChecker, resolve_target
 
+    sc, rb = ctx.scene, ctx.robot
     check = TimedChecker(rb, ctx.checker, sc.theta0)
     q0 = resolve_target(rb, check, sc.start.value, n_seeds=8, seed=ctx.seed, what="start")
     qf = resolve_target(rb, check, sc.goal.value, q_seed=q0, n_seeds=8, seed=ctx.seed)
@@ -90,62 +158,90 @@ def plan_task(
     r_perp_f = rb.r_perp(qf, sc.theta0)
     d_hat = pf - p0
     dist = float(np.linalg.norm(d_hat))
+    dot = float(d_hat @ r_perp_f)
     concordant = dist > 1e-9 and (
-        (float(d_hat @ r_perp_f) > 0 and sc.theta0 <= sc.theta_d)
-        or (float(d_hat @ r_perp_f) <= 0 and sc.theta0 > sc.theta_d)
+        (dot > 0 and sc.theta0 <= sc.theta_d) or (dot <= 0 and sc.theta0 > sc.theta_d)
     )
-    tried: list[WaypointAttempt] = []
-    direct_path = None
-    result = None
-    if concordant or not allow_waypoints:
-        try:
-            direct_path = plan_segment_path(ctx, q0, qf, sc.theta0)
-            result = _pivot_at_end(ctx, direct_path, sc.theta0, 0.0)
-            strategy = "direct"
-        except _Fail as e:
-            ctx.fallbacks.append(f"direct path: {e}")
+    return TaskEnds(q0, qf, sign, dot / max(dist, 1e-12), concordant)
+
+
+def _first_strategy(ctx: PlanningContext, ends: TaskEnds, tried: list[WaypointAttempt],
+                    allow_waypoints: bool, allow_split: bool) -> Outcome | None:  # fmt: skip
+    """Algorithm 1's order: direct, then waypoints (eq. 11), then the split (eq. 12).
+
+    Appends each waypoint tried to ``tried`` and each failure to ``ctx.fallbacks``.
+    """
+    direct_path, outcome = None, None
+    if ends.concordant or not allow_waypoints:
+        direct_path, outcome = _try_direct(ctx, ends)
     else:
         ctx.fallbacks.append(
-            "direction check failed: P0->Pf has d.r_perp = "
-            f"{float(d_hat @ r_perp_f) / max(dist, 1e-12):+.3f} for a "
-            f"{'positive' if sign > 0 else 'negative'} rotation; adding a waypoint (eq. 11)"
+            f"direction check failed: P0->Pf has d.r_perp = {ends.along_r_perp:+.3f} for a "
+            f"{'positive' if ends.sign > 0 else 'negative'} rotation; adding a waypoint (eq. 11)"
         )
-    if result is None and allow_waypoints:
-        for kind, u in _waypoint_directions(ctx, qf, sign)[:2]:
-            attempt, out = _try_waypoint(ctx, q0, qf, kind, u)
-            tried.append(attempt)
-            if out is not None:
-                result, strategy = out, "waypoint"
-                break
-            ctx.fallbacks.append(f"waypoint {kind} at {np.round(attempt.position, 3).tolist()}: "
-                                 f"{attempt.status} ({attempt.reason})")  # fmt: skip
-    if result is None and allow_split:
-        try:
-            base = (direct_path if direct_path is not None
-                    else plan_segment_path(ctx, q0, qf, sc.theta0))
-            result, strategy = _split(ctx, base, qf), "split"
-        except _Fail as e:
-            ctx.fallbacks.append(f"split path (eq. 12): {e}")
-    ctx.timings["total"] = time.perf_counter() - t_total
-    if result is None:
-        raise TaskInfeasibleError(
-            f"scene {sc.name!r}: no plan rotates the object from {np.rad2deg(sc.theta0):.2f} to "
-            f"{np.rad2deg(sc.theta_d):.2f} deg; tried: " + "; ".join(ctx.fallbacks)
-        )
-    segments, pivots = result
-    return Plan(sc.name, strategy, tuple(segments), tuple(pivots), tuple(tried),
-                tuple(ctx.fallbacks), dict(ctx.timings), tuple(rb.joint_names))  # fmt: skip
+    if outcome is None and allow_waypoints:
+        outcome = _try_waypoints(ctx, ends, tried)
+    if outcome is None and allow_split:
+        outcome = _try_split(ctx, ends, direct_path)
+    return outcome
+
+
+def _try_direct(ctx: PlanningContext, ends: TaskEnds) -> tuple[np.ndarray | None, Outcome | None]:
+    """The direct path and, if it can be timed to pivot at P_f, the outcome."""
+    ctx.stages.enter("direct")
+    path = None
+    try:
+        path = plan_segment_path(ctx, ends.q0, ends.qf, ctx.scene.theta0)
+        segments, pivots = _pivot_at_end(ctx, path, ctx.scene.theta0, 0.0)
+    except CandidateFailed as e:
+        ctx.fallbacks.append(f"direct path: {e}")
+        return path, None
+    return path, Outcome(Strategy.DIRECT, segments, pivots)
+
+
+def _try_waypoints(ctx: PlanningContext, ends: TaskEnds,
+                   tried: list[WaypointAttempt]) -> Outcome | None:  # fmt: skip
+    """Up to two waypoints P_w (eq. 11), in the scene's order; the first that works."""
+    for kind, u in _waypoint_directions(ctx, ends.qf, ends.sign)[:2]:
+        ctx.stages.enter(f"waypoint {kind}")
+        attempt, result = _try_waypoint(ctx, ends.q0, ends.qf, kind, u)
+        tried.append(attempt)
+        if result is not None:
+            return Outcome(Strategy.WAYPOINT, *result)
+        ctx.fallbacks.append(f"waypoint {kind} at {np.round(attempt.position, 3).tolist()}: "
+                             f"{attempt.status} ({attempt.reason})")  # fmt: skip
+    return None
+
+
+def _try_split(ctx: PlanningContext, ends: TaskEnds, direct_path) -> Outcome | None:
+    """The split of eq. 12 on the direct path (planned now if it was not)."""
+    ctx.stages.enter("split (eq. 12)")
+    try:
+        base = (direct_path if direct_path is not None
+                else plan_segment_path(ctx, ends.q0, ends.qf, ctx.scene.theta0))  # fmt: skip
+        return Outcome(Strategy.SPLIT, *_split(ctx, base, ends.qf))
+    except CandidateFailed as e:
+        ctx.fallbacks.append(f"split path (eq. 12): {e}")
+        return None
 
 
 # ---------------------------------------------------------------------------------------------
 # set-up
 
 
-def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_grid, options):
-    from jaxpivot.task.scene import Scene, load_scene
+def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_grid,
+             options) -> PlanningContext:  # fmt: skip
+    """The checked planning context: the scene loaded, options defaulted from it."""
+    from jaxpivot.action.types import finger_distances
+    from jaxpivot.task.scene import load_scene
+    from jaxpivot.task.scene_records import Scene
 
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
+    for name in ("theta0", "theta_d"):
+        if not np.isfinite(getattr(scene, name)):
+            raise InvalidInputError(f"scene {scene.name!r}: {name} must be a finite angle (rad), "
+                                    f"got {getattr(scene, name)!r}")  # fmt: skip
     if robot is None:
         from jaxpivot.arm.robot import shared_robot
 
@@ -158,17 +254,18 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
     h = float(integ.h if h is None else h)
     if not (np.isfinite(h) and h > 0):
         raise InvalidInputError(f"waypoint distance h must be > 0 m, got {h!r}")
-    return _Ctx(
-        scene=scene, robot=robot, checker=scene.collision_checker(robot),
-        params=scene.object.params if params is None else params,
+    params = scene.object.params if params is None else params
+    finger_distances(params, integ.d_set)  # every d < d0 before any path is planned
+    return PlanningContext(
+        scene=scene, robot=robot, checker=scene.collision_checker(robot), params=params,
         method=method or integ.action_method, seed=int(planner.seed if seed is None else seed),
         time_limit=float(planner.time_limit if time_limit is None else time_limit),
         cos_range=cos_range, h=h, n_grid=int(n_grid), action_options=dict(options or {}),
-        timings={"action": 0.0, "planning": 0.0, "timing": 0.0}, fallbacks=[],
     )  # fmt: skip
 
 
-def _waypoint_directions(ctx, qf, sign):
+def _waypoint_directions(ctx: PlanningContext, qf,
+                         sign: float) -> list[tuple[WaypointKind, np.ndarray]]:  # fmt: skip
     """Candidate unit directions u from P_f to P_w (eq. 11), in the scene's order of preference.
 
     ``"eq11"``: the in-plane optimum u_p = -sign * r_perp(theta0) at P_f (the motion P_w -> P_f
@@ -180,7 +277,7 @@ def _waypoint_directions(ctx, qf, sign):
     r_perp = rb.r_perp(qf, sc.theta0)
     found = []
     for kind in sc.integration.waypoints:
-        u = -sign * r_perp if kind == "eq11" else np.array([0.0, 0.0, 1.0])
+        u = -sign * r_perp if kind == WaypointKind.EQ11 else np.array([0.0, 0.0, 1.0])
         try:
             c = transmission.cos_phi(-u, R, sc.theta0)
         except InvalidInputError:
@@ -190,8 +287,9 @@ def _waypoint_directions(ctx, qf, sign):
     return found
 
 
-def _try_waypoint(ctx, q0, qf, kind, u):
-    """Plan P_0 -> P_w -> P_f and time it; returns (WaypointAttempt, result or None).
+def _try_waypoint(ctx: PlanningContext, q0, qf, kind: WaypointKind, u):
+    """Plan P_0 -> P_w -> P_f and time it; returns (WaypointAttempt, result or None), the
+    result being ([Segment], [PivotEvent]) as from ``pivot_at_end``.
 
     The waypoint is soft: first a joint-space waypoint that ends the path in the best
     transmitting joint direction (:func:`_approach_waypoint`), then the pose P_w itself (IK).
@@ -210,7 +308,7 @@ def _try_waypoint(ctx, q0, qf, kind, u):
         try:
             path = plan_segment_path(ctx, q0, qf, sc.theta0, waypoints=[target])
             out = _pivot_at_end(ctx, path, sc.theta0, 0.0)
-        except _Fail as e:
+        except CandidateFailed as e:
             reasons.append(str(e))
             continue
         return WaypointAttempt(pw, tuple(u), c, kind, "used"), out

@@ -2,22 +2,23 @@
 
 ``pivot_at_end`` times a path so that the arm stops at its end with the velocity v* (eq. 10)
 that starts the chosen pivoting action; ``split`` pivots mid-path where the motion direction
-transmits best and re-plans the rest. Both raise ``Fail`` with the reason when they cannot.
+transmits best and re-plans the rest. Both raise ``CandidateFailed`` with the reason when they
+cannot.
 Angles in rad, lengths in m, world = robot base frame.
 """
 
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import numpy as np
 
 from jaxpivot.arm import transmission
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.task._context import Fail as _Fail
+from jaxpivot.task._context import CandidateFailed, PlanningContext, plan_segment_path
 from jaxpivot.task._context import approach_waypoint as _approach_waypoint
 from jaxpivot.task._context import pivot_position as _pivot_position
-from jaxpivot.task._context import plan_segment_path
 from jaxpivot.task.records import PivotEvent, Segment
 
 _SPLIT_CANDIDATES = 6  # eq. 12 points tried, best first
@@ -40,18 +41,21 @@ def _end_motion(robot, path):
     vg = robot.jacobian(q1[0])[:3] @ dq1[0]
     n = float(np.linalg.norm(vp))
     if n < 1e-12:
-        raise _Fail("the pivot point does not move at the end of the path")
+        raise CandidateFailed("the pivot point does not move at the end of the path")
     return vp / n, float(np.linalg.norm(vg)) / n
 
 
-def _solve(ctx, theta0, g_p, alpha, omega_cap, cos_phi):
+def _solve(ctx: PlanningContext, theta0, g_p, alpha, omega_cap, cos_phi):
+    """The pivoting action (d*, omega0*) from theta0 to theta_d at this stop, |omega0| capped
+    at what the arm can start (rad/s); raises CandidateFailed when none lands within delta."""
     from jaxpivot.action.solve import solve_action
 
     t0 = time.perf_counter()
     integ = ctx.scene.integration
     omega_max = float(min(integ.omega_max, omega_cap))
     if omega_max <= 0:
-        raise _Fail("the arm cannot move the pivot point in a transmitting direction here")
+        raise CandidateFailed("the arm cannot move the pivot point in a transmitting direction "
+                              "here")
     options = dict(ctx.action_options)
     if ctx.method == "robust" and "noise" not in options:
         options["noise"] = _action_noise(cos_phi)
@@ -60,9 +64,9 @@ def _solve(ctx, theta0, g_p, alpha, omega_cap, cos_phi):
                            d_set=integ.d_set, omega_max=omega_max, delta=integ.delta,
                            seed=ctx.seed, **options)  # fmt: skip
     finally:
-        ctx.timings["action"] += time.perf_counter() - t0
+        ctx.timings.action += time.perf_counter() - t0
     if not act.feasible:
-        raise _Fail(f"no action within |omega0| <= {omega_max:.3g} rad/s lands within "
+        raise CandidateFailed(f"no action within |omega0| <= {omega_max:.3g} rad/s lands within "
                     f"{np.rad2deg(integ.delta):.2f} deg of theta_d at g_p = {g_p:.3f}, "
                     f"alpha = {np.rad2deg(alpha):.1f} deg (nearest theta_f "
                     f"{np.rad2deg(act.theta_f):.2f} deg)")  # fmt: skip
@@ -82,10 +86,12 @@ def _action_noise(cos_phi):
     return ActionNoise(d_halfwidth=nm.finger_distance, omega_rel_std=rel, theta0_std=nm.theta0)
 
 
-def pivot_at_end(ctx, path, theta0, t_start, segment=0):
-    """Time ``path`` so the arm stops at its end with the v* that pivots the object.
+def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
+                 segment: int = 0) -> tuple[list[Segment], list[PivotEvent]]:  # fmt: skip
+    """Time ``path`` (N, n joint path, rad) so the arm stops at its end with the v* that pivots
+    the object from ``theta0`` (rad) to theta_d; the segment starts at ``t_start`` (s).
 
-    Returns ([Segment], [PivotEvent]); raises _Fail with the reason otherwise.
+    Returns ([Segment], [PivotEvent]); raises CandidateFailed with the reason otherwise.
     """
     from jaxpivot.timing.law import time_path
 
@@ -98,29 +104,34 @@ def pivot_at_end(ctx, path, theta0, t_start, segment=0):
     try:
         c = float(transmission.cos_phi(v_hat, R, theta0))
     except InvalidInputError as e:
-        raise _Fail(f"final direction has no component in the rotation plane ({e})") from None
+        raise CandidateFailed(f"final direction has no component in the rotation plane "
+                              f"({e})") from None
     _, planar = transmission.planar_projection(v_hat, R)
     if planar < _MIN_PLANAR:
-        raise _Fail(f"final direction lies almost normal to the rotation plane (in-plane share "
-                    f"{planar:.3f} < {_MIN_PLANAR})")
+        raise CandidateFailed(f"final direction lies almost normal to the rotation plane "
+                              f"(in-plane share {planar:.3f} < {_MIN_PLANAR})")
     if not transmission.direction_acceptable(c, sign, ctx.cos_range):
-        raise _Fail(f"final direction has cos(phi) = {c:+.3f}, outside the accepted "
-                    f"{'+' if sign > 0 else '-'}[{ctx.cos_range[0]}, {ctx.cos_range[1]}]")
+        raise CandidateFailed(f"final direction has cos(phi) = {c:+.3f}, outside the accepted "
+                              f"{'+' if sign > 0 else '-'}[{ctx.cos_range[0]}, "
+                              f"{ctx.cos_range[1]}]")  # fmt: skip
+    ctx.stages.step("timing (fastest stop)")
     t0 = time.perf_counter()
     probe = time_path(rb, path, 0.0, n_grid=ctx.n_grid)
-    ctx.timings["timing"] += time.perf_counter() - t0
+    ctx.timings.timing += time.perf_counter() - t0
     r = float(np.asarray(ctx.params.r))
     _, norm = transmission.planar_projection(v_hat, R)
     # the fastest pivot speed the limits allow -> the fastest omega0 (eqs. 7, 9)
     omega_cap = 0.98 * probe.max_end_speed / g_ratio * norm * abs(c) / r
+    ctx.stages.step("action")
     act = _solve(ctx, theta0, g_p, alpha, omega_cap, c)
     v_star = transmission.end_velocity(v_hat, R, theta0, r, float(act.omega0))
     speed = float(np.linalg.norm(v_star))
+    ctx.stages.step("timing")
     t0 = time.perf_counter()
     traj = time_path(rb, path, speed * g_ratio, n_grid=ctx.n_grid)
-    ctx.timings["timing"] += time.perf_counter() - t0
+    ctx.timings.timing += time.perf_counter() - t0
     if not traj.feasible:
-        raise _Fail(f"timing law infeasible ({traj.reason}): {traj.message}")
+        raise CandidateFailed(f"timing law infeasible ({traj.reason}): {traj.message}")
     _check_swing(ctx, q_end, theta0, float(act.theta_f))
     seg = Segment(traj, theta0, path, True, t_start)
     piv = PivotEvent(
@@ -142,16 +153,25 @@ def _signed_phi(v, R, theta) -> float:
     return float(np.arctan2(rx * y - ry * x, rx * x + ry * y))
 
 
-def _check_swing(ctx, q, theta0, theta_f):
+def _check_swing(ctx: PlanningContext, q, theta0: float, theta_f: float) -> None:
     """The object must not hit anything while it swings from theta0 to theta_f at pose q."""
     for th in np.linspace(theta0, theta_f, _SWING_CHECKS):
         if not ctx.checker.is_free(q, object_angle=float(th)):
-            raise _Fail(f"the object would collide while swinging through "
-                        f"{np.rad2deg(th):.1f} deg at the stop pose")
+            raise CandidateFailed(f"the object would collide while swinging through "
+                                  f"{np.rad2deg(th):.1f} deg at the stop pose")
 
 
 # ---------------------------------------------------------------------------------------------
 # eq. 12: split the path
+
+
+class SplitCandidate(NamedTuple):
+    """A path point P_i where the arm can stop and pivot (eq. 12), timed up to the stop."""
+
+    success: float  # the action's estimated success probability (robust), else its margin
+    index: int  # i, the point's index on the path
+    segments: list[Segment]  # the timed path P_0 -> P_i, ending with the pivot
+    pivots: list[PivotEvent]  # the pivot at P_i
 
 
 def _success(pivot) -> float:
@@ -163,20 +183,42 @@ def _success(pivot) -> float:
     return float(m) if m is not None and np.isfinite(m) else 0.0
 
 
-def split(ctx, path, qf):
-    """Pivot mid-path at the point that transmits best, then re-plan the rest (Algorithm 2)."""
-    from jaxpivot.timing.law import time_path
+def split(ctx: PlanningContext, path, qf) -> tuple[list[Segment], list[PivotEvent]]:
+    """Pivot mid-path at the point that transmits best, then re-plan the rest (Algorithm 2).
 
-    rb, sc = ctx.robot, ctx.scene
-    theta0 = sc.theta0
-    sign = 1.0 if sc.theta_d >= theta0 else -1.0
+    ``path`` (N, n) is the planned joint path P_0 -> P_f, ``qf`` the goal joint vector (rad).
+    Returns (segments, pivots): P_0 -> P_i ending with the pivot, then P_i -> P_f carrying the
+    object at its new angle. Raises CandidateFailed with every candidate's reason.
+    """
     n = len(path)
     if n < 8:
-        raise _Fail(f"the path has only {n} points; nothing to split")
+        raise CandidateFailed(f"the path has only {n} points; nothing to split")
+    reasons: list[str] = []
+    found = _pivot_candidates(ctx, path, _split_points(ctx, path), reasons)
+    # the action recomputed at each P_i (eq. 12 ranks by direction); keep the likeliest success
+    for cand in sorted(found, key=lambda f: -f.success):
+        ctx.stages.enter(f"split P_{cand.index}, last segment")
+        try:
+            rest = _last_segment(ctx, path[cand.index], qf, cand.pivots[0])
+        except CandidateFailed as e:
+            reasons.append(f"P_{cand.index}: {e}")
+            continue
+        if reasons:
+            ctx.fallbacks.append("split points rejected: " + "; ".join(reasons))
+        return cand.segments + [rest], cand.pivots
+    raise CandidateFailed("every split point failed: " + "; ".join(reasons))
+
+
+def _split_points(ctx: PlanningContext, path) -> list[int]:
+    """Indices of the path points whose motion direction transmits best (eq. 12), best first,
+    spread along the path, at most ``_SPLIT_CANDIDATES``; only points that beat the path's end."""
+    rb, theta0 = ctx.robot, ctx.scene.theta0
+    sign = 1.0 if ctx.scene.theta_d >= theta0 else -1.0
+    n = len(path)
     try:
         v_end, _ = _end_motion(rb, path)
         end_score = abs(transmission.cos_phi(v_end, rb.plane_frame(path[-1])[:3, :3], theta0))
-    except (_Fail, InvalidInputError):
+    except (CandidateFailed, InvalidInputError):
         end_score = 0.0
     scores = np.full(n, -np.inf)
     for i in range(2, n - 3):
@@ -197,42 +239,54 @@ def split(ctx, path, qf):
         if len(picked) == _SPLIT_CANDIDATES:
             break
     if not picked:
-        raise _Fail(f"no path point transmits better than the end (|cos phi| = {end_score:.3f})")
-    reasons, found = [], []
+        raise CandidateFailed(f"no path point transmits better than the end "
+                              f"(|cos phi| = {end_score:.3f})")  # fmt: skip
+    return picked
+
+
+def _pivot_candidates(ctx: PlanningContext, path, picked: list[int],
+                      reasons: list[str]) -> list[SplitCandidate]:  # fmt: skip
+    """Time a stop with a pivot at each picked P_i; failures are appended to ``reasons``.
+
+    Two variants per point: the path as planned up to P_i, and the same stop reached by a
+    joint-space approach that moves the pivot point along r_perp as fast as the velocity
+    limits allow.
+    """
+    rb, theta0 = ctx.robot, ctx.scene.theta0
+    sign = 1.0 if ctx.scene.theta_d >= theta0 else -1.0
+    found = []
     for i in picked:
-        # the path as planned up to P_i, and the same stop reached by a joint-space approach
-        # that moves the pivot point along r_perp as fast as the velocity limits allow
+        ctx.stages.enter(f"split candidate P_{i}")
         u = -sign * rb.r_perp(path[i], theta0)
         q_a = _approach_waypoint(ctx, path[i], u, scales=(0.5, 0.3))
         variants = [path[: i + 1]]
         if q_a is not None:
             try:
                 variants.append(plan_segment_path(ctx, path[0], path[i], theta0, waypoints=[q_a],
-                                      line=False, to_goal=False))  # fmt: skip
-            except _Fail as e:
+                                                  line=False, to_goal=False))  # fmt: skip
+            except CandidateFailed as e:
                 reasons.append(f"P_{i} approach: {e}")
         for seg_path in variants:
             try:
                 segs, pivs = pivot_at_end(ctx, seg_path, theta0, 0.0)
-            except _Fail as e:
+            except CandidateFailed as e:
                 reasons.append(f"P_{i}: {e}")
                 continue
-            found.append((_success(pivs[0]), i, segs, pivs))
-    # the action recomputed at each P_i (eq. 12 ranks by direction); keep the likeliest success
-    for _, i, segs, pivs in sorted(found, key=lambda f: -f[0]):
-        theta_after = pivs[0].theta_f
-        try:
-            rest = plan_segment_path(ctx, path[i], qf, theta_after, line=False)
-            t0 = time.perf_counter()
-            traj = time_path(rb, rest, 0.0, n_grid=ctx.n_grid)
-            ctx.timings["timing"] += time.perf_counter() - t0
-            if not traj.feasible:
-                raise _Fail(f"last segment: timing law infeasible ({traj.message})")
-        except _Fail as e:
-            reasons.append(f"P_{i}: {e}")
-            continue
-        segs.append(Segment(traj, theta_after, rest, False, pivs[0].t_stop))
-        if reasons:
-            ctx.fallbacks.append("split points rejected: " + "; ".join(reasons))
-        return segs, pivs
-    raise _Fail("every split point failed: " + "; ".join(reasons))
+            found.append(SplitCandidate(_success(pivs[0]), i, segs, pivs))
+    return found
+
+
+def _last_segment(ctx: PlanningContext, q_i, qf, pivot: PivotEvent) -> Segment:
+    """The segment P_i -> P_f after the pivot, carrying the object at its new angle, timed to
+    end at rest; raises CandidateFailed."""
+    from jaxpivot.timing.law import time_path
+
+    theta_after = pivot.theta_f
+    rest = plan_segment_path(ctx, q_i, qf, theta_after, line=False)
+    ctx.stages.step("timing")
+    t0 = time.perf_counter()
+    traj = time_path(ctx.robot, rest, 0.0, n_grid=ctx.n_grid)
+    ctx.timings.timing += time.perf_counter() - t0
+    if not traj.feasible:
+        raise CandidateFailed(f"last segment: timing law infeasible ({traj.message})")
+    return Segment(traj, theta_after, rest, False, pivot.t_stop)
