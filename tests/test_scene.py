@@ -197,3 +197,67 @@ def test_unknown_scene_name_suggests():
 def test_invalid_toml(tmp_path):
     with pytest.raises(SceneFileError, match="not valid TOML"):
         load_scene(write(tmp_path, "theta0_deg = = 3"))
+
+
+@pytest.mark.parametrize(
+    "old, new, words",
+    [
+        ("position = [0.75, -0.45, 0.05]", "position = [nan, -0.45, 0.05]",
+         ["[goal]", "'position'", "finite", "nan"]),
+        ("theta0_deg = 10.0", "theta0_deg = nan", ["theta0_deg", "finite"]),
+        ("q_deg = [0, -30, 0, 60, 0, 60, 0]", "q_deg = [0, -30, 0, inf, 0, 60, 0]",
+         ["[start]", "q_deg", "finite"]),
+        ("mass = 0.03", "mass = nan", ["[object]", "mass", "finite"]),
+    ],
+)
+def test_non_finite_values_name_the_key(tmp_path, old, new, words):
+    assert old in MINIMAL
+    with pytest.raises(SceneFileError) as e:
+        load_scene(write(tmp_path, MINIMAL.replace(old, new, 1)))
+    for w in words:
+        assert w in str(e.value), str(e.value)
+
+
+def test_finger_distance_beyond_d0_is_rejected(tmp_path):
+    d0 = ObjectParams.paper().d0  # 0.0189 m
+    # a d_set entry at or beyond d0 would not hold the object
+    text = MINIMAL + f"[integration]\nd_set = [0.0171, {d0}, 0.0195]\n"
+    with pytest.raises(SceneFileError) as e:
+        load_scene(write(tmp_path, text))
+    msg = str(e.value)
+    assert "[integration]" in msg and "d_set" in msg and f"d0 = {d0:g}" in msg
+    assert "0.0195" in msg and "0.0171" not in msg
+    # the same through a smaller d0 for the object: the paper's d_set no longer fits
+    text = MINIMAL.replace("mass = 0.03", "mass = 0.03\nd0 = 0.0175", 1)
+    with pytest.raises(SceneFileError, match="d0 = 0.0175"):
+        load_scene(write(tmp_path, text))
+    # just below d0 loads
+    s = load_scene(write(tmp_path, MINIMAL + "[integration]\nd_set = [0.0188]\n"))
+    assert s.integration.d_set == (0.0188,)
+
+
+def test_kinds_are_string_enums(tmp_path):
+    from jaxpivot.task.scene_records import ObstacleKind, PathKind, WaypointKind
+
+    s = load_scene(write(tmp_path, MINIMAL))
+    box, cyl = s.obstacles
+    assert box.kind is ObstacleKind.BOX and cyl.kind is ObstacleKind.CYLINDER
+    assert box.kind == "box" and str(cyl.kind) == "cylinder"
+    assert s.planner.path is PathKind.RRT and s.planner.path == "rrt"
+    assert s.integration.waypoints == (WaypointKind.EQ11, WaypointKind.UP)
+    assert load_scene("exp1").planner.path is PathKind.CARTESIAN_LINE
+    text = MINIMAL + '[integration]\nwaypoints = ["up"]\n'
+    assert load_scene(write(tmp_path, text)).integration.waypoints == (WaypointKind.UP,)
+    with pytest.raises(SceneFileError, match="waypoints"):
+        load_scene(write(tmp_path, MINIMAL + '[integration]\nwaypoints = ["down"]\n'))
+
+
+def test_scene_names_importable_from_their_modules():
+    import jaxpivot.task as task
+    from jaxpivot.task import poses, scene, scene_records
+
+    # the loader module keeps the names it always offered
+    for name in ("Scene", "ObstacleSpec", "ObjectSpec", "Target", "PlannerSettings",
+                 "IntegrationSettings", "rpy_to_matrix", "pose_from_xyz_rpy"):
+        assert getattr(scene, name) is getattr(task, name)
+    assert task.Scene is scene_records.Scene and task.rpy_to_matrix is poses.rpy_to_matrix
