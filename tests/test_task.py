@@ -162,3 +162,101 @@ def test_cli_plan_writes_files(tmp_path):
             "swing.png"} <= names  # fmt: skip
     data = json.loads((out / "trajectory_0.json").read_text())
     assert data["final_velocity_nonzero"] is True
+
+
+def test_strategy_is_a_string_enum_written_as_its_value(plans):
+    from jaxpivot.task.algorithm1 import Strategy
+
+    for name, (strategy, *_) in EXPECTED.items():
+        assert plans[name].strategy is Strategy(strategy)
+        assert json.loads(json.dumps(plans[name].summary()))["strategy"] == strategy
+    assert [s.value for s in Strategy] == ["direct", "waypoint", "split"]
+
+
+class _StageRecorder:
+    """Stands in for a progress bar: records each update's note."""
+
+    def __init__(self, total, desc):
+        self.total, self.desc, self.notes = total, desc, []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return None
+
+    def update(self, k=1, note=""):
+        assert k == 1
+        self.notes.append(note)
+
+
+def _record_stages(monkeypatch, name, **kw):
+    import jaxpivot.task.algorithm1 as algorithm1
+
+    bars = []
+
+    def fake_progress(total, desc="", **_):
+        bars.append(_StageRecorder(total, desc))
+        return bars[-1]
+
+    monkeypatch.setattr(algorithm1, "progress", fake_progress)
+    plan = plan_task(name, **kw)
+    (bar,) = bars
+    assert bar.desc == f"plan {name}"
+    return plan, bar.notes
+
+
+def test_planner_stages_on_the_progress_bar(plans, monkeypatch):
+    # exp1: the direct Cartesian line, timed to pivot at P_f (the probe, then v*)
+    plan, notes = _record_stages(monkeypatch, "exp1")
+    assert plan.pivot.omega0 == plans["exp1"].pivot.omega0  # recording changes nothing
+    assert notes == ["start and goal (IK)", "direct", "direct: path",
+                     "direct: timing (fastest stop)", "direct: action", "direct: timing",
+                     "done: direct"]  # fmt: skip
+    # exp3: direct and waypoints fail, then each split candidate P_i and the last segment
+    plan, notes = _record_stages(monkeypatch, "exp3")
+    assert plan.strategy == "split" and plan.pivot.d == plans["exp3"].pivot.d
+    assert notes[:3] == ["start and goal (IK)", "direct", "direct: path"]
+    assert "split (eq. 12)" in notes and notes[-1] == "done: split"
+    after = notes[notes.index("split (eq. 12)"):]
+    candidates = [n for n in after if n.startswith("split candidate P_") and ":" not in n]
+    assert candidates and any(n.endswith(": action") for n in after)
+    assert any(n.startswith("split P_") and n.endswith("last segment") for n in after)
+    for n in notes[1:notes.index("split (eq. 12)")]:
+        assert n.startswith(("direct", "waypoint eq11", "waypoint up")), n
+
+
+def test_plan_progress_goes_to_stderr_only_when_enabled(plans, capfd, monkeypatch):
+    monkeypatch.setenv("JAXPIVOT_PROGRESS", "1")
+    plan_task("exp1")
+    out = capfd.readouterr()
+    assert "plan exp1" in out.err and "done: direct" in out.err
+    assert out.out == ""
+    for setting in ("0", None):  # off, and not a terminal (pytest captures stderr)
+        if setting is None:
+            monkeypatch.delenv("JAXPIVOT_PROGRESS")
+        else:
+            monkeypatch.setenv("JAXPIVOT_PROGRESS", setting)
+        plan_task("exp1")
+        out = capfd.readouterr()
+        assert out.err == "" and out.out == ""
+
+
+def test_bad_scene_values_fail_before_planning():
+    import dataclasses
+
+    from jaxpivot.errors import InvalidInputError, NotHeldError
+    from jaxpivot.task.scene_records import Target
+
+    scene = load_scene("exp2")
+    pose = np.array(scene.goal.pose)
+    pose[0, 3] = np.nan
+    with pytest.raises(InvalidInputError, match="goal"):
+        plan_task(dataclasses.replace(scene, goal=Target(pose=pose)))
+    with pytest.raises(InvalidInputError, match=r"theta_d must be a finite angle \(rad\), got nan"):
+        plan_task(dataclasses.replace(scene, theta_d=float("nan")))
+    # a d0 at which the scene's finger distances (0.0171-0.0187 m) no longer hold the object
+    loose = scene.object.params.replace(d0=0.018)
+    with pytest.raises(NotHeldError, match=r"each must be < d0 = 0.018 m") as err:
+        plan_task(scene, params=loose)
+    assert "0.0183" in str(err.value) and "0.0179" not in str(err.value)

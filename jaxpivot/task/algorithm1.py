@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from jaxpivot.arm import transmission
-from jaxpivot.errors import InvalidInputError, TaskInfeasibleError
+from jaxpivot.errors import InvalidInputError, NotHeldError, TaskInfeasibleError
 from jaxpivot.progress import progress
 from jaxpivot.task._context import (
     CandidateFailed,
@@ -232,7 +232,6 @@ def _try_split(ctx: PlanningContext, ends: TaskEnds, direct_path) -> Outcome | N
 def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_grid,
              options) -> PlanningContext:  # fmt: skip
     """The checked planning context: the scene loaded, options defaulted from it."""
-    from jaxpivot.action.types import finger_distances
     from jaxpivot.task.scene import load_scene
     from jaxpivot.task.scene_records import Scene
 
@@ -255,13 +254,23 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
     if not (np.isfinite(h) and h > 0):
         raise InvalidInputError(f"waypoint distance h must be > 0 m, got {h!r}")
     params = scene.object.params if params is None else params
-    finger_distances(params, integ.d_set)  # every d < d0 before any path is planned
+    _check_fingers_hold(scene, params)
     return PlanningContext(
         scene=scene, robot=robot, checker=scene.collision_checker(robot), params=params,
         method=method or integ.action_method, seed=int(planner.seed if seed is None else seed),
         time_limit=float(planner.time_limit if time_limit is None else time_limit),
         cos_range=cos_range, h=h, n_grid=int(n_grid), action_options=dict(options or {}),
     )  # fmt: skip
+
+
+def _check_fingers_hold(scene, params) -> None:
+    """Every finger distance of the scene's ``d_set`` must be below d0 (m), else the object is
+    not held; checked before any path is planned (``params`` may override the scene's d0)."""
+    d0 = float(np.min(np.asarray(params.d0, float)))
+    loose = [d for d in scene.integration.d_set if not d < d0]
+    if loose:
+        raise NotHeldError(f"scene {scene.name!r}: finger distances {loose} m of d_set do not hold "
+                           f"the object: each must be < d0 = {d0:g} m")  # fmt: skip
 
 
 def _waypoint_directions(ctx: PlanningContext, qf,

@@ -45,7 +45,7 @@ def _end_motion(robot, path):
     return vp / n, float(np.linalg.norm(vg)) / n
 
 
-def _solve(ctx: PlanningContext, theta0, g_p, alpha, omega_cap, cos_phi):
+def _action_at_stop(ctx: PlanningContext, theta0, g_p, alpha, omega_cap, cos_phi):
     """The pivoting action (d*, omega0*) from theta0 to theta_d at this stop, |omega0| capped
     at what the arm can start (rad/s); raises CandidateFailed when none lands within delta."""
     from jaxpivot.action.solve import solve_action
@@ -123,7 +123,7 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     # the fastest pivot speed the limits allow -> the fastest omega0 (eqs. 7, 9)
     omega_cap = 0.98 * probe.max_end_speed / g_ratio * norm * abs(c) / r
     ctx.stages.step("action")
-    act = _solve(ctx, theta0, g_p, alpha, omega_cap, c)
+    act = _action_at_stop(ctx, theta0, g_p, alpha, omega_cap, c)
     v_star = transmission.end_velocity(v_hat, R, theta0, r, float(act.omega0))
     speed = float(np.linalg.norm(v_star))
     ctx.stages.step("timing")
@@ -174,7 +174,7 @@ class SplitCandidate(NamedTuple):
     pivots: list[PivotEvent]  # the pivot at P_i
 
 
-def _success(pivot) -> float:
+def _success_estimate(pivot) -> float:
     """The action's estimated success probability (robust), else its margin as a proxy."""
     p = getattr(pivot.action, "success_probability", None)
     if p is not None and np.isfinite(p):
@@ -272,7 +272,7 @@ def _pivot_candidates(ctx: PlanningContext, path, picked: list[int],
             except CandidateFailed as e:
                 reasons.append(f"P_{i}: {e}")
                 continue
-            found.append(SplitCandidate(_success(pivs[0]), i, segs, pivs))
+            found.append(SplitCandidate(_success_estimate(pivs[0]), i, segs, pivs))
     return found
 
 
