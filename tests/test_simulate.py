@@ -12,7 +12,8 @@ from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.dynamics import swing
 from jaxpivot.pivot.params import ObjectParams
 from jaxpivot.sim.correction import plan_corrections
-from jaxpivot.sim.execution import plot_errors, simulate, success_table
+from jaxpivot.sim.execution import simulate
+from jaxpivot.sim.report import plot_errors, success_table
 from jaxpivot.task.records import PivotEvent, Plan
 
 P = ObjectParams.paper()
@@ -119,9 +120,9 @@ def test_plan_corrections_ideal_and_cached(plans):
     assert cp.lines[1].status == cp.lines[-1].status == "ideal"
     assert cp.lines[1].omega_cap == pytest.approx(0.5 / P.r)
     act = cp.solve(np.radians([5.0, -5.0, 0.0]), NoiseModel.paper(), active=[True, True, False])
-    assert act["omega0"][0] < 0 < act["omega0"][1] and act["omega0"][2] == 0.0
-    assert act["feasible"][:2].all()
-    np.testing.assert_allclose(act["theta_f"][:2], 0.0, atol=1e-3)
+    assert act.omega0[0] < 0 < act.omega0[1] and act.omega0[2] == 0.0
+    assert act.feasible[:2].all()
+    np.testing.assert_allclose(act.theta_f[:2], 0.0, atol=1e-3)
 
 
 def test_plan_corrections_with_the_robot():

@@ -9,17 +9,25 @@ from typing import TYPE_CHECKING
 from jaxpivot._lazy import attach
 
 _EXPORTS: dict[str, str] = {
+    "CorrectionActions": "jaxpivot.sim.correction",
     "CorrectionPlan": "jaxpivot.sim.correction",
     "ReturnLine": "jaxpivot.sim.correction",
     "plan_corrections": "jaxpivot.sim.correction",
     "SimulationResult": "jaxpivot.sim.execution",
-    "plot_errors": "jaxpivot.sim.execution",
     "simulate": "jaxpivot.sim.execution",
-    "success_table": "jaxpivot.sim.execution",
+    "POLICIES": "jaxpivot.sim.report",
+    "plot_errors": "jaxpivot.sim.report",
+    "success_table": "jaxpivot.sim.report",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
-    from jaxpivot.sim.correction import CorrectionPlan, ReturnLine, plan_corrections
-    from jaxpivot.sim.execution import SimulationResult, plot_errors, simulate, success_table
+    from jaxpivot.sim.correction import (
+        CorrectionActions,
+        CorrectionPlan,
+        ReturnLine,
+        plan_corrections,
+    )
+    from jaxpivot.sim.execution import SimulationResult, simulate
+    from jaxpivot.sim.report import POLICIES, plot_errors, success_table

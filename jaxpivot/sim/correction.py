@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import weakref
+from typing import NamedTuple
 
 import numpy as np
 
@@ -42,7 +43,7 @@ from jaxpivot.pivot.params import (
     ObjectParams,
 )
 
-__all__ = ["CorrectionPlan", "ReturnLine", "plan_corrections"]
+__all__ = ["CorrectionActions", "CorrectionPlan", "ReturnLine", "plan_corrections"]
 
 _ROTATIONS_DEG = (0.0, 20.0, -20.0, 40.0, -40.0, 55.0, -55.0)
 _BISECTIONS = 18
@@ -76,6 +77,20 @@ class ReturnLine:
     path: np.ndarray | None = None
     duration: float = math.nan
     status: str = "ok"
+
+
+class CorrectionActions(NamedTuple):
+    """Corrective actions for a batch of m perceived angles (:meth:`CorrectionPlan.solve`).
+
+    Every field is an (m,) array; lanes that need no correction hold d_set[0], omega0 0.
+    """
+
+    d: np.ndarray  # finger distance, m
+    omega0: np.ndarray  # planned initial angular velocity, rad/s, signed
+    phi: np.ndarray  # signed angle of the return motion against r_perp there, rad
+    feasible: np.ndarray  # bool: the nominal swing lands within delta of theta_d
+    theta_f: np.ndarray  # nominal rest angle, rad (the perceived angle where inactive)
+    probability: np.ndarray  # estimated success probability under the noise (NaN inactive)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -117,40 +132,61 @@ class CorrectionPlan:
         ok = np.sign(c) == np.sign(s)
         return np.where(ok, np.minimum(self.omega_max, cap * np.abs(c) / c_ref), 0.0)
 
-    def solve(self, theta_perceived, noise: NoiseModel, seed: int = 0, *, active=None):
+    def solve(self, theta_perceived, noise: NoiseModel, seed: int = 0, *,
+              active=None) -> CorrectionActions:  # fmt: skip
         """Actions for a batch of perceived angles (rad, (m,)), all lanes solved together.
 
         ``active`` (m,) bool: lanes that need a correction (others get d_set[0], omega0 0).
-        Returns a dict of (m,) arrays: ``d`` (m), ``omega0`` (rad/s, signed), ``phi`` (rad),
-        ``feasible`` (the nominal swing lands within delta), ``theta_f`` (nominal, rad) and
-        ``probability`` (estimated success probability of the chosen action).
+        For every finger distance the omega0' that lands on theta_d nominally, then the
+        distance with the highest estimated success probability (see the module docstring).
+        Returns :class:`CorrectionActions` of (m,) arrays.
         """
         th = np.asarray(theta_perceived, float)
-        m = th.shape[0]
-        act = np.ones(m, bool) if active is None else np.asarray(active, bool)
+        act = np.ones(th.shape[0], bool) if active is None else np.asarray(active, bool)
         act = act & np.isfinite(th)
         ths = np.where(act, th, self.theta_d)
         sign = np.where(self.theta_d >= ths, 1.0, -1.0)
         cap = np.where(act, self.cap_at(ths, sign), 0.0)
         d = np.asarray(self.d_set, float)[None, :]  # (1, K)
-        lo = np.zeros((m, d.shape[1]))
+        omega, nominal = self._on_target(ths, sign, cap, d)  # (m, K) each
+        prob = self._success_probability(ths, sign, omega, d, noise, seed)  # (m, K)
+        feas = np.abs(nominal - self.theta_d) <= self.delta
+        score = prob + 1e-3 * feas  # ties: a nominally feasible one, then the tighter grip
+        k = np.argmax(score, axis=1)
+        pick = lambda a: np.take_along_axis(a, k[:, None], axis=1)[:, 0]  # noqa: E731
+        return CorrectionActions(
+            d=np.where(act, np.asarray(self.d_set, float)[k], self.d_set[0]),
+            omega0=np.where(act, pick(omega), 0.0),
+            phi=self.phi_at(ths, sign),
+            feasible=act & pick(feas),
+            theta_f=np.where(act, pick(nominal), th),
+            probability=np.where(act, pick(prob), np.nan),
+        )
+
+    def _landing(self, ths, sign, u, d):
+        """sign * (theta_f - theta_d), rad, (m, K): increasing in the speed u >= 0 (rad/s)."""
+        tf, _ = swing_flat(self.params, ths[:, None], sign[:, None] * u, d, self.g_p,
+                           self.alpha, **self.swing_options)  # fmt: skip
+        return sign[:, None] * (tf - self.theta_d)
+
+    def _on_target(self, ths, sign, cap, d):
+        """Signed omega0' (rad/s) per lane and distance that lands on theta_d (batched
+        bisection on [0, cap]; the cap where even it falls short) and its nominal theta_f."""
+        lo = np.zeros((ths.shape[0], d.shape[1]))
         hi = np.broadcast_to(cap[:, None], lo.shape).copy()
-
-        def landing(u):  # s (theta_f - theta_d), increasing in u >= 0
-            tf, _ = swing_flat(self.params, ths[:, None], sign[:, None] * u, d, self.g_p,
-                               self.alpha, **self.swing_options)  # fmt: skip
-            return sign[:, None] * (tf - self.theta_d)
-
-        reach = landing(hi)
+        reach = self._landing(ths, sign, hi, d)
         for _ in range(_BISECTIONS):
             mid = 0.5 * (lo + hi)
-            above = np.nan_to_num(landing(mid), nan=np.inf) > 0
+            above = np.nan_to_num(self._landing(ths, sign, mid, d), nan=np.inf) > 0
             hi = np.where(above, mid, hi)
             lo = np.where(above, lo, mid)
         u = np.where(np.nan_to_num(reach, nan=-np.inf) > 0, 0.5 * (lo + hi), hi)
-        omega = sign[:, None] * u  # (m, K)
-        # success probability of each (lane, d) under the noise: the same n_mc draws for all
-        # (common random numbers), one batched swing per draw (same shape as the bisection)
+        nominal = self._landing(ths, sign, u, d) * sign[:, None] + self.theta_d
+        return sign[:, None] * u, nominal
+
+    def _success_probability(self, ths, sign, omega, d, noise, seed):
+        """Share of ``n_mc`` noisy executions within delta, (m, K): the same draws for every
+        lane and distance (common random numbers), one batched swing per draw."""
         e = noise.sample(self.n_mc, np.random.default_rng(seed))
         phi = self.phi_at(ths, sign)[:, None]
         hits = np.zeros(omega.shape)
@@ -161,20 +197,7 @@ class CorrectionPlan:
             tf, _ = swing_flat(params, true0, w, d + e.d[j], self.g_p, self.alpha,
                                **self.swing_options)  # fmt: skip
             hits += np.abs(tf - self.theta_d) <= self.delta  # NaN (not held) -> miss
-        prob = hits / self.n_mc  # (m, K)
-        nominal = landing(u) * sign[:, None] + self.theta_d
-        feas = np.abs(nominal - self.theta_d) <= self.delta
-        score = prob + 1e-3 * feas  # ties: a nominally feasible one, then the tighter grip
-        k = np.argmax(score, axis=1)
-        pick = lambda a: np.take_along_axis(a, k[:, None], axis=1)[:, 0]  # noqa: E731
-        return dict(
-            d=np.where(act, np.asarray(self.d_set, float)[k], self.d_set[0]),
-            omega0=np.where(act, pick(omega), 0.0),
-            phi=self.phi_at(ths, sign),
-            feasible=act & pick(feas),
-            theta_f=np.where(act, pick(nominal), th),
-            probability=np.where(act, pick(prob), np.nan),
-        )
+        return hits / self.n_mc
 
 
 def _bucket(size: int) -> int:

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -156,6 +156,58 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
     noise = NoiseModel.paper() if noise is None else noise
     if not isinstance(noise, NoiseModel):
         raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
+    n, trigger = _checked(plan, n, max_repivots, delta, repivot_threshold)
+    sc, rb = _scene_robot(scene)
+    rb = robot if robot is not None else rb
+    if params is None:
+        params = sc.object.params if sc is not None else ObjectParams.paper()
+    theta_d = float(plan.pivots[-1].theta_d)
+    run = _Run(noise, n, np.random.default_rng(seed), params, dict(swing_options or {}), {},
+               theta_d, float(delta), trigger, int(seed))  # fmt: skip
+    stages = len(plan.pivots) + (max_repivots if corrective else 0)
+    with progress(stages, f"simulate {plan.scene}") as bar:
+        theta_true = _planned_pivots(run, plan, bar)
+        run.rec["theta_f_first"] = theta_true
+        _, first_ok, _ = _rates(theta_true, theta_d, delta)
+        perceived = theta_true + noise.sample(n, run.rng).theta_f
+        run.rec["theta_f_perceived_first"] = perceived
+        count = np.zeros(n, np.int32)
+        if corrective and max_repivots > 0:
+            cp = corrections or plan_corrections(plan, sc if sc is not None else rb,
+                                                 params=params, delta=delta,
+                                                 swing_options=run.opts)  # fmt: skip
+            for j in range(1, max_repivots + 1):
+                theta_true, perceived, need = _correct(run, cp, j, theta_true, perceived)
+                count += need
+                bar.update(1, f"re-pivot {j}")
+    run.rec["theta_f_perceived"] = perceived
+    run.rec["repivots"], run.rec["repivot"] = count, count > 0
+    err, ok, ok5 = _rates(theta_true, theta_d, delta)
+    return SimulationResult(
+        scene=plan.scene, label=label, theta_d=theta_d, delta=float(delta), theta_f=theta_true,
+        errors=err, success_rate=float(ok.mean()), within_5deg=float(ok5.mean()),
+        first_success_rate=float(first_ok.mean()), repivot_rate=float((count > 0).mean()),
+        record=run.rec, noise=noise, n=n, seed=int(seed),
+    )  # fmt: skip
+
+
+class _Run(NamedTuple):
+    """What every stage of one ``simulate`` call shares."""
+
+    noise: Any  # the NoiseModel
+    n: int  # samples
+    rng: np.random.Generator  # draws in a fixed order: same seed, same samples
+    params: ObjectParams  # the true object
+    opts: dict  # swing options
+    rec: dict  # the per-sample record being filled
+    theta_d: float  # the last pivot's desired angle, rad
+    delta: float  # success tolerance, rad
+    trigger: float  # re-pivot where the perceived error exceeds this, rad
+    seed: int  # the caller's seed (the corrections' Monte Carlo derives from it)
+
+
+def _checked(plan, n, max_repivots, delta, repivot_threshold) -> tuple[int, float]:
+    """The checked sample count and the re-pivot trigger (rad); InvalidInputError if bad."""
     n = _count(n)
     if not plan.pivots:
         raise InvalidInputError(f"plan for {plan.scene!r} has no pivot event to execute")
@@ -166,195 +218,50 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
     trigger = delta if repivot_threshold is None else float(repivot_threshold)
     if not (math.isfinite(trigger) and trigger >= 0):
         raise InvalidInputError(f"repivot_threshold must be >= 0 rad, got {repivot_threshold!r}")
-    sc, rb = _scene_robot(scene)
-    rb = robot if robot is not None else rb
-    if params is None:
-        params = sc.object.params if sc is not None else ObjectParams.paper()
-    opts = dict(swing_options or {})
-    rng = np.random.default_rng(seed)
-    stages = len(plan.pivots) + (max_repivots if corrective else 0)
-    rec: dict[str, Any] = {}
-    with progress(stages, f"simulate {plan.scene}") as bar:
-        theta_true = None
-        for k, piv in enumerate(plan.pivots):
-            e = noise.sample(n, rng)
-            if k == 0:
-                planned = float(piv.theta0)
-                theta_true = planned - e.theta0
-                rec["theta0_error"], rec["theta0_true"] = e.theta0, theta_true
-            dtheta = theta_true - float(piv.theta0)
-            omega = executed_omega(float(piv.omega0), float(piv.phi), e.speed, e.direction, dtheta)
-            d = float(piv.d) + e.d
-            theta_true, regime = swing_flat(
-                _perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
-                theta_true, omega, d, float(piv.g_p), float(piv.alpha), **opts)  # fmt: skip
-            if k == 0:
-                rec.update(d_error=e.d, d=d, speed_error=e.speed, direction_error=e.direction,
-                           omega0=omega, regime=regime)  # fmt: skip
-            bar.update(1, f"pivot {k + 1}")
-        last = plan.pivots[-1]
-        theta_d = float(last.theta_d)
-        rec["theta_f_first"] = theta_true
-        _, first_ok, _ = _rates(theta_true, theta_d, delta)
-        e = noise.sample(n, rng)
-        perceived = theta_true + e.theta_f
-        rec["theta_f_perceived_first"] = perceived
-        count = np.zeros(n, np.int32)
-        if corrective and max_repivots > 0:
-            cp = corrections or plan_corrections(plan, sc if sc is not None else rb,
-                                                 params=params, delta=delta,
-                                                 swing_options=opts)  # fmt: skip
-            for j in range(1, max_repivots + 1):
-                need = np.isfinite(perceived) & (np.abs(perceived - theta_d) > trigger)
-                act = cp.solve(perceived, noise, seed=seed + 7919 * j, active=need)
-                # only where the correction is likelier to succeed than the current angle is
-                # to be within delta already (given the camera's error)
-                need = need & (act["probability"] > _p_within(perceived - theta_d, delta,
-                                                              noise.theta_f))  # fmt: skip
-                e = noise.sample(n, rng)
-                angle_err = theta_true - perceived  # true minus planned angle
-                w = executed_omega(act["omega0"], act["phi"], e.speed, e.direction, angle_err)
-                w = np.where(need, w, 0.0)
-                tf, regime = swing_flat(
-                    _perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
-                    np.where(need, theta_true, theta_d), w, act["d"] + e.d, cp.g_p, cp.alpha,
-                    **opts)  # fmt: skip
-                theta_true = np.where(need, tf, theta_true)
-                count += need
-                rec[f"repivot{j}_d"] = np.where(need, act["d"] + e.d, np.nan)
-                rec[f"repivot{j}_omega0"] = np.where(need, w, np.nan)
-                rec[f"repivot{j}_regime"] = np.where(need, regime, -1)
-                rec[f"repivot{j}_feasible"] = act["feasible"]
-                e = noise.sample(n, rng)
-                perceived = np.where(need, theta_true + e.theta_f, perceived)
-                bar.update(1, f"re-pivot {j}")
-    rec["theta_f_perceived"] = perceived
-    rec["repivots"], rec["repivot"] = count, count > 0
-    err, ok, ok5 = _rates(theta_true, theta_d, delta)
-    return SimulationResult(
-        scene=plan.scene, label=label, theta_d=theta_d, delta=float(delta), theta_f=theta_true,
-        errors=err, success_rate=float(ok.mean()), within_5deg=float(ok5.mean()),
-        first_success_rate=float(first_ok.mean()), repivot_rate=float((count > 0).mean()),
-        record=rec, noise=noise, n=n, seed=int(seed),
-    )  # fmt: skip
+    return n, trigger
 
 
-# ---------------------------------------------------------------------------------------------
-# the demo's table and figure
-
-POLICIES = {
-    "paper": ("qlearning", False),  # Q-learning's greedy action, single shot
-    "robust": ("robust", False),  # jaxpivot's robust action, single shot
-    "full": ("robust", True),  # robust action plus the corrective re-pivot
-}
-"""policy name -> (action method of the plan, corrective re-pivot)."""
-
-
-def _policy_plans(item, methods, plan_options):
-    """(scene or None, {method: Plan}) for one entry of ``success_table``."""
-    from jaxpivot.task.records import Plan
-
-    if isinstance(item, Plan):
-        return None, {m: item for m in methods}
-    if isinstance(item, dict):
-        scene = item.get("scene")
-        plans = {m: item[m] for m in methods if m in item}
-        by_policy = {POLICIES[p][0]: item[p] for p in POLICIES if p in item}
-        plans = {**by_policy, **plans}
-        missing = [m for m in methods if m not in plans]
-        if missing:
-            raise InvalidInputError(f"success_table entry lacks plans for {missing}; give "
-                                    f"'paper'/'robust' (or method-named) plans")  # fmt: skip
-        return scene, plans
-    from jaxpivot.task.algorithm1 import plan_task
-    from jaxpivot.task.scene import Scene, load_scene
-
-    scene = item if isinstance(item, Scene) else load_scene(item)
-    return scene, {m: plan_task(scene, method=m, **(plan_options or {})) for m in methods}
+def _planned_pivots(run: _Run, plan, bar) -> np.ndarray:
+    """Execute the plan's pivot(s) in order with fresh errors each; the true angles (n,), rad."""
+    rec, theta_true = run.rec, None
+    for k, piv in enumerate(plan.pivots):
+        e = run.noise.sample(run.n, run.rng)
+        if k == 0:
+            planned = float(piv.theta0)
+            theta_true = planned - e.theta0
+            rec["theta0_error"], rec["theta0_true"] = e.theta0, theta_true
+        dtheta = theta_true - float(piv.theta0)
+        omega = executed_omega(float(piv.omega0), float(piv.phi), e.speed, e.direction, dtheta)
+        d = float(piv.d) + e.d
+        theta_true, regime = swing_flat(
+            _perturbed(run.params, e.mu_factor, e.sigma_k_factor, run.noise.friction),
+            theta_true, omega, d, float(piv.g_p), float(piv.alpha), **run.opts)  # fmt: skip
+        if k == 0:
+            rec.update(d_error=e.d, d=d, speed_error=e.speed, direction_error=e.direction,
+                       omega0=omega, regime=regime)  # fmt: skip
+        bar.update(1, f"pivot {k + 1}")
+    return theta_true
 
 
-def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
-                  noise: NoiseModel | None = None, policies=("paper", "robust", "full"),
-                  max_repivots: int = 1, repivot_threshold: float | None = None,
-                  plan_options: dict | None = None, return_results: bool = False):  # fmt: skip
-    """Simulated success rates per experiment and policy (see ``POLICIES``), for the demo.
-
-    Args:
-        scenes_or_plans: entries, each a scene (name, path or Scene: planned with
-            :func:`jaxpivot.task.plan_task` once per action method), a dict with plans under
-            ``"paper"``/``"robust"`` (or ``"qlearning"``/``"robust"``) and optionally
-            ``"scene"``, or a single Plan used for every policy.
-        n, seed: samples per (experiment, policy) and the seed (the same samples for all).
-        noise: default ``NoiseModel.paper()``.
-        policies: which rows to make, in order. max_repivots, repivot_threshold: for the
-            corrective policy (see :func:`simulate`).
-        plan_options: extra keywords for ``plan_task``.
-        return_results: also return ``{(scene, policy): SimulationResult}`` (for
-            :func:`plot_errors`).
-
-    Returns:
-        rows: list of dicts with ``scene``, ``policy``, ``method``, ``corrective``,
-        ``success_rate``, ``within_5deg``, ``first_success_rate``, ``repivot_rate``,
-        ``median_error_deg``, ``max_abs_error_deg``, ``d`` (m), ``omega0`` (rad/s),
-        ``strategy``, ``n``, ``seed``; (rows, results) with ``return_results``.
-    """
-    unknown = [p for p in policies if p not in POLICIES]
-    if unknown:
-        raise InvalidInputError(f"unknown policies {unknown}; known: {sorted(POLICIES)}")
-    methods = list(dict.fromkeys(POLICIES[p][0] for p in policies))
-    rows, results = [], {}
-    items = [scenes_or_plans] if isinstance(scenes_or_plans, str | dict) else scenes_or_plans
-    for item in progress(list(items), "success table"):
-        scene, plans = _policy_plans(item, methods, plan_options)
-        for pol in policies:
-            method, corr = POLICIES[pol]
-            plan = plans[method]
-            res = simulate(plan, noise, n, seed, corrective=corr, max_repivots=max_repivots,
-                           repivot_threshold=repivot_threshold, scene=scene, label=pol)  # fmt: skip
-            s = res.summary()
-            piv = plan.pivots[0]
-            rows.append({"scene": plan.scene, "policy": pol, "method": method,
-                         "corrective": corr, **{k: s[k] for k in (
-                             "success_rate", "within_5deg", "first_success_rate",
-                             "repivot_rate", "median_error_deg", "max_abs_error_deg")},
-                         "d": float(piv.d), "omega0": float(piv.omega0),
-                         "strategy": plan.strategy, "n": n, "seed": seed})  # fmt: skip
-            results[(plan.scene, pol)] = res
-    return (rows, results) if return_results else rows
-
-
-def plot_errors(results, path, *, title: str = "Reorientation error (simulated)"):
-    """Box plot of the reorientation error per experiment/policy, in the style of Fig. 6.
-
-    ``results``: ``{(scene, policy): SimulationResult}`` or a list of results (labelled by
-    ``scene``/``label``). Green lines at +-delta (2.86 deg), red median, whiskers from the
-    minimum to the maximum. Writes ``path`` (PNG, PDF, ... by extension) and returns it.
-    Matplotlib is imported here, with the Agg backend.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if isinstance(results, dict):
-        labels = [f"{s}\n{p}" for s, p in results]
-        values = list(results.values())
-    else:
-        values = list(results)
-        labels = [f"{r.scene}\n{r.label}" if r.label else r.scene for r in values]
-    if not values:
-        raise InvalidInputError("plot_errors needs at least one SimulationResult")
-    data = [r.errors_deg[np.isfinite(r.errors_deg)] for r in values]
-    fig, ax = plt.subplots(figsize=(max(4.0, 1.3 * len(data)), 4.0))
-    ax.boxplot(data, whis=(0, 100), widths=0.5, medianprops={"color": "red"}, showfliers=False)
-    ax.set_xticks(range(1, len(data) + 1), labels)
-    tol = math.degrees(values[0].delta)
-    for y in (-tol, tol):
-        ax.axhline(y, color="green", lw=1)
-    ax.set_ylabel("θ_f − θ_d (deg)")
-    ax.set_title(title)
-    ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+def _correct(run: _Run, cp, j: int, theta_true, perceived):
+    """Correction ``j``: re-pivot where the perceived angle misses theta_d by > ``trigger`` and
+    the correction is likelier to succeed than the object is to be within delta already (given
+    the camera's error). Returns (true angles, perceived angles, executed mask), (n,) each."""
+    noise, theta_d = run.noise, run.theta_d
+    need = np.isfinite(perceived) & (np.abs(perceived - theta_d) > run.trigger)
+    act = cp.solve(perceived, noise, seed=run.seed + 7919 * j, active=need)
+    need = need & (act.probability > _p_within(perceived - theta_d, run.delta, noise.theta_f))
+    e = noise.sample(run.n, run.rng)
+    angle_err = theta_true - perceived  # true minus planned angle
+    w = np.where(need, executed_omega(act.omega0, act.phi, e.speed, e.direction, angle_err), 0.0)
+    tf, regime = swing_flat(
+        _perturbed(run.params, e.mu_factor, e.sigma_k_factor, noise.friction),
+        np.where(need, theta_true, theta_d), w, act.d + e.d, cp.g_p, cp.alpha,
+        **run.opts)  # fmt: skip
+    theta_true = np.where(need, tf, theta_true)
+    run.rec[f"repivot{j}_d"] = np.where(need, act.d + e.d, np.nan)
+    run.rec[f"repivot{j}_omega0"] = np.where(need, w, np.nan)
+    run.rec[f"repivot{j}_regime"] = np.where(need, regime, -1)
+    run.rec[f"repivot{j}_feasible"] = act.feasible
+    e = noise.sample(run.n, run.rng)
+    return theta_true, np.where(need, theta_true + e.theta_f, perceived), need
