@@ -77,3 +77,8 @@ class TimingInputError(TimingError, InvalidInputError):
 class FitWarning(UserWarning):
     """A friction fit is doubtful: a coefficient is not identified by the trials, coefficients
     cannot be told apart, or the fit did not converge (``jaxpivot.fit.estimation``)."""
+
+
+class OutputPathError(InvalidInputError):
+    """An output path cannot be used: it is an existing file, its parent is not a writable
+    folder, or it is a non-empty folder and replacing it was not asked for (``force``)."""

@@ -162,3 +162,132 @@ def test_cli_plan_writes_files(tmp_path):
             "swing.png"} <= names  # fmt: skip
     data = json.loads((out / "trajectory_0.json").read_text())
     assert data["final_velocity_nonzero"] is True
+
+
+# ---------------------------------------------------------------------------------------------
+# the plan and demo commands: bad options and output folders fail at once, in one line
+
+
+@pytest.fixture
+def no_planning(monkeypatch):
+    """Replace the planner: the list of its calls (a bad command must make none)."""
+    import jaxpivot.task.algorithm1 as algorithm1
+
+    calls = []
+
+    def planner(*args, **kwargs):
+        calls.append(args)
+        raise AssertionError("the planner ran")
+
+    monkeypatch.setattr(algorithm1, "plan_task", planner)
+    return calls
+
+
+def _one_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def test_cli_existing_file_as_out_fails_before_planning(tmp_path, capsys, no_planning):
+    from jaxpivot.cli.app import main
+
+    f = tmp_path / "taken"
+    f.write_text("not a folder")
+    assert main(["plan", "exp1", "--out", str(f)]) == 2
+    assert "existing file" in _one_line(capsys)
+    assert main(["demo", "--out", str(f), "--no-sim"]) == 2
+    assert "existing file" in _one_line(capsys)
+    assert no_planning == [] and f.read_text() == "not a folder"
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["plan", "exp1", "--out", "x", "--seed", "0"], "--seed"),
+    (["plan", "exp1", "--out", "x", "--seed", "-3"], ">= 1"),
+    (["plan", "exp1", "--out", "x", "--seed", "one"], "--seed"),
+    (["plan", "exp1", "--out", "x", "--method", "best"], "--method"),
+    (["plan", "exp1"], "--out"),
+    (["demo", "--n", "0"], "--n"),
+    (["demo", "--seed", "-1"], ">= 0"),
+    (["demo", "--n", "many"], "--n"),
+])  # fmt: skip
+def test_cli_bad_options_one_line_exit_2(argv, words, capsys, no_planning):
+    from jaxpivot.cli.app import main
+
+    try:
+        code = main(argv)
+    except SystemExit as stop:  # argparse's exit (a main that returns the code is fine too)
+        code = stop.code
+    assert code == 2
+    line = _one_line(capsys)
+    assert line.startswith(f"jaxpivot {argv[0]}: error:") and words in line
+    assert no_planning == []
+
+
+@pytest.mark.parametrize("scenes, words", [("", "at least one"), ("exp1,exp1", "twice"),
+                                           ("exp1,no_such_scene", "no_such_scene")])
+def test_cli_demo_bad_scenes_fail_before_planning(tmp_path, scenes, words, capsys, no_planning):
+    from jaxpivot.cli.app import main
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--scenes", scenes, "--out", str(out), "--no-sim"]) == 2
+    assert words in _one_line(capsys)
+    assert no_planning == [] and not out.exists()
+
+
+def test_cli_plan_refuses_a_full_folder_unless_forced(tmp_path, capsys, monkeypatch):
+    import jaxpivot.task.algorithm1 as algorithm1
+    from jaxpivot.cli.app import main
+
+    out = tmp_path / "exp1"
+    (out).mkdir()
+    (out / "trajectory_7.csv").write_text("stale")  # of an earlier plan
+    (out / "notes.txt").write_text("mine")
+    calls = []
+    real = algorithm1.plan_task
+    monkeypatch.setattr(algorithm1, "plan_task", lambda *a, **k: calls.append(a) or real(*a, **k))
+    assert main(["plan", "exp1", "--out", str(out)]) == 2
+    assert "--force" in _one_line(capsys) and calls == []
+    assert main(["plan", "exp1", "--out", str(out), "--force"]) == 0 and len(calls) == 1
+    names = {p.name for p in out.iterdir()}
+    assert "trajectory_7.csv" not in names and (out / "notes.txt").read_text() == "mine"
+    assert {"plan.json", "trajectory_0.json", "joints.png"} <= names
+    assert "-0.00 " not in capsys.readouterr().out
+
+
+def test_printed_numbers_have_no_negative_zero_or_nan():
+    from jaxpivot.cli.demo import SIM_HEAD, SIM_SPECS, _sim_cells, _table
+    from jaxpivot.cli.plan import fmt_number
+
+    assert fmt_number(-0.00001, ".4f") == "0.0000" and fmt_number(-0.00001, "+.3f") == "0.000"
+    assert fmt_number(-0.5, "+.3f") == "-0.500" and fmt_number(0.5, "+.3f") == "+0.500"
+    assert fmt_number(float("nan")) == fmt_number(None) == fmt_number(float("inf")) == "none"
+    row = dict(scene="exp1", policy="full", method="robust", success_rate=0.93,
+               within_5deg=1.0, repivot_rate=0.0, median_error_deg=-1e-9, d=0.0171,
+               omega0=float("nan"))  # fmt: skip
+    text = _table(SIM_HEAD, [_sim_cells(row)], SIM_SPECS)
+    assert "-0" not in text and "nan" not in text.lower()
+    head, _, values = text.splitlines()
+    for unit in ("success [%]", "median error [deg]", "d [mm]", "omega0 [rad/s]"):
+        assert unit in head
+    assert values.split()[3:] == ["93.0", "100.0", "0.0", "0.00", "17.1", "none"]
+
+
+def test_cli_demo_writes_one_folder_and_replaces_it_only_with_force(tmp_path, capsys):
+    from jaxpivot.cli.app import main
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--scenes", "exp1", "--no-sim", "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} == {"exp1", "demo.json"}
+    assert (out / "exp1" / "plan.json").exists()
+    rows = json.loads((out / "demo.json").read_text())["plans"]
+    assert [r["scene"] for r in rows] == ["exp1"]
+    assert "d* [mm]" in capsys.readouterr().out
+    (out / "exp9").mkdir()
+    (out / "exp9" / "plan.json").write_text("{}")  # an earlier demo's scene: stale
+    (out / "mine.txt").write_text("kept")
+    assert main(["demo", "--scenes", "exp1", "--no-sim", "--out", str(out)]) == 2
+    assert "not empty" in _one_line(capsys)
+    assert main(["demo", "--scenes", "exp1", "--no-sim", "--out", str(out), "--force"]) == 0
+    assert {p.name for p in out.iterdir()} == {"exp1", "demo.json", "mine.txt"}
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".jaxpivot-")]

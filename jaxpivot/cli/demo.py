@@ -2,14 +2,17 @@
 
 Plans exp1, exp2 and exp3 (robots/baxter/scenes), prints a table (scene, strategy, d*, omega0*,
 |v*|, predicted theta_f, duration, planning time), writes each plan's files to
-``--out/<scene>/`` and, where the simulation module is present, the simulated success rates
-under the paper's error sources for three policies and a Fig.-6-style box plot.
+``--out/<scene>/`` and the simulated success rates under the paper's error sources for three
+policies (a second table, rates in %) with a Fig.-6-style box plot. ``--out`` must be new or
+empty (``--force`` replaces an earlier demo's files); it is checked before any planning and
+written as a whole at the end.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -17,62 +20,109 @@ from pathlib import Path
 SCENES = ("exp1", "exp2", "exp3")
 
 
+def _nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
 def add_parser(sub) -> argparse.ArgumentParser:
+    from jaxpivot.cli.plan import one_line_errors, positive_int
+
     p = sub.add_parser("demo", help="plan the paper's three experiments and report",
                        description=__doc__.split("\n\n")[1])  # fmt: skip
-    p.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
+    p.add_argument("--out", default="demo_out", help="output folder (default demo_out; must be "
+                   "new or empty unless --force)")  # fmt: skip
+    p.add_argument("--force", action="store_true",
+                   help="replace the jaxpivot files of a non-empty --out folder")
     p.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scene names")
-    p.add_argument("--n", type=int, default=1000, help="simulated executions per policy")
-    p.add_argument("--seed", type=int, default=0, help="simulation seed")
+    p.add_argument("--n", type=positive_int, default=1000,
+                   help="simulated executions per policy (>= 1)")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="simulation seed (>= 0)")
     p.add_argument("--no-sim", action="store_true", help="skip the simulated success rates")
-    return p
+    return one_line_errors(p, "demo")
+
+
+def _demo_owned(entry: Path) -> bool:
+    """An entry of the demo's folder that an earlier demo wrote (replaced as a whole)."""
+    from jaxpivot.task.output import is_plan_file
+
+    if entry.is_dir():
+        return (entry / "plan.json").exists() or any(is_plan_file(c.name) for c in entry.iterdir())
+    return entry.name in ("demo.json", "errors_boxplot.png")
 
 
 def run(args) -> int:
-    import numpy as np
+    from jaxpivot.errors import InvalidInputError
+    from jaxpivot.task.output import check_output, staged_folder
+    from jaxpivot.task.scene import load_scene
 
+    names = [s.strip() for s in args.scenes.split(",") if s.strip()]
+    if not names:
+        raise InvalidInputError(f"--scenes needs at least one scene name, got {args.scenes!r}")
+    if len(set(names)) != len(names):
+        raise InvalidInputError(f"--scenes names a scene twice: {args.scenes!r}")
+    check_output(args.out, force=args.force)  # before the planning, which takes minutes
+    scenes = {name: load_scene(name) for name in names}  # bad names fail before any planning
+    with staged_folder(args.out, force=args.force, owned=_demo_owned) as tmp:
+        _run(scenes, args, tmp)
+    print(f"\noutputs in {args.out}/", file=sys.stderr)
+    return 0
+
+
+def _run(scenes, args, out: Path) -> None:
+    """Plan, print the tables and write every file into folder ``out``."""
     from jaxpivot.arm.robot import shared_robot
     from jaxpivot.cli.plan import format_plan
     from jaxpivot.task.algorithm1 import plan_task
     from jaxpivot.task.output import write_plan
-    from jaxpivot.task.scene import load_scene
 
-    out = Path(args.out)
     rows, plans = [], {}
-    for name in [s.strip() for s in args.scenes.split(",") if s.strip()]:
-        scene = load_scene(name)
+    for name, scene in scenes.items():
         t0 = time.perf_counter()
         plan = plan_task(scene)
         dt = time.perf_counter() - t0
         plans[name] = (scene, plan)
-        robot = shared_robot(scene.robot, scene.arm)
-        write_plan(plan, robot, out / name)
+        write_plan(plan, shared_robot(scene.robot, scene.arm), out / name)
         p = plan.pivot
-        rows.append((name, plan.strategy, p.d * 1000, p.omega0, p.speed,
-                     np.rad2deg(p.theta_f), np.rad2deg(p.theta_d), plan.duration, dt))  # fmt: skip
+        rows.append((name, plan.strategy, p.d * 1000, p.omega0, p.speed, math.degrees(p.theta_f),
+                     math.degrees(p.theta_d), plan.duration, dt))  # fmt: skip
         print(format_plan(plan, dt), file=sys.stderr)
     head = ("scene", "strategy", "d* [mm]", "omega0* [rad/s]", "|v*| [m/s]", "theta_f [deg]",
             "theta_d [deg]", "duration [s]", "planning [s]")  # fmt: skip
-    print(_table(head, rows))
+    print(_table(head, rows, ("", "", ".2f", "+.3f", ".3f", ".2f", ".2f", ".3f", ".1f")))
     summary = {"plans": [dict(zip(head, r, strict=True)) for r in rows]}
     if not args.no_sim:
         sim_rows = _simulate(plans, args, out)
-        if sim_rows:
-            print()
-            keys = list(sim_rows[0])
-            print(_table(keys, [tuple(r[k] for k in keys) for r in sim_rows]))
-            summary["simulation"] = sim_rows
-    out.mkdir(parents=True, exist_ok=True)
+        print()
+        print(_table(SIM_HEAD, [_sim_cells(r) for r in sim_rows], SIM_SPECS))
+        summary["simulation"] = sim_rows
     (out / "demo.json").write_text(json.dumps(summary, indent=2, default=float))
-    print(f"\noutputs in {out}/", file=sys.stderr)
-    return 0
+
+
+SIM_HEAD = ("scene", "policy", "method", "success [%]", "within 5 deg [%]", "re-pivot [%]",
+            "median error [deg]", "d [mm]", "omega0 [rad/s]")  # fmt: skip
+"""The printed simulation table's columns, with units (demo.json keeps the plain keys)."""
+SIM_SPECS = ("", "", "", ".1f", ".1f", ".1f", "+.2f", ".1f", "+.3f")
+
+
+def _sim_cells(row: dict) -> tuple:
+    """One simulation row in the units of SIM_HEAD (rates in %, d in mm)."""
+    pct = lambda k: 100.0 * row[k] if k in row else None  # noqa: E731
+    return (row["scene"], row["policy"], row["method"], pct("success_rate"), pct("within_5deg"),
+            pct("repivot_rate"), row.get("median_error_deg"),
+            None if "d" not in row else 1000.0 * row["d"], row.get("omega0"))  # fmt: skip
 
 
 def _simulate(plans, args, out):
     """Success rates under NoiseModel.paper() for three policies (issue 9): the paper's
     (Q-learning action, single shot), the robust choice (single shot), and the full strategy
     (robust + at most one corrective re-pivot where the perceived error exceeds delta/2)."""
-    from jaxpivot.sim import execution as sim
+    from jaxpivot.sim import report as sim
     from jaxpivot.task.algorithm1 import plan_task
 
     entries = []
@@ -88,13 +138,20 @@ def _simulate(plans, args, out):
     return [{k: r[k] for k in keep if k in r} for r in rows]
 
 
-def _table(head, rows) -> str:
-    def fmt(v):
-        if isinstance(v, float):
-            return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.3e}"
+def _table(head, rows, specs=None) -> str:
+    """A plain-text table; floats formatted with ``specs`` (one format per column, default
+    ``.4g``) without ``-0`` or ``nan`` (see :func:`jaxpivot.cli.plan.fmt_number`)."""
+    from jaxpivot.cli.plan import fmt_number
+
+    specs = specs or (".4g",) * len(head)
+
+    def fmt(v, spec):
+        if v is None or isinstance(v, float):
+            return fmt_number(v, spec)
         return str(v)
 
-    cells = [list(map(str, head))] + [[fmt(v) for v in r] for r in rows]
+    cells = [list(map(str, head))]
+    cells += [[fmt(v, sp) for v, sp in zip(r, specs, strict=True)] for r in rows]
     widths = [max(len(c[i]) for c in cells) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(cells[0], widths, strict=True))]
     lines.append("  ".join("-" * w for w in widths))

@@ -3,8 +3,30 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
+
+
+def one_line_errors(p: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    """Make ``p`` report a bad option as one line (``jaxpivot COMMAND: error: ...``), exit 2."""
+
+    def error(message: str):
+        p.exit(2, f"jaxpivot {command}: error: {message} (see jaxpivot {command} --help)\n")
+
+    p.error = error
+    return p
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -16,44 +38,60 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument("scene", help="scene name under robots/<robot>/scenes (exp1, exp2, exp3) or a "
                    ".toml path")  # fmt: skip
-    p.add_argument("--out", required=True, help="output folder (created)")
+    p.add_argument("--out", required=True, help="output folder (created; must be new or empty "
+                   "unless --force)")  # fmt: skip
+    p.add_argument("--force", action="store_true",
+                   help="replace the jaxpivot files of a non-empty --out folder")
     p.add_argument("--method", choices=("robust", "refine", "grid", "qlearning"), default=None,
                    help="action solver (default: the scene's, normally robust)")
-    p.add_argument("--seed", type=int, default=None, help="planner seed (>= 1)")
+    p.add_argument("--seed", type=positive_int, default=None, help="planner seed (>= 1)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    return p
+    return one_line_errors(p, "plan")
 
 
 def run(args) -> int:
     from jaxpivot.arm.robot import shared_robot
     from jaxpivot.task.algorithm1 import plan_task
-    from jaxpivot.task.output import write_plan
+    from jaxpivot.task.output import check_output, write_plan
     from jaxpivot.task.scene import load_scene
 
     t0 = time.perf_counter()
+    check_output(args.out, force=args.force)  # before the planning, which takes a while
     scene = load_scene(args.scene)
     plan = plan_task(scene, method=args.method, seed=args.seed)
     robot = shared_robot(scene.robot, scene.arm)
-    files = write_plan(plan, robot, args.out, figures=not args.no_figures)
+    files = write_plan(plan, robot, args.out, figures=not args.no_figures, force=args.force)
     print(format_plan(plan, time.perf_counter() - t0))
     print(f"wrote {len(files)} files to {args.out}", file=sys.stderr)
     return 0
 
 
-def format_plan(plan, seconds: float | None = None) -> str:
-    import numpy as np
+def fmt_number(value, spec: str = ".4g") -> str:
+    """``value`` formatted with ``spec`` for a printed table: ``none`` for None, NaN or inf,
+    and no sign on a value that rounds to zero (``-0.0000`` prints as ``0.0000``)."""
+    if value is None or not math.isfinite(float(value)):
+        return "none"
+    text = format(float(value), spec)
+    if float(text) == 0.0:
+        text = format(0.0, spec.replace("+", ""))
+    return text
 
-    lines = [f"scene {plan.scene}: strategy {plan.strategy}, duration {plan.duration:.3f} s"]
+
+def format_plan(plan, seconds: float | None = None) -> str:
+    """The plan as a few lines of text: strategy, duration and each pivot (deg, mm, SI)."""
+    f = fmt_number
+    lines = [f"scene {plan.scene}: strategy {plan.strategy}, duration {f(plan.duration, '.3f')} s"]
     for k, p in enumerate(plan.pivots):
         lines.append(
-            f"  pivot {k}: theta {np.rad2deg(p.theta0):.2f} -> {np.rad2deg(p.theta_f):.2f} deg "
-            f"(wanted {np.rad2deg(p.theta_d):.2f}), d = {p.d * 1000:.2f} mm, "
-            f"omega0 = {p.omega0:+.3f} rad/s, |v*| = {p.speed:.3f} m/s, cos(phi) = "
-            f"{p.cos_phi:+.3f}, g_p = {p.g_p:.3f} m/s^2, alpha = {np.rad2deg(p.alpha):.1f} deg, "
-            f"stop at t = {p.t_stop:.3f} s"
+            f"  pivot {k}: theta {f(math.degrees(p.theta0), '.2f')} -> "
+            f"{f(math.degrees(p.theta_f), '.2f')} deg (wanted {f(math.degrees(p.theta_d), '.2f')}),"
+            f" d = {f(p.d * 1000, '.2f')} mm, omega0 = {f(p.omega0, '+.3f')} rad/s, |v*| = "
+            f"{f(p.speed, '.3f')} m/s, cos(phi) = {f(p.cos_phi, '+.3f')}, g_p = "
+            f"{f(p.g_p, '.3f')} m/s^2, alpha = {f(math.degrees(p.alpha), '.1f')} deg, "
+            f"stop at t = {f(p.t_stop, '.3f')} s"
         )
-    for f in plan.fallbacks:
-        lines.append(f"  fallback: {f}")
+    for fb in plan.fallbacks:
+        lines.append(f"  fallback: {fb}")
     if seconds is not None:
         lines.append(f"  planned in {seconds:.2f} s")
     return "\n".join(lines)

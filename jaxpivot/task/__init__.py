@@ -10,6 +10,7 @@ from jaxpivot._lazy import attach
 
 _EXPORTS: dict[str, str] = {
     "plan_task": "jaxpivot.task.algorithm1",
+    "check_output": "jaxpivot.task.output",
     "write_plan": "jaxpivot.task.output",
     "PivotEvent": "jaxpivot.task.records",
     "Plan": "jaxpivot.task.records",
@@ -30,7 +31,7 @@ __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
     from jaxpivot.task.algorithm1 import plan_task
-    from jaxpivot.task.output import write_plan
+    from jaxpivot.task.output import check_output, write_plan
     from jaxpivot.task.records import PivotEvent, Plan, Segment, WaypointAttempt
     from jaxpivot.task.scene import (
         IntegrationSettings,

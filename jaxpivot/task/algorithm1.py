@@ -134,7 +134,8 @@ def plan_task(
         )
     segments, pivots = result
     return Plan(sc.name, strategy, tuple(segments), tuple(pivots), tuple(tried),
-                tuple(ctx.fallbacks), dict(ctx.timings), tuple(rb.joint_names))  # fmt: skip
+                tuple(ctx.fallbacks), dict(ctx.timings), tuple(rb.joint_names),
+                params=ctx.params, scene_data=sc)  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------

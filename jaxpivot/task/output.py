@@ -2,52 +2,157 @@
 
 Files (``write_plan(plan, robot, out)``):
 
-* ``plan.json``: ``Plan.summary()`` (strategy, segments, pivot events, waypoints, fallbacks).
+* ``plan.json``: ``Plan.summary()`` (scene file, object parameters, strategy, segments, pivot
+  events, waypoints, fallbacks).
 * ``trajectory_<k>.json`` / ``.csv``: segment k in the timing law's export format (a
   JointTrajectory-like JSON; the final velocity is stated since it is not zero before a pivot).
-* ``joints.png``: joint positions and velocities over time with their limits.
+* ``joints.png``: per joint, its position and velocity over time with its limits.
 * ``speed.png``: the pivot point's speed over time with |v*| marked at each stop.
-* ``swing.png``: the object's angle theta(t) after each stop (the predicted swing).
+* ``swing.png``: the object's angle theta(t) after each stop (the predicted swing), drawn with
+  the object parameters the plan carries (``Plan.params``), never a scene reloaded by name.
 
-Everything is written into a temporary folder first and moved into place at the end, so a
-failure never leaves half-written outputs.
+The output folder: :func:`check_output` says whether a path can take the files (not a file, a
+writable parent, empty unless ``force``); call it before planning. :func:`staged_folder` writes
+everything into a temporary sibling and swaps it into place at the end, so a failure never
+leaves half-written outputs and no stale jaxpivot file of an earlier run survives beside the
+new ones. Files that jaxpivot did not write are kept.
+
+Figures are drawn on ``matplotlib.figure.Figure`` with an Agg canvas: the caller's matplotlib
+backend is never changed.
 """
 
 from __future__ import annotations
 
-import json
+import contextlib
 import os
+import re
 import shutil
 import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 
+from jaxpivot.errors import InvalidInputError, OutputPathError
 
-def write_plan(plan, robot, out, *, params=None, figures: bool = True) -> list[Path]:
-    """Write ``plan``'s files into folder ``out`` (created; existing files are replaced).
+PLAN_FILES = re.compile(r"plan\.json|trajectory_\d+\.(json|csv)|(joints|speed|swing)\.png")
+"""Names of the files :func:`write_plan` writes (and replaces as a whole)."""
 
-    Returns the written paths.
+_STAGE_PREFIX = ".jaxpivot-"
+
+
+def is_plan_file(name: str) -> bool:
+    """True for a file name :func:`write_plan` writes."""
+    return PLAN_FILES.fullmatch(name) is not None
+
+
+# ---------------------------------------------------------------------------------------------
+# the output folder
+
+
+def check_output(out, *, force: bool = False) -> Path:
+    """Check that folder ``out`` can take a run's files, before any work is done.
+
+    Usable: ``out`` does not exist (its nearest existing ancestor is a writable folder), or it
+    is an empty folder, or (with ``force``) a non-empty folder whose jaxpivot files will be
+    replaced. Nothing is created. Returns ``Path(out)``.
+
+    Raises:
+        OutputPathError: ``out`` is an existing file; its parent is a file or not writable;
+            it is a non-empty folder and ``force`` is False.
     """
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputPathError(f"output folder {str(out)!r} is an existing file; give a folder "
+                              f"path (new, or an empty folder)")  # fmt: skip
+    parent = out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputPathError(f"output folder {str(out)!r}: {str(parent)!r} is a file, "
+                              f"not a folder")  # fmt: skip
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputPathError(f"output folder {str(out)!r}: cannot write in {str(parent)!r}")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise OutputPathError(f"output folder {str(out)!r} is not empty; use --force "
+                              f"(force=True) to replace its jaxpivot files")  # fmt: skip
+    return out
+
+
+@contextlib.contextmanager
+def staged_folder(out, *, force: bool = False,
+                  owned: Callable[[Path], bool] = lambda p: is_plan_file(p.name),
+                  ) -> Iterator[Path]:  # fmt: skip
+    """Write into a temporary sibling of ``out``, swapped into place when the block ends.
+
+    ``with staged_folder(out) as tmp: ...write into tmp...``. On success ``out`` holds
+    exactly the files written into ``tmp`` plus the entries of the old ``out`` that ``owned``
+    rejects (files jaxpivot did not write); on an exception ``out`` is left as it was and the
+    temporary folder is removed. ``force``: as in :func:`check_output`.
+    """
+    out = check_output(out, force=force)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".jaxpivot-", dir=out.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=out.parent))
     try:
+        yield tmp
+        _swap(tmp, out, owned)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _swap(new: Path, out: Path, owned: Callable[[Path], bool]) -> None:
+    """Put folder ``new`` in the place of ``out``, keeping the old entries ``owned`` rejects."""
+    check_output(out, force=True)  # it may have become a file while we worked
+    if not out.exists():
+        os.rename(new, out)
+        return
+    old = new.with_name(new.name + "-old")
+    os.rename(out, old)
+    os.rename(new, out)
+    for entry in sorted(old.iterdir()):
+        if not owned(entry) and not (out / entry.name).exists():
+            os.rename(entry, out / entry.name)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# the plan's files
+
+
+def write_plan(plan, robot, out, *, params=None, figures: bool = True,
+               force: bool = False) -> list[Path]:  # fmt: skip
+    """Write ``plan``'s files (see the module docstring) into folder ``out``, atomically.
+
+    Args:
+        plan: a :class:`jaxpivot.task.records.Plan`.
+        robot: the robot it was planned for (joint limits, pivot-point Jacobian).
+        out: the folder; new, empty, or (with ``force``) one whose jaxpivot files are replaced
+            as a whole (stale ``trajectory_<k>`` files of an earlier plan are removed).
+        params: object parameters for the swing figure (default: ``plan.params``).
+        figures: write the PNG figures.
+
+    Returns:
+        The written paths, sorted, inside ``out``.
+
+    Raises:
+        OutputPathError: ``out`` cannot be used (see :func:`check_output`).
+        InvalidInputError: figures asked for a plan that carries no object parameters.
+    """
+    params = plan.params if params is None else params
+    if figures and plan.pivots and params is None:
+        raise InvalidInputError(f"plan for {plan.scene!r} carries no object parameters "
+                                f"(Plan.params); pass params= or figures=False")  # fmt: skip
+    with staged_folder(out, force=force) as tmp:
+        import json
+
         (tmp / "plan.json").write_text(json.dumps(plan.summary(), indent=2))
         for k, seg in enumerate(plan.segments):
             seg.trajectory.to_json(tmp / f"trajectory_{k}.json")
             seg.trajectory.to_csv(tmp / f"trajectory_{k}.csv")
         if figures:
             plot_plan(plan, robot, tmp, params=params)
-        out.mkdir(parents=True, exist_ok=True)
-        written = []
-        for f in sorted(tmp.iterdir()):
-            dest = out / f.name
-            os.replace(f, dest)
-            written.append(dest)
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        names = sorted(p.name for p in tmp.iterdir())
+    return [Path(out) / name for name in names]
 
 
 def pivot_speed(robot, q, qd) -> np.ndarray:
@@ -58,70 +163,109 @@ def pivot_speed(robot, q, qd) -> np.ndarray:
     ])  # fmt: skip
 
 
+# ---------------------------------------------------------------------------------------------
+# figures
+
+
+def _figure(width: float, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def plot_plan(plan, robot, folder, *, params=None) -> None:
     """The three figures of a plan (see the module docstring) into ``folder``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    params = plan.params if params is None else params
     folder = Path(folder)
+    plot_joints(plan, robot).savefig(folder / "joints.png", dpi=110)
+    plot_speed(plan, robot).savefig(folder / "speed.png", dpi=110)
+    if plan.pivots:
+        plot_swing(plan, params).savefig(folder / "swing.png", dpi=110)
+
+
+def _mark_stops(plan, ax) -> None:
+    for p in plan.pivots:
+        ax.axvline(p.t_stop, color="k", lw=0.8, ls="--")
+
+
+def plot_joints(plan, robot):
+    """One row per joint: position (left, rad) and velocity (right, rad/s) over time, each with
+    that joint's limits (dotted, same colour) and the stops (dashed black)."""
     t, q, qd, _ = plan.trajectory()
     n = q.shape[1]
-
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    fig = _figure(10.0, 1.25 * n + 1.3)
+    axes = fig.subplots(n, 2, sharex=True, squeeze=False)
+    colours = [f"C{j % 10}" for j in range(n)]
+    limits = ((robot.lower, robot.upper), (-robot.velocity_limits, robot.velocity_limits))
     for j in range(n):
-        (line,) = axes[0].plot(t, q[:, j], label=plan.joint_names[j])
-        axes[1].plot(t, qd[:, j], color=line.get_color())
-        for lim in (robot.velocity_limits[j], -robot.velocity_limits[j]):
-            axes[1].axhline(lim, color=line.get_color(), lw=0.6, ls=":")
-    for p in plan.pivots:
-        for ax in axes:
-            ax.axvline(p.t_stop, color="k", lw=0.8, ls="--")
-    axes[0].set_ylabel("joint position [rad]")
-    axes[1].set_ylabel("joint velocity [rad/s]\n(dotted: limits)")
-    axes[1].set_xlabel("time [s]")
-    axes[0].legend(fontsize=7, ncol=4)
-    axes[0].set_title(f"{plan.scene}: {plan.strategy} plan (dashed: arm stops, object pivots)")
-    fig.tight_layout()
-    fig.savefig(folder / "joints.png", dpi=110)
-    plt.close(fig)
+        for col, (y, (lo, hi)) in enumerate(zip((q, qd), limits, strict=True)):
+            ax = axes[j, col]
+            ax.plot(t, y[:, j], color=colours[j], lw=1.4)
+            for lim in (lo[j], hi[j]):
+                ax.axhline(lim, color=colours[j], lw=1.3, ls=":")
+            _mark_stops(plan, ax)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.25)
+        axes[j, 0].set_ylabel(plan.joint_names[j] if plan.joint_names else f"joint {j}",
+                              fontsize=8)  # fmt: skip
+    axes[0, 0].set_title("position [rad]", fontsize=9)
+    axes[0, 1].set_title("velocity [rad/s]", fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    from matplotlib.lines import Line2D
 
-    fig, ax = plt.subplots(figsize=(8, 4))
+    handles = [Line2D([], [], color="0.3", lw=1.4), Line2D([], [], color="0.3", ls=":"),
+               Line2D([], [], color="k", ls="--", lw=0.8)]  # fmt: skip
+    fig.legend(handles, ["trajectory", "limits of that joint", "arm stops, object pivots"],
+               loc="outside lower center", ncol=3, fontsize=8, frameon=False)  # fmt: skip
+    fig.suptitle(f"{plan.scene}: {plan.strategy} plan, joint positions and velocities "
+                 f"with their limits", fontsize=10)  # fmt: skip
+    return fig
+
+
+def plot_speed(plan, robot):
+    """The pivot point's speed (m/s) over time, |v*| marked at each stop."""
+    t, q, qd, _ = plan.trajectory()
+    fig = _figure(8.0, 4.2)
+    ax = fig.add_subplot()
     ax.plot(t, pivot_speed(robot, q, qd), label="pivot point speed")
-    for p in plan.pivots:
-        ax.plot([p.t_stop], [p.speed], "r*", ms=12, label=f"|v*| = {p.speed:.3f} m/s")
+    for k, p in enumerate(plan.pivots):
+        ax.plot([p.t_stop], [p.speed], "*", color=f"C{k + 1}", ms=12,
+                label=f"stop {k}: |v*| = {p.speed:.3f} m/s")  # fmt: skip
     ax.set_xlabel("time [s]")
     ax.set_ylabel("speed [m/s]")
-    ax.legend()
-    ax.set_title("End-effector (pivot point) speed; the arm stops at v* and the object swings")
-    fig.tight_layout()
-    fig.savefig(folder / "speed.png", dpi=110)
-    plt.close(fig)
+    ax.grid(alpha=0.25)
+    fig.legend(loc="outside lower center", fontsize=8, ncol=3, frameon=False)
+    ax.set_title(f"{plan.scene}: pivot point speed; the arm stops at v*, the object swings",
+                 fontsize=10)  # fmt: skip
+    return fig
 
+
+def plot_swing(plan, params):
+    """theta(t) (deg) after each stop, from ``params``, with theta_d +- delta where known."""
     from jaxpivot.pivot.dynamics import swing
 
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for p in plan.pivots:
-        obj = params
-        if obj is None:
-            act = p.action
-            obj = getattr(act, "params", None)
-        if obj is None:
-            from jaxpivot.task.scene import load_scene
-
-            obj = load_scene(plan.scene).object.params
-        res = swing(obj, p.theta0, p.omega0, p.d, p.g_p, p.alpha, trace=True)
-        k = int(res.n_steps) + 1
-        ax.plot(p.t_stop + np.asarray(res.trace_t)[:k], np.rad2deg(np.asarray(res.trace_theta)[:k]),
-                label=f"d = {p.d * 1000:.1f} mm, omega0 = {p.omega0:.2f} rad/s")
+    fig = _figure(8.0, 4.2)
+    ax = fig.add_subplot()
+    delta = plan.delta
+    for k, p in enumerate(plan.pivots):
+        res = swing(params, p.theta0, p.omega0, p.d, p.g_p, p.alpha, trace=True)
+        m = int(res.n_steps) + 1
+        ax.plot(p.t_stop + np.asarray(res.trace_t)[:m], np.rad2deg(np.asarray(res.trace_theta)[:m]),
+                color=f"C{k}", label=f"stop {k}: d = {p.d * 1000:.1f} mm, "
+                f"omega0 = {p.omega0:+.2f} rad/s")  # fmt: skip
         ax.axhline(np.rad2deg(p.theta_d), color="g", lw=0.8)
-        for s in (-1, 1):
-            ax.axhline(np.rad2deg(p.theta_d) + s * 2.86, color="g", lw=0.6, ls=":")
+        if delta is not None:
+            for s in (-1, 1):
+                ax.axhline(np.rad2deg(p.theta_d + s * delta), color="g", lw=0.6, ls=":")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("object angle theta [deg]")
-    ax.set_title("The object's swing after the stop (green: theta_d +- 2.86 deg)")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(folder / "swing.png", dpi=110)
-    plt.close(fig)
+    ax.grid(alpha=0.25)
+    band = "" if delta is None else f", dotted: +- delta = {np.rad2deg(delta):.2f} deg"
+    ax.set_title(f"{plan.scene}: the object's swing after the stop (green: theta_d{band})",
+                 fontsize=10)  # fmt: skip
+    fig.legend(loc="outside lower center", fontsize=8, ncol=2, frameon=False)
+    return fig

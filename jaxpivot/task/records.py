@@ -8,9 +8,13 @@ files ``jaxpivot plan`` produces.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from jaxpivot.pivot.params import ObjectParams
+    from jaxpivot.task.scene import Scene
 
 STRATEGIES = ("direct", "waypoint", "split")
 
@@ -130,6 +134,12 @@ class Plan:
         fallbacks: one sentence per fallback taken, in order.
         timings: seconds spent per stage (``"action"``, ``"planning"``, ``"timing"``, ``"total"``).
         joint_names: names of the arm joints.
+        params: the object parameters the plan was made with (the scene's, or the override
+            given to ``plan_task``); what the outputs draw the swing with. ``None`` for a
+            plan put together by hand.
+        scene_data: the loaded :class:`jaxpivot.task.scene.Scene` the plan was made for (its
+            file path, object and tolerance delta); ``None`` for a plan put together by hand.
+            The outputs use it and never reload a scene by name.
     """
 
     scene: str
@@ -140,6 +150,18 @@ class Plan:
     fallbacks: tuple[str, ...]
     timings: dict[str, float]
     joint_names: tuple[str, ...]
+    params: ObjectParams | None = None
+    scene_data: Scene | None = None
+
+    @property
+    def scene_file(self):
+        """The scene file the plan was made from (``pathlib.Path``), or None."""
+        return None if self.scene_data is None else self.scene_data.path
+
+    @property
+    def delta(self) -> float | None:
+        """The scene's success tolerance, rad, or None without ``scene_data``."""
+        return None if self.scene_data is None else float(self.scene_data.integration.delta)
 
     @property
     def duration(self) -> float:
@@ -166,6 +188,8 @@ class Plan:
         """A JSON-ready description of the plan."""
         return {
             "scene": self.scene,
+            "scene_file": None if self.scene_file is None else str(self.scene_file),
+            "object_params": None if self.params is None else self.params.to_dict(),
             "strategy": self.strategy,
             "duration": self.duration,
             "joint_names": list(self.joint_names),
