@@ -113,3 +113,62 @@ def test_cli_sweep(tmp_path, capsys):
     assert summary["shape"] == [40, 5, 2] and Path(summary["png"]).exists()
     assert main(["sweep", "--axis", "omega0=0:21:5", "--out", str(out)]) == 2
     assert "theta0" in capsys.readouterr().err
+
+
+# the figure ----------------------------------------------------------------------------------
+
+
+def _labels_apart(ax, fig) -> bool:
+    """True when no two x tick labels of ``ax`` overlap on the rendered canvas."""
+    fig.canvas.draw()
+    boxes = sorted((t.get_window_extent() for t in ax.get_xticklabels() if t.get_text()),
+                   key=lambda b: b.x0)  # fmt: skip
+    return all(a.x1 < b.x0 for a, b in zip(boxes, boxes[1:], strict=False))
+
+
+def test_success_figure_is_two_coloured_in_mm_and_says_what_is_mapped(result):
+    fig = result.figure()
+    assert len(fig.axes) == 1  # no continuous colour bar
+    ax = fig.axes[0]
+    mesh = ax.collections[0]
+    assert mesh.cmap.N == 2 and len(np.unique(mesh.get_array())) == 2
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()][0] == "success"
+    assert ax.get_xlabel() == "d [mm]" and ax.get_ylabel() == "omega0 [rad/s]"
+    ticks = [float(t.get_text()) for t in ax.get_xticklabels()]
+    np.testing.assert_allclose(ticks, np.array(PAPER_FINGER_DISTANCES) * 1000)
+    assert _labels_apart(ax, fig)
+    title = ax.get_title()
+    assert "success map" in title and "theta_d = 0 deg" in title and "delta = 2.86 deg" in title
+    assert "theta0 = 6 deg" in title and "alpha = -90 deg" in title
+    assert f"{100 * result.success[:, :, 0].mean():.0f}%" in title
+    assert "mu = 0.005 N m s (first of 2)" in title
+
+
+def test_rest_angle_figure_shows_angles_in_degrees():
+    alpha = np.radians(np.linspace(-180, 0, 19))
+    res = sweep(P, {"alpha": alpha, "d": np.linspace(0.017, 0.0188, 40)},
+                {"theta0": 0.1, "g_p": 9.8, "omega0": -3.0})  # fmt: skip
+    fig = res.figure()
+    ax, bar = fig.axes  # the map and a colour bar (theta_f is continuous)
+    assert bar.get_ylabel().startswith("rest angle theta_f [deg]")
+    assert ax.get_ylabel() == "alpha [deg]" and ax.get_xlabel() == "d [mm]"
+    lo, hi = sorted(ax.get_ylim())
+    assert lo == pytest.approx(-185.0) and hi == pytest.approx(5.0)  # degrees, not radians
+    x_lo, x_hi = sorted(ax.get_xlim())
+    assert 16.9 < x_lo < 17.0 and 18.8 < x_hi < 18.9  # millimetres
+    assert _labels_apart(ax, fig)
+    assert ax.get_title().startswith("rest angle theta_f") and "omega0 = -3 rad/s" in ax.get_title()
+    np.testing.assert_allclose(ax.collections[0].get_array().reshape(19, 40),
+                               np.degrees(res.theta_f))  # fmt: skip
+
+
+def test_one_axis_success_figure_is_a_step():
+    res = sweep(P, {"theta0": np.radians(np.linspace(0, 20, 21))},
+                {"omega0": -4.0, "d": 0.0171, "g_p": 9.8, "alpha": -np.pi / 2}, theta_d=0.0)
+    ax = res.figure().axes[0]
+    assert ax.get_xlabel() == "theta0 [deg]"
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["miss", "success"]
+    x, y = ax.get_lines()[0].get_data()
+    np.testing.assert_allclose(x, np.linspace(0, 20, 21))
+    np.testing.assert_array_equal(y, res.success.astype(float))

@@ -87,32 +87,113 @@ class SweepResult:
         return npz, (self.plot(base.with_name(base.name + ".png")) if png else None)
 
     def plot(self, path) -> Path:
-        """Heat map PNG of the first two axes (others at their first value), Agg canvas."""
+        """PNG of the first two axes (the others at their first value) on an Agg canvas.
+
+        A success map is drawn in two colours (success / miss) with a legend; otherwise the
+        rest angle theta_f in degrees with a colour bar. Angles (theta0, alpha) are shown in
+        degrees and lengths (d, d0, r) in mm; the title says what is mapped and at which
+        fixed values. One axis: a curve.
+        """
+        self.figure().savefig(path, dpi=100)
+        return Path(path)
+
+    def figure(self):
+        """The figure :meth:`plot` writes, a ``matplotlib.figure.Figure`` on an Agg canvas."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
         names = list(self.axes)
         idx = tuple([slice(None)] * min(2, len(names)) + [0] * max(len(names) - 2, 0))
-        show_success = self.success is not None
-        z = (self.success if show_success else np.degrees(self.theta_f))[idx].astype(float)
-        fig = Figure(figsize=(6.4, 4.8))
+        binary = self.success is not None
+        z = (self.success if binary else np.degrees(self.theta_f))[idx].astype(float)
+        fig = Figure(figsize=(7.4, 5.0), layout="constrained")
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
-        label = "success (|theta_f - theta_d| <= delta)" if show_success else "theta_f, deg"
         if len(names) == 1:
-            ax.plot(self.axes[names[0]], z)
-            ax.set_xlabel(f"{names[0]} [{UNITS[names[0]]}]")
-            ax.set_ylabel(label)
+            _plot_curve(ax, names[0], self.axes[names[0]], z, binary)
         else:
-            x, y = self.axes[names[1]], self.axes[names[0]]
-            im = ax.pcolormesh(x, y, z, shading="nearest", cmap="viridis")
-            fig.colorbar(im, ax=ax, label=label)
-            ax.set_xlabel(f"{names[1]} [{UNITS[names[1]]}]")
-            ax.set_ylabel(f"{names[0]} [{UNITS[names[0]]}]")
-        rest = ", ".join(f"{n}={self.axes[n][0]:.4g}" for n in names[2:])
-        ax.set_title("pivot sweep" + (f" ({rest})" if rest else ""))
-        fig.savefig(path, dpi=100)
-        return Path(path)
+            _plot_map(fig, ax, names[:2], self.axes, z, binary)
+        ax.set_title(_plot_title(self, names, z), fontsize=9)
+        return fig
+
+
+# ---------------------------------------------------------------------------------------------
+# the figure of a sweep: display units, the map or curve, the title
+
+_SHOWN = {"theta0": ("deg", 180.0 / math.pi), "alpha": ("deg", 180.0 / math.pi),
+          "d": ("mm", 1e3), "d0": ("mm", 1e3), "r": ("mm", 1e3)}  # fmt: skip
+"""name -> (unit, factor from SI) for the figure; other names keep their SI unit."""
+_MISS, _HIT = "#d3d3d3", "#1a9850"  # the two colours of a success map
+
+
+def _shown(name: str, values) -> tuple[np.ndarray, str]:
+    """Values of ``name`` in the figure's unit, and that unit."""
+    unit, factor = _SHOWN.get(name, (UNITS[name], 1.0))
+    return np.asarray(values, float) * factor, unit
+
+
+def _ticks(axis, values) -> None:
+    """Ticks at the values themselves when there are few, else at most 6 round ones."""
+    from matplotlib.ticker import MaxNLocator
+
+    if len(values) <= 8:
+        axis.set_ticks(values, [f"{v:.4g}" for v in values])
+    else:
+        axis.set_major_locator(MaxNLocator(nbins=6))
+
+
+def _plot_map(fig, ax, names, axes, z, binary: bool) -> None:
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.patches import Patch
+
+    (y, y_unit), (x, x_unit) = (_shown(n, axes[n]) for n in names)
+    if binary:
+        im = ax.pcolormesh(x, y, z, shading="nearest", cmap=ListedColormap([_MISS, _HIT]),
+                           norm=BoundaryNorm([-0.5, 0.5, 1.5], 2))  # fmt: skip
+        fig.legend([Patch(color=_HIT), Patch(color=_MISS)],
+                   ["success", "miss (or not held)"],
+                   loc="outside lower center", ncol=2, fontsize=8, frameon=False)  # fmt: skip
+    else:
+        im = ax.pcolormesh(x, y, z, shading="nearest", cmap="viridis")
+        blank = " (blank: not held)" if np.isnan(z).any() else ""
+        fig.colorbar(im, ax=ax, label=f"rest angle theta_f [deg]{blank}")
+    _ticks(ax.xaxis, x)
+    _ticks(ax.yaxis, y)
+    ax.set_xlabel(f"{names[1]} [{x_unit}]")
+    ax.set_ylabel(f"{names[0]} [{y_unit}]")
+
+
+def _plot_curve(ax, name, values, z, binary: bool) -> None:
+    x, unit = _shown(name, values)
+    if binary:
+        ax.step(x, z, where="mid", color=_HIT)
+        ax.set_yticks([0, 1], ["miss", "success"])
+        ax.set_ylim(-0.15, 1.15)
+    else:
+        ax.plot(x, z)
+        ax.set_ylabel("rest angle theta_f [deg]")
+    _ticks(ax.xaxis, x)
+    ax.set_xlabel(f"{name} [{unit}]")
+    ax.grid(alpha=0.3)
+
+
+def _plot_title(res: SweepResult, names, z) -> str:
+    """What is mapped (rest angle, or success for theta_d +- delta) and at which values."""
+    meta = res.metadata
+    if res.success is not None:
+        what = (f"success map |theta_f - theta_d| <= delta for theta_d = "
+                f"{math.degrees(meta['theta_d']):.4g} deg, delta = "
+                f"{math.degrees(meta['delta']):.3g} deg ({100 * np.mean(z):.0f}% of it succeeds)")
+    else:
+        what = "rest angle theta_f"
+    at = []
+    for n, v in meta.get("fixed", {}).items():
+        value, unit = _shown(n, v)
+        at.append(f"{n} = {float(value):.4g} {unit}")
+    for n in names[2:]:
+        value, unit = _shown(n, res.axes[n][0])
+        at.append(f"{n} = {float(value):.4g} {unit} (first of {len(res.axes[n])})")
+    return what + ("\nat " + ", ".join(at) if at else "")
 
 
 @functools.lru_cache(maxsize=16)
