@@ -113,6 +113,26 @@ def test_a_failing_figure_leaves_the_old_folder_untouched(tmp_path, monkeypatch)
     assert _no_staging_left(tmp_path)
 
 
+def test_a_failing_swap_puts_the_old_folder_back(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    write_plan(hand_plan(2), StubRobot(), out, figures=False)
+    before = _snapshot(out)
+    real = os.rename
+
+    def rename(src, dst):
+        staged = Path(src).name.startswith(".jaxpivot-") and not Path(src).name.endswith("-old")
+        if staged and Path(dst) == out:  # the new folder cannot be moved into place
+            raise OSError("disk trouble")
+        return real(src, dst)
+
+    monkeypatch.setattr(output.os, "rename", rename)
+    with pytest.raises(OSError, match="disk trouble"):
+        write_plan(hand_plan(1), StubRobot(), out, figures=False, force=True)
+    monkeypatch.undo()
+    assert _snapshot(out) == before
+    assert _no_staging_left(tmp_path)
+
+
 def test_check_output_refuses_unusable_paths(tmp_path):
     f = tmp_path / "a_file"
     f.write_text("x")

@@ -108,7 +108,11 @@ def _swap(new: Path, out: Path, owned: Callable[[Path], bool]) -> None:
         return
     old = new.with_name(new.name + "-old")
     os.rename(out, old)
-    os.rename(new, out)
+    try:
+        os.rename(new, out)
+    except OSError:  # put the old folder back: the caller sees the error, not a gap
+        os.rename(old, out)
+        raise
     for entry in sorted(old.iterdir()):
         if not owned(entry) and not (out / entry.name).exists():
             os.rename(entry, out / entry.name)
