@@ -142,7 +142,7 @@ def plan_task(
         )
     return Plan(sc.name, outcome.strategy, tuple(outcome.segments), tuple(outcome.pivots),
                 tuple(tried), tuple(ctx.fallbacks), dataclasses.asdict(ctx.timings),
-                tuple(ctx.robot.joint_names))  # fmt: skip
+                tuple(ctx.robot.joint_names), params=ctx.params, scene_data=sc)  # fmt: skip
 
 
 def _task_ends(ctx: PlanningContext) -> TaskEnds:
