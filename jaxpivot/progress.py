@@ -1,8 +1,13 @@
-"""A tiny progress display for long runs (Monte Carlo, sweeps, Q-learning).
+"""Progress display for long runs (Monte Carlo, sweeps, Q-learning, the planner's stages).
 
-It writes one self-overwriting line to stderr, and only when stderr is a terminal: in CI, under
-pytest or when the output is piped it prints nothing. ``JAXPIVOT_PROGRESS=0`` silences it,
-``=1`` forces it on.
+Drawn with ``tqdm`` as one self-overwriting line on stderr, and only when stderr is a terminal:
+in CI, under pytest or when the output is piped nothing is written (and tqdm is not even
+imported). ``JAXPIVOT_PROGRESS=0`` silences it, ``=1`` forces it on.
+
+Why tqdm rather than rich: the display is a single counter line with a note, which is exactly
+what tqdm draws; tqdm is one pure-Python package with no dependencies of its own, writes plain
+``\\r`` lines to any stream the caller passes, and leaves the terminal alone otherwise, whereas
+rich brings its own console, markup and two more packages for a feature we do not use.
 
 Usage, as an iterator or as a context manager with manual updates::
 
@@ -18,24 +23,30 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from collections.abc import Iterable, Iterator
 from typing import IO, Any
 
 __all__ = ["Progress", "progress", "progress_enabled"]
 
+_OFF = ("0", "false", "no", "off")
+_ON = ("1", "true", "yes", "on")
+
 
 def progress_enabled(stream: IO[str] | None = None) -> bool:
-    """True when a progress line should be drawn on ``stream`` (default: stderr)."""
+    """True when a progress line should be drawn on ``stream`` (default: stderr).
+
+    ``$JAXPIVOT_PROGRESS`` decides when set (0/false/no/off or 1/true/yes/on); otherwise the
+    line is drawn only if ``stream.isatty()``.
+    """
     env = os.environ.get("JAXPIVOT_PROGRESS", "").strip().lower()
-    if env in ("0", "false", "no", "off"):
+    if env in _OFF:
         return False
-    if env in ("1", "true", "yes", "on"):
+    if env in _ON:
         return True
     stream = sys.stderr if stream is None else stream
     try:
         return bool(stream.isatty())
-    except (AttributeError, ValueError):
+    except (AttributeError, ValueError):  # no isatty, or a closed stream
         return False
 
 
@@ -43,7 +54,9 @@ class Progress:
     """A progress counter over ``total`` steps (None: unknown) labelled ``desc``.
 
     Iterating over it iterates over the wrapped iterable and counts; :meth:`update` counts by
-    hand. Drawing is throttled to ``min_interval`` s. Silent unless ``enabled``.
+    hand. ``count`` and ``note`` hold the state whether or not anything is drawn. When
+    ``enabled`` (default: :func:`progress_enabled` of ``stream``) a ``tqdm`` bar draws it on
+    ``stream``, redrawn at most every ``min_interval`` s; closing ends the line.
     """
 
     def __init__(self, iterable: Iterable | None, total: int | None, desc: str, *,
@@ -57,21 +70,34 @@ class Progress:
         self.stream = sys.stderr if stream is None else stream
         self.enabled = progress_enabled(self.stream) if enabled is None else bool(enabled)
         self.min_interval = float(min_interval)
-        self._t0 = time.perf_counter()
-        self._last = -float("inf")
-        self._drawn = False
+        self._bar = None
 
-    # -- counting ------------------------------------------------------------------------------
+    def _open(self):
+        """The tqdm bar, created on first use (only when enabled)."""
+        if self._bar is None and self.enabled:
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=self.total, desc=self.desc, file=self.stream, mininterval=self.min_interval,
+                leave=True, dynamic_ncols=True, initial=self.count,
+            )  # fmt: skip
+        return self._bar
+
     def update(self, k: int = 1, note: str = "") -> None:
         """Count ``k`` more steps; ``note`` is shown after the counter."""
         self.count += int(k)
         if note:
             self.note = note
-        self._draw()
+        bar = self._open()
+        if bar is not None:
+            if note:
+                bar.set_postfix_str(note, refresh=False)
+            bar.update(int(k))
 
     def __iter__(self) -> Iterator[Any]:
         if self.iterable is None:
             raise TypeError("this Progress wraps no iterable; call update() instead")
+        self._open()
         try:
             for item in self.iterable:
                 yield item
@@ -80,7 +106,7 @@ class Progress:
             self.close()
 
     def __enter__(self) -> Progress:
-        self._draw(force=True)
+        self._open()
         return self
 
     def __exit__(self, *exc) -> None:
@@ -88,34 +114,9 @@ class Progress:
 
     def close(self) -> None:
         """Draw the final state and end the line (only if something was drawn)."""
-        if self.enabled and self._drawn:
-            self._draw(force=True)
-            self.stream.write("\n")
-            self.stream.flush()
-            self._drawn = False
-
-    # -- drawing -------------------------------------------------------------------------------
-    def _line(self) -> str:
-        elapsed = time.perf_counter() - self._t0
-        if self.total:
-            frac = min(self.count / self.total, 1.0)
-            bar = "#" * int(20 * frac) + "-" * (20 - int(20 * frac))
-            head = f"{self.desc}: [{bar}] {self.count}/{self.total}"
-        else:
-            head = f"{self.desc}: {self.count}"
-        note = f" {self.note}" if self.note else ""
-        return f"{head} {elapsed:6.1f} s{note}"
-
-    def _draw(self, force: bool = False) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if not force and now - self._last < self.min_interval:
-            return
-        self._last = now
-        self.stream.write("\r" + self._line() + "\x1b[K")
-        self.stream.flush()
-        self._drawn = True
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
 
 def progress(iterable_or_total: Iterable | int | None, desc: str = "", *,

@@ -1,8 +1,7 @@
-"""NoiseModel, executed_omega and the progress helper."""
+"""NoiseModel and executed_omega (the progress helper's tests are in test_progress.py)."""
 
 from __future__ import annotations
 
-import io
 import math
 
 import numpy as np
@@ -10,7 +9,6 @@ import pytest
 
 from jaxpivot.action.noise import NoiseModel, executed_omega
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.progress import progress, progress_enabled
 
 
 def test_paper_values_exactly():
@@ -63,25 +61,3 @@ def test_executed_omega():
     assert out.shape == (4,)
     with pytest.raises(InvalidInputError):
         executed_omega(1.0, math.pi / 2, 0.0, 0.0)
-
-
-def test_progress_silent_when_not_a_tty(monkeypatch):
-    monkeypatch.delenv("JAXPIVOT_PROGRESS", raising=False)
-    buf = io.StringIO()  # isatty() is False
-    assert not progress_enabled(buf)
-    assert list(progress(range(5), "x", stream=buf)) == [0, 1, 2, 3, 4]
-    with progress(3, "y", stream=buf) as bar:
-        bar.update(2, "note")
-    assert buf.getvalue() == ""
-
-
-def test_progress_draws_when_enabled(monkeypatch):
-    buf = io.StringIO()
-    with progress(2, "stage", stream=buf, enabled=True) as bar:
-        bar.update(2, "done")
-    out = buf.getvalue()
-    assert "stage" in out and "2/2" in out and out.endswith("\n")
-    monkeypatch.setenv("JAXPIVOT_PROGRESS", "1")
-    assert progress_enabled(io.StringIO())
-    monkeypatch.setenv("JAXPIVOT_PROGRESS", "0")
-    assert not progress_enabled(io.StringIO())

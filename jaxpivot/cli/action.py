@@ -13,59 +13,32 @@ import json
 import math
 import sys
 
+from jaxpivot.cli._common import (
+    UsageError,
+    add_object_options,
+    check_d,
+    fmt,
+    fmt_interval,
+    integer,
+    object_params,
+    real,
+    real_list,
+    span,
+)
+
 SCENARIOS = {  # the paper's three experiments (sec. VI-B): g_p, alpha, theta0, theta_d (deg)
     "exp1": (9.8, -90.0, 6.0, 0.0),
     "exp2": (9.7, -169.0, 24.0, 0.0),
     "exp3": (9.8, -70.0, 70.0, 90.0),
 }
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(v) for v in text.split(",") if v.strip()]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
-
-
-def _range(text: str) -> tuple[float, float, int]:
-    parts = text.split(":")
-    try:
-        if len(parts) not in (2, 3):
-            raise ValueError
-        return float(parts[0]), float(parts[1]), int(parts[2]) if len(parts) == 3 else 9
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected LO:HI[:N] (m), got {text!r}") from exc
-
-
-def add_object_options(p: argparse.ArgumentParser) -> None:
-    """``--param NAME=VALUE`` (repeatable): change a field of the paper's object."""
-    p.add_argument(
-        "--param",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="object field in SI units, e.g. sigma_k=12 or sigma_k_static=14 "
-        "(fields: inertia, mass, r, d0, mu, sigma_k, sigma_k_static, transmission)",
-    )
-
-
-def object_params(args):
-    from jaxpivot.errors import InvalidInputError
-    from jaxpivot.pivot.params import ObjectParams
-
-    changes = {}
-    fields = ObjectParams.__dataclass_fields__
-    for item in args.param:
-        name, _, value = item.partition("=")
-        if name not in fields or not value:
-            raise InvalidInputError(
-                f"--param expects NAME=VALUE with NAME in {list(fields)}, got {item!r}"
-            )
-        try:
-            changes[name] = float(value)
-        except ValueError as exc:
-            raise InvalidInputError(f"--param {name} needs a number, got {value!r}") from exc
-    return ObjectParams.paper().replace(**changes)
+METHODS = ("refine", "grid", "robust", "qlearning")
+# method-specific options: CLI flag -> (solve_action keyword, the methods it applies to)
+_METHOD_OPTIONS = {
+    "--grid-step": ("grid_step", ("grid", "refine", "robust")),
+    "--samples": ("n_samples", ("robust",)),
+    "--seed": ("seed", ("robust", "qlearning")),
+}
+MAX_SAMPLES = 100_000
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -82,92 +55,122 @@ def add_parser(sub) -> argparse.ArgumentParser:
         choices=sorted(SCENARIOS),
         help="take g_p, alpha, theta0 and theta_d from one of the paper's experiments",
     )
-    p.add_argument("--theta0-deg", type=float, help="initial angle of the object, deg")
-    p.add_argument("--theta-d-deg", type=float, help="wanted angle, deg")
-    p.add_argument("--g-p", type=float, help="in-plane gravity at the pivoting pose, m/s^2")
-    p.add_argument("--alpha-deg", type=float, help="angle between gravity and gripper (eq. 1), deg")
+    deg = real(unit="deg")
+    p.add_argument("--theta0-deg", type=deg, help="initial angle of the object, deg")
+    p.add_argument("--theta-d-deg", type=deg, help="wanted angle, deg")
     p.add_argument(
-        "--method",
-        choices=("refine", "grid", "robust", "qlearning"),
-        default="refine",
-        help="solver (default refine)",
-    )
+        "--g-p", type=real(0.0, unit="m/s^2"), help="in-plane gravity at the pivoting pose, "
+        "m/s^2 (>= 0)"
+    )  # fmt: skip
+    p.add_argument("--alpha-deg", type=deg, help="angle between gravity and gripper (eq. 1), deg")
+    p.add_argument("--method", choices=METHODS, default="refine", help="solver (default refine)")
     p.add_argument(
         "--d-set",
-        type=_floats,
-        help="allowed finger distances, m, comma-separated "
+        type=real_list(0.0, unit="m"),
+        help="allowed finger distances, m, comma-separated, each 0 <= d < d0 "
         "(default the paper's 0.0171,0.0175,0.0179,0.0183,0.0187)",
     )
     p.add_argument(
         "--d-range",
-        type=_range,
+        type=span(0.0, unit="m"),
         metavar="LO:HI[:N]",
         help="continuous finger distance range, m, searched at N values (default 9)",
     )
-    p.add_argument("--omega-max", type=float, default=21.0, help="largest |omega0|, rad/s (21)")
+    p.add_argument(
+        "--omega-max",
+        type=real(0.0, lo_open=True, unit="rad/s"),
+        default=21.0,
+        help="largest |omega0|, rad/s, > 0 (21)",
+    )
     p.add_argument(
         "--delta-deg",
-        type=float,
+        type=real(0.0, 180.0, lo_open=True, unit="deg"),
         default=math.degrees(0.05),
-        help="tolerance on the rest angle, deg (default 2.865 = 0.05 rad)",
+        help="tolerance on the rest angle, deg, in (0, 180] (default 2.865 = 0.05 rad)",
     )
     p.add_argument(
-        "--grid-step", type=float, help="omega0 grid spacing, rad/s (grid 0.05, refine 1.5)"
+        "--grid-step",
+        type=real(0.0, lo_open=True, unit="rad/s"),
+        help="omega0 grid spacing, rad/s, > 0 (grid 0.05, refine and robust 1.5)",
     )
     p.add_argument(
-        "--samples", type=int, default=64, help="Monte Carlo samples per candidate (robust)"
+        "--samples",
+        type=integer(1, MAX_SAMPLES),
+        help=f"Monte Carlo samples per candidate, 1..{MAX_SAMPLES} (robust only; default 64)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed (robust, qlearning)")
+    p.add_argument(
+        "--seed",
+        type=integer(0, 2**32 - 1),
+        help="random seed, 0..2^32-1 (robust, qlearning; default 0)",
+    )
     add_object_options(p)
     p.add_argument("--json", action="store_true", help="print the action as JSON")
     return p
 
 
+def _task(args) -> dict[str, float]:
+    """g_p (m/s^2) and the angles in deg, from the options and ``--scenario``."""
+    vals = dict(
+        g_p=args.g_p, alpha=args.alpha_deg, theta0=args.theta0_deg, theta_d=args.theta_d_deg
+    )
+    if args.scenario:
+        defaults = dict(
+            zip(("g_p", "alpha", "theta0", "theta_d"), SCENARIOS[args.scenario], strict=True)
+        )
+        vals = {k: defaults[k] if v is None else v for k, v in vals.items()}
+    flags = {
+        "g_p": "--g-p",
+        "alpha": "--alpha-deg",
+        "theta0": "--theta0-deg",
+        "theta_d": "--theta-d-deg",
+    }
+    missing = [flags[k] for k, v in vals.items() if v is None]
+    if missing:
+        raise UsageError(missing[0], f"missing {', '.join(missing)} (or --scenario)")
+    return vals
+
+
+def _method_options(args) -> dict:
+    """The solve_action keywords of the method-specific options that were given."""
+    out = {}
+    for flag, (key, methods) in _METHOD_OPTIONS.items():
+        value = getattr(args, flag[2:].replace("-", "_"))
+        if value is None:
+            continue
+        if args.method not in methods:
+            raise UsageError(
+                flag, f"does not apply to --method {args.method} (only to {', '.join(methods)})"
+            )
+        out[key] = value
+    return out
+
+
 def run(args) -> int:
     from jaxpivot.action.solve import solve_action
-    from jaxpivot.errors import InvalidInputError
 
-    try:
-        vals = dict(
-            g_p=args.g_p, alpha=args.alpha_deg, theta0=args.theta0_deg, theta_d=args.theta_d_deg
-        )
-        if args.scenario:
-            g, a, t0, td = SCENARIOS[args.scenario]
-            defaults = dict(g_p=g, alpha=a, theta0=t0, theta_d=td)
-            vals = {k: defaults[k] if v is None else v for k, v in vals.items()}
-        missing = [k for k, v in vals.items() if v is None]
-        if missing:
-            flags = {
-                "g_p": "--g-p",
-                "alpha": "--alpha-deg",
-                "theta0": "--theta0-deg",
-                "theta_d": "--theta-d-deg",
-            }
-            raise InvalidInputError(
-                f"missing {', '.join(flags[k] for k in missing)} (or --scenario)"
-            )
-        params = object_params(args)
-        d_range = None if args.d_range is None else args.d_range[:2]
-        n_d = 9 if args.d_range is None else args.d_range[2]
-        act = solve_action(
-            params,
-            math.radians(vals["theta0"]),
-            math.radians(vals["theta_d"]),
-            vals["g_p"],
-            math.radians(vals["alpha"]),
-            method=args.method,
-            d_set=args.d_set,
-            d_range=d_range,
-            n_d=n_d,
-            omega_max=args.omega_max,
-            delta=math.radians(args.delta_deg),
-            grid_step=args.grid_step,
-            seed=args.seed,
-            n_samples=args.samples,
-        )
-    except InvalidInputError as exc:
-        print(f"jaxpivot action: error: {exc}", file=sys.stderr)
-        return 2
+    vals = _task(args)
+    params = object_params(args)
+    d0 = float(params.d0)
+    if args.d_set is not None:
+        check_d("--d-set", args.d_set, d0)
+    if args.d_range is not None:
+        check_d("--d-range", args.d_range[:2], d0)
+    if args.d_set is not None and args.d_range is not None:
+        raise UsageError("--d-range", "give either --d-set or --d-range, not both")
+    act = solve_action(
+        params,
+        math.radians(vals["theta0"]),
+        math.radians(vals["theta_d"]),
+        vals["g_p"],
+        math.radians(vals["alpha"]),
+        method=args.method,
+        d_set=args.d_set,
+        d_range=None if args.d_range is None else args.d_range[:2],
+        n_d=9 if args.d_range is None else args.d_range[2],
+        omega_max=args.omega_max,
+        delta=math.radians(args.delta_deg),
+        **_method_options(args),
+    )
     if args.json:
         print(json.dumps(act.to_dict(), indent=2, default=float))
     else:
@@ -179,19 +182,21 @@ def run(args) -> int:
 
 
 def format_action(act) -> str:
-    """Human-readable lines for an Action."""
+    """Human-readable lines for an Action (SI units, the rest angle also in degrees)."""
+    theta_deg = math.degrees(act.theta_f) if math.isfinite(act.theta_f) else None
+    error_deg = math.degrees(act.error) if math.isfinite(act.error) else None
     lines = [
         f"method        {act.method}",
         f"feasible      {act.feasible}",
-        f"d             {act.d:.5f} m",
-        f"omega0        {act.omega0:+.4f} rad/s",
-        f"theta_f       {act.theta_f:+.6f} rad ({math.degrees(act.theta_f):+.3f} deg), "
-        f"error {math.degrees(act.error):+.4f} deg",
-        f"margin        {act.margin:.4f} rad/s, success interval [{act.interval[0]:+.4f}, "
-        f"{act.interval[1]:+.4f}] rad/s",
+        f"d             {fmt(act.d, '.5f', 'm')}",
+        f"omega0        {fmt(act.omega0, '+.4f', 'rad/s')}",
+        f"theta_f       {fmt(act.theta_f, '+.6f', 'rad')} ({fmt(theta_deg, '+.3f', 'deg')}), "
+        f"error {fmt(error_deg, '+.4f', 'deg')}",
+        f"margin        {fmt(act.margin, '.4f', 'rad/s')}, success interval "
+        f"{fmt_interval(*act.interval, unit='rad/s')}",
     ]
     if act.success_probability is not None:
-        lines.append(f"P(success)    {act.success_probability:.3f} (Monte Carlo, ActionNoise)")
+        lines.append(f"P(success)    {fmt(act.success_probability, '.3f')} (Monte Carlo)")
     if act.episodes is not None:
         i = act.info
         lines.append(

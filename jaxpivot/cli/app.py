@@ -3,13 +3,16 @@
 Each sub-command lives in its own module ``jaxpivot.cli.<name>`` exposing
 ``add_parser(subparsers)`` and ``run(args) -> int``; this file only dispatches. Degrees are
 accepted where a person types angles (options ending in ``-deg``). Exit codes: 0 success,
-1 the task failed (infeasible, unreachable, no path), 2 bad usage or bad input.
+1 the task failed (infeasible, unreachable, no path), 2 bad usage or bad input. A bad option
+value is reported on one line (argparse's ``PROG: error: argument --opt: ...``) and ``main``
+returns the exit code instead of raising ``SystemExit``, so it can be called in-process.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 SUBCOMMANDS = ("demo", "plan", "action", "sweep", "fit")
@@ -38,7 +41,10 @@ def main(argv: list[str] | None = None) -> int:
     from jaxpivot.errors import JaxPivotError
 
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a bad option, already reported by argparse (2)
+        return exc.code if isinstance(exc.code, int) else 2
     enable_compilation_cache()
     if not getattr(args, "_run", None):
         parser.print_help()
@@ -48,6 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     except JaxPivotError as exc:
         print(f"jaxpivot {args.command}: error: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, ValueError) else 1
+    except BrokenPipeError:  # stdout closed early (``| head``): stop quietly
+        sys.stdout = open(os.devnull, "w")  # the interpreter closes it at exit
+        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -14,9 +14,23 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxpivot.cli._common import OBJECT_FIELDS, UsageError, fmt, integer, real
 from jaxpivot.errors import FitWarning, InvalidInputError
 
-_FIELDS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", "transmission")
+MAX_ITER = 10_000
+
+
+def _fit_names(text: str) -> tuple[str, ...]:
+    """An argparse ``type`` for ``--fit``: distinct names from FITTABLE."""
+    from jaxpivot.fit.estimation import FITTABLE
+
+    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    bad = [n for n in names if n not in FITTABLE]
+    if bad or not names or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected distinct comma-separated names from {', '.join(FITTABLE)}"
+        )
+    return names
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -35,18 +49,28 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--fit",
-        default="mu,sigma_k",
-        help="comma-separated fields to fit: mu, sigma_k, sigma_k_static, transmission",
+        type=_fit_names,
+        default=("mu", "sigma_k"),
+        help="comma-separated fields to fit: mu, sigma_k, sigma_k_static, transmission "
+        "(default mu,sigma_k)",
     )
     p.add_argument("--loss", default="linear", choices=("linear", "huber", "soft_l1", "cauchy"))
-    p.add_argument("--f-scale-deg", type=float, default=4.0, help="robust loss scale, deg")
+    p.add_argument(
+        "--f-scale-deg",
+        type=real(0.0, 180.0, lo_open=True, unit="deg"),
+        default=4.0,
+        help="robust loss scale, deg, in (0, 180] (default 4)",
+    )
     p.add_argument(
         "--noise-deg",
-        type=float,
+        type=real(0.0, 180.0, lo_open=True, unit="deg"),
         default=None,
-        help="known measurement noise, deg (default: estimated from residuals)",
+        help="known measurement noise, deg, in (0, 180] (default: estimated from residuals)",
     )
-    p.add_argument("--max-iter", type=int, default=50)
+    p.add_argument(
+        "--max-iter", type=integer(1, MAX_ITER), default=50,
+        help=f"Levenberg-Marquardt iterations, 1..{MAX_ITER} (default 50)",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
     p.add_argument("--plot", metavar="DIR", default=None, help="write figures to DIR")
     return p
@@ -64,10 +88,10 @@ def _load_object(spec: str):
         raise InvalidInputError(f"cannot read object file {spec!r}: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise InvalidInputError(f"object file {spec!r} is not JSON: {exc.msg}") from None
-    unknown = sorted(set(data) - set(_FIELDS))
+    unknown = sorted(set(data) - set(OBJECT_FIELDS))
     if unknown:
         raise InvalidInputError(
-            f"object file {spec!r}: unknown field(s) {unknown}; allowed {_FIELDS}"
+            f"object file {spec!r}: unknown field(s) {unknown}; allowed {OBJECT_FIELDS}"
         )
     try:
         return ObjectParams(**data)
@@ -75,106 +99,128 @@ def _load_object(spec: str):
         raise InvalidInputError(f"object file {spec!r}: {exc}") from None
 
 
+def _figure(size):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig, fig.add_subplot()
+
+
 def _plot(res, trials, out_dir: Path) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """predicted_vs_measured.png and residuals.png (degrees) in ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     meas, pred = np.degrees(trials.theta_f), np.degrees(res.predicted)
-    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    fig, ax = _figure((4.5, 4.5))
     ax.plot(meas, pred, "o")
-    lim = [min(meas.min(), pred.min()), max(meas.max(), pred.max())]
+    lim = [np.nanmin([meas.min(), pred.min()]), np.nanmax([meas.max(), pred.max()])]
     ax.plot(lim, lim, "k--", lw=1)
     ax.set(xlabel="measured theta_f (deg)", ylabel="predicted theta_f (deg)", title="fit")
     f1 = out_dir / "predicted_vs_measured.png"
     fig.tight_layout()
     fig.savefig(f1, dpi=120)
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _figure((6, 3.5))
     ax.axhline(0, color="k", lw=1)
     ax.stem(np.arange(1, len(meas) + 1), np.degrees(res.residuals))
     ax.set(xlabel="trial", ylabel="residual, model - measured (deg)")
     f2 = out_dir / "residuals.png"
     fig.tight_layout()
     fig.savefig(f2, dpi=120)
-    plt.close(fig)
     return [str(f1), str(f2)]
 
 
-def run(args) -> int:
-    from jaxpivot.errors import JaxPivotError
-    from jaxpivot.fit.estimation import _value, fit_friction
+def _fit(args):
+    """(trials, FitResult) for the options; FitWarnings are kept in the result, not raised."""
+    from jaxpivot.fit.estimation import fit_friction
     from jaxpivot.fit.trials import load_trials
-    from jaxpivot.pivot.dynamics import Regime
 
-    try:
-        params = _load_object(args.object)
-        trials = load_trials(args.trials, params)
-        noise = None if args.noise_deg is None else float(np.deg2rad(args.noise_deg))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FitWarning)
-            res = fit_friction(
-                trials,
-                params,
-                fit=args.fit,
-                loss=args.loss,
-                f_scale=float(np.deg2rad(args.f_scale_deg)),
-                noise_std=noise,
-                max_iter=args.max_iter,
+    if args.plot and Path(args.plot).exists() and not Path(args.plot).is_dir():
+        raise UsageError("--plot", f"{args.plot!r} is a file, not a folder")
+    params = _load_object(args.object)
+    trials = load_trials(args.trials, params)
+    noise = None if args.noise_deg is None else float(np.deg2rad(args.noise_deg))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FitWarning)
+        res = fit_friction(
+            trials,
+            params,
+            fit=args.fit,
+            loss=args.loss,
+            f_scale=float(np.deg2rad(args.f_scale_deg)),
+            noise_std=noise,
+            max_iter=args.max_iter,
+        )
+    return trials, res
+
+
+def _json(args, res, trials, names, figures) -> str:
+    from jaxpivot.fit.estimation import _value
+
+    fin = lambda v: float(v) if np.isfinite(v) else None  # noqa: E731
+    doc = {
+        "coefficients": {
+            n: {"value": float(_value(res.params, n)), "stderr": fin(res.stderr[n])}
+            for n in res.fit
+        },
+        "covariance": [[fin(v) for v in row] for row in res.covariance],
+        "converged": res.converged,
+        "n_iter": res.n_iter,
+        "cost": res.cost,
+        "sigma_rad": fin(res.sigma),
+        "loss": args.loss,
+        "warnings": list(res.warnings),
+        "trials": [
+            {
+                "row": i + 1,
+                "theta_f": float(m),
+                "predicted": fin(p),
+                "residual": fin(r),
+                "regime": g,
+            }  # fmt: skip
+            for i, (m, p, r, g) in enumerate(
+                zip(trials.theta_f, res.predicted, res.residuals, names, strict=True)
             )
-    except JaxPivotError as exc:
-        print(f"jaxpivot fit: error: {exc}", file=sys.stderr)
-        return 2 if isinstance(exc, ValueError) else 1
-    figures = _plot(res, trials, Path(args.plot)) if args.plot else []
-    names = [Regime(int(c)).name for c in res.regimes]
-    if args.json:
-        fin = lambda v: float(v) if np.isfinite(v) else None  # noqa: E731
-        doc = {
-            "coefficients": {
-                n: {"value": float(_value(res.params, n)), "stderr": fin(res.stderr[n])}
-                for n in res.fit
-            },
-            "covariance": [[fin(v) for v in row] for row in res.covariance],
-            "converged": res.converged,
-            "n_iter": res.n_iter,
-            "cost": res.cost,
-            "sigma_rad": fin(res.sigma),
-            "loss": args.loss,
-            "warnings": list(res.warnings),
-            "trials": [
-                {
-                    "row": i + 1,
-                    "theta_f": float(m),
-                    "predicted": float(p),
-                    "residual": float(r),
-                    "regime": g,
-                }
-                for i, (m, p, r, g) in enumerate(
-                    zip(trials.theta_f, res.predicted, res.residuals, names, strict=True)
-                )
-            ],
-            "figures": figures,
-        }
-        print(json.dumps(doc, indent=2))
-        return 0
-    print(
+        ],
+        "figures": figures,
+    }
+    return json.dumps(doc, indent=2)
+
+
+def _tables(args, res, trials, names) -> str:
+    from jaxpivot.fit.estimation import _value
+
+    lines = [
         f"fit of {len(trials)} trials ({args.loss} loss), converged={res.converged} "
-        f"in {res.n_iter} iterations, residual scale {np.degrees(res.sigma):.3g} deg"
-    )
+        f"in {res.n_iter} iterations, residual scale {fmt(np.degrees(res.sigma), '.3g', 'deg')}"
+    ]
     for n in res.fit:
         v, s = float(_value(res.params, n)), res.stderr[n]
         rel = f"({100 * s / v:.2g} %)" if np.isfinite(s) and v else "(not identified)"
-        print(f"  {n:15s} = {v:.6g} +- {s:.3g} {rel}")
-    print(f"\n{'row':>4} {'theta_f deg':>12} {'predicted':>10} {'residual':>9}  regime")
+        lines.append(f"  {n:15s} = {v:.6g} +- {fmt(s, '.3g')} {rel}")
+    lines.append(f"\n{'row':>4} {'theta_f deg':>12} {'predicted':>10} {'residual':>9}  regime")
+    deg = lambda x: np.degrees(x) if np.isfinite(x) else None  # noqa: E731
     for i in range(len(trials)):
-        print(
-            f"{i + 1:4d} {np.degrees(trials.theta_f[i]):12.3f} {np.degrees(res.predicted[i]):10.3f}"
-            f" {np.degrees(res.residuals[i]):9.3f}  {names[i]}"
+        lines.append(
+            f"{i + 1:4d} {fmt(deg(trials.theta_f[i]), '12.3f')} "
+            f"{fmt(deg(res.predicted[i]), '10.3f'):>10} {fmt(deg(res.residuals[i]), '9.3f'):>9}"
+            f"  {names[i]}"
         )
-    for w in res.warnings:
-        print(f"warning: {w}")
-    for f in figures:
-        print(f"wrote {f}")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    from jaxpivot.pivot.dynamics import Regime
+
+    trials, res = _fit(args)
+    figures = _plot(res, trials, Path(args.plot)) if args.plot else []
+    names = [Regime(int(c)).name for c in res.regimes]
+    print(
+        _json(args, res, trials, names, figures) if args.json else _tables(args, res, trials, names)
+    )
+    for w in res.warnings:  # every warning of the fit, on stderr in both modes
+        print(f"jaxpivot fit: warning: {w}", file=sys.stderr)
+    if not args.json:
+        for f in figures:
+            print(f"wrote {f}")
     return 0

@@ -13,43 +13,88 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
+import os
+from pathlib import Path
 
 import numpy as np
+
+from jaxpivot.cli._common import (
+    OBJECT_FIELDS,
+    UsageError,
+    add_object_options,
+    check_d,
+    check_range,
+    fmt,
+    integer,
+    object_params,
+    real,
+)
+from jaxpivot.errors import InvalidInputError
+
+EXAMPLE = (
+    "jaxpivot sweep --axis omega0=-21:0:200 --axis d=0.0171,0.0175,0.0179,0.0183,0.0187 "
+    "--theta0-deg 6 --alpha-deg -90 --g-p 9.8 --theta-d-deg 0 --out sweep_exp1"
+)
+MAX_NUM = 100_000  # values on one axis
+MAX_LANES = 4_000_000  # swings in one sweep (memory: about 100 bytes each)
+_DEG_NAMES = {"theta0_deg": "theta0", "alpha_deg": "alpha"}
+_LOWER = {"g_p": 0.0, "d": 0.0}  # task inputs with a lower bound (SI); d < d0 is checked in run
+
+
+def _axis_values(name: str, spec: str, unit: str) -> np.ndarray:
+    """The values of ``START:STOP:NUM`` or ``V1,V2,...`` (in ``unit``), checked finite."""
+    number = real(unit=unit)
+    if ":" in spec:
+        parts = spec.split(":")
+        if len(parts) != 3:
+            raise argparse.ArgumentTypeError(
+                f"{name}={spec!r}: expected START:STOP:NUM ({unit}), e.g. {name}=0:1:10"
+            )
+        num = integer(1, MAX_NUM)(parts[2])
+        return np.linspace(number(parts[0]), number(parts[1]), num)
+    items = [v for v in spec.split(",") if v.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"{name}: no values in {spec!r}")
+    return np.array([number(v) for v in items])
 
 
 def parse_axis(text: str):
     """``NAME=START:STOP:NUM`` or ``NAME=V1,V2,...`` -> (name in SI, values in SI)."""
+    from jaxpivot.pivot.sweeps import NAMES, UNITS
+
     name, sep, spec = text.partition("=")
-    if not sep or not spec:
+    name = name.strip()
+    if not sep or not spec.strip():
         raise argparse.ArgumentTypeError(
             f"expected NAME=START:STOP:NUM or NAME=V1,V2, got {text!r}"
         )
+    if name not in NAMES and name not in _DEG_NAMES:
+        allowed = ", ".join((*NAMES, *_DEG_NAMES))
+        raise argparse.ArgumentTypeError(f"unknown axis {name!r} in {text!r}; allowed: {allowed}")
+    si = _DEG_NAMES.get(name, name)
     try:
-        if ":" in spec:
-            start, stop, num = spec.split(":")
-            values = np.linspace(float(start), float(stop), int(num))
-        else:
-            values = np.array([float(v) for v in spec.split(",") if v.strip()])
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"bad axis values in {text!r}: {exc}") from exc
-    name = name.strip()
-    if name.endswith("_deg"):
-        name, values = name[:-4], np.radians(values)
-    return name, values
+        values = _axis_values(name, spec.strip(), "deg" if name in _DEG_NAMES else UNITS[si])
+    except argparse.ArgumentTypeError as exc:
+        message = str(exc)
+        raise argparse.ArgumentTypeError(
+            message if message.startswith(f"{name}") else f"{name}: {message}"
+        ) from None
+    if name in _DEG_NAMES:
+        values = np.radians(values)
+    if si in _LOWER:
+        why = check_range(float(values.min()), _LOWER[si], unit=UNITS[si])
+        if why:
+            raise argparse.ArgumentTypeError(f"{name}: {why}")
+    return si, values
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
-    from jaxpivot.cli.action import add_object_options
-
     p = sub.add_parser(
         "sweep",
         help="rest angles / success map over a grid of inputs",
         description=__doc__.split("\n\n")[1],
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="example: jaxpivot sweep --axis omega0=0:21:200 "
-        "--axis d=0.0171,0.0175,0.0179,0.0183,0.0187 --theta0-deg 6 "
-        "--alpha-deg -90 --g-p 9.8 --theta-d-deg 0 --out sweep_exp1",
+        epilog=f"example: {EXAMPLE}",
     )
     p.add_argument(
         "--axis",
@@ -59,14 +104,20 @@ def add_parser(sub) -> argparse.ArgumentParser:
         metavar="NAME=START:STOP:NUM",
         help="a swept input (repeatable); NAME=V1,V2,... for a list",
     )
-    p.add_argument("--theta0-deg", type=float, help="fixed initial angle, deg")
-    p.add_argument("--alpha-deg", type=float, help="fixed alpha, deg")
-    p.add_argument("--g-p", type=float, help="fixed in-plane gravity, m/s^2")
-    p.add_argument("--omega0", type=float, help="fixed initial angular velocity, rad/s (signed)")
-    p.add_argument("--d", type=float, help="fixed finger distance, m")
-    p.add_argument("--theta-d-deg", type=float, help="wanted angle, deg: adds the success map")
+    deg = real(unit="deg")
+    p.add_argument("--theta0-deg", type=deg, help="fixed initial angle, deg")
+    p.add_argument("--alpha-deg", type=deg, help="fixed alpha, deg")
+    p.add_argument("--g-p", type=real(0.0, unit="m/s^2"), help="fixed in-plane gravity, m/s^2")
     p.add_argument(
-        "--delta-deg", type=float, default=math.degrees(0.05), help="tolerance, deg (2.865)"
+        "--omega0", type=real(unit="rad/s"), help="fixed initial angular velocity, rad/s (signed)"
+    )
+    p.add_argument("--d", type=real(0.0, unit="m"), help="fixed finger distance, m (0 <= d < d0)")
+    p.add_argument("--theta-d-deg", type=deg, help="wanted angle, deg: adds the success map")
+    p.add_argument(
+        "--delta-deg",
+        type=real(0.0, 180.0, lo_open=True, unit="deg"),
+        default=math.degrees(0.05),
+        help="tolerance, deg, in (0, 180] (2.865)",
     )
     add_object_options(p)
     p.add_argument("--out", default="sweep", help="output path prefix (default ./sweep)")
@@ -75,37 +126,57 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
+def _check_out(out: str) -> None:
+    """``--out PREFIX`` must be writable: its folder a directory (or creatable)."""
+    folder = Path(out).expanduser().absolute().parent
+    probe = folder
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise UsageError("--out", f"{str(probe)!r} is a file, not a folder")
+    if not os.access(probe, os.W_OK):
+        raise UsageError("--out", f"folder {str(probe)!r} is not writable")
+
+
+def _inputs(args, params):
+    """(axes, fixed) in SI from the options; checks duplicates, d < d0 and the lane count."""
+    axes = dict(args.axis)
+    if len(axes) != len(args.axis):
+        raise UsageError("--axis", "an axis is given twice")
+    lanes = math.prod(len(v) for v in axes.values())
+    if lanes > MAX_LANES:
+        raise UsageError("--axis", f"{lanes} swings in all; allowed at most {MAX_LANES}")
+    for name in set(axes) & set(OBJECT_FIELDS):
+        try:
+            params.replace(**{name: axes[name]})
+        except InvalidInputError as exc:
+            raise UsageError("--axis", f"{name}: {exc}") from None
+    fixed = dict(
+        theta0=None if args.theta0_deg is None else math.radians(args.theta0_deg),
+        alpha=None if args.alpha_deg is None else math.radians(args.alpha_deg),
+        g_p=args.g_p,
+        omega0=args.omega0,
+        d=args.d,
+    )
+    fixed = {k: v for k, v in fixed.items() if v is not None and k not in axes}  # axes win
+    d0 = float(params.d0)
+    if "d0" not in axes:
+        if "d" in axes:
+            check_d("--axis", axes["d"], d0)
+        if "d" in fixed:
+            check_d("--d", [fixed["d"]], d0)
+    return axes, fixed
+
+
 def run(args) -> int:
-    from jaxpivot.cli.action import object_params
-    from jaxpivot.errors import InvalidInputError
     from jaxpivot.pivot.sweeps import sweep
 
-    try:
-        fixed = {
-            k: v
-            for k, v in dict(
-                theta0=None if args.theta0_deg is None else math.radians(args.theta0_deg),
-                alpha=None if args.alpha_deg is None else math.radians(args.alpha_deg),
-                g_p=args.g_p,
-                omega0=args.omega0,
-                d=args.d,
-            ).items()
-            if v is not None
-        }
-        axes = dict(args.axis)
-        if len(axes) != len(args.axis):
-            raise InvalidInputError("an axis is given twice")
-        for k in list(fixed):
-            if k in axes:
-                del fixed[k]  # the axis wins over a fixed value
-        theta_d = None if args.theta_d_deg is None else math.radians(args.theta_d_deg)
-        res = sweep(
-            object_params(args), axes, fixed, theta_d=theta_d, delta=math.radians(args.delta_deg)
-        )
-        npz, png = res.save(args.out, png=not args.no_png)
-    except InvalidInputError as exc:
-        print(f"jaxpivot sweep: error: {exc}", file=sys.stderr)
-        return 2
+    params = object_params(args)
+    axes, fixed = _inputs(args, params)
+    _check_out(args.out)
+    theta_d = None if args.theta_d_deg is None else math.radians(args.theta_d_deg)
+    res = sweep(params, axes, fixed, theta_d=theta_d, delta=math.radians(args.delta_deg))
+    npz, png = res.save(args.out, png=not args.no_png)
     summary = dict(
         npz=str(npz),
         png=None if png is None else str(png),
@@ -113,14 +184,16 @@ def run(args) -> int:
         axes=list(res.axes),
         n_devices=res.metadata["n_devices"],
         success_fraction=None if res.success is None else float(res.success.mean()),
+        rest_fraction=float(np.isfinite(res.theta_f).mean()),
     )
     if args.json:
         print(json.dumps(summary, indent=2))
-    else:
-        print(
-            f"swept {' x '.join(f'{k}[{len(v)}]' for k, v in res.axes.items())} on "
-            f"{summary['n_devices']} device(s); wrote {npz}" + (f" and {png}" if png else "")
-        )
-        if res.success is not None:
-            print(f"success fraction {summary['success_fraction']:.3f}")
+        return 0
+    print(
+        f"swept {' x '.join(f'{k}[{len(v)}]' for k, v in res.axes.items())} on "
+        f"{summary['n_devices']} device(s); wrote {npz}" + (f" and {png}" if png else "")
+    )
+    print(f"swings that came to rest {fmt(summary['rest_fraction'], '.3f')}")
+    if res.success is not None:
+        print(f"success fraction {fmt(summary['success_fraction'], '.3f')}")
     return 0

@@ -221,12 +221,17 @@ def _as_f64(name, value):
 
 
 def _prepare(params, theta0, omega0, d, g_p, alpha, *, strict: bool):
-    """Convert the inputs; with ``strict``, raise on NaN/inf, d >= d0 or d < 0."""
+    """Convert the inputs; raise on g_p < 0; with ``strict`` also on NaN/inf, d >= d0, d < 0."""
     if not isinstance(params, ObjectParams):
         raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
     arrays = dict(theta0=theta0, omega0=omega0, d=d, g_p=g_p, alpha=alpha)
     arrays = {k: _as_f64(k, v) for k, v in arrays.items()}
     concrete = not any(isinstance(a, jax.core.Tracer) for a in arrays.values())
+    if concrete and np.any(arrays["g_p"] < 0):  # NaN lanes pass here (Regime.INVALID)
+        raise InvalidInputError(
+            f"in-plane gravity g_p must be >= 0 m/s^2 (a magnitude; the direction is alpha), "
+            f"got {arrays['g_p']!r}"
+        )
     if strict and concrete:
         for name, arr in arrays.items():
             if not np.all(np.isfinite(arr)):
@@ -270,6 +275,7 @@ def swing(
 
     Broadcasts all arguments (and array fields of ``params``) like numpy. Lanes with ``d >= d0``
     get ``Regime.NOT_HELD``, lanes with NaN inputs ``Regime.INVALID``, both with theta_f = NaN.
+    A negative ``g_p`` is a sign or unit slip, not a lane state: ``InvalidInputError``.
 
     Args:
         params: object parameters. theta0: rad. omega0: rad/s (signed). d: finger distance, m.
@@ -294,7 +300,7 @@ def rest_angle(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
 
     Broadcasts like numpy: scalars in, a 0-d array out; arrays in, an array of the broadcast
     shape out. Raises ``NotHeldError`` if any ``d >= d0`` and ``InvalidInputError`` on NaN
-    inputs (use :func:`swing` for per-lane status codes instead).
+    inputs or ``g_p < 0`` (use :func:`swing` for per-lane status codes instead).
 
     Options (keyword): ``rtol``, ``atol``, ``max_steps``, ``h_max`` as for :func:`swing`.
 

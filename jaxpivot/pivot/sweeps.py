@@ -35,7 +35,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxpivot._x64 import x64
-from jaxpivot.errors import InvalidInputError
+from jaxpivot.errors import InvalidInputError, NotHeldError
 from jaxpivot.pivot.dynamics import Regime, swing_core
 from jaxpivot.pivot.params import ObjectParams
 
@@ -147,6 +147,20 @@ def _vector(name, v):
     return a
 
 
+def _check_task_ranges(values: dict[str, np.ndarray]) -> None:
+    """g_p >= 0 (m/s^2) and 0 <= d < d0 (m; the largest d0 where d0 is swept) for every lane."""
+    g_p = values["g_p"]
+    if np.any(g_p < 0):
+        raise InvalidInputError(f"sweep value g_p must be >= 0 m/s^2, got {g_p.min():g}")
+    d, d0 = values["d"], float(np.max(values["d0"]))
+    bad = d[(d < 0) | (d >= d0)]
+    if bad.size:
+        raise NotHeldError(
+            f"sweep value d={bad[0]:g} m is outside 0 <= d < d0 = {d0:g} m: the object would "
+            "not be held (finger distances are in metres)"
+        )
+
+
 @x64
 def sweep(
     params: ObjectParams,
@@ -168,6 +182,10 @@ def sweep(
         fixed: name -> scalar for the task inputs not swept (theta0, omega0, d, g_p, alpha).
         theta_d: wanted angle (rad) for a success map; delta: tolerance (rad).
         n_devices: how many of ``jax.devices()`` to shard over (default all).
+
+    Raises:
+        InvalidInputError: unknown names, non-finite values, g_p < 0, bad object fields;
+            ``NotHeldError`` where a swept or fixed d lies outside 0 <= d < d0 (m).
     """
     if not isinstance(params, ObjectParams):
         raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
@@ -196,6 +214,7 @@ def sweep(
         if f not in values and getattr(params, f) is not None:
             values[f] = np.asarray(getattr(params, f), float).reshape(1)
     params.replace(**{k: v for k, v in values.items() if k in PARAM_FIELDS})  # validates
+    _check_task_ranges(values)
     n = int(np.prod(shape))
     devices = jax.devices()
     n_dev = len(devices) if n_devices is None else int(n_devices)
