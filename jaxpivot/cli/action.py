@@ -157,6 +157,15 @@ def run(args) -> int:
         check_d("--d-range", args.d_range[:2], d0)
     if args.d_set is not None and args.d_range is not None:
         raise UsageError("--d-range", "give either --d-set or --d-range, not both")
+    if args.d_set is None and args.d_range is None:
+        from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES
+
+        try:
+            check_d("--d-set", PAPER_FINGER_DISTANCES, d0)
+        except UsageError as exc:
+            raise UsageError(
+                "--param", f"d0 = {d0:g} m: the default --d-set fails: {exc}"
+            ) from None
     act = solve_action(
         params,
         math.radians(vals["theta0"]),
