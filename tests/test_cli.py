@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 import shlex
 
@@ -75,7 +76,7 @@ ACTION_BAD = [
     (["--method", "robust", "--samples", "0"], "--samples", "0"),  # was IndexError, exit 1
     (["--method", "robust", "--samples", "-5"], "--samples", "-5"),  # was MLIRError, exit 1
     (["--method", "robust", "--samples", "1e9"], "--samples", "1e9"),
-    (["--method", "robust", "--samples", "9999999"], "--samples", "9999999"),
+    (["--method", "robust", "--samples", "20000"], "--samples", "20000"),
     (["--samples", "8"], "--samples", "refine"),  # does not apply to the default method
     (["--grid-step", "0"], "--grid-step", "0"),  # was silently the default
     (["--grid-step", "-0.1"], "--grid-step", "-0.1"),
@@ -188,6 +189,30 @@ def test_fit_bad_option(capsys, trial_log, extra, option, value):
     assert option in line and value in line
 
 
+@pytest.mark.parametrize(
+    ("content", "words"),
+    [
+        ('{"mu": 0.005}', ["missing field(s)", "inertia"]),
+        ("[1, 2]", ["JSON object"]),
+        ("mu = 1", ["not JSON"]),
+        ({"colour": 1}, ["unknown field(s) ['colour']"]),
+        ({"mu": "abc"}, ["mu must be a number", "'abc'"]),
+        ({"mu": True}, ["mu must be a number"]),
+        ({"mu": -1}, ["mu must be >= 0", "-1"]),
+        ({"d0": 0}, ["d0 must be > 0"]),
+    ],
+)
+def test_fit_bad_object_file(capsys, trial_log, tmp_path, content, words):
+    if isinstance(content, dict):
+        content = json.dumps({**P.to_dict(), **content})
+    (tmp_path / "o.json").write_text(content)
+    assert main(["fit", str(trial_log), "--object", str(tmp_path / "o.json")]) == 2
+    line = error_line(capsys, "fit")
+    assert "--object" in line and all(w in line for w in words), line
+    assert main(["fit", str(trial_log), "--object", str(tmp_path / "none.json")]) == 2
+    assert "No such file" in error_line(capsys, "fit")
+
+
 def test_fit_plot_folder_checked_before_fitting(capsys, trial_log, tmp_path):
     (tmp_path / "f").write_text("x")
     assert main(["fit", str(trial_log), "--plot", str(tmp_path / "f")]) == 2
@@ -235,13 +260,28 @@ def test_sweep_help_example_gives_a_meaningful_map(capsys, tmp_path):
     argv = argv[1:]
     argv[argv.index("--out") + 1] = str(tmp_path / "example")
     assert main([*argv, "--json"]) == 0
-    import json
-
     summary = json.loads(capsys.readouterr().out)
     assert summary["rest_fraction"] == 1.0  # every swing comes to rest: no NaN lanes
     assert 0.0 < summary["success_fraction"] < 1.0  # a map with both outcomes on it
     with np.load(summary["npz"]) as z:
         assert np.isfinite(z["theta_f"]).all() and z["success"].any()
+
+
+def test_sweep_warns_when_the_success_map_is_empty(capsys, tmp_path):
+    args = ["sweep", "--axis", "omega0=0:21:4", "--axis", "d=0.0171,0.0179", "--theta0-deg", "6",
+            "--alpha-deg", "-90", "--g-p", "9.8", "--theta-d-deg", "0", "--no-png", "--json",
+            "--out", str(tmp_path / "s")]  # fmt: skip
+    assert main(args) == 0  # omega0 of the wrong sign for exp1: nothing succeeds
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["success_fraction"] == 0.0
+    assert "warning: no swept input brings theta_f within delta" in cap.err
+    args[2] = "omega0=-4:-3:4"  # inside the success band of d = 17.1 mm
+    assert main(args) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
+def _no_nan(text):
+    raise AssertionError(f"{text} in JSON output")
 
 
 def test_action_table_has_no_negative_zero_or_nan(capsys):
@@ -250,6 +290,10 @@ def test_action_table_has_no_negative_zero_or_nan(capsys):
     assert "-0.0000" not in cap.out and "nan" not in cap.out.lower()
     assert "success interval none" in cap.out
     assert "infeasible" in cap.err
+    assert main(["action", "--scenario", "exp1", "--d-set", "0.0179", "--json"]) == 1
+    doc = json.loads(capsys.readouterr().out, parse_constant=_no_nan)  # strict JSON
+    assert doc["interval"] == [None, None] and not doc["feasible"]
+    assert math.copysign(1.0, doc["omega0"]) == 1.0  # no -0.0
 
 
 # -- fit: every warning of the result reaches stderr ---------------------------------------------

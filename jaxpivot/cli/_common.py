@@ -5,12 +5,14 @@ Converters reject a bad value at parse time with argparse's own one-line error
 the allowed range and its unit. Checks that need more than one option (a finger distance
 against the object's ``d0``) raise :class:`UsageError` from ``run``; ``app.main`` prints it in
 the same form. Formatting: :func:`fmt` prints an absent or non-finite value as ``none`` and a
-value that rounds to zero without a sign, so tables never show ``-0.0000`` or ``[+nan, +nan]``.
+value that rounds to zero without a sign, so tables never show ``-0.0000`` or ``[+nan, +nan]``;
+:func:`to_json` writes such values as ``null`` (strict JSON, never ``NaN``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from collections.abc import Callable
 
@@ -199,3 +201,21 @@ def fmt_interval(lo, hi, spec: str = "+.4f", unit: str = "") -> str:
     if NONE in (fmt(lo), fmt(hi)):
         return NONE
     return f"[{fmt(lo, spec)}, {fmt(hi, spec)}]" + (f" {unit}" if unit else "")
+
+
+def _plain(obj):
+    """``obj`` with numpy values as Python ones, non-finite floats as None and -0.0 as 0.0."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if hasattr(obj, "tolist") and not isinstance(obj, str):  # numpy / jax arrays and scalars
+        return _plain(obj.tolist())
+    if isinstance(obj, float):
+        return (obj + 0.0) if math.isfinite(obj) else None
+    return obj
+
+
+def to_json(obj) -> str:
+    """Strict JSON for ``--json`` output: an absent value (NaN, inf) is ``null``, never ``NaN``."""
+    return json.dumps(_plain(obj), indent=2, allow_nan=False, default=str)

@@ -9,7 +9,6 @@ Exit codes: 0 feasible, 1 infeasible (no action reaches theta_d within delta), 2
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 
@@ -24,6 +23,7 @@ from jaxpivot.cli._common import (
     real,
     real_list,
     span,
+    to_json,
 )
 
 SCENARIOS = {  # the paper's three experiments (sec. VI-B): g_p, alpha, theta0, theta_d (deg)
@@ -38,7 +38,8 @@ _METHOD_OPTIONS = {
     "--samples": ("n_samples", ("robust",)),
     "--seed": ("seed", ("robust", "qlearning")),
 }
-MAX_SAMPLES = 100_000
+MAX_SAMPLES = 10_000  # about a minute on a CPU
+MAX_D = 1_000  # finger distances searched in a --d-range
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -72,7 +73,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--d-range",
-        type=span(0.0, unit="m"),
+        type=span(0.0, unit="m", max_n=MAX_D),
         metavar="LO:HI[:N]",
         help="continuous finger distance range, m, searched at N values (default 9)",
     )
@@ -181,7 +182,7 @@ def run(args) -> int:
         **_method_options(args),
     )
     if args.json:
-        print(json.dumps(act.to_dict(), indent=2, default=float))
+        print(to_json(act.to_dict()))
     else:
         print(format_action(act))
     if not act.feasible:

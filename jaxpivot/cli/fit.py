@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxpivot.cli._common import OBJECT_FIELDS, UsageError, fmt, integer, real
+from jaxpivot.cli._common import OBJECT_FIELDS, UsageError, fmt, integer, real, to_json
 from jaxpivot.errors import FitWarning, InvalidInputError
 
 MAX_ITER = 10_000
@@ -77,26 +77,38 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _load_object(spec: str):
+    """ObjectParams.paper() or those of a JSON object file (every field but the optional
+    sigma_k_static and transmission, SI units); errors name ``--object``."""
     from jaxpivot.pivot.params import ObjectParams
 
     if spec == "paper":
         return ObjectParams.paper()
-    path = Path(spec)
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(Path(spec).read_text())
     except OSError as exc:
-        raise InvalidInputError(f"cannot read object file {spec!r}: {exc.strerror}") from None
-    except json.JSONDecodeError as exc:
-        raise InvalidInputError(f"object file {spec!r} is not JSON: {exc.msg}") from None
+        raise UsageError("--object", f"cannot read {spec!r}: {exc.strerror}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UsageError("--object", f"{spec!r} is not JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise UsageError("--object", f"{spec!r} must hold a JSON object of {OBJECT_FIELDS}")
     unknown = sorted(set(data) - set(OBJECT_FIELDS))
-    if unknown:
-        raise InvalidInputError(
-            f"object file {spec!r}: unknown field(s) {unknown}; allowed {OBJECT_FIELDS}"
+    missing = [f for f in OBJECT_FIELDS[:6] if f not in data]
+    if unknown or missing:
+        what = (f"unknown field(s) {unknown}" if unknown else "") + (
+            f"{', ' if unknown else ''}missing field(s) {missing}" if missing else ""
         )
+        raise UsageError(
+            "--object",
+            f"{spec!r}: {what}; fields {', '.join(OBJECT_FIELDS)} (the last two optional)",
+        )
+    for name, value in data.items():
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        if not ok and not (value is None and name == "sigma_k_static"):
+            raise UsageError("--object", f"{spec!r}: {name} must be a number (SI), got {value!r}")
     try:
         return ObjectParams(**data)
-    except TypeError as exc:
-        raise InvalidInputError(f"object file {spec!r}: {exc}") from None
+    except InvalidInputError as exc:
+        raise UsageError("--object", f"{spec!r}: {exc}") from None
 
 
 def _figure(size):
@@ -184,7 +196,7 @@ def _json(args, res, trials, names, figures) -> str:
         ],
         "figures": figures,
     }
-    return json.dumps(doc, indent=2)
+    return to_json(doc)
 
 
 def _tables(args, res, trials, names) -> str:

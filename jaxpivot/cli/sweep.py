@@ -11,9 +11,9 @@ Exit codes: 0 written, 2 bad input.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +28,7 @@ from jaxpivot.cli._common import (
     integer,
     object_params,
     real,
+    to_json,
 )
 from jaxpivot.errors import InvalidInputError
 
@@ -186,8 +187,14 @@ def run(args) -> int:
         success_fraction=None if res.success is None else float(res.success.mean()),
         rest_fraction=float(np.isfinite(res.theta_f).mean()),
     )
+    if res.success is not None and not res.success.any():
+        print(
+            "jaxpivot sweep: warning: no swept input brings theta_f within delta of theta_d: "
+            "the success map is empty (check the sign of omega0 and the units of the axes)",
+            file=sys.stderr,
+        )
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(to_json(summary))
         return 0
     print(
         f"swept {' x '.join(f'{k}[{len(v)}]' for k, v in res.axes.items())} on "
