@@ -86,12 +86,13 @@ class Progress:
     def update(self, k: int = 1, note: str = "") -> None:
         """Count ``k`` more steps; ``note`` is shown after the counter."""
         self.count += int(k)
+        changed = bool(note) and note != self.note
         if note:
             self.note = note
         bar = self._open()
         if bar is not None:
-            if note:
-                bar.set_postfix_str(note, refresh=False)
+            if changed:  # a new stage is drawn at once, not at the next timed refresh
+                bar.set_postfix_str(note, refresh=True)
             bar.update(int(k))
 
     def __iter__(self) -> Iterator[Any]:

@@ -102,3 +102,19 @@ def test_silent_progress_does_not_import_tqdm():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
                          check=True)  # fmt: skip
     assert out.stdout.strip() == "False"
+
+
+def test_a_new_stage_note_is_drawn_at_once(no_env):
+    # a planner stage that starts right after another must show while it runs, not at the next
+    # timed refresh (which may come only after the stage is over)
+    tty = FakeTTY()
+    from jaxpivot.progress import Progress
+
+    with Progress(None, None, "plan exp3", stream=tty, min_interval=3600.0) as bar:
+        bar.update(1, "split candidate P_49: timing")
+        bar.update(1, "split candidate P_59: action")
+        shown = tty.getvalue().split("\r")[-1]
+        assert "P_59: action" in shown
+        before = tty.getvalue()
+        bar.update(1, "split candidate P_59: action")  # same note: no redraw needed
+        assert tty.getvalue() == before

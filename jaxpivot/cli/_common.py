@@ -30,6 +30,18 @@ class UsageError(InvalidInputError):
         self.option = option
 
 
+def one_line_errors(p: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    """Make ``p`` report a bad option on one line (``jaxpivot COMMAND: error: ...``), exit 2."""
+
+    prog = f"jaxpivot {command}".strip()
+
+    def error(message: str):
+        p.exit(2, f"{prog}: error: {message} (see {prog} --help)\n")
+
+    p.error = error
+    return p
+
+
 # -- ranges ------------------------------------------------------------------------------------
 def _bounds(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool, unit: str) -> str:
     """``'>= 0 m/s^2'``, ``'in (0, 180] deg'`` or ``'any finite number'`` for messages."""

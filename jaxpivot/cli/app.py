@@ -15,6 +15,8 @@ import importlib
 import os
 import sys
 
+from jaxpivot.cli._common import one_line_errors
+
 SUBCOMMANDS = ("demo", "plan", "action", "sweep", "fit")
 
 
@@ -31,9 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
             if exc.name != f"jaxpivot.cli.{name}":
                 raise
             continue
-        p = module.add_parser(sub)
+        p = one_line_errors(module.add_parser(sub), name)
         p.set_defaults(_run=module.run)
-    return parser
+    return one_line_errors(parser, "")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,18 +20,8 @@ from pathlib import Path
 SCENES = ("exp1", "exp2", "exp3")
 
 
-def _nonneg_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
-    return value
-
-
 def add_parser(sub) -> argparse.ArgumentParser:
-    from jaxpivot.cli.plan import one_line_errors, positive_int
+    from jaxpivot.cli._common import integer
 
     p = sub.add_parser("demo", help="plan the paper's three experiments and report",
                        description=__doc__.split("\n\n")[1])  # fmt: skip
@@ -40,11 +30,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="replace the jaxpivot files of a non-empty --out folder")
     p.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scene names")
-    p.add_argument("--n", type=positive_int, default=1000,
+    p.add_argument("--n", type=integer(1), default=1000,
                    help="simulated executions per policy (>= 1)")
-    p.add_argument("--seed", type=_nonneg_int, default=0, help="simulation seed (>= 0)")
+    p.add_argument("--seed", type=integer(0), default=0, help="simulation seed (>= 0)")
     p.add_argument("--no-sim", action="store_true", help="skip the simulated success rates")
-    return one_line_errors(p, "demo")
+    return p
 
 
 def _demo_owned(entry: Path) -> bool:
@@ -140,18 +130,16 @@ def _simulate(plans, args, out):
 
 def _table(head, rows, specs=None) -> str:
     """A plain-text table; floats formatted with ``specs`` (one format per column, default
-    ``.4g``) without ``-0`` or ``nan`` (see :func:`jaxpivot.cli.plan.fmt_number`)."""
-    from jaxpivot.cli.plan import fmt_number
+    ``.4g``) without ``-0`` or ``nan`` (see :func:`jaxpivot.cli._common.fmt`)."""
+    from jaxpivot.cli._common import fmt
 
     specs = specs or (".4g",) * len(head)
 
-    def fmt(v, spec):
-        if v is None or isinstance(v, float):
-            return fmt_number(v, spec)
-        return str(v)
+    def cell(v, spec):
+        return fmt(v, spec) if v is None or isinstance(v, float) else str(v)
 
     cells = [list(map(str, head))]
-    cells += [[fmt(v, sp) for v, sp in zip(r, specs, strict=True)] for r in rows]
+    cells += [[cell(v, sp) for v, sp in zip(r, specs, strict=True)] for r in rows]
     widths = [max(len(c[i]) for c in cells) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(cells[0], widths, strict=True))]
     lines.append("  ".join("-" * w for w in widths))

@@ -7,26 +7,7 @@ import math
 import sys
 import time
 
-
-def one_line_errors(p: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
-    """Make ``p`` report a bad option as one line (``jaxpivot COMMAND: error: ...``), exit 2."""
-
-    def error(message: str):
-        p.exit(2, f"jaxpivot {command}: error: {message} (see jaxpivot {command} --help)\n")
-
-    p.error = error
-    return p
-
-
-def positive_int(text: str) -> int:
-    """An argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
-    return value
+from jaxpivot.cli._common import fmt, integer
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -44,9 +25,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="replace the jaxpivot files of a non-empty --out folder")
     p.add_argument("--method", choices=("robust", "refine", "grid", "qlearning"), default=None,
                    help="action solver (default: the scene's, normally robust)")
-    p.add_argument("--seed", type=positive_int, default=None, help="planner seed (>= 1)")
+    p.add_argument("--seed", type=integer(1), default=None, help="planner seed (>= 1)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    return one_line_errors(p, "plan")
+    return p
 
 
 def run(args) -> int:
@@ -66,20 +47,9 @@ def run(args) -> int:
     return 0
 
 
-def fmt_number(value, spec: str = ".4g") -> str:
-    """``value`` formatted with ``spec`` for a printed table: ``none`` for None, NaN or inf,
-    and no sign on a value that rounds to zero (``-0.0000`` prints as ``0.0000``)."""
-    if value is None or not math.isfinite(float(value)):
-        return "none"
-    text = format(float(value), spec)
-    if float(text) == 0.0:
-        text = format(0.0, spec.replace("+", ""))
-    return text
-
-
 def format_plan(plan, seconds: float | None = None) -> str:
     """The plan as a few lines of text: strategy, duration and each pivot (deg, mm, SI)."""
-    f = fmt_number
+    f = fmt
     lines = [f"scene {plan.scene}: strategy {plan.strategy}, duration {f(plan.duration, '.3f')} s"]
     for k, p in enumerate(plan.pivots):
         lines.append(
