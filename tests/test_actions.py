@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from jaxpivot.action import _search
-from jaxpivot.action.robust import ActionNoise, success_probability
+from jaxpivot.action.noise import NoiseModel
+from jaxpivot.action.robust import success_probability
 from jaxpivot.action.solve import _search_jit, solve_action, solve_actions
 from jaxpivot.errors import InfeasibleActionError, InvalidInputError, NotHeldError
 from jaxpivot.pivot.dynamics import rest_angle
@@ -150,11 +151,11 @@ def test_robust_noise_model_changes_choice_and_validates():
         g,
         al,
         method="robust",
-        noise=ActionNoise(d_halfwidth=0.0, omega_rel_std=0.0, theta0_std=0.0),
+        noise=NoiseModel(finger_distance=0.0, speed=0.0, theta0=0.0),
     )
     assert quiet.success_probability == 1.0
-    with pytest.raises(InvalidInputError, match="d_halfwidth"):
-        ActionNoise(d_halfwidth=-1.0)
+    with pytest.raises(InvalidInputError, match="finger_distance"):
+        NoiseModel(finger_distance=-1.0)
 
 
 @pytest.mark.parametrize(

@@ -20,6 +20,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from jaxpivot.action.types import Choice, PerDistance
 from jaxpivot.pivot.dynamics import swing_core
 
 # root finder tolerances: the hit lanes (rad, rad/s), the band-edge lanes (rad, rad/s)
@@ -218,26 +219,19 @@ def find_roots(g_fn, a, b, ga, gb, tol_g, tol_x, active, max_iter):
     return st["xbest"], st["gbest"], st["it"]
 
 
-def refine_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing_opts, max_iter):
-    """Grid on ``omegas`` then Newton per ``d``; see the module docstring. Shapes (T, D) out.
+def _lane_error_fn(params, theta0, theta_d, g_p, alpha, d_set, target, swing_opts):
+    """``g_fn(x, lane) -> (g, dg/dx)`` for the flat (T D 3) lanes of the three roots per d.
 
-    Returns a dict: ``omega`` (magnitude, rad/s), ``e`` (rad), ``lo``/``hi`` (the success
-    interval, rad/s), ``margin`` (rad/s), ``ok`` (bool), ``hit`` (True where the Newton hit is
-    used, else the coarse grid's widest run), ``iters`` (Newton iterations of the hit), and
-    ``grid_e`` (T, D, W).
+    ``g = e(x) - target`` on lane ``lane`` (the hit targets 0, the band edges +-delta).
     """
-    T, D = theta0.shape[0], d_set.shape[0]
-    e = grid_errors(params, theta0, theta_d, g_p, alpha, d_set, omegas, swing_opts)
-    a, b, target, active, fixed, _ = brackets(e, omegas, delta)
-    shape = (T, D, 3)
-    s = direction(theta0, theta_d)
+    shape = target.shape
     flat = lambda x: jnp.broadcast_to(x, shape).reshape(-1)  # noqa: E731
     col = lambda x: x[:, None, None]  # noqa: E731
     lanes = dict(
         params=jax.tree_util.tree_map(flat, lane_params(params, shape)),
         theta0=flat(col(theta0)),
         theta_d=flat(col(theta_d)),
-        s=flat(col(s)),
+        s=flat(col(direction(theta0, theta_d))),
         g_p=flat(col(g_p)),
         alpha=flat(col(alpha)),
         d=flat(d_set[None, :, None]),
@@ -246,23 +240,20 @@ def refine_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing
 
     def g_fn(x, lane):
         L = jax.tree_util.tree_map(lambda v: jnp.take(v, lane, mode="clip"), lanes)
+        args = (L["params"], L["theta0"], L["theta_d"], L["s"], L["g_p"], L["alpha"], L["d"])
 
         def g(x):
-            ee, _ = oriented_error(
-                L["params"],
-                L["theta0"],
-                L["theta_d"],
-                L["s"],
-                L["g_p"],
-                L["alpha"],
-                L["d"],
-                x,
-                swing_opts,
-            )
-            return ee - L["y"]
+            return oriented_error(*args, x, swing_opts)[0] - L["y"]
 
         return jax.jvp(g, (x,), (jnp.ones_like(x),))
 
+    return g_fn
+
+
+def _refine_roots(g_fn, e, omegas, a, b, target, active, fixed, max_iter):
+    """The three roots per (T, D) from their brackets: (x, g, iters, active), each (T, D, 3)."""
+    shape = a.shape
+    flat = lambda x: jnp.broadcast_to(x, shape).reshape(-1)  # noqa: E731
     # bracket-end values come from the grid
     j_a = jnp.argmin(jnp.abs(omegas[None, None, None, :] - a[..., None]), axis=-1)
     j_b = jnp.argmin(jnp.abs(omegas[None, None, None, :] - b[..., None]), axis=-1)
@@ -277,7 +268,11 @@ def refine_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing
         g_fn, flat(a), flat(b), flat(ga), flat(gb), flat(tol_g), flat(tol_x), flat(act), max_iter
     )
     x, g, it = (v.reshape(shape) for v in (x, g, it))
-    x = jnp.where(act, x, fixed)
+    return jnp.where(act, x, fixed), g, it, act
+
+
+def _hit_or_grid(x, g, it, act, e, omegas, delta) -> PerDistance:
+    """Per (T, D): the Newton hit and its band edges, unless the grid's widest run is better."""
     e_hit = g[..., 0]
     w_hit, w_lo, w_hi = (
         x[..., 0],
@@ -294,7 +289,7 @@ def refine_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing
     in_run = (w_hit >= glo) & (w_hit <= ghi)
     use_hit = hit_ok & (~gok | in_run | (margin_hit >= 0.5 * margin_grid))
     pick = lambda u, v: jnp.where(use_hit, u, v)  # noqa: E731
-    return dict(
+    return PerDistance(
         omega=pick(w_hit, omegas[c]),
         e=pick(e_hit, ge),
         lo=pick(w_lo, glo),
@@ -307,12 +302,23 @@ def refine_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing
     )
 
 
-def grid_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing_opts):
+def refine_core(
+    params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing_opts, max_iter
+) -> PerDistance:
+    """Grid on ``omegas`` then Newton per ``d``; see the module docstring. Shapes (T, D) out."""
+    e = grid_errors(params, theta0, theta_d, g_p, alpha, d_set, omegas, swing_opts)
+    a, b, target, active, fixed, _ = brackets(e, omegas, delta)
+    g_fn = _lane_error_fn(params, theta0, theta_d, g_p, alpha, d_set, target, swing_opts)
+    x, g, it, act = _refine_roots(g_fn, e, omegas, a, b, target, active, fixed, max_iter)
+    return _hit_or_grid(x, g, it, act, e, omegas, delta)
+
+
+def grid_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing_opts) -> PerDistance:
     """Exhaustive grid: per (T, D) the centre of the widest success run and its interval."""
     e = grid_errors(params, theta0, theta_d, g_p, alpha, d_set, omegas, swing_opts)
     c, lo, hi, ok = widest_runs(jnp.abs(e) <= delta, omegas)
     w = omegas[c]
-    return dict(
+    return PerDistance(
         omega=w,
         e=_pick(e, c),
         lo=lo,
@@ -325,37 +331,43 @@ def grid_core(params, theta0, theta_d, g_p, alpha, d_set, omegas, delta, swing_o
     )
 
 
-def choose(per_d, omegas):
+def choose(per_d: PerDistance, omegas) -> Choice:
     """Pick, per task, the ``d`` with the widest margin among successes, else the nearest.
 
-    ``omegas`` (W,) is the grid behind ``per_d["grid_e"]``. Returns (T,) arrays: ``index``
-    into d_set, ``omega`` (magnitude, rad/s), ``e`` (rad), ``margin``, ``lo``, ``hi`` (rad/s),
-    ``ok``, ``hit``, ``iters``. Infeasible tasks get the nearest achievable ``e`` seen (grid
-    points and refined points) and margin 0.
+    ``omegas`` (W,) is the grid behind ``per_d.grid_e``. Infeasible tasks get the nearest
+    achievable ``e`` seen (grid points and refined points), margin 0 and ``lo = hi = omega``.
     """
-    ok = per_d["ok"]
-    T = ok.shape[0]
-    best = jnp.argmax(jnp.where(ok, per_d["margin"], -jnp.inf), axis=-1)
-    feasible = jnp.any(ok, axis=-1)
+    best = jnp.argmax(jnp.where(per_d.ok, per_d.margin, -jnp.inf), axis=-1)
+    feasible = jnp.any(per_d.ok, axis=-1)
     sel = lambda x, i: jnp.take_along_axis(x, i[:, None], axis=-1)[:, 0]  # noqa: E731
-    out = {k: sel(per_d[k], best) for k in ("omega", "e", "margin", "lo", "hi", "hit", "iters")}
-    # nearest: over the whole grid and the per-d results
-    ge = per_d["grid_e"]
+    index, omega, e = _nearest(per_d, omegas)
+    keep = lambda x, alt: jnp.where(feasible, sel(x, best), alt)  # noqa: E731
+    return Choice(
+        index=jnp.where(feasible, best, index),
+        omega=keep(per_d.omega, omega),
+        e=keep(per_d.e, e),
+        margin=keep(per_d.margin, 0.0),
+        lo=keep(per_d.lo, omega),
+        hi=keep(per_d.hi, omega),
+        ok=feasible,
+        hit=sel(per_d.hit, best),
+        iters=sel(per_d.iters, best),
+    )
+
+
+def _nearest(per_d: PerDistance, omegas):
+    """(index, omega, e) (T,) of the smallest |e| over the whole grid and the per-d results."""
+    T = per_d.ok.shape[0]
+    sel = lambda x, i: jnp.take_along_axis(x, i[:, None], axis=-1)[:, 0]  # noqa: E731
+    ge = per_d.grid_e
     gabs = jnp.where(jnp.isfinite(ge), jnp.abs(ge), jnp.inf).reshape(T, -1)
     k = jnp.argmin(gabs, axis=-1)
     kd, kw = k // ge.shape[-1], k % ge.shape[-1]
-    pabs = jnp.where(jnp.isfinite(per_d["e"]), jnp.abs(per_d["e"]), jnp.inf)
+    pabs = jnp.where(jnp.isfinite(per_d.e), jnp.abs(per_d.e), jnp.inf)
     hd = jnp.argmin(pabs, axis=-1)
     use_grid = jnp.min(gabs, axis=-1) < jnp.min(pabs, axis=-1)
-    near = dict(
-        index=jnp.where(use_grid, kd, hd),
-        omega=jnp.where(use_grid, omegas[kw], sel(per_d["omega"], hd)),
-        e=jnp.where(use_grid, ge.reshape(T, -1)[jnp.arange(T), k], sel(per_d["e"], hd)),
+    return (
+        jnp.where(use_grid, kd, hd),
+        jnp.where(use_grid, omegas[kw], sel(per_d.omega, hd)),
+        jnp.where(use_grid, ge.reshape(T, -1)[jnp.arange(T), k], sel(per_d.e, hd)),
     )
-    out["index"] = jnp.where(feasible, best, near["index"])
-    out["omega"] = jnp.where(feasible, out["omega"], near["omega"])
-    out["e"] = jnp.where(feasible, out["e"], near["e"])
-    for key in ("margin", "lo", "hi"):
-        out[key] = jnp.where(feasible, out[key], jnp.where(key == "margin", 0.0, near["omega"]))
-    out["ok"] = feasible
-    return out

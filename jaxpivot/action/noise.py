@@ -23,6 +23,9 @@ at signed angle ``phi`` from r_perp (eq. 7, ``cos phi = v_p . r_perp / |v_p|``):
 * optionally the friction coefficients ``mu (1 + e_mu)``, ``sigma_k (1 + e_sigma)``;
 * the angle the camera reports after the swing, ``theta_f + e_theta_f`` (used only by the
   corrective re-pivot to decide whether and how to correct).
+
+The same model serves the robust action choice (:mod:`jaxpivot.action.robust`, which samples
+the errors of :func:`noise_scales`) and the simulation of executions (:mod:`jaxpivot.sim`).
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ import numpy as np
 
 from jaxpivot.errors import InvalidInputError
 
-__all__ = ["NoiseModel", "NoiseSample", "executed_omega"]
+__all__ = ["NoiseModel", "NoiseSample", "executed_omega", "noise_scales"]
 
 _FIELDS_DOC = {
     "finger_distance": "half-width of the uniform finger-distance error, m",
@@ -189,6 +192,27 @@ def executed_omega(omega0, phi, speed_error, direction_error, angle_error=0.0):
         raise InvalidInputError(f"cos(phi) must be non-zero to transmit any velocity, phi={phi!r}")
     ratio = np.cos(phi + np.asarray(direction_error) - np.asarray(angle_error)) / c
     return np.asarray(omega0, dtype=float) * (1.0 + np.asarray(speed_error)) * ratio
+
+
+def noise_scales(noise: NoiseModel | None) -> tuple[float, float, float]:
+    """(finger-distance half-width m, relative omega0 sigma, theta0 sigma rad) of ``noise``.
+
+    The Monte Carlo here draws the errors that change the swing of the planned action: the
+    finger distance, the initial angle and the end speed. The direction error enters omega0 as
+    ``cos(phi + e) / cos(phi) ~ 1 - tan(phi) e``, which is second order at phi = 0, the
+    solver's assumption since it knows no arm: a planner that knows phi folds it into ``speed``
+    (as :mod:`jaxpivot.task.algorithm2` does). ``theta_f`` (perception after the swing) does not
+    decide a trial's success. Friction errors are not modelled, and refused.
+    """
+    noise = NoiseModel.paper() if noise is None else noise
+    if not isinstance(noise, NoiseModel):
+        raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
+    if noise.friction != 0.0:
+        raise InvalidInputError(
+            f"noise.friction must be 0 for robust action choice (friction errors are not "
+            f"modelled there), got {noise.friction!r}"
+        )
+    return noise.finger_distance, noise.speed, noise.theta0
 
 
 def _count(n) -> int:

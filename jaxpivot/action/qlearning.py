@@ -32,9 +32,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpivot._x64 import x64
+from jaxpivot.action.methods import QLearning, resolve_method
 from jaxpivot.action.types import (
     SWING_OPTS,
     Action,
+    Choice,
     check_options,
     check_task,
     finger_distances,
@@ -120,14 +122,14 @@ def _step(consts, st, *, batch, swing_opts):
 class LearnResult:
     """Q-learning outcome for T tasks (flat arrays (T,) unless noted).
 
-    ``chosen``: the greedy action in the format of the search cores (``index`` into d_set,
-    ``omega`` magnitude rad/s, ``e`` oriented error rad, ``margin``/``lo``/``hi`` from the known
+    ``chosen``: the greedy action as a :class:`Choice` (``index`` into d_set, ``omega``
+    magnitude rad/s, ``e`` oriented error rad, ``margin``/``lo``/``hi`` from the known
     contiguous successes around it, ``ok``). ``q`` (T, D, W) the table; ``episodes`` used
     (= rollouts); ``first_success`` / ``stable`` episode counts (-1: never); ``time_*`` wall
     seconds after the first call was compiled (at the end of the call that saw the event).
     """
 
-    chosen: dict
+    chosen: Choice
     q: np.ndarray
     episodes: np.ndarray
     first_success: np.ndarray
@@ -136,6 +138,65 @@ class LearnResult:
     time_stable: np.ndarray
     wall_time: float
     omegas: np.ndarray
+
+
+def _constants(params, t0, td, g_p, al, d_set, omegas, delta, method: QLearning, budget):
+    """The arrays every call of :func:`_step` reads (tasks already mirrored)."""
+    return dict(
+        params=params,
+        theta0=jnp.asarray(t0),
+        theta_d=jnp.asarray(td),
+        g_p=jnp.asarray(g_p),
+        alpha=jnp.asarray(al),
+        d_set=jnp.asarray(d_set),
+        omegas=jnp.asarray(omegas),
+        epsilon=jnp.float64(method.epsilon),
+        learning_rate=jnp.float64(method.learning_rate),
+        q_init=jnp.float64(method.q_init),
+        delta=jnp.float64(delta),
+        patience=jnp.int32(method.patience),
+        max_episodes=jnp.int32(budget),
+    )
+
+
+def _initial_state(T: int, A: int, q_init: float, seed: int) -> dict:
+    """The learning state before the first episode: every Q at the optimistic ``q_init``."""
+    neg = jnp.full((T,), -1, jnp.int32)
+    return dict(
+        Q=jnp.full((T, A), q_init, jnp.float64),
+        key=jax.random.PRNGKey(int(seed)),
+        theta_f=jnp.full((T, A), jnp.nan, jnp.float64),
+        visits=jnp.zeros((T, A), jnp.int32),
+        episode=jnp.zeros((T,), jnp.int32),
+        first_success=neg,
+        greedy=neg,
+        stable_since=jnp.zeros((T,), jnp.int32),
+        done=jnp.zeros((T,), bool),
+    )
+
+
+def _run_to_end(run, init):
+    """Step ``run`` from ``init()`` until every task is done (compiled and warmed first).
+
+    Returns (final state, time of the first success (T,), time the greedy action last changed
+    (T,), wall time), times in s from the start of the clock.
+    """
+    jax.block_until_ready(run(init()))  # compile (and warm) outside the clock
+    st = init()
+    T = st["episode"].shape[0]
+    t_first, t_stable = np.full(T, np.nan), np.full(T, np.nan)
+    last_stable = np.zeros(T, int)
+    start = time.perf_counter()
+    while True:
+        st = run(st)
+        done, first, since = (np.asarray(st[k]) for k in ("done", "first_success", "stable_since"))
+        now = time.perf_counter() - start
+        t_first = np.where(np.isnan(t_first) & (first >= 0), now, t_first)
+        t_stable = np.where(since != last_stable, now, t_stable)
+        last_stable = since
+        if done.all():
+            break
+    return st, t_first, t_stable, time.perf_counter() - start
 
 
 def learn_batch(
@@ -148,82 +209,43 @@ def learn_batch(
     *,
     omega_max=PAPER_OMEGA_MAX,
     delta=PAPER_TOLERANCE,
-    omega_step=0.1,
-    epsilon=0.1,
-    learning_rate=0.5,
-    q_init=0.99,
-    batch=32,
-    max_episodes=None,
-    patience=100,
     seed=0,
+    method: QLearning | None = None,
 ) -> LearnResult:
-    """Q-learning for flat (T,) tasks (already validated). See the module docstring."""
-    if not (0 <= epsilon <= 1 and 0 < learning_rate <= 1 and 0 <= q_init < 1 and batch >= 1):
-        raise InvalidInputError(
-            f"need 0 <= epsilon <= 1, 0 < learning_rate <= 1, 0 <= q_init < 1, batch >= 1; got "
-            f"{epsilon}, {learning_rate}, {q_init}, {batch}"
-        )
-    omegas = omega_grid(omega_max, omega_step)
+    """Q-learning for flat (T,) tasks (already validated). See the module docstring.
+
+    ``method``: the :class:`QLearning` options (default ``QLearning()``).
+    """
+    method = QLearning() if method is None else method
+    omegas = omega_grid(omega_max, method.omega_step)
     d_set = np.asarray(d_set, float)
-    D, W = d_set.size, omegas.size
-    A = D * W
-    batch = int(min(batch, A))
-    max_episodes = 2 * A + patience if max_episodes is None else int(max_episodes)
+    A = d_set.size * omegas.size
     s, t0, td, al = mirror(np.asarray(theta0), np.asarray(theta_d), np.asarray(alpha))
-    T = t0.shape[0]
-    consts = dict(
-        params=params,
-        theta0=jnp.asarray(t0),
-        theta_d=jnp.asarray(td),
-        g_p=jnp.asarray(g_p),
-        alpha=jnp.asarray(al),
-        d_set=jnp.asarray(d_set),
-        omegas=jnp.asarray(omegas),
-        epsilon=jnp.float64(epsilon),
-        learning_rate=jnp.float64(learning_rate),
-        q_init=jnp.float64(q_init),
-        delta=jnp.float64(delta),
-        patience=jnp.int32(patience),
-        max_episodes=jnp.int32(max_episodes),
+    consts = _constants(
+        params, t0, td, g_p, al, d_set, omegas, delta, method, method.episode_budget(A)
     )
-
-    def init():
-        neg = jnp.full((T,), -1, jnp.int32)
-        return dict(
-            Q=jnp.full((T, A), q_init, jnp.float64),
-            key=jax.random.PRNGKey(int(seed)),
-            theta_f=jnp.full((T, A), jnp.nan, jnp.float64),
-            visits=jnp.zeros((T, A), jnp.int32),
-            episode=jnp.zeros((T,), jnp.int32),
-            first_success=neg,
-            greedy=neg,
-            stable_since=jnp.zeros((T,), jnp.int32),
-            done=jnp.zeros((T,), bool),
-        )
-
-    run = partial(_step, consts, batch=batch, swing_opts=SWING_OPTS)
-    jax.block_until_ready(run(init()))  # compile (and warm) outside the clock
-    st = init()
-    t_first = np.full(T, np.nan)
-    t_stable = np.full(T, np.nan)
-    last_stable = np.zeros(T, int)
-    start = time.perf_counter()
-    while True:
-        st = run(st)
-        done, first, since = (np.asarray(st[k]) for k in ("done", "first_success", "stable_since"))
-        now = time.perf_counter() - start
-        t_first = np.where(np.isnan(t_first) & (first >= 0), now, t_first)
-        t_stable = np.where(since != last_stable, now, t_stable)
-        last_stable = since
-        if done.all():
-            break
-    wall = time.perf_counter() - start
+    run = partial(_step, consts, batch=int(min(method.batch, A)), swing_opts=SWING_OPTS)
+    init = partial(_initial_state, t0.shape[0], A, method.q_init, seed)
+    st, t_first, t_stable, wall = _run_to_end(run, init)
     return _result(st, s, td, d_set, omegas, delta, t_first, t_stable, wall)
 
 
+def _known_run(known, wi, ok):
+    """Per task, the ends (lo, hi) of the run of known successes ``known`` (T, W) around ``wi``."""
+    lo_i, hi_i = wi.copy(), wi.copy()
+    W = known.shape[1]
+    for t in range(known.shape[0]):
+        if ok[t]:
+            while lo_i[t] > 0 and known[t, lo_i[t] - 1]:
+                lo_i[t] -= 1
+            while hi_i[t] < W - 1 and known[t, hi_i[t] + 1]:
+                hi_i[t] += 1
+    return lo_i, hi_i
+
+
 def _result(st, s, td, d_set, omegas, delta, t_first, t_stable, wall):
-    Q, thf, visits = (np.asarray(st[k]) for k in ("Q", "theta_f", "visits"))
-    T, A = Q.shape
+    Q, thf = (np.asarray(st[k]) for k in ("Q", "theta_f"))
+    T, _ = Q.shape
     D, W = d_set.size, omegas.size
     greedy = np.asarray(st["greedy"])
     ok = greedy >= 0
@@ -233,22 +255,15 @@ def _result(st, s, td, d_set, omegas, delta, t_first, t_stable, wall):
     e = thf[rows, idx] - td  # mirrored frame: oriented error
     di, wi = idx // W, idx % W
     # margin from the known contiguous successes around the choice, at the chosen d
-    known = (err <= delta).reshape(T, D, W)[rows, di]
-    lo_i, hi_i = wi.copy(), wi.copy()
-    for t in range(T):
-        if ok[t]:
-            while lo_i[t] > 0 and known[t, lo_i[t] - 1]:
-                lo_i[t] -= 1
-            while hi_i[t] < W - 1 and known[t, hi_i[t] + 1]:
-                hi_i[t] += 1
+    lo_i, hi_i = _known_run((err <= delta).reshape(T, D, W)[rows, di], wi, ok)
     w = omegas[wi]
-    chosen = dict(
+    chosen = Choice(
         index=di,
         omega=w,
         e=e,
+        margin=np.where(ok, np.minimum(w - omegas[lo_i], omegas[hi_i] - w), 0.0),
         lo=omegas[lo_i],
         hi=omegas[hi_i],
-        margin=np.where(ok, np.minimum(w - omegas[lo_i], omegas[hi_i] - w), 0.0),
         ok=ok,
     )
     since = np.asarray(st["stable_since"])
@@ -285,40 +300,42 @@ def learn(
     omega_max=PAPER_OMEGA_MAX,
     delta=PAPER_TOLERANCE,
     seed=0,
+    method: QLearning | None = None,
     **options,
 ) -> QLearningOutcome:
     """Learn the action for one task (angles rad, g_p m/s^2, d_set m, omega_max rad/s).
 
-    ``options``: omega_step (rad/s, 0.1), epsilon (0.1), learning_rate (0.5), q_init (0.99),
-    batch (32 episodes per JAX call), max_episodes (2 |A| + patience), patience (100).
-    ``action.info`` holds episodes_to_first_success, episodes_to_stable, time_to_first_success,
-    time_to_stable (s), wall_time (s) and n_actions.
+    ``method``: a :class:`QLearning` (default ``QLearning()``); ``options`` set its fields:
+    epsilon (0.1), omega_step (rad/s, 0.1), learning_rate (0.5), q_init (0.99), batch (32
+    episodes per JAX call), max_episodes (2 |A| + patience), patience (100); any other option
+    raises :class:`InvalidInputError`. ``action.info`` holds episodes_to_first_success,
+    episodes_to_stable, time_to_first_success, time_to_stable (s), wall_time (s), n_actions.
 
     Example:
         >>> out = learn(ObjectParams.paper(), np.deg2rad(24), 0.0, 9.7, np.deg2rad(-169))
         >>> out.action.omega0, out.action.episodes  # doctest: +SKIP
     """
+    m = resolve_method(QLearning() if method is None else method, **options)
+    if not isinstance(m, QLearning):
+        raise InvalidInputError(f"learn needs a QLearning method, got {m!r}")
     check_task(theta0, theta_d, g_p, alpha)
     check_options(omega_max, delta)
     d = finger_distances(params, d_set)
     arr = lambda x: np.asarray([float(x)])  # noqa: E731
     res = learn_batch(
-        params,
-        arr(theta0),
-        arr(theta_d),
-        arr(g_p),
-        arr(alpha),
-        d,
-        omega_max=omega_max,
-        delta=delta,
-        seed=seed,
-        **options,
-    )
-    c = {k: np.asarray(v).reshape(-1)[0] for k, v in res.chosen.items()}
+        params, arr(theta0), arr(theta_d), arr(g_p), arr(alpha), d, omega_max=omega_max,
+        delta=delta, seed=seed, method=m,
+    )  # fmt: skip
+    return QLearningOutcome(action=_action(res, d, theta0, theta_d, delta), result=res)
+
+
+def _action(res: LearnResult, d, theta0, theta_d, delta) -> Action:
+    """Task 0 of ``res`` as an :class:`Action` (signed omega0; info from the learning record)."""
+    c = Choice(*(None if v is None else np.asarray(v).reshape(-1)[0] for v in res.chosen))
     s = 1.0 if theta_d >= theta0 else -1.0
-    ends = sorted((s * float(c["lo"]), s * float(c["hi"])))
-    ep = int(res.episodes[0])
-    ok = bool(c["ok"])
+    ends = sorted((s * float(c.lo), s * float(c.hi)))
+    ep, ok = int(res.episodes[0]), bool(c.ok)
+    theta_f = float(theta_d) + s * float(c.e)
     info = dict(
         episodes_to_first_success=int(res.first_success[0]),
         episodes_to_stable=int(res.stable[0]),
@@ -328,20 +345,16 @@ def learn(
         n_actions=int(res.q[0].size),
         margin_is_lower_bound=True,
     )
-    reason = (
-        ""
-        if ok
-        else (
-            f"Q-learning found no action within delta={delta:g} rad in {ep} episodes over "
-            f"{res.q[0].size} actions; nearest theta_f={float(theta_d) + s * float(c['e']):.4f} rad"
-        )
-    )
-    action = Action(
-        d=float(d[int(c["index"])]),
-        omega0=s * float(c["omega"]),
-        theta_f=float(theta_d) + s * float(c["e"]),
+    reason = "" if ok else (
+        f"Q-learning found no action within delta={delta:g} rad in {ep} episodes over "
+        f"{res.q[0].size} actions; nearest theta_f={theta_f:.4f} rad"
+    )  # fmt: skip
+    return Action(
+        d=float(d[int(c.index)]),
+        omega0=s * float(c.omega),
+        theta_f=theta_f,
         feasible=ok,
-        margin=float(c["margin"]),
+        margin=float(c.margin),
         method="qlearning",
         theta0=float(theta0),
         theta_d=float(theta_d),
@@ -352,4 +365,3 @@ def learn(
         rollouts=ep,
         info=info,
     )
-    return QLearningOutcome(action=action, result=res)

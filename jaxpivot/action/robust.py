@@ -1,11 +1,12 @@
 """Robust pivoting action: the highest probability of success under actuation and perception noise.
 
-Noise (:class:`ActionNoise`, per trial, independent): the finger distance is off by a uniform
-error in ``[-d_halfwidth, d_halfwidth]`` m (the paper's gripper accuracy, 0.5 mm), the initial
-velocity by a normal relative error (sigma ``omega_rel_std`` times omega0) and the believed
-initial angle by a normal error (sigma ``theta0_std`` rad). A trial succeeds when the true rest
-angle lies within delta of theta_d; a finger distance pushed to ``d >= d0`` drops the object
-(the swing returns NaN) and fails.
+Noise (a :class:`jaxpivot.action.noise.NoiseModel`, per trial, independent): the finger
+distance is off by a uniform error in ``[-finger_distance, finger_distance]`` m (the paper's
+gripper accuracy, 0.5 mm), the initial velocity by a normal relative error (sigma ``speed``
+times omega0) and the believed initial angle by a normal error (sigma ``theta0`` rad); see
+:func:`jaxpivot.action.noise.noise_scales` for the model's other fields. A trial succeeds when
+the true rest angle lies within delta of theta_d; a finger distance pushed to ``d >= d0`` drops
+the object (the swing returns NaN) and fails.
 
 The probability is estimated by Monte Carlo with common random numbers: the same ``n_samples``
 noise draws (Latin hypercube: each coordinate stratified, then shuffled; seeded) serve every
@@ -16,8 +17,8 @@ spaced velocities across that interval plus refine's own point.
 
 from __future__ import annotations
 
-import dataclasses
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -26,54 +27,10 @@ from jax.scipy.special import ndtri
 
 from jaxpivot._x64 import x64
 from jaxpivot.action._search import direction, lane_params
+from jaxpivot.action.noise import noise_scales
+from jaxpivot.action.types import SWING_OPTS, Choice
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.dynamics import swing_core
-
-
-@dataclasses.dataclass(frozen=True)
-class ActionNoise:
-    """Per-trial execution noise (SI units). Any object with these attributes is accepted, and so
-    is :class:`jaxpivot.action.noise.NoiseModel` (``finger_distance``, ``speed``, ``theta0``).
-
-    Attributes:
-        d_halfwidth: finger distance error, uniform in +-d_halfwidth, m (default 0.5 mm).
-        omega_rel_std: sigma of the relative omega0 error (default 0.05, i.e. 5 %).
-        theta0_std: sigma of the initial-angle error, rad (default 1 deg).
-    """
-
-    d_halfwidth: float = 5e-4
-    omega_rel_std: float = 0.05
-    theta0_std: float = float(np.deg2rad(1.0))
-
-    def __post_init__(self):
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if not (np.isfinite(v) and v >= 0):
-                raise InvalidInputError(f"ActionNoise.{f.name} must be finite and >= 0, got {v!r}")
-
-
-# compatible field names: ours, then jaxpivot.action.noise.NoiseModel's
-_ALIASES = (
-    ("d_halfwidth", "finger_distance"),
-    ("omega_rel_std", "speed"),
-    ("theta0_std", "theta0"),
-)
-
-
-def _noise_values(noise) -> tuple[float, float, float]:
-    """(d half-width m, relative omega sigma, theta0 sigma rad) from ActionNoise or NoiseModel.
-
-    A ``NoiseModel``'s other errors (direction, friction, theta_f) are not modelled here.
-    """
-    noise = ActionNoise() if noise is None else noise
-    vals = []
-    for names in _ALIASES:
-        found = [getattr(noise, n) for n in names if hasattr(noise, n)]
-        if not found:
-            raise InvalidInputError(f"noise needs one of {names}, got {noise!r}")
-        vals.append(float(found[0]))
-    ActionNoise(*vals)  # validates
-    return tuple(vals)
 
 
 def draws(seed: int, n: int):
@@ -125,8 +82,6 @@ def _rates(params, tasks, d, omega, n, seed, scale, delta, nominal=False):
     error is returned too (T, C). Lanes are laid out flat (T, C n) so that both stages of
     :func:`robust_choice` reuse one compiled swing.
     """
-    from jaxpivot.action.types import SWING_OPTS
-
     T, C = d.shape
     u_d, z_w, z_t = draws(seed, n)
     if nominal:
@@ -154,73 +109,83 @@ def _rates(params, tasks, d, omega, n, seed, scale, delta, nominal=False):
 def candidates(per_d, n_cand: int):
     """(T, D, n_cand + 1) velocity magnitudes and validity from refine's per-d results."""
     t = np.linspace(0.0, 1.0, n_cand)
-    lo, hi = per_d["lo"][..., None], per_d["hi"][..., None]
-    w = np.concatenate([lo + (hi - lo) * t, per_d["omega"][..., None]], axis=-1)
-    ok = np.broadcast_to(per_d["ok"][..., None], w.shape)
+    lo, hi = per_d.lo[..., None], per_d.hi[..., None]
+    w = np.concatenate([lo + (hi - lo) * t, per_d.omega[..., None]], axis=-1)
+    ok = np.broadcast_to(per_d.ok[..., None], w.shape)
     return w, ok
 
 
+class _Candidates(NamedTuple):
+    """Every task's candidates, flat (T, C): C = D (n_cand + 1), refine's point last per d."""
+
+    d: np.ndarray  # m
+    omega: np.ndarray  # rad/s, magnitude
+    ok: np.ndarray  # bool: the d has a success interval
+    lo: np.ndarray  # rad/s: that interval
+    hi: np.ndarray
+    margin: np.ndarray  # rad/s
+    per_d: int  # K = n_cand + 1 candidates per d
+
+
+def _flat_candidates(d_set, per_d, n_cand) -> _Candidates:
+    w, ok = candidates(per_d, n_cand)
+    T, _, K = w.shape
+    flat = lambda x: np.broadcast_to(x, w.shape).reshape(T, -1)  # noqa: E731
+    wf = w.reshape(T, -1)
+    lo, hi = flat(per_d.lo[..., None]), flat(per_d.hi[..., None])
+    margin = np.minimum(wf - lo, hi - wf)
+    return _Candidates(flat(np.asarray(d_set)[None, :, None]), wf, flat(ok), lo, hi, margin, K)
+
+
 def robust_choice(
-    params,
-    theta0,
-    theta_d,
-    g_p,
-    alpha,
-    d_set,
-    per_d,
-    chosen,
-    *,
-    noise,
-    seed,
-    n_samples,
-    delta,
-    n_cand: int = 5,
-    n_final: int = 4,
-):
+    params, theta0, theta_d, g_p, alpha, d_set, per_d, chosen: Choice, *, method, seed, delta
+) -> tuple[Choice, np.ndarray]:
     """Replace refine's ``chosen`` (T,) by the candidate with the highest success estimate.
 
+    ``method``: a :class:`jaxpivot.action.methods.Robust` (noise, n_samples, n_cand, n_final).
     Two stages, both with common random numbers: every candidate on ``n_samples`` draws; then
-    the ``n_final`` best and refine's own choice on ``4 n_samples`` fresh draws, whose estimate
-    decides (this guards against picking a candidate for its lucky draws). Returns (chosen
-    dict, success probability (T,) from the second stage). Tasks without any success keep
+    the ``n_final`` best and refine's own choice on fresh draws (as many swings in all), whose
+    estimate decides (this guards against picking a candidate for its lucky draws). Returns
+    (choice, success probability (T,) from the second stage). Tasks without any success keep
     refine's nearest action with probability 0.
     """
-
-    scale = jnp.asarray(_noise_values(noise))
-    w, ok = candidates(per_d, n_cand)
-    T, D, K = w.shape
-    dd = np.broadcast_to(np.asarray(d_set)[None, :, None], w.shape).reshape(T, -1)
-    wf, okf = w.reshape(T, -1), ok.reshape(T, -1)
-    lo, hi = (np.broadcast_to(per_d[k][..., None], w.shape).reshape(T, -1) for k in ("lo", "hi"))
-    margin = np.minimum(wf - lo, hi - wf)
-    tasks = (theta0, theta_d, g_p, alpha)
-    r1, _ = _rates(params, tasks, dd, wf, int(n_samples), seed * 7919, scale, delta)
-    r1 = np.where(okf, r1, -1.0)
-    top = np.argsort(-(r1 + 1e-9 * np.tanh(margin)), axis=-1, kind="stable")[:, :n_final]
-    ref = (np.asarray(chosen["index"]) * K + K - 1)[:, None]  # refine's own point
-    cols = np.concatenate([top, ref], axis=-1)
+    scale = jnp.asarray(noise_scales(method.noise))
+    c = _flat_candidates(d_set, per_d, method.n_cand)
+    tasks, n = (theta0, theta_d, g_p, alpha), int(method.n_samples)
+    r1, _ = _rates(params, tasks, c.d, c.omega, n, seed * 7919, scale, delta)
+    r1 = np.where(c.ok, r1, -1.0)
+    top = np.argsort(-(r1 + 1e-9 * np.tanh(c.margin)), axis=-1, kind="stable")
+    ref = (np.asarray(chosen.index) * c.per_d + c.per_d - 1)[:, None]  # refine's own point
+    cols = np.concatenate([top[:, : method.n_final], ref], axis=-1)
     take2 = lambda x: np.take_along_axis(x, cols, axis=-1)  # noqa: E731
-    n2 = (D * K * int(n_samples)) // cols.shape[1]  # same lane count: same compiled swing
-    r2, e2 = _rates(params, tasks, take2(dd), take2(wf), n2, seed * 7919 + 1, scale, delta, True)
-    r2 = np.where(take2(okf), r2, -1.0)
-    pick = _argbest(r2, take2(margin))
-    best = np.take_along_axis(cols, pick[:, None], axis=-1)[:, 0]
-    take = lambda x: np.take_along_axis(x, best[:, None], axis=-1)[:, 0]  # noqa: E731
-    feasible = np.asarray(chosen["ok"]).astype(bool)
-    di = best // K
-    e_nom = np.take_along_axis(e2, pick[:, None], axis=-1)[:, 0]
-    out = dict(chosen)
-    out.update(
-        index=np.where(feasible, di, chosen["index"]),
-        omega=np.where(feasible, take(wf), chosen["omega"]),
-        e=np.where(feasible, e_nom, chosen["e"]),
-        margin=np.where(feasible, take(margin), 0.0),
-        lo=np.where(feasible, take(lo), chosen["lo"]),
-        hi=np.where(feasible, take(hi), chosen["hi"]),
+    n2 = (c.d.shape[1] * n) // cols.shape[1]  # same lane count: same compiled swing
+    r2, e2 = _rates(params, tasks, take2(c.d), take2(c.omega), n2, seed * 7919 + 1, scale, delta,
+                    nominal=True)  # fmt: skip
+    r2 = np.where(take2(c.ok), r2, -1.0)
+    pick = _argbest(r2, take2(c.margin))[:, None]
+    best = np.take_along_axis(cols, pick, axis=-1)[:, 0]
+    p = np.take_along_axis(r2, pick, axis=-1)[:, 0]
+    e_nom = np.take_along_axis(e2, pick, axis=-1)[:, 0]
+    return _replace_choice(chosen, c, best, e_nom, delta), np.where(
+        np.asarray(chosen.ok).astype(bool), np.maximum(p, 0.0), 0.0
     )
-    out["ok"] = feasible & (np.abs(out["e"]) <= delta)
-    p = np.take_along_axis(r2, pick[:, None], axis=-1)[:, 0]
-    return out, np.where(feasible, np.maximum(p, 0.0), 0.0)
+
+
+def _replace_choice(chosen: Choice, c: _Candidates, best, e_nom, delta) -> Choice:
+    """``chosen`` with the feasible tasks' action set to candidate ``best`` (T,)."""
+    take = lambda x: np.take_along_axis(x, best[:, None], axis=-1)[:, 0]  # noqa: E731
+    feasible = np.asarray(chosen.ok).astype(bool)
+    keep = lambda new, old: np.where(feasible, new, old)  # noqa: E731
+    e = keep(e_nom, chosen.e)
+    return chosen._replace(
+        index=keep(best // c.per_d, chosen.index),
+        omega=keep(take(c.omega), chosen.omega),
+        e=e,
+        margin=keep(take(c.margin), 0.0),
+        lo=keep(take(c.lo), chosen.lo),
+        hi=keep(take(c.hi), chosen.hi),
+        ok=feasible & (np.abs(e) <= delta),
+    )
 
 
 def _argbest(rate, margin):
@@ -246,8 +211,12 @@ def success_probability(
     """Monte Carlo probability (in [0, 1]) that the action (d m, omega0 rad/s signed) succeeds.
 
     For checking a choice on fresh samples (use a seed other than the one that chose it).
+    ``noise``: a :class:`jaxpivot.action.noise.NoiseModel` (default ``NoiseModel.paper()``);
+    ``n_samples`` >= 1.
     """
-    scale = jnp.asarray(_noise_values(noise))
+    if isinstance(n_samples, bool) or not float(n_samples).is_integer() or n_samples < 1:
+        raise InvalidInputError(f"n_samples must be an integer >= 1, got {n_samples!r}")
+    scale = jnp.asarray(noise_scales(noise))
     arr = lambda x: jnp.asarray([float(x)])  # noqa: E731
     s = 1.0 if theta_d >= theta0 else -1.0
     rate, _ = _rates(

@@ -1,11 +1,13 @@
 """The records and input checks shared by every action method: :class:`Action`, :class:`Actions`,
-the candidate finger distances and the omega0 grid (SI units, angles in rad)."""
+:class:`ActionStatus`, the search records :class:`PerDistance` and :class:`Choice`, the candidate
+finger distances and the omega0 grid (SI units, angles in rad)."""
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -13,6 +15,64 @@ from jaxpivot.errors import InfeasibleActionError, InvalidInputError, NotHeldErr
 from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
 
 SWING_OPTS = (("rtol", 1e-6), ("atol", 1e-8), ("max_steps", 4000))
+
+
+class ActionStatus(enum.IntEnum):
+    """Outcome of one task's action search; the integer is what :attr:`Actions.status` holds.
+
+    ``FEASIBLE`` (0): the action lands within delta of theta_d. ``INFEASIBLE`` (1): no allowed
+    action does; the action is the nearest one found. ``INVALID_INPUT`` (2): the task's inputs
+    were not valid (NaN or infinite, or ``g_p < 0``); the action means nothing.
+    """
+
+    FEASIBLE = 0
+    INFEASIBLE = 1
+    INVALID_INPUT = 2
+
+    @property
+    def reason(self) -> str:
+        """The short reason an :class:`Action` taken from a batch carries ("" when feasible)."""
+        return {0: "", 1: "infeasible", 2: "invalid input"}[int(self)]
+
+
+class PerDistance(NamedTuple):
+    """A search's best action for every task and finger distance: arrays (T, D) unless noted.
+
+    Velocities are magnitudes (rad/s, the signed omega0 is ``s * omega`` with ``s = sign(theta_d
+    - theta0)``); ``e = s (theta_f - theta_d)`` is the oriented error (rad). ``lo``/``hi``: the
+    success interval of omega around ``omega``; ``margin = min(omega - lo, hi - omega)``;
+    ``ok``: a success exists at this d; ``hit``: refine's Newton hit is used (else the coarse
+    grid's widest run); ``iters``: Newton iterations of the hit (int); ``grid_e``: the oriented
+    errors on the grid, (T, D, W).
+    """
+
+    omega: Any
+    e: Any
+    lo: Any
+    hi: Any
+    margin: Any
+    ok: Any
+    hit: Any
+    iters: Any
+    grid_e: Any
+
+
+class Choice(NamedTuple):
+    """The chosen action of every task, arrays (T,) in the units of :class:`PerDistance`.
+
+    ``index`` into the finger distances; ``ok``: feasible. Infeasible tasks hold the nearest
+    action seen and margin 0. ``hit`` and ``iters`` are None for Q-learning.
+    """
+
+    index: Any
+    omega: Any
+    e: Any
+    margin: Any
+    lo: Any
+    hi: Any
+    ok: Any
+    hit: Any = None
+    iters: Any = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,7 +123,8 @@ class Action:
 class Actions:
     """Actions for many tasks: every field is an array of the tasks' broadcast shape ``S``.
 
-    ``status``: 0 feasible, 1 infeasible, 2 invalid task (NaN input). ``success_probability``
+    ``status``: the :class:`ActionStatus` codes (0 feasible, 1 infeasible, 2 invalid input:
+    NaN or infinite values, or ``g_p < 0``). ``success_probability``
     is present for ``robust`` only. ``action(i)`` gives task ``i`` (flat index) as an Action.
     """
 
@@ -74,7 +135,7 @@ class Actions:
     margin: np.ndarray  # S, rad/s
     interval_lo: np.ndarray  # S, rad/s
     interval_hi: np.ndarray  # S, rad/s
-    status: np.ndarray  # S, int
+    status: np.ndarray  # S, int: ActionStatus codes
     theta0: np.ndarray  # S, rad
     theta_d: np.ndarray  # S, rad
     method: str
@@ -89,9 +150,7 @@ class Actions:
         """Task ``i`` (index into the flattened arrays) as an :class:`Action`."""
         f = lambda x: x.reshape(-1)[i].item()  # noqa: E731
         p = None if self.success_probability is None else f(self.success_probability)
-        reason = (
-            "" if f(self.feasible) else ("invalid input" if f(self.status) == 2 else "infeasible")
-        )
+        reason = ActionStatus(f(self.status)).reason
         return Action(
             d=f(self.d),
             omega0=f(self.omega0),
@@ -154,7 +213,7 @@ def check_options(omega_max, delta):
 
 
 def check_task(theta0, theta_d, g_p, alpha):
-    """Single task: every value must be a finite scalar."""
+    """Single task: every value must be a finite scalar (rad, g_p in m/s^2 and >= 0)."""
     for name, v in dict(theta0=theta0, theta_d=theta_d, g_p=g_p, alpha=alpha).items():
         a = _real(name, v)
         if a.ndim != 0:
@@ -163,6 +222,17 @@ def check_task(theta0, theta_d, g_p, alpha):
             )
         if not np.isfinite(a):
             raise InvalidInputError(f"{name} must be finite, got {float(a)!r}")
+    if float(g_p) < 0:
+        raise InvalidInputError(
+            f"g_p (in-plane gravity magnitude) must be >= 0 m/s^2, got {float(g_p)!r}"
+        )
+
+
+def valid_tasks(theta0, theta_d, g_p, alpha, shape) -> np.ndarray:
+    """Batch: which tasks (bool, ``shape``) are valid: all values finite and ``g_p >= 0``."""
+    arrays = [np.broadcast_to(np.asarray(a, float), shape) for a in (theta0, theta_d, g_p, alpha)]
+    with np.errstate(invalid="ignore"):
+        return np.all([np.isfinite(a) for a in arrays], axis=0) & (arrays[2] >= 0)
 
 
 def omega_grid(omega_max: float, step: float) -> np.ndarray:

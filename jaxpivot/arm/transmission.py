@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from jaxpivot.angles import wrap_angle  # noqa: F401  (also imported from here)
 from jaxpivot.errors import InvalidInputError
 
 G_WORLD = (0.0, 0.0, -9.81)
@@ -58,12 +59,6 @@ def _radius(r) -> float:
     if r <= 0:
         raise InvalidInputError(f"r (pivot to centre of mass, m) must be > 0, got {r}")
     return r
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle (rad) to (−π, π]."""
-    w = math.remainder(float(a), 2.0 * math.pi)
-    return math.pi if w == -math.pi else w
 
 
 def gravity_in_plane(R, g_world=G_WORLD) -> tuple[float, float]:

@@ -115,7 +115,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "--grid-step", type=float, help="omega0 grid spacing, rad/s (grid 0.05, refine 1.5)"
     )
     p.add_argument(
-        "--samples", type=int, default=64, help="Monte Carlo samples per candidate (robust)"
+        "--samples", type=int, help="Monte Carlo samples per candidate (robust; default 64)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed (robust, qlearning)")
     add_object_options(p)
@@ -191,7 +191,7 @@ def format_action(act) -> str:
         f"{act.interval[1]:+.4f}] rad/s",
     ]
     if act.success_probability is not None:
-        lines.append(f"P(success)    {act.success_probability:.3f} (Monte Carlo, ActionNoise)")
+        lines.append(f"P(success)    {act.success_probability:.3f} (Monte Carlo, NoiseModel)")
     if act.episodes is not None:
         i = act.info
         lines.append(

@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxpivot.pivot.batching import pad_lanes, padded_length
 from jaxpivot.pivot.dynamics import swing_core
 from jaxpivot.pivot.params import ObjectParams
 
@@ -117,8 +118,7 @@ def evaluate(z, base, conds, mask, *, fit, jac, rtol, max_steps):
     reg = np.zeros((P, n), np.int32)
     if N == 0:
         return th, J, reg
-    m = -(-N // CHUNK)
-    idx = np.concatenate([np.arange(N), np.zeros(m * CHUNK - N, int)]).reshape(m, CHUNK)
+    idx = pad_lanes(np.arange(N), padded_length(N, multiple=CHUNK)).reshape(-1, CHUNK)
     outs = []
     for block in idx:
         p, t = pi[block], ti[block]

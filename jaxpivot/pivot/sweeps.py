@@ -36,6 +36,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError
+from jaxpivot.pivot.batching import pad_lanes, padded_length
 from jaxpivot.pivot.dynamics import Regime, swing_core
 from jaxpivot.pivot.params import ObjectParams
 
@@ -201,15 +202,14 @@ def sweep(
     n_dev = len(devices) if n_devices is None else int(n_devices)
     if not 1 <= n_dev <= len(devices):
         raise InvalidInputError(f"n_devices must be in 1..{len(devices)}, got {n_devices!r}")
-    n_pad = -(-n // n_dev) * n_dev
+    n_pad = padded_length(n, multiple=n_dev)
     names = tuple(sorted(values))
     fn, sharding = _sweep_fn(
         n_dev, names, (("rtol", rtol), ("atol", atol), ("max_steps", max_steps))
     )
     lanes = {}
     for k in names:
-        v = np.broadcast_to(values[k], (n,))
-        v = np.concatenate([v, np.broadcast_to(v[:1], (n_pad - n,))])
+        v = pad_lanes(np.broadcast_to(values[k], (n,)), n_pad)
         lanes[k] = jax.device_put(jnp.asarray(v), sharding)
     theta_f, regime = fn(lanes)
     theta_f = np.asarray(theta_f)[:n].reshape(shape)

@@ -33,7 +33,9 @@ import weakref
 import numpy as np
 
 from jaxpivot.action.noise import NoiseModel, executed_omega
+from jaxpivot.angles import wrap_angle
 from jaxpivot.errors import InvalidInputError, JaxPivotError
+from jaxpivot.pivot.batching import pad_lanes, padded_length
 from jaxpivot.pivot.dynamics import swing
 from jaxpivot.pivot.params import (
     PAPER_FINGER_DISTANCES,
@@ -177,11 +179,6 @@ class CorrectionPlan:
         )
 
 
-def _bucket(size: int) -> int:
-    """Lane count a batch is padded to: a power of two >= 64 (few shapes, few compilations)."""
-    return max(64, 1 << max(0, int(size) - 1).bit_length())
-
-
 def swing_flat(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
     """:func:`jaxpivot.pivot.dynamics.swing` on the broadcast arguments, flattened and padded to a
     power-of-two lane count so that batches of nearby sizes share one compilation.
@@ -194,11 +191,10 @@ def swing_flat(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
     args = [np.asarray(a, float) for a in (theta0, omega0, d, g_p, alpha)]
     shape = np.broadcast_shapes(*(a.shape for a in args), *(np.shape(v) for v in arrays.values()))
     size = int(np.prod(shape))
-    pad = _bucket(size) - size
+    lanes = padded_length(size, minimum=64, power_of_two=True)
 
     def flat(a):
-        a = np.broadcast_to(np.asarray(a, float), shape).reshape(-1)
-        return np.concatenate([a, np.repeat(a[-1:], pad)]) if pad else a
+        return pad_lanes(np.broadcast_to(np.asarray(a, float), shape).reshape(-1), lanes)
 
     if arrays:
         params = params.replace(**{k: flat(v) for k, v in arrays.items()})
@@ -288,10 +284,6 @@ def _scene_robot(obj):
                             f"got {type(obj).__name__}")  # fmt: skip
 
 
-def _wrap(a: float) -> float:
-    return math.remainder(a, 2.0 * math.pi)
-
-
 def _return_line(robot, checker, q_stop, theta_ref, sign, backoff, r, omega_max, span):
     """The best-transmitting collision-free straight return to ``q_stop`` for one sign."""
     from jaxpivot.path.cartesian import plan_cartesian_line
@@ -321,7 +313,7 @@ def _return_line(robot, checker, q_stop, theta_ref, sign, backoff, r, omega_max,
                 reasons.append(f"{where}: {type(e).__name__}")
                 continue
             vmax = float(probe.max_end_speed)
-            phi = _wrap(a - theta_ref - math.pi / 2)
+            phi = wrap_angle(a - theta_ref - math.pi / 2)
             cap = min(omega_max, 0.98 * vmax * abs(math.cos(phi)) / r)
             if cap <= 0:
                 reasons.append(f"{where}: end speed 0")

@@ -74,12 +74,11 @@ def _action_noise(cos_phi):
     with the direction error on phi folded into the relative omega0 error,
     omega0 (1 + e_v) cos(phi + e_phi) / cos(phi) ~ omega0 (1 + e_v - tan(phi) e_phi)."""
     from jaxpivot.action.noise import NoiseModel
-    from jaxpivot.action.robust import ActionNoise
 
     nm = NoiseModel.paper()
     tan = np.sqrt(max(1.0 - cos_phi**2, 0.0)) / max(abs(cos_phi), 1e-6)
     rel = float(np.hypot(nm.speed, tan * nm.direction))
-    return ActionNoise(d_halfwidth=nm.finger_distance, omega_rel_std=rel, theta0_std=nm.theta0)
+    return NoiseModel(finger_distance=nm.finger_distance, speed=rel, theta0=nm.theta0)
 
 
 def pivot_at_end(ctx, path, theta0, t_start, segment=0):

@@ -1,0 +1,51 @@
+"""The batch-padding rule: how many lanes a batch of ``n`` is padded to, and the padding itself.
+
+Jitted batch functions compile once per input shape. Padding a batch to a few lane counts
+("buckets") keeps the number of compilations small; the padded lanes repeat the last real lane
+(so they hold valid, finite inputs) and the caller drops them from the results. Every batched
+caller of the swing in jaxpivot pads through :func:`padded_length` and :func:`pad_lanes`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from jaxpivot.errors import InvalidInputError
+
+__all__ = ["pad_lanes", "padded_length"]
+
+
+def padded_length(
+    n: int, *, minimum: int = 1, multiple: int = 1, power_of_two: bool = False
+) -> int:
+    """The lane count a batch of ``n`` lanes is padded to (``>= n``).
+
+    Start from ``max(n, minimum)``; with ``power_of_two`` round it up to a power of two; then
+    round up to a multiple of ``multiple``. ``n = 0`` gives 0 (nothing to pad).
+
+    Example:
+        >>> padded_length(9, minimum=8, power_of_two=True), padded_length(7, multiple=5)
+        (16, 10)
+    """
+    n, minimum, multiple = int(n), int(minimum), int(multiple)
+    if n < 0 or minimum < 1 or multiple < 1:
+        raise InvalidInputError(
+            f"need n >= 0, minimum >= 1, multiple >= 1; got {n}, {minimum}, {multiple}"
+        )
+    if n == 0:
+        return 0
+    size = max(n, minimum)
+    if power_of_two:
+        size = 1 << (size - 1).bit_length()
+    return -(-size // multiple) * multiple
+
+
+def pad_lanes(x, length: int) -> np.ndarray:
+    """``x`` (n, ...) with its last lane repeated along axis 0 up to ``length`` lanes."""
+    x = np.asarray(x)
+    pad = int(length) - x.shape[0]
+    if pad < 0:
+        raise InvalidInputError(f"cannot pad {x.shape[0]} lanes down to {length}")
+    if pad == 0:
+        return x
+    return np.concatenate([x, np.repeat(x[-1:], pad, axis=0)], axis=0)
