@@ -17,6 +17,8 @@ where the swing's regime changes, and is flat while creeping).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 
@@ -125,7 +127,33 @@ def brackets(e, omegas, delta):
     return a, b, target, active, fixed, has
 
 
-def _root_step(g_fn, st):
+class _RootState(NamedTuple):
+    """The safeguarded Newton iteration on flat lanes (every field (n,)).
+
+    ``[a, b]`` the bracket with ``g`` values ``ga``, ``gb`` and slopes ``da``, ``db`` at its
+    ends; ``x`` the next point; ``xbest``/``gbest`` the smallest ``|g|`` seen; ``tol_g``,
+    ``tol_x`` the lane's tolerances; ``done``, ``it``, ``max_it`` the stop state; ``lane``
+    the lane's index into the problem (gathering keeps it with the lane).
+    """
+
+    a: jax.Array
+    b: jax.Array
+    ga: jax.Array
+    gb: jax.Array
+    da: jax.Array
+    db: jax.Array
+    x: jax.Array
+    xbest: jax.Array
+    gbest: jax.Array
+    tol_g: jax.Array
+    tol_x: jax.Array
+    done: jax.Array
+    it: jax.Array
+    max_it: jax.Array
+    lane: jax.Array
+
+
+def _root_step(g_fn, st: _RootState) -> _RootState:
     """One safeguarded Newton step on every lane of ``st`` (flat arrays).
 
     A lane stops when ``|g| <= tol_g``, when its bracket is narrower than ``tol_x``, or when
@@ -133,36 +161,34 @@ def _root_step(g_fn, st):
     ``JUMP_RATIO`` times what the slopes at its ends explain. There no exact root exists and
     bisecting on would only locate the jump more finely.
     """
-    g, dg = g_fn(st["x"], st["lane"])
-    same = jnp.sign(g) == jnp.sign(st["ga"])
-    a, b = jnp.where(same, st["x"], st["a"]), jnp.where(same, st["b"], st["x"])
-    ga, gb = jnp.where(same, g, st["ga"]), jnp.where(same, st["gb"], g)
-    da, db = jnp.where(same, dg, st["da"]), jnp.where(same, st["db"], dg)
-    newton = st["x"] - g / dg
+    g, dg = g_fn(st.x, st.lane)
+    same = jnp.sign(g) == jnp.sign(st.ga)
+    a, b = jnp.where(same, st.x, st.a), jnp.where(same, st.b, st.x)
+    ga, gb = jnp.where(same, g, st.ga), jnp.where(same, st.gb, g)
+    da, db = jnp.where(same, dg, st.da), jnp.where(same, st.db, dg)
+    newton = st.x - g / dg
     inside = jnp.isfinite(newton) & (newton > jnp.minimum(a, b)) & (newton < jnp.maximum(a, b))
     x_new = jnp.where(inside, newton, 0.5 * (a + b))
     w = jnp.abs(b - a)
     slope = jnp.maximum(jnp.maximum(jnp.abs(da), jnp.abs(db)), 1e-3)
     jump = (w <= JUMP_WIDTH) & (jnp.abs(gb - ga) > JUMP_RATIO * w * slope)
-    better = jnp.abs(g) < jnp.abs(st["gbest"])  # a NaN g is never better
-    conv = (jnp.abs(g) <= st["tol_g"]) | (w <= st["tol_x"]) | jump | ~jnp.isfinite(g)
-    keep = st["done"]
+    better = jnp.abs(g) < jnp.abs(st.gbest)  # a NaN g is never better
+    conv = (jnp.abs(g) <= st.tol_g) | (w <= st.tol_x) | jump | ~jnp.isfinite(g)
+    keep = st.done
     upd = lambda new, old: jnp.where(keep, old, new)  # noqa: E731
-    out = dict(st)
-    out.update(
-        a=upd(a, st["a"]),
-        b=upd(b, st["b"]),
-        ga=upd(ga, st["ga"]),
-        gb=upd(gb, st["gb"]),
-        da=upd(da, st["da"]),
-        db=upd(db, st["db"]),
-        x=upd(x_new, st["x"]),
-        xbest=jnp.where(keep | ~better, st["xbest"], st["x"]),
-        gbest=jnp.where(keep | ~better, st["gbest"], g),
-        done=keep | conv | (st["it"] + 1 >= st["max_it"]),
-        it=st["it"] + jnp.where(keep, 0, 1),
+    return st._replace(
+        a=upd(a, st.a),
+        b=upd(b, st.b),
+        ga=upd(ga, st.ga),
+        gb=upd(gb, st.gb),
+        da=upd(da, st.da),
+        db=upd(db, st.db),
+        x=upd(x_new, st.x),
+        xbest=jnp.where(keep | ~better, st.xbest, st.x),
+        gbest=jnp.where(keep | ~better, st.gbest, g),
+        done=keep | conv | (st.it + 1 >= st.max_it),
+        it=st.it + jnp.where(keep, 0, 1),
     )
-    return out
 
 
 def find_roots(g_fn, a, b, ga, gb, tol_g, tol_x, active, max_iter):
@@ -180,7 +206,7 @@ def find_roots(g_fn, a, b, ga, gb, tol_g, tol_x, active, max_iter):
     x0 = jnp.clip(
         jnp.where(jnp.isfinite(secant), secant, 0.5 * (a + b)), a + 0.01 * w, b - 0.01 * w
     )
-    st = dict(
+    st = _RootState(
         a=a,
         b=b,
         ga=ga,
@@ -198,25 +224,25 @@ def find_roots(g_fn, a, b, ga, gb, tol_g, tol_x, active, max_iter):
         lane=jnp.arange(n),
     )
     for xe, ge in ((a, ga), (b, gb)):  # the bracket ends are candidates too
-        better = active & (jnp.abs(ge) < jnp.abs(st["gbest"]))
-        st["xbest"] = jnp.where(better, xe, st["xbest"])
-        st["gbest"] = jnp.where(better, ge, st["gbest"])
+        better = active & (jnp.abs(ge) < jnp.abs(st.gbest))
+        st = st._replace(
+            xbest=jnp.where(better, xe, st.xbest), gbest=jnp.where(better, ge, st.gbest)
+        )
     m = n if n < _PACK_MIN else n // _PACK_SHARE
 
     def cond(st):
-        return jnp.any(~st["done"])
+        return jnp.any(~st.done)
 
     def body(st):
         if m == n:
             return _root_step(g_fn, st)
-        (idx,) = jnp.nonzero(~st["done"], size=m, fill_value=n)
+        (idx,) = jnp.nonzero(~st.done, size=m, fill_value=n)
         sub = jax.tree_util.tree_map(lambda x: jnp.take(x, idx, mode="clip"), st)
-        sub["done"] = sub["done"] | (idx >= n)
-        sub = _root_step(g_fn, sub)
+        sub = _root_step(g_fn, sub._replace(done=sub.done | (idx >= n)))
         return jax.tree_util.tree_map(lambda x, y: x.at[idx].set(y, mode="drop"), st, sub)
 
     st = jax.lax.while_loop(cond, body, st)
-    return st["xbest"], st["gbest"], st["it"]
+    return st.xbest, st.gbest, st.it
 
 
 def _lane_error_fn(params, theta0, theta_d, g_p, alpha, d_set, target, swing_opts):

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -61,58 +62,95 @@ def _lanes(params, shape):
     return jax.tree_util.tree_map(one, params)
 
 
+class _Consts(NamedTuple):
+    """What every episode reads: the mirrored tasks (T,), the action grid and the options."""
+
+    params: object  # ObjectParams, leaves scalar or (T,)
+    theta0: jax.Array  # rad
+    theta_d: jax.Array  # rad
+    g_p: jax.Array  # m/s^2
+    alpha: jax.Array  # rad
+    d_set: jax.Array  # (D,) m
+    omegas: jax.Array  # (W,) rad/s
+    epsilon: jax.Array
+    learning_rate: jax.Array
+    q_init: jax.Array
+    delta: jax.Array  # rad
+    patience: jax.Array  # episodes
+    max_episodes: jax.Array
+
+
+class _LearnState(NamedTuple):
+    """Q-learning state of T tasks over A = D W actions.
+
+    ``Q`` (T, A); ``key`` the PRNG key; ``theta_f`` (T, A) the last rest angle seen per action
+    (NaN: untried), ``visits`` (T, A); per task (T,): ``episode``, ``first_success`` and
+    ``greedy`` (-1: none yet), ``stable_since`` (episode of the last greedy change), ``done``.
+    """
+
+    Q: jax.Array
+    key: jax.Array
+    theta_f: jax.Array
+    visits: jax.Array
+    episode: jax.Array
+    first_success: jax.Array
+    greedy: jax.Array
+    stable_since: jax.Array
+    done: jax.Array
+
+
 @partial(jax.jit, static_argnames=("batch", "swing_opts"))
-def _step(consts, st, *, batch, swing_opts):
+def _step(consts: _Consts, st: _LearnState, *, batch, swing_opts) -> _LearnState:
     """``batch`` episodes for every task. consts: task arrays (T,) and the action grid."""
-    Q, key = st["Q"], st["key"]
+    Q, key = st.Q, st.key
     T, A = Q.shape
-    W = consts["omegas"].shape[0]
+    W = consts.omegas.shape[0]
     key, k_tie, k_eps, k_rand = jax.random.split(key, 4)
     qmax = jnp.max(Q, axis=-1, keepdims=True)
     noisy = Q + 1e-9 * jax.random.uniform(k_tie, Q.shape)  # random tie-breaking
     _, top = jax.lax.top_k(noisy, batch)
     tied = jnp.take_along_axis(Q, top, axis=-1) == qmax
     greedy = jnp.where(tied, top, top[:, :1])
-    explore = jax.random.uniform(k_eps, (T, batch)) < consts["epsilon"]
+    explore = jax.random.uniform(k_eps, (T, batch)) < consts.epsilon
     a = jnp.where(explore, jax.random.randint(k_rand, (T, batch), 0, A), greedy)
-    d, omega = consts["d_set"][a // W], consts["omegas"][a % W]
+    d, omega = consts.d_set[a // W], consts.omegas[a % W]
     col = lambda x: x[:, None]  # noqa: E731
     r = swing_core(
-        _lanes(consts["params"], (T, batch)),
-        col(consts["theta0"]),
+        _lanes(consts.params, (T, batch)),
+        col(consts.theta0),
         omega,
         d,
-        col(consts["g_p"]),
-        col(consts["alpha"]),
+        col(consts.g_p),
+        col(consts.alpha),
         **dict(swing_opts),
     )
     thf = jnp.broadcast_to(r.theta_f, (T, batch))
-    reward = (jnp.abs(thf - col(consts["theta_d"])) <= consts["delta"]).astype(Q.dtype)
-    live = ~st["done"]
+    reward = (jnp.abs(thf - col(consts.theta_d)) <= consts.delta).astype(Q.dtype)
+    live = ~st.done
     rows = jnp.broadcast_to(jnp.arange(T)[:, None], (T, batch))
     counts = jnp.zeros((T, A)).at[rows, a].add(col(live).astype(Q.dtype))
     r_a = jnp.zeros((T, A)).at[rows, a].max(reward)
-    lr = consts["learning_rate"]
+    lr = consts.learning_rate
     Q_new = jnp.where(counts > 0, r_a + (1.0 - lr) ** counts * (Q - r_a), Q)
-    seen = jnp.where(counts > 0, jnp.zeros((T, A)).at[rows, a].set(thf), st["theta_f"])
-    ep = st["episode"]
+    seen = jnp.where(counts > 0, jnp.zeros((T, A)).at[rows, a].set(thf), st.theta_f)
+    ep = st.episode
     first_b = jnp.argmax(reward > 0, axis=-1)
-    got = live & (st["first_success"] < 0) & jnp.any(reward > 0, axis=-1)
+    got = live & (st.first_success < 0) & jnp.any(reward > 0, axis=-1)
     ep_new = ep + jnp.where(live, batch, 0)
-    g_new = jnp.where(jnp.max(Q_new, axis=-1) > consts["q_init"], jnp.argmax(Q_new, axis=-1), -1)
-    changed = live & (g_new != st["greedy"])
-    stable_since = jnp.where(changed, ep_new, st["stable_since"])
-    done = st["done"] | ((g_new >= 0) & (ep_new - stable_since >= consts["patience"]))
-    done = done | (ep_new >= consts["max_episodes"])
+    g_new = jnp.where(jnp.max(Q_new, axis=-1) > consts.q_init, jnp.argmax(Q_new, axis=-1), -1)
+    changed = live & (g_new != st.greedy)
+    stable_since = jnp.where(changed, ep_new, st.stable_since)
+    done = st.done | ((g_new >= 0) & (ep_new - stable_since >= consts.patience))
+    done = done | (ep_new >= consts.max_episodes)
     i32 = lambda x: x.astype(jnp.int32)  # noqa: E731  (argmax gives int64 under x64)
-    return dict(
+    return _LearnState(
         Q=Q_new,
         key=key,
         theta_f=seen,
-        visits=st["visits"] + i32(counts),
+        visits=st.visits + i32(counts),
         episode=i32(ep_new),
-        first_success=i32(jnp.where(got, ep + first_b + 1, st["first_success"])),
-        greedy=i32(jnp.where(live, g_new, st["greedy"])),
+        first_success=i32(jnp.where(got, ep + first_b + 1, st.first_success)),
+        greedy=i32(jnp.where(live, g_new, st.greedy)),
         stable_since=i32(stable_since),
         done=done,
     )
@@ -142,7 +180,7 @@ class LearnResult:
 
 def _constants(params, t0, td, g_p, al, d_set, omegas, delta, method: QLearning, budget):
     """The arrays every call of :func:`_step` reads (tasks already mirrored)."""
-    return dict(
+    return _Consts(
         params=params,
         theta0=jnp.asarray(t0),
         theta_d=jnp.asarray(td),
@@ -159,10 +197,10 @@ def _constants(params, t0, td, g_p, al, d_set, omegas, delta, method: QLearning,
     )
 
 
-def _initial_state(T: int, A: int, q_init: float, seed: int) -> dict:
+def _initial_state(T: int, A: int, q_init: float, seed: int) -> _LearnState:
     """The learning state before the first episode: every Q at the optimistic ``q_init``."""
     neg = jnp.full((T,), -1, jnp.int32)
-    return dict(
+    return _LearnState(
         Q=jnp.full((T, A), q_init, jnp.float64),
         key=jax.random.PRNGKey(int(seed)),
         theta_f=jnp.full((T, A), jnp.nan, jnp.float64),
@@ -183,13 +221,13 @@ def _run_to_end(run, init):
     """
     jax.block_until_ready(run(init()))  # compile (and warm) outside the clock
     st = init()
-    T = st["episode"].shape[0]
+    T = st.episode.shape[0]
     t_first, t_stable = np.full(T, np.nan), np.full(T, np.nan)
     last_stable = np.zeros(T, int)
     start = time.perf_counter()
     while True:
         st = run(st)
-        done, first, since = (np.asarray(st[k]) for k in ("done", "first_success", "stable_since"))
+        done, first, since = (np.asarray(x) for x in (st.done, st.first_success, st.stable_since))
         now = time.perf_counter() - start
         t_first = np.where(np.isnan(t_first) & (first >= 0), now, t_first)
         t_stable = np.where(since != last_stable, now, t_stable)
@@ -244,10 +282,10 @@ def _known_run(known, wi, ok):
 
 
 def _result(st, s, td, d_set, omegas, delta, t_first, t_stable, wall):
-    Q, thf = (np.asarray(st[k]) for k in ("Q", "theta_f"))
+    Q, thf = np.asarray(st.Q), np.asarray(st.theta_f)
     T, _ = Q.shape
     D, W = d_set.size, omegas.size
-    greedy = np.asarray(st["greedy"])
+    greedy = np.asarray(st.greedy)
     ok = greedy >= 0
     err = np.where(np.isfinite(thf), np.abs(thf - td[:, None]), np.inf)
     idx = np.where(ok, greedy, np.argmin(err, axis=-1))
@@ -266,12 +304,12 @@ def _result(st, s, td, d_set, omegas, delta, t_first, t_stable, wall):
         hi=omegas[hi_i],
         ok=ok,
     )
-    since = np.asarray(st["stable_since"])
+    since = np.asarray(st.stable_since)
     return LearnResult(
         chosen=chosen,
         q=Q.reshape(T, D, W),
-        episodes=np.asarray(st["episode"]),
-        first_success=np.asarray(st["first_success"]),
+        episodes=np.asarray(st.episode),
+        first_success=np.asarray(st.first_success),
         stable=np.where(ok, since, -1),
         time_first_success=t_first,
         time_stable=np.where(ok, t_stable, np.nan),

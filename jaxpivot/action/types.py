@@ -82,6 +82,8 @@ class Action:
     ``omega0`` is signed (towards theta_d); ``interval`` = (lo, hi) is the success interval of
     omega0 around it (rad/s, lo <= hi); ``margin`` = distance from omega0 to its nearer end.
     Infeasible: ``feasible`` False, the action giving the nearest ``theta_f`` and a ``reason``.
+    ``method`` is the name of the method that chose it ("refine", "grid", "robust",
+    "qlearning"; see :mod:`jaxpivot.action.methods`).
     """
 
     d: float
