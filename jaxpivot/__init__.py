@@ -39,6 +39,10 @@ _EXPORTS: dict[str, str] = {
     "static_equilibrium": "jaxpivot.pivot.dynamics",
     "sweep": "jaxpivot.pivot.sweeps",
     "Action": "jaxpivot.action.types",
+    "Refine": "jaxpivot.action.methods",
+    "Grid": "jaxpivot.action.methods",
+    "Robust": "jaxpivot.action.methods",
+    "QLearning": "jaxpivot.action.methods",
     "solve_action": "jaxpivot.action.solve",
     "solve_actions": "jaxpivot.action.solve",
     "load_trials": "jaxpivot.fit.trials",
@@ -60,6 +64,7 @@ __getattr__, __dir__, _names = attach(__name__, _EXPORTS)
 __all__ = [*_names, "__version__"]
 
 if TYPE_CHECKING:
+    from jaxpivot.action.methods import Grid, QLearning, Refine, Robust
     from jaxpivot.action.noise import NoiseModel
     from jaxpivot.action.solve import solve_action, solve_actions
     from jaxpivot.action.types import Action
