@@ -12,6 +12,8 @@ import argparse
 import importlib
 import sys
 
+from jaxpivot import __version__
+
 SUBCOMMANDS = ("demo", "plan", "action", "sweep", "fit")
 
 
@@ -20,6 +22,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="jaxpivot",
         description="Plan an arm motion that pivots a grasped object to a wanted angle.",
     )
+    parser.add_argument("--version", action="version", version=f"jaxpivot {__version__}",
+                        help="print the installed version (jaxpivot X.Y.Z) and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
         try:
