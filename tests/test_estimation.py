@@ -17,7 +17,9 @@ from jaxpivot.fit.estimation import (
     fit_friction_batch,
     prediction_jacobian,
 )
-from jaxpivot.fit.trials import Trials, simulate_trials
+from jaxpivot.fit.fitresult import IMPLAUSIBLE_RMS
+from jaxpivot.fit.synthetic import simulate_trials
+from jaxpivot.fit.trials import Trials
 from jaxpivot.pivot.dynamics import Regime, rest_angle, swing
 from jaxpivot.pivot.params import ObjectParams
 
@@ -137,6 +139,26 @@ def test_unidentifiable_coefficient_warns():
     assert np.all(res.regimes == Regime.CREEP)
     assert np.isinf(res.stderr["mu"]) and np.isfinite(res.stderr["sigma_k"])
     assert res.params.sigma_k == pytest.approx(TRUE.sigma_k, rel=0.1)
+
+
+def test_degrees_in_radian_columns_warn_implausible_residual():
+    # the same log written once in radians and once with degrees in the radian columns
+    t = simulate_trials(TRUE, 8, seed=1)
+    good = fit_friction(t, TRUE)
+    assert np.degrees(np.sqrt(np.mean(good.residuals**2))) < 5.0  # camera noise: 2 deg
+    assert not [m for m in good.warnings if "exceeds 180 deg" in m]
+    rows = [
+        dict(theta0=np.rad2deg(t.theta0[i]), omega0=np.rad2deg(t.omega0[i]), d=t.d[i],
+             g_p=t.g_p[i], alpha=np.rad2deg(t.alpha[i]), theta_f=np.rad2deg(t.theta_f[i]))
+        for i in range(len(t))
+    ]
+    with pytest.warns(FitWarning, match=r"residual rms .* exceeds 180 deg.*theta_f_deg"):
+        res = fit_friction(rows, TRUE)
+    assert np.sqrt(np.mean(res.residuals**2)) > IMPLAUSIBLE_RMS == np.pi
+    assert any("exceeds 180 deg" in m for m in res.warnings)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FitWarning)  # the good log warns of nothing
+        fit_friction(t, TRUE)
 
 
 def test_bootstrap_spread_matches_stderr():

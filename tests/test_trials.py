@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from jaxpivot.errors import TrialLogError
-from jaxpivot.fit.trials import Trials, load_trials, simulate_trials
+from jaxpivot.fit.synthetic import simulate_trials
+from jaxpivot.fit.trials import Trials, load_trials
 from jaxpivot.pivot.params import ObjectParams
 
 HEADER = "theta0,omega0,d,g_p,alpha,theta_f"

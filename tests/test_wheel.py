@@ -145,6 +145,9 @@ def test_version_from_the_command_and_python_m(installed):
     b = _ok(_run([vdir / "bin" / "python", "-m", "jaxpivot", "--version"], cwd=work, env=env,
                  timeout=120, what="python -m jaxpivot --version"), "python -m jaxpivot")
     assert a.stdout == b.stdout == f"jaxpivot {want}\n", (a.stdout, b.stdout)
+    c = _ok(_run([vdir / "bin" / "python", "-c", "import jaxpivot; print(jaxpivot.__version__)"],
+                 cwd=work, env=env, timeout=120, what="jaxpivot.__version__"), "__version__")
+    assert c.stdout == f"{want}\n", c.stdout
 
 
 def test_plan_command_from_another_folder(installed):

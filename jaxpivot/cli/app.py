@@ -11,10 +11,18 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-
-from jaxpivot import __version__
+from importlib.metadata import PackageNotFoundError, version
 
 SUBCOMMANDS = ("demo", "plan", "action", "sweep", "fit")
+
+
+def _version() -> str:
+    """The installed distribution's version, as ``jaxpivot.__version__`` reads it (the CLI may
+    not import the top-level facade)."""
+    try:
+        return version("jaxpivot")
+    except PackageNotFoundError:  # pragma: no cover - a source tree that was never installed
+        return "0+unknown"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -22,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="jaxpivot",
         description="Plan an arm motion that pivots a grasped object to a wanted angle.",
     )
-    parser.add_argument("--version", action="version", version=f"jaxpivot {__version__}",
+    parser.add_argument("--version", action="version", version=f"jaxpivot {_version()}",
                         help="print the installed version (jaxpivot X.Y.Z) and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:

@@ -20,7 +20,7 @@ _EXPORTS: dict[str, str] = {
     "Proposal": "jaxpivot.fit.online",
     "Trials": "jaxpivot.fit.trials",
     "load_trials": "jaxpivot.fit.trials",
-    "simulate_trials": "jaxpivot.fit.trials",
+    "simulate_trials": "jaxpivot.fit.synthetic",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
@@ -35,4 +35,5 @@ if TYPE_CHECKING:
     )
     from jaxpivot.fit.fitresult import BatchFitResult, FitResult
     from jaxpivot.fit.online import OnlineEstimator, Proposal
-    from jaxpivot.fit.trials import Trials, load_trials, simulate_trials
+    from jaxpivot.fit.synthetic import simulate_trials
+    from jaxpivot.fit.trials import Trials, load_trials

@@ -21,6 +21,7 @@ equations is batched numpy.
 from __future__ import annotations
 
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -87,6 +88,87 @@ def kernel(z4, tied, fixed, conds, tangents, rtol, max_steps, *, jac):
     return th, dth.T, reg
 
 
+class Problems(NamedTuple):
+    """Settings of P least-squares problems of n trials each (numpy; ``loss`` shared)."""
+
+    mask: np.ndarray  # (P, n) 0/1 weights: trials taking part
+    sigma: np.ndarray  # (P,) noise scale s, rad
+    f_scale: np.ndarray  # (P,) robust loss scale, rad
+    prior_mean: np.ndarray  # (P, k) Gaussian prior mean of the log-parameters
+    prior_prec: np.ndarray  # (P, k) its precision (0: no prior)
+    loss: str  # one of LOSSES
+
+    def take(self, idx) -> Problems:
+        """The problems at ``idx`` (an index array or a boolean mask over P)."""
+        return Problems(*(v[idx] for v in self[:-1]), self.loss)
+
+    def repeat(self, m: int) -> Problems:
+        """Each problem ``m`` times in a row (for several starts per problem)."""
+        return Problems(*(np.repeat(v, m, axis=0) for v in self[:-1]), self.loss)
+
+
+class Data(NamedTuple):
+    """The model inputs and measurements of P problems (numpy)."""
+
+    base: dict  # ObjectParams field name -> (P,) array, or None (sigma_k_static tied)
+    conds: tuple  # (theta0, omega0, d, g_p, alpha), each (P, n): rad, rad/s, m, m/s^2, rad
+    meas: np.ndarray  # (P, n) measured theta_f, rad
+
+    def take(self, idx) -> Data:
+        """The problems at ``idx``."""
+        return Data({f: None if v is None else v[idx] for f, v in self.base.items()},
+                    tuple(c[idx] for c in self.conds), self.meas[idx])
+
+    def repeat(self, m: int) -> Data:
+        """Each problem ``m`` times in a row."""
+        rep = partial(np.repeat, repeats=m, axis=0)
+        return Data({f: None if v is None else rep(v) for f, v in self.base.items()},
+                    tuple(rep(c) for c in self.conds), rep(self.meas))
+
+
+class LMResult(NamedTuple):
+    """Outcome of :func:`lm_solve` per problem (leading axis P)."""
+
+    z: np.ndarray  # (P, k) fitted log-parameters
+    r: np.ndarray  # (P, n) residuals model - measured, rad (0 where masked)
+    J: np.ndarray  # (P, n, k) d theta_f / d z, rad
+    regime: np.ndarray  # (P, n) Regime codes at z
+    cost: np.ndarray  # (P,) objective (see the module docstring)
+    n_iter: np.ndarray  # (P,) iterations
+    converged: np.ndarray  # (P,) bool
+
+    def take(self, idx) -> LMResult:
+        return LMResult(*(v[idx] for v in self))
+
+    def put(self, idx, other: LMResult) -> LMResult:
+        """A copy with the problems at ``idx`` replaced by ``other``'s (same length as idx)."""
+        out = [v.copy() for v in self]
+        for v, w in zip(out, other, strict=True):
+            v[idx] = w
+        return LMResult(*out)
+
+
+class _State(NamedTuple):
+    """An LM iterate of P problems: residuals, IRLS weights, normal equations A z = -g."""
+
+    z: np.ndarray  # (P, k)
+    r: np.ndarray  # (P, n)
+    J: np.ndarray  # (P, n, k)
+    regime: np.ndarray  # (P, n)
+    cost: np.ndarray  # (P,)
+    w: np.ndarray  # (P, n) IRLS weights, 1/rad^2
+    A: np.ndarray  # (P, k, k) Gauss-Newton matrix J^T W J + prior
+    g: np.ndarray  # (P, k) gradient
+
+    def take(self, idx) -> _State:
+        return _State(*(v[idx] for v in self))
+
+    def put(self, idx, other: _State) -> None:
+        """Replace the problems at ``idx`` by ``other``'s, in place."""
+        for v, w in zip(self, other, strict=True):
+            v[idx] = w
+
+
 def evaluate(z, base, conds, mask, *, fit, jac, rtol, max_steps):
     """Model at z (P, k) for P problems, only on lanes with mask > 0 (numpy in and out).
 
@@ -143,22 +225,31 @@ def evaluate(z, base, conds, mask, *, fit, jac, rtol, max_steps):
     return th, J, reg
 
 
-def _terms(r, z, prob):
+def _terms(r, z, prob: Problems):
     """Cost (P,), IRLS weights (P, n) in 1/rad^2 for the problem set ``prob``."""
-    s, f = prob["sigma"][:, None], prob["f_scale"][:, None] / prob["sigma"][:, None]
+    s, f = prob.sigma[:, None], prob.f_scale[:, None] / prob.sigma[:, None]
     rr = r / s
-    val, w = rho(prob["loss"], (rr / f) ** 2)
-    mask = prob["mask"]
-    cost = 0.5 * np.sum(mask * f**2 * val, -1)
-    cost = cost + 0.5 * np.sum(prob["prior_prec"] * (z - prob["prior_mean"]) ** 2, -1)
-    return cost, mask * w / s**2
+    val, w = rho(prob.loss, (rr / f) ** 2)
+    cost = 0.5 * np.sum(prob.mask * f**2 * val, -1)
+    cost = cost + 0.5 * np.sum(prob.prior_prec * (z - prob.prior_mean) ** 2, -1)
+    return cost, prob.mask * w / s**2
 
 
-def _normal(r, J, z, w, prob):
+def _normal(r, J, z, w, prob: Problems):
+    """Gauss-Newton matrix (P, k, k) and gradient (P, k) of the cost."""
     A = np.einsum("pn,pni,pnj->pij", w, J, J)
-    A = A + prob["prior_prec"][:, :, None] * np.eye(z.shape[1])
-    g = np.einsum("pn,pni->pi", w * r, J) + prob["prior_prec"] * (z - prob["prior_mean"])
+    A = A + prob.prior_prec[:, :, None] * np.eye(z.shape[1])
+    g = np.einsum("pn,pni->pi", w * r, J) + prob.prior_prec * (z - prob.prior_mean)
     return A, g
+
+
+def _state(z, data: Data, prob: Problems, ev) -> _State:
+    """Model, residuals, weights and normal equations at z (P, k)."""
+    th, J, reg = ev(z, data.base, data.conds, prob.mask)
+    r = np.where(prob.mask > 0, th - data.meas, 0.0)
+    cost, w = _terms(r, z, prob)
+    A, g = _normal(r, J, z, w, prob)
+    return _State(z, r, J, reg, cost, w, A, g)
 
 
 def _secant(S, step, y, ysharp):
@@ -179,109 +270,98 @@ def _secant(S, step, y, ysharp):
     return np.where(keep[:, None, None], new, S)
 
 
-def lm_solve(z0, base, conds, meas, prob, *, fit, max_iter, xtol, ftol, rtol, max_steps):
-    """Levenberg-Marquardt on P problems at once.
+def _damped_step(cur: _State, S, use_S, lam):
+    """The Levenberg-Marquardt step (P, k) in z: (H + lam D) step = -g, H = A (+ S where the
+    secant term is in use and H stays positive definite), D = diag(A) floored."""
+    k = cur.z.shape[1]
+    diag = np.diagonal(cur.A, axis1=1, axis2=2)
+    D = np.maximum(diag, 1e-9 * diag.max(-1, keepdims=True)) + 1e-300
+    H = cur.A + S
+    pd = np.all(np.linalg.eigvalsh(H) > 1e-12 * diag.max(-1, keepdims=True), -1)
+    H = np.where((pd & use_S)[:, None, None], H, cur.A)
+    step = np.linalg.solve(H + (lam[:, None] * D)[:, :, None] * np.eye(k), -cur.g[..., None])
+    step = step[..., 0]
+    return np.clip(np.where(np.isfinite(step), step, 0.0), -_MAX_STEP, _MAX_STEP)
+
+
+def _secant_prefers(cur: _State, S, step, drop):
+    """True where the model with S predicted the cost decrease ``drop`` better than
+    Gauss-Newton alone (P,)."""
+    lin = -np.sum(cur.g * step, -1)
+    pred_gn = lin - 0.5 * np.einsum("pi,pij,pj->p", step, cur.A, step)
+    pred_s = lin - 0.5 * np.einsum("pi,pij,pj->p", step, cur.A + S, step)
+    return np.abs(pred_s - drop) < np.abs(pred_gn - drop)
+
+
+def _converged(new: _State, step, drop, cost_before, prob: Problems, xtol, ftol):
+    """Tiny step or decrease, or the Gauss-Newton step still to go is a tiny fraction of a
+    standard error (Newton decrement against the residual variance), (P,) bool."""
+    k = new.z.shape[1]
+    dn = np.diagonal(new.A, axis1=1, axis2=2)
+    ridge = (1e-12 * dn.max(-1) + 1e-300)[:, None, None] * np.eye(k)
+    with np.errstate(invalid="ignore", over="ignore"):
+        dec = np.sum(new.g * np.linalg.solve(new.A + ridge, new.g[..., None])[..., 0], -1)
+        s2 = 2.0 * new.cost / np.maximum(prob.mask.sum(-1) - k, 1.0)
+        return (np.max(np.abs(step), -1) <= xtol) | (drop <= ftol * cost_before) | (
+            dec <= 1e-6 * s2)
+
+
+def lm_solve(z0, data: Data, prob: Problems, *, fit, max_iter, xtol, ftol, rtol,
+             max_steps) -> LMResult:
+    """Levenberg-Marquardt on P problems at once, from z0 (P, k).
 
     The Gauss-Newton matrix J^T W J is completed by a secant estimate S of the second-order
     term sum_i w_i r_i Hess(r_i) (NL2SOL's structured update: no extra swings), used while it
     predicts the cost better than Gauss-Newton alone. With few noisy trials the residuals are
     as large as the model's curvature allows and plain Gauss-Newton zig-zags along the
-    mu-sigma_k valley for dozens of iterations; with S it converges in a handful.
-
-    Args: z0 (P, k); base dict of (P,) fields; conds 5 x (P, n); meas (P, n) rad; prob: dict of
-        mask (P, n), sigma, f_scale (P,) rad, prior_mean, prior_prec (P, k), loss (str).
-    Returns a dict of numpy arrays: z, r (model - measured), J, regime, cost, n_iter, converged.
+    mu-sigma_k valley for dozens of iterations; with S it converges in a handful. Each
+    iteration swings only the problems still running.
     """
-    ev = partial(
-        evaluate, base=base, conds=conds, fit=fit, jac=True, rtol=rtol, max_steps=max_steps
-    )
+    ev = partial(evaluate, fit=fit, jac=True, rtol=rtol, max_steps=max_steps)
     P, k = z0.shape
-    eye = np.eye(k)
-    lo, hi = prob["prior_mean"] - _BOX, prob["prior_mean"] + _BOX
-    z = np.clip(z0, lo, hi)
-    th, J, reg = ev(z, mask=prob["mask"])
-    r = np.where(prob["mask"] > 0, th - meas, 0.0)
-    cost, w = _terms(r, z, prob)
-    A, g = _normal(r, J, z, w, prob)
+    lo, hi = prob.prior_mean - _BOX, prob.prior_mean + _BOX
+    st = _state(np.clip(z0, lo, hi), data, prob, ev)
     S = np.zeros((P, k, k))
     use_S = np.zeros(P, bool)
     lam = np.full(P, _LAM0)
     n_iter = np.zeros(P, int)
-    done = ~np.isfinite(cost)
+    done = ~np.isfinite(st.cost)
     converged = np.zeros(P, bool)
     while not np.all(done):
         a = np.nonzero(~done)[0]
-        sub = {key: (v[a] if isinstance(v, np.ndarray) else v) for key, v in prob.items()}
-        diag = np.diagonal(A[a], axis1=1, axis2=2)
-        D = np.maximum(diag, 1e-9 * diag.max(-1, keepdims=True)) + 1e-300
-        H = A[a] + S[a]
-        pd = np.all(np.linalg.eigvalsh(H) > 1e-12 * diag.max(-1, keepdims=True), -1)
-        H = np.where((pd & use_S[a])[:, None, None], H, A[a])
-        step = np.linalg.solve(H + (lam[a][:, None] * D)[:, :, None] * eye, -g[a][..., None])[
-            ..., 0
-        ]
-        step = np.clip(np.where(np.isfinite(step), step, 0.0), -_MAX_STEP, _MAX_STEP)
-        z_new = np.clip(z[a] + step, lo[a], hi[a])
-        step = z_new - z[a]
-        th_n, J_n, reg_n = ev(
-            z_new,
-            base={f: (None if v is None else v[a]) for f, v in base.items()},
-            conds=tuple(c[a] for c in conds),
-            mask=sub["mask"],
-        )
-        r_n = np.where(sub["mask"] > 0, th_n - meas[a], 0.0)
-        cost_n, w_n = _terms(r_n, z_new, sub)
-        A_n, g_n = _normal(r_n, J_n, z_new, w_n, sub)
-        ok = np.isfinite(cost_n) & np.all(np.isfinite(J_n), axis=(1, 2))
-        accept = ok & (cost_n <= cost[a])
+        cur, sub = st.take(a), prob.take(a)
+        z_new = np.clip(cur.z + _damped_step(cur, S[a], use_S[a], lam[a]), lo[a], hi[a])
+        step = z_new - cur.z
+        new = _state(z_new, data.take(a), sub, ev)
+        ok = np.isfinite(new.cost) & np.all(np.isfinite(new.J), axis=(1, 2))
+        accept = ok & (new.cost <= cur.cost)
         # secant data: y = change of the gradient, y# = its part due to the change of J
-        ysharp = np.einsum("pni,pn->pi", J_n - J[a], w_n * r_n)
-        S_n = _secant(S[a], step, g_n - g[a], ysharp)
-        drop = cost[a] - cost_n
-        lin = -np.sum(g[a] * step, -1)
-        pred_gn = lin - 0.5 * np.einsum("pi,pij,pj->p", step, A[a], step)
-        pred_s = lin - 0.5 * np.einsum("pi,pij,pj->p", step, A[a] + S[a], step)
-        use_S[a] = np.where(ok, np.abs(pred_s - drop) < np.abs(pred_gn - drop), use_S[a])
-        # converged: tiny step or decrease, or the Gauss-Newton step still to go is a tiny
-        # fraction of a standard error (Newton decrement against the residual variance)
-        dn = np.diagonal(A_n, axis1=1, axis2=2)
-        ridge = (1e-12 * dn.max(-1) + 1e-300)[:, None, None] * eye
-        with np.errstate(invalid="ignore", over="ignore"):
-            dec = np.sum(g_n * np.linalg.solve(A_n + ridge, g_n[..., None])[..., 0], -1)
-            s2 = 2.0 * cost_n / np.maximum(sub["mask"].sum(-1) - k, 1.0)
-            conv = accept & (
-                (np.max(np.abs(step), -1) <= xtol) | (drop <= ftol * cost[a]) | (dec <= 1e-6 * s2)
-            )
+        ysharp = np.einsum("pni,pn->pi", new.J - cur.J, new.w * new.r)
+        S_n = _secant(S[a], step, new.g - cur.g, ysharp)
+        drop = cur.cost - new.cost
+        use_S[a] = np.where(ok, _secant_prefers(cur, S[a], step, drop), use_S[a])
+        conv = accept & _converged(new, step, drop, cur.cost, sub, xtol, ftol)
         lam[a] = np.where(
             accept, np.maximum(lam[a] / 3.0, _LAM_MIN), np.minimum(lam[a] * 4.0, _LAM_MAX)
         )
         n_iter[a] += 1
-        acc = a[accept]
-        z[acc], r[acc], J[acc], reg[acc] = z_new[accept], r_n[accept], J_n[accept], reg_n[accept]
-        cost[acc], A[acc], g[acc], S[acc] = cost_n[accept], A_n[accept], g_n[accept], S_n[accept]
+        st.put(a[accept], new.take(accept))
+        S[a[accept]] = S_n[accept]
         # at a bound or stationary while every step fails: stop
         stuck = lam[a] >= _LAM_MAX
         converged[a] |= conv
         done[a] |= conv | stuck | (n_iter[a] >= max_iter)
-    return dict(z=z, r=r, J=J, regime=reg, cost=cost, n_iter=n_iter, converged=converged)
+    return LMResult(st.z, st.r, st.J, st.regime, st.cost, n_iter, converged)
 
 
-def grid_costs(zs, base, conds, meas, prob, *, fit, rtol, max_steps):
+def grid_costs(zs, data: Data, prob: Problems, *, fit, rtol, max_steps):
     """Cost of every candidate zs (P, G, k) of each problem, (P, G): forward swings only."""
     P, G, k = zs.shape
-    rep = lambda x: np.repeat(x, G, axis=0)  # noqa: E731
-    sub = {key: (rep(v) if isinstance(v, np.ndarray) else v) for key, v in prob.items()}
+    sub, dsub = prob.repeat(G), data.repeat(G)
     z = zs.reshape(P * G, k)
     th, _, _ = evaluate(
-        z,
-        {f: (None if v is None else rep(v)) for f, v in base.items()},
-        tuple(rep(c) for c in conds),
-        sub["mask"],
-        fit=fit,
-        jac=False,
-        rtol=rtol,
-        max_steps=max_steps,
+        z, dsub.base, dsub.conds, sub.mask, fit=fit, jac=False, rtol=rtol, max_steps=max_steps
     )
-    r = np.where(sub["mask"] > 0, th - rep(meas), 0.0)
+    r = np.where(sub.mask > 0, th - dsub.meas, 0.0)
     cost, _ = _terms(r, z, sub)
     return np.where(np.isfinite(cost), cost, np.inf).reshape(P, G)

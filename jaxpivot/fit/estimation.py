@@ -23,7 +23,7 @@ import numpy as np
 from jaxpivot._x64 import x64
 from jaxpivot.errors import FitWarning, InvalidInputError
 from jaxpivot.fit import _lm
-from jaxpivot.fit.fitresult import _FIELDS, BatchFitResult, FitResult, _value, finish
+from jaxpivot.fit.fitresult import _FIELDS, BatchFitResult, FitResult, Solution, _value, finish
 from jaxpivot.fit.trials import Trials, load_trials
 from jaxpivot.pivot.params import ObjectParams
 
@@ -74,26 +74,27 @@ def prepare(params: ObjectParams, fit: tuple, B: int):
     return base, z0
 
 
-def _grid_start(z0, base, conds, meas, prob, fit, n_starts):
+def _grid_start(z0, data: _lm.Data, prob: _lm.Problems, fit, n_starts):
     """The n_starts best points of a coarse log grid around each start: (B * n_starts, k)."""
     B, k = z0.shape
     axes = [np.log(np.geomspace(*_GRID_SPAN[n], _GRID_POINTS[k])) for n in fit]
     offs = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, k)
     offs = np.concatenate([np.zeros((1, k)), offs])  # the start itself comes first
-    n = meas.shape[1]
+    n = data.meas.shape[1]
     if n > _GRID_TRIALS:
         sub = np.unique(np.linspace(0, n - 1, _GRID_TRIALS).round().astype(int))
-        conds, meas = tuple(c[:, sub] for c in conds), meas[:, sub]
-        prob = dict(prob, mask=prob["mask"][:, sub])
+        data = data._replace(conds=tuple(c[:, sub] for c in data.conds), meas=data.meas[:, sub])
+        prob = prob._replace(mask=prob.mask[:, sub])
     zs = z0[:, None, :] + offs[None]
-    costs = _lm.grid_costs(zs, base, conds, meas, prob, fit=fit, **OPTIONS)
+    costs = _lm.grid_costs(zs, data, prob, fit=fit, **OPTIONS)
     # ties (a coefficient the data do not see) go to the point nearest the start
     costs = costs * (1.0 + 1e-9 * np.sum(offs**2, axis=1))[None]
     best = np.argsort(costs, axis=1, kind="stable")[:, :n_starts]
     return np.take_along_axis(zs, best[..., None], axis=1).reshape(-1, k)
 
 
-def _retry_trapped(out, zs, args, prob, opts, max_iter):
+def _retry_trapped(out: _lm.LMResult, zs, data: _lm.Data, prob: _lm.Problems, opts,
+                   max_iter) -> _lm.LMResult:
     """Refit the problems with a residual beyond 4 sigma: soft_l1 first, then the loss.
 
     A trial that lands in another regime or branch at a wrong estimate (creep instead of a
@@ -102,24 +103,35 @@ def _retry_trapped(out, zs, args, prob, opts, max_iter):
     requested loss; the lower cost wins. Others are not touched (no extra swings).
     """
     k = zs.shape[1]
-    mask = prob["mask"]
-    dof = np.maximum(mask.sum(-1) - k, 1.0)
-    s = np.sqrt(np.sum(mask * out["r"] ** 2, -1) / dof)
-    scale = np.maximum(s, 0.5 * prob["f_scale"])
-    bad = np.nonzero(np.max(np.abs(out["r"]) * mask, -1) > 4.0 * scale)[0]
+    dof = np.maximum(prob.mask.sum(-1) - k, 1.0)
+    s = np.sqrt(np.sum(prob.mask * out.r**2, -1) / dof)
+    scale = np.maximum(s, 0.5 * prob.f_scale)
+    bad = np.nonzero(np.max(np.abs(out.r) * prob.mask, -1) > 4.0 * scale)[0]
     if bad.size == 0:
         return out
-    pick = lambda d: {key: (v[bad] if isinstance(v, np.ndarray) else v) for key, v in d.items()}  # noqa: E731
-    sub_args = (pick(args[0]), tuple(c[bad] for c in args[1]), args[2][bad])
-    sub = pick(prob)
-    z1 = _lm.lm_solve(
-        zs[bad], *sub_args, dict(sub, loss="soft_l1"), max_iter=min(int(max_iter), 20), **opts
-    )["z"]
-    again = _lm.lm_solve(z1, *sub_args, sub, max_iter=int(max_iter), **opts)
-    better = again["cost"] < out["cost"][bad]
-    for key, v in out.items():
-        v[bad[better]] = again[key][better]
-    return out
+    d, sub = data.take(bad), prob.take(bad)
+    z1 = _lm.lm_solve(zs[bad], d, sub._replace(loss="soft_l1"), max_iter=min(int(max_iter), 20),
+                      **opts).z
+    again = _lm.lm_solve(z1, d, sub, max_iter=int(max_iter), **opts)
+    better = again.cost < out.cost[bad]
+    return out.put(bad[better], again.take(better))
+
+
+def _problems(B, n, k, z_start, *, loss, f_scale, noise_std, mask, prior_mean,
+              prior_prec) -> _lm.Problems:
+    """The LM settings of B problems from ``solve``'s options (defaults filled in)."""
+    if loss not in _lm.LOSSES:
+        raise InvalidInputError(f"loss must be one of {_lm.LOSSES}, got {loss!r}")
+    return _lm.Problems(
+        mask=np.ones((B, n)) if mask is None else np.asarray(mask, float).reshape(B, n),
+        sigma=np.full(B, 1.0 if noise_std is None else float(noise_std)),
+        f_scale=np.full(B, float(np.deg2rad(4.0) if f_scale is None else f_scale)),
+        prior_mean=z_start if prior_mean is None else np.asarray(prior_mean, float).reshape(B, k),
+        prior_prec=np.zeros((B, k))
+        if prior_prec is None
+        else np.broadcast_to(np.asarray(prior_prec, float), (B, k)).copy(),
+        loss=loss,
+    )
 
 
 def solve(
@@ -140,57 +152,33 @@ def solve(
     xtol=1e-5,
     ftol=1e-10,
     robust_start=True,
-):
-    """Run the batched fit on trials of shape (B, n); returns the raw arrays (numpy dict)."""
-    if loss not in _lm.LOSSES:
-        raise InvalidInputError(f"loss must be one of {_lm.LOSSES}, got {loss!r}")
+) -> Solution:
+    """Run the batched fit on trials of shape (B, n): LM from each start (the grid's
+    ``n_starts`` best, or ``z0`` / the params), the trapped ones retried, the best start kept."""
     arrays = [np.atleast_2d(np.asarray(a, float)) for a in trials.arrays()]
-    conds, meas = tuple(arrays[:5]), arrays[5]
-    B, n = meas.shape
+    B, n = arrays[5].shape
     k = len(fit)
     base, z_start = prepare(params, fit, B)
     z_start = z_start if z0 is None else np.asarray(z0, float).reshape(B, k)
-    prob = dict(
-        mask=np.ones((B, n)) if mask is None else np.asarray(mask, float).reshape(B, n),
-        sigma=np.full(B, 1.0 if noise_std is None else float(noise_std)),
-        f_scale=np.full(B, float(np.deg2rad(4.0) if f_scale is None else f_scale)),
-        prior_mean=z_start if prior_mean is None else np.asarray(prior_mean, float).reshape(B, k),
-        prior_prec=np.zeros((B, k))
-        if prior_prec is None
-        else np.broadcast_to(np.asarray(prior_prec, float), (B, k)).copy(),
-        loss=loss,
-    )
+    prob = _problems(B, n, k, z_start, loss=loss, f_scale=f_scale, noise_std=noise_std,
+                     mask=mask, prior_mean=prior_mean, prior_prec=prior_prec)
+    data = _lm.Data(base, tuple(arrays[:5]), arrays[5])
     if init == "grid":
-        zs = _grid_start(z_start, base, conds, meas, prob, fit, n_starts)
+        zs = _grid_start(z_start, data, prob, fit, n_starts)
     elif init == "start":
         zs, n_starts = z_start, 1
     else:
         raise InvalidInputError(f"init must be 'grid' or 'start', got {init!r}")
-    rep = (lambda x: np.repeat(x, n_starts, axis=0)) if n_starts > 1 else (lambda x: x)
-    args = (
-        {f: (None if v is None else rep(v)) for f, v in base.items()},
-        tuple(rep(c) for c in conds),
-        rep(meas),
-    )
-    reps = lambda pr: {key: (rep(v) if isinstance(v, np.ndarray) else v) for key, v in pr.items()}  # noqa: E731
+    data_s, prob_s = (data.repeat(n_starts), prob.repeat(n_starts)) if n_starts > 1 else (
+        data, prob)
     opts = dict(fit=fit, xtol=float(xtol), ftol=float(ftol), **OPTIONS)
-    out = _lm.lm_solve(zs, *args, reps(prob), max_iter=int(max_iter), **opts)
+    out = _lm.lm_solve(zs, data_s, prob_s, max_iter=int(max_iter), **opts)
     if robust_start and loss in ("linear", "huber"):
-        out = _retry_trapped(out, zs, args, reps(prob), opts, max_iter)
+        out = _retry_trapped(out, zs, data_s, prob_s, opts, max_iter)
     if n_starts > 1:  # keep each problem's best start
-        best = np.argmin(out["cost"].reshape(B, n_starts), axis=1) + np.arange(B) * n_starts
-        out = {key: v[best] for key, v in out.items()}
-    out.update(
-        mask=prob["mask"],
-        meas=meas,
-        sigma_given=noise_std,
-        base=base,
-        prior_prec=prob["prior_prec"],
-        loss=loss,
-        f_scale=prob["f_scale"][:, None],
-        sig=prob["sigma"][:, None],
-    )
-    return out
+        best = np.argmin(out.cost.reshape(B, n_starts), axis=1) + np.arange(B) * n_starts
+        out = out.take(best)
+    return Solution(out, prob, data, noise_std)
 
 
 def _as_trials(trials, params) -> Trials:
@@ -369,12 +357,7 @@ def prediction_jacobian(trials, params: ObjectParams, fit=("mu", "sigma_k"), *, 
     arrays = [np.asarray(a, float)[None] for a in t.arrays()]
     base, z = prepare(params, fit, 1)
     th, J, reg = _lm.evaluate(
-        z,
-        base,
-        tuple(arrays[:5]),
-        np.ones_like(arrays[0]),
-        fit=fit,
-        jac=True,
+        z, base, tuple(arrays[:5]), np.ones_like(arrays[0]), fit=fit, jac=True,
         **dict(OPTIONS, rtol=rtol or OPTIONS["rtol"]),
     )
     return th[0], J[0] / np.exp(z[0])[None, :], reg[0]

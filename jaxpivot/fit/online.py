@@ -166,7 +166,7 @@ class OnlineEstimator:
                 max_iter=self.max_iter,
             )
             res = finish(out, self.fit)
-        self._z = np.asarray(out["z"][0], float)
+        self._z = np.asarray(out.lm.z[0], float)
         cov_z = res.covariance[0] / np.outer(np.exp(self._z), np.exp(self._z))
         self._cov_z = cov_z if np.all(np.isfinite(cov_z)) else self._cov_z
         self.warnings = res.warnings[0]
@@ -239,20 +239,12 @@ class OnlineEstimator:
         linear = valid & self._linear_enough(th, J, reg, (theta0, ww, dd, g_p, alpha))
         valid = linear if np.any(linear) else valid
         if theta_d is not None:
-            past = sign * (th - theta_d)
-            keep = valid & (past <= overshoot)
-            if not np.any(keep):
-                keep = valid & (past <= np.min(np.where(valid, past, np.inf)))
-            valid = keep
+            valid = _not_past_goal(valid, sign * (th - theta_d), overshoot)
         if not np.any(valid):
             raise InvalidInputError("no candidate trial simulates to a rest angle")
         i = int(np.argmax(np.where(valid, gain, -np.inf)))
         return Proposal(
-            float(dd[i]),
-            float(ww[i]),
-            float(th[i]),
-            float(np.sqrt(var[i])),
-            float(gain[i]),
+            float(dd[i]), float(ww[i]), float(th[i]), float(np.sqrt(var[i])), float(gain[i]),
             int(valid.sum()),
         )
 
@@ -286,3 +278,12 @@ class OnlineEstimator:
             f"{n}={_value(self.params, n):.4g}+-{s:.2g}" for n, s in self.stderr.items()
         )
         return f"OnlineEstimator({body}, n_trials={self.n_trials})"
+
+
+def _not_past_goal(valid, past, overshoot):
+    """Candidates that pass the goal by at most ``overshoot`` rad (``past``: signed distance
+    beyond the goal, rad); if none, the least overshooting valid ones."""
+    keep = valid & (past <= overshoot)
+    if not np.any(keep):
+        keep = valid & (past <= np.min(np.where(valid, past, np.inf)))
+    return keep

@@ -1,4 +1,4 @@
-"""Logged pivoting trials: load, validate, save and simulate.
+"""Logged pivoting trials: load, validate and save (synthetic ones: ``jaxpivot.fit.synthetic``).
 
 A trial log holds one pivoting trial per row: the conditions (theta0, omega0, d, g_p, alpha) and
 the measured rest angle theta_f. Two file formats, chosen by the suffix:
@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxpivot.errors import TrialLogError
-from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
+from jaxpivot.pivot.params import ObjectParams
 
 FIELDS = ("theta0", "omega0", "d", "g_p", "alpha", "theta_f")
 """The numeric quantities of a trial, in order (SI column names)."""
@@ -323,77 +323,3 @@ def load_trials(source, params: ObjectParams | None = None) -> Trials:
     except TypeError:
         raise TrialLogError(f"cannot read trials from {type(source).__name__}") from None
     return _parse_rows(records, params)
-
-
-def simulate_trials(
-    params: ObjectParams,
-    n: int,
-    seed: int = 0,
-    noise_deg: float = 2.0,
-    *,
-    batch: int | None = None,
-    theta0_deg=(-30.0, 30.0),
-    omega_range=(8.0, 21.0),
-    d_set=PAPER_FINGER_DISTANCES,
-    g_p_range=(0.0, 9.81),
-    alpha_deg=(-180.0, 180.0),
-    object_id: str = "sim",
-) -> Trials:
-    """Synthetic trials from known coefficients, for tests and benchmarks.
-
-    Conditions are drawn uniformly: theta0 in ``theta0_deg`` (deg), |omega0| in ``omega_range``
-    (rad/s, the paper's upper bound 21) with a random sign, d from ``d_set`` (m, default the
-    paper's five distances), g_p in ``g_p_range`` (m/s^2: the plane of rotation anywhere from
-    horizontal to vertical) and alpha in ``alpha_deg``. theta_f is the model's rest angle plus
-    Gaussian noise of ``noise_deg`` degrees (the paper's camera accuracy is about 2 deg).
-
-    Default ranges and why: |omega0| of 8-21 rad/s because, with the paper's coefficients, a
-    slower swing travels about 10 deg or less, a few times the camera noise, so it says little;
-    gravity and alpha anywhere (random poses). About a quarter of the trials then end in creep
-    (gravity beats the Coulomb level: theta_f depends on sigma_k but not on mu); none are static.
-
-    Args:
-        params: the true object (scalar fields).
-        n: trials per log. seed: random seed. noise_deg: measurement noise std, deg.
-        batch: if given, ``batch`` independent logs stacked to shape ``(batch, n)``.
-
-    Example:
-        >>> t = simulate_trials(ObjectParams.paper(), 8, seed=1)  # doctest: +SKIP
-    """
-    from jaxpivot._x64 import x64
-    from jaxpivot.fit import _lm
-
-    rng = np.random.default_rng(seed)
-    shape = (n,) if batch is None else (batch, n)
-    deg = np.pi / 180
-    theta0 = rng.uniform(*theta0_deg, shape) * deg
-    omega0 = rng.uniform(*omega_range, shape) * rng.choice([-1.0, 1.0], shape)
-    d = rng.choice(np.asarray(d_set, float), shape)
-    g_p = rng.uniform(*g_p_range, shape)
-    alpha = rng.uniform(*alpha_deg, shape) * deg
-    # the rest angles at the swing's default tolerances, through the fixed-size kernel of the
-    # fits (compiled once for every n and batch size)
-    flat = tuple(np.reshape(x, (1, -1)) for x in (theta0, omega0, d, g_p, alpha))
-    base = {
-        f.name: (
-            None
-            if getattr(params, f.name) is None
-            else np.atleast_1d(np.asarray(getattr(params, f.name), float))
-        )
-        for f in dataclasses.fields(params)
-    }
-    ev = x64(_lm.evaluate)
-    theta_f, _, reg = ev(
-        np.log(base["mu"])[None],
-        base,
-        flat,
-        np.ones_like(flat[0]),
-        fit=("mu",),
-        jac=False,
-        rtol=1e-6,
-        max_steps=4000,
-    )
-    theta_f = theta_f.reshape(shape)
-    theta_f = theta_f + rng.normal(0.0, noise_deg * deg, shape)
-    extra = {} if batch is not None else {"object": (object_id,) * n, "notes": ("simulated",) * n}
-    return Trials(theta0=theta0, omega0=omega0, d=d, g_p=g_p, alpha=alpha, theta_f=theta_f, **extra)
