@@ -16,6 +16,16 @@ on a fixed block of ``CHUNK`` lanes, compiled once per process for every log len
 size. Each iteration packs the trials of the problems that are still running into blocks, so
 converged problems cost nothing. The k x k algebra (k <= 4) of the damped, IRLS-weighted normal
 equations is batched numpy.
+
+Why hand-written and not ``optimistix.LevenbergMarquardt`` (measured in
+``benchmarks/fitting.py``, issue 12): vmapped over 1000 objects of 8 trials, optimistix took 34x
+as long (70 s against 2.1 s warm) and compiled for 136 s, because a vmapped ``while_loop``
+steps every problem until the slowest is done (here 50 steps against a median of 13) whereas
+this loop swings only the problems still running, in a kernel compiled once for every log
+length; it also took 1.5-3x the iterations (this one adds the secant term below) and left 6 of
+1000 unconverged. On one small log optimistix is faster warm (5 against 25 ms for 8 trials;
+1.3x slower at 100) but recompiles (16-22 s) for every new log length. Where both find the same
+minimum the coefficients agree to ~1e-5 (relative).
 """
 
 from __future__ import annotations
