@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import warnings
 
 import numpy as np
@@ -152,8 +153,12 @@ def test_degrees_in_radian_columns_warn_implausible_residual():
              g_p=t.g_p[i], alpha=np.rad2deg(t.alpha[i]), theta_f=np.rad2deg(t.theta_f[i]))
         for i in range(len(t))
     ]
-    with pytest.warns(FitWarning, match=r"residual rms .* exceeds 180 deg.*theta_f_deg"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         res = fit_friction(rows, TRUE)
+    pattern = r"residual rms .* exceeds 180 deg.*theta_f_deg"
+    assert any(issubclass(w.category, FitWarning) and re.search(pattern, str(w.message))
+               for w in caught), [str(w.message) for w in caught]
     assert np.sqrt(np.mean(res.residuals**2)) > IMPLAUSIBLE_RMS == np.pi
     assert any("exceeds 180 deg" in m for m in res.warnings)
     with warnings.catch_warnings():

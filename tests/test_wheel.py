@@ -9,8 +9,8 @@ not the checkout, with ``PYTHONPATH`` removed, so nothing can come from the sour
 
 Cost (measured on the project's 2-core machine): building the wheel ~3 s, the venv and a real
 ``pip install`` of the wheel and its dependencies ~40 s (from the local wheel cache / index the
-Makefile's own install uses), then ~30 s of planning; about 1.5 min in all. The venv (~2 GB)
-is deleted at the end.
+Makefile's own install uses), ~50 s of planning and loading, ~25 s deleting the venv (~2 GB)
+at the end: 115 s in all (a real install is well within budget, so no shortcut is taken).
 """
 
 from __future__ import annotations
