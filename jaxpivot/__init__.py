@@ -17,15 +17,10 @@ changed (see ``jaxpivot._x64``).
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING
 
 from jaxpivot._lazy import attach
-
-try:
-    __version__ = version("jaxpivot")
-except PackageNotFoundError:  # pragma: no cover - a source tree that was never installed
-    __version__ = "0+unknown"
+from jaxpivot._version import __version__
 
 # public name -> module that defines it
 _EXPORTS: dict[str, str] = {

@@ -18,7 +18,7 @@ import pytest
 from jaxpivot.cli import main
 from jaxpivot.cli._common import NONE, fmt, fmt_interval, integer, real, span
 from jaxpivot.errors import InvalidInputError, NotHeldError
-from jaxpivot.fit.trials import simulate_trials
+from jaxpivot.fit.synthetic import simulate_trials
 from jaxpivot.pivot.dynamics import rest_angle, swing
 from jaxpivot.pivot.params import ObjectParams
 from jaxpivot.pivot.sweeps import sweep
@@ -335,5 +335,4 @@ def test_fit_on_a_log_in_degrees_warns(capsys, trial_log, tmp_path):
     err = capsys.readouterr().err
     for w in res.warnings:
         assert f"jaxpivot fit: warning: {w}" in err
-    if not any("residual" in w for w in res.warnings):
-        pytest.skip("the implausible-residual FitWarning is not in this branch yet")
+    assert any("exceeds 180 deg" in w and "degrees" in w for w in res.warnings)

@@ -15,6 +15,7 @@ import importlib
 import os
 import sys
 
+from jaxpivot._version import __version__
 from jaxpivot.cli._common import one_line_errors
 
 SUBCOMMANDS = ("demo", "plan", "action", "sweep", "fit")
@@ -25,6 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="jaxpivot",
         description="Plan an arm motion that pivots a grasped object to a wanted angle.",
     )
+    parser.add_argument("--version", action="version", version=f"jaxpivot {__version__}",
+                        help="print the installed version (jaxpivot X.Y.Z) and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
         try:
