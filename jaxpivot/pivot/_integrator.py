@@ -1,7 +1,8 @@
-"""Batched adaptive integrator of the sliding pivot (used by ``jaxpivot.pivot.dynamics``).
+"""One step of the batched adaptive integrator of the sliding pivot (for ``pivot.dynamics``).
 
 Every lane (one swing) is integrated by its own adaptive Dormand-Prince 5(4) step sequence; all
-lanes advance together in one ``lax.while_loop`` (one *iteration* = one trial step per lane).
+lanes advance together (``jaxpivot.pivot._runner`` loops over :func:`step`: one *iteration* =
+one trial step per lane).
 
 * FSAL: the acceleration at the current point is carried in the state (``acc``), so a trial
   step evaluates six new stages; the seventh is the acceleration at the new point.
@@ -15,8 +16,6 @@ lanes advance together in one ``lax.while_loop`` (one *iteration* = one trial st
   the same start (mode 1), corrects it to omega = 0 by the local quadratic and applies the
   static test: stick, or reverse (Karnopp's switch without a velocity band).
 * Creep is resolved in closed form by a phase-plane test (see ``_creep_test``).
-* Utilisation: a batched loop costs as many iterations as its slowest lane; ``run`` packs the
-  stragglers into smaller batches, ``run_chunked`` runs large batches in cache-sized chunks.
 
 XLA on CPU fuses elementwise producers into *each* consumer, duplicating them: written naively,
 the stage values would be recomputed for every output of the loop body (measured: 68 ``sin``
@@ -24,13 +23,15 @@ per iteration instead of 7, 8x the cost). It does not duplicate divisions, so ev
 several outputs need ends in a division (by J, or by ``one``, an opaque per-lane 1.0); the
 compiled loop then computes each once.
 
-Shapes: every array here is 1-D, one entry per lane (the caller flattens and broadcasts).
-Units: rad, rad/s, rad/s^2, s.
+Records: :class:`State` (what changes from step to step) and :class:`Lanes` (per-lane
+constants), both NamedTuples (pytrees) of 1-D arrays with one entry per lane (the caller
+flattens and broadcasts). Units: rad, rad/s, rad/s^2, s, N m, kg m^2.
 """
 
 from __future__ import annotations
 
 from fractions import Fraction
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -70,23 +71,62 @@ _TWO_PI = 2.0 * np.pi
 _NEWTON = 2  # safeguarded Newton iterations for the stop inside a step
 STICK, CREEP = 0, 1  # Regime codes used here (see jaxpivot.pivot.dynamics.Regime)
 SLIDING, STOPPING = -1, -2  # internal codes of lanes still running (mode 0 and mode 1)
-_IDLE, _TAKE, _REJECT, _CROSS, _CREEP, _ARRIVE = (
-    0.0,
-    1.0,
-    2.0,
-    3.0,
-    4.0,
-    5.0,
-)  # per-iteration action
+# What a lane does in one iteration, as a float code (so that it can end in a division by
+# ``one`` and be materialised once; see the module docstring).
+_IDLE = 0.0  # finished, or out of steps: nothing changes
+_TAKE = 1.0  # accept the trial step
+_REJECT = 2.0  # reject it (error too large, non-finite, or turns too far); shrink h
+_CROSS = 3.0  # accepted step carries omega through zero: stay, switch to mode 1 (STOPPING)
+_CREEP = 4.0  # the phase-plane test proves creep: snap to theta*
+_ARRIVE = 5.0  # mode 1: take the step to the stop, then the static test
+
+
+class Lanes(NamedTuple):
+    """Per-lane constants of the swing, each (L,): hoisted out of the loop.
+
+    Built by ``jaxpivot.pivot.dynamics``; G, C and Cthr are made safe (finite, G >= 0) in lanes
+    that do not run.
+    """
+
+    G: jax.Array  # N m, gravity torque amplitude m |g_p| r (>= 0)
+    mu: jax.Array  # N m s, viscous coefficient
+    C: jax.Array  # N m, sliding Coulomb torque sigma_k (d0 - d)
+    J: jax.Array  # kg m^2, inertia about the pivot I + m r^2
+    alpha: jax.Array  # rad, eq. 1's angle (pi added where g_p < 0)
+    Cthr: jax.Array  # N m, static threshold max(C_s, C)
+    asr: jax.Array  # rad, arcsin(C / G) clipped to [0, pi/2]: theta* offset from the equilibrium
+    wscale: jax.Array  # rad/s, velocity error scale 1 rad / tau (tau the swing's time scale)
+    one: jax.Array  # an opaque 1.0 (J / J): dividing by it keeps XLA from duplicating work
+    fast: jax.Array  # 1/s, fast rate of the linearised overdamped motion at theta*
+    slow: jax.Array  # 1/s, slow rate of it (> 0; for the creep settling time)
+    span: jax.Array  # rad, pi - 2 asr: from the unstable equilibrium behind to theta*
+    can_creep: jax.Array  # bool, G > C and theta* overdamped (creep possible)
+
+
+class State(NamedTuple):
+    """Integrator state of every lane, each (L,); :func:`step` maps it to a new ``State``."""
+
+    theta: jax.Array  # rad, angle (never wrapped)
+    omega: jax.Array  # rad/s, angular velocity
+    acc: jax.Array  # rad/s^2, theta'' at (theta, omega) in direction s (first-same-as-last)
+    t: jax.Array  # s, time since the start of the swing
+    h: jax.Array  # s, next trial step length
+    s: jax.Array  # +1 or -1, sliding direction (sign of omega while sliding)
+    hp: jax.Array  # s, mode 1 (STOPPING): step length from theta to the stop
+    regime: jax.Array  # int32, SLIDING / STOPPING while running, else a Regime code
+    n: jax.Array  # int32, iterations used
+    gap: jax.Array  # rad, creep: distance to theta* when the creep was recognised
+    sn: jax.Array  # sin(theta + alpha), carried (no sin in the loop)
+    cs: jax.Array  # cos(theta + alpha), carried
+
+
+def acceleration(theta, omega, s, c: Lanes):
+    """theta'' (rad/s^2) while sliding in direction s (+-1), shape of theta."""
+    return (c.G * jnp.sin(theta + c.alpha) - c.mu * omega - c.C * s) / c.J
 
 
 def _comb(coef, ks):
     return sum(float(a) * k for a, k in zip(coef, ks, strict=False) if a != 0)
-
-
-def acceleration(theta, omega, s, c):
-    """theta'' (rad/s^2) while sliding in direction s (+-1), shape of theta."""
-    return (c["G"] * jnp.sin(theta + c["alpha"]) - c["mu"] * omega - c["C"] * s) / c["J"]
 
 
 _MAX_TURN = 1.0  # rad: largest angle change within a step (the rotation series holds to ~1.2)
@@ -124,7 +164,7 @@ def _dp5(theta, omega, acc, sn, cs, h, s, c, rtol, atol):
     """
     k = [acc]
     hh = h * h
-    G, mu, Cs, J = c["G"], c["mu"], c["C"] * s, c["J"]
+    G, mu, Cs, J = c.G, c.mu, c.C * s, c.J
     turn = jnp.abs(h * omega)
     for i in range(1, 7):
         d1 = float(_NODE[i]) * h * omega + hh * _comb(_AA[i], k)
@@ -136,13 +176,13 @@ def _dp5(theta, omega, acc, sn, cs, h, s, c, rtol, atol):
             sin_z, cos_z = rotate(sn, cs, d1)
             n1 = theta + d1
         k.append((G * sin_z - mu * z2 - Cs) / J)  # ends in a division: computed once
-    one = c["one"]
+    one = c.one
     n1, n2 = n1 / one, z2 / one
     e1, e2 = hh * _comb(_EA, k), h * _comb(_E, k)
     # error scales: angles against 1 rad (they are not wrapped, so |theta| means nothing),
     # velocities against max(|omega|, 1 rad / tau), so the tolerance does not vanish at a stop
     sc1 = atol + rtol
-    sc2 = atol + rtol * jnp.maximum(jnp.maximum(jnp.abs(omega), jnp.abs(n2)), c["wscale"])
+    sc2 = atol + rtol * jnp.maximum(jnp.maximum(jnp.abs(omega), jnp.abs(n2)), c.wscale)
     err = jnp.maximum(jnp.abs(e1) / sc1, jnp.abs(e2) / sc2)
     err = jnp.where(turn <= _MAX_TURN, err, jnp.inf) / one
     # keep sin^2 + cos^2 = 1 (one Newton step on the norm) so rounding cannot drift
@@ -191,28 +231,84 @@ def _creep_test(theta, omega, s, c, rtol=0.0):
     linear motion bounds the true one from above in the phase plane. This holds anywhere
     between the unstable equilibrium behind and theta*.
     """
-    base = np.pi - s * c["asr"]
-    u = (theta + c["alpha"] - base) / _TWO_PI
+    base = np.pi - s * c.asr
+    u = (theta + c.alpha - base) / _TWO_PI
     k = jnp.where(s > 0, jnp.ceil(u), jnp.floor(u))
-    th_star = base + _TWO_PI * k - c["alpha"]
+    th_star = base + _TWO_PI * k - c.alpha
     x = s * (theta - th_star)  # <= 0: still behind theta*
     v = s * omega
-    creep = c["can_creep"] & (v >= 0) & (-x < c["span"]) & (c["fast"] * x + v < 0)
+    creep = c.can_creep & (v >= 0) & (-x < c.span) & (c.fast * x + v < 0)
     # A lane that sits within the integrator's resolution of theta* (either side: the one
     # ahead or the one just passed), with |theta'| below the velocity resolution, is at theta*:
     # where gravity barely beats friction the tolerance-limited steps would otherwise hover there.
     th_prev = th_star - s * _TWO_PI
     near_prev = jnp.abs(theta - th_prev) < rtol
     near = (jnp.abs(x) < rtol) | near_prev
-    slow = jnp.abs(omega) < rtol * c["wscale"]
-    settled = c["can_creep"] & near & slow & ~creep
+    slow = jnp.abs(omega) < rtol * c.wscale
+    settled = c.can_creep & near & slow & ~creep
     th_star = jnp.where(settled & near_prev, th_prev, th_star)
     gap = jnp.where(creep, -x, jnp.where(settled, 0.0, -1.0))
-    return gap / c["one"], th_star / c["one"]
+    return gap / c.one, th_star / c.one
 
 
-def step(st, c, *, rtol, atol, h_max, max_steps):
-    """Advance every active lane by one trial step (state dict -> state dict, same shapes).
+
+def live(st: State, max_steps: int):
+    """Lanes still running (SLIDING or STOPPING) with iterations left, bool (L,)."""
+    return (st.regime < 0) & (st.n < max_steps)
+
+
+class _Trial(NamedTuple):
+    """End of one trial step (see ``_dp5``), each (L,)."""
+
+    theta: jax.Array  # rad
+    omega: jax.Array  # rad/s
+    acc: jax.Array  # rad/s^2, theta'' there
+    err: jax.Array  # error ratio (<= 1: acceptable; inf: turns more than _MAX_TURN)
+    sn: jax.Array  # sin(theta + alpha)
+    cs: jax.Array  # cos(theta + alpha)
+
+
+def _action_code(tr: _Trial, s, gap, stopping, active, one):
+    """What each lane does this iteration: one of _IDLE ... _ARRIVE, float (L,), materialised
+    once (a division by ``one``) so that the outputs do not recompute the tests."""
+    ok = jnp.isfinite(tr.err) & jnp.isfinite(tr.theta) & jnp.isfinite(tr.omega) & (tr.err <= 1.0)
+    code = jnp.where(s * tr.omega < 0, _CROSS, _TAKE)
+    code = jnp.where(~ok, _REJECT, code)
+    code = jnp.where(gap >= 0, _CREEP, code)
+    code = jnp.where(stopping, _ARRIVE, code)
+    return jnp.where(active, code, _IDLE) / one
+
+
+class _Stop(NamedTuple):
+    """Mode 1's arrival: the end of the step to the stop, corrected to omega = 0, each (L,)."""
+
+    theta: jax.Array  # rad
+    dt: jax.Array  # s, time of the quadratic correction beyond the step
+    sn: jax.Array  # sin(theta + alpha)
+    cs: jax.Array  # cos(theta + alpha)
+    gs: jax.Array  # N m, gravity torque G sin(theta + alpha) there
+
+
+def _arrive(tr: _Trial, c: Lanes) -> _Stop:
+    """Correct the end of the step to the stop to omega = 0 by the local quadratic,
+    theta += -omega^2 / (2 theta''), only where the motion really decelerates into the stop
+    (else no extrapolation)."""
+    dt = jnp.where(tr.omega * tr.acc < 0, -tr.omega / jnp.where(tr.acc != 0, tr.acc, 1.0), 0.0)
+    th_stop = tr.theta + 0.5 * tr.omega * dt
+    sn_stop, cs_stop = rotate(tr.sn, tr.cs, 0.5 * tr.omega * dt)
+    gs = c.G * sn_stop / c.one  # gravity torque at the stop, N m
+    return _Stop(th_stop, dt, sn_stop, cs_stop, gs)
+
+
+def _next_h(err, h, h_max):
+    """Next step length (s), from the error ratio ``err`` of the step of length ``h``."""
+    err = jnp.where(jnp.isfinite(err), err, 1e10)  # (also a step that turns too far)
+    fac = 0.9 * jnp.where(err > 0, err, 1e-10) ** -0.2
+    return jnp.minimum(jax.lax.stop_gradient(h * jnp.clip(fac, 0.2, 5.0)), h_max)
+
+
+def step(st: State, c: Lanes, *, rtol, atol, h_max, max_steps) -> State:
+    """Advance every active lane by one trial step (``State`` -> ``State``, same shapes).
 
     Mode 0 takes adaptive steps. When an accepted step carries omega through zero, the lane
     stays put and switches to mode 1 with ``hp``, the step length to the stop from the Hermite
@@ -220,155 +316,34 @@ def step(st, c, *, rtol, atol, h_max, max_steps):
     omega = 0 by the local quadratic (theta += -omega^2 / (2 theta'')), then applies the static
     test: stick, or reverse and go on in mode 0.
     """
-    theta, omega, acc, t, h, s = (st[k] for k in ("theta", "omega", "acc", "t", "h", "s"))
-    regime = st["regime"]
-    mode = regime == STOPPING
-    active = (regime < 0) & (st["n"] < max_steps)
-
+    theta, omega, acc, t, h, s = st.theta, st.omega, st.acc, st.t, st.h, st.s
+    mode = st.regime == STOPPING
+    active = live(st, max_steps)
     gap, th_star = _creep_test(theta, omega, s, c, rtol)
-    hh = jnp.where(mode, st["hp"], h)
-    n1, n2, a1, err, sn1, cs1 = _dp5(theta, omega, acc, st["sn"], st["cs"], hh, s, c, rtol, atol)
-    # what each lane does, as one materialised code (so the outputs do not recompute the tests)
-    ok = jnp.isfinite(err) & jnp.isfinite(n1) & jnp.isfinite(n2) & (err <= 1.0)
-    code = jnp.where(s * n2 < 0, _CROSS, _TAKE)
-    code = jnp.where(~ok, _REJECT, code)
-    code = jnp.where(gap >= 0, _CREEP, code)
-    code = jnp.where(mode, _ARRIVE, code)
-    code = jnp.where(active, code, _IDLE) / c["one"]
+    hh = jnp.where(mode, st.hp, h)
+    tr = _Trial(*_dp5(theta, omega, acc, st.sn, st.cs, hh, s, c, rtol, atol))
+    code = _action_code(tr, s, gap, mode, active, c.one)
     take, crossed, creep, arrive = code == _TAKE, code == _CROSS, code == _CREEP, code == _ARRIVE
     go = take | crossed | (code == _REJECT)
-    u = _hermite_stop(theta, omega, acc, n1, n2, a1, h, s, c["one"])
-
-    # mode 1: the step to the stop, then the quadratic correction to omega = 0
-    # (only where the motion really decelerates into the stop; else no extrapolation)
-    dt = jnp.where(n2 * a1 < 0, -n2 / jnp.where(a1 != 0, a1, 1.0), 0.0)
-    th_stop = n1 + 0.5 * n2 * dt
-    sn_stop, cs_stop = rotate(sn1, cs1, 0.5 * n2 * dt)
-    gs = c["G"] * sn_stop / c["one"]  # gravity torque at the stop, N m
-    stick = arrive & (jnp.abs(gs) <= c["Cthr"])
+    u = _hermite_stop(theta, omega, acc, tr.theta, tr.omega, tr.acc, h, s, c.one)
+    stop = _arrive(tr, c)
+    stick = arrive & (jnp.abs(stop.gs) <= c.Cthr)
     reverse = arrive & ~stick
-    s_new = jnp.where(reverse, jnp.sign(gs), s)
-
-    err = jnp.where(jnp.isfinite(err), err, 1e10)  # (also a step that turns too far)
-    fac = 0.9 * jnp.where(err > 0, err, 1e-10) ** -0.2
-    h_next = jnp.minimum(jax.lax.stop_gradient(h * jnp.clip(fac, 0.2, 5.0)), h_max)
-
-    return dict(
-        theta=jnp.where(take, n1, jnp.where(arrive, th_stop, jnp.where(creep, th_star, theta))),
-        omega=jnp.where(take, n2, jnp.where(arrive | creep, 0.0, omega)),
-        acc=jnp.where(take, a1, jnp.where(arrive, (gs - c["C"] * s_new) / c["J"], acc)),
-        t=jnp.where(take, t + h, jnp.where(arrive, t + hh + dt, t)),
+    s_new = jnp.where(reverse, jnp.sign(stop.gs), s)
+    h_next = _next_h(tr.err, h, h_max)
+    regime = jnp.where(crossed, STOPPING, jnp.where(reverse, SLIDING, st.regime))
+    return State(
+        theta=jnp.where(take, tr.theta, jnp.where(arrive, stop.theta,
+                                                  jnp.where(creep, th_star, theta))),
+        omega=jnp.where(take, tr.omega, jnp.where(arrive | creep, 0.0, omega)),
+        acc=jnp.where(take, tr.acc, jnp.where(arrive, (stop.gs - c.C * s_new) / c.J, acc)),
+        t=jnp.where(take, t + h, jnp.where(arrive, t + hh + stop.dt, t)),
         h=jnp.where(go, h_next, h),
         s=s_new,
-        sn=jnp.where(take, sn1, jnp.where(arrive, sn_stop, st["sn"])),
-        cs=jnp.where(take, cs1, jnp.where(arrive, cs_stop, st["cs"])),
-        hp=jnp.where(crossed, u * h, st["hp"]),
-        regime=jnp.where(
-            stick,
-            STICK,
-            jnp.where(
-                creep, CREEP, jnp.where(crossed, STOPPING, jnp.where(reverse, SLIDING, regime))
-            ),
-        ),
-        n=st["n"] + active.astype(jnp.int32),
-        gap=jnp.where(creep, gap, st["gap"]),
-    )
-
-
-def _live(st, max_steps):
-    return (st["regime"] < 0) & (st["n"] < max_steps)
-
-
-def _loop(step_fn, st, c, max_steps, budget=None):
-    """Iterate until no lane is live (or ``budget`` iterations)."""
-
-    def cond(carry):
-        st, it = carry
-        more = jnp.any(_live(st, max_steps))
-        return more if budget is None else more & (it < budget)
-
-    def body(carry):
-        st, it = carry
-        return step_fn(st, c), it + 1
-
-    return jax.lax.while_loop(cond, body, (st, jnp.asarray(0, jnp.int32)))[0]
-
-
-COMPACT_AFTER = 8  # iterations on the full batch before the stragglers are packed together
-COMPACT_SHARE = 4  # each packing level is 1/4 of the one above
-
-
-def run(step_fn, st, c, max_steps, size, budget=COMPACT_AFTER, share=COMPACT_SHARE):
-    """Run all lanes to the end, packing stragglers into smaller batches (recursively).
-
-    A batched while loop costs as many iterations as its slowest lane needs. After ``budget``
-    iterations the unfinished lanes are gathered into a batch ``1/share`` the size, which is
-    run the same way (so its own stragglers are packed again), and scattered back; repeated
-    while more than that many remain.
-    """
-    cap = size // share
-    if cap < 64:
-        return _loop(step_fn, st, c, max_steps)
-    st = _loop(step_fn, st, c, max_steps, budget=budget)
-
-    def cond(st):
-        return jnp.any(_live(st, max_steps))
-
-    def body(st):
-        (idx,) = jnp.nonzero(_live(st, max_steps), size=cap, fill_value=size)
-        gather = lambda x: jnp.take(x, idx, mode="clip")  # noqa: E731
-        sub, subc = jax.tree_util.tree_map(gather, st), jax.tree_util.tree_map(gather, c)
-        sub["n"] = jnp.where(idx >= size, max_steps, sub["n"])  # padding: not live
-        sub = run(step_fn, sub, subc, max_steps, cap, budget, share)
-        return jax.tree_util.tree_map(lambda x, y: x.at[idx].set(y, mode="drop"), st, sub)
-
-    return jax.lax.while_loop(cond, body, st)
-
-
-CHUNK = 2048  # lanes per chunk: keeps the loop's working set in cache
-
-
-def run_chunked(step_fn, st, c, max_steps, size):
-    """Run large batches chunk by chunk (``lax.map``): same result, better cache use."""
-    if size <= 2 * CHUNK:
-        return run(step_fn, st, c, max_steps, size)
-    n_chunks = -(-size // CHUNK)
-    pad = n_chunks * CHUNK - size
-
-    def split(x):
-        x = jnp.concatenate([x, jnp.broadcast_to(x[:1], (pad,))]) if pad else x
-        return x.reshape(n_chunks, CHUNK)
-
-    st_c, c_c = jax.tree_util.tree_map(split, st), jax.tree_util.tree_map(split, c)
-    out = jax.lax.map(lambda sc: run(step_fn, sc[0], sc[1], max_steps, CHUNK), (st_c, c_c))
-    return jax.tree_util.tree_map(lambda x: x.reshape(-1)[:size], out)
-
-
-def run_traced(step_fn, st, c, max_steps):
-    """Like ``run`` without packing, recording (t, theta, omega) after every iteration.
-
-    Returns the final state and three arrays of shape (lanes, max_steps + 1); past a lane's
-    last iteration they repeat its final state.
-    """
-    steps = jnp.arange(max_steps + 1)
-    init = tuple(
-        jnp.broadcast_to(st[k][:, None], st[k].shape + (max_steps + 1,))
-        for k in ("t", "theta", "omega")
-    )
-
-    def cond(carry):
-        i, st, _ = carry
-        return jnp.any(_live(st, max_steps)) & (i < max_steps)
-
-    def body(carry):
-        i, st, bufs = carry
-        new = step_fn(st, c)
-        rec = steps[None, :] >= i + 1
-        bufs = tuple(
-            jnp.where(rec, new[k][:, None], b)
-            for k, b in zip(("t", "theta", "omega"), bufs, strict=True)
-        )
-        return i + 1, new, bufs
-
-    _, st, bufs = jax.lax.while_loop(cond, body, (jnp.asarray(0, jnp.int32), st, init))
-    return st, bufs
+        hp=jnp.where(crossed, u * h, st.hp),
+        regime=jnp.where(stick, STICK, jnp.where(creep, CREEP, regime)),
+        n=st.n + active.astype(jnp.int32),
+        gap=jnp.where(creep, gap, st.gap),
+        sn=jnp.where(take, tr.sn, jnp.where(arrive, stop.sn, st.sn)),
+        cs=jnp.where(take, tr.cs, jnp.where(arrive, stop.cs, st.cs)),
+    )  # fmt: skip

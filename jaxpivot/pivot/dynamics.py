@@ -8,8 +8,8 @@ Model, with J = I + m r^2, G = m g_p r, C = sigma_k (d0 - d) and C_s = sigma_k_s
 
 Angles are in rad and never wrapped; times in s; torques in N m.
 
-Integration (``jaxpivot.pivot._integrator``; all arrays, elementwise, so one code path serves one
-case and a million):
+Integration (``jaxpivot.pivot._integrator``: one step; ``jaxpivot.pivot._runner``: the loops;
+all arrays, elementwise, so one code path serves one case and a million):
 
 * Dormand-Prince 5(4) with per-lane adaptive steps in a batched ``lax.while_loop``; the error
   of an angle is measured against 1 rad (angles are not wrapped), that of an angular velocity
@@ -48,6 +48,7 @@ import numpy as np
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError, NotHeldError
 from jaxpivot.pivot import _integrator as _ig
+from jaxpivot.pivot import _runner
 from jaxpivot.pivot.params import ObjectParams
 
 
@@ -90,12 +91,95 @@ def _coefficients(params: ObjectParams, d, g_p):
     return J, G, C, jnp.maximum(Cs, C), params.mu
 
 
-def _init_state(theta0, omega0, G, Cthr, alpha):
+def _start_direction(theta0, omega0, G, Cthr, alpha):
+    """Initial sliding direction s (+-1) and whether the object never moves (static), each S."""
     tau_g = G * jnp.sin(theta0 + alpha)
     at_rest = omega0 == 0.0
     static = at_rest & (jnp.abs(tau_g) <= Cthr)
     s = jnp.where(at_rest, jnp.sign(tau_g), jnp.sign(omega0))
     return jnp.where(s == 0, 1.0, s), static
+
+
+def _broadcast(params: ObjectParams, theta0, omega0, d, g_p, alpha):
+    """The five inputs and every array field of ``params`` broadcast to their common shape S.
+
+    Returns (S, (theta0, omega0, d, g_p, alpha), params with broadcast fields).
+    """
+    args = jnp.broadcast_arrays(
+        *(jnp.asarray(a) for a in (theta0, omega0, d, g_p, alpha)),
+        *(jnp.asarray(x) for x in jax.tree_util.tree_leaves(params)),
+    )
+    params = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), args[5:])
+    return args[0].shape, args[:5], params
+
+
+def _lane_constants(J, G, C, Cthr, mu, alpha) -> tuple[_ig.Lanes, jax.Array]:
+    """Per-lane constants (shape S, not yet flattened) and the swing's time scale tau (s),
+    tau = min(J / mu, sqrt(J / max(G, C))), from safe values (G >= 0)."""
+    tau = jnp.minimum(
+        J / jnp.maximum(mu, 1e-300), jnp.sqrt(J / jnp.maximum(jnp.maximum(G, C), 1e-300))
+    )
+    ratio = jnp.clip(C / jnp.where(G > 0, G, 1.0), 0.0, 1.0)
+    K = G * jnp.sqrt(jnp.maximum(1.0 - ratio**2, 0.0))  # stiffness at theta*, N m / rad
+    disc = mu**2 - 4.0 * J * K
+    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
+    asr = jnp.arcsin(ratio)
+    lanes = _ig.Lanes(
+        G=G, mu=mu, C=C, J=J, alpha=alpha, Cthr=Cthr, asr=asr, wscale=1.0 / tau, one=J / J,
+        fast=(mu + sq) / (2.0 * J), slow=jnp.maximum((mu - sq) / (2.0 * J), 1e-300),
+        span=np.pi - 2.0 * asr, can_creep=(G > 0) & (C < G) & (disc > 0),
+    )  # fmt: skip
+    return lanes, tau
+
+
+def _initial_state(theta, omega, s, regime, h, c: _ig.Lanes) -> _ig.State:
+    """The integrator's start (1-D lanes): at theta, omega in direction s, first step h (s)."""
+    zero = jnp.zeros(theta.shape)
+    return _ig.State(
+        theta=theta, omega=omega, acc=_ig.acceleration(theta, omega, s, c), t=zero, h=h, s=s,
+        hp=zero, regime=regime, n=jnp.zeros(theta.shape, jnp.int32), gap=zero,
+        sn=jnp.sin(theta + c.alpha), cs=jnp.cos(theta + c.alpha),
+    )  # fmt: skip
+
+
+def _setup(params: ObjectParams, theta0, omega0, d, g_p, alpha, h_max):
+    """Lanes (1-D) and the initial state for broadcast inputs of shape S, and the mask (S) of
+    lanes that run (held, finite inputs); the others start finished with their Regime code."""
+    shape = theta0.shape
+    J, G, C, Cthr, mu = _coefficients(params, d, g_p)
+    finite = jnp.isfinite(theta0) & jnp.isfinite(omega0) & jnp.isfinite(d)
+    valid = finite & jnp.isfinite(g_p) & jnp.isfinite(alpha)
+    held = d < params.d0
+    run = held & valid
+    # gravity pointing the other way: G sin(theta + alpha) = |G| sin(theta + alpha + pi)
+    alpha = jnp.where(G < 0, alpha + np.pi, alpha)
+    # work on safe values in lanes that are done from the start
+    safe = lambda x, v: jnp.where(run, x, v)  # noqa: E731
+    theta0s, omega0s, alphas = safe(theta0, 0.0), safe(omega0, 0.0), safe(alpha, 0.0)
+    C, Cthr, G = safe(C, 1.0), safe(Cthr, 1.0), safe(jnp.abs(G), 0.0)
+    s, static = _start_direction(theta0s, omega0s, G, Cthr, alphas)
+    regime = jnp.full(shape, _ig.SLIDING, jnp.int32)
+    regime = jnp.where(static, int(Regime.STATIC), regime)
+    regime = jnp.where(~held, int(Regime.NOT_HELD), regime)
+    regime = jnp.where(~valid, int(Regime.INVALID), regime)
+    lanes, tau = _lane_constants(J, G, C, Cthr, mu, alphas)
+    flat = lambda tree: jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, shape).ravel(), tree)  # noqa: E731
+    lanes = flat(lanes)
+    h0 = jnp.minimum(_H0 * tau, h_max)
+    start = _initial_state(*flat((theta0s, omega0s, s, regime, h0)), lanes)
+    return lanes, start, run
+
+
+def _finish(st: _ig.State, lanes: _ig.Lanes, run, shape, extra) -> SwingResult:
+    """SwingResult of shape S from the final 1-D state (creep: t_stop adds the settling time)."""
+    st = jax.tree_util.tree_map(lambda x: x.reshape(shape), st)
+    regime = jnp.where(st.regime < 0, int(Regime.MAX_STEPS), st.regime)
+    theta_f = jnp.where(run, st.theta, jnp.nan)
+    # creep: add the linearised time to close the remaining gap to within _SETTLE
+    slow = lanes.slow.reshape(shape)
+    settle = jnp.log(jnp.maximum(st.gap, _SETTLE) / _SETTLE) / slow
+    t_stop = jnp.where(regime == int(Regime.CREEP), st.t + settle, st.t)
+    return SwingResult(theta_f, t_stop, regime, st.n, *extra)
 
 
 def swing_core(
@@ -130,76 +214,16 @@ def swing_core(
         ``SwingResult`` with fields of the broadcast shape ``S`` (see there).
     """
     omega0 = omega0 * params.transmission
-    args = jnp.broadcast_arrays(
-        *(jnp.asarray(a) for a in (theta0, omega0, d, g_p, alpha)),
-        *(jnp.asarray(x) for x in jax.tree_util.tree_leaves(params)),
-    )
-    shape = args[0].shape
-    theta0, omega0, d, g_p, alpha = args[:5]
-    params = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), args[5:])
-    J, G, C, Cthr, mu = _coefficients(params, d, g_p)
-    finite = jnp.isfinite(theta0) & jnp.isfinite(omega0) & jnp.isfinite(d)
-    valid = finite & jnp.isfinite(g_p) & jnp.isfinite(alpha)
-    held = d < params.d0
-    run = held & valid
-    # gravity pointing the other way: G sin(theta + alpha) = |G| sin(theta + alpha + pi)
-    alpha = jnp.where(G < 0, alpha + np.pi, alpha)
-    # work on safe values in lanes that are done from the start
-    safe = lambda x, v: jnp.where(run, x, v)  # noqa: E731
-    theta0s, omega0s, alphas = safe(theta0, 0.0), safe(omega0, 0.0), safe(alpha, 0.0)
-    C, Cthr, G = safe(C, 1.0), safe(Cthr, 1.0), safe(jnp.abs(G), 0.0)
-    s, static = _init_state(theta0s, omega0s, G, Cthr, alphas)
-    regime = jnp.full(shape, _ig.SLIDING, jnp.int32)
-    regime = jnp.where(static, int(Regime.STATIC), regime)
-    regime = jnp.where(~held, int(Regime.NOT_HELD), regime)
-    regime = jnp.where(~valid, int(Regime.INVALID), regime)
-    tau = jnp.minimum(
-        J / jnp.maximum(mu, 1e-300), jnp.sqrt(J / jnp.maximum(jnp.maximum(G, C), 1e-300))
-    )
-
-    # per-lane constants, hoisted out of the loop (flattened to 1-D)
-    ratio = jnp.clip(C / jnp.where(G > 0, G, 1.0), 0.0, 1.0)
-    K = G * jnp.sqrt(jnp.maximum(1.0 - ratio**2, 0.0))  # stiffness at theta*, N m / rad
-    disc = mu**2 - 4.0 * J * K
-    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
-    asr = jnp.arcsin(ratio)
-    consts = dict(
-        G=G, mu=mu, C=C, J=J, alpha=alphas, Cthr=Cthr, asr=asr,
-        wscale=1.0 / tau,
-        one=J / J,  # an opaque 1.0 per lane: dividing by it keeps XLA from duplicating work
-        fast=(mu + sq) / (2.0 * J),  # 1/s, rates of the linearised overdamped motion at theta*
-        slow=jnp.maximum((mu - sq) / (2.0 * J), 1e-300),
-        span=np.pi - 2.0 * asr,  # from the unstable equilibrium behind to theta*
-        can_creep=(G > 0) & (C < G) & (disc > 0),
-    )  # fmt: skip
-    zero = jnp.zeros(shape)
-    state = dict(
-        theta=theta0s, omega=omega0s, acc=zero, t=zero, h=jnp.minimum(_H0 * tau, h_max), s=s,
-        hp=zero, regime=regime, n=jnp.zeros(shape, jnp.int32),
-        gap=zero,  # creep: distance to theta* when the creep was recognised, rad
-    )  # fmt: skip
-    flat = lambda tree: jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, shape).ravel(), tree)  # noqa: E731
-    consts, state = flat(consts), flat(state)
-    state["acc"] = _ig.acceleration(state["theta"], state["omega"], state["s"], consts)
-    state["sn"] = jnp.sin(state["theta"] + consts["alpha"])
-    state["cs"] = jnp.cos(state["theta"] + consts["alpha"])
+    shape, conds, params = _broadcast(params, theta0, omega0, d, g_p, alpha)
+    lanes, start, run = _setup(params, *conds, h_max)
     step = partial(_ig.step, rtol=rtol, atol=atol, h_max=h_max, max_steps=max_steps)
-    size = int(np.prod(shape))
-
     if trace:
-        state, bufs = _ig.run_traced(step, state, consts, max_steps)
+        final, bufs = _runner.run_traced(step, start, lanes, max_steps)
         extra = tuple(b.reshape(shape + (max_steps + 1,)) for b in bufs)
     else:
-        state = _ig.run_chunked(step, state, consts, max_steps, size)
+        final = _runner.run_chunked(step, start, lanes, max_steps, int(np.prod(shape)))
         extra = (None, None, None)
-    st = jax.tree_util.tree_map(lambda x: x.reshape(shape), state)
-    st["regime"] = jnp.where(st["regime"] < 0, int(Regime.MAX_STEPS), st["regime"])
-    theta_f = jnp.where(run, st["theta"], jnp.nan)
-    # creep: add the linearised time to close the remaining gap to within _SETTLE
-    slow = consts["slow"].reshape(shape)
-    settle = jnp.log(jnp.maximum(st["gap"], _SETTLE) / _SETTLE) / slow
-    t_stop = jnp.where(st["regime"] == int(Regime.CREEP), st["t"] + settle, st["t"])
-    return SwingResult(theta_f, t_stop, st["regime"], st["n"], *extra)
+    return _finish(final, lanes, run, shape, extra)
 
 
 @partial(jax.jit, static_argnames=("rtol", "atol", "max_steps", "h_max", "trace"))
