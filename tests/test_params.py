@@ -91,3 +91,17 @@ def test_array_fields_and_to_dict():
 def test_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         ObjectParams.paper().mu = 1.0  # type: ignore[misc]
+
+
+def test_field_list_is_defined_once():
+    """PARAM_FIELDS / PARAM_UNITS follow the dataclass (this test's own list is the reference);
+    the sweep's units and the scene file's object keys use them."""
+    from jaxpivot.pivot.params import PARAM_FIELDS, PARAM_UNITS
+    from jaxpivot.pivot.sweeps import UNITS
+    from jaxpivot.task.scene import _OBJECT
+
+    assert PARAM_FIELDS == FIELDS
+    assert tuple(PARAM_UNITS) == FIELDS
+    assert PARAM_UNITS["inertia"] == "kg m^2" and PARAM_UNITS["transmission"] == "-"
+    assert {k: UNITS[k] for k in FIELDS} == PARAM_UNITS
+    assert set(FIELDS) <= set(_OBJECT)

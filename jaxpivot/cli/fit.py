@@ -16,8 +16,6 @@ import numpy as np
 
 from jaxpivot.errors import FitWarning, InvalidInputError
 
-_FIELDS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", "transmission")
-
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
@@ -53,7 +51,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _load_object(spec: str):
-    from jaxpivot.pivot.params import ObjectParams
+    from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
 
     if spec == "paper":
         return ObjectParams.paper()
@@ -64,10 +62,10 @@ def _load_object(spec: str):
         raise InvalidInputError(f"cannot read object file {spec!r}: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise InvalidInputError(f"object file {spec!r} is not JSON: {exc.msg}") from None
-    unknown = sorted(set(data) - set(_FIELDS))
+    unknown = sorted(set(data) - set(PARAM_FIELDS))
     if unknown:
         raise InvalidInputError(
-            f"object file {spec!r}: unknown field(s) {unknown}; allowed {_FIELDS}"
+            f"object file {spec!r}: unknown field(s) {unknown}; allowed {PARAM_FIELDS}"
         )
     try:
         return ObjectParams(**data)

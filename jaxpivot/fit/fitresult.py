@@ -14,7 +14,7 @@ import numpy as np
 
 from jaxpivot.fit import _lm
 from jaxpivot.pivot.dynamics import Regime
-from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
 
 _DEPENDS = {  # regimes in which theta_f varies smoothly with the coefficient
     "mu": (Regime.STICK,),
@@ -89,7 +89,7 @@ class BatchFitResult(NamedTuple):
         )
 
 
-_FIELDS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", "transmission")
+_FIELDS = PARAM_FIELDS
 
 
 def _value(params, name):

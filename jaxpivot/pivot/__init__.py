@@ -18,6 +18,8 @@ _EXPORTS: dict[str, str] = {
     "swing": "jaxpivot.pivot.dynamics",
     "swing_core": "jaxpivot.pivot.dynamics",
     "ObjectParams": "jaxpivot.pivot.params",
+    "PARAM_FIELDS": "jaxpivot.pivot.params",
+    "PARAM_UNITS": "jaxpivot.pivot.params",
     "SweepResult": "jaxpivot.pivot.sweeps",
     "sweep": "jaxpivot.pivot.sweeps",
 }
@@ -34,5 +36,5 @@ if TYPE_CHECKING:
         swing,
         swing_core,
     )
-    from jaxpivot.pivot.params import ObjectParams
+    from jaxpivot.pivot.params import PARAM_FIELDS, PARAM_UNITS, ObjectParams
     from jaxpivot.pivot.sweeps import SweepResult, sweep

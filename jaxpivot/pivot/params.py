@@ -27,8 +27,6 @@ import numpy as np
 
 from jaxpivot.errors import InvalidInputError
 
-_POSITIVE = ("inertia", "mass", "r", "d0", "mu", "sigma_k")
-
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
@@ -47,18 +45,18 @@ class ObjectParams:
         transmission: factor on the initial angular velocity (1 = lossless), dimensionless.
     """
 
-    inertia: Any
-    mass: Any
-    r: Any
-    d0: Any
-    mu: Any
-    sigma_k: Any
-    sigma_k_static: Any = None
-    transmission: Any = 1.0
+    inertia: Any = dataclasses.field(metadata={"unit": "kg m^2"})
+    mass: Any = dataclasses.field(metadata={"unit": "kg"})
+    r: Any = dataclasses.field(metadata={"unit": "m"})
+    d0: Any = dataclasses.field(metadata={"unit": "m"})
+    mu: Any = dataclasses.field(metadata={"unit": "N m s"})
+    sigma_k: Any = dataclasses.field(metadata={"unit": "N/m"})
+    sigma_k_static: Any = dataclasses.field(default=None, metadata={"unit": "N/m"})
+    transmission: Any = dataclasses.field(default=1.0, metadata={"unit": "-"})
 
     def __post_init__(self) -> None:
-        for name in (*_POSITIVE, "sigma_k_static", "transmission"):
-            value = getattr(self, name)
+        for f in dataclasses.fields(self):
+            name, value = f.name, getattr(self, f.name)
             if value is None or isinstance(value, jax.core.Tracer):
                 continue
             try:
@@ -137,6 +135,12 @@ class ObjectParams:
         body = ", ".join(f"{f.name}={fmt(getattr(self, f.name))}" for f in dataclasses.fields(self))
         return f"ObjectParams({body})"
 
+
+PARAM_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(ObjectParams))
+"""The names of ``ObjectParams``' fields, in order: the one list of them (files, CLI, sweeps)."""
+
+PARAM_UNITS: dict[str, str] = {f.name: f.metadata["unit"] for f in dataclasses.fields(ObjectParams)}
+"""SI unit of each ``ObjectParams`` field (``"-"``: dimensionless), in field order."""
 
 PAPER_FINGER_DISTANCES = (0.0171, 0.0175, 0.0179, 0.0183, 0.0187)
 """The paper's finger distance set, m (sec. VI-A: 0.0171 to 0.0187 in steps of 0.0004)."""

@@ -37,9 +37,8 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.dynamics import Regime, swing_core
-from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.params import PARAM_FIELDS, PARAM_UNITS, ObjectParams
 
-PARAM_FIELDS = tuple(f.name for f in dataclasses.fields(ObjectParams))
 TASK_FIELDS = ("theta0", "omega0", "d", "g_p", "alpha")
 NAMES = TASK_FIELDS + PARAM_FIELDS
 UNITS = dict(
@@ -48,14 +47,7 @@ UNITS = dict(
     d="m",
     g_p="m/s^2",
     alpha="rad",
-    inertia="kg m^2",
-    mass="kg",
-    r="m",
-    d0="m",
-    mu="N m s",
-    sigma_k="N/m",
-    sigma_k_static="N/m",
-    transmission="-",
+    **PARAM_UNITS,
 )
 
 

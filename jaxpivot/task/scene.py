@@ -33,6 +33,7 @@ from jaxpivot.pivot.params import (
     PAPER_FINGER_DISTANCES,
     PAPER_OMEGA_MAX,
     PAPER_TOLERANCE,
+    PARAM_FIELDS,
     ObjectParams,
 )
 from jaxpivot.resources import scene_file
@@ -270,7 +271,7 @@ _OBSTACLE = {
     "position": "required",
     "rpy_deg": "optional",
 }
-_PARAM_KEYS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", "transmission")
+_PARAM_KEYS = PARAM_FIELDS
 _OBJECT = {"preset": "optional", "shape": "required", **{k: "optional" for k in _PARAM_KEYS}}
 _SHAPE = {"length": "required", "width": "required", "thickness": "required", "back": "optional"}
 _TARGET = {"q_deg": "optional", "position": "optional", "rpy_deg": "optional"}
