@@ -10,9 +10,9 @@ import pytest
 
 from jaxpivot.errors import InfeasibleTrajectoryError, TimingError, TimingInputError
 from jaxpivot.timing import topp
-from jaxpivot.timing.law import Trajectory, path_end_direction, time_path
+from jaxpivot.timing.law import Trajectory, path_end_direction, path_end_velocity, time_path
 from jaxpivot.timing.spline import JointSpline
-from jaxpivot.timing.trajectory import hermite5
+from jaxpivot.timing.trajectory import TimingStatus, hermite5
 
 TOL = 0.01
 
@@ -378,3 +378,64 @@ def test_hermite5_reproduces_quintics():
     got = hermite5(tq, t, deriv(t, 0), deriv(t, 1), deriv(t, 2))
     for k, g in enumerate(got):
         np.testing.assert_allclose(g, deriv(tq, k), atol=1e-9)
+
+
+# ------------------------------------------------------------ path end velocity, status codes
+class OffsetArm(PlanarArm):
+    """PlanarArm whose Jacobian can give the velocity of a point fixed in the gripper frame."""
+
+    def jacobian(self, q, point=None):
+        J = super().jacobian(q)
+        if point is not None:
+            r = self.gripper_pose(q)[:3, :3] @ np.asarray(point, dtype=float)
+            J[0] -= r[1] * J[5]  # w x r for w along z
+            J[1] += r[0] * J[5]
+        return J
+
+
+def test_path_end_velocity_matches_finite_differences():
+    """J_lin(q(1), point) q'(1) against a second-order backward difference of the point's
+    world position along the spline."""
+    arm = OffsetArm()
+    h = 1e-4
+    q = JointSpline.from_waypoints(ARM_PATH).derivatives(np.array([1 - 2 * h, 1 - h, 1.0]))[0]
+    for point in (None, np.array([0.05, -0.03, 0.0])):
+        def pos(qi, point=point):
+            T = arm.gripper_pose(qi)
+            return T[:3, 3] + (0.0 if point is None else T[:3, :3] @ point)
+
+        fd = (3 * pos(q[2]) - 4 * pos(q[1]) + pos(q[0])) / (2 * h)
+        v = path_end_velocity(arm, ARM_PATH, point=point)
+        np.testing.assert_allclose(v, fd, atol=1e-6)
+        np.testing.assert_allclose(path_end_direction(arm, ARM_PATH, point=point),
+                                   v / np.linalg.norm(v), atol=1e-15)
+    offset = path_end_velocity(arm, ARM_PATH, point=[0.05, -0.03, 0.0])
+    assert np.linalg.norm(offset - path_end_velocity(arm, ARM_PATH)) > 1e-3  # the gripper turns
+
+
+def test_path_end_direction_needs_a_translating_end():
+    class Frozen(PlanarArm):
+        def jacobian(self, q):
+            return np.zeros((6, 3))
+
+    with pytest.raises(TimingInputError, match="does not translate"):
+        path_end_direction(Frozen(), ARM_PATH)
+
+
+def test_timing_status_is_a_str_enum_written_as_its_value(arm, tmp_path):
+    assert [s.value for s in TimingStatus] == [
+        "ok", "end_velocity_cap", "acceleration", "limits_violated"]
+    assert time_path(arm, ARM_PATH, 0.1).reason is TimingStatus.OK
+    bad = time_path(arm, ARM_PATH, 10.0)
+    assert bad.reason is TimingStatus.END_VELOCITY_CAP and bad.reason == "end_velocity_cap"
+    f, c = tmp_path / "t.json", tmp_path / "t.csv"
+    bad.to_json(f)
+    bad.to_csv(c)
+    doc = json.loads(f.read_text())
+    assert doc["reason"] == "end_velocity_cap" and type(doc["reason"]) is str
+    assert Trajectory.from_json(f).reason is TimingStatus.END_VELOCITY_CAP
+    assert Trajectory.from_csv(c).reason is TimingStatus.END_VELOCITY_CAP
+    doc["reason"] = "too_fast"
+    f.write_text(json.dumps(doc))
+    with pytest.raises(TimingInputError, match="unknown reason 'too_fast'"):
+        Trajectory.from_json(f)

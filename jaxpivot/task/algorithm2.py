@@ -32,12 +32,10 @@ _MIN_PLANAR = 0.25  # smallest share of the final velocity that must lie in the 
 def _end_motion(robot, path):
     """Pivot-point direction (3,) at the end of the spline through ``path`` and the ratio of
     the gripper-frame speed to the pivot-point speed there."""
-    from jaxpivot.timing.spline import JointSpline
+    from jaxpivot.timing.law import path_end_velocity
 
-    spl = JointSpline.from_waypoints(path)
-    q1, dq1, _ = spl.derivatives(np.array([1.0]))
-    vp = robot.jacobian(q1[0], point=robot.pivot_point)[:3] @ dq1[0]
-    vg = robot.jacobian(q1[0])[:3] @ dq1[0]
+    vp = path_end_velocity(robot, path, point=robot.pivot_point)
+    vg = path_end_velocity(robot, path)
     n = float(np.linalg.norm(vp))
     if n < 1e-12:
         raise _Fail("the pivot point does not move at the end of the path")

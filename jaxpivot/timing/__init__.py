@@ -9,8 +9,10 @@ from typing import TYPE_CHECKING
 from jaxpivot._lazy import attach
 
 _EXPORTS: dict[str, str] = {
+    "TimingStatus": "jaxpivot.timing.trajectory",
     "Trajectory": "jaxpivot.timing.trajectory",
     "path_end_direction": "jaxpivot.timing.law",
+    "path_end_velocity": "jaxpivot.timing.law",
     "time_path": "jaxpivot.timing.law",
     "JointSpline": "jaxpivot.timing.spline",
 }
@@ -18,6 +20,6 @@ _EXPORTS: dict[str, str] = {
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
-    from jaxpivot.timing.law import path_end_direction, time_path
+    from jaxpivot.timing.law import path_end_direction, path_end_velocity, time_path
     from jaxpivot.timing.spline import JointSpline
-    from jaxpivot.timing.trajectory import Trajectory
+    from jaxpivot.timing.trajectory import TimingStatus, Trajectory

@@ -24,6 +24,7 @@ then the header ``t,q_<joint>…,qd_<joint>…,qdd_<joint>…`` and one row per 
 
 from __future__ import annotations
 
+import enum
 import json
 import math
 from dataclasses import dataclass, field
@@ -38,6 +39,34 @@ from jaxpivot.timing.spline import JointSpline
 FORMAT = "jaxpivot.trajectory/1"
 
 
+class TimingStatus(enum.StrEnum):
+    """Outcome of the timing law (``Trajectory.reason``).
+
+    A ``str`` enum: each member equals its value (``TimingStatus.OK == "ok"``), and the value
+    is what the JSON and CSV files hold.
+    """
+
+    OK = "ok"
+    """Feasible: every limit holds within ``tol`` on the dense check."""
+    END_VELOCITY_CAP = "end_velocity_cap"
+    """A joint velocity limit at the end caps the end speed below the request (or the gripper
+    does not translate at the end of the path)."""
+    ACCELERATION = "acceleration"
+    """The acceleration limits cannot reach the end speed from rest (or the path admits no
+    motion at some grid point)."""
+    LIMITS_VIOLATED = "limits_violated"
+    """A limit is exceeded between grid points by more than ``tol``, or the spline leaves the
+    joint range."""
+
+
+def _status(value, path) -> TimingStatus:
+    try:
+        return TimingStatus(value)
+    except ValueError:
+        allowed = ", ".join(repr(r.value) for r in TimingStatus)
+        raise TimingInputError(f"{path}: unknown reason {value!r}; allowed {allowed}") from None
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """A timed joint trajectory (world frame for Cartesian quantities, SI units).
@@ -50,7 +79,8 @@ class Trajectory:
         end_velocity: gripper linear velocity at the end, m/s, (3,), world frame.
         end_speed: requested gripper speed at the end, m/s.
         feasible: whether the trajectory respects every limit (within ``tol``).
-        reason: ``"ok"``, ``"end_velocity_cap"``, ``"acceleration"`` or ``"limits_violated"``.
+        reason: a :class:`TimingStatus` (a ``str``: ``"ok"``, ``"end_velocity_cap"``,
+            ``"acceleration"`` or ``"limits_violated"``).
         max_end_speed: largest end speed the limits allow on this path, m/s.
         violations: largest relative excess found by the dense check, per limit
             (``"velocity"``, ``"acceleration"``: max |x|/limit − 1; ``"position"``: overshoot
@@ -73,7 +103,7 @@ class Trajectory:
     end_velocity: np.ndarray
     end_speed: float
     feasible: bool
-    reason: str
+    reason: TimingStatus
     max_end_speed: float
     violations: dict[str, float] = field(default_factory=dict)
     message: str = ""
@@ -189,6 +219,7 @@ def _note(traj) -> str:
 
 def _meta(traj) -> dict:
     d = {k: getattr(traj, k) for k in _META}
+    d["reason"] = str(traj.reason)  # the plain string (a TimingStatus member's value) in files
     d["final_velocity_nonzero"] = traj.final_velocity_nonzero
     return d
 
@@ -208,8 +239,7 @@ def write_json(traj, path) -> None:
     Path(path).write_text(json.dumps(_clean(doc), indent=1, allow_nan=False))
 
 
-def _build(names, t, q, qd, qdd, meta, spline=None, grid=None, b=None):
-
+def _build(names, t, q, qd, qdd, meta, spline=None, grid=None, b=None, path=""):
     arrays = [np.asarray(x, dtype=float) for x in (t, q, qd, qdd)]
     n = len(names)
     t, q, qd, qdd = arrays[0].reshape(-1), *(x.reshape(-1, n) for x in arrays[1:])
@@ -218,14 +248,14 @@ def _build(names, t, q, qd, qdd, meta, spline=None, grid=None, b=None):
     for arr in (t, q, qd, qdd, ev):
         arr.setflags(write=False)
     return Trajectory(tuple(names), t, q, qd, qdd, _unclean(meta["duration"]), ev,
-                      float(meta["end_speed"]), bool(meta["feasible"]), str(meta["reason"]),
+                      float(meta["end_speed"]), bool(meta["feasible"]),
+                      _status(meta["reason"], path),
                       _unclean(meta["max_end_speed"]), viol, str(meta["message"]),
                       str(meta["solver"]), int(meta["n_grid"]), spline, grid, b)
 
 
 def read_json(path):
     """Read a trajectory written by :func:`write_json`."""
-
     doc = json.loads(Path(path).read_text())
     if doc.get("format") != FORMAT:
         raise TimingInputError(f"{path}: not a {FORMAT} file (format={doc.get('format')!r})")
@@ -241,7 +271,7 @@ def read_json(path):
         grid, b = np.array(doc["s_grid"], dtype=float), np.array(doc["b"], dtype=float)
         grid.setflags(write=False)
         b.setflags(write=False)
-    return _build(names, t, *cols, doc, spline, grid, b)
+    return _build(names, t, *cols, doc, spline, grid, b, path)
 
 
 def write_csv(traj, path) -> None:
@@ -280,7 +310,7 @@ def read_csv(path):
     n = len(names)
     data = np.array(rows, dtype=float).reshape(len(rows), 1 + 3 * n)
     return _build(names, data[:, 0], data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n],
-                  data[:, 1 + 2 * n:], meta)
+                  data[:, 1 + 2 * n:], meta, path=path)
 
 
 def hermite5(tq, t, q, qd, qdd):
