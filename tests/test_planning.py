@@ -261,3 +261,17 @@ def test_plan_experiment_scene(robot, name):
     assert verify_path(robot, checker, res.q, object_angle=scene.theta0) is None
     goal = scene.goal.pose if scene.goal.pose is not None else robot.gripper_pose(scene.goal.q)
     np.testing.assert_allclose(res.positions[-1], goal[:3, 3], atol=2e-4)
+
+
+def test_status_codes_are_str_enums(robot, walled):
+    """Path and waypoint statuses are enum members that read and serialise as their strings."""
+    import json
+
+    from jaxpivot.path.records import PathStatus, WaypointStatus
+
+    assert [s.value for s in PathStatus] == ["ok", "waypoint_skipped", "waypoint_failed"]
+    assert [s.value for s in WaypointStatus] == [
+        "used", "unreachable", "in_collision", "no_path", "not_tried"]
+    r = check_waypoint(robot, walled, Q_A, object_angle=THETA)
+    assert r.status is WaypointStatus.USED and r.status == "used" and f"{r.status}" == "used"
+    assert json.dumps({"status": r.status}) == '{"status": "used"}'

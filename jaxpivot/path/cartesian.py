@@ -26,7 +26,7 @@ from jaxpivot.errors import (
     UnreachablePoseError,
 )
 from jaxpivot.path.check import TimedChecker
-from jaxpivot.path.rrt import PathResult
+from jaxpivot.path.records import PathResult, PathStatus
 
 __all__ = ["plan_cartesian_line", "rotation_log"]
 
@@ -58,37 +58,8 @@ def _track(robot, q, target, lower, upper, *, tol, max_iter, damping):
     return None
 
 
-def plan_cartesian_line(robot, checker, q_start, goal, *, n: int | None = None,
-                        step: float = 0.01, object_angle=None, resolution: float = 0.01,
-                        orientation_tol: float = 1e-3,
-                        tol: float = 1e-7, max_iter: int = 30, damping: float = 1e-4,
-                        max_samples: int = 20000) -> PathResult:
-    """A straight-line gripper motion at constant orientation, as a dense joint path.
-
-    Args:
-        robot: a ``jaxpivot.arm.robot`` model (``gripper_pose``, ``jacobian``, limits).
-        checker: the scene's collision checker.
-        q_start: start joint vector (n,), rad; the line starts at its gripper position.
-        goal: goal gripper position (3,) in m, base frame, or a 4x4 pose whose orientation
-            must equal the start orientation within ``orientation_tol`` rad.
-        n: if given, at least ``n`` rows: consecutive rows are at most 1/(n-1) of the line
-            apart (more rows where a joint would otherwise step by more than ``resolution``).
-        step: largest Cartesian distance between consecutive rows, m.
-        object_angle: object angle in the gripper, rad, for collision checks.
-        resolution: largest joint step between consecutive rows, rad.
-        tol: pose tracking tolerance per sample (m and rad).
-
-    Returns:
-        :class:`jaxpivot.path.rrt.PathResult` with status ``"ok"``; ``positions`` lie on the
-        segment and the orientation is constant within ``tol``.
-
-    Raises:
-        StartInCollisionError: the start collides or leaves the limits.
-        UnreachablePoseError: the line leaves the workspace or joint limits (IK fails).
-        GoalInCollisionError: the line's end collides.
-        NoPathFoundError: the line collides in between (the message gives where and what).
-    """
-    t0 = time.perf_counter()
+def _line_ends(robot, q_start, goal, orientation_tol):
+    """(q0 (n,), start pose T0 (4, 4), goal position p1 (3,), m), validated."""
     q0 = np.asarray(q_start, dtype=float)
     if q0.shape != (robot.nq,) or not np.all(np.isfinite(q0)):
         raise InvalidInputError(f"q_start must be a finite joint vector ({robot.nq},), got {q0}")
@@ -107,14 +78,21 @@ def plan_cartesian_line(robot, checker, q_start, goal, *, n: int | None = None,
         raise InvalidInputError(f"goal must be a position (3,) or a 4x4 pose, got shape {g.shape}")
     if not np.all(np.isfinite(p1)):
         raise InvalidInputError(f"goal contains NaN or inf: {p1}")
-    check = TimedChecker(robot, checker, object_angle)
-    if not check(q0):
-        raise StartInCollisionError(f"start configuration is invalid ({check.why(q0)})")
+    return q0, T0, p1
+
+
+def _follow_line(robot, check, q0, T0, p1, *, n, step, resolution, tol, max_iter, damping,
+                 max_samples) -> list[np.ndarray]:
+    """Joint rows (n,) along the line from T0's position to p1 at T0's orientation.
+
+    The line parameter s in [0, 1] advances by steps that keep every joint step within
+    ``resolution`` (halved on a failed or too large step, grown towards 80 % of the limit).
+    """
     p0 = T0[:3, 3].copy()
     length = float(np.linalg.norm(p1 - p0))
     lower, upper = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
     ds_max = min(1.0 / max(1, (n or 2) - 1), step / max(length, 1e-12))
-    qs, ss = [q0], [0.0]
+    qs = [q0]
     s, ds = 0.0, min(ds_max, 0.005 / max(length, 1e-9))
     target = T0.copy()
     while s < 1.0 and length > 0:
@@ -138,13 +116,52 @@ def plan_cartesian_line(robot, checker, q_start, goal, *, n: int | None = None,
                    f"{target[:3, 3].round(4).tolist()} m): {check.why(q)}")
             raise (GoalInCollisionError if s_next == 1.0 else NoPathFoundError)(msg)
         qs.append(q)
-        ss.append(s_next)
         # next step: aim at 80 % of the joint-step limit (fewer rejected steps)
         step_q = float(np.max(np.abs(q - qs[-2])))
         grow = 1.5 if step_q == 0 else min(1.5, 0.8 * resolution / step_q)
         ds = min(ds_max, (s_next - s) * grow)
         s = s_next
+    return qs
+
+
+def plan_cartesian_line(robot, checker, q_start, goal, *, n: int | None = None,
+                        step: float = 0.01, object_angle=None, resolution: float = 0.01,
+                        orientation_tol: float = 1e-3,
+                        tol: float = 1e-7, max_iter: int = 30, damping: float = 1e-4,
+                        max_samples: int = 20000) -> PathResult:
+    """A straight-line gripper motion at constant orientation, as a dense joint path.
+
+    Args:
+        robot: a ``jaxpivot.arm.robot`` model (``gripper_pose``, ``jacobian``, limits).
+        checker: the scene's collision checker.
+        q_start: start joint vector (n,), rad; the line starts at its gripper position.
+        goal: goal gripper position (3,) in m, base frame, or a 4x4 pose whose orientation
+            must equal the start orientation within ``orientation_tol`` rad.
+        n: if given, at least ``n`` rows: consecutive rows are at most 1/(n-1) of the line
+            apart (more rows where a joint would otherwise step by more than ``resolution``).
+        step: largest Cartesian distance between consecutive rows, m.
+        object_angle: object angle in the gripper, rad, for collision checks.
+        resolution: largest joint step between consecutive rows, rad.
+        tol: pose tracking tolerance per sample (m and rad).
+
+    Returns:
+        :class:`jaxpivot.path.records.PathResult` with status ``PathStatus.OK``; ``positions``
+        lie on the segment and the orientation is constant within ``tol``.
+
+    Raises:
+        StartInCollisionError: the start collides or leaves the limits.
+        UnreachablePoseError: the line leaves the workspace or joint limits (IK fails).
+        GoalInCollisionError: the line's end collides.
+        NoPathFoundError: the line collides in between (the message gives where and what).
+    """
+    t0 = time.perf_counter()
+    q0, T0, p1 = _line_ends(robot, q_start, goal, orientation_tol)
+    check = TimedChecker(robot, checker, object_angle)
+    if not check(q0):
+        raise StartInCollisionError(f"start configuration is invalid ({check.why(q0)})")
+    qs = _follow_line(robot, check, q0, T0, p1, n=n, step=step, resolution=resolution, tol=tol,
+                      max_iter=max_iter, damping=damping, max_samples=max_samples)
     q_path = np.array(qs)
     positions = np.array([robot.gripper_pose(q)[:3, 3] for q in q_path])
-    return PathResult(q_path, positions, "ok", (), (), time.perf_counter() - t0, check.time,
-                      check.count)
+    return PathResult(q_path, positions, PathStatus.OK, (), (), time.perf_counter() - t0,
+                      check.time, check.count)

@@ -22,9 +22,12 @@ in parts and joins them. A waypoint whose IK, collision check or planning fails 
 ``PathResult.waypoints`` rather than raised, so the caller can try another one:
 
 * ``on_waypoint_failure="skip"`` (default): the failing waypoint is dropped and the planner goes
-  directly to the next point; the result's status is ``"waypoint_skipped"``.
+  directly to the next point; the result's status is ``PathStatus.WAYPOINT_SKIPPED``
+  (``"waypoint_skipped"``).
 * ``on_waypoint_failure="return"``: planning stops at once and the result has status
-  ``"waypoint_failed"`` and an empty path (0 rows).
+  ``PathStatus.WAYPOINT_FAILED`` (``"waypoint_failed"``) and an empty path (0 rows).
+
+The results and their status codes (``str`` enums) are in :mod:`jaxpivot.path.records`.
 
 :func:`check_waypoint` answers "can this waypoint be used?" cheaply (IK + one collision check,
 no planning). Straight Cartesian segments are in :mod:`jaxpivot.path.cartesian`; the checks shared
@@ -52,52 +55,10 @@ from jaxpivot.errors import (
     UnreachablePoseError,
 )
 from jaxpivot.path.check import TimedChecker, densify, resolve_target, verify_path
+from jaxpivot.path.records import PathResult, PathStatus, WaypointResult, WaypointStatus
 
-__all__ = ["PathResult", "WaypointResult", "plan_path", "check_waypoint"]
-
-
-class WaypointResult(NamedTuple):
-    """What became of one soft waypoint.
-
-    ``status`` is ``"used"`` (the path passes through ``q``), ``"unreachable"`` (IK failed),
-    ``"in_collision"`` (every IK solution collides or violates limits), ``"no_path"`` (a
-    segment to or from it could not be planned) or ``"not_tried"`` (planning stopped before).
-    """
-
-    index: int  # position in the ``waypoints`` argument
-    status: str
-    q: np.ndarray | None  # joint vector at the waypoint, rad, shape (n,); None if not found
-    message: str = ""
-
-
-class PathResult(NamedTuple):
-    """A planned joint path and its bookkeeping.
-
-    ``status``: ``"ok"`` (every waypoint used), ``"waypoint_skipped"`` (a waypoint was dropped,
-    the path is still valid), ``"waypoint_failed"`` (``on_waypoint_failure="return"``; ``q`` is
-    empty). Failures to reach the goal raise instead (see :func:`plan_path`).
-    """
-
-    q: np.ndarray  # (N, n) joint path, rad; consecutive rows differ by <= resolution per joint
-    positions: np.ndarray  # (N, 3) gripper positions along the path, m, base frame
-    status: str
-    waypoints: tuple[WaypointResult, ...]
-    via_indices: tuple[int, ...]  # row of ``q`` at each used waypoint
-    planning_time: float  # s, wall clock of the whole call (IK, planning, simplify, re-check)
-    collision_time: float  # s of it spent in collision checking
-    n_checks: int  # number of collision checks
-    ik_time: float = 0.0  # s of it spent in inverse kinematics (pose targets)
-    replans: int = 0  # segments re-planned after failing the dense re-check
-
-    @property
-    def ok(self) -> bool:
-        """True when ``q`` is a valid path from start to goal."""
-        return self.status in ("ok", "waypoint_skipped")
-
-    @property
-    def collision_share(self) -> float:
-        """Fraction of ``planning_time`` spent in collision checking."""
-        return self.collision_time / self.planning_time if self.planning_time > 0 else 0.0
+__all__ = ["PathResult", "PathStatus", "WaypointResult", "WaypointStatus", "plan_path",
+           "check_waypoint"]
 
 
 def _result(q, positions, status, waypoints, vias, t0, check) -> PathResult:
@@ -111,10 +72,10 @@ def _try_waypoint(robot, check, waypoint, index, q_seed, n_seeds, seed) -> Waypo
         q = resolve_target(robot, check, waypoint, q_seed=q_seed, n_seeds=n_seeds, seed=seed,
                            what="waypoint")
     except UnreachablePoseError as e:
-        return WaypointResult(index, "unreachable", None, str(e))
+        return WaypointResult(index, WaypointStatus.UNREACHABLE, None, str(e))
     except GoalInCollisionError as e:
-        return WaypointResult(index, "in_collision", None, str(e))
-    return WaypointResult(index, "used", q, "")
+        return WaypointResult(index, WaypointStatus.IN_COLLISION, None, str(e))
+    return WaypointResult(index, WaypointStatus.USED, q, "")
 
 
 def check_waypoint(robot, checker, waypoint, *, q_seed=None, object_angle=None,
@@ -128,8 +89,9 @@ def check_waypoint(robot, checker, waypoint, *, q_seed=None, object_angle=None,
         n_seeds, seed: IK attempts and their seed.
 
     Returns:
-        :class:`WaypointResult` (index 0) with status ``"used"`` (usable; ``q`` is the joint
-        vector), ``"unreachable"`` or ``"in_collision"``; about 1-40 ms (IK).
+        :class:`WaypointResult` (index 0) with status ``WaypointStatus.USED`` (``"used"``:
+        usable; ``q`` is the joint vector), ``UNREACHABLE`` or ``IN_COLLISION``; about 1-40 ms
+        (IK).
 
     Example::
 
@@ -232,6 +194,56 @@ def _plan_dense(robot, check, q_a, q_b, *, time_limit, seed, simplify, resolutio
         f"resolution {motion_resolution * 2:.3g} rad); try a larger collision margin")
 
 
+def _check_options(on_waypoint_failure, seed, time_limit, resolution, motion_resolution):
+    if on_waypoint_failure not in ("skip", "return"):
+        raise InvalidInputError(
+            f"on_waypoint_failure must be 'skip' or 'return', got {on_waypoint_failure!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 1:
+        raise InvalidInputError(f"seed must be an integer >= 1 (OMPL ignores 0), got {seed!r}")
+    for name, v in (("time_limit", time_limit), ("resolution", resolution),
+                    ("motion_resolution", motion_resolution)):
+        if not (np.isfinite(v) and v > 0):
+            raise InvalidInputError(f"{name} must be > 0, got {v!r}")
+
+
+class _Legs(NamedTuple):
+    """The path from the start through the usable waypoints, in dense pieces."""
+
+    pieces: list[np.ndarray]  # dense joint paths (k, n), rad; the first row only in the first
+    vias: list[int]  # row of the joined path at each used waypoint
+    results: list[WaypointResult]  # one per waypoint given
+    status: PathStatus  # OK, WAYPOINT_SKIPPED, or WAYPOINT_FAILED (stopped: no path)
+    q_end: np.ndarray  # where the last piece ends (the start if none), rad, (n,)
+
+
+def _via_waypoints(robot, check, q_start, waypoints, *, n_ik_seeds, seed, stop_on_failure,
+                   opts) -> _Legs:
+    """Plan start -> each waypoint in turn; a failing waypoint is skipped, or stops planning."""
+    results: list[WaypointResult] = []
+    pieces: list[np.ndarray] = []
+    vias: list[int] = []
+    q_here, status = q_start, PathStatus.OK
+    for i, w in enumerate(waypoints):
+        wr = _try_waypoint(robot, check, w, i, q_here, n_ik_seeds, seed)
+        if wr.status == WaypointStatus.USED:
+            try:
+                seg = _plan_dense(robot, check, q_here, wr.q, seed=seed + 1 + i, **opts)
+            except (NoPathFoundError, PlanningError) as e:
+                wr = WaypointResult(i, WaypointStatus.NO_PATH, wr.q, str(e))
+        results.append(wr)
+        if wr.status != WaypointStatus.USED:
+            status = PathStatus.WAYPOINT_SKIPPED
+            if stop_on_failure:
+                results += [WaypointResult(j, WaypointStatus.NOT_TRIED, None)
+                            for j in range(i + 1, len(waypoints))]
+                return _Legs(pieces, vias, results, PathStatus.WAYPOINT_FAILED, q_here)
+            continue
+        pieces.append(seg if not pieces else seg[1:])
+        vias.append(sum(len(p) for p in pieces) - 1)
+        q_here = wr.q
+    return _Legs(pieces, vias, results, status, q_here)
+
+
 def plan_path(robot, checker, start, goal, *, waypoints: Sequence = (), object_angle=None,
               time_limit: float = 1.0, seed: int = 1, simplify: bool = True,
               resolution: float = 0.01, motion_resolution: float = 0.1, n_ik_seeds: int = 8,
@@ -272,15 +284,7 @@ def plan_path(robot, checker, start, goal, *, waypoints: Sequence = (), object_a
         PlanningError: planned paths keep failing the dense re-check.
     """
     t0 = time.perf_counter()
-    if on_waypoint_failure not in ("skip", "return"):
-        raise InvalidInputError(
-            f"on_waypoint_failure must be 'skip' or 'return', got {on_waypoint_failure!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 1:
-        raise InvalidInputError(f"seed must be an integer >= 1 (OMPL ignores 0), got {seed!r}")
-    for name, v in (("time_limit", time_limit), ("resolution", resolution),
-                    ("motion_resolution", motion_resolution)):
-        if not (np.isfinite(v) and v > 0):
-            raise InvalidInputError(f"{name} must be > 0, got {v!r}")
+    _check_options(on_waypoint_failure, seed, time_limit, resolution, motion_resolution)
     check = TimedChecker(robot, checker, object_angle)
     try:
         q_start = resolve_target(robot, check, start, n_seeds=n_ik_seeds, seed=seed,
@@ -290,33 +294,13 @@ def plan_path(robot, checker, start, goal, *, waypoints: Sequence = (), object_a
     q_goal = resolve_target(robot, check, goal, q_seed=q_start, n_seeds=n_ik_seeds, seed=seed)
     opts = dict(time_limit=time_limit, simplify=simplify, resolution=resolution,
                 motion_resolution=motion_resolution, retries=retries, try_direct=try_direct)
-
-    results: list[WaypointResult] = []
-    pieces: list[np.ndarray] = []
-    vias: list[int] = []
-    q_here, status = q_start, "ok"
     with _Quiet(verbose):
-        for i, w in enumerate(waypoints):
-            wr = _try_waypoint(robot, check, w, i, q_here, n_ik_seeds, seed)
-            if wr.status == "used":
-                try:
-                    seg = _plan_dense(robot, check, q_here, wr.q, seed=seed + 1 + i, **opts)
-                except (NoPathFoundError, PlanningError) as e:
-                    wr = WaypointResult(i, "no_path", wr.q, str(e))
-            results.append(wr)
-            if wr.status != "used":
-                status = "waypoint_skipped"
-                if on_waypoint_failure == "return":
-                    results += [WaypointResult(j, "not_tried", None)
-                                for j in range(i + 1, len(waypoints))]
-                    return _result(np.zeros((0, robot.nq)), np.zeros((0, 3)), "waypoint_failed",
-                                   results, (), t0, check)
-                continue
-            pieces.append(seg if not pieces else seg[1:])
-            vias.append(sum(len(p) for p in pieces) - 1)
-            q_here = wr.q
-        seg = _plan_dense(robot, check, q_here, q_goal, seed=seed, **opts)
-        pieces.append(seg if not pieces else seg[1:])
-    q_path = np.vstack(pieces)
+        legs = _via_waypoints(robot, check, q_start, waypoints, n_ik_seeds=n_ik_seeds, seed=seed,
+                              stop_on_failure=on_waypoint_failure == "return", opts=opts)
+        if legs.status == PathStatus.WAYPOINT_FAILED:
+            return _result(np.zeros((0, robot.nq)), np.zeros((0, 3)), legs.status,
+                           legs.results, (), t0, check)
+        seg = _plan_dense(robot, check, legs.q_end, q_goal, seed=seed, **opts)
+    q_path = np.vstack(legs.pieces + [seg if not legs.pieces else seg[1:]])
     positions = np.array([robot.gripper_pose(q)[:3, 3] for q in q_path])
-    return _result(q_path, positions, status, results, vias, t0, check)
+    return _result(q_path, positions, legs.status, legs.results, legs.vias, t0, check)
