@@ -138,43 +138,14 @@ class CollisionChecker:
         if robot.srdf is not None:
             pin.removeCollisionPairs(model, gm, str(robot.srdf))
         n_robot = len(gm.geometryObjects)
-        self.obstacles = tuple(obstacles)
-        names = set(self._link_of)
         self._shapes = []                        # coal shapes: keep them alive
-        obstacle_ids = []
-        for obs in self.obstacles:
-            if not isinstance(obs, Box | Cylinder):
-                raise InvalidInputError(f"obstacles must be Box or Cylinder, got {obs!r}")
-            if obs.name in names or obs.name == OBJECT_NAME:
-                raise InvalidInputError(f"obstacle name {obs.name!r} is already used")
-            names.add(obs.name)
-            shape = obs.shape()
-            self._shapes.append(shape)
-            obstacle_ids.append(gm.addGeometryObject(
-                pin.GeometryObject(obs.name, 0, pin.SE3(_pose(obs.pose, obs.name)), shape)))
-            self._link_of.append(obs.name)
-        margin_pairs = []
+        obstacle_ids = self._add_obstacles(gm, tuple(obstacles))
         moving = [i for i in range(n_robot) if gm.geometryObjects[i].parentJoint != 0]
-        for o in obstacle_ids:
-            for i in moving:
-                margin_pairs.append(_add_pair(gm, i, o))
+        margin_pairs = [_add_pair(gm, i, o) for o in obstacle_ids for i in moving]
         self._object_id = None
         self._object_pairs: list[int] = []
         if grasped is not None:
-            if not isinstance(grasped, ObjectShape):
-                raise InvalidInputError(f"grasped must be an ObjectShape, got {grasped!r}")
-            fid = robot.gripper_frame_id
-            frame = model.frames[fid]
-            self._joint_to_plane = frame.placement.homogeneous @ robot.plane_in_gripper
-            shape = coal.Box(grasped.length, grasped.width, grasped.thickness)
-            self._shapes.append(shape)
-            self._object_id = gm.addGeometryObject(pin.GeometryObject(
-                OBJECT_NAME, frame.parentJoint, fid, self._object_placement(0.0), shape))
-            self._link_of.append(OBJECT_NAME)
-            touch = set(robot.touch_links)
-            others = [i for i in range(n_robot) if self._link_of[i] not in touch]
-            for i in others + obstacle_ids:
-                self._object_pairs.append(_add_pair(gm, i, self._object_id))
+            self._add_object(gm, grasped, n_robot, obstacle_ids)
             margin_pairs += self._object_pairs
         self._geom_model = gm
         self._pair_names = [(self._link_of[cp.first], self._link_of[cp.second])
@@ -190,6 +161,43 @@ class CollisionChecker:
         self._set_object(None)
         self._manager = pin.BroadPhaseManager_NaiveCollisionManager(
             self._model, self._geom_model, self._geom_data)
+
+    def _add_obstacles(self, gm, obstacles) -> list[int]:
+        """Add the obstacles to the geometry model (fixed to the world); their geometry ids."""
+        self.obstacles = obstacles
+        names = set(self._link_of)
+        ids = []
+        for obs in obstacles:
+            if not isinstance(obs, Box | Cylinder):
+                raise InvalidInputError(f"obstacles must be Box or Cylinder, got {obs!r}")
+            if obs.name in names or obs.name == OBJECT_NAME:
+                raise InvalidInputError(f"obstacle name {obs.name!r} is already used")
+            names.add(obs.name)
+            shape = obs.shape()
+            self._shapes.append(shape)
+            ids.append(gm.addGeometryObject(
+                pin.GeometryObject(obs.name, 0, pin.SE3(_pose(obs.pose, obs.name)), shape)))
+            self._link_of.append(obs.name)
+        return ids
+
+    def _add_object(self, gm, grasped, n_robot: int, obstacle_ids) -> None:
+        """Add the grasped object (on the gripper frame's parent joint) and its pairs with every
+        obstacle and every robot link except the touch links (``self._object_pairs``)."""
+        if not isinstance(grasped, ObjectShape):
+            raise InvalidInputError(f"grasped must be an ObjectShape, got {grasped!r}")
+        robot = self.robot
+        fid = robot.gripper_frame_id
+        frame = robot.pin_model.frames[fid]
+        self._joint_to_plane = frame.placement.homogeneous @ robot.plane_in_gripper
+        shape = coal.Box(grasped.length, grasped.width, grasped.thickness)
+        self._shapes.append(shape)
+        self._object_id = gm.addGeometryObject(pin.GeometryObject(
+            OBJECT_NAME, frame.parentJoint, fid, self._object_placement(0.0), shape))
+        self._link_of.append(OBJECT_NAME)
+        touch = set(robot.touch_links)
+        others = [i for i in range(n_robot) if self._link_of[i] not in touch]
+        for i in others + obstacle_ids:
+            self._object_pairs.append(_add_pair(gm, i, self._object_id))
 
     @property
     def n_pairs(self) -> int:
