@@ -181,33 +181,54 @@ def sweep(
     if theta_d is not None and not (math.isfinite(delta) and delta > 0):
         raise InvalidInputError(f"delta must be finite and > 0 rad, got {delta!r}")
     shape = tuple(v.size for v in ax.values())
-    grids = np.meshgrid(*ax.values(), indexing="ij") if ax else []
-    values = {k: g.reshape(-1) for k, g in zip(ax, grids, strict=True)}
-    values.update({k: np.full(1, float(_vector(k, v))) for k, v in fixed.items()})
-    for f in PARAM_FIELDS:
-        if f not in values and getattr(params, f) is not None:
-            values[f] = np.asarray(getattr(params, f), float).reshape(1)
+    values = _lane_values(params, ax, fixed)
     params.replace(**{k: v for k, v in values.items() if k in PARAM_FIELDS})  # validates
     n = int(np.prod(shape))
     devices = jax.devices()
     n_dev = len(devices) if n_devices is None else int(n_devices)
     if not 1 <= n_dev <= len(devices):
         raise InvalidInputError(f"n_devices must be in 1..{len(devices)}, got {n_devices!r}")
+    opts = (("rtol", rtol), ("atol", atol), ("max_steps", max_steps))
+    theta_f, regime = _run_lanes(values, n, n_dev, opts)
+    theta_f, regime = theta_f.reshape(shape), regime.reshape(shape)
+    success = None if theta_d is None else np.abs(theta_f - float(theta_d)) <= delta
+    meta = _metadata(params, ax, fixed, theta_d, delta, n_dev)
+    return SweepResult(axes=ax, theta_f=theta_f, regime=regime, success=success, metadata=meta)
+
+
+# the pieces of sweep
+
+
+def _lane_values(params: ObjectParams, ax, fixed) -> dict[str, np.ndarray]:
+    """Name -> values per lane: the axes' outer product flattened (``indexing="ij"``), and
+    (shape (1,)) the fixed values and the object's fields that are not swept."""
+    grids = np.meshgrid(*ax.values(), indexing="ij") if ax else []
+    values = {k: g.reshape(-1) for k, g in zip(ax, grids, strict=True)}
+    values.update({k: np.full(1, float(_vector(k, v))) for k, v in fixed.items()})
+    for f in PARAM_FIELDS:
+        if f not in values and getattr(params, f) is not None:
+            values[f] = np.asarray(getattr(params, f), float).reshape(1)
+    return values
+
+
+def _run_lanes(values, n: int, n_dev: int, opts) -> tuple[np.ndarray, np.ndarray]:
+    """theta_f (rad) and regime, each (n,), of the n lanes sharded over ``n_dev`` devices
+    (padded with copies of the first lane to a multiple of n_dev)."""
     n_pad = -(-n // n_dev) * n_dev
     names = tuple(sorted(values))
-    fn, sharding = _sweep_fn(
-        n_dev, names, (("rtol", rtol), ("atol", atol), ("max_steps", max_steps))
-    )
+    fn, sharding = _sweep_fn(n_dev, names, opts)
     lanes = {}
     for k in names:
         v = np.broadcast_to(values[k], (n,))
         v = np.concatenate([v, np.broadcast_to(v[:1], (n_pad - n,))])
         lanes[k] = jax.device_put(jnp.asarray(v), sharding)
     theta_f, regime = fn(lanes)
-    theta_f = np.asarray(theta_f)[:n].reshape(shape)
-    regime = np.asarray(regime)[:n].reshape(shape)
-    success = None if theta_d is None else np.abs(theta_f - float(theta_d)) <= delta
-    meta = dict(
+    return np.asarray(theta_f)[:n], np.asarray(regime)[:n]
+
+
+def _metadata(params: ObjectParams, ax, fixed, theta_d, delta, n_dev: int) -> dict[str, Any]:
+    """SweepResult.metadata: the fixed values, theta_d, delta, units, params, device count."""
+    return dict(
         fixed={k: float(_vector(k, v)) for k, v in fixed.items()},
         axes=list(ax),
         theta_d=None if theta_d is None else float(theta_d),
@@ -217,4 +238,3 @@ def sweep(
         n_devices=n_dev,
         regimes={r.name: int(r) for r in Regime},
     )
-    return SweepResult(axes=ax, theta_f=theta_f, regime=regime, success=success, metadata=meta)
