@@ -30,8 +30,14 @@ Method (details in :mod:`jaxpivot.timing.topp` and :mod:`jaxpivot.timing.spline`
    tightens all velocity/acceleration limits the solver sees up front; the check always uses
    the nominal ones.
 
-Infeasible requests do not raise: they return ``feasible=False`` with the reason and the
-achievable ``max_end_speed``; :meth:`Trajectory.raise_if_infeasible` raises on demand.
+Infeasible requests do not raise: they return ``feasible=False`` with the reason (a
+:class:`~jaxpivot.timing.trajectory.TimingStatus`, a ``str`` enum whose values are the strings
+above) and the achievable ``max_end_speed``; :meth:`Trajectory.raise_if_infeasible` raises on
+demand.
+
+End of the path: :func:`path_end_velocity` / :func:`path_end_direction` give the velocity per
+unit ṡ, and its direction, of the gripper (or of a point fixed to it, e.g. the pivot point) at
+s = 1: the direction v̂ of eq. (10).
 
 Example::
 
