@@ -355,11 +355,11 @@ def test_cli_plan_refuses_a_full_folder_unless_forced(tmp_path, capsys, monkeypa
 
 def test_printed_numbers_have_no_negative_zero_or_nan():
     from jaxpivot.cli.demo import SIM_HEAD, SIM_SPECS, _sim_cells, _table
-    from jaxpivot.cli.plan import fmt_number
+    from jaxpivot.cli._common import fmt
 
-    assert fmt_number(-0.00001, ".4f") == "0.0000" and fmt_number(-0.00001, "+.3f") == "0.000"
-    assert fmt_number(-0.5, "+.3f") == "-0.500" and fmt_number(0.5, "+.3f") == "+0.500"
-    assert fmt_number(float("nan")) == fmt_number(None) == fmt_number(float("inf")) == "none"
+    assert fmt(-0.00001, ".4f") == "0.0000" and fmt(-0.00001, "+.3f") == "0.000"
+    assert fmt(-0.5, "+.3f") == "-0.500" and fmt(0.5, "+.3f") == "+0.500"
+    assert fmt(float("nan")) == fmt(None) == fmt(float("inf")) == "none"
     row = dict(scene="exp1", policy="full", method="robust", success_rate=0.93,
                within_5deg=1.0, repivot_rate=0.0, median_error_deg=-1e-9, d=0.0171,
                omega0=float("nan"))  # fmt: skip

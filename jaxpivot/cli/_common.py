@@ -18,7 +18,6 @@ from collections.abc import Callable
 
 from jaxpivot.errors import InvalidInputError
 
-OBJECT_FIELDS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", "transmission")
 NONE = "none"  # how an absent value or interval is printed
 
 
@@ -143,11 +142,13 @@ def span(lo=None, hi=None, *, hi_open=False, unit="", default_n=9, max_n=100_000
 # -- the object (--param) ----------------------------------------------------------------------
 def param_item(text: str) -> tuple[str, float]:
     """An argparse ``type`` for ``--param NAME=VALUE``: a known field and a finite number."""
+    from jaxpivot.pivot.params import PARAM_FIELDS
+
     name, _, value = text.partition("=")
     name = name.strip()
-    if name not in OBJECT_FIELDS or not value.strip():
+    if name not in PARAM_FIELDS or not value.strip():
         raise argparse.ArgumentTypeError(
-            f"expected NAME=VALUE with NAME in {', '.join(OBJECT_FIELDS)}, got {text!r}"
+            f"expected NAME=VALUE with NAME in {', '.join(PARAM_FIELDS)}, got {text!r}"
         )
     return name, real()(value)  # its range is checked by ObjectParams
 
@@ -160,8 +161,8 @@ def add_object_options(p: argparse.ArgumentParser) -> None:
         type=param_item,
         default=[],
         metavar="NAME=VALUE",
-        help="object field in SI units, e.g. sigma_k=12 or sigma_k_static=14 "
-        f"(fields: {', '.join(OBJECT_FIELDS)})",
+        help="a field of the object (jaxpivot.ObjectParams) in SI units, e.g. mu=0.006, "
+        "sigma_k=12 or sigma_k_static=14",
     )
 
 

@@ -7,6 +7,7 @@ Prints the coefficients with standard errors and a residual table (or JSON with 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import warnings
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxpivot.cli._common import OBJECT_FIELDS, UsageError, fmt, integer, real, to_json
+from jaxpivot.cli._common import UsageError, fmt, integer, real, to_json
 from jaxpivot.errors import FitWarning, InvalidInputError
 
 MAX_ITER = 10_000
@@ -76,10 +77,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _required_fields() -> list[str]:
+    """The ObjectParams fields without a default (the others are optional in an object file)."""
+    from jaxpivot.pivot.params import ObjectParams
+
+    fields = dataclasses.fields(ObjectParams)
+    return [f.name for f in fields if f.default is dataclasses.MISSING]
+
+
 def _load_object(spec: str):
     """ObjectParams.paper() or those of a JSON object file (every field but the optional
     sigma_k_static and transmission, SI units); errors name ``--object``."""
-    from jaxpivot.pivot.params import ObjectParams
+    from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
 
     if spec == "paper":
         return ObjectParams.paper()
@@ -90,16 +99,16 @@ def _load_object(spec: str):
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise UsageError("--object", f"{spec!r} is not JSON: {exc}") from None
     if not isinstance(data, dict):
-        raise UsageError("--object", f"{spec!r} must hold a JSON object of {OBJECT_FIELDS}")
-    unknown = sorted(set(data) - set(OBJECT_FIELDS))
-    missing = [f for f in OBJECT_FIELDS[:6] if f not in data]
+        raise UsageError("--object", f"{spec!r} must hold a JSON object of {PARAM_FIELDS}")
+    unknown = sorted(set(data) - set(PARAM_FIELDS))
+    missing = [f for f in _required_fields() if f not in data]
     if unknown or missing:
         what = (f"unknown field(s) {unknown}" if unknown else "") + (
             f"{', ' if unknown else ''}missing field(s) {missing}" if missing else ""
         )
         raise UsageError(
             "--object",
-            f"{spec!r}: {what}; fields {', '.join(OBJECT_FIELDS)} (the last two optional)",
+            f"{spec!r}: {what}; fields {', '.join(PARAM_FIELDS)} (the last two optional)",
         )
     for name, value in data.items():
         ok = isinstance(value, int | float) and not isinstance(value, bool)

@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 from jaxpivot.cli._common import (
-    OBJECT_FIELDS,
     UsageError,
     add_object_options,
     check_d,
@@ -147,7 +146,9 @@ def _inputs(args, params):
     lanes = math.prod(len(v) for v in axes.values())
     if lanes > MAX_LANES:
         raise UsageError("--axis", f"{lanes} swings in all; allowed at most {MAX_LANES}")
-    for name in set(axes) & set(OBJECT_FIELDS):
+    from jaxpivot.pivot.params import PARAM_FIELDS
+
+    for name in set(axes) & set(PARAM_FIELDS):
         try:
             params.replace(**{name: axes[name]})
         except InvalidInputError as exc:

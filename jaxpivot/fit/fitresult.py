@@ -20,7 +20,7 @@ import numpy as np
 
 from jaxpivot.fit import _lm
 from jaxpivot.pivot.dynamics import Regime
-from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
 
 IMPLAUSIBLE_RMS = float(np.pi)  # rad: RMS residual beyond which a fit is flagged (see above)
 
@@ -97,7 +97,7 @@ class BatchFitResult(NamedTuple):
         )
 
 
-_FIELDS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", "transmission")
+_FIELDS = PARAM_FIELDS
 
 
 def _value(params, name):

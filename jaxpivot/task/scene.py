@@ -32,6 +32,7 @@ from jaxpivot.pivot.params import (
     PAPER_FINGER_DISTANCES,
     PAPER_OMEGA_MAX,
     PAPER_TOLERANCE,
+    PARAM_FIELDS,
     ObjectParams,
 )
 from jaxpivot.resources import scene_file
@@ -81,7 +82,7 @@ _OBSTACLE = TableSchema(
     required=("name", "type", "position"),
     optional=("size", "radius", "length", "rpy_deg"),
 )
-_PARAM_KEYS = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static", "transmission")
+_PARAM_KEYS = PARAM_FIELDS
 _OBJECT = TableSchema(required=("shape",), optional=("preset", *_PARAM_KEYS))
 _SHAPE = TableSchema(required=("length", "width", "thickness"), optional=("back",))
 _TARGET = TableSchema(optional=("q_deg", "position", "rpy_deg"))
