@@ -232,3 +232,11 @@ def test_cli_action(capsys):
     assert main(["action", "--scenario", "exp1", "--omega-max", "-1"]) == 2
     assert main(["action", "--theta0-deg", "6"]) == 2
     assert "missing" in capsys.readouterr().err
+
+
+def test_infeasible_reason_prints_no_negative_zero():
+    # the nearest action of this task is omega0 = -0.0 (the object slides away from theta_d under
+    # gravity whatever the push); its reason must read "omega0=0.000", not "-0.000"
+    a = solve_action(P, 0.0, -0.0601, 9.81, np.deg2rad(-90), d_set=[0.0187])
+    assert not a.feasible and a.omega0 == 0.0
+    assert "omega0=0.000 rad/s" in a.reason and "-0.000" not in a.reason

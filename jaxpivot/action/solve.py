@@ -230,7 +230,7 @@ def _reason(a: Actions, d, omega_max) -> str:
         f"no finger distance in {np.round(d, 5).tolist()} m with |omega0| <= {omega_max:g} rad/s "
         f"brings the object within delta={a.delta:g} rad of theta_d={td:.4f} rad; nearest "
         f"theta_f={tf:.4f} rad (error {err:+.4f} rad, {math.degrees(err):+.2f} deg) at "
-        f"d={float(a.d.reshape(-1)[0]):g} m, omega0={w:.3f} rad/s"
+        f"d={float(a.d.reshape(-1)[0]):g} m, omega0={w if abs(w) >= 5e-4 else 0.0:.3f} rad/s"
     )
     if abs(abs(w) - omega_max) < 1e-9 and err * math.copysign(1.0, w) < 0:
         msg += "; the object stops short even at omega_max: a larger omega_max may help"

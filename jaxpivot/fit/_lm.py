@@ -39,7 +39,7 @@ import numpy as np
 
 from jaxpivot.pivot.batching import pad_lanes, padded_length
 from jaxpivot.pivot.dynamics import swing_core
-from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
 CHUNK = 256  # lanes per kernel call
@@ -63,8 +63,8 @@ def rho(loss: str, zz):
     raise ValueError(f"unknown loss {loss!r}")
 
 
-_ORDER = ("mu", "sigma_k", "sigma_k_static", "transmission")  # the fittable fields
-_FIXED = ("inertia", "mass", "r", "d0")
+FITTABLE = ("mu", "sigma_k", "sigma_k_static", "transmission")  # the friction coefficients
+_FIXED = tuple(f for f in PARAM_FIELDS if f not in FITTABLE)  # the measured body: I, m, r, d0
 
 
 @partial(jax.jit, static_argnames=("jac",))
@@ -193,11 +193,11 @@ def evaluate(z, base, conds, mask, *, fit, jac, rtol, max_steps):
     z4 = np.stack(
         [
             np.log(base["sigma_k"] if f == "sigma_k_static" and base[f] is None else base[f])
-            for f in _ORDER
+            for f in FITTABLE
         ],
         axis=1,
     )
-    cols = [_ORDER.index(f) for f in fit]
+    cols = [FITTABLE.index(f) for f in fit]
     z4[:, cols] = z
     if "sigma_k_static" in fit:
         tied[:] = False

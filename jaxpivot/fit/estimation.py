@@ -27,7 +27,7 @@ from jaxpivot.fit.fitresult import _FIELDS, BatchFitResult, FitResult, Solution,
 from jaxpivot.fit.trials import Trials, load_trials
 from jaxpivot.pivot.params import ObjectParams
 
-FITTABLE = ("mu", "sigma_k", "sigma_k_static", "transmission")
+FITTABLE = _lm.FITTABLE  # the fields a fit may estimate
 _GRID_SPAN = {  # factors around the start spanned by the coarse grid
     "mu": (0.1, 10.0),
     "sigma_k": (0.1, 10.0),
