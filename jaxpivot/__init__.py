@@ -46,7 +46,7 @@ _EXPORTS: dict[str, str] = {
     "OnlineEstimator": "jaxpivot.fit.online",
     "Robot": "jaxpivot.arm.robot",
     "load_robot": "jaxpivot.arm.robot",
-    "Scene": "jaxpivot.task.scene",
+    "Scene": "jaxpivot.task.scene_records",
     "load_scene": "jaxpivot.task.scene",
     "Plan": "jaxpivot.task.records",
     "plan_task": "jaxpivot.task.algorithm1",
@@ -82,4 +82,5 @@ if TYPE_CHECKING:
     from jaxpivot.task.algorithm1 import plan_task
     from jaxpivot.task.output import write_plan
     from jaxpivot.task.records import Plan
-    from jaxpivot.task.scene import Scene, load_scene
+    from jaxpivot.task.scene import load_scene
+    from jaxpivot.task.scene_records import Scene

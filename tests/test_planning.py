@@ -20,7 +20,8 @@ from jaxpivot.errors import (
 from jaxpivot.path.cartesian import plan_cartesian_line, rotation_log
 from jaxpivot.path.check import densify, verify_path
 from jaxpivot.path.rrt import check_waypoint, plan_path
-from jaxpivot.task.scene import load_scene, pose_from_xyz_rpy
+from jaxpivot.task.poses import pose_from_xyz_rpy
+from jaxpivot.task.scene import load_scene
 
 DOWN = np.radians([180.0, 0.0, 90.0])  # gripper pointing down
 # two configurations, gripper pointing down 0.55 m apart in y, separated by a wall

@@ -11,7 +11,8 @@ import pytest
 from jaxpivot.errors import SceneFileError
 from jaxpivot.pivot.params import ObjectParams
 from jaxpivot.resources import scenes_dir
-from jaxpivot.task.scene import load_scene, pose_from_xyz_rpy, rpy_to_matrix
+from jaxpivot.task.poses import pose_from_xyz_rpy, rpy_to_matrix
+from jaxpivot.task.scene import load_scene
 
 MINIMAL = """
 theta0_deg = 10.0
@@ -256,8 +257,12 @@ def test_scene_names_importable_from_their_modules():
     import jaxpivot.task as task
     from jaxpivot.task import poses, scene, scene_records
 
-    # the loader module keeps the names it always offered
+    # each name has one home module, and the package offers it from there (the loader module
+    # exports only the loader: no second import path for the records)
     for name in ("Scene", "ObstacleSpec", "ObjectSpec", "Target", "PlannerSettings",
-                 "IntegrationSettings", "rpy_to_matrix", "pose_from_xyz_rpy"):
-        assert getattr(scene, name) is getattr(task, name)
+                 "IntegrationSettings"):
+        assert getattr(scene_records, name) is getattr(task, name)
+    for name in ("rpy_to_matrix", "pose_from_xyz_rpy"):
+        assert getattr(poses, name) is getattr(task, name)
+    assert scene.__all__ == ["load_scene"] and scene.load_scene is task.load_scene
     assert task.Scene is scene_records.Scene and task.rpy_to_matrix is poses.rpy_to_matrix

@@ -354,8 +354,8 @@ def test_cli_plan_refuses_a_full_folder_unless_forced(tmp_path, capsys, monkeypa
 
 
 def test_printed_numbers_have_no_negative_zero_or_nan():
-    from jaxpivot.cli.demo import SIM_HEAD, SIM_SPECS, _sim_cells, _table
     from jaxpivot.cli._common import fmt
+    from jaxpivot.cli.demo import SIM_HEAD, SIM_SPECS, _sim_cells, _table
 
     assert fmt(-0.00001, ".4f") == "0.0000" and fmt(-0.00001, "+.3f") == "0.000"
     assert fmt(-0.5, "+.3f") == "-0.500" and fmt(0.5, "+.3f") == "+0.500"

@@ -293,7 +293,8 @@ def _scene_robot(obj):
     """(scene or None, robot or None) from a Scene, a scene name/path, a robot or None."""
     if obj is None:
         return None, None
-    from jaxpivot.task.scene import Scene, load_scene
+    from jaxpivot.task.scene import load_scene
+    from jaxpivot.task.scene_records import Scene
 
     if isinstance(obj, str) or hasattr(obj, "__fspath__"):
         obj = load_scene(obj)

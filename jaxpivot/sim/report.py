@@ -40,7 +40,8 @@ def _policy_plans(item, methods, plan_options):
                                     f"'paper'/'robust' (or method-named) plans")  # fmt: skip
         return scene, plans
     from jaxpivot.task.algorithm1 import plan_task
-    from jaxpivot.task.scene import Scene, load_scene
+    from jaxpivot.task.scene import load_scene
+    from jaxpivot.task.scene_records import Scene
 
     scene = item if isinstance(item, Scene) else load_scene(item)
     return scene, {m: plan_task(scene, method=m, **(plan_options or {})) for m in methods}

@@ -14,7 +14,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from jaxpivot.pivot.params import ObjectParams
-    from jaxpivot.task.scene import Scene
+    from jaxpivot.task.scene_records import Scene
 
 STRATEGIES = ("direct", "waypoint", "split")
 
@@ -137,7 +137,7 @@ class Plan:
         params: the object parameters the plan was made with (the scene's, or the override
             given to ``plan_task``); what the outputs draw the swing with. ``None`` for a
             plan put together by hand.
-        scene_data: the loaded :class:`jaxpivot.task.scene.Scene` the plan was made for (its
+        scene_data: the loaded :class:`jaxpivot.task.scene_records.Scene` the plan was made for (its
             file path, object and tolerance delta); ``None`` for a plan put together by hand.
             The outputs use it and never reload a scene by name.
     """

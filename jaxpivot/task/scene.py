@@ -45,7 +45,7 @@ from jaxpivot.task._scene_schema import (
     number,
     vector,
 )
-from jaxpivot.task.poses import pose_from_xyz_rpy, readonly_array, rpy_to_matrix
+from jaxpivot.task.poses import pose_from_xyz_rpy, readonly_array
 from jaxpivot.task.scene_records import (
     IntegrationSettings,
     ObjectSpec,
@@ -58,17 +58,7 @@ from jaxpivot.task.scene_records import (
     WaypointKind,
 )
 
-__all__ = [
-    "Scene",
-    "ObstacleSpec",
-    "ObjectSpec",
-    "Target",
-    "PlannerSettings",
-    "IntegrationSettings",
-    "load_scene",
-    "rpy_to_matrix",
-    "pose_from_xyz_rpy",
-]
+__all__ = ["load_scene"]
 
 # --------------------------------------------------------------------------------------------
 # file schema: the keys each table may hold
