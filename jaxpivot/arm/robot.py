@@ -117,11 +117,18 @@ class Robot:
         self.velocity_limits = _override(arm.velocity_limits, m.velocityLimit,
                                          f"arms.{arm.name}.velocity_limits")
         self.acceleration_limits = np.array(arm.acceleration_limits, dtype=np.float64)
+        self.effort_limits = _override(arm.effort_limits, m.effortLimit,
+                                       f"arms.{arm.name}.effort_limits")   # N m, (n,)
+        self.gravity_compensated: tuple[str, ...] = arm.gravity_compensated
+        self.spring_mask = np.array([n in arm.gravity_compensated for n in arm.joints])
+        self.d_hold = arm.d_hold              # m, carrying finger distance, or None
+        self.finger_delay = float(arm.finger_delay)   # s, finger command -> fingers there
         self.neutral = np.array(arm.neutral, dtype=np.float64)
         if not self.in_limits(self.neutral):
             raise RobotFileError(f"arms.{arm.name}.neutral: {self.neutral.tolist()} is outside "
                                  f"[{self.lower.tolist()}, {self.upper.tolist()}]")
         self.gravity = np.array(spec.gravity, dtype=np.float64)
+        self._model.gravity.linear = self.gravity
         self.plane_in_gripper = np.array(arm.plane_in_gripper, dtype=np.float64)
         self.pivot_point = self.plane_in_gripper[:3, 3].copy()   # m, gripper frame
         self.touch_links = arm.touch_links
@@ -180,6 +187,31 @@ class Robot:
     def r_perp(self, q, theta) -> np.ndarray:
         """Unit vector (world, (3,)) the COM at object angle θ (rad) moves along for θ̇ > 0."""
         return transmission.r_perp_world(self.plane_frame(q)[:3, :3], theta)
+
+    # -- dynamics -----------------------------------------------------------------------------
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """Joint torques τ = M(q) q̈ + C(q, q̇) q̇ + g(q) (N·m, (n,)) by Pinocchio's RNEA.
+
+        ``q`` rad, ``qd`` rad/s, ``qdd`` rad/s², each (n,). Rigid links of the URDF only: the
+        gravity springs of ``gravity_compensated`` joints are not in it (see
+        :meth:`motor_torque`).
+        """
+        q, qd, qdd = self.check_q(q), self.check_q(qd), self.check_q(qdd)
+        return pin.rnea(self._model, self._data, q, qd, qdd).copy()
+
+    def gravity_torque(self, q) -> np.ndarray:
+        """g(q): the joint torques that hold the arm still against gravity, N·m, (n,)."""
+        zero = np.zeros(self.nq)
+        return self.inverse_dynamics(q, zero, zero)
+
+    def motor_torque(self, q, qd, qdd) -> np.ndarray:
+        """What the motors supply, N·m, (n,): the RNEA torque minus the gravity torque of the
+        joints whose static gravity load a spring carries (``gravity_compensated``); this is
+        what ``effort_limits`` bound."""
+        tau = self.inverse_dynamics(q, qd, qdd)
+        if self.spring_mask.any():
+            tau = tau - np.where(self.spring_mask, self.gravity_torque(q), 0.0)
+        return tau
 
     # -- inverse kinematics -----------------------------------------------------------------
     def ik(self, pose, *, q_seed=None, seed: int = 0, restarts: int = 30,

@@ -37,14 +37,20 @@ _UNITS: dict[str, tuple[str, float]] = {
     "cm": ("length", 0.01),
     "mm": ("length", 0.001),
     "m/s^2": ("acceleration", 1.0),
+    "Nm": ("torque", 1.0),
+    "N*m": ("torque", 1.0),
+    "s": ("time", 1.0),
+    "ms": ("time", 0.001),
     "1": ("dimensionless", 1.0),
 }
-_QUANTITY = re.compile(r"^\s*([-+0-9.eE]+)\s*([A-Za-z/^0-9]+)\s*$")
+_QUANTITY = re.compile(r"^\s*([-+0-9.eE]+)\s*([A-Za-z/^*0-9]+)\s*$")
 
 _TOP_KEYS = {"name", "package", "urdf", "srdf", "default_arm", "gravity", "locked", "arms"}
 _ARM_KEYS = {"joints", "gripper_frame", "neutral", "park", "lower", "upper",
-             "velocity_limits", "acceleration_limits", "fingers", "plane"}
+             "velocity_limits", "acceleration_limits", "effort_limits", "gravity_compensated",
+             "fingers", "gripper", "plane"}
 _FINGER_KEYS = {"joints", "positions", "touch_links"}
+_GRIPPER_KEYS = {"d_hold", "finger_delay"}
 _PLANE_KEYS = {"origin", "x_axis", "z_axis"}
 
 
@@ -61,10 +67,14 @@ class ArmSpec:
     upper: np.ndarray | None
     velocity_limits: np.ndarray | None      # rad/s, (n,)
     acceleration_limits: np.ndarray         # rad/s^2, (n,)
+    effort_limits: np.ndarray | None        # N m, (n,) override of the URDF, or None
+    gravity_compensated: tuple[str, ...]    # joints whose static gravity load a spring carries
     finger_joints: tuple[str, ...]
     finger_positions: np.ndarray            # m, one per finger joint
     touch_links: tuple[str, ...]            # links the grasped object may touch
     plane_in_gripper: np.ndarray            # (4, 4): rotation-plane frame in the gripper frame
+    d_hold: float | None = None             # m, carrying finger distance (None: not given)
+    finger_delay: float = 0.0               # s, from a finger command to the fingers at rest
 
 
 @dataclass(frozen=True)
@@ -224,6 +234,15 @@ def _arm(name: str, table: dict) -> ArmSpec:
                         len(finger_joints), required=bool(finger_joints))
     if "plane" not in table:
         raise RobotFileError(f"missing field '{prefix}.plane'")
+    effort = _vector(table, "effort_limits", prefix, "torque", n, required=False)
+    if effort is not None:
+        _positive(effort, f"{prefix}.effort_limits", 10000.0)
+    compensated = _strings(table, "gravity_compensated", prefix, required=False)
+    unknown = sorted(set(compensated) - set(joints))
+    if unknown:
+        raise RobotFileError(f"{prefix}.gravity_compensated: {unknown} are not joints of this "
+                             f"arm ({list(joints)})")
+    d_hold, delay = _gripper(table.get("gripper", {}), f"{prefix}.gripper")
     return ArmSpec(
         name=name, joints=joints, gripper_frame=_string(table, "gripper_frame", prefix),
         neutral=_vector(table, "neutral", prefix, "angle", n),
@@ -232,7 +251,24 @@ def _arm(name: str, table: dict) -> ArmSpec:
         finger_joints=finger_joints,
         finger_positions=positions if positions is not None else np.zeros(0),
         touch_links=_strings(fingers, "touch_links", f"{prefix}.fingers", required=False),
-        plane_in_gripper=_plane(table["plane"], f"{prefix}.plane"))
+        plane_in_gripper=_plane(table["plane"], f"{prefix}.plane"),
+        effort_limits=effort, gravity_compensated=compensated, d_hold=d_hold,
+        finger_delay=delay)
+
+
+def _gripper(table: dict, prefix: str) -> tuple[float | None, float]:
+    """``[arms.<arm>.gripper]``: the carrying finger distance d_hold (m, in (0, 0.5]) and the
+    finger delay (s, in [0, 5]): (d_hold or None, delay)."""
+    _check_keys(table, _GRIPPER_KEYS, prefix)
+    d_hold = _vector(table, "d_hold", prefix, "length", 1, required=False)
+    if d_hold is not None:
+        _positive(d_hold, f"{prefix}.d_hold", 0.5)
+    delay = _vector(table, "finger_delay", prefix, "time", 1, required=False)
+    if delay is not None and not 0.0 <= float(delay[0]) <= 5.0:
+        raise RobotFileError(f"{prefix}.finger_delay: must lie in [0, 5] s, got "
+                             f"{float(delay[0])}; is the unit right?")
+    return (None if d_hold is None else float(d_hold[0]),
+            0.0 if delay is None else float(delay[0]))
 
 
 def _data_path(text: str, key: str, share: Path | None, base: Path) -> Path:
