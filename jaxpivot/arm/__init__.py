@@ -1,5 +1,6 @@
 """The arm: robot files, Pinocchio kinematics and Jacobians, collision checking, and the
-geometry of the pivot (g_p, alpha, r_perp, eqs. 6-10).
+geometry of the pivot (g_p, alpha, r_perp, eqs. 6-10), and the gripper's motion along a
+trajectory (what the object feels during the stop).
 """
 
 from __future__ import annotations
@@ -13,6 +14,10 @@ _EXPORTS: dict[str, str] = {
     "CollisionChecker": "jaxpivot.arm.collision",
     "Cylinder": "jaxpivot.arm.collision",
     "ObjectShape": "jaxpivot.arm.collision",
+    "GripperMotion": "jaxpivot.arm.motion",
+    "PlaneChannels": "jaxpivot.arm.motion",
+    "gripper_motion": "jaxpivot.arm.motion",
+    "plane_channels": "jaxpivot.arm.motion",
     "Robot": "jaxpivot.arm.robot",
     "load_robot": "jaxpivot.arm.robot",
     "shared_robot": "jaxpivot.arm.robot",
@@ -30,6 +35,7 @@ __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
     from jaxpivot.arm.collision import Box, CollisionChecker, Cylinder, ObjectShape
+    from jaxpivot.arm.motion import GripperMotion, PlaneChannels, gripper_motion, plane_channels
     from jaxpivot.arm.robot import Robot, load_robot, shared_robot
     from jaxpivot.arm.transmission import (
         cos_phi,
