@@ -46,6 +46,7 @@ _FIELDS_DOC = {
     "direction": "standard deviation of the end-velocity direction error in the plane, rad",
     "theta_f": "standard deviation of the perceived final angle's error, rad",
     "friction": "standard deviation of the relative error of mu and sigma_k (each), dimensionless",
+    "release_time": "standard deviation of the finger release time's error, s",
 }
 
 
@@ -63,6 +64,8 @@ class NoiseModel:
             only the corrective re-pivot looks at it.
         friction: each of mu and sigma_k is scaled by ``1 + e``, e normal with this relative
             standard deviation (clipped to stay above -0.9): a model error, not an actuation one.
+        release_time: the fingers reach the release distance ``e`` s late (normal, this
+            standard deviation); only the stop model (a release during the braking) sees it.
 
     Example:
         >>> NoiseModel.paper().speed
@@ -77,6 +80,7 @@ class NoiseModel:
     direction: float = 0.0
     theta_f: float = 0.0
     friction: float = 0.0
+    release_time: float = 0.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -100,7 +104,9 @@ class NoiseModel:
         Finger distance uniform +-0.5 mm (the gripper's measured accuracy), initial-angle
         perception 1 deg (normal), end-speed tracking 5 % (normal), end-velocity direction
         3 deg (normal), final-angle perception 1 deg (normal, same camera as the initial
-        angle), no friction model error.
+        angle), no friction model error. Release timing 5 ms (normal): not in the paper (its
+        stop is instantaneous); our assumption for the jitter of a gripper command whose
+        delay (one 10 Hz cycle) is known and compensated.
         """
         return cls(
             finger_distance=0.0005,
@@ -109,6 +115,7 @@ class NoiseModel:
             direction=math.radians(3.0),
             theta_f=math.radians(1.0),
             friction=0.0,
+            release_time=0.005,
         )
 
     @classmethod
@@ -140,6 +147,7 @@ class NoiseModel:
         z = rng.standard_normal((5, n))
         mu_f = np.maximum(1.0 + self.friction * z[3], 0.1)
         sk_f = np.maximum(1.0 + self.friction * rng.standard_normal(n), 0.1)
+        release = self.release_time * rng.standard_normal(n)  # drawn last: the others unchanged
         return NoiseSample(
             d=self.finger_distance * unit_u,
             theta0=self.theta0 * z[0],
@@ -148,6 +156,7 @@ class NoiseModel:
             theta_f=self.theta_f * z[4],
             mu_factor=mu_f,
             sigma_k_factor=sk_f,
+            release_time=release,
         )
 
 
@@ -160,6 +169,7 @@ class NoiseSample:
         speed: relative end-speed error. direction: direction error, rad.
         theta_f: final-angle perception error, rad.
         mu_factor, sigma_k_factor: multipliers of the friction coefficients (1 = exact).
+        release_time: release time error, s (the fingers open this much late).
     """
 
     d: np.ndarray
@@ -169,6 +179,7 @@ class NoiseSample:
     theta_f: np.ndarray
     mu_factor: np.ndarray
     sigma_k_factor: np.ndarray
+    release_time: np.ndarray
 
 
 def executed_omega(omega0, phi, speed_error, direction_error, angle_error=0.0):

@@ -26,6 +26,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--method", choices=("robust", "refine", "grid", "qlearning"), default=None,
                    help="action solver (default: the scene's, normally robust)")
     p.add_argument("--seed", type=integer(1), default=None, help="planner seed (>= 1)")
+    p.add_argument("--stop-model", choices=("braking", "impulse", "paper"), default="braking",
+                   help="how the stop starts the swing: braking (default: the arm brakes to "
+                   "rest within its effort limits and the fingers open during the braking), "
+                   "impulse or paper (instantaneous stop at v*; momentum or eq. 6)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     return p
 
@@ -39,7 +43,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     check_output(args.out, force=args.force)  # before the planning, which takes a while
     scene = load_scene(args.scene)
-    plan = plan_task(scene, method=args.method, seed=args.seed)
+    plan = plan_task(scene, method=args.method, seed=args.seed, stop_model=args.stop_model)
     robot = shared_robot(scene.robot, scene.arm)
     files = write_plan(plan, robot, args.out, figures=not args.no_figures, force=args.force)
     print(format_plan(plan, time.perf_counter() - t0))
@@ -52,14 +56,20 @@ def format_plan(plan, seconds: float | None = None) -> str:
     f = fmt
     lines = [f"scene {plan.scene}: strategy {plan.strategy}, duration {f(plan.duration, '.3f')} s"]
     for k, p in enumerate(plan.pivots):
-        lines.append(
-            f"  pivot {k}: theta {f(math.degrees(p.theta0), '.2f')} -> "
-            f"{f(math.degrees(p.theta_f), '.2f')} deg (wanted {f(math.degrees(p.theta_d), '.2f')}),"
-            f" d = {f(p.d * 1000, '.2f')} mm, omega0 = {f(p.omega0, '+.3f')} rad/s, |v*| = "
-            f"{f(p.speed, '.3f')} m/s, cos(phi) = {f(p.cos_phi, '+.3f')}, g_p = "
-            f"{f(p.g_p, '.3f')} m/s^2, alpha = {f(math.degrees(p.alpha), '.1f')} deg, "
-            f"stop at t = {f(p.t_stop, '.3f')} s"
-        )
+        head = (f"  pivot {k}: theta {f(math.degrees(p.theta0), '.2f')} -> "
+                f"{f(math.degrees(p.theta_f), '.2f')} deg (wanted "
+                f"{f(math.degrees(p.theta_d), '.2f')}), d = {f(p.d * 1000, '.2f')} mm, ")
+        where = (f"cos(phi) = {f(p.cos_phi, '+.3f')}, g_p = {f(p.g_p, '.3f')} m/s^2, alpha = "
+                 f"{f(math.degrees(p.alpha), '.1f')} deg")
+        if p.stop is None:
+            lines.append(head + f"omega0 = {f(p.omega0, '+.3f')} rad/s, |v*| = "
+                         f"{f(p.speed, '.3f')} m/s, {where}, stop at t = {f(p.t_stop, '.3f')} s")
+            continue
+        t0 = p.t_stop - p.stop.braking[1]
+        lines.append(head + f"release at t = {f(t0 + p.stop.t_release, '.3f')} s with |v| = "
+                     f"{f(p.speed, '.3f')} m/s (impulse-equivalent omega0 "
+                     f"{f(p.omega0, '+.2f')} rad/s), arm at rest at t = {f(p.t_stop, '.3f')} s, "
+                     f"{where}, grip margin {f(p.stop.hold_margin * 1000, '.1f')} mN m")
     for fb in plan.fallbacks:
         lines.append(f"  fallback: {fb}")
     if seconds is not None:

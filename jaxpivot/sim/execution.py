@@ -4,7 +4,13 @@
 :class:`jaxpivot.action.noise.NoiseModel` (default ``NoiseModel.paper()``), one batched
 :func:`jaxpivot.pivot.dynamics.swing` call per stage, no Python loop over samples:
 
-1. Each pivot: the action (d, omega0) and the velocity direction were planned for the
+1. Each pivot under the braking stop model (``pivot.stop`` set): the release (d, t_release)
+   was planned for the perceived angle; the true angle is ``theta0 - e_theta0``, the fingers
+   reach ``d + e_d`` ``e_release`` s late, the arm runs ``1 + e_speed`` times faster from the
+   release point on and its acceleration turns by ``e_dir`` in the plane; the swing is the
+   stop model's (:func:`jaxpivot.pivot.stop.stop_swing` on the pivot's forcing table).
+   Under the instantaneous stop models: the action (d, omega0) and the velocity direction
+   were planned for the
    *perceived* angle ``pivot.theta0``; the true angle is ``theta0 - e_theta0``. The finger
    distance is ``d + e_d``, the object gets ``omega0 (1 + e_speed) cos(phi + e_dir - dtheta) /
    cos(phi)`` (see :func:`jaxpivot.action.noise.executed_omega`). A split plan's mid-path pivot is
@@ -19,9 +25,10 @@
 The direction coupling ``dtheta`` (r_perp turns with the true object angle) uses the signed
 angle ``pivot.phi`` that the planner records.
 
-Not modelled: delays between the stop and the opening, slip of the grasp (r changes), a
-velocity loss at the stop beyond ``params.transmission``, collisions during the swing, and
-the extra time a correction takes (it is planned, see ``CorrectionPlan.lines``).
+Not modelled: slip of the grasp (r changes), a velocity loss at the stop beyond
+``params.transmission`` (instantaneous models), collisions during the swing, and the extra
+time a correction takes (it is planned, see ``CorrectionPlan.lines``). Corrections are
+planned with the instantaneous paper model at the final pose.
 """
 
 from __future__ import annotations
@@ -143,7 +150,7 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
     Returns:
         :class:`SimulationResult`. ``record`` holds (n,) arrays: ``theta0_error`` (rad),
         ``theta0_true`` (rad), ``d_error`` (m), ``d`` (m), ``speed_error``, ``direction_error``
-        (rad), ``omega0`` (executed, rad/s), ``regime`` (a ``Regime`` code), ``theta_f_first``
+        (rad), ``omega0`` (executed, rad/s; NaN under the braking stop model), ``regime`` (a ``Regime`` code), ``theta_f_first``
         (rad), ``theta_f_perceived_first`` and ``theta_f_perceived`` (after the pivot(s) and
         after the last correction, rad), ``repivots`` (count), ``repivot`` (bool), and per
         correction k = 1.. ``repivot{k}_d``, ``_omega0`` (executed), ``_regime`` (-1 where not
@@ -230,17 +237,36 @@ def _planned_pivots(run: _Run, plan, bar) -> np.ndarray:
             planned = float(piv.theta0)
             theta_true = planned - e.theta0
             rec["theta0_error"], rec["theta0_true"] = e.theta0, theta_true
-        dtheta = theta_true - float(piv.theta0)
-        omega = executed_omega(float(piv.omega0), float(piv.phi), e.speed, e.direction, dtheta)
+        params = _perturbed(run.params, e.mu_factor, e.sigma_k_factor, run.noise.friction)
         d = float(piv.d) + e.d
-        theta_true, regime = swing_flat(
-            _perturbed(run.params, e.mu_factor, e.sigma_k_factor, run.noise.friction),
-            theta_true, omega, d, float(piv.g_p), float(piv.alpha), **run.opts)  # fmt: skip
+        if piv.stop is not None:
+            theta_true, regime = _braking_pivot(params, piv, theta_true, d, e)
+            omega = np.full(run.n, np.nan)  # no single omega0: the swing starts in the braking
+        else:
+            dtheta = theta_true - float(piv.theta0)
+            omega = executed_omega(float(piv.omega0), float(piv.phi), e.speed, e.direction,
+                                   dtheta)  # fmt: skip
+            theta_true, regime = swing_flat(params, theta_true, omega, d, float(piv.g_p),
+                                            float(piv.alpha), **run.opts)  # fmt: skip
         if k == 0:
             rec.update(d_error=e.d, d=d, speed_error=e.speed, direction_error=e.direction,
                        omega0=omega, regime=regime)  # fmt: skip
         bar.update(1, f"pivot {k + 1}")
     return theta_true
+
+
+def _braking_pivot(params, piv, theta_true, d, e):
+    """The stop model's execution of a release (see :mod:`jaxpivot.action.release`): the
+    fingers reach ``d`` (m, (n,)) ``e.release_time`` s late, the arm runs ``1 + e.speed`` times
+    faster from the release point on and its acceleration turns by ``e.direction`` in the
+    plane; returns the rest angles and Regime codes, (n,) each."""
+    from jaxpivot.pivot.stop import stop_swing
+
+    k = 1.0 + e.speed
+    res = stop_swing(params, theta_true, d, piv.stop.forcing,
+                     piv.stop.t_release / k + e.release_time, speed_scale=k,
+                     turn=e.direction)  # fmt: skip
+    return np.asarray(res.theta_f, float), np.asarray(res.regime)
 
 
 def _correct(run: _Run, cp, j: int, theta_true, perceived):

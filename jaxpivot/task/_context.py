@@ -8,12 +8,14 @@ Angles in rad, lengths in m, world = robot base frame.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from jaxpivot.errors import JaxPivotError
+from jaxpivot.arm import transmission
+from jaxpivot.errors import InvalidInputError, JaxPivotError
 from jaxpivot.task.scene_records import PathKind
 
 if TYPE_CHECKING:
@@ -21,6 +23,22 @@ if TYPE_CHECKING:
     from jaxpivot.arm.robot import Robot
     from jaxpivot.pivot.params import ObjectParams
     from jaxpivot.task.scene_records import Scene
+
+
+class StopModel(enum.StrEnum):
+    """How the arm's stop starts the swing (``plan_task(stop_model=...)``; plan.json holds it).
+
+    * ``BRAKING`` (default): the arm comes to rest at the end of the segment within its limits
+      (torques included); the fingers open during the braking and the object swings in the
+      decelerating gripper (:mod:`jaxpivot.pivot.stop`). The plan ends at rest.
+    * ``IMPULSE``: the segment ends at speed v* and the stop is instantaneous; angular momentum
+      about the pivot axis is conserved, omega0 = omega_g + (m r^2 / J) (v_P . r_perp) / r.
+    * ``PAPER``: the paper's eq. 6, omega0 = (v_P . r_perp) / r, segment ending at v*.
+    """
+
+    BRAKING = "braking"
+    IMPULSE = "impulse"
+    PAPER = "paper"
 
 
 @dataclasses.dataclass
@@ -69,6 +87,7 @@ class PlanningContext:
         cos_range: accepted |cos phi| range (lo, hi), 0 <= lo < hi <= 1.
         h: waypoint distance from P_f, m; n_grid: timing-law grid size.
         action_options: extra keywords for ``solve_action``.
+        stop_model: a :class:`StopModel`; timing_options: extra keywords for ``time_path``.
         timings: :class:`StageTimes`, accumulated; fallbacks: one sentence per fallback taken.
         stages: :class:`StageReporter` for the progress bar.
     """
@@ -84,6 +103,8 @@ class PlanningContext:
     h: float
     n_grid: int
     action_options: dict[str, Any]
+    stop_model: StopModel = StopModel.BRAKING
+    timing_options: dict[str, Any] = dataclasses.field(default_factory=dict)
     timings: StageTimes = dataclasses.field(default_factory=StageTimes)
     fallbacks: list[str] = dataclasses.field(default_factory=list)
     stages: StageReporter = dataclasses.field(default_factory=StageReporter)
@@ -91,6 +112,61 @@ class PlanningContext:
 
 class CandidateFailed(Exception):
     """A candidate (path, waypoint, split point) that did not work; the reason is recorded."""
+
+
+_MIN_PLANAR = 0.25  # smallest share of the final velocity that must lie in the rotation plane
+
+
+class EndDirection(NamedTuple):
+    """How the path ends: the pivot point's motion direction and its transmission (eq. 7)."""
+
+    v_hat: np.ndarray  # unit pivot-point direction at the end, world (3,)
+    gripper_ratio: float  # gripper-frame speed / pivot-point speed there
+    cos_phi: float  # eq. 7 against r_perp at the end pose and theta0
+    R: np.ndarray  # plane rotation at the end pose (3, 3)
+
+
+def end_direction(ctx: PlanningContext, path, theta0: float, *, check: bool = True) -> EndDirection:
+    """The direction the path ends in and, with ``check``, the paper's direction test on it:
+    raises CandidateFailed when the pivot point does not move at the end, its direction lies
+    almost normal to the rotation plane, or |cos phi| is outside the accepted range or of the
+    wrong sign for the rotation theta0 -> theta_d."""
+    from jaxpivot.timing.law import path_end_velocity
+
+    rb = ctx.robot
+    vp = path_end_velocity(rb, path, point=rb.pivot_point)
+    n = float(np.linalg.norm(vp))
+    if n < 1e-12:
+        raise CandidateFailed("the pivot point does not move at the end of the path")
+    v_hat = vp / n
+    ratio = float(np.linalg.norm(path_end_velocity(rb, path))) / n
+    R = rb.plane_frame(path[-1])[:3, :3]
+    try:
+        c = float(transmission.cos_phi(v_hat, R, theta0))
+    except InvalidInputError as e:
+        raise CandidateFailed(f"final direction has no component in the rotation plane "
+                              f"({e})") from None
+    out = EndDirection(v_hat, ratio, c, R)
+    if not check:
+        return out
+    _, planar = transmission.planar_projection(v_hat, R)
+    if planar < _MIN_PLANAR:
+        raise CandidateFailed(f"final direction lies almost normal to the rotation plane "
+                              f"(in-plane share {planar:.3f} < {_MIN_PLANAR})")
+    sign = 1.0 if ctx.scene.theta_d >= theta0 else -1.0
+    if not transmission.direction_acceptable(c, sign, ctx.cos_range):
+        raise CandidateFailed(f"final direction has cos(phi) = {c:+.3f}, outside the accepted "
+                              f"{'+' if sign > 0 else '-'}[{ctx.cos_range[0]}, "
+                              f"{ctx.cos_range[1]}]")  # fmt: skip
+    return out
+
+
+def signed_phi(v, R, theta) -> float:
+    """Angle from r_perp to the planar velocity, rad in (-pi, pi], counter-clockwise about the
+    plane's z axis (cos of it is eq. 7's cos phi)."""
+    x, y = (R.T @ np.asarray(v, float))[:2]
+    rx, ry = -np.sin(theta), np.cos(theta)
+    return float(np.arctan2(rx * y - ry * x, rx * x + ry * y))
 
 
 def pivot_position(robot, q) -> np.ndarray:

@@ -38,6 +38,7 @@ from jaxpivot.task._context import (
     CandidateFailed,
     PlanningContext,
     StageReporter,
+    StopModel,
     plan_segment_path,
 )
 from jaxpivot.task._context import approach_waypoint as _approach_waypoint
@@ -94,6 +95,8 @@ def plan_task(
     allow_waypoints: bool = True,
     allow_split: bool = True,
     action_options: dict | None = None,
+    stop_model: str = "braking",
+    timing_options: dict | None = None,
 ) -> Plan:
     """Plan a task (Algorithms 1 and 2): segments, pivot event(s) and the strategy used.
 
@@ -112,7 +115,15 @@ def plan_task(
         h: waypoint distance from P_f, m (default: the scene's, paper 0.3).
         n_grid: timing-law grid size.
         allow_waypoints, allow_split: switch fallbacks off (for experiments).
-        action_options: extra keywords for ``jaxpivot.action.solve.solve_action``.
+        action_options: extra keywords for the action solver (``solve_action``; under the
+            braking stop model ``jaxpivot.action.release.solve_release``, where ``noise`` is
+            the robust choice's NoiseModel, default the paper's).
+        stop_model: how the stop starts the swing, a :class:`~jaxpivot.task._context.StopModel`
+            value: ``"braking"`` (default: the arm brakes to rest within its effort limits and
+            the fingers open during the braking), ``"impulse"`` (instantaneous stop, momentum
+            conserved) or ``"paper"`` (instantaneous stop, eq. 6).
+        timing_options: extra keywords for ``jaxpivot.timing.law.time_path`` (default under
+            the braking model: the URDF's effort limits).
 
     Returns:
         :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
@@ -125,7 +136,7 @@ def plan_task(
     """
     t_total = time.perf_counter()
     ctx = _context(scene, robot, params, method, seed, time_limit, cos_phi_range, h, n_grid,
-                   action_options)  # fmt: skip
+                   action_options, stop_model, timing_options)  # fmt: skip
     sc = ctx.scene
     tried: list[WaypointAttempt] = []
     with progress(None, f"plan {sc.name}") as bar:
@@ -230,7 +241,7 @@ def _try_split(ctx: PlanningContext, ends: TaskEnds, direct_path) -> Outcome | N
 
 
 def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_grid,
-             options) -> PlanningContext:  # fmt: skip
+             options, stop_model="braking", timing_options=None) -> PlanningContext:  # fmt: skip
     """The checked planning context: the scene loaded, options defaulted from it."""
     from jaxpivot.task.scene import load_scene
     from jaxpivot.task.scene_records import Scene
@@ -255,11 +266,20 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
         raise InvalidInputError(f"waypoint distance h must be > 0 m, got {h!r}")
     params = scene.object.params if params is None else params
     _check_fingers_hold(scene, params)
+    try:
+        stop_model = StopModel(stop_model)
+    except ValueError:
+        raise InvalidInputError(f"stop_model must be one of {[m.value for m in StopModel]}, "
+                                f"got {stop_model!r}") from None  # fmt: skip
+    timing = dict(timing_options or {})
+    if stop_model == StopModel.BRAKING:
+        timing.setdefault("torque_limits", "urdf")
     return PlanningContext(
         scene=scene, robot=robot, checker=scene.collision_checker(robot), params=params,
         method=method or integ.action_method, seed=int(planner.seed if seed is None else seed),
         time_limit=float(planner.time_limit if time_limit is None else time_limit),
         cos_range=cos_range, h=h, n_grid=int(n_grid), action_options=dict(options or {}),
+        stop_model=stop_model, timing_options=timing,
     )  # fmt: skip
 
 

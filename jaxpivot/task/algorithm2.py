@@ -16,31 +16,25 @@ import numpy as np
 
 from jaxpivot.arm import transmission
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.task._context import CandidateFailed, PlanningContext, plan_segment_path
+from jaxpivot.task._context import (
+    CandidateFailed,
+    PlanningContext,
+    StopModel,
+    end_direction,
+    plan_segment_path,
+    signed_phi,
+)
 from jaxpivot.task._context import approach_waypoint as _approach_waypoint
 from jaxpivot.task._context import pivot_position as _pivot_position
-from jaxpivot.task.records import PivotEvent, Segment
+from jaxpivot.task.braking import pivot_with_braking
+from jaxpivot.task.records import GripperEvent, PivotEvent, Segment
 
 _SPLIT_CANDIDATES = 6  # eq. 12 points tried, best first
 _SWING_CHECKS = 12  # object angles checked for collisions during the swing
-_MIN_PLANAR = 0.25  # smallest share of the final velocity that must lie in the rotation plane
 
 
 # ---------------------------------------------------------------------------------------------
 # the pivot at the end of a path
-
-
-def _end_motion(robot, path):
-    """Pivot-point direction (3,) at the end of the spline through ``path`` and the ratio of
-    the gripper-frame speed to the pivot-point speed there."""
-    from jaxpivot.timing.law import path_end_velocity
-
-    vp = path_end_velocity(robot, path, point=robot.pivot_point)
-    vg = path_end_velocity(robot, path)
-    n = float(np.linalg.norm(vp))
-    if n < 1e-12:
-        raise CandidateFailed("the pivot point does not move at the end of the path")
-    return vp / n, float(np.linalg.norm(vg)) / n
 
 
 def _action_at_stop(ctx: PlanningContext, theta0, g_p, alpha, omega_cap, cos_phi):
@@ -92,25 +86,13 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     """
     from jaxpivot.timing.law import time_path
 
+    if ctx.stop_model == StopModel.BRAKING:
+        return pivot_with_braking(ctx, path, theta0, t_start, segment)
     rb, sc = ctx.robot, ctx.scene
     q_end = path[-1]
-    R = rb.plane_frame(q_end)[:3, :3]
     g_p, alpha = rb.gravity_in_plane(q_end)
-    sign = 1.0 if sc.theta_d >= theta0 else -1.0
-    v_hat, g_ratio = _end_motion(rb, path)
-    try:
-        c = float(transmission.cos_phi(v_hat, R, theta0))
-    except InvalidInputError as e:
-        raise CandidateFailed(f"final direction has no component in the rotation plane "
-                              f"({e})") from None
-    _, planar = transmission.planar_projection(v_hat, R)
-    if planar < _MIN_PLANAR:
-        raise CandidateFailed(f"final direction lies almost normal to the rotation plane "
-                              f"(in-plane share {planar:.3f} < {_MIN_PLANAR})")
-    if not transmission.direction_acceptable(c, sign, ctx.cos_range):
-        raise CandidateFailed(f"final direction has cos(phi) = {c:+.3f}, outside the accepted "
-                              f"{'+' if sign > 0 else '-'}[{ctx.cos_range[0]}, "
-                              f"{ctx.cos_range[1]}]")  # fmt: skip
+    end = end_direction(ctx, path, theta0)
+    v_hat, g_ratio, c, R = end.v_hat, end.gripper_ratio, end.cos_phi, end.R
     ctx.stages.step("timing (fastest stop)")
     t0 = time.perf_counter()
     probe = time_path(rb, path, 0.0, n_grid=ctx.n_grid)
@@ -118,10 +100,11 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     r = float(np.asarray(ctx.params.r))
     _, norm = transmission.planar_projection(v_hat, R)
     # the fastest pivot speed the limits allow -> the fastest omega0 (eqs. 7, 9)
-    omega_cap = 0.98 * probe.max_end_speed / g_ratio * norm * abs(c) / r
+    ratio = _impulse_ratio(ctx, path, theta0) if ctx.stop_model == StopModel.IMPULSE else 1.0
+    omega_cap = 0.98 * probe.max_end_speed / g_ratio * norm * abs(c) / r * ratio
     ctx.stages.step("action")
     act = _action_at_stop(ctx, theta0, g_p, alpha, omega_cap, c)
-    v_star = transmission.end_velocity(v_hat, R, theta0, r, float(act.omega0))
+    v_star = transmission.end_velocity(v_hat, R, theta0, r, float(act.omega0)) / ratio
     speed = float(np.linalg.norm(v_star))
     ctx.stages.step("timing")
     t0 = time.perf_counter()
@@ -134,7 +117,7 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     piv = PivotEvent(
         theta0=theta0, theta_d=sc.theta_d, d=float(act.d), omega0=float(act.omega0),
         g_p=float(g_p), alpha=float(alpha), theta_f=float(act.theta_f), v_star=v_star,
-        cos_phi=c, phi=_signed_phi(v_hat, R, theta0), q_stop=q_end.copy(),
+        cos_phi=c, phi=signed_phi(v_hat, R, theta0), q_stop=q_end.copy(),
         position=_pivot_position(rb, q_end), t_stop=t_start + float(traj.duration),
         segment=segment, r_perp=rb.r_perp(q_end, theta0), gripper_end_speed=speed * g_ratio,
         action=act,
@@ -142,12 +125,28 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     return [seg], [piv]
 
 
-def _signed_phi(v, R, theta) -> float:
-    """Angle from r_perp to the planar velocity, rad in (-pi, pi], counter-clockwise about the
-    plane's z axis (cos of it is eq. 7's cos phi)."""
-    x, y = (R.T @ np.asarray(v, float))[:2]
-    rx, ry = -np.sin(theta), np.cos(theta)
-    return float(np.arctan2(rx * y - ry * x, rx * x + ry * y))
+def _impulse_ratio(ctx: PlanningContext, path, theta0: float) -> float:
+    """omega0 of an impulsive stop over the paper's eq.-6 omega0 for the same end velocity.
+
+    Both are linear in the path speed at the end: the momentum balance about the pivot axis
+    gives omega_g + (m r^2 / J) (v_P . r_perp) / r, eq. 6 gives (v_P . r_perp) / r, with v_P
+    and the gripper's rate omega_g about the plane normal per unit path speed from the spline's
+    end tangent. Raises CandidateFailed when the impulse would turn the object the wrong way.
+    """
+    from jaxpivot.timing.spline import JointSpline
+
+    rb, p = ctx.robot, ctx.params
+    q1, dq1, _ = JointSpline.from_waypoints(path).derivatives(np.array([1.0]))
+    R = rb.plane_frame(q1[0])[:3, :3]
+    J = rb.jacobian(q1[0], point=rb.pivot_point)
+    r, m, inertia = (float(np.asarray(getattr(p, k))) for k in ("r", "mass", "inertia"))
+    paper = float((J[:3] @ dq1[0]) @ rb.r_perp(q1[0], theta0)) / r
+    impulse = float((J[3:] @ dq1[0]) @ R[:, 2]) + m * r * r / (inertia + m * r * r) * paper
+    if paper == 0.0 or impulse / paper <= 0.0:
+        raise CandidateFailed(f"an impulsive stop at the end of this path turns the object "
+                              f"against eq. 6's direction (omega0 per unit speed {impulse:.3g} "
+                              f"vs {paper:.3g} rad/s)")
+    return impulse / paper
 
 
 def _check_swing(ctx: PlanningContext, q, theta0: float, theta_f: float) -> None:
@@ -213,7 +212,7 @@ def _split_points(ctx: PlanningContext, path) -> list[int]:
     sign = 1.0 if ctx.scene.theta_d >= theta0 else -1.0
     n = len(path)
     try:
-        v_end, _ = _end_motion(rb, path)
+        v_end = end_direction(ctx, path, theta0, check=False).v_hat
         end_score = abs(transmission.cos_phi(v_end, rb.plane_frame(path[-1])[:3, :3], theta0))
     except (CandidateFailed, InvalidInputError):
         end_score = 0.0
@@ -282,8 +281,15 @@ def _last_segment(ctx: PlanningContext, q_i, qf, pivot: PivotEvent) -> Segment:
     rest = plan_segment_path(ctx, q_i, qf, theta_after, line=False)
     ctx.stages.step("timing")
     t0 = time.perf_counter()
-    traj = time_path(ctx.robot, rest, 0.0, n_grid=ctx.n_grid)
+    traj = time_path(ctx.robot, rest, 0.0, n_grid=ctx.n_grid, **ctx.timing_options)
     ctx.timings.timing += time.perf_counter() - t0
     if not traj.feasible:
         raise CandidateFailed(f"last segment: timing law infeasible ({traj.message})")
-    return Segment(traj, theta_after, rest, False, pivot.t_stop)
+    if pivot.stop is None:
+        return Segment(traj, theta_after, rest, False, pivot.t_stop)
+    # stop model: wait until the object rests, grip it again at d_hold, then move on
+    delay = ctx.robot.finger_delay
+    settled = pivot.t_stop - pivot.stop.braking[1] + pivot.stop.t_settled  # plan clock, s
+    t_start = max(settled, pivot.t_stop) + delay
+    grip = GripperEvent(-delay, float(ctx.robot.d_hold), delay, "grip")
+    return Segment(traj, theta_after, rest, False, t_start, gripper_events=(grip,))

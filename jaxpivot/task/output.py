@@ -5,11 +5,16 @@ Files (``write_plan(plan, robot, out)``):
 * ``plan.json``: ``Plan.summary()`` (scene file, object parameters, strategy, segments, pivot
   events, waypoints, fallbacks).
 * ``trajectory_<k>.json`` / ``.csv``: segment k in the timing law's export format (a
-  JointTrajectory-like JSON; the final velocity is stated since it is not zero before a pivot).
+  JointTrajectory-like JSON; the final velocity is stated: zero under the braking stop model,
+  v* under the instantaneous ones). The JSON also lists the segment's finger commands,
+  ``"gripper_events": [{"time", "finger_distance", "delay", "what"}, ...]`` (s from the
+  segment start, m, s).
 * ``joints.png``: per joint, its position and velocity over time with its limits.
-* ``speed.png``: the pivot point's speed over time with |v*| marked at each stop.
-* ``swing.png``: the object's angle theta(t) after each stop (the predicted swing), drawn with
-  the object parameters the plan carries (``Plan.params``), never a scene reloaded by name.
+* ``speed.png``: the pivot point's speed over time with the release (braking) or |v*| at the
+  stop (instantaneous stop models) marked.
+* ``swing.png``: the object's angle theta(t) from each release (the predicted swing): the
+  planner's stored prediction under the braking model, else drawn with the object parameters
+  the plan carries (``Plan.params``), never a scene reloaded by name.
 
 The output folder: :func:`check_output` says whether a path can take the files (not a file, a
 writable parent, empty unless ``force``); call it before planning. :func:`staged_folder` writes
@@ -151,12 +156,22 @@ def write_plan(plan, robot, out, *, params=None, figures: bool = True,
 
         (tmp / "plan.json").write_text(json.dumps(plan.summary(), indent=2))
         for k, seg in enumerate(plan.segments):
-            seg.trajectory.to_json(tmp / f"trajectory_{k}.json")
+            _write_trajectory(seg, tmp / f"trajectory_{k}.json")
             seg.trajectory.to_csv(tmp / f"trajectory_{k}.csv")
         if figures:
             plot_plan(plan, robot, tmp, params=params)
         names = sorted(p.name for p in tmp.iterdir())
     return [Path(out) / name for name in names]
+
+
+def _write_trajectory(seg, path: Path) -> None:
+    """The segment's trajectory JSON with its finger commands added."""
+    import json
+
+    seg.trajectory.to_json(path)
+    doc = json.loads(path.read_text())
+    doc["gripper_events"] = [e.to_dict() for e in seg.gripper_events]
+    path.write_text(json.dumps(doc, indent=1, allow_nan=False))
 
 
 def pivot_speed(robot, q, qd) -> np.ndarray:
@@ -236,15 +251,19 @@ def plot_speed(plan, robot):
     fig = _figure(8.0, 4.2)
     ax = fig.add_subplot()
     ax.plot(t, pivot_speed(robot, q, qd), label="pivot point speed")
+    braking = any(p.stop is not None for p in plan.pivots)
     for k, p in enumerate(plan.pivots):
-        ax.plot([p.t_stop], [p.speed], "*", color=f"C{k + 1}", ms=12,
-                label=f"stop {k}: |v*| = {p.speed:.3f} m/s")  # fmt: skip
+        t_mark = p.t_stop if p.stop is None else p.t_stop - p.stop.braking[1] + p.stop.t_release
+        what = "stop" if p.stop is None else "release"
+        ax.plot([t_mark], [p.speed], "*", color=f"C{k + 1}", ms=12,
+                label=f"{what} {k}: |v| = {p.speed:.3f} m/s")  # fmt: skip
     ax.set_xlabel("time [s]")
     ax.set_ylabel("speed [m/s]")
     ax.grid(alpha=0.25)
     fig.legend(loc="outside lower center", fontsize=8, ncol=3, frameon=False)
-    ax.set_title(f"{plan.scene}: pivot point speed; the arm stops at v*, the object swings",
-                 fontsize=10)  # fmt: skip
+    how = ("the fingers open during the braking" if braking
+           else "the arm stops at v*, the object swings")
+    ax.set_title(f"{plan.scene}: pivot point speed; {how}", fontsize=10)
     return fig
 
 
@@ -256,6 +275,13 @@ def plot_swing(plan, params):
     ax = fig.add_subplot()
     delta = plan.delta
     for k, p in enumerate(plan.pivots):
+        if p.stop is not None:
+            t0 = p.t_stop - p.stop.braking[1]
+            ax.plot(t0 + p.stop.predicted_t, np.rad2deg(p.stop.predicted_theta), color=f"C{k}",
+                    label=f"release {k}: d = {p.d * 1000:.1f} mm at "
+                    f"t = {t0 + p.stop.t_release:.3f} s")  # fmt: skip
+            ax.axvline(p.t_stop, color=f"C{k}", lw=0.8, ls="--")
+            continue
         res = swing(params, p.theta0, p.omega0, p.d, p.g_p, p.alpha, trace=True)
         m = int(res.n_steps) + 1
         ax.plot(p.t_stop + np.asarray(res.trace_t)[:m], np.rad2deg(np.asarray(res.trace_theta)[:m]),

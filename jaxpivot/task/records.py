@@ -19,9 +19,71 @@ if TYPE_CHECKING:
 STRATEGIES = ("direct", "waypoint", "split")
 
 
+@dataclasses.dataclass(frozen=True)
+class GripperEvent:
+    """A finger command: at ``time`` (s from the segment start; negative: before the segment's
+    motion starts, during the wait at its start pose) the fingers are commanded to
+    ``finger_distance`` (m) and reach it ``delay`` s later (the robot file's finger delay).
+    ``what``: ``"release"`` (open to the pivot's d) or ``"grip"`` (close to d_hold)."""
+
+    time: float
+    finger_distance: float
+    delay: float
+    what: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ReleaseStop:
+    """How a pivot happens under the stop model: the fingers open during the braking.
+
+    Attributes:
+        t_release: when the fingers are at ``d``, s from the segment start.
+        d_hold: carrying finger distance until then, m.
+        braking: (t_a, t_b), s from the segment start: from the last peak of the pivot-point
+            speed to rest (t_b = the segment's end).
+        predicted_t, predicted_theta: the predicted swing θ(t) from the release to rest, s from
+            the segment start and rad, (M,) each.
+        hold_margin: static friction at d_hold minus the largest torque on the held object
+            before the release, N·m (> 0: the grip holds).
+        v_release: pivot-point velocity at the release, m/s, (3,), world frame.
+        omega_gripper: the gripper's angular velocity about the plane normal then, rad/s.
+        t_settled: when the object comes to rest, s from the segment start.
+        forcing: the :class:`jaxpivot.pivot.forcing.Forcing` table the action was solved on
+            (segment clock; not written to files).
+    """
+
+    t_release: float
+    d_hold: float
+    braking: tuple[float, float]
+    predicted_t: np.ndarray
+    predicted_theta: np.ndarray
+    hold_margin: float
+    v_release: np.ndarray
+    omega_gripper: float
+    t_settled: float
+    forcing: Any = None
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "t_release": self.t_release, "d_hold": self.d_hold, "braking": list(self.braking),
+            "hold_margin": self.hold_margin, "v_release": _plain(self.v_release),
+            "omega_gripper": self.omega_gripper, "t_settled": self.t_settled,
+            "predicted": {"t": _plain(self.predicted_t), "theta": _plain(self.predicted_theta)},
+        }  # fmt: skip
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class PivotEvent:
-    """One pivot: the arm stops, the fingers open to ``d``, the object swings to ``theta_f``.
+    """One pivot: the fingers open to ``d`` as the arm stops; the object swings to ``theta_f``.
+
+    ``stop_model`` (a :class:`jaxpivot.task._context.StopModel` value) says how the stop starts
+    the swing. With ``"braking"`` the arm comes to rest at ``q_stop`` and ``stop`` (a
+    :class:`ReleaseStop`) holds the release; ``omega0`` and ``v_star`` then describe the
+    release (the impulse-equivalent omega0 and the pivot velocity when the fingers open) and
+    ``gripper_end_speed`` is 0.
 
     Attributes:
         theta0: object angle in the gripper before the pivot, rad.
@@ -41,6 +103,8 @@ class PivotEvent:
         r_perp: the object's r_perp at the stop, world frame, (3,).
         gripper_end_speed: the gripper-frame speed the timing law imposes at the stop, m/s.
         action: the action solver's result (method-specific details), or None.
+        stop_model: ``"braking"``, ``"impulse"`` or ``"paper"``.
+        stop: the :class:`ReleaseStop` (braking only), else None.
     """
 
     theta0: float
@@ -60,6 +124,8 @@ class PivotEvent:
     r_perp: np.ndarray
     gripper_end_speed: float
     action: Any = None
+    stop_model: str = "paper"
+    stop: ReleaseStop | None = None
 
     @property
     def speed(self) -> float:
@@ -76,6 +142,9 @@ class PivotEvent:
             )
         }  # fmt: skip
         out["speed"] = self.speed
+        out["stop_model"] = str(self.stop_model)
+        if self.stop is not None:
+            out.update(self.stop.summary())
         for k in ("theta0", "theta_d", "alpha", "theta_f", "phi"):
             out[k + "_deg"] = float(np.rad2deg(getattr(self, k)))
         if self.action is not None:
@@ -94,8 +163,10 @@ class Segment:
         trajectory: :class:`jaxpivot.timing.law.Trajectory` (starts at rest).
         object_angle: the object's angle in the gripper during this segment, rad.
         path: the geometric joint path it was timed on, rad, (N, n).
-        ends_with_pivot: True when the arm stops here with velocity v* and the object swings.
+        ends_with_pivot: True when the segment ends with a pivot (under the stop model the arm
+            brakes to rest and the fingers open during the braking; else it stops at speed v*).
         t_start: time from the start of the plan, s.
+        gripper_events: finger commands during the segment (:class:`GripperEvent`), in order.
     """
 
     trajectory: Any
@@ -103,6 +174,7 @@ class Segment:
     path: np.ndarray
     ends_with_pivot: bool
     t_start: float
+    gripper_events: tuple[GripperEvent, ...] = ()
 
     @property
     def duration(self) -> float:
@@ -203,6 +275,7 @@ class Plan:
                     "end_speed": float(s.trajectory.end_speed),
                     "n_samples": int(len(s.trajectory.t)),
                     "max_end_speed": float(s.trajectory.max_end_speed),
+                    "gripper_events": [e.to_dict() for e in s.gripper_events],
                 }
                 for s in self.segments
             ],

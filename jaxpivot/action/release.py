@@ -1,0 +1,269 @@
+"""The pivoting action of the stop model: when to open the fingers, and how far, during the braking.
+
+With the stop model (:mod:`jaxpivot.pivot.stop`) the arm follows a timed trajectory that ends at
+rest; the object is held firmly until the fingers open to ``d`` at ``t_release``, then it swings
+in the decelerating gripper (the :class:`~jaxpivot.pivot.forcing.Forcing` table) and comes to
+rest after the arm. The action is the pair (d, t_release), d from the allowed finger distances
+and t_release in a window of the table. :func:`solve_release` chooses it:
+
+1. **Grid.** Every allowed d against ``n_times`` release times spread over the window: the
+   nominal rest angles theta_f (one batched call).
+2. **Success windows.** For each d, the runs of release times whose theta_f lands within delta
+   of theta_d; inside a run the crossing theta_f = theta_d is located by linear interpolation
+   and refined by secant steps (batched over the candidates). A run's ends, interpolated where
+   |theta_f - theta_d| = delta, give the action's ``interval`` (s) and ``margin`` (s, the
+   distance to the nearer end).
+3. **Robust choice.** With a :class:`~jaxpivot.action.noise.NoiseModel` (finger distance,
+   initial angle, speed, direction, release time), each candidate's success probability is
+   estimated on the same ``n_samples`` Latin-hypercube draws (common random numbers); the most
+   likely wins, ties going to the wider margin. Without noise the widest margin wins.
+
+Noise model of one execution: the fingers open to ``d + e_d`` at ``t_release + e_t``; the
+object's true angle is ``theta0 - e_theta0`` (the plan used the perceived one); the arm runs
+``1 + e_v`` times faster from the release point on (its velocity at the release and its braking
+scaled, see ``speed_scale`` of :func:`~jaxpivot.pivot.stop.stop_swing`), and its acceleration
+in the plane turns by ``e_dir``. Units: SI, angles in rad, times on the table's clock (s).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from jaxpivot.action.noise import NoiseModel
+from jaxpivot.errors import InvalidInputError, NotHeldError
+
+__all__ = ["ReleaseAction", "release_rest_angles", "solve_release"]
+
+_SECANT = 4  # secant refinements of the crossing theta_f = theta_d
+
+
+@dataclasses.dataclass(frozen=True)
+class ReleaseAction:
+    """A release during the braking and what the stop model predicts for it.
+
+    Attributes:
+        d: finger distance after the release, m.
+        t_release: when the fingers are at ``d``, s on the forcing table's clock.
+        theta_f: predicted rest angle, rad; ``theta0``, ``theta_d``, ``delta``: the task, rad.
+        feasible: the nominal theta_f lies within ``delta`` of theta_d.
+        interval: (lo, hi), s: the release times around ``t_release`` that land within delta
+            at this d (grid resolution, ends interpolated); ``margin``: distance to the nearer
+            end, s (0 when infeasible).
+        sensitivity: d theta_f / d t_release at the action, rad/s (secant estimate).
+        success_probability: Monte Carlo estimate under ``noise``, or None without noise.
+        rollouts: stop-model rollouts spent; ``reason``: why infeasible ("" otherwise).
+        method: ``"release"``.
+    """
+
+    d: float
+    t_release: float
+    theta_f: float
+    feasible: bool
+    theta0: float
+    theta_d: float
+    delta: float
+    interval: tuple[float, float] = (math.nan, math.nan)
+    margin: float = 0.0
+    sensitivity: float = math.nan
+    success_probability: float | None = None
+    rollouts: int = 0
+    reason: str = ""
+    method: str = "release"
+    info: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def error(self) -> float:
+        """theta_f - theta_d, rad."""
+        return self.theta_f - self.theta_d
+
+
+def release_rest_angles(params, theta0, d, forcing, t_release, *, speed_scale=1.0,
+                        turn=0.0) -> np.ndarray:  # fmt: skip
+    """Rest angles (rad, numpy, broadcast shape) of releases at ``t_release`` (s) to ``d`` (m).
+
+    ``speed_scale`` (the arm runs k times faster from the release point on) and ``turn`` (rad)
+    as in :func:`~jaxpivot.pivot.stop.stop_swing`, whose table scales time about the clock's
+    zero: a release at the planned path point then happens at ``t_release / k``.
+    """
+    from jaxpivot.pivot.stop import stop_swing
+
+    k = np.asarray(speed_scale, dtype=float)
+    res = stop_swing(params, theta0, d, forcing, np.asarray(t_release, float) / k,
+                     speed_scale=k, turn=turn)  # fmt: skip
+    return np.asarray(res.theta_f, dtype=float)
+
+
+def _check(params, theta0, theta_d, forcing, d_set, window, delta) -> tuple:
+    d_set = np.atleast_1d(np.asarray(d_set, dtype=float))
+    if d_set.ndim != 1 or d_set.size == 0 or not np.all(np.isfinite(d_set)):
+        raise InvalidInputError(f"d_set must be a non-empty list of finite distances (m), "
+                                f"got {d_set.tolist()}")  # fmt: skip
+    d0 = float(np.min(np.asarray(params.d0, float)))
+    if np.any(d_set <= 0) or np.any(d_set >= d0):
+        raise NotHeldError(f"finger distances {d_set.tolist()} m must lie in (0, d0 = {d0:g} m)")
+    for name, v in (("theta0", theta0), ("theta_d", theta_d), ("delta", delta)):
+        if not math.isfinite(float(v)):
+            raise InvalidInputError(f"{name} must be finite (rad), got {v!r}")
+    if not float(delta) > 0:
+        raise InvalidInputError(f"delta must be > 0 rad, got {delta!r}")
+    t0, t_end = float(forcing.t0), float(forcing.t_end)
+    lo, hi = (float(x) for x in window)
+    if not (math.isfinite(lo) and math.isfinite(hi) and t0 <= lo < hi <= t_end + 1e-12):
+        raise InvalidInputError(f"release window {window!r} s must satisfy t0 = {t0:g} <= lo "
+                                f"< hi <= t_end = {t_end:g}")  # fmt: skip
+    return d_set, lo, hi
+
+
+def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
+    """Index ranges [i, j] (inclusive) of consecutive True values of a 1-D bool array."""
+    runs, start = [], None
+    for i, v in enumerate(ok):
+        if v and start is None:
+            start = i
+        if not v and start is not None:
+            runs.append((start, i - 1))
+            start = None
+    if start is not None:
+        runs.append((start, len(ok) - 1))
+    return runs
+
+
+def _edge(t, e, i_in, i_out, delta) -> float:
+    """Where |e| = delta between grid points i_in (inside) and i_out (outside), by linear
+    interpolation of |e|; the grid point itself past either end of the grid."""
+    if i_out < 0 or i_out >= len(t):
+        return float(t[i_in])
+    a, b = abs(e[i_in]), abs(e[i_out])
+    u = (delta - a) / (b - a) if b != a else 0.0
+    return float(t[i_in] + min(max(u, 0.0), 1.0) * (t[i_out] - t[i_in]))
+
+
+def _candidates(t, e, d_set, delta) -> list[dict]:
+    """One candidate per success run per d: its start time (crossing or middle) and window."""
+    out = []
+    for k, d in enumerate(d_set):
+        for i, j in _runs(np.abs(e[k]) <= delta):
+            cross = [m for m in range(i, j) if e[k, m] == 0 or e[k, m] * e[k, m + 1] < 0]
+            if cross:
+                m = cross[0]
+                u = e[k, m] / (e[k, m] - e[k, m + 1]) if e[k, m] != e[k, m + 1] else 0.0
+                tc = float(t[m] + u * (t[m + 1] - t[m]))
+            else:
+                m = int(i + np.argmin(np.abs(e[k, i:j + 1])))
+                tc = float(t[m])
+            lo, hi = _edge(t, e[k], i, i - 1, delta), _edge(t, e[k], j, j + 1, delta)
+            out.append({"d": float(d), "t": tc, "lo": lo, "hi": hi})
+    return out
+
+
+def _refine(params, theta0, theta_d, forcing, cands, lo, hi):
+    """Secant steps on theta_f(t) = theta_d for every candidate at once, each kept inside its
+    success run: (t (C,), e = theta_f - theta_d (C,), slope d theta_f / d t (C,))."""
+    d = np.array([c["d"] for c in cands])
+    lo_c, hi_c = np.array([c["lo"] for c in cands]), np.array([c["hi"] for c in cands])
+    cur = np.array([c["t"] for c in cands])
+    h = 1e-3 * (hi - lo)
+    prev = np.where(cur + h <= hi_c, cur + h, cur - h)
+
+    def err(tt):
+        return release_rest_angles(params, theta0, d, forcing, tt) - theta_d
+
+    e_cur, e_prev = err(cur), err(prev)
+    for _ in range(_SECANT):
+        dt = cur - prev
+        slope = np.where(dt != 0, (e_cur - e_prev) / np.where(dt != 0, dt, 1.0), 0.0)
+        move = (np.abs(e_cur) > 1e-10) & (slope != 0) & np.isfinite(slope)
+        new = np.clip(cur - e_cur / np.where(slope != 0, slope, 1.0), lo_c, hi_c)
+        move &= new != cur
+        e_new = err(np.where(move, new, cur))
+        prev, e_prev = np.where(move, cur, prev), np.where(move, e_cur, e_prev)
+        cur, e_cur = np.where(move, new, cur), np.where(move, e_new, e_cur)
+    dt = cur - prev
+    slope = np.where(dt != 0, (e_cur - e_prev) / np.where(dt != 0, dt, 1.0), np.nan)
+    return cur, e_cur, slope
+
+
+def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
+    """Latin-hypercube noise draws (n,) per error: finger distance uniform, the rest normal."""
+    from scipy.stats import norm
+
+    rng = np.random.default_rng(seed)
+    u = (np.stack([rng.permutation(n) for _ in range(5)]) + rng.uniform(size=(5, n))) / n
+    z = norm.ppf(np.clip(u[1:], 1e-12, 1 - 1e-12))
+    return {"d": noise.finger_distance * (2 * u[0] - 1), "theta0": noise.theta0 * z[0],
+            "speed": noise.speed * z[1], "direction": noise.direction * z[2],
+            "release_time": noise.release_time * z[3]}  # fmt: skip
+
+
+def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: NoiseModel,
+                  n: int, seed: int) -> np.ndarray:  # fmt: skip
+    """Monte Carlo success rate of each candidate (d, t_release) (C,), on shared draws."""
+    w = _draws(noise, n, seed)
+    col = lambda x: np.asarray(x, float)[:, None]  # noqa: E731
+    theta_f = release_rest_angles(
+        params, theta0 - w["theta0"], col(d) + w["d"], forcing, col(t_release) + w["release_time"],
+        speed_scale=1.0 + w["speed"], turn=w["direction"])  # fmt: skip
+    hit = np.abs(theta_f - theta_d) <= delta
+    return hit.mean(axis=1)
+
+
+def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
+                  noise: NoiseModel | None = None, n_times: int = 64, n_samples: int = 256,
+                  n_candidates: int = 8, seed: int = 0) -> ReleaseAction:  # fmt: skip
+    """The release (d, t_release) that lands the object within ``delta`` of ``theta_d``.
+
+    Args:
+        params: :class:`~jaxpivot.pivot.params.ObjectParams` (scalar fields).
+        theta0, theta_d: object angle before the release and the wanted rest angle, rad.
+        forcing: the gripper's :class:`~jaxpivot.pivot.forcing.Forcing` table (shared).
+        d_set: allowed finger distances, m, each in (0, d0).
+        window: (lo, hi), s: the release times to consider (inside the table).
+        delta: success tolerance, rad (> 0).
+        noise: execution errors for the robust choice (None: the nominal choice).
+        n_times: release times of the grid; n_samples: Monte Carlo draws per candidate;
+        n_candidates: how many candidates (widest windows first) get a Monte Carlo estimate.
+
+    Returns:
+        A :class:`ReleaseAction`; infeasible (with the nearest rest angle found and a reason)
+        when no allowed release lands within delta.
+    """
+    d_set, lo, hi = _check(params, theta0, theta_d, forcing, d_set, window, delta)
+    t = np.linspace(lo, hi, int(n_times))
+    e = release_rest_angles(params, theta0, d_set[:, None], forcing, t[None, :]) - theta_d
+    rollouts = e.size
+    cands = _candidates(t, e, d_set, delta)
+    common = {"theta0": float(theta0), "theta_d": float(theta_d), "delta": float(delta)}
+    if not cands:
+        k, m = np.unravel_index(int(np.nanargmin(np.abs(e))), e.shape)
+        return ReleaseAction(float(d_set[k]), float(t[m]), float(theta_d + e[k, m]), False,
+                             rollouts=rollouts, reason=(
+                                 f"no release in [{lo:.3f}, {hi:.3f}] s with d in "
+                                 f"{np.round(d_set * 1e3, 2).tolist()} mm lands within "
+                                 f"{math.degrees(delta):.2f} deg (nearest "
+                                 f"{math.degrees(theta_d + e[k, m]):.2f} deg)"),
+                             **common)  # fmt: skip
+    cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)]
+    t_c, e_c, slope = _refine(params, theta0, theta_d, forcing, cands, lo, hi)
+    rollouts += (2 + _SECANT) * len(cands)
+    margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
+    d_c = np.array([c["d"] for c in cands])
+    prob = None
+    if noise is not None and not noise.is_zero:
+        rate = success_rates(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
+                             int(n_samples), seed)  # fmt: skip
+        rollouts += rate.size * int(n_samples)
+        best = int(np.lexsort((-margin, -rate))[0])
+        prob = float(rate[best])
+    else:
+        best = int(np.argmax(margin))
+    c = cands[best]
+    return ReleaseAction(
+        float(d_c[best]), float(t_c[best]), float(theta_d + e_c[best]),
+        bool(abs(e_c[best]) <= delta), interval=(c["lo"], c["hi"]),
+        margin=float(max(margin[best], 0.0)), sensitivity=float(slope[best]),
+        success_probability=prob, rollouts=int(rollouts),
+        info={"candidates": len(cands)}, **common)  # fmt: skip
