@@ -1,4 +1,5 @@
-"""The pivot physics (eqs. 1-4): object parameters, the batched swing to rest, sweeps.
+"""The pivot physics (eqs. 1-4): object parameters, the batched swing to rest, sweeps, and the
+stop in the moving gripper (forcing table, stop_swing).
 
 Pure JAX, float64 inside each public call; knows nothing of robots.
 """
@@ -17,11 +18,21 @@ _EXPORTS: dict[str, str] = {
     "static_equilibrium": "jaxpivot.pivot.dynamics",
     "swing": "jaxpivot.pivot.dynamics",
     "swing_core": "jaxpivot.pivot.dynamics",
+    "Forcing": "jaxpivot.pivot.forcing",
+    "impulse_omega": "jaxpivot.pivot.forcing",
+    "paper_omega": "jaxpivot.pivot.forcing",
+    "plane_torque": "jaxpivot.pivot.forcing",
     "ObjectParams": "jaxpivot.pivot.params",
     "PARAM_FIELDS": "jaxpivot.pivot.params",
     "PARAM_UNITS": "jaxpivot.pivot.params",
     "SweepResult": "jaxpivot.pivot.sweeps",
     "sweep": "jaxpivot.pivot.sweeps",
+    "StopResult": "jaxpivot.pivot.stop",
+    "hold_margin": "jaxpivot.pivot.stop",
+    "hold_torque": "jaxpivot.pivot.stop",
+    "stop_core": "jaxpivot.pivot.stop",
+    "stop_swing": "jaxpivot.pivot.stop",
+    "stop_trace": "jaxpivot.pivot.stop",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
@@ -36,5 +47,14 @@ if TYPE_CHECKING:
         swing,
         swing_core,
     )
+    from jaxpivot.pivot.forcing import Forcing, impulse_omega, paper_omega, plane_torque
     from jaxpivot.pivot.params import PARAM_FIELDS, PARAM_UNITS, ObjectParams
+    from jaxpivot.pivot.stop import (
+        StopResult,
+        hold_margin,
+        hold_torque,
+        stop_core,
+        stop_swing,
+        stop_trace,
+    )
     from jaxpivot.pivot.sweeps import SweepResult, sweep

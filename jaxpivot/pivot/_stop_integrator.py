@@ -1,0 +1,230 @@
+"""The forced phase of the stop: fixed-step RK4 on the forcing table's grid, with stick-slip events.
+
+Used by ``jaxpivot.pivot.stop``. Time is measured in table samples, tau = (t - t0) k / dt
+(k = speed_scale), so every lane shares the grid of *nodes* tau = n / S (S = ``substeps``), and
+the forcing, linear in time between samples, is linear inside every step. One *iteration*
+moves each lane by one step of its state machine:
+
+* SLIDING: one classical RK4 step to the next node (the first step of a lane starts at its
+  release, anywhere between nodes). The acceleration at the current point is carried (first
+  stage), and the one at the end is evaluated for the next step and for stop location. A step
+  that carries theta' through zero is not taken: the quintic Hermite interpolant of the step
+  (``_integrator._hermite_stop``) gives the stop's fraction u, and the lane goes to STOPPING.
+* STOPPING: one RK4 step of length u h from the same start, corrected to theta' = 0 by the local
+  quadratic; there the static test: |T| <= Cthr sticks (STUCK), otherwise the object slides on
+  in the direction of T (a reversal).
+* STUCK: theta' = 0 and theta fixed, so T is a function of time only, linear inside a step up
+  to the (small) centrifugal term. If |T| at the next node still is <= Cthr the lane moves
+  there; otherwise it breaks away where the linear interpolant of T reaches +-Cthr, and slides.
+* DONE: reached tau_e, the first sample from which the table is motionless (the arm at rest).
+
+A fixed number of iterations (the grid's nodes plus ``slack`` for events) keeps the loop a
+static ``fori_loop`` (forward-mode differentiable, no per-lane predicate). Lanes that have not
+reached tau_e then are reported as unfinished by the caller.
+
+Records are NamedTuples of 1-D arrays, one entry per lane (the caller flattens). Units: rad,
+rad/s, rad/s^2, N m, s; tau in samples.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jaxpivot.pivot._integrator import _hermite_stop
+
+SLIDING, STOPPING, STUCK, DONE = 0, 1, 2, 3  # modes of a lane
+
+
+class Lanes(NamedTuple):
+    """Per-lane constants of the forced phase, each (L,)."""
+
+    J: jax.Array  # kg m^2, I + m r^2
+    mu: jax.Array  # N m s
+    C: jax.Array  # N m, sliding Coulomb torque
+    Cthr: jax.Array  # N m, static threshold max(C_s, C)
+    mr: jax.Array  # kg m, m r
+    mr2: jax.Array  # kg m^2, m r^2
+    k: jax.Array  # speed scale (dimensionless)
+    ct: jax.Array  # cos(turn)
+    st: jax.Array  # sin(turn)
+    hs: jax.Array  # s per sample, dt / k
+    theta0: jax.Array  # rad, angle at the release
+
+
+class Table(NamedTuple):
+    """The forcing table as per-interval value and slope, each (K - 1, 7) (see Forcing.table),
+    and the end of the motion tau_e (samples, scalar)."""
+
+    base: jax.Array
+    slope: jax.Array
+    tau_e: jax.Array
+
+
+class State(NamedTuple):
+    """Forced-phase state of every lane, each (L,)."""
+
+    theta: jax.Array  # rad
+    omega: jax.Array  # rad/s
+    acc: jax.Array  # rad/s^2, theta'' here in direction s (SLIDING)
+    tau: jax.Array  # samples, position in the table
+    node: jax.Array  # int32, the next grid node to reach (tau < node / S)
+    s: jax.Array  # +-1, sliding direction
+    hp: jax.Array  # samples, STOPPING: the step to the stop
+    mode: jax.Array  # int32, SLIDING / STOPPING / STUCK / DONE
+    max_slip: jax.Array  # rad, largest |theta - theta0| so far
+    moved: jax.Array  # bool, has slid since the release
+    tau_stick: jax.Array  # samples, where the lane last came to a stick (or started stuck)
+    n_events: jax.Array  # int32, stops and breakaways
+
+
+class _Field(NamedTuple):
+    """The forcing in a lane's terms at one time, each (L,): effective field e = g - a (m/s^2),
+    (Omega_x, Omega_y) (rad/s) and J Omega'_z (N m)."""
+
+    ex: jax.Array
+    ey: jax.Array
+    wx: jax.Array
+    wy: jax.Array
+    jw: jax.Array
+
+
+def make_table(rows) -> Table:
+    """Table from the (K, 7) rows of ``Forcing.table``. tau_e is the first sample q such that
+    rows q..K-1 are motionless (a_P, Omega, Omega' all 0) with the last row's gravity, else K - 1
+    (from t_end on the arm is at rest by definition)."""
+    K = rows.shape[0]
+    still = jnp.all(rows[:, 2:] == 0.0, axis=1) & jnp.all(rows[:, :2] == rows[-1:, :2], axis=1)
+    tail = jnp.flip(jnp.cumprod(jnp.flip(still.astype(jnp.int32))))  # 1 where rows j.. are still
+    tau_e = jnp.minimum(K - jnp.sum(tail), K - 1).astype(rows.dtype)
+    return Table(rows[:-1], rows[1:] - rows[:-1], tau_e)
+
+
+def _rows_at(tab: Table, j, tau):
+    """Interpolated rows (L, 7) at tau in interval j (int, L)."""
+    b = jnp.take(tab.base, j, axis=0)
+    sl = jnp.take(tab.slope, j, axis=0)
+    return b, sl, b + (tau - j)[:, None] * sl
+
+
+def _field(row, c: Lanes) -> _Field:
+    k2 = c.k * c.k
+    ax, ay = row[:, 2], row[:, 3]
+    return _Field(
+        ex=row[:, 0] - k2 * (c.ct * ax - c.st * ay), ey=row[:, 1] - k2 * (c.st * ax + c.ct * ay),
+        wx=c.k * row[:, 4], wy=c.k * row[:, 5], jw=c.J * k2 * row[:, 6],
+    )  # fmt: skip
+
+
+def _mid(f0: _Field, f1: _Field) -> _Field:
+    return _Field(*(0.5 * (a + b) for a, b in zip(f0, f1, strict=True)))
+
+
+def torque_cs(cs, sn, f: _Field, c: Lanes):
+    """T (N m) at cos theta = cs, sin theta = sn under the field f (module docstring of forcing)."""
+    p = f.wx * cs + f.wy * sn
+    q = f.wy * cs - f.wx * sn
+    return c.mr * (cs * f.ey - sn * f.ex) - c.mr2 * p * q - f.jw
+
+
+def _acc(theta, omega, s, f: _Field, c: Lanes):
+    return (torque_cs(jnp.cos(theta), jnp.sin(theta), f, c) - c.mu * omega - c.C * s) / c.J
+
+
+def _rk4(theta, omega, a0, h, s, f0, fm, f1, c):
+    """One RK4 step of length h (s); returns theta1, omega1 and theta'' at the end."""
+    w2 = omega + 0.5 * h * a0
+    k2 = _acc(theta + 0.5 * h * omega, w2, s, fm, c)
+    w3 = omega + 0.5 * h * k2
+    k3 = _acc(theta + 0.5 * h * w2, w3, s, fm, c)
+    w4 = omega + h * k3
+    k4 = _acc(theta + h * w3, w4, s, f1, c)
+    th1 = theta + h * omega + (h * h / 6.0) * (a0 + k2 + k3)
+    w1 = omega + (h / 6.0) * (a0 + 2.0 * k2 + 2.0 * k3 + k4)
+    return th1, w1, _acc(th1, w1, s, f1, c)
+
+
+def initial_state(theta0, tau_s, tab: Table, c: Lanes, S: int) -> State:
+    """The state at the release (tau_s samples; lanes at or past tau_e start DONE)."""
+    K1 = tab.base.shape[0]
+    start = jnp.minimum(tau_s, tab.tau_e)
+    j = jnp.clip(jnp.floor(start).astype(jnp.int32), 0, K1 - 1)
+    _, _, row = _rows_at(tab, j, start)
+    T = torque_cs(jnp.cos(theta0), jnp.sin(theta0), _field(row, c), c)
+    stuck = jnp.abs(T) <= c.Cthr
+    s = jnp.where(T >= 0, 1.0, -1.0)
+    done = start >= tab.tau_e
+    mode = jnp.where(done, DONE, jnp.where(stuck, STUCK, SLIDING)).astype(jnp.int32)
+    zero = jnp.zeros_like(theta0)
+    return State(
+        theta=theta0, omega=zero, acc=jnp.where(stuck, 0.0, (T - c.C * s) / c.J), tau=start,
+        node=jnp.floor(start * S).astype(jnp.int32) + 1, s=s, hp=zero, mode=mode,
+        max_slip=zero, moved=~stuck & ~done, tau_stick=start,
+        n_events=jnp.zeros(theta0.shape, jnp.int32),
+    )  # fmt: skip
+
+
+def step(st: State, tab: Table, c: Lanes, S: int) -> State:
+    """One iteration of every lane's state machine (module docstring)."""
+    K1 = tab.base.shape[0]
+    sliding, stopping, stuck = st.mode == SLIDING, st.mode == STOPPING, st.mode == STUCK
+    tau_n = st.node.astype(st.tau.dtype) / S  # the next node
+    tau1 = jnp.where(stopping, st.tau + st.hp, tau_n)
+    dtau = tau1 - st.tau
+    h = dtau * c.hs
+    j = jnp.clip((st.node - 1) // S, 0, K1 - 1)
+    b, sl, row0 = _rows_at(tab, j, st.tau)
+    f0, f1 = _field(row0, c), _field(b + (tau1 - j)[:, None] * sl, c)
+    th1, w1, a1 = _rk4(st.theta, st.omega, st.acc, h, st.s, f0, _mid(f0, f1), f1, c)
+    # SLIDING: a step through theta' = 0 is not taken; go to STOPPING
+    cross = sliding & (st.s * w1 < 0)
+    u = _hermite_stop(st.theta, st.omega, st.acc, th1, w1, a1, h, st.s, 1.0)
+    # STOPPING: land on theta' = 0 (local quadratic), static test there
+    dtc = jnp.where(w1 * a1 < 0, -w1 / jnp.where(a1 != 0, a1, 1.0), 0.0)
+    th_s = th1 + 0.5 * w1 * dtc
+    tau_s = jnp.minimum(tau1 + dtc / c.hs, tau_n)
+    _, _, row_s = _rows_at(tab, j, tau_s)
+    T_s = torque_cs(jnp.cos(th_s), jnp.sin(th_s), _field(row_s, c), c)
+    sticks = stopping & (jnp.abs(T_s) <= c.Cthr)
+    reverses = stopping & ~sticks
+    # STUCK: hold to the next node, or break away where T reaches +-Cthr
+    cs0, sn0 = jnp.cos(st.theta), jnp.sin(st.theta)
+    T0, T1 = torque_cs(cs0, sn0, f0, c), torque_cs(cs0, sn0, f1, c)
+    breaks = stuck & (jnp.abs(T1) > c.Cthr)
+    level = jnp.where(T1 > 0, c.Cthr, -c.Cthr)
+    ub = jnp.clip((level - T0) / jnp.where(T1 != T0, T1 - T0, 1.0), 0.0, 1.0)
+    s_new = jnp.where(reverses, jnp.where(T_s > 0, 1.0, -1.0),
+                      jnp.where(breaks, jnp.where(T1 > 0, 1.0, -1.0), st.s))  # fmt: skip
+    take = sliding & ~cross
+    theta = jnp.where(take, th1, jnp.where(stopping, th_s, st.theta))
+    tau = jnp.where(take | (stuck & ~breaks), tau_n,
+                    jnp.where(stopping, tau_s, jnp.where(breaks, st.tau + ub * dtau, st.tau)))
+    node = jnp.where(tau >= tau_n, st.node + 1, st.node)
+    end = node.astype(tau.dtype) / S > tab.tau_e + 0.5 / S  # passed the last node
+    mode = jnp.where(cross, STOPPING, jnp.where(sticks, STUCK, jnp.where(reverses | breaks, SLIDING, st.mode)))
+    mode = jnp.where(end & (st.mode != DONE), DONE, mode)
+    acc = jnp.where(take, a1, jnp.where(reverses, (T_s - c.C * s_new) / c.J,
+                                        jnp.where(breaks, (level - c.C * s_new) / c.J, st.acc)))
+    return State(
+        theta=theta, omega=jnp.where(take, w1, jnp.where(stopping | stuck, 0.0, st.omega)),
+        acc=acc, tau=tau, node=node, s=s_new, hp=jnp.where(cross, u * dtau, st.hp),
+        mode=mode.astype(jnp.int32),
+        max_slip=jnp.maximum(st.max_slip, jnp.abs(theta - c.theta0)),
+        moved=st.moved | breaks, tau_stick=jnp.where(sticks, tau_s, st.tau_stick),
+        n_events=st.n_events + (cross | breaks).astype(jnp.int32),
+    )  # fmt: skip
+
+
+def run(st: State, tab: Table, c: Lanes, S: int, n_iter: int, trace: bool = False):
+    """``n_iter`` iterations (static); with ``trace`` also (tau, theta, omega) after each, each
+    (n_iter, L)."""
+    if not trace:
+        return jax.lax.fori_loop(0, n_iter, lambda _, s: step(s, tab, c, S), st), None
+
+    def body(s, _):
+        s = step(s, tab, c, S)
+        return s, (s.tau, s.theta, s.omega)
+
+    return jax.lax.scan(body, st, None, length=n_iter)

@@ -1,0 +1,270 @@
+"""The stop: the object's swing in the moving gripper's frame, from the release to rest.
+
+The object is held at theta0 (rad, relative to the gripper) until ``t_release``; from then on it
+obeys the plane-frame equation of ``jaxpivot.pivot.forcing`` (eqs. 1-4 with the effective field
+g - a_P, the gripper's angular acceleration and the centrifugal terms), driven by a
+:class:`~jaxpivot.pivot.forcing.Forcing` table interpolated linearly in time. Once the arm is
+at rest (t_end, or the first sample from which the table is motionless) the rest of the swing
+is exactly the constant-coefficient one (``dynamics.swing_core``: adaptive DP5, static test,
+creep closed form) in the table's last gravity sample; so a motionless table gives
+``rest_angle`` itself.
+
+Numerics (``jaxpivot.pivot._stop_integrator``): classical RK4 on the table's grid (``substeps``
+steps per sample interval; a lane's first step starts at its release), stops located inside a
+step on the quintic Hermite interpolant then reached by a step of that length, Karnopp's static
+test at each stop, breakaway from stick where |T| reaches the static threshold. A static number
+of iterations (grid nodes + ``slack`` for events): jittable, vmappable, forward-mode
+differentiable; reverse mode is not supported (the final swing is a while loop).
+
+Error sources at the defaults (substeps=2, measured in tests/test_stop_physics.py against an
+event-based scipy integration of the continuous motion): the RK4 step and the linear
+interpolation of the table (O(dt^2) in the table's spacing).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxpivot._x64 import x64
+from jaxpivot.errors import InvalidInputError, NotHeldError
+from jaxpivot.pivot import _stop_integrator as _si
+from jaxpivot.pivot.dynamics import Regime, swing, swing_core
+from jaxpivot.pivot.forcing import Forcing, plane_torque
+from jaxpivot.pivot.params import ObjectParams
+
+
+class StopResult(NamedTuple):
+    """Outcome of stops, each field of the lanes' broadcast shape S."""
+
+    theta_f: jax.Array  # rad, final rest angle (NaN where not held / invalid)
+    regime: jax.Array  # int32, Regime code of the final rest (STATIC: never moved at all)
+    theta_rest: jax.Array  # rad, theta when the arm comes to rest (t_end, or the release if later)
+    omega_rest: jax.Array  # rad/s, theta' then
+    t_rest: jax.Array  # s, from the release to the object's rest (NaN if it never rests)
+    max_slip: jax.Array  # rad, largest |theta - theta0| before the arm is at rest
+    n_events: jax.Array  # int32, stops and breakaways before the arm is at rest
+
+
+_OPTIONS = ("substeps", "slack", "rtol", "atol", "max_steps")
+
+
+def _lanes(params, theta0, d, k, turn, dt):
+    """Per-lane constants (shape S) and the mask of lanes whose inputs are usable."""
+    C = params.coulomb_torque(d)
+    Cthr = jnp.maximum(params.static_coefficient * (params.d0 - d), C)
+    ok = jnp.isfinite(theta0) & jnp.isfinite(d) & jnp.isfinite(k) & (k > 0) & jnp.isfinite(turn)
+    run = ok & (d < params.d0)
+    safe = lambda x, v: jnp.where(run, x, v)  # noqa: E731
+    ks = safe(k, 1.0)
+    lanes = _si.Lanes(
+        J=params.total_inertia, mu=params.mu, C=safe(C, 1.0), Cthr=safe(Cthr, 1.0),
+        mr=params.mass * params.r, mr2=params.mass * params.r**2, k=ks, ct=jnp.cos(safe(turn, 0.0)),
+        st=jnp.sin(safe(turn, 0.0)), hs=dt / ks, theta0=safe(theta0, 0.0),
+    )  # fmt: skip
+    return lanes, ok, run
+
+
+def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, turn=0.0, *,
+              substeps=2, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000, trace=False):  # fmt: skip
+    """Pure stop (no validation, traceable); arguments as :func:`stop_swing`.
+
+    Returns (StopResult, trace) where trace is None, or with ``trace`` the forced phase's
+    (t on the caller's clock, theta, omega) after every iteration, each (n_iter, L).
+    """
+    leaves = jax.tree_util.tree_leaves(params)
+    args = jnp.broadcast_arrays(
+        *(jnp.asarray(a, jnp.float64) for a in (theta0, d, t_release, speed_scale, turn)),
+        *(jnp.asarray(x, jnp.float64) for x in leaves),
+    )
+    shape = args[0].shape
+    flat = [a.ravel() for a in args]
+    theta0, d, t_rel, k, turn = flat[:5]
+    p = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), flat[5:])
+    c, ok, run = _lanes(p, theta0, d, k, turn, forcing.dt)
+    tab = _si.make_table(jnp.asarray(forcing.table(), jnp.float64))
+    tau_s = jnp.where(run, jnp.maximum((t_rel - forcing.t0) / c.hs, 0.0), tab.tau_e)
+    ok = ok & jnp.isfinite(t_rel)
+    S = int(substeps)
+    st0 = _si.initial_state(c.theta0, tau_s, tab, c, S)
+    n_iter = (forcing.size - 1) * S + int(slack)
+    st, tr = _si.run(st0, tab, c, S, n_iter, trace=trace)
+    theta_e = jnp.where(run, st.theta, theta0)
+    g_p, alpha = forcing.final_field()
+    sw = swing_core(p.replace(transmission=1.0), theta_e, st.omega, d, g_p, alpha,
+                    rtol=rtol, atol=atol, max_steps=max_steps)  # fmt: skip
+    static = sw.regime == int(Regime.STATIC)
+    regime = jnp.where(static & st.moved, int(Regime.STICK), sw.regime)
+    regime = jnp.where(run & (st.mode != _si.DONE), int(Regime.MAX_STEPS), regime)
+    regime = jnp.where(ok, regime, int(Regime.INVALID)).astype(jnp.int32)
+    forced = (tab.tau_e - st0.tau) * c.hs
+    t_stick = jnp.where(st.moved, (st.tau_stick - st0.tau) * c.hs, 0.0)
+    t_rest = jnp.where(static, t_stick, forced + sw.t_stop)
+    bad = (regime == int(Regime.MAX_STEPS)) | (regime >= int(Regime.NOT_HELD))
+    out = StopResult(
+        theta_f=jnp.where(ok, sw.theta_f, jnp.nan), regime=regime, theta_rest=theta_e,
+        omega_rest=st.omega, t_rest=jnp.where(bad, jnp.nan, t_rest), max_slip=st.max_slip,
+        n_events=st.n_events,
+    )  # fmt: skip
+    out = StopResult(*(x.reshape(shape) for x in out))
+    if tr is not None:
+        tr = (forcing.t0 + tr[0] * c.hs, tr[1], tr[2])
+    return out, tr
+
+
+@partial(jax.jit, static_argnames=_OPTIONS + ("trace",))
+def _stop_jit(params, theta0, d, forcing, t_release, speed_scale, turn, **options):
+    return stop_core(params, theta0, d, forcing, t_release, speed_scale, turn, **options)
+
+
+def _f64(name, value):
+    if isinstance(value, jax.core.Tracer):
+        return value
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a real number or array, got {value!r}") from exc
+
+
+def _validate(params, forcing, arrays: dict) -> None:
+    """InvalidInputError / NotHeldError for concrete bad inputs (tracers pass unchecked)."""
+    if not isinstance(params, ObjectParams):
+        raise InvalidInputError(f"params must be an ObjectParams, got {type(params).__name__}")
+    if not isinstance(forcing, Forcing):
+        raise InvalidInputError(f"forcing must be a Forcing, got {type(forcing).__name__}")
+    conc = {k: v for k, v in arrays.items() if not isinstance(v, jax.core.Tracer)}
+    for name, arr in conc.items():
+        if not np.all(np.isfinite(arr)):
+            raise InvalidInputError(f"{name} must be finite (got NaN or inf in {arr!r})")
+    if "d" in conc:
+        d, d0 = conc["d"], np.asarray(params.d0)
+        if np.any(d >= d0):
+            raise NotHeldError(
+                f"finger distance d={d!r} m is not below d0={d0!r} m: the fingers exert no "
+                "normal force and the object is not held; allowed 0 <= d < d0"
+            )
+        if np.any(d < 0):
+            raise InvalidInputError(f"finger distance d must be >= 0 m, got {d!r}")
+    if "speed_scale" in conc and np.any(conc["speed_scale"] <= 0):
+        raise InvalidInputError(f"speed_scale must be > 0, got {conc['speed_scale']!r}")
+    t0 = forcing.t0
+    if "t_release" in conc and not isinstance(t0, jax.core.Tracer):
+        if np.any(conc["t_release"] < float(t0)):
+            raise InvalidInputError(
+                f"t_release={conc['t_release']!r} s is before the forcing table's start "
+                f"t0={float(t0)!r} s; allowed t_release >= t0 (extend the table back)"
+            )
+
+
+def _options(options: dict) -> dict:
+    unknown = set(options) - set(_OPTIONS)
+    if unknown:
+        raise InvalidInputError(f"unknown option(s) {sorted(unknown)}; allowed {list(_OPTIONS)}")
+    out = dict(substeps=2, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000)
+    out.update(options)
+    if int(out["substeps"]) < 1 or int(out["slack"]) < 0:
+        raise InvalidInputError(f"need substeps >= 1 and slack >= 0, got {out!r}")
+    return dict(substeps=int(out["substeps"]), slack=int(out["slack"]), rtol=float(out["rtol"]),
+                atol=float(out["atol"]), max_steps=int(out["max_steps"]))  # fmt: skip
+
+
+@x64
+def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
+               speed_scale=1.0, turn=0.0, **options) -> StopResult:  # fmt: skip
+    """Release at ``t_release`` in the moving gripper, swing to rest (module docstring).
+
+    Lanes broadcast over theta0 (rad, the held angle), d (m, finger distance after the release),
+    t_release (s, the forcing's clock; >= forcing.t0), speed_scale (the arm runs k times faster:
+    table times t0 + j dt / k, a_P and Omega' times k^2, Omega times k; the release time is not
+    scaled) and turn (rad: a_P rotated in the plane by this angle), and array fields of params.
+    ``params.transmission`` is not used (the stop's velocity transfer is modelled).
+
+    Options: ``substeps`` (RK4 steps per table interval, default 2), ``slack`` (extra iterations
+    for stops and breakaways, default 16: lanes that need more get Regime.MAX_STEPS), and the
+    final swing's ``rtol``, ``atol``, ``max_steps`` (as for ``swing``).
+
+    Raises InvalidInputError (NotHeldError for d >= d0) on concrete bad inputs.
+    """
+    arrays = dict(theta0=theta0, d=d, t_release=t_release, speed_scale=speed_scale, turn=turn)
+    arrays = {k: _f64(k, v) for k, v in arrays.items()}
+    _validate(params, forcing, arrays)
+    a = arrays
+    return _stop_jit(params, a["theta0"], a["d"], forcing, a["t_release"], a["speed_scale"],
+                     a["turn"], **_options(options))[0]  # fmt: skip
+
+
+@x64
+def stop_trace(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
+               speed_scale=1.0, turn=0.0, **options):  # fmt: skip
+    """One stop's theta(t): numpy arrays (t in s on the forcing's clock, theta rad, omega rad/s)
+    from t_release to rest: the forced phase at the integrator's steps, then the final swing's
+    trace (steps of at most 2 ms). Arguments as :func:`stop_swing` (scalars)."""
+    arrays = dict(theta0=theta0, d=d, t_release=t_release, speed_scale=speed_scale, turn=turn)
+    arrays = {k: _f64(k, v) for k, v in arrays.items()}
+    if any(np.ndim(v) for v in arrays.values()):
+        raise InvalidInputError("stop_trace takes one case: scalar theta0, d, t_release, ...")
+    _validate(params, forcing, arrays)
+    opts = _options(options)
+    a = arrays
+    res, tr = _stop_jit(params, a["theta0"], a["d"], forcing, a["t_release"], a["speed_scale"],
+                        a["turn"], **opts, trace=True)  # fmt: skip
+    t, th, om = (np.asarray(x)[:, 0] for x in tr)
+    keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else t.astype(bool)
+    t_start = float(arrays["t_release"])
+    t_arm = t[-1] if t.size and t[-1] > t_start else t_start
+    sw = swing(params.replace(transmission=1.0), float(res.theta_rest), float(res.omega_rest),
+               float(arrays["d"]), *map(float, forcing.final_field()), trace=True,
+               rtol=opts["rtol"], atol=opts["atol"], max_steps=opts["max_steps"])  # fmt: skip
+    n = int(sw.n_steps) + 1
+    t_all = np.concatenate([[t_start], t[keep & (t > t_start)], t_arm + np.asarray(sw.trace_t)[1:n]])
+    th_all = np.concatenate([[float(arrays["theta0"])], th[keep & (t > t_start)],
+                             np.asarray(sw.trace_theta)[1:n]])  # fmt: skip
+    om_all = np.concatenate([[0.0], om[keep & (t > t_start)], np.asarray(sw.trace_omega)[1:n]])
+    return t_all, th_all, om_all
+
+
+def _sample_window(forcing: Forcing, t_start, t_stop):
+    t = float(forcing.t0) + float(forcing.dt) * np.arange(forcing.size)
+    lo = -np.inf if t_start is None else float(t_start)
+    hi = np.inf if t_stop is None else float(t_stop)
+    mask = (t >= lo - 1e-12) & (t <= hi + 1e-12)
+    if not mask.any():
+        raise InvalidInputError(
+            f"no forcing sample in [t_start, t_stop] = [{lo}, {hi}] s; the table spans "
+            f"[{t[0]}, {t[-1]}] s"
+        )
+    return t, mask
+
+
+@x64
+def hold_torque(params: ObjectParams, theta, forcing: Forcing, *, t_start=None, t_stop=None,
+                speed_scale=1.0, turn=0.0):  # fmt: skip
+    """Largest |T| (N m) the fingers must hold at theta (rad, any shape) over the table's
+    samples in [t_start, t_stop] (s; default all), and the sample time (s) where it occurs.
+    T is the plane torque of ``jaxpivot.pivot.forcing`` (gravity, a_P, Omega, Omega')."""
+    _validate(params, forcing, {"theta": _f64("theta", theta)})
+    t, mask = _sample_window(forcing, t_start, t_stop)
+    rows = jnp.asarray(forcing.table(), jnp.float64)
+    th = jnp.asarray(theta, jnp.float64)[..., None]
+    T = jnp.abs(plane_torque(params, th, rows, speed_scale=speed_scale, turn=turn))
+    T = jnp.where(jnp.asarray(mask), T, -jnp.inf)
+    i = jnp.argmax(T, axis=-1)
+    return jnp.max(T, axis=-1), jnp.asarray(t)[i]
+
+
+@x64
+def hold_margin(params: ObjectParams, theta, d_hold, forcing: Forcing, *, t_start=None,
+                t_stop=None, speed_scale=1.0, turn=0.0):  # fmt: skip
+    """The grip check, N m: static friction at d_hold, max(C_s, C)(d_hold), minus the largest
+    |T(theta, t)| over the samples in [t_start, t_stop]. < 0: the object slips while carried."""
+    d_hold = _f64("d_hold", d_hold)
+    _validate(params, forcing, {"d": d_hold})
+    C = params.coulomb_torque(d_hold)
+    Cthr = jnp.maximum(params.static_coefficient * (params.d0 - d_hold), C)
+    T, _ = hold_torque(params, theta, forcing, t_start=t_start, t_stop=t_stop,
+                       speed_scale=speed_scale, turn=turn)  # fmt: skip
+    return Cthr - T
