@@ -36,7 +36,7 @@ import numpy as np
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError, NotHeldError
 
-__all__ = ["ReleaseAction", "release_rest_angles", "solve_release"]
+__all__ = ["ReleaseAction", "release_rest_angles", "scaled_time", "solve_release"]
 
 _SECANT = 4  # secant refinements of the crossing theta_f = theta_d
 
@@ -86,15 +86,22 @@ def release_rest_angles(params, theta0, d, forcing, t_release, *, speed_scale=1.
     """Rest angles (rad, numpy, broadcast shape) of releases at ``t_release`` (s) to ``d`` (m).
 
     ``speed_scale`` (the arm runs k times faster from the release point on) and ``turn`` (rad)
-    as in :func:`~jaxpivot.pivot.stop.stop_swing`, whose table scales time about the clock's
-    zero: a release at the planned path point then happens at ``t_release / k``.
+    as in :func:`~jaxpivot.pivot.stop.stop_swing`, whose table scales time about its start
+    t0: the planned path point of time t is reached at :func:`scaled_time` (t, k).
     """
     from jaxpivot.pivot.stop import stop_swing
 
     k = np.asarray(speed_scale, dtype=float)
-    res = stop_swing(params, theta0, d, forcing, np.asarray(t_release, float) / k,
+    res = stop_swing(params, theta0, d, forcing, scaled_time(forcing, t_release, k),
                      speed_scale=k, turn=turn)  # fmt: skip
     return np.asarray(res.theta_f, dtype=float)
+
+
+def scaled_time(forcing, t, k):
+    """When an arm running ``k`` times faster reaches the point it was planned to pass at ``t``
+    (s; the table's time axis scaled about its start t0): t0 + (t - t0) / k."""
+    t0 = float(forcing.t0)
+    return t0 + (np.asarray(t, float) - t0) / np.asarray(k, float)
 
 
 def _check(params, theta0, theta_d, forcing, d_set, window, delta) -> tuple:
@@ -247,6 +254,8 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                                  f"{math.degrees(theta_d + e[k, m]):.2f} deg)"),
                              **common)  # fmt: skip
     cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)]
+    n_real = len(cands)
+    cands = cands + [cands[0]] * (int(n_candidates) - n_real)  # one shape for every call
     t_c, e_c, slope = _refine(params, theta0, theta_d, forcing, cands, lo, hi)
     rollouts += (2 + _SECANT) * len(cands)
     margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
@@ -256,14 +265,15 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
         rate = success_rates(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
                              int(n_samples), seed)  # fmt: skip
         rollouts += rate.size * int(n_samples)
+        rate[n_real:] = -1.0  # the padding never wins
         best = int(np.lexsort((-margin, -rate))[0])
         prob = float(rate[best])
     else:
-        best = int(np.argmax(margin))
+        best = int(np.argmax(margin[:n_real]))
     c = cands[best]
     return ReleaseAction(
         float(d_c[best]), float(t_c[best]), float(theta_d + e_c[best]),
         bool(abs(e_c[best]) <= delta), interval=(c["lo"], c["hi"]),
         margin=float(max(margin[best], 0.0)), sensitivity=float(slope[best]),
         success_probability=prob, rollouts=int(rollouts),
-        info={"candidates": len(cands)}, **common)  # fmt: skip
+        info={"candidates": n_real}, **common)  # fmt: skip

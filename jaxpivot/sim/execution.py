@@ -260,12 +260,12 @@ def _braking_pivot(params, piv, theta_true, d, e):
     fingers reach ``d`` (m, (n,)) ``e.release_time`` s late, the arm runs ``1 + e.speed`` times
     faster from the release point on and its acceleration turns by ``e.direction`` in the
     plane; returns the rest angles and Regime codes, (n,) each."""
+    from jaxpivot.action.release import scaled_time
     from jaxpivot.pivot.stop import stop_swing
 
-    k = 1.0 + e.speed
-    res = stop_swing(params, theta_true, d, piv.stop.forcing,
-                     piv.stop.t_release / k + e.release_time, speed_scale=k,
-                     turn=e.direction)  # fmt: skip
+    k, forcing = 1.0 + e.speed, piv.stop.forcing
+    t = scaled_time(forcing, piv.stop.t_release, k) + e.release_time
+    res = stop_swing(params, theta_true, d, forcing, t, speed_scale=k, turn=e.direction)
     return np.asarray(res.theta_f, float), np.asarray(res.regime)
 
 

@@ -273,7 +273,11 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
                                 f"got {stop_model!r}") from None  # fmt: skip
     timing = dict(timing_options or {})
     if stop_model == StopModel.BRAKING:
-        timing.setdefault("torque_limits", "urdf")
+        import inspect  # TEMPORARY until the torque limits land
+
+        from jaxpivot.timing.law import time_path
+        if "torque_limits" in inspect.signature(time_path).parameters:
+            timing.setdefault("torque_limits", "urdf")
     return PlanningContext(
         scene=scene, robot=robot, checker=scene.collision_checker(robot), params=params,
         method=method or integ.action_method, seed=int(planner.seed if seed is None else seed),

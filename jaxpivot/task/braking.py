@@ -31,7 +31,7 @@ from jaxpivot.task.records import GripperEvent, PivotEvent, ReleaseStop, Segment
 
 TABLE_DT = 1e-3  # s between forcing samples
 CARRY_DT = 5e-3  # s between the samples of the grip check
-LEAD = 0.05  # s before the last speed peak where the release window opens
+LEAD = 0.1  # s before the last speed peak where the release window opens
 _BUCKET_MIN = 64
 _SWING_CHECKS = 24  # instants of the swing checked for collisions
 
@@ -166,7 +166,7 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
 
     Returns ([Segment], [PivotEvent]); raises CandidateFailed with the reason otherwise.
     """
-    from jaxpivot.pivot.stop import stop_swing, stop_trace
+    from jaxpivot.pivot.stop import stop_trace
 
     rb, sc, p = ctx.robot, ctx.scene, ctx.params
     if rb.d_hold is None:
@@ -181,14 +181,13 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
     t, theta, _ = stop_trace(p, theta0, act.d, forcing, act.t_release)
     t, theta = np.asarray(t, float), np.asarray(theta, float)
     _check_swing(ctx, traj, t, theta)
-    res = stop_swing(p, theta0, act.d, forcing, act.t_release)
     v_rel, omega_g, w_equiv = _impulse_equivalent(ctx, traj, theta0, act.t_release)
     q_end, T = path[-1], float(traj.duration)
     g_p, alpha = rb.gravity_in_plane(q_end)
     stop = ReleaseStop(
         t_release=act.t_release, d_hold=float(rb.d_hold), braking=(t_peak, T), predicted_t=t,
         predicted_theta=theta, hold_margin=margin, v_release=v_rel, omega_gripper=omega_g,
-        t_settled=float(act.t_release + float(np.asarray(res.t_rest))), forcing=forcing)
+        t_settled=float(t[-1]), forcing=forcing)
     event = GripperEvent(act.t_release - rb.finger_delay, act.d, rb.finger_delay, "release")
     seg = Segment(traj, theta0, path, True, t_start, gripper_events=(event,))
     piv = PivotEvent(
