@@ -211,9 +211,9 @@ def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: 
     """Monte Carlo success rate of each candidate (d, t_release) (C,), on shared draws."""
     w = _draws(noise, n, seed)
     col = lambda x: np.asarray(x, float)[:, None]  # noqa: E731
-    theta_f = release_rest_angles(
-        params, theta0 - w["theta0"], col(d) + w["d"], forcing, col(t_release) + w["release_time"],
-        speed_scale=1.0 + w["speed"], turn=w["direction"])  # fmt: skip
+    t = np.maximum(col(t_release) + w["release_time"], float(forcing.t0))  # not before the table
+    theta_f = release_rest_angles(params, theta0 - w["theta0"], col(d) + w["d"], forcing, t,
+                                  speed_scale=1.0 + w["speed"], turn=w["direction"])  # fmt: skip
     hit = np.abs(theta_f - theta_d) <= delta
     return hit.mean(axis=1)
 

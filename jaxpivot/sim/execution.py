@@ -264,7 +264,7 @@ def _braking_pivot(params, piv, theta_true, d, e):
     from jaxpivot.pivot.stop import stop_swing
 
     k, forcing = 1.0 + e.speed, piv.stop.forcing
-    t = scaled_time(forcing, piv.stop.t_release, k) + e.release_time
+    t = np.maximum(scaled_time(forcing, piv.stop.t_release, k) + e.release_time, forcing.t0)
     res = stop_swing(params, theta_true, d, forcing, t, speed_scale=k, turn=e.direction)
     return np.asarray(res.theta_f, float), np.asarray(res.regime)
 

@@ -1,0 +1,94 @@
+"""The release action of the stop model (jaxpivot.action.release): when and how far to open
+the fingers during a braking, nominal and robust, checked against direct stop-model rollouts."""
+
+import math
+
+import numpy as np
+import pytest
+
+from jaxpivot.action.noise import NoiseModel
+from jaxpivot.action.release import release_rest_angles, scaled_time, solve_release
+from jaxpivot.errors import InvalidInputError, NotHeldError
+from jaxpivot.pivot.forcing import Forcing
+from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
+from jaxpivot.pivot.stop import stop_swing
+
+DELTA = math.radians(2.86)
+THETA0 = 0.3
+
+
+@pytest.fixture(scope="module")
+def case():
+    """A braking of 0.1 s from 1.2 m/s in a vertical plane (exp. 1's gravity), 64 samples."""
+    p = ObjectParams.paper()
+    f = Forcing.line_brake(9.81, -math.pi / 2, (0.0, -1.2), 0.0, 0.1, K=64)
+    return p, f
+
+
+def _solve(case, theta_d=0.0, **kw):
+    p, f = case
+    return solve_release(p, THETA0, theta_d, f, d_set=PAPER_FINGER_DISTANCES, window=(0.0, 0.1),
+                         delta=DELTA, **kw)
+
+
+def test_nominal_release_lands_and_reports_its_window(case):
+    p, f = case
+    a = _solve(case)
+    assert a.feasible and a.method == "release" and a.reason == ""
+    lo, hi = a.interval
+    assert 0.0 <= lo < a.t_release < hi <= 0.1
+    th = release_rest_angles(p, THETA0, a.d, f, [a.t_release, lo, hi])
+    assert th[0] == pytest.approx(a.theta_f, abs=1e-12)
+    assert abs(a.theta_f) < 1e-6  # the secant steps land on theta_d itself
+    # each end of the window is where |theta_f - theta_d| reaches delta (or the window's end)
+    for t_end, th_end in ((lo, th[1]), (hi, th[2])):
+        assert t_end in (0.0, 0.1) or abs(th_end) == pytest.approx(DELTA, rel=0.1)
+    assert a.margin == pytest.approx(min(a.t_release - lo, hi - a.t_release))
+    # a later release leaves less of the braking to push the object: theta_f grows with t here
+    assert a.sensitivity > 0
+
+
+def test_unreachable_angle_is_infeasible_with_the_nearest_release(case):
+    p, f = case
+    a = _solve(case, theta_d=1.2)
+    assert not a.feasible and "no release" in a.reason and "nearest" in a.reason
+    grid = np.linspace(0.0, 0.1, 64)
+    th = release_rest_angles(p, THETA0, np.asarray(PAPER_FINGER_DISTANCES)[:, None], f, grid)
+    assert a.theta_f == pytest.approx(th.flat[np.argmin(np.abs(th - 1.2))], abs=1e-12)
+
+
+def test_robust_probability_agrees_with_an_independent_monte_carlo(case):
+    p, f = case
+    noise = NoiseModel.paper()
+    a = _solve(case, noise=noise, n_samples=64)
+    assert 0.0 < a.success_probability < 1.0
+    e = noise.sample(4000, np.random.default_rng(5))
+    k = 1.0 + e.speed
+    t = np.maximum(scaled_time(f, a.t_release, k) + e.release_time, 0.0)
+    res = stop_swing(p, THETA0 - e.theta0, a.d + e.d, f, t, speed_scale=k, turn=e.direction)
+    rate = float(np.mean(np.abs(np.asarray(res.theta_f)) <= DELTA))
+    sigma = math.sqrt(rate * (1 - rate) / 64)  # the 64-draw estimate's spread dominates
+    assert abs(a.success_probability - rate) < 4 * sigma + 0.02
+
+
+def test_scaled_time_is_the_planned_point_of_a_faster_arm(case):
+    _, f = case
+    assert scaled_time(f, 0.05, 2.0) == pytest.approx(0.025)
+    assert scaled_time(f, 0.0, 1.7) == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize("kw,err,words", [
+    ({"window": (0.05, 0.2)}, InvalidInputError, "release window"),
+    ({"d_set": [0.019]}, NotHeldError, "d0"),
+    ({"d_set": []}, InvalidInputError, "d_set"),
+    ({"delta": 0.0}, InvalidInputError, "delta"),
+    ({"theta0": float("nan")}, InvalidInputError, "theta0"),
+])
+def test_bad_inputs_fail_clearly(case, kw, err, words):
+    p, f = case
+    args = {"d_set": PAPER_FINGER_DISTANCES, "window": (0.0, 0.1), "delta": DELTA,
+            "theta0": THETA0}
+    args.update(kw)
+    theta0 = args.pop("theta0")
+    with pytest.raises(err, match=words):
+        solve_release(p, theta0, 0.0, f, **args)
