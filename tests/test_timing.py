@@ -244,7 +244,7 @@ def test_acceleration_bound_is_sharp(arm, acc):
     assert ok.feasible and dense_limits_ok(PlanarArm(amax=(acc,) * 3), ok)
     bad = time_path(arm, ARM_PATH, 1.01 * best, acc_limits=acc)
     assert (bad.feasible, bad.reason) == (False, "acceleration")
-    assert "binding at the end: joint j" in bad.message
+    assert "binding at the end: acceleration of joint j" in bad.message
     assert bad.max_end_speed == pytest.approx(best, rel=1e-12)
     for solver in ("passes", "casadi"):
         edge = time_path(arm, ARM_PATH, best, acc_limits=acc, solver=solver)
@@ -252,13 +252,18 @@ def test_acceleration_bound_is_sharp(arm, acc):
 
 
 def test_refinement_and_limits_violated(arm):
-    # a coarse grid overshoots between grid points; refinement tightens and re-solves
+    # a coarse grid overshoots between grid points; the local repair bisects the bad intervals
     raw = time_path(arm, ARM_PATH, 0.0, n_grid=12, refine=0)
     assert (raw.feasible, raw.reason) == (False, "limits_violated")
     assert max(raw.violations.values()) > TOL
     fixed = time_path(arm, ARM_PATH, 0.0, n_grid=12, refine=5)
     assert fixed.feasible and max(fixed.violations.values()) <= TOL
-    assert "tightened" in fixed.message and fixed.duration > raw.duration
+    assert "grid refined in" in fixed.message and fixed.n_grid > 12
+    assert dense_limits_ok(arm, fixed)
+    # with one repair only, the fallback (local tightening) fires instead; grid unchanged
+    tight = time_path(arm, ARM_PATH, 0.0, n_grid=12, refine=1)
+    assert "limits tightened locally" in tight.message and tight.n_grid == 12
+    assert max(tight.violations.values()) < max(raw.violations.values())
     # a spline that leaves the joint limits cannot be fixed by timing
     near = np.array([[0.0, 0.0, 0.0], [2.99, 0.0, 0.0], [2.99, 1.5, 0.0], [0.5, 1.5, 0.0]])
     out = time_path(arm, near, 0.0)
@@ -424,7 +429,7 @@ def test_path_end_direction_needs_a_translating_end():
 
 def test_timing_status_is_a_str_enum_written_as_its_value(arm, tmp_path):
     assert [s.value for s in TimingStatus] == [
-        "ok", "end_velocity_cap", "acceleration", "limits_violated"]
+        "ok", "end_velocity_cap", "acceleration", "limits_violated", "gravity"]
     assert time_path(arm, ARM_PATH, 0.1).reason is TimingStatus.OK
     bad = time_path(arm, ARM_PATH, 10.0)
     assert bad.reason is TimingStatus.END_VELOCITY_CAP and bad.reason == "end_velocity_cap"

@@ -3,13 +3,14 @@
 Notation. The path q(s), s ∈ [0, 1], is sampled on a grid 0 = s_0 < … < s_{N-1} = 1 with steps
 Δ_i = s_{i+1} − s_i (see :func:`make_grid`). The unknowns are b_i = ṡ(s_i)² (≥ 0) and
 a_i = s̈ on [s_i, s_{i+1}] (constant there), linked by b_{i+1} = b_i + 2 a_i Δ_i (exact for
-constant s̈). With q'_i = q'(s_i), q''_i = q''(s_i):
+constant s̈). The problem is general: each stage i carries R linear rows in (a_i, b_i)
 
-* velocity, every grid point (the last one included):  q'_ij² b_i ≤ v_j²
-* acceleration at both ends of every interval ("interpolation" discretisation, the default of
-  TOPP-RA's ``JointAccelerationConstraint``):
-  |q'_ij a_i + q''_ij b_i| ≤ A_j   and   |q'_{i+1,j} a_i + q''_{i+1,j} b_{i+1}| ≤ A_j
-* b_0 = 0 (start at rest), b_{N-1} = b_end.
+    lo_ir ≤ c_ir a_i + d_ir b_i ≤ hi_ir        (lo ≤ 0 ≤ hi: rest is admissible)
+
+plus a bound 0 ≤ b_i ≤ vcap_i at every grid point (the last one included), b_0 = 0 and
+b_{N-1} = b_end. :mod:`jaxpivot.timing.constraints` writes the joint acceleration, motor torque
+and velocity limits in this form (a constraint evaluated at s_{i+1}, or at the midpoint, is a
+row of stage i because b_{i+1} = b_i + 2Δ_i a_i).
 
 The feasible set is a convex polytope; "maximise Σ b" is an LP, a standard convex surrogate of
 the traversal time Σ 2Δ_i/(√b_i + √b_{i+1}) (the time is what we report and compare).
@@ -19,21 +20,18 @@ Solvers:
 * :func:`solve_passes` (default): reachability passes, the algorithm of TOPP-RA (Pham & Pham
   2018) in closed form. A backward pass computes the controllable intervals K_i = [lo_i, hi_i] of
   b_i from which b_end can be reached; a greedy forward pass from b_0 = 0 takes the largest
-  admissible b_{i+1} ∈ K_{i+1}. Each stage is a 2-variable problem whose constraints, written as
-  bounds on b_{i+1} = b_i + 2Δ_i a_i, are affine in b_i, so every step is a min/max over 2n
-  affine functions (pruned to the two that can bind where that is exact): no iterative solver.
-  Feasibility (is b_end reachable from rest?) and the largest reachable b_end are exact. The
-  greedy profile equals TOPP-RA's (durations agree to ~1e-6); where a constraint's coefficient
-  β = 1 − 2Δκ is negative (sharp curvature relative to Δ) a higher b_i can lower the best
-  b_{i+1}, so the greedy profile is not always the LP optimum: the LP is up to ~1e-4 shorter at
-  N = 500 and ~4e-3 at N = 100 on Baxter paths (the gap shrinks like O(Δ²)).
+  admissible b_{i+1} ∈ K_{i+1}. Each stage is a 2-variable problem whose rows, written as
+  bounds β_r b_i − ω⁻_r ≤ b_{i+1} ≤ β_r b_i + ω⁺_r, are affine in b_i, so every step is a
+  min/max over R affine functions (pruned to the two that can bind where that is exact): no
+  iterative solver. Feasibility (is b_end reachable from rest?) and the largest reachable b_end
+  are exact. Where a row's coefficient β = 1 − 2Δκ is negative (sharp curvature relative to Δ)
+  a higher b_i can lower the best b_{i+1}, so the greedy profile is not always the LP optimum
+  (up to ~1e-4 shorter at N = 500 on Baxter paths; the gap shrinks like O(Δ²)).
 * :func:`solve_lp`: the LP formulated symbolically with CasADi and solved by HiGHS through
   ``casadi.qpsol`` (a linear objective is a QP with zero Hessian; HiGHS is CasADi's bundled LP
   solver, an exact active-set/simplex code, silent with ``output_flag False``). The problem is
-  **built once per (N, n)** (:func:`lp_build_count` counts builds) with the path data q', q'' as
-  parameters (with the steps Δ_i); limits and boundary values go in as bounds at call time.
-
-Unlike TOPP-RA, the velocity bound at the last grid point is part of the problem.
+  **built once per (N, R)** (:func:`lp_build_count` counts builds) with the row coefficients
+  c, d and the steps Δ as parameters; lo, hi, vcap and the boundary values go in as bounds.
 """
 
 from __future__ import annotations
@@ -44,70 +42,74 @@ from dataclasses import dataclass
 import numpy as np
 
 _BIG = 1e30          # stands for "unbounded" in the passes (keeps the arithmetic finite)
-_ZERO_C = 1e-12      # |q'_j| below this (rad per unit s) makes a row a pure bound on b
+_ZERO_C = 1e-12      # |c| below this makes a row a pure bound on b
 
 
 @dataclass(frozen=True, eq=False)
 class GridProblem:
-    """Path data and limits on the grid, plus the per-stage coefficients the passes use.
+    """Rows and bounds on the grid, plus the per-stage coefficients the passes use.
 
     Attributes:
         s: the grid s_i, (N,).
-        dq, ddq: q'(s_i), q''(s_i), (N, n).
-        vmax, amax: joint limits used in the problem, rad/s and rad/s², (n,).
         delta: grid steps Δ_i, (N-1,).
-        vcap: velocity bound on b at each grid point, (N,): min_j v_j² / q'_ij².
+        c, d, lo, hi: the stage rows lo ≤ c a_i + d b_i ≤ hi, each (N-1, R).
+        vcap: bound on b at each grid point, (N,) (1/s²; ``_BIG`` for none).
         cap: every bound on b_i that does not involve the next stage, (N-1,).
-        beta, omega: stage i maps b_i to b_{i+1} ∈ [max_r(β_ir b_i − ω_ir), min_r(β_ir b_i + ω_ir)],
-            (N-1, 2n); rows 0..n-1 are the acceleration constraints at s_i, n..2n-1 at s_{i+1}.
+        beta, omega_up, omega_lo: stage i maps b_i to b_{i+1} ∈
+            [max_r(β_ir b_i − ω⁻_ir), min_r(β_ir b_i + ω⁺_ir)], each (N-1, R).
     """
 
     s: np.ndarray
-    dq: np.ndarray
-    ddq: np.ndarray
-    vmax: np.ndarray
-    amax: np.ndarray
     delta: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
     vcap: np.ndarray
     cap: np.ndarray
     beta: np.ndarray
-    omega: np.ndarray
+    omega_up: np.ndarray
+    omega_lo: np.ndarray
 
     @property
     def n_grid(self) -> int:
-        return self.dq.shape[0]
+        return self.s.shape[0]
 
 
-def build_grid_problem(s, dq, ddq, vmax, amax) -> GridProblem:
-    """Stage coefficients for q' = ``dq`` and q'' = ``ddq`` ((N, n)) on the grid ``s`` (N,)."""
+def _pair_cap(kappa: np.ndarray, wl: np.ndarray, wu: np.ndarray) -> np.ndarray:
+    """Largest b_i (N-1,) for which every pair of a-intervals [wl − κ b, wu − κ b] overlaps:
+    (κ_r' − κ_r) b ≤ wu_r' − wl_r for all ordered pairs."""
+    dk = kappa[:, None, :] - kappa[:, :, None]           # [i, r, r'] = κ_r' − κ_r
+    room = wu[:, None, :] - wl[:, :, None]               # wu_r' − wl_r  (≥ 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        caps = np.where(dk > 0.0, room / np.where(dk > 0.0, dk, 1.0), np.inf)
+    return caps.reshape(caps.shape[0], -1).min(axis=1)
+
+
+def build_problem(s, c, d, lo, hi, vcap) -> GridProblem:
+    """Stage coefficients for the rows lo ≤ c a + d b ≤ hi ((N-1, R) each) on the grid ``s``
+    (N,), with the bound b_i ≤ ``vcap`` (N,). Requires lo ≤ 0 ≤ hi (checked)."""
     s = np.asarray(s, dtype=float)
-    dq = np.asarray(dq, dtype=float)
-    ddq = np.asarray(ddq, dtype=float)
-    vmax = np.asarray(vmax, dtype=float)
-    amax = np.asarray(amax, dtype=float)
+    c, d, lo, hi = (np.asarray(x, dtype=float) for x in (c, d, lo, hi))
+    if np.any(lo > 0.0) or np.any(hi < 0.0):
+        raise ValueError("every row must admit rest: lo <= 0 <= hi")
+    vcap = np.minimum(np.asarray(vcap, dtype=float), _BIG)
     delta = np.diff(s)
     dcol = delta[:, None]
-    with np.errstate(divide="ignore"):
-        vcap = np.min(np.where(dq != 0.0, vmax**2 / dq**2, np.inf), axis=1)
-    # rows |c a + d b| <= A in terms of (a_i, b_i)
-    c = np.concatenate([dq[:-1], dq[1:] + 2.0 * dcol * ddq[1:]], axis=1)      # (N-1, 2n)
-    d = np.concatenate([ddq[:-1], ddq[1:]], axis=1)
-    A = np.concatenate([amax, amax])
     small = np.abs(c) <= _ZERO_C
     csafe = np.where(small, 1.0, c)
-    kappa = np.where(small, 0.0, d / csafe)             # a ∈ [-w - κ b, w - κ b]
-    w = np.where(small, np.inf, A / np.abs(csafe))
+    kappa = np.where(small, 0.0, d / csafe)             # a ∈ [wl − κ b, wu − κ b]
+    wl = np.where(small, -np.inf, np.where(c > 0.0, lo, hi) / csafe)
+    wu = np.where(small, np.inf, np.where(c > 0.0, hi, lo) / csafe)
     with np.errstate(divide="ignore", invalid="ignore"):
-        zero_c_cap = np.min(np.where(small & (d != 0.0), A / np.abs(d), np.inf), axis=1)
-        # the a-interval is non-empty: |κ_r - κ_r'| b <= w_r + w_r' for every pair of rows
-        r1, r2 = np.triu_indices(kappa.shape[1], 1)
-        pair = ((w[:, r1] + w[:, r2]) / np.abs(kappa[:, r1] - kappa[:, r2])).min(axis=1)
-    cap = np.minimum.reduce([vcap[:-1], zero_c_cap, pair])
-    beta = 1.0 - 2.0 * dcol * kappa
-    omega = np.minimum(2.0 * dcol * w, _BIG)
-    return GridProblem(s=s, dq=dq, ddq=ddq, vmax=vmax, amax=amax, delta=delta,
-                       vcap=np.minimum(vcap, _BIG), cap=np.minimum(cap, _BIG),
-                       beta=beta, omega=omega)
+        bound = np.where(d > 0.0, hi / np.where(d > 0.0, d, 1.0),
+                         np.where(d < 0.0, lo / np.where(d < 0.0, d, -1.0), np.inf))
+        zero_c_cap = np.min(np.where(small, bound, np.inf), axis=1)
+    cap = np.minimum.reduce([vcap[:-1], zero_c_cap, _pair_cap(kappa, wl, wu)])
+    return GridProblem(s=s, delta=delta, c=c, d=d, lo=lo, hi=hi, vcap=vcap,
+                       cap=np.minimum(cap, _BIG), beta=1.0 - 2.0 * dcol * kappa,
+                       omega_up=np.minimum(2.0 * dcol * wu, _BIG),
+                       omega_lo=np.minimum(-2.0 * dcol * wl, _BIG))
 
 
 def _envelope2(P: np.ndarray, Q: np.ndarray, H: np.ndarray):
@@ -135,8 +137,9 @@ def _envelope2(P: np.ndarray, Q: np.ndarray, H: np.ndarray):
 class _Passes:
     """Per-stage data of the passes (lists where every stage is visited, arrays otherwise)."""
 
-    ib_pos: np.ndarray   # (N-1, 2n): all rows, used where lo > 0 or the pruning is not exact
-    ob_pos: np.ndarray
+    ib_pos: np.ndarray   # (N-1, R): all rows, used where lo > 0 or the pruning is not exact
+    ob_pos_lo: np.ndarray
+    ob_pos_up: np.ndarray
     ib_neg: np.ndarray
     ob_neg: np.ndarray
     cap: list
@@ -148,18 +151,21 @@ class _Passes:
 
 
 def _pass_data(p: GridProblem) -> _Passes:
-    beta, omega = p.beta, p.omega
+    beta = p.beta
     pos = beta > 0.0
     neg = beta < 0.0
-    with np.errstate(divide="ignore"):
-        ib_pos = np.where(pos, 1.0 / np.where(pos, beta, 1.0), 0.0)
-        ob_pos = np.where(pos, omega / np.where(pos, beta, 1.0), np.inf)
-        ib_neg = np.where(neg, -1.0 / np.where(neg, beta, -1.0), 0.0)
-        ob_neg = np.where(neg, -omega / np.where(neg, beta, -1.0), np.inf)
+    bp = np.where(pos, beta, 1.0)
+    bn = np.where(neg, -beta, 1.0)
+    ib_pos = np.where(pos, 1.0 / bp, 0.0)
+    ob_pos_lo = np.where(pos, p.omega_lo / bp, np.inf)   # β b − ω⁻ ≤ hi_{i+1}
+    ob_pos_up = np.where(pos, p.omega_up / bp, np.inf)   # β b + ω⁺ ≥ lo_{i+1}
+    ib_neg = np.where(neg, 1.0 / bn, 0.0)
+    ob_neg = np.where(neg, p.omega_up / bn, np.inf)
     cap0 = np.minimum(p.cap, ob_neg.min(axis=1))       # stage cap when lo_{i+1} = 0
     h_next = np.concatenate([cap0[1:], p.vcap[-1:]])    # bound on hi_{i+1}
-    return _Passes(ib_pos, ob_pos, ib_neg, ob_neg, p.cap.tolist(), cap0.tolist(),
-                   _envelope2(ib_pos, ob_pos, h_next), beta, omega, _envelope2(beta, omega, cap0))
+    return _Passes(ib_pos, ob_pos_lo, ob_pos_up, ib_neg, ob_neg, p.cap.tolist(), cap0.tolist(),
+                   _envelope2(ib_pos, ob_pos_lo, h_next), beta, p.omega_up,
+                   _envelope2(beta, p.omega_up, cap0))
 
 
 def _backward(d: _Passes, lo_end: float, hi_end: float, free_hi=None):
@@ -176,15 +182,16 @@ def _backward(d: _Passes, lo_end: float, hi_end: float, free_hi=None):
     P0, Q0, P1, Q1, full = d.back
     for i in range(N - 2, -1, -1):
         if l > 0.0:
-            ibp, obp = d.ib_pos[i].tolist(), d.ob_pos[i].tolist()
+            ibp, obl = d.ib_pos[i].tolist(), d.ob_pos_lo[i].tolist()
+            obu = d.ob_pos_up[i].tolist()
             ibn, obn = d.ib_neg[i].tolist(), d.ob_neg[i].tolist()
             hn = d.cap[i]
             ln = 0.0
             for r in range(len(ibp)):
-                x = h * ibp[r] + obp[r]
+                x = h * ibp[r] + obl[r]
                 if x < hn:
                     hn = x
-                x = l * ibp[r] - obp[r]
+                x = l * ibp[r] - obu[r]
                 if x > ln:
                     ln = x
                 x = obn[r] - l * ibn[r]
@@ -198,7 +205,7 @@ def _backward(d: _Passes, lo_end: float, hi_end: float, free_hi=None):
             hn = d.cap0[i]
             if full[i]:
                 for x in map(float.__add__, map(h.__mul__, d.ib_pos[i].tolist()),
-                             d.ob_pos[i].tolist()):
+                             d.ob_pos_lo[i].tolist()):
                     if x < hn:
                         hn = x
             else:
@@ -300,45 +307,43 @@ _LP_BUILDS = 0
 
 
 def lp_build_count() -> int:
-    """How many CasADi LPs have been built in this process (one per distinct (N, n))."""
+    """How many CasADi LPs have been built in this process (one per distinct (N, R))."""
     return _LP_BUILDS
 
 
 @functools.lru_cache(maxsize=8)
-def _build_lp(N: int, n: int):
-    """The LP for N grid points and n joints, path data as parameters. Built once, cached."""
+def _build_lp(N: int, R: int):
+    """The LP for N grid points and R rows per stage, coefficients as parameters. Cached."""
     import casadi as ca
 
     global _LP_BUILDS
     _LP_BUILDS += 1
     b = ca.SX.sym("b", N)
     a = ca.SX.sym("a", N - 1)
-    dq = ca.SX.sym("dq", N, n)
-    ddq = ca.SX.sym("ddq", N, n)
+    c = ca.SX.sym("c", N - 1, R)
+    d = ca.SX.sym("d", N - 1, R)
     delta = ca.SX.sym("delta", N - 1)
-    arep = ca.repmat(a, 1, n)
-    acc_left = dq[:-1, :] * arep + ddq[:-1, :] * ca.repmat(b[:-1], 1, n)    # at s_i
-    acc_right = dq[1:, :] * arep + ddq[1:, :] * ca.repmat(b[1:], 1, n)      # at s_{i+1}
-    g = ca.vertcat(b[1:] - b[:-1] - 2.0 * delta * a, ca.vec(acc_left), ca.vec(acc_right))
-    problem = {"x": ca.vertcat(b, a), "p": ca.vertcat(ca.vec(dq), ca.vec(ddq), delta),
+    rows = c * ca.repmat(a, 1, R) + d * ca.repmat(b[:-1], 1, R)
+    g = ca.vertcat(b[1:] - b[:-1] - 2.0 * delta * a, ca.vec(rows))
+    problem = {"x": ca.vertcat(b, a), "p": ca.vertcat(ca.vec(c), ca.vec(d), delta),
                "f": -ca.sum1(b), "g": g}
     opts = {"print_time": False, "error_on_fail": False,
             "highs": {"output_flag": False, "log_to_console": False, "presolve": "off"}}
-    return ca.qpsol(f"topp_lp_{N}_{n}", "highs", problem, opts)
+    return ca.qpsol(f"topp_lp_{N}_{R}", "highs", problem, opts)
 
 
 def solve_lp(p: GridProblem, b_end: float) -> tuple[np.ndarray | None, str]:
     """Optimal b (N,) from the CasADi LP (HiGHS); (None, status) if HiGHS reports failure."""
-    N, n = p.dq.shape
-    solver = _build_lp(N, n)
+    N, R = p.n_grid, p.c.shape[1]
+    solver = _build_lp(N, R)
+    vcap = np.where(p.vcap >= _BIG, np.inf, p.vcap)
     lbx = np.concatenate([np.zeros(N), np.full(N - 1, -np.inf)])
-    ubx = np.concatenate([p.vcap, np.full(N - 1, np.inf)])
+    ubx = np.concatenate([vcap, np.full(N - 1, np.inf)])
     lbx[0] = ubx[0] = 0.0
     lbx[N - 1] = ubx[N - 1] = b_end
-    acc = np.repeat(p.amax, N - 1)
-    lbg = np.concatenate([np.zeros(N - 1), -acc, -acc])
-    ubg = np.concatenate([np.zeros(N - 1), acc, acc])
-    par = np.concatenate([p.dq.ravel(order="F"), p.ddq.ravel(order="F"), p.delta])
+    lbg = np.concatenate([np.zeros(N - 1), p.lo.ravel(order="F")])
+    ubg = np.concatenate([np.zeros(N - 1), p.hi.ravel(order="F")])
+    par = np.concatenate([p.c.ravel(order="F"), p.d.ravel(order="F"), p.delta])
     res = solver(p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = solver.stats()
     status = str(stats.get("return_status", "unknown"))

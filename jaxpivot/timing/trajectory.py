@@ -52,11 +52,14 @@ class TimingStatus(enum.StrEnum):
     """A joint velocity limit at the end caps the end speed below the request (or the gripper
     does not translate at the end of the path)."""
     ACCELERATION = "acceleration"
-    """The acceleration limits cannot reach the end speed from rest (or the path admits no
-    motion at some grid point)."""
+    """The acceleration (and torque) limits cannot reach the end speed from rest (or the path
+    admits no motion at some grid point)."""
     LIMITS_VIOLATED = "limits_violated"
     """A limit is exceeded between grid points by more than ``tol``, or the spline leaves the
     joint range."""
+    GRAVITY = "gravity"
+    """With torque limits: gravity alone needs more motor torque than a joint's limit somewhere
+    on the path, so the arm cannot even be held there."""
 
 
 def _status(value, path) -> TimingStatus:
@@ -80,14 +83,15 @@ class Trajectory:
         end_speed: requested gripper speed at the end, m/s.
         feasible: whether the trajectory respects every limit (within ``tol``).
         reason: a :class:`TimingStatus` (a ``str``: ``"ok"``, ``"end_velocity_cap"``,
-            ``"acceleration"`` or ``"limits_violated"``).
+            ``"acceleration"``, ``"limits_violated"`` or ``"gravity"``).
         max_end_speed: largest end speed the limits allow on this path, m/s.
         violations: largest relative excess found by the dense check, per limit
-            (``"velocity"``, ``"acceleration"``: max |x|/limit − 1; ``"position"``: overshoot
-            beyond [lower, upper] over the joint range), clipped at 0; NaN when not checked.
+            (``"velocity"``, ``"acceleration"``, and when limited ``"torque"`` (motor torque)
+            and ``"gripper_speed"``: max |x|/limit − 1; ``"position"``: overshoot beyond
+            [lower, upper] over the joint range), clipped at 0; NaN when not checked.
         message: a sentence saying which limit binds, with numbers.
         solver: ``"passes"`` or ``"casadi"`` (``""`` when loaded from CSV).
-        n_grid: grid size the profile was computed on.
+        n_grid: grid size the profile was computed on (after any local refinement).
         path: the joint spline q(s), or None (loaded from CSV).
         s_grid: the grid on s ∈ [0, 1], (n_grid,), or None.
         b: ṡ² on ``s_grid``, (n_grid,), or None; s̈ is constant between grid points. With
