@@ -182,10 +182,10 @@ def test_agrees_with_toppra(baxter, acc_scale):
     amax = acc_scale * baxter.acceleration_limits
     reasons = set()
     for wp in baxter_paths(baxter, 3, seed=4):
-        ref = time_path(baxter, wp, 0.0, n_grid=400, acc_limits=amax)
+        ref = time_path(baxter, wp, 0.0, n_grid=400, acc_limits=amax, accuracy=None)
         cap = ref.max_end_speed
         for frac in (0.0, 0.5, 0.98, 1.05):
-            ours = time_path(baxter, wp, frac * cap, n_grid=400, acc_limits=amax)
+            ours = time_path(baxter, wp, frac * cap, n_grid=400, acc_limits=amax, accuracy=None)
             d_top, _ = _toppra(baxter, ref, _sd_end(ref, baxter, frac * cap), amax=amax)
             reasons.add(ours.reason)
             if ours.reason == "end_velocity_cap":
@@ -261,7 +261,7 @@ def test_refinement_and_limits_violated(arm):
     assert "grid refined in" in fixed.message and fixed.n_grid > 12
     assert dense_limits_ok(arm, fixed)
     # with one repair only, the fallback (local tightening) fires instead; grid unchanged
-    tight = time_path(arm, ARM_PATH, 0.0, n_grid=12, refine=1)
+    tight = time_path(arm, ARM_PATH, 0.0, n_grid=12, refine=1, accuracy=None)
     assert "limits tightened locally" in tight.message and tight.n_grid == 12
     assert max(tight.violations.values()) < max(raw.violations.values())
     # a spline that leaves the joint limits cannot be fixed by timing
@@ -291,7 +291,7 @@ def test_casadi_lp_matches_passes_and_is_built_once(arm, baxter):
     assert topp.lp_build_count() == before + 2          # new n: one more build
     for t, args in ((a, (ARM_PATH, 0.2)), (b, (ARM_PATH[::-1], 0.1))):
         kw = {"acc_limits": 2.0} if t is b else {}
-        p = time_path(arm, *args, n_grid=n_grid, refine=0, **kw)
+        p = time_path(arm, *args, n_grid=n_grid, refine=0, accuracy=None, **kw)
         lp = time_path(arm, *args, n_grid=n_grid, refine=0, solver="casadi", **kw)
         assert lp.feasible and lp.solver == "casadi"
         assert np.linalg.norm(lp.end_velocity) == pytest.approx(args[1], rel=1e-6)

@@ -124,7 +124,7 @@ def path_end_direction(robot, path, *, point=None) -> np.ndarray:
 
 
 def _check_options(end_speed, solver, n_grid, tol, safety, dt, dense_factor, refine,
-                   gripper_speed_limit) -> float:
+                   gripper_speed_limit, accuracy) -> float:
     """Validate time_path's scalar options; returns end_speed as a float (m/s)."""
     end_speed = float(end_speed)
     if not math.isfinite(end_speed) or end_speed < 0.0:
@@ -134,9 +134,11 @@ def _check_options(end_speed, solver, n_grid, tol, safety, dt, dense_factor, ref
     if int(n_grid) != n_grid or n_grid < 3:
         raise TimingInputError(f"n_grid must be an integer >= 3; got {n_grid!r}")
     grip = 1.0 if gripper_speed_limit is None else gripper_speed_limit
+    acc = 1.0 if accuracy is None else accuracy
     for name, val, ok in (("tol", tol, tol >= 0), ("safety", safety, 0 < safety <= 1),
                           ("dt", dt, dt > 0), ("dense_factor", dense_factor, dense_factor >= 1),
                           ("refine", refine, refine >= 0),
+                          ("accuracy", acc, acc > 0),
                           ("gripper_speed_limit", grip, grip > 0)):
         if not (math.isfinite(val) and ok):
             raise TimingInputError(f"invalid {name}={val!r}")
@@ -209,7 +211,7 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
               torque_limits=None, gripper_speed_limit: float | None = None,
               n_grid: int = 500, tol: float = 0.01, safety: float = 1.0,
               solver: str = "passes", dt: float = 0.01, dense_factor: int = 10,
-              refine: int = 3) -> Trajectory:
+              refine: int = 3, accuracy: float | None = 0.002) -> Trajectory:
     """Minimum-time trajectory along ``path`` from rest to gripper speed ``end_speed``.
 
     Args:
@@ -234,6 +236,9 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
         dense_factor: dense-check points per grid interval.
         refine: at most this many local repairs (re-solves) when the dense check fails (see
             :mod:`jaxpivot.timing.repair`); 0 disables them.
+        accuracy: target relative duration loss to the discretisation: intervals where the
+            estimate says time is lost are bisected first, adding at most ``n_grid`` points
+            (:mod:`jaxpivot.timing.grid_refine`; ``solver="passes"`` only); None disables.
 
     Returns:
         A :class:`Trajectory`; ``feasible=False`` (with ``reason``, a :class:`TimingStatus`)
@@ -245,7 +250,7 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
             found feasible (a numerical failure, not an infeasible request).
     """
     end_speed = _check_options(end_speed, solver, n_grid, tol, safety, dt, dense_factor, refine,
-                               gripper_speed_limit)
+                               gripper_speed_limit, accuracy)
     q_path, lim = _robot_limits(robot, path, vel_limits, acc_limits, torque_limits,
                                 gripper_speed_limit)
     names, n_grid = tuple(robot.joint_names), int(n_grid)
@@ -254,7 +259,8 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
     gain_vec = _linear_velocity(robot, spl.waypoints[-1], dq1[0])   # m per unit s
     st = repair.Setup(robot, spl, lim, names, float(np.linalg.norm(gain_vec)), end_speed, solver)
     prof = repair.solve(st, topp.make_grid(spl.knots, n_grid), safety=safety, tol=tol,
-                        dense_factor=int(dense_factor), refine=int(refine))
+                        dense_factor=int(dense_factor), refine=int(refine),
+                        accuracy=accuracy)
     if isinstance(prof, repair.Failure):
         return _no_trajectory(spl, names, end_speed, solver, n_grid, lim, prof)
     return _sampled(spl, gain_vec, names, prof, end_speed, tol=tol, dt=dt, solver=solver)

@@ -25,6 +25,7 @@ import numpy as np
 
 from jaxpivot.errors import TimingError
 from jaxpivot.timing import constraints as cons
+from jaxpivot.timing import grid_refine
 from jaxpivot.timing import topp
 from jaxpivot.timing import torque as torque_mod
 from jaxpivot.timing.dense import DenseCheck, Limits, dense_check, gripper_speed_rate
@@ -102,8 +103,15 @@ def _binding_at_end(prob, rows: cons.PointRows, b) -> str:
     return f"{kind} of joint {joint}"
 
 
-def _attempt(st: Setup, grid, fac: dict, note: str):
-    """One solve on ``grid``: (b, b_end, max_speed) or a Failure."""
+class _Solved(NamedTuple):
+    b: np.ndarray  # ṡ² on the grid, (N,)
+    b_end: float
+    max_speed: float  # m/s
+    prob: topp.GridProblem
+
+
+def _attempt(st: Setup, grid, fac: dict, note: str) -> _Solved | Failure:
+    """One solve on ``grid``, or a Failure."""
     rows, vcap, dq = _point_rows(st, grid, fac)
     prob = topp.build_problem(grid, *cons.stage_rows(rows, np.diff(grid)), vcap)
     cap_speed = math.sqrt(vcap[-1]) * st.gain if st.gain > 1e-12 else 0.0
@@ -133,7 +141,7 @@ def _attempt(st: Setup, grid, fac: dict, note: str):
     if not np.all(b[1:-1] > 0.0):
         return Failure(TimingStatus.ACCELERATION, max_speed,
                        "the path cannot be traversed: a grid point admits no motion")
-    return b, b_end, max_speed
+    return _Solved(b, b_end, max_speed, prob)
 
 
 def _cap_message(st: Setup, dq_end, fac, cap_speed, note) -> str:
@@ -166,43 +174,47 @@ def _tighten(fac: dict, check: DenseCheck, tol: float) -> dict:
     return out
 
 
-def _bisect(grid, fac: dict, bad: np.ndarray):
-    """Insert the midpoints of the intervals ``bad`` (bool (N-1,)); factors are carried over
-    (a midpoint gets the smaller of its two neighbours')."""
-    idx = np.flatnonzero(bad)
-    new = 0.5 * (grid[idx] + grid[idx + 1])
-    order = np.argsort(np.concatenate([grid, new]), kind="stable")
-    out = {k: np.concatenate([f, np.minimum(f[idx], f[idx + 1])])[order] for k, f in fac.items()}
-    return np.concatenate([grid, new])[order], out
-
-
-def solve(st: Setup, grid, *, safety: float, tol: float, dense_factor: int,
-          refine: int) -> Profile | Failure:
-    """Solve on ``grid``, check densely, repair locally (at most ``refine`` re-solves)."""
+def solve(st: Setup, grid, *, safety: float, tol: float, dense_factor: int, refine: int,
+          accuracy: float | None) -> Profile | Failure:
+    """Solve on ``grid``, refine it where it costs time (``accuracy``: target relative loss,
+    passes only, at most as many new points as ``grid`` has), check densely and repair locally
+    (at most ``refine`` re-solves)."""
     fail = gravity_failure(st, grid)
     if fail is not None:
         return fail
     n, N = len(st.names), grid.shape[0]
     fac = {"velocity": np.full((N, n), safety), "acceleration": np.full((N, n), safety),
            "torque": np.ones((N, n)), "gripper_speed": np.ones((N, 1))}
-    note, bisected, tightened = "", 0, 0
+    out = _attempt(st, grid, fac, "")
+    if isinstance(out, Failure):
+        return out
+    max_speed, note, counts = out.max_speed, "", [0, 0, 0]   # bisected for time, excess; tightened
+    if accuracy is not None and st.solver == "passes":
+        more = grid_refine.duration_refinement(out.prob, out.b, accuracy, N - 1)
+        if more.any():
+            grid2, fac2 = grid_refine.bisect(grid, fac, more)
+            out2 = _attempt(st, grid2, fac2, "")
+            if not isinstance(out2, Failure):      # else keep the unrefined solution
+                grid, fac, out, counts[0] = grid2, fac2, out2, int(more.sum())
     for attempt in range(refine + 1):
-        out = _attempt(st, grid, fac, note)
-        if isinstance(out, Failure):
-            return out
-        b, b_end, max_speed = out
-        check = dense_check(st.robot, st.spl, grid, b, st.lim, int(dense_factor))
+        check = dense_check(st.robot, st.spl, grid, out.b, st.lim, int(dense_factor))
         bad = check.interval_excess() > tol
         if not bad.any() or check.per_column("position").max() > tol or attempt == refine:
             break
         if st.solver == "passes" and attempt < refine - 1:
-            grid, fac = _bisect(grid, fac, bad)
-            bisected += int(bad.sum())
+            grid2, fac2 = grid_refine.bisect(grid, fac, bad)
+            counts[1] += int(bad.sum())
         else:
-            fac = _tighten(fac, check, tol)
-            tightened += int(bad.sum())
-        note = _repair_note(bisected, tightened, grid.shape[0])
-    return Profile(grid, b, b_end, max_speed, check, note)
+            grid2, fac2 = grid, _tighten(fac, check, tol)
+            counts[2] += int(bad.sum())
+        out2 = _attempt(st, grid2, fac2, "")
+        if isinstance(out2, Failure):              # the repaired problem lost b_end: stop
+            note = f"; a repair made the end speed unreachable ({out2.message}); not applied"
+            break
+        grid, fac, out = grid2, fac2, out2
+    note = (f"; grid refined for time in {counts[0]} intervals" if counts[0] else "") + (
+        _repair_note(*counts[1:], grid.shape[0]) + note)
+    return Profile(grid, out.b, out.b_end, max_speed, check, note)
 
 
 def _repair_note(bisected: int, tightened: int, n_points: int) -> str:

@@ -78,12 +78,14 @@ class GridProblem:
 
 def _pair_cap(kappa: np.ndarray, wl: np.ndarray, wu: np.ndarray) -> np.ndarray:
     """Largest b_i (N-1,) for which every pair of a-intervals [wl − κ b, wu − κ b] overlaps:
-    (κ_r' − κ_r) b ≤ wu_r' − wl_r for all ordered pairs."""
-    dk = kappa[:, None, :] - kappa[:, :, None]           # [i, r, r'] = κ_r' − κ_r
-    room = wu[:, None, :] - wl[:, :, None]               # wu_r' − wl_r  (≥ 0)
+    (κ_r' − κ_r) b ≤ wu_r' − wl_r for every ordered pair (each unordered pair once, by sign)."""
+    r1, r2 = np.triu_indices(kappa.shape[1], 1)
+    dk = kappa[:, r2] - kappa[:, r1]
+    # dk > 0: the interval of r' slides below that of r as b grows; dk < 0: the other way
+    room = np.where(dk > 0.0, wu[:, r2] - wl[:, r1], wu[:, r1] - wl[:, r2])
     with np.errstate(divide="ignore", invalid="ignore"):
-        caps = np.where(dk > 0.0, room / np.where(dk > 0.0, dk, 1.0), np.inf)
-    return caps.reshape(caps.shape[0], -1).min(axis=1)
+        caps = np.where(dk != 0.0, room / np.abs(dk), np.inf)
+    return caps.min(axis=1)
 
 
 def build_problem(s, c, d, lo, hi, vcap) -> GridProblem:
