@@ -1,33 +1,34 @@
-"""Benchmark: timing law (jaxpivot.timing.law.time_path) against TOPP-RA on Baxter paths.
+"""Benchmark: timing law (jaxpivot.timing.law.time_path) against TOPP-RA and the continuous optimum.
 
-Run:  .venv/bin/python benchmarks/timing.py [--paths 4] [--repeats 7] [--spline-only]
+Run:  .venv/bin/python benchmarks/timing.py [--repeats 7] [--spline-only] [--n-grid 500]
 
-Problems: a few random planner-like joint paths of the Baxter right arm (5-10 waypoints drawn
-around the neutral pose, within the joint limits; not collision-checked), the robot file's
-velocity/acceleration limits, rest at the start and a gripper end speed of half the path's
-``max_end_speed``. Each problem is solved on the same grid (spline knots included) by
+Problems (Baxter right arm, the robot file's velocity/acceleration limits, rest at the start, a
+gripper end speed of half the path's ``max_end_speed``):
 
-* ours, ``solver="passes"`` (default): the whole ``time_path`` call (spline, feasibility and
-  max_end_speed, solve, sampling, dense check);
-* ours, ``solver="casadi"``: the same with the CasADi/HiGHS LP (built once per grid size; the
-  build is done in the warm-up and not timed);
-* TOPP-RA (``toppra``, seidel solver): constraint set-up + ``compute_parameterization`` with
-  ``sd_end`` equal to ours, on a ``SplineInterpolator`` with the same knots, waypoints and
-  not-a-knot ends (the same path), gridpoints = our grid. No output trajectory is built.
+* 4 "random" paths: 5-10 waypoints drawn around the neutral pose, within the joint limits;
+* 2 "rrt" paths: 40-waypoint random walks of 0.12 rad steps (planner-like, curvy);
+* 2 "sharp" paths: 7 waypoints with two 2 %-long segments at a corner (curvature in one place).
 
-Times are medians over ``--repeats`` calls per problem (half as many at N > 500 and for the LP),
-then the median over problems; ratio = ours / TOPP-RA. dT = (T − T_toppra) / T_toppra, the
-worst over the problems: "ours" with the default dense-check refinement, "raw" with
-``refine=0`` (the same discretised problem as TOPP-RA), "casadi" the LP optimum.
+Columns, per path, all in the same run:
 
-A first table compares the joint spline's construction (issue 12): ``JointSpline`` now takes
-its coefficients from ``scipy.interpolate.CubicSpline(bc_type="not-a-knot")``; the hand-written
+* ``T_ref``: the continuous optimum, estimated by TOPP-RA (seidel) on the same spline at
+  N = 8000 and 16000 (knots included) and Richardson-extrapolated for O(1/N):
+  T_ref = 2 T_16000 − T_8000;
+* TOPP-RA at N = 500 (on our grid): duration gap to T_ref and its dense excess (our dense check,
+  10 points per interval: the largest relative excess of the joint velocity/acceleration limits);
+* ``time_path`` at its defaults: gap to T_ref, dense excess, grid points after refinement,
+  median time per call (ms; the whole call: spline, feasibility, solve, refinement, repair,
+  sampling) and its ratio to TOPP-RA N = 500's (constraint set-up + compute_parameterization);
+* with ``torque_limits="urdf"``: the duration ratio to the call without, and the largest motor
+  torque ratio |τ_m| / effort limit on a dense RNEA check (2000 samples,
+  ``trajectory_torques``).
+
+A first table compares the joint spline's construction (issue 12): ``JointSpline`` takes its
+coefficients from ``scipy.interpolate.CubicSpline(bc_type="not-a-knot")``; the hand-written
 tridiagonal (Thomas) solve it replaced is kept below, in this script only, as the baseline
 (``_old_coeffs``, ``_old_derivatives``). Build = the coefficients from K chord-length knots and
-waypoints of 7 joints (old solve vs ``CubicSpline`` + conversion to power form); evaluation =
-q, q', q'' at 10 points per grid interval of a 500-point grid (the dense check), by the old
-Horner pass vs ``JointSpline.derivatives`` now (scipy's ``PPoly``, nu = 0, 1, 2); max
-|difference| old - now over q, q', q'' at those points.
+waypoints of 7 joints; evaluation = q, q', q'' at 10 points per grid interval of a 500-point
+grid (the dense check).
 """
 
 from __future__ import annotations
@@ -135,6 +136,7 @@ def spline_table(robot, repeats: int) -> None:
 
 
 def make_paths(robot, n_paths: int, seed: int = 0) -> list[np.ndarray]:
+    """Random paths: 5-10 waypoints around the neutral pose, within the joint limits."""
     rng = np.random.default_rng(seed)
     paths = []
     for _ in range(n_paths):
@@ -142,6 +144,29 @@ def make_paths(robot, n_paths: int, seed: int = 0) -> list[np.ndarray]:
         wp = robot.neutral + rng.uniform(-0.7, 0.7, size=(k, robot.nq))
         paths.append(np.clip(wp, robot.lower + 0.05, robot.upper - 0.05))
     return paths
+
+
+def rrt_path(robot, seed: int, k: int = 40, step: float = 0.12) -> np.ndarray:
+    """A planner-like path: a k-waypoint random walk of ``step`` rad with a drifting direction."""
+    rng = np.random.default_rng(seed)
+    wp = [robot.neutral.copy()]
+    d = rng.normal(size=robot.nq)
+    for _ in range(k - 1):
+        d = d / np.linalg.norm(d) + 0.8 * rng.normal(size=robot.nq)
+        d /= np.linalg.norm(d)
+        wp.append(np.clip(wp[-1] + step * d, robot.lower + 0.05, robot.upper - 0.05))
+    return np.array(wp)
+
+
+def sharp_path(robot, seed: int) -> np.ndarray:
+    """Two straight legs a→b→c with short (2 %) segments at the corner b."""
+    rng = np.random.default_rng(seed)
+    a = robot.neutral + rng.uniform(-0.5, 0.5, robot.nq)
+    b = a + rng.uniform(-0.6, 0.6, robot.nq)
+    c = b + rng.uniform(-0.6, 0.6, robot.nq)
+    wp = np.array([a, a + 0.5 * (b - a), b - 0.02 * (b - a), b, b + 0.02 * (c - b),
+                   b + 0.5 * (c - b), c])
+    return np.clip(wp, robot.lower + 0.05, robot.upper - 0.05)
 
 
 def median_time(fn, repeats: int) -> float:
@@ -154,89 +179,107 @@ def median_time(fn, repeats: int) -> float:
     return float(np.median(times))
 
 
-def toppra_solver(robot, traj, b_end):
+def toppra_solver(robot, spl, grid, sd_end):
+    """TOPP-RA (seidel) on the spline ``spl`` and ``grid``: (solve(), duration, b)."""
     import toppra
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
-    path = toppra.SplineInterpolator(traj.path.knots, traj.path.waypoints, bc_type="not-a-knot")
+    path = toppra.SplineInterpolator(spl.knots, spl.waypoints, bc_type="not-a-knot")
     v = np.asarray(robot.velocity_limits)
     a = np.asarray(robot.acceleration_limits)
-    grid = np.asarray(traj.s_grid)
 
     def solve():
         cons = [constraint.JointVelocityConstraint(np.stack([-v, v], axis=1)),
                 constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1))]
         inst = algo.TOPPRA(cons, path, gridpoints=grid, solver_wrapper="seidel")
-        return inst.compute_parameterization(0.0, float(np.sqrt(b_end)))
+        return inst.compute_parameterization(0.0, float(sd_end))
 
-    def duration():
-        sd = solve()[1]
-        return float(np.sum(2.0 * np.diff(grid) / (sd[:-1] + sd[1:])))
+    sd = solve()[1]
+    return solve, float(np.sum(2.0 * np.diff(grid) / (sd[:-1] + sd[1:]))), sd**2
 
-    return solve, duration
+
+def continuous_reference(robot, spl, sd_end) -> float:
+    """T_ref = 2 T(16000) − T(8000), TOPP-RA on grids with the knots (O(1/N) Richardson)."""
+    from jaxpivot.timing.topp import make_grid
+
+    t8, t16 = (toppra_solver(robot, spl, make_grid(spl.knots, n), sd_end)[1]
+               for n in (8000, 16000))
+    return 2.0 * t16 - t8
+
+
+def dense_excess(robot, spl, grid, b) -> float:
+    """Largest relative excess of the joint velocity/acceleration limits (10 points/interval)."""
+    from jaxpivot.timing.dense import Limits, dense_check
+
+    lim = Limits(np.asarray(robot.velocity_limits), np.asarray(robot.acceleration_limits),
+                 np.asarray(robot.lower), np.asarray(robot.upper))
+    ex = dense_check(robot, spl, grid, b, lim, 10).excess
+    return max(0.0, float(ex["velocity"].max()), float(ex["acceleration"].max()))
+
+
+def path_row(robot, kind, wp, n_grid, repeats):
+    """One table row: (kind, waypoints, T_ref, TOPP-RA gap/excess, ours gap/excess/N/ms/ratio,
+    torque duration ratio and max torque ratio)."""
+    from jaxpivot.timing.law import time_path
+    from jaxpivot.timing.topp import make_grid
+    from jaxpivot.timing.torque import trajectory_torques
+
+    speed = 0.5 * time_path(robot, wp, 0.0, n_grid=n_grid).max_end_speed
+    ours = time_path(robot, wp, speed, n_grid=n_grid)
+    spl = ours.path
+    sd_end = speed / (np.linalg.norm(ours.end_velocity) / np.sqrt(ours.b[-1]))
+    ref = continuous_reference(robot, spl, sd_end)
+    grid = make_grid(spl.knots, n_grid)
+    solve, d_top, b_top = toppra_solver(robot, spl, grid, sd_end)
+    t_ours = median_time(lambda: time_path(robot, wp, speed, n_grid=n_grid), repeats)
+    t_top = median_time(solve, repeats)
+    torq = time_path(robot, wp, speed, n_grid=n_grid, torque_limits="urdf")
+    tau = trajectory_torques(robot, torq).max_ratio if torq.feasible else float("nan")
+    return (kind, len(wp), ref, d_top / ref - 1.0, dense_excess(robot, spl, grid, b_top),
+            ours.duration / ref - 1.0, max(ours.violations.values()), ours.n_grid,
+            1e3 * t_ours, t_ours / t_top, torq.duration / ours.duration, tau,
+            ours.feasible and torq.feasible)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--paths", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--grids", type=int, nargs="+", default=[100, 500, 2000])
+    ap.add_argument("--n-grid", type=int, default=500)
     ap.add_argument("--spline-only", action="store_true", help="only the spline comparison")
     args = ap.parse_args()
     logging.getLogger("toppra").setLevel(logging.ERROR)
 
     from jaxpivot.arm.robot import load_robot
-    from jaxpivot.timing.law import time_path
 
     robot = load_robot("baxter")
     spline_table(robot, args.repeats)
     if args.spline_only:
         return
-    paths = make_paths(robot, args.paths)
-    print(f"Baxter right arm, {len(paths)} paths ({[len(p) for p in paths]} waypoints), "
-          f"end speed = 0.5 x max_end_speed, median of {args.repeats} calls")
-    head = (f"{'N':>5} {'ours ms':>8} {'TOPP-RA ms':>10} {'ratio':>6} {'casadi ms':>9} "
-            f"{'dT ours':>8} {'dT raw':>8} {'dT casadi':>9} {'refined':>7} {'feasible':>8}")
+    paths = ([("random", p) for p in make_paths(robot, 4)]
+             + [("rrt", rrt_path(robot, s)) for s in (1, 2)]
+             + [("sharp", sharp_path(robot, s)) for s in (3, 4)])
+    print(f"Baxter right arm, end speed = 0.5 x max_end_speed, n_grid = {args.n_grid}, "
+          f"median of {args.repeats} calls")
+    head = (f"{'path':>6} {'K':>3} {'T_ref s':>8} {'TOPPRA dT':>9} {'excess':>7} "
+            f"{'ours dT':>8} {'excess':>7} {'N':>5} {'ms':>6} {'ratio':>5} "
+            f"{'T_tau/T':>7} {'tau/lim':>7} {'ok':>3}")
     print(head)
     print("-" * len(head))
-    for n_grid in args.grids:
-        reps = args.repeats if n_grid <= 500 else max(3, args.repeats // 2)
-        rows = []
-        for wp in paths:
-            ref = time_path(robot, wp, 0.0, n_grid=n_grid)
-            speed = 0.5 * ref.max_end_speed
-            ours = time_path(robot, wp, speed, n_grid=n_grid)
-            raw = time_path(robot, wp, speed, n_grid=n_grid, refine=0)
-            lp = time_path(robot, wp, speed, n_grid=n_grid, solver="casadi")
-            gain = np.linalg.norm(ours.end_velocity) / np.sqrt(ours.b[-1])
-            solve, duration = toppra_solver(robot, ours, (speed / gain) ** 2)
-
-            def run_ours(wp=wp, s=speed, n_grid=n_grid):
-                return time_path(robot, wp, s, n_grid=n_grid)
-
-            def run_lp(wp=wp, s=speed, n_grid=n_grid):
-                return time_path(robot, wp, s, n_grid=n_grid, solver="casadi")
-
-            t_ours = median_time(run_ours, reps)
-            t_lp = median_time(run_lp, max(3, reps // 2))
-            t_top = median_time(solve, reps)
-            d_top = duration()
-            rows.append((t_ours, t_top, t_lp, (ours.duration - d_top) / d_top,
-                         (raw.duration - d_top) / d_top, (lp.duration - d_top) / d_top,
-                         "tightened" in ours.message, ours.feasible and lp.feasible))
-        r = np.array(rows, dtype=float)
-        med = np.median(r, axis=0)
-
-        def worst(col, r=r):
-            return r[np.argmax(np.abs(r[:, col])), col]
-
-        print(f"{n_grid:>5} {1e3 * med[0]:>8.2f} {1e3 * med[1]:>10.2f} {med[0] / med[1]:>6.2f} "
-              f"{1e3 * med[2]:>9.2f} {worst(3):>+8.1e} {worst(4):>+8.1e} {worst(5):>+9.1e} "
-              f"{int(r[:, 6].sum())}/{len(rows):<5} {int(r[:, 7].sum())}/{len(rows):<6}")
-    print("dT = (T - T_toppra) / T_toppra, worst over the paths; 'raw' = refine=0 (the same "
-          "discretised problem as TOPP-RA); 'refined' = paths where the dense check tightened "
-          "limits.")
+    rows = []
+    for kind, wp in paths:
+        r = path_row(robot, kind, wp, args.n_grid, args.repeats)
+        rows.append(r)
+        print(f"{r[0]:>6} {r[1]:>3} {r[2]:>8.4f} {100 * r[3]:>+8.2f}% {100 * r[4]:>6.2f}% "
+              f"{100 * r[5]:>+7.2f}% {100 * r[6]:>6.2f}% {r[7]:>5} {r[8]:>6.2f} {r[9]:>5.2f} "
+              f"{r[10]:>7.4f} {r[11]:>7.3f} {'yes' if r[12] else 'NO':>3}", flush=True)
+    arr = np.array([r[3:12] for r in rows], dtype=float)
+    print(f"worst: TOPP-RA dT {100 * arr[:, 0].max():+.2f}%, excess {100 * arr[:, 1].max():.2f}%;"
+          f" ours dT {100 * arr[:, 2].max():+.2f}%, excess {100 * arr[:, 3].max():.2f}%, "
+          f"median ratio {np.median(arr[:, 6]):.2f} (max {arr[:, 6].max():.2f})")
+    print("dT = T / T_ref - 1; excess = largest relative limit excess on the dense check; "
+          "ratio = ours ms / TOPP-RA N=500 ms on the same path; T_tau/T = duration with "
+          "torque_limits='urdf' over without; tau/lim = largest |motor torque| / effort limit.")
 
 
 if __name__ == "__main__":

@@ -270,6 +270,18 @@ def test_refinement_and_limits_violated(arm):
     assert out.reason == "limits_violated" and out.violations["position"] > TOL
 
 
+def test_failed_repair_keeps_the_last_solution(arm):
+    # at the largest end speed (acceleration-bound at the end) with tol = 0, tightening the
+    # limits where they overshoot makes that end unreachable: the repair is not applied and
+    # the unrepaired profile comes back, flagged
+    kw = {"n_grid": 12, "accuracy": None, "acc_limits": 0.3, "tol": 0.0}
+    best = time_path(arm, ARM_PATH, 0.0, **kw).max_end_speed
+    raw = time_path(arm, ARM_PATH, best, refine=0, **kw)
+    out = time_path(arm, ARM_PATH, best, refine=1, **kw)
+    assert "not applied" in out.message and out.reason == "limits_violated"
+    assert out.duration == raw.duration and out.n_grid == 12
+
+
 def test_safety_factor_tightens_the_solver_limits(arm):
     full = time_path(arm, ARM_PATH, 0.0)
     safe = time_path(arm, ARM_PATH, 0.0, safety=0.8)

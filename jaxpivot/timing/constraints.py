@@ -44,12 +44,12 @@ class PointRows(NamedTuple):
                          np.concatenate([self.scale, other.scale]))
 
 
-def acceleration_rows(dq, ddq, amax, names) -> PointRows:
-    """|q'_j a + q''_j b| ≤ A_j at the grid points (q', q'' (N, n); A (N, n) or (n,), rad/s²)."""
+def acceleration_rows(dq, ddq, amax, names, nominal) -> PointRows:
+    """|q'_j a + q''_j b| ≤ A_j at the grid points (q', q'' (N, n); A (N, n) or (n,), rad/s²;
+    ``nominal`` (n,): the untightened limits, the columns' scale)."""
     A = np.broadcast_to(np.asarray(amax, dtype=float), dq.shape)
     return PointRows(np.asarray(dq), np.asarray(ddq), -A, A,
-                     tuple(("acceleration", j) for j in names),
-                     np.asarray(A[0] if A.ndim == 2 else A, dtype=float).copy())
+                     tuple(("acceleration", j) for j in names), np.asarray(nominal, dtype=float))
 
 
 def stage_rows(pts: PointRows, delta: np.ndarray):

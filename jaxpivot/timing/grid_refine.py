@@ -9,9 +9,9 @@ Two reasons to add grid points, both local:
   σ_i (the difference, in fractions of the limit, of the binding row between the two ends; up
   to 2 where the profile switches from accelerating to braking). The time lost in interval i
   is about ``LOSS_FACTOR`` · σ_i · (t_{i+1} − t_i) and halves when it is bisected, so the
-  duration converges like O(Δ). :func:`duration_refinement` bisects the intervals that lose
-  the most, until the estimated relative loss is below the target or the point budget is
-  spent. ``LOSS_FACTOR`` = 0.35 was fitted on Baxter paths against a fine-grid reference
+  duration converges like O(Δ). :func:`duration_refinement` picks the intervals that lose
+  the most (half of the estimated loss, within a point budget) while the estimate is above
+  the target; the timing law re-solves and repeats (twice at most). ``LOSS_FACTOR`` = 0.35 was fitted on Baxter paths against a fine-grid reference
   (benchmarks/timing.py): the true loss was 0.14–0.42 × Σσ dt, so the estimate is pessimistic
   on smooth and long curvy paths and about right on sharp ones.
 """
@@ -60,16 +60,14 @@ def interval_loss(prob: topp.GridProblem, b: np.ndarray) -> np.ndarray:
 
 def duration_refinement(prob: topp.GridProblem, b: np.ndarray, target: float,
                         budget: int) -> np.ndarray:
-    """Intervals to bisect (bool (N-1,)) so that the estimated relative time loss drops
-    below ``target``, largest losses first, at most ``budget`` of them."""
+    """Intervals to bisect (bool (N-1,)): none if the estimated relative time loss is below
+    ``target``; else the largest losses that make up half of it, at most ``budget``."""
     loss = interval_loss(prob, b)
-    duration = float(topp.traversal_times(b, prob.delta)[-1])
-    order = np.argsort(loss)[::-1]
-    # bisecting an interval halves its loss: the estimate after bisecting the first k
-    remaining = loss.sum() - 0.5 * np.cumsum(loss[order])
-    k = int(np.searchsorted(-remaining, -target * duration)) + 1
-    k = min(k, budget, int(np.count_nonzero(loss)))
+    total = float(loss.sum())
     bad = np.zeros(loss.shape[0], dtype=bool)
-    if loss.sum() > target * duration:
-        bad[order[:k]] = True
+    if total <= target * float(topp.traversal_times(b, prob.delta)[-1]) or budget <= 0:
+        return bad
+    order = np.argsort(loss)[::-1]
+    k = int(np.searchsorted(np.cumsum(loss[order]), 0.5 * total)) + 1
+    bad[order[:min(k, budget)]] = True
     return bad

@@ -32,6 +32,9 @@ from jaxpivot.timing.dense import DenseCheck, Limits, dense_check, gripper_speed
 from jaxpivot.timing.trajectory import TimingStatus
 
 
+TIME_ROUNDS = 2   # grid refinements for time (each re-solves once)
+
+
 class Failure(NamedTuple):
     """An infeasible request: the reason, the largest achievable end speed (m/s), a sentence."""
 
@@ -67,12 +70,13 @@ def _point_rows(st: Setup, grid, fac: dict) -> tuple[cons.PointRows, np.ndarray,
     """The point rows (acceleration, torque), the b bound vcap (N,) and q' (N, n) on ``grid``;
     ``fac`` holds the per-point factors (N, k) on each kind of limit."""
     q, dq, ddq = st.spl.derivatives(grid)
-    rows = cons.acceleration_rows(dq, ddq, st.lim.amax * fac["acceleration"], st.names)
+    rows = cons.acceleration_rows(dq, ddq, st.lim.amax * fac["acceleration"], st.names,
+                                  st.lim.amax)
     vcap = cons.speed_cap(dq, st.lim.vmax * fac["velocity"])
     if st.lim.tau is not None:
         A, B, g_m = torque_mod.path_coefficients(st.robot, q, dq, ddq)
         tau = np.maximum(st.lim.tau * fac["torque"], np.abs(g_m) * (1.0 + 1e-9))
-        rows = rows.join(torque_mod.torque_rows(A, B, g_m, tau, st.names))
+        rows = rows.join(torque_mod.torque_rows(A, B, g_m, tau, st.names, st.lim.tau))
     if st.lim.grip is not None:
         rate = gripper_speed_rate(st.robot, q, dq)
         vcap = np.minimum(vcap, cons.speed_cap(rate, st.lim.grip * fac["gripper_speed"]))
@@ -189,13 +193,16 @@ def solve(st: Setup, grid, *, safety: float, tol: float, dense_factor: int, refi
     if isinstance(out, Failure):
         return out
     max_speed, note, counts = out.max_speed, "", [0, 0, 0]   # bisected for time, excess; tightened
-    if accuracy is not None and st.solver == "passes":
-        more = grid_refine.duration_refinement(out.prob, out.b, accuracy, N - 1)
-        if more.any():
-            grid2, fac2 = grid_refine.bisect(grid, fac, more)
-            out2 = _attempt(st, grid2, fac2, "")
-            if not isinstance(out2, Failure):      # else keep the unrefined solution
-                grid, fac, out, counts[0] = grid2, fac2, out2, int(more.sum())
+    for _ in range(TIME_ROUNDS if accuracy is not None and st.solver == "passes" else 0):
+        more = grid_refine.duration_refinement(out.prob, out.b, accuracy,
+                                               N // 4 if N >= 8 else N - 1)
+        if not more.any():
+            break
+        grid2, fac2 = grid_refine.bisect(grid, fac, more)
+        out2 = _attempt(st, grid2, fac2, "")
+        if isinstance(out2, Failure):              # keep the unrefined solution
+            break
+        grid, fac, out, counts[0] = grid2, fac2, out2, counts[0] + int(more.sum())
     for attempt in range(refine + 1):
         check = dense_check(st.robot, st.spl, grid, out.b, st.lim, int(dense_factor))
         bad = check.interval_excess() > tol

@@ -118,11 +118,12 @@ def resolve_limits(robot, torque_limits) -> np.ndarray | None:
     return arr
 
 
-def torque_rows(A, B, g_m, tau_max, names) -> PointRows:
-    """Point rows −τ − g_m ≤ A a + B b ≤ τ − g_m (each (N, n)); requires |g_m| ≤ τ."""
+def torque_rows(A, B, g_m, tau_max, names, nominal) -> PointRows:
+    """Point rows −τ − g_m ≤ A a + B b ≤ τ − g_m (each (N, n); τ (N, n) or (n,), N·m);
+    requires |g_m| ≤ τ. ``nominal`` (n,): the untightened limits, the columns' scale."""
     tau = np.broadcast_to(np.asarray(tau_max, dtype=float), g_m.shape)
     return PointRows(A, B, -tau - g_m, tau - g_m, tuple(("torque", j) for j in names),
-                     np.asarray(tau_max, dtype=float).copy())
+                     np.asarray(nominal, dtype=float))
 
 
 def gravity_excess(g_m, tau_max) -> tuple[int, int, float]:
