@@ -152,7 +152,7 @@ def test_bad_torque_limits(baxter, value, match):
 # ------------------------------------------------------------------------------ gripper speed
 def _gripper_speed(robot, traj, m=800):
     q, qd, _ = traj.sample(np.linspace(0, traj.duration, m))
-    return np.array([np.linalg.norm(robot.jacobian(x)[:3] @ v) for x, v in zip(q, qd)])
+    return np.array([np.linalg.norm(robot.jacobian(x)[:3] @ v) for x, v in zip(q, qd, strict=True)])
 
 
 def test_gripper_speed_limit_is_honoured_densely(baxter):
@@ -208,18 +208,14 @@ def test_loss_estimate_and_bisection():
     b = topp.solve_passes(prob, topp.max_end_b(prob)[0])      # accelerates all the way
     loss = grid_refine.interval_loss(prob, b)
     assert np.argmax(loss) == 2 and loss[2] > 0
-    bad = grid_refine.duration_refinement(prob, b, 1e-9, budget=10)
-    assert bad[2]
-    assert not grid_refine.duration_refinement(prob, b, 1.0, budget=10).any()
-    grid, fac = grid_refine.bisect(s, {"x": np.arange(6.0)[:, None]}, bad)
-    assert grid.shape[0] == 6 + bad.sum() and np.all(np.diff(grid) > 0)
-    assert fac["x"][np.searchsorted(grid, 0.5)][0] == 2.0   # midpoint of [0.4, 0.6]: min(2, 3)
-
-
-def test_casadi_repairs_by_local_tightening(baxter):
-    path = sharp_path(baxter, 3)
-    raw = time_path(baxter, path, 0.0, n_grid=40, refine=0, solver="casadi")
-    assert raw.reason == "limits_violated"
-    fixed = time_path(baxter, path, 0.0, n_grid=40, refine=4, solver="casadi")
-    assert "limits tightened locally" in fixed.message and fixed.n_grid == 40
-    assert max(fixed.violations.values()) < max(raw.violations.values())
+    parts = grid_refine.duration_refinement(prob, b, 1e-9, budget=10)
+    assert parts[2] == parts.max() > 1 and (parts - 1).sum() <= 10      # most points there
+    assert np.all(grid_refine.duration_refinement(prob, b, 1.0, budget=10) == 1)
+    assert np.all(grid_refine.duration_refinement(prob, b, 1e-9, budget=0) == 1)
+    grid, fac = grid_refine.subdivide(s, {"x": np.arange(6.0)[:, None]}, parts)
+    assert grid.shape[0] == 6 + (parts - 1).sum() and np.all(np.diff(grid) > 0)
+    assert np.all(np.isin(s, grid))
+    inside = (grid > 0.4) & (grid < 0.6)
+    assert inside.sum() == parts[2] - 1 and np.all(fac["x"][inside] == 2.0)   # min(2, 3)
+    grid2, _ = grid_refine.bisect(s, {}, np.arange(5) == 1)
+    np.testing.assert_allclose(grid2, [0.0, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0])

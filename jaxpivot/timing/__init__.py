@@ -1,5 +1,6 @@
 """The timing law: a C2 spline through a joint path and the minimum-time parameterisation that
-ends at a given speed (eqs. 6-10) within joint limits.
+ends at a given speed (eqs. 6-10) within joint velocity, acceleration and (optionally) motor
+torque and gripper speed limits; motor torques along a trajectory.
 """
 
 from __future__ import annotations
@@ -15,6 +16,9 @@ _EXPORTS: dict[str, str] = {
     "path_end_velocity": "jaxpivot.timing.law",
     "time_path": "jaxpivot.timing.law",
     "JointSpline": "jaxpivot.timing.spline",
+    "TorqueProfile": "jaxpivot.timing.torque",
+    "motor_torques": "jaxpivot.timing.torque",
+    "trajectory_torques": "jaxpivot.timing.torque",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
@@ -22,4 +26,5 @@ __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 if TYPE_CHECKING:
     from jaxpivot.timing.law import path_end_direction, path_end_velocity, time_path
     from jaxpivot.timing.spline import JointSpline
+    from jaxpivot.timing.torque import TorqueProfile, motor_torques, trajectory_torques
     from jaxpivot.timing.trajectory import TimingStatus, Trajectory

@@ -71,17 +71,3 @@ def speed_cap(rate, vmax) -> np.ndarray:
     rate = np.abs(np.asarray(rate, dtype=float))
     with np.errstate(divide="ignore"):
         return np.min(np.where(rate > 0.0, np.asarray(vmax) ** 2 / rate**2, np.inf), axis=1)
-
-
-def row_excess(pts: PointRows, a, b) -> np.ndarray:
-    """Relative excess of each point column at both ends of every interval, (N-1, m).
-
-    For the constant a_i (N-1,) and b (N,): max over the two ends of how far F a + G b leaves
-    [lo, hi], divided by the column's nominal limit (≤ 0 inside).
-    """
-    def out(k, bb):
-        v = pts.F[k] * a[:, None] + pts.G[k] * bb[:, None]
-        return np.maximum(v - pts.hi[k], pts.lo[k] - v)
-
-    n = a.shape[0]
-    return np.maximum(out(slice(0, n), b[:-1]), out(slice(1, n + 1), b[1:])) / pts.scale

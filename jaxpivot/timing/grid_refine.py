@@ -1,4 +1,4 @@
-"""Local grid refinement: bisect chosen intervals of the timing-law grid.
+"""Local grid refinement: split chosen intervals of the timing-law grid.
 
 Two reasons to add grid points, both local:
 
@@ -8,12 +8,13 @@ Two reasons to add grid points, both local:
   be reached at one end only while the optimal s̈ varies inside: the other end keeps a slack
   σ_i (the difference, in fractions of the limit, of the binding row between the two ends; up
   to 2 where the profile switches from accelerating to braking). The time lost in interval i
-  is about ``LOSS_FACTOR`` · σ_i · (t_{i+1} − t_i) and halves when it is bisected, so the
-  duration converges like O(Δ). :func:`duration_refinement` picks the intervals that lose
-  the most (half of the estimated loss, within a point budget) while the estimate is above
-  the target; the timing law re-solves and repeats (twice at most). ``LOSS_FACTOR`` = 0.35 was fitted on Baxter paths against a fine-grid reference
-  (benchmarks/timing.py): the true loss was 0.14–0.42 × Σσ dt, so the estimate is pessimistic
-  on smooth and long curvy paths and about right on sharp ones.
+  is about ``LOSS_FACTOR`` · σ_i · (t_{i+1} − t_i) and shrinks k-fold when the interval is
+  split into k, so the duration converges like O(Δ). :func:`duration_refinement` splits the
+  intervals in proportion to the square root of their loss (what minimises the remaining loss
+  for a given number of new points) until the estimate meets the target or the budget is
+  spent. ``LOSS_FACTOR`` = 0.35 was fitted on Baxter paths against a fine-grid reference
+  (benchmarks/timing.py): the true loss was 0.14–0.42 × Σσ dt, so the estimate is
+  pessimistic on smooth and long curvy paths and about right on sharp ones.
 """
 
 from __future__ import annotations
@@ -23,19 +24,28 @@ import numpy as np
 from jaxpivot.timing import topp
 
 LOSS_FACTOR = 0.35
+MAX_PARTS = 8
 
 
-def bisect(grid: np.ndarray, fac: dict, bad: np.ndarray):
-    """Insert the midpoints of the intervals ``bad`` (bool (N-1,)) into ``grid`` (N,).
+def subdivide(grid: np.ndarray, fac: dict, parts: np.ndarray):
+    """Split interval i of ``grid`` (N,) into ``parts[i]`` ≥ 1 equal intervals (ints (N-1,)).
 
     ``fac`` maps names to per-point arrays (N, k); the inserted points get the smaller of
-    their two neighbours' values. Returns the new grid and dict.
+    their interval's two end values. Returns the new grid and dict.
     """
-    idx = np.flatnonzero(bad)
-    new = 0.5 * (grid[idx] + grid[idx + 1])
+    parts = np.asarray(parts, dtype=int)
+    idx = np.repeat(np.arange(parts.shape[0]), parts - 1)
+    frac = np.concatenate([np.arange(1, k) / k for k in parts[parts > 1]]) if idx.size else (
+        np.zeros(0))
+    new = grid[idx] + frac * (grid[idx + 1] - grid[idx])
     order = np.argsort(np.concatenate([grid, new]), kind="stable")
     out = {k: np.concatenate([f, np.minimum(f[idx], f[idx + 1])])[order] for k, f in fac.items()}
     return np.concatenate([grid, new])[order], out
+
+
+def bisect(grid: np.ndarray, fac: dict, bad: np.ndarray):
+    """Insert the midpoints of the intervals ``bad`` (bool (N-1,)); see :func:`subdivide`."""
+    return subdivide(grid, fac, np.where(bad, 2, 1))
 
 
 def interval_loss(prob: topp.GridProblem, b: np.ndarray) -> np.ndarray:
@@ -60,14 +70,29 @@ def interval_loss(prob: topp.GridProblem, b: np.ndarray) -> np.ndarray:
 
 def duration_refinement(prob: topp.GridProblem, b: np.ndarray, target: float,
                         budget: int) -> np.ndarray:
-    """Intervals to bisect (bool (N-1,)): none if the estimated relative time loss is below
-    ``target``; else the largest losses that make up half of it, at most ``budget``."""
+    """How many parts to split each interval into (ints (N-1,), 1 = keep).
+
+    Splitting interval i into k_i parts divides its estimated loss by k_i; with at most
+    ``budget`` new points, k_i ∝ √loss_i minimises the remaining loss (capped at
+    ``MAX_PARTS``). Nothing is split when the estimated relative loss is below ``target``;
+    otherwise the split stops at the target or the budget.
+    """
     loss = interval_loss(prob, b)
-    total = float(loss.sum())
-    bad = np.zeros(loss.shape[0], dtype=bool)
-    if total <= target * float(topp.traversal_times(b, prob.delta)[-1]) or budget <= 0:
-        return bad
-    order = np.argsort(loss)[::-1]
-    k = int(np.searchsorted(np.cumsum(loss[order]), 0.5 * total)) + 1
-    bad[order[:min(k, budget)]] = True
-    return bad
+    goal = target * float(topp.traversal_times(b, prob.delta)[-1])
+    keep = np.ones(loss.shape[0], dtype=int)
+    if loss.sum() <= goal or budget <= 0:
+        return keep
+    root = np.sqrt(loss)
+
+    def parts(scale):
+        return np.clip(np.ceil(root / scale), 1, MAX_PARTS).astype(int)
+
+    lo, hi = 0.0, float(root.max())        # scale: small = many points
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        k = parts(mid)
+        if (k - 1).sum() > budget or (loss / k).sum() < goal:
+            lo = mid
+        else:
+            hi = mid
+    return parts(hi)

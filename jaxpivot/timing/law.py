@@ -25,19 +25,22 @@ Method (details in the modules named):
    in closed form, faster than TOPP-RA, same durations to ~1e-6). ``solver="casadi"``: the LP
    "maximise Σ b" formulated in CasADi and solved by HiGHS (built once per problem size); its
    optimum can be slightly shorter (≤ ~1e-4 at n_grid = 500) but it is slower.
-5. The trajectory is checked densely (``dense_factor`` points per grid interval,
-   :mod:`~jaxpivot.timing.dense`): the largest relative excess of each limit is in
-   ``violations``; above ``tol`` the result is infeasible (reason ``"limits_violated"``).
-   Between grid points the profile can overshoot by O(Δ²). The repair is **local**
-   (:mod:`~jaxpivot.timing.repair`): the intervals that overshoot are bisected and the problem
-   re-solved; the last of the ``refine`` re-solves (and every one with the LP) instead lowers
-   the overshooting limits at the ends of the bad intervals only. The message says what was
-   done. ``safety`` < 1 tightens the velocity/acceleration limits the solver sees; the check
-   always uses the nominal ones.
+5. Local refinement and repair (:mod:`~jaxpivot.timing.repair`; at most ``refine``
+   re-solves). With constant s̈ per interval a profile is slower than the continuous optimum by
+   O(Δ) where the optimal s̈ varies inside an interval; the intervals where an estimate says
+   time is lost are split first (``accuracy``: the target relative loss; at most ``n_grid`` new
+   points, :mod:`~jaxpivot.timing.grid_refine`). Then the trajectory is checked densely
+   (``dense_factor`` points per interval, :mod:`~jaxpivot.timing.dense`): the largest relative
+   excess of each limit is in ``violations``; above ``tol`` the result is infeasible (reason
+   ``"limits_violated"``). Only the intervals that overshoot are repaired: bisected, or on the
+   last re-solve (and always with the LP) their overshooting limits are lowered by the excess
+   at their ends. The message says what was done. ``safety`` < 1 tightens the
+   velocity/acceleration limits the solver sees; the check always uses the nominal ones.
 
-Discretisation: with constant s̈ per interval, a dense-feasible profile is slower than the
-continuous optimum by O(Δ) (the optimal s̈ varies inside an interval); the duration converges
-like O(1/n_grid), faster on smooth paths than on long curvy ones (see benchmarks/RESULTS.md).
+The duration converges like O(1/n_grid) without the refinement for time; with it, within
+~0.1 % of the continuous optimum on short planner paths and ~0.2 % on sharp ones, but ~0.5-0.6 %
+on long curvy 40-waypoint paths, where the loss is spread over the whole path (see
+benchmarks/RESULTS.md).
 
 Infeasible requests do not raise: they return ``feasible=False`` with the reason (a
 :class:`~jaxpivot.timing.trajectory.TimingStatus`, a ``str`` enum whose values are the strings

@@ -1,19 +1,20 @@
-"""One solve of the timing law on a grid, and the local repair loop around it.
+"""One solve of the timing law on a grid, and the local refinement and repair around it.
 
 :func:`solve` builds the grid problem of :mod:`jaxpivot.timing.topp` from the limits
-(:mod:`jaxpivot.timing.constraints`, :mod:`jaxpivot.timing.torque`), decides feasibility,
-solves, checks the result densely (:mod:`jaxpivot.timing.dense`) and repairs **only the
-intervals whose dense check exceeds** ``tol``:
+(:mod:`jaxpivot.timing.constraints`, :mod:`jaxpivot.timing.torque`), decides feasibility and
+solves; then, each step one re-solve, at most ``refine`` of them:
 
-* rounds 1 … refine − 1: **grid refinement**, each bad interval is bisected (its midpoint
-  joins the grid) and the problem is re-solved; the overshoot between grid points shrinks like
-  O(Δ²), so one or two rounds suffice, and the finer grid only where it is needed also makes
-  the profile faster there;
-* the last round (and every round with ``solver="casadi"``, whose LP is built once per grid
-  size): **local tightening**, the limits of the overshooting joints (and kinds) are lowered by
-  their measured excess at the two ends of the bad intervals only.
+1. **refinement for time** (``accuracy``, passes only): the intervals where the constant-s̈
+   discretisation loses time are split (:func:`jaxpivot.timing.grid_refine.duration_refinement`,
+   at most as many new points as the grid had);
+2. the result is checked densely (:mod:`jaxpivot.timing.dense`) and **only the intervals whose
+   excess is above** ``tol`` are repaired: bisected (their overshoot shrinks like O(Δ²)), or,
+   on the last re-solve and always with ``solver="casadi"`` (its LP is built once per grid
+   size), the overshooting limits are lowered by their excess at the two ends of those
+   intervals only (**local tightening**).
 
-At most ``refine`` re-solves; the message says what was done.
+A re-solve that cannot reach the end speed any more is not applied (the previous solution is
+kept and the message says so). The message says what was done.
 """
 
 from __future__ import annotations
@@ -25,14 +26,10 @@ import numpy as np
 
 from jaxpivot.errors import TimingError
 from jaxpivot.timing import constraints as cons
-from jaxpivot.timing import grid_refine
-from jaxpivot.timing import topp
+from jaxpivot.timing import grid_refine, topp
 from jaxpivot.timing import torque as torque_mod
 from jaxpivot.timing.dense import DenseCheck, Limits, dense_check, gripper_speed_rate
 from jaxpivot.timing.trajectory import TimingStatus
-
-
-TIME_ROUNDS = 2   # grid refinements for time (each re-solves once)
 
 
 class Failure(NamedTuple):
@@ -192,21 +189,19 @@ def solve(st: Setup, grid, *, safety: float, tol: float, dense_factor: int, refi
     out = _attempt(st, grid, fac, "")
     if isinstance(out, Failure):
         return out
-    max_speed, note, counts = out.max_speed, "", [0, 0, 0]   # bisected for time, excess; tightened
-    for _ in range(TIME_ROUNDS if accuracy is not None and st.solver == "passes" else 0):
-        more = grid_refine.duration_refinement(out.prob, out.b, accuracy,
-                                               N // 4 if N >= 8 else N - 1)
-        if not more.any():
-            break
-        grid2, fac2 = grid_refine.bisect(grid, fac, more)
-        out2 = _attempt(st, grid2, fac2, "")
-        if isinstance(out2, Failure):              # keep the unrefined solution
-            break
-        grid, fac, out, counts[0] = grid2, fac2, out2, counts[0] + int(more.sum())
+    max_speed, note, counts = out.max_speed, "", [0, 0, 0]   # split for time, excess; tightened
+    if accuracy is not None and st.solver == "passes" and refine > 0:
+        parts = grid_refine.duration_refinement(out.prob, out.b, accuracy, N)
+        if np.any(parts > 1):
+            grid2, fac2 = grid_refine.subdivide(grid, fac, parts)
+            out2 = _attempt(st, grid2, fac2, "")
+            if not isinstance(out2, Failure):      # else keep the unrefined solution
+                grid, fac, out, counts[0] = grid2, fac2, out2, int(np.sum(parts > 1))
+                refine -= 1
     for attempt in range(refine + 1):
         check = dense_check(st.robot, st.spl, grid, out.b, st.lim, int(dense_factor))
         bad = check.interval_excess() > tol
-        if not bad.any() or check.per_column("position").max() > tol or attempt == refine:
+        if not bad.any() or attempt == refine or check.per_column("position").max() > tol:
             break
         if st.solver == "passes" and attempt < refine - 1:
             grid2, fac2 = grid_refine.bisect(grid, fac, bad)
