@@ -19,9 +19,10 @@ Columns, per path, all in the same run:
 * ``time_path`` at its defaults: gap to T_ref, dense excess, grid points after refinement,
   median time per call (ms; the whole call: spline, feasibility, solve, refinement, repair,
   sampling) and its ratio to TOPP-RA N = 500's (constraint set-up + compute_parameterization);
-* with ``torque_limits="urdf"``: the duration ratio to the call without, and the largest motor
+* with ``torque_limits="urdf"``: the duration ratio to the call without, the largest motor
   torque ratio |τ_m| / effort limit on a dense RNEA check (2000 samples,
-  ``trajectory_torques``).
+  ``trajectory_torques``), the time per call, and that of a rest-to-rest call at n_grid = 300
+  with torque limits (what the stop issue calls per pivot segment).
 
 A first table compares the joint spline's construction (issue 12): ``JointSpline`` takes its
 coefficients from ``scipy.interpolate.CubicSpline(bc_type="not-a-knot")``; the hand-written
@@ -236,10 +237,14 @@ def path_row(robot, kind, wp, n_grid, repeats):
     t_top = median_time(solve, repeats)
     torq = time_path(robot, wp, speed, n_grid=n_grid, torque_limits="urdf")
     tau = trajectory_torques(robot, torq).max_ratio if torq.feasible else float("nan")
+    t_tau = median_time(lambda: time_path(robot, wp, speed, n_grid=n_grid,
+                                          torque_limits="urdf"), repeats)
+    t_stop = median_time(lambda: time_path(robot, wp, 0.0, n_grid=300, torque_limits="urdf"),
+                         repeats)
     return (kind, len(wp), ref, d_top / ref - 1.0, dense_excess(robot, spl, grid, b_top),
             ours.duration / ref - 1.0, max(ours.violations.values()), ours.n_grid,
-            1e3 * t_ours, t_ours / t_top, torq.duration / ours.duration, tau,
-            ours.feasible and torq.feasible)
+            1e3 * t_ours, t_ours / t_top, torq.duration / ours.duration, tau, 1e3 * t_tau,
+            1e3 * t_stop, ours.feasible and torq.feasible)
 
 
 def main() -> None:
@@ -263,7 +268,7 @@ def main() -> None:
           f"median of {args.repeats} calls")
     head = (f"{'path':>6} {'K':>3} {'T_ref s':>8} {'TOPPRA dT':>9} {'excess':>7} "
             f"{'ours dT':>8} {'excess':>7} {'N':>5} {'ms':>6} {'ratio':>5} "
-            f"{'T_tau/T':>7} {'tau/lim':>7} {'ok':>3}")
+            f"{'T_tau/T':>7} {'tau/lim':>7} {'tau ms':>6} {'stop ms':>7} {'ok':>3}")
     print(head)
     print("-" * len(head))
     rows = []
@@ -272,14 +277,17 @@ def main() -> None:
         rows.append(r)
         print(f"{r[0]:>6} {r[1]:>3} {r[2]:>8.4f} {100 * r[3]:>+8.2f}% {100 * r[4]:>6.2f}% "
               f"{100 * r[5]:>+7.2f}% {100 * r[6]:>6.2f}% {r[7]:>5} {r[8]:>6.2f} {r[9]:>5.2f} "
-              f"{r[10]:>7.4f} {r[11]:>7.3f} {'yes' if r[12] else 'NO':>3}", flush=True)
+              f"{r[10]:>7.4f} {r[11]:>7.3f} {r[12]:>6.2f} {r[13]:>7.2f} "
+              f"{'yes' if r[14] else 'NO':>3}", flush=True)
     arr = np.array([r[3:12] for r in rows], dtype=float)
     print(f"worst: TOPP-RA dT {100 * arr[:, 0].max():+.2f}%, excess {100 * arr[:, 1].max():.2f}%;"
           f" ours dT {100 * arr[:, 2].max():+.2f}%, excess {100 * arr[:, 3].max():.2f}%, "
           f"median ratio {np.median(arr[:, 6]):.2f} (max {arr[:, 6].max():.2f})")
     print("dT = T / T_ref - 1; excess = largest relative limit excess on the dense check; "
           "ratio = ours ms / TOPP-RA N=500 ms on the same path; T_tau/T = duration with "
-          "torque_limits='urdf' over without; tau/lim = largest |motor torque| / effort limit.")
+          "torque_limits='urdf' over without; tau/lim = largest |motor torque| / effort limit; "
+          "tau ms = the call with torque limits; stop ms = rest to rest, n_grid = 300, torque "
+          "limits (the stop issue's call).")
 
 
 if __name__ == "__main__":

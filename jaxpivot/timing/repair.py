@@ -84,9 +84,7 @@ def gravity_failure(st: Setup, grid) -> Failure | None:
     """A Failure when gravity alone needs more than a torque limit somewhere on the grid."""
     if st.lim.tau is None:
         return None
-    q, _, _ = st.spl.derivatives(grid)
-    zero = np.zeros_like(q)
-    _, _, g_m = torque_mod.path_coefficients(st.robot, q, zero, zero)
+    g_m = torque_mod.motor_gravity(st.robot, st.spl(grid))
     i, j, ratio = torque_mod.gravity_excess(g_m, st.lim.tau)
     if ratio <= 1.0:
         return None

@@ -76,10 +76,15 @@ class GridProblem:
         return self.s.shape[0]
 
 
+@functools.lru_cache(maxsize=16)
+def _pairs(R: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.triu_indices(R, 1)
+
+
 def _pair_cap(kappa: np.ndarray, wl: np.ndarray, wu: np.ndarray) -> np.ndarray:
     """Largest b_i (N-1,) for which every pair of a-intervals [wl − κ b, wu − κ b] overlaps:
     (κ_r' − κ_r) b ≤ wu_r' − wl_r for every ordered pair (each unordered pair once, by sign)."""
-    r1, r2 = np.triu_indices(kappa.shape[1], 1)
+    r1, r2 = _pairs(kappa.shape[1])
     dk = kappa[:, r2] - kappa[:, r1]
     # dk > 0: the interval of r' slides below that of r as b grows; dk < 0: the other way
     room = np.where(dk > 0.0, wu[:, r2] - wl[:, r1], wu[:, r1] - wl[:, r2])

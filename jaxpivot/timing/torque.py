@@ -81,6 +81,13 @@ def motor_torques(robot, q, qd, qdd) -> np.ndarray:
     return tau
 
 
+def motor_gravity(robot, q) -> np.ndarray:
+    """g_m = (I − S) g(q) (M, n), N·m: what the motors supply to hold q (M, n) still."""
+    q = np.asarray(q, dtype=float)
+    zero = np.zeros_like(q)
+    return np.where(_spring(robot, q.shape[1]), 0.0, _rnea(robot, q, zero, zero))
+
+
 def path_coefficients(robot, q, dq, ddq) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A = M q', B = rnea(q, q', q'') − g, g_m = (I − S) g at path points; each (M, n).
 
