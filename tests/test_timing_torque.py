@@ -219,3 +219,21 @@ def test_loss_estimate_and_bisection():
     assert inside.sum() == parts[2] - 1 and np.all(fac["x"][inside] == 2.0)   # min(2, 3)
     grid2, _ = grid_refine.bisect(s, {}, np.arange(5) == 1)
     np.testing.assert_allclose(grid2, [0.0, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0])
+
+
+def test_pair_cap_newton_equals_all_pairs():
+    """The a-interval cap by Newton on max − min equals the brute-force minimum over pairs."""
+    rng = np.random.default_rng(11)
+    N, R = 200, 12
+    kappa, wl, wu = rng.normal(size=(N, R)), -rng.random((N, R)), rng.random((N, R))
+    kappa[:, 0], wl[:, 0], wu[:, 0] = 0.0, -np.inf, np.inf          # a row that bounds nothing
+    b_hi = np.where(np.arange(N) % 3 == 0, 0.05, 1e30)
+    want = np.full(N, np.inf)
+    for r in range(R):
+        for r2 in range(R):
+            dk = kappa[:, r2] - kappa[:, r]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                want = np.minimum(want, np.where(dk > 0, (wu[:, r2] - wl[:, r]) / dk, np.inf))
+    got = topp._pair_cap(kappa, wl, wu, b_hi)
+    np.testing.assert_allclose(got, np.minimum(want, b_hi), rtol=1e-12)
+    assert np.any(got < b_hi) and np.any(got == 0.05)

@@ -1,9 +1,12 @@
 """The dense check of a timed path: every limit evaluated between the grid points.
 
 The profile b = ṡ² is linear in s on each grid interval (constant s̈); the check evaluates q, q̇,
-q̈ (and, when they are limited, the motor torque and the gripper speed) at ``factor + 1`` evenly
-spaced points of every interval and records, **per interval**, the largest relative excess of each
-limit, so that the timing law can repair only the intervals that overshoot.
+q̈ at ``factor + 1`` evenly spaced points of every interval (the two ends included) and, when
+they are limited, the motor torque (one RNEA per point) and the gripper speed (one Jacobian per
+point) at ``min(factor, SLOW_POINTS) + 1`` of them (the ends, the midpoint and the quarter
+points for the default ``factor`` of 10: these smooth quantities overshoot between grid points
+by O(Δ²), like the acceleration), and records, **per interval**, the largest relative excess
+of each limit, so that the timing law can repair only the intervals that overshoot.
 
 Relative excess: max |x| / limit − 1 for velocity, acceleration, torque (motor torque, see
 :mod:`jaxpivot.timing.torque`) and gripper speed (|J_lin(q) q̇| of the gripper frame's origin,
@@ -21,6 +24,7 @@ from jaxpivot.timing import torque as torque_mod
 from jaxpivot.timing.trajectory import _joint_motion
 
 REPAIRABLE = ("velocity", "acceleration", "torque", "gripper_speed")   # timing can fix these
+SLOW_POINTS = 4   # sub-steps per interval for the torque and gripper-speed checks (at most)
 
 
 class Limits(NamedTuple):
@@ -85,10 +89,17 @@ def dense_check(robot, spl, grid, b, lim: Limits, factor: int) -> DenseCheck:
     out = {"velocity": worst(np.abs(qd) / lim.vmax) - 1.0,
            "acceleration": worst(np.abs(qdd) / lim.amax) - 1.0,
            "position": worst(np.maximum(q - lim.upper, lim.lower - q)) / rng}
+    if lim.tau is None and lim.grip is None:
+        return DenseCheck(out)
+    # the robot-model checks (RNEA, Jacobians) on at most SLOW_POINTS + 1 of the sub-steps
+    cols = np.unique(np.round(np.linspace(0, factor, min(factor, SLOW_POINTS) + 1)).astype(int))
+    pick = (np.arange(a.shape[0])[:, None] * (factor + 1) + cols[None, :]).reshape(-1)
+    sub = (a.shape[0], cols.shape[0], -1)
     if lim.tau is not None:
-        out["torque"] = worst(np.abs(torque_mod.motor_torques(robot, q, qd, qdd)) / lim.tau) - 1
+        tau = torque_mod.motor_torques(robot, q[pick], qd[pick], qdd[pick])
+        out["torque"] = np.max((np.abs(tau) / lim.tau).reshape(sub), axis=1) - 1.0
     if lim.grip is not None:
-        _, dq, _ = spl.derivatives(s)
-        out["gripper_speed"] = worst(gripper_speed_rate(robot, q, dq) * sd[:, None]
-                                     / lim.grip) - 1.0
+        _, dq, _ = spl.derivatives(s[pick])
+        speed = gripper_speed_rate(robot, q[pick], dq) * sd[pick, None] / lim.grip
+        out["gripper_speed"] = np.max(speed.reshape(sub), axis=1) - 1.0
     return DenseCheck(out)

@@ -214,7 +214,7 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
               torque_limits=None, gripper_speed_limit: float | None = None,
               n_grid: int = 500, tol: float = 0.01, safety: float = 1.0,
               solver: str = "passes", dt: float = 0.01, dense_factor: int = 10,
-              refine: int = 3, accuracy: float | None = 0.002) -> Trajectory:
+              refine: int = 3, accuracy: float | None = 0.003) -> Trajectory:
     """Minimum-time trajectory along ``path`` from rest to gripper speed ``end_speed``.
 
     Args:

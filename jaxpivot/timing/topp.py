@@ -76,21 +76,30 @@ class GridProblem:
         return self.s.shape[0]
 
 
-@functools.lru_cache(maxsize=16)
-def _pairs(R: int) -> tuple[np.ndarray, np.ndarray]:
-    return np.triu_indices(R, 1)
+def _pair_cap(kappa: np.ndarray, wl: np.ndarray, wu: np.ndarray, b_hi: np.ndarray):
+    """Largest b ≤ ``b_hi`` (N-1,) at which the a-intervals [wl_r − κ_r b, wu_r − κ_r b] of all
+    rows overlap: the root of F(b) = max_r(wl_r − κ_r b) − min_r(wu_r − κ_r b).
 
-
-def _pair_cap(kappa: np.ndarray, wl: np.ndarray, wu: np.ndarray) -> np.ndarray:
-    """Largest b_i (N-1,) for which every pair of a-intervals [wl − κ b, wu − κ b] overlaps:
-    (κ_r' − κ_r) b ≤ wu_r' − wl_r for every ordered pair (each unordered pair once, by sign)."""
-    r1, r2 = _pairs(kappa.shape[1])
-    dk = kappa[:, r2] - kappa[:, r1]
-    # dk > 0: the interval of r' slides below that of r as b grows; dk < 0: the other way
-    room = np.where(dk > 0.0, wu[:, r2] - wl[:, r1], wu[:, r1] - wl[:, r2])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        caps = np.where(dk != 0.0, room / np.abs(dk), np.inf)
-    return caps.min(axis=1)
+    F is convex and piecewise linear with F(0) ≤ 0 (rest is admissible), so Newton's method
+    from the right, stepping to the intersection of the two active lines, reaches the root
+    exactly in a few steps; this equals the smallest of the pairwise caps
+    (wu_r' − wl_r) / (κ_r' − κ_r) over κ_r' > κ_r, in O(R) per step instead of O(R²).
+    """
+    b = np.minimum(np.asarray(b_hi, dtype=float), _BIG).copy()
+    todo = np.arange(b.shape[0])
+    for _ in range(100):
+        k, lo_w, up_w, x = kappa[todo], wl[todo], wu[todo], b[todo][:, None]
+        low = lo_w - k * x
+        upp = up_w - k * x
+        rl, ru = np.argmax(low, axis=1), np.argmin(upp, axis=1)
+        i = np.arange(todo.shape[0])
+        over = low[i, rl] - upp[i, ru] > 1e-12 * (np.abs(low[i, rl]) + np.abs(upp[i, ru]))
+        if not over.any():
+            break
+        todo, rl, ru = todo[over], rl[over], ru[over]
+        dk = kappa[todo, ru] - kappa[todo, rl]          # F' > 0 right of the root
+        b[todo] = np.maximum((wu[todo, ru] - wl[todo, rl]) / dk, 0.0)
+    return b
 
 
 def build_problem(s, c, d, lo, hi, vcap) -> GridProblem:
@@ -112,7 +121,7 @@ def build_problem(s, c, d, lo, hi, vcap) -> GridProblem:
         bound = np.where(d > 0.0, hi / np.where(d > 0.0, d, 1.0),
                          np.where(d < 0.0, lo / np.where(d < 0.0, d, -1.0), np.inf))
         zero_c_cap = np.min(np.where(small, bound, np.inf), axis=1)
-    cap = np.minimum.reduce([vcap[:-1], zero_c_cap, _pair_cap(kappa, wl, wu)])
+    cap = np.minimum(zero_c_cap, _pair_cap(kappa, wl, wu, vcap[:-1]))
     return GridProblem(s=s, delta=delta, c=c, d=d, lo=lo, hi=hi, vcap=vcap,
                        cap=np.minimum(cap, _BIG), beta=1.0 - 2.0 * dcol * kappa,
                        omega_up=np.minimum(2.0 * dcol * wu, _BIG),
