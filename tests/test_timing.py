@@ -182,10 +182,10 @@ def test_agrees_with_toppra(baxter, acc_scale):
     amax = acc_scale * baxter.acceleration_limits
     reasons = set()
     for wp in baxter_paths(baxter, 3, seed=4):
-        ref = time_path(baxter, wp, 0.0, n_grid=400, acc_limits=amax)
+        ref = time_path(baxter, wp, 0.0, n_grid=400, acc_limits=amax, accuracy=None)
         cap = ref.max_end_speed
         for frac in (0.0, 0.5, 0.98, 1.05):
-            ours = time_path(baxter, wp, frac * cap, n_grid=400, acc_limits=amax)
+            ours = time_path(baxter, wp, frac * cap, n_grid=400, acc_limits=amax, accuracy=None)
             d_top, _ = _toppra(baxter, ref, _sd_end(ref, baxter, frac * cap), amax=amax)
             reasons.add(ours.reason)
             if ours.reason == "end_velocity_cap":
@@ -244,7 +244,7 @@ def test_acceleration_bound_is_sharp(arm, acc):
     assert ok.feasible and dense_limits_ok(PlanarArm(amax=(acc,) * 3), ok)
     bad = time_path(arm, ARM_PATH, 1.01 * best, acc_limits=acc)
     assert (bad.feasible, bad.reason) == (False, "acceleration")
-    assert "binding at the end: joint j" in bad.message
+    assert "binding at the end: acceleration of joint j" in bad.message
     assert bad.max_end_speed == pytest.approx(best, rel=1e-12)
     for solver in ("passes", "casadi"):
         edge = time_path(arm, ARM_PATH, best, acc_limits=acc, solver=solver)
@@ -252,17 +252,34 @@ def test_acceleration_bound_is_sharp(arm, acc):
 
 
 def test_refinement_and_limits_violated(arm):
-    # a coarse grid overshoots between grid points; refinement tightens and re-solves
+    # a coarse grid overshoots between grid points; the local repair bisects the bad intervals
     raw = time_path(arm, ARM_PATH, 0.0, n_grid=12, refine=0)
     assert (raw.feasible, raw.reason) == (False, "limits_violated")
     assert max(raw.violations.values()) > TOL
     fixed = time_path(arm, ARM_PATH, 0.0, n_grid=12, refine=5)
     assert fixed.feasible and max(fixed.violations.values()) <= TOL
-    assert "tightened" in fixed.message and fixed.duration > raw.duration
+    assert "grid refined in" in fixed.message and fixed.n_grid > 12
+    assert dense_limits_ok(arm, fixed)
+    # with one repair only, the fallback (local tightening) fires instead; grid unchanged
+    tight = time_path(arm, ARM_PATH, 0.0, n_grid=12, refine=1, accuracy=None)
+    assert "limits tightened locally" in tight.message and tight.n_grid == 12
+    assert max(tight.violations.values()) < max(raw.violations.values())
     # a spline that leaves the joint limits cannot be fixed by timing
     near = np.array([[0.0, 0.0, 0.0], [2.99, 0.0, 0.0], [2.99, 1.5, 0.0], [0.5, 1.5, 0.0]])
     out = time_path(arm, near, 0.0)
     assert out.reason == "limits_violated" and out.violations["position"] > TOL
+
+
+def test_failed_repair_keeps_the_last_solution(arm):
+    # at the largest end speed (acceleration-bound at the end) with tol = 0, tightening the
+    # limits where they overshoot makes that end unreachable: the repair is not applied and
+    # the unrepaired profile comes back, flagged
+    kw = {"n_grid": 12, "accuracy": None, "acc_limits": 0.3, "tol": 0.0}
+    best = time_path(arm, ARM_PATH, 0.0, **kw).max_end_speed
+    raw = time_path(arm, ARM_PATH, best, refine=0, **kw)
+    out = time_path(arm, ARM_PATH, best, refine=1, **kw)
+    assert "not applied" in out.message and out.reason == "limits_violated"
+    assert out.duration == raw.duration and out.n_grid == 12
 
 
 def test_safety_factor_tightens_the_solver_limits(arm):
@@ -286,7 +303,7 @@ def test_casadi_lp_matches_passes_and_is_built_once(arm, baxter):
     assert topp.lp_build_count() == before + 2          # new n: one more build
     for t, args in ((a, (ARM_PATH, 0.2)), (b, (ARM_PATH[::-1], 0.1))):
         kw = {"acc_limits": 2.0} if t is b else {}
-        p = time_path(arm, *args, n_grid=n_grid, refine=0, **kw)
+        p = time_path(arm, *args, n_grid=n_grid, refine=0, accuracy=None, **kw)
         lp = time_path(arm, *args, n_grid=n_grid, refine=0, solver="casadi", **kw)
         assert lp.feasible and lp.solver == "casadi"
         assert np.linalg.norm(lp.end_velocity) == pytest.approx(args[1], rel=1e-6)
@@ -424,7 +441,7 @@ def test_path_end_direction_needs_a_translating_end():
 
 def test_timing_status_is_a_str_enum_written_as_its_value(arm, tmp_path):
     assert [s.value for s in TimingStatus] == [
-        "ok", "end_velocity_cap", "acceleration", "limits_violated"]
+        "ok", "end_velocity_cap", "acceleration", "limits_violated", "gravity"]
     assert time_path(arm, ARM_PATH, 0.1).reason is TimingStatus.OK
     bad = time_path(arm, ARM_PATH, 10.0)
     assert bad.reason is TimingStatus.END_VELOCITY_CAP and bad.reason == "end_velocity_cap"
