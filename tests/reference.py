@@ -146,3 +146,142 @@ def random_cases(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
     out["omega0"] = np.where(rng.random(n) < 0.1, 0.0, u(-21.0, 21.0, n))
     out["theta0"] = u(-np.pi, np.pi, n)
     return out
+
+
+# -- the stop: the swing in a moving gripper, computed in the world frame --------------------
+
+
+def _axis_rotation(axis, angle):
+    """3x3 rotation by ``angle`` (rad) about the unit vector ``axis`` (Rodrigues)."""
+    k = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+
+
+def _skew(w):
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+@dataclass
+class BrakingMotion:
+    """A gripper braking along a straight world line while turning, all in the world frame.
+
+    Over [0, t_brake] the pivot point's velocity falls linearly from ``v0`` (world, m/s) to 0
+    and the gripper turns about the world axis ``axis`` at a rate falling linearly from
+    ``omega_g`` (rad/s) to 0: R(t) = Rot(axis, phi(t)) R0, phi = omega_g (t - t^2 / (2 t_brake)).
+    R0's columns are the plane's x, y, z axes (z the hinge) in the world. At rest afterwards.
+    """
+
+    R0: np.ndarray
+    v0: np.ndarray
+    axis: np.ndarray
+    omega_g: float
+    t_brake: float
+    g_world: np.ndarray = None
+
+    def __post_init__(self):
+        if self.g_world is None:
+            self.g_world = np.array([0.0, 0.0, -9.81])
+        self.axis = np.asarray(self.axis, float) / np.linalg.norm(self.axis)
+
+    def state(self, t):
+        """(R, a_P, Omega, Omega') in the world at time t (s); at t_brake the left limits."""
+        T = self.t_brake
+        if t > T:
+            return _axis_rotation(self.axis, self.omega_g * T / 2) @ self.R0, np.zeros(3), \
+                np.zeros(3), np.zeros(3)
+        tt = max(t, 0.0)
+        R = _axis_rotation(self.axis, self.omega_g * (tt - tt * tt / (2 * T))) @ self.R0
+        return R, -self.v0 / T, self.axis * self.omega_g * (1 - tt / T), \
+            -self.axis * self.omega_g / T
+
+    def table(self, K):
+        """The forcing table sampled at K points over [0, t_brake] (plane coordinates), as a
+        dict of Forcing's fields; the last sample holds the left limits at t_brake."""
+        rows = []
+        for t in np.linspace(0.0, self.t_brake, K):
+            R, a, W, Wd = self.state(t)
+            g, ap, w, wd = R.T @ self.g_world, R.T @ a, R.T @ W, R.T @ Wd
+            rows.append(np.concatenate([g[:2], ap[:2], w[:2], wd[2:]]))
+        rows = np.array(rows)
+        return dict(t0=0.0, dt=self.t_brake / (K - 1), gravity=rows[:, :2], accel=rows[:, 2:4],
+                    omega=rows[:, 4:6], omega_dot=rows[:, 6])
+
+
+def _hinge_torque(motion, obj, theta, omega, t):
+    """J theta'' without friction (N m), from Newton for the centre of mass in the world frame
+    plus I (theta'' + z . Omega') for the body's own spin (isotropic I): the COM is at
+    x_c = P + R rho, rho = r (cos, sin, 0), so x_c'' = a_P + R'' rho + 2 R' rho' + R rho'' with
+    R' = [W] R, R'' = ([W'] + [W]^2) R; the tangent t = R (-sin, cos, 0) carries theta''."""
+    R, a, W, Wd = motion.state(t)
+    m, r, I = obj["mass"], obj["r"], obj["inertia"]
+    c, s = math.cos(theta), math.sin(theta)
+    rho = r * np.array([c, s, 0.0])
+    rho_dot = r * omega * np.array([-s, c, 0.0])
+    tang = R @ np.array([-s, c, 0.0])
+    Rd = _skew(W) @ R
+    Rdd = (_skew(Wd) + _skew(W) @ _skew(W)) @ R
+    pseudo = a + Rdd @ rho + 2.0 * Rd @ rho_dot  # x_c'' without R rho''
+    spin = float((R @ np.array([0.0, 0.0, 1.0])) @ Wd)
+    return m * r * float((motion.g_world - pseudo) @ tang) - I * spin
+
+
+def reference_stop(obj, motion: BrakingMotion, *, theta0, d, t_release, rtol=1e-12,
+                   atol=1e-13, max_events=100):  # fmt: skip
+    """The object released at t_release (s) at rest relative to the gripper at theta0 (rad):
+    event-based solve_ivp (stops theta' = 0 and breakaways |T| = Cthr located by events) up to
+    the end of braking, then ``reference_swing`` in the final field. Returns (theta_f, info)."""
+    J = obj["inertia"] + obj["mass"] * obj["r"] ** 2
+    C = obj["sigma_k"] * (obj["d0"] - d)
+    Cs = obj.get("sigma_k_static") or obj["sigma_k"]
+    Cthr = max(C, Cs * (obj["d0"] - d))
+    T_end, mu = motion.t_brake, obj["mu"]
+    theta, omega, t = float(theta0), 0.0, float(t_release)
+    events, slip, kinds = 0, 0.0, []
+    while t < T_end and events < max_events:
+        tau = _hinge_torque(motion, obj, theta, 0.0, t) if omega == 0.0 else None
+        if omega == 0.0 and abs(tau) <= Cthr:  # stuck: wait for the breakaway
+            def brk(tt, y, th=theta):
+                return abs(_hinge_torque(motion, obj, th, 0.0, tt)) - Cthr
+
+            brk.terminal = True
+            sol = solve_ivp(lambda tt, y: [0.0], (t, T_end), [0.0], events=brk,
+                            max_step=T_end / 400, rtol=rtol, atol=atol)  # fmt: skip
+            if not sol.t_events[0].size:
+                t = T_end
+                break
+            t = float(sol.t_events[0][0])
+            tau = _hinge_torque(motion, obj, theta, 0.0, t)
+            events += 1
+            kinds.append("breakaway")
+        s = math.copysign(1.0, omega if omega != 0.0 else tau)
+        if omega == 0.0:  # from rest: a nudge of 1e-12 rad/s, so the stop event cannot fire
+            omega = s * 1e-12  # at the start point itself
+
+        def rhs(tt, y, s=s):
+            return (y[1], (_hinge_torque(motion, obj, y[0], y[1], tt) - mu * y[1] - C * s) / J)
+
+        def stop(tt, y):
+            return y[1]
+
+        stop.terminal, stop.direction = True, -s
+        sol = solve_ivp(rhs, (t, T_end), (theta, omega), method="DOP853", rtol=rtol, atol=atol,
+                        events=stop, dense_output=True)  # fmt: skip
+        ts = np.linspace(sol.t[0], sol.t[-1], 200)
+        slip = max(slip, float(np.max(np.abs(sol.sol(ts)[0] - theta0))))
+        if sol.t_events[0].size:
+            t, theta, omega = float(sol.t_events[0][0]), float(sol.y_events[0][0][0]), 0.0
+            events += 1
+            tau = _hinge_torque(motion, obj, theta, 0.0, t)
+            kinds.append("stick" if abs(tau) <= Cthr else "reverse")
+        else:
+            t, theta, omega = T_end, float(sol.y[0, -1]), float(sol.y[1, -1])
+    R = motion.state(T_end)[0]
+    g = R.T @ motion.g_world
+    g_p, alpha = math.hypot(g[0], g[1]), math.pi - math.atan2(g[1], g[0])
+    keys = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma_k_static")
+    tail = reference_swing(**{k: obj.get(k) for k in keys}, theta0=theta, omega0=omega, d=d,
+                           g_p=g_p, alpha=alpha)  # fmt: skip
+    info = dict(theta_rest=theta, omega_rest=omega, events=events, slip=slip, tail=tail.kind,
+                g_p=g_p, alpha=alpha, kinds=kinds)
+    return tail.theta_f, info

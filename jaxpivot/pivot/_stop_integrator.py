@@ -2,8 +2,11 @@
 
 Used by ``jaxpivot.pivot.stop``. Time is measured in table samples, tau = (t - t0) k / dt
 (k = speed_scale), so every lane shares the grid of *nodes* tau = n / S (S = ``substeps``), and
-the forcing, linear in time between samples, is linear inside every step. One *iteration*
+no step straddles a sample (where the interpolated forcing has kinks). One *iteration*
 moves each lane by one step of its state machine:
+
+The forcing inside an interval: see ``make_table`` (linear in time, with the in-plane vectors
+carried round by gravity's turn over the interval).
 
 * SLIDING: one classical RK4 step to the next node (the first step of a lane starts at its
   release, anywhere between nodes). The acceleration at the current point is carried (first
@@ -33,7 +36,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxpivot.pivot._integrator import _hermite_stop
+from jaxpivot.pivot._integrator import _hermite_stop, rotate
 
 SLIDING, STOPPING, STUCK, DONE = 0, 1, 2, 3  # modes of a lane
 
@@ -55,12 +58,14 @@ class Lanes(NamedTuple):
 
 
 class Table(NamedTuple):
-    """The forcing table as per-interval value and slope, each (K - 1, 7) (see Forcing.table),
-    and the end of the motion tau_e (samples, scalar)."""
+    """The forcing table by intervals (K - 1 of them; see ``make_table``)."""
 
-    base: jax.Array
-    slope: jax.Array
-    tau_e: jax.Array
+    base: jax.Array  # (K - 1, 7), the rows of Forcing.table at the start of each interval
+    slope: jax.Array  # (K - 1, 7), in-plane pairs: Rot(-phi) next - base; Omega'_z: next - base
+    phi: jax.Array  # (K - 1,), rad, turn of gravity over the interval (0 where undefined)
+    rate0: jax.Array  # (K - 1,), rad per sample, gravity's turning rate at the interval's start
+    rate1: jax.Array  # (K - 1,), rad per sample, at its end
+    tau_e: jax.Array  # samples (scalar), where the arm comes to rest
 
 
 class State(NamedTuple):
@@ -91,22 +96,60 @@ class _Field(NamedTuple):
     jw: jax.Array
 
 
+_PAIRS = ((0, 1), (2, 3), (4, 5))  # in-plane vector channels of a row: g, a_P, Omega_xy
+_MAX_PHI = 0.5  # rad: gravity turning more between samples falls back to linear interpolation
+
+
+def _rot(row, sn, cs):
+    """Each in-plane pair of ``row`` (..., 7) rotated by the angle with sine sn, cosine cs."""
+    cols = [row[..., i] for i in range(7)]
+    for i, k in _PAIRS:
+        x, y = cols[i], cols[k]
+        cols[i], cols[k] = cs * x - sn * y, sn * x + cs * y
+    return jnp.stack(cols, axis=-1)
+
+
 def make_table(rows) -> Table:
-    """Table from the (K, 7) rows of ``Forcing.table``. tau_e is the first sample q such that
-    rows q..K-1 are motionless (a_P, Omega, Omega' all 0) with the last row's gravity, else K - 1
-    (from t_end on the arm is at rest by definition)."""
+    """Table from the (K, 7) rows of ``Forcing.table`` (module docstring of ``stop``).
+
+    Interpolation on interval j at fraction u: Omega'_z linearly; the in-plane vectors (g, a_P,
+    Omega_xy) as Rot(psi(u)) (v_j + u (Rot(-phi_j) v_j+1 - v_j)), phi_j the angle gravity turns
+    from sample j to j + 1 and psi the cubic Hermite interpolant of that turn (psi(0) = 0,
+    psi(1) = phi_j, rates from centred differences of the phi's, one-sided second order at the
+    table's ends): exact for vectors fixed in the world while the plane turns about its normal
+    at a rate linear in time (so for ``Forcing.line_brake``); linear interpolation where
+    gravity does not turn. tau_e is the first sample q such that rows
+    q..K-1 are motionless (a_P, Omega, Omega' all 0) with the last row's gravity, else K - 1.
+    """
     K = rows.shape[0]
+    g0, g1 = rows[:-1, :2], rows[1:, :2]
+    cross = g0[:, 0] * g1[:, 1] - g0[:, 1] * g1[:, 0]
+    dot = g0[:, 0] * g1[:, 0] + g0[:, 1] * g1[:, 1]
+    tiny = jnp.minimum(jnp.hypot(*g0.T), jnp.hypot(*g1.T)) <= 1e-9
+    phi = jnp.arctan2(cross, jnp.where(tiny, 1.0, dot))
+    phi = jnp.where(tiny | (jnp.abs(phi) > _MAX_PHI), 0.0, phi)
+    nxt = _rot(rows[1:], -jnp.sin(phi), jnp.cos(phi))
+    if K >= 3:
+        inner = 0.5 * (phi[:-1] + phi[1:])  # rates at samples 1..K-2
+        first, last = 0.5 * (3 * phi[0] - phi[1]), 0.5 * (3 * phi[-1] - phi[-2])
+        rates = jnp.concatenate([first[None], inner, last[None]])
+    else:
+        rates = jnp.concatenate([phi, phi])
     still = jnp.all(rows[:, 2:] == 0.0, axis=1) & jnp.all(rows[:, :2] == rows[-1:, :2], axis=1)
     tail = jnp.flip(jnp.cumprod(jnp.flip(still.astype(jnp.int32))))  # 1 where rows j.. are still
     tau_e = jnp.minimum(K - jnp.sum(tail), K - 1).astype(rows.dtype)
-    return Table(rows[:-1], rows[1:] - rows[:-1], tau_e)
+    return Table(rows[:-1], nxt - rows[:-1], phi, rates[:-1], rates[1:], tau_e)
 
 
-def _rows_at(tab: Table, j, tau):
-    """Interpolated rows (L, 7) at tau in interval j (int, L)."""
-    b = jnp.take(tab.base, j, axis=0)
-    sl = jnp.take(tab.slope, j, axis=0)
-    return b, sl, b + (tau - j)[:, None] * sl
+def _row_at(tab: Table, j, tau):
+    """Interpolated forcing rows (L, 7) at tau (samples) inside interval j (int32, L)."""
+    u = tau - j
+    row = jnp.take(tab.base, j, axis=0) + u[:, None] * jnp.take(tab.slope, j, axis=0)
+    phi, r0, r1 = (jnp.take(x, j) for x in (tab.phi, tab.rate0, tab.rate1))
+    u2 = u * u
+    psi = phi * u2 * (3.0 - 2.0 * u) + r0 * u * (1.0 - u) ** 2 + r1 * u2 * (u - 1.0)
+    sn, cs = rotate(0.0, 1.0, psi)
+    return _rot(row, sn, cs)
 
 
 def _field(row, c: Lanes) -> _Field:
@@ -116,10 +159,6 @@ def _field(row, c: Lanes) -> _Field:
         ex=row[:, 0] - k2 * (c.ct * ax - c.st * ay), ey=row[:, 1] - k2 * (c.st * ax + c.ct * ay),
         wx=c.k * row[:, 4], wy=c.k * row[:, 5], jw=c.J * k2 * row[:, 6],
     )  # fmt: skip
-
-
-def _mid(f0: _Field, f1: _Field) -> _Field:
-    return _Field(*(0.5 * (a + b) for a, b in zip(f0, f1, strict=True)))
 
 
 def torque_cs(cs, sn, f: _Field, c: Lanes):
@@ -151,8 +190,7 @@ def initial_state(theta0, tau_s, tab: Table, c: Lanes, S: int) -> State:
     K1 = tab.base.shape[0]
     start = jnp.minimum(tau_s, tab.tau_e)
     j = jnp.clip(jnp.floor(start).astype(jnp.int32), 0, K1 - 1)
-    _, _, row = _rows_at(tab, j, start)
-    T = torque_cs(jnp.cos(theta0), jnp.sin(theta0), _field(row, c), c)
+    T = torque_cs(jnp.cos(theta0), jnp.sin(theta0), _field(_row_at(tab, j, start), c), c)
     stuck = jnp.abs(T) <= c.Cthr
     s = jnp.where(T >= 0, 1.0, -1.0)
     done = start >= tab.tau_e
@@ -175,9 +213,9 @@ def step(st: State, tab: Table, c: Lanes, S: int) -> State:
     dtau = tau1 - st.tau
     h = dtau * c.hs
     j = jnp.clip((st.node - 1) // S, 0, K1 - 1)
-    b, sl, row0 = _rows_at(tab, j, st.tau)
-    f0, f1 = _field(row0, c), _field(b + (tau1 - j)[:, None] * sl, c)
-    th1, w1, a1 = _rk4(st.theta, st.omega, st.acc, h, st.s, f0, _mid(f0, f1), f1, c)
+    f0, f1 = _field(_row_at(tab, j, st.tau), c), _field(_row_at(tab, j, tau1), c)
+    fm = _field(_row_at(tab, j, 0.5 * (st.tau + tau1)), c)
+    th1, w1, a1 = _rk4(st.theta, st.omega, st.acc, h, st.s, f0, fm, f1, c)
     # SLIDING: a step through theta' = 0 is not taken; go to STOPPING
     cross = sliding & (st.s * w1 < 0)
     u = _hermite_stop(st.theta, st.omega, st.acc, th1, w1, a1, h, st.s, 1.0)
@@ -185,8 +223,7 @@ def step(st: State, tab: Table, c: Lanes, S: int) -> State:
     dtc = jnp.where(w1 * a1 < 0, -w1 / jnp.where(a1 != 0, a1, 1.0), 0.0)
     th_s = th1 + 0.5 * w1 * dtc
     tau_s = jnp.minimum(tau1 + dtc / c.hs, tau_n)
-    _, _, row_s = _rows_at(tab, j, tau_s)
-    T_s = torque_cs(jnp.cos(th_s), jnp.sin(th_s), _field(row_s, c), c)
+    T_s = torque_cs(jnp.cos(th_s), jnp.sin(th_s), _field(_row_at(tab, j, tau_s), c), c)
     sticks = stopping & (jnp.abs(T_s) <= c.Cthr)
     reverses = stopping & ~sticks
     # STUCK: hold to the next node, or break away where T reaches +-Cthr

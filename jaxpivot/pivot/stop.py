@@ -16,7 +16,7 @@ test at each stop, breakaway from stick where |T| reaches the static threshold. 
 of iterations (grid nodes + ``slack`` for events): jittable, vmappable, forward-mode
 differentiable; reverse mode is not supported (the final swing is a while loop).
 
-Error sources at the defaults (substeps=2, measured in tests/test_stop_physics.py against an
+Error sources at the defaults (substeps=1, measured in tests/test_stop_physics.py against an
 event-based scipy integration of the continuous motion): the RK4 step and the linear
 interpolation of the table (O(dt^2) in the table's spacing).
 """
@@ -70,7 +70,7 @@ def _lanes(params, theta0, d, k, turn, dt):
 
 
 def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, turn=0.0, *,
-              substeps=2, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000, trace=False):  # fmt: skip
+              substeps=1, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000, trace=False):  # fmt: skip
     """Pure stop (no validation, traceable); arguments as :func:`stop_swing`.
 
     Returns (StopResult, trace) where trace is None, or with ``trace`` the forced phase's
@@ -164,7 +164,7 @@ def _options(options: dict) -> dict:
     unknown = set(options) - set(_OPTIONS)
     if unknown:
         raise InvalidInputError(f"unknown option(s) {sorted(unknown)}; allowed {list(_OPTIONS)}")
-    out = dict(substeps=2, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000)
+    out = dict(substeps=1, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000)
     out.update(options)
     if int(out["substeps"]) < 1 or int(out["slack"]) < 0:
         raise InvalidInputError(f"need substeps >= 1 and slack >= 0, got {out!r}")
@@ -183,7 +183,7 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     scaled) and turn (rad: a_P rotated in the plane by this angle), and array fields of params.
     ``params.transmission`` is not used (the stop's velocity transfer is modelled).
 
-    Options: ``substeps`` (RK4 steps per table interval, default 2), ``slack`` (extra iterations
+    Options: ``substeps`` (RK4 steps per table interval, default 1), ``slack`` (extra iterations
     for stops and breakaways, default 16: lanes that need more get Regime.MAX_STEPS), and the
     final swing's ``rtol``, ``atol``, ``max_steps`` (as for ``swing``).
 
