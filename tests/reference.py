@@ -230,14 +230,16 @@ def reference_stop(obj, motion: BrakingMotion, *, theta0, d, t_release, rtol=1e-
                    atol=1e-13, max_events=100):  # fmt: skip
     """The object released at t_release (s) at rest relative to the gripper at theta0 (rad):
     event-based solve_ivp (stops theta' = 0 and breakaways |T| = Cthr located by events) up to
-    the end of braking, then ``reference_swing`` in the final field. Returns (theta_f, info)."""
+    the end of braking, then ``reference_swing`` in the final field. Returns (theta_f, info):
+    info has the state at the end of braking, the largest slip, the event kinds ("stick",
+    "reverse", "breakaway") and times (s) during braking, and the final swing's kind."""
     J = obj["inertia"] + obj["mass"] * obj["r"] ** 2
     C = obj["sigma_k"] * (obj["d0"] - d)
     Cs = obj.get("sigma_k_static") or obj["sigma_k"]
     Cthr = max(C, Cs * (obj["d0"] - d))
     T_end, mu = motion.t_brake, obj["mu"]
     theta, omega, t = float(theta0), 0.0, float(t_release)
-    events, slip, kinds = 0, 0.0, []
+    events, slip, kinds, times = 0, 0.0, [], []
     while t < T_end and events < max_events:
         tau = _hinge_torque(motion, obj, theta, 0.0, t) if omega == 0.0 else None
         if omega == 0.0 and abs(tau) <= Cthr:  # stuck: wait for the breakaway
@@ -254,6 +256,7 @@ def reference_stop(obj, motion: BrakingMotion, *, theta0, d, t_release, rtol=1e-
             tau = _hinge_torque(motion, obj, theta, 0.0, t)
             events += 1
             kinds.append("breakaway")
+            times.append(t)
         s = math.copysign(1.0, omega if omega != 0.0 else tau)
         if omega == 0.0:  # from rest: a nudge of 1e-12 rad/s, so the stop event cannot fire
             omega = s * 1e-12  # at the start point itself
@@ -274,6 +277,7 @@ def reference_stop(obj, motion: BrakingMotion, *, theta0, d, t_release, rtol=1e-
             events += 1
             tau = _hinge_torque(motion, obj, theta, 0.0, t)
             kinds.append("stick" if abs(tau) <= Cthr else "reverse")
+            times.append(t)
         else:
             t, theta, omega = T_end, float(sol.y[0, -1]), float(sol.y[1, -1])
     R = motion.state(T_end)[0]
@@ -283,5 +287,5 @@ def reference_stop(obj, motion: BrakingMotion, *, theta0, d, t_release, rtol=1e-
     tail = reference_swing(**{k: obj.get(k) for k in keys}, theta0=theta, omega0=omega, d=d,
                            g_p=g_p, alpha=alpha)  # fmt: skip
     info = dict(theta_rest=theta, omega_rest=omega, events=events, slip=slip, tail=tail.kind,
-                g_p=g_p, alpha=alpha, kinds=kinds)
+                g_p=g_p, alpha=alpha, kinds=kinds, times=times)
     return tail.theta_f, info

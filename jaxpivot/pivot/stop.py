@@ -213,18 +213,17 @@ def stop_trace(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     res, tr = _stop_jit(params, a["theta0"], a["d"], forcing, a["t_release"], a["speed_scale"],
                         a["turn"], **opts, trace=True)  # fmt: skip
     t, th, om = (np.asarray(x)[:, 0] for x in tr)
-    keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else t.astype(bool)
     t_start = float(arrays["t_release"])
-    t_arm = t[-1] if t.size and t[-1] > t_start else t_start
+    t_arm = max(t[-1], t_start)
     sw = swing(params.replace(transmission=1.0), float(res.theta_rest), float(res.omega_rest),
                float(arrays["d"]), *map(float, forcing.final_field()), trace=True,
                rtol=opts["rtol"], atol=opts["atol"], max_steps=opts["max_steps"])  # fmt: skip
     n = int(sw.n_steps) + 1
-    t_all = np.concatenate([[t_start], t[keep & (t > t_start)], t_arm + np.asarray(sw.trace_t)[1:n]])
-    th_all = np.concatenate([[float(arrays["theta0"])], th[keep & (t > t_start)],
-                             np.asarray(sw.trace_theta)[1:n]])  # fmt: skip
-    om_all = np.concatenate([[0.0], om[keep & (t > t_start)], np.asarray(sw.trace_omega)[1:n]])
-    return t_all, th_all, om_all
+    t_all = np.concatenate([[t_start], t, t_arm + np.asarray(sw.trace_t)[1:n]])
+    th_all = np.concatenate([[float(arrays["theta0"])], th, np.asarray(sw.trace_theta)[1:n]])
+    om_all = np.concatenate([[0.0], om, np.asarray(sw.trace_omega)[1:n]])
+    keep = np.concatenate([[True], t_all[1:] > np.maximum.accumulate(t_all)[:-1]])
+    return t_all[keep], th_all[keep], om_all[keep]
 
 
 def _sample_window(forcing: Forcing, t_start, t_stop):
