@@ -16,7 +16,7 @@ test at each stop, breakaway from stick where |T| reaches the static threshold. 
 of iterations (grid nodes + ``slack`` for events): jittable, vmappable, forward-mode
 differentiable; reverse mode is not supported (the final swing is a while loop).
 
-Error sources at the defaults (substeps=2, measured in tests/test_stop_physics.py against an
+Error sources at the defaults (substeps=1, measured in tests/test_stop_physics.py against an
 event-based scipy integration of the continuous motion): the RK4 step and the linear
 interpolation of the table (O(dt^2) in the table's spacing).
 """
@@ -70,7 +70,7 @@ def _lanes(params, theta0, d, k, turn, dt):
 
 
 def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, turn=0.0, *,
-              substeps=2, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000, trace=False):  # fmt: skip
+              substeps=1, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000, trace=False):  # fmt: skip
     """Pure stop (no validation, traceable); arguments as :func:`stop_swing`.
 
     Returns (StopResult, trace) where trace is None, or with ``trace`` the forced phase's
@@ -164,7 +164,7 @@ def _options(options: dict) -> dict:
     unknown = set(options) - set(_OPTIONS)
     if unknown:
         raise InvalidInputError(f"unknown option(s) {sorted(unknown)}; allowed {list(_OPTIONS)}")
-    out = dict(substeps=2, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000)
+    out = dict(substeps=1, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000)
     out.update(options)
     if int(out["substeps"]) < 1 or int(out["slack"]) < 0:
         raise InvalidInputError(f"need substeps >= 1 and slack >= 0, got {out!r}")
@@ -183,7 +183,7 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     scaled) and turn (rad: a_P rotated in the plane by this angle), and array fields of params.
     ``params.transmission`` is not used (the stop's velocity transfer is modelled).
 
-    Options: ``substeps`` (RK4 steps per table interval, default 2), ``slack`` (extra iterations
+    Options: ``substeps`` (RK4 steps per table interval, default 1), ``slack`` (extra iterations
     for stops and breakaways, default 16: lanes that need more get Regime.MAX_STEPS), and the
     final swing's ``rtol``, ``atol``, ``max_steps`` (as for ``swing``).
 
@@ -213,18 +213,17 @@ def stop_trace(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     res, tr = _stop_jit(params, a["theta0"], a["d"], forcing, a["t_release"], a["speed_scale"],
                         a["turn"], **opts, trace=True)  # fmt: skip
     t, th, om = (np.asarray(x)[:, 0] for x in tr)
-    keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else t.astype(bool)
     t_start = float(arrays["t_release"])
-    t_arm = t[-1] if t.size and t[-1] > t_start else t_start
+    t_arm = max(t[-1], t_start)
     sw = swing(params.replace(transmission=1.0), float(res.theta_rest), float(res.omega_rest),
                float(arrays["d"]), *map(float, forcing.final_field()), trace=True,
                rtol=opts["rtol"], atol=opts["atol"], max_steps=opts["max_steps"])  # fmt: skip
     n = int(sw.n_steps) + 1
-    t_all = np.concatenate([[t_start], t[keep & (t > t_start)], t_arm + np.asarray(sw.trace_t)[1:n]])
-    th_all = np.concatenate([[float(arrays["theta0"])], th[keep & (t > t_start)],
-                             np.asarray(sw.trace_theta)[1:n]])  # fmt: skip
-    om_all = np.concatenate([[0.0], om[keep & (t > t_start)], np.asarray(sw.trace_omega)[1:n]])
-    return t_all, th_all, om_all
+    t_all = np.concatenate([[t_start], t, t_arm + np.asarray(sw.trace_t)[1:n]])
+    th_all = np.concatenate([[float(arrays["theta0"])], th, np.asarray(sw.trace_theta)[1:n]])
+    om_all = np.concatenate([[0.0], om, np.asarray(sw.trace_omega)[1:n]])
+    keep = np.concatenate([[True], t_all[1:] > np.maximum.accumulate(t_all)[:-1]])
+    return t_all[keep], th_all[keep], om_all[keep]
 
 
 def _sample_window(forcing: Forcing, t_start, t_stop):
