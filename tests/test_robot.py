@@ -43,7 +43,7 @@ def test_baxter_loads_with_urdf_limits(robot):
                                  "right_w0", "right_w1", "right_w2")
     assert robot.nq == 7
     np.testing.assert_allclose(robot.velocity_limits, [1.5] * 4 + [4.0] * 3)
-    np.testing.assert_allclose(robot.acceleration_limits, [4.0] * 4 + [8.0] * 3)
+    np.testing.assert_allclose(robot.acceleration_limits, [10, 13, 24, 37, 110, 125, 350])
     assert robot.lower[1] == pytest.approx(-2.147) and robot.upper[3] == pytest.approx(2.618)
     for a in (robot.lower, robot.upper, robot.neutral, robot.velocity_limits):
         assert a.dtype == np.float64 and a.shape == (7,)
@@ -181,10 +181,10 @@ def _edited(tmp_path: Path, old: str, new: str) -> Path:
 @pytest.mark.parametrize("old, new, key", [
     ('default_arm = "right"', 'default_arm = "right"\ncolour = "red"', "colour"),
     ('gripper_frame = "right_gripper"', 'gripper_frame = "right_gripper"\nspeed = 1', "speed"),
-    ('acceleration_limits = [4.0, 4.0, 4.0, 4.0, 8.0, 8.0, 8.0]\n', "",
+    ('acceleration_limits = [10.0, 13.0, 24.0, 37.0, 110.0, 125.0, 350.0]\n', "",
      "arms.right.acceleration_limits"),
-    ('acceleration_limits = [4.0, 4.0, 4.0, 4.0, 8.0, 8.0, 8.0]',
-     'acceleration_limits = { value = [4.0, 4.0, 4.0, 4.0, 8.0, 8.0, 8.0], unit = "m/s" }',
+    ('acceleration_limits = [10.0, 13.0, 24.0, 37.0, 110.0, 125.0, 350.0]',
+     'acceleration_limits = { value = [10.0, 13.0, 24.0, 37.0, 110.0, 125.0, 350.0], unit = "m/s" }',
      "arms.right.acceleration_limits"),
     ('positions = ["5.7 mm", "-5.7 mm"]', 'positions = ["5.7 deg", "-5.7 mm"]',
      r"arms.right.fingers.positions\[0\]"),
@@ -199,9 +199,24 @@ def test_robot_file_errors_name_the_key(tmp_path, old, new, key):
 
 
 def test_robot_file_units_convert(tmp_path):
-    path = _edited(tmp_path, "acceleration_limits = [4.0, 4.0, 4.0, 4.0, 8.0, 8.0, 8.0]",
+    path = _edited(tmp_path, "acceleration_limits = [10.0, 13.0, 24.0, 37.0, 110.0, 125.0, 350.0]",
                    'acceleration_limits = { value = [180, 180, 180, 180, 360, 360, 360], '
                    'unit = "deg/s^2" }')
     spec = read_robot_file(path)
     np.testing.assert_allclose(spec.arm.acceleration_limits, np.radians([180] * 4 + [360] * 3))
     assert spec.arm.finger_positions[0] == pytest.approx(0.0057)
+
+
+def test_acceleration_limits_are_within_the_effort_limits_joint_by_joint():
+    """The robot file's claim: one joint accelerating at its limit from rest never needs more
+    than its effort limit (motor torque, s1's gravity carried by the spring), anywhere."""
+    robot = load_robot()
+    rng = np.random.default_rng(1)
+    zero = np.zeros(robot.nq)
+    for q in rng.uniform(robot.lower, robot.upper, size=(300, robot.nq)):
+        for j in range(robot.nq):
+            qdd = zero.copy()
+            for sign in (1.0, -1.0):
+                qdd[j] = sign * robot.acceleration_limits[j]
+                tau = robot.motor_torque(q, zero, qdd)
+                assert abs(tau[j]) <= robot.effort_limits[j] * (1 + 1e-9)

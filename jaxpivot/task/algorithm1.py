@@ -122,8 +122,9 @@ def plan_task(
             value: ``"braking"`` (default: the arm brakes to rest within its effort limits and
             the fingers open during the braking), ``"impulse"`` (instantaneous stop, momentum
             conserved) or ``"paper"`` (instantaneous stop, eq. 6).
-        timing_options: extra keywords for ``jaxpivot.timing.law.time_path`` (default under
-            the braking model: the URDF's effort limits).
+        timing_options: extra keywords for ``jaxpivot.timing.law.time_path`` (default: the
+            URDF's effort limits, ``torque_limits="urdf"``; ``{"torque_limits": None}`` drops
+            them).
 
     Returns:
         :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
@@ -272,12 +273,7 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
         raise InvalidInputError(f"stop_model must be one of {[m.value for m in StopModel]}, "
                                 f"got {stop_model!r}") from None  # fmt: skip
     timing = dict(timing_options or {})
-    if stop_model == StopModel.BRAKING:
-        import inspect  # TEMPORARY until the torque limits land
-
-        from jaxpivot.timing.law import time_path
-        if "torque_limits" in inspect.signature(time_path).parameters:
-            timing.setdefault("torque_limits", "urdf")
+    timing.setdefault("torque_limits", "urdf")
     return PlanningContext(
         scene=scene, robot=robot, checker=scene.collision_checker(robot), params=params,
         method=method or integ.action_method, seed=int(planner.seed if seed is None else seed),
