@@ -1,4 +1,5 @@
-"""The integrated planner (Algorithms 1 and 2) on the paper's three experiments."""
+"""The integrated planner (Algorithms 1 and 2) on the paper's three experiments, with the
+paper's instantaneous stop (eq. 6; the braking stop model is tested in test_braking.py)."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ EXPECTED = {
 
 @pytest.fixture(scope="module")
 def plans():
-    return {name: plan_task(name) for name in EXPECTED}
+    return {name: plan_task(name, stop_model="paper") for name in EXPECTED}
 
 
 def _robot(scene):

@@ -254,7 +254,7 @@ def _pivot_candidates(ctx: PlanningContext, path, picked: list[int],
     for i in picked:
         ctx.stages.enter(f"split candidate P_{i}")
         u = -sign * rb.r_perp(path[i], theta0)
-        q_a = _approach_waypoint(ctx, path[i], u, scales=(0.5, 0.3))
+        q_a = _approach_waypoint(ctx, path[i], u, scales=(1.0, 0.5, 0.3))
         variants = [path[: i + 1]]
         if q_a is not None:
             try:
