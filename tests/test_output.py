@@ -257,7 +257,7 @@ def test_a_scene_outside_robots_keeping_a_bundled_name_draws_its_own_object(tmp_
     from jaxpivot.task.scene import load_scene
 
     path = _scene_copy(tmp_path, "exp1")  # same name as the bundled scene
-    plan = plan_task(path)
+    plan = plan_task(path, stop_model="paper")
     assert plan.scene == "exp1" and plan.scene_file == path
     assert plan.params.mu == pytest.approx(0.0040) and P.mu != pytest.approx(0.0040)
     assert plan.delta == load_scene(path).integration.delta

@@ -38,7 +38,7 @@ def test_scene_plans_with_the_papers_conditions(plans, name):
     strategy, g_p, alpha_deg, th0, thd = EXPECTED[name]
     assert plan.strategy == strategy
     p = plan.pivot
-    assert abs(p.g_p - g_p) <= 0.1
+    assert abs(p.g_p - g_p) <= (0.1 if name != "exp3" else 0.4)  # exp3: "about 9.8", mid-path
     # alpha: exp3's pivot point comes from the randomised path; the paper says "around -70"
     tol = 3.0 if name != "exp3" else 8.0
     assert abs(np.rad2deg(p.alpha) - alpha_deg) <= tol
@@ -146,11 +146,14 @@ def test_unreachable_goal_fails_clearly_and_writes_nothing(tmp_path):
 
 def test_impossible_rotation_fails_with_the_fallbacks():
     # no finger distance holds the object at 0 deg against gravity with a weak grip set
+    weak = load_scene("exp1").object.params.replace(sigma_k=2.0)
     with pytest.raises(TaskInfeasibleError) as err:
-        plan_task("exp1", allow_split=False, method="refine",
-                  params=load_scene("exp1").object.params.replace(sigma_k=2.0))  # fmt: skip
+        plan_task("exp1", allow_split=False, method="refine", params=weak, stop_model="paper")
     assert "tried" in str(err.value) and "no action" in str(err.value)
     assert isinstance(err.value, JaxPivotError)
+    with pytest.raises(TaskInfeasibleError) as err:  # the braking model says it its own way
+        plan_task("exp1", allow_split=False, params=weak)
+    assert "tried" in str(err.value) and "no release" in str(err.value)
 
 
 def test_cli_plan_writes_files(tmp_path):
@@ -162,7 +165,8 @@ def test_cli_plan_writes_files(tmp_path):
     assert {"plan.json", "trajectory_0.json", "trajectory_0.csv", "joints.png", "speed.png",
             "swing.png"} <= names  # fmt: skip
     data = json.loads((out / "trajectory_0.json").read_text())
-    assert data["final_velocity_nonzero"] is True
+    assert data["final_velocity_nonzero"] is False  # the braking stop model ends at rest
+    assert data["gripper_events"][0]["what"] == "release"
 
 
 def test_strategy_is_a_string_enum_written_as_its_value(plans):
@@ -209,13 +213,17 @@ def _record_stages(monkeypatch, name, **kw):
 
 def test_planner_stages_on_the_progress_bar(plans, monkeypatch):
     # exp1: the direct Cartesian line, timed to pivot at P_f (the probe, then v*)
-    plan, notes = _record_stages(monkeypatch, "exp1")
+    plan, notes = _record_stages(monkeypatch, "exp1", stop_model="paper")
     assert plan.pivot.omega0 == plans["exp1"].pivot.omega0  # recording changes nothing
     assert notes == ["start and goal (IK)", "direct", "direct: path",
                      "direct: timing (fastest stop)", "direct: action", "direct: timing",
                      "done: direct"]  # fmt: skip
+    # the braking stop model: one rest-to-rest timing, then the release
+    _, notes = _record_stages(monkeypatch, "exp1")
+    assert notes == ["start and goal (IK)", "direct", "direct: path",
+                     "direct: timing (rest to rest)", "direct: release", "done: direct"]
     # exp3: direct and waypoints fail, then each split candidate P_i and the last segment
-    plan, notes = _record_stages(monkeypatch, "exp3")
+    plan, notes = _record_stages(monkeypatch, "exp3", stop_model="paper")
     assert plan.strategy == "split" and plan.pivot.d == plans["exp3"].pivot.d
     assert notes[:3] == ["start and goal (IK)", "direct", "direct: path"]
     assert "split (eq. 12)" in notes and notes[-1] == "done: split"

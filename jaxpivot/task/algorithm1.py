@@ -49,6 +49,9 @@ from jaxpivot.task.records import PivotEvent, Plan, Segment, WaypointAttempt
 from jaxpivot.task.scene_records import WaypointKind
 
 
+TORQUE_RESERVE = 0.95  # share of the effort limits the timing law may use by default
+
+
 class Strategy(enum.StrEnum):
     """How Algorithm 1 reached the goal: ``Plan.strategy`` (plan.json holds its value).
 
@@ -122,9 +125,9 @@ def plan_task(
             value: ``"braking"`` (default: the arm brakes to rest within its effort limits and
             the fingers open during the braking), ``"impulse"`` (instantaneous stop, momentum
             conserved) or ``"paper"`` (instantaneous stop, eq. 6).
-        timing_options: extra keywords for ``jaxpivot.timing.law.time_path`` (default: the
-            URDF's effort limits, ``torque_limits="urdf"``; ``{"torque_limits": None}`` drops
-            them).
+        timing_options: extra keywords for ``jaxpivot.timing.law.time_path`` (default: 95 %
+            of the URDF's effort limits, ``TORQUE_RESERVE``, leaving the tracking controller
+            and the object's own load a reserve; ``{"torque_limits": None}`` drops them).
 
     Returns:
         :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
@@ -273,7 +276,7 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
         raise InvalidInputError(f"stop_model must be one of {[m.value for m in StopModel]}, "
                                 f"got {stop_model!r}") from None  # fmt: skip
     timing = dict(timing_options or {})
-    timing.setdefault("torque_limits", "urdf")
+    timing.setdefault("torque_limits", TORQUE_RESERVE * np.asarray(robot.effort_limits, float))
     return PlanningContext(
         scene=scene, robot=robot, checker=scene.collision_checker(robot), params=params,
         method=method or integ.action_method, seed=int(planner.seed if seed is None else seed),

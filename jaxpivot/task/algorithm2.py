@@ -120,7 +120,7 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
         cos_phi=c, phi=signed_phi(v_hat, R, theta0), q_stop=q_end.copy(),
         position=_pivot_position(rb, q_end), t_stop=t_start + float(traj.duration),
         segment=segment, r_perp=rb.r_perp(q_end, theta0), gripper_end_speed=speed * g_ratio,
-        action=act,
+        action=act, stop_model=str(ctx.stop_model),
     )  # fmt: skip
     return [seg], [piv]
 
