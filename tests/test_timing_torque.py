@@ -237,3 +237,27 @@ def test_pair_cap_newton_equals_all_pairs():
     got = topp._pair_cap(kappa, wl, wu, b_hi)
     np.testing.assert_allclose(got, np.minimum(want, b_hi), rtol=1e-12)
     assert np.any(got < b_hi) and np.any(got == 0.05)
+
+
+def test_coefficient_cache_evaluates_only_new_points(baxter):
+    from jaxpivot.timing.spline import JointSpline
+
+    class Counting(NoPin):
+        calls = 0
+
+        def inverse_dynamics(self, q, qd, qdd):
+            Counting.calls += 1
+            return super().inverse_dynamics(q, qd, qdd)
+
+    robot = Counting(baxter)
+    spl = JointSpline.from_waypoints(slow_path(baxter))
+    cache = tq.CoefficientCache(robot, spl)
+    g1 = np.linspace(0.0, 1.0, 11)
+    cache(g1)
+    assert Counting.calls == 3 * 11
+    g2 = np.sort(np.concatenate([g1, [0.05, 0.55]]))
+    got = cache(g2)
+    assert Counting.calls == 3 * 13                      # two new points, three RNEA each
+    want = tq.path_coefficients(baxter, *spl.derivatives(g2))
+    for x, y in zip(got, want, strict=True):
+        np.testing.assert_allclose(x, y, atol=1e-10)

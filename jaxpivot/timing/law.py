@@ -260,7 +260,9 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
     spl = JointSpline.from_waypoints(q_path)
     _, dq1, _ = spl.derivatives(np.array([1.0]))
     gain_vec = _linear_velocity(robot, spl.waypoints[-1], dq1[0])   # m per unit s
-    st = repair.Setup(robot, spl, lim, names, float(np.linalg.norm(gain_vec)), end_speed, solver)
+    cache = torque_mod.CoefficientCache(robot, spl) if lim.tau is not None else None
+    st = repair.Setup(robot, spl, lim, names, float(np.linalg.norm(gain_vec)), end_speed, solver,
+                      cache)
     prof = repair.solve(st, topp.make_grid(spl.knots, n_grid), safety=safety, tol=tol,
                         dense_factor=int(dense_factor), refine=int(refine),
                         accuracy=accuracy)

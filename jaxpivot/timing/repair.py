@@ -61,6 +61,7 @@ class Setup(NamedTuple):
     gain: float  # |J_lin(q(1)) q'(1)|, m per unit s
     end_speed: float  # m/s
     solver: str
+    torque: torque_mod.CoefficientCache | None  # A, B, g_m on the grid points (torque limits)
 
 
 def _point_rows(st: Setup, grid, fac: dict) -> tuple[cons.PointRows, np.ndarray, np.ndarray]:
@@ -71,7 +72,7 @@ def _point_rows(st: Setup, grid, fac: dict) -> tuple[cons.PointRows, np.ndarray,
                                   st.lim.amax)
     vcap = cons.speed_cap(dq, st.lim.vmax * fac["velocity"])
     if st.lim.tau is not None:
-        A, B, g_m = torque_mod.path_coefficients(st.robot, q, dq, ddq)
+        A, B, g_m = st.torque(grid)
         tau = np.maximum(st.lim.tau * fac["torque"], np.abs(g_m) * (1.0 + 1e-9))
         rows = rows.join(torque_mod.torque_rows(A, B, g_m, tau, st.names, st.lim.tau))
     if st.lim.grip is not None:

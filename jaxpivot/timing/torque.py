@@ -102,6 +102,31 @@ def path_coefficients(robot, q, dq, ddq) -> tuple[np.ndarray, np.ndarray, np.nda
     return A, B, np.where(_spring(robot, q.shape[1]), 0.0, g)
 
 
+class CoefficientCache:
+    """A, B, g_m of :func:`path_coefficients` along one spline, remembered per grid point: a
+    refined grid only evaluates its new points (the repair keeps the old ones)."""
+
+    def __init__(self, robot, spl):
+        self.robot, self.spl = robot, spl
+        self.s = np.zeros(0)
+        self.values = tuple(np.zeros((0, spl.dof)) for _ in range(3))
+
+    def __call__(self, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, g_m), each (N, n), at the path points s = ``grid`` (N,)."""
+        pos = np.clip(np.searchsorted(self.s, grid), 0, max(self.s.shape[0] - 1, 0))
+        known = (self.s.shape[0] > 0) & (self.s[pos] == grid) if self.s.size else \
+            np.zeros(grid.shape, dtype=bool)
+        out = [np.empty((grid.shape[0], self.spl.dof)) for _ in range(3)]
+        if (~known).any():
+            new = path_coefficients(self.robot, *self.spl.derivatives(grid[~known]))
+            for o, v in zip(out, new, strict=True):
+                o[~known] = v
+        for o, v in zip(out, self.values, strict=True):
+            o[known] = v[pos[known]]
+        self.s, self.values = grid.copy(), tuple(out)
+        return self.values
+
+
 def resolve_limits(robot, torque_limits) -> np.ndarray | None:
     """The effort limits to use (n,), N·m: None (off), ``"urdf"`` (``robot.effort_limits``),
     a scalar or an (n,) array, each > 0 and finite."""
