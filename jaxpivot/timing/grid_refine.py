@@ -35,8 +35,8 @@ def subdivide(grid: np.ndarray, fac: dict, parts: np.ndarray):
     """
     parts = np.asarray(parts, dtype=int)
     idx = np.repeat(np.arange(parts.shape[0]), parts - 1)
-    frac = np.concatenate([np.arange(1, k) / k for k in parts[parts > 1]]) if idx.size else (
-        np.zeros(0))
+    first = np.cumsum(parts - 1) - (parts - 1)             # where each interval's points start
+    frac = (np.arange(idx.shape[0]) - first[idx] + 1) / parts[idx]
     new = grid[idx] + frac * (grid[idx + 1] - grid[idx])
     order = np.argsort(np.concatenate([grid, new]), kind="stable")
     out = {k: np.concatenate([f, np.minimum(f[idx], f[idx + 1])])[order] for k, f in fac.items()}

@@ -2,16 +2,15 @@
 
 :func:`solve` builds the grid problem of :mod:`jaxpivot.timing.topp` from the limits
 (:mod:`jaxpivot.timing.constraints`, :mod:`jaxpivot.timing.torque`), decides feasibility and
-solves; then, each step one re-solve, at most ``refine`` of them:
-
-1. **refinement for time** (``accuracy``, passes only): the intervals where the constant-s̈
-   discretisation loses time are split (:func:`jaxpivot.timing.grid_refine.duration_refinement`,
-   at most as many new points as the grid had);
-2. the result is checked densely (:mod:`jaxpivot.timing.dense`) and **only the intervals whose
-   excess is above** ``tol`` are repaired: bisected (their overshoot shrinks like O(Δ²)), or,
-   on the last re-solve and always with ``solver="casadi"`` (its LP is built once per grid
-   size), the overshooting limits are lowered by their excess at the two ends of those
-   intervals only (**local tightening**).
+solves. Then, each round one re-solve and at most ``refine`` of them, the result is checked
+densely (:mod:`jaxpivot.timing.dense`) and **only the intervals whose
+excess is above** ``tol`` are repaired: bisected (their overshoot shrinks like O(Δ²)), or, on
+the last re-solve and always with ``solver="casadi"`` (its LP is built once per grid size),
+the overshooting limits are lowered by their excess at the two ends of those intervals only
+(**local tightening**). The first re-solve also splits the intervals where the constant-s̈
+discretisation loses time (**refinement for time**, ``accuracy``, passes only:
+:func:`jaxpivot.timing.grid_refine.duration_refinement`, at most as many new points as the grid
+had), so that one re-solve usually does both.
 
 A re-solve that cannot reach the end speed any more is not applied (the previous solution is
 kept and the message says so). The message says what was done.
@@ -176,9 +175,9 @@ def _tighten(fac: dict, check: DenseCheck, tol: float) -> dict:
 
 def solve(st: Setup, grid, *, safety: float, tol: float, dense_factor: int, refine: int,
           accuracy: float | None) -> Profile | Failure:
-    """Solve on ``grid``, refine it where it costs time (``accuracy``: target relative loss,
-    passes only, at most as many new points as ``grid`` has), check densely and repair locally
-    (at most ``refine`` re-solves)."""
+    """Solve on ``grid``, check densely and repair locally, refining the grid where it costs
+    time on the first re-solve (``accuracy``: target relative loss, passes only, at most as
+    many new points as ``grid`` has); at most ``refine`` re-solves."""
     fail = gravity_failure(st, grid)
     if fail is not None:
         return fail
@@ -189,21 +188,18 @@ def solve(st: Setup, grid, *, safety: float, tol: float, dense_factor: int, refi
     if isinstance(out, Failure):
         return out
     max_speed, note, counts = out.max_speed, "", [0, 0, 0]   # split for time, excess; tightened
-    if accuracy is not None and st.solver == "passes" and refine > 0:
-        parts = grid_refine.duration_refinement(out.prob, out.b, accuracy, N)
-        if np.any(parts > 1):
-            grid2, fac2 = grid_refine.subdivide(grid, fac, parts)
-            out2 = _attempt(st, grid2, fac2, "")
-            if not isinstance(out2, Failure):      # else keep the unrefined solution
-                grid, fac, out, counts[0] = grid2, fac2, out2, int(np.sum(parts > 1))
-                refine -= 1
+    timed = accuracy is not None and st.solver == "passes"
     for attempt in range(refine + 1):
         check = dense_check(st.robot, st.spl, grid, out.b, st.lim, int(dense_factor))
         bad = check.interval_excess() > tol
-        if not bad.any() or attempt == refine or check.per_column("position").max() > tol:
+        parts = (grid_refine.duration_refinement(out.prob, out.b, accuracy, N)
+                 if timed and attempt == 0 else np.ones(bad.shape, dtype=int))
+        if (not bad.any() and np.all(parts == 1)) or attempt == refine or \
+                check.per_column("position").max() > tol:
             break
-        if st.solver == "passes" and attempt < refine - 1:
-            grid2, fac2 = grid_refine.bisect(grid, fac, bad)
+        if st.solver == "passes" and (attempt < refine - 1 or not bad.any()):
+            grid2, fac2 = grid_refine.subdivide(grid, fac, np.maximum(parts, 2 * bad))
+            counts[0] += int(np.sum((parts > 1) & ~bad))
             counts[1] += int(bad.sum())
         else:
             grid2, fac2 = grid, _tighten(fac, check, tol)
