@@ -179,7 +179,8 @@ def _sd_end(traj_or_ref, robot, speed):
 
 @pytest.mark.parametrize("acc_scale", [1.0, 0.05])
 def test_agrees_with_toppra(baxter, acc_scale):
-    amax = acc_scale * baxter.acceleration_limits
+    # fixed limits (not the robot file's, which may change): at 5 % the acceleration binds
+    amax = acc_scale * np.array([4.0, 4.0, 4.0, 4.0, 8.0, 8.0, 8.0])
     reasons = set()
     for wp in baxter_paths(baxter, 3, seed=4):
         ref = time_path(baxter, wp, 0.0, n_grid=400, acc_limits=amax, accuracy=None)

@@ -261,3 +261,8 @@ def test_coefficient_cache_evaluates_only_new_points(baxter):
     want = tq.path_coefficients(baxter, *spl.derivatives(g2))
     for x, y in zip(got, want, strict=True):
         np.testing.assert_allclose(x, y, atol=1e-10)
+
+
+def test_overshoot_parts():
+    parts = grid_refine.overshoot_parts(np.array([-0.1, 0.005, 0.011, 0.08, 5.0]), 0.01)
+    np.testing.assert_array_equal(parts, [1, 1, 2, 4, grid_refine.MAX_PARTS])

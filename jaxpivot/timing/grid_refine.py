@@ -48,6 +48,15 @@ def bisect(grid: np.ndarray, fac: dict, bad: np.ndarray):
     return subdivide(grid, fac, np.where(bad, 2, 1))
 
 
+def overshoot_parts(excess: np.ndarray, tol: float) -> np.ndarray:
+    """Parts to split each interval into (ints (N-1,)) so that an overshoot ``excess`` (N-1,)
+    above ``tol`` falls to about tol / 2: it shrinks like O(Δ²), so k = ⌈√(2 excess / tol)⌉,
+    at least 2 for a bad interval, at most ``MAX_PARTS``; 1 where excess ≤ tol."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.ceil(np.sqrt(2.0 * np.maximum(excess, 0.0) / max(tol, 1e-12)))
+    return np.where(excess > tol, np.clip(k, 2, MAX_PARTS), 1).astype(int)
+
+
 def interval_loss(prob: topp.GridProblem, b: np.ndarray) -> np.ndarray:
     """Estimated time lost to the discretisation in each interval, s (N-1,).
 

@@ -191,14 +191,16 @@ def solve(st: Setup, grid, *, safety: float, tol: float, dense_factor: int, refi
     timed = accuracy is not None and st.solver == "passes"
     for attempt in range(refine + 1):
         check = dense_check(st.robot, st.spl, grid, out.b, st.lim, int(dense_factor))
-        bad = check.interval_excess() > tol
+        excess = check.interval_excess()
+        bad = excess > tol
         parts = (grid_refine.duration_refinement(out.prob, out.b, accuracy, N)
                  if timed and attempt == 0 else np.ones(bad.shape, dtype=int))
         if (not bad.any() and np.all(parts == 1)) or attempt == refine or \
                 check.per_column("position").max() > tol:
             break
         if st.solver == "passes" and (attempt < refine - 1 or not bad.any()):
-            grid2, fac2 = grid_refine.subdivide(grid, fac, np.maximum(parts, 2 * bad))
+            grid2, fac2 = grid_refine.subdivide(grid, fac, np.maximum(
+                parts, grid_refine.overshoot_parts(excess, tol)))
             counts[0] += int(np.sum((parts > 1) & ~bad))
             counts[1] += int(bad.sum())
         else:
