@@ -25,22 +25,24 @@ Method (details in the modules named):
    in closed form, faster than TOPP-RA, same durations to ~1e-6). ``solver="casadi"``: the LP
    "maximise Σ b" formulated in CasADi and solved by HiGHS (built once per problem size); its
    optimum can be slightly shorter (≤ ~1e-4 at n_grid = 500) but it is slower.
-5. Local refinement and repair (:mod:`~jaxpivot.timing.repair`; at most ``refine``
-   re-solves). With constant s̈ per interval a profile is slower than the continuous optimum by
-   O(Δ) where the optimal s̈ varies inside an interval; the intervals where an estimate says
-   time is lost are split first (``accuracy``: the target relative loss; at most ``n_grid`` new
-   points, :mod:`~jaxpivot.timing.grid_refine`). Then the trajectory is checked densely
+5. Dense check, local refinement and repair (:mod:`~jaxpivot.timing.repair`; at most
+   ``refine`` re-solves, 0: a single solve). The trajectory is checked densely
    (``dense_factor`` points per interval, :mod:`~jaxpivot.timing.dense`): the largest relative
    excess of each limit is in ``violations``; above ``tol`` the result is infeasible (reason
-   ``"limits_violated"``). Only the intervals that overshoot are repaired: bisected, or on the
-   last re-solve (and always with the LP) their overshooting limits are lowered by the excess
-   at their ends. The message says what was done. ``safety`` < 1 tightens the
-   velocity/acceleration limits the solver sees; the check always uses the nominal ones.
+   ``"limits_violated"``). Only the intervals that overshoot are repaired: split (the overshoot
+   shrinks like O(Δ²)), or on the last re-solve (and always with the LP) their overshooting
+   limits are lowered by the excess at their ends. With s̈ constant per interval a profile is
+   also slower than the continuous optimum by O(Δ) where the optimal s̈ varies inside an
+   interval: the first re-solve splits, too, the intervals where an estimate says time is lost
+   (``accuracy``: the target relative loss; at most ``n_grid`` new points, passes only,
+   :mod:`~jaxpivot.timing.grid_refine`). The message says what was done. ``safety`` < 1
+   tightens the velocity/acceleration limits the solver sees; the check always uses the
+   nominal ones.
 
-The duration converges like O(1/n_grid) without the refinement for time; with it, within
-~0.1 % of the continuous optimum on short planner paths and ~0.2 % on sharp ones, but ~0.5-0.6 %
-on long curvy 40-waypoint paths, where the loss is spread over the whole path (see
-benchmarks/RESULTS.md).
+The duration converges like O(1/n_grid) without the refinement for time; with it, at
+n_grid = 500 it was within 0.04–0.13 % of the continuous optimum on short planner paths and
+0.2–0.3 % on sharp ones, but 0.5–0.7 % on long curvy 40-waypoint paths, where the loss is spread
+over the whole path (benchmarks/RESULTS.md).
 
 Infeasible requests do not raise: they return ``feasible=False`` with the reason (a
 :class:`~jaxpivot.timing.trajectory.TimingStatus`, a ``str`` enum whose values are the strings
@@ -239,9 +241,10 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
         dense_factor: dense-check points per grid interval.
         refine: at most this many local repairs (re-solves) when the dense check fails (see
             :mod:`jaxpivot.timing.repair`); 0 disables them.
-        accuracy: target relative duration loss to the discretisation: intervals where the
-            estimate says time is lost are bisected first, adding at most ``n_grid`` points
-            (:mod:`jaxpivot.timing.grid_refine`; ``solver="passes"`` only); None disables.
+        accuracy: target relative duration loss to the discretisation: on the first re-solve
+            the intervals where an estimate says time is lost are split, adding at most
+            ``n_grid`` points (:mod:`jaxpivot.timing.grid_refine`; ``solver="passes"`` only);
+            None disables it.
 
     Returns:
         A :class:`Trajectory`; ``feasible=False`` (with ``reason``, a :class:`TimingStatus`)
