@@ -327,6 +327,8 @@ def test_casadi_lp_matches_passes_and_is_built_once(arm, baxter):
     ({"vel_limits": [1.0, np.nan, 1.0]}, "vel_limits"),
     ({"n_grid": 2}, "n_grid"),
     ({"solver": "ipopt"}, "solver"),
+    ({"accuracy": 0.0}, "accuracy"),
+    ({"gripper_speed_limit": float("nan")}, "gripper_speed_limit"),
 ])
 def test_bad_input_raises(arm, kwargs, match):
     args = {"path": ARM_PATH, "end_speed": 0.1} | kwargs
