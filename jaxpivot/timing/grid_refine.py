@@ -35,8 +35,8 @@ def subdivide(grid: np.ndarray, fac: dict, parts: np.ndarray):
     """
     parts = np.asarray(parts, dtype=int)
     idx = np.repeat(np.arange(parts.shape[0]), parts - 1)
-    frac = np.concatenate([np.arange(1, k) / k for k in parts[parts > 1]]) if idx.size else (
-        np.zeros(0))
+    first = np.cumsum(parts - 1) - (parts - 1)             # where each interval's points start
+    frac = (np.arange(idx.shape[0]) - first[idx] + 1) / parts[idx]
     new = grid[idx] + frac * (grid[idx + 1] - grid[idx])
     order = np.argsort(np.concatenate([grid, new]), kind="stable")
     out = {k: np.concatenate([f, np.minimum(f[idx], f[idx + 1])])[order] for k, f in fac.items()}
@@ -46,6 +46,15 @@ def subdivide(grid: np.ndarray, fac: dict, parts: np.ndarray):
 def bisect(grid: np.ndarray, fac: dict, bad: np.ndarray):
     """Insert the midpoints of the intervals ``bad`` (bool (N-1,)); see :func:`subdivide`."""
     return subdivide(grid, fac, np.where(bad, 2, 1))
+
+
+def overshoot_parts(excess: np.ndarray, tol: float) -> np.ndarray:
+    """Parts to split each interval into (ints (N-1,)) so that an overshoot ``excess`` (N-1,)
+    above ``tol`` falls to about tol / 2: it shrinks like O(Δ²), so k = ⌈√(2 excess / tol)⌉,
+    at least 2 for a bad interval, at most ``MAX_PARTS``; 1 where excess ≤ tol."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.ceil(np.sqrt(2.0 * np.maximum(excess, 0.0) / max(tol, 1e-12)))
+    return np.where(excess > tol, np.clip(k, 2, MAX_PARTS), 1).astype(int)
 
 
 def interval_loss(prob: topp.GridProblem, b: np.ndarray) -> np.ndarray:
