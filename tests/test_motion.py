@@ -94,7 +94,7 @@ def test_inverse_dynamics_and_the_spring(robot):
     # the reason for the spring: gravity alone at neutral exceeds s1's effort limit
     assert abs(robot.gravity_torque(robot.neutral)[s1]) > robot.effort_limits[s1]
     np.testing.assert_array_equal(robot.effort_limits, [50, 50, 50, 50, 15, 15, 15])
-    assert robot.d_hold == pytest.approx(0.014) and robot.finger_delay == pytest.approx(0.1)
+    assert robot.d_hold == pytest.approx(0.012) and robot.finger_delay == pytest.approx(0.1)
 
 
 def _edited(tmp_path, old, new):
@@ -107,8 +107,8 @@ def _edited(tmp_path, old, new):
 
 
 @pytest.mark.parametrize("old,new,match", [
-    ('d_hold = "14 mm"', 'd_hold = "14 s"', "unit 's' is a time"),
-    ('d_hold = "14 mm"', 'd_hold = "-1 mm"', "d_hold"),
+    ('d_hold = "12 mm"', 'd_hold = "12 s"', "unit 's' is a time"),
+    ('d_hold = "12 mm"', 'd_hold = "-1 mm"', "d_hold"),
     ('finger_delay = "100 ms"', 'finger_delay = "10 s"', "finger_delay"),
     ('gravity_compensated = ["right_s1"]', 'gravity_compensated = ["left_s1"]', "not joints"),
     ('[arms.right.gripper]', '[arms.right.gripper]\nspeed = 1', "unknown key"),
