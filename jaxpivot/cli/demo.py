@@ -1,9 +1,10 @@
 """``jaxpivot demo``: the main job — plan the paper's three experiments and report.
 
-Plans exp1, exp2 and exp3 (robots/baxter/scenes), prints a table (scene, strategy, d*, omega0*,
-|v*|, predicted theta_f, duration, planning time), writes each plan's files to
-``--out/<scene>/`` and the simulated success rates under the paper's error sources for three
-policies (a second table, rates in %) with a Fig.-6-style box plot. ``--out`` must be new or
+Plans exp1, exp2 and exp3 (robots/baxter/scenes) with the braking stop model, prints a table
+(scene, strategy, d*, release time, pivot speed at the release, predicted theta_f, duration,
+planning time), writes each plan's files to ``--out/<scene>/`` and the simulated success rates
+under the paper's error sources for three policies (a second table, rates in %) with a
+Fig.-6-style box plot. ``--out`` must be new or
 empty (``--force`` replaces an earlier demo's files); it is checked before any planning and
 written as a whole at the end.
 """
@@ -79,12 +80,14 @@ def _run(scenes, args, out: Path) -> None:
         plans[name] = (scene, plan)
         write_plan(plan, shared_robot(scene.robot, scene.arm), out / name)
         p = plan.pivot
-        rows.append((name, plan.strategy, p.d * 1000, p.omega0, p.speed, math.degrees(p.theta_f),
-                     math.degrees(p.theta_d), plan.duration, dt))  # fmt: skip
+        t_release = p.t_stop - p.stop.braking[1] + p.stop.t_release if p.stop else None
+        rows.append((name, plan.strategy, p.d * 1000, t_release, p.speed, p.omega0,
+                     math.degrees(p.theta_f), math.degrees(p.theta_d), plan.duration, dt))
         print(format_plan(plan, dt), file=sys.stderr)
-    head = ("scene", "strategy", "d* [mm]", "omega0* [rad/s]", "|v*| [m/s]", "theta_f [deg]",
-            "theta_d [deg]", "duration [s]", "planning [s]")  # fmt: skip
-    print(_table(head, rows, ("", "", ".2f", "+.3f", ".3f", ".2f", ".2f", ".3f", ".1f")))
+    head = ("scene", "strategy", "d* [mm]", "release [s]", "|v| release [m/s]",
+            "omega0 equiv. [rad/s]", "theta_f [deg]", "theta_d [deg]", "duration [s]",
+            "planning [s]")  # fmt: skip
+    print(_table(head, rows, ("", "", ".2f", ".3f", ".3f", "+.2f", ".2f", ".2f", ".3f", ".1f")))
     summary = {"plans": [dict(zip(head, r, strict=True)) for r in rows]}
     if not args.no_sim:
         sim_rows = _simulate(plans, args, out)
@@ -94,37 +97,39 @@ def _run(scenes, args, out: Path) -> None:
     (out / "demo.json").write_text(json.dumps(summary, indent=2, default=float))
 
 
-SIM_HEAD = ("scene", "policy", "method", "success [%]", "within 5 deg [%]", "re-pivot [%]",
-            "median error [deg]", "d [mm]", "omega0 [rad/s]")  # fmt: skip
+SIM_HEAD = ("scene", "policy", "method", "stop", "success [%]", "within 5 deg [%]",
+            "re-pivot [%]", "median error [deg]", "d [mm]", "omega0 [rad/s]")  # fmt: skip
 """The printed simulation table's columns, with units (demo.json keeps the plain keys)."""
-SIM_SPECS = ("", "", "", ".1f", ".1f", ".1f", "+.2f", ".1f", "+.3f")
+SIM_SPECS = ("", "", "", "", ".1f", ".1f", ".1f", "+.2f", ".1f", "+.3f")
 
 
 def _sim_cells(row: dict) -> tuple:
     """One simulation row in the units of SIM_HEAD (rates in %, d in mm)."""
     pct = lambda k: 100.0 * row[k] if k in row else None  # noqa: E731
-    return (row["scene"], row["policy"], row["method"], pct("success_rate"), pct("within_5deg"),
+    return (row["scene"], row["policy"], row["method"], row.get("stop_model", ""),
+            pct("success_rate"), pct("within_5deg"),
             pct("repivot_rate"), row.get("median_error_deg"),
             None if "d" not in row else 1000.0 * row["d"], row.get("omega0"))  # fmt: skip
 
 
 def _simulate(plans, args, out):
     """Success rates under NoiseModel.paper() for three policies (issue 9): the paper's
-    (Q-learning action, single shot), the robust choice (single shot), and the full strategy
-    (robust + at most one corrective re-pivot where the perceived error exceeds delta/2)."""
+    (Q-learning action with the paper's instantaneous stop, simulated as the paper assumes it),
+    the robust release of the braking stop model (single shot), and the full strategy (robust
+    + at most one corrective re-pivot where the perceived error exceeds delta/2)."""
     from jaxpivot.sim import report as sim
     from jaxpivot.task.algorithm1 import plan_task
 
     entries = []
     for _name, (scene, plan) in plans.items():
         entries.append({"scene": scene, "robust": plan,
-                        "paper": plan_task(scene, method="qlearning")})  # fmt: skip
+                        "paper": plan_task(scene, method="qlearning", stop_model="paper")})
     delta = min(scene.integration.delta for scene, _ in plans.values())
     rows, results = sim.success_table(entries, n=args.n, seed=args.seed, return_results=True,
                                       repivot_threshold=delta / 2)  # fmt: skip
     sim.plot_errors(results, out / "errors_boxplot.png")
     keep = ("scene", "policy", "method", "success_rate", "within_5deg", "repivot_rate",
-            "median_error_deg", "d", "omega0")  # fmt: skip
+            "median_error_deg", "d", "omega0", "stop_model")  # fmt: skip
     return [{k: r[k] for k in keep if k in r} for r in rows]
 
 

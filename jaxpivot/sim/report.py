@@ -69,8 +69,9 @@ def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
     Returns:
         rows: list of dicts with ``scene``, ``policy``, ``method``, ``corrective``,
         ``success_rate``, ``within_5deg``, ``first_success_rate``, ``repivot_rate``,
-        ``median_error_deg``, ``max_abs_error_deg``, ``d`` (m), ``omega0`` (rad/s),
-        ``strategy``, ``n``, ``seed``; (rows, results) with ``return_results``.
+        ``median_error_deg``, ``max_abs_error_deg``, ``d`` (m), ``omega0`` (rad/s; the
+        impulse-equivalent one under the braking stop model), ``stop_model``, ``strategy``,
+        ``n``, ``seed``; (rows, results) with ``return_results``.
     """
     unknown = [p for p in policies if p not in POLICIES]
     if unknown:
@@ -92,7 +93,8 @@ def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
                              "success_rate", "within_5deg", "first_success_rate",
                              "repivot_rate", "median_error_deg", "max_abs_error_deg")},
                          "d": float(piv.d), "omega0": float(piv.omega0),
-                         "strategy": plan.strategy, "n": n, "seed": seed})  # fmt: skip
+                         "stop_model": str(piv.stop_model), "strategy": plan.strategy,
+                         "n": n, "seed": seed})  # fmt: skip
             results[(plan.scene, pol)] = res
     return (rows, results) if return_results else rows
 
