@@ -37,8 +37,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxpivot.fit import _predict
 from jaxpivot.pivot.batching import pad_lanes, padded_length
-from jaxpivot.pivot.dynamics import swing_core
 from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
@@ -67,15 +67,17 @@ FITTABLE = ("mu", "sigma_k", "sigma_k_static", "transmission")  # the friction c
 _FIXED = tuple(f for f in PARAM_FIELDS if f not in FITTABLE)  # the measured body: I, m, r, d0
 
 
-@partial(jax.jit, static_argnames=("jac",))
-def kernel(z4, tied, fixed, conds, tangents, rtol, max_steps, *, jac):
-    """Swing one block of C lanes: theta_f (C,), [d theta_f / d z (C, k)], regime (C,).
+@partial(jax.jit, static_argnames=("jac", "model"))
+def kernel(z4, tied, fixed, conds, tangents, rtol, max_steps, *, jac, model="impulse"):
+    """Swing one block of C lanes of one trial kind: theta_f (C,), [d theta_f / d z (C, k)],
+    regime (C,).
 
     z4: (C, 4) logs of (mu, sigma_k, sigma_k_static, transmission); tied: (C,) bool, the static
     level follows sigma_k (``sigma_k_static=None``); fixed: (C,) arrays of inertia, mass, r, d0;
-    conds: (theta0, omega0, d, g_p, alpha), each (C,); tangents: (k, 4) directions in z4 (rows
-    of the identity for the fitted fields); rtol, max_steps: integrator settings (traced).
-    Compiled once per k (and once without Jacobian), whatever is fitted, for any tolerance.
+    conds: the conditions ``_predict.MODELS[model]`` reads, each (C,); tangents: (k, 4)
+    directions in z4 (rows of the identity for the fitted fields); rtol, max_steps: integrator
+    settings (traced); model: "impulse" or "stop" (``jaxpivot.fit._predict``). Compiled once per
+    (k, model) (and once without Jacobian), whatever is fitted, for any tolerance.
     """
 
     def f(z4):
@@ -87,8 +89,7 @@ def kernel(z4, tied, fixed, conds, tangents, rtol, max_steps, *, jac):
             sigma_k_static=jnp.where(tied, e[:, 1], e[:, 2]),
             transmission=e[:, 3],
         )
-        res = swing_core(p, *conds, rtol=rtol, max_steps=max_steps)
-        return res.theta_f, res.regime
+        return _predict.predict(model, p, conds, rtol=rtol, max_steps=max_steps)
 
     if not jac:
         return f(z4)
@@ -122,7 +123,7 @@ class Data(NamedTuple):
     """The model inputs and measurements of P problems (numpy)."""
 
     base: dict  # ObjectParams field name -> (P,) array, or None (sigma_k_static tied)
-    conds: tuple  # (theta0, omega0, d, g_p, alpha), each (P, n): rad, rad/s, m, m/s^2, rad
+    conds: tuple  # _predict.CONDITIONS (or its first 5: impulsive trials), each (P, n)
     meas: np.ndarray  # (P, n) measured theta_f, rad
 
     def take(self, idx) -> Data:
@@ -184,8 +185,9 @@ def evaluate(z, base, conds, mask, *, fit, jac, rtol, max_steps):
     """Model at z (P, k) for P problems, only on lanes with mask > 0 (numpy in and out).
 
     z: logs of the fields ``fit``; base: dict field -> (P,) array or None (all ObjectParams
-    fields); conds: 5 x (P, n). Returns theta_f (P, n) (0 where masked), J = d theta_f / d z
-    (P, n, k) or None, regime (P, n).
+    fields); conds: ``_predict.CONDITIONS`` (9) or its first 5 (impulsive trials), each (P, n);
+    each lane goes to its kind's kernel (``_predict.lanes``). Returns theta_f (P, n) (0 where
+    masked), J = d theta_f / d z (P, n, k) or None, regime (P, n).
     """
     P, n = mask.shape
     k = z.shape[1]
@@ -201,38 +203,35 @@ def evaluate(z, base, conds, mask, *, fit, jac, rtol, max_steps):
     z4[:, cols] = z
     if "sigma_k_static" in fit:
         tied[:] = False
-    tangents = np.eye(4)[cols]
-    rtol, max_steps = np.float64(rtol), np.int32(max_steps)
-    pi, ti = np.nonzero(mask > 0)
-    N = pi.size
+    settings = (np.eye(4)[cols], np.float64(rtol), np.int32(max_steps))
+    conds = _predict.full_conditions(conds)
     th = np.zeros((P, n))
     J = np.zeros((P, n, k)) if jac else None
     reg = np.zeros((P, n), np.int32)
-    if N == 0:
-        return th, J, reg
-    idx = pad_lanes(np.arange(N), padded_length(N, multiple=CHUNK)).reshape(-1, CHUNK)
-    outs = []
-    for block in idx:
-        p, t = pi[block], ti[block]
-        fixed = tuple(np.broadcast_to(base[f], (P,))[p] for f in _FIXED)
-        outs.append(
-            kernel(
-                z4[p],
-                tied[p],
-                fixed,
-                tuple(c[p, t] for c in conds),
-                tangents,
-                rtol,
-                max_steps,
-                jac=jac,
-            )
-        )
-    outs = [np.concatenate([np.asarray(o[j]) for o in outs])[:N] for j in range(len(outs[0]))]
-    th[pi, ti] = outs[0]
-    reg[pi, ti] = outs[-1]
-    if jac:
-        J[pi, ti] = outs[1]
+    pi, ti = np.nonzero(mask > 0)
+    for model, sel in _predict.lanes(conds[-1][pi, ti]).items():
+        if not np.any(sel):
+            continue
+        p, t = pi[sel], ti[sel]
+        lane = (z4[p], tied[p], tuple(np.broadcast_to(base[f], (P,))[p] for f in _FIXED),
+                tuple(conds[i][p, t] for i in _predict.MODELS[model]))  # fmt: skip
+        outs = _blocks(lane, settings, model=model, jac=jac)
+        th[p, t] = outs[0]
+        reg[p, t] = outs[-1]
+        if jac:
+            J[p, t] = outs[1]
     return th, J, reg
+
+
+def _blocks(lane, settings, *, model, jac):
+    """``kernel`` over N lanes of one kind in blocks of CHUNK (the last padded): its outputs,
+    each (N, ...). lane: (z4, tied, fixed, conds) over N lanes; settings: (tangents, rtol,
+    max_steps)."""
+    N = lane[1].shape[0]
+    idx = pad_lanes(np.arange(N), padded_length(N, multiple=CHUNK)).reshape(-1, CHUNK)
+    pick = lambda b: jax.tree_util.tree_map(lambda x: x[b], lane)  # noqa: E731
+    outs = [kernel(*pick(b), *settings, jac=jac, model=model) for b in idx]
+    return [np.concatenate([np.asarray(o[j]) for o in outs])[:N] for j in range(len(outs[0]))]
 
 
 def _terms(r, z, prob: Problems):

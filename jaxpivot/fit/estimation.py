@@ -153,16 +153,18 @@ def solve(
     ftol=1e-10,
     robust_start=True,
 ) -> Solution:
-    """Run the batched fit on trials of shape (B, n): LM from each start (the grid's
+    """Run the batched fit on trials of shape (B, n) (or (n,): one problem), each trial by its
+    kind's model (``_predict``): LM from each start (the grid's
     ``n_starts`` best, or ``z0`` / the params), the trapped ones retried, the best start kept."""
-    arrays = [np.atleast_2d(np.asarray(a, float)) for a in trials.arrays()]
-    B, n = arrays[5].shape
+    conds = tuple(np.atleast_2d(np.asarray(a, float)) for a in trials.conditions())
+    meas = np.atleast_2d(np.asarray(trials.theta_f, float))
+    B, n = meas.shape
     k = len(fit)
     base, z_start = prepare(params, fit, B)
     z_start = z_start if z0 is None else np.asarray(z0, float).reshape(B, k)
     prob = _problems(B, n, k, z_start, loss=loss, f_scale=f_scale, noise_std=noise_std,
                      mask=mask, prior_mean=prior_mean, prior_prec=prior_prec)
-    data = _lm.Data(base, tuple(arrays[:5]), arrays[5])
+    data = _lm.Data(base, conds, meas)
     if init == "grid":
         zs = _grid_start(z_start, data, prob, fit, n_starts)
     elif init == "start":
@@ -285,7 +287,7 @@ def fit_friction(
     if t.theta0.ndim != 1:
         raise InvalidInputError("fit_friction takes one log; use fit_friction_batch for (B, n)")
     out = solve(
-        Trials(*(a[None] for a in t.arrays())),
+        t,
         params,
         fit,
         loss=loss,
@@ -335,7 +337,7 @@ def bootstrap(
         warnings.simplefilter("ignore", FitWarning)
         point = fit_friction(t, params, fit=fit, loss=loss, **options)
         idx = np.random.default_rng(seed).integers(0, len(t), (n, len(t)))
-        batch = Trials(*(a[idx] for a in t.arrays()))
+        batch = t.select(idx)
         opts = {k: v for k, v in options.items() if k not in ("init", "n_starts")}
         fits = fit_friction_batch(batch, point.params, fit=fit, loss=loss, **opts)
     samples = {name: _value(fits.params, name) for name in fit}
@@ -354,10 +356,10 @@ def prediction_jacobian(trials, params: ObjectParams, fit=("mu", "sigma_k"), *, 
     """
     fit = check_fit(fit)
     t = _as_trials(trials, params)
-    arrays = [np.asarray(a, float)[None] for a in t.arrays()]
+    conds = tuple(np.asarray(a, float)[None] for a in t.conditions())
     base, z = prepare(params, fit, 1)
     th, J, reg = _lm.evaluate(
-        z, base, tuple(arrays[:5]), np.ones_like(arrays[0]), fit=fit, jac=True,
+        z, base, conds, np.ones_like(conds[0]), fit=fit, jac=True,
         **dict(OPTIONS, rtol=rtol or OPTIONS["rtol"]),
     )
     return th[0], J[0] / np.exp(z[0])[None, :], reg[0]

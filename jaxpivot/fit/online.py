@@ -149,11 +149,10 @@ class OnlineEstimator:
             raise InvalidInputError(f"g_p must be >= 0 m/s^2, got {row[3]!r}")
         self._rows.append(row)
         trials = self.trials
-        t2 = Trials(*(a[None] for a in trials.arrays()))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FitWarning)
             out = solve(
-                t2,
+                trials,
                 self.params,
                 self.fit,
                 loss=self.loss,

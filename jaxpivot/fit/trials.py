@@ -1,28 +1,51 @@
 """Logged pivoting trials: load, validate and save (synthetic ones: ``jaxpivot.fit.synthetic``).
 
-A trial log holds one pivoting trial per row: the conditions (theta0, omega0, d, g_p, alpha) and
-the measured rest angle theta_f. Two file formats, chosen by the suffix:
+A trial log holds one pivoting trial per row: the conditions and the measured rest angle
+theta_f. A row is one of two kinds (the fit predicts each with its own model,
+``jaxpivot.fit._predict``):
+
+* impulsive (today's logs): the object starts swinging at theta0 with ``omega0`` in a gripper
+  at rest (the stop idealised as an impulse);
+* stop-model: ``t_brake`` is given. The object is at rest relative to the gripper at theta0
+  when the fingers open; the pivot point then moves at ``v_perp`` along r_perp (and
+  ``v_radial`` along r_hat) while the gripper turns at ``omega_g`` about the plane normal, and
+  the arm decelerates uniformly to rest in ``t_brake``. ``omega0`` must then be absent or empty.
+
+A log may mix both kinds (a CSV leaves the other kind's cells empty): both describe the same
+object with the same coefficients, each row says which model it needs, and an older campaign
+can be extended with stop-model trials and fitted as one.
+
+Two file formats, chosen by the suffix:
 
 * CSV (``.csv``, anything else): a header row, then one trial per row. Lines starting with
   ``#`` and blank lines are skipped.
-* JSON lines (``.jsonl``, ``.ndjson``): one JSON object per line, keys as the CSV columns.
+* JSON lines (``.jsonl``, ``.ndjson``): one JSON object per line, keys as the CSV columns
+  (``null`` as an empty cell).
 
 Columns (radians and SI by default; each quantity in exactly one form):
 
-============  =========================  ==========================================
-quantity      column (SI)                alternative column
-============  =========================  ==========================================
-theta0        ``theta0`` (rad)           ``theta0_deg`` (deg)
-omega0        ``omega0`` (rad/s, signed) ``omega0_deg_s`` (deg/s)
-d             ``d`` (m)                  ``d_mm`` (mm)
-g_p           ``g_p`` (m/s^2, >= 0)      --
-alpha         ``alpha`` (rad)            ``alpha_deg`` (deg)
-theta_f       ``theta_f`` (rad, measured) ``theta_f_deg`` (deg)
-============  =========================  ==========================================
+============  ================================  =========================================
+quantity      column (SI)                       alternative column
+============  ================================  =========================================
+theta0        ``theta0`` (rad)                  ``theta0_deg`` (deg)
+omega0        ``omega0`` (rad/s, signed)        ``omega0_deg_s`` (deg/s); impulsive only
+d             ``d`` (m)                         ``d_mm`` (mm)
+g_p           ``g_p`` (m/s^2, >= 0)             --
+alpha         ``alpha`` (rad)                   ``alpha_deg`` (deg)
+theta_f       ``theta_f`` (rad, measured)       ``theta_f_deg`` (deg)
+v_perp        ``v_perp`` (m/s, signed)          -- ; stop-model, required
+v_radial      ``v_radial`` (m/s, signed)        -- ; stop-model, default 0
+omega_g       ``omega_g`` (rad/s, signed)       -- ; stop-model, default 0
+t_brake       ``t_brake`` (s, > 0)              -- ; marks a stop-model trial
+============  ================================  =========================================
 
-Optional: ``object`` (an id string, e.g. ``mug-3``) and ``notes`` (free text). Any other column
-is an error, as is giving both forms of one quantity. Angles are not wrapped: theta_f must be on
-the same branch as theta0 (the swing is continuous). Every problem raises
+Frames: v_perp, v_radial are the pivot point's velocity at the release along
+r_perp = (-sin theta0, cos theta0) and r_hat = (cos theta0, sin theta0) in the plane frame
+(x at theta = 0, z the hinge axis, ``jaxpivot.pivot.forcing``); omega_g is the gripper's rate
+about z then. Optional: ``object`` (an id string, e.g. ``mug-3``) and ``notes`` (free text).
+Any other column is an error, as is giving both forms of one quantity, a stop-model column on
+an impulsive row, or both ``omega0`` and ``t_brake`` on one row. Angles are not wrapped: theta_f
+must be on the same branch as theta0 (the swing is continuous). Every problem raises
 :class:`~jaxpivot.errors.TrialLogError` naming the row (1 = first trial) and, for files, the line.
 """
 
@@ -42,7 +65,14 @@ from jaxpivot.errors import TrialLogError
 from jaxpivot.pivot.params import ObjectParams
 
 FIELDS = ("theta0", "omega0", "d", "g_p", "alpha", "theta_f")
-"""The numeric quantities of a trial, in order (SI column names)."""
+"""The numeric quantities of an impulsive trial, in order (SI column names)."""
+
+STOP_FIELDS = ("v_perp", "v_radial", "omega_g", "t_brake")
+"""The stop-model quantities (m/s, m/s, rad/s, s); NaN on impulsive trials."""
+
+NUMERIC = (*FIELDS, *STOP_FIELDS)
+_STOP_DEFAULTS = {"v_radial": 0.0, "omega_g": 0.0}  # a stop-model row may leave these out
+_OPTIONAL = ("omega0", *STOP_FIELDS)  # may be empty in a row (which ones depends on the kind)
 
 _ALTERNATIVES = {  # alternative column -> (quantity, factor to SI)
     "theta0_deg": ("theta0", math.pi / 180),
@@ -52,7 +82,7 @@ _ALTERNATIVES = {  # alternative column -> (quantity, factor to SI)
     "theta_f_deg": ("theta_f", math.pi / 180),
 }
 _TEXT = ("object", "notes")
-_KNOWN = (*FIELDS, *_ALTERNATIVES, *_TEXT)
+_KNOWN = (*NUMERIC, *_ALTERNATIVES, *_TEXT)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,11 +91,18 @@ class Trials:
     for a batch of logs (many objects or bootstrap resamples, see ``Trials.stack``).
 
     Attributes:
-        theta0: initial angle, rad. omega0: commanded initial angular velocity, rad/s (signed).
+        theta0: initial angle, rad. omega0: commanded initial angular velocity, rad/s (signed;
+            NaN on stop-model trials).
         d: finger distance, m. g_p: in-plane gravity, m/s^2. alpha: gravity angle, rad.
         theta_f: measured rest angle, rad.
         object: per-trial object id (tuple of str, "" where none), for 1-D logs; else ``()``.
         notes: per-trial free text (tuple of str), for 1-D logs; else ``()``.
+        v_perp, v_radial: the pivot point's velocity at the release along r_perp and r_hat at
+            theta0 (plane frame), m/s. omega_g: the gripper's rate about the plane normal then,
+            rad/s. t_brake: the arm's uniform deceleration to rest, s (> 0). All four NaN on
+            impulsive trials (default: every trial impulsive); see ``is_stop``.
+
+    Each trial is checked to be of one kind (module docstring): TrialLogError names it.
     """
 
     theta0: np.ndarray
@@ -76,16 +113,19 @@ class Trials:
     theta_f: np.ndarray
     object: tuple = ()
     notes: tuple = ()
+    v_perp: np.ndarray | None = None
+    v_radial: np.ndarray | None = None
+    omega_g: np.ndarray | None = None
+    t_brake: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        shape = None
-        for name in FIELDS:
-            arr = np.array(getattr(self, name), dtype=np.float64)
+        shape = np.shape(self.theta0)
+        for name in NUMERIC:
+            val = getattr(self, name)
+            arr = np.full(shape, np.nan) if val is None else np.array(val, dtype=np.float64)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-            if shape is None:
-                shape = arr.shape
-            elif arr.shape != shape:
+            if arr.shape != shape:
                 raise TrialLogError(f"Trials.{name} has shape {arr.shape}, expected {shape}")
         if not shape or shape[-1] == 0:
             raise TrialLogError("the trial log is empty: no trials")
@@ -96,10 +136,16 @@ class Trials:
             if val and len(val) != int(np.prod(shape)):
                 raise TrialLogError(f"Trials.{name} has {len(val)} entries for {shape[0]} trials")
             object.__setattr__(self, name, val)
+        _check_kinds(self)
 
     @property
     def shape(self) -> tuple[int, ...]:
         return self.theta0.shape
+
+    @property
+    def is_stop(self) -> np.ndarray:
+        """Bool array of ``shape``: True for stop-model trials (``t_brake`` given)."""
+        return np.isfinite(self.t_brake)
 
     def __len__(self) -> int:
         """Number of trials (the last axis)."""
@@ -109,10 +155,20 @@ class Trials:
         """(theta0, omega0, d, g_p, alpha, theta_f)."""
         return tuple(getattr(self, k) for k in FIELDS)
 
+    def conditions(self) -> tuple[np.ndarray, ...]:
+        """The model inputs (theta0, omega0, d, g_p, alpha, v_perp, v_radial, omega_g,
+        t_brake), as ``jaxpivot.fit._predict.CONDITIONS``."""
+        return tuple(getattr(self, k) for k in (*FIELDS[:5], *STOP_FIELDS))
+
+    def select(self, index) -> Trials:
+        """The trials at ``index`` along the last axis, an int array of any shape (e.g. (m, n)
+        bootstrap draws of a 1-D log give a (m, n) batch); numbers only, no text."""
+        return Trials(**{k: np.take(getattr(self, k), index, axis=-1) for k in NUMERIC})
+
     def take(self, index) -> Trials:
         """The trials at ``index`` along the last axis (ints, a slice or an index array)."""
         idx = np.arange(len(self))[index]
-        arrays = {k: np.take(getattr(self, k), idx, axis=-1) for k in FIELDS}
+        arrays = {k: np.take(getattr(self, k), idx, axis=-1) for k in NUMERIC}
         if self.theta0.ndim == 1:
             sel = np.atleast_1d(idx)
             arrays.update({t: tuple(getattr(self, t)[i] for i in sel) for t in _TEXT})
@@ -127,24 +183,30 @@ class Trials:
         lengths = {len(t) for t in logs}
         if len(lengths) != 1:
             raise TrialLogError(f"Trials.stack needs logs of equal length, got {sorted(lengths)}")
-        return Trials(**{k: np.stack([getattr(t, k) for t in logs]) for k in FIELDS})
+        return Trials(**{k: np.stack([getattr(t, k) for t in logs]) for k in NUMERIC})
 
     def to_rows(self) -> list[dict]:
-        """One dict per trial (SI columns), for a 1-D log."""
+        """One dict per trial (SI columns; a quantity the trial's kind does not use is left
+        out), for a 1-D log."""
         if self.theta0.ndim != 1:
             raise TrialLogError("to_rows/to_csv need a 1-D log (use .take on a batch row)")
         rows = []
         for i in range(len(self)):
-            row = {k: float(getattr(self, k)[i]) for k in FIELDS}
+            row = {k: float(getattr(self, k)[i]) for k in NUMERIC}
+            row = {k: v for k, v in row.items() if math.isfinite(v)}
             row["object"], row["notes"] = self.object[i], self.notes[i]
             rows.append(row)
         return rows
 
     def to_csv(self, path) -> Path:
-        """Write the log as CSV (SI columns plus ``object`` and ``notes``); returns the path."""
+        """Write the log as CSV (SI columns plus ``object`` and ``notes``; the stop-model
+        columns only if some trial has them, other kinds' cells empty); returns the path."""
         path = Path(path)
+        stop = self.is_stop
+        cols = [*FIELDS[:1], *(["omega0"] if not np.all(stop) else []), *FIELDS[2:],
+                *(STOP_FIELDS if np.any(stop) else ()), *_TEXT]  # fmt: skip
         with path.open("w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=[*FIELDS, *_TEXT])
+            writer = csv.DictWriter(fh, fieldnames=cols, restval="")
             writer.writeheader()
             for row in self.to_rows():
                 writer.writerow(
@@ -159,6 +221,25 @@ class Trials:
         return path
 
 
+def _check_kinds(t: Trials) -> None:
+    """Each trial impulsive (t_brake NaN, stop fields NaN) or stop-model (t_brake finite > 0,
+    v_perp, v_radial, omega_g finite, omega0 NaN); TrialLogError naming the first bad one."""
+    stop = np.isfinite(t.t_brake)
+    checks = (
+        (np.isinf(t.t_brake) | (stop & ~(t.t_brake > 0)), "t_brake must be a finite time > 0 s"),
+        (stop & ~np.isnan(t.omega0), "a stop-model trial (t_brake) must have omega0 = NaN"),
+        (stop & ~np.isfinite(t.v_perp), "a stop-model trial needs a finite v_perp"),
+        (stop & ~(np.isfinite(t.v_radial) & np.isfinite(t.omega_g)),
+         "a stop-model trial needs finite v_radial and omega_g (0 if not measured)"),
+        (~stop & ~(np.isnan(t.v_perp) & np.isnan(t.v_radial) & np.isnan(t.omega_g)),
+         "an impulsive trial (no t_brake) must have v_perp, v_radial, omega_g = NaN"),
+    )  # fmt: skip
+    for bad, what in checks:
+        if np.any(bad):
+            i = int(np.argwhere(bad)[0][-1])
+            raise TrialLogError(f"trial {i + 1} (index {i}): {what}")
+
+
 def _where(row_no: int, line_no: int | None) -> str:
     return f"row {row_no}" + (f" (line {line_no})" if line_no is not None else "")
 
@@ -169,7 +250,7 @@ def _check_columns(columns: Iterable[str], where: str) -> dict[str, tuple[str, f
     for col in columns:
         if col in _TEXT:
             continue
-        if col in FIELDS:
+        if col in NUMERIC:
             q, factor = col, 1.0
         elif col in _ALTERNATIVES:
             q, factor = _ALTERNATIVES[col]
@@ -180,18 +261,82 @@ def _check_columns(columns: Iterable[str], where: str) -> dict[str, tuple[str, f
                 f"{where}: columns {found[q][0]!r} and {col!r} both give {q}; keep one"
             )
         found[q] = (col, factor)
-    missing = [q for q in FIELDS if q not in found]
+    stop = "t_brake" in found
+    need = [q for q in FIELDS if not (q == "omega0" and stop)] + (["v_perp"] if stop else [])
+    missing = [q for q in need if q not in found]
     if missing:
         alts = {q: [a for a, (qq, _) in _ALTERNATIVES.items() if qq == q] for q in missing}
         text = ", ".join(f"{q!r}" + (f" (or {alts[q][0]!r})" if alts[q] else "") for q in missing)
-        raise TrialLogError(f"{where}: missing column {text}")
+        hint = " (or 't_brake' and 'v_perp' for stop-model trials)" if "omega0" in missing else ""
+        hint += " (a stop-model trial, with 't_brake', needs it)" if "v_perp" in missing else ""
+        raise TrialLogError(f"{where}: missing column {text}{hint}")
     return found
+
+
+def _number(raw, where: str, col: str) -> float:
+    """A cell as a finite float, or TrialLogError naming row and column."""
+    try:
+        if isinstance(raw, bool) or raw is None:
+            raise ValueError
+        v = float(raw.strip() if isinstance(raw, str) else raw)
+    except (TypeError, ValueError):
+        raise TrialLogError(f"{where}, column {col!r}: not a number: {raw!r}") from None
+    if not math.isfinite(v):
+        raise TrialLogError(f"{where}, column {col!r}: must be finite, got {raw!r}")
+    return v
+
+
+def _check_range(q: str, v: float, col: str, where: str, d0: float | None) -> None:
+    """The allowed range of quantity ``q`` (SI value ``v``, read from column ``col``)."""
+    if q == "d" and v <= 0:
+        raise TrialLogError(f"{where}, column {col!r}: finger distance must be > 0 m, got {v!r} m")
+    if q == "d" and d0 is not None and v >= d0:
+        raise TrialLogError(
+            f"{where}, column {col!r}: finger distance d = {v!r} m is not below "
+            f"d0 = {d0!r} m (object not held); allowed 0 < d < d0"
+        )
+    if q == "g_p" and v < 0:
+        raise TrialLogError(f"{where}, column {col!r}: g_p must be >= 0 m/s^2, got {v!r}")
+    if q == "t_brake" and v <= 0:
+        raise TrialLogError(
+            f"{where}, column {col!r}: braking time must be > 0 s, got {v!r} s "
+            "(an instantaneous stop is an impulsive trial: give omega0 instead)"
+        )
+
+
+def _row_kind(vals: dict, where: str) -> None:
+    """Check that the row is one kind of trial; fill a stop-model row's defaults in place."""
+    if "t_brake" in vals:
+        if "omega0" in vals:
+            raise TrialLogError(
+                f"{where}: both 'omega0' and 't_brake' given; a trial is impulsive (omega0) or "
+                "stop-model (t_brake, v_perp): leave one empty"
+            )
+        if "v_perp" not in vals:
+            raise TrialLogError(f"{where}: a stop-model trial (t_brake given) needs 'v_perp' (m/s)")
+        for q, v in _STOP_DEFAULTS.items():
+            vals.setdefault(q, v)
+        return
+    extra = [q for q in STOP_FIELDS if q in vals]
+    if extra:
+        raise TrialLogError(
+            f"{where}: column {extra[0]!r} is for stop-model trials: give 't_brake' too, or "
+            "leave it empty"
+        )
+    if "omega0" not in vals:
+        raise TrialLogError(
+            f"{where}: neither 'omega0' (impulsive trial) nor 't_brake' (stop-model trial) given"
+        )
+
+
+def _empty(raw) -> bool:
+    return raw is None or (isinstance(raw, str) and not raw.strip())
 
 
 def _parse_rows(records: list[tuple[int | None, Mapping]], params: ObjectParams | None) -> Trials:
     if not records:
         raise TrialLogError("the trial log is empty: no trials")
-    values = {q: [] for q in FIELDS}
+    values = {q: [] for q in NUMERIC}
     text = {t: [] for t in _TEXT}
     d0 = None if params is None else float(np.max(np.asarray(params.d0, float)))
     columns, col_keys = None, None
@@ -204,29 +349,15 @@ def _parse_rows(records: list[tuple[int | None, Mapping]], params: ObjectParams 
             raise TrialLogError(f"{where}: more values than header columns")
         if columns is None or keys != col_keys:
             columns, col_keys = _check_columns(keys, where), keys
+        vals = {}
         for q, (col, factor) in columns.items():
-            raw = rec[col]
-            try:
-                if isinstance(raw, bool) or raw is None:
-                    raise ValueError
-                v = float(raw.strip() if isinstance(raw, str) else raw)
-            except (TypeError, ValueError):
-                raise TrialLogError(f"{where}, column {col!r}: not a number: {raw!r}") from None
-            if not math.isfinite(v):
-                raise TrialLogError(f"{where}, column {col!r}: must be finite, got {raw!r}")
-            v *= factor
-            if q == "d" and v <= 0:
-                raise TrialLogError(
-                    f"{where}, column {col!r}: finger distance must be > 0 m, got {v!r} m"
-                )
-            if q == "d" and d0 is not None and v >= d0:
-                raise TrialLogError(
-                    f"{where}, column {col!r}: finger distance d = {v!r} m is not below "
-                    f"d0 = {d0!r} m (object not held); allowed 0 < d < d0"
-                )
-            if q == "g_p" and v < 0:
-                raise TrialLogError(f"{where}, column {col!r}: g_p must be >= 0 m/s^2, got {v!r}")
-            values[q].append(v)
+            if q in _OPTIONAL and _empty(rec[col]):
+                continue
+            vals[q] = _number(rec[col], where, col) * factor
+            _check_range(q, vals[q], col, where, d0)
+        _row_kind(vals, where)
+        for q in NUMERIC:
+            values[q].append(vals.get(q, math.nan))
         for t in _TEXT:
             val = rec.get(t, "")
             text[t].append("" if val is None else str(val))
@@ -287,11 +418,14 @@ def load_trials(source, params: ObjectParams | None = None) -> Trials:
         params: if given, finger distances must be below ``params.d0``.
 
     Returns:
-        ``Trials`` with arrays of shape ``(n,)`` in SI units and radians.
+        ``Trials`` with arrays of shape ``(n,)`` in SI units and radians (NaN where a trial's
+        kind has no value; ``Trials.is_stop`` tells the kinds apart).
 
     Raises:
         TrialLogError: empty log, unknown, duplicate or missing column, a non-numeric, NaN or
-            infinite value, ``d <= 0``, ``d >= d0`` or ``g_p < 0``; the message names the row
+            infinite value, ``d <= 0``, ``d >= d0``, ``g_p < 0``, ``t_brake <= 0``, a row of
+            neither or both kinds (``omega0`` and ``t_brake``), a stop-model row without
+            ``v_perp`` or a stop-model column on an impulsive row; the message names the row
             (1-based trial number), the file line and the column.
 
     Example:
