@@ -31,7 +31,7 @@ from jaxpivot._x64 import x64
 from jaxpivot.errors import FitWarning, InvalidInputError
 from jaxpivot.fit import _lm
 from jaxpivot.fit.estimation import OPTIONS, _value, check_fit, finish, prepare, solve
-from jaxpivot.fit.trials import FIELDS, Trials
+from jaxpivot.fit.trials import NUMERIC, Trials
 from jaxpivot.pivot.dynamics import Regime, rest_angle
 from jaxpivot.pivot.params import (
     PAPER_FINGER_DISTANCES,
@@ -131,23 +131,20 @@ class OnlineEstimator:
         if not self._rows:
             return None
         cols = np.array(self._rows, float).T
-        return Trials(**dict(zip(FIELDS, cols, strict=True)))
+        return Trials(**dict(zip(NUMERIC, cols, strict=True)))
 
     # -- updates ----------------------------------------------------------------------------
     @x64
-    def update(self, theta0, omega0, d, g_p, alpha, theta_f_measured) -> ObjectParams:
+    def update(self, theta0, omega0, d, g_p, alpha, theta_f_measured, *, v_perp=None,
+               v_radial=0.0, omega_g=0.0, t_brake=None) -> ObjectParams:  # fmt: skip
         """Add one observed trial (rad, rad/s, m, m/s^2, rad, rad) and re-estimate.
 
+        A stop-model trial (``jaxpivot.fit.trials``) passes ``omega0=None`` and ``t_brake`` (s,
+        > 0), ``v_perp`` (m/s), optionally ``v_radial`` (m/s) and ``omega_g`` (rad/s).
         Returns the new estimate (also ``.params``); ``.stderr`` and ``.covariance`` follow.
         """
-        row = tuple(float(v) for v in (theta0, omega0, d, g_p, alpha, theta_f_measured))
-        if not all(np.isfinite(row)):
-            raise InvalidInputError(f"trial values must be finite, got {row!r}")
-        if not 0 < row[2] < float(np.max(self._prior.d0)):
-            raise InvalidInputError(f"finger distance d={row[2]!r} m must be in (0, d0)")
-        if row[3] < 0:
-            raise InvalidInputError(f"g_p must be >= 0 m/s^2, got {row[3]!r}")
-        self._rows.append(row)
+        self._rows.append(self._row(theta0, omega0, d, g_p, alpha, theta_f_measured,
+                                    (v_perp, v_radial, omega_g, t_brake)))  # fmt: skip
         trials = self.trials
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FitWarning)
@@ -171,6 +168,28 @@ class OnlineEstimator:
         self.warnings = res.warnings[0]
         self.history.append(self.params)
         return self.params
+
+    def _row(self, theta0, omega0, d, g_p, alpha, theta_f, stop) -> tuple[float, ...]:
+        """A checked trial in ``trials.NUMERIC`` order (NaN for the fields of the other kind)."""
+        stop_trial = stop[3] is not None
+        if stop_trial == (omega0 is not None) or stop_trial != (stop[0] is not None):
+            raise InvalidInputError(
+                "a trial is impulsive (omega0) or stop-model (omega0=None, t_brake and v_perp), "
+                f"got omega0={omega0!r}, v_perp={stop[0]!r}, t_brake={stop[3]!r}"
+            )
+        vals = (theta0, np.nan if stop_trial else omega0, d, g_p, alpha, theta_f,
+                *(stop if stop_trial else (np.nan,) * 4))  # fmt: skip
+        row = tuple(float(v) for v in vals)
+        used = (row[0], *row[2:6], *(row[6:] if stop_trial else row[1:2]))  # this kind's fields
+        if not all(np.isfinite(used)):
+            raise InvalidInputError(f"trial values must be finite, got {row!r}")
+        if not 0 < row[2] < float(np.max(self._prior.d0)):
+            raise InvalidInputError(f"finger distance d={row[2]!r} m must be in (0, d0)")
+        if row[3] < 0:
+            raise InvalidInputError(f"g_p must be >= 0 m/s^2, got {row[3]!r}")
+        if stop_trial and not row[-1] > 0:
+            raise InvalidInputError(f"t_brake must be > 0 s, got {row[-1]!r}")
+        return row
 
     # -- predictions ------------------------------------------------------------------------
     def predict(self, theta0, omega0, d, g_p, alpha):
