@@ -201,7 +201,10 @@ def test_old_log_fits_exactly_as_before(tmp_path):
         warnings.simplefilter("ignore", FitWarning)
         res3 = fit_friction(t, START, loss="huber", fit=("mu", "sigma_k", "transmission"))
     assert (float(res3.params.mu), float(res3.params.sigma_k), float(res3.params.transmission)) == (
-        0.005192000183525456, 12.753424485702302, 0.9604837352134654)
+        0.005192000183525456,
+        12.753424485702302,
+        0.9604837352134654,
+    )
     assert t.to_csv(tmp_path / "again.csv").read_text() == OLD_LOG  # written as before
     assert np.array_equal(simulate_trials(TRUE, 12, seed=5).theta_f, t.theta_f)
 
@@ -244,27 +247,47 @@ STOP_ROW = "0.1,,0.0179,9.81,-1.5,0.4,1.5,0.1,-1.9,0.2"
 @pytest.mark.parametrize(
     "lines, match",
     [
-        ([STOP_HEADER, IMP_ROW, "0.1,,0.0179,9.81,-1.5,0.4,1.5,0.1,-1.9,0"],
-         r"row 2 \(line 3\), column 't_brake': braking time must be > 0 s"),
-        ([STOP_HEADER, STOP_ROW, "0.1,,0.0179,9.81,-1.5,0.4,1.5,0.1,-1.9,-0.1"],
-         r"row 2 \(line 3\), column 't_brake': .*> 0 s, got -0.1"),
-        ([STOP_HEADER, "0.1,,0.0179,9.81,-1.5,0.4,,0.1,-1.9,0.2"],
-         r"row 1 \(line 2\): a stop-model trial \(t_brake given\) needs 'v_perp'"),
-        ([STOP_HEADER, IMP_ROW, "0.1,5.0,0.0179,9.81,-1.5,0.4,1.5,0.1,-1.9,0.2"],
-         r"row 2 \(line 3\): both 'omega0' and 't_brake'"),
-        ([STOP_HEADER, "0.1,5.0,0.0179,9.81,-1.5,0.4,1.5,,,"],
-         r"row 1 \(line 2\): column 'v_perp' is for stop-model trials"),
-        ([STOP_HEADER, "0.1,,0.0179,9.81,-1.5,0.4,,,,"],
-         r"row 1 \(line 2\): neither 'omega0' .* nor 't_brake'"),
-        ([STOP_HEADER, "0.1,,0.0179,9.81,-1.5,0.4,fast,0.1,-1.9,0.2"],
-         r"row 1 \(line 2\), column 'v_perp': not a number"),
-        ([STOP_HEADER, "0.1,,0.0179,9.81,-1.5,0.4,1.5,0.1,-1.9,inf"],
-         r"row 1 \(line 2\), column 't_brake': must be finite"),
+        (
+            [STOP_HEADER, IMP_ROW, "0.1,,0.0179,9.81,-1.5,0.4,1.5,0.1,-1.9,0"],
+            r"row 2 \(line 3\), column 't_brake': braking time must be > 0 s",
+        ),
+        (
+            [STOP_HEADER, STOP_ROW, "0.1,,0.0179,9.81,-1.5,0.4,1.5,0.1,-1.9,-0.1"],
+            r"row 2 \(line 3\), column 't_brake': .*> 0 s, got -0.1",
+        ),
+        (
+            [STOP_HEADER, "0.1,,0.0179,9.81,-1.5,0.4,,0.1,-1.9,0.2"],
+            r"row 1 \(line 2\): a stop-model trial \(t_brake given\) needs 'v_perp'",
+        ),
+        (
+            [STOP_HEADER, IMP_ROW, "0.1,5.0,0.0179,9.81,-1.5,0.4,1.5,0.1,-1.9,0.2"],
+            r"row 2 \(line 3\): both 'omega0' and 't_brake'",
+        ),
+        (
+            [STOP_HEADER, "0.1,5.0,0.0179,9.81,-1.5,0.4,1.5,,,"],
+            r"row 1 \(line 2\): column 'v_perp' is for stop-model trials",
+        ),
+        (
+            [STOP_HEADER, "0.1,,0.0179,9.81,-1.5,0.4,,,,"],
+            r"row 1 \(line 2\): neither 'omega0' .* nor 't_brake'",
+        ),
+        (
+            [STOP_HEADER, "0.1,,0.0179,9.81,-1.5,0.4,fast,0.1,-1.9,0.2"],
+            r"row 1 \(line 2\), column 'v_perp': not a number",
+        ),
+        (
+            [STOP_HEADER, "0.1,,0.0179,9.81,-1.5,0.4,1.5,0.1,-1.9,inf"],
+            r"row 1 \(line 2\), column 't_brake': must be finite",
+        ),
         ([STOP_HEADER + ",t_stop", STOP_ROW + ",0.3"], "unknown column 't_stop'"),
-        (["theta0,d,g_p,alpha,theta_f,t_brake", "0.1,0.0179,9.81,-1.5,0.4,0.2"],
-         r"missing column 'v_perp' \(a stop-model trial"),
-        (["theta0,d,g_p,alpha,theta_f,v_perp", "0.1,0.0179,9.81,-1.5,0.4,1.2"],
-         r"missing column 'omega0' \(or 'omega0_deg_s'\) \(or 't_brake' and 'v_perp'"),
+        (
+            ["theta0,d,g_p,alpha,theta_f,t_brake", "0.1,0.0179,9.81,-1.5,0.4,0.2"],
+            r"missing column 'v_perp' \(a stop-model trial",
+        ),
+        (
+            ["theta0,d,g_p,alpha,theta_f,v_perp", "0.1,0.0179,9.81,-1.5,0.4,1.2"],
+            r"missing column 'omega0' \(or 'omega0_deg_s'\) \(or 't_brake' and 'v_perp'",
+        ),
         ([STOP_HEADER, "0.1,,0.0191,9.81,-1.5,0.4,1.5,0.1,-1.9,0.2"], r"row 1 .*'d'.*d0"),
     ],
 )
@@ -307,3 +330,15 @@ def test_simulate_stop_arguments():
     for k in ("theta0", "d", "g_p", "alpha"):  # same conditions for both kinds of one seed
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
     assert np.all((0.05 <= b.t_brake) & (b.t_brake <= 0.3)) and np.all(np.abs(b.v_perp) >= 1.0)
+
+
+def test_select_keeps_the_stop_fields():
+    """Bootstrap draws (Trials.select) of a mixed log keep each trial's kind and values."""
+    mixed = simulate_trials(TRUE, 3, seed=1)
+    stop = simulate_trials(TRUE, 3, seed=2, kind="stop")
+    idx = np.array([[0, 2, 2], [1, 1, 0]])
+    for t in (mixed, stop):
+        b = t.select(idx)
+        assert b.shape == (2, 3)
+        for k in ("omega0", "v_perp", "omega_g", "t_brake", "theta_f"):
+            np.testing.assert_array_equal(getattr(b, k), getattr(t, k).reshape(-1)[idx])

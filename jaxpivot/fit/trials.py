@@ -62,27 +62,19 @@ from pathlib import Path
 import numpy as np
 
 from jaxpivot.errors import TrialLogError
+from jaxpivot.fit._columns import (  # FIELDS, STOP_FIELDS, NUMERIC: public names of this module
+    FIELDS,
+    NUMERIC,
+    OPTIONAL,
+    STOP_FIELDS,
+    TEXT,
+    check_columns,
+    check_range,
+    is_empty,
+    parse_number,
+    row_kind,
+)
 from jaxpivot.pivot.params import ObjectParams
-
-FIELDS = ("theta0", "omega0", "d", "g_p", "alpha", "theta_f")
-"""The numeric quantities of an impulsive trial, in order (SI column names)."""
-
-STOP_FIELDS = ("v_perp", "v_radial", "omega_g", "t_brake")
-"""The stop-model quantities (m/s, m/s, rad/s, s); NaN on impulsive trials."""
-
-NUMERIC = (*FIELDS, *STOP_FIELDS)
-_STOP_DEFAULTS = {"v_radial": 0.0, "omega_g": 0.0}  # a stop-model row may leave these out
-_OPTIONAL = ("omega0", *STOP_FIELDS)  # may be empty in a row (which ones depends on the kind)
-
-_ALTERNATIVES = {  # alternative column -> (quantity, factor to SI)
-    "theta0_deg": ("theta0", math.pi / 180),
-    "omega0_deg_s": ("omega0", math.pi / 180),
-    "d_mm": ("d", 1e-3),
-    "alpha_deg": ("alpha", math.pi / 180),
-    "theta_f_deg": ("theta_f", math.pi / 180),
-}
-_TEXT = ("object", "notes")
-_KNOWN = (*NUMERIC, *_ALTERNATIVES, *_TEXT)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,7 +121,7 @@ class Trials:
                 raise TrialLogError(f"Trials.{name} has shape {arr.shape}, expected {shape}")
         if not shape or shape[-1] == 0:
             raise TrialLogError("the trial log is empty: no trials")
-        for name in _TEXT:
+        for name in TEXT:
             val = tuple(getattr(self, name))
             if len(shape) == 1 and not val:
                 val = ("",) * shape[0]
@@ -171,7 +163,7 @@ class Trials:
         arrays = {k: np.take(getattr(self, k), idx, axis=-1) for k in NUMERIC}
         if self.theta0.ndim == 1:
             sel = np.atleast_1d(idx)
-            arrays.update({t: tuple(getattr(self, t)[i] for i in sel) for t in _TEXT})
+            arrays.update({t: tuple(getattr(self, t)[i] for i in sel) for t in TEXT})
         return Trials(**arrays)
 
     @staticmethod
@@ -204,7 +196,7 @@ class Trials:
         path = Path(path)
         stop = self.is_stop
         cols = [*FIELDS[:1], *(["omega0"] if not np.all(stop) else []), *FIELDS[2:],
-                *(STOP_FIELDS if np.any(stop) else ()), *_TEXT]  # fmt: skip
+                *(STOP_FIELDS if np.any(stop) else ()), *TEXT]  # fmt: skip
         with path.open("w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=cols, restval="")
             writer.writeheader()
@@ -244,100 +236,11 @@ def _where(row_no: int, line_no: int | None) -> str:
     return f"row {row_no}" + (f" (line {line_no})" if line_no is not None else "")
 
 
-def _check_columns(columns: Iterable[str], where: str) -> dict[str, tuple[str, float]]:
-    """Map each quantity to (column, factor to SI); raise on unknown / duplicate / missing."""
-    found: dict[str, tuple[str, float]] = {}
-    for col in columns:
-        if col in _TEXT:
-            continue
-        if col in NUMERIC:
-            q, factor = col, 1.0
-        elif col in _ALTERNATIVES:
-            q, factor = _ALTERNATIVES[col]
-        else:
-            raise TrialLogError(f"{where}: unknown column {col!r}; allowed: {', '.join(_KNOWN)}")
-        if q in found:
-            raise TrialLogError(
-                f"{where}: columns {found[q][0]!r} and {col!r} both give {q}; keep one"
-            )
-        found[q] = (col, factor)
-    stop = "t_brake" in found
-    need = [q for q in FIELDS if not (q == "omega0" and stop)] + (["v_perp"] if stop else [])
-    missing = [q for q in need if q not in found]
-    if missing:
-        alts = {q: [a for a, (qq, _) in _ALTERNATIVES.items() if qq == q] for q in missing}
-        text = ", ".join(f"{q!r}" + (f" (or {alts[q][0]!r})" if alts[q] else "") for q in missing)
-        hint = " (or 't_brake' and 'v_perp' for stop-model trials)" if "omega0" in missing else ""
-        hint += " (a stop-model trial, with 't_brake', needs it)" if "v_perp" in missing else ""
-        raise TrialLogError(f"{where}: missing column {text}{hint}")
-    return found
-
-
-def _number(raw, where: str, col: str) -> float:
-    """A cell as a finite float, or TrialLogError naming row and column."""
-    try:
-        if isinstance(raw, bool) or raw is None:
-            raise ValueError
-        v = float(raw.strip() if isinstance(raw, str) else raw)
-    except (TypeError, ValueError):
-        raise TrialLogError(f"{where}, column {col!r}: not a number: {raw!r}") from None
-    if not math.isfinite(v):
-        raise TrialLogError(f"{where}, column {col!r}: must be finite, got {raw!r}")
-    return v
-
-
-def _check_range(q: str, v: float, col: str, where: str, d0: float | None) -> None:
-    """The allowed range of quantity ``q`` (SI value ``v``, read from column ``col``)."""
-    if q == "d" and v <= 0:
-        raise TrialLogError(f"{where}, column {col!r}: finger distance must be > 0 m, got {v!r} m")
-    if q == "d" and d0 is not None and v >= d0:
-        raise TrialLogError(
-            f"{where}, column {col!r}: finger distance d = {v!r} m is not below "
-            f"d0 = {d0!r} m (object not held); allowed 0 < d < d0"
-        )
-    if q == "g_p" and v < 0:
-        raise TrialLogError(f"{where}, column {col!r}: g_p must be >= 0 m/s^2, got {v!r}")
-    if q == "t_brake" and v <= 0:
-        raise TrialLogError(
-            f"{where}, column {col!r}: braking time must be > 0 s, got {v!r} s "
-            "(an instantaneous stop is an impulsive trial: give omega0 instead)"
-        )
-
-
-def _row_kind(vals: dict, where: str) -> None:
-    """Check that the row is one kind of trial; fill a stop-model row's defaults in place."""
-    if "t_brake" in vals:
-        if "omega0" in vals:
-            raise TrialLogError(
-                f"{where}: both 'omega0' and 't_brake' given; a trial is impulsive (omega0) or "
-                "stop-model (t_brake, v_perp): leave one empty"
-            )
-        if "v_perp" not in vals:
-            raise TrialLogError(f"{where}: a stop-model trial (t_brake given) needs 'v_perp' (m/s)")
-        for q, v in _STOP_DEFAULTS.items():
-            vals.setdefault(q, v)
-        return
-    extra = [q for q in STOP_FIELDS if q in vals]
-    if extra:
-        raise TrialLogError(
-            f"{where}: column {extra[0]!r} is for stop-model trials: give 't_brake' too, or "
-            "leave it empty"
-        )
-    if "omega0" not in vals:
-        raise TrialLogError(
-            f"{where}: neither 'omega0' (impulsive trial) nor 't_brake' (stop-model trial) given"
-        )
-
-
-def _empty(raw) -> bool:
-    return raw is None or (isinstance(raw, str) and not raw.strip())
-
-
 def _parse_rows(records: list[tuple[int | None, Mapping]], params: ObjectParams | None) -> Trials:
     if not records:
         raise TrialLogError("the trial log is empty: no trials")
     values = {q: [] for q in NUMERIC}
-    text = {t: [] for t in _TEXT}
+    text = {t: [] for t in TEXT}
     d0 = None if params is None else float(np.max(np.asarray(params.d0, float)))
     columns, col_keys = None, None
     for row_no, (line_no, rec) in enumerate(records, start=1):
@@ -348,17 +251,17 @@ def _parse_rows(records: list[tuple[int | None, Mapping]], params: ObjectParams 
         if None in rec:
             raise TrialLogError(f"{where}: more values than header columns")
         if columns is None or keys != col_keys:
-            columns, col_keys = _check_columns(keys, where), keys
+            columns, col_keys = check_columns(keys, where), keys
         vals = {}
         for q, (col, factor) in columns.items():
-            if q in _OPTIONAL and _empty(rec[col]):
+            if q in OPTIONAL and is_empty(rec[col]):
                 continue
-            vals[q] = _number(rec[col], where, col) * factor
-            _check_range(q, vals[q], col, where, d0)
-        _row_kind(vals, where)
+            vals[q] = parse_number(rec[col], where, col) * factor
+            check_range(q, vals[q], col, where, d0)
+        row_kind(vals, where)
         for q in NUMERIC:
             values[q].append(vals.get(q, math.nan))
-        for t in _TEXT:
+        for t in TEXT:
             val = rec.get(t, "")
             text[t].append("" if val is None else str(val))
     return Trials(
@@ -381,7 +284,7 @@ def _read_csv(text: str) -> list[tuple[int, dict]]:
     if len(set(header)) != len(header):
         dup = sorted({h for h in header if header.count(h) > 1})
         raise TrialLogError(f"header (line {header_line}): duplicate column {dup[0]!r}")
-    _check_columns(header, f"header (line {header_line})")
+    check_columns(header, f"header (line {header_line})")
     if len(rows) == 1:
         raise TrialLogError(f"the trial log is empty: a header (line {header_line}) and no trials")
     out = []
