@@ -333,11 +333,11 @@ def test_simulate_stop_arguments():
 
 
 def test_select_keeps_the_stop_fields():
-    """Bootstrap draws (Trials.select) of a mixed log keep each trial's kind and values."""
-    mixed = simulate_trials(TRUE, 3, seed=1)
+    """Bootstrap draws (Trials.select) keep each trial's kind and values."""
+    imp = simulate_trials(TRUE, 3, seed=1)
     stop = simulate_trials(TRUE, 3, seed=2, kind="stop")
     idx = np.array([[0, 2, 2], [1, 1, 0]])
-    for t in (mixed, stop):
+    for t in (imp, stop):
         b = t.select(idx)
         assert b.shape == (2, 3)
         for k in ("omega0", "v_perp", "omega_g", "t_brake", "theta_f"):

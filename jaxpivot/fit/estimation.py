@@ -1,7 +1,11 @@
 """Friction coefficients from logged trials (paper sec. IV-C): nonlinear least squares.
 
-The measured rest angles theta_f are fitted by the model's (``swing_core``) over the fitted
-``ObjectParams`` fields (any of ``mu``, ``sigma_k``, ``sigma_k_static``, ``transmission``):
+The measured rest angles theta_f are fitted by the model's, each trial by its kind's model
+(``jaxpivot.fit._predict``; a log may mix both): an impulsive trial (``omega0``) by
+``swing_core``; a stop-model trial (``t_brake``, ``v_perp``, ...) by ``stop_core`` in a gripper
+braking along a line to rest, which models the stop's velocity transfer itself (``transmission``
+plays no part there). Fitted: any of the ``ObjectParams`` fields ``mu``, ``sigma_k``,
+``sigma_k_static``, ``transmission``, by
 Levenberg-Marquardt on their logarithms (positivity), forward-mode Jacobians through the
 rollout, an optional robust loss by IRLS weights, a coarse grid of starting points, and the
 covariance ``s^2 (J^T W J)^-1`` mapped back from log space (delta method). Many objects or
@@ -9,7 +13,8 @@ bootstrap resamples are fitted in one batched call (``fit_friction_batch``, ``bo
 
 Identifiability: in the CREEP regime theta_f = theta* with G sin(theta* + alpha) = sigma_k (d0-d),
 independent of mu and transmission; STATIC trials depend on nothing; sigma_k_static changes
-theta_f only through the stick-or-reverse decision at a stop (a step, zero gradient). Such
+theta_f only through the stick-or-reverse decision at a stop (a step, zero gradient);
+stop-model trials do not depend on transmission. Such
 coefficients get an infinite standard error and a :class:`~jaxpivot.errors.FitWarning`.
 """
 
@@ -261,7 +266,8 @@ def fit_friction(
     """Fit friction coefficients to logged trials by nonlinear least squares.
 
     Args:
-        trials: a path to a trial log (see ``jaxpivot.fit.trials``) or a 1-D ``Trials``.
+        trials: a path to a trial log (see ``jaxpivot.fit.trials``: impulsive and/or
+            stop-model trials) or a 1-D ``Trials``.
         params: the known object (inertia, mass, r, d0) and the starting coefficients.
         fit: fields to fit, from ``FITTABLE`` (or a comma-separated string).
         loss: ``"linear"`` (least squares), ``"huber"``, ``"soft_l1"`` or ``"cauchy"``.
