@@ -1,7 +1,11 @@
 """Friction coefficients from logged trials (paper sec. IV-C): nonlinear least squares.
 
-The measured rest angles theta_f are fitted by the model's (``swing_core``) over the fitted
-``ObjectParams`` fields (any of ``mu``, ``sigma_k``, ``sigma_k_static``, ``transmission``):
+The measured rest angles theta_f are fitted by the model's, each trial by its kind's model
+(``jaxpivot.fit._predict``; a log may mix both): an impulsive trial (``omega0``) by
+``swing_core``; a stop-model trial (``t_brake``, ``v_perp``, ...) by ``stop_core`` in a gripper
+braking along a line to rest, which models the stop's velocity transfer itself (``transmission``
+plays no part there). Fitted: any of the ``ObjectParams`` fields ``mu``, ``sigma_k``,
+``sigma_k_static``, ``transmission``, by
 Levenberg-Marquardt on their logarithms (positivity), forward-mode Jacobians through the
 rollout, an optional robust loss by IRLS weights, a coarse grid of starting points, and the
 covariance ``s^2 (J^T W J)^-1`` mapped back from log space (delta method). Many objects or
@@ -9,7 +13,8 @@ bootstrap resamples are fitted in one batched call (``fit_friction_batch``, ``bo
 
 Identifiability: in the CREEP regime theta_f = theta* with G sin(theta* + alpha) = sigma_k (d0-d),
 independent of mu and transmission; STATIC trials depend on nothing; sigma_k_static changes
-theta_f only through the stick-or-reverse decision at a stop (a step, zero gradient). Such
+theta_f only through the stick-or-reverse decision at a stop (a step, zero gradient);
+stop-model trials do not depend on transmission. Such
 coefficients get an infinite standard error and a :class:`~jaxpivot.errors.FitWarning`.
 """
 
@@ -153,16 +158,18 @@ def solve(
     ftol=1e-10,
     robust_start=True,
 ) -> Solution:
-    """Run the batched fit on trials of shape (B, n): LM from each start (the grid's
+    """Run the batched fit on trials of shape (B, n) (or (n,): one problem), each trial by its
+    kind's model (``_predict``): LM from each start (the grid's
     ``n_starts`` best, or ``z0`` / the params), the trapped ones retried, the best start kept."""
-    arrays = [np.atleast_2d(np.asarray(a, float)) for a in trials.arrays()]
-    B, n = arrays[5].shape
+    conds = tuple(np.atleast_2d(np.asarray(a, float)) for a in trials.conditions())
+    meas = np.atleast_2d(np.asarray(trials.theta_f, float))
+    B, n = meas.shape
     k = len(fit)
     base, z_start = prepare(params, fit, B)
     z_start = z_start if z0 is None else np.asarray(z0, float).reshape(B, k)
     prob = _problems(B, n, k, z_start, loss=loss, f_scale=f_scale, noise_std=noise_std,
                      mask=mask, prior_mean=prior_mean, prior_prec=prior_prec)
-    data = _lm.Data(base, tuple(arrays[:5]), arrays[5])
+    data = _lm.Data(base, conds, meas)
     if init == "grid":
         zs = _grid_start(z_start, data, prob, fit, n_starts)
     elif init == "start":
@@ -259,7 +266,8 @@ def fit_friction(
     """Fit friction coefficients to logged trials by nonlinear least squares.
 
     Args:
-        trials: a path to a trial log (see ``jaxpivot.fit.trials``) or a 1-D ``Trials``.
+        trials: a path to a trial log (see ``jaxpivot.fit.trials``: impulsive and/or
+            stop-model trials) or a 1-D ``Trials``.
         params: the known object (inertia, mass, r, d0) and the starting coefficients.
         fit: fields to fit, from ``FITTABLE`` (or a comma-separated string).
         loss: ``"linear"`` (least squares), ``"huber"``, ``"soft_l1"`` or ``"cauchy"``.
@@ -285,7 +293,7 @@ def fit_friction(
     if t.theta0.ndim != 1:
         raise InvalidInputError("fit_friction takes one log; use fit_friction_batch for (B, n)")
     out = solve(
-        Trials(*(a[None] for a in t.arrays())),
+        t,
         params,
         fit,
         loss=loss,
@@ -335,7 +343,7 @@ def bootstrap(
         warnings.simplefilter("ignore", FitWarning)
         point = fit_friction(t, params, fit=fit, loss=loss, **options)
         idx = np.random.default_rng(seed).integers(0, len(t), (n, len(t)))
-        batch = Trials(*(a[idx] for a in t.arrays()))
+        batch = t.select(idx)
         opts = {k: v for k, v in options.items() if k not in ("init", "n_starts")}
         fits = fit_friction_batch(batch, point.params, fit=fit, loss=loss, **opts)
     samples = {name: _value(fits.params, name) for name in fit}
@@ -354,10 +362,10 @@ def prediction_jacobian(trials, params: ObjectParams, fit=("mu", "sigma_k"), *, 
     """
     fit = check_fit(fit)
     t = _as_trials(trials, params)
-    arrays = [np.asarray(a, float)[None] for a in t.arrays()]
+    conds = tuple(np.asarray(a, float)[None] for a in t.conditions())
     base, z = prepare(params, fit, 1)
     th, J, reg = _lm.evaluate(
-        z, base, tuple(arrays[:5]), np.ones_like(arrays[0]), fit=fit, jac=True,
+        z, base, conds, np.ones_like(conds[0]), fit=fit, jac=True,
         **dict(OPTIONS, rtol=rtol or OPTIONS["rtol"]),
     )
     return th[0], J[0] / np.exp(z[0])[None, :], reg[0]
