@@ -39,7 +39,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "fit",
         help="fit friction coefficients to logged pivoting trials",
         description="Fit friction coefficients (mu, sigma_k, ...) to a trial log (CSV or JSON "
-        "lines; columns theta0, omega0, d, g_p, alpha, theta_f in rad and SI, or *_deg forms).",
+        "lines; columns theta0, omega0, d, g_p, alpha, theta_f in rad and SI, or *_deg forms; "
+        "stop-model trials give t_brake, v_perp [, v_radial, omega_g] instead of omega0).",
     )
     p.add_argument("trials", help="trial log (.csv, .jsonl)")
     p.add_argument(
