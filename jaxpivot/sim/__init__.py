@@ -1,5 +1,5 @@
 """Executing a plan under the paper's error sources: success rates, corrective re-pivots and
-their figures.
+their figures; replaying a plan in MuJoCo (the optional extra ``jaxpivot[mujoco]``).
 """
 
 from __future__ import annotations
@@ -13,6 +13,10 @@ _EXPORTS: dict[str, str] = {
     "CorrectionPlan": "jaxpivot.sim.correction",
     "ReturnLine": "jaxpivot.sim.correction",
     "plan_corrections": "jaxpivot.sim.correction",
+    "MonteCarloReplay": "jaxpivot.sim.mujoco_replay",
+    "PivotReplay": "jaxpivot.sim.mujoco_replay",
+    "ReplayReport": "jaxpivot.sim.mujoco_replay",
+    "replay": "jaxpivot.sim.mujoco_replay",
     "SimulationResult": "jaxpivot.sim.execution",
     "simulate": "jaxpivot.sim.execution",
     "POLICIES": "jaxpivot.sim.report",
@@ -30,4 +34,5 @@ if TYPE_CHECKING:
         plan_corrections,
     )
     from jaxpivot.sim.execution import SimulationResult, simulate
+    from jaxpivot.sim.mujoco_replay import MonteCarloReplay, PivotReplay, ReplayReport, replay
     from jaxpivot.sim.report import POLICIES, plot_errors, success_table

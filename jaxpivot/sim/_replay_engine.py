@@ -1,0 +1,258 @@
+"""One replay run in MuJoCo: the arm tracks a reference by computed torque, the object swings.
+
+The reference (:func:`reference`) is the segment's timed trajectory, optionally
+
+* with its stop replaced by a linear velocity ramp of ``brake`` s starting at ``t_brake`` (an
+  old plan ends at speed v*: the ramp is how the arm stops; ``brake_ms`` on a new plan replaces
+  its planned braking from the braking start on);
+* run ``speed`` times faster about the release time ``t_r`` (the executed speed error): nominal
+  time tau = t_r + speed (t - t_r), so the release still happens where it was planned on the path;
+* with its direction changed by a joint-space map ``A`` (the executed direction error):
+  q = q_nom + A (q_nom - q_nom(t_r)), so q̇ = (I + A) q̇_nom (see :func:`direction_map`).
+
+The controller (:func:`run`), at every MuJoCo step (zero-order hold over the RK4 step):
+tau = M_aa(q) (q̈_ref + Kp e + Kd ė) + bias_a(q, q̇), e = q_ref - q, with M_aa the arm block of
+MuJoCo's joint-space inertia and bias its Coriolis + gravity torques (``mj_forward``). The
+joints of ``robot.gravity_compensated`` carry a spring: a passive torque equal to the joint's
+static gravity torque in MuJoCo (``mj_rne`` at zero velocity in a probe copy of the state). The
+motor supplies ``tau - spring``, clipped at ``robot.effort_limits``; the largest unclipped
+demand per joint, over the limit, is what the report gives. Gains: natural frequency
+``omega_n`` (rad/s), critically damped (Kp = omega_n^2, Kd = 2 omega_n).
+
+The grip: the hinge's friction level is ``sigma_k (d0 - d_hold)`` (or locked) until the release
+and ``sigma_k (d0 - d)`` from then on (the fingers' own motion is not modelled).
+
+The run ends when the reference is at rest and the object has settled (``|theta'| <= omega_tol``
+at two checks 10 ms apart) or at ``t_end + t_swing_max``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from jaxpivot.sim.mujoco_model import ArmModel, mujoco_module, settle_rule
+
+
+class Reference(NamedTuple):
+    """The arm's reference on the simulation grid (times from the segment start).
+
+    t0: first time, s. dt: grid step, s. q, qd, qdd: (K, n) rad, rad/s, rad/s^2 at
+    t0 + i dt. t_end: time from which the reference holds still, s.
+    """
+
+    t0: float
+    dt: float
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    t_end: float
+
+
+def _nominal(traj, tau, brake, t_brake):
+    """q, qd, qdd (M, n) of the nominal motion at nominal times tau (M,), s."""
+    T = float(traj.duration)
+    stop = T if brake is None else min(float(t_brake), T)
+    inside = np.clip(tau, 0.0, stop)
+    q, qd, qdd = traj.sample(inside)
+    qd, qdd = qd.copy(), qdd.copy()
+    after = tau > stop
+    if brake is None:  # the trajectory ends at rest (or is held at its end)
+        qd[after], qdd[after] = 0.0, 0.0
+        return q, qd, qdd
+    if not after.any():
+        return q, qd, qdd
+    qs, vs, _ = traj.sample(np.array([stop]))
+    qb, vb = qs[0], vs[0]
+    u = np.clip(tau[after] - stop, 0.0, brake)[:, None]
+    moving = (tau[after] - stop < brake)[:, None]
+    q[after] = qb + vb * (u - u**2 / (2.0 * brake))
+    qd[after] = vb * (1.0 - u / brake)
+    qdd[after] = np.where(moving, -vb / brake, 0.0)
+    return q, qd, qdd
+
+
+def reference(traj, *, t0: float, t1: float, dt: float, t_r: float, brake: float | None = None,
+              t_brake: float | None = None, speed: float = 1.0,
+              A: np.ndarray | None = None) -> Reference:  # fmt: skip
+    """The reference from t0 to t1 (s from the segment start) on a grid of ``dt`` (see the
+    module docstring); ``t_end`` is where it comes to rest for good."""
+    T = float(traj.duration)
+    stop = T if brake is None else min(float(t_brake if t_brake is not None else T), T)
+    tau_end = stop + (0.0 if brake is None else float(brake))
+    t_end = t_r + (tau_end - t_r) / speed
+    t = t0 + dt * np.arange(max(2, int(math.ceil((t1 - t0) / dt)) + 1))
+    tau = t_r + speed * (t - t_r)
+    q, qd, qdd = _nominal(traj, tau, brake, stop)
+    qd, qdd = qd * speed, qdd * speed**2
+    if A is not None:
+        q_r = _nominal(traj, np.array([t_r]), brake, stop)[0][0]
+        B = np.eye(A.shape[0]) + A
+        q = q + (q - q_r) @ A.T
+        qd, qdd = qd @ B.T, qdd @ B.T
+    return Reference(float(t0), float(dt), q, qd, qdd, float(t_end))
+
+
+def direction_map(robot, q_r, angle: float) -> np.ndarray:
+    """(n, n) joint map A such that (I + A) q̇ moves the pivot point with its velocity
+    rotated by ``angle`` (rad) about the plane normal, the gripper's angular velocity
+    unchanged, at configuration ``q_r`` (rad): A = J⁺ [(R - I) J_v; 0], J the (6, n)
+    LOCAL_WORLD_ALIGNED Jacobian of the pivot point (exact where J has full row rank)."""
+    J = robot.jacobian(q_r, point=robot.pivot_point)
+    z = robot.plane_frame(q_r)[:3, 2]
+    c, s = math.cos(angle), math.sin(angle)
+    K = np.array([[0.0, -z[2], z[1]], [z[2], 0.0, -z[0]], [-z[1], z[0], 0.0]])
+    R = np.eye(3) + s * K + (1.0 - c) * K @ K
+    target = np.vstack([(R - np.eye(3)) @ J[:3], np.zeros((3, J.shape[1]))])
+    return np.linalg.pinv(J) @ target
+
+
+class Grip(NamedTuple):
+    """The finger schedule: ``d_hold`` (m, None = locked) before ``t_release`` (s from the
+    segment start), ``d`` (m) from then on."""
+
+    t_release: float
+    d_hold: float | None
+    d: float
+
+
+class Run(NamedTuple):
+    """What one replay run measured (times from the segment start).
+
+    t, theta, omega: (M,) the object's angle (rad) and rate (rad/s) relative to the gripper,
+    recorded every ``record`` s. theta_f: the angle where the run ended, rad. t_rest: then, s.
+    settled: the stopping rule fired. torque_ratio: (n,) largest |motor torque demand| / effort
+    limit per joint. reference_ratio: (n,) the same for the torque exact tracking of the
+    reference needs (sampled every ms until the reference is at rest). saturated: share of steps with a clipped torque. tracking: largest
+    |q_ref - q| over joints until the reference is at rest, rad. slip: largest |theta - theta
+    at the start| before the release, rad. theta_release: theta at the release, rad. steps:
+    MuJoCo steps taken.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    omega: np.ndarray
+    theta_f: float
+    t_rest: float
+    settled: bool
+    torque_ratio: np.ndarray
+    reference_ratio: np.ndarray
+    saturated: float
+    tracking: float
+    slip: float
+    theta_release: float
+    steps: int
+
+
+class _Controller:
+    """Computed torque with clipping and the gravity spring (see the module docstring)."""
+
+    def __init__(self, arm: ArmModel, robot, omega_n: float):
+        mj = mujoco_module()
+        self.mj, self.arm = mj, arm
+        self.probe = mj.MjData(arm.model)
+        self.M = np.zeros((arm.model.nv, arm.model.nv))
+        self.rne = np.zeros(arm.model.nv)
+        self.idx = np.ix_(arm.dof_adr, arm.dof_adr)
+        self.spring = np.asarray(robot.spring_mask, bool)
+        self.limit = np.asarray(robot.effort_limits, float)
+        self.kp, self.kd = omega_n**2, 2.0 * omega_n
+
+    def spring_torque(self) -> np.ndarray:
+        """Static gravity torque of the spring-carried joints at the current q, N m, (n,)."""
+        if not self.spring.any():
+            return np.zeros(self.spring.shape)
+        mj, m, p = self.mj, self.arm.model, self.probe
+        p.qpos[:] = self.arm.data.qpos
+        mj.mj_kinematics(m, p)
+        mj.mj_comPos(m, p)
+        mj.mj_rne(m, p, 0, self.rne)
+        return np.where(self.spring, self.rne[self.arm.dof_adr], 0.0)
+
+    def reference_torque(self, q_ref, qd_ref, qdd_ref) -> np.ndarray:
+        """Motor torque exact tracking needs at the reference state (rigid-body inverse
+        dynamics in MuJoCo, the object held at its current angle, minus the spring at
+        q_ref), N m, (n,)."""
+        mj, a, p = self.mj, self.arm, self.probe
+        dof = a.dof_adr
+        p.qpos[:] = a.data.qpos
+        p.qpos[a.qpos_adr] = q_ref
+        p.qvel[:], p.qacc[:] = 0.0, 0.0
+        mj.mj_kinematics(a.model, p)
+        mj.mj_comPos(a.model, p)
+        mj.mj_comVel(a.model, p)
+        mj.mj_rne(a.model, p, 0, self.rne)
+        spring = np.where(self.spring, self.rne[dof], 0.0)
+        p.qvel[dof], p.qacc[dof] = qd_ref, qdd_ref
+        mj.mj_comVel(a.model, p)
+        mj.mj_rne(a.model, p, 1, self.rne)
+        return self.rne[dof] - spring
+
+    def __call__(self, q_ref, qd_ref, qdd_ref) -> np.ndarray:
+        """Apply the torque for this step; returns the motor demand (n,), N m."""
+        mj, a, d = self.mj, self.arm, self.arm.data
+        mj.mj_forward(a.model, d)
+        mj.mj_fullM(a.model, d, self.M)
+        dof = a.dof_adr
+        u = qdd_ref + self.kp * (q_ref - d.qpos[a.qpos_adr]) + self.kd * (qd_ref - d.qvel[dof])
+        tau = self.M[self.idx] @ u + d.qfrc_bias[dof]
+        spring = self.spring_torque()
+        demand = tau - spring
+        d.qfrc_applied[dof] = np.clip(demand, -self.limit, self.limit) + spring
+        return demand
+
+
+def run(arm: ArmModel, robot, ref: Reference, grip: Grip, theta0: float, theta_dot0: float = 0.0,
+        *, omega_n: float = 100.0, t_swing_max: float = 10.0, omega_tol: float = 1e-6,
+        record: float = 1e-3) -> Run:  # fmt: skip
+    """Replay from ``ref.t0`` (arm on the reference, object at theta0 rad, rate theta_dot0
+    rad/s relative to the gripper) until the object settles (see the module docstring)."""
+    mj = mujoco_module()
+    dt = float(arm.model.opt.timestep)
+    ctrl = _Controller(arm, robot, omega_n)
+    arm.set_state(ref.q[0], ref.qd[0], theta0, theta_dot0)
+    arm.set_grip(grip.d_hold if ref.t0 < grip.t_release else grip.d)
+    i_rel = int(round((grip.t_release - ref.t0) / dt))
+    i_end = int(math.ceil((ref.t_end - ref.t0) / dt))
+    n_max = i_end + int(math.ceil(t_swing_max / dt))
+    chunk, every = max(1, round(0.01 / dt)), max(1, round(record / dt))
+    peak = np.zeros(len(arm.dof_adr))
+    peak_ref = np.zeros(len(arm.dof_adr))
+    every_ref = max(1, round(1e-3 / dt))
+    clipped = tracking = slip = 0.0
+    theta_rel, calm, rec = theta0, 0, []
+    K = ref.q.shape[0]
+    d, h, dof = arm.data, arm.hinge_qpos, arm.hinge_dof
+    i = 0
+    while i < n_max:
+        if i == i_rel:
+            theta_rel = float(d.qpos[h])
+            arm.set_grip(grip.d)
+        if i % every == 0:
+            rec.append((ref.t0 + i * dt, float(d.qpos[h]), float(d.qvel[dof])))
+        j = min(i, K - 1)
+        if i <= i_end and i % every_ref == 0:
+            tau_ref = ctrl.reference_torque(ref.q[j], ref.qd[j], ref.qdd[j])
+            peak_ref = np.maximum(peak_ref, np.abs(tau_ref) / ctrl.limit)
+        demand = ctrl(ref.q[j], ref.qd[j], ref.qdd[j])
+        ratio = np.abs(demand) / ctrl.limit
+        peak = np.maximum(peak, ratio)
+        clipped += float(ratio.max() > 1.0)
+        if i <= i_end:
+            tracking = max(tracking, float(np.abs(ref.q[j] - d.qpos[arm.qpos_adr]).max()))
+        if i < i_rel:
+            slip = max(slip, abs(float(d.qpos[h]) - theta0))
+        mj.mj_step(arm.model, d)
+        i += 1
+        if i > max(i_end, i_rel) and i % chunk == 0:
+            calm = calm + 1 if settle_rule(d.qvel[dof], omega_tol) else 0
+            if calm >= 2:
+                break
+    if i_rel >= i:  # the release was never reached
+        theta_rel = float(d.qpos[h])
+    rec.append((ref.t0 + i * dt, float(d.qpos[h]), float(d.qvel[dof])))
+    arr = np.array(rec)
+    return Run(arr[:, 0], arr[:, 1], arr[:, 2], float(d.qpos[h]), ref.t0 + i * dt, calm >= 2,
+               peak, peak_ref, clipped / max(i, 1), tracking, slip, theta_rel, i)  # fmt: skip

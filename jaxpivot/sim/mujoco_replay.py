@@ -1,0 +1,454 @@
+"""Replay a plan in MuJoCo: an independent physics engine as the judge of every plan.
+
+``replay(plan_or_dir)`` executes each pivot segment of a plan (a folder written by
+``jaxpivot plan --out`` or a :class:`jaxpivot.task.records.Plan`) on the full arm in MuJoCo
+(:mod:`jaxpivot.sim.mujoco_model`: the robot file's URDF, the object on a hinge at the plane
+frame with damping mu and Coulomb friction sigma_k (d0 - d)), the arm tracking the segment's
+trajectory by computed torque with its motor torques clipped at the URDF effort limits
+(:mod:`jaxpivot.sim._replay_engine`), and reports per pivot (:class:`PivotReplay`): the rest
+angle, its error against theta_d and against jaxpivot's prediction, the largest motor torque
+over the effort limit per joint (the controller's demand, and what exact tracking of the
+reference needs), the tracking error, the slip before the release, and theta(t).
+
+Plans without the stop model end at speed v*: the arm then stops by a linear velocity ramp of
+``brake_ms`` (default 20 ms) and the object is carried locked (see
+:mod:`jaxpivot.sim._replay_input`); the report's ``notes`` say so.
+
+Nominal replay: the whole segment, from rest at its start (the carry's slip is measured).
+Monte Carlo (``n`` > 0, :class:`MonteCarloReplay`): each sample starts ``lead`` s (default
+0.05) before the release from the reference state (arm on the reference, object where the
+nominal replay had it, offset by the sampled theta0 error): the carry before it is what the
+nominal replay measured, so only the part that the errors change is simulated. Errors per
+sample, from :class:`jaxpivot.action.noise.NoiseModel` (drawn as ``simulate`` draws them):
+
+* finger distance ``d + e_d`` at the release;
+* speed: the reference runs ``1 + e_speed`` times faster about the release time;
+* direction: the reference's joint velocities are mapped so that the pivot velocity at the
+  release is turned by ``e_dir`` about the plane normal, the gripper's angular velocity kept
+  (:func:`jaxpivot.sim._replay_engine.direction_map`);
+* release timing: the fingers reach d ``e_release`` s late, normal with ``release_sigma``
+  (default: the NoiseModel's ``release_timing`` field if it has one, else 5 ms);
+* theta0 perception: the object starts at ``theta0 - e_theta0``;
+* friction model error: mu and sigma_k scaled by the NoiseModel's factors.
+
+A later pivot of a plan starts from the sample's outcome of the one before; success is the last
+pivot's ``|theta_f - theta_d| <= delta`` (the scene's delta).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from jaxpivot.action.noise import NoiseModel, _count
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.sim import _replay_engine as engine
+from jaxpivot.sim._replay_input import PivotInput, ReplayPlan, read_plan
+from jaxpivot.sim.mujoco_model import build_arm_model
+
+__all__ = ["MonteCarloReplay", "PivotReplay", "ReplayReport", "replay"]
+
+DEFAULT_RELEASE_SIGMA = 0.005
+"""Standard deviation of the release timing error when the NoiseModel has none, s."""
+
+_deg = math.degrees
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PivotReplay:
+    """One pivot replayed in MuJoCo (rad, m, s from the segment start).
+
+    Attributes:
+        index, segment: the pivot's and its segment's number. stop_model: the plan's.
+        theta0, theta_d: initial and desired angle. theta_f_predicted: jaxpivot's rest angle.
+        theta_f: MuJoCo's rest angle. error: ``theta_f - theta_d``. prediction_error:
+            ``theta_f - theta_f_predicted``. settled: the object came to rest in the replay.
+        t_rest: when it did, s.
+        torque_ratio: (n,) largest |motor torque demand| / effort limit per joint (the
+            controller's, feedback included; above 1 the torque was clipped).
+        reference_torque_ratio: (n,) the same for exact tracking of the reference.
+        saturated: share of the steps with a clipped motor torque.
+        tracking_error: largest |q_ref - q| until the reference is at rest, rad.
+        slip: largest |theta - theta0| during the carry, before the release, rad.
+        d, d_hold (None: carried locked), t_release, brake (the ramp length, s, or None).
+        t, theta: the replayed theta(t), (M,). predicted_t, predicted_theta: jaxpivot's.
+        joint_names: the arm's joints. wall_time: s of computing. steps: MuJoCo steps.
+    """
+
+    index: int
+    segment: int
+    stop_model: str
+    theta0: float
+    theta_d: float
+    theta_f_predicted: float
+    theta_f: float
+    error: float
+    prediction_error: float
+    settled: bool
+    t_rest: float
+    torque_ratio: np.ndarray
+    reference_torque_ratio: np.ndarray
+    saturated: float
+    tracking_error: float
+    slip: float
+    d: float
+    d_hold: float | None
+    t_release: float
+    brake: float | None
+    t: np.ndarray
+    theta: np.ndarray
+    predicted_t: np.ndarray
+    predicted_theta: np.ndarray
+    joint_names: tuple[str, ...]
+    wall_time: float
+    steps: int
+
+    @property
+    def torque_ok(self) -> bool:
+        """True when no motor torque demand exceeded its effort limit."""
+        return bool(np.all(self.torque_ratio <= 1.0))
+
+    def worst_joint(self) -> tuple[str, float]:
+        """(joint name, ratio) of the largest torque demand over its limit."""
+        j = int(np.argmax(self.torque_ratio))
+        return self.joint_names[j], float(self.torque_ratio[j])
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready figures (radians and their ``_deg`` twins; the traces left out)."""
+        out = {k: _plain(getattr(self, k)) for k in (
+            "index", "segment", "stop_model", "theta0", "theta_d", "theta_f_predicted",
+            "theta_f", "error", "prediction_error", "settled", "t_rest", "torque_ratio",
+            "reference_torque_ratio", "saturated", "tracking_error", "slip", "d", "d_hold",
+            "t_release", "brake", "wall_time", "steps")}  # fmt: skip
+        for k in ("theta0", "theta_d", "theta_f_predicted", "theta_f", "error",
+                  "prediction_error", "slip"):  # fmt: skip
+            out[k + "_deg"] = _deg(getattr(self, k))
+        out["torque_ok"] = self.torque_ok
+        out["joint_names"] = list(self.joint_names)
+        return out
+
+    def line(self, delta: float) -> str:
+        """One line: the replayed rest angle beside the plan's prediction, torque, slip."""
+        joint, ratio = self.worst_joint()
+        stop = "planned stop" if self.brake is None else f"{self.brake * 1e3:g} ms braking ramp"
+        ok = "within" if abs(self.error) <= delta else "OUTSIDE"
+        return (f"pivot {self.index} in MuJoCo ({stop}): rest {_deg(self.theta_f):+.2f} deg, "
+                f"{ok} +-{_deg(delta):.2f} of theta_d {_deg(self.theta_d):+.2f} (error "
+                f"{_deg(self.error):+.2f}); jaxpivot predicted {_deg(self.theta_f_predicted):+.2f}"
+                f" (off by {_deg(self.prediction_error):+.2f}); torque {ratio:.2f}x limit at "
+                f"{joint} (reference {float(np.max(self.reference_torque_ratio)):.2f}x); "
+                f"tracking {self.tracking_error:.1e} rad; carry slip {_deg(self.slip):.3f} deg"
+                + ("" if self.settled else "; NOT settled"))  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class MonteCarloReplay:
+    """``n`` replays with sampled execution errors (see the module docstring).
+
+    Attributes:
+        n, seed: samples and seed. noise: the NoiseModel. release_sigma: s. lead: s.
+        theta_f: (n,) the last pivot's rest angle per sample, rad. errors: ``theta_f -
+            theta_d``, rad. success_rate: share within delta. within_5deg: share within 5 deg.
+        torque_ok_rate: share whose torques stayed within the limits (every pivot).
+        settled_rate: share that came to rest. wall_per_replay: median s per sample.
+        record: per-sample (n,) arrays of the errors drawn (``d_error`` m, ``speed_error``,
+            ``direction_error`` rad, ``release_error`` s, ``theta0_error`` rad).
+    """
+
+    n: int
+    seed: int
+    noise: NoiseModel
+    release_sigma: float
+    lead: float
+    theta_f: np.ndarray
+    errors: np.ndarray
+    success_rate: float
+    within_5deg: float
+    torque_ok_rate: float
+    settled_rate: float
+    wall_per_replay: float
+    record: dict
+
+    def summary(self) -> dict[str, Any]:
+        e = np.rad2deg(self.errors)
+        return {
+            "n": self.n, "seed": self.seed, "noise": self.noise.to_dict(),
+            "release_sigma": self.release_sigma, "lead": self.lead,
+            "success_rate": self.success_rate, "within_5deg": self.within_5deg,
+            "torque_ok_rate": self.torque_ok_rate, "settled_rate": self.settled_rate,
+            "median_error_deg": float(np.median(e)), "std_error_deg": float(np.std(e)),
+            "max_abs_error_deg": float(np.max(np.abs(e))),
+            "wall_per_replay": self.wall_per_replay,
+        }  # fmt: skip
+
+    def line(self, delta: float) -> str:
+        return (f"MuJoCo Monte Carlo, n = {self.n}: success {100 * self.success_rate:.1f} % "
+                f"within +-{_deg(delta):.2f} deg, {100 * self.within_5deg:.1f} % within 5 deg, "
+                f"median error {float(np.median(np.rad2deg(self.errors))):+.2f} deg, torque "
+                f"within limits in {100 * self.torque_ok_rate:.0f} % "
+                f"({self.wall_per_replay:.2f} s per replay)")  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ReplayReport:
+    """What :func:`replay` returns: per pivot a :class:`PivotReplay`, the Monte Carlo (or None).
+
+    Attributes: scene, source (the plan folder or None), delta (rad), dt (s), pivots,
+    monte_carlo, notes (sentences on what the replay assumed), wall_time (s), brake_ms.
+    """
+
+    scene: str
+    source: Path | None
+    delta: float
+    dt: float
+    pivots: tuple[PivotReplay, ...]
+    monte_carlo: MonteCarloReplay | None
+    notes: tuple[str, ...]
+    wall_time: float
+
+    def lines(self) -> list[str]:
+        """One line per pivot beside the plan's prediction (and one for the Monte Carlo)."""
+        out = [f"{self.scene}: {p.line(self.delta)}" for p in self.pivots]
+        if self.monte_carlo is not None:
+            out.append(f"{self.scene}: {self.monte_carlo.line(self.delta)}")
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready report (what ``replay.json`` holds)."""
+        return {
+            "scene": self.scene, "source": None if self.source is None else str(self.source),
+            "engine": _engine(), "dt": self.dt, "delta": self.delta,
+            "delta_deg": _deg(self.delta), "notes": list(self.notes),
+            "pivots": [p.summary() for p in self.pivots],
+            "monte_carlo": None if self.monte_carlo is None else self.monte_carlo.summary(),
+            "wall_time": self.wall_time,
+        }  # fmt: skip
+
+    def write(self, out) -> list[Path]:
+        """Write ``replay.json`` and ``replay_pivot<k>.png`` into folder ``out``; the paths."""
+        import json
+
+        from jaxpivot.sim._replay_plot import plot_pivot
+
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = [out / "replay.json"]
+        paths[0].write_text(json.dumps(_clean(self.summary()), indent=2, allow_nan=False))
+        for p in self.pivots:
+            path = out / f"replay_pivot{p.index}.png"
+            plot_pivot(p, self.delta, self.scene).savefig(path, dpi=110)
+            paths.append(path)
+        return paths
+
+
+def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | None = None,
+           n: int = 0, seed: int = 0, dt: float = 1e-4, params=None, robot=None,
+           release_sigma: float | None = None, lead: float = 0.05, omega_n: float = 100.0,
+           t_swing_max: float = 10.0) -> ReplayReport:  # fmt: skip
+    """Replay a plan's pivots in MuJoCo (see the module docstring).
+
+    Args:
+        plan_or_dir: a plan folder (``plan.json`` + ``trajectory_<k>.json``) or a ``Plan``.
+        brake_ms: the stop as a linear velocity ramp of this many ms (default: the plan's own
+            stop; 20 ms for a plan whose trajectory ends at speed).
+        noise: NoiseModel of the Monte Carlo (default ``NoiseModel.paper()`` when ``n`` > 0).
+        n: Monte Carlo samples (0: the nominal replay only). seed: its numpy seed.
+        dt: MuJoCo's time step, s (RK4). params: the true object (default: the plan's).
+        robot: a loaded :class:`jaxpivot.arm.robot.Robot` (default: the scene's).
+        release_sigma: release timing error's standard deviation, s (see the module docstring).
+        lead: how long before the release a Monte Carlo sample starts, s.
+        omega_n: the tracking controller's natural frequency, rad/s.
+        t_swing_max: longest simulated time after the reference is at rest, s.
+
+    Returns:
+        :class:`ReplayReport`.
+
+    Raises:
+        InvalidInputError: not a plan, no pivot, bad option values.
+        MujocoMissingError: ``mujoco`` is not installed.
+    """
+    t_start = time.perf_counter()
+    rp = read_plan(plan_or_dir, brake_ms=brake_ms, params=params)
+    noise = _noise(noise, n)
+    lead, omega_n = _positive(lead, "lead", 0.0), _positive(omega_n, "omega_n", 1.0)
+    if robot is None:
+        from jaxpivot.arm.robot import shared_robot
+
+        robot = shared_robot(rp.robot, rp.arm)
+    arm = build_arm_model(robot, rp.params, dt=dt)
+    opts = {"omega_n": omega_n, "t_swing_max": float(t_swing_max)}
+    pivots, runs = [], []
+    for pin in rp.pivots:
+        t0 = time.perf_counter()
+        ref = _reference(pin, arm, t0=0.0)
+        run = engine.run(arm, robot, ref, _grip(pin), pin.theta0, **opts)
+        runs.append(run)
+        pivots.append(_pivot_replay(pin, run, robot, time.perf_counter() - t0))
+    mc = None
+    if n:
+        sigma = release_sigma if release_sigma is not None else float(
+            getattr(noise, "release_timing", DEFAULT_RELEASE_SIGMA))
+        sigma = _positive(sigma, "release_sigma", 0.0)
+        mc = _monte_carlo(rp, arm, robot, runs, noise, _count(n), int(seed), sigma, lead, opts)
+    notes = rp.notes + _fixed_notes(rp.params)
+    return ReplayReport(rp.scene, rp.source, rp.delta, float(dt), tuple(pivots), mc, notes,
+                        time.perf_counter() - t_start)  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# pieces
+
+
+def _noise(noise, n):
+    if noise is None:
+        return NoiseModel.paper()
+    if not isinstance(noise, NoiseModel):
+        raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
+    if n == 0 and not noise.is_zero:
+        raise InvalidInputError("noise given but n = 0: give the number of Monte Carlo "
+                                "samples n >= 1")  # fmt: skip
+    return noise
+
+
+def _positive(x, name, lo):
+    x = float(x)
+    if not (math.isfinite(x) and x >= lo):
+        raise InvalidInputError(f"{name} must be finite and >= {lo:g}, got {x!r}")
+    return x
+
+
+def _grip(pin: PivotInput, d=None, t_release=None) -> engine.Grip:
+    return engine.Grip(pin.t_release if t_release is None else t_release, pin.d_hold,
+                       pin.d if d is None else d)  # fmt: skip
+
+
+def _t_final(pin: PivotInput) -> float:
+    """When the nominal reference is at rest, s from the segment start."""
+    T = float(pin.trajectory.duration)
+    return T if pin.brake is None else min(pin.t_brake, T) + pin.brake
+
+
+def _reference(pin: PivotInput, arm, *, t0, speed=1.0, A=None) -> engine.Reference:
+    dt = float(arm.model.opt.timestep)
+    t1 = pin.t_release + (_t_final(pin) - pin.t_release) / speed + 0.01
+    return engine.reference(pin.trajectory, t0=t0, t1=max(t1, t0 + dt), dt=dt, t_r=pin.t_release,
+                            brake=pin.brake, t_brake=pin.t_brake, speed=speed, A=A)  # fmt: skip
+
+
+def _pivot_replay(pin: PivotInput, run: engine.Run, robot, wall: float) -> PivotReplay:
+    return PivotReplay(
+        index=pin.index, segment=pin.segment, stop_model=pin.stop_model, theta0=pin.theta0,
+        theta_d=pin.theta_d, theta_f_predicted=pin.theta_f, theta_f=run.theta_f,
+        error=run.theta_f - pin.theta_d, prediction_error=run.theta_f - pin.theta_f,
+        settled=run.settled, t_rest=run.t_rest, torque_ratio=run.torque_ratio,
+        reference_torque_ratio=run.reference_ratio, saturated=run.saturated,
+        tracking_error=run.tracking, slip=run.slip, d=pin.d, d_hold=pin.d_hold,
+        t_release=pin.t_release, brake=pin.brake, t=run.t, theta=run.theta,
+        predicted_t=pin.predicted_t, predicted_theta=pin.predicted_theta,
+        joint_names=tuple(robot.joint_names), wall_time=wall, steps=run.steps,
+    )  # fmt: skip
+
+
+def _fixed_notes(params) -> tuple[str, ...]:
+    notes = ["the fingers' motion is not modelled: the grip switches to d at the release",
+             "contacts are off in MuJoCo (the planner checks collisions)"]
+    if float(params.transmission) != 1.0:
+        notes.append(f"the object's transmission factor {float(params.transmission):g} is not "
+                     f"used: MuJoCo's own dynamics decide the object's velocity")  # fmt: skip
+    return tuple(notes)
+
+
+def _engine() -> str:
+    from jaxpivot.sim.mujoco_model import mujoco_module
+
+    return f"mujoco {mujoco_module().__version__} (RK4, computed torque with effort clipping)"
+
+
+def _plain(v):
+    if v is None or isinstance(v, str):
+        return v
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    if isinstance(v, int | np.integer):
+        return int(v)
+    return float(v)
+
+
+def _clean(x):
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+# ---------------------------------------------------------------------------------------------
+# the Monte Carlo
+
+
+def _carry_state(run: engine.Run, t: float, offset: float) -> tuple[float, float]:
+    """(theta + offset, theta') of the nominal run at time t (s), interpolated."""
+    return (float(np.interp(t, run.t, run.theta)) + offset, float(np.interp(t, run.t, run.omega)))
+
+
+def _sample_pivot(pin, arm, robot, run_nom, theta_start, e, i, rel_err, opts):
+    """One sample of one pivot: (theta_f, torque ok, settled, wall s)."""
+    t0 = time.perf_counter()
+    k = 1.0 + float(e.speed[i])
+    q_r = pin.trajectory.sample(min(pin.t_release, pin.trajectory.duration))[0][0]
+    A = engine.direction_map(robot, q_r, float(e.direction[i]))
+    t_rel = max(pin.t_release + float(rel_err), 0.0)
+    start = max(min(pin.t_release, t_rel) - opts["lead"], 0.0)
+    ref = _reference(pin, arm, t0=start, speed=k, A=A)
+    tau0 = pin.t_release + k * (start - pin.t_release)  # nominal time of the window start
+    theta, omega = _carry_state(run_nom, tau0, theta_start - pin.theta0)
+    base = arm.params
+    true = base.replace(mu=base.mu * float(e.mu_factor[i]),
+                        sigma_k=base.sigma_k * float(e.sigma_k_factor[i]))  # fmt: skip
+    arm.set_object(true)
+    try:
+        r = engine.run(arm, robot, ref, _grip(pin, pin.d + float(e.d[i]), t_rel), theta,
+                       omega * k, omega_n=opts["omega_n"], t_swing_max=opts["t_swing_max"])
+    finally:
+        arm.set_object(base)
+    return r.theta_f, bool(np.all(r.torque_ratio <= 1.0)), r.settled, time.perf_counter() - t0
+
+
+def _monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead, opts):
+    rng = np.random.default_rng(seed)
+    opts = {**opts, "lead": lead}
+    theta = None
+    ok, settled, walls = np.ones(n, bool), np.ones(n, bool), []
+    rec: dict[str, np.ndarray] = {}
+    for pin, run_nom in zip(rp.pivots, runs, strict=True):
+        e = noise.sample(n, rng)
+        rel = rng.normal(0.0, 1.0, n) * sigma
+        if theta is None:
+            theta = pin.theta0 - e.theta0
+            rec.update(d_error=e.d, speed_error=e.speed, direction_error=e.direction,
+                       release_error=rel, theta0_error=e.theta0)  # fmt: skip
+        out = np.empty(n)
+        for i in range(n):
+            out[i], t_ok, s_ok, w = _sample_pivot(pin, arm, robot, run_nom, float(theta[i]), e,
+                                                  i, rel[i], opts)  # fmt: skip
+            ok[i] &= t_ok
+            settled[i] &= s_ok
+            walls.append(w)
+        theta = out
+    err = theta - rp.pivots[-1].theta_d
+    return MonteCarloReplay(
+        n=n, seed=seed, noise=noise, release_sigma=sigma, lead=lead, theta_f=theta, errors=err,
+        success_rate=float(np.mean(np.abs(err) <= rp.delta)),
+        within_5deg=float(np.mean(np.abs(err) <= math.radians(5.0))),
+        torque_ok_rate=float(ok.mean()), settled_rate=float(settled.mean()),
+        wall_per_replay=float(np.median(walls)), record=rec,
+    )  # fmt: skip
