@@ -1,0 +1,80 @@
+"""``jaxpivot replay PLAN_DIR``: replay a plan's pivots in MuJoCo and write replay.json + figures."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+from jaxpivot.cli._common import integer, real
+
+NOISE_MODELS = ("paper", "none")
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "replay",
+        help="replay a plan folder's pivots in MuJoCo (needs pip install 'jaxpivot[mujoco]')",
+        description="Execute a plan (a folder written by `jaxpivot plan --out`) on the full arm "
+        "in MuJoCo: computed-torque tracking with the torques clipped at the URDF effort limits, "
+        "the object on a hinge with viscous and Coulomb friction. Prints one line per pivot "
+        "beside the plan's prediction; writes replay.json and replay_pivot<k>.png to --out.",
+    )
+    p.add_argument("plan_dir", help="the plan folder (plan.json, trajectory_<k>.json)")
+    p.add_argument("--noise", choices=NOISE_MODELS, default=None,
+                   help="Monte Carlo error model (paper: NoiseModel.paper()); needs -n")
+    p.add_argument("-n", type=integer(1, 100_000), default=None,
+                   help="Monte Carlo replays (default 200 with --noise, else none)")
+    p.add_argument("--seed", type=integer(0), default=0, help="Monte Carlo seed (>= 0)")
+    p.add_argument("--brake-ms", type=real(0.0, 5000.0, lo_open=True, unit="ms"), default=None,
+                   help="stop the arm by a linear velocity ramp of this many ms (default: the "
+                   "plan's own stop; 20 ms for a plan that ends at speed)")
+    p.add_argument("--release-sigma-ms", type=real(0.0, 1000.0, unit="ms"), default=None,
+                   help="release timing error, standard deviation in ms (default 5)")
+    p.add_argument("--dt", type=real(1e-6, 1e-2, unit="s"), default=1e-4,
+                   help="MuJoCo time step, s (RK4; default 1e-4)")
+    p.add_argument("--out", default=None, help="where replay.json and the PNGs go (default: "
+                   "the plan folder)")  # fmt: skip
+    return p
+
+
+def run(args) -> int:
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.sim.mujoco_replay import replay
+
+    t0 = time.perf_counter()
+    n = args.n if args.n is not None else (200 if args.noise else 0)
+    noise = None
+    if n:
+        noise = NoiseModel.none() if args.noise == "none" else NoiseModel.paper()
+    sigma = None if args.release_sigma_ms is None else args.release_sigma_ms / 1000.0
+    report = replay(args.plan_dir, brake_ms=args.brake_ms, noise=noise, n=n, seed=args.seed,
+                    dt=args.dt, release_sigma=sigma)  # fmt: skip
+    files = report.write(args.out if args.out is not None else args.plan_dir)
+    print(format_report(report))
+    print(f"wrote {len(files)} files to {files[0].parent} "
+          f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr)  # fmt: skip
+    return 0
+
+
+def format_report(report) -> str:
+    """The report's lines, its notes, and a small table of the torque ratios per joint."""
+    lines = list(report.lines())
+    for p in report.pivots:
+        lines.append(f"  pivot {p.index}: max |motor torque| / effort limit per joint "
+                     "(controller; exact tracking of the reference):")  # fmt: skip
+        for name, a, b in zip(p.joint_names, p.torque_ratio, p.reference_torque_ratio,
+                              strict=True):  # fmt: skip
+            flag = "  OVER" if a > 1.0 else ""
+            lines.append(f"    {name:<10} {a:6.2f}  {b:6.2f}{flag}")
+        lines.append(f"  pivot {p.index}: rest at t = {p.t_rest:.3f} s, release at "
+                     f"{p.t_release:.3f} s, d = {p.d * 1000:.2f} mm, replayed in "
+                     f"{p.wall_time:.2f} s ({p.steps} steps)")  # fmt: skip
+    if report.monte_carlo is not None:
+        mc = report.monte_carlo
+        lines.append(f"  Monte Carlo: release timing sigma {mc.release_sigma * 1e3:g} ms, "
+                     f"seed {mc.seed}, within 5 deg {100 * mc.within_5deg:.1f} %, "
+                     f"max |error| {math.degrees(float(abs(mc.errors).max())):.2f} deg")
+    lines += [f"  note: {s}" for s in report.notes]
+    return "\n".join(lines)
