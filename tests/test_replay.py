@@ -1,0 +1,270 @@
+"""The MuJoCo replay (jaxpivot.sim.mujoco_replay): the hinge against rest_angle, MuJoCo's frames
+and gravity torques against Pinocchio's, the replay engine's pieces, and an end-to-end replay of
+a plan made here by `jaxpivot plan exp1` (module fixture, ~6 s)."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import sys
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")  # installed by `make test` (the mujoco extra)
+
+from jaxpivot.action.noise import NoiseModel  # noqa: E402
+from jaxpivot.arm.robot import shared_robot  # noqa: E402
+from jaxpivot.arm.transmission import gravity_in_plane  # noqa: E402
+from jaxpivot.errors import InvalidInputError  # noqa: E402
+from jaxpivot.pivot.dynamics import Regime, rest_angle, swing  # noqa: E402
+from jaxpivot.pivot.params import ObjectParams  # noqa: E402
+from jaxpivot.sim import _replay_engine as engine  # noqa: E402
+from jaxpivot.sim import mujoco_model as mm  # noqa: E402
+from jaxpivot.sim.mujoco_replay import replay  # noqa: E402
+from jaxpivot.timing.trajectory import Trajectory  # noqa: E402
+
+P = ObjectParams.paper()
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return shared_robot("baxter", "right")
+
+
+@pytest.fixture(scope="module")
+def arm(robot):
+    return mm.build_arm_model(robot, P)
+
+
+@pytest.fixture(scope="module")
+def plan_dir(tmp_path_factory):
+    from jaxpivot.cli.app import main
+
+    out = tmp_path_factory.mktemp("replay") / "exp1"
+    assert main(["plan", "exp1", "--out", str(out), "--no-figures"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def report(plan_dir):
+    return replay(plan_dir, n=3, seed=2)
+
+
+# -- the hinge alone ---------------------------------------------------------------------------
+
+
+def _cases(n, seed):
+    """Random swings, every fourth with a very weak grip under strong gravity: creep that
+    settles within ~3 s (the slow rate is ~4/s when the Coulomb level is far below gravity's)."""
+    rng = np.random.default_rng(seed)
+    weak = np.arange(n) % 4 == 3
+    theta0 = rng.uniform(-1.0, 1.0, n)
+    omega0 = rng.uniform(-15.0, 15.0, n)
+    d = np.where(weak, rng.uniform(0.01887, 0.01889, n), rng.uniform(0.0165, 0.0187, n))
+    g_p = np.where(weak, rng.uniform(8.0, 9.81, n), rng.uniform(0.0, 9.81, n))
+    alpha = rng.uniform(-math.pi, math.pi, n)
+    return theta0, omega0, d, g_p, alpha
+
+
+def test_hinge_matches_rest_angle_stick_and_creep():
+    # 40 sticking and 10 creeping cases; creep cases that take more than 4 s to settle are
+    # left out to keep the test short (MuJoCo's RK4 costs ~6 us per 0.1 ms step here)
+    pool = _cases(120, seed=3)
+    sw = swing(P, *pool)
+    regime, t_stop = np.asarray(sw.regime), np.asarray(sw.t_stop)
+    stick = np.flatnonzero(regime == Regime.STICK)[:40]
+    creep = np.flatnonzero((regime == Regime.CREEP) & (t_stop < 4.0))[:10]
+    assert len(stick) == 40 and len(creep) == 10
+    cases = tuple(x[np.concatenate([stick, creep])] for x in pool)
+    res = mm.hinge_rest_angles(P, *cases)
+    assert res.settled.all()
+    err = np.abs(res.theta_f - np.asarray(rest_angle(P, *cases)))
+    assert err.max() <= 1e-5, err.max()
+
+
+def test_hinge_stopping_rule_reports_an_unsettled_case():
+    c = ([0.0], [2.0], [0.01888], [9.81], [-1.0])
+    assert int(swing(P, *c).regime[0]) == Regime.CREEP
+    res = mm.hinge_rest_angles(P, *c, t_max=0.05)
+    assert not res.settled[0] and res.t_rest[0] == pytest.approx(0.05, abs=1e-3)
+
+
+def test_hinge_gravity_convention_rests_where_eq1_says():
+    # frictionless-like (d near d0), heavy damping: the object hangs at pi - alpha
+    p = P.replace(mu=0.02)
+    res = mm.hinge_rest_angles(p, 0.3, 0.0, 0.018899, 9.81, -1.2, t_max=20.0)
+    assert res.theta_f[0] == pytest.approx(math.pi + 1.2 - 2 * math.pi, abs=2e-3)
+
+
+# -- the arm: frames and dynamics against Pinocchio --------------------------------------------
+
+
+def _configurations(robot, plan_dir):
+    traj = Trajectory.from_json(plan_dir / "trajectory_0.json")
+    q_traj = traj.sample(np.linspace(0.0, traj.duration, 15))[0]
+    rng = np.random.default_rng(0)
+    return np.vstack([q_traj, rng.uniform(robot.lower, robot.upper, (10, robot.nq))])
+
+
+def test_frames_match_pinocchio_along_a_trajectory(robot, arm, plan_dir):
+    assert arm.model.nbody == 60  # 58 robot bodies + the plane frame + the object
+    for q in _configurations(robot, plan_dir):
+        arm.set_state(q, np.zeros(robot.nq), 0.2)
+        T_g, T_p = arm.gripper_pose(), arm.plane_frame()
+        assert np.abs(T_g - robot.gripper_pose(q)).max() <= 1e-9
+        assert np.abs(T_p - robot.plane_frame(q)).max() <= 1e-9  # pivot point and plane axes
+        g_p, alpha = gravity_in_plane(T_p[:3, :3], arm.model.opt.gravity)
+        g_ref, a_ref = robot.gravity_in_plane(q)
+        assert abs(g_p - g_ref) <= 1e-9 and abs(alpha - a_ref) <= 1e-9
+
+
+def test_gravity_torques_are_pinocchio_arm_plus_the_object(robot, arm, plan_dir):
+    theta = 0.7
+    for q in _configurations(robot, plan_dir)[::3]:
+        arm.set_state(q, np.zeros(robot.nq), theta)
+        mj_g = arm.data.qfrc_bias[arm.dof_adr]
+        com = robot.plane_in_gripper @ np.array([P.r * math.cos(theta), P.r * math.sin(theta),
+                                                 0.0, 1.0])  # fmt: skip
+        J = robot.jacobian(q, point=com[:3])[:3]
+        expected = robot.gravity_torque(q) - J.T @ (P.mass * robot.gravity)
+        assert np.abs(mj_g - expected).max() <= 1e-9
+
+
+def test_frozen_joints_sit_at_the_robot_files_values(robot, arm):
+    # the left arm is parked at its neutral pose: its gripper in MuJoCo where Pinocchio's full
+    # URDF model puts it at that pose
+    import pinocchio as pin
+
+    full = pin.buildModelFromUrdf(str(robot.spec.urdf))
+    data = full.createData()
+    q = pin.neutral(full)
+    left = robot.spec.other_arms[0]
+    for name, v in zip(left.joints, left.neutral, strict=True):
+        q[full.joints[full.getJointId(name)].idx_q] = v
+    pin.framesForwardKinematics(full, data, q)
+    fid = full.getFrameId(left.gripper_frame)
+    arm.set_state(robot.neutral, np.zeros(robot.nq), 0.0)
+    bid = mujoco.mj_name2id(arm.model, mujoco.mjtObj.mjOBJ_BODY, left.gripper_frame)
+    assert np.abs(arm.frame(bid) - data.oMf[fid].homogeneous).max() <= 1e-9
+
+
+# -- the engine's pieces ------------------------------------------------------------------------
+
+
+def test_direction_map_turns_the_pivot_velocity_in_the_plane(robot):
+    q = robot.neutral + 0.1
+    qd = np.linspace(-0.5, 0.5, robot.nq)
+    A = engine.direction_map(robot, q, 0.2)
+    J = robot.jacobian(q, point=robot.pivot_point)
+    v, v2 = J[:3] @ qd, J[:3] @ (qd + A @ qd)
+    n = robot.plane_frame(q)[:3, 2]
+    assert np.linalg.norm(v2) == pytest.approx(np.linalg.norm(v), rel=1e-9)
+    assert n @ v2 == pytest.approx(n @ v, abs=1e-9)  # out-of-plane part kept
+    vp, vp2 = v - (n @ v) * n, v2 - (n @ v2) * n
+    turn = math.atan2(n @ np.cross(vp, vp2), vp @ vp2)
+    assert turn == pytest.approx(0.2, abs=1e-9)
+    assert np.abs(J[3:] @ (A @ qd)).max() <= 1e-9  # gripper angular velocity unchanged
+
+
+def test_braking_ramp_and_time_scaling(plan_dir):
+    traj = Trajectory.from_json(plan_dir / "trajectory_0.json")
+    T, brake, dt = traj.duration, 0.02, 1e-4
+    ref = engine.reference(traj, t0=T - 0.01, t1=T + 0.05, dt=dt, t_r=T, brake=brake)
+    q_end, v_end, _ = traj.sample(np.array([T]))
+    i = int(round(0.01 / dt))
+    assert np.abs(ref.qd[i] - v_end[0]).max() <= 1e-9  # continuous at the ramp's start
+    assert np.abs(ref.q[-1] - (q_end[0] + 0.5 * brake * v_end[0])).max() <= 1e-9
+    assert np.abs(ref.qd[-1]).max() == 0.0 and ref.t_end == pytest.approx(T + brake)
+    fast = engine.reference(traj, t0=T - 0.01, t1=T + 0.05, dt=dt, t_r=T, brake=brake,
+                            speed=1.1)  # fmt: skip
+    assert np.abs(fast.qd[i] - 1.1 * v_end[0]).max() <= 1e-9
+    assert fast.t_end == pytest.approx(T + brake / 1.1)
+
+
+# -- end to end -----------------------------------------------------------------------------------
+
+
+def test_replay_report_fields_are_finite(report, robot):
+    (p,) = report.pivots
+    for name in ("theta_f", "error", "prediction_error", "t_rest", "tracking_error", "slip",
+                 "saturated", "wall_time"):  # fmt: skip
+        assert math.isfinite(getattr(p, name)), name
+    assert p.settled and p.torque_ratio.shape == (robot.nq,)
+    assert np.all(np.isfinite(p.torque_ratio)) and np.all(np.isfinite(p.reference_torque_ratio))
+    assert np.all(np.isfinite(p.theta)) and p.t[0] == 0.0 and p.t[-1] == pytest.approx(p.t_rest)
+    assert p.error == pytest.approx(p.theta_f - p.theta_d)
+    assert p.tracking_error < 1e-3 and p.slip < 1e-5  # locked carry of an old-style plan
+    assert abs(p.theta[0] - p.theta0) < 1e-12 and abs(p.theta[-1] - p.theta_f) < 1e-12
+    mc = report.monte_carlo
+    assert mc.n == 3 and mc.theta_f.shape == (3,) and np.all(np.isfinite(mc.theta_f))
+    assert 0.0 <= mc.success_rate <= 1.0 and set(mc.record) >= {"release_error", "d_error"}
+    assert len(report.lines()) == 2 and "jaxpivot predicted" in report.lines()[0]
+
+
+def test_monte_carlo_without_noise_reproduces_the_nominal_replay(plan_dir, report):
+    # a sample starts 50 ms before the release from the nominal run's state: with no error
+    # it must land where the full replay did
+    rep = replay(plan_dir, noise=NoiseModel.none(), n=1, release_sigma=0.0)
+    assert rep.monte_carlo.theta_f[0] == pytest.approx(report.pivots[0].theta_f, abs=1e-5)
+
+
+def test_torque_check_flags_an_artificially_short_stop(plan_dir, report):
+    short = replay(plan_dir, brake_ms=1.0).pivots[0]
+    assert not short.torque_ok and short.saturated > 0
+    assert short.reference_torque_ratio.max() > 3.0 * report.pivots[0].reference_torque_ratio.max()
+    assert short.brake == pytest.approx(1e-3)
+
+
+def test_stop_model_fields_are_read(plan_dir, tmp_path):
+    new = tmp_path / "plan"
+    shutil.copytree(plan_dir, new)
+    doc = json.loads((new / "plan.json").read_text())
+    T = doc["segments"][0]["duration"]
+    piv = doc["pivots"][0]
+    piv.update(stop_model="braking", d_hold=0.0175, t_release=T - 0.1,
+               predicted={"t": [T - 0.1, T], "theta": [piv["theta0"], piv["theta_f"]]})
+    (new / "plan.json").write_text(json.dumps(doc))
+    tj = json.loads((new / "trajectory_0.json").read_text())
+    tj["gripper_events"] = [{"time": T - 0.3, "finger_distance": piv["d"], "delay": 0.1}]
+    (new / "trajectory_0.json").write_text(json.dumps(tj))
+    rep = replay(new)
+    p = rep.pivots[0]
+    assert p.d_hold == 0.0175 and p.t_release == pytest.approx(T - 0.1)
+    assert p.stop_model == "braking" and list(p.predicted_t) == [T - 0.1, T]
+    assert any("differs from the gripper events" in s for s in rep.notes)
+    # a weak carrying grip (sigma_k (d0 - d_hold) = 0.017 N m) slips while the arm accelerates
+    assert p.slip > 1e-3
+
+
+def test_write_and_cli(plan_dir, report, tmp_path, capsys):
+    from jaxpivot.cli.app import main
+
+    files = report.write(tmp_path / "a")
+    assert [f.name for f in files] == ["replay.json", "replay_pivot0.png"]
+    doc = json.loads(files[0].read_text())
+    assert doc["pivots"][0]["theta_f"] == pytest.approx(report.pivots[0].theta_f)
+    assert main(["replay", str(plan_dir), "--out", str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    assert "exp1: pivot 0 in MuJoCo (20 ms braking ramp)" in out and "right_s1" in out
+    assert (tmp_path / "b" / "replay_pivot0.png").stat().st_size > 10_000
+
+
+def test_bad_input(plan_dir, tmp_path):
+    with pytest.raises(InvalidInputError, match="no plan.json"):
+        replay(tmp_path)
+    with pytest.raises(InvalidInputError, match="brake_ms"):
+        replay(plan_dir, brake_ms=0.0)
+    with pytest.raises(InvalidInputError, match="n >= 1"):
+        replay(plan_dir, noise=NoiseModel.paper())
+    with pytest.raises(InvalidInputError, match="dt"):
+        mm.build_hinge_model(P, 9.81, 0.0, dt=0.5)
+
+
+def test_missing_mujoco_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(mm.MujocoMissingError, match=r"jaxpivot\[mujoco\]"):
+        mm.mujoco_module()
+    with pytest.raises(ImportError):
+        mm.build_hinge_model(P, 9.81, 0.0)
