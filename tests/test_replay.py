@@ -183,6 +183,20 @@ def test_braking_ramp_and_time_scaling(plan_dir):
     assert fast.t_end == pytest.approx(T + brake / 1.1)
 
 
+def test_handoff_to_the_hinge_alone_changes_nothing(robot, arm, plan_dir):
+    # a weak release grip: the object still slides long after the arm is at rest; both runs
+    # stop 0.4 s after the reference's end, the handoff one on the hinge alone from ~0.9 s
+    traj = Trajectory.from_json(plan_dir / "trajectory_0.json")
+    T = traj.duration
+    ref = engine.reference(traj, t0=T - 0.05, t1=T + 0.06, dt=1e-4, t_r=T, brake=0.05)
+    grip = engine.Grip(T, None, 0.0188)
+    runs = [engine.run(arm, robot, ref, grip, 0.1, t_swing_max=0.4, handoff=h)
+            for h in (False, True)]  # fmt: skip
+    assert math.isnan(runs[0].t_handoff) and T + 0.05 < runs[1].t_handoff < T + 0.4
+    assert not runs[0].settled and runs[0].steps == runs[1].steps
+    assert abs(runs[0].theta_f - runs[1].theta_f) <= 1e-5
+
+
 # -- end to end -----------------------------------------------------------------------------------
 
 

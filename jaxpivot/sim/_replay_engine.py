@@ -23,7 +23,12 @@ The grip: the hinge's friction level is ``sigma_k (d0 - d_hold)`` (or locked) un
 and ``sigma_k (d0 - d)`` from then on (the fingers' own motion is not modelled).
 
 The run ends when the reference is at rest and the object has settled (``|theta'| <= omega_tol``
-at two checks 10 ms apart) or at ``t_end + t_swing_max``.
+at two checks 10 ms apart) or at ``t_end + t_swing_max``. With ``handoff`` (default), once the
+reference has been at rest for 20 ms, the release is past and every arm joint moves slower than
+1e-5 rad/s, the rest of the swing runs on the hinge alone (the same MuJoCo object body in the
+plane's gravity field at that pose, :func:`jaxpivot.sim.mujoco_model.build_hinge_model`), about
+ten times cheaper per step than the full arm; the arm's remaining motion is its tracking
+residual.
 """
 
 from __future__ import annotations
@@ -33,7 +38,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jaxpivot.sim.mujoco_model import ArmModel, mujoco_module, settle_rule
+from jaxpivot.arm.transmission import gravity_in_plane
+from jaxpivot.sim.mujoco_model import ArmModel, build_hinge_model, mujoco_module, settle_rule
 
 
 class Reference(NamedTuple):
@@ -128,7 +134,7 @@ class Run(NamedTuple):
     reference needs (sampled every ms until the reference is at rest). saturated: share of steps with a clipped torque. tracking: largest
     |q_ref - q| over joints until the reference is at rest, rad. slip: largest |theta - theta
     at the start| before the release, rad. theta_release: theta at the release, rad. steps:
-    MuJoCo steps taken.
+    MuJoCo steps taken. t_handoff: when the swing went on on the hinge alone, s (NaN: never).
     """
 
     t: np.ndarray
@@ -144,6 +150,7 @@ class Run(NamedTuple):
     slip: float
     theta_release: float
     steps: int
+    t_handoff: float
 
 
 class _Controller:
@@ -204,26 +211,39 @@ class _Controller:
         return demand
 
 
+class _Meter:
+    """The run's running measurements (see :class:`Run`)."""
+
+    def __init__(self, n: int, theta0: float):
+        self.peak, self.peak_ref = np.zeros(n), np.zeros(n)
+        self.clipped, self.tracking, self.slip, self.steps = 0, 0.0, 0.0, 0
+        self.theta0 = theta0
+
+    def torque(self, demand, limit) -> None:
+        ratio = np.abs(demand) / limit
+        self.peak = np.maximum(self.peak, ratio)
+        self.clipped += int(ratio.max() > 1.0)
+        self.steps += 1
+
+    def reference(self, tau_ref, limit) -> None:
+        self.peak_ref = np.maximum(self.peak_ref, np.abs(tau_ref) / limit)
+
+
 def run(arm: ArmModel, robot, ref: Reference, grip: Grip, theta0: float, theta_dot0: float = 0.0,
         *, omega_n: float = 100.0, t_swing_max: float = 10.0, omega_tol: float = 1e-6,
-        record: float = 1e-3) -> Run:  # fmt: skip
+        record: float = 1e-3, handoff: bool = True) -> Run:  # fmt: skip
     """Replay from ``ref.t0`` (arm on the reference, object at theta0 rad, rate theta_dot0
     rad/s relative to the gripper) until the object settles (see the module docstring)."""
     mj = mujoco_module()
     dt = float(arm.model.opt.timestep)
-    ctrl = _Controller(arm, robot, omega_n)
+    ctrl, meter = _Controller(arm, robot, omega_n), _Meter(len(arm.dof_adr), theta0)
     arm.set_state(ref.q[0], ref.qd[0], theta0, theta_dot0)
     arm.set_grip(grip.d_hold if ref.t0 < grip.t_release else grip.d)
     i_rel = int(round((grip.t_release - ref.t0) / dt))
     i_end = int(math.ceil((ref.t_end - ref.t0) / dt))
     n_max = i_end + int(math.ceil(t_swing_max / dt))
-    chunk, every = max(1, round(0.01 / dt)), max(1, round(record / dt))
-    peak = np.zeros(len(arm.dof_adr))
-    peak_ref = np.zeros(len(arm.dof_adr))
-    every_ref = max(1, round(1e-3 / dt))
-    clipped = tracking = slip = 0.0
-    theta_rel, calm, rec = theta0, 0, []
-    K = ref.q.shape[0]
+    chunk, every, every_ref = (max(1, round(x / dt)) for x in (0.01, record, 1e-3))
+    theta_rel, calm, rec, hinge = theta0, 0, [], None
     d, h, dof = arm.data, arm.hinge_qpos, arm.hinge_dof
     i = 0
     while i < n_max:
@@ -232,27 +252,53 @@ def run(arm: ArmModel, robot, ref: Reference, grip: Grip, theta0: float, theta_d
             arm.set_grip(grip.d)
         if i % every == 0:
             rec.append((ref.t0 + i * dt, float(d.qpos[h]), float(d.qvel[dof])))
-        j = min(i, K - 1)
+        j = min(i, ref.q.shape[0] - 1)
         if i <= i_end and i % every_ref == 0:
-            tau_ref = ctrl.reference_torque(ref.q[j], ref.qd[j], ref.qdd[j])
-            peak_ref = np.maximum(peak_ref, np.abs(tau_ref) / ctrl.limit)
-        demand = ctrl(ref.q[j], ref.qd[j], ref.qdd[j])
-        ratio = np.abs(demand) / ctrl.limit
-        peak = np.maximum(peak, ratio)
-        clipped += float(ratio.max() > 1.0)
+            meter.reference(ctrl.reference_torque(ref.q[j], ref.qd[j], ref.qdd[j]), ctrl.limit)
+        meter.torque(ctrl(ref.q[j], ref.qd[j], ref.qdd[j]), ctrl.limit)
         if i <= i_end:
-            tracking = max(tracking, float(np.abs(ref.q[j] - d.qpos[arm.qpos_adr]).max()))
+            meter.tracking = max(meter.tracking, float(np.abs(ref.q[j] - d.qpos[arm.qpos_adr]).max()))
         if i < i_rel:
-            slip = max(slip, abs(float(d.qpos[h]) - theta0))
+            meter.slip = max(meter.slip, abs(float(d.qpos[h]) - theta0))
         mj.mj_step(arm.model, d)
         i += 1
         if i > max(i_end, i_rel) and i % chunk == 0:
             calm = calm + 1 if settle_rule(d.qvel[dof], omega_tol) else 0
             if calm >= 2:
                 break
-    if i_rel >= i:  # the release was never reached
-        theta_rel = float(d.qpos[h])
-    rec.append((ref.t0 + i * dt, float(d.qpos[h]), float(d.qvel[dof])))
+            if handoff and i > max(i_end + 2 * chunk, i_rel) and _arm_still(arm):
+                hinge = _on_hinge(arm, i, n_max, rec, ref.t0, chunk, omega_tol)
+                break
+    theta_f, omega_f, t_hand = float(d.qpos[h]), float(d.qvel[dof]), math.nan
+    if hinge is not None:
+        t_hand = ref.t0 + i * dt
+        theta_f, omega_f, i, calm = hinge
+    rec.append((ref.t0 + i * dt, theta_f, omega_f))
     arr = np.array(rec)
-    return Run(arr[:, 0], arr[:, 1], arr[:, 2], float(d.qpos[h]), ref.t0 + i * dt, calm >= 2,
-               peak, peak_ref, clipped / max(i, 1), tracking, slip, theta_rel, i)  # fmt: skip
+    return Run(arr[:, 0], arr[:, 1], arr[:, 2], theta_f, ref.t0 + i * dt, calm >= 2,
+               meter.peak, meter.peak_ref, meter.clipped / max(meter.steps, 1), meter.tracking,
+               meter.slip, theta_rel if i_rel < i else theta_f, i, t_hand)  # fmt: skip
+
+
+def _arm_still(arm: ArmModel, tol: float = 1e-5) -> bool:
+    return bool(np.abs(arm.data.qvel[arm.dof_adr]).max() < tol)
+
+
+def _on_hinge(arm: ArmModel, i: int, n_max: int, rec: list, t0: float, chunk: int,
+              omega_tol: float) -> tuple[float, float, int, int]:  # fmt: skip
+    """Continue the swing on the hinge alone from the arm model's state at step ``i``,
+    recording every ``chunk`` steps; returns (theta_f, theta_f', steps, calm count)."""
+    mj = mujoco_module()
+    dt = float(arm.model.opt.timestep)
+    g_p, alpha = gravity_in_plane(arm.plane_frame()[:3, :3], arm.model.opt.gravity)
+    model, d = build_hinge_model(arm.params, g_p, alpha, dt=dt)
+    model.dof_frictionloss[0] = arm.model.dof_frictionloss[arm.hinge_dof]
+    d.qpos[0], d.qvel[0] = arm.data.qpos[arm.hinge_qpos], arm.data.qvel[arm.hinge_dof]
+    calm = 0
+    while i < n_max and calm < 2:
+        k = min(chunk, n_max - i)
+        mj.mj_step(model, d, nstep=k)
+        i += k
+        calm = calm + 1 if settle_rule(d.qvel[0], omega_tol) else 0
+        rec.append((t0 + i * dt, float(d.qpos[0]), float(d.qvel[0])))
+    return float(d.qpos[0]), float(d.qvel[0]), i, calm
