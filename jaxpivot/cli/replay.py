@@ -1,4 +1,4 @@
-"""``jaxpivot replay PLAN_DIR``: replay a plan's pivots in MuJoCo and write replay.json + figures."""
+"""``jaxpivot replay PLAN_DIR``: replay a plan's pivots in MuJoCo; write replay.json + figures."""
 
 from __future__ import annotations
 

@@ -131,7 +131,8 @@ class Run(NamedTuple):
     recorded every ``record`` s. theta_f: the angle where the run ended, rad. t_rest: then, s.
     settled: the stopping rule fired. torque_ratio: (n,) largest |motor torque demand| / effort
     limit per joint. reference_ratio: (n,) the same for the torque exact tracking of the
-    reference needs (sampled every ms until the reference is at rest). saturated: share of steps with a clipped torque. tracking: largest
+    reference needs (sampled every ms until the reference is at rest). saturated: share of
+    steps with a clipped torque. tracking: largest
     |q_ref - q| over joints until the reference is at rest, rad. slip: largest |theta - theta
     at the start| before the release, rad. theta_release: theta at the release, rad. steps:
     MuJoCo steps taken. t_handoff: when the swing went on on the hinge alone, s (NaN: never).
@@ -257,7 +258,8 @@ def run(arm: ArmModel, robot, ref: Reference, grip: Grip, theta0: float, theta_d
             meter.reference(ctrl.reference_torque(ref.q[j], ref.qd[j], ref.qdd[j]), ctrl.limit)
         meter.torque(ctrl(ref.q[j], ref.qd[j], ref.qdd[j]), ctrl.limit)
         if i <= i_end:
-            meter.tracking = max(meter.tracking, float(np.abs(ref.q[j] - d.qpos[arm.qpos_adr]).max()))
+            e = float(np.abs(ref.q[j] - d.qpos[arm.qpos_adr]).max())
+            meter.tracking = max(meter.tracking, e)
         if i < i_rel:
             meter.slip = max(meter.slip, abs(float(d.qpos[h]) - theta0))
         mj.mj_step(arm.model, d)

@@ -1,4 +1,4 @@
-"""MuJoCo models for the replay: the robot file's arm with the object on a hinge, and the hinge alone.
+"""MuJoCo models for the replay: the arm holding the object on a hinge, and the hinge alone.
 
 MuJoCo (pip ``mujoco``, the extra ``jaxpivot[mujoco]``) is imported only inside the functions
 here (:func:`mujoco_module`), so jaxpivot imports without it; a missing package raises
@@ -53,7 +53,7 @@ __all__ = [
 ]
 
 SOLIMP_HARD = (0.9999, 0.9999, 0.001, 0.5, 2.0)
-"""``solimpfriction`` that makes MuJoCo's dry friction hard Coulomb (with ``solref = (2 dt, 1)``)."""
+"""``solimpfriction`` making MuJoCo's dry friction hard Coulomb (with ``solref = (2 dt, 1)``)."""
 
 PLANE_BODY, OBJECT_BODY, HINGE = "jaxpivot_plane", "jaxpivot_object", "jaxpivot_hinge"
 
@@ -327,10 +327,11 @@ def hinge_rest_angles(params, theta0, omega0, d, g_p, alpha, *, dt: float = 1e-4
 
     Each case: RK4 at ``dt`` from (theta0 rad, omega0 rad/s) with damping mu and friction
     loss ``sigma_k (d0 - d)``; stopped at the first ``chunk`` boundary (s) where
-    ``|theta'| <= omega_tol`` (rad/s) at two boundaries in a row, or at ``t_max`` (s; then ``settled`` is False). A
-    creeping object approaches its limit angle at a rate lambda (1/s), so the stop leaves
-    ``omega_tol / lambda`` rad to go: 2e-6 rad for lambda = 0.5/s. A stuck object still drifts
-    at ~1e-7 rad/s (MuJoCo's friction constraint is soft to 1e-4): below ``omega_tol``.
+    ``|theta'| <= omega_tol`` (rad/s) at two boundaries in a row, or at ``t_max`` (s; then
+    ``settled`` is False). A creeping object approaches its limit angle at a rate lambda
+    (1/s), so the stop leaves ``omega_tol / lambda`` rad to go: 2e-6 rad for lambda = 0.5/s.
+    A stuck object still drifts at ~1e-7 rad/s (MuJoCo's friction constraint is soft to
+    1e-4), below ``omega_tol``.
     """
     mj = mujoco_module()
     args = np.broadcast_arrays(*(np.asarray(a, float).reshape(-1) for a in
