@@ -252,6 +252,21 @@ def test_stop_model_fields_are_read(plan_dir, tmp_path):
     assert p.slip > 1e-3
 
 
+def test_a_plan_object_replays_like_its_folder(plan_dir, report):
+    # an in-memory Plan (duck-typed here from the folder's files) gives the same replay; with
+    # no scene data the scene is found by its name
+    from types import SimpleNamespace
+
+    doc = json.loads((plan_dir / "plan.json").read_text())
+    traj = Trajectory.from_json(plan_dir / "trajectory_0.json")
+    plan = SimpleNamespace(scene="exp1", pivots=[SimpleNamespace(**doc["pivots"][0])],
+                           segments=[SimpleNamespace(trajectory=traj)],
+                           params=ObjectParams(**doc["object_params"]), scene_data=None)
+    rep = replay(plan)
+    assert rep.source is None and rep.delta == pytest.approx(math.radians(2.86))
+    assert rep.pivots[0].theta_f == pytest.approx(report.pivots[0].theta_f, abs=1e-12)
+
+
 def test_write_and_cli(plan_dir, report, tmp_path, capsys):
     from jaxpivot.cli.app import main
 

@@ -124,6 +124,27 @@ class Grip(NamedTuple):
     d: float
 
 
+def pivot_grip(pin, d=None, t_release=None) -> Grip:
+    """The finger schedule of a pivot (``PivotInput``), optionally with another release
+    distance ``d`` (m) or time (s)."""
+    return Grip(pin.t_release if t_release is None else t_release, pin.d_hold,
+                       pin.d if d is None else d)  # fmt: skip
+
+
+def _t_final(pin) -> float:
+    """When the nominal reference is at rest, s from the segment start."""
+    T = float(pin.trajectory.duration)
+    return T if pin.brake is None else min(pin.t_brake, T) + pin.brake
+
+
+def pivot_reference(pin, dt: float, *, t0: float, speed: float = 1.0, A=None) -> Reference:
+    """The reference of a pivot (``PivotInput``) from t0 (s) until it is at rest, + 10 ms."""
+    t1 = pin.t_release + (_t_final(pin) - pin.t_release) / speed + 0.01
+    return reference(pin.trajectory, t0=t0, t1=max(t1, t0 + dt), dt=dt, t_r=pin.t_release,
+                            brake=pin.brake, t_brake=pin.t_brake, speed=speed, A=A)  # fmt: skip
+
+
+
 class Run(NamedTuple):
     """What one replay run measured (times from the segment start).
 

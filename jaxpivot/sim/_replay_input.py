@@ -102,7 +102,7 @@ def _scene_info(scene_data, scene_file, scene_name, notes):
                 scene_data = load_scene(src)
                 break
             except Exception as exc:  # noqa: BLE001 (any failure: fall back and say so)
-                notes.append(f"scene {src!r} could not be loaded ({exc}); ")
+                notes.append(f"scene {str(src)!r} could not be loaded ({exc})")
     if scene_data is None:
         notes.append(f"no scene data: delta = {math.degrees(PAPER_TOLERANCE):.2f} deg "
                      f"(the paper's), robot baxter (its default arm)")  # fmt: skip

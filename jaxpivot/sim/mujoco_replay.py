@@ -48,13 +48,15 @@ import numpy as np
 from jaxpivot.action.noise import NoiseModel, _count
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.sim import _replay_engine as engine
-from jaxpivot.sim._replay_input import PivotInput, ReplayPlan, read_plan
+from jaxpivot.sim._replay_input import PivotInput, read_plan
+from jaxpivot.sim._replay_mc import MonteCarloReplay, monte_carlo
 from jaxpivot.sim.mujoco_model import build_arm_model
 
 __all__ = ["MonteCarloReplay", "PivotReplay", "ReplayReport", "replay"]
 
 DEFAULT_RELEASE_SIGMA = 0.005
-"""Standard deviation of the release timing error when the NoiseModel has none, s."""
+"""Standard deviation of the release timing error when the NoiseModel has none, s (a
+twentieth of the paper's 10 Hz gripper cycle: our choice, no measured figure exists)."""
 
 _deg = math.degrees
 
@@ -144,54 +146,6 @@ class PivotReplay:
                 f"{joint} (reference {float(np.max(self.reference_torque_ratio)):.2f}x); "
                 f"tracking {self.tracking_error:.1e} rad; carry slip {_deg(self.slip):.3f} deg"
                 + ("" if self.settled else "; NOT settled"))  # fmt: skip
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class MonteCarloReplay:
-    """``n`` replays with sampled execution errors (see the module docstring).
-
-    Attributes:
-        n, seed: samples and seed. noise: the NoiseModel. release_sigma: s. lead: s.
-        theta_f: (n,) the last pivot's rest angle per sample, rad. errors: ``theta_f -
-            theta_d``, rad. success_rate: share within delta. within_5deg: share within 5 deg.
-        torque_ok_rate: share whose torques stayed within the limits (every pivot).
-        settled_rate: share that came to rest. wall_per_replay: median s per sample.
-        record: per-sample (n,) arrays of the errors drawn (``d_error`` m, ``speed_error``,
-            ``direction_error`` rad, ``release_error`` s, ``theta0_error`` rad).
-    """
-
-    n: int
-    seed: int
-    noise: NoiseModel
-    release_sigma: float
-    lead: float
-    theta_f: np.ndarray
-    errors: np.ndarray
-    success_rate: float
-    within_5deg: float
-    torque_ok_rate: float
-    settled_rate: float
-    wall_per_replay: float
-    record: dict
-
-    def summary(self) -> dict[str, Any]:
-        e = np.rad2deg(self.errors)
-        return {
-            "n": self.n, "seed": self.seed, "noise": self.noise.to_dict(),
-            "release_sigma": self.release_sigma, "lead": self.lead,
-            "success_rate": self.success_rate, "within_5deg": self.within_5deg,
-            "torque_ok_rate": self.torque_ok_rate, "settled_rate": self.settled_rate,
-            "median_error_deg": float(np.median(e)), "std_error_deg": float(np.std(e)),
-            "max_abs_error_deg": float(np.max(np.abs(e))),
-            "wall_per_replay": self.wall_per_replay,
-        }  # fmt: skip
-
-    def line(self, delta: float) -> str:
-        return (f"MuJoCo Monte Carlo, n = {self.n}: success {100 * self.success_rate:.1f} % "
-                f"within +-{_deg(delta):.2f} deg, {100 * self.within_5deg:.1f} % within 5 deg, "
-                f"median error {float(np.median(np.rad2deg(self.errors))):+.2f} deg, torque "
-                f"within limits in {100 * self.torque_ok_rate:.0f} % "
-                f"({self.wall_per_replay:.2f} s per replay)")  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -285,8 +239,8 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
     pivots, runs = [], []
     for pin in rp.pivots:
         t0 = time.perf_counter()
-        ref = _reference(pin, arm, t0=0.0)
-        run = engine.run(arm, robot, ref, _grip(pin), pin.theta0, **opts)
+        ref = engine.pivot_reference(pin, float(arm.model.opt.timestep), t0=0.0)
+        run = engine.run(arm, robot, ref, engine.pivot_grip(pin), pin.theta0, **opts)
         runs.append(run)
         pivots.append(_pivot_replay(pin, run, robot, time.perf_counter() - t0))
     mc = None
@@ -294,7 +248,7 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         sigma = release_sigma if release_sigma is not None else float(
             getattr(noise, "release_timing", DEFAULT_RELEASE_SIGMA))
         sigma = _positive(sigma, "release_sigma", 0.0)
-        mc = _monte_carlo(rp, arm, robot, runs, noise, _count(n), int(seed), sigma, lead, opts)
+        mc = monte_carlo(rp, arm, robot, runs, noise, _count(n), int(seed), sigma, lead, opts)
     notes = rp.notes + _fixed_notes(rp.params)
     return ReplayReport(rp.scene, rp.source, rp.delta, float(dt), tuple(pivots), mc, notes,
                         time.perf_counter() - t_start)  # fmt: skip
@@ -320,24 +274,6 @@ def _positive(x, name, lo):
     if not (math.isfinite(x) and x >= lo):
         raise InvalidInputError(f"{name} must be finite and >= {lo:g}, got {x!r}")
     return x
-
-
-def _grip(pin: PivotInput, d=None, t_release=None) -> engine.Grip:
-    return engine.Grip(pin.t_release if t_release is None else t_release, pin.d_hold,
-                       pin.d if d is None else d)  # fmt: skip
-
-
-def _t_final(pin: PivotInput) -> float:
-    """When the nominal reference is at rest, s from the segment start."""
-    T = float(pin.trajectory.duration)
-    return T if pin.brake is None else min(pin.t_brake, T) + pin.brake
-
-
-def _reference(pin: PivotInput, arm, *, t0, speed=1.0, A=None) -> engine.Reference:
-    dt = float(arm.model.opt.timestep)
-    t1 = pin.t_release + (_t_final(pin) - pin.t_release) / speed + 0.01
-    return engine.reference(pin.trajectory, t0=t0, t1=max(t1, t0 + dt), dt=dt, t_r=pin.t_release,
-                            brake=pin.brake, t_brake=pin.t_brake, speed=speed, A=A)  # fmt: skip
 
 
 def _pivot_replay(pin: PivotInput, run: engine.Run, robot, wall: float) -> PivotReplay:
@@ -389,66 +325,3 @@ def _clean(x):
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
-
-
-# ---------------------------------------------------------------------------------------------
-# the Monte Carlo
-
-
-def _carry_state(run: engine.Run, t: float, offset: float) -> tuple[float, float]:
-    """(theta + offset, theta') of the nominal run at time t (s), interpolated."""
-    return (float(np.interp(t, run.t, run.theta)) + offset, float(np.interp(t, run.t, run.omega)))
-
-
-def _sample_pivot(pin, arm, robot, run_nom, theta_start, e, i, rel_err, opts):
-    """One sample of one pivot: (theta_f, torque ok, settled, wall s)."""
-    t0 = time.perf_counter()
-    k = 1.0 + float(e.speed[i])
-    q_r = pin.trajectory.sample(min(pin.t_release, pin.trajectory.duration))[0][0]
-    A = engine.direction_map(robot, q_r, float(e.direction[i]))
-    t_rel = max(pin.t_release + float(rel_err), 0.0)
-    start = max(min(pin.t_release, t_rel) - opts["lead"], 0.0)
-    ref = _reference(pin, arm, t0=start, speed=k, A=A)
-    tau0 = pin.t_release + k * (start - pin.t_release)  # nominal time of the window start
-    theta, omega = _carry_state(run_nom, tau0, theta_start - pin.theta0)
-    base = arm.params
-    true = base.replace(mu=base.mu * float(e.mu_factor[i]),
-                        sigma_k=base.sigma_k * float(e.sigma_k_factor[i]))  # fmt: skip
-    arm.set_object(true)
-    try:
-        r = engine.run(arm, robot, ref, _grip(pin, pin.d + float(e.d[i]), t_rel), theta,
-                       omega * k, omega_n=opts["omega_n"], t_swing_max=opts["t_swing_max"])
-    finally:
-        arm.set_object(base)
-    return r.theta_f, bool(np.all(r.torque_ratio <= 1.0)), r.settled, time.perf_counter() - t0
-
-
-def _monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead, opts):
-    rng = np.random.default_rng(seed)
-    opts = {**opts, "lead": lead}
-    theta = None
-    ok, settled, walls = np.ones(n, bool), np.ones(n, bool), []
-    rec: dict[str, np.ndarray] = {}
-    for pin, run_nom in zip(rp.pivots, runs, strict=True):
-        e = noise.sample(n, rng)
-        rel = rng.normal(0.0, 1.0, n) * sigma
-        if theta is None:
-            theta = pin.theta0 - e.theta0
-            rec.update(d_error=e.d, speed_error=e.speed, direction_error=e.direction,
-                       release_error=rel, theta0_error=e.theta0)  # fmt: skip
-        out = np.empty(n)
-        for i in range(n):
-            out[i], t_ok, s_ok, w = _sample_pivot(pin, arm, robot, run_nom, float(theta[i]), e,
-                                                  i, rel[i], opts)  # fmt: skip
-            ok[i] &= t_ok
-            settled[i] &= s_ok
-            walls.append(w)
-        theta = out
-    err = theta - rp.pivots[-1].theta_d
-    return MonteCarloReplay(
-        n=n, seed=seed, noise=noise, release_sigma=sigma, lead=lead, theta_f=theta, errors=err,
-        success_rate=float(np.mean(np.abs(err) <= rp.delta)),
-        within_5deg=float(np.mean(np.abs(err) <= math.radians(5.0))),
-        torque_ok_rate=float(ok.mean()), settled_rate=float(settled.mean()),
-        wall_per_replay=float(np.median(walls)), record=rec,
-    )  # fmt: skip
