@@ -49,7 +49,8 @@ class MonteCarloReplay:
     record: dict
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready figures (rates in [0, 1], errors in degrees)."""
+        """JSON-ready figures (rates in [0, 1], errors in degrees) and, under ``samples``,
+        the per-sample rest angles (rad) and drawn errors (SI units, rad)."""
         e = np.rad2deg(self.errors)
         return {
             "n": self.n, "seed": self.seed, "noise": self.noise.to_dict(),
@@ -59,6 +60,8 @@ class MonteCarloReplay:
             "median_error_deg": float(np.median(e)), "std_error_deg": float(np.std(e)),
             "max_abs_error_deg": float(np.max(np.abs(e))),
             "wall_per_replay": self.wall_per_replay,
+            "samples": {"theta_f": self.theta_f.tolist(),
+                        **{k: np.asarray(v, float).tolist() for k, v in self.record.items()}},
         }  # fmt: skip
 
     def line(self, delta: float) -> str:

@@ -38,7 +38,8 @@ def plot_pivot(pr, delta: float, scene: str):
     ax.grid(alpha=0.25)
     joint, ratio = pr.worst_joint()
     ax.set_title(f"{scene} pivot {pr.index}: MuJoCo replay vs prediction (green: theta_d "
-                 f"+- {math.degrees(delta):.2f} deg); torque {ratio:.2f}x limit at {joint}",
+                 f"+- {math.degrees(delta):.2f} deg); torque {ratio:.2f}x limit at {joint} "
+                 f"(reference {float(np.max(pr.reference_torque_ratio)):.2f}x)",
                  fontsize=9)  # fmt: skip
     fig.legend(loc="outside lower center", fontsize=8, ncol=2, frameon=False)
     return fig
