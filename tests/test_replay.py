@@ -217,11 +217,15 @@ def test_replay_report_fields_are_finite(report, robot):
     assert len(report.lines()) == 2 and "jaxpivot predicted" in report.lines()[0]
 
 
-def test_monte_carlo_without_noise_reproduces_the_nominal_replay(plan_dir, report):
-    # a sample starts 50 ms before the release from the nominal run's state: with no error
-    # it must land where the full replay did
-    rep = replay(plan_dir, noise=NoiseModel.none(), n=1, release_sigma=0.0)
-    assert rep.monte_carlo.theta_f[0] == pytest.approx(report.pivots[0].theta_f, abs=1e-5)
+def test_monte_carlo_without_noise_reproduces_the_nominal_replay(plan_dir):
+    # a sample starts 50 ms before the release from the nominal run's state, the arm exactly
+    # on the reference: with no error it lands where the full replay did, up to what the
+    # full replay's tracking error (~7e-5 rad, measured 1e-6 to 3e-5 rad on the rest angle)
+    # changes. A 50 ms stop keeps the torques well inside the limits (at the 20 ms default
+    # exp1 needs 0.99x, where clipping may or may not set in).
+    rep = replay(plan_dir, brake_ms=50.0, noise=NoiseModel.none(), n=1, release_sigma=0.0)
+    assert rep.pivots[0].torque_ratio.max() < 0.8
+    assert rep.monte_carlo.theta_f[0] == pytest.approx(rep.pivots[0].theta_f, abs=1e-4)
 
 
 def test_torque_check_flags_an_artificially_short_stop(plan_dir, report):
@@ -250,6 +254,22 @@ def test_stop_model_fields_are_read(plan_dir, tmp_path):
     assert any("differs from the gripper events" in s for s in rep.notes)
     # a weak carrying grip (sigma_k (d0 - d_hold) = 0.017 N m) slips while the arm accelerates
     assert p.slip > 1e-3
+    # the same pivot as a PivotEvent whose `stop` record holds the fields, the events on the
+    # segment (as jaxpivot.task.records has them)
+    from types import SimpleNamespace
+
+    stop = SimpleNamespace(t_release=T - 0.1, d_hold=0.0175, braking=[T, T],
+                           predicted_t=np.array([T - 0.1, T]),
+                           predicted_theta=np.array([piv["theta0"], piv["theta_f"]]))
+    event = SimpleNamespace(time=T - 0.3, finger_distance=piv["d"], delay=0.1, what="release")
+    pivot = SimpleNamespace(**{k: v for k, v in piv.items() if k not in ("t_release", "d_hold",
+                                                                       "braking", "predicted")},
+                            stop=stop)  # fmt: skip
+    plan = SimpleNamespace(scene="exp1", pivots=[pivot], scene_data=None, params=P,
+                           segments=[SimpleNamespace(trajectory=Trajectory.from_json(
+                               new / "trajectory_0.json"), gripper_events=(event,))])
+    q = replay(plan).pivots[0]
+    assert (q.d_hold, q.t_release, q.theta_f) == (p.d_hold, p.t_release, p.theta_f)
 
 
 def test_a_plan_object_replays_like_its_folder(plan_dir, report):

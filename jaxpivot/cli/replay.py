@@ -31,7 +31,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="stop the arm by a linear velocity ramp of this many ms (default: the "
                    "plan's own stop; 20 ms for a plan that ends at speed)")
     p.add_argument("--release-sigma-ms", type=real(0.0, 1000.0, unit="ms"), default=None,
-                   help="release timing error, standard deviation in ms (default 5)")
+                   help="release timing error, standard deviation in ms (default: the noise "
+                   "model's, 5 ms for the paper's)")
     p.add_argument("--dt", type=real(1e-6, 1e-2, unit="s"), default=1e-4,
                    help="MuJoCo time step, s (RK4; default 1e-4)")
     p.add_argument("--out", default=None, help="where replay.json and the PNGs go (default: "

@@ -116,17 +116,30 @@ def _moving_end(traj) -> bool:
 
 
 def _release_from_events(events, d) -> float | None:
-    """The time (s) the fingers reach ``d`` by the trajectory's gripper events, or None."""
+    """The time (s) the fingers reach ``d`` by the segment's gripper events (the last
+    ``"release"`` event, or without ``what`` fields the last event to distance d), or None."""
     best = None
     for ev in events or ():
+        what = _get(ev, "what")
         dist = float(_get(ev, "finger_distance", math.nan))
-        if math.isfinite(dist) and abs(dist - d) < 1e-9:
+        if what == "release" or (what is None and math.isfinite(dist) and abs(dist - d) < 1e-9):
             best = float(_get(ev, "time")) + float(_get(ev, "delay", 0.0) or 0.0)
     return best
 
 
-def _predicted(piv, params, theta0, t_stop):
-    pred = _get(piv, "predicted")
+def _stop_fields(piv) -> dict:
+    """``t_release``, ``d_hold``, ``braking``, ``predicted`` of a pivot (None where absent):
+    flat in a plan.json pivot, in the ``stop`` record (``ReleaseStop``) of a PivotEvent."""
+    stop = None if isinstance(piv, dict) else _get(piv, "stop")
+    src = piv if stop is None else stop
+    pred = _get(src, "predicted")
+    if pred is None and _get(src, "predicted_t") is not None:
+        pred = {"t": _get(src, "predicted_t"), "theta": _get(src, "predicted_theta")}
+    return {"t_release": _get(src, "t_release"), "d_hold": _get(src, "d_hold"),
+            "braking": _get(src, "braking"), "predicted": pred}  # fmt: skip
+
+
+def _predicted(piv, pred, params, theta0, t_stop):
     if pred is not None and _get(pred, "t") is not None:
         return (np.asarray(_get(pred, "t"), float), np.asarray(_get(pred, "theta"), float))
     from jaxpivot.pivot.dynamics import swing
@@ -142,14 +155,15 @@ def pivot_input(k, piv, traj, events, params, brake_ms, notes) -> PivotInput:
     T = float(traj.duration)
     d = float(_get(piv, "d"))
     moving = _moving_end(traj)
-    t_rel = _get(piv, "t_release")
+    stop = _stop_fields(piv)
+    t_rel = stop["t_release"]
     from_events = _release_from_events(events, d)
     if t_rel is None:
         t_rel = from_events if from_events is not None else T
     elif from_events is not None and abs(from_events - float(t_rel)) > 1e-6:
         notes.append(f"pivot {k}: t_release {float(t_rel):.4f} s differs from the gripper "
                      f"events' {from_events:.4f} s; using t_release")  # fmt: skip
-    braking = _get(piv, "braking")
+    braking = stop["braking"]
     t_brake = float(braking[0]) if braking is not None else T
     if brake_ms is None and moving:
         brake_ms = DEFAULT_BRAKE_MS
@@ -163,11 +177,11 @@ def pivot_input(k, piv, traj, events, params, brake_ms, notes) -> PivotInput:
     elif brake is not None:
         notes.append(f"pivot {k}: the planned braking from t = {t_brake:.3f} s is replaced by "
                      f"a {brake_ms:g} ms ramp")  # fmt: skip
-    d_hold = _get(piv, "d_hold")
+    d_hold = stop["d_hold"]
     if d_hold is None:
         notes.append(f"pivot {k}: no d_hold in the plan: the object is carried locked")
     theta0 = float(_get(piv, "theta0"))
-    pt, pth = _predicted(piv, params, theta0, T if moving else float(t_rel))
+    pt, pth = _predicted(piv, stop["predicted"], params, theta0, T if moving else float(t_rel))
     return PivotInput(
         index=k, segment=int(_get(piv, "segment")), trajectory=traj, theta0=theta0,
         theta_d=float(_get(piv, "theta_d")), theta_f=float(_get(piv, "theta_f")), d=d,
@@ -202,7 +216,8 @@ def read_plan(plan_or_dir, *, brake_ms: float | None = None,
         pivots, name = list(plan.pivots), plan.scene
         scene_data, scene_file, plan_params = plan.scene_data, None, plan.params
         trajs = {k: s.trajectory for k, s in enumerate(plan.segments)}
-        events = {k: _get(t, "gripper_events") for k, t in trajs.items()}
+        events = {k: _get(s, "gripper_events") or _get(s.trajectory, "gripper_events")
+                  for k, s in enumerate(plan.segments)}  # fmt: skip
     if not pivots:
         raise InvalidInputError(f"plan {name!r} has no pivot event to replay")
     params = params or plan_params or ObjectParams.paper()

@@ -105,7 +105,8 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
                 opts) -> MonteCarloReplay:  # fmt: skip
     """``n`` samples of every pivot of ``rp`` in order (a later pivot starts from the sample's
     outcome of the one before); ``runs``: the nominal :class:`jaxpivot.sim._replay_engine.Run`
-    per pivot; ``sigma``: release timing error, s; ``lead``: s before the release a sample
+    per pivot; ``sigma``: release timing error, s (None: the noise samples' own
+    ``release_time``); ``lead``: s before the release a sample
     starts; ``opts``: ``omega_n``, ``t_swing_max`` for the engine."""
     rng = np.random.default_rng(seed)
     opts = {**opts, "lead": lead}
@@ -114,7 +115,7 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
     rec: dict[str, np.ndarray] = {}
     for pin, run_nom in zip(rp.pivots, runs, strict=True):
         e = noise.sample(n, rng)
-        rel = rng.normal(0.0, 1.0, n) * sigma
+        rel = e.release_time if sigma is None else rng.normal(0.0, 1.0, n) * sigma
         if theta is None:
             theta = pin.theta0 - e.theta0
             rec.update(d_error=e.d, speed_error=e.speed, direction_error=e.direction,

@@ -26,8 +26,10 @@ sample, from :class:`jaxpivot.action.noise.NoiseModel` (drawn as ``simulate`` dr
 * direction: the reference's joint velocities are mapped so that the pivot velocity at the
   release is turned by ``e_dir`` about the plane normal, the gripper's angular velocity kept
   (:func:`jaxpivot.sim._replay_engine.direction_map`);
-* release timing: the fingers reach d ``e_release`` s late, normal with ``release_sigma``
-  (default: the NoiseModel's ``release_timing`` field if it has one, else 5 ms);
+* release timing: the fingers reach d ``e_release`` s late: the NoiseModel's own draws
+  (``release_time``) where it has that field and ``release_sigma`` is not given; else normal
+  with ``release_sigma`` (default 5 ms). Applied to old plans as well (their release is at
+  the trajectory's end), where ``simulate`` has no release error;
 * theta0 perception: the object starts at ``theta0 - e_theta0``;
 * friction model error: mu and sigma_k scaled by the NoiseModel's factors.
 
@@ -214,7 +216,8 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         n: Monte Carlo samples (0: the nominal replay only). seed: its numpy seed.
         dt: MuJoCo's time step, s (RK4). params: the true object (default: the plan's).
         robot: a loaded :class:`jaxpivot.arm.robot.Robot` (default: the scene's).
-        release_sigma: release timing error's standard deviation, s (see the module docstring).
+        release_sigma: release timing error's standard deviation, s (default: the
+            NoiseModel's ``release_time``, else 5 ms; see the module docstring).
         lead: how long before the release a Monte Carlo sample starts, s.
         omega_n: the tracking controller's natural frequency, rad/s.
         t_swing_max: longest simulated time after the reference is at rest, s.
@@ -245,10 +248,13 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         pivots.append(_pivot_replay(pin, run, robot, time.perf_counter() - t0))
     mc = None
     if n:
-        sigma = release_sigma if release_sigma is not None else float(
-            getattr(noise, "release_timing", DEFAULT_RELEASE_SIGMA))
+        own = release_sigma is None and hasattr(noise, "release_time")
+        sigma = float(noise.release_time) if own else (
+            DEFAULT_RELEASE_SIGMA if release_sigma is None else release_sigma)  # fmt: skip
         sigma = _positive(sigma, "release_sigma", 0.0)
-        mc = monte_carlo(rp, arm, robot, runs, noise, _count(n), int(seed), sigma, lead, opts)
+        mc = monte_carlo(rp, arm, robot, runs, noise, _count(n), int(seed),
+                         None if own else sigma, lead, opts)  # fmt: skip
+        mc = dataclasses.replace(mc, release_sigma=sigma)
     notes = rp.notes + _fixed_notes(rp.params)
     return ReplayReport(rp.scene, rp.source, rp.delta, float(dt), tuple(pivots), mc, notes,
                         time.perf_counter() - t_start)  # fmt: skip
