@@ -169,18 +169,23 @@ def test_direction_map_turns_the_pivot_velocity_in_the_plane(robot):
 
 
 def test_braking_ramp_and_time_scaling(plan_dir):
+    # the ramp starts at 80 % of the trajectory, where the arm moves (old and new plans alike)
     traj = Trajectory.from_json(plan_dir / "trajectory_0.json")
     T, brake, dt = traj.duration, 0.02, 1e-4
-    ref = engine.reference(traj, t0=T - 0.01, t1=T + 0.05, dt=dt, t_r=T, brake=brake)
-    q_end, v_end, _ = traj.sample(np.array([T]))
+    tb = 0.8 * T
+    ref = engine.reference(traj, t0=tb - 0.01, t1=tb + 0.05, dt=dt, t_r=tb, brake=brake,
+                           t_brake=tb)  # fmt: skip
+    q_b, v_b, _ = traj.sample(np.array([tb]))
+    assert np.abs(v_b).max() > 0.1
     i = int(round(0.01 / dt))
-    assert np.abs(ref.qd[i] - v_end[0]).max() <= 1e-9  # continuous at the ramp's start
-    assert np.abs(ref.q[-1] - (q_end[0] + 0.5 * brake * v_end[0])).max() <= 1e-9
-    assert np.abs(ref.qd[-1]).max() == 0.0 and ref.t_end == pytest.approx(T + brake)
-    fast = engine.reference(traj, t0=T - 0.01, t1=T + 0.05, dt=dt, t_r=T, brake=brake,
-                            speed=1.1)  # fmt: skip
-    assert np.abs(fast.qd[i] - 1.1 * v_end[0]).max() <= 1e-9
-    assert fast.t_end == pytest.approx(T + brake / 1.1)
+    assert np.abs(ref.qd[i] - v_b[0]).max() <= 1e-9  # continuous at the ramp's start
+    assert np.abs(ref.q[-1] - (q_b[0] + 0.5 * brake * v_b[0])).max() <= 1e-9
+    assert np.abs(ref.qd[-1]).max() == 0.0 and ref.t_end == pytest.approx(tb + brake)
+    assert np.abs(ref.qdd[i + 5] + v_b[0] / brake).max() <= 1e-9  # constant deceleration
+    fast = engine.reference(traj, t0=tb - 0.01, t1=tb + 0.05, dt=dt, t_r=tb, brake=brake,
+                            t_brake=tb, speed=1.1)  # fmt: skip
+    assert np.abs(fast.qd[i] - 1.1 * v_b[0]).max() <= 1e-9
+    assert fast.t_end == pytest.approx(tb + brake / 1.1)
 
 
 def test_handoff_to_the_hinge_alone_changes_nothing(robot, arm, plan_dir):
@@ -296,7 +301,8 @@ def test_write_and_cli(plan_dir, report, tmp_path, capsys):
     assert doc["pivots"][0]["theta_f"] == pytest.approx(report.pivots[0].theta_f)
     assert main(["replay", str(plan_dir), "--out", str(tmp_path / "b")]) == 0
     out = capsys.readouterr().out
-    assert "exp1: pivot 0 in MuJoCo (20 ms braking ramp)" in out and "right_s1" in out
+    assert "exp1: pivot 0 in MuJoCo (" in out and "jaxpivot predicted" in out
+    assert "right_s1" in out and "note: " in out
     assert (tmp_path / "b" / "replay_pivot0.png").stat().st_size > 10_000
 
 
