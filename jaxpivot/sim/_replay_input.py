@@ -46,6 +46,7 @@ class PivotInput:
         brake: length of the braking ramp that replaces the plan's stop, s (None: the
             trajectory's own stop). t_brake: where the ramp starts, s.
         stop_model: the plan's stop model (``"instant"`` for an old plan).
+        braking: the plan's braking interval (t_a, t_b), s, or None (an old plan).
         predicted_t, predicted_theta: jaxpivot's predicted theta(t), (K,) s and rad.
         omega0, g_p, alpha, phi: the plan's values (rad/s, m/s^2, rad, rad).
     """
@@ -62,6 +63,7 @@ class PivotInput:
     brake: float | None
     t_brake: float | None
     stop_model: str
+    braking: tuple[float, float] | None
     predicted_t: np.ndarray
     predicted_theta: np.ndarray
     omega0: float
@@ -187,7 +189,8 @@ def pivot_input(k, piv, traj, events, params, brake_ms, notes) -> PivotInput:
         theta_d=float(_get(piv, "theta_d")), theta_f=float(_get(piv, "theta_f")), d=d,
         d_hold=None if d_hold is None else float(d_hold), t_release=float(t_rel), brake=brake,
         t_brake=t_brake if brake is not None else None,
-        stop_model=str(_get(piv, "stop_model") or "instant"), predicted_t=pt,
+        stop_model=str(_get(piv, "stop_model") or "instant"),
+        braking=None if braking is None else (float(braking[0]), float(braking[1])), predicted_t=pt,
         predicted_theta=pth, omega0=float(_get(piv, "omega0")), g_p=float(_get(piv, "g_p")),
         alpha=float(_get(piv, "alpha")), phi=float(_get(piv, "phi")),
     )  # fmt: skip

@@ -29,17 +29,23 @@ def plot_pivot(pr, delta: float, scene: str):
         ax.axhline(math.degrees(pr.theta_d + s * delta), color="g", lw=0.6, ls=":")
     ax.axvline(pr.t_release, color="k", lw=0.8, ls="--", label="release (fingers at d)")
     if pr.brake is not None:
-        ax.axvline(pr.t_release + pr.brake, color="0.5", lw=0.8, ls="-.",
-                   label=f"end of the {pr.brake * 1e3:g} ms braking ramp")  # fmt: skip
-    t_lo = max(0.0, min(pr.t_release, float(pr.predicted_t[0])) - 0.1)
+        start = pr.t_release if pr.braking is None else pr.braking[0]
+        ax.axvspan(start, start + pr.brake, color="0.85", zorder=0,
+                   label=f"{pr.brake * 1e3:g} ms braking ramp")  # fmt: skip
+    elif pr.braking is not None:
+        ax.axvspan(*pr.braking, color="0.85", zorder=0, label="planned braking")
+    marks = [pr.t_release, float(pr.predicted_t[0])] + ([] if pr.braking is None else
+                                                        [pr.braking[0]])  # fmt: skip
+    t_lo = max(0.0, min(marks) - 0.1)
     ax.set_xlim(t_lo, max(float(pr.t[-1]), float(pr.predicted_t[-1])) + 0.02)
     ax.set_xlabel("time from the segment start [s]")
     ax.set_ylabel("object angle theta [deg]")
     ax.grid(alpha=0.25)
     joint, ratio = pr.worst_joint()
     ax.set_title(f"{scene} pivot {pr.index}: MuJoCo replay vs prediction (green: theta_d "
-                 f"+- {math.degrees(delta):.2f} deg); torque {ratio:.2f}x limit at {joint} "
-                 f"(reference {float(np.max(pr.reference_torque_ratio)):.2f}x)",
+                 f"+- {math.degrees(delta):.2f} deg)\nlargest motor torque {ratio:.2f}x its "
+                 f"limit at {joint} (exact tracking: "
+                 f"{float(np.max(pr.reference_torque_ratio)):.2f}x)",
                  fontsize=9)  # fmt: skip
     fig.legend(loc="outside lower center", fontsize=8, ncol=2, frameon=False)
     return fig

@@ -80,6 +80,7 @@ class PivotReplay:
         tracking_error: largest |q_ref - q| until the reference is at rest, rad.
         slip: largest |theta - theta0| during the carry, before the release, rad.
         d, d_hold (None: carried locked), t_release, brake (the ramp length, s, or None).
+        braking: the plan's braking interval (t_a, t_b), s, or None.
         t, theta: the replayed theta(t), (M,). predicted_t, predicted_theta: jaxpivot's.
         joint_names: the arm's joints. wall_time: s of computing. steps: MuJoCo steps.
     """
@@ -104,6 +105,7 @@ class PivotReplay:
     d_hold: float | None
     t_release: float
     brake: float | None
+    braking: tuple[float, float] | None
     t: np.ndarray
     theta: np.ndarray
     predicted_t: np.ndarray
@@ -128,7 +130,7 @@ class PivotReplay:
             "index", "segment", "stop_model", "theta0", "theta_d", "theta_f_predicted",
             "theta_f", "error", "prediction_error", "settled", "t_rest", "torque_ratio",
             "reference_torque_ratio", "saturated", "tracking_error", "slip", "d", "d_hold",
-            "t_release", "brake", "wall_time", "steps")}  # fmt: skip
+            "t_release", "brake", "braking", "wall_time", "steps")}  # fmt: skip
         for k in ("theta0", "theta_d", "theta_f_predicted", "theta_f", "error",
                   "prediction_error", "slip"):  # fmt: skip
             out[k + "_deg"] = _deg(getattr(self, k))
@@ -290,7 +292,7 @@ def _pivot_replay(pin: PivotInput, run: engine.Run, robot, wall: float) -> Pivot
         settled=run.settled, t_rest=run.t_rest, torque_ratio=run.torque_ratio,
         reference_torque_ratio=run.reference_ratio, saturated=run.saturated,
         tracking_error=run.tracking, slip=run.slip, d=pin.d, d_hold=pin.d_hold,
-        t_release=pin.t_release, brake=pin.brake, t=run.t, theta=run.theta,
+        t_release=pin.t_release, brake=pin.brake, braking=pin.braking, t=run.t, theta=run.theta,
         predicted_t=pin.predicted_t, predicted_theta=pin.predicted_theta,
         joint_names=tuple(robot.joint_names), wall_time=wall, steps=run.steps,
     )  # fmt: skip
@@ -314,8 +316,8 @@ def _engine() -> str:
 def _plain(v):
     if v is None or isinstance(v, str):
         return v
-    if isinstance(v, np.ndarray):
-        return v.tolist()
+    if isinstance(v, np.ndarray | tuple):
+        return np.asarray(v, float).tolist()
     if isinstance(v, bool | np.bool_):
         return bool(v)
     if isinstance(v, int | np.integer):
