@@ -1,0 +1,335 @@
+"""Replay a plan in MuJoCo: an independent physics engine as the judge of every plan.
+
+``replay(plan_or_dir)`` executes each pivot segment of a plan (a folder written by
+``jaxpivot plan --out`` or a :class:`jaxpivot.task.records.Plan`) on the full arm in MuJoCo
+(:mod:`jaxpivot.sim.mujoco_model`: the robot file's URDF, the object on a hinge at the plane
+frame with damping mu and Coulomb friction sigma_k (d0 - d)), the arm tracking the segment's
+trajectory by computed torque with its motor torques clipped at the URDF effort limits
+(:mod:`jaxpivot.sim._replay_engine`), and reports per pivot (:class:`PivotReplay`): the rest
+angle, its error against theta_d and against jaxpivot's prediction, the largest motor torque
+over the effort limit per joint (the controller's demand, and what exact tracking of the
+reference needs), the tracking error, the slip before the release, and theta(t).
+
+Plans without the stop model end at speed v*: the arm then stops by a linear velocity ramp of
+``brake_ms`` (default 20 ms) and the object is carried locked (see
+:mod:`jaxpivot.sim._replay_input`); the report's ``notes`` say so.
+
+Nominal replay: the whole segment, from rest at its start (the carry's slip is measured).
+Monte Carlo (``n`` > 0, :class:`MonteCarloReplay`): each sample starts ``lead`` s (default
+0.05) before the release from the reference state (arm on the reference, object where the
+nominal replay had it, offset by the sampled theta0 error): the carry before it is what the
+nominal replay measured, so only the part that the errors change is simulated. Errors per
+sample, from :class:`jaxpivot.action.noise.NoiseModel` (drawn as ``simulate`` draws them):
+
+* finger distance ``d + e_d`` at the release;
+* speed: the reference runs ``1 + e_speed`` times faster about the release time;
+* direction: the reference's joint velocities are mapped so that the pivot velocity at the
+  release is turned by ``e_dir`` about the plane normal, the gripper's angular velocity kept
+  (:func:`jaxpivot.sim._replay_engine.direction_map`);
+* release timing: the fingers reach d ``e_release`` s late: the NoiseModel's own draws
+  (``release_time``) where it has that field and ``release_sigma`` is not given; else normal
+  with ``release_sigma`` (default 5 ms). Applied to old plans as well (their release is at
+  the trajectory's end), where ``simulate`` has no release error;
+* theta0 perception: the object starts at ``theta0 - e_theta0``;
+* friction model error: mu and sigma_k scaled by the NoiseModel's factors.
+
+A later pivot of a plan starts from the sample's outcome of the one before; success is the last
+pivot's ``|theta_f - theta_d| <= delta`` (the scene's delta).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from jaxpivot.action.noise import NoiseModel, _count
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.sim import _replay_engine as engine
+from jaxpivot.sim._replay_input import PivotInput, read_plan
+from jaxpivot.sim._replay_mc import MonteCarloReplay, monte_carlo
+from jaxpivot.sim.mujoco_model import build_arm_model
+
+__all__ = ["MonteCarloReplay", "PivotReplay", "ReplayReport", "replay"]
+
+DEFAULT_RELEASE_SIGMA = 0.005
+"""Standard deviation of the release timing error when the NoiseModel has none, s (a
+twentieth of the paper's 10 Hz gripper cycle: our choice, no measured figure exists)."""
+
+_deg = math.degrees
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PivotReplay:
+    """One pivot replayed in MuJoCo (rad, m, s from the segment start).
+
+    Attributes:
+        index, segment: the pivot's and its segment's number. stop_model: the plan's.
+        theta0, theta_d: initial and desired angle. theta_f_predicted: jaxpivot's rest angle.
+        theta_f: MuJoCo's rest angle. error: ``theta_f - theta_d``. prediction_error:
+            ``theta_f - theta_f_predicted``. settled: the object came to rest in the replay.
+        t_rest: when it did, s.
+        torque_ratio: (n,) largest |motor torque demand| / effort limit per joint (the
+            controller's, feedback included; above 1 the torque was clipped).
+        reference_torque_ratio: (n,) the same for exact tracking of the reference.
+        saturated: share of the steps with a clipped motor torque.
+        tracking_error: largest |q_ref - q| until the reference is at rest, rad.
+        slip: largest |theta - theta0| during the carry, before the release, rad.
+        d, d_hold (None: carried locked), t_release, brake (the ramp length, s, or None).
+        braking: the plan's braking interval (t_a, t_b), s, or None.
+        t, theta: the replayed theta(t), (M,). predicted_t, predicted_theta: jaxpivot's.
+        joint_names: the arm's joints. wall_time: s of computing. steps: MuJoCo steps.
+    """
+
+    index: int
+    segment: int
+    stop_model: str
+    theta0: float
+    theta_d: float
+    theta_f_predicted: float
+    theta_f: float
+    error: float
+    prediction_error: float
+    settled: bool
+    t_rest: float
+    torque_ratio: np.ndarray
+    reference_torque_ratio: np.ndarray
+    saturated: float
+    tracking_error: float
+    slip: float
+    d: float
+    d_hold: float | None
+    t_release: float
+    brake: float | None
+    braking: tuple[float, float] | None
+    t: np.ndarray
+    theta: np.ndarray
+    predicted_t: np.ndarray
+    predicted_theta: np.ndarray
+    joint_names: tuple[str, ...]
+    wall_time: float
+    steps: int
+
+    @property
+    def torque_ok(self) -> bool:
+        """True when no motor torque demand exceeded its effort limit."""
+        return bool(np.all(self.torque_ratio <= 1.0))
+
+    def worst_joint(self) -> tuple[str, float]:
+        """(joint name, ratio) of the largest torque demand over its limit."""
+        j = int(np.argmax(self.torque_ratio))
+        return self.joint_names[j], float(self.torque_ratio[j])
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready figures (radians and their ``_deg`` twins; the traces left out)."""
+        out = {k: _plain(getattr(self, k)) for k in (
+            "index", "segment", "stop_model", "theta0", "theta_d", "theta_f_predicted",
+            "theta_f", "error", "prediction_error", "settled", "t_rest", "torque_ratio",
+            "reference_torque_ratio", "saturated", "tracking_error", "slip", "d", "d_hold",
+            "t_release", "brake", "braking", "wall_time", "steps")}  # fmt: skip
+        for k in ("theta0", "theta_d", "theta_f_predicted", "theta_f", "error",
+                  "prediction_error", "slip"):  # fmt: skip
+            out[k + "_deg"] = _deg(getattr(self, k))
+        out["torque_ok"] = self.torque_ok
+        out["joint_names"] = list(self.joint_names)
+        return out
+
+    def line(self, delta: float) -> str:
+        """One line: the replayed rest angle beside the plan's prediction, torque, slip."""
+        joint, ratio = self.worst_joint()
+        stop = "planned stop" if self.brake is None else f"{self.brake * 1e3:g} ms braking ramp"
+        ok = "within" if abs(self.error) <= delta else "OUTSIDE"
+        return (f"pivot {self.index} in MuJoCo ({stop}): rest {_deg(self.theta_f):+.2f} deg, "
+                f"{ok} +-{_deg(delta):.2f} of theta_d {_deg(self.theta_d):+.2f} (error "
+                f"{_deg(self.error):+.2f}); jaxpivot predicted {_deg(self.theta_f_predicted):+.2f}"
+                f" (off by {_deg(self.prediction_error):+.2f}); torque {ratio:.2f}x limit at "
+                f"{joint} (reference {float(np.max(self.reference_torque_ratio)):.2f}x); "
+                f"tracking {self.tracking_error:.1e} rad; carry slip {_deg(self.slip):.3f} deg"
+                + ("" if self.settled else "; NOT settled"))  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ReplayReport:
+    """What :func:`replay` returns: per pivot a :class:`PivotReplay`, the Monte Carlo (or None).
+
+    Attributes: scene, source (the plan folder or None), delta (rad), dt (s), pivots,
+    monte_carlo, notes (sentences on what the replay assumed), wall_time (s), brake_ms.
+    """
+
+    scene: str
+    source: Path | None
+    delta: float
+    dt: float
+    pivots: tuple[PivotReplay, ...]
+    monte_carlo: MonteCarloReplay | None
+    notes: tuple[str, ...]
+    wall_time: float
+
+    def lines(self) -> list[str]:
+        """One line per pivot beside the plan's prediction (and one for the Monte Carlo)."""
+        out = [f"{self.scene}: {p.line(self.delta)}" for p in self.pivots]
+        if self.monte_carlo is not None:
+            out.append(f"{self.scene}: {self.monte_carlo.line(self.delta)}")
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready report (what ``replay.json`` holds)."""
+        return {
+            "scene": self.scene, "source": None if self.source is None else str(self.source),
+            "engine": _engine(), "dt": self.dt, "delta": self.delta,
+            "delta_deg": _deg(self.delta), "notes": list(self.notes),
+            "pivots": [p.summary() for p in self.pivots],
+            "monte_carlo": None if self.monte_carlo is None else self.monte_carlo.summary(),
+            "wall_time": self.wall_time,
+        }  # fmt: skip
+
+    def write(self, out) -> list[Path]:
+        """Write ``replay.json`` and ``replay_pivot<k>.png`` into folder ``out``; the paths."""
+        import json
+
+        from jaxpivot.sim._replay_plot import plot_pivot
+
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = [out / "replay.json"]
+        paths[0].write_text(json.dumps(_clean(self.summary()), indent=2, allow_nan=False))
+        for p in self.pivots:
+            path = out / f"replay_pivot{p.index}.png"
+            plot_pivot(p, self.delta, self.scene).savefig(path, dpi=110)
+            paths.append(path)
+        return paths
+
+
+def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | None = None,
+           n: int = 0, seed: int = 0, dt: float = 1e-4, params=None, robot=None,
+           release_sigma: float | None = None, lead: float = 0.05, omega_n: float = 100.0,
+           t_swing_max: float = 10.0) -> ReplayReport:  # fmt: skip
+    """Replay a plan's pivots in MuJoCo (see the module docstring).
+
+    Args:
+        plan_or_dir: a plan folder (``plan.json`` + ``trajectory_<k>.json``) or a ``Plan``.
+        brake_ms: the stop as a linear velocity ramp of this many ms (default: the plan's own
+            stop; 20 ms for a plan whose trajectory ends at speed).
+        noise: NoiseModel of the Monte Carlo (default ``NoiseModel.paper()`` when ``n`` > 0).
+        n: Monte Carlo samples (0: the nominal replay only). seed: its numpy seed.
+        dt: MuJoCo's time step, s (RK4). params: the true object (default: the plan's).
+        robot: a loaded :class:`jaxpivot.arm.robot.Robot` (default: the scene's).
+        release_sigma: release timing error's standard deviation, s (default: the
+            NoiseModel's ``release_time``, else 5 ms; see the module docstring).
+        lead: how long before the release a Monte Carlo sample starts, s.
+        omega_n: the tracking controller's natural frequency, rad/s.
+        t_swing_max: longest simulated time after the reference is at rest, s.
+
+    Returns:
+        :class:`ReplayReport`.
+
+    Raises:
+        InvalidInputError: not a plan, no pivot, bad option values.
+        MujocoMissingError: ``mujoco`` is not installed.
+    """
+    t_start = time.perf_counter()
+    rp = read_plan(plan_or_dir, brake_ms=brake_ms, params=params)
+    noise = _noise(noise, n)
+    lead, omega_n = _positive(lead, "lead", 0.0), _positive(omega_n, "omega_n", 1.0)
+    if robot is None:
+        from jaxpivot.arm.robot import shared_robot
+
+        robot = shared_robot(rp.robot, rp.arm)
+    arm = build_arm_model(robot, rp.params, dt=dt)
+    opts = {"omega_n": omega_n, "t_swing_max": float(t_swing_max)}
+    pivots, runs = [], []
+    for pin in rp.pivots:
+        t0 = time.perf_counter()
+        ref = engine.pivot_reference(pin, float(arm.model.opt.timestep), t0=0.0)
+        run = engine.run(arm, robot, ref, engine.pivot_grip(pin), pin.theta0, **opts)
+        runs.append(run)
+        pivots.append(_pivot_replay(pin, run, robot, time.perf_counter() - t0))
+    mc = None
+    if n:
+        own = release_sigma is None and hasattr(noise, "release_time")
+        sigma = float(noise.release_time) if own else (
+            DEFAULT_RELEASE_SIGMA if release_sigma is None else release_sigma)  # fmt: skip
+        sigma = _positive(sigma, "release_sigma", 0.0)
+        mc = monte_carlo(rp, arm, robot, runs, noise, _count(n), int(seed),
+                         None if own else sigma, lead, opts)  # fmt: skip
+        mc = dataclasses.replace(mc, release_sigma=sigma)
+    notes = rp.notes + _fixed_notes(rp.params)
+    return ReplayReport(rp.scene, rp.source, rp.delta, float(dt), tuple(pivots), mc, notes,
+                        time.perf_counter() - t_start)  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# pieces
+
+
+def _noise(noise, n):
+    if noise is None:
+        return NoiseModel.paper()
+    if not isinstance(noise, NoiseModel):
+        raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
+    if n == 0 and not noise.is_zero:
+        raise InvalidInputError("noise given but n = 0: give the number of Monte Carlo "
+                                "samples n >= 1")  # fmt: skip
+    return noise
+
+
+def _positive(x, name, lo):
+    x = float(x)
+    if not (math.isfinite(x) and x >= lo):
+        raise InvalidInputError(f"{name} must be finite and >= {lo:g}, got {x!r}")
+    return x
+
+
+def _pivot_replay(pin: PivotInput, run: engine.Run, robot, wall: float) -> PivotReplay:
+    return PivotReplay(
+        index=pin.index, segment=pin.segment, stop_model=pin.stop_model, theta0=pin.theta0,
+        theta_d=pin.theta_d, theta_f_predicted=pin.theta_f, theta_f=run.theta_f,
+        error=run.theta_f - pin.theta_d, prediction_error=run.theta_f - pin.theta_f,
+        settled=run.settled, t_rest=run.t_rest, torque_ratio=run.torque_ratio,
+        reference_torque_ratio=run.reference_ratio, saturated=run.saturated,
+        tracking_error=run.tracking, slip=run.slip, d=pin.d, d_hold=pin.d_hold,
+        t_release=pin.t_release, brake=pin.brake, braking=pin.braking, t=run.t, theta=run.theta,
+        predicted_t=pin.predicted_t, predicted_theta=pin.predicted_theta,
+        joint_names=tuple(robot.joint_names), wall_time=wall, steps=run.steps,
+    )  # fmt: skip
+
+
+def _fixed_notes(params) -> tuple[str, ...]:
+    notes = ["the fingers' motion is not modelled: the grip switches to d at the release",
+             "contacts are off in MuJoCo (the planner checks collisions)"]
+    if float(params.transmission) != 1.0:
+        notes.append(f"the object's transmission factor {float(params.transmission):g} is not "
+                     f"used: MuJoCo's own dynamics decide the object's velocity")  # fmt: skip
+    return tuple(notes)
+
+
+def _engine() -> str:
+    from jaxpivot.sim.mujoco_model import mujoco_module
+
+    return f"mujoco {mujoco_module().__version__} (RK4, computed torque with effort clipping)"
+
+
+def _plain(v):
+    if v is None or isinstance(v, str):
+        return v
+    if isinstance(v, np.ndarray | tuple):
+        return np.asarray(v, float).tolist()
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    if isinstance(v, int | np.integer):
+        return int(v)
+    return float(v)
+
+
+def _clean(x):
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
