@@ -4,7 +4,9 @@ Plans exp1, exp2 and exp3 (robots/baxter/scenes) with the braking stop model, pr
 (scene, strategy, d*, release time, pivot speed at the release, predicted theta_f, duration,
 planning time), writes each plan's files to ``--out/<scene>/`` and the simulated success rates
 under the paper's error sources for three policies (a second table, rates in %) with a
-Fig.-6-style box plot. ``--out`` must be new or
+Fig.-6-style box plot, then each plan replayed on the full arm in MuJoCo (an independent
+engine; nominal and ``--replay-n`` noisy executions) beside the prediction and the simulated
+rate (a third table). ``--out`` must be new or
 empty (``--force`` replaces an earlier demo's files); it is checked before any planning and
 written as a whole at the end.
 """
@@ -35,6 +37,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="simulated executions per policy (>= 1)")
     p.add_argument("--seed", type=integer(0), default=0, help="simulation seed (>= 0)")
     p.add_argument("--no-sim", action="store_true", help="skip the simulated success rates")
+    p.add_argument("--replay-n", type=integer(0), default=100,
+                   help="noisy MuJoCo replays per scene for the replay's success rate (>= 0; "
+                   "default 100; 0: the nominal replay only)")
+    p.add_argument("--no-replay", action="store_true",
+                   help="skip the MuJoCo replay (needs the mujoco extra)")
     return p
 
 
@@ -89,11 +96,14 @@ def _run(scenes, args, out: Path) -> None:
             "planning [s]")  # fmt: skip
     print(_table(head, rows, ("", "", ".2f", ".3f", ".3f", "+.2f", ".2f", ".2f", ".3f", ".1f")))
     summary = {"plans": [dict(zip(head, r, strict=True)) for r in rows]}
+    sim_rows = []
     if not args.no_sim:
         sim_rows = _simulate(plans, args, out)
         print()
         print(_table(SIM_HEAD, [_sim_cells(r) for r in sim_rows], SIM_SPECS))
         summary["simulation"] = sim_rows
+    if not args.no_replay:
+        summary["replay"] = _replay(plans, args, out, sim_rows)
     (out / "demo.json").write_text(json.dumps(summary, indent=2, default=float))
 
 
@@ -131,6 +141,45 @@ def _simulate(plans, args, out):
     keep = ("scene", "policy", "method", "success_rate", "within_5deg", "repivot_rate",
             "median_error_deg", "d", "omega0", "stop_model")  # fmt: skip
     return [{k: r[k] for k in keep if k in r} for r in rows]
+
+
+REPLAY_HEAD = ("scene", "theta_d [deg]", "predicted [deg]", "MuJoCo [deg]", "error [deg]",
+               "off prediction [deg]", "torque / limit", "MuJoCo success [%]",
+               "simulate success [%]")  # fmt: skip
+REPLAY_SPECS = ("", ".2f", ".2f", ".2f", "+.2f", "+.2f", ".2f", ".1f", ".1f")
+
+
+def _replay(plans, args, out: Path, sim_rows) -> list[dict]:
+    """Each plan replayed on the full arm in MuJoCo (nominal, then ``--replay-n`` noisy
+    executions): a table beside the prediction and simulate's robust single-shot rate; the
+    report files go to ``out/<scene>/``."""
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.sim.mujoco_replay import replay
+
+    sim = {r["scene"]: r["success_rate"] for r in sim_rows if r["policy"] == "robust"}
+    rows, cells = [], []
+    for name, (_scene, plan) in plans.items():
+        n = int(args.replay_n)
+        rep = replay(plan, noise=NoiseModel.paper() if n else None, n=n, seed=args.seed)
+        rep.write(out / name)
+        for line in rep.lines():
+            print(line, file=sys.stderr)
+        p, mc = rep.pivots[0], rep.monte_carlo
+        rate = None if mc is None else float(mc.success_rate)
+        row = {"scene": name, "theta_d_deg": math.degrees(p.theta_d),
+               "predicted_deg": math.degrees(p.theta_f_predicted),
+               "mujoco_deg": math.degrees(p.theta_f), "error_deg": math.degrees(p.error),
+               "prediction_error_deg": math.degrees(p.prediction_error),
+               "torque_ratio": float(max(p.torque_ratio)), "torque_ok": bool(p.torque_ok),
+               "mujoco_success_rate": rate, "n": n, "simulate_success_rate": sim.get(name)}
+        rows.append(row)
+        pct = lambda x: None if x is None else 100.0 * x  # noqa: E731
+        cells.append((name, row["theta_d_deg"], row["predicted_deg"], row["mujoco_deg"],
+                      row["error_deg"], row["prediction_error_deg"], row["torque_ratio"],
+                      pct(rate), pct(sim.get(name))))  # fmt: skip
+    print()
+    print(_table(REPLAY_HEAD, cells, REPLAY_SPECS))
+    return rows
 
 
 def _table(head, rows, specs=None) -> str:
