@@ -3,12 +3,13 @@
 The names a user needs are here; everything else is importable from its subpackage, whose
 folders show the layers (imports only go down):
 
-* pivot side (JAX): ``pivot`` (the swing, eqs. 1-4), ``action`` (choosing d*, omega0*),
-  ``fit`` (friction fitting);
+* pivot side (JAX): ``pivot`` (the swing, eqs. 1-4, and the stop in the moving gripper),
+  ``action`` (choosing d*, omega0* or the release), ``fit`` (friction fitting);
 * arm side (numpy): ``arm`` (robot, kinematics, collisions), ``path`` (RRTConnect, lines),
   ``timing`` (the timing law);
-* ``task`` (scenes, Algorithms 1 and 2, plans and their files) on both; ``sim`` (executing a
-  plan with noise) and ``cli`` (the ``jaxpivot`` command) on top.
+* ``task`` (scenes, Algorithms 1 and 2, the planned stop, plans and their files) on both;
+  ``sim`` (executing a plan with noise; replaying it in MuJoCo) and ``cli`` (the ``jaxpivot``
+  command) on top.
 
 Names load lazily, so ``import jaxpivot`` is light: JAX is imported on first use of a pivot-side
 name, Pinocchio/OMPL/CasADi only when the arm side is used. No global JAX configuration is
@@ -33,6 +34,8 @@ _EXPORTS: dict[str, str] = {
     "rest_band": "jaxpivot.pivot.dynamics",
     "static_equilibrium": "jaxpivot.pivot.dynamics",
     "sweep": "jaxpivot.pivot.sweeps",
+    "Forcing": "jaxpivot.pivot.forcing",
+    "stop_swing": "jaxpivot.pivot.stop",
     "Action": "jaxpivot.action.types",
     "Refine": "jaxpivot.action.methods",
     "Grid": "jaxpivot.action.methods",
@@ -53,6 +56,7 @@ _EXPORTS: dict[str, str] = {
     "write_plan": "jaxpivot.task.output",
     "NoiseModel": "jaxpivot.action.noise",
     "simulate": "jaxpivot.sim.execution",
+    "replay": "jaxpivot.sim.mujoco_replay",
 }
 
 __getattr__, __dir__, _names = attach(__name__, _EXPORTS)
@@ -76,9 +80,12 @@ if TYPE_CHECKING:
         static_equilibrium,
         swing,
     )
+    from jaxpivot.pivot.forcing import Forcing
     from jaxpivot.pivot.params import ObjectParams
+    from jaxpivot.pivot.stop import stop_swing
     from jaxpivot.pivot.sweeps import sweep
     from jaxpivot.sim.execution import simulate
+    from jaxpivot.sim.mujoco_replay import replay
     from jaxpivot.task.algorithm1 import plan_task
     from jaxpivot.task.output import write_plan
     from jaxpivot.task.records import Plan

@@ -16,6 +16,8 @@ _EXPORTS: dict[str, str] = {
     "NoiseModel": "jaxpivot.action.noise",
     "NoiseSample": "jaxpivot.action.noise",
     "executed_omega": "jaxpivot.action.noise",
+    "ReleaseAction": "jaxpivot.action.release",
+    "solve_release": "jaxpivot.action.release",
     "success_probability": "jaxpivot.action.robust",
     "Action": "jaxpivot.action.types",
     "Actions": "jaxpivot.action.types",
@@ -29,6 +31,7 @@ __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 if TYPE_CHECKING:
     from jaxpivot.action.methods import Grid, QLearning, Refine, Robust
     from jaxpivot.action.noise import NoiseModel, NoiseSample, executed_omega
+    from jaxpivot.action.release import ReleaseAction, solve_release
     from jaxpivot.action.robust import success_probability
     from jaxpivot.action.solve import solve_action, solve_actions
     from jaxpivot.action.types import Action, Actions, ActionStatus

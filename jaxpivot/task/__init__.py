@@ -9,11 +9,14 @@ from typing import TYPE_CHECKING
 from jaxpivot._lazy import attach
 
 _EXPORTS: dict[str, str] = {
+    "StopModel": "jaxpivot.task._context",
     "Strategy": "jaxpivot.task.algorithm1",
     "plan_task": "jaxpivot.task.algorithm1",
     "check_output": "jaxpivot.task.output",
     "write_plan": "jaxpivot.task.output",
+    "GripperEvent": "jaxpivot.task.records",
     "PivotEvent": "jaxpivot.task.records",
+    "ReleaseStop": "jaxpivot.task.records",
     "Plan": "jaxpivot.task.records",
     "Segment": "jaxpivot.task.records",
     "WaypointAttempt": "jaxpivot.task.records",
@@ -34,10 +37,18 @@ _EXPORTS: dict[str, str] = {
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
+    from jaxpivot.task._context import StopModel
     from jaxpivot.task.algorithm1 import Strategy, plan_task
     from jaxpivot.task.output import check_output, write_plan
     from jaxpivot.task.poses import pose_from_xyz_rpy, rpy_to_matrix
-    from jaxpivot.task.records import PivotEvent, Plan, Segment, WaypointAttempt
+    from jaxpivot.task.records import (
+        GripperEvent,
+        PivotEvent,
+        Plan,
+        ReleaseStop,
+        Segment,
+        WaypointAttempt,
+    )
     from jaxpivot.task.scene import load_scene
     from jaxpivot.task.scene_records import (
         IntegrationSettings,
