@@ -83,6 +83,9 @@ class State(NamedTuple):
     moved: jax.Array  # bool, has slid since the release
     tau_stick: jax.Array  # samples, where the lane last came to a stick (or started stuck)
     n_events: jax.Array  # int32, stops and breakaways
+    torque: jax.Array  # N m, STUCK: T at the current point
+    sn: jax.Array  # sin theta, carried (no sin in the loop)
+    cs: jax.Array  # cos theta, carried
 
 
 class _Field(NamedTuple):
@@ -141,24 +144,69 @@ def make_table(rows) -> Table:
     return Table(rows[:-1], nxt - rows[:-1], phi, rates[:-1], rates[1:], tau_e)
 
 
-def _row_at(tab: Table, j, tau):
-    """Interpolated forcing rows (L, 7) at tau (samples) inside interval j (int32, L)."""
-    u = tau - j
-    row = jnp.take(tab.base, j, axis=0) + u[:, None] * jnp.take(tab.slope, j, axis=0)
-    phi, r0, r1 = (jnp.take(x, j) for x in (tab.phi, tab.rate0, tab.rate1))
-    u2 = u * u
-    psi = phi * u2 * (3.0 - 2.0 * u) + r0 * u * (1.0 - u) ** 2 + r1 * u2 * (u - 1.0)
-    sn, cs = rotate(0.0, 1.0, psi)
-    return _rot(row, sn, cs)
+class _Interval(NamedTuple):
+    """The forcing on a lane's current interval in the lane's terms, each (L,): at fraction u,
+    e = Rot(psi(u)) (e0 + u e1) (effective field g - k^2 Rot(turn) a_P, m/s^2),
+    (Omega_x, Omega_y) = Rot(psi(u)) (w0 + u w1) (rad/s), J Omega'_z = q0 + u q1 (N m)."""
+
+    e0x: jax.Array
+    e0y: jax.Array
+    e1x: jax.Array
+    e1y: jax.Array
+    w0x: jax.Array
+    w0y: jax.Array
+    w1x: jax.Array
+    w1y: jax.Array
+    q0: jax.Array
+    q1: jax.Array
+    phi: jax.Array  # rad, gravity's turn over the interval
+    r0: jax.Array  # rad per sample, its rate at the start
+    r1: jax.Array  # rad per sample, at the end
 
 
-def _field(row, c: Lanes) -> _Field:
+def _interval(tab: Table, j, c: Lanes) -> _Interval:
+    """Gather interval j (int32, L) of the table and put it in each lane's terms."""
+    b, sl = jnp.take(tab.base, j, axis=0), jnp.take(tab.slope, j, axis=0)
     k2 = c.k * c.k
-    ax, ay = row[:, 2], row[:, 3]
-    return _Field(
-        ex=row[:, 0] - k2 * (c.ct * ax - c.st * ay), ey=row[:, 1] - k2 * (c.st * ax + c.ct * ay),
-        wx=c.k * row[:, 4], wy=c.k * row[:, 5], jw=c.J * k2 * row[:, 6],
+
+    def eff(r):  # g - k^2 Rot(turn) a_P, (x, y)
+        return (r[:, 0] - k2 * (c.ct * r[:, 2] - c.st * r[:, 3]),
+                r[:, 1] - k2 * (c.st * r[:, 2] + c.ct * r[:, 3]))  # fmt: skip
+
+    (e0x, e0y), (e1x, e1y) = eff(b), eff(sl)
+    jk2 = c.J * k2
+    return _Interval(
+        e0x, e0y, e1x, e1y, c.k * b[:, 4], c.k * b[:, 5], c.k * sl[:, 4], c.k * sl[:, 5],
+        jk2 * b[:, 6], jk2 * sl[:, 6], *(jnp.take(x, j) for x in (tab.phi, tab.rate0, tab.rate1)),
     )  # fmt: skip
+
+
+_SIN_SMALL = tuple(-1.0 / ((2 * k) * (2 * k + 1)) for k in range(1, 7))
+_COS_SMALL = tuple(-1.0 / ((2 * k - 1) * (2 * k)) for k in range(1, 8))
+
+
+def _sincos_small(x):
+    """sin x, cos x for |x| <= _MAX_PHI (Taylor to x^13 / x^14: relative error < 1e-14)."""
+    x2 = x * x
+
+    def nested(coef):
+        out = 1.0
+        for a in coef[::-1]:
+            out = 1.0 + a * x2 * out
+        return out
+
+    return x * nested(_SIN_SMALL), nested(_COS_SMALL)
+
+
+def _field_at(iv: _Interval, u) -> _Field:
+    """The field at fraction u (L,) of the interval (see ``make_table``)."""
+    u2 = u * u
+    psi = iv.phi * u2 * (3.0 - 2.0 * u) + iv.r0 * u * (1.0 - u) ** 2 + iv.r1 * u2 * (u - 1.0)
+    sp, cp = _sincos_small(psi)
+    ex, ey = iv.e0x + u * iv.e1x, iv.e0y + u * iv.e1y
+    wx, wy = iv.w0x + u * iv.w1x, iv.w0y + u * iv.w1y
+    return _Field(cp * ex - sp * ey, sp * ex + cp * ey, cp * wx - sp * wy, sp * wx + cp * wy,
+                  iv.q0 + u * iv.q1)  # fmt: skip
 
 
 def torque_cs(cs, sn, f: _Field, c: Lanes):
@@ -168,21 +216,27 @@ def torque_cs(cs, sn, f: _Field, c: Lanes):
     return c.mr * (cs * f.ey - sn * f.ex) - c.mr2 * p * q - f.jw
 
 
-def _acc(theta, omega, s, f: _Field, c: Lanes):
-    return (torque_cs(jnp.cos(theta), jnp.sin(theta), f, c) - c.mu * omega - c.C * s) / c.J
+def _acc(sn, cs, omega, s, f: _Field, c: Lanes):
+    return (torque_cs(cs, sn, f, c) - c.mu * omega - c.C * s) / c.J
 
 
-def _rk4(theta, omega, a0, h, s, f0, fm, f1, c):
-    """One RK4 step of length h (s); returns theta1, omega1 and theta'' at the end."""
-    w2 = omega + 0.5 * h * a0
-    k2 = _acc(theta + 0.5 * h * omega, w2, s, fm, c)
-    w3 = omega + 0.5 * h * k2
-    k3 = _acc(theta + 0.5 * h * w2, w3, s, fm, c)
-    w4 = omega + h * k3
-    k4 = _acc(theta + h * w3, w4, s, f1, c)
-    th1 = theta + h * omega + (h * h / 6.0) * (a0 + k2 + k3)
-    w1 = omega + (h / 6.0) * (a0 + 2.0 * k2 + 2.0 * k3 + k4)
-    return th1, w1, _acc(th1, w1, s, f1, c)
+def _rk4(st: State, h, fm, f1, c):
+    """One RK4 step of length h (s) from the state (its carried acceleration is the first
+    stage); returns theta1, omega1, theta'' there and sin, cos of theta1. Stage sines come from
+    the carried sin, cos by ``rotate`` (no sin in the loop)."""
+    w, a0, s = st.omega, st.acc, st.s
+    w2 = w + 0.5 * h * a0
+    k2 = _acc(*rotate(st.sn, st.cs, 0.5 * h * w), w2, s, fm, c)
+    w3 = w + 0.5 * h * k2
+    k3 = _acc(*rotate(st.sn, st.cs, 0.5 * h * w2), w3, s, fm, c)
+    w4 = w + h * k3
+    k4 = _acc(*rotate(st.sn, st.cs, h * w3), w4, s, f1, c)
+    d1 = h * w + (h * h / 6.0) * (a0 + k2 + k3)
+    w1 = w + (h / 6.0) * (a0 + 2.0 * k2 + 2.0 * k3 + k4)
+    sn1, cs1 = rotate(st.sn, st.cs, d1)
+    norm = 1.5 - 0.5 * (sn1 * sn1 + cs1 * cs1)  # keep sin^2 + cos^2 = 1 against drift
+    sn1, cs1 = sn1 * norm, cs1 * norm
+    return st.theta + d1, w1, _acc(sn1, cs1, w1, s, f1, c), sn1, cs1
 
 
 def initial_state(theta0, tau_s, tab: Table, c: Lanes, S: int) -> State:
@@ -190,7 +244,8 @@ def initial_state(theta0, tau_s, tab: Table, c: Lanes, S: int) -> State:
     K1 = tab.base.shape[0]
     start = jnp.minimum(tau_s, tab.tau_e)
     j = jnp.clip(jnp.floor(start).astype(jnp.int32), 0, K1 - 1)
-    T = torque_cs(jnp.cos(theta0), jnp.sin(theta0), _field(_row_at(tab, j, start), c), c)
+    sn, cs = jnp.sin(theta0), jnp.cos(theta0)
+    T = torque_cs(cs, sn, _field_at(_interval(tab, j, c), start - j), c)
     stuck = jnp.abs(T) <= c.Cthr
     s = jnp.where(T >= 0, 1.0, -1.0)
     done = start >= tab.tau_e
@@ -200,7 +255,7 @@ def initial_state(theta0, tau_s, tab: Table, c: Lanes, S: int) -> State:
         theta=theta0, omega=zero, acc=jnp.where(stuck, 0.0, (T - c.C * s) / c.J), tau=start,
         node=jnp.floor(start * S).astype(jnp.int32) + 1, s=s, hp=zero, mode=mode,
         max_slip=zero, moved=~stuck & ~done, tau_stick=start,
-        n_events=jnp.zeros(theta0.shape, jnp.int32),
+        n_events=jnp.zeros(theta0.shape, jnp.int32), torque=T, sn=sn, cs=cs,
     )  # fmt: skip
 
 
@@ -213,34 +268,36 @@ def step(st: State, tab: Table, c: Lanes, S: int) -> State:
     dtau = tau1 - st.tau
     h = dtau * c.hs
     j = jnp.clip((st.node - 1) // S, 0, K1 - 1)
-    f0, f1 = _field(_row_at(tab, j, st.tau), c), _field(_row_at(tab, j, tau1), c)
-    fm = _field(_row_at(tab, j, 0.5 * (st.tau + tau1)), c)
-    th1, w1, a1 = _rk4(st.theta, st.omega, st.acc, h, st.s, f0, fm, f1, c)
+    iv = _interval(tab, j, c)
+    u0, u1 = st.tau - j, tau1 - j
+    f1, fm = _field_at(iv, u1), _field_at(iv, 0.5 * (u0 + u1))
+    th1, w1, a1, sn1, cs1 = _rk4(st, h, fm, f1, c)
     # SLIDING: a step through theta' = 0 is not taken; go to STOPPING
     cross = sliding & (st.s * w1 < 0)
     u = _hermite_stop(st.theta, st.omega, st.acc, th1, w1, a1, h, st.s, 1.0)
-    # STOPPING: land on theta' = 0 (local quadratic), static test there
+    # STOPPING: land on theta' = 0 (local quadratic; the forcing taken at the step's end, a
+    # residual time |dtc| ~ |omega1 / theta''| away), static test there
     dtc = jnp.where(w1 * a1 < 0, -w1 / jnp.where(a1 != 0, a1, 1.0), 0.0)
-    th_s = th1 + 0.5 * w1 * dtc
+    sn_s, cs_s = rotate(sn1, cs1, 0.5 * w1 * dtc)
     tau_s = jnp.minimum(tau1 + dtc / c.hs, tau_n)
-    T_s = torque_cs(jnp.cos(th_s), jnp.sin(th_s), _field(_row_at(tab, j, tau_s), c), c)
+    T_s = torque_cs(cs_s, sn_s, f1, c)
+    # STUCK: hold to the next node, or break away where T reaches +-Cthr
+    T0, T1 = st.torque, torque_cs(st.cs, st.sn, f1, c)
     sticks = stopping & (jnp.abs(T_s) <= c.Cthr)
     reverses = stopping & ~sticks
-    # STUCK: hold to the next node, or break away where T reaches +-Cthr
-    cs0, sn0 = jnp.cos(st.theta), jnp.sin(st.theta)
-    T0, T1 = torque_cs(cs0, sn0, f0, c), torque_cs(cs0, sn0, f1, c)
     breaks = stuck & (jnp.abs(T1) > c.Cthr)
     level = jnp.where(T1 > 0, c.Cthr, -c.Cthr)
     ub = jnp.clip((level - T0) / jnp.where(T1 != T0, T1 - T0, 1.0), 0.0, 1.0)
     s_new = jnp.where(reverses, jnp.where(T_s > 0, 1.0, -1.0),
                       jnp.where(breaks, jnp.where(T1 > 0, 1.0, -1.0), st.s))  # fmt: skip
     take = sliding & ~cross
-    theta = jnp.where(take, th1, jnp.where(stopping, th_s, st.theta))
+    theta = jnp.where(take, th1, jnp.where(stopping, th1 + 0.5 * w1 * dtc, st.theta))
     tau = jnp.where(take | (stuck & ~breaks), tau_n,
                     jnp.where(stopping, tau_s, jnp.where(breaks, st.tau + ub * dtau, st.tau)))
     node = jnp.where(tau >= tau_n, st.node + 1, st.node)
     end = node.astype(tau.dtype) / S > tab.tau_e + 0.5 / S  # passed the last node
-    mode = jnp.where(cross, STOPPING, jnp.where(sticks, STUCK, jnp.where(reverses | breaks, SLIDING, st.mode)))
+    mode = jnp.where(cross, STOPPING, jnp.where(sticks, STUCK,
+                                                jnp.where(reverses | breaks, SLIDING, st.mode)))
     mode = jnp.where(end & (st.mode != DONE), DONE, mode)
     acc = jnp.where(take, a1, jnp.where(reverses, (T_s - c.C * s_new) / c.J,
                                         jnp.where(breaks, (level - c.C * s_new) / c.J, st.acc)))
@@ -251,14 +308,55 @@ def step(st: State, tab: Table, c: Lanes, S: int) -> State:
         max_slip=jnp.maximum(st.max_slip, jnp.abs(theta - c.theta0)),
         moved=st.moved | breaks, tau_stick=jnp.where(sticks, tau_s, st.tau_stick),
         n_events=st.n_events + (cross | breaks).astype(jnp.int32),
+        torque=jnp.where(sticks, T_s, jnp.where(stuck, T1, st.torque)),
+        sn=jnp.where(take, sn1, jnp.where(stopping, sn_s, st.sn)),
+        cs=jnp.where(take, cs1, jnp.where(stopping, cs_s, st.cs)),
     )  # fmt: skip
 
 
-def run(st: State, tab: Table, c: Lanes, S: int, n_iter: int, trace: bool = False):
-    """``n_iter`` iterations (static); with ``trace`` also (tau, theta, omega) after each, each
-    (n_iter, L)."""
-    if not trace:
-        return jax.lax.fori_loop(0, n_iter, lambda _, s: step(s, tab, c, S), st), None
+def _loop(st: State, tab: Table, c: Lanes, S: int, n_iter: int) -> State:
+    """Iterate until every lane is DONE, at most ``n_iter`` times."""
+
+    def cond(carry):
+        st, i = carry
+        return jnp.any(st.mode != DONE) & (i < n_iter)
+
+    def body(carry):
+        st, i = carry
+        return step(st, tab, c, S), i + 1
+
+    return jax.lax.while_loop(cond, body, (st, jnp.asarray(0, jnp.int32)))[0]
+
+
+CHUNK = 1024  # lanes per chunk: keeps the loop's working set in cache
+
+
+def run(st: State, tab: Table, c: Lanes, S: int, n_iter: int) -> State:
+    """All lanes to tau_e (at most ``n_iter`` iterations each).
+
+    Lanes are sorted by their start and run in chunks of ``CHUNK`` (``lax.map``), each until
+    its own lanes are done: a chunk of late releases needs few iterations, and the working set
+    stays in cache. The result is in the original order.
+    """
+    size = st.theta.shape[0]
+    if size <= 2 * CHUNK:
+        return _loop(st, tab, c, S, n_iter)
+    order = jnp.argsort(st.tau)
+    n_chunks = -(-size // CHUNK)
+    pad = n_chunks * CHUNK - size
+    idx = jnp.concatenate([order, jnp.broadcast_to(order[-1:], (pad,))]) if pad else order
+
+    def split(x):
+        return jnp.take(x, idx, axis=0).reshape((n_chunks, CHUNK) + x.shape[1:])
+
+    chunks = jax.tree_util.tree_map(split, (st, c))
+    out = jax.lax.map(lambda sc: _loop(sc[0], tab, sc[1], S, n_iter), chunks)
+    inverse = jnp.zeros(size, jnp.int32).at[order].set(jnp.arange(size, dtype=jnp.int32))
+    return jax.tree_util.tree_map(lambda x: jnp.take(x.reshape(-1)[: size + pad], inverse), out)
+
+
+def run_traced(st: State, tab: Table, c: Lanes, S: int, n_iter: int):
+    """``n_iter`` iterations recording (tau, theta, omega) after each, each (n_iter, L)."""
 
     def body(s, _):
         s = step(s, tab, c, S)

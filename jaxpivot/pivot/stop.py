@@ -92,7 +92,10 @@ def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, t
     S = int(substeps)
     st0 = _si.initial_state(c.theta0, tau_s, tab, c, S)
     n_iter = (forcing.size - 1) * S + int(slack)
-    st, tr = _si.run(st0, tab, c, S, n_iter, trace=trace)
+    if trace:
+        st, tr = _si.run_traced(st0, tab, c, S, n_iter)
+    else:
+        st, tr = _si.run(st0, tab, c, S, n_iter), None
     theta_e = jnp.where(run, st.theta, theta0)
     g_p, alpha = forcing.final_field()
     sw = swing_core(p.replace(transmission=1.0), theta_e, st.omega, d, g_p, alpha,
