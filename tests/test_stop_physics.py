@@ -47,6 +47,9 @@ CASES = {
     "sticks_during_braking": dict(
         axis=(1.0, 0.0, 0.0), angle=math.pi / 2, v=(3.0, 0.0), omega_g=0.5, t_brake=0.8,
         theta0=-math.pi / 2, d=0.0183, t_release=0.0, mu_scale=0.1, kinds={"stick"}),
+    "held_then_breaks_away": dict(  # held at the release; the turning gripper wins later
+        axis=(1.0, 0.0, 0.0), angle=math.pi / 2, v=(0.0, 0.0), omega_g=3.0, t_brake=0.5,
+        theta0=-1.0, d=0.017767, t_release=0.0, mu_scale=1.0, kinds={"breakaway"}),
     "tilted_turn": dict(
         axis=(0.3, -1.0, 0.4), angle=0.7, v=(1.2, 0.8), omega_g=-2.5, t_brake=0.3,
         theta0=0.4, d=0.0179, t_release=0.0, mu_scale=1.0, kinds=set(), tilt=(0.4, 0.3, 1.0)),
@@ -83,6 +86,8 @@ def test_matches_world_frame_reference(braking):
     """K = 64 samples, defaults: rest angle and the state at the end of braking <= 1e-5 rad."""
     case, motion, params, args, ref, info = braking
     assert case["kinds"] <= set(info["kinds"]), info["kinds"]  # the case tests what it claims
+    if case["kinds"] == {"breakaway"}:
+        assert info["kinds"][0] == "breakaway"
     res = stop_swing(params, forcing=Forcing(**motion.table(64)), **args)
     assert abs(float(res.theta_f) - ref) <= 1e-5
     assert abs(float(res.theta_rest) - info["theta_rest"]) <= 1e-5

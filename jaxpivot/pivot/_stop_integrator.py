@@ -1,29 +1,31 @@
 """The forced phase of the stop: fixed-step RK4 on the forcing table's grid, with stick-slip events.
 
 Used by ``jaxpivot.pivot.stop``. Time is measured in table samples, tau = (t - t0) k / dt
-(k = speed_scale), so every lane shares the grid of *nodes* tau = n / S (S = ``substeps``), and
-no step straddles a sample (where the interpolated forcing has kinks). One *iteration*
-moves each lane by one step of its state machine:
-
-The forcing inside an interval: see ``make_table`` (linear in time, with the in-plane vectors
-carried round by gravity's turn over the interval).
+(k = speed_scale), so every lane shares the grid of *nodes* tau = n / S (S = ``substeps``) and
+no step straddles a sample (where the interpolated forcing has kinks). The forcing inside an
+interval: see ``make_table`` (linear in time, the in-plane vectors carried round by gravity's
+turn over the interval). One *iteration* moves each lane by one step of its state machine:
 
 * SLIDING: one classical RK4 step to the next node (the first step of a lane starts at its
   release, anywhere between nodes). The acceleration at the current point is carried (first
-  stage), and the one at the end is evaluated for the next step and for stop location. A step
-  that carries theta' through zero is not taken: the quintic Hermite interpolant of the step
+  stage), and the one at the end is evaluated for the next step and for stop location; sin and
+  cos of theta are carried too (stages without ``sin``: see ``_rk4``). A step that carries
+  theta' through zero is not taken: the quintic Hermite interpolant of the step
   (``_integrator._hermite_stop``) gives the stop's fraction u, and the lane goes to STOPPING.
 * STOPPING: one RK4 step of length u h from the same start, corrected to theta' = 0 by the local
   quadratic; there the static test: |T| <= Cthr sticks (STUCK), otherwise the object slides on
   in the direction of T (a reversal).
-* STUCK: theta' = 0 and theta fixed, so T is a function of time only, linear inside a step up
-  to the (small) centrifugal term. If |T| at the next node still is <= Cthr the lane moves
-  there; otherwise it breaks away where the linear interpolant of T reaches +-Cthr, and slides.
+* STUCK: theta' = 0 and theta fixed, so T is a function of time only. If |T| at the next node
+  still is <= Cthr the lane moves there; otherwise it breaks away where the linear interpolant
+  of T between the nodes reaches +-Cthr, and slides.
 * DONE: reached tau_e, the first sample from which the table is motionless (the arm at rest).
 
-A fixed number of iterations (the grid's nodes plus ``slack`` for events) keeps the loop a
-static ``fori_loop`` (forward-mode differentiable, no per-lane predicate). Lanes that have not
-reached tau_e then are reported as unfinished by the caller.
+Running (``run``): lanes are sorted by their start and run in chunks of ``CHUNK`` lanes, each
+chunk in a ``while_loop`` until its lanes are DONE, at most ``n_iter`` iterations (the grid's
+nodes plus ``slack`` for events); lanes still running then are reported as unfinished by the
+caller. Lanes that static friction holds at every node from their release on
+(``held_throughout``, the STUCK test applied to all nodes at once) start DONE. Forward-mode
+differentiable; ``run_traced`` records every iteration of a fixed-length ``scan``.
 
 Records are NamedTuples of 1-D arrays, one entry per lane (the caller flattens). Units: rad,
 rad/s, rad/s^2, N m, s; tau in samples.
@@ -222,25 +224,86 @@ def _acc(sn, cs, omega, s, f: _Field, c: Lanes):
 
 def _rk4(st: State, h, fm, f1, c):
     """One RK4 step of length h (s) from the state (its carried acceleration is the first
-    stage); returns theta1, omega1, theta'' there and sin, cos of theta1. Stage sines come from
-    the carried sin, cos by ``rotate`` (no sin in the loop)."""
-    w, a0, s = st.omega, st.acc, st.s
-    w2 = w + 0.5 * h * a0
-    k2 = _acc(*rotate(st.sn, st.cs, 0.5 * h * w), w2, s, fm, c)
-    w3 = w + 0.5 * h * k2
-    k3 = _acc(*rotate(st.sn, st.cs, 0.5 * h * w2), w3, s, fm, c)
+    stage); returns theta1, omega1, theta'' there and sin, cos of theta1.
+
+    The stages are those of RK4 on the augmented system (theta, omega, n), n = (cos, sin)
+    theta with n' = omega (-sin, cos) theta: no sine at the stages. The new n is the carried
+    one turned by the step's angle change (``rotate``), so it stays (cos, sin) of theta."""
+    w, a0, s, cs, sn = st.omega, st.acc, st.s, st.cs, st.sn
+    hh = 0.5 * h
+    w2 = w + hh * a0
+    cs2, sn2 = cs - hh * w * sn, sn + hh * w * cs
+    k2 = _acc(sn2, cs2, w2, s, fm, c)
+    w3 = w + hh * k2
+    cs3, sn3 = cs - hh * w2 * sn2, sn + hh * w2 * cs2
+    k3 = _acc(sn3, cs3, w3, s, fm, c)
     w4 = w + h * k3
-    k4 = _acc(*rotate(st.sn, st.cs, h * w3), w4, s, f1, c)
-    d1 = h * w + (h * h / 6.0) * (a0 + k2 + k3)
+    cs4, sn4 = cs - h * w3 * sn3, sn + h * w3 * cs3
+    k4 = _acc(sn4, cs4, w4, s, f1, c)
+    d1 = (h / 6.0) * (w + 2.0 * w2 + 2.0 * w3 + w4)
     w1 = w + (h / 6.0) * (a0 + 2.0 * k2 + 2.0 * k3 + k4)
-    sn1, cs1 = rotate(st.sn, st.cs, d1)
+    sn1, cs1 = rotate(sn, cs, d1)
     norm = 1.5 - 0.5 * (sn1 * sn1 + cs1 * cs1)  # keep sin^2 + cos^2 = 1 against drift
     sn1, cs1 = sn1 * norm, cs1 * norm
     return st.theta + d1, w1, _acc(sn1, cs1, w1, s, f1, c), sn1, cs1
 
 
+def _node_rows(tab: Table, S: int):
+    """The interpolated forcing rows (N, 7) at the grid nodes n = 1..N (N = (K - 1) S) and
+    their positions tau (N,), samples (table-wide, no lane terms)."""
+    K1 = tab.base.shape[0]
+    n = jnp.arange(1, K1 * S + 1)
+    j = (n - 1) // S
+    u = n / S - j
+    row = tab.base[j] + u[:, None] * tab.slope[j]
+    u2 = u * u
+    psi = tab.phi[j] * u2 * (3.0 - 2.0 * u) + tab.rate0[j] * u * (1.0 - u) ** 2 + (
+        tab.rate1[j] * u2 * (u - 1.0))
+    sp, cp = _sincos_small(psi)
+    return _rot(row, sp, cp), n / S
+
+
+def _held(cs, sn, start, rows, tau_n, tau_e, c: Lanes):
+    """Lanes (L,) that static friction holds at every grid node after ``start`` up to tau_e:
+    |T(theta0, node)| <= Cthr there, exactly the test the STUCK state applies node by node,
+    so such a lane never moves before the arm is at rest. rows, tau_n: ``_node_rows``."""
+    col = lambda x: x[:, None]  # noqa: E731
+    k2 = col(c.k * c.k)
+    ct, st = col(c.ct), col(c.st)
+    gx, gy, ax, ay = (rows[None, :, i] for i in range(4))
+    ex, ey = gx - k2 * (ct * ax - st * ay), gy - k2 * (st * ax + ct * ay)
+    f = _Field(ex, ey, col(c.k) * rows[None, :, 4], col(c.k) * rows[None, :, 5],
+               col(c.J) * k2 * rows[None, :, 6])  # fmt: skip
+    cl = _Lanes2D(*(col(x) for x in c))
+    T = torque_cs(col(cs), col(sn), f, cl)
+    after = (tau_n[None, :] > col(start)) & (tau_n[None, :] <= tau_e)
+    return jnp.all((jnp.abs(T) <= cl.Cthr) | ~after, axis=1)
+
+
+_Lanes2D = Lanes  # the same record, with (L, 1) columns
+
+
+def held_throughout(cs, sn, start, tab: Table, c: Lanes, S: int):
+    """``_held`` for every lane, in chunks of ``CHUNK`` lanes (bool, L)."""
+    rows, tau_n = _node_rows(tab, S)
+    size = cs.shape[0]
+    if size <= 2 * CHUNK:
+        return _held(cs, sn, start, rows, tau_n, tab.tau_e, c)
+    n_chunks = -(-size // CHUNK)
+    pad = n_chunks * CHUNK - size
+
+    def split(x):
+        x = jnp.concatenate([x, jnp.broadcast_to(x[:1], (pad,))]) if pad else x
+        return x.reshape(n_chunks, CHUNK)
+
+    parts = jax.tree_util.tree_map(split, (cs, sn, start, c))
+    out = jax.lax.map(lambda a: _held(a[0], a[1], a[2], rows, tau_n, tab.tau_e, a[3]), parts)
+    return out.reshape(-1)[:size]
+
+
 def initial_state(theta0, tau_s, tab: Table, c: Lanes, S: int) -> State:
-    """The state at the release (tau_s samples; lanes at or past tau_e start DONE)."""
+    """The state at the release (tau_s samples). Lanes at or past tau_e, and lanes that static
+    friction holds until tau_e (``held_throughout``), start DONE at tau_e."""
     K1 = tab.base.shape[0]
     start = jnp.minimum(tau_s, tab.tau_e)
     j = jnp.clip(jnp.floor(start).astype(jnp.int32), 0, K1 - 1)
@@ -248,13 +311,13 @@ def initial_state(theta0, tau_s, tab: Table, c: Lanes, S: int) -> State:
     T = torque_cs(cs, sn, _field_at(_interval(tab, j, c), start - j), c)
     stuck = jnp.abs(T) <= c.Cthr
     s = jnp.where(T >= 0, 1.0, -1.0)
-    done = start >= tab.tau_e
+    done = (start >= tab.tau_e) | (stuck & held_throughout(cs, sn, start, tab, c, S))
     mode = jnp.where(done, DONE, jnp.where(stuck, STUCK, SLIDING)).astype(jnp.int32)
     zero = jnp.zeros_like(theta0)
     return State(
-        theta=theta0, omega=zero, acc=jnp.where(stuck, 0.0, (T - c.C * s) / c.J), tau=start,
-        node=jnp.floor(start * S).astype(jnp.int32) + 1, s=s, hp=zero, mode=mode,
-        max_slip=zero, moved=~stuck & ~done, tau_stick=start,
+        theta=theta0, omega=zero, acc=jnp.where(stuck, 0.0, (T - c.C * s) / c.J),
+        tau=jnp.where(done, tab.tau_e, start), node=jnp.floor(start * S).astype(jnp.int32) + 1,
+        s=s, hp=zero, mode=mode, max_slip=zero, moved=~stuck & ~done, tau_stick=start,
         n_events=jnp.zeros(theta0.shape, jnp.int32), torque=T, sn=sn, cs=cs,
     )  # fmt: skip
 

@@ -12,13 +12,20 @@ creep closed form) in the table's last gravity sample; so a motionless table giv
 Numerics (``jaxpivot.pivot._stop_integrator``): classical RK4 on the table's grid (``substeps``
 steps per sample interval; a lane's first step starts at its release), stops located inside a
 step on the quintic Hermite interpolant then reached by a step of that length, Karnopp's static
-test at each stop, breakaway from stick where |T| reaches the static threshold. A static number
-of iterations (grid nodes + ``slack`` for events): jittable, vmappable, forward-mode
-differentiable; reverse mode is not supported (the final swing is a while loop).
+test at each stop, breakaway from stick where |T| reaches the static threshold; at most
+(K - 1) substeps + ``slack`` iterations. Jittable, vmappable, forward-mode differentiable
+(``jax.jvp``/``jacfwd``); reverse mode is not supported (while loops).
 
-Error sources at the defaults (substeps=1, measured in tests/test_stop_physics.py against an
-event-based scipy integration of the continuous motion): the RK4 step and the linear
-interpolation of the table (O(dt^2) in the table's spacing).
+Interpolation: the table is linear in time between samples, except that the in-plane vectors
+(g, a_P, Omega_xy) are carried round by the angle gravity turns over the interval (a cubic in
+time through the neighbouring turns); this is exact for world-fixed vectors in a plane turning
+at a rate linear in time (``Forcing.line_brake``) and removes the O((omega dt)^2) error that
+plain linear interpolation of a turning plane makes (measured: 1.7e-5 rad at K = 64 for a 0.45 s
+brake turning at 2.3 rad/s, 1e-7 with the carried vectors).
+
+Accuracy at the defaults (substeps=1, K = 64, tests/test_stop_physics.py against an event-based
+scipy integration of the continuous motion in the world frame): <= 1e-5 rad on every case,
+typically 1e-7 (the final swing's tolerance); the RK4 error is ~4e-8 rad at K = 64.
 """
 
 from __future__ import annotations
@@ -104,8 +111,9 @@ def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, t
     regime = jnp.where(static & st.moved, int(Regime.STICK), sw.regime)
     regime = jnp.where(run & (st.mode != _si.DONE), int(Regime.MAX_STEPS), regime)
     regime = jnp.where(ok, regime, int(Regime.INVALID)).astype(jnp.int32)
-    forced = (tab.tau_e - st0.tau) * c.hs
-    t_stick = jnp.where(st.moved, (st.tau_stick - st0.tau) * c.hs, 0.0)
+    start = jnp.minimum(tau_s, tab.tau_e)
+    forced = (tab.tau_e - start) * c.hs
+    t_stick = jnp.where(st.moved, (st.tau_stick - start) * c.hs, 0.0)
     t_rest = jnp.where(static, t_stick, forced + sw.t_stop)
     bad = (regime == int(Regime.MAX_STEPS)) | (regime >= int(Regime.NOT_HELD))
     out = StopResult(
