@@ -159,8 +159,8 @@ def test_impulse_and_paper_omega():
     assert float(impulse_omega(P, 1.0, 0.5)) == pytest.approx(0.5 + P.mass * P.r**2 / J / P.r)
     assert P.mass * P.r**2 / J == pytest.approx(0.747, abs=1e-3)
     assert float(paper_omega(P, 1.0)) == pytest.approx(1.0 / P.r)
-    np.testing.assert_allclose(impulse_omega(P, np.array([1.0, 2.0])), [0.747 / P.r * k
-                                                                         for k in (1, 2)], rtol=1e-3)
+    expect = [P.mass * P.r / J * k for k in (1, 2)]
+    np.testing.assert_allclose(impulse_omega(P, np.array([1.0, 2.0])), expect, rtol=1e-14)
 
 
 @pytest.mark.parametrize("K", [2, 9])
@@ -184,7 +184,8 @@ def test_motionless_tail_and_late_release():
     lb = Forcing.line_brake(9.81, -1.2, (0.8, 0.4), 1.5, 0.2, K=17)
     g_p, alpha = lb.final_field()
     n = 8
-    tail = Forcing(t0=lb.t0, dt=lb.dt, gravity=np.vstack([lb.gravity, np.tile(lb.gravity[-1], (n, 1))]),
+    rest_g = np.tile(lb.gravity[-1], (n, 1))
+    tail = Forcing(t0=lb.t0, dt=lb.dt, gravity=np.vstack([lb.gravity, rest_g]),
                    accel=np.vstack([lb.accel, np.zeros((n, 2))]), omega=np.zeros((17 + n, 2)),
                    omega_dot=np.concatenate([lb.omega_dot, np.zeros(n)]))  # fmt: skip
     theta0 = np.array([0.1, 1.0, 2.0])
@@ -204,11 +205,15 @@ def test_speed_scale_and_turn_are_table_transformations():
     base = Forcing.line_brake(9.81, -2.0, v, wg, tb)
     fast = Forcing.line_brake(9.81, -2.0, k * v, k * wg, tb / k)
     a = stop_swing(P, th0, d, base, tr, speed_scale=k)
-    assert float(a.theta_f) == pytest.approx(float(stop_swing(P, th0, d, fast, tr).theta_f), abs=1e-10)
+    b_fast = stop_swing(P, th0, d, fast, tr)
+    assert float(a.theta_f) == pytest.approx(float(b_fast.theta_f), abs=1e-10)
+    assert float(a.theta_rest) == pytest.approx(float(b_fast.theta_rest), abs=1e-10)
     rot = np.array([[math.cos(b), -math.sin(b)], [math.sin(b), math.cos(b)]])
     turned = Forcing.line_brake(9.81, -2.0, rot @ v, wg, tb)
     c = stop_swing(P, th0, d, base, tr, turn=b)
-    assert float(c.theta_f) == pytest.approx(float(stop_swing(P, th0, d, turned, tr).theta_f), abs=1e-10)
+    b_turned = stop_swing(P, th0, d, turned, tr)
+    assert float(c.theta_f) == pytest.approx(float(b_turned.theta_f), abs=1e-10)
+    assert float(c.theta_rest) == pytest.approx(float(b_turned.theta_rest), abs=1e-10)
     plain = stop_swing(P, th0, d, base, tr)
     assert abs(float(a.theta_rest) - float(plain.theta_rest)) > 1e-2  # k matters
     assert abs(float(c.theta_rest) - float(plain.theta_rest)) > 1e-3  # b matters
@@ -254,11 +259,13 @@ def test_vmap_and_batch_equal_loop_and_no_retrace():
     f, _, d, _ = _smooth_case()
     rng = np.random.default_rng(0)
     th0, tr = rng.uniform(-1.5, 1.5, 12), rng.uniform(0.0, 0.25, 12)
-    loop = np.array([float(stop_swing(P, a, d, f, b).theta_f) for a, b in zip(th0, tr, strict=True)])
+    loop = np.array([float(stop_swing(P, a, d, f, b).theta_f)
+                     for a, b in zip(th0, tr, strict=True)])  # fmt: skip
     batch = stop_swing(P, th0, d, f, tr).theta_f
     np.testing.assert_allclose(batch, loop, rtol=0, atol=1e-12)
     with jax.enable_x64(True):
-        vm = jax.vmap(lambda a, b: stop_swing(P, a, d, f, b).theta_f)(jnp.asarray(th0), jnp.asarray(tr))
+        one = jax.vmap(lambda a, b: stop_swing(P, a, d, f, b).theta_f)
+        vm = one(jnp.asarray(th0), jnp.asarray(tr))
     np.testing.assert_allclose(vm, loop, rtol=0, atol=1e-12)
     n = _stop_jit._cache_size()
     f2 = Forcing.line_brake(9.0, 0.4, (0.2, 1.1), 2.0, 0.4)  # same K, new values

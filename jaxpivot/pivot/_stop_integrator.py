@@ -20,12 +20,9 @@ turn over the interval). One *iteration* moves each lane by one step of its stat
   of T between the nodes reaches +-Cthr, and slides.
 * DONE: reached tau_e, the first sample from which the table is motionless (the arm at rest).
 
-Running (``run``): lanes are sorted by their start and run in chunks of ``CHUNK`` lanes, each
-chunk in a ``while_loop`` until its lanes are DONE, at most ``n_iter`` iterations (the grid's
-nodes plus ``slack`` for events); lanes still running then are reported as unfinished by the
-caller. Lanes that static friction holds at every node from their release on
-(``held_throughout``, the STUCK test applied to all nodes at once) start DONE. Forward-mode
-differentiable; ``run_traced`` records every iteration of a fixed-length ``scan``.
+The loops over these iterations (sorted chunks, lanes held throughout, traces) are in
+``jaxpivot.pivot._stop_runner``; lanes that have not reached tau_e within its iteration cap
+are reported as unfinished by the caller. Forward-mode differentiable.
 
 Records are NamedTuples of 1-D arrays, one entry per lane (the caller flattens). Units: rad,
 rad/s, rad/s^2, N m, s; tau in samples.
@@ -248,62 +245,8 @@ def _rk4(st: State, h, fm, f1, c):
     return st.theta + d1, w1, _acc(sn1, cs1, w1, s, f1, c), sn1, cs1
 
 
-def _node_rows(tab: Table, S: int):
-    """The interpolated forcing rows (N, 7) at the grid nodes n = 1..N (N = (K - 1) S) and
-    their positions tau (N,), samples (table-wide, no lane terms)."""
-    K1 = tab.base.shape[0]
-    n = jnp.arange(1, K1 * S + 1)
-    j = (n - 1) // S
-    u = n / S - j
-    row = tab.base[j] + u[:, None] * tab.slope[j]
-    u2 = u * u
-    psi = tab.phi[j] * u2 * (3.0 - 2.0 * u) + tab.rate0[j] * u * (1.0 - u) ** 2 + (
-        tab.rate1[j] * u2 * (u - 1.0))
-    sp, cp = _sincos_small(psi)
-    return _rot(row, sp, cp), n / S
-
-
-def _held(cs, sn, start, rows, tau_n, tau_e, c: Lanes):
-    """Lanes (L,) that static friction holds at every grid node after ``start`` up to tau_e:
-    |T(theta0, node)| <= Cthr there, exactly the test the STUCK state applies node by node,
-    so such a lane never moves before the arm is at rest. rows, tau_n: ``_node_rows``."""
-    col = lambda x: x[:, None]  # noqa: E731
-    k2 = col(c.k * c.k)
-    ct, st = col(c.ct), col(c.st)
-    gx, gy, ax, ay = (rows[None, :, i] for i in range(4))
-    ex, ey = gx - k2 * (ct * ax - st * ay), gy - k2 * (st * ax + ct * ay)
-    f = _Field(ex, ey, col(c.k) * rows[None, :, 4], col(c.k) * rows[None, :, 5],
-               col(c.J) * k2 * rows[None, :, 6])  # fmt: skip
-    cl = _Lanes2D(*(col(x) for x in c))
-    T = torque_cs(col(cs), col(sn), f, cl)
-    after = (tau_n[None, :] > col(start)) & (tau_n[None, :] <= tau_e)
-    return jnp.all((jnp.abs(T) <= cl.Cthr) | ~after, axis=1)
-
-
-_Lanes2D = Lanes  # the same record, with (L, 1) columns
-
-
-def held_throughout(cs, sn, start, tab: Table, c: Lanes, S: int):
-    """``_held`` for every lane, in chunks of ``CHUNK`` lanes (bool, L)."""
-    rows, tau_n = _node_rows(tab, S)
-    size = cs.shape[0]
-    if size <= 2 * CHUNK:
-        return _held(cs, sn, start, rows, tau_n, tab.tau_e, c)
-    n_chunks = -(-size // CHUNK)
-    pad = n_chunks * CHUNK - size
-
-    def split(x):
-        x = jnp.concatenate([x, jnp.broadcast_to(x[:1], (pad,))]) if pad else x
-        return x.reshape(n_chunks, CHUNK)
-
-    parts = jax.tree_util.tree_map(split, (cs, sn, start, c))
-    out = jax.lax.map(lambda a: _held(a[0], a[1], a[2], rows, tau_n, tab.tau_e, a[3]), parts)
-    return out.reshape(-1)[:size]
-
-
 def initial_state(theta0, tau_s, tab: Table, c: Lanes, S: int) -> State:
-    """The state at the release (tau_s samples). Lanes at or past tau_e, and lanes that static
-    friction holds until tau_e (``held_throughout``), start DONE at tau_e."""
+    """The state at the release (tau_s samples; lanes at or past tau_e start DONE)."""
     K1 = tab.base.shape[0]
     start = jnp.minimum(tau_s, tab.tau_e)
     j = jnp.clip(jnp.floor(start).astype(jnp.int32), 0, K1 - 1)
@@ -311,7 +254,7 @@ def initial_state(theta0, tau_s, tab: Table, c: Lanes, S: int) -> State:
     T = torque_cs(cs, sn, _field_at(_interval(tab, j, c), start - j), c)
     stuck = jnp.abs(T) <= c.Cthr
     s = jnp.where(T >= 0, 1.0, -1.0)
-    done = (start >= tab.tau_e) | (stuck & held_throughout(cs, sn, start, tab, c, S))
+    done = start >= tab.tau_e
     mode = jnp.where(done, DONE, jnp.where(stuck, STUCK, SLIDING)).astype(jnp.int32)
     zero = jnp.zeros_like(theta0)
     return State(
@@ -375,54 +318,3 @@ def step(st: State, tab: Table, c: Lanes, S: int) -> State:
         sn=jnp.where(take, sn1, jnp.where(stopping, sn_s, st.sn)),
         cs=jnp.where(take, cs1, jnp.where(stopping, cs_s, st.cs)),
     )  # fmt: skip
-
-
-def _loop(st: State, tab: Table, c: Lanes, S: int, n_iter: int) -> State:
-    """Iterate until every lane is DONE, at most ``n_iter`` times."""
-
-    def cond(carry):
-        st, i = carry
-        return jnp.any(st.mode != DONE) & (i < n_iter)
-
-    def body(carry):
-        st, i = carry
-        return step(st, tab, c, S), i + 1
-
-    return jax.lax.while_loop(cond, body, (st, jnp.asarray(0, jnp.int32)))[0]
-
-
-CHUNK = 1024  # lanes per chunk: keeps the loop's working set in cache
-
-
-def run(st: State, tab: Table, c: Lanes, S: int, n_iter: int) -> State:
-    """All lanes to tau_e (at most ``n_iter`` iterations each).
-
-    Lanes are sorted by their start and run in chunks of ``CHUNK`` (``lax.map``), each until
-    its own lanes are done: a chunk of late releases needs few iterations, and the working set
-    stays in cache. The result is in the original order.
-    """
-    size = st.theta.shape[0]
-    if size <= 2 * CHUNK:
-        return _loop(st, tab, c, S, n_iter)
-    order = jnp.argsort(st.tau)
-    n_chunks = -(-size // CHUNK)
-    pad = n_chunks * CHUNK - size
-    idx = jnp.concatenate([order, jnp.broadcast_to(order[-1:], (pad,))]) if pad else order
-
-    def split(x):
-        return jnp.take(x, idx, axis=0).reshape((n_chunks, CHUNK) + x.shape[1:])
-
-    chunks = jax.tree_util.tree_map(split, (st, c))
-    out = jax.lax.map(lambda sc: _loop(sc[0], tab, sc[1], S, n_iter), chunks)
-    inverse = jnp.zeros(size, jnp.int32).at[order].set(jnp.arange(size, dtype=jnp.int32))
-    return jax.tree_util.tree_map(lambda x: jnp.take(x.reshape(-1)[: size + pad], inverse), out)
-
-
-def run_traced(st: State, tab: Table, c: Lanes, S: int, n_iter: int):
-    """``n_iter`` iterations recording (tau, theta, omega) after each, each (n_iter, L)."""
-
-    def body(s, _):
-        s = step(s, tab, c, S)
-        return s, (s.tau, s.theta, s.omega)
-
-    return jax.lax.scan(body, st, None, length=n_iter)

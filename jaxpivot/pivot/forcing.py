@@ -103,19 +103,24 @@ class Forcing:
             if arr is None:
                 continue
             want = "(K,)" if width is None else f"(K, {width})"
-            ok = arr.ndim == (1 if width is None else 2) and (width is None or arr.shape[1] == width)
+            ndim = 1 if width is None else 2
+            ok = arr.ndim == ndim and (width is None or arr.shape[1] == width)
             if not ok:
                 raise InvalidInputError(f"Forcing.{name} must have shape {want}, got {arr.shape}")
             sizes.add(arr.shape[0])
         if len(sizes) > 1:
-            raise InvalidInputError(f"Forcing tables must share one length K, got lengths {sorted(sizes)}")
+            raise InvalidInputError(
+                f"Forcing tables must share one length K, got lengths {sorted(sizes)}"
+            )
         if sizes and min(sizes) < 2:
             raise InvalidInputError(f"Forcing needs K >= 2 samples, got K = {min(sizes)}")
         for name, arr in arrays.items():
             if arr is None:
                 continue
             if name in ("t0", "dt") and arr.ndim != 0:
-                raise InvalidInputError(f"Forcing.{name} must be a scalar (s), got shape {arr.shape}")
+                raise InvalidInputError(
+                    f"Forcing.{name} must be a scalar (s), got shape {arr.shape}"
+                )
             if not np.all(np.isfinite(arr)):
                 raise InvalidInputError(f"Forcing.{name} must be finite, got NaN or inf in {arr!r}")
         if arrays["dt"] is not None and not arrays["dt"] > 0:
@@ -199,7 +204,9 @@ def _field(g_p, alpha) -> np.ndarray:
     b = pi - alpha."""
     g_p, alpha = float(g_p), float(alpha)
     if not (math.isfinite(g_p) and g_p >= 0 and math.isfinite(alpha)):
-        raise InvalidInputError(f"need finite g_p >= 0 m/s^2 and alpha (rad), got {g_p!r}, {alpha!r}")
+        raise InvalidInputError(
+            f"need finite g_p >= 0 m/s^2 and alpha (rad), got {g_p!r}, {alpha!r}"
+        )
     b = math.pi - alpha
     return np.array([g_p * math.cos(b), g_p * math.sin(b)])
 

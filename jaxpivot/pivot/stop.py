@@ -40,6 +40,7 @@ import numpy as np
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError, NotHeldError
 from jaxpivot.pivot import _stop_integrator as _si
+from jaxpivot.pivot import _stop_runner
 from jaxpivot.pivot.dynamics import Regime, swing, swing_core
 from jaxpivot.pivot.forcing import Forcing, plane_torque
 from jaxpivot.pivot.params import ObjectParams
@@ -97,12 +98,12 @@ def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, t
     tau_s = jnp.where(run, jnp.maximum((t_rel - forcing.t0) / c.hs, 0.0), tab.tau_e)
     ok = ok & jnp.isfinite(t_rel)
     S = int(substeps)
-    st0 = _si.initial_state(c.theta0, tau_s, tab, c, S)
+    st0 = _stop_runner.settle_held(_si.initial_state(c.theta0, tau_s, tab, c, S), tab, c, S)
     n_iter = (forcing.size - 1) * S + int(slack)
     if trace:
-        st, tr = _si.run_traced(st0, tab, c, S, n_iter)
+        st, tr = _stop_runner.run_traced(st0, tab, c, S, n_iter)
     else:
-        st, tr = _si.run(st0, tab, c, S, n_iter), None
+        st, tr = _stop_runner.run(st0, tab, c, S, n_iter), None
     theta_e = jnp.where(run, st.theta, theta0)
     g_p, alpha = forcing.final_field()
     sw = swing_core(p.replace(transmission=1.0), theta_e, st.omega, d, g_p, alpha,

@@ -1,0 +1,140 @@
+"""Running the stop's forced phase to the end (for ``jaxpivot.pivot.stop``).
+
+* ``settle_held``: lanes that static friction holds at every grid node from their release to
+  the end of the motion (the STUCK state's test, applied to all nodes at once) are DONE before
+  the loop starts.
+* ``run``: lanes sorted by their start, in chunks of ``CHUNK`` lanes (``lax.map``), each chunk
+  in a ``while_loop`` until its lanes are DONE (at most ``n_iter`` iterations): a chunk of late
+  releases needs few iterations and the working set stays in cache.
+* ``run_traced``: a fixed-length ``scan`` recording every iteration (one stop's plot).
+
+Arrays are 1-D, one entry per lane; see ``jaxpivot.pivot._stop_integrator`` for the records.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from jaxpivot.pivot._stop_integrator import (
+    DONE,
+    STUCK,
+    Lanes,
+    State,
+    Table,
+    _Field,
+    _rot,
+    _sincos_small,
+    step,
+    torque_cs,
+)
+
+CHUNK = 1024  # lanes per chunk: keeps the loop's working set in cache (measured: 512-2048)
+
+
+def _node_rows(tab: Table, S: int):
+    """The interpolated forcing rows (N, 7) at the grid nodes n = 1..N (N = (K - 1) S) and
+    their positions tau (N,), samples (table-wide, no lane terms)."""
+    K1 = tab.base.shape[0]
+    n = jnp.arange(1, K1 * S + 1)
+    j = (n - 1) // S
+    u = n / S - j
+    row = tab.base[j] + u[:, None] * tab.slope[j]
+    u2 = u * u
+    psi = tab.phi[j] * u2 * (3.0 - 2.0 * u) + tab.rate0[j] * u * (1.0 - u) ** 2 + (
+        tab.rate1[j] * u2 * (u - 1.0))
+    sp, cp = _sincos_small(psi)
+    return _rot(row, sp, cp), n / S
+
+
+def _held(cs, sn, start, rows, tau_n, tau_e, c: Lanes):
+    """Lanes (L,) that static friction holds at every grid node after ``start`` up to tau_e:
+    |T(theta0, node)| <= Cthr there, exactly the test the STUCK state applies node by node,
+    so such a lane never moves before the arm is at rest. rows, tau_n: ``_node_rows``."""
+    col = lambda x: x[:, None]  # noqa: E731
+    k2 = col(c.k * c.k)
+    ct, st = col(c.ct), col(c.st)
+    gx, gy, ax, ay = (rows[None, :, i] for i in range(4))
+    ex, ey = gx - k2 * (ct * ax - st * ay), gy - k2 * (st * ax + ct * ay)
+    f = _Field(ex, ey, col(c.k) * rows[None, :, 4], col(c.k) * rows[None, :, 5],
+               col(c.J) * k2 * rows[None, :, 6])  # fmt: skip
+    cl = _Lanes2D(*(col(x) for x in c))
+    T = torque_cs(col(cs), col(sn), f, cl)
+    after = (tau_n[None, :] > col(start)) & (tau_n[None, :] <= tau_e)
+    return jnp.all((jnp.abs(T) <= cl.Cthr) | ~after, axis=1)
+
+
+_Lanes2D = Lanes  # the same record, with (L, 1) columns
+
+
+def _held_throughout(cs, sn, start, tab: Table, c: Lanes, S: int):
+    """``_held`` for every lane, in chunks of ``CHUNK`` lanes (bool, L)."""
+    rows, tau_n = _node_rows(tab, S)
+    size = cs.shape[0]
+    if size <= 2 * CHUNK:
+        return _held(cs, sn, start, rows, tau_n, tab.tau_e, c)
+    n_chunks = -(-size // CHUNK)
+    pad = n_chunks * CHUNK - size
+
+    def split(x):
+        x = jnp.concatenate([x, jnp.broadcast_to(x[:1], (pad,))]) if pad else x
+        return x.reshape(n_chunks, CHUNK)
+
+    parts = jax.tree_util.tree_map(split, (cs, sn, start, c))
+    out = jax.lax.map(lambda a: _held(a[0], a[1], a[2], rows, tau_n, tab.tau_e, a[3]), parts)
+    return out.reshape(-1)[:size]
+
+
+def settle_held(st: State, tab: Table, c: Lanes, S: int) -> State:
+    """``st`` with the STUCK lanes that stay held up to tau_e marked DONE at tau_e."""
+    held = (st.mode == STUCK) & _held_throughout(st.cs, st.sn, st.tau, tab, c, S)
+    return st._replace(mode=jnp.where(held, DONE, st.mode).astype(jnp.int32),
+                       tau=jnp.where(held, tab.tau_e, st.tau))  # fmt: skip
+
+
+def _loop(st: State, tab: Table, c: Lanes, S: int, n_iter: int) -> State:
+    """Iterate until every lane is DONE, at most ``n_iter`` times."""
+
+    def cond(carry):
+        st, i = carry
+        return jnp.any(st.mode != DONE) & (i < n_iter)
+
+    def body(carry):
+        st, i = carry
+        return step(st, tab, c, S), i + 1
+
+    return jax.lax.while_loop(cond, body, (st, jnp.asarray(0, jnp.int32)))[0]
+
+
+def run(st: State, tab: Table, c: Lanes, S: int, n_iter: int) -> State:
+    """All lanes to tau_e (at most ``n_iter`` iterations each).
+
+    Lanes are sorted by their start and run in chunks of ``CHUNK`` (``lax.map``), each until
+    its own lanes are done: a chunk of late releases needs few iterations, and the working set
+    stays in cache. The result is in the original order.
+    """
+    size = st.theta.shape[0]
+    if size <= 2 * CHUNK:
+        return _loop(st, tab, c, S, n_iter)
+    order = jnp.argsort(st.tau)
+    n_chunks = -(-size // CHUNK)
+    pad = n_chunks * CHUNK - size
+    idx = jnp.concatenate([order, jnp.broadcast_to(order[-1:], (pad,))]) if pad else order
+
+    def split(x):
+        return jnp.take(x, idx, axis=0).reshape((n_chunks, CHUNK) + x.shape[1:])
+
+    chunks = jax.tree_util.tree_map(split, (st, c))
+    out = jax.lax.map(lambda sc: _loop(sc[0], tab, sc[1], S, n_iter), chunks)
+    inverse = jnp.zeros(size, jnp.int32).at[order].set(jnp.arange(size, dtype=jnp.int32))
+    return jax.tree_util.tree_map(lambda x: jnp.take(x.reshape(-1)[: size + pad], inverse), out)
+
+
+def run_traced(st: State, tab: Table, c: Lanes, S: int, n_iter: int):
+    """``n_iter`` iterations recording (tau, theta, omega) after each, each (n_iter, L)."""
+
+    def body(s, _):
+        s = step(s, tab, c, S)
+        return s, (s.tau, s.theta, s.omega)
+
+    return jax.lax.scan(body, st, None, length=n_iter)
