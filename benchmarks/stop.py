@@ -10,7 +10,8 @@
 * baseline: ``rest_angle`` on comparable random swings (theta0 in [-1, 1] rad, omega0 in
   [-12, 12] rad/s, d in the paper's range, the same field).
 * Compile time (first call) apart; warm figures are medians of ``--repeats`` calls, each ended
-  by ``block_until_ready``; ratio = stop rate / baseline rate at the same batch. Goal (issue
+  by ``block_until_ready``, the stop's and the baseline's calls alternating (a change in load
+  hits both); ratio = stop rate / baseline rate at the same batch. Goal (issue
   13): ratio >= 0.3 at 100k.
 
 Tables: each is a list of ``Row`` (name, the callable, the baseline callable); add a table (say,
@@ -49,17 +50,22 @@ class Row(NamedTuple):
     base: Callable[[], object]
 
 
-def time_call(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
-    """(first call s, warm median s), each call ended by block_until_ready."""
-    t = time.perf_counter()
-    jax.block_until_ready(fn())
-    first = time.perf_counter() - t
-    warm = []
-    for _ in range(repeats):
+def time_pair(fn, base, repeats: int) -> tuple[float, float, float, float]:
+    """(first call of fn s, warm median of fn s, the same for base): the warm calls of the two
+    alternate, so that a change in the machine's load hits both alike; each call is ended by
+    block_until_ready."""
+
+    def once(f):
         t = time.perf_counter()
-        jax.block_until_ready(fn())
-        warm.append(time.perf_counter() - t)
-    return first, statistics.median(warm)
+        jax.block_until_ready(f())
+        return time.perf_counter() - t
+
+    first, bfirst = once(fn), once(base)
+    warm, bwarm = [], []
+    for _ in range(repeats):
+        warm.append(once(fn))
+        bwarm.append(once(base))
+    return first, statistics.median(warm), bfirst, statistics.median(bwarm)
 
 
 def rollout_rows(batches, seed=0) -> list[Row]:
@@ -91,8 +97,7 @@ def print_table(title: str, unit: str, rows: list[Row], repeats: int) -> None:
     head = ("batch", "compile s", "warm ms", f"new {unit}", "base ms", f"base {unit}", "ratio")
     print("{:>8} {:>10} {:>10} {:>14} {:>10} {:>14} {:>7}".format(*head))
     for row in rows:
-        first, warm = time_call(row.run, repeats)
-        bfirst, bwarm = time_call(row.base, repeats)
+        first, warm, _, bwarm = time_pair(row.run, row.base, repeats)
         rate, brate = row.size / warm, row.size / bwarm
         print(f"{row.name:>8} {first:>10.2f} {warm * 1e3:>10.2f} {rate:>14.3g} "
               f"{bwarm * 1e3:>10.2f} {brate:>14.3g} {rate / brate:>7.2f}")  # fmt: skip
@@ -101,7 +106,7 @@ def print_table(title: str, unit: str, rows: list[Row], repeats: int) -> None:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="batches 1k and 10k only")
-    ap.add_argument("--repeats", type=int, default=5, help="warm calls per row")
+    ap.add_argument("--repeats", type=int, default=7, help="warm calls per row")
     args = ap.parse_args(argv)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"jax {jax.__version__}, {os.cpu_count()} CPU cores, load average {load:.1f}")

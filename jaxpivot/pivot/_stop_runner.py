@@ -30,6 +30,7 @@ from jaxpivot.pivot._stop_integrator import (
 )
 
 CHUNK = 1024  # lanes per chunk: keeps the loop's working set in cache (measured: 512-2048)
+MIN_CHUNK, SPLIT = 128, 8  # small batches: at least SPLIT chunks of at least MIN_CHUNK lanes
 
 
 def _node_rows(tab: Table, S: int):
@@ -109,20 +110,22 @@ def _loop(st: State, tab: Table, c: Lanes, S: int, n_iter: int) -> State:
 def run(st: State, tab: Table, c: Lanes, S: int, n_iter: int) -> State:
     """All lanes to tau_e (at most ``n_iter`` iterations each).
 
-    Lanes are sorted by their start and run in chunks of ``CHUNK`` (``lax.map``), each until
+    Lanes are sorted by their start and run in chunks of ``CHUNK`` lanes (fewer, down to
+    ``MIN_CHUNK``, so that a batch has at least ``SPLIT`` chunks) with ``lax.map``, each until
     its own lanes are done: a chunk of late releases needs few iterations, and the working set
     stays in cache. The result is in the original order.
     """
     size = st.theta.shape[0]
-    if size <= 2 * CHUNK:
+    chunk = min(CHUNK, max(MIN_CHUNK, -(-size // SPLIT)))
+    if size <= chunk:
         return _loop(st, tab, c, S, n_iter)
     order = jnp.argsort(st.tau)
-    n_chunks = -(-size // CHUNK)
-    pad = n_chunks * CHUNK - size
+    n_chunks = -(-size // chunk)
+    pad = n_chunks * chunk - size
     idx = jnp.concatenate([order, jnp.broadcast_to(order[-1:], (pad,))]) if pad else order
 
     def split(x):
-        return jnp.take(x, idx, axis=0).reshape((n_chunks, CHUNK) + x.shape[1:])
+        return jnp.take(x, idx, axis=0).reshape((n_chunks, chunk) + x.shape[1:])
 
     chunks = jax.tree_util.tree_map(split, (st, c))
     out = jax.lax.map(lambda sc: _loop(sc[0], tab, sc[1], S, n_iter), chunks)
