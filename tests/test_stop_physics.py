@@ -52,7 +52,8 @@ CASES = {
         theta0=-1.0, d=0.017767, t_release=0.0, mu_scale=1.0, kinds={"breakaway"}),
     "tilted_turn": dict(
         axis=(0.3, -1.0, 0.4), angle=0.7, v=(1.2, 0.8), omega_g=-2.5, t_brake=0.3,
-        theta0=0.4, d=0.0179, t_release=0.0, mu_scale=1.0, kinds=set(), tilt=(0.4, 0.3, 1.0)),
+        theta0=0.4, d=0.0186, t_release=0.0, mu_scale=1.0, kinds={"breakaway"},
+        tilt=(0.4, 0.3, 1.0)),
 }  # fmt: skip
 
 
@@ -123,6 +124,21 @@ def test_hold_torque_matches_world_frame():
         T_max, t_max = hold_torque(params, theta, f)
         assert float(T_max) == pytest.approx(T_world.max(), rel=1e-10)
         assert float(t_max) == pytest.approx(t[np.argmax(T_world)], abs=1e-12)
+
+
+def test_tilted_turn_exercises_the_centrifugal_terms():
+    """In the tilted case the table's Omega_x, Omega_y matter (zeroing them moves the state at
+    the end of braking 40x beyond the 1e-5 rad tolerance), so matching the reference checks the
+    centrifugal terms."""
+    case = CASES["tilted_turn"]
+    motion, _, params = _setup(case)
+    args = dict(theta0=case["theta0"], d=case["d"], t_release=case["t_release"])
+    table = motion.table(64)
+    assert np.abs(table["omega"]).max() > 0.5
+    flat = Forcing(**{**table, "omega": np.zeros_like(table["omega"])})
+    full = stop_swing(params, forcing=Forcing(**table), **args)
+    cut = stop_swing(params, forcing=flat, **args)
+    assert abs(float(full.theta_rest) - float(cut.theta_rest)) > 4e-4
 
 
 # -- limits and continuity ---------------------------------------------------------------
@@ -240,6 +256,25 @@ def test_jvp_matches_central_differences(name, h):
     fd = (float(fn(x0[name] + h)) - float(fn(x0[name] - h))) / (2 * h)
     assert float(tangent) == pytest.approx(fd, rel=1e-4, abs=1e-6)
     assert abs(fd) > 1e-3  # the derivative is not trivially zero
+
+
+def test_jvp_batched_through_sorted_chunks():
+    """A batch large enough for the sorted, chunked run: elementwise jvp == central differences."""
+    f, _, d, _ = _smooth_case()
+    rng = np.random.default_rng(3)
+    th0, tr = rng.uniform(-1.0, 1.0, 300), rng.uniform(0.0, 0.24, 300)
+
+    def fn(x):
+        return stop_swing(P, x, d, f, tr).theta_f
+
+    with jax.enable_x64(True):
+        _, tangent = jax.jvp(fn, (jnp.asarray(th0),), (jnp.ones(300),))
+    h = 1e-6
+    mid, up, down = (np.asarray(fn(th0 + k * h)) for k in (0, 1, -1))
+    fd = (up - down) / (2 * h)
+    smooth = np.abs((up - mid) - (mid - down)) / h < 1e-3 * (1 + np.abs(fd))  # no switch inside
+    assert smooth.sum() > 280 and (np.abs(fd[smooth]) > 1e-3).sum() > 50
+    np.testing.assert_allclose(np.asarray(tangent)[smooth], fd[smooth], rtol=1e-3, atol=1e-5)
 
 
 def test_jvp_through_params():
