@@ -47,9 +47,13 @@ CASES = {
     "sticks_during_braking": dict(
         axis=(1.0, 0.0, 0.0), angle=math.pi / 2, v=(3.0, 0.0), omega_g=0.5, t_brake=0.8,
         theta0=-math.pi / 2, d=0.0183, t_release=0.0, mu_scale=0.1, kinds={"stick"}),
+    "held_then_breaks_away": dict(  # held at the release; the turning gripper wins later
+        axis=(1.0, 0.0, 0.0), angle=math.pi / 2, v=(0.0, 0.0), omega_g=3.0, t_brake=0.5,
+        theta0=-1.0, d=0.017767, t_release=0.0, mu_scale=1.0, kinds={"breakaway"}),
     "tilted_turn": dict(
         axis=(0.3, -1.0, 0.4), angle=0.7, v=(1.2, 0.8), omega_g=-2.5, t_brake=0.3,
-        theta0=0.4, d=0.0179, t_release=0.0, mu_scale=1.0, kinds=set(), tilt=(0.4, 0.3, 1.0)),
+        theta0=0.4, d=0.0186, t_release=0.0, mu_scale=1.0, kinds={"breakaway"},
+        tilt=(0.4, 0.3, 1.0)),
 }  # fmt: skip
 
 
@@ -83,6 +87,8 @@ def test_matches_world_frame_reference(braking):
     """K = 64 samples, defaults: rest angle and the state at the end of braking <= 1e-5 rad."""
     case, motion, params, args, ref, info = braking
     assert case["kinds"] <= set(info["kinds"]), info["kinds"]  # the case tests what it claims
+    if case["kinds"] == {"breakaway"}:
+        assert info["kinds"][0] == "breakaway"
     res = stop_swing(params, forcing=Forcing(**motion.table(64)), **args)
     assert abs(float(res.theta_f) - ref) <= 1e-5
     assert abs(float(res.theta_rest) - info["theta_rest"]) <= 1e-5
@@ -120,6 +126,21 @@ def test_hold_torque_matches_world_frame():
         assert float(t_max) == pytest.approx(t[np.argmax(T_world)], abs=1e-12)
 
 
+def test_tilted_turn_exercises_the_centrifugal_terms():
+    """In the tilted case the table's Omega_x, Omega_y matter (zeroing them moves the state at
+    the end of braking 40x beyond the 1e-5 rad tolerance), so matching the reference checks the
+    centrifugal terms."""
+    case = CASES["tilted_turn"]
+    motion, _, params = _setup(case)
+    args = dict(theta0=case["theta0"], d=case["d"], t_release=case["t_release"])
+    table = motion.table(64)
+    assert np.abs(table["omega"]).max() > 0.5
+    flat = Forcing(**{**table, "omega": np.zeros_like(table["omega"])})
+    full = stop_swing(params, forcing=Forcing(**table), **args)
+    cut = stop_swing(params, forcing=flat, **args)
+    assert abs(float(full.theta_rest) - float(cut.theta_rest)) > 4e-4
+
+
 # -- limits and continuity ---------------------------------------------------------------
 
 
@@ -154,8 +175,8 @@ def test_impulse_and_paper_omega():
     assert float(impulse_omega(P, 1.0, 0.5)) == pytest.approx(0.5 + P.mass * P.r**2 / J / P.r)
     assert P.mass * P.r**2 / J == pytest.approx(0.747, abs=1e-3)
     assert float(paper_omega(P, 1.0)) == pytest.approx(1.0 / P.r)
-    np.testing.assert_allclose(impulse_omega(P, np.array([1.0, 2.0])), [0.747 / P.r * k
-                                                                         for k in (1, 2)], rtol=1e-3)
+    expect = [P.mass * P.r / J * k for k in (1, 2)]
+    np.testing.assert_allclose(impulse_omega(P, np.array([1.0, 2.0])), expect, rtol=1e-14)
 
 
 @pytest.mark.parametrize("K", [2, 9])
@@ -179,7 +200,8 @@ def test_motionless_tail_and_late_release():
     lb = Forcing.line_brake(9.81, -1.2, (0.8, 0.4), 1.5, 0.2, K=17)
     g_p, alpha = lb.final_field()
     n = 8
-    tail = Forcing(t0=lb.t0, dt=lb.dt, gravity=np.vstack([lb.gravity, np.tile(lb.gravity[-1], (n, 1))]),
+    rest_g = np.tile(lb.gravity[-1], (n, 1))
+    tail = Forcing(t0=lb.t0, dt=lb.dt, gravity=np.vstack([lb.gravity, rest_g]),
                    accel=np.vstack([lb.accel, np.zeros((n, 2))]), omega=np.zeros((17 + n, 2)),
                    omega_dot=np.concatenate([lb.omega_dot, np.zeros(n)]))  # fmt: skip
     theta0 = np.array([0.1, 1.0, 2.0])
@@ -199,11 +221,15 @@ def test_speed_scale_and_turn_are_table_transformations():
     base = Forcing.line_brake(9.81, -2.0, v, wg, tb)
     fast = Forcing.line_brake(9.81, -2.0, k * v, k * wg, tb / k)
     a = stop_swing(P, th0, d, base, tr, speed_scale=k)
-    assert float(a.theta_f) == pytest.approx(float(stop_swing(P, th0, d, fast, tr).theta_f), abs=1e-10)
+    b_fast = stop_swing(P, th0, d, fast, tr)
+    assert float(a.theta_f) == pytest.approx(float(b_fast.theta_f), abs=1e-10)
+    assert float(a.theta_rest) == pytest.approx(float(b_fast.theta_rest), abs=1e-10)
     rot = np.array([[math.cos(b), -math.sin(b)], [math.sin(b), math.cos(b)]])
     turned = Forcing.line_brake(9.81, -2.0, rot @ v, wg, tb)
     c = stop_swing(P, th0, d, base, tr, turn=b)
-    assert float(c.theta_f) == pytest.approx(float(stop_swing(P, th0, d, turned, tr).theta_f), abs=1e-10)
+    b_turned = stop_swing(P, th0, d, turned, tr)
+    assert float(c.theta_f) == pytest.approx(float(b_turned.theta_f), abs=1e-10)
+    assert float(c.theta_rest) == pytest.approx(float(b_turned.theta_rest), abs=1e-10)
     plain = stop_swing(P, th0, d, base, tr)
     assert abs(float(a.theta_rest) - float(plain.theta_rest)) > 1e-2  # k matters
     assert abs(float(c.theta_rest) - float(plain.theta_rest)) > 1e-3  # b matters
@@ -232,6 +258,25 @@ def test_jvp_matches_central_differences(name, h):
     assert abs(fd) > 1e-3  # the derivative is not trivially zero
 
 
+def test_jvp_batched_through_sorted_chunks():
+    """A batch large enough for the sorted, chunked run: elementwise jvp == central differences."""
+    f, _, d, _ = _smooth_case()
+    rng = np.random.default_rng(3)
+    th0, tr = rng.uniform(-1.0, 1.0, 300), rng.uniform(0.0, 0.24, 300)
+
+    def fn(x):
+        return stop_swing(P, x, d, f, tr).theta_f
+
+    with jax.enable_x64(True):
+        _, tangent = jax.jvp(fn, (jnp.asarray(th0),), (jnp.ones(300),))
+    h = 1e-6
+    mid, up, down = (np.asarray(fn(th0 + k * h)) for k in (0, 1, -1))
+    fd = (up - down) / (2 * h)
+    smooth = np.abs((up - mid) - (mid - down)) / h < 1e-3 * (1 + np.abs(fd))  # no switch inside
+    assert smooth.sum() > 280 and (np.abs(fd[smooth]) > 1e-3).sum() > 50
+    np.testing.assert_allclose(np.asarray(tangent)[smooth], fd[smooth], rtol=1e-3, atol=1e-5)
+
+
 def test_jvp_through_params():
     f, th0, d, tr = _smooth_case()
 
@@ -249,11 +294,13 @@ def test_vmap_and_batch_equal_loop_and_no_retrace():
     f, _, d, _ = _smooth_case()
     rng = np.random.default_rng(0)
     th0, tr = rng.uniform(-1.5, 1.5, 12), rng.uniform(0.0, 0.25, 12)
-    loop = np.array([float(stop_swing(P, a, d, f, b).theta_f) for a, b in zip(th0, tr, strict=True)])
+    loop = np.array([float(stop_swing(P, a, d, f, b).theta_f)
+                     for a, b in zip(th0, tr, strict=True)])  # fmt: skip
     batch = stop_swing(P, th0, d, f, tr).theta_f
     np.testing.assert_allclose(batch, loop, rtol=0, atol=1e-12)
     with jax.enable_x64(True):
-        vm = jax.vmap(lambda a, b: stop_swing(P, a, d, f, b).theta_f)(jnp.asarray(th0), jnp.asarray(tr))
+        one = jax.vmap(lambda a, b: stop_swing(P, a, d, f, b).theta_f)
+        vm = one(jnp.asarray(th0), jnp.asarray(tr))
     np.testing.assert_allclose(vm, loop, rtol=0, atol=1e-12)
     n = _stop_jit._cache_size()
     f2 = Forcing.line_brake(9.0, 0.4, (0.2, 1.1), 2.0, 0.4)  # same K, new values
