@@ -39,7 +39,7 @@ MODELS = {  # kind -> the CONDITIONS it reads (by index), in the order its predi
     "impulse": (0, 1, 2, 3, 4),
     "stop": (0, 2, 3, 4, 5, 6, 7, 8),
 }
-K_BRAKE = 64  # samples of each braking table (RK4 at 2 substeps: 126 steps over t_brake)
+K_BRAKE = 64  # samples of each braking table (RK4, one step per sample interval: 63 steps)
 
 
 def full_conditions(conds) -> tuple:
