@@ -14,8 +14,10 @@
   hits both); ratio = stop rate / baseline rate at the same batch. Goal (issue
   13): ratio >= 0.3 at 100k.
 
-Tables: each is a list of ``Row`` (name, the callable, the baseline callable); add a table (say,
-``plan_task`` warm time per scene, new vs old stop model) by appending to ``TABLES``.
+Tables: each is a list of ``Row`` (name, the callable, the baseline callable), in ``TABLES``.
+The second table times ``plan_task`` per scene, warm, with the braking stop model against the
+paper's instantaneous stop (the pipeline before the stop model); goal (issue 13): at most 1.5x
+the time (a rate ratio >= 0.67).
 """
 
 from __future__ import annotations
@@ -87,8 +89,21 @@ def rollout_rows(batches, seed=0) -> list[Row]:
     return rows
 
 
+def planning_rows(_batches=None) -> list[Row]:
+    """``plan_task`` per scene with the braking stop model (new) and with the paper's
+    instantaneous stop (base: the pipeline before the stop model), warm: each is called once
+    before timing, so compilation and the robot load are out."""
+    from jaxpivot.task.algorithm1 import plan_task
+
+    return [Row(name, 1, lambda name=name: plan_task(name),
+                lambda name=name: plan_task(name, stop_model="paper"))
+            for name in ("exp1", "exp2", "exp3")]  # fmt: skip
+
+
 TABLES: list[tuple[str, str, Callable[..., list[Row]]]] = [
     ("stop_swing (64-sample table) vs rest_angle", "rollouts/s", rollout_rows),
+    ("plan_task warm, braking stop model vs the paper's instantaneous stop (goal: time "
+     "ratio <= 1.5, i.e. rate ratio >= 0.67)", "plans/s", planning_rows),
 ]
 
 
@@ -106,13 +121,17 @@ def print_table(title: str, unit: str, rows: list[Row], repeats: int) -> None:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="batches 1k and 10k only")
+    ap.add_argument("--no-planning", action="store_true", help="skip the plan_task table")
     ap.add_argument("--repeats", type=int, default=7, help="warm calls per row")
     args = ap.parse_args(argv)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"jax {jax.__version__}, {os.cpu_count()} CPU cores, load average {load:.1f}")
     batches = (1000, 10_000) if args.quick else (1000, 10_000, 100_000)
     for title, unit, make in TABLES:
-        print_table(title, unit, make(batches), args.repeats)
+        if args.no_planning and make is planning_rows:
+            continue
+        print_table(title, unit, make(batches), args.repeats if make is not planning_rows
+                    else max(3, args.repeats // 2))
 
 
 if __name__ == "__main__":
