@@ -330,3 +330,171 @@ def test_no_strategy_raises_with_every_fallback(script):
     s = script(fail={"joint-wp", "pose-wp"})
     assert plan_task("exp2").strategy == "split"
     assert s.calls[-2:] == [("plan", "direct"), ("split", "direct")]
+
+
+# -- the split (eq. 12) and its candidates ---------------------------------------------------
+
+
+@pytest.fixture
+def ctx():
+    """A fresh planning context for exp1 (its own fallback list)."""
+    from jaxpivot.task.algorithm1 import _context
+
+    return _context("exp1", None, None, None, None, None, None, None, 300, None)
+
+
+def _candidate(success, index):
+    from jaxpivot.task.algorithm2 import SplitCandidate
+
+    return SplitCandidate(success, index, [f"to P_{index}"], [f"pivot P_{index}"])
+
+
+def _scripted_split(monkeypatch, candidates, fail_last):
+    """split() with its candidates given and a last segment P_i -> P_f that fails for the
+    indices in ``fail_last``; returns the list of indices whose last segment was planned."""
+    from jaxpivot.task import algorithm2 as a2
+    from jaxpivot.task._context import CandidateFailed
+
+    def pivot_candidates(ctx, path, picked, reasons):
+        assert picked == [10, 20, 30]
+        reasons.append("P_5: scripted candidate failure")
+        return candidates
+
+    tried = []
+
+    def last_segment(ctx, q_i, qf, pivot):
+        i = int(q_i[0])
+        tried.append(i)
+        if i in fail_last:
+            raise CandidateFailed("scripted last-segment failure")
+        return f"rest from P_{i}"
+
+    monkeypatch.setattr(a2, "_split_points", lambda ctx, path: [10, 20, 30])
+    monkeypatch.setattr(a2, "_pivot_candidates", pivot_candidates)
+    monkeypatch.setattr(a2, "_last_segment", last_segment)
+    return tried
+
+
+PATH40 = np.repeat(np.arange(40.0)[:, None], 7, axis=1)  # row i is (i, ..., i)
+
+
+def test_split_moves_on_when_the_likeliest_last_segment_fails(ctx, monkeypatch):
+    """Candidates are tried likeliest first; the best one's last segment fails, so the next
+    best (not the worst) is used, and the rejected points are recorded as a fallback.
+
+    Guards against: the ranking reversed or ignored, a failing last segment ending the split
+    instead of moving on, the rejections not recorded.
+    """
+    from jaxpivot.task.algorithm2 import split
+
+    tried = _scripted_split(monkeypatch, [_candidate(0.6, 20), _candidate(0.9, 10),
+                                          _candidate(0.8, 30)], fail_last={10})
+    segments, pivots = split(ctx, PATH40, PATH40[-1])
+    assert tried == [10, 30]
+    assert segments == ["to P_30", "rest from P_30"] and pivots == ["pivot P_30"]
+    assert ctx.fallbacks == ["split points rejected: P_5: scripted candidate failure; "
+                             "P_10: scripted last-segment failure"]
+
+
+def test_split_fails_with_every_reason_and_refuses_short_paths(ctx, monkeypatch):
+    """Every candidate's last segment fails: CandidateFailed listing each point's reason. A
+    path of fewer than 8 points is refused before any candidate is timed.
+
+    Guards against: a failed split returning a plan without its last segment, reasons lost,
+    the short-path guard removed (``_split_points`` would run on 7 points).
+    """
+    from jaxpivot.task._context import CandidateFailed
+    from jaxpivot.task.algorithm2 import split
+
+    tried = _scripted_split(monkeypatch, [_candidate(0.6, 20), _candidate(0.9, 10)],
+                            fail_last={10, 20})
+    with pytest.raises(CandidateFailed) as err:
+        split(ctx, PATH40, PATH40[-1])
+    assert str(err.value) == ("every split point failed: P_5: scripted candidate failure; "
+                              "P_10: scripted last-segment failure; "
+                              "P_20: scripted last-segment failure")
+    assert tried == [10, 20] and ctx.fallbacks == []
+    with pytest.raises(CandidateFailed, match="only 7 points; nothing to split"):
+        split(ctx, PATH40[:7], PATH40[6])
+    assert tried == [10, 20]
+
+
+def test_split_candidates_try_both_variants_and_record_failures(ctx, monkeypatch):
+    """At each picked P_i the path prefix and a joint-space approach are both timed: at P_10
+    there is no approach (limits) and the prefix works; at P_20 the approach cannot be planned
+    and the prefix fails; at P_30 the prefix fails and the approach works. Each failure is a
+    reason; the candidates' success estimates come from the action (probability, else margin,
+    else 0).
+
+    Guards against: the approach variant never tried, a failing variant ending the search, the
+    success estimate not falling back to the margin.
+    """
+    from types import SimpleNamespace as NS
+
+    from jaxpivot.task import algorithm2 as a2
+    from jaxpivot.task._context import CandidateFailed
+
+    approach = {10: None, 20: np.full(7, 20.5), 30: np.full(7, 30.5)}
+    monkeypatch.setattr(a2, "_approach_waypoint", lambda ctx, q, u, scales: approach[int(q[0])])
+
+    def plan(ctx, q_a, q_b, theta, *, waypoints, line, to_goal):
+        assert not line and not to_goal and int(q_b[0]) == int(waypoints[0][0])
+        if int(q_b[0]) == 20:
+            raise CandidateFailed("scripted approach failure")
+        return f"approach to P_{int(q_b[0])}"
+
+    actions = {"prefix 10": NS(success_probability=float("nan"), margin=0.25),
+               "approach to P_30": NS(success_probability=0.7)}
+
+    def pivot(ctx, path, theta0, t_start):
+        tag = path if isinstance(path, str) else f"prefix {len(path) - 1}"
+        if tag not in actions:
+            raise CandidateFailed(f"scripted failure of {tag}")
+        return [tag], [NS(action=actions[tag])]
+
+    monkeypatch.setattr(a2, "plan_segment_path", plan)
+    monkeypatch.setattr(a2, "pivot_at_end", pivot)
+    reasons = []
+    found = a2._pivot_candidates(ctx, PATH40, [10, 20, 30], reasons)
+    assert [(c.index, c.segments, c.success) for c in found] == [
+        (10, ["prefix 10"], 0.25), (30, ["approach to P_30"], 0.7)]
+    assert reasons == ["P_20 approach: scripted approach failure",
+                       "P_20: scripted failure of prefix 20",
+                       "P_30: scripted failure of prefix 30"]
+    assert a2._success_estimate(NS(action=NS(success_probability=None, margin=None))) == 0.0
+
+
+# -- the path end's direction check (Algorithm 2) --------------------------------------------
+
+
+def test_end_direction_refuses_bad_final_directions(ctx, monkeypatch):
+    """The final pivot-point velocity is set by hand (a stand-in for the path's end tangent):
+    no motion, motion along the finger axis, a small in-plane share (0.2 < 0.25), and the
+    wrong sense for exp1's negative rotation are each refused with their reason; the right
+    sense is accepted with cos phi = -1; ``check=False`` skips the checks.
+
+    Guards against: any of the four refusals disabled, the in-plane threshold ignored, the
+    sign of the rotation ignored.
+    """
+    import jaxpivot.timing.law as law
+    from jaxpivot.task._context import CandidateFailed, end_direction
+
+    rb, th = ctx.robot, ctx.scene.theta0
+    assert ctx.scene.theta_d < th
+    qf = rb.ik(ctx.scene.goal.pose) if ctx.scene.goal.value.shape == (4, 4) else \
+        ctx.scene.goal.value
+    path = np.stack([qf, qf])
+    R = rb.plane_frame(qf)[:3, :3]
+    normal, r_perp = R[:, 2], R @ np.array([-np.sin(th), np.cos(th), 0.0])
+    cases = [(np.zeros(3), "does not move"), (normal, "no component in the rotation plane"),
+             (normal + 0.2 * r_perp, r"in-plane share 0\.196 < 0\.25"),
+             (0.3 * r_perp, r"cos\(phi\) = \+1\.000, outside the accepted -\[0\.5, 1\.0\]")]
+    for v, why in cases:
+        monkeypatch.setattr(law, "path_end_velocity", lambda *a, v=v, **k: v)
+        with pytest.raises(CandidateFailed, match=why):
+            end_direction(ctx, path, th)
+    assert end_direction(ctx, path, th, check=False).cos_phi == pytest.approx(1.0)
+    monkeypatch.setattr(law, "path_end_velocity", lambda *a, **k: -0.3 * r_perp)
+    out = end_direction(ctx, path, th)
+    assert out.cos_phi == pytest.approx(-1.0) and out.gripper_ratio == pytest.approx(1.0)
+    np.testing.assert_allclose(out.v_hat, -r_perp, atol=1e-12)
