@@ -498,3 +498,82 @@ def test_end_direction_refuses_bad_final_directions(ctx, monkeypatch):
     out = end_direction(ctx, path, th)
     assert out.cos_phi == pytest.approx(-1.0) and out.gripper_ratio == pytest.approx(1.0)
     np.testing.assert_allclose(out.v_hat, -r_perp, atol=1e-12)
+
+
+# -- the swing collision check ---------------------------------------------------------------
+
+
+class _Recorder:
+    """A collision checker stand-in: free unless the object angle is in ``blocked(angle)``."""
+
+    def __init__(self, blocked):
+        self.blocked, self.angles = blocked, []
+
+    def is_free(self, q, object_angle=None):
+        self.angles.append(object_angle)
+        return not self.blocked(object_angle)
+
+
+def test_swing_check_covers_the_whole_swing():
+    """The impulsive stop models check 12 object angles from theta0 to theta_f at the stop
+    pose, both ends included: an obstacle met only at theta_f itself is found and named.
+
+    Guards against: the check removed, the end angle left out (``linspace(..., endpoint=
+    False)``), fewer angles checked.
+    """
+    from types import SimpleNamespace as NS
+
+    from jaxpivot.task._context import CandidateFailed
+    from jaxpivot.task.algorithm2 import _check_swing
+
+    free = _Recorder(lambda a: False)
+    _check_swing(NS(checker=free), np.zeros(7), 0.2, -1.0)
+    np.testing.assert_allclose(free.angles, np.linspace(0.2, -1.0, 12), rtol=0, atol=0)
+    at_end = _Recorder(lambda a: a <= -1.0)
+    with pytest.raises(CandidateFailed, match=r"swinging through -57\.3 deg at the stop pose"):
+        _check_swing(NS(checker=at_end), np.zeros(7), 0.2, -1.0)
+    assert len(at_end.angles) == 12
+
+
+@pytest.fixture
+def swing_blocked(monkeypatch):
+    """Every scene checker refuses the object at any angle but the scene's theta0: paths
+    (planned with the object at theta0) are unaffected, every swing collides."""
+    from jaxpivot.task.scene_records import Scene
+
+    real = Scene.collision_checker
+
+    class Blocking:
+        def __init__(self, checker, theta0):
+            self.checker, self.theta0 = checker, theta0
+
+        def is_free(self, q, object_angle=None):
+            if object_angle is not None and abs(object_angle - self.theta0) > 1e-9:
+                return False
+            return self.checker.is_free(q, object_angle=object_angle)
+
+        def __getattr__(self, name):
+            return getattr(self.checker, name)
+
+    monkeypatch.setattr(Scene, "collision_checker",
+                        lambda self, robot, **kw: Blocking(real(self, robot, **kw), self.theta0))
+
+
+@pytest.mark.parametrize("stop_model, where", [("paper", "at the stop pose"),
+                                               ("braking", "during the stop")])
+def test_a_colliding_swing_refuses_the_plan(swing_blocked, stop_model, where):
+    """exp1's direct plan, with an obstacle wherever the object swings: the plan is refused
+    (TaskInfeasibleError) and the reason names the swing collision, for the impulsive stop
+    (``algorithm2._check_swing``) and for the braking stop (``braking._check_swing``, the arm
+    moving while the object swings).
+
+    Guards against: either swing check removed or its verdict ignored (the plan would be
+    returned with a swing through the obstacle).
+    """
+    from jaxpivot.errors import TaskInfeasibleError
+    from jaxpivot.task.algorithm1 import plan_task
+
+    with pytest.raises(TaskInfeasibleError,
+                       match=f"direct path: the object would collide while swinging through "
+                             rf"-?\d+\.\d deg {where}"):
+        plan_task("exp1", stop_model=stop_model, allow_waypoints=False, allow_split=False)
