@@ -577,3 +577,60 @@ def test_a_colliding_swing_refuses_the_plan(swing_blocked, stop_model, where):
                        match=f"direct path: the object would collide while swinging through "
                              rf"-?\d+\.\d deg {where}"):
         plan_task("exp1", stop_model=stop_model, allow_waypoints=False, allow_split=False)
+
+
+# -- the braking stop's own refusals (public behaviour of task/braking.py) -------------------
+
+
+def _exp1_robot(**changes):
+    """A private copy of exp1's robot with some attributes changed."""
+    import copy
+
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.task.scene import load_scene
+
+    scene = load_scene("exp1")
+    robot = copy.copy(shared_robot(scene.robot, scene.arm))
+    for k, v in changes.items():
+        setattr(robot, k, v)
+    return robot
+
+
+@pytest.mark.parametrize("changes, why", [
+    ({"d_hold": None}, "robot 'baxter' has no carrying grip"),
+    ({"finger_delay": 60.0}, r"shorter than the finger delay \(60\.000 s\): no release"),
+])
+def test_braking_refuses_a_robot_that_cannot_release_in_time(changes, why):
+    """A robot file without a carrying grip, or fingers slower than the whole segment: the
+    braking stop refuses the candidate (before any release is solved) and the user gets a
+    TaskInfeasibleError with the reason.
+
+    Guards against: the d_hold guard removed (a crash on None), the release window opened
+    before the finger command can be sent (``lo >= T`` test removed).
+    """
+    from jaxpivot.errors import TaskInfeasibleError
+    from jaxpivot.task.algorithm1 import plan_task
+
+    with pytest.raises(TaskInfeasibleError, match=why):
+        plan_task("exp1", robot=_exp1_robot(**changes), allow_waypoints=False,
+                  allow_split=False)
+
+
+def test_the_timing_law_torque_limits_reach_the_stop():
+    """By default the planner gives the timing law 95 % of the URDF effort limits; a limit
+    below what gravity alone needs refuses the candidate with the timing law's reason.
+
+    Guards against: the default torque limits dropped (the braking stop would ignore the
+    motors' torques), an infeasible timing law accepted.
+    """
+    from jaxpivot.errors import TaskInfeasibleError
+    from jaxpivot.task.algorithm1 import TORQUE_RESERVE, _context, plan_task
+
+    ctx = _context("exp1", None, None, None, None, None, None, None, 300, None)
+    np.testing.assert_array_equal(ctx.timing_options["torque_limits"],
+                                  TORQUE_RESERVE * np.asarray(ctx.robot.effort_limits))
+    assert TORQUE_RESERVE == 0.95
+    with pytest.raises(TaskInfeasibleError, match=r"direct path: timing law infeasible "
+                                                  r"\(gravity\): the arm cannot be held"):
+        plan_task("exp1", timing_options={"torque_limits": np.full(7, 1.0)},
+                  allow_waypoints=False, allow_split=False)
