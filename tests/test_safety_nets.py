@@ -634,3 +634,32 @@ def test_the_timing_law_torque_limits_reach_the_stop():
                                                   r"\(gravity\): the arm cannot be held"):
         plan_task("exp1", timing_options={"torque_limits": np.full(7, 1.0)},
                   allow_waypoints=False, allow_split=False)
+
+
+# -- the timing law's dense torque check -----------------------------------------------------
+
+
+def test_dense_torque_check_catches_and_repairs_an_overshoot_between_grid_points(robot):
+    """On 8 grid points a sharp corner makes the motors' torque overshoot between them by
+    ~140 %: without repairs the result is infeasible (limits_violated, naming the torque) and
+    the reported excess matches an independent RNEA check along the trajectory; with the
+    default repairs the grid is refined locally and the independent check is within 1 %.
+
+    Guards against: the dense torque check computed but left out of the verdict (e.g. its
+    excess replaced by -1), the torque overshoot not repaired.
+    """
+    from test_timing_torque import _binding_limits, rnea_dense, sharp_path
+
+    from jaxpivot.timing.law import time_path
+
+    path = sharp_path(robot)
+    tau = _binding_limits(robot, path, np.array([4.0, 4.0, 3.0, 3.0, 15.0, 15.0, 15.0]))
+    raw = time_path(robot, path, 0.0, torque_limits=tau, n_grid=8, refine=0, accuracy=None)
+    assert (raw.feasible, raw.reason) == (False, "limits_violated")
+    assert "the torque limit of right_s0 is exceeded" in raw.message
+    independent = (np.abs(rnea_dense(robot, raw)) / tau).max() - 1.0
+    assert independent > 1.0
+    assert raw.violations["torque"] == pytest.approx(independent, rel=0.05)
+    fixed = time_path(robot, path, 0.0, torque_limits=tau, n_grid=8, accuracy=None)
+    assert fixed.feasible and "repaired: grid refined in" in fixed.message
+    assert (np.abs(rnea_dense(robot, fixed)) / tau).max() <= 1.01
