@@ -663,3 +663,31 @@ def test_dense_torque_check_catches_and_repairs_an_overshoot_between_grid_points
     fixed = time_path(robot, path, 0.0, torque_limits=tau, n_grid=8, accuracy=None)
     assert fixed.feasible and "repaired: grid refined in" in fixed.message
     assert (np.abs(rnea_dense(robot, fixed)) / tau).max() <= 1.01
+
+
+# -- the atomic output folder ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("existed", [False, True])
+def test_output_folder_that_became_a_file_meanwhile_is_left_alone(tmp_path, existed):
+    """While the files are staged, the output path is replaced by a user's file: the swap
+    re-checks the path, raises OutputPathError, leaves that file as it is and removes the
+    staging folder.
+
+    Guards against: the re-check in ``_swap`` removed (the user's file would be renamed away
+    and a NotADirectoryError raised instead).
+    """
+    from jaxpivot.errors import OutputPathError
+    from jaxpivot.task.output import staged_folder
+
+    out = tmp_path / "out"
+    if existed:
+        out.mkdir()
+    with pytest.raises(OutputPathError, match="is an existing file"):
+        with staged_folder(out) as tmp:
+            (tmp / "plan.json").write_text("{}")
+            if existed:
+                out.rmdir()
+            out.write_text("the user's notes")
+    assert out.read_text() == "the user's notes"
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
