@@ -691,3 +691,55 @@ def test_output_folder_that_became_a_file_meanwhile_is_left_alone(tmp_path, exis
             out.write_text("the user's notes")
     assert out.read_text() == "the user's notes"
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+# -- the fit's identifiability warnings ------------------------------------------------------
+
+
+def _repeated_trial(n=6, noise=0.03, seed=0):
+    """One trial's inputs logged n times, its rest angle measured with noise (rad): the
+    trials cannot tell mu from sigma_k apart."""
+    from jaxpivot.fit.synthetic import simulate_trials
+    from jaxpivot.fit.trials import load_trials
+    from jaxpivot.pivot.dynamics import rest_angle
+
+    paper = ObjectParams.paper()
+    a = [float(np.asarray(x)[0]) for x in simulate_trials(paper, 2, seed=1).arrays()[:5]]
+    rest = float(rest_angle(paper, *a))
+    rng = np.random.default_rng(seed)
+    keys = ("theta0", "omega0", "d", "g_p", "alpha")
+    return load_trials([dict(zip(keys, a, strict=True), theta_f=rest + noise * e)
+                        for e in rng.standard_normal(n)])
+
+
+def test_collinear_coefficients_warn():
+    """Six logs of one and the same swing: mu and sigma_k are fitted from one equation, the
+    fit warns that they are collinear (FitWarning, and in ``warnings``).
+
+    Guards against: the condition-number warning removed or its threshold ignored.
+    """
+    from jaxpivot.errors import FitWarning
+    from jaxpivot.fit.estimation import fit_friction
+
+    with pytest.warns(FitWarning, match=r"\('mu', 'sigma_k'\) are nearly collinear"):
+        res = fit_friction(_repeated_trial(), ObjectParams.paper())
+    assert any("nearly collinear" in m for m in res.warnings)
+
+
+def test_a_batch_fit_warns_once_naming_the_flagged_fits():
+    """A batch of two problems, a well-posed one and the collinear one: one FitWarning
+    counting the flagged fits and quoting the first message; the well-posed fit has none.
+
+    Guards against: the batch summary warning removed (a flagged batch fit would be silent).
+    """
+    from jaxpivot.errors import FitWarning
+    from jaxpivot.fit.estimation import fit_friction_batch
+    from jaxpivot.fit.synthetic import simulate_trials
+    from jaxpivot.fit.trials import Trials
+
+    good = simulate_trials(ObjectParams.paper(), 6, seed=3)
+    batch = Trials.stack([good, _repeated_trial()])
+    with pytest.warns(FitWarning, match=r"^1 of 2 fits have warnings, e\.g\.: the fitted "
+                                        r"coefficients \('mu', 'sigma_k'\) are nearly collinear"):
+        res = fit_friction_batch(batch, ObjectParams.paper())
+    assert res.warnings[0] == () and res.warnings[1]
