@@ -716,7 +716,8 @@ def test_collinear_coefficients_warn():
     """Six logs of one and the same swing: mu and sigma_k are fitted from one equation, the
     fit warns that they are collinear (FitWarning, and in ``warnings``).
 
-    Guards against: the condition-number warning removed or its threshold ignored.
+    Guards against: the condition-number warning removed (or its threshold raised past
+    the singular case).
     """
     from jaxpivot.errors import FitWarning
     from jaxpivot.fit.estimation import fit_friction
@@ -743,3 +744,32 @@ def test_a_batch_fit_warns_once_naming_the_flagged_fits():
                                         r"coefficients \('mu', 'sigma_k'\) are nearly collinear"):
         res = fit_friction_batch(batch, ObjectParams.paper())
     assert res.warnings[0] == () and res.warnings[1]
+
+
+# -- planned segments inside the integrated planner ------------------------------------------
+
+
+def test_segment_planning_failures_become_candidate_reasons():
+    """Inside the integrated planner a waypoint that cannot be used, or a goal that collides,
+    does not escape as an exception: it becomes the candidate's reason (the next fallback is
+    tried), with the waypoint's status and the error's type in the text.
+
+    Guards against: ``on_waypoint_failure="return"``'s empty path used as a path, a
+    JaxPivotError from the planner ending ``plan_task`` instead of moving on.
+    """
+    from jaxpivot.task._context import CandidateFailed, plan_segment_path
+    from jaxpivot.task.algorithm1 import _context
+
+    ctx = _context("exp2", None, None, None, None, None, None, None, 300, None)
+    rb, th = ctx.robot, ctx.scene.theta0
+    q0 = rb.ik(ctx.scene.start.pose) if ctx.scene.start.value.shape == (4, 4) else \
+        ctx.scene.start.value
+    far = pose_from_xyz_rpy((2.5, 0.0, 0.0), (np.pi, 0.0, 0.0))
+    with pytest.raises(CandidateFailed, match=r"^waypoint unreachable: waypoint pose is "
+                                              r"unreachable"):
+        plan_segment_path(ctx, q0, q0 + 0.01, th, waypoints=[far])
+    inside = rb.lower - 0.1  # outside the joint limits
+    with pytest.raises(CandidateFailed, match=r"^GoalInCollisionError: goal configuration .* "
+                                              r"outside the joint limits"):
+        plan_segment_path(ctx, q0, inside, th)
+    assert ctx.timings.planning > 0.0
