@@ -773,3 +773,36 @@ def test_segment_planning_failures_become_candidate_reasons():
                                               r"outside the joint limits"):
         plan_segment_path(ctx, q0, inside, th)
     assert ctx.timings.planning > 0.0
+
+
+# -- the action search: the coarse grid's run as a fallback for the Newton hit ---------------
+
+
+def test_refine_falls_back_to_the_grid_run_when_the_hit_is_narrow():
+    """Oriented errors on an omega grid 0..10 rad/s (delta 0.1 rad) with a wide success
+    plateau on 0..6 rad/s that never crosses zero, and four Newton hits (one per finger
+    distance): outside the plateau with a narrow band (0.05 rad/s), the grid's plateau centre
+    (3 rad/s, margin 3) is used instead; inside the plateau, or outside with exactly half the
+    grid's margin (1.5), the hit is kept; a hit that missed the band (|e| = 0.2 > delta) is
+    replaced even inside the plateau.
+
+    Guards against: the grid fallback removed (``use_hit = hit_ok``), ``>=`` made ``>`` in
+    the half-margin rule, a failed hit used.
+    """
+    import jax.numpy as jnp
+
+    from jaxpivot.action._search import _hit_or_grid
+
+    omegas = jnp.arange(11.0)
+    row = jnp.array([0.05] * 7 + [0.5, 0.2, -0.5, -0.6])  # |e| <= 0.1 on 0..6 only
+    e = jnp.broadcast_to(row, (1, 4, 11))
+    x = jnp.array([[[8.0, 7.95, 8.05], [3.0, 2.95, 3.05], [8.0, 6.5, 9.5], [2.0, 1.9, 2.1]]])
+    g = jnp.array([[[0.0, 0.1, -0.1]] * 3 + [[0.2, 0.1, -0.1]]])  # the last hit missed
+    out = _hit_or_grid(x, g, jnp.ones((1, 4, 3), int), jnp.ones((1, 4, 3), bool), e, omegas,
+                       0.1)
+    np.testing.assert_array_equal(out.hit[0], [False, True, True, False])
+    np.testing.assert_array_equal(out.omega[0], [3.0, 3.0, 8.0, 3.0])
+    np.testing.assert_allclose(out.margin[0], [3.0, 0.05, 1.5, 3.0], atol=1e-6)  # float32
+    np.testing.assert_allclose(out.lo[0], [0.0, 2.95, 6.5, 0.0], atol=1e-6)
+    np.testing.assert_allclose(out.hi[0], [6.0, 3.05, 9.5, 6.0], atol=1e-6)
+    np.testing.assert_array_equal(out.ok[0], [True] * 4)
