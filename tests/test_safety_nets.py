@@ -806,3 +806,84 @@ def test_refine_falls_back_to_the_grid_run_when_the_hit_is_narrow():
     np.testing.assert_allclose(out.lo[0], [0.0, 2.95, 6.5, 0.0], atol=1e-6)
     np.testing.assert_allclose(out.hi[0], [6.0, 3.05, 9.5, 6.0], atol=1e-6)
     np.testing.assert_array_equal(out.ok[0], [True] * 4)
+
+
+# -- Algorithm 2 at one stop (the impulsive stop models) and the split's last segment --------
+
+
+@pytest.fixture
+def paper_ctx():
+    """exp1 under the paper's stop model, with the fast deterministic action search, and its
+    direct path (the scene's Cartesian line)."""
+    from jaxpivot.task._context import StopModel, plan_segment_path
+    from jaxpivot.task.algorithm1 import _context, _task_ends
+
+    ctx = _context("exp1", None, None, "refine", None, None, None, None, 300, None,
+                   stop_model="paper")
+    assert ctx.stop_model == StopModel.PAPER
+    ends = _task_ends(ctx)
+    return ctx, plan_segment_path(ctx, ends.q0, ends.qf, ctx.scene.theta0)
+
+
+def test_paper_stop_refuses_an_infeasible_timing_and_a_too_slow_arm(paper_ctx, monkeypatch):
+    """At the stop of exp1's direct path (paper's eq. 6): the pivot works as planned; when the
+    timing law's final answer is infeasible (its dense check failed) the candidate is refused
+    with the timing law's reason; an arm that cannot start the object (omega cap 0) or only
+    too slowly (0.05 rad/s) gets no action, each with its reason.
+
+    Guards against: an infeasible trajectory returned as a pivot, the omega cap ignored, an
+    infeasible action used.
+    """
+    import dataclasses
+
+    import jaxpivot.timing.law as law
+    from jaxpivot.task._context import CandidateFailed
+    from jaxpivot.task.algorithm2 import _action_at_stop, pivot_at_end
+
+    ctx, path = paper_ctx
+    segments, pivots = pivot_at_end(ctx, path, ctx.scene.theta0, 0.0)
+    assert segments[0].trajectory.feasible and pivots[0].stop_model == "paper"
+    real, calls = law.time_path, []
+
+    def rejects_the_final_timing(robot, p, end_speed, **kw):
+        traj = real(robot, p, end_speed, **kw)
+        calls.append(end_speed)
+        if end_speed == 0.0:  # the probe for the fastest stop
+            return traj
+        return dataclasses.replace(traj, feasible=False, reason="limits_violated",
+                                   message="scripted dense-check failure")
+
+    monkeypatch.setattr(law, "time_path", rejects_the_final_timing)
+    with pytest.raises(CandidateFailed, match=r"^timing law infeasible \(limits_violated\): "
+                                              r"scripted dense-check failure"):
+        pivot_at_end(ctx, path, ctx.scene.theta0, 0.0)
+    assert len(calls) == 2 and calls[1] > 0.0
+    g_p, alpha = ctx.robot.gravity_in_plane(path[-1])
+    with pytest.raises(CandidateFailed, match="cannot move the pivot point in a transmitting"):
+        _action_at_stop(ctx, ctx.scene.theta0, g_p, alpha, 0.0, -1.0)
+    with pytest.raises(CandidateFailed, match=r"no action within \|omega0\| <= 0\.05 rad/s"):
+        _action_at_stop(ctx, ctx.scene.theta0, g_p, alpha, 0.05, -1.0)
+
+
+def test_the_splits_last_segment_refuses_an_infeasible_timing(paper_ctx, monkeypatch):
+    """The re-planned rest of a split (P_i -> P_f, object at its new angle) is timed from
+    rest to rest with the planner's timing options: limits that gravity alone exceeds refuse
+    it with the timing law's reason (the split then moves on to its next candidate).
+
+    Guards against: the last segment's feasibility check removed (an infeasible segment in a
+    plan), the timing options not passed to it.
+    """
+    from types import SimpleNamespace as NS
+
+    from jaxpivot.task import algorithm2 as a2
+    from jaxpivot.task._context import CandidateFailed
+
+    ctx, path = paper_ctx
+    monkeypatch.setattr(a2, "plan_segment_path", lambda ctx, q_a, q_b, theta, line: path)
+    pivot = NS(theta_f=ctx.scene.theta_d, t_stop=1.0, stop=None)
+    seg = a2._last_segment(ctx, path[0], path[-1], pivot)
+    assert seg.trajectory.feasible and seg.t_start == 1.0 and not seg.ends_with_pivot
+    ctx.timing_options["torque_limits"] = np.full(7, 1.0)
+    with pytest.raises(CandidateFailed, match=r"^last segment: timing law infeasible \(the arm "
+                                              r"cannot be held against gravity"):
+        a2._last_segment(ctx, path[0], path[-1], pivot)
