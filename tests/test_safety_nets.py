@@ -887,3 +887,69 @@ def test_the_splits_last_segment_refuses_an_infeasible_timing(paper_ctx, monkeyp
     with pytest.raises(CandidateFailed, match=r"^last segment: timing law infeasible \(the arm "
                                               r"cannot be held against gravity"):
         a2._last_segment(ctx, path[0], path[-1], pivot)
+
+
+# -- IK targets and waypoint directions ------------------------------------------------------
+
+
+def test_ik_moves_on_to_the_next_seed_when_a_solution_collides(robot):
+    """A pose target whose first IK solution collides: the next seeds are tried and the first
+    valid solution is returned; when every solution collides the error says so and names the
+    collision of the last one.
+
+    Guards against: a colliding IK solution returned, the search stopping at the first seed,
+    the 'every solution invalid' error replaced by 'unreachable'.
+    """
+    from jaxpivot.errors import GoalInCollisionError
+    from jaxpivot.path.check import TimedChecker, resolve_target
+
+    bad, good = Q_A.copy(), Q_B.copy()
+
+    class Checker:
+        def __init__(self, free):
+            self.free = free
+
+        def is_free(self, q, object_angle=None):
+            return self.free(q)
+
+        def colliding_pairs(self, q, object_angle=None):
+            return [] if self.free(q) else [("arm", "block")]
+
+    class TwoSolutions:
+        """robot.ik answers ``bad`` from its first seed, ``good`` from the others."""
+
+        def __init__(self):
+            self.seeds = []
+
+        def __getattr__(self, name):
+            return getattr(robot, name)
+
+        def ik(self, pose, q_seed, seed, restarts):
+            self.seeds.append(seed)
+            return bad if len(self.seeds) == 1 else good
+
+    arm = TwoSolutions()
+    pose = robot.gripper_pose(good)
+    not_bad = Checker(lambda q: not np.array_equal(q, bad))
+    q = resolve_target(arm, TimedChecker(arm, not_bad), pose, n_seeds=4, seed=7)
+    np.testing.assert_array_equal(q, good)
+    assert arm.seeds == [7, 8]
+    arm = TwoSolutions()
+    with pytest.raises(GoalInCollisionError, match=r"every IK solution from 4 seeds is invalid; "
+                                                   r"last one collides .*arm-block"):
+        resolve_target(arm, TimedChecker(arm, Checker(lambda q: False)), pose, n_seeds=4)
+    assert len(arm.seeds) == 4
+
+
+def test_waypoint_directions_keep_only_accepted_ones():
+    """exp3's "up" waypoint would end the path in a direction outside the accepted cos(phi)
+    range: it is dropped, only eq. 11's in-plane optimum stays (exp1 keeps both).
+
+    Guards against: the direction filter of the waypoint candidates removed.
+    """
+    from jaxpivot.task.algorithm1 import _context, _task_ends, _waypoint_directions
+
+    for name, kinds in (("exp3", ["eq11"]), ("exp1", ["eq11", "up"])):
+        ctx = _context(name, None, None, None, None, None, None, None, 300, None)
+        ends = _task_ends(ctx)
+        assert [k for k, _ in _waypoint_directions(ctx, ends.qf, ends.sign)] == kinds
