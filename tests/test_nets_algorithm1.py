@@ -16,7 +16,6 @@ import pytest
 
 from jaxpivot.task.poses import pose_from_xyz_rpy
 
-
 # -- Algorithm 1's fallbacks -----------------------------------------------------------------
 
 

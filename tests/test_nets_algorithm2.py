@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-
 # -- the split (eq. 12) and its candidates ---------------------------------------------------
 
 

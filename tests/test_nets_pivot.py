@@ -17,7 +17,6 @@ import pytest
 from jaxpivot.pivot.dynamics import Regime, rest_band, swing
 from jaxpivot.pivot.params import ObjectParams
 
-
 # -- exact boundaries of the static test -----------------------------------------------------
 
 # G = m g_p r = 2 N m and C = sigma_k (d0 - d) = 2 N m exactly; sin(pi/2) == 1.0 in floating point
