@@ -95,7 +95,7 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     v_hat, g_ratio, c, R = end.v_hat, end.gripper_ratio, end.cos_phi, end.R
     ctx.stages.step("timing (fastest stop)")
     t0 = time.perf_counter()
-    probe = time_path(rb, path, 0.0, n_grid=ctx.n_grid)
+    probe = time_path(rb, path, 0.0, n_grid=ctx.n_grid, **ctx.timing_options)
     ctx.timings.timing += time.perf_counter() - t0
     r = float(np.asarray(ctx.params.r))
     _, norm = transmission.planar_projection(v_hat, R)
@@ -108,7 +108,7 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     speed = float(np.linalg.norm(v_star))
     ctx.stages.step("timing")
     t0 = time.perf_counter()
-    traj = time_path(rb, path, speed * g_ratio, n_grid=ctx.n_grid)
+    traj = time_path(rb, path, speed * g_ratio, n_grid=ctx.n_grid, **ctx.timing_options)
     ctx.timings.timing += time.perf_counter() - t0
     if not traj.feasible:
         raise CandidateFailed(f"timing law infeasible ({traj.reason}): {traj.message}")
