@@ -184,7 +184,8 @@ def _edited(tmp_path: Path, old: str, new: str) -> Path:
     ('acceleration_limits = [10.0, 13.0, 24.0, 37.0, 110.0, 125.0, 350.0]\n', "",
      "arms.right.acceleration_limits"),
     ('acceleration_limits = [10.0, 13.0, 24.0, 37.0, 110.0, 125.0, 350.0]',
-     'acceleration_limits = { value = [10.0, 13.0, 24.0, 37.0, 110.0, 125.0, 350.0], unit = "m/s" }',
+     'acceleration_limits = { value = [10.0, 13.0, 24.0, 37.0, 110.0, 125.0, 350.0], '
+     'unit = "m/s" }',
      "arms.right.acceleration_limits"),
     ('positions = ["5.7 mm", "-5.7 mm"]', 'positions = ["5.7 deg", "-5.7 mm"]',
      r"arms.right.fingers.positions\[0\]"),

@@ -150,7 +150,8 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
     Returns:
         :class:`SimulationResult`. ``record`` holds (n,) arrays: ``theta0_error`` (rad),
         ``theta0_true`` (rad), ``d_error`` (m), ``d`` (m), ``speed_error``, ``direction_error``
-        (rad), ``omega0`` (executed, rad/s; NaN under the braking stop model), ``regime`` (a ``Regime`` code), ``theta_f_first``
+        (rad), ``omega0`` (executed, rad/s; NaN under the braking stop model), ``regime`` (a
+        ``Regime`` code), ``theta_f_first``
         (rad), ``theta_f_perceived_first`` and ``theta_f_perceived`` (after the pivot(s) and
         after the last correction, rad), ``repivots`` (count), ``repivot`` (bool), and per
         correction k = 1.. ``repivot{k}_d``, ``_omega0`` (executed), ``_regime`` (-1 where not

@@ -48,7 +48,6 @@ from jaxpivot.task.algorithm2 import split as _split
 from jaxpivot.task.records import PivotEvent, Plan, Segment, WaypointAttempt
 from jaxpivot.task.scene_records import WaypointKind
 
-
 TORQUE_RESERVE = 0.95  # share of the effort limits the timing law may use by default
 
 
