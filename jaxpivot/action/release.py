@@ -255,7 +255,8 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                              **common)  # fmt: skip
     cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)]
     n_real = len(cands)
-    cands = cands + [cands[0]] * (int(n_candidates) - n_real)  # one shape for every call
+    n_pad = min(b for b in (2, 4, 8, 16, 32, int(n_candidates)) if b >= n_real)
+    cands = cands + [cands[0]] * (n_pad - n_real)  # a few shapes for every call
     t_c, e_c, slope = _refine(params, theta0, theta_d, forcing, cands, lo, hi)
     rollouts += (2 + _SECANT) * len(cands)
     margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])

@@ -69,8 +69,8 @@ def gripper_motion(robot, q, qd, qdd) -> GripperMotion:
     model, data, fid = robot.pin_model, robot.pin_model.createData(), robot.gripper_frame_id
     Tpg = robot.plane_in_gripper
     m = len(q)
-    out = {k: np.empty((m, 3)) for k in ("position", "velocity", "accel", "omega", "omega_dot")}
-    rots = np.empty((m, 3, 3))
+    origin, lin_v, lin_a, w, wd = (np.empty((m, 3)) for _ in range(5))
+    rot_g = np.empty((m, 3, 3))
     frame = pin.LOCAL_WORLD_ALIGNED
     for i in range(m):
         pin.forwardKinematics(model, data, q[i], qd[i], qdd[i])
@@ -78,13 +78,13 @@ def gripper_motion(robot, q, qd, qdd) -> GripperMotion:
         oMf = data.oMf[fid]
         v = pin.getFrameVelocity(model, data, fid, frame)
         a = pin.getFrameClassicalAcceleration(model, data, fid, frame)
-        w, wd = v.angular, a.angular
-        rho = oMf.rotation @ Tpg[:3, 3]  # gripper origin -> pivot, world
-        rots[i] = oMf.rotation @ Tpg[:3, :3]
-        out["position"][i] = oMf.translation + rho
-        out["velocity"][i] = v.linear + np.cross(w, rho)
-        out["accel"][i] = a.linear + np.cross(wd, rho) + np.cross(w, np.cross(w, rho))
-        out["omega"][i], out["omega_dot"][i] = w, wd
+        rot_g[i], origin[i] = oMf.rotation, oMf.translation
+        lin_v[i], lin_a[i], w[i], wd[i] = v.linear, a.linear, v.angular, a.angular
+    rho = rot_g @ Tpg[:3, 3]  # gripper origin -> pivot, world, (m, 3)
+    rots = rot_g @ Tpg[:3, :3]
+    out = {"position": origin + rho, "velocity": lin_v + np.cross(w, rho),
+           "accel": lin_a + np.cross(wd, rho) + np.cross(w, np.cross(w, rho)),
+           "omega": w, "omega_dot": wd}  # fmt: skip
     return GripperMotion(R=rots, **out)
 
 

@@ -31,6 +31,7 @@ from jaxpivot.task.records import GripperEvent, PivotEvent, ReleaseStop, Segment
 
 TABLE_DT = 1e-3  # s between forcing samples
 CARRY_DT = 5e-3  # s between the samples of the grip check
+PEAK_DT = 5e-3  # s between the samples that locate the last speed peak
 LEAD = 0.1  # s before the last speed peak where the release window opens
 _BUCKET_MIN = 64
 _SWING_CHECKS = 24  # instants of the swing checked for collisions
@@ -67,7 +68,9 @@ def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: b
     n = max(int(math.ceil((T - t_from) / dt - 1e-9)), 1)
     K = _bucket(n + 1) if bucket else n + 1
     times = T - dt * (K - 1) + dt * np.arange(K)
-    ch = sample_motion(robot, traj, np.clip(times, 0.0, T))
+    before = int(np.count_nonzero(times < 0.0))  # rows before the start: the state at t = 0
+    ch = sample_motion(robot, traj, np.concatenate([[0.0], np.minimum(times[before:], T)]))
+    ch = type(ch)(*(np.concatenate([np.repeat(x[:1], before, axis=0), x[1:]]) for x in ch))
     return Forcing(t0=float(times[0]), dt=float(dt), gravity=ch.gravity, accel=ch.accel,
                    omega=ch.omega[:, :2], omega_dot=ch.omega_dot_z)  # fmt: skip
 
@@ -76,8 +79,10 @@ def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, flo
     """(lo, hi, t_peak), s: release times from LEAD s before the last peak of the pivot speed
     to the end; never before the finger command could be sent (``finger_delay``)."""
     T = float(traj.duration)
-    t = np.linspace(0.0, T, max(int(T / TABLE_DT), 2) + 1)
-    speed = np.linalg.norm(sample_motion(robot, traj, t).velocity, axis=1)
+    t = np.linspace(0.0, T, max(int(T / PEAK_DT), 2) + 1)
+    q, qd, _ = traj.sample(t)
+    speed = [np.linalg.norm(robot.jacobian(qi, point=robot.pivot_point)[:3] @ vi)
+             for qi, vi in zip(q, qd, strict=True)]  # fmt: skip
     t_peak = float(t[int(np.argmax(speed))])
     lo = max(t_peak - LEAD, finger_delay, 0.0)
     if lo >= T:
