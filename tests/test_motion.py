@@ -8,8 +8,7 @@ import pytest
 
 from jaxpivot.arm.motion import gripper_motion, plane_channels
 from jaxpivot.arm.robot import load_robot
-from jaxpivot.arm.robot_file import read_robot_file
-from jaxpivot.errors import InvalidInputError, RobotFileError
+from jaxpivot.errors import InvalidInputError
 
 A = np.array([0.3, 0.2, -0.4, 0.3, 0.5, -0.3, 0.6])
 W = np.array([1.0, 2.0, 1.5, 0.7, 2.5, 1.2, 3.0])
@@ -95,24 +94,3 @@ def test_inverse_dynamics_and_the_spring(robot):
     assert abs(robot.gravity_torque(robot.neutral)[s1]) > robot.effort_limits[s1]
     np.testing.assert_array_equal(robot.effort_limits, [50, 50, 50, 50, 15, 15, 15])
     assert robot.d_hold == pytest.approx(0.012) and robot.finger_delay == pytest.approx(0.1)
-
-
-def _edited(tmp_path, old, new):
-    src = read_robot_file("baxter").source
-    text = src.read_text()
-    assert old in text
-    path = tmp_path / "robot.toml"
-    path.write_text(text.replace(old, new, 1))
-    return path
-
-
-@pytest.mark.parametrize("old,new,match", [
-    ('d_hold = "12 mm"', 'd_hold = "12 s"', "unit 's' is a time"),
-    ('d_hold = "12 mm"', 'd_hold = "-1 mm"', "d_hold"),
-    ('finger_delay = "100 ms"', 'finger_delay = "10 s"', "finger_delay"),
-    ('gravity_compensated = ["right_s1"]', 'gravity_compensated = ["left_s1"]', "not joints"),
-    ('[arms.right.gripper]', '[arms.right.gripper]\nspeed = 1', "unknown key"),
-])
-def test_robot_file_rejects_bad_gripper_fields(tmp_path, old, new, match):
-    with pytest.raises(RobotFileError, match=match):
-        read_robot_file(_edited(tmp_path, old, new))

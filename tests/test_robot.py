@@ -221,3 +221,15 @@ def test_acceleration_limits_are_within_the_effort_limits_joint_by_joint():
                 qdd[j] = sign * robot.acceleration_limits[j]
                 tau = robot.motor_torque(q, zero, qdd)
                 assert abs(tau[j]) <= robot.effort_limits[j] * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("old,new,match", [
+    ('d_hold = "12 mm"', 'd_hold = "12 s"', "unit 's' is a time"),
+    ('d_hold = "12 mm"', 'd_hold = "-1 mm"', "d_hold"),
+    ('finger_delay = "100 ms"', 'finger_delay = "10 s"', "finger_delay"),
+    ('gravity_compensated = ["right_s1"]', 'gravity_compensated = ["left_s1"]', "not joints"),
+    ('[arms.right.gripper]', '[arms.right.gripper]\nspeed = 1', "unknown key"),
+])
+def test_robot_file_rejects_bad_gripper_fields(tmp_path, old, new, match):
+    with pytest.raises(RobotFileError, match=match):
+        read_robot_file(_edited(tmp_path, old, new))

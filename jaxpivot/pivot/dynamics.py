@@ -260,15 +260,21 @@ def _prepare(params, theta0, omega0, d, g_p, alpha, *, strict: bool):
         for name, arr in arrays.items():
             if not np.all(np.isfinite(arr)):
                 raise InvalidInputError(f"{name} must be finite (got NaN or inf in {arr!r})")
-        d, d0 = arrays["d"], np.asarray(params.d0)
-        if np.any(d >= d0):
-            raise NotHeldError(
-                f"finger distance d={d!r} m is not below d0={d0!r} m: the fingers exert no "
-                "normal force and the object is not held; allowed 0 <= d < d0"
-            )
-        if np.any(d < 0):
-            raise InvalidInputError(f"finger distance d must be >= 0 m, got {d!r}")
+        check_held(params, arrays["d"])
     return arrays
+
+
+def check_held(params, d) -> None:
+    """NotHeldError where a concrete finger distance ``d`` (m) is not below ``params.d0`` (the
+    object is not held), InvalidInputError where it is negative."""
+    d0 = np.asarray(params.d0)
+    if np.any(d >= d0):
+        raise NotHeldError(
+            f"finger distance d={d!r} m is not below d0={d0!r} m: the fingers exert no "
+            "normal force and the object is not held; allowed 0 <= d < d0"
+        )
+    if np.any(d < 0):
+        raise InvalidInputError(f"finger distance d must be >= 0 m, got {d!r}")
 
 
 def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4000, h_max=None):

@@ -38,10 +38,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpivot._x64 import x64
-from jaxpivot.errors import InvalidInputError, NotHeldError
+from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot import _stop_integrator as _si
 from jaxpivot.pivot import _stop_runner
-from jaxpivot.pivot.dynamics import Regime, swing, swing_core
+from jaxpivot.pivot.dynamics import Regime, check_held, swing, swing_core
 from jaxpivot.pivot.forcing import Forcing, plane_torque
 from jaxpivot.pivot.params import ObjectParams
 
@@ -153,14 +153,7 @@ def _validate(params, forcing, arrays: dict) -> None:
         if not np.all(np.isfinite(arr)):
             raise InvalidInputError(f"{name} must be finite (got NaN or inf in {arr!r})")
     if "d" in conc:
-        d, d0 = conc["d"], np.asarray(params.d0)
-        if np.any(d >= d0):
-            raise NotHeldError(
-                f"finger distance d={d!r} m is not below d0={d0!r} m: the fingers exert no "
-                "normal force and the object is not held; allowed 0 <= d < d0"
-            )
-        if np.any(d < 0):
-            raise InvalidInputError(f"finger distance d must be >= 0 m, got {d!r}")
+        check_held(params, conc["d"])
     if "speed_scale" in conc and np.any(conc["speed_scale"] <= 0):
         raise InvalidInputError(f"speed_scale must be > 0, got {conc['speed_scale']!r}")
     t0 = forcing.t0
