@@ -133,15 +133,16 @@ def _impulse_ratio(ctx: PlanningContext, path, theta0: float) -> float:
     and the gripper's rate omega_g about the plane normal per unit path speed from the spline's
     end tangent. Raises CandidateFailed when the impulse would turn the object the wrong way.
     """
+    from jaxpivot.pivot.forcing import impulse_omega, paper_omega
     from jaxpivot.timing.spline import JointSpline
 
-    rb, p = ctx.robot, ctx.params
+    rb = ctx.robot
     q1, dq1, _ = JointSpline.from_waypoints(path).derivatives(np.array([1.0]))
     R = rb.plane_frame(q1[0])[:3, :3]
     J = rb.jacobian(q1[0], point=rb.pivot_point)
-    r, m, inertia = (float(np.asarray(getattr(p, k))) for k in ("r", "mass", "inertia"))
-    paper = float((J[:3] @ dq1[0]) @ rb.r_perp(q1[0], theta0)) / r
-    impulse = float((J[3:] @ dq1[0]) @ R[:, 2]) + m * r * r / (inertia + m * r * r) * paper
+    v_perp = float((J[:3] @ dq1[0]) @ rb.r_perp(q1[0], theta0))  # m per unit path speed
+    paper = float(paper_omega(ctx.params, v_perp))
+    impulse = float(impulse_omega(ctx.params, v_perp, float((J[3:] @ dq1[0]) @ R[:, 2])))
     if paper == 0.0 or impulse / paper <= 0.0:
         raise CandidateFailed(f"an impulsive stop at the end of this path turns the object "
                               f"against eq. 6's direction (omega0 per unit speed {impulse:.3g} "

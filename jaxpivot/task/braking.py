@@ -153,15 +153,13 @@ def _impulse_equivalent(ctx: PlanningContext, traj, theta0: float, t_release: fl
     """At the release: pivot velocity (world (3,)), the gripper's rate about the plane normal
     (rad/s) and the omega0 an instantaneous stop would give from there (rad/s)."""
     from jaxpivot.arm.motion import gripper_motion
+    from jaxpivot.pivot.forcing import impulse_omega
 
-    rb, p = ctx.robot, ctx.params
-    mo = gripper_motion(rb, *traj.sample([t_release]))
+    mo = gripper_motion(ctx.robot, *traj.sample([t_release]))
     R = mo.R[0]
     omega_g = float(mo.omega[0] @ R[:, 2])
-    r, m, inertia = (float(np.asarray(getattr(p, k))) for k in ("r", "mass", "inertia"))
-    r_perp = R @ np.array([-math.sin(theta0), math.cos(theta0), 0.0])
-    w = omega_g + m * r * r / (inertia + m * r * r) * float(mo.velocity[0] @ r_perp) / r
-    return mo.velocity[0].copy(), omega_g, w
+    v_perp = float(mo.velocity[0] @ (R @ np.array([-math.sin(theta0), math.cos(theta0), 0.0])))
+    return mo.velocity[0].copy(), omega_g, float(impulse_omega(ctx.params, v_perp, omega_g))
 
 
 def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float,
