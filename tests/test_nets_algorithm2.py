@@ -258,8 +258,8 @@ def test_the_splits_last_segment_refuses_an_infeasible_timing(paper_ctx, monkeyp
     seg = a2._last_segment(ctx, path[0], path[-1], pivot)
     assert seg.trajectory.feasible and seg.t_start == 1.0 and not seg.ends_with_pivot
     ctx.timing_options["torque_limits"] = np.full(7, 1.0)
-    with pytest.raises(CandidateFailed, match=r"^last segment: timing law infeasible \(the arm "
-                                              r"cannot be held against gravity"):
+    with pytest.raises(CandidateFailed, match=r"^last segment: timing law infeasible \(gravity\): "
+                                              r"the arm cannot be held against gravity"):
         a2._last_segment(ctx, path[0], path[-1], pivot)
 
 

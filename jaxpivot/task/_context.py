@@ -169,6 +169,23 @@ def signed_phi(v, R, theta) -> float:
     return float(np.arctan2(rx * y - ry * x, rx * x + ry * y))
 
 
+def timed_path(ctx: PlanningContext, path, end_speed: float, stage: str, *,
+               require: str | None = None):
+    """The timing law on ``path`` ((N, n), rad) ending at gripper speed ``end_speed`` (m/s),
+    with the context's grid and timing options, shown as ``stage`` and counted in
+    ``ctx.timings.timing``. With ``require`` (a prefix for the reason) an infeasible
+    trajectory raises CandidateFailed instead of being returned."""
+    from jaxpivot.timing.law import time_path
+
+    ctx.stages.step(stage)
+    t0 = time.perf_counter()
+    traj = time_path(ctx.robot, path, end_speed, n_grid=ctx.n_grid, **ctx.timing_options)
+    ctx.timings.timing += time.perf_counter() - t0
+    if require is not None and not traj.feasible:
+        raise CandidateFailed(f"{require}timing law infeasible ({traj.reason}): {traj.message}")
+    return traj
+
+
 def pivot_position(robot, q) -> np.ndarray:
     """The pivot point's position (3,) at joint vector q, m, world frame."""
     return robot.plane_frame(q)[:3, 3].copy()

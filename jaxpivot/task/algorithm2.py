@@ -23,6 +23,7 @@ from jaxpivot.task._context import (
     end_direction,
     plan_segment_path,
     signed_phi,
+    timed_path,
 )
 from jaxpivot.task._context import approach_waypoint as _approach_waypoint
 from jaxpivot.task._context import pivot_position as _pivot_position
@@ -84,7 +85,6 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
 
     Returns ([Segment], [PivotEvent]); raises CandidateFailed with the reason otherwise.
     """
-    from jaxpivot.timing.law import time_path
 
     if ctx.stop_model == StopModel.BRAKING:
         return pivot_with_braking(ctx, path, theta0, t_start, segment)
@@ -93,10 +93,7 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     g_p, alpha = rb.gravity_in_plane(q_end)
     end = end_direction(ctx, path, theta0)
     v_hat, g_ratio, c, R = end.v_hat, end.gripper_ratio, end.cos_phi, end.R
-    ctx.stages.step("timing (fastest stop)")
-    t0 = time.perf_counter()
-    probe = time_path(rb, path, 0.0, n_grid=ctx.n_grid, **ctx.timing_options)
-    ctx.timings.timing += time.perf_counter() - t0
+    probe = timed_path(ctx, path, 0.0, "timing (fastest stop)")
     r = float(np.asarray(ctx.params.r))
     _, norm = transmission.planar_projection(v_hat, R)
     # the fastest pivot speed the limits allow -> the fastest omega0 (eqs. 7, 9)
@@ -106,12 +103,7 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     act = _action_at_stop(ctx, theta0, g_p, alpha, omega_cap, c)
     v_star = transmission.end_velocity(v_hat, R, theta0, r, float(act.omega0)) / ratio
     speed = float(np.linalg.norm(v_star))
-    ctx.stages.step("timing")
-    t0 = time.perf_counter()
-    traj = time_path(rb, path, speed * g_ratio, n_grid=ctx.n_grid, **ctx.timing_options)
-    ctx.timings.timing += time.perf_counter() - t0
-    if not traj.feasible:
-        raise CandidateFailed(f"timing law infeasible ({traj.reason}): {traj.message}")
+    traj = timed_path(ctx, path, speed * g_ratio, "timing", require="")
     _check_swing(ctx, q_end, theta0, float(act.theta_f))
     seg = Segment(traj, theta0, path, True, t_start)
     piv = PivotEvent(
@@ -276,16 +268,10 @@ def _pivot_candidates(ctx: PlanningContext, path, picked: list[int],
 def _last_segment(ctx: PlanningContext, q_i, qf, pivot: PivotEvent) -> Segment:
     """The segment P_i -> P_f after the pivot, carrying the object at its new angle, timed to
     end at rest; raises CandidateFailed."""
-    from jaxpivot.timing.law import time_path
 
     theta_after = pivot.theta_f
     rest = plan_segment_path(ctx, q_i, qf, theta_after, line=False)
-    ctx.stages.step("timing")
-    t0 = time.perf_counter()
-    traj = time_path(ctx.robot, rest, 0.0, n_grid=ctx.n_grid, **ctx.timing_options)
-    ctx.timings.timing += time.perf_counter() - t0
-    if not traj.feasible:
-        raise CandidateFailed(f"last segment: timing law infeasible ({traj.message})")
+    traj = timed_path(ctx, rest, 0.0, "timing", require="last segment: ")
     if pivot.stop is None:
         return Segment(traj, theta_after, rest, False, pivot.t_stop)
     # stop model: wait until the object rests, grip it again at d_hold, then move on

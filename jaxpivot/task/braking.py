@@ -25,7 +25,13 @@ import time
 
 import numpy as np
 
-from jaxpivot.task._context import CandidateFailed, PlanningContext, end_direction, signed_phi
+from jaxpivot.task._context import (
+    CandidateFailed,
+    PlanningContext,
+    end_direction,
+    signed_phi,
+    timed_path,
+)
 from jaxpivot.task._context import pivot_position as _pivot_position
 from jaxpivot.task.records import GripperEvent, PivotEvent, ReleaseStop, Segment
 
@@ -89,18 +95,6 @@ def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, flo
         raise CandidateFailed(f"the segment ({T:.3f} s) is shorter than the finger delay "
                               f"({finger_delay:.3f} s): no release can be commanded in time")
     return lo, T, t_peak
-
-
-def _timed(ctx: PlanningContext, path):
-    from jaxpivot.timing.law import time_path
-
-    ctx.stages.step("timing (rest to rest)")
-    t0 = time.perf_counter()
-    traj = time_path(ctx.robot, path, 0.0, n_grid=ctx.n_grid, **ctx.timing_options)
-    ctx.timings.timing += time.perf_counter() - t0
-    if not traj.feasible:
-        raise CandidateFailed(f"timing law infeasible ({traj.reason}): {traj.message}")
-    return traj
 
 
 def _release(ctx: PlanningContext, theta0: float, forcing, window):
@@ -176,7 +170,7 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
         raise CandidateFailed(f"robot {rb.name!r} has no carrying grip (gripper.d_hold) in its "
                               "robot file; the braking stop model needs one")
     end = end_direction(ctx, path, theta0)
-    traj = _timed(ctx, path)
+    traj = timed_path(ctx, path, 0.0, "timing (rest to rest)", require="")
     lo, hi, t_peak = _release_window(rb, traj, rb.finger_delay)
     forcing = forcing_table(rb, traj, lo)
     act = _release(ctx, theta0, forcing, (lo, hi))
