@@ -26,6 +26,7 @@ from jaxpivot._version import __version__
 # public name -> module that defines it
 _EXPORTS: dict[str, str] = {
     "JaxPivotError": "jaxpivot.errors",
+    "enable_compilation_cache": "jaxpivot.cache",
     "ObjectParams": "jaxpivot.pivot.params",
     "Regime": "jaxpivot.pivot.dynamics",
     "SwingResult": "jaxpivot.pivot.dynamics",
@@ -68,6 +69,7 @@ if TYPE_CHECKING:
     from jaxpivot.action.solve import solve_action, solve_actions
     from jaxpivot.action.types import Action
     from jaxpivot.arm.robot import Robot, load_robot
+    from jaxpivot.cache import enable_compilation_cache
     from jaxpivot.errors import JaxPivotError
     from jaxpivot.fit.estimation import fit_friction, fit_friction_batch
     from jaxpivot.fit.online import OnlineEstimator

@@ -196,11 +196,11 @@ def _refine(params, theta0, theta_d, forcing, cands, lo, hi):
 
 def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
     """Latin-hypercube noise draws (n,) per error: finger distance uniform, the rest normal."""
-    from scipy.stats import norm
+    from scipy.special import ndtri  # the normal quantile (scipy.stats costs 0.3 s to import)
 
     rng = np.random.default_rng(seed)
     u = (np.stack([rng.permutation(n) for _ in range(5)]) + rng.uniform(size=(5, n))) / n
-    z = norm.ppf(np.clip(u[1:], 1e-12, 1 - 1e-12))
+    z = ndtri(np.clip(u[1:], 1e-12, 1 - 1e-12))
     return {"d": noise.finger_distance * (2 * u[0] - 1), "theta0": noise.theta0 * z[0],
             "speed": noise.speed * z[1], "direction": noise.direction * z[2],
             "release_time": noise.release_time * z[3]}  # fmt: skip
@@ -254,9 +254,7 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                                  f"{math.degrees(theta_d + e[k, m]):.2f} deg)"),
                              **common)  # fmt: skip
     cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)]
-    n_real = len(cands)
-    n_pad = min(b for b in (2, 4, 8, 16, 32, int(n_candidates)) if b >= n_real)
-    cands = cands + [cands[0]] * (n_pad - n_real)  # a few shapes for every call
+    n_real = len(cands)  # (the stop model pads its lanes to a few bucket sizes itself)
     t_c, e_c, slope = _refine(params, theta0, theta_d, forcing, cands, lo, hi)
     rollouts += (2 + _SECANT) * len(cands)
     margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
@@ -266,7 +264,6 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
         rate = success_rates(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
                              int(n_samples), seed)  # fmt: skip
         rollouts += rate.size * int(n_samples)
-        rate[n_real:] = -1.0  # the padding never wins
         best = int(np.lexsort((-margin, -rate))[0])
         prob = float(rate[best])
     else:

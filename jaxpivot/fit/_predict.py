@@ -87,7 +87,7 @@ def _stop_lanes(params, theta0, d, g_p, alpha, v_perp, v_radial, omega_g, t_brak
 
     def one(p, th0, d, g_p, alpha, vp, vr, wg, tb):
         forcing = brake_forcing(g_p, alpha, th0, vp, vr, wg, tb)
-        res, _ = stop_core(p, th0, d, forcing, 0.0, rtol=rtol, max_steps=max_steps)
+        res = stop_core(p, th0, d, forcing, 0.0, rtol=rtol, max_steps=max_steps)
         return res.theta_f, res.regime
 
     return jax.vmap(one)(params, theta0, d, g_p, alpha, v_perp, v_radial, omega_g, t_brake)

@@ -33,7 +33,8 @@ def _loop(step_fn, st: State, c: Lanes, max_steps, budget=None) -> State:
 
 
 COMPACT_AFTER = 8  # iterations on the full batch before the stragglers are packed together
-COMPACT_SHARE = 4  # each packing level is 1/4 of the one above
+COMPACT_SHARE = 8  # the packed batch is 1/8 of the one above
+MIN_PACK = 64  # no packing into batches smaller than this: the plain loop instead
 
 
 def run(step_fn, st: State, c: Lanes, max_steps, size, budget=COMPACT_AFTER,
@@ -44,9 +45,15 @@ def run(step_fn, st: State, c: Lanes, max_steps, size, budget=COMPACT_AFTER,
     iterations the unfinished lanes are gathered into a batch ``1/share`` the size, which is
     run the same way (so its own stragglers are packed again), and scattered back; repeated
     while more than that many remain.
+
+    Each packing level is one more copy of the step in the compiled program (compile time
+    grows with the copies): with ``share`` = 8 a chunk of ``CHUNK`` lanes has two levels and
+    a batch under 8 ``MIN_PACK`` = 512 lanes one. Measured on the rollout benchmark's random
+    swings (lane-steps executed / the steps the lanes need): 1.68 with share 8, 1.75 with
+    share 4 (three levels), 2.8 without packing.
     """
     cap = size // share
-    if cap < 64:
+    if cap < MIN_PACK:
         return _loop(step_fn, st, c, max_steps)
     st = _loop(step_fn, st, c, max_steps, budget=budget)
 
@@ -67,10 +74,18 @@ def run(step_fn, st: State, c: Lanes, max_steps, size, budget=COMPACT_AFTER,
 CHUNK = 2048  # lanes per chunk: keeps the loop's working set in cache
 
 
-def run_chunked(step_fn, st: State, c: Lanes, max_steps, size) -> State:
-    """Run large batches chunk by chunk (``lax.map``): same result, better cache use."""
+def run_chunked(step_fn, st: State, c: Lanes, max_steps, size, *, pack: bool = True) -> State:
+    """Run large batches chunk by chunk (``lax.map``): same result, better cache use.
+
+    ``pack=False``: each chunk in one plain loop (no packing of stragglers): one copy of the
+    step in the program, for callers whose lanes finish together (the stop's final swings).
+    """
+    if not pack:
+        one = lambda s, c_, n: _loop(step_fn, s, c_, max_steps)  # noqa: E731
+    else:
+        one = lambda s, c_, n: run(step_fn, s, c_, max_steps, n)  # noqa: E731
     if size <= 2 * CHUNK:
-        return run(step_fn, st, c, max_steps, size)
+        return one(st, c, size)
     n_chunks = -(-size // CHUNK)
     pad = n_chunks * CHUNK - size
 
@@ -79,7 +94,7 @@ def run_chunked(step_fn, st: State, c: Lanes, max_steps, size) -> State:
         return x.reshape(n_chunks, CHUNK)
 
     st_c, c_c = jax.tree_util.tree_map(split, st), jax.tree_util.tree_map(split, c)
-    out = jax.lax.map(lambda sc: run(step_fn, sc[0], sc[1], max_steps, CHUNK), (st_c, c_c))
+    out = jax.lax.map(lambda sc: one(sc[0], sc[1], CHUNK), (st_c, c_c))
     return jax.tree_util.tree_map(lambda x: x.reshape(-1)[:size], out)
 
 

@@ -18,7 +18,8 @@ turn over the interval). One *iteration* moves each lane by one step of its stat
 * STUCK: theta' = 0 and theta fixed, so T is a function of time only. If |T| at the next node
   still is <= Cthr the lane moves there; otherwise it breaks away where the linear interpolant
   of T between the nodes reaches +-Cthr, and slides.
-* DONE: reached tau_e, the first sample from which the table is motionless (the arm at rest).
+* DONE: reached tau_e, the first sample from which the table is motionless (the arm at rest),
+  or the lane's own earlier end ``tau_end`` (a trace's intermediate instants).
 
 The loops over these iterations (sorted chunks, lanes held throughout, traces) are in
 ``jaxpivot.pivot._stop_runner``; lanes that have not reached tau_e within its iteration cap
@@ -54,6 +55,7 @@ class Lanes(NamedTuple):
     st: jax.Array  # sin(turn)
     hs: jax.Array  # s per sample, dt / k
     theta0: jax.Array  # rad, angle at the release
+    tau_end: jax.Array  # samples, where the lane's forced phase ends: tau_e, or earlier (traces)
 
 
 class Table(NamedTuple):
@@ -137,10 +139,17 @@ def make_table(rows) -> Table:
         rates = jnp.concatenate([first[None], inner, last[None]])
     else:
         rates = jnp.concatenate([phi, phi])
-    still = jnp.all(rows[:, 2:] == 0.0, axis=1) & jnp.all(rows[:, :2] == rows[-1:, :2], axis=1)
-    tail = jnp.flip(jnp.cumprod(jnp.flip(still.astype(jnp.int32))))  # 1 where rows j.. are still
-    tau_e = jnp.minimum(K - jnp.sum(tail), K - 1).astype(rows.dtype)
+    tau_e = rest_sample(rows, jnp).astype(rows.dtype)
     return Table(rows[:-1], nxt - rows[:-1], phi, rates[:-1], rates[1:], tau_e)
+
+
+def rest_sample(rows, xp=jnp):
+    """The first sample q of the (K, 7) table rows such that rows q..K-1 are motionless (a_P,
+    Omega, Omega' all 0, the last row's gravity), at most K - 1 (int); ``xp`` = jnp or np."""
+    K = rows.shape[0]
+    still = xp.all(rows[:, 2:] == 0.0, axis=1) & xp.all(rows[:, :2] == rows[-1:, :2], axis=1)
+    tail = xp.flip(xp.cumprod(xp.flip(still.astype(xp.int32))))  # 1 where rows j.. are still
+    return xp.minimum(K - xp.sum(tail), K - 1)
 
 
 class _Interval(NamedTuple):
@@ -248,18 +257,18 @@ def _rk4(st: State, h, fm, f1, c):
 def initial_state(theta0, tau_s, tab: Table, c: Lanes, S: int) -> State:
     """The state at the release (tau_s samples; lanes at or past tau_e start DONE)."""
     K1 = tab.base.shape[0]
-    start = jnp.minimum(tau_s, tab.tau_e)
+    start = jnp.minimum(tau_s, c.tau_end)
     j = jnp.clip(jnp.floor(start).astype(jnp.int32), 0, K1 - 1)
     sn, cs = jnp.sin(theta0), jnp.cos(theta0)
     T = torque_cs(cs, sn, _field_at(_interval(tab, j, c), start - j), c)
     stuck = jnp.abs(T) <= c.Cthr
     s = jnp.where(T >= 0, 1.0, -1.0)
-    done = start >= tab.tau_e
+    done = start >= c.tau_end
     mode = jnp.where(done, DONE, jnp.where(stuck, STUCK, SLIDING)).astype(jnp.int32)
     zero = jnp.zeros_like(theta0)
     return State(
         theta=theta0, omega=zero, acc=jnp.where(stuck, 0.0, (T - c.C * s) / c.J),
-        tau=jnp.where(done, tab.tau_e, start), node=jnp.floor(start * S).astype(jnp.int32) + 1,
+        tau=jnp.where(done, c.tau_end, start), node=jnp.floor(start * S).astype(jnp.int32) + 1,
         s=s, hp=zero, mode=mode, max_slip=zero, moved=~stuck & ~done, tau_stick=start,
         n_events=jnp.zeros(theta0.shape, jnp.int32), torque=T, sn=sn, cs=cs,
     )  # fmt: skip
@@ -301,7 +310,7 @@ def step(st: State, tab: Table, c: Lanes, S: int) -> State:
     tau = jnp.where(take | (stuck & ~breaks), tau_n,
                     jnp.where(stopping, tau_s, jnp.where(breaks, st.tau + ub * dtau, st.tau)))
     node = jnp.where(tau >= tau_n, st.node + 1, st.node)
-    end = node.astype(tau.dtype) / S > tab.tau_e + 0.5 / S  # passed the last node
+    end = node.astype(tau.dtype) / S > c.tau_end + 0.5 / S  # passed the lane's last node
     mode = jnp.where(cross, STOPPING, jnp.where(sticks, STUCK,
                                                 jnp.where(reverses | breaks, SLIDING, st.mode)))
     mode = jnp.where(end & (st.mode != DONE), DONE, mode)

@@ -6,7 +6,6 @@
 * ``run``: lanes sorted by their start, in chunks of ``CHUNK`` lanes (``lax.map``), each chunk
   in a ``while_loop`` until its lanes are DONE (at most ``n_iter`` iterations): a chunk of late
   releases needs few iterations and the working set stays in cache.
-* ``run_traced``: a fixed-length ``scan`` recording every iteration (one stop's plot).
 
 Arrays are 1-D, one entry per lane; see ``jaxpivot.pivot._stop_integrator`` for the records.
 """
@@ -49,7 +48,8 @@ def _node_rows(tab: Table, S: int):
 
 
 def _held(cs, sn, start, rows, tau_n, tau_e, c: Lanes):
-    """Lanes (L,) that static friction holds at every grid node after ``start`` up to tau_e:
+    """Lanes (L,) that static friction holds at every grid node after ``start`` up to tau_e
+    (the lanes' ends, (L, 1)):
     |T(theta0, node)| <= Cthr there, exactly the test the STUCK state applies node by node,
     so such a lane never moves before the arm is at rest. rows, tau_n: ``_node_rows``."""
     col = lambda x: x[:, None]  # noqa: E731
@@ -73,7 +73,7 @@ def _held_throughout(cs, sn, start, tab: Table, c: Lanes, S: int):
     rows, tau_n = _node_rows(tab, S)
     size = cs.shape[0]
     if size <= 2 * CHUNK:
-        return _held(cs, sn, start, rows, tau_n, tab.tau_e, c)
+        return _held(cs, sn, start, rows, tau_n, c.tau_end[:, None], c)
     n_chunks = -(-size // CHUNK)
     pad = n_chunks * CHUNK - size
 
@@ -82,15 +82,17 @@ def _held_throughout(cs, sn, start, tab: Table, c: Lanes, S: int):
         return x.reshape(n_chunks, CHUNK)
 
     parts = jax.tree_util.tree_map(split, (cs, sn, start, c))
-    out = jax.lax.map(lambda a: _held(a[0], a[1], a[2], rows, tau_n, tab.tau_e, a[3]), parts)
+    out = jax.lax.map(lambda a: _held(a[0], a[1], a[2], rows, tau_n, a[3].tau_end[:, None], a[3]),
+                      parts)  # fmt: skip
     return out.reshape(-1)[:size]
 
 
 def settle_held(st: State, tab: Table, c: Lanes, S: int) -> State:
-    """``st`` with the STUCK lanes that stay held up to tau_e marked DONE at tau_e."""
+    """``st`` with the STUCK lanes that stay held up to their end (``Lanes.tau_end``) marked
+    DONE there."""
     held = (st.mode == STUCK) & _held_throughout(st.cs, st.sn, st.tau, tab, c, S)
     return st._replace(mode=jnp.where(held, DONE, st.mode).astype(jnp.int32),
-                       tau=jnp.where(held, tab.tau_e, st.tau))  # fmt: skip
+                       tau=jnp.where(held, c.tau_end, st.tau))  # fmt: skip
 
 
 def _loop(st: State, tab: Table, c: Lanes, S: int, n_iter: int) -> State:
@@ -131,13 +133,3 @@ def run(st: State, tab: Table, c: Lanes, S: int, n_iter: int) -> State:
     out = jax.lax.map(lambda sc: _loop(sc[0], tab, sc[1], S, n_iter), chunks)
     inverse = jnp.zeros(size, jnp.int32).at[order].set(jnp.arange(size, dtype=jnp.int32))
     return jax.tree_util.tree_map(lambda x: jnp.take(x.reshape(-1)[: size + pad], inverse), out)
-
-
-def run_traced(st: State, tab: Table, c: Lanes, S: int, n_iter: int):
-    """``n_iter`` iterations recording (tau, theta, omega) after each, each (n_iter, L)."""
-
-    def body(s, _):
-        s = step(s, tab, c, S)
-        return s, (s.tau, s.theta, s.omega)
-
-    return jax.lax.scan(body, st, None, length=n_iter)

@@ -12,7 +12,9 @@ import numpy as np
 
 from jaxpivot.errors import InvalidInputError
 
-__all__ = ["pad_lanes", "padded_length"]
+__all__ = ["lane_bucket", "pad_lanes", "padded_length"]
+
+BUCKETS = (256, 2048)  # lane counts of the small buckets; past the last, powers of two
 
 
 def padded_length(
@@ -38,6 +40,29 @@ def padded_length(
     if power_of_two:
         size = 1 << (size - 1).bit_length()
     return -(-size // multiple) * multiple
+
+
+def lane_bucket(n: int) -> int:
+    """The lane count of the bucket a batch of ``n`` lanes runs in: the least of ``BUCKETS``
+    (256, 2048) that holds it, past them the next power of two (``n = 0`` gives 0).
+
+    Few, widely spaced sizes: every kernel compiles once per bucket, and a plan's calls of
+    the stop model (a refinement of a few candidates, a grid of a few hundred releases, a
+    Monte Carlo of a couple of thousand) fall into two of them.
+
+    Example:
+        >>> lane_bucket(8), lane_bucket(320), lane_bucket(2049)
+        (256, 2048, 4096)
+    """
+    n = int(n)
+    if n < 0:
+        raise InvalidInputError(f"need n >= 0 lanes, got {n}")
+    if n == 0:
+        return 0
+    for size in BUCKETS:
+        if n <= size:
+            return size
+    return padded_length(n, power_of_two=True)
 
 
 def pad_lanes(x, length: int) -> np.ndarray:

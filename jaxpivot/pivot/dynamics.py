@@ -195,6 +195,7 @@ def swing_core(
     max_steps: int = 4000,
     h_max: float = np.inf,
     trace: bool = False,
+    pack: bool = True,
 ) -> SwingResult:
     """Pure swing for arrays that broadcast together (no validation, traceable).
 
@@ -209,6 +210,8 @@ def swing_core(
         max_steps: iteration cap; lanes still moving then get ``Regime.MAX_STEPS``.
         h_max: largest time step, s (use a small one for smooth traces).
         trace: record the state after each iteration (for plotting one swing).
+        pack: pack the slow lanes into smaller batches (``_runner.run``); False runs every
+            chunk in one plain loop, a smaller program to compile (same results).
 
     Returns:
         ``SwingResult`` with fields of the broadcast shape ``S`` (see there).
@@ -221,7 +224,8 @@ def swing_core(
         final, bufs = _runner.run_traced(step, start, lanes, max_steps)
         extra = tuple(b.reshape(shape + (max_steps + 1,)) for b in bufs)
     else:
-        final = _runner.run_chunked(step, start, lanes, max_steps, int(np.prod(shape)))
+        final = _runner.run_chunked(step, start, lanes, max_steps, int(np.prod(shape)),
+                                    pack=pack)  # fmt: skip
         extra = (None, None, None)
     return _finish(final, lanes, run, shape, extra)
 

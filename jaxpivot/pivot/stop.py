@@ -30,6 +30,7 @@ typically 1e-7 (the final swing's tolerance); the RK4 error is ~4e-8 rad at K = 
 
 from __future__ import annotations
 
+import math
 from functools import partial
 from typing import NamedTuple
 
@@ -41,6 +42,7 @@ from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot import _stop_integrator as _si
 from jaxpivot.pivot import _stop_runner
+from jaxpivot.pivot.batching import lane_bucket, pad_lanes
 from jaxpivot.pivot.dynamics import Regime, check_held, swing, swing_core
 from jaxpivot.pivot.forcing import Forcing, plane_torque
 from jaxpivot.pivot.params import ObjectParams
@@ -73,41 +75,45 @@ def _lanes(params, theta0, d, k, turn, dt):
         J=params.total_inertia, mu=params.mu, C=safe(C, 1.0), Cthr=safe(Cthr, 1.0),
         mr=params.mass * params.r, mr2=params.mass * params.r**2, k=ks, ct=jnp.cos(safe(turn, 0.0)),
         st=jnp.sin(safe(turn, 0.0)), hs=dt / ks, theta0=safe(theta0, 0.0),
+        tau_end=jnp.zeros_like(ks),  # set by the caller once the table is known
     )  # fmt: skip
     return lanes, ok, run
 
 
-def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, turn=0.0, *,
-              substeps=1, slack=16, rtol=1e-6, atol=1e-8, max_steps=4000, trace=False):  # fmt: skip
+def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, turn=0.0,
+              t_stop=np.inf, *, substeps=1, slack=16, rtol=1e-6, atol=1e-8,
+              max_steps=4000) -> StopResult:  # fmt: skip
     """Pure stop (no validation, traceable); arguments as :func:`stop_swing`.
 
-    Returns (StopResult, trace) where trace is None, or with ``trace`` the forced phase's
-    (t on the caller's clock, theta, omega) after every iteration, each (n_iter, L).
+    ``t_stop`` (s, the forcing's clock, per lane): end the forced phase there if the arm is
+    still moving then; theta_rest, omega_rest are the state at that instant (the last grid
+    node before it) and theta_f, t_rest mean nothing for such a lane (``stop_trace`` samples
+    the motion this way).
     """
     leaves = jax.tree_util.tree_leaves(params)
     args = jnp.broadcast_arrays(
-        *(jnp.asarray(a, jnp.float64) for a in (theta0, d, t_release, speed_scale, turn)),
+        *(jnp.asarray(a, jnp.float64) for a in (theta0, d, t_release, speed_scale, turn, t_stop)),
         *(jnp.asarray(x, jnp.float64) for x in leaves),
     )
     shape = args[0].shape
     flat = [a.ravel() for a in args]
-    theta0, d, t_rel, k, turn = flat[:5]
-    p = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), flat[5:])
+    theta0, d, t_rel, k, turn, t_stop = flat[:6]
+    p = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), flat[6:])
     c, ok, run = _lanes(p, theta0, d, k, turn, forcing.dt)
     tab = _si.make_table(jnp.asarray(forcing.table(), jnp.float64))
+    tau_end = jnp.minimum(tab.tau_e, jnp.maximum((t_stop - forcing.t0) / c.hs, 0.0))
+    c = c._replace(tau_end=jnp.where(run & ~jnp.isnan(tau_end), tau_end, tab.tau_e))
     tau_s = jnp.where(run, jnp.maximum((t_rel - forcing.t0) / c.hs, 0.0), tab.tau_e)
     ok = ok & jnp.isfinite(t_rel)
     S = int(substeps)
     st0 = _stop_runner.settle_held(_si.initial_state(c.theta0, tau_s, tab, c, S), tab, c, S)
     n_iter = (forcing.size - 1) * S + int(slack)
-    if trace:
-        st, tr = _stop_runner.run_traced(st0, tab, c, S, n_iter)
-    else:
-        st, tr = _stop_runner.run(st0, tab, c, S, n_iter), None
+    st = _stop_runner.run(st0, tab, c, S, n_iter)
     theta_e = jnp.where(run, st.theta, theta0)
     g_p, alpha = forcing.final_field()
+    # one plain loop: the final swings are short, and one copy of the step compiles fast
     sw = swing_core(p.replace(transmission=1.0), theta_e, st.omega, d, g_p, alpha,
-                    rtol=rtol, atol=atol, max_steps=max_steps)  # fmt: skip
+                    rtol=rtol, atol=atol, max_steps=max_steps, pack=False)  # fmt: skip
     static = sw.regime == int(Regime.STATIC)
     regime = jnp.where(static & st.moved, int(Regime.STICK), sw.regime)
     regime = jnp.where(run & (st.mode != _si.DONE), int(Regime.MAX_STEPS), regime)
@@ -122,15 +128,12 @@ def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, t
         omega_rest=st.omega, t_rest=jnp.where(bad, jnp.nan, t_rest), max_slip=st.max_slip,
         n_events=st.n_events,
     )  # fmt: skip
-    out = StopResult(*(x.reshape(shape) for x in out))
-    if tr is not None:
-        tr = (forcing.t0 + tr[0] * c.hs, tr[1], tr[2])
-    return out, tr
+    return StopResult(*(x.reshape(shape) for x in out))
 
 
-@partial(jax.jit, static_argnames=_OPTIONS + ("trace",))
-def _stop_jit(params, theta0, d, forcing, t_release, speed_scale, turn, **options):
-    return stop_core(params, theta0, d, forcing, t_release, speed_scale, turn, **options)
+@partial(jax.jit, static_argnames=_OPTIONS)
+def _stop_jit(params, theta0, d, forcing, t_release, speed_scale, turn, t_stop, **options):
+    return stop_core(params, theta0, d, forcing, t_release, speed_scale, turn, t_stop, **options)
 
 
 def _f64(name, value):
@@ -197,38 +200,82 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     arrays = dict(theta0=theta0, d=d, t_release=t_release, speed_scale=speed_scale, turn=turn)
     arrays = {k: _f64(k, v) for k, v in arrays.items()}
     _validate(params, forcing, arrays)
-    a = arrays
-    return _stop_jit(params, a["theta0"], a["d"], forcing, a["t_release"], a["speed_scale"],
-                     a["turn"], **_options(options))[0]  # fmt: skip
+    opts = _options(options)
+    if any(isinstance(v, jax.core.Tracer) for v in [*arrays.values(), *jax.tree_util.tree_leaves(
+            params)]):  # fmt: skip
+        a = arrays  # inside a caller's transformation: its shapes, no padding
+        return _stop_jit(params, a["theta0"], a["d"], forcing, a["t_release"],
+                         a["speed_scale"], a["turn"], np.inf, **opts)  # fmt: skip
+    return _bucketed(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts)
+
+
+def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
+    """``_stop_jit`` on the lanes flattened and padded to their ``lane_bucket`` (the padding
+    lanes have theta0 = NaN: invalid, so DONE before the loop and never integrated)."""
+    leaves, tree = jax.tree_util.tree_flatten(params)
+    values = [*arrays.values(), *(np.asarray(x, np.float64) for x in leaves)]
+    shape = np.broadcast_shapes(*(v.shape for v in values))
+    n = math.prod(shape)
+    size = lane_bucket(n)
+    flat = [pad_lanes(np.broadcast_to(v, shape).reshape(-1), size) for v in values]
+    flat[0] = np.concatenate([flat[0][:n], np.full(size - n, np.nan)])
+    theta0, d, t_release, speed_scale, turn, t_stop = flat[:6]
+    out = _stop_jit(tree.unflatten(flat[6:]), theta0, d, forcing, t_release, speed_scale, turn,
+                       t_stop, **opts)  # fmt: skip
+    # sliced on the host: an eager slice of a device array would compile one more kernel
+    return StopResult(*(jnp.asarray(np.asarray(x)[:n].reshape(shape)) for x in out))
 
 
 @x64
 def stop_trace(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
                speed_scale=1.0, turn=0.0, **options):  # fmt: skip
     """One stop's theta(t): numpy arrays (t in s on the forcing's clock, theta rad, omega rad/s)
-    from t_release to rest: the forced phase at the integrator's steps, then the final swing's
-    trace (steps of at most 2 ms). Arguments as :func:`stop_swing` (scalars)."""
+    from t_release to rest: the forced phase at the grid nodes (``substeps`` per sample, at
+    most ``TRACE_NODES`` of them, evenly thinned beyond), then the final swing's trace (steps
+    of at most 2 ms). Arguments as :func:`stop_swing` (scalars).
+
+    The forced phase is sampled by the same compiled kernel as :func:`stop_swing`, one lane
+    per node, each lane ending there (``stop_core``'s ``t_stop``): a trace compiles nothing
+    beyond the stop model and the traced final swing.
+    """
     arrays = dict(theta0=theta0, d=d, t_release=t_release, speed_scale=speed_scale, turn=turn)
     arrays = {k: _f64(k, v) for k, v in arrays.items()}
     if any(np.ndim(v) for v in arrays.values()):
         raise InvalidInputError("stop_trace takes one case: scalar theta0, d, t_release, ...")
     _validate(params, forcing, arrays)
     opts = _options(options)
-    a = arrays
-    res, tr = _stop_jit(params, a["theta0"], a["d"], forcing, a["t_release"], a["speed_scale"],
-                        a["turn"], **opts, trace=True)  # fmt: skip
-    t, th, om = (np.asarray(x)[:, 0] for x in tr)
+    t_node = _trace_nodes(forcing, float(arrays["t_release"]), float(arrays["speed_scale"]),
+                          opts["substeps"])  # fmt: skip
+    lanes = {**arrays, "t_stop": np.concatenate([t_node, [np.inf]])}
+    res = _bucketed(params, lanes, forcing, opts)
+    th, om = np.asarray(res.theta_rest), np.asarray(res.omega_rest)
     t_start = float(arrays["t_release"])
-    t_arm = max(t[-1], t_start)
-    sw = swing(params.replace(transmission=1.0), float(res.theta_rest), float(res.omega_rest),
+    t_arm = float(t_node[-1]) if t_node.size else t_start
+    sw = swing(params.replace(transmission=1.0), float(th[-1]), float(om[-1]),
                float(arrays["d"]), *map(float, forcing.final_field()), trace=True,
                rtol=opts["rtol"], atol=opts["atol"], max_steps=opts["max_steps"])  # fmt: skip
     n = int(sw.n_steps) + 1
-    t_all = np.concatenate([[t_start], t, t_arm + np.asarray(sw.trace_t)[1:n]])
-    th_all = np.concatenate([[float(arrays["theta0"])], th, np.asarray(sw.trace_theta)[1:n]])
-    om_all = np.concatenate([[0.0], om, np.asarray(sw.trace_omega)[1:n]])
+    t_all = np.concatenate([[t_start], t_node, t_arm + np.asarray(sw.trace_t)[1:n]])
+    th_all = np.concatenate([[float(arrays["theta0"])], th[:-1], np.asarray(sw.trace_theta)[1:n]])
+    om_all = np.concatenate([[0.0], om[:-1], np.asarray(sw.trace_omega)[1:n]])
     keep = np.concatenate([[True], t_all[1:] > np.maximum.accumulate(t_all)[:-1]])
     return t_all[keep], th_all[keep], om_all[keep]
+
+
+TRACE_NODES = 2047  # grid nodes a trace samples at most (one lane each; with the whole stop,
+# one lane bucket of the stop model)
+
+
+def _trace_nodes(forcing: Forcing, t_release: float, k: float, S: int) -> np.ndarray:
+    """Times (s) of the grid nodes after t_release up to the arm's rest (see ``stop_trace``)."""
+    rows = np.asarray(forcing.table(), np.float64)
+    tau_e = int(_si.rest_sample(rows, np))
+    hs = float(forcing.dt) / k
+    tau_s = max((t_release - float(forcing.t0)) / hs, 0.0)
+    nodes = np.arange(int(np.floor(tau_s * S)) + 1, tau_e * S + 1)
+    if nodes.size > TRACE_NODES:
+        nodes = nodes[np.unique(np.linspace(0, nodes.size - 1, TRACE_NODES).round().astype(int))]
+    return float(forcing.t0) + (nodes / S) * hs
 
 
 def _sample_window(forcing: Forcing, t_start, t_stop):
@@ -252,12 +299,17 @@ def hold_torque(params: ObjectParams, theta, forcing: Forcing, *, t_start=None, 
     T is the plane torque of ``jaxpivot.pivot.forcing`` (gravity, a_P, Omega, Omega')."""
     _validate(params, forcing, {"theta": _f64("theta", theta)})
     t, mask = _sample_window(forcing, t_start, t_stop)
-    rows = jnp.asarray(forcing.table(), jnp.float64)
-    th = jnp.asarray(theta, jnp.float64)[..., None]
-    T = jnp.abs(plane_torque(params, th, rows, speed_scale=speed_scale, turn=turn))
-    T = jnp.where(jnp.asarray(mask), T, -jnp.inf)
-    i = jnp.argmax(T, axis=-1)
-    return jnp.max(T, axis=-1), jnp.asarray(t)[i]
+    T, i = _hold_jit(params, jnp.asarray(theta, jnp.float64), forcing.table(), mask,
+                     speed_scale, turn)  # fmt: skip
+    return T, jnp.asarray(t[np.asarray(i)])
+
+
+@jax.jit
+def _hold_jit(params, theta, rows, mask, speed_scale, turn):
+    """(max |T| over the masked rows, its row index) for each theta: one compiled kernel."""
+    T = jnp.abs(plane_torque(params, theta[..., None], rows, speed_scale=speed_scale, turn=turn))
+    T = jnp.where(mask, T, -jnp.inf)
+    return jnp.max(T, axis=-1), jnp.argmax(T, axis=-1)
 
 
 @x64

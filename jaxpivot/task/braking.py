@@ -39,13 +39,18 @@ TABLE_DT = 1e-3  # s between forcing samples
 CARRY_DT = 5e-3  # s between the samples of the grip check
 PEAK_DT = 5e-3  # s between the samples that locate the last speed peak
 LEAD = 0.1  # s before the last speed peak where the release window opens
-_BUCKET_MIN = 64
+_BUCKET_MIN = 1024
 _SWING_CHECKS = 24  # instants of the swing checked for collisions
 
 
 def _bucket(n: int) -> int:
-    """The table size used for n samples: the next power of two, at least _BUCKET_MIN."""
-    return max(_BUCKET_MIN, 1 << (int(n) - 1).bit_length())
+    """The table size used for n samples: the least _BUCKET_MIN * 4^k (1024, 4096, ...)
+    that holds them. Every table size is a compilation of the stop model; a plan's tables
+    (0.1-1 s of braking at 1 ms, front-padded with the rest state) fall into the first."""
+    size = _BUCKET_MIN
+    while size < int(n):
+        size *= 4
+    return size
 
 
 def sample_motion(robot, traj, times):
