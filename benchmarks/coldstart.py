@@ -12,7 +12,9 @@ the same run (issue 15):
 * ``jaxpivot plan SCENE`` with the persistent compilation cache off (``JAXPIVOT_XLA_CACHE=off``);
 * the same with the cache filled by one earlier run (a fresh folder per measurement);
 * the README's library example (a plan of exp2 and a robust action), cache off;
-* the first ``rest_angle`` on 10k values, cache off.
+* the first ``rest_angle`` on 10k values, and the first ``solve_action`` (default method), cache
+  off;
+* ``plan`` with the cache filled and ``--no-figures`` (what the three PNG figures cost).
 
 ``--compiles SCENE`` plans one scene in-process with ``jax_log_compiles`` on and lists every XLA
 compilation: the kernel, its argument shapes, and the compile time, summed per kernel.
@@ -43,7 +45,12 @@ REST = (
     "import numpy as np, jaxpivot as jp; p = jp.ObjectParams.paper(); "
     "jp.rest_angle(p, 0.4, -np.linspace(0, 21, 10_000), 0.0179, 9.7, np.deg2rad(-169))"
 )
-PLAN = "from jaxpivot.cli.app import main; main(['plan', '{scene}', '--out', '{out}', '--force'])"
+SOLVE = (
+    "import numpy as np, jaxpivot as jp; p = jp.ObjectParams.paper(); "
+    "jp.solve_action(p, np.deg2rad(24), 0.0, 9.7, np.deg2rad(-169))"
+)
+PLAN = ("from jaxpivot.cli.app import main; "
+        "main(['plan', '{scene}', '--out', '{out}', '--force'{extra}])")  # fmt: skip
 
 
 def _run(code: str, env: dict) -> float:
@@ -70,14 +77,16 @@ def measure(runs: int, scenes) -> list[tuple[str, list[float]]]:
             rows["floor"].append(_run(FLOOR, _env(None)))
             for scene in scenes:
                 out = os.path.join(tmp, f"{scene}_{k}")
-                rows[f"plan {scene}, cache off"].append(
-                    _run(PLAN.format(scene=scene, out=out), _env(None)))
+                plan = PLAN.format(scene=scene, out=out, extra="")
+                bare = PLAN.format(scene=scene, out=out, extra=", '--no-figures'")
+                rows[f"plan {scene}, cache off"].append(_run(plan, _env(None)))
                 cache = os.path.join(tmp, f"cache_{scene}_{k}")
-                _run(PLAN.format(scene=scene, out=out), _env(cache))  # fills the cache
-                rows[f"plan {scene}, cache filled"].append(
-                    _run(PLAN.format(scene=scene, out=out), _env(cache)))
+                _run(plan, _env(cache))  # fills the cache
+                rows[f"plan {scene}, cache filled"].append(_run(plan, _env(cache)))
+                rows[f"plan {scene} --no-figures, filled"].append(_run(bare, _env(cache)))
             rows["README example, cache off"].append(_run(EXAMPLE, _env(None)))
             rows["first rest_angle (10k), cache off"].append(_run(REST, _env(None)))
+            rows["first solve_action, cache off"].append(_run(SOLVE, _env(None)))
     return list(rows.items())
 
 

@@ -188,11 +188,11 @@ def pivot_speed(robot, q, qd) -> np.ndarray:
 # figures
 
 
-def _figure(width: float, height: float):
+def _figure(width: float, height: float, layout: str | None = "constrained"):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height), layout="constrained")
+    fig = Figure(figsize=(width, height), layout=layout)
     FigureCanvasAgg(fig)
     return fig
 
@@ -217,7 +217,12 @@ def plot_joints(plan, robot):
     that joint's limits (dotted, same colour) and the stops (dashed black)."""
     t, q, qd, _ = plan.trajectory()
     n = q.shape[1]
-    fig = _figure(10.0, 1.25 * n + 1.3)
+    height = 1.25 * n + 1.3
+    # fixed margins (inches) instead of the constrained layout, which doubles the time to
+    # draw these 2n axes (measured 0.58-0.88 s against 1.14-1.49 s)
+    fig = _figure(10.0, height, layout=None)
+    fig.subplots_adjust(left=0.09, right=0.985, top=1 - 0.55 / height, bottom=0.75 / height,
+                        hspace=0.28, wspace=0.16)  # fmt: skip
     axes = fig.subplots(n, 2, sharex=True, squeeze=False)
     colours = [f"C{j % 10}" for j in range(n)]
     limits = ((robot.lower, robot.upper), (-robot.velocity_limits, robot.velocity_limits))
@@ -241,7 +246,8 @@ def plot_joints(plan, robot):
     handles = [Line2D([], [], color="0.3", lw=1.4), Line2D([], [], color="0.3", ls=":"),
                Line2D([], [], color="k", ls="--", lw=0.8)]  # fmt: skip
     fig.legend(handles, ["trajectory", "limits of that joint", "arm stops, object pivots"],
-               loc="outside lower center", ncol=3, fontsize=8, frameon=False)  # fmt: skip
+               loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=3, fontsize=8,
+               frameon=False)  # fmt: skip
     fig.suptitle(f"{plan.scene}: {plan.strategy} plan, joint positions and velocities "
                  f"with their limits", fontsize=10)  # fmt: skip
     return fig
