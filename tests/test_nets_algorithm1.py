@@ -57,13 +57,13 @@ class _Script:
 
 @pytest.fixture
 def script(monkeypatch):
-    from jaxpivot.task import algorithm1
+    from jaxpivot.task import strategies
 
     def install(**kw):
         s = _Script(**kw)
-        monkeypatch.setattr(algorithm1, "plan_segment_path", s.plan)
-        monkeypatch.setattr(algorithm1, "_pivot_at_end", s.pivot)
-        monkeypatch.setattr(algorithm1, "_split", s.split)
+        monkeypatch.setattr(strategies, "plan_segment_path", s.plan)
+        monkeypatch.setattr(strategies, "_pivot_at_end", s.pivot)
+        monkeypatch.setattr(strategies, "_split", s.split)
         return s
 
     return install
@@ -185,7 +185,8 @@ def test_waypoint_directions_keep_only_accepted_ones():
 
     Guards against: the direction filter of the waypoint candidates removed.
     """
-    from jaxpivot.task.algorithm1 import _context, _task_ends, _waypoint_directions
+    from jaxpivot.task.algorithm1 import _context, _task_ends
+    from jaxpivot.task.strategies import _waypoint_directions
 
     for name, kinds in (("exp3", ["eq11"]), ("exp1", ["eq11", "up"])):
         ctx = _context(name, None, None, None, None, None, None, None, 300, None)

@@ -11,6 +11,9 @@ from jaxpivot._lazy import attach
 _EXPORTS: dict[str, str] = {
     "StopModel": "jaxpivot.task._context",
     "Strategy": "jaxpivot.task.algorithm1",
+    "SplitRule": "jaxpivot.task.choices",
+    "StrategyOrder": "jaxpivot.task.choices",
+    "WaypointRetry": "jaxpivot.task.choices",
     "plan_task": "jaxpivot.task.algorithm1",
     "check_output": "jaxpivot.task.output",
     "write_plan": "jaxpivot.task.output",
@@ -19,6 +22,7 @@ _EXPORTS: dict[str, str] = {
     "ReleaseStop": "jaxpivot.task.records",
     "Plan": "jaxpivot.task.records",
     "Segment": "jaxpivot.task.records",
+    "StrategyAttempt": "jaxpivot.task.records",
     "WaypointAttempt": "jaxpivot.task.records",
     "IntegrationSettings": "jaxpivot.task.scene_records",
     "ObjectSpec": "jaxpivot.task.scene_records",
@@ -39,6 +43,7 @@ __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 if TYPE_CHECKING:
     from jaxpivot.task._context import StopModel
     from jaxpivot.task.algorithm1 import Strategy, plan_task
+    from jaxpivot.task.choices import SplitRule, StrategyOrder, WaypointRetry
     from jaxpivot.task.output import check_output, write_plan
     from jaxpivot.task.poses import pose_from_xyz_rpy, rpy_to_matrix
     from jaxpivot.task.records import (
@@ -47,6 +52,7 @@ if TYPE_CHECKING:
         Plan,
         ReleaseStop,
         Segment,
+        StrategyAttempt,
         WaypointAttempt,
     )
     from jaxpivot.task.scene import load_scene

@@ -16,6 +16,7 @@ import numpy as np
 
 from jaxpivot.arm import transmission
 from jaxpivot.errors import InvalidInputError, JaxPivotError
+from jaxpivot.task.choices import SplitRule, StrategyOrder, WaypointRetry
 from jaxpivot.task.scene_records import PathKind
 
 if TYPE_CHECKING:
@@ -88,7 +89,11 @@ class PlanningContext:
         h: waypoint distance from P_f, m; n_grid: timing-law grid size.
         action_options: extra keywords for ``solve_action``.
         stop_model: a :class:`StopModel`; timing_options: extra keywords for ``time_path``.
+        order, waypoint_retry, split_rule: the algorithmic choices
+            (:mod:`jaxpivot.task.choices`); replans: re-plans (new seed) of a path whose
+            trajectory is infeasible before the next strategy (sec. V-C).
         timings: :class:`StageTimes`, accumulated; fallbacks: one sentence per fallback taken.
+        attempts: one :class:`jaxpivot.task.records.StrategyAttempt` per path timed, in order.
         stages: :class:`StageReporter` for the progress bar.
     """
 
@@ -105,6 +110,11 @@ class PlanningContext:
     action_options: dict[str, Any]
     stop_model: StopModel = StopModel.BRAKING
     timing_options: dict[str, Any] = dataclasses.field(default_factory=dict)
+    order: StrategyOrder = StrategyOrder.OURS
+    waypoint_retry: WaypointRetry = WaypointRetry.ALONE
+    split_rule: SplitRule = SplitRule.SUCCESS
+    replans: int = 2
+    attempts: list[Any] = dataclasses.field(default_factory=list)
     timings: StageTimes = dataclasses.field(default_factory=StageTimes)
     fallbacks: list[str] = dataclasses.field(default_factory=list)
     stages: StageReporter = dataclasses.field(default_factory=StageReporter)
@@ -112,6 +122,12 @@ class PlanningContext:
 
 class CandidateFailed(Exception):
     """A candidate (path, waypoint, split point) that did not work; the reason is recorded."""
+
+
+class TimingInfeasible(CandidateFailed):
+    """The candidate's path is fine but its trajectory breaks the arm's limits (the timing law
+    is infeasible, or the limits cap omega0 below every landing action): sec. V-C's case, where
+    a new path (new seed) is tried before the next strategy."""
 
 
 _MIN_PLANAR = 0.25  # smallest share of the final velocity that must lie in the rotation plane
@@ -182,7 +198,7 @@ def timed_path(ctx: PlanningContext, path, end_speed: float, stage: str, *,
     traj = time_path(ctx.robot, path, end_speed, n_grid=ctx.n_grid, **ctx.timing_options)
     ctx.timings.timing += time.perf_counter() - t0
     if require is not None and not traj.feasible:
-        raise CandidateFailed(f"{require}timing law infeasible ({traj.reason}): {traj.message}")
+        raise TimingInfeasible(f"{require}timing law infeasible ({traj.reason}): {traj.message}")
     return traj
 
 

@@ -9,14 +9,18 @@ to theta_d when the arm stops:
 2. If it is, plan the direct path (OMPL RRTConnect, or the scene's straight Cartesian line) and
    impose the timing law (Algorithm 2): g_p, alpha at P_f; the action (d*, omega0*); the final
    path direction; its planar projection; v* (eq. 10); ``time_path``; the feasibility check.
-3. If the direction check fails, or the direct path ends in a direction outside the accepted
-   |cos phi| range, or its trajectory is infeasible: a soft waypoint P_w at distance h from P_f
-   along the direction of eq. 11 (and a second, different one if that fails).
-4. If no waypoint works: split the path (eq. 12) at the point P_i whose motion direction
-   transmits best, pivot there (action recomputed for the pose at P_i), and re-plan the last
-   segment with the object at its new angle.
+   An infeasible trajectory is re-planned with a new seed first (sec. V-C, ``replans``).
+3. If the direction check fails, or the direct path fails: a soft waypoint P_w at distance h
+   from P_f along the direction of eq. 11, then a second one (alone, or with the first:
+   ``waypoint_retry``).
+4. The split (eq. 12): pivot mid-path at a point P_i whose motion direction transmits well
+   (action recomputed for the pose at P_i), and re-plan the last segment with the object at its
+   new angle (``split_rule``: ours keeps the likeliest success, the paper's the best direction).
 
-The outcome is a :class:`Strategy`. This module (with its parts
+``strategy_order`` puts these in our order (direct, waypoints, split) or the paper's (each
+``compute_trajectory`` splits its own path before the next waypoint is tried); see
+:mod:`jaxpivot.task.strategies` and :mod:`jaxpivot.task.choices`. The outcome is a
+:class:`Strategy`. This module (with its parts :mod:`jaxpivot.task.strategies`,
 :mod:`jaxpivot.task.algorithm2`, Algorithm 2 and eq. 12, and :mod:`jaxpivot.task._context`) is
 the only place that joins the pivot side (JAX) and the arm side (numpy).
 Angles in rad, lengths in m, world = robot base frame.
@@ -25,62 +29,27 @@ Angles in rad, lengths in m, world = robot base frame.
 from __future__ import annotations
 
 import dataclasses
-import enum
 import time
-from typing import NamedTuple
 
 import numpy as np
 
-from jaxpivot.arm import transmission
 from jaxpivot.errors import InvalidInputError, NotHeldError, TaskInfeasibleError
 from jaxpivot.progress import progress
-from jaxpivot.task._context import (
-    CandidateFailed,
-    PlanningContext,
-    StageReporter,
-    StopModel,
-    plan_segment_path,
-)
-from jaxpivot.task._context import approach_waypoint as _approach_waypoint
+from jaxpivot.task._context import PlanningContext, StageReporter, StopModel
 from jaxpivot.task._context import pivot_position as _pivot_position
-from jaxpivot.task.algorithm2 import pivot_at_end as _pivot_at_end
-from jaxpivot.task.algorithm2 import split as _split
-from jaxpivot.task.records import PivotEvent, Plan, Segment, WaypointAttempt
-from jaxpivot.task.scene_records import WaypointKind
+from jaxpivot.task.choices import (
+    SplitRule,
+    StrategyOrder,
+    WaypointRetry,
+    check_replans,
+    parse_choice,
+)
+from jaxpivot.task.records import Plan, WaypointAttempt
+from jaxpivot.task.strategies import Strategy, TaskEnds, run_strategies
+
+__all__ = ["Strategy", "plan_task"]
 
 TORQUE_RESERVE = 0.95  # share of the effort limits the timing law may use by default
-
-
-class Strategy(enum.StrEnum):
-    """How Algorithm 1 reached the goal: ``Plan.strategy`` (plan.json holds its value).
-
-    * ``DIRECT``: the path P_0 -> P_f, timed so the arm pivots the object at P_f.
-    * ``WAYPOINT``: P_0 -> P_w -> P_f through a soft waypoint h from P_f (eq. 11).
-    * ``SPLIT``: a pivot mid-path at the best-transmitting point P_i (eq. 12), then P_i -> P_f
-      with the object at its new angle.
-    """
-
-    DIRECT = "direct"
-    WAYPOINT = "waypoint"
-    SPLIT = "split"
-
-
-class TaskEnds(NamedTuple):
-    """The task's two ends and Algorithm 1's direction check on them (world frame)."""
-
-    q0: np.ndarray  # start joint vector, rad, (n,)
-    qf: np.ndarray  # goal joint vector, rad, (n,)
-    sign: float  # +1 for a positive rotation theta0 -> theta_d, else -1
-    along_r_perp: float  # d . r_perp at P_f of the unit direction d = P_0 -> P_f
-    concordant: bool  # the straight direction agrees with the rotation
-
-
-class Outcome(NamedTuple):
-    """A strategy that worked: its segments and pivot events, in order."""
-
-    strategy: Strategy
-    segments: list[Segment]
-    pivots: list[PivotEvent]
 
 
 def plan_task(
@@ -99,6 +68,10 @@ def plan_task(
     action_options: dict | None = None,
     stop_model: str = "braking",
     timing_options: dict | None = None,
+    strategy_order: str = "ours",
+    waypoint_retry: str = "alone",
+    split_rule: str = "success",
+    replans: int = 2,
 ) -> Plan:
     """Plan a task (Algorithms 1 and 2): segments, pivot event(s) and the strategy used.
 
@@ -127,6 +100,17 @@ def plan_task(
         timing_options: extra keywords for ``jaxpivot.timing.law.time_path`` (default: 95 %
             of the URDF's effort limits, ``TORQUE_RESERVE``, leaving the tracking controller
             and the object's own load a reserve; ``{"torque_limits": None}`` drops them).
+        strategy_order: a :class:`~jaxpivot.task.choices.StrategyOrder` value: ``"ours"``
+            (default: direct, then the waypoints, then the split) or ``"paper"`` (Algorithm 1
+            as written: each path is split before the next waypoint is tried).
+        waypoint_retry: a :class:`~jaxpivot.task.choices.WaypointRetry` value: ``"alone"``
+            (default: the second waypoint on its own) or ``"union"`` (the paper's w ∪ P'_w).
+        split_rule: a :class:`~jaxpivot.task.choices.SplitRule` value: ``"success"``
+            (default: the likeliest success among six points and their approaches) or
+            ``"eq12"`` (the paper's: the point of best transmission on the planned path).
+        replans: how often a path whose trajectory breaks the arm's limits is re-planned
+            with a new seed before the next strategy (sec. V-C), 0 to 10 (default 2). Each
+            try is in ``Plan.attempts``.
 
     Returns:
         :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
@@ -140,13 +124,17 @@ def plan_task(
     t_total = time.perf_counter()
     ctx = _context(scene, robot, params, method, seed, time_limit, cos_phi_range, h, n_grid,
                    action_options, stop_model, timing_options)  # fmt: skip
+    ctx.order = parse_choice(StrategyOrder, strategy_order, "strategy_order")
+    ctx.waypoint_retry = parse_choice(WaypointRetry, waypoint_retry, "waypoint_retry")
+    ctx.split_rule = parse_choice(SplitRule, split_rule, "split_rule")
+    ctx.replans = check_replans(replans)
     sc = ctx.scene
     tried: list[WaypointAttempt] = []
     with progress(None, f"plan {sc.name}") as bar:
         ctx.stages = StageReporter(bar)
         ctx.stages.enter("start and goal (IK)")
         ends = _task_ends(ctx)
-        outcome = _first_strategy(ctx, ends, tried, allow_waypoints, allow_split)
+        outcome = run_strategies(ctx, ends, tried, allow_waypoints, allow_split)
         ctx.stages.enter(f"done: {outcome.strategy}" if outcome else "no plan")
     ctx.timings.total = time.perf_counter() - t_total
     if outcome is None:
@@ -154,9 +142,13 @@ def plan_task(
             f"scene {sc.name!r}: no plan rotates the object from {np.rad2deg(sc.theta0):.2f} to "
             f"{np.rad2deg(sc.theta_d):.2f} deg; tried: " + "; ".join(ctx.fallbacks)
         )
+    settings = {"strategy_order": str(ctx.order), "waypoint_retry": str(ctx.waypoint_retry),
+                "split_rule": str(ctx.split_rule), "replans": ctx.replans,
+                "stop_model": str(ctx.stop_model)}  # fmt: skip
     return Plan(sc.name, outcome.strategy, tuple(outcome.segments), tuple(outcome.pivots),
                 tuple(tried), tuple(ctx.fallbacks), dataclasses.asdict(ctx.timings),
-                tuple(ctx.robot.joint_names), params=ctx.params, scene_data=sc)  # fmt: skip
+                tuple(ctx.robot.joint_names), params=ctx.params, scene_data=sc,
+                attempts=tuple(ctx.attempts), settings=settings)  # fmt: skip
 
 
 def _task_ends(ctx: PlanningContext) -> TaskEnds:
@@ -177,66 +169,6 @@ def _task_ends(ctx: PlanningContext) -> TaskEnds:
         (dot > 0 and sc.theta0 <= sc.theta_d) or (dot <= 0 and sc.theta0 > sc.theta_d)
     )
     return TaskEnds(q0, qf, sign, dot / max(dist, 1e-12), concordant)
-
-
-def _first_strategy(ctx: PlanningContext, ends: TaskEnds, tried: list[WaypointAttempt],
-                    allow_waypoints: bool, allow_split: bool) -> Outcome | None:  # fmt: skip
-    """Algorithm 1's order: direct, then waypoints (eq. 11), then the split (eq. 12).
-
-    Appends each waypoint tried to ``tried`` and each failure to ``ctx.fallbacks``.
-    """
-    direct_path, outcome = None, None
-    if ends.concordant or not allow_waypoints:
-        direct_path, outcome = _try_direct(ctx, ends)
-    else:
-        ctx.fallbacks.append(
-            f"direction check failed: P0->Pf has d.r_perp = {ends.along_r_perp:+.3f} for a "
-            f"{'positive' if ends.sign > 0 else 'negative'} rotation; adding a waypoint (eq. 11)"
-        )
-    if outcome is None and allow_waypoints:
-        outcome = _try_waypoints(ctx, ends, tried)
-    if outcome is None and allow_split:
-        outcome = _try_split(ctx, ends, direct_path)
-    return outcome
-
-
-def _try_direct(ctx: PlanningContext, ends: TaskEnds) -> tuple[np.ndarray | None, Outcome | None]:
-    """The direct path and, if it can be timed to pivot at P_f, the outcome."""
-    ctx.stages.enter("direct")
-    path = None
-    try:
-        path = plan_segment_path(ctx, ends.q0, ends.qf, ctx.scene.theta0)
-        segments, pivots = _pivot_at_end(ctx, path, ctx.scene.theta0, 0.0)
-    except CandidateFailed as e:
-        ctx.fallbacks.append(f"direct path: {e}")
-        return path, None
-    return path, Outcome(Strategy.DIRECT, segments, pivots)
-
-
-def _try_waypoints(ctx: PlanningContext, ends: TaskEnds,
-                   tried: list[WaypointAttempt]) -> Outcome | None:  # fmt: skip
-    """Up to two waypoints P_w (eq. 11), in the scene's order; the first that works."""
-    for kind, u in _waypoint_directions(ctx, ends.qf, ends.sign)[:2]:
-        ctx.stages.enter(f"waypoint {kind}")
-        attempt, result = _try_waypoint(ctx, ends.q0, ends.qf, kind, u)
-        tried.append(attempt)
-        if result is not None:
-            return Outcome(Strategy.WAYPOINT, *result)
-        ctx.fallbacks.append(f"waypoint {kind} at {np.round(attempt.position, 3).tolist()}: "
-                             f"{attempt.status} ({attempt.reason})")  # fmt: skip
-    return None
-
-
-def _try_split(ctx: PlanningContext, ends: TaskEnds, direct_path) -> Outcome | None:
-    """The split of eq. 12 on the direct path (planned now if it was not)."""
-    ctx.stages.enter("split (eq. 12)")
-    try:
-        base = (direct_path if direct_path is not None
-                else plan_segment_path(ctx, ends.q0, ends.qf, ctx.scene.theta0))  # fmt: skip
-        return Outcome(Strategy.SPLIT, *_split(ctx, base, ends.qf))
-    except CandidateFailed as e:
-        ctx.fallbacks.append(f"split path (eq. 12): {e}")
-        return None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -269,11 +201,7 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
         raise InvalidInputError(f"waypoint distance h must be > 0 m, got {h!r}")
     params = scene.object.params if params is None else params
     _check_fingers_hold(scene, params)
-    try:
-        stop_model = StopModel(stop_model)
-    except ValueError:
-        raise InvalidInputError(f"stop_model must be one of {[m.value for m in StopModel]}, "
-                                f"got {stop_model!r}") from None  # fmt: skip
+    stop_model = parse_choice(StopModel, stop_model, "stop_model")
     timing = dict(timing_options or {})
     timing.setdefault("torque_limits", TORQUE_RESERVE * np.asarray(robot.effort_limits, float))
     return PlanningContext(
@@ -293,54 +221,3 @@ def _check_fingers_hold(scene, params) -> None:
     if loose:
         raise NotHeldError(f"scene {scene.name!r}: finger distances {loose} m of d_set do not hold "
                            f"the object: each must be < d0 = {d0:g} m")  # fmt: skip
-
-
-def _waypoint_directions(ctx: PlanningContext, qf,
-                         sign: float) -> list[tuple[WaypointKind, np.ndarray]]:  # fmt: skip
-    """Candidate unit directions u from P_f to P_w (eq. 11), in the scene's order of preference.
-
-    ``"eq11"``: the in-plane optimum u_p = -sign * r_perp(theta0) at P_f (the motion P_w -> P_f
-    is then along +-r_perp, |cos phi'| = 1). ``"up"``: straight up in the world (an approach from
-    above, e.g. into a cup), kept only if its motion direction is concordant and within range.
-    """
-    sc, rb = ctx.scene, ctx.robot
-    R = rb.plane_frame(qf)[:3, :3]
-    r_perp = rb.r_perp(qf, sc.theta0)
-    found = []
-    for kind in sc.integration.waypoints:
-        u = -sign * r_perp if kind == WaypointKind.EQ11 else np.array([0.0, 0.0, 1.0])
-        try:
-            c = transmission.cos_phi(-u, R, sc.theta0)
-        except InvalidInputError:
-            continue
-        if transmission.direction_acceptable(c, sign, ctx.cos_range):
-            found.append((kind, u / np.linalg.norm(u)))
-    return found
-
-
-def _try_waypoint(ctx: PlanningContext, q0, qf, kind: WaypointKind, u):
-    """Plan P_0 -> P_w -> P_f and time it; returns (WaypointAttempt, result or None), the
-    result being ([Segment], [PivotEvent]) as from ``pivot_at_end``.
-
-    The waypoint is soft: first a joint-space waypoint that ends the path in the best
-    transmitting joint direction (:func:`_approach_waypoint`), then the pose P_w itself (IK).
-    """
-    sc, rb = ctx.scene, ctx.robot
-    pose_w = rb.gripper_pose(qf)
-    pose_w[:3, 3] += ctx.h * u
-    pw = tuple(float(x) for x in (_pivot_position(rb, qf) + ctx.h * u))
-    R = rb.plane_frame(qf)[:3, :3]
-    c = float(transmission.cos_phi(-u, R, sc.theta0))
-    reasons = []
-    for target in (_approach_waypoint(ctx, qf, u), pose_w):
-        if target is None:
-            reasons.append("joint-space approach leaves the joint limits")
-            continue
-        try:
-            path = plan_segment_path(ctx, q0, qf, sc.theta0, waypoints=[target])
-            out = _pivot_at_end(ctx, path, sc.theta0, 0.0)
-        except CandidateFailed as e:
-            reasons.append(str(e))
-            continue
-        return WaypointAttempt(pw, tuple(u), c, kind, "used"), out
-    return WaypointAttempt(pw, tuple(u), c, kind, "failed", "; ".join(reasons)), None

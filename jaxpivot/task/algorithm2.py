@@ -20,6 +20,7 @@ from jaxpivot.task._context import (
     CandidateFailed,
     PlanningContext,
     StopModel,
+    TimingInfeasible,
     end_direction,
     plan_segment_path,
     signed_phi,
@@ -28,6 +29,7 @@ from jaxpivot.task._context import (
 from jaxpivot.task._context import approach_waypoint as _approach_waypoint
 from jaxpivot.task._context import pivot_position as _pivot_position
 from jaxpivot.task.braking import pivot_with_braking
+from jaxpivot.task.choices import SplitRule
 from jaxpivot.task.records import GripperEvent, PivotEvent, Segment
 
 _SPLIT_CANDIDATES = 6  # eq. 12 points tried, best first
@@ -59,7 +61,9 @@ def _action_at_stop(ctx: PlanningContext, theta0, g_p, alpha, omega_cap, cos_phi
     finally:
         ctx.timings.action += time.perf_counter() - t0
     if not act.feasible:
-        raise CandidateFailed(f"no action within |omega0| <= {omega_max:.3g} rad/s lands within "
+        # the arm's limits capped omega0 below the scene's bound: v* exceeds them (sec. V-C)
+        fail = TimingInfeasible if omega_cap < integ.omega_max else CandidateFailed
+        raise fail(f"no action within |omega0| <= {omega_max:.3g} rad/s lands within "
                     f"{np.rad2deg(integ.delta):.2f} deg of theta_d at g_p = {g_p:.3f}, "
                     f"alpha = {np.rad2deg(alpha):.1f} deg (nearest theta_f "
                     f"{np.rad2deg(act.theta_f):.2f} deg)")  # fmt: skip
@@ -105,16 +109,29 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     speed = float(np.linalg.norm(v_star))
     traj = timed_path(ctx, path, speed * g_ratio, "timing", require="")
     _check_swing(ctx, q_end, theta0, float(act.theta_f))
+    t_stop = t_start + float(traj.duration)
     seg = Segment(traj, theta0, path, True, t_start)
     piv = PivotEvent(
         theta0=theta0, theta_d=sc.theta_d, d=float(act.d), omega0=float(act.omega0),
         g_p=float(g_p), alpha=float(alpha), theta_f=float(act.theta_f), v_star=v_star,
         cos_phi=c, phi=signed_phi(v_hat, R, theta0), q_stop=q_end.copy(),
-        position=_pivot_position(rb, q_end), t_stop=t_start + float(traj.duration),
+        position=_pivot_position(rb, q_end), t_stop=t_stop,
         segment=segment, r_perp=rb.r_perp(q_end, theta0), gripper_end_speed=speed * g_ratio,
         action=act, stop_model=str(ctx.stop_model),
+        t_rest=t_stop + _swing_time(ctx, theta0, act, g_p, alpha),
     )  # fmt: skip
     return [seg], [piv]
+
+
+def _swing_time(ctx: PlanningContext, theta0: float, act, g_p: float, alpha: float) -> float:
+    """How long the object swings after an instantaneous stop with this action, s (eq. 1)."""
+    from jaxpivot.pivot.dynamics import swing
+
+    res = swing(ctx.params, theta0, float(act.omega0), float(act.d), float(g_p), float(alpha))
+    t = float(res.t_stop)
+    if not np.isfinite(t) or t < 0.0:
+        raise CandidateFailed(f"the predicted swing has no finite rest time (t = {t!r} s)")
+    return t
 
 
 def _impulse_ratio(ctx: PlanningContext, path, theta0: float) -> float:
@@ -183,8 +200,12 @@ def split(ctx: PlanningContext, path, qf) -> tuple[list[Segment], list[PivotEven
     if n < 8:
         raise CandidateFailed(f"the path has only {n} points; nothing to split")
     reasons: list[str] = []
-    found = _pivot_candidates(ctx, path, _split_points(ctx, path), reasons)
-    # the action recomputed at each P_i (eq. 12 ranks by direction); keep the likeliest success
+    paper = ctx.split_rule == SplitRule.EQ12
+    picked = _split_points(ctx, path)
+    # the paper: the one point that transmits best, along the planned path; ours: the action
+    # recomputed at each of the best P_i, with an approach variant; keep the likeliest success
+    found = _pivot_candidates(ctx, path, picked[:1] if paper else picked, reasons,
+                              approach=not paper)  # fmt: skip
     for cand in sorted(found, key=lambda f: -f.success):
         ctx.stages.enter(f"split P_{cand.index}, last segment")
         try:
@@ -233,13 +254,13 @@ def _split_points(ctx: PlanningContext, path) -> list[int]:
     return picked
 
 
-def _pivot_candidates(ctx: PlanningContext, path, picked: list[int],
-                      reasons: list[str]) -> list[SplitCandidate]:  # fmt: skip
+def _pivot_candidates(ctx: PlanningContext, path, picked: list[int], reasons: list[str], *,
+                      approach: bool = True) -> list[SplitCandidate]:  # fmt: skip
     """Time a stop with a pivot at each picked P_i; failures are appended to ``reasons``.
 
-    Two variants per point: the path as planned up to P_i, and the same stop reached by a
-    joint-space approach that moves the pivot point along r_perp as fast as the velocity
-    limits allow.
+    Two variants per point: the path as planned up to P_i, and (with ``approach``) the same
+    stop reached by a joint-space approach that moves the pivot point along r_perp as fast as
+    the velocity limits allow.
     """
     rb, theta0 = ctx.robot, ctx.scene.theta0
     sign = 1.0 if ctx.scene.theta_d >= theta0 else -1.0
@@ -247,7 +268,7 @@ def _pivot_candidates(ctx: PlanningContext, path, picked: list[int],
     for i in picked:
         ctx.stages.enter(f"split candidate P_{i}")
         u = -sign * rb.r_perp(path[i], theta0)
-        q_a = _approach_waypoint(ctx, path[i], u, scales=(1.0, 0.5, 0.3))
+        q_a = _approach_waypoint(ctx, path[i], u, scales=(1.0, 0.5, 0.3)) if approach else None
         variants = [path[: i + 1]]
         if q_a is not None:
             try:
@@ -267,16 +288,18 @@ def _pivot_candidates(ctx: PlanningContext, path, picked: list[int],
 
 def _last_segment(ctx: PlanningContext, q_i, qf, pivot: PivotEvent) -> Segment:
     """The segment P_i -> P_f after the pivot, carrying the object at its new angle, timed to
-    end at rest; raises CandidateFailed."""
+    end at rest; raises CandidateFailed.
 
+    Its timeline (plan clock): the arm rests at P_i from ``pivot.t_stop``; when the swing has
+    settled (``pivot.t_rest``, every stop model) the fingers are commanded to d_hold (the
+    robot file's carrying grip; the pivot's d where it has none) and the motion starts when
+    they have closed, ``finger_delay`` s later.
+    """
     theta_after = pivot.theta_f
     rest = plan_segment_path(ctx, q_i, qf, theta_after, line=False)
     traj = timed_path(ctx, rest, 0.0, "timing", require="last segment: ")
-    if pivot.stop is None:
-        return Segment(traj, theta_after, rest, False, pivot.t_stop)
-    # stop model: wait until the object rests, grip it again at d_hold, then move on
-    delay = ctx.robot.finger_delay
-    settled = pivot.t_stop - pivot.stop.braking[1] + pivot.stop.t_settled  # plan clock, s
-    t_start = max(settled, pivot.t_stop) + delay
-    grip = GripperEvent(-delay, float(ctx.robot.d_hold), delay, "grip")
-    return Segment(traj, theta_after, rest, False, t_start, gripper_events=(grip,))
+    delay = float(ctx.robot.finger_delay)
+    settled = pivot.t_stop if pivot.t_rest is None else max(pivot.t_rest, pivot.t_stop)
+    d_grip = pivot.d if ctx.robot.d_hold is None else float(ctx.robot.d_hold)
+    grip = GripperEvent(-delay, float(d_grip), delay, "grip")
+    return Segment(traj, theta_after, rest, False, settled + delay, gripper_events=(grip,))

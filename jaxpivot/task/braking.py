@@ -193,5 +193,5 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
         phi=signed_phi(end.v_hat, end.R, theta0), q_stop=q_end.copy(),
         position=_pivot_position(rb, q_end), t_stop=t_start + T, segment=segment,
         r_perp=rb.r_perp(q_end, theta0), gripper_end_speed=0.0, action=act,
-        stop_model="braking", stop=stop)  # fmt: skip
+        stop_model="braking", stop=stop, t_rest=t_start + max(float(t[-1]), T))  # fmt: skip
     return [seg], [piv]

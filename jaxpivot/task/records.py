@@ -105,6 +105,9 @@ class PivotEvent:
         action: the action solver's result (method-specific details), or None.
         stop_model: ``"braking"``, ``"impulse"`` or ``"paper"``.
         stop: the :class:`ReleaseStop` (braking only), else None.
+        t_rest: when the object comes to rest after the swing, s on the plan clock (>= the
+            release; under the instantaneous models t_stop plus the swing's duration), or None
+            for a hand-built event.
     """
 
     theta0: float
@@ -126,6 +129,7 @@ class PivotEvent:
     action: Any = None
     stop_model: str = "paper"
     stop: ReleaseStop | None = None
+    t_rest: float | None = None
 
     @property
     def speed(self) -> float:
@@ -138,7 +142,7 @@ class PivotEvent:
             for k in (
                 "theta0", "theta_d", "d", "omega0", "g_p", "alpha", "theta_f", "v_star",
                 "cos_phi", "phi", "q_stop", "position", "t_stop", "segment", "r_perp",
-                "gripper_end_speed",
+                "gripper_end_speed", "t_rest",
             )
         }  # fmt: skip
         out["speed"] = self.speed
@@ -189,7 +193,32 @@ class WaypointAttempt:
     direction: tuple[float, float, float]  # unit u from P_f to P_w
     cos_phi: float  # of the motion P_w -> P_f against r_perp at P_f
     kind: str  # "eq11", "up", ...
-    status: str  # "used", "unreachable", "no_path", "infeasible", ...
+    status: str  # "used", "failed"
+    reason: str = ""
+    # kinds of the waypoints the path passes before this one, in order: Algorithm 1's retry
+    # w ∪ P'_w (``waypoint_retry="union"``); empty when the waypoint was tried alone
+    with_waypoints: tuple[str, ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class StrategyAttempt:
+    """One path the planner timed (or tried to), in order: what a user reads to see which
+    branch of Algorithms 1 and 2 ran.
+
+    Attributes:
+        strategy: ``"direct"``, ``"waypoint"`` or ``"split"``.
+        base: the path it ran on: ``"direct"``, ``"waypoint eq11"``, ``"waypoints eq11+up"``
+            (the union of Algorithm 1's retry), ...
+        seed: the planner seed of this try (a re-plan of sec. V-C has a new one).
+        status: ``"used"``, ``"failed"`` or ``"timing_infeasible"`` (the path was fine, its
+            trajectory broke the arm's limits: re-planned with a new seed while any are left).
+        reason: why it failed ("" when used).
+    """
+
+    strategy: str
+    base: str
+    seed: int
+    status: str
     reason: str = ""
 
 
@@ -212,6 +241,9 @@ class Plan:
         scene_data: the loaded :class:`jaxpivot.task.scene_records.Scene` the plan was made for (its
             file path, object and tolerance delta); ``None`` for a plan put together by hand.
             The outputs use it and never reload a scene by name.
+        attempts: every path timed, in order (:class:`StrategyAttempt`).
+        settings: the algorithmic choices the plan was made with (``"strategy_order"``,
+            ``"waypoint_retry"``, ``"split_rule"``, ``"replans"``, ``"stop_model"``).
     """
 
     scene: str
@@ -224,6 +256,8 @@ class Plan:
     joint_names: tuple[str, ...]
     params: ObjectParams | None = None
     scene_data: Scene | None = None
+    attempts: tuple[StrategyAttempt, ...] = ()
+    settings: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def scene_file(self):
@@ -237,8 +271,12 @@ class Plan:
 
     @property
     def duration(self) -> float:
-        """Total motion time, s (the swing after the last stop not included)."""
-        return float(sum(s.duration for s in self.segments))
+        """The plan's length on its clock, s: until the last segment ends or the object comes
+        to rest after the last swing (``PivotEvent.t_rest``), whichever is later. Waits
+        between segments (a swing settling, the fingers closing) are included."""
+        ends = [s.t_start + s.duration for s in self.segments]
+        ends += [p.t_rest for p in self.pivots if p.t_rest is not None]
+        return float(max(ends, default=0.0))
 
     @property
     def pivot(self) -> PivotEvent:
@@ -268,6 +306,7 @@ class Plan:
             "segments": [
                 {
                     "t_start": s.t_start,
+                    "t_end": s.t_start + s.duration,
                     "duration": s.duration,
                     "object_angle": s.object_angle,
                     "object_angle_deg": float(np.rad2deg(s.object_angle)),
@@ -282,6 +321,8 @@ class Plan:
             "pivots": [p.summary() for p in self.pivots],
             "waypoints": [dataclasses.asdict(w) for w in self.waypoints],
             "fallbacks": list(self.fallbacks),
+            "attempts": [dataclasses.asdict(a) for a in self.attempts],
+            "settings": dict(self.settings),
             "timings": dict(self.timings),
         }
 
