@@ -37,8 +37,8 @@ def _scripted_split(monkeypatch, candidates, fail_last):
     from jaxpivot.task import algorithm2 as a2
     from jaxpivot.task._context import CandidateFailed
 
-    def pivot_candidates(ctx, path, picked, reasons):
-        assert picked == [10, 20, 30]
+    def pivot_candidates(ctx, path, picked, reasons, approach=True):
+        assert picked == [10, 20, 30] and approach
         reasons.append("P_5: scripted candidate failure")
         return candidates
 
@@ -211,7 +211,7 @@ def test_paper_stop_refuses_an_infeasible_timing_and_a_too_slow_arm(paper_ctx, m
     import dataclasses
 
     import jaxpivot.timing.law as law
-    from jaxpivot.task._context import CandidateFailed
+    from jaxpivot.task._context import CandidateFailed, TimingInfeasible
     from jaxpivot.task.algorithm2 import _action_at_stop, pivot_at_end
 
     ctx, path = paper_ctx
@@ -228,15 +228,21 @@ def test_paper_stop_refuses_an_infeasible_timing_and_a_too_slow_arm(paper_ctx, m
                                    message="scripted dense-check failure")
 
     monkeypatch.setattr(law, "time_path", rejects_the_final_timing)
-    with pytest.raises(CandidateFailed, match=r"^timing law infeasible \(limits_violated\): "
+    with pytest.raises(TimingInfeasible, match=r"^timing law infeasible \(limits_violated\): "
                                               r"scripted dense-check failure"):
         pivot_at_end(ctx, path, ctx.scene.theta0, 0.0)
     assert len(calls) == 2 and calls[1] > 0.0
     g_p, alpha = ctx.robot.gravity_in_plane(path[-1])
     with pytest.raises(CandidateFailed, match="cannot move the pivot point in a transmitting"):
         _action_at_stop(ctx, ctx.scene.theta0, g_p, alpha, 0.0, -1.0)
-    with pytest.raises(CandidateFailed, match=r"no action within \|omega0\| <= 0\.05 rad/s"):
+    # the arm's cap, not the scene's bound, is what stops it: sec. V-C's case (re-plan first)
+    with pytest.raises(TimingInfeasible, match=r"no action within \|omega0\| <= 0\.05 rad/s"):
         _action_at_stop(ctx, ctx.scene.theta0, g_p, alpha, 0.05, -1.0)
+    slow = dataclasses.replace(ctx.scene.integration, omega_max=0.05)
+    bounded = dataclasses.replace(ctx, scene=dataclasses.replace(ctx.scene, integration=slow))
+    with pytest.raises(CandidateFailed) as err:  # the scene's own bound: no re-plan helps
+        _action_at_stop(bounded, ctx.scene.theta0, g_p, alpha, 1e3, -1.0)
+    assert not isinstance(err.value, TimingInfeasible)
 
 
 def test_the_splits_last_segment_refuses_an_infeasible_timing(paper_ctx, monkeypatch):
@@ -254,9 +260,14 @@ def test_the_splits_last_segment_refuses_an_infeasible_timing(paper_ctx, monkeyp
 
     ctx, path = paper_ctx
     monkeypatch.setattr(a2, "plan_segment_path", lambda ctx, q_a, q_b, theta, line: path)
-    pivot = NS(theta_f=ctx.scene.theta_d, t_stop=1.0, stop=None)
+    pivot = NS(theta_f=ctx.scene.theta_d, t_stop=1.0, t_rest=1.25, d=0.017, stop=None)
     seg = a2._last_segment(ctx, path[0], path[-1], pivot)
-    assert seg.trajectory.feasible and seg.t_start == 1.0 and not seg.ends_with_pivot
+    delay = ctx.robot.finger_delay
+    # the rest starts once the swing has settled (t_rest) and the fingers have closed
+    assert seg.trajectory.feasible and not seg.ends_with_pivot
+    assert seg.t_start == pytest.approx(1.25 + delay) and delay > 0
+    (grip,) = seg.gripper_events
+    assert (grip.what, grip.time, grip.finger_distance) == ("grip", -delay, ctx.robot.d_hold)
     ctx.timing_options["torque_limits"] = np.full(7, 1.0)
     with pytest.raises(CandidateFailed, match=r"^last segment: timing law infeasible \(gravity\): "
                                               r"the arm cannot be held against gravity"):
