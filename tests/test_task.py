@@ -87,7 +87,7 @@ def test_trajectories_within_limits_and_collision_free(plans, name):
     for k, seg in enumerate(plan.segments):
         tr = seg.trajectory
         assert tr.feasible
-        assert seg.t_start == pytest.approx(t_prev)
+        assert seg.t_start >= t_prev - 1e-12  # a segment after a pivot waits for the swing
         t_prev = seg.t_start + tr.duration
         assert np.all(np.abs(tr.qd) <= robot.velocity_limits * 1.01)
         assert np.all(np.abs(tr.qdd) <= robot.acceleration_limits * 1.01)
@@ -103,6 +103,57 @@ def test_trajectories_within_limits_and_collision_free(plans, name):
         # the object changed angle at the pivot; the last segment carries it
         assert plan.segments[-1].object_angle == pytest.approx(plan.pivot.theta_f)
         assert plan.pivot.t_stop < plan.duration
+
+
+def _check_split_timeline(plan, robot):
+    """Segment k+1 starts after the pivot's release, once the swing has settled and the
+    fingers have closed; Plan.duration reaches the last rest; both as the files say."""
+    delay = robot.finger_delay
+    assert delay > 0
+    for p in plan.pivots:
+        seg, nxt = plan.segments[p.segment], plan.segments[p.segment + 1]
+        t_release = p.t_stop if p.stop is None else seg.t_start + p.stop.t_release
+        swing_end = t_release + (float(p.stop.predicted_t[-1]) - p.stop.t_release
+                                 if p.stop is not None else 0.0)
+        assert p.t_rest > t_release  # the swing takes time under every stop model
+        assert p.t_rest >= swing_end - 1e-12 and p.t_rest >= p.t_stop
+        assert nxt.t_start >= p.t_rest + delay - 1e-12
+        assert nxt.t_start == pytest.approx(max(p.t_rest, p.t_stop) + delay, abs=1e-12)
+        (grip,) = nxt.gripper_events
+        assert grip.what == "grip" and nxt.t_start + grip.time == pytest.approx(
+            max(p.t_rest, p.t_stop))
+    last = plan.segments[-1]
+    assert plan.duration == pytest.approx(max(last.t_start + last.duration,
+                                              max(p.t_rest for p in plan.pivots)))
+    assert plan.duration > sum(s.duration for s in plan.segments)
+
+
+def test_split_timeline_waits_for_the_swing_and_the_grip(plans, tmp_path):
+    """exp3's split (paper stop model): the rest of the path starts after the swing has
+    settled and the fingers have closed, Plan.duration includes the waits, and plan.json and
+    the trajectory files give the same clock."""
+    from jaxpivot.task.output import write_plan
+
+    plan = plans["exp3"]
+    robot = _robot(load_scene("exp3"))
+    _check_split_timeline(plan, robot)
+    write_plan(plan, robot, tmp_path / "out", figures=False)
+    doc = json.loads((tmp_path / "out" / "plan.json").read_text())
+    assert doc["duration"] == pytest.approx(plan.duration)
+    assert doc["pivots"][0]["t_rest"] == pytest.approx(plan.pivot.t_rest)
+    for k, seg in enumerate(plan.segments):
+        tj = json.loads((tmp_path / "out" / f"trajectory_{k}.json").read_text())
+        assert tj["t_start"] == doc["segments"][k]["t_start"] == pytest.approx(seg.t_start)
+        assert tj["t_end"] == pytest.approx(doc["segments"][k]["t_end"])
+        assert tj["t_end"] == pytest.approx(seg.t_start + seg.duration)
+
+
+def test_braking_split_timeline_waits_for_the_swing_and_the_grip():
+    """The same timeline under the braking stop model (the swing continues after the arm has
+    come to rest: the next segment waits for its predicted end, then for the grip)."""
+    plan = plan_task("exp3")
+    assert plan.strategy == "split" and plan.pivot.stop is not None
+    _check_split_timeline(plan, _robot(load_scene("exp3")))
 
 
 def test_waypoint_attempts_and_fallbacks_are_recorded(plans):
@@ -313,6 +364,10 @@ def test_cli_existing_file_as_out_fails_before_planning(tmp_path, capsys, no_pla
     (["plan", "exp1", "--out", "x", "--seed", "-3"], ">= 1"),
     (["plan", "exp1", "--out", "x", "--seed", "one"], "--seed"),
     (["plan", "exp1", "--out", "x", "--method", "best"], "--method"),
+    (["plan", "exp1", "--out", "x", "--strategy-order", "theirs"], "--strategy-order"),
+    (["plan", "exp1", "--out", "x", "--split-rule", "best"], "--split-rule"),
+    (["plan", "exp1", "--out", "x", "--waypoint-retry", "both"], "--waypoint-retry"),
+    (["plan", "exp1", "--out", "x", "--replans", "11"], "in [0, 10]"),
     (["plan", "exp1"], "--out"),
     (["demo", "--n", "0"], "--n"),
     (["demo", "--seed", "-1"], ">= 0"),
@@ -329,6 +384,25 @@ def test_cli_bad_options_one_line_exit_2(argv, words, capsys, no_planning):
     line = _one_line(capsys)
     assert line.startswith(f"jaxpivot {argv[0]}: error:") and words in line
     assert no_planning == []
+
+
+def test_cli_plan_passes_the_choices_on(tmp_path, monkeypatch):
+    import jaxpivot.task.algorithm1 as algorithm1
+    from jaxpivot.cli.app import main
+
+    seen = {}
+
+    def planner(scene, **kw):
+        seen.update(kw)
+        raise TaskInfeasibleError("stop here")
+
+    monkeypatch.setattr(algorithm1, "plan_task", planner)
+    main(["plan", "exp1", "--out", str(tmp_path / "o"), "--strategy-order", "paper",
+          "--waypoint-retry", "union", "--split-rule", "eq12", "--replans", "0"])
+    assert {k: seen[k] for k in ("strategy_order", "waypoint_retry", "split_rule",
+                                 "replans")} == {"strategy_order": "paper",
+                                                 "waypoint_retry": "union",
+                                                 "split_rule": "eq12", "replans": 0}
 
 
 @pytest.mark.parametrize("scenes, words", [("", "at least one"), ("exp1,exp1", "twice"),

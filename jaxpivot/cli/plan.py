@@ -30,6 +30,18 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="how the stop starts the swing: braking (default: the arm brakes to "
                    "rest within its effort limits and the fingers open during the braking), "
                    "impulse or paper (instantaneous stop at v*; momentum or eq. 6)")
+    p.add_argument("--strategy-order", choices=("ours", "paper"), default="ours",
+                   help="order of Algorithm 1's strategies: ours (default: direct, waypoints, "
+                   "split) or paper (each path split before the next waypoint)")
+    p.add_argument("--waypoint-retry", choices=("alone", "union"), default="alone",
+                   help="the second waypoint alone (default) or with the first (the paper's "
+                   "w + P'_w)")
+    p.add_argument("--split-rule", choices=("success", "eq12"), default="success",
+                   help="where a split pivots: the likeliest success (default) or the point "
+                   "of best transmission (the paper's eq. 12)")
+    p.add_argument("--replans", type=integer(0, 10), default=2,
+                   help="re-plans (new seed) of a path whose trajectory breaks the arm's "
+                   "limits, before the next strategy (sec. V-C; default 2, at most 10)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     return p
 
@@ -43,7 +55,9 @@ def run(args) -> int:
     t0 = time.perf_counter()
     check_output(args.out, force=args.force)  # before the planning, which takes a while
     scene = load_scene(args.scene)
-    plan = plan_task(scene, method=args.method, seed=args.seed, stop_model=args.stop_model)
+    plan = plan_task(scene, method=args.method, seed=args.seed, stop_model=args.stop_model,
+                     strategy_order=args.strategy_order, waypoint_retry=args.waypoint_retry,
+                     split_rule=args.split_rule, replans=args.replans)  # fmt: skip
     robot = shared_robot(scene.robot, scene.arm)
     files = write_plan(plan, robot, args.out, figures=not args.no_figures, force=args.force)
     print(format_plan(plan, time.perf_counter() - t0))

@@ -8,7 +8,9 @@ Files (``write_plan(plan, robot, out)``):
   JointTrajectory-like JSON; the final velocity is stated: zero under the braking stop model,
   v* under the instantaneous ones). The JSON also lists the segment's finger commands,
   ``"gripper_events": [{"time", "finger_distance", "delay", "what"}, ...]`` (s from the
-  segment start, m, s).
+  segment start, m, s), and where the segment lies on the plan's clock, ``"t_start"`` and
+  ``"t_end"`` (s): a segment after a split starts once the swing has settled and the fingers
+  have closed (plan.json's pivots give ``t_rest``; its ``duration`` runs to the last rest).
 * ``joints.png``: per joint, its position and velocity over time with its limits.
 * ``speed.png``: the pivot point's speed over time with the release (braking) or |v*| at the
   stop (instantaneous stop models) marked.
@@ -173,6 +175,8 @@ def _write_trajectory(seg, path: Path) -> None:
     seg.trajectory.to_json(path)
     doc = json.loads(path.read_text())
     doc["gripper_events"] = [e.to_dict() for e in seg.gripper_events]
+    doc["t_start"] = float(seg.t_start)  # the plan's clock, s (as plan.json's segments)
+    doc["t_end"] = float(seg.t_start + seg.duration)
     path.write_text(json.dumps(doc, indent=1, allow_nan=False))
 
 
