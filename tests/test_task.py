@@ -277,12 +277,12 @@ def test_planner_stages_on_the_progress_bar(plans, monkeypatch):
     plan, notes = _record_stages(monkeypatch, "exp3", stop_model="paper")
     assert plan.strategy == "split" and plan.pivot.d == plans["exp3"].pivot.d
     assert notes[:3] == ["start and goal (IK)", "direct", "direct: path"]
-    assert "split (eq. 12)" in notes and notes[-1] == "done: split"
-    after = notes[notes.index("split (eq. 12)"):]
+    assert "split (eq. 12) of the direct path" in notes and notes[-1] == "done: split"
+    after = notes[notes.index("split (eq. 12) of the direct path"):]
     candidates = [n for n in after if n.startswith("split candidate P_") and ":" not in n]
     assert candidates and any(n.endswith(": action") for n in after)
     assert any(n.startswith("split P_") and n.endswith("last segment") for n in after)
-    for n in notes[1:notes.index("split (eq. 12)")]:
+    for n in notes[1:notes.index("split (eq. 12) of the direct path")]:
         assert n.startswith(("direct", "waypoint eq11", "waypoint up")), n
 
 
