@@ -296,3 +296,33 @@ def test_real_replan_after_an_infeasible_trajectory(monkeypatch):
     p, sc = plan.pivot, plan.scene_data
     theta_f = float(rest_angle(plan.params, p.theta0, p.omega0, p.d, p.g_p, p.alpha))
     assert abs(theta_f - sc.theta_d) <= sc.integration.delta
+
+
+def test_real_eq12_rule_pivots_only_at_the_best_transmitting_point():
+    """exp3's direct path (paper stop model) split with the paper's rule: only the point that
+    eq. 12 ranks first is timed (along the planned path, no run-up), and there the arm's limits
+    allow no landing action, so the paper's split fails where ours (six points, run-ups)
+    finds a plan; the attempt records the one reason.
+
+    Guards against: the eq12 option ignored (several points tried), the failure not recorded.
+    """
+    import re
+
+    from jaxpivot.errors import TaskInfeasibleError
+    from jaxpivot.task.algorithm1 import _context, _task_ends, plan_task
+    from jaxpivot.task.algorithm2 import _split_points
+    from jaxpivot.task.strategies import plan_segment_path
+
+    with pytest.raises(TaskInfeasibleError) as err:
+        plan_task("exp3", stop_model="paper", split_rule="eq12", allow_waypoints=False)
+    split = [f for f in str(err.value).split("; split path (eq. 12)")][1:]
+    assert len(split) == 1
+    points = re.findall(r"P_(\d+): ", split[0])
+    assert len(points) == 1
+    ctx = _context("exp3", None, None, None, None, None, None, None, 300, None,
+                   stop_model="paper")
+    ends = _task_ends(ctx)
+    path = plan_segment_path(ctx, ends.q0, ends.qf, ctx.scene.theta0)
+    assert int(points[0]) == _split_points(ctx, path)[0]
+    ours = plan_task("exp3", stop_model="paper", allow_waypoints=False)
+    assert ours.strategy == "split" and ours.attempts[-1].status == "used"
