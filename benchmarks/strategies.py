@@ -42,9 +42,9 @@ def one_plan(scene: str, seed: int, stop_model: str, options: dict) -> dict:
     t0 = time.perf_counter()
     try:
         plan = plan_task(scene, seed=seed, stop_model=stop_model, **options)
-    except TaskInfeasibleError:
+    except TaskInfeasibleError as e:
         return {"strategy": "-", "success": math.nan, "duration": math.nan,
-                "time": time.perf_counter() - t0}  # fmt: skip
+                "time": time.perf_counter() - t0, "why": str(e)}  # fmt: skip
     return {"strategy": str(plan.strategy), "success": _success_estimate(plan.pivot),
             "duration": plan.duration, "time": time.perf_counter() - t0}  # fmt: skip
 
@@ -67,19 +67,23 @@ def main() -> None:
         for k, seed in enumerate(seeds):
             for c in names[k % len(names):] + names[: k % len(names)]:
                 rows[scene, c].append(one_plan(scene, seed, args.stop_model, CONFIGS[c]))
-    print(f"stop model {args.stop_model}, seeds {seeds}; medians over the seeds that planned")
-    print(f"{'scene':6} {'config':12} {'strategies':24} {'success':>8} {'duration s':>11} "
-          f"{'plan s':>8} {'dur ours/x':>11} {'time ours/x':>12}")
+    print(f"stop model {args.stop_model}, seeds {seeds}; medians over the seeds that planned\n")
+    print("| scene | config | strategy per seed | success est. | duration s | plan s "
+          "| duration ours/x | plan time ours/x |")
+    print("|---|---|---|---:|---:|---:|---:|---:|")
+    failures = []
     for scene in SCENES:
         ours = rows[scene, "ours"]
         d0, t0 = _median([r["duration"] for r in ours]), _median([r["time"] for r in ours])
         for c in names:
             rs = rows[scene, c]
             d, t = _median([r["duration"] for r in rs]), _median([r["time"] for r in rs])
-            strategies = ",".join(r["strategy"] for r in rs)
-            print(f"{scene:6} {c:12} {strategies:24} "
-                  f"{_median([r['success'] for r in rs]):8.3f} {d:11.3f} {t:8.1f} "
-                  f"{d0 / d:11.3f} {t0 / t:12.2f}")
+            print(f"| {scene} | {c} | {', '.join(r['strategy'] for r in rs)} | "
+                  f"{_median([r['success'] for r in rs]):.3f} | {d:.3f} | {t:.2f} | "
+                  f"{d0 / d:.3f} | {t0 / t:.2f} |")
+            failures += [(scene, c, r["why"]) for r in rs[:1] if "why" in r]
+    for scene, c, why in failures:
+        print(f"\n{scene}, {c}, no plan (first seed): {why}")
 
 
 if __name__ == "__main__":
