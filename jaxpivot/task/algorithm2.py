@@ -3,7 +3,8 @@
 ``pivot_at_end`` times a path so that the arm stops at its end with the velocity v* (eq. 10)
 that starts the chosen pivoting action; ``split`` pivots mid-path where the motion direction
 transmits best and re-plans the rest. Both raise ``CandidateFailed`` with the reason when they
-cannot.
+cannot (its subclass ``TimingInfeasible`` when the arm's limits are what fails: the planner then
+re-plans the path with a new seed, sec. V-C).
 Angles in rad, lengths in m, world = robot base frame.
 """
 
@@ -42,7 +43,8 @@ _SWING_CHECKS = 12  # object angles checked for collisions during the swing
 
 def _action_at_stop(ctx: PlanningContext, theta0, g_p, alpha, omega_cap, cos_phi):
     """The pivoting action (d*, omega0*) from theta0 to theta_d at this stop, |omega0| capped
-    at what the arm can start (rad/s); raises CandidateFailed when none lands within delta."""
+    at what the arm can start (rad/s); raises CandidateFailed when none lands within delta
+    (TimingInfeasible when the arm's cap, not the scene's omega_max, was the bound)."""
     from jaxpivot.action.solve import solve_action
 
     t0 = time.perf_counter()
