@@ -370,14 +370,14 @@ def test_printed_numbers_have_no_negative_zero_or_nan():
     assert fmt(-0.5, "+.3f") == "-0.500" and fmt(0.5, "+.3f") == "+0.500"
     assert fmt(float("nan")) == fmt(None) == fmt(float("inf")) == "none"
     row = dict(scene="exp1", policy="full", method="robust", success_rate=0.93,
-               within_5deg=1.0, repivot_rate=0.0, median_error_deg=-1e-9, d=0.0171,
+               perceived_success_rate=0.99, within_5deg=1.0, repivot_rate=0.0, median_error_deg=-1e-9, d=0.0171,
                omega0=float("nan"))  # fmt: skip
     text = _table(SIM_HEAD, [_sim_cells(row)], SIM_SPECS)
     assert "-0" not in text and "nan" not in text.lower()
     head, _, values = text.splitlines()
     for unit in ("success [%]", "median error [deg]", "d [mm]", "omega0 [rad/s]"):
         assert unit in head
-    assert values.split()[3:] == ["93.0", "100.0", "0.0", "0.00", "17.1", "none"]
+    assert values.split()[3:] == ["93.0", "99.0", "100.0", "0.0", "0.00", "17.1", "none"]
 
 
 def test_cli_demo_writes_one_folder_and_replaces_it_only_with_force(tmp_path, capsys):

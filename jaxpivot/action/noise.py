@@ -8,21 +8,32 @@ object actually gets.
 The paper names the causes of its failures (sec. VI-B.2 and VI-B.3): the gripper's 0.5 mm
 accuracy on the finger opening, errors and delays in the arm's actuation (the executed end
 velocity differs from the commanded one in speed and direction), and the camera's accuracy on
-the object angle (about 2 deg expected; 1 deg standard deviation here).
+the object angle ("around 2 deg, due to the imprecision of the camera to robot calibration",
+sec. VI-A). A calibration error is not independent per image: it is a **bias** ``b`` shared by
+every reading of one run (one execution, with all its pivots and corrections), plus a smaller
+per-image noise. A camera reading of the object angle is ``theta_true + b + n_image``.
 
 Model of one execution, with the planned action (d, omega0) and the planned velocity direction
 at signed angle ``phi`` from r_perp (eq. 7, ``cos phi = v_p . r_perp / |v_p|``):
 
 * true initial angle ``theta0_true = theta0_perceived - e_theta0`` (the plan was made for the
-  perceived angle);
+  perceived angle), ``e_theta0 = b + n0`` (the run's calibration bias plus the image's noise);
 * finger distance ``d_true = d + e_d``;
 * executed planar speed ``|v_p| (1 + e_speed)``, direction rotated in the rotation plane by
   ``e_dir``; the object's true r_perp is at the true angle, so (eq. 7), with
   ``dtheta = theta0_true - theta0_planned``,
   ``omega0_true = omega0 (1 + e_speed) cos(phi + e_dir - dtheta) / cos(phi)``;
 * optionally the friction coefficients ``mu (1 + e_mu)``, ``sigma_k (1 + e_sigma)``;
-* the angle the camera reports after the swing, ``theta_f + e_theta_f`` (used only by the
-  corrective re-pivot to decide whether and how to correct).
+* the angle the camera reports after the swing, ``theta_f + e_theta_f``, ``e_theta_f = b + n_f``
+  with the same ``b`` (used by the corrective re-pivot and the on-line executor to decide
+  whether and how to correct, and for the *perceived* success rate; success itself is judged
+  on the true angle).
+
+Consequence (the bound of issue 18): the landing inherits theta0's error one for one wherever
+the swing's rotation does not depend on where it starts (no gravity, g_p = 0): with a camera
+error of standard deviation ``s`` on theta0 no action can land within ``delta`` more often than
+``P(|z| <= delta / s)`` (z standard normal; other independent errors only lower it). A bias
+cancels in the perceived rate (the final reading carries the same ``b``) but not in the true one.
 
 The same model serves the robust action choice (:mod:`jaxpivot.action.robust`, which samples
 the errors of :func:`noise_scales`) and the simulation of executions (:mod:`jaxpivot.sim`).
@@ -41,12 +52,14 @@ __all__ = ["NoiseModel", "NoiseSample", "executed_omega", "noise_scales"]
 
 _FIELDS_DOC = {
     "finger_distance": "half-width of the uniform finger-distance error, m",
-    "theta0": "standard deviation of the perceived initial angle's error, rad",
+    "theta0": "standard deviation of the per-image noise of the initial angle's reading, rad",
     "speed": "standard deviation of the relative end-speed error (0.05 = 5 %), dimensionless",
     "direction": "standard deviation of the end-velocity direction error in the plane, rad",
-    "theta_f": "standard deviation of the perceived final angle's error, rad",
+    "theta_f": "standard deviation of the per-image noise of the final angle's reading, rad",
     "friction": "standard deviation of the relative error of mu and sigma_k (each), dimensionless",
     "release_time": "standard deviation of the finger release time's error, s",
+    "camera_bias": "standard deviation of the camera calibration bias shared by a run's "
+                   "readings, rad",
 }
 
 
@@ -56,16 +69,19 @@ class NoiseModel:
 
     Attributes:
         finger_distance: the finger distance error is uniform in ``[-a, a]``, ``a`` in m.
-        theta0: the perception error of the initial angle is normal, standard deviation in rad.
+        theta0: the per-image noise of the initial angle's reading is normal, standard
+            deviation in rad (the reading's whole error adds the run's ``camera_bias``).
         speed: the end-speed tracking error is normal, relative to the commanded speed.
         direction: the end-velocity direction error (a rotation in the rotation plane) is
             normal, standard deviation in rad.
-        theta_f: the perception error of the final angle is normal, standard deviation in rad;
-            only the corrective re-pivot looks at it.
+        theta_f: the per-image noise of each later reading (after a swing) is normal, standard
+            deviation in rad; the reading's whole error adds the same ``camera_bias``.
         friction: each of mu and sigma_k is scaled by ``1 + e``, e normal with this relative
             standard deviation (clipped to stay above -0.9): a model error, not an actuation one.
         release_time: the fingers reach the release distance ``e`` s late (normal, this
             standard deviation); only the stop model (a release during the braking) sees it.
+        camera_bias: the camera-to-robot calibration error on the object angle, normal with
+            this standard deviation in rad, drawn once per run and shared by all its readings.
 
     Example:
         >>> NoiseModel.paper().speed
@@ -81,6 +97,7 @@ class NoiseModel:
     theta_f: float = 0.0
     friction: float = 0.0
     release_time: float = 0.0
+    camera_bias: float = 0.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -101,21 +118,26 @@ class NoiseModel:
     def paper(cls) -> NoiseModel:
         """The error sources of the paper's experiments (sec. VI-A, VI-B).
 
-        Finger distance uniform +-0.5 mm (the gripper's measured accuracy), initial-angle
-        perception 1 deg (normal), end-speed tracking 5 % (normal), end-velocity direction
-        3 deg (normal), final-angle perception 1 deg (normal, same camera as the initial
-        angle), no friction model error. Release timing 5 ms (normal): not in the paper (its
+        Finger distance uniform +-0.5 mm (the gripper's measured accuracy), end-speed tracking
+        5 % (normal), end-velocity direction 3 deg (normal), no friction model error.
+        Camera (sec. VI-A, "around 2 deg, due to the imprecision of the camera to robot
+        calibration"): a calibration bias per run, normal with sigma 1 deg (about +-2 deg is
+        its 95 % band), plus a per-image noise of sigma 0.5 deg on every reading (an AprilTag's
+        in-plane angle jitters by a few tenths of a degree between frames; the issue asks for
+        it smaller than the bias). A reading's whole error then has sigma 1.12 deg, of which
+        the bias is 80 % of the variance. Release timing 5 ms (normal): not in the paper (its
         stop is instantaneous); our assumption for the jitter of a gripper command whose
         delay (one 10 Hz cycle) is known and compensated.
         """
         return cls(
             finger_distance=0.0005,
-            theta0=math.radians(1.0),
+            theta0=math.radians(0.5),
             speed=0.05,
             direction=math.radians(3.0),
-            theta_f=math.radians(1.0),
+            theta_f=math.radians(0.5),
             friction=0.0,
             release_time=0.005,
+            camera_bias=math.radians(1.0),
         )
 
     @classmethod
@@ -128,6 +150,31 @@ class NoiseModel:
         """True when every spread is zero."""
         return all(getattr(self, f.name) == 0.0 for f in dataclasses.fields(self))
 
+    @property
+    def reading_std(self) -> float:
+        """Standard deviation of one camera reading's whole error (bias and image noise of the
+        initial reading), rad: ``hypot(camera_bias, theta0)``."""
+        return math.hypot(self.camera_bias, self.theta0)
+
+    @property
+    def final_reading_std(self) -> float:
+        """The same for a reading after a swing, rad: ``hypot(camera_bias, theta_f)``."""
+        return math.hypot(self.camera_bias, self.theta_f)
+
+    def success_bound(self, delta: float = 0.05) -> float:
+        """The most often any single pivot can land within ``delta`` (rad; default the paper's
+        tolerance, ``pivot.params.PAPER_TOLERANCE``) of theta_d when the
+        landing inherits the initial reading's error one for one: ``P(|z| <= delta / s)``,
+        ``s = reading_std`` (1.0 without camera error). E.g. 0.848 for s = 2 deg, 0.990 for
+        ``paper()``. Other independent errors only lower the rate (Anderson's inequality for
+        symmetric unimodal errors); where gravity pulls the rest angle towards a point that
+        does not move with theta0 the landing inherits less and the bound need not hold.
+        """
+        if not (math.isfinite(delta) and delta > 0):
+            raise InvalidInputError(f"delta must be a finite angle > 0 rad, got {delta!r}")
+        s = self.reading_std
+        return 1.0 if s == 0.0 else math.erf(delta / (s * math.sqrt(2.0)))
+
     def replace(self, **changes) -> NoiseModel:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
@@ -136,9 +183,12 @@ class NoiseModel:
         """Plain dict of the fields (SI units, rad)."""
         return dataclasses.asdict(self)
 
-    def sample(self, n: int, rng: np.random.Generator) -> NoiseSample:
-        """``n`` independent error sets, each field an (n,) float64 array.
+    def sample(self, n: int, rng: np.random.Generator, *, bias=None) -> NoiseSample:
+        """``n`` independent error sets (runs), each field an (n,) float64 array.
 
+        ``theta0`` and ``theta_f`` of the result are the readings' whole errors: the run's
+        calibration bias (``.bias``) plus each image's noise. ``bias`` (rad, (n,)): the bias
+        of runs drawn before (a later stage of the same runs reuses it); default: drawn here.
         The draws are made in a fixed order, one array per field, so that a field's samples do
         not change when another field's spread changes (common random numbers across models).
         """
@@ -147,16 +197,20 @@ class NoiseModel:
         z = rng.standard_normal((5, n))
         mu_f = np.maximum(1.0 + self.friction * z[3], 0.1)
         sk_f = np.maximum(1.0 + self.friction * rng.standard_normal(n), 0.1)
-        release = self.release_time * rng.standard_normal(n)  # drawn last: the others unchanged
+        release = self.release_time * rng.standard_normal(n)  # drawn late: the others unchanged
+        b = self.camera_bias * rng.standard_normal(n)  # drawn last, always (same stream)
+        if bias is not None:
+            b = np.broadcast_to(np.asarray(bias, float), (n,)).copy()
         return NoiseSample(
             d=self.finger_distance * unit_u,
-            theta0=self.theta0 * z[0],
+            theta0=b + self.theta0 * z[0],
             speed=self.speed * z[1],
             direction=self.direction * z[2],
-            theta_f=self.theta_f * z[4],
+            theta_f=b + self.theta_f * z[4],
             mu_factor=mu_f,
             sigma_k_factor=sk_f,
             release_time=release,
+            bias=b,
         )
 
 
@@ -165,11 +219,12 @@ class NoiseSample:
     """One draw of errors per execution, each (n,): see :class:`NoiseModel` for the meaning.
 
     Attributes:
-        d: finger distance error, m. theta0: initial-angle perception error, rad.
-        speed: relative end-speed error. direction: direction error, rad.
-        theta_f: final-angle perception error, rad.
+        d: finger distance error, m. theta0: the initial reading's whole error (bias + image
+        noise), rad. speed: relative end-speed error. direction: direction error, rad.
+        theta_f: a later reading's whole error (the same bias + its own image noise), rad.
         mu_factor, sigma_k_factor: multipliers of the friction coefficients (1 = exact).
         release_time: release time error, s (the fingers open this much late).
+        bias: the run's camera calibration bias, rad (part of ``theta0`` and ``theta_f``).
     """
 
     d: np.ndarray
@@ -180,6 +235,7 @@ class NoiseSample:
     mu_factor: np.ndarray
     sigma_k_factor: np.ndarray
     release_time: np.ndarray
+    bias: np.ndarray
 
 
 def executed_omega(omega0, phi, speed_error, direction_error, angle_error=0.0):
@@ -208,6 +264,9 @@ def executed_omega(omega0, phi, speed_error, direction_error, angle_error=0.0):
 def noise_scales(noise: NoiseModel | None) -> tuple[float, float, float]:
     """(finger-distance half-width m, relative omega0 sigma, theta0 sigma rad) of ``noise``.
 
+    The theta0 sigma is the initial reading's whole error, ``noise.reading_std`` (the
+    calibration bias and the image noise: the true angle is off the perceived one by both).
+
     The Monte Carlo here draws the errors that change the swing of the planned action: the
     finger distance, the initial angle and the end speed. The direction error enters omega0 as
     ``cos(phi + e) / cos(phi) ~ 1 - tan(phi) e``, which is second order at phi = 0, the
@@ -223,7 +282,7 @@ def noise_scales(noise: NoiseModel | None) -> tuple[float, float, float]:
             f"noise.friction must be 0 for robust action choice (friction errors are not "
             f"modelled there), got {noise.friction!r}"
         )
-    return noise.finger_distance, noise.speed, noise.theta0
+    return noise.finger_distance, noise.speed, noise.reading_std
 
 
 def _count(n) -> int:

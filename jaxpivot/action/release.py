@@ -201,7 +201,7 @@ def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     u = (np.stack([rng.permutation(n) for _ in range(5)]) + rng.uniform(size=(5, n))) / n
     z = norm.ppf(np.clip(u[1:], 1e-12, 1 - 1e-12))
-    return {"d": noise.finger_distance * (2 * u[0] - 1), "theta0": noise.theta0 * z[0],
+    return {"d": noise.finger_distance * (2 * u[0] - 1), "theta0": noise.reading_std * z[0],
             "speed": noise.speed * z[1], "direction": noise.direction * z[2],
             "release_time": noise.release_time * z[3]}  # fmt: skip
 

@@ -107,17 +107,18 @@ def _run(scenes, args, out: Path) -> None:
     (out / "demo.json").write_text(json.dumps(summary, indent=2, default=float))
 
 
-SIM_HEAD = ("scene", "policy", "method", "stop", "success [%]", "within 5 deg [%]",
-            "re-pivot [%]", "median error [deg]", "d [mm]", "omega0 [rad/s]")  # fmt: skip
+SIM_HEAD = ("scene", "policy", "method", "stop", "success [%]", "perceived [%]",
+            "within 5 deg [%]", "re-pivot [%]", "median error [deg]", "d [mm]",
+            "omega0 [rad/s]")  # fmt: skip
 """The printed simulation table's columns, with units (demo.json keeps the plain keys)."""
-SIM_SPECS = ("", "", "", "", ".1f", ".1f", ".1f", "+.2f", ".1f", "+.3f")
+SIM_SPECS = ("", "", "", "", ".1f", ".1f", ".1f", ".1f", "+.2f", ".1f", "+.3f")
 
 
 def _sim_cells(row: dict) -> tuple:
     """One simulation row in the units of SIM_HEAD (rates in %, d in mm)."""
     pct = lambda k: 100.0 * row[k] if k in row else None  # noqa: E731
     return (row["scene"], row["policy"], row["method"], row.get("stop_model", ""),
-            pct("success_rate"), pct("within_5deg"),
+            pct("success_rate"), pct("perceived_success_rate"), pct("within_5deg"),
             pct("repivot_rate"), row.get("median_error_deg"),
             None if "d" not in row else 1000.0 * row["d"], row.get("omega0"))  # fmt: skip
 
@@ -138,7 +139,8 @@ def _simulate(plans, args, out):
     rows, results = sim.success_table(entries, n=args.n, seed=args.seed, return_results=True,
                                       repivot_threshold=delta / 2)  # fmt: skip
     sim.plot_errors(results, out / "errors_boxplot.png")
-    keep = ("scene", "policy", "method", "success_rate", "within_5deg", "repivot_rate",
+    keep = ("scene", "policy", "method", "success_rate", "perceived_success_rate",
+            "within_5deg", "repivot_rate",
             "median_error_deg", "d", "omega0", "stop_model")  # fmt: skip
     return [{k: r[k] for k in keep if k in r} for r in rows]
 

@@ -5,7 +5,8 @@
 :func:`jaxpivot.pivot.dynamics.swing` call per stage, no Python loop over samples:
 
 1. Each pivot under the braking stop model (``pivot.stop`` set): the release (d, t_release)
-   was planned for the perceived angle; the true angle is ``theta0 - e_theta0``, the fingers
+   was planned for the perceived angle; the true angle is ``theta0 - e_theta0`` (the reading's
+   whole error: the run's camera calibration bias plus the image's noise), the fingers
    reach ``d + e_d`` ``e_release`` s late, the arm runs ``1 + e_speed`` times faster from the
    release point on and its acceleration turns by ``e_dir`` in the plane; the swing is the
    stop model's (:func:`jaxpivot.pivot.stop.stop_swing` on the pivot's forcing table).
@@ -16,7 +17,10 @@
    cos(phi)`` (see :func:`jaxpivot.action.noise.executed_omega`). A split plan's mid-path pivot is
    treated the same way; a later pivot of the same plan starts from the true outcome of the
    one before, with its planned (open-loop) action.
-2. With ``corrective=True``: the camera reports ``theta_f + e_theta_f``; where that misses
+2. The camera reports ``theta_f + e_theta_f`` (the same run's bias, a new image's noise):
+   success is judged on the **true** angle, the rate a camera would perceive is reported beside
+   it (``perceived_success_rate``; a bias cancels in it, not in the true rate).
+   With ``corrective=True``: where the reading misses
    theta_d by more than ``repivot_threshold`` (default ``delta``), a correction is planned from
    the perceived angle at the stop pose (:mod:`jaxpivot.sim.correction`) and, where its estimated
    success probability beats the probability that the object is already within ``delta``
@@ -65,6 +69,9 @@ class SimulationResult:
         repivot_rate: share of samples where a corrective re-pivot was executed.
         record: per-sample arrays (n,) (see :func:`simulate`).
         noise: the NoiseModel used. n, seed: sample count and seed.
+        perceived_success_rate: share whose last camera reading lies within delta of theta_d
+            (what the camera would report as a success; the true angle decides
+            ``success_rate``).
     """
 
     scene: str
@@ -81,6 +88,7 @@ class SimulationResult:
     noise: NoiseModel
     n: int
     seed: int
+    perceived_success_rate: float = math.nan
 
     @property
     def errors_deg(self) -> np.ndarray:
@@ -93,7 +101,9 @@ class SimulationResult:
         ok = np.isfinite(e)
         return {
             "scene": self.scene, "label": self.label, "n": self.n, "seed": self.seed,
-            "success_rate": self.success_rate, "within_5deg": self.within_5deg,
+            "success_rate": self.success_rate,
+            "perceived_success_rate": self.perceived_success_rate,
+            "within_5deg": self.within_5deg,
             "first_success_rate": self.first_success_rate, "repivot_rate": self.repivot_rate,
             "not_held_rate": float(np.mean(~ok)),
             "median_error_deg": float(np.median(e[ok])) if ok.any() else math.nan,
@@ -148,7 +158,8 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         label: a name for the result (e.g. the policy).
 
     Returns:
-        :class:`SimulationResult`. ``record`` holds (n,) arrays: ``theta0_error`` (rad),
+        :class:`SimulationResult`. ``record`` holds (n,) arrays: ``theta0_error`` (rad, the
+        initial reading's whole error), ``camera_bias`` (rad, the run's calibration bias),
         ``theta0_true`` (rad), ``d_error`` (m), ``d`` (m), ``speed_error``, ``direction_error``
         (rad), ``omega0`` (executed, rad/s; NaN under the braking stop model), ``regime`` (a
         ``Regime`` code), ``theta_f_first``
@@ -177,7 +188,7 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         theta_true = _planned_pivots(run, plan, bar)
         run.rec["theta_f_first"] = theta_true
         _, first_ok, _ = _rates(theta_true, theta_d, delta)
-        perceived = theta_true + noise.sample(n, run.rng).theta_f
+        perceived = theta_true + _draw(run).theta_f
         run.rec["theta_f_perceived_first"] = perceived
         count = np.zeros(n, np.int32)
         if corrective and max_repivots > 0:
@@ -191,11 +202,13 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
     run.rec["theta_f_perceived"] = perceived
     run.rec["repivots"], run.rec["repivot"] = count, count > 0
     err, ok, ok5 = _rates(theta_true, theta_d, delta)
+    _, seen_ok, _ = _rates(perceived, theta_d, delta)
     return SimulationResult(
         scene=plan.scene, label=label, theta_d=theta_d, delta=float(delta), theta_f=theta_true,
         errors=err, success_rate=float(ok.mean()), within_5deg=float(ok5.mean()),
         first_success_rate=float(first_ok.mean()), repivot_rate=float((count > 0).mean()),
         record=run.rec, noise=noise, n=n, seed=int(seed),
+        perceived_success_rate=float(seen_ok.mean()),
     )  # fmt: skip
 
 
@@ -229,15 +242,21 @@ def _checked(plan, n, max_repivots, delta, repivot_threshold) -> tuple[int, floa
     return n, trigger
 
 
+def _draw(run: _Run):
+    """The next stage's errors of the same runs: fresh draws, the runs' camera bias kept."""
+    return run.noise.sample(run.n, run.rng, bias=run.rec.get("camera_bias"))
+
+
 def _planned_pivots(run: _Run, plan, bar) -> np.ndarray:
     """Execute the plan's pivot(s) in order with fresh errors each; the true angles (n,), rad."""
     rec, theta_true = run.rec, None
     for k, piv in enumerate(plan.pivots):
-        e = run.noise.sample(run.n, run.rng)
+        e = _draw(run)
         if k == 0:
             planned = float(piv.theta0)
             theta_true = planned - e.theta0
             rec["theta0_error"], rec["theta0_true"] = e.theta0, theta_true
+            rec["camera_bias"] = e.bias
         params = _perturbed(run.params, e.mu_factor, e.sigma_k_factor, run.noise.friction)
         d = float(piv.d) + e.d
         if piv.stop is not None:
@@ -277,8 +296,9 @@ def _correct(run: _Run, cp, j: int, theta_true, perceived):
     noise, theta_d = run.noise, run.theta_d
     need = np.isfinite(perceived) & (np.abs(perceived - theta_d) > run.trigger)
     act = cp.solve(perceived, noise, seed=run.seed + 7919 * j, active=need)
-    need = need & (act.probability > _p_within(perceived - theta_d, run.delta, noise.theta_f))
-    e = noise.sample(run.n, run.rng)
+    sigma = noise.final_reading_std
+    need = need & (act.probability > _p_within(perceived - theta_d, run.delta, sigma))
+    e = _draw(run)
     angle_err = theta_true - perceived  # true minus planned angle
     w = np.where(need, executed_omega(act.omega0, act.phi, e.speed, e.direction, angle_err), 0.0)
     tf, regime = swing_flat(
@@ -290,5 +310,5 @@ def _correct(run: _Run, cp, j: int, theta_true, perceived):
     run.rec[f"repivot{j}_omega0"] = np.where(need, w, np.nan)
     run.rec[f"repivot{j}_regime"] = np.where(need, regime, -1)
     run.rec[f"repivot{j}_feasible"] = act.feasible
-    e = noise.sample(run.n, run.rng)
+    e = _draw(run)
     return theta_true, np.where(need, theta_true + e.theta_f, perceived), need

@@ -68,7 +68,8 @@ def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
 
     Returns:
         rows: list of dicts with ``scene``, ``policy``, ``method``, ``corrective``,
-        ``success_rate``, ``within_5deg``, ``first_success_rate``, ``repivot_rate``,
+        ``success_rate`` (true angle), ``perceived_success_rate`` (the camera's view),
+        ``within_5deg``, ``first_success_rate``, ``repivot_rate``,
         ``median_error_deg``, ``max_abs_error_deg``, ``d`` (m), ``omega0`` (rad/s; the
         impulse-equivalent one under the braking stop model), ``stop_model``, ``strategy``,
         ``n``, ``seed``; (rows, results) with ``return_results``.
@@ -90,7 +91,8 @@ def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
             piv = plan.pivots[0]
             rows.append({"scene": plan.scene, "policy": pol, "method": method,
                          "corrective": corr, **{k: s[k] for k in (
-                             "success_rate", "within_5deg", "first_success_rate",
+                             "success_rate", "perceived_success_rate", "within_5deg",
+                             "first_success_rate",
                              "repivot_rate", "median_error_deg", "max_abs_error_deg")},
                          "d": float(piv.d), "omega0": float(piv.omega0),
                          "stop_model": str(piv.stop_model), "strategy": plan.strategy,
