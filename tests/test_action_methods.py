@@ -59,7 +59,7 @@ def test_defaults_are_todays():
     assert (Refine().grid_step, Refine().max_iter, Grid().grid_step) == (1.5, 16, 0.05)
     r = Robust()
     assert r.noise == NoiseModel.paper() and (r.n_samples, r.n_cand, r.n_final) == (64, 5, 4)
-    assert noise_scales(r.noise) == (0.0005, 0.05, math.radians(1.0))
+    assert noise_scales(r.noise) == (0.0005, 0.05, NoiseModel.paper().reading_std)
     q = QLearning()
     assert (q.epsilon, q.omega_step, q.learning_rate, q.q_init) == (0.1, 0.1, 0.5, 0.99)
     assert (q.batch, q.max_episodes, q.patience) == (32, None, 100)

@@ -1,5 +1,6 @@
 """Executing a plan under the paper's error sources: success rates, corrective re-pivots and
-their figures; replaying a plan in MuJoCo (the optional extra ``jaxpivot[mujoco]``).
+their figures, the on-line estimation loop; replaying a plan in MuJoCo (the optional extra
+``jaxpivot[mujoco]``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,11 @@ _EXPORTS: dict[str, str] = {
     "replay": "jaxpivot.sim.mujoco_replay",
     "SimulationResult": "jaxpivot.sim.execution",
     "simulate": "jaxpivot.sim.execution",
+    "OnlineExecution": "jaxpivot.sim.executor",
+    "Station": "jaxpivot.sim.executor",
+    "execute_online": "jaxpivot.sim.executor",
+    "mismatched": "jaxpivot.sim.executor",
+    "stations_along": "jaxpivot.sim.executor",
     "POLICIES": "jaxpivot.sim.report",
     "plot_errors": "jaxpivot.sim.report",
     "success_table": "jaxpivot.sim.report",
@@ -34,5 +40,12 @@ if TYPE_CHECKING:
         plan_corrections,
     )
     from jaxpivot.sim.execution import SimulationResult, simulate
+    from jaxpivot.sim.executor import (
+        OnlineExecution,
+        Station,
+        execute_online,
+        mismatched,
+        stations_along,
+    )
     from jaxpivot.sim.mujoco_replay import MonteCarloReplay, PivotReplay, ReplayReport, replay
     from jaxpivot.sim.report import POLICIES, plot_errors, success_table

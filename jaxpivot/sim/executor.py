@@ -1,0 +1,291 @@
+"""On-line friction estimation while moving (paper secs. III-B and V-B.3): split the path at
+several points, pivot at each, observe the outcome, update the friction estimate, go on.
+
+The paper: "the path is split multiple times to measure the final outcome of the pivoting
+action and the friction coefficients are updated until the model is accurate enough, while
+moving towards the goal pose ... about 8 steps". :func:`execute_online` simulates that loop
+for ``n`` runs at once on a **true** object that differs from the nominal one the planner
+starts from (e.g. ``mismatched(params, 1.3, 0.8)``: mu x 1.3, sigma_k x 0.8):
+
+1. the camera reads the object's angle (the run's calibration bias plus an image's noise,
+   :class:`jaxpivot.action.noise.NoiseModel`); a run whose reading already lies within
+   ``accept`` of theta_d is done (it moves on to the goal without pivoting again);
+2. otherwise the action (d, omega0) from the reading to theta_d is chosen with the run's
+   current estimate (:func:`jaxpivot.action.solve.solve_actions`, all runs in one call) for the
+   gravity (g_p, alpha) of the next :class:`Station` along the path;
+3. the true object swings with the executed action (finger, speed and direction errors, the
+   instantaneous stop of eq. 6: the model :class:`jaxpivot.fit.online.OnlineEstimator` fits);
+4. the camera reads the rest angle; the estimator adds the trial (reading before, commanded
+   action, gravity, reading after) and re-estimates mu and sigma_k; the rest of the path is
+   the remaining stations, carrying the object at its new angle.
+
+At most one pivot per station, at most ``max_pivots`` stations. With ``learn=False`` the same
+loop keeps the nominal coefficients (re-pivots without learning): the baseline.
+
+Stations (:func:`stations_along`) are points of the plan's joint path up to its (first) pivot,
+spread evenly, the last being the plan's own pivot pose; g_p and alpha come from the robot at
+each point. Not modelled here (the planner's ``split`` does it for its one pivot): whether the
+arm's motion direction at a station can start the chosen omega0 (its sign and |cos phi|; the
+executor assumes a motion along +-r_perp there, up to ``omega_max``), the braking stop model,
+re-timing the arm's path and the collision check with the object at its new angle.
+Angles in rad, lengths in m, g_p in m/s^2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from jaxpivot.action.noise import NoiseModel, _count, executed_omega
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.pivot.params import (
+    PAPER_FINGER_DISTANCES,
+    PAPER_OMEGA_MAX,
+    PAPER_TOLERANCE,
+    ObjectParams,
+)
+from jaxpivot.progress import progress
+from jaxpivot.sim.correction import _perturbed, swing_flat
+
+__all__ = ["OnlineExecution", "Station", "execute_online", "mismatched", "stations_along"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Station:
+    """A point of the path where the arm may stop and pivot.
+
+    Attributes:
+        g_p: gravity's component in the rotation plane there, m/s^2 (>= 0).
+        alpha: the angle of gravity against the gripper there, rad.
+        index: the point's index on the plan's joint path (-1: not from a path).
+    """
+
+    g_p: float
+    alpha: float
+    index: int = -1
+
+    def __post_init__(self) -> None:
+        g, a = float(self.g_p), float(self.alpha)
+        if not (math.isfinite(g) and g >= 0 and math.isfinite(a)):
+            raise InvalidInputError(f"a Station needs finite g_p >= 0 m/s^2 and alpha (rad), "
+                                    f"got g_p={self.g_p!r}, alpha={self.alpha!r}")  # fmt: skip
+        object.__setattr__(self, "g_p", g)
+        object.__setattr__(self, "alpha", a)
+
+
+def mismatched(params: ObjectParams, mu_factor: float = 1.3,
+               sigma_k_factor: float = 0.8) -> ObjectParams:  # fmt: skip
+    """``params`` with mu and sigma_k (and a separate static level) scaled: a true object the
+    nominal model does not know (issue 18: mu x 1.3, sigma_k x 0.8)."""
+    for name, f in (("mu_factor", mu_factor), ("sigma_k_factor", sigma_k_factor)):
+        if not (math.isfinite(f) and f > 0):
+            raise InvalidInputError(f"{name} must be a finite factor > 0, got {f!r}")
+    return _perturbed(params, mu_factor, sigma_k_factor, 1.0)
+
+
+def stations_along(plan, robot, count: int = 8) -> tuple[Station, ...]:
+    """``count`` stations spread evenly along ``plan``'s joint path up to its first pivot, the
+    last one at that pivot's pose (its g_p and alpha exactly); the path's start is not one."""
+    count = _count(count)
+    if not plan.pivots:
+        raise InvalidInputError(f"plan for {plan.scene!r} has no pivot: no path to split")
+    piv = plan.pivots[0]
+    path = np.concatenate([np.asarray(s.path, float) for s in plan.segments[: piv.segment + 1]])
+    idx = np.unique(np.linspace(0, len(path) - 1, count + 1).round().astype(int)[1:])
+    out = [Station(*robot.gravity_in_plane(path[i]), index=int(i)) for i in idx[:-1]]
+    return (*out, Station(float(piv.g_p), float(piv.alpha), index=int(idx[-1])))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class OnlineExecution:
+    """``n`` simulated runs of the on-line loop (see the module docstring); K = stations.
+
+    Attributes:
+        theta: true object angle, rad, (n, K + 1): column 0 at the start, column k after
+            station k (unchanged where the run did not pivot there; NaN once dropped).
+        perceived: the camera's reading of ``theta``, rad, (n, K + 1).
+        pivoted: bool (n, K): the run pivoted at station k.
+        infeasible: bool (n, K): the estimate found no action that lands within delta there.
+        mu, sigma_k: the run's estimate before station 1 (column 0) and after station k, (n, K + 1).
+        true_params: the true object. nominal: the planner's starting coefficients.
+        theta_d, delta, accept: rad. learn: the estimate was updated. noise: the NoiseModel.
+        stations: the stations used. n, seed.
+    """
+
+    theta: np.ndarray
+    perceived: np.ndarray
+    pivoted: np.ndarray
+    infeasible: np.ndarray
+    mu: np.ndarray
+    sigma_k: np.ndarray
+    true_params: ObjectParams
+    nominal: ObjectParams
+    theta_d: float
+    delta: float
+    accept: float
+    learn: bool
+    noise: NoiseModel
+    stations: tuple
+    n: int
+    seed: int
+
+    @property
+    def errors(self) -> np.ndarray:
+        """True landing error after each station, rad, (n, K + 1)."""
+        return self.theta - self.theta_d
+
+    @property
+    def success_rate(self) -> float:
+        """Share of runs whose true final angle lies within delta of theta_d."""
+        return float(np.mean(_within(self.theta[:, -1], self.theta_d, self.delta)))
+
+    @property
+    def perceived_success_rate(self) -> float:
+        """Share of runs whose last reading lies within delta of theta_d (the camera's view)."""
+        return float(np.mean(_within(self.perceived[:, -1], self.theta_d, self.delta)))
+
+    @property
+    def pivots(self) -> np.ndarray:
+        """Pivots each run executed, (n,) int."""
+        return self.pivoted.sum(axis=1)
+
+    def per_pivot(self) -> list[dict]:
+        """One row per station k = 1..K: ``pivoting`` (share of runs that pivot there),
+        ``mu_error``/``sigma_k_error`` (median |estimate / truth - 1| after it, over all runs),
+        ``landing_error_deg`` (median |true error| of the runs that pivoted there, deg),
+        ``success_rate`` (true, all runs, after station k), ``perceived_success_rate``."""
+        rows = []
+        for k in range(1, self.pivoted.shape[1] + 1):
+            piv = self.pivoted[:, k - 1]
+            land = np.abs(self.errors[piv, k])
+            rows.append({
+                "pivot": k, "pivoting": float(piv.mean()),
+                "mu_error": float(np.median(np.abs(self.mu[:, k] / self.true_params.mu - 1))),
+                "sigma_k_error": float(np.median(np.abs(
+                    self.sigma_k[:, k] / self.true_params.sigma_k - 1))),
+                "landing_error_deg": math.degrees(float(np.nanmedian(land))) if land.size
+                else math.nan,
+                "success_rate": float(np.mean(_within(self.theta[:, k], self.theta_d,
+                                                      self.delta))),
+                "perceived_success_rate": float(np.mean(_within(
+                    self.perceived[:, k], self.theta_d, self.delta))),
+            })  # fmt: skip
+        return rows
+
+
+def _within(theta, theta_d, delta):
+    with np.errstate(invalid="ignore"):
+        return np.abs(np.asarray(theta) - theta_d) <= delta  # NaN (dropped): a failure
+
+
+def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParams,
+                   true_params: ObjectParams, *, noise: NoiseModel | None = None, n: int = 200,
+                   seed: int = 0, learn: bool = True, accept: float | None = None,
+                   max_pivots: int = 8, method: str = "refine", d_set=PAPER_FINGER_DISTANCES,
+                   omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
+                   estimator_options: dict | None = None) -> OnlineExecution:  # fmt: skip
+    """Simulate ``n`` runs of the on-line estimation loop along ``stations`` (module docstring).
+
+    Args:
+        stations: :class:`Station` s in path order (at most ``max_pivots`` are used).
+        theta0: the perceived initial angle the plan starts from, rad (the true one is off by
+            the reading's error). theta_d: the desired angle, rad.
+        nominal: the planner's object (the estimator's prior centre). true_params: the object
+            the runs really move (same geometry, other friction).
+        noise: execution and camera errors (default ``NoiseModel.paper()``).
+        n, seed: runs and numpy seed. learn: update the estimate after each pivot (False:
+            keep the nominal coefficients). accept: a run is done when its reading lies
+            within this of theta_d, rad (default delta / 2; 0 pivots at every station).
+        max_pivots: at most this many stations (1..8 in the paper's sense; any >= 1).
+        method: the action solver (``"refine"``, ``"robust"``, ...), d_set (m), omega_max
+            (rad/s), delta (rad): as for :func:`jaxpivot.action.solve.solve_actions`.
+        estimator_options: keywords for :class:`jaxpivot.fit.online.OnlineEstimator`.
+
+    Returns:
+        :class:`OnlineExecution`.
+    """
+    from jaxpivot.fit.online import OnlineEstimator
+
+    noise = NoiseModel.paper() if noise is None else noise
+    if not isinstance(noise, NoiseModel):
+        raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
+    stations, accept = _checked(stations, max_pivots, delta, accept, theta0, theta_d)
+    n, rng = _count(n), np.random.default_rng(seed)
+    K = len(stations)
+    est = [OnlineEstimator(nominal, **(estimator_options or {})) for _ in range(n)]
+    e = noise.sample(n, rng)
+    theta = np.full((n, K + 1), np.nan)
+    seen = np.full((n, K + 1), np.nan)
+    mu, sk = np.full((n, K + 1), float(nominal.mu)), np.full((n, K + 1), float(nominal.sigma_k))
+    pivoted, infeasible = np.zeros((n, K), bool), np.zeros((n, K), bool)
+    theta[:, 0], seen[:, 0], bias = theta0 - e.theta0, np.full(n, float(theta0)), e.bias
+    options = {"method": method, "d_set": d_set, "omega_max": omega_max, "delta": delta}
+    for k, st in enumerate(progress(stations, "on-line pivots")):
+        th, ob = theta[:, k].copy(), seen[:, k].copy()
+        go = np.isfinite(ob) & ((np.abs(ob - theta_d) > accept) | (k == 0))
+        act = _actions(est, mu[:, k], sk[:, k], ob, theta_d, st, nominal, options, seed + k)
+        go_ok = go & act.feasible
+        infeasible[:, k] = go & ~act.feasible
+        e = noise.sample(n, rng, bias=bias)
+        moved = _swing(true_params, noise, e, th, ob, act, st)
+        theta[:, k + 1] = np.where(go_ok, moved, th)
+        e = noise.sample(n, rng, bias=bias)
+        seen[:, k + 1] = np.where(go_ok, theta[:, k + 1] + e.theta_f, ob)
+        pivoted[:, k] = go_ok
+        mu[:, k + 1], sk[:, k + 1] = mu[:, k], sk[:, k]
+        if learn:
+            _update(est, go_ok & np.isfinite(seen[:, k + 1]), ob, act, st, seen[:, k + 1],
+                    mu[:, k + 1], sk[:, k + 1])  # fmt: skip
+    return OnlineExecution(theta, seen, pivoted, infeasible, mu, sk, true_params, nominal,
+                           float(theta_d), float(delta), float(accept), bool(learn), noise,
+                           stations, n, int(seed))  # fmt: skip
+
+
+def _checked(stations, max_pivots, delta, accept, theta0, theta_d):
+    """(stations to use, accept) checked; InvalidInputError names the bad value."""
+    stations = tuple(stations)
+    if not stations or not all(isinstance(s, Station) for s in stations):
+        raise InvalidInputError(f"stations must be a non-empty sequence of Station, got "
+                                f"{stations!r}")  # fmt: skip
+    if isinstance(max_pivots, bool) or not isinstance(max_pivots, int) or max_pivots < 1:
+        raise InvalidInputError(f"max_pivots must be an integer >= 1, got {max_pivots!r}")
+    if not (math.isfinite(delta) and delta > 0):
+        raise InvalidInputError(f"delta must be > 0 rad, got {delta!r}")
+    accept = 0.5 * delta if accept is None else float(accept)
+    if not (math.isfinite(accept) and accept >= 0):
+        raise InvalidInputError(f"accept must be >= 0 rad, got {accept!r}")
+    for name, v in (("theta0", theta0), ("theta_d", theta_d)):
+        if not math.isfinite(float(v)):
+            raise InvalidInputError(f"{name} must be a finite angle (rad), got {v!r}")
+    return stations[:max_pivots], accept
+
+
+def _actions(est, mu, sk, reading, theta_d, st: Station, nominal, options, seed):
+    """Every run's action at station ``st`` under its own estimate (one batched call)."""
+    from jaxpivot.action.solve import solve_actions
+
+    params = nominal.replace(mu=np.asarray(mu, float), sigma_k=np.asarray(sk, float))
+    start = np.nan_to_num(reading, nan=theta_d + 1.0)  # dropped runs: any finite task
+    return solve_actions(params, start, theta_d, st.g_p, st.alpha, seed=seed, **options)
+
+
+def _swing(true_params, noise, e, theta_true, reading, act, st: Station):
+    """The true object's rest angle after the executed action (eq. 6's instantaneous stop, the
+    motion along +-r_perp at the reading: phi 0 or pi), rad (n,); NaN where it is dropped."""
+    omega0 = np.asarray(act.omega0, float)
+    phi = np.where(omega0 >= 0, 0.0, math.pi)
+    w = executed_omega(omega0, phi, e.speed, e.direction, np.nan_to_num(theta_true - reading))
+    params = _perturbed(true_params, e.mu_factor, e.sigma_k_factor, noise.friction)
+    tf, _ = swing_flat(params, np.nan_to_num(theta_true), w, np.asarray(act.d, float) + e.d,
+                       st.g_p, st.alpha)  # fmt: skip
+    return np.where(np.isfinite(theta_true), tf, np.nan)
+
+
+def _update(est, mask, before, act, st: Station, after, mu_out, sk_out) -> None:
+    """Add each masked run's trial to its estimator; write the new mu, sigma_k in place."""
+    for i in np.flatnonzero(mask):
+        p = est[i].update(float(before[i]), float(act.omega0[i]), float(act.d[i]), st.g_p,
+                          st.alpha, float(after[i]))  # fmt: skip
+        mu_out[i], sk_out[i] = float(p.mu), float(p.sigma_k)
