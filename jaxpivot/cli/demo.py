@@ -4,7 +4,8 @@ Plans exp1, exp2 and exp3 (robots/baxter/scenes) with the braking stop model, pr
 (scene, strategy, d*, release time, pivot speed at the release, predicted theta_f, duration,
 planning time), writes each plan's files to ``--out/<scene>/`` and the simulated success rates
 under the paper's error sources for three policies (a second table, rates in %) with a
-Fig.-6-style box plot, then each plan replayed on the full arm in MuJoCo (an independent
+Fig.-6-style box plot, the on-line estimation loop on a mismatched object pivot by pivot
+(``--online-n`` runs per scene), then each plan replayed on the full arm in MuJoCo (an independent
 engine; nominal and ``--replay-n`` noisy executions) beside the prediction and the simulated
 rate (a third table). ``--out`` must be new or
 empty (``--force`` replaces an earlier demo's files); it is checked before any planning and
@@ -36,12 +37,17 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--n", type=integer(1), default=1000,
                    help="simulated executions per policy (>= 1)")
     p.add_argument("--seed", type=integer(0), default=0, help="simulation seed (>= 0)")
-    p.add_argument("--no-sim", action="store_true", help="skip the simulated success rates")
+    p.add_argument("--no-sim", action="store_true",
+                   help="skip the simulated success rates and the on-line loop")
     p.add_argument("--replay-n", type=integer(0), default=100,
                    help="noisy MuJoCo replays per scene for the replay's success rate (>= 0; "
                    "default 100; 0: the nominal replay only)")
     p.add_argument("--no-replay", action="store_true",
                    help="skip the MuJoCo replay (needs the mujoco extra)")
+    p.add_argument("--online-n", type=integer(0), default=100,
+                   help="simulated runs of the on-line estimation loop per scene on a "
+                   "mismatched object (mu x 1.3, sigma_k x 0.8; >= 0, default 100; 0 or --no-sim "
+                   "skips it)")
     return p
 
 
@@ -102,6 +108,8 @@ def _run(scenes, args, out: Path) -> None:
         print()
         print(_table(SIM_HEAD, [_sim_cells(r) for r in sim_rows], SIM_SPECS))
         summary["simulation"] = sim_rows
+    if args.online_n and not args.no_sim:
+        summary["online"] = _online(plans, args)
     if not args.no_replay:
         summary["replay"] = _replay(plans, args, out, sim_rows)
     (out / "demo.json").write_text(json.dumps(summary, indent=2, default=float))
@@ -143,6 +151,39 @@ def _simulate(plans, args, out):
             "within_5deg", "repivot_rate",
             "median_error_deg", "d", "omega0", "stop_model")  # fmt: skip
     return [{k: r[k] for k in keep if k in r} for r in rows]
+
+
+ONLINE_HEAD = ("scene", "pivot", "pivoting [%]", "mu error [%]", "sigma_k error [%]",
+               "landing error [deg]", "success [%]", "perceived [%]",
+               "nominal success [%]")  # fmt: skip
+ONLINE_SPECS = ("", "", ".0f", ".1f", ".1f", ".2f", ".1f", ".1f", ".1f")
+
+
+def _online(plans, args) -> list[dict]:
+    """The on-line estimation loop (:func:`jaxpivot.sim.executor.execute_online`) per scene,
+    pivot by pivot: the estimate's median error, the median landing error of the runs that
+    pivot there, the true (and perceived) success after it, beside the same loop that keeps
+    the nominal coefficients."""
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.sim.executor import execute_online, mismatched, stations_along
+
+    rows, cells = [], []
+    for name, (scene, plan) in plans.items():
+        st = stations_along(plan, shared_robot(scene.robot, scene.arm))
+        integ, nominal = scene.integration, scene.object.params
+        kw = dict(n=args.online_n, seed=args.seed, d_set=integ.d_set, omega_max=integ.omega_max,
+                  delta=integ.delta)  # fmt: skip
+        runs = [execute_online(st, scene.theta0, scene.theta_d, nominal, mismatched(nominal),
+                               learn=learn, **kw) for learn in (True, False)]  # fmt: skip
+        for r, base in zip(*(x.per_pivot() for x in runs), strict=True):
+            rows.append({"scene": name, **r, "nominal_success_rate": base["success_rate"]})
+            cells.append((name, str(r["pivot"]), 100 * r["pivoting"], 100 * r["mu_error"],
+                          100 * r["sigma_k_error"], r["landing_error_deg"],
+                          100 * r["success_rate"], 100 * r["perceived_success_rate"],
+                          100 * base["success_rate"]))  # fmt: skip
+    print()
+    print(_table(ONLINE_HEAD, cells, ONLINE_SPECS))
+    return rows
 
 
 REPLAY_HEAD = ("scene", "theta_d [deg]", "predicted [deg]", "MuJoCo [deg]", "error [deg]",
