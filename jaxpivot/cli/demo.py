@@ -172,7 +172,7 @@ def _online(plans, args) -> list[dict]:
         st = stations_along(plan, shared_robot(scene.robot, scene.arm))
         integ, nominal = scene.integration, scene.object.params
         kw = dict(n=args.online_n, seed=args.seed, d_set=integ.d_set, omega_max=integ.omega_max,
-                  delta=integ.delta)  # fmt: skip
+                  delta=integ.delta, method=integ.action_method)  # fmt: skip
         runs = [execute_online(st, scene.theta0, scene.theta_d, nominal, mismatched(nominal),
                                learn=learn, **kw) for learn in (True, False)]  # fmt: skip
         for r, base in zip(*(x.per_pivot() for x in runs), strict=True):
