@@ -199,8 +199,9 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
             keep the nominal coefficients). accept: a run is done when its reading lies
             within this of theta_d, rad (default delta / 2; 0 pivots at every station).
         max_pivots: at most this many stations (1..8 in the paper's sense; any >= 1).
-        method: the action solver (``"refine"``, ``"robust"``, ...), d_set (m), omega_max
-            (rad/s), delta (rad): as for :func:`jaxpivot.action.solve.solve_actions`.
+        method: the action solver (``"refine"``, ``"robust"``: then under ``noise`` without
+            its friction error, ...), d_set (m), omega_max (rad/s), delta (rad): as for
+            :func:`jaxpivot.action.solve.solve_actions`.
         estimator_options: keywords for :class:`jaxpivot.fit.online.OnlineEstimator`.
 
     Returns:
@@ -222,6 +223,8 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
     pivoted, infeasible = np.zeros((n, K), bool), np.zeros((n, K), bool)
     theta[:, 0], seen[:, 0], bias = theta0 - e.theta0, np.full(n, float(theta0)), e.bias
     options = {"method": method, "d_set": d_set, "omega_max": omega_max, "delta": delta}
+    if method == "robust":  # the robust choice under the runs' own errors
+        options["noise"] = noise.replace(friction=0.0)
     for k, st in enumerate(progress(stations, "on-line pivots")):
         th, ob = theta[:, k].copy(), seen[:, k].copy()
         go = np.isfinite(ob) & ((np.abs(ob - theta_d) > accept) | (k == 0))
