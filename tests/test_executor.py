@@ -120,3 +120,23 @@ def test_input_errors():
         execute_online(STATIONS, math.nan, THETA_D, P, TRUE)
     with pytest.raises(InvalidInputError, match="noise"):
         execute_online(STATIONS, THETA0, THETA_D, P, TRUE, noise={"speed": 0.1})
+
+
+def test_demo_table_pivot_by_pivot(monkeypatch, capsys):
+    import argparse
+
+    import jaxpivot.arm.robot as robot_mod
+    import jaxpivot.sim.executor as executor
+    from jaxpivot.cli import demo
+
+    monkeypatch.setattr(robot_mod, "shared_robot", lambda *a: None)
+    monkeypatch.setattr(executor, "stations_along", lambda plan, robot: STATIONS[:3])
+    integ = NS(d_set=(0.0171, 0.0175, 0.0179), omega_max=21.0, delta=0.05, action_method="refine")
+    scene = NS(robot="baxter", arm="left", integration=integ, object=NS(params=P),
+               theta0=THETA0, theta_d=THETA_D)  # fmt: skip
+    rows = demo._online({"exp2": (scene, None)}, argparse.Namespace(online_n=4, seed=0))
+    assert [r["pivot"] for r in rows] == [1, 2, 3] and rows[0]["pivoting"] == 1.0
+    assert rows[0]["success_rate"] == rows[0]["nominal_success_rate"]  # the same first shot
+    text = capsys.readouterr().out
+    assert "mu error [%]" in text and "nominal success [%]" in text
+    assert len([ln for ln in text.splitlines() if ln.startswith("exp2")]) == 3
