@@ -370,8 +370,8 @@ def test_printed_numbers_have_no_negative_zero_or_nan():
     assert fmt(-0.5, "+.3f") == "-0.500" and fmt(0.5, "+.3f") == "+0.500"
     assert fmt(float("nan")) == fmt(None) == fmt(float("inf")) == "none"
     row = dict(scene="exp1", policy="full", method="robust", success_rate=0.93,
-               perceived_success_rate=0.99, within_5deg=1.0, repivot_rate=0.0, median_error_deg=-1e-9, d=0.0171,
-               omega0=float("nan"))  # fmt: skip
+               perceived_success_rate=0.99, within_5deg=1.0, repivot_rate=0.0,
+               median_error_deg=-1e-9, d=0.0171, omega0=float("nan"))  # fmt: skip
     text = _table(SIM_HEAD, [_sim_cells(row)], SIM_SPECS)
     assert "-0" not in text and "nan" not in text.lower()
     head, _, values = text.splitlines()
