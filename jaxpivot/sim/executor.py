@@ -160,12 +160,13 @@ class OnlineExecution:
         for k in range(1, self.pivoted.shape[1] + 1):
             piv = self.pivoted[:, k - 1]
             land = np.abs(self.errors[piv, k])
+            land = land[np.isfinite(land)]  # a dropped object has no landing angle
             rows.append({
                 "pivot": k, "pivoting": float(piv.mean()),
                 "mu_error": float(np.median(np.abs(self.mu[:, k] / self.true_params.mu - 1))),
                 "sigma_k_error": float(np.median(np.abs(
                     self.sigma_k[:, k] / self.true_params.sigma_k - 1))),
-                "landing_error_deg": math.degrees(float(np.nanmedian(land))) if land.size
+                "landing_error_deg": math.degrees(float(np.median(land))) if land.size
                 else math.nan,
                 "success_rate": float(np.mean(_within(self.theta[:, k], self.theta_d,
                                                       self.delta))),
@@ -227,8 +228,8 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
         options["noise"] = noise.replace(friction=0.0)
     for k, st in enumerate(progress(stations, "on-line pivots")):
         th, ob = theta[:, k].copy(), seen[:, k].copy()
-        go = np.isfinite(ob) & ((np.abs(ob - theta_d) > accept) | (k == 0))
-        act = _actions(est, mu[:, k], sk[:, k], ob, theta_d, st, nominal, options, seed + k)
+        go = np.isfinite(ob) & (np.abs(ob - theta_d) > accept)
+        act = _actions(mu[:, k], sk[:, k], ob, theta_d, st, nominal, options, seed + k)
         go_ok = go & act.feasible
         infeasible[:, k] = go & ~act.feasible
         e = noise.sample(n, rng, bias=bias)
@@ -265,7 +266,7 @@ def _checked(stations, max_pivots, delta, accept, theta0, theta_d):
     return stations[:max_pivots], accept
 
 
-def _actions(est, mu, sk, reading, theta_d, st: Station, nominal, options, seed):
+def _actions(mu, sk, reading, theta_d, st: Station, nominal, options, seed):
     """Every run's action at station ``st`` under its own estimate (one batched call)."""
     from jaxpivot.action.solve import solve_actions
 
