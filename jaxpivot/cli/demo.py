@@ -6,7 +6,8 @@ planning time), writes each plan's files to ``--out/<scene>/`` and the simulated
 under the paper's error sources for three policies (a second table, rates in %) with a
 Fig.-6-style box plot, then each plan replayed on the full arm in MuJoCo (an independent
 engine; nominal and ``--replay-n`` noisy executions) beside the prediction and the simulated
-rate (a third table). ``--out`` must be new or
+rate (a third table), and each plan's 3D replay page (``<scene>/replay.html``, the MuJoCo
+replay's object beside the predicted one). ``--out`` must be new or
 empty (``--force`` replaces an earlier demo's files); it is checked before any planning and
 written as a whole at the end.
 """
@@ -42,6 +43,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "default 100; 0: the nominal replay only)")
     p.add_argument("--no-replay", action="store_true",
                    help="skip the MuJoCo replay (needs the mujoco extra)")
+    p.add_argument("--no-html", action="store_true",
+                   help="skip the 3D replay pages (<scene>/replay.html)")
     return p
 
 
@@ -104,6 +107,8 @@ def _run(scenes, args, out: Path) -> None:
         summary["simulation"] = sim_rows
     if not args.no_replay:
         summary["replay"] = _replay(plans, args, out, sim_rows)
+    if not args.no_html:
+        _write_views(plans, out)
     (out / "demo.json").write_text(json.dumps(summary, indent=2, default=float))
 
 
@@ -180,6 +185,17 @@ def _replay(plans, args, out: Path, sim_rows) -> list[dict]:
     print()
     print(_table(REPLAY_HEAD, cells, REPLAY_SPECS))
     return rows
+
+
+def _write_views(plans, out: Path) -> None:
+    """Each scene's 3D replay page, ``out/<scene>/replay.html``, from its folder (so that the
+    MuJoCo replay's object is drawn beside the predicted one)."""
+    from jaxpivot.viewer._mesh_cache import enable_mesh_cache
+    from jaxpivot.viewer.view import write_replay_html
+
+    enable_mesh_cache()
+    for name in plans:
+        write_replay_html(out / name)
 
 
 def _table(head, rows, specs=None) -> str:

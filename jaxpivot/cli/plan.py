@@ -15,7 +15,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "plan",
         help="plan one scene (Algorithms 1 and 2) and write trajectories, summary and figures",
         description="Plan a scene: path, pivoting action and timing law. Writes plan.json, "
-        "trajectory_<k>.json/.csv per segment and joints/speed/swing figures to --out.",
+        "trajectory_<k>.json/.csv per segment, joints/speed/swing figures and the 3D replay "
+        "page replay.html to --out.",
     )
     p.add_argument("scene", help="scene name under robots/<robot>/scenes (exp1, exp2, exp3) or a "
                    ".toml path")  # fmt: skip
@@ -31,6 +32,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "rest within its effort limits and the fingers open during the braking), "
                    "impulse or paper (instantaneous stop at v*; momentum or eq. 6)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-html", action="store_true",
+                   help="skip the 3D replay page replay.html (`jaxpivot view DIR` writes it later)")
     return p
 
 
@@ -46,6 +49,14 @@ def run(args) -> int:
     plan = plan_task(scene, method=args.method, seed=args.seed, stop_model=args.stop_model)
     robot = shared_robot(scene.robot, scene.arm)
     files = write_plan(plan, robot, args.out, figures=not args.no_figures, force=args.force)
+    if not args.no_html:
+        from pathlib import Path
+
+        from jaxpivot.viewer._mesh_cache import enable_mesh_cache
+        from jaxpivot.viewer.view import REPLAY_HTML, write_replay_html
+
+        enable_mesh_cache()
+        files.append(write_replay_html(plan, Path(args.out) / REPLAY_HTML, robot=robot))
     print(format_plan(plan, time.perf_counter() - t0))
     print(f"wrote {len(files)} files to {args.out}", file=sys.stderr)
     return 0

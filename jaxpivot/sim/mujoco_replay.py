@@ -62,6 +62,9 @@ twentieth of the paper's 10 Hz gripper cycle: our choice, no measured figure exi
 
 _deg = math.degrees
 
+TRACE_EVERY = 5
+"""replay.json keeps every 5th recorded sample of theta(t) (recorded every 1 ms)."""
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class PivotReplay:
@@ -125,7 +128,9 @@ class PivotReplay:
         return self.joint_names[j], float(self.torque_ratio[j])
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready figures (radians and their ``_deg`` twins; the traces left out)."""
+        """JSON-ready figures (radians and their ``_deg`` twins) and the replayed θ(t) as
+        ``trace`` {t (s from the segment start), theta (rad)}, every ``TRACE_EVERY``-th
+        sample and the last (what ``jaxpivot view`` draws)."""
         out = {k: _plain(getattr(self, k)) for k in (
             "index", "segment", "stop_model", "theta0", "theta_d", "theta_f_predicted",
             "theta_f", "error", "prediction_error", "settled", "t_rest", "torque_ratio",
@@ -136,6 +141,8 @@ class PivotReplay:
             out[k + "_deg"] = _deg(getattr(self, k))
         out["torque_ok"] = self.torque_ok
         out["joint_names"] = list(self.joint_names)
+        keep = np.unique(np.r_[np.arange(0, len(self.t), TRACE_EVERY), len(self.t) - 1])
+        out["trace"] = {"t": _plain(self.t[keep]), "theta": _plain(self.theta[keep])}
         return out
 
     def line(self, delta: float) -> str:

@@ -41,9 +41,11 @@ import numpy as np
 from jaxpivot.errors import InvalidInputError, OutputPathError
 
 PLAN_FILES = re.compile(r"plan\.json|trajectory_\d+\.(json|csv)|(joints|speed|swing)\.png"
-                        r"|replay\.json|replay_pivot\d+\.png")
+                        r"|replay\.json|replay_pivot\d+\.png|replay\.html")
 """Names of the files :func:`write_plan` writes (and replaces as a whole), with those a MuJoCo
-replay of the plan adds (``jaxpivot replay``): a new plan makes an old replay stale."""
+replay of the plan adds (``jaxpivot replay``) and the 3D replay page (``replay.html``, written
+by ``jaxpivot plan`` and ``jaxpivot view`` with :mod:`jaxpivot.viewer`): a new plan makes an
+old replay stale."""
 
 _STAGE_PREFIX = ".jaxpivot-"
 
