@@ -15,6 +15,20 @@ import numpy as np
 _FLOAT32, _UINT32 = 0x17, 0x16  # MeshCat's msgpack extension codes for typed arrays
 
 
+def meshcat_module():
+    """The ``meshcat`` package, imported without the DeprecationWarning its server module
+    raises on import (pyzmq's old event loop; the viewer never starts that server)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.commands
+        import meshcat.geometry
+        import meshcat.path
+    return meshcat
+
+
 def _ext(a: np.ndarray, code: int, dtype: str):
     import umsgpack
 
@@ -35,7 +49,7 @@ def pack(command: dict) -> bytes:
 
 def material(color: int, *, opacity: float = 1.0, kind: str = "phong"):
     """A MeshCat material: ``"phong"`` (lit surfaces) or ``"line"``."""
-    from meshcat import geometry as g
+    g = meshcat_module().geometry
 
     if kind == "line":
         return g.LineBasicMaterial(color=int(color))
@@ -43,16 +57,15 @@ def material(color: int, *, opacity: float = 1.0, kind: str = "phong"):
 
 
 def _object_command(path: str, obj) -> dict:
-    from meshcat.commands import SetObject
-    from meshcat.path import Path
-
-    return SetObject(obj, path=Path(tuple(p for p in path.split("/") if p))).lower()
+    mc = meshcat_module()
+    return mc.commands.SetObject(obj, path=mc.path.Path(tuple(p for p in path.split("/") if p))
+                                 ).lower()  # fmt: skip
 
 
 def set_mesh(path: str, vertices, faces, mat) -> dict:
     """A triangle mesh (vertices (V, 3) m, faces (F, 3) indices) at ``path``; three.js adds
     the normals in the page."""
-    from meshcat import geometry as g
+    g = meshcat_module().geometry
 
     class _Indexed(g.Geometry):
         def lower(self, object_data):
@@ -67,7 +80,7 @@ def set_shape(path: str, kind: str, size, mat) -> dict:
     """A primitive at ``path``: ``"box"`` (edge lengths (3,)), ``"sphere"`` (radius,),
     ``"cylinder"`` (radius, length) along the local z axis, ``"cone"`` (radius, length) along
     local y with its tip at +y."""
-    from meshcat import geometry as g
+    g = meshcat_module().geometry
 
     if kind == "box":
         geom = g.Box([float(s) for s in size])
@@ -84,7 +97,7 @@ def set_shape(path: str, kind: str, size, mat) -> dict:
 
 def _ZCylinder(length: float, radius: float):
     """three.js cylinders run along y; this one runs along z (URDF and scene convention)."""
-    from meshcat import geometry as g
+    g = meshcat_module().geometry
 
     class ZCylinder(g.Cylinder):
         def intrinsic_transform(self):  # flattened row-major, read column-major: R_x(+90 deg)
@@ -95,7 +108,7 @@ def _ZCylinder(length: float, radius: float):
 
 def set_line(path: str, points, color: int) -> dict:
     """A polyline through ``points`` (N, 3) m at ``path``."""
-    from meshcat import geometry as g
+    g = meshcat_module().geometry
 
     class _Points(g.Geometry):
         def lower(self, object_data):

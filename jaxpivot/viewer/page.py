@@ -35,9 +35,9 @@ _PHASES = {int(Phase.CARRIED): "carried in the grip", int(Phase.SWINGING): "swin
 
 def viewer_script() -> tuple[str, str]:
     """(MeshCat's ``main.min.js``, its licence notices), read from the installed package."""
-    import meshcat
+    from jaxpivot.viewer._commands import meshcat_module
 
-    dist = Path(meshcat.viewer_assets_path()) / "dist"
+    dist = Path(meshcat_module().viewer_assets_path()) / "dist"
     notices = dist / "main.min.js.LICENSE.txt"
     return ((dist / "main.min.js").read_text(encoding="utf-8"),
             notices.read_text(encoding="utf-8") if notices.is_file() else "")  # fmt: skip
