@@ -142,6 +142,20 @@ def test_view_bad_input_is_one_line_and_exit_2(plan_dir, tmp_path, capsys):
     assert "not readable JSON" in _one_line(capsys)
 
 
+def test_a_missing_scene_file_falls_back_to_the_name_and_says_so(plan_dir, tmp_path):
+    folder = _copy(plan_dir, tmp_path)
+    doc = json.loads((folder / "plan.json").read_text())
+    doc["scene_file"] = str(tmp_path / "moved" / "exp1.toml")
+    (folder / "plan.json").write_text(json.dumps(doc))
+    src = read_source(folder)
+    assert "not found" in src.notes[0] and [o.name for o in src.obstacles] == ["table"]
+    doc["scene"] = "no_such_scene"
+    (folder / "plan.json").write_text(json.dumps(doc))
+    src = read_source(folder)  # drawn without obstacles and object, and the page says why
+    assert src.obstacles == () and src.shape is None and "could not be loaded" in src.notes[0]
+    assert "could not be loaded" in show(folder).html
+
+
 def test_python_view_writes_and_renders_inline(plan, tmp_path):
     view = show(plan)
     frame = view._repr_html_()
@@ -191,7 +205,8 @@ def test_object_rides_in_the_grip_then_swings_about_the_pivot(plan, robot):
     src = read_source(plan)
     tl = sample_timeline(src, robot)
     poses = object_poses(tl.plane, tl.theta, src.shape)
-    in_grip = np.array([np.linalg.inv(robot.gripper_pose(q)) @ P for q, P in zip(tl.q, poses)])
+    in_grip = np.array([np.linalg.inv(robot.gripper_pose(q)) @ P
+                        for q, P in zip(tl.q, poses, strict=True)])  # fmt: skip
     carried = tl.phase == Phase.CARRIED
     np.testing.assert_allclose(in_grip[carried], np.broadcast_to(in_grip[carried][0],
                                                                  in_grip[carried].shape),
@@ -213,7 +228,7 @@ def test_arm_nodes_follow_the_robots_kinematics(robot):
     qs = rng.uniform(robot.lower, robot.upper, size=(5, robot.nq))
     frame = robot.pin_model.frames[robot.gripper_frame_id].placement.homogeneous
     poses = meshes.joint_poses(qs)
-    for q, P in zip(qs, poses):
+    for q, P in zip(qs, poses, strict=True):
         np.testing.assert_allclose(P[-1] @ frame, robot.gripper_pose(q), atol=1e-12)
 
 

@@ -212,25 +212,24 @@ def _folder_segments(folder: Path, doc: dict) -> tuple[SegmentView, ...]:
 
 
 def _scene_of(scene_data, scene_file, name, notes):
-    """The plan's scene: its record, else loaded from its file, else by name (noted)."""
+    """The plan's scene: its record, else loaded from its file, else by its name (noted)."""
     if scene_data is not None:
         return scene_data
     from jaxpivot.task.scene import load_scene
 
     if scene_file is not None and Path(scene_file).is_file():
         return load_scene(scene_file)
-    if name is not None:
-        try:
-            scene = load_scene(name)
-        except Exception as exc:  # noqa: BLE001 (draw without the scene and say so)
-            notes.append(f"scene {name!r} could not be loaded ({exc}): no obstacles, no object")
-            return None
-        if scene_file is not None:
-            notes.append(f"scene file {scene_file!r} not found: the scene {name!r} of this "
-                         f"installation is drawn")  # fmt: skip
-        return scene
-    notes.append("the plan names no scene: no obstacles, no object")
-    return None
+    if name is None:
+        notes.append("the plan names no scene: no obstacles, no object")
+        return None
+    try:
+        scene = load_scene(name)
+    except Exception as exc:  # noqa: BLE001 (draw without the scene and say so)
+        notes.append(f"scene {name!r} could not be loaded ({exc}): no obstacles, no object")
+        return None
+    where = "no scene file" if scene_file is None else f"scene file {scene_file!r} not found"
+    notes.append(f"the plan has {where}: the scene {name!r} of this installation is drawn")
+    return scene
 
 
 def _pivot(p, segments, params) -> PivotView:
