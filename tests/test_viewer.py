@@ -129,7 +129,10 @@ def test_view_bad_input_is_one_line_and_exit_2(plan_dir, tmp_path, capsys):
     from jaxpivot.cli.app import main
 
     assert main(["view", str(tmp_path / "nowhere")]) == 2
-    assert "not a plan folder" in _one_line(capsys)
+    assert "not a plan folder (no such folder)" in _one_line(capsys)
+    (tmp_path / "a.txt").write_text("x")
+    assert main(["view", str(tmp_path / "a.txt")]) == 2
+    assert "not a plan folder (a file)" in _one_line(capsys)
     (tmp_path / "empty").mkdir()
     assert main(["view", str(tmp_path / "empty")]) == 2
     assert "plan.json" in _one_line(capsys)
@@ -366,7 +369,10 @@ def test_the_page_renders_offline_and_the_arm_moves(plan_dir, plan, tmp_path):
         browser = pw.chromium.launch(executable_path=exe, args=[
             "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader"])
         try:
-            ctx = browser.new_context(viewport={"width": 1280, "height": 800}, offline=True)
+            # software rendering costs per pixel: the README's screenshot is larger
+            size = (1280, 800) if os.environ.get("JAXPIVOT_VIEW_SCREENSHOT") else (800, 500)
+            ctx = browser.new_context(viewport=dict(zip(("width", "height"), size, strict=True)),
+                                      offline=True)  # fmt: skip
             ctx.route(re.compile(r"^(?!file:|data:|blob:).*"), lambda route: route.abort())
             page = ctx.new_page()
             page.on("console", lambda m: m.type == "error" and errors.append(m.text))
@@ -398,7 +404,7 @@ def test_the_page_renders_offline_and_the_arm_moves(plan_dir, plan, tmp_path):
     assert errors == []
     assert all(u.startswith(("file:", "data:", "blob:")) for u in requests), requests
     img = _pixels(full)
-    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 2000 and img.std() > 20  # a scene
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 1000 and img.std() > 20  # a scene
     assert re.search(r"t = \d+\.\d{3} s\s+theta = -?\d+\.\d\d deg", readout)
     a, b = shots
     moved = np.abs(a - b).max(axis=2) > 40

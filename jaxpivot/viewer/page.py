@@ -3,7 +3,8 @@
 The page holds MeshCat's viewer script (three.js with dat.GUI, ``main.min.js`` of the
 ``meshcat`` package, about 0.8 MB) inline, the drawing commands as base64 msgpack lines that
 it decodes and runs in order at load time, a legend, and a readout of the time, the object's
-predicted (and replayed) angle and what it does. Nothing is fetched: no URL is loaded, every
+predicted (and replayed) angle and what it does (the heading folds the legend away).
+Nothing is fetched: no URL is loaded, every
 byte the page needs is in the file.
 
 Controls: MeshCat's panel (top right) has *Animations → default*: play, pause, reset, a time
@@ -61,10 +62,11 @@ def _legend(items) -> str:
 _STYLE = """
 body { margin: 0; font: 13px/1.35 system-ui, sans-serif; }
 #meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; }
-#jp-info { position: absolute; left: 8px; bottom: 8px; max-width: 42em; padding: 6px 9px;
+#jp-info { position: absolute; left: 8px; bottom: 8px; max-width: 40em; padding: 6px 9px;
   font-size: 12px; background: rgba(255,255,255,0.82); border-radius: 6px;
   pointer-events: none; }
-#jp-info h1 { font-size: 14px; margin: 0 0 3px 0; }
+#jp-info summary { font-size: 14px; font-weight: bold; margin: 0 0 3px 0; cursor: pointer;
+  pointer-events: auto; }
 #jp-readout { font-family: ui-monospace, monospace; margin: 4px 0; white-space: pre; }
 #jp-legend .sw { display: inline-block; width: 11px; height: 11px; margin-right: 6px;
   border-radius: 2px; vertical-align: -1px; }
@@ -161,8 +163,8 @@ def render_page(commands, *, title: str, lines, legend, notes, camera, target, r
 </head>
 <body>
 <div id="meshcat-pane"></div>
-<div id="jp-info"><h1>{html.escape(title)}</h1>{head}<div id="jp-readout"></div>
-{_legend(legend)}{note}</div>
+<div id="jp-info"><details open><summary>{html.escape(title)}</summary>{head}
+{_legend(legend)}{note}</details><div id="jp-readout"></div></div>
 <script>
 /* MeshCat viewer (meshcat-python's main.min.js); bundled notices:
 {comment}

@@ -175,8 +175,9 @@ def read_source(plan_or_dir, *, replay=None) -> PlanSource:
 
 def _plan_json(folder: Path) -> dict:
     if not folder.is_dir():
-        raise InvalidInputError(f"{str(folder)!r} is not a plan folder (no such folder); write "
-                                f"one with `jaxpivot plan SCENE --out DIR`")  # fmt: skip
+        what = "a file" if folder.exists() else "no such folder"
+        raise InvalidInputError(f"{str(folder)!r} is not a plan folder ({what}); write one "
+                                f"with `jaxpivot plan SCENE --out DIR`")  # fmt: skip
     return _read_json(folder / "plan.json", "is not a plan folder: it has no plan.json "
                       "(write one with `jaxpivot plan SCENE --out DIR`)", folder)  # fmt: skip
 
