@@ -352,6 +352,13 @@ def _pixels(png: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
 
 
+def _seek(page, t: float) -> None:
+    """Move the time slider to t (s) and wait until the viewer has drawn that frame (MeshCat
+    draws in its animation-frame callback, registered before ours)."""
+    page.evaluate(f"window.jaxpivotReplay.seek({t})")
+    page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+
+
 HIDE_ALL_BUT_THE_ROBOT = """() => {
   for (const p of ["/meshcat/object", "/meshcat/obstacles", "/meshcat/pivot_path",
                    "/meshcat/release", "/meshcat/waypoints", "/Grid", "/Axes"]) {
@@ -384,8 +391,7 @@ def test_the_page_renders_offline_and_the_arm_moves(plan_dir, plan, tmp_path):
             duration = page.evaluate("window.jaxpivotReplay.duration")
             page.evaluate("window.jaxpivotReplay.pause()")
             t_show = float(os.environ.get("JAXPIVOT_VIEW_T", 0.55 * duration))
-            page.evaluate(f"window.jaxpivotReplay.seek({t_show})")
-            page.wait_for_timeout(300)
+            _seek(page, t_show)
             full = page.screenshot()
             if os.environ.get("JAXPIVOT_VIEW_SCREENSHOT"):
                 with open(os.environ["JAXPIVOT_VIEW_SCREENSHOT"], "wb") as fh:
@@ -394,8 +400,7 @@ def test_the_page_renders_offline_and_the_arm_moves(plan_dir, plan, tmp_path):
             page.evaluate(HIDE_ALL_BUT_THE_ROBOT)
             shots = []
             for t in (0.0, plan.pivot.t_stop):
-                page.evaluate(f"window.jaxpivotReplay.seek({t})")
-                page.wait_for_timeout(300)
+                _seek(page, t)
                 # the slider's step is 1 ms
                 assert abs(page.evaluate("window.jaxpivotReplay.time()") - t) <= 5e-4 + 1e-9
                 shots.append(_pixels(page.locator("canvas").screenshot()))

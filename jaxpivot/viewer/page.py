@@ -13,8 +13,9 @@ scene element; the mouse turns (left), pans (right) and zooms (wheel). The addre
 with ``#t=1.25`` to open paused at that time (s).
 
 For scripts and tests the page exposes ``window.jaxpivotReplay``: ``ready`` (true once every
-command ran), ``duration`` (s), ``seek(t)`` (moves the time slider), ``play()``, ``pause()``,
-``time()``.
+command ran), ``duration`` (s), ``seek(t)`` (moves the time slider, whose step is 1 ms),
+``play()``, ``pause()``, ``time()``; and ``window.viewer``, MeshCat's viewer (its
+``handle_command`` takes the commands of :mod:`jaxpivot.viewer._commands` as objects).
 """
 
 from __future__ import annotations
