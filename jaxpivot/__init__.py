@@ -8,7 +8,8 @@ folders show the layers (imports only go down):
 * arm side (numpy): ``arm`` (robot, kinematics, collisions), ``path`` (RRTConnect, lines),
   ``timing`` (the timing law);
 * ``task`` (scenes, Algorithms 1 and 2, the planned stop, plans and their files) on both;
-  ``sim`` (executing a plan with noise; replaying it in MuJoCo) and ``cli`` (the ``jaxpivot``
+  ``sim`` (executing a plan with noise, the on-line estimation loop, replaying it in MuJoCo),
+  ``viewer`` (the 3D replay page) and ``study`` (batch planning), and ``cli`` (the ``jaxpivot``
   command) on top.
 
 Names load lazily, so ``import jaxpivot`` is light: JAX is imported on first use of a pivot-side
@@ -58,6 +59,7 @@ _EXPORTS: dict[str, str] = {
     "NoiseModel": "jaxpivot.action.noise",
     "simulate": "jaxpivot.sim.execution",
     "replay": "jaxpivot.sim.mujoco_replay",
+    "show": "jaxpivot.viewer.view",
 }
 
 __getattr__, __dir__, _names = attach(__name__, _EXPORTS)
@@ -93,3 +95,4 @@ if TYPE_CHECKING:
     from jaxpivot.task.records import Plan
     from jaxpivot.task.scene import load_scene
     from jaxpivot.task.scene_records import Scene
+    from jaxpivot.viewer.view import show

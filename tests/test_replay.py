@@ -306,6 +306,19 @@ def test_write_and_cli(plan_dir, report, tmp_path, capsys):
     assert (tmp_path / "b" / "replay_pivot0.png").stat().st_size > 10_000
 
 
+def test_cli_replay_redraws_the_plans_page(plan_dir, tmp_path):
+    # a replay into the plan's own folder rebuilds its replay.html with the replayed object
+    import shutil
+
+    from jaxpivot.cli.app import main
+
+    folder = tmp_path / "plan"
+    shutil.copytree(plan_dir, folder)
+    assert '"replay": [null' in (folder / "replay.html").read_text()  # no replayed angles yet
+    assert main(["replay", str(folder)]) == 0
+    assert '"replay": [6.0' in (folder / "replay.html").read_text()  # theta0 = 6 deg, replayed
+
+
 def test_bad_input(plan_dir, tmp_path):
     with pytest.raises(InvalidInputError, match="no plan.json"):
         replay(tmp_path)

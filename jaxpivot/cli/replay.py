@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 import time
+from pathlib import Path
 
 from jaxpivot.cli._common import integer, real
 
@@ -53,6 +54,13 @@ def run(args) -> int:
     report = replay(args.plan_dir, brake_ms=args.brake_ms, noise=noise, n=n, seed=args.seed,
                     dt=args.dt, release_sigma=sigma)  # fmt: skip
     files = report.write(args.out if args.out is not None else args.plan_dir)
+    page = Path(args.plan_dir) / "replay.html"
+    if args.out is None and page.is_file():  # the plan's 3D page: now with the replayed object
+        from jaxpivot.viewer._mesh_cache import enable_mesh_cache
+        from jaxpivot.viewer.view import write_replay_html
+
+        enable_mesh_cache()
+        files.append(write_replay_html(args.plan_dir))
     print(format_report(report))
     print(f"wrote {len(files)} files to {files[0].parent} "
           f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr)  # fmt: skip

@@ -81,7 +81,7 @@ def _action_noise(cos_phi):
     nm = NoiseModel.paper()
     tan = np.sqrt(max(1.0 - cos_phi**2, 0.0)) / max(abs(cos_phi), 1e-6)
     rel = float(np.hypot(nm.speed, tan * nm.direction))
-    return NoiseModel(finger_distance=nm.finger_distance, speed=rel, theta0=nm.theta0)
+    return NoiseModel(finger_distance=nm.finger_distance, speed=rel, theta0=nm.reading_std)
 
 
 def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
