@@ -25,7 +25,9 @@ _EXPORTS: dict[str, str] = {
     "ObjectParams": "jaxpivot.pivot.params",
     "PARAM_FIELDS": "jaxpivot.pivot.params",
     "PARAM_UNITS": "jaxpivot.pivot.params",
-    "SweepResult": "jaxpivot.pivot.sweeps",
+    "DistributedSweepError": "jaxpivot.pivot.distributed",
+    "StoredSweep": "jaxpivot.pivot.store",
+    "SweepResult": "jaxpivot.pivot.sweep_result",
     "sweep": "jaxpivot.pivot.sweeps",
     "StopResult": "jaxpivot.pivot.stop",
     "hold_margin": "jaxpivot.pivot.stop",
@@ -57,4 +59,7 @@ if TYPE_CHECKING:
         stop_swing,
         stop_trace,
     )
-    from jaxpivot.pivot.sweeps import SweepResult, sweep
+    from jaxpivot.pivot.distributed import DistributedSweepError
+    from jaxpivot.pivot.store import StoredSweep
+    from jaxpivot.pivot.sweep_result import SweepResult
+    from jaxpivot.pivot.sweeps import sweep
