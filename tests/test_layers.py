@@ -19,7 +19,7 @@ ROOT = PKG.parent
 
 # rank of each layer: a module may import only from a lower rank (or its own package)
 RANK = {"": 0, "pivot": 1, "arm": 1, "action": 2, "fit": 2, "path": 2, "timing": 3,
-        "task": 4, "sim": 5, "cli": 6}
+        "task": 4, "sim": 5, "study": 6, "cli": 7}
 PIVOT_SIDE, ARM_SIDE = {"pivot", "action", "fit"}, {"arm", "path", "timing"}
 SUBPACKAGES = sorted(k for k in RANK if k)
 
