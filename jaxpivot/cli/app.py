@@ -1,4 +1,4 @@
-"""Command line: ``jaxpivot demo | plan | action | sweep | fit | replay``.
+"""Command line: ``jaxpivot demo | plan | action | sweep | fit | replay | study``.
 
 Each sub-command lives in its own module ``jaxpivot.cli.<name>`` exposing
 ``add_parser(subparsers)`` and ``run(args) -> int``; this file only dispatches. Degrees are
@@ -18,7 +18,7 @@ import sys
 from jaxpivot._version import __version__
 from jaxpivot.cli._common import one_line_errors
 
-SUBCOMMANDS = ("demo", "plan", "action", "sweep", "fit", "replay")
+SUBCOMMANDS = ("demo", "plan", "action", "sweep", "fit", "replay", "study")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -4,8 +4,10 @@ Each ``--axis NAME=START:STOP:NUM`` (or ``NAME=V1,V2,...``) sweeps one input; in
 are fixed by ``--theta0-deg``, ``--alpha-deg``, ``--g-p``, ``--omega0``, ``--d`` (and the object
 by ``--param``). Axis names: theta0, omega0, d, g_p, alpha and the object fields (SI units,
 rad); ``theta0_deg`` and ``alpha_deg`` take degrees. With ``--theta-d-deg`` the success map
-|theta_f - theta_d| <= delta is computed too. Writes ``OUT.npz`` and ``OUT.png``.
-Exit codes: 0 written, 2 bad input.
+|theta_f - theta_d| <= delta is computed too. Writes ``OUT.npz`` and ``OUT.png``; with
+``--store DIR`` streams the result chunk by chunk into a Zarr store instead (resumed when DIR
+already holds the same sweep; out of core, up to 1e10 swings), and ``--processes N`` fills it
+with N local jax.distributed processes. Exit codes: 0 written, 2 bad input.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ EXAMPLE = (
     "--theta0-deg 6 --alpha-deg -90 --g-p 9.8 --theta-d-deg 0 --out sweep_exp1"
 )
 MAX_NUM = 100_000  # values on one axis
-MAX_LANES = 4_000_000  # swings in one sweep (memory: about 100 bytes each)
+MAX_LANES = 4_000_000  # swings in one in-memory sweep (memory: about 100 bytes each)
+MAX_STORE_LANES = 10_000_000_000  # swings in one stored (out-of-core) sweep
 _DEG_NAMES = {"theta0_deg": "theta0", "alpha_deg": "alpha"}
 _LOWER = {"g_p": 0.0, "d": 0.0}  # task inputs with a lower bound (SI); d < d0 is checked in run
 
@@ -122,6 +125,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
     add_object_options(p)
     p.add_argument("--out", default="sweep", help="output path prefix (default ./sweep)")
     p.add_argument("--no-png", action="store_true", help="skip the heat map")
+    p.add_argument("--store", metavar="DIR", help="stream the result into a Zarr store DIR "
+                   "(out of core; resumes an interrupted run of the same sweep)")  # fmt: skip
+    p.add_argument("--chunk-lanes", type=integer(1, 1 << 24), default=None,
+                   help="swings per chunk of --store (default 65536): the memory bound")
+    p.add_argument("--processes", type=integer(1, 64), default=1,
+                   help="fill --store with N local jax.distributed processes (default 1)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a --store DIR that holds a different sweep")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     return p
 
@@ -144,8 +155,10 @@ def _inputs(args, params):
     if len(axes) != len(args.axis):
         raise UsageError("--axis", "an axis is given twice")
     lanes = math.prod(len(v) for v in axes.values())
-    if lanes > MAX_LANES:
-        raise UsageError("--axis", f"{lanes} swings in all; allowed at most {MAX_LANES}")
+    limit = MAX_LANES if args.store is None else MAX_STORE_LANES
+    if lanes > limit:
+        more = "" if args.store else " in memory (use --store DIR for more)"
+        raise UsageError("--axis", f"{lanes} swings in all; allowed at most {limit}{more}")
     from jaxpivot.pivot.params import PARAM_FIELDS
 
     for name in set(axes) & set(PARAM_FIELDS):
@@ -175,8 +188,16 @@ def run(args) -> int:
 
     params = object_params(args)
     axes, fixed = _inputs(args, params)
-    _check_out(args.out)
     theta_d = None if args.theta_d_deg is None else math.radians(args.theta_d_deg)
+    if args.processes > 1 and args.store is None:
+        raise UsageError("--processes", "needs --store DIR (each process writes its chunks "
+                         "there)")  # fmt: skip
+    if args.store is not None:
+        res = sweep(params, axes, fixed, theta_d=theta_d, delta=math.radians(args.delta_deg),
+                    store=args.store, chunk_lanes=args.chunk_lanes, processes=args.processes,
+                    overwrite=args.overwrite)  # fmt: skip
+        return _report_store(res, args)
+    _check_out(args.out)
     res = sweep(params, axes, fixed, theta_d=theta_d, delta=math.radians(args.delta_deg))
     npz, png = res.save(args.out, png=not args.no_png)
     summary = dict(
@@ -204,4 +225,24 @@ def run(args) -> int:
     print(f"swings that came to rest {fmt(summary['rest_fraction'], '.3f')}")
     if res.success is not None:
         print(f"success fraction {fmt(summary['success_fraction'], '.3f')}")
+    return 0
+
+
+def _report_store(res, args) -> int:
+    """The summary of a stored sweep: where, its shape and chunks, what this run computed."""
+    rest, success = res.fractions()
+    summary = dict(store=str(res.path), shape=list(res.shape), chunk_shape=list(res.chunk_shape),
+                   n_chunks=res.n_chunks, computed=res.computed, processes=args.processes,
+                   success_fraction=success, rest_fraction=rest)  # fmt: skip
+    if args.json:
+        print(to_json(summary))
+        return 0
+    resumed = res.n_chunks - res.computed
+    print(f"swept {' x '.join(str(n) for n in res.shape)} into {res.path} ({res.n_chunks} "
+          f"chunks of {' x '.join(str(n) for n in res.chunk_shape)}; computed "
+          f"{res.computed} on {args.processes} process(es)"
+          + (f", {resumed} already there" if resumed else "") + ")")
+    print(f"swings that came to rest {fmt(rest, '.3f')}")
+    if success is not None:
+        print(f"success fraction {fmt(success, '.3f')}")
     return 0

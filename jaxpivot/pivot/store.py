@@ -79,6 +79,19 @@ class StoredSweep:
 
         return zarr.open_group(str(self.path), mode="r")
 
+    def fractions(self) -> tuple[float, float | None]:
+        """(fraction of swings that came to rest, success fraction or None), read chunk by
+        chunk (memory bounded by one chunk)."""
+        group = self.open()
+        has_success = "success" in group
+        rest = hit = 0
+        for block in chunk_blocks(self.shape, self.chunk_shape):
+            rest += int(np.count_nonzero(np.isfinite(group["theta_f"][block])))
+            if has_success:
+                hit += int(np.count_nonzero(group["success"][block]))
+        n = math.prod(self.shape)
+        return rest / n, (hit / n if has_success else None)
+
     def load(self) -> SweepResult:
         """The whole sweep in memory (only for sweeps that fit in it)."""
         group = self.open()
@@ -184,7 +197,11 @@ def create_store(path, spec: SweepSpec, *, chunk_lanes: int | None = None,
         for leftover in path.rglob("*.partial"):
             leftover.unlink(missing_ok=True)
         return chunk, n_chunks
-    _new_store(path, spec, chunk, n_chunks)
+    try:
+        _new_store(path, spec, chunk, n_chunks)
+    except OSError as exc:
+        raise InvalidInputError(f"cannot write the store {str(path)!r}: "
+                                f"{exc.strerror or exc}") from exc  # fmt: skip
     return chunk, n_chunks
 
 
