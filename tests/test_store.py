@@ -149,3 +149,23 @@ def test_killed_half_way_and_resumed_gives_the_same_bytes(full_store, tmp_path):
     resumed = sweep(P, AXES, FIXED, theta_d=0.0, store=path, chunk_lanes=CHUNK)
     assert resumed.computed == 15 - n_done and resumed.complete
     assert store_bytes(path) == store_bytes(full_store.path)
+
+
+def test_cli_sweep_store_and_its_one_line_errors(full_store, tmp_path, capsys):
+    from jaxpivot.cli.app import main
+
+    base = ["sweep", "--axis", "omega0=-21:0:30", "--axis", "d=" + ",".join(
+        str(d) for d in PAPER_FINGER_DISTANCES), "--axis", "mu=0.005,0.00568", "--theta0-deg",
+        "6", "--alpha-deg", "-90", "--g-p", "9.8", "--theta-d-deg", "0"]  # fmt: skip
+    store = tmp_path / "cli.zarr"
+    assert main(base + ["--store", str(store), "--chunk-lanes", str(CHUNK)]) == 0
+    assert "15 chunks of 2 x 5 x 2; computed 15" in capsys.readouterr().out
+    res = zarr.open_group(str(store), mode="r")["theta_f"][...]
+    np.testing.assert_allclose(res, full_store.load().theta_f, rtol=0, atol=1e-15)  # deg->rad
+    assert main(base + ["--store", str(store), "--chunk-lanes", str(CHUNK)]) == 0
+    assert "computed 0" in capsys.readouterr().out  # resumed: nothing left to do
+    assert main(base + ["--processes", "2"]) == 2
+    assert "--processes: needs --store" in capsys.readouterr().err
+    assert main(base + ["--store", str(store), "--chunk-lanes", "7"]) == 2
+    err = capsys.readouterr().err
+    assert "holds a different sweep" in err and len(err.strip().splitlines()) == 1
