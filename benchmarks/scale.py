@@ -81,7 +81,8 @@ def table_store(n: int, repeats: int, work: Path) -> list[str]:
 
 
 def table_processes(n: int, repeats: int, work: Path) -> list[str]:
-    ax, small = axes(n), {"omega0": np.linspace(-21, 0, 1000), "d": [0.0171]}
+    ax = axes(n)
+    small = {"omega0": np.linspace(-21, 0, 1000), "d": [0.0171], "theta0": [0.1]}
     runs = {"in-process fill": [], "1 process": [], "2 processes": [], "start, 1 chunk": []}
     for _ in range(repeats):
         for name, procs in (("in-process fill", 1), ("1 process", -1), ("2 processes", 2)):
