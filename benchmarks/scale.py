@@ -75,7 +75,7 @@ def table_store(n: int, repeats: int, work: Path) -> list[str]:
         sto.append(timed(lambda: sweep(P, ax, FIXED, theta_d=0.0, store=work / "s")))
     m, s = statistics.median(mem), statistics.median(sto)
     k = size(ax)
-    return ["| sweep | swings | median s | points/s | ÷ in-memory |", "|---|---:|---:|---:|---:|",
+    return ["| sweep | swings | median s | points/s | rate × in-memory |", "|---|---:|---:|---:|---:|",
             f"| in memory | {k:,} | {m:.2f} | {k / m:.3g} | 1.00 |",
             f"| store (Zarr, 65536 per chunk) | {k:,} | {s:.2f} | {k / s:.3g} | {m / s:.2f} |"]
 
@@ -88,15 +88,16 @@ def table_processes(n: int, repeats: int, work: Path) -> list[str]:
         for name, procs in (("in-process fill", 1), ("1 process", -1), ("2 processes", 2)):
             shutil.rmtree(work / "p", ignore_errors=True)
             if procs == -1:  # one launched jax.distributed process: the same fixed costs
+                from jaxpivot.pivot._sweep_lanes import prepare
                 from jaxpivot.pivot.distributed import launch
                 from jaxpivot.pivot.store import create_store
-                from jaxpivot.pivot._sweep_lanes import prepare
 
                 create_store(work / "p", prepare(P, ax, FIXED, theta_d=0.0))
                 runs[name].append(timed(lambda: launch(work / "p", 1)))
                 continue
-            runs[name].append(timed(lambda: sweep(P, ax, FIXED, theta_d=0.0, store=work / "p",
-                                                  processes=procs)))  # fmt: skip
+            fill = lambda procs=procs: sweep(P, ax, FIXED, theta_d=0.0,  # noqa: E731
+                                             store=work / "p", processes=procs)  # fmt: skip
+            runs[name].append(timed(fill))
         shutil.rmtree(work / "q", ignore_errors=True)
         runs["start, 1 chunk"].append(timed(lambda: sweep(P, small, FIXED, store=work / "q",
                                                           processes=2)))  # fmt: skip

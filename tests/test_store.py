@@ -169,3 +169,16 @@ def test_cli_sweep_store_and_its_one_line_errors(full_store, tmp_path, capsys):
     assert main(base + ["--store", str(store), "--chunk-lanes", "7"]) == 2
     err = capsys.readouterr().err
     assert "holds a different sweep" in err and len(err.strip().splitlines()) == 1
+
+
+def test_overwrite_replaces_a_store_but_never_another_folder(full_store, tmp_path):
+    path = tmp_path / "o.zarr"
+    sweep(P, AXES, FIXED, store=path, chunk_lanes=CHUNK)
+    res = sweep(P, AXES, dict(FIXED, g_p=9.0), store=path, chunk_lanes=CHUNK, overwrite=True)
+    assert res.computed == 15 and "success" not in res.open()
+    assert res.open().attrs["jaxpivot_sweep"]["fixed"]["g_p"] == 9.0
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.tex").write_text("keep")
+    with pytest.raises(InvalidInputError, match="not a jaxpivot sweep store"):
+        sweep(P, AXES, FIXED, store=tmp_path / "mine", overwrite=True)
+    assert (tmp_path / "mine" / "thesis.tex").read_text() == "keep"

@@ -1,5 +1,6 @@
-"""The pivot physics (eqs. 1-4): object parameters, the batched swing to rest, sweeps, and the
-stop in the moving gripper (forcing table, stop_swing).
+"""The pivot physics (eqs. 1-4): object parameters, the batched swing to rest, sweeps (in
+memory, out of core in a Zarr store, filled by jax.distributed processes), and the stop in the
+moving gripper (forcing table, stop_swing).
 
 Pure JAX, float64 inside each public call; knows nothing of robots.
 """
@@ -40,6 +41,7 @@ _EXPORTS: dict[str, str] = {
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
+    from jaxpivot.pivot.distributed import DistributedSweepError
     from jaxpivot.pivot.dynamics import (
         Regime,
         SwingResult,
@@ -59,7 +61,6 @@ if TYPE_CHECKING:
         stop_swing,
         stop_trace,
     )
-    from jaxpivot.pivot.distributed import DistributedSweepError
     from jaxpivot.pivot.store import StoredSweep
     from jaxpivot.pivot.sweep_result import SweepResult
     from jaxpivot.pivot.sweeps import sweep

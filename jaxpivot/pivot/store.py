@@ -161,42 +161,52 @@ def _new_store(path: Path, spec: SweepSpec, chunk: tuple[int, ...], n_chunks: in
     return group
 
 
+def _differences(path: Path, spec: SweepSpec, chunk) -> list[str] | None:
+    """What differs between the sweep stored at ``path`` and ``spec`` ([] : nothing), or None
+    when the folder is not a jaxpivot sweep store."""
+    import zarr
+
+    try:
+        group = zarr.open_group(str(path), mode="r")
+        old = dict(group.attrs.get(_ATTR, {}))
+    except (FileNotFoundError, ValueError, KeyError, zarr.errors.GroupNotFoundError):
+        return None
+    if not old:
+        return None
+    new = _description(spec, chunk)
+    diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+    return diff if diff or _same_axes(group, spec) else ["axis values"]
+
+
 def create_store(path, spec: SweepSpec, *, chunk_lanes: int | None = None,
                  overwrite: bool = False) -> tuple[tuple[int, ...], int]:  # fmt: skip
     """Make the store for ``spec`` at ``path``, or reopen it to resume the same sweep.
 
     Returns (chunk shape, number of chunks). An existing store is kept when it holds the same
-    sweep (same description, axis values and chunk shape); otherwise, unless ``overwrite``,
-    an InvalidInputError names the difference. Leftover ``*.partial`` files of a write that
-    was killed are removed (call it before any worker starts, never while one runs).
+    sweep (same description, axis values and chunk shape) and ``overwrite`` is false; a store
+    of a different sweep is refused with the difference named, or with ``overwrite`` replaced.
+    A non-empty folder that is not a sweep store is always refused (nothing of it is deleted).
+    Leftover ``*.partial`` files of a write that was killed are removed (call it before any
+    worker starts, never while one runs).
     """
-    import zarr
-
     path = Path(path)
     chunk = chunk_shape_for(spec.shape, DEFAULT_CHUNK_LANES if chunk_lanes is None else chunk_lanes)
     n_chunks = len(chunk_blocks(spec.shape, chunk))
     if path.exists() and not path.is_dir():
         raise InvalidInputError(f"store {str(path)!r} is a file, not a folder")
-    if path.exists() and any(path.iterdir()) and not overwrite:
-        try:
-            group = zarr.open_group(str(path), mode="r")
-            old = dict(group.attrs.get(_ATTR, {}))
-        except (FileNotFoundError, ValueError, KeyError, zarr.errors.GroupNotFoundError):
-            old, group = {}, None
-        if not old:
+    if path.exists() and any(path.iterdir()):
+        diff = _differences(path, spec, chunk)
+        if diff is None:
             raise InvalidInputError(f"{str(path)!r} exists and is not a jaxpivot sweep store; "
-                                    "give a new folder (or overwrite=True)")  # fmt: skip
-        new = _description(spec, chunk)
-        diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-        if not diff and not _same_axes(group, spec):
-            diff = ["axis values"]
-        if diff:
+                                    "give a new or empty folder")  # fmt: skip
+        if diff and not overwrite:
             raise InvalidInputError(f"store {str(path)!r} holds a different sweep (differs in "
                                     f"{', '.join(diff)}); give a new folder to start anew, or "
                                     "overwrite=True (--overwrite)")  # fmt: skip
-        for leftover in path.rglob("*.partial"):
-            leftover.unlink(missing_ok=True)
-        return chunk, n_chunks
+        if not overwrite:
+            for leftover in path.rglob("*.partial"):
+                leftover.unlink(missing_ok=True)
+            return chunk, n_chunks
     try:
         _new_store(path, spec, chunk, n_chunks)
     except OSError as exc:
