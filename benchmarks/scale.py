@@ -14,8 +14,9 @@ sides alternating so a change of load hits both):
 3. scene plans/s of a study of perturbed exp1 scenes (the default planner: braking stop,
    robust action), serial in this process (warm) against 2 Dask worker processes (pool
    start included; the caller's persistent compilation cache is shared with the workers).
-4. peak resident memory of a stored sweep 10x larger than the in-memory limit, in a fresh
-   process, beside the in-memory sweep at that limit. The in-memory limit is the CLI's
+4. resident memory of a stored sweep 10x larger than the in-memory limit, in a fresh process
+   (sampled every 5 ms during the call, after a warm-up that compiles), beside the in-memory
+   sweep at that limit (measured on its second call). The in-memory limit is the CLI's
    ``MAX_LANES`` = 4e6 swings (``jaxpivot sweep`` refuses more without ``--store``): the
    in-memory sweep holds ~100 bytes of inputs, outputs and device buffers per swing there.
 """
@@ -75,7 +76,8 @@ def table_store(n: int, repeats: int, work: Path) -> list[str]:
         sto.append(timed(lambda: sweep(P, ax, FIXED, theta_d=0.0, store=work / "s")))
     m, s = statistics.median(mem), statistics.median(sto)
     k = size(ax)
-    return ["| sweep | swings | median s | points/s | rate × in-memory |", "|---|---:|---:|---:|---:|",
+    return ["| sweep | swings | median s | points/s | rate × in-memory |",
+            "|---|---:|---:|---:|---:|",
             f"| in memory | {k:,} | {m:.2f} | {k / m:.3g} | 1.00 |",
             f"| store (Zarr, 65536 per chunk) | {k:,} | {s:.2f} | {k / s:.3g} | {m / s:.2f} |"]
 
@@ -139,19 +141,39 @@ def table_study(n_scenes: int, repeats: int) -> list[str]:
 
 
 _PEAK = """
-import json, resource, sys, time, numpy as np
+import json, os, resource, shutil, sys, threading, time
 sys.path.insert(0, sys.argv[1])
 from benchmarks.scale import P, FIXED, axes, size
 from jaxpivot.pivot.sweeps import sweep
 n, store = int(sys.argv[2]), sys.argv[3]
 ax = axes(n)
-t = time.perf_counter()
-if store == "-":
-    sweep(P, ax, FIXED, theta_d=0.0)
-else:
-    sweep(P, ax, FIXED, theta_d=0.0, store=store)
-print(json.dumps(dict(n=size(ax), s=time.perf_counter() - t,
-                      peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)))
+page = os.sysconf("SC_PAGE_SIZE")
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * page
+def run():
+    if store == "-":
+        sweep(P, ax, FIXED, theta_d=0.0)
+    else:
+        shutil.rmtree(store, ignore_errors=True)
+        sweep(P, ax, FIXED, theta_d=0.0, store=store)
+# warm-up: the in-memory sweep compiles for its own size; a store's chunks share one program
+run() if store == "-" else sweep(P, axes(0), FIXED, theta_d=0.0, store=store + ".warm")
+peak, stop = [rss()], []
+before = peak[0]
+def sample():
+    while not stop:
+        peak[0] = max(peak[0], rss())
+        time.sleep(0.005)
+t = threading.Thread(target=sample)
+t.start()
+t0 = time.perf_counter()
+run()
+s = time.perf_counter() - t0
+stop.append(1)
+t.join()
+print(json.dumps(dict(n=size(ax), s=s, before_mb=before / 2**20, peak_mb=peak[0] / 2**20,
+                      max_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)))
 """
 
 
@@ -163,16 +185,15 @@ def _peak(n: int, store: str) -> dict:
 
 
 def table_memory(limit: int, work: Path) -> list[str]:
-    base = _peak(0, "-")  # the process with jaxpivot and one tiny sweep
     mem = _peak(limit, "-")
     big = _peak(10 * limit, str(work / "big"))
-    rows = [("one tiny sweep (the floor)", base), ("in memory, at the limit", mem),
-            ("store, 10x the limit", big)]  # fmt: skip
-    lines = ["| sweep (fresh process) | swings | s | points/s | peak RSS MB | above the floor MB |",
-             "|---|---:|---:|---:|---:|---:|"]  # fmt: skip
-    for name, r in rows:
+    lines = ["| sweep (fresh process, warm) | swings | s | points/s | RSS before MB | peak RSS "
+             "during MB | growth MB | process max RSS MB |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for name, r in (("in memory, at the limit", mem), ("store, 10x the limit", big)):
         lines.append(f"| {name} | {r['n']:,} | {r['s']:.1f} | {r['n'] / r['s']:.3g} | "
-                     f"{r['peak_mb']:.0f} | {r['peak_mb'] - base['peak_mb']:.0f} |")  # fmt: skip
+                     f"{r['before_mb']:.0f} | {r['peak_mb']:.0f} | "
+                     f"{r['peak_mb'] - r['before_mb']:.0f} | {r['max_rss_mb']:.0f} |")  # fmt: skip
     return lines
 
 

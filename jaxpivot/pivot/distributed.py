@@ -71,10 +71,20 @@ def worker(store, coordinator: str, num_processes: int, process_id: int, *,
 
 
 def _child_env() -> dict[str, str]:
-    """The environment of a worker: this one, with this jaxpivot first on the path."""
+    """The environment of a worker: this one, with this jaxpivot first on the path and the
+    caller's persistent compilation cache, if it has one (the workers then compile the swing
+    once for all of them and all runs)."""
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
+    if "jax" in sys.modules:
+        import jax
+
+        where = jax.config.jax_compilation_cache_dir
+        if where and "JAX_COMPILATION_CACHE_DIR" not in env:
+            env["JAX_COMPILATION_CACHE_DIR"] = str(where)
+            env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = str(
+                jax.config.jax_persistent_cache_min_compile_time_secs)
     return env
 
 
