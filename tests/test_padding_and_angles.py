@@ -66,11 +66,11 @@ def test_one_definition_each():
     from jaxpivot.action import solve
     from jaxpivot.arm import transmission
     from jaxpivot.fit import _lm
-    from jaxpivot.pivot import sweeps
+    from jaxpivot.pivot import _sweep_lanes  # the sweep's lanes (padding) since issue 19
     from jaxpivot.sim import correction
 
     assert transmission.wrap_angle is wrap_angle and correction.wrap_angle is wrap_angle
     assert not hasattr(correction, "_wrap") and not hasattr(correction, "_bucket")
-    for mod in (solve, correction, sweeps, _lm):
+    for mod in (solve, correction, _sweep_lanes, _lm):
         src = inspect.getsource(mod)
         assert "padded_length(" in src and "bit_length" not in src and "np.pad(" not in src
