@@ -10,7 +10,12 @@ import pytest
 
 from jaxpivot.arm import transmission
 from jaxpivot.arm.robot import shared_robot
-from jaxpivot.errors import JaxPivotError, TaskInfeasibleError, UnreachablePoseError
+from jaxpivot.errors import (
+    InvalidInputError,
+    JaxPivotError,
+    TaskInfeasibleError,
+    UnreachablePoseError,
+)
 from jaxpivot.pivot.dynamics import rest_angle
 from jaxpivot.task.algorithm1 import plan_task
 from jaxpivot.task.scene import load_scene
@@ -472,3 +477,9 @@ def test_cli_demo_writes_one_folder_and_replaces_it_only_with_force(tmp_path, ca
     assert main(["demo", "--scenes", "exp1", "--no-sim", "--out", str(out), "--force"]) == 0
     assert {p.name for p in out.iterdir()} == {"exp1", "demo.json", "mine.txt"}
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".jaxpivot-")]
+
+
+def test_a_bad_method_is_refused_with_every_stop_model():
+    for stop_model in ("braking", "impulse", "paper"):
+        with pytest.raises(InvalidInputError, match="method must be one of"):
+            plan_task("exp1", method="nope", stop_model=stop_model)

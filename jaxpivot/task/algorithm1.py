@@ -202,11 +202,15 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
     params = scene.object.params if params is None else params
     _check_fingers_hold(scene, params)
     stop_model = parse_choice(StopModel, stop_model, "stop_model")
+    method = method or integ.action_method
+    from jaxpivot.action.methods import resolve_method
+
+    resolve_method(method)  # a bad name is refused before planning, whatever the stop model
     timing = dict(timing_options or {})
     timing.setdefault("torque_limits", TORQUE_RESERVE * np.asarray(robot.effort_limits, float))
     return PlanningContext(
         scene=scene, robot=robot, checker=scene.collision_checker(robot), params=params,
-        method=method or integ.action_method, seed=int(planner.seed if seed is None else seed),
+        method=method, seed=int(planner.seed if seed is None else seed),
         time_limit=float(planner.time_limit if time_limit is None else time_limit),
         cos_range=cos_range, h=h, n_grid=int(n_grid), action_options=dict(options or {}),
         stop_model=stop_model, timing_options=timing,
