@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 
 from jaxpivot.cli._common import fmt, integer
+from jaxpivot.errors import OutputPathError
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -46,6 +48,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-html", action="store_true",
                    help="skip the 3D replay page replay.html (`jaxpivot view DIR` writes it later)")
+    p.add_argument("--rosbag", metavar="DIR", default=None,
+                   help="also write the plan as a ROS 2 bag (rosbag2 folder DIR, must be new): "
+                   "a trajectory_msgs/JointTrajectory per segment, the gripper commands and the "
+                   "pivot events (needs the ros extra: pip install 'jaxpivot[ros]')")
     return p
 
 
@@ -57,6 +63,8 @@ def run(args) -> int:
 
     t0 = time.perf_counter()
     check_output(args.out, force=args.force)  # before the planning, which takes a while
+    if args.rosbag is not None and os.path.exists(args.rosbag):
+        raise OutputPathError(f"--rosbag {args.rosbag!r} exists; give a new folder for the bag")
     scene = load_scene(args.scene)
     plan = plan_task(scene, method=args.method, seed=args.seed, stop_model=args.stop_model,
                      strategy_order=args.strategy_order, waypoint_retry=args.waypoint_retry,
@@ -71,8 +79,13 @@ def run(args) -> int:
 
         enable_mesh_cache()
         files.append(write_replay_html(plan, Path(args.out) / REPLAY_HTML, robot=robot))
+    if args.rosbag is not None:
+        from jaxpivot.task.rosbag import write_rosbag
+
+        files.append(write_rosbag(plan, args.rosbag))
     print(format_plan(plan, time.perf_counter() - t0))
-    print(f"wrote {len(files)} files to {args.out}", file=sys.stderr)
+    print(f"wrote {len(files)} files to {args.out}"
+          + (f" and the bag {args.rosbag}" if args.rosbag else ""), file=sys.stderr)  # fmt: skip
     return 0
 
 

@@ -17,6 +17,7 @@ _EXPORTS: dict[str, str] = {
     "plan_task": "jaxpivot.task.algorithm1",
     "check_output": "jaxpivot.task.output",
     "write_plan": "jaxpivot.task.output",
+    "write_rosbag": "jaxpivot.task.rosbag",
     "GripperEvent": "jaxpivot.task.records",
     "PivotEvent": "jaxpivot.task.records",
     "ReleaseStop": "jaxpivot.task.records",
@@ -55,6 +56,7 @@ if TYPE_CHECKING:
         StrategyAttempt,
         WaypointAttempt,
     )
+    from jaxpivot.task.rosbag import write_rosbag
     from jaxpivot.task.scene import load_scene
     from jaxpivot.task.scene_records import (
         IntegrationSettings,

@@ -1,0 +1,96 @@
+"""The plan as a ROS 2 bag (``jaxpivot.task.rosbag``), read back with ``rosbags`` and compared
+with the plan's own files point by point."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags", reason="needs the ros extra: pip install 'jaxpivot[ros]'")
+
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
+from jaxpivot.errors import InvalidInputError, OutputPathError  # noqa: E402
+from jaxpivot.task.rosbag import GRIPPER_TOPIC, PIVOT_TOPIC, TRAJECTORY_TOPIC, write_rosbag  # noqa: E402
+
+
+def _read(bag: Path) -> dict[str, list]:
+    """topic -> [(bag time ns, message)], decoded with a plain ROS 2 store: the jaxpivot types
+    come from the definitions stored in the bag."""
+    out: dict[str, list] = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        for conn, t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory):
+    """``jaxpivot plan exp2 --rosbag``: the plan folder and its bag."""
+    from jaxpivot.cli.app import main
+
+    root = tmp_path_factory.mktemp("rosbag")
+    out, bag = root / "plan", root / "bag"
+    assert main(["plan", "exp2", "--out", str(out), "--no-figures", "--no-html",
+                 "--rosbag", str(bag)]) == 0  # fmt: skip
+    return out, bag
+
+
+def test_the_bag_of_plan_exp2_reads_back_equal_to_the_plan(planned):
+    out, bag = planned
+    doc = json.loads((out / "plan.json").read_text())
+    msgs = _read(bag)
+    assert set(msgs) == {TRAJECTORY_TOPIC, GRIPPER_TOPIC, PIVOT_TOPIC}
+    segs = msgs[TRAJECTORY_TOPIC]
+    assert len(segs) == len(doc["segments"])
+    for k, ((t_ns, msg), seg) in enumerate(zip(segs, doc["segments"], strict=True)):
+        traj = json.loads((out / f"trajectory_{k}.json").read_text())
+        assert msg.joint_names == traj["joint_names"] == doc["joint_names"]
+        assert t_ns == round(seg["t_start"] * 1e9) and _seconds(msg.header.stamp) == pytest.approx(
+            seg["t_start"], abs=1e-9)
+        assert len(msg.points) == len(traj["points"]) > 10
+        for got, want in zip(msg.points, traj["points"], strict=True):
+            for field in ("positions", "velocities", "accelerations"):
+                np.testing.assert_array_equal(getattr(got, field), want[field])
+            assert 0 <= got.time_from_start.nanosec < 1_000_000_000
+            assert _seconds(got.time_from_start) == pytest.approx(want["time_from_start"],
+                                                                  abs=1e-9)  # fmt: skip
+    # the braking release of exp2's pivot: one finger command, then the pivot's metadata
+    (t_g, grip), = msgs[GRIPPER_TOPIC]
+    ev, = doc["segments"][0]["gripper_events"]
+    assert grip.what == ev["what"] == "release" and grip.finger_distance == ev["finger_distance"]
+    assert grip.delay == ev["delay"] and t_g == round((doc["segments"][0]["t_start"]
+                                                       + ev["time"]) * 1e9)  # fmt: skip
+    (t_p, piv), = msgs[PIVOT_TOPIC]
+    want = doc["pivots"][0]
+    for field in ("theta0", "theta_d", "theta_f", "d", "d_hold", "omega0", "g_p", "alpha"):
+        assert getattr(piv, field) == want[field], field
+    np.testing.assert_array_equal(piv.v_star, want["v_star"])
+    assert piv.stop_model == "braking" and t_p == round(want["t_stop"] * 1e9)
+    assert all(np.all(np.diff([t for t, _ in topic]) >= 0) for topic in msgs.values())
+
+
+def test_bad_bag_paths_are_refused(planned, tmp_path):
+    from jaxpivot.cli.app import main
+    from jaxpivot.task.algorithm1 import plan_task
+
+    _, bag = planned
+    # an existing folder: refused before any planning, one line, exit 2
+    assert main(["plan", "exp1", "--out", str(tmp_path / "o"), "--rosbag", str(bag)]) == 2
+    assert not (tmp_path / "o").exists()
+    plan = plan_task("exp1", stop_model="paper", method="refine")
+    with pytest.raises(OutputPathError, match="exists"):
+        write_rosbag(plan, bag)
+    with pytest.raises(InvalidInputError, match="start_ns"):
+        write_rosbag(plan, tmp_path / "b", start_ns=-1)
+    write_rosbag(plan, tmp_path / "c", start_ns=10**18)  # a wall-clock start shifts every stamp
+    (t, msg), = _read(tmp_path / "c")[TRAJECTORY_TOPIC]
+    assert t == 10**18 and (msg.header.stamp.sec, msg.header.stamp.nanosec) == (10**9, 0)
