@@ -74,27 +74,30 @@ def run(step_fn, st: State, c: Lanes, max_steps, size, budget=COMPACT_AFTER,
 CHUNK = 2048  # lanes per chunk: keeps the loop's working set in cache
 
 
-def run_chunked(step_fn, st: State, c: Lanes, max_steps, size, *, pack: bool = True) -> State:
+def run_chunked(step_fn, st: State, c: Lanes, max_steps, size, *, pack: bool = True,
+                chunk: int = CHUNK) -> State:  # fmt: skip
     """Run large batches chunk by chunk (``lax.map``): same result, better cache use.
 
     ``pack=False``: each chunk in one plain loop (no packing of stragglers): one copy of the
     step in the program, for callers whose lanes finish together (the stop's final swings).
+    ``chunk``: lanes per chunk (a chunk with no live lane costs nothing: a padded batch).
     """
+    width = int(chunk)
     if not pack:
         one = lambda s, c_, n: _loop(step_fn, s, c_, max_steps)  # noqa: E731
     else:
         one = lambda s, c_, n: run(step_fn, s, c_, max_steps, n)  # noqa: E731
-    if size <= 2 * CHUNK:
+    if size <= 2 * width:
         return one(st, c, size)
-    n_chunks = -(-size // CHUNK)
-    pad = n_chunks * CHUNK - size
+    n_chunks = -(-size // width)
+    pad = n_chunks * width - size
 
     def split(x):
         x = jnp.concatenate([x, jnp.broadcast_to(x[:1], (pad,))]) if pad else x
-        return x.reshape(n_chunks, CHUNK)
+        return x.reshape(n_chunks, width)
 
     st_c, c_c = jax.tree_util.tree_map(split, st), jax.tree_util.tree_map(split, c)
-    out = jax.lax.map(lambda sc: one(sc[0], sc[1], CHUNK), (st_c, c_c))
+    out = jax.lax.map(lambda sc: one(sc[0], sc[1], width), (st_c, c_c))
     return jax.tree_util.tree_map(lambda x: x.reshape(-1)[:size], out)
 
 

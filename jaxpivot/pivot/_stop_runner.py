@@ -68,29 +68,35 @@ def _held(cs, sn, start, rows, tau_n, tau_e, c: Lanes):
 _Lanes2D = Lanes  # the same record, with (L, 1) columns
 
 
-def _held_throughout(cs, sn, start, tab: Table, c: Lanes, S: int):
-    """``_held`` for every lane, in chunks of ``CHUNK`` lanes (bool, L)."""
+HELD_CHUNK = 256  # lanes per chunk of the held test; a chunk without a STUCK lane is skipped
+
+
+def _held_throughout(cs, sn, start, stuck, tab: Table, c: Lanes, S: int):
+    """``_held`` for the ``stuck`` lanes (bool, L; False elsewhere), in chunks of
+    ``HELD_CHUNK`` lanes: a chunk with no stuck lane (a bucket's padding, lanes released
+    sliding) skips the (lanes x nodes) test."""
     rows, tau_n = _node_rows(tab, S)
     size = cs.shape[0]
-    if size <= 2 * CHUNK:
-        return _held(cs, sn, start, rows, tau_n, c.tau_end[:, None], c)
-    n_chunks = -(-size // CHUNK)
-    pad = n_chunks * CHUNK - size
+    n_chunks = -(-size // HELD_CHUNK)
+    pad = n_chunks * HELD_CHUNK - size
 
     def split(x):
         x = jnp.concatenate([x, jnp.broadcast_to(x[:1], (pad,))]) if pad else x
-        return x.reshape(n_chunks, CHUNK)
+        return x.reshape((n_chunks, HELD_CHUNK))
 
-    parts = jax.tree_util.tree_map(split, (cs, sn, start, c))
-    out = jax.lax.map(lambda a: _held(a[0], a[1], a[2], rows, tau_n, a[3].tau_end[:, None], a[3]),
-                      parts)  # fmt: skip
-    return out.reshape(-1)[:size]
+    parts = jax.tree_util.tree_map(split, (cs, sn, start, stuck, c))
+
+    def chunk(a):
+        held = lambda: _held(a[0], a[1], a[2], rows, tau_n, a[4].tau_end[:, None], a[4])  # noqa: E731
+        return jax.lax.cond(jnp.any(a[3]), held, lambda: jnp.zeros(a[3].shape, bool)) & a[3]
+
+    return jax.lax.map(chunk, parts).reshape(-1)[:size]
 
 
 def settle_held(st: State, tab: Table, c: Lanes, S: int) -> State:
     """``st`` with the STUCK lanes that stay held up to their end (``Lanes.tau_end``) marked
     DONE there."""
-    held = (st.mode == STUCK) & _held_throughout(st.cs, st.sn, st.tau, tab, c, S)
+    held = _held_throughout(st.cs, st.sn, st.tau, st.mode == STUCK, tab, c, S)
     return st._replace(mode=jnp.where(held, DONE, st.mode).astype(jnp.int32),
                        tau=jnp.where(held, c.tau_end, st.tau))  # fmt: skip
 

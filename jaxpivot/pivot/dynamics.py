@@ -196,6 +196,7 @@ def swing_core(
     h_max: float = np.inf,
     trace: bool = False,
     pack: bool = True,
+    chunk: int = _runner.CHUNK,
 ) -> SwingResult:
     """Pure swing for arrays that broadcast together (no validation, traceable).
 
@@ -212,6 +213,7 @@ def swing_core(
         trace: record the state after each iteration (for plotting one swing).
         pack: pack the slow lanes into smaller batches (``_runner.run``); False runs every
             chunk in one plain loop, a smaller program to compile (same results).
+        chunk: lanes per chunk of a large batch (``_runner.run_chunked``; same results).
 
     Returns:
         ``SwingResult`` with fields of the broadcast shape ``S`` (see there).
@@ -225,7 +227,7 @@ def swing_core(
         extra = tuple(b.reshape(shape + (max_steps + 1,)) for b in bufs)
     else:
         final = _runner.run_chunked(step, start, lanes, max_steps, int(np.prod(shape)),
-                                    pack=pack)  # fmt: skip
+                                    pack=pack, chunk=chunk)  # fmt: skip
         extra = (None, None, None)
     return _finish(final, lanes, run, shape, extra)
 

@@ -61,6 +61,7 @@ class StopResult(NamedTuple):
 
 
 _OPTIONS = ("substeps", "slack", "rtol", "atol", "max_steps")
+SWING_CHUNK = 256  # lanes per chunk of the final swings
 
 
 def _lanes(params, theta0, d, k, turn, dt):
@@ -111,9 +112,11 @@ def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, t
     st = _stop_runner.run(st0, tab, c, S, n_iter)
     theta_e = jnp.where(run, st.theta, theta0)
     g_p, alpha = forcing.final_field()
-    # one plain loop: the final swings are short, and one copy of the step compiles fast
+    # plain loops (the final swings are short, and one copy of the step compiles fast) over
+    # chunks of SWING_CHUNK lanes: a chunk of a bucket's padding costs nothing
     sw = swing_core(p.replace(transmission=1.0), theta_e, st.omega, d, g_p, alpha,
-                    rtol=rtol, atol=atol, max_steps=max_steps, pack=False)  # fmt: skip
+                    rtol=rtol, atol=atol, max_steps=max_steps, pack=False,
+                    chunk=SWING_CHUNK)  # fmt: skip
     static = sw.regime == int(Regime.STATIC)
     regime = jnp.where(static & st.moved, int(Regime.STICK), sw.regime)
     regime = jnp.where(run & (st.mode != _si.DONE), int(Regime.MAX_STEPS), regime)
