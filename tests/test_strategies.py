@@ -68,17 +68,8 @@ def _kind_of(ctx, qf, target) -> str:
 
 
 @pytest.fixture
-def script(monkeypatch):
-    from jaxpivot.task import strategies
-
-    def install(**kw):
-        s = _Script(**kw)
-        monkeypatch.setattr(strategies, "plan_segment_path", s.plan)
-        monkeypatch.setattr(strategies, "_pivot_at_end", s.pivot)
-        monkeypatch.setattr(strategies, "_split", s.split)
-        return s
-
-    return install
+def script(scripted_planner):
+    return lambda **kw: scripted_planner(_Script(**kw))
 
 
 def _steps(plan):
