@@ -23,7 +23,7 @@ bench: $(STAMP)
 	for f in benchmarks/*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check jaxpivot tests benchmarks
+	$(VENV)/bin/ruff check jaxpivot tests benchmarks examples
 
 clean:
 	rm -rf $(VENV) demo_out *.egg-info
