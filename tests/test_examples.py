@@ -18,6 +18,9 @@ EXPECT = {
     "fit_and_plan.py": (["mu = ", "sigma_k = ", "exp2 with the fitted object"], []),
     "plan_script.py": (["waypoint plan", "(wanted 10.0)", "wrote 3 files"],
                        ["out/plan_script/plan.json", "out/plan_script/trajectory_0.json"]),
+    "custom_robot.py": (["panda: 7 joints panda_joint1 .. panda_joint7", "plan for the Panda",
+                         "-> 0.00 deg (wanted 0.0)"],
+                        ["out/panda/plan.json", "out/panda/trajectory_0.json"]),
 }
 
 

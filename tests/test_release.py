@@ -71,6 +71,21 @@ def test_robust_probability_agrees_with_an_independent_monte_carlo(case):
     assert abs(a.success_probability - rate) < 4 * sigma + 0.02
 
 
+def test_draws_that_loosen_the_grip_past_d0_are_drops_not_errors(case):
+    # a candidate 0.2 mm inside d0 with the paper's +-0.5 mm finger error: a share of the draws
+    # opens the fingers past d0, where nothing holds the object; they count as misses
+    from jaxpivot.action.release import _draws, success_rates
+
+    p, f = case
+    noise = NoiseModel.paper()
+    d = float(p.d0) - 2e-4
+    n = 200
+    loose = (d + _draws(noise, n, 3)["d"]) >= float(p.d0)
+    assert 0.1 < loose.mean() < 0.5
+    rate = success_rates(p, THETA0, 0.0, f, [d], [0.05], DELTA, noise, n, 3)
+    assert rate.shape == (1,) and rate[0] <= 1.0 - loose.mean() + 1e-12
+
+
 def test_scaled_time_is_the_planned_point_of_a_faster_arm(case):
     _, f = case
     assert scaled_time(f, 0.05, 2.0) == pytest.approx(0.025)

@@ -208,13 +208,18 @@ def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
 
 def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: NoiseModel,
                   n: int, seed: int) -> np.ndarray:  # fmt: skip
-    """Monte Carlo success rate of each candidate (d, t_release) (C,), on shared draws."""
+    """Monte Carlo success rate of each candidate (d, t_release) (C,), on shared draws.
+
+    A draw whose finger distance reaches d0 drops the object (no normal force): a failure."""
     w = _draws(noise, n, seed)
     col = lambda x: np.asarray(x, float)[:, None]  # noqa: E731
     t = np.maximum(col(t_release) + w["release_time"], float(forcing.t0))  # not before the table
-    theta_f = release_rest_angles(params, theta0 - w["theta0"], col(d) + w["d"], forcing, t,
+    d_draw = col(d) + w["d"]
+    dropped = d_draw >= np.asarray(params.d0, float)
+    d_draw = np.where(dropped, col(d), d_draw)  # any held value: the lane counts as a miss
+    theta_f = release_rest_angles(params, theta0 - w["theta0"], d_draw, forcing, t,
                                   speed_scale=1.0 + w["speed"], turn=w["direction"])  # fmt: skip
-    hit = np.abs(theta_f - theta_d) <= delta
+    hit = (np.abs(theta_f - theta_d) <= delta) & ~dropped
     return hit.mean(axis=1)
 
 

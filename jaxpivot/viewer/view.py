@@ -112,17 +112,22 @@ def write_replay_html(plan_or_dir, path=None, **options) -> Path:
     return show(plan_or_dir, **options).write(path)
 
 
+def _deg(x: float, digits: int) -> float:
+    """x rad in degrees, rounded, with no negative zero ("-0.00" reads as a sign)."""
+    return round(math.degrees(x), digits) + 0.0
+
+
 def _summary(src) -> list[str]:
     out = []
     for k, p in enumerate(src.pivots):
-        out.append(f"pivot {k}: theta {math.degrees(p.theta0):.1f} -> "
-                   f"{math.degrees(p.theta_f):.2f} deg (wanted {math.degrees(p.theta_d):.1f}), "
+        out.append(f"pivot {k}: theta {_deg(p.theta0, 1):.1f} -> "
+                   f"{_deg(p.theta_f, 2):.2f} deg (wanted {_deg(p.theta_d, 1):.1f}), "
                    f"d = {p.d * 1e3:.1f} mm, release at t = {p.t_release:.3f} s with "
                    f"|v*| = {float((p.v_release ** 2).sum()) ** 0.5:.3f} m/s ({p.stop_model} "
                    f"stop)")  # fmt: skip
     for tr in src.replay:
         out.append(f"MuJoCo replay of segment {tr.segment}: rest at "
-                   f"{math.degrees(tr.theta_f):.2f} deg")  # fmt: skip
+                   f"{_deg(tr.theta_f, 2):.2f} deg")  # fmt: skip
     out.append("panel (top right): Animations > default: play / pause / time slider / "
                "timeScale; mouse: turn, pan, zoom")  # fmt: skip
     return out
