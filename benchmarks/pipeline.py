@@ -27,7 +27,7 @@ def cold(scene: str, method: str, disk_cache: str | None = None) -> dict:
         setup = (
             "import os\n"
             f"os.environ['JAXPIVOT_XLA_CACHE'] = {disk_cache!r}\n"
-            "from jaxpivot.cli._cache import enable_compilation_cache\n"
+            "from jaxpivot.cache import enable_compilation_cache\n"
             "enable_compilation_cache()\n"
         )
     code = (

@@ -39,7 +39,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from jaxpivot.cli._cache import enable_compilation_cache  # noqa: E402
+from jaxpivot.cache import enable_compilation_cache  # noqa: E402
 from jaxpivot.cli.sweep import MAX_LANES  # noqa: E402
 from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams  # noqa: E402
 from jaxpivot.pivot.sweeps import sweep  # noqa: E402

@@ -1,10 +1,10 @@
-"""Test-suite set-up: JAX's persistent compilation cache (see ``jaxpivot.cli._cache``), shared
+"""Test-suite set-up: JAX's persistent compilation cache (see ``jaxpivot.cache``), shared
 with the command line, so that compiled kernels survive between runs of the suite; and the
 ``scripted_planner`` fixture of the strategy tests."""
 
 import pytest
 
-from jaxpivot.cli._cache import enable_compilation_cache
+from jaxpivot.cache import enable_compilation_cache
 
 enable_compilation_cache()
 

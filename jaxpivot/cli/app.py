@@ -42,7 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from jaxpivot.cli._cache import enable_compilation_cache
+    from jaxpivot.cache import enable_compilation_cache
     from jaxpivot.errors import JaxPivotError
 
     parser = build_parser()

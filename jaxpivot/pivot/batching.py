@@ -12,7 +12,7 @@ import numpy as np
 
 from jaxpivot.errors import InvalidInputError
 
-__all__ = ["lane_bucket", "pad_lanes", "padded_length"]
+__all__ = ["lane_bucket", "pad_lanes", "padded_length", "table_bucket"]
 
 BUCKETS = (256, 2048)  # lane counts of the small buckets; past the last, powers of two
 
@@ -63,6 +63,24 @@ def lane_bucket(n: int) -> int:
         if n <= size:
             return size
     return padded_length(n, power_of_two=True)
+
+
+TABLE_MIN = 1024  # samples of the smallest forcing-table bucket
+
+
+def table_bucket(n: int) -> int:
+    """The forcing-table size for ``n`` samples: the least ``TABLE_MIN`` * 4^k (1024, 4096,
+    ...) that holds them. Every table size is a compilation of the stop model; a plan's
+    tables (0.1-1 s of braking at 1 ms, front-padded with the rest state) fit the first.
+
+    Example:
+        >>> table_bucket(300), table_bucket(1025)
+        (1024, 4096)
+    """
+    size = TABLE_MIN
+    while size < int(n):
+        size *= 4
+    return size
 
 
 def pad_lanes(x, length: int) -> np.ndarray:

@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 
+from jaxpivot.pivot.batching import table_bucket
 from jaxpivot.task._context import (
     CandidateFailed,
     PlanningContext,
@@ -39,18 +40,7 @@ TABLE_DT = 1e-3  # s between forcing samples
 CARRY_DT = 5e-3  # s between the samples of the grip check
 PEAK_DT = 5e-3  # s between the samples that locate the last speed peak
 LEAD = 0.1  # s before the last speed peak where the release window opens
-_BUCKET_MIN = 1024
 _SWING_CHECKS = 24  # instants of the swing checked for collisions
-
-
-def _bucket(n: int) -> int:
-    """The table size used for n samples: the least _BUCKET_MIN * 4^k (1024, 4096, ...)
-    that holds them. Every table size is a compilation of the stop model; a plan's tables
-    (0.1-1 s of braking at 1 ms, front-padded with the rest state) fall into the first."""
-    size = _BUCKET_MIN
-    while size < int(n):
-        size *= 4
-    return size
 
 
 def sample_motion(robot, traj, times):
@@ -77,7 +67,7 @@ def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: b
 
     T = float(traj.duration)
     n = max(int(math.ceil((T - t_from) / dt - 1e-9)), 1)
-    K = _bucket(n + 1) if bucket else n + 1
+    K = table_bucket(n + 1) if bucket else n + 1
     times = T - dt * (K - 1) + dt * np.arange(K)
     before = int(np.count_nonzero(times < 0.0))  # rows before the start: the state at t = 0
     ch = sample_motion(robot, traj, np.concatenate([[0.0], np.minimum(times[before:], T)]))
