@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 from jaxpivot._lazy import attach
 
 _EXPORTS: dict[str, str] = {
+    "AheadOfTime": "jaxpivot.pivot.ahead",
+    "compile_ahead": "jaxpivot.pivot.ahead",
     "Regime": "jaxpivot.pivot.dynamics",
     "SwingResult": "jaxpivot.pivot.dynamics",
     "rest_angle": "jaxpivot.pivot.dynamics",
@@ -41,6 +43,7 @@ _EXPORTS: dict[str, str] = {
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
+    from jaxpivot.pivot.ahead import AheadOfTime, compile_ahead
     from jaxpivot.pivot.distributed import DistributedSweepError
     from jaxpivot.pivot.dynamics import (
         Regime,

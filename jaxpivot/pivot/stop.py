@@ -40,9 +40,10 @@ import numpy as np
 
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError
+from jaxpivot.pivot import _pending, _stop_runner
 from jaxpivot.pivot import _stop_integrator as _si
-from jaxpivot.pivot import _stop_runner
-from jaxpivot.pivot.batching import lane_bucket, pad_lanes
+from jaxpivot.pivot import _stop_kernels as _kernels
+from jaxpivot.pivot.batching import pad_lanes
 from jaxpivot.pivot.dynamics import Regime, check_held, swing, swing_core
 from jaxpivot.pivot.forcing import Forcing, plane_torque
 from jaxpivot.pivot.params import ObjectParams
@@ -212,19 +213,35 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     return _bucketed(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts)
 
 
-def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
-    """``_stop_jit`` on the lanes flattened and padded to their ``lane_bucket`` (the padding
-    lanes have theta0 = NaN: invalid, so DONE before the loop and never integrated)."""
+def padded_call(params, arrays: dict, forcing: Forcing, opts: dict, size: int):
+    """``_stop_jit`` on the lanes of ``arrays`` (theta0, d, t_release, speed_scale, turn,
+    t_stop, in that order; numpy) and of params' leaves, broadcast, flattened and padded to
+    ``size`` lanes (the padding lanes have theta0 = NaN: invalid, so DONE before the loop and
+    never integrated). Returns the padded outputs and the broadcast shape."""
     leaves, tree = jax.tree_util.tree_flatten(params)
     values = [*arrays.values(), *(np.asarray(x, np.float64) for x in leaves)]
     shape = np.broadcast_shapes(*(v.shape for v in values))
     n = math.prod(shape)
-    size = lane_bucket(n)
     flat = [pad_lanes(np.broadcast_to(v, shape).reshape(-1), size) for v in values]
     flat[0] = np.concatenate([flat[0][:n], np.full(size - n, np.nan)])
     theta0, d, t_release, speed_scale, turn, t_stop = flat[:6]
     out = _stop_jit(tree.unflatten(flat[6:]), theta0, d, forcing, t_release, speed_scale, turn,
-                       t_stop, **opts)  # fmt: skip
+                    t_stop, **opts)  # fmt: skip
+    return out, shape
+
+
+def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
+    """:func:`padded_call` at the lanes' bucket (``_stop_kernels.choose_lanes``: their
+    ``lane_bucket``, or a larger one already compiled while the process is cold), after any
+    compilation ahead of that kernel (``jaxpivot.pivot.ahead``) is done; the real lanes'
+    results."""
+    shape = np.broadcast_shapes(*(np.shape(v) for v in arrays.values()),
+                                *(np.shape(x) for x in jax.tree_util.tree_leaves(params)))
+    n = math.prod(shape)
+    size = _kernels.choose_lanes(n, forcing.size, opts)
+    _pending.wait(_kernels.stop_key(size, forcing.size, opts))
+    out, shape = padded_call(params, arrays, forcing, opts, size)
+    _kernels.compiled(size, forcing.size, opts)
     # sliced on the host: an eager slice of a device array would compile one more kernel
     return StopResult(*(jnp.asarray(np.asarray(x)[:n].reshape(shape)) for x in out))
 
@@ -254,6 +271,7 @@ def stop_trace(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     th, om = np.asarray(res.theta_rest), np.asarray(res.omega_rest)
     t_start = float(arrays["t_release"])
     t_arm = float(t_node[-1]) if t_node.size else t_start
+    _pending.wait(trace_key(opts))
     sw = swing(params.replace(transmission=1.0), float(th[-1]), float(om[-1]),
                float(arrays["d"]), *map(float, forcing.final_field()), trace=True,
                rtol=opts["rtol"], atol=opts["atol"], max_steps=opts["max_steps"])  # fmt: skip
@@ -263,6 +281,11 @@ def stop_trace(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     om_all = np.concatenate([[0.0], om[:-1], np.asarray(sw.trace_omega)[1:n]])
     keep = np.concatenate([[True], t_all[1:] > np.maximum.accumulate(t_all)[:-1]])
     return t_all[keep], th_all[keep], om_all[keep]
+
+
+def trace_key(opts: dict) -> tuple:
+    """What the traced final swing of :func:`stop_trace` compiles for (its options)."""
+    return ("swing trace", opts["rtol"], opts["atol"], opts["max_steps"])
 
 
 TRACE_NODES = 2047  # grid nodes a trace samples at most (one lane each; with the whole stop,

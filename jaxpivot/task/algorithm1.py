@@ -72,6 +72,7 @@ def plan_task(
     waypoint_retry: str = "alone",
     split_rule: str = "success",
     replans: int = 2,
+    compile_ahead: bool = True,
 ) -> Plan:
     """Plan a task (Algorithms 1 and 2): segments, pivot event(s) and the strategy used.
 
@@ -111,6 +112,9 @@ def plan_task(
         replans: how often a path whose trajectory breaks the arm's limits is re-planned
             with a new seed before the next strategy (sec. V-C), 0 to 10 (default 2). Each
             try is in ``Plan.attempts``.
+        compile_ahead: under the braking stop model, compile its kernels on background
+            threads while the paths are planned (``jaxpivot.pivot.ahead``; the results do not
+            change). Default True.
 
     Returns:
         :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
@@ -123,7 +127,7 @@ def plan_task(
     """
     t_total = time.perf_counter()
     ctx = _context(scene, robot, params, method, seed, time_limit, cos_phi_range, h, n_grid,
-                   action_options, stop_model, timing_options)  # fmt: skip
+                   action_options, stop_model, timing_options, compile_ahead)  # fmt: skip
     ctx.order = parse_choice(StrategyOrder, strategy_order, "strategy_order")
     ctx.waypoint_retry = parse_choice(WaypointRetry, waypoint_retry, "waypoint_retry")
     ctx.split_rule = parse_choice(SplitRule, split_rule, "split_rule")
@@ -176,8 +180,10 @@ def _task_ends(ctx: PlanningContext) -> TaskEnds:
 
 
 def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_grid,
-             options, stop_model="braking", timing_options=None) -> PlanningContext:  # fmt: skip
-    """The checked planning context: the scene loaded, options defaulted from it."""
+             options, stop_model="braking", timing_options=None,
+             ahead=False) -> PlanningContext:  # fmt: skip
+    """The checked planning context: the scene loaded, options defaulted from it; with
+    ``ahead`` (braking stop model) the stop kernels start compiling before the robot loads."""
     from jaxpivot.task.scene import load_scene
     from jaxpivot.task.scene_records import Scene
 
@@ -187,6 +193,13 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
         if not np.isfinite(getattr(scene, name)):
             raise InvalidInputError(f"scene {scene.name!r}: {name} must be a finite angle (rad), "
                                     f"got {getattr(scene, name)!r}")  # fmt: skip
+    params = scene.object.params if params is None else params
+    _check_fingers_hold(scene, params)
+    stop_model = parse_choice(StopModel, stop_model, "stop_model")
+    if ahead and stop_model is StopModel.BRAKING:
+        from jaxpivot.pivot.ahead import compile_ahead
+
+        compile_ahead(params)
     if robot is None:
         from jaxpivot.arm.robot import shared_robot
 
@@ -199,9 +212,6 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
     h = float(integ.h if h is None else h)
     if not (np.isfinite(h) and h > 0):
         raise InvalidInputError(f"waypoint distance h must be > 0 m, got {h!r}")
-    params = scene.object.params if params is None else params
-    _check_fingers_hold(scene, params)
-    stop_model = parse_choice(StopModel, stop_model, "stop_model")
     method = method or integ.action_method
     from jaxpivot.action.methods import resolve_method
 

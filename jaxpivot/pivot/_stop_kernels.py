@@ -1,0 +1,59 @@
+"""Which compiled stop kernel a batch of lanes runs in.
+
+The stop kernel (``jaxpivot.pivot.stop``) compiles once per lane bucket (256, 2048, then powers
+of two; ``batching.lane_bucket``) and table size, 2-3 s of XLA each. A cold plan calls it with
+two buckets: a few hundred to a couple of thousand lanes (grid, Monte Carlo) and a few lanes
+(the refinements). Until the process has made ``WARM_AFTER`` such small calls, a small batch
+runs in a larger kernel that is already compiled (or being compiled ahead, ``pivot.ahead``)
+with the same table size and options: its extra lanes are padding, done before the loop, so
+the results are those of its own bucket and only the run time differs (a few ms). After that
+the process is evidently planning repeatedly, and small batches get their own bucket (compiled
+at that call), which is faster warm. So a one-shot script compiles the stop model once.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from jaxpivot.pivot import _pending
+from jaxpivot.pivot.batching import lane_bucket
+
+WARM_AFTER = 8  # small calls served by a larger compiled kernel before their own compiles
+
+_LOCK = threading.Lock()
+_COMPILED: set[tuple] = set()
+_BORROWED = [0]
+
+
+def stop_key(lanes: int, table_size: int, opts: dict) -> tuple:
+    """What one compilation of the stop kernel is for: (lane bucket, table size K, options)."""
+    return ("stop", int(lanes), int(table_size), tuple(sorted(opts.items())))
+
+
+def choose_lanes(n: int, table_size: int, opts: dict) -> int:
+    """The lane count a batch of ``n`` lanes runs at (see the module docstring)."""
+    size = lane_bucket(n)
+    key = stop_key(size, table_size, opts)
+    with _LOCK:
+        known = _COMPILED | set(_pending.keys())
+        if key in known or _BORROWED[0] >= WARM_AFTER:
+            return size
+        larger = sorted(k[1] for k in known
+                        if k[0] == "stop" and k[2:] == key[2:] and k[1] > size)  # fmt: skip
+        if not larger:
+            return size
+        _BORROWED[0] += 1
+        return larger[0]
+
+
+def compiled(lanes: int, table_size: int, opts: dict) -> None:
+    """Record that the kernel of ``lanes`` lanes has been compiled (it ran)."""
+    with _LOCK:
+        _COMPILED.add(stop_key(lanes, table_size, opts))
+
+
+def reset() -> None:
+    """Forget the record (tests: the state of a fresh process; compiled code stays cached)."""
+    with _LOCK:
+        _COMPILED.clear()
+        _BORROWED[0] = 0

@@ -1,0 +1,111 @@
+"""Compiling the stop model ahead, and small batches run in a larger compiled kernel while the
+process is cold (issue 15): same results, fewer compilations."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.pivot import _pending
+from jaxpivot.pivot import _stop_kernels as kernels
+from jaxpivot.pivot.ahead import compile_ahead
+from jaxpivot.pivot.forcing import Forcing
+from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.stop import _stop_jit, stop_swing, stop_trace
+
+P = ObjectParams.paper()
+K = 4096  # a table size no other test uses, so its kernels start uncompiled here
+
+
+def _forcing(K=K):
+    return Forcing.line_brake(9.7, np.deg2rad(-169), (0.0, 1.5), 0.0, 0.08, K=K)
+
+
+def _cases(n):
+    return np.linspace(0.2, 0.5, n), np.linspace(0.0172, 0.0186, n), np.full(n, 0.01)
+
+
+@pytest.fixture()
+def cold():
+    """The kernel record of a fresh process (compiled programs stay in JAX's cache)."""
+    kernels.reset()
+    yield
+    kernels.reset()
+
+
+def test_small_batch_borrows_the_compiled_kernel_with_the_same_results(cold):
+    fo = _forcing()
+    th, d, tr = _cases(300)
+    stop_swing(P, th, d, fo, tr)  # compiles the 2048-lane kernel of this table
+    before = _stop_jit._cache_size()
+    th, d, tr = _cases(5)
+    borrowed = stop_swing(P, th, d, fo, tr)
+    assert _stop_jit._cache_size() == before  # nothing compiled: it ran in the 2048 kernel
+    assert kernels._BORROWED[0] == 1
+    kernels._BORROWED[0] = kernels.WARM_AFTER  # the process is warm now
+    own = stop_swing(P, th, d, fo, tr)
+    assert _stop_jit._cache_size() == before + 1  # its own 256-lane kernel
+    np.testing.assert_allclose(np.asarray(borrowed.theta_f), np.asarray(own.theta_f),
+                               rtol=0, atol=1e-12)  # fmt: skip
+    np.testing.assert_array_equal(np.asarray(borrowed.regime), np.asarray(own.regime))
+    assert kernels._BORROWED[0] == kernels.WARM_AFTER  # a warm call borrows no more
+
+
+def test_no_larger_kernel_means_the_own_bucket(cold):
+    fo = _forcing(K=2 * 1024 * 16)  # a table size nothing has compiled
+    assert kernels.choose_lanes(5, fo.size, {"a": 1}) == 256
+    assert kernels._BORROWED[0] == 0
+
+
+def test_compile_ahead_compiles_what_the_call_then_uses(cold):
+    fo = _forcing()
+    opts = dict(substeps=2)  # options no other test uses: a kernel not yet compiled
+    before = _stop_jit._cache_size()
+    ahead = compile_ahead(P, table_size=K, trace=True, **opts)
+    ahead.wait()
+    assert ahead.done() and len(ahead.keys) == 2
+    assert _stop_jit._cache_size() == before + 1
+    th, d, tr = _cases(5)
+    res = stop_swing(P, th, d, fo, tr, substeps=2)  # borrows the 2048 kernel compiled ahead
+    assert _stop_jit._cache_size() == before + 1
+    assert np.all(np.isfinite(np.asarray(res.theta_f)))
+    again = compile_ahead(P, table_size=K, **opts)  # already done: nothing new started
+    assert again.futures == ahead.futures
+    t, theta, _ = stop_trace(P, 0.3, 0.018, fo, 0.01, substeps=2)
+    assert t.size == theta.size > 10
+
+
+def test_a_failed_compilation_is_raised_where_its_kernel_is_waited_for():
+    key = ("test", "failing job")
+    started = threading.Event()
+
+    def job():
+        started.set()
+        raise RuntimeError("compile failed")
+
+    _pending.submit(key, job)
+    started.wait(5)
+    with pytest.raises(RuntimeError, match="compile failed"):
+        _pending.wait(key)
+    _pending.wait(("test", "never submitted"))  # returns at once
+    _pending.forget()
+    assert key not in _pending.keys()
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(lanes=300), "not lane buckets"),
+    (dict(lanes=0), "not lane buckets"),
+    (dict(table_size=1000), "not a table bucket"),
+    (dict(rtl=1e-6), "unknown option"),
+])  # fmt: skip
+def test_compile_ahead_refuses_bad_input(kw, match):
+    with pytest.raises(InvalidInputError, match=match):
+        compile_ahead(P, **kw)
+
+
+def test_compile_ahead_needs_object_params():
+    with pytest.raises(InvalidInputError, match="ObjectParams"):
+        compile_ahead({"mu": 1.0})
