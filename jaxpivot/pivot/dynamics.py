@@ -38,6 +38,7 @@ all arrays, elementwise, so one code path serves one case and a million):
 from __future__ import annotations
 
 import enum
+import threading
 from functools import partial
 from typing import NamedTuple
 
@@ -232,12 +233,28 @@ def swing_core(
     return _finish(final, lanes, run, shape, extra)
 
 
-@partial(jax.jit, static_argnames=("rtol", "atol", "max_steps", "h_max", "trace"))
-def _swing_jit(params, theta0, omega0, d, g_p, alpha, *, rtol, atol, max_steps, h_max, trace):
+@partial(jax.jit, static_argnames=("rtol", "atol", "max_steps", "h_max", "trace", "pack"))
+def _swing_jit(params, theta0, omega0, d, g_p, alpha, *, rtol, atol, max_steps, h_max, trace,
+               pack=True):  # fmt: skip
     return swing_core(
         params, theta0, omega0, d, g_p, alpha,
-        rtol=rtol, atol=atol, max_steps=max_steps, h_max=h_max, trace=trace,
+        rtol=rtol, atol=atol, max_steps=max_steps, h_max=h_max, trace=trace, pack=pack,
     )  # fmt: skip
+
+
+_SEEN: set = set()  # (shape, options) of the batches run once in this process
+_SEEN_LOCK = threading.Lock()
+
+
+def _pack_this_time(key) -> bool:
+    """A batch's first run in a process takes the plain loop (``pack=False``: one copy of the
+    step, compiled in ~40 % of the packed kernel's time, measured 1.6 against 3.8 CPU s at
+    16k lanes); from its second run on, the packed kernel (up to 3x faster on swings of mixed
+    lengths). Same results either way; a one-shot script compiles only the cheap one."""
+    with _SEEN_LOCK:
+        seen = key in _SEEN
+        _SEEN.add(key)
+    return seen
 
 
 def _as_f64(name, value):
@@ -286,10 +303,12 @@ def check_held(params, d) -> None:
 def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4000, h_max=None):
     if h_max is None:
         h_max = 2e-3 if trace else float("inf")
-    return _swing_jit(
-        params, *arrays.values(), rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
-        h_max=float(h_max), trace=bool(trace),
-    )  # fmt: skip
+    opts = dict(rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
+                h_max=float(h_max), trace=bool(trace))  # fmt: skip
+    shape = np.broadcast_shapes(*(np.shape(a) for a in arrays.values()),
+                                *(np.shape(x) for x in jax.tree_util.tree_leaves(params)))
+    pack = trace or _pack_this_time((shape, tuple(sorted(opts.items()))))
+    return _swing_jit(params, *arrays.values(), **opts, pack=pack)
 
 
 @x64

@@ -109,3 +109,19 @@ def test_compile_ahead_refuses_bad_input(kw, match):
 def test_compile_ahead_needs_object_params():
     with pytest.raises(InvalidInputError, match="ObjectParams"):
         compile_ahead({"mu": 1.0})
+
+
+def test_a_swing_batch_runs_plain_first_then_packed_with_the_same_results():
+    from jaxpivot.pivot.dynamics import _swing_jit, rest_angle
+
+    rng = np.random.default_rng(3)
+    n = 777  # a shape no other test uses
+    args = (rng.uniform(-1, 1, n), rng.uniform(-21, 21, n), rng.uniform(0.0171, 0.0187, n),
+            rng.uniform(0, 9.81, n), rng.uniform(-np.pi, np.pi, n))  # fmt: skip
+    before = _swing_jit._cache_size()
+    first = np.asarray(rest_angle(P, *args))  # plain loop
+    second = np.asarray(rest_angle(P, *args))  # packed: a second program
+    third = np.asarray(rest_angle(P, *args))  # packed again: nothing new
+    assert _swing_jit._cache_size() == before + 2
+    np.testing.assert_allclose(first, second, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(second, third)
