@@ -247,7 +247,8 @@ def test_no_retrace_for_new_values_of_the_same_shape():
     def args():
         return rng.uniform(-1, 1, 5), rng.uniform(-20, 20, 5), 0.018, 9.7, rng.uniform(-3, 3, 5)
 
-    swing(P, *args())
+    swing(P, *args())  # a shape's first run: the plain loop (cold start, see _pack_this_time)
+    swing(P, *args())  # its second: the packed kernel
     n = _swing_jit._cache_size()
     swing(P, *args())
     swing(P.replace(mu=0.007), *args())
