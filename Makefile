@@ -4,12 +4,12 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test docs bench lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,mujoco,ros]'
+	$(PY) -m pip install --quiet -e '.[test,mujoco,ros,docs]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -18,12 +18,17 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# the documentation site, into site/ (strict: any warning fails; NO_MKDOCS_2_WARNING quiets
+# mkdocs-material's end-of-life banner, which is not a build warning)
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
+
 bench: $(STAMP)
-	$(PY) -m pip install --quiet -e '.[test,mujoco,ros,bench]'
+	$(PY) -m pip install --quiet -e '.[test,mujoco,ros,docs,bench]'
 	for f in benchmarks/*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check jaxpivot tests benchmarks examples
 
 clean:
-	rm -rf $(VENV) demo_out *.egg-info
+	rm -rf $(VENV) demo_out site *.egg-info

@@ -68,11 +68,11 @@ def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
 
     Returns:
         rows: list of dicts with ``scene``, ``policy``, ``method``, ``corrective``,
-        ``success_rate`` (true angle), ``perceived_success_rate`` (the camera's view),
-        ``within_5deg``, ``first_success_rate``, ``repivot_rate``,
-        ``median_error_deg``, ``max_abs_error_deg``, ``d`` (m), ``omega0`` (rad/s; the
-        impulse-equivalent one under the braking stop model), ``stop_model``, ``strategy``,
-        ``n``, ``seed``; (rows, results) with ``return_results``.
+            ``success_rate`` (true angle), ``perceived_success_rate`` (the camera's view),
+            ``within_5deg``, ``first_success_rate``, ``repivot_rate``,
+            ``median_error_deg``, ``max_abs_error_deg``, ``d`` (m), ``omega0`` (rad/s; the
+            impulse-equivalent one under the braking stop model), ``stop_model``, ``strategy``,
+            ``n``, ``seed``; (rows, results) with ``return_results``.
     """
     unknown = [p for p in policies if p not in POLICIES]
     if unknown:
