@@ -19,6 +19,9 @@ theme:
   palette:
     scheme: default
 
+extra_css:
+  - stylesheets/extra.css
+
 hooks:
   - docs/_hooks/jaxpivot_docs.py
 

@@ -39,7 +39,8 @@ API = {"jaxpivot": "jaxpivot", "jaxpivot.cache": "cache", "jaxpivot.errors": "er
 def site(tmp_path_factory) -> Path:
     """The site, built strictly into a temporary folder; the build's output must be clean."""
     assert importlib.util.find_spec("mkdocs") is not None, (
-        "mkdocs is not installed: pip install '.[docs]' (make test installs it)")
+        "mkdocs is not installed: pip install '.[docs]' (make test installs it)"
+    )
     out = tmp_path_factory.mktemp("site")
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
     done = subprocess.run(
@@ -159,12 +160,16 @@ def test_no_link_points_to_a_missing_page_or_anchor(site):
 
 def test_the_link_check_finds_a_dead_anchor_and_page(tmp_path):
     (tmp_path / "a").mkdir()
-    (tmp_path / "index.html").write_text('<h1 id="top">x</h1><a href="a/#here">ok</a>'
-                                         '<a href="#top">ok</a><a href="a/#gone">no</a>'
-                                         '<a href="b/">no</a><a href="https://x.org/#y">ext</a>')
+    (tmp_path / "index.html").write_text(
+        '<h1 id="top">x</h1><a href="a/#here">ok</a>'
+        '<a href="#top">ok</a><a href="a/#gone">no</a>'
+        '<a href="b/">no</a><a href="https://x.org/#y">ext</a>'
+    )
     (tmp_path / "a" / "index.html").write_text('<p id="here">y</p><a href="../#top">ok</a>')
-    assert sorted(dead_links(tmp_path)) == ["index.html: a/#gone (no such anchor)",
-                                            "index.html: b/ (no such file)"]
+    assert sorted(dead_links(tmp_path)) == [
+        "index.html: a/#gone (no such anchor)",
+        "index.html: b/ (no such file)",
+    ]
 
 
 def test_docstring_roles_became_links_or_code(site):

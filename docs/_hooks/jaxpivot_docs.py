@@ -58,14 +58,18 @@ def exports(package: str) -> dict[str, str]:
         return dict(table)
     names = getattr(module, "__all__", None)
     if names is None:  # the classes and functions the module defines itself
-        names = [n for n, v in vars(module).items()
-                 if not n.startswith("_") and getattr(v, "__module__", None) == package]
+        names = [
+            n
+            for n, v in vars(module).items()
+            if not n.startswith("_") and getattr(v, "__module__", None) == package
+        ]
     return {name: package for name in names}
 
 
 def _home(module: str) -> str:
     """The API package whose page renders objects of ``module`` (the longest prefix)."""
-    owners = [p for p in API_PAGES if p != "jaxpivot" and (module == p or module.startswith(p + "."))]
+    owners = [p for p in API_PAGES
+              if p != "jaxpivot" and (module == p or module.startswith(p + "."))]  # fmt: skip
     return max(owners, key=len) if owners else "jaxpivot"
 
 
@@ -84,8 +88,10 @@ def api_markdown(package: str) -> str:
             out.append(f"- from `{module}`: {links}")
             continue
         if module != package:  # the module's own docstring, under a heading of its name
-            out.append(f"::: {module}\n    options:\n      members: false\n"
-                       "      heading_level: 2\n      show_root_full_path: true\n")
+            out.append(
+                f"::: {module}\n    options:\n      members: false\n"
+                "      heading_level: 2\n      show_root_full_path: true\n"
+            )
         for name in names:
             out.append(f"::: {module}.{name}\n")
     return "\n".join(out) + "\n"
@@ -117,11 +123,12 @@ def rosmsgs_markdown() -> str:
     """Each ``jaxpivot_msgs`` type of ``MSG_DEFS`` as a titled ``.msg`` code block."""
     from jaxpivot.task.rosbag import MSG_DEFS
 
-    return "\n".join(f"`{name}`:\n\n```text\n{text.rstrip()}\n```\n"
-                     for name, text in MSG_DEFS.items())
+    return "\n".join(
+        f"`{name}`:\n\n```text\n{text.rstrip()}\n```\n" for name, text in MSG_DEFS.items()
+    )
 
 
-def on_page_markdown(markdown: str, page, config, files) -> str:  # noqa: ARG001 (hook API)
+def on_page_markdown(markdown: str, page, config, files) -> str:  # the MkDocs hook API
     """Expand the markers of one page (MkDocs calls this for every page)."""
 
     def expand(match: re.Match) -> str:
