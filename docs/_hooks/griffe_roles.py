@@ -5,7 +5,8 @@ The docstrings are Google style ("Args:", "Returns:", ...) with reStructuredText
 role becomes an *optional* cross-reference: a link when the named object is on the site, plain
 code when it is not (a private module, a third-party name), never a broken link or a warning.
 A relative name is resolved in the docstring owner's scope (its module's names and imports);
-``~a.b.c`` shows ``c``, as in Sphinx. Nothing in the source files is changed.
+``~a.b.c`` shows ``c``, as in Sphinx. A paragraph ending in ``::`` (a literal block follows, which
+Markdown shows as code already) ends in ``:``. Nothing in the source files is changed.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from typing import Any
 import griffe
 
 ROLE = re.compile(r":(?:class|func|meth|attr|mod|data|exc|obj):`(~?)([\w.]+)(?:\(\))?`")
+# "text::" before an indented literal block: in Markdown the block is already code
+LITERAL = re.compile(r"::\n(?=[ \t]*\n)")
 
 
 def _resolve(obj: griffe.Object, name: str) -> str:
@@ -35,7 +38,8 @@ def _resolve(obj: griffe.Object, name: str) -> str:
 
 
 def rewrite(obj: griffe.Object, text: str) -> str:
-    """``text`` with each role replaced by an optional autorefs cross-reference."""
+    """``text`` with each role replaced by an optional autorefs cross-reference, and the
+    ``::`` that opens a literal block shown as ``:``."""
 
     def one(match: re.Match) -> str:
         tilde, name = match.group(1), match.group(2)
@@ -43,7 +47,7 @@ def rewrite(obj: griffe.Object, text: str) -> str:
         target = _resolve(obj, name)
         return f'<autoref identifier="{target}" optional><code>{shown}</code></autoref>'
 
-    return ROLE.sub(one, text)
+    return LITERAL.sub(":\n", ROLE.sub(one, text))
 
 
 class SphinxRoles(griffe.Extension):
