@@ -5,6 +5,8 @@ site_description: Plan an arm's path, choose the pivoting action and time the mo
 repo_name: jaxpivot
 docs_dir: docs
 site_dir: site
+# page.html rather than page/: the built site opens from the file system, no server needed
+use_directory_urls: false
 strict: true
 exclude_docs: |
   _hooks/

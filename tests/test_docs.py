@@ -83,7 +83,7 @@ def _squash(text: str) -> str:
 
 
 def test_every_example_is_shown_verbatim(site):
-    text = _squash("".join(_parse(site / "examples" / "index.html").text))
+    text = _squash("".join(_parse(site / "examples.html").text))
     assert EXAMPLES, "no examples found"
     for script in EXAMPLES:
         assert _squash(script.read_text()) in text, f"{script.name} is not on the examples page"
@@ -91,11 +91,11 @@ def test_every_example_is_shown_verbatim(site):
 
 def test_every_public_package_has_its_api_page(site):
     for package, folder in API.items():
-        page = site / "api" / folder / "index.html"
+        page = site / "api" / f"{folder}.html"
         assert page.exists(), f"no API page for {package}"
     nav = _parse(site / "index.html").hrefs
     for folder in API.values():  # and each is in the navigation
-        assert any(h.rstrip("/").endswith(f"api/{folder}") for h in nav), folder
+        assert any(h.endswith(f"api/{folder}.html") for h in nav), folder
 
 
 def _exports(package: str) -> dict[str, str]:
@@ -114,7 +114,7 @@ def test_every_exported_name_is_rendered_once(site):
     (a heading whose id is the defining module's path), and the others link to it."""
     seen: dict[str, str] = {}
     for package, folder in API.items():
-        page = _parse(site / "api" / folder / "index.html")
+        page = _parse(site / "api" / f"{folder}.html")
         for name, where in _exports(package).items():
             anchor = f"{where}.{name}"
             if anchor in page.ids:
@@ -174,10 +174,10 @@ def test_the_link_check_finds_a_dead_anchor_and_page(tmp_path):
 
 def test_docstring_roles_became_links_or_code(site):
     """No Sphinx role (``:class:`X```) shows as text; a role naming a rendered object links."""
-    page = (site / "api" / "task" / "index.html").read_text(encoding="utf-8")
+    page = (site / "api" / "task.html").read_text(encoding="utf-8")
     assert not re.search(r":(class|func|meth|mod|attr):", html.unescape(page))
-    pivot = (site / "api" / "sim" / "index.html").read_text(encoding="utf-8")
-    assert re.search(r'<a class="autorefs autorefs-(internal|external)"[^>]*href="[^"]*#', pivot)
+    sim = (site / "api" / "sim.html").read_text(encoding="utf-8")
+    assert re.search(r'<a class="autorefs autorefs-(internal|external)"[^>]*href="[^"]*#', sim)
 
 
 def _commands(text: str) -> list[str]:
