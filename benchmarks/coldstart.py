@@ -14,7 +14,9 @@ the same run (issue 15):
 * the README's library example (a plan of exp2 and a robust action), cache off;
 * the first ``rest_angle`` on 10k values, and the first ``solve_action`` (default method), cache
   off;
-* ``plan`` with the cache filled and ``--no-figures`` (what the three PNG figures cost).
+* ``plan`` with the cache filled and ``--no-figures`` (what the three PNG figures cost);
+* ``plan_task('exp2')`` from the library, cache off, with the stop model compiled ahead on a
+  background thread (the default) and without (``compile_ahead=False``).
 
 ``--compiles SCENE`` plans one scene in-process with ``jax_log_compiles`` on and lists every XLA
 compilation: the kernel, its argument shapes, and the compile time, summed per kernel.
@@ -49,6 +51,7 @@ SOLVE = (
     "import numpy as np, jaxpivot as jp; p = jp.ObjectParams.paper(); "
     "jp.solve_action(p, np.deg2rad(24), 0.0, 9.7, np.deg2rad(-169))"
 )
+LIBPLAN = "import jaxpivot as jp; jp.plan_task('exp2', compile_ahead={ahead})"
 PLAN = ("from jaxpivot.cli.app import main; "
         "main(['plan', '{scene}', '--out', '{out}', '--force'{extra}])")  # fmt: skip
 
@@ -84,6 +87,9 @@ def measure(runs: int, scenes) -> list[tuple[str, list[float]]]:
                 _run(plan, _env(cache))  # fills the cache
                 rows[f"plan {scene}, cache filled"].append(_run(plan, _env(cache)))
                 rows[f"plan {scene} --no-figures, filled"].append(_run(bare, _env(cache)))
+            for ahead in (True, False):
+                rows[f"plan_task exp2, ahead {'on' if ahead else 'off'}, cache off"].append(
+                    _run(LIBPLAN.format(ahead=ahead), _env(None)))
             rows["README example, cache off"].append(_run(EXAMPLE, _env(None)))
             rows["first rest_angle (10k), cache off"].append(_run(REST, _env(None)))
             rows["first solve_action, cache off"].append(_run(SOLVE, _env(None)))
