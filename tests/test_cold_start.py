@@ -125,3 +125,33 @@ def test_a_swing_batch_runs_plain_first_then_packed_with_the_same_results():
     assert _swing_jit._cache_size() == before + 2
     np.testing.assert_allclose(first, second, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(second, third)
+
+
+def test_a_one_shot_plan_compiles_the_stop_model_once():
+    """A fresh process planning exp3 (the split plan: the most stop-model calls of the three,
+    40 of them small) compiles one stop kernel, and its plan is the one of a warm process."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, jaxpivot as jp\n"
+        "from jaxpivot.pivot.stop import _stop_jit\n"
+        "from jaxpivot.pivot import _stop_kernels as K\n"
+        "p = jp.plan_task('exp3')\n"
+        "print(json.dumps([_stop_jit._cache_size(), K._BORROWED[0], p.pivots[0].d,"
+        " p.pivots[0].stop.t_release, p.pivots[0].theta_f]))\n"
+    )
+    env = dict(os.environ, JAXPIVOT_XLA_CACHE="off", JAXPIVOT_PROGRESS="0")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=600, check=True)  # fmt: skip
+    n_stop, borrowed, d, t_release, theta_f = json.loads(out.stdout.strip().splitlines()[-1])
+    assert n_stop == 1
+    assert 0 < borrowed < kernels.WARM_AFTER
+    import jaxpivot as jp
+
+    warm = jp.plan_task("exp3").pivots[0]
+    assert d == pytest.approx(warm.d, abs=1e-12)
+    assert t_release == pytest.approx(warm.stop.t_release, abs=1e-12)
+    assert theta_f == pytest.approx(warm.theta_f, abs=1e-12)

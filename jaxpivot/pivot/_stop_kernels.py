@@ -18,7 +18,11 @@ import threading
 from jaxpivot.pivot import _pending
 from jaxpivot.pivot.batching import lane_bucket
 
-WARM_AFTER = 8  # small calls served by a larger compiled kernel before their own compiles
+# Small calls served by a larger compiled kernel before their own bucket compiles: more than a
+# plan makes (exp1 and exp2 make 8, exp3's split plan 40), so a one-shot plan compiles the stop
+# model once. A borrowed call costs ~5 ms more (8 lanes: 10.3 ms in the 2048-lane kernel, 5.0 ms
+# in their own), 64 of them ~0.3 s over a process's life, a tenth of the compilation avoided.
+WARM_AFTER = 64
 
 _LOCK = threading.Lock()
 _COMPILED: set[tuple] = set()
