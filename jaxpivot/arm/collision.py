@@ -247,6 +247,12 @@ class CollisionChecker:
                 out.append(self._pair_names[k])
         return out
 
+    def is_self_pair(self, pair: tuple[str, str]) -> bool:
+        """True when a pair of :meth:`colliding_pairs` is a robot self-collision (two robot
+        links; checked without margin), False when it involves an obstacle or the object."""
+        outside = {o.name for o in self.obstacles} | {OBJECT_NAME}
+        return not (pair[0] in outside or pair[1] in outside)
+
     def min_distance(self, q, object_angle=None) -> float:
         """Smallest distance (m, negative when penetrating) over the active pairs (slow path)."""
         q = self.robot.check_q(q)

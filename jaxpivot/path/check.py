@@ -58,7 +58,9 @@ class TimedChecker:
         return ok
 
     def why(self, q) -> str:
-        """Human-readable reason why q is invalid ("" when it is valid)."""
+        """Human-readable reason why q is invalid ("" when it is valid): the joints outside
+        their limits, or the colliding pairs, robot self-collisions (no margin) named apart from
+        the pairs with an obstacle or the object (within the checker's margin)."""
         q = np.asarray(q, dtype=float)
         bad = np.flatnonzero((q < self.lower) | (q > self.upper))
         if bad.size:
@@ -69,7 +71,14 @@ class TimedChecker:
         pairs = self.checker.colliding_pairs(q, object_angle=self.object_angle)
         if not pairs:
             return ""
-        return "collides (margin included): " + ", ".join(f"{a}-{b}" for a, b in pairs[:6])
+        is_self = getattr(self.checker, "is_self_pair", None)  # duck-typed checkers: unlabelled
+        own = [p for p in pairs if is_self is not None and is_self(p)]
+        scene = [p for p in pairs if p not in own]
+        parts = [f"self-collision {', '.join(f'{a}-{b}' for a, b in own[:6])}"] if own else []
+        if scene:
+            parts.append("within the margin of an obstacle or the object "
+                         + ", ".join(f"{a}-{b}" for a, b in scene[:6]))
+        return "collides: " + "; ".join(parts)
 
 
 def as_target(robot, target, what: str) -> tuple[str, np.ndarray]:
