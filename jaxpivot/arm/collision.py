@@ -248,10 +248,12 @@ class CollisionChecker:
         return out
 
     def is_self_pair(self, pair: tuple[str, str]) -> bool:
-        """True when a pair of :meth:`colliding_pairs` is a robot self-collision (two robot
-        links; checked without margin), False when it involves an obstacle or the object."""
-        outside = {o.name for o in self.obstacles} | {OBJECT_NAME}
-        return not (pair[0] in outside or pair[1] in outside)
+        """True when a pair of :meth:`colliding_pairs` is a self-collision: two robot links
+        (no margin), or the grasped object and a robot link (the object moves with the arm,
+        as an attached body does in MoveIt; within the margin). False when an obstacle is in
+        the pair."""
+        obstacles = {o.name for o in self.obstacles}
+        return not (pair[0] in obstacles or pair[1] in obstacles)
 
     def min_distance(self, q, object_angle=None) -> float:
         """Smallest distance (m, negative when penetrating) over the active pairs (slow path)."""

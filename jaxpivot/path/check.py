@@ -59,8 +59,8 @@ class TimedChecker:
 
     def why(self, q) -> str:
         """Human-readable reason why q is invalid ("" when it is valid): the joints outside
-        their limits, or the colliding pairs, robot self-collisions (no margin) named apart from
-        the pairs with an obstacle or the object (within the checker's margin)."""
+        their limits, or the colliding pairs: self-collisions (robot links, or the grasped object
+        and a robot link) named apart from the pairs with an obstacle (within the margin)."""
         q = np.asarray(q, dtype=float)
         bad = np.flatnonzero((q < self.lower) | (q > self.upper))
         if bad.size:
@@ -74,11 +74,11 @@ class TimedChecker:
         is_self = getattr(self.checker, "is_self_pair", None)  # duck-typed checkers: unlabelled
         own = [p for p in pairs if is_self is not None and is_self(p)]
         scene = [p for p in pairs if p not in own]
-        parts = [f"self-collision {', '.join(f'{a}-{b}' for a, b in own[:6])}"] if own else []
+        parts = [f"in self-collision: {', '.join(f'{a}-{b}' for a, b in own[:6])}"] if own else []
         if scene:
-            parts.append("within the margin of an obstacle or the object "
+            parts.append("with the scene (margin included): "
                          + ", ".join(f"{a}-{b}" for a, b in scene[:6]))
-        return "collides: " + "; ".join(parts)
+        return "collides " + "; ".join(parts)
 
 
 def as_target(robot, target, what: str) -> tuple[str, np.ndarray]:
