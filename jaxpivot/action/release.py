@@ -223,44 +223,143 @@ def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: 
     return hit.mean(axis=1)
 
 
+def _range_grid(params, theta_d, delta, forcing, d_range, n_d: int) -> tuple[np.ndarray, float]:
+    """The continuous search's first finger distances (n_d,) m, evenly spread from the gripper's
+    tightest grip up to where the object can still rest within delta of theta_d in gravity at
+    the table's end (the arm at rest; :func:`jaxpivot.action.holding.band_limit`), and the
+    holding limit at theta_d itself, m."""
+    from jaxpivot.action.holding import band_limit, field_angles, finger_range, holding_limit
+
+    if int(n_d) < 2:
+        raise InvalidInputError(f"n_d must be >= 2 finger distances, got {n_d!r}")
+    # at rest the field is gravity alone (the table's last row holds the braking's left limit
+    # of the acceleration, not the rest that follows it)
+    g_p, alpha = field_angles(np.asarray(forcing.gravity, float)[-1])
+    limit = float(holding_limit(params, theta_d, g_p, alpha))
+    lo, hi = finger_range(params, d_range, band_limit(params, theta_d, delta, g_p, alpha))
+    return np.linspace(lo, hi, int(n_d)), limit
+
+
+def _nearby(d_best: np.ndarray, step: float, lo: float, hi: float) -> np.ndarray:
+    """Finer finger distances around the best coarse ones (m): +-step/4 and +-step/2, kept
+    inside [lo, hi] and not repeating the coarse grid's values."""
+    near = (d_best[:, None] + step * np.array([-0.5, -0.25, 0.25, 0.5])[None, :]).ravel()
+    return np.unique(np.clip(near, lo, hi))
+
+
+def _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed):
+    """The ``keep`` candidates with the highest success rate on a few draws (64)."""
+    d = np.array([c["d"] for c in cands])
+    tt = np.array([c["t"] for c in cands])
+    rate = success_rates(params, theta0, theta_d, forcing, d, tt, delta, noise, 64, seed)
+    order = np.lexsort((-np.array([c["hi"] - c["lo"] for c in cands]), -rate))
+    return [cands[i] for i in order[:keep]], rate.size * 64
+
+
+def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, keep, seed):
+    """Candidates of the continuous finger distance: a coarse grid up to the holding limit,
+    then (with noise) the best of it screened by a short Monte Carlo and a finer grid around
+    the best three distances. Returns (candidates, nominal errors of the coarse grid (n_d, T),
+    its distances, rollouts, holding limit m)."""
+    d, limit = _range_grid(params, theta_d, delta, forcing, d_range, n_d)
+    e = release_rest_angles(params, theta0, d[:, None], forcing, t[None, :]) - theta_d
+    rollouts = e.size
+    cands = _candidates(t, e, d, delta)
+    if not cands or noise is None or noise.is_zero:
+        return cands, e, d, rollouts, limit
+    best, used = _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, 3, seed)
+    rollouts += used
+    fine = _nearby(np.unique([c["d"] for c in best]), float(d[1] - d[0]), float(d[0]),
+                   float(d[-1]))  # fmt: skip
+    e2 = release_rest_angles(params, theta0, fine[:, None], forcing, t[None, :]) - theta_d
+    rollouts += e2.size
+    cands, used = _screen(params, theta0, theta_d, forcing, t, delta, noise,
+                          cands + _candidates(t, e2, fine, delta), keep, seed)  # fmt: skip
+    return cands, e, d, rollouts + used, limit
+
+
 def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                   noise: NoiseModel | None = None, n_times: int = 64, n_samples: int = 256,
-                  n_candidates: int = 8, seed: int = 0) -> ReleaseAction:  # fmt: skip
+                  n_candidates: int = 8, seed: int = 0, d_range=None, n_d: int = 48,
+                  max_loose: float = 0.1) -> ReleaseAction:  # fmt: skip
     """The release (d, t_release) that lands the object within ``delta`` of ``theta_d``.
 
     Args:
         params: :class:`~jaxpivot.pivot.params.ObjectParams` (scalar fields).
         theta0, theta_d: object angle before the release and the wanted rest angle, rad.
         forcing: the gripper's :class:`~jaxpivot.pivot.forcing.Forcing` table (shared).
-        d_set: allowed finger distances, m, each in (0, d0).
+        d_set: allowed finger distances, m, each in (0, d0) (the paper's five, say); ignored
+            with ``d_range``.
         window: (lo, hi), s: the release times to consider (inside the table).
         delta: success tolerance, rad (> 0).
         noise: execution errors for the robust choice (None: the nominal choice).
         n_times: release times of the grid; n_samples: Monte Carlo draws per candidate;
         n_candidates: how many candidates (widest windows first) get a Monte Carlo estimate.
+        d_range: (tightest, widest), m: the gripper's reach; the finger distance is then
+            continuous, from the tightest grip to the holding limit at theta_d (at the
+            table's end, :mod:`jaxpivot.action.holding`): ``n_d`` distances, and with noise a
+            finer grid around the three likeliest (a 64-draw screen), before the final
+            ``n_samples`` estimate.
+        max_loose: with ``d_range`` and noise, the largest share of finger errors that may
+            loosen the grip past the holding limit at theta_d (a chance constraint, in closed
+            form for the uniform finger error: such a miss overshoots and slides on, which a
+            corrective re-pivot can rarely undo). Candidates above it are chosen only when
+            no candidate meets it (``info["loose_fallback"]``).
 
     Returns:
         A :class:`ReleaseAction`; infeasible (with the nearest rest angle found and a reason)
-        when no allowed release lands within delta.
+        when no allowed release lands within delta. ``info`` holds ``holding_limit`` (m),
+        ``d_range`` and (with noise) ``loose`` (the action's share past the limit) and
+        ``loose_fallback`` with ``d_range``.
     """
+    if not 0.0 <= float(max_loose) <= 1.0:
+        raise InvalidInputError(f"max_loose must be a share in [0, 1], got {max_loose!r}")
     d_set, lo, hi = _check(params, theta0, theta_d, forcing, d_set, window, delta)
     t = np.linspace(lo, hi, int(n_times))
-    e = release_rest_angles(params, theta0, d_set[:, None], forcing, t[None, :]) - theta_d
-    rollouts = e.size
-    cands = _candidates(t, e, d_set, delta)
+    info: dict[str, Any] = {}
+    if d_range is None:
+        e = release_rest_angles(params, theta0, d_set[:, None], forcing, t[None, :]) - theta_d
+        rollouts = e.size
+        cands = _candidates(t, e, d_set, delta)
+        cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)]
+    else:
+        cands, e, d_set, rollouts, limit = _continuous(
+            params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, int(n_candidates),
+            seed)  # fmt: skip
+        cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)] if (
+            noise is None or noise.is_zero) else cands  # fmt: skip
+        info = {"holding_limit": limit, "d_range": (float(d_set[0]), float(d_set[-1]))}
     common = {"theta0": float(theta0), "theta_d": float(theta_d), "delta": float(delta)}
     if not cands:
         k, m = np.unravel_index(int(np.nanargmin(np.abs(e))), e.shape)
+        where = (f"d in {np.round(d_set * 1e3, 2).tolist()} mm" if d_range is None else
+                 f"d in [{d_set[0] * 1e3:.2f}, {d_set[-1] * 1e3:.2f}] mm")  # fmt: skip
         return ReleaseAction(float(d_set[k]), float(t[m]), float(theta_d + e[k, m]), False,
                              rollouts=rollouts, reason=(
-                                 f"no release in [{lo:.3f}, {hi:.3f}] s with d in "
-                                 f"{np.round(d_set * 1e3, 2).tolist()} mm lands within "
-                                 f"{math.degrees(delta):.2f} deg (nearest "
+                                 f"no release in [{lo:.3f}, {hi:.3f}] s with {where} lands "
+                                 f"within {math.degrees(delta):.2f} deg (nearest "
                                  f"{math.degrees(theta_d + e[k, m]):.2f} deg)"),
-                             **common)  # fmt: skip
-    cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)]
+                             info=info, **common)  # fmt: skip
+    return _choose(params, theta0, theta_d, forcing, cands, (lo, hi), delta, noise, n_samples,
+                   seed, rollouts, info, common, max_loose)  # fmt: skip
+
+
+def loose_share(d, limit: float, half_width: float) -> np.ndarray:
+    """Share of uniform finger errors in [-a, a] (a = ``half_width``, m) that put ``d`` (m)
+    past ``limit`` (m): clip((d + a - limit) / 2a, 0, 1) (a step at a = 0)."""
+    d = np.asarray(d, float)
+    if half_width <= 0:
+        return (d > limit).astype(float)
+    return np.clip((d + half_width - limit) / (2 * half_width), 0.0, 1.0)
+
+
+def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_samples, seed,
+            rollouts, info, common, max_loose=1.0) -> ReleaseAction:  # fmt: skip
+    """Secant refinement of every candidate's release time, then the likeliest success under
+    ``noise`` (ties: the wider margin) among those within the chance constraint ``max_loose``
+    (continuous d only; all of them when none is), or the widest margin without noise."""
     n_real = len(cands)  # (the stop model pads its lanes to a few bucket sizes itself)
-    t_c, e_c, slope = _refine(params, theta0, theta_d, forcing, cands, lo, hi)
+    t_c, e_c, slope = _refine(params, theta0, theta_d, forcing, cands, *window)
     rollouts += (2 + _SECANT) * len(cands)
     margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
     d_c = np.array([c["d"] for c in cands])
@@ -269,8 +368,16 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
         rate = success_rates(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
                              int(n_samples), seed)  # fmt: skip
         rollouts += rate.size * int(n_samples)
-        best = int(np.lexsort((-margin, -rate))[0])
+        ok = np.ones(len(cands), bool)
+        if "holding_limit" in info:
+            loose = loose_share(d_c, info["holding_limit"], noise.finger_distance)
+            ok = loose <= max_loose + 1e-12
+            info = {**info, "loose_fallback": not ok.any()}
+            ok = ok if ok.any() else np.ones_like(ok)
+        best = int(np.lexsort((-margin, -rate, ~ok))[0])
         prob = float(rate[best])
+        if "holding_limit" in info:
+            info["loose"] = float(loose[best])
     else:
         best = int(np.argmax(margin[:n_real]))
     c = cands[best]
@@ -279,4 +386,4 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
         bool(abs(e_c[best]) <= delta), interval=(c["lo"], c["hi"]),
         margin=float(max(margin[best], 0.0)), sensitivity=float(slope[best]),
         success_probability=prob, rollouts=int(rollouts),
-        info={"candidates": n_real}, **common)  # fmt: skip
+        info={"candidates": n_real, **info}, **common)  # fmt: skip

@@ -123,6 +123,7 @@ class Robot:
         self.spring_mask = np.array([n in arm.gravity_compensated for n in arm.joints])
         self.d_hold = arm.d_hold              # m, carrying finger distance, or None
         self.finger_delay = float(arm.finger_delay)   # s, finger command -> fingers there
+        self.d_range = arm.d_range            # m, (tightest, widest) finger distance, or None
         self.neutral = np.array(arm.neutral, dtype=np.float64)
         if not self.in_limits(self.neutral):
             raise RobotFileError(f"arms.{arm.name}.neutral: {self.neutral.tolist()} is outside "

@@ -50,7 +50,7 @@ _ARM_KEYS = {"joints", "gripper_frame", "neutral", "park", "lower", "upper",
              "velocity_limits", "acceleration_limits", "effort_limits", "gravity_compensated",
              "fingers", "gripper", "plane"}
 _FINGER_KEYS = {"joints", "positions", "touch_links"}
-_GRIPPER_KEYS = {"d_hold", "finger_delay"}
+_GRIPPER_KEYS = {"d_hold", "finger_delay", "d_range"}
 _PLANE_KEYS = {"origin", "x_axis", "z_axis"}
 
 
@@ -75,6 +75,7 @@ class ArmSpec:
     plane_in_gripper: np.ndarray            # (4, 4): rotation-plane frame in the gripper frame
     d_hold: float | None = None             # m, carrying finger distance (None: not given)
     finger_delay: float = 0.0               # s, from a finger command to the fingers at rest
+    d_range: tuple[float, float] | None = None  # m, (tightest, loosest) finger distance reachable
 
 
 @dataclass(frozen=True)
@@ -242,7 +243,7 @@ def _arm(name: str, table: dict) -> ArmSpec:
     if unknown:
         raise RobotFileError(f"{prefix}.gravity_compensated: {unknown} are not joints of this "
                              f"arm ({list(joints)})")
-    d_hold, delay = _gripper(table.get("gripper", {}), f"{prefix}.gripper")
+    d_hold, delay, d_range = _gripper(table.get("gripper", {}), f"{prefix}.gripper")
     return ArmSpec(
         name=name, joints=joints, gripper_frame=_string(table, "gripper_frame", prefix),
         neutral=_vector(table, "neutral", prefix, "angle", n),
@@ -253,12 +254,13 @@ def _arm(name: str, table: dict) -> ArmSpec:
         touch_links=_strings(fingers, "touch_links", f"{prefix}.fingers", required=False),
         plane_in_gripper=_plane(table["plane"], f"{prefix}.plane"),
         effort_limits=effort, gravity_compensated=compensated, d_hold=d_hold,
-        finger_delay=delay)
+        finger_delay=delay, d_range=d_range)
 
 
-def _gripper(table: dict, prefix: str) -> tuple[float | None, float]:
-    """``[arms.<arm>.gripper]``: the carrying finger distance d_hold (m, in (0, 0.5]) and the
-    finger delay (s, in [0, 5]): (d_hold or None, delay)."""
+def _gripper(table: dict, prefix: str) -> tuple[float | None, float, tuple[float, float] | None]:
+    """``[arms.<arm>.gripper]``: the carrying finger distance d_hold (m, in (0, 0.5]), the
+    finger delay (s, in [0, 5]) and the finger range d_range (m, (lo, hi) with
+    0 <= lo < hi <= 0.5, d_hold inside it): (d_hold or None, delay, d_range or None)."""
     _check_keys(table, _GRIPPER_KEYS, prefix)
     d_hold = _vector(table, "d_hold", prefix, "length", 1, required=False)
     if d_hold is not None:
@@ -267,8 +269,30 @@ def _gripper(table: dict, prefix: str) -> tuple[float | None, float]:
     if delay is not None and not 0.0 <= float(delay[0]) <= 5.0:
         raise RobotFileError(f"{prefix}.finger_delay: must lie in [0, 5] s, got "
                              f"{float(delay[0])}; is the unit right?")
+    d_range = _finger_range(table, prefix)
+    if d_range is not None and d_hold is not None and not (
+            d_range[0] <= float(d_hold[0]) <= d_range[1]):
+        raise RobotFileError(f"{prefix}.d_hold: {float(d_hold[0]) * 1e3:g} mm lies outside "
+                             f"d_range [{d_range[0] * 1e3:g}, {d_range[1] * 1e3:g}] mm: the "
+                             "fingers cannot reach it")  # fmt: skip
     return (None if d_hold is None else float(d_hold[0]),
-            0.0 if delay is None else float(delay[0]))
+            0.0 if delay is None else float(delay[0]), d_range)
+
+
+def _finger_range(table: dict, prefix: str) -> tuple[float, float] | None:
+    """``d_range = [lo, hi]``: the finger distances the gripper can reach, m (lo >= 0 the
+    tightest, hi <= 0.5 the widest opening; lo < hi), or None when absent."""
+    r = _vector(table, "d_range", prefix, "length", 2, required=False)
+    if r is None:
+        return None
+    lo, hi = float(r[0]), float(r[1])
+    if lo < 0 or hi > 0.5:
+        raise RobotFileError(f"{prefix}.d_range: values must lie in [0, 0.5] m (SI units), got "
+                             f"{r.tolist()}; is the unit right (e.g. \"6.5 mm\")?")  # fmt: skip
+    if not lo < hi:
+        raise RobotFileError(f"{prefix}.d_range: the tightest distance {lo:g} m must lie below "
+                             f"the widest {hi:g} m")
+    return lo, hi
 
 
 def _data_path(text: str, key: str, share: Path | None, base: Path) -> Path:

@@ -45,6 +45,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--replans", type=integer(0, 10), default=2,
                    help="re-plans (new seed) of a path whose trajectory breaks the arm's "
                    "limits, before the next strategy (sec. V-C; default 2, at most 10)")
+    p.add_argument("--finger-distances", choices=("continuous", "paper"), default=None,
+                   help="the release's finger distances: continuous (from the gripper's "
+                   "tightest grip to the object's holding limit) or paper (the scene's d_set, "
+                   "the paper's five); default the scene's (continuous)")
+    p.add_argument("--roll-tolerance-deg", type=float, default=None, metavar="DEG",
+                   help="also try the goal rolled about the gripper's approach axis by up to "
+                   "this (deg, 0 to 90; default the scene's roll_tolerance_deg, 0 = off) and "
+                   "keep the likeliest success")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-html", action="store_true",
                    help="skip the 3D replay page replay.html (`jaxpivot view DIR` writes it later)")
@@ -68,7 +76,10 @@ def run(args) -> int:
     scene = load_scene(args.scene)
     plan = plan_task(scene, method=args.method, seed=args.seed, stop_model=args.stop_model,
                      strategy_order=args.strategy_order, waypoint_retry=args.waypoint_retry,
-                     split_rule=args.split_rule, replans=args.replans)  # fmt: skip
+                     split_rule=args.split_rule, replans=args.replans,
+                     finger_distances=args.finger_distances,
+                     roll_tolerance=None if args.roll_tolerance_deg is None
+                     else _roll_rad(args.roll_tolerance_deg))  # fmt: skip
     robot = shared_robot(scene.robot, scene.arm)
     files = write_plan(plan, robot, args.out, figures=not args.no_figures, force=args.force)
     if not args.no_html:
@@ -87,6 +98,15 @@ def run(args) -> int:
     print(f"wrote {len(files)} files to {args.out}"
           + (f" and the bag {args.rosbag}" if args.rosbag else ""), file=sys.stderr)  # fmt: skip
     return 0
+
+
+def _roll_rad(deg: float) -> float:
+    """--roll-tolerance-deg in rad; InvalidInputError outside [0, 90] deg (or NaN)."""
+    from jaxpivot.errors import InvalidInputError
+
+    if not 0.0 <= deg <= 90.0:
+        raise InvalidInputError(f"--roll-tolerance-deg must lie in [0, 90] deg, got {deg!r}")
+    return math.radians(deg)
 
 
 def format_plan(plan, seconds: float | None = None) -> str:

@@ -16,7 +16,10 @@ blocked) with :func:`jaxpivot.path.cartesian.plan_cartesian_line` and
 speed cap ``ideal_speed``. The result is cached per plan.
 
 :meth:`CorrectionPlan.solve` chooses the action for a batch of perceived angles: for every
-finger distance of ``d_set`` the omega0' that lands exactly on theta_d (batched bisection on
+finger distance of ``d_set`` (the paper's five, or with the plan's continuous finger distances
+``N_CONTINUOUS`` of them from the gripper's tightest grip up to where the object can rest
+within delta of theta_d at the stop pose, closer together near that holding limit) the omega0'
+that lands exactly on theta_d (batched bisection on
 :func:`jaxpivot.pivot.dynamics.swing`), then the distance whose success probability is the highest
 under the noise model (Monte Carlo with common random numbers, one batched swing call).
 
@@ -45,9 +48,11 @@ from jaxpivot.pivot.params import (
     ObjectParams,
 )
 
-__all__ = ["CorrectionActions", "CorrectionPlan", "ReturnLine", "plan_corrections"]
+__all__ = ["CorrectionActions", "CorrectionPlan", "ReturnLine", "continuous_distances",
+           "plan_corrections"]
 
 _ROTATIONS_DEG = (0.0, 20.0, -20.0, 40.0, -40.0, 55.0, -55.0)
+N_CONTINUOUS = 12  # finger distances a continuous correction chooses from
 _BISECTIONS = 18
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -239,8 +244,9 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
                      backoff: float = 0.15, d_set=PAPER_FINGER_DISTANCES,
                      omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
                      ideal_speed: float = 0.5, angle_span: float = math.radians(10.0),
-                     n_mc: int = 24,
-                     swing_options: dict | None = None) -> CorrectionPlan:  # fmt: skip
+                     n_mc: int = 24, swing_options: dict | None = None,
+                     finger_distances: str | None = None,
+                     d_range=None) -> CorrectionPlan:  # fmt: skip
     """Plan the corrective re-pivot at the last pivot's stop pose of ``plan`` (cached per plan).
 
     Args:
@@ -254,6 +260,11 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
         angle_span: object angles theta_d +- this (rad) are checked for collisions.
         n_mc: Monte-Carlo draws per candidate when choosing the finger distance.
         swing_options: tolerances for ``swing`` (rtol, atol, max_steps).
+        finger_distances: ``"paper"`` (``d_set``) or ``"continuous"``; default the plan's
+            (``plan.settings["finger_distances"]``, else ``"paper"``).
+        d_range: (tightest, widest) finger distance of the gripper, m, for a continuous
+            choice (default the robot's ``d_range``; ``N_CONTINUOUS`` values up to the holding
+            limit, see :func:`continuous_distances`).
 
     Example:
         >>> cp = plan_corrections(plan, "exp2")                 # doctest: +SKIP
@@ -268,11 +279,13 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
         params = scene.object.params if scene is not None else ObjectParams.paper()
     swing_options = dict(swing_options or {})
     key = (id(scene_or_robot), repr(params.to_dict()), backoff, tuple(d_set), omega_max, delta,
-           ideal_speed, angle_span, n_mc, repr(sorted(swing_options.items())))  # fmt: skip
+           ideal_speed, angle_span, n_mc, repr(sorted(swing_options.items())), finger_distances,
+           None if d_range is None else tuple(d_range))  # fmt: skip
     per_plan = _CACHE.setdefault(plan, {})
     if key in per_plan:
         return per_plan[key]
     piv = plan.pivots[-1]
+    d_set = _finger_set(plan, piv, robot, params, d_set, delta, finger_distances, d_range)
     r = float(np.asarray(params.r))
     if robot is None:
         cap = min(omega_max, ideal_speed / r)
@@ -287,6 +300,38 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
                          float(omega_max), float(delta), int(n_mc), swing_options)  # fmt: skip
     per_plan[key] = out
     return out
+
+
+def continuous_distances(params: ObjectParams, d_range, theta_d: float, delta: float,
+                         g_p: float, alpha: float, n: int = N_CONTINUOUS) -> tuple[float, ...]:
+    """``n`` finger distances (m) from the gripper's tightest grip ``d_range[0]`` up to the
+    loosest that can rest within ``delta`` of ``theta_d`` at (g_p, alpha)
+    (:func:`jaxpivot.action.holding.band_limit`), spaced as 1 - u^2 so that they crowd near
+    that limit, where the landing depends most on d."""
+    from jaxpivot.action.holding import band_limit, finger_range
+
+    lo, hi = finger_range(params, d_range, band_limit(params, theta_d, delta, g_p, alpha))
+    hi = min(hi, float(np.asarray(params.d0)) - 1e-6)  # strictly held
+    u = np.linspace(0.0, 1.0, int(n))
+    return tuple(float(x) for x in hi - (hi - lo) * u**2)
+
+
+def _finger_set(plan, piv, robot, params, d_set, delta, choice, d_range) -> tuple:
+    """The correction's finger distances: ``d_set`` or the continuous ones (see
+    :func:`plan_corrections`)."""
+    from jaxpivot.task.choices import FingerDistances, parse_choice
+
+    if choice is None:
+        choice = (getattr(plan, "settings", None) or {}).get("finger_distances", "paper")
+    if parse_choice(FingerDistances, choice, "finger_distances") == FingerDistances.PAPER:
+        return tuple(float(x) for x in d_set)
+    if d_range is None:
+        d_range = None if robot is None else getattr(robot, "d_range", None)
+    if d_range is None:
+        raise InvalidInputError("a continuous correction needs the gripper's finger range: "
+                                "pass d_range=(lo, hi) m or a robot with gripper.d_range")
+    return continuous_distances(params, d_range, float(piv.theta_d), float(delta),
+                                float(piv.g_p), float(piv.alpha))
 
 
 def _scene_robot(obj):

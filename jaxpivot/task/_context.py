@@ -16,7 +16,7 @@ import numpy as np
 
 from jaxpivot.arm import transmission
 from jaxpivot.errors import InvalidInputError, JaxPivotError
-from jaxpivot.task.choices import SplitRule, StrategyOrder, WaypointRetry
+from jaxpivot.task.choices import FingerDistances, SplitRule, StrategyOrder, WaypointRetry
 from jaxpivot.task.scene_records import PathKind
 
 if TYPE_CHECKING:
@@ -92,6 +92,10 @@ class PlanningContext:
         order, waypoint_retry, split_rule: the algorithmic choices
             (:mod:`jaxpivot.task.choices`); replans: re-plans (new seed) of a path whose
             trajectory is infeasible before the next strategy (sec. V-C).
+        finger_distances: the release's finger distances in effect
+            (:class:`~jaxpivot.task.choices.FingerDistances`).
+        roll_tolerance: the gripper roll about its approach axis the task allows at the
+            goal, rad (0: no roll strategy).
         timings: :class:`StageTimes`, accumulated; fallbacks: one sentence per fallback taken.
         attempts: one :class:`jaxpivot.task.records.StrategyAttempt` per path timed, in order.
         stages: :class:`StageReporter` for the progress bar.
@@ -114,6 +118,8 @@ class PlanningContext:
     waypoint_retry: WaypointRetry = WaypointRetry.ALONE
     split_rule: SplitRule = SplitRule.SUCCESS
     replans: int = 2
+    finger_distances: FingerDistances = FingerDistances.PAPER
+    roll_tolerance: float = 0.0
     attempts: list[Any] = dataclasses.field(default_factory=list)
     timings: StageTimes = dataclasses.field(default_factory=StageTimes)
     fallbacks: list[str] = dataclasses.field(default_factory=list)

@@ -36,16 +36,18 @@ import numpy as np
 from jaxpivot.errors import InvalidInputError, NotHeldError, TaskInfeasibleError
 from jaxpivot.progress import progress
 from jaxpivot.task._context import PlanningContext, StageReporter, StopModel
-from jaxpivot.task._context import pivot_position as _pivot_position
 from jaxpivot.task.choices import (
+    FingerDistances,
     SplitRule,
     StrategyOrder,
     WaypointRetry,
     check_replans,
+    check_roll,
     parse_choice,
 )
 from jaxpivot.task.records import Plan, WaypointAttempt
-from jaxpivot.task.strategies import Strategy, TaskEnds, run_strategies
+from jaxpivot.task.roll import try_rolls
+from jaxpivot.task.strategies import Strategy, TaskEnds, run_strategies, task_ends
 
 __all__ = ["Strategy", "plan_task"]
 
@@ -72,6 +74,8 @@ def plan_task(
     waypoint_retry: str = "alone",
     split_rule: str = "success",
     replans: int = 2,
+    finger_distances: str | None = None,
+    roll_tolerance: float | None = None,
 ) -> Plan:
     """Plan a task (Algorithms 1 and 2): segments, pivot event(s) and the strategy used.
 
@@ -111,6 +115,15 @@ def plan_task(
         replans: how often a path whose trajectory breaks the arm's limits is re-planned
             with a new seed before the next strategy (sec. V-C), 0 to 10 (default 2). Each
             try is in ``Plan.attempts``.
+        finger_distances: a :class:`~jaxpivot.task.choices.FingerDistances` value (default:
+            the scene's, ``"continuous"``): the release's finger distance anywhere from the
+            robot's tightest grip (``gripper.d_range``) to the object's holding limit at
+            theta_d, or ``"paper"``, the scene's ``d_set``. The instantaneous stop models use
+            ``d_set`` either way (``Plan.settings`` records the one in effect).
+        roll_tolerance: how far the gripper may roll about its approach axis at the goal, rad
+            in [0, pi/2] (default: the scene's ``roll_tolerance_deg``, 0 = off); with it the
+            planner also tries the rolled goal poses and keeps the likeliest success
+            (:mod:`jaxpivot.task.roll`).
 
     Returns:
         :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
@@ -128,6 +141,9 @@ def plan_task(
     ctx.waypoint_retry = parse_choice(WaypointRetry, waypoint_retry, "waypoint_retry")
     ctx.split_rule = parse_choice(SplitRule, split_rule, "split_rule")
     ctx.replans = check_replans(replans)
+    _finger_choice(ctx, finger_distances)
+    ctx.roll_tolerance = check_roll(ctx.scene.integration.roll_tolerance if roll_tolerance is None
+                                    else roll_tolerance)  # fmt: skip
     sc = ctx.scene
     tried: list[WaypointAttempt] = []
     with progress(None, f"plan {sc.name}") as bar:
@@ -135,6 +151,7 @@ def plan_task(
         ctx.stages.enter("start and goal (IK)")
         ends = _task_ends(ctx)
         outcome = run_strategies(ctx, ends, tried, allow_waypoints, allow_split)
+        outcome = try_rolls(ctx, ends, outcome, tried, allow_waypoints, allow_split)
         ctx.stages.enter(f"done: {outcome.strategy}" if outcome else "no plan")
     ctx.timings.total = time.perf_counter() - t_total
     if outcome is None:
@@ -144,7 +161,9 @@ def plan_task(
         )
     settings = {"strategy_order": str(ctx.order), "waypoint_retry": str(ctx.waypoint_retry),
                 "split_rule": str(ctx.split_rule), "replans": ctx.replans,
-                "stop_model": str(ctx.stop_model)}  # fmt: skip
+                "stop_model": str(ctx.stop_model),
+                "finger_distances": str(ctx.finger_distances),
+                "roll_tolerance_deg": float(np.degrees(ctx.roll_tolerance))}  # fmt: skip
     return Plan(sc.name, outcome.strategy, tuple(outcome.segments), tuple(outcome.pivots),
                 tuple(tried), tuple(ctx.fallbacks), dataclasses.asdict(ctx.timings),
                 tuple(ctx.robot.joint_names), params=ctx.params, scene_data=sc,
@@ -159,16 +178,7 @@ def _task_ends(ctx: PlanningContext) -> TaskEnds:
     check = TimedChecker(rb, ctx.checker, sc.theta0)
     q0 = resolve_target(rb, check, sc.start.value, n_seeds=8, seed=ctx.seed, what="start")
     qf = resolve_target(rb, check, sc.goal.value, q_seed=q0, n_seeds=8, seed=ctx.seed)
-    p0, pf = _pivot_position(rb, q0), _pivot_position(rb, qf)
-    sign = 1.0 if sc.theta_d >= sc.theta0 else -1.0
-    r_perp_f = rb.r_perp(qf, sc.theta0)
-    d_hat = pf - p0
-    dist = float(np.linalg.norm(d_hat))
-    dot = float(d_hat @ r_perp_f)
-    concordant = dist > 1e-9 and (
-        (dot > 0 and sc.theta0 <= sc.theta_d) or (dot <= 0 and sc.theta0 > sc.theta_d)
-    )
-    return TaskEnds(q0, qf, sign, dot / max(dist, 1e-12), concordant)
+    return task_ends(ctx, q0, qf)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -215,6 +225,23 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
         cos_range=cos_range, h=h, n_grid=int(n_grid), action_options=dict(options or {}),
         stop_model=stop_model, timing_options=timing,
     )  # fmt: skip
+
+
+def _finger_choice(ctx: PlanningContext, value) -> None:
+    """Set ``ctx.finger_distances`` (the scene's unless ``value``); under the braking stop model
+    a continuous choice hands the robot's finger range to the release solver (``d_range``)."""
+    integ = ctx.scene.integration
+    choice = parse_choice(FingerDistances, integ.finger_distances if value is None else value,
+                          "finger_distances")  # fmt: skip
+    if ctx.stop_model != StopModel.BRAKING:
+        choice = FingerDistances.PAPER  # the instantaneous models keep d_set
+    if choice == FingerDistances.CONTINUOUS and "d_range" not in ctx.action_options:
+        if ctx.robot.d_range is None:
+            raise InvalidInputError(f"finger_distances='continuous' needs the robot's finger "
+                                    f"range: robot {ctx.robot.name!r} has no gripper.d_range "
+                                    "in its robot file (or use finger_distances='paper')")
+        ctx.action_options["d_range"] = tuple(ctx.robot.d_range)
+    ctx.finger_distances = choice
 
 
 def _check_fingers_hold(scene, params) -> None:

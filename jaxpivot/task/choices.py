@@ -6,11 +6,13 @@ of these enums; plan.json records the values (``Plan.settings``).
 * :class:`StrategyOrder`: the order of Algorithm 1's strategies.
 * :class:`WaypointRetry`: what Algorithm 1's second waypoint is planned with.
 * :class:`SplitRule`: where Algorithm 2 pivots when it splits a path (eq. 12).
+* :class:`FingerDistances`: the finger distances the release may use (the scene's).
 """
 
 from __future__ import annotations
 
 import enum
+import math
 import numbers
 
 from jaxpivot.errors import InvalidInputError
@@ -60,6 +62,23 @@ class SplitRule(enum.StrEnum):
     EQ12 = "eq12"
 
 
+class FingerDistances(enum.StrEnum):
+    """The finger distances the release (the braking stop model's action) may choose from.
+
+    * ``CONTINUOUS`` (default): any distance from the gripper's tightest grip (the robot
+      file's ``gripper.d_range``) up to the object's holding limit at theta_d
+      (:mod:`jaxpivot.action.holding`), searched by
+      :func:`jaxpivot.action.release.solve_release` with ``d_range``; the corrective
+      re-pivot likewise (:func:`jaxpivot.sim.correction.plan_corrections`).
+    * ``PAPER``: the scene's ``d_set`` (the paper's five Q-learning distances).
+
+    The instantaneous stop models (``stop_model="impulse"``/``"paper"``) always use ``d_set``.
+    """
+
+    CONTINUOUS = "continuous"
+    PAPER = "paper"
+
+
 def parse_choice(kind: type[enum.StrEnum], value, name: str):
     """``value`` (a member of ``kind`` or its string) as a member of ``kind``; raises
     InvalidInputError naming ``name`` and the allowed values otherwise."""
@@ -77,3 +96,14 @@ def check_replans(replans) -> int:
         raise InvalidInputError(f"replans must be an integer in [0, {MAX_REPLANS}], "
                                 f"got {replans!r}")  # fmt: skip
     return int(replans)
+
+
+def check_roll(roll) -> float:
+    """A roll tolerance (rad) as a float in [0, pi/2]; InvalidInputError otherwise."""
+    try:
+        v = float(roll)
+    except (TypeError, ValueError):
+        v = math.nan
+    if isinstance(roll, bool) or not (0.0 <= v <= math.pi / 2):
+        raise InvalidInputError(f"roll_tolerance must lie in [0, pi/2] rad, got {roll!r}")
+    return v

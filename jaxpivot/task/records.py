@@ -206,12 +206,14 @@ class StrategyAttempt:
     branch of Algorithms 1 and 2 ran.
 
     Attributes:
-        strategy: ``"direct"``, ``"waypoint"`` or ``"split"``.
+        strategy: ``"direct"``, ``"waypoint"``, ``"split"`` or ``"roll"`` (a rolled goal,
+            :mod:`jaxpivot.task.roll`; the attempts inside it have a ``"roll +x deg: "`` base).
         base: the path it ran on: ``"direct"``, ``"waypoint eq11"``, ``"waypoints eq11+up"``
             (the union of Algorithm 1's retry), ...
         seed: the planner seed of this try (a re-plan of sec. V-C has a new one).
         status: ``"used"``, ``"failed"`` or ``"timing_infeasible"`` (the path was fine, its
-            trajectory broke the arm's limits: re-planned with a new seed while any are left).
+            trajectory broke the arm's limits: re-planned with a new seed while any are left);
+            a roll also ``"not_better"`` (planned, but less likely to succeed).
         reason: why it failed ("" when used).
     """
 
@@ -228,7 +230,8 @@ class Plan:
 
     Attributes:
         scene: the scene name.
-        strategy: ``"direct"``, ``"waypoint"`` or ``"split"``.
+        strategy: ``"direct"``, ``"waypoint"``, ``"split"`` or ``"roll"`` (a rolled goal,
+            :mod:`jaxpivot.task.roll`; the attempts inside it have a ``"roll +x deg: "`` base).
         segments: ordered :class:`Segment` s.
         pivots: :class:`PivotEvent` s (one per pivot, in order).
         waypoints: the waypoints tried (:class:`WaypointAttempt`).

@@ -45,6 +45,7 @@ from jaxpivot.task._scene_schema import (
     number,
     vector,
 )
+from jaxpivot.task.choices import FingerDistances
 from jaxpivot.task.poses import pose_from_xyz_rpy, readonly_array
 from jaxpivot.task.scene_records import (
     IntegrationSettings,
@@ -79,7 +80,7 @@ _TARGET = TableSchema(optional=("q_deg", "position", "rpy_deg"))
 _PLANNER = TableSchema(optional=("path", "time_limit", "seed", "margin", "final_approach"))
 _INTEGRATION = TableSchema(
     optional=("h", "cos_phi_range", "action_method", "d_set", "omega_max", "delta_deg",
-              "waypoints"),
+              "waypoints", "finger_distances", "roll_tolerance_deg"),
 )  # fmt: skip
 _PRESETS = {"paper": ObjectParams.paper}
 
@@ -215,7 +216,23 @@ def _integration(src: SceneSource, table: Any) -> IntegrationSettings:
         delta=angle_from_deg(src, w, "delta_deg",
                              t.get("delta_deg", math.degrees(PAPER_TOLERANCE)), limit=90.0),
         waypoints=_waypoint_kinds(src, w, t.get("waypoints", [k.value for k in WaypointKind])),
+        finger_distances=_finger_distances(src, w, t.get("finger_distances", "continuous")),
+        roll_tolerance=_roll_tolerance(src, w, t.get("roll_tolerance_deg", 0.0)),
     )
+
+
+def _roll_tolerance(src: SceneSource, where: str, value: Any) -> float:
+    roll = angle_from_deg(src, where, "roll_tolerance_deg", value, limit=90.0)
+    if roll < 0:
+        raise src.error(where, f"'roll_tolerance_deg' must lie in [0, 90] deg, got {value!r}")
+    return roll
+
+
+def _finger_distances(src: SceneSource, where: str, value: Any) -> FingerDistances:
+    kinds = [k.value for k in FingerDistances]
+    if value not in kinds:
+        raise src.error(where, f"'finger_distances' must be one of {kinds}, got {value!r}")
+    return FingerDistances(value)
 
 
 def _waypoint_kinds(src: SceneSource, where: str, value: Any) -> tuple[WaypointKind, ...]:

@@ -24,6 +24,7 @@ from jaxpivot.pivot.params import (
     PAPER_TOLERANCE,
     ObjectParams,
 )
+from jaxpivot.task.choices import FingerDistances
 
 __all__ = [
     "IntegrationSettings",
@@ -156,6 +157,12 @@ class IntegrationSettings:
         d_set: candidate finger distances, m.
         omega_max: largest initial angular velocity, rad/s.
         delta: success tolerance on the final angle, rad.
+        finger_distances: which finger distances the release may use
+            (:class:`jaxpivot.task.choices.FingerDistances`: ``"continuous"`` within the
+            gripper's range up to the holding limit, or ``"paper"``, ``d_set``).
+        roll_tolerance: how far the task lets the gripper roll about its approach axis at
+            the pivot, rad (0 = never; the planner then also tries the rolled pivot poses and
+            keeps the likeliest success, :mod:`jaxpivot.task.roll`).
         waypoints: kinds of waypoint direction Algorithm 1 tries, in order
             (:class:`WaypointKind`): ``"eq11"`` (the in-plane optimum of eq. 11) and ``"up"``
             (straight up from P_f, an approach from above, kept only where its direction is
@@ -169,6 +176,8 @@ class IntegrationSettings:
     omega_max: float = PAPER_OMEGA_MAX
     delta: float = PAPER_TOLERANCE
     waypoints: tuple[WaypointKind, ...] = (WaypointKind.EQ11, WaypointKind.UP)
+    finger_distances: FingerDistances = FingerDistances.CONTINUOUS
+    roll_tolerance: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

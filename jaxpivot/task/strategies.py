@@ -84,6 +84,21 @@ class Planned(NamedTuple):
     path: np.ndarray  # (N, n) joint path, rad
 
 
+def task_ends(ctx: PlanningContext, q0, qf) -> TaskEnds:
+    """The task's ends (joint vectors, rad) and Algorithm 1's direction check on them: is the
+    straight direction P_0 -> P_f concordant with the rotation, with r_perp at P_f?"""
+    sc, rb = ctx.scene, ctx.robot
+    p0, pf = _pivot_position(rb, q0), _pivot_position(rb, qf)
+    sign = 1.0 if sc.theta_d >= sc.theta0 else -1.0
+    d_hat = pf - p0
+    dist = float(np.linalg.norm(d_hat))
+    dot = float(d_hat @ rb.r_perp(qf, sc.theta0))
+    concordant = dist > 1e-9 and (
+        (dot > 0 and sc.theta0 <= sc.theta_d) or (dot <= 0 and sc.theta0 > sc.theta_d)
+    )
+    return TaskEnds(q0, qf, sign, dot / max(dist, 1e-12), concordant)
+
+
 def run_strategies(ctx: PlanningContext, ends: TaskEnds, tried: list[WaypointAttempt],
                    allow_waypoints: bool, allow_split: bool) -> Outcome | None:  # fmt: skip
     """The first strategy that works, in ``ctx.order``; None when none does.
