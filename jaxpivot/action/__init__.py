@@ -1,5 +1,6 @@
 """Choosing the pivoting action (d*, omega0*): the methods Refine, Grid, Robust (Monte Carlo
-under the noise model) and QLearning, and the noise model of an executed pivot.
+under the noise model) and QLearning, the noise model of an executed pivot, the stop model's
+release and the holding limit of a finger distance.
 """
 
 from __future__ import annotations
@@ -9,6 +10,9 @@ from typing import TYPE_CHECKING
 from jaxpivot._lazy import attach
 
 _EXPORTS: dict[str, str] = {
+    "band_limit": "jaxpivot.action.holding",
+    "finger_range": "jaxpivot.action.holding",
+    "holding_limit": "jaxpivot.action.holding",
     "Grid": "jaxpivot.action.methods",
     "QLearning": "jaxpivot.action.methods",
     "Refine": "jaxpivot.action.methods",
@@ -29,6 +33,7 @@ _EXPORTS: dict[str, str] = {
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
+    from jaxpivot.action.holding import band_limit, finger_range, holding_limit
     from jaxpivot.action.methods import Grid, QLearning, Refine, Robust
     from jaxpivot.action.noise import NoiseModel, NoiseSample, executed_omega
     from jaxpivot.action.release import ReleaseAction, solve_release

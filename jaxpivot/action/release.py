@@ -4,7 +4,9 @@ With the stop model (:mod:`jaxpivot.pivot.stop`) the arm follows a timed traject
 rest; the object is held firmly until the fingers open to ``d`` at ``t_release``, then it swings
 in the decelerating gripper (the :class:`~jaxpivot.pivot.forcing.Forcing` table) and comes to
 rest after the arm. The action is the pair (d, t_release), d from the allowed finger distances
-and t_release in a window of the table. :func:`solve_release` chooses it:
+(a set, or with ``d_range`` any distance from the gripper's tightest grip to the object's
+holding limit, :mod:`jaxpivot.action.holding`) and t_release in a window of the table.
+:func:`solve_release` chooses it:
 
 1. **Grid.** Every allowed d against ``n_times`` release times spread over the window: the
    nominal rest angles theta_f (one batched call).
@@ -17,6 +19,13 @@ and t_release in a window of the table. :func:`solve_release` chooses it:
    initial angle, speed, direction, release time), each candidate's success probability is
    estimated on the same ``n_samples`` Latin-hypercube draws (common random numbers); the most
    likely wins, ties going to the wider margin. Without noise the widest margin wins.
+
+With ``d_range`` (continuous d) step 1 runs on ``n_d`` distances crowded near the limit (plus
+the set's values inside the range); with noise a 64-draw screen keeps the three likeliest and
+a finer grid around them is added before step 3; and step 3 obeys a chance constraint: at most
+``max_loose`` of the finger errors may loosen the grip past the holding limit at theta_d (such
+a miss slides on past theta_d, where a corrective re-pivot can rarely bring it back; a miss
+of a tight grip stops short and is corrected easily).
 
 Noise model of one execution: the fingers open to ``d + e_d`` at ``t_release + e_t``; the
 object's true angle is ``theta0 - e_theta0`` (the plan used the perceived one); the arm runs
@@ -207,8 +216,10 @@ def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
 
 
 def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: NoiseModel,
-                  n: int, seed: int) -> np.ndarray:  # fmt: skip
-    """Monte Carlo success rate of each candidate (d, t_release) (C,), on shared draws.
+                  n: int, seed: int, *, short: bool = False):  # fmt: skip
+    """Monte Carlo success rate of each candidate (d, t_release) (C,), on shared draws; with
+    ``short`` also the rate of the misses that stop short of theta_d (on theta0's side of it,
+    the object never moved included): (hit (C,), short (C,)).
 
     A draw whose finger distance reaches d0 drops the object (no normal force): a failure."""
     w = _draws(noise, n, seed)
@@ -220,14 +231,29 @@ def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: 
     theta_f = release_rest_angles(params, theta0 - w["theta0"], d_draw, forcing, t,
                                   speed_scale=1.0 + w["speed"], turn=w["direction"])  # fmt: skip
     hit = (np.abs(theta_f - theta_d) <= delta) & ~dropped
-    return hit.mean(axis=1)
+    if not short:
+        return hit.mean(axis=1)
+    stop_short = ~hit & ~dropped & (np.sign(theta_f - theta_d) == np.sign(theta0 - theta_d))
+    return hit.mean(axis=1), stop_short.mean(axis=1)
 
 
-def _range_grid(params, theta_d, delta, forcing, d_range, n_d: int) -> tuple[np.ndarray, float]:
-    """The continuous search's first finger distances (n_d,) m, evenly spread from the gripper's
-    tightest grip up to where the object can still rest within delta of theta_d in gravity at
-    the table's end (the arm at rest; :func:`jaxpivot.action.holding.band_limit`), and the
-    holding limit at theta_d itself, m."""
+def _score(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed, short_weight):
+    """(score, hit rate) per candidate: the hit rate plus ``short_weight`` times the rate of
+    misses that stop short of theta_d (which a corrective re-pivot in the same direction
+    undoes far more often than an overshoot)."""
+    hit, short = success_rates(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed,
+                               short=True)  # fmt: skip
+    return hit + float(short_weight) * short, hit
+
+
+def _range_grid(params, theta_d, delta, forcing, d_range, n_d: int,
+                d_set) -> tuple[np.ndarray, float]:  # fmt: skip
+    """The continuous search's first finger distances, m: ``n_d`` from the gripper's tightest
+    grip up to where the object can still rest within delta of theta_d in gravity at the
+    table's end (the arm at rest; :func:`jaxpivot.action.holding.band_limit`), spaced as
+    1 - u^2 so that they crowd near that limit (where the landing depends most on d), joined
+    by the values of ``d_set`` inside that range (so the search never misses what the set
+    finds); and the holding limit at theta_d itself, m."""
     from jaxpivot.action.holding import band_limit, field_angles, finger_range, holding_limit
 
     if int(n_d) < 2:
@@ -237,51 +263,62 @@ def _range_grid(params, theta_d, delta, forcing, d_range, n_d: int) -> tuple[np.
     g_p, alpha = field_angles(np.asarray(forcing.gravity, float)[-1])
     limit = float(holding_limit(params, theta_d, g_p, alpha))
     lo, hi = finger_range(params, d_range, band_limit(params, theta_d, delta, g_p, alpha))
-    return np.linspace(lo, hi, int(n_d)), limit
+    hi = min(hi, float(np.asarray(params.d0, float)) - 1e-6)  # strictly held
+    grid = hi - (hi - lo) * np.linspace(0.0, 1.0, int(n_d)) ** 2
+    inside = d_set[(d_set >= lo) & (d_set <= hi)]
+    return np.unique(np.concatenate([grid, inside])), limit
 
 
-def _nearby(d_best: np.ndarray, step: float, lo: float, hi: float) -> np.ndarray:
-    """Finer finger distances around the best coarse ones (m): +-step/4 and +-step/2, kept
-    inside [lo, hi] and not repeating the coarse grid's values."""
-    near = (d_best[:, None] + step * np.array([-0.5, -0.25, 0.25, 0.5])[None, :]).ravel()
-    return np.unique(np.clip(near, lo, hi))
+def _nearby(d_best: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Finer finger distances around the best coarse ones (m): +-h/4 and +-h/2, h the local
+    spacing of the (sorted) coarse ``grid`` there, kept inside the grid's range."""
+    gaps = np.diff(grid)
+    i = np.clip(np.searchsorted(grid, d_best), 1, len(grid) - 1)
+    h = np.maximum(gaps[i - 1], gaps[np.minimum(i, len(gaps) - 1)])
+    near = (d_best[:, None] + h[:, None] * np.array([-0.5, -0.25, 0.25, 0.5])[None, :]).ravel()
+    return np.unique(np.clip(near, grid[0], grid[-1]))
 
 
-def _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed):
-    """The ``keep`` candidates with the highest success rate on a few draws (64)."""
+def _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed, ok, sw):
+    """The ``keep`` candidates with the highest score (:func:`_score`, weight ``sw``) on a few
+    draws (64), those that meet the chance constraint (``ok(d)``, bool per distance) first."""
     d = np.array([c["d"] for c in cands])
     tt = np.array([c["t"] for c in cands])
-    rate = success_rates(params, theta0, theta_d, forcing, d, tt, delta, noise, 64, seed)
-    order = np.lexsort((-np.array([c["hi"] - c["lo"] for c in cands]), -rate))
+    rate, _ = _score(params, theta0, theta_d, forcing, d, tt, delta, noise, 64, seed, sw)
+    width = np.array([c["hi"] - c["lo"] for c in cands])
+    order = np.lexsort((-width, -rate, ~ok(d)))
     return [cands[i] for i in order[:keep]], rate.size * 64
 
 
-def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, keep, seed):
+def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, keep, seed,
+                d_set, max_loose, sw):  # fmt: skip
     """Candidates of the continuous finger distance: a coarse grid up to the holding limit,
     then (with noise) the best of it screened by a short Monte Carlo and a finer grid around
     the best three distances. Returns (candidates, nominal errors of the coarse grid (n_d, T),
     its distances, rollouts, holding limit m)."""
-    d, limit = _range_grid(params, theta_d, delta, forcing, d_range, n_d)
+    d, limit = _range_grid(params, theta_d, delta, forcing, d_range, n_d, d_set)
     e = release_rest_angles(params, theta0, d[:, None], forcing, t[None, :]) - theta_d
     rollouts = e.size
     cands = _candidates(t, e, d, delta)
     if not cands or noise is None or noise.is_zero:
         return cands, e, d, rollouts, limit
-    best, used = _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, 3, seed)
+    def ok(dd):
+        return loose_share(dd, limit, noise.finger_distance) <= max_loose + 1e-12
+
+    best, used = _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, 3, seed, ok, sw)
     rollouts += used
-    fine = _nearby(np.unique([c["d"] for c in best]), float(d[1] - d[0]), float(d[0]),
-                   float(d[-1]))  # fmt: skip
+    fine = _nearby(np.unique([c["d"] for c in best]), d)
     e2 = release_rest_angles(params, theta0, fine[:, None], forcing, t[None, :]) - theta_d
     rollouts += e2.size
     cands, used = _screen(params, theta0, theta_d, forcing, t, delta, noise,
-                          cands + _candidates(t, e2, fine, delta), keep, seed)  # fmt: skip
+                          cands + _candidates(t, e2, fine, delta), keep, seed, ok, sw)  # fmt: skip
     return cands, e, d, rollouts + used, limit
 
 
 def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                   noise: NoiseModel | None = None, n_times: int = 64, n_samples: int = 256,
                   n_candidates: int = 8, seed: int = 0, d_range=None, n_d: int = 48,
-                  max_loose: float = 0.1) -> ReleaseAction:  # fmt: skip
+                  max_loose: float = 0.0, short_weight: float = 0.0) -> ReleaseAction:  # fmt: skip
     """The release (d, t_release) that lands the object within ``delta`` of ``theta_d``.
 
     Args:
@@ -305,6 +342,10 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
             form for the uniform finger error: such a miss overshoots and slides on, which a
             corrective re-pivot can rarely undo). Candidates above it are chosen only when
             no candidate meets it (``info["loose_fallback"]``).
+        short_weight: in [0, 1]: the robust choice maximises P(hit) + short_weight *
+            P(a miss that stops short of theta_d), the planned full strategy's view (a
+            corrective re-pivot undoes a short miss far more often than an overshoot); 0 (the
+            default) is the single shot's success. ``success_probability`` stays P(hit).
 
     Returns:
         A :class:`ReleaseAction`; infeasible (with the nearest rest angle found and a reason)
@@ -312,8 +353,9 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
         ``d_range`` and (with noise) ``loose`` (the action's share past the limit) and
         ``loose_fallback`` with ``d_range``.
     """
-    if not 0.0 <= float(max_loose) <= 1.0:
-        raise InvalidInputError(f"max_loose must be a share in [0, 1], got {max_loose!r}")
+    for name, v in (("max_loose", max_loose), ("short_weight", short_weight)):
+        if not 0.0 <= float(v) <= 1.0:
+            raise InvalidInputError(f"{name} must lie in [0, 1], got {v!r}")
     d_set, lo, hi = _check(params, theta0, theta_d, forcing, d_set, window, delta)
     t = np.linspace(lo, hi, int(n_times))
     info: dict[str, Any] = {}
@@ -325,7 +367,7 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
     else:
         cands, e, d_set, rollouts, limit = _continuous(
             params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, int(n_candidates),
-            seed)  # fmt: skip
+            seed, d_set, float(max_loose), short_weight)  # fmt: skip
         cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)] if (
             noise is None or noise.is_zero) else cands  # fmt: skip
         info = {"holding_limit": limit, "d_range": (float(d_set[0]), float(d_set[-1]))}
@@ -341,7 +383,7 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                                  f"{math.degrees(theta_d + e[k, m]):.2f} deg)"),
                              info=info, **common)  # fmt: skip
     return _choose(params, theta0, theta_d, forcing, cands, (lo, hi), delta, noise, n_samples,
-                   seed, rollouts, info, common, max_loose)  # fmt: skip
+                   seed, rollouts, info, common, max_loose, short_weight)  # fmt: skip
 
 
 def loose_share(d, limit: float, half_width: float) -> np.ndarray:
@@ -354,7 +396,7 @@ def loose_share(d, limit: float, half_width: float) -> np.ndarray:
 
 
 def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_samples, seed,
-            rollouts, info, common, max_loose=1.0) -> ReleaseAction:  # fmt: skip
+            rollouts, info, common, max_loose=1.0, sw=0.0) -> ReleaseAction:  # fmt: skip
     """Secant refinement of every candidate's release time, then the likeliest success under
     ``noise`` (ties: the wider margin) among those within the chance constraint ``max_loose``
     (continuous d only; all of them when none is), or the widest margin without noise."""
@@ -365,8 +407,8 @@ def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_sam
     d_c = np.array([c["d"] for c in cands])
     prob = None
     if noise is not None and not noise.is_zero:
-        rate = success_rates(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
-                             int(n_samples), seed)  # fmt: skip
+        score, rate = _score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
+                             int(n_samples), seed, sw)  # fmt: skip
         rollouts += rate.size * int(n_samples)
         ok = np.ones(len(cands), bool)
         if "holding_limit" in info:
@@ -374,7 +416,7 @@ def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_sam
             ok = loose <= max_loose + 1e-12
             info = {**info, "loose_fallback": not ok.any()}
             ok = ok if ok.any() else np.ones_like(ok)
-        best = int(np.lexsort((-margin, -rate, ~ok))[0])
+        best = int(np.lexsort((-margin, -score, ~ok))[0])
         prob = float(rate[best])
         if "holding_limit" in info:
             info["loose"] = float(loose[best])

@@ -122,7 +122,7 @@ class CorrectionPlan:
     d_set: tuple
     omega_max: float
     delta: float
-    n_mc: int = 24
+    n_mc: int = 64
     swing_options: dict = dataclasses.field(default_factory=dict)
 
     def phi_at(self, theta_perceived, sign):
@@ -244,7 +244,7 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
                      backoff: float = 0.15, d_set=PAPER_FINGER_DISTANCES,
                      omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
                      ideal_speed: float = 0.5, angle_span: float = math.radians(10.0),
-                     n_mc: int = 24, swing_options: dict | None = None,
+                     n_mc: int = 64, swing_options: dict | None = None,
                      finger_distances: str | None = None,
                      d_range=None) -> CorrectionPlan:  # fmt: skip
     """Plan the corrective re-pivot at the last pivot's stop pose of ``plan`` (cached per plan).

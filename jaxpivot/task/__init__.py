@@ -11,6 +11,7 @@ from jaxpivot._lazy import attach
 _EXPORTS: dict[str, str] = {
     "StopModel": "jaxpivot.task._context",
     "Strategy": "jaxpivot.task.algorithm1",
+    "FingerDistances": "jaxpivot.task.choices",
     "SplitRule": "jaxpivot.task.choices",
     "StrategyOrder": "jaxpivot.task.choices",
     "WaypointRetry": "jaxpivot.task.choices",
@@ -37,6 +38,7 @@ _EXPORTS: dict[str, str] = {
     "load_scene": "jaxpivot.task.scene",
     "pose_from_xyz_rpy": "jaxpivot.task.poses",
     "rpy_to_matrix": "jaxpivot.task.poses",
+    "rolled_pose": "jaxpivot.task.roll",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
@@ -44,7 +46,7 @@ __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 if TYPE_CHECKING:
     from jaxpivot.task._context import StopModel
     from jaxpivot.task.algorithm1 import Strategy, plan_task
-    from jaxpivot.task.choices import SplitRule, StrategyOrder, WaypointRetry
+    from jaxpivot.task.choices import FingerDistances, SplitRule, StrategyOrder, WaypointRetry
     from jaxpivot.task.output import check_output, write_plan
     from jaxpivot.task.poses import pose_from_xyz_rpy, rpy_to_matrix
     from jaxpivot.task.records import (
@@ -56,6 +58,7 @@ if TYPE_CHECKING:
         StrategyAttempt,
         WaypointAttempt,
     )
+    from jaxpivot.task.roll import rolled_pose
     from jaxpivot.task.rosbag import write_rosbag
     from jaxpivot.task.scene import load_scene
     from jaxpivot.task.scene_records import (

@@ -52,6 +52,9 @@ from jaxpivot.task.strategies import Strategy, TaskEnds, run_strategies, task_en
 __all__ = ["Strategy", "plan_task"]
 
 TORQUE_RESERVE = 0.95  # share of the effort limits the timing law may use by default
+# the release's robust choice counts a miss that stops short of theta_d this much: about the
+# share of such misses the corrective re-pivot lands (0.96-0.98 measured on exp1 and exp2)
+SHORT_WEIGHT = 0.9
 
 
 def plan_task(
@@ -141,7 +144,7 @@ def plan_task(
     ctx.waypoint_retry = parse_choice(WaypointRetry, waypoint_retry, "waypoint_retry")
     ctx.split_rule = parse_choice(SplitRule, split_rule, "split_rule")
     ctx.replans = check_replans(replans)
-    _finger_choice(ctx, finger_distances)
+    _release_choices(ctx, finger_distances)
     ctx.roll_tolerance = check_roll(ctx.scene.integration.roll_tolerance if roll_tolerance is None
                                     else roll_tolerance)  # fmt: skip
     sc = ctx.scene
@@ -227,14 +230,18 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
     )  # fmt: skip
 
 
-def _finger_choice(ctx: PlanningContext, value) -> None:
+def _release_choices(ctx: PlanningContext, value) -> None:
     """Set ``ctx.finger_distances`` (the scene's unless ``value``); under the braking stop model
-    a continuous choice hands the robot's finger range to the release solver (``d_range``)."""
+    a continuous choice hands the robot's finger range to the release solver (``d_range``),
+    and the release is chosen for the full strategy (``short_weight`` = SHORT_WEIGHT unless
+    ``action_options`` set it)."""
     integ = ctx.scene.integration
     choice = parse_choice(FingerDistances, integ.finger_distances if value is None else value,
                           "finger_distances")  # fmt: skip
     if ctx.stop_model != StopModel.BRAKING:
         choice = FingerDistances.PAPER  # the instantaneous models keep d_set
+    else:
+        ctx.action_options.setdefault("short_weight", SHORT_WEIGHT)
     if choice == FingerDistances.CONTINUOUS and "d_range" not in ctx.action_options:
         if ctx.robot.d_range is None:
             raise InvalidInputError(f"finger_distances='continuous' needs the robot's finger "
