@@ -16,9 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxpivot.action.holding import band_limit, field_angles, finger_range, holding_limit
+from jaxpivot.action.holding import (
+    band_limit,
+    field_angles,
+    finger_range,
+    holding_limit,
+    loose_share,
+)
 from jaxpivot.action.noise import NoiseModel
-from jaxpivot.action.release import loose_share, solve_release, success_rates
+from jaxpivot.action.release import solve_release, success_rates
 from jaxpivot.errors import InvalidInputError, NotHeldError, RobotFileError
 from jaxpivot.pivot.forcing import Forcing
 from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
@@ -343,3 +349,19 @@ def test_roll_tolerance_zero_plans_no_roll_and_bad_values_are_refused(scripted_p
     for bad in (-0.1, 2.0, math.nan, True):
         with pytest.raises(InvalidInputError, match="roll_tolerance"):
             plan_task("exp2", robot=robot, roll_tolerance=bad)
+
+
+# -- the CLI options -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("extra", [["--finger-distances", "loose"],
+                                   ["--roll-tolerance-deg", "95"],
+                                   ["--roll-tolerance-deg", "-1"],
+                                   ["--roll-tolerance-deg", "nan"]])
+def test_plan_cli_refuses_bad_freedom_options(tmp_path, extra, capsys):
+    """Exit status 2 with a message naming the option, before any planning."""
+    from jaxpivot.cli import main
+
+    assert main(["plan", "exp1", "--out", str(tmp_path / "p"), *extra]) == 2
+    err = capsys.readouterr().err
+    assert "finger-distances" in err or "roll-tolerance-deg" in err

@@ -11,7 +11,9 @@ the **holding limit** at the angle theta. A pivot meant to rest at theta_d must 
 to at most d_lim(theta_d) (a finger error that loosens the grip past it lets the object slide
 on); a finger distance is also bounded by what the gripper reaches (the robot file's
 ``gripper.d_range``). :func:`finger_range` joins the two into the interval the continuous
-release search (:func:`jaxpivot.action.release.solve_release` with ``d_range``) explores.
+release search (:func:`jaxpivot.action.release.solve_release` with ``d_range``) explores,
+:func:`range_grid` spreads its first distances over it, :func:`nearby` refines around the best
+and :func:`loose_share` is the share of finger errors that loosen a grip past the limit.
 
 Units: m, rad, m/s^2. In a :class:`~jaxpivot.pivot.forcing.Forcing` table the field is given in
 plane coordinates, e = (e_x, e_y); its torque is m r (e_y cos theta - e_x sin theta), which is
@@ -26,7 +28,10 @@ import numpy as np
 
 from jaxpivot.errors import InvalidInputError, NotHeldError
 
-__all__ = ["band_limit", "field_angles", "finger_range", "holding_limit", "holding_limit_in_field"]
+__all__ = ["band_limit", "field_angles", "finger_range", "holding_limit",
+           "holding_limit_in_field", "loose_share", "nearby", "range_grid"]
+
+
 
 
 def _friction_slope(params) -> float:
@@ -94,3 +99,42 @@ def finger_range(params, gripper, limit: float) -> tuple[float, float]:
                            f"{d0 * 1e3:.2f} mm): no finger distance it reaches holds the object "
                            "at the wanted angle")  # fmt: skip
     return lo, top
+
+
+def range_grid(params, theta_d, delta, field, d_range, n_d: int,
+               d_set=()) -> tuple[np.ndarray, float]:  # fmt: skip
+    """The continuous search's first finger distances, m: ``n_d`` from the gripper's tightest
+    grip up to where the object can still rest within delta of theta_d in the field at rest
+    ``field`` = (e_x, e_y), m/s^2 (:func:`band_limit`), spaced as
+    1 - u^2 so that they crowd near that limit (where the landing depends most on d), joined
+    by the values of ``d_set`` inside that range (so the search never misses what the set
+    finds); and the holding limit at theta_d itself, m."""
+    if int(n_d) < 2:
+        raise InvalidInputError(f"n_d must be >= 2 finger distances, got {n_d!r}")
+    g_p, alpha = field_angles(field)
+    limit = float(holding_limit(params, theta_d, g_p, alpha))
+    lo, hi = finger_range(params, d_range, band_limit(params, theta_d, delta, g_p, alpha))
+    hi = min(hi, float(np.asarray(params.d0, float)) - 1e-6)  # strictly held
+    grid = hi - (hi - lo) * np.linspace(0.0, 1.0, int(n_d)) ** 2
+    d_set = np.asarray(d_set, float).reshape(-1)
+    inside = d_set[(d_set >= lo) & (d_set <= hi)]
+    return np.unique(np.concatenate([grid, inside])), limit
+
+
+def nearby(d_best: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Finer finger distances around the best coarse ones (m): +-h/4 and +-h/2, h the local
+    spacing of the (sorted) coarse ``grid`` there, kept inside the grid's range."""
+    gaps = np.diff(grid)
+    i = np.clip(np.searchsorted(grid, d_best), 1, len(grid) - 1)
+    h = np.maximum(gaps[i - 1], gaps[np.minimum(i, len(gaps) - 1)])
+    near = (d_best[:, None] + h[:, None] * np.array([-0.5, -0.25, 0.25, 0.5])[None, :]).ravel()
+    return np.unique(np.clip(near, grid[0], grid[-1]))
+
+
+def loose_share(d, limit: float, half_width: float) -> np.ndarray:
+    """Share of uniform finger errors in [-a, a] (a = ``half_width``, m) that put ``d`` (m)
+    past ``limit`` (m): clip((d + a - limit) / 2a, 0, 1) (a step at a = 0)."""
+    d = np.asarray(d, float)
+    if half_width <= 0:
+        return (d > limit).astype(float)
+    return np.clip((d + half_width - limit) / (2 * half_width), 0.0, 1.0)

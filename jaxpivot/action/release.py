@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxpivot.action.holding import loose_share, nearby
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError, NotHeldError
 
@@ -246,39 +247,6 @@ def _score(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed, short_
     return hit + float(short_weight) * short, hit
 
 
-def _range_grid(params, theta_d, delta, forcing, d_range, n_d: int,
-                d_set) -> tuple[np.ndarray, float]:  # fmt: skip
-    """The continuous search's first finger distances, m: ``n_d`` from the gripper's tightest
-    grip up to where the object can still rest within delta of theta_d in gravity at the
-    table's end (the arm at rest; :func:`jaxpivot.action.holding.band_limit`), spaced as
-    1 - u^2 so that they crowd near that limit (where the landing depends most on d), joined
-    by the values of ``d_set`` inside that range (so the search never misses what the set
-    finds); and the holding limit at theta_d itself, m."""
-    from jaxpivot.action.holding import band_limit, field_angles, finger_range, holding_limit
-
-    if int(n_d) < 2:
-        raise InvalidInputError(f"n_d must be >= 2 finger distances, got {n_d!r}")
-    # at rest the field is gravity alone (the table's last row holds the braking's left limit
-    # of the acceleration, not the rest that follows it)
-    g_p, alpha = field_angles(np.asarray(forcing.gravity, float)[-1])
-    limit = float(holding_limit(params, theta_d, g_p, alpha))
-    lo, hi = finger_range(params, d_range, band_limit(params, theta_d, delta, g_p, alpha))
-    hi = min(hi, float(np.asarray(params.d0, float)) - 1e-6)  # strictly held
-    grid = hi - (hi - lo) * np.linspace(0.0, 1.0, int(n_d)) ** 2
-    inside = d_set[(d_set >= lo) & (d_set <= hi)]
-    return np.unique(np.concatenate([grid, inside])), limit
-
-
-def _nearby(d_best: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Finer finger distances around the best coarse ones (m): +-h/4 and +-h/2, h the local
-    spacing of the (sorted) coarse ``grid`` there, kept inside the grid's range."""
-    gaps = np.diff(grid)
-    i = np.clip(np.searchsorted(grid, d_best), 1, len(grid) - 1)
-    h = np.maximum(gaps[i - 1], gaps[np.minimum(i, len(gaps) - 1)])
-    near = (d_best[:, None] + h[:, None] * np.array([-0.5, -0.25, 0.25, 0.5])[None, :]).ravel()
-    return np.unique(np.clip(near, grid[0], grid[-1]))
-
-
 def _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed, ok, sw):
     """The ``keep`` candidates with the highest score (:func:`_score`, weight ``sw``) on a few
     draws (64), those that meet the chance constraint (``ok(d)``, bool per distance) first."""
@@ -296,7 +264,12 @@ def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d,
     then (with noise) the best of it screened by a short Monte Carlo and a finer grid around
     the best three distances. Returns (candidates, nominal errors of the coarse grid (n_d, T),
     its distances, rollouts, holding limit m)."""
-    d, limit = _range_grid(params, theta_d, delta, forcing, d_range, n_d, d_set)
+    from jaxpivot.action.holding import range_grid
+
+    # at rest the field is gravity alone (the table's last row holds the braking's left limit
+    # of the acceleration, not the rest that follows it)
+    d, limit = range_grid(params, theta_d, delta, np.asarray(forcing.gravity, float)[-1],
+                          d_range, n_d, d_set)  # fmt: skip
     e = release_rest_angles(params, theta0, d[:, None], forcing, t[None, :]) - theta_d
     rollouts = e.size
     cands = _candidates(t, e, d, delta)
@@ -307,7 +280,7 @@ def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d,
 
     best, used = _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, 3, seed, ok, sw)
     rollouts += used
-    fine = _nearby(np.unique([c["d"] for c in best]), d)
+    fine = nearby(np.unique([c["d"] for c in best]), d)
     e2 = release_rest_angles(params, theta0, fine[:, None], forcing, t[None, :]) - theta_d
     rollouts += e2.size
     cands, used = _screen(params, theta0, theta_d, forcing, t, delta, noise,
@@ -384,15 +357,6 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                              info=info, **common)  # fmt: skip
     return _choose(params, theta0, theta_d, forcing, cands, (lo, hi), delta, noise, n_samples,
                    seed, rollouts, info, common, max_loose, short_weight)  # fmt: skip
-
-
-def loose_share(d, limit: float, half_width: float) -> np.ndarray:
-    """Share of uniform finger errors in [-a, a] (a = ``half_width``, m) that put ``d`` (m)
-    past ``limit`` (m): clip((d + a - limit) / 2a, 0, 1) (a step at a = 0)."""
-    d = np.asarray(d, float)
-    if half_width <= 0:
-        return (d > limit).astype(float)
-    return np.clip((d + half_width - limit) / (2 * half_width), 0.0, 1.0)
 
 
 def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_samples, seed,
