@@ -137,8 +137,15 @@ def test_no_finger_range_refuses_the_continuous_choice_but_not_the_paper_set(tmp
     ctx = _context("exp1", robot, None, None, None, None, None, None, 50, None)
     with pytest.raises(InvalidInputError, match="no gripper.d_range"):
         _release_choices(ctx, "continuous")
+    _release_choices(ctx, None)  # the scene names none: the paper set for this robot
+    assert "d_range" not in ctx.action_options and ctx.finger_distances == "paper"
     _release_choices(ctx, "paper")
     assert "d_range" not in ctx.action_options
+    full = _context("exp1", load_robot(BAXTER_TOML), None, None, None, None, None, None, 50,
+                    None)  # fmt: skip
+    _release_choices(full, None)  # with Baxter's range: continuous
+    assert full.finger_distances == "continuous"
+    assert full.action_options["d_range"] == pytest.approx(GRIPPER, abs=5e-5)
     with pytest.raises(InvalidInputError, match="finger_distances must be one of"):
         _release_choices(ctx, "loose")
 
@@ -365,3 +372,37 @@ def test_plan_cli_refuses_bad_freedom_options(tmp_path, extra, capsys):
     assert main(["plan", "exp1", "--out", str(tmp_path / "p"), *extra]) == 2
     err = capsys.readouterr().err
     assert "finger-distances" in err or "roll-tolerance-deg" in err
+
+
+# -- the scene keys ------------------------------------------------------------------------
+
+EXP1 = Path(__file__).resolve().parents[1] / "robots" / "baxter" / "scenes" / "exp1.toml"
+
+
+@pytest.mark.parametrize("line, value", [('finger_distances = "paper"', "paper"),
+                                         ('finger_distances = "continuous"', "continuous"),
+                                         ("roll_tolerance_deg = 12.5", 12.5)])
+def test_scene_freedom_keys(tmp_path, line, value):
+    from jaxpivot.task.scene import load_scene
+
+    path = tmp_path / "exp1.toml"
+    path.write_text(EXP1.read_text().replace("[integration]\n", f"[integration]\n{line}\n", 1))
+    integ = load_scene(path).integration
+    if "roll" in line:
+        assert integ.roll_tolerance == pytest.approx(math.radians(value))
+    else:
+        assert integ.finger_distances == value
+    assert load_scene(EXP1).integration.finger_distances is None  # not given: the robot's
+
+
+@pytest.mark.parametrize("line, words", [('finger_distances = "loose"', "finger_distances"),
+                                         ("roll_tolerance_deg = -5", "roll_tolerance_deg"),
+                                         ("roll_tolerance_deg = 120", "roll_tolerance_deg")])
+def test_bad_scene_freedom_keys(tmp_path, line, words):
+    from jaxpivot.errors import SceneFileError
+    from jaxpivot.task.scene import load_scene
+
+    path = tmp_path / "exp1.toml"
+    path.write_text(EXP1.read_text().replace("[integration]\n", f"[integration]\n{line}\n", 1))
+    with pytest.raises(SceneFileError, match=words):
+        load_scene(path)

@@ -119,9 +119,10 @@ def plan_task(
             with a new seed before the next strategy (sec. V-C), 0 to 10 (default 2). Each
             try is in ``Plan.attempts``.
         finger_distances: a :class:`~jaxpivot.task.choices.FingerDistances` value (default:
-            the scene's, ``"continuous"``): the release's finger distance anywhere from the
-            robot's tightest grip (``gripper.d_range``) to the object's holding limit at
-            theta_d, or ``"paper"``, the scene's ``d_set``. The instantaneous stop models use
+            the scene's; if it names none, ``"continuous"`` where the robot file gives
+            ``gripper.d_range``, else ``"paper"``): the release's finger distance anywhere from
+            the robot's tightest grip to the object's holding limit at theta_d, or the
+            scene's ``d_set``. The instantaneous stop models use
             ``d_set`` either way (``Plan.settings`` records the one in effect).
         roll_tolerance: how far the gripper may roll about its approach axis at the goal, rad
             in [0, pi/2] (default: the scene's ``roll_tolerance_deg``, 0 = off); with it the
@@ -231,13 +232,15 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
 
 
 def _release_choices(ctx: PlanningContext, value) -> None:
-    """Set ``ctx.finger_distances`` (the scene's unless ``value``); under the braking stop model
-    a continuous choice hands the robot's finger range to the release solver (``d_range``),
-    and the release is chosen for the full strategy (``short_weight`` = SHORT_WEIGHT unless
-    ``action_options`` set it)."""
-    integ = ctx.scene.integration
-    choice = parse_choice(FingerDistances, integ.finger_distances if value is None else value,
-                          "finger_distances")  # fmt: skip
+    """Set ``ctx.finger_distances`` (``value``, else the scene's, else continuous where the
+    robot file gives the gripper's ``d_range`` and the paper set where it does not); under the
+    braking stop model a continuous choice hands the robot's finger range to the release
+    solver (``d_range``), and the release is chosen for the full strategy (``short_weight`` =
+    SHORT_WEIGHT unless ``action_options`` set it)."""
+    given = ctx.scene.integration.finger_distances if value is None else value
+    if given is None:
+        given = FingerDistances.PAPER if ctx.robot.d_range is None else FingerDistances.CONTINUOUS
+    choice = parse_choice(FingerDistances, given, "finger_distances")
     if ctx.stop_model != StopModel.BRAKING:
         choice = FingerDistances.PAPER  # the instantaneous models keep d_set
     else:

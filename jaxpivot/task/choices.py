@@ -65,12 +65,13 @@ class SplitRule(enum.StrEnum):
 class FingerDistances(enum.StrEnum):
     """The finger distances the release (the braking stop model's action) may choose from.
 
-    * ``CONTINUOUS`` (default): any distance from the gripper's tightest grip (the robot
-      file's ``gripper.d_range``) up to the object's holding limit at theta_d
+    * ``CONTINUOUS`` (default where the robot file gives ``gripper.d_range``): any distance
+      from the gripper's tightest grip up to the object's holding limit at theta_d
       (:mod:`jaxpivot.action.holding`), searched by
       :func:`jaxpivot.action.release.solve_release` with ``d_range``; the corrective
       re-pivot likewise (:func:`jaxpivot.sim.correction.plan_corrections`).
-    * ``PAPER``: the scene's ``d_set`` (the paper's five Q-learning distances).
+    * ``PAPER``: the scene's ``d_set`` (the paper's five Q-learning distances); the default
+      for a robot without a finger range.
 
     The instantaneous stop models (``stop_model="impulse"``/``"paper"``) always use ``d_set``.
     """

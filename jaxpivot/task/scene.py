@@ -216,7 +216,7 @@ def _integration(src: SceneSource, table: Any) -> IntegrationSettings:
         delta=angle_from_deg(src, w, "delta_deg",
                              t.get("delta_deg", math.degrees(PAPER_TOLERANCE)), limit=90.0),
         waypoints=_waypoint_kinds(src, w, t.get("waypoints", [k.value for k in WaypointKind])),
-        finger_distances=_finger_distances(src, w, t.get("finger_distances", "continuous")),
+        finger_distances=_finger_distances(src, w, t.get("finger_distances")),
         roll_tolerance=_roll_tolerance(src, w, t.get("roll_tolerance_deg", 0.0)),
     )
 
@@ -228,7 +228,9 @@ def _roll_tolerance(src: SceneSource, where: str, value: Any) -> float:
     return roll
 
 
-def _finger_distances(src: SceneSource, where: str, value: Any) -> FingerDistances:
+def _finger_distances(src: SceneSource, where: str, value: Any) -> FingerDistances | None:
+    if value is None:
+        return None  # continuous where the robot gives its finger range
     kinds = [k.value for k in FingerDistances]
     if value not in kinds:
         raise src.error(where, f"'finger_distances' must be one of {kinds}, got {value!r}")

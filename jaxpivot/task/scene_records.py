@@ -159,7 +159,9 @@ class IntegrationSettings:
         delta: success tolerance on the final angle, rad.
         finger_distances: which finger distances the release may use
             (:class:`jaxpivot.task.choices.FingerDistances`: ``"continuous"`` within the
-            gripper's range up to the holding limit, or ``"paper"``, ``d_set``).
+            gripper's range up to the holding limit, or ``"paper"``, ``d_set``); None (not
+            given): continuous where the robot file gives the gripper's ``d_range``, else
+            ``d_set``.
         roll_tolerance: how far the task lets the gripper roll about its approach axis at
             the pivot, rad (0 = never; the planner then also tries the rolled pivot poses and
             keeps the likeliest success, :mod:`jaxpivot.task.roll`).
@@ -176,7 +178,7 @@ class IntegrationSettings:
     omega_max: float = PAPER_OMEGA_MAX
     delta: float = PAPER_TOLERANCE
     waypoints: tuple[WaypointKind, ...] = (WaypointKind.EQ11, WaypointKind.UP)
-    finger_distances: FingerDistances = FingerDistances.CONTINUOUS
+    finger_distances: FingerDistances | None = None
     roll_tolerance: float = 0.0
 
 
