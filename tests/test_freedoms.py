@@ -143,8 +143,9 @@ def test_no_finger_range_refuses_the_continuous_choice_but_not_the_paper_set(tmp
     assert "d_range" not in ctx.action_options
     full = _context("exp1", load_robot(BAXTER_TOML), None, None, None, None, None, None, 50,
                     None)  # fmt: skip
-    _release_choices(full, None)  # with Baxter's range: continuous
-    assert full.finger_distances == "continuous"
+    assert "short_weight" not in ctx.action_options  # the paper set: the single shot's choice
+    _release_choices(full, None)  # with Baxter's range: continuous, chosen for the full strategy
+    assert full.finger_distances == "continuous" and full.action_options["short_weight"] == 0.9
     assert full.action_options["d_range"] == pytest.approx(GRIPPER, abs=5e-5)
     with pytest.raises(InvalidInputError, match="finger_distances must be one of"):
         _release_choices(ctx, "loose")
@@ -406,3 +407,23 @@ def test_bad_scene_freedom_keys(tmp_path, line, words):
     path.write_text(EXP1.read_text().replace("[integration]\n", f"[integration]\n{line}\n", 1))
     with pytest.raises(SceneFileError, match=words):
         load_scene(path)
+
+
+def test_correction_finger_set_follows_the_plan_and_falls_back_without_a_range():
+    """The plan's continuous choice gives the continuous correction distances with a robot
+    range, d_set without one (ideal lines); asked for explicitly without a range: an error."""
+    from jaxpivot.sim.correction import _finger_set, continuous_distances
+
+    p = ObjectParams.paper()
+    piv = types.SimpleNamespace(theta_d=0.0, g_p=9.81, alpha=-math.pi / 2)
+    plan = types.SimpleNamespace(settings={"finger_distances": "continuous"})
+    rb = types.SimpleNamespace(d_range=GRIPPER)
+    got = _finger_set(plan, piv, rb, p, PAPER_FINGER_DISTANCES, DELTA, None, None)
+    assert got == continuous_distances(p, GRIPPER, 0.0, DELTA, 9.81, -math.pi / 2)
+    assert _finger_set(plan, piv, None, p, PAPER_FINGER_DISTANCES, DELTA, None,
+                       None) == PAPER_FINGER_DISTANCES  # fmt: skip
+    with pytest.raises(InvalidInputError, match="finger range"):
+        _finger_set(plan, piv, None, p, PAPER_FINGER_DISTANCES, DELTA, "continuous", None)
+    old = types.SimpleNamespace(settings={})  # a plan from before the choice: the paper set
+    assert _finger_set(old, piv, rb, p, PAPER_FINGER_DISTANCES, DELTA, None,
+                       None) == PAPER_FINGER_DISTANCES  # fmt: skip

@@ -260,10 +260,11 @@ def _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed
 
 def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, keep, seed,
                 d_set, max_loose, sw):  # fmt: skip
-    """Candidates of the continuous finger distance: a coarse grid up to the holding limit,
-    then (with noise) the best of it screened by a short Monte Carlo and a finer grid around
-    the best three distances. Returns (candidates, nominal errors of the coarse grid (n_d, T),
-    its distances, rollouts, holding limit m)."""
+    """Candidates of the continuous finger distance: a coarse grid up to the band limit
+    (:func:`jaxpivot.action.holding.range_grid`), then (with noise) the best of it screened
+    by a short Monte Carlo (the chance constraint first) and a finer grid around the best
+    three distances. Returns (candidates, nominal errors of the coarse grid (D, T), its D
+    distances, rollouts, holding limit at theta_d m)."""
     from jaxpivot.action.holding import range_grid
 
     # at rest the field is gravity alone (the table's last row holds the braking's left limit
@@ -275,6 +276,7 @@ def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d,
     cands = _candidates(t, e, d, delta)
     if not cands or noise is None or noise.is_zero:
         return cands, e, d, rollouts, limit
+
     def ok(dd):
         return loose_share(dd, limit, noise.finger_distance) <= max_loose + 1e-12
 
@@ -306,10 +308,11 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
         n_times: release times of the grid; n_samples: Monte Carlo draws per candidate;
         n_candidates: how many candidates (widest windows first) get a Monte Carlo estimate.
         d_range: (tightest, widest), m: the gripper's reach; the finger distance is then
-            continuous, from the tightest grip to the holding limit at theta_d (at the
-            table's end, :mod:`jaxpivot.action.holding`): ``n_d`` distances, and with noise a
-            finer grid around the three likeliest (a 64-draw screen), before the final
-            ``n_samples`` estimate.
+            continuous, from the tightest grip to the loosest that can rest within delta of
+            theta_d in gravity at the table's end (:mod:`jaxpivot.action.holding`): ``n_d``
+            distances crowded near that limit (with ``d_set``'s inside the range), and with
+            noise a finer grid around the three likeliest (a 64-draw screen), before the
+            final ``n_samples`` estimate.
         max_loose: with ``d_range`` and noise, the largest share of finger errors that may
             loosen the grip past the holding limit at theta_d (a chance constraint, in closed
             form for the uniform finger error: such a miss overshoots and slides on, which a

@@ -261,7 +261,9 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
         n_mc: Monte-Carlo draws per candidate when choosing the finger distance.
         swing_options: tolerances for ``swing`` (rtol, atol, max_steps).
         finger_distances: ``"paper"`` (``d_set``) or ``"continuous"``; default the plan's
-            (``plan.settings["finger_distances"]``, else ``"paper"``).
+            (``plan.settings["finger_distances"]``, else ``"paper"``; the plan's continuous
+            choice falls back to ``d_set`` where no finger range is known, e.g. ideal lines
+            without a robot).
         d_range: (tightest, widest) finger distance of the gripper, m, for a continuous
             choice (default the robot's ``d_range``; ``N_CONTINUOUS`` values up to the holding
             limit, see :func:`continuous_distances`).
@@ -321,12 +323,15 @@ def _finger_set(plan, piv, robot, params, d_set, delta, choice, d_range) -> tupl
     :func:`plan_corrections`)."""
     from jaxpivot.task.choices import FingerDistances, parse_choice
 
-    if choice is None:
+    explicit = choice is not None
+    if not explicit:
         choice = (getattr(plan, "settings", None) or {}).get("finger_distances", "paper")
     if parse_choice(FingerDistances, choice, "finger_distances") == FingerDistances.PAPER:
         return tuple(float(x) for x in d_set)
     if d_range is None:
         d_range = None if robot is None else getattr(robot, "d_range", None)
+    if d_range is None and not explicit:
+        return tuple(float(x) for x in d_set)  # the plan's choice, but no range known here
     if d_range is None:
         raise InvalidInputError("a continuous correction needs the gripper's finger range: "
                                 "pass d_range=(lo, hi) m or a robot with gripper.d_range")

@@ -235,22 +235,24 @@ def _release_choices(ctx: PlanningContext, value) -> None:
     """Set ``ctx.finger_distances`` (``value``, else the scene's, else continuous where the
     robot file gives the gripper's ``d_range`` and the paper set where it does not); under the
     braking stop model a continuous choice hands the robot's finger range to the release
-    solver (``d_range``), and the release is chosen for the full strategy (``short_weight`` =
-    SHORT_WEIGHT unless ``action_options`` set it)."""
+    solver (``d_range``) and chooses the release for the full strategy (``short_weight`` =
+    SHORT_WEIGHT unless ``action_options`` set it; with the paper's five distances it changed
+    nothing measurable, so that mode keeps the single shot's objective)."""
     given = ctx.scene.integration.finger_distances if value is None else value
     if given is None:
         given = FingerDistances.PAPER if ctx.robot.d_range is None else FingerDistances.CONTINUOUS
     choice = parse_choice(FingerDistances, given, "finger_distances")
     if ctx.stop_model != StopModel.BRAKING:
         choice = FingerDistances.PAPER  # the instantaneous models keep d_set
-    else:
+    if choice == FingerDistances.CONTINUOUS:
+        if "d_range" not in ctx.action_options:
+            if ctx.robot.d_range is None:
+                raise InvalidInputError(f"finger_distances='continuous' needs the robot's "
+                                        f"finger range: robot {ctx.robot.name!r} has no "
+                                        "gripper.d_range in its robot file (or use "
+                                        "finger_distances='paper')")  # fmt: skip
+            ctx.action_options["d_range"] = tuple(ctx.robot.d_range)
         ctx.action_options.setdefault("short_weight", SHORT_WEIGHT)
-    if choice == FingerDistances.CONTINUOUS and "d_range" not in ctx.action_options:
-        if ctx.robot.d_range is None:
-            raise InvalidInputError(f"finger_distances='continuous' needs the robot's finger "
-                                    f"range: robot {ctx.robot.name!r} has no gripper.d_range "
-                                    "in its robot file (or use finger_distances='paper')")
-        ctx.action_options["d_range"] = tuple(ctx.robot.d_range)
     ctx.finger_distances = choice
 
 
