@@ -248,7 +248,8 @@ def test_choices_accept_enums_and_strings(script):
     plan = plan_task("exp1", strategy_order=StrategyOrder.PAPER, split_rule="eq12",
                      waypoint_retry=WaypointRetry.UNION, replans=np.int64(3))
     assert plan.settings == {"strategy_order": "paper", "waypoint_retry": "union",
-                             "split_rule": "eq12", "replans": 3, "stop_model": "braking"}
+                             "split_rule": "eq12", "replans": 3, "stop_model": "braking",
+                             "finger_distances": "continuous", "roll_tolerance_deg": 0.0}
     assert SplitRule("eq12") is SplitRule.EQ12
 
 
