@@ -208,8 +208,13 @@ def test_impossible_rotation_fails_with_the_fallbacks():
     assert "tried" in str(err.value) and "no action" in str(err.value)
     assert isinstance(err.value, JaxPivotError)
     with pytest.raises(TaskInfeasibleError) as err:  # the braking model says it its own way
-        plan_task("exp1", allow_split=False, params=weak)
+        plan_task("exp1", allow_split=False, params=weak, finger_distances="paper")
     assert "tried" in str(err.value) and "no release" in str(err.value)
+    # a continuous finger distance tight enough to hold 0 deg exists (below 9 mm), but the
+    # carrying grip (d_hold 12 mm) cannot hold this object
+    with pytest.raises(TaskInfeasibleError) as err:
+        plan_task("exp1", allow_split=False, params=weak)
+    assert "carrying grip slips" in str(err.value)
 
 
 def test_cli_plan_writes_files(tmp_path):
