@@ -4,7 +4,9 @@ With the stop model (:mod:`jaxpivot.pivot.stop`) the arm follows a timed traject
 rest; the object is held firmly until the fingers open to ``d`` at ``t_release``, then it swings
 in the decelerating gripper (the :class:`~jaxpivot.pivot.forcing.Forcing` table) and comes to
 rest after the arm. The action is the pair (d, t_release), d from the allowed finger distances
-and t_release in a window of the table. :func:`solve_release` chooses it:
+(a set, or with ``d_range`` any distance from the gripper's tightest grip to the object's
+holding limit, :mod:`jaxpivot.action.holding`) and t_release in a window of the table.
+:func:`solve_release` chooses it:
 
 1. **Grid.** Every allowed d against ``n_times`` release times spread over the window: the
    nominal rest angles theta_f (one batched call).
@@ -17,6 +19,13 @@ and t_release in a window of the table. :func:`solve_release` chooses it:
    initial angle, speed, direction, release time), each candidate's success probability is
    estimated on the same ``n_samples`` Latin-hypercube draws (common random numbers); the most
    likely wins, ties going to the wider margin. Without noise the widest margin wins.
+
+With ``d_range`` (continuous d) step 1 runs on ``n_d`` distances crowded near the limit (plus
+the set's values inside the range); with noise a 64-draw screen keeps the three likeliest and
+a finer grid around them is added before step 3; and step 3 obeys a chance constraint: at most
+``max_loose`` of the finger errors may loosen the grip past the holding limit at theta_d (such
+a miss slides on past theta_d, where a corrective re-pivot can rarely bring it back; a miss
+of a tight grip stops short and is corrected easily).
 
 Noise model of one execution: the fingers open to ``d + e_d`` at ``t_release + e_t``; the
 object's true angle is ``theta0 - e_theta0`` (the plan used the perceived one); the arm runs
@@ -33,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxpivot.action.holding import loose_share, nearby
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError, NotHeldError
 
@@ -207,8 +217,10 @@ def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
 
 
 def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: NoiseModel,
-                  n: int, seed: int) -> np.ndarray:  # fmt: skip
-    """Monte Carlo success rate of each candidate (d, t_release) (C,), on shared draws.
+                  n: int, seed: int, *, short: bool = False):  # fmt: skip
+    """Monte Carlo success rate of each candidate (d, t_release) (C,), on shared draws; with
+    ``short`` also the rate of the misses that stop short of theta_d (on theta0's side of it,
+    the object never moved included): (hit (C,), short (C,)).
 
     A draw whose finger distance reaches d0 drops the object (no normal force): a failure."""
     w = _draws(noise, n, seed)
@@ -220,57 +232,161 @@ def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: 
     theta_f = release_rest_angles(params, theta0 - w["theta0"], d_draw, forcing, t,
                                   speed_scale=1.0 + w["speed"], turn=w["direction"])  # fmt: skip
     hit = (np.abs(theta_f - theta_d) <= delta) & ~dropped
-    return hit.mean(axis=1)
+    if not short:
+        return hit.mean(axis=1)
+    stop_short = ~hit & ~dropped & (np.sign(theta_f - theta_d) == np.sign(theta0 - theta_d))
+    return hit.mean(axis=1), stop_short.mean(axis=1)
+
+
+def _score(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed, short_weight):
+    """(score, hit rate) per candidate: the hit rate plus ``short_weight`` times the rate of
+    misses that stop short of theta_d (which a corrective re-pivot in the same direction
+    undoes far more often than an overshoot)."""
+    hit, short = success_rates(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed,
+                               short=True)  # fmt: skip
+    return hit + float(short_weight) * short, hit
+
+
+def _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed, ok, sw):
+    """The ``keep`` candidates with the highest score (:func:`_score`, weight ``sw``) on a few
+    draws (64), those that meet the chance constraint (``ok(d)``, bool per distance) first."""
+    d = np.array([c["d"] for c in cands])
+    tt = np.array([c["t"] for c in cands])
+    rate, _ = _score(params, theta0, theta_d, forcing, d, tt, delta, noise, 64, seed, sw)
+    width = np.array([c["hi"] - c["lo"] for c in cands])
+    order = np.lexsort((-width, -rate, ~ok(d)))
+    return [cands[i] for i in order[:keep]], rate.size * 64
+
+
+def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, keep, seed,
+                d_set, max_loose, sw):  # fmt: skip
+    """Candidates of the continuous finger distance: a coarse grid up to the band limit
+    (:func:`jaxpivot.action.holding.range_grid`), then (with noise) the best of it screened
+    by a short Monte Carlo (the chance constraint first) and a finer grid around the best
+    three distances. Returns (candidates, nominal errors of the coarse grid (D, T), its D
+    distances, rollouts, holding limit at theta_d m)."""
+    from jaxpivot.action.holding import range_grid
+
+    # at rest the field is gravity alone (the table's last row holds the braking's left limit
+    # of the acceleration, not the rest that follows it)
+    d, limit = range_grid(params, theta_d, delta, np.asarray(forcing.gravity, float)[-1],
+                          d_range, n_d, d_set)  # fmt: skip
+    e = release_rest_angles(params, theta0, d[:, None], forcing, t[None, :]) - theta_d
+    rollouts = e.size
+    cands = _candidates(t, e, d, delta)
+    if not cands or noise is None or noise.is_zero:
+        return cands, e, d, rollouts, limit
+
+    def ok(dd):
+        return loose_share(dd, limit, noise.finger_distance) <= max_loose + 1e-12
+
+    best, used = _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, 3, seed, ok, sw)
+    rollouts += used
+    fine = nearby(np.unique([c["d"] for c in best]), d)
+    e2 = release_rest_angles(params, theta0, fine[:, None], forcing, t[None, :]) - theta_d
+    rollouts += e2.size
+    cands, used = _screen(params, theta0, theta_d, forcing, t, delta, noise,
+                          cands + _candidates(t, e2, fine, delta), keep, seed, ok, sw)  # fmt: skip
+    return cands, e, d, rollouts + used, limit
 
 
 def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                   noise: NoiseModel | None = None, n_times: int = 64, n_samples: int = 256,
-                  n_candidates: int = 8, seed: int = 0) -> ReleaseAction:  # fmt: skip
+                  n_candidates: int = 8, seed: int = 0, d_range=None, n_d: int = 48,
+                  max_loose: float = 0.0, short_weight: float = 0.0) -> ReleaseAction:  # fmt: skip
     """The release (d, t_release) that lands the object within ``delta`` of ``theta_d``.
 
     Args:
         params: :class:`~jaxpivot.pivot.params.ObjectParams` (scalar fields).
         theta0, theta_d: object angle before the release and the wanted rest angle, rad.
         forcing: the gripper's :class:`~jaxpivot.pivot.forcing.Forcing` table (shared).
-        d_set: allowed finger distances, m, each in (0, d0).
+        d_set: allowed finger distances, m, each in (0, d0) (the paper's five, say); ignored
+            with ``d_range``.
         window: (lo, hi), s: the release times to consider (inside the table).
         delta: success tolerance, rad (> 0).
         noise: execution errors for the robust choice (None: the nominal choice).
         n_times: release times of the grid; n_samples: Monte Carlo draws per candidate;
         n_candidates: how many candidates (widest windows first) get a Monte Carlo estimate.
+        d_range: (tightest, widest), m: the gripper's reach; the finger distance is then
+            continuous, from the tightest grip to the loosest that can rest within delta of
+            theta_d in gravity at the table's end (:mod:`jaxpivot.action.holding`): ``n_d``
+            distances crowded near that limit (with ``d_set``'s inside the range), and with
+            noise a finer grid around the three likeliest (a 64-draw screen), before the
+            final ``n_samples`` estimate.
+        max_loose: with ``d_range`` and noise, the largest share of finger errors that may
+            loosen the grip past the holding limit at theta_d (a chance constraint, in closed
+            form for the uniform finger error: such a miss overshoots and slides on, which a
+            corrective re-pivot can rarely undo). Candidates above it are chosen only when
+            no candidate meets it (``info["loose_fallback"]``).
+        short_weight: in [0, 1]: the robust choice maximises P(hit) + short_weight *
+            P(a miss that stops short of theta_d), the planned full strategy's view (a
+            corrective re-pivot undoes a short miss far more often than an overshoot); 0 (the
+            default) is the single shot's success. ``success_probability`` stays P(hit).
 
     Returns:
         A :class:`ReleaseAction`; infeasible (with the nearest rest angle found and a reason)
-        when no allowed release lands within delta.
+        when no allowed release lands within delta. ``info`` holds ``holding_limit`` (m),
+        ``d_range`` and (with noise) ``loose`` (the action's share past the limit) and
+        ``loose_fallback`` with ``d_range``.
     """
+    for name, v in (("max_loose", max_loose), ("short_weight", short_weight)):
+        if not 0.0 <= float(v) <= 1.0:
+            raise InvalidInputError(f"{name} must lie in [0, 1], got {v!r}")
     d_set, lo, hi = _check(params, theta0, theta_d, forcing, d_set, window, delta)
     t = np.linspace(lo, hi, int(n_times))
-    e = release_rest_angles(params, theta0, d_set[:, None], forcing, t[None, :]) - theta_d
-    rollouts = e.size
-    cands = _candidates(t, e, d_set, delta)
+    info: dict[str, Any] = {}
+    if d_range is None:
+        e = release_rest_angles(params, theta0, d_set[:, None], forcing, t[None, :]) - theta_d
+        rollouts = e.size
+        cands = _candidates(t, e, d_set, delta)
+        cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)]
+    else:
+        cands, e, d_set, rollouts, limit = _continuous(
+            params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, int(n_candidates),
+            seed, d_set, float(max_loose), short_weight)  # fmt: skip
+        cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)] if (
+            noise is None or noise.is_zero) else cands  # fmt: skip
+        info = {"holding_limit": limit, "d_range": (float(d_set[0]), float(d_set[-1]))}
     common = {"theta0": float(theta0), "theta_d": float(theta_d), "delta": float(delta)}
     if not cands:
         k, m = np.unravel_index(int(np.nanargmin(np.abs(e))), e.shape)
+        where = (f"d in {np.round(d_set * 1e3, 2).tolist()} mm" if d_range is None else
+                 f"d in [{d_set[0] * 1e3:.2f}, {d_set[-1] * 1e3:.2f}] mm")  # fmt: skip
         return ReleaseAction(float(d_set[k]), float(t[m]), float(theta_d + e[k, m]), False,
                              rollouts=rollouts, reason=(
-                                 f"no release in [{lo:.3f}, {hi:.3f}] s with d in "
-                                 f"{np.round(d_set * 1e3, 2).tolist()} mm lands within "
-                                 f"{math.degrees(delta):.2f} deg (nearest "
+                                 f"no release in [{lo:.3f}, {hi:.3f}] s with {where} lands "
+                                 f"within {math.degrees(delta):.2f} deg (nearest "
                                  f"{math.degrees(theta_d + e[k, m]):.2f} deg)"),
-                             **common)  # fmt: skip
-    cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)]
+                             info=info, **common)  # fmt: skip
+    return _choose(params, theta0, theta_d, forcing, cands, (lo, hi), delta, noise, n_samples,
+                   seed, rollouts, info, common, max_loose, short_weight)  # fmt: skip
+
+
+def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_samples, seed,
+            rollouts, info, common, max_loose=1.0, sw=0.0) -> ReleaseAction:  # fmt: skip
+    """Secant refinement of every candidate's release time, then the likeliest success under
+    ``noise`` (ties: the wider margin) among those within the chance constraint ``max_loose``
+    (continuous d only; all of them when none is), or the widest margin without noise."""
     n_real = len(cands)  # (the stop model pads its lanes to a few bucket sizes itself)
-    t_c, e_c, slope = _refine(params, theta0, theta_d, forcing, cands, lo, hi)
+    t_c, e_c, slope = _refine(params, theta0, theta_d, forcing, cands, *window)
     rollouts += (2 + _SECANT) * len(cands)
     margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
     d_c = np.array([c["d"] for c in cands])
     prob = None
     if noise is not None and not noise.is_zero:
-        rate = success_rates(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
-                             int(n_samples), seed)  # fmt: skip
+        score, rate = _score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
+                             int(n_samples), seed, sw)  # fmt: skip
         rollouts += rate.size * int(n_samples)
-        best = int(np.lexsort((-margin, -rate))[0])
+        ok = np.ones(len(cands), bool)
+        if "holding_limit" in info:
+            loose = loose_share(d_c, info["holding_limit"], noise.finger_distance)
+            ok = loose <= max_loose + 1e-12
+            info = {**info, "loose_fallback": not ok.any()}
+            ok = ok if ok.any() else np.ones_like(ok)
+        best = int(np.lexsort((-margin, -score, ~ok))[0])
         prob = float(rate[best])
+        if "holding_limit" in info:
+            info["loose"] = float(loose[best])
     else:
         best = int(np.argmax(margin[:n_real]))
     c = cands[best]
@@ -279,4 +395,4 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
         bool(abs(e_c[best]) <= delta), interval=(c["lo"], c["hi"]),
         margin=float(max(margin[best], 0.0)), sensitivity=float(slope[best]),
         success_probability=prob, rollouts=int(rollouts),
-        info={"candidates": n_real}, **common)  # fmt: skip
+        info={"candidates": n_real, **info}, **common)  # fmt: skip
