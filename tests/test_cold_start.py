@@ -54,6 +54,23 @@ def test_small_batch_borrows_the_compiled_kernel_with_the_same_results(cold):
     assert kernels._BORROWED[0] == kernels.WARM_AFTER  # a warm call borrows no more
 
 
+def test_large_batch_runs_in_calls_of_the_compiled_kernel_with_the_same_results(cold):
+    fo = _forcing()
+    th, d, tr = _cases(300)
+    stop_swing(P, th, d, fo, tr)  # compiles (or finds) the 2048-lane kernel of this table
+    before = _stop_jit._cache_size()
+    th, d, tr = _cases(3000)
+    split = stop_swing(P, th.reshape(30, 100), d.reshape(30, 100), fo, tr.reshape(30, 100))
+    assert _stop_jit._cache_size() == before  # two calls of the 2048 kernel
+    kernels._BORROWED[0] = kernels.WARM_AFTER
+    own = stop_swing(P, th, d, fo, tr)  # its own 4096-lane kernel
+    assert _stop_jit._cache_size() == before + 1
+    assert split.theta_f.shape == (30, 100)
+    np.testing.assert_allclose(np.asarray(split.theta_f).ravel(), np.asarray(own.theta_f),
+                               rtol=0, atol=1e-12)  # fmt: skip
+    np.testing.assert_array_equal(np.asarray(split.t_rest).ravel(), np.asarray(own.t_rest))
+
+
 def test_no_larger_kernel_means_the_own_bucket(cold):
     fo = _forcing(K=2 * 1024 * 16)  # a table size nothing has compiled
     assert kernels.choose_lanes(5, fo.size, {"a": 1}) == 256

@@ -3,12 +3,14 @@
 The stop kernel (``jaxpivot.pivot.stop``) compiles once per lane bucket (256, 2048, then powers
 of two; ``batching.lane_bucket``) and table size, 2-3 s of XLA each. A cold plan calls it with
 two buckets: a few hundred to a couple of thousand lanes (grid, Monte Carlo) and a few lanes
-(the refinements). Until the process has made ``WARM_AFTER`` such small calls, a small batch
-runs in a larger kernel that is already compiled (or being compiled ahead, ``pivot.ahead``)
-with the same table size and options: its extra lanes are padding, done before the loop, so
-the results are those of its own bucket and only the run time differs (a few ms). After that
-the process is evidently planning repeatedly, and small batches get their own bucket (compiled
-at that call), which is faster warm. So a one-shot script compiles the stop model once.
+(the refinements), and the continuous release's grid 3072 (a third, 4096). Until the process
+has made ``WARM_AFTER`` calls outside the compiled buckets, such a batch runs in a kernel that
+is already compiled (or being compiled ahead, ``pivot.ahead``) with the same table size and
+options: a small batch in a larger kernel (its extra lanes are padding, done before the loop),
+a large one in several calls of the largest. The lanes are independent, so the results are
+those of its own bucket; only the run time differs (a few ms). After that the process is
+evidently planning repeatedly, and batches get their own bucket (compiled at that call), which
+is faster warm. So a one-shot script compiles the stop model once.
 """
 
 from __future__ import annotations
@@ -35,19 +37,21 @@ def stop_key(lanes: int, table_size: int, opts: dict) -> tuple:
 
 
 def choose_lanes(n: int, table_size: int, opts: dict) -> int:
-    """The lane count a batch of ``n`` lanes runs at (see the module docstring)."""
+    """The lane count of the kernel a batch of ``n`` lanes runs in (see the module docstring):
+    its own bucket, or while the process is cold the smallest compiled kernel (of this table
+    size and options) that holds it, else the largest compiled one (the batch then runs in
+    several calls of it)."""
     size = lane_bucket(n)
     key = stop_key(size, table_size, opts)
     with _LOCK:
         known = _COMPILED | set(_pending.keys())
         if key in known or _BORROWED[0] >= WARM_AFTER:
             return size
-        larger = sorted(k[1] for k in known
-                        if k[0] == "stop" and k[2:] == key[2:] and k[1] > size)  # fmt: skip
-        if not larger:
+        lanes = sorted(k[1] for k in known if k[0] == "stop" and k[2:] == key[2:])
+        if not lanes:
             return size
         _BORROWED[0] += 1
-        return larger[0]
+        return next((m for m in lanes if m >= size), lanes[-1])
 
 
 def compiled(lanes: int, table_size: int, opts: dict) -> None:

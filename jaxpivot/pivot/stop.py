@@ -231,19 +231,27 @@ def padded_call(params, arrays: dict, forcing: Forcing, opts: dict, size: int):
 
 
 def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
-    """:func:`padded_call` at the lanes' bucket (``_stop_kernels.choose_lanes``: their
-    ``lane_bucket``, or a larger one already compiled while the process is cold), after any
-    compilation ahead of that kernel (``jaxpivot.pivot.ahead``) is done; the real lanes'
-    results."""
-    shape = np.broadcast_shapes(*(np.shape(v) for v in arrays.values()),
-                                *(np.shape(x) for x in jax.tree_util.tree_leaves(params)))
+    """:func:`padded_call` in the kernel ``_stop_kernels.choose_lanes`` picks (the lanes'
+    ``lane_bucket``; while the process is cold, a kernel already compiled: a larger one padded,
+    or a smaller one in several calls), after any compilation ahead of that kernel
+    (``jaxpivot.pivot.ahead``) is done; the real lanes' results."""
+    leaves, tree = jax.tree_util.tree_flatten(params)
+    values = [*arrays.values(), *(np.asarray(x, np.float64) for x in leaves)]
+    shape = np.broadcast_shapes(*(np.shape(v) for v in values))
     n = math.prod(shape)
     size = _kernels.choose_lanes(n, forcing.size, opts)
     _pending.wait(_kernels.stop_key(size, forcing.size, opts))
-    out, shape = padded_call(params, arrays, forcing, opts, size)
+    flat = [np.broadcast_to(v, shape).reshape(-1) for v in values]
+    parts = []
+    for i in range(0, max(n, 1), size):
+        part = [v[i:i + size] for v in flat]
+        out, _ = padded_call(tree.unflatten(part[6:]), dict(zip(arrays, part[:6], strict=True)),
+                             forcing, opts, size)  # fmt: skip
+        # sliced on the host: an eager slice of a device array would compile one more kernel
+        parts.append([np.asarray(x)[:part[0].size] for x in out])
     _kernels.compiled(size, forcing.size, opts)
-    # sliced on the host: an eager slice of a device array would compile one more kernel
-    return StopResult(*(jnp.asarray(np.asarray(x)[:n].reshape(shape)) for x in out))
+    return StopResult(*(jnp.asarray(np.concatenate(xs).reshape(shape))
+                        for xs in zip(*parts, strict=True)))
 
 
 @x64
