@@ -140,3 +140,25 @@ def test_demo_table_pivot_by_pivot(monkeypatch, capsys):
     text = capsys.readouterr().out
     assert "mu error [%]" in text and "nominal success [%]" in text
     assert len([ln for ln in text.splitlines() if ln.startswith("exp2")]) == 3
+
+
+def test_the_demo_gives_the_online_loop_the_plans_finger_distances():
+    """The demo's on-line loop uses the plan's finger-distance choice: the scene's d_set, or
+    the robot's range up to the holding limit at the first station (tighter grips included)."""
+    SimpleNamespace = NS
+
+    from jaxpivot.action.holding import band_limit
+    from jaxpivot.cli.demo import _online_distances
+    from jaxpivot.sim.executor import Station
+    from jaxpivot.task.scene import load_scene
+
+    sc = load_scene("exp1")
+    robot = SimpleNamespace(d_range=(0.0065, 0.0482))
+    st = [Station(9.81, -np.pi / 2)]
+    plan = SimpleNamespace(settings={"finger_distances": "paper"}, params=sc.object.params)
+    assert _online_distances(plan, sc, robot, st) == tuple(sc.integration.d_set)
+    plan.settings["finger_distances"] = "continuous"
+    ds = np.array(_online_distances(plan, sc, robot, st))
+    limit = band_limit(sc.object.params, sc.theta_d, sc.integration.delta, 9.81, -np.pi / 2)
+    assert ds.max() == pytest.approx(min(limit, float(sc.object.params.d0) - 1e-6), abs=1e-12)
+    assert ds.min() == pytest.approx(0.0065)  # grips far tighter than the paper's 17.1 mm

@@ -164,6 +164,21 @@ ONLINE_HEAD = ("scene", "pivot", "pivoting [%]", "mu error [%]", "sigma_k error 
 ONLINE_SPECS = ("", "", ".0f", ".1f", ".1f", ".2f", ".1f", ".1f", ".1f")
 
 
+def _online_distances(plan, scene, robot, stations) -> tuple:
+    """The finger distances of the on-line loop: the plan's choice (``Plan.settings``), i.e.
+    the scene's ``d_set``, or with continuous distances the robot's range up to the holding
+    limit at the first station (``jaxpivot.sim.correction.continuous_distances``)."""
+    from jaxpivot.sim.correction import continuous_distances
+
+    settings = getattr(plan, "settings", None) or {}
+    d_range = getattr(robot, "d_range", None)
+    if settings.get("finger_distances") != "continuous" or d_range is None:
+        return tuple(scene.integration.d_set)
+    first = stations[0]
+    return continuous_distances(plan.params, d_range, scene.theta_d, scene.integration.delta,
+                                first.g_p, first.alpha)  # fmt: skip
+
+
 def _online(plans, args) -> list[dict]:
     """The on-line estimation loop (:func:`jaxpivot.sim.executor.execute_online`) per scene,
     pivot by pivot: the estimate's median error, the median landing error of the runs that
@@ -174,10 +189,12 @@ def _online(plans, args) -> list[dict]:
 
     rows, cells = [], []
     for name, (scene, plan) in plans.items():
-        st = stations_along(plan, shared_robot(scene.robot, scene.arm))
+        robot = shared_robot(scene.robot, scene.arm)
+        st = stations_along(plan, robot)
         integ, nominal = scene.integration, scene.object.params
-        kw = dict(n=args.online_n, seed=args.seed, d_set=integ.d_set, omega_max=integ.omega_max,
-                  delta=integ.delta, method=integ.action_method)  # fmt: skip
+        kw = dict(n=args.online_n, seed=args.seed, d_set=_online_distances(plan, scene, robot, st),
+                  omega_max=integ.omega_max, delta=integ.delta,
+                  method=integ.action_method)  # fmt: skip
         runs = [execute_online(st, scene.theta0, scene.theta_d, nominal, mismatched(nominal),
                                learn=learn, **kw) for learn in (True, False)]  # fmt: skip
         for r, base in zip(*(x.per_pivot() for x in runs), strict=True):
