@@ -305,9 +305,9 @@ def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4
         h_max = 2e-3 if trace else float("inf")
     opts = dict(rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
                 h_max=float(h_max), trace=bool(trace))  # fmt: skip
-    shape = np.broadcast_shapes(*(np.shape(a) for a in arrays.values()),
-                                *(np.shape(x) for x in jax.tree_util.tree_leaves(params)))
-    pack = trace or _pack_this_time((shape, tuple(sorted(opts.items()))))
+    # the key only picks the loop (either gives the same results): the inputs' shapes suffice
+    shapes = tuple(np.shape(a) for a in arrays.values())
+    pack = trace or _pack_this_time((shapes, tuple(sorted(opts.items()))))
     return _swing_jit(params, *arrays.values(), **opts, pack=pack)
 
 
