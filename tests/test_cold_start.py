@@ -71,6 +71,15 @@ def test_large_batch_runs_in_calls_of_the_compiled_kernel_with_the_same_results(
     np.testing.assert_array_equal(np.asarray(split.t_rest).ravel(), np.asarray(own.t_rest))
 
 
+def test_an_empty_batch_gives_empty_results_cold_or_warm(cold):
+    fo = _forcing()
+    for _ in range(2):  # before and after a kernel of this table exists
+        res = stop_swing(P, np.zeros((0, 3)), 0.018, fo, 0.01)
+        assert res.theta_f.shape == res.regime.shape == (0, 3)
+        assert res.regime.dtype == np.int32
+        stop_swing(P, np.zeros(3), 0.018, fo, 0.01)
+
+
 def test_no_larger_kernel_means_the_own_bucket(cold):
     fo = _forcing(K=2 * 1024 * 16)  # a table size nothing has compiled
     assert kernels.choose_lanes(5, fo.size, {"a": 1}) == 256

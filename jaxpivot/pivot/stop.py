@@ -239,11 +239,15 @@ def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
     values = [*arrays.values(), *(np.asarray(x, np.float64) for x in leaves)]
     shape = np.broadcast_shapes(*(np.shape(v) for v in values))
     n = math.prod(shape)
+    if n == 0:  # nothing to run (and no kernel to compile for it)
+        kinds = {"regime": jnp.int32, "n_events": jnp.int32}
+        return StopResult(*(jnp.zeros(shape, kinds.get(f, jnp.float64))
+                            for f in StopResult._fields))  # fmt: skip
     size = _kernels.choose_lanes(n, forcing.size, opts)
     _pending.wait(_kernels.stop_key(size, forcing.size, opts))
     flat = [np.broadcast_to(v, shape).reshape(-1) for v in values]
     parts = []
-    for i in range(0, max(n, 1), size):
+    for i in range(0, n, size):
         part = [v[i:i + size] for v in flat]
         out, _ = padded_call(tree.unflatten(part[6:]), dict(zip(arrays, part[:6], strict=True)),
                              forcing, opts, size)  # fmt: skip
