@@ -103,9 +103,10 @@ def _stop_job(stop, params, lanes: int, K: int, opts: dict):
             forcing = Forcing(t0=0.0, dt=1e-3, gravity=zeros2, accel=zeros2, omega=zeros2,
                               omega_dot=np.zeros(K))  # fmt: skip
             d = 0.5 * float(np.min(np.asarray(params.d0, float)))
-            arrays = dict(theta0=np.full(1, np.nan), d=np.full(1, d), t_release=np.zeros(1),
-                          speed_scale=np.ones(1), turn=np.zeros(1), t_stop=np.full(1, np.inf))
-            out, _ = stop.padded_call(params, arrays, forcing, opts, lanes)
+            leaves, tree = jax.tree_util.tree_flatten(params)
+            lane = [np.nan, d, 0.0, 1.0, 0.0, np.inf, *(np.ravel(x)[0] for x in leaves)]
+            flat = [np.full(1, v, np.float64) for v in lane]  # one padding lane, as called
+            out = stop.padded_call(tree, flat, forcing, opts, lanes)
             return jax.block_until_ready(out)
 
     return job

@@ -213,21 +213,17 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     return _bucketed(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts)
 
 
-def padded_call(params, arrays: dict, forcing: Forcing, opts: dict, size: int):
-    """``_stop_jit`` on the lanes of ``arrays`` (theta0, d, t_release, speed_scale, turn,
-    t_stop, in that order; numpy) and of params' leaves, broadcast, flattened and padded to
-    ``size`` lanes (the padding lanes have theta0 = NaN: invalid, so DONE before the loop and
-    never integrated). Returns the padded outputs and the broadcast shape."""
-    leaves, tree = jax.tree_util.tree_flatten(params)
-    values = [*arrays.values(), *(np.asarray(x, np.float64) for x in leaves)]
-    shape = np.broadcast_shapes(*(v.shape for v in values))
-    n = math.prod(shape)
-    flat = [pad_lanes(np.broadcast_to(v, shape).reshape(-1), size) for v in values]
-    flat[0] = np.concatenate([flat[0][:n], np.full(size - n, np.nan)])
-    theta0, d, t_release, speed_scale, turn, t_stop = flat[:6]
-    out = _stop_jit(tree.unflatten(flat[6:]), theta0, d, forcing, t_release, speed_scale, turn,
-                    t_stop, **opts)  # fmt: skip
-    return out, shape
+def padded_call(tree, flat: list, forcing: Forcing, opts: dict, size: int):
+    """``_stop_jit`` on ``m <= size`` lanes padded to ``size``: ``flat`` holds 1-D numpy
+    arrays of m values, theta0, d, t_release, speed_scale, turn, t_stop and then params'
+    leaves (``tree`` their structure). The padding lanes have theta0 = NaN: invalid, so DONE
+    before the loop and never integrated. Returns the padded outputs."""
+    m = flat[0].size
+    full = [pad_lanes(v, size) for v in flat]
+    full[0] = np.concatenate([flat[0], np.full(size - m, np.nan)])
+    theta0, d, t_release, speed_scale, turn, t_stop = full[:6]
+    return _stop_jit(tree.unflatten(full[6:]), theta0, d, forcing, t_release, speed_scale, turn,
+                     t_stop, **opts)  # fmt: skip
 
 
 def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
@@ -248,11 +244,9 @@ def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
     flat = [np.broadcast_to(v, shape).reshape(-1) for v in values]
     parts = []
     for i in range(0, n, size):
-        part = [v[i:i + size] for v in flat]
-        out, _ = padded_call(tree.unflatten(part[6:]), dict(zip(arrays, part[:6], strict=True)),
-                             forcing, opts, size)  # fmt: skip
+        out = padded_call(tree, [v[i:i + size] for v in flat], forcing, opts, size)
         # sliced on the host: an eager slice of a device array would compile one more kernel
-        parts.append([np.asarray(x)[:part[0].size] for x in out])
+        parts.append([np.asarray(x)[:min(size, n - i)] for x in out])
     _kernels.compiled(size, forcing.size, opts)
     return StopResult(*(jnp.asarray(np.concatenate(xs).reshape(shape))
                         for xs in zip(*parts, strict=True)))
