@@ -181,3 +181,25 @@ def test_a_one_shot_plan_compiles_the_stop_model_once():
     assert d == pytest.approx(warm.d, abs=1e-12)
     assert t_release == pytest.approx(warm.stop.t_release, abs=1e-12)
     assert theta_f == pytest.approx(warm.theta_f, abs=1e-12)
+
+
+@pytest.mark.parametrize("kw", [dict(method="robustt"), dict(strategy_order="fastest"),
+                                dict(cos_phi_range=(0.9, 0.5)), dict(h=-0.3)])  # fmt: skip
+def test_bad_planner_input_is_refused_before_anything_compiles_ahead(kw):
+    import jaxpivot as jp
+
+    _pending.forget()  # the finished compilations ahead (they stay compiled)
+    before = set(_pending.keys())  # empty unless an earlier test's job still runs
+    with pytest.raises(InvalidInputError):
+        jp.plan_task("exp1", **kw)
+    assert set(_pending.keys()) == before
+
+
+def test_a_plan_submits_its_stop_kernel_ahead():
+    import jaxpivot as jp
+
+    _pending.forget()
+    before = set(_pending.keys())
+    jp.plan_task("exp1")
+    new = set(_pending.keys()) - before
+    assert new and all(k[0] in ("stop", "swing trace") for k in new)

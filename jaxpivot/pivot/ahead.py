@@ -27,7 +27,7 @@ import numpy as np
 
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot import _pending
-from jaxpivot.pivot._stop_kernels import stop_key
+from jaxpivot.pivot._stop_kernels import compiled, stop_key
 from jaxpivot.pivot.batching import BUCKETS, TABLE_MIN
 from jaxpivot.pivot.params import ObjectParams
 
@@ -107,6 +107,7 @@ def _stop_job(stop, params, lanes: int, K: int, opts: dict):
             lane = [np.nan, d, 0.0, 1.0, 0.0, np.inf, *(np.ravel(x)[0] for x in leaves)]
             flat = [np.full(1, v, np.float64) for v in lane]  # one padding lane, as called
             out = stop.padded_call(tree, flat, forcing, opts, lanes)
+            compiled(lanes, K, opts)
             return jax.block_until_ready(out)
 
     return job

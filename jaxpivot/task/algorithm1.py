@@ -143,15 +143,15 @@ def plan_task(
         TaskInfeasibleError: no strategy worked; the message lists every fallback and why.
     """
     t_total = time.perf_counter()
+    choices = (parse_choice(StrategyOrder, strategy_order, "strategy_order"),
+               parse_choice(WaypointRetry, waypoint_retry, "waypoint_retry"),
+               parse_choice(SplitRule, split_rule, "split_rule"), check_replans(replans))
     ctx = _context(scene, robot, params, method, seed, time_limit, cos_phi_range, h, n_grid,
                    action_options, stop_model, timing_options, compile_ahead)  # fmt: skip
-    ctx.order = parse_choice(StrategyOrder, strategy_order, "strategy_order")
-    ctx.waypoint_retry = parse_choice(WaypointRetry, waypoint_retry, "waypoint_retry")
-    ctx.split_rule = parse_choice(SplitRule, split_rule, "split_rule")
-    ctx.replans = check_replans(replans)
-    _release_choices(ctx, finger_distances)
+    ctx.order, ctx.waypoint_retry, ctx.split_rule, ctx.replans = choices
     ctx.roll_tolerance = check_roll(ctx.scene.integration.roll_tolerance if roll_tolerance is None
                                     else roll_tolerance)  # fmt: skip
+    _release_choices(ctx, finger_distances)
     sc = ctx.scene
     tried: list[WaypointAttempt] = []
     with progress(None, f"plan {sc.name}") as bar:
@@ -210,14 +210,6 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
     params = scene.object.params if params is None else params
     _check_fingers_hold(scene, params)
     stop_model = parse_choice(StopModel, stop_model, "stop_model")
-    if ahead and stop_model is StopModel.BRAKING:
-        from jaxpivot.pivot.ahead import compile_ahead
-
-        compile_ahead(params)
-    if robot is None:
-        from jaxpivot.arm.robot import shared_robot
-
-        robot = shared_robot(scene.robot, scene.arm)
     integ, planner = scene.integration, scene.planner
     cos_range = tuple(integ.cos_phi_range if cos_range is None else cos_range)
     if not (len(cos_range) == 2 and 0.0 <= cos_range[0] < cos_range[1] <= 1.0):
@@ -230,6 +222,14 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
     from jaxpivot.action.methods import resolve_method
 
     resolve_method(method)  # a bad name is refused before planning, whatever the stop model
+    if ahead and stop_model is StopModel.BRAKING:  # every input checked: start compiling
+        from jaxpivot.pivot.ahead import compile_ahead
+
+        compile_ahead(params)
+    if robot is None:
+        from jaxpivot.arm.robot import shared_robot
+
+        robot = shared_robot(scene.robot, scene.arm)
     timing = dict(timing_options or {})
     timing.setdefault("torque_limits", TORQUE_RESERVE * np.asarray(robot.effort_limits, float))
     return PlanningContext(
