@@ -412,7 +412,11 @@ def test_bad_scene_freedom_keys(tmp_path, line, words):
 def test_correction_finger_set_follows_the_plan_and_falls_back_without_a_range():
     """The plan's continuous choice gives the continuous correction distances with a robot
     range, d_set without one (ideal lines); asked for explicitly without a range: an error."""
-    from jaxpivot.sim.correction import _finger_set, continuous_distances
+    from jaxpivot.sim.correction import continuous_distances, finger_set
+
+    def _finger_set(plan, piv, robot, params, d_set, delta, choice, d_range):
+        return finger_set(plan, robot, params, d_set, delta, piv.theta_d, piv.g_p, piv.alpha,
+                          choice=choice, d_range=d_range)
 
     p = ObjectParams.paper()
     piv = types.SimpleNamespace(theta_d=0.0, g_p=9.81, alpha=-math.pi / 2)

@@ -165,18 +165,13 @@ ONLINE_SPECS = ("", "", ".0f", ".1f", ".1f", ".2f", ".1f", ".1f", ".1f")
 
 
 def _online_distances(plan, scene, robot, stations) -> tuple:
-    """The finger distances of the on-line loop: the plan's choice (``Plan.settings``), i.e.
-    the scene's ``d_set``, or with continuous distances the robot's range up to the holding
-    limit at the first station (``jaxpivot.sim.correction.continuous_distances``)."""
-    from jaxpivot.sim.correction import continuous_distances
+    """The finger distances of the on-line loop: the plan's choice, as a re-pivot makes it
+    (``jaxpivot.sim.correction.finger_set``), at the first station."""
+    from jaxpivot.sim.correction import finger_set
 
-    settings = getattr(plan, "settings", None) or {}
-    d_range = getattr(robot, "d_range", None)
-    if settings.get("finger_distances") != "continuous" or d_range is None:
-        return tuple(scene.integration.d_set)
-    first = stations[0]
-    return continuous_distances(plan.params, d_range, scene.theta_d, scene.integration.delta,
-                                first.g_p, first.alpha)  # fmt: skip
+    first, integ = stations[0], scene.integration
+    return finger_set(plan, robot, scene.object.params, integ.d_set, integ.delta, scene.theta_d,
+                      first.g_p, first.alpha)  # fmt: skip
 
 
 def _online(plans, args) -> list[dict]:

@@ -287,7 +287,8 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
     if key in per_plan:
         return per_plan[key]
     piv = plan.pivots[-1]
-    d_set = _finger_set(plan, piv, robot, params, d_set, delta, finger_distances, d_range)
+    d_set = finger_set(plan, robot, params, d_set, delta, piv.theta_d, piv.g_p, piv.alpha,
+                       choice=finger_distances, d_range=d_range)  # fmt: skip
     r = float(np.asarray(params.r))
     if robot is None:
         cap = min(omega_max, ideal_speed / r)
@@ -318,9 +319,14 @@ def continuous_distances(params: ObjectParams, d_range, theta_d: float, delta: f
     return tuple(float(x) for x in hi - (hi - lo) * u**2)
 
 
-def _finger_set(plan, piv, robot, params, d_set, delta, choice, d_range) -> tuple:
-    """The correction's finger distances: ``d_set`` or the continuous ones (see
-    :func:`plan_corrections`)."""
+def finger_set(plan, robot, params, d_set, delta: float, theta_d: float, g_p: float,
+               alpha: float, *, choice=None, d_range=None) -> tuple[float, ...]:
+    """The finger distances (m) a re-pivot of ``plan`` chooses from: ``choice`` (default the
+    plan's ``settings["finger_distances"]``), i.e. ``d_set``, or the continuous ones up to the
+    holding limit at (``theta_d`` rad, ``g_p`` m/s^2, ``alpha`` rad) over ``d_range`` (default
+    the robot's; where the plan's choice is continuous but no range is known, ``d_set``).
+
+    Raises InvalidInputError for an explicit continuous ``choice`` without a range."""
     from jaxpivot.task.choices import FingerDistances, parse_choice
 
     explicit = choice is not None
@@ -335,8 +341,8 @@ def _finger_set(plan, piv, robot, params, d_set, delta, choice, d_range) -> tupl
     if d_range is None:
         raise InvalidInputError("a continuous correction needs the gripper's finger range: "
                                 "pass d_range=(lo, hi) m or a robot with gripper.d_range")
-    return continuous_distances(params, d_range, float(piv.theta_d), float(delta),
-                                float(piv.g_p), float(piv.alpha))
+    return continuous_distances(params, d_range, float(theta_d), float(delta), float(g_p),
+                                float(alpha))  # fmt: skip
 
 
 def _scene_robot(obj):
