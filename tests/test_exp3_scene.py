@@ -200,3 +200,24 @@ def test_action_is_not_at_the_speed_cap(plan, robot, scene):
 
     assert lands(0.97)
     assert not lands(0.90)
+
+
+def test_an_undershoot_raises_the_full_strategy(plan, scene, robot):
+    """``undershoot`` = 12 deg: the split's release aims short of 90 deg (a planned miss that
+    the corrective re-pivot finishes); on the same simulated executions (true angles, the
+    paper's noise, re-pivot where the camera reads a miss beyond delta / 2) the full strategy
+    succeeds at least 12 points more often than the default plan's, its first shot less."""
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.sim.execution import simulate
+    from jaxpivot.task.algorithm1 import plan_task
+
+    short = plan_task(scene, robot=robot, undershoot=math.radians(12.0))
+    info, delta = short.pivot.action.info, scene.integration.delta
+    assert short.strategy == "split" and short.settings["undershoot_deg"] == pytest.approx(12.0)
+    assert 0 < info["undershoot"] <= math.radians(12.0) + 1e-12
+    assert abs(short.pivot.theta_f - info["aim"]) <= delta < scene.theta_d - short.pivot.theta_f
+    kw = dict(n=600, seed=3, scene=scene, corrective=True, repivot_threshold=delta / 2)
+    base = simulate(plan, NoiseModel.paper(), **kw)
+    aimed = simulate(short, NoiseModel.paper(), **kw)
+    assert aimed.success_rate >= base.success_rate + 0.12
+    assert aimed.first_success_rate < base.first_success_rate

@@ -228,7 +228,7 @@ def test_short_weight_prefers_misses_that_stop_short():
 
 
 def test_loose_share_matches_the_draws():
-    from jaxpivot.action.release import _draws
+    from jaxpivot.action._release_mc import _draws
 
     e = _draws(NoiseModel.paper(), 20000, 2)["d"]
     for d in (0.0167, 0.0171, 0.0176):

@@ -74,7 +74,7 @@ def test_robust_probability_agrees_with_an_independent_monte_carlo(case):
 def test_draws_that_loosen_the_grip_past_d0_are_drops_not_errors(case):
     # a candidate 0.2 mm inside d0 with the paper's +-0.5 mm finger error: a share of the draws
     # opens the fingers past d0, where nothing holds the object; they count as misses
-    from jaxpivot.action.release import _draws, success_rates
+    from jaxpivot.action._release_mc import _draws, success_rates
 
     p, f = case
     noise = NoiseModel.paper()

@@ -249,7 +249,8 @@ def test_choices_accept_enums_and_strings(script):
                      waypoint_retry=WaypointRetry.UNION, replans=np.int64(3))
     assert plan.settings == {"strategy_order": "paper", "waypoint_retry": "union",
                              "split_rule": "eq12", "replans": 3, "stop_model": "braking",
-                             "finger_distances": "continuous", "roll_tolerance_deg": 0.0}
+                             "finger_distances": "continuous", "roll_tolerance_deg": 0.0,
+                             "undershoot_deg": 0.0}
     assert SplitRule("eq12") is SplitRule.EQ12
 
 

@@ -42,11 +42,19 @@ from typing import Any
 
 import numpy as np
 
+from jaxpivot.action._release_mc import (
+    release_rest_angles,
+    scaled_time,
+    score,
+    screen,
+    success_rates,
+)
 from jaxpivot.action.holding import loose_share, nearby
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError, NotHeldError
 
-__all__ = ["ReleaseAction", "release_rest_angles", "scaled_time", "solve_release"]
+__all__ = ["ReleaseAction", "release_rest_angles", "scaled_time", "solve_release",
+           "success_rates"]
 
 _SECANT = 4  # secant refinements of the crossing theta_f = theta_d
 
@@ -59,7 +67,9 @@ class ReleaseAction:
         d: finger distance after the release, m.
         t_release: when the fingers are at ``d``, s on the forcing table's clock.
         theta_f: predicted rest angle, rad; ``theta0``, ``theta_d``, ``delta``: the task, rad.
-        feasible: the nominal theta_f lies within ``delta`` of theta_d.
+        feasible: the nominal theta_f lies within ``delta`` of theta_d (of the planned aim
+            ``info["aim"]`` for a release that aims short, see ``undershoot`` of
+            :func:`solve_release`).
         interval: (lo, hi), s: the release times around ``t_release`` that land within delta
             at this d (grid resolution, ends interpolated); ``margin``: distance to the nearer
             end, s (0 when infeasible).
@@ -89,29 +99,6 @@ class ReleaseAction:
     def error(self) -> float:
         """theta_f - theta_d, rad."""
         return self.theta_f - self.theta_d
-
-
-def release_rest_angles(params, theta0, d, forcing, t_release, *, speed_scale=1.0,
-                        turn=0.0) -> np.ndarray:  # fmt: skip
-    """Rest angles (rad, numpy, broadcast shape) of releases at ``t_release`` (s) to ``d`` (m).
-
-    ``speed_scale`` (the arm runs k times faster from the release point on) and ``turn`` (rad)
-    as in :func:`~jaxpivot.pivot.stop.stop_swing`, whose table scales time about its start
-    t0: the planned path point of time t is reached at :func:`scaled_time` (t, k).
-    """
-    from jaxpivot.pivot.stop import stop_swing
-
-    k = np.asarray(speed_scale, dtype=float)
-    res = stop_swing(params, theta0, d, forcing, scaled_time(forcing, t_release, k),
-                     speed_scale=k, turn=turn)  # fmt: skip
-    return np.asarray(res.theta_f, dtype=float)
-
-
-def scaled_time(forcing, t, k):
-    """When an arm running ``k`` times faster reaches the point it was planned to pass at ``t``
-    (s; the table's time axis scaled about its start t0): t0 + (t - t0) / k."""
-    t0 = float(forcing.t0)
-    return t0 + (np.asarray(t, float) - t0) / np.asarray(k, float)
 
 
 def _check(params, theta0, theta_d, forcing, d_set, window, delta) -> tuple:
@@ -159,35 +146,57 @@ def _edge(t, e, i_in, i_out, delta) -> float:
     return float(t[i_in] + min(max(u, 0.0), 1.0) * (t[i_out] - t[i_in]))
 
 
-def _candidates(t, e, d_set, delta) -> list[dict]:
-    """One candidate per success run per d: its start time (crossing or middle) and window."""
+def _candidates(t, e, d_set, delta, aims=((0.0, 0.0),)) -> list[dict]:
+    """One candidate per success run per d and aim: its start time (crossing or middle) and
+    window. ``aims``: (offset, shift) pairs, rad: the candidate lands within delta of
+    theta_d + shift (``offset`` = |shift|, 0 for theta_d itself; see :func:`_aims`)."""
     out = []
-    for k, d in enumerate(d_set):
-        for i, j in _runs(np.abs(e[k]) <= delta):
-            cross = [m for m in range(i, j) if e[k, m] == 0 or e[k, m] * e[k, m + 1] < 0]
-            if cross:
-                m = cross[0]
-                u = e[k, m] / (e[k, m] - e[k, m + 1]) if e[k, m] != e[k, m + 1] else 0.0
-                tc = float(t[m] + u * (t[m + 1] - t[m]))
-            else:
-                m = int(i + np.argmin(np.abs(e[k, i:j + 1])))
-                tc = float(t[m])
-            lo, hi = _edge(t, e[k], i, i - 1, delta), _edge(t, e[k], j, j + 1, delta)
-            out.append({"d": float(d), "t": tc, "lo": lo, "hi": hi})
+    for off, shift in aims:
+        ea = e - shift  # theta_f minus the aim
+        for k, d in enumerate(d_set):
+            for i, j in _runs(np.abs(ea[k]) <= delta):
+                out.append({"d": float(d), **_window(t, ea[k], i, j, delta), "aim": shift,
+                            "offset": off})  # fmt: skip
     return out
 
 
+def _window(t, e, i, j, delta) -> dict:
+    """The start time (the first crossing e = 0, else the smallest |e|) and the ends of the
+    success run [i, j] of one finger distance's errors ``e`` (T,)."""
+    cross = [m for m in range(i, j) if e[m] == 0 or e[m] * e[m + 1] < 0]
+    if cross:
+        m = cross[0]
+        u = e[m] / (e[m] - e[m + 1]) if e[m] != e[m + 1] else 0.0
+        tc = float(t[m] + u * (t[m + 1] - t[m]))
+    else:
+        tc = float(t[int(i + np.argmin(np.abs(e[i:j + 1])))])
+    return {"t": tc, "lo": _edge(t, e, i, i - 1, delta), "hi": _edge(t, e, j, j + 1, delta)}
+
+
+def _aims(theta0, theta_d, delta, undershoot, noise) -> tuple:
+    """(offset, shift) pairs, rad, of the rest angles a release may aim at: theta_d itself,
+    and with ``undershoot`` > 0 and noise also theta_d - sign * k * delta (k = 1, 2, ...,
+    k delta <= undershoot; sign that of theta_d - theta0): planned shortfalls."""
+    if noise is None or noise.is_zero or not undershoot > 0:
+        return ((0.0, 0.0),)
+    sign = 1.0 if theta_d >= theta0 else -1.0
+    ks = np.arange(0, int(math.floor(float(undershoot) / float(delta) + 1e-9)) + 1)
+    return tuple((float(k * delta), float(-sign * k * delta)) for k in ks)
+
+
 def _refine(params, theta0, theta_d, forcing, cands, lo, hi):
-    """Secant steps on theta_f(t) = theta_d for every candidate at once, each kept inside its
-    success run: (t (C,), e = theta_f - theta_d (C,), slope d theta_f / d t (C,))."""
+    """Secant steps on theta_f(t) = aim for every candidate at once (its ``aim``: theta_d +
+    shift), each kept inside its success run: (t (C,), e = theta_f - aim (C,), slope
+    d theta_f / d t (C,))."""
     d = np.array([c["d"] for c in cands])
+    aim = theta_d + np.array([c.get("aim", 0.0) for c in cands])
     lo_c, hi_c = np.array([c["lo"] for c in cands]), np.array([c["hi"] for c in cands])
     cur = np.array([c["t"] for c in cands])
     h = 1e-3 * (hi - lo)
     prev = np.where(cur + h <= hi_c, cur + h, cur - h)
 
     def err(tt):
-        return release_rest_angles(params, theta0, d, forcing, tt) - theta_d
+        return release_rest_angles(params, theta0, d, forcing, tt) - aim
 
     e_cur, e_prev = err(cur), err(prev)
     for _ in range(_SECANT):
@@ -204,62 +213,8 @@ def _refine(params, theta0, theta_d, forcing, cands, lo, hi):
     return cur, e_cur, slope
 
 
-def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
-    """Latin-hypercube noise draws (n,) per error: finger distance uniform, the rest normal."""
-    from scipy.special import ndtri  # the normal quantile (scipy.stats costs 0.3 s to import)
-
-    rng = np.random.default_rng(seed)
-    u = (np.stack([rng.permutation(n) for _ in range(5)]) + rng.uniform(size=(5, n))) / n
-    z = ndtri(np.clip(u[1:], 1e-12, 1 - 1e-12))
-    return {"d": noise.finger_distance * (2 * u[0] - 1), "theta0": noise.reading_std * z[0],
-            "speed": noise.speed * z[1], "direction": noise.direction * z[2],
-            "release_time": noise.release_time * z[3]}  # fmt: skip
-
-
-def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: NoiseModel,
-                  n: int, seed: int, *, short: bool = False):  # fmt: skip
-    """Monte Carlo success rate of each candidate (d, t_release) (C,), on shared draws; with
-    ``short`` also the rate of the misses that stop short of theta_d (on theta0's side of it,
-    the object never moved included): (hit (C,), short (C,)).
-
-    A draw whose finger distance reaches d0 drops the object (no normal force): a failure."""
-    w = _draws(noise, n, seed)
-    col = lambda x: np.asarray(x, float)[:, None]  # noqa: E731
-    t = np.maximum(col(t_release) + w["release_time"], float(forcing.t0))  # not before the table
-    d_draw = col(d) + w["d"]
-    dropped = d_draw >= np.asarray(params.d0, float)
-    d_draw = np.where(dropped, col(d), d_draw)  # any held value: the lane counts as a miss
-    theta_f = release_rest_angles(params, theta0 - w["theta0"], d_draw, forcing, t,
-                                  speed_scale=1.0 + w["speed"], turn=w["direction"])  # fmt: skip
-    hit = (np.abs(theta_f - theta_d) <= delta) & ~dropped
-    if not short:
-        return hit.mean(axis=1)
-    stop_short = ~hit & ~dropped & (np.sign(theta_f - theta_d) == np.sign(theta0 - theta_d))
-    return hit.mean(axis=1), stop_short.mean(axis=1)
-
-
-def _score(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed, short_weight):
-    """(score, hit rate) per candidate: the hit rate plus ``short_weight`` times the rate of
-    misses that stop short of theta_d (which a corrective re-pivot in the same direction
-    undoes far more often than an overshoot)."""
-    hit, short = success_rates(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed,
-                               short=True)  # fmt: skip
-    return hit + float(short_weight) * short, hit
-
-
-def _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed, ok, sw):
-    """The ``keep`` candidates with the highest score (:func:`_score`, weight ``sw``) on a few
-    draws (64), those that meet the chance constraint (``ok(d)``, bool per distance) first."""
-    d = np.array([c["d"] for c in cands])
-    tt = np.array([c["t"] for c in cands])
-    rate, _ = _score(params, theta0, theta_d, forcing, d, tt, delta, noise, 64, seed, sw)
-    width = np.array([c["hi"] - c["lo"] for c in cands])
-    order = np.lexsort((-width, -rate, ~ok(d)))
-    return [cands[i] for i in order[:keep]], rate.size * 64
-
-
 def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, keep, seed,
-                d_set, max_loose, sw):  # fmt: skip
+                d_set, max_loose, sw, aims):  # fmt: skip
     """Candidates of the continuous finger distance: a coarse grid up to the band limit
     (:func:`jaxpivot.action.holding.range_grid`), then (with noise) the best of it screened
     by a short Monte Carlo (the chance constraint first) and a finer grid around the best
@@ -273,27 +228,29 @@ def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d,
                           d_range, n_d, d_set)  # fmt: skip
     e = release_rest_angles(params, theta0, d[:, None], forcing, t[None, :]) - theta_d
     rollouts = e.size
-    cands = _candidates(t, e, d, delta)
+    cands = _candidates(t, e, d, delta, aims)
     if not cands or noise is None or noise.is_zero:
         return cands, e, d, rollouts, limit
 
     def ok(dd):
         return loose_share(dd, limit, noise.finger_distance) <= max_loose + 1e-12
 
-    best, used = _screen(params, theta0, theta_d, forcing, t, delta, noise, cands, 3, seed, ok, sw)
+    best, used = screen(params, theta0, theta_d, forcing, t, delta, noise, cands, 3, seed, ok, sw)
     rollouts += used
     fine = nearby(np.unique([c["d"] for c in best]), d)
     e2 = release_rest_angles(params, theta0, fine[:, None], forcing, t[None, :]) - theta_d
     rollouts += e2.size
-    cands, used = _screen(params, theta0, theta_d, forcing, t, delta, noise,
-                          cands + _candidates(t, e2, fine, delta), keep, seed, ok, sw)  # fmt: skip
+    cands += _candidates(t, e2, fine, delta, aims)
+    cands, used = screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed,
+                         ok, sw)  # fmt: skip
     return cands, e, d, rollouts + used, limit
 
 
 def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                   noise: NoiseModel | None = None, n_times: int = 64, n_samples: int = 256,
                   n_candidates: int = 8, seed: int = 0, d_range=None, n_d: int = 48,
-                  max_loose: float = 0.0, short_weight: float = 0.0) -> ReleaseAction:  # fmt: skip
+                  max_loose: float = 0.0, short_weight: float = 0.0,
+                  undershoot: float = 0.0) -> ReleaseAction:  # fmt: skip
     """The release (d, t_release) that lands the object within ``delta`` of ``theta_d``.
 
     Args:
@@ -322,6 +279,13 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
             P(a miss that stops short of theta_d), the planned full strategy's view (a
             corrective re-pivot undoes a short miss far more often than an overshoot); 0 (the
             default) is the single shot's success. ``success_probability`` stays P(hit).
+        undershoot: rad, >= 0 (with noise only): the release may also aim short of theta_d,
+            at theta_d - k delta toward theta0 (k = 1, 2, ... while k delta <= undershoot),
+            chosen by the same score: a planned first shot of the full strategy, where
+            landings spread so wide that an aim at theta_d overshoots past gravity's balance
+            point too often (exp3). 0 (the default): aim at theta_d only. An aimed-short
+            action is ``feasible`` when it lands within delta of its aim (``info["aim"]``,
+            rad; ``info["undershoot"]`` its distance from theta_d, rad).
 
     Returns:
         A :class:`ReleaseAction`; infeasible (with the nearest rest angle found and a reason)
@@ -332,18 +296,21 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
     for name, v in (("max_loose", max_loose), ("short_weight", short_weight)):
         if not 0.0 <= float(v) <= 1.0:
             raise InvalidInputError(f"{name} must lie in [0, 1], got {v!r}")
+    if not 0.0 <= float(undershoot) < math.pi:
+        raise InvalidInputError(f"undershoot must lie in [0, pi) rad, got {undershoot!r}")
     d_set, lo, hi = _check(params, theta0, theta_d, forcing, d_set, window, delta)
+    aims = _aims(float(theta0), float(theta_d), float(delta), float(undershoot), noise)
     t = np.linspace(lo, hi, int(n_times))
     info: dict[str, Any] = {}
     if d_range is None:
         e = release_rest_angles(params, theta0, d_set[:, None], forcing, t[None, :]) - theta_d
         rollouts = e.size
-        cands = _candidates(t, e, d_set, delta)
+        cands = _candidates(t, e, d_set, delta, aims)
         cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)]
     else:
         cands, e, d_set, rollouts, limit = _continuous(
             params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, int(n_candidates),
-            seed, d_set, float(max_loose), short_weight)  # fmt: skip
+            seed, d_set, float(max_loose), short_weight, aims)  # fmt: skip
         cands = sorted(cands, key=lambda c: -(c["hi"] - c["lo"]))[: int(n_candidates)] if (
             noise is None or noise.is_zero) else cands  # fmt: skip
         info = {"holding_limit": limit, "d_range": (float(d_set[0]), float(d_set[-1]))}
@@ -374,8 +341,8 @@ def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_sam
     d_c = np.array([c["d"] for c in cands])
     prob = None
     if noise is not None and not noise.is_zero:
-        score, rate = _score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
-                             int(n_samples), seed, sw)  # fmt: skip
+        val, rate = score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
+                          int(n_samples), seed, sw)  # fmt: skip
         rollouts += rate.size * int(n_samples)
         ok = np.ones(len(cands), bool)
         if "holding_limit" in info:
@@ -383,15 +350,18 @@ def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_sam
             ok = loose <= max_loose + 1e-12
             info = {**info, "loose_fallback": not ok.any()}
             ok = ok if ok.any() else np.ones_like(ok)
-        best = int(np.lexsort((-margin, -score, ~ok))[0])
+        best = int(np.lexsort((-margin, -val, ~ok))[0])
         prob = float(rate[best])
         if "holding_limit" in info:
             info["loose"] = float(loose[best])
     else:
         best = int(np.argmax(margin[:n_real]))
     c = cands[best]
+    aim = theta_d + float(c.get("aim", 0.0))
+    if c.get("offset", 0.0) > 0:
+        info = {**info, "aim": aim, "undershoot": float(c["offset"])}
     return ReleaseAction(
-        float(d_c[best]), float(t_c[best]), float(theta_d + e_c[best]),
+        float(d_c[best]), float(t_c[best]), float(aim + e_c[best]),
         bool(abs(e_c[best]) <= delta), interval=(c["lo"], c["hi"]),
         margin=float(max(margin[best], 0.0)), sensitivity=float(slope[best]),
         success_probability=prob, rollouts=int(rollouts),

@@ -53,6 +53,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="also try the goal rolled about the gripper's approach axis by up to "
                    "this (deg, 0 to 90; default the scene's roll_tolerance_deg, 0 = off) and "
                    "keep the likeliest success")
+    p.add_argument("--undershoot-deg", type=float, default=0.0, metavar="DEG",
+                   help="let the release aim up to this far short of theta_d (deg, 0 to 90; "
+                   "default 0 = off; braking stop model only): a first shot for the full "
+                   "strategy, which a corrective re-pivot finishes")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-html", action="store_true",
                    help="skip the 3D replay page replay.html (`jaxpivot view DIR` writes it later)")
@@ -79,7 +83,8 @@ def run(args) -> int:
                      split_rule=args.split_rule, replans=args.replans,
                      finger_distances=args.finger_distances,
                      roll_tolerance=None if args.roll_tolerance_deg is None
-                     else _roll_rad(args.roll_tolerance_deg))  # fmt: skip
+                     else _roll_rad(args.roll_tolerance_deg),
+                     undershoot=_deg_in(args.undershoot_deg, "--undershoot-deg"))  # fmt: skip
     robot = shared_robot(scene.robot, scene.arm)
     files = write_plan(plan, robot, args.out, figures=not args.no_figures, force=args.force)
     if not args.no_html:
@@ -102,10 +107,16 @@ def run(args) -> int:
 
 def _roll_rad(deg: float) -> float:
     """--roll-tolerance-deg in rad; InvalidInputError outside [0, 90] deg (or NaN)."""
+    return _deg_in(deg, "--roll-tolerance-deg")
+
+
+def _deg_in(deg: float, flag: str) -> float:
+    """An angle option typed in degrees, in rad; InvalidInputError outside [0, 90] deg (or
+    NaN), naming the flag."""
     from jaxpivot.errors import InvalidInputError
 
     if not 0.0 <= deg <= 90.0:
-        raise InvalidInputError(f"--roll-tolerance-deg must lie in [0, 90] deg, got {deg!r}")
+        raise InvalidInputError(f"{flag} must lie in [0, 90] deg, got {deg!r}")
     return math.radians(deg)
 
 

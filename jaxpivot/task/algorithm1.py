@@ -43,6 +43,7 @@ from jaxpivot.task.choices import (
     WaypointRetry,
     check_replans,
     check_roll,
+    check_undershoot,
     parse_choice,
 )
 from jaxpivot.task.records import Plan, WaypointAttempt
@@ -80,6 +81,7 @@ def plan_task(
     compile_ahead: bool = True,
     finger_distances: str | None = None,
     roll_tolerance: float | None = None,
+    undershoot: float = 0.0,
 ) -> Plan:
     """Plan a task (Algorithms 1 and 2): segments, pivot event(s) and the strategy used.
 
@@ -132,6 +134,11 @@ def plan_task(
             in [0, pi/2] (default: the scene's ``roll_tolerance_deg``, 0 = off); with it the
             planner also tries the rolled goal poses and keeps the likeliest success
             (:mod:`jaxpivot.task.roll`).
+        undershoot: rad in [0, pi/2], braking stop model only (default 0 = off): the release
+            may aim up to this far short of theta_d, for the full strategy (the corrective
+            re-pivot finishes the turn) where an aim at theta_d overshoots too often
+            (``undershoot`` of :func:`jaxpivot.action.release.solve_release`; exp3: 12 deg
+            raises the simulated full strategy from 66 % to 88 %, the single shot falls).
 
     Returns:
         :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
@@ -146,12 +153,15 @@ def plan_task(
     choices = (parse_choice(StrategyOrder, strategy_order, "strategy_order"),
                parse_choice(WaypointRetry, waypoint_retry, "waypoint_retry"),
                parse_choice(SplitRule, split_rule, "split_rule"), check_replans(replans))
+    undershoot = check_undershoot(undershoot, stop_model)
     ctx = _context(scene, robot, params, method, seed, time_limit, cos_phi_range, h, n_grid,
                    action_options, stop_model, timing_options, compile_ahead)  # fmt: skip
     ctx.order, ctx.waypoint_retry, ctx.split_rule, ctx.replans = choices
     ctx.roll_tolerance = check_roll(ctx.scene.integration.roll_tolerance if roll_tolerance is None
                                     else roll_tolerance)  # fmt: skip
     _release_choices(ctx, finger_distances)
+    if undershoot > 0:
+        ctx.action_options["undershoot"] = undershoot
     sc = ctx.scene
     tried: list[WaypointAttempt] = []
     with progress(None, f"plan {sc.name}") as bar:
@@ -171,7 +181,8 @@ def plan_task(
                 "split_rule": str(ctx.split_rule), "replans": ctx.replans,
                 "stop_model": str(ctx.stop_model),
                 "finger_distances": str(ctx.finger_distances),
-                "roll_tolerance_deg": float(np.degrees(ctx.roll_tolerance))}  # fmt: skip
+                "roll_tolerance_deg": float(np.degrees(ctx.roll_tolerance)),
+                "undershoot_deg": float(np.degrees(undershoot))}  # fmt: skip
     return Plan(sc.name, outcome.strategy, tuple(outcome.segments), tuple(outcome.pivots),
                 tuple(tried), tuple(ctx.fallbacks), dataclasses.asdict(ctx.timings),
                 tuple(ctx.robot.joint_names), params=ctx.params, scene_data=sc,

@@ -108,3 +108,18 @@ def check_roll(roll) -> float:
     if isinstance(roll, bool) or not (0.0 <= v <= math.pi / 2):
         raise InvalidInputError(f"roll_tolerance must lie in [0, pi/2] rad, got {roll!r}")
     return v
+
+
+def check_undershoot(undershoot, stop_model) -> float:
+    """A planned undershoot of the release (rad) as a float in [0, pi/2]; it needs the braking
+    stop model (the release solver is the one that aims short). InvalidInputError otherwise."""
+    try:
+        v = float(undershoot)
+    except (TypeError, ValueError):
+        v = math.nan
+    if isinstance(undershoot, bool) or not (0.0 <= v <= math.pi / 2):
+        raise InvalidInputError(f"undershoot must lie in [0, pi/2] rad, got {undershoot!r}")
+    if v > 0 and str(stop_model) != "braking":
+        raise InvalidInputError("undershoot > 0 needs stop_model='braking' (the release solver "
+                                f"aims short), got stop_model={str(stop_model)!r}")
+    return v
