@@ -101,25 +101,26 @@ def check_replans(replans) -> int:
 
 def check_roll(roll) -> float:
     """A roll tolerance (rad) as a float in [0, pi/2]; InvalidInputError otherwise."""
-    try:
-        v = float(roll)
-    except (TypeError, ValueError):
-        v = math.nan
-    if isinstance(roll, bool) or not (0.0 <= v <= math.pi / 2):
-        raise InvalidInputError(f"roll_tolerance must lie in [0, pi/2] rad, got {roll!r}")
-    return v
+    return _quarter_turn(roll, "roll_tolerance")
 
 
 def check_undershoot(undershoot, stop_model) -> float:
     """A planned undershoot of the release (rad) as a float in [0, pi/2]; it needs the braking
     stop model (the release solver is the one that aims short). InvalidInputError otherwise."""
-    try:
-        v = float(undershoot)
-    except (TypeError, ValueError):
-        v = math.nan
-    if isinstance(undershoot, bool) or not (0.0 <= v <= math.pi / 2):
-        raise InvalidInputError(f"undershoot must lie in [0, pi/2] rad, got {undershoot!r}")
+    v = _quarter_turn(undershoot, "undershoot")
     if v > 0 and str(stop_model) != "braking":
         raise InvalidInputError("undershoot > 0 needs stop_model='braking' (the release solver "
                                 f"aims short), got stop_model={str(stop_model)!r}")
+    return v
+
+
+def _quarter_turn(value, name: str) -> float:
+    """``value`` (rad) as a float in [0, pi/2]; InvalidInputError naming ``name`` otherwise
+    (a bool, NaN or a non-number included)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = math.nan
+    if isinstance(value, bool) or not (0.0 <= v <= math.pi / 2):
+        raise InvalidInputError(f"{name} must lie in [0, pi/2] rad, got {value!r}")
     return v
