@@ -179,20 +179,46 @@ def test_figures_need_the_object_parameters(tmp_path):
 # figures
 
 
-def test_joint_figure_draws_each_joints_limits_in_its_colour():
-    fig = output.plot_joints(hand_plan(2), StubRobot())
-    axes = np.array(fig.axes).reshape(2, 2)
-    rb = StubRobot()
-    for j in range(2):
-        for col, (lo, hi) in enumerate(((rb.lower[j], rb.upper[j]),
-                                        (-rb.velocity_limits[j], rb.velocity_limits[j]))):
-            ax = axes[j, col]
-            curve, *rest = ax.get_lines()
-            flat = [ln for ln in rest if np.ptp(ln.get_ydata()) == 0 and ln.get_linestyle() == ":"]
-            assert sorted(float(ln.get_ydata()[0]) for ln in flat) == [lo, hi]
-            assert all(ln.get_color() == curve.get_color() for ln in flat)
-        assert axes[j, 0].get_ylabel() == f"j{j}"
+def test_joint_figure_draws_each_joint_between_its_limits_in_its_colour():
+    plan, rb = hand_plan(2), StubRobot()
+    fig = output.plot_joints(plan, rb)
+    assert len(fig.axes) == 2  # one panel each for positions and velocities
+    t, q, qd, _ = plan.trajectory()
+    for ax, y, (lo, hi) in zip(fig.axes, (q, qd), ((rb.lower, rb.upper),
+                               (-rb.velocity_limits, rb.velocity_limits)), strict=True):  # fmt: skip
+        labels = [tl.get_text() for tl in ax.get_yticklabels()]
+        for j in range(2):
+            mine = [ln for ln in ax.get_lines() if ln.get_color() == f"C{j}"]
+            curve = [ln for ln in mine if ln.get_linestyle() == "-"]
+            edges = sorted(float(ln.get_ydata()[0]) for ln in mine
+                           if np.ptp(ln.get_ydata()) == 0 and ln.get_linestyle() == ":")  # fmt: skip
+            row = 1 - j  # joint 0 on top
+            assert len(curve) == 1 and edges == pytest.approx([row, row + output.BAND])
+            # undo the band's scaling: the drawn curve is the joint's samples, the band's
+            # edges its limits
+            drawn = lo[j] + (curve[0].get_ydata() - row) / output.BAND * (hi[j] - lo[j])
+            np.testing.assert_allclose(drawn, y[:, j], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(curve[0].get_xdata(), t)
+            assert {f"{lo[j]:+.2f}", f"{hi[j]:+.2f}", "0"} <= set(labels)
+    names = [a.get_text() for a in fig.axes[0].texts]
+    assert names == ["j0", "j1"]
     assert len(fig.legends) == 1 and not any(ax.get_legend() for ax in fig.axes)  # outside
+
+
+def test_joint_band_without_finite_limits_spans_the_samples_and_zero():
+    y = np.array([0.5, 2.0, 1.0])
+    offset, scale = output.joint_band(y, -np.inf, np.inf, 3)
+    assert offset + scale * 0.0 == pytest.approx(3.0)  # 0 at the bottom edge
+    assert offset + scale * 2.0 == pytest.approx(3.0 + output.BAND)
+    offset, scale = output.joint_band(np.zeros(4), 1.0, 1.0, 0)  # no range at all: +-0.5
+    assert (offset - 0.5 * scale, offset + 0.5 * scale) == pytest.approx((0.0, output.BAND))
+    fig = output.plot_joints(hand_plan(1), _Unlimited())
+    assert not [ln for ln in fig.axes[0].get_lines() if ln.get_linestyle() == ":"]
+
+
+class _Unlimited(StubRobot):
+    lower = np.array([-np.inf, -np.inf])
+    upper = np.array([np.inf, np.inf])
 
 
 def test_swing_figure_uses_the_given_parameters():
@@ -207,6 +233,28 @@ def test_swing_figure_uses_the_given_parameters():
         ref = math.degrees(float(rest_angle(params, p.theta0, p.omega0, p.d, p.g_p, p.alpha)))
         assert end == pytest.approx(ref, abs=1e-3)
     assert abs(ends[0] - ends[1]) > 0.1
+
+
+def test_swing_figure_of_a_braking_stop_draws_its_prediction_and_the_target():
+    import dataclasses
+
+    from jaxpivot.task.records import ReleaseStop
+
+    plan = hand_plan(1)
+    t = np.linspace(0.7, 1.2, 40)
+    stop = ReleaseStop(0.7, 0.012, (0.6, 1.0), t, np.deg2rad(6.0) * np.cos(3 * t), 0.03,
+                       np.zeros(3), 0.0, 1.2)  # fmt: skip
+    piv = dataclasses.replace(plan.pivot, stop=stop, theta_d=np.deg2rad(1.5))
+    plan = dataclasses.replace(plan, pivots=(piv,))
+    ax = output.plot_swing(plan, P).axes[0]
+    curve, *flat = ax.get_lines()
+    t0 = piv.t_stop - stop.braking[1]  # the segment's start on the plan's clock
+    np.testing.assert_allclose(curve.get_xdata(), t0 + t)
+    np.testing.assert_allclose(curve.get_ydata(), np.rad2deg(stop.predicted_theta))
+    green = sorted(float(ln.get_ydata()[0]) for ln in flat if ln.get_color() == "g")
+    want = [1.5] if plan.delta is None else [1.5 - np.rad2deg(plan.delta), 1.5,
+                                             1.5 + np.rad2deg(plan.delta)]  # fmt: skip
+    assert green == pytest.approx(want)
 
 
 def test_figures_leave_the_callers_backend_alone(tmp_path):

@@ -11,7 +11,8 @@ Files (``write_plan(plan, robot, out)``):
   segment start, m, s), and where the segment lies on the plan's clock, ``"t_start"`` and
   ``"t_end"`` (s): a segment after a split starts once the swing has settled and the fingers
   have closed (plan.json's pivots give ``t_rest``; its ``duration`` runs to the last rest).
-* ``joints.png``: per joint, its position and velocity over time with its limits.
+* ``joints.png``: per joint, its position and velocity over time between its limits (one
+  band per joint in a position and a velocity panel, the band's edges at the joint's limits).
 * ``speed.png``: the pivot point's speed over time with the release (braking) or |v*| at the
   stop (instantaneous stop models) marked.
 * ``swing.png``: the object's angle theta(t) from each release (the predicted swing): the
@@ -194,12 +195,18 @@ def pivot_speed(robot, q, qd) -> np.ndarray:
 # figures
 
 
-def _figure(width: float, height: float, layout: str | None = "constrained"):
+def _figure(width: float, height: float, margins: tuple[float, float, float, float]):
+    """An Agg-canvas figure of ``width`` x ``height`` inches with fixed margins (left, right,
+    top, bottom, inches): no layout engine (the constrained layout draws a figure twice to
+    measure its texts; measured 2-3x the drawing time of these figures)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height), layout=layout)
+    fig = Figure(figsize=(width, height))
     FigureCanvasAgg(fig)
+    left, right, top, bottom = margins
+    fig.subplots_adjust(left=left / width, right=1 - right / width, top=1 - top / height,
+                        bottom=bottom / height)  # fmt: skip
     return fig
 
 
@@ -218,51 +225,79 @@ def _mark_stops(plan, ax) -> None:
         ax.axvline(p.t_stop, color="k", lw=0.8, ls="--")
 
 
+BAND = 0.8
+"""Height of a joint's band in :func:`plot_joints` (rows are 1 apart: 0.2 between bands)."""
+
+
+def joint_band(y, lo: float, hi: float, row: int) -> tuple[float, float]:
+    """Where :func:`plot_joints` draws a joint: ``(offset, scale)`` such that a value v (rad or
+    rad/s) is drawn at ``offset + scale * v``, its limits [lo, hi] at the edges of the band
+    [row, row + BAND]. Limits that are not finite (or lo >= hi) give the band to the range of
+    the samples ``y`` and 0 instead."""
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        lo, hi = min(np.min(y, initial=0.0), 0.0), max(np.max(y, initial=0.0), 0.0)
+        lo, hi = (lo - 0.5, hi + 0.5) if hi - lo < 1e-9 else (lo, hi)
+    scale = BAND / (hi - lo)
+    return row - scale * lo, scale
+
+
 def plot_joints(plan, robot):
-    """One row per joint: position (left, rad) and velocity (right, rad/s) over time, each with
-    that joint's limits (dotted, same colour) and the stops (dashed black)."""
+    """Per joint, a band (top to bottom in joint order) in each of two panels: position
+    (left, rad) and velocity (right, rad/s) over time, scaled so that the band's edges are
+    that joint's limits (dotted, the joint's colour; their values and 0 are the tick labels),
+    with the stops (dashed black). One Axes per panel: a figure of 2n Axes took ~3x as long
+    to draw (Axes and their ticks are matplotlib's costly part)."""
     t, q, qd, _ = plan.trajectory()
     n = q.shape[1]
-    height = 1.25 * n + 1.3
-    # fixed margins (inches) instead of the constrained layout, which doubles the time to
-    # draw these 2n axes (measured 0.58-0.88 s against 1.14-1.49 s)
-    fig = _figure(10.0, height, layout=None)
-    fig.subplots_adjust(left=0.09, right=0.985, top=1 - 0.55 / height, bottom=0.75 / height,
-                        hspace=0.28, wspace=0.16)  # fmt: skip
-    axes = fig.subplots(n, 2, sharex=True, squeeze=False)
-    colours = [f"C{j % 10}" for j in range(n)]
+    height = 0.95 * n + 1.35
+    fig = _figure(10.0, height, (0.95, 0.12, 0.55, 0.8))
+    fig.subplots_adjust(wspace=0.14)
+    axes = fig.subplots(1, 2, sharex=True)
     limits = ((robot.lower, robot.upper), (-robot.velocity_limits, robot.velocity_limits))
-    for j in range(n):
-        for col, (y, (lo, hi)) in enumerate(zip((q, qd), limits, strict=True)):
-            ax = axes[j, col]
-            ax.plot(t, y[:, j], color=colours[j], lw=1.4)
-            for lim in (lo[j], hi[j]):
-                ax.axhline(lim, color=colours[j], lw=1.3, ls=":")
-            _mark_stops(plan, ax)
-            ax.tick_params(labelsize=7)
-            ax.grid(alpha=0.25)
-        axes[j, 0].set_ylabel(plan.joint_names[j] if plan.joint_names else f"joint {j}",
-                              fontsize=8)  # fmt: skip
-    axes[0, 0].set_title("position [rad]", fontsize=9)
-    axes[0, 1].set_title("velocity [rad/s]", fontsize=9)
-    for ax in axes[-1]:
+    for ax, y, (lo, hi) in zip(axes, (q, qd), limits, strict=True):
+        ticks, labels = [], []
+        for j in range(n):
+            row, colour = n - 1 - j, f"C{j % 10}"
+            offset, scale = joint_band(y[:, j], lo[j], hi[j], row)
+            ax.plot(t, offset + scale * y[:, j], color=colour, lw=1.4)
+            if np.isfinite(lo[j]) and np.isfinite(hi[j]) and lo[j] < hi[j]:
+                for edge in (row, row + BAND):
+                    ax.axhline(edge, color=colour, lw=1.3, ls=":")
+            ends = [(row - offset) / scale, (row + BAND - offset) / scale]
+            ticks += [row, row + BAND]
+            labels += [f"{v:+.2f}" for v in ends]
+            if row + 0.12 < offset < row + BAND - 0.12:  # 0 inside, clear of the edges' labels
+                ticks.append(offset)
+                labels.append("0")
+        ax.set_yticks(ticks, labels, fontsize=6)
+        ax.set_ylim(-0.15, n - 1 + BAND + 0.15)
+        ax.tick_params(axis="x", labelsize=7)
+        ax.grid(axis="x", alpha=0.25)
+        _mark_stops(plan, ax)
         ax.set_xlabel("time [s]")
+    for j in range(n):
+        axes[0].annotate(plan.joint_names[j] if plan.joint_names else f"joint {j}",
+                         (0.0, n - 1 - j + BAND / 2), xycoords=axes[0].get_yaxis_transform(),
+                         xytext=(-34, 0), textcoords="offset points", rotation=90,
+                         ha="center", va="center", fontsize=8)  # fmt: skip
+    axes[0].set_title("position [rad]", fontsize=9)
+    axes[1].set_title("velocity [rad/s]", fontsize=9)
     from matplotlib.lines import Line2D
 
     handles = [Line2D([], [], color="0.3", lw=1.4), Line2D([], [], color="0.3", ls=":"),
                Line2D([], [], color="k", ls="--", lw=0.8)]  # fmt: skip
-    fig.legend(handles, ["trajectory", "limits of that joint", "arm stops, object pivots"],
-               loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=3, fontsize=8,
-               frameon=False)  # fmt: skip
+    fig.legend(handles, ["trajectory", "limits of that joint (band edges)",
+                         "arm stops, object pivots"], loc="lower center",
+               bbox_to_anchor=(0.5, 0.0), ncol=3, fontsize=8, frameon=False)  # fmt: skip
     fig.suptitle(f"{plan.scene}: {plan.strategy} plan, joint positions and velocities "
-                 f"with their limits", fontsize=10)  # fmt: skip
+                 f"within their limits", fontsize=10)  # fmt: skip
     return fig
 
 
 def plot_speed(plan, robot):
     """The pivot point's speed (m/s) over time, |v*| marked at each stop."""
     t, q, qd, _ = plan.trajectory()
-    fig = _figure(8.0, 4.2)
+    fig = _figure(8.0, 4.2, (0.7, 0.15, 0.35, 0.95))
     ax = fig.add_subplot()
     ax.plot(t, pivot_speed(robot, q, qd), label="pivot point speed")
     braking = any(p.stop is not None for p in plan.pivots)
@@ -274,7 +309,8 @@ def plot_speed(plan, robot):
     ax.set_xlabel("time [s]")
     ax.set_ylabel("speed [m/s]")
     ax.grid(alpha=0.25)
-    fig.legend(loc="outside lower center", fontsize=8, ncol=3, frameon=False)
+    fig.legend(loc="lower center", bbox_to_anchor=(0.5, 0.0), fontsize=8, ncol=3,
+               frameon=False)  # fmt: skip
     how = ("the fingers open during the braking" if braking
            else "the arm stops at v*, the object swings")
     ax.set_title(f"{plan.scene}: pivot point speed; {how}", fontsize=10)
@@ -283,9 +319,7 @@ def plot_speed(plan, robot):
 
 def plot_swing(plan, params):
     """theta(t) (deg) after each stop, from ``params``, with theta_d +- delta where known."""
-    from jaxpivot.pivot.dynamics import swing
-
-    fig = _figure(8.0, 4.2)
+    fig = _figure(8.0, 4.2, (0.7, 0.15, 0.35, 0.95))
     ax = fig.add_subplot()
     delta = plan.delta
     for k, p in enumerate(plan.pivots):
@@ -295,12 +329,15 @@ def plot_swing(plan, params):
                     label=f"release {k}: d = {p.d * 1000:.1f} mm at "
                     f"t = {t0 + p.stop.t_release:.3f} s")  # fmt: skip
             ax.axvline(p.t_stop, color=f"C{k}", lw=0.8, ls="--")
-            continue
-        res = swing(params, p.theta0, p.omega0, p.d, p.g_p, p.alpha, trace=True)
-        m = int(res.n_steps) + 1
-        ax.plot(p.t_stop + np.asarray(res.trace_t)[:m], np.rad2deg(np.asarray(res.trace_theta)[:m]),
-                color=f"C{k}", label=f"stop {k}: d = {p.d * 1000:.1f} mm, "
-                f"omega0 = {p.omega0:+.2f} rad/s")  # fmt: skip
+        else:
+            from jaxpivot.pivot.dynamics import swing
+
+            res = swing(params, p.theta0, p.omega0, p.d, p.g_p, p.alpha, trace=True)
+            m = int(res.n_steps) + 1
+            ax.plot(p.t_stop + np.asarray(res.trace_t)[:m],
+                    np.rad2deg(np.asarray(res.trace_theta)[:m]), color=f"C{k}",
+                    label=f"stop {k}: d = {p.d * 1000:.1f} mm, "
+                    f"omega0 = {p.omega0:+.2f} rad/s")  # fmt: skip
         ax.axhline(np.rad2deg(p.theta_d), color="g", lw=0.8)
         if delta is not None:
             for s in (-1, 1):
@@ -311,5 +348,6 @@ def plot_swing(plan, params):
     band = "" if delta is None else f", dotted: +- delta = {np.rad2deg(delta):.2f} deg"
     ax.set_title(f"{plan.scene}: the object's swing after the stop (green: theta_d{band})",
                  fontsize=10)  # fmt: skip
-    fig.legend(loc="outside lower center", fontsize=8, ncol=2, frameon=False)
+    fig.legend(loc="lower center", bbox_to_anchor=(0.5, 0.0), fontsize=8, ncol=2,
+               frameon=False)  # fmt: skip
     return fig
