@@ -14,7 +14,10 @@ The folder is also per jaxpivot, jax and jaxlib version (``jaxpivot-X-jax-Y-jaxl
 an upgrade starts a fresh folder instead of mixing entries.
 
 Every compilation is cached (no minimum compile time): a cold plan's many small kernels cost
-as much together as a large one.
+as much together as a large one. Beside XLA's entries, the ``kernels`` folder keeps the stop
+model's compiled executables whole (``jaxpivot.pivot._kernel_store``), so that a process with
+the cache filled does not even trace them; those entries are keyed by the versions, the
+machine, the source of the pivot side's modules and the call's shapes and options.
 """
 
 from __future__ import annotations
@@ -24,12 +27,19 @@ from pathlib import Path
 
 from jaxpivot.errors import InvalidInputError
 
-__all__ = ["DEFAULT_CACHE_DIR", "cache_folder", "enable_compilation_cache"]
+__all__ = ["DEFAULT_CACHE_DIR", "cache_folder", "enable_compilation_cache", "kernel_folder"]
 
 DEFAULT_CACHE_DIR = Path.home() / ".cache" / "jaxpivot" / "xla"
 """The cache's root unless ``JAXPIVOT_XLA_CACHE`` or ``path`` says otherwise."""
 
 _OFF = ("", "0", "off", "no", "none", "false")
+_KERNELS: list[Path | None] = [None]
+
+
+def kernel_folder() -> Path | None:
+    """Where compiled kernels are stored (``jaxpivot.pivot._kernel_store``): the ``kernels``
+    folder of the cache :func:`enable_compilation_cache` turned on; None while it is off."""
+    return _KERNELS[0]
 
 
 def cache_folder(root) -> Path:
@@ -58,6 +68,7 @@ def enable_compilation_cache(path=None) -> Path | None:
     """
     root = os.environ.get("JAXPIVOT_XLA_CACHE", str(DEFAULT_CACHE_DIR)) if path is None else path
     if str(root).strip().lower() in _OFF:
+        _KERNELS[0] = None
         return None
     import jax
 
@@ -70,4 +81,5 @@ def enable_compilation_cache(path=None) -> Path | None:
     jax.config.update("jax_compilation_cache_dir", str(where))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    _KERNELS[0] = where / "kernels"
     return where

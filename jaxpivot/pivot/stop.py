@@ -40,7 +40,7 @@ import numpy as np
 
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.pivot import _pending, _stop_runner
+from jaxpivot.pivot import _kernel_store, _pending, _stop_runner
 from jaxpivot.pivot import _stop_integrator as _si
 from jaxpivot.pivot import _stop_kernels as _kernels
 from jaxpivot.pivot.batching import pad_lanes
@@ -221,9 +221,13 @@ def padded_call(tree, flat: list, forcing: Forcing, opts: dict, size: int):
     m = flat[0].size
     full = [pad_lanes(v, size) for v in flat]
     full[0] = np.concatenate([flat[0], np.full(size - m, np.nan)])
-    theta0, d, t_release, speed_scale, turn, t_stop = full[:6]
-    return _stop_jit(tree.unflatten(full[6:]), theta0, d, forcing, t_release, speed_scale, turn,
-                     t_stop, **opts)  # fmt: skip
+    args = (tree.unflatten(full[6:]), full[0], full[1], forcing, *full[2:6])
+    return _kernel_store.call(_stop_jit, "stop", args, opts, probe=_all_padding)
+
+
+def _all_padding(args: tuple) -> tuple:
+    """``padded_call``'s arguments with every lane padding (theta0 NaN: no step is run)."""
+    return (args[0], np.full_like(args[1], np.nan), *args[2:])
 
 
 def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:

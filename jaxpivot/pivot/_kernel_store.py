@@ -1,0 +1,180 @@
+"""Compiled kernels kept on disk, so that a process with the cache filled neither traces nor
+lowers them again.
+
+With the persistent compilation cache filled, XLA's compilation is skipped, but JAX still
+traces the Python function and lowers it to StableHLO to compute the cache's key: for the stop
+kernel ~0.5 s of tracing and ~0.3 s of lowering and hashing per process (its program is 4,300
+lines). :func:`call` runs a jitted function through an executable serialised by an earlier
+process instead (``jax.experimental.serialize_executable``), loaded in ~0.2 s.
+
+It is on only where :func:`jaxpivot.cache.enable_compilation_cache` turned the persistent
+cache on (the ``kernels`` folder beside XLA's entries); otherwise :func:`call` is the jitted
+function itself.
+
+**Why a stale entry can never give a wrong answer.** An entry's key is a SHA-256 of everything
+the executable depends on: the versions of jaxpivot, jax, jaxlib, numpy and Python, the backend
+(platform, its version, the device kind, the CPU's feature flags), ``XLA_FLAGS``, the jax
+settings that change a trace (x64, dtype and rank promotion, matmul precision, debug checks),
+the source text of every module the kernel can be built from (``jaxpivot/*.py`` and
+``jaxpivot/pivot/*.py``: the pivot side imports nothing else of jaxpivot, which
+tests/test_layers.py enforces), the kernel's name, the arguments' pytree structure, shapes,
+dtypes and weak types, and the static options. Any change gives another key; an old entry is
+then never looked up. An entry that cannot be read or whose executable fails its first run
+(on the caller's arguments, before its results are used) is deleted and the jitted function
+runs instead.
+
+An executable that XLA's persistent cache loaded does not serialise completely on this jaxlib
+(a later load fails to run: "Function ... not found"), so a new entry is loaded back and run
+once before it is kept; one that fails is not kept, and a marker stops later processes from
+trying again for that key (they trace as before).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import pickle
+import platform
+import sys
+import threading
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from jaxpivot import cache
+
+_LOCK = threading.Lock()
+_LOADED: dict[tuple, object] = {}  # (name, signature, static) -> jax.stages.Compiled
+_TRACE_SETTINGS = ("jax_enable_x64", "jax_numpy_dtype_promotion", "jax_numpy_rank_promotion",
+                   "jax_default_matmul_precision", "jax_enable_checks", "jax_debug_nans",
+                   "jax_debug_infs", "jax_disable_jit")  # fmt: skip
+
+
+@functools.lru_cache(maxsize=1)
+def _sources_digest() -> str:
+    """SHA-256 of the source of every module a pivot-side kernel can be built from."""
+    pkg = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted([*pkg.glob("*.py"), *(pkg / "pivot").glob("*.py")]):
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def _platform() -> tuple:
+    """The software and machine an executable is compiled for (module docstring)."""
+    import jaxlib
+
+    from jaxpivot._version import __version__
+
+    dev = jax.devices()[0]
+    flags = ""
+    try:  # the CPU's feature flags (XLA compiles for the host's instruction set)
+        text = Path("/proc/cpuinfo").read_text()
+        flags = next((ln for ln in text.splitlines() if ln.startswith(("flags", "Features"))), "")
+    except OSError:
+        pass
+    return (__version__, jax.__version__, jaxlib.__version__, np.__version__, sys.version,
+            platform.machine(), dev.platform, dev.client.platform_version, dev.device_kind,
+            hashlib.sha256(flags.encode()).hexdigest(), os.environ.get("XLA_FLAGS", ""),
+            _sources_digest())  # fmt: skip
+
+
+def signature(args: tuple) -> tuple:
+    """The arguments' pytree structure and per-leaf (shape, dtype, weak type)."""
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    avals = []
+    for x in leaves:
+        a = jax.typeof(x)
+        avals.append((tuple(a.shape), str(a.dtype), bool(getattr(a, "weak_type", False))))
+    return tree, tuple(avals)
+
+
+def _settings() -> tuple:
+    """This thread's values of the jax settings that change a trace."""
+    return tuple(str(getattr(jax.config, name)) for name in _TRACE_SETTINGS)
+
+
+def entry_key(name: str, args: tuple, static: dict) -> str:
+    """The hex key of kernel ``name`` for these arguments and static options (module
+    docstring): equal keys mean the same program on the same machine and software."""
+    tree, avals = signature(args)
+    text = repr((_platform(), _settings(), name, str(tree), avals, sorted(static.items())))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def call(fn, name: str, args: tuple, static: dict, probe=None):
+    """``fn(*args, **static)`` (``fn`` jitted with ``static`` as its static arguments), through
+    the stored executable when the kernel store is on (module docstring). ``probe(args)``:
+    arguments of the same signature that are cheap to run (a loaded entry's check; default
+    ``args`` themselves)."""
+    folder = cache.kernel_folder()
+    if folder is None or jax.config.jax_disable_jit:
+        return fn(*args, **static)
+    tree, avals = signature(args)
+    mem = (name, tree, avals, tuple(sorted(static.items())))
+    with _LOCK:
+        exe = _LOADED.get(mem)
+    if exe is None:
+        exe = _load_or_build(fn, folder, name, args, static,
+                             args if probe is None else probe(args))  # fmt: skip
+        with _LOCK:
+            _LOADED[mem] = exe
+    return exe(*args)
+
+
+def _load_or_build(fn, folder: Path, name: str, args: tuple, static: dict, probe: tuple):
+    """The stored executable for this call (checked by running it on ``probe``), else one
+    compiled now (and stored when it survives a reload)."""
+    key = entry_key(name, args, static)
+    path = folder / f"{name}-{key}.exe"
+    exe = _load(path, probe)
+    if exe is not None:
+        return exe
+    compiled = fn.lower(*args, **static).compile()
+    if not path.with_suffix(".skip").exists():
+        _store(path, compiled, probe)
+    return compiled
+
+
+def _load(path: Path, args: tuple):
+    """The executable stored at ``path`` after one checked run on ``args``; None (and the
+    entry removed) when it is missing, unreadable or fails."""
+    from jax.experimental import serialize_executable as se
+
+    try:
+        blob, in_tree, out_tree = pickle.loads(path.read_bytes())
+        exe = se.deserialize_and_load(blob, in_tree, out_tree)
+        jax.block_until_ready(exe(*args))
+        return exe
+    except FileNotFoundError:
+        return None
+    except Exception:  # a damaged or incomplete entry: never used, removed
+        path.unlink(missing_ok=True)
+        return None
+
+
+def _store(path: Path, compiled, args: tuple) -> None:
+    """Serialise ``compiled`` to ``path`` (atomically) if it loads back and runs; else leave a
+    ``.skip`` marker (see the module docstring)."""
+    from jax.experimental import serialize_executable as se
+
+    try:
+        data = pickle.dumps(se.serialize(compiled))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}")
+        tmp.write_bytes(data)
+        if _load(tmp, args) is None:
+            path.with_suffix(".skip").touch()
+            return
+        os.replace(tmp, path)
+    except (OSError, ValueError, NotImplementedError, pickle.PicklingError):
+        pass  # not storable here (read-only folder, an executable that cannot serialise)
+
+
+def forget() -> None:
+    """Drop the executables loaded in this process (tests: a fresh process's state)."""
+    with _LOCK:
+        _LOADED.clear()
