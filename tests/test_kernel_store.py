@@ -1,0 +1,173 @@
+"""The kernel store (issue 15): compiled kernels serialised to disk, keyed so that a changed
+program, machine or source is never served from an old entry; a loaded kernel gives the traced
+path's results bit for bit; damaged or incomplete entries are never used."""
+
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+import sys
+from functools import partial
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxpivot import cache
+from jaxpivot.pivot import _kernel_store as store
+
+ROOT = Path(__file__).resolve().parents[1]
+TRACES = [0]
+
+
+@partial(jax.jit, static_argnames=("c",))
+def _toy(x, *, c):
+    TRACES[0] += 1  # runs once per trace
+    return jnp.cumsum(jnp.sin(x) * c)
+
+
+@pytest.fixture()
+def folder(tmp_path, monkeypatch):
+    """The store on, in a folder of its own; no executable loaded yet."""
+    monkeypatch.setattr(cache, "_KERNELS", [tmp_path / "kernels"])
+    store.forget()
+    yield tmp_path / "kernels"
+    store.forget()
+
+
+def _fresh_c() -> float:
+    """A static option no earlier process compiled (so XLA's cache cannot serve it)."""
+    return 1.0 + random.random()
+
+
+def test_a_stored_kernel_is_loaded_without_tracing_and_gives_the_same_results(folder):
+    x, c = np.linspace(0.0, 1.0, 16), _fresh_c()
+    first = store.call(_toy, "toy", (x,), {"c": c})
+    assert [p.suffix for p in folder.iterdir()] == [".exe"]
+    store.forget()  # as a fresh process: nothing in memory
+    traces = TRACES[0]
+    loaded = store.call(_toy, "toy", (x,), {"c": c})
+    assert TRACES[0] == traces  # not traced again
+    assert isinstance(next(iter(store._LOADED.values())), jax.stages.Compiled)
+    np.testing.assert_array_equal(np.asarray(loaded), np.asarray(first))
+    np.testing.assert_array_equal(np.asarray(loaded), np.asarray(_toy(x, c=c)))
+
+
+def test_the_store_is_off_without_the_persistent_cache(monkeypatch, tmp_path):
+    monkeypatch.setattr(cache, "_KERNELS", [None])
+    assert cache.enable_compilation_cache("off") is None and cache.kernel_folder() is None
+    x = np.linspace(0.0, 1.0, 8)
+    np.testing.assert_array_equal(np.asarray(store.call(_toy, "toy", (x,), {"c": 1.5})),
+                                  np.asarray(_toy(x, c=1.5)))  # fmt: skip
+    assert not store._LOADED
+
+
+@jax.enable_x64(True)  # float64 arguments stay float64 (as under the pivot side's kernels)
+def test_a_changed_option_shape_dtype_source_or_version_gets_another_key(monkeypatch):
+    x = np.linspace(0.0, 1.0, 16)
+    base = store.entry_key("toy", (x,), {"c": 1.5})
+    assert store.entry_key("toy", (x,), {"c": 1.5}) == base  # deterministic
+    others = [store.entry_key("toy", (x,), {"c": 1.25}),  # a static option
+              store.entry_key("toy", (x[:8],), {"c": 1.5}),  # a shape
+              store.entry_key("toy", (x.astype(np.float32),), {"c": 1.5}),  # a dtype
+              store.entry_key("toy", (0.5,), {"c": 1.5}),  # a weak-typed scalar ...
+              store.entry_key("toy", (np.float32(0.5),), {"c": 1.5}),  # ... and a strong one
+              store.entry_key("other", (x,), {"c": 1.5})]  # fmt: skip
+    with jax.enable_x64(False):
+        others.append(store.entry_key("toy", (x.astype(np.float32),), {"c": 1.5}))  # x64 off
+    platform = store._platform
+    for name, value in (("_sources_digest", lambda: "an edited module"),
+                        ("_platform", lambda: ("jaxpivot-9.9",))):  # fmt: skip
+        with monkeypatch.context() as m:
+            platform.cache_clear()  # (it holds the sources' digest)
+            m.setattr(store, name, value)
+            others.append(store.entry_key("toy", (x,), {"c": 1.5}))
+        platform.cache_clear()
+    with monkeypatch.context() as m:
+        m.setenv("XLA_FLAGS", "--xla_cpu_use_thunk_runtime=false")
+        store._platform.cache_clear()
+        others.append(store.entry_key("toy", (x,), {"c": 1.5}))
+    store._platform.cache_clear()
+    assert len(set(others)) == len(others) and base not in others
+
+
+def test_an_entry_of_another_key_is_not_served(folder):
+    x, c = np.linspace(0.0, 1.0, 16), _fresh_c()
+    store.call(_toy, "toy", (x,), {"c": c})
+    store.forget()
+    traces = TRACES[0]
+    other = store.call(_toy, "toy", (x,), {"c": 2 * c})  # its own entry, traced
+    assert TRACES[0] == traces + 1 and len(list(folder.iterdir())) == 2
+    np.testing.assert_array_equal(np.asarray(other), np.asarray(_toy(x, c=2 * c)))
+
+
+def test_a_damaged_entry_is_removed_and_the_traced_kernel_runs(folder):
+    x, c = np.linspace(0.0, 1.0, 16), _fresh_c()
+    path = folder / f"toy-{store.entry_key('toy', (x,), {'c': c})}.exe"
+    folder.mkdir(parents=True)
+    path.write_bytes(b"not an executable")
+    out = store.call(_toy, "toy", (x,), {"c": c})
+    np.testing.assert_array_equal(np.asarray(out), np.asarray(_toy(x, c=c)))
+    assert path.read_bytes() != b"not an executable"  # replaced by a good entry
+    store.forget()
+    assert store._load(path, (x,)) is not None
+
+
+def test_an_executable_that_does_not_reload_is_not_kept(folder):
+    """XLA's persistent cache serves the second compilation of a program; such an executable
+    does not serialise completely on this jaxlib: the store must notice and keep nothing."""
+    x, c = np.linspace(0.0, 1.0, 16), _fresh_c()
+    store.call(_toy, "toy", (x,), {"c": c})
+    for p in folder.iterdir():
+        p.unlink()
+    store.forget()
+    jax.clear_caches()  # the next compilation comes from the persistent cache (conftest)
+    out = store.call(_toy, "toy", (x,), {"c": c})
+    np.testing.assert_array_equal(np.asarray(out), np.asarray(_toy(x, c=c)))
+    assert [p.suffix for p in folder.iterdir()] == [".skip"]
+    store.forget()
+    store.call(_toy, "toy", (x,), {"c": c})  # the marker: no second attempt
+    assert [p.suffix for p in folder.iterdir()] == [".skip"]
+
+
+_STOP = """
+import sys, numpy as np
+from jaxpivot.cache import enable_compilation_cache
+enable_compilation_cache(sys.argv[1])
+from jaxpivot.pivot.forcing import Forcing
+from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.stop import _stop_jit, stop_swing
+fo = Forcing.line_brake(9.7, np.deg2rad(-169), (0.0, 1.5), 0.0, 0.08, K=1024)
+res = stop_swing(ObjectParams.paper(), np.linspace(0.2, 0.5, 300), np.linspace(0.0172, 0.0186,
+                 300), fo, np.full(300, 0.01))
+np.save(sys.argv[2], np.stack([np.asarray(x, float) for x in res]))
+print("traced", _stop_jit._cache_size())
+"""
+
+
+def test_the_stop_kernel_from_the_store_matches_the_traced_kernel_bit_for_bit(tmp_path):
+    env = dict(os.environ, JAX_PLATFORMS="cpu", JAXPIVOT_PROGRESS="0")
+    runs = []
+    for k in range(2):  # the first fills a fresh cache (XLA's and the store), the second loads
+        out = tmp_path / f"stop{k}.npy"
+        done = subprocess.run([sys.executable, "-c", _STOP, str(tmp_path / "cache"), str(out)],
+                              capture_output=True, text=True, cwd=ROOT, env=env, timeout=600)
+        assert done.returncode == 0, done.stderr
+        runs.append((done.stdout.split()[-1], np.load(out)))
+    assert [r[0] for r in runs] == ["0", "0"]  # _stop_jit's own cache never used: the store ran
+    assert len(list((tmp_path / "cache").rglob("stop-*.exe"))) == 1
+    from jaxpivot.pivot.forcing import Forcing
+    from jaxpivot.pivot.params import ObjectParams
+    from jaxpivot.pivot.stop import stop_swing
+
+    with pytest.MonkeyPatch.context() as m:  # the traced path, in this process
+        m.setattr(cache, "_KERNELS", [None])
+        fo = Forcing.line_brake(9.7, np.deg2rad(-169), (0.0, 1.5), 0.0, 0.08, K=1024)
+        res = stop_swing(ObjectParams.paper(), np.linspace(0.2, 0.5, 300),
+                         np.linspace(0.0172, 0.0186, 300), fo, np.full(300, 0.01))  # fmt: skip
+    traced = np.stack([np.asarray(x, float) for x in res])
+    for _, got in runs:
+        np.testing.assert_array_equal(got, traced)
