@@ -29,8 +29,13 @@ def _cases(n):
 
 
 @pytest.fixture()
-def cold():
-    """The kernel record of a fresh process (compiled programs stay in JAX's cache)."""
+def cold(monkeypatch):
+    """The kernel record of a fresh process (compiled programs stay in JAX's cache), with the
+    kernel store off: these tests count ``_stop_jit``'s own compilations (the store's are
+    tested in tests/test_kernel_store.py)."""
+    from jaxpivot import cache
+
+    monkeypatch.setattr(cache, "_KERNELS", [None])
     kernels.reset()
     yield
     kernels.reset()

@@ -171,3 +171,10 @@ def test_the_stop_kernel_from_the_store_matches_the_traced_kernel_bit_for_bit(tm
     traced = np.stack([np.asarray(x, float) for x in res])
     for _, got in runs:
         np.testing.assert_array_equal(got, traced)
+
+
+def test_inside_a_callers_transformation_the_jitted_function_runs(folder):
+    x = np.linspace(0.0, 1.0, 16)
+    outer = jax.jit(lambda v: store.call(_toy, "toy", (v,), {"c": 1.5}))
+    np.testing.assert_allclose(np.asarray(outer(x)), np.asarray(_toy(x, c=1.5)), rtol=1e-6)
+    assert not folder.exists() and not store._LOADED  # nothing stored for a tracer

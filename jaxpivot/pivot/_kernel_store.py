@@ -43,10 +43,11 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from jaxpivot import cache
+from jaxpivot.cache import kernel_folder
 
 _LOCK = threading.Lock()
 _LOADED: dict[tuple, object] = {}  # (name, signature, static) -> jax.stages.Compiled
+_BUILDING: dict[tuple, threading.Lock] = {}  # the same keys: held while one is loaded or built
 _TRACE_SETTINGS = ("jax_enable_x64", "jax_numpy_dtype_promotion", "jax_numpy_rank_promotion",
                    "jax_default_matmul_precision", "jax_enable_checks", "jax_debug_nans",
                    "jax_debug_infs", "jax_disable_jit")  # fmt: skip
@@ -110,17 +111,20 @@ def call(fn, name: str, args: tuple, static: dict, probe=None):
     the stored executable when the kernel store is on (module docstring). ``probe(args)``:
     arguments of the same signature that are cheap to run (a loaded entry's check; default
     ``args`` themselves)."""
-    folder = cache.kernel_folder()
-    if folder is None or jax.config.jax_disable_jit:
+    folder = kernel_folder()
+    leaves = jax.tree_util.tree_leaves(args)
+    if (folder is None or jax.config.jax_disable_jit
+            or any(isinstance(x, jax.core.Tracer) for x in leaves)):  # fmt: skip
         return fn(*args, **static)
     tree, avals = signature(args)
     mem = (name, tree, avals, tuple(sorted(static.items())))
     with _LOCK:
+        lock = _BUILDING.setdefault(mem, threading.Lock())
+    with lock:  # one thread loads or compiles a kernel; the others wait for it
         exe = _LOADED.get(mem)
-    if exe is None:
-        exe = _load_or_build(fn, folder, name, args, static,
-                             args if probe is None else probe(args))  # fmt: skip
-        with _LOCK:
+        if exe is None:
+            exe = _load_or_build(fn, folder, name, args, static,
+                                 args if probe is None else probe(args))  # fmt: skip
             _LOADED[mem] = exe
     return exe(*args)
 
@@ -178,3 +182,4 @@ def forget() -> None:
     """Drop the executables loaded in this process (tests: a fresh process's state)."""
     with _LOCK:
         _LOADED.clear()
+        _BUILDING.clear()
