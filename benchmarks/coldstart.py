@@ -20,6 +20,15 @@ the same run (issue 15):
 
 ``--compiles SCENE`` plans one scene in-process with ``jax_log_compiles`` on and lists every XLA
 compilation: the kernel, its argument shapes, and the compile time, summed per kernel.
+
+``--stages SCENE`` runs ``jaxpivot plan SCENE --out DIR --force`` in fresh processes with the
+persistent cache filled (``--runs`` of them; ``--cache off`` for none) and splits each into
+stages: the imports, ``plan_task``, each figure (drawing and saving), the other files, the replay
+page, and the process's start and exit; wall and CPU seconds (the CPU of the whole process, its
+background compilation threads included), medians, and what JAX traced and lowered meanwhile.
+
+Every table gives CPU seconds beside the wall time (the children's user + system time): the
+machine may be shared, and the CPU time is what a busy machine pays.
 """
 
 from __future__ import annotations
@@ -29,6 +38,7 @@ import collections
 import logging
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -56,14 +66,27 @@ PLAN = ("from jaxpivot.cli.app import main; "
         "main(['plan', '{scene}', '--out', '{out}', '--force'{extra}])")  # fmt: skip
 
 
-def _run(code: str, env: dict) -> float:
-    """Wall time (s) of ``python -c code`` in a fresh process; raises if it fails."""
-    t = time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+STORE_OFF = "import jaxpivot.cache as c; c.kernel_folder = lambda: None; "
+
+
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _run(code: str, env: dict) -> tuple[float, float]:
+    """(wall, CPU) seconds of ``python -c code`` in a fresh process; raises if it fails."""
+    return run_python(["-c", code], env)[:2]
+
+
+def run_python(argv: list[str], env: dict) -> tuple[float, float, str]:
+    """(wall s, CPU s, stdout) of ``python *argv`` in a fresh process; raises if it fails."""
+    cpu, t = _children_cpu(), time.perf_counter()
+    done = subprocess.run([sys.executable, *argv], env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t
     if done.returncode != 0:
-        raise RuntimeError(f"{code[:60]}... failed:\n{done.stderr[-2000:]}")
-    return wall
+        raise RuntimeError(f"{' '.join(argv)[:80]}... failed:\n{done.stderr[-2000:]}")
+    return wall, _children_cpu() - cpu, done.stdout
 
 
 def _env(cache: str | None) -> dict:
@@ -72,9 +95,9 @@ def _env(cache: str | None) -> dict:
     return env
 
 
-def measure(runs: int, scenes) -> list[tuple[str, list[float]]]:
-    """(name, wall times) per measurement, ``runs`` each, interleaved run by run."""
-    rows: dict[str, list[float]] = collections.defaultdict(list)
+def measure(runs: int, scenes) -> list[tuple[str, list[tuple[float, float]]]]:
+    """(name, (wall, CPU) per run) per measurement, ``runs`` each, interleaved run by run."""
+    rows: dict[str, list[tuple[float, float]]] = collections.defaultdict(list)
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(runs):
             rows["floor"].append(_run(FLOOR, _env(None)))
@@ -87,6 +110,9 @@ def measure(runs: int, scenes) -> list[tuple[str, list[float]]]:
                 _run(plan, _env(cache))  # fills the cache
                 rows[f"plan {scene}, cache filled"].append(_run(plan, _env(cache)))
                 rows[f"plan {scene} --no-figures, filled"].append(_run(bare, _env(cache)))
+                if scene == "exp2":  # what the kernel store saves (the same filled cache)
+                    rows["plan exp2, filled, kernel store off"].append(
+                        _run(STORE_OFF + plan, _env(cache)))
             for ahead in (True, False):
                 rows[f"plan_task exp2, ahead {'on' if ahead else 'off'}, cache off"].append(
                     _run(LIBPLAN.format(ahead=ahead), _env(None)))
@@ -97,12 +123,14 @@ def measure(runs: int, scenes) -> list[tuple[str, list[float]]]:
 
 
 def print_table(rows) -> None:
-    floor = statistics.median(dict(rows)["floor"])
-    print(f"{'measurement':<36} {'median s':>9} {'x floor':>8} {'+ s':>7}  runs")
-    for name, walls in rows:
-        med = statistics.median(walls)
-        print(f"{name:<36} {med:>9.2f} {med / floor:>8.2f} {med - floor:>7.2f}  "
-              + " ".join(f"{w:.2f}" for w in walls))  # fmt: skip
+    floor = statistics.median(w for w, _ in dict(rows)["floor"])
+    print(f"{'measurement':<38} {'median s':>9} {'x floor':>8} {'+ s':>7} {'CPU s':>6}  "
+          "runs (wall)")
+    for name, runs in rows:
+        med = statistics.median(w for w, _ in runs)
+        cpu = statistics.median(c for _, c in runs)
+        print(f"{name:<38} {med:>9.2f} {med / floor:>8.2f} {med - floor:>7.2f} {cpu:>6.2f}  "
+              + " ".join(f"{w:.2f}" for w, _ in runs))  # fmt: skip
 
 
 class _Compiles(logging.Handler):
@@ -159,12 +187,20 @@ def main(argv=None) -> None:
     ap.add_argument("--runs", type=int, default=3, help="fresh processes per measurement")
     ap.add_argument("--scenes", default="exp1,exp2,exp3")
     ap.add_argument("--compiles", metavar="SCENE", help="list a cold plan's compilations")
+    ap.add_argument("--stages", metavar="SCENE", help="split `jaxpivot plan SCENE` in stages")
+    ap.add_argument("--cache", choices=("filled", "off"), default="filled",
+                    help="--stages: with the persistent cache filled (default) or off")
     args = ap.parse_args(argv)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"{os.cpu_count()} CPU cores, load average {load:.1f}")
     if args.compiles:
         os.environ["JAXPIVOT_PROGRESS"] = "0"
         compiles(args.compiles)
+        return
+    if args.stages:
+        from coldstart_stages import stages
+
+        stages(args.stages, args.runs, args.cache == "filled", _env)
         return
     print_table(measure(args.runs, [s for s in args.scenes.split(",") if s]))
 

@@ -184,14 +184,14 @@ def test_joint_figure_draws_each_joint_between_its_limits_in_its_colour():
     fig = output.plot_joints(plan, rb)
     assert len(fig.axes) == 2  # one panel each for positions and velocities
     t, q, qd, _ = plan.trajectory()
-    for ax, y, (lo, hi) in zip(fig.axes, (q, qd), ((rb.lower, rb.upper),
-                               (-rb.velocity_limits, rb.velocity_limits)), strict=True):  # fmt: skip
+    limits = ((rb.lower, rb.upper), (-rb.velocity_limits, rb.velocity_limits))
+    for ax, y, (lo, hi) in zip(fig.axes, (q, qd), limits, strict=True):
         labels = [tl.get_text() for tl in ax.get_yticklabels()]
         for j in range(2):
             mine = [ln for ln in ax.get_lines() if ln.get_color() == f"C{j}"]
             curve = [ln for ln in mine if ln.get_linestyle() == "-"]
             edges = sorted(float(ln.get_ydata()[0]) for ln in mine
-                           if np.ptp(ln.get_ydata()) == 0 and ln.get_linestyle() == ":")  # fmt: skip
+                           if ln.get_linestyle() == ":")  # fmt: skip
             row = 1 - j  # joint 0 on top
             assert len(curve) == 1 and edges == pytest.approx([row, row + output.BAND])
             # undo the band's scaling: the drawn curve is the joint's samples, the band's
