@@ -57,27 +57,40 @@ def _child(scene: str, out: str) -> None:
 
         setattr(mod, name, wrapper)
 
-    timed(algorithm1, "plan_task", "start, scene, robot file", "plan_task")
-    timed(output, "plot_joints", "plan.json, trajectories")
-    from matplotlib.figure import Figure
-
-    save = Figure.savefig
-
-    def savefig(self, fname, *a, **k):
-        save(self, fname, *a, **k)
-        mark(os.path.basename(str(fname)))
-
-    Figure.savefig = savefig
+    timed(algorithm1, "plan_task", "check the output folder, load the scene", "plan_task")
+    for name, png in zip(("plot_joints", "plot_speed", "plot_swing"), FIGURES, strict=True):
+        _time_figure(output, name, png, mark)
     timed(view, "write_replay_html", "after the figures", "replay.html")
     args = app.build_parser().parse_args(["plan", scene, "--out", out, "--force"])
     from jaxpivot.cache import enable_compilation_cache
 
     enable_compilation_cache()
+    mark("the CLI's parser, cache on")
     cli_plan.run(args)
     mark("end (printing)")
     thread = time.thread_time()
     print(json.dumps({"marks": marks, "events": events,
                       "background_cpu": time.process_time() - C0 - thread}))
+
+
+def _time_figure(mod, name: str, png: str, mark) -> None:
+    """Wrap figure builder ``mod.name``: a mark before it (the earlier stage ends) and one when
+    its figure has been saved (``png``: drawing and saving)."""
+    build = getattr(mod, name)
+
+    def wrapper(*a, **k):
+        mark("plan.json, trajectories" if png == FIGURES[0] else f"before {png}")
+        fig = build(*a, **k)
+        save = fig.savefig
+
+        def savefig(*sa, **sk):
+            save(*sa, **sk)
+            mark(png)
+
+        fig.savefig = savefig
+        return fig
+
+    setattr(mod, name, wrapper)
 
 
 def _stage_table(runs: list[dict]) -> list[tuple[str, float, float]]:
@@ -113,15 +126,16 @@ def stages(scene: str, n_runs: int, filled: bool, env_for) -> None:
     print(f"`jaxpivot plan {scene} --out DIR --force`, cache {'filled' if filled else 'off'}, "
           f"{n_runs} fresh processes, medians; floor {floor:.2f} s wall "
           f"({statistics.median(c for _, c in floors):.2f} CPU s)")
-    print(f"{'stage':<28} {'wall s':>7} {'CPU s':>7}")
+    print(f"{'stage':<40} {'wall s':>7} {'CPU s':>7}")
     for name, w, c in _stage_table(runs):
-        print(f"{name:<28} {w:>7.3f} {c:>7.3f}")
+        if not (name.startswith("before ") and w < 0.005):  # nothing between two figures
+            print(f"{name:<40} {w:>7.3f} {c:>7.3f}")
     inside = statistics.median(r["marks"][-1][1] for r in runs)
     whole = statistics.median(w for w, _ in walls)
-    print(f"{'interpreter start + exit':<28} {whole - inside:>7.3f}")
-    print(f"{'whole process':<28} {whole:>7.3f} {statistics.median(c for _, c in walls):>7.3f}"
+    print(f"{'interpreter start + exit':<40} {whole - inside:>7.3f}")
+    print(f"{'whole process':<40} {whole:>7.3f} {statistics.median(c for _, c in walls):>7.3f}"
           f"   ({whole / floor:.2f} x floor)")
-    print(f"of the CPU, on background threads (compiling ahead): "
+    print(f"of the CPU, on threads other than the main one (compiling ahead, XLA's run-time): "
           f"{statistics.median(r['background_cpu'] for r in runs):.3f} s")
     print("JAX meanwhile (median s; tracing, lowering, compiling or loading from the cache):")
     names = collections.Counter(k for r in runs for k in r["events"])
