@@ -49,7 +49,7 @@ import numpy as np
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError, NotHeldError
 from jaxpivot.pivot import _integrator as _ig
-from jaxpivot.pivot import _runner
+from jaxpivot.pivot import _kernel_store, _runner
 from jaxpivot.pivot.params import ObjectParams
 
 
@@ -309,8 +309,6 @@ def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4
     shapes = tuple(np.shape(a) for a in arrays.values())
     pack = trace or _pack_this_time((shapes, tuple(sorted(opts.items()))))
     if trace:  # one swing's plot (the stop's trace): a stored executable when the store is on
-        from jaxpivot.pivot import _kernel_store
-
         return _kernel_store.call(_swing_jit, "swing-trace", (params, *arrays.values()),
                                   {**opts, "pack": pack}, probe=_no_lane)  # fmt: skip
     return _swing_jit(params, *arrays.values(), **opts, pack=pack)

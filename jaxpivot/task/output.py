@@ -17,7 +17,8 @@ Files (``write_plan(plan, robot, out)``):
   stop (instantaneous stop models) marked.
 * ``swing.png``: the object's angle theta(t) from each release (the predicted swing): the
   planner's stored prediction under the braking model, else drawn with the object parameters
-  the plan carries (``Plan.params``), never a scene reloaded by name.
+  the plan carries (``Plan.params``), never a scene reloaded by name; with theta_d and the
+  band theta_d +- delta (under every stop model).
 
 The output folder: :func:`check_output` says whether a path can take the files (not a file, a
 writable parent, empty unless ``force``); call it before planning. :func:`staged_folder` writes
@@ -26,7 +27,8 @@ leaves half-written outputs and no stale jaxpivot file of an earlier run survive
 new ones. Files that jaxpivot did not write are kept.
 
 Figures are drawn on ``matplotlib.figure.Figure`` with an Agg canvas: the caller's matplotlib
-backend is never changed.
+backend is never changed. They are drawn cheaply (a fresh process pays for matplotlib's first
+figure): fixed margins instead of a layout engine, and few Axes.
 """
 
 from __future__ import annotations
