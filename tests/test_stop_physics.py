@@ -302,10 +302,13 @@ def test_vmap_and_batch_equal_loop_and_no_retrace():
         one = jax.vmap(lambda a, b: stop_swing(P, a, d, f, b).theta_f)
         vm = one(jnp.asarray(th0), jnp.asarray(tr))
     np.testing.assert_allclose(vm, loop, rtol=0, atol=1e-12)
-    n = _stop_jit._cache_size()
+    from jaxpivot.pivot import _kernel_store
+
+    compiled = lambda: _stop_jit._cache_size() + len(_kernel_store._LOADED)  # noqa: E731
+    n = compiled()  # (with the persistent cache on, the kernel store holds the kernels)
     f2 = Forcing.line_brake(9.0, 0.4, (0.2, 1.1), 2.0, 0.4)  # same K, new values
     stop_swing(P.replace(mu=0.004), th0 + 0.1, d - 1e-4, f2, tr + 0.01)
-    assert _stop_jit._cache_size() == n
+    assert compiled() == n
 
 
 # -- outcomes, grip, trace ---------------------------------------------------------------
