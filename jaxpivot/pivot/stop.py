@@ -252,7 +252,8 @@ def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
         # sliced on the host: an eager slice of a device array would compile one more kernel
         parts.append([np.asarray(x)[:min(size, n - i)] for x in out])
     _kernels.compiled(size, forcing.size, opts)
-    return StopResult(*(jnp.asarray(np.concatenate(xs).reshape(shape))
+    # device_put, not jnp.asarray: the latter compiles a small copy program per shape and dtype
+    return StopResult(*(jax.device_put(np.concatenate(xs).reshape(shape))
                         for xs in zip(*parts, strict=True)))
 
 
