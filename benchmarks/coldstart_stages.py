@@ -148,3 +148,5 @@ def stages(scene: str, n_runs: int, filled: bool, env_for) -> None:
 
 if __name__ == "__main__" and sys.argv[1:2] == ["--child"]:
     _child(*sys.argv[2:4])
+elif __name__ == "__main__":  # `make bench` runs every script: this one is coldstart.py's part
+    print("coldstart_stages.py is run by `benchmarks/coldstart.py --stages SCENE`; nothing to do")
