@@ -178,3 +178,43 @@ def test_inside_a_callers_transformation_the_jitted_function_runs(folder):
     outer = jax.jit(lambda v: store.call(_toy, "toy", (v,), {"c": 1.5}))
     np.testing.assert_allclose(np.asarray(outer(x)), np.asarray(_toy(x, c=1.5)), rtol=1e-6)
     assert not folder.exists() and not store._LOADED  # nothing stored for a tracer
+
+
+def test_an_unwritable_store_runs_the_compiled_kernel_and_stores_nothing(tmp_path, monkeypatch):
+    """The store's folder cannot be made (a file stands where it should be): the call still
+    gives the jitted function's results, nothing is written, and a second call in the same
+    process reuses the compiled kernel (not traced again)."""
+    blocker = tmp_path / "kernels"
+    blocker.write_text("not a folder")
+    monkeypatch.setattr(cache, "_KERNELS", [blocker / "sub"])
+    store.forget()
+    try:
+        x, c = np.linspace(0.0, 1.0, 8), _fresh_c()
+        got = store.call(_toy, "toy", (x,), {"c": c})
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(_toy(x, c=c)))
+        assert blocker.read_text() == "not a folder" and sorted(tmp_path.iterdir()) == [blocker]
+        traces = TRACES[0]
+        again = store.call(_toy, "toy", (x,), {"c": c})
+        assert TRACES[0] == traces
+        np.testing.assert_array_equal(np.asarray(again), np.asarray(got))
+    finally:
+        store.forget()
+
+
+def test_an_executable_that_cannot_serialise_is_marked_and_still_runs(folder, monkeypatch):
+    """jaxlib refuses to serialise some executables (e.g. "`LessThan` is not serializable"
+    for one XLA's persistent cache served): the call still gives the jitted function's
+    results, a ``.skip`` marker is left and a fresh process does not try again."""
+    from jax.experimental import serialize_executable as se
+
+    def refuse(compiled):
+        raise jax.errors.JaxRuntimeError("UNIMPLEMENTED: `LessThan` is not serializable.")
+
+    monkeypatch.setattr(se, "serialize", refuse)
+    x, c = np.linspace(0.0, 1.0, 16), _fresh_c()
+    out = store.call(_toy, "toy", (x,), {"c": c})
+    np.testing.assert_array_equal(np.asarray(out), np.asarray(_toy(x, c=c)))
+    assert [p.suffix for p in folder.iterdir()] == [".skip"]
+    store.forget()
+    monkeypatch.setattr(se, "serialize", lambda compiled: pytest.fail("tried again"))
+    store.call(_toy, "toy", (x,), {"c": c})

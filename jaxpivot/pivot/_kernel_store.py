@@ -31,6 +31,7 @@ trying again for that key (they trace as before).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
@@ -149,14 +150,17 @@ def _load(path: Path, args: tuple):
     from jax.experimental import serialize_executable as se
 
     try:
-        blob, in_tree, out_tree = pickle.loads(path.read_bytes())
+        data = path.read_bytes()
+    except OSError:  # no entry, or no folder to read it from (the store then cannot write)
+        return None
+    try:
+        blob, in_tree, out_tree = pickle.loads(data)
         exe = se.deserialize_and_load(blob, in_tree, out_tree)
         jax.block_until_ready(exe(*args))
         return exe
-    except FileNotFoundError:
-        return None
     except Exception:  # a damaged or incomplete entry: never used, removed
-        path.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            path.unlink(missing_ok=True)
         return None
 
 
@@ -167,15 +171,26 @@ def _store(path: Path, compiled, args: tuple) -> None:
 
     try:
         data = pickle.dumps(se.serialize(compiled))
+    except Exception:  # e.g. "`LessThan` is not serializable" for an executable XLA's cache
+        _skip(path)  # served: never stored, and no later process tries again
+        return
+    try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}")
         tmp.write_bytes(data)
         if _load(tmp, args) is None:
-            path.with_suffix(".skip").touch()
+            _skip(path)
             return
         os.replace(tmp, path)
-    except (OSError, ValueError, NotImplementedError, pickle.PicklingError):
-        pass  # not storable here (read-only folder, an executable that cannot serialise)
+    except OSError:
+        pass  # not storable here (no folder, a read-only one)
+
+
+def _skip(path: Path) -> None:
+    """Mark ``path``'s key as not storable (later processes trace as before)."""
+    with contextlib.suppress(OSError):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.with_suffix(".skip").touch()
 
 
 def forget() -> None:
