@@ -155,7 +155,7 @@ def _candidates(t, e, d_set, delta, aims=((0.0, 0.0),)) -> list[dict]:
         ea = e - shift  # theta_f minus the aim
         for k, d in enumerate(d_set):
             for i, j in _runs(np.abs(ea[k]) <= delta):
-                out.append({"d": float(d), **_window(t, ea[k], i, j, delta), "aim": shift,
+                out.append({"d": float(d), **_window(t, ea[k], i, j, delta), "shift": shift,
                             "offset": off})  # fmt: skip
     return out
 
@@ -185,11 +185,11 @@ def _aims(theta0, theta_d, delta, undershoot, noise) -> tuple:
 
 
 def _refine(params, theta0, theta_d, forcing, cands, lo, hi):
-    """Secant steps on theta_f(t) = aim for every candidate at once (its ``aim``: theta_d +
-    shift), each kept inside its success run: (t (C,), e = theta_f - aim (C,), slope
+    """Secant steps on theta_f(t) = aim for every candidate at once (its aim: theta_d +
+    ``shift``), each kept inside its success run: (t (C,), e = theta_f - aim (C,), slope
     d theta_f / d t (C,))."""
     d = np.array([c["d"] for c in cands])
-    aim = theta_d + np.array([c.get("aim", 0.0) for c in cands])
+    aim = theta_d + np.array([c["shift"] for c in cands])
     lo_c, hi_c = np.array([c["lo"] for c in cands]), np.array([c["hi"] for c in cands])
     cur = np.array([c["t"] for c in cands])
     h = 1e-3 * (hi - lo)
@@ -357,8 +357,8 @@ def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_sam
     else:
         best = int(np.argmax(margin[:n_real]))
     c = cands[best]
-    aim = theta_d + float(c.get("aim", 0.0))
-    if c.get("offset", 0.0) > 0:
+    aim = theta_d + c["shift"]
+    if c["offset"] > 0:
         info = {**info, "aim": aim, "undershoot": float(c["offset"])}
     return ReleaseAction(
         float(d_c[best]), float(t_c[best]), float(aim + e_c[best]),

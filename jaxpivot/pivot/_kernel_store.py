@@ -193,6 +193,12 @@ def _skip(path: Path) -> None:
         path.with_suffix(".skip").touch()
 
 
+def nan_theta0(args: tuple) -> tuple:
+    """A kernel's arguments (params, theta0, ...) with every theta0 NaN: lanes that run no
+    step, the cheap ``probe`` of :func:`call` for the swing and stop kernels."""
+    return (args[0], np.full_like(args[1], np.nan), *args[2:])
+
+
 def forget() -> None:
     """Drop the executables loaded in this process (tests: a fresh process's state)."""
     with _LOCK:

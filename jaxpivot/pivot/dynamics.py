@@ -310,13 +310,9 @@ def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4
     pack = trace or _pack_this_time((shapes, tuple(sorted(opts.items()))))
     if trace:  # one swing's plot (the stop's trace): a stored executable when the store is on
         return _kernel_store.call(_swing_jit, "swing-trace", (params, *arrays.values()),
-                                  {**opts, "pack": pack}, probe=_no_lane)  # fmt: skip
+                                  {**opts, "pack": pack},
+                                  probe=_kernel_store.nan_theta0)  # fmt: skip
     return _swing_jit(params, *arrays.values(), **opts, pack=pack)
-
-
-def _no_lane(args: tuple) -> tuple:
-    """``_swing_jit``'s arguments with theta0 NaN (an INVALID lane: no step is run)."""
-    return (args[0], np.full_like(args[1], np.nan), *args[2:])
 
 
 @x64

@@ -222,12 +222,7 @@ def padded_call(tree, flat: list, forcing: Forcing, opts: dict, size: int):
     full = [pad_lanes(v, size) for v in flat]
     full[0] = np.concatenate([flat[0], np.full(size - m, np.nan)])
     args = (tree.unflatten(full[6:]), full[0], full[1], forcing, *full[2:6])
-    return _kernel_store.call(_stop_jit, "stop", args, opts, probe=_all_padding)
-
-
-def _all_padding(args: tuple) -> tuple:
-    """``padded_call``'s arguments with every lane padding (theta0 NaN: no step is run)."""
-    return (args[0], np.full_like(args[1], np.nan), *args[2:])
+    return _kernel_store.call(_stop_jit, "stop", args, opts, probe=_kernel_store.nan_theta0)
 
 
 def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
