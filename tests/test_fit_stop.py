@@ -193,20 +193,22 @@ def test_old_log_fits_exactly_as_before(tmp_path):
     t = load_trials(path, TRUE)
     assert not t.is_stop.any() and np.all(np.isnan(t.t_brake))
     res = fit_friction(t, START)
-    assert float(res.params.mu) == 0.0055101655705825404
-    assert float(res.params.sigma_k) == 12.968016909177514
-    assert res.stderr["mu"] == 0.0001886562536152817
-    assert res.stderr["sigma_k"] == 1.1878532089824652
+    # "as before" across machines: the same numbers to a tight tolerance (CPUs, XLA builds and
+    # thread counts differ in the last bits), never bit for bit with constants computed elsewhere
+    close = dict(rtol=1e-9, atol=0)
+    np.testing.assert_allclose(float(res.params.mu), 0.0055101655705825404, **close)
+    np.testing.assert_allclose(float(res.params.sigma_k), 12.968016909177514, **close)
+    np.testing.assert_allclose(res.stderr["mu"], 0.0001886562536152817, rtol=1e-7)
+    np.testing.assert_allclose(res.stderr["sigma_k"], 1.1878532089824652, rtol=1e-7)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FitWarning)
         res3 = fit_friction(t, START, loss="huber", fit=("mu", "sigma_k", "transmission"))
-    assert (float(res3.params.mu), float(res3.params.sigma_k), float(res3.params.transmission)) == (
-        0.005192000183525456,
-        12.753424485702302,
-        0.9604837352134654,
-    )
+    np.testing.assert_allclose(
+        [float(res3.params.mu), float(res3.params.sigma_k), float(res3.params.transmission)],
+        [0.005192000183525456, 12.753424485702302, 0.9604837352134654], **close)
     assert t.to_csv(tmp_path / "again.csv").read_text() == OLD_LOG  # written as before
-    assert np.array_equal(simulate_trials(TRUE, 12, seed=5).theta_f, t.theta_f)
+    np.testing.assert_allclose(simulate_trials(TRUE, 12, seed=5).theta_f, t.theta_f, rtol=0,
+                               atol=1e-9)
 
 
 def test_stop_log_round_trips(tmp_path):
