@@ -38,15 +38,13 @@ import collections
 import logging
 import os
 import re
-import resource
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 
-FLOOR = ("import jax, jax.numpy as jnp, pinocchio, ompl, casadi, matplotlib; "
-         "jnp.ones(3).sum().block_until_ready()")  # fmt: skip
+from _coldstart_common import FLOOR, run_python
+from _coldstart_common import env_for as _env
+
 EXAMPLE = (
     "import numpy as np, jaxpivot as jp; plan = jp.plan_task(jp.load_scene('exp2')); "
     "params = jp.ObjectParams.paper(); "
@@ -69,30 +67,9 @@ PLAN = ("from jaxpivot.cli.app import main; "
 STORE_OFF = "import jaxpivot.cache as c; c.kernel_folder = lambda: None; "
 
 
-def _children_cpu() -> float:
-    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return ru.ru_utime + ru.ru_stime
-
-
 def _run(code: str, env: dict) -> tuple[float, float]:
     """(wall, CPU) seconds of ``python -c code`` in a fresh process; raises if it fails."""
     return run_python(["-c", code], env)[:2]
-
-
-def run_python(argv: list[str], env: dict) -> tuple[float, float, str]:
-    """(wall s, CPU s, stdout) of ``python *argv`` in a fresh process; raises if it fails."""
-    cpu, t = _children_cpu(), time.perf_counter()
-    done = subprocess.run([sys.executable, *argv], env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - t
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(argv)[:80]}... failed:\n{done.stderr[-2000:]}")
-    return wall, _children_cpu() - cpu, done.stdout
-
-
-def _env(cache: str | None) -> dict:
-    env = dict(os.environ, JAXPIVOT_PROGRESS="0")
-    env["JAXPIVOT_XLA_CACHE"] = cache or "off"
-    return env
 
 
 def measure(runs: int, scenes) -> list[tuple[str, list[tuple[float, float]]]]:
@@ -200,7 +177,7 @@ def main(argv=None) -> None:
     if args.stages:
         from coldstart_stages import stages
 
-        stages(args.stages, args.runs, args.cache == "filled", _env)
+        stages(args.stages, args.runs, args.cache == "filled")
         return
     print_table(measure(args.runs, [s for s in args.scenes.split(",") if s]))
 

@@ -106,9 +106,9 @@ def _stage_table(runs: list[dict]) -> list[tuple[str, float, float]]:
             for name, v in per.items()]  # fmt: skip
 
 
-def stages(scene: str, n_runs: int, filled: bool, env_for) -> None:
+def stages(scene: str, n_runs: int, filled: bool) -> None:
     """Print the stage table of ``n_runs`` fresh ``jaxpivot plan scene`` processes."""
-    from coldstart import FLOOR, run_python
+    from _coldstart_common import FLOOR, env_for, run_python  # (not in the timed child)
 
     with tempfile.TemporaryDirectory() as tmp:
         env = env_for(os.path.join(tmp, "cache") if filled else None)

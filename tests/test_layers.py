@@ -165,3 +165,71 @@ def test_no_exported_name_shadows_a_submodule(package):
 
 def test_top_level_is_small():
     assert 20 <= len(jaxpivot.__all__) <= 35
+
+
+# The script folders: each file is run as a script (its folder first on sys.path), so a sibling
+# is imported by its bare name (`from coldstart import ...`) or as `benchmarks.coldstart`.
+SCRIPT_FOLDERS = ("benchmarks", "examples")
+
+
+def _script_graph(folder: Path) -> dict[str, set[str]]:
+    """For each script of ``folder``: the sibling scripts it imports (at any depth of its code)."""
+    paths = {p.stem: p for p in folder.glob("*.py")}
+    graph = {}
+    for name, path in paths.items():
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and not node.level:
+                targets = [node.module or ""]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                continue
+            for t in targets:
+                parts = t.split(".")
+                if parts[0] == folder.name and len(parts) > 1:
+                    parts = parts[1:]
+                if parts[0] in paths and parts[0] != name:
+                    found.add(parts[0])
+        graph[name] = found
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Every import circle a depth-first walk of ``graph`` meets, as [a, b, ..., a]."""
+    state: dict[str, int] = {}
+    cycles: list[list[str]] = []
+
+    def visit(v: str, stack: list[str]) -> None:
+        state[v] = 1
+        stack.append(v)
+        for w in sorted(graph.get(v, ())):
+            if state.get(w) == 1:
+                cycles.append(stack[stack.index(w):] + [w])
+            elif w not in state:
+                visit(w, stack)
+        stack.pop()
+        state[v] = 2
+
+    for v in sorted(graph):
+        if v not in state:
+            visit(v, [])
+    return cycles
+
+
+@pytest.mark.parametrize("folder", SCRIPT_FOLDERS)
+def test_no_import_cycle_among_the_scripts(folder):
+    assert _cycles(_script_graph(ROOT / folder)) == []
+
+
+def test_the_script_walker_finds_a_circle(tmp_path):
+    # bare and folder-qualified sibling imports, lazy ones included, are edges; others are not
+    folder = tmp_path / "benchmarks"
+    folder.mkdir()
+    (folder / "a.py").write_text("import os\n\ndef f():\n    from b import g\n")
+    (folder / "b.py").write_text("from benchmarks.c import h\nimport numpy\n")
+    (folder / "c.py").write_text("import a\n")
+    (folder / "d.py").write_text("from c import h\n")
+    graph = _script_graph(folder)
+    assert graph == {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"c"}}
+    assert _cycles(graph) == [["a", "b", "c", "a"]]
