@@ -39,4 +39,4 @@ def env_for(cache: str | None) -> dict:
 
 if __name__ == "__main__":  # `make bench` runs every script: this one is a library of the two
     print("_coldstart_common.py holds what coldstart.py and coldstart_stages.py share; "
-          "nothing to do")
+          "nothing to do")  # fmt: skip
