@@ -125,7 +125,7 @@ def test_a_failing_swap_puts_the_old_folder_back(tmp_path, monkeypatch):
             raise OSError("disk trouble")
         return real(src, dst)
 
-    monkeypatch.setattr(output.os, "rename", rename)
+    monkeypatch.setattr(os, "rename", rename)
     with pytest.raises(OSError, match="disk trouble"):
         write_plan(hand_plan(1), StubRobot(), out, figures=False, force=True)
     monkeypatch.undo()
@@ -157,7 +157,7 @@ def test_check_output_refuses_unusable_paths(tmp_path):
 def test_check_output_refuses_a_read_only_parent(tmp_path, monkeypatch):
     # (as root every folder is writable: stand in for a read-only one)
     with monkeypatch.context() as m:
-        m.setattr(output.os, "access", lambda path, mode: Path(path) != tmp_path)
+        m.setattr(os, "access", lambda path, mode: Path(path) != tmp_path)
         with pytest.raises(OutputPathError, match="cannot write"):
             check_output(tmp_path / "out")
         with pytest.raises(OutputPathError, match="cannot write"):

@@ -20,11 +20,11 @@ Files (``write_plan(plan, robot, out)``):
   the plan carries (``Plan.params``), never a scene reloaded by name; with theta_d and the
   band theta_d +- delta (under every stop model).
 
-The output folder: :func:`check_output` says whether a path can take the files (not a file, a
-writable parent, empty unless ``force``); call it before planning. :func:`staged_folder` writes
-everything into a temporary sibling and swaps it into place at the end, so a failure never
-leaves half-written outputs and no stale jaxpivot file of an earlier run survives beside the
-new ones. Files that jaxpivot did not write are kept.
+The output folder (:mod:`jaxpivot.task._staging`, re-exported here): :func:`check_output` says
+whether a path can take the files; call it before planning. :func:`output_lock` keeps a second
+process off the same folder; :func:`staged_folder` writes into a temporary sibling swapped into
+place at the end (a failure leaves nothing half-written; files jaxpivot did not write are kept).
+:func:`write_plan` uses all three; :func:`write_plan_files` writes into a folder as it is.
 
 Figures are drawn on ``matplotlib.figure.Figure`` with an Agg canvas: the caller's matplotlib
 backend is never changed. They are drawn cheaply (a fresh process pays for matplotlib's first
@@ -33,105 +33,19 @@ figure): fixed margins instead of a layout engine, and few Axes.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import re
-import shutil
-import tempfile
-from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 
-from jaxpivot.errors import InvalidInputError, OutputPathError
-
-PLAN_FILES = re.compile(r"plan\.json|trajectory_\d+\.(json|csv)|(joints|speed|swing)\.png"
-                        r"|replay\.json|replay_pivot\d+\.png|replay\.html")
-"""Names of the files :func:`write_plan` writes (and replaces as a whole), with those a MuJoCo
-replay of the plan adds (``jaxpivot replay``) and the 3D replay page (``replay.html``, written
-by ``jaxpivot plan`` and ``jaxpivot view`` with :mod:`jaxpivot.viewer`): a new plan makes an
-old replay stale."""
-
-_STAGE_PREFIX = ".jaxpivot-"
-
-
-def is_plan_file(name: str) -> bool:
-    """True for a file name :func:`write_plan` writes."""
-    return PLAN_FILES.fullmatch(name) is not None
-
-
-# ---------------------------------------------------------------------------------------------
-# the output folder
-
-
-def check_output(out, *, force: bool = False) -> Path:
-    """Check that folder ``out`` can take a run's files, before any work is done.
-
-    Usable: ``out`` does not exist (its nearest existing ancestor is a writable folder), or it
-    is an empty folder, or (with ``force``) a non-empty folder whose jaxpivot files will be
-    replaced. Nothing is created. Returns ``Path(out)``.
-
-    Raises:
-        OutputPathError: ``out`` is an existing file; its parent is a file or not writable;
-            it is a non-empty folder and ``force`` is False.
-    """
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OutputPathError(f"output folder {str(out)!r} is an existing file; give a folder "
-                              f"path (new, or an empty folder)")  # fmt: skip
-    parent = out.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise OutputPathError(f"output folder {str(out)!r}: {str(parent)!r} is a file, "
-                              f"not a folder")  # fmt: skip
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputPathError(f"output folder {str(out)!r}: cannot write in {str(parent)!r}")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise OutputPathError(f"output folder {str(out)!r} is not empty; use --force "
-                              f"(force=True) to replace its jaxpivot files")  # fmt: skip
-    return out
-
-
-@contextlib.contextmanager
-def staged_folder(out, *, force: bool = False,
-                  owned: Callable[[Path], bool] = lambda p: is_plan_file(p.name),
-                  ) -> Iterator[Path]:  # fmt: skip
-    """Write into a temporary sibling of ``out``, swapped into place when the block ends.
-
-    ``with staged_folder(out) as tmp: ...write into tmp...``. On success ``out`` holds
-    exactly the files written into ``tmp`` plus the entries of the old ``out`` that ``owned``
-    rejects (files jaxpivot did not write); on an exception ``out`` is left as it was and the
-    temporary folder is removed. ``force``: as in :func:`check_output`.
-    """
-    out = check_output(out, force=force)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=out.parent))
-    try:
-        yield tmp
-        _swap(tmp, out, owned)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _swap(new: Path, out: Path, owned: Callable[[Path], bool]) -> None:
-    """Put folder ``new`` in the place of ``out``, keeping the old entries ``owned`` rejects."""
-    check_output(out, force=True)  # it may have become a file while we worked
-    if not out.exists():
-        os.rename(new, out)
-        return
-    old = new.with_name(new.name + "-old")
-    os.rename(out, old)
-    try:
-        os.rename(new, out)
-    except OSError:  # put the old folder back: the caller sees the error, not a gap
-        os.rename(old, out)
-        raise
-    for entry in sorted(old.iterdir()):
-        if not owned(entry) and not (out / entry.name).exists():
-            os.rename(entry, out / entry.name)
-    shutil.rmtree(old, ignore_errors=True)
-
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.task._staging import (  # noqa: F401 - the output folder's API, re-exported
+    PLAN_FILES,
+    check_output,
+    is_plan_file,
+    output_lock,
+    staged_folder,
+    staged_new,
+)
 
 # ---------------------------------------------------------------------------------------------
 # the plan's files
@@ -153,24 +67,39 @@ def write_plan(plan, robot, out, *, params=None, figures: bool = True,
         The written paths, sorted, inside ``out``.
 
     Raises:
-        OutputPathError: ``out`` cannot be used (see :func:`check_output`).
+        OutputPathError: ``out`` cannot be used (see :func:`check_output`), or another process
+            is writing it (:func:`output_lock`).
         InvalidInputError: figures asked for a plan that carries no object parameters.
     """
+    check_plan_files(plan, params=params, figures=figures)
+    with output_lock(out), staged_folder(out, force=force) as tmp:
+        write_plan_files(plan, robot, tmp, params=params, figures=figures)
+        names = sorted(p.name for p in tmp.iterdir())
+    return [Path(out) / name for name in names]
+
+
+def check_plan_files(plan, *, params=None, figures: bool = True) -> None:
+    """InvalidInputError if :func:`write_plan_files` cannot write ``plan`` as asked."""
     params = plan.params if params is None else params
     if figures and plan.pivots and params is None:
         raise InvalidInputError(f"plan for {plan.scene!r} carries no object parameters "
                                 f"(Plan.params); pass params= or figures=False")  # fmt: skip
-    with staged_folder(out, force=force) as tmp:
-        import json
 
-        (tmp / "plan.json").write_text(json.dumps(plan.summary(), indent=2))
-        for k, seg in enumerate(plan.segments):
-            _write_trajectory(seg, tmp / f"trajectory_{k}.json")
-            seg.trajectory.to_csv(tmp / f"trajectory_{k}.csv")
-        if figures:
-            plot_plan(plan, robot, tmp, params=params)
-        names = sorted(p.name for p in tmp.iterdir())
-    return [Path(out) / name for name in names]
+
+def write_plan_files(plan, robot, folder, *, params=None, figures: bool = True) -> None:
+    """Write ``plan``'s files into the existing folder ``folder`` as they are (no staging, no
+    lock: :func:`write_plan` adds those; the command line writes more files beside them
+    before its one swap). Arguments as in :func:`write_plan`."""
+    import json
+
+    check_plan_files(plan, params=params, figures=figures)
+    folder = Path(folder)
+    (folder / "plan.json").write_text(json.dumps(plan.summary(), indent=2))
+    for k, seg in enumerate(plan.segments):
+        _write_trajectory(seg, folder / f"trajectory_{k}.json")
+        seg.trajectory.to_csv(folder / f"trajectory_{k}.csv")
+    if figures:
+        plot_plan(plan, robot, folder, params=plan.params if params is None else params)
 
 
 def _write_trajectory(seg, path: Path) -> None:
