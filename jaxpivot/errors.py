@@ -82,3 +82,13 @@ class FitWarning(UserWarning):
 class OutputPathError(InvalidInputError):
     """An output path cannot be used: it is an existing file, its parent is not a writable
     folder, or it is a non-empty folder and replacing it was not asked for (``force``)."""
+
+
+class CacheWarning(UserWarning):
+    """The compilation cache's default folder cannot be used (a read-only home, a file in its
+    place): the process runs without the cache (``jaxpivot.cache``)."""
+
+
+class SceneWarning(UserWarning):
+    """A scene file's value that is allowed but probably not meant: a nonzero ``_deg`` angle
+    below 1 deg, which looks like radians (``theta0_deg = 0.1047`` for 6 deg)."""

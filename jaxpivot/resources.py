@@ -22,10 +22,20 @@ __all__ = ["ENV_ROBOTS", "robots_dir", "robot_file", "scenes_dir", "scene_file",
 
 
 def robots_dir() -> Path:
-    """The folder of robot descriptions: ``$JAXPIVOT_ROBOTS`` or the shipped ``robots/``."""
+    """The folder of robot descriptions: ``$JAXPIVOT_ROBOTS`` or the shipped ``robots/``.
+
+    Raises :class:`RobotFileError` when ``$JAXPIVOT_ROBOTS`` names no folder (missing, or a
+    file): every robot and scene name would be "unknown" otherwise, which hides the cause.
+    """
     env = os.environ.get(ENV_ROBOTS)
     if env:
-        return Path(env).expanduser().resolve()
+        folder = Path(env).expanduser().resolve()
+        if not folder.is_dir():
+            what = "is a file, not a folder" if folder.exists() else "does not exist"
+            raise RobotFileError(f"{ENV_ROBOTS}={env!r}: the folder {str(folder)!r} {what}; "
+                                 f"point it at a folder of robots (<robot>/robot.toml, "
+                                 f"<robot>/scenes/*.toml) or unset it for the shipped ones")
+        return folder
     return Path(str(files("jaxpivot.robots")))
 
 

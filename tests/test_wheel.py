@@ -121,7 +121,7 @@ def test_wheel_holds_data_license_and_every_subpackage(installed):
     top = {n.split("/")[0] for n in names}
     assert top == {"jaxpivot", f"jaxpivot-{version}.dist-info"}, f"top-level entries: {top}"
     entry = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith("entry_points.txt")))
-    assert re.search(rb"^jaxpivot\s*=\s*jaxpivot\.cli:main", entry, re.M), entry
+    assert re.search(rb"^jaxpivot\s*=\s*jaxpivot\.cli:console", entry, re.M), entry
 
 
 def test_installed_package_comes_from_the_venv(installed):

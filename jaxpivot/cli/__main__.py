@@ -1,7 +1,5 @@
 """``python -m jaxpivot.cli`` is the ``jaxpivot`` command."""
 
-import sys
+from jaxpivot.cli import console
 
-from jaxpivot.cli.app import main
-
-sys.exit(main())
+console()
