@@ -4,8 +4,10 @@ Converters reject a bad value at parse time with argparse's own one-line error
 (``jaxpivot action: error: argument --samples: ...``, exit code 2) that names the bad value,
 the allowed range and its unit. Checks that need more than one option (a finger distance
 against the object's ``d0``) raise :class:`UsageError` from ``run``; ``app.main`` prints it in
-the same form. Formatting: :func:`fmt` prints an absent or non-finite value as ``none`` and a
-value that rounds to zero without a sign, so tables never show ``-0.0000`` or ``[+nan, +nan]``;
+the same form; so do :func:`refuse_existing` (an output file that exists, without ``--force``)
+and :func:`require_extra` (an optional dependency), checked before the work. Formatting:
+:func:`fmt` prints an absent or non-finite value as ``none`` and a value that rounds to zero
+without a sign, so tables never show ``-0.0000`` or ``[+nan, +nan]``;
 :func:`to_json` writes such values as ``null`` (strict JSON, never ``NaN``).
 """
 
@@ -39,6 +41,34 @@ def one_line_errors(p: argparse.ArgumentParser, command: str) -> argparse.Argume
 
     p.error = error
     return p
+
+
+def refuse_existing(option: str, paths, force: bool) -> None:
+    """Raise :class:`UsageError` for ``option`` if one of the output files ``paths`` exists
+    and ``force`` (``--force``) was not given: a run never replaces a file unasked. A folder
+    in a file's place is refused even with ``force``."""
+    from pathlib import Path
+
+    for path in map(Path, paths):
+        if path.is_dir():
+            raise UsageError(option, f"{str(path)!r} is a folder; give a file name")
+        if path.exists() and not force:
+            raise UsageError(option, f"{str(path)!r} exists; use --force to replace it, or "
+                             f"give another name")  # fmt: skip
+
+
+def require_extra(module: str, extra: str, option: str) -> None:
+    """Raise :class:`UsageError` for ``option`` unless the optional dependency ``module``
+    (installed by the pip extra ``extra``) imports: checked before any work, so that a
+    missing extra costs neither the planning nor the outputs."""
+    import importlib
+
+    try:
+        importlib.import_module(module)
+    except ImportError as exc:
+        raise UsageError(option, f"needs the {module.split('.')[0]!r} package, which does not "
+                         f"import ({exc}); install the {extra} extra: pip install "
+                         f"'jaxpivot[{extra}]'") from None  # fmt: skip
 
 
 # -- ranges ------------------------------------------------------------------------------------

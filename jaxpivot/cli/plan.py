@@ -8,7 +8,8 @@ import os
 import sys
 import time
 
-from jaxpivot.cli._common import fmt, integer
+from jaxpivot.cli import _interrupt
+from jaxpivot.cli._common import fmt, integer, require_extra
 from jaxpivot.errors import OutputPathError
 
 
@@ -68,41 +69,68 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from jaxpivot.arm.robot import shared_robot
-    from jaxpivot.task.algorithm1 import plan_task
-    from jaxpivot.task.output import check_output, write_plan
+    from jaxpivot.task.output import check_output, output_lock
     from jaxpivot.task.scene import load_scene
 
     t0 = time.perf_counter()
-    check_output(args.out, force=args.force)  # before the planning, which takes a while
-    if args.rosbag is not None and os.path.exists(args.rosbag):
-        raise OutputPathError(f"--rosbag {args.rosbag!r} exists; give a new folder for the bag")
-    scene = load_scene(args.scene)
-    plan = plan_task(scene, method=args.method, seed=args.seed, stop_model=args.stop_model,
-                     strategy_order=args.strategy_order, waypoint_retry=args.waypoint_retry,
-                     split_rule=args.split_rule, replans=args.replans,
-                     finger_distances=args.finger_distances,
-                     roll_tolerance=None if args.roll_tolerance_deg is None
-                     else _roll_rad(args.roll_tolerance_deg),
-                     undershoot=_deg_in(args.undershoot_deg, "--undershoot-deg"))  # fmt: skip
-    robot = shared_robot(scene.robot, scene.arm)
-    files = write_plan(plan, robot, args.out, figures=not args.no_figures, force=args.force)
-    if not args.no_html:
-        from pathlib import Path
-
-        from jaxpivot.viewer._mesh_cache import enable_mesh_cache
-        from jaxpivot.viewer.view import REPLAY_HTML, write_replay_html
-
-        enable_mesh_cache()
-        files.append(write_replay_html(plan, Path(args.out) / REPLAY_HTML, robot=robot))
+    # every check before any work: extras, paths, options, the scene file (before JAX loads)
     if args.rosbag is not None:
-        from jaxpivot.task.rosbag import write_rosbag
+        require_extra("rosbags.rosbag2", "ros", "--rosbag")
+        if os.path.lexists(args.rosbag):
+            raise OutputPathError(f"--rosbag {args.rosbag!r} exists; give a new folder for "
+                                  f"the bag")  # fmt: skip
+        check_output(args.rosbag)  # its parent: a writable folder
+    check_output(args.out, force=args.force)
+    roll = None if args.roll_tolerance_deg is None else _roll_rad(args.roll_tolerance_deg)
+    undershoot = _deg_in(args.undershoot_deg, "--undershoot-deg")
+    scene = load_scene(args.scene)
+    with output_lock(args.out):  # a second run on the same --out fails here, at once
+        from jaxpivot.arm.robot import shared_robot
+        from jaxpivot.task.algorithm1 import plan_task
 
-        files.append(write_rosbag(plan, args.rosbag))
+        plan = plan_task(scene, method=args.method, seed=args.seed, stop_model=args.stop_model,
+                         strategy_order=args.strategy_order, waypoint_retry=args.waypoint_retry,
+                         split_rule=args.split_rule, replans=args.replans,
+                         finger_distances=args.finger_distances, roll_tolerance=roll,
+                         undershoot=undershoot)  # fmt: skip
+        files = _write(plan, shared_robot(scene.robot, scene.arm), args)
     print(format_plan(plan, time.perf_counter() - t0))
     print(f"wrote {len(files)} files to {args.out}"
           + (f" and the bag {args.rosbag}" if args.rosbag else ""), file=sys.stderr)  # fmt: skip
     return 0
+
+
+def _write(plan, robot, args) -> list:
+    """Every output (plan files, replay.html, the bag) staged, then put in place together
+    after the last check for a Ctrl-C: all of them or none."""
+    import contextlib
+    from pathlib import Path
+
+    from jaxpivot.task.output import staged_folder, staged_new, write_plan_files
+
+    with contextlib.ExitStack() as stack:
+        bag, put_bag = (stack.enter_context(staged_new(args.rosbag)) if args.rosbag
+                        else (None, None))  # fmt: skip
+
+        def commit() -> None:
+            _interrupt.commit()  # a Ctrl-C until here: nothing is written (exit 130)
+            if put_bag is not None:
+                put_bag()
+
+        with staged_folder(args.out, force=args.force, before_swap=commit) as tmp:
+            write_plan_files(plan, robot, tmp, figures=not args.no_figures)
+            if not args.no_html:
+                from jaxpivot.viewer._mesh_cache import enable_mesh_cache
+                from jaxpivot.viewer.view import REPLAY_HTML, write_replay_html
+
+                enable_mesh_cache()
+                write_replay_html(plan, tmp / REPLAY_HTML, robot=robot)
+            if bag is not None:
+                from jaxpivot.task.rosbag import write_rosbag
+
+                write_rosbag(plan, bag)
+            names = sorted(p.name for p in tmp.iterdir())
+    return [Path(args.out) / n for n in names] + ([Path(args.rosbag)] if args.rosbag else [])
 
 
 def _roll_rad(deg: float) -> float:

@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from jaxpivot.cli._common import UsageError, fmt, integer, to_json
+from jaxpivot.cli._common import UsageError, fmt, integer, refuse_existing, to_json
 
 EXAMPLE = "jaxpivot study exp1 --perturb perturb.toml --workers 2 --out study.csv"
 
@@ -35,6 +35,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="run on a dask.distributed cluster at ADDRESS (tcp://host:8786)")
     p.add_argument("--out", default="study.csv", help="the table, CSV (default ./study.csv)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--method", choices=("robust", "refine", "grid", "qlearning"), default=None,
                    help="action solver (default: the scene's)")
     p.add_argument("--stop-model", choices=("braking", "impulse", "paper"), default="braking",
@@ -43,10 +44,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
-def _check_out(out: str) -> Path:
+def _check_out(out: str, force: bool) -> Path:
     path = Path(out).expanduser()
     if path.is_dir():
         raise UsageError("--out", f"{str(path)!r} is a folder; give a .csv file name")
+    refuse_existing("--out", [path], force)
     probe = path.absolute().parent
     while not probe.exists():
         probe = probe.parent
@@ -60,7 +62,7 @@ def run(args) -> int:
     from jaxpivot.study.perturb import load_perturbations
     from jaxpivot.task.scene import load_scene
 
-    out = _check_out(args.out)
+    out = _check_out(args.out, args.force)
     scene = load_scene(args.scene)
     perturbations = load_perturbations(args.perturb, scene)
     options = dict(stop_model=args.stop_model, method=args.method)

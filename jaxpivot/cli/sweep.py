@@ -29,6 +29,7 @@ from jaxpivot.cli._common import (
     integer,
     object_params,
     real,
+    refuse_existing,
     to_json,
 )
 from jaxpivot.errors import InvalidInputError
@@ -124,6 +125,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     add_object_options(p)
     p.add_argument("--out", default="sweep", help="output path prefix (default ./sweep)")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing OUT.npz / OUT.png (refused otherwise)")
     p.add_argument("--no-png", action="store_true", help="skip the heat map")
     p.add_argument("--store", metavar="DIR", help="stream the result into a Zarr store DIR "
                    "(out of core; resumes an interrupted run of the same sweep)")  # fmt: skip
@@ -137,9 +140,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
-def _check_out(out: str) -> None:
-    """``--out PREFIX`` must be writable: its folder a directory (or creatable)."""
-    folder = Path(out).expanduser().absolute().parent
+def _check_out(out: str, *, png: bool, force: bool) -> None:
+    """``--out PREFIX`` must be writable: its folder a directory (or creatable), and
+    ``PREFIX.npz`` (``PREFIX.png`` with ``png``) new unless ``force``."""
+    path = Path(out).expanduser()
+    base = path.with_suffix("") if path.suffix in (".npz", ".png") else path  # as save() does
+    refuse_existing("--out", [base.with_name(base.name + ".npz")]
+                    + ([base.with_name(base.name + ".png")] if png else []), force)  # fmt: skip
+    folder = path.absolute().parent
     probe = folder
     while not probe.exists():
         probe = probe.parent
@@ -197,7 +205,7 @@ def run(args) -> int:
                     store=args.store, chunk_lanes=args.chunk_lanes, processes=args.processes,
                     overwrite=args.overwrite)  # fmt: skip
         return _report_store(res, args)
-    _check_out(args.out)
+    _check_out(args.out, png=not args.no_png, force=args.force)
     res = sweep(params, axes, fixed, theta_d=theta_d, delta=math.radians(args.delta_deg))
     npz, png = res.save(args.out, png=not args.no_png)
     summary = dict(

@@ -18,19 +18,24 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "object beside it. One self-contained file, opened offline in any browser.",
     )
     p.add_argument("plan_dir", help="the plan folder (written by `jaxpivot plan SCENE --out DIR`)")
-    p.add_argument("--out", default=None, help="the page's file (default PLAN_DIR/replay.html)")
+    p.add_argument("--out", default=None, help="the page's file (default PLAN_DIR/replay.html, "
+                   "rebuilt; another file must be new unless --force)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--no-replay", action="store_true",
                    help="leave out the MuJoCo replay even if the folder has a replay.json")
     return p
 
 
 def run(args) -> int:
+    from jaxpivot.cli._common import refuse_existing
     from jaxpivot.viewer._mesh_cache import enable_mesh_cache
     from jaxpivot.viewer.view import REPLAY_HTML, show
 
-    enable_mesh_cache()
     folder = Path(args.plan_dir)
     out = Path(args.out) if args.out is not None else folder / REPLAY_HTML
+    if out.absolute() != (folder / REPLAY_HTML).absolute():  # the folder's own page is rebuilt
+        refuse_existing("--out", [out], args.force)
+    enable_mesh_cache()
     view = show(folder, replay=False if args.no_replay else None)
     view.write(out)
     for note in view.notes:
