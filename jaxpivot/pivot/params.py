@@ -25,7 +25,16 @@ from typing import Any
 import jax
 import numpy as np
 
-from jaxpivot.errors import InvalidInputError
+from jaxpivot.pivot._param_values import (
+    PAPER_FINGER_DISTANCES,
+    PAPER_OMEGA_MAX,
+    PAPER_TOLERANCE,
+    PAPER_VALUES,
+    check_value,
+)
+
+__all__ = ["PAPER_FINGER_DISTANCES", "PAPER_OMEGA_MAX", "PAPER_TOLERANCE", "PARAM_FIELDS",
+           "PARAM_UNITS", "ObjectParams"]
 
 
 @jax.tree_util.register_dataclass
@@ -56,26 +65,9 @@ class ObjectParams:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            name, value = f.name, getattr(self, f.name)
-            if value is None or isinstance(value, jax.core.Tracer):
-                continue
-            try:
-                arr = np.asarray(value, dtype=float)
-            except (TypeError, ValueError):
-                # abstract values (e.g. jax.ShapeDtypeStruct) pass through unchecked
-                continue
-            if not np.all(np.isfinite(arr)):
-                raise InvalidInputError(f"ObjectParams.{name} must be finite, got {value!r}")
-            if name == "mu":
-                ok = np.all(arr >= 0)
-                allowed = ">= 0"
-            else:
-                ok = np.all(arr > 0)
-                allowed = "> 0"
-            if not ok:
-                raise InvalidInputError(
-                    f"ObjectParams.{name} must be {allowed} (SI units), got {value!r}"
-                )
+            value = getattr(self, f.name)
+            if not isinstance(value, jax.core.Tracer):
+                check_value(f.name, value)  # the checks a scene file gets before JAX loads
 
     # -- derived quantities (work on floats and arrays alike) -------------------------------
     @property
@@ -115,14 +107,7 @@ class ObjectParams:
     @classmethod
     def paper(cls) -> ObjectParams:
         """The object of the paper's sec. VI-A (Cruciani & Smith)."""
-        return cls(
-            inertia=0.000057248,
-            mass=0.024,
-            r=0.084,
-            d0=0.0189,
-            mu=0.00568,
-            sigma_k=11.976,
-        )
+        return cls(**PAPER_VALUES)
 
     def __repr__(self) -> str:
         def fmt(v):
@@ -141,13 +126,3 @@ PARAM_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(ObjectP
 
 PARAM_UNITS: dict[str, str] = {f.name: f.metadata["unit"] for f in dataclasses.fields(ObjectParams)}
 """SI unit of each ``ObjectParams`` field (``"-"``: dimensionless), in field order."""
-
-PAPER_FINGER_DISTANCES = (0.0171, 0.0175, 0.0179, 0.0183, 0.0187)
-"""The paper's finger distance set, m (sec. VI-A: 0.0171 to 0.0187 in steps of 0.0004)."""
-
-PAPER_OMEGA_MAX = 21.0
-"""The paper's largest initial angular velocity, rad/s (sec. VI-A)."""
-
-PAPER_TOLERANCE = 0.05
-"""The paper's success tolerance delta, rad (+-2.86 deg)."""
-

@@ -4,7 +4,8 @@ the key when it is wrong.
 :class:`TableSchema` lists a table's required and optional keys; :func:`check_keys` rejects an
 unknown key (suggesting the intended one, and the ``_deg`` spelling for an angle) and a missing
 one. :func:`number`, :func:`vector`, :func:`angle_from_deg` and :func:`angles_from_deg` read values,
-the last two from degrees into radians, refusing values that look like radians.
+the last two from degrees into radians, refusing values that look like radians and warning
+about nonzero values below :data:`SMALL_DEG` (a :class:`~jaxpivot.errors.SceneWarning`).
 """
 
 from __future__ import annotations
@@ -12,12 +13,21 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from jaxpivot.errors import SceneFileError
+from jaxpivot.errors import SceneFileError, SceneWarning
+
+SMALL_DEG = 1.0
+"""deg: a ``_deg`` value whose nonzero entries are all smaller than this in magnitude draws a
+:class:`~jaxpivot.errors.SceneWarning`. Angles a person types for a pivot are degrees to tens
+of degrees (the paper's tolerance is 2.86 deg, its angles 6 to 90 deg, its poses whole or
+tenths of degrees), so a nonzero value under 1 deg is most likely radians (1 rad = 57.3 deg):
+``theta0_deg = 0.1047`` for 6 deg. A warning, not an error: such a value can be meant."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,6 +130,25 @@ def _check_degrees(src: SceneSource, where: str, key: str, value: Any, arr: np.n
             f"'{key}' = {value!r} looks like radians; '_deg' keys take degrees "
             f"(write {np.degrees(arr).round(2).tolist()} if radians were meant)",
         )
+    small = np.abs(arr[arr != 0])
+    if small.size and np.all(small < SMALL_DEG):
+        vector = np.ndim(value) > 0
+        meant = np.degrees(arr).round(2).tolist() if vector else round(math.degrees(arr[0]), 2)
+        what = f"has no entry of {SMALL_DEG:g} deg or more" if vector else \
+            f"is a nonzero angle below {SMALL_DEG:g} deg"
+        warnings.warn(f"{src.path}: [{where}] '{key}' = {value!r} {what}; '_deg' keys take "
+                      f"degrees (write {meant} if radians were meant)", SceneWarning,
+                      stacklevel=_outside_the_scene_reader())  # fmt: skip
+
+
+def _outside_the_scene_reader() -> int:
+    """The ``stacklevel`` for a warning issued by the caller that names the first frame
+    outside the scene reader's modules (the user's ``load_scene`` call)."""
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_globals.get("__name__", "").startswith(
+            ("jaxpivot.task.scene", "jaxpivot.task._scene")):  # fmt: skip
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def angle_from_deg(src: SceneSource, where: str, key: str, value: Any,

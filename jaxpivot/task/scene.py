@@ -28,12 +28,13 @@ from typing import Any
 import numpy as np
 
 from jaxpivot.errors import SceneFileError
-from jaxpivot.pivot.params import (
+from jaxpivot.pivot._param_values import (
+    FIELDS,
     PAPER_FINGER_DISTANCES,
     PAPER_OMEGA_MAX,
     PAPER_TOLERANCE,
-    PARAM_FIELDS,
-    ObjectParams,
+    PAPER_VALUES,
+    check_values,
 )
 from jaxpivot.resources import scene_file
 from jaxpivot.task._scene_schema import (
@@ -73,7 +74,7 @@ _OBSTACLE = TableSchema(
     required=("name", "type", "position"),
     optional=("size", "radius", "length", "rpy_deg"),
 )
-_PARAM_KEYS = PARAM_FIELDS
+_PARAM_KEYS = FIELDS
 _OBJECT = TableSchema(required=("shape",), optional=("preset", *_PARAM_KEYS))
 _SHAPE = TableSchema(required=("length", "width", "thickness"), optional=("back",))
 _TARGET = TableSchema(optional=("q_deg", "position", "rpy_deg"))
@@ -82,7 +83,7 @@ _INTEGRATION = TableSchema(
     optional=("h", "cos_phi_range", "action_method", "d_set", "omega_max", "delta_deg",
               "waypoints", "finger_distances", "roll_tolerance_deg"),
 )  # fmt: skip
-_PRESETS = {"paper": ObjectParams.paper}
+_PRESETS = {"paper": PAPER_VALUES}
 
 # --------------------------------------------------------------------------------------------
 # the tables
@@ -142,21 +143,25 @@ def _obstacle(src: SceneSource, i: int, table: Any) -> ObstacleSpec:
     raise src.error(where, f"'type' must be 'box' or 'cylinder', got {kind!r}")
 
 
-def _object(src: SceneSource, table: Any) -> ObjectSpec:
+_PAPER_SHAPE = (0.17, 0.025, 0.018, 0.0)
+"""The paper's object, m: length, width, thickness, back (a scene without an [object])."""
+
+
+def _object(src: SceneSource, table: Any) -> tuple[dict, tuple[float, float, float, float]]:
+    """The object table: its ``ObjectParams`` values (checked, not built: that needs JAX) and
+    its shape (length, width, thickness, back; m)."""
     o = check_keys(src, "object", table, _OBJECT)
     preset = o.get("preset", "paper")
     if preset not in _PRESETS:
         raise src.error("object", f"unknown preset {preset!r} (known: {', '.join(_PRESETS)})")
-    params = _PRESETS[preset]()
-    overrides = {}
+    values = dict(_PRESETS[preset])
     for k in _PARAM_KEYS:
         if k in o:
-            overrides[k] = number(src, "object", k, o[k], positive=(k != "mu"), nonneg=True)
-    if overrides:
-        try:
-            params = params.replace(**overrides)
-        except ValueError as e:
-            raise src.error("object", str(e)) from None
+            values[k] = number(src, "object", k, o[k], positive=(k != "mu"), nonneg=True)
+    try:
+        check_values(values)
+    except ValueError as e:
+        raise src.error("object", str(e)) from None
     w = "object.shape"
     s = check_keys(src, w, o["shape"], _SHAPE)
     length, width, thickness = (number(src, w, k, s[k], positive=True)
@@ -164,7 +169,7 @@ def _object(src: SceneSource, table: Any) -> ObjectSpec:
     back = number(src, w, "back", s.get("back", 0.0), nonneg=True)
     if back >= length:
         raise src.error(w, f"'back' ({back}) must be < 'length' ({length})")
-    return ObjectSpec(params, length, width, thickness, back)
+    return values, (length, width, thickness, back)
 
 
 def _planner(src: SceneSource, table: Any) -> PlannerSettings:
@@ -271,9 +276,9 @@ def _text(src: SceneSource, key: str, value: Any) -> str:
     return value
 
 
-def _check_fingers_hold(src: SceneSource, obj: ObjectSpec, integ: IntegrationSettings) -> None:
+def _check_fingers_hold(src: SceneSource, values: dict, integ: IntegrationSettings) -> None:
     """Every finger distance of ``d_set`` must be below the object's d0 (else no grip)."""
-    d0 = float(np.min(np.asarray(obj.params.d0, float)))
+    d0 = float(np.min(np.asarray(values["d0"], float)))
     loose = [d for d in integ.d_set if d >= d0]
     if loose:
         raise src.error("integration", f"'d_set' has finger distances {loose} m that do not hold "
@@ -308,23 +313,32 @@ def load_scene(path_or_name: str | Path) -> Scene:
             message names the file, the table and the key.
     """
     path = _resolve(path_or_name)
+    fields = _read(path)  # every check, before JAX (ObjectParams) is imported
+    from jaxpivot.pivot.params import ObjectParams
+
+    values, shape = fields.pop("object")
+    return Scene(object=ObjectSpec(ObjectParams(**values), *shape), **fields)
+
+
+def _read(path: Path) -> dict[str, Any]:
+    """The fields of the :class:`Scene` in file ``path``, checked; ``"object"`` as the pair
+    (parameter values, shape) of :func:`_object`. Needs neither JAX nor the robot."""
     src = SceneSource(path)
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise SceneFileError(f"{path}: not valid TOML: {e}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneFileError(f"scene file {path} cannot be read: {e}") from None
     check_keys(src, "top level", data, _TOP)
     robot, arm = _robot_table(src, data["robot"])
     obstacles = _obstacles(src, data.get("obstacles", []))
-    if "object" in data:
-        obj = _object(src, data["object"])
-    else:  # the paper's object, m
-        obj = ObjectSpec(ObjectParams.paper(), length=0.17, width=0.025, thickness=0.018)
+    obj = _object(src, data["object"]) if "object" in data else (dict(PAPER_VALUES), _PAPER_SHAPE)
     name = _text(src, "name", data.get("name", path.stem))
     description = _text(src, "description", data.get("description", ""))
     integration = _integration(src, data.get("integration", {}))
-    _check_fingers_hold(src, obj, integration)
-    return Scene(
+    _check_fingers_hold(src, obj[0], integration)
+    return dict(
         name=name,
         path=path,
         description=description,

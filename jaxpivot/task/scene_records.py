@@ -15,16 +15,15 @@ from __future__ import annotations
 import dataclasses
 import enum
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from jaxpivot.pivot.params import (
-    PAPER_FINGER_DISTANCES,
-    PAPER_OMEGA_MAX,
-    PAPER_TOLERANCE,
-    ObjectParams,
-)
+from jaxpivot.pivot._param_values import PAPER_FINGER_DISTANCES, PAPER_OMEGA_MAX, PAPER_TOLERANCE
 from jaxpivot.task.choices import FingerDistances
+
+if TYPE_CHECKING:  # a JAX pytree: imported where a scene is built, not to read its records
+    from jaxpivot.pivot.params import ObjectParams
 
 __all__ = [
     "IntegrationSettings",
