@@ -276,7 +276,7 @@ def test_sweep_warns_when_the_success_map_is_empty(capsys, tmp_path):
     assert json.loads(cap.out)["success_fraction"] == 0.0
     assert "warning: no swept input brings theta_f within delta" in cap.err
     args[2] = "omega0=-4:-3:4"  # inside the success band of d = 17.1 mm
-    assert main(args) == 0
+    assert main([*args, "--force"]) == 0  # the same --out: replaced when asked
     assert "warning" not in capsys.readouterr().err
 
 
