@@ -111,7 +111,7 @@ def test_cli_sweep(tmp_path, capsys):
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["shape"] == [40, 5, 2] and Path(summary["png"]).exists()
-    assert main(["sweep", "--axis", "omega0=0:21:5", "--out", str(out)]) == 2
+    assert main(["sweep", "--axis", "omega0=0:21:5", "--out", str(out), "--force"]) == 2
     assert "theta0" in capsys.readouterr().err
 
 
