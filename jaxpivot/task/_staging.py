@@ -27,16 +27,16 @@ __all__ = ["PLAN_FILES", "check_output", "is_plan_file", "output_lock", "staged_
 
 PLAN_FILES = re.compile(r"plan\.json|trajectory_\d+\.(json|csv)|(joints|speed|swing)\.png"
                         r"|replay\.json|replay_pivot\d+\.png|replay\.html")
-"""Names of the files :func:`write_plan` writes (and replaces as a whole), with those a MuJoCo
-replay of the plan adds (``jaxpivot replay``) and the 3D replay page (``replay.html``, written
-by ``jaxpivot plan`` and ``jaxpivot view`` with :mod:`jaxpivot.viewer`): a new plan makes an
-old replay stale."""
+"""Names of the files :func:`~jaxpivot.task.output.write_plan` writes (and replaces as a
+whole), with those a MuJoCo replay of the plan adds (``jaxpivot replay``) and the 3D replay
+page (``replay.html``, written by ``jaxpivot plan`` and ``jaxpivot view`` with
+:mod:`jaxpivot.viewer`): a new plan makes an old replay stale."""
 
 _STAGE_PREFIX = ".jaxpivot-"
 
 
 def is_plan_file(name: str) -> bool:
-    """True for a file name :func:`write_plan` writes."""
+    """True for a file name :func:`~jaxpivot.task.output.write_plan` writes."""
     return PLAN_FILES.fullmatch(name) is not None
 
 
