@@ -223,6 +223,30 @@ def test_ctrl_c_while_writing_the_last_file_leaves_no_folder(capsys, tmp_path, f
     assert (out / "plan.json").read_text() == "the old plan" and leftovers(tmp_path) == []
 
 
+def test_ctrl_c_while_writing_the_bag_leaves_neither_folder(capsys, tmp_path, fake_planner,
+                                                            monkeypatch):  # fmt: skip
+    from jaxpivot.task import rosbag
+
+    real, interrupt = rosbag.write_rosbag, [True]
+
+    def write_rosbag(plan, path, **options):
+        if not interrupt[0]:
+            return real(plan, path, **options)
+        Path(path).mkdir()
+        (Path(path) / "metadata.yaml").write_text("half")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rosbag, "write_rosbag", write_rosbag)
+    out, bag = tmp_path / "D", tmp_path / "B"
+    assert run_plan(out, "--no-figures", "--rosbag", str(bag)) == 130
+    assert capsys.readouterr().err.strip() == "interrupted"
+    assert not out.exists() and not bag.exists() and leftovers(tmp_path) == []
+    interrupt[0] = False  # the real writer: the folder and the bag put in place together
+    assert run_plan(out, "--no-figures", "--rosbag", str(bag)) == 0
+    assert (out / "plan.json").exists() and (bag / "metadata.yaml").exists()
+    assert leftovers(tmp_path) == []
+
+
 def test_a_failing_last_output_leaves_no_folder(capsys, tmp_path, fake_planner, monkeypatch):
     from jaxpivot.errors import InvalidInputError
     from jaxpivot.viewer import view
