@@ -23,6 +23,7 @@ import stat
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -196,6 +197,24 @@ def test_a_swallowed_ctrl_c_still_interrupts(capsys, tmp_path, fake_planner):
     assert run_plan(tmp_path / "D") == 130
     err = capsys.readouterr().err
     assert err.strip().splitlines()[-1] == "interrupted" and "Exception ignored" not in err
+    assert not (tmp_path / "D").exists() and leftovers(tmp_path) == []
+
+
+def test_a_ctrl_c_caught_by_a_library_still_interrupts(capsys, tmp_path, fake_planner):
+    """A library that catches ``KeyboardInterrupt`` and goes on: the interrupt was recorded,
+    so the command stops before its outputs are put in place."""
+
+    def caught():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # the handler runs at the next line of Python
+                time.sleep(0.001)
+        except KeyboardInterrupt:
+            pass
+
+    fake_planner.during = caught
+    assert run_plan(tmp_path / "D") == 130
+    assert capsys.readouterr().err.strip() == "interrupted"
     assert not (tmp_path / "D").exists() and leftovers(tmp_path) == []
 
 

@@ -37,11 +37,6 @@ def _on_sigint(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
-def interrupted() -> bool:
-    """True once a SIGINT reached the handler of :func:`installed` (until it is left)."""
-    return _STATE["interrupted"]
-
-
 def check() -> None:
     """Raise ``KeyboardInterrupt`` if an interrupt was recorded (one that was swallowed)."""
     if _STATE["interrupted"]:
