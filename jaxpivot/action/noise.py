@@ -60,6 +60,9 @@ _FIELDS_DOC = {
     "release_time": "standard deviation of the finger release time's error, s",
     "camera_bias": "standard deviation of the camera calibration bias shared by a run's "
                    "readings, rad",
+    "tracking_gain": "standard deviation of the relative error of the arm controller's gains "
+                     "(0.2 = 20 %), dimensionless",
+    "latency_jitter": "standard deviation of the arm controller's command latency's error, s",
 }
 
 
@@ -82,6 +85,13 @@ class NoiseModel:
             standard deviation); only the stop model (a release during the braking) sees it.
         camera_bias: the camera-to-robot calibration error on the object angle, normal with
             this standard deviation in rad, drawn once per run and shared by all its readings.
+        tracking_gain: the arm controller's gains (Kp, Kd; a lag's 1/T) are scaled by
+            ``1 + e``, e normal with this relative standard deviation (clipped to stay above
+            -0.9): the executed trajectory's tracking error differs from the predicted one
+            (:func:`jaxpivot.timing.tracking.predict_execution` with the scaled controller).
+        latency_jitter: the controller's command latency is ``e`` s longer than its robot
+            file says (normal, this standard deviation): the executed arm motion shifts in
+            time against the finger command.
 
     Example:
         >>> NoiseModel.paper().speed
@@ -98,6 +108,8 @@ class NoiseModel:
     friction: float = 0.0
     release_time: float = 0.0
     camera_bias: float = 0.0
+    tracking_gain: float = 0.0
+    latency_jitter: float = 0.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -191,6 +203,9 @@ class NoiseModel:
         of runs drawn before (a later stage of the same runs reuses it); default: drawn here.
         The draws are made in a fixed order, one array per field, so that a field's samples do
         not change when another field's spread changes (common random numbers across models).
+        The tracking errors (``tracking_gain``, ``latency_jitter``) are drawn after all others
+        and only when their spread is not zero: a model without them draws exactly what it
+        did before they existed.
         """
         n = _count(n)
         unit_u = rng.uniform(-1.0, 1.0, n)
@@ -201,6 +216,10 @@ class NoiseModel:
         b = self.camera_bias * rng.standard_normal(n)  # drawn last, always (same stream)
         if bias is not None:
             b = np.broadcast_to(np.asarray(bias, float), (n,)).copy()
+        gain = (np.maximum(1.0 + self.tracking_gain * rng.standard_normal(n), 0.1)
+                if self.tracking_gain else np.ones(n))
+        latency = (self.latency_jitter * rng.standard_normal(n) if self.latency_jitter
+                   else np.zeros(n))
         return NoiseSample(
             d=self.finger_distance * unit_u,
             theta0=b + self.theta0 * z[0],
@@ -211,6 +230,8 @@ class NoiseModel:
             sigma_k_factor=sk_f,
             release_time=release,
             bias=b,
+            gain_factor=gain,
+            latency=latency,
         )
 
 
@@ -225,6 +246,8 @@ class NoiseSample:
         mu_factor, sigma_k_factor: multipliers of the friction coefficients (1 = exact).
         release_time: release time error, s (the fingers open this much late).
         bias: the run's camera calibration bias, rad (part of ``theta0`` and ``theta_f``).
+        gain_factor: multiplier of the arm controller's gains (1 = as in the robot file).
+        latency: extra command latency of the arm controller, s (0 = as in the robot file).
     """
 
     d: np.ndarray
@@ -236,6 +259,8 @@ class NoiseSample:
     sigma_k_factor: np.ndarray
     release_time: np.ndarray
     bias: np.ndarray
+    gain_factor: np.ndarray | None = None
+    latency: np.ndarray | None = None
 
 
 def executed_omega(omega0, phi, speed_error, direction_error, angle_error=0.0):

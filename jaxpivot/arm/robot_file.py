@@ -22,6 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxpivot.arm.controller import (
+    ComputedTorque,
+    Controller,
+    FirstOrderLag,
+    Servo,
+    default_controller,
+)
 from jaxpivot.errors import RobotFileError
 from jaxpivot.resources import robot_file
 
@@ -42,16 +49,26 @@ _UNITS: dict[str, tuple[str, float]] = {
     "s": ("time", 1.0),
     "ms": ("time", 0.001),
     "1": ("dimensionless", 1.0),
+    "Nm/rad": ("stiffness", 1.0),
+    "Nm*s/rad": ("damping", 1.0),
+    "1/s": ("rate", 1.0),
+    "1/s^2": ("rate_squared", 1.0),
 }
 _QUANTITY = re.compile(r"^\s*([-+0-9.eE]+)\s*([A-Za-z/^*0-9]+)\s*$")
 
-_TOP_KEYS = {"name", "package", "urdf", "srdf", "default_arm", "gravity", "locked", "arms"}
+_TOP_KEYS = {"name", "package", "urdf", "srdf", "default_arm", "gravity", "locked", "arms",
+             "controller"}
 _ARM_KEYS = {"joints", "gripper_frame", "neutral", "park", "lower", "upper",
              "velocity_limits", "acceleration_limits", "effort_limits", "gravity_compensated",
              "fingers", "gripper", "plane"}
 _FINGER_KEYS = {"joints", "positions", "touch_links"}
 _GRIPPER_KEYS = {"d_hold", "finger_delay", "d_range"}
 _PLANE_KEYS = {"origin", "x_axis", "z_axis"}
+# controller kind -> (its keys besides kind and latency, the units of its gains)
+_CONTROLLER_KEYS = {"computed_torque": ({"kp", "kd"}, ("rate_squared", "rate")),
+                    "servo": ({"kp", "kd", "gravity_compensation", "feed_forward"},
+                              ("stiffness", "damping")),
+                    "first_order_lag": ({"time_constant"}, ())}
 
 
 @dataclass(frozen=True)
@@ -91,6 +108,7 @@ class RobotSpec:
     locked: dict[str, float]                # joint -> value (rad or m) for joints of no arm
     arm: ArmSpec
     other_arms: tuple[ArmSpec, ...] = field(default=())
+    controller: Controller | None = None    # the [controller] table (read_robot_file fills it)
 
 
 def find_robot_file(name_or_path: str | os.PathLike) -> Path:
@@ -295,6 +313,58 @@ def _finger_range(table: dict, prefix: str) -> tuple[float, float] | None:
     return lo, hi
 
 
+def _per_joint(table: dict, key: str, kind: str, n: int, hi: float, required: str = ""):
+    """``controller.<key>``: one value for all n joints or n values, in (0, hi] ([0, hi] for
+    ``kd``) in units of ``kind``; (n,), or None when absent (an error if ``required``)."""
+    full = f"controller.{key}"
+    if key not in table:
+        if required:
+            raise RobotFileError(f"missing field {full!r} (kind {required!r})")
+        return None
+    arr = np.atleast_1d(_quantity(table[key], full, kind)).astype(np.float64)
+    if arr.shape not in ((1,), (n,)):
+        raise RobotFileError(f"{full}: give one value or {n} (one per joint), got {arr.size}")
+    lo_ok = arr >= 0.0 if key == "kd" else arr > 0.0
+    if not (np.all(np.isfinite(arr)) and np.all(lo_ok) and np.all(arr <= hi)):
+        raise RobotFileError(f"{full}: values must lie in {'[' if key == 'kd' else '('}0, "
+                             f"{hi:g}] (SI units), got {arr.tolist()}; is the unit right?")
+    return np.broadcast_to(arr, (n,)).copy()
+
+
+def _controller(table, n: int) -> Controller:
+    """``[controller]`` (see :mod:`jaxpivot.arm.controller`); absent: the default."""
+    if table is None:
+        return default_controller(n)
+    if not isinstance(table, dict):
+        raise RobotFileError(f"controller: expected a table [controller], got {table!r}")
+    kind = table.get("kind", "computed_torque")
+    if kind not in _CONTROLLER_KEYS:
+        raise RobotFileError(f"controller.kind: unknown kind {kind!r}; allowed: "
+                             f"{sorted(_CONTROLLER_KEYS)}")
+    keys, units = _CONTROLLER_KEYS[kind]
+    _check_keys(table, {"kind", "latency"} | keys, f"controller (kind {kind!r})")
+    lat = _vector(table, "latency", "controller", "time", 1, required=False)
+    latency = 0.0 if lat is None else float(lat[0])
+    if not 0.0 <= latency <= 1.0:
+        raise RobotFileError(f"controller.latency: must lie in [0, 1] s, got {latency}; "
+                             "is the unit right?")
+    if kind == "first_order_lag":
+        return FirstOrderLag(_per_joint(table, "time_constant", "time", n, 10.0, kind), latency)
+    need = "" if kind == "computed_torque" else kind
+    kp = _per_joint(table, "kp", units[0], n, 1e8, need)
+    kd = _per_joint(table, "kd", units[1], n, 1e6, need)
+    if kind == "computed_torque":
+        base = default_controller(n)
+        return ComputedTorque(base.kp if kp is None else kp, base.kd if kd is None else kd,
+                              latency)  # fmt: skip
+    flags = {k: table.get(k, k == "gravity_compensation")
+             for k in ("gravity_compensation", "feed_forward")}
+    for k, v in flags.items():
+        if not isinstance(v, bool):
+            raise RobotFileError(f"controller.{k}: expected true or false, got {v!r}")
+    return Servo(kp, kd, latency=latency, **flags)
+
+
 def _data_path(text: str, key: str, share: Path | None, base: Path) -> Path:
     path = Path(text).expanduser()
     if not path.is_absolute():
@@ -345,4 +415,5 @@ def read_robot_file(name_or_path: str | os.PathLike = "baxter", arm: str | None 
         name=str(doc.get("name", path.parent.name)), source=path, urdf=urdf, srdf=srdf,
         package_dirs=(str(share),) if share is not None else (str(path.parent),),
         gravity=gravity, locked=locked, arm=specs[chosen],
-        other_arms=tuple(s for a, s in specs.items() if a != chosen))
+        other_arms=tuple(s for a, s in specs.items() if a != chosen),
+        controller=_controller(doc.get("controller"), len(specs[chosen].joints)))

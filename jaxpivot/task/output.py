@@ -165,21 +165,29 @@ def write_plan(plan, robot, out, *, params=None, figures: bool = True,
 
         (tmp / "plan.json").write_text(json.dumps(plan.summary(), indent=2))
         for k, seg in enumerate(plan.segments):
-            _write_trajectory(seg, tmp / f"trajectory_{k}.json")
-            seg.trajectory.to_csv(tmp / f"trajectory_{k}.csv")
+            _write_trajectory(seg, robot, tmp / f"trajectory_{k}")
         if figures:
             plot_plan(plan, robot, tmp, params=params)
         names = sorted(p.name for p in tmp.iterdir())
     return [Path(out) / name for name in names]
 
 
-def _write_trajectory(seg, path: Path) -> None:
-    """The segment's trajectory JSON with its finger commands added."""
+def _write_trajectory(seg, robot, stem: Path) -> None:
+    """The segment's trajectory as ``<stem>.json`` (with its finger commands added) and
+    ``<stem>.csv``, both with the feed-forward efforts at every point (N m)."""
     import json
 
-    seg.trajectory.to_json(path)
+    from jaxpivot.timing.torque import with_efforts
+
+    traj = with_efforts(robot, seg.trajectory)
+    path = stem.with_suffix(".json")
+    traj.to_json(path)
+    traj.to_csv(stem.with_suffix(".csv"))
     doc = json.loads(path.read_text())
-    doc["gripper_events"] = [e.to_dict() for e in seg.gripper_events]
+    doc["gripper_events"] = [
+        e.to_dict() | {"t_command": float(seg.t_start + e.time),
+                       "t_done": float(seg.t_start + e.time + e.delay)}
+        for e in seg.gripper_events]  # fmt: skip
     doc["t_start"] = float(seg.t_start)  # the plan's clock, s (as plan.json's segments)
     doc["t_end"] = float(seg.t_start + seg.duration)
     path.write_text(json.dumps(doc, indent=1, allow_nan=False))

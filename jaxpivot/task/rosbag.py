@@ -10,10 +10,13 @@ bag time 0 ns = the plan's start (``start_ns`` shifts every bag time and stamp).
     the plan clock, ``header.frame_id`` the robot's base frame; ``joint_names`` those of the
     robot file; every point of the segment's timed trajectory (the same points as
     ``trajectory_<k>.json``): positions (rad), velocities (rad/s), accelerations (rad/s²),
+    effort (the feed-forward motor torques, N·m: rnea(q, q̇, q̈) minus the static gravity
+    torque of the spring-carried joints, :func:`jaxpivot.timing.torque.feedforward_efforts`),
     ``time_from_start`` from the segment's start as ``sec``/``nanosec``.
 
 ``/jaxpivot/gripper`` — ``jaxpivot_msgs/msg/GripperCommand`` (defined below)
-    One message per finger command, stamped when it is sent (plan clock).
+    One message per finger command, stamped when it must be sent (plan clock): the finger
+    delay is already taken out (the fingers are there at ``stamp + delay``).
 
 ``/jaxpivot/pivot`` — ``jaxpivot_msgs/msg/PivotEvent`` (defined below)
     One message per pivot, stamped when the arm comes to rest (``t_stop``).
@@ -94,14 +97,17 @@ def _stamp(store, kind: str, t: float, start_ns: int = 0):
     return store.types[f"builtin_interfaces/msg/{kind}"](sec=int(sec), nanosec=int(nsec))
 
 
-def _trajectory_msg(store, seg, joint_names, frame: str, start_ns: int):
+def _trajectory_msg(store, seg, robot, joint_names, frame: str, start_ns: int):
+    from jaxpivot.timing.torque import feedforward_efforts
+
     traj = seg.trajectory
     T = store.types
     q, qd, qdd = (np.asarray(x, np.float64) for x in (traj.q, traj.qd, traj.qdd))
+    effort = np.asarray(feedforward_efforts(robot, traj), np.float64)
     points = [
         T["trajectory_msgs/msg/JointTrajectoryPoint"](
             positions=q[k], velocities=qd[k], accelerations=qdd[k],
-            effort=np.zeros(0, np.float64), time_from_start=_stamp(store, "Duration", traj.t[k]))
+            effort=effort[k], time_from_start=_stamp(store, "Duration", traj.t[k]))
         for k in range(len(traj.t))
     ]  # fmt: skip
     header = T["std_msgs/msg/Header"](stamp=_stamp(store, "Time", seg.t_start, start_ns),
@@ -138,17 +144,32 @@ def _pivot_msg(store, plan, p, start_ns: int):
     )  # fmt: skip
 
 
-def write_rosbag(plan, path, *, frame_id: str = "base", start_ns: int = 0) -> Path:
+def _robot(plan, robot):
+    """The robot the efforts are computed with: ``robot``, else the plan's scene's."""
+    if robot is not None:
+        return robot
+    if plan.scene_data is None:
+        raise InvalidInputError("the plan carries no scene (Plan.scene_data): pass robot= "
+                                "to compute the bag's feed-forward efforts")
+    from jaxpivot.arm.robot import shared_robot
+
+    return shared_robot(plan.scene_data.robot, plan.scene_data.arm)
+
+
+def write_rosbag(plan, path, *, robot=None, frame_id: str = "base", start_ns: int = 0) -> Path:
     """Write ``plan`` (a :class:`~jaxpivot.task.records.Plan`) as a rosbag2 folder ``path``.
 
     Args:
         plan: the plan (its segments' trajectories, gripper events and pivots).
         path: the bag's folder; it must not exist yet (rosbag2 writes a new folder).
+        robot: the robot whose inverse dynamics give the points' efforts (default: the robot
+            and arm of the plan's scene, ``plan.scene_data``).
         frame_id: ``header.frame_id`` of the trajectories (the robot's base frame).
         start_ns: bag time of the plan's start, ns (default 0; e.g. ``time.time_ns()``).
 
     Returns the folder. Raises :class:`~jaxpivot.errors.OutputPathError` if ``path`` exists,
-    InvalidInputError for a plan without joint names or a negative ``start_ns``.
+    InvalidInputError for a plan without joint names, a negative ``start_ns``, or neither
+    ``robot`` nor a scene in the plan.
     """
     from rosbags.rosbag2 import Writer
 
@@ -159,6 +180,7 @@ def write_rosbag(plan, path, *, frame_id: str = "base", start_ns: int = 0) -> Pa
         raise InvalidInputError("the plan has no joint names: a JointTrajectory needs them")
     if int(start_ns) < 0:
         raise InvalidInputError(f"start_ns must be >= 0 ns, got {start_ns!r}")
+    robot = _robot(plan, robot)
     store = typestore()
     with Writer(path, version=8) as writer:
         conns = {
@@ -170,7 +192,7 @@ def write_rosbag(plan, path, *, frame_id: str = "base", start_ns: int = 0) -> Pa
         }  # fmt: skip
         start = int(start_ns)
         msgs = [(seg.t_start, TRAJECTORY_TOPIC,
-                 _trajectory_msg(store, seg, plan.joint_names, frame_id, start))
+                 _trajectory_msg(store, seg, robot, plan.joint_names, frame_id, start))
                 for seg in plan.segments]  # fmt: skip
         msgs += [(t, GRIPPER_TOPIC, m) for t, m in _gripper_msgs(store, plan, start)]
         msgs += [(p.t_stop, PIVOT_TOPIC, _pivot_msg(store, plan, p, start)) for p in plan.pivots]

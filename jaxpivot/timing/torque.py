@@ -177,3 +177,25 @@ def trajectory_torques(robot, traj, t=None, *, dense: int = 2000) -> TorqueProfi
     ratio = (np.abs(tau) / np.asarray(limits, dtype=float) if limits is not None
              else np.full_like(tau, np.nan))
     return TorqueProfile(t, tau, ratio)
+
+
+def feedforward_efforts(robot, traj) -> np.ndarray:
+    """The feed-forward motor torques at ``traj``'s stored points, N·m, (M, n).
+
+    τ_ff = rnea(q, q̇, q̈) − S g(q) at each point (t, q, qd, qdd) of the trajectory: the torque
+    the motors must add for the arm to follow it exactly (the springs of
+    ``robot.gravity_compensated`` carry their joints' static gravity load, as in the timing
+    law). What the trajectory files and the ROS bag export as efforts.
+    """
+    if traj.t.size == 0:
+        return np.zeros((0, len(traj.joint_names)))
+    return motor_torques(robot, traj.q, traj.qd, traj.qdd)
+
+
+def with_efforts(robot, traj):
+    """``traj`` with its ``effort`` set to :func:`feedforward_efforts` (a new Trajectory)."""
+    import dataclasses
+
+    tau = feedforward_efforts(robot, traj)
+    tau.setflags(write=False)
+    return dataclasses.replace(traj, effort=tau)

@@ -5,6 +5,7 @@ JSON (``format: "jaxpivot.trajectory/1"``), modelled on ROS ``trajectory_msgs/Jo
     {"format": "jaxpivot.trajectory/1",
      "joint_names": [...],
      "points": [{"positions": [...], "velocities": [...], "accelerations": [...],
+                 "effort": [...],                         # N·m (only when efforts are set)
                  "time_from_start": 0.01}, ...],          # rad, rad/s, rad/s², seconds
      "final_velocity_nonzero": true,
      "note": "The final velocity is NOT zero ...",
@@ -18,8 +19,14 @@ trajectory ends at rest (and may decelerate, or reject it): ``final_velocity_non
 ``note`` say so. ``path``/``s_grid``/``b`` (the spline and the ṡ² profile) make reading back exact.
 Non-finite numbers are written as ``null``.
 
+Efforts: a trajectory whose ``effort`` is set (:func:`jaxpivot.timing.torque.with_efforts`: the
+feed-forward motor torques τ_ff = rnea(q, q̇, q̈) − S g(q), N·m, springs taken off) carries them
+at every point, ``"effort"`` in the JSON (as ``JointTrajectoryPoint.effort``) with
+``"effort_unit": "N m"``, and columns ``effort_<joint>…`` after the accelerations in the CSV.
+
 CSV: ``#`` comment lines first (one states the final velocity, one holds the metadata as JSON),
-then the header ``t,q_<joint>…,qd_<joint>…,qdd_<joint>…`` and one row per sample (17 digits).
+then the header ``t,q_<joint>…,qd_<joint>…,qdd_<joint>…[,effort_<joint>…]`` and one row per
+sample (17 digits).
 """
 
 from __future__ import annotations
@@ -37,6 +44,9 @@ from jaxpivot.timing import topp
 from jaxpivot.timing.spline import JointSpline
 
 FORMAT = "jaxpivot.trajectory/1"
+EFFORT_NOTE = ("effort: feed-forward motor torques, N m, rnea(q, qd, qdd) minus the static "
+               "gravity torque of the spring-carried joints (the robot file's "
+               "gravity_compensated): add them to the controller's feedback torque.")
 
 
 class TimingStatus(enum.StrEnum):
@@ -96,6 +106,8 @@ class Trajectory:
         s_grid: the grid on s ∈ [0, 1], (n_grid,), or None.
         b: ṡ² on ``s_grid``, (n_grid,), or None; s̈ is constant between grid points. With
             ``path`` it defines the exact trajectory that :meth:`sample` evaluates.
+        effort: feed-forward motor torques at the samples, N·m, (M, n), or None (not
+            computed; :func:`jaxpivot.timing.torque.with_efforts` sets them).
     """
 
     joint_names: tuple[str, ...]
@@ -116,6 +128,7 @@ class Trajectory:
     path: JointSpline | None = None
     s_grid: np.ndarray | None = None
     b: np.ndarray | None = None
+    effort: np.ndarray | None = None
 
     @property
     def final_velocity_nonzero(self) -> bool:
@@ -157,7 +170,8 @@ class Trajectory:
         write_json(self, path)
 
     def to_csv(self, path) -> None:
-        """Write a CSV file: header t, q_*, qd_*, qdd_*; comment lines state the final velocity."""
+        """Write a CSV file: header t, q_*, qd_*, qdd_* (and effort_* when set); comment lines
+        state the final velocity."""
         write_csv(self, path)
 
     @classmethod
@@ -228,13 +242,23 @@ def _meta(traj) -> dict:
     return d
 
 
+def _point(traj, k: int) -> dict:
+    """Point k of the JSON: positions, velocities, accelerations (and effort), time."""
+    p = {"positions": traj.q[k], "velocities": traj.qd[k], "accelerations": traj.qdd[k]}
+    if traj.effort is not None:
+        p["effort"] = traj.effort[k]
+    p["time_from_start"] = traj.t[k]
+    return p
+
+
 def write_json(traj, path) -> None:
     """Write ``traj`` (a :class:`~jaxpivot.timing.law.Trajectory`) as JSON to ``path``."""
     doc = {"format": FORMAT, "joint_names": list(traj.joint_names),
-           "points": [{"positions": traj.q[k], "velocities": traj.qd[k],
-                       "accelerations": traj.qdd[k], "time_from_start": traj.t[k]}
-                      for k in range(traj.t.shape[0])],
+           "points": [_point(traj, k) for k in range(traj.t.shape[0])],
            "final_velocity_nonzero": traj.final_velocity_nonzero, "note": _note(traj)}
+    if traj.effort is not None:
+        doc["effort_unit"] = "N m"
+        doc["effort_note"] = EFFORT_NOTE
     doc.update(_meta(traj))
     if traj.path is not None:
         doc["path"] = {"knots": traj.path.knots, "waypoints": traj.path.waypoints}
@@ -243,19 +267,22 @@ def write_json(traj, path) -> None:
     Path(path).write_text(json.dumps(_clean(doc), indent=1, allow_nan=False))
 
 
-def _build(names, t, q, qd, qdd, meta, spline=None, grid=None, b=None, path=""):
+def _build(names, t, q, qd, qdd, meta, spline=None, grid=None, b=None, path="", effort=None):
     arrays = [np.asarray(x, dtype=float) for x in (t, q, qd, qdd)]
     n = len(names)
     t, q, qd, qdd = arrays[0].reshape(-1), *(x.reshape(-1, n) for x in arrays[1:])
     ev = np.array([_unclean(v) for v in meta["end_velocity"]], dtype=float)
     viol = {k: _unclean(v) for k, v in meta["violations"].items()}
+    if effort is not None:
+        effort = np.asarray(effort, dtype=float).reshape(-1, n)
+        effort.setflags(write=False)
     for arr in (t, q, qd, qdd, ev):
         arr.setflags(write=False)
     return Trajectory(tuple(names), t, q, qd, qdd, _unclean(meta["duration"]), ev,
                       float(meta["end_speed"]), bool(meta["feasible"]),
                       _status(meta["reason"], path),
                       _unclean(meta["max_end_speed"]), viol, str(meta["message"]),
-                      str(meta["solver"]), int(meta["n_grid"]), spline, grid, b)
+                      str(meta["solver"]), int(meta["n_grid"]), spline, grid, b, effort)
 
 
 def read_json(path):
@@ -275,21 +302,28 @@ def read_json(path):
         grid, b = np.array(doc["s_grid"], dtype=float), np.array(doc["b"], dtype=float)
         grid.setflags(write=False)
         b.setflags(write=False)
-    return _build(names, t, *cols, doc, spline, grid, b, path)
+    effort = (np.array([p["effort"] for p in pts], dtype=float).reshape(len(pts), n)
+              if "effort_unit" in doc else None)
+    return _build(names, t, *cols, doc, spline, grid, b, path, effort)
 
 
 def write_csv(traj, path) -> None:
     """Write ``traj`` as CSV (comment lines, header, one row per sample) to ``path``."""
     names = traj.joint_names
-    header = ["t"] + [f"{p}_{j}" for p in ("q", "qd", "qdd") for j in names]
+    parts = ("q", "qd", "qdd") + (("effort",) if traj.effort is not None else ())
+    header = ["t"] + [f"{p}_{j}" for p in parts for j in names]
     ev = ", ".join(f"{v:.6g}" for v in traj.end_velocity)
-    lines = [f"# jaxpivot trajectory ({FORMAT}); units: s, rad, rad/s, rad/s^2",
+    units = "s, rad, rad/s, rad/s^2" + (", N m (effort)" if traj.effort is not None else "")
+    lines = [f"# jaxpivot trajectory ({FORMAT}); units: {units}",
              f"# final_velocity_nonzero: {str(traj.final_velocity_nonzero).lower()}; "
              f"end_speed: {traj.end_speed:.6g} m/s; end_velocity (world): [{ev}] m/s. "
              + _note(traj),
-             "# meta: " + json.dumps(_clean(_meta(traj)), allow_nan=False),
-             ",".join(header)]
-    data = np.column_stack([traj.t, traj.q, traj.qd, traj.qdd]) if traj.t.size else []
+             "# meta: " + json.dumps(_clean(_meta(traj)), allow_nan=False)]
+    if traj.effort is not None:
+        lines.append("# " + EFFORT_NOTE)
+    lines.append(",".join(header))
+    cols = [traj.t, traj.q, traj.qd, traj.qdd] + ([traj.effort] if traj.effort is not None else [])
+    data = np.column_stack(cols) if traj.t.size else []
     lines += [",".join(f"{v:.17g}" for v in row) for row in data]
     Path(path).write_text("\n".join(lines) + "\n")
 
@@ -312,9 +346,13 @@ def read_csv(path):
         raise TimingInputError(f"{path}: not a jaxpivot trajectory CSV (no meta line or header)")
     names = [h[2:] for h in header[1:] if h.startswith("q_")]
     n = len(names)
-    data = np.array(rows, dtype=float).reshape(len(rows), 1 + 3 * n)
+    width = 1 + 3 * n + (n if f"effort_{names[0]}" in header else 0) if n else 1
+    if len(header) != width:
+        raise TimingInputError(f"{path}: header has {len(header)} columns, expected {width}")
+    data = np.array(rows, dtype=float).reshape(len(rows), width)
+    effort = data[:, 1 + 3 * n:] if width > 1 + 3 * n else None
     return _build(names, data[:, 0], data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n],
-                  data[:, 1 + 2 * n:], meta, path=path)
+                  data[:, 1 + 2 * n:1 + 3 * n], meta, path=path, effort=effort)
 
 
 def hermite5(tq, t, q, qd, qdd):
