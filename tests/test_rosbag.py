@@ -94,3 +94,68 @@ def test_bad_bag_paths_are_refused(planned, tmp_path):
     write_rosbag(plan, tmp_path / "c", start_ns=10**18)  # a wall-clock start shifts every stamp
     (t, msg), = _read(tmp_path / "c")[TRAJECTORY_TOPIC]
     assert t == 10**18 and (msg.header.stamp.sec, msg.header.stamp.nanosec) == (10**9, 0)
+
+
+def test_every_point_carries_its_feed_forward_efforts(planned):
+    """Bag, JSON and CSV efforts = Pinocchio's RNEA at the point minus the spring's gravity."""
+    import pinocchio as pin
+
+    from jaxpivot.arm.robot import load_robot
+    from jaxpivot.timing.trajectory import Trajectory
+
+    out, bag = planned
+    robot = load_robot("baxter")             # a private copy: not the planner's
+    model = robot.pin_model
+    data = model.createData()
+    spring = np.asarray(robot.spring_mask, bool)
+    assert spring.sum() == 1
+    msgs = _read(bag)[TRAJECTORY_TOPIC]
+    for k, (_, msg) in enumerate(msgs):
+        doc = json.loads((out / f"trajectory_{k}.json").read_text())
+        assert doc["effort_unit"] == "N m" and "gravity_compensated" in doc["effort_note"]
+        csv = Trajectory.from_csv(out / f"trajectory_{k}.csv")
+        assert "N m (effort)" in (out / f"trajectory_{k}.csv").read_text().splitlines()[0]
+        for i, (got, want) in enumerate(zip(msg.points, doc["points"], strict=True)):
+            q, qd, qdd = (np.asarray(want[f]) for f in ("positions", "velocities",
+                                                        "accelerations"))  # fmt: skip
+            zero = np.zeros_like(q)
+            tau = pin.rnea(model, data, q, qd, qdd).copy()
+            tau -= np.where(spring, pin.rnea(model, data, q, zero, zero), 0.0)
+            np.testing.assert_allclose(want["effort"], tau, rtol=0, atol=1e-9)
+            np.testing.assert_array_equal(got.effort, want["effort"])
+            np.testing.assert_array_equal(csv.effort[i], want["effort"])
+        # the efforts are torques the motors can give (the plan is timed within the limits)
+        efforts = np.array([p["effort"] for p in doc["points"]])
+        assert np.all(np.abs(efforts) <= robot.effort_limits * 1.01)
+        assert np.abs(efforts).max() > 1.0
+
+
+def test_gripper_commands_are_sent_the_finger_delay_before_the_fingers_are_there(planned):
+    out, bag = planned
+    doc = json.loads((out / "plan.json").read_text())
+    piv, seg0 = doc["pivots"][0], doc["segments"][0]
+    delay = 0.1                                   # Baxter's robot file: finger_delay = "100 ms"
+    t_release = seg0["t_start"] + piv["t_release"]   # the fingers at d (plan clock)
+    ev, = json.loads((out / "trajectory_0.json").read_text())["gripper_events"]
+    assert ev["delay"] == pytest.approx(delay, abs=1e-12)
+    assert ev["t_command"] == pytest.approx(t_release - delay, abs=1e-9)
+    assert ev["t_done"] == pytest.approx(t_release, abs=1e-9)
+    (t_g, grip), = _read(bag)[GRIPPER_TOPIC]
+    assert _seconds(grip.stamp) == pytest.approx(t_release - delay, abs=1e-9)
+    assert t_g == round(ev["t_command"] * 1e9)
+
+
+def test_a_plan_without_its_scene_needs_the_robot(planned, tmp_path):
+    import dataclasses
+
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.task.algorithm1 import plan_task
+
+    plan = dataclasses.replace(plan_task("exp1", stop_model="paper", method="refine"),
+                               scene_data=None)  # fmt: skip
+    with pytest.raises(InvalidInputError, match="pass robot="):
+        write_rosbag(plan, tmp_path / "a")
+    assert not (tmp_path / "a").exists()
+    write_rosbag(plan, tmp_path / "b", robot=shared_robot("baxter"))
+    (_, msg), = _read(tmp_path / "b")[TRAJECTORY_TOPIC]
+    assert all(len(p.effort) == 7 for p in msg.points)

@@ -266,3 +266,44 @@ def test_coefficient_cache_evaluates_only_new_points(baxter):
 def test_overshoot_parts():
     parts = grid_refine.overshoot_parts(np.array([-0.1, 0.005, 0.011, 0.08, 5.0]), 0.01)
     np.testing.assert_array_equal(parts, [1, 1, 2, 4, grid_refine.MAX_PARTS])
+
+
+# ------------------------------------------------------------------ feed-forward efforts (issue 30)
+def test_feedforward_efforts_are_the_motor_torques_and_round_trip(baxter, tmp_path):
+    from jaxpivot.timing.trajectory import Trajectory
+
+    traj = time_path(baxter, slow_path(baxter), 0.3, torque_limits="urdf")
+    assert traj.effort is None           # the timing law does not compute them
+    ff = tq.with_efforts(baxter, traj)
+    want = np.array([baxter.motor_torque(*x) for x in zip(traj.q, traj.qd, traj.qdd,
+                                                          strict=True)])  # fmt: skip
+    assert ff.effort.shape == (traj.t.size, 7)
+    np.testing.assert_allclose(ff.effort, want, atol=1e-9)
+    np.testing.assert_allclose(tq.feedforward_efforts(NoPin(baxter), traj), want, atol=1e-9)
+    s1 = list(baxter.joint_names).index("right_s1")       # the spring carries s1's gravity
+    full = baxter.inverse_dynamics(traj.q[0], traj.qd[0], traj.qdd[0])
+    assert abs(full[s1] - ff.effort[0, s1]) == pytest.approx(
+        abs(baxter.gravity_torque(traj.q[0])[s1]), rel=1e-9)
+    assert abs(baxter.gravity_torque(traj.q[0])[s1]) > 1.0
+    ff.to_json(tmp_path / "t.json")
+    ff.to_csv(tmp_path / "t.csv")
+    traj.to_csv(tmp_path / "plain.csv")
+    for back in (Trajectory.from_json(tmp_path / "t.json"), Trajectory.from_csv(tmp_path / "t.csv")):
+        np.testing.assert_allclose(back.effort, ff.effort, rtol=1e-15, atol=0)
+        np.testing.assert_allclose(back.q, traj.q, rtol=1e-15, atol=0)
+    assert Trajectory.from_csv(tmp_path / "plain.csv").effort is None
+    lines = (tmp_path / "t.csv").read_text().splitlines()
+    assert "N m (effort)" in lines[0]
+    header = next(x for x in lines if x.startswith("t,")).split(",")
+    assert header[-7:] == [f"effort_{j}" for j in baxter.joint_names]
+
+
+def test_a_csv_with_missing_columns_is_refused(baxter, tmp_path):
+    from jaxpivot.timing.trajectory import Trajectory
+
+    traj = tq.with_efforts(baxter, time_path(baxter, slow_path(baxter), 0.0))
+    traj.to_csv(tmp_path / "t.csv")
+    text = (tmp_path / "t.csv").read_text().replace(f",effort_{baxter.joint_names[-1]}", "")
+    (tmp_path / "bad.csv").write_text(text)
+    with pytest.raises(TimingInputError, match="header has 28 columns, expected 29"):
+        Trajectory.from_csv(tmp_path / "bad.csv")

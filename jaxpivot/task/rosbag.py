@@ -103,7 +103,7 @@ def _trajectory_msg(store, seg, robot, joint_names, frame: str, start_ns: int):
     traj = seg.trajectory
     T = store.types
     q, qd, qdd = (np.asarray(x, np.float64) for x in (traj.q, traj.qd, traj.qdd))
-    effort = np.asarray(feedforward_efforts(robot, traj), np.float64)
+    effort = np.ascontiguousarray(feedforward_efforts(robot, traj), np.float64)
     points = [
         T["trajectory_msgs/msg/JointTrajectoryPoint"](
             positions=q[k], velocities=qd[k], accelerations=qdd[k],

@@ -196,6 +196,6 @@ def with_efforts(robot, traj):
     """``traj`` with its ``effort`` set to :func:`feedforward_efforts` (a new Trajectory)."""
     import dataclasses
 
-    tau = feedforward_efforts(robot, traj)
+    tau = np.ascontiguousarray(feedforward_efforts(robot, traj))
     tau.setflags(write=False)
     return dataclasses.replace(traj, effort=tau)
