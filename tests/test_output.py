@@ -41,6 +41,11 @@ class StubRobot:
         J[0, 0] = 1.0
         return J
 
+    def inverse_dynamics(self, q, qd, qdd):
+        """Two decoupled joints, inertias 2 and 0.5 kg m², a constant 1 N m load on the second:
+        the trajectory files' efforts (N m)."""
+        return np.array([2.0 * qdd[0], 0.5 * qdd[1] + 1.0])
+
 
 def _trajectory(t0: float, n: int = 30, end_speed: float = 0.3) -> Trajectory:
     t = np.linspace(0.0, 1.0, n)

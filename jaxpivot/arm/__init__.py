@@ -1,6 +1,7 @@
 """The arm: robot files, Pinocchio kinematics and Jacobians, collision checking, and the
-geometry of the pivot (g_p, alpha, r_perp, eqs. 6-10), and the gripper's motion along a
-trajectory (what the object feels during the stop).
+geometry of the pivot (g_p, alpha, r_perp, eqs. 6-10), the gripper's motion along a
+trajectory (what the object feels during the stop), and the arm's controller as the robot
+file describes it.
 """
 
 from __future__ import annotations
@@ -14,6 +15,11 @@ _EXPORTS: dict[str, str] = {
     "CollisionChecker": "jaxpivot.arm.collision",
     "Cylinder": "jaxpivot.arm.collision",
     "ObjectShape": "jaxpivot.arm.collision",
+    "ComputedTorque": "jaxpivot.arm.controller",
+    "ControllerKind": "jaxpivot.arm.controller",
+    "FirstOrderLag": "jaxpivot.arm.controller",
+    "Servo": "jaxpivot.arm.controller",
+    "default_controller": "jaxpivot.arm.controller",
     "GripperMotion": "jaxpivot.arm.motion",
     "PlaneChannels": "jaxpivot.arm.motion",
     "gripper_motion": "jaxpivot.arm.motion",
@@ -35,6 +41,13 @@ __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
     from jaxpivot.arm.collision import Box, CollisionChecker, Cylinder, ObjectShape
+    from jaxpivot.arm.controller import (
+        ComputedTorque,
+        ControllerKind,
+        FirstOrderLag,
+        Servo,
+        default_controller,
+    )
     from jaxpivot.arm.motion import GripperMotion, PlaneChannels, gripper_motion, plane_channels
     from jaxpivot.arm.robot import Robot, load_robot, shared_robot
     from jaxpivot.arm.transmission import (

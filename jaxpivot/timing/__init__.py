@@ -1,6 +1,7 @@
 """The timing law: a C2 spline through a joint path and the minimum-time parameterisation that
 ends at a given speed (eqs. 6-10) within joint velocity, acceleration and (optionally) motor
-torque and gripper speed limits; motor torques along a trajectory.
+torque and gripper speed limits; motor torques along a trajectory (the feed-forward efforts
+the trajectory files export), and the trajectory an arm executes under its controller.
 """
 
 from __future__ import annotations
@@ -19,6 +20,10 @@ _EXPORTS: dict[str, str] = {
     "TorqueProfile": "jaxpivot.timing.torque",
     "motor_torques": "jaxpivot.timing.torque",
     "trajectory_torques": "jaxpivot.timing.torque",
+    "feedforward_efforts": "jaxpivot.timing.torque",
+    "with_efforts": "jaxpivot.timing.torque",
+    "Execution": "jaxpivot.timing.tracking",
+    "predict_execution": "jaxpivot.timing.tracking",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
@@ -26,5 +31,12 @@ __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 if TYPE_CHECKING:
     from jaxpivot.timing.law import path_end_direction, path_end_velocity, time_path
     from jaxpivot.timing.spline import JointSpline
-    from jaxpivot.timing.torque import TorqueProfile, motor_torques, trajectory_torques
+    from jaxpivot.timing.torque import (
+        TorqueProfile,
+        feedforward_efforts,
+        motor_torques,
+        trajectory_torques,
+        with_efforts,
+    )
+    from jaxpivot.timing.tracking import Execution, predict_execution
     from jaxpivot.timing.trajectory import TimingStatus, Trajectory
