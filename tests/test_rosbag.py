@@ -159,3 +159,23 @@ def test_a_plan_without_its_scene_needs_the_robot(planned, tmp_path):
     write_rosbag(plan, tmp_path / "b", robot=shared_robot("baxter"))
     (_, msg), = _read(tmp_path / "b")[TRAJECTORY_TOPIC]
     assert all(len(p.effort) == 7 for p in msg.points)
+
+
+def test_the_exported_trajectory_predicts_the_servo_lag_issue_30_measured(planned):
+    """exp2's pivot segment, read back from its file, under a gravity-compensated servo without
+    feed-forward (Kp 3000 N m/rad, Kd 100 N m s/rad): issue 30 measured a largest tracking
+    error of 0.013 rad in an independent MuJoCo set-up."""
+    from jaxpivot.arm.controller import Servo
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.timing.tracking import predict_execution
+    from jaxpivot.timing.trajectory import Trajectory
+
+    out, _ = planned
+    traj = Trajectory.from_json(out / "trajectory_0.json")
+    robot = shared_robot("baxter")
+    ex = predict_execution(robot, traj, Servo(np.full(7, 3000.0), np.full(7, 100.0)),
+                           t_end=traj.duration + 0.3)  # fmt: skip
+    assert 0.010 < ex.max_error < 0.017
+    ff = predict_execution(robot, traj, Servo(np.full(7, 800.0), np.full(7, 40.0),
+                                              feed_forward=True), t_end=traj.duration + 0.3)
+    assert ff.max_error < 2e-4

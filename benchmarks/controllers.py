@@ -1,0 +1,84 @@
+"""Benchmark: the executed trajectory under the arm's controller (issue 30), on the demo's plans.
+
+Run:  .venv/bin/python benchmarks/controllers.py [--scenes exp1 exp2 exp3]
+
+For each scene's default plan (braking stop model), the pivot segment's reference is tracked by
+``jaxpivot.timing.tracking.predict_execution`` under: the robot file's computed torque (what
+``jaxpivot replay`` runs; the baseline), a gravity-compensated servo without feed-forward at
+Kp 3000 N m/rad, Kd 100 N m s/rad and at Kp 800, Kd 40 (the issue's MuJoCo set-ups), and the
+Kp 800, Kd 40 servo with the exported feed-forward efforts. Columns: the largest tracking error
+over the segment and 0.3 s after it (rad), the error at the planned release (rad), the
+pivot-point velocity at the release against the plan's (|Δv| m/s, and relative to |v|), the
+largest commanded motor torque over the effort limit, and the time of one prediction (s).
+A last line times the efforts' export (``with_efforts`` on every segment).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+
+def _controllers():
+    from jaxpivot.arm.controller import Servo
+
+    def servo(kp, kd, ff=False):
+        return Servo(np.full(7, kp), np.full(7, kd), feed_forward=ff)
+
+    return [("computed torque (file)", None), ("servo 3000/100", servo(3000.0, 100.0)),
+            ("servo 800/40", servo(800.0, 40.0)), ("servo 800/40 + ff", servo(800.0, 40.0, True))]
+
+
+def _row(robot, seg, pivot, name, ctrl):
+    from jaxpivot.timing.tracking import predict_execution
+
+    traj = seg.trajectory
+    t0 = time.perf_counter()
+    ex = predict_execution(robot, traj, ctrl, t_end=traj.duration + 0.3)
+    wall = time.perf_counter() - t0
+    t_r = pivot.stop.t_release
+    k = int(np.argmin(np.abs(ex.t - t_r)))
+
+    def v(q, qd):
+        return robot.jacobian(q, point=robot.pivot_point)[:3] @ qd
+
+    v_ref, v_ex = v(ex.q_ref[k], ex.qd_ref[k]), v(ex.q[k], ex.qd[k])
+    dv = float(np.linalg.norm(v_ex - v_ref))
+    return (f"| {name} | {ex.max_error:.2e} | {np.max(np.abs(ex.error[k])):.2e} | {dv:.4f} | "
+            f"{dv / np.linalg.norm(v_ref):.1%} | {ex.max_effort_ratio(robot.effort_limits):.2f} "
+            f"| {wall:.2f} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", nargs="+", default=["exp1", "exp2", "exp3"])
+    args = ap.parse_args()
+    import jaxpivot as jp
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.timing.torque import with_efforts
+
+    print(f"cpus {os.cpu_count()}, load {os.getloadavg()[0]:.2f}")
+    for scene in args.scenes:
+        plan = jp.plan_task(jp.load_scene(scene))
+        robot = shared_robot(plan.scene_data.robot, plan.scene_data.arm)
+        pivot = plan.pivots[0]
+        seg = plan.segments[pivot.segment]
+        print(f"\n{scene}: pivot segment {pivot.segment}, {seg.duration:.3f} s, release at "
+              f"{pivot.stop.t_release:.3f} s")
+        print("| controller | max error rad | error at release rad | abs dv release m/s "
+              "| rel. dv | max effort ratio | s per prediction |")
+        print("|---|---:|---:|---:|---:|---:|---:|")
+        for name, ctrl in _controllers():
+            print(_row(robot, seg, pivot, name, ctrl))
+        t0 = time.perf_counter()
+        for s in plan.segments:
+            with_efforts(robot, s.trajectory)
+        print(f"efforts of {len(plan.segments)} segments: "
+              f"{1e3 * (time.perf_counter() - t0):.2f} ms")
+
+
+if __name__ == "__main__":
+    main()
