@@ -20,6 +20,7 @@ _EXPORTS: dict[str, str] = {
     "FirstOrderLag": "jaxpivot.arm.controller",
     "Servo": "jaxpivot.arm.controller",
     "default_controller": "jaxpivot.arm.controller",
+    "perturbed": "jaxpivot.arm.controller",
     "GripperMotion": "jaxpivot.arm.motion",
     "PlaneChannels": "jaxpivot.arm.motion",
     "gripper_motion": "jaxpivot.arm.motion",
@@ -47,6 +48,7 @@ if TYPE_CHECKING:
         FirstOrderLag,
         Servo,
         default_controller,
+        perturbed,
     )
     from jaxpivot.arm.motion import GripperMotion, PlaneChannels, gripper_motion, plane_channels
     from jaxpivot.arm.robot import Robot, load_robot, shared_robot

@@ -34,8 +34,10 @@ from typing import ClassVar
 
 import numpy as np
 
+from jaxpivot.errors import InvalidInputError
+
 __all__ = ["ComputedTorque", "Controller", "ControllerKind", "FirstOrderLag", "Servo",
-           "default_controller"]  # fmt: skip
+           "default_controller", "perturbed"]  # fmt: skip
 
 OMEGA_N = 100.0
 """Natural frequency of the default computed-torque tracking, rad/s (as ``jaxpivot replay``)."""
@@ -107,3 +109,22 @@ def default_controller(n: int) -> ComputedTorque:
     """The computed-torque tracking of ``jaxpivot replay`` for n joints (Kp = ω², Kd = 2ω,
     ω = :data:`OMEGA_N`), no latency."""
     return ComputedTorque(np.full(n, OMEGA_N**2), np.full(n, 2.0 * OMEGA_N), 0.0)
+
+
+def perturbed(controller: Controller, gain_factor: float = 1.0,
+              extra_latency: float = 0.0) -> Controller:  # fmt: skip
+    """``controller`` with its gains scaled by ``gain_factor`` (Kp and Kd; a lag's bandwidth
+    1/T, i.e. T / gain_factor) and ``extra_latency`` s added to its latency (the result at
+    least 0 s): one draw of :class:`~jaxpivot.action.noise.NoiseModel`'s tracking errors
+    (``NoiseSample.gain_factor``, ``NoiseSample.latency``)."""
+    import dataclasses
+
+    g = float(gain_factor)
+    if not (np.isfinite(g) and g > 0.0 and np.isfinite(extra_latency)):
+        raise InvalidInputError(f"gain_factor must be finite and > 0, extra_latency finite; got "
+                                f"{gain_factor!r}, {extra_latency!r}")
+    latency = max(controller.latency + float(extra_latency), 0.0)
+    if isinstance(controller, FirstOrderLag):
+        return FirstOrderLag(controller.time_constant / g, latency)
+    return dataclasses.replace(controller, kp=controller.kp * g, kd=controller.kd * g,
+                               latency=latency)  # fmt: skip
