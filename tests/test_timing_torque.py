@@ -288,7 +288,8 @@ def test_feedforward_efforts_are_the_motor_torques_and_round_trip(baxter, tmp_pa
     ff.to_json(tmp_path / "t.json")
     ff.to_csv(tmp_path / "t.csv")
     traj.to_csv(tmp_path / "plain.csv")
-    for back in (Trajectory.from_json(tmp_path / "t.json"), Trajectory.from_csv(tmp_path / "t.csv")):
+    for back in (Trajectory.from_json(tmp_path / "t.json"),
+                 Trajectory.from_csv(tmp_path / "t.csv")):
         np.testing.assert_allclose(back.effort, ff.effort, rtol=1e-15, atol=0)
         np.testing.assert_allclose(back.q, traj.q, rtol=1e-15, atol=0)
     assert Trajectory.from_csv(tmp_path / "plain.csv").effort is None

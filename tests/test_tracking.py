@@ -109,7 +109,7 @@ def test_a_first_order_lag_is_the_convolution_of_the_reference(baxter, swing):
             def ref(s, j=j):
                 return swing.sample(min(max(s - L, 0.0), swing.duration))[0][0, j]
 
-            integral = quad(lambda s, j=j: np.exp(-(t - s) / tau_c[j]) * ref(s),
+            integral = quad(lambda s, j=j, t=t: np.exp(-(t - s) / tau_c[j]) * ref(s),
                             0.0, t, limit=200, epsabs=1e-12)[0]  # fmt: skip
             want = q0[j] * np.exp(-t / tau_c[j]) + integral / tau_c[j]
             assert ex.q[k, j] == pytest.approx(want, abs=1e-7), (t, j)
