@@ -46,7 +46,8 @@ from jaxpivot.timing.spline import JointSpline
 FORMAT = "jaxpivot.trajectory/1"
 EFFORT_NOTE = ("effort: feed-forward motor torques, N m, rnea(q, qd, qdd) minus the static "
                "gravity torque of the spring-carried joints (the robot file's "
-               "gravity_compensated): add them to the controller's feedback torque.")
+               "gravity_compensated): add them to the controller's feedback torque (less "
+               "the gravity torque where the arm's firmware compensates gravity itself).")
 
 
 class TimingStatus(enum.StrEnum):
