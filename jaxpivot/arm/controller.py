@@ -7,7 +7,7 @@ on top of them), e = q_ref − q, ė = q̇_ref − q̇, per joint:
 * :class:`ComputedTorque`: τ = M(q) (q̈_ref + Kp e + Kd ė) + h(q, q̇) − g_s(q); the arm follows
   the reference up to the integration error (what ``jaxpivot replay`` runs). Kp in 1/s²,
   Kd in 1/s (acceleration gains).
-* :class:`Servo`: τ = Kp e + Kd ė [+ g_m(q)] [+ τ_ff(t) [− g_m(q_ref(t))]]: a joint-space PD
+* :class:`Servo`: τ = Kp e + Kd ė, plus g_m(q), plus τ_ff(t) − g_m(q_ref(t)): a joint-space PD
   servo, with the motors' share of gravity g_m = (I − S) g(q) at the measured q when
   ``gravity_compensation``, and the exported feed-forward efforts τ_ff
   (:func:`jaxpivot.timing.torque.feedforward_efforts`, which hold the gravity at the
@@ -74,8 +74,9 @@ class ComputedTorque:
 
 @dataclass(frozen=True, eq=False)
 class Servo:
-    """τ = Kp e + Kd ė [+ g_m(q) with ``gravity_compensation``] [+ τ_ff with
-    ``feed_forward``]. ``kp`` N·m/rad, ``kd`` N·m·s/rad, (n,) each; ``latency`` s."""
+    """τ = Kp e + Kd ė, plus g_m(q) with ``gravity_compensation``, plus τ_ff with
+    ``feed_forward`` (less g_m(q_ref) with both; see the module docstring). ``kp`` N·m/rad,
+    ``kd`` N·m·s/rad, (n,) each; ``latency`` s."""
 
     kp: np.ndarray
     kd: np.ndarray
