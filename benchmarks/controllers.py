@@ -9,8 +9,11 @@ Kp 3000 N m/rad, Kd 100 N m s/rad and at Kp 800, Kd 40 (the issue's MuJoCo set-u
 Kp 800, Kd 40 servo with the exported feed-forward efforts. Columns: the largest tracking error
 over the segment and 0.3 s after it (rad), the error at the planned release (rad), the
 pivot-point velocity at the release against the plan's (|Δv| m/s, and relative to |v|), the
-largest commanded motor torque over the effort limit, and the time of one prediction (s).
-A last line times the efforts' export (``with_efforts`` on every segment).
+largest commanded motor torque over the effort limit, the time of one prediction (s), and the
+landing: the planned release (theta0, d, t_release) swung by the stop model on the forcing
+table of the *executed* trajectory (``executed_trajectory`` → ``forcing_table`` →
+``stop_swing``), minus the plan's predicted theta_f (deg). A last line times the efforts'
+export (``with_efforts`` on every segment).
 """
 
 from __future__ import annotations
@@ -32,7 +35,19 @@ def _controllers():
             ("servo 800/40", servo(800.0, 40.0)), ("servo 800/40 + ff", servo(800.0, 40.0, True))]
 
 
-def _row(robot, seg, pivot, name, ctrl):
+def _landing(robot, plan, pivot, ex, traj) -> float:
+    """Landing under the executed trajectory minus the predicted theta_f, deg."""
+    from jaxpivot.pivot.stop import stop_swing
+    from jaxpivot.task.braking import forcing_table
+    from jaxpivot.timing.tracking import executed_trajectory
+
+    t_r = pivot.stop.t_release
+    forcing = forcing_table(robot, executed_trajectory(ex, traj), max(t_r - 0.05, 0.0))
+    rest = stop_swing(plan.params, pivot.theta0, pivot.d, forcing, t_r).theta_rest
+    return float(np.degrees(float(rest) - pivot.theta_f))
+
+
+def _row(robot, plan, seg, pivot, name, ctrl):
     from jaxpivot.timing.tracking import predict_execution
 
     traj = seg.trajectory
@@ -49,7 +64,7 @@ def _row(robot, seg, pivot, name, ctrl):
     dv = float(np.linalg.norm(v_ex - v_ref))
     return (f"| {name} | {ex.max_error:.2e} | {np.max(np.abs(ex.error[k])):.2e} | {dv:.4f} | "
             f"{dv / np.linalg.norm(v_ref):.1%} | {ex.max_effort_ratio(robot.effort_limits):.2f} "
-            f"| {wall:.2f} |")
+            f"| {wall:.2f} | {_landing(robot, plan, pivot, ex, traj):+.2f} |")
 
 
 def main() -> None:
@@ -69,10 +84,10 @@ def main() -> None:
         print(f"\n{scene}: pivot segment {pivot.segment}, {seg.duration:.3f} s, release at "
               f"{pivot.stop.t_release:.3f} s")
         print("| controller | max error rad | error at release rad | abs dv release m/s "
-              "| rel. dv | max effort ratio | s per prediction |")
-        print("|---|---:|---:|---:|---:|---:|---:|")
+              "| rel. dv | max effort ratio | s per prediction | landing - prediction deg |")
+        print("|---|---:|---:|---:|---:|---:|---:|---:|")
         for name, ctrl in _controllers():
-            print(_row(robot, seg, pivot, name, ctrl))
+            print(_row(robot, plan, seg, pivot, name, ctrl))
         t0 = time.perf_counter()
         for s in plan.segments:
             with_efforts(robot, s.trajectory)

@@ -136,8 +136,11 @@ def test_gripper_commands_are_sent_the_finger_delay_before_the_fingers_are_there
     piv, seg0 = doc["pivots"][0], doc["segments"][0]
     delay = 0.1                                   # Baxter's robot file: finger_delay = "100 ms"
     t_release = seg0["t_start"] + piv["t_release"]   # the fingers at d (plan clock)
-    ev, = json.loads((out / "trajectory_0.json").read_text())["gripper_events"]
-    assert ev["delay"] == pytest.approx(delay, abs=1e-12)
+    doc0 = json.loads((out / "trajectory_0.json").read_text())
+    (event,), (ev,) = doc0["gripper_events"], doc0["gripper_commands"]
+    assert event["delay"] == pytest.approx(delay, abs=1e-12)
+    assert ev["what"] == event["what"] == "release"
+    assert ev["finger_distance"] == event["finger_distance"] == piv["d"]
     assert ev["t_command"] == pytest.approx(t_release - delay, abs=1e-9)
     assert ev["t_done"] == pytest.approx(t_release, abs=1e-9)
     (t_g, grip), = _read(bag)[GRIPPER_TOPIC]
@@ -179,3 +182,38 @@ def test_the_exported_trajectory_predicts_the_servo_lag_issue_30_measured(planne
     ff = predict_execution(robot, traj, Servo(np.full(7, 800.0), np.full(7, 40.0),
                                               feed_forward=True), t_end=traj.duration + 0.3)
     assert ff.max_error < 2e-4
+
+
+def test_the_executed_braking_moves_the_landing_as_issue_30_measured(planned):
+    """exp2's release replayed on the forcing of the trajectory a servo executes (the stop
+    model on :func:`executed_trajectory`): issue 30 measured, in MuJoCo, the landing 3.33 deg
+    short of the prediction under a gravity-compensated servo at Kp 3000, Kd 100 without
+    feed-forward, and within 0.3 deg under computed torque."""
+    import math
+
+    from jaxpivot.arm.controller import Servo
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.pivot.stop import stop_swing
+    from jaxpivot.task.braking import forcing_table
+    from jaxpivot.task.scene import load_scene
+    from jaxpivot.timing.tracking import executed_trajectory, predict_execution
+    from jaxpivot.timing.trajectory import Trajectory
+
+    out, _ = planned
+    piv = json.loads((out / "plan.json").read_text())["pivots"][0]
+    traj = Trajectory.from_json(out / "trajectory_0.json")
+    robot, params = shared_robot("baxter"), load_scene("exp2").object.params
+    t_r = piv["t_release"]
+
+    def landing(ctrl) -> float:
+        ex = predict_execution(robot, traj, ctrl, t_end=traj.duration + 0.3)
+        forcing = forcing_table(robot, executed_trajectory(ex, traj), t_r - 0.05)
+        rest = stop_swing(params, piv["theta0"], piv["d"], forcing, t_r).theta_rest
+        return math.degrees(float(rest) - piv["theta_f"])
+
+    def servo(kp, kd, ff):
+        return Servo(np.full(7, kp), np.full(7, kd), feed_forward=ff)
+
+    assert abs(landing(None)) < 0.3                           # computed torque: the plan
+    assert -4.5 < landing(servo(3000.0, 100.0, False)) < -2.5   # MuJoCo: -3.33 deg
+    assert abs(landing(servo(800.0, 40.0, True))) < 0.5         # the efforts restore it

@@ -184,9 +184,10 @@ def _write_trajectory(seg, robot, stem: Path) -> None:
     traj.to_json(path)
     traj.to_csv(stem.with_suffix(".csv"))
     doc = json.loads(path.read_text())
-    doc["gripper_events"] = [
-        e.to_dict() | {"t_command": float(seg.t_start + e.time),
-                       "t_done": float(seg.t_start + e.time + e.delay)}
+    doc["gripper_events"] = [e.to_dict() for e in seg.gripper_events]
+    doc["gripper_commands"] = [  # the plan's clock, s: send at t_command, fingers there at t_done
+        {"t_command": float(seg.t_start + e.time), "t_done": float(seg.t_start + e.time + e.delay),
+         "finger_distance": float(e.finger_distance), "what": e.what}
         for e in seg.gripper_events]  # fmt: skip
     doc["t_start"] = float(seg.t_start)  # the plan's clock, s (as plan.json's segments)
     doc["t_end"] = float(seg.t_start + seg.duration)

@@ -31,8 +31,9 @@ from jaxpivot.arm.controller import (
 )
 from jaxpivot.errors import TimingInputError
 from jaxpivot.timing.torque import motor_gravity, motor_torques
+from jaxpivot.timing.trajectory import Trajectory
 
-__all__ = ["Execution", "predict_execution"]
+__all__ = ["Execution", "executed_trajectory", "predict_execution"]
 
 
 class Execution(NamedTuple):
@@ -40,7 +41,8 @@ class Execution(NamedTuple):
 
     Attributes:
         t: times, s, (M,), from 0 on the trajectory's clock.
-        q, qd: executed joint positions (rad) and velocities (rad/s), (M, n).
+        q, qd, qdd: executed joint positions (rad), velocities (rad/s) and accelerations
+            (rad/s²), (M, n).
         q_ref, qd_ref: the reference at the same times (undelayed), (M, n).
         tau: commanded motor torque before clipping, N·m, (M, n) (zeros for a first-order
             lag, which has no torque model).
@@ -50,6 +52,7 @@ class Execution(NamedTuple):
     t: np.ndarray
     q: np.ndarray
     qd: np.ndarray
+    qdd: np.ndarray
     q_ref: np.ndarray
     qd_ref: np.ndarray
     tau: np.ndarray
@@ -168,11 +171,11 @@ def predict_execution(robot, traj, controller: Controller | None = None, *, dt: 
     ref = _reference(traj, half - ctrl.latency)
     nominal = _reference(traj, half[::2])
     if isinstance(ctrl, FirstOrderLag):
-        q, qd = _integrate_lag(ctrl, ref[0], h, K)
-        return Execution(half[::2], q, qd, nominal[0], nominal[1], np.zeros_like(q), ctrl)
+        q, qd, qdd = _integrate_lag(ctrl, ref[0], ref[1][::2], h, K)
+        return Execution(half[::2], q, qd, qdd, nominal[0], nominal[1], np.zeros_like(q), ctrl)
     ff = _feed_forward(robot, ctrl, ref)
-    q, qd, tau = _integrate_arm(_Arm(robot, ctrl), ref, ff, h, K)
-    return Execution(half[::2], q, qd, nominal[0], nominal[1], tau, ctrl)
+    q, qd, qdd, tau = _integrate_arm(_Arm(robot, ctrl), ref, ff, h, K)
+    return Execution(half[::2], q, qd, qdd, nominal[0], nominal[1], tau, ctrl)
 
 
 def _feed_forward(robot, ctrl, ref) -> np.ndarray:
@@ -188,13 +191,13 @@ def _feed_forward(robot, ctrl, ref) -> np.ndarray:
 def _integrate_arm(arm: _Arm, ref, ff, h: float, K: int):
     """RK4 of (q, v) over K steps of h; ``ref``/``ff`` at the half steps (2K + 1 rows)."""
     n = ref[0].shape[1]
-    q, v = np.empty((K + 1, n)), np.empty((K + 1, n))
-    tau = np.empty((K + 1, n))
+    q, v, acc, tau = (np.empty((K + 1, n)) for _ in range(4))
     q[0], v[0] = ref[0][0], np.zeros(n)
     for k in range(K):
         r = [tuple(x[2 * k + j] for x in ref) for j in range(3)]
         f = [ff[2 * k + j] for j in range(3)]
         a1, tau[k] = arm(q[k], v[k], r[0], f[0])
+        acc[k] = a1
         q2, v2 = q[k] + 0.5 * h * v[k], v[k] + 0.5 * h * a1
         a2, _ = arm(q2, v2, r[1], f[1])
         q3, v3 = q[k] + 0.5 * h * v2, v[k] + 0.5 * h * a2
@@ -203,12 +206,13 @@ def _integrate_arm(arm: _Arm, ref, ff, h: float, K: int):
         a4, _ = arm(q4, v4, r[2], f[2])
         q[k + 1] = q[k] + h / 6.0 * (v[k] + 2.0 * v2 + 2.0 * v3 + v4)
         v[k + 1] = v[k] + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    _, tau[K] = arm(q[K], v[K], tuple(x[2 * K] for x in ref), ff[2 * K])
-    return q, v, tau
+    acc[K], tau[K] = arm(q[K], v[K], tuple(x[2 * K] for x in ref), ff[2 * K])
+    return q, v, acc, tau
 
 
-def _integrate_lag(ctrl: FirstOrderLag, q_ref: np.ndarray, h: float, K: int):
-    """RK4 of q̇ = (q_ref − q) / T over K steps of h; ``q_ref`` at the half steps."""
+def _integrate_lag(ctrl: FirstOrderLag, q_ref: np.ndarray, qd_ref: np.ndarray, h: float, K: int):
+    """RK4 of q̇ = (q_ref − q) / T over K steps of h; ``q_ref`` at the half steps, ``qd_ref``
+    at the steps. Returns q, q̇ and q̈ = (q̇_ref − q̇) / T at the steps."""
     inv = 1.0 / ctrl.time_constant
     q = np.empty((K + 1, q_ref.shape[1]))
     q[0] = q_ref[0]
@@ -219,4 +223,24 @@ def _integrate_lag(ctrl: FirstOrderLag, q_ref: np.ndarray, h: float, K: int):
         k3 = (r1 - q[k] - 0.5 * h * k2) * inv
         k4 = (r2 - q[k] - h * k3) * inv
         q[k + 1] = q[k] + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return q, (q_ref[::2] - q) * inv
+    qd = (q_ref[::2] - q) * inv
+    return q, qd, (qd_ref - qd) * inv
+
+
+def executed_trajectory(ex: Execution, reference) -> Trajectory:
+    """The predicted execution as a :class:`~jaxpivot.timing.trajectory.Trajectory` (samples
+    at every step, quintic Hermite between them; duration = the last step): what the stop
+    model's forcing table (:func:`jaxpivot.task.braking.forcing_table`) can take in place of
+    the reference, for the release the arm will actually execute. ``reference``: the
+    trajectory it tracked (its joint names, end speed and status are kept; the executed end
+    velocity is not computed, zeros)."""
+    arrays = [np.array(x, dtype=float) for x in (ex.t, ex.q, ex.qd, ex.qdd)]
+    for a in arrays:
+        a.setflags(write=False)
+    return Trajectory(
+        tuple(reference.joint_names), *arrays, duration=float(ex.t[-1]),
+        end_velocity=np.zeros(3), end_speed=float(reference.end_speed),
+        feasible=bool(reference.feasible), reason=reference.reason,
+        max_end_speed=float(reference.max_end_speed), violations={},
+        message=f"predicted execution under {ex.controller.kind.value} "
+                f"(largest tracking error {ex.max_error:.3g} rad)")  # fmt: skip
