@@ -12,7 +12,7 @@ import pytest
 from jaxpivot.arm.controller import ComputedTorque, FirstOrderLag, Servo, default_controller
 from jaxpivot.errors import TimingInputError
 from jaxpivot.timing.law import time_path
-from jaxpivot.timing.tracking import predict_execution
+from jaxpivot.timing.tracking import executed_trajectory, predict_execution
 
 N = 7
 
@@ -83,6 +83,10 @@ def test_the_servo_prediction_agrees_with_an_independent_stiff_integrator(baxter
     assert sol.success
     np.testing.assert_allclose(ex.q[pick].T, sol.y[:N], atol=1e-6)
     np.testing.assert_allclose(ex.qd[pick].T, sol.y[N:], atol=1e-4)
+    # the recorded accelerations are the dynamics at the recorded states
+    for k in pick:
+        x = np.concatenate([ex.q[k], ex.qd[k]])
+        np.testing.assert_allclose(ex.qdd[k], rhs(ex.t[k], x)[N:], atol=1e-8)
     assert ex.max_error > 1e-3     # a real tracking error, not a copy of the reference
 
 
@@ -113,9 +117,11 @@ def test_a_first_order_lag_is_the_convolution_of_the_reference(baxter, swing):
                             0.0, t, limit=200, epsabs=1e-12)[0]  # fmt: skip
             want = q0[j] * np.exp(-t / tau_c[j]) + integral / tau_c[j]
             assert ex.q[k, j] == pytest.approx(want, abs=1e-7), (t, j)
-    # q̇ is the lag's own law
-    np.testing.assert_allclose(ex.qd, (swing.sample(np.clip(ex.t - L, 0, swing.duration))[0]
-                                       - ex.q) / tau_c, atol=1e-12)  # fmt: skip
+    # q̇ and q̈ are the lag's own law
+    q_r, qd_r, _ = swing.sample(np.clip(ex.t - L, 0, swing.duration))
+    qd_r[(ex.t - L < 0) | (ex.t - L > swing.duration)] = 0.0
+    np.testing.assert_allclose(ex.qd, (q_r - ex.q) / tau_c, atol=1e-12)
+    np.testing.assert_allclose(ex.qdd, (qd_r - ex.qd) / tau_c, atol=1e-9)
 
 
 def test_a_robot_without_a_file_controller_gets_the_default(baxter, swing):
@@ -131,3 +137,15 @@ def test_a_robot_without_a_file_controller_gets_the_default(baxter, swing):
 def test_bad_times_are_refused(baxter, swing, kw):
     with pytest.raises(TimingInputError, match="t_end > 0 s and dt > 0 s"):
         predict_execution(baxter, swing, **kw)
+
+
+def test_the_execution_as_a_trajectory_samples_its_steps(baxter, swing):
+    ex = predict_execution(baxter, swing, servo(800.0, 40.0), t_end=swing.duration + 0.2)
+    tr = executed_trajectory(ex, swing)
+    assert tr.duration == pytest.approx(swing.duration + 0.2)
+    assert tr.joint_names == swing.joint_names and "servo" in tr.message
+    pick = np.arange(0, ex.t.size, 97)
+    q, qd, qdd = tr.sample(ex.t[pick])
+    np.testing.assert_allclose(q, ex.q[pick], atol=1e-12)
+    np.testing.assert_allclose(qd, ex.qd[pick], atol=1e-10)
+    np.testing.assert_allclose(qdd, ex.qdd[pick], atol=1e-8)

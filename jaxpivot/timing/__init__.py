@@ -23,6 +23,7 @@ _EXPORTS: dict[str, str] = {
     "feedforward_efforts": "jaxpivot.timing.torque",
     "with_efforts": "jaxpivot.timing.torque",
     "Execution": "jaxpivot.timing.tracking",
+    "executed_trajectory": "jaxpivot.timing.tracking",
     "predict_execution": "jaxpivot.timing.tracking",
 }
 
@@ -38,5 +39,5 @@ if TYPE_CHECKING:
         trajectory_torques,
         with_efforts,
     )
-    from jaxpivot.timing.tracking import Execution, predict_execution
+    from jaxpivot.timing.tracking import Execution, executed_trajectory, predict_execution
     from jaxpivot.timing.trajectory import TimingStatus, Trajectory
