@@ -143,7 +143,8 @@ def write_plan(plan, robot, out, *, params=None, figures: bool = True,
 
     Args:
         plan: a :class:`jaxpivot.task.records.Plan`.
-        robot: the robot it was planned for (joint limits, pivot-point Jacobian).
+        robot: the robot it was planned for (joint limits, pivot-point Jacobian, inverse
+            dynamics for the trajectories' feed-forward efforts).
         out: the folder; new, empty, or (with ``force``) one whose jaxpivot files are replaced
             as a whole (stale ``trajectory_<k>`` files of an earlier plan are removed).
         params: object parameters for the swing figure (default: ``plan.params``).
