@@ -57,7 +57,8 @@ def write_plan(plan, robot, out, *, params=None, figures: bool = True,
 
     Args:
         plan: a :class:`jaxpivot.task.records.Plan`.
-        robot: the robot it was planned for (joint limits, pivot-point Jacobian).
+        robot: the robot it was planned for (joint limits, pivot-point Jacobian, inverse
+            dynamics for the trajectories' feed-forward efforts).
         out: the folder; new, empty, or (with ``force``) one whose jaxpivot files are replaced
             as a whole (stale ``trajectory_<k>`` files of an earlier plan are removed).
         params: object parameters for the swing figure (default: ``plan.params``).
@@ -96,19 +97,28 @@ def write_plan_files(plan, robot, folder, *, params=None, figures: bool = True) 
     folder = Path(folder)
     (folder / "plan.json").write_text(json.dumps(plan.summary(), indent=2))
     for k, seg in enumerate(plan.segments):
-        _write_trajectory(seg, folder / f"trajectory_{k}.json")
-        seg.trajectory.to_csv(folder / f"trajectory_{k}.csv")
+        _write_trajectory(seg, robot, folder / f"trajectory_{k}")
     if figures:
         plot_plan(plan, robot, folder, params=plan.params if params is None else params)
 
 
-def _write_trajectory(seg, path: Path) -> None:
-    """The segment's trajectory JSON with its finger commands added."""
+def _write_trajectory(seg, robot, stem: Path) -> None:
+    """The segment's trajectory as ``<stem>.json`` (with its finger commands added) and
+    ``<stem>.csv``, both with the feed-forward efforts at every point (N m)."""
     import json
 
-    seg.trajectory.to_json(path)
+    from jaxpivot.timing.torque import with_efforts
+
+    traj = with_efforts(robot, seg.trajectory)
+    path = stem.with_suffix(".json")
+    traj.to_json(path)
+    traj.to_csv(stem.with_suffix(".csv"))
     doc = json.loads(path.read_text())
     doc["gripper_events"] = [e.to_dict() for e in seg.gripper_events]
+    doc["gripper_commands"] = [  # the plan's clock, s: send at t_command, fingers there at t_done
+        {"t_command": float(seg.t_start + e.time), "t_done": float(seg.t_start + e.time + e.delay),
+         "finger_distance": float(e.finger_distance), "what": e.what}
+        for e in seg.gripper_events]  # fmt: skip
     doc["t_start"] = float(seg.t_start)  # the plan's clock, s (as plan.json's segments)
     doc["t_end"] = float(seg.t_start + seg.duration)
     path.write_text(json.dumps(doc, indent=1, allow_nan=False))
