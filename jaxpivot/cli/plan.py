@@ -128,7 +128,7 @@ def _write(plan, robot, args) -> list:
             if bag is not None:
                 from jaxpivot.task.rosbag import write_rosbag
 
-                write_rosbag(plan, bag)
+                write_rosbag(plan, bag, robot=robot)
             names = sorted(p.name for p in tmp.iterdir())
     return [Path(args.out) / n for n in names] + ([Path(args.rosbag)] if args.rosbag else [])
 
