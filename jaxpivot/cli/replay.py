@@ -36,9 +36,42 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "model's, 5 ms for the paper's)")
     p.add_argument("--dt", type=real(1e-6, 1e-2, unit="s"), default=1e-4,
                    help="MuJoCo time step, s (RK4; default 1e-4)")
-    p.add_argument("--out", default=None, help="where replay.json and the PNGs go (default: "
-                   "the plan folder)")  # fmt: skip
+    p.add_argument("--out", default=None, help="the folder replay.json and the PNGs go to "
+                   "(default: the plan folder); refused if it is a file or already holds a "
+                   "replay.json, unless --force")  # fmt: skip
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out (a file there, or its replay files)")
     return p
+
+
+def check_out(out, *, force: bool) -> None:
+    """Refuse ``--out`` (before any replay) when it is an existing file, or a folder that holds
+    a ``replay.json`` already, unless ``force`` (an existing file is then replaced by the
+    folder when the replay is written: :func:`clear_out`). Nothing is changed here.
+
+    Raises:
+        OutputPathError: as above, or a parent that is a file or not writable.
+    """
+    from jaxpivot.errors import OutputPathError
+    from jaxpivot.task.output import check_output
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        if not force:
+            raise OutputPathError(f"--out {str(out)!r} is an existing file; give a folder, or "
+                                  f"--force to replace the file by one")  # fmt: skip
+        return
+    if (out / "replay.json").exists() and not force:
+        raise OutputPathError(f"--out {str(out)!r} already holds a replay.json; use --force to "
+                              f"replace it, or another folder")  # fmt: skip
+    check_output(out, force=True)
+
+
+def clear_out(out) -> None:
+    """Remove an existing file at ``out`` (allowed by ``--force`` in :func:`check_out`)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        out.unlink()
 
 
 def run(args) -> int:
@@ -46,6 +79,8 @@ def run(args) -> int:
     from jaxpivot.sim.mujoco_replay import replay
 
     t0 = time.perf_counter()
+    if args.out is not None:
+        check_out(args.out, force=args.force)
     n = args.n if args.n is not None else (200 if args.noise else 0)
     noise = None
     if n:
@@ -53,6 +88,8 @@ def run(args) -> int:
     sigma = None if args.release_sigma_ms is None else args.release_sigma_ms / 1000.0
     report = replay(args.plan_dir, brake_ms=args.brake_ms, noise=noise, n=n, seed=args.seed,
                     dt=args.dt, release_sigma=sigma)  # fmt: skip
+    if args.out is not None:
+        clear_out(args.out)
     files = report.write(args.out if args.out is not None else args.plan_dir)
     page = Path(args.plan_dir) / "replay.html"
     if args.out is None and page.is_file():  # the plan's 3D page: now with the replayed object

@@ -152,10 +152,41 @@ def _predicted(piv, pred, params, theta0, t_stop):
     return t_stop + np.asarray(res.trace_t)[:m], np.asarray(res.trace_theta)[:m]
 
 
+PIVOT_NUMBERS = {"theta0": "rad", "theta_d": "rad", "theta_f": "rad", "d": "m",
+                 "omega0": "rad/s", "g_p": "m/s^2", "alpha": "rad", "phi": "rad"}
+"""The pivot fields the replay reads as numbers, and their units."""
+
+
+def pivot_number(piv, key: str, k: int) -> float:
+    """Field ``key`` of pivot ``k`` (a PivotEvent or its plan.json dict) as a finite float.
+
+    Raises:
+        InvalidInputError: the field is missing, not a number (``"abc"``, a bool) or not finite.
+    """
+    v = _get(piv, key)
+    ok = isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+    if not ok or not math.isfinite(float(v)):
+        unit = PIVOT_NUMBERS.get(key, "")
+        raise InvalidInputError(f"plan pivot {k}: {key} must be a finite number"
+                                f"{f' ({unit})' if unit else ''}, got {v!r}")  # fmt: skip
+    return float(v)
+
+
+def check_plan_numbers(doc: dict) -> None:
+    """Check every pivot of a plan.json document (``doc``) for the numbers of
+    :data:`PIVOT_NUMBERS`; raises InvalidInputError naming the first bad one."""
+    pivots = doc.get("pivots", []) if isinstance(doc, dict) else None
+    if not isinstance(pivots, list) or not all(isinstance(p, dict) for p in pivots):
+        raise InvalidInputError("plan.json: 'pivots' must be a list of pivot records")
+    for k, piv in enumerate(pivots):
+        for key in PIVOT_NUMBERS:
+            pivot_number(piv, key, k)
+
+
 def pivot_input(k, piv, traj, events, params, brake_ms, notes) -> PivotInput:
     """The :class:`PivotInput` of pivot ``k`` (``piv``: a PivotEvent or its plan.json dict)."""
     T = float(traj.duration)
-    d = float(_get(piv, "d"))
+    d = pivot_number(piv, "d", k)
     moving = _moving_end(traj)
     stop = _stop_fields(piv)
     t_rel = stop["t_release"]
@@ -182,17 +213,18 @@ def pivot_input(k, piv, traj, events, params, brake_ms, notes) -> PivotInput:
     d_hold = stop["d_hold"]
     if d_hold is None:
         notes.append(f"pivot {k}: no d_hold in the plan: the object is carried locked")
-    theta0 = float(_get(piv, "theta0"))
+    theta0 = pivot_number(piv, "theta0", k)
     pt, pth = _predicted(piv, stop["predicted"], params, theta0, T if moving else float(t_rel))
     return PivotInput(
         index=k, segment=int(_get(piv, "segment")), trajectory=traj, theta0=theta0,
-        theta_d=float(_get(piv, "theta_d")), theta_f=float(_get(piv, "theta_f")), d=d,
+        theta_d=pivot_number(piv, "theta_d", k), theta_f=pivot_number(piv, "theta_f", k), d=d,
         d_hold=None if d_hold is None else float(d_hold), t_release=float(t_rel), brake=brake,
         t_brake=t_brake if brake is not None else None,
         stop_model=str(_get(piv, "stop_model") or "instant"),
         braking=None if braking is None else (float(braking[0]), float(braking[1])), predicted_t=pt,
-        predicted_theta=pth, omega0=float(_get(piv, "omega0")), g_p=float(_get(piv, "g_p")),
-        alpha=float(_get(piv, "alpha")), phi=float(_get(piv, "phi")),
+        predicted_theta=pth, omega0=pivot_number(piv, "omega0", k),
+        g_p=pivot_number(piv, "g_p", k), alpha=pivot_number(piv, "alpha", k),
+        phi=pivot_number(piv, "phi", k),
     )  # fmt: skip
 
 
@@ -236,7 +268,15 @@ def _plan_json(folder: Path) -> dict:
     if not path.is_file():
         raise InvalidInputError(f"{str(folder)!r} is not a plan folder: it has no plan.json "
                                 f"(write one with `jaxpivot plan SCENE --out DIR`)")  # fmt: skip
-    return json.loads(path.read_text())
+    try:
+        doc = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InvalidInputError(f"{str(path)!r} is not valid JSON ({exc}); write the plan "
+                                f"again with `jaxpivot plan SCENE --out DIR`") from None
+    if not isinstance(doc, dict):
+        raise InvalidInputError(f"{str(path)!r} holds no plan record (a JSON object)")
+    check_plan_numbers(doc)
+    return doc
 
 
 def _trajectories(folder: Path, segments) -> tuple[dict, dict]:

@@ -235,14 +235,11 @@ def _freeze(spec, joint, value: float) -> None:
     spec.delete(joint)
 
 
-def build_arm_model(robot, params, *, dt: float = 1e-4) -> ArmModel:
-    """The arm of ``robot`` (a :class:`jaxpivot.arm.robot.Robot`) holding the object ``params``
-    (``ObjectParams``) on its hinge, as MuJoCo model + data (see the module docstring).
-
-    Integrator RK4 at time step ``dt`` (s), gravity ``robot.gravity``, contacts off. The grip
-    starts locked (:meth:`ArmModel.set_grip`)."""
+def arm_spec(robot, dt: float):
+    """(spec, gripper body, plane pose (pos, quat)): the ``MjSpec`` of ``robot``'s arm alone
+    (frozen joints, no damping or limits, options set: see the module docstring) and where the
+    rotation plane sits in its gripper body (m, unit quaternion)."""
     mj = mujoco_module()
-    dt = _check_dt(dt)
     spec = mj.MjSpec.from_string(urdf_for_mujoco(robot.spec.urdf))
     arm = set(robot.joint_names)
     values = _lock_values(robot)
@@ -259,8 +256,20 @@ def build_arm_model(robot, params, *, dt: float = 1e-4) -> ArmModel:
     P = robot.plane_in_gripper
     quat = np.zeros(4)
     mj.mju_mat2Quat(quat, np.ascontiguousarray(P[:3, :3]).reshape(-1))
-    _add_object(grip, params, dt, P[:3, 3], quat)
     _options(spec, dt, robot.gravity)
+    return spec, grip, (P[:3, 3], quat)
+
+
+def build_arm_model(robot, params, *, dt: float = 1e-4) -> ArmModel:
+    """The arm of ``robot`` (a :class:`jaxpivot.arm.robot.Robot`) holding the object ``params``
+    (``ObjectParams``) on its hinge, as MuJoCo model + data (see the module docstring).
+
+    Integrator RK4 at time step ``dt`` (s), gravity ``robot.gravity``, contacts off. The grip
+    starts locked (:meth:`ArmModel.set_grip`)."""
+    mj = mujoco_module()
+    dt = _check_dt(dt)
+    spec, grip, (pos, quat) = arm_spec(robot, dt)
+    _add_object(grip, params, dt, pos, quat)
     model = spec.compile()
     data = mj.MjData(model)
     jid = [mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, n) for n in robot.joint_names]

@@ -1,0 +1,185 @@
+"""The batched replay's MuJoCo model: the arm driven by its own actuators, the grip by controls.
+
+No Python runs per step in a replay on this model (:mod:`jaxpivot.sim._replay_batch` rolls it
+out with ``mujoco.rollout``): every input is an open-loop control sequence.
+
+* **Arm**: one general actuator per arm joint, ``force = ctrl - kp q - kd q'`` (gain 1, affine
+  bias ``(0, -kp, -kd)``), clipped at the joint's effort limit (``forcerange``). The control is
+  ``u = tau_ff + kp q_ref + kd q'_ref`` with ``tau_ff`` the reference's inverse dynamics less
+  the gravity spring: the actuator applies feed-forward plus a PD servo on the tracking error,
+  ``tau_ff + kp (q_ref - q) + kd (q'_ref - q')``. The gains are diagonal, ``kp = omega_n^2
+  M_jj``, ``kd = 2 omega_n M_jj`` with ``M_jj`` the joint's diagonal of the arm's inertia
+  (object included) at the release pose: per joint the critically damped loop of the
+  computed-torque controller of :mod:`jaxpivot.sim._replay_engine` (whose gains are
+  ``omega_n^2 M(q)``, the full matrix). Other servos (gains and latency, a first-order lag:
+  actuator ``dyntype`` filter) are other ``gainprm``/``biasprm``/``dynprm`` of the same
+  actuators (:class:`Servo`).
+* **Gravity spring** (``robot.gravity_compensated``): an applied joint force
+  (``qfrc_applied``, a control) equal to the joint's static gravity torque at the reference;
+  the motor (the actuator, clipped) supplies the rest, as in the per-step engine.
+* **Grip**: the object hangs from the plane body by two hinges in series about plane z: a
+  *hold* hinge (friction loss: the carrying grip ``sigma_k (d0 - d_hold)``, 1e3 N m when the
+  plan carries the object locked) in a massless-like link (1e-6 kg, 1e-10 kg m^2), and the
+  *release* hinge (friction loss: the release grip ``sigma_k (d0 - d)``) of the object body.
+  An equality constraint, switched by a control (``eq_active``), locks the release hinge at
+  0 until the fingers reach d (the command time plus the fingers' delay, i.e. the plan's
+  ``t_release``); from then on the object slides on the release hinge at the release grip,
+  while the hold hinge sticks (its grip is the tighter one: ``d_hold <= d``). The object's
+  angle is the sum of the two hinge angles. Damping mu on both.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from jaxpivot.sim.mujoco_model import (
+    HINGE,
+    OBJECT_BODY,
+    PLANE_BODY,
+    SOLIMP_HARD,
+    _check_dt,
+    _friction_settings,
+    arm_spec,
+    mujoco_module,
+)
+
+HOLD_BODY, HOLD_HINGE = "jaxpivot_grip", "jaxpivot_hold"
+LOCKED_LEVEL = 1e3
+"""Friction loss of a locked carry, N m (as :meth:`jaxpivot.sim.mujoco_model.ArmModel.set_grip`)."""
+
+
+class Servo(NamedTuple):
+    """Diagonal PD gains per arm joint: kp (n,) N m/rad, kd (n,) N m s/rad."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+
+    @classmethod
+    def critical(cls, inertia_diag, omega_n: float) -> Servo:
+        """Critically damped per joint at natural frequency ``omega_n`` (rad/s) for the joint
+        inertias ``inertia_diag`` (n,) kg m^2."""
+        m = np.asarray(inertia_diag, float)
+        return cls(omega_n**2 * m, 2.0 * omega_n * m)
+
+
+@dataclasses.dataclass(eq=False)
+class ServoArm:
+    """The compiled servo-driven arm (see the module docstring).
+
+    Attributes:
+        model: ``mujoco.MjModel``. qpos_adr, dof_adr: the arm joints' addresses (n,).
+        hold_qpos, hold_dof, rel_qpos, rel_dof: the two object hinges' addresses.
+        plane_body: the plane frame's body id. servo: the gains in the model.
+        limit: (n,) effort limits, N m. spring: (n,) bool, the spring-carried joints.
+        control_spec: the ``mjtState`` bits of a control vector (ctrl, qfrc_applied,
+            eq_active); ncontrol: its length.
+    """
+
+    model: Any
+    qpos_adr: np.ndarray
+    dof_adr: np.ndarray
+    hold_qpos: int
+    hold_dof: int
+    rel_qpos: int
+    rel_dof: int
+    plane_body: int
+    servo: Servo
+    limit: np.ndarray
+    spring: np.ndarray
+    control_spec: int
+    ncontrol: int
+
+    def set_servo(self, servo: Servo) -> None:
+        """Put the gains ``servo`` into the model's actuators."""
+        self.servo = servo
+        self.model.actuator_biasprm[:, 1] = -np.asarray(servo.kp, float)
+        self.model.actuator_biasprm[:, 2] = -np.asarray(servo.kd, float)
+
+    def sample_model(self, mu: float, hold_level: float, release_level: float):
+        """A copy of the model with damping ``mu`` (N m s/rad) on both hinges and the grips'
+        friction levels (N m) on the hold and the release hinge."""
+        m = copy.copy(self.model)
+        m.dof_damping[[self.hold_dof, self.rel_dof]] = float(mu)
+        m.dof_frictionloss[self.hold_dof] = float(hold_level)
+        m.dof_frictionloss[self.rel_dof] = float(release_level)
+        return m
+
+    def controls(self, u, spring, locked) -> np.ndarray:
+        """Control vectors (K, ncontrol) from actuator controls ``u`` (K, n) N m, spring
+        torques ``spring`` (K, n) N m and the release lock ``locked`` (K,) bool."""
+        K, nv = len(locked), self.model.nv
+        out = np.zeros((K, self.ncontrol))
+        nu = self.model.nu
+        out[:, :nu] = u
+        out[:, nu + self.dof_adr] = spring
+        out[:, nu + nv] = locked
+        return out
+
+    def initial_state(self, q, qd, theta: float, theta_dot: float) -> np.ndarray:
+        """The full physics state (mjSTATE_FULLPHYSICS) of the arm at (q, qd) rad, rad/s, the
+        object at theta (rad, on the hold hinge) turning at theta_dot (rad/s); time 0."""
+        mj = mujoco_module()
+        d = mj.MjData(self.model)
+        d.qpos[self.qpos_adr], d.qvel[self.dof_adr] = q, qd
+        d.qpos[self.hold_qpos], d.qvel[self.hold_dof] = theta, theta_dot
+        spec = mj.mjtState.mjSTATE_FULLPHYSICS
+        out = np.zeros(mj.mj_stateSize(self.model, spec))
+        mj.mj_getState(self.model, d, out, spec)
+        return out
+
+
+def _add_two_hinge_object(parent, params, dt: float, pos, quat) -> None:
+    mj = mujoco_module()
+    plane = parent.add_body(name=PLANE_BODY, pos=list(pos), quat=list(quat))
+    link = plane.add_body(name=HOLD_BODY)
+    link.explicitinertial = True
+    link.mass, link.ipos, link.inertia = 1e-6, [0.0, 0.0, 0.0], [1e-10] * 3
+    obj = link.add_body(name=OBJECT_BODY)
+    obj.explicitinertial = True
+    obj.mass = float(params.mass)
+    obj.ipos = [float(params.r), 0.0, 0.0]
+    obj.inertia = [float(params.inertia)] * 3
+    for body, name in ((link, HOLD_HINGE), (obj, HINGE)):
+        h = body.add_joint(name=name, type=mj.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
+        h.damping = [float(params.mu), 0.0, 0.0]
+        h.frictionloss, h.armature = 0.0, 0.0
+        _friction_settings(h, dt)
+
+
+def build_servo_arm(robot, params, *, dt: float = 1e-4) -> ServoArm:
+    """The servo-driven arm of ``robot`` holding ``params`` (module docstring); gains zero
+    until :meth:`ServoArm.set_servo`. RK4 at ``dt`` (s), contacts off."""
+    mj = mujoco_module()
+    dt = _check_dt(dt)
+    spec, grip, (pos, quat) = arm_spec(robot, dt)
+    _add_two_hinge_object(grip, params, dt, pos, quat)
+    limit = np.asarray(robot.effort_limits, float)
+    for name, lim in zip(robot.joint_names, limit, strict=True):
+        a = spec.add_actuator(name=f"jaxpivot_servo_{name}", target=name,
+                              trntype=mj.mjtTrn.mjTRN_JOINT)  # fmt: skip
+        a.gaintype, a.biastype = mj.mjtGain.mjGAIN_FIXED, mj.mjtBias.mjBIAS_AFFINE
+        a.gainprm = [1.0] + [0.0] * 9
+        a.biasprm = [0.0] * 10
+        a.forcelimited = mj.mjtLimited.mjLIMITED_TRUE
+        a.forcerange = [-float(lim), float(lim)]
+    eq = spec.add_equality(name="jaxpivot_release_lock", type=mj.mjtEq.mjEQ_JOINT, name1=HINGE)
+    eq.data = [0.0] * len(eq.data)
+    eq.solref, eq.solimp = [2.0 * dt, 1.0], list(SOLIMP_HARD)
+    model = spec.compile()
+    jid = [mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, n) for n in robot.joint_names]
+    hold = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, HOLD_HINGE)
+    rel = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, HINGE)
+    S = mj.mjtState
+    cspec = int(S.mjSTATE_CTRL | S.mjSTATE_QFRC_APPLIED | S.mjSTATE_EQ_ACTIVE)
+    n = len(jid)
+    return ServoArm(
+        model, np.array([model.jnt_qposadr[j] for j in jid]),
+        np.array([model.jnt_dofadr[j] for j in jid]), int(model.jnt_qposadr[hold]),
+        int(model.jnt_dofadr[hold]), int(model.jnt_qposadr[rel]), int(model.jnt_dofadr[rel]),
+        mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, PLANE_BODY), Servo(np.zeros(n), np.zeros(n)),
+        limit, np.asarray(robot.spring_mask, bool), cspec, mj.mj_stateSize(model, cspec),
+    )  # fmt: skip
