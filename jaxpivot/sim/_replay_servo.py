@@ -17,15 +17,14 @@ out with ``mujoco.rollout``): every input is an open-loop control sequence.
 * **Gravity spring** (``robot.gravity_compensated``): an applied joint force
   (``qfrc_applied``, a control) equal to the joint's static gravity torque at the reference;
   the motor (the actuator, clipped) supplies the rest, as in the per-step engine.
-* **Grip**: the object hangs from the plane body by two hinges in series about plane z: a
-  *hold* hinge (friction loss: the carrying grip ``sigma_k (d0 - d_hold)``, 1e3 N m when the
-  plan carries the object locked) in a massless-like link (1e-6 kg, 1e-10 kg m^2), and the
-  *release* hinge (friction loss: the release grip ``sigma_k (d0 - d)``) of the object body.
-  An equality constraint, switched by a control (``eq_active``), locks the release hinge at
-  0 until the fingers reach d (the command time plus the fingers' delay, i.e. the plan's
-  ``t_release``); from then on the object slides on the release hinge at the release grip,
-  while the hold hinge sticks (its grip is the tighter one: ``d_hold <= d``). The object's
-  angle is the sum of the two hinge angles. Damping mu on both.
+* **Grip**: the object on its hinge (as :func:`jaxpivot.sim.mujoco_model.build_arm_model`
+  builds it: damping mu, friction loss the release grip ``sigma_k (d0 - d)``) and an equality
+  constraint, switched by a control (``eq_active``), that locks the hinge at the case's start
+  angle until the fingers reach d (the command time plus the fingers' delay, i.e. the plan's
+  ``t_release``). A locked carry is what the per-step engine computes wherever the carrying
+  grip holds (the torque that keeps the object still stays below its Coulomb level
+  ``sigma_k (d0 - d_hold)``: the object sticks), which :mod:`jaxpivot.sim._replay_batch`
+  checks for every case.
 """
 
 from __future__ import annotations
@@ -39,18 +38,12 @@ import numpy as np
 from jaxpivot.sim.mujoco_model import (
     HINGE,
     OBJECT_BODY,
-    PLANE_BODY,
     SOLIMP_HARD,
+    _add_object,
     _check_dt,
-    _friction_settings,
     arm_spec,
     mujoco_module,
 )
-
-HOLD_BODY, HOLD_HINGE = "jaxpivot_grip", "jaxpivot_hold"
-LOCKED_LEVEL = 1e3
-"""Friction loss of a locked carry, N m (as :meth:`jaxpivot.sim.mujoco_model.ArmModel.set_grip`)."""
-
 
 class Servo(NamedTuple):
     """Diagonal PD gains per arm joint: kp (n,) N m/rad, kd (n,) N m s/rad."""
@@ -72,8 +65,9 @@ class ServoArm:
 
     Attributes:
         model: ``mujoco.MjModel``. qpos_adr, dof_adr: the arm joints' addresses (n,).
-        hold_qpos, hold_dof, rel_qpos, rel_dof: the two object hinges' addresses.
-        plane_body: the plane frame's body id. servo: the gains in the model.
+        hinge_qpos, hinge_dof: the object hinge's addresses. link_body: the body the
+            plane frame is fused into (the last arm link; ``plane_in_link`` (4, 4) the
+            plane frame in it). servo: the gains in the model.
         limit: (n,) effort limits, N m. spring: (n,) bool, the spring-carried joints.
         control_spec: the ``mjtState`` bits of a control vector (ctrl, qfrc_applied,
             eq_active); ncontrol: its length.
@@ -82,11 +76,10 @@ class ServoArm:
     model: Any
     qpos_adr: np.ndarray
     dof_adr: np.ndarray
-    hold_qpos: int
-    hold_dof: int
-    rel_qpos: int
-    rel_dof: int
-    plane_body: int
+    hinge_qpos: int
+    hinge_dof: int
+    link_body: int
+    plane_in_link: np.ndarray
     servo: Servo
     limit: np.ndarray
     spring: np.ndarray
@@ -99,13 +92,13 @@ class ServoArm:
         self.model.actuator_biasprm[:, 1] = -np.asarray(servo.kp, float)
         self.model.actuator_biasprm[:, 2] = -np.asarray(servo.kd, float)
 
-    def sample_model(self, mu: float, hold_level: float, release_level: float):
-        """A copy of the model with damping ``mu`` (N m s/rad) on both hinges and the grips'
-        friction levels (N m) on the hold and the release hinge."""
+    def sample_model(self, mu: float, theta_lock: float, release_level: float):
+        """A copy of the model with hinge damping ``mu`` (N m s/rad), the release lock at
+        ``theta_lock`` (rad) and the release grip's friction level (N m)."""
         m = copy.copy(self.model)
-        m.dof_damping[[self.hold_dof, self.rel_dof]] = float(mu)
-        m.dof_frictionloss[self.hold_dof] = float(hold_level)
-        m.dof_frictionloss[self.rel_dof] = float(release_level)
+        m.dof_damping[self.hinge_dof] = float(mu)
+        m.dof_frictionloss[self.hinge_dof] = float(release_level)
+        m.eq_data[0, 0] = float(theta_lock)
         return m
 
     def controls(self, u, spring, locked) -> np.ndarray:
@@ -121,33 +114,15 @@ class ServoArm:
 
     def initial_state(self, q, qd, theta: float, theta_dot: float) -> np.ndarray:
         """The full physics state (mjSTATE_FULLPHYSICS) of the arm at (q, qd) rad, rad/s, the
-        object at theta (rad, on the hold hinge) turning at theta_dot (rad/s); time 0."""
+        object at theta (rad) turning at theta_dot (rad/s); time 0."""
         mj = mujoco_module()
         d = mj.MjData(self.model)
         d.qpos[self.qpos_adr], d.qvel[self.dof_adr] = q, qd
-        d.qpos[self.hold_qpos], d.qvel[self.hold_dof] = theta, theta_dot
+        d.qpos[self.hinge_qpos], d.qvel[self.hinge_dof] = theta, theta_dot
         spec = mj.mjtState.mjSTATE_FULLPHYSICS
         out = np.zeros(mj.mj_stateSize(self.model, spec))
         mj.mj_getState(self.model, d, out, spec)
         return out
-
-
-def _add_two_hinge_object(parent, params, dt: float, pos, quat) -> None:
-    mj = mujoco_module()
-    plane = parent.add_body(name=PLANE_BODY, pos=list(pos), quat=list(quat))
-    link = plane.add_body(name=HOLD_BODY)
-    link.explicitinertial = True
-    link.mass, link.ipos, link.inertia = 1e-6, [0.0, 0.0, 0.0], [1e-10] * 3
-    obj = link.add_body(name=OBJECT_BODY)
-    obj.explicitinertial = True
-    obj.mass = float(params.mass)
-    obj.ipos = [float(params.r), 0.0, 0.0]
-    obj.inertia = [float(params.inertia)] * 3
-    for body, name in ((link, HOLD_HINGE), (obj, HINGE)):
-        h = body.add_joint(name=name, type=mj.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
-        h.damping = [float(params.mu), 0.0, 0.0]
-        h.frictionloss, h.armature = 0.0, 0.0
-        _friction_settings(h, dt)
 
 
 def build_servo_arm(robot, params, *, dt: float = 1e-4) -> ServoArm:
@@ -156,7 +131,7 @@ def build_servo_arm(robot, params, *, dt: float = 1e-4) -> ServoArm:
     mj = mujoco_module()
     dt = _check_dt(dt)
     spec, grip, (pos, quat) = arm_spec(robot, dt)
-    _add_two_hinge_object(grip, params, dt, pos, quat)
+    _add_object(grip, params, dt, pos, quat)
     limit = np.asarray(robot.effort_limits, float)
     for name, lim in zip(robot.joint_names, limit, strict=True):
         a = spec.add_actuator(name=f"jaxpivot_servo_{name}", target=name,
@@ -169,17 +144,28 @@ def build_servo_arm(robot, params, *, dt: float = 1e-4) -> ServoArm:
     eq = spec.add_equality(name="jaxpivot_release_lock", type=mj.mjtEq.mjEQ_JOINT, name1=HINGE)
     eq.data = [0.0] * len(eq.data)
     eq.solref, eq.solimp = [2.0 * dt, 1.0], list(SOLIMP_HARD)
+    spec.compiler.fusestatic = True  # the frozen bodies merged: half the cost per step
     model = spec.compile()
     jid = [mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, n) for n in robot.joint_names]
-    hold = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, HOLD_HINGE)
-    rel = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, HINGE)
+    h = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, HINGE)
+    obj = mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, OBJECT_BODY)
+    link = int(model.body_parentid[obj])
     S = mj.mjtState
     cspec = int(S.mjSTATE_CTRL | S.mjSTATE_QFRC_APPLIED | S.mjSTATE_EQ_ACTIVE)
     n = len(jid)
     return ServoArm(
         model, np.array([model.jnt_qposadr[j] for j in jid]),
-        np.array([model.jnt_dofadr[j] for j in jid]), int(model.jnt_qposadr[hold]),
-        int(model.jnt_dofadr[hold]), int(model.jnt_qposadr[rel]), int(model.jnt_dofadr[rel]),
-        mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, PLANE_BODY), Servo(np.zeros(n), np.zeros(n)),
+        np.array([model.jnt_dofadr[j] for j in jid]), int(model.jnt_qposadr[h]),
+        int(model.jnt_dofadr[h]), link, _body_pose(model, obj), Servo(np.zeros(n), np.zeros(n)),
         limit, np.asarray(robot.spring_mask, bool), cspec, mj.mj_stateSize(model, cspec),
     )  # fmt: skip
+
+
+def _body_pose(model, body: int) -> np.ndarray:
+    """(4, 4) pose of ``body`` in its parent body, m (the compiled model's body_pos/quat)."""
+    mj = mujoco_module()
+    R = np.zeros(9)
+    mj.mju_quat2Mat(R, model.body_quat[body])
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R.reshape(3, 3), model.body_pos[body]
+    return T

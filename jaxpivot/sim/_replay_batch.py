@@ -1,0 +1,334 @@
+"""Batched replays: many runs of :func:`jaxpivot.sim._replay_engine.run` at once, no Python per step.
+
+Each case (:class:`Case`: a reference, a finger schedule, the object's start and its friction)
+runs on the servo-driven arm of :mod:`jaxpivot.sim._replay_servo` from ``mujoco.rollout``
+(C, one thread per core), its inputs precomputed as open-loop controls:
+
+* the actuator controls ``u = tau_ff + kp q_ref + kd q'_ref``, with the feed-forward
+  ``tau_ff = M(q_ref) q''_ref + b(q_ref, q'_ref) - spring(q_ref)``: MuJoCo's joint-space
+  inertia and bias (Coriolis + gravity) of the arm, the object at the angle and rate the case
+  expects (``Case.theta_ff``), evaluated every ``ff_every`` steps and interpolated linearly
+  (the reference's acceleration enters exactly at every step, so the braking's jump in
+  q''_ref is not smeared);
+* the gravity spring as an applied joint force, the release lock (off from ``t_release``).
+
+The rollout runs in spans of ``span`` steps; after each the per-step engine's rules are applied
+at its 10 ms boundaries (same step counts): settled when ``|theta'| <= omega_tol`` at two
+boundaries in a row after the reference is at rest and the release is past; handed over to the
+hinge alone (the same object in the plane's gravity field at that pose) once the arm moves
+slower than 1e-5 rad/s 20 ms after the reference came to rest; stopped at ``t_end +
+t_swing_max``. The motor torque demand ``u - kp q - kd q'`` (before the clip) is measured at
+every step the arm is simulated.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from jaxpivot.arm.transmission import gravity_in_plane
+from jaxpivot.sim._replay_engine import Grip, Reference
+from jaxpivot.sim._replay_servo import ServoArm
+from jaxpivot.sim.mujoco_model import build_hinge_model, mujoco_module
+
+
+class Case(NamedTuple):
+    """One batched replay: ``ref`` (from its t0), ``grip``, the object at ``theta`` (rad)
+    turning at ``omega`` (rad/s) relative to the gripper at t0; ``params`` the true object;
+    ``theta_ff(t)``: (angle rad, rate rad/s) arrays at the reference's grid times that the
+    feed-forward assumes for the object (e.g. the nominal run's)."""
+
+    ref: Reference
+    grip: Grip
+    theta: float
+    omega: float
+    params: object
+    theta_ff: tuple[np.ndarray, np.ndarray]
+
+
+class BatchResult(NamedTuple):
+    """Per case (N,): theta_f rad, t_rest s (from each t0), settled, torque_ratio (N, n)
+    largest |motor demand| / effort limit per joint, steps, handed (went on on the hinge),
+    held: the carrying grip holds the object on the case's reference until the release (the
+    torque needed stays below ``HOLD_MARGIN`` times its level); where it does not, the case
+    is not run (NaN, zeros): a slipping carry is the per-step engine's to replay."""
+
+    theta_f: np.ndarray
+    t_rest: np.ndarray
+    settled: np.ndarray
+    torque_ratio: np.ndarray
+    steps: np.ndarray
+    handed: np.ndarray
+    held: np.ndarray
+
+
+HOLD_MARGIN = 0.95
+"""A case's carry counts as held where the torque that holds the object is below this share
+of the carrying grip's Coulomb level (the rest covers the feed-forward grid's interpolation
+and the arm's tracking error)."""
+
+
+def _grip_levels(params, grip: Grip) -> tuple[float, float]:
+    """(carrying, release) grip friction levels, N m (inf: carried locked)."""
+    def level(d):
+        return max(float(params.sigma_k) * (float(params.d0) - float(d)), 0.0)
+
+    hold = math.inf if grip.d_hold is None else level(grip.d_hold)
+    return hold, level(grip.d)
+
+
+class _Probe:
+    """Inverse dynamics pieces on the servo model: M_aa, bias_a, spring at a state."""
+
+    def __init__(self, sa: ServoArm):
+        mj = mujoco_module()
+        self.mj, self.sa = mj, sa
+        self.d = mj.MjData(sa.model)
+        nv = sa.model.nv
+        self.M = np.zeros((nv, nv))
+        self.rne = np.zeros(nv)
+        self.idx = np.ix_(sa.dof_adr, sa.dof_adr)
+
+    def at(self, q, qd, theta, omega):
+        """(M_aa (n, n), bias_a (n,), spring (n,), M_ha (n,), bias_h) at arm (q, qd), object
+        (theta, omega): the arm's inertia, bias and gravity spring, and the hinge's row of
+        the inertia and its bias (the torque that holds the object still is
+        ``M_ha q'' + bias_h``), N m, kg m^2."""
+        mj, sa, d, m = self.mj, self.sa, self.d, self.sa.model
+        d.qpos[:] = 0.0
+        d.qvel[:] = 0.0
+        d.qpos[sa.qpos_adr], d.qpos[sa.hinge_qpos] = q, theta
+        mj.mj_kinematics(m, d)
+        mj.mj_comPos(m, d)
+        mj.mj_crb(m, d)
+        mj.mj_fullM(m, d, self.M)
+        spring = np.zeros(len(sa.dof_adr))
+        if sa.spring.any():
+            mj.mj_comVel(m, d)
+            mj.mj_rne(m, d, 0, self.rne)
+            spring = np.where(sa.spring, self.rne[sa.dof_adr], 0.0)
+        d.qvel[sa.dof_adr], d.qvel[sa.hinge_dof] = qd, omega
+        mj.mj_comVel(m, d)
+        mj.mj_rne(m, d, 0, self.rne)
+        h = sa.hinge_dof
+        return (self.M[self.idx].copy(), self.rne[sa.dof_adr].copy(), spring,
+                self.M[h, sa.dof_adr].copy(), float(self.rne[h]))  # fmt: skip
+
+
+def case_controls(sa: ServoArm, probe: _Probe, case: Case,
+                  ff_every: int) -> tuple[np.ndarray, float]:  # fmt: skip
+    """(control vectors (K, ncontrol), K = the reference's length (module docstring); the
+    largest torque, N m, that holds the object still on the reference before the release)."""
+    ref, dt = case.ref, float(sa.model.opt.timestep)
+    K = ref.q.shape[0]
+    grid = np.unique(np.r_[np.arange(0, K, ff_every), K - 1])
+    th, om = case.theta_ff
+    pieces = [probe.at(ref.q[j], ref.qd[j], th[j], om[j]) for j in grid]
+    M = np.array([p[0] for p in pieces])
+    b = np.array([p[1] for p in pieces])
+    s = np.array([p[2] for p in pieces])
+    need = np.array([p[3] @ case.ref.qdd[j] + p[4] for p, j in zip(pieces, grid, strict=True)])
+    steps = np.arange(K)
+    Mi = np.stack([np.stack([np.interp(steps, grid, M[:, r, c]) for c in range(M.shape[2])], -1)
+                   for r in range(M.shape[1])], 1)  # fmt: skip
+    bi = np.stack([np.interp(steps, grid, b[:, j]) for j in range(b.shape[1])], -1)
+    si = np.stack([np.interp(steps, grid, s[:, j]) for j in range(s.shape[1])], -1)
+    tau = np.einsum("kij,kj->ki", Mi, ref.qdd) + bi - si
+    u = tau + sa.servo.kp * ref.q + sa.servo.kd * ref.qd
+    t = ref.t0 + dt * steps
+    locked = t < case.grip.t_release - 0.5 * dt
+    before = locked[grid]
+    hold = float(np.abs(need[before]).max()) if before.any() else 0.0
+    return sa.controls(u, si, locked), hold
+
+
+class _Active:
+    """The running cases of a block: their per-case counters and arrays."""
+
+    def __init__(self, sa, cases, controls, t_swing_max, dt):
+        self.idx = np.arange(len(cases))
+        self.models = [sa.sample_model(float(c.params.mu), c.theta,
+                                       _grip_levels(c.params, c.grip)[1]) for c in cases]
+        self.controls = controls
+        self.state = np.array([sa.initial_state(c.ref.q[0], c.ref.qd[0], c.theta, c.omega)
+                               for c in cases])  # fmt: skip
+        self.i_rel = np.array([int(round((c.grip.t_release - c.ref.t0) / dt)) for c in cases])
+        self.i_end = np.array([int(math.ceil((c.ref.t_end - c.ref.t0) / dt)) for c in cases])
+        self.n_max = self.i_end + int(math.ceil(t_swing_max / dt))
+        self.calm = np.zeros(len(cases), int)
+
+
+def _span_controls(act: _Active, i0: int, span: int, ncontrol: int) -> np.ndarray:
+    out = np.empty((len(act.idx), span, ncontrol))
+    for r, k in enumerate(act.idx):
+        C = act.controls[k]
+        j = np.minimum(np.arange(i0, i0 + span), C.shape[0] - 1)
+        out[r] = C[j]
+    return out
+
+
+def run_batch(sa: ServoArm, cases: Sequence[Case], *, omega_tol: float = 1e-6,
+              t_swing_max: float = 10.0, nthread: int | None = None, ff_every: int = 20,
+              span: int = 500, block: int = 64,
+              on_done: Callable[[int], None] | None = None) -> BatchResult:  # fmt: skip
+    """Replay ``cases`` (module docstring) in blocks of ``block``, ``nthread`` threads
+    (default: the CPUs); ``on_done(k)`` is called with the number of cases finished."""
+    import os
+
+    from mujoco import rollout
+
+    mj = mujoco_module()
+    N, n = len(cases), len(sa.dof_adr)
+    out = BatchResult(np.full(N, np.nan), np.zeros(N), np.zeros(N, bool), np.zeros((N, n)),
+                      np.zeros(N, int), np.zeros(N, bool), np.zeros(N, bool))  # fmt: skip
+    nthread = max(1, int(nthread or os.cpu_count() or 1))
+    probe = _Probe(sa)
+    with rollout.Rollout(nthread=nthread) as pool:
+        datas = [mj.MjData(sa.model) for _ in range(nthread)]
+        for b0 in range(0, N, block):
+            rows = np.arange(b0, min(b0 + block, N))
+            built = [case_controls(sa, probe, cases[k], ff_every) for k in rows]
+            held = np.array([h <= HOLD_MARGIN * _grip_levels(cases[k].params, cases[k].grip)[0]
+                             for k, (_, h) in zip(rows, built, strict=True)])  # fmt: skip
+            out.held[rows] = held
+            run = rows[held]
+            if len(run):
+                res = _run_block(sa, pool, datas, [cases[k] for k in run],
+                                 [c for (c, _), h in zip(built, held, strict=True) if h],
+                                 omega_tol, t_swing_max, span)  # fmt: skip
+                for field, arr in zip(out, res, strict=False):
+                    field[run] = arr
+            if on_done is not None:
+                on_done(len(rows))
+    return out
+
+
+def _theta(sa: ServoArm, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(theta, theta') from full-physics states (..., nstate): the two hinges summed."""
+    nq = sa.model.nq
+    q = states[..., 1:1 + nq]
+    v = states[..., 1 + nq:1 + nq + sa.model.nv]
+    return q[..., sa.hinge_qpos], v[..., sa.hinge_dof]
+
+
+def _run_block(sa, pool, datas, cases, ctrl, omega_tol, t_swing_max, span):
+    dt = float(sa.model.opt.timestep)
+    chunk = max(1, round(0.01 / dt))
+    span = max(chunk, span // chunk * chunk)
+    act = _Active(sa, cases, ctrl, t_swing_max, dt)
+    B, n = len(cases), len(sa.dof_adr)
+    theta_f, t_rest, steps = np.zeros(B), np.zeros(B), np.zeros(B, int)
+    settled, handed, ratio = np.zeros(B, bool), np.zeros(B, bool), np.zeros((B, n))
+    nq, nv = sa.model.nq, sa.model.nv
+    kp, kd, nu = sa.servo.kp, sa.servo.kd, sa.model.nu
+    to_hinge: list[tuple[int, int, np.ndarray]] = []
+    i0 = 0
+    while len(act.idx):
+        C = _span_controls(act, i0, span, sa.ncontrol)
+        st, _ = pool.rollout([act.models[k] for k in act.idx], datas, act.state, C,
+                          control_spec=sa.control_spec, nstep=span)  # fmt: skip
+        before = np.concatenate([act.state[:, None], st[:, :-1]], 1)
+        q = before[..., 1:1 + nq][..., sa.qpos_adr]
+        v = before[..., 1 + nq:1 + nq + nv][..., sa.dof_adr]
+        demand = C[..., :nu] - kp * q - kd * v
+        th, om = _theta(sa, st)
+        stop = np.full(len(act.idx), -1)
+        for r, k in enumerate(act.idx):
+            stop[r] = _rules(act, r, k, i0, span, chunk, st[r], om[r], omega_tol, sa, to_hinge)
+        for r, k in enumerate(act.idx):
+            last = span if stop[r] < 0 else stop[r] - i0
+            ratio[k] = np.maximum(ratio[k], np.abs(demand[r, :last]).max(0) / sa.limit)
+            if stop[r] >= 0:
+                steps[k] = stop[r]
+                theta_f[k], t_rest[k] = th[r, last - 1], stop[r] * dt
+                settled[k] = act.calm[r] >= 2
+        keep = stop < 0
+        act.idx, act.state, act.calm = act.idx[keep], st[keep, -1], act.calm[keep]
+        i0 += span
+    for k, i, s in to_hinge:
+        handed[k] = True
+    _hinge_phase(sa, pool, len(datas), cases, act, to_hinge, theta_f, t_rest, steps, settled,
+                 omega_tol, t_swing_max, span, chunk)  # fmt: skip
+    return theta_f, t_rest, settled, ratio, steps, handed
+
+
+def _rules(act, r, k, i0, span, chunk, st, om, omega_tol, sa, to_hinge) -> int:
+    """The per-step engine's rules at the span's 10 ms boundaries for case ``k`` (row r);
+    returns the step it stopped at (settled, handed over, or n_max), or -1."""
+    i_rel, i_end, n_max = act.i_rel[k], act.i_end[k], act.n_max[k]
+    nq = sa.model.nq
+    for i in range(i0 + chunk, min(i0 + span, n_max) + 1, chunk):
+        if i <= max(i_end, i_rel):
+            continue
+        act.calm[r] = act.calm[r] + 1 if abs(om[i - i0 - 1]) <= omega_tol else 0
+        if act.calm[r] >= 2:
+            return i
+        vel = st[i - i0 - 1, 1 + nq:1 + nq + sa.model.nv][sa.dof_adr]
+        if i > max(i_end + 2 * chunk, i_rel) and np.abs(vel).max() < 1e-5:
+            to_hinge.append((int(k), i, st[i - i0 - 1].copy()))
+            return i
+    return int(n_max) if i0 < n_max <= i0 + span else -1
+
+
+def _plane_gravity(sa: ServoArm, data, state) -> tuple[float, float]:
+    """(g_p m/s^2, alpha rad) of the plane at the full-physics ``state`` (eq. 1)."""
+    mj = mujoco_module()
+    nq = sa.model.nq
+    data.qpos[:] = state[1:1 + nq]
+    mj.mj_kinematics(sa.model, data)
+    R = data.xmat[sa.link_body].reshape(3, 3) @ sa.plane_in_link[:3, :3]
+    return gravity_in_plane(R, sa.model.opt.gravity)
+
+
+def _hinge_phase(sa, pool, nthread, cases, act, handed, theta_f, t_rest, steps, settled, omega_tol,
+                 t_swing_max, span, chunk) -> None:  # fmt: skip
+    """Run the handed-over cases on the hinge alone until they settle (or n_max)."""
+    if not handed:
+        return
+    mj = mujoco_module()
+    dt = float(sa.model.opt.timestep)
+    probe = mj.MjData(sa.model)
+    base, _ = build_hinge_model(cases[handed[0][0]].params, 9.81, 0.0, dt=dt)
+    models, states, rows = [], [], []
+    for k, i, st in handed:
+        g_p, alpha = _plane_gravity(sa, probe, st)
+        m = copy.copy(base)
+        beta = math.pi - float(alpha)
+        m.opt.gravity[:] = (g_p * math.cos(beta), g_p * math.sin(beta), 0.0)
+        m.dof_damping[0] = float(cases[k].params.mu)
+        m.dof_frictionloss[0] = _grip_levels(cases[k].params, cases[k].grip)[1]
+        th, om = _theta(sa, st)
+        d = mj.MjData(m)
+        d.qpos[0], d.qvel[0] = th, om
+        s = np.zeros(mj.mj_stateSize(m, mj.mjtState.mjSTATE_FULLPHYSICS))
+        mj.mj_getState(m, d, s, mj.mjtState.mjSTATE_FULLPHYSICS)
+        models.append(m)
+        states.append(s)
+        rows.append((k, i))
+    datas = [mj.MjData(base) for _ in range(nthread)]
+    idx = np.arange(len(rows))
+    state = np.array(states)
+    i_at = np.array([i for _, i in rows])
+    n_max = np.array([act.n_max[k] for k, _ in rows])
+    calm = np.zeros(len(rows), int)
+    while len(idx):
+        st, _ = pool.rollout([models[j] for j in idx], datas, state, None, nstep=span)
+        done = np.zeros(len(idx), bool)
+        for r, j in enumerate(idx):
+            i0 = i_at[j]
+            for i in range(i0 + chunk, min(i0 + span, n_max[j]) + 1, chunk):
+                calm[j] = calm[j] + 1 if abs(st[r, i - i0 - 1, 2]) <= omega_tol else 0
+                if calm[j] >= 2:
+                    break
+            else:
+                i = n_max[j] if i0 < n_max[j] <= i0 + span else -1
+            if i >= 0:
+                k = rows[j][0]
+                theta_f[k], t_rest[k], steps[k] = st[r, i - i0 - 1, 1], i * dt, i
+                settled[k], done[r] = calm[j] >= 2, True
+        i_at[idx] += span
+        idx, state = idx[~done], st[~done, -1]
