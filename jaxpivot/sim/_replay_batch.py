@@ -1,4 +1,5 @@
-"""Batched replays: many runs of :func:`jaxpivot.sim._replay_engine.run` at once, no Python per step.
+"""Batched replays: many runs of :func:`jaxpivot.sim._replay_engine.run` at once, no Python
+per step.
 
 Each case (:class:`Case`: a reference, a finger schedule, the object's start and its friction)
 runs on the servo-driven arm of :mod:`jaxpivot.sim._replay_servo` from ``mujoco.rollout``
@@ -32,7 +33,7 @@ import numpy as np
 
 from jaxpivot.arm.transmission import gravity_in_plane
 from jaxpivot.sim._replay_engine import Grip, Reference
-from jaxpivot.sim._replay_servo import ServoArm
+from jaxpivot.sim._replay_servo import Servo, ServoArm
 from jaxpivot.sim.mujoco_model import build_hinge_model, mujoco_module
 
 
@@ -146,6 +147,16 @@ def case_controls(sa: ServoArm, probe: _Probe, case: Case,
     return sa.controls(u, si, locked), hold
 
 
+def servo_for(sa: ServoArm, pin, omega_n: float) -> Servo:
+    """The critically damped diagonal servo (:meth:`Servo.critical`) of natural frequency
+    ``omega_n`` (rad/s) for the arm's inertia at pivot ``pin``'s release pose (the object at
+    its theta0)."""
+    T = float(pin.trajectory.duration)
+    q_r = pin.trajectory.sample(np.array([min(pin.t_release, T)]))[0][0]
+    M = _Probe(sa).at(q_r, np.zeros(len(q_r)), pin.theta0, 0.0)[0]
+    return Servo.critical(np.diag(M), omega_n)
+
+
 class _Active:
     """The running cases of a block: their per-case counters and arrays."""
 
@@ -249,7 +260,7 @@ def _run_block(sa, pool, datas, cases, ctrl, omega_tol, t_swing_max, span):
         keep = stop < 0
         act.idx, act.state, act.calm = act.idx[keep], st[keep, -1], act.calm[keep]
         i0 += span
-    for k, i, s in to_hinge:
+    for k, _, _ in to_hinge:
         handed[k] = True
     _hinge_phase(sa, pool, len(datas), cases, act, to_hinge, theta_f, t_rest, steps, settled,
                  omega_tol, t_swing_max, span, chunk)  # fmt: skip

@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -29,9 +29,13 @@ class MonteCarloReplay:
         theta_f: (n,) the last pivot's rest angle per sample, rad. errors: ``theta_f -
             theta_d``, rad. success_rate: share within delta. within_5deg: share within 5 deg.
         torque_ok_rate: share whose torques stayed within the limits (every pivot).
-        settled_rate: share that came to rest. wall_per_replay: median s per sample.
+        settled_rate: share that came to rest. wall_per_replay: s per sample (the
+            Monte Carlo's wall time / n).
         record: per-sample (n,) arrays of the errors drawn (``d_error`` m, ``speed_error``,
             ``direction_error`` rad, ``release_error`` s, ``theta0_error`` rad).
+        engine: ``"batch"`` (:mod:`jaxpivot.sim._replay_batch`) or ``"step"`` (a Python loop
+            per step, :func:`jaxpivot.sim._replay_engine.run`). stepped: sample-pivots the
+            batch engine left to the per-step one (a carrying grip that slips). wall_time: s.
     """
 
     n: int
@@ -47,6 +51,9 @@ class MonteCarloReplay:
     settled_rate: float
     wall_per_replay: float
     record: dict
+    engine: str = "step"
+    stepped: int = 0
+    wall_time: float = 0.0
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready figures (rates in [0, 1], errors in degrees) and, under ``samples``,
@@ -59,7 +66,8 @@ class MonteCarloReplay:
             "torque_ok_rate": self.torque_ok_rate, "settled_rate": self.settled_rate,
             "median_error_deg": float(np.median(e)), "std_error_deg": float(np.std(e)),
             "max_abs_error_deg": float(np.max(np.abs(e))),
-            "wall_per_replay": self.wall_per_replay,
+            "wall_per_replay": self.wall_per_replay, "engine": self.engine,
+            "stepped": self.stepped, "wall_time": self.wall_time,
             "samples": {"theta_f": self.theta_f.tolist(),
                         **{k: np.asarray(v, float).tolist() for k, v in self.record.items()}},
         }  # fmt: skip
@@ -78,40 +86,80 @@ def _carry_state(run: engine.Run, t: float, offset: float) -> tuple[float, float
     return (float(np.interp(t, run.t, run.theta)) + offset, float(np.interp(t, run.t, run.omega)))
 
 
-def _sample_pivot(pin, arm, robot, run_nom, theta_start, e, i, rel_err, opts):
-    """One sample of one pivot: (theta_f, torque ok, settled, wall s)."""
-    t0 = time.perf_counter()
+class SampleInput(NamedTuple):
+    """One sample of one pivot, as both engines run it: the reference (from its start), the
+    finger schedule, the object's start (theta rad, omega rad/s), the true object, and the
+    nominal run's object angle and rate at the reference's grid times (feed-forward)."""
+
+    ref: engine.Reference
+    grip: engine.Grip
+    theta: float
+    omega: float
+    params: object
+    theta_ff: tuple[np.ndarray, np.ndarray]
+
+
+def sample_input(pin, dt, robot, run_nom, theta_start, e, i, rel_err, params, lead) -> SampleInput:
+    """Sample ``i`` of pivot ``pin`` (errors ``e``, release error ``rel_err`` s) on the
+    time step ``dt`` (s), the object starting from ``theta_start`` (rad)."""
     k = 1.0 + float(e.speed[i])
     q_r = pin.trajectory.sample(min(pin.t_release, pin.trajectory.duration))[0][0]
     A = engine.direction_map(robot, q_r, float(e.direction[i]))
     t_rel = max(pin.t_release + float(rel_err), 0.0)
-    start = max(min(pin.t_release, t_rel) - opts["lead"], 0.0)
-    ref = engine.pivot_reference(pin, float(arm.model.opt.timestep), t0=start, speed=k, A=A)
+    start = max(min(pin.t_release, t_rel) - lead, 0.0)
+    ref = engine.pivot_reference(pin, dt, t0=start, speed=k, A=A)
     tau0 = pin.t_release + k * (start - pin.t_release)  # nominal time of the window start
     theta, omega = _carry_state(run_nom, tau0, theta_start - pin.theta0)
+    true = params.replace(mu=params.mu * float(e.mu_factor[i]),
+                          sigma_k=params.sigma_k * float(e.sigma_k_factor[i]))  # fmt: skip
+    tau = pin.t_release + k * (ref.t0 + dt * np.arange(ref.q.shape[0]) - pin.t_release)
+    ff = (np.interp(tau, run_nom.t, run_nom.theta) + theta_start - pin.theta0,
+          k * np.interp(tau, run_nom.t, run_nom.omega))  # fmt: skip
+    grip = engine.pivot_grip(pin, pin.d + float(e.d[i]), t_rel)
+    return SampleInput(ref, grip, theta, omega * k, true, ff)
+
+
+def _step_sample(arm, robot, s: SampleInput, opts) -> tuple[float, bool, bool]:
+    """One sample on the per-step engine: (theta_f, torque ok, settled)."""
     base = arm.params
-    true = base.replace(mu=base.mu * float(e.mu_factor[i]),
-                        sigma_k=base.sigma_k * float(e.sigma_k_factor[i]))  # fmt: skip
-    arm.set_object(true)
+    arm.set_object(s.params)
     try:
-        r = engine.run(arm, robot, ref, engine.pivot_grip(pin, pin.d + float(e.d[i]), t_rel), theta,
-                       omega * k, omega_n=opts["omega_n"], t_swing_max=opts["t_swing_max"])
+        r = engine.run(arm, robot, s.ref, s.grip, s.theta, s.omega, omega_n=opts["omega_n"],
+                       t_swing_max=opts["t_swing_max"])  # fmt: skip
     finally:
         arm.set_object(base)
-    return r.theta_f, bool(np.all(r.torque_ratio <= 1.0)), r.settled, time.perf_counter() - t0
+    return r.theta_f, bool(np.all(r.torque_ratio <= 1.0)), r.settled
+
+
+def _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick) -> tuple[np.ndarray, ...]:
+    """All samples of one pivot on the batch engine (the slipping carries per step):
+    (theta_f, torque ok, settled, stepped) each (n,)."""
+    from jaxpivot.sim import _replay_batch as batch
+
+    servo_arm.set_servo(batch.servo_for(servo_arm, pin, opts["omega_n"]))
+    cases = [batch.Case(*s) for s in inputs]
+    res = batch.run_batch(servo_arm, cases, t_swing_max=opts["t_swing_max"], on_done=tick)
+    theta, settled = res.theta_f.copy(), res.settled.copy()
+    ok = np.all(res.torque_ratio <= 1.0, axis=1)
+    for j in np.flatnonzero(~res.held):
+        theta[j], ok[j], settled[j] = _step_sample(arm, robot, inputs[j], opts)
+    return theta, ok, settled, ~res.held
 
 
 def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
-                opts) -> MonteCarloReplay:  # fmt: skip
+                opts, *, servo_arm=None, tick=None) -> MonteCarloReplay:  # fmt: skip
     """``n`` samples of every pivot of ``rp`` in order (a later pivot starts from the sample's
     outcome of the one before); ``runs``: the nominal :class:`jaxpivot.sim._replay_engine.Run`
     per pivot; ``sigma``: release timing error, s (None: the noise samples' own
     ``release_time``); ``lead``: s before the release a sample
-    starts; ``opts``: ``omega_n``, ``t_swing_max`` for the engine."""
+    starts; ``opts``: ``omega_n``, ``t_swing_max`` for the engine. ``servo_arm``: a
+    :class:`jaxpivot.sim._replay_servo.ServoArm` to run the samples batched on (None: per
+    step); ``tick(k)``: called as k more sample-pivots are done (a progress bar)."""
+    t_start = time.perf_counter()
     rng = np.random.default_rng(seed)
-    opts = {**opts, "lead": lead}
+    dt = float(arm.model.opt.timestep)
     theta = None
-    ok, settled, walls = np.ones(n, bool), np.ones(n, bool), []
+    ok, settled, stepped = np.ones(n, bool), np.ones(n, bool), 0
     rec: dict[str, np.ndarray] = {}
     for pin, run_nom in zip(rp.pivots, runs, strict=True):
         e = noise.sample(n, rng)
@@ -120,19 +168,27 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
             theta = pin.theta0 - e.theta0
             rec.update(d_error=e.d, speed_error=e.speed, direction_error=e.direction,
                        release_error=rel, theta0_error=e.theta0)  # fmt: skip
-        out = np.empty(n)
-        for i in range(n):
-            out[i], t_ok, s_ok, w = _sample_pivot(pin, arm, robot, run_nom, float(theta[i]), e,
-                                                  i, rel[i], opts)  # fmt: skip
-            ok[i] &= t_ok
-            settled[i] &= s_ok
-            walls.append(w)
+        inputs = [sample_input(pin, dt, robot, run_nom, float(theta[i]), e, i, rel[i],
+                               arm.params, lead) for i in range(n)]  # fmt: skip
+        if servo_arm is not None:
+            out, t_ok, s_ok, slid = _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick)
+            stepped += int(slid.sum())
+        else:
+            out, t_ok, s_ok = np.empty(n), np.empty(n, bool), np.empty(n, bool)
+            for i, s in enumerate(inputs):
+                out[i], t_ok[i], s_ok[i] = _step_sample(arm, robot, s, opts)
+                if tick is not None:
+                    tick(1)
+        ok &= t_ok
+        settled &= s_ok
         theta = out
     err = theta - rp.pivots[-1].theta_d
+    wall = time.perf_counter() - t_start
     return MonteCarloReplay(
         n=n, seed=seed, noise=noise, release_sigma=sigma, lead=lead, theta_f=theta, errors=err,
         success_rate=float(np.mean(np.abs(err) <= rp.delta)),
         within_5deg=float(np.mean(np.abs(err) <= math.radians(5.0))),
         torque_ok_rate=float(ok.mean()), settled_rate=float(settled.mean()),
-        wall_per_replay=float(np.median(walls)), record=rec,
+        wall_per_replay=wall / n, record=rec,
+        engine="step" if servo_arm is None else "batch", stepped=stepped, wall_time=wall,
     )  # fmt: skip

@@ -49,12 +49,16 @@ import numpy as np
 
 from jaxpivot.action.noise import NoiseModel, _count
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.sim import _replay_engine as engine
+from jaxpivot.progress import progress
+from jaxpivot.sim import _replay_engine as step_engine
 from jaxpivot.sim._replay_input import PivotInput, read_plan
 from jaxpivot.sim._replay_mc import MonteCarloReplay, monte_carlo
 from jaxpivot.sim.mujoco_model import build_arm_model
 
 __all__ = ["MonteCarloReplay", "PivotReplay", "ReplayReport", "replay"]
+
+ENGINES = ("batch", "step")
+"""The Monte Carlo's engines (see :func:`replay`)."""
 
 DEFAULT_RELEASE_SIGMA = 0.005
 """Standard deviation of the release timing error when the NoiseModel has none, s (a
@@ -214,7 +218,7 @@ class ReplayReport:
 def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | None = None,
            n: int = 0, seed: int = 0, dt: float = 1e-4, params=None, robot=None,
            release_sigma: float | None = None, lead: float = 0.05, omega_n: float = 100.0,
-           t_swing_max: float = 10.0) -> ReplayReport:  # fmt: skip
+           t_swing_max: float = 10.0, engine: str = "batch") -> ReplayReport:  # fmt: skip
     """Replay a plan's pivots in MuJoCo (see the module docstring).
 
     Args:
@@ -230,6 +234,11 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         lead: how long before the release a Monte Carlo sample starts, s.
         omega_n: the tracking controller's natural frequency, rad/s.
         t_swing_max: longest simulated time after the reference is at rest, s.
+        engine: how the Monte Carlo samples run: ``"batch"`` (default; all at once in
+            ``mujoco.rollout``, the arm on its own feed-forward + servo actuators,
+            :mod:`jaxpivot.sim._replay_batch`) or ``"step"`` (one after the other, a Python
+            loop per step driving the arm by computed torque). The nominal replay always
+            runs per step.
 
     Returns:
         :class:`ReplayReport`.
@@ -242,6 +251,8 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
     rp = read_plan(plan_or_dir, brake_ms=brake_ms, params=params)
     noise = _noise(noise, n)
     lead, omega_n = _positive(lead, "lead", 0.0), _positive(omega_n, "omega_n", 1.0)
+    if engine not in ENGINES:
+        raise InvalidInputError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if robot is None:
         from jaxpivot.arm.robot import shared_robot
 
@@ -251,8 +262,8 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
     pivots, runs = [], []
     for pin in rp.pivots:
         t0 = time.perf_counter()
-        ref = engine.pivot_reference(pin, float(arm.model.opt.timestep), t0=0.0)
-        run = engine.run(arm, robot, ref, engine.pivot_grip(pin), pin.theta0, **opts)
+        ref = step_engine.pivot_reference(pin, float(arm.model.opt.timestep), t0=0.0)
+        run = step_engine.run(arm, robot, ref, step_engine.pivot_grip(pin), pin.theta0, **opts)
         runs.append(run)
         pivots.append(_pivot_replay(pin, run, robot, time.perf_counter() - t0))
     mc = None
@@ -261,8 +272,15 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         sigma = float(noise.release_time) if own else (
             DEFAULT_RELEASE_SIGMA if release_sigma is None else release_sigma)  # fmt: skip
         sigma = _positive(sigma, "release_sigma", 0.0)
-        mc = monte_carlo(rp, arm, robot, runs, noise, _count(n), int(seed),
-                         None if own else sigma, lead, opts)  # fmt: skip
+        n = _count(n)
+        servo_arm = None
+        if engine == "batch":
+            from jaxpivot.sim._replay_servo import build_servo_arm
+
+            servo_arm = build_servo_arm(robot, rp.params, dt=dt)
+        with progress(n * len(rp.pivots), "MuJoCo Monte Carlo") as bar:
+            mc = monte_carlo(rp, arm, robot, runs, noise, n, int(seed), None if own else sigma,
+                             lead, opts, servo_arm=servo_arm, tick=bar.update)  # fmt: skip
         mc = dataclasses.replace(mc, release_sigma=sigma)
     notes = rp.notes + _fixed_notes(rp.params)
     return ReplayReport(rp.scene, rp.source, rp.delta, float(dt), tuple(pivots), mc, notes,
@@ -291,7 +309,7 @@ def _positive(x, name, lo):
     return x
 
 
-def _pivot_replay(pin: PivotInput, run: engine.Run, robot, wall: float) -> PivotReplay:
+def _pivot_replay(pin: PivotInput, run: step_engine.Run, robot, wall: float) -> PivotReplay:
     return PivotReplay(
         index=pin.index, segment=pin.segment, stop_model=pin.stop_model, theta0=pin.theta0,
         theta_d=pin.theta_d, theta_f_predicted=pin.theta_f, theta_f=run.theta_f,
