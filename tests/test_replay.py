@@ -336,3 +336,121 @@ def test_missing_mujoco_names_the_extra(monkeypatch):
         mm.mujoco_module()
     with pytest.raises(ImportError):
         mm.build_hinge_model(P, 9.81, 0.0)
+
+
+# -- the batched engine -------------------------------------------------------------------------
+
+
+def test_batched_monte_carlo_agrees_with_the_per_step_engine(plan_dir):
+    # the same draws on both engines: the arm on its own feed-forward + servo actuators in
+    # mujoco.rollout against computed torque from Python at every step (measured: <= 0.007 deg
+    # on exp1, 16 samples)
+    kw = {"n": 4, "seed": 5, "noise": NoiseModel.paper()}
+    batch, step = (replay(plan_dir, engine=e, **kw).monte_carlo for e in ("batch", "step"))
+    assert (batch.engine, step.engine, batch.stepped) == ("batch", "step", 0)
+    assert np.abs(batch.theta_f - step.theta_f).max() <= math.radians(0.05)
+    assert np.abs(step.theta_f - step.theta_f[0]).max() > math.radians(0.5)  # the draws differ
+    assert batch.torque_ok_rate == step.torque_ok_rate and batch.settled_rate == 1.0
+    for k in ("d_error", "release_error"):
+        assert np.array_equal(batch.record[k], step.record[k])
+
+
+def _weak_carry(plan_dir, tmp_path):
+    """The plan with a carrying grip too weak for the carry (d_hold 18.5 mm: 0.005 N m)."""
+    new = tmp_path / "weak"
+    shutil.copytree(plan_dir, new)
+    doc = json.loads((new / "plan.json").read_text())
+    doc["pivots"][0]["d_hold"] = 0.0185
+    (new / "plan.json").write_text(json.dumps(doc))
+    return new
+
+
+def test_a_slipping_carry_is_replayed_per_step(plan_dir, tmp_path):
+    # the batched engine locks the object until the release, which is exact only where the
+    # grip holds it: a sample whose carry needs more than the carrying grip gives goes to the
+    # per-step engine, and lands where that engine puts it
+    weak = _weak_carry(plan_dir, tmp_path)
+    kw = {"n": 2, "seed": 1, "noise": NoiseModel.paper()}
+    batch, step = (replay(weak, engine=e, **kw).monte_carlo for e in ("batch", "step"))
+    assert batch.stepped == 2
+    assert np.abs(batch.theta_f - step.theta_f).max() <= 1e-12
+
+
+def test_batch_case_reports_a_grip_that_does_not_hold(robot, plan_dir, tmp_path):
+    from jaxpivot.sim import _replay_batch as rb
+    from jaxpivot.sim._replay_input import read_plan
+    from jaxpivot.sim._replay_servo import build_servo_arm
+
+    pin = read_plan(_weak_carry(plan_dir, tmp_path)).pivots[0]
+    sa = build_servo_arm(robot, P)
+    sa.set_servo(rb.servo_for(sa, pin, 100.0))
+    ref = engine.pivot_reference(pin, 1e-4, t0=pin.t_release - 0.05)
+    K = ref.q.shape[0]
+    ff = (np.full(K, pin.theta0), np.zeros(K))
+    cases = [rb.Case(ref, engine.pivot_grip(pin), pin.theta0, 0.0, P, ff),
+             rb.Case(ref, engine.Grip(pin.t_release, 0.012, pin.d), pin.theta0, 0.0, P, ff)]
+    res = rb.run_batch(sa, cases, nthread=1, t_swing_max=0.05)
+    assert list(res.held) == [False, True]
+    assert math.isnan(res.theta_f[0]) and math.isfinite(res.theta_f[1])
+
+
+def test_monte_carlo_progress_bar(plan_dir, monkeypatch, capsys):
+    monkeypatch.setenv("JAXPIVOT_PROGRESS", "1")
+    replay(plan_dir, n=2, seed=0, noise=NoiseModel.none(), release_sigma=0.0)
+    err = capsys.readouterr().err
+    assert "MuJoCo Monte Carlo" in err and "2/2" in err
+
+
+def test_engine_option_is_checked(plan_dir):
+    with pytest.raises(InvalidInputError, match="engine must be one of batch, step"):
+        replay(plan_dir, n=1, engine="fast")
+
+
+# -- bad plan files and --out -------------------------------------------------------------------
+
+
+def _cli(argv, capsys):
+    from jaxpivot.cli.app import main
+
+    rc = main(argv)
+    return rc, capsys.readouterr().err.strip().splitlines()
+
+
+def test_truncated_or_non_number_plan_is_one_line(plan_dir, tmp_path, capsys):
+    bad = tmp_path / "bad"
+    shutil.copytree(plan_dir, bad)
+    text = (bad / "plan.json").read_text()
+    (bad / "plan.json").write_text(text[: len(text) // 2])
+    rc, err = _cli(["replay", str(bad)], capsys)
+    assert rc == 2 and len(err) == 1 and "is not valid JSON" in err[0]
+    doc = json.loads(text)
+    doc["pivots"][0]["theta0"] = "abc"
+    (bad / "plan.json").write_text(json.dumps(doc))
+    for cmd in ("replay", "view"):
+        rc, err = _cli([cmd, str(bad)], capsys)
+        assert rc == 2 and len(err) == 1, (cmd, err)
+        assert "pivot 0: theta0 must be a finite number (rad), got 'abc'" in err[0]
+
+
+def test_replay_out_is_refused_before_the_replay(plan_dir, tmp_path, capsys, monkeypatch):
+    from jaxpivot.sim import mujoco_replay
+
+    keep = tmp_path / "keep.npz"
+    keep.write_bytes(b"user data")
+    real = mujoco_replay.replay
+
+    def no_replay(*a, **k):
+        raise AssertionError("the replay ran before --out was checked")
+
+    monkeypatch.setattr(mujoco_replay, "replay", no_replay)
+    rc, err = _cli(["replay", str(plan_dir), "--out", str(keep)], capsys)
+    assert rc == 2 and len(err) == 1 and "is an existing file" in err[0]
+    assert keep.read_bytes() == b"user data"
+    done = tmp_path / "done"
+    done.mkdir()
+    (done / "replay.json").write_text("{}")
+    rc, err = _cli(["replay", str(plan_dir), "--out", str(done)], capsys)
+    assert rc == 2 and "already holds a replay.json" in err[0]
+    monkeypatch.setattr(mujoco_replay, "replay", real)
+    rc, _ = _cli(["replay", str(plan_dir), "--out", str(keep), "--force"], capsys)
+    assert rc == 0 and (keep / "replay.json").is_file()

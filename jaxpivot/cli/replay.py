@@ -36,6 +36,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "model's, 5 ms for the paper's)")
     p.add_argument("--dt", type=real(1e-6, 1e-2, unit="s"), default=1e-4,
                    help="MuJoCo time step, s (RK4; default 1e-4)")
+    p.add_argument("--engine", choices=("batch", "step"), default="batch",
+                   help="how the Monte Carlo replays run: batch (default: all at once in "
+                   "mujoco.rollout, the arm on feed-forward + servo actuators) or step (one "
+                   "after the other, computed torque from Python at every step: the reference)")
     p.add_argument("--out", default=None, help="the folder replay.json and the PNGs go to "
                    "(default: the plan folder); refused if it is a file or already holds a "
                    "replay.json, unless --force")  # fmt: skip
@@ -87,7 +91,7 @@ def run(args) -> int:
         noise = NoiseModel.none() if args.noise == "none" else NoiseModel.paper()
     sigma = None if args.release_sigma_ms is None else args.release_sigma_ms / 1000.0
     report = replay(args.plan_dir, brake_ms=args.brake_ms, noise=noise, n=n, seed=args.seed,
-                    dt=args.dt, release_sigma=sigma)  # fmt: skip
+                    dt=args.dt, release_sigma=sigma, engine=args.engine)  # fmt: skip
     if args.out is not None:
         clear_out(args.out)
     files = report.write(args.out if args.out is not None else args.plan_dir)

@@ -30,6 +30,7 @@ def run(args) -> int:
 
     enable_mesh_cache()
     folder = Path(args.plan_dir)
+    _check_pivot_numbers(folder)
     out = Path(args.out) if args.out is not None else folder / REPLAY_HTML
     view = show(folder, replay=False if args.no_replay else None)
     view.write(out)
@@ -38,3 +39,19 @@ def run(args) -> int:
     print(f"wrote {out} ({len(view.html) / 1e6:.1f} MB, {view.duration:.2f} s of motion); "
           f"open it in a browser")
     return 0
+
+
+def _check_pivot_numbers(folder: Path) -> None:
+    """Refuse a plan.json whose pivots hold a non-number where a number belongs (``theta0:
+    "abc"``) with one line naming the field; a missing or unreadable plan.json is left to
+    :func:`jaxpivot.viewer.view.show`, which says so."""
+    import json
+
+    from jaxpivot.sim._replay_input import check_plan_numbers
+
+    try:
+        doc = json.loads((folder / "plan.json").read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return
+    if isinstance(doc, dict):
+        check_plan_numbers(doc)

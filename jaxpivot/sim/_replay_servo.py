@@ -25,6 +25,10 @@ out with ``mujoco.rollout``): every input is an open-loop control sequence.
   grip holds (the torque that keeps the object still stays below its Coulomb level
   ``sigma_k (d0 - d_hold)``: the object sticks), which :mod:`jaxpivot.sim._replay_batch`
   checks for every case.
+
+The integrator is MuJoCo's ``implicitfast`` at the same dt (1e-4 s) by default, 2.5 times
+cheaper per step than the per-step engine's RK4; on exp1 with the paper's noise the rest
+angles of 16 samples agree with the per-step engine's to 0.006 deg (RK4: 0.005 deg).
 """
 
 from __future__ import annotations
@@ -125,9 +129,15 @@ class ServoArm:
         return out
 
 
-def build_servo_arm(robot, params, *, dt: float = 1e-4) -> ServoArm:
+INTEGRATORS = ("rk4", "implicitfast", "euler")
+"""MuJoCo integrators the batched replay may use."""
+
+
+def build_servo_arm(robot, params, *, dt: float = 1e-4,
+                    integrator: str = "implicitfast") -> ServoArm:
     """The servo-driven arm of ``robot`` holding ``params`` (module docstring); gains zero
-    until :meth:`ServoArm.set_servo`. RK4 at ``dt`` (s), contacts off."""
+    until :meth:`ServoArm.set_servo`. ``integrator`` (:data:`INTEGRATORS`) at ``dt`` (s),
+    contacts off."""
     mj = mujoco_module()
     dt = _check_dt(dt)
     spec, grip, (pos, quat) = arm_spec(robot, dt)
@@ -146,6 +156,7 @@ def build_servo_arm(robot, params, *, dt: float = 1e-4) -> ServoArm:
     eq.solref, eq.solimp = [2.0 * dt, 1.0], list(SOLIMP_HARD)
     spec.compiler.fusestatic = True  # the frozen bodies merged: half the cost per step
     model = spec.compile()
+    model.opt.integrator = getattr(mj.mjtIntegrator, f"mjINT_{integrator.upper()}")
     jid = [mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, n) for n in robot.joint_names]
     h = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, HINGE)
     obj = mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, OBJECT_BODY)

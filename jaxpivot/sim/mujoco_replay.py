@@ -35,6 +35,13 @@ sample, from :class:`jaxpivot.action.noise.NoiseModel` (drawn as ``simulate`` dr
 
 A later pivot of a plan starts from the sample's outcome of the one before; success is the last
 pivot's ``|theta_f - theta_d| <= delta`` (the scene's delta).
+
+The samples run batched by default (``engine="batch"``, :mod:`jaxpivot.sim._replay_batch`): all
+at once in ``mujoco.rollout`` (C, one thread per core), the arm driven by its own actuators
+(the reference's feed-forward torques plus a PD servo, the grip's release as a control), no
+Python per step; a sample whose carrying grip would slip before the release runs per step.
+``engine="step"`` runs every sample per step (computed torque from Python): the reference the
+batched engine is tested against.
 """
 
 from __future__ import annotations
@@ -335,7 +342,8 @@ def _fixed_notes(params) -> tuple[str, ...]:
 def _engine() -> str:
     from jaxpivot.sim.mujoco_model import mujoco_module
 
-    return f"mujoco {mujoco_module().__version__} (RK4, computed torque with effort clipping)"
+    return (f"mujoco {mujoco_module().__version__} (RK4, computed torque with effort clipping; "
+            f"Monte Carlo: see monte_carlo.engine)")
 
 
 def _plain(v):
