@@ -1,6 +1,7 @@
 """Benchmark: the MuJoCo replay (jaxpivot.sim.mujoco_replay) and its hinge check.
 
 Run:  .venv/bin/python benchmarks/replay.py [--scenes exp1,exp2,exp3] [--n 10] [--cases 40]
+      [--compare 20] [--mc 1000] [--tables 1,2,3]
 
 Needs the ``mujoco`` extra (``pip install '.[mujoco]'``).
 
@@ -17,6 +18,13 @@ folder and replayed from it: the nominal replay (the whole segment from rest; wa
 steps, microseconds per step, simulated time) and ``--n`` Monte Carlo samples with the paper's
 noise (median wall time per sample: each starts 50 ms before the release), beside the wall time
 per sample of ``simulate`` (jaxpivot's own model, n = 1000 warm) on the same plan.
+
+Table 3, the Monte Carlo's two engines side by side (issue 29): on each scene ``--compare``
+samples with the paper's noise (same seed, so the same draws) on the per-step engine (a Python
+loop per 0.1 ms step, computed torque) and on the batched one (``mujoco.rollout``, feed-forward
++ servo actuators), in the same run: wall time per sample of each, their ratio, the largest
+|difference| of the rest angles; then ``--mc`` samples (default 1000) on the batched engine
+alone: the Monte Carlo's wall time (the nominal replay excluded) and samples/s.
 """
 
 from __future__ import annotations
@@ -99,7 +107,7 @@ def replay_table(scenes, n: int) -> None:
             nominal = replay(folder)  # warm-up of the robot, the model and the prediction
             nominal = replay(folder)
             p = nominal.pivots[0]
-            mc = replay(folder, n=n, seed=1).monte_carlo
+            mc = replay(folder, n=n, seed=1, engine="step").monte_carlo
             simulate(plan, n=1000, scene=scene)
             t_sim = _median_time(lambda: simulate(plan, n=1000, scene=scene), 3) / 1000  # noqa: B023
             wall = sum(q.wall_time for q in nominal.pivots)
@@ -110,11 +118,48 @@ def replay_table(scenes, n: int) -> None:
                   f"{math.degrees(p.theta_f_predicted):+.2f}")  # fmt: skip
 
 
+def _plan_folder(tmp, name):
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.task.algorithm1 import plan_task
+    from jaxpivot.task.output import write_plan
+    from jaxpivot.task.scene import load_scene
+
+    scene = load_scene(name)
+    folder = os.path.join(tmp, name)
+    write_plan(plan_task(scene), shared_robot(scene.robot, scene.arm), folder, figures=False)
+    return folder
+
+
+def engines_table(scenes, n_compare: int, n_mc: int) -> None:
+    from jaxpivot.sim.mujoco_replay import replay
+
+    print(f"\nMonte Carlo engines (paper noise, seed 1): {n_compare} samples on both, then "
+          f"{n_mc} on the batched engine alone; {os.cpu_count()} CPUs")
+    print(f"{'scene':<7}{'step s/sample':>14}{'batch s/sample':>15}{'ratio':>7}"
+          f"{'max |dtheta_f| deg':>20}{'stepped':>9}{f'batch {n_mc} s':>13}{'samples/s':>11}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in scenes:
+            folder = _plan_folder(tmp, name)
+            replay(folder)  # warm-up: the robot, the model
+            step = replay(folder, n=n_compare, seed=1, engine="step").monte_carlo
+            batch = replay(folder, n=n_compare, seed=1, engine="batch").monte_carlo
+            diff = math.degrees(float(np.abs(step.theta_f - batch.theta_f).max()))
+            big = replay(folder, n=n_mc, seed=1, engine="batch").monte_carlo
+            print(f"{name:<7}{step.wall_per_replay:>14.3f}{batch.wall_per_replay:>15.4f}"
+                  f"{step.wall_per_replay / batch.wall_per_replay:>7.1f}{diff:>20.4f}"
+                  f"{batch.stepped:>9d}{big.wall_time:>13.1f}{n_mc / big.wall_time:>11.1f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", default="exp1,exp2,exp3")
     ap.add_argument("--n", type=int, default=10, help="Monte Carlo samples per scene")
     ap.add_argument("--cases", type=int, default=40, help="hinge cases")
+    ap.add_argument("--compare", type=int, default=20,
+                    help="Monte Carlo samples per scene on both engines (table 3)")
+    ap.add_argument("--mc", type=int, default=1000,
+                    help="Monte Carlo samples per scene on the batched engine (table 3)")
+    ap.add_argument("--tables", default="1,2,3", help="which tables to print")
     args = ap.parse_args()
     import logging
 
@@ -123,8 +168,14 @@ def main() -> None:
 
     print(f"mujoco {mujoco.__version__}; CPUs {os.cpu_count()}; load average "
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")  # fmt: skip
-    hinge_table(args.cases)
-    replay_table([s for s in args.scenes.split(",") if s], args.n)
+    scenes = [s for s in args.scenes.split(",") if s]
+    tables = set(args.tables.split(","))
+    if "1" in tables:
+        hinge_table(args.cases)
+    if "2" in tables:
+        replay_table(scenes, args.n)
+    if "3" in tables:
+        engines_table(scenes, args.compare, args.mc)
 
 
 if __name__ == "__main__":

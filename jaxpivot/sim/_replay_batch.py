@@ -129,21 +129,23 @@ def case_controls(sa: ServoArm, probe: _Probe, case: Case,
     grid = np.unique(np.r_[np.arange(0, K, ff_every), K - 1])
     th, om = case.theta_ff
     pieces = [probe.at(ref.q[j], ref.qd[j], th[j], om[j]) for j in grid]
-    M = np.array([p[0] for p in pieces])
-    b = np.array([p[1] for p in pieces])
-    s = np.array([p[2] for p in pieces])
-    need = np.array([p[3] @ case.ref.qdd[j] + p[4] for p, j in zip(pieces, grid, strict=True)])
+    M, b, sp, Mh, bh = (np.array([p[i] for p in pieces]) for i in range(5))
     steps = np.arange(K)
-    Mi = np.stack([np.stack([np.interp(steps, grid, M[:, r, c]) for c in range(M.shape[2])], -1)
-                   for r in range(M.shape[1])], 1)  # fmt: skip
-    bi = np.stack([np.interp(steps, grid, b[:, j]) for j in range(b.shape[1])], -1)
-    si = np.stack([np.interp(steps, grid, s[:, j]) for j in range(s.shape[1])], -1)
+    hi = np.clip(np.searchsorted(grid, steps, side="right"), 1, len(grid) - 1)
+    lo = hi - 1
+    w = (steps - grid[lo]) / np.maximum(grid[hi] - grid[lo], 1)
+
+    def lerp(a):  # linear in time between the grid points, per step
+        ww = w.reshape((K,) + (1,) * (a.ndim - 1))
+        return a[lo] * (1.0 - ww) + a[hi] * ww
+
+    Mi, bi, si = lerp(M), lerp(b), lerp(sp)
+    need = np.einsum("kj,kj->k", lerp(Mh), ref.qdd) + lerp(bh)
     tau = np.einsum("kij,kj->ki", Mi, ref.qdd) + bi - si
     u = tau + sa.servo.kp * ref.q + sa.servo.kd * ref.qd
     t = ref.t0 + dt * steps
     locked = t < case.grip.t_release - 0.5 * dt
-    before = locked[grid]
-    hold = float(np.abs(need[before]).max()) if before.any() else 0.0
+    hold = float(np.abs(need[locked]).max()) if locked.any() else 0.0
     return sa.controls(u, si, locked), hold
 
 
@@ -183,7 +185,7 @@ def _span_controls(act: _Active, i0: int, span: int, ncontrol: int) -> np.ndarra
 
 
 def run_batch(sa: ServoArm, cases: Sequence[Case], *, omega_tol: float = 1e-6,
-              t_swing_max: float = 10.0, nthread: int | None = None, ff_every: int = 20,
+              t_swing_max: float = 10.0, nthread: int | None = None, ff_every: int = 50,
               span: int = 500, block: int = 64,
               on_done: Callable[[int], None] | None = None) -> BatchResult:  # fmt: skip
     """Replay ``cases`` (module docstring) in blocks of ``block``, ``nthread`` threads
