@@ -222,15 +222,18 @@ def test_replay_report_fields_are_finite(report, robot):
     assert len(report.lines()) == 2 and "jaxpivot predicted" in report.lines()[0]
 
 
-def test_monte_carlo_without_noise_reproduces_the_nominal_replay(plan_dir):
+@pytest.mark.parametrize(("engine_name", "tol"), [("step", 1e-4), ("batch", 5e-4)])
+def test_monte_carlo_without_noise_reproduces_the_nominal_replay(plan_dir, engine_name, tol):
     # a sample starts 50 ms before the release from the nominal run's state, the arm exactly
     # on the reference: with no error it lands where the full replay did, up to what the
     # full replay's tracking error (~7e-5 rad, measured 1e-6 to 3e-5 rad on the rest angle)
     # changes. A 50 ms stop keeps the torques well inside the limits (at the 20 ms default
-    # exp1 needs 0.99x, where clipping may or may not set in).
-    rep = replay(plan_dir, brake_ms=50.0, noise=NoiseModel.none(), n=1, release_sigma=0.0)
+    # exp1 needs 0.99x, where clipping may or may not set in). The batched engine's other
+    # controller (a diagonal servo) and integrator (implicitfast) add 1e-4 rad (measured).
+    rep = replay(plan_dir, brake_ms=50.0, noise=NoiseModel.none(), n=1, release_sigma=0.0,
+                 engine=engine_name)  # fmt: skip
     assert rep.pivots[0].torque_ratio.max() < 0.8
-    assert rep.monte_carlo.theta_f[0] == pytest.approx(rep.pivots[0].theta_f, abs=1e-4)
+    assert rep.monte_carlo.theta_f[0] == pytest.approx(rep.pivots[0].theta_f, abs=tol)
 
 
 def test_torque_check_flags_an_artificially_short_stop(plan_dir, report):
