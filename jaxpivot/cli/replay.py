@@ -20,7 +20,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
         description="Execute a plan (a folder written by `jaxpivot plan --out`) on the full arm "
         "in MuJoCo: computed-torque tracking with the torques clipped at the URDF effort limits, "
         "the object on a hinge with viscous and Coulomb friction. Prints one line per pivot "
-        "beside the plan's prediction; writes replay.json and replay_pivot<k>.png to --out.",
+        "beside the plan's prediction; writes replay.json and replay_pivot<k>.png to --out. "
+        "The Monte Carlo (-n) runs batched in mujoco.rollout (the arm on feed-forward + servo "
+        "actuators; --engine step: computed torque from Python at every step), with a "
+        "progress bar on a terminal.",
     )
     p.add_argument("plan_dir", help="the plan folder (plan.json, trajectory_<k>.json)")
     p.add_argument("--noise", choices=NOISE_MODELS, default=None,
@@ -35,7 +38,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="release timing error, standard deviation in ms (default: the noise "
                    "model's, 5 ms for the paper's)")
     p.add_argument("--dt", type=real(1e-6, 1e-2, unit="s"), default=1e-4,
-                   help="MuJoCo time step, s (RK4; default 1e-4)")
+                   help="MuJoCo time step, s (default 1e-4; RK4 per step, implicitfast batched)")
     p.add_argument("--engine", choices=("batch", "step"), default="batch",
                    help="how the Monte Carlo replays run: batch (default: all at once in "
                    "mujoco.rollout, the arm on feed-forward + servo actuators) or step (one "

@@ -189,7 +189,8 @@ def run_batch(sa: ServoArm, cases: Sequence[Case], *, omega_tol: float = 1e-6,
               span: int = 500, block: int = 64,
               on_done: Callable[[int], None] | None = None) -> BatchResult:  # fmt: skip
     """Replay ``cases`` (module docstring) in blocks of ``block``, ``nthread`` threads
-    (default: the CPUs); ``on_done(k)`` is called with the number of cases finished."""
+    (default: the CPUs); ``on_done(k)`` is called with the number of cases finished. A case
+    is read once, as its block starts (``cases`` may build them on demand)."""
     import os
 
     from mujoco import rollout
@@ -204,13 +205,14 @@ def run_batch(sa: ServoArm, cases: Sequence[Case], *, omega_tol: float = 1e-6,
         datas = [mj.MjData(sa.model) for _ in range(nthread)]
         for b0 in range(0, N, block):
             rows = np.arange(b0, min(b0 + block, N))
-            built = [case_controls(sa, probe, cases[k], ff_every) for k in rows]
-            held = np.array([h <= HOLD_MARGIN * _grip_levels(cases[k].params, cases[k].grip)[0]
-                             for k, (_, h) in zip(rows, built, strict=True)])  # fmt: skip
+            sub = [cases[k] for k in rows]
+            built = [case_controls(sa, probe, c, ff_every) for c in sub]
+            held = np.array([h <= HOLD_MARGIN * _grip_levels(c.params, c.grip)[0]
+                             for c, (_, h) in zip(sub, built, strict=True)])  # fmt: skip
             out.held[rows] = held
             run = rows[held]
             if len(run):
-                res = _run_block(sa, pool, datas, [cases[k] for k in run],
+                res = _run_block(sa, pool, datas, [c for c, h in zip(sub, held, strict=True) if h],
                                  [c for (c, _), h in zip(built, held, strict=True) if h],
                                  omega_tol, t_swing_max, span)  # fmt: skip
                 for field, arr in zip(out, res, strict=False):

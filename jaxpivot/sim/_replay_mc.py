@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Sequence
+from functools import partial
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -78,7 +80,7 @@ class MonteCarloReplay:
                 f"within +-{_deg(delta):.2f} deg, {100 * self.within_5deg:.1f} % within 5 deg, "
                 f"median error {float(np.median(np.rad2deg(self.errors))):+.2f} deg, torque "
                 f"within limits in {100 * self.torque_ok_rate:.0f} % "
-                f"({self.wall_per_replay:.2f} s per replay)")  # fmt: skip
+                f"({self.wall_per_replay:.3g} s per replay, {self.engine} engine)")  # fmt: skip
 
 
 def _carry_state(run: engine.Run, t: float, offset: float) -> tuple[float, float]:
@@ -119,6 +121,10 @@ def sample_input(pin, dt, robot, run_nom, theta_start, e, i, rel_err, params, le
     return SampleInput(ref, grip, theta, omega * k, true, ff)
 
 
+def _input_of(pin, dt, robot, run_nom, theta, e, rel, params, lead, i: int) -> SampleInput:
+    return sample_input(pin, dt, robot, run_nom, float(theta[i]), e, i, rel[i], params, lead)
+
+
 def _step_sample(arm, robot, s: SampleInput, opts) -> tuple[float, bool, bool]:
     """One sample on the per-step engine: (theta_f, torque ok, settled)."""
     base = arm.params
@@ -131,13 +137,28 @@ def _step_sample(arm, robot, s: SampleInput, opts) -> tuple[float, bool, bool]:
     return r.theta_f, bool(np.all(r.torque_ratio <= 1.0)), r.settled
 
 
+class _Lazy(Sequence):
+    """Sample inputs built when read (``make(i)``), so that only a block is held at once."""
+
+    def __init__(self, make, n: int):
+        self.make, self.n = make, n
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i):
+        if not 0 <= i < self.n:
+            raise IndexError(i)
+        return self.make(int(i))
+
+
 def _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick) -> tuple[np.ndarray, ...]:
     """All samples of one pivot on the batch engine (the slipping carries per step):
     (theta_f, torque ok, settled, stepped) each (n,)."""
     from jaxpivot.sim import _replay_batch as batch
 
     servo_arm.set_servo(batch.servo_for(servo_arm, pin, opts["omega_n"]))
-    cases = [batch.Case(*s) for s in inputs]
+    cases = _Lazy(lambda i: batch.Case(*inputs[i]), len(inputs))
     res = batch.run_batch(servo_arm, cases, t_swing_max=opts["t_swing_max"], on_done=tick)
     theta, settled = res.theta_f.copy(), res.settled.copy()
     ok = np.all(res.torque_ratio <= 1.0, axis=1)
@@ -168,8 +189,8 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
             theta = pin.theta0 - e.theta0
             rec.update(d_error=e.d, speed_error=e.speed, direction_error=e.direction,
                        release_error=rel, theta0_error=e.theta0)  # fmt: skip
-        inputs = [sample_input(pin, dt, robot, run_nom, float(theta[i]), e, i, rel[i],
-                               arm.params, lead) for i in range(n)]  # fmt: skip
+        inputs = _Lazy(partial(_input_of, pin, dt, robot, run_nom, theta, e, rel, arm.params,
+                               lead), n)  # fmt: skip
         if servo_arm is not None:
             out, t_ok, s_ok, slid = _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick)
             stepped += int(slid.sum())

@@ -49,6 +49,7 @@ from jaxpivot.sim.mujoco_model import (
     mujoco_module,
 )
 
+
 class Servo(NamedTuple):
     """Diagonal PD gains per arm joint: kp (n,) N m/rad, kd (n,) N m s/rad."""
 
