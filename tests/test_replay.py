@@ -457,3 +457,26 @@ def test_replay_out_is_refused_before_the_replay(plan_dir, tmp_path, capsys, mon
     monkeypatch.setattr(mujoco_replay, "replay", real)
     rc, _ = _cli(["replay", str(plan_dir), "--out", str(keep), "--force"], capsys)
     assert rc == 0 and (keep / "replay.json").is_file()
+
+
+def test_batch_hands_a_sliding_object_to_the_hinge_alone(robot, arm, plan_dir):
+    # a weak release grip (as in the per-step handoff test): the object still slides when
+    # the arm is at rest; the batched run goes on on the hinge alone too, and both engines
+    # stop at the same step (t_swing_max) at the same angle
+    from jaxpivot.sim import _replay_batch as rb
+    from jaxpivot.sim._replay_servo import build_servo_arm
+
+    traj = Trajectory.from_json(plan_dir / "trajectory_0.json")
+    T = traj.duration
+    ref = engine.reference(traj, t0=T - 0.05, t1=T + 0.06, dt=1e-4, t_r=T, brake=0.05)
+    grip = engine.Grip(T, None, 0.0188)
+    step = engine.run(arm, robot, ref, grip, 0.1, t_swing_max=0.4)
+    sa = build_servo_arm(robot, P)
+    q_r = traj.sample(np.array([T]))[0][0]
+    M = rb._Probe(sa).at(q_r, np.zeros(robot.nq), 0.1, 0.0)[0]
+    sa.set_servo(rb.Servo.critical(np.diag(M), 100.0))
+    K = ref.q.shape[0]
+    case = rb.Case(ref, grip, 0.1, 0.0, P, (np.full(K, 0.1), np.zeros(K)))
+    res = rb.run_batch(sa, [case], nthread=1, t_swing_max=0.4)
+    assert res.handed[0] and not res.settled[0] and res.steps[0] == step.steps
+    assert abs(res.theta_f[0] - step.theta_f) <= math.radians(0.05)
