@@ -308,6 +308,8 @@ def _hinge_phase(sa, pool, nthread, cases, act, handed, theta_f, t_rest, steps, 
     dt = float(sa.model.opt.timestep)
     probe = mj.MjData(sa.model)
     base, _ = build_hinge_model(cases[handed[0][0]].params, 9.81, 0.0, dt=dt)
+    # RK4, as the per-step engine's hinge (implicitfast here: 12x the per-step engine on exp3's
+    # long creeping slides instead of 2.6x, but 0.037 deg off it on 48 draws instead of 0.016)
     models, states, rows = [], [], []
     for k, i, st in handed:
         g_p, alpha = _plane_gravity(sa, probe, st)
