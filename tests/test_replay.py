@@ -222,15 +222,18 @@ def test_replay_report_fields_are_finite(report, robot):
     assert len(report.lines()) == 2 and "jaxpivot predicted" in report.lines()[0]
 
 
-def test_monte_carlo_without_noise_reproduces_the_nominal_replay(plan_dir):
+@pytest.mark.parametrize(("engine_name", "tol"), [("step", 1e-4), ("batch", 5e-4)])
+def test_monte_carlo_without_noise_reproduces_the_nominal_replay(plan_dir, engine_name, tol):
     # a sample starts 50 ms before the release from the nominal run's state, the arm exactly
     # on the reference: with no error it lands where the full replay did, up to what the
     # full replay's tracking error (~7e-5 rad, measured 1e-6 to 3e-5 rad on the rest angle)
     # changes. A 50 ms stop keeps the torques well inside the limits (at the 20 ms default
-    # exp1 needs 0.99x, where clipping may or may not set in).
-    rep = replay(plan_dir, brake_ms=50.0, noise=NoiseModel.none(), n=1, release_sigma=0.0)
+    # exp1 needs 0.99x, where clipping may or may not set in). The batched engine's other
+    # controller (a diagonal servo) and integrator (implicitfast) add 1e-4 rad (measured).
+    rep = replay(plan_dir, brake_ms=50.0, noise=NoiseModel.none(), n=1, release_sigma=0.0,
+                 engine=engine_name)  # fmt: skip
     assert rep.pivots[0].torque_ratio.max() < 0.8
-    assert rep.monte_carlo.theta_f[0] == pytest.approx(rep.pivots[0].theta_f, abs=1e-4)
+    assert rep.monte_carlo.theta_f[0] == pytest.approx(rep.pivots[0].theta_f, abs=tol)
 
 
 def test_torque_check_flags_an_artificially_short_stop(plan_dir, report):
@@ -336,3 +339,144 @@ def test_missing_mujoco_names_the_extra(monkeypatch):
         mm.mujoco_module()
     with pytest.raises(ImportError):
         mm.build_hinge_model(P, 9.81, 0.0)
+
+
+# -- the batched engine -------------------------------------------------------------------------
+
+
+def test_batched_monte_carlo_agrees_with_the_per_step_engine(plan_dir):
+    # the same draws on both engines: the arm on its own feed-forward + servo actuators in
+    # mujoco.rollout against computed torque from Python at every step (measured: <= 0.007 deg
+    # on exp1, 16 samples)
+    kw = {"n": 4, "seed": 5, "noise": NoiseModel.paper()}
+    batch, step = (replay(plan_dir, engine=e, **kw).monte_carlo for e in ("batch", "step"))
+    assert (batch.engine, step.engine, batch.stepped) == ("batch", "step", 0)
+    assert np.abs(batch.theta_f - step.theta_f).max() <= math.radians(0.05)
+    assert np.abs(step.theta_f - step.theta_f[0]).max() > math.radians(0.5)  # the draws differ
+    assert batch.torque_ok_rate == step.torque_ok_rate and batch.settled_rate == 1.0
+    for k in ("d_error", "release_error"):
+        assert np.array_equal(batch.record[k], step.record[k])
+
+
+def _weak_carry(plan_dir, tmp_path):
+    """The plan with a carrying grip too weak for the carry (d_hold 18.5 mm: 0.005 N m)."""
+    new = tmp_path / "weak"
+    shutil.copytree(plan_dir, new)
+    doc = json.loads((new / "plan.json").read_text())
+    doc["pivots"][0]["d_hold"] = 0.0185
+    (new / "plan.json").write_text(json.dumps(doc))
+    return new
+
+
+def test_a_slipping_carry_is_replayed_per_step(plan_dir, tmp_path):
+    # the batched engine locks the object until the release, which is exact only where the
+    # grip holds it: a sample whose carry needs more than the carrying grip gives goes to the
+    # per-step engine, and lands where that engine puts it
+    weak = _weak_carry(plan_dir, tmp_path)
+    kw = {"n": 2, "seed": 1, "noise": NoiseModel.paper()}
+    batch, step = (replay(weak, engine=e, **kw).monte_carlo for e in ("batch", "step"))
+    assert batch.stepped == 2
+    assert np.abs(batch.theta_f - step.theta_f).max() <= 1e-12
+
+
+def test_batch_case_reports_a_grip_that_does_not_hold(robot, plan_dir, tmp_path):
+    from jaxpivot.sim import _replay_batch as rb
+    from jaxpivot.sim._replay_input import read_plan
+    from jaxpivot.sim._replay_servo import build_servo_arm
+
+    pin = read_plan(_weak_carry(plan_dir, tmp_path)).pivots[0]
+    sa = build_servo_arm(robot, P)
+    sa.set_servo(rb.servo_for(sa, pin, 100.0))
+    ref = engine.pivot_reference(pin, 1e-4, t0=pin.t_release - 0.05)
+    K = ref.q.shape[0]
+    ff = (np.full(K, pin.theta0), np.zeros(K))
+    cases = [rb.Case(ref, engine.pivot_grip(pin), pin.theta0, 0.0, P, ff),
+             rb.Case(ref, engine.Grip(pin.t_release, 0.012, pin.d), pin.theta0, 0.0, P, ff)]
+    res = rb.run_batch(sa, cases, nthread=1, t_swing_max=0.05)
+    assert list(res.held) == [False, True]
+    assert math.isnan(res.theta_f[0]) and math.isfinite(res.theta_f[1])
+
+
+def test_monte_carlo_progress_bar(plan_dir, monkeypatch, capsys):
+    monkeypatch.setenv("JAXPIVOT_PROGRESS", "1")
+    replay(plan_dir, n=2, seed=0, noise=NoiseModel.none(), release_sigma=0.0)
+    err = capsys.readouterr().err
+    assert "MuJoCo Monte Carlo" in err and "2/2" in err
+
+
+def test_engine_option_is_checked(plan_dir):
+    with pytest.raises(InvalidInputError, match="engine must be one of batch, step"):
+        replay(plan_dir, n=1, engine="fast")
+
+
+# -- bad plan files and --out -------------------------------------------------------------------
+
+
+def _cli(argv, capsys):
+    from jaxpivot.cli.app import main
+
+    rc = main(argv)
+    return rc, capsys.readouterr().err.strip().splitlines()
+
+
+def test_truncated_or_non_number_plan_is_one_line(plan_dir, tmp_path, capsys):
+    bad = tmp_path / "bad"
+    shutil.copytree(plan_dir, bad)
+    text = (bad / "plan.json").read_text()
+    (bad / "plan.json").write_text(text[: len(text) // 2])
+    rc, err = _cli(["replay", str(bad)], capsys)
+    assert rc == 2 and len(err) == 1 and "is not valid JSON" in err[0]
+    doc = json.loads(text)
+    doc["pivots"][0]["theta0"] = "abc"
+    (bad / "plan.json").write_text(json.dumps(doc))
+    for cmd in ("replay", "view"):
+        rc, err = _cli([cmd, str(bad)], capsys)
+        assert rc == 2 and len(err) == 1, (cmd, err)
+        assert "pivot 0: theta0 must be a finite number (rad), got 'abc'" in err[0]
+
+
+def test_replay_out_is_refused_before_the_replay(plan_dir, tmp_path, capsys, monkeypatch):
+    from jaxpivot.sim import mujoco_replay
+
+    keep = tmp_path / "keep.npz"
+    keep.write_bytes(b"user data")
+    real = mujoco_replay.replay
+
+    def no_replay(*a, **k):
+        raise AssertionError("the replay ran before --out was checked")
+
+    monkeypatch.setattr(mujoco_replay, "replay", no_replay)
+    rc, err = _cli(["replay", str(plan_dir), "--out", str(keep)], capsys)
+    assert rc == 2 and len(err) == 1 and "is an existing file" in err[0]
+    assert keep.read_bytes() == b"user data"
+    done = tmp_path / "done"
+    done.mkdir()
+    (done / "replay.json").write_text("{}")
+    rc, err = _cli(["replay", str(plan_dir), "--out", str(done)], capsys)
+    assert rc == 2 and "already holds a replay.json" in err[0]
+    monkeypatch.setattr(mujoco_replay, "replay", real)
+    rc, _ = _cli(["replay", str(plan_dir), "--out", str(keep), "--force"], capsys)
+    assert rc == 0 and (keep / "replay.json").is_file()
+
+
+def test_batch_hands_a_sliding_object_to_the_hinge_alone(robot, arm, plan_dir):
+    # a weak release grip (as in the per-step handoff test): the object still slides when
+    # the arm is at rest; the batched run goes on on the hinge alone too, and both engines
+    # stop at the same step (t_swing_max) at the same angle
+    from jaxpivot.sim import _replay_batch as rb
+    from jaxpivot.sim._replay_servo import build_servo_arm
+
+    traj = Trajectory.from_json(plan_dir / "trajectory_0.json")
+    T = traj.duration
+    ref = engine.reference(traj, t0=T - 0.05, t1=T + 0.06, dt=1e-4, t_r=T, brake=0.05)
+    grip = engine.Grip(T, None, 0.0188)
+    step = engine.run(arm, robot, ref, grip, 0.1, t_swing_max=0.4)
+    sa = build_servo_arm(robot, P)
+    q_r = traj.sample(np.array([T]))[0][0]
+    M = rb._Probe(sa).at(q_r, np.zeros(robot.nq), 0.1, 0.0)[0]
+    sa.set_servo(rb.Servo.critical(np.diag(M), 100.0))
+    K = ref.q.shape[0]
+    case = rb.Case(ref, grip, 0.1, 0.0, P, (np.full(K, 0.1), np.zeros(K)))
+    res = rb.run_batch(sa, [case], nthread=1, t_swing_max=0.4)
+    assert res.handed[0] and not res.settled[0] and res.steps[0] == step.steps
+    assert abs(res.theta_f[0] - step.theta_f) <= math.radians(0.05)

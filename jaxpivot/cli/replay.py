@@ -20,7 +20,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
         description="Execute a plan (a folder written by `jaxpivot plan --out`) on the full arm "
         "in MuJoCo: computed-torque tracking with the torques clipped at the URDF effort limits, "
         "the object on a hinge with viscous and Coulomb friction. Prints one line per pivot "
-        "beside the plan's prediction; writes replay.json and replay_pivot<k>.png to --out.",
+        "beside the plan's prediction; writes replay.json and replay_pivot<k>.png to --out. "
+        "The Monte Carlo (-n) runs batched in mujoco.rollout (the arm on feed-forward + servo "
+        "actuators; --engine step: computed torque from Python at every step), with a "
+        "progress bar on a terminal.",
     )
     p.add_argument("plan_dir", help="the plan folder (plan.json, trajectory_<k>.json)")
     p.add_argument("--noise", choices=NOISE_MODELS, default=None,
@@ -35,10 +38,47 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="release timing error, standard deviation in ms (default: the noise "
                    "model's, 5 ms for the paper's)")
     p.add_argument("--dt", type=real(1e-6, 1e-2, unit="s"), default=1e-4,
-                   help="MuJoCo time step, s (RK4; default 1e-4)")
-    p.add_argument("--out", default=None, help="where replay.json and the PNGs go (default: "
-                   "the plan folder)")  # fmt: skip
+                   help="MuJoCo time step, s (default 1e-4; RK4 per step, implicitfast batched)")
+    p.add_argument("--engine", choices=("batch", "step"), default="batch",
+                   help="how the Monte Carlo replays run: batch (default: all at once in "
+                   "mujoco.rollout, the arm on feed-forward + servo actuators) or step (one "
+                   "after the other, computed torque from Python at every step: the reference)")
+    p.add_argument("--out", default=None, help="the folder replay.json and the PNGs go to "
+                   "(default: the plan folder); refused if it is a file or already holds a "
+                   "replay.json, unless --force")  # fmt: skip
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out (a file there, or its replay files)")
     return p
+
+
+def check_out(out, *, force: bool) -> None:
+    """Refuse ``--out`` (before any replay) when it is an existing file, or a folder that holds
+    a ``replay.json`` already, unless ``force`` (an existing file is then replaced by the
+    folder when the replay is written: :func:`clear_out`). Nothing is changed here.
+
+    Raises:
+        OutputPathError: as above, or a parent that is a file or not writable.
+    """
+    from jaxpivot.errors import OutputPathError
+    from jaxpivot.task.output import check_output
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        if not force:
+            raise OutputPathError(f"--out {str(out)!r} is an existing file; give a folder, or "
+                                  f"--force to replace the file by one")  # fmt: skip
+        return
+    if (out / "replay.json").exists() and not force:
+        raise OutputPathError(f"--out {str(out)!r} already holds a replay.json; use --force to "
+                              f"replace it, or another folder")  # fmt: skip
+    check_output(out, force=True)
+
+
+def clear_out(out) -> None:
+    """Remove an existing file at ``out`` (allowed by ``--force`` in :func:`check_out`)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        out.unlink()
 
 
 def run(args) -> int:
@@ -46,13 +86,17 @@ def run(args) -> int:
     from jaxpivot.sim.mujoco_replay import replay
 
     t0 = time.perf_counter()
+    if args.out is not None:
+        check_out(args.out, force=args.force)
     n = args.n if args.n is not None else (200 if args.noise else 0)
     noise = None
     if n:
         noise = NoiseModel.none() if args.noise == "none" else NoiseModel.paper()
     sigma = None if args.release_sigma_ms is None else args.release_sigma_ms / 1000.0
     report = replay(args.plan_dir, brake_ms=args.brake_ms, noise=noise, n=n, seed=args.seed,
-                    dt=args.dt, release_sigma=sigma)  # fmt: skip
+                    dt=args.dt, release_sigma=sigma, engine=args.engine)  # fmt: skip
+    if args.out is not None:
+        clear_out(args.out)
     files = report.write(args.out if args.out is not None else args.plan_dir)
     page = Path(args.plan_dir) / "replay.html"
     if args.out is None and page.is_file():  # the plan's 3D page: now with the replayed object
