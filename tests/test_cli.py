@@ -331,8 +331,21 @@ def test_fit_on_a_log_in_degrees_warns(capsys, trial_log, tmp_path):
     with pytest.warns(FitWarning):
         res = fit_friction(load_trials(log, P), P)
     assert res.warnings  # the same fit the command runs
-    assert main(["fit", str(log)]) == 0
+    assert main(["fit", str(log), "--force"]) == 0
     err = capsys.readouterr().err
     for w in res.warnings:
         assert f"jaxpivot fit: warning: {w}" in err
     assert any("exceeds 180 deg" in w and "degrees" in w for w in res.warnings)
+
+
+def test_fit_on_a_log_in_degrees_exits_2_without_force(capsys, trial_log, tmp_path):
+    """The warning says the fit is meaningless: without --force that is an error, exit 2, one
+    line, nothing on stdout and no figure; a good log still exits 0."""
+    log = _in_degrees(trial_log, tmp_path / "deg.csv")
+    figures = tmp_path / "figs"
+    assert main(["fit", str(log), "--plot", str(figures)]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and not figures.exists()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and "meaningless" in lines[0] and "--force" in lines[0], cap.err
+    assert main(["fit", str(trial_log)]) == 0

@@ -1,7 +1,9 @@
 """``jaxpivot fit TRIALS.csv``: friction coefficients from a trial log.
 
 Prints the coefficients with standard errors and a residual table (or JSON with ``--json``);
-``--plot DIR`` writes predicted-vs-measured and residual figures. Exit codes: 0 ok, 2 bad input.
+``--plot DIR`` writes predicted-vs-measured and residual figures. Exit codes: 0 ok, 2 bad input,
+and 2 for a fit whose residuals no angle measurement can explain (a log in degrees in the radian
+columns: its warning says the fit is meaningless); ``--force`` prints such a fit anyway (exit 0).
 """
 
 from __future__ import annotations
@@ -75,6 +77,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
     p.add_argument("--plot", metavar="DIR", default=None, help="write figures to DIR")
+    p.add_argument("--force", action="store_true",
+                   help="print a fit whose residuals no angle measurement explains (RMS above "
+                   "180 deg, e.g. a log in degrees in the radian columns) instead of refusing "
+                   "it with exit 2")
     return p
 
 
@@ -231,10 +237,22 @@ def _tables(args, res, trials, names) -> str:
     return "\n".join(lines)
 
 
+def _refuse_meaningless(res) -> None:
+    """InvalidInputError for a fit whose RMS residual exceeds ``IMPLAUSIBLE_RMS`` (its warning
+    says the fit is meaningless), naming ``--force``; nothing is printed or written."""
+    from jaxpivot.fit.fitresult import _implausible
+
+    msg = _implausible(np.asarray(res.residuals, float), np.ones(len(res.residuals)))
+    if msg is not None:
+        raise InvalidInputError(f"{msg} (pass --force to print this fit anyway)")
+
+
 def run(args) -> int:
     from jaxpivot.pivot.dynamics import Regime
 
     trials, res = _fit(args)
+    if not args.force:
+        _refuse_meaningless(res)
     figures = _plot(res, trials, Path(args.plot)) if args.plot else []
     names = [Regime(int(c)).name for c in res.regimes]
     print(
