@@ -1,6 +1,7 @@
 """Fit the friction of an object from a trial log, then plan with the estimate.
 
-``examples/data/trials.csv`` holds 40 swings of exp2's object (theta0, omega0, d, g_p, alpha
+The trial log shipped with jaxpivot as ``trials`` (``jaxpivot/data/trials.csv``, installed with
+the package: ``jaxpivot.resources.trial_log_file("trials")``) holds 40 swings of exp2's object (theta0, omega0, d, g_p, alpha
 and the camera's final angle theta_f, in SI units and radians; see ``jaxpivot.fit.trials`` for
 the columns). It stands in for a real log: it was made by ``jaxpivot.fit.synthetic
 .simulate_trials`` (seed 7) from an object whose mu is 1.3x and sigma_k 0.8x the scene's
@@ -15,15 +16,15 @@ exp2 with the fitted object instead of the scene's nominal one.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
 
 import jaxpivot as jp
+from jaxpivot.resources import trial_log_file
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--quick", action="store_true", help="accepted for symmetry with the others")
-ap.add_argument("--log", default=str(Path(__file__).with_name("data") / "trials.csv"))
+ap.add_argument("--log", default=str(trial_log_file("trials")))
 args = ap.parse_args()
 
 # What is known of the object (geometry, mass, d0) and a starting guess for the friction: the

@@ -66,3 +66,28 @@ def scene_file(name: str, robot: str = "baxter") -> Path:
 def _hint(name: str, known: list[str]) -> str:
     close = difflib.get_close_matches(name, known, n=1)
     return f" Did you mean '{close[0]}'?" if close else ""
+
+
+# ---------------------------------------------------------------------------------------------
+# the shipped trial logs (package data ``jaxpivot/data/*.csv``)
+
+
+def known_trial_logs() -> list[str]:
+    """Names of the trial logs shipped with jaxpivot (``jaxpivot/data/<name>.csv``)."""
+    return sorted(Path(p.name).stem for p in files("jaxpivot").joinpath("data").iterdir()
+                  if p.name.endswith(".csv"))
+
+
+def trial_log_file(name: str) -> Path:
+    """The shipped trial log ``name`` (e.g. ``"trials"``: 40 simulated swings of exp2's object,
+    see ``examples/fit_and_plan.py``), a ``.csv`` path for :func:`jaxpivot.fit.trials.load_trials`
+    and ``jaxpivot fit NAME``. Raises :class:`jaxpivot.errors.TrialLogError` naming the known
+    logs when there is none of that name."""
+    from jaxpivot.errors import TrialLogError
+
+    candidate = Path(str(files("jaxpivot").joinpath("data", f"{name}.csv")))
+    if not candidate.is_file():
+        known = known_trial_logs()
+        raise TrialLogError(f"no shipped trial log named {name!r} (known: "
+                            f"{', '.join(known)}).{_hint(name, known)}")
+    return candidate

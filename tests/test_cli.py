@@ -308,6 +308,20 @@ def test_fit_prints_the_results_warnings_on_stderr(capsys, trial_log):
     assert "-0.000" not in cap.out
 
 
+def test_fit_reads_the_shipped_log_by_name(capsys, tmp_path, monkeypatch):
+    """`jaxpivot fit trials` fits the log installed with the package (not a file in the
+    current folder); an unknown name says which logs there are; a file of that name wins."""
+    monkeypatch.chdir(tmp_path)  # no trials.csv here: the name is what finds the log
+    assert main(["fit", "trials", "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["trials"]) == 40
+    assert main(["fit", "trial"]) == 2
+    err = capsys.readouterr().err
+    assert "no shipped trial log named 'trial'" in err and "known: trials" in err
+    simulate_trials(P, 5, seed=2).to_csv(tmp_path / "trials")
+    assert main(["fit", "trials", "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["trials"]) == 5
+
+
 def _in_degrees(src, dst):
     """The same log with its angle columns written in degrees under the radian names."""
     with open(src, newline="") as f:

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from jaxpivot.resources import trial_log_file
+
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 # what each example must print (and write), checked after running it in a fresh folder
@@ -46,6 +48,6 @@ def test_the_fit_recovers_the_logs_object():
     import jaxpivot as jp
 
     known = jp.load_scene("exp2").object.params
-    fit = jp.fit_friction(jp.load_trials(EXAMPLES / "data" / "trials.csv", known), known)
+    fit = jp.fit_friction(jp.load_trials(trial_log_file("trials"), known), known)
     assert fit.params.mu == pytest.approx(1.3 * known.mu, rel=0.05)
     assert fit.params.sigma_k == pytest.approx(0.8 * known.sigma_k, rel=0.05)

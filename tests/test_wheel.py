@@ -112,7 +112,8 @@ def test_wheel_holds_data_license_and_every_subpackage(installed):
                if "__pycache__" not in p.parts]
     missing += [m for m in modules if m not in names]
     data = ["jaxpivot/robots/baxter/robot.toml",
-            *(f"jaxpivot/robots/baxter/scenes/{s}.toml" for s in SCENES)]
+            *(f"jaxpivot/robots/baxter/scenes/{s}.toml" for s in SCENES),
+            "jaxpivot/data/trials.csv"]  # the shipped trial log (`jaxpivot fit trials`)
     missing += [d for d in data if d not in names]
     assert not missing, f"the wheel lacks {missing}"
     assert any(re.fullmatch(r"jaxpivot-[^/]+\.dist-info/licenses/LICENSE", n) for n in names), \
@@ -134,6 +135,13 @@ def test_installed_package_comes_from_the_venv(installed):
         path = Path(line).resolve()
         assert path.is_relative_to(vdir.resolve()), f"{path} is not inside the new venv {vdir}"
         assert not path.is_relative_to(ROOT), f"{path} comes from the source tree"
+
+
+def test_fit_of_the_shipped_log_by_name(installed):
+    vdir, _, work = installed
+    proc = _ok(_run(["jaxpivot", "fit", "trials", "--json"], cwd=work, env=_clean_env(vdir),
+                    timeout=300, what="jaxpivot fit trials"), "jaxpivot fit trials")
+    assert len(json.loads(proc.stdout)["trials"]) == 40
 
 
 def test_version_from_the_command_and_python_m(installed):

@@ -44,7 +44,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "lines; columns theta0, omega0, d, g_p, alpha, theta_f in rad and SI, or *_deg forms; "
         "stop-model trials give t_brake, v_perp [, v_radial, omega_g] instead of omega0).",
     )
-    p.add_argument("trials", help="trial log (.csv, .jsonl)")
+    p.add_argument("trials", help="trial log (.csv, .jsonl), or the name of a log shipped with "
+                   "jaxpivot (trials: 40 simulated swings of exp2's object)")
     p.add_argument(
         "--object",
         default="paper",
@@ -158,6 +159,18 @@ def _plot(res, trials, out_dir: Path) -> list[str]:
     return [str(f1), str(f2)]
 
 
+def _log_path(text: str) -> Path:
+    """The trial log ``text`` names: an existing file, else a bare name (no folder, no suffix)
+    of a shipped log (:func:`jaxpivot.resources.trial_log_file`), else the path as typed (its
+    reader then says it is missing)."""
+    path = Path(text)
+    if path.exists() or path.suffix or path.parent != Path("."):
+        return path
+    from jaxpivot.resources import trial_log_file
+
+    return trial_log_file(text)
+
+
 def _fit(args):
     """(trials, FitResult) for the options; FitWarnings are kept in the result, not raised."""
     from jaxpivot.fit.estimation import fit_friction
@@ -166,7 +179,7 @@ def _fit(args):
     if args.plot and Path(args.plot).exists() and not Path(args.plot).is_dir():
         raise UsageError("--plot", f"{args.plot!r} is a file, not a folder")
     params = _load_object(args.object)
-    trials = load_trials(args.trials, params)
+    trials = load_trials(_log_path(args.trials), params)
     noise = None if args.noise_deg is None else float(np.deg2rad(args.noise_deg))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FitWarning)
