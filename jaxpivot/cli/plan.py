@@ -121,13 +121,16 @@ def _deg_in(deg: float, flag: str) -> float:
 
 
 def format_plan(plan, seconds: float | None = None) -> str:
-    """The plan as a few lines of text: strategy, duration and each pivot (deg, mm, SI)."""
+    """The plan as a few lines of text: strategy, duration and each pivot (deg, mm, SI) with
+    the action's success probability; with ``seconds`` (the command's wall time, s) where the
+    time went: plan.json's stage times and the rest (reading the scene, writing the files)."""
     f = fmt
     lines = [f"scene {plan.scene}: strategy {plan.strategy}, duration {f(plan.duration, '.3f')} s"]
     for k, p in enumerate(plan.pivots):
         head = (f"  pivot {k}: theta {f(math.degrees(p.theta0), '.2f')} -> "
                 f"{f(math.degrees(p.theta_f), '.2f')} deg (wanted "
-                f"{f(math.degrees(p.theta_d), '.2f')}), d = {f(p.d * 1000, '.2f')} mm, ")
+                f"{f(math.degrees(p.theta_d), '.2f')}; {_success(p)}), "
+                f"d = {f(p.d * 1000, '.2f')} mm, ")
         where = (f"cos(phi) = {f(p.cos_phi, '+.3f')}, g_p = {f(p.g_p, '.3f')} m/s^2, alpha = "
                  f"{f(math.degrees(p.alpha), '.1f')} deg")
         if p.stop is None:
@@ -142,5 +145,27 @@ def format_plan(plan, seconds: float | None = None) -> str:
     for fb in plan.fallbacks:
         lines.append(f"  fallback: {fb}")
     if seconds is not None:
-        lines.append(f"  planned in {seconds:.2f} s")
+        lines.append(_time_spent(plan, seconds))
     return "\n".join(lines)
+
+
+def _success(pivot) -> str:
+    """``P(success) 0.203``: the action's estimate (plan.json's action_success_probability)."""
+    prob = pivot.success_probability
+    return "P(success) not estimated" if prob is None else f"P(success) {fmt(prob, '.3f')}"
+
+
+_STAGES = (("planning", "paths"), ("action", "action"), ("timing", "timing law"),
+           ("other", "other"))  # fmt: skip
+
+
+def _time_spent(plan, seconds: float) -> str:
+    """Where the command's ``seconds`` went: plan.json's timings (they add up to its total)
+    and the rest of the command (the scene read, the files written)."""
+    times = plan.stage_times()
+    if "total" not in times:
+        return f"  done in {seconds:.2f} s"
+    parts = ", ".join(f"{label} {times[k]:.2f}" for k, label in _STAGES if k in times)
+    return (f"  planned in {times['total']:.2f} s ({parts}); {seconds:.2f} s in all with "
+            f"reading the scene and writing the files "
+            f"({seconds - times['total']:.2f} s)")

@@ -29,7 +29,7 @@ from jaxpivot.task._context import (
 )
 from jaxpivot.task._context import approach_waypoint as _approach_waypoint
 from jaxpivot.task._context import pivot_position as _pivot_position
-from jaxpivot.task.braking import pivot_with_braking
+from jaxpivot.task.braking import pivot_with_braking, release_command
 from jaxpivot.task.choices import SplitRule
 from jaxpivot.task.records import GripperEvent, PivotEvent, Segment
 
@@ -112,7 +112,8 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     traj = timed_path(ctx, path, speed * g_ratio, "timing", require="")
     _check_swing(ctx, q_end, theta0, float(act.theta_f))
     t_stop = t_start + float(traj.duration)
-    seg = Segment(traj, theta0, path, True, t_start)
+    seg = Segment(traj, theta0, path, True, t_start,
+                  gripper_events=(release_command(rb, traj.duration, act.d),))
     piv = PivotEvent(
         theta0=theta0, theta_d=sc.theta_d, d=float(act.d), omega0=float(act.omega0),
         g_p=float(g_p), alpha=float(alpha), theta_f=float(act.theta_f), v_star=v_star,

@@ -180,8 +180,8 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
         t_release=act.t_release, d_hold=float(rb.d_hold), braking=(t_peak, T), predicted_t=t,
         predicted_theta=theta, hold_margin=margin, v_release=v_rel, omega_gripper=omega_g,
         t_settled=float(t[-1]), forcing=forcing)
-    event = GripperEvent(act.t_release - rb.finger_delay, act.d, rb.finger_delay, "release")
-    seg = Segment(traj, theta0, path, True, t_start, gripper_events=(event,))
+    seg = Segment(traj, theta0, path, True, t_start,
+                  gripper_events=(release_command(rb, act.t_release, act.d),))
     piv = PivotEvent(
         theta0=theta0, theta_d=sc.theta_d, d=float(act.d), omega0=w_equiv, g_p=float(g_p),
         alpha=float(alpha), theta_f=float(act.theta_f), v_star=v_rel, cos_phi=end.cos_phi,
@@ -190,3 +190,13 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
         r_perp=rb.r_perp(q_end, theta0), gripper_end_speed=0.0, action=act,
         stop_model="braking", stop=stop, t_rest=t_start + max(float(t[-1]), T))  # fmt: skip
     return [seg], [piv]
+
+
+def release_command(robot, t_release: float, d: float) -> GripperEvent:
+    """The finger command of a release: the fingers at ``d`` (m) at ``t_release`` (s from the
+    segment start), so commanded the robot's ``finger_delay`` (s) earlier. Every stop model
+    uses it: under the braking model ``t_release`` is the action's release during the
+    braking, under the instantaneous ones (``impulse``, ``paper``) the stop at the segment's
+    end, where the paper's gripper opens to d as the arm stops."""
+    delay = float(robot.finger_delay)
+    return GripperEvent(float(t_release) - delay, float(d), delay, "release")

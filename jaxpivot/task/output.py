@@ -302,7 +302,6 @@ def plot_speed(plan, robot):
     fig = _figure(8.0, 4.2, (0.7, 0.15, 0.35, 0.95))
     ax = fig.add_subplot()
     ax.plot(t, pivot_speed(robot, q, qd), label="pivot point speed")
-    braking = any(p.stop is not None for p in plan.pivots)
     for k, p in enumerate(plan.pivots):
         t_mark = p.t_stop if p.stop is None else p.t_stop - p.stop.braking[1] + p.stop.t_release
         what = "stop" if p.stop is None else "release"
@@ -313,9 +312,7 @@ def plot_speed(plan, robot):
     ax.grid(alpha=0.25)
     fig.legend(loc="lower center", bbox_to_anchor=(0.5, 0.0), fontsize=8, ncol=3,
                frameon=False)  # fmt: skip
-    how = ("the fingers open during the braking" if braking
-           else "the arm stops at v*, the object swings")
-    ax.set_title(f"{plan.scene}: pivot point speed; {how}", fontsize=10)
+    ax.set_title(f"{plan.scene}: pivot point speed; {plan.stop_caption()}", fontsize=10)
     return fig
 
 

@@ -37,7 +37,8 @@ class GripperEvent:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class ReleaseStop:
-    """How a pivot happens under the stop model: the fingers open during the braking.
+    """How a pivot happens under the stop model: the arm brakes to rest and the fingers open on
+    the way (from just before the last speed peak to rest; :attr:`phase` says where).
 
     Attributes:
         t_release: when the fingers are at ``d``, s from the segment start.
@@ -65,6 +66,16 @@ class ReleaseStop:
     omega_gripper: float
     t_settled: float
     forcing: Any = None
+
+    @property
+    def phase(self) -> str:
+        """Where the release falls in the stop: ``"before the braking"`` (``t_release`` before
+        t_a: the fingers open while the arm is still speeding up), ``"during the braking"``
+        (t_a <= t_release < t_b) or ``"at rest"`` (at t_b or later)."""
+        t_a, t_b = self.braking
+        if self.t_release < t_a:
+            return "before the braking"
+        return "during the braking" if self.t_release < t_b else "at rest"
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -136,6 +147,13 @@ class PivotEvent:
         """|v*|, m/s."""
         return float(np.linalg.norm(self.v_star))
 
+    @property
+    def success_probability(self) -> float | None:
+        """The action solver's estimate of P(|theta_f - theta_d| <= delta) under its noise
+        model (Monte Carlo), or None where the solver made none (or a hand-built event)."""
+        prob = getattr(self.action, "success_probability", None)
+        return None if prob is None else float(prob)
+
     def summary(self) -> dict[str, Any]:
         out = {
             k: _plain(getattr(self, k))
@@ -154,8 +172,7 @@ class PivotEvent:
         if self.action is not None:
             out["action_method"] = getattr(self.action, "method", None)
             out["action_margin"] = _plain(getattr(self.action, "margin", None))
-            prob = getattr(self.action, "success_probability", None)
-            out["action_success_probability"] = _plain(prob)
+            out["action_success_probability"] = self.success_probability
         return out
 
 
@@ -168,7 +185,7 @@ class Segment:
         object_angle: the object's angle in the gripper during this segment, rad.
         path: the geometric joint path it was timed on, rad, (N, n).
         ends_with_pivot: True when the segment ends with a pivot (under the stop model the arm
-            brakes to rest and the fingers open during the braking; else it stops at speed v*).
+            brakes to rest and the fingers open on the way; else it stops at speed v*).
         t_start: time from the start of the plan, s.
         gripper_events: finger commands during the segment (:class:`GripperEvent`), in order.
     """
@@ -236,7 +253,8 @@ class Plan:
         pivots: :class:`PivotEvent` s (one per pivot, in order).
         waypoints: the waypoints tried (:class:`WaypointAttempt`).
         fallbacks: one sentence per fallback taken, in order.
-        timings: seconds spent per stage (``"action"``, ``"planning"``, ``"timing"``, ``"total"``).
+        timings: seconds spent per stage of ``plan_task`` (``"action"``, ``"planning"``,
+            ``"timing"``, ``"total"``: the whole call); :meth:`stage_times` adds ``"other"``.
         joint_names: names of the arm joints.
         params: the object parameters the plan was made with (the scene's, or the override
             given to ``plan_task``); what the outputs draw the swing with. ``None`` for a
@@ -286,6 +304,33 @@ class Plan:
         """The first pivot event."""
         return self.pivots[0]
 
+    def stage_times(self) -> dict[str, float]:
+        """``timings`` with ``"other"``: the part of ``"total"`` no stage counted (inverse
+        kinematics of the ends, set-up, imports, the direction check), s; the stages and
+        ``"other"`` add up to ``"total"``. Without a ``"total"`` (a hand-built plan) the
+        timings as given."""
+        out = {k: float(v) for k, v in self.timings.items()}
+        if "total" in out:
+            counted = sum(v for k, v in out.items() if k not in ("total", "other"))
+            out["other"] = out["total"] - counted
+        return out
+
+    def stop_caption(self) -> str:
+        """What the stops do, in words, from the plan's own times (plan clock, s): under the
+        braking model per pivot where its release falls (:attr:`ReleaseStop.phase`), e.g.
+        ``"fingers at d before the braking (release 0.272 s, braking 0.372-0.480 s)"``; under
+        the instantaneous ones ``"the arm stops at v*, the object swings"``."""
+        parts = []
+        for p in self.pivots:
+            if p.stop is None:
+                parts.append(f"the arm stops at v* at {p.t_stop:.3f} s, the object swings")
+                continue
+            t0 = p.t_stop - p.stop.braking[1]  # the segment's start on the plan clock
+            t_a, t_b = (t0 + t for t in p.stop.braking)
+            parts.append(f"fingers at d {p.stop.phase} (release {t0 + p.stop.t_release:.3f} s, "
+                         f"braking {t_a:.3f}-{t_b:.3f} s)")  # fmt: skip
+        return "; ".join(parts) if parts else "no pivot: the object is carried"
+
     def trajectory(self):
         """All segments joined: (t (M,), q (M, n), qd, qdd), times from the plan start."""
         ts, qs, qds, qdds = [], [], [], []
@@ -326,7 +371,7 @@ class Plan:
             "fallbacks": list(self.fallbacks),
             "attempts": [dataclasses.asdict(a) for a in self.attempts],
             "settings": dict(self.settings),
-            "timings": dict(self.timings),
+            "timings": self.stage_times(),
         }
 
 

@@ -1,0 +1,157 @@
+"""What the docs promise of a plan, checked on real plans (issue 29, sec. 7).
+
+* plan.json's timings add up: the stages and ``"other"`` make ``"total"``, and the command's
+  summary line says where the rest of its wall time went.
+* The summary prints each pivot's success probability beside theta_f.
+* ``speed.png``'s caption says where the release falls, from the plan's own times.
+* Under the instantaneous stop models (``paper``, ``impulse``) the pivot segment carries the
+  finger command too: open to d at the stop, commanded ``finger_delay`` s before.
+
+Two exp1 plans made here (module fixtures, ~10-30 s each): the braking model and the paper's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import re
+import time
+
+import numpy as np
+import pytest
+
+from jaxpivot.arm.robot import shared_robot
+from jaxpivot.cli.plan import format_plan
+from jaxpivot.task import output
+from jaxpivot.task.records import PivotEvent, Plan, ReleaseStop
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return shared_robot("baxter", "right")
+
+
+@pytest.fixture(scope="module")
+def braking_plan():
+    from jaxpivot.task.algorithm1 import plan_task
+
+    return plan_task("exp1")
+
+
+@pytest.fixture(scope="module")
+def paper_plan():
+    from jaxpivot.task.algorithm1 import plan_task
+
+    return plan_task("exp1", stop_model="paper")
+
+
+# ---------------------------------------------------------------------------------------------
+# timings
+
+
+def test_the_stage_times_add_up_to_the_total(braking_plan):
+    times = braking_plan.summary()["timings"]
+    assert set(times) == {"action", "planning", "timing", "other", "total"}
+    stages = times["action"] + times["planning"] + times["timing"] + times["other"]
+    assert stages == pytest.approx(times["total"], abs=1e-9)
+    assert times["other"] >= 0.0 and times["total"] > 0.0
+
+
+def test_the_command_says_where_its_time_went(braking_plan, tmp_path, monkeypatch, capsys):
+    """`jaxpivot plan` prints plan.json's total as "planned in", its stages, and the rest of
+    its wall time (the scene read, the files written) apart, so the figures add up."""
+    import jaxpivot.task.algorithm1 as algorithm1
+    from jaxpivot.cli.app import main
+
+    def planner(*args, **kwargs):  # the module's plan, timed as a run of 0.2 s would be
+        t0 = time.perf_counter()
+        time.sleep(0.2)
+        total = time.perf_counter() - t0
+        return dataclasses.replace(braking_plan, timings={"action": 0.05, "planning": 0.04,
+                                                          "timing": 0.03, "total": total})
+
+    monkeypatch.setattr(algorithm1, "plan_task", planner)
+    out = tmp_path / "exp1"
+    assert main(["plan", "exp1", "--out", str(out), "--no-html", "--no-figures"]) == 0
+    text = capsys.readouterr().out
+    doc = json.loads((out / "plan.json").read_text())
+    m = re.search(r"planned in ([\d.]+) s \(paths ([\d.]+), action ([\d.]+), timing law "
+                  r"([\d.]+), other ([\d.]+)\); ([\d.]+) s in all with reading the scene and "
+                  r"writing the files \(([\d.]+) s\)", text)  # fmt: skip
+    assert m, text
+    total, paths, action, timing, other, wall, rest = map(float, m.groups())
+    times = doc["timings"]
+    assert total == pytest.approx(times["total"], abs=0.006)
+    assert paths + action + timing + other == pytest.approx(total, abs=0.03)
+    assert other == pytest.approx(times["total"] - 0.12, abs=0.006)
+    assert total + rest == pytest.approx(wall, abs=0.011) and rest > 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# the success probability
+
+
+def test_the_summary_prints_the_success_probability(braking_plan):
+    p = braking_plan.pivot
+    prob = p.success_probability
+    assert prob is not None and 0.0 <= prob <= 1.0
+    assert braking_plan.summary()["pivots"][0]["action_success_probability"] == prob
+    line = format_plan(braking_plan).splitlines()[1]
+    assert f"deg (wanted {math.degrees(p.theta_d):.2f}; P(success) {prob:.3f})" in line, line
+
+
+def test_a_pivot_without_an_estimate_says_so():
+    z = np.zeros(3)
+    piv = PivotEvent(theta0=0.1, theta_d=0.0, d=0.0171, omega0=-4.0, g_p=9.8, alpha=0.0,
+                     theta_f=0.01, v_star=z, cos_phi=-0.99, phi=3.0, q_stop=np.zeros(2),
+                     position=z, t_stop=1.0, segment=0, r_perp=z,
+                     gripper_end_speed=0.3)  # fmt: skip
+    hand = Plan("hand", "direct", (), (piv,), (), (), {}, ("j0", "j1"))
+    text = format_plan(hand, 1.5)
+    assert "P(success) not estimated" in text
+    assert text.splitlines()[-1] == "  done in 1.50 s"  # a hand-built plan has no stage times
+
+
+# ---------------------------------------------------------------------------------------------
+# speed.png's caption
+
+
+def _stop(t_release: float) -> ReleaseStop:
+    z = np.zeros(3)
+    return ReleaseStop(t_release, 0.01, (0.4, 0.5), z, z, 0.1, z, 0.0, 0.6)
+
+
+def test_release_phase_is_read_from_the_times():
+    assert _stop(0.3).phase == "before the braking"
+    assert _stop(0.4).phase == "during the braking"
+    assert _stop(0.5).phase == "at rest"
+
+
+def test_the_speed_caption_says_when_the_fingers_open(braking_plan, paper_plan, robot):
+    p = braking_plan.pivot
+    t0 = p.t_stop - p.stop.braking[1]
+    t_rel, (t_a, t_b) = t0 + p.stop.t_release, (t0 + t for t in p.stop.braking)
+    title = output.plot_speed(braking_plan, robot).axes[0].get_title()
+    phase = ("before the braking" if t_rel < t_a
+             else "during the braking" if t_rel < t_b else "at rest")  # fmt: skip
+    assert f"fingers at d {phase} (release {t_rel:.3f} s, braking {t_a:.3f}-{t_b:.3f} s)" in title
+    title = output.plot_speed(paper_plan, robot).axes[0].get_title()
+    assert f"the arm stops at v* at {paper_plan.pivot.t_stop:.3f} s" in title
+
+
+# ---------------------------------------------------------------------------------------------
+# the finger command under the instantaneous stop models
+
+
+def test_the_paper_model_commands_the_fingers_open_at_the_stop(paper_plan, robot, tmp_path):
+    seg, p = paper_plan.segments[0], paper_plan.pivot
+    assert p.stop is None and seg.ends_with_pivot
+    (event,) = seg.gripper_events
+    delay = float(robot.finger_delay)
+    assert event.what == "release" and event.delay == pytest.approx(delay, abs=1e-12)
+    assert event.finger_distance == pytest.approx(p.d, abs=1e-12)
+    assert event.time + event.delay == pytest.approx(seg.duration, abs=1e-9)  # at the stop
+    output.write_plan(paper_plan, robot, tmp_path / "out", figures=False)
+    doc = json.loads((tmp_path / "out" / "trajectory_0.json").read_text())
+    assert doc["gripper_events"] == [event.to_dict()]
