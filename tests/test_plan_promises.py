@@ -17,6 +17,7 @@ import json
 import math
 import re
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -155,3 +156,50 @@ def test_the_paper_model_commands_the_fingers_open_at_the_stop(paper_plan, robot
     output.write_plan(paper_plan, robot, tmp_path / "out", figures=False)
     doc = json.loads((tmp_path / "out" / "trajectory_0.json").read_text())
     assert doc["gripper_events"] == [event.to_dict()]
+
+
+# ---------------------------------------------------------------------------------------------
+# studies: the help's pointer and the docs' own perturbation file
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_study_help_points_to_a_docs_section_that_exists(capsys):
+    from jaxpivot.cli.app import main
+
+    assert main(["study", "--help"]) == 0
+    text = capsys.readouterr().out
+    refs = re.findall(r"(docs/[\w/.-]+\.md)#([\w-]+)", text)
+    assert refs, text
+    for page, anchor in refs:
+        assert "{#" + anchor + "}" in (ROOT / page).read_text(), (page, anchor)
+    assert "README" not in text
+
+
+def _toml_blocks(text: str) -> list[str]:
+    return re.findall(r"```toml\n(.*?)```", text, re.S)
+
+
+def test_the_docs_perturbation_cases_plan_on_exp1(tmp_path):
+    """The explicit cases of the perturbation files the docs show (the Batch planning section
+    and jaxpivot.study.perturb's docstring) plan on exp1, the scene of the docs' command."""
+    import textwrap
+
+    import jaxpivot.study.perturb as perturb
+    from jaxpivot.study.batch import Status, run_study
+    from jaxpivot.task.scene import load_scene
+
+    (page,) = [b for b in _toml_blocks((ROOT / "docs/guide/sweeps.md").read_text())
+               if "[[case]]" in b]  # fmt: skip
+    doc = perturb.__doc__
+    module = textwrap.dedent(doc[doc.index("    seed = 7"):doc.index("Every key is optional")])
+    scene = load_scene("exp1")
+    cases = []
+    for k, text in enumerate((page, module)):
+        path = tmp_path / f"perturb{k}.toml"
+        path.write_text(text)
+        found = [p for p in perturb.load_perturbations(path, scene) if p.name == "low goal"]
+        assert len(found) == 1
+        cases += found
+    res = run_study(scene, cases)
+    assert [r.status for r in res.rows] == [Status.OK, Status.OK], [r.reason for r in res.rows]

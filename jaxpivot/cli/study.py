@@ -1,10 +1,11 @@
 """``jaxpivot study SCENE --perturb FILE --workers N``: plan many perturbed scenes into one table.
 
-The perturbation file (TOML; format in :mod:`jaxpivot.study.perturb` and the README) gives
-explicit cases and/or random draws of goal offsets, theta0, theta_d, obstacle offsets and
-object parameters. Each perturbed scene is planned (``plan_task``) on a local pool of
-``--workers`` processes (Dask; 1: serially here) or on a Dask cluster (``--scheduler``);
-every scene gives one row of ``--out`` (CSV), a failed one with its reason.
+The perturbation file (TOML; its format: docs/guide/sweeps.md#batch-planning, the docs page
+"Batched sweeps and studies", and the module jaxpivot.study.perturb) gives explicit cases
+and/or random draws of goal offsets, theta0, theta_d, obstacle offsets and object parameters.
+Each perturbed scene is planned (``plan_task``) on a local pool of ``--workers`` processes
+(Dask; 1: serially here) or on a Dask cluster (``--scheduler``); every scene gives one row of
+``--out`` (CSV), a failed one with its reason.
 Exit codes: 0 the table was written, 1 no scene could be planned, 2 bad input.
 """
 

@@ -16,10 +16,10 @@ ending in ``_deg``, object fields in SI::
 
     [[case]]          # explicit scenes (any number), planned first, in order
     name = "low goal"
-    goal_offset = [0.0, 0.0, -0.25]            # m
+    goal_offset = [0.0, 0.0, -0.10]            # m
     theta0_deg = 8.0                           # absolute, replaces the scene's
     theta_d_deg = 0.0
-    obstacle_offset = { table = [0.0, 0.0, 0.05] }
+    obstacle_offset = { table = [0.0, 0.0, -0.05] }
     object = { mu = 0.004 }                    # absolute object fields, SI
 
 Every key is optional; an unknown key, a wrong type or an out-of-range value is an error
