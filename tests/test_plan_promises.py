@@ -12,6 +12,7 @@ Two exp1 plans made here (module fixtures, ~10-30 s each): the braking model and
 
 from __future__ import annotations
 
+import base64
 import dataclasses
 import json
 import math
@@ -203,3 +204,62 @@ def test_the_docs_perturbation_cases_plan_on_exp1(tmp_path):
         cases += found
     res = run_study(scene, cases)
     assert [r.status for r in res.rows] == [Status.OK, Status.OK], [r.reason for r in res.rows]
+
+
+# ---------------------------------------------------------------------------------------------
+# the plan carries its scene
+
+
+WALL = '''
+[[obstacles]]
+name = "wall"
+type = "box"
+size = [0.05, 0.3, 0.3]
+position = [0.3, 0.45, 0.1]
+'''
+
+
+def test_view_from_another_folder_draws_the_plans_own_scene(tmp_path, monkeypatch, capsys):
+    """A user's scene (exp1 with an extra wall) planned by a relative path: `jaxpivot view`
+    run from another folder draws the wall (the scene comes from plan.json, not from the
+    typed path, which does not resolve there, nor from the bundled exp1)."""
+    from jaxpivot.cli.app import main
+    from jaxpivot.task.scene import load_scene
+    from jaxpivot.task.scene_json import scene_from_dict, scene_to_dict
+    from jaxpivot.viewer.source import read_source
+
+    work, other = tmp_path / "work", tmp_path / "other"
+    work.mkdir()
+    other.mkdir()
+    (work / "my_exp1.toml").write_text(load_scene("exp1").path.read_text() + WALL)
+    monkeypatch.chdir(work)
+    assert main(["plan", "my_exp1.toml", "--out", "plan", "--no-figures", "--no-html",
+                 "--stop-model", "paper"]) == 0  # fmt: skip
+    doc = json.loads((work / "plan" / "plan.json").read_text())
+    assert doc["scene_file"] == "my_exp1.toml"  # as typed: it means nothing elsewhere
+    assert scene_to_dict(scene_from_dict(doc["scene_record"])) == doc["scene_record"]
+    monkeypatch.chdir(other)
+    capsys.readouterr()
+    assert main(["view", str(work / "plan")]) == 0
+    assert "note:" not in capsys.readouterr().err  # no fallback to a file or a name
+    page = (work / "plan" / "replay.html").read_text()
+    (lines,) = re.findall(r'<script id="jp-commands"[^>]*>\n(.*?)</script>', page, re.S)
+    blob = b"".join(base64.b64decode(line) for line in lines.split())
+    assert b"/meshcat/obstacles/wall" in blob and b"/meshcat/obstacles/table" in blob
+    src = read_source(work / "plan")
+    wall = {o.name: o for o in src.obstacles}["wall"]
+    assert wall.pose[:3, 3] == pytest.approx([0.3, 0.45, 0.1], abs=1e-12)
+
+
+def test_a_bad_scene_record_is_one_line(tmp_path):
+    from jaxpivot.errors import InvalidInputError
+    from jaxpivot.task.scene import load_scene
+    from jaxpivot.task.scene_json import scene_from_dict, scene_to_dict
+
+    record = scene_to_dict(load_scene("exp2"))
+    del record["obstacles"]
+    with pytest.raises(InvalidInputError, match="scene record is not readable .missing key "
+                       "'obstacles'"):  # fmt: skip
+        scene_from_dict(record)
+    with pytest.raises(InvalidInputError, match="version 7"):
+        scene_from_dict({"version": 7})

@@ -148,6 +148,7 @@ def test_view_bad_input_is_one_line_and_exit_2(plan_dir, tmp_path, capsys):
 def test_a_missing_scene_file_falls_back_to_the_name_and_says_so(plan_dir, tmp_path):
     folder = _copy(plan_dir, tmp_path)
     doc = json.loads((folder / "plan.json").read_text())
+    del doc["scene_record"]  # a plan written before plan.json carried its scene
     doc["scene_file"] = str(tmp_path / "moved" / "exp1.toml")
     (folder / "plan.json").write_text(json.dumps(doc))
     src = read_source(folder)

@@ -343,10 +343,16 @@ class Plan:
         return tuple(np.concatenate(x) for x in (ts, qs, qds, qdds))
 
     def summary(self) -> dict[str, Any]:
-        """A JSON-ready description of the plan."""
+        """A JSON-ready description of the plan. ``"scene_record"`` is the scene itself
+        (:func:`jaxpivot.task.scene_json.scene_to_dict`: obstacles, object, ends, settings, as
+        planned), what a plan folder is drawn with; ``"scene_file"`` only says where it was
+        read from (the path as given)."""
+        from jaxpivot.task.scene_json import scene_to_dict
+
         return {
             "scene": self.scene,
             "scene_file": None if self.scene_file is None else str(self.scene_file),
+            "scene_record": None if self.scene_data is None else scene_to_dict(self.scene_data),
             "object_params": None if self.params is None else self.params.to_dict(),
             "strategy": self.strategy,
             "duration": self.duration,

@@ -1,9 +1,11 @@
 """What the 3D replay draws, read from a plan folder or an in-memory plan: :func:`read_source`.
 
 A plan folder (``jaxpivot plan --out DIR``) holds ``plan.json`` and ``trajectory_<k>.json``;
-the obstacles and the object's shape are not in it, so the scene is loaded from the plan's
-``scene_file`` (else by its name; a note says so). A :class:`jaxpivot.task.records.Plan`
-carries its scene. The object's swing after each release is the plan's own prediction: under
+``plan.json`` carries the scene it was planned for (``"scene_record"``,
+:mod:`jaxpivot.task.scene_json`): its obstacles and the object's shape are drawn from there,
+wherever the folder is opened. Only a plan written before the record existed falls back to
+its ``scene_file`` (the path as typed), else to the installed scene of its name (a note says
+so). A :class:`jaxpivot.task.records.Plan` carries its scene (``scene_data``). The object's swing after each release is the plan's own prediction: under
 the braking stop model the stored ``predicted`` θ(t) (from ``pivot.stop.stop_trace``), under
 the instantaneous ones (``impulse``, ``paper``) the swing of eqs. 1-4 from the plan's ω0, d,
 g_p and α, recomputed with the plan's object parameters. A MuJoCo replay result
@@ -134,7 +136,8 @@ def read_source(plan_or_dir, *, replay=None) -> PlanSource:
         folder = Path(plan_or_dir)
         doc = _plan_json(folder)
         segments = _folder_segments(folder, doc)
-        scene = _scene_of(None, doc.get("scene_file"), doc.get("scene"), notes)
+        scene = _scene_of(_record(doc.get("scene_record")), doc.get("scene_file"),
+                          doc.get("scene"), notes)  # fmt: skip
         params = doc.get("object_params")
         if params is not None:
             from jaxpivot.pivot.params import ObjectParams
@@ -212,8 +215,18 @@ def _folder_segments(folder: Path, doc: dict) -> tuple[SegmentView, ...]:
     return tuple(out)
 
 
+def _record(data):
+    """The Scene of plan.json's ``scene_record`` (None: a plan without one)."""
+    if data is None:
+        return None
+    from jaxpivot.task.scene_json import scene_from_dict
+
+    return scene_from_dict(data)
+
+
 def _scene_of(scene_data, scene_file, name, notes):
-    """The plan's scene: its record, else loaded from its file, else by its name (noted)."""
+    """The plan's scene: its record, else (an older plan) loaded from its file, else by its
+    name (noted)."""
     if scene_data is not None:
         return scene_data
     from jaxpivot.task.scene import load_scene
