@@ -263,3 +263,39 @@ def test_a_bad_scene_record_is_one_line(tmp_path):
         scene_from_dict(record)
     with pytest.raises(InvalidInputError, match="version 7"):
         scene_from_dict({"version": 7})
+
+
+# ---------------------------------------------------------------------------------------------
+# theta0 = theta_d: nothing to turn, the object is carried
+
+
+def test_no_turn_plans_a_carry_that_every_output_reads(tmp_path, capsys):
+    """exp1 with theta_d_deg = theta0_deg: a plan without a pivot (strategy "carry"), which
+    says so; its files, figures and 3D page are written, `view` rebuilds the page and
+    `replay` (nothing to replay) says why in one line, exit 2."""
+    from jaxpivot.cli.app import main
+    from jaxpivot.task.scene import load_scene
+
+    text = load_scene("exp1").path.read_text()
+    assert "theta_d_deg = 0.0" in text
+    path = tmp_path / "still.toml"
+    path.write_text(text.replace("theta_d_deg = 0.0", "theta_d_deg = 6.0", 1))
+    out = tmp_path / "plan"
+    assert main(["plan", str(path), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "strategy carry" in printed
+    assert "no pivot: theta0 = theta_d = 6.00 deg, nothing turns" in printed
+    doc = json.loads((out / "plan.json").read_text())
+    assert doc["strategy"] == "carry" and doc["pivots"] == [] and len(doc["segments"]) == 1
+    seg = doc["segments"][0]
+    assert not seg["ends_with_pivot"] and seg["end_speed"] == pytest.approx(0.0, abs=1e-9)
+    assert seg["object_angle_deg"] == pytest.approx(6.0, abs=1e-9)
+    assert [a["status"] for a in doc["attempts"]] == ["used"]
+    assert {"joints.png", "speed.png", "replay.html", "trajectory_0.json"} <= {
+        p.name for p in out.iterdir()}
+    assert "swing.png" not in {p.name for p in out.iterdir()}
+    assert main(["view", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no pivot event to replay" in err[0], err

@@ -142,6 +142,8 @@ def format_plan(plan, seconds: float | None = None) -> str:
                      f"{f(p.speed, '.3f')} m/s (impulse-equivalent omega0 "
                      f"{f(p.omega0, '+.2f')} rad/s), arm at rest at t = {f(p.t_stop, '.3f')} s, "
                      f"{where}, grip margin {f(p.stop.hold_margin * 1000, '.1f')} mN m")
+    if not plan.pivots:  # a carry plan (theta0 = theta_d)
+        lines.append(f"  {plan.stop_caption()}")
     for fb in plan.fallbacks:
         lines.append(f"  fallback: {fb}")
     if seconds is not None:

@@ -13,6 +13,8 @@ to theta_d when the arm stops:
 3. If the direction check fails, or the direct path fails: a soft waypoint P_w at distance h
    from P_f along the direction of eq. 11, then a second one (alone, or with the first:
    ``waypoint_retry``).
+0. theta0 = theta_d (within ``NO_TURN``): nothing needs to turn. The object is carried to
+   P_f without a pivot (``Strategy.CARRY``: one segment timed rest to rest, no pivot event).
 4. The split (eq. 12): pivot mid-path at a point P_i whose motion direction transmits well
    (action recomputed for the pose at P_i), and re-plan the last segment with the object at its
    new angle (``split_rule``: ours keeps the likeliest success, the paper's the best direction).
@@ -35,7 +37,14 @@ import numpy as np
 
 from jaxpivot.errors import InvalidInputError, NotHeldError, TaskInfeasibleError
 from jaxpivot.progress import progress
-from jaxpivot.task._context import PlanningContext, StageReporter, StopModel
+from jaxpivot.task._context import (
+    CandidateFailed,
+    PlanningContext,
+    StageReporter,
+    StopModel,
+    plan_segment_path,
+    timed_path,
+)
 from jaxpivot.task.choices import (
     FingerDistances,
     SplitRule,
@@ -46,9 +55,9 @@ from jaxpivot.task.choices import (
     check_undershoot,
     parse_choice,
 )
-from jaxpivot.task.records import Plan, WaypointAttempt
+from jaxpivot.task.records import Plan, Segment, StrategyAttempt, WaypointAttempt
 from jaxpivot.task.roll import try_rolls
-from jaxpivot.task.strategies import Strategy, TaskEnds, run_strategies, task_ends
+from jaxpivot.task.strategies import Outcome, Strategy, TaskEnds, run_strategies, task_ends
 
 __all__ = ["Strategy", "plan_task"]
 
@@ -56,6 +65,7 @@ TORQUE_RESERVE = 0.95  # share of the effort limits the timing law may use by de
 # the release's robust choice counts a miss that stops short of theta_d this much: about the
 # share of such misses the corrective re-pivot lands (0.96-0.98 measured on exp1 and exp2)
 SHORT_WEIGHT = 0.9
+NO_TURN = 1e-9  # rad: |theta_d - theta0| up to this needs no pivot (the object is carried)
 
 
 def plan_task(
@@ -168,8 +178,11 @@ def plan_task(
         ctx.stages = StageReporter(bar)
         ctx.stages.enter("start and goal (IK)")
         ends = _task_ends(ctx)
-        outcome = run_strategies(ctx, ends, tried, allow_waypoints, allow_split)
-        outcome = try_rolls(ctx, ends, outcome, tried, allow_waypoints, allow_split)
+        if abs(sc.theta_d - sc.theta0) <= NO_TURN:
+            outcome = _carry(ctx, ends)
+        else:
+            outcome = run_strategies(ctx, ends, tried, allow_waypoints, allow_split)
+            outcome = try_rolls(ctx, ends, outcome, tried, allow_waypoints, allow_split)
         ctx.stages.enter(f"done: {outcome.strategy}" if outcome else "no plan")
     ctx.timings.total = time.perf_counter() - t_total
     if outcome is None:
@@ -187,6 +200,25 @@ def plan_task(
                 tuple(tried), tuple(ctx.fallbacks), dataclasses.asdict(ctx.timings),
                 tuple(ctx.robot.joint_names), params=ctx.params, scene_data=sc,
                 attempts=tuple(ctx.attempts), settings=settings)  # fmt: skip
+
+
+def _carry(ctx: PlanningContext, ends: TaskEnds) -> Outcome:
+    """theta0 = theta_d: the path P_0 -> P_f carrying the object at theta0, timed rest to
+    rest, no pivot (``Strategy.CARRY``); the attempt is recorded. Raises TaskInfeasibleError
+    with the reason when the path or its timing fails."""
+    sc = ctx.scene
+    ctx.stages.enter("carry (theta0 = theta_d: no pivot)")
+    try:
+        path = plan_segment_path(ctx, ends.q0, ends.qf, sc.theta0)
+        traj = timed_path(ctx, path, 0.0, "timing", require="")
+    except CandidateFailed as e:
+        ctx.attempts.append(StrategyAttempt(str(Strategy.CARRY), "direct", ctx.seed, "failed",
+                                            str(e)))  # fmt: skip
+        raise TaskInfeasibleError(f"scene {sc.name!r}: theta0 = theta_d = "
+                                  f"{np.rad2deg(sc.theta0):.2f} deg needs no pivot, but the "
+                                  f"object cannot be carried to the goal: {e}") from None
+    ctx.attempts.append(StrategyAttempt(str(Strategy.CARRY), "direct", ctx.seed, "used"))
+    return Outcome(Strategy.CARRY, [Segment(traj, sc.theta0, path, False, 0.0)], [])
 
 
 def _task_ends(ctx: PlanningContext) -> TaskEnds:

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from jaxpivot.pivot.params import ObjectParams
     from jaxpivot.task.scene_records import Scene
 
-STRATEGIES = ("direct", "waypoint", "split")
+STRATEGIES = ("direct", "waypoint", "split", "carry")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -247,8 +247,9 @@ class Plan:
 
     Attributes:
         scene: the scene name.
-        strategy: ``"direct"``, ``"waypoint"``, ``"split"`` or ``"roll"`` (a rolled goal,
-            :mod:`jaxpivot.task.roll`; the attempts inside it have a ``"roll +x deg: "`` base).
+        strategy: ``"direct"``, ``"waypoint"``, ``"split"``, ``"roll"`` (a rolled goal,
+            :mod:`jaxpivot.task.roll`; the attempts inside it have a ``"roll +x deg: "`` base)
+            or ``"carry"`` (theta0 = theta_d: no pivot, the object is carried to the goal).
         segments: ordered :class:`Segment` s.
         pivots: :class:`PivotEvent` s (one per pivot, in order).
         waypoints: the waypoints tried (:class:`WaypointAttempt`).
@@ -319,7 +320,8 @@ class Plan:
         """What the stops do, in words, from the plan's own times (plan clock, s): under the
         braking model per pivot where its release falls (:attr:`ReleaseStop.phase`), e.g.
         ``"fingers at d before the braking (release 0.272 s, braking 0.372-0.480 s)"``; under
-        the instantaneous ones ``"the arm stops at v*, the object swings"``."""
+        the instantaneous ones ``"the arm stops at v* at 0.480 s, the object swings"``;
+        without a pivot (a ``"carry"`` plan) that nothing turns."""
         parts = []
         for p in self.pivots:
             if p.stop is None:
@@ -329,7 +331,12 @@ class Plan:
             t_a, t_b = (t0 + t for t in p.stop.braking)
             parts.append(f"fingers at d {p.stop.phase} (release {t0 + p.stop.t_release:.3f} s, "
                          f"braking {t_a:.3f}-{t_b:.3f} s)")  # fmt: skip
-        return "; ".join(parts) if parts else "no pivot: the object is carried"
+        if parts:
+            return "; ".join(parts)
+        if self.scene_data is None:
+            return "no pivot: the object is carried"
+        return (f"no pivot: theta0 = theta_d = {np.rad2deg(self.scene_data.theta0):.2f} deg, "
+                f"nothing turns; the object is carried")
 
     def trajectory(self):
         """All segments joined: (t (M,), q (M, n), qd, qdd), times from the plan start."""

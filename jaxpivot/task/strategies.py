@@ -45,11 +45,14 @@ class Strategy(enum.StrEnum):
     * ``SPLIT``: a pivot mid-path at a well-transmitting point P_i (eq. 12), then P_i -> P_f
       with the object at its new angle. The path split may be the direct one or one through
       waypoints (``Plan.attempts`` says which).
+    * ``CARRY``: theta0 = theta_d, nothing to turn: the path P_0 -> P_f carrying the object,
+      timed rest to rest, without a pivot (``Plan.pivots`` is empty).
     """
 
     DIRECT = "direct"
     WAYPOINT = "waypoint"
     SPLIT = "split"
+    CARRY = "carry"
 
 
 class TaskEnds(NamedTuple):
