@@ -236,7 +236,7 @@ def test_strategy_is_a_string_enum_written_as_its_value(plans):
     for name, (strategy, *_) in EXPECTED.items():
         assert plans[name].strategy is Strategy(strategy)
         assert json.loads(json.dumps(plans[name].summary()))["strategy"] == strategy
-    assert [s.value for s in Strategy] == ["direct", "waypoint", "split"]
+    assert [s.value for s in Strategy] == ["direct", "waypoint", "split", "carry"]
 
 
 class _StageRecorder:
