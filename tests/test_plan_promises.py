@@ -225,7 +225,6 @@ def test_view_from_another_folder_draws_the_plans_own_scene(tmp_path, monkeypatc
     typed path, which does not resolve there, nor from the bundled exp1)."""
     from jaxpivot.cli.app import main
     from jaxpivot.task.scene import load_scene
-    from jaxpivot.task.scene_json import scene_from_dict, scene_to_dict
     from jaxpivot.viewer.source import read_source
 
     work, other = tmp_path / "work", tmp_path / "other"
@@ -237,7 +236,6 @@ def test_view_from_another_folder_draws_the_plans_own_scene(tmp_path, monkeypatc
                  "--stop-model", "paper"]) == 0  # fmt: skip
     doc = json.loads((work / "plan" / "plan.json").read_text())
     assert doc["scene_file"] == "my_exp1.toml"  # as typed: it means nothing elsewhere
-    assert scene_to_dict(scene_from_dict(doc["scene_record"])) == doc["scene_record"]
     monkeypatch.chdir(other)
     capsys.readouterr()
     assert main(["view", str(work / "plan")]) == 0
@@ -249,6 +247,9 @@ def test_view_from_another_folder_draws_the_plans_own_scene(tmp_path, monkeypatc
     src = read_source(work / "plan")
     wall = {o.name: o for o in src.obstacles}["wall"]
     assert wall.pose[:3, 3] == pytest.approx([0.3, 0.45, 0.1], abs=1e-12)
+    from jaxpivot.task.scene_json import scene_from_dict, scene_to_dict
+
+    assert scene_to_dict(scene_from_dict(doc["scene_record"])) == doc["scene_record"]
 
 
 def test_a_bad_scene_record_is_one_line(tmp_path):
