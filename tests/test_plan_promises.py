@@ -272,7 +272,7 @@ def test_a_bad_scene_record_is_one_line(tmp_path):
 
 def test_no_turn_plans_a_carry_that_every_output_reads(tmp_path, capsys):
     """exp1 with theta_d_deg = theta0_deg: a plan without a pivot (strategy "carry"), which
-    says so; its files, figures and 3D page are written, `view` rebuilds the page and
+    says so; its files, figures, ROS bag and 3D page are written, `view` rebuilds the page and
     `replay` (nothing to replay) says why in one line, exit 2."""
     from jaxpivot.cli.app import main
     from jaxpivot.task.scene import load_scene
@@ -281,8 +281,9 @@ def test_no_turn_plans_a_carry_that_every_output_reads(tmp_path, capsys):
     assert "theta_d_deg = 0.0" in text
     path = tmp_path / "still.toml"
     path.write_text(text.replace("theta_d_deg = 0.0", "theta_d_deg = 6.0", 1))
-    out = tmp_path / "plan"
-    assert main(["plan", str(path), "--out", str(out)]) == 0
+    out, bag = tmp_path / "plan", tmp_path / "bag"
+    assert main(["plan", str(path), "--out", str(out), "--rosbag", str(bag)]) == 0
+    assert (bag / "metadata.yaml").is_file()
     printed = capsys.readouterr().out
     assert "strategy carry" in printed
     assert "no pivot: theta0 = theta_d = 6.00 deg, nothing turns" in printed
