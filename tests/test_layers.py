@@ -132,7 +132,7 @@ def test_wheel_lists_every_package():
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(config["packages"])
     on_disk = {"jaxpivot"} | {f"jaxpivot.{s}" for s in SUBPACKAGES}
-    assert listed == on_disk | {"jaxpivot.robots"}
+    assert listed == on_disk | {"jaxpivot.robots", "jaxpivot.data"}  # the two data packages
 
 
 def _mirror(path: Path) -> dict[str, str]:
