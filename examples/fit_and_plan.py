@@ -1,13 +1,14 @@
 """Fit the friction of an object from a trial log, then plan with the estimate.
 
 The trial log shipped with jaxpivot as ``trials`` (``jaxpivot/data/trials.csv``, installed with
-the package: ``jaxpivot.resources.trial_log_file("trials")``) holds 40 swings of exp2's object (theta0, omega0, d, g_p, alpha
-and the camera's final angle theta_f, in SI units and radians; see ``jaxpivot.fit.trials`` for
-the columns). It stands in for a real log: it was made by ``jaxpivot.fit.synthetic
-.simulate_trials`` (seed 7) from an object whose mu is 1.3x and sigma_k 0.8x the scene's
-nominal values, with 1 deg of camera noise. This script fits the viscous and Coulomb coefficients
-(mu, sigma_k) by nonlinear least squares, prints them with their standard errors, and plans
-exp2 with the fitted object instead of the scene's nominal one.
+the package: ``jaxpivot.resources.trial_log_file("trials")``) holds 40 swings of exp2's object
+(theta0, omega0, d, g_p, alpha and the camera's final angle theta_f, in SI units and radians;
+see ``jaxpivot.fit.trials`` for the columns). It stands in for a real log: it was made by
+``jaxpivot.fit.synthetic.simulate_trials`` (seed 7) from an object whose mu is 1.3x and
+sigma_k 0.8x the scene's nominal values, with 1 deg of camera noise. This script fits the
+viscous and Coulomb coefficients (mu, sigma_k) by nonlinear least squares, prints them with
+their standard errors, and plans exp2 with the fitted object instead of the scene's nominal
+one.
 
     python examples/fit_and_plan.py            # fit, then plan exp2
     python examples/fit_and_plan.py --quick    # the same (the log is small already)

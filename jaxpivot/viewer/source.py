@@ -5,11 +5,13 @@ A plan folder (``jaxpivot plan --out DIR``) holds ``plan.json`` and ``trajectory
 :mod:`jaxpivot.task.scene_json`): its obstacles and the object's shape are drawn from there,
 wherever the folder is opened. Only a plan written before the record existed falls back to
 its ``scene_file`` (the path as typed), else to the installed scene of its name (a note says
-so). A :class:`jaxpivot.task.records.Plan` carries its scene (``scene_data``). The object's swing after each release is the plan's own prediction: under
-the braking stop model the stored ``predicted`` θ(t) (from ``pivot.stop.stop_trace``), under
-the instantaneous ones (``impulse``, ``paper``) the swing of eqs. 1-4 from the plan's ω0, d,
-g_p and α, recomputed with the plan's object parameters. A MuJoCo replay result
-(``replay.json`` of ``jaxpivot replay``, or a :class:`jaxpivot.sim.mujoco_replay.ReplayReport`)
+so). A :class:`jaxpivot.task.records.Plan` carries its scene (``scene_data``).
+
+The object's swing after each release is the plan's own prediction: under the braking stop
+model the stored ``predicted`` θ(t) (from ``pivot.stop.stop_trace``), under the instantaneous
+ones (``impulse``, ``paper``) the swing of eqs. 1-4 from the plan's ω0, d, g_p and α,
+recomputed with the plan's object parameters. A MuJoCo replay result (``replay.json`` of
+``jaxpivot replay``, or a :class:`jaxpivot.sim.mujoco_replay.ReplayReport`)
 adds the replayed object's θ(t) per pivot.
 
 Times are on the plan clock (s from the plan's start), angles in rad, lengths in m, positions
