@@ -301,3 +301,21 @@ def test_no_turn_plans_a_carry_that_every_output_reads(tmp_path, capsys):
     assert main(["replay", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no pivot event to replay" in err[0], err
+
+
+def test_a_carry_that_cannot_reach_the_goal_says_why(monkeypatch):
+    import dataclasses as dc
+
+    import jaxpivot.task.algorithm1 as algorithm1
+    from jaxpivot.errors import TaskInfeasibleError
+    from jaxpivot.task._context import CandidateFailed
+    from jaxpivot.task.scene import load_scene
+
+    def no_path(*args, **kwargs):
+        raise CandidateFailed("no path: blocked")
+
+    monkeypatch.setattr(algorithm1, "plan_segment_path", no_path)
+    scene = load_scene("exp1")
+    with pytest.raises(TaskInfeasibleError, match=r"theta0 = theta_d = 6.00 deg needs no pivot, "
+                       r"but the object cannot be carried to the goal: no path: blocked"):
+        algorithm1.plan_task(dc.replace(scene, theta_d=scene.theta0), stop_model="paper")

@@ -3,6 +3,9 @@
 ``plan_task(scene)`` moves the gripper from P_0 to P_f so that the object, held at theta0, swings
 to theta_d when the arm stops:
 
+0. theta0 = theta_d (within ``NO_TURN``): nothing needs to turn. The object is carried to
+   P_f without a pivot (``Strategy.CARRY``: one segment timed rest to rest, no pivot event);
+   the steps below are skipped.
 1. Direction check (Algorithm 1): is the straight direction P_0 -> P_f concordant with the
    rotation, ``(d . r_perp > 0 and theta0 <= theta_d) or (d . r_perp <= 0 and theta0 > theta_d)``
    with r_perp at P_f?
@@ -13,8 +16,6 @@ to theta_d when the arm stops:
 3. If the direction check fails, or the direct path fails: a soft waypoint P_w at distance h
    from P_f along the direction of eq. 11, then a second one (alone, or with the first:
    ``waypoint_retry``).
-0. theta0 = theta_d (within ``NO_TURN``): nothing needs to turn. The object is carried to
-   P_f without a pivot (``Strategy.CARRY``: one segment timed rest to rest, no pivot event).
 4. The split (eq. 12): pivot mid-path at a point P_i whose motion direction transmits well
    (action recomputed for the pose at P_i), and re-plan the last segment with the object at its
    new angle (``split_rule``: ours keeps the likeliest success, the paper's the best direction).
@@ -205,15 +206,13 @@ def plan_task(
 def _carry(ctx: PlanningContext, ends: TaskEnds) -> Outcome:
     """theta0 = theta_d: the path P_0 -> P_f carrying the object at theta0, timed rest to
     rest, no pivot (``Strategy.CARRY``); the attempt is recorded. Raises TaskInfeasibleError
-    with the reason when the path or its timing fails."""
+    with the reason when the path or its timing fails (nothing else can carry it there)."""
     sc = ctx.scene
     ctx.stages.enter("carry (theta0 = theta_d: no pivot)")
     try:
         path = plan_segment_path(ctx, ends.q0, ends.qf, sc.theta0)
         traj = timed_path(ctx, path, 0.0, "timing", require="")
     except CandidateFailed as e:
-        ctx.attempts.append(StrategyAttempt(str(Strategy.CARRY), "direct", ctx.seed, "failed",
-                                            str(e)))  # fmt: skip
         raise TaskInfeasibleError(f"scene {sc.name!r}: theta0 = theta_d = "
                                   f"{np.rad2deg(sc.theta0):.2f} deg needs no pivot, but the "
                                   f"object cannot be carried to the goal: {e}") from None
