@@ -308,6 +308,20 @@ def test_fit_prints_the_results_warnings_on_stderr(capsys, trial_log):
     assert "-0.000" not in cap.out
 
 
+def test_fit_reads_the_shipped_log_by_name(capsys, tmp_path, monkeypatch):
+    """`jaxpivot fit trials` fits the log installed with the package (not a file in the
+    current folder); an unknown name says which logs there are; a file of that name wins."""
+    monkeypatch.chdir(tmp_path)  # no trials.csv here: the name is what finds the log
+    assert main(["fit", "trials", "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["trials"]) == 40
+    assert main(["fit", "trial"]) == 2
+    err = capsys.readouterr().err
+    assert "no shipped trial log named 'trial'" in err and "known: trials" in err
+    simulate_trials(P, 5, seed=2).to_csv(tmp_path / "trials")
+    assert main(["fit", "trials", "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["trials"]) == 5
+
+
 def _in_degrees(src, dst):
     """The same log with its angle columns written in degrees under the radian names."""
     with open(src, newline="") as f:
@@ -331,8 +345,21 @@ def test_fit_on_a_log_in_degrees_warns(capsys, trial_log, tmp_path):
     with pytest.warns(FitWarning):
         res = fit_friction(load_trials(log, P), P)
     assert res.warnings  # the same fit the command runs
-    assert main(["fit", str(log)]) == 0
+    assert main(["fit", str(log), "--force"]) == 0
     err = capsys.readouterr().err
     for w in res.warnings:
         assert f"jaxpivot fit: warning: {w}" in err
     assert any("exceeds 180 deg" in w and "degrees" in w for w in res.warnings)
+
+
+def test_fit_on_a_log_in_degrees_exits_2_without_force(capsys, trial_log, tmp_path):
+    """The warning says the fit is meaningless: without --force that is an error, exit 2, one
+    line, nothing on stdout and no figure; a good log still exits 0."""
+    log = _in_degrees(trial_log, tmp_path / "deg.csv")
+    figures = tmp_path / "figs"
+    assert main(["fit", str(log), "--plot", str(figures)]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and not figures.exists()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and "meaningless" in lines[0] and "--force" in lines[0], cap.err
+    assert main(["fit", str(trial_log)]) == 0

@@ -1,7 +1,9 @@
 """``jaxpivot fit TRIALS.csv``: friction coefficients from a trial log.
 
 Prints the coefficients with standard errors and a residual table (or JSON with ``--json``);
-``--plot DIR`` writes predicted-vs-measured and residual figures. Exit codes: 0 ok, 2 bad input.
+``--plot DIR`` writes predicted-vs-measured and residual figures. Exit codes: 0 ok, 2 bad input,
+and 2 for a fit whose residuals no angle measurement can explain (a log in degrees in the radian
+columns: its warning says the fit is meaningless); ``--force`` prints such a fit anyway (exit 0).
 """
 
 from __future__ import annotations
@@ -42,7 +44,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "lines; columns theta0, omega0, d, g_p, alpha, theta_f in rad and SI, or *_deg forms; "
         "stop-model trials give t_brake, v_perp [, v_radial, omega_g] instead of omega0).",
     )
-    p.add_argument("trials", help="trial log (.csv, .jsonl)")
+    p.add_argument("trials", help="trial log (.csv, .jsonl), or the name of a log shipped with "
+                   "jaxpivot (trials: 40 simulated swings of exp2's object)")
     p.add_argument(
         "--object",
         default="paper",
@@ -75,6 +78,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
     p.add_argument("--plot", metavar="DIR", default=None, help="write figures to DIR")
+    p.add_argument("--force", action="store_true",
+                   help="print a fit whose residuals no angle measurement explains (RMS above "
+                   "180 deg, e.g. a log in degrees in the radian columns) instead of refusing "
+                   "it with exit 2")
     return p
 
 
@@ -152,6 +159,18 @@ def _plot(res, trials, out_dir: Path) -> list[str]:
     return [str(f1), str(f2)]
 
 
+def _log_path(text: str) -> Path:
+    """The trial log ``text`` names: an existing file, else a bare name (no folder, no suffix)
+    of a shipped log (:func:`jaxpivot.resources.trial_log_file`), else the path as typed (its
+    reader then says it is missing)."""
+    path = Path(text)
+    if path.exists() or path.suffix or path.parent != Path("."):
+        return path
+    from jaxpivot.resources import trial_log_file
+
+    return trial_log_file(text)
+
+
 def _fit(args):
     """(trials, FitResult) for the options; FitWarnings are kept in the result, not raised."""
     from jaxpivot.fit.estimation import fit_friction
@@ -160,7 +179,7 @@ def _fit(args):
     if args.plot and Path(args.plot).exists() and not Path(args.plot).is_dir():
         raise UsageError("--plot", f"{args.plot!r} is a file, not a folder")
     params = _load_object(args.object)
-    trials = load_trials(args.trials, params)
+    trials = load_trials(_log_path(args.trials), params)
     noise = None if args.noise_deg is None else float(np.deg2rad(args.noise_deg))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FitWarning)
@@ -231,10 +250,22 @@ def _tables(args, res, trials, names) -> str:
     return "\n".join(lines)
 
 
+def _refuse_meaningless(res) -> None:
+    """InvalidInputError for a fit whose RMS residual exceeds ``IMPLAUSIBLE_RMS`` (its warning
+    says the fit is meaningless), naming ``--force``; nothing is printed or written."""
+    from jaxpivot.fit.fitresult import _implausible
+
+    msg = _implausible(np.asarray(res.residuals, float), np.ones(len(res.residuals)))
+    if msg is not None:
+        raise InvalidInputError(f"{msg} (pass --force to print this fit anyway)")
+
+
 def run(args) -> int:
     from jaxpivot.pivot.dynamics import Regime
 
     trials, res = _fit(args)
+    if not args.force:
+        _refuse_meaningless(res)
     figures = _plot(res, trials, Path(args.plot)) if args.plot else []
     names = [Regime(int(c)).name for c in res.regimes]
     print(
