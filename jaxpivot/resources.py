@@ -18,7 +18,7 @@ from jaxpivot.errors import RobotFileError, SceneFileError
 ENV_ROBOTS = "JAXPIVOT_ROBOTS"
 
 __all__ = ["ENV_ROBOTS", "robots_dir", "robot_file", "scenes_dir", "scene_file", "known_robots",
-           "known_scenes"]
+           "known_scenes", "known_trial_logs", "trial_log_file"]
 
 
 def robots_dir() -> Path:

@@ -480,3 +480,25 @@ def test_batch_hands_a_sliding_object_to_the_hinge_alone(robot, arm, plan_dir):
     res = rb.run_batch(sa, [case], nthread=1, t_swing_max=0.4)
     assert res.handed[0] and not res.settled[0] and res.steps[0] == step.steps
     assert abs(res.theta_f[0] - step.theta_f) <= math.radians(0.05)
+
+
+def test_the_replay_reads_the_scene_the_plan_carries():
+    # plan.json's scene_record, not a scene file re-read by its name, gives the replay its
+    # tolerance, robot and arm: a record whose delta differs from the named scene's wins
+    import dataclasses
+
+    from jaxpivot.sim._replay_input import _scene_info, _scene_record
+    from jaxpivot.task.scene import load_scene
+    from jaxpivot.task.scene_json import scene_to_dict
+
+    scene = load_scene("exp2")
+    wide = dataclasses.replace(scene, integration=dataclasses.replace(
+        scene.integration, delta=2.0 * scene.integration.delta))
+    notes: list[str] = []
+    record = _scene_record({"scene": "exp2", "scene_record": scene_to_dict(wide)})
+    delta, robot, arm = _scene_info(record, None, "exp2", notes)
+    assert delta == pytest.approx(2.0 * scene.integration.delta, rel=1e-12)
+    assert (robot, arm) == (scene.robot, scene.arm) and notes == []
+    assert _scene_record({"scene": "exp2"}) is None  # a plan written before: by name, as before
+    with pytest.raises(InvalidInputError, match="scene record"):
+        _scene_record({"scene_record": {"version": -1}})

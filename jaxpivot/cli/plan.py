@@ -32,7 +32,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=integer(1), default=None, help="planner seed (>= 1)")
     p.add_argument("--stop-model", choices=("braking", "impulse", "paper"), default="braking",
                    help="how the stop starts the swing: braking (default: the arm brakes to "
-                   "rest within its effort limits and the fingers open during the braking), "
+                   "rest within its effort limits and the fingers open to d at a chosen release "
+                   "instant of the motion), "
                    "impulse or paper (instantaneous stop at v*; momentum or eq. 6)")
     p.add_argument("--strategy-order", choices=("ours", "paper"), default="ours",
                    help="order of Algorithm 1's strategies: ours (default: direct, waypoints, "

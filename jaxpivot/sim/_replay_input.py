@@ -92,6 +92,16 @@ def _get(obj, key, default=None):
     return getattr(obj, key, default)
 
 
+def _scene_record(doc: dict):
+    """The Scene that plan.json carries (``scene_record``), or None for a plan written before
+    plans carried their scene; InvalidInputError for a malformed record."""
+    if doc.get("scene_record") is None:
+        return None
+    from jaxpivot.task.scene_json import scene_from_dict
+
+    return scene_from_dict(doc["scene_record"])
+
+
 def _scene_info(scene_data, scene_file, scene_name, notes):
     """(delta, robot, arm) from the scene record, its file, or its name; defaults noted."""
     if scene_data is None:
@@ -242,7 +252,8 @@ def read_plan(plan_or_dir, *, brake_ms: float | None = None,
         folder = Path(plan_or_dir)
         doc = _plan_json(folder)
         pivots = doc.get("pivots", [])
-        scene_data, scene_file, name = None, doc.get("scene_file"), doc.get("scene", "?")
+        scene_data, name = _scene_record(doc), doc.get("scene", "?")
+        scene_file = doc.get("scene_file")
         plan_params = doc.get("object_params")
         plan_params = None if plan_params is None else ObjectParams(**plan_params)
         trajs, events = _trajectories(folder, {int(p["segment"]) for p in pivots})

@@ -30,8 +30,9 @@ class StopModel(enum.StrEnum):
     """How the arm's stop starts the swing (``plan_task(stop_model=...)``; plan.json holds it).
 
     * ``BRAKING`` (default): the arm comes to rest at the end of the segment within its limits
-      (torques included); the fingers open during the braking and the object swings in the
-      decelerating gripper (:mod:`jaxpivot.pivot.stop`). The plan ends at rest.
+      (torques included); the fingers open to d at a release instant chosen along the motion
+      (before the braking or during it) and the object swings in the decelerating gripper
+      (:mod:`jaxpivot.pivot.stop`). The plan ends at rest.
     * ``IMPULSE``: the segment ends at speed v* and the stop is instantaneous; angular momentum
       about the pivot axis is conserved, omega0 = omega_g + (m r^2 / J) (v_P . r_perp) / r.
     * ``PAPER``: the paper's eq. 6, omega0 = (v_P . r_perp) / r, segment ending at v*.

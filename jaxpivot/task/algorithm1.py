@@ -116,8 +116,9 @@ def plan_task(
             the robust choice's NoiseModel, default the paper's).
         stop_model: how the stop starts the swing, a :class:`~jaxpivot.task._context.StopModel`
             value: ``"braking"`` (default: the arm brakes to rest within its effort limits and
-            the fingers open during the braking), ``"impulse"`` (instantaneous stop, momentum
-            conserved) or ``"paper"`` (instantaneous stop, eq. 6).
+            the fingers open to d at a release instant chosen along the motion),
+            ``"impulse"`` (instantaneous stop, momentum conserved) or ``"paper"``
+            (instantaneous stop, eq. 6).
         timing_options: extra keywords for ``jaxpivot.timing.law.time_path`` (default: 95 %
             of the URDF's effort limits, ``TORQUE_RESERVE``, leaving the tracking controller
             and the object's own load a reserve; ``{"torque_limits": None}`` drops them).
