@@ -137,3 +137,20 @@ def test_cli_study_writes_the_table(tmp_path, capsys):
     assert "1 planned" in capsys.readouterr().out
     assert main(["study", "exp1", "--perturb", str(tmp_path / "none.toml")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_a_carry_plan_counts_as_a_success():
+    # theta0 = theta_d: the planner carries the object without a pivot; the study's row says
+    # it arrived at the wanted angle (it used to say success=False for want of a pivot event)
+    import math
+    import types
+
+    from jaxpivot.study.batch import _plan_fields
+    from jaxpivot.task.scene import load_scene
+
+    scene = load_scene("exp1")
+    carry = types.SimpleNamespace(pivots=(), strategy="carry", duration=1.5)
+    same = dataclasses.replace(scene, theta0=scene.theta_d)
+    row = _plan_fields(carry, same)
+    assert row["success"] is True and row["n_pivots"] == 0
+    assert row["theta_f_deg"] == pytest.approx(math.degrees(scene.theta_d), abs=1e-12)

@@ -142,6 +142,9 @@ def _plan_fields(plan, scene: Scene) -> dict[str, Any]:
         out.update(theta_f_deg=math.degrees(last.theta_f), d=float(last.d),
                    omega0=float(last.omega0),
                    success=bool(abs(last.theta_f - scene.theta_d) <= scene.integration.delta))
+    else:  # a carry (theta0 = theta_d): the object arrives at its start angle, nothing turns
+        out.update(theta_f_deg=math.degrees(scene.theta0),
+                   success=bool(abs(scene.theta0 - scene.theta_d) <= scene.integration.delta))
     return out
 
 
