@@ -84,8 +84,9 @@ _CACHE: dict = {}
 def robot_meshes(robot, *, cell: float = DEFAULT_CELL) -> RobotMeshes:
     """The visual parts of ``robot`` (a :class:`jaxpivot.arm.robot.Robot`), meshes thinned on a
     ``cell`` m grid; built once per (robot, cell) in a process (reading Baxter's meshes takes
-    3-5 s), and read from the disk cache where the command line enabled it
-    (:mod:`jaxpivot.viewer._mesh_cache`)."""
+    3-5 s): from the parts shipped beside the robot file where they match it
+    (:mod:`jaxpivot.viewer._shipped_meshes`), else from the disk cache where the command line
+    enabled it (:mod:`jaxpivot.viewer._mesh_cache`), else from the URDF."""
     key = (id(robot), float(cell))
     if key not in _CACHE:
         _CACHE[key] = (robot, _build(robot, float(cell)))  # the robot kept alive with its id
@@ -93,12 +94,14 @@ def robot_meshes(robot, *, cell: float = DEFAULT_CELL) -> RobotMeshes:
 
 
 def _build(robot, cell: float) -> RobotMeshes:
-    from jaxpivot.viewer import _mesh_cache
+    from jaxpivot.viewer import _mesh_cache, _shipped_meshes
 
     model = robot.pin_model
-    cached = _mesh_cache.load(robot, cell)
-    if cached is not None:
-        parts = [MeshPart(**fields) for fields in cached]
+    found = _shipped_meshes.load(robot, cell)
+    if found is None:
+        found = _mesh_cache.load(robot, cell)
+    if found is not None:
+        parts = [MeshPart(**fields) for fields in found]
     else:
         parts = read_parts(robot, cell)
         _mesh_cache.store(robot, cell, parts)
@@ -110,12 +113,25 @@ def _build(robot, cell: float) -> RobotMeshes:
 
 def read_parts(robot, cell: float = DEFAULT_CELL) -> list[MeshPart]:
     """The robot's visual parts read from its URDF (no cache), meshes thinned on ``cell`` m."""
+    return [p for _, _, p in read_linked_parts(robot, cell)]
+
+
+def read_linked_parts(robot, cell: float = DEFAULT_CELL) -> list[tuple[str, np.ndarray, MeshPart]]:
+    """The robot's visual parts read from its URDF, each as (its URDF link's name, its pose in
+    that link's frame (4, 4) m, the part on the robot's reduced model)."""
     import pinocchio as pin
 
-    spec = robot.spec
-    geom = pin.buildGeomFromUrdf(robot.pin_model, str(spec.urdf), pin.VISUAL,
+    spec, model = robot.spec, robot.pin_model
+    geom = pin.buildGeomFromUrdf(model, str(spec.urdf), pin.VISUAL,
                                  package_dirs=[str(p) for p in spec.package_dirs])  # fmt: skip
-    return [p for p in (_part(g, cell) for g in geom.geometryObjects) if p is not None]
+    out = []
+    for g in geom.geometryObjects:
+        part = _part(g, cell)
+        if part is not None:
+            frame = model.frames[g.parentFrame]
+            local = np.linalg.inv(frame.placement.homogeneous) @ g.placement.homogeneous
+            out.append((str(frame.name), local, part))
+    return out
 
 
 def _part(g, cell: float) -> MeshPart | None:
