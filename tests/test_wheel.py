@@ -112,7 +112,9 @@ def test_wheel_holds_data_license_and_every_subpackage(installed):
                if "__pycache__" not in p.parts]
     missing += [m for m in modules if m not in names]
     data = ["jaxpivot/robots/baxter/robot.toml",
-            *(f"jaxpivot/robots/baxter/scenes/{s}.toml" for s in SCENES)]
+            *(f"jaxpivot/robots/baxter/scenes/{s}.toml" for s in SCENES),
+            "jaxpivot/robots/baxter/visual_meshes.npz",  # the viewer's meshes (issue 29)
+            "jaxpivot/robots/baxter/visual_meshes_LICENSE.txt"]
     missing += [d for d in data if d not in names]
     assert not missing, f"the wheel lacks {missing}"
     assert any(re.fullmatch(r"jaxpivot-[^/]+\.dist-info/licenses/LICENSE", n) for n in names), \
@@ -134,6 +136,26 @@ def test_installed_package_comes_from_the_venv(installed):
         path = Path(line).resolve()
         assert path.is_relative_to(vdir.resolve()), f"{path} is not inside the new venv {vdir}"
         assert not path.is_relative_to(ROOT), f"{path} comes from the source tree"
+
+
+def test_installed_viewer_draws_from_the_shipped_meshes(installed):
+    """The wheel's meshes fit the installed URDF: the robot is drawn without reading a .DAE
+    file (reading them fails here), from an empty HOME (no disk cache to help)."""
+    vdir, _, work = installed
+    home = work / "empty_home"
+    home.mkdir()
+    code = ("import jaxpivot.viewer.meshes as M\n"
+            "def fail(*a, **k): raise SystemExit('the .DAE meshes were read')\n"
+            "M.read_parts = fail\n"
+            "from jaxpivot.viewer import enable_mesh_cache; enable_mesh_cache()\n"
+            "from jaxpivot.arm.robot import shared_robot\n"
+            "m = M.robot_meshes(shared_robot('baxter', 'right'))\n"
+            "print(len(m.parts), sum(len(p.vertices) for p in m.parts if p.kind == 'mesh'))\n")
+    out = _ok(_run([vdir / "bin" / "python", "-c", code], cwd=work,
+                   env=dict(_clean_env(vdir), HOME=str(home)), timeout=300,
+                   what="robot meshes"), "robot meshes").stdout.split()
+    assert int(out[0]) > 30 and int(out[1]) > 50_000, out
+    assert not any(home.rglob("*.npz")), "the shipped meshes were cached again under HOME"
 
 
 def test_version_from_the_command_and_python_m(installed):

@@ -2,15 +2,20 @@
 
 Plans exp1, exp2 and exp3 (robots/baxter/scenes) with the braking stop model, prints a table
 (scene, strategy, d*, release time, pivot speed at the release, predicted theta_f, duration,
-planning time), writes each plan's files to ``--out/<scene>/`` and the simulated success rates
-under the paper's error sources for three policies (a second table, rates in %) with a
-Fig.-6-style box plot, the on-line estimation loop on a mismatched object pivot by pivot
-(``--online-n`` runs per scene), then each plan replayed on the full arm in MuJoCo (an independent
-engine; nominal and ``--replay-n`` noisy executions) beside the prediction and the simulated
-rate (a third table), and each plan's 3D replay page (``<scene>/replay.html``, the MuJoCo
-replay's object beside the predicted one). ``--out`` must be new or
-empty (``--force`` replaces an earlier demo's files); it is checked before any planning and
-written as a whole at the end.
+planning time), writes each plan's files to ``--out/<scene>/``, the simulated success rates
+under the paper's error sources (``--n`` executions per policy: the robust release single shot
+and with at most one corrective re-pivot; a second table, rates in %) with a Fig.-6-style box
+plot, each plan replayed on the full arm in MuJoCo (an independent engine: the nominal replay,
+plus ``--replay-n`` noisy ones) beside the prediction and the simulated rate (a third table),
+and each plan's 3D replay page (``<scene>/replay.html``). It takes about a minute.
+``--full`` adds the study a user would not wait for (several minutes): the paper's own policy
+(Q-learning's action under the paper's instantaneous stop, planned again), 100 noisy MuJoCo
+replays per scene and the on-line estimation loop on a mismatched object pivot by pivot (100
+runs per scene; a fourth table); an explicit ``--n``, ``--replay-n`` or ``--online-n`` wins.
+The MuJoCo replay needs the ``mujoco`` extra: without it the demo says so in one line before
+any work and skips the replay (an explicit ``--replay-n`` is then an error, exit 2).
+``--out`` must be new or empty (``--force`` replaces an earlier demo's files); it is checked
+before any planning and written as a whole at the end.
 """
 
 from __future__ import annotations
@@ -19,10 +24,17 @@ import argparse
 import json
 import math
 import sys
+import textwrap
 import time
 from pathlib import Path
 
 SCENES = ("exp1", "exp2", "exp3")
+QUICK = {"n": 1000, "replay_n": 0, "online_n": 0, "policies": ("robust", "full")}
+"""The default demo's sample counts and simulated policies (about a minute on 2 cores)."""
+FULL = {"n": 1000, "replay_n": 100, "online_n": 100, "policies": ("paper", "robust", "full")}
+"""``--full``: the study (several minutes: the paper policy's plans, 100 MuJoCo replays and the
+on-line loop per scene)."""
+MUJOCO_HINT = "pip install 'jaxpivot[mujoco]'"
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -35,23 +47,66 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="replace the jaxpivot files of a non-empty --out folder")
     p.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scene names")
-    p.add_argument("--n", type=integer(1), default=1000,
-                   help="simulated executions per policy (>= 1)")
+    p.add_argument("--full", action="store_true",
+                   help="the whole study (several minutes): also the paper's policy, 100 noisy "
+                   "MuJoCo replays and 100 on-line loop runs per scene")  # fmt: skip
+    p.add_argument("--n", type=integer(1), default=None,
+                   help=f"simulated executions per policy (>= 1; default {QUICK['n']})")
     p.add_argument("--seed", type=integer(0), default=0, help="simulation seed (>= 0)")
     p.add_argument("--no-sim", action="store_true",
                    help="skip the simulated success rates and the on-line loop")
-    p.add_argument("--replay-n", type=integer(0), default=100,
+    p.add_argument("--replay-n", type=integer(0), default=None,
                    help="noisy MuJoCo replays per scene for the replay's success rate (>= 0; "
-                   "default 100; 0: the nominal replay only)")
+                   f"default {QUICK['replay_n']}: the nominal replay only; --full: "
+                   f"{FULL['replay_n']})")  # fmt: skip
     p.add_argument("--no-replay", action="store_true",
                    help="skip the MuJoCo replay (needs the mujoco extra)")
-    p.add_argument("--online-n", type=integer(0), default=100,
+    p.add_argument("--online-n", type=integer(0), default=None,
                    help="simulated runs of the on-line estimation loop per scene on a "
-                   "mismatched object (mu x 1.3, sigma_k x 0.8; >= 0, default 100; 0 or --no-sim "
-                   "skips it)")
+                   "mismatched object (mu x 1.3, sigma_k x 0.8; >= 0, default "
+                   f"{QUICK['online_n']}, --full {FULL['online_n']}; 0 or --no-sim skips "
+                   "it)")  # fmt: skip
     p.add_argument("--no-html", action="store_true",
                    help="skip the 3D replay pages (<scene>/replay.html)")
     return p
+
+
+def resolve_counts(args) -> argparse.Namespace:
+    """``args`` with the sample counts and policies filled in: an explicit option, else
+    ``FULL`` with ``--full``, else ``QUICK``."""
+    base = FULL if args.full else QUICK
+    for key in ("n", "replay_n", "online_n"):
+        if getattr(args, key) is None:
+            setattr(args, key, base[key])
+    args.policies = base["policies"]
+    return args
+
+
+def missing_mujoco() -> str | None:
+    """Why the ``mujoco`` module cannot be imported (not installed, or broken), or None."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError as exc:
+        return str(exc) or type(exc).__name__
+    return None
+
+
+def check_extras(args, explicit_replay: bool) -> list[str]:
+    """The optional extras, checked before any work: the parts skipped (one line printed per
+    part); InvalidInputError where an explicitly asked part cannot run."""
+    from jaxpivot.errors import InvalidInputError
+
+    skipped = []
+    if not args.no_replay and missing_mujoco() is not None:
+        if explicit_replay:
+            raise InvalidInputError(f"--replay-n needs the MuJoCo replay, and the 'mujoco' "
+                                    f"package is not installed: {MUJOCO_HINT}, or leave "
+                                    f"--replay-n out (the demo then skips the replay)")  # fmt: skip
+        print(f"jaxpivot demo: skipping the MuJoCo replay: the 'mujoco' package is not "
+              f"installed ({MUJOCO_HINT})", file=sys.stderr)  # fmt: skip
+        args.no_replay = True
+        skipped.append(f"MuJoCo replay: the 'mujoco' package is not installed ({MUJOCO_HINT})")
+    return skipped
 
 
 def _demo_owned(entry: Path) -> bool:
@@ -74,14 +129,17 @@ def run(args) -> int:
     if len(set(names)) != len(names):
         raise InvalidInputError(f"--scenes names a scene twice: {args.scenes!r}")
     check_output(args.out, force=args.force)  # before the planning, which takes minutes
+    explicit_replay = args.replay_n is not None
+    args = resolve_counts(args)
+    skipped = check_extras(args, explicit_replay)
     scenes = {name: load_scene(name) for name in names}  # bad names fail before any planning
     with staged_folder(args.out, force=args.force, owned=_demo_owned) as tmp:
-        _run(scenes, args, tmp)
+        _run(scenes, args, tmp, skipped)
     print(f"\noutputs in {args.out}/", file=sys.stderr)
     return 0
 
 
-def _run(scenes, args, out: Path) -> None:
+def _run(scenes, args, out: Path, skipped=()) -> None:
     """Plan, print the tables and write every file into folder ``out``."""
     from jaxpivot.arm.robot import shared_robot
     from jaxpivot.cli.plan import format_plan
@@ -103,13 +161,16 @@ def _run(scenes, args, out: Path) -> None:
     head = ("scene", "strategy", "d* [mm]", "release [s]", "|v| release [m/s]",
             "omega0 equiv. [rad/s]", "theta_f [deg]", "theta_d [deg]", "duration [s]",
             "planning [s]")  # fmt: skip
-    print(_table(head, rows, ("", "", ".2f", ".3f", ".3f", "+.2f", ".2f", ".2f", ".3f", ".1f")))
-    summary = {"plans": [dict(zip(head, r, strict=True)) for r in rows]}
+    print(_table(head, rows, ("", "", ".2f", ".3f", ".3f", "+.2f", ".2f", ".2f", ".3f", ".1f"),
+                 caption=PLAN_CAPTION))  # fmt: skip
+    summary = {"plans": [dict(zip(head, r, strict=True)) for r in rows],
+               "skipped": list(skipped)}  # fmt: skip
     sim_rows = []
     if not args.no_sim:
         sim_rows = _simulate(plans, args, out)
         print()
-        print(_table(SIM_HEAD, [_sim_cells(r) for r in sim_rows], SIM_SPECS))
+        print(_table(SIM_HEAD, [_sim_cells(r) for r in sim_rows], SIM_SPECS,
+                     caption=SIM_CAPTION.format(n=args.n)))  # fmt: skip
         summary["simulation"] = sim_rows
     if args.online_n and not args.no_sim:
         summary["online"] = _online(plans, args)
@@ -118,6 +179,24 @@ def _run(scenes, args, out: Path) -> None:
     if not args.no_html:
         _write_views(plans, out)
     (out / "demo.json").write_text(json.dumps(summary, indent=2, default=float))
+
+
+PLAN_CAPTION = ("Table 1. The plans (braking stop model): d* the finger distance at the "
+                "release, |v| the pivot point's speed then, omega0 the impulse-equivalent "
+                "swing speed, theta_f the predicted rest angle beside the wanted theta_d.")
+SIM_CAPTION = ("Table 2. Simulated success under the paper's error sources (n = {n} "
+               "executions per row): true and perceived (camera) rates within delta, within "
+               "5 deg, re-pivots. Policies: paper = Q-learning's action under the paper's "
+               "instantaneous stop; robust = our release, single shot; full = robust + at most "
+               "one corrective re-pivot.")
+ONLINE_CAPTION = ("Table 3. The on-line estimation loop on a mismatched object (mu x 1.3, "
+                  "sigma_k x 0.8; n = {n} runs per scene), pivot by pivot: the share of runs "
+                  "pivoting there, the estimate's median error, the landing error, success "
+                  "after it, beside the loop that keeps the nominal coefficients.")
+REPLAY_CAPTION = ("Table 4. Each plan replayed on the full arm in MuJoCo (an independent "
+                  "engine): the nominal replay's rest angle beside jaxpivot's prediction, the "
+                  "largest motor torque over its limit, and the success rate of {n} noisy "
+                  "replays (none: --replay-n 0) beside the simulated robust rate.")
 
 
 SIM_HEAD = ("scene", "policy", "method", "stop", "success [%]", "perceived [%]",
@@ -137,20 +216,24 @@ def _sim_cells(row: dict) -> tuple:
 
 
 def _simulate(plans, args, out):
-    """Success rates under NoiseModel.paper() for three policies (issue 9): the paper's
-    (Q-learning action with the paper's instantaneous stop, simulated as the paper assumes it),
-    the robust release of the braking stop model (single shot), and the full strategy (robust
-    + at most one corrective re-pivot where the perceived error exceeds delta/2)."""
+    """Success rates under NoiseModel.paper() for the policies ``args.policies`` (issue 9):
+    the paper's (Q-learning action with the paper's instantaneous stop, simulated as the paper
+    assumes it; planned again, so only with ``--full``), the robust release of the braking
+    stop model (single shot), and the full strategy (robust + at most one corrective re-pivot
+    where the perceived error exceeds delta/2)."""
     from jaxpivot.sim import report as sim
     from jaxpivot.task.algorithm1 import plan_task
 
+    policies = tuple(getattr(args, "policies", FULL["policies"]))
     entries = []
     for _name, (scene, plan) in plans.items():
-        entries.append({"scene": scene, "robust": plan,
-                        "paper": plan_task(scene, method="qlearning", stop_model="paper")})
+        entry = {"scene": scene, "robust": plan}
+        if "paper" in policies:
+            entry["paper"] = plan_task(scene, method="qlearning", stop_model="paper")
+        entries.append(entry)
     delta = min(scene.integration.delta for scene, _ in plans.values())
     rows, results = sim.success_table(entries, n=args.n, seed=args.seed, return_results=True,
-                                      repivot_threshold=delta / 2)  # fmt: skip
+                                      policies=policies, repivot_threshold=delta / 2)  # fmt: skip
     sim.plot_errors(results, out / "errors_boxplot.png")
     keep = ("scene", "policy", "method", "success_rate", "perceived_success_rate",
             "within_5deg", "repivot_rate",
@@ -199,7 +282,7 @@ def _online(plans, args) -> list[dict]:
                           100 * r["success_rate"], 100 * r["perceived_success_rate"],
                           100 * base["success_rate"]))  # fmt: skip
     print()
-    print(_table(ONLINE_HEAD, cells, ONLINE_SPECS))
+    print(_table(ONLINE_HEAD, cells, ONLINE_SPECS, caption=ONLINE_CAPTION.format(n=args.online_n)))
     return rows
 
 
@@ -238,7 +321,7 @@ def _replay(plans, args, out: Path, sim_rows) -> list[dict]:
                       row["error_deg"], row["prediction_error_deg"], row["torque_ratio"],
                       pct(rate), pct(sim.get(name))))  # fmt: skip
     print()
-    print(_table(REPLAY_HEAD, cells, REPLAY_SPECS))
+    print(_table(REPLAY_HEAD, cells, REPLAY_SPECS, caption=REPLAY_CAPTION.format(n=args.replay_n)))
     return rows
 
 
@@ -253,9 +336,10 @@ def _write_views(plans, out: Path) -> None:
         write_replay_html(out / name)
 
 
-def _table(head, rows, specs=None) -> str:
+def _table(head, rows, specs=None, caption: str | None = None) -> str:
     """A plain-text table; floats formatted with ``specs`` (one format per column, default
-    ``.4g``) without ``-0`` or ``nan`` (see :func:`jaxpivot.cli._common.fmt`)."""
+    ``.4g``) without ``-0`` or ``nan`` (see :func:`jaxpivot.cli._common.fmt`); ``caption``
+    above it, wrapped at 100 characters."""
     from jaxpivot.cli._common import fmt
 
     specs = specs or (".4g",) * len(head)
@@ -266,7 +350,8 @@ def _table(head, rows, specs=None) -> str:
     cells = [list(map(str, head))]
     cells += [[cell(v, sp) for v, sp in zip(r, specs, strict=True)] for r in rows]
     widths = [max(len(c[i]) for c in cells) for i in range(len(head))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(cells[0], widths, strict=True))]
+    lines = textwrap.wrap(caption, 100) if caption else []
+    lines.append("  ".join(c.ljust(w) for c, w in zip(cells[0], widths, strict=True)))
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in cells[1:]]
-    return "\n".join(lines)
+    return "\n".join(line.rstrip() for line in lines)

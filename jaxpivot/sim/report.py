@@ -131,7 +131,8 @@ def plot_errors(results, path, *, title: str = "Reorientation error (simulated)"
     for y in (-tol, tol):
         ax.axhline(y, color="green", lw=1)
     ax.set_ylabel("θ_f − θ_d [deg]")
-    ax.set_title(f"{title}; green: ±{tol:.2f} deg", fontsize=10)
+    # two lines, wrapped at the figure's edge: a few boxes make a narrow figure (issue 29)
+    ax.set_title(f"{title}\ngreen: ±{tol:.2f} deg", fontsize=10, wrap=True)
     ax.grid(axis="y", alpha=0.3)
     fig.savefig(path, dpi=120)
     return path
