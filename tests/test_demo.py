@@ -69,7 +69,7 @@ def test_without_mujoco_the_demo_says_so_first_and_does_the_rest(tmp_path):
     out = tmp_path / "d"
     proc = _demo(["--scenes", "exp1", "--n", "50", "--out", str(out)], env, tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    said = [ln for ln in proc.stderr.splitlines() if "mujoco" in ln.lower()]
+    said = [ln for ln in proc.stderr.splitlines() if "'mujoco'" in ln or "MuJoCo" in ln]
     assert said == ["jaxpivot demo: skipping the MuJoCo replay: the 'mujoco' package is not "
                     "installed (pip install 'jaxpivot[mujoco]')"], said
     assert proc.stderr.lstrip().startswith(said[0])  # before the planning printed anything
@@ -110,7 +110,8 @@ def _captioned(text: str) -> list[str]:
 def test_every_table_the_demo_prints_has_a_caption(tmp_path, capsys):
     """One scene with every part on (small counts): four tables, four captions."""
     out = tmp_path / "d"
-    argv = ["demo", "--scenes", "exp1", "--n", "40", "--online-n", "2", "--out", str(out)]
+    argv = ["demo", "--scenes", "exp1", "--n", "40", "--online-n", "2", "--no-html", "--out",
+            str(out)]
     if demo.missing_mujoco() is not None:
         argv.append("--no-replay")
     assert main(argv) == 0
@@ -118,9 +119,11 @@ def test_every_table_the_demo_prints_has_a_caption(tmp_path, capsys):
     tables = _captioned(text)
     want = 4 if demo.missing_mujoco() is None else 3
     assert len(tables) == want, text
-    for n, caption in enumerate(("Table 1.", "Table 2.", "Table 3.", "Table 4.")[:want]):
-        assert caption in text, (n, text)
+    for caption in ("Plans (braking stop model)", "Simulated success", "On-line estimation",
+                    "MuJoCo replay")[:want]:  # fmt: skip
+        assert caption in text, (caption, text)
     assert "n = 40 executions per row" in text and "n = 2 runs per scene" in text
+    assert "paper = " not in text and "robust = " in text and "full = " in text
 
 
 def test_the_table_caption_is_wrapped_above_the_header():

@@ -170,7 +170,7 @@ def _run(scenes, args, out: Path, skipped=()) -> None:
         sim_rows = _simulate(plans, args, out)
         print()
         print(_table(SIM_HEAD, [_sim_cells(r) for r in sim_rows], SIM_SPECS,
-                     caption=SIM_CAPTION.format(n=args.n)))  # fmt: skip
+                     caption=sim_caption(args.n, args.policies)))  # fmt: skip
         summary["simulation"] = sim_rows
     if args.online_n and not args.no_sim:
         summary["online"] = _online(plans, args)
@@ -181,22 +181,34 @@ def _run(scenes, args, out: Path, skipped=()) -> None:
     (out / "demo.json").write_text(json.dumps(summary, indent=2, default=float))
 
 
-PLAN_CAPTION = ("Table 1. The plans (braking stop model): d* the finger distance at the "
-                "release, |v| the pivot point's speed then, omega0 the impulse-equivalent "
-                "swing speed, theta_f the predicted rest angle beside the wanted theta_d.")
-SIM_CAPTION = ("Table 2. Simulated success under the paper's error sources (n = {n} "
-               "executions per row): true and perceived (camera) rates within delta, within "
-               "5 deg, re-pivots. Policies: paper = Q-learning's action under the paper's "
-               "instantaneous stop; robust = our release, single shot; full = robust + at most "
-               "one corrective re-pivot.")
-ONLINE_CAPTION = ("Table 3. The on-line estimation loop on a mismatched object (mu x 1.3, "
-                  "sigma_k x 0.8; n = {n} runs per scene), pivot by pivot: the share of runs "
-                  "pivoting there, the estimate's median error, the landing error, success "
-                  "after it, beside the loop that keeps the nominal coefficients.")
-REPLAY_CAPTION = ("Table 4. Each plan replayed on the full arm in MuJoCo (an independent "
-                  "engine): the nominal replay's rest angle beside jaxpivot's prediction, the "
-                  "largest motor torque over its limit, and the success rate of {n} noisy "
-                  "replays (none: --replay-n 0) beside the simulated robust rate.")
+PLAN_CAPTION = ("Plans (braking stop model): d* the finger distance at the release, |v| the pivot "
+                "point's speed then, omega0 the impulse-equivalent swing speed, theta_f the "
+                "predicted rest angle beside the wanted theta_d.")
+POLICY_WORDS = {"paper": "paper = Q-learning's action under the paper's instantaneous stop",
+                "robust": "robust = our release, single shot",
+                "full": "full = robust + at most one corrective re-pivot"}
+
+
+def sim_caption(n: int, policies) -> str:
+    """The simulation table's caption: the sample count and the policies shown."""
+    return (f"Simulated success under the paper's error sources (n = {n} executions per row): "
+            f"true and perceived (camera) rates within delta, within 5 deg, re-pivots. "
+            f"Policies: {'; '.join(POLICY_WORDS[p] for p in policies)}.")
+
+
+def online_caption(n: int) -> str:
+    return (f"On-line estimation loop on a mismatched object (mu x 1.3, sigma_k x 0.8; n = {n} "
+            f"runs per scene), pivot by pivot: the share of runs pivoting there, the "
+            f"estimate's median error, the landing error and the success after it, beside the "
+            f"loop that keeps the nominal coefficients.")
+
+
+def replay_caption(n: int) -> str:
+    rate = (f"the success rate of {n} noisy replays beside the simulated robust rate" if n else
+            "no noisy replays (their success: --replay-n N, or --full)")
+    return (f"MuJoCo replay of each plan on the full arm (an independent engine): the nominal "
+            f"replay's rest angle beside jaxpivot's prediction, the largest motor torque over "
+            f"its limit; {rate}.")
 
 
 SIM_HEAD = ("scene", "policy", "method", "stop", "success [%]", "perceived [%]",
@@ -224,7 +236,7 @@ def _simulate(plans, args, out):
     from jaxpivot.sim import report as sim
     from jaxpivot.task.algorithm1 import plan_task
 
-    policies = tuple(getattr(args, "policies", FULL["policies"]))
+    policies = tuple(args.policies)
     entries = []
     for _name, (scene, plan) in plans.items():
         entry = {"scene": scene, "robust": plan}
@@ -282,7 +294,7 @@ def _online(plans, args) -> list[dict]:
                           100 * r["success_rate"], 100 * r["perceived_success_rate"],
                           100 * base["success_rate"]))  # fmt: skip
     print()
-    print(_table(ONLINE_HEAD, cells, ONLINE_SPECS, caption=ONLINE_CAPTION.format(n=args.online_n)))
+    print(_table(ONLINE_HEAD, cells, ONLINE_SPECS, caption=online_caption(args.online_n)))
     return rows
 
 
@@ -321,7 +333,7 @@ def _replay(plans, args, out: Path, sim_rows) -> list[dict]:
                       row["error_deg"], row["prediction_error_deg"], row["torque_ratio"],
                       pct(rate), pct(sim.get(name))))  # fmt: skip
     print()
-    print(_table(REPLAY_HEAD, cells, REPLAY_SPECS, caption=REPLAY_CAPTION.format(n=args.replay_n)))
+    print(_table(REPLAY_HEAD, cells, REPLAY_SPECS, caption=replay_caption(args.replay_n)))
     return rows
 
 
