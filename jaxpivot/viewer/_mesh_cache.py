@@ -1,5 +1,9 @@
 """A disk cache of the robot's thinned meshes (reading Baxter's ``.DAE`` files takes 3-5 s).
 
+Used for a robot without shipped meshes (:mod:`jaxpivot.viewer._shipped_meshes`: Baxter's
+ship in the wheel beside its robot file, so a fresh HOME needs no cache for it) or where the
+shipped file does not match the installed URDF.
+
 Off unless enabled: the command line turns it on (:func:`enable_mesh_cache`, the folder
 ``$JAXPIVOT_MESH_CACHE`` or ``~/.cache/jaxpivot/meshes``; ``JAXPIVOT_MESH_CACHE=off`` disables
 it), as it does JAX's compilation cache; importing jaxpivot as a library never writes there.
