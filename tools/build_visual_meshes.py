@@ -39,7 +39,7 @@ def _licence(urdf: Path) -> tuple[Path, str]:
 def main(argv=None) -> int:
     from jaxpivot.arm.robot import load_robot
     from jaxpivot.viewer import _shipped_meshes
-    from jaxpivot.viewer.meshes import DEFAULT_CELL
+    from jaxpivot.viewer.meshes import DEFAULT_CELL, read_linked_parts
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--robot", default="baxter")
@@ -59,7 +59,9 @@ def main(argv=None) -> int:
                   f"Licence of the meshes ({lic_path.name} of that folder, reproduced as the "
                   f"licence requires):\n\n{lic}")  # fmt: skip
     folder = _shipped_meshes.shipped_file(robot).parent
-    out = _shipped_meshes.write(robot, folder / _shipped_meshes.FILE_NAME, DEFAULT_CELL, provenance)
+    parts = read_linked_parts(robot, DEFAULT_CELL)
+    out = _shipped_meshes.write(robot, folder / _shipped_meshes.FILE_NAME, DEFAULT_CELL, parts,
+                                provenance)  # fmt: skip
     lic_out = folder / "visual_meshes_LICENSE.txt"
     lic_out.write_text(f"{folder.name}/{out.name}: {provenance}")
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB) and {lic_out}")

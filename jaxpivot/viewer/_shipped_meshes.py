@@ -93,13 +93,12 @@ def _placed(model, m: dict, z, i: int) -> dict:
             "faces": z[f"f{i}"].astype(np.uint32) if mesh else None}  # fmt: skip
 
 
-def write(robot, path, cell: float, provenance: str) -> Path:
-    """Read ``robot``'s visual meshes (slow), thin them on ``cell`` m and write the file
-    ``path`` (atomically) with ``provenance`` (a text: source, version, licence); returns it."""
-    from jaxpivot.viewer.meshes import read_linked_parts
-
+def write(robot, path, cell: float, linked_parts, provenance: str) -> Path:
+    """Write the file ``path`` (atomically) for ``robot``'s parts thinned on ``cell`` m,
+    ``linked_parts`` as :func:`jaxpivot.viewer.meshes.read_linked_parts` gives them, with
+    ``provenance`` (a text: source, version, licence); returns the path."""
     meta, arrays = [], {}
-    for i, (link, local, p) in enumerate(read_linked_parts(robot, cell)):
+    for i, (link, local, p) in enumerate(linked_parts):
         meta.append({"name": p.name, "link": link, "kind": p.kind, "size": list(p.size),
                      "rgba": list(p.rgba)})  # fmt: skip
         arrays[f"local{i}"] = np.asarray(local, np.float64)
