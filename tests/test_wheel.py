@@ -113,7 +113,9 @@ def test_wheel_holds_data_license_and_every_subpackage(installed):
     missing += [m for m in modules if m not in names]
     data = ["jaxpivot/robots/baxter/robot.toml",
             *(f"jaxpivot/robots/baxter/scenes/{s}.toml" for s in SCENES),
-            "jaxpivot/data/trials.csv"]  # the shipped trial log (`jaxpivot fit trials`)
+            "jaxpivot/data/trials.csv",  # the shipped trial log (`jaxpivot fit trials`)
+            "jaxpivot/robots/baxter/visual_meshes.npz",  # the viewer's meshes
+            "jaxpivot/robots/baxter/visual_meshes_LICENSE.txt"]
     missing += [d for d in data if d not in names]
     assert not missing, f"the wheel lacks {missing}"
     assert any(re.fullmatch(r"jaxpivot-[^/]+\.dist-info/licenses/LICENSE", n) for n in names), \
@@ -142,6 +144,26 @@ def test_fit_of_the_shipped_log_by_name(installed):
     proc = _ok(_run(["jaxpivot", "fit", "trials", "--json"], cwd=work, env=_clean_env(vdir),
                     timeout=300, what="jaxpivot fit trials"), "jaxpivot fit trials")
     assert len(json.loads(proc.stdout)["trials"]) == 40
+
+
+def test_installed_viewer_draws_from_the_shipped_meshes(installed):
+    """The wheel's meshes fit the installed URDF: the robot is drawn without reading a .DAE
+    file (reading them fails here), from an empty HOME (no disk cache to help)."""
+    vdir, _, work = installed
+    home = work / "empty_home"
+    home.mkdir()
+    code = ("import jaxpivot.viewer.meshes as M\n"
+            "def fail(*a, **k): raise SystemExit('the .DAE meshes were read')\n"
+            "M.read_parts = fail\n"
+            "from jaxpivot.viewer import enable_mesh_cache; enable_mesh_cache()\n"
+            "from jaxpivot.arm.robot import shared_robot\n"
+            "m = M.robot_meshes(shared_robot('baxter', 'right'))\n"
+            "print(len(m.parts), sum(len(p.vertices) for p in m.parts if p.kind == 'mesh'))\n")
+    out = _ok(_run([vdir / "bin" / "python", "-c", code], cwd=work,
+                   env=dict(_clean_env(vdir), HOME=str(home)), timeout=300,
+                   what="robot meshes"), "robot meshes").stdout.split()
+    assert int(out[0]) > 30 and int(out[1]) > 50_000, out
+    assert not any(home.rglob("*.npz")), "the shipped meshes were cached again under HOME"
 
 
 def test_version_from_the_command_and_python_m(installed):
