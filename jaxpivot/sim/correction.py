@@ -47,6 +47,8 @@ from jaxpivot.pivot.params import (
     PAPER_TOLERANCE,
     ObjectParams,
 )
+from jaxpivot.sim._errors import p_within
+from jaxpivot.sim._errors import perturbed as _perturbed
 
 __all__ = ["CorrectionActions", "CorrectionPlan", "ReturnLine", "continuous_distances",
            "plan_corrections"]
@@ -170,6 +172,33 @@ class CorrectionPlan:
             probability=np.where(act, pick(prob), np.nan),
         )
 
+    def step(self, j: int, theta_true, perceived, *, params, noise, draw, theta_d, delta,
+             trigger, seed, swing_options=None):  # fmt: skip
+        """Correction ``j`` of ``simulate``: re-pivot where the perceived angle misses theta_d
+        by more than ``trigger`` and the correction is likelier to succeed than the object is
+        to be within ``delta`` already (given the camera's error); the instantaneous stop.
+        ``draw()`` gives the next stage's errors. Returns (true angles, perceived angles,
+        executed mask, record entries), (n,) each."""
+        need = np.isfinite(perceived) & (np.abs(perceived - theta_d) > trigger)
+        act = self.solve(perceived, noise, seed=seed + 7919 * j, active=need)
+        need = need & (act.probability > p_within(perceived - theta_d, delta,
+                                                  noise.final_reading_std))  # fmt: skip
+        e = draw()
+        angle_err = theta_true - perceived  # true minus planned angle
+        w = np.where(need, executed_omega(act.omega0, act.phi, e.speed, e.direction,
+                                          angle_err), 0.0)  # fmt: skip
+        tf, regime = swing_flat(
+            _perturbed(params, e.mu_factor, e.sigma_k_factor, noise.friction),
+            np.where(need, theta_true, theta_d), w, act.d + e.d, self.g_p, self.alpha,
+            **(swing_options or {}))  # fmt: skip
+        theta_true = np.where(need, tf, theta_true)
+        rec = {f"repivot{j}_d": np.where(need, act.d + e.d, np.nan),
+               f"repivot{j}_omega0": np.where(need, w, np.nan),
+               f"repivot{j}_regime": np.where(need, regime, -1),
+               f"repivot{j}_feasible": act.feasible}  # fmt: skip
+        e = draw()
+        return theta_true, np.where(need, theta_true + e.theta_f, perceived), need, rec
+
     def _landing(self, ths, sign, u, d):
         """sign * (theta_f - theta_d), rad, (m, K): increasing in the speed u >= 0 (rad/s)."""
         tf, _ = swing_flat(self.params, ths[:, None], sign[:, None] * u, d, self.g_p,
@@ -231,23 +260,20 @@ def swing_flat(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
     return cut(r.theta_f), cut(r.regime)
 
 
-def _perturbed(params: ObjectParams, mu_factor, sigma_k_factor, spread: float) -> ObjectParams:
-    """``params`` with per-sample friction factors (unchanged when the spread is 0)."""
-    if spread == 0.0:
-        return params
-    return params.replace(mu=params.mu * mu_factor, sigma_k=params.sigma_k * sigma_k_factor,
-                          sigma_k_static=None if params.sigma_k_static is None
-                          else params.sigma_k_static * sigma_k_factor)  # fmt: skip
-
-
 def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None = None,
                      backoff: float = 0.15, d_set=PAPER_FINGER_DISTANCES,
                      omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
                      ideal_speed: float = 0.5, angle_span: float = math.radians(10.0),
                      n_mc: int = 64, swing_options: dict | None = None,
-                     finger_distances: str | None = None,
-                     d_range=None) -> CorrectionPlan:  # fmt: skip
+                     finger_distances: str | None = None, d_range=None,
+                     noise: NoiseModel | None = None):  # fmt: skip
     """Plan the corrective re-pivot at the last pivot's stop pose of ``plan`` (cached per plan).
+
+    A plan whose last pivot uses the braking stop model gets its re-pivots under the same
+    model: a :class:`jaxpivot.sim.braking_correction.BrakingCorrections` (real motions, planned
+    per bin of perceived angles as draws need them, releases chosen robustly under ``noise``,
+    default the paper's; the line and finger options here are the instantaneous model's).
+    Every other plan gets the instantaneous re-pivot described in the module docstring.
 
     Args:
         plan: a :class:`jaxpivot.task.records.Plan` (its last pivot event is used).
@@ -276,6 +302,8 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
         raise InvalidInputError(f"plan for {plan.scene!r} has no pivot event to correct")
     if not (math.isfinite(backoff) and backoff > 0):
         raise InvalidInputError(f"backoff must be > 0 m, got {backoff!r}")
+    if plan.pivots[-1].stop is not None:
+        return _braking(plan, scene_or_robot, params, delta, noise)
     scene, robot = _scene_robot(scene_or_robot)
     if params is None:
         params = scene.object.params if scene is not None else ObjectParams.paper()
@@ -303,6 +331,29 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
                          float(omega_max), float(delta), int(n_mc), swing_options)  # fmt: skip
     per_plan[key] = out
     return out
+
+
+def _braking(plan, scene_or_robot, params, delta: float, noise):
+    """The braking re-pivots of ``plan`` (cached per plan, params, delta and noise)."""
+    from jaxpivot.sim.braking_correction import BrakingCorrections
+    from jaxpivot.task.repivot import repivot_context
+
+    scene, _ = _scene_robot(scene_or_robot)
+    if scene is None:
+        scene = plan.scene_data
+    if scene is None:
+        raise InvalidInputError(f"plan for {plan.scene!r} carries no scene (Plan.scene_data): "
+                                "its braking re-pivots need one; pass scene=")  # fmt: skip
+    noise = NoiseModel.paper() if noise is None else noise
+    key = ("braking", id(scene), None if params is None else repr(params.to_dict()), delta,
+           repr(noise.to_dict()))  # fmt: skip
+    per_plan = _CACHE.setdefault(plan, {})
+    if key not in per_plan:
+        ctx = repivot_context(plan, scene, noise=noise, params=params)
+        piv = plan.pivots[-1]
+        per_plan[key] = BrakingCorrections(plan, ctx, float(piv.theta_d), float(delta),
+                                           np.asarray(piv.q_stop, float))  # fmt: skip
+    return per_plan[key]
 
 
 def continuous_distances(params: ObjectParams, d_range, theta_d: float, delta: float,

@@ -31,8 +31,10 @@ angle ``pivot.phi`` that the planner records.
 
 Not modelled: slip of the grasp (r changes), a velocity loss at the stop beyond
 ``params.transmission`` (instantaneous models), collisions during the swing, and the extra
-time a correction takes (it is planned, see ``CorrectionPlan.lines``). Corrections are
-planned with the instantaneous paper model at the final pose.
+time a correction takes (it is planned, see ``CorrectionPlan.lines``). A braking plan's
+corrections are re-pivot motions under the braking stop model, executed with the first shot's
+error sources (:mod:`jaxpivot.sim.braking_correction`); other plans' use the instantaneous
+paper model at the final pose.
 """
 
 from __future__ import annotations
@@ -113,18 +115,6 @@ class SimulationResult:
         }  # fmt: skip
 
 
-_erf = np.vectorize(math.erf, otypes=[float])
-
-
-def _p_within(perceived_error, delta, sigma):
-    """P(|true error| <= delta | perceived error), camera error normal(0, sigma), flat prior."""
-    e = np.nan_to_num(np.asarray(perceived_error, float), nan=np.inf)
-    if sigma == 0:
-        return (np.abs(e) <= delta).astype(float)
-    s = sigma * math.sqrt(2.0)
-    return 0.5 * (_erf((delta - e) / s) - _erf((-delta - e) / s))
-
-
 def _rates(theta_f, theta_d, delta):
     err = np.asarray(theta_f) - theta_d
     with np.errstate(invalid="ignore"):
@@ -194,7 +184,8 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         if corrective and max_repivots > 0:
             cp = corrections or plan_corrections(plan, sc if sc is not None else rb,
                                                  params=params, delta=delta,
-                                                 swing_options=run.opts)  # fmt: skip
+                                                 swing_options=run.opts,
+                                                 noise=noise)  # fmt: skip
             for j in range(1, max_repivots + 1):
                 theta_true, perceived, need = _correct(run, cp, j, theta_true, perceived)
                 count += need
@@ -290,25 +281,13 @@ def _braking_pivot(params, piv, theta_true, d, e):
 
 
 def _correct(run: _Run, cp, j: int, theta_true, perceived):
-    """Correction ``j``: re-pivot where the perceived angle misses theta_d by > ``trigger`` and
-    the correction is likelier to succeed than the object is to be within delta already (given
-    the camera's error). Returns (true angles, perceived angles, executed mask), (n,) each."""
-    noise, theta_d = run.noise, run.theta_d
-    need = np.isfinite(perceived) & (np.abs(perceived - theta_d) > run.trigger)
-    act = cp.solve(perceived, noise, seed=run.seed + 7919 * j, active=need)
-    sigma = noise.final_reading_std
-    need = need & (act.probability > _p_within(perceived - theta_d, run.delta, sigma))
-    e = _draw(run)
-    angle_err = theta_true - perceived  # true minus planned angle
-    w = np.where(need, executed_omega(act.omega0, act.phi, e.speed, e.direction, angle_err), 0.0)
-    tf, regime = swing_flat(
-        _perturbed(run.params, e.mu_factor, e.sigma_k_factor, noise.friction),
-        np.where(need, theta_true, theta_d), w, act.d + e.d, cp.g_p, cp.alpha,
-        **run.opts)  # fmt: skip
-    theta_true = np.where(need, tf, theta_true)
-    run.rec[f"repivot{j}_d"] = np.where(need, act.d + e.d, np.nan)
-    run.rec[f"repivot{j}_omega0"] = np.where(need, w, np.nan)
-    run.rec[f"repivot{j}_regime"] = np.where(need, regime, -1)
-    run.rec[f"repivot{j}_feasible"] = act.feasible
-    e = _draw(run)
-    return theta_true, np.where(need, theta_true + e.theta_f, perceived), need
+    """Correction ``j`` (``cp.step``: the instantaneous re-pivot of
+    :class:`~jaxpivot.sim.correction.CorrectionPlan`, or a braking plan's re-pivot motions of
+    :class:`~jaxpivot.sim.braking_correction.BrakingCorrections`). Returns (true angles,
+    perceived angles, executed mask), (n,) each; the record gets the step's entries."""
+    theta_true, perceived, need, rec = cp.step(
+        j, theta_true, perceived, params=run.params, noise=run.noise, draw=lambda: _draw(run),
+        theta_d=run.theta_d, delta=run.delta, trigger=run.trigger, seed=run.seed,
+        swing_options=run.opts)  # fmt: skip
+    run.rec.update(rec)
+    return theta_true, perceived, need

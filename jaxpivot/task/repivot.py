@@ -1,0 +1,211 @@
+"""The corrective re-pivot as a real motion, under the braking stop model (issue 28, part 4).
+
+After a pivot the arm rests at the stop pose ``q_stop`` with the fingers at the pivot's d; the
+camera reads the object at ``theta`` (rad, in the gripper). A re-pivot from there is planned
+with the first shot's machinery (:func:`jaxpivot.task.braking.pivot_with_braking`):
+
+1. **Grip.** The fingers close to the carrying grip d_hold (a ``"grip"`` event, ``finger_delay``
+   s before the back-off starts).
+2. **Back-off.** A straight line of ``length`` m from the stop pose at constant orientation
+   (:func:`jaxpivot.path.cartesian.plan_cartesian_line`, collision-checked with the object at
+   ``theta``), timed rest to rest by the timing law within the velocity, acceleration and torque
+   limits; the grip must hold the object all along it (:func:`jaxpivot.pivot.stop.hold_margin`).
+3. **Return.** The same line back to ``q_stop``, timed rest to rest; the fingers open during its
+   braking: the release (d, t_release) that the stop model lands on theta_d, chosen robustly
+   under the noise model (forcing table, release window, hold check, swing collision check:
+   all of ``pivot_with_braking``). Its motion runs along +-r_perp(theta) (the sign that turns the
+   object toward theta_d), or rotated in the rotation plane by up to 55 deg when blocked.
+
+Every (length, rotation) candidate that plans is scored by the release's estimated success
+probability; the likeliest wins. The re-pivot ends at ``q_stop`` again, so a further one starts
+from the same pose whatever angle the object reached (past gravity's balance point included).
+
+Angles in rad, lengths in m, times in s; world = robot base frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from jaxpivot.errors import InvalidInputError, JaxPivotError, TaskInfeasibleError
+from jaxpivot.task._context import CandidateFailed, PlanningContext, timed_path
+from jaxpivot.task.records import GripperEvent, PivotEvent, Plan, Segment
+
+__all__ = ["LENGTHS", "ROTATIONS_DEG", "Repivot", "extend_plan", "plan_repivot",
+           "repivot_context"]
+
+LENGTHS = (0.08, 0.15)  # back-off lengths tried, m (0.04 lands worse, 0.3 no better: exp2)
+ROTATIONS_DEG = (0.0, 25.0, -25.0, 55.0, -55.0)  # in-plane turns of the line when blocked
+_CARRY_DT = 5e-3  # s between the samples of the back-off's grip check
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Repivot:
+    """A planned re-pivot at a stop pose (see the module docstring).
+
+    Attributes:
+        theta0: the object angle it was planned for, rad. theta_d: the aim, rad.
+        segments: (back-off, return): times from the re-pivot's start (``t_start`` of the
+            back-off is ``finger_delay``, after the grip); shift them onto a plan's clock with
+            :meth:`shifted`.
+        pivot: the return's :class:`PivotEvent` (``stop`` set: the braking release).
+        length: back-off length, m. rotation: in-plane turn of the line from +-r_perp, rad.
+        success_probability: the release's estimate under the planning noise (NaN: none).
+        tried: one line per candidate that failed, with the reason.
+    """
+
+    theta0: float
+    theta_d: float
+    segments: tuple[Segment, Segment]
+    pivot: PivotEvent
+    length: float
+    rotation: float
+    success_probability: float
+    tried: tuple[str, ...] = ()
+
+    @property
+    def forcing(self):
+        """The return's forcing table (segment clock of the return)."""
+        return self.pivot.stop.forcing
+
+    @property
+    def window(self) -> tuple[float, float]:
+        """Release times (s, return segment clock) the release may use: from the braking's
+        start (less the solver's lead) to the return's end."""
+        return float(self.pivot.action.interval[0]), float(self.segments[1].duration)
+
+    def shifted(self, t0: float, segment: int) -> tuple[tuple[Segment, Segment], PivotEvent]:
+        """The segments and the pivot moved ``t0`` s later on a plan's clock, the return being
+        segment number ``segment + 1`` of that plan."""
+        back, ret = self.segments
+        segs = (dataclasses.replace(back, t_start=back.t_start + t0),
+                dataclasses.replace(ret, t_start=ret.t_start + t0))  # fmt: skip
+        p = self.pivot
+        piv = dataclasses.replace(p, t_stop=p.t_stop + t0, segment=int(segment) + 1,
+                                  t_rest=None if p.t_rest is None else p.t_rest + t0)  # fmt: skip
+        return segs, piv
+
+
+def repivot_context(plan: Plan, scene=None, *, noise=None, seed: int | None = None,
+                    params=None) -> PlanningContext:  # fmt: skip
+    """The planning context of re-pivots of ``plan``: its scene (``scene``, else
+    ``plan.scene_data``, else the scene named ``plan.scene``), its object (``params``, else
+    ``plan.params``), its finger-distance choice, and the release chosen robustly under
+    ``noise`` (default the paper's)."""
+    from jaxpivot.task.algorithm1 import _context, _release_choices
+
+    if scene is None:
+        scene = plan.scene_data if plan.scene_data is not None else plan.scene
+    params = plan.params if params is None else params
+    ctx = _context(scene, None, params, None, seed, None, None, None, 300, None, "braking")
+    _release_choices(ctx, (plan.settings or {}).get("finger_distances"))
+    # a re-pivot aims at theta_d itself (exp2, 6 deg -> 0: P(hit) 0.67 against 0.52 with the
+    # first shot's short_weight 0.9)
+    ctx.action_options["short_weight"] = 0.0
+    if noise is not None:
+        ctx.action_options["noise"] = noise
+    return ctx
+
+
+def _line_direction(ctx: PlanningContext, q_stop, theta: float, rotation: float) -> np.ndarray:
+    """Unit return-motion direction (world (3,)): +-r_perp(theta) turned by ``rotation`` rad in
+    the rotation plane, the sign that turns the object toward theta_d."""
+    R = ctx.robot.plane_frame(q_stop)[:3, :3]
+    a = theta + math.pi / 2 + (0.0 if ctx.scene.theta_d >= theta else math.pi) + rotation
+    return R @ np.array([math.cos(a), math.sin(a), 0.0])
+
+
+def _back_off(ctx: PlanningContext, q_stop, theta: float, u, length: float):
+    """The back-off path (N, n) from q_stop and its rest-to-rest trajectory; raises
+    CandidateFailed (path, timing or the grip slipping at d_hold)."""
+    from jaxpivot.path.cartesian import plan_cartesian_line
+    from jaxpivot.pivot.stop import hold_margin
+    from jaxpivot.task.braking import forcing_table
+
+    rb = ctx.robot
+    p_stop = rb.gripper_pose(q_stop)[:3, 3]
+    try:
+        res = plan_cartesian_line(rb, ctx.checker, q_stop, p_stop - length * u,
+                                  object_angle=theta)  # fmt: skip
+    except JaxPivotError as e:
+        raise CandidateFailed(f"back-off line: {type(e).__name__}: {e}") from None
+    path = np.asarray(res.q, float)
+    traj = timed_path(ctx, path, 0.0, "re-pivot back-off", require="back-off: ")
+    carry = forcing_table(rb, traj, 0.0, dt=_CARRY_DT)
+    margin = float(hold_margin(ctx.params, theta, float(rb.d_hold), carry))
+    if not margin >= 0.0:
+        raise CandidateFailed(f"the grip slips on the back-off ({-margin:.3g} N m short)")
+    return path, traj
+
+
+def _candidate(ctx: PlanningContext, q_stop, theta: float, length: float,
+               rotation: float) -> Repivot:  # fmt: skip
+    from jaxpivot.task.braking import pivot_with_braking
+
+    u = _line_direction(ctx, q_stop, theta, rotation)
+    path, traj = _back_off(ctx, q_stop, theta, u, length)
+    delay = float(ctx.robot.finger_delay)
+    back = Segment(traj, theta, path, False, delay,
+                   gripper_events=(GripperEvent(-delay, float(ctx.robot.d_hold), delay, "grip"),))
+    ret_path = path[::-1].copy()
+    ret_path[-1] = np.asarray(q_stop, float)  # exactly back at the stop pose
+    segs, pivs = pivot_with_braking(ctx, ret_path, theta, delay + back.duration, segment=1)
+    prob = pivs[0].action.success_probability
+    return Repivot(float(theta), float(ctx.scene.theta_d), (back, segs[0]), pivs[0],
+                   float(length), float(rotation), math.nan if prob is None else float(prob))
+
+
+def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
+                 rotations_deg=ROTATIONS_DEG) -> Repivot:  # fmt: skip
+    """The likeliest re-pivot from the object at ``theta`` (rad) with the arm at rest at
+    ``q_stop`` ((n,), rad) to ``ctx.scene.theta_d``; see the module docstring.
+
+    Each length is tried with its first rotation that plans (the unrotated line first).
+    Raises TaskInfeasibleError (every candidate's reason listed) when none plans.
+    """
+    if not math.isfinite(float(theta)):
+        raise InvalidInputError(f"a re-pivot needs a finite object angle (rad), got {theta!r}")
+    if ctx.robot.d_hold is None:
+        raise InvalidInputError(f"robot {ctx.robot.name!r} has no carrying grip "
+                                "(gripper.d_hold): a braking re-pivot needs one")  # fmt: skip
+    q_stop = np.asarray(q_stop, float)
+    found, tried = [], []
+    for length in lengths:
+        for rot_deg in rotations_deg:
+            try:
+                found.append(_candidate(ctx, q_stop, float(theta), float(length),
+                                        math.radians(rot_deg)))  # fmt: skip
+                break
+            except CandidateFailed as e:
+                tried.append(f"{length:.3g} m at {rot_deg:+.0f} deg: {e}")
+    if not found:
+        raise TaskInfeasibleError(f"no re-pivot from {math.degrees(theta):.2f} deg: "
+                                  + "; ".join(tried))  # fmt: skip
+    best = max(found, key=lambda r: np.nan_to_num(r.success_probability, nan=-1.0))
+    return dataclasses.replace(best, tried=tuple(tried))
+
+
+def extend_plan(plan: Plan, theta: float, *, ctx: PlanningContext | None = None,
+                repivot: Repivot | None = None) -> Plan:
+    """``plan`` with a re-pivot from the object at ``theta`` (rad, the camera's reading after
+    the plan's last pivot) appended: its back-off and return segments (with their grip and
+    release events) and its pivot event, on the plan's clock after the last swing settles.
+
+    ``ctx``: the re-pivots' context (default :func:`repivot_context` of ``plan``);
+    ``repivot``: one already planned from ``theta`` (default: planned here).
+    """
+    if not plan.pivots or plan.pivots[-1].stop is None:
+        raise InvalidInputError(f"plan for {plan.scene!r} has no braking pivot to re-pivot "
+                                "after (plan it with stop_model='braking')")  # fmt: skip
+    last = plan.pivots[-1]
+    if repivot is None:
+        repivot = plan_repivot(ctx or repivot_context(plan), last.q_stop, theta)
+    t0 = max(plan.duration, float(last.t_stop))
+    segs, piv = repivot.shifted(t0, len(plan.segments))
+    settings = {**(plan.settings or {}), "repivots": int((plan.settings or {})
+                                                         .get("repivots", 0)) + 1}  # fmt: skip
+    return dataclasses.replace(plan, segments=(*plan.segments, *segs),
+                               pivots=(*plan.pivots, piv), settings=settings)  # fmt: skip
