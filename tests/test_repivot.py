@@ -1,0 +1,162 @@
+"""Corrective re-pivots under the braking stop model (issue 28, part 4): a real motion (grip,
+back-off, return with a release during its braking), planned with the first shot's machinery,
+executed in ``simulate`` with the first shot's errors, and exported like any other segment."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from jaxpivot.action.noise import NoiseModel
+from jaxpivot.arm.robot import shared_robot
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.pivot.stop import stop_swing
+from jaxpivot.sim.braking_correction import BrakingCorrections, execute_release
+from jaxpivot.sim.correction import plan_corrections
+from jaxpivot.sim.execution import _braking_pivot, simulate
+from jaxpivot.task.algorithm1 import plan_task
+from jaxpivot.task.repivot import extend_plan, plan_repivot, repivot_context
+
+MISS = math.radians(6.0)  # exp2's object read 6 deg off theta_d = 0 after the first shot
+
+
+@pytest.fixture(scope="module")
+def exp2():
+    plan = plan_task("exp2")
+    ctx = repivot_context(plan)
+    return plan, ctx, plan_repivot(ctx, plan.pivots[-1].q_stop, MISS)
+
+
+def test_the_repivot_is_rest_to_rest_within_the_limits_and_collision_free(exp2):
+    plan, ctx, rp = exp2
+    robot, q_stop = ctx.robot, plan.pivots[-1].q_stop
+    back, ret = rp.segments
+    assert not back.ends_with_pivot and ret.ends_with_pivot
+    (grip,) = back.gripper_events
+    assert grip.what == "grip" and grip.finger_distance == pytest.approx(robot.d_hold)
+    (release,) = ret.gripper_events
+    assert release.what == "release" and release.finger_distance == pytest.approx(rp.pivot.d)
+    np.testing.assert_allclose(back.path[0], q_stop, atol=1e-9)  # leaves the stop pose
+    np.testing.assert_allclose(ret.path[-1], q_stop, atol=1e-12)  # and comes back to it
+    assert ret.t_start == pytest.approx(back.t_start + back.duration)
+    for seg in (back, ret):
+        tr = seg.trajectory
+        assert tr.feasible and not tr.final_velocity_nonzero
+        t = np.linspace(0.0, tr.duration, int(tr.duration / 0.002) + 2)
+        q, qd, qdd = tr.sample(t)
+        assert np.allclose(qd[0], 0.0, atol=1e-9) and np.allclose(qd[-1], 0.0, atol=1e-9)
+        assert np.all(np.abs(qd) <= robot.velocity_limits * 1.01)
+        assert np.all(np.abs(qdd) <= robot.acceleration_limits * 1.01)
+        tau = np.array([robot.motor_torque(*x) for x in zip(q, qd, qdd, strict=True)])
+        assert np.all(np.abs(tau) <= robot.effort_limits * 1.01)
+        # the object, held at the reading's angle, touches nothing along the way
+        assert all(ctx.checker.is_free(qi, object_angle=MISS) for qi in q[::10])
+    # the arm moves the object toward theta_d: along +-r_perp, turned at most 55 deg
+    assert abs(rp.rotation) <= math.radians(55.0) + 1e-12
+    assert math.copysign(1.0, math.cos(rp.pivot.phi)) == -1.0  # theta must decrease
+    assert rp.pivot.stop.hold_margin > 0
+    assert abs(rp.pivot.theta_f - plan.pivots[-1].theta_d) <= plan.delta
+
+
+def test_its_stop_prediction_is_the_first_shots_machinery(exp2):
+    plan, ctx, rp = exp2
+    piv = rp.pivot
+    # the prediction is the stop model's rest angle of that release on the return's table
+    pred = float(stop_swing(ctx.params, MISS, piv.d, rp.forcing, piv.stop.t_release).theta_f)
+    assert pred == pytest.approx(piv.theta_f, abs=1e-9)
+    assert piv.stop.predicted_theta[-1] == pytest.approx(piv.theta_f, abs=1e-6)
+    # the re-pivot's executor and simulate's first-shot executor agree draw by draw on an
+    # identical situation (the same pivot, object, errors)
+    first = plan.pivots[0]
+    e = NoiseModel.paper().sample(64, np.random.default_rng(5))
+    theta_true = first.theta0 - e.theta0
+    ours, _ = execute_release(ctx.params, theta_true, first.d, first.stop.forcing,
+                              first.stop.t_release, e)  # fmt: skip
+    theirs, _ = _braking_pivot(ctx.params, first, theta_true, first.d + e.d, e)
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12)
+    # the appended pivot, simulated without noise as a planned pivot, lands where predicted
+    ext = extend_plan(plan, MISS, ctx=ctx, repivot=rp)
+    last_only = dataclasses.replace(ext, pivots=ext.pivots[-1:])
+    res = simulate(last_only, NoiseModel.none(), n=4, seed=0)
+    np.testing.assert_allclose(res.theta_f, piv.theta_f, atol=1e-6)
+
+
+def test_draws_of_a_bin_share_the_motion_and_land_from_their_own_angle(exp2):
+    plan, ctx, _ = exp2
+    cp = plan_corrections(plan, plan.scene_data, params=plan.params, noise=NoiseModel.paper())
+    assert isinstance(cp, BrakingCorrections) and cp is plan_corrections(
+        plan, plan.scene_data, params=plan.params, noise=NoiseModel.paper())  # cached
+    theta = np.radians([6.2, 6.9, 7.8, 0.2, -4.5])  # bin 4: 6 to 8 deg
+    act = cp.solve(theta, [True, True, True, False, True])
+    assert act.key[0] == act.key[1] == act.key[2] == 4 and act.key[3] == 0 and act.key[4] < 0
+    assert len({k for k in cp.motions if k > 0}) == 1  # one motion for the three draws
+    t = act.t_release[:3]
+    assert t[0] > t[1] > t[2]  # a larger turn releases earlier in the same braking
+    rp = cp.motion(4)
+    lo, hi = rp.window
+    assert np.all((t >= lo) & (t <= hi))
+    # each draw's release lands on theta_d from its own reading, nominally
+    land = stop_swing(ctx.params, theta[:3], act.d[:3], rp.forcing, t).theta_f
+    np.testing.assert_allclose(np.asarray(land), plan.pivots[-1].theta_d, atol=1e-4)
+    assert act.feasible[[0, 1, 2, 4]].all() and not act.feasible[3]
+
+
+def test_simulated_full_strategy_repivots_under_the_braking_model(exp2):
+    plan, _, _ = exp2
+    noise, n = NoiseModel.paper(), 200
+    single = simulate(plan, noise, n=n, seed=0)
+    full = simulate(plan, noise, n=n, seed=0, corrective=True, max_repivots=2,
+                    repivot_threshold=plan.delta / 2)  # fmt: skip
+    rec = full.record
+    assert full.first_success_rate == single.success_rate
+    done = ~np.isnan(rec["repivot1_t_release"])
+    assert done.any() and np.array_equal(done, rec["repivot1_bin"] != 0)
+    assert np.all(np.isnan(rec["repivot1_omega0"]))  # no impulse: a braking release
+    assert np.all(np.abs(rec["theta_f_perceived_first"][done] - plan.pivots[-1].theta_d)
+                  > plan.delta / 2)  # fmt: skip
+    assert full.success_rate >= single.success_rate + 0.25
+    # a second round starts from the first round's outcome, wherever the object lies
+    again = ~np.isnan(rec["repivot2_t_release"])
+    assert again.any() and not np.any(again & ~np.isfinite(rec["theta_f_perceived"]))
+
+
+def test_the_extended_plan_is_written_and_read_back(exp2, tmp_path):
+    from jaxpivot.sim._replay_input import read_plan
+    from jaxpivot.task.output import write_plan
+
+    plan, ctx, rp = exp2
+    ext = extend_plan(plan, MISS, ctx=ctx, repivot=rp)
+    k = len(plan.segments)
+    assert len(ext.segments) == k + 2 and len(ext.pivots) == len(plan.pivots) + 1
+    assert ext.pivots[-1].segment == k + 1 and ext.settings["repivots"] == 1
+    assert ext.segments[k].t_start >= plan.duration + ctx.robot.finger_delay - 1e-12
+    assert ext.pivots[-1].t_stop == pytest.approx(ext.segments[-1].t_start
+                                                  + ext.segments[-1].duration)  # fmt: skip
+    files = write_plan(ext, shared_robot("baxter", "right"), tmp_path / "p", figures=False)
+    assert tmp_path / "p" / f"trajectory_{k + 1}.json" in files
+    doc = json.loads((tmp_path / "p" / "plan.json").read_text())
+    assert len(doc["pivots"]) == len(ext.pivots)
+    seg_events = [json.loads((tmp_path / "p" / f"trajectory_{j}.json").read_text())
+                  ["gripper_events"] for j in (k, k + 1)]  # fmt: skip
+    assert [e["what"] for e in seg_events[0]] == ["grip"]
+    assert [e["what"] for e in seg_events[1]] == ["release"]
+    back = read_plan(tmp_path / "p")
+    last = back.pivots[-1]
+    assert last.segment == k + 1 and last.theta0 == pytest.approx(MISS)
+    assert last.t_release == pytest.approx(rp.pivot.stop.t_release)
+    assert last.d == pytest.approx(rp.pivot.d) and last.stop_model == "braking"
+    np.testing.assert_allclose(last.trajectory.q[-1], plan.pivots[-1].q_stop, atol=1e-6)
+
+
+def test_bad_input_is_refused(exp2):
+    plan, ctx, _ = exp2
+    with pytest.raises(InvalidInputError, match="finite object angle"):
+        plan_repivot(ctx, plan.pivots[-1].q_stop, math.nan)
+    no_stop = dataclasses.replace(plan, pivots=(dataclasses.replace(plan.pivots[-1],
+                                                                    stop=None),))  # fmt: skip
+    with pytest.raises(InvalidInputError, match="no braking pivot"):
+        extend_plan(no_stop, MISS, ctx=ctx)
