@@ -160,3 +160,50 @@ def test_bad_input_is_refused(exp2):
                                                                     stop=None),))  # fmt: skip
     with pytest.raises(InvalidInputError, match="no braking pivot"):
         extend_plan(no_stop, MISS, ctx=ctx)
+
+
+def test_the_executor_replans_from_the_objects_state_up_to_max_pivots(exp2):
+    from jaxpivot.sim.executor import replan
+
+    plan, ctx, _ = exp2
+    once = replan(plan, MISS, ctx=ctx)
+    twice = replan(once, math.radians(-4.0), ctx=ctx)  # the second miss, on the other side
+    assert [len(p.pivots) for p in (once, twice)] == [2, 3]
+    second = twice.pivots[-1]
+    assert second.theta0 == pytest.approx(math.radians(-4.0))
+    assert math.cos(second.phi) > 0  # now theta must increase
+    assert abs(second.theta_f - plan.pivots[-1].theta_d) <= plan.delta
+    assert second.segment == len(twice.segments) - 1
+    assert twice.segments[-2].t_start > once.duration  # after the first re-pivot settled
+    with pytest.raises(InvalidInputError, match="max_pivots = 3 allows no re-pivot"):
+        replan(twice, MISS, ctx=ctx)
+    with pytest.raises(InvalidInputError, match="finite angle"):
+        replan(plan, math.inf, ctx=ctx)
+
+
+@pytest.fixture(scope="module")
+def exp3():
+    plan = plan_task("exp3")
+    return plan, repivot_context(plan)
+
+
+def test_past_the_balance_point_the_replan_is_tried_and_explained(exp3):
+    """exp3: theta_d = 90 deg lies past gravity's balance point (77.3 deg at the goal); a
+    first shot that slides on falls to about 245 deg. The executor re-plans from there like
+    from any angle; at the stop pose no back-off line brings the object back up (gravity turns
+    it back toward its rest at 257 deg), which the reason says, candidate by candidate. A
+    short miss on the same plan is re-planned and lands."""
+    from jaxpivot.errors import TaskInfeasibleError
+    from jaxpivot.sim.executor import replan
+
+    plan, ctx = exp3
+    with pytest.raises(TaskInfeasibleError, match=r"no re-pivot from 245\.00 deg: 0\.08 m "
+                                                  r"at \+0 deg: no release"):  # fmt: skip
+        replan(plan, math.radians(245.0), ctx=ctx)
+    ext = replan(plan, math.radians(85.0), ctx=ctx)
+    assert abs(ext.pivots[-1].theta_f - plan.pivots[-1].theta_d) <= plan.delta
+    # simulate's draws that fell past the balance point are planned for, and left alone
+    cp = plan_corrections(plan, plan.scene_data, params=plan.params, noise=NoiseModel.paper())
+    act = cp.solve(np.radians([245.3, 85.5]), [True, True])
+    assert act.key[0] == 0 and not act.feasible[0] and act.feasible[1]
+    assert isinstance(cp.motions[int(cp.bin_of(np.radians([245.3]))[0])], str)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import weakref
 from typing import NamedTuple
 
 import numpy as np
@@ -35,11 +36,13 @@ from jaxpivot.errors import TaskInfeasibleError
 from jaxpivot.sim._errors import p_within
 from jaxpivot.sim._errors import perturbed as _perturbed
 
-__all__ = ["BIN_WIDTH", "BrakingActions", "BrakingCorrections", "execute_release"]
+__all__ = ["BIN_WIDTH", "BrakingActions", "BrakingCorrections", "braking_corrections",
+           "execute_release"]
 
 BIN_WIDTH = math.radians(2.0)  # perceived-angle bins sharing one re-pivot motion, rad
 _GRID = 24  # release times of the per-draw grid
 _SECANT = 4  # secant refinements of each draw's release time
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 class BrakingActions(NamedTuple):
@@ -217,3 +220,27 @@ def _subset(params, lanes, m: int):
     cut = {k: np.asarray(v)[lanes] for k, v in fields.items()
            if v is not None and np.ndim(v) > 0 and np.shape(v)[0] == m}  # fmt: skip
     return params.replace(**cut) if cut else params
+
+
+def braking_corrections(plan, scene=None, *, params=None, delta: float, noise=None):
+    """The :class:`BrakingCorrections` of ``plan`` (cached per plan, scene, params, delta and
+    noise): ``scene`` (default ``plan.scene_data``), the planning object ``params`` (default the
+    plan's), releases chosen robustly under ``noise`` (default ``NoiseModel.paper()``)."""
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.errors import InvalidInputError
+    from jaxpivot.task.repivot import repivot_context
+
+    scene = plan.scene_data if scene is None else scene
+    if scene is None:
+        raise InvalidInputError(f"plan for {plan.scene!r} carries no scene (Plan.scene_data): "
+                                "its braking re-pivots need one; pass scene=")  # fmt: skip
+    noise = NoiseModel.paper() if noise is None else noise
+    key = (id(scene), None if params is None else repr(params.to_dict()), float(delta),
+           repr(noise.to_dict()))  # fmt: skip
+    per_plan = _CACHE.setdefault(plan, {})
+    if key not in per_plan:
+        ctx = repivot_context(plan, scene, noise=noise, params=params)
+        piv = plan.pivots[-1]
+        per_plan[key] = BrakingCorrections(plan, ctx, float(piv.theta_d), float(delta),
+                                           np.asarray(piv.q_stop, float))  # fmt: skip
+    return per_plan[key]

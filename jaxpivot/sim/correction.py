@@ -266,14 +266,15 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
                      ideal_speed: float = 0.5, angle_span: float = math.radians(10.0),
                      n_mc: int = 64, swing_options: dict | None = None,
                      finger_distances: str | None = None, d_range=None,
-                     noise: NoiseModel | None = None):  # fmt: skip
+                     noise: NoiseModel | None = None, instantaneous: bool = False):  # fmt: skip
     """Plan the corrective re-pivot at the last pivot's stop pose of ``plan`` (cached per plan).
 
     A plan whose last pivot uses the braking stop model gets its re-pivots under the same
     model: a :class:`jaxpivot.sim.braking_correction.BrakingCorrections` (real motions, planned
     per bin of perceived angles as draws need them, releases chosen robustly under ``noise``,
     default the paper's; the line and finger options here are the instantaneous model's).
-    Every other plan gets the instantaneous re-pivot described in the module docstring.
+    Every other plan, or any with ``instantaneous=True`` (the model used before, kept for
+    comparisons), gets the instantaneous re-pivot described in the module docstring.
 
     Args:
         plan: a :class:`jaxpivot.task.records.Plan` (its last pivot event is used).
@@ -302,8 +303,11 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
         raise InvalidInputError(f"plan for {plan.scene!r} has no pivot event to correct")
     if not (math.isfinite(backoff) and backoff > 0):
         raise InvalidInputError(f"backoff must be > 0 m, got {backoff!r}")
-    if plan.pivots[-1].stop is not None:
-        return _braking(plan, scene_or_robot, params, delta, noise)
+    if plan.pivots[-1].stop is not None and not instantaneous:
+        from jaxpivot.sim.braking_correction import braking_corrections
+
+        scene, _ = _scene_robot(scene_or_robot)
+        return braking_corrections(plan, scene, params=params, delta=delta, noise=noise)
     scene, robot = _scene_robot(scene_or_robot)
     if params is None:
         params = scene.object.params if scene is not None else ObjectParams.paper()
@@ -331,29 +335,6 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
                          float(omega_max), float(delta), int(n_mc), swing_options)  # fmt: skip
     per_plan[key] = out
     return out
-
-
-def _braking(plan, scene_or_robot, params, delta: float, noise):
-    """The braking re-pivots of ``plan`` (cached per plan, params, delta and noise)."""
-    from jaxpivot.sim.braking_correction import BrakingCorrections
-    from jaxpivot.task.repivot import repivot_context
-
-    scene, _ = _scene_robot(scene_or_robot)
-    if scene is None:
-        scene = plan.scene_data
-    if scene is None:
-        raise InvalidInputError(f"plan for {plan.scene!r} carries no scene (Plan.scene_data): "
-                                "its braking re-pivots need one; pass scene=")  # fmt: skip
-    noise = NoiseModel.paper() if noise is None else noise
-    key = ("braking", id(scene), None if params is None else repr(params.to_dict()), delta,
-           repr(noise.to_dict()))  # fmt: skip
-    per_plan = _CACHE.setdefault(plan, {})
-    if key not in per_plan:
-        ctx = repivot_context(plan, scene, noise=noise, params=params)
-        piv = plan.pivots[-1]
-        per_plan[key] = BrakingCorrections(plan, ctx, float(piv.theta_d), float(delta),
-                                           np.asarray(piv.q_stop, float))  # fmt: skip
-    return per_plan[key]
 
 
 def continuous_distances(params: ObjectParams, d_range, theta_d: float, delta: float,

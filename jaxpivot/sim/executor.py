@@ -28,6 +28,13 @@ each point. Not modelled here (the planner's ``split`` does it for its one pivot
 arm's motion direction at a station can start the chosen omega0 (its sign and |cos phi|; the
 executor assumes a motion along +-r_perp there, up to ``omega_max``), the braking stop model,
 re-timing the arm's path and the collision check with the object at its new angle.
+
+After the plan's last pivot, :func:`replan` is the executor's step on a miss under the braking
+stop model: from the camera's reading, wherever the object lies (past gravity's balance point
+included), a new plan, the old one with a re-pivot motion appended (grip, back-off, return with
+a release during its braking: :mod:`jaxpivot.task.repivot`), up to ``max_pivots`` pivots in
+all; ``simulate(plan, corrective=True)`` runs the same re-pivots for many draws
+(:mod:`jaxpivot.sim.braking_correction`).
 Angles in rad, lengths in m, g_p in m/s^2.
 """
 
@@ -49,7 +56,8 @@ from jaxpivot.pivot.params import (
 from jaxpivot.progress import progress
 from jaxpivot.sim.correction import _perturbed, swing_flat
 
-__all__ = ["OnlineExecution", "Station", "execute_online", "mismatched", "stations_along"]
+__all__ = ["OnlineExecution", "Station", "execute_online", "mismatched", "replan",
+           "stations_along"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -293,3 +301,36 @@ def _update(est, mask, before, act, st: Station, after, mu_out, sk_out) -> None:
         p = est[i].update(float(before[i]), float(act.omega0[i]), float(act.d[i]), st.g_p,
                           st.alpha, float(after[i]))  # fmt: skip
         mu_out[i], sk_out[i] = float(p.mu), float(p.sigma_k)
+
+
+def replan(plan, reading: float, *, max_pivots: int = 3, ctx=None, scene=None, noise=None):
+    """The executor's step after a miss: ``plan`` with a braking re-pivot from the camera's
+    ``reading`` (rad, the object's angle once the last swing has settled) appended, planned
+    from the object's state whatever its angle (:func:`jaxpivot.task.repivot.extend_plan`).
+
+    Args:
+        plan: a braking plan (its last pivot has a ``stop``), possibly already extended.
+        reading: the perceived object angle, rad (finite).
+        max_pivots: most pivots the extended plan may hold (first shot(s) included), >= 1.
+        ctx: the re-pivots' planning context (default
+            :func:`jaxpivot.task.repivot.repivot_context` of ``plan``, ``scene``, ``noise``).
+
+    Returns the extended :class:`~jaxpivot.task.records.Plan`.
+
+    Raises:
+        InvalidInputError: a bad reading or ``max_pivots``, a plan without a braking pivot, or
+            one that already holds ``max_pivots`` pivots.
+        TaskInfeasibleError: no re-pivot lands from there (every candidate's reason listed).
+    """
+    from jaxpivot.task.repivot import extend_plan, repivot_context
+
+    if isinstance(max_pivots, bool) or not isinstance(max_pivots, int) or max_pivots < 1:
+        raise InvalidInputError(f"max_pivots must be an integer >= 1, got {max_pivots!r}")
+    if not math.isfinite(float(reading)):
+        raise InvalidInputError(f"reading must be a finite angle (rad), got {reading!r}")
+    if len(plan.pivots) >= max_pivots:
+        raise InvalidInputError(f"plan for {plan.scene!r} already holds {len(plan.pivots)} "
+                                f"pivot(s): max_pivots = {max_pivots} allows no re-pivot")
+    if ctx is None:
+        ctx = repivot_context(plan, scene, noise=noise)
+    return extend_plan(plan, float(reading), ctx=ctx)
