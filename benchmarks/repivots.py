@@ -9,7 +9,8 @@ Per scene, on the default plan (``plan_task(scene)``), ``n`` draws of ``NoiseMod
   re-pivot threshold delta/2, as the demo's full-strategy column computed it;
 * ``braking``: at most ``--repivots`` re-pivots (default 2: at most 3 pivots), each a planned
   motion (grip, back-off, return with a release during its braking) under the braking model,
-  threshold delta/2.
+  threshold delta/2; ``bins``: the perceived-angle bins some draw needed, of which
+  ``planned`` got a motion (the others: no re-pivot lands from there).
 
 Times: simulate's wall time, ``cold`` (first call on the plan: every re-pivot bin's motion is
 planned, kernels compile in this process for the instant model's first call) and ``warm``
@@ -26,6 +27,7 @@ import argparse
 import time
 
 from jaxpivot.action.noise import NoiseModel
+from jaxpivot.pivot.params import PAPER_TOLERANCE, ObjectParams
 from jaxpivot.sim.correction import plan_corrections
 from jaxpivot.sim.execution import simulate
 from jaxpivot.task.algorithm1 import plan_task
@@ -57,8 +59,8 @@ def one_scene(name: str, n: int, repivots: int, seed: int) -> dict:
     _, inst_warm = _timed(instant)
     brk, brk_cold = _timed(braking)
     _, brk_warm = _timed(braking)
-    cp = plan_corrections(plan, plan.scene_data, params=plan.params, delta=plan.delta,
-                          noise=noise)  # fmt: skip
+    cp = plan_corrections(plan, params=ObjectParams.paper(), delta=PAPER_TOLERANCE,
+                          noise=noise)  # simulate's, no scene given: the paper's object
     planned = sum(not isinstance(m, str) for m in cp.motions.values())
     return {"scene": name, "single": single.success_rate, "instant": inst.success_rate,
             "braking": brk.success_rate, "repivot_rate": brk.repivot_rate,

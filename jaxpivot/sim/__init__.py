@@ -14,6 +14,7 @@ _EXPORTS: dict[str, str] = {
     "CorrectionPlan": "jaxpivot.sim.correction",
     "ReturnLine": "jaxpivot.sim.correction",
     "plan_corrections": "jaxpivot.sim.correction",
+    "BrakingCorrections": "jaxpivot.sim.braking_correction",
     "MonteCarloReplay": "jaxpivot.sim.mujoco_replay",
     "PivotReplay": "jaxpivot.sim.mujoco_replay",
     "ReplayReport": "jaxpivot.sim.mujoco_replay",
@@ -24,6 +25,7 @@ _EXPORTS: dict[str, str] = {
     "Station": "jaxpivot.sim.executor",
     "execute_online": "jaxpivot.sim.executor",
     "mismatched": "jaxpivot.sim.executor",
+    "replan": "jaxpivot.sim.executor",
     "stations_along": "jaxpivot.sim.executor",
     "POLICIES": "jaxpivot.sim.report",
     "plot_errors": "jaxpivot.sim.report",
@@ -33,6 +35,7 @@ _EXPORTS: dict[str, str] = {
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
+    from jaxpivot.sim.braking_correction import BrakingCorrections
     from jaxpivot.sim.correction import (
         CorrectionActions,
         CorrectionPlan,
@@ -45,6 +48,7 @@ if TYPE_CHECKING:
         Station,
         execute_online,
         mismatched,
+        replan,
         stations_along,
     )
     from jaxpivot.sim.mujoco_replay import MonteCarloReplay, PivotReplay, ReplayReport, replay

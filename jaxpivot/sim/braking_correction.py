@@ -6,8 +6,10 @@ return with a release during its braking) turns the object back from wherever it
 gravity's balance point included. Planning one motion per Monte Carlo draw would cost seconds
 each, so the draws share motions:
 
-* **Bins.** The perceived error e = theta - theta_d is cut into bins of ``bin_width`` rad on
-  each side of theta_d (|e| in [m w, (m + 1) w)); one re-pivot is planned from each bin's centre
+* **Bins.** The perceived error e = theta - theta_d is cut into bins on each side of theta_d:
+  ``bin_width`` rad wide up to ``FINE_SPAN``, ``FAR_WIDTH`` beyond (far misses, e.g. an object
+  fallen past gravity's balance point, are rare and each bin costs a plan); one re-pivot is
+  planned from each bin's centre
   (lazily, for the bins some draw needs, and cached with the plan): its path, rest-to-rest
   timing, forcing table and robust release (d, t_release) under the simulation's noise model.
 * **Per draw.** Each draw keeps its bin's motion and finger distance and gets its own release
@@ -40,6 +42,8 @@ __all__ = ["BIN_WIDTH", "BrakingActions", "BrakingCorrections", "braking_correct
            "execute_release"]
 
 BIN_WIDTH = math.radians(2.0)  # perceived-angle bins sharing one re-pivot motion, rad
+FINE_SPAN = math.radians(12.0)  # |theta - theta_d| up to which bins are BIN_WIDTH wide, rad
+FAR_WIDTH = math.radians(8.0)  # width of the bins beyond, rad
 _GRID = 24  # release times of the per-draw grid
 _SECANT = 4  # secant refinements of each draw's release time
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -87,7 +91,8 @@ class BrakingCorrections:
 
     Attributes:
         plan: the plan. ctx: the re-pivots' planning context (its scene, robot, noise).
-        theta_d, delta: rad. bin_width: rad. q_stop: the stop pose, (n,) rad.
+        theta_d, delta: rad. bin_width: the near bins' width, rad. q_stop: the stop pose,
+            (n,) rad.
         motions: bin -> :class:`jaxpivot.task.repivot.Repivot`, or the reason (str) none planned.
     """
 
@@ -99,16 +104,26 @@ class BrakingCorrections:
     bin_width: float = BIN_WIDTH
     motions: dict = dataclasses.field(default_factory=dict)
 
+    def _edges(self) -> np.ndarray:
+        """Bin edges of |theta - theta_d|, rad: 0, w, 2 w, ... up to FINE_SPAN, then FAR_WIDTH
+        apart up to beyond 2 pi."""
+        fine = np.arange(0.0, FINE_SPAN - 1e-12, self.bin_width)
+        start = fine[-1] + self.bin_width
+        return np.concatenate([fine, np.arange(start, 2 * math.pi + FAR_WIDTH, FAR_WIDTH)])
+
     def bin_of(self, theta) -> np.ndarray:
-        """The signed bin (int, (m,)) of perceived angles ``theta`` (rad): sign of theta -
-        theta_d times (1 + floor(|theta - theta_d| / bin_width))."""
+        """The signed bin (int, (m,)) of perceived angles ``theta`` (rad): the sign of theta -
+        theta_d times 1 + the index of the bin that holds |theta - theta_d|."""
         e = np.asarray(theta, float) - self.theta_d
         s = np.where(e >= 0, 1, -1)
-        return s * (1 + np.floor(np.abs(np.nan_to_num(e)) / self.bin_width).astype(int))
+        m = np.searchsorted(self._edges(), np.abs(np.nan_to_num(e)), side="right") - 1
+        return s * (1 + m)
 
     def centre(self, key: int) -> float:
         """The perceived angle a bin's motion is planned from, rad."""
-        return self.theta_d + np.sign(key) * (abs(key) - 0.5) * self.bin_width
+        edges = self._edges()
+        m = abs(int(key)) - 1
+        return self.theta_d + np.sign(key) * 0.5 * (edges[m] + edges[m + 1])
 
     def motion(self, key: int):
         """The bin's :class:`~jaxpivot.task.repivot.Repivot` (planned once), or None."""

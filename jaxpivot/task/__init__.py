@@ -39,6 +39,9 @@ _EXPORTS: dict[str, str] = {
     "pose_from_xyz_rpy": "jaxpivot.task.poses",
     "rpy_to_matrix": "jaxpivot.task.poses",
     "rolled_pose": "jaxpivot.task.roll",
+    "Repivot": "jaxpivot.task.repivot",
+    "extend_plan": "jaxpivot.task.repivot",
+    "plan_repivot": "jaxpivot.task.repivot",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
@@ -58,6 +61,7 @@ if TYPE_CHECKING:
         StrategyAttempt,
         WaypointAttempt,
     )
+    from jaxpivot.task.repivot import Repivot, extend_plan, plan_repivot
     from jaxpivot.task.roll import rolled_pose
     from jaxpivot.task.rosbag import write_rosbag
     from jaxpivot.task.scene import load_scene
