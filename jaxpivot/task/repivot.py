@@ -163,7 +163,8 @@ def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
     """The likeliest re-pivot from the object at ``theta`` (rad) with the arm at rest at
     ``q_stop`` ((n,), rad) to ``ctx.scene.theta_d``; see the module docstring.
 
-    Each length is tried with its first rotation that plans (the unrotated line first).
+    Each length is tried with its first rotation that plans (the unrotated line first; a
+    turned line only where the previous one was blocked, not where its release cannot land).
     Raises TaskInfeasibleError (every candidate's reason listed) when none plans.
     """
     if not math.isfinite(float(theta)):
@@ -181,6 +182,8 @@ def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
                 break
             except CandidateFailed as e:
                 tried.append(f"{length:.3g} m at {rot_deg:+.0f} deg: {e}")
+                if str(e).startswith("no release"):
+                    break  # the line was free but cannot land it: a turned one transmits less
     if not found:
         raise TaskInfeasibleError(f"no re-pivot from {math.degrees(theta):.2f} deg: "
                                   + "; ".join(tried))  # fmt: skip
