@@ -160,6 +160,22 @@ def test_bad_input_is_refused(exp2):
                                                                     stop=None),))  # fmt: skip
     with pytest.raises(InvalidInputError, match="no braking pivot"):
         extend_plan(no_stop, MISS, ctx=ctx)
+    bare = dataclasses.replace(plan, scene_data=None)
+    with pytest.raises(InvalidInputError, match="carries no scene"):
+        plan_corrections(bare)
+    from jaxpivot.sim.executor import replan
+
+    with pytest.raises(InvalidInputError, match="max_pivots must be an integer"):
+        replan(plan, MISS, max_pivots=0, ctx=ctx)
+
+
+def test_the_instantaneous_correction_stays_available_for_comparison(exp2):
+    from jaxpivot.sim.correction import CorrectionPlan
+
+    plan, _, _ = exp2
+    old = plan_corrections(plan, plan.scene_data, instantaneous=True)
+    assert isinstance(old, CorrectionPlan) and old.lines[1].status == "ok"
+    assert isinstance(plan_corrections(plan, plan.scene_data), BrakingCorrections)
 
 
 def test_the_executor_replans_from_the_objects_state_up_to_max_pivots(exp2):
@@ -207,3 +223,25 @@ def test_past_the_balance_point_the_replan_is_tried_and_explained(exp3):
     act = cp.solve(np.radians([245.3, 85.5]), [True, True])
     assert act.key[0] == 0 and not act.feasible[0] and act.feasible[1]
     assert isinstance(cp.motions[int(cp.bin_of(np.radians([245.3]))[0])], str)
+
+
+def test_the_extended_plan_goes_into_the_ros_bag(exp2, tmp_path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from jaxpivot.task.rosbag import GRIPPER_TOPIC, PIVOT_TOPIC, TRAJECTORY_TOPIC, write_rosbag
+
+    plan, ctx, rp = exp2
+    ext = extend_plan(plan, MISS, ctx=ctx, repivot=rp)
+    bag = write_rosbag(ext, tmp_path / "bag")
+    got: dict[str, list] = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        for conn, _, raw in reader.messages():
+            got.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    k = len(plan.segments)
+    assert len(got[TRAJECTORY_TOPIC]) == k + 2
+    tail = [(m.segment, m.what) for m in got[GRIPPER_TOPIC] if m.segment >= k]
+    assert tail == [(k, "grip"), (k + 1, "release")]
+    last = got[PIVOT_TOPIC][-1]
+    assert last.segment == k + 1 and last.stop_model == "braking"
+    assert last.theta0 == pytest.approx(MISS) and last.d == pytest.approx(rp.pivot.d)
