@@ -97,7 +97,9 @@ def test_draws_of_a_bin_share_the_motion_and_land_from_their_own_angle(exp2):
     t = act.t_release[:3]
     assert t[0] > t[1] > t[2]  # a larger turn releases earlier in the same braking
     rp = cp.motion(4)
-    lo, hi = rp.window
+    lo, hi = rp.window  # the release solver's window: from before the braking to the end
+    assert ctx.robot.finger_delay - 1e-12 <= lo <= rp.pivot.stop.t_release <= hi
+    assert lo <= rp.pivot.stop.braking[0] and hi == pytest.approx(rp.segments[1].duration)
     assert np.all((t >= lo) & (t <= hi))
     # each draw's release lands on theta_d from its own reading, nominally
     land = stop_swing(ctx.params, theta[:3], act.d[:3], rp.forcing, t).theta_f

@@ -116,8 +116,9 @@ class BrakingCorrections:
         theta_d times 1 + the index of the bin that holds |theta - theta_d|."""
         e = np.asarray(theta, float) - self.theta_d
         s = np.where(e >= 0, 1, -1)
-        m = np.searchsorted(self._edges(), np.abs(np.nan_to_num(e)), side="right") - 1
-        return s * (1 + m)
+        edges = self._edges()
+        m = np.searchsorted(edges, np.abs(np.nan_to_num(e)), side="right") - 1
+        return s * (1 + np.minimum(m, len(edges) - 2))  # beyond the last edge: the last bin
 
     def centre(self, key: int) -> float:
         """The perceived angle a bin's motion is planned from, rad."""

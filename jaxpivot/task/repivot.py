@@ -54,6 +54,9 @@ class Repivot:
         pivot: the return's :class:`PivotEvent` (``stop`` set: the braking release).
         length: back-off length, m. rotation: in-plane turn of the line from +-r_perp, rad.
         success_probability: the release's estimate under the planning noise (NaN: none).
+        window: (lo, hi), s on the return segment's clock: the release times the release
+            solver chose from (from LEAD s before the last speed peak, never before the finger
+            delay, to the return's end), which a draw's own release time may use too.
         tried: one line per candidate that failed, with the reason.
     """
 
@@ -64,6 +67,7 @@ class Repivot:
     length: float
     rotation: float
     success_probability: float
+    window: tuple[float, float]
     tried: tuple[str, ...] = ()
 
     @property
@@ -71,11 +75,6 @@ class Repivot:
         """The return's forcing table (segment clock of the return)."""
         return self.pivot.stop.forcing
 
-    @property
-    def window(self) -> tuple[float, float]:
-        """Release times (s, return segment clock) the release may use: from the braking's
-        start (less the solver's lead) to the return's end."""
-        return float(self.pivot.action.interval[0]), float(self.segments[1].duration)
 
     def shifted(self, t0: float, segment: int) -> tuple[tuple[Segment, Segment], PivotEvent]:
         """The segments and the pivot moved ``t0`` s later on a plan's clock, the return being
@@ -143,7 +142,7 @@ def _back_off(ctx: PlanningContext, q_stop, theta: float, u, length: float):
 
 def _candidate(ctx: PlanningContext, q_stop, theta: float, length: float,
                rotation: float) -> Repivot:  # fmt: skip
-    from jaxpivot.task.braking import pivot_with_braking
+    from jaxpivot.task.braking import LEAD, pivot_with_braking
 
     u = _line_direction(ctx, q_stop, theta, rotation)
     path, traj = _back_off(ctx, q_stop, theta, u, length)
@@ -154,8 +153,11 @@ def _candidate(ctx: PlanningContext, q_stop, theta: float, length: float,
     ret_path[-1] = np.asarray(q_stop, float)  # exactly back at the stop pose
     segs, pivs = pivot_with_braking(ctx, ret_path, theta, delay + back.duration, segment=1)
     prob = pivs[0].action.success_probability
+    stop, T = pivs[0].stop, float(segs[0].duration)
+    lo = max(float(stop.braking[0]) - LEAD, float(ctx.robot.finger_delay), 0.0)  # as braking's
     return Repivot(float(theta), float(ctx.scene.theta_d), (back, segs[0]), pivs[0],
-                   float(length), float(rotation), math.nan if prob is None else float(prob))
+                   float(length), float(rotation), math.nan if prob is None else float(prob),
+                   (min(lo, float(stop.t_release)), T))  # fmt: skip
 
 
 def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
