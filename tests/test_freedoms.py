@@ -144,8 +144,8 @@ def test_no_finger_range_refuses_the_continuous_choice_but_not_the_paper_set(tmp
     full = _context("exp1", load_robot(BAXTER_TOML), None, None, None, None, None, None, 50,
                     None)  # fmt: skip
     assert "short_weight" not in ctx.action_options  # the paper set: the single shot's choice
-    _release_choices(full, None)  # with Baxter's range: continuous, chosen for the full strategy
-    assert full.finger_distances == "continuous" and full.action_options["short_weight"] == 0.9
+    _release_choices(full, None)  # with Baxter's range: continuous, for the single shot
+    assert full.finger_distances == "continuous" and "short_weight" not in full.action_options
     assert full.action_options["d_range"] == pytest.approx(GRIPPER, abs=5e-5)
     with pytest.raises(InvalidInputError, match="finger_distances must be one of"):
         _release_choices(ctx, "loose")

@@ -18,7 +18,10 @@ holding limit, :mod:`jaxpivot.action.holding`) and t_release in a window of the 
 3. **Robust choice.** With a :class:`~jaxpivot.action.noise.NoiseModel` (finger distance,
    initial angle, speed, direction, release time), each candidate's success probability is
    estimated on the same ``n_samples`` Latin-hypercube draws (common random numbers); the most
-   likely wins, ties going to the wider margin. Without noise the widest margin wins.
+   likely wins, ties going to the wider margin. Without noise the widest margin wins. Either
+   way the candidates whose refined rest angle lands within ``AIM_SHARE`` delta (delta / 4)
+   of the aim come first: the nominal plan aims at theta_d (a run of release times without
+   a crossing, whose best rest angle is off-centre, is chosen only when no candidate has one).
 
 With ``d_range`` (continuous d) step 1 runs on ``n_d`` distances crowded near the limit (plus
 the set's values inside the range); with noise a 64-draw screen keeps the three likeliest and
@@ -57,6 +60,7 @@ __all__ = ["ReleaseAction", "release_rest_angles", "scaled_time", "solve_release
            "success_rates"]
 
 _SECANT = 4  # secant refinements of the crossing theta_f = theta_d
+AIM_SHARE = 0.25  # the chosen release lands within this share of delta of its aim, if any can
 
 
 @dataclasses.dataclass(frozen=True)
@@ -339,6 +343,10 @@ def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_sam
     rollouts += (2 + _SECANT) * len(cands)
     margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
     d_c = np.array([c["d"] for c in cands])
+    # the nominal plan aims at its target: a candidate whose refined rest angle misses it by
+    # more than AIM_SHARE * delta (a run without a crossing) is taken only when all do
+    aimed = np.abs(e_c) <= AIM_SHARE * delta
+    aimed = aimed if aimed.any() else np.ones_like(aimed)
     prob = None
     if noise is not None and not noise.is_zero:
         val, rate = score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
@@ -350,12 +358,12 @@ def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_sam
             ok = loose <= max_loose + 1e-12
             info = {**info, "loose_fallback": not ok.any()}
             ok = ok if ok.any() else np.ones_like(ok)
-        best = int(np.lexsort((-margin, -val, ~ok))[0])
+        best = int(np.lexsort((-margin, -val, ~aimed, ~ok))[0])
         prob = float(rate[best])
         if "holding_limit" in info:
             info["loose"] = float(loose[best])
     else:
-        best = int(np.argmax(margin[:n_real]))
+        best = int(np.lexsort((-margin, ~aimed))[0])
     c = cands[best]
     aim = theta_d + c["shift"]
     if c["offset"] > 0:

@@ -21,7 +21,8 @@
    success is judged on the **true** angle, the rate a camera would perceive is reported beside
    it (``perceived_success_rate``; a bias cancels in it, not in the true rate).
    With ``corrective=True``: where the reading misses
-   theta_d by more than ``repivot_threshold`` (default ``delta``), a correction is planned from
+   theta_d by more than ``repivot_threshold`` (default ``delta / 2``, ``REPIVOT_SHARE``: a
+   reading just inside the band is often a true miss), a correction is planned from
    the perceived angle at the stop pose (:mod:`jaxpivot.sim.correction`) and, where its estimated
    success probability beats the probability that the object is already within ``delta``
    (given the camera's error), executed with fresh errors; at most ``max_repivots`` times.
@@ -52,6 +53,9 @@ from jaxpivot.sim.correction import _perturbed, _scene_robot, plan_corrections, 
 __all__ = ["SimulationResult", "simulate"]
 
 FIVE_DEG = math.radians(5.0)
+# the default re-pivot trigger as a share of delta: a perceived error past delta / 2 is
+# corrected (with the camera's 2 deg error, a reading inside the band is often a true miss)
+REPIVOT_SHARE = 0.5
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -144,14 +148,17 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
             the plan).
         n: number of executions. seed: numpy seed (same seed, same samples).
         params: object parameters of the true object (default: the scene's, else the paper's).
-        corrective: re-pivot where the perceived final angle misses theta_d by > ``delta``.
+        corrective: re-pivot where the perceived final angle misses theta_d by more than
+            ``repivot_threshold``.
         max_repivots: most corrections per execution. delta: success tolerance, rad.
         scene: a Scene or scene name: gives the robot (signed phi, return lines), obstacles
             and the object. robot: a loaded robot (instead of the scene's).
         corrections: a :class:`jaxpivot.sim.correction.CorrectionPlan` to use (default: planned
             with :func:`jaxpivot.sim.correction.plan_corrections`, cached per plan).
         repivot_threshold: re-pivot where the perceived error exceeds this, rad (default
-            ``delta``; a smaller one also corrects samples that only look successful).
+            ``REPIVOT_SHARE * delta`` = delta / 2: it also corrects samples that only look
+            successful, the rule the demo's full strategy uses; ``delta`` re-pivots only
+            perceived misses).
         swing_options: integrator options for ``swing`` (rtol, atol, max_steps). The
             integrator's tolerance also bounds how far a batched swing may differ from a
             one-case call (~1e-7 rad at the default rtol 1e-6).
@@ -236,7 +243,7 @@ def _checked(plan, n, max_repivots, delta, repivot_threshold) -> tuple[int, floa
         raise InvalidInputError(f"max_repivots must be an integer >= 0, got {max_repivots!r}")
     if not (math.isfinite(delta) and delta > 0):
         raise InvalidInputError(f"delta must be > 0 rad, got {delta!r}")
-    trigger = delta if repivot_threshold is None else float(repivot_threshold)
+    trigger = REPIVOT_SHARE * delta if repivot_threshold is None else float(repivot_threshold)
     if not (math.isfinite(trigger) and trigger >= 0):
         raise InvalidInputError(f"repivot_threshold must be >= 0 rad, got {repivot_threshold!r}")
     return n, trigger

@@ -18,6 +18,7 @@ from jaxpivot.arm import transmission
 from jaxpivot.errors import InvalidInputError, JaxPivotError
 from jaxpivot.task.choices import FingerDistances, SplitRule, StrategyOrder, WaypointRetry
 from jaxpivot.task.scene_records import PathKind
+from jaxpivot.timing.release_family import DEFAULT_SHARES
 
 if TYPE_CHECKING:
     from jaxpivot.arm.collision import CollisionChecker
@@ -96,6 +97,9 @@ class PlanningContext:
             (:class:`~jaxpivot.task.choices.FingerDistances`).
         roll_tolerance: the gripper roll about its approach axis the task allows at the
             goal, rad (0: no roll strategy).
+        speed_shares: the braking stop model's timing family, cruise caps as shares of the
+            time optimum's peak speed (:mod:`jaxpivot.timing.release_family`; 1 = the
+            optimum alone).
         timings: :class:`StageTimes`, accumulated; fallbacks: one sentence per fallback taken.
         attempts: one :class:`jaxpivot.task.records.StrategyAttempt` per path timed, in order.
         stages: :class:`StageReporter` for the progress bar.
@@ -120,6 +124,7 @@ class PlanningContext:
     replans: int = 2
     finger_distances: FingerDistances = FingerDistances.PAPER
     roll_tolerance: float = 0.0
+    speed_shares: tuple[float, ...] = DEFAULT_SHARES
     attempts: list[Any] = dataclasses.field(default_factory=list)
     timings: StageTimes = dataclasses.field(default_factory=StageTimes)
     fallbacks: list[str] = dataclasses.field(default_factory=list)

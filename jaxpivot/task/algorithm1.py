@@ -49,12 +49,15 @@ from jaxpivot.task.choices import (
 from jaxpivot.task.records import Plan, WaypointAttempt
 from jaxpivot.task.roll import try_rolls
 from jaxpivot.task.strategies import Strategy, TaskEnds, run_strategies, task_ends
+from jaxpivot.timing.release_family import DEFAULT_SHARES, check_shares
 
 __all__ = ["Strategy", "plan_task"]
 
 TORQUE_RESERVE = 0.95  # share of the effort limits the timing law may use by default
-# the release's robust choice counts a miss that stops short of theta_d this much: about the
-# share of such misses the corrective re-pivot lands (0.96-0.98 measured on exp1 and exp2)
+# the weight a caller may give the release's robust choice (``action_options["short_weight"]``)
+# for a miss that stops short of theta_d, for the full strategy: about the share of such misses
+# the corrective re-pivot lands (0.96-0.98 measured on exp1 and exp2). Off by default: the
+# nominal plan aims at theta_d and the single shot's success decides.
 SHORT_WEIGHT = 0.9
 
 
@@ -102,7 +105,10 @@ def plan_task(
         allow_waypoints, allow_split: switch fallbacks off (for experiments).
         action_options: extra keywords for the action solver (``solve_action``; under the
             braking stop model ``jaxpivot.action.release.solve_release``, where ``noise`` is
-            the robust choice's NoiseModel, default the paper's).
+            the robust choice's NoiseModel, default the paper's; there ``speed_shares`` sets
+            the timing family the release is chosen on, cruise caps as shares of the time
+            optimum's peak speed, default ``(1.0, 0.9, 0.8)``, ``(1.0,)``: the optimum alone,
+            :mod:`jaxpivot.timing.release_family`).
         stop_model: how the stop starts the swing, a :class:`~jaxpivot.task._context.StopModel`
             value: ``"braking"`` (default: the arm brakes to rest within its effort limits and
             the fingers open during the braking), ``"impulse"`` (instantaneous stop, momentum
@@ -160,6 +166,7 @@ def plan_task(
     ctx.roll_tolerance = check_roll(ctx.scene.integration.roll_tolerance if roll_tolerance is None
                                     else roll_tolerance)  # fmt: skip
     _release_choices(ctx, finger_distances)
+    ctx.speed_shares = check_shares(ctx.action_options.pop("speed_shares", DEFAULT_SHARES))
     if undershoot > 0:
         ctx.action_options["undershoot"] = undershoot
     sc = ctx.scene
@@ -256,9 +263,9 @@ def _release_choices(ctx: PlanningContext, value) -> None:
     """Set ``ctx.finger_distances`` (``value``, else the scene's, else continuous where the
     robot file gives the gripper's ``d_range`` and the paper set where it does not); under the
     braking stop model a continuous choice hands the robot's finger range to the release
-    solver (``d_range``) and chooses the release for the full strategy (``short_weight`` =
-    SHORT_WEIGHT unless ``action_options`` set it; with the paper's five distances it changed
-    nothing measurable, so that mode keeps the single shot's objective)."""
+    solver (``d_range``). The release is chosen for the single shot's success and aims at
+    theta_d (``short_weight`` 0) unless ``action_options`` set ``short_weight`` (e.g.
+    SHORT_WEIGHT, the full strategy's view: it aims off-centre, toward theta0)."""
     given = ctx.scene.integration.finger_distances if value is None else value
     if given is None:
         given = FingerDistances.PAPER if ctx.robot.d_range is None else FingerDistances.CONTINUOUS
@@ -273,7 +280,6 @@ def _release_choices(ctx: PlanningContext, value) -> None:
                                         "gripper.d_range in its robot file (or use "
                                         "finger_distances='paper')")  # fmt: skip
             ctx.action_options["d_range"] = tuple(ctx.robot.d_range)
-        ctx.action_options.setdefault("short_weight", SHORT_WEIGHT)
     ctx.finger_distances = choice
 
 

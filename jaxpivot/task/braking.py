@@ -4,13 +4,20 @@ Under ``StopModel.BRAKING`` a pivot segment is timed from rest to rest at the go
 (``time_path(..., end_speed=0)``, within the joint velocity, acceleration and effort limits),
 and the object is released during the final deceleration:
 
-1. The timing law's minimum-time, rest-to-rest trajectory along the segment's path.
-2. The gripper's motion along it (Pinocchio, :mod:`jaxpivot.arm.motion`), sampled every
+1. A family of rest-to-rest trajectories along the segment's path
+   (:mod:`jaxpivot.timing.release_family`): the timing law's minimum-time one, and the same
+   limits with the gripper's speed capped at shares (``ctx.speed_shares``) of its peak: run
+   up, cruise, brake time-optimally. The pivot point's speed at the release is part of the
+   action: a release during a cruise does not feel the release instant's jitter.
+2. The gripper's motion along each (Pinocchio, :mod:`jaxpivot.arm.motion`), sampled every
    ``TABLE_DT`` s, becomes the pivot side's :class:`~jaxpivot.pivot.forcing.Forcing` table on
    the segment's clock, padded with rest samples to a bucket size (so that plans share shapes).
-3. The release (d, t_release) is chosen by :func:`jaxpivot.action.release.solve_release` over
-   the window from just before the last peak of the pivot-point speed to the arm's rest, robust
-   to the scene's noise model; the finger command goes out ``finger_delay`` s before.
+3. On each the release (d, t_release) is chosen by
+   :func:`jaxpivot.action.release.solve_release` over the window from ``LEAD`` s before the
+   last instant at the peak pivot-point speed (the end of the cruise) to the arm's rest, robust
+   to the scene's noise model; the likeliest success of the family is kept (its share and the
+   family's estimates in ``action.info``). The finger command goes out ``finger_delay`` s
+   before.
 4. Checks: the carrying grip at ``d_hold`` holds the object against gravity and the gripper's
    pseudo-forces from the segment start to the release (the margin is reported); the object
    does not hit anything while it swings, at the arm's pose at each instant of the swing.
@@ -20,8 +27,10 @@ Angles in rad, lengths in m, times in s from the segment start, world = robot ba
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -38,7 +47,6 @@ from jaxpivot.task.records import GripperEvent, PivotEvent, ReleaseStop, Segment
 
 TABLE_DT = 1e-3  # s between forcing samples
 CARRY_DT = 5e-3  # s between the samples of the grip check
-PEAK_DT = 5e-3  # s between the samples that locate the last speed peak
 LEAD = 0.1  # s before the last speed peak where the release window opens
 _SWING_CHECKS = 24  # instants of the swing checked for collisions
 
@@ -77,19 +85,16 @@ def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: b
 
 
 def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, float]:
-    """(lo, hi, t_peak), s: release times from LEAD s before the last peak of the pivot speed
-    to the end; never before the finger command could be sent (``finger_delay``)."""
-    T = float(traj.duration)
-    t = np.linspace(0.0, T, max(int(T / PEAK_DT), 2) + 1)
-    q, qd, _ = traj.sample(t)
-    speed = [np.linalg.norm(robot.jacobian(qi, point=robot.pivot_point)[:3] @ vi)
-             for qi, vi in zip(q, qd, strict=True)]  # fmt: skip
-    t_peak = float(t[int(np.argmax(speed))])
-    lo = max(t_peak - LEAD, finger_delay, 0.0)
-    if lo >= T:
-        raise CandidateFailed(f"the segment ({T:.3f} s) is shorter than the finger delay "
-                              f"({finger_delay:.3f} s): no release can be commanded in time")
-    return lo, T, t_peak
+    """(lo, hi, t_peak), s: release times from LEAD s before the last instant at the peak
+    pivot speed (the end of a cruise) to the end; never before the finger command could be
+    sent (``finger_delay``; :func:`jaxpivot.timing.release_family.release_window`)."""
+    from jaxpivot.errors import TimingInputError
+    from jaxpivot.timing.release_family import release_window
+
+    try:
+        return release_window(robot, traj, finger_delay, LEAD)
+    except TimingInputError as e:
+        raise CandidateFailed(str(e)) from None
 
 
 def _release(ctx: PlanningContext, theta0: float, forcing, window):
@@ -110,6 +115,53 @@ def _release(ctx: PlanningContext, theta0: float, forcing, window):
     if not act.feasible:
         raise CandidateFailed(act.reason)
     return act
+
+
+class FamilyRelease(NamedTuple):
+    """The release solved on one timing of the family (:mod:`jaxpivot.timing.release_family`)."""
+
+    share: float  # the cruise cap, share of the time optimum's peak speed (1: the optimum)
+    trajectory: Any  # the member's rest-to-rest Trajectory
+    forcing: Any  # its Forcing table from the release window's start
+    action: Any  # the ReleaseAction solved on it (info["speed_share"], info["family"])
+    t_peak: float  # s: the last instant at the peak pivot speed
+
+
+def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
+                     reasons: list[str]) -> list[FamilyRelease]:  # fmt: skip
+    """The release solved on every timing of the family (``ctx.speed_shares``), the likeliest
+    success first (the widest margin without noise; the optimum first on ties); the family's
+    (share, success probability) pairs go in each action's ``info["family"]``. Members whose
+    release fails append their reason to ``reasons``."""
+    from jaxpivot.timing.release_family import timing_family
+
+    ctx.stages.step("timing (release speeds)")
+    t0 = time.perf_counter()
+    members = timing_family(ctx.robot, path, ctx.speed_shares, optimum=optimum,
+                            n_grid=ctx.n_grid, **ctx.timing_options)  # fmt: skip
+    ctx.timings.timing += time.perf_counter() - t0
+    out = []
+    for m in members:
+        try:
+            lo, hi, t_peak = _release_window(ctx.robot, m.trajectory, ctx.robot.finger_delay)
+            forcing = forcing_table(ctx.robot, m.trajectory, lo)
+            act = _release(ctx, theta0, forcing, (lo, hi))
+        except CandidateFailed as e:
+            reasons.append(f"cruise at {m.share:.2f} of the peak speed: {e}")
+            continue
+        out.append(FamilyRelease(m.share, m.trajectory, forcing, act, t_peak))
+    if not out:
+        raise CandidateFailed("; ".join(reasons) if len(reasons) > 1 else reasons[0])
+    family = tuple((c.share, c.action.success_probability) for c in out)
+
+    def key(c):
+        p = c.action.success_probability
+        return -(c.action.margin if p is None else p)
+
+    out = sorted(out, key=key)  # stable: the optimum first on ties
+    return [c._replace(action=dataclasses.replace(
+        c.action, info={**c.action.info, "speed_share": c.share, "family": family}))
+        for c in out]  # fmt: skip
 
 
 def _hold(ctx: PlanningContext, traj, theta0: float, t_release: float) -> float:
@@ -153,8 +205,9 @@ def _impulse_equivalent(ctx: PlanningContext, traj, theta0: float, t_release: fl
 
 def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float,
                        segment: int = 0) -> tuple[list[Segment], list[PivotEvent]]:  # fmt: skip
-    """Time ``path`` (N, n, rad) from rest to rest and release the object during the braking so
-    that it comes to rest at theta_d; the segment starts at ``t_start`` (s, plan clock).
+    """Time ``path`` (N, n, rad) from rest to rest (the timing family's likeliest member) and
+    release the object before or during the braking so that it comes to rest at theta_d; the
+    segment starts at ``t_start`` (s, plan clock).
 
     Returns ([Segment], [PivotEvent]); raises CandidateFailed with the reason otherwise.
     """
@@ -165,14 +218,21 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
         raise CandidateFailed(f"robot {rb.name!r} has no carrying grip (gripper.d_hold) in its "
                               "robot file; the braking stop model needs one")
     end = end_direction(ctx, path, theta0)
-    traj = timed_path(ctx, path, 0.0, "timing (rest to rest)", require="")
-    lo, hi, t_peak = _release_window(rb, traj, rb.finger_delay)
-    forcing = forcing_table(rb, traj, lo)
-    act = _release(ctx, theta0, forcing, (lo, hi))
-    margin = _hold(ctx, traj, theta0, act.t_release)
-    t, theta, _ = stop_trace(p, theta0, act.d, forcing, act.t_release)
-    t, theta = np.asarray(t, float), np.asarray(theta, float)
-    _check_swing(ctx, traj, t, theta)
+    optimum = timed_path(ctx, path, 0.0, "timing (rest to rest)", require="")
+    reasons: list[str] = []
+    for c in _family_releases(ctx, path, theta0, optimum, reasons):
+        traj, forcing, act, t_peak = c.trajectory, c.forcing, c.action, c.t_peak
+        try:
+            margin = _hold(ctx, traj, theta0, act.t_release)
+            t, theta, _ = stop_trace(p, theta0, act.d, forcing, act.t_release)
+            t, theta = np.asarray(t, float), np.asarray(theta, float)
+            _check_swing(ctx, traj, t, theta)
+        except CandidateFailed as e:
+            reasons.append(f"cruise at {c.share:.2f} of the peak speed: {e}")
+            continue
+        break
+    else:
+        raise CandidateFailed("; ".join(reasons) if len(reasons) > 1 else reasons[0])
     v_rel, omega_g, w_equiv = _impulse_equivalent(ctx, traj, theta0, act.t_release)
     q_end, T = path[-1], float(traj.duration)
     g_p, alpha = rb.gravity_in_plane(q_end)
