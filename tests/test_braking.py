@@ -139,3 +139,14 @@ def test_impulse_model_conserves_angular_momentum():
 def test_unknown_stop_model_is_refused():
     with pytest.raises(InvalidInputError, match="stop_model"):
         plan_task("exp1", stop_model="magic")
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_the_nominal_plan_aims_at_theta_d(plans, name):
+    """Issue 28.3: robustness comes from the choice of action, not from an off-centre aim:
+    at the defaults the predicted rest angle lies within delta / 4 (0.72 deg) of theta_d
+    (before: 2.67, 2.61 and 87.65 deg for theta_d 0, 0 and 90 deg)."""
+    p = plans[name].pivot
+    delta = load_scene(name).integration.delta
+    assert abs(p.theta_f - p.theta_d) <= delta / 4
+    assert float(p.stop.predicted_theta[-1]) == pytest.approx(p.theta_f, abs=1e-3)

@@ -358,7 +358,7 @@ def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_sam
             ok = loose <= max_loose + 1e-12
             info = {**info, "loose_fallback": not ok.any()}
             ok = ok if ok.any() else np.ones_like(ok)
-        best = int(np.lexsort((-margin, -val, ~aimed, ~ok))[0])
+        best = int(np.lexsort((-margin, -val, ~ok, ~aimed))[0])
         prob = float(rate[best])
         if "holding_limit" in info:
             info["loose"] = float(loose[best])
