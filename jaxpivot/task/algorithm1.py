@@ -143,8 +143,10 @@ def plan_task(
         undershoot: rad in [0, pi/2], braking stop model only (default 0 = off): the release
             may aim up to this far short of theta_d, for the full strategy (the corrective
             re-pivot finishes the turn) where an aim at theta_d overshoots too often
-            (``undershoot`` of :func:`jaxpivot.action.release.solve_release`; exp3: 12 deg
-            raises the simulated full strategy from 66 % to 88 %, the single shot falls).
+            (``undershoot`` of :func:`jaxpivot.action.release.solve_release`, chosen by the
+            full strategy's score, ``short_weight`` SHORT_WEIGHT unless ``action_options``
+            set it; exp3: 12 deg raised the simulated full strategy from 66 % to 88 %, the
+            single shot falls).
 
     Returns:
         :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
@@ -167,8 +169,9 @@ def plan_task(
                                     else roll_tolerance)  # fmt: skip
     _release_choices(ctx, finger_distances)
     ctx.speed_shares = check_shares(ctx.action_options.pop("speed_shares", DEFAULT_SHARES))
-    if undershoot > 0:
+    if undershoot > 0:  # a planned first shot of the full strategy: its score, too
         ctx.action_options["undershoot"] = undershoot
+        ctx.action_options.setdefault("short_weight", SHORT_WEIGHT)
     sc = ctx.scene
     tried: list[WaypointAttempt] = []
     with progress(None, f"plan {sc.name}") as bar:
