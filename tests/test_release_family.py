@@ -95,7 +95,8 @@ def test_bad_shares_are_refused():
 def test_the_planner_keeps_the_likeliest_member_and_it_beats_the_optimum_alone():
     """exp2: the release on a cruise at 0.9 of the time optimum's peak speed lands far more
     often than any release during the optimum's braking (55 % before the family), on
-    independent draws; the plan aims at theta_d and records the family's estimates."""
+    independent draws; the plan aims at theta_d and records the family's (screened)
+    estimates."""
     delta = math.radians(2.86)
     wide = plan_task("exp2")
     alone = plan_task("exp2", action_options={"speed_shares": (1.0,)})
@@ -103,7 +104,8 @@ def test_the_planner_keeps_the_likeliest_member_and_it_beats_the_optimum_alone()
     shares, probs = zip(*info["family"], strict=True)
     assert shares[0] == 1.0 and len(shares) == 3
     assert info["speed_share"] == shares[int(np.argmax(probs))]
-    assert wide.pivot.action.success_probability == pytest.approx(max(probs))
+    # the family is ranked by a cheap screen; the chosen member is solved again in full
+    assert wide.pivot.action.success_probability >= alone.pivot.action.success_probability + 0.15
     assert abs(wide.pivot.theta_f - wide.pivot.theta_d) <= delta / 4
     assert alone.pivot.action.info["family"] == ((1.0, alone.pivot.action.success_probability),)
     noise = NoiseModel.paper()

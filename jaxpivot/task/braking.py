@@ -47,7 +47,10 @@ from jaxpivot.task.records import GripperEvent, PivotEvent, ReleaseStop, Segment
 
 TABLE_DT = 1e-3  # s between forcing samples
 CARRY_DT = 5e-3  # s between the samples of the grip check
-LEAD = 0.1  # s before the last speed peak where the release window opens
+LEAD = 0.1  # s before the last instant at the peak speed where the release window opens
+# the release solver's budgets when it only ranks the family's members (the one tried first
+# is solved again in full): 16 distances x 32 times, 64 draws, 4 candidates
+SCREEN = {"n_d": 16, "n_times": 32, "n_samples": 64, "n_candidates": 4}
 _SWING_CHECKS = 24  # instants of the swing checked for collisions
 
 
@@ -97,13 +100,15 @@ def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, flo
         raise CandidateFailed(str(e)) from None
 
 
-def _release(ctx: PlanningContext, theta0: float, forcing, window):
+def _release(ctx: PlanningContext, theta0: float, forcing, window, screen: bool = False):
+    """The release on ``forcing`` over ``window`` (s); with ``screen`` a cheap one (SCREEN's
+    budgets) that only ranks the timing family's members. Raises CandidateFailed."""
     from jaxpivot.action.noise import NoiseModel
     from jaxpivot.action.release import solve_release
 
-    ctx.stages.step("release")
+    ctx.stages.step("release (screen)" if screen else "release")
     integ = ctx.scene.integration
-    options = dict(ctx.action_options)
+    options = {**ctx.action_options, **(SCREEN if screen else {})}
     noise = options.pop("noise", NoiseModel.paper())
     t0 = time.perf_counter()
     try:
@@ -125,14 +130,17 @@ class FamilyRelease(NamedTuple):
     forcing: Any  # its Forcing table from the release window's start
     action: Any  # the ReleaseAction solved on it (info["speed_share"], info["family"])
     t_peak: float  # s: the last instant at the peak pivot speed
+    window: tuple[float, float] = (math.nan, math.nan)  # s: the release window
+    screened: bool = False  # the action is the screen's (solve again before use)
 
 
 def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
-                     reasons: list[str]) -> list[FamilyRelease]:  # fmt: skip
+                     reasons: list[str]) -> tuple[list[FamilyRelease], tuple]:  # fmt: skip
     """The release solved on every timing of the family (``ctx.speed_shares``), the likeliest
     success first (the widest margin without noise; the optimum first on ties); the family's
-    (share, success probability) pairs go in each action's ``info["family"]``. Members whose
-    release fails append their reason to ``reasons``."""
+    (share, success probability) pairs go in each action's ``info["family"]``. With more than
+    one member the ranking is the screen's (cheap solves, ``SCREEN``; ``screened`` set: see
+    :func:`_final`). Members whose release fails append their reason to ``reasons``."""
     from jaxpivot.timing.release_family import timing_family
 
     ctx.stages.step("timing (release speeds)")
@@ -140,16 +148,16 @@ def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
     members = timing_family(ctx.robot, path, ctx.speed_shares, optimum=optimum,
                             n_grid=ctx.n_grid, **ctx.timing_options)  # fmt: skip
     ctx.timings.timing += time.perf_counter() - t0
-    out = []
+    out, screen = [], len(members) > 1
     for m in members:
         try:
             lo, hi, t_peak = _release_window(ctx.robot, m.trajectory, ctx.robot.finger_delay)
             forcing = forcing_table(ctx.robot, m.trajectory, lo)
-            act = _release(ctx, theta0, forcing, (lo, hi))
+            act = _release(ctx, theta0, forcing, (lo, hi), screen=screen)
         except CandidateFailed as e:
             reasons.append(f"cruise at {m.share:.2f} of the peak speed: {e}")
             continue
-        out.append(FamilyRelease(m.share, m.trajectory, forcing, act, t_peak))
+        out.append(FamilyRelease(m.share, m.trajectory, forcing, act, t_peak, (lo, hi), screen))
     if not out:
         raise CandidateFailed("; ".join(reasons) if len(reasons) > 1 else reasons[0])
     family = tuple((c.share, c.action.success_probability) for c in out)
@@ -158,10 +166,15 @@ def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
         p = c.action.success_probability
         return -(c.action.margin if p is None else p)
 
-    out = sorted(out, key=key)  # stable: the optimum first on ties
-    return [c._replace(action=dataclasses.replace(
-        c.action, info={**c.action.info, "speed_share": c.share, "family": family}))
-        for c in out]  # fmt: skip
+    return sorted(out, key=key), family  # stable: the optimum first on ties
+
+
+def _final(ctx: PlanningContext, theta0: float, c: FamilyRelease, family) -> Any:
+    """The member's release in full (solved again where ``c`` holds the screen's), with
+    ``info["speed_share"]`` and the family's screened estimates ``info["family"]``; raises
+    CandidateFailed."""
+    act = _release(ctx, theta0, c.forcing, c.window) if c.screened else c.action
+    return dataclasses.replace(act, info={**act.info, "speed_share": c.share, "family": family})
 
 
 def _hold(ctx: PlanningContext, traj, theta0: float, t_release: float) -> float:
@@ -220,9 +233,11 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
     end = end_direction(ctx, path, theta0)
     optimum = timed_path(ctx, path, 0.0, "timing (rest to rest)", require="")
     reasons: list[str] = []
-    for c in _family_releases(ctx, path, theta0, optimum, reasons):
-        traj, forcing, act, t_peak = c.trajectory, c.forcing, c.action, c.t_peak
+    ranked, family = _family_releases(ctx, path, theta0, optimum, reasons)
+    for c in ranked:
+        traj, forcing, t_peak = c.trajectory, c.forcing, c.t_peak
         try:
+            act = _final(ctx, theta0, c, family)
             margin = _hold(ctx, traj, theta0, act.t_release)
             t, theta, _ = stop_trace(p, theta0, act.d, forcing, act.t_release)
             t, theta = np.asarray(t, float), np.asarray(theta, float)
