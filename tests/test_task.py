@@ -279,10 +279,12 @@ def test_planner_stages_on_the_progress_bar(plans, monkeypatch):
     assert notes == ["start and goal (IK)", "direct", "direct: path",
                      "direct: timing (fastest stop)", "direct: action", "direct: timing",
                      "done: direct"]  # fmt: skip
-    # the braking stop model: one rest-to-rest timing, then the release
+    # the braking stop model: the rest-to-rest timing, the family of release speeds, a
+    # screened release on each of its three members, then the chosen one's in full
     _, notes = _record_stages(monkeypatch, "exp1")
     assert notes == ["start and goal (IK)", "direct", "direct: path",
-                     "direct: timing (rest to rest)", "direct: release", "done: direct"]
+                     "direct: timing (rest to rest)", "direct: timing (release speeds)",
+                     *["direct: release (screen)"] * 3, "direct: release", "done: direct"]
     # exp3: direct and waypoints fail, then each split candidate P_i and the last segment
     plan, notes = _record_stages(monkeypatch, "exp3", stop_model="paper")
     assert plan.strategy == "split" and plan.pivot.d == plans["exp3"].pivot.d
