@@ -134,6 +134,11 @@ class FamilyRelease(NamedTuple):
     screened: bool = False  # the action is the screen's (solve again before use)
 
 
+def _member(share: float) -> str:
+    """The family member named in a reason."""
+    return "the time optimum" if share >= 1.0 else f"a cruise at {share:.2f} of its peak speed"
+
+
 def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
                      reasons: list[str]) -> tuple[list[FamilyRelease], tuple]:  # fmt: skip
     """The release solved on every timing of the family (``ctx.speed_shares``), the likeliest
@@ -155,7 +160,7 @@ def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
             forcing = forcing_table(ctx.robot, m.trajectory, lo)
             act = _release(ctx, theta0, forcing, (lo, hi), screen=screen)
         except CandidateFailed as e:
-            reasons.append(f"cruise at {m.share:.2f} of the peak speed: {e}")
+            reasons.append(f"{e} ({_member(m.share)})")
             continue
         out.append(FamilyRelease(m.share, m.trajectory, forcing, act, t_peak, (lo, hi), screen))
     if not out:
@@ -243,7 +248,7 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
             t, theta = np.asarray(t, float), np.asarray(theta, float)
             _check_swing(ctx, traj, t, theta)
         except CandidateFailed as e:
-            reasons.append(f"cruise at {c.share:.2f} of the peak speed: {e}")
+            reasons.append(f"{e} ({_member(c.share)})")
             continue
         break
     else:
