@@ -21,10 +21,11 @@ from jaxpivot.pivot import _pending
 from jaxpivot.pivot.batching import lane_bucket
 
 # Small calls served by a larger compiled kernel before their own bucket compiles: more than a
-# plan makes (exp1 and exp2 make 8, exp3's split plan 40), so a one-shot plan compiles the stop
-# model once. A borrowed call costs ~5 ms more (8 lanes: 10.3 ms in the 2048-lane kernel, 5.0 ms
-# in their own), 64 of them ~0.3 s over a process's life, a tenth of the compilation avoided.
-WARM_AFTER = 64
+# plan makes (with the release-speed family of issue 28: exp1 32, exp2 30, exp3's split plan
+# 102), so a one-shot plan compiles the stop model once. A borrowed call costs ~5 ms more (8
+# lanes: 10.3 ms in the 2048-lane kernel, 5.0 ms in their own), 128 of them ~0.6 s over a
+# process's life, a fifth of the compilations avoided.
+WARM_AFTER = 128
 
 _LOCK = threading.Lock()
 _COMPILED: set[tuple] = set()
