@@ -59,12 +59,15 @@ from jaxpivot.task.choices import (
 from jaxpivot.task.records import Plan, Segment, StrategyAttempt, WaypointAttempt
 from jaxpivot.task.roll import try_rolls
 from jaxpivot.task.strategies import Outcome, Strategy, TaskEnds, run_strategies, task_ends
+from jaxpivot.timing.release_family import DEFAULT_SHARES, check_shares
 
 __all__ = ["Strategy", "plan_task"]
 
 TORQUE_RESERVE = 0.95  # share of the effort limits the timing law may use by default
-# the release's robust choice counts a miss that stops short of theta_d this much: about the
-# share of such misses the corrective re-pivot lands (0.96-0.98 measured on exp1 and exp2)
+# the weight a caller may give the release's robust choice (``action_options["short_weight"]``)
+# for a miss that stops short of theta_d, for the full strategy: about the share of such misses
+# the corrective re-pivot lands (0.96-0.98 measured on exp1 and exp2). Off by default: the
+# nominal plan aims at theta_d and the single shot's success decides.
 SHORT_WEIGHT = 0.9
 NO_TURN = 1e-9  # rad: |theta_d - theta0| up to this needs no pivot (the object is carried)
 
@@ -113,7 +116,10 @@ def plan_task(
         allow_waypoints, allow_split: switch fallbacks off (for experiments).
         action_options: extra keywords for the action solver (``solve_action``; under the
             braking stop model ``jaxpivot.action.release.solve_release``, where ``noise`` is
-            the robust choice's NoiseModel, default the paper's).
+            the robust choice's NoiseModel, default the paper's; there ``speed_shares`` sets
+            the timing family the release is chosen on, cruise caps as shares of the time
+            optimum's peak speed, default ``(1.0, 0.9, 0.8)``, ``(1.0,)``: the optimum alone,
+            :mod:`jaxpivot.timing.release_family`).
         stop_model: how the stop starts the swing, a :class:`~jaxpivot.task._context.StopModel`
             value: ``"braking"`` (default: the arm brakes to rest within its effort limits and
             the fingers open to d at a release instant chosen along the motion),
@@ -149,8 +155,10 @@ def plan_task(
         undershoot: rad in [0, pi/2], braking stop model only (default 0 = off): the release
             may aim up to this far short of theta_d, for the full strategy (the corrective
             re-pivot finishes the turn) where an aim at theta_d overshoots too often
-            (``undershoot`` of :func:`jaxpivot.action.release.solve_release`; exp3: 12 deg
-            raises the simulated full strategy from 66 % to 88 %, the single shot falls).
+            (``undershoot`` of :func:`jaxpivot.action.release.solve_release`, chosen by the
+            full strategy's score, ``short_weight`` SHORT_WEIGHT unless ``action_options``
+            set it; exp3: 12 deg raised the simulated full strategy from 66 % to 88 %, the
+            single shot falls).
 
     Returns:
         :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
@@ -172,8 +180,10 @@ def plan_task(
     ctx.roll_tolerance = check_roll(ctx.scene.integration.roll_tolerance if roll_tolerance is None
                                     else roll_tolerance)  # fmt: skip
     _release_choices(ctx, finger_distances)
-    if undershoot > 0:
+    ctx.speed_shares = check_shares(ctx.action_options.pop("speed_shares", DEFAULT_SHARES))
+    if undershoot > 0:  # a planned first shot of the full strategy: its score, too
         ctx.action_options["undershoot"] = undershoot
+        ctx.action_options.setdefault("short_weight", SHORT_WEIGHT)
     sc = ctx.scene
     tried: list[WaypointAttempt] = []
     with progress(None, f"plan {sc.name}") as bar:
@@ -288,9 +298,9 @@ def _release_choices(ctx: PlanningContext, value) -> None:
     """Set ``ctx.finger_distances`` (``value``, else the scene's, else continuous where the
     robot file gives the gripper's ``d_range`` and the paper set where it does not); under the
     braking stop model a continuous choice hands the robot's finger range to the release
-    solver (``d_range``) and chooses the release for the full strategy (``short_weight`` =
-    SHORT_WEIGHT unless ``action_options`` set it; with the paper's five distances it changed
-    nothing measurable, so that mode keeps the single shot's objective)."""
+    solver (``d_range``). The release is chosen for the single shot's success and aims at
+    theta_d (``short_weight`` 0) unless ``action_options`` set ``short_weight`` (e.g.
+    SHORT_WEIGHT, the full strategy's view: it aims off-centre, toward theta0)."""
     given = ctx.scene.integration.finger_distances if value is None else value
     if given is None:
         given = FingerDistances.PAPER if ctx.robot.d_range is None else FingerDistances.CONTINUOUS
@@ -305,7 +315,6 @@ def _release_choices(ctx: PlanningContext, value) -> None:
                                         "gripper.d_range in its robot file (or use "
                                         "finger_distances='paper')")  # fmt: skip
             ctx.action_options["d_range"] = tuple(ctx.robot.d_range)
-        ctx.action_options.setdefault("short_weight", SHORT_WEIGHT)
     ctx.finger_distances = choice
 
 
