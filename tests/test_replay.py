@@ -15,6 +15,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")  # installed by `make test` (the mujoco extra)
 
 from jaxpivot.action.noise import NoiseModel  # noqa: E402
+from jaxpivot.arm.controller import default_controller  # noqa: E402
 from jaxpivot.arm.robot import shared_robot  # noqa: E402
 from jaxpivot.arm.transmission import gravity_in_plane  # noqa: E402
 from jaxpivot.errors import InvalidInputError  # noqa: E402
@@ -219,7 +220,8 @@ def test_replay_report_fields_are_finite(report, robot):
     mc = report.monte_carlo
     assert mc.n == 3 and mc.theta_f.shape == (3,) and np.all(np.isfinite(mc.theta_f))
     assert 0.0 <= mc.success_rate <= 1.0 and set(mc.record) >= {"release_error", "d_error"}
-    assert len(report.lines()) == 2 and "jaxpivot predicted" in report.lines()[0]
+    assert len(report.lines()) == 3 and "jaxpivot predicted" in report.lines()[1]
+    assert "arm under computed torque" in report.lines()[0]
 
 
 @pytest.mark.parametrize(("engine_name", "tol"), [("step", 1e-4), ("batch", 5e-4)])
@@ -386,7 +388,7 @@ def test_batch_case_reports_a_grip_that_does_not_hold(robot, plan_dir, tmp_path)
 
     pin = read_plan(_weak_carry(plan_dir, tmp_path)).pivots[0]
     sa = build_servo_arm(robot, P)
-    sa.set_servo(rb.servo_for(sa, pin, 100.0))
+    sa.set_servo(rb.servo_for(sa, pin, default_controller(7)))
     ref = engine.pivot_reference(pin, 1e-4, t0=pin.t_release - 0.05)
     K = ref.q.shape[0]
     ff = (np.full(K, pin.theta0), np.zeros(K))

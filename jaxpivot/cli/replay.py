@@ -11,6 +11,9 @@ from pathlib import Path
 from jaxpivot.cli._common import integer, real
 
 NOISE_MODELS = ("paper", "none")
+CONTROLLERS = ("robot", "computed-torque", "servo", "servo-ff", "lag")
+SERVO_GAINS = (3000.0, 100.0)
+"""--controller servo's default Kp (N m/rad) and Kd (N m s/rad): issue 30's measurement."""
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -39,10 +42,28 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "model's, 5 ms for the paper's)")
     p.add_argument("--dt", type=real(1e-6, 1e-2, unit="s"), default=1e-4,
                    help="MuJoCo time step, s (default 1e-4; RK4 per step, implicitfast batched)")
-    p.add_argument("--engine", choices=("batch", "step"), default="batch",
-                   help="how the Monte Carlo replays run: batch (default: all at once in "
-                   "mujoco.rollout, the arm on feed-forward + servo actuators) or step (one "
-                   "after the other, computed torque from Python at every step: the reference)")
+    p.add_argument("--engine", choices=("batch", "step"), default=None,
+                   help="how the Monte Carlo replays run: batch (the default under computed "
+                   "torque: all at once in mujoco.rollout, the arm on feed-forward + servo "
+                   "actuators) or step (one after the other, the controller from Python at "
+                   "every step: the reference; the default, and the only one, under a servo "
+                   "or a lag)")
+    p.add_argument("--controller", choices=CONTROLLERS, default="robot",
+                   help="the arm's controller: robot (default: the robot file's [controller]), "
+                   "computed-torque, servo (PD + gravity compensation, no feed-forward), "
+                   "servo-ff (the same plus the exported feed-forward efforts), lag (a "
+                   "first-order tracking lag)")
+    p.add_argument("--kp", type=real(0.0, 1e7, lo_open=True), default=None,
+                   help="proportional gain, every joint: N m/rad for servo/servo-ff (default "
+                   "3000), 1/s^2 for computed-torque (default 1e4)")
+    p.add_argument("--kd", type=real(0.0, 1e6), default=None,
+                   help="derivative gain, every joint: N m s/rad for servo/servo-ff (default "
+                   "100), 1/s for computed-torque (default 200)")
+    p.add_argument("--latency-ms", type=real(0.0, 1000.0, unit="ms"), default=None,
+                   help="command latency of the controller, ms (default: the robot file's "
+                   "with --controller robot, else 0)")
+    p.add_argument("--lag-ms", type=real(0.0, 1000.0, lo_open=True, unit="ms"), default=20.0,
+                   help="time constant of --controller lag, ms (default 20)")
     p.add_argument("--out", default=None, help="the folder replay.json and the PNGs go to "
                    "(default: the plan folder); refused if it is a file or already holds a "
                    "replay.json, unless --force")  # fmt: skip
@@ -94,7 +115,8 @@ def run(args) -> int:
         noise = NoiseModel.none() if args.noise == "none" else NoiseModel.paper()
     sigma = None if args.release_sigma_ms is None else args.release_sigma_ms / 1000.0
     report = replay(args.plan_dir, brake_ms=args.brake_ms, noise=noise, n=n, seed=args.seed,
-                    dt=args.dt, release_sigma=sigma, engine=args.engine)  # fmt: skip
+                    dt=args.dt, release_sigma=sigma, engine=args.engine,
+                    controller=controller_of(args, args.plan_dir))  # fmt: skip
     if args.out is not None:
         clear_out(args.out)
     files = report.write(args.out if args.out is not None else args.plan_dir)
@@ -109,6 +131,52 @@ def run(args) -> int:
     print(f"wrote {len(files)} files to {files[0].parent} "
           f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr)  # fmt: skip
     return 0
+
+
+def controller_of(args, plan_dir):
+    """The controller record of ``--controller`` and its options (None: the robot file's,
+    unless --kp/--kd/--latency-ms change it; then the plan's robot is read).
+
+    Raises:
+        UsageError: --kp/--kd with a lag, or changing a robot file's lag by gains.
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from jaxpivot.arm.controller import ComputedTorque, FirstOrderLag, Servo, default_controller
+    from jaxpivot.cli._common import UsageError
+
+    kind, lat = args.controller, args.latency_ms
+    gains = (args.kp, args.kd)
+    if kind == "lag" and any(g is not None for g in gains):
+        raise UsageError("--kp/--kd set a servo's or computed torque's gains, not a lag's "
+                         "(use --lag-ms)")  # fmt: skip
+    L = 0.0 if lat is None else lat / 1000.0
+    if kind == "robot":
+        if lat is None and all(g is None for g in gains):
+            return None
+        from jaxpivot.arm.robot import shared_robot
+        from jaxpivot.sim._replay_control import resolve
+        from jaxpivot.sim._replay_input import read_plan
+
+        rp = read_plan(plan_dir)
+        ctrl = resolve(shared_robot(rp.robot, rp.arm), None)
+        if isinstance(ctrl, FirstOrderLag) and any(g is not None for g in gains):
+            raise UsageError("the robot file's controller is a lag: --kp/--kd do not apply")
+        changes = {"latency": ctrl.latency if lat is None else L}
+        changes.update({k: np.full(ctrl.kp.shape, g) for k, g in zip(("kp", "kd"), gains,
+                                                                     strict=True) if g is not None})
+        return dataclasses.replace(ctrl, **changes)
+    if kind == "lag":
+        return FirstOrderLag(np.array([args.lag_ms / 1000.0]), L)
+    if kind == "computed-torque":
+        base = default_controller(1)
+        return ComputedTorque(base.kp if gains[0] is None else np.array([gains[0]]),
+                              base.kd if gains[1] is None else np.array([gains[1]]), L)
+    kp, kd = (d if g is None else g for g, d in zip(gains, SERVO_GAINS, strict=True))
+    return Servo(np.array([kp]), np.array([kd]), gravity_compensation=True,
+                 feed_forward=kind == "servo-ff", latency=L)
 
 
 def format_report(report) -> str:

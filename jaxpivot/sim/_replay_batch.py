@@ -41,7 +41,8 @@ class Case(NamedTuple):
     """One batched replay: ``ref`` (from its t0), ``grip``, the object at ``theta`` (rad)
     turning at ``omega`` (rad/s) relative to the gripper at t0; ``params`` the true object;
     ``theta_ff(t)``: (angle rad, rate rad/s) arrays at the reference's grid times that the
-    feed-forward assumes for the object (e.g. the nominal run's)."""
+    feed-forward assumes for the object (e.g. the nominal run's); ``start_error``: the arm's
+    (e, ė) behind the reference at t0 (None: on it)."""
 
     ref: Reference
     grip: Grip
@@ -49,6 +50,7 @@ class Case(NamedTuple):
     omega: float
     params: object
     theta_ff: tuple[np.ndarray, np.ndarray]
+    start_error: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class BatchResult(NamedTuple):
@@ -149,14 +151,14 @@ def case_controls(sa: ServoArm, probe: _Probe, case: Case,
     return sa.controls(u, si, locked), hold
 
 
-def servo_for(sa: ServoArm, pin, omega_n: float) -> Servo:
-    """The critically damped diagonal servo (:meth:`Servo.critical`) of natural frequency
-    ``omega_n`` (rad/s) for the arm's inertia at pivot ``pin``'s release pose (the object at
-    its theta0)."""
+def servo_for(sa: ServoArm, pin, controller) -> Servo:
+    """The diagonal servo of the computed-torque ``controller``'s loop (its acceleration
+    gains times the joint inertias, :meth:`Servo.scaled`) at pivot ``pin``'s release pose
+    (the object at its theta0)."""
     T = float(pin.trajectory.duration)
     q_r = pin.trajectory.sample(np.array([min(pin.t_release, T)]))[0][0]
     M = _Probe(sa).at(q_r, np.zeros(len(q_r)), pin.theta0, 0.0)[0]
-    return Servo.critical(np.diag(M), omega_n)
+    return Servo.scaled(np.diag(M), controller.kp, controller.kd)
 
 
 class _Active:
@@ -167,12 +169,19 @@ class _Active:
         self.models = [sa.sample_model(float(c.params.mu), c.theta,
                                        _grip_levels(c.params, c.grip)[1]) for c in cases]
         self.controls = controls
-        self.state = np.array([sa.initial_state(c.ref.q[0], c.ref.qd[0], c.theta, c.omega)
+        self.state = np.array([sa.initial_state(*_start(c), c.theta, c.omega)
                                for c in cases])  # fmt: skip
         self.i_rel = np.array([int(round((c.grip.t_release - c.ref.t0) / dt)) for c in cases])
         self.i_end = np.array([int(math.ceil((c.ref.t_end - c.ref.t0) / dt)) for c in cases])
         self.n_max = self.i_end + int(math.ceil(t_swing_max / dt))
         self.calm = np.zeros(len(cases), int)
+
+
+def _start(c: Case) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's start (q, q̇) of a case: on its reference, less its ``start_error``."""
+    if c.start_error is None:
+        return c.ref.q[0], c.ref.qd[0]
+    return c.ref.q[0] - c.start_error[0], c.ref.qd[0] - c.start_error[1]
 
 
 def _span_controls(act: _Active, i0: int, span: int, ncontrol: int) -> np.ndarray:

@@ -38,7 +38,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jaxpivot.arm.controller import FirstOrderLag, Servo, default_controller
 from jaxpivot.arm.transmission import gravity_in_plane
+from jaxpivot.sim import _replay_control as control
 from jaxpivot.sim.mujoco_model import ArmModel, build_hinge_model, mujoco_module, settle_rule
 
 
@@ -137,12 +139,35 @@ def _t_final(pin) -> float:
     return T if pin.brake is None else min(pin.t_brake, T) + pin.brake
 
 
-def pivot_reference(pin, dt: float, *, t0: float, speed: float = 1.0, A=None) -> Reference:
-    """The reference of a pivot (``PivotInput``) from t0 (s) until it is at rest, + 10 ms."""
+def pivot_reference(pin, dt: float, *, t0: float, speed: float = 1.0, A=None,
+                    latency: float = 0.0) -> Reference:  # fmt: skip
+    """The reference of a pivot (``PivotInput``) from t0 (s) until it is at rest, + 10 ms;
+    with a command ``latency`` (s) the set-points at time t are the reference's at t − latency
+    (before the segment start: its start pose at rest)."""
     t1 = pin.t_release + (_t_final(pin) - pin.t_release) / speed + 0.01
-    return reference(pin.trajectory, t0=t0, t1=max(t1, t0 + dt), dt=dt, t_r=pin.t_release,
-                            brake=pin.brake, t_brake=pin.t_brake, speed=speed, A=A)  # fmt: skip
+    L = float(latency)
+    ref = reference(pin.trajectory, t0=t0 - L, t1=max(t1, t0 + dt), dt=dt, t_r=pin.t_release,
+                    brake=pin.brake, t_brake=pin.t_brake, speed=speed, A=A)  # fmt: skip
+    return ref if L == 0.0 else ref._replace(t0=float(t0), t_end=ref.t_end + L)
 
+
+
+class ArmTrace(NamedTuple):
+    """The arm while it was simulated, every ``record`` s: t (M,) s from the segment start;
+    q, qd (M, n) executed, rad, rad/s; q_ref, qd_ref (M, n) the reference sent to the
+    controller (its latency in it; before a lag's filter)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+
+    def error_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q_ref − q, q̇_ref − q̇) at time t (s), interpolated, (n,) each."""
+        e, ed = self.q_ref - self.q, self.qd_ref - self.qd
+        return (np.array([np.interp(t, self.t, c) for c in e.T]),
+                np.array([np.interp(t, self.t, c) for c in ed.T]))  # fmt: skip
 
 
 class Run(NamedTuple):
@@ -157,6 +182,7 @@ class Run(NamedTuple):
     |q_ref - q| over joints until the reference is at rest, rad. slip: largest |theta - theta
     at the start| before the release, rad. theta_release: theta at the release, rad. steps:
     MuJoCo steps taken. t_handoff: when the swing went on on the hinge alone, s (NaN: never).
+    arm: the arm's :class:`ArmTrace` (executed and tracked states, every ``record`` s).
     """
 
     t: np.ndarray
@@ -173,21 +199,29 @@ class Run(NamedTuple):
     theta_release: float
     steps: int
     t_handoff: float
+    arm: ArmTrace | None = None
 
 
 class _Controller:
-    """Computed torque with clipping and the gravity spring (see the module docstring)."""
+    """The arm's controller per step, clipping and the gravity spring (module docstring of
+    :mod:`jaxpivot.sim._replay_control`)."""
 
-    def __init__(self, arm: ArmModel, robot, omega_n: float):
+    def __init__(self, arm: ArmModel, robot, ctrl):
         mj = mujoco_module()
-        self.mj, self.arm = mj, arm
+        self.mj, self.arm, self.robot = mj, arm, robot
         self.probe = mj.MjData(arm.model)
         self.M = np.zeros((arm.model.nv, arm.model.nv))
         self.rne = np.zeros(arm.model.nv)
         self.idx = np.ix_(arm.dof_adr, arm.dof_adr)
         self.spring = np.asarray(robot.spring_mask, bool)
         self.limit = np.asarray(robot.effort_limits, float)
-        self.kp, self.kd = omega_n**2, 2.0 * omega_n
+        self.ctrl = default_controller(len(self.limit)) if isinstance(ctrl, FirstOrderLag) else ctrl
+        self.kp, self.kd = self.ctrl.kp, self.ctrl.kd
+        self.servo = isinstance(self.ctrl, Servo)
+        if self.servo and self.ctrl.gravity_compensation:
+            import pinocchio as pin
+
+            self.pin, self.pdata = pin, robot.pin_model.createData()
 
     def spring_torque(self) -> np.ndarray:
         """Static gravity torque of the spring-carried joints at the current q, N m, (n,)."""
@@ -219,16 +253,26 @@ class _Controller:
         mj.mj_rne(a.model, p, 1, self.rne)
         return self.rne[dof] - spring
 
-    def __call__(self, q_ref, qd_ref, qdd_ref) -> np.ndarray:
-        """Apply the torque for this step; returns the motor demand (n,), N m."""
+    def __call__(self, q_ref, qd_ref, qdd_ref, ff=None) -> np.ndarray:
+        """Apply the torque for this step (``ff``: the servo's feed-forward, N m, (n,));
+        returns the motor demand (n,), N m."""
         mj, a, d = self.mj, self.arm, self.arm.data
-        mj.mj_forward(a.model, d)
-        mj.mj_fullM(a.model, d, self.M)
         dof = a.dof_adr
-        u = qdd_ref + self.kp * (q_ref - d.qpos[a.qpos_adr]) + self.kd * (qd_ref - d.qvel[dof])
-        tau = self.M[self.idx] @ u + d.qfrc_bias[dof]
+        q = d.qpos[a.qpos_adr]
+        e, ed = q_ref - q, qd_ref - d.qvel[dof]
         spring = self.spring_torque()
-        demand = tau - spring
+        if self.servo:
+            demand = self.kp * e + self.kd * ed
+            if self.ctrl.gravity_compensation:
+                g = self.pin.computeGeneralizedGravity(self.robot.pin_model, self.pdata, q.copy())
+                demand = demand + np.where(self.spring, 0.0, g)
+            if ff is not None:
+                demand = demand + ff
+        else:
+            mj.mj_forward(a.model, d)
+            mj.mj_fullM(a.model, d, self.M)
+            tau = self.M[self.idx] @ (qdd_ref + self.kp * e + self.kd * ed) + d.qfrc_bias[dof]
+            demand = tau - spring
         d.qfrc_applied[dof] = np.clip(demand, -self.limit, self.limit) + spring
         return demand
 
@@ -252,32 +296,46 @@ class _Meter:
 
 
 def run(arm: ArmModel, robot, ref: Reference, grip: Grip, theta0: float, theta_dot0: float = 0.0,
-        *, omega_n: float = 100.0, t_swing_max: float = 10.0, omega_tol: float = 1e-6,
-        record: float = 1e-3, handoff: bool = True) -> Run:  # fmt: skip
-    """Replay from ``ref.t0`` (arm on the reference, object at theta0 rad, rate theta_dot0
-    rad/s relative to the gripper) until the object settles (see the module docstring)."""
+        *, controller=None, start_error=None, t_swing_max: float = 10.0,
+        omega_tol: float = 1e-6, record: float = 1e-3, handoff: bool = True) -> Run:  # fmt: skip
+    """Replay from ``ref.t0`` (arm on the reference, or ``start_error`` (e, ė) (n,) each,
+    rad, rad/s, behind it; object at theta0 rad, rate theta_dot0 rad/s relative to the
+    gripper) until the object settles (see the module docstring), the arm under
+    ``controller`` (a :mod:`jaxpivot.arm.controller` record; default: the robot file's,
+    :func:`jaxpivot.sim._replay_control.resolve`). ``ref`` is what the controller is sent
+    (its latency already in it: :func:`pivot_reference`)."""
     mj = mujoco_module()
     dt = float(arm.model.opt.timestep)
-    ctrl, meter = _Controller(arm, robot, omega_n), _Meter(len(arm.dof_adr), theta0)
-    arm.set_state(ref.q[0], ref.qd[0], theta0, theta_dot0)
+    c = control.resolve(robot, controller)
+    track = control.lag_reference(ref, c, start_error) if isinstance(c, FirstOrderLag) else ref
+    ctrl, meter = _Controller(arm, robot, c), _Meter(len(arm.dof_adr), theta0)
+    ff = control.feed_forward(robot, c, track.q, track.qd, track.qdd)
+    use_ff = isinstance(c, Servo) and c.feed_forward
+    e0 = (0.0, 0.0) if start_error is None else start_error
+    arm.set_state(track.q[0] - (0.0 if track is not ref else e0[0]),
+                  track.qd[0] - (0.0 if track is not ref else e0[1]), theta0, theta_dot0)
+    raw, ref = ref, track
     arm.set_grip(grip.d_hold if ref.t0 < grip.t_release else grip.d)
     i_rel = int(round((grip.t_release - ref.t0) / dt))
     i_end = int(math.ceil((ref.t_end - ref.t0) / dt))
     n_max = i_end + int(math.ceil(t_swing_max / dt))
     chunk, every, every_ref = (max(1, round(x / dt)) for x in (0.01, record, 1e-3))
-    theta_rel, calm, rec, hinge = theta0, 0, [], None
+    theta_rel, calm, rec, hinge, arm_rec = theta0, 0, [], None, []
     d, h, dof = arm.data, arm.hinge_qpos, arm.hinge_dof
     i = 0
     while i < n_max:
         if i == i_rel:
             theta_rel = float(d.qpos[h])
             arm.set_grip(grip.d)
+        j = min(i, ref.q.shape[0] - 1)
         if i % every == 0:
             rec.append((ref.t0 + i * dt, float(d.qpos[h]), float(d.qvel[dof])))
-        j = min(i, ref.q.shape[0] - 1)
+            arm_rec.append((ref.t0 + i * dt, *d.qpos[arm.qpos_adr], *d.qvel[arm.dof_adr],
+                            *raw.q[min(j, len(raw.q) - 1)], *raw.qd[min(j, len(raw.q) - 1)]))
         if i <= i_end and i % every_ref == 0:
             meter.reference(ctrl.reference_torque(ref.q[j], ref.qd[j], ref.qdd[j]), ctrl.limit)
-        meter.torque(ctrl(ref.q[j], ref.qd[j], ref.qdd[j]), ctrl.limit)
+        demand = ctrl(ref.q[j], ref.qd[j], ref.qdd[j], ff[j] if use_ff else None)
+        meter.torque(demand, ctrl.limit)
         if i <= i_end:
             e = float(np.abs(ref.q[j] - d.qpos[arm.qpos_adr]).max())
             meter.tracking = max(meter.tracking, e)
@@ -297,10 +355,12 @@ def run(arm: ArmModel, robot, ref: Reference, grip: Grip, theta0: float, theta_d
         t_hand = ref.t0 + i * dt
         theta_f, omega_f, i, calm = hinge
     rec.append((ref.t0 + i * dt, theta_f, omega_f))
-    arr = np.array(rec)
+    arr, n = np.array(rec), len(arm.dof_adr)
+    a = np.array(arm_rec).reshape(-1, 1 + 4 * n)
+    states = ArmTrace(a[:, 0], *(a[:, 1 + k * n:1 + (k + 1) * n] for k in range(4)))
     return Run(arr[:, 0], arr[:, 1], arr[:, 2], theta_f, ref.t0 + i * dt, calm >= 2,
                meter.peak, meter.peak_ref, meter.clipped / max(meter.steps, 1), meter.tracking,
-               meter.slip, theta_rel if i_rel < i else theta_f, i, t_hand)  # fmt: skip
+               meter.slip, theta_rel if i_rel < i else theta_f, i, t_hand, states)  # fmt: skip
 
 
 def _arm_still(arm: ArmModel, tol: float = 1e-5) -> bool:

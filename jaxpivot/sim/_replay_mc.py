@@ -91,7 +91,9 @@ def _carry_state(run: engine.Run, t: float, offset: float) -> tuple[float, float
 class SampleInput(NamedTuple):
     """One sample of one pivot, as both engines run it: the reference (from its start), the
     finger schedule, the object's start (theta rad, omega rad/s), the true object, and the
-    nominal run's object angle and rate at the reference's grid times (feed-forward)."""
+    nominal run's object angle and rate at the reference's grid times (feed-forward);
+    ``start_error``: the arm's (e, ė) behind the reference at its start, the nominal run's
+    there (rad, rad/s, (n,) each)."""
 
     ref: engine.Reference
     grip: engine.Grip
@@ -99,17 +101,20 @@ class SampleInput(NamedTuple):
     omega: float
     params: object
     theta_ff: tuple[np.ndarray, np.ndarray]
+    start_error: tuple[np.ndarray, np.ndarray] | None = None
 
 
-def sample_input(pin, dt, robot, run_nom, theta_start, e, i, rel_err, params, lead) -> SampleInput:
+def sample_input(pin, dt, robot, run_nom, theta_start, e, i, rel_err, params, lead,
+                 latency: float = 0.0) -> SampleInput:  # fmt: skip
     """Sample ``i`` of pivot ``pin`` (errors ``e``, release error ``rel_err`` s) on the
-    time step ``dt`` (s), the object starting from ``theta_start`` (rad)."""
+    time step ``dt`` (s), the object starting from ``theta_start`` (rad); ``latency``: the
+    controller's command latency, s."""
     k = 1.0 + float(e.speed[i])
     q_r = pin.trajectory.sample(min(pin.t_release, pin.trajectory.duration))[0][0]
     A = engine.direction_map(robot, q_r, float(e.direction[i]))
     t_rel = max(pin.t_release + float(rel_err), 0.0)
     start = max(min(pin.t_release, t_rel) - lead, 0.0)
-    ref = engine.pivot_reference(pin, dt, t0=start, speed=k, A=A)
+    ref = engine.pivot_reference(pin, dt, t0=start, speed=k, A=A, latency=latency)
     tau0 = pin.t_release + k * (start - pin.t_release)  # nominal time of the window start
     theta, omega = _carry_state(run_nom, tau0, theta_start - pin.theta0)
     true = params.replace(mu=params.mu * float(e.mu_factor[i]),
@@ -118,11 +123,14 @@ def sample_input(pin, dt, robot, run_nom, theta_start, e, i, rel_err, params, le
     ff = (np.interp(tau, run_nom.t, run_nom.theta) + theta_start - pin.theta0,
           k * np.interp(tau, run_nom.t, run_nom.omega))  # fmt: skip
     grip = engine.pivot_grip(pin, pin.d + float(e.d[i]), t_rel)
-    return SampleInput(ref, grip, theta, omega * k, true, ff)
+    err = None if run_nom.arm is None else run_nom.arm.error_at(tau0)
+    return SampleInput(ref, grip, theta, omega * k, true, ff, err)
 
 
-def _input_of(pin, dt, robot, run_nom, theta, e, rel, params, lead, i: int) -> SampleInput:
-    return sample_input(pin, dt, robot, run_nom, float(theta[i]), e, i, rel[i], params, lead)
+def _input_of(pin, dt, robot, run_nom, theta, e, rel, params, lead, latency,
+              i: int) -> SampleInput:  # fmt: skip
+    return sample_input(pin, dt, robot, run_nom, float(theta[i]), e, i, rel[i], params, lead,
+                        latency)  # fmt: skip
 
 
 def _step_sample(arm, robot, s: SampleInput, opts) -> tuple[float, bool, bool]:
@@ -130,7 +138,8 @@ def _step_sample(arm, robot, s: SampleInput, opts) -> tuple[float, bool, bool]:
     base = arm.params
     arm.set_object(s.params)
     try:
-        r = engine.run(arm, robot, s.ref, s.grip, s.theta, s.omega, omega_n=opts["omega_n"],
+        r = engine.run(arm, robot, s.ref, s.grip, s.theta, s.omega,
+                       controller=opts["controller"], start_error=s.start_error,
                        t_swing_max=opts["t_swing_max"])  # fmt: skip
     finally:
         arm.set_object(base)
@@ -157,7 +166,7 @@ def _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick) -> tuple[np.nda
     (theta_f, torque ok, settled, stepped) each (n,)."""
     from jaxpivot.sim import _replay_batch as batch
 
-    servo_arm.set_servo(batch.servo_for(servo_arm, pin, opts["omega_n"]))
+    servo_arm.set_servo(batch.servo_for(servo_arm, pin, opts["controller"]))
     cases = _Lazy(lambda i: batch.Case(*inputs[i]), len(inputs))
     res = batch.run_batch(servo_arm, cases, t_swing_max=opts["t_swing_max"], on_done=tick)
     theta, settled = res.theta_f.copy(), res.settled.copy()
@@ -173,7 +182,8 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
     outcome of the one before); ``runs``: the nominal :class:`jaxpivot.sim._replay_engine.Run`
     per pivot; ``sigma``: release timing error, s (None: the noise samples' own
     ``release_time``); ``lead``: s before the release a sample
-    starts; ``opts``: ``omega_n``, ``t_swing_max`` for the engine. ``servo_arm``: a
+    starts; ``opts``: ``controller`` (a resolved controller record), ``t_swing_max`` for
+    the engine. ``servo_arm``: a
     :class:`jaxpivot.sim._replay_servo.ServoArm` to run the samples batched on (None: per
     step); ``tick(k)``: called as k more sample-pivots are done (a progress bar)."""
     t_start = time.perf_counter()
@@ -190,7 +200,7 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
             rec.update(d_error=e.d, speed_error=e.speed, direction_error=e.direction,
                        release_error=rel, theta0_error=e.theta0)  # fmt: skip
         inputs = _Lazy(partial(_input_of, pin, dt, robot, run_nom, theta, e, rel, arm.params,
-                               lead), n)  # fmt: skip
+                               lead, opts["controller"].latency), n)  # fmt: skip
         if servo_arm is not None:
             out, t_ok, s_ok, slid = _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick)
             stepped += int(slid.sum())

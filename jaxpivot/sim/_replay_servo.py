@@ -63,6 +63,13 @@ class Servo(NamedTuple):
         m = np.asarray(inertia_diag, float)
         return cls(omega_n**2 * m, 2.0 * omega_n * m)
 
+    @classmethod
+    def scaled(cls, inertia_diag, kp, kd) -> Servo:
+        """Per joint the acceleration gains ``kp`` (1/s^2) and ``kd`` (1/s) (one value or
+        (n,)) times the joint inertias ``inertia_diag`` (n,) kg m^2."""
+        m = np.asarray(inertia_diag, float)
+        return cls(np.asarray(kp, float) * m, np.asarray(kd, float) * m)
+
 
 @dataclasses.dataclass(eq=False)
 class ServoArm:

@@ -58,8 +58,10 @@ from jaxpivot.action.noise import NoiseModel, _count
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.progress import progress
 from jaxpivot.sim import _replay_engine as step_engine
+from jaxpivot.sim._replay_control import describe, resolve
 from jaxpivot.sim._replay_input import PivotInput, read_plan
 from jaxpivot.sim._replay_mc import MonteCarloReplay, monte_carlo
+from jaxpivot.sim._replay_plot import speed_traces
 from jaxpivot.sim.mujoco_model import build_arm_model
 
 __all__ = ["MonteCarloReplay", "PivotReplay", "ReplayReport", "replay"]
@@ -97,6 +99,8 @@ class PivotReplay:
         braking: the plan's braking interval (t_a, t_b), s, or None.
         t, theta: the replayed theta(t), (M,). predicted_t, predicted_theta: jaxpivot's.
         joint_names: the arm's joints. wall_time: s of computing. steps: MuJoCo steps.
+        speed_t, speed_ref, speed: (K,) times (s), the pivot point's speed on the plan's
+            reference and executed in MuJoCo (m/s), every 5 ms while the arm was simulated.
     """
 
     index: int
@@ -127,6 +131,9 @@ class PivotReplay:
     joint_names: tuple[str, ...]
     wall_time: float
     steps: int
+    speed_t: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    speed_ref: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    speed: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
     @property
     def torque_ok(self) -> bool:
@@ -186,10 +193,19 @@ class ReplayReport:
     monte_carlo: MonteCarloReplay | None
     notes: tuple[str, ...]
     wall_time: float
+    controller: str = "computed torque"
+
+    @property
+    def max_effort_ratio(self) -> float:
+        """Largest |motor torque demand| / effort limit over the pivots and joints (the
+        applied torque is clipped at 1)."""
+        return max(float(np.max(p.torque_ratio)) for p in self.pivots)
 
     def lines(self) -> list[str]:
         """One line per pivot beside the plan's prediction (and one for the Monte Carlo)."""
-        out = [f"{self.scene}: {p.line(self.delta)}" for p in self.pivots]
+        out = [f"{self.scene}: arm under {self.controller}; largest motor torque demand "
+               f"{self.max_effort_ratio:.2f}x its effort limit (applied torques clipped at 1x)"]
+        out += [f"{self.scene}: {p.line(self.delta)}" for p in self.pivots]
         if self.monte_carlo is not None:
             out.append(f"{self.scene}: {self.monte_carlo.line(self.delta)}")
         return out
@@ -198,7 +214,8 @@ class ReplayReport:
         """JSON-ready report (what ``replay.json`` holds)."""
         return {
             "scene": self.scene, "source": None if self.source is None else str(self.source),
-            "engine": _engine(), "dt": self.dt, "delta": self.delta,
+            "engine": _engine(), "controller": self.controller,
+            "max_effort_ratio": self.max_effort_ratio, "dt": self.dt, "delta": self.delta,
             "delta_deg": _deg(self.delta), "notes": list(self.notes),
             "pivots": [p.summary() for p in self.pivots],
             "monte_carlo": None if self.monte_carlo is None else self.monte_carlo.summary(),
@@ -217,15 +234,15 @@ class ReplayReport:
         paths[0].write_text(json.dumps(_clean(self.summary()), indent=2, allow_nan=False))
         for p in self.pivots:
             path = out / f"replay_pivot{p.index}.png"
-            plot_pivot(p, self.delta, self.scene).savefig(path, dpi=110)
+            plot_pivot(p, self.delta, self.scene, self.controller).savefig(path, dpi=110)
             paths.append(path)
         return paths
 
 
 def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | None = None,
            n: int = 0, seed: int = 0, dt: float = 1e-4, params=None, robot=None,
-           release_sigma: float | None = None, lead: float = 0.05, omega_n: float = 100.0,
-           t_swing_max: float = 10.0, engine: str = "batch") -> ReplayReport:  # fmt: skip
+           release_sigma: float | None = None, lead: float = 0.05, controller=None,
+           t_swing_max: float = 10.0, engine: str | None = None) -> ReplayReport:  # fmt: skip
     """Replay a plan's pivots in MuJoCo (see the module docstring).
 
     Args:
@@ -239,13 +256,17 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         release_sigma: release timing error's standard deviation, s (default: the
             NoiseModel's ``release_time``, else 5 ms; see the module docstring).
         lead: how long before the release a Monte Carlo sample starts, s.
-        omega_n: the tracking controller's natural frequency, rad/s.
+        controller: the arm's controller, a :mod:`jaxpivot.arm.controller` record
+            (default: the robot file's ``[controller]``; computed torque at 100 rad/s without
+            one): computed torque, a PD servo (gravity compensation, the exported efforts as
+            feed-forward), a first-order lag, each with a command latency
+            (:mod:`jaxpivot.sim._replay_control`).
         t_swing_max: longest simulated time after the reference is at rest, s.
-        engine: how the Monte Carlo samples run: ``"batch"`` (default; all at once in
-            ``mujoco.rollout``, the arm on its own feed-forward + servo actuators,
-            :mod:`jaxpivot.sim._replay_batch`) or ``"step"`` (one after the other, a Python
-            loop per step driving the arm by computed torque). The nominal replay always
-            runs per step.
+        engine: how the Monte Carlo samples run: ``"batch"`` (the default under computed
+            torque; all at once in ``mujoco.rollout``, the arm on its own feed-forward + servo
+            actuators, :mod:`jaxpivot.sim._replay_batch`) or ``"step"`` (one after the other,
+            a Python loop per step driving the arm by its controller; the default, and the
+            only engine, under a servo or a lag). The nominal replay always runs per step.
 
     Returns:
         :class:`ReplayReport`.
@@ -257,19 +278,20 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
     t_start = time.perf_counter()
     rp = read_plan(plan_or_dir, brake_ms=brake_ms, params=params)
     noise = _noise(noise, n)
-    lead, omega_n = _positive(lead, "lead", 0.0), _positive(omega_n, "omega_n", 1.0)
-    if engine not in ENGINES:
-        raise InvalidInputError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    lead = _positive(lead, "lead", 0.0)
     if robot is None:
         from jaxpivot.arm.robot import shared_robot
 
         robot = shared_robot(rp.robot, rp.arm)
+    ctrl = resolve(robot, controller)
+    engine = _engine_for(engine, ctrl)
     arm = build_arm_model(robot, rp.params, dt=dt)
-    opts = {"omega_n": omega_n, "t_swing_max": float(t_swing_max)}
+    opts = {"controller": ctrl, "t_swing_max": float(t_swing_max)}
     pivots, runs = [], []
     for pin in rp.pivots:
         t0 = time.perf_counter()
-        ref = step_engine.pivot_reference(pin, float(arm.model.opt.timestep), t0=0.0)
+        ref = step_engine.pivot_reference(pin, float(arm.model.opt.timestep), t0=0.0,
+                                          latency=ctrl.latency)  # fmt: skip
         run = step_engine.run(arm, robot, ref, step_engine.pivot_grip(pin), pin.theta0, **opts)
         runs.append(run)
         pivots.append(_pivot_replay(pin, run, robot, time.perf_counter() - t0))
@@ -291,7 +313,7 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         mc = dataclasses.replace(mc, release_sigma=sigma)
     notes = rp.notes + _fixed_notes(rp.params)
     return ReplayReport(rp.scene, rp.source, rp.delta, float(dt), tuple(pivots), mc, notes,
-                        time.perf_counter() - t_start)  # fmt: skip
+                        time.perf_counter() - t_start, describe(ctrl))  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------
@@ -307,6 +329,21 @@ def _noise(noise, n):
         raise InvalidInputError("noise given but n = 0: give the number of Monte Carlo "
                                 "samples n >= 1")  # fmt: skip
     return noise
+
+
+def _engine_for(engine, ctrl) -> str:
+    """The Monte Carlo's engine: ``engine``, or batch under computed torque and step else."""
+    from jaxpivot.arm.controller import ComputedTorque
+
+    ct = isinstance(ctrl, ComputedTorque)
+    if engine is None:
+        return "batch" if ct else "step"
+    if engine not in ENGINES:
+        raise InvalidInputError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if engine == "batch" and not ct:
+        raise InvalidInputError(f"the batch engine runs computed torque only; the controller "
+                                f"is a {ctrl.kind.value}: use engine 'step'")  # fmt: skip
+    return engine
 
 
 def _positive(x, name, lo):
@@ -327,6 +364,7 @@ def _pivot_replay(pin: PivotInput, run: step_engine.Run, robot, wall: float) -> 
         t_release=pin.t_release, brake=pin.brake, braking=pin.braking, t=run.t, theta=run.theta,
         predicted_t=pin.predicted_t, predicted_theta=pin.predicted_theta,
         joint_names=tuple(robot.joint_names), wall_time=wall, steps=run.steps,
+        **speed_traces(pin, run, robot),
     )  # fmt: skip
 
 
@@ -342,8 +380,8 @@ def _fixed_notes(params) -> tuple[str, ...]:
 def _engine() -> str:
     from jaxpivot.sim.mujoco_model import mujoco_module
 
-    return (f"mujoco {mujoco_module().__version__} (RK4, computed torque with effort clipping; "
-            f"Monte Carlo: see monte_carlo.engine)")
+    return (f"mujoco {mujoco_module().__version__} (RK4, the arm's controller (see "
+            f"'controller') with effort clipping; Monte Carlo: see monte_carlo.engine)")
 
 
 def _plain(v):
