@@ -14,6 +14,11 @@ landing: the planned release (theta0, d, t_release) swung by the stop model on t
 table of the *executed* trajectory (``executed_trajectory`` → ``forcing_table`` →
 ``stop_swing``), minus the plan's predicted theta_f (deg). A last line times the efforts'
 export (``with_efforts`` on every segment).
+
+``--mujoco``: also replay each scene's plan in MuJoCo under the same controllers
+(``jaxpivot.sim.mujoco_replay.replay(plan, controller=...)``, the nominal replay) and print the
+rest angle minus theta_d and minus the prediction (deg), the largest tracking error (rad), the
+largest motor torque demand over the effort limits, and the replay's wall time (s).
 """
 
 from __future__ import annotations
@@ -67,9 +72,27 @@ def _row(robot, plan, seg, pivot, name, ctrl):
             f"| {wall:.2f} | {_landing(robot, plan, pivot, ex, traj):+.2f} |")
 
 
+def _mujoco_rows(plan, scene) -> None:
+    """The nominal MuJoCo replay of ``plan`` under each controller (module docstring)."""
+    from jaxpivot.sim.mujoco_replay import replay
+
+    print(f"\n{scene} in MuJoCo (nominal replay)")
+    print("| controller | rest - theta_d deg | rest - prediction deg | max tracking error rad "
+          "| max effort ratio | wall s |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name, ctrl in _controllers():
+        t0 = time.perf_counter()
+        rep = replay(plan, controller=ctrl)
+        p = rep.pivots[0]
+        print(f"| {name} | {np.degrees(p.error):+.2f} | {np.degrees(p.prediction_error):+.2f} | "
+              f"{p.tracking_error:.2e} | {rep.max_effort_ratio:.2f} | "
+              f"{time.perf_counter() - t0:.1f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", nargs="+", default=["exp1", "exp2", "exp3"])
+    ap.add_argument("--mujoco", action="store_true", help="also replay in MuJoCo (module doc)")
     args = ap.parse_args()
     import jaxpivot as jp
     from jaxpivot.arm.robot import shared_robot
@@ -93,6 +116,8 @@ def main() -> None:
             with_efforts(robot, s.trajectory)
         print(f"efforts of {len(plan.segments)} segments: "
               f"{1e3 * (time.perf_counter() - t0):.2f} ms")
+        if args.mujoco:
+            _mujoco_rows(plan, scene)
 
 
 if __name__ == "__main__":

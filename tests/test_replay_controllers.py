@@ -84,16 +84,28 @@ def test_servo_with_the_exported_efforts_tracks_like_computed_torque(plan_dir, n
     assert soft.tracking_error < 5e-3 and bare.tracking_error > 4 * soft.tracking_error
 
 
+def late_ctrl(L):
+    return ComputedTorque(np.array([1e4]), np.array([200.0]), L)
+
+
 def test_a_latency_delays_the_executed_motion_against_the_release(plan_dir, nominal):
     # 8 ms of command latency: the arm runs the plan 8 ms late, the fingers open on time
     L = 0.008
-    late = replay(plan_dir, controller=ComputedTorque(np.array([1e4]), np.array([200.0]), L))
+    late = replay(plan_dir, controller=late_ctrl(L))
     p, q = late.pivots[0], nominal.pivots[0]
     t = p.speed_t[(p.speed_t > 0.05) & (p.speed_t < p.t_release + 0.05)]
     shifted = np.interp(t - L, q.speed_t, q.speed)
     assert np.max(np.abs(np.interp(t, p.speed_t, p.speed) - shifted)) < 2e-3
     assert np.max(np.abs(np.interp(t, q.speed_t, q.speed) - shifted)) > 0.02
-    assert abs(math.degrees(p.theta_f - q.theta_f)) > 0.5
+    # exp1 releases 100 ms before its braking, the object held still by the grip in the
+    # constant-speed phase: the swing starts with the (late) braking, 8 ms later, and lands
+    # where predict_execution + the stop model say (a shift of ~0 here)
+    def start(r):
+        return r.t[np.argmax(np.abs(r.theta - r.theta0) > math.radians(0.5))]
+
+    assert start(p) - start(q) == pytest.approx(L, abs=2e-3)
+    shift = math.degrees(p.theta_f - q.theta_f)
+    assert shift == pytest.approx(_predicted_shift_deg(plan_dir, late_ctrl(L)), abs=0.1)
     assert "latency 8 ms" in late.controller
 
 
@@ -168,7 +180,7 @@ def test_cli_controller_options(plan_dir, tmp_path, capsys):
     assert "arm under servo Kp 3000 Nm/rad, Kd 100 Nm s/rad, gravity compensation, no " \
            "feed-forward" in out
     for argv, msg in ((["--controller", "pid"], "invalid choice: 'pid'"),
-                      (["--controller", "lag", "--kp", "10"], "--kp/--kd set a servo"),
+                      (["--controller", "lag", "--kp", "10"], "--kp/--kd: they set a servo"),
                       (["--kp", "-3"], "--kp")):  # fmt: skip
         assert main(["replay", str(plan_dir), "--out", str(tmp_path / "b"), *argv]) == 2
         err = capsys.readouterr().err.strip()
