@@ -35,7 +35,7 @@ from jaxpivot.arm.controller import (
 )
 from jaxpivot.errors import InvalidInputError
 
-__all__ = ["describe", "feed_forward", "lagged", "resolve"]
+__all__ = ["describe", "engine_for", "feed_forward", "lag_reference", "lagged", "resolve"]
 
 
 def resolve(robot, controller) -> Controller:
@@ -55,6 +55,20 @@ def resolve(robot, controller) -> Controller:
         raise InvalidInputError(f"the controller's gains must have one value or {n} (one per "
                                 f"joint), got shapes {[g.shape for g in gains]}")  # fmt: skip
     return controller
+
+
+def engine_for(engine, ctrl, engines) -> str:
+    """The Monte Carlo's engine: ``engine`` (one of ``engines``), or batch under computed
+    torque and step else; the batch engine is refused under another controller."""
+    ct = isinstance(ctrl, ComputedTorque)
+    if engine is None:
+        return "batch" if ct else "step"
+    if engine not in engines:
+        raise InvalidInputError(f"engine must be one of {', '.join(engines)}, got {engine!r}")
+    if engine == "batch" and not ct:
+        raise InvalidInputError(f"the batch engine runs computed torque only; the controller "
+                                f"is a {ctrl.kind.value}: use engine 'step'")  # fmt: skip
+    return engine
 
 
 def describe(ctrl: Controller) -> str:

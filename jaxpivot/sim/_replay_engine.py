@@ -1,4 +1,4 @@
-"""One replay run in MuJoCo: the arm tracks a reference by computed torque, the object swings.
+"""One replay run in MuJoCo: the arm tracks a reference under its controller, the object swings.
 
 The reference (:func:`reference`) is the segment's timed trajectory, optionally
 
@@ -10,7 +10,9 @@ The reference (:func:`reference`) is the segment's timed trajectory, optionally
 * with its direction changed by a joint-space map ``A`` (the executed direction error):
   q = q_nom + A (q_nom - q_nom(t_r)), so q̇ = (I + A) q̇_nom (see :func:`direction_map`).
 
-The controller (:func:`run`), at every MuJoCo step (zero-order hold over the RK4 step):
+The controller (:func:`run`), at every MuJoCo step (zero-order hold over the RK4 step), is the
+record it is given (:mod:`jaxpivot.sim._replay_control`: a servo, a lag, a latency); the
+default, computed torque:
 tau = M_aa(q) (q̈_ref + Kp e + Kd ė) + bias_a(q, q̇), e = q_ref - q, with M_aa the arm block of
 MuJoCo's joint-space inertia and bias its Coriolis + gravity torques (``mj_forward``). The
 joints of ``robot.gravity_compensated`` carry a spring: a passive torque equal to the joint's

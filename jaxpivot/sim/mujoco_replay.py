@@ -4,11 +4,14 @@
 ``jaxpivot plan --out`` or a :class:`jaxpivot.task.records.Plan`) on the full arm in MuJoCo
 (:mod:`jaxpivot.sim.mujoco_model`: the robot file's URDF, the object on a hinge at the plane
 frame with damping mu and Coulomb friction sigma_k (d0 - d)), the arm tracking the segment's
-trajectory by computed torque with its motor torques clipped at the URDF effort limits
-(:mod:`jaxpivot.sim._replay_engine`), and reports per pivot (:class:`PivotReplay`): the rest
-angle, its error against theta_d and against jaxpivot's prediction, the largest motor torque
-over the effort limit per joint (the controller's demand, and what exact tracking of the
-reference needs), the tracking error, the slip before the release, and theta(t).
+trajectory under its controller (the robot file's ``[controller]``, or ``controller``:
+computed torque, a PD servo with or without the exported feed-forward efforts, a first-order
+lag, each with a command latency; :mod:`jaxpivot.sim._replay_control`) with its motor torques
+clipped at the URDF effort limits (:mod:`jaxpivot.sim._replay_engine`), and reports per pivot
+(:class:`PivotReplay`): the rest angle, its error against theta_d and against jaxpivot's
+prediction, the largest motor torque over the effort limit per joint (the controller's
+demand, and what exact tracking of the reference needs), the tracking error, the slip before
+the release, and theta(t).
 
 Plans without the stop model end at speed v*: the arm then stops by a linear velocity ramp of
 ``brake_ms`` (default 20 ms) and the object is carried locked (see
@@ -58,7 +61,7 @@ from jaxpivot.action.noise import NoiseModel, _count
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.progress import progress
 from jaxpivot.sim import _replay_engine as step_engine
-from jaxpivot.sim._replay_control import describe, resolve
+from jaxpivot.sim._replay_control import describe, engine_for, resolve
 from jaxpivot.sim._replay_input import PivotInput, read_plan
 from jaxpivot.sim._replay_mc import MonteCarloReplay, monte_carlo
 from jaxpivot.sim._replay_plot import speed_traces
@@ -284,7 +287,7 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
 
         robot = shared_robot(rp.robot, rp.arm)
     ctrl = resolve(robot, controller)
-    engine = _engine_for(engine, ctrl)
+    engine = engine_for(engine, ctrl, ENGINES)
     arm = build_arm_model(robot, rp.params, dt=dt)
     opts = {"controller": ctrl, "t_swing_max": float(t_swing_max)}
     pivots, runs = [], []
@@ -329,21 +332,6 @@ def _noise(noise, n):
         raise InvalidInputError("noise given but n = 0: give the number of Monte Carlo "
                                 "samples n >= 1")  # fmt: skip
     return noise
-
-
-def _engine_for(engine, ctrl) -> str:
-    """The Monte Carlo's engine: ``engine``, or batch under computed torque and step else."""
-    from jaxpivot.arm.controller import ComputedTorque
-
-    ct = isinstance(ctrl, ComputedTorque)
-    if engine is None:
-        return "batch" if ct else "step"
-    if engine not in ENGINES:
-        raise InvalidInputError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
-    if engine == "batch" and not ct:
-        raise InvalidInputError(f"the batch engine runs computed torque only; the controller "
-                                f"is a {ctrl.kind.value}: use engine 'step'")  # fmt: skip
-    return engine
 
 
 def _positive(x, name, lo):
