@@ -185,3 +185,54 @@ def test_cli_controller_options(plan_dir, tmp_path, capsys):
         assert main(["replay", str(plan_dir), "--out", str(tmp_path / "b"), *argv]) == 2
         err = capsys.readouterr().err.strip()
         assert msg in err and len(err.splitlines()) == 1, err
+
+
+# -- planning for the controller the arm has (issue 30 part 3) ---------------------------------
+
+
+def _servo_robot_dir(tmp_path):
+    """A robots folder whose baxter runs a 3000/100 servo without feed-forward."""
+    import shutil
+    from pathlib import Path
+
+    import jaxpivot
+
+    src = Path(jaxpivot.__file__).resolve().parents[1] / "robots" / "baxter"
+    dst = tmp_path / "robots" / "baxter"
+    shutil.copytree(src, dst)
+    toml = dst / "robot.toml"
+    text = toml.read_text()
+    ct = 'kind = "computed_torque"\nkp = "10000 1/s^2"\nkd = "200 1/s"\n'
+    assert ct in text
+    toml.write_text(text.replace(ct, 'kind = "servo"\nkp = "3000 Nm/rad"\nkd = "100 Nm*s/rad"\n'
+                                     'gravity_compensation = true\nfeed_forward = false\n'))
+    return dst.parent
+
+
+def test_executed_motion_is_the_reference_under_computed_torque(plan_dir):
+    from jaxpivot.sim._replay_input import read_plan
+    from jaxpivot.task.braking import executed_motion
+
+    rp = read_plan(plan_dir)
+    traj = rp.pivots[0].trajectory
+    assert executed_motion(shared_robot(rp.robot, rp.arm), traj) is traj
+
+
+def test_a_plan_for_a_servo_lands_where_it_predicts_under_that_servo(plan_dir, servo3000,
+                                                                     tmp_path, monkeypatch):
+    # the plan made for the robot file's servo chooses its release on the servo's predicted
+    # response: replayed under that servo it lands on its own prediction (the plan made for
+    # computed torque lands 0.74 deg off under it, test above)
+    import jaxpivot.arm.robot as robot_mod
+    from jaxpivot.cli.app import main
+
+    robots = _servo_robot_dir(tmp_path)
+    monkeypatch.setenv("JAXPIVOT_ROBOTS", str(robots))
+    monkeypatch.setattr(robot_mod, "_SHARED", {})
+    out = tmp_path / "servo_plan"
+    scene = robots / "baxter" / "scenes" / "exp1.toml"
+    assert main(["plan", str(scene), "--out", str(out), "--no-figures"]) == 0
+    rep = replay(out)
+    assert rep.controller.startswith("servo Kp 3000")
+    assert abs(servo3000.pivots[0].prediction_error) > math.radians(0.5)
+    assert abs(rep.pivots[0].prediction_error) < math.radians(0.2)

@@ -76,6 +76,25 @@ def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: b
                    omega=ch.omega[:, :2], omega_dot=ch.omega_dot_z)  # fmt: skip
 
 
+EXECUTED_TAIL = 0.3  # s of the predicted execution after the reference's end (a servo's lag)
+
+
+def executed_motion(robot, traj):
+    """What the arm executes of ``traj`` under the robot file's controller: ``traj`` itself
+    unless that is a servo (:class:`jaxpivot.arm.controller.Servo`); then the servo's predicted
+    response (:func:`jaxpivot.timing.tracking.predict_execution` until ``EXECUTED_TAIL`` s
+    after the end, as a trajectory), so that the release is chosen on the motion the arm makes."""
+    from jaxpivot.arm.controller import Servo
+
+    ctrl = getattr(getattr(robot, "spec", None), "controller", None)
+    if not isinstance(ctrl, Servo):
+        return traj
+    from jaxpivot.timing.tracking import executed_trajectory, predict_execution
+
+    ex = predict_execution(robot, traj, ctrl, t_end=float(traj.duration) + EXECUTED_TAIL)
+    return executed_trajectory(ex, traj)
+
+
 def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, float]:
     """(lo, hi, t_peak), s: release times from LEAD s before the last peak of the pivot speed
     to the end; never before the finger command could be sent (``finger_delay``)."""
@@ -167,7 +186,7 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
     end = end_direction(ctx, path, theta0)
     traj = timed_path(ctx, path, 0.0, "timing (rest to rest)", require="")
     lo, hi, t_peak = _release_window(rb, traj, rb.finger_delay)
-    forcing = forcing_table(rb, traj, lo)
+    forcing = forcing_table(rb, executed_motion(rb, traj), lo)
     act = _release(ctx, theta0, forcing, (lo, hi))
     margin = _hold(ctx, traj, theta0, act.t_release)
     t, theta, _ = stop_trace(p, theta0, act.d, forcing, act.t_release)
