@@ -150,8 +150,8 @@ def controller_of(args, plan_dir):
     kind, lat = args.controller, args.latency_ms
     gains = (args.kp, args.kd)
     if kind == "lag" and any(g is not None for g in gains):
-        raise UsageError("--kp/--kd set a servo's or computed torque's gains, not a lag's "
-                         "(use --lag-ms)")  # fmt: skip
+        raise UsageError("--kp/--kd", "they set a servo's or computed torque's gains, not a "
+                         "lag's (use --lag-ms)")  # fmt: skip
     L = 0.0 if lat is None else lat / 1000.0
     if kind == "robot":
         if lat is None and all(g is None for g in gains):
@@ -163,7 +163,8 @@ def controller_of(args, plan_dir):
         rp = read_plan(plan_dir)
         ctrl = resolve(shared_robot(rp.robot, rp.arm), None)
         if isinstance(ctrl, FirstOrderLag) and any(g is not None for g in gains):
-            raise UsageError("the robot file's controller is a lag: --kp/--kd do not apply")
+            raise UsageError("--kp/--kd", "the robot file's controller is a lag: they do not "
+                             "apply (use --controller lag --lag-ms)")  # fmt: skip
         changes = {"latency": ctrl.latency if lat is None else L}
         changes.update({k: np.full(ctrl.kp.shape, g) for k, g in zip(("kp", "kd"), gains,
                                                                      strict=True) if g is not None})
