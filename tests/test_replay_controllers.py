@@ -159,14 +159,29 @@ def test_monte_carlo_under_a_servo_starts_from_the_nominal_runs_tracking_error(p
     # no noise: the sample (from 50 ms before the release, the arm behind its reference by
     # the nominal run's error there) lands where the nominal replay did
     rep = replay(plan_dir, controller=_servo(3000.0, 100.0), noise=NoiseModel.none(), n=1,
-                 release_sigma=0.0)  # fmt: skip
+                 release_sigma=0.0, engine="step")  # fmt: skip
     assert rep.monte_carlo.engine == "step"
     assert rep.monte_carlo.theta_f[0] == pytest.approx(servo3000.pivots[0].theta_f, abs=3e-4)
 
 
-def test_batch_engine_refuses_a_servo(plan_dir):
-    with pytest.raises(InvalidInputError, match="batch engine runs computed torque only"):
-        replay(plan_dir, controller=_servo(3000.0, 100.0), n=1, engine="batch")
+@pytest.mark.parametrize("ff", [False, True])
+def test_batched_monte_carlo_under_a_servo_agrees_with_the_per_step_engine(plan_dir, ff):
+    # the batch engine: the servo's gains in the actuators, MuJoCo's gravity compensation on
+    # the arm's bodies, the exported efforts as controls; no noise, so both land where the
+    # nominal replay does: per step within 3e-4 rad, batched within 0.1 deg (measured 0.05
+    # and 0.07 deg; under computed torque 0.03 deg)
+    ctrl = _servo(800.0, 40.0, ff=ff)
+    rep = replay(plan_dir, controller=ctrl, noise=NoiseModel.none(), n=1, release_sigma=0.0)
+    assert rep.monte_carlo.engine == "batch" and rep.monte_carlo.stepped == 0
+    assert rep.monte_carlo.theta_f[0] == pytest.approx(rep.pivots[0].theta_f,
+                                                       abs=math.radians(0.1))  # fmt: skip
+    bare = -0.88 if not ff else -0.08   # the nominal replay's landing against the prediction
+    assert math.degrees(rep.pivots[0].prediction_error) == pytest.approx(bare, abs=0.1)
+
+
+def test_batch_engine_refuses_a_lag(plan_dir):
+    with pytest.raises(InvalidInputError, match="batch engine runs computed torque and servos"):
+        replay(plan_dir, controller=FirstOrderLag(np.array([0.02])), n=1, engine="batch")
     with pytest.raises(InvalidInputError, match="controller must be"):
         replay(plan_dir, controller="servo")
 

@@ -43,11 +43,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--dt", type=real(1e-6, 1e-2, unit="s"), default=1e-4,
                    help="MuJoCo time step, s (default 1e-4; RK4 per step, implicitfast batched)")
     p.add_argument("--engine", choices=("batch", "step"), default=None,
-                   help="how the Monte Carlo replays run: batch (the default under computed "
-                   "torque: all at once in mujoco.rollout, the arm on feed-forward + servo "
-                   "actuators) or step (one after the other, the controller from Python at "
-                   "every step: the reference; the default, and the only one, under a servo "
-                   "or a lag)")
+                   help="how the Monte Carlo replays run: batch (the default: all at once in "
+                   "mujoco.rollout, the arm on feed-forward + servo actuators) or step (one "
+                   "after the other, the controller from Python at every step: the reference; "
+                   "the default, and the only one, under --controller lag)")
     p.add_argument("--controller", choices=CONTROLLERS, default="robot",
                    help="the arm's controller: robot (default: the robot file's [controller]), "
                    "computed-torque, servo (PD + gravity compensation, no feed-forward), "

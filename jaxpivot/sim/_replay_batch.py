@@ -143,12 +143,40 @@ def case_controls(sa: ServoArm, probe: _Probe, case: Case,
 
     Mi, bi, si = lerp(M), lerp(b), lerp(sp)
     need = np.einsum("kj,kj->k", lerp(Mh), ref.qdd) + lerp(bh)
-    tau = np.einsum("kij,kj->ki", Mi, ref.qdd) + bi - si
+    if sa.law is None:
+        tau = np.einsum("kij,kj->ki", Mi, ref.qdd) + bi - si
+    else:  # a servo: its feed-forward (the exported efforts) or none
+        from jaxpivot.sim._replay_control import feed_forward
+
+        tau = feed_forward(sa.robot, sa.law, ref.q, ref.qd, ref.qdd)
+        if sa.gravity_compensation:  # the springs: MuJoCo's gravity compensation carries
+            si = si - lerp(_arm_spring_gravity(sa, ref.q[grid]))  # the arm's share at q
     u = tau + sa.servo.kp * ref.q + sa.servo.kd * ref.qd
     t = ref.t0 + dt * steps
     locked = t < case.grip.t_release - 0.5 * dt
     hold = float(np.abs(need[locked]).max()) if locked.any() else 0.0
     return sa.controls(u, si, locked), hold
+
+
+def _arm_spring_gravity(sa: ServoArm, q) -> np.ndarray:
+    """The arm's own static gravity torque (Pinocchio, no object) on the spring-carried
+    joints at q (K, n), N m, (K, n) (zeros elsewhere)."""
+    import pinocchio as pin
+
+    model = sa.robot.pin_model
+    data = model.createData()
+    g = np.array([pin.computeGeneralizedGravity(model, data, np.asarray(x, float)) for x in q])
+    return np.where(sa.spring, g, 0.0)
+
+
+def _motor_gravity(sa: ServoArm, q: np.ndarray) -> np.ndarray:
+    """The arm's motor gravity share at q (..., n), N m (zeros without gravity compensation):
+    what MuJoCo's gravity compensation adds to the actuators of the motor joints."""
+    if not sa.gravity_compensation:
+        return np.zeros_like(q)
+    from jaxpivot.timing.torque import motor_gravity
+
+    return motor_gravity(sa.robot, q.reshape(-1, q.shape[-1])).reshape(q.shape)
 
 
 def servo_for(sa: ServoArm, pin, controller) -> Servo:
@@ -258,7 +286,7 @@ def _run_block(sa, pool, datas, cases, ctrl, omega_tol, t_swing_max, span):
         before = np.concatenate([act.state[:, None], st[:, :-1]], 1)
         q = before[..., 1:1 + nq][..., sa.qpos_adr]
         v = before[..., 1 + nq:1 + nq + nv][..., sa.dof_adr]
-        demand = C[..., :nu] - kp * q - kd * v
+        demand = C[..., :nu] - kp * q - kd * v + _motor_gravity(sa, q)
         th, om = _theta(sa, st)
         stop = np.full(len(act.idx), -1)
         for r, k in enumerate(act.idx):

@@ -58,16 +58,16 @@ def resolve(robot, controller) -> Controller:
 
 
 def engine_for(engine, ctrl, engines) -> str:
-    """The Monte Carlo's engine: ``engine`` (one of ``engines``), or batch under computed
-    torque and step else; the batch engine is refused under another controller."""
-    ct = isinstance(ctrl, ComputedTorque)
+    """The Monte Carlo's engine: ``engine`` (one of ``engines``), or batch, step under a lag
+    (which the batch engine refuses)."""
+    lag = isinstance(ctrl, FirstOrderLag)
     if engine is None:
-        return "batch" if ct else "step"
+        return "step" if lag else "batch"
     if engine not in engines:
         raise InvalidInputError(f"engine must be one of {', '.join(engines)}, got {engine!r}")
-    if engine == "batch" and not ct:
-        raise InvalidInputError(f"the batch engine runs computed torque only; the controller "
-                                f"is a {ctrl.kind.value}: use engine 'step'")  # fmt: skip
+    if engine == "batch" and lag:
+        raise InvalidInputError("the batch engine runs computed torque and servos; the "
+                                "controller is a first_order_lag: use engine 'step'")
     return engine
 
 

@@ -16,6 +16,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from jaxpivot.action.noise import NoiseModel
+from jaxpivot.arm.controller import Servo
 from jaxpivot.sim import _replay_engine as engine
 from jaxpivot.sim._replay_input import ReplayPlan
 
@@ -166,7 +167,14 @@ def _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick) -> tuple[np.nda
     (theta_f, torque ok, settled, stepped) each (n,)."""
     from jaxpivot.sim import _replay_batch as batch
 
-    servo_arm.set_servo(batch.servo_for(servo_arm, pin, opts["controller"]))
+    ctrl = opts["controller"]
+    if isinstance(ctrl, Servo):  # the arm's own servo, its gains in the actuators
+        servo_arm.law = ctrl
+        servo_arm.set_servo(batch.Servo(np.broadcast_to(ctrl.kp, servo_arm.limit.shape),
+                                        np.broadcast_to(ctrl.kd, servo_arm.limit.shape)))
+    else:
+        servo_arm.law = None
+        servo_arm.set_servo(batch.servo_for(servo_arm, pin, ctrl))
     cases = _Lazy(lambda i: batch.Case(*inputs[i]), len(inputs))
     res = batch.run_batch(servo_arm, cases, t_swing_max=opts["t_swing_max"], on_done=tick)
     theta, settled = res.theta_f.copy(), res.settled.copy()

@@ -82,7 +82,10 @@ class ServoArm:
             plane frame in it). servo: the gains in the model.
         limit: (n,) effort limits, N m. spring: (n,) bool, the spring-carried joints.
         control_spec: the ``mjtState`` bits of a control vector (ctrl, qfrc_applied,
-            eq_active); ncontrol: its length.
+            eq_active); ncontrol: its length. gravity_compensation: the arm's bodies carry
+            MuJoCo's gravity compensation (:func:`build_servo_arm`). robot: the arm.
+        law: the :mod:`jaxpivot.arm.controller` record whose controls the cases get (None:
+            computed torque's feed-forward; a ``Servo``: its set-points and feed-forward).
     """
 
     model: Any
@@ -97,6 +100,9 @@ class ServoArm:
     spring: np.ndarray
     control_spec: int
     ncontrol: int
+    gravity_compensation: bool = False
+    robot: Any = None
+    law: Any = None
 
     def set_servo(self, servo: Servo) -> None:
         """Put the gains ``servo`` into the model's actuators."""
@@ -141,24 +147,38 @@ INTEGRATORS = ("rk4", "implicitfast", "euler")
 """MuJoCo integrators the batched replay may use."""
 
 
-def build_servo_arm(robot, params, *, dt: float = 1e-4,
-                    integrator: str = "implicitfast") -> ServoArm:
+def build_servo_arm(robot, params, *, dt: float = 1e-4, integrator: str = "implicitfast",
+                    gravity_compensation: bool = False) -> ServoArm:  # fmt: skip
     """The servo-driven arm of ``robot`` holding ``params`` (module docstring); gains zero
     until :meth:`ServoArm.set_servo`. ``integrator`` (:data:`INTEGRATORS`) at ``dt`` (s),
-    contacts off."""
+    contacts off. ``gravity_compensation``: the arm's bodies (not the object) carry MuJoCo's
+    gravity compensation at the measured q, through the actuators of the motor joints (clipped
+    with them at the effort limit: the joints' actuator force range) and passive on the
+    spring-carried ones (a :class:`jaxpivot.arm.controller.Servo` with gravity compensation)."""
     mj = mujoco_module()
     dt = _check_dt(dt)
     spec, grip, (pos, quat) = arm_spec(robot, dt)
     _add_object(grip, params, dt, pos, quat)
     limit = np.asarray(robot.effort_limits, float)
-    for name, lim in zip(robot.joint_names, limit, strict=True):
+    spring = np.asarray(robot.spring_mask, bool)
+    on = mj.mjtLimited.mjLIMITED_TRUE
+    for name, lim, sp in zip(robot.joint_names, limit, spring, strict=True):
         a = spec.add_actuator(name=f"jaxpivot_servo_{name}", target=name,
                               trntype=mj.mjtTrn.mjTRN_JOINT)  # fmt: skip
         a.gaintype, a.biastype = mj.mjtGain.mjGAIN_FIXED, mj.mjtBias.mjBIAS_AFFINE
         a.gainprm = [1.0] + [0.0] * 9
         a.biasprm = [0.0] * 10
-        a.forcelimited = mj.mjtLimited.mjLIMITED_TRUE
-        a.forcerange = [-float(lim), float(lim)]
+        if gravity_compensation:  # the servo + its gravity share clipped together, per joint
+            j = spec.joint(name)
+            j.actgravcomp, j.actfrclimited = not sp, on
+            j.actfrcrange = [-float(lim), float(lim)]
+        else:
+            a.forcelimited = on
+            a.forcerange = [-float(lim), float(lim)]
+    if gravity_compensation:
+        for b in spec.bodies:
+            if b.name != OBJECT_BODY:
+                b.gravcomp = 1.0
     eq = spec.add_equality(name="jaxpivot_release_lock", type=mj.mjtEq.mjEQ_JOINT, name1=HINGE)
     eq.data = [0.0] * len(eq.data)
     eq.solref, eq.solimp = [2.0 * dt, 1.0], list(SOLIMP_HARD)
@@ -176,7 +196,7 @@ def build_servo_arm(robot, params, *, dt: float = 1e-4,
         model, np.array([model.jnt_qposadr[j] for j in jid]),
         np.array([model.jnt_dofadr[j] for j in jid]), int(model.jnt_qposadr[h]),
         int(model.jnt_dofadr[h]), link, _body_pose(model, obj), Servo(np.zeros(n), np.zeros(n)),
-        limit, np.asarray(robot.spring_mask, bool), cspec, mj.mj_stateSize(model, cspec),
+        limit, spring, cspec, mj.mj_stateSize(model, cspec), bool(gravity_compensation), robot,
     )  # fmt: skip
 
 

@@ -265,11 +265,12 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
             feed-forward), a first-order lag, each with a command latency
             (:mod:`jaxpivot.sim._replay_control`).
         t_swing_max: longest simulated time after the reference is at rest, s.
-        engine: how the Monte Carlo samples run: ``"batch"`` (the default under computed
-            torque; all at once in ``mujoco.rollout``, the arm on its own feed-forward + servo
-            actuators, :mod:`jaxpivot.sim._replay_batch`) or ``"step"`` (one after the other,
-            a Python loop per step driving the arm by its controller; the default, and the
-            only engine, under a servo or a lag). The nominal replay always runs per step.
+        engine: how the Monte Carlo samples run: ``"batch"`` (the default; all at once in
+            ``mujoco.rollout``, the arm on its own feed-forward + servo actuators (a servo's
+            own gains, MuJoCo's gravity compensation), :mod:`jaxpivot.sim._replay_batch`) or
+            ``"step"`` (one after the other, a Python loop per step driving the arm by its
+            controller; the default, and the only engine, under a lag). The nominal replay
+            always runs per step.
 
     Returns:
         :class:`ReplayReport`.
@@ -309,7 +310,8 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         if engine == "batch":
             from jaxpivot.sim._replay_servo import build_servo_arm
 
-            servo_arm = build_servo_arm(robot, rp.params, dt=dt)
+            servo_arm = build_servo_arm(robot, rp.params, dt=dt, gravity_compensation=bool(
+                getattr(ctrl, "gravity_compensation", False)))  # fmt: skip
         with progress(n * len(rp.pivots), "MuJoCo Monte Carlo") as bar:
             mc = monte_carlo(rp, arm, robot, runs, noise, n, int(seed), None if own else sigma,
                              lead, opts, servo_arm=servo_arm, tick=bar.update)  # fmt: skip
