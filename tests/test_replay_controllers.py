@@ -146,7 +146,7 @@ def test_figure_draws_the_reference_and_executed_pivot_speed(servo3000, nominal)
     fig = plot_pivot(p, servo3000.delta, "exp1", servo3000.controller)
     labels = {ln.get_label() for ax in fig.axes for ln in ax.get_lines()}
     assert {"pivot-point speed, reference", "pivot-point speed, executed in MuJoCo"} <= labels
-    assert any("under servo Kp 3000" in s for s in labels)
+    assert "arm under servo Kp 3000" in fig.axes[0].get_title()
     # under computed torque the executed speed is the reference's; the servo's lags it
     q = nominal.pivots[0]
     assert np.max(np.abs(q.speed - q.speed_ref)) < 2e-3

@@ -44,9 +44,8 @@ def plot_pivot(pr, delta: float, scene: str, controller: str = ""):
     FigureCanvasAgg(fig)
     ax, ax2 = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
     _speed_axes(ax2, pr)
-    under = f" under {controller}" if controller else ""
     ax.plot(pr.t, np.rad2deg(pr.theta), color="C0", lw=1.6,
-            label=f"MuJoCo{under}: rest {math.degrees(pr.theta_f):+.2f} deg")  # fmt: skip
+            label=f"MuJoCo: rest {math.degrees(pr.theta_f):+.2f} deg")  # fmt: skip
     ax.plot(pr.predicted_t, np.rad2deg(pr.predicted_theta), color="C1", lw=1.2, ls="--",
             label=f"jaxpivot predicted: rest {math.degrees(pr.theta_f_predicted):+.2f} deg")
     ax.axhline(math.degrees(pr.theta_d), color="g", lw=0.8)
@@ -67,8 +66,9 @@ def plot_pivot(pr, delta: float, scene: str, controller: str = ""):
     ax.set_ylabel("object angle theta [deg]")
     ax.grid(alpha=0.25)
     joint, ratio = pr.worst_joint()
+    under = f"\narm under {controller}" if controller else ""
     ax.set_title(f"{scene} pivot {pr.index}: MuJoCo replay vs prediction (green: theta_d "
-                 f"+- {math.degrees(delta):.2f} deg)\nlargest motor torque {ratio:.2f}x its "
+                 f"+- {math.degrees(delta):.2f} deg){under}\nlargest motor torque {ratio:.2f}x its "
                  f"limit at {joint} (exact tracking: "
                  f"{float(np.max(pr.reference_torque_ratio)):.2f}x)",
                  fontsize=9)  # fmt: skip
