@@ -308,14 +308,9 @@ def run(arm: ArmModel, robot, ref: Reference, grip: Grip, theta0: float, theta_d
     (its latency already in it: :func:`pivot_reference`)."""
     mj = mujoco_module()
     dt = float(arm.model.opt.timestep)
-    c = control.resolve(robot, controller)
-    track = control.lag_reference(ref, c, start_error) if isinstance(c, FirstOrderLag) else ref
-    ctrl, meter = _Controller(arm, robot, c), _Meter(len(arm.dof_adr), theta0)
-    ff = control.feed_forward(robot, c, track.q, track.qd, track.qdd)
-    use_ff = isinstance(c, Servo) and c.feed_forward
-    e0 = (0.0, 0.0) if start_error is None else start_error
-    arm.set_state(track.q[0] - (0.0 if track is not ref else e0[0]),
-                  track.qd[0] - (0.0 if track is not ref else e0[1]), theta0, theta_dot0)
+    ctrl, track, ff, (q0, qd0) = _setup(arm, robot, ref, controller, start_error)
+    meter = _Meter(len(arm.dof_adr), theta0)
+    arm.set_state(q0, qd0, theta0, theta_dot0)
     raw, ref = ref, track
     arm.set_grip(grip.d_hold if ref.t0 < grip.t_release else grip.d)
     i_rel = int(round((grip.t_release - ref.t0) / dt))
@@ -336,7 +331,7 @@ def run(arm: ArmModel, robot, ref: Reference, grip: Grip, theta0: float, theta_d
                             *raw.q[min(j, len(raw.q) - 1)], *raw.qd[min(j, len(raw.q) - 1)]))
         if i <= i_end and i % every_ref == 0:
             meter.reference(ctrl.reference_torque(ref.q[j], ref.qd[j], ref.qdd[j]), ctrl.limit)
-        demand = ctrl(ref.q[j], ref.qd[j], ref.qdd[j], ff[j] if use_ff else None)
+        demand = ctrl(ref.q[j], ref.qd[j], ref.qdd[j], None if ff is None else ff[j])
         meter.torque(demand, ctrl.limit)
         if i <= i_end:
             e = float(np.abs(ref.q[j] - d.qpos[arm.qpos_adr]).max())
@@ -363,6 +358,22 @@ def run(arm: ArmModel, robot, ref: Reference, grip: Grip, theta0: float, theta_d
     return Run(arr[:, 0], arr[:, 1], arr[:, 2], theta_f, ref.t0 + i * dt, calm >= 2,
                meter.peak, meter.peak_ref, meter.clipped / max(meter.steps, 1), meter.tracking,
                meter.slip, theta_rel if i_rel < i else theta_f, i, t_hand, states)  # fmt: skip
+
+
+def _setup(arm, robot, ref, controller, start_error):
+    """(the step controller, the reference it tracks (a lag's filtered one), its feed-forward
+    (K, n) N m or None, the arm's start (q, q̇)) for :func:`run`."""
+    c = control.resolve(robot, controller)
+    lag = isinstance(c, FirstOrderLag)
+    track = control.lag_reference(ref, c, start_error) if lag else ref
+    ff = None
+    if isinstance(c, Servo) and c.feed_forward:
+        ff = control.feed_forward(robot, c, track.q, track.qd, track.qdd)
+    if lag or start_error is None:   # the lag's filter starts behind by the error already
+        start = (track.q[0], track.qd[0])
+    else:
+        start = (track.q[0] - start_error[0], track.qd[0] - start_error[1])
+    return _Controller(arm, robot, c), track, ff, start
 
 
 def _arm_still(arm: ArmModel, tol: float = 1e-5) -> bool:
