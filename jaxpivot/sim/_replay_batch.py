@@ -41,7 +41,8 @@ class Case(NamedTuple):
     """One batched replay: ``ref`` (from its t0), ``grip``, the object at ``theta`` (rad)
     turning at ``omega`` (rad/s) relative to the gripper at t0; ``params`` the true object;
     ``theta_ff(t)``: (angle rad, rate rad/s) arrays at the reference's grid times that the
-    feed-forward assumes for the object (e.g. the nominal run's)."""
+    feed-forward assumes for the object (e.g. the nominal run's); ``start_error``: the arm's
+    (e, ė) behind the reference at t0 (None: on it)."""
 
     ref: Reference
     grip: Grip
@@ -49,6 +50,7 @@ class Case(NamedTuple):
     omega: float
     params: object
     theta_ff: tuple[np.ndarray, np.ndarray]
+    start_error: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class BatchResult(NamedTuple):
@@ -141,7 +143,14 @@ def case_controls(sa: ServoArm, probe: _Probe, case: Case,
 
     Mi, bi, si = lerp(M), lerp(b), lerp(sp)
     need = np.einsum("kj,kj->k", lerp(Mh), ref.qdd) + lerp(bh)
-    tau = np.einsum("kij,kj->ki", Mi, ref.qdd) + bi - si
+    if sa.law is None:
+        tau = np.einsum("kij,kj->ki", Mi, ref.qdd) + bi - si
+    else:  # a servo: its feed-forward (the exported efforts) or none
+        from jaxpivot.sim._replay_control import feed_forward
+
+        tau = feed_forward(sa.robot, sa.law, ref.q, ref.qd, ref.qdd)
+        if sa.gravity_compensation:  # the springs: MuJoCo's gravity compensation carries
+            si = si - lerp(_arm_spring_gravity(sa, ref.q[grid]))  # the arm's share at q
     u = tau + sa.servo.kp * ref.q + sa.servo.kd * ref.qd
     t = ref.t0 + dt * steps
     locked = t < case.grip.t_release - 0.5 * dt
@@ -149,14 +158,35 @@ def case_controls(sa: ServoArm, probe: _Probe, case: Case,
     return sa.controls(u, si, locked), hold
 
 
-def servo_for(sa: ServoArm, pin, omega_n: float) -> Servo:
-    """The critically damped diagonal servo (:meth:`Servo.critical`) of natural frequency
-    ``omega_n`` (rad/s) for the arm's inertia at pivot ``pin``'s release pose (the object at
-    its theta0)."""
+def _arm_spring_gravity(sa: ServoArm, q) -> np.ndarray:
+    """The arm's own static gravity torque (Pinocchio, no object) on the spring-carried
+    joints at q (K, n), N m, (K, n) (zeros elsewhere)."""
+    import pinocchio as pin
+
+    model = sa.robot.pin_model
+    data = model.createData()
+    g = np.array([pin.computeGeneralizedGravity(model, data, np.asarray(x, float)) for x in q])
+    return np.where(sa.spring, g, 0.0)
+
+
+def _motor_gravity(sa: ServoArm, q: np.ndarray) -> np.ndarray:
+    """The arm's motor gravity share at q (..., n), N m (zeros without gravity compensation):
+    what MuJoCo's gravity compensation adds to the actuators of the motor joints."""
+    if not sa.gravity_compensation:
+        return np.zeros_like(q)
+    from jaxpivot.timing.torque import motor_gravity
+
+    return motor_gravity(sa.robot, q.reshape(-1, q.shape[-1])).reshape(q.shape)
+
+
+def servo_for(sa: ServoArm, pin, controller) -> Servo:
+    """The diagonal servo of the computed-torque ``controller``'s loop (its acceleration
+    gains times the joint inertias, :meth:`Servo.scaled`) at pivot ``pin``'s release pose
+    (the object at its theta0)."""
     T = float(pin.trajectory.duration)
     q_r = pin.trajectory.sample(np.array([min(pin.t_release, T)]))[0][0]
     M = _Probe(sa).at(q_r, np.zeros(len(q_r)), pin.theta0, 0.0)[0]
-    return Servo.critical(np.diag(M), omega_n)
+    return Servo.scaled(np.diag(M), controller.kp, controller.kd)
 
 
 class _Active:
@@ -167,12 +197,19 @@ class _Active:
         self.models = [sa.sample_model(float(c.params.mu), c.theta,
                                        _grip_levels(c.params, c.grip)[1]) for c in cases]
         self.controls = controls
-        self.state = np.array([sa.initial_state(c.ref.q[0], c.ref.qd[0], c.theta, c.omega)
+        self.state = np.array([sa.initial_state(*_start(c), c.theta, c.omega)
                                for c in cases])  # fmt: skip
         self.i_rel = np.array([int(round((c.grip.t_release - c.ref.t0) / dt)) for c in cases])
         self.i_end = np.array([int(math.ceil((c.ref.t_end - c.ref.t0) / dt)) for c in cases])
         self.n_max = self.i_end + int(math.ceil(t_swing_max / dt))
         self.calm = np.zeros(len(cases), int)
+
+
+def _start(c: Case) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's start (q, q̇) of a case: on its reference, less its ``start_error``."""
+    if c.start_error is None:
+        return c.ref.q[0], c.ref.qd[0]
+    return c.ref.q[0] - c.start_error[0], c.ref.qd[0] - c.start_error[1]
 
 
 def _span_controls(act: _Active, i0: int, span: int, ncontrol: int) -> np.ndarray:
@@ -249,7 +286,7 @@ def _run_block(sa, pool, datas, cases, ctrl, omega_tol, t_swing_max, span):
         before = np.concatenate([act.state[:, None], st[:, :-1]], 1)
         q = before[..., 1:1 + nq][..., sa.qpos_adr]
         v = before[..., 1 + nq:1 + nq + nv][..., sa.dof_adr]
-        demand = C[..., :nu] - kp * q - kd * v
+        demand = C[..., :nu] - kp * q - kd * v + _motor_gravity(sa, q)
         th, om = _theta(sa, st)
         stop = np.full(len(act.idx), -1)
         for r, k in enumerate(act.idx):
