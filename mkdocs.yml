@@ -111,6 +111,7 @@ nav:
       - api/index.md
       - jaxpivot: api/jaxpivot.md
       - jaxpivot.pivot: api/pivot.md
+      - jaxpivot.sweeps: api/sweeps.md
       - jaxpivot.action: api/action.md
       - jaxpivot.fit: api/fit.md
       - jaxpivot.arm: api/arm.md
@@ -120,6 +121,7 @@ nav:
       - jaxpivot.sim: api/sim.md
       - jaxpivot.viewer: api/viewer.md
       - jaxpivot.study: api/study.md
+      - jaxpivot.kernels: api/kernels.md
       - jaxpivot.cache: api/cache.md
       - jaxpivot.errors: api/errors.md
   - Benchmarks:

@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 from jaxpivot.cache import enable_compilation_cache  # noqa: E402
 from jaxpivot.cli.sweep import MAX_LANES  # noqa: E402
 from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams  # noqa: E402
-from jaxpivot.pivot.sweeps import sweep  # noqa: E402
+from jaxpivot.sweeps.grid import sweep  # noqa: E402
 
 P = ObjectParams.paper()
 FIXED = {"g_p": 9.8, "alpha": float(np.radians(-90))}
@@ -90,9 +90,9 @@ def table_processes(n: int, repeats: int, work: Path) -> list[str]:
         for name, procs in (("in-process fill", 1), ("1 process", -1), ("2 processes", 2)):
             shutil.rmtree(work / "p", ignore_errors=True)
             if procs == -1:  # one launched jax.distributed process: the same fixed costs
-                from jaxpivot.pivot._sweep_lanes import prepare
-                from jaxpivot.pivot.distributed import launch
-                from jaxpivot.pivot.store import create_store
+                from jaxpivot.sweeps._lanes import prepare
+                from jaxpivot.sweeps.distributed import launch
+                from jaxpivot.sweeps.store import create_store
 
                 create_store(work / "p", prepare(P, ax, FIXED, theta_d=0.0))
                 runs[name].append(timed(lambda: launch(work / "p", 1)))
@@ -144,7 +144,7 @@ _PEAK = """
 import json, os, resource, shutil, sys, threading, time
 sys.path.insert(0, sys.argv[1])
 from benchmarks.scale import P, FIXED, axes, size
-from jaxpivot.pivot.sweeps import sweep
+from jaxpivot.sweeps.grid import sweep
 n, store = int(sys.argv[2]), sys.argv[3]
 ax = axes(n)
 page = os.sysconf("SC_PAGE_SIZE")

@@ -3,8 +3,10 @@
 The names a user needs are here; everything else is importable from its subpackage, whose
 folders show the layers (imports only go down):
 
-* pivot side (JAX): ``pivot`` (the swing, eqs. 1-4, and the stop in the moving gripper),
-  ``action`` (choosing d*, omega0* or the release), ``fit`` (friction fitting);
+* pivot side (JAX): ``pivot`` (the physics: the swing, eqs. 1-4, and the stop in the moving
+  gripper), ``sweeps`` (the physics at scale or ahead of time: sweeps, their Zarr store,
+  compiling ahead), ``action`` (choosing d*, omega0* or the release), ``fit`` (friction
+  fitting), all running their kernels through ``kernels`` (the kernel store);
 * arm side (numpy): ``arm`` (robot, kinematics, collisions), ``path`` (RRTConnect, lines),
   ``timing`` (the timing law);
 * ``task`` (scenes, Algorithms 1 and 2, the planned stop, plans and their files) on both;
@@ -35,7 +37,7 @@ _EXPORTS: dict[str, str] = {
     "rest_angle": "jaxpivot.pivot.dynamics",
     "rest_band": "jaxpivot.pivot.dynamics",
     "static_equilibrium": "jaxpivot.pivot.dynamics",
-    "sweep": "jaxpivot.pivot.sweeps",
+    "sweep": "jaxpivot.sweeps.grid",
     "Forcing": "jaxpivot.pivot.forcing",
     "stop_swing": "jaxpivot.pivot.stop",
     "Action": "jaxpivot.action.types",
@@ -87,9 +89,9 @@ if TYPE_CHECKING:
     from jaxpivot.pivot.forcing import Forcing
     from jaxpivot.pivot.params import ObjectParams
     from jaxpivot.pivot.stop import stop_swing
-    from jaxpivot.pivot.sweeps import sweep
     from jaxpivot.sim.execution import simulate
     from jaxpivot.sim.mujoco_replay import replay
+    from jaxpivot.sweeps.grid import sweep
     from jaxpivot.task.algorithm1 import plan_task
     from jaxpivot.task.output import write_plan
     from jaxpivot.task.records import Plan

@@ -15,7 +15,7 @@ an upgrade starts a fresh folder instead of mixing entries.
 
 Every compilation is cached (no minimum compile time): a cold plan's many small kernels cost
 as much together as a large one. Beside XLA's entries, the ``kernels`` folder keeps the stop
-model's compiled executables whole (``jaxpivot.pivot._kernel_store``), so that a process with
+model's compiled executables whole (``jaxpivot.kernels.store``), so that a process with
 the cache filled does not even trace them; those entries are keyed by the versions, the
 machine, the source of the pivot side's modules and the call's shapes and options.
 """
@@ -37,7 +37,7 @@ _KERNELS: list[Path | None] = [None]
 
 
 def kernel_folder() -> Path | None:
-    """Where compiled kernels are stored (``jaxpivot.pivot._kernel_store``): the ``kernels``
+    """Where compiled kernels are stored (``jaxpivot.kernels.store``): the ``kernels``
     folder of the cache :func:`enable_compilation_cache` turned on; None while it is off."""
     return _KERNELS[0]
 

@@ -21,7 +21,7 @@ from jaxpivot.errors import InvalidInputError, NotHeldError
 from jaxpivot.fit.synthetic import simulate_trials
 from jaxpivot.pivot.dynamics import rest_angle, swing
 from jaxpivot.pivot.params import ObjectParams
-from jaxpivot.pivot.sweeps import sweep
+from jaxpivot.sweeps.grid import sweep
 
 P = ObjectParams.paper()
 EXP2 = ["action", "--scenario", "exp2"]

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.pivot import _pending
+from jaxpivot.kernels import pending as _pending
 from jaxpivot.pivot import _stop_kernels as kernels
-from jaxpivot.pivot.ahead import compile_ahead
 from jaxpivot.pivot.forcing import Forcing
 from jaxpivot.pivot.params import ObjectParams
 from jaxpivot.pivot.stop import _stop_jit, stop_swing, stop_trace
+from jaxpivot.sweeps.ahead import compile_ahead
 
 P = ObjectParams.paper()
 K = 4096  # a table size no other test uses, so its kernels start uncompiled here

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.pivot.distributed import DistributedSweepError, free_port, launch
 from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
-from jaxpivot.pivot.sweeps import sweep
+from jaxpivot.sweeps.distributed import DistributedSweepError, free_port, launch
+from jaxpivot.sweeps.grid import sweep
 
 P = ObjectParams.paper()
 AXES = {"omega0": np.linspace(-21, 0, 24), "d": np.array(PAPER_FINGER_DISTANCES)}

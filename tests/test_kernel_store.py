@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from jaxpivot import cache
-from jaxpivot.pivot import _kernel_store as store
+from jaxpivot.kernels import store
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACES = [0]

@@ -18,9 +18,9 @@ PKG = Path(jaxpivot.__file__).parent
 ROOT = PKG.parent
 
 # rank of each layer: a module may import only from a lower rank (or its own package)
-RANK = {"": 0, "pivot": 1, "arm": 1, "action": 2, "fit": 2, "path": 2, "timing": 3,
-        "task": 4, "sim": 5, "viewer": 6, "study": 6, "cli": 7}
-PIVOT_SIDE, ARM_SIDE = {"pivot", "action", "fit"}, {"arm", "path", "timing"}
+RANK = {"": 0, "kernels": 1, "pivot": 2, "arm": 2, "action": 3, "fit": 3, "sweeps": 3,
+        "path": 3, "timing": 4, "task": 5, "sim": 6, "viewer": 7, "study": 7, "cli": 8}
+PIVOT_SIDE, ARM_SIDE = {"pivot", "action", "fit", "sweeps"}, {"arm", "path", "timing"}
 SUBPACKAGES = sorted(k for k in RANK if k)
 
 
@@ -165,3 +165,28 @@ def test_no_exported_name_shadows_a_submodule(package):
 
 def test_top_level_is_small():
     assert 20 <= len(jaxpivot.__all__) <= 35
+
+
+def test_the_pivot_room_holds_only_the_physics():
+    # the sweep and compile machinery live in rooms of their own (jaxpivot.sweeps above,
+    # jaxpivot.kernels below); what pivot/ imports of jaxpivot is the ground floor, the kernel
+    # store and itself
+    graph = _graph()
+    for mod, deps in graph.items():
+        if _layer(mod) == "pivot":
+            assert {_layer(d) for d in deps} <= {"", "kernels", "pivot"}, (mod, deps)
+    names = {p.stem for p in (PKG / "pivot").glob("*.py")}
+    assert not names & {"sweeps", "sweep_result", "_sweep_lanes", "store", "distributed",
+                        "ahead", "_kernel_store", "_pending"}
+
+
+@pytest.mark.parametrize("name", ["sweep", "SweepResult", "StoredSweep", "compile_ahead",
+                                  "AheadOfTime", "DistributedSweepError"])
+def test_names_that_left_the_pivot_room_still_resolve_with_a_warning(name):
+    import jaxpivot.pivot
+    import jaxpivot.sweeps
+
+    with pytest.warns(DeprecationWarning, match=f"jaxpivot.pivot.{name} moved to jaxpivot.sweeps"):
+        old = getattr(jaxpivot.pivot, name)
+    assert old is getattr(jaxpivot.sweeps, name)
+    assert name not in jaxpivot.pivot.__all__ and name not in dir(jaxpivot.pivot)

@@ -66,8 +66,8 @@ def test_one_definition_each():
     from jaxpivot.action import solve
     from jaxpivot.arm import transmission
     from jaxpivot.fit import _lm
-    from jaxpivot.pivot import _sweep_lanes  # the sweep's lanes (padding) since issue 19
     from jaxpivot.sim import correction
+    from jaxpivot.sweeps import _lanes as _sweep_lanes  # the sweep's lanes (padding) since issue 19
 
     assert transmission.wrap_angle is wrap_angle and correction.wrap_angle is wrap_angle
     assert not hasattr(correction, "_wrap") and not hasattr(correction, "_bucket")

@@ -97,7 +97,7 @@ def test_field_list_is_defined_once():
     """PARAM_FIELDS / PARAM_UNITS follow the dataclass (this test's own list is the reference);
     the sweep's units and the scene file's object keys use them."""
     from jaxpivot.pivot.params import PARAM_FIELDS, PARAM_UNITS
-    from jaxpivot.pivot.sweeps import UNITS
+    from jaxpivot.sweeps.grid import UNITS
     from jaxpivot.task.scene import _OBJECT
 
     assert PARAM_FIELDS == FIELDS

@@ -302,7 +302,7 @@ def test_vmap_and_batch_equal_loop_and_no_retrace():
         one = jax.vmap(lambda a, b: stop_swing(P, a, d, f, b).theta_f)
         vm = one(jnp.asarray(th0), jnp.asarray(tr))
     np.testing.assert_allclose(vm, loop, rtol=0, atol=1e-12)
-    from jaxpivot.pivot import _kernel_store
+    from jaxpivot.kernels import store as _kernel_store
 
     compiled = lambda: _stop_jit._cache_size() + len(_kernel_store._LOADED)  # noqa: E731
     n = compiled()  # (with the persistent cache on, the kernel store holds the kernels)

@@ -1,4 +1,4 @@
-"""Out-of-core sweeps (jaxpivot.pivot.store): chunking, the Zarr layout, and resume after a kill."""
+"""Out-of-core sweeps (jaxpivot.sweeps.store): chunking, the Zarr layout, resume after a kill."""
 
 import os
 import signal
@@ -13,8 +13,8 @@ import zarr
 
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
-from jaxpivot.pivot.store import chunk_blocks, chunk_shape_for, done_count
-from jaxpivot.pivot.sweeps import sweep
+from jaxpivot.sweeps.grid import sweep
+from jaxpivot.sweeps.store import chunk_blocks, chunk_shape_for, done_count
 
 P = ObjectParams.paper()
 AXES = {"omega0": np.linspace(-21, 0, 30), "d": np.array(PAPER_FINGER_DISTANCES),
@@ -110,9 +110,9 @@ def test_a_store_of_another_sweep_is_refused(full_store, tmp_path):
 # the sweep of the interrupted run, slowed to ~0.15 s a chunk so the kill lands half-way
 _SLOW = """
 import sys, time, numpy as np
-import jaxpivot.pivot.store as store
+import jaxpivot.sweeps.store as store
 from jaxpivot.pivot.params import ObjectParams, PAPER_FINGER_DISTANCES
-from jaxpivot.pivot.sweeps import sweep
+from jaxpivot.sweeps.grid import sweep
 run = store.run_lanes
 def slow(*a, **k):
     out = run(*a, **k)

@@ -1,4 +1,4 @@
-"""Tests of jaxpivot.sweep: batched, sharded parameter sweeps, and the ``sweep`` CLI."""
+"""Tests of jaxpivot.sweeps: batched, sharded parameter sweeps, and the ``sweep`` CLI."""
 
 import json
 import os
@@ -12,7 +12,7 @@ import pytest
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.dynamics import rest_angle
 from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
-from jaxpivot.pivot.sweeps import sweep
+from jaxpivot.sweeps.grid import sweep
 
 P = ObjectParams.paper()
 AXES = {
@@ -57,7 +57,7 @@ def test_sharded_over_two_host_devices_equals_one(result, tmp_path):
     code = f"""
 import jax, numpy as np
 from jaxpivot.pivot.params import ObjectParams
-from jaxpivot.pivot.sweeps import sweep
+from jaxpivot.sweeps.grid import sweep
 z = np.load({str(tmp_path / "axes.npz")!r})
 axes = {{k: z[k] for k in ("omega0", "d", "mu")}}
 r = sweep(ObjectParams.paper(), axes, {{k: float(v) for k, v in {FIXED!r}.items()}}, theta_d=0.0)

@@ -63,7 +63,7 @@ def _axis_values(name: str, spec: str, unit: str) -> np.ndarray:
 
 def parse_axis(text: str):
     """``NAME=START:STOP:NUM`` or ``NAME=V1,V2,...`` -> (name in SI, values in SI)."""
-    from jaxpivot.pivot.sweeps import NAMES, UNITS
+    from jaxpivot.sweeps.grid import NAMES, UNITS
 
     name, sep, spec = text.partition("=")
     name = name.strip()
@@ -184,7 +184,7 @@ def _inputs(args, params):
 
 
 def run(args) -> int:
-    from jaxpivot.pivot.sweeps import sweep
+    from jaxpivot.sweeps.grid import sweep
 
     params = object_params(args)
     axes, fixed = _inputs(args, params)

@@ -1,8 +1,10 @@
-"""The pivot physics (eqs. 1-4): object parameters, the batched swing to rest, sweeps (in
-memory, out of core in a Zarr store, filled by jax.distributed processes), and the stop in the
-moving gripper (forcing table, stop_swing).
+"""The pivot physics (eqs. 1-4): object parameters, the batched swing to rest, and the stop in
+the moving gripper (forcing table, stop_swing).
 
-Pure JAX, float64 inside each public call; knows nothing of robots.
+Pure JAX, float64 inside each public call; knows nothing of robots. Running it at scale or
+ahead of time (sweeps, their Zarr store and ``jax.distributed`` fill, compiling the stop
+ahead) is :mod:`jaxpivot.sweeps`, one floor up; the kernel store and the pending compilations
+it runs through are :mod:`jaxpivot.kernels`, one floor down.
 """
 
 from __future__ import annotations
@@ -12,8 +14,6 @@ from typing import TYPE_CHECKING
 from jaxpivot._lazy import attach
 
 _EXPORTS: dict[str, str] = {
-    "AheadOfTime": "jaxpivot.pivot.ahead",
-    "compile_ahead": "jaxpivot.pivot.ahead",
     "Regime": "jaxpivot.pivot.dynamics",
     "SwingResult": "jaxpivot.pivot.dynamics",
     "rest_angle": "jaxpivot.pivot.dynamics",
@@ -28,10 +28,6 @@ _EXPORTS: dict[str, str] = {
     "ObjectParams": "jaxpivot.pivot.params",
     "PARAM_FIELDS": "jaxpivot.pivot.params",
     "PARAM_UNITS": "jaxpivot.pivot.params",
-    "DistributedSweepError": "jaxpivot.pivot.distributed",
-    "StoredSweep": "jaxpivot.pivot.store",
-    "SweepResult": "jaxpivot.pivot.sweep_result",
-    "sweep": "jaxpivot.pivot.sweeps",
     "StopResult": "jaxpivot.pivot.stop",
     "hold_margin": "jaxpivot.pivot.stop",
     "hold_torque": "jaxpivot.pivot.stop",
@@ -40,11 +36,13 @@ _EXPORTS: dict[str, str] = {
     "stop_trace": "jaxpivot.pivot.stop",
 }
 
-__getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
+# names that moved to jaxpivot.sweeps: still found here, with a DeprecationWarning
+_MOVED = {name: "jaxpivot.sweeps" for name in (
+    "AheadOfTime", "compile_ahead", "DistributedSweepError", "StoredSweep", "SweepResult", "sweep")}
+
+__getattr__, __dir__, __all__ = attach(__name__, _EXPORTS, _MOVED)
 
 if TYPE_CHECKING:
-    from jaxpivot.pivot.ahead import AheadOfTime, compile_ahead
-    from jaxpivot.pivot.distributed import DistributedSweepError
     from jaxpivot.pivot.dynamics import (
         Regime,
         SwingResult,
@@ -64,6 +62,3 @@ if TYPE_CHECKING:
         stop_swing,
         stop_trace,
     )
-    from jaxpivot.pivot.store import StoredSweep
-    from jaxpivot.pivot.sweep_result import SweepResult
-    from jaxpivot.pivot.sweeps import sweep

@@ -5,7 +5,7 @@ of two; ``batching.lane_bucket``) and table size, 2-3 s of XLA each. A cold plan
 two buckets: a few hundred to a couple of thousand lanes (grid, Monte Carlo) and a few lanes
 (the refinements), and the continuous release's grid 3072 (a third, 4096). Until the process
 has made ``WARM_AFTER`` calls outside the compiled buckets, such a batch runs in a kernel that
-is already compiled (or being compiled ahead, ``pivot.ahead``) with the same table size and
+is already compiled (or being compiled ahead, ``sweeps.ahead``) with the same table size and
 options: a small batch in a larger kernel (its extra lanes are padding, done before the loop),
 a large one in several calls of the largest. The lanes are independent, so the results are
 those of its own bucket; only the run time differs (a few ms). After that the process is
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import threading
 
-from jaxpivot.pivot import _pending
+from jaxpivot.kernels import pending as _pending
 from jaxpivot.pivot.batching import lane_bucket
 
 # Small calls served by a larger compiled kernel before their own bucket compiles: more than a

@@ -48,8 +48,9 @@ import numpy as np
 
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError, NotHeldError
+from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.pivot import _integrator as _ig
-from jaxpivot.pivot import _kernel_store, _runner
+from jaxpivot.pivot import _runner
 from jaxpivot.pivot.params import ObjectParams
 
 

@@ -40,9 +40,11 @@ import numpy as np
 
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.pivot import _kernel_store, _pending, _stop_runner
+from jaxpivot.kernels import pending as _pending
+from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.pivot import _stop_integrator as _si
 from jaxpivot.pivot import _stop_kernels as _kernels
+from jaxpivot.pivot import _stop_runner
 from jaxpivot.pivot.batching import pad_lanes
 from jaxpivot.pivot.dynamics import Regime, check_held, swing, swing_core
 from jaxpivot.pivot.forcing import Forcing, plane_torque
@@ -229,7 +231,7 @@ def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
     """:func:`padded_call` in the kernel ``_stop_kernels.choose_lanes`` picks (the lanes'
     ``lane_bucket``; while the process is cold, a kernel already compiled: a larger one padded,
     or a smaller one in several calls), after any compilation ahead of that kernel
-    (``jaxpivot.pivot.ahead``) is done; the real lanes' results."""
+    (``jaxpivot.sweeps.ahead``) is done; the real lanes' results."""
     leaves, tree = jax.tree_util.tree_flatten(params)
     values = [*arrays.values(), *(np.asarray(x, np.float64) for x in leaves)]
     shape = np.broadcast_shapes(*(np.shape(v) for v in values))

@@ -122,7 +122,7 @@ def plan_task(
             with a new seed before the next strategy (sec. V-C), 0 to 10 (default 2). Each
             try is in ``Plan.attempts``.
         compile_ahead: under the braking stop model, compile its kernels on background
-            threads while the paths are planned (``jaxpivot.pivot.ahead``; the results do not
+            threads while the paths are planned (``jaxpivot.sweeps.ahead``; the results do not
             change). Default True.
         finger_distances: a :class:`~jaxpivot.task.choices.FingerDistances` value (default:
             the scene's; if it names none, ``"continuous"`` where the robot file gives
@@ -234,7 +234,7 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
 
     resolve_method(method)  # a bad name is refused before planning, whatever the stop model
     if ahead and stop_model is StopModel.BRAKING:  # every input checked: start compiling
-        from jaxpivot.pivot.ahead import compile_ahead
+        from jaxpivot.sweeps.ahead import compile_ahead
 
         compile_ahead(params)
     if robot is None:

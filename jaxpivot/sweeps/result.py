@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from jaxpivot.pivot._sweep_lanes import UNITS
+from jaxpivot.sweeps._lanes import UNITS
 
 __all__ = ["SweepResult"]
 

@@ -121,7 +121,7 @@ def _check_ranges(params: ObjectParams, ax, fixed) -> None:
 
 def prepare(params, axes, fixed=None, *, theta_d=None, delta=0.05, rtol=1e-6, atol=1e-8,
             max_steps=4000) -> SweepSpec:  # fmt: skip
-    """Check a sweep's inputs (see :func:`jaxpivot.pivot.sweeps.sweep`) into a SweepSpec.
+    """Check a sweep's inputs (see :func:`jaxpivot.sweeps.grid.sweep`) into a SweepSpec.
 
     Raises:
         InvalidInputError: unknown names, non-finite values, g_p < 0, bad object fields;

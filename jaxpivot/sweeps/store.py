@@ -31,7 +31,9 @@ import numpy as np
 
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.pivot._sweep_lanes import (
+from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.progress import progress
+from jaxpivot.sweeps._lanes import (
     UNITS,
     SweepSpec,
     block_values,
@@ -39,9 +41,7 @@ from jaxpivot.pivot._sweep_lanes import (
     prepare,
     run_lanes,
 )
-from jaxpivot.pivot.params import ObjectParams
-from jaxpivot.pivot.sweep_result import SweepResult
-from jaxpivot.progress import progress
+from jaxpivot.sweeps.result import SweepResult
 
 __all__ = ["DEFAULT_CHUNK_LANES", "StoredSweep", "chunk_blocks", "chunk_shape_for",
            "create_store", "fill_chunks", "open_spec"]  # fmt: skip

@@ -15,13 +15,13 @@ function itself.
 the executable depends on: the versions of jaxpivot, jax, jaxlib, numpy and Python, the backend
 (platform, its version, the device kind, the CPU's feature flags), ``XLA_FLAGS``, the jax
 settings that change a trace (x64, dtype and rank promotion, matmul precision, debug checks),
-the source text of every module the kernel can be built from (``jaxpivot/*.py`` and
-``jaxpivot/pivot/*.py``: the pivot side imports nothing else of jaxpivot, which
-tests/test_layers.py enforces), the kernel's name, the arguments' pytree structure, shapes,
-dtypes and weak types, and the static options. Any change gives another key; an old entry is
-then never looked up. An entry that cannot be read or whose executable fails its first run
-(on the caller's arguments, before its results are used) is deleted and the jitted function
-runs instead.
+the source text of every module the kernel can be built from (``jaxpivot/*.py``,
+``jaxpivot/kernels/*.py`` and the pivot physics ``jaxpivot/pivot/*.py``: the physics imports
+nothing else of jaxpivot, which tests/test_layers.py enforces), the kernel's name, the
+arguments' pytree structure, shapes, dtypes and weak types, and the static options. Any change
+gives another key; an old entry is then never looked up. An entry that cannot be read or whose
+executable fails its first run (on the caller's arguments, before its results are used) is
+deleted and the jitted function runs instead.
 
 An executable that XLA's persistent cache loaded does not serialise completely on this jaxlib
 (a later load fails to run: "Function ... not found"), so a new entry is loaded back and run
@@ -59,8 +59,9 @@ def _sources_digest() -> str:
     """SHA-256 of the source of every module a pivot-side kernel can be built from."""
     pkg = Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
-    for path in sorted([*pkg.glob("*.py"), *(pkg / "pivot").glob("*.py")]):
-        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    for path in sorted([*pkg.glob("*.py"), *(pkg / "kernels").glob("*.py"),
+                        *(pkg / "pivot").glob("*.py")]):  # fmt: skip
+        h.update(str(path.relative_to(pkg)).encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
 
 

@@ -1,6 +1,6 @@
 """Kernels being compiled ahead on a background thread, by the key of what they compile.
 
-A caller about to run a kernel that :mod:`jaxpivot.pivot.ahead` may be compiling waits for that
+A caller about to run a kernel that :mod:`jaxpivot.sweeps.ahead` may be compiling waits for that
 compilation (:func:`wait`) instead of starting a second, identical one: JAX's jit cache does not
 merge two threads' misses on the same shapes. An error of the background compilation is raised
 here, in the caller's thread.

@@ -20,17 +20,17 @@ Example:
     >>> res.save("sweep_out")  # sweep_out.npz, sweep_out.png  # doctest: +SKIP
 
 Out of core: with ``store=PATH`` the result is streamed chunk by chunk into a Zarr store
-(:mod:`jaxpivot.pivot.store`; memory bounded by ``chunk_lanes``) and a
-:class:`~jaxpivot.pivot.store.StoredSweep` is returned; run again with the same inputs it
+(:mod:`jaxpivot.sweeps.store`; memory bounded by ``chunk_lanes``) and a
+:class:`~jaxpivot.sweeps.store.StoredSweep` is returned; run again with the same inputs it
 resumes from the chunks already finished. ``processes=N`` fills the store with N local
-processes joined by ``jax.distributed`` (:mod:`jaxpivot.pivot.distributed`).
+processes joined by ``jax.distributed`` (:mod:`jaxpivot.sweeps.distributed`).
 """
 
 from __future__ import annotations
 
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.pivot._sweep_lanes import (
+from jaxpivot.sweeps._lanes import (
     NAMES,
     TASK_FIELDS,
     UNITS,
@@ -40,8 +40,8 @@ from jaxpivot.pivot._sweep_lanes import (
     prepare,
     run_lanes,
 )
-from jaxpivot.pivot.store import StoredSweep, create_store, done_count, fill_chunks
-from jaxpivot.pivot.sweep_result import SweepResult
+from jaxpivot.sweeps.result import SweepResult
+from jaxpivot.sweeps.store import StoredSweep, create_store, done_count, fill_chunks
 
 __all__ = ["NAMES", "TASK_FIELDS", "UNITS", "SweepResult", "sweep"]
 
@@ -111,7 +111,7 @@ def _to_store(spec: SweepSpec, store, chunk_lanes, processes, n_devices, overwri
     if processes == 1:
         computed = fill_chunks(store, n_devices=n_devices)
     else:
-        from jaxpivot.pivot.distributed import launch
+        from jaxpivot.sweeps.distributed import launch
 
         launch(store, processes, n_devices=n_devices)
         computed = done_count(store) - before

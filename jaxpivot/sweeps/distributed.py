@@ -2,13 +2,13 @@
 
 Each process calls ``jax.distributed.initialize(coordinator, N, i)`` (the CPU collectives over
 gloo), takes the chunks ``j`` with ``j % N == i`` (its shard; see
-:func:`jaxpivot.pivot.store.fill_chunks`), swings them on its own local devices and writes
+:func:`jaxpivot.sweeps.store.fill_chunks`), swings them on its own local devices and writes
 them to the shared store; a global barrier (``multihost_utils.sync_global_devices``) ends the
 run and an all-gather counts the chunks each process wrote. The store's chunks are the same
 bytes however many processes wrote them.
 
 On one machine :func:`launch` starts the N processes on the loopback address
-(``python -m jaxpivot.pivot.distributed STORE --coordinator 127.0.0.1:PORT ...``). On several
+(``python -m jaxpivot.sweeps.distributed STORE --coordinator 127.0.0.1:PORT ...``). On several
 hosts start the same command on each host with the first host's address, the host's
 ``--process-id`` and a store path every host can write (a shared file system).
 """
@@ -53,7 +53,7 @@ def worker(store, coordinator: str, num_processes: int, process_id: int, *,
     import numpy as np
     from jax.experimental import multihost_utils
 
-    from jaxpivot.pivot.store import fill_chunks
+    from jaxpivot.sweeps.store import fill_chunks
 
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(coordinator_address=coordinator, num_processes=num_processes,
@@ -101,7 +101,7 @@ def launch(store, processes: int, *, n_devices: int | None = None,
         raise InvalidInputError(f"processes must be an integer in 1..{MAX_PROCESSES}, "
                                 f"got {processes!r}")  # fmt: skip
     address = f"127.0.0.1:{free_port()}"
-    cmd = [sys.executable, "-m", "jaxpivot.pivot.distributed", str(store),
+    cmd = [sys.executable, "-m", "jaxpivot.sweeps.distributed", str(store),
            "--coordinator", address, "--num-processes", str(processes)]  # fmt: skip
     if n_devices is not None:
         cmd += ["--n-devices", str(n_devices)]
@@ -146,9 +146,9 @@ def _wait_all(procs, logs, deadline: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m jaxpivot.pivot.distributed STORE --coordinator HOST:PORT
+    """``python -m jaxpivot.sweeps.distributed STORE --coordinator HOST:PORT
     --num-processes N --process-id I [--n-devices K]``: one worker."""
-    p = argparse.ArgumentParser(prog="python -m jaxpivot.pivot.distributed",
+    p = argparse.ArgumentParser(prog="python -m jaxpivot.sweeps.distributed",
                                 description="one process of a distributed sweep")  # fmt: skip
     p.add_argument("store")
     p.add_argument("--coordinator", required=True, help="HOST:PORT of process 0")

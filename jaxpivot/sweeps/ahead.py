@@ -26,7 +26,7 @@ import jax
 import numpy as np
 
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.pivot import _pending
+from jaxpivot.kernels import pending as _pending
 from jaxpivot.pivot._stop_kernels import compiled, stop_key
 from jaxpivot.pivot.batching import BUCKETS, TABLE_MIN
 from jaxpivot.pivot.params import ObjectParams
