@@ -26,7 +26,7 @@ import pytest
 
 import jaxpivot
 from jaxpivot.arm.robot import shared_robot
-from jaxpivot.pivot import _kernel_store as store
+from jaxpivot.kernels import store
 from jaxpivot.pivot import dynamics
 from jaxpivot.pivot.params import ObjectParams
 from jaxpivot.pivot.stop import hold_margin, hold_torque
