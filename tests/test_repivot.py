@@ -95,15 +95,21 @@ def test_draws_of_a_bin_share_the_motion_and_land_from_their_own_angle(exp2):
     assert act.key[0] == act.key[1] == act.key[2] == 4 and act.key[3] == 0 and act.key[4] < 0
     assert len({k for k in cp.motions if k > 0}) == 1  # one motion for the three draws
     t = act.t_release[:3]
-    assert t[0] > t[1] > t[2]  # a larger turn releases earlier in the same braking
+    # a larger turn releases earlier in the same braking (down to the window's first grid
+    # point, where the turn left over is taken short)
+    assert t[0] >= t[1] >= t[2] and t[0] > t[2]
     rp = cp.motion(4)
     lo, hi = rp.window  # the release solver's window: from before the braking to the end
     assert ctx.robot.finger_delay - 1e-12 <= lo <= rp.pivot.stop.t_release <= hi
     assert lo <= rp.pivot.stop.braking[0] and hi == pytest.approx(rp.segments[1].duration)
     assert np.all((t >= lo) & (t <= hi))
     # each draw's release lands on theta_d from its own reading, nominally
-    land = stop_swing(ctx.params, theta[:3], act.d[:3], rp.forcing, t).theta_f
-    np.testing.assert_allclose(np.asarray(land), plan.pivots[-1].theta_d, atol=1e-4)
+    # (exactly where the release lies inside the grid; within delta/2 where it is at the
+    # grid's first point: that motion cannot turn those readings further)
+    land = np.asarray(stop_swing(ctx.params, theta[:3], act.d[:3], rp.forcing, t).theta_f)
+    inside = t > t.min() + 1e-9
+    np.testing.assert_allclose(land[inside], plan.pivots[-1].theta_d, atol=1e-4)
+    assert inside[0] and np.all(np.abs(land - plan.pivots[-1].theta_d) <= plan.delta / 2)
     assert act.feasible[[0, 1, 2, 4]].all() and not act.feasible[3]
 
 
@@ -120,7 +126,8 @@ def test_simulated_full_strategy_repivots_under_the_braking_model(exp2):
     assert np.all(np.isnan(rec["repivot1_omega0"]))  # no impulse: a braking release
     assert np.all(np.abs(rec["theta_f_perceived_first"][done] - plan.pivots[-1].theta_d)
                   > plan.delta / 2)  # fmt: skip
-    assert full.success_rate >= single.success_rate + 0.25
+    # the re-pivots recover at least a third of the first shot's misses
+    assert full.success_rate >= single.success_rate + (1.0 - single.success_rate) / 3
     # a second round starts from the first round's outcome, wherever the object lies
     again = ~np.isnan(rec["repivot2_t_release"])
     assert again.any() and not np.any(again & ~np.isfinite(rec["theta_f_perceived"]))

@@ -35,6 +35,8 @@ _MARKER = re.compile(r"^<!-- (api|cli|rosmsgs): ?([\w.]*) -->$", re.MULTILINE)
 API_PAGES = {
     "jaxpivot": "jaxpivot.md",
     "jaxpivot.pivot": "pivot.md",
+    "jaxpivot.sweeps": "sweeps.md",
+    "jaxpivot.kernels": "kernels.md",
     "jaxpivot.action": "action.md",
     "jaxpivot.fit": "fit.md",
     "jaxpivot.arm": "arm.md",

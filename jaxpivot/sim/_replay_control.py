@@ -58,11 +58,13 @@ def resolve(robot, controller) -> Controller:
 
 
 def engine_for(engine, ctrl, engines) -> str:
-    """The Monte Carlo's engine: ``engine`` (one of ``engines``), or batch, step under a lag
-    (which the batch engine refuses)."""
+    """The Monte Carlo's engine: ``engine`` (one of ``engines``); by default batch under
+    computed torque, where it agrees with the per-step engine to 0.03 deg, and step under a
+    servo (the batch engine's servo lands up to 0.17 deg from the per-step one on exp1, a gap
+    not yet explained) or a lag (which the batch engine refuses)."""
     lag = isinstance(ctrl, FirstOrderLag)
     if engine is None:
-        return "step" if lag else "batch"
+        return "batch" if isinstance(ctrl, ComputedTorque) else "step"
     if engine not in engines:
         raise InvalidInputError(f"engine must be one of {', '.join(engines)}, got {engine!r}")
     if engine == "batch" and lag:

@@ -265,12 +265,13 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
             feed-forward), a first-order lag, each with a command latency
             (:mod:`jaxpivot.sim._replay_control`).
         t_swing_max: longest simulated time after the reference is at rest, s.
-        engine: how the Monte Carlo samples run: ``"batch"`` (the default; all at once in
-            ``mujoco.rollout``, the arm on its own feed-forward + servo actuators (a servo's
-            own gains, MuJoCo's gravity compensation), :mod:`jaxpivot.sim._replay_batch`) or
-            ``"step"`` (one after the other, a Python loop per step driving the arm by its
-            controller; the default, and the only engine, under a lag). The nominal replay
-            always runs per step.
+        engine: how the Monte Carlo samples run: ``"batch"`` (the default under computed
+            torque; all at once in ``mujoco.rollout``, the arm on its own feed-forward + servo
+            actuators (a servo's own gains, MuJoCo's gravity compensation),
+            :mod:`jaxpivot.sim._replay_batch`) or ``"step"`` (one after the other, a Python loop
+            per step driving the arm by its controller; the default under a servo, where the
+            batched servo lands up to 0.17 deg from it, and the only engine under a lag). The
+            nominal replay always runs per step.
 
     Returns:
         :class:`ReplayReport`.
