@@ -4,7 +4,7 @@ Plans exp1, exp2 and exp3 (robots/baxter/scenes) with the braking stop model, pr
 (scene, strategy, d*, release time, pivot speed at the release, predicted theta_f, duration,
 planning time), writes each plan's files to ``--out/<scene>/``, the simulated success rates
 under the paper's error sources (``--n`` executions per policy: the robust release single shot
-and with at most one corrective re-pivot; a second table, rates in %) with a Fig.-6-style box
+and with at most two corrective re-pivots; a second table, rates in %) with a Fig.-6-style box
 plot, each plan replayed on the full arm in MuJoCo (an independent engine: the nominal replay,
 plus ``--replay-n`` noisy ones) beside the prediction and the simulated rate (a third table),
 and each plan's 3D replay page (``<scene>/replay.html``). It takes about a minute.
@@ -186,7 +186,7 @@ PLAN_CAPTION = ("Plans (braking stop model): d* the finger distance at the relea
                 "predicted rest angle beside the wanted theta_d.")
 POLICY_WORDS = {"paper": "paper = Q-learning's action under the paper's instantaneous stop",
                 "robust": "robust = our release, single shot",
-                "full": "full = robust + at most one corrective re-pivot"}
+                "full": "full = robust + at most two corrective re-pivots (braking motions)"}
 
 
 def sim_caption(n: int, policies) -> str:
@@ -231,7 +231,7 @@ def _simulate(plans, args, out):
     """Success rates under NoiseModel.paper() for the policies ``args.policies`` (issue 9):
     the paper's (Q-learning action with the paper's instantaneous stop, simulated as the paper
     assumes it; planned again, so only with ``--full``), the robust release of the braking
-    stop model (single shot), and the full strategy (robust + at most one corrective re-pivot
+    stop model (single shot), and the full strategy (robust + at most two corrective re-pivots
     where the perceived error exceeds delta/2)."""
     from jaxpivot.sim import report as sim
     from jaxpivot.task.algorithm1 import plan_task

@@ -58,6 +58,7 @@ FIVE_DEG = math.radians(5.0)
 # the default re-pivot trigger as a share of delta: a perceived error past delta / 2 is
 # corrected (with the camera's 2 deg error, a reading inside the band is often a true miss)
 REPIVOT_SHARE = 0.5
+MAX_REPIVOTS = 2  # corrections per execution by default: at most three pivots in all
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -127,8 +128,8 @@ def _rates(theta_f, theta_d, delta):
 
 def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0, *,
              params: ObjectParams | None = None, corrective: bool = False,
-             max_repivots: int = 1, delta: float = PAPER_TOLERANCE, scene=None, robot=None,
-             corrections=None, repivot_threshold: float | None = None,
+             max_repivots: int = MAX_REPIVOTS, delta: float = PAPER_TOLERANCE, scene=None,
+             robot=None, corrections=None, repivot_threshold: float | None = None,
              swing_options: dict | None = None, label: str = "") -> SimulationResult:  # fmt: skip
     """Execute ``plan``'s pivot(s) ``n`` times with sampled errors (see the module docstring).
 
@@ -140,7 +141,9 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         params: object parameters of the true object (default: the scene's, else the paper's).
         corrective: re-pivot where the perceived final angle misses theta_d by more than
             ``repivot_threshold``.
-        max_repivots: most corrections per execution. delta: success tolerance, rad.
+        max_repivots: most corrections per execution (default 2: at most three pivots, each
+            re-pivot a braking motion; a second costs ~1 s per plan and adds 2-9 points).
+            delta: success tolerance, rad.
         scene: a Scene or scene name: gives the robot (signed phi, return lines), obstacles
             and the object. robot: a loaded robot (instead of the scene's).
         corrections: a :class:`jaxpivot.sim.correction.CorrectionPlan` to use (default: planned

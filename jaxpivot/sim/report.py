@@ -49,7 +49,7 @@ def _policy_plans(item, methods, plan_options):
 
 def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
                   noise: NoiseModel | None = None, policies=("paper", "robust", "full"),
-                  max_repivots: int = 1, repivot_threshold: float | None = None,
+                  max_repivots: int | None = None, repivot_threshold: float | None = None,
                   plan_options: dict | None = None, return_results: bool = False):  # fmt: skip
     """Simulated success rates per experiment and policy (see ``POLICIES``), for the demo.
 
@@ -61,7 +61,7 @@ def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
         n, seed: samples per (experiment, policy) and the seed (the same samples for all).
         noise: default ``NoiseModel.paper()``.
         policies: which rows to make, in order. max_repivots, repivot_threshold: for the
-            corrective policy (see :func:`simulate`).
+            corrective policy (default: :func:`simulate`'s).
         plan_options: extra keywords for ``plan_task``.
         return_results: also return ``{(scene, policy): SimulationResult}`` (for
             :func:`plot_errors`).
@@ -85,7 +85,8 @@ def success_table(scenes_or_plans, n: int = 1000, seed: int = 0, *,
         for pol in policies:
             method, corr = POLICIES[pol]
             plan = plans[method]
-            res = simulate(plan, noise, n, seed, corrective=corr, max_repivots=max_repivots,
+            more = {} if max_repivots is None else {"max_repivots": max_repivots}
+            res = simulate(plan, noise, n, seed, corrective=corr, **more,
                            repivot_threshold=repivot_threshold, scene=scene, label=pol)  # fmt: skip
             s = res.summary()
             piv = plan.pivots[0]
