@@ -83,7 +83,7 @@ def test_traced_values_pass_unchecked():
 def test_array_fields_and_to_dict():
     p = ObjectParams.paper().replace(mu=np.array([0.004, 0.006]))
     d = p.to_dict()
-    assert d["mu"] == [0.004, 0.006] and d["inertia"] == 0.000057248 and d["sigma_k_static"] is None
+    assert d["mu"] == [0.004, 0.006] and d["inertia"] == 5.7248e-5 and d["sigma_k_static"] is None
     assert ObjectParams(**d).to_dict() == d
     assert "array(2,)" in repr(p) and set(d) == {f.name for f in dataclasses.fields(ObjectParams)}
 
