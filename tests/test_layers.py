@@ -95,27 +95,9 @@ def test_the_layer_rule_fires():
 def test_no_import_cycle():
     graph = _graph()
     graph.pop("jaxpivot"), graph.pop("jaxpivot.__main__")
-    state: dict[str, int] = {}
-    cycles = []
-
-    def visit(v, stack):
-        state[v] = 1
-        stack.append(v)
-        for w in sorted(graph.get(v, ())):
-            # a module importing its own package's __init__ is how Python loads it, not a cycle
-            if v.startswith(w + "."):
-                continue
-            if state.get(w) == 1:
-                cycles.append(stack[stack.index(w):] + [w])
-            elif w not in state:
-                visit(w, stack)
-        stack.pop()
-        state[v] = 2
-
-    for v in sorted(graph):
-        if v not in state:
-            visit(v, [])
-    assert cycles == []
+    # a module importing its own package's __init__ is how Python loads it, not a cycle
+    graph = {v: {w for w in deps if not v.startswith(w + ".")} for v, deps in graph.items()}
+    assert _cycles(graph) == []
 
 
 def test_the_walker_sees_lazy_and_relative_imports():
