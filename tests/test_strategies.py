@@ -247,10 +247,13 @@ def test_choices_accept_enums_and_strings(script):
     script()
     plan = plan_task("exp1", strategy_order=StrategyOrder.PAPER, split_rule="eq12",
                      waypoint_retry=WaypointRetry.UNION, replans=np.int64(3))
-    assert plan.settings == {"strategy_order": "paper", "waypoint_retry": "union",
-                             "split_rule": "eq12", "replans": 3, "stop_model": "braking",
-                             "finger_distances": "continuous", "roll_tolerance_deg": 0.0,
-                             "undershoot_deg": 0.0}
+    flat = {k: v for k, v in plan.settings.items() if k != "options"}
+    assert flat == {"strategy_order": "paper", "waypoint_retry": "union",
+                    "split_rule": "eq12", "replans": 3, "stop_model": "braking",
+                    "finger_distances": "continuous", "roll_tolerance_deg": 0.0,
+                    "undershoot_deg": 0.0}
+    strategy = plan.settings["options"]["strategy"]  # the whole record too (tests/test_options)
+    assert (strategy["strategy_order"], strategy["replans"]) == ("paper", 3)
     assert SplitRule("eq12") is SplitRule.EQ12
 
 

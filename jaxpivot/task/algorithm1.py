@@ -46,29 +46,16 @@ from jaxpivot.task._context import (
     plan_segment_path,
     timed_path,
 )
-from jaxpivot.task.choices import (
-    FingerDistances,
-    SplitRule,
-    StrategyOrder,
-    WaypointRetry,
-    check_replans,
-    check_roll,
-    check_undershoot,
-    parse_choice,
-)
+from jaxpivot.task._keywords import options_from_keywords
+from jaxpivot.task.choices import FingerDistances, check_roll, parse_choice
+from jaxpivot.task.options import SHORT_WEIGHT, TORQUE_RESERVE, PlanOptions, TimingOptions
 from jaxpivot.task.records import Plan, Segment, StrategyAttempt, WaypointAttempt
 from jaxpivot.task.roll import try_rolls
 from jaxpivot.task.strategies import Outcome, Strategy, TaskEnds, run_strategies, task_ends
 from jaxpivot.timing.release_family import DEFAULT_SHARES, check_shares
 
-__all__ = ["Strategy", "plan_task"]
+__all__ = ["SHORT_WEIGHT", "TORQUE_RESERVE", "Strategy", "plan_task"]
 
-TORQUE_RESERVE = 0.95  # share of the effort limits the timing law may use by default
-# the weight a caller may give the release's robust choice (``action_options["short_weight"]``)
-# for a miss that stops short of theta_d, for the full strategy: about the share of such misses
-# the corrective re-pivot lands (0.96-0.98 measured on exp1 and exp2). Off by default: the
-# nominal plan aims at theta_d and the single shot's success decides.
-SHORT_WEIGHT = 0.9
 NO_TURN = 1e-9  # rad: |theta_d - theta0| up to this needs no pivot (the object is carried)
 
 
@@ -77,25 +64,26 @@ def plan_task(
     *,
     robot=None,
     params=None,
-    method: str | None = None,
+    options: PlanOptions | None = None,
     seed: int | None = None,
     time_limit: float | None = None,
+    method: str | None = None,
     cos_phi_range: tuple[float, float] | None = None,
     h: float | None = None,
-    n_grid: int = 300,
-    allow_waypoints: bool = True,
-    allow_split: bool = True,
+    n_grid: int | None = None,
+    allow_waypoints: bool | None = None,
+    allow_split: bool | None = None,
     action_options: dict | None = None,
-    stop_model: str = "braking",
+    stop_model: str | None = None,
     timing_options: dict | None = None,
-    strategy_order: str = "ours",
-    waypoint_retry: str = "alone",
-    split_rule: str = "success",
-    replans: int = 2,
-    compile_ahead: bool = True,
+    strategy_order: str | None = None,
+    waypoint_retry: str | None = None,
+    split_rule: str | None = None,
+    replans: int | None = None,
+    compile_ahead: bool | None = None,
     finger_distances: str | None = None,
     roll_tolerance: float | None = None,
-    undershoot: float = 0.0,
+    undershoot: float | None = None,
 ) -> Plan:
     """Plan a task (Algorithms 1 and 2): segments, pivot event(s) and the strategy used.
 
@@ -107,83 +95,59 @@ def plan_task(
             scene name.
         robot: a loaded robot (default: the scene's robot, loaded once and cached).
         params: object parameters overriding the scene's (e.g. an on-line friction estimate).
-        method: action solver (``"robust"`` default, ``"refine"``, ``"grid"``, ``"qlearning"``).
+        options: a :class:`jaxpivot.task.options.PlanOptions` (default ``PlanOptions()``):
+            the strategy (:class:`~jaxpivot.task.options.StrategyOptions`), the action
+            (:class:`~jaxpivot.task.options.ActionOptions`), the timing law
+            (:class:`~jaxpivot.task.options.TimingOptions`), the stop model (braking: the arm
+            brakes to rest within its effort limits and the fingers open to d at a release
+            instant chosen along the motion) and compiling ahead. ``Plan.settings["options"]``
+            records them, the scene's values filled in.
         seed: planner/IK/Monte-Carlo seed (default: the scene's).
         time_limit: RRTConnect time per planned segment, s (default: the scene's).
-        cos_phi_range: accepted |cos phi| range (default: the scene's, paper (0.5, 1)).
-        h: waypoint distance from P_f, m (default: the scene's, paper 0.3).
-        n_grid: timing-law grid size.
-        allow_waypoints, allow_split: switch fallbacks off (for experiments).
-        action_options: extra keywords for the action solver (``solve_action``; under the
-            braking stop model ``jaxpivot.action.release.solve_release``, where ``noise`` is
-            the robust choice's NoiseModel, default the paper's; there ``speed_shares`` sets
-            the timing family the release is chosen on, cruise caps as shares of the time
-            optimum's peak speed, default ``(1.0, 0.9, 0.8)``, ``(1.0,)``: the optimum alone,
-            :mod:`jaxpivot.timing.release_family`).
-        stop_model: how the stop starts the swing, a :class:`~jaxpivot.task._context.StopModel`
-            value: ``"braking"`` (default: the arm brakes to rest within its effort limits and
-            the fingers open to d at a release instant chosen along the motion),
-            ``"impulse"`` (instantaneous stop, momentum conserved) or ``"paper"``
-            (instantaneous stop, eq. 6).
-        timing_options: extra keywords for ``jaxpivot.timing.law.time_path`` (default: 95 %
-            of the URDF's effort limits, ``TORQUE_RESERVE``, leaving the tracking controller
-            and the object's own load a reserve; ``{"torque_limits": None}`` drops them).
-        strategy_order: a :class:`~jaxpivot.task.choices.StrategyOrder` value: ``"ours"``
-            (default: direct, then the waypoints, then the split) or ``"paper"`` (Algorithm 1
-            as written: each path is split before the next waypoint is tried).
-        waypoint_retry: a :class:`~jaxpivot.task.choices.WaypointRetry` value: ``"alone"``
-            (default: the second waypoint on its own) or ``"union"`` (the paper's w ∪ P'_w).
-        split_rule: a :class:`~jaxpivot.task.choices.SplitRule` value: ``"success"``
-            (default: the likeliest success among six points and their approaches) or
-            ``"eq12"`` (the paper's: the point of best transmission on the planned path).
-        replans: how often a path whose trajectory breaks the arm's limits is re-planned
-            with a new seed before the next strategy (sec. V-C), 0 to 10 (default 2). Each
-            try is in ``Plan.attempts``.
-        compile_ahead: under the braking stop model, compile its kernels on background
-            threads while the paths are planned (``jaxpivot.sweeps.ahead``; the results do not
-            change). Default True.
-        finger_distances: a :class:`~jaxpivot.task.choices.FingerDistances` value (default:
-            the scene's; if it names none, ``"continuous"`` where the robot file gives
-            ``gripper.d_range``, else ``"paper"``): the release's finger distance anywhere from
-            the robot's tightest grip to the object's holding limit at theta_d, or the
-            scene's ``d_set``. The instantaneous stop models use
-            ``d_set`` either way (``Plan.settings`` records the one in effect).
-        roll_tolerance: how far the gripper may roll about its approach axis at the goal, rad
-            in [0, pi/2] (default: the scene's ``roll_tolerance_deg``, 0 = off); with it the
-            planner also tries the rolled goal poses and keeps the likeliest success
-            (:mod:`jaxpivot.task.roll`).
-        undershoot: rad in [0, pi/2], braking stop model only (default 0 = off): the release
-            may aim up to this far short of theta_d, for the full strategy (the corrective
-            re-pivot finishes the turn) where an aim at theta_d overshoots too often
-            (``undershoot`` of :func:`jaxpivot.action.release.solve_release`, chosen by the
-            full strategy's score, ``short_weight`` SHORT_WEIGHT unless ``action_options``
-            set it; exp3: 12 deg raised the simulated full strategy from 66 % to 88 %, the
-            single shot falls).
+        method, finger_distances, undershoot: :class:`~jaxpivot.task.options.ActionOptions`'
+            fields of these names; n_grid: :class:`~jaxpivot.task.options.TimingOptions`';
+            strategy_order, waypoint_retry, split_rule, replans, allow_waypoints, allow_split,
+            h, cos_phi_range, roll_tolerance: :class:`~jaxpivot.task.options.StrategyOptions`';
+            stop_model, compile_ahead: :class:`~jaxpivot.task.options.PlanOptions`'. Each
+            left out (None) keeps the record's value (its default, or ``options``'); given
+            beside ``options`` it must agree with it.
+        action_options: keywords for the action solver (``solve_release`` under the braking
+            stop model, else ``solve_action``): those ActionOptions names (``speed_shares``,
+            ``noise``, ``short_weight``, the budgets, ...) set its fields, the others pass
+            through (``ActionOptions.extra``).
+        timing_options: keywords for ``jaxpivot.timing.law.time_path`` (default: 95 % of the
+            URDF's effort limits, ``TORQUE_RESERVE``; ``{"torque_limits": None}`` drops them):
+            onto TimingOptions' fields and ``extra`` likewise.
 
     Returns:
         :class:`jaxpivot.task.records.Plan` (``strategy`` a :class:`Strategy`).
 
     Raises:
-        InvalidInputError: a bad option, a non-finite object angle, or a finger distance of the
-            scene's ``d_set`` that is not below the object's d0 (NotHeldError).
+        InvalidInputError: a bad option (naming the record's field), a keyword that disagrees
+            with ``options``, a non-finite object angle, or a finger distance of the scene's
+            ``d_set`` that is not below the object's d0 (NotHeldError).
         UnreachablePoseError, StartInCollisionError, GoalInCollisionError: bad scene poses.
         TaskInfeasibleError: no strategy worked; the message lists every fallback and why.
     """
     t_total = time.perf_counter()
-    choices = (parse_choice(StrategyOrder, strategy_order, "strategy_order"),
-               parse_choice(WaypointRetry, waypoint_retry, "waypoint_retry"),
-               parse_choice(SplitRule, split_rule, "split_rule"), check_replans(replans))
-    undershoot = check_undershoot(undershoot, stop_model)
-    ctx = _context(scene, robot, params, method, seed, time_limit, cos_phi_range, h, n_grid,
-                   action_options, stop_model, timing_options, compile_ahead)  # fmt: skip
-    ctx.order, ctx.waypoint_retry, ctx.split_rule, ctx.replans = choices
-    ctx.roll_tolerance = check_roll(ctx.scene.integration.roll_tolerance if roll_tolerance is None
-                                    else roll_tolerance)  # fmt: skip
-    _release_choices(ctx, finger_distances)
+    opts = options_from_keywords(
+        options, action_options=action_options, timing_options=timing_options, method=method,
+        cos_phi_range=cos_phi_range, h=h, n_grid=n_grid, allow_waypoints=allow_waypoints,
+        allow_split=allow_split, stop_model=stop_model, strategy_order=strategy_order,
+        waypoint_retry=waypoint_retry, split_rule=split_rule, replans=replans,
+        compile_ahead=compile_ahead, finger_distances=finger_distances,
+        roll_tolerance=roll_tolerance, undershoot=undershoot)  # fmt: skip
+    st, act = opts.strategy, opts.action
+    ctx = _context(scene, robot, params, act.method, seed, time_limit, st.cos_phi_range, st.h,
+                   opts.timing.n_grid, act.solver_keywords(), opts.stop_model, opts.timing,
+                   opts.compile_ahead)  # fmt: skip
+    ctx.order, ctx.waypoint_retry = st.strategy_order, st.waypoint_retry
+    ctx.split_rule, ctx.replans = st.split_rule, st.replans
+    ctx.roll_tolerance = check_roll(ctx.scene.integration.roll_tolerance
+                                    if st.roll_tolerance is None else st.roll_tolerance)
+    _release_choices(ctx, act.finger_distances)
     ctx.speed_shares = check_shares(ctx.action_options.pop("speed_shares", DEFAULT_SHARES))
-    if undershoot > 0:  # a planned first shot of the full strategy: its score, too
-        ctx.action_options["undershoot"] = undershoot
-        ctx.action_options.setdefault("short_weight", SHORT_WEIGHT)
+    allow_waypoints, allow_split = st.allow_waypoints, st.allow_split
     sc = ctx.scene
     tried: list[WaypointAttempt] = []
     with progress(None, f"plan {sc.name}") as bar:
@@ -207,11 +171,22 @@ def plan_task(
                 "stop_model": str(ctx.stop_model),
                 "finger_distances": str(ctx.finger_distances),
                 "roll_tolerance_deg": float(np.degrees(ctx.roll_tolerance)),
-                "undershoot_deg": float(np.degrees(undershoot))}  # fmt: skip
+                "undershoot_deg": float(np.degrees(act.undershoot)),
+                "options": _in_effect(opts, ctx).to_dict()}  # fmt: skip
     return Plan(sc.name, outcome.strategy, tuple(outcome.segments), tuple(outcome.pivots),
                 tuple(tried), tuple(ctx.fallbacks), dataclasses.asdict(ctx.timings),
                 tuple(ctx.robot.joint_names), params=ctx.params, scene_data=sc,
                 attempts=tuple(ctx.attempts), settings=settings)  # fmt: skip
+
+
+def _in_effect(opts: PlanOptions, ctx: PlanningContext) -> PlanOptions:
+    """``opts`` with the values the run took from the scene and the robot filled in (the
+    action method, h, cos phi range, roll tolerance, finger distances): what
+    ``Plan.settings["options"]`` records, and plans the same task again."""
+    return dataclasses.replace(
+        opts, strategy=opts.strategy.replace(h=ctx.h, cos_phi_range=ctx.cos_range,
+                                             roll_tolerance=ctx.roll_tolerance),
+        action=opts.action.replace(method=ctx.method, finger_distances=ctx.finger_distances))
 
 
 def _carry(ctx: PlanningContext, ends: TaskEnds) -> Outcome:
@@ -283,8 +258,11 @@ def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_gri
         from jaxpivot.arm.robot import shared_robot
 
         robot = shared_robot(scene.robot, scene.arm)
-    timing = dict(timing_options or {})
-    timing.setdefault("torque_limits", TORQUE_RESERVE * np.asarray(robot.effort_limits, float))
+    if isinstance(timing_options, TimingOptions):
+        timing = timing_options.law_keywords(robot.effort_limits)
+    else:
+        timing = dict(timing_options or {})
+        timing.setdefault("torque_limits", TORQUE_RESERVE * np.asarray(robot.effort_limits, float))
     return PlanningContext(
         scene=scene, robot=robot, checker=scene.collision_checker(robot), params=params,
         method=method, seed=int(planner.seed if seed is None else seed),

@@ -1,7 +1,7 @@
 """The planner's algorithmic choices: ours (the defaults) or the paper's, as written.
 
-``plan_task`` takes each as a string at its boundary (like ``stop_model``) and holds it as one
-of these enums; plan.json records the values (``Plan.settings``).
+The option records (:mod:`jaxpivot.task.options`) hold each as one of these enums (their string
+values accepted); plan.json records the values (``Plan.settings``).
 
 * :class:`StrategyOrder`: the order of Algorithm 1's strategies.
 * :class:`WaypointRetry`: what Algorithm 1's second waypoint is planned with.
@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import enum
 import math
-import numbers
 
 from jaxpivot.errors import InvalidInputError
 
@@ -90,28 +89,9 @@ def parse_choice(kind: type[enum.StrEnum], value, name: str):
                                 f"got {value!r}") from None  # fmt: skip
 
 
-def check_replans(replans) -> int:
-    """The re-plan count of sec. V-C as an int in [0, MAX_REPLANS]; InvalidInputError else."""
-    if isinstance(replans, bool) or not isinstance(replans, numbers.Integral) or not (
-            0 <= replans <= MAX_REPLANS):
-        raise InvalidInputError(f"replans must be an integer in [0, {MAX_REPLANS}], "
-                                f"got {replans!r}")  # fmt: skip
-    return int(replans)
-
-
 def check_roll(roll) -> float:
     """A roll tolerance (rad) as a float in [0, pi/2]; InvalidInputError otherwise."""
     return _quarter_turn(roll, "roll_tolerance")
-
-
-def check_undershoot(undershoot, stop_model) -> float:
-    """A planned undershoot of the release (rad) as a float in [0, pi/2]; it needs the braking
-    stop model (the release solver is the one that aims short). InvalidInputError otherwise."""
-    v = _quarter_turn(undershoot, "undershoot")
-    if v > 0 and str(stop_model) != "braking":
-        raise InvalidInputError("undershoot > 0 needs stop_model='braking' (the release solver "
-                                f"aims short), got stop_model={str(stop_model)!r}")
-    return v
 
 
 def _quarter_turn(value, name: str) -> float:
