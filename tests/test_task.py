@@ -411,10 +411,9 @@ def test_cli_plan_passes_the_choices_on(tmp_path, monkeypatch):
     monkeypatch.setattr(algorithm1, "plan_task", planner)
     main(["plan", "exp1", "--out", str(tmp_path / "o"), "--strategy-order", "paper",
           "--waypoint-retry", "union", "--split-rule", "eq12", "--replans", "0"])
-    assert {k: seen[k] for k in ("strategy_order", "waypoint_retry", "split_rule",
-                                 "replans")} == {"strategy_order": "paper",
-                                                 "waypoint_retry": "union",
-                                                 "split_rule": "eq12", "replans": 0}
+    st = seen["options"].strategy  # the flags become a PlanOptions (tests/test_options.py)
+    assert (st.strategy_order, st.waypoint_retry, st.split_rule, st.replans) == (
+        "paper", "union", "eq12", 0)
 
 
 @pytest.mark.parametrize("scenes, words", [("", "at least one"), ("exp1,exp1", "twice"),

@@ -30,21 +30,21 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--method", choices=("robust", "refine", "grid", "qlearning"), default=None,
                    help="action solver (default: the scene's, normally robust)")
     p.add_argument("--seed", type=integer(1), default=None, help="planner seed (>= 1)")
-    p.add_argument("--stop-model", choices=("braking", "impulse", "paper"), default="braking",
+    p.add_argument("--stop-model", choices=("braking", "impulse", "paper"), default=None,
                    help="how the stop starts the swing: braking (default: the arm brakes to "
                    "rest within its effort limits and the fingers open to d at a chosen release "
                    "instant of the motion), "
                    "impulse or paper (instantaneous stop at v*; momentum or eq. 6)")
-    p.add_argument("--strategy-order", choices=("ours", "paper"), default="ours",
+    p.add_argument("--strategy-order", choices=("ours", "paper"), default=None,
                    help="order of Algorithm 1's strategies: ours (default: direct, waypoints, "
                    "split) or paper (each path split before the next waypoint)")
-    p.add_argument("--waypoint-retry", choices=("alone", "union"), default="alone",
+    p.add_argument("--waypoint-retry", choices=("alone", "union"), default=None,
                    help="the second waypoint alone (default) or with the first (the paper's "
                    "w + P'_w)")
-    p.add_argument("--split-rule", choices=("success", "eq12"), default="success",
+    p.add_argument("--split-rule", choices=("success", "eq12"), default=None,
                    help="where a split pivots: the likeliest success (default) or the point "
                    "of best transmission (the paper's eq. 12)")
-    p.add_argument("--replans", type=integer(0, 10), default=2,
+    p.add_argument("--replans", type=integer(0, 10), default=None,
                    help="re-plans (new seed) of a path whose trajectory breaks the arm's "
                    "limits, before the next strategy (sec. V-C; default 2, at most 10)")
     p.add_argument("--finger-distances", choices=("continuous", "paper"), default=None,
@@ -55,7 +55,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="also try the goal rolled about the gripper's approach axis by up to "
                    "this (deg, 0 to 90; default the scene's roll_tolerance_deg, 0 = off) and "
                    "keep the likeliest success")
-    p.add_argument("--undershoot-deg", type=float, default=0.0, metavar="DEG",
+    p.add_argument("--undershoot-deg", type=float, default=None, metavar="DEG",
                    help="let the release aim up to this far short of theta_d (deg, 0 to 90; "
                    "default 0 = off; braking stop model only): a first shot for the full "
                    "strategy, which a corrective re-pivot finishes")
@@ -82,18 +82,13 @@ def run(args) -> int:
                                   f"the bag")  # fmt: skip
         check_output(args.rosbag)  # its parent: a writable folder
     check_output(args.out, force=args.force)
-    roll = None if args.roll_tolerance_deg is None else _roll_rad(args.roll_tolerance_deg)
-    undershoot = _deg_in(args.undershoot_deg, "--undershoot-deg")
+    options = plan_options(args)
     scene = load_scene(args.scene)
     with output_lock(args.out):  # a second run on the same --out fails here, at once
         from jaxpivot.arm.robot import shared_robot
         from jaxpivot.task.algorithm1 import plan_task
 
-        plan = plan_task(scene, method=args.method, seed=args.seed, stop_model=args.stop_model,
-                         strategy_order=args.strategy_order, waypoint_retry=args.waypoint_retry,
-                         split_rule=args.split_rule, replans=args.replans,
-                         finger_distances=args.finger_distances, roll_tolerance=roll,
-                         undershoot=undershoot)  # fmt: skip
+        plan = plan_task(scene, options=options, seed=args.seed)
         files = _write(plan, shared_robot(scene.robot, scene.arm), args)
     print(format_plan(plan, time.perf_counter() - t0))
     print(f"wrote {len(files)} files to {args.out}"
@@ -134,9 +129,24 @@ def _write(plan, robot, args) -> list:
     return [Path(args.out) / n for n in names] + ([Path(args.rosbag)] if args.rosbag else [])
 
 
-def _roll_rad(deg: float) -> float:
-    """--roll-tolerance-deg in rad; InvalidInputError outside [0, 90] deg (or NaN)."""
-    return _deg_in(deg, "--roll-tolerance-deg")
+def plan_options(args):
+    """The :class:`~jaxpivot.task.options.PlanOptions` the flags ask for (a flag left out: the
+    record's default, or the scene's where the record defers to it); degrees typed on the
+    command line become rad. InvalidInputError names the flag of an angle out of range."""
+    from jaxpivot.task.options import ActionOptions, PlanOptions, StrategyOptions
+
+    def given(**kw):
+        return {k: v for k, v in kw.items() if v is not None}
+
+    strategy = given(strategy_order=args.strategy_order, waypoint_retry=args.waypoint_retry,
+                     split_rule=args.split_rule, replans=args.replans)  # fmt: skip
+    if args.roll_tolerance_deg is not None:
+        strategy["roll_tolerance"] = _deg_in(args.roll_tolerance_deg, "--roll-tolerance-deg")
+    action = given(method=args.method, finger_distances=args.finger_distances)
+    if args.undershoot_deg is not None:
+        action["undershoot"] = _deg_in(args.undershoot_deg, "--undershoot-deg")
+    return PlanOptions(StrategyOptions(**strategy), ActionOptions(**action),
+                       **given(stop_model=args.stop_model))
 
 
 def _deg_in(deg: float, flag: str) -> float:

@@ -16,6 +16,10 @@ _EXPORTS: dict[str, str] = {
     "StrategyOrder": "jaxpivot.task.choices",
     "WaypointRetry": "jaxpivot.task.choices",
     "plan_task": "jaxpivot.task.algorithm1",
+    "ActionOptions": "jaxpivot.task.options",
+    "PlanOptions": "jaxpivot.task.options",
+    "StrategyOptions": "jaxpivot.task.options",
+    "TimingOptions": "jaxpivot.task.options",
     "check_output": "jaxpivot.task.output",
     "write_plan": "jaxpivot.task.output",
     "write_rosbag": "jaxpivot.task.rosbag",
@@ -50,6 +54,7 @@ if TYPE_CHECKING:
     from jaxpivot.task._context import StopModel
     from jaxpivot.task.algorithm1 import Strategy, plan_task
     from jaxpivot.task.choices import FingerDistances, SplitRule, StrategyOrder, WaypointRetry
+    from jaxpivot.task.options import ActionOptions, PlanOptions, StrategyOptions, TimingOptions
     from jaxpivot.task.output import check_output, write_plan
     from jaxpivot.task.poses import pose_from_xyz_rpy, rpy_to_matrix
     from jaxpivot.task.records import (

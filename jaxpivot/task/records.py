@@ -264,8 +264,8 @@ class Plan:
             file path, object and tolerance delta); ``None`` for a plan put together by hand.
             The outputs use it and never reload a scene by name.
         attempts: every path timed, in order (:class:`StrategyAttempt`).
-        settings: the algorithmic choices the plan was made with (``"strategy_order"``,
-            ``"waypoint_retry"``, ``"split_rule"``, ``"replans"``, ``"stop_model"``).
+        settings: the choices the plan was made with (``"strategy_order"``, ..., ``"stop_model"``)
+            and ``"options"``: every option (``PlanOptions.to_dict``; ``.from_settings`` reads it).
     """
 
     scene: str
