@@ -58,9 +58,6 @@ _EXPORTS: dict[str, str] = {
     "Plan": "jaxpivot.task.records",
     "plan_task": "jaxpivot.task.algorithm1",
     "PlanOptions": "jaxpivot.task.options",
-    "StrategyOptions": "jaxpivot.task.options",
-    "ActionOptions": "jaxpivot.task.options",
-    "TimingOptions": "jaxpivot.task.options",
     "write_plan": "jaxpivot.task.output",
     "NoiseModel": "jaxpivot.action.noise",
     "simulate": "jaxpivot.sim.execution",
@@ -97,7 +94,7 @@ if TYPE_CHECKING:
     from jaxpivot.sim.mujoco_replay import replay
     from jaxpivot.sweeps.grid import sweep
     from jaxpivot.task.algorithm1 import plan_task
-    from jaxpivot.task.options import ActionOptions, PlanOptions, StrategyOptions, TimingOptions
+    from jaxpivot.task.options import PlanOptions
     from jaxpivot.task.output import write_plan
     from jaxpivot.task.records import Plan
     from jaxpivot.task.scene import load_scene

@@ -146,7 +146,8 @@ def test_no_exported_name_shadows_a_submodule(package):
 
 
 def test_top_level_is_small():
-    assert 20 <= len(jaxpivot.__all__) <= 35
+    # 36: PlanOptions joined (issue 28 part 6); its parts stay in jaxpivot.task
+    assert 20 <= len(jaxpivot.__all__) <= 36
 
 
 # The script folders: each file is run as a script (its folder first on sys.path), so a sibling
