@@ -341,5 +341,6 @@ def test_cli_refuses_an_undershoot_without_braking(tmp_path, capsys):
     code = main(["plan", "exp1", "--out", str(tmp_path / "p"), "--undershoot-deg", "5",
                  "--stop-model", "paper"])
     err = capsys.readouterr().err.strip()
-    assert code == 2 and len(err.splitlines()) == 1 and "needs stop_model='braking'" in err
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "ActionOptions.undershoot > 0 needs stop_model='braking'" in err  # the record's check
     assert not (tmp_path / "p").exists()
