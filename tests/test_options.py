@@ -59,7 +59,10 @@ from jaxpivot.task.options import (
     (TimingOptions, {"torque_reserve": 0.0}, "TimingOptions.torque_reserve must lie in (0, 1]"),
     (TimingOptions, {"gripper_speed_limit": -1.0}, "gripper_speed_limit must lie in (0, inf) m/s"),
     (TimingOptions, {"torque_limits": (50.0, math.nan)}, "TimingOptions.torque_limits must be "
-                                                         "torques > 0 N m"),
+                                                         "numbers > 0 N m"),
+    (ActionOptions, {"d_set": (0.01, -0.01)}, "ActionOptions.d_set must be numbers > 0 m"),
+    (ActionOptions, {"d_set": ()}, "got ()"),
+    (ActionOptions, {"omega_max": 0.0}, "ActionOptions.omega_max must lie in (0, inf) rad/s"),
     (ActionOptions, {"speed_shares": (1.2,)}, "ActionOptions.speed_shares must be numbers in "
                                               "(0, 1]"),
     # pairs
@@ -254,16 +257,39 @@ def test_settings_rebuild_the_options_in_effect(scripted_planner):
     assert back == dataclasses.replace(
         opts, strategy=opts.strategy.replace(h=integ.h, cos_phi_range=integ.cos_phi_range,
                                              roll_tolerance=integ.roll_tolerance),
-        action=opts.action.replace(method=integ.action_method, finger_distances="continuous"))
+        action=opts.action.replace(method=integ.action_method, finger_distances="continuous",
+                                   d_set=integ.d_set, omega_max=integ.omega_max))
     assert back.action.noise.speed == pytest.approx(0.1)
     assert plan_task("exp1", options=back).settings == plan.settings
+
+
+def test_d_set_and_omega_max_replace_the_scenes(scripted_planner):
+    """ActionOptions' d_set and omega_max replace the scene's integration settings: the stages
+    see them, the plan's scene record holds them, settings record them; a d_set that does not
+    hold the object is refused before planning."""
+    from jaxpivot.errors import NotHeldError
+    from jaxpivot.task.algorithm1 import plan_task
+
+    s = scripted_planner(_Script())
+    opts = PlanOptions(action=ActionOptions(d_set=(0.012, 0.014), omega_max=3.0),
+                       compile_ahead=False)
+    plan = plan_task("exp1", options=opts)
+    integ = s.ctx.scene.integration
+    assert (integ.d_set, integ.omega_max) == ((0.012, 0.014), 3.0)
+    assert plan.scene_data.integration.d_set == (0.012, 0.014)
+    action = plan.settings["options"]["action"]
+    assert (action["d_set_m"], action["omega_max_rad_per_s"]) == ([0.012, 0.014], 3.0)
+    s.ctx = None
+    with pytest.raises(NotHeldError, match="do not hold the object"):
+        plan_task("exp1", options=opts.replace(action=ActionOptions(d_set=(0.012, 0.05))))
+    assert s.ctx is None
 
 
 def test_every_record_reads_back_its_own_dict():
     full = PlanOptions(
         StrategyOptions("paper", "union", "eq12", 4, False, True, 0.2, (0.4, 0.9), 0.3),
         ActionOptions("robust", "paper", 0.2, 0.5, (1.0, 0.7), NoiseModel.paper(), 128, 32, 4,
-                      24, 0.05, (0.01, 0.03), {"grid_step": 1.0}),
+                      24, 0.05, (0.01, 0.03), (0.012, 0.014), 9.0, {"grid_step": 1.0}),
         TimingOptions(250, None, (30.0, 40.0), 1.5, {"safety": 0.9}), "braking", False)
     d = full.to_dict()
     assert PlanOptions.from_dict(json.loads(json.dumps(d))) == full

@@ -73,6 +73,20 @@ def pair(name: str, value, ok, allowed: str):
     return (lo, hi)
 
 
+def positives(name: str, value, unit: str):
+    """``value`` (a number or a sequence of them) as a non-empty tuple of finite floats > 0;
+    None passes."""
+    if value is None:
+        return None
+    try:
+        vals = tuple(float(x) for x in np.atleast_1d(np.asarray(value, dtype=float)))
+    except (TypeError, ValueError):
+        vals = (math.nan,)
+    if not vals or not all(0.0 < x < math.inf for x in vals):
+        fail(name, value, f"numbers > 0 {unit}")
+    return vals
+
+
 def extra_keywords(name: str, value, allowed: tuple[str, ...] | None,
                    typed: tuple[str, ...]) -> dict:
     """A passthrough dict of keywords: str keys, not a typed field's name, in ``allowed``."""

@@ -138,9 +138,9 @@ def plan_task(
         compile_ahead=compile_ahead, finger_distances=finger_distances,
         roll_tolerance=roll_tolerance, undershoot=undershoot)  # fmt: skip
     st, act = opts.strategy, opts.action
-    ctx = _context(scene, robot, params, act.method, seed, time_limit, st.cos_phi_range, st.h,
-                   opts.timing.n_grid, act.solver_keywords(), opts.stop_model, opts.timing,
-                   opts.compile_ahead)  # fmt: skip
+    ctx = _context(_scene_with(scene, act), robot, params, act.method, seed, time_limit,
+                   st.cos_phi_range, st.h, opts.timing.n_grid, act.solver_keywords(),
+                   opts.stop_model, opts.timing, opts.compile_ahead)  # fmt: skip
     ctx.order, ctx.waypoint_retry = st.strategy_order, st.waypoint_retry
     ctx.split_rule, ctx.replans = st.split_rule, st.replans
     ctx.roll_tolerance = check_roll(ctx.scene.integration.roll_tolerance
@@ -181,12 +181,30 @@ def plan_task(
 
 def _in_effect(opts: PlanOptions, ctx: PlanningContext) -> PlanOptions:
     """``opts`` with the values the run took from the scene and the robot filled in (the
-    action method, h, cos phi range, roll tolerance, finger distances): what
+    action method, h, cos phi range, roll tolerance, finger distances, d_set, omega_max): what
     ``Plan.settings["options"]`` records, and plans the same task again."""
     return dataclasses.replace(
         opts, strategy=opts.strategy.replace(h=ctx.h, cos_phi_range=ctx.cos_range,
                                              roll_tolerance=ctx.roll_tolerance),
-        action=opts.action.replace(method=ctx.method, finger_distances=ctx.finger_distances))
+        action=opts.action.replace(method=ctx.method, finger_distances=ctx.finger_distances,
+                                   d_set=ctx.scene.integration.d_set,
+                                   omega_max=ctx.scene.integration.omega_max))
+
+
+def _scene_with(scene, act):
+    """``scene`` (loaded if a name or path) with the ``d_set`` and ``omega_max`` that
+    ``act`` (ActionOptions) gives in place of the scene's; ``scene`` as given without them."""
+    if act.d_set is None and act.omega_max is None:
+        return scene
+    from jaxpivot.task.scene import load_scene
+    from jaxpivot.task.scene_records import Scene
+
+    sc = scene if isinstance(scene, Scene) else load_scene(scene)
+    integ = sc.integration
+    integ = dataclasses.replace(
+        integ, d_set=integ.d_set if act.d_set is None else act.d_set,
+        omega_max=integ.omega_max if act.omega_max is None else act.omega_max)
+    return dataclasses.replace(sc, integration=integ)
 
 
 def _carry(ctx: PlanningContext, ends: TaskEnds) -> Outcome:

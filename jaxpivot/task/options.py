@@ -28,7 +28,16 @@ import numpy as np
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.task._context import StopModel
-from jaxpivot.task._values import extra_keywords, fail, flag, integer, pair, plain, real
+from jaxpivot.task._values import (
+    extra_keywords,
+    fail,
+    flag,
+    integer,
+    pair,
+    plain,
+    positives,
+    real,
+)
 from jaxpivot.task.choices import (
     MAX_REPLANS,
     FingerDistances,
@@ -172,6 +181,10 @@ class ActionOptions(_Record):
         max_loose: in [0, 1], the release's chance constraint on loosened grips (None: 0).
         d_range: (tightest, widest) finger distances, m, 0 < lo < hi (None: the robot's,
             with continuous finger distances).
+        d_set: the finger distances of the paper's choice, m, each > 0 and below the object's
+            d0 (None: the scene's ``d_set``); it replaces the scene's (``Plan.scene_data``).
+        omega_max: the largest initial angular velocity of the instantaneous stop models'
+            action, rad/s > 0 (None: the scene's ``omega_max``); it replaces the scene's.
         extra: other keywords for the solver, passed through as given (a method's own options,
             or a release option this record does not name).
     """
@@ -188,6 +201,8 @@ class ActionOptions(_Record):
     n_d: int | None = None
     max_loose: float | None = None
     d_range: tuple[float, float] | None = dataclasses.field(default=None, metadata=_unit("m"))
+    d_set: tuple[float, ...] | None = dataclasses.field(default=None, metadata=_unit("m"))
+    omega_max: float | None = dataclasses.field(default=None, metadata=_unit("rad_per_s"))
     extra: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -215,6 +230,9 @@ class ActionOptions(_Record):
         _set(self, "d_range", pair(p + "d_range", self.d_range,
                                     lambda lo, hi: 0.0 < lo < hi < math.inf,
                                     "(lo, hi) m with 0 < lo < hi"))  # fmt: skip
+        _set(self, "d_set", positives(p + "d_set", self.d_set, "m"))
+        _set(self, "omega_max", real(p + "omega_max", self.omega_max, 0.0, math.inf,
+                                     open_lo=True, none=True, unit="rad/s"))  # fmt: skip
         typed = tuple(f.name for f in dataclasses.fields(self) if f.name != "extra")
         _set(self, "extra", extra_keywords(p + "extra", self.extra, None, typed))
 
@@ -266,15 +284,8 @@ class TimingOptions(_Record):
         _set(self, "n_grid", integer(p + "n_grid", self.n_grid, 3))
         _set(self, "torque_reserve", real(p + "torque_reserve", self.torque_reserve, 0.0, 1.0,
                                            open_lo=True, none=True))  # fmt: skip
-        if self.torque_limits is not None:
-            try:
-                lim = tuple(float(x) for x in np.atleast_1d(np.asarray(self.torque_limits)))
-            except (TypeError, ValueError):
-                lim = (math.nan,)
-            if not lim or not all(0.0 < x < math.inf for x in lim):
-                fail(p + "torque_limits", self.torque_limits, "torques > 0 N m (one per "
-                      "joint, or one for all)")  # fmt: skip
-            _set(self, "torque_limits", lim)
+        _set(self, "torque_limits", positives(p + "torque_limits", self.torque_limits,
+                                              "N m (one per joint, or one for all)"))
         _set(self, "gripper_speed_limit", real(p + "gripper_speed_limit",
                                                 self.gripper_speed_limit, 0.0, math.inf,
                                                 open_lo=True, none=True, unit="m/s"))  # fmt: skip
