@@ -5,13 +5,18 @@ Plans exp1, exp2 and exp3 (robots/baxter/scenes) with the braking stop model, pr
 planning time), writes each plan's files to ``--out/<scene>/``, the simulated success rates
 under the paper's error sources (``--n`` executions per policy: the robust release single shot
 and with at most two corrective re-pivots; a second table, rates in %) with a Fig.-6-style box
-plot, each plan replayed on the full arm in MuJoCo (an independent engine: the nominal replay,
-plus ``--replay-n`` noisy ones) beside the prediction and the simulated rate (a third table),
-and each plan's 3D replay page (``<scene>/replay.html``). It takes about a minute.
+plot, the single shot's success against the finger error's half-width (0 to 1 mm;
+``robustness.png``) and each plan's release on the success map of its alternatives
+(``<scene>/release_map.png``; a third table), each plan replayed on the full arm in MuJoCo (an
+independent engine: the nominal replay, plus ``--replay-n`` noisy ones) beside the prediction
+and the simulated rate (the last table), and each plan's 3D replay page
+(``<scene>/replay.html``). It takes about a minute.
 ``--full`` adds the study a user would not wait for (several minutes): the paper's own policy
-(Q-learning's action under the paper's instantaneous stop, planned again), 100 noisy MuJoCo
-replays per scene and the on-line estimation loop on a mismatched object pivot by pivot (100
-runs per scene; a fourth table); an explicit ``--n``, ``--replay-n`` or ``--online-n`` wins.
+(Q-learning's action under the paper's instantaneous stop, planned again), the full
+strategy's curve against the finger error and the maps at the library's resolution, 100 noisy
+MuJoCo replays per scene and the on-line estimation loop on a mismatched object pivot by pivot
+(100 runs per scene; another table); an explicit ``--n``, ``--replay-n`` or ``--online-n``
+wins.
 The MuJoCo replay needs the ``mujoco`` extra: without it the demo says so in one line before
 any work and skips the replay (an explicit ``--replay-n`` is then an error, exit 2).
 ``--out`` must be new or empty (``--force`` replaces an earlier demo's files); it is checked
@@ -115,7 +120,7 @@ def _demo_owned(entry: Path) -> bool:
 
     if entry.is_dir():
         return (entry / "plan.json").exists() or any(is_plan_file(c.name) for c in entry.iterdir())
-    return entry.name in ("demo.json", "errors_boxplot.png")
+    return entry.name in ("demo.json", "errors_boxplot.png", "robustness.png")
 
 
 def run(args) -> int:
@@ -142,6 +147,7 @@ def run(args) -> int:
 def _run(scenes, args, out: Path, skipped=()) -> None:
     """Plan, print the tables and write every file into folder ``out``."""
     from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.cli._demo_robustness import robustness
     from jaxpivot.cli.plan import format_plan
     from jaxpivot.task.algorithm1 import plan_task
     from jaxpivot.task.output import write_plan
@@ -172,6 +178,7 @@ def _run(scenes, args, out: Path, skipped=()) -> None:
         print(_table(SIM_HEAD, [_sim_cells(r) for r in sim_rows], SIM_SPECS,
                      caption=sim_caption(args.n, args.policies)))  # fmt: skip
         summary["simulation"] = sim_rows
+        summary["robustness"] = robustness(plans, args, out, _table)
     if args.online_n and not args.no_sim:
         summary["online"] = _online(plans, args)
     if not args.no_replay:

@@ -26,11 +26,12 @@ __all__ = ["PLAN_FILES", "check_output", "is_plan_file", "output_lock", "staged_
            "staged_new"]
 
 PLAN_FILES = re.compile(r"plan\.json|trajectory_\d+\.(json|csv)|(joints|speed|swing)\.png"
-                        r"|replay\.json|replay_pivot\d+\.png|replay\.html")
+                        r"|replay\.json|replay_pivot\d+\.png|replay\.html|release_map\.png")
 """Names of the files :func:`~jaxpivot.task.output.write_plan` writes (and replaces as a
 whole), with those a MuJoCo replay of the plan adds (``jaxpivot replay``) and the 3D replay
 page (``replay.html``, written by ``jaxpivot plan`` and ``jaxpivot view`` with
-:mod:`jaxpivot.viewer`): a new plan makes an old replay stale."""
+:mod:`jaxpivot.viewer`) and the demo's release map (``release_map.png``,
+:mod:`jaxpivot.study.robustness`): a new plan makes an old replay stale."""
 
 _STAGE_PREFIX = ".jaxpivot-"
 
