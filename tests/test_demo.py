@@ -79,6 +79,11 @@ def test_without_mujoco_the_demo_says_so_first_and_does_the_rest(tmp_path):
     assert {"plan.json", "replay.html"} <= {p.name for p in (out / "exp1").iterdir()}
     assert not (out / "exp1" / "replay.json").exists()
     assert (out / "errors_boxplot.png").is_file()
+    # the robustness figures: the curves in the demo's folder, the map in the scene's
+    assert (out / "robustness.png").stat().st_size > 0
+    assert (out / "exp1" / "release_map.png").stat().st_size > 0
+    assert [c["scene"] for c in summary["robustness"]["curves"]] == ["exp1"]
+    assert f"{out}/robustness.png" in proc.stderr
 
 
 def test_the_extras_check_skips_only_what_is_missing(monkeypatch, capsys):
@@ -108,7 +113,7 @@ def _captioned(text: str) -> list[str]:
 
 
 def test_every_table_the_demo_prints_has_a_caption(tmp_path, capsys):
-    """One scene with every part on (small counts): four tables, four captions."""
+    """One scene with every part on (small counts): five tables, five captions."""
     out = tmp_path / "d"
     argv = ["demo", "--scenes", "exp1", "--n", "40", "--online-n", "2", "--no-html", "--out",
             str(out)]
@@ -117,12 +122,13 @@ def test_every_table_the_demo_prints_has_a_caption(tmp_path, capsys):
     assert main(argv) == 0
     text = capsys.readouterr().out
     tables = _captioned(text)
-    want = 4 if demo.missing_mujoco() is None else 3
+    want = 5 if demo.missing_mujoco() is None else 4
     assert len(tables) == want, text
-    for caption in ("Plans (braking stop model)", "Simulated success", "On-line estimation",
-                    "MuJoCo replay")[:want]:  # fmt: skip
+    for caption in ("Plans (braking stop model)", "Simulated success", "Robustness: simulated",
+                    "On-line estimation", "MuJoCo replay")[:want]:  # fmt: skip
         assert caption in text, (caption, text)
     assert "n = 40 executions per row" in text and "n = 2 runs per scene" in text
+    assert "n = 40 per width" in " ".join(text.split())  # (the caption is wrapped)
     assert "paper = " not in text and "robust = " in text and "full = " in text
 
 

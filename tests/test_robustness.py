@@ -11,6 +11,7 @@ import pytest
 
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError
+from jaxpivot.pivot.dynamics import Regime
 from jaxpivot.sim.execution import simulate
 from jaxpivot.study.robustness import finger_error_curve, release_map
 from jaxpivot.study.robustness_plots import plot_finger_error_curves, plot_release_map
@@ -124,3 +125,33 @@ def test_a_map_without_a_braking_table_is_refused(plan):
         release_map(bare_plan)
     with pytest.raises(InvalidInputError, match="n_d must be"):
         release_map(plan, n_d=1)
+
+
+def test_a_finger_error_past_d0_drops_the_object_instead_of_failing(plan):
+    # a finger error wider than d0 - d* opens the fingers past d0 in some runs (exp3: from
+    # 0.55 mm on, within the curve's 1 mm). Those
+    # runs drop the object (a miss, NaN) and the others are simulated as usual.
+    piv, d0 = plan.pivots[0], float(np.min(np.asarray(plan.scene_data.object.params.d0)))
+    wide = (d0 - piv.d) + 0.5 * MM
+    r = simulate(plan, NoiseModel.none().replace(finger_distance=wide), n=200, seed=4,
+                 scene=plan.scene_data)  # fmt: skip
+    past = r.record["d"] >= d0
+    assert 0 < past.sum() < 200
+    assert np.all(np.isnan(r.theta_f[past])) and np.all(np.isfinite(r.theta_f[~past]))
+    assert np.all(r.record["regime"][past] == Regime.NOT_HELD)
+    assert r.success_rate <= 1.0 - past.mean() + 1e-12
+
+
+def test_a_repivot_whose_fingers_all_open_past_d0_drops_every_object():
+    from jaxpivot.pivot.forcing import Forcing
+    from jaxpivot.pivot.params import ObjectParams
+    from jaxpivot.sim.braking_correction import execute_release
+
+    p = ObjectParams.paper()
+    d0 = float(np.min(np.asarray(p.d0)))
+    f = Forcing.line_brake(9.81, -math.pi / 2, (0.0, -1.2), 0.0, 0.1, K=64)
+    e = NoiseModel.none().sample(3, np.random.default_rng(0))
+    e = dataclasses.replace(e, d=np.array([0.2, 0.3, 0.4]) * MM)  # every lane past d0
+    theta, regime = execute_release(p, np.full(3, 0.3), np.full(3, d0 - 0.1 * MM), f,
+                                    np.full(3, 0.05), e)  # fmt: skip
+    assert np.all(np.isnan(theta)) and np.all(regime == -1)

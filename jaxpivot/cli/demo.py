@@ -53,8 +53,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="replace the jaxpivot files of a non-empty --out folder")
     p.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scene names")
     p.add_argument("--full", action="store_true",
-                   help="the whole study (several minutes): also the paper's policy, 100 noisy "
-                   "MuJoCo replays and 100 on-line loop runs per scene")  # fmt: skip
+                   help="the whole study (several minutes): also the paper's policy, the full "
+                   "strategy against the finger error, the release maps at full resolution, "
+                   "100 noisy MuJoCo replays and 100 on-line loop runs per scene")  # fmt: skip
     p.add_argument("--n", type=integer(1), default=None,
                    help=f"simulated executions per policy (>= 1; default {QUICK['n']})")
     p.add_argument("--seed", type=integer(0), default=0, help="simulation seed (>= 0)")

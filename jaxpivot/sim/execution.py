@@ -280,14 +280,19 @@ def _braking_pivot(params, piv, theta_true, d, e):
     """The stop model's execution of a release (see :mod:`jaxpivot.action.release`): the
     fingers reach ``d`` (m, (n,)) ``e.release_time`` s late, the arm runs ``1 + e.speed`` times
     faster from the release point on and its acceleration turns by ``e.direction`` in the
-    plane; returns the rest angles and Regime codes, (n,) each."""
+    plane; returns the rest angles and Regime codes, (n,) each (NaN and NOT_HELD where the
+    fingers open past d0)."""
     from jaxpivot.action.release import scaled_time
+    from jaxpivot.pivot.dynamics import Regime
     from jaxpivot.pivot.stop import stop_swing
 
     k, forcing = 1.0 + e.speed, piv.stop.forcing
     t = np.maximum(scaled_time(forcing, piv.stop.t_release, k) + e.release_time, forcing.t0)
-    res = stop_swing(params, theta_true, d, forcing, t, speed_scale=k, turn=e.direction)
-    return np.asarray(res.theta_f, float), np.asarray(res.regime)
+    held = d < float(np.min(np.asarray(params.d0, float)))  # past d0 the object drops
+    res = stop_swing(params, theta_true, np.where(held, d, float(piv.d)), forcing, t,
+                     speed_scale=k, turn=e.direction)  # fmt: skip
+    return (np.where(held, np.asarray(res.theta_f, float), np.nan),
+            np.where(held, np.asarray(res.regime), int(Regime.NOT_HELD)))
 
 
 def _correct(run: _Run, cp, j: int, theta_true, perceived):

@@ -151,7 +151,7 @@ def _scene_of(plan, scene):
 def finger_error_curve(plan, half_widths=DEFAULT_HALF_WIDTHS, *, noise: NoiseModel | None = None,
                        n: int = 1000, seed: int = 0, full: bool = True, full_half_widths=None,
                        planning_noise: NoiseModel | None = None, max_repivots: int | None = None,
-                       scene=None) -> FingerErrorCurve:  # fmt: skip
+                       delta: float | None = None, scene=None) -> FingerErrorCurve:  # fmt: skip
     """Simulated success of ``plan`` against the finger error's half-width (see the module).
 
     Args:
@@ -169,6 +169,8 @@ def finger_error_curve(plan, half_widths=DEFAULT_HALF_WIDTHS, *, noise: NoiseMod
             ``NoiseModel.paper()``, as ``simulate``'s default); planned once, shared by every
             width.
         max_repivots: corrections per execution (default ``simulate``'s, 2).
+        delta: success tolerance on the true angle, rad (default ``simulate``'s,
+            ``PAPER_TOLERANCE`` = 0.05 rad; the scene files' 2.86 deg is 0.0499 rad).
         scene: a Scene or scene name (default ``plan.scene_data``).
 
     Returns:
@@ -178,6 +180,7 @@ def finger_error_curve(plan, half_widths=DEFAULT_HALF_WIDTHS, *, noise: NoiseMod
     Raises:
         InvalidInputError: a negative, NaN or empty width, a bad ``n`` or noise.
     """
+    from jaxpivot.pivot.params import PAPER_TOLERANCE
     from jaxpivot.sim.correction import plan_corrections
     from jaxpivot.sim.execution import MAX_REPIVOTS, simulate
 
@@ -189,7 +192,7 @@ def finger_error_curve(plan, half_widths=DEFAULT_HALF_WIDTHS, *, noise: NoiseMod
     noise, planning = _noise(noise, "noise"), _noise(planning_noise, "planning_noise")
     max_repivots = MAX_REPIVOTS if max_repivots is None else max_repivots
     sc = _scene_of(plan, scene)
-    delta = float(sc.integration.delta)
+    delta = PAPER_TOLERANCE if delta is None else float(delta)
     common = {"n": n, "seed": seed, "scene": sc, "delta": delta, "max_repivots": max_repivots}
     corrections = None
     if at_full.size:
@@ -313,11 +316,7 @@ def release_map(plan, *, pivot: int = 0, n_d: int = 24, n_times: int = 48,
     Raises:
         InvalidInputError: no such pivot, not a braking pivot, no forcing table, bad sizes.
     """
-    from jaxpivot.action.release import release_rest_angles, success_rates
-    from jaxpivot.arm.robot import shared_robot
-    from jaxpivot.pivot.batching import BUCKETS
-    from jaxpivot.task.braking import LEAD
-    from jaxpivot.timing.release_family import peak_speed, release_window
+    from jaxpivot.action.release import release_rest_angles
 
     piv, seg = _braking_pivot(plan, pivot)
     noise = _noise(noise, "noise")
@@ -325,26 +324,11 @@ def release_map(plan, *, pivot: int = 0, n_d: int = 24, n_times: int = 48,
     n = _count(n, "n", 1)
     sc = _scene_of(plan, scene)
     seed = int(sc.planner.seed if seed is None else seed)
-    robot = shared_robot(sc.robot, sc.arm)
-    act, traj, forcing = piv.action, seg.trajectory, piv.stop.forcing
-    lo, hi, _ = release_window(robot, traj, robot.finger_delay, LEAD)
-    t = _grid(max(lo, float(forcing.t0)), hi, n_times, float(act.t_release))
-    d_lo, d_hi = act.info.get("d_range") or (min(sc.integration.d_set), max(sc.integration.d_set))
-    # spaced as the solver's search (jaxpivot.action.holding.range_grid): crowded near the
-    # loosest grip, where the landing depends most on d
-    d_hi = float(d_hi)
-    d = np.unique(np.append(d_hi - (d_hi - float(d_lo)) * np.linspace(0, 1, n_d) ** 2, act.d))
-    dd, tt = (x.ravel() for x in np.meshgrid(d, t, indexing="ij"))
+    act, forcing = piv.action, piv.stop.forcing
+    d, t, speed = _alternatives(piv, seg.trajectory, sc, n_d, n_times)
     params, delta = plan.params, float(sc.integration.delta)
-    theta0, theta_d = float(piv.theta0), float(piv.theta_d)
-    step = max(1, BUCKETS[-1] // n)  # releases per call: the lanes fill a compiled bucket
-    rate = np.concatenate([
-        np.asarray(success_rates(params, theta0, theta_d, forcing, dd[k:k + step],
-                                 tt[k:k + step], delta, noise, n, seed), float)
-        for k in range(0, dd.size, step)]).reshape(d.size, t.size)  # fmt: skip
-    theta_f = release_rest_angles(params, theta0, d[:, None], forcing, t[None, :])
-    ts, vs = peak_speed(robot, traj, point=robot.pivot_point)
-    speed = np.interp(t, ts, vs)
+    rate = _success(params, piv, d, t, delta, noise, n, seed)
+    theta_f = release_rest_angles(params, float(piv.theta0), d[:, None], forcing, t[None, :])
     i, j = int(np.searchsorted(d, act.d)), int(np.searchsorted(t, act.t_release))
     bi, bj = np.unravel_index(int(np.argmax(rate)), rate.shape)
     return ReleaseMap(
@@ -356,7 +340,42 @@ def release_map(plan, *, pivot: int = 0, n_d: int = 24, n_times: int = 48,
         speed_share=float(act.info.get("speed_share", 1.0)),
         family=tuple((float(s), None if p is None else float(p))
                      for s, p in act.info.get("family", ())),
-        theta_d=theta_d, delta=delta, n=n, seed=seed, noise=noise)  # fmt: skip
+        theta_d=float(piv.theta_d), delta=delta, n=n, seed=seed, noise=noise)  # fmt: skip
+
+
+def _alternatives(piv, traj, sc, n_d: int, n_times: int):
+    """The map's grids: finger distances (D,) m and release instants (T,) s, each with the
+    plan's own value, and the pivot point's speed at each instant (T,) m/s on ``traj``."""
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.task.braking import LEAD
+    from jaxpivot.timing.release_family import peak_speed, release_window
+
+    robot = shared_robot(sc.robot, sc.arm)
+    act, forcing = piv.action, piv.stop.forcing
+    lo, hi, _ = release_window(robot, traj, robot.finger_delay, LEAD)  # the planner's window
+    t = _grid(max(lo, float(forcing.t0)), hi, n_times, float(act.t_release))
+    d_lo, d_hi = act.info.get("d_range") or (min(sc.integration.d_set), max(sc.integration.d_set))
+    # spaced as the solver's search (jaxpivot.action.holding.range_grid): crowded near the
+    # loosest grip, where the landing depends most on d
+    d_hi = float(d_hi)
+    d = np.unique(np.append(d_hi - (d_hi - float(d_lo)) * np.linspace(0, 1, n_d) ** 2, act.d))
+    ts, vs = peak_speed(robot, traj, point=robot.pivot_point)
+    return d, t, np.interp(t, ts, vs)
+
+
+def _success(params, piv, d, t, delta, noise, n: int, seed: int) -> np.ndarray:
+    """The release solver's Monte Carlo success rate of every (d, t) on the pivot's table,
+    (D, T): its shared draws, a call per few releases so that the lanes fill the largest
+    small bucket (compiled by the planner already)."""
+    from jaxpivot.action.release import success_rates
+    from jaxpivot.pivot.batching import BUCKETS
+
+    dd, tt = (x.ravel() for x in np.meshgrid(d, t, indexing="ij"))
+    step = max(1, BUCKETS[-1] // n)
+    theta0, theta_d, forcing = float(piv.theta0), float(piv.theta_d), piv.stop.forcing
+    parts = [success_rates(params, theta0, theta_d, forcing, dd[k:k + step], tt[k:k + step],
+                           delta, noise, n, seed) for k in range(0, dd.size, step)]  # fmt: skip
+    return np.concatenate([np.asarray(p, float) for p in parts]).reshape(d.size, t.size)
 
 
 def _braking_pivot(plan, index):
