@@ -93,6 +93,7 @@ nav:
       - Timing law: method/timing.md
       - The integrated planner: method/planner.md
       - The three experiments: method/experiments.md
+      - Robustness: method/robustness.md
   - User guide:
       - guide/index.md
       - Batched sweeps and studies: guide/sweeps.md

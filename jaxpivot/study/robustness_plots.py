@@ -69,7 +69,8 @@ def plot_release_map(m, path, *, title: str | None = None) -> Path:
     """The success map of :class:`~jaxpivot.study.robustness.ReleaseMap` ``m``: left over the
     release instant (s) and the finger distance (mm), the releases whose nominal rest angle
     lands within delta outlined; right the same releases placed at the pivot point's speed at
-    the release (m/s). The finger distances are the map's rows, evenly spaced (the grid
+    the release (m/s; where several instants share a speed, the likeliest is drawn on top).
+    The finger distances are the map's rows, evenly spaced (the grid
     crowds them near the loosest grip, where the landing depends most on d). The plan's
     choice is a star, the map's best a cross."""
     fig = _figure((10.0, 4.6))
@@ -80,9 +81,11 @@ def plot_release_map(m, path, *, title: str | None = None) -> Path:
     within = np.abs(m.theta_f - m.theta_d)
     if np.nanmin(within) < m.delta < np.nanmax(within):
         ax.contour(m.t_release, rows, within, levels=[m.delta], colors="w", linewidths=0.8)
-    ax2.scatter(np.broadcast_to(m.speed[None, :], pct.shape).ravel(),
-                np.broadcast_to(rows[:, None], pct.shape).ravel(), c=pct.ravel(), vmin=0,
-                vmax=100, cmap="viridis", s=16, marker="s", lw=0)  # fmt: skip
+    # a speed that several instants share (a cruise): the most likely drawn on top
+    top = np.argsort(pct.ravel(), kind="stable")
+    ax2.scatter(np.broadcast_to(m.speed[None, :], pct.shape).ravel()[top],
+                np.broadcast_to(rows[:, None], pct.shape).ravel()[top], c=pct.ravel()[top],
+                vmin=0, vmax=100, cmap="viridis", s=16, marker="s", lw=0)  # fmt: skip
     row_of = lambda p: int(np.argmin(np.abs(m.d - p.d)))  # noqa: E731
     for a, x_of in ((ax, lambda p: p.t_release), (ax2, lambda p: p.speed)):
         a.plot(x_of(m.chosen), row_of(m.chosen), "*", ms=14, mfc="red", mec="w",
