@@ -115,6 +115,11 @@ def test_a_bad_half_width_is_refused(plan, widths):
         finger_error_curve(plan, (0.0,), full_half_widths=widths, n=10)
 
 
+def test_a_bad_sample_count_is_refused_before_any_work(plan):
+    with pytest.raises(InvalidInputError, match="n must be an integer >= 1"):
+        finger_error_curve(plan, (0.0,), n=0)
+
+
 def test_a_map_without_a_braking_table_is_refused(plan):
     with pytest.raises(InvalidInputError, match="pivot must be an index"):
         release_map(plan, pivot=1)

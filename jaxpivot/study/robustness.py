@@ -185,6 +185,7 @@ def finger_error_curve(plan, half_widths=DEFAULT_HALF_WIDTHS, *, noise: NoiseMod
     from jaxpivot.sim.execution import MAX_REPIVOTS, simulate
 
     t0 = time.perf_counter()
+    n = _count(n, "n", 1)  # before the re-pivots are planned
     widths = check_half_widths(half_widths)
     at_full = widths if full_half_widths is None else check_half_widths(full_half_widths)
     at_full = np.unique(at_full) if full else np.zeros(0)
