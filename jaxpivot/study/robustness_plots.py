@@ -58,9 +58,14 @@ def plot_finger_error_curves(curves, path, *, title: str | None = None) -> Path:
     ax.set_ylim(0, 102)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2 if len(curves) > 1 else 1, loc="lower left")
-    n, seed = curves[0].n, curves[0].seed
+    from jaxpivot.action.noise import NoiseModel
+
+    n, seed, paper = curves[0].n, curves[0].seed, NoiseModel.paper()
+    rest = ("other errors as NoiseModel.paper()" if all(
+        c.noise.replace(finger_distance=paper.finger_distance) == paper for c in curves)
+        else "other errors as given")  # fmt: skip
     ax.set_title(title or f"Success against the finger error (simulated, n = {n} per point, "
-                 f"seed {seed}; other errors as NoiseModel.paper())", fontsize=9, wrap=True)
+                 f"seed {seed}; {rest})", fontsize=9, wrap=True)
     fig.savefig(path, dpi=120)
     return Path(path)
 
