@@ -284,10 +284,17 @@ def _braking_pivot(params, piv, theta_true, d, e):
     from jaxpivot.action.release import scaled_time
     from jaxpivot.pivot.stop import stop_swing
 
+    from jaxpivot.pivot.dynamics import Regime
+
     k, forcing = 1.0 + e.speed, piv.stop.forcing
     t = np.maximum(scaled_time(forcing, piv.stop.t_release, k) + e.release_time, forcing.t0)
-    res = stop_swing(params, theta_true, d, forcing, t, speed_scale=k, turn=e.direction)
-    return np.asarray(res.theta_f, float), np.asarray(res.regime)
+    # a finger error that opens past d0 drops the object (NaN, NOT_HELD), as the release's
+    # Monte Carlo counts it; those lanes run at the planned d
+    dropped = np.asarray(d, float) >= np.asarray(params.d0, float)
+    d_held = np.where(dropped, float(piv.d), d)
+    res = stop_swing(params, theta_true, d_held, forcing, t, speed_scale=k, turn=e.direction)
+    theta = np.where(dropped, np.nan, np.asarray(res.theta_f, float))
+    return theta, np.where(dropped, int(Regime.NOT_HELD), np.asarray(res.regime))
 
 
 def _correct(run: _Run, cp, j: int, theta_true, perceived):

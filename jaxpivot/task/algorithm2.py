@@ -10,6 +10,7 @@ Angles in rad, lengths in m, world = robot base frame.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import NamedTuple
 
@@ -35,6 +36,11 @@ from jaxpivot.task.records import GripperEvent, PivotEvent, Segment
 
 _SPLIT_CANDIDATES = 6  # eq. 12 points tried, best first
 _SWING_CHECKS = 12  # object angles checked for collisions during the swing
+# turned pivot poses (jaxpivot.task.pivot_pose) are tried at the best eq.-12 point and at these
+# shares of the path's length: the best-transmitting points may lie where no turned pose is
+# reachable (exp3: high up, the head in the way), and the run-up sets the direction anyway
+_TURN_SHARES = (0.5, 0.75)
+_TURNS_SOLVED = 1  # reachable turned poses per point that get a run-up and an action
 
 
 # ---------------------------------------------------------------------------------------------
@@ -180,7 +186,8 @@ class SplitCandidate(NamedTuple):
     success: float  # the action's estimated success probability (robust), else its margin
     index: int  # i, the point's index on the path
     segments: list[Segment]  # the timed path P_0 -> P_i, ending with the pivot
-    pivots: list[PivotEvent]  # the pivot at P_i
+    pivots: list[PivotEvent]  # the pivot at P_i (its q_stop: the pose, turned or not)
+    attempt: int = -1  # its PivotPoseAttempt's index in ctx.attempts (-1: the path's pose)
 
 
 def _success_estimate(pivot) -> float:
@@ -198,6 +205,10 @@ def split(ctx: PlanningContext, path, qf) -> tuple[list[Segment], list[PivotEven
     ``path`` (N, n) is the planned joint path P_0 -> P_f, ``qf`` the goal joint vector (rad).
     Returns (segments, pivots): P_0 -> P_i ending with the pivot, then P_i -> P_f carrying the
     object at its new angle. Raises CandidateFailed with every candidate's reason.
+
+    With the scene's ``pivot_orientation_tolerance`` > 0 (and the ``SplitRule.SUCCESS`` rule)
+    the candidates also include P_i's position with the gripper turned so that gravity helps
+    (:mod:`jaxpivot.task.pivot_pose`); the likeliest success is kept, turned or not.
     """
     n = len(path)
     if n < 8:
@@ -209,17 +220,87 @@ def split(ctx: PlanningContext, path, qf) -> tuple[list[Segment], list[PivotEven
     # recomputed at each of the best P_i, with an approach variant; keep the likeliest success
     found = _pivot_candidates(ctx, path, picked[:1] if paper else picked, reasons,
                               approach=not paper)  # fmt: skip
+    if not paper:  # the pivot pose's orientation, where the scene allows it (sec. VII)
+        points = [picked[0]] + [int(f * (n - 1)) for f in _TURN_SHARES]
+        found += _turned_candidates(ctx, path, list(dict.fromkeys(points)), reasons)
     for cand in sorted(found, key=lambda f: -f.success):
         ctx.stages.enter(f"split P_{cand.index}, last segment")
         try:
-            rest = _last_segment(ctx, path[cand.index], qf, cand.pivots[0])
+            rest = _last_segment(ctx, cand.pivots[0].q_stop, qf, cand.pivots[0])
         except CandidateFailed as e:
             reasons.append(f"P_{cand.index}: {e}")
+            _mark(ctx, cand, "failed", f"last segment: {e}")
             continue
         if reasons:
             ctx.fallbacks.append("split points rejected: " + "; ".join(reasons))
+        _mark_chosen(ctx, found, cand)
         return cand.segments + [rest], cand.pivots
     raise CandidateFailed("every split point failed: " + "; ".join(reasons))
+
+
+def _mark(ctx: PlanningContext, cand: SplitCandidate, status: str, reason: str) -> None:
+    """Set the status of a turned candidate's attempt (nothing for the path's own pose)."""
+    if cand.attempt >= 0:
+        ctx.attempts[cand.attempt] = dataclasses.replace(ctx.attempts[cand.attempt],
+                                                         status=status, reason=reason)
+
+
+def _mark_chosen(ctx: PlanningContext, found: list[SplitCandidate], chosen) -> None:
+    """The chosen candidate's attempt ``"used"``; the other planned turns' reasons say what
+    they were compared with."""
+    what = f"P_{chosen.index}" + ("" if chosen.attempt >= 0 else " in the path's orientation")
+    for c in found:
+        if c is chosen:
+            _mark(ctx, c, "used", f"success estimate {c.success:.3f}, the likeliest of "
+                  f"{len(found)} split candidates")  # fmt: skip
+        elif c.attempt >= 0 and ctx.attempts[c.attempt].status == "not_better":
+            _mark(ctx, c, "not_better", f"success estimate {c.success:.3f} vs "
+                  f"{chosen.success:.3f} ({what})")  # fmt: skip
+
+
+def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
+                       reasons: list[str]) -> list[SplitCandidate]:  # fmt: skip
+    """The pivot at each picked P_i's position with the gripper turned so that gravity helps
+    (:func:`jaxpivot.task.pivot_pose.pivot_turns`, within the scene's
+    ``pivot_orientation_tolerance``; none at 0): IK with the object held (limits,
+    collisions), a run-up along r_perp there, the action solved, for the first
+    ``_TURNS_SOLVED`` reachable turns per point (in :func:`pivot_turns`' order). Each try is a
+    :class:`~jaxpivot.task.pivot_pose.PivotPoseAttempt` in ``ctx.attempts``, ``"not_better"``
+    until :func:`split` keeps one (``"used"``); failures also go to ``reasons``."""
+    from jaxpivot.task import pivot_pose as pp
+
+    tol = float(ctx.scene.integration.pivot_orientation_tolerance)
+    rb, theta0 = ctx.robot, ctx.scene.theta0
+    sign = 1.0 if ctx.scene.theta_d >= theta0 else -1.0
+    found = []
+    for i in picked:
+        solved = 0
+        for turn in pp.pivot_turns(rb.plane_frame(path[i])[:3, :3], ctx.scene.theta_d,
+                                   rb.gravity, tol):  # fmt: skip
+            if solved == _TURNS_SOLVED:
+                break
+            tag = f"P_{i} turned {np.rad2deg(turn.angle):.1f} deg ({turn.label})"
+            ctx.stages.enter(f"split candidate {tag}")
+            try:
+                q_t = pp.resolve_turn(ctx, path[i], turn)
+                solved += 1
+                q_a = _approach_waypoint(ctx, q_t, -sign * rb.r_perp(q_t, theta0),
+                                         scales=(1.0, 0.5, 0.3, 0.2))  # fmt: skip
+                if q_a is None:
+                    raise CandidateFailed("no run-up along r_perp within the joint limits")
+                seg_path = plan_segment_path(ctx, path[0], q_t, theta0, waypoints=[q_a],
+                                             line=False, to_goal=False)  # fmt: skip
+                segs, pivs = pivot_at_end(ctx, seg_path, theta0, 0.0)
+            except CandidateFailed as e:
+                reasons.append(f"{tag}: {e}")
+                ctx.attempts.append(pp.turn_attempt(i, turn, ctx.seed, "failed", str(e)))
+                continue
+            p = _success_estimate(pivs[0])
+            ctx.attempts.append(pp.turn_attempt(i, turn, ctx.seed, "not_better",
+                                                "another split candidate was likelier",
+                                                success=p))  # fmt: skip
+            found.append(SplitCandidate(p, i, segs, pivs, len(ctx.attempts) - 1))
+    return found
 
 
 def _split_points(ctx: PlanningContext, path) -> list[int]:

@@ -81,7 +81,8 @@ _TARGET = TableSchema(optional=("q_deg", "position", "rpy_deg"))
 _PLANNER = TableSchema(optional=("path", "time_limit", "seed", "margin", "final_approach"))
 _INTEGRATION = TableSchema(
     optional=("h", "cos_phi_range", "action_method", "d_set", "omega_max", "delta_deg",
-              "waypoints", "finger_distances", "roll_tolerance_deg"),
+              "waypoints", "finger_distances", "roll_tolerance_deg",
+              "pivot_orientation_tolerance_deg"),
 )  # fmt: skip
 _PRESETS = {"paper": PAPER_VALUES}
 
@@ -223,7 +224,17 @@ def _integration(src: SceneSource, table: Any) -> IntegrationSettings:
         waypoints=_waypoint_kinds(src, w, t.get("waypoints", [k.value for k in WaypointKind])),
         finger_distances=_finger_distances(src, w, t.get("finger_distances")),
         roll_tolerance=_roll_tolerance(src, w, t.get("roll_tolerance_deg", 0.0)),
+        pivot_orientation_tolerance=_pivot_orientation_tolerance(
+            src, w, t.get("pivot_orientation_tolerance_deg", 0.0)),
     )
+
+
+def _pivot_orientation_tolerance(src: SceneSource, where: str, value: Any) -> float:
+    key = "pivot_orientation_tolerance_deg"
+    tol = angle_from_deg(src, where, key, value, limit=180.0)
+    if tol < 0:
+        raise src.error(where, f"'{key}' must lie in [0, 180] deg, got {value!r}")
+    return tol
 
 
 def _roll_tolerance(src: SceneSource, where: str, value: Any) -> float:

@@ -58,7 +58,9 @@ def scene_to_dict(scene) -> dict[str, Any]:
                         "waypoints": [str(w) for w in integ.waypoints],
                         "finger_distances": None if integ.finger_distances is None
                         else str(integ.finger_distances),
-                        "roll_tolerance": float(integ.roll_tolerance)},
+                        "roll_tolerance": float(integ.roll_tolerance),
+                        "pivot_orientation_tolerance":
+                            float(integ.pivot_orientation_tolerance)},
     }  # fmt: skip
 
 
@@ -130,7 +132,8 @@ def _scene(d: dict):
         omega_max=float(i["omega_max"]), delta=float(i["delta"]),
         waypoints=tuple(WaypointKind(w) for w in i["waypoints"]),
         finger_distances=None if fingers is None else FingerDistances(fingers),
-        roll_tolerance=float(i["roll_tolerance"]))  # fmt: skip
+        roll_tolerance=float(i["roll_tolerance"]),
+        pivot_orientation_tolerance=float(i.get("pivot_orientation_tolerance", 0.0)))  # fmt: skip
     target = lambda t: Target(q=_array(t["q"]), pose=_array(t["pose"], (4, 4)))  # noqa: E731
     return Scene(name=str(d["name"]), path=Path(d["path"]), description=str(d["description"]),
                  robot=str(d["robot"]), arm=str(d["arm"]), obstacles=obstacles, object=obj,

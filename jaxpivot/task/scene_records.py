@@ -164,6 +164,10 @@ class IntegrationSettings:
         roll_tolerance: how far the task lets the gripper roll about its approach axis at
             the pivot, rad (0 = never; the planner then also tries the rolled pivot poses and
             keeps the likeliest success, :mod:`jaxpivot.task.roll`).
+        pivot_orientation_tolerance: how far, rad in [0, pi] (the angle of the rotation), the
+            gripper's orientation at a split's pivot pose P_i may differ from the planned
+            path's there (0 = the path's, the paper's; the planner then also tries P_i turned
+            so that gravity helps, :mod:`jaxpivot.task.pivot_pose`).
         waypoints: kinds of waypoint direction Algorithm 1 tries, in order
             (:class:`WaypointKind`): ``"eq11"`` (the in-plane optimum of eq. 11) and ``"up"``
             (straight up from P_f, an approach from above, kept only where its direction is
@@ -179,6 +183,7 @@ class IntegrationSettings:
     waypoints: tuple[WaypointKind, ...] = (WaypointKind.EQ11, WaypointKind.UP)
     finger_distances: FingerDistances | None = None
     roll_tolerance: float = 0.0
+    pivot_orientation_tolerance: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -1,0 +1,225 @@
+"""The split's pivot pose turned so that gravity helps (issue 28 part 2, the paper's sec. VII).
+
+* the scene key ``[integration] pivot_orientation_tolerance_deg``: read into radians, 0 by
+  default, refused outside [0, 180] deg, NaN, a string, and misspelt;
+* the turns (:func:`jaxpivot.task.pivot_pose.pivot_turns`) against the closed form: after a
+  full turn the object's theta_d axis points straight down, so alpha = pi - theta_d (eq. 1's
+  stable equilibrium at theta_d) and g_p = |g|; a tolerance below the needed angle turns by the
+  tolerance, and leaves the rest of the angle as the hanging error; the pivot point stays put;
+* the physics: at exp3's start pose the robust action lands far more often with the pose
+  turned to hang the object at theta_d than in the pose as it is;
+* a turned pose whose every IK solution puts the held object into an obstacle is refused,
+  recorded as a failed ``pivot_pose`` attempt naming the collision.
+Angles in rad unless named _deg.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_scene import MINIMAL, write
+
+from jaxpivot.errors import SceneFileError
+from jaxpivot.task.pivot_pose import YAWS, pivot_turns, turned_pose
+from jaxpivot.task.scene import load_scene
+
+SCENES = Path(__file__).resolve().parents[1] / "robots" / "baxter" / "scenes"
+KEY = "pivot_orientation_tolerance_deg"
+G = np.array([0.0, 0.0, -9.81])
+
+
+def _with(line: str) -> str:
+    return MINIMAL.replace("[planner]\n", f"[integration]\n{line}\n[planner]\n", 1)
+
+
+# -- the scene key -----------------------------------------------------------------------------
+
+
+def test_the_key_is_read_in_degrees_and_defaults_to_zero(tmp_path):
+    s = load_scene(write(tmp_path, _with(f"{KEY} = 45.0")))
+    assert s.integration.pivot_orientation_tolerance == pytest.approx(math.radians(45.0))
+    assert load_scene(write(tmp_path, MINIMAL)).integration.pivot_orientation_tolerance == 0.0
+    # exp2's cup insertion fixes the pose; exp3's placement leaves P_i free
+    assert load_scene(SCENES / "exp2.toml").integration.pivot_orientation_tolerance == 0.0
+    assert load_scene(SCENES / "exp3.toml").integration.pivot_orientation_tolerance > 0.0
+
+
+@pytest.mark.parametrize("value, words", [
+    ("-5.0", ["[0, 180]", "-5.0"]),
+    ("190.0", ["outside", "180"]),
+    ("nan", ["finite"]),
+    ('"all"', ["must be a number"]),
+])  # fmt: skip
+def test_the_key_refuses_what_is_not_an_angle_in_range(tmp_path, value, words):
+    with pytest.raises(SceneFileError) as e:
+        load_scene(write(tmp_path, _with(f"{KEY} = {value}")))
+    assert "[integration]" in str(e.value) and KEY in str(e.value)
+    for w in words:
+        assert w in str(e.value)
+
+
+def test_an_unknown_or_radian_spelling_of_the_key_is_refused(tmp_path):
+    with pytest.raises(SceneFileError, match=f"write '{KEY}'"):
+        load_scene(write(tmp_path, _with("pivot_orientation_tolerance = 1.0")))
+    with pytest.raises(SceneFileError, match="did you mean"):
+        load_scene(write(tmp_path, _with("pivot_orientation_tolerence_deg = 10.0")))
+
+
+def test_the_key_goes_through_the_plan_files_scene_record(tmp_path):
+    from jaxpivot.task.scene_json import scene_from_dict, scene_to_dict
+
+    s = load_scene(write(tmp_path, _with(f"{KEY} = 120.0")))
+    d = scene_to_dict(s)
+    back = scene_from_dict(d)
+    assert back.integration.pivot_orientation_tolerance == pytest.approx(math.radians(120.0))
+    del d["integration"]["pivot_orientation_tolerance"]  # a plan file written before the key
+    assert scene_from_dict(d).integration.pivot_orientation_tolerance == 0.0
+
+
+# -- the turns, against the closed form ---------------------------------------------------------
+
+
+def _frame(rx: float, ry: float, rz: float) -> np.ndarray:
+    """A rotation (3, 3) from fixed-axis roll, pitch, yaw (rad): Rz Ry Rx."""
+    cx, sx, cy, sy, cz, sz = (f(a) for a in (rx, ry, rz) for f in (math.cos, math.sin))
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+@pytest.mark.parametrize("theta_d_deg", [90.0, 0.0, -30.0])
+def test_a_full_turn_hangs_the_object_at_theta_d(theta_d_deg):
+    """alpha = pi - theta_d and g_p = 9.81 after the hanging turns (every yaw), the axis at
+    theta_d straight down; the first turn is the shortest, its angle the angle between that
+    axis and down; a yaw keeps the object hanging and costs a larger rotation."""
+    from jaxpivot.arm.transmission import gravity_in_plane
+
+    R = _frame(0.3, -1.1, 2.0)
+    th = math.radians(theta_d_deg)
+    u = R @ np.array([math.cos(th), math.sin(th), 0.0])
+    need = math.acos(-u[2])
+    turns = pivot_turns(R, th, G, math.pi)
+    hang = [t for t in turns if t.label.startswith("hang")]
+    assert len(hang) == 1 + len(YAWS) and turns[-1].label == "half"
+    assert hang[0].angle == pytest.approx(need, abs=1e-9)
+    for t in hang:
+        assert t.hang_error < 1e-6
+        assert t.g_p == pytest.approx(9.81, abs=1e-9)
+        assert math.cos(t.alpha - (math.pi - th)) == pytest.approx(1.0, abs=1e-12)
+        assert gravity_in_plane(t.rotation @ R, G) == pytest.approx((t.g_p, t.alpha), abs=1e-12)
+        np.testing.assert_allclose(t.rotation @ t.rotation.T, np.eye(3), atol=1e-12)
+        assert t.angle >= hang[0].angle - 1e-9
+    assert turns[-1].angle == pytest.approx(0.5 * need, abs=1e-9)
+
+
+def test_a_tolerance_below_the_needed_angle_turns_by_the_tolerance():
+    R = _frame(0.3, -1.1, 2.0)
+    th = math.radians(90.0)
+    need = math.acos(-(R @ np.array([0.0, 1.0, 0.0]))[2])
+    tol = 0.4 * need
+    turns = pivot_turns(R, th, G, tol)
+    assert [t.label for t in turns] == ["toward hanging", "half"]  # no yaws: it cannot hang
+    assert turns[0].angle == pytest.approx(tol, abs=1e-9)
+    assert turns[0].hang_error == pytest.approx(need - tol, abs=1e-9)
+    assert turns[1].angle == pytest.approx(0.5 * tol, abs=1e-9)
+    assert all(t.angle <= tol + 1e-9 for t in turns)
+
+
+def test_no_turn_at_zero_tolerance_or_when_the_object_already_hangs():
+    R = _frame(0.3, -1.1, 2.0)
+    assert pivot_turns(R, 1.0, G, 0.0) == []
+    hanging = np.column_stack([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # plane y = down
+    assert pivot_turns(hanging, math.pi / 2, G, math.pi) == []
+
+
+@pytest.fixture(scope="module")
+def exp3():
+    from jaxpivot.arm.robot import shared_robot
+
+    scene = load_scene(SCENES / "exp3.toml")
+    return scene, shared_robot(scene.robot, scene.arm)
+
+
+def test_the_turned_pose_keeps_the_pivot_point_and_ik_gives_the_predicted_field(exp3):
+    scene, robot = exp3
+    q = np.asarray(scene.start.value, float)
+    turn = pivot_turns(robot.plane_frame(q)[:3, :3], scene.theta_d, robot.gravity, math.pi)[0]
+    q2 = robot.ik(turned_pose(robot, q, turn), q_seed=q)
+    np.testing.assert_allclose(robot.plane_frame(q2)[:3, 3], robot.plane_frame(q)[:3, 3],
+                               atol=1e-4)  # fmt: skip
+    g_p, alpha = robot.gravity_in_plane(q2)
+    assert g_p == pytest.approx(9.81, abs=1e-3)
+    assert math.degrees(alpha) == pytest.approx(90.0, abs=0.1)  # pi - theta_d
+
+
+def test_gravity_helps_the_robust_action_at_the_hanging_pose(exp3):
+    """exp3 (70 -> 90 deg) at its start pose (g_p 7.55, alpha -95.9 deg: theta_d lies 166 deg
+    past gravity's balance point) and at the same point turned to hang the object at theta_d:
+    the paper's robust action lands far more often there, under the paper's noise."""
+    from jaxpivot.action.methods import Robust
+    from jaxpivot.action.solve import solve_action
+    from jaxpivot.pivot.params import ObjectParams
+
+    scene, robot = exp3
+    q = np.asarray(scene.start.value, float)
+    turn = pivot_turns(robot.plane_frame(q)[:3, :3], scene.theta_d, robot.gravity, math.pi)[0]
+    p = ObjectParams.paper()
+    est = {}
+    for name, (g_p, alpha) in {"as is": robot.gravity_in_plane(q),
+                               "hanging": (turn.g_p, turn.alpha)}.items():  # fmt: skip
+        act = solve_action(p, scene.theta0, scene.theta_d, g_p, alpha,
+                           method=Robust(n_samples=256), d_set=scene.integration.d_set,
+                           omega_max=scene.integration.omega_max, delta=scene.integration.delta,
+                           seed=1)  # fmt: skip
+        est[name] = act.success_probability
+    assert est["hanging"] > est["as is"] + 0.2, est
+
+
+def test_a_turned_pose_whose_object_collides_is_refused(exp3, monkeypatch):
+    """A box where the object hangs after the turn at exp3's start: every IK solution puts
+    the held object into it, so each hanging try fails before any run-up or action, recorded
+    as a failed pivot_pose attempt naming the object's collision; the pose as it is stays
+    free. (The run-up planner is replaced by one that records its calls and refuses.)"""
+    from jaxpivot.task import algorithm2
+    from jaxpivot.task._context import CandidateFailed, PlanningContext
+    from jaxpivot.task.scene_records import ObstacleKind, ObstacleSpec
+
+    scene, robot = exp3
+    q = np.asarray(scene.start.value, float)
+    pose = np.eye(4)
+    pose[:3, 3] = robot.plane_frame(q)[:3, 3] + np.array([0.0, 0.0, -0.12])  # below the pivot
+    box = ObstacleSpec("block", ObstacleKind.BOX, pose, size=np.array([0.14, 0.14, 0.14]))
+    integ = dataclasses.replace(scene.integration, pivot_orientation_tolerance=math.pi)
+    sc = dataclasses.replace(scene, obstacles=scene.obstacles + (box,), integration=integ)
+    checker = sc.collision_checker(robot)
+    assert checker.is_free(q, object_angle=scene.theta0)
+    ctx = PlanningContext(sc, robot, checker, sc.object.params, "robust", 1, 0.5,
+                          integ.cos_phi_range, integ.h, 100, {})  # fmt: skip
+    asked = []
+
+    def refuse(ctx, q_a, q_b, theta, **kw):
+        asked.append(np.asarray(q_b, float))
+        raise CandidateFailed("no run-up in this test")
+
+    monkeypatch.setattr(algorithm2, "plan_segment_path", refuse)
+    reasons: list[str] = []
+    found = algorithm2._turned_candidates(ctx, np.vstack([q, q]), [1], reasons)
+    assert found == []
+    hangs = [a for a in ctx.attempts if "(hang" in a.base]
+    assert len(hangs) == 1 + len(YAWS)  # none got through to be solved
+    for a in hangs:
+        assert a.status == "failed" and a.strategy == "pivot_pose" and a.point == 1
+        assert a.success is None and a.g_p == pytest.approx(9.81)
+        assert "unreachable" in a.reason or "block-grasped_object" in a.reason, a.reason
+    # the shortest hanging turn is reachable here without the box (test above): it collides
+    assert hangs[0].base.endswith("(hang)") and "block-grasped_object" in hangs[0].reason
+    # only poses that passed the check were given a run-up, each one collision-free
+    for q_t in asked:
+        assert checker.is_free(q_t, object_angle=scene.theta0)
+    assert len(asked) == sum("no run-up" in a.reason for a in ctx.attempts)
+    assert all(r.startswith("P_1 turned") for r in reasons)
