@@ -20,9 +20,15 @@ TABLE_TOP = -0.20  # m: the table box's top face (centre z -0.225, height 0.05)
 
 @pytest.fixture(scope="module")
 def scene():
+    """The scene as the paper ran it: the gripper at P_i in the path's orientation (the shipped
+    file allows it to turn, ``pivot_orientation_tolerance_deg``: tests/test_pivot_pose.py)."""
+    import dataclasses
+
     from jaxpivot.task.scene import load_scene
 
-    return load_scene(SCENE)
+    s = load_scene(SCENE)
+    return dataclasses.replace(s, integration=dataclasses.replace(
+        s.integration, pivot_orientation_tolerance=0.0))
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,9 @@
   full turn the object's theta_d axis points straight down, so alpha = pi - theta_d (eq. 1's
   stable equilibrium at theta_d) and g_p = |g|; a tolerance below the needed angle turns by the
   tolerance, and leaves the rest of the angle as the hanging error; the pivot point stays put;
-* the physics: at exp3's start pose the robust action lands far more often with the pose
-  turned to hang the object at theta_d than in the pose as it is;
+* exp3 as shipped (180 deg) pivots where the object hangs at theta_d, the predicted turn, with
+  a higher success estimate than in the path's orientation; at 0 the plan is the one without
+  any turned candidate; the turned tries are in ``Plan.attempts`` and the plan's text;
 * a turned pose whose every IK solution puts the held object into an obstacle is refused,
   recorded as a failed ``pivot_pose`` attempt naming the collision.
 Angles in rad unless named _deg.
@@ -157,29 +158,6 @@ def test_the_turned_pose_keeps_the_pivot_point_and_ik_gives_the_predicted_field(
     assert math.degrees(alpha) == pytest.approx(90.0, abs=0.1)  # pi - theta_d
 
 
-def test_gravity_helps_the_robust_action_at_the_hanging_pose(exp3):
-    """exp3 (70 -> 90 deg) at its start pose (g_p 7.55, alpha -95.9 deg: theta_d lies 166 deg
-    past gravity's balance point) and at the same point turned to hang the object at theta_d:
-    the paper's robust action lands far more often there, under the paper's noise."""
-    from jaxpivot.action.methods import Robust
-    from jaxpivot.action.solve import solve_action
-    from jaxpivot.pivot.params import ObjectParams
-
-    scene, robot = exp3
-    q = np.asarray(scene.start.value, float)
-    turn = pivot_turns(robot.plane_frame(q)[:3, :3], scene.theta_d, robot.gravity, math.pi)[0]
-    p = ObjectParams.paper()
-    est = {}
-    for name, (g_p, alpha) in {"as is": robot.gravity_in_plane(q),
-                               "hanging": (turn.g_p, turn.alpha)}.items():  # fmt: skip
-        act = solve_action(p, scene.theta0, scene.theta_d, g_p, alpha,
-                           method=Robust(n_samples=256), d_set=scene.integration.d_set,
-                           omega_max=scene.integration.omega_max, delta=scene.integration.delta,
-                           seed=1)  # fmt: skip
-        est[name] = act.success_probability
-    assert est["hanging"] > est["as is"] + 0.2, est
-
-
 def test_a_turned_pose_whose_object_collides_is_refused(exp3, monkeypatch):
     """A box where the object hangs after the turn at exp3's start: every IK solution puts
     the held object into it, so each hanging try fails before any run-up or action, recorded
@@ -223,3 +201,89 @@ def test_a_turned_pose_whose_object_collides_is_refused(exp3, monkeypatch):
         assert checker.is_free(q_t, object_angle=scene.theta0)
     assert len(asked) == sum("no run-up" in a.reason for a in ctx.attempts)
     assert all(r.startswith("P_1 turned") for r in reasons)
+
+
+# -- exp3 planned: the shipped tolerance beside 0 -----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def exp3_plans(exp3):
+    """exp3 planned as shipped (180 deg) and with the tolerance set to 0, same run."""
+    from jaxpivot.task.algorithm1 import plan_task
+
+    scene, robot = exp3
+    off = dataclasses.replace(scene, integration=dataclasses.replace(
+        scene.integration, pivot_orientation_tolerance=0.0))
+    return plan_task(scene, robot=robot), plan_task(off, robot=robot)
+
+
+def test_exp3_turns_its_pivot_pose_to_hang_the_object_at_theta_d(exp3, exp3_plans):
+    """The shipped exp3 pivots at a turned pose, the predicted one: the object at theta_d
+    hangs (alpha = pi - theta_d = +90 deg, g_p = 9.81), the split's likeliest candidate; its
+    attempt holds the pivot's g_p, alpha and success estimate, which beats the estimate in the
+    path's orientation (the tolerance-0 plan); every turn tried is recorded."""
+    scene, robot = exp3
+    turned, flat = exp3_plans
+    p = turned.pivots[0]
+    assert turned.strategy == "split"
+    assert p.g_p == pytest.approx(9.81, abs=0.01)
+    assert math.degrees(p.alpha) == pytest.approx(180.0 - math.degrees(scene.theta_d), abs=0.1)
+    np.testing.assert_allclose(robot.gravity_in_plane(p.q_stop), (p.g_p, p.alpha), atol=1e-9)
+    tries = [a for a in turned.attempts if a.strategy == "pivot_pose"]
+    used = [a for a in tries if a.status == "used"]
+    assert len(used) == 1 and "(hang" in used[0].base
+    assert (used[0].g_p, used[0].alpha) == pytest.approx((p.g_p, p.alpha), abs=1e-3)
+    assert used[0].success == pytest.approx(p.success_probability)
+    assert 0.0 < used[0].turn_angle <= math.pi
+    assert p.success_probability > flat.pivots[0].success_probability + 0.1
+    assert all(a.status in ("failed", "not_better", "used") and a.base.startswith("P_")
+               for a in tries)  # fmt: skip
+    assert all(a.reason for a in tries if a.status != "used")
+    # the path's orientation: no turned try, the pivot where gravity opposes (alpha ~ -77 deg)
+    assert not [a for a in flat.attempts if a.strategy == "pivot_pose"]
+    assert math.degrees(flat.pivots[0].alpha) < -60.0
+    # the plan's text names the turned pose
+    from jaxpivot.cli.plan import format_plan
+
+    assert f"pivot pose: {used[0].base}" in format_plan(turned)
+    assert "pivot pose" not in format_plan(flat)
+
+
+def test_zero_tolerance_plans_as_without_the_turns(exp3, exp3_plans, monkeypatch):
+    """At tolerance 0 the plan is the one the planner makes with no turned candidates at all
+    (``pivot_turns`` stubbed out, the shipped 180 deg), in the same run: same attempts,
+    pivot, release and segments."""
+    from jaxpivot.task import pivot_pose
+    from jaxpivot.task.algorithm1 import plan_task
+
+    scene, robot = exp3
+    _, flat = exp3_plans
+    monkeypatch.setattr(pivot_pose, "pivot_turns", lambda *a, **k: [])
+    bare = plan_task(scene, robot=robot)
+    assert [dataclasses.astuple(a) for a in bare.attempts] == \
+        [dataclasses.astuple(a) for a in flat.attempts]  # fmt: skip
+    a, b = bare.pivots[0], flat.pivots[0]
+    for k in ("d", "theta_f", "g_p", "alpha", "omega0"):
+        assert getattr(a, k) == pytest.approx(getattr(b, k), abs=1e-9), k
+    assert a.stop.t_release == pytest.approx(b.stop.t_release, abs=1e-9)
+    np.testing.assert_allclose(a.q_stop, b.q_stop, atol=1e-9)
+    assert [s.duration for s in bare.segments] == pytest.approx([s.duration for s in flat.segments])
+
+
+def test_a_finger_error_past_d0_drops_the_object_in_simulate(exp3_plans):
+    """The turned exp3 plan releases close to d0 (the object hangs: gravity needs no grip at
+    theta_d); a finger error that opens past d0 drops the object: simulate counts it as a
+    miss (NaN angle, NOT_HELD), as the release's Monte Carlo does, instead of raising."""
+    import jaxpivot as jp
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.pivot.dynamics import Regime
+
+    turned, _ = exp3_plans
+    d0 = float(turned.params.d0)
+    assert d0 - turned.pivots[0].d < 0.0005  # within the finger error's half-width of d0
+    res = jp.simulate(turned, noise=NoiseModel.paper(), n=400, seed=321)
+    past = np.asarray(res.record["d"]) >= d0
+    assert past.any()
+    assert np.isnan(res.theta_f[past]).all() and np.isfinite(res.theta_f[~past]).all()
+    assert (np.asarray(res.record["regime"])[past] == int(Regime.NOT_HELD)).all()
+    assert res.summary()["not_held_rate"] == pytest.approx(past.mean())

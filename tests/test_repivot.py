@@ -208,7 +208,16 @@ def test_the_executor_replans_from_the_objects_state_up_to_max_pivots(exp2):
 
 @pytest.fixture(scope="module")
 def exp3():
-    plan = plan_task("exp3")
+    """exp3 with the gripper at P_i in the path's orientation (the paper's situation: theta_d
+    past gravity's balance point; the shipped file allows a turned pose where it is not)."""
+    import dataclasses
+
+    from jaxpivot.task.scene import load_scene
+
+    s = load_scene("exp3")
+    s = dataclasses.replace(s, integration=dataclasses.replace(
+        s.integration, pivot_orientation_tolerance=0.0))
+    plan = plan_task(s)
     return plan, repivot_context(plan)
 
 

@@ -30,7 +30,17 @@ EXPECTED = {
 
 @pytest.fixture(scope="module")
 def plans():
-    return {name: plan_task(name, stop_model="paper") for name in EXPECTED}
+    return {name: plan_task(_as_the_paper(name), stop_model="paper") for name in EXPECTED}
+
+
+def _as_the_paper(name):
+    """The scene with the gripper at a split's P_i in the path's orientation, as the paper
+    pivoted (exp3's file allows a turned pose: tests/test_pivot_pose.py)."""
+    import dataclasses
+
+    s = load_scene(name)
+    return dataclasses.replace(s, integration=dataclasses.replace(
+        s.integration, pivot_orientation_tolerance=0.0))
 
 
 def _robot(scene):

@@ -173,6 +173,11 @@ def format_plan(plan, seconds: float | None = None) -> str:
                      f"{where}, grip margin {f(p.stop.hold_margin * 1000, '.1f')} mN m")
     if not plan.pivots:  # a carry plan (theta0 = theta_d)
         lines.append(f"  {plan.stop_caption()}")
+    for a in plan.attempts:  # the split's pivot pose, where it was turned (pivot_pose)
+        if getattr(a, "strategy", "") == "pivot_pose" and a.status == "used":
+            axis = ", ".join(f(v, "+.3f") for v in a.turn_axis)
+            lines.append(f"  pivot pose: {a.base} about ({axis}): g_p = {f(a.g_p, '.3f')} "
+                         f"m/s^2, alpha = {f(math.degrees(a.alpha), '.1f')} deg; {a.reason}")
     for fb in plan.fallbacks:
         lines.append(f"  fallback: {fb}")
     if seconds is not None:
