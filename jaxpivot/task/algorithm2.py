@@ -40,7 +40,6 @@ _SWING_CHECKS = 12  # object angles checked for collisions during the swing
 # shares of the path's length: the best-transmitting points may lie where no turned pose is
 # reachable (exp3: high up, the head in the way), and the run-up sets the direction anyway
 _TURN_SHARES = (0.5, 0.75)
-_TURNS_SOLVED = 1  # reachable turned poses per point that get a run-up and an action
 
 
 # ---------------------------------------------------------------------------------------------
@@ -263,8 +262,9 @@ def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
     """The pivot at each picked P_i's position with the gripper turned so that gravity helps
     (:func:`jaxpivot.task.pivot_pose.pivot_turns`, within the scene's
     ``pivot_orientation_tolerance``; none at 0): IK with the object held (limits,
-    collisions), a run-up along r_perp there, the action solved, for the first
-    ``_TURNS_SOLVED`` reachable turns per point (in :func:`pivot_turns`' order). Each try is a
+    collisions), a run-up along r_perp there, the action solved, for the first reachable turn
+    of each kind per point (``PivotTurn.kind``: one hanging pose, one half turn, in
+    :func:`pivot_turns`' order). Each try is a
     :class:`~jaxpivot.task.pivot_pose.PivotPoseAttempt` in ``ctx.attempts``, ``"not_better"``
     until :func:`split` keeps one (``"used"``); failures also go to ``reasons``."""
     from jaxpivot.task import pivot_pose as pp
@@ -274,16 +274,16 @@ def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
     sign = 1.0 if ctx.scene.theta_d >= theta0 else -1.0
     found = []
     for i in picked:
-        solved = 0
+        solved: set[str] = set()
         for turn in pp.pivot_turns(rb.plane_frame(path[i])[:3, :3], ctx.scene.theta_d,
                                    rb.gravity, tol):  # fmt: skip
-            if solved == _TURNS_SOLVED:
-                break
+            if turn.kind in solved:
+                continue
             tag = f"P_{i} turned {np.rad2deg(turn.angle):.1f} deg ({turn.label})"
             ctx.stages.enter(f"split candidate {tag}")
             try:
                 q_t = pp.resolve_turn(ctx, path[i], turn)
-                solved += 1
+                solved.add(turn.kind)
                 q_a = _approach_waypoint(ctx, q_t, -sign * rb.r_perp(q_t, theta0),
                                          scales=(1.0, 0.5, 0.3, 0.2))  # fmt: skip
                 if q_a is None:

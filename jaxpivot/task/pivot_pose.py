@@ -53,7 +53,13 @@ class PivotTurn(NamedTuple):
     g_p: float  # m/s^2: in-plane gravity at the turned pose
     alpha: float  # rad: eq. 1's alpha there
     hang_error: float  # rad: the angle between the object's theta_d axis and straight down
-    label: str  # what it is, for the attempt's base ("hang", "hang, yaw +30", "half")
+    label: str  # what it is, for the attempt's base ("hang", "hang, yaw +30 deg", "half")
+
+    @property
+    def kind(self) -> str:
+        """``"half"`` for the half turn, else ``"hang"`` (the hanging poses and the turn
+        toward hanging): the planner solves the first reachable turn of each kind."""
+        return "half" if self.label == "half" else "hang"
 
 
 @dataclasses.dataclass(frozen=True)
