@@ -43,11 +43,14 @@ def main(argv: list[str]) -> int:
         p = plan.pivots[0]
         used = [a for a in plan.attempts if a.strategy == "pivot_pose" and a.status == "used"]
         res = jp.simulate(plan, noise=NoiseModel.paper(), n=1000, seed=321)
+        dropped = 100 * res.summary()["not_held_rate"]
         line = (f"{name}: warm plan_task {wall:.2f} s; pivot g_p {p.g_p:.2f} m/s^2, alpha "
                 f"{math.degrees(p.alpha):+.1f} deg, d {p.d * 1e3:.2f} mm, theta_f "
-                f"{math.degrees(p.theta_f):.2f} deg, estimate {p.success_probability:.3f}; "
+                f"{math.degrees(p.theta_f):.2f} deg, estimate {p.success_probability:.3f}, "
+                f"released at {p.t_stop - p.stop.braking[1] + p.stop.t_release:.3f} s at "
+                f"{p.speed:.2f} m/s, {plan.duration:.2f} s in all; "
                 f"{used[0].base if used else 'the path orientation'}; single shot "
-                f"{100 * res.success_rate:.1f} % (not held {100 * res.summary()['not_held_rate']:.1f} %)")
+                f"{100 * res.success_rate:.1f} % (dropped: not held {dropped:.1f} %)")
         if "--corrective" in argv:
             full = jp.simulate(plan, noise=NoiseModel.paper(), n=1000, seed=321,
                                corrective=True)  # fmt: skip

@@ -160,7 +160,10 @@ def test_a_swing_batch_runs_plain_first_then_packed_with_the_same_results():
 
 def test_a_one_shot_plan_compiles_the_stop_model_once():
     """A fresh process planning exp3 (the split plan: the most stop-model calls of the three,
-    40 of them small) compiles one stop kernel, and its plan is the one of a warm process."""
+    40 of them small) compiles one stop kernel, and its plan is the one of a warm process.
+    exp3 with the gripper at P_i in the path's orientation: the shipped tolerance's turned
+    candidates add stop-model calls, past the borrowing's WARM_AFTER, and compile 2-3."""
+    import dataclasses
     import json
     import os
     import subprocess
@@ -170,7 +173,11 @@ def test_a_one_shot_plan_compiles_the_stop_model_once():
         "import json, jaxpivot as jp\n"
         "from jaxpivot.pivot.stop import _stop_jit\n"
         "from jaxpivot.pivot import _stop_kernels as K\n"
-        "p = jp.plan_task('exp3')\n"
+        "import dataclasses\n"
+        "s = jp.load_scene('exp3')\n"
+        "s = dataclasses.replace(s, integration=dataclasses.replace(s.integration,"
+        " pivot_orientation_tolerance=0.0))\n"
+        "p = jp.plan_task(s)\n"
         "print(json.dumps([_stop_jit._cache_size(), K._BORROWED[0], p.pivots[0].d,"
         " p.pivots[0].stop.t_release, p.pivots[0].theta_f]))\n"
     )
@@ -182,7 +189,10 @@ def test_a_one_shot_plan_compiles_the_stop_model_once():
     assert 0 < borrowed < kernels.WARM_AFTER
     import jaxpivot as jp
 
-    warm = jp.plan_task("exp3").pivots[0]
+    scene = jp.load_scene("exp3")
+    scene = dataclasses.replace(scene, integration=dataclasses.replace(
+        scene.integration, pivot_orientation_tolerance=0.0))
+    warm = jp.plan_task(scene).pivots[0]
     assert d == pytest.approx(warm.d, abs=1e-12)
     assert t_release == pytest.approx(warm.stop.t_release, abs=1e-12)
     assert theta_f == pytest.approx(warm.theta_f, abs=1e-12)

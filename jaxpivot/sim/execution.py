@@ -282,9 +282,8 @@ def _braking_pivot(params, piv, theta_true, d, e):
     faster from the release point on and its acceleration turns by ``e.direction`` in the
     plane; returns the rest angles and Regime codes, (n,) each."""
     from jaxpivot.action.release import scaled_time
-    from jaxpivot.pivot.stop import stop_swing
-
     from jaxpivot.pivot.dynamics import Regime
+    from jaxpivot.pivot.stop import stop_swing
 
     k, forcing = 1.0 + e.speed, piv.stop.forcing
     t = np.maximum(scaled_time(forcing, piv.stop.t_release, k) + e.release_time, forcing.t0)

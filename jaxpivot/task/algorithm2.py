@@ -263,8 +263,9 @@ def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
     (:func:`jaxpivot.task.pivot_pose.pivot_turns`, within the scene's
     ``pivot_orientation_tolerance``; none at 0): IK with the object held (limits,
     collisions), a run-up along r_perp there, the action solved, for the first reachable turn
-    of each kind per point (``PivotTurn.kind``: one hanging pose, one half turn, in
-    :func:`pivot_turns`' order). Each try is a
+    per point in :func:`pivot_turns`' order (a hanging pose where one is reachable, else the
+    half turn; on exp3 the half turns solved beside the hanging ones never won, at 1.4x the
+    planning time). Each try is a
     :class:`~jaxpivot.task.pivot_pose.PivotPoseAttempt` in ``ctx.attempts``, ``"not_better"``
     until :func:`split` keeps one (``"used"``); failures also go to ``reasons``."""
     from jaxpivot.task import pivot_pose as pp
@@ -274,16 +275,16 @@ def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
     sign = 1.0 if ctx.scene.theta_d >= theta0 else -1.0
     found = []
     for i in picked:
-        solved: set[str] = set()
+        solved = False
         for turn in pp.pivot_turns(rb.plane_frame(path[i])[:3, :3], ctx.scene.theta_d,
                                    rb.gravity, tol):  # fmt: skip
-            if turn.kind in solved:
-                continue
+            if solved:
+                break
             tag = f"P_{i} turned {np.rad2deg(turn.angle):.1f} deg ({turn.label})"
             ctx.stages.enter(f"split candidate {tag}")
             try:
                 q_t = pp.resolve_turn(ctx, path[i], turn)
-                solved.add(turn.kind)
+                solved = True
                 q_a = _approach_waypoint(ctx, q_t, -sign * rb.r_perp(q_t, theta0),
                                          scales=(1.0, 0.5, 0.3, 0.2))  # fmt: skip
                 if q_a is None:

@@ -16,8 +16,9 @@ either side, friction damps its swing about it, and the landing depends far less
 :func:`pivot_turns` gives the candidate turns at a path point: the shortest rotation about the
 pivot point that brings the object's theta_d axis down (or as far toward it as the tolerance
 allows), that one turned further about the vertical through the pivot point by ``YAWS`` (which
-keeps the object hanging: other reaches and run-up directions), and half of it. :func:`turned_pose` is
-the gripper pose it asks for, :func:`resolve_turn` a collision-free joint vector for it.
+keeps the object hanging: other reaches and run-up directions), and half of it.
+:func:`turned_pose` is the gripper pose it asks for, :func:`resolve_turn` a collision-free
+joint vector for it.
 Each try is a :class:`PivotPoseAttempt` in ``Plan.attempts``.
 Angles in rad, lengths in m, world = robot base frame.
 """
@@ -54,12 +55,6 @@ class PivotTurn(NamedTuple):
     alpha: float  # rad: eq. 1's alpha there
     hang_error: float  # rad: the angle between the object's theta_d axis and straight down
     label: str  # what it is, for the attempt's base ("hang", "hang, yaw +30 deg", "half")
-
-    @property
-    def kind(self) -> str:
-        """``"half"`` for the half turn, else ``"hang"`` (the hanging poses and the turn
-        toward hanging): the planner solves the first reachable turn of each kind."""
-        return "half" if self.label == "half" else "hang"
 
 
 @dataclasses.dataclass(frozen=True)
