@@ -262,10 +262,10 @@ def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
     """The pivot at each picked P_i's position with the gripper turned so that gravity helps
     (:func:`jaxpivot.task.pivot_pose.pivot_turns`, within the scene's
     ``pivot_orientation_tolerance``; none at 0): IK with the object held (limits,
-    collisions), a run-up along r_perp there, the action solved, for the first reachable turn
-    per point in :func:`pivot_turns`' order (a hanging pose where one is reachable, else the
-    half turn; on exp3 the half turns solved beside the hanging ones never won, at 1.4x the
-    planning time). Each try is a
+    collisions), a run-up along r_perp there, the action solved: turns in :func:`pivot_turns`'
+    order until one per point has a planned run-up and gets its action (a hanging pose where
+    one is reachable, else the half turn; on exp3 the half turns solved beside the hanging
+    ones never won, at 1.4x the planning time). Each try is a
     :class:`~jaxpivot.task.pivot_pose.PivotPoseAttempt` in ``ctx.attempts``, ``"not_better"``
     until :func:`split` keeps one (``"used"``); failures also go to ``reasons``."""
     from jaxpivot.task import pivot_pose as pp
@@ -284,13 +284,13 @@ def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
             ctx.stages.enter(f"split candidate {tag}")
             try:
                 q_t = pp.resolve_turn(ctx, path[i], turn)
-                solved = True
                 q_a = _approach_waypoint(ctx, q_t, -sign * rb.r_perp(q_t, theta0),
                                          scales=(1.0, 0.5, 0.3, 0.2))  # fmt: skip
                 if q_a is None:
                     raise CandidateFailed("no run-up along r_perp within the joint limits")
                 seg_path = plan_segment_path(ctx, path[0], q_t, theta0, waypoints=[q_a],
                                              line=False, to_goal=False)  # fmt: skip
+                solved = True  # the costly part: one per point
                 segs, pivs = pivot_at_end(ctx, seg_path, theta0, 0.0)
             except CandidateFailed as e:
                 reasons.append(f"{tag}: {e}")

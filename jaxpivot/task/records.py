@@ -223,8 +223,9 @@ class StrategyAttempt:
     branch of Algorithms 1 and 2 ran.
 
     Attributes:
-        strategy: ``"direct"``, ``"waypoint"``, ``"split"`` or ``"roll"`` (a rolled goal,
-            :mod:`jaxpivot.task.roll`; the attempts inside it have a ``"roll +x deg: "`` base).
+        strategy: ``"direct"``, ``"waypoint"``, ``"split"``, ``"roll"`` (a rolled goal,
+            :mod:`jaxpivot.task.roll`; the attempts inside it have a ``"roll +x deg: "`` base)
+            or ``"pivot_pose"`` (a turned split pose, :mod:`jaxpivot.task.pivot_pose`).
         base: the path it ran on: ``"direct"``, ``"waypoint eq11"``, ``"waypoints eq11+up"``
             (the union of Algorithm 1's retry), ...
         seed: the planner seed of this try (a re-plan of sec. V-C has a new one).
