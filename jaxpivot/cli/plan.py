@@ -59,6 +59,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="let the release aim up to this far short of theta_d (deg, 0 to 90; "
                    "default 0 = off; braking stop model only): a first shot for the full "
                    "strategy, which a corrective re-pivot finishes")
+    p.add_argument("--repivot-from-deg", type=float, action="append", default=None,
+                   metavar="DEG",
+                   help="append a corrective re-pivot from the object read at DEG after the "
+                   "plan's last pivot (grip, back-off, return with a release during its "
+                   "braking; braking stop model only): its segments, gripper events and pivot "
+                   "go into every output; repeat for one more re-pivot from each reading")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-html", action="store_true",
                    help="skip the 3D replay page replay.html (`jaxpivot view DIR` writes it later)")
@@ -84,6 +90,7 @@ def run(args) -> int:
     check_output(args.out, force=args.force)
     roll = None if args.roll_tolerance_deg is None else _roll_rad(args.roll_tolerance_deg)
     undershoot = _deg_in(args.undershoot_deg, "--undershoot-deg")
+    repivots = _readings(args.repivot_from_deg, args.stop_model)
     scene = load_scene(args.scene)
     with output_lock(args.out):  # a second run on the same --out fails here, at once
         from jaxpivot.arm.robot import shared_robot
@@ -94,6 +101,7 @@ def run(args) -> int:
                          split_rule=args.split_rule, replans=args.replans,
                          finger_distances=args.finger_distances, roll_tolerance=roll,
                          undershoot=undershoot)  # fmt: skip
+        plan = _repivots(plan, scene, repivots)
         files = _write(plan, shared_robot(scene.robot, scene.arm), args)
     print(format_plan(plan, time.perf_counter() - t0))
     print(f"wrote {len(files)} files to {args.out}"
@@ -132,6 +140,37 @@ def _write(plan, robot, args) -> list:
                 write_rosbag(plan, bag, robot=robot)
             names = sorted(p.name for p in tmp.iterdir())
     return [Path(args.out) / n for n in names] + ([Path(args.rosbag)] if args.rosbag else [])
+
+
+def _readings(degs, stop_model: str) -> tuple[float, ...]:
+    """--repivot-from-deg readings in rad; InvalidInputError for a non-finite or out-of-turn
+    value, or with a stop model other than braking."""
+    from jaxpivot.errors import InvalidInputError
+
+    if not degs:
+        return ()
+    if stop_model != "braking":
+        raise InvalidInputError(f"--repivot-from-deg needs --stop-model braking (a re-pivot "
+                                f"starts at the braking stop's rest pose), got {stop_model!r}")
+    for deg in degs:
+        if not (math.isfinite(deg) and abs(deg) <= 360.0):
+            raise InvalidInputError(f"--repivot-from-deg must be a finite angle in [-360, 360] "
+                                    f"deg, got {deg!r}")  # fmt: skip
+    return tuple(math.radians(d) for d in degs)
+
+
+def _repivots(plan, scene, readings):
+    """``plan`` extended by one braking re-pivot per reading (rad), in order
+    (:func:`jaxpivot.sim.executor.replan`)."""
+    from jaxpivot.sim.executor import replan
+    from jaxpivot.task.repivot import repivot_context
+
+    if not readings:
+        return plan
+    ctx = repivot_context(plan, scene)
+    for theta in readings:
+        plan = replan(plan, theta, max_pivots=len(plan.pivots) + 1, ctx=ctx)
+    return plan
 
 
 def _roll_rad(deg: float) -> float:

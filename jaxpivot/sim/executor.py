@@ -120,6 +120,15 @@ class OnlineExecution:
         true_params: the true object. nominal: the planner's starting coefficients.
         theta_d, delta, accept: rad. learn: the estimate was updated. noise: the NoiseModel.
         stations: the stations used. n, seed.
+        stop_model: ``"braking"`` (station pivots as real motions,
+            :mod:`jaxpivot.sim.online_braking`) or ``"instantaneous"`` (eq. 6's stop).
+        d: commanded finger distance, m, (n, K) (NaN where the run did not pivot).
+        t_release: the release instant on the motion's clock, s, (n, K) (braking; NaN
+            otherwise). predicted: the rest angle the run's estimate predicted, rad, (n, K).
+        motion: int (n, K): 0 no pivot, 1 on the path's braking, 2 on a re-pivot motion at the
+            station (braking), 1 for an instantaneous pivot.
+        refused: per station, the lines of the runs refused there (braking; "" the station's
+            motion itself when it was refused: its reason first).
     """
 
     theta: np.ndarray
@@ -138,6 +147,12 @@ class OnlineExecution:
     stations: tuple
     n: int
     seed: int
+    stop_model: str = "instantaneous"
+    d: np.ndarray | None = None
+    t_release: np.ndarray | None = None
+    predicted: np.ndarray | None = None
+    motion: np.ndarray | None = None
+    refused: tuple = ()
 
     @property
     def errors(self) -> np.ndarray:
@@ -194,11 +209,13 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
                    seed: int = 0, learn: bool = True, accept: float | None = None,
                    max_pivots: int = 8, method: str = "refine", d_set=PAPER_FINGER_DISTANCES,
                    omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
-                   estimator_options: dict | None = None) -> OnlineExecution:  # fmt: skip
+                   estimator_options: dict | None = None, plan=None, scene=None,
+                   stop_model: str | None = None, ctx=None) -> OnlineExecution:  # fmt: skip
     """Simulate ``n`` runs of the on-line estimation loop along ``stations`` (module docstring).
 
     Args:
-        stations: :class:`Station` s in path order (at most ``max_pivots`` are used).
+        stations: :class:`Station` s in path order (at most ``max_pivots`` are used; from
+            :func:`stations_along` for the braking loop).
         theta0: the perceived initial angle the plan starts from, rad (the true one is off by
             the reading's error). theta_d: the desired angle, rad.
         nominal: the planner's object (the estimator's prior centre). true_params: the object
@@ -208,51 +225,144 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
             keep the nominal coefficients). accept: a run is done when its reading lies
             within this of theta_d, rad (default delta / 2; 0 pivots at every station).
         max_pivots: at most this many stations (1..8 in the paper's sense; any >= 1).
-        method: the action solver (``"refine"``, ``"robust"``: then under ``noise`` without
-            its friction error, ...), d_set (m), omega_max (rad/s), delta (rad): as for
-            :func:`jaxpivot.action.solve.solve_actions`.
+        method: the instantaneous loop's action solver (``"refine"``, ``"robust"``: then under
+            ``noise`` without its friction error, ...), d_set (m), omega_max (rad/s), delta
+            (rad): as for :func:`jaxpivot.action.solve.solve_actions`; the braking loop uses
+            the plan's release solver and finger distances, and ``delta``.
         estimator_options: keywords for :class:`jaxpivot.fit.online.OnlineEstimator`.
+        plan: the plan whose path the stations lie on; with a braking first pivot the
+            station pivots are real motions under the braking stop model
+            (:mod:`jaxpivot.sim.online_braking`). scene: its scene (default the plan's).
+        stop_model: ``"braking"`` (the default for a braking ``plan``) or
+            ``"instantaneous"`` (eq. 6's stop with a motion along +-r_perp: the paper's
+            model, the default without a plan).
+        ctx: the braking loop's planning context (default
+            :func:`jaxpivot.task.repivot.repivot_context` of ``plan`` with its releases robust
+            under ``noise`` without its friction error).
 
     Returns:
         :class:`OnlineExecution`.
     """
-    from jaxpivot.fit.online import OnlineEstimator
-
     noise = NoiseModel.paper() if noise is None else noise
     if not isinstance(noise, NoiseModel):
         raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
     stations, accept = _checked(stations, max_pivots, delta, accept, theta0, theta_d)
+    if _braking(plan, stop_model):
+        from jaxpivot.sim.online_braking import BrakingStations, online_context
+
+        ctx = online_context(plan, scene, noise) if ctx is None else ctx
+        step = BrakingStations.build(plan, stations, ctx, delta)
+    else:
+        options = {"method": method, "d_set": d_set, "omega_max": omega_max, "delta": delta}
+        if method == "robust":  # the robust choice under the runs' own errors
+            options["noise"] = noise.replace(friction=0.0)
+        step = _Instantaneous(nominal, options, float(theta_d), int(seed))
     n, rng = _count(n), np.random.default_rng(seed)
-    K = len(stations)
-    est = [OnlineEstimator(nominal, **(estimator_options or {})) for _ in range(n)]
-    e = noise.sample(n, rng)
-    theta = np.full((n, K + 1), np.nan)
-    seen = np.full((n, K + 1), np.nan)
-    mu, sk = np.full((n, K + 1), float(nominal.mu)), np.full((n, K + 1), float(nominal.sigma_k))
-    pivoted, infeasible = np.zeros((n, K), bool), np.zeros((n, K), bool)
-    theta[:, 0], seen[:, 0], bias = theta0 - e.theta0, np.full(n, float(theta0)), e.bias
-    options = {"method": method, "d_set": d_set, "omega_max": omega_max, "delta": delta}
-    if method == "robust":  # the robust choice under the runs' own errors
-        options["noise"] = noise.replace(friction=0.0)
+    loop = _Loop.start(n, len(stations), float(theta0), nominal, noise.sample(n, rng),
+                       estimator_options)  # fmt: skip
     for k, st in enumerate(progress(stations, "on-line pivots")):
-        th, ob = theta[:, k].copy(), seen[:, k].copy()
+        loop.station(k, st, step, rng, noise, true_params, theta_d, accept, learn)
+    return OnlineExecution(loop.theta, loop.seen, loop.pivoted, loop.infeasible, loop.mu,
+                           loop.sk, true_params, nominal, float(theta_d), float(delta),
+                           float(accept), bool(learn), noise, stations, n, int(seed),
+                           step.stop_model, motion=loop.motion, refused=tuple(loop.refused),
+                           **loop.rec)  # fmt: skip
+
+
+def _braking(plan, stop_model) -> bool:
+    """Whether the loop runs the braking station pivots; InvalidInputError for a bad choice."""
+    braking = plan is not None and bool(plan.pivots) and plan.pivots[0].stop is not None
+    if stop_model is None:
+        return braking
+    if stop_model not in ("braking", "instantaneous"):
+        raise InvalidInputError(f"stop_model must be 'braking' or 'instantaneous', got "
+                                f"{stop_model!r}")  # fmt: skip
+    if stop_model == "braking" and not braking:
+        raise InvalidInputError("stop_model='braking' needs the braking plan whose path the "
+                                "stations lie on (plan=, its first pivot with a stop)")
+    return stop_model == "braking"
+
+
+@dataclasses.dataclass(eq=False)
+class _Loop:
+    """The arrays of :class:`OnlineExecution` as the loop fills them, and the estimators."""
+
+    theta: np.ndarray
+    seen: np.ndarray
+    mu: np.ndarray
+    sk: np.ndarray
+    pivoted: np.ndarray
+    infeasible: np.ndarray
+    rec: dict
+    motion: np.ndarray
+    est: list
+    bias: np.ndarray
+    refused: list = dataclasses.field(default_factory=list)
+
+    @classmethod
+    def start(cls, n, K, theta0, nominal, e, estimator_options) -> _Loop:
+        from jaxpivot.fit.online import OnlineEstimator
+
+        full = lambda v: np.full((n, K + 1), v)  # noqa: E731
+        theta, seen = full(np.nan), full(np.nan)
+        theta[:, 0], seen[:, 0] = theta0 - e.theta0, theta0
+        return cls(theta, seen, full(float(nominal.mu)), full(float(nominal.sigma_k)),
+                   np.zeros((n, K), bool), np.zeros((n, K), bool),
+                   {f: np.full((n, K), np.nan) for f in ("d", "t_release", "predicted")},
+                   np.zeros((n, K), int),
+                   [OnlineEstimator(nominal, **(estimator_options or {})) for _ in range(n)],
+                   e.bias)  # fmt: skip
+
+    def station(self, k, st, step, rng, noise, true_params, theta_d, accept, learn) -> None:
+        """Station ``k``: choose, execute, read, learn (the module docstring's steps)."""
+        th, ob = self.theta[:, k].copy(), self.seen[:, k].copy()
+        n = th.shape[0]
         go = np.isfinite(ob) & (np.abs(ob - theta_d) > accept)
-        act = _actions(mu[:, k], sk[:, k], ob, theta_d, st, nominal, options, seed + k)
-        go_ok = go & act.feasible
-        infeasible[:, k] = go & ~act.feasible
-        e = noise.sample(n, rng, bias=bias)
-        moved = _swing(true_params, noise, e, th, ob, act, st)
-        theta[:, k + 1] = np.where(go_ok, moved, th)
-        e = noise.sample(n, rng, bias=bias)
-        seen[:, k + 1] = np.where(go_ok, theta[:, k + 1] + e.theta_f, ob)
-        pivoted[:, k] = go_ok
-        mu[:, k + 1], sk[:, k + 1] = mu[:, k], sk[:, k]
+        ok = step.choose(k, st, go, ob, self.mu[:, k], self.sk[:, k])
+        self.refused.append(step.refused)
+        go_ok = go & ok
+        self.infeasible[:, k] = go & ~ok
+        e = noise.sample(n, rng, bias=self.bias)
+        moved = step.execute(true_params, noise, e, th, ob, st)
+        step.record(self.rec, self.motion, k, go_ok)
+        self.theta[:, k + 1] = np.where(go_ok, moved, th)
+        e = noise.sample(n, rng, bias=self.bias)
+        self.seen[:, k + 1] = np.where(go_ok, self.theta[:, k + 1] + e.theta_f, ob)
+        self.pivoted[:, k] = go_ok
+        self.mu[:, k + 1], self.sk[:, k + 1] = self.mu[:, k], self.sk[:, k]
         if learn:
-            _update(est, go_ok & np.isfinite(seen[:, k + 1]), ob, act, st, seen[:, k + 1],
-                    mu[:, k + 1], sk[:, k + 1])  # fmt: skip
-    return OnlineExecution(theta, seen, pivoted, infeasible, mu, sk, true_params, nominal,
-                           float(theta_d), float(delta), float(accept), bool(learn), noise,
-                           stations, n, int(seed))  # fmt: skip
+            step.learn(self.est, go_ok & np.isfinite(self.seen[:, k + 1]), ob,
+                       self.seen[:, k + 1], self.mu[:, k + 1], self.sk[:, k + 1], st)  # fmt: skip
+
+
+@dataclasses.dataclass(eq=False)
+class _Instantaneous:
+    """The instantaneous station pivot (eq. 6's stop, the paper's model): the action
+    (d, omega0) by ``solve_actions`` for all runs at once, the swing of ``swing_flat``."""
+
+    nominal: ObjectParams
+    options: dict
+    theta_d: float
+    seed: int
+    stop_model: str = "instantaneous"
+    refused: tuple = ()
+    act: object = None
+
+    def choose(self, k, st, go, reading, mu, sk) -> np.ndarray:
+        self.act = _actions(mu, sk, reading, self.theta_d, st, self.nominal, self.options,
+                            self.seed + k)  # fmt: skip
+        return np.asarray(self.act.feasible, bool)
+
+    def execute(self, true_params, noise, e, th, ob, st) -> np.ndarray:
+        return _swing(true_params, noise, e, th, ob, self.act, st)
+
+    def record(self, rec, motion, k, go_ok) -> None:
+        rec["d"][:, k] = np.where(go_ok, self.act.d, np.nan)
+        rec["predicted"][:, k] = np.where(go_ok, self.act.theta_f, np.nan)
+        motion[:, k] = go_ok
+
+    def learn(self, est, mask, before, after, mu_out, sk_out, st) -> None:
+        _update(est, mask, before, self.act, st, after, mu_out, sk_out)
 
 
 def _checked(stations, max_pivots, delta, accept, theta0, theta_d):

@@ -1,0 +1,139 @@
+"""The on-line loop's station pivots as real motions under the braking stop model (issue 28,
+part 4): the arm brakes into each station (or re-pivots there), the release solver chooses
+with the run's estimate, torques and collisions are checked, the estimator learns from
+stop-model trials; and the CLI writes a plan extended by a re-pivot."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from jaxpivot.action.noise import NoiseModel
+from jaxpivot.arm.robot import shared_robot
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.pivot.stop import stop_swing
+from jaxpivot.sim.executor import execute_online, mismatched, stations_along
+from jaxpivot.sim.online_braking import PATH, REPIVOT, online_context, station_motions
+from jaxpivot.task.algorithm1 import plan_task
+
+
+@pytest.fixture(scope="module")
+def exp2():
+    plan = plan_task("exp2")
+    robot = shared_robot(plan.scene_data.robot, plan.scene_data.arm)
+    return plan, stations_along(plan, robot)
+
+
+def test_a_station_pivot_lands_where_the_braking_model_predicts(exp2):
+    """The true object is the nominal one and nothing errs: the first station's pivot (the
+    arm braking into it along the path) lands exactly where the stop model predicts for the
+    chosen release on that motion's forcing table, within delta of theta_d."""
+    plan, st = exp2
+    sc = plan.scene_data
+    P = sc.object.params
+    res = execute_online(st, sc.theta0, sc.theta_d, P, P, noise=NoiseModel.none(), n=1,
+                         plan=plan, max_pivots=1)  # fmt: skip
+    assert res.stop_model == "braking" and res.pivoted[0, 0]
+    assert res.motion[0, 0] in (PATH, REPIVOT)
+    np.testing.assert_allclose(res.theta[0, 1], res.predicted[0, 0], atol=1e-9)
+    assert abs(res.theta[0, 1] - sc.theta_d) <= sc.integration.delta
+    # the prediction is the stop model's on the station's motion (the path's braking here)
+    ctx = online_context(plan, None, NoiseModel.none())
+    m = station_motions(ctx, plan, st[:1])[0]
+    assert res.motion[0, 0] == PATH and m.window[0] <= res.t_release[0, 0] <= m.window[1]
+    want = float(stop_swing(P, sc.theta0, res.d[0, 0], m.forcing, res.t_release[0, 0]).theta_f)
+    assert res.theta[0, 1] == pytest.approx(want, abs=1e-9)
+    # the motion is rest to rest, within the joint limits, into the station's pose
+    tr = m.trajectory
+    assert tr.feasible and not tr.final_velocity_nonzero
+    np.testing.assert_allclose(m.path[-1], m.q, atol=0)
+    # the paper's instantaneous loop stays available on the same stations
+    old = execute_online(st, sc.theta0, sc.theta_d, P, P, noise=NoiseModel.none(), n=1,
+                         plan=plan, max_pivots=1, stop_model="instantaneous")  # fmt: skip
+    assert old.stop_model == "instantaneous" and np.isnan(old.t_release).all()
+
+
+def test_the_estimate_converges_toward_the_true_friction_over_stations(exp2):
+    """A constructed mismatch (mu x 1.3, sigma_k x 0.8), a pivot at every station (accept = 0)
+    seen through the camera: the stop-model trials move every run's estimate toward the
+    truth, and the loop without learning keeps the nominal coefficients."""
+    plan, st = exp2
+    sc = plan.scene_data
+    P, T = sc.object.params, mismatched(sc.object.params)
+    camera = NoiseModel.paper().replace(finger_distance=0.0, speed=0.0, direction=0.0,
+                                        release_time=0.0)  # fmt: skip
+    res = execute_online(st[:4], sc.theta0, sc.theta_d, P, T, noise=camera, n=3, seed=3,
+                         plan=plan, accept=0.0)  # fmt: skip
+    assert res.pivoted.mean() >= 0.75
+    err = np.hypot(res.mu / T.mu - 1, res.sigma_k / T.sigma_k - 1)  # (n, K + 1)
+    assert np.all(err[:, -1] < 0.6 * err[:, 0]), err
+    assert np.all(res.mu[:, 0] == P.mu)  # column 0: the prior
+
+
+def test_a_station_needing_more_torque_than_allowed_is_refused(exp2):
+    """With effort limits a third of the robot file's, the arm cannot hold its path against
+    gravity: every station's motion is refused with the timing law's reason and no run
+    pivots there (the runs keep their angle)."""
+    plan, st = exp2
+    sc = plan.scene_data
+    ctx = online_context(plan, None, NoiseModel.none())
+    weak = copy.copy(ctx.robot)
+    weak.effort_limits = ctx.robot.effort_limits / 3.0
+    weak_ctx = dataclasses.replace(ctx, robot=weak)
+    motions = station_motions(weak_ctx, plan, st[:2])
+    assert all(not m.ok and "timing law infeasible" in m.reason for m in motions), motions
+    P = sc.object.params
+    res = execute_online(st[:2], sc.theta0, sc.theta_d, P, P, noise=NoiseModel.none(), n=2,
+                         plan=plan, ctx=weak_ctx)  # fmt: skip
+    assert not res.pivoted.any() and res.infeasible.all()
+    np.testing.assert_array_equal(res.theta[:, -1], res.theta[:, 0])
+    assert "timing law infeasible" in res.refused[0][0]
+    # the robot file's limits plan the same stations
+    assert all(m.ok for m in station_motions(ctx, plan, st[:2]))
+
+
+def test_bad_choices_are_refused(exp2):
+    plan, st = exp2
+    sc = plan.scene_data
+    P = sc.object.params
+    with pytest.raises(InvalidInputError, match="stop_model must be"):
+        execute_online(st, sc.theta0, sc.theta_d, P, P, plan=plan, stop_model="eq6")
+    with pytest.raises(InvalidInputError, match="needs the braking plan"):
+        execute_online(st, sc.theta0, sc.theta_d, P, P, stop_model="braking")
+    ctx = online_context(plan, None, NoiseModel.none())
+    with pytest.raises(InvalidInputError, match="increasing indices"):
+        station_motions(ctx, plan, st[::-1])
+
+
+def test_the_cli_writes_a_plan_extended_by_a_repivot(tmp_path, capsys):
+    """``jaxpivot plan exp2 --repivot-from-deg 6``: the plan's files hold the re-pivot's two
+    segments (back-off with its grip, return with its release) and its pivot; the folder
+    reads back as a replay's input."""
+    from jaxpivot.cli.app import main
+    from jaxpivot.sim._replay_input import read_plan
+
+    out = tmp_path / "p"
+    assert main(["plan", "exp2", "--out", str(out), "--no-html", "--no-figures",
+                 "--repivot-from-deg", "6"]) == 0  # fmt: skip
+    text = capsys.readouterr().out
+    assert "pivot 1: theta 6.00 ->" in text
+    doc = json.loads((out / "plan.json").read_text())
+    assert len(doc["pivots"]) == 2
+    k = doc["pivots"][1]["segment"]
+    events = [json.loads((out / f"trajectory_{j}.json").read_text())["gripper_events"]
+              for j in (k - 1, k)]  # fmt: skip
+    assert [e["what"] for e in events[0]] == ["grip"]
+    assert [e["what"] for e in events[1]] == ["release"]
+    back = read_plan(out)
+    assert len(back.pivots) == 2 and back.pivots[1].stop_model == "braking"
+    assert back.pivots[1].theta0 == pytest.approx(math.radians(6.0))
+    # bad readings and stop models: one line, exit 2, before any planning
+    for extra in (["--repivot-from-deg", "nan"], ["--repivot-from-deg", "400"],
+                  ["--repivot-from-deg", "6", "--stop-model", "paper"]):  # fmt: skip
+        assert main(["plan", "exp2", "--out", str(tmp_path / "q"), *extra]) == 2
+        assert "--repivot-from-deg" in capsys.readouterr().err
