@@ -5,7 +5,6 @@ stop-model trials; and the CLI writes a plan extended by a re-pivot."""
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 import math
@@ -59,42 +58,56 @@ def test_a_station_pivot_lands_where_the_braking_model_predicts(exp2):
 
 
 def test_the_estimate_converges_toward_the_true_friction_over_stations(exp2):
-    """A constructed mismatch (mu x 1.3, sigma_k x 0.8), a pivot at every station (accept = 0)
+    """A constructed mismatch (mu x 1.5, sigma_k x 0.6), a pivot at every station (accept = 0)
     seen through the camera: the stop-model trials move every run's estimate toward the
-    truth, and the loop without learning keeps the nominal coefficients."""
+    truth, sigma_k most (the swings in a braking gripper are short: mu, the viscous term,
+    is barely observable in them)."""
     plan, st = exp2
     sc = plan.scene_data
-    P, T = sc.object.params, mismatched(sc.object.params)
+    P = sc.object.params
+    T = mismatched(P, 1.5, 0.6)
     camera = NoiseModel.paper().replace(finger_distance=0.0, speed=0.0, direction=0.0,
                                         release_time=0.0)  # fmt: skip
     res = execute_online(st[:4], sc.theta0, sc.theta_d, P, T, noise=camera, n=3, seed=3,
                          plan=plan, accept=0.0)  # fmt: skip
-    assert res.pivoted.mean() >= 0.75
+    assert res.pivoted.all()
     err = np.hypot(res.mu / T.mu - 1, res.sigma_k / T.sigma_k - 1)  # (n, K + 1)
     assert np.all(err[:, -1] < 0.6 * err[:, 0]), err
+    sk_err = np.abs(res.sigma_k / T.sigma_k - 1)
+    assert np.all(sk_err[:, -1] < 0.35 * sk_err[:, 0]), sk_err
     assert np.all(res.mu[:, 0] == P.mu)  # column 0: the prior
+    # without learning the same loop keeps the nominal coefficients
+    fixed = execute_online(st[:2], sc.theta0, sc.theta_d, P, T, noise=camera, n=3, seed=3,
+                           plan=plan, accept=0.0, learn=False)  # fmt: skip
+    assert np.all(fixed.mu == P.mu) and np.all(fixed.sigma_k == P.sigma_k)
 
 
 def test_a_station_needing_more_torque_than_allowed_is_refused(exp2):
-    """With effort limits a third of the robot file's, the arm cannot hold its path against
-    gravity: every station's motion is refused with the timing law's reason and no run
-    pivots there (the runs keep their angle)."""
+    """One joint's torque limit set below what holding the first station's pose against
+    gravity takes: the motion into that station is refused with the timing law's reason, no
+    run pivots there (the runs keep their angle) and the refusal is reported."""
     plan, st = exp2
     sc = plan.scene_data
     ctx = online_context(plan, None, NoiseModel.none())
-    weak = copy.copy(ctx.robot)
-    weak.effort_limits = ctx.robot.effort_limits / 3.0
-    weak_ctx = dataclasses.replace(ctx, robot=weak)
-    motions = station_motions(weak_ctx, plan, st[:2])
-    assert all(not m.ok and "timing law infeasible" in m.reason for m in motions), motions
+    tau = np.asarray(ctx.timing_options["torque_limits"], float)
+    assert np.all(tau <= ctx.robot.effort_limits)  # the planner's limits: within the efforts
+    q1 = station_motions(ctx, plan, st[:1])[0].q
+    hold = np.abs(ctx.robot.motor_torque(q1, np.zeros_like(q1), np.zeros_like(q1)))
+    j = int(np.argmax(hold))
+    weak = tau.copy()
+    weak[j] = 0.8 * hold[j]
+    weak_ctx = dataclasses.replace(ctx, timing_options={**ctx.timing_options,
+                                                        "torque_limits": weak})
+    (m,) = station_motions(weak_ctx, plan, st[:1])
+    assert not m.ok and "timing law infeasible" in m.reason, m.reason
     P = sc.object.params
-    res = execute_online(st[:2], sc.theta0, sc.theta_d, P, P, noise=NoiseModel.none(), n=2,
+    res = execute_online(st[:1], sc.theta0, sc.theta_d, P, P, noise=NoiseModel.none(), n=2,
                          plan=plan, ctx=weak_ctx)  # fmt: skip
     assert not res.pivoted.any() and res.infeasible.all()
     np.testing.assert_array_equal(res.theta[:, -1], res.theta[:, 0])
-    assert "timing law infeasible" in res.refused[0][0]
-    # the robot file's limits plan the same stations
-    assert all(m.ok for m in station_motions(ctx, plan, st[:2]))
+    assert res.refused[0][0].startswith("station 1: the motion into the station: timing law")
+    # the planner's own limits plan the same station
+    assert station_motions(ctx, plan, st[:1])[0].ok
 
 
 def test_bad_choices_are_refused(exp2):

@@ -10,24 +10,36 @@ starts from (e.g. ``mismatched(params, 1.3, 0.8)``: mu x 1.3, sigma_k x 0.8):
 1. the camera reads the object's angle (the run's calibration bias plus an image's noise,
    :class:`jaxpivot.action.noise.NoiseModel`); a run whose reading already lies within
    ``accept`` of theta_d is done (it moves on to the goal without pivoting again);
-2. otherwise the action (d, omega0) from the reading to theta_d is chosen with the run's
-   current estimate (:func:`jaxpivot.action.solve.solve_actions`, all runs in one call) for the
-   gravity (g_p, alpha) of the next :class:`Station` along the path;
-3. the true object swings with the executed action (finger, speed and direction errors, the
-   instantaneous stop of eq. 6: the model :class:`jaxpivot.fit.online.OnlineEstimator` fits);
-4. the camera reads the rest angle; the estimator adds the trial (reading before, commanded
-   action, gravity, reading after) and re-estimates mu and sigma_k; the rest of the path is
-   the remaining stations, carrying the object at its new angle.
+2. otherwise each run's pivot at the next :class:`Station` along the path is chosen with the
+   run's current estimate, and
+3. the true object swings with the executed errors (finger distance, speed, direction,
+   release time, friction spread), under one of two stop models (``stop_model``):
+
+   * ``"braking"`` (the default for a braking plan, ``plan=``;
+     :mod:`jaxpivot.sim.online_braking`): the arm brakes into the station along the plan's
+     path, timed rest to rest within the joint limits (a station whose motion needs more
+     torque than allowed is refused), and the release (d, t_release) during that braking is
+     chosen by the plan's release solver with the run's estimate; where the path's braking
+     cannot land the run, a re-pivot motion at the station (grip, back-off, return:
+     :mod:`jaxpivot.task.repivot`); the grip, the path with the object at the reading and the
+     swing are checked for slips and collisions; the object swings under the stop model
+     (:func:`jaxpivot.pivot.stop.stop_swing`);
+   * ``"instantaneous"`` (the paper's model, kept for comparison): the action (d, omega0) of
+     :func:`jaxpivot.action.solve.solve_actions` for all runs in one call, eq. 6's
+     instantaneous stop with the motion assumed along +-r_perp at the station, up to
+     ``omega_max`` (:mod:`jaxpivot.sim._online_instant`);
+4. the camera reads the rest angle; the run's :class:`jaxpivot.fit.online.OnlineEstimator`
+   adds the trial (a stop-model trial under the braking model: the pivot point's velocity and
+   the gripper's rate at the release, the time to the arm's rest; an impulsive one under the
+   instantaneous model) and re-estimates mu and sigma_k; the rest of the path is the
+   remaining stations, carrying the object at its new angle.
 
 At most one pivot per station, at most ``max_pivots`` stations. With ``learn=False`` the same
 loop keeps the nominal coefficients (re-pivots without learning): the baseline.
 
 Stations (:func:`stations_along`) are points of the plan's joint path up to its (first) pivot,
 spread evenly, the last being the plan's own pivot pose; g_p and alpha come from the robot at
-each point. Not modelled here (the planner's ``split`` does it for its one pivot): whether the
-arm's motion direction at a station can start the chosen omega0 (its sign and |cos phi|; the
-executor assumes a motion along +-r_perp there, up to ``omega_max``), the braking stop model,
-re-timing the arm's path and the collision check with the object at its new angle.
+each point. The runs that do not pivot at a station pass through it with the path as planned.
 
 After the plan's last pivot, :func:`replan` is the executor's step on a miss under the braking
 stop model: from the camera's reading, wherever the object lies (past gravity's balance point
@@ -45,7 +57,7 @@ import math
 
 import numpy as np
 
-from jaxpivot.action.noise import NoiseModel, _count, executed_omega
+from jaxpivot.action.noise import NoiseModel, _count
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.params import (
     PAPER_FINGER_DISTANCES,
@@ -54,7 +66,8 @@ from jaxpivot.pivot.params import (
     ObjectParams,
 )
 from jaxpivot.progress import progress
-from jaxpivot.sim.correction import _perturbed, swing_flat
+from jaxpivot.sim._online_instant import Instantaneous
+from jaxpivot.sim.correction import _perturbed
 
 __all__ = ["OnlineExecution", "Station", "execute_online", "mismatched", "replan",
            "stations_along"]
@@ -256,7 +269,7 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
         options = {"method": method, "d_set": d_set, "omega_max": omega_max, "delta": delta}
         if method == "robust":  # the robust choice under the runs' own errors
             options["noise"] = noise.replace(friction=0.0)
-        step = _Instantaneous(nominal, options, float(theta_d), int(seed))
+        step = Instantaneous(nominal, options, float(theta_d), int(seed))
     n, rng = _count(n), np.random.default_rng(seed)
     loop = _Loop.start(n, len(stations), float(theta0), nominal, noise.sample(n, rng),
                        estimator_options)  # fmt: skip
@@ -335,36 +348,6 @@ class _Loop:
                        self.seen[:, k + 1], self.mu[:, k + 1], self.sk[:, k + 1], st)  # fmt: skip
 
 
-@dataclasses.dataclass(eq=False)
-class _Instantaneous:
-    """The instantaneous station pivot (eq. 6's stop, the paper's model): the action
-    (d, omega0) by ``solve_actions`` for all runs at once, the swing of ``swing_flat``."""
-
-    nominal: ObjectParams
-    options: dict
-    theta_d: float
-    seed: int
-    stop_model: str = "instantaneous"
-    refused: tuple = ()
-    act: object = None
-
-    def choose(self, k, st, go, reading, mu, sk) -> np.ndarray:
-        self.act = _actions(mu, sk, reading, self.theta_d, st, self.nominal, self.options,
-                            self.seed + k)  # fmt: skip
-        return np.asarray(self.act.feasible, bool)
-
-    def execute(self, true_params, noise, e, th, ob, st) -> np.ndarray:
-        return _swing(true_params, noise, e, th, ob, self.act, st)
-
-    def record(self, rec, motion, k, go_ok) -> None:
-        rec["d"][:, k] = np.where(go_ok, self.act.d, np.nan)
-        rec["predicted"][:, k] = np.where(go_ok, self.act.theta_f, np.nan)
-        motion[:, k] = go_ok
-
-    def learn(self, est, mask, before, after, mu_out, sk_out, st) -> None:
-        _update(est, mask, before, self.act, st, after, mu_out, sk_out)
-
-
 def _checked(stations, max_pivots, delta, accept, theta0, theta_d):
     """(stations to use, accept) checked; InvalidInputError names the bad value."""
     stations = tuple(stations)
@@ -382,35 +365,6 @@ def _checked(stations, max_pivots, delta, accept, theta0, theta_d):
         if not math.isfinite(float(v)):
             raise InvalidInputError(f"{name} must be a finite angle (rad), got {v!r}")
     return stations[:max_pivots], accept
-
-
-def _actions(mu, sk, reading, theta_d, st: Station, nominal, options, seed):
-    """Every run's action at station ``st`` under its own estimate (one batched call)."""
-    from jaxpivot.action.solve import solve_actions
-
-    params = nominal.replace(mu=np.asarray(mu, float), sigma_k=np.asarray(sk, float))
-    start = np.nan_to_num(reading, nan=theta_d + 1.0)  # dropped runs: any finite task
-    return solve_actions(params, start, theta_d, st.g_p, st.alpha, seed=seed, **options)
-
-
-def _swing(true_params, noise, e, theta_true, reading, act, st: Station):
-    """The true object's rest angle after the executed action (eq. 6's instantaneous stop, the
-    motion along +-r_perp at the reading: phi 0 or pi), rad (n,); NaN where it is dropped."""
-    omega0 = np.asarray(act.omega0, float)
-    phi = np.where(omega0 >= 0, 0.0, math.pi)
-    w = executed_omega(omega0, phi, e.speed, e.direction, np.nan_to_num(theta_true - reading))
-    params = _perturbed(true_params, e.mu_factor, e.sigma_k_factor, noise.friction)
-    tf, _ = swing_flat(params, np.nan_to_num(theta_true), w, np.asarray(act.d, float) + e.d,
-                       st.g_p, st.alpha)  # fmt: skip
-    return np.where(np.isfinite(theta_true), tf, np.nan)
-
-
-def _update(est, mask, before, act, st: Station, after, mu_out, sk_out) -> None:
-    """Add each masked run's trial to its estimator; write the new mu, sigma_k in place."""
-    for i in np.flatnonzero(mask):
-        p = est[i].update(float(before[i]), float(act.omega0[i]), float(act.d[i]), st.g_p,
-                          st.alpha, float(after[i]))  # fmt: skip
-        mu_out[i], sk_out[i] = float(p.mu), float(p.sigma_k)
 
 
 def replan(plan, reading: float, *, max_pivots: int = 3, ctx=None, scene=None, noise=None):

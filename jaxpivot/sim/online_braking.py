@@ -97,13 +97,13 @@ class StationRelease(NamedTuple):
 def station_motions(ctx, plan, stations) -> tuple[StationMotion, ...]:
     """The motion into each of ``stations`` (their ``index`` on ``plan``'s joint path up to
     its first pivot, increasing) under ``ctx``'s robot, limits and timing options."""
-    from jaxpivot.task.braking import _release_window, executed_motion, forcing_table
     from jaxpivot.task._context import CandidateFailed, timed_path
+    from jaxpivot.task.braking import _release_window, executed_motion, forcing_table
 
     piv = plan.pivots[0]
     path = np.concatenate([np.asarray(s.path, float) for s in plan.segments[: piv.segment + 1]])
     idx = [int(s.index) for s in stations]
-    if any(i < 0 or i >= len(path) for i in idx) or any(b <= a for a, b in zip(idx, idx[1:])):
+    if any(i < 0 or i >= len(path) for i in idx) or np.any(np.diff(idx) <= 0):
         raise InvalidInputError(f"braking stations need increasing indices on the plan's path "
                                 f"(0..{len(path) - 1}), got {idx} (use stations_along)")
     out, prev = [], 0
