@@ -273,7 +273,8 @@ def _online(plans, args) -> list[dict]:
     """The on-line estimation loop (:func:`jaxpivot.sim.executor.execute_online`) per scene,
     pivot by pivot: the estimate's median error, the median landing error of the runs that
     pivot there, the true (and perceived) success after it, beside the same loop that keeps
-    the nominal coefficients."""
+    the nominal coefficients. A braking plan's station pivots are real motions under the
+    braking stop model (:mod:`jaxpivot.sim.online_braking`)."""
     from jaxpivot.arm.robot import shared_robot
     from jaxpivot.sim.executor import execute_online, mismatched, stations_along
 
@@ -286,7 +287,8 @@ def _online(plans, args) -> list[dict]:
                   omega_max=integ.omega_max, delta=integ.delta,
                   method=integ.action_method)  # fmt: skip
         runs = [execute_online(st, scene.theta0, scene.theta_d, nominal, mismatched(nominal),
-                               learn=learn, **kw) for learn in (True, False)]  # fmt: skip
+                               learn=learn, plan=plan, **kw)
+                for learn in (True, False)]  # fmt: skip
         for r, base in zip(*(x.per_pivot() for x in runs), strict=True):
             rows.append({"scene": name, **r, "nominal_success_rate": base["success_rate"]})
             cells.append((name, str(r["pivot"]), 100 * r["pivoting"], 100 * r["mu_error"],
