@@ -57,6 +57,36 @@ def test_a_station_pivot_lands_where_the_braking_model_predicts(exp2):
     assert old.stop_model == "instantaneous" and np.isnan(old.t_release).all()
 
 
+def test_where_the_paths_braking_cannot_land_the_run_re_pivots_at_the_station(exp2):
+    """A station whose release window is cut to the arm's last millisecond (the object is
+    let go once the arm is at rest: gravity alone turns it, away from theta_d = 0 below it)
+    cannot land an object read at -5 deg: the run re-pivots at the station instead (grip, back-off, return with a
+    release during its braking), and the release is the stop model's landing on the return's
+    table, solved with the run's estimate."""
+    from jaxpivot.sim.braking_correction import BrakingCorrections
+    from jaxpivot.sim.online_braking import station_release
+
+    plan, st = exp2
+    sc = plan.scene_data
+    P = sc.object.params
+    ctx = online_context(plan, None, NoiseModel.none())
+    m = station_motions(ctx, plan, st[:1])[0]
+    hi = m.window[1]
+    cut = dataclasses.replace(m, window=(hi - 1e-3, hi))
+    reps = BrakingCorrections(plan, ctx, sc.theta_d, sc.integration.delta, m.q)
+    theta = math.radians(-5.0)
+    run = P.replace(mu=P.mu * 1.2)  # the run's estimate, not the nominal
+    rel = station_release(ctx, cut, reps, theta, run)
+    assert rel.kind == REPIVOT
+    rp = reps.motion(int(reps.bin_of(np.array([theta]))[0]))
+    assert rel.forcing is rp.forcing and rel.trajectory is rp.segments[1].trajectory
+    got = float(stop_swing(run, theta, rel.action.d, rp.forcing, rel.action.t_release).theta_f)
+    assert got == pytest.approx(rel.action.theta_f, abs=1e-9)
+    assert abs(got - sc.theta_d) <= sc.integration.delta
+    # the uncut station lands it on the path's own braking
+    assert station_release(ctx, m, reps, theta, run).kind == PATH
+
+
 def test_the_estimate_converges_toward_the_true_friction_over_stations(exp2):
     """A constructed mismatch (mu x 1.5, sigma_k x 0.6), a pivot at every station (accept = 0)
     seen through the camera: the stop-model trials move every run's estimate toward the
@@ -145,6 +175,12 @@ def test_the_cli_writes_a_plan_extended_by_a_repivot(tmp_path, capsys):
     back = read_plan(out)
     assert len(back.pivots) == 2 and back.pivots[1].stop_model == "braking"
     assert back.pivots[1].theta0 == pytest.approx(math.radians(6.0))
+    # and the MuJoCo replay runs it, the re-pivot as the plan's second pivot
+    assert main(["replay", str(out), "--out", str(tmp_path / "r")]) == 0
+    rep = json.loads((tmp_path / "r" / "replay.json").read_text())
+    assert len(rep["pivots"]) == 2
+    assert abs(rep["pivots"][1]["theta_f"] - doc["pivots"][1]["theta_f"]) < math.radians(0.5)
+    capsys.readouterr()
     # bad readings and stop models: one line, exit 2, before any planning
     for extra in (["--repivot-from-deg", "nan"], ["--repivot-from-deg", "400"],
                   ["--repivot-from-deg", "6", "--stop-model", "paper"]):  # fmt: skip

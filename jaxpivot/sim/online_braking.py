@@ -17,11 +17,14 @@ stations (:func:`~jaxpivot.sim.executor.stations_along`), and comes to rest at e
    carrying grip's check up to the release, the path checked with the object at the reading
    (every ``_PATH_CHECKS``-th point), the swing checked for collisions with the arm where it
    is (:func:`jaxpivot.task.braking.pivot_with_braking`'s checks).
-3. **Or a re-pivot motion at the station** where the path's braking cannot land the run (it
-   turns the object the wrong way, too little, or a check fails): grip, back-off and return
-   with a release during its braking (:mod:`jaxpivot.task.repivot`), planned once per
-   perceived-angle bin and station (:class:`jaxpivot.sim.braking_correction.BrakingCorrections`
-   from the station's pose), its release solved again with the run's estimate.
+3. **Or a re-pivot motion at the station**: grip, back-off and return with a release during
+   its braking (:mod:`jaxpivot.task.repivot`), planned once per perceived-angle bin and
+   station (:class:`jaxpivot.sim.braking_correction.BrakingCorrections` from the station's
+   pose), its release solved again with the run's estimate: where the path's braking cannot
+   land the run (it turns the object the wrong way, too little, or a check fails), or where
+   the re-pivot's estimated success probability beats the path's (a short piece of path
+   between two stations gives little speed: only a loose grip lands from it, which the
+   finger error may drop).
 4. **Execution** (:func:`jaxpivot.sim.braking_correction.execute_release`, all runs of one
    motion in one call): the true object from its true angle, with the run's executed errors
    (finger distance, release time, speed and direction of the arm from the release on,
@@ -154,31 +157,50 @@ def _path_free(ctx, path, theta: float) -> None:
 def station_release(ctx, motion: StationMotion, repivots, theta: float,
                     params) -> StationRelease:  # fmt: skip
     """Run's release at a station (module docstring, steps 2 and 3) from the reading
-    ``theta`` (rad) with the run's estimate ``params``: on the path's braking, else on the
-    re-pivot motion of ``repivots`` (a BrakingCorrections at the station's pose; None: none).
+    ``theta`` (rad) with the run's estimate ``params``: on the path's braking, or on the
+    re-pivot motion of ``repivots`` (a BrakingCorrections at the station's pose; None: none)
+    where the path's release fails or the re-pivot's estimated success probability is the
+    higher (its bin's, then the run's own; without noise, the path's release when it lands).
     Raises CandidateFailed naming both reasons when neither lands."""
     from jaxpivot.task._context import CandidateFailed
 
     if not motion.ok:
         raise CandidateFailed(motion.reason)
     run = dataclasses.replace(ctx, params=params)
+    path, why = None, ""
     try:
         _path_free(run, motion.path, theta)
-        return _checked_release(run, motion.trajectory, motion.forcing, motion.window, theta,
+        path = _checked_release(run, motion.trajectory, motion.forcing, motion.window, theta,
                                 PATH)  # fmt: skip
     except CandidateFailed as e:
-        first = f"on the path: {e}"
-    if repivots is None:
-        raise CandidateFailed(first)
-    rp = repivots.motion(int(repivots.bin_of(np.array([theta]))[0]))
-    if rp is None:
-        why = repivots.motions[int(repivots.bin_of(np.array([theta]))[0])]
-        raise CandidateFailed(f"{first}; re-pivot: {why}")
+        why = f"on the path: {e}"
+    if repivots is None or (path is not None and _probability(path.action) is None):
+        if path is None:
+            raise CandidateFailed(why)
+        return path
+    key = int(repivots.bin_of(np.array([theta]))[0])
+    rp = repivots.motion(key)
+    if rp is None or (path is not None and not rp.success_probability > _probability(
+            path.action)):  # fmt: skip
+        if path is None:
+            raise CandidateFailed(f"{why}; re-pivot: {repivots.motions[key]}")
+        return path
     try:
-        return _checked_release(run, rp.segments[1].trajectory, rp.forcing, rp.window, theta,
-                                REPIVOT)  # fmt: skip
+        rel = _checked_release(run, rp.segments[1].trajectory, rp.forcing, rp.window, theta,
+                               REPIVOT)  # fmt: skip
     except CandidateFailed as e:
-        raise CandidateFailed(f"{first}; re-pivot: {e}") from None
+        if path is None:
+            raise CandidateFailed(f"{why}; re-pivot: {e}") from None
+        return path
+    if path is not None and not _probability(rel.action) > _probability(path.action):
+        return path
+    return rel
+
+
+def _probability(act) -> float | None:
+    """A release's estimated success probability (None: chosen without noise)."""
+    p = act.success_probability
+    return None if p is None else float(p)
 
 
 def stop_trial(robot, rel: StationRelease, theta: float) -> dict:
