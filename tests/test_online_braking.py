@@ -60,9 +60,9 @@ def test_a_station_pivot_lands_where_the_braking_model_predicts(exp2):
 def test_where_the_paths_braking_cannot_land_the_run_re_pivots_at_the_station(exp2):
     """A station whose release window is cut to the arm's last millisecond (the object is
     let go once the arm is at rest: gravity alone turns it, away from theta_d = 0 below it)
-    cannot land an object read at -5 deg: the run re-pivots at the station instead (grip, back-off, return with a
-    release during its braking), and the release is the stop model's landing on the return's
-    table, solved with the run's estimate."""
+    cannot land an object read at -5 deg: the run re-pivots at the station instead (grip,
+    back-off, return with a release during its braking), and the release is the stop model's
+    landing on the return's table, solved with the run's estimate."""
     from jaxpivot.sim.braking_correction import BrakingCorrections
     from jaxpivot.sim.online_braking import station_release
 
@@ -85,6 +85,26 @@ def test_where_the_paths_braking_cannot_land_the_run_re_pivots_at_the_station(ex
     assert abs(got - sc.theta_d) <= sc.integration.delta
     # the uncut station lands it on the path's own braking
     assert station_release(ctx, m, reps, theta, run).kind == PATH
+
+
+def test_a_re_pivot_at_the_station_is_taken_where_it_is_likelier(exp2):
+    """Under the paper's errors the short piece of path into exp2's first station lands the
+    object read at 24 deg only with a loose grip (which the finger error may open past d0);
+    the re-pivot motion at the station is likelier and is taken."""
+    from jaxpivot.sim.braking_correction import BrakingCorrections
+    from jaxpivot.sim.online_braking import _checked_release, station_release
+
+    plan, st = exp2
+    sc = plan.scene_data
+    P = sc.object.params
+    ctx = online_context(plan, None, NoiseModel.paper())
+    m = station_motions(ctx, plan, st[:1])[0]
+    reps = BrakingCorrections(plan, ctx, sc.theta_d, sc.integration.delta, m.q)
+    rel = station_release(ctx, m, reps, sc.theta0, P)
+    path = _checked_release(ctx, m.trajectory, m.forcing, m.window, sc.theta0, PATH)
+    assert rel.kind == REPIVOT
+    assert rel.action.success_probability > path.action.success_probability
+    assert path.action.d > rel.action.d  # the path's release needs the looser grip
 
 
 def test_the_estimate_converges_toward_the_true_friction_over_stations(exp2):
