@@ -168,6 +168,8 @@ def test_bad_choices_are_refused(exp2):
         execute_online(st, sc.theta0, sc.theta_d, P, P, plan=plan, stop_model="eq6")
     with pytest.raises(InvalidInputError, match="needs the braking plan"):
         execute_online(st, sc.theta0, sc.theta_d, P, P, stop_model="braking")
+    with pytest.raises(InvalidInputError, match="not the plan's scene's"):
+        execute_online(st, sc.theta0, sc.theta_d + 0.1, P, P, plan=plan)
     ctx = online_context(plan, None, NoiseModel.none())
     with pytest.raises(InvalidInputError, match="increasing indices"):
         station_motions(ctx, plan, st[::-1])

@@ -263,8 +263,8 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
     if _braking(plan, stop_model):
         from jaxpivot.sim.online_braking import BrakingStations, online_context
 
-        ctx = online_context(plan, scene, noise) if ctx is None else ctx
-        step = BrakingStations.build(plan, stations, ctx, delta)
+        ctx = online_context(plan, scene, noise, nominal) if ctx is None else ctx
+        step = BrakingStations.build(plan, stations, ctx, delta, theta_d)
     else:
         options = {"method": method, "d_set": d_set, "omega_max": omega_max, "delta": delta}
         if method == "robust":  # the robust choice under the runs' own errors

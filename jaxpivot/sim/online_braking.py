@@ -225,14 +225,15 @@ def stop_trial(robot, rel: StationRelease, theta: float) -> dict:
             "t_brake": t_brake}  # fmt: skip
 
 
-def online_context(plan, scene, noise):
+def online_context(plan, scene, noise, params=None):
     """The braking loop's planning context: :func:`jaxpivot.task.repivot.repivot_context` of
     ``plan`` (its scene, object and finger distances; aiming at theta_d) with the releases
     robust under ``noise`` without its friction error (the estimate stands for it), or the
-    nominal choice where ``noise`` has no error."""
+    nominal choice where ``noise`` has no error; ``params``: the nominal object (default the
+    plan's)."""
     from jaxpivot.task.repivot import repivot_context
 
-    ctx = repivot_context(plan, scene)
+    ctx = repivot_context(plan, scene, params=params)
     robust = noise.replace(friction=0.0)
     ctx.action_options["noise"] = None if robust.is_zero else robust
     return ctx
@@ -262,9 +263,13 @@ class BrakingStations:
     stop_model: str = "braking"
 
     @classmethod
-    def build(cls, plan, stations, ctx, delta: float) -> BrakingStations:
+    def build(cls, plan, stations, ctx, delta: float, theta_d: float) -> BrakingStations:
+        """The stations' motions under ``ctx``; ``theta_d`` (rad) must be its scene's aim."""
         from jaxpivot.sim.braking_correction import BrakingCorrections
 
+        if not math.isclose(float(theta_d), float(ctx.scene.theta_d), abs_tol=1e-12):
+            raise InvalidInputError(f"theta_d = {theta_d!r} rad is not the plan's scene's "
+                                    f"{ctx.scene.theta_d!r} rad (the braking loop's aim)")
         motions = station_motions(ctx, plan, stations)
         theta_d = float(ctx.scene.theta_d)
         reps = tuple(BrakingCorrections(plan, ctx, theta_d, float(delta), m.q) if m.ok
