@@ -59,6 +59,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="let the release aim up to this far short of theta_d (deg, 0 to 90; "
                    "default 0 = off; braking stop model only): a first shot for the full "
                    "strategy, which a corrective re-pivot finishes")
+    p.add_argument("--repivot-from-deg", type=float, action="append", default=None,
+                   metavar="DEG",
+                   help="append a corrective re-pivot from the object read at DEG after the "
+                   "plan's last pivot (grip, back-off, return with a release during its "
+                   "braking; braking stop model only): its segments, gripper events and pivot "
+                   "go into every output; repeat for one more re-pivot from each reading")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-html", action="store_true",
                    help="skip the 3D replay page replay.html (`jaxpivot view DIR` writes it later)")
@@ -83,12 +89,14 @@ def run(args) -> int:
         check_output(args.rosbag)  # its parent: a writable folder
     check_output(args.out, force=args.force)
     options = plan_options(args)
+    repivots = _readings(args.repivot_from_deg, str(options.stop_model))
     scene = load_scene(args.scene)
     with output_lock(args.out):  # a second run on the same --out fails here, at once
         from jaxpivot.arm.robot import shared_robot
         from jaxpivot.task.algorithm1 import plan_task
 
         plan = plan_task(scene, options=options, seed=args.seed)
+        plan = _repivots(plan, scene, repivots)
         files = _write(plan, shared_robot(scene.robot, scene.arm), args)
     print(format_plan(plan, time.perf_counter() - t0))
     print(f"wrote {len(files)} files to {args.out}"
@@ -147,6 +155,38 @@ def plan_options(args):
         action["undershoot"] = _deg_in(args.undershoot_deg, "--undershoot-deg")
     return PlanOptions(StrategyOptions(**strategy), ActionOptions(**action),
                        **given(stop_model=args.stop_model))
+
+
+def _readings(degs, stop_model: str) -> tuple[float, ...]:
+    """--repivot-from-deg readings in rad; InvalidInputError for a non-finite or out-of-turn
+    value, or with a stop model other than braking."""
+    from jaxpivot.errors import InvalidInputError
+
+    if not degs:
+        return ()
+    if stop_model != "braking":
+        raise InvalidInputError(f"--repivot-from-deg needs --stop-model braking (a re-pivot "
+                                f"starts at the braking stop's rest pose), got {stop_model!r}")
+    for deg in degs:
+        if not (math.isfinite(deg) and abs(deg) <= 360.0):
+            raise InvalidInputError(f"--repivot-from-deg must be a finite angle in [-360, 360] "
+                                    f"deg, got {deg!r}")  # fmt: skip
+    return tuple(math.radians(d) for d in degs)
+
+
+def _repivots(plan, scene, readings):
+    """``plan`` extended by one braking re-pivot per reading (rad), in order
+    (:func:`jaxpivot.sim.executor.replan`)."""
+    from jaxpivot.sim.executor import replan
+    from jaxpivot.task.repivot import repivot_context
+
+    if not readings:
+        return plan
+    ctx = repivot_context(plan, scene)
+    for theta in readings:
+        plan = replan(plan, theta, max_pivots=len(plan.pivots) + 1, ctx=ctx)
+    return plan
+
 
 
 def _deg_in(deg: float, flag: str) -> float:

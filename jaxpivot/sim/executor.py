@@ -10,24 +10,36 @@ starts from (e.g. ``mismatched(params, 1.3, 0.8)``: mu x 1.3, sigma_k x 0.8):
 1. the camera reads the object's angle (the run's calibration bias plus an image's noise,
    :class:`jaxpivot.action.noise.NoiseModel`); a run whose reading already lies within
    ``accept`` of theta_d is done (it moves on to the goal without pivoting again);
-2. otherwise the action (d, omega0) from the reading to theta_d is chosen with the run's
-   current estimate (:func:`jaxpivot.action.solve.solve_actions`, all runs in one call) for the
-   gravity (g_p, alpha) of the next :class:`Station` along the path;
-3. the true object swings with the executed action (finger, speed and direction errors, the
-   instantaneous stop of eq. 6: the model :class:`jaxpivot.fit.online.OnlineEstimator` fits);
-4. the camera reads the rest angle; the estimator adds the trial (reading before, commanded
-   action, gravity, reading after) and re-estimates mu and sigma_k; the rest of the path is
-   the remaining stations, carrying the object at its new angle.
+2. otherwise each run's pivot at the next :class:`Station` along the path is chosen with the
+   run's current estimate, and
+3. the true object swings with the executed errors (finger distance, speed, direction,
+   release time, friction spread), under one of two stop models (``stop_model``):
+
+   * ``"braking"`` (the default for a braking plan, ``plan=``;
+     :mod:`jaxpivot.sim.online_braking`): the arm brakes into the station along the plan's
+     path, timed rest to rest within the joint limits (a station whose motion needs more
+     torque than allowed is refused), and the release (d, t_release) during that braking is
+     chosen by the plan's release solver with the run's estimate; where the path's braking
+     cannot land the run, a re-pivot motion at the station (grip, back-off, return:
+     :mod:`jaxpivot.task.repivot`); the grip, the path with the object at the reading and the
+     swing are checked for slips and collisions; the object swings under the stop model
+     (:func:`jaxpivot.pivot.stop.stop_swing`);
+   * ``"instantaneous"`` (the paper's model, kept for comparison): the action (d, omega0) of
+     :func:`jaxpivot.action.solve.solve_actions` for all runs in one call, eq. 6's
+     instantaneous stop with the motion assumed along +-r_perp at the station, up to
+     ``omega_max`` (:mod:`jaxpivot.sim._online_instant`);
+4. the camera reads the rest angle; the run's :class:`jaxpivot.fit.online.OnlineEstimator`
+   adds the trial (a stop-model trial under the braking model: the pivot point's velocity and
+   the gripper's rate at the release, the time to the arm's rest; an impulsive one under the
+   instantaneous model) and re-estimates mu and sigma_k; the rest of the path is the
+   remaining stations, carrying the object at its new angle.
 
 At most one pivot per station, at most ``max_pivots`` stations. With ``learn=False`` the same
 loop keeps the nominal coefficients (re-pivots without learning): the baseline.
 
 Stations (:func:`stations_along`) are points of the plan's joint path up to its (first) pivot,
 spread evenly, the last being the plan's own pivot pose; g_p and alpha come from the robot at
-each point. Not modelled here (the planner's ``split`` does it for its one pivot): whether the
-arm's motion direction at a station can start the chosen omega0 (its sign and |cos phi|; the
-executor assumes a motion along +-r_perp there, up to ``omega_max``), the braking stop model,
-re-timing the arm's path and the collision check with the object at its new angle.
+each point. The runs that do not pivot at a station pass through it with the path as planned.
 
 After the plan's last pivot, :func:`replan` is the executor's step on a miss under the braking
 stop model: from the camera's reading, wherever the object lies (past gravity's balance point
@@ -45,7 +57,7 @@ import math
 
 import numpy as np
 
-from jaxpivot.action.noise import NoiseModel, _count, executed_omega
+from jaxpivot.action.noise import NoiseModel, _count
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.params import (
     PAPER_FINGER_DISTANCES,
@@ -54,7 +66,8 @@ from jaxpivot.pivot.params import (
     ObjectParams,
 )
 from jaxpivot.progress import progress
-from jaxpivot.sim.correction import _perturbed, swing_flat
+from jaxpivot.sim._online_instant import Instantaneous
+from jaxpivot.sim.correction import _perturbed
 
 __all__ = ["OnlineExecution", "Station", "execute_online", "mismatched", "replan",
            "stations_along"]
@@ -120,6 +133,15 @@ class OnlineExecution:
         true_params: the true object. nominal: the planner's starting coefficients.
         theta_d, delta, accept: rad. learn: the estimate was updated. noise: the NoiseModel.
         stations: the stations used. n, seed.
+        stop_model: ``"braking"`` (station pivots as real motions,
+            :mod:`jaxpivot.sim.online_braking`) or ``"instantaneous"`` (eq. 6's stop).
+        d: commanded finger distance, m, (n, K) (NaN where the run did not pivot).
+        t_release: the release instant on the motion's clock, s, (n, K) (braking; NaN
+            otherwise). predicted: the rest angle the run's estimate predicted, rad, (n, K).
+        motion: int (n, K): 0 no pivot, 1 on the path's braking, 2 on a re-pivot motion at the
+            station (braking), 1 for an instantaneous pivot.
+        refused: per station, the lines of the runs refused there (braking; "" the station's
+            motion itself when it was refused: its reason first).
     """
 
     theta: np.ndarray
@@ -138,6 +160,12 @@ class OnlineExecution:
     stations: tuple
     n: int
     seed: int
+    stop_model: str = "instantaneous"
+    d: np.ndarray | None = None
+    t_release: np.ndarray | None = None
+    predicted: np.ndarray | None = None
+    motion: np.ndarray | None = None
+    refused: tuple = ()
 
     @property
     def errors(self) -> np.ndarray:
@@ -194,11 +222,13 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
                    seed: int = 0, learn: bool = True, accept: float | None = None,
                    max_pivots: int = 8, method: str = "refine", d_set=PAPER_FINGER_DISTANCES,
                    omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
-                   estimator_options: dict | None = None) -> OnlineExecution:  # fmt: skip
+                   estimator_options: dict | None = None, plan=None, scene=None,
+                   stop_model: str | None = None, ctx=None) -> OnlineExecution:  # fmt: skip
     """Simulate ``n`` runs of the on-line estimation loop along ``stations`` (module docstring).
 
     Args:
-        stations: :class:`Station` s in path order (at most ``max_pivots`` are used).
+        stations: :class:`Station` s in path order (at most ``max_pivots`` are used; from
+            :func:`stations_along` for the braking loop).
         theta0: the perceived initial angle the plan starts from, rad (the true one is off by
             the reading's error). theta_d: the desired angle, rad.
         nominal: the planner's object (the estimator's prior centre). true_params: the object
@@ -208,51 +238,114 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
             keep the nominal coefficients). accept: a run is done when its reading lies
             within this of theta_d, rad (default delta / 2; 0 pivots at every station).
         max_pivots: at most this many stations (1..8 in the paper's sense; any >= 1).
-        method: the action solver (``"refine"``, ``"robust"``: then under ``noise`` without
-            its friction error, ...), d_set (m), omega_max (rad/s), delta (rad): as for
-            :func:`jaxpivot.action.solve.solve_actions`.
+        method: the instantaneous loop's action solver (``"refine"``, ``"robust"``: then under
+            ``noise`` without its friction error, ...), d_set (m), omega_max (rad/s), delta
+            (rad): as for :func:`jaxpivot.action.solve.solve_actions`; the braking loop uses
+            the plan's release solver and finger distances, and ``delta``.
         estimator_options: keywords for :class:`jaxpivot.fit.online.OnlineEstimator`.
+        plan: the plan whose path the stations lie on; with a braking first pivot the
+            station pivots are real motions under the braking stop model
+            (:mod:`jaxpivot.sim.online_braking`). scene: its scene (default the plan's).
+        stop_model: ``"braking"`` (the default for a braking ``plan``) or
+            ``"instantaneous"`` (eq. 6's stop with a motion along +-r_perp: the paper's
+            model, the default without a plan).
+        ctx: the braking loop's planning context (default
+            :func:`jaxpivot.task.repivot.repivot_context` of ``plan`` with its releases robust
+            under ``noise`` without its friction error).
 
     Returns:
         :class:`OnlineExecution`.
     """
-    from jaxpivot.fit.online import OnlineEstimator
-
     noise = NoiseModel.paper() if noise is None else noise
     if not isinstance(noise, NoiseModel):
         raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
     stations, accept = _checked(stations, max_pivots, delta, accept, theta0, theta_d)
+    if _braking(plan, stop_model):
+        from jaxpivot.sim.online_braking import BrakingStations, online_context
+
+        ctx = online_context(plan, scene, noise, nominal) if ctx is None else ctx
+        step = BrakingStations.build(plan, stations, ctx, delta, theta_d)
+    else:
+        options = {"method": method, "d_set": d_set, "omega_max": omega_max, "delta": delta}
+        if method == "robust":  # the robust choice under the runs' own errors
+            options["noise"] = noise.replace(friction=0.0)
+        step = Instantaneous(nominal, options, float(theta_d), int(seed))
     n, rng = _count(n), np.random.default_rng(seed)
-    K = len(stations)
-    est = [OnlineEstimator(nominal, **(estimator_options or {})) for _ in range(n)]
-    e = noise.sample(n, rng)
-    theta = np.full((n, K + 1), np.nan)
-    seen = np.full((n, K + 1), np.nan)
-    mu, sk = np.full((n, K + 1), float(nominal.mu)), np.full((n, K + 1), float(nominal.sigma_k))
-    pivoted, infeasible = np.zeros((n, K), bool), np.zeros((n, K), bool)
-    theta[:, 0], seen[:, 0], bias = theta0 - e.theta0, np.full(n, float(theta0)), e.bias
-    options = {"method": method, "d_set": d_set, "omega_max": omega_max, "delta": delta}
-    if method == "robust":  # the robust choice under the runs' own errors
-        options["noise"] = noise.replace(friction=0.0)
+    loop = _Loop.start(n, len(stations), float(theta0), nominal, noise.sample(n, rng),
+                       estimator_options)  # fmt: skip
     for k, st in enumerate(progress(stations, "on-line pivots")):
-        th, ob = theta[:, k].copy(), seen[:, k].copy()
+        loop.station(k, st, step, rng, noise, true_params, theta_d, accept, learn)
+    return OnlineExecution(loop.theta, loop.seen, loop.pivoted, loop.infeasible, loop.mu,
+                           loop.sk, true_params, nominal, float(theta_d), float(delta),
+                           float(accept), bool(learn), noise, stations, n, int(seed),
+                           step.stop_model, motion=loop.motion, refused=tuple(loop.refused),
+                           **loop.rec)  # fmt: skip
+
+
+def _braking(plan, stop_model) -> bool:
+    """Whether the loop runs the braking station pivots; InvalidInputError for a bad choice."""
+    braking = plan is not None and bool(plan.pivots) and plan.pivots[0].stop is not None
+    if stop_model is None:
+        return braking
+    if stop_model not in ("braking", "instantaneous"):
+        raise InvalidInputError(f"stop_model must be 'braking' or 'instantaneous', got "
+                                f"{stop_model!r}")  # fmt: skip
+    if stop_model == "braking" and not braking:
+        raise InvalidInputError("stop_model='braking' needs the braking plan whose path the "
+                                "stations lie on (plan=, its first pivot with a stop)")
+    return stop_model == "braking"
+
+
+@dataclasses.dataclass(eq=False)
+class _Loop:
+    """The arrays of :class:`OnlineExecution` as the loop fills them, and the estimators."""
+
+    theta: np.ndarray
+    seen: np.ndarray
+    mu: np.ndarray
+    sk: np.ndarray
+    pivoted: np.ndarray
+    infeasible: np.ndarray
+    rec: dict
+    motion: np.ndarray
+    est: list
+    bias: np.ndarray
+    refused: list = dataclasses.field(default_factory=list)
+
+    @classmethod
+    def start(cls, n, K, theta0, nominal, e, estimator_options) -> _Loop:
+        from jaxpivot.fit.online import OnlineEstimator
+
+        full = lambda v: np.full((n, K + 1), v)  # noqa: E731
+        theta, seen = full(np.nan), full(np.nan)
+        theta[:, 0], seen[:, 0] = theta0 - e.theta0, theta0
+        return cls(theta, seen, full(float(nominal.mu)), full(float(nominal.sigma_k)),
+                   np.zeros((n, K), bool), np.zeros((n, K), bool),
+                   {f: np.full((n, K), np.nan) for f in ("d", "t_release", "predicted")},
+                   np.zeros((n, K), int),
+                   [OnlineEstimator(nominal, **(estimator_options or {})) for _ in range(n)],
+                   e.bias)  # fmt: skip
+
+    def station(self, k, st, step, rng, noise, true_params, theta_d, accept, learn) -> None:
+        """Station ``k``: choose, execute, read, learn (the module docstring's steps)."""
+        th, ob = self.theta[:, k].copy(), self.seen[:, k].copy()
+        n = th.shape[0]
         go = np.isfinite(ob) & (np.abs(ob - theta_d) > accept)
-        act = _actions(mu[:, k], sk[:, k], ob, theta_d, st, nominal, options, seed + k)
-        go_ok = go & act.feasible
-        infeasible[:, k] = go & ~act.feasible
-        e = noise.sample(n, rng, bias=bias)
-        moved = _swing(true_params, noise, e, th, ob, act, st)
-        theta[:, k + 1] = np.where(go_ok, moved, th)
-        e = noise.sample(n, rng, bias=bias)
-        seen[:, k + 1] = np.where(go_ok, theta[:, k + 1] + e.theta_f, ob)
-        pivoted[:, k] = go_ok
-        mu[:, k + 1], sk[:, k + 1] = mu[:, k], sk[:, k]
+        ok = step.choose(k, st, go, ob, self.mu[:, k], self.sk[:, k])
+        self.refused.append(step.refused)
+        go_ok = go & ok
+        self.infeasible[:, k] = go & ~ok
+        e = noise.sample(n, rng, bias=self.bias)
+        moved = step.execute(true_params, noise, e, th, ob, st)
+        step.record(self.rec, self.motion, k, go_ok)
+        self.theta[:, k + 1] = np.where(go_ok, moved, th)
+        e = noise.sample(n, rng, bias=self.bias)
+        self.seen[:, k + 1] = np.where(go_ok, self.theta[:, k + 1] + e.theta_f, ob)
+        self.pivoted[:, k] = go_ok
+        self.mu[:, k + 1], self.sk[:, k + 1] = self.mu[:, k], self.sk[:, k]
         if learn:
-            _update(est, go_ok & np.isfinite(seen[:, k + 1]), ob, act, st, seen[:, k + 1],
-                    mu[:, k + 1], sk[:, k + 1])  # fmt: skip
-    return OnlineExecution(theta, seen, pivoted, infeasible, mu, sk, true_params, nominal,
-                           float(theta_d), float(delta), float(accept), bool(learn), noise,
-                           stations, n, int(seed))  # fmt: skip
+            step.learn(self.est, go_ok & np.isfinite(self.seen[:, k + 1]), ob,
+                       self.seen[:, k + 1], self.mu[:, k + 1], self.sk[:, k + 1], st)  # fmt: skip
 
 
 def _checked(stations, max_pivots, delta, accept, theta0, theta_d):
@@ -272,35 +365,6 @@ def _checked(stations, max_pivots, delta, accept, theta0, theta_d):
         if not math.isfinite(float(v)):
             raise InvalidInputError(f"{name} must be a finite angle (rad), got {v!r}")
     return stations[:max_pivots], accept
-
-
-def _actions(mu, sk, reading, theta_d, st: Station, nominal, options, seed):
-    """Every run's action at station ``st`` under its own estimate (one batched call)."""
-    from jaxpivot.action.solve import solve_actions
-
-    params = nominal.replace(mu=np.asarray(mu, float), sigma_k=np.asarray(sk, float))
-    start = np.nan_to_num(reading, nan=theta_d + 1.0)  # dropped runs: any finite task
-    return solve_actions(params, start, theta_d, st.g_p, st.alpha, seed=seed, **options)
-
-
-def _swing(true_params, noise, e, theta_true, reading, act, st: Station):
-    """The true object's rest angle after the executed action (eq. 6's instantaneous stop, the
-    motion along +-r_perp at the reading: phi 0 or pi), rad (n,); NaN where it is dropped."""
-    omega0 = np.asarray(act.omega0, float)
-    phi = np.where(omega0 >= 0, 0.0, math.pi)
-    w = executed_omega(omega0, phi, e.speed, e.direction, np.nan_to_num(theta_true - reading))
-    params = _perturbed(true_params, e.mu_factor, e.sigma_k_factor, noise.friction)
-    tf, _ = swing_flat(params, np.nan_to_num(theta_true), w, np.asarray(act.d, float) + e.d,
-                       st.g_p, st.alpha)  # fmt: skip
-    return np.where(np.isfinite(theta_true), tf, np.nan)
-
-
-def _update(est, mask, before, act, st: Station, after, mu_out, sk_out) -> None:
-    """Add each masked run's trial to its estimator; write the new mu, sigma_k in place."""
-    for i in np.flatnonzero(mask):
-        p = est[i].update(float(before[i]), float(act.omega0[i]), float(act.d[i]), st.g_p,
-                          st.alpha, float(after[i]))  # fmt: skip
-        mu_out[i], sk_out[i] = float(p.mu), float(p.sigma_k)
 
 
 def replan(plan, reading: float, *, max_pivots: int = 3, ctx=None, scene=None, noise=None):
