@@ -153,6 +153,16 @@ class NoiseModel:
         )
 
     @classmethod
+    def paper_tracking(cls) -> NoiseModel:
+        """:meth:`paper` plus the arm controller's tracking errors (issue 30), our assumption
+        (no measured figure exists for the arm): gains off by 10 % (normal; a joint servo's
+        effective stiffness moves with its amplifier and motor-constant calibration and the
+        payload), command latency jitter 3 ms (normal, a total latency never below 0 s: under
+        a robot file without latency a one-sided delay of mean 2.4 ms; about the standard
+        deviation, 2.9 ms, of a delay uniform over one 100 Hz command cycle)."""
+        return cls.paper().replace(tracking_gain=0.1, latency_jitter=0.003)
+
+    @classmethod
     def none(cls) -> NoiseModel:
         """No error at all: execution reproduces the plan."""
         return cls()

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from jaxpivot.cli._common import integer, real
 
-NOISE_MODELS = ("paper", "none")
+NOISE_MODELS = ("paper", "paper-tracking", "none")
 CONTROLLERS = ("robot", "computed-torque", "servo", "servo-ff", "lag")
 SERVO_GAINS = (3000.0, 100.0)
 """--controller servo's default Kp (N m/rad) and Kd (N m s/rad): issue 30's measurement."""
@@ -30,7 +30,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument("plan_dir", help="the plan folder (plan.json, trajectory_<k>.json)")
     p.add_argument("--noise", choices=NOISE_MODELS, default=None,
-                   help="Monte Carlo error model (paper: NoiseModel.paper()); needs -n")
+                   help="Monte Carlo error model (paper: NoiseModel.paper(); paper-tracking: "
+                   "NoiseModel.paper_tracking(), the paper's plus controller gain and latency "
+                   "errors); needs -n")
     p.add_argument("-n", type=integer(1, 100_000), default=None,
                    help="Monte Carlo replays (default 200 with --noise, else none)")
     p.add_argument("--seed", type=integer(0), default=0, help="Monte Carlo seed (>= 0)")
@@ -111,7 +113,8 @@ def run(args) -> int:
     n = args.n if args.n is not None else (200 if args.noise else 0)
     noise = None
     if n:
-        noise = NoiseModel.none() if args.noise == "none" else NoiseModel.paper()
+        noise = {"none": NoiseModel.none, "paper-tracking": NoiseModel.paper_tracking}.get(
+            args.noise, NoiseModel.paper)()
     sigma = None if args.release_sigma_ms is None else args.release_sigma_ms / 1000.0
     report = replay(args.plan_dir, brake_ms=args.brake_ms, noise=noise, n=n, seed=args.seed,
                     dt=args.dt, release_sigma=sigma, engine=args.engine,

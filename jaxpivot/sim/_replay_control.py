@@ -57,19 +57,25 @@ def resolve(robot, controller) -> Controller:
     return controller
 
 
-def engine_for(engine, ctrl, engines) -> str:
+def engine_for(engine, ctrl, engines, *, gains_drawn: bool = False) -> str:
     """The Monte Carlo's engine: ``engine`` (one of ``engines``); by default batch under
     computed torque, where it agrees with the per-step engine to 0.03 deg, and step under a
     servo (the batch engine's servo lands up to 0.17 deg from the per-step one on exp1, a gap
-    not yet explained) or a lag (which the batch engine refuses)."""
+    not yet explained) or a lag (which the batch engine refuses), and where the samples'
+    controller gains are drawn (``gains_drawn``: the noise model's ``tracking_gain``; the
+    batch engine runs one set of gains for all samples)."""
     lag = isinstance(ctrl, FirstOrderLag)
     if engine is None:
-        return "batch" if isinstance(ctrl, ComputedTorque) else "step"
+        return "batch" if isinstance(ctrl, ComputedTorque) and not gains_drawn else "step"
     if engine not in engines:
         raise InvalidInputError(f"engine must be one of {', '.join(engines)}, got {engine!r}")
     if engine == "batch" and lag:
         raise InvalidInputError("the batch engine runs computed torque and servos; the "
                                 "controller is a first_order_lag: use engine 'step'")
+    if engine == "batch" and gains_drawn:
+        raise InvalidInputError("the batch engine runs one set of controller gains for all "
+                                "samples; the noise model draws them (tracking_gain > 0): use "
+                                "engine 'step'")  # fmt: skip
     return engine
 
 

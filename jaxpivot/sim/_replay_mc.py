@@ -35,7 +35,8 @@ class MonteCarloReplay:
         settled_rate: share that came to rest. wall_per_replay: s per sample (the
             Monte Carlo's wall time / n).
         record: per-sample (n,) arrays of the errors drawn (``d_error`` m, ``speed_error``,
-            ``direction_error`` rad, ``release_error`` s, ``theta0_error`` rad).
+            ``direction_error`` rad, ``release_error`` s, ``theta0_error`` rad; with the
+            noise model's tracking errors ``gain_factor`` and ``latency_error`` s).
         engine: ``"batch"`` (:mod:`jaxpivot.sim._replay_batch`) or ``"step"`` (a Python loop
             per step, :func:`jaxpivot.sim._replay_engine.run`). stepped: sample-pivots the
             batch engine left to the per-step one (a carrying grip that slips). wall_time: s.
@@ -106,10 +107,14 @@ class SampleInput(NamedTuple):
 
 
 def sample_input(pin, dt, robot, run_nom, theta_start, e, i, rel_err, params, lead,
-                 latency: float = 0.0) -> SampleInput:  # fmt: skip
+                 latency: float = 0.0, shift: float = 0.0, nodes=None) -> SampleInput:  # fmt: skip
     """Sample ``i`` of pivot ``pin`` (errors ``e``, release error ``rel_err`` s) on the
     time step ``dt`` (s), the object starting from ``theta_start`` (rad); ``latency``: the
-    controller's command latency, s."""
+    sample's controller's command latency, s, ``shift`` how much longer it is than the
+    nominal run's (s: the arm that much later, its error at the start the nominal run's that
+    much earlier); ``nodes``: the servo's predicted executions at gain factors
+    (:class:`jaxpivot.sim.tracking_draws.GainNodes`), which move the start error by the
+    sample's gain factor ``e.gain_factor[i]`` (None: the nominal run's gains)."""
     k = 1.0 + float(e.speed[i])
     q_r = pin.trajectory.sample(min(pin.t_release, pin.trajectory.duration))[0][0]
     A = engine.direction_map(robot, q_r, float(e.direction[i]))
@@ -124,14 +129,47 @@ def sample_input(pin, dt, robot, run_nom, theta_start, e, i, rel_err, params, le
     ff = (np.interp(tau, run_nom.t, run_nom.theta) + theta_start - pin.theta0,
           k * np.interp(tau, run_nom.t, run_nom.omega))  # fmt: skip
     grip = engine.pivot_grip(pin, pin.d + float(e.d[i]), t_rel)
-    err = None if run_nom.arm is None else run_nom.arm.error_at(tau0)
+    err = None if run_nom.arm is None else run_nom.arm.error_at(tau0 - shift)
+    if err is not None and nodes is not None:  # the arm ahead of the nominal one by dq
+        dq, dqd = nodes.state_offset(e.gain_factor[i:i + 1], np.array([tau0 - shift]))
+        err = (err[0] - dq[0], err[1] - dqd[0])
     return SampleInput(ref, grip, theta, omega * k, true, ff, err)
 
 
-def _input_of(pin, dt, robot, run_nom, theta, e, rel, params, lead, latency,
+class _Tracking(NamedTuple):
+    """A pivot's tracking-error draws (:mod:`jaxpivot.sim.tracking_draws`): per sample the
+    controller (n,), its latency (n,) s and the delay against the nominal run (n,) s; the
+    servo's gain nodes (None: the gains not drawn)."""
+
+    controllers: list
+    latency: np.ndarray
+    shift: np.ndarray
+    nodes: Any = None
+
+
+def _tracking(pin, robot, ctrl, e, noise) -> _Tracking:
+    """The samples' controllers: ``ctrl`` perturbed by each draw's gain factor and latency."""
+    from jaxpivot.arm.controller import perturbed
+    from jaxpivot.sim import tracking_draws as td
+
+    n = len(e.gain_factor)
+    if not td.active(noise):
+        return _Tracking([ctrl] * n, np.full(n, ctrl.latency), np.zeros(n))
+    ctrls = [perturbed(ctrl, float(g), float(x)) for g, x in zip(e.gain_factor, e.latency,
+                                                                  strict=True)]  # fmt: skip
+    nodes = None
+    if isinstance(ctrl, Servo) and noise.tracking_gain:
+        traj = pin.trajectory
+        nodes = td.predict_nodes(robot, traj, ctrl, td.gain_nodes(e.gain_factor),
+                                 float(traj.duration))  # fmt: skip
+    lat = np.array([c.latency for c in ctrls])
+    return _Tracking(ctrls, lat, lat - ctrl.latency, nodes)
+
+
+def _input_of(pin, dt, robot, run_nom, theta, e, rel, params, lead, track: _Tracking,
               i: int) -> SampleInput:  # fmt: skip
     return sample_input(pin, dt, robot, run_nom, float(theta[i]), e, i, rel[i], params, lead,
-                        latency)  # fmt: skip
+                        float(track.latency[i]), float(track.shift[i]), track.nodes)  # fmt: skip
 
 
 def _step_sample(arm, robot, s: SampleInput, opts) -> tuple[float, bool, bool]:
@@ -207,15 +245,19 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
             theta = pin.theta0 - e.theta0
             rec.update(d_error=e.d, speed_error=e.speed, direction_error=e.direction,
                        release_error=rel, theta0_error=e.theta0)  # fmt: skip
+            if noise.tracking_gain or noise.latency_jitter:
+                rec.update(gain_factor=e.gain_factor, latency_error=e.latency)
+        track = _tracking(pin, robot, opts["controller"], e, noise)
         inputs = _Lazy(partial(_input_of, pin, dt, robot, run_nom, theta, e, rel, arm.params,
-                               lead, opts["controller"].latency), n)  # fmt: skip
+                               lead, track), n)  # fmt: skip
         if servo_arm is not None:
             out, t_ok, s_ok, slid = _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick)
             stepped += int(slid.sum())
         else:
             out, t_ok, s_ok = np.empty(n), np.empty(n, bool), np.empty(n, bool)
             for i, s in enumerate(inputs):
-                out[i], t_ok[i], s_ok[i] = _step_sample(arm, robot, s, opts)
+                own = {**opts, "controller": track.controllers[i]}
+                out[i], t_ok[i], s_ok[i] = _step_sample(arm, robot, s, own)
                 if tick is not None:
                     tick(1)
         ok &= t_ok

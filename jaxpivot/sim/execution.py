@@ -27,6 +27,13 @@
    success probability beats the probability that the object is already within ``delta``
    (given the camera's error), executed with fresh errors; at most ``max_repivots`` times.
 
+Tracking errors (``NoiseModel.tracking_gain``, ``latency_jitter``; zero by default, and then
+none of this runs): a braking pivot's arm runs its controller with the sample's gain factor and
+extra latency (:mod:`jaxpivot.sim.tracking_draws`): the latency shifts the executed motion
+against the finger command; under a servo robot file the swing runs on the servo's predicted
+execution at a few gain factors, interpolated at the sample's (the plan assumed made for the
+robot file's controller). The instantaneous stop models and the corrections do not draw them.
+
 The direction coupling ``dtheta`` (r_perp turns with the true object angle) uses the signed
 angle ``pivot.phi`` that the planner records.
 
@@ -182,7 +189,7 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         params = sc.object.params if sc is not None else ObjectParams.paper()
     theta_d = float(plan.pivots[-1].theta_d)
     run = _Run(noise, n, np.random.default_rng(seed), params, dict(swing_options or {}), {},
-               theta_d, float(delta), trigger, int(seed))  # fmt: skip
+               theta_d, float(delta), trigger, int(seed), rb)  # fmt: skip
     stages = len(plan.pivots) + (max_repivots if corrective else 0)
     with progress(stages, f"simulate {plan.scene}") as bar:
         theta_true = _planned_pivots(run, plan, bar)
@@ -226,6 +233,7 @@ class _Run(NamedTuple):
     delta: float  # success tolerance, rad
     trigger: float  # re-pivot where the perceived error exceeds this, rad
     seed: int  # the caller's seed (the corrections' Monte Carlo derives from it)
+    robot: Any = None  # the arm (its controller: the tracking errors), None if not given
 
 
 def _checked(plan, n, max_repivots, delta, repivot_threshold) -> tuple[int, float]:
@@ -261,7 +269,8 @@ def _planned_pivots(run: _Run, plan, bar) -> np.ndarray:
         params = _perturbed(run.params, e.mu_factor, e.sigma_k_factor, run.noise.friction)
         d = float(piv.d) + e.d
         if piv.stop is not None:
-            theta_true, regime = _braking_pivot(params, piv, theta_true, d, e)
+            tracking = _tracking(run, plan, piv, e)
+            theta_true, regime = _braking_pivot(params, piv, theta_true, d, e, tracking)
             omega = np.full(run.n, np.nan)  # no single omega0: the swing starts in the braking
         else:
             dtheta = theta_true - float(piv.theta0)
@@ -276,18 +285,58 @@ def _planned_pivots(run: _Run, plan, bar) -> np.ndarray:
     return theta_true
 
 
-def _braking_pivot(params, piv, theta_true, d, e):
+def _braking_pivot(params, piv, theta_true, d, e, tracking=None):
     """The stop model's execution of a release (see :mod:`jaxpivot.action.release`): the
     fingers reach ``d`` (m, (n,)) ``e.release_time`` s late, the arm runs ``1 + e.speed`` times
     faster from the release point on and its acceleration turns by ``e.direction`` in the
-    plane; returns the rest angles and Regime codes, (n,) each."""
+    plane; ``tracking`` (:func:`_tracking`): the arm ``shift`` s late (its latency's draw) and,
+    under a servo, the swing on each gain node's table, interpolated at the sample's gain
+    factor. Returns the rest angles and Regime codes, (n,) each."""
     from jaxpivot.action.release import scaled_time
     from jaxpivot.pivot.stop import stop_swing
 
-    k, forcing = 1.0 + e.speed, piv.stop.forcing
-    t = np.maximum(scaled_time(forcing, piv.stop.t_release, k) + e.release_time, forcing.t0)
-    res = stop_swing(params, theta_true, d, forcing, t, speed_scale=k, turn=e.direction)
-    return np.asarray(res.theta_f, float), np.asarray(res.regime)
+    k = 1.0 + e.speed
+    shift, nodes, tables = (0.0, None, None) if tracking is None else tracking
+    outs = []
+    for forcing in [piv.stop.forcing] if tables is None else tables:
+        t = scaled_time(forcing, piv.stop.t_release, k) + e.release_time - shift
+        res = stop_swing(params, theta_true, d, forcing, np.maximum(t, forcing.t0),
+                         speed_scale=k, turn=e.direction)  # fmt: skip
+        outs.append((np.asarray(res.theta_f, float), np.asarray(res.regime)))
+    if tables is None:
+        return outs[0]
+    from jaxpivot.sim.tracking_draws import interpolate, node_weights
+
+    w = node_weights(nodes, e.gain_factor)
+    regimes = np.stack([r for _, r in outs])
+    cols = np.arange(len(w[0]))
+    regime = np.where(w[2] < 0.5, regimes[w[0], cols], regimes[w[1], cols])
+    return interpolate(np.stack([th for th, _ in outs]), w), regime
+
+
+def _tracking(run: _Run, plan, piv, e):
+    """The tracking errors of a braking pivot's draw ``e`` (:mod:`jaxpivot.sim.tracking_draws`):
+    (the arm's delay (n,) s, gain nodes (G,), their forcing tables) with the gain nodes None
+    unless the robot file's controller is a servo and the gains are drawn; None where the
+    noise model has no tracking error."""
+    from jaxpivot.sim import tracking_draws as td
+
+    if not td.active(run.noise):
+        return None
+    robot = run.robot
+    if robot is None and plan.scene_data is not None:
+        from jaxpivot.arm.robot import shared_robot
+
+        robot = shared_robot(plan.scene_data.robot, plan.scene_data.arm)
+    if robot is None:
+        raise InvalidInputError("the noise model's tracking errors (tracking_gain, "
+                                "latency_jitter) need the arm's controller: give scene or robot")
+    shift = td.delays(td.robot_controller(robot).latency, e.latency)
+    nodes = None
+    if run.noise.tracking_gain:
+        nodes = td.forcing_nodes(robot, plan.segments[piv.segment].trajectory, piv.stop.forcing,
+                                 e.gain_factor)  # fmt: skip
+    return (shift, None, None) if nodes is None else (shift, *nodes)
 
 
 def _correct(run: _Run, cp, j: int, theta_true, perceived):

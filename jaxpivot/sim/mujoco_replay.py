@@ -35,6 +35,11 @@ sample, from :class:`jaxpivot.action.noise.NoiseModel` (drawn as ``simulate`` dr
   the trajectory's end), where ``simulate`` has no release error;
 * theta0 perception: the object starts at ``theta0 - e_theta0``;
 * friction model error: mu and sigma_k scaled by the NoiseModel's factors.
+* tracking errors (the NoiseModel's ``tracking_gain``, ``latency_jitter``; none in
+  ``paper()``): the sample's arm runs ``perturbed(controller, gain_factor, latency)``, its
+  start error the nominal run's, delayed by the extra latency and moved by the gain factor as
+  the servo's predicted executions say (:mod:`jaxpivot.sim.tracking_draws`); drawn gains run
+  on the per-step engine.
 
 A later pivot of a plan starts from the sample's outcome of the one before; success is the last
 pivot's ``|theta_f - theta_d| <= delta`` (the scene's delta).
@@ -289,7 +294,8 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
 
         robot = shared_robot(rp.robot, rp.arm)
     ctrl = resolve(robot, controller)
-    engine = engine_for(engine, ctrl, ENGINES)
+    engine = engine_for(engine, ctrl, ENGINES,
+                        gains_drawn=bool(n) and bool(getattr(noise, "tracking_gain", 0.0)))
     arm = build_arm_model(robot, rp.params, dt=dt)
     opts = {"controller": ctrl, "t_swing_max": float(t_swing_max)}
     pivots, runs = [], []
