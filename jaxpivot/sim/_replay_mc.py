@@ -160,8 +160,8 @@ def _tracking(pin, robot, ctrl, e, noise) -> _Tracking:
     nodes = None
     if isinstance(ctrl, Servo) and noise.tracking_gain:
         traj = pin.trajectory
-        nodes = td.predict_nodes(robot, traj, ctrl, td.gain_nodes(e.gain_factor),
-                                 float(traj.duration))  # fmt: skip
+        factors = td.gain_nodes(e.gain_factor, noise.tracking_gain)
+        nodes = td.predict_nodes(robot, traj, ctrl, factors, float(traj.duration))
     lat = np.array([c.latency for c in ctrls])
     return _Tracking(ctrls, lat, lat - ctrl.latency, nodes)
 

@@ -173,7 +173,8 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         (rad), ``theta_f_perceived_first`` and ``theta_f_perceived`` (after the pivot(s) and
         after the last correction, rad), ``repivots`` (count), ``repivot`` (bool), and per
         correction k = 1.. ``repivot{k}_d``, ``_omega0`` (executed), ``_regime`` (-1 where not
-        applied).
+        applied); with the noise model's tracking errors also ``gain_factor`` (the controller
+        gains' multiplier) and ``latency_error`` (s) of the first pivot.
 
     Example:
         >>> res = simulate(plan, n=1000, corrective=True, scene="exp2")  # doctest: +SKIP
@@ -281,6 +282,8 @@ def _planned_pivots(run: _Run, plan, bar) -> np.ndarray:
         if k == 0:
             rec.update(d_error=e.d, d=d, speed_error=e.speed, direction_error=e.direction,
                        omega0=omega, regime=regime)  # fmt: skip
+            if run.noise.tracking_gain or run.noise.latency_jitter:
+                rec.update(gain_factor=e.gain_factor, latency_error=e.latency)
         bar.update(1, f"pivot {k + 1}")
     return theta_true
 
@@ -335,7 +338,7 @@ def _tracking(run: _Run, plan, piv, e):
     nodes = None
     if run.noise.tracking_gain:
         nodes = td.forcing_nodes(robot, plan.segments[piv.segment].trajectory, piv.stop.forcing,
-                                 e.gain_factor)  # fmt: skip
+                                 e.gain_factor, run.noise.tracking_gain)  # fmt: skip
     return (shift, None, None) if nodes is None else (shift, *nodes)
 
 

@@ -58,11 +58,14 @@ def delays(latency: float, extra) -> np.ndarray:
     return np.maximum(L + np.asarray(extra, float), 0.0) - L
 
 
-def gain_nodes(factors, count: int = GAIN_NODES) -> np.ndarray:
-    """``count`` gain factors evenly from the smallest to the largest of ``factors`` ((n,)
-    drawn multipliers, > 0) and 1 (the robot file's gains); one node where all are 1."""
+def gain_nodes(factors, spread: float = 0.0, count: int = GAIN_NODES) -> np.ndarray:
+    """``count`` gain factors evenly over the span of 1 (the robot file's gains), 1 ± 3
+    ``spread`` (the noise model's ``tracking_gain``; at least 0.1, as the draws) and the drawn
+    ``factors`` ((n,) multipliers, > 0): the same nodes for every draw of a noise model but
+    the rare one past 3 sigma. One node where all are 1."""
     f = np.asarray(factors, float)
-    lo, hi = min(float(f.min()), 1.0), max(float(f.max()), 1.0)
+    s = 3.0 * float(spread)
+    lo, hi = min(float(f.min()), max(1.0 - s, 0.1)), max(float(f.max()), 1.0 + s)
     return np.array([lo]) if hi - lo <= 1e-12 * hi else np.linspace(lo, hi, int(count))
 
 
@@ -123,32 +126,47 @@ def _at(times: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(t, times, c) for c in values.T], axis=-1)
 
 
+_CACHE: dict = {}
+_CACHE_SIZE = 8  # pivots whose gain nodes are kept (simulate and the replay call again)
+
+
 def predict_nodes(robot, traj, servo: Servo, factors, t_end: float) -> GainNodes:
     """The executions of ``traj`` under ``servo`` with its gains scaled by each of
     ``factors`` (G,), predicted until ``t_end`` (s) by
-    :func:`~jaxpivot.timing.tracking.predict_execution`."""
+    :func:`~jaxpivot.timing.tracking.predict_execution`; the last few are kept (the same
+    robot, trajectory, servo, factors and t_end give the same nodes)."""
     from jaxpivot.timing.tracking import predict_execution
 
     f = np.asarray(factors, float)
+    key = (id(robot), id(traj), servo.kind, tuple(servo.kp), tuple(servo.kd), servo.latency,
+           servo.gravity_compensation, servo.feed_forward, tuple(f), float(t_end))  # fmt: skip
+    hit = _CACHE.get(key)
+    if hit is not None and hit[0] is robot and hit[1].reference is traj:
+        return hit[1]
     out = tuple(predict_execution(robot, traj, perturbed(servo, float(g)), t_end=t_end)
                 for g in f)  # fmt: skip
-    return GainNodes(f, out, traj)
+    nodes = GainNodes(f, out, traj)
+    while len(_CACHE) >= _CACHE_SIZE:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = (robot, nodes)
+    return nodes
 
 
-def forcing_nodes(robot, traj, forcing, factors):
+def forcing_nodes(robot, traj, forcing, factors, spread: float = 0.0):
     """The stop model's forcing tables of a braking pivot under the robot file's servo with
     its gains scaled: (nodes (G,), G :class:`~jaxpivot.pivot.forcing.Forcing`), the nodes
-    from :func:`gain_nodes` of the drawn ``factors`` (n,), each table the executed motion of
-    ``traj`` (the pivot segment's reference, predicted until ``EXECUTED_TAIL`` s after its
-    end, as :func:`jaxpivot.task.braking.executed_motion` does) from the plan's table
-    ``forcing``'s start on (its grid, for a plan made for this servo). None when the robot
-    file's controller is not a servo (its gains do not move the executed motion)."""
+    from :func:`gain_nodes` of the drawn ``factors`` (n,) and ``spread``, each table the
+    executed motion of ``traj`` (the pivot segment's reference, predicted until
+    ``EXECUTED_TAIL`` s after its end, as :func:`jaxpivot.task.braking.executed_motion`
+    does) from the plan's table ``forcing``'s start on (its grid, for a plan made for this
+    servo). None when the robot file's controller is not a servo (its gains do not move the
+    executed motion)."""
     from jaxpivot.task.braking import EXECUTED_TAIL, forcing_table
 
     servo = robot_controller(robot)
     if not isinstance(servo, Servo):
         return None
-    nodes = gain_nodes(factors)
+    nodes = gain_nodes(factors, spread)
     gn = predict_nodes(robot, traj, servo, nodes, float(traj.duration) + EXECUTED_TAIL)
     t0 = float(forcing.t0)
     return nodes, [forcing_table(robot, tr, t0, bucket=False) for tr in gn.trajectories()]
