@@ -77,17 +77,20 @@ def _direct(plan, robot, gain: float, t_shift: float = 0.0):
 def test_a_gain_error_moves_each_landing_as_the_servo_predicts(servo_case):
     plan, robot = servo_case
     none = _sim(servo_case, NoiseModel.none(), n=8, seed=1)
-    res = _sim(servo_case, NoiseModel(tracking_gain=0.3), n=64, seed=1)
+    res = _sim(servo_case, NoiseModel(tracking_gain=0.2), n=64, seed=1)
     gain = res.record["gain_factor"]
-    np.testing.assert_allclose(gain, NoiseModel(tracking_gain=0.3).sample(
+    np.testing.assert_allclose(gain, NoiseModel(tracking_gain=0.2).sample(
         64, np.random.default_rng(1)).gain_factor)  # the draws, in simulate's record
     assert np.ptp(none.theta_f) < 1e-9
     assert np.std(res.theta_f) > math.radians(0.05)   # the gains draw a spread of landings
-    # the direction: a softer servo lands where the softer servo's prediction says
+    # the direction: a softer servo lands on the side the softer servo's prediction says,
+    # further the softer it is (exp1: short of the nominal landing)
     soft = _direct(plan, robot, 0.7) - none.theta_f[0]
     assert abs(soft) > math.radians(0.1)
-    slope = np.corrcoef(gain, res.theta_f)[0, 1]
-    assert slope * np.sign(soft) < -0.95
+    assert np.all(np.sign(res.theta_f[gain < 0.9] - none.theta_f[0]) == np.sign(soft))
+    assert np.all(np.sign(res.theta_f[gain > 1.1] - none.theta_f[0]) == -np.sign(soft))
+    ranks = np.argsort(np.argsort(gain)), np.argsort(np.argsort(res.theta_f))
+    assert np.corrcoef(*ranks)[0, 1] * np.sign(soft) < -0.95
     # one sample against its own prediction at its exact factor (the nodes' interpolation)
     i = int(np.argmin(gain))
     assert res.theta_f[i] == pytest.approx(_direct(plan, robot, float(gain[i])),
@@ -95,20 +98,33 @@ def test_a_gain_error_moves_each_landing_as_the_servo_predicts(servo_case):
 
 
 def test_a_latency_draw_is_the_release_that_much_earlier_against_the_arm(servo_case):
-    plan, robot = servo_case
-    noise = NoiseModel(latency_jitter=0.1)   # large: the release moves into the braking
-    res = _sim(servo_case, noise, n=6, seed=2)
-    s = td.delays(0.0, res.record["latency_error"])
-    assert np.all(s >= 0.0) and np.count_nonzero(s) >= 1      # a latency is never negative
-    late = int(np.argmax(s))
-    base = _sim(servo_case, NoiseModel.none(), n=1).theta_f[0]
-    p = plan.pivots[0]
+    # a robot file servo with 300 ms of latency and a large jitter: a shorter latency than the
+    # file's (the arm early) is a release later against the arm, past exp1's cruise (the
+    # braking starts 0.1 s after the release) into the braking; a longer one (the arm late) a
+    # release earlier, within the cruise, where the held object does not move until the
+    # braking: the landing is unchanged
+    import copy
+    import dataclasses
+
     from jaxpivot.pivot.stop import stop_swing
 
+    plan, robot = servo_case
+    late_file = copy.copy(robot)
+    late_file.spec = dataclasses.replace(
+        robot.spec, controller=dataclasses.replace(robot.spec.controller, latency=0.3))
+    noise = NoiseModel(latency_jitter=0.15)
+    case = (plan, late_file)
+    res = _sim(case, noise, n=8, seed=2)
+    s = td.delays(0.3, res.record["latency_error"])
+    assert np.any(s < 0.0) and np.any(s > 0.0)
+    p = plan.pivots[0]
     want = stop_swing(plan.scene_data.object.params, p.theta0, p.d, p.stop.forcing,
                       np.maximum(p.stop.t_release - s, p.stop.forcing.t0)).theta_f
     np.testing.assert_allclose(res.theta_f, np.asarray(want), atol=1e-9)
-    assert abs(res.theta_f[late] - base) > math.radians(0.05)
+    base = _sim(case, NoiseModel.none(), n=1).theta_f[0]
+    np.testing.assert_allclose(res.theta_f[s > 0.0], base, atol=1e-6)
+    assert np.count_nonzero(s < -0.12) >= 1
+    assert np.min(np.abs(res.theta_f[s < -0.12] - base)) > math.radians(0.2)
 
 
 def test_without_tracking_errors_simulate_is_unchanged(servo_case):
