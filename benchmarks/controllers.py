@@ -19,6 +19,17 @@ export (``with_efforts`` on every segment).
 (``jaxpivot.sim.mujoco_replay.replay(plan, controller=...)``, the nominal replay) and print the
 rest angle minus theta_d and minus the prediction (deg), the largest tracking error (rad), the
 largest motor torque demand over the effort limits, and the replay's wall time (s).
+
+``--servo-plan`` (instead of the rows above): plan each scene for a robot file whose
+controller is the gravity-compensated servo without feed-forward (Kp 3000, Kd 100; a copy of
+robots/ with that ``[controller]`` table), replay it in MuJoCo under that servo and print the
+plan's predicted rest minus theta_d, the replay's rest minus theta_d and minus the prediction
+(deg), the largest tracking error and motor torque demand over the effort limits. With
+``--mc N`` also the single-shot success of N ``simulate`` samples and of N MuJoCo Monte Carlo
+replays (per-step engine, seed 0: the same draws) under ``NoiseModel.paper()`` and
+``NoiseModel.paper_tracking()`` (the tracking-error source drawn through the servo,
+:mod:`jaxpivot.sim.tracking_draws`), and the share of replays whose torques stayed within the
+limits.
 """
 
 from __future__ import annotations
@@ -89,16 +100,84 @@ def _mujoco_rows(plan, scene) -> None:
               f"{time.perf_counter() - t0:.1f} |")
 
 
+SERVO_TABLE = ('kind = "servo"\nkp = "3000 Nm/rad"\nkd = "100 Nm*s/rad"\n'
+               'gravity_compensation = true\nfeed_forward = false\n')  # fmt: skip
+
+
+def _servo_robots(tmp) -> str:
+    """A copy of the robots folder whose baxter runs the 3000/100 servo (module docstring)."""
+    import shutil
+    from pathlib import Path
+
+    import jaxpivot
+
+    dst = Path(tmp) / "robots"
+    shutil.copytree(Path(jaxpivot.__file__).resolve().parents[1] / "robots", dst)
+    toml = dst / "baxter" / "robot.toml"
+    ct = 'kind = "computed_torque"\nkp = "10000 1/s^2"\nkd = "200 1/s"\n'
+    toml.write_text(toml.read_text().replace(ct, SERVO_TABLE))
+    return str(dst)
+
+
+def _servo_plans(scenes, mc: int) -> None:
+    """The ``--servo-plan`` rows (module docstring)."""
+    import tempfile
+
+    import jaxpivot as jp
+    import jaxpivot.arm.robot as robot_mod
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.sim.execution import simulate
+    from jaxpivot.sim.mujoco_replay import replay
+
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["JAXPIVOT_ROBOTS"] = robots = _servo_robots(tmp)
+        robot_mod._SHARED.clear()
+        print("\nplans made for the servo Kp 3000, Kd 100 (no feed-forward), replayed under it")
+        print("| scene | predicted - theta_d deg | rest - theta_d deg | rest - prediction deg "
+              "| max tracking error rad | max effort ratio | plan s |")
+        print("|---|---:|---:|---:|---:|---:|---:|")
+        for scene in scenes:
+            t0 = time.perf_counter()
+            plan = jp.plan_task(jp.load_scene(f"{robots}/baxter/scenes/{scene}.toml"))
+            wall = time.perf_counter() - t0
+            rep, pv = replay(plan), plan.pivots[0]
+            r = rep.pivots[0]
+            print(f"| {scene} | {np.degrees(pv.theta_f - pv.theta_d):+.2f} | "
+                  f"{np.degrees(r.error):+.2f} | {np.degrees(r.prediction_error):+.2f} | "
+                  f"{r.tracking_error:.2e} | {rep.max_effort_ratio:.2f} | {wall:.0f} |")
+            robot = robot_mod.shared_robot(plan.scene_data.robot, plan.scene_data.arm)
+            for noise, name in ((NoiseModel.paper(), "paper"),
+                                (NoiseModel.paper_tracking(), "paper_tracking")):  # fmt: skip
+                if not mc:
+                    break
+                sim = simulate(plan, noise, n=mc, seed=0, robot=robot,
+                               params=plan.scene_data.object.params)  # fmt: skip
+                t0 = time.perf_counter()
+                m = replay(plan, noise=noise, n=mc, seed=0).monte_carlo
+                print(f"  {name}: simulate {sim.first_success_rate:.1%}, MuJoCo "
+                      f"{m.success_rate:.1%} (torques within limits {m.torque_ok_rate:.0%}, "
+                      f"{time.perf_counter() - t0:.0f} s)")
+        robot_mod._SHARED.clear()
+        del os.environ["JAXPIVOT_ROBOTS"]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", nargs="+", default=["exp1", "exp2", "exp3"])
     ap.add_argument("--mujoco", action="store_true", help="also replay in MuJoCo (module doc)")
+    ap.add_argument("--servo-plan", action="store_true",
+                    help="plan for the 3000/100 servo and replay under it (module doc)")
+    ap.add_argument("--mc", type=int, default=0,
+                    help="with --servo-plan: simulate and MuJoCo Monte Carlo samples per scene")
     args = ap.parse_args()
     import jaxpivot as jp
     from jaxpivot.arm.robot import shared_robot
     from jaxpivot.timing.torque import with_efforts
 
     print(f"cpus {os.cpu_count()}, load {os.getloadavg()[0]:.2f}")
+    if args.servo_plan:
+        _servo_plans(args.scenes, args.mc)
+        return
     for scene in args.scenes:
         plan = jp.plan_task(jp.load_scene(scene))
         robot = shared_robot(plan.scene_data.robot, plan.scene_data.arm)
