@@ -82,3 +82,14 @@ def test_a_draw_perturbs_the_controller_and_the_execution_follows():
     nominal = predict_execution(robot, traj, servo, t_end=traj.duration)
     soft = predict_execution(robot, traj, perturbed(servo, 0.7), t_end=traj.duration)
     assert soft.max_error > 1.2 * nominal.max_error > 1e-3
+
+
+def test_the_tracking_preset_is_the_papers_plus_the_controller_errors():
+    t, p = NoiseModel.paper_tracking().to_dict(), NoiseModel.paper().to_dict()
+    assert t.pop("tracking_gain") == pytest.approx(0.1)
+    assert t.pop("latency_jitter") == pytest.approx(0.003)
+    assert t == {k: v for k, v in p.items() if k not in ("tracking_gain", "latency_jitter")}
+    assert p["tracking_gain"] == 0.0 and p["latency_jitter"] == 0.0     # paper() unchanged
+    from jaxpivot.cli.replay import NOISE_MODELS
+
+    assert "paper-tracking" in NOISE_MODELS
