@@ -258,3 +258,4 @@ def test_a_plan_for_a_servo_lands_where_it_predicts_under_that_servo(plan_dir, s
     assert rep.controller.startswith("servo Kp 3000")
     assert abs(servo3000.pivots[0].prediction_error) > math.radians(0.5)
     assert abs(rep.pivots[0].prediction_error) < math.radians(0.2)
+    assert abs(rep.pivots[0].error) < math.radians(1.0)   # and within 1 deg of theta_d
