@@ -35,11 +35,8 @@ sample, from :class:`jaxpivot.action.noise.NoiseModel` (drawn as ``simulate`` dr
   the trajectory's end), where ``simulate`` has no release error;
 * theta0 perception: the object starts at ``theta0 - e_theta0``;
 * friction model error: mu and sigma_k scaled by the NoiseModel's factors.
-* tracking errors (the NoiseModel's ``tracking_gain``, ``latency_jitter``; none in
-  ``paper()``): the sample's arm runs ``perturbed(controller, gain_factor, latency)``, its
-  start error the nominal run's, delayed by the extra latency and moved by the gain factor as
-  the servo's predicted executions say (:mod:`jaxpivot.sim.tracking_draws`); drawn gains run
-  on the per-step engine.
+* tracking errors (``tracking_gain``, ``latency_jitter``): each sample runs its own
+  ``perturbed(controller, ...)`` (:mod:`jaxpivot.sim.tracking_draws`; per step if gains).
 
 A later pivot of a plan starts from the sample's outcome of the one before; success is the last
 pivot's ``|theta_f - theta_d| <= delta`` (the scene's delta).
