@@ -35,6 +35,8 @@ sample, from :class:`jaxpivot.action.noise.NoiseModel` (drawn as ``simulate`` dr
   the trajectory's end), where ``simulate`` has no release error;
 * theta0 perception: the object starts at ``theta0 - e_theta0``;
 * friction model error: mu and sigma_k scaled by the NoiseModel's factors.
+* tracking errors (``tracking_gain``, ``latency_jitter``): each sample runs its own
+  ``perturbed(controller, ...)`` (:mod:`jaxpivot.sim.tracking_draws`; per step if gains).
 
 A later pivot of a plan starts from the sample's outcome of the one before; success is the last
 pivot's ``|theta_f - theta_d| <= delta`` (the scene's delta).
@@ -289,7 +291,8 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
 
         robot = shared_robot(rp.robot, rp.arm)
     ctrl = resolve(robot, controller)
-    engine = engine_for(engine, ctrl, ENGINES)
+    engine = engine_for(engine, ctrl, ENGINES,
+                        gains_drawn=bool(n) and bool(getattr(noise, "tracking_gain", 0.0)))
     arm = build_arm_model(robot, rp.params, dt=dt)
     opts = {"controller": ctrl, "t_swing_max": float(t_swing_max)}
     pivots, runs = [], []
