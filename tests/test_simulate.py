@@ -174,3 +174,28 @@ def test_input_errors(plans):
     empty = Plan("x", "direct", (), (), (), (), {}, ())
     with pytest.raises(InvalidInputError):
         simulate(empty)
+
+
+def test_without_a_scene_the_plans_own_scene_gives_the_object_and_the_tolerance(plans):
+    # a plan made for a scene whose object is not the paper's: simulate(plan) must swing that
+    # object (not ObjectParams.paper()) and judge with that scene's tolerance
+    import dataclasses
+
+    from jaxpivot.task.scene import load_scene
+
+    scene = load_scene("exp2")
+    heavy = dataclasses.replace(P, sigma_k=2.0 * float(P.sigma_k))
+    obj = dataclasses.replace(scene.object, params=heavy)
+    tight = dataclasses.replace(scene.integration, delta=0.01)
+    own = dataclasses.replace(scene, object=obj, integration=tight)
+    plan = dataclasses.replace(plans["exp2"], scene_data=own)
+    res = simulate(plan, NoiseModel.none(), n=4, seed=0)
+    want = float(swing(heavy, plan.pivot.theta0, plan.pivot.omega0, plan.pivot.d,
+                       plan.pivot.g_p, plan.pivot.alpha).theta_f)  # fmt: skip
+    assert abs(want - plan.pivot.theta_f) > 0.05  # the two objects land apart
+    np.testing.assert_allclose(res.theta_f, want, rtol=0, atol=1e-6)
+    assert res.delta == 0.01
+    # a scene given explicitly still wins over the plan's own
+    res = simulate(plan, NoiseModel.none(), n=4, seed=0, scene=scene)
+    np.testing.assert_allclose(res.theta_f, plan.pivot.theta_f, rtol=0, atol=1e-6)
+    assert res.delta == pytest.approx(scene.integration.delta)

@@ -135,7 +135,7 @@ def _rates(theta_f, theta_d, delta):
 
 def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0, *,
              params: ObjectParams | None = None, corrective: bool = False,
-             max_repivots: int = MAX_REPIVOTS, delta: float = PAPER_TOLERANCE, scene=None,
+             max_repivots: int = MAX_REPIVOTS, delta: float | None = None, scene=None,
              robot=None, corrections=None, repivot_threshold: float | None = None,
              swing_options: dict | None = None, label: str = "") -> SimulationResult:  # fmt: skip
     """Execute ``plan``'s pivot(s) ``n`` times with sampled errors (see the module docstring).
@@ -145,12 +145,14 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         noise: error spreads (default ``NoiseModel.paper()``; ``NoiseModel.none()`` reproduces
             the plan).
         n: number of executions. seed: numpy seed (same seed, same samples).
-        params: object parameters of the true object (default: the scene's, else the paper's).
+        params: object parameters of the true object (default: the scene's, else that of the
+            scene the plan was made for, ``Plan.scene_data``, else the paper's).
         corrective: re-pivot where the perceived final angle misses theta_d by more than
             ``repivot_threshold``.
         max_repivots: most corrections per execution (default 2: at most three pivots, each
             re-pivot a braking motion; a second costs ~1 s per plan and adds 2-9 points).
-            delta: success tolerance, rad.
+            delta: success tolerance, rad (default: that of ``scene``, else of the scene the
+            plan was made for, ``Plan.scene_data``, else the paper's 0.05).
         scene: a Scene or scene name: gives the robot (signed phi, return lines), obstacles
             and the object. robot: a loaded robot (instead of the scene's).
         corrections: a :class:`jaxpivot.sim.correction.CorrectionPlan` to use (default: planned
@@ -183,11 +185,14 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
     noise = NoiseModel.paper() if noise is None else noise
     if not isinstance(noise, NoiseModel):
         raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
-    n, trigger = _checked(plan, n, max_repivots, delta, repivot_threshold)
     sc, rb = _scene_robot(scene)
     rb = robot if robot is not None else rb
+    own = sc if sc is not None else plan.scene_data  # the scene judged against
+    if delta is None:
+        delta = float(own.integration.delta) if own is not None else PAPER_TOLERANCE
+    n, trigger = _checked(plan, n, max_repivots, delta, repivot_threshold)
     if params is None:
-        params = sc.object.params if sc is not None else ObjectParams.paper()
+        params = own.object.params if own is not None else ObjectParams.paper()
     theta_d = float(plan.pivots[-1].theta_d)
     run = _Run(noise, n, np.random.default_rng(seed), params, dict(swing_options or {}), {},
                theta_d, float(delta), trigger, int(seed), rb)  # fmt: skip
