@@ -18,23 +18,23 @@ at its 10 ms boundaries (same step counts): settled when ``|theta'| <= omega_tol
 boundaries in a row after the reference is at rest and the release is past; handed over to the
 hinge alone (the same object in the plane's gravity field at that pose) once the arm moves
 slower than 1e-5 rad/s 20 ms after the reference came to rest; stopped at ``t_end +
-t_swing_max``. The motor torque demand ``u - kp q - kd q'`` (before the clip) is measured at
-every step the arm is simulated.
+t_swing_max``. The hand-overs of all blocks run on the hinge alone together at the end
+(:mod:`jaxpivot.sim._replay_tail`). The motor torque demand ``u - kp q - kd q'`` (before the
+clip) is measured at every step the arm is simulated.
 """
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
 
-from jaxpivot.arm.transmission import gravity_in_plane
 from jaxpivot.sim._replay_engine import Grip, Reference
 from jaxpivot.sim._replay_servo import Servo, ServoArm
-from jaxpivot.sim.mujoco_model import build_hinge_model, mujoco_module
+from jaxpivot.sim._replay_tail import TAILS, Handoff, hinge_state, run_tail
+from jaxpivot.sim.mujoco_model import mujoco_module
 
 
 class Case(NamedTuple):
@@ -223,21 +223,28 @@ def _span_controls(act: _Active, i0: int, span: int, ncontrol: int) -> np.ndarra
 
 def run_batch(sa: ServoArm, cases: Sequence[Case], *, omega_tol: float = 1e-6,
               t_swing_max: float = 10.0, nthread: int | None = None, ff_every: int = 50,
-              span: int = 500, block: int = 64,
+              span: int = 500, block: int = 64, tail: str = "ode",
               on_done: Callable[[int], None] | None = None) -> BatchResult:  # fmt: skip
     """Replay ``cases`` (module docstring) in blocks of ``block``, ``nthread`` threads
-    (default: the CPUs); ``on_done(k)`` is called with the number of cases finished. A case
-    is read once, as its block starts (``cases`` may build them on demand)."""
+    (default: the CPUs); ``tail`` (:data:`jaxpivot.sim._replay_tail.TAILS`): how the swing on
+    the hinge alone runs, for all blocks' hand-overs at once at the end; ``on_done(k)`` is
+    called with the number of cases finished. A case is read once, as its block starts
+    (``cases`` may build them on demand)."""
     import os
 
     from mujoco import rollout
 
+    if tail not in TAILS:
+        raise ValueError(f"tail must be one of {TAILS}, got {tail!r}")
     mj = mujoco_module()
     N, n = len(cases), len(sa.dof_adr)
     out = BatchResult(np.full(N, np.nan), np.zeros(N), np.zeros(N, bool), np.zeros((N, n)),
                       np.zeros(N, int), np.zeros(N, bool), np.zeros(N, bool))  # fmt: skip
     nthread = max(1, int(nthread or os.cpu_count() or 1))
     probe = _Probe(sa)
+    handed: list[Handoff] = []
+    dt = float(sa.model.opt.timestep)
+    chunk = max(1, round(0.01 / dt))
     with rollout.Rollout(nthread=nthread) as pool:
         datas = [mj.MjData(sa.model) for _ in range(nthread)]
         for b0 in range(0, N, block):
@@ -249,32 +256,35 @@ def run_batch(sa: ServoArm, cases: Sequence[Case], *, omega_tol: float = 1e-6,
             out.held[rows] = held
             run = rows[held]
             if len(run):
-                res = _run_block(sa, pool, datas, [c for c, h in zip(sub, held, strict=True) if h],
-                                 [c for (c, _), h in zip(built, held, strict=True) if h],
-                                 omega_tol, t_swing_max, span)  # fmt: skip
+                go = [c for c, h in zip(sub, held, strict=True) if h]
+                res, to_hinge = _run_block(sa, pool, datas, go,
+                                           [c for (c, _), h in zip(built, held, strict=True) if h],
+                                           omega_tol, t_swing_max, span, chunk)  # fmt: skip
                 for field, arr in zip(out, res, strict=False):
                     field[run] = arr
+                handed += [Handoff(int(run[k]), i, n_max, st, go[k].params,
+                                   _grip_levels(go[k].params, go[k].grip)[1])
+                           for k, i, n_max, st in to_hinge]  # fmt: skip
             if on_done is not None:
                 on_done(len(rows))
+        tails = run_tail(sa, handed, omega_tol=omega_tol, chunk=chunk, tail=tail, pool=pool,
+                         nthread=nthread, span=span)  # fmt: skip
+    rows = np.array([h.row for h in handed], int)
+    out.theta_f[rows], out.steps[rows], out.settled[rows] = tails
+    out.t_rest[rows] = out.steps[rows] * dt
+    out.handed[rows] = True
     return out
 
 
-def _theta(sa: ServoArm, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(theta, theta') from full-physics states (..., nstate): the two hinges summed."""
-    nq = sa.model.nq
-    q = states[..., 1:1 + nq]
-    v = states[..., 1 + nq:1 + nq + sa.model.nv]
-    return q[..., sa.hinge_qpos], v[..., sa.hinge_dof]
-
-
-def _run_block(sa, pool, datas, cases, ctrl, omega_tol, t_swing_max, span):
+def _run_block(sa, pool, datas, cases, ctrl, omega_tol, t_swing_max, span, chunk):
+    """The arm phase of one block: ((theta_f, t_rest, settled, torque_ratio, steps) per case,
+    the hand-overs to the hinge alone as (case, step, n_max, state))."""
     dt = float(sa.model.opt.timestep)
-    chunk = max(1, round(0.01 / dt))
     span = max(chunk, span // chunk * chunk)
     act = _Active(sa, cases, ctrl, t_swing_max, dt)
     B, n = len(cases), len(sa.dof_adr)
     theta_f, t_rest, steps = np.zeros(B), np.zeros(B), np.zeros(B, int)
-    settled, handed, ratio = np.zeros(B, bool), np.zeros(B, bool), np.zeros((B, n))
+    settled, ratio = np.zeros(B, bool), np.zeros((B, n))
     nq, nv = sa.model.nq, sa.model.nv
     kp, kd, nu = sa.servo.kp, sa.servo.kd, sa.model.nu
     to_hinge: list[tuple[int, int, np.ndarray]] = []
@@ -287,7 +297,7 @@ def _run_block(sa, pool, datas, cases, ctrl, omega_tol, t_swing_max, span):
         q = before[..., 1:1 + nq][..., sa.qpos_adr]
         v = before[..., 1 + nq:1 + nq + nv][..., sa.dof_adr]
         demand = C[..., :nu] - kp * q - kd * v + _motor_gravity(sa, q)
-        th, om = _theta(sa, st)
+        th, om = hinge_state(sa, st)
         stop = np.full(len(act.idx), -1)
         for r, k in enumerate(act.idx):
             stop[r] = _rules(act, r, k, i0, span, chunk, st[r], om[r], omega_tol, sa, to_hinge)
@@ -301,11 +311,8 @@ def _run_block(sa, pool, datas, cases, ctrl, omega_tol, t_swing_max, span):
         keep = stop < 0
         act.idx, act.state, act.calm = act.idx[keep], st[keep, -1], act.calm[keep]
         i0 += span
-    for k, _, _ in to_hinge:
-        handed[k] = True
-    _hinge_phase(sa, pool, len(datas), cases, act, to_hinge, theta_f, t_rest, steps, settled,
-                 omega_tol, t_swing_max, span, chunk)  # fmt: skip
-    return theta_f, t_rest, settled, ratio, steps, handed
+    res = (theta_f, t_rest, settled, ratio, steps)
+    return res, [(k, i, int(act.n_max[k]), st) for k, i, st in to_hinge]
 
 
 def _rules(act, r, k, i0, span, chunk, st, om, omega_tol, sa, to_hinge) -> int:
@@ -324,65 +331,3 @@ def _rules(act, r, k, i0, span, chunk, st, om, omega_tol, sa, to_hinge) -> int:
             to_hinge.append((int(k), i, st[i - i0 - 1].copy()))
             return i
     return int(n_max) if i0 < n_max <= i0 + span else -1
-
-
-def _plane_gravity(sa: ServoArm, data, state) -> tuple[float, float]:
-    """(g_p m/s^2, alpha rad) of the plane at the full-physics ``state`` (eq. 1)."""
-    mj = mujoco_module()
-    nq = sa.model.nq
-    data.qpos[:] = state[1:1 + nq]
-    mj.mj_kinematics(sa.model, data)
-    R = data.xmat[sa.link_body].reshape(3, 3) @ sa.plane_in_link[:3, :3]
-    return gravity_in_plane(R, sa.model.opt.gravity)
-
-
-def _hinge_phase(sa, pool, nthread, cases, act, handed, theta_f, t_rest, steps, settled, omega_tol,
-                 t_swing_max, span, chunk) -> None:  # fmt: skip
-    """Run the handed-over cases on the hinge alone until they settle (or n_max)."""
-    if not handed:
-        return
-    mj = mujoco_module()
-    dt = float(sa.model.opt.timestep)
-    probe = mj.MjData(sa.model)
-    base, _ = build_hinge_model(cases[handed[0][0]].params, 9.81, 0.0, dt=dt)
-    # RK4, as the per-step engine's hinge (implicitfast here: 12x the per-step engine on exp3's
-    # long creeping slides instead of 2.6x, but 0.037 deg off it on 48 draws instead of 0.016)
-    models, states, rows = [], [], []
-    for k, i, st in handed:
-        g_p, alpha = _plane_gravity(sa, probe, st)
-        m = copy.copy(base)
-        beta = math.pi - float(alpha)
-        m.opt.gravity[:] = (g_p * math.cos(beta), g_p * math.sin(beta), 0.0)
-        m.dof_damping[0] = float(cases[k].params.mu)
-        m.dof_frictionloss[0] = _grip_levels(cases[k].params, cases[k].grip)[1]
-        th, om = _theta(sa, st)
-        d = mj.MjData(m)
-        d.qpos[0], d.qvel[0] = th, om
-        s = np.zeros(mj.mj_stateSize(m, mj.mjtState.mjSTATE_FULLPHYSICS))
-        mj.mj_getState(m, d, s, mj.mjtState.mjSTATE_FULLPHYSICS)
-        models.append(m)
-        states.append(s)
-        rows.append((k, i))
-    datas = [mj.MjData(base) for _ in range(nthread)]
-    idx = np.arange(len(rows))
-    state = np.array(states)
-    i_at = np.array([i for _, i in rows])
-    n_max = np.array([act.n_max[k] for k, _ in rows])
-    calm = np.zeros(len(rows), int)
-    while len(idx):
-        st, _ = pool.rollout([models[j] for j in idx], datas, state, None, nstep=span)
-        done = np.zeros(len(idx), bool)
-        for r, j in enumerate(idx):
-            i0 = i_at[j]
-            for i in range(i0 + chunk, min(i0 + span, n_max[j]) + 1, chunk):
-                calm[j] = calm[j] + 1 if abs(st[r, i - i0 - 1, 2]) <= omega_tol else 0
-                if calm[j] >= 2:
-                    break
-            else:
-                i = n_max[j] if i0 < n_max[j] <= i0 + span else -1
-            if i >= 0:
-                k = rows[j][0]
-                theta_f[k], t_rest[k], steps[k] = st[r, i - i0 - 1, 1], i * dt, i
-                settled[k], done[r] = calm[j] >= 2, True
-        i_at[idx] += span
-        idx, state = idx[~done], st[~done, -1]

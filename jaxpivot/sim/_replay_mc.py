@@ -162,7 +162,8 @@ class _Lazy(Sequence):
         return self.make(int(i))
 
 
-def _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick) -> tuple[np.ndarray, ...]:
+def _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick,
+                 tail: str = "ode") -> tuple[np.ndarray, ...]:  # fmt: skip
     """All samples of one pivot on the batch engine (the slipping carries per step):
     (theta_f, torque ok, settled, stepped) each (n,)."""
     from jaxpivot.sim import _replay_batch as batch
@@ -176,7 +177,8 @@ def _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick) -> tuple[np.nda
         servo_arm.law = None
         servo_arm.set_servo(batch.servo_for(servo_arm, pin, ctrl))
     cases = _Lazy(lambda i: batch.Case(*inputs[i]), len(inputs))
-    res = batch.run_batch(servo_arm, cases, t_swing_max=opts["t_swing_max"], on_done=tick)
+    res = batch.run_batch(servo_arm, cases, t_swing_max=opts["t_swing_max"], on_done=tick,
+                          tail=tail)  # fmt: skip
     theta, settled = res.theta_f.copy(), res.settled.copy()
     ok = np.all(res.torque_ratio <= 1.0, axis=1)
     for j in np.flatnonzero(~res.held):
@@ -185,7 +187,8 @@ def _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick) -> tuple[np.nda
 
 
 def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
-                opts, *, servo_arm=None, tick=None) -> MonteCarloReplay:  # fmt: skip
+                opts, *, servo_arm=None, tick=None,
+                tail: str = "ode") -> MonteCarloReplay:  # fmt: skip
     """``n`` samples of every pivot of ``rp`` in order (a later pivot starts from the sample's
     outcome of the one before); ``runs``: the nominal :class:`jaxpivot.sim._replay_engine.Run`
     per pivot; ``sigma``: release timing error, s (None: the noise samples' own
@@ -193,7 +196,9 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
     starts; ``opts``: ``controller`` (a resolved controller record), ``t_swing_max`` for
     the engine. ``servo_arm``: a
     :class:`jaxpivot.sim._replay_servo.ServoArm` to run the samples batched on (None: per
-    step); ``tick(k)``: called as k more sample-pivots are done (a progress bar)."""
+    step); ``tick(k)``: called as k more sample-pivots are done (a progress bar); ``tail``:
+    how the batch engine runs the swing on the hinge alone
+    (:data:`jaxpivot.sim._replay_tail.TAILS`)."""
     t_start = time.perf_counter()
     rng = np.random.default_rng(seed)
     dt = float(arm.model.opt.timestep)
@@ -210,7 +215,8 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
         inputs = _Lazy(partial(_input_of, pin, dt, robot, run_nom, theta, e, rel, arm.params,
                                lead, opts["controller"].latency), n)  # fmt: skip
         if servo_arm is not None:
-            out, t_ok, s_ok, slid = _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick)
+            out, t_ok, s_ok, slid = _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick,
+                                                 tail)  # fmt: skip
             stepped += int(slid.sum())
         else:
             out, t_ok, s_ok = np.empty(n), np.empty(n, bool), np.empty(n, bool)

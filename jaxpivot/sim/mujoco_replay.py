@@ -65,6 +65,7 @@ from jaxpivot.sim._replay_control import describe, engine_for, resolve
 from jaxpivot.sim._replay_input import PivotInput, read_plan
 from jaxpivot.sim._replay_mc import MonteCarloReplay, monte_carlo
 from jaxpivot.sim._replay_plot import speed_traces
+from jaxpivot.sim._replay_tail import TAILS
 from jaxpivot.sim.mujoco_model import build_arm_model
 
 __all__ = ["MonteCarloReplay", "PivotReplay", "ReplayReport", "replay"]
@@ -245,7 +246,8 @@ class ReplayReport:
 def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | None = None,
            n: int = 0, seed: int = 0, dt: float = 1e-4, params=None, robot=None,
            release_sigma: float | None = None, lead: float = 0.05, controller=None,
-           t_swing_max: float = 10.0, engine: str | None = None) -> ReplayReport:  # fmt: skip
+           t_swing_max: float = 10.0, engine: str | None = None,
+           tail: str = "ode") -> ReplayReport:  # fmt: skip
     """Replay a plan's pivots in MuJoCo (see the module docstring).
 
     Args:
@@ -272,6 +274,10 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
             per step driving the arm by its controller; the default under a servo, where the
             batched servo lands up to 0.17 deg from it, and the only engine under a lag). The
             nominal replay always runs per step.
+        tail: how the batched engine runs the swing on the hinge alone once the arm is at
+            rest: ``"ode"`` (that hinge's equation, RK4 at 1 ms with its stops located) or
+            ``"mujoco"`` (MuJoCo's hinge model at ``dt``, as the per-step engine runs it);
+            :mod:`jaxpivot.sim._replay_tail`.
 
     Returns:
         :class:`ReplayReport`.
@@ -290,6 +296,8 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         robot = shared_robot(rp.robot, rp.arm)
     ctrl = resolve(robot, controller)
     engine = engine_for(engine, ctrl, ENGINES)
+    if tail not in TAILS:
+        raise InvalidInputError(f"tail must be one of {', '.join(TAILS)}, got {tail!r}")
     arm = build_arm_model(robot, rp.params, dt=dt)
     opts = {"controller": ctrl, "t_swing_max": float(t_swing_max)}
     pivots, runs = [], []
@@ -315,7 +323,8 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
                 getattr(ctrl, "gravity_compensation", False)))  # fmt: skip
         with progress(n * len(rp.pivots), "MuJoCo Monte Carlo") as bar:
             mc = monte_carlo(rp, arm, robot, runs, noise, n, int(seed), None if own else sigma,
-                             lead, opts, servo_arm=servo_arm, tick=bar.update)  # fmt: skip
+                             lead, opts, servo_arm=servo_arm, tick=bar.update,
+                             tail=tail)  # fmt: skip
         mc = dataclasses.replace(mc, release_sigma=sigma)
     notes = rp.notes + _fixed_notes(rp.params)
     return ReplayReport(rp.scene, rp.source, rp.delta, float(dt), tuple(pivots), mc, notes,
