@@ -1,7 +1,7 @@
 """Benchmark: the MuJoCo replay (jaxpivot.sim.mujoco_replay) and its hinge check.
 
 Run:  .venv/bin/python benchmarks/replay.py [--scenes exp1,exp2,exp3] [--n 10] [--cases 40]
-      [--compare 20] [--mc 1000] [--tables 1,2,3]
+      [--compare 20] [--mc 1000] [--tail-n 1000] [--tables 1,2,3,4]
 
 Needs the ``mujoco`` extra (``pip install '.[mujoco]'``).
 
@@ -25,6 +25,13 @@ loop per 0.1 ms step, computed torque) and on the batched one (``mujoco.rollout`
 + servo actuators), in the same run: wall time per sample of each, their ratio, the largest
 |difference| of the rest angles; then ``--mc`` samples (default 1000) on the batched engine
 alone: the Monte Carlo's wall time (the nominal replay excluded) and samples/s.
+
+Table 4, the batched engine's two tails side by side (issue 29 §3, second round): on each scene
+``--tail-n`` samples (default 1000) with the paper's noise (seed 1) on the batched engine with
+the swing after the arm's rest on MuJoCo's RK4 hinge (``tail="mujoco"``, the old path) and as
+the hinge's equation in numpy (``tail="ode"``, the default), in the same run: each one's
+Monte Carlo wall time and CPU seconds (user + system of the process, all threads), the ratios,
+the largest |difference| of the rest angles, the settled shares.
 """
 
 from __future__ import annotations
@@ -150,6 +157,35 @@ def engines_table(scenes, n_compare: int, n_mc: int) -> None:
                   f"{batch.stepped:>9d}{big.wall_time:>13.1f}{n_mc / big.wall_time:>11.1f}")
 
 
+def _timed_mc(folder, n, **kw):
+    """(MonteCarloReplay, CPU s of the call: user + system, all threads)."""
+    from jaxpivot.sim.mujoco_replay import replay
+
+    c = os.times()
+    mc = replay(folder, n=n, seed=1, **kw).monte_carlo
+    c2 = os.times()
+    return mc, (c2.user + c2.system) - (c.user + c.system)
+
+
+def tails_table(scenes, n: int) -> None:
+    from jaxpivot.sim.mujoco_replay import replay
+
+    print(f"\nthe batched engine's tails (paper noise, seed 1, n = {n}; {os.cpu_count()} CPUs): "
+          f"MuJoCo's RK4 hinge (old) beside the hinge's equation in numpy (new), same run")
+    print(f"{'scene':<7}{'old wall s':>11}{'old CPU s':>10}{'new wall s':>11}{'new CPU s':>10}"
+          f"{'wall x':>8}{'CPU x':>7}{'max |dtheta_f| deg':>20}{'settled old/new':>17}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in scenes:
+            folder = _plan_folder(tmp, name)
+            replay(folder)  # warm-up: the robot, the model
+            old, c_old = _timed_mc(folder, n, tail="mujoco")
+            new, c_new = _timed_mc(folder, n, tail="ode")
+            diff = math.degrees(float(np.abs(old.theta_f - new.theta_f).max()))
+            print(f"{name:<7}{old.wall_time:>11.1f}{c_old:>10.1f}{new.wall_time:>11.1f}"
+                  f"{c_new:>10.1f}{old.wall_time / new.wall_time:>8.2f}{c_old / c_new:>7.2f}"
+                  f"{diff:>20.6f}{old.settled_rate:>9.3f}/{new.settled_rate:.3f}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", default="exp1,exp2,exp3")
@@ -159,7 +195,9 @@ def main() -> None:
                     help="Monte Carlo samples per scene on both engines (table 3)")
     ap.add_argument("--mc", type=int, default=1000,
                     help="Monte Carlo samples per scene on the batched engine (table 3)")
-    ap.add_argument("--tables", default="1,2,3", help="which tables to print")
+    ap.add_argument("--tail-n", type=int, default=1000,
+                    help="Monte Carlo samples per scene on each tail (table 4)")
+    ap.add_argument("--tables", default="1,2,3,4", help="which tables to print")
     args = ap.parse_args()
     import logging
 
@@ -176,6 +214,8 @@ def main() -> None:
         replay_table(scenes, args.n)
     if "3" in tables:
         engines_table(scenes, args.compare, args.mc)
+    if "4" in tables:
+        tails_table(scenes, args.tail_n)
 
 
 if __name__ == "__main__":
