@@ -45,8 +45,8 @@ at once in ``mujoco.rollout`` (C, one thread per core), the arm driven by its ow
 Python per step; a sample whose carrying grip would slip before the release runs per step.
 Once the arm is at rest, the swing goes on on the hinge alone (as on the per-step engine), by
 default as that hinge's equation in numpy for all samples at once (``tail="ode"``,
-:mod:`jaxpivot.sim._replay_tail`). ``engine="step"`` runs every sample per step (computed torque from Python): the reference the
-batched engine is tested against.
+:mod:`jaxpivot.sim._replay_tail`). ``engine="step"`` runs every sample per step (computed
+torque from Python): the reference the batched engine is tested against.
 """
 
 from __future__ import annotations
