@@ -98,6 +98,28 @@ def test_a_lane_held_at_the_hand_over_stops_at_the_second_check():
     assert list(res.steps) == [2 * CHUNK, 0] and not res.settled[1]
 
 
+def test_both_tails_on_hand_overs_at_and_before_the_horizon():
+    # from the servo arm's state at the hand-over: one case with 30 ms left (still sliding
+    # then), one handed over at its horizon itself (nothing left to run: not settled)
+    from mujoco import rollout
+
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.sim._replay_servo import build_servo_arm
+    from jaxpivot.sim._replay_tail import Handoff, run_tail
+
+    sa = build_servo_arm(shared_robot("baxter", "right"), P)
+    state = sa.initial_state(np.zeros(len(sa.dof_adr)), np.zeros(len(sa.dof_adr)), 0.3, 4.0)
+    hand = [Handoff(0, 500, 800, state, P, 0.01), Handoff(1, 500, 500, state, P, 0.01)]
+    with rollout.Rollout(nthread=1) as pool:
+        old = run_tail(sa, hand, omega_tol=TOL, chunk=CHUNK, tail="mujoco", pool=pool)
+    new = run_tail(sa, hand, omega_tol=TOL, chunk=CHUNK)
+    for res in (old, new):
+        assert list(res.steps) == [800, 500] and not res.settled.any()
+        assert res.theta_f[1] == pytest.approx(0.3, abs=1e-15)
+    assert abs(new.theta_f[0] - old.theta_f[0]) <= math.radians(1e-3)
+    assert abs(new.theta_f[0] - 0.3) > 0.05  # it moved
+
+
 # -- the Monte Carlo on the three scenes ---------------------------------------------------------
 
 
@@ -163,5 +185,12 @@ def test_both_tails_land_on_the_same_angles(plans, handed):
 
 
 def test_the_tail_option_is_checked(plans):
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.sim import _replay_batch as rb
+    from jaxpivot.sim._replay_servo import build_servo_arm
+
     with pytest.raises(InvalidInputError, match="tail must be one of ode, mujoco"):
         replay(plans["exp1"], n=1, tail="euler")
+    sa = build_servo_arm(shared_robot("baxter", "right"), P)
+    with pytest.raises(InvalidInputError, match="tail must be one of ode, mujoco"):
+        rb.run_batch(sa, [], tail="rk4")

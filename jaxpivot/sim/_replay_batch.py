@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jaxpivot.errors import InvalidInputError
 from jaxpivot.sim._replay_engine import Grip, Reference
 from jaxpivot.sim._replay_servo import Servo, ServoArm
 from jaxpivot.sim._replay_tail import TAILS, Handoff, hinge_state, run_tail
@@ -235,7 +236,7 @@ def run_batch(sa: ServoArm, cases: Sequence[Case], *, omega_tol: float = 1e-6,
     from mujoco import rollout
 
     if tail not in TAILS:
-        raise ValueError(f"tail must be one of {TAILS}, got {tail!r}")
+        raise InvalidInputError(f"tail must be one of {', '.join(TAILS)}, got {tail!r}")
     mj = mujoco_module()
     N, n = len(cases), len(sa.dof_adr)
     out = BatchResult(np.full(N, np.nan), np.zeros(N), np.zeros(N, bool), np.zeros((N, n)),

@@ -71,7 +71,8 @@ def _plane_gravity(sa, data, state) -> tuple[float, float]:
 
 def run_tail(sa, handed: Sequence[Handoff], *, omega_tol: float, chunk: int, tail: str = "ode",
              pool=None, nthread: int = 1, span: int = 500) -> TailOut:  # fmt: skip
-    """The hand-overs ``handed`` run to their stop (module docstring); ``pool``: a
+    """The hand-overs ``handed`` run to their stop (module docstring; ``tail`` "mujoco", else
+    the hinge's equation); ``pool``: a
     ``mujoco.rollout.Rollout`` of ``nthread`` threads (``tail="mujoco"`` only), ``span``
     steps per rollout call."""
     M = len(handed)
@@ -85,8 +86,6 @@ def run_tail(sa, handed: Sequence[Handoff], *, omega_tol: float, chunk: int, tai
     if tail == "mujoco":
         return _mujoco_tail(sa, handed, grav, theta, omega, budget, omega_tol, chunk, pool,
                             nthread, span)  # fmt: skip
-    if tail != "ode":
-        raise ValueError(f"tail must be one of {TAILS}, got {tail!r}")
     lanes = _hinge_ode.HingeLanes.of([h.params for h in handed], grav[:, 0], grav[:, 1],
                                      [h.level for h in handed])  # fmt: skip
     res = _hinge_ode.settle(lanes, theta, omega, budget, dt=float(sa.model.opt.timestep),
