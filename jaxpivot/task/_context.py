@@ -18,7 +18,7 @@ from jaxpivot.arm import transmission
 from jaxpivot.errors import InvalidInputError, JaxPivotError
 from jaxpivot.task.choices import FingerDistances, SplitRule, StrategyOrder, WaypointRetry
 from jaxpivot.task.scene_records import PathKind
-from jaxpivot.timing.release_family import DEFAULT_SHARES
+from jaxpivot.timing.release_family import DEFAULT_BRAKES, DEFAULT_SHARES
 
 if TYPE_CHECKING:
     from jaxpivot.arm.collision import CollisionChecker
@@ -101,6 +101,10 @@ class PlanningContext:
         speed_shares: the braking stop model's timing family, cruise caps as shares of the
             time optimum's peak speed (:mod:`jaxpivot.timing.release_family`; 1 = the
             optimum alone).
+        brake_shares: the family's braking shares of the limits' room (1 = time-optimal
+            braking; each cruise is timed with every share).
+        run_ups: back-off lengths, m, of the longer run-ups the braking pivot tries
+            (:mod:`jaxpivot.task.runup`; empty: none).
         timings: :class:`StageTimes`, accumulated; fallbacks: one sentence per fallback taken.
         attempts: one :class:`jaxpivot.task.records.StrategyAttempt` per path timed, in order.
         stages: :class:`StageReporter` for the progress bar.
@@ -126,6 +130,8 @@ class PlanningContext:
     finger_distances: FingerDistances = FingerDistances.PAPER
     roll_tolerance: float = 0.0
     speed_shares: tuple[float, ...] = DEFAULT_SHARES
+    brake_shares: tuple[float, ...] = DEFAULT_BRAKES
+    run_ups: tuple[float, ...] = ()
     attempts: list[Any] = dataclasses.field(default_factory=list)
     timings: StageTimes = dataclasses.field(default_factory=StageTimes)
     fallbacks: list[str] = dataclasses.field(default_factory=list)

@@ -59,7 +59,13 @@ from jaxpivot.task.choices import (
 from jaxpivot.task.records import Plan, Segment, StrategyAttempt, WaypointAttempt
 from jaxpivot.task.roll import try_rolls
 from jaxpivot.task.strategies import Outcome, Strategy, TaskEnds, run_strategies, task_ends
-from jaxpivot.timing.release_family import DEFAULT_SHARES, check_shares
+from jaxpivot.task.runup import DEFAULT_RUN_UPS, check_run_ups
+from jaxpivot.timing.release_family import (
+    DEFAULT_BRAKES,
+    DEFAULT_SHARES,
+    check_brakes,
+    check_shares,
+)
 
 __all__ = ["Strategy", "plan_task"]
 
@@ -119,7 +125,11 @@ def plan_task(
             the robust choice's NoiseModel, default the paper's; there ``speed_shares`` sets
             the timing family the release is chosen on, cruise caps as shares of the time
             optimum's peak speed, default ``(1.0, 0.9, 0.8)``, ``(1.0,)``: the optimum alone,
-            :mod:`jaxpivot.timing.release_family`).
+            :mod:`jaxpivot.timing.release_family`; ``brake_shares`` each cruise's braking
+            as shares of the limits' room, default ``(1.0,)``: time-optimal braking only;
+            ``run_up`` back-off lengths, m, of the longer run-ups tried where the likeliest
+            release wants the time optimum's full speed, default none,
+            :mod:`jaxpivot.task.runup`).
         stop_model: how the stop starts the swing, a :class:`~jaxpivot.task._context.StopModel`
             value: ``"braking"`` (default: the arm brakes to rest within its effort limits and
             the fingers open to d at a release instant chosen along the motion),
@@ -181,6 +191,8 @@ def plan_task(
                                     else roll_tolerance)  # fmt: skip
     _release_choices(ctx, finger_distances)
     ctx.speed_shares = check_shares(ctx.action_options.pop("speed_shares", DEFAULT_SHARES))
+    ctx.brake_shares = check_brakes(ctx.action_options.pop("brake_shares", DEFAULT_BRAKES))
+    ctx.run_ups = check_run_ups(ctx.action_options.pop("run_up", DEFAULT_RUN_UPS))
     if undershoot > 0:  # a planned first shot of the full strategy: its score, too
         ctx.action_options["undershoot"] = undershoot
         ctx.action_options.setdefault("short_weight", SHORT_WEIGHT)

@@ -151,11 +151,13 @@ class FamilyRelease(NamedTuple):
     t_peak: float  # s: the last instant at the peak pivot speed
     window: tuple[float, float] = (math.nan, math.nan)  # s: the release window
     screened: bool = False  # the action is the screen's (solve again before use)
+    brake: float = 1.0  # the braking's share of the limits' room (1: time-optimal)
 
 
-def _member(share: float) -> str:
+def _member(share: float, brake: float = 1.0) -> str:
     """The family member named in a reason."""
-    return "the time optimum" if share >= 1.0 else f"a cruise at {share:.2f} of its peak speed"
+    out = "the time optimum" if share >= 1.0 else f"a cruise at {share:.2f} of its peak speed"
+    return out if brake >= 1.0 else f"{out}, braking at {brake:.2f} of the limits"
 
 
 def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
@@ -169,8 +171,8 @@ def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
 
     ctx.stages.step("timing (release speeds)")
     t0 = time.perf_counter()
-    members = timing_family(ctx.robot, path, ctx.speed_shares, optimum=optimum,
-                            n_grid=ctx.n_grid, **ctx.timing_options)  # fmt: skip
+    members = timing_family(ctx.robot, path, ctx.speed_shares, brakes=ctx.brake_shares,
+                            optimum=optimum, n_grid=ctx.n_grid, **ctx.timing_options)  # fmt: skip
     ctx.timings.timing += time.perf_counter() - t0
     out, screen = [], len(members) > 1
     for m in members:
@@ -179,18 +181,20 @@ def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
             forcing = forcing_table(ctx.robot, executed_motion(ctx.robot, m.trajectory), lo)
             act = _release(ctx, theta0, forcing, (lo, hi), screen=screen)
         except CandidateFailed as e:
-            reasons.append(f"{e} ({_member(m.share)})")
+            reasons.append(f"{e} ({_member(m.share, m.brake)})")
             continue
-        out.append(FamilyRelease(m.share, m.trajectory, forcing, act, t_peak, (lo, hi), screen))
+        out.append(FamilyRelease(m.share, m.trajectory, forcing, act, t_peak, (lo, hi), screen,
+                                 m.brake))  # fmt: skip
     if not out:
         raise CandidateFailed("; ".join(reasons) if len(reasons) > 1 else reasons[0])
     family = tuple((c.share, c.action.success_probability) for c in out)
+    members = tuple((c.share, c.brake, c.action.success_probability) for c in out)
 
     def key(c):
         p = c.action.success_probability
         return -(c.action.margin if p is None else p)
 
-    return sorted(out, key=key), family  # stable: the optimum first on ties
+    return sorted(out, key=key), (family, members)  # stable: the optimum first on ties
 
 
 def _final(ctx: PlanningContext, theta0: float, c: FamilyRelease, family) -> Any:
@@ -198,7 +202,10 @@ def _final(ctx: PlanningContext, theta0: float, c: FamilyRelease, family) -> Any
     ``info["speed_share"]`` and the family's screened estimates ``info["family"]``; raises
     CandidateFailed."""
     act = _release(ctx, theta0, c.forcing, c.window) if c.screened else c.action
-    return dataclasses.replace(act, info={**act.info, "speed_share": c.share, "family": family})
+    pairs, members = family
+    return dataclasses.replace(act, info={**act.info, "speed_share": c.share,
+                                          "brake_share": c.brake, "family": pairs,
+                                          "family_members": members})  # fmt: skip
 
 
 def _hold(ctx: PlanningContext, traj, theta0: float, t_release: float) -> float:
@@ -240,47 +247,108 @@ def _impulse_equivalent(ctx: PlanningContext, traj, theta0: float, t_release: fl
     return mo.velocity[0].copy(), omega_g, float(impulse_omega(ctx.params, v_perp, omega_g))
 
 
+class _Option(NamedTuple):
+    """One way to run the pivot segment: its path, the family's releases on it (ranked), and
+    the run-up before it (None: the path as planned)."""
+
+    path: Any
+    ranked: list
+    family: tuple
+    run: Any = None
+
+    @property
+    def best(self) -> float:
+        p = self.ranked[0].action.success_probability
+        return -math.inf if p is None else float(p)
+
+
+def _options(ctx: PlanningContext, path, theta0: float, reasons: list[str]) -> list[_Option]:
+    """The path as planned and, where its likeliest release wants the time optimum's full
+    speed (the path too short for more) and ``ctx.run_ups`` names back-off lengths, the same
+    with each longer run-up (:mod:`jaxpivot.task.runup`), likeliest first (each tried run-up
+    is in ``ctx.attempts``, strategy ``"run-up"``)."""
+    from jaxpivot.task.records import StrategyAttempt
+    from jaxpivot.task.runup import run_up
+
+    optimum = timed_path(ctx, path, 0.0, "timing (rest to rest)", require="")
+    direct = _Option(path, *_family_releases(ctx, path, theta0, optimum, reasons))
+    out = [direct]
+    if not ctx.run_ups or direct.ranked[0].share < 1.0:
+        return out
+    for length in ctx.run_ups:
+        tag = f"back-off {length * 1e3:.0f} mm"
+        try:
+            run = run_up(ctx, path, theta0, length)
+            opt = timed_path(ctx, run.pivot_path, 0.0, "timing (run-up)", require="")
+            got = _Option(run.pivot_path, *_family_releases(ctx, run.pivot_path, theta0, opt,
+                                                            []), run)  # fmt: skip
+        except CandidateFailed as e:
+            ctx.attempts.append(StrategyAttempt("run-up", tag, ctx.seed, "failed", str(e)))
+            continue
+        better = got.best > max(o.best for o in out)
+        note = f"success estimate {got.best:.3f} against {direct.best:.3f} without" + (
+            f"; {run.shortened} to {run.distance * 1e3:.0f} mm" if run.shortened else "")
+        ctx.attempts.append(StrategyAttempt("run-up", tag, ctx.seed,
+                                            "used" if better else "not_better", note))
+        out.append(got)
+    return sorted(out, key=lambda o: -o.best)  # stable: the path as planned first on ties
+
+
+def _settle(ctx: PlanningContext, theta0: float, options: list[_Option], reasons: list[str]):
+    """The first (option, member, action, hold margin, swing t, theta) whose full release, grip
+    check and swing check pass, likeliest first; raises CandidateFailed with every reason."""
+    from jaxpivot.pivot.stop import stop_trace
+
+    for o in options:
+        for c in o.ranked:
+            try:
+                act = _final(ctx, theta0, c, o.family)
+                margin = _hold(ctx, c.trajectory, theta0, act.t_release)
+                t, theta, _ = stop_trace(ctx.params, theta0, act.d, c.forcing, act.t_release)
+                t, theta = np.asarray(t, float), np.asarray(theta, float)
+                _check_swing(ctx, c.trajectory, t, theta)
+            except CandidateFailed as e:
+                run = "" if o.run is None else f", after a {o.run.distance * 1e3:.0f} mm run-up"
+                reasons.append(f"{e} ({_member(c.share, c.brake)}{run})")
+                continue
+            run = 0.0 if o.run is None else o.run.distance
+            return o, c, dataclasses.replace(act, info={**act.info, "run_up": run}), margin, \
+                t, theta
+    raise CandidateFailed("; ".join(reasons) if len(reasons) > 1 else reasons[0])
+
+
 def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float,
                        segment: int = 0) -> tuple[list[Segment], list[PivotEvent]]:  # fmt: skip
     """Time ``path`` (N, n, rad) from rest to rest (the timing family's likeliest member) and
     release the object before or during the braking so that it comes to rest at theta_d; the
-    segment starts at ``t_start`` (s, plan clock).
+    segment starts at ``t_start`` (s, plan clock). With a run-up (``ctx.run_ups``,
+    :mod:`jaxpivot.task.runup`) its back-off is a segment of its own before the pivot segment
+    (then the pivot's ``segment`` is one more), and ``action.info["run_up"]`` its length, m.
 
     Returns ([Segment], [PivotEvent]); raises CandidateFailed with the reason otherwise.
     """
-    from jaxpivot.pivot.stop import stop_trace
-
-    rb, sc, p = ctx.robot, ctx.scene, ctx.params
+    rb, sc = ctx.robot, ctx.scene
     if rb.d_hold is None:
         raise CandidateFailed(f"robot {rb.name!r} has no carrying grip (gripper.d_hold) in its "
                               "robot file; the braking stop model needs one")
     end = end_direction(ctx, path, theta0)
-    optimum = timed_path(ctx, path, 0.0, "timing (rest to rest)", require="")
     reasons: list[str] = []
-    ranked, family = _family_releases(ctx, path, theta0, optimum, reasons)
-    for c in ranked:
-        traj, forcing, t_peak = c.trajectory, c.forcing, c.t_peak
-        try:
-            act = _final(ctx, theta0, c, family)
-            margin = _hold(ctx, traj, theta0, act.t_release)
-            t, theta, _ = stop_trace(p, theta0, act.d, forcing, act.t_release)
-            t, theta = np.asarray(t, float), np.asarray(theta, float)
-            _check_swing(ctx, traj, t, theta)
-        except CandidateFailed as e:
-            reasons.append(f"{e} ({_member(c.share)})")
-            continue
-        break
-    else:
-        raise CandidateFailed("; ".join(reasons) if len(reasons) > 1 else reasons[0])
+    o, c, act, margin, t, theta = _settle(ctx, theta0, _options(ctx, path, theta0, reasons),
+                                          reasons)  # fmt: skip
+    segs = []
+    if o.run is not None:  # the back-off, then the pivot segment from its end
+        segs.append(Segment(o.run.back, theta0, o.run.back_path, False, t_start))
+        t_start, segment = t_start + float(o.run.back.duration), segment + 1
+    traj = c.trajectory
     v_rel, omega_g, w_equiv = _impulse_equivalent(ctx, traj, theta0, act.t_release)
     q_end, T = path[-1], float(traj.duration)
     g_p, alpha = rb.gravity_in_plane(q_end)
     stop = ReleaseStop(
-        t_release=act.t_release, d_hold=float(rb.d_hold), braking=(t_peak, T), predicted_t=t,
+        t_release=act.t_release, d_hold=float(rb.d_hold), braking=(c.t_peak, T), predicted_t=t,
         predicted_theta=theta, hold_margin=margin, v_release=v_rel, omega_gripper=omega_g,
-        t_settled=float(t[-1]), forcing=forcing)
-    seg = Segment(traj, theta0, path, True, t_start,
-                  gripper_events=(release_command(rb, act.t_release, act.d),))
+        t_settled=float(t[-1]), forcing=c.forcing)
+    segs.append(Segment(traj, theta0, o.path, True, t_start,
+                        gripper_events=(release_command(rb, act.t_release, act.d),)))
     piv = PivotEvent(
         theta0=theta0, theta_d=sc.theta_d, d=float(act.d), omega0=w_equiv, g_p=float(g_p),
         alpha=float(alpha), theta_f=float(act.theta_f), v_star=v_rel, cos_phi=end.cos_phi,
@@ -288,7 +356,7 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
         position=_pivot_position(rb, q_end), t_stop=t_start + T, segment=segment,
         r_perp=rb.r_perp(q_end, theta0), gripper_end_speed=0.0, action=act,
         stop_model="braking", stop=stop, t_rest=t_start + max(float(t[-1]), T))  # fmt: skip
-    return [seg], [piv]
+    return segs, [piv]
 
 
 def release_command(robot, t_release: float, d: float) -> GripperEvent:

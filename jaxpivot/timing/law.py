@@ -150,6 +150,22 @@ def _check_options(end_speed, solver, n_grid, tol, safety, dt, dense_factor, ref
     return end_speed
 
 
+def _check_brake(brake_share, end_speed: float, solver: str) -> float:
+    """``brake_share`` as a float in (0, 1]; below 1 only rest to rest with the passes."""
+    try:
+        k = float(brake_share)
+    except (TypeError, ValueError):
+        k = math.nan
+    if not (math.isfinite(k) and 0.0 < k <= 1.0):
+        raise TimingInputError(f"brake_share must be a number in (0, 1] (a share of the limits' "
+                               f"room the braking may use); got {brake_share!r}")  # fmt: skip
+    if k < 1.0 and (end_speed > 0.0 or solver != "passes"):
+        raise TimingInputError("brake_share < 1 needs a rest-to-rest timing (end_speed = 0) "
+                               f"with solver='passes'; got end_speed={end_speed!r}, "
+                               f"solver={solver!r}")  # fmt: skip
+    return k
+
+
 def _robot_limits(robot, path, vel_limits, acc_limits, torque_limits, grip) -> tuple:
     """The path as (N, n) floats and the limits (overrides applied), validated."""
     n = int(robot.nq)
@@ -216,7 +232,8 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
               torque_limits=None, gripper_speed_limit: float | None = None,
               n_grid: int = 500, tol: float = 0.01, safety: float = 1.0,
               solver: str = "passes", dt: float = 0.01, dense_factor: int = 10,
-              refine: int = 3, accuracy: float | None = 0.003) -> Trajectory:
+              refine: int = 3, accuracy: float | None = 0.003,
+              brake_share: float = 1.0) -> Trajectory:
     """Minimum-time trajectory along ``path`` from rest to gripper speed ``end_speed``.
 
     Args:
@@ -245,6 +262,11 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
             the intervals where an estimate says time is lost are split, adding at most
             ``n_grid`` points (:mod:`jaxpivot.timing.grid_refine`; ``solver="passes"`` only);
             None disables it.
+        brake_share: in (0, 1]: the braking uses at most this share of the acceleration and
+            torque limits' room (measured from holding still: the motor torque stays within
+            g_m + k (±τ − g_m)), the speed-up the full limits: a gentler, longer braking to
+            rest (rest to rest, ``end_speed = 0``, and ``solver="passes"`` only; 1: the time
+            optimum's braking).
 
     Returns:
         A :class:`Trajectory`; ``feasible=False`` (with ``reason``, a :class:`TimingStatus`)
@@ -257,6 +279,7 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
     """
     end_speed = _check_options(end_speed, solver, n_grid, tol, safety, dt, dense_factor, refine,
                                gripper_speed_limit, accuracy)
+    brake = _check_brake(brake_share, end_speed, solver)
     q_path, lim = _robot_limits(robot, path, vel_limits, acc_limits, torque_limits,
                                 gripper_speed_limit)
     names, n_grid = tuple(robot.joint_names), int(n_grid)
@@ -265,7 +288,7 @@ def time_path(robot, path, end_speed: float, *, vel_limits=None, acc_limits=None
     gain_vec = _linear_velocity(robot, spl.waypoints[-1], dq1[0])   # m per unit s
     cache = torque_mod.CoefficientCache(robot, spl) if lim.tau is not None else None
     st = repair.Setup(robot, spl, lim, names, float(np.linalg.norm(gain_vec)), end_speed, solver,
-                      cache)
+                      cache, brake)
     prof = repair.solve(st, topp.make_grid(spl.knots, n_grid), safety=safety, tol=tol,
                         dense_factor=int(dense_factor), refine=int(refine),
                         accuracy=accuracy)

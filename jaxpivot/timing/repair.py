@@ -61,6 +61,7 @@ class Setup(NamedTuple):
     end_speed: float  # m/s
     solver: str
     torque: torque_mod.CoefficientCache | None  # A, B, g_m on the grid points (torque limits)
+    brake: float = 1.0  # share of the acceleration and torque rows' room the braking may use
 
 
 def _point_rows(st: Setup, grid, fac: dict) -> tuple[cons.PointRows, np.ndarray, np.ndarray]:
@@ -112,7 +113,8 @@ class _Solved(NamedTuple):
 def _attempt(st: Setup, grid, fac: dict, note: str) -> _Solved | Failure:
     """One solve on ``grid``, or a Failure."""
     rows, vcap, dq = _point_rows(st, grid, fac)
-    prob = topp.build_problem(grid, *cons.stage_rows(rows, np.diff(grid)), vcap)
+    c, d, lo, hi = cons.stage_rows(rows, np.diff(grid))
+    prob = topp.build_problem(grid, c, d, lo, hi, vcap)
     cap_speed = math.sqrt(vcap[-1]) * st.gain if st.gain > 1e-12 else 0.0
     max_b, b_free = topp.max_end_b(prob)
     max_speed = min(math.sqrt(max_b) * st.gain, cap_speed)
@@ -133,7 +135,11 @@ def _attempt(st: Setup, grid, fac: dict, note: str) -> _Solved | Failure:
                 f"HiGHS failed ({status}) on a problem the passes found feasible "
                 f"(b_end = {b_end:.6g}, reachable up to {max_b:.6g}); try solver='passes'")
     else:
-        b = topp.solve_passes(prob, b_end)
+        # gentler braking: the controllable set of the rows' room scaled by st.brake (rest,
+        # lo <= 0 <= hi, stays inside), the speed-up at the full limits
+        brake = (topp.build_problem(grid, c, d, st.brake * lo, st.brake * hi, vcap)
+                 if st.brake < 1.0 else None)  # fmt: skip
+        b = topp.solve_passes(prob, b_end, brake)
     if b is None:
         return Failure(TimingStatus.ACCELERATION, max_speed,
                        "the end speed is at the edge of what the limits allow")

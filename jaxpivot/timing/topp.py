@@ -281,12 +281,26 @@ def max_end_b(p: GridProblem) -> tuple[float, np.ndarray]:
     return float(b[-1]), np.array(b)
 
 
-def solve_passes(p: GridProblem, b_end: float) -> np.ndarray | None:
+def solve_passes(p: GridProblem, b_end: float, brake: GridProblem | None = None
+                 ) -> np.ndarray | None:  # fmt: skip
     """Optimal b (N,) with b_0 = 0, b_{N-1} = ``b_end``; None where b_end is not reachable.
 
     Reuses the free-end passes of :func:`max_end_b`: the backward pass stops where its
     intervals meet the free ones, and the forward pass restarts from there.
+
+    With ``brake`` (a problem on the same grid whose rows are tighter than ``p``'s, e.g. a
+    share of them): the controllable intervals come from ``brake`` and the greedy forward
+    pass uses ``p``'s rows inside them, so the profile speeds up at ``p``'s limits and slows
+    down along ``brake``'s fastest braking curve (every step is admissible under ``p``; the
+    braking curve also under ``brake``, whose feasible set lies inside ``p``'s).
     """
+    if brake is not None:
+        res = _backward(_pass_data(brake), b_end, b_end)
+        if res is None or res[0][0] > 1e-12 * max(1.0, b_end):
+            return None
+        b = _forward(_free(p)[0], res[0], res[1])
+        b[-1] = b_end
+        return np.array(b)
     d, free_hi, free_b = _free(p)
     res = _backward(d, b_end, b_end, free_hi)
     if res is None or res[0][0] > 1e-12 * max(1.0, b_end):

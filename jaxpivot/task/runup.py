@@ -1,0 +1,129 @@
+"""A longer run-up for the braking pivot: back off along the approach line, then run the whole way.
+
+Under the braking stop model (:mod:`jaxpivot.task.braking`) the object gets its energy from
+the arm's braking after the release, and how long that braking lasts is set by the pivot
+point's speed when it starts. A segment whose path is short cannot reach the speed a release
+may need: its time optimum brakes as soon as it has sped up. A run-up of ``length`` m then
+extends the segment backwards:
+
+1. **Back-off.** From the segment's start q0 (the arm at rest there) the gripper origin moves
+   back along the approach line (the direction it starts the segment in) by ``length`` m at
+   the start's orientation (:func:`jaxpivot.path.cartesian.plan_cartesian_line`: every row
+   within the joint limits and checked for collisions with the object held at theta0, no
+   joint stepping more than 0.01 rad between rows). Where the line collides or leaves the
+   reach or the joint limits it is halved, and refused below ``MIN_SHARE`` of ``length``.
+   It is timed rest to rest within the limits and the carrying grip must hold the object
+   all along it.
+2. **Run.** The pivot segment is then the back-off reversed followed by the original path:
+   timed rest to rest like any pivot segment (the timing family, the release), with a longer
+   run-up before the braking.
+
+Lengths in m, angles in rad, times in s; world = robot base frame.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from jaxpivot.errors import InvalidInputError
+from jaxpivot.task._context import CandidateFailed, PlanningContext, timed_path
+
+__all__ = ["DEFAULT_RUN_UPS", "RunUp", "check_run_ups", "run_up"]
+
+DEFAULT_RUN_UPS: tuple[float, ...] = ()  # back-off lengths tried by default, m (none)
+MIN_SHARE = 0.25  # a back-off shortened below this share of its length is refused
+MAX_RUN_UP = 0.5  # m: the longest back-off accepted
+_CARRY_DT = 5e-3  # s between the samples of the back-off's grip check
+
+
+class RunUp(NamedTuple):
+    """A planned run-up.
+
+    Attributes:
+        length: the back-off asked for, m; distance: the gripper origin's distance from its
+            start at the back-off's end, m (half or less where the line was halved:
+            ``shortened`` says why).
+        back_path: (M, n) joint path q0 -> q_b, rad; back: its rest-to-rest Trajectory.
+        pivot_path: (M + N - 1, n): q_b -> q0 -> the original path's end.
+        hold_margin: the carrying grip's smallest margin on the back-off, N m.
+        shortened: why the back-off is shorter than asked ("" if it is not).
+    """
+
+    length: float
+    distance: float
+    back_path: np.ndarray
+    back: Any
+    pivot_path: np.ndarray
+    hold_margin: float
+    shortened: str = ""
+
+
+def check_run_ups(lengths) -> tuple[float, ...]:
+    """``lengths`` (m) as a sorted tuple of distinct floats in (0, MAX_RUN_UP]; raises
+    InvalidInputError naming what is allowed otherwise (empty: no run-up)."""
+    try:
+        vals = [float(x) for x in np.atleast_1d(np.asarray(lengths, dtype=float))]
+    except (TypeError, ValueError):
+        vals = [math.nan]
+    if not all(math.isfinite(v) and 0.0 < v <= MAX_RUN_UP for v in vals):
+        raise InvalidInputError(f"run_up must be back-off lengths in (0, {MAX_RUN_UP:g}] m, "
+                                f"got {lengths!r}")  # fmt: skip
+    return tuple(sorted(set(vals)))
+
+
+def _direction(ctx: PlanningContext, path) -> np.ndarray:
+    """The gripper origin's unit direction of motion at the path's start (world (3,)): the
+    approach line (the timing law's spline through the waypoints)."""
+    from jaxpivot.timing.spline import JointSpline
+
+    spl = JointSpline.from_waypoints(np.asarray(path, float))
+    _, dq, _ = spl.derivatives(np.array([0.0]))
+    v = ctx.robot.jacobian(path[0])[:3] @ dq[0]
+    n = float(np.linalg.norm(v))
+    if n < 1e-9:
+        raise CandidateFailed("run-up: the gripper does not translate at the segment's start")
+    return v / n
+
+
+def _back_path(ctx: PlanningContext, path, theta0: float, length: float):
+    """(back-off rows (M, n) q0 -> q_b, gripper distance m, why shortened): the straight line
+    back along the approach line at the start's orientation, checked row by row; halved
+    while it collides or leaves the reach or the joint limits, refused below MIN_SHARE."""
+    from jaxpivot.errors import JaxPivotError
+    from jaxpivot.path.cartesian import plan_cartesian_line
+
+    rb, q0 = ctx.robot, np.asarray(path[0], float)
+    u, p0 = _direction(ctx, path), rb.gripper_pose(q0)[:3, 3]
+    tried, why = float(length), ""
+    while tried >= MIN_SHARE * length * (1.0 - 1e-9):
+        try:
+            res = plan_cartesian_line(rb, ctx.checker, q0, p0 - tried * u, object_angle=theta0)
+        except JaxPivotError as e:  # a collision, the joint limits or the reach
+            why = f"{type(e).__name__}: {e}"
+            tried *= 0.5
+            continue
+        rows = np.asarray(res.q, float)
+        dist = float(np.linalg.norm(rb.gripper_pose(rows[-1])[:3, 3] - p0))
+        return rows, dist, (f"shortened ({why})" if why else "")
+    raise CandidateFailed(f"run-up of {length * 1e3:.0f} mm refused: shorter than "
+                          f"{MIN_SHARE:.0%} of it would still fail ({why})")
+
+
+def run_up(ctx: PlanningContext, path, theta0: float, length: float) -> RunUp:
+    """The run-up of ``length`` m before the pivot segment ``path`` ((N, n), rad) with the
+    object at ``theta0`` (rad): see the module docstring. Raises CandidateFailed (refused: a
+    collision or a joint limit too close, the back-off's timing, or the grip slipping)."""
+    from jaxpivot.pivot.stop import hold_margin
+    from jaxpivot.task.braking import forcing_table
+
+    rows, dist, why = _back_path(ctx, path, theta0, float(length))
+    back = timed_path(ctx, rows, 0.0, "timing (run-up back-off)", require="run-up back-off: ")
+    carry = forcing_table(ctx.robot, back, 0.0, dt=_CARRY_DT)
+    margin = float(hold_margin(ctx.params, theta0, float(ctx.robot.d_hold), carry))
+    if not margin >= 0.0:
+        raise CandidateFailed(f"run-up: the grip slips on the back-off ({-margin:.3g} N m short)")
+    pivot_path = np.concatenate([rows[::-1], np.asarray(path, float)[1:]])
+    return RunUp(float(length), dist, rows, back, pivot_path, margin, why)
