@@ -1,0 +1,157 @@
+"""Gentler braking (``brake_share`` of the timing law, ``brake_shares`` of the release family):
+rest to rest within every limit, the braking within its share of the limits' room, longer and
+softer than the time optimum's; the object released during it comes to rest where the stop
+model predicts (against the independent world-frame integration of tests/reference.py); the
+options are validated."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from reference import PAPER, _skew, reference_stop
+
+from jaxpivot.arm.robot import shared_robot
+from jaxpivot.errors import InvalidInputError, TimingInputError
+from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.stop import stop_swing
+from jaxpivot.task.algorithm1 import TORQUE_RESERVE, plan_task
+from jaxpivot.task.braking import forcing_table
+from jaxpivot.task.scene import load_scene
+from jaxpivot.timing.law import time_path
+from jaxpivot.timing.release_family import check_brakes, peak_speed, timing_family
+
+K = 0.5  # the gentler braking's share
+
+
+@pytest.fixture(scope="module")
+def robot():
+    scene = load_scene("exp2")
+    return shared_robot(scene.robot, scene.arm)
+
+
+@pytest.fixture(scope="module")
+def sweep(robot):
+    """A 0.9 rad sweep of the shoulder and elbow from the neutral pose, timed with the
+    time-optimal braking and with a braking at K of the limits' room (95 % of the efforts)."""
+    q0 = robot.neutral.copy()
+    path = np.linspace(q0, q0 + np.array([0.5, 0.3, 0.0, -0.5, 0.0, 0.2, 0.0]), 12)
+    tau = TORQUE_RESERVE * np.asarray(robot.effort_limits, float)
+    fast = time_path(robot, path, 0.0, n_grid=200, torque_limits=tau)
+    soft = time_path(robot, path, 0.0, n_grid=200, torque_limits=tau, brake_share=K)
+    return path, tau, fast, soft
+
+
+def _dense(robot, tr):
+    t = np.linspace(0.0, tr.duration, int(tr.duration / 0.002) + 2)
+    q, qd, qdd = tr.sample(t)
+    motor = np.array([robot.motor_torque(*x) for x in zip(q, qd, qdd, strict=True)])
+    gravity = np.array([robot.motor_torque(x, 0 * x, 0 * x) for x in q])
+    return t, q, qd, qdd, motor, gravity
+
+
+def test_gentler_braking_runs_rest_to_rest_within_its_share_of_the_limits(robot, sweep):
+    """Every limit holds all along; after the peak speed the motor torques stay within
+    g + K (+-tau - g) and the joint accelerations within K of their limits (1 % + the dense
+    check's tolerance); the braking lasts longer and its peak deceleration is lower."""
+    _, tau, fast, soft = sweep
+    assert fast.feasible and soft.feasible, soft.message
+    t, q, qd, qdd, motor, grav = _dense(robot, soft)
+    assert np.allclose(qd[0], 0.0, atol=1e-9) and np.allclose(qd[-1], 0.0, atol=1e-9)
+    assert np.all(np.abs(qd) <= robot.velocity_limits * 1.01)
+    assert np.all(np.abs(qdd) <= robot.acceleration_limits * 1.01)
+    assert np.all(np.abs(motor) <= tau * 1.01)
+    ts, speed = peak_speed(robot, soft)
+    after = t > ts[int(np.argmax(speed))] + 0.01
+    room = np.where(motor[after] >= grav[after], tau - grav[after], tau + grav[after])
+    assert np.all(np.abs(motor[after] - grav[after]) <= K * room + 0.02 * tau)
+    assert np.all(np.abs(qdd[after]) <= K * robot.acceleration_limits * 1.02)
+    # the full limits' braking does use more than that room somewhere
+    tf, qf, _, qddf, motf, gravf = _dense(robot, fast)
+    tsf, spf = peak_speed(robot, fast)
+    late = tf > tsf[int(np.argmax(spf))] + 0.01
+    used = np.max(np.abs(motf[late] - gravf[late]) / (tau + np.abs(gravf[late])))
+    used_acc = np.max(np.abs(qddf[late]) / robot.acceleration_limits)
+    assert max(used, used_acc) > K + 0.2
+    brake_soft = soft.duration - ts[int(np.argmax(speed))]
+    brake_fast = fast.duration - tsf[int(np.argmax(spf))]
+    assert brake_soft > 1.4 * brake_fast and soft.duration > fast.duration
+    dec = lambda tt, v: -np.min(np.gradient(v, tt))  # noqa: E731
+    assert dec(ts, speed) < 0.75 * dec(tsf, spf)
+
+
+def test_the_family_times_every_cruise_with_every_brake_share(robot, sweep):
+    path, tau, fast, _ = sweep
+    fam = timing_family(robot, path, (1.0, 0.8), brakes=(0.6, 1.0), optimum=fast, n_grid=200,
+                        torque_limits=tau)  # fmt: skip
+    assert [(m.share, m.brake) for m in fam] == [(1.0, 1.0), (1.0, 0.6), (0.8, 1.0), (0.8, 0.6)]
+    assert all(m.trajectory.feasible for m in fam)
+    assert math.isinf(fam[1].speed_cap) and fam[1].trajectory.duration > fast.duration
+    assert fam[3].trajectory.duration > fam[2].trajectory.duration
+
+
+class _TrajectoryMotion:
+    """A timed arm motion as tests/reference.py's world-frame motion: the rotation plane's
+    frame (``robot.plane_frame``, the pivot point and the plane's axes) differentiated by
+    central differences of the sampled joint motion, at rest after the end."""
+
+    def __init__(self, robot, traj, h=2e-5):
+        self.robot, self.traj, self.h = robot, traj, h
+        self.t_brake = float(traj.duration)
+        self.g_world = np.asarray(robot.gravity, float)
+
+    def _frame(self, t):
+        return self.robot.plane_frame(self.traj.sample([min(max(t, 0.0), self.t_brake)])[0][0])
+
+    def state(self, t):
+        T, h = self.t_brake, self.h
+        if t >= T:
+            return self._frame(T)[:3, :3], np.zeros(3), np.zeros(3), np.zeros(3)
+        t = min(max(t, 2 * h), T - 2 * h)
+        F = [self._frame(t + k * h) for k in (-2, -1, 0, 1, 2)]
+        R, p = F[2][:3, :3], [f[:3, 3] for f in F]
+        a = (p[1] - 2 * p[2] + p[3]) / h**2
+
+        def omega(k):  # the world angular velocity at t + k h
+            W = (F[k + 1][:3, :3] - F[k - 1][:3, :3]) / (2 * h) @ F[k][:3, :3].T
+            return np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]]) / 2
+
+        W = omega(2)
+        return R, a, W, (omega(3) - omega(1)) / (2 * h)
+
+
+def test_a_release_during_the_gentler_braking_lands_where_the_stop_model_predicts(robot, sweep):
+    """The stop model on the planner's forcing table (1 ms rows) against the independent
+    world-frame integration of the same arm motion (solve_ivp, events; tests/reference.py):
+    the rest angle within 0.05 deg."""
+    _, _, _, soft = sweep
+    assert _skew is not None  # the reference's own helpers, imported with it
+    params = ObjectParams(**PAPER)
+    ts, speed = peak_speed(robot, soft, point=robot.pivot_point)
+    t_release = float(ts[int(np.argmax(speed))])
+    f = forcing_table(robot, soft, t_release - 0.05)
+    motion = _TrajectoryMotion(robot, soft)
+    for theta0, d in ((0.3, 0.0186), (-1.2, 0.0183)):
+        ours = float(stop_swing(params, theta0, d, f, t_release).theta_f)
+        ref, info = reference_stop(PAPER, motion, theta0=theta0, d=d, t_release=t_release,
+                                   rtol=1e-9, atol=1e-11)  # fmt: skip
+        assert abs(ours - theta0) > math.radians(2.0), "the case must swing"
+        assert abs(ours - ref) <= math.radians(0.05), (math.degrees(ours), math.degrees(ref))
+
+
+def test_bad_brake_shares_are_refused(robot, sweep):
+    path = sweep[0]
+    assert check_brakes((0.5, 0.7, 0.5)) == (1.0, 0.7, 0.5)
+    for bad in ((), (0.0,), (1.5,), ("soft",), (math.nan,)):
+        with pytest.raises(TimingInputError, match=r"brake shares .* in \(0, 1\]"):
+            check_brakes(bad)
+    for bad in (0.0, -0.2, 1.01, math.nan, "soft", None):
+        with pytest.raises(TimingInputError, match=r"brake_share must be a number in \(0, 1\]"):
+            time_path(robot, path, 0.0, n_grid=50, brake_share=bad)
+    with pytest.raises(TimingInputError, match="rest-to-rest"):
+        time_path(robot, path, 0.2, n_grid=50, brake_share=0.5)
+    with pytest.raises(TimingInputError, match="solver='passes'"):
+        time_path(robot, path, 0.0, n_grid=50, brake_share=0.5, solver="casadi")
+    with pytest.raises(InvalidInputError, match=r"brake shares .* in \(0, 1\]"):
+        plan_task("exp2", action_options={"brake_shares": (1.2,)})
