@@ -93,51 +93,57 @@ def test_the_family_times_every_cruise_with_every_brake_share(robot, sweep):
 
 class _TrajectoryMotion:
     """A timed arm motion as tests/reference.py's world-frame motion: the rotation plane's
-    frame (``robot.plane_frame``, the pivot point and the plane's axes) differentiated by
-    central differences of the sampled joint motion, at rest after the end."""
+    frame (``robot.plane_frame``: the pivot point and the plane's axes) differentiated by
+    central differences (step ``h``) of the sampled joint motion on a ``step`` s grid, linear
+    in between; at rest after the end."""
 
-    def __init__(self, robot, traj, h=2e-5):
-        self.robot, self.traj, self.h = robot, traj, h
-        self.t_brake = float(traj.duration)
+    def __init__(self, robot, traj, t_from, step=1e-4, h=2e-5):
+        self.t_brake = T = float(traj.duration)
         self.g_world = np.asarray(robot.gravity, float)
+        self.t = np.append(np.arange(t_from, T, step), T)
+        offsets = np.array([-2, -1, 0, 1, 2]) * h
+        tt = np.clip(np.clip(self.t, t_from + 2 * h, T - 2 * h)[:, None] + offsets, 0.0, T)
+        q = traj.sample(tt.ravel())[0]
+        F = np.array([robot.plane_frame(x) for x in q]).reshape(len(self.t), 5, 4, 4)
+        R, p = F[:, :, :3, :3], F[:, :, :3, 3]
+        self.R = R[:, 2]
+        self.a = (p[:, 1] - 2 * p[:, 2] + p[:, 3]) / h**2
 
-    def _frame(self, t):
-        return self.robot.plane_frame(self.traj.sample([min(max(t, 0.0), self.t_brake)])[0][0])
+        def omega(k):  # the world angular velocity at the k-th offset
+            W = np.einsum("nij,nkj->nik", (R[:, k + 1] - R[:, k - 1]) / (2 * h), R[:, k])
+            return np.stack([W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0],
+                             W[:, 1, 0] - W[:, 0, 1]], axis=1) / 2  # fmt: skip
+
+        self.W, self.Wd = omega(2), (omega(3) - omega(1)) / (2 * h)
 
     def state(self, t):
-        T, h = self.t_brake, self.h
-        if t >= T:
-            return self._frame(T)[:3, :3], np.zeros(3), np.zeros(3), np.zeros(3)
-        t = min(max(t, 2 * h), T - 2 * h)
-        F = [self._frame(t + k * h) for k in (-2, -1, 0, 1, 2)]
-        R, p = F[2][:3, :3], [f[:3, 3] for f in F]
-        a = (p[1] - 2 * p[2] + p[3]) / h**2
-
-        def omega(k):  # the world angular velocity at t + k h
-            W = (F[k + 1][:3, :3] - F[k - 1][:3, :3]) / (2 * h) @ F[k][:3, :3].T
-            return np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]]) / 2
-
-        W = omega(2)
-        return R, a, W, (omega(3) - omega(1)) / (2 * h)
+        if t >= self.t_brake:
+            return self.R[-1], np.zeros(3), np.zeros(3), np.zeros(3)
+        i = int(np.clip(np.searchsorted(self.t, t) - 1, 0, len(self.t) - 2))
+        u = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
+        lin = lambda x: (1 - u) * x[i] + u * x[i + 1]  # noqa: E731
+        R = lin(self.R)
+        U, _, Vt = np.linalg.svd(R)  # back onto the rotations
+        return U @ Vt, lin(self.a), lin(self.W), lin(self.Wd)
 
 
 def test_a_release_during_the_gentler_braking_lands_where_the_stop_model_predicts(robot, sweep):
     """The stop model on the planner's forcing table (1 ms rows) against the independent
     world-frame integration of the same arm motion (solve_ivp, events; tests/reference.py):
-    the rest angle within 0.05 deg."""
+    the rest angle within 0.01 deg (0.003 deg measured)."""
     _, _, _, soft = sweep
     assert _skew is not None  # the reference's own helpers, imported with it
     params = ObjectParams(**PAPER)
     ts, speed = peak_speed(robot, soft, point=robot.pivot_point)
     t_release = float(ts[int(np.argmax(speed))])
     f = forcing_table(robot, soft, t_release - 0.05)
-    motion = _TrajectoryMotion(robot, soft)
+    motion = _TrajectoryMotion(robot, soft, t_release)
     for theta0, d in ((0.3, 0.0186), (-1.2, 0.0183)):
         ours = float(stop_swing(params, theta0, d, f, t_release).theta_f)
         ref, info = reference_stop(PAPER, motion, theta0=theta0, d=d, t_release=t_release,
                                    rtol=1e-9, atol=1e-11)  # fmt: skip
         assert abs(ours - theta0) > math.radians(2.0), "the case must swing"
-        assert abs(ours - ref) <= math.radians(0.05), (math.degrees(ours), math.degrees(ref))
+        assert abs(ours - ref) <= math.radians(0.01), (math.degrees(ours), math.degrees(ref))
 
 
 def test_bad_brake_shares_are_refused(robot, sweep):
