@@ -14,7 +14,7 @@ from jaxpivot.path.check import verify_path
 from jaxpivot.task import braking
 from jaxpivot.task._context import CandidateFailed
 from jaxpivot.task.algorithm1 import _context, _release_choices, plan_task
-from jaxpivot.task.runup import MAX_RUN_UP, _direction, check_run_ups, run_up
+from jaxpivot.task.runup import MAX_RUN_UP, approach_direction, check_run_ups, run_up
 from jaxpivot.task.scene_records import ObstacleKind, ObstacleSpec
 
 
@@ -34,7 +34,7 @@ def _with_box(ctx, path, behind: float):
     """``ctx`` whose scene has a 4 cm box ``behind`` m back along the approach line."""
     p0 = ctx.robot.gripper_pose(path[0])[:3, 3]
     pose = np.eye(4)
-    pose[:3, 3] = p0 - behind * _direction(ctx, path)
+    pose[:3, 3] = p0 - behind * approach_direction(ctx, path)
     box = ObstacleSpec("wall", ObstacleKind.BOX, pose, size=np.array([0.04, 0.04, 0.04]))
     scene = dataclasses.replace(ctx.scene, obstacles=tuple(ctx.scene.obstacles) + (box,))
     return dataclasses.replace(ctx, scene=scene, checker=scene.collision_checker(ctx.robot))
@@ -55,9 +55,15 @@ def test_a_free_back_off_runs_its_whole_length_along_the_approach_line(ctx, swee
     _assert_valid(ctx, run, sweep, 0.0)
     assert run.distance == pytest.approx(0.1, abs=1e-3) and run.shortened == ""
     p = np.array([ctx.robot.gripper_pose(q)[:3, 3] for q in run.back_path])
-    u = _direction(ctx, sweep)
+    u = approach_direction(ctx, sweep)
+    first = (p[1] - p[0]) / np.linalg.norm(p[1] - p[0])
+    assert first @ -u > 0.999  # it starts straight back along the approach line ...
     off_line = (p - p[0]) - np.outer((p - p[0]) @ -u, -u)
-    assert np.abs(off_line).max() < 1e-4  # straight back along the approach line
+    assert np.abs(off_line).max() < 0.01  # ... and stays near it (6 mm measured)
+    # the joined path keeps its joint tangent at the start: no corner to slow down at
+    k = len(run.back_path) - 1
+    before, after = run.pivot_path[k] - run.pivot_path[k - 1], sweep[1] - sweep[0]
+    assert before @ after / np.linalg.norm(before) / np.linalg.norm(after) > 0.99
 
 
 def test_a_back_off_that_would_collide_is_shortened_or_refused(ctx, sweep):
@@ -89,7 +95,10 @@ def test_a_used_run_up_is_a_segment_before_the_pivot_segment(monkeypatch):
     path, theta0 = plan.segments[plan.pivot.segment].path, plan.pivot.theta0
     ctx = _context("exp2", None, None, None, None, None, None, None, 300, None, "braking")
     _release_choices(ctx, None)
-    ctx.speed_shares, ctx.run_ups = (1.0,), (0.05,)  # the optimum alone: a run-up is tried
+    # the optimum alone, and joint speeds free enough that a run-up can add speed (at the
+    # robot's own velocity limits exp2's optimum reaches them: no run-up is tried there)
+    ctx.speed_shares, ctx.run_ups = (1.0,), (0.05,)
+    ctx.timing_options["vel_limits"] = 2.0 * np.asarray(ctx.robot.velocity_limits, float)
     real = braking._options
 
     def run_up_first(*a):

@@ -264,16 +264,19 @@ class _Option(NamedTuple):
 
 def _options(ctx: PlanningContext, path, theta0: float, reasons: list[str]) -> list[_Option]:
     """The path as planned and, where its likeliest release wants the time optimum's full
-    speed (the path too short for more) and ``ctx.run_ups`` names back-off lengths, the same
+    speed, the path is too short for more (no joint reaches its velocity limit) and
+    ``ctx.run_ups`` names back-off lengths, the same
     with each longer run-up (:mod:`jaxpivot.task.runup`), likeliest first (each tried run-up
     is in ``ctx.attempts``, strategy ``"run-up"``)."""
     from jaxpivot.task.records import StrategyAttempt
-    from jaxpivot.task.runup import run_up
+    from jaxpivot.task.runup import run_up, velocity_limited
 
     optimum = timed_path(ctx, path, 0.0, "timing (rest to rest)", require="")
     direct = _Option(path, *_family_releases(ctx, path, theta0, optimum, reasons))
     out = [direct]
     if not ctx.run_ups or direct.ranked[0].share < 1.0:
+        return out
+    if velocity_limited(ctx.robot, optimum, ctx.timing_options):
         return out
     for length in ctx.run_ups:
         tag = f"back-off {length * 1e3:.0f} mm"
