@@ -45,7 +45,8 @@ def _assert_valid(ctx, run, path, theta0):
     assert np.allclose(rows[0], path[0]) and run.back.feasible
     assert verify_path(ctx.robot, ctx.checker, rows, object_angle=theta0) is None
     _, qd, _ = run.back.sample([0.0, run.back.duration])
-    assert np.allclose(qd, 0.0, atol=1e-9) and run.hold_margin >= 0.0
+    assert np.allclose(qd, 0.0, atol=1e-9)
+    assert braking._carry_hold(ctx, run.back, theta0) >= 0.0  # the grip holds all along
     assert np.allclose(run.pivot_path[0], rows[-1]) and np.allclose(run.pivot_path[-1], path[-1])
     assert any(np.allclose(q, path[0]) for q in run.pivot_path)  # it runs through the start
 
@@ -115,7 +116,21 @@ def test_a_used_run_up_is_a_segment_before_the_pivot_segment(monkeypatch):
     assert np.allclose(seg.path[0], back.path[-1]) and np.allclose(seg.path[-1], path[-1])
     assert piv.t_stop == pytest.approx(seg.t_start + seg.duration)
     assert piv.action.info["run_up"] == pytest.approx(0.05, abs=1e-3)
+    assert braking._carry_hold(ctx, back.trajectory, theta0) >= 0.0
     assert piv.stop.predicted_t[0] == pytest.approx(piv.stop.t_release)
     assert abs(piv.theta_f - piv.theta_d) <= ctx.scene.integration.delta
     (att,) = [a for a in ctx.attempts if a.strategy == "run-up"]
     assert att.base == "back-off 50 mm" and att.status in ("used", "not_better")
+
+
+def test_a_back_off_the_carrying_grip_cannot_hold_is_refused(ctx, sweep):
+    """The same back-off with an object whose friction is a twentieth of the paper's: the grip
+    check along it fires (the run-up is then not used)."""
+    from jaxpivot.pivot._param_values import PAPER_VALUES
+    from jaxpivot.pivot.params import ObjectParams
+
+    run = run_up(ctx, sweep, 0.0, 0.1)
+    slippery = dataclasses.replace(ctx, params=ObjectParams(
+        **{**PAPER_VALUES, "sigma_k": PAPER_VALUES["sigma_k"] / 20}))
+    with pytest.raises(CandidateFailed, match="the grip slips on the back-off"):
+        braking._carry_hold(slippery, run.back, 0.0)

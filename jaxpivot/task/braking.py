@@ -223,6 +223,18 @@ def _hold(ctx: PlanningContext, traj, theta0: float, t_release: float) -> float:
     return margin
 
 
+def _carry_hold(ctx: PlanningContext, traj, theta0: float) -> float:
+    """The carrying grip's margin (N m) all along ``traj`` (a run-up's back-off); raises
+    CandidateFailed where the object would slip at d_hold."""
+    from jaxpivot.pivot.stop import hold_margin
+
+    carry = forcing_table(ctx.robot, traj, 0.0, dt=CARRY_DT)
+    margin = float(hold_margin(ctx.params, theta0, float(ctx.robot.d_hold), carry))
+    if not margin >= 0.0:
+        raise CandidateFailed(f"run-up: the grip slips on the back-off ({-margin:.3g} N m short)")
+    return margin
+
+
 def _check_swing(ctx: PlanningContext, traj, t, theta) -> None:
     """The object must not hit anything while it swings, with the arm where it is then."""
     T = float(traj.duration)
@@ -282,6 +294,7 @@ def _options(ctx: PlanningContext, path, theta0: float, reasons: list[str]) -> l
         tag = f"back-off {length * 1e3:.0f} mm"
         try:
             run = run_up(ctx, path, theta0, length)
+            run = run._replace(hold_margin=_carry_hold(ctx, run.back, theta0))
             opt = timed_path(ctx, run.pivot_path, 0.0, "timing (run-up)", require="")
             got = _Option(run.pivot_path, *_family_releases(ctx, run.pivot_path, theta0, opt,
                                                             []), run)  # fmt: skip

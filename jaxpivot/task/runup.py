@@ -14,7 +14,8 @@ extends the segment backwards:
    for the joint limits and for collisions with the object held at theta0
    (:func:`jaxpivot.path.check.verify_path`, the planners' checker); where one fails the
    back-off is halved, and refused below ``MIN_SHARE`` of ``length``. It is timed rest to
-   rest within the limits and the carrying grip must hold the object all along it.
+   rest within the limits, and the braking pivot checks that the carrying grip holds the
+   object all along it.
 2. **Run.** Tried only where the segment's time optimum keeps every joint below its velocity
    limit (:func:`velocity_limited`: otherwise more run-up cannot add speed). The pivot
    segment is then the back-off reversed followed by the original path:
@@ -41,7 +42,6 @@ DEFAULT_RUN_UPS: tuple[float, ...] = ()  # back-off lengths tried by default, m 
 MAX_STEP = 0.01  # rad: the largest joint step between the back-off's checked rows
 MIN_SHARE = 0.25  # a back-off shortened below this share of its length is refused
 MAX_RUN_UP = 0.5  # m: the longest back-off accepted
-_CARRY_DT = 5e-3  # s between the samples of the back-off's grip check
 
 
 class RunUp(NamedTuple):
@@ -53,7 +53,8 @@ class RunUp(NamedTuple):
             ``shortened`` says why).
         back_path: (M, n) joint path q0 -> q_b, rad; back: its rest-to-rest Trajectory.
         pivot_path: (M + N - 1, n): q_b -> q0 -> the original path's end.
-        hold_margin: the carrying grip's smallest margin on the back-off, N m.
+        hold_margin: the carrying grip's smallest margin on the back-off, N m (NaN until
+            the caller checked it).
         shortened: why the back-off is shorter than asked ("" if it is not).
     """
 
@@ -150,15 +151,10 @@ def velocity_limited(robot, traj, timing_options=None, share: float = 0.99) -> b
 def run_up(ctx: PlanningContext, path, theta0: float, length: float) -> RunUp:
     """The run-up of ``length`` m before the pivot segment ``path`` ((N, n), rad) with the
     object at ``theta0`` (rad): see the module docstring. Raises CandidateFailed (refused: a
-    collision or a joint limit too close, the back-off's timing, or the grip slipping)."""
-    from jaxpivot.pivot.stop import hold_margin
-    from jaxpivot.task.braking import forcing_table
-
+    collision or a joint limit too close, or the back-off's timing). The carrying grip along
+    the back-off is checked by the caller (``hold_margin`` NaN until then; the braking pivot,
+    :mod:`jaxpivot.task.braking`, holds the forcing tables)."""
     rows, dist, why = _back_path(ctx, path, theta0, float(length))
     back = timed_path(ctx, rows, 0.0, "timing (run-up back-off)", require="run-up back-off: ")
-    carry = forcing_table(ctx.robot, back, 0.0, dt=_CARRY_DT)
-    margin = float(hold_margin(ctx.params, theta0, float(ctx.robot.d_hold), carry))
-    if not margin >= 0.0:
-        raise CandidateFailed(f"run-up: the grip slips on the back-off ({-margin:.3g} N m short)")
     pivot_path = np.concatenate([rows[::-1], np.asarray(path, float)[1:]])
-    return RunUp(float(length), dist, rows, back, pivot_path, margin, why)
+    return RunUp(float(length), dist, rows, back, pivot_path, math.nan, why)
