@@ -88,10 +88,10 @@ def test_bad_run_ups_are_refused():
 
 @pytest.mark.slow
 def test_a_used_run_up_is_a_segment_before_the_pivot_segment(monkeypatch):
-    """exp2's pivot path, timed at the optimum alone, with a 5 cm run-up preferred (the real choice keeps it only where its
-    release is likelier): the back-off is segment 0 (rest to rest, no pivot), the pivot
-    segment starts where and when it ends and runs through the planned start; the release,
-    its prediction and the attempt record follow it."""
+    """exp2's pivot path, timed at the optimum alone, with a 5 cm run-up preferred (the real
+    choice keeps it only where its release is likelier): the back-off is segment 0 (rest to
+    rest, no pivot), the pivot segment starts where and when it ends and runs through the
+    planned start; the release, its prediction and the attempt record follow it."""
     plan = plan_task("exp2")
     path, theta0 = plan.segments[plan.pivot.segment].path, plan.pivot.theta0
     ctx = _context("exp2", None, None, None, None, None, None, None, 300, None, "braking")

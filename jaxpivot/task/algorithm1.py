@@ -58,8 +58,8 @@ from jaxpivot.task.choices import (
 )
 from jaxpivot.task.records import Plan, Segment, StrategyAttempt, WaypointAttempt
 from jaxpivot.task.roll import try_rolls
-from jaxpivot.task.strategies import Outcome, Strategy, TaskEnds, run_strategies, task_ends
 from jaxpivot.task.runup import DEFAULT_RUN_UPS, check_run_ups
+from jaxpivot.task.strategies import Outcome, Strategy, TaskEnds, run_strategies, task_ends
 from jaxpivot.timing.release_family import (
     DEFAULT_BRAKES,
     DEFAULT_SHARES,
