@@ -120,7 +120,7 @@ def test_a_used_run_up_is_a_segment_before_the_pivot_segment(monkeypatch):
     assert piv.stop.predicted_t[0] == pytest.approx(piv.stop.t_release)
     assert abs(piv.theta_f - piv.theta_d) <= ctx.scene.integration.delta
     (att,) = [a for a in ctx.attempts if a.strategy == "run-up"]
-    assert att.base == "back-off 50 mm" and att.status in ("used", "not_better")
+    assert att.base == "back-off 50 mm" and att.status == "used"
 
 
 def test_a_back_off_the_carrying_grip_cannot_hold_is_refused(ctx, sweep):

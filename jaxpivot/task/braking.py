@@ -267,6 +267,7 @@ class _Option(NamedTuple):
     ranked: list
     family: tuple
     run: Any = None
+    attempt: int = -1  # its entry in ctx.attempts (a run-up's)
 
     @property
     def best(self) -> float:
@@ -277,9 +278,10 @@ class _Option(NamedTuple):
 def _options(ctx: PlanningContext, path, theta0: float, reasons: list[str]) -> list[_Option]:
     """The path as planned and, where its likeliest release wants the time optimum's full
     speed, the path is too short for more (no joint reaches its velocity limit) and
-    ``ctx.run_ups`` names back-off lengths, the same
-    with each longer run-up (:mod:`jaxpivot.task.runup`), likeliest first (each tried run-up
-    is in ``ctx.attempts``, strategy ``"run-up"``)."""
+    ``ctx.run_ups`` names back-off lengths, the same with each longer run-up
+    (:mod:`jaxpivot.task.runup`), likeliest first. Each run-up tried is in ``ctx.attempts``
+    (strategy ``"run-up"``, status ``"failed"`` or ``"not_better"``; the one used is marked
+    ``"used"`` by :func:`pivot_with_braking`)."""
     from jaxpivot.task.records import StrategyAttempt
     from jaxpivot.task.runup import run_up, velocity_limited
 
@@ -301,12 +303,10 @@ def _options(ctx: PlanningContext, path, theta0: float, reasons: list[str]) -> l
         except CandidateFailed as e:
             ctx.attempts.append(StrategyAttempt("run-up", tag, ctx.seed, "failed", str(e)))
             continue
-        better = got.best > max(o.best for o in out)
         note = f"success estimate {got.best:.3f} against {direct.best:.3f} without" + (
             f"; {run.shortened} to {run.distance * 1e3:.0f} mm" if run.shortened else "")
-        ctx.attempts.append(StrategyAttempt("run-up", tag, ctx.seed,
-                                            "used" if better else "not_better", note))
-        out.append(got)
+        ctx.attempts.append(StrategyAttempt("run-up", tag, ctx.seed, "not_better", note))
+        out.append(got._replace(attempt=len(ctx.attempts) - 1))
     return sorted(out, key=lambda o: -o.best)  # stable: the path as planned first on ties
 
 
@@ -353,6 +353,7 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
                                           reasons)  # fmt: skip
     segs = []
     if o.run is not None:  # the back-off, then the pivot segment from its end
+        ctx.attempts[o.attempt] = dataclasses.replace(ctx.attempts[o.attempt], status="used")
         segs.append(Segment(o.run.back, theta0, o.run.back_path, False, t_start))
         t_start, segment = t_start + float(o.run.back.duration), segment + 1
     traj = c.trajectory
