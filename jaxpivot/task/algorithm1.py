@@ -51,8 +51,14 @@ from jaxpivot.task.choices import FingerDistances, check_roll, parse_choice
 from jaxpivot.task.options import SHORT_WEIGHT, TORQUE_RESERVE, PlanOptions, TimingOptions
 from jaxpivot.task.records import Plan, Segment, StrategyAttempt, WaypointAttempt
 from jaxpivot.task.roll import try_rolls
+from jaxpivot.task.runup import DEFAULT_RUN_UPS, check_run_ups
 from jaxpivot.task.strategies import Outcome, Strategy, TaskEnds, run_strategies, task_ends
-from jaxpivot.timing.release_family import DEFAULT_SHARES, check_shares
+from jaxpivot.timing.release_family import (
+    DEFAULT_BRAKES,
+    DEFAULT_SHARES,
+    check_brakes,
+    check_shares,
+)
 
 __all__ = ["SHORT_WEIGHT", "TORQUE_RESERVE", "Strategy", "plan_task"]
 
@@ -113,8 +119,8 @@ def plan_task(
             beside ``options`` it must agree with it.
         action_options: keywords for the action solver (``solve_release`` under the braking
             stop model, else ``solve_action``): those ActionOptions names (``speed_shares``,
-            ``noise``, ``short_weight``, the budgets, ...) set its fields, the others pass
-            through (``ActionOptions.extra``).
+            ``brake_shares``, ``run_up``, ``noise``, ``short_weight``, the budgets, ...) set
+            its fields, the others pass through (``ActionOptions.extra``).
         timing_options: keywords for ``jaxpivot.timing.law.time_path`` (default: 95 % of the
             URDF's effort limits, ``TORQUE_RESERVE``; ``{"torque_limits": None}`` drops them):
             onto TimingOptions' fields and ``extra`` likewise.
@@ -143,10 +149,13 @@ def plan_task(
                    opts.stop_model, opts.timing, opts.compile_ahead)  # fmt: skip
     ctx.order, ctx.waypoint_retry = st.strategy_order, st.waypoint_retry
     ctx.split_rule, ctx.replans = st.split_rule, st.replans
-    ctx.roll_tolerance = check_roll(ctx.scene.integration.roll_tolerance
-                                    if st.roll_tolerance is None else st.roll_tolerance)
+    ctx.roll_tolerance = check_roll(
+        ctx.scene.integration.roll_tolerance if st.roll_tolerance is None else st.roll_tolerance
+    )
     _release_choices(ctx, act.finger_distances)
     ctx.speed_shares = check_shares(ctx.action_options.pop("speed_shares", DEFAULT_SHARES))
+    ctx.brake_shares = check_brakes(ctx.action_options.pop("brake_shares", DEFAULT_BRAKES))
+    ctx.run_ups = check_run_ups(ctx.action_options.pop("run_up", DEFAULT_RUN_UPS))
     allow_waypoints, allow_split = st.allow_waypoints, st.allow_split
     sc = ctx.scene
     tried: list[WaypointAttempt] = []
@@ -184,11 +193,17 @@ def _in_effect(opts: PlanOptions, ctx: PlanningContext) -> PlanOptions:
     action method, h, cos phi range, roll tolerance, finger distances, d_set, omega_max): what
     ``Plan.settings["options"]`` records, and plans the same task again."""
     return dataclasses.replace(
-        opts, strategy=opts.strategy.replace(h=ctx.h, cos_phi_range=ctx.cos_range,
-                                             roll_tolerance=ctx.roll_tolerance),
-        action=opts.action.replace(method=ctx.method, finger_distances=ctx.finger_distances,
-                                   d_set=ctx.scene.integration.d_set,
-                                   omega_max=ctx.scene.integration.omega_max))
+        opts,
+        strategy=opts.strategy.replace(
+            h=ctx.h, cos_phi_range=ctx.cos_range, roll_tolerance=ctx.roll_tolerance
+        ),
+        action=opts.action.replace(
+            method=ctx.method,
+            finger_distances=ctx.finger_distances,
+            d_set=ctx.scene.integration.d_set,
+            omega_max=ctx.scene.integration.omega_max,
+        ),
+    )
 
 
 def _scene_with(scene, act):
@@ -202,8 +217,10 @@ def _scene_with(scene, act):
     sc = scene if isinstance(scene, Scene) else load_scene(scene)
     integ = sc.integration
     integ = dataclasses.replace(
-        integ, d_set=integ.d_set if act.d_set is None else act.d_set,
-        omega_max=integ.omega_max if act.omega_max is None else act.omega_max)
+        integ,
+        d_set=integ.d_set if act.d_set is None else act.d_set,
+        omega_max=integ.omega_max if act.omega_max is None else act.omega_max,
+    )
     return dataclasses.replace(sc, integration=integ)
 
 
@@ -217,9 +234,11 @@ def _carry(ctx: PlanningContext, ends: TaskEnds) -> Outcome:
         path = plan_segment_path(ctx, ends.q0, ends.qf, sc.theta0)
         traj = timed_path(ctx, path, 0.0, "timing", require="")
     except CandidateFailed as e:
-        raise TaskInfeasibleError(f"scene {sc.name!r}: theta0 = theta_d = "
-                                  f"{np.rad2deg(sc.theta0):.2f} deg needs no pivot, but the "
-                                  f"object cannot be carried to the goal: {e}") from None
+        raise TaskInfeasibleError(
+            f"scene {sc.name!r}: theta0 = theta_d = "
+            f"{np.rad2deg(sc.theta0):.2f} deg needs no pivot, but the "
+            f"object cannot be carried to the goal: {e}"
+        ) from None
     ctx.attempts.append(StrategyAttempt(str(Strategy.CARRY), "direct", ctx.seed, "used"))
     return Outcome(Strategy.CARRY, [Segment(traj, sc.theta0, path, False, 0.0)], [])
 

@@ -46,7 +46,13 @@ from jaxpivot.task.choices import (
     WaypointRetry,
     parse_choice,
 )
-from jaxpivot.timing.release_family import DEFAULT_SHARES, check_shares
+from jaxpivot.task.runup import MAX_RUN_UP, check_run_ups
+from jaxpivot.timing.release_family import (
+    DEFAULT_BRAKES,
+    DEFAULT_SHARES,
+    check_brakes,
+    check_shares,
+)
 
 __all__ = ["ActionOptions", "PlanOptions", "StrategyOptions", "TimingOptions"]
 
@@ -57,7 +63,7 @@ TORQUE_RESERVE = 0.95  # share of the effort limits the timing law may use by de
 SHORT_WEIGHT = 0.9
 # time_path keywords TimingOptions passes through ``extra`` (the solver's own settings)
 TIME_PATH_EXTRA = ("vel_limits", "acc_limits", "tol", "safety", "solver", "dt", "dense_factor",
-                   "refine", "accuracy")  # fmt: skip
+                   "refine", "accuracy", "brake_share")  # fmt: skip
 
 
 def _unit(unit: str) -> dict:
@@ -174,6 +180,11 @@ class ActionOptions(_Record):
             (None: 0, or SHORT_WEIGHT when ``undershoot`` > 0).
         speed_shares: the release's timing family, cruise caps as shares of the time optimum's
             peak speed, each in (0, 1] (1 first; ``(1.0,)``: the optimum alone).
+        brake_shares: each cruise's braking as shares of the limits' room, each in (0, 1]
+            (default ``(1.0,)``: time-optimal braking only; gentler ones measured lower).
+        run_up: back-off lengths, m, each in (0, 0.5], of the longer run-ups tried where the
+            likeliest release wants the time optimum's full speed (default none,
+            :mod:`jaxpivot.task.runup`).
         noise: the robust choice's :class:`~jaxpivot.action.noise.NoiseModel` (None: the
             paper's; the instantaneous stop models fold the direction error into it per stop).
         n_samples, n_times, n_candidates, n_d: the solver's budgets, integers >= 1 (None: the
@@ -194,6 +205,8 @@ class ActionOptions(_Record):
     undershoot: float = dataclasses.field(default=0.0, metadata=_unit("rad"))
     short_weight: float | None = None
     speed_shares: tuple[float, ...] = DEFAULT_SHARES
+    brake_shares: tuple[float, ...] = DEFAULT_BRAKES
+    run_up: tuple[float, ...] = dataclasses.field(default=(), metadata=_unit("m"))
     noise: NoiseModel | None = None
     n_samples: int | None = None
     n_times: int | None = None
@@ -223,6 +236,15 @@ class ActionOptions(_Record):
         except InvalidInputError:
             fail(p + "speed_shares", self.speed_shares, "numbers in (0, 1] (shares of the "
                   "time optimum's peak speed)")  # fmt: skip
+        try:
+            _set(self, "brake_shares", check_brakes(self.brake_shares))
+        except InvalidInputError:
+            fail(p + "brake_shares", self.brake_shares, "numbers in (0, 1] (shares of the "
+                 "limits' room the braking uses)")  # fmt: skip
+        try:
+            _set(self, "run_up", check_run_ups(self.run_up))
+        except InvalidInputError:
+            fail(p + "run_up", self.run_up, f"back-off lengths in (0, {MAX_RUN_UP:g}] m")
         if self.noise is not None and not isinstance(self.noise, NoiseModel):
             fail(p + "noise", self.noise, "a NoiseModel or None (the paper's)")
         for name in _RELEASE_BUDGETS:
@@ -238,9 +260,14 @@ class ActionOptions(_Record):
 
     def solver_keywords(self) -> dict[str, Any]:
         """The solver's keywords these options set (the ``action_options`` of before):
-        the fields given (not None), ``speed_shares`` (taken off by the planner), and with an
+        the fields given (not None), ``speed_shares``, ``brake_shares`` and ``run_up`` (taken
+        off by the planner), and with an
         undershoot the aim and its score's ``short_weight``."""
-        kw: dict[str, Any] = {"speed_shares": self.speed_shares}
+        kw: dict[str, Any] = {
+            "speed_shares": self.speed_shares,
+            "brake_shares": self.brake_shares,
+            "run_up": self.run_up,
+        }
         for name in ("noise", *_RELEASE_BUDGETS, "max_loose", "d_range", "short_weight"):
             if getattr(self, name) is not None:
                 kw[name] = getattr(self, name)
@@ -274,8 +301,7 @@ class TimingOptions(_Record):
 
     n_grid: int = 300
     torque_reserve: float | None = TORQUE_RESERVE
-    torque_limits: tuple[float, ...] | None = dataclasses.field(default=None,
-                                                                metadata=_unit("nm"))
+    torque_limits: tuple[float, ...] | None = dataclasses.field(default=None, metadata=_unit("nm"))
     gripper_speed_limit: float | None = dataclasses.field(default=None, metadata=_unit("mps"))
     extra: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
@@ -284,8 +310,13 @@ class TimingOptions(_Record):
         _set(self, "n_grid", integer(p + "n_grid", self.n_grid, 3))
         _set(self, "torque_reserve", real(p + "torque_reserve", self.torque_reserve, 0.0, 1.0,
                                            open_lo=True, none=True))  # fmt: skip
-        _set(self, "torque_limits", positives(p + "torque_limits", self.torque_limits,
-                                              "N m (one per joint, or one for all)"))
+        _set(
+            self,
+            "torque_limits",
+            positives(
+                p + "torque_limits", self.torque_limits, "N m (one per joint, or one for all)"
+            ),
+        )
         _set(self, "gripper_speed_limit", real(p + "gripper_speed_limit",
                                                 self.gripper_speed_limit, 0.0, math.inf,
                                                 open_lo=True, none=True, unit="m/s"))  # fmt: skip
@@ -363,7 +394,12 @@ class PlanOptions(_Record):
                                              "replans") if k in settings}  # fmt: skip
         if "roll_tolerance_deg" in settings:
             strategy["roll_tolerance"] = math.radians(settings["roll_tolerance_deg"])
-        action = {"undershoot": math.radians(settings.get("undershoot_deg", 0.0)),
-                  "finger_distances": settings.get("finger_distances")}
-        return cls(StrategyOptions(**strategy), ActionOptions(**action),
-                   stop_model=settings.get("stop_model", StopModel.BRAKING))
+        action = {
+            "undershoot": math.radians(settings.get("undershoot_deg", 0.0)),
+            "finger_distances": settings.get("finger_distances"),
+        }
+        return cls(
+            StrategyOptions(**strategy),
+            ActionOptions(**action),
+            stop_model=settings.get("stop_model", StopModel.BRAKING),
+        )
