@@ -159,5 +159,5 @@ def test_bad_brake_shares_are_refused(robot, sweep):
         time_path(robot, path, 0.2, n_grid=50, brake_share=0.5)
     with pytest.raises(TimingInputError, match="solver='passes'"):
         time_path(robot, path, 0.0, n_grid=50, brake_share=0.5, solver="casadi")
-    with pytest.raises(InvalidInputError, match=r"brake shares .* in \(0, 1\]"):
+    with pytest.raises(InvalidInputError, match=r"brake_shares must be numbers in \(0, 1\]"):
         plan_task("exp2", action_options={"brake_shares": (1.2,)})

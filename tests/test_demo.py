@@ -30,7 +30,7 @@ def test_the_default_demo_is_quick_and_full_is_the_study():
     assert (quick.n, quick.replay_n, quick.online_n) == (1000, 0, 0)
     assert quick.policies == ("robust", "full")  # no second planning for the paper's policy
     full = demo.resolve_counts(_args("--full"))
-    assert (full.n, full.replay_n, full.online_n) == (1000, 100, 100)
+    assert (full.n, full.replay_n, full.online_n) == (1000, 100, 20)
     assert full.policies == ("paper", "robust", "full")
     mine = demo.resolve_counts(_args("--full", "--replay-n", "5", "--online-n", "0", "--n", "7"))
     assert (mine.n, mine.replay_n, mine.online_n) == (7, 5, 0)

@@ -288,7 +288,8 @@ def test_d_set_and_omega_max_replace_the_scenes(scripted_planner):
 def test_every_record_reads_back_its_own_dict():
     full = PlanOptions(
         StrategyOptions("paper", "union", "eq12", 4, False, True, 0.2, (0.4, 0.9), 0.3),
-        ActionOptions("robust", "paper", 0.2, 0.5, (1.0, 0.7), NoiseModel.paper(), 128, 32, 4,
+        ActionOptions("robust", "paper", 0.2, 0.5, (1.0, 0.7), (1.0, 0.6), (0.05,),
+                      NoiseModel.paper(), 128, 32, 4,
                       24, 0.05, (0.01, 0.03), (0.012, 0.014), 9.0, {"grid_step": 1.0}),
         TimingOptions(250, None, (30.0, 40.0), 1.5, {"safety": 0.9}), "braking", False)
     d = full.to_dict()
@@ -370,3 +371,15 @@ def test_cli_refuses_an_undershoot_without_braking(tmp_path, capsys):
     assert code == 2 and len(err.splitlines()) == 1
     assert "ActionOptions.undershoot > 0 needs stop_model='braking'" in err  # the record's check
     assert not (tmp_path / "p").exists()
+
+
+def test_the_release_familys_braking_and_run_up_are_checked_fields():
+    a = ActionOptions(brake_shares=[0.7], run_up=[0.1, 0.05])
+    assert a.brake_shares == (1.0, 0.7) and a.run_up == (0.05, 0.1)
+    kw = a.solver_keywords()
+    assert kw["brake_shares"] == (1.0, 0.7) and kw["run_up"] == (0.05, 0.1)
+    assert ActionOptions().brake_shares == (1.0,) and ActionOptions().run_up == ()
+    with pytest.raises(InvalidInputError, match="ActionOptions.brake_shares"):
+        ActionOptions(brake_shares=(0.0,))
+    with pytest.raises(InvalidInputError, match=r"ActionOptions.run_up .* \(0, 0.5\] m"):
+        ActionOptions(run_up=(0.7,))

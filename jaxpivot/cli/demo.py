@@ -36,7 +36,7 @@ from pathlib import Path
 SCENES = ("exp1", "exp2", "exp3")
 QUICK = {"n": 1000, "replay_n": 0, "online_n": 0, "policies": ("robust", "full")}
 """The default demo's sample counts and simulated policies (about a minute on 2 cores)."""
-FULL = {"n": 1000, "replay_n": 100, "online_n": 100, "policies": ("paper", "robust", "full")}
+FULL = {"n": 1000, "replay_n": 100, "online_n": 20, "policies": ("paper", "robust", "full")}
 """``--full``: the study (several minutes: the paper policy's plans, 100 MuJoCo replays and the
 on-line loop per scene)."""
 MUJOCO_HINT = "pip install 'jaxpivot[mujoco]'"
