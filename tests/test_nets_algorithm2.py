@@ -25,10 +25,16 @@ def ctx():
     return _context("exp1", None, None, None, None, None, None, None, 300, None)
 
 
+class _Pivot(str):
+    """A scripted pivot: its name, and the joints the arm stops at (``q_stop``, rad)."""
+
+
 def _candidate(success, index):
     from jaxpivot.task.algorithm2 import SplitCandidate
 
-    return SplitCandidate(success, index, [f"to P_{index}"], [f"pivot P_{index}"])
+    pivot = _Pivot(f"pivot P_{index}")
+    pivot.q_stop = PATH40[index]  # the last segment starts where the pivot's arm stopped
+    return SplitCandidate(success, index, [f"to P_{index}"], [pivot])
 
 
 def _scripted_split(monkeypatch, candidates, fail_last):
