@@ -6,8 +6,10 @@
   full turn the object's theta_d axis points straight down, so alpha = pi - theta_d (eq. 1's
   stable equilibrium at theta_d) and g_p = |g|; a tolerance below the needed angle turns by the
   tolerance, and leaves the rest of the angle as the hanging error; the pivot point stays put;
-* exp3 as shipped (180 deg) pivots where the object hangs at theta_d, the predicted turn, with
-  a higher success estimate than in the path's orientation; at 0 the plan is the one without
+* the tilted turns against the closed form: alpha = pi - theta_d, g_p = |g| cos(tilt);
+* exp3 as shipped (180 deg) pivots at a turned pose whose equilibrium is theta_d, the likeliest
+  of the solved turns (a tilted one, beside a hanging one), with a higher success estimate
+  than in the path's orientation; at 0 the plan is the one without
   any turned candidate; the turned tries are in ``Plan.attempts`` and the plan's text;
 * a turned pose whose every IK solution puts the held object into an obstacle is refused,
   recorded as a failed ``pivot_pose`` attempt naming the collision.
@@ -25,7 +27,7 @@ import pytest
 from test_scene import MINIMAL, write
 
 from jaxpivot.errors import SceneFileError
-from jaxpivot.task.pivot_pose import YAWS, pivot_turns, turned_pose
+from jaxpivot.task.pivot_pose import TILTS, YAWS, pivot_turns, turned_pose
 from jaxpivot.task.scene import load_scene
 
 SCENES = Path(__file__).resolve().parents[1] / "robots" / "baxter" / "scenes"
@@ -116,6 +118,49 @@ def test_a_full_turn_hangs_the_object_at_theta_d(theta_d_deg):
         np.testing.assert_allclose(t.rotation @ t.rotation.T, np.eye(3), atol=1e-12)
         assert t.angle >= hang[0].angle - 1e-9
     assert turns[-1].angle == pytest.approx(0.5 * need, abs=1e-9)
+
+
+@pytest.mark.parametrize("theta_d_deg", [90.0, 0.0, -30.0])
+def test_the_tilted_turns_keep_the_equilibrium_at_theta_d_with_weaker_gravity(theta_d_deg):
+    """The hanging pose tilted by b about its horizontal in-plane axis across the object:
+    alpha = pi - theta_d still (the equilibrium at theta_d), g_p = |g| cos b, the object's
+    theta_d axis b from straight down (in the vertical plane through it), the pivot's plane
+    normal b from horizontal; family "tilt", tried after the hanging turns, before the half."""
+    from jaxpivot.arm.transmission import gravity_in_plane
+
+    R = _frame(0.3, -1.1, 2.0)
+    th = math.radians(theta_d_deg)
+    turns = pivot_turns(R, th, G, math.pi)
+    tilts = [t for t in turns if t.family == "tilt"]
+    assert len(TILTS) >= 2 and [t.label for t in tilts] == \
+        [f"tilt {math.degrees(b):+.0f} deg" for b in TILTS]  # fmt: skip
+    labels = [t.label for t in turns]
+    assert labels.index(tilts[0].label) > max(i for i, t in enumerate(turns) if t.family == "hang")
+    assert turns[-1].family == "half"
+    hang = turns[0].rotation @ R
+    for b, t in zip(TILTS, tilts, strict=True):
+        assert 0.0 < abs(b) < math.pi / 2
+        assert t.g_p == pytest.approx(9.81 * math.cos(b), abs=1e-9)
+        assert math.cos(t.alpha - (math.pi - th)) == pytest.approx(1.0, abs=1e-12)
+        assert t.hang_error == pytest.approx(abs(b), abs=1e-9)
+        assert gravity_in_plane(t.rotation @ R, G) == pytest.approx((t.g_p, t.alpha), abs=1e-12)
+        Rt = t.rotation @ R
+        assert Rt[:, 2] @ G / 9.81 == pytest.approx(math.sin(abs(b)), abs=1e-9) or \
+            -Rt[:, 2] @ G / 9.81 == pytest.approx(math.sin(abs(b)), abs=1e-9)  # fmt: skip
+        # the axis across the object stays where the hanging pose had it
+        across = np.array([-math.sin(th), math.cos(th), 0.0])
+        np.testing.assert_allclose(Rt @ across, hang @ across, atol=1e-12)
+        np.testing.assert_allclose(t.rotation @ t.rotation.T, np.eye(3), atol=1e-12)
+    # opposite tilts: the same field, the object's axis to either side of the vertical
+    assert tilts[0].g_p == pytest.approx(tilts[1].g_p, abs=1e-12)
+    u = [t.rotation @ R @ np.array([math.cos(th), math.sin(th), 0.0]) for t in tilts[:2]]
+    assert np.linalg.norm(u[0] - u[1]) > 0.5
+
+
+def test_no_tilts_where_the_tolerance_cannot_hang_the_object():
+    R = _frame(0.3, -1.1, 2.0)
+    need = math.acos(-(R @ np.array([0.0, 1.0, 0.0]))[2])
+    assert not [t for t in pivot_turns(R, math.pi / 2, G, 0.4 * need) if t.family == "tilt"]
 
 
 def test_a_tolerance_below_the_needed_angle_turns_by_the_tolerance():
@@ -217,21 +262,30 @@ def exp3_plans(exp3):
     return plan_task(scene, robot=robot), plan_task(off, robot=robot)
 
 
-def test_exp3_turns_its_pivot_pose_to_hang_the_object_at_theta_d(exp3, exp3_plans):
-    """The shipped exp3 pivots at a turned pose, the predicted one: the object at theta_d
-    hangs (alpha = pi - theta_d = +90 deg, g_p = 9.81), the split's likeliest candidate; its
-    attempt holds the pivot's g_p, alpha and success estimate, which beats the estimate in the
-    path's orientation (the tolerance-0 plan); every turn tried is recorded."""
+def test_exp3_turns_its_pivot_pose_so_that_gravity_pulls_toward_theta_d(exp3, exp3_plans):
+    """The shipped exp3 pivots at a turned pose with eq. 1's equilibrium at theta_d
+    (alpha = pi - theta_d = +90 deg), the split's likeliest candidate among the solved turns:
+    a hanging pose (g_p = 9.81) and a tilted one (g_p = 9.81 cos 45 deg) were both solved, and
+    the tilted one won (its weaker pull needs a tighter grip, further from d0). Its attempt
+    holds the pivot's g_p, alpha and success estimate, which beats the estimate in the path's
+    orientation (the tolerance-0 plan) and every other solved turn; every turn tried is
+    recorded."""
+    from jaxpivot.task.pivot_pose import TILTS
+
     scene, robot = exp3
     turned, flat = exp3_plans
     p = turned.pivots[0]
     assert turned.strategy == "split"
-    assert p.g_p == pytest.approx(9.81, abs=0.01)
     assert math.degrees(p.alpha) == pytest.approx(180.0 - math.degrees(scene.theta_d), abs=0.1)
     np.testing.assert_allclose(robot.gravity_in_plane(p.q_stop), (p.g_p, p.alpha), atol=1e-9)
     tries = [a for a in turned.attempts if a.strategy == "pivot_pose"]
     used = [a for a in tries if a.status == "used"]
-    assert len(used) == 1 and "(hang" in used[0].base
+    assert len(used) == 1
+    solved = [a for a in tries if a.success is not None]
+    assert any("(hang" in a.base for a in solved) and any("(tilt" in a.base for a in solved)
+    assert used[0].success == pytest.approx(max(a.success for a in solved))
+    assert "(tilt" in used[0].base
+    assert p.g_p == pytest.approx(9.81 * math.cos(TILTS[0]), abs=0.01)
     assert (used[0].g_p, used[0].alpha) == pytest.approx((p.g_p, p.alpha), abs=1e-3)
     assert used[0].success == pytest.approx(p.success_probability)
     assert 0.0 < used[0].turn_angle <= math.pi

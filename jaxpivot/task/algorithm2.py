@@ -263,9 +263,10 @@ def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
     (:func:`jaxpivot.task.pivot_pose.pivot_turns`, within the scene's
     ``pivot_orientation_tolerance``; none at 0): IK with the object held (limits,
     collisions), a run-up along r_perp there, the action solved: turns in :func:`pivot_turns`'
-    order until one per point has a planned run-up and gets its action (a hanging pose where
-    one is reachable, else the half turn; on exp3 the half turns solved beside the hanging
-    ones never won, at 1.4x the planning time). Each try is a
+    order, per point the first of each family (``PivotTurn.family``: the hanging turns, the
+    tilted ones) that has a planned run-up, the half turn only where neither has (on exp3 the
+    half turns solved beside the hanging ones never won, at 1.4x the planning time; a tilted
+    pose won at P_246, benchmarks/RESULTS.md). Each try is a
     :class:`~jaxpivot.task.pivot_pose.PivotPoseAttempt` in ``ctx.attempts``, ``"not_better"``
     until :func:`split` keeps one (``"used"``); failures also go to ``reasons``."""
     from jaxpivot.task import pivot_pose as pp
@@ -275,11 +276,11 @@ def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
     sign = 1.0 if ctx.scene.theta_d >= theta0 else -1.0
     found = []
     for i in picked:
-        solved = False
+        solved: set[str] = set()  # the families with a planned run-up at this point
         for turn in pp.pivot_turns(rb.plane_frame(path[i])[:3, :3], ctx.scene.theta_d,
                                    rb.gravity, tol):  # fmt: skip
-            if solved:
-                break
+            if turn.family in solved or (turn.family == "half" and solved):
+                continue
             tag = f"P_{i} turned {np.rad2deg(turn.angle):.1f} deg ({turn.label})"
             ctx.stages.enter(f"split candidate {tag}")
             try:
@@ -290,7 +291,7 @@ def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
                     raise CandidateFailed("no run-up along r_perp within the joint limits")
                 seg_path = plan_segment_path(ctx, path[0], q_t, theta0, waypoints=[q_a],
                                              line=False, to_goal=False)  # fmt: skip
-                solved = True  # the costly part: one per point
+                solved.add(turn.family)  # the costly part: one per family and point
                 segs, pivs = pivot_at_end(ctx, seg_path, theta0, 0.0)
             except CandidateFailed as e:
                 reasons.append(f"{tag}: {e}")

@@ -16,7 +16,11 @@ either side, friction damps its swing about it, and the landing depends far less
 :func:`pivot_turns` gives the candidate turns at a path point: the shortest rotation about the
 pivot point that brings the object's theta_d axis down (or as far toward it as the tolerance
 allows), that one turned further about the vertical through the pivot point by ``YAWS`` (which
-keeps the object hanging: other reaches and run-up directions), and half of it.
+keeps the object hanging: other reaches and run-up directions), the hanging pose tilted by
+``TILTS`` about its horizontal in-plane axis (the object's equilibrium stays at theta_d, gravity
+in the plane weakens to g_p = |g| cos(tilt): a weaker pull that needs a tighter grip to slide,
+further from d0 and the drops past it, and leaves more of the swing to the launch), and half
+of the first turn.
 :func:`turned_pose` is the gripper pose it asks for, :func:`resolve_turn` a collision-free
 joint vector for it.
 Each try is a :class:`PivotPoseAttempt` in ``Plan.attempts``.
@@ -41,6 +45,10 @@ __all__ = ["PivotPoseAttempt", "PivotTurn", "pivot_turns", "resolve_turn", "turn
 # further turns about the vertical through the pivot point (rad), tried in this order: the
 # hanging poses differ in where the approach axis points, so in reach, limits and collisions
 YAWS = tuple(math.radians(y) for y in (30, -30, 60, -60, 90, -90, 120, -120, 150, -150, 180))
+# tilts of the hanging pose about its horizontal in-plane axis (rad), tried in this order:
+# alpha stays pi - theta_d, g_p = |g| cos(tilt) (exp3: 0.43 against the hanging pose's 0.39,
+# benchmarks/RESULTS.md)
+TILTS = tuple(math.radians(b) for b in (45, -45))
 HALF = 0.5  # the share of the turn also tried
 _AT_REST = 1e-6  # rad: the object at theta_d already hangs this close: nothing to turn
 
@@ -54,7 +62,10 @@ class PivotTurn(NamedTuple):
     g_p: float  # m/s^2: in-plane gravity at the turned pose
     alpha: float  # rad: eq. 1's alpha there
     hang_error: float  # rad: the angle between the object's theta_d axis and straight down
-    label: str  # what it is, for the attempt's base ("hang", "hang, yaw +30 deg", "half")
+    label: str  # what it is, for the attempt's base ("hang", "hang, yaw +30 deg",
+    # "tilt +45 deg", "half")
+    family: str = "hang"  # "hang" (hanging, or toward it), "tilt" or "half": the split
+    # solves one turn of each of "hang" and "tilt" per point, "half" where neither
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,7 +130,10 @@ def pivot_turns(R_plane, theta_d: float, gravity, tolerance: float) -> list[Pivo
     turns: the shortest rotation bringing the object's theta_d axis toward straight down, by
     the needed angle or the tolerance, whichever is smaller ("hang"); that one followed by
     ``YAWS`` about the vertical ("hang, yaw +30 deg": still hanging; kept where within the
-    tolerance); and ``HALF`` of the first ("half").
+    tolerance); where it hangs, the hanging pose tilted by each of ``TILTS`` about its in-plane
+    axis perpendicular to the object at theta_d ("tilt +45 deg": alpha = pi - theta_d,
+    g_p = |g| cos(tilt), hang_error = |tilt|; kept where within the tolerance); and ``HALF`` of
+    the first ("half").
     """
     R = np.asarray(R_plane, float)
     g = np.asarray(gravity, float)
@@ -134,18 +148,22 @@ def pivot_turns(R_plane, theta_d: float, gravity, tolerance: float) -> list[Pivo
     axis = axis / n if n > 1e-9 else R[:, 2]  # upside down: turn about the plane's normal
     step = min(need, tol)
     first = _rotation(axis, step)
-    rots = [("hang" if step >= need else "toward hanging", first)]
-    rots += [(f"hang, yaw {math.degrees(y):+.0f} deg", _rotation(down, y) @ first)
+    rots = [("hang" if step >= need else "toward hanging", "hang", first)]
+    rots += [(f"hang, yaw {math.degrees(y):+.0f} deg", "hang", _rotation(down, y) @ first)
              for y in YAWS if step >= need]  # fmt: skip
-    rots.append(("half", _rotation(axis, HALF * step)))
+    if step >= need:  # the tilts' axis: horizontal, in the hanging plane, across the object
+        w = first @ R @ np.array([-math.sin(theta_d), math.cos(theta_d), 0.0])
+        rots += [(f"tilt {math.degrees(b):+.0f} deg", "tilt", _rotation(w, b) @ first)
+                 for b in TILTS]  # fmt: skip
+    rots.append(("half", "half", _rotation(axis, HALF * step)))
     out = []
-    for label, rot in rots:
+    for label, family, rot in rots:
         angle, ax = _angle_axis(rot)
         if angle > tol + 1e-9:
             continue
         g_p, alpha = transmission.gravity_in_plane(rot @ R, g)
         err = math.acos(float(np.clip(_hang_axis(rot @ R, theta_d) @ down, -1.0, 1.0)))
-        out.append(PivotTurn(rot, angle, ax, float(g_p), float(alpha), err, label))
+        out.append(PivotTurn(rot, angle, ax, float(g_p), float(alpha), err, label, family))
     return out
 
 
