@@ -4,7 +4,8 @@ The scene as shipped (``pivot_orientation_tolerance_deg = 180``) beside the same
 tolerance set to 0 (the path's orientation at P_i, as before), in one process: warm
 ``plan_task`` time (each planned once to warm up, then timed), the chosen pivot, and
 ``simulate(plan, noise=NoiseModel.paper(), n=1000, seed=321)`` single shot (and with
-``--corrective`` the full strategy at its defaults).
+``--corrective`` the full strategy at its defaults). A third row plans the shipped scene
+without the tilted turns (``pivot_pose.TILTS = ()``: the candidates of before the tilts).
 
     .venv/bin/python benchmarks/pivot_pose.py [--corrective]
 """
@@ -34,9 +35,16 @@ def main(argv: list[str]) -> int:
     scenes = {"tolerance 0 (before)": off,
               f"tolerance {math.degrees(shipped.integration.pivot_orientation_tolerance):.0f} "
               "deg (shipped)": shipped}
-    for sc in scenes.values():  # warm-up: compilations, caches
+    from jaxpivot.task import pivot_pose
+
+    tilts = pivot_pose.TILTS
+    runs = [(n, sc, tilts) for n, sc in scenes.items()]
+    runs.insert(1, ("shipped without the tilts (TILTS = ())", shipped, ()))
+    for _, sc, t in runs:  # warm-up: compilations, caches
+        pivot_pose.TILTS = t
         plan_task(sc, robot=robot)
-    for name, sc in scenes.items():
+    for name, sc, t in runs:
+        pivot_pose.TILTS = t
         t0 = time.perf_counter()
         plan = plan_task(sc, robot=robot)
         wall = time.perf_counter() - t0
