@@ -106,6 +106,21 @@ def executed_motion(robot, traj):
     return executed_trajectory(ex, traj)
 
 
+def servo_reserve(ctx: PlanningContext, traj):
+    """``traj`` slowed until the robot file's servo stays within the effort limits with the
+    arm 3 sigma of the noise model's speed error fast (:mod:`jaxpivot.timing.servo_reserve`);
+    ``traj`` itself otherwise. Raises CandidateFailed where no slowdown fits."""
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.errors import TimingError
+    from jaxpivot.timing.servo_reserve import fit_servo_effort
+
+    sigma = float(ctx.action_options.get("noise", NoiseModel.paper()).speed)
+    try:
+        return fit_servo_effort(ctx.robot, traj, sigma, tail=EXECUTED_TAIL).trajectory
+    except TimingError as e:
+        raise CandidateFailed(str(e)) from None
+
+
 def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, float]:
     """(lo, hi, t_peak), s: release times from LEAD s before the last instant at the peak
     pivot speed (the end of a cruise) to the end; never before the finger command could be
@@ -177,6 +192,7 @@ def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
     out, screen = [], len(members) > 1
     for m in members:
         try:
+            m = m._replace(trajectory=servo_reserve(ctx, m.trajectory))
             lo, hi, t_peak = _release_window(ctx.robot, m.trajectory, ctx.robot.finger_delay)
             forcing = forcing_table(ctx.robot, executed_motion(ctx.robot, m.trajectory), lo)
             act = _release(ctx, theta0, forcing, (lo, hi), screen=screen)
