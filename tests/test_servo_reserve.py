@@ -1,0 +1,112 @@
+"""The servo's torque reserve (issue 30, "torques stay within the effort limits under every
+controller"): a plan made for a robot file whose baxter runs a 3000/100 servo without
+feed-forward is timed so that the servo's predicted torques stay within the effort limits with
+the arm 3 sigma of ``NoiseModel.paper()``'s speed error (5 %) fast; computed-torque references
+are left as they are. One exp2 plan made here for that robot file (module fixture)."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jaxpivot
+from jaxpivot.arm.controller import ComputedTorque
+from jaxpivot.errors import TimingInputError
+from jaxpivot.timing.servo_reserve import fit_servo_effort, sped_up
+from jaxpivot.timing.tracking import predict_execution
+
+SERVO_TABLE = ('kind = "servo"\nkp = "3000 Nm/rad"\nkd = "100 Nm*s/rad"\n'
+               'gravity_compensation = true\nfeed_forward = false\n')  # fmt: skip
+FAST = 1.15  # 1 + 3 sigma of paper()'s 5 % speed error
+
+
+@pytest.fixture(scope="module")
+def servo_case(tmp_path_factory):
+    """(plan, robot) for exp2 under a robot file whose controller is the 3000/100 servo."""
+    import jaxpivot.arm.robot as robot_mod
+
+    src = Path(jaxpivot.__file__).resolve().parents[1] / "robots" / "baxter"
+    dst = tmp_path_factory.mktemp("servo_robots") / "baxter"
+    shutil.copytree(src, dst)
+    toml = dst / "robot.toml"
+    ct = 'kind = "computed_torque"\nkp = "10000 1/s^2"\nkd = "200 1/s"\n'
+    assert ct in toml.read_text()
+    toml.write_text(toml.read_text().replace(ct, SERVO_TABLE))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("JAXPIVOT_ROBOTS", str(dst.parent))
+        mp.setattr(robot_mod, "_SHARED", {})
+        plan = jaxpivot.plan_task(jaxpivot.load_scene(str(dst / "scenes" / "exp2.toml")))
+        robot = robot_mod.shared_robot(plan.scene_data.robot, plan.scene_data.arm)
+    assert type(robot.spec.controller).__name__ == "Servo"
+    return plan, robot
+
+
+def _pivot_trajectory(plan):
+    return plan.segments[plan.pivots[0].segment].trajectory
+
+
+def _ratio(robot, traj, k: float) -> float:
+    """The servo's largest |tau| / effort limit on ``traj`` run k times faster (+0.3 s)."""
+    fast = sped_up(traj, k)
+    ex = predict_execution(robot, fast, robot.spec.controller, t_end=fast.duration + 0.3)
+    return ex.max_effort_ratio(robot.effort_limits)
+
+
+def test_the_servo_plan_stays_within_the_limits_when_the_arm_runs_fast(servo_case):
+    # before the reserve exp2's servo plan asked for 1.63x the limit on joint s1 at 1.15x the
+    # speed (0.86 at 1x), and 8-9.5 % of its MuJoCo Monte Carlo replays went over the limits
+    plan, robot = servo_case
+    traj = _pivot_trajectory(plan)
+    assert _ratio(robot, traj, FAST) <= 1.0
+    assert _ratio(robot, traj, 1.0) < 0.9
+
+
+def test_the_reserve_slows_a_reference_whose_servo_torques_exceed_the_limits(servo_case):
+    plan, robot = servo_case
+    fast = sped_up(_pivot_trajectory(plan), 1.1)   # 10 % faster than the plan: over the limits
+    before = _ratio(robot, fast, FAST)
+    assert before > 1.05
+    fit = fit_servo_effort(robot, fast, 0.05)
+    assert fit.ratio_before == pytest.approx(before, rel=1e-9)
+    assert fit.slowdown > 1.02
+    assert fit.trajectory.duration == pytest.approx(fast.duration * fit.slowdown, rel=1e-9)
+    assert fit.ratio == pytest.approx(_ratio(robot, fit.trajectory, FAST), rel=1e-9)
+    assert 0.9 < fit.ratio <= 1.0
+    # without a speed error the same reference fits as it is (0.96 at 1.1x): the margin is what
+    # slows it
+    plain = fit_servo_effort(robot, fast, 0.0)
+    assert plain.trajectory is fast and plain.slowdown == pytest.approx(1.0)
+    assert plain.ratio < 1.0
+
+
+def test_computed_torque_references_are_left_as_they_are(servo_case):
+    plan, robot = servo_case
+    ct_file = copy.copy(robot)
+    ct_file.spec = dataclasses.replace(robot.spec, controller=ComputedTorque(
+        np.full(robot.nq, 1e4), np.full(robot.nq, 200.0)))
+    fast = sped_up(_pivot_trajectory(plan), 1.1)
+    fit = fit_servo_effort(ct_file, fast, 0.05)
+    assert fit.trajectory is fast and fit.slowdown == pytest.approx(1.0)
+    assert np.isnan(fit.ratio)
+
+
+def test_sped_up_is_the_same_motion_on_a_faster_clock(servo_case):
+    traj = _pivot_trajectory(servo_case[0])
+    k = 1.25
+    fast = sped_up(traj, k)
+    assert fast.duration == pytest.approx(traj.duration / k, rel=1e-12)
+    t = np.linspace(0.0, fast.duration, 37)
+    q, qd, qdd = fast.sample(t)
+    q0, qd0, qdd0 = traj.sample(k * t)
+    np.testing.assert_allclose(q, q0, atol=1e-9)
+    np.testing.assert_allclose(qd, k * qd0, atol=1e-7)
+    np.testing.assert_allclose(qdd, k * k * qdd0, atol=1e-5)
+    with pytest.raises(TimingInputError, match="speed factor"):
+        sped_up(traj, 0.0)
+    with pytest.raises(TimingInputError, match="speed_sigma"):
+        fit_servo_effort(servo_case[1], traj, float("nan"))
