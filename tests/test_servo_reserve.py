@@ -110,3 +110,26 @@ def test_sped_up_is_the_same_motion_on_a_faster_clock(servo_case):
         sped_up(traj, 0.0)
     with pytest.raises(TimingInputError, match="speed_sigma"):
         fit_servo_effort(servo_case[1], traj, float("nan"))
+
+
+def test_a_servo_that_no_slowdown_brings_within_the_limits_fails_the_candidate(servo_case):
+    # motors too weak for the gravity the servo compensates: slower does not help, the planner
+    # is told why (CandidateFailed: the next candidate or a clear error)
+    from types import SimpleNamespace
+
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.errors import TimingError
+    from jaxpivot.task._context import CandidateFailed
+    from jaxpivot.task.braking import servo_reserve
+
+    plan, robot = servo_case
+    weak = copy.copy(robot)
+    weak.effort_limits = 0.05 * np.asarray(robot.effort_limits)
+    traj = _pivot_trajectory(plan)
+    with pytest.raises(TimingError, match="even when the motion is slowed 2 times"):
+        fit_servo_effort(weak, traj, 0.05)
+    ctx = SimpleNamespace(robot=weak, action_options={"noise": NoiseModel.paper()})
+    with pytest.raises(CandidateFailed, match="servo's torques exceed the effort limits"):
+        servo_reserve(ctx, traj)
+    ctx = SimpleNamespace(robot=robot, action_options={"noise": NoiseModel.none()})
+    assert servo_reserve(ctx, traj) is traj   # no speed error: the plan's own timing fits
