@@ -114,7 +114,8 @@ def servo_reserve(ctx: PlanningContext, traj):
     from jaxpivot.errors import TimingError
     from jaxpivot.timing.servo_reserve import fit_servo_effort
 
-    sigma = float(ctx.action_options.get("noise", NoiseModel.paper()).speed)
+    noise = ctx.action_options.get("noise")  # None (a caller's "no model"): the paper's
+    sigma = float((NoiseModel.paper() if noise is None else noise).speed)
     try:
         return fit_servo_effort(ctx.robot, traj, sigma, tail=EXECUTED_TAIL).trajectory
     except TimingError as e:
