@@ -8,42 +8,23 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
+from servo_robot import servo_plan
 
-import jaxpivot
 from jaxpivot.arm.controller import ComputedTorque
 from jaxpivot.errors import TimingInputError
 from jaxpivot.timing.servo_reserve import fit_servo_effort, sped_up
 from jaxpivot.timing.tracking import predict_execution
 
-SERVO_TABLE = ('kind = "servo"\nkp = "3000 Nm/rad"\nkd = "100 Nm*s/rad"\n'
-               'gravity_compensation = true\nfeed_forward = false\n')  # fmt: skip
 FAST = 1.15  # 1 + 3 sigma of paper()'s 5 % speed error
 
 
 @pytest.fixture(scope="module")
 def servo_case(tmp_path_factory):
     """(plan, robot) for exp2 under a robot file whose controller is the 3000/100 servo."""
-    import jaxpivot.arm.robot as robot_mod
-
-    src = Path(jaxpivot.__file__).resolve().parents[1] / "robots" / "baxter"
-    dst = tmp_path_factory.mktemp("servo_robots") / "baxter"
-    shutil.copytree(src, dst)
-    toml = dst / "robot.toml"
-    ct = 'kind = "computed_torque"\nkp = "10000 1/s^2"\nkd = "200 1/s"\n'
-    assert ct in toml.read_text()
-    toml.write_text(toml.read_text().replace(ct, SERVO_TABLE))
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("JAXPIVOT_ROBOTS", str(dst.parent))
-        mp.setattr(robot_mod, "_SHARED", {})
-        plan = jaxpivot.plan_task(jaxpivot.load_scene(str(dst / "scenes" / "exp2.toml")))
-        robot = robot_mod.shared_robot(plan.scene_data.robot, plan.scene_data.arm)
-    assert type(robot.spec.controller).__name__ == "Servo"
-    return plan, robot
+    return servo_plan(tmp_path_factory, "exp2")
 
 
 def _pivot_trajectory(plan):

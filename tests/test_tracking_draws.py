@@ -6,40 +6,20 @@ a robot file whose baxter runs a 3000/100 servo without feed-forward (module fix
 from __future__ import annotations
 
 import math
-import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
+from servo_robot import servo_plan
 
-import jaxpivot
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.sim import tracking_draws as td
 from jaxpivot.sim.execution import simulate
-
-SERVO_TABLE = ('kind = "servo"\nkp = "3000 Nm/rad"\nkd = "100 Nm*s/rad"\n'
-               'gravity_compensation = true\nfeed_forward = false\n')  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def servo_case(tmp_path_factory):
     """(plan, robot) for exp1 under a robot file whose controller is the 3000/100 servo."""
-    import jaxpivot.arm.robot as robot_mod
-
-    src = Path(jaxpivot.__file__).resolve().parents[1] / "robots" / "baxter"
-    dst = tmp_path_factory.mktemp("servo_robots") / "baxter"
-    shutil.copytree(src, dst)
-    toml = dst / "robot.toml"
-    ct = 'kind = "computed_torque"\nkp = "10000 1/s^2"\nkd = "200 1/s"\n'
-    assert ct in toml.read_text()
-    toml.write_text(toml.read_text().replace(ct, SERVO_TABLE))
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("JAXPIVOT_ROBOTS", str(dst.parent))
-        mp.setattr(robot_mod, "_SHARED", {})
-        plan = jaxpivot.plan_task(jaxpivot.load_scene(str(dst / "scenes" / "exp1.toml")))
-        robot = robot_mod.shared_robot(plan.scene_data.robot, plan.scene_data.arm)
-    assert type(robot.spec.controller).__name__ == "Servo"
-    return plan, robot
+    return servo_plan(tmp_path_factory, "exp1")
 
 
 def test_the_servo_plan_aims_at_theta_d(servo_case):
