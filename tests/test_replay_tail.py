@@ -11,6 +11,7 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")  # installed by `make test` (the mujoco extra)
 
+import jaxpivot  # noqa: E402
 from jaxpivot.action.noise import NoiseModel  # noqa: E402
 from jaxpivot.errors import InvalidInputError  # noqa: E402
 from jaxpivot.pivot.params import ObjectParams  # noqa: E402
@@ -170,7 +171,8 @@ def test_the_monte_carlo_with_the_ode_tail_agrees_with_the_per_step_engine(
     for kw in runs:
         fast = replay(plans[scene], engine="batch", tail="ode", **kw).monte_carlo
         step = replay(plans[scene], engine="step", **kw).monte_carlo
-        assert np.abs(fast.theta_f - step.theta_f).max() <= math.radians(0.05)
+        # the same draws dropped (fingers past d0: NaN) on both, the others within 0.05 deg
+        np.testing.assert_allclose(fast.theta_f, step.theta_f, rtol=0, atol=math.radians(0.05))
         assert fast.settled_rate == step.settled_rate
     assert sum(handed) == hand_overs
     if scene == "exp1":
@@ -194,3 +196,22 @@ def test_the_tail_option_is_checked(plans):
     sa = build_servo_arm(shared_robot("baxter", "right"), P)
     with pytest.raises(InvalidInputError, match="tail must be one of ode, mujoco"):
         rb.run_batch(sa, [], tail="rk4")
+
+
+def test_a_finger_error_past_d0_drops_the_object_in_the_monte_carlo_as_in_simulate():
+    # fingers opened to d0 or wider no longer touch the object: the hinge would hold it (and
+    # at a pose where gravity's equilibrium is theta_d, land it), but it falls out: NaN, a miss
+    from jaxpivot.sim.execution import simulate
+
+    plan = jaxpivot.plan_task("exp2")
+    gap = float(np.min(np.asarray(plan.scene_data.object.params.d0))) - plan.pivots[0].d
+    noise = NoiseModel(finger_distance=2.0 * gap)  # about half the draws open past d0
+    rep = replay(plan, noise=noise, n=12, seed=3, release_sigma=0.0)
+    mc = rep.monte_carlo
+    past = plan.pivots[0].d + mc.record["d_error"] >= plan.pivots[0].d + gap
+    assert past.any() and (~past).any()  # both kinds drawn
+    assert np.isnan(mc.theta_f[past]).all() and np.isfinite(mc.theta_f[~past]).all()
+    assert mc.success_rate <= float(np.mean(~past))
+    sim = simulate(plan, noise, n=12, seed=3)
+    assert np.isnan(sim.theta_f).any()  # simulate drops such draws too
+    assert "dropped" in mc.line(plan.scene_data.integration.delta)

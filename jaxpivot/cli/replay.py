@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -199,6 +198,6 @@ def format_report(report) -> str:
         mc = report.monte_carlo
         lines.append(f"  Monte Carlo: release timing sigma {mc.release_sigma * 1e3:g} ms, "
                      f"seed {mc.seed}, within 5 deg {100 * mc.within_5deg:.1f} %, "
-                     f"max |error| {math.degrees(float(abs(mc.errors).max())):.2f} deg")
+                     f"max |error| {mc.summary()['max_abs_error_deg']:.2f} deg (the object held)")
     lines += [f"  note: {s}" for s in report.notes]
     return "\n".join(lines)

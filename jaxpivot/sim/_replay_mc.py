@@ -29,7 +29,8 @@ class MonteCarloReplay:
 
     Attributes:
         n, seed: samples and seed. noise: the NoiseModel. release_sigma: s. lead: s.
-        theta_f: (n,) the last pivot's rest angle per sample, rad. errors: ``theta_f -
+        theta_f: (n,) the last pivot's rest angle per sample, rad (NaN: the fingers opened to
+            d0 or wider and the object fell out of the grasp, a miss). errors: ``theta_f -
             theta_d``, rad. success_rate: share within delta. within_5deg: share within 5 deg.
         torque_ok_rate: share whose torques stayed within the limits (every pivot).
         settled_rate: share that came to rest. wall_per_replay: s per sample (the
@@ -68,8 +69,8 @@ class MonteCarloReplay:
             "release_sigma": self.release_sigma, "lead": self.lead,
             "success_rate": self.success_rate, "within_5deg": self.within_5deg,
             "torque_ok_rate": self.torque_ok_rate, "settled_rate": self.settled_rate,
-            "median_error_deg": float(np.median(e)), "std_error_deg": float(np.std(e)),
-            "max_abs_error_deg": float(np.max(np.abs(e))),
+            "median_error_deg": _stat(np.nanmedian, e), "std_error_deg": _stat(np.nanstd, e),
+            "max_abs_error_deg": _stat(np.nanmax, np.abs(e)),
             "wall_per_replay": self.wall_per_replay, "engine": self.engine,
             "stepped": self.stepped, "wall_time": self.wall_time,
             "samples": {"theta_f": self.theta_f.tolist(),
@@ -80,7 +81,8 @@ class MonteCarloReplay:
         """One line: success within ``delta`` (rad) and within 5 deg, median error."""
         return (f"MuJoCo Monte Carlo, n = {self.n}: success {100 * self.success_rate:.1f} % "
                 f"within +-{_deg(delta):.2f} deg, {100 * self.within_5deg:.1f} % within 5 deg, "
-                f"median error {float(np.median(np.rad2deg(self.errors))):+.2f} deg, torque "
+                f"median error {_stat(np.nanmedian, np.rad2deg(self.errors)):+.2f} deg, "
+                f"dropped {100 * float(np.mean(np.isnan(self.theta_f))):.1f} %, torque "
                 f"within limits in {100 * self.torque_ok_rate:.0f} % "
                 f"({self.wall_per_replay:.3g} s per replay, {self.engine} engine)")  # fmt: skip
 
@@ -224,6 +226,12 @@ def _batch_pivot(pin, arm, robot, servo_arm, inputs, opts, tick,
     return theta, ok, settled, ~res.held
 
 
+def _stat(f, values) -> float:
+    """``f`` over the samples still held (NaN: dropped); NaN where every one was dropped."""
+    held = values[np.isfinite(values)]
+    return float(f(held)) if held.size else math.nan
+
+
 def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
                 opts, *, servo_arm=None, tick=None,
                 tail: str = "ode") -> MonteCarloReplay:  # fmt: skip
@@ -243,6 +251,10 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
     theta = None
     ok, settled, stepped = np.ones(n, bool), np.ones(n, bool), 0
     rec: dict[str, np.ndarray] = {}
+    # fingers opened to d0 or wider touch the object no more: it falls out of the grasp (the
+    # hinge would keep it), a miss, as simulate and the release's Monte Carlo count it
+    d0 = float(np.min(np.asarray(arm.params.d0, float)))
+    dropped = np.zeros(n, bool)
     for pin, run_nom in zip(rp.pivots, runs, strict=True):
         e = noise.sample(n, rng)
         rel = e.release_time if sigma is None else rng.normal(0.0, 1.0, n) * sigma
@@ -253,6 +265,7 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
             if noise.tracking_gain or noise.latency_jitter:
                 rec.update(gain_factor=e.gain_factor, latency_error=e.latency)
         track = _tracking(pin, robot, opts["controller"], e, noise)
+        theta = np.where(dropped, pin.theta0, theta)  # a dropped sample runs, then stays NaN
         inputs = _Lazy(partial(_input_of, pin, dt, robot, run_nom, theta, e, rel, arm.params,
                                lead, track), n)  # fmt: skip
         if servo_arm is not None:
@@ -268,7 +281,8 @@ def monte_carlo(rp: ReplayPlan, arm, robot, runs, noise, n, seed, sigma, lead,
                     tick(1)
         ok &= t_ok
         settled &= s_ok
-        theta = out
+        dropped |= pin.d + e.d >= d0
+        theta = np.where(dropped, np.nan, out)
     err = theta - rp.pivots[-1].theta_d
     wall = time.perf_counter() - t_start
     return MonteCarloReplay(
