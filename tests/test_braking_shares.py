@@ -11,12 +11,13 @@ import math
 import numpy as np
 import pytest
 from reference import PAPER, _skew, reference_stop
+from sweep_path import sampled_motion, shoulder_elbow_sweep
 
 from jaxpivot.arm.robot import shared_robot
 from jaxpivot.errors import InvalidInputError, TimingInputError
 from jaxpivot.pivot.params import ObjectParams
 from jaxpivot.pivot.stop import stop_swing
-from jaxpivot.task.algorithm1 import TORQUE_RESERVE, plan_task
+from jaxpivot.task.algorithm1 import plan_task
 from jaxpivot.task.braking import forcing_table
 from jaxpivot.task.scene import load_scene
 from jaxpivot.timing.law import time_path
@@ -35,18 +36,14 @@ def robot():
 def sweep(robot):
     """A 0.9 rad sweep of the shoulder and elbow from the neutral pose, timed with the
     time-optimal braking and with a braking at K of the limits' room (95 % of the efforts)."""
-    q0 = robot.neutral.copy()
-    path = np.linspace(q0, q0 + np.array([0.5, 0.3, 0.0, -0.5, 0.0, 0.2, 0.0]), 12)
-    tau = TORQUE_RESERVE * np.asarray(robot.effort_limits, float)
+    path, tau = shoulder_elbow_sweep(robot)
     fast = time_path(robot, path, 0.0, n_grid=200, torque_limits=tau)
     soft = time_path(robot, path, 0.0, n_grid=200, torque_limits=tau, brake_share=K)
     return path, tau, fast, soft
 
 
 def _dense(robot, tr):
-    t = np.linspace(0.0, tr.duration, int(tr.duration / 0.002) + 2)
-    q, qd, qdd = tr.sample(t)
-    motor = np.array([robot.motor_torque(*x) for x in zip(q, qd, qdd, strict=True)])
+    t, q, qd, qdd, motor = sampled_motion(robot, tr)
     gravity = np.array([robot.motor_torque(x, 0 * x, 0 * x) for x in q])
     return t, q, qd, qdd, motor, gravity
 

@@ -8,12 +8,13 @@ import math
 
 import numpy as np
 import pytest
+from sweep_path import sampled_motion, shoulder_elbow_sweep
 
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.arm.robot import shared_robot
 from jaxpivot.errors import TimingInputError
 from jaxpivot.sim.execution import simulate
-from jaxpivot.task.algorithm1 import TORQUE_RESERVE, plan_task
+from jaxpivot.task.algorithm1 import plan_task
 from jaxpivot.task.scene import load_scene
 from jaxpivot.timing.release_family import (
     PLATEAU,
@@ -35,10 +36,7 @@ def robot():
 @pytest.fixture(scope="module")
 def family(robot):
     """A 0.9 rad sweep of the shoulder and elbow from the neutral pose, three members."""
-    q0 = robot.neutral.copy()
-    q1 = q0 + np.array([0.5, 0.3, 0.0, -0.5, 0.0, 0.2, 0.0])
-    path = np.linspace(q0, q1, 12)
-    tau = TORQUE_RESERVE * np.asarray(robot.effort_limits, float)
+    path, tau = shoulder_elbow_sweep(robot)
     return timing_family(robot, path, SHARES, n_grid=200, torque_limits=tau), tau
 
 
@@ -51,12 +49,10 @@ def test_members_run_rest_to_rest_within_every_limit_and_cruise_at_their_cap(rob
     for m in members:
         tr = m.trajectory
         assert tr.feasible, tr.message
-        t = np.linspace(0.0, tr.duration, int(tr.duration / 0.002) + 2)
-        q, qd, qdd = tr.sample(t)
+        _, q, qd, qdd, motor = sampled_motion(robot, tr)
         assert np.allclose(qd[0], 0.0, atol=1e-9) and np.allclose(qd[-1], 0.0, atol=1e-9)
         assert np.all(np.abs(qd) <= robot.velocity_limits * 1.01)
         assert np.all(np.abs(qdd) <= robot.acceleration_limits * 1.01)
-        motor = np.array([robot.motor_torque(*x) for x in zip(q, qd, qdd, strict=True)])
         assert np.all(np.abs(motor) <= tau * 1.01)
         _, speed = peak_speed(robot, tr)
         if m.share < 1.0:
