@@ -60,7 +60,7 @@ from jaxpivot.timing.release_family import (
     check_shares,
 )
 
-__all__ = ["SHORT_WEIGHT", "TORQUE_RESERVE", "Strategy", "plan_task"]
+__all__ = ["SHORT_WEIGHT", "TORQUE_RESERVE", "Strategy", "context_from_options", "plan_task"]
 
 NO_TURN = 1e-9  # rad: |theta_d - theta0| up to this needs no pivot (the object is carried)
 
@@ -144,18 +144,8 @@ def plan_task(
         compile_ahead=compile_ahead, finger_distances=finger_distances,
         roll_tolerance=roll_tolerance, undershoot=undershoot)  # fmt: skip
     st, act = opts.strategy, opts.action
-    ctx = _context(_scene_with(scene, act), robot, params, act.method, seed, time_limit,
-                   st.cos_phi_range, st.h, opts.timing.n_grid, act.solver_keywords(),
-                   opts.stop_model, opts.timing, opts.compile_ahead)  # fmt: skip
-    ctx.order, ctx.waypoint_retry = st.strategy_order, st.waypoint_retry
-    ctx.split_rule, ctx.replans = st.split_rule, st.replans
-    ctx.roll_tolerance = check_roll(
-        ctx.scene.integration.roll_tolerance if st.roll_tolerance is None else st.roll_tolerance
-    )
-    _release_choices(ctx, act.finger_distances)
-    ctx.speed_shares = check_shares(ctx.action_options.pop("speed_shares", DEFAULT_SHARES))
-    ctx.brake_shares = check_brakes(ctx.action_options.pop("brake_shares", DEFAULT_BRAKES))
-    ctx.run_ups = check_run_ups(ctx.action_options.pop("run_up", DEFAULT_RUN_UPS))
+    ctx = context_from_options(scene, opts, robot=robot, params=params, seed=seed,
+                               time_limit=time_limit, ahead=opts.compile_ahead)  # fmt: skip
     allow_waypoints, allow_split = st.allow_waypoints, st.allow_split
     sc = ctx.scene
     tried: list[WaypointAttempt] = []
@@ -258,11 +248,41 @@ def _task_ends(ctx: PlanningContext) -> TaskEnds:
 # set-up
 
 
-def _context(scene, robot, params, method, seed, time_limit, cos_range, h, n_grid,
-             options, stop_model="braking", timing_options=None,
-             ahead=False) -> PlanningContext:  # fmt: skip
-    """The checked planning context: the scene loaded, options defaulted from it; with
-    ``ahead`` (braking stop model) the stop kernels start compiling before the robot loads."""
+def context_from_options(scene, opts: PlanOptions, *, robot=None, params=None,
+                         seed: int | None = None, time_limit: float | None = None,
+                         ahead: bool = False) -> PlanningContext:  # fmt: skip
+    """The checked planning context of ``opts`` (a :class:`PlanOptions`) for ``scene`` (a
+    Scene, a scene file path or a built-in name; ``opts.action``'s ``d_set`` and ``omega_max``
+    replace the scene's where given): the strategy's choices, the release's finger
+    distances, the timing family (speed and brake shares) and the run-ups set, the solver's
+    keywords in ``action_options``. ``robot``, ``params``, ``seed``, ``time_limit``: as
+    :func:`plan_task`'s (None: the scene's). With ``ahead`` (braking stop model) the stop
+    kernels start compiling before the robot loads."""
+    st, act = opts.strategy, opts.action
+    ctx = _context(_scene_with(scene, act), robot=robot, params=params, method=act.method,
+                   seed=seed, time_limit=time_limit, cos_range=st.cos_phi_range, h=st.h,
+                   n_grid=opts.timing.n_grid, options=act.solver_keywords(),
+                   stop_model=opts.stop_model, timing_options=opts.timing,
+                   ahead=ahead)  # fmt: skip
+    ctx.order, ctx.waypoint_retry = st.strategy_order, st.waypoint_retry
+    ctx.split_rule, ctx.replans = st.split_rule, st.replans
+    ctx.roll_tolerance = check_roll(
+        ctx.scene.integration.roll_tolerance if st.roll_tolerance is None else st.roll_tolerance
+    )
+    _release_choices(ctx, act.finger_distances)
+    ctx.speed_shares = check_shares(ctx.action_options.pop("speed_shares", DEFAULT_SHARES))
+    ctx.brake_shares = check_brakes(ctx.action_options.pop("brake_shares", DEFAULT_BRAKES))
+    ctx.run_ups = check_run_ups(ctx.action_options.pop("run_up", DEFAULT_RUN_UPS))
+    return ctx
+
+
+def _context(scene, robot=None, params=None, method=None, seed=None, time_limit=None,
+             cos_range=None, h=None, n_grid=300, options=None, stop_model="braking",
+             timing_options=None, ahead=False) -> PlanningContext:  # fmt: skip
+    """The checked planning context: the scene loaded, options defaulted from it (each None:
+    the scene's; ``options``: the solver's keywords, ``timing_options`` a TimingOptions or
+    ``time_path`` keywords); with ``ahead`` (braking stop model) the stop kernels start
+    compiling before the robot loads."""
     from jaxpivot.task.scene import load_scene
     from jaxpivot.task.scene_records import Scene
 

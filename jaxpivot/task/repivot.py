@@ -20,6 +20,11 @@ Every (length, rotation) candidate that plans is scored by the release's estimat
 probability; the likeliest wins. The re-pivot ends at ``q_stop`` again, so a further one starts
 from the same pose whatever angle the object reached (past gravity's balance point included).
 
+A re-pivot is planned with the options its plan was made with (``plan.settings["options"]``:
+timing law, release family, finger distances, noise model, budgets), the defaults for a plan
+that recorded none; it aims at theta_d and runs up by its own back-off
+(:func:`repivot_options`).
+
 Angles in rad, lengths in m, times in s; world = robot base frame.
 """
 
@@ -31,11 +36,12 @@ import math
 import numpy as np
 
 from jaxpivot.errors import InvalidInputError, JaxPivotError, TaskInfeasibleError
-from jaxpivot.task._context import CandidateFailed, PlanningContext, timed_path
+from jaxpivot.task._context import CandidateFailed, PlanningContext, StopModel, timed_path
+from jaxpivot.task.options import PlanOptions
 from jaxpivot.task.records import GripperEvent, PivotEvent, Plan, Segment
 
 __all__ = ["LENGTHS", "ROTATIONS_DEG", "Repivot", "extend_plan", "plan_repivot",
-           "repivot_context"]
+           "repivot_context", "repivot_options"]
 
 LENGTHS = (0.08, 0.15)  # back-off lengths tried, m (0.04 lands worse, 0.3 no better: exp2)
 ROTATIONS_DEG = (0.0, 25.0, -25.0, 55.0, -55.0)  # in-plane turns of the line when blocked
@@ -88,25 +94,48 @@ class Repivot:
         return segs, piv
 
 
+def repivot_options(plan: Plan, *, noise=None) -> PlanOptions:
+    """The options re-pivots of ``plan`` are planned with: the plan's own
+    (``plan.settings["options"]``, read by :meth:`PlanOptions.from_settings`): its timing law
+    (grid, torque reserve or limits, gripper speed limit, ``time_path`` extras), its release
+    (finger-distance choice, ``d_set``, ``d_range``, speed and brake shares, noise model,
+    solver budgets, ``max_loose``, the solver's extras), its accepted directions.
+
+    A plan without recorded options (a plan.json written before they were) gets the defaults
+    (``PlanOptions()``) with the choices its settings do name (the finger distances, the
+    strategy's choices).
+
+    Where a re-pivot differs on purpose:
+
+    * it aims at theta_d itself: ``short_weight`` 0 and no ``undershoot`` (exp2, 6 deg -> 0:
+      P(hit) 0.67 against 0.52 with a first shot's short_weight 0.9);
+    * no run-up (``run_up`` empty): its back-off (``LENGTHS``) is its run-up already;
+    * the braking stop model, whatever the plan's (a re-pivot is a braking motion);
+    * ``noise``, where given (a NoiseModel), replaces the plan's noise model (None: the
+      plan's; the paper's where the plan names none).
+    """
+    opts = PlanOptions.from_settings(plan.settings or {})
+    action = opts.action.replace(short_weight=0.0, undershoot=0.0, run_up=(),
+                                 noise=opts.action.noise if noise is None else noise)  # fmt: skip
+    return dataclasses.replace(opts, action=action, stop_model=StopModel.BRAKING)
+
+
 def repivot_context(plan: Plan, scene=None, *, noise=None, seed: int | None = None,
-                    params=None) -> PlanningContext:  # fmt: skip
-    """The planning context of re-pivots of ``plan``: its scene (``scene``, else
-    ``plan.scene_data``, else the scene named ``plan.scene``), its object (``params``, else
-    ``plan.params``), its finger-distance choice, and the release chosen robustly under
-    ``noise`` (default the paper's)."""
-    from jaxpivot.task.algorithm1 import _context, _release_choices
+                    params=None, robot=None) -> PlanningContext:  # fmt: skip
+    """The planning context of re-pivots of ``plan``, under :func:`repivot_options` (the
+    plan's own options, or the defaults for a plan that recorded none; see there for where a
+    re-pivot differs): its scene (``scene``, else ``plan.scene_data``, else the scene named
+    ``plan.scene``; the plan's ``d_set`` and ``omega_max`` in it), its object (``params``,
+    else ``plan.params``), releases chosen robustly under ``noise`` (default the plan's noise
+    model, else the paper's). ``seed``: the Monte-Carlo seed (None: the scene's); ``robot``:
+    a loaded robot (None: the scene's robot file, loaded once and cached)."""
+    from jaxpivot.task.algorithm1 import context_from_options
 
     if scene is None:
         scene = plan.scene_data if plan.scene_data is not None else plan.scene
     params = plan.params if params is None else params
-    ctx = _context(scene, None, params, None, seed, None, None, None, 300, None, "braking")
-    _release_choices(ctx, (plan.settings or {}).get("finger_distances"))
-    # a re-pivot aims at theta_d itself (exp2, 6 deg -> 0: P(hit) 0.67 against 0.52 with the
-    # first shot's short_weight 0.9)
-    ctx.action_options["short_weight"] = 0.0
-    if noise is not None:
-        ctx.action_options["noise"] = noise
-    return ctx
+    return context_from_options(scene, repivot_options(plan, noise=noise), robot=robot,
+                                params=params, seed=seed)  # fmt: skip
 
 
 def _line_direction(ctx: PlanningContext, q_stop, theta: float, rotation: float) -> np.ndarray:
