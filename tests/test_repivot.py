@@ -18,8 +18,11 @@ from jaxpivot.pivot.stop import stop_swing
 from jaxpivot.sim.braking_correction import BrakingCorrections, execute_release
 from jaxpivot.sim.correction import plan_corrections
 from jaxpivot.sim.execution import _braking_pivot, simulate
+from jaxpivot.timing.release_family import DEFAULT_BRAKES, DEFAULT_SHARES
 from jaxpivot.task.algorithm1 import plan_task
-from jaxpivot.task.repivot import extend_plan, plan_repivot, repivot_context
+from jaxpivot.task.choices import FingerDistances
+from jaxpivot.task.options import PlanOptions
+from jaxpivot.task.repivot import LENGTHS, extend_plan, plan_repivot, repivot_context
 
 MISS = math.radians(6.0)  # exp2's object read 6 deg off theta_d = 0 after the first shot
 
@@ -29,6 +32,85 @@ def exp2():
     plan = plan_task("exp2")
     ctx = repivot_context(plan)
     return plan, ctx, plan_repivot(ctx, plan.pivots[-1].q_stop, MISS)
+
+
+def _recorded(plan, options: PlanOptions):
+    """``plan`` as ``plan_task(..., options=options)`` records it: ``settings["options"]``
+    whole, beside the choices it also names (the plan's motions kept)."""
+    settings = {**plan.settings, "options": options.to_dict(),
+                "finger_distances": str(options.action.finger_distances),
+                "undershoot_deg": math.degrees(options.action.undershoot)}  # fmt: skip
+    return dataclasses.replace(plan, settings=settings)
+
+
+def _torque_ratio(robot, segment) -> float:
+    """Largest |motor torque| / effort limit along ``segment``'s trajectory."""
+    tr = segment.trajectory
+    q, qd, qdd = tr.sample(np.linspace(0.0, tr.duration, 400))
+    tau = np.array([robot.motor_torque(*x) for x in zip(q, qd, qdd, strict=True)])
+    return float(np.max(np.abs(tau) / robot.effort_limits))
+
+
+def test_a_repivot_is_planned_with_its_plans_own_options(exp2):
+    """A plan made with other options (a paper finger-distance set, the time optimum alone,
+    40 % of the effort limits) re-pivots with them: the context takes them from
+    ``plan.settings["options"]``, and the planned re-pivot keeps them."""
+    plan, default_ctx, default_rp = exp2
+    base = PlanOptions.from_settings(plan.settings)
+    own = dataclasses.replace(base, action=base.action.replace(
+        finger_distances="paper", speed_shares=(1.0,), brake_shares=(1.0, 0.6), n_samples=96,
+        noise=NoiseModel.paper().replace(finger_distance=3e-4), undershoot=math.radians(1.0),
+        run_up=(0.1,)), timing=base.timing.replace(n_grid=200, torque_reserve=0.4))
+    ctx = repivot_context(_recorded(plan, own))
+    assert ctx.finger_distances == FingerDistances.PAPER and "d_range" not in ctx.action_options
+    assert ctx.speed_shares == (1.0,) and ctx.brake_shares == (1.0, 0.6) and ctx.n_grid == 200
+    np.testing.assert_allclose(ctx.timing_options["torque_limits"],
+                               0.4 * ctx.robot.effort_limits, rtol=1e-12)  # fmt: skip
+    assert ctx.action_options["n_samples"] == 96
+    assert ctx.action_options["noise"] == own.action.noise
+    # where a re-pivot differs on purpose: it aims at theta_d, its back-off is its run-up
+    assert ctx.action_options["short_weight"] == 0.0 and "undershoot" not in ctx.action_options
+    assert ctx.run_ups == ()
+    # a noise model given for the re-pivots replaces the plan's
+    assert repivot_context(_recorded(plan, own), noise=NoiseModel.none()).action_options[
+        "noise"] == NoiseModel.none()  # fmt: skip
+    # the default plan's context differs in each of these
+    assert default_ctx.finger_distances == FingerDistances.CONTINUOUS
+    assert default_ctx.speed_shares != (1.0,) and default_ctx.n_grid == 300
+    # the planned re-pivot: a finger distance of the paper's set, the optimum's speed, and
+    # every motion within 40 % of the effort limits (the default plan's re-pivot uses more)
+    quick = dataclasses.replace(own, action=own.action.replace(brake_shares=(1.0,)))
+    ctx = repivot_context(_recorded(plan, quick))
+    rp = plan_repivot(ctx, plan.pivots[-1].q_stop, MISS)
+    assert min(abs(rp.pivot.d - d) for d in plan.scene_data.integration.d_set) < 1e-12
+    assert rp.pivot.action.info["speed_share"] == 1.0
+    assert {share for share, _ in rp.pivot.action.info["family"]} == {1.0}
+    assert max(_torque_ratio(ctx.robot, seg) for seg in rp.segments) <= 0.4 + 1e-6
+    assert _torque_ratio(ctx.robot, default_rp.segments[1]) > 0.45
+    assert abs(rp.pivot.theta_f - plan.pivots[-1].theta_d) <= plan.delta
+
+
+def test_a_plan_without_recorded_options_repivots_at_the_defaults(exp2):
+    """An older plan (no ``settings["options"]``) re-pivots with the defaults and the choices
+    its settings name (here the paper's finger distances); one with no settings at all with
+    the defaults alone (the scene's finger distances: continuous for Baxter)."""
+    plan, default_ctx, _ = exp2
+    old = {k: v for k, v in plan.settings.items() if k != "options"}
+    bare = repivot_context(dataclasses.replace(plan, settings=None))
+    ctx = repivot_context(dataclasses.replace(plan, settings={**old,
+                                                              "finger_distances": "paper"}))
+    for c in (bare, ctx):
+        assert c.speed_shares == default_ctx.speed_shares == DEFAULT_SHARES
+        assert c.brake_shares == DEFAULT_BRAKES and c.run_ups == () and c.n_grid == 300
+        np.testing.assert_allclose(c.timing_options["torque_limits"],
+                                   default_ctx.timing_options["torque_limits"], rtol=1e-12)
+        assert c.action_options.get("short_weight") == 0.0 and "noise" not in c.action_options
+    assert bare.finger_distances == FingerDistances.CONTINUOUS
+    assert bare.action_options == default_ctx.action_options
+    assert ctx.finger_distances == FingerDistances.PAPER
+    rp = plan_repivot(ctx, plan.pivots[-1].q_stop, MISS, lengths=LENGTHS[:1])
+    assert min(abs(rp.pivot.d - d) for d in plan.scene_data.integration.d_set) < 1e-12
+    assert abs(rp.pivot.theta_f - plan.pivots[-1].theta_d) <= plan.delta
 
 
 def test_the_repivot_is_rest_to_rest_within_the_limits_and_collision_free(exp2):
