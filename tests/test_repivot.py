@@ -18,11 +18,11 @@ from jaxpivot.pivot.stop import stop_swing
 from jaxpivot.sim.braking_correction import BrakingCorrections, execute_release
 from jaxpivot.sim.correction import plan_corrections
 from jaxpivot.sim.execution import _braking_pivot, simulate
-from jaxpivot.timing.release_family import DEFAULT_BRAKES, DEFAULT_SHARES
 from jaxpivot.task.algorithm1 import plan_task
 from jaxpivot.task.choices import FingerDistances
 from jaxpivot.task.options import PlanOptions
 from jaxpivot.task.repivot import LENGTHS, extend_plan, plan_repivot, repivot_context
+from jaxpivot.timing.release_family import DEFAULT_BRAKES, DEFAULT_SHARES
 
 MISS = math.radians(6.0)  # exp2's object read 6 deg off theta_d = 0 after the first shot
 

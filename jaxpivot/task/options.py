@@ -13,7 +13,8 @@ field, the value and what is allowed. Choices are held as enums (their string va
 accepted). The defaults live here and nowhere else: ``plan_task``'s keywords left out take
 them. ``None`` in a field means "the scene's" (or the solver's) value. ``to_dict`` gives the
 JSON-ready form ``Plan.settings["options"]`` holds (SI and rad; a unit in a key's name where
-it is not obvious), ``from_dict`` reads it back. Angles in rad, lengths in m.
+it is not obvious), ``from_dict`` reads it back (:mod:`jaxpivot.task._option_record`, what the
+records share). Angles in rad, lengths in m.
 """
 
 from __future__ import annotations
@@ -28,13 +29,13 @@ import numpy as np
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.task._context import StopModel
+from jaxpivot.task._option_record import OptionRecord, _set, _unit
 from jaxpivot.task._values import (
     extra_keywords,
     fail,
     flag,
     integer,
     pair,
-    plain,
     positives,
     real,
 )
@@ -66,55 +67,12 @@ TIME_PATH_EXTRA = ("vel_limits", "acc_limits", "tol", "safety", "solver", "dt", 
                    "refine", "accuracy", "brake_share")  # fmt: skip
 
 
-def _unit(unit: str) -> dict:
-    """Field metadata: the unit a field's key carries in ``to_dict`` (``h`` -> ``h_m``)."""
-    return {"unit": unit}
-
-
-def _set(record, name: str, value) -> None:
-    object.__setattr__(record, name, value)
-
-
 # ---------------------------------------------------------------------------------------------
 # the records
 
 
-class _Record:
-    """What every options record shares: JSON-ready dicts and their reading back."""
-
-    def to_dict(self) -> dict[str, Any]:
-        """The record as a JSON-ready dict; a field with a unit is keyed ``name_unit``."""
-        out = {}
-        for f in dataclasses.fields(self):
-            unit = f.metadata.get("unit")
-            out[f"{f.name}_{unit}" if unit else f.name] = plain(getattr(self, f.name))
-        return out
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]):
-        """The record from :meth:`to_dict`'s form (checked again); unknown keys are refused."""
-        if not isinstance(data, Mapping):
-            fail(cls.__name__, data, "a mapping (as to_dict writes it)")
-        keys = {(f"{f.name}_{f.metadata['unit']}" if "unit" in f.metadata else f.name): f
-                for f in dataclasses.fields(cls)}  # fmt: skip
-        unknown = sorted(set(data) - set(keys))
-        if unknown:
-            fail(f"{cls.__name__} keys", unknown, f"among {sorted(keys)}")
-        kw = {keys[k].name: cls._read(keys[k].name, v) for k, v in data.items()}
-        return cls(**kw)
-
-    @classmethod
-    def _read(cls, name: str, value):
-        """A field's value from its JSON form (lists back to tuples)."""
-        return tuple(value) if isinstance(value, list) else value
-
-    def replace(self, **changes):
-        """A copy with some fields changed (checked again)."""
-        return dataclasses.replace(self, **changes)
-
-
 @dataclasses.dataclass(frozen=True)
-class StrategyOptions(_Record):
+class StrategyOptions(OptionRecord):
     """Algorithm 1's choices (:mod:`jaxpivot.task.choices`, :mod:`jaxpivot.task.strategies`).
 
     Attributes:
@@ -164,7 +122,7 @@ _RELEASE_BUDGETS = ("n_samples", "n_times", "n_candidates", "n_d")
 
 
 @dataclasses.dataclass(frozen=True)
-class ActionOptions(_Record):
+class ActionOptions(OptionRecord):
     """How the pivoting action is chosen (under the braking stop model the release,
     :func:`jaxpivot.action.release.solve_release`; otherwise
     :func:`jaxpivot.action.solve.solve_action`).
@@ -284,7 +242,7 @@ class ActionOptions(_Record):
 
 
 @dataclasses.dataclass(frozen=True)
-class TimingOptions(_Record):
+class TimingOptions(OptionRecord):
     """The timing law's grid and limits (:func:`jaxpivot.timing.law.time_path`).
 
     Attributes:
@@ -340,7 +298,7 @@ class TimingOptions(_Record):
 
 
 @dataclasses.dataclass(frozen=True)
-class PlanOptions(_Record):
+class PlanOptions(OptionRecord):
     """Every option of :func:`jaxpivot.task.algorithm1.plan_task`, in one record.
 
     Attributes:
