@@ -272,8 +272,9 @@ def test_the_instantaneous_correction_stays_available_for_comparison(exp2):
 def test_the_executor_replans_from_the_objects_state_up_to_max_pivots(exp2):
     from jaxpivot.sim.executor import replan
 
-    plan, ctx, _ = exp2
-    once = replan(plan, MISS, ctx=ctx)
+    plan, ctx, rp = exp2
+    # the first miss's re-pivot is the fixture's (replan's own appending of it: extend_plan)
+    once = extend_plan(plan, MISS, ctx=ctx, repivot=rp)
     twice = replan(once, math.radians(-4.0), ctx=ctx)  # the second miss, on the other side
     assert [len(p.pivots) for p in (once, twice)] == [2, 3]
     second = twice.pivots[-1]
