@@ -49,6 +49,7 @@ import numpy as np
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError, NotHeldError
 from jaxpivot.kernels import store as _kernel_store
+from jaxpivot.kernels.options import CHEAP_COMPILE
 from jaxpivot.pivot import _integrator as _ig
 from jaxpivot.pivot import _runner
 from jaxpivot.pivot.params import ObjectParams
@@ -234,13 +235,21 @@ def swing_core(
     return _finish(final, lanes, run, shape, extra)
 
 
-@partial(jax.jit, static_argnames=("rtol", "atol", "max_steps", "h_max", "trace", "pack"))
-def _swing_jit(params, theta0, omega0, d, g_p, alpha, *, rtol, atol, max_steps, h_max, trace,
-               pack=True):  # fmt: skip
+_STATIC = ("rtol", "atol", "max_steps", "h_max", "trace", "pack")
+
+
+def _swing_body(params, theta0, omega0, d, g_p, alpha, *, rtol, atol, max_steps, h_max, trace,
+                pack=True):  # fmt: skip
     return swing_core(
         params, theta0, omega0, d, g_p, alpha,
         rtol=rtol, atol=atol, max_steps=max_steps, h_max=h_max, trace=trace, pack=pack,
     )  # fmt: skip
+
+
+_swing_jit = jax.jit(_swing_body, static_argnames=_STATIC)
+# a traced swing is one plot's worth of lanes, run once: compiled for a short compile
+# (``jaxpivot.kernels.options``: 0.6 instead of 2.0 CPU s, the same results)
+_swing_trace_jit = jax.jit(_swing_body, static_argnames=_STATIC, compiler_options=CHEAP_COMPILE)
 
 
 _SEEN: set = set()  # (shape, options) of the batches run once in this process
@@ -310,7 +319,7 @@ def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4
     shapes = tuple(np.shape(a) for a in arrays.values())
     pack = trace or _pack_this_time((shapes, tuple(sorted(opts.items()))))
     if trace:  # one swing's plot (the stop's trace): a stored executable when the store is on
-        return _kernel_store.call(_swing_jit, "swing-trace", (params, *arrays.values()),
+        return _kernel_store.call(_swing_trace_jit, "swing-trace", (params, *arrays.values()),
                                   {**opts, "pack": pack},
                                   probe=_kernel_store.nan_theta0)  # fmt: skip
     return _swing_jit(params, *arrays.values(), **opts, pack=pack)
