@@ -24,10 +24,11 @@ Columns, per path, all in the same run:
   ``trajectory_torques``), the time per call, and that of a rest-to-rest call at n_grid = 300
   with torque limits (what the stop issue calls per pivot segment).
 
-A first table compares the joint spline's construction (issue 12): ``JointSpline`` takes its
-coefficients from ``scipy.interpolate.CubicSpline(bc_type="not-a-knot")``; the hand-written
-tridiagonal (Thomas) solve it replaced is kept below, in this script only, as the baseline
-(``_old_coeffs``, ``_old_derivatives``). Build = the coefficients from K chord-length knots and
+A first table compares the joint spline's construction (issue 12): the coefficients of
+``scipy.interpolate.CubicSpline(bc_type="not-a-knot")`` against the hand-written tridiagonal
+(Thomas) solve used before issue 12, kept below in this script only as the baseline; the last
+column is ``JointSpline.from_waypoints`` (its own solve again since issue 29, without scipy;
+``_old_coeffs``, ``_old_derivatives``). Build = the coefficients from K chord-length knots and
 waypoints of 7 joints; evaluation = q, q', q'' at 10 points per grid interval of a 500-point
 grid (the dense check).
 """

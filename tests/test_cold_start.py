@@ -3,8 +3,11 @@ process is cold (issue 15): same results, fewer compilations."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 
+import jax
 import numpy as np
 import pytest
 
@@ -218,3 +221,57 @@ def test_a_plan_submits_its_stop_kernel_ahead():
     jp.plan_task("exp1")
     new = set(_pending.keys()) - before
     assert new and all(k[0] in ("stop", "swing trace") for k in new)
+
+
+def test_a_traced_swing_runs_in_the_cheap_compile_kernel_with_the_default_kernels_results(cold):
+    """The traced swing (``stop_trace``'s final swing, run once per plan) is compiled with
+    ``kernels.options.CHEAP_COMPILE`` (XLA's elemental emitters, ~3x less compile time): it
+    runs there and not in the default-compiled ``_swing_jit``, and gives that program's
+    results."""
+    from jaxpivot.kernels.options import CHEAP_COMPILE
+    from jaxpivot.pivot import dynamics
+
+    cases = [(0.3, 5.0, 0.0172, 9.81, -2.9), (-0.4, -8.0, 0.018, 9.7, 0.4),
+             (1.0, 0.0, 0.0186, 9.81, 1.2)]
+    plain_before = dynamics._swing_jit._cache_size()
+    cheap_before = dynamics._swing_trace_jit._cache_size()
+    for case in cases:
+        got = dynamics.swing(P, *case, trace=True, max_steps=1000)
+        opts = dict(rtol=1e-6, atol=1e-8, max_steps=1000, h_max=2e-3, trace=True, pack=True)
+        args = [np.float64(x) for x in case]
+        with jax.enable_x64(True):
+            ref = dynamics._swing_jit.lower(P, *args, **opts).compile()(P, *args)
+        for field in ("theta_f", "t_stop", "trace_t", "trace_theta", "trace_omega"):
+            np.testing.assert_allclose(np.asarray(getattr(got, field)),
+                                       np.asarray(getattr(ref, field)), rtol=0,
+                                       atol=1e-12)  # fmt: skip
+        assert int(got.n_steps) == int(ref.n_steps) and int(got.regime) == int(ref.regime)
+    assert dynamics._swing_trace_jit._cache_size() == cheap_before + 1
+    assert dynamics._swing_jit._cache_size() == plain_before  # lower().compile(): no cache entry
+    assert dict(dynamics._swing_trace_jit._jit_info.compiler_options_kvs) == CHEAP_COMPILE
+
+
+def test_the_planner_path_imports_no_scipy():
+    """The timing law's spline and the release's Monte Carlo draws are computed without scipy
+    (its import is 0.45-0.6 CPU s of a cold plan; benchmarks/RESULTS.md, "Cold start, fourth
+    round")."""
+    code = ("import sys, jaxpivot.timing.law, jaxpivot.action.release, jaxpivot.task.algorithm1; "
+            "print(sorted(m for m in sys.modules if m == 'scipy' or m.startswith('scipy.')))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)  # fmt: skip
+    assert done.stdout.strip() == "[]", done.stdout[:300]
+
+
+def test_the_release_draws_normal_quantiles_are_scipys():
+    from scipy.special import ndtri
+
+    from jaxpivot.action._release_mc import _unit_draws
+
+    n, seed = 300, 11
+    u0, z = _unit_draws(n, seed)
+    rng = np.random.default_rng(seed)
+    u = (np.stack([rng.permutation(n) for _ in range(5)]) + rng.uniform(size=(5, n))) / n
+    np.testing.assert_array_equal(u0, u[0])
+    np.testing.assert_allclose(z, ndtri(np.clip(u[1:], 1e-12, 1 - 1e-12)), rtol=1e-14,
+                               atol=1e-14)  # fmt: skip
+    assert _unit_draws(n, seed)[1] is z and not z.flags.writeable

@@ -86,8 +86,8 @@ def test_spline_is_notaknot_and_interpolates():
     from scipy.interpolate import CubicSpline
 
     rng = np.random.default_rng(1)
-    for k in (2, 3, 4, 7):
-        wp = rng.normal(size=(k, 3))
+    for k in (2, 3, 4, 7, 60):
+        wp = rng.normal(size=(k, 3)) * rng.uniform(0.01, 1.0, size=(k, 1))  # uneven knots
         spl = JointSpline.from_waypoints(wp)
         np.testing.assert_allclose(spl(spl.knots), wp, atol=1e-12)
         ref = CubicSpline(spl.knots, wp, bc_type="not-a-knot")

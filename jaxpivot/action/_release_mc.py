@@ -11,6 +11,9 @@ Units: SI, angles in rad, times on the forcing table's clock (s).
 
 from __future__ import annotations
 
+import functools
+import statistics
+
 import numpy as np
 
 from jaxpivot.action.noise import NoiseModel
@@ -41,14 +44,30 @@ def scaled_time(forcing, t, k):
     return t0 + (np.asarray(t, float) - t0) / np.asarray(k, float)
 
 
-def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
-    """Latin-hypercube noise draws (n,) per error: finger distance uniform, the rest normal."""
-    from scipy.special import ndtri  # the normal quantile (scipy.stats costs 0.3 s to import)
+_NORMAL_QUANTILE = np.frompyfunc(statistics.NormalDist().inv_cdf, 1, 1)
 
+
+@functools.lru_cache(maxsize=16)
+def _unit_draws(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The Latin-hypercube draws of ``seed``: u (n,) uniform in (0, 1) and z (4, n) standard
+    normal (read-only; shared by every call with the same n and seed).
+
+    The normal quantile is the standard library's (Wichura's AS241, 1e-16 relative; scipy's
+    ``ndtri`` gives the same to 1.3e-15): importing ``scipy.special`` costs 0.2-0.3 CPU s of a
+    cold plan (benchmarks/RESULTS.md, "Cold start, fourth round"). Cached, since it evaluates
+    in Python (16k values in 34 ms) and a plan asks for the same draws many times."""
     rng = np.random.default_rng(seed)
     u = (np.stack([rng.permutation(n) for _ in range(5)]) + rng.uniform(size=(5, n))) / n
-    z = ndtri(np.clip(u[1:], 1e-12, 1 - 1e-12))
-    return {"d": noise.finger_distance * (2 * u[0] - 1), "theta0": noise.reading_std * z[0],
+    z = _NORMAL_QUANTILE(np.clip(u[1:], 1e-12, 1 - 1e-12)).astype(np.float64)
+    for arr in (u, z):
+        arr.setflags(write=False)
+    return u[0], z
+
+
+def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
+    """Latin-hypercube noise draws (n,) per error: finger distance uniform, the rest normal."""
+    u0, z = _unit_draws(int(n), int(seed))
+    return {"d": noise.finger_distance * (2 * u0 - 1), "theta0": noise.reading_std * z[0],
             "speed": noise.speed * z[1], "direction": noise.direction * z[2],
             "release_time": noise.release_time * z[3]}  # fmt: skip
 

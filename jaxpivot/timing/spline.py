@@ -15,10 +15,14 @@ Repeated waypoints (consecutive joint vectors closer than ``dup_tol`` rad) would
 spline segments; they are dropped (the first and last waypoints are always kept). A path whose
 waypoints all coincide has no direction and is rejected.
 
-The spline itself is :class:`scipy.interpolate.CubicSpline` with ``bc_type="not-a-knot"``
-(which handles the two- and three-point cases as above), evaluated as scipy's ``PPoly``; the
-coefficients are also kept in power form (``coeffs``). ``benchmarks/timing.py`` compares it with
-the hand-written tridiagonal solve and Horner evaluation it replaced.
+The spline is the one of :class:`scipy.interpolate.CubicSpline` with ``bc_type="not-a-knot"``
+(tests/test_timing.py compares them), computed here without scipy: the knot slopes from one
+tridiagonal solve (C² at the K - 2 inner knots and the not-a-knot condition at each end; the
+parabola for K = 3), kept in power form (``coeffs``) and evaluated by Horner's rule. Importing
+``scipy.interpolate`` (with the ``scipy.special`` it pulls in) costs 0.45-0.6 CPU s, a fifth of
+the import floor of a cold ``jaxpivot plan`` (benchmarks/RESULTS.md, "Cold start, fourth
+round"): issue 12's move to scipy is undone for that reason. ``benchmarks/timing.py`` still
+compares scipy's coefficients with the hand-written solve used before issue 12.
 
 Example::
 
@@ -29,10 +33,8 @@ Example::
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PPoly
 
 from jaxpivot.errors import TimingInputError
 
@@ -81,9 +83,7 @@ class JointSpline:
         total = float(seg.sum())
         x = np.concatenate([[0.0], np.cumsum(seg) / total])
         x[-1] = 1.0
-        # scipy's piecewise polynomial: c (4, K-1, n), highest power first, u = s - s_k
-        pp = CubicSpline(x, q, axis=0, bc_type="not-a-knot")
-        coeffs = np.ascontiguousarray(np.moveaxis(pp.c[::-1], 0, 1))
+        coeffs = _power_form(x, q, _notaknot_slopes(x, q))
         for arr in (x, q, coeffs):
             arr.setflags(write=False)
         return cls(knots=x, waypoints=q, coeffs=coeffs, length=total)
@@ -93,20 +93,70 @@ class JointSpline:
         """Number of joints n."""
         return self.waypoints.shape[1]
 
-    @cached_property
-    def _poly(self) -> PPoly:
-        """The same polynomial pieces as scipy's ``PPoly`` (highest power first), for evaluation."""
-        return PPoly(np.moveaxis(self.coeffs, 1, 0)[::-1], self.knots)
-
     def derivatives(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q(s) (rad), q'(s) (rad per unit s), q''(s); each (M, n) for s of shape (M,).
 
-        ``s`` is clipped to [0, 1].
+        ``s`` is clipped to [0, 1]; a knot belongs to the piece on its right (the last knot to
+        the last piece).
         """
         s = np.clip(np.asarray(s, dtype=float).reshape(-1), 0.0, 1.0)
-        pp = self._poly
-        return pp(s), pp(s, 1), pp(s, 2)
+        k = np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, self.knots.size - 2)
+        u = (s - self.knots[k])[:, None]
+        c0, c1, c2, c3 = (self.coeffs[k, i] for i in range(4))
+        return (c0 + u * (c1 + u * (c2 + u * c3)), c1 + u * (2.0 * c2 + u * (3.0 * c3)),
+                2.0 * c2 + u * (6.0 * c3))  # fmt: skip
 
     def __call__(self, s) -> np.ndarray:
         """q(s), rad, (M, n)."""
         return self.derivatives(s)[0]
+
+
+def _notaknot_slopes(x: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Knot slopes m (K, n) of the not-a-knot cubic spline through (x_k, q_k), x increasing.
+
+    On piece k (h_k = x_{k+1} - x_k, secant d_k) the cubic Hermite with slopes m_k, m_{k+1} has
+    q'' = (6 d_k - 4 m_k - 2 m_{k+1}) / h_k at its start, (2 m_k + 4 m_{k+1} - 6 d_k) / h_k at
+    its end, and the third derivative 6 (m_k + m_{k+1} - 2 d_k) / h_k². Equations: q''
+    continuous at each inner knot (halved: h_k m_{k-1} + 2 (h_{k-1} + h_k) m_k + h_{k-1} m_{k+1}
+    = 3 (h_k d_{k-1} + h_{k-1} d_k), diagonally dominant), and the third derivative equal on the
+    first two pieces and on the last two (not-a-knot), each combined with its neighbouring
+    continuity row so that the system is tridiagonal; for K = 3 the parabola, for K = 2 the
+    straight segment. Solved by forward elimination and back substitution (O(K)).
+    """
+    K = x.size
+    h = np.diff(x)
+    d = np.diff(q, axis=0) / h[:, None]
+    if K == 2:
+        return np.repeat(d, 2, axis=0)
+    if K == 3:  # the parabola: q'' constant, slopes from the secants
+        s = (h[1] * d[0] + h[0] * d[1]) / (h[0] + h[1])
+        return np.stack([2.0 * d[0] - s, s, 2.0 * d[1] - s])
+    lo, di, up = np.zeros(K), np.zeros(K), np.zeros(K)  # sub-, main and super-diagonal
+    b = np.zeros((K, q.shape[1]))
+    lo[1:-1], di[1:-1], up[1:-1] = h[1:], 2.0 * (h[:-1] + h[1:]), h[:-1]
+    b[1:-1] = 3.0 * (h[1:, None] * d[:-1] + h[:-1, None] * d[1:])
+    # not-a-knot at knot 1, with m_2 eliminated through the continuity row of knot 1:
+    # h_1 m_0 + (h_0 + h_1) m_1 = ((h_0 + 2 (h_0 + h_1)) h_1 d_0 + h_0² d_1) / (h_0 + h_1)
+    di[0], up[0] = h[1], h[0] + h[1]
+    b[0] = ((h[0] + 2.0 * up[0]) * h[1] * d[0] + h[0] ** 2 * d[1]) / up[0]
+    # the same at knot K-2, mirrored
+    di[-1], lo[-1] = h[-2], h[-1] + h[-2]
+    b[-1] = ((h[-1] + 2.0 * lo[-1]) * h[-2] * d[-1] + h[-1] ** 2 * d[-2]) / lo[-1]
+    for k in range(1, K):  # forward elimination
+        w = lo[k] / di[k - 1]
+        di[k] -= w * up[k - 1]
+        b[k] -= w * b[k - 1]
+    m = np.empty_like(b)
+    m[-1] = b[-1] / di[-1]
+    for k in range(K - 2, -1, -1):
+        m[k] = (b[k] - up[k] * m[k + 1]) / di[k]
+    return m
+
+
+def _power_form(x: np.ndarray, q: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Coefficients (K-1, 4, n) of each piece's cubic in u = s - x_k from the knot slopes."""
+    h = np.diff(x)[:, None]
+    d = np.diff(q, axis=0) / h
+    c2 = (3.0 * d - 2.0 * m[:-1] - m[1:]) / h
+    c3 = (m[:-1] + m[1:] - 2.0 * d) / h**2
+    return np.ascontiguousarray(np.stack([q[:-1], m[:-1], c2, c3], axis=1))
