@@ -1,7 +1,7 @@
 """The rollouts and the Monte Carlo of the release solver (:mod:`jaxpivot.action.release`, which
 re-exports the public names): rest angles of releases (d, t_release), their success rates under
 a :class:`~jaxpivot.action.noise.NoiseModel` on shared Latin-hypercube draws (common random
-numbers), and the screen that keeps the likeliest candidates.
+numbers), and the screen that keeps the likeliest candidates (its rates, then the best).
 
 The error model is the release solver's (see its module docstring): the fingers open to
 ``d + e_d`` at ``t_release + e_t``, the true initial angle is ``theta0 - e_theta0``, the arm runs
@@ -15,7 +15,8 @@ import numpy as np
 
 from jaxpivot.action.noise import NoiseModel
 
-__all__ = ["release_rest_angles", "scaled_time", "screen", "score", "success_rates"]
+__all__ = ["SCREEN_DRAWS", "keep_best", "release_rest_angles", "scaled_time", "score",
+           "screen_rates", "success_rates"]
 
 
 def release_rest_angles(params, theta0, d, forcing, t_release, *, speed_scale=1.0,
@@ -54,13 +55,17 @@ def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
 
 
 def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: NoiseModel,
-                  n: int, seed: int, *, short: bool = False):  # fmt: skip
+                  n: int, seed: int, *, short: bool = False, nominal: bool = False):  # fmt: skip
     """Monte Carlo success rate of each candidate (d, t_release) (C,), on shared draws; with
     ``short`` also the rate of the misses that stop short of theta_d (on theta0's side of it,
-    the object never moved included): (hit (C,), short (C,)).
+    the object never moved included): (hit (C,), short (C,)). With ``nominal`` the same call
+    also runs each candidate without errors, and its nominal rest angle (C,), rad, comes last
+    in the returned tuple (one batched call instead of two).
 
     A draw whose finger distance reaches d0 drops the object (no normal force): a failure."""
     w = _draws(noise, n, seed)
+    if nominal:  # one error-free lane per candidate, after the draws
+        w = {k: np.concatenate([v, [0.0]]) for k, v in w.items()}
     col = lambda x: np.asarray(x, float)[:, None]  # noqa: E731
     t = np.maximum(col(t_release) + w["release_time"], float(forcing.t0))  # not before the table
     d_draw = col(d) + w["d"]
@@ -68,30 +73,46 @@ def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: 
     d_draw = np.where(dropped, col(d), d_draw)  # any held value: the lane counts as a miss
     theta_f = release_rest_angles(params, theta0 - w["theta0"], d_draw, forcing, t,
                                   speed_scale=1.0 + w["speed"], turn=w["direction"])  # fmt: skip
+    extra: tuple = ()
+    if nominal:
+        extra = (theta_f[:, -1],)
+        theta_f, dropped = theta_f[:, :-1], dropped[:, :-1]
     hit = (np.abs(theta_f - theta_d) <= delta) & ~dropped
     if not short:
-        return hit.mean(axis=1)
+        return (hit.mean(axis=1), *extra) if nominal else hit.mean(axis=1)
     stop_short = ~hit & ~dropped & (np.sign(theta_f - theta_d) == np.sign(theta0 - theta_d))
-    return hit.mean(axis=1), stop_short.mean(axis=1)
+    return (hit.mean(axis=1), stop_short.mean(axis=1), *extra)
 
 
-def score(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed, short_weight):
+def score(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed, short_weight, *,
+          nominal: bool = False):  # fmt: skip
     """(score, hit rate) per candidate: the hit rate plus ``short_weight`` times the rate of
     misses that stop short of theta_d (which a corrective re-pivot in the same direction
-    undoes far more often than an overshoot)."""
-    hit, short = success_rates(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed,
-                               short=True)  # fmt: skip
-    return hit + float(short_weight) * short, hit
+    undoes far more often than an overshoot); with ``nominal`` also each candidate's nominal
+    rest angle, rad (:func:`success_rates`)."""
+    hit, short, *nom = success_rates(params, theta0, theta_d, forcing, d, t, delta, noise, n,
+                                     seed, short=True, nominal=nominal)  # fmt: skip
+    val = hit + float(short_weight) * short
+    return (val, hit, nom[0]) if nominal else (val, hit)
 
 
-def screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed, ok, sw):
-    """The ``keep`` candidates with the highest score (:func:`score`, weight ``sw``) on a few
-    draws (64), those that meet the chance constraint (``ok(d)``, bool per distance) first."""
+SCREEN_DRAWS = 64  # draws of the screen's short Monte Carlo
+
+
+def screen_rates(params, theta0, theta_d, forcing, delta, noise, cands, seed, sw) -> np.ndarray:
+    """The screen's score (:func:`score`, weight ``sw``) of each candidate (C,) on
+    ``SCREEN_DRAWS`` draws of ``seed``: the same draws for every call, so a candidate's rate
+    does not depend on the call it was scored in."""
     d = np.array([c["d"] for c in cands])
     tt = np.array([c["t"] for c in cands])
-    rate, _ = score(params, theta0, theta_d, forcing, d, tt, delta, noise, 64, seed, sw)
+    return score(params, theta0, theta_d, forcing, d, tt, delta, noise, SCREEN_DRAWS, seed,
+                 sw)[0]  # fmt: skip
+
+
+def keep_best(cands, rate, keep, ok):
+    """The ``keep`` candidates with the highest screen ``rate`` (C,), those that meet the chance
+    constraint (``ok(d)``, bool per distance) first, ties going to the wider window."""
+    d = np.array([c["d"] for c in cands])
     width = np.array([c["hi"] - c["lo"] for c in cands])
-    order = np.lexsort((-width, -rate, ~ok(d)))
-    return [cands[i] for i in order[:keep]], rate.size * 64
-
-
+    order = np.lexsort((-width, -np.asarray(rate), ~ok(d)))
+    return [cands[i] for i in order[:keep]]

@@ -12,7 +12,8 @@ holding limit, :mod:`jaxpivot.action.holding`) and t_release in a window of the 
    nominal rest angles theta_f (one batched call).
 2. **Success windows.** For each d, the runs of release times whose theta_f lands within delta
    of theta_d; inside a run the crossing theta_f = theta_d is located by linear interpolation
-   and refined by secant steps (batched over the candidates). A run's ends, interpolated where
+   and refined by two zooms of the grid interval that holds it (batched over the candidates,
+   :mod:`jaxpivot.action._release_refine`). A run's ends, interpolated where
    |theta_f - theta_d| = delta, give the action's ``interval`` (s) and ``margin`` (s, the
    distance to the nearer end).
 3. **Robust choice.** With a :class:`~jaxpivot.action.noise.NoiseModel` (finger distance,
@@ -46,12 +47,15 @@ from typing import Any
 import numpy as np
 
 from jaxpivot.action._release_mc import (
+    SCREEN_DRAWS,
+    keep_best,
     release_rest_angles,
     scaled_time,
     score,
-    screen,
+    screen_rates,
     success_rates,
 )
+from jaxpivot.action._release_refine import ZOOM, refine
 from jaxpivot.action.holding import loose_share, nearby
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError, NotHeldError
@@ -59,7 +63,6 @@ from jaxpivot.errors import InvalidInputError, NotHeldError
 __all__ = ["ReleaseAction", "release_rest_angles", "scaled_time", "solve_release",
            "success_rates"]
 
-_SECANT = 4  # secant refinements of the crossing theta_f = theta_d
 AIM_SHARE = 0.25  # the chosen release lands within this share of delta of its aim, if any can
 
 
@@ -77,7 +80,8 @@ class ReleaseAction:
         interval: (lo, hi), s: the release times around ``t_release`` that land within delta
             at this d (grid resolution, ends interpolated); ``margin``: distance to the nearer
             end, s (0 when infeasible).
-        sensitivity: d theta_f / d t_release at the action, rad/s (secant estimate).
+        sensitivity: d theta_f / d t_release at the action, rad/s (the refinement's last
+            bracket).
         success_probability: Monte Carlo estimate under ``noise``, or None without noise.
         rollouts: stop-model rollouts spent; ``reason``: why infeasible ("" otherwise).
         method: ``"release"``.
@@ -165,16 +169,22 @@ def _candidates(t, e, d_set, delta, aims=((0.0, 0.0),)) -> list[dict]:
 
 
 def _window(t, e, i, j, delta) -> dict:
-    """The start time (the first crossing e = 0, else the smallest |e|) and the ends of the
-    success run [i, j] of one finger distance's errors ``e`` (T,)."""
+    """The start time (the first crossing e = 0, else the smallest |e|), the grid bracket
+    around it (``a``, ``b``, s: the crossing's grid interval, else the best point's
+    neighbours inside the run's ends) and the ends of the success run [i, j] of one finger
+    distance's errors ``e`` (T,)."""
+    lo, hi = _edge(t, e, i, i - 1, delta), _edge(t, e, j, j + 1, delta)
     cross = [m for m in range(i, j) if e[m] == 0 or e[m] * e[m + 1] < 0]
     if cross:
         m = cross[0]
         u = e[m] / (e[m] - e[m + 1]) if e[m] != e[m + 1] else 0.0
         tc = float(t[m] + u * (t[m + 1] - t[m]))
+        a, b = float(t[m]), float(t[m + 1])
     else:
-        tc = float(t[int(i + np.argmin(np.abs(e[i:j + 1])))])
-    return {"t": tc, "lo": _edge(t, e, i, i - 1, delta), "hi": _edge(t, e, j, j + 1, delta)}
+        m = int(i + np.argmin(np.abs(e[i:j + 1])))
+        tc = float(t[m])
+        a, b = max(float(t[max(m - 1, 0)]), lo), min(float(t[min(m + 1, len(t) - 1)]), hi)
+    return {"t": tc, "lo": lo, "hi": hi, "a": a, "b": b}
 
 
 def _aims(theta0, theta_d, delta, undershoot, noise) -> tuple:
@@ -186,35 +196,6 @@ def _aims(theta0, theta_d, delta, undershoot, noise) -> tuple:
     sign = 1.0 if theta_d >= theta0 else -1.0
     ks = np.arange(0, int(math.floor(float(undershoot) / float(delta) + 1e-9)) + 1)
     return tuple((float(k * delta), float(-sign * k * delta)) for k in ks)
-
-
-def _refine(params, theta0, theta_d, forcing, cands, lo, hi):
-    """Secant steps on theta_f(t) = aim for every candidate at once (its aim: theta_d +
-    ``shift``), each kept inside its success run: (t (C,), e = theta_f - aim (C,), slope
-    d theta_f / d t (C,))."""
-    d = np.array([c["d"] for c in cands])
-    aim = theta_d + np.array([c["shift"] for c in cands])
-    lo_c, hi_c = np.array([c["lo"] for c in cands]), np.array([c["hi"] for c in cands])
-    cur = np.array([c["t"] for c in cands])
-    h = 1e-3 * (hi - lo)
-    prev = np.where(cur + h <= hi_c, cur + h, cur - h)
-
-    def err(tt):
-        return release_rest_angles(params, theta0, d, forcing, tt) - aim
-
-    e_cur, e_prev = err(cur), err(prev)
-    for _ in range(_SECANT):
-        dt = cur - prev
-        slope = np.where(dt != 0, (e_cur - e_prev) / np.where(dt != 0, dt, 1.0), 0.0)
-        move = (np.abs(e_cur) > 1e-10) & (slope != 0) & np.isfinite(slope)
-        new = np.clip(cur - e_cur / np.where(slope != 0, slope, 1.0), lo_c, hi_c)
-        move &= new != cur
-        e_new = err(np.where(move, new, cur))
-        prev, e_prev = np.where(move, cur, prev), np.where(move, e_cur, e_prev)
-        cur, e_cur = np.where(move, new, cur), np.where(move, e_new, e_cur)
-    dt = cur - prev
-    slope = np.where(dt != 0, (e_cur - e_prev) / np.where(dt != 0, dt, 1.0), np.nan)
-    return cur, e_cur, slope
 
 
 def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, keep, seed,
@@ -239,15 +220,18 @@ def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d,
     def ok(dd):
         return loose_share(dd, limit, noise.finger_distance) <= max_loose + 1e-12
 
-    best, used = screen(params, theta0, theta_d, forcing, t, delta, noise, cands, 3, seed, ok, sw)
-    rollouts += used
+    rate = screen_rates(params, theta0, theta_d, forcing, delta, noise, cands, seed, sw)
+    rollouts += rate.size * SCREEN_DRAWS
+    best = keep_best(cands, rate, 3, ok)
     fine = nearby(np.unique([c["d"] for c in best]), d)
     e2 = release_rest_angles(params, theta0, fine[:, None], forcing, t[None, :]) - theta_d
     rollouts += e2.size
-    cands += _candidates(t, e2, fine, delta, aims)
-    cands, used = screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed,
-                         ok, sw)  # fmt: skip
-    return cands, e, d, rollouts + used, limit
+    new = _candidates(t, e2, fine, delta, aims)
+    if new:  # the first screen's rates stand: the same draws (common random numbers)
+        more = screen_rates(params, theta0, theta_d, forcing, delta, noise, new, seed, sw)
+        rollouts += more.size * SCREEN_DRAWS
+        cands, rate = cands + new, np.concatenate([rate, more])
+    return keep_best(cands, rate, keep, ok), e, d, rollouts, limit
 
 
 def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
@@ -329,29 +313,38 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                                  f"within {math.degrees(delta):.2f} deg (nearest "
                                  f"{math.degrees(theta_d + e[k, m]):.2f} deg)"),
                              info=info, **common)  # fmt: skip
-    return _choose(params, theta0, theta_d, forcing, cands, (lo, hi), delta, noise, n_samples,
-                   seed, rollouts, info, common, max_loose, short_weight)  # fmt: skip
+    return _choose(params, theta0, theta_d, forcing, cands, delta, noise, n_samples, seed,
+                   rollouts, info, common, max_loose, short_weight)  # fmt: skip
 
 
-def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_samples, seed,
-            rollouts, info, common, max_loose=1.0, sw=0.0) -> ReleaseAction:  # fmt: skip
-    """Secant refinement of every candidate's release time, then the likeliest success under
+def _choose(params, theta0, theta_d, forcing, cands, delta, noise, n_samples, seed, rollouts,
+            info, common, max_loose=1.0, sw=0.0) -> ReleaseAction:  # fmt: skip
+    """The crossing of every candidate's release time refined (two batched zooms,
+    :mod:`jaxpivot.action._release_refine`; its nominal rest angle there computed in the
+    Monte Carlo's call), then the likeliest success under
     ``noise`` (ties: the wider margin) among those within the chance constraint ``max_loose``
     (continuous d only; all of them when none is), or the widest margin without noise."""
     n_real = len(cands)  # (the stop model pads its lanes to a few bucket sizes itself)
-    t_c, e_c, slope = _refine(params, theta0, theta_d, forcing, cands, *window)
-    rollouts += (2 + _SECANT) * len(cands)
-    margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
     d_c = np.array([c["d"] for c in cands])
+    aim_c = theta_d + np.array([c["shift"] for c in cands])
+    t_c, slope = refine(params, theta0, forcing, d_c, aim_c, *(
+        np.array([c[k] for c in cands]) for k in ("a", "b", "t")))  # fmt: skip
+    rollouts += 2 * ZOOM * len(cands) + len(cands)
+    margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
+    robust = noise is not None and not noise.is_zero
+    if robust:  # the Monte Carlo and the nominal rest angles at t_c in one call
+        val, rate, th_c = score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
+                                int(n_samples), seed, sw, nominal=True)  # fmt: skip
+        rollouts += rate.size * int(n_samples)
+    else:
+        th_c = release_rest_angles(params, theta0, d_c, forcing, t_c)
+    e_c = th_c - aim_c
     # the nominal plan aims at its target: a candidate whose refined rest angle misses it by
     # more than AIM_SHARE * delta (a run without a crossing) is taken only when all do
     aimed = np.abs(e_c) <= AIM_SHARE * delta
     aimed = aimed if aimed.any() else np.ones_like(aimed)
     prob = None
-    if noise is not None and not noise.is_zero:
-        val, rate = score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
-                          int(n_samples), seed, sw)  # fmt: skip
-        rollouts += rate.size * int(n_samples)
+    if robust:
         ok = np.ones(len(cands), bool)
         if "holding_limit" in info:
             loose = loose_share(d_c, info["holding_limit"], noise.finger_distance)
