@@ -10,7 +10,11 @@ process. For each: the chosen member's share, braking share and run-up, d, the p
 angle, the planner's estimate, the simulated single shot (``simulate``,
 ``NoiseModel.paper()``, success on the true angle within delta) and the warm planning time
 (median of ``--repeat`` calls after ``--warmup`` calls, so that the stop kernels of every
-lane bucket are compiled), and each variant's warm time over the optimum alone's.
+lane bucket are compiled; the variants' calls interleaved, one of each per round, so that a
+change of the machine's load falls on all of them alike), and each variant's warm time over
+the optimum alone's. The optimum alone is "today's" action space of issue 28's speed goal:
+on a scene whose split may turn its pivot pose (``pivot_orientation_tolerance_deg`` > 0,
+exp3) also with the tolerance set to 0 (no pivot-pose search).
 
 Run: ``.venv/bin/python benchmarks/release_family.py [--scenes exp1,exp2] [--n 1000]
 [--widened]``.
@@ -19,6 +23,7 @@ Run: ``.venv/bin/python benchmarks/release_family.py [--scenes exp1,exp2] [--n 1
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import statistics
 import time
@@ -40,15 +45,34 @@ def variants(a) -> dict:
     return out
 
 
-def measure(scene: str, options, n: int, seed: int, warmup: int, repeat: int) -> dict:
-    """Plan ``scene`` with action ``options`` (warm-up calls, then timed ones) and simulate."""
+def _scenes(scene: str):
+    """(the scene as shipped, the same without the pivot-pose search: tolerance 0)."""
+    from jaxpivot.task.scene import load_scene
+
+    sc = load_scene(scene)
+    off = dataclasses.replace(sc, integration=dataclasses.replace(
+        sc.integration, pivot_orientation_tolerance=0.0))  # fmt: skip
+    return sc, off
+
+
+def measure(scene: str, runs: dict, n: int, seed: int, warmup: int, repeat: int) -> dict:
+    """Plan ``scene`` with each variant's (scene, action options) of ``runs`` (warm-up calls,
+    then timed ones, one call of each variant per round) and simulate each's last plan."""
     for _ in range(warmup):
-        plan_task(scene, action_options=options)
-    times = []
+        for sc, options in runs.values():
+            plan_task(sc, action_options=options)
+    times: dict = {k: [] for k in runs}
+    plans: dict = {}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        plan = plan_task(scene, action_options=options)
-        times.append(time.perf_counter() - t0)
+        for k, (sc, options) in runs.items():
+            t0 = time.perf_counter()
+            plans[k] = plan_task(sc, action_options=options)
+            times[k].append(time.perf_counter() - t0)
+    return {k: _row(plans[k], times[k], n, seed) for k in runs}
+
+
+def _row(plan, times, n: int, seed: int) -> dict:
+    """The chosen pivot's figures, the simulated single shot and the median warm time."""
     piv = plan.pivots[0]
     res = simulate(plan, NoiseModel.paper(), n=n, seed=seed)
     info = piv.action.info
@@ -56,7 +80,7 @@ def measure(scene: str, options, n: int, seed: int, warmup: int, repeat: int) ->
             "run_up_mm": 1e3 * info.get("run_up", 0.0), "d_mm": piv.d * 1e3,
             "theta_f_deg": math.degrees(piv.theta_f), "theta_d_deg": math.degrees(piv.theta_d),
             "estimate": piv.action.success_probability, "single": res.success_rate,
-            "warm_s": statistics.median(times)}  # fmt: skip
+            "warm_s": statistics.median(times), "times": times}  # fmt: skip
 
 
 def main() -> None:
@@ -73,18 +97,25 @@ def main() -> None:
     print("| scene | action space | share | brake | run-up mm | d mm | θ_f (θ_d) deg | estimate "
           "| single shot | warm s |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for scene in a.scenes.split(","):
-        out = {k: measure(scene, v, a.n, a.seed, a.warmup, a.repeat)
-               for k, v in variants(a).items()}  # fmt: skip
+        shipped, off = _scenes(scene)
+        runs = {k: (shipped, v) for k, v in variants(a).items()}
+        if shipped.integration.pivot_orientation_tolerance > 0:  # today's: no pose search
+            runs["optimum, tolerance 0"] = (off, VARIANTS["optimum"])
+        out = measure(scene, runs, a.n, a.seed, a.warmup, a.repeat)
+        base = "optimum, tolerance 0" if "optimum, tolerance 0" in out else "optimum"
         for k, r in out.items():
             print(f"| {scene} | {k} | {r['share']:.2f} | {r['brake']:.2f} | "
                   f"{r['run_up_mm']:.0f} | {r['d_mm']:.2f} | "
                   f"{r['theta_f_deg']:.2f} ({r['theta_d_deg']:.0f}) | {r['estimate']:.3f} | "
                   f"{100 * r['single']:.1f} % | {r['warm_s']:.3f} |", flush=True)
         for k in out:
-            if k != "optimum":
-                ratio = out[k]["warm_s"] / out["optimum"]["warm_s"]
-                print(f"| {scene} | warm {k} ÷ optimum | | | | | | | | {ratio:.2f} |",
+            if k != base:
+                ratio = out[k]["warm_s"] / out[base]["warm_s"]
+                print(f"| {scene} | warm {k} ÷ {base} | | | | | | | | {ratio:.2f} |",
                       flush=True)
+        print("  (timed calls, s: " + "; ".join(
+            f"{k} " + ", ".join(f"{t:.2f}" for t in r["times"]) for k, r in out.items())
+            + ")", flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":

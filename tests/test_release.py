@@ -107,3 +107,44 @@ def test_bad_inputs_fail_clearly(case, kw, err, words):
     theta0 = args.pop("theta0")
     with pytest.raises(err, match=words):
         solve_release(p, theta0, 0.0, f, **args)
+
+
+def test_a_candidates_screen_rate_does_not_depend_on_its_batch(case):
+    # the second screen of the continuous search scores only the fine grid's new candidates
+    # and keeps the first screen's rates: that holds because every call uses the same draws
+    from jaxpivot.action._release_mc import screen_rates
+
+    p, f = case
+    c1 = {"d": 0.0165, "t": 0.03}
+    c2 = {"d": 0.0171, "t": 0.06}
+    args = (p, THETA0, 0.0, f, DELTA, NoiseModel.paper())
+    alone = screen_rates(*args, [c1], 7, 0.0)
+    both = screen_rates(*args, [c2, c1], 7, 0.0)
+    assert 0.0 < alone[0] < 1.0
+    assert both[1] == pytest.approx(alone[0], abs=1e-12)
+
+
+def test_the_screen_only_release_ranks_tables_as_the_full_solve_does():
+    """refine=False (the braking family's screen): no refinement and no final Monte Carlo, so
+    fewer rollouts; its estimate is the chosen candidate's screen hit rate at the grid's
+    crossing time; and on brakings whose full solves differ clearly it ranks them alike
+    (exp1's field, 6 deg to 0 deg, the continuous finger distance)."""
+    from jaxpivot.action._release_mc import SCREEN_DRAWS, success_rates
+
+    p, noise, theta0 = ObjectParams.paper(), NoiseModel.paper(), math.radians(6.0)
+    kw = dict(d_set=PAPER_FINGER_DISTANCES, window=(0.0, 0.1), delta=DELTA, noise=noise,
+              d_range=(0.0065, 0.0482), n_d=16, n_times=32, n_samples=64, n_candidates=4)
+    tables = [Forcing.line_brake(9.81, -math.pi / 2, (0.0, -v), 0.0, 0.1, K=64)
+              for v in (0.5, 1.2)]  # fmt: skip
+    full = [solve_release(p, theta0, 0.0, f, **kw) for f in tables]
+    quick = [solve_release(p, theta0, 0.0, f, refine=False, **kw) for f in tables]
+    for f, a, b in zip(tables, full, quick, strict=True):
+        assert b.feasible and b.info["refined"] is False and "refined" not in a.info
+        assert b.rollouts < a.rollouts
+        rate = success_rates(p, theta0, 0.0, f, [b.d], [b.t_release], DELTA, noise,
+                             SCREEN_DRAWS, 0)  # fmt: skip
+        assert b.success_probability == pytest.approx(float(rate[0]), abs=1e-12)
+        assert abs(b.theta_f) <= DELTA
+    gap = full[1].success_probability - full[0].success_probability
+    assert gap > 0.15  # the faster braking lands clearly more often ...
+    assert quick[1].success_probability - quick[0].success_probability > 0.15  # ... screened

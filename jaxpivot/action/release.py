@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxpivot.action._release_grid import candidates as _candidates
 from jaxpivot.action._release_mc import (
     SCREEN_DRAWS,
     keep_best,
@@ -130,63 +131,6 @@ def _check(params, theta0, theta_d, forcing, d_set, window, delta) -> tuple:
     return d_set, lo, hi
 
 
-def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
-    """Index ranges [i, j] (inclusive) of consecutive True values of a 1-D bool array."""
-    runs, start = [], None
-    for i, v in enumerate(ok):
-        if v and start is None:
-            start = i
-        if not v and start is not None:
-            runs.append((start, i - 1))
-            start = None
-    if start is not None:
-        runs.append((start, len(ok) - 1))
-    return runs
-
-
-def _edge(t, e, i_in, i_out, delta) -> float:
-    """Where |e| = delta between grid points i_in (inside) and i_out (outside), by linear
-    interpolation of |e|; the grid point itself past either end of the grid."""
-    if i_out < 0 or i_out >= len(t):
-        return float(t[i_in])
-    a, b = abs(e[i_in]), abs(e[i_out])
-    u = (delta - a) / (b - a) if b != a else 0.0
-    return float(t[i_in] + min(max(u, 0.0), 1.0) * (t[i_out] - t[i_in]))
-
-
-def _candidates(t, e, d_set, delta, aims=((0.0, 0.0),)) -> list[dict]:
-    """One candidate per success run per d and aim: its start time (crossing or middle) and
-    window. ``aims``: (offset, shift) pairs, rad: the candidate lands within delta of
-    theta_d + shift (``offset`` = |shift|, 0 for theta_d itself; see :func:`_aims`)."""
-    out = []
-    for off, shift in aims:
-        ea = e - shift  # theta_f minus the aim
-        for k, d in enumerate(d_set):
-            for i, j in _runs(np.abs(ea[k]) <= delta):
-                out.append({"d": float(d), **_window(t, ea[k], i, j, delta), "shift": shift,
-                            "offset": off})  # fmt: skip
-    return out
-
-
-def _window(t, e, i, j, delta) -> dict:
-    """The start time (the first crossing e = 0, else the smallest |e|), the grid bracket
-    around it (``a``, ``b``, s: the crossing's grid interval, else the best point's
-    neighbours inside the run's ends) and the ends of the success run [i, j] of one finger
-    distance's errors ``e`` (T,)."""
-    lo, hi = _edge(t, e, i, i - 1, delta), _edge(t, e, j, j + 1, delta)
-    cross = [m for m in range(i, j) if e[m] == 0 or e[m] * e[m + 1] < 0]
-    if cross:
-        m = cross[0]
-        u = e[m] / (e[m] - e[m + 1]) if e[m] != e[m + 1] else 0.0
-        tc = float(t[m] + u * (t[m + 1] - t[m]))
-        a, b = float(t[m]), float(t[m + 1])
-    else:
-        m = int(i + np.argmin(np.abs(e[i:j + 1])))
-        tc = float(t[m])
-        a, b = max(float(t[max(m - 1, 0)]), lo), min(float(t[min(m + 1, len(t) - 1)]), hi)
-    return {"t": tc, "lo": lo, "hi": hi, "a": a, "b": b}
-
-
 def _aims(theta0, theta_d, delta, undershoot, noise) -> tuple:
     """(offset, shift) pairs, rad, of the rest angles a release may aim at: theta_d itself,
     and with ``undershoot`` > 0 and noise also theta_d - sign * k * delta (k = 1, 2, ...,
@@ -203,8 +147,9 @@ def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d,
     """Candidates of the continuous finger distance: a coarse grid up to the band limit
     (:func:`jaxpivot.action.holding.range_grid`), then (with noise) the best of it screened
     by a short Monte Carlo (the chance constraint first) and a finer grid around the best
-    three distances. Returns (candidates, nominal errors of the coarse grid (D, T), its D
-    distances, rollouts, holding limit at theta_d m)."""
+    three distances (each candidate's screen score in ``c["screen"]``). Returns (candidates,
+    nominal errors of the coarse grid (D, T), its D distances, rollouts, holding limit at
+    theta_d m)."""
     from jaxpivot.action.holding import range_grid
 
     # at rest the field is gravity alone (the table's last row holds the braking's left limit
@@ -231,6 +176,7 @@ def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d,
         more = screen_rates(params, theta0, theta_d, forcing, delta, noise, new, seed, sw)
         rollouts += more.size * SCREEN_DRAWS
         cands, rate = cands + new, np.concatenate([rate, more])
+    cands = [{**c, "screen": float(r)} for c, r in zip(cands, rate, strict=True)]
     return keep_best(cands, rate, keep, ok), e, d, rollouts, limit
 
 
@@ -238,7 +184,7 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                   noise: NoiseModel | None = None, n_times: int = 64, n_samples: int = 256,
                   n_candidates: int = 8, seed: int = 0, d_range=None, n_d: int = 48,
                   max_loose: float = 0.0, short_weight: float = 0.0,
-                  undershoot: float = 0.0) -> ReleaseAction:  # fmt: skip
+                  undershoot: float = 0.0, refine: bool = True) -> ReleaseAction:  # fmt: skip
     """The release (d, t_release) that lands the object within ``delta`` of ``theta_d``.
 
     Args:
@@ -274,6 +220,11 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
             point too often (exp3). 0 (the default): aim at theta_d only. An aimed-short
             action is ``feasible`` when it lands within delta of its aim (``info["aim"]``,
             rad; ``info["undershoot"]`` its distance from theta_d, rad).
+        refine: False: a screen only, for ranking several tables (the braking's timing
+            family): no refinement and no final Monte Carlo; the candidates' screen scores
+            (``SCREEN_DRAWS`` draws at the grid's crossing times; with ``d_range`` those the
+            search already computed) choose, ``success_probability`` is the chosen one's
+            screen hit rate, ``theta_f`` the grid's estimate (``info["refined"]`` False).
 
     Returns:
         A :class:`ReleaseAction`; infeasible (with the nearest rest angle found and a reason)
@@ -313,8 +264,45 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                                  f"within {math.degrees(delta):.2f} deg (nearest "
                                  f"{math.degrees(theta_d + e[k, m]):.2f} deg)"),
                              info=info, **common)  # fmt: skip
+    if not refine:
+        return _screened(params, theta0, theta_d, forcing, cands, delta, noise, seed, rollouts,
+                         info, common, max_loose, short_weight)  # fmt: skip
     return _choose(params, theta0, theta_d, forcing, cands, delta, noise, n_samples, seed,
                    rollouts, info, common, max_loose, short_weight)  # fmt: skip
+
+
+def _screened(params, theta0, theta_d, forcing, cands, delta, noise, seed, rollouts, info,
+              common, max_loose, sw) -> ReleaseAction:  # fmt: skip
+    """The choice of ``refine=False``: :func:`_choose`'s order (aimed within AIM_SHARE delta,
+    the chance constraint, the score, the margin) on the candidates' grid estimates and screen
+    scores (scored here where the search did not: a discrete ``d_set``)."""
+    d_c = np.array([c["d"] for c in cands])
+    t_c = np.array([c["t"] for c in cands])
+    e_c = np.array([c["e"] for c in cands])
+    margin = np.array([min(c["t"] - c["lo"], c["hi"] - c["t"]) for c in cands])
+    aimed = np.abs(e_c) <= AIM_SHARE * delta
+    aimed = aimed if aimed.any() else np.ones_like(aimed)
+    prob, ok = None, np.ones(len(cands), bool)
+    if noise is not None and not noise.is_zero:
+        if sw == 0 and all("screen" in c for c in cands):  # the search's scores: hit rates
+            rate = np.array([c["screen"] for c in cands])
+        else:  # (with short_weight the score ranks, the hit rate is reported)
+            val, rate = score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
+                              SCREEN_DRAWS, seed, sw)  # fmt: skip
+            rollouts += rate.size * SCREEN_DRAWS
+        if "holding_limit" in info:
+            ok = loose_share(d_c, info["holding_limit"], noise.finger_distance) <= max_loose + 1e-12
+            ok = ok if ok.any() else np.ones_like(ok)
+        best = int(np.lexsort((-margin, -(rate if sw == 0 else val), ~ok, ~aimed))[0])
+        prob = float(rate[best])
+    else:
+        best = int(np.lexsort((-margin, ~aimed))[0])
+    c = cands[best]
+    return ReleaseAction(
+        float(d_c[best]), float(t_c[best]), float(theta_d + c["shift"] + e_c[best]),
+        bool(abs(e_c[best]) <= delta), interval=(c["lo"], c["hi"]),
+        margin=float(max(margin[best], 0.0)), success_probability=prob, rollouts=int(rollouts),
+        info={"candidates": len(cands), "refined": False, **info}, **common)  # fmt: skip
 
 
 def _choose(params, theta0, theta_d, forcing, cands, delta, noise, n_samples, seed, rollouts,

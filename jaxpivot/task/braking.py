@@ -49,8 +49,9 @@ TABLE_DT = 1e-3  # s between forcing samples
 CARRY_DT = 5e-3  # s between the samples of the grip check
 LEAD = 0.1  # s before the last instant at the peak speed where the release window opens
 # the release solver's budgets when it only ranks the family's members (the one tried first
-# is solved again in full): 16 distances x 32 times, 64 draws, 4 candidates
-SCREEN = {"n_d": 16, "n_times": 32, "n_samples": 64, "n_candidates": 4}
+# is solved again in full): 16 distances x 32 times, 64 draws, 4 candidates, ranked on the
+# screen's own scores (no refinement, no further Monte Carlo: solve_release's refine=False)
+SCREEN = {"n_d": 16, "n_times": 32, "n_samples": 64, "n_candidates": 4, "refine": False}
 _SWING_CHECKS = 24  # instants of the swing checked for collisions
 
 
