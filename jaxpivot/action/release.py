@@ -60,6 +60,7 @@ from jaxpivot.action._release_refine import ZOOM, refine
 from jaxpivot.action.holding import loose_share, nearby
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError, NotHeldError
+from jaxpivot.pivot.batching import lane_bucket
 
 __all__ = ["ReleaseAction", "release_rest_angles", "scaled_time", "solve_release",
            "success_rates"]
@@ -320,12 +321,15 @@ def _choose(params, theta0, theta_d, forcing, cands, delta, noise, n_samples, se
     rollouts += 2 * ZOOM * len(cands) + len(cands)
     margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
     robust = noise is not None and not noise.is_zero
-    if robust:  # the Monte Carlo and the nominal rest angles at t_c in one call
-        val, rate, th_c = score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
-                                int(n_samples), seed, sw, nominal=True)  # fmt: skip
-        rollouts += rate.size * int(n_samples)
-    else:
-        th_c = release_rest_angles(params, theta0, d_c, forcing, t_c)
+    n = int(n_samples)
+    # the nominal rest angles at t_c ride along in the Monte Carlo's call where its lanes stay
+    # in the same compiled bucket (8 x 256 draws fill one: then a call of their own)
+    fold = robust and lane_bucket(len(cands) * (n + 1)) == lane_bucket(len(cands) * n)
+    if robust:
+        val, rate, *nom = score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise, n,
+                                seed, sw, nominal=fold)  # fmt: skip
+        rollouts += rate.size * n
+    th_c = nom[0] if fold else release_rest_angles(params, theta0, d_c, forcing, t_c)
     e_c = th_c - aim_c
     # the nominal plan aims at its target: a candidate whose refined rest angle misses it by
     # more than AIM_SHARE * delta (a run without a crossing) is taken only when all do
