@@ -141,7 +141,8 @@ def test_split_candidates_try_both_variants_and_record_failures(ctx, monkeypatch
         return [tag], [NS(action=actions[tag])]
 
     monkeypatch.setattr(a2, "plan_segment_path", plan)
-    monkeypatch.setattr(a2, "pivot_at_end", pivot)
+    # the candidates' pivots (a braking family's full release may be deferred: no deferral)
+    monkeypatch.setattr(a2, "_pivot_or_defer", lambda c, p, th: (*pivot(c, p, th, 0.0), None))
     reasons = []
     found = a2._pivot_candidates(ctx, PATH40, [10, 20, 30], reasons)
     assert [(c.index, c.segments, c.success) for c in found] == [

@@ -10,9 +10,7 @@ Angles in rad, lengths in m, world = robot base frame.
 
 from __future__ import annotations
 
-import dataclasses
 import time
-from typing import NamedTuple
 
 import numpy as np
 
@@ -30,9 +28,16 @@ from jaxpivot.task._context import (
 )
 from jaxpivot.task._context import approach_waypoint as _approach_waypoint
 from jaxpivot.task._context import pivot_position as _pivot_position
-from jaxpivot.task.braking import pivot_with_braking, release_command
+from jaxpivot.task.braking import (
+    finish_braking,
+    pivot_with_braking,
+    prepare_braking,
+    release_command,
+)
 from jaxpivot.task.choices import SplitRule
 from jaxpivot.task.records import GripperEvent, PivotEvent, Segment
+from jaxpivot.task.split_search import SplitCandidate, by_promise, mark
+from jaxpivot.task.split_search import success_estimate as _success_estimate
 
 _SPLIT_CANDIDATES = 6  # eq. 12 points tried, best first
 _SWING_CHECKS = 12  # object angles checked for collisions during the swing
@@ -179,23 +184,16 @@ def _check_swing(ctx: PlanningContext, q, theta0: float, theta_f: float) -> None
 # eq. 12: split the path
 
 
-class SplitCandidate(NamedTuple):
-    """A path point P_i where the arm can stop and pivot (eq. 12), timed up to the stop."""
-
-    success: float  # the action's estimated success probability (robust), else its margin
-    index: int  # i, the point's index on the path
-    segments: list[Segment]  # the timed path P_0 -> P_i, ending with the pivot
-    pivots: list[PivotEvent]  # the pivot at P_i (its q_stop: the pose, turned or not)
-    attempt: int = -1  # its PivotPoseAttempt's index in ctx.attempts (-1: the path's pose)
-
-
-def _success_estimate(pivot) -> float:
-    """The action's estimated success probability (robust), else its margin as a proxy."""
-    p = getattr(pivot.action, "success_probability", None)
-    if p is not None and np.isfinite(p):
-        return float(p)
-    m = getattr(pivot.action, "margin", 0.0)
-    return float(m) if m is not None and np.isfinite(m) else 0.0
+def _pivot_or_defer(ctx: PlanningContext, seg_path, theta0: float):
+    """(segments, pivots, None) of the pivot at the end of ``seg_path``; under the braking
+    stop model with a screened timing family (None, None, the PreparedBraking) instead, its
+    full release left to :func:`jaxpivot.task.split_search.by_promise`. Raises CandidateFailed."""
+    if ctx.stop_model != StopModel.BRAKING:
+        return (*pivot_at_end(ctx, seg_path, theta0, 0.0), None)
+    prep = prepare_braking(ctx, seg_path, theta0)
+    if prep.estimate is None:
+        return (*finish_braking(ctx, prep, 0.0), None)
+    return None, None, prep
 
 
 def split(ctx: PlanningContext, path, qf) -> tuple[list[Segment], list[PivotEvent]]:
@@ -222,13 +220,13 @@ def split(ctx: PlanningContext, path, qf) -> tuple[list[Segment], list[PivotEven
     if not paper:  # the pivot pose's orientation, where the scene allows it (sec. VII)
         points = [picked[0]] + [int(f * (n - 1)) for f in _TURN_SHARES]
         found += _turned_candidates(ctx, path, list(dict.fromkeys(points)), reasons)
-    for cand in sorted(found, key=lambda f: -f.success):
+    for cand in by_promise(ctx, found, reasons):
         ctx.stages.enter(f"split P_{cand.index}, last segment")
         try:
             rest = _last_segment(ctx, cand.pivots[0].q_stop, qf, cand.pivots[0])
         except CandidateFailed as e:
             reasons.append(f"P_{cand.index}: {e}")
-            _mark(ctx, cand, "failed", f"last segment: {e}")
+            mark(ctx, cand, "failed", f"last segment: {e}")
             continue
         if reasons:
             ctx.fallbacks.append("split points rejected: " + "; ".join(reasons))
@@ -237,23 +235,17 @@ def split(ctx: PlanningContext, path, qf) -> tuple[list[Segment], list[PivotEven
     raise CandidateFailed("every split point failed: " + "; ".join(reasons))
 
 
-def _mark(ctx: PlanningContext, cand: SplitCandidate, status: str, reason: str) -> None:
-    """Set the status of a turned candidate's attempt (nothing for the path's own pose)."""
-    if cand.attempt >= 0:
-        ctx.attempts[cand.attempt] = dataclasses.replace(ctx.attempts[cand.attempt],
-                                                         status=status, reason=reason)
-
-
 def _mark_chosen(ctx: PlanningContext, found: list[SplitCandidate], chosen) -> None:
     """The chosen candidate's attempt ``"used"``; the other planned turns' reasons say what
     they were compared with."""
     what = f"P_{chosen.index}" + ("" if chosen.attempt >= 0 else " in the path's orientation")
     for c in found:
         if c is chosen:
-            _mark(ctx, c, "used", f"success estimate {c.success:.3f}, the likeliest of "
+            mark(ctx, c, "used", f"success estimate {c.success:.3f}, the likeliest of "
                   f"{len(found)} split candidates")  # fmt: skip
         elif c.attempt >= 0 and ctx.attempts[c.attempt].status == "not_better":
-            _mark(ctx, c, "not_better", f"success estimate {c.success:.3f} vs "
+            screened = " (screened; not solved in full)" if c.prepared is not None else ""
+            mark(ctx, c, "not_better", f"success estimate {c.success:.3f}{screened} vs "
                   f"{chosen.success:.3f} ({what})")  # fmt: skip
 
 
@@ -292,16 +284,16 @@ def _turned_candidates(ctx: PlanningContext, path, picked: list[int],
                 seg_path = plan_segment_path(ctx, path[0], q_t, theta0, waypoints=[q_a],
                                              line=False, to_goal=False)  # fmt: skip
                 solved.add(turn.family)  # the costly part: one per family and point
-                segs, pivs = pivot_at_end(ctx, seg_path, theta0, 0.0)
+                segs, pivs, prep = _pivot_or_defer(ctx, seg_path, theta0)
             except CandidateFailed as e:
                 reasons.append(f"{tag}: {e}")
                 ctx.attempts.append(pp.turn_attempt(i, turn, ctx.seed, "failed", str(e)))
                 continue
-            p = _success_estimate(pivs[0])
+            p = prep.estimate if prep is not None else _success_estimate(pivs[0])
             ctx.attempts.append(pp.turn_attempt(i, turn, ctx.seed, "not_better",
                                                 "another split candidate was likelier",
                                                 success=p))  # fmt: skip
-            found.append(SplitCandidate(p, i, segs, pivs, len(ctx.attempts) - 1))
+            found.append(SplitCandidate(p, i, segs, pivs, len(ctx.attempts) - 1, prep))
     return found
 
 
@@ -364,11 +356,12 @@ def _pivot_candidates(ctx: PlanningContext, path, picked: list[int], reasons: li
                 reasons.append(f"P_{i} approach: {e}")
         for seg_path in variants:
             try:
-                segs, pivs = pivot_at_end(ctx, seg_path, theta0, 0.0)
+                segs, pivs, prep = _pivot_or_defer(ctx, seg_path, theta0)
             except CandidateFailed as e:
                 reasons.append(f"P_{i}: {e}")
                 continue
-            found.append(SplitCandidate(_success_estimate(pivs[0]), i, segs, pivs))
+            p = prep.estimate if prep is not None else _success_estimate(pivs[0])
+            found.append(SplitCandidate(p, i, segs, pivs, prepared=prep))
     return found
 
 

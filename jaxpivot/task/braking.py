@@ -351,6 +351,38 @@ def _settle(ctx: PlanningContext, theta0: float, options: list[_Option], reasons
     raise CandidateFailed("; ".join(reasons) if len(reasons) > 1 else reasons[0])
 
 
+class PreparedBraking(NamedTuple):
+    """A braking pivot planned up to its family's screen (:func:`prepare_braking`): what
+    :func:`finish_braking` needs to solve the release in full and check it."""
+
+    path: Any  # (N, n) joint path, rad
+    theta0: float  # rad
+    end: Any  # end_direction's result at the path's end
+    options: list  # [_Option], likeliest first
+    reasons: list[str]  # the members' and run-ups' failures so far
+
+    @property
+    def estimate(self) -> float | None:
+        """The likeliest member's screened success estimate; None where the family was not
+        screened (one member: its release is already solved in full) or has no estimate."""
+        c = self.options[0].ranked[0]
+        p = c.action.success_probability
+        return float(p) if c.screened and p is not None else None
+
+
+def prepare_braking(ctx: PlanningContext, path, theta0: float) -> PreparedBraking:
+    """The braking pivot on ``path`` up to the ranking of its timing family (and run-ups):
+    the carrying grip's and the end direction's checks, the family's screened releases.
+    Raises CandidateFailed with the reason."""
+    rb = ctx.robot
+    if rb.d_hold is None:
+        raise CandidateFailed(f"robot {rb.name!r} has no carrying grip (gripper.d_hold) in its "
+                              "robot file; the braking stop model needs one")
+    end = end_direction(ctx, path, theta0)
+    reasons: list[str] = []
+    return PreparedBraking(path, theta0, end, _options(ctx, path, theta0, reasons), reasons)
+
+
 def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float,
                        segment: int = 0) -> tuple[list[Segment], list[PivotEvent]]:  # fmt: skip
     """Time ``path`` (N, n, rad) from rest to rest (the timing family's likeliest member) and
@@ -358,17 +390,20 @@ def pivot_with_braking(ctx: PlanningContext, path, theta0: float, t_start: float
     segment starts at ``t_start`` (s, plan clock). With a run-up (``ctx.run_ups``,
     :mod:`jaxpivot.task.runup`) its back-off is a segment of its own before the pivot segment
     (then the pivot's ``segment`` is one more), and ``action.info["run_up"]`` its length, m.
+    (:func:`prepare_braking`, then :func:`finish_braking`.)
 
     Returns ([Segment], [PivotEvent]); raises CandidateFailed with the reason otherwise.
     """
+    return finish_braking(ctx, prepare_braking(ctx, path, theta0), t_start, segment)
+
+
+def finish_braking(ctx: PlanningContext, prep: PreparedBraking, t_start: float,
+                   segment: int = 0) -> tuple[list[Segment], list[PivotEvent]]:  # fmt: skip
+    """The prepared pivot's release solved in full on the likeliest member whose grip and
+    swing checks pass, and its segments and pivot event (see :func:`pivot_with_braking`)."""
     rb, sc = ctx.robot, ctx.scene
-    if rb.d_hold is None:
-        raise CandidateFailed(f"robot {rb.name!r} has no carrying grip (gripper.d_hold) in its "
-                              "robot file; the braking stop model needs one")
-    end = end_direction(ctx, path, theta0)
-    reasons: list[str] = []
-    o, c, act, margin, t, theta = _settle(ctx, theta0, _options(ctx, path, theta0, reasons),
-                                          reasons)  # fmt: skip
+    path, theta0, end = prep.path, prep.theta0, prep.end
+    o, c, act, margin, t, theta = _settle(ctx, theta0, prep.options, list(prep.reasons))
     segs = []
     if o.run is not None:  # the back-off, then the pivot segment from its end
         ctx.attempts[o.attempt] = dataclasses.replace(ctx.attempts[o.attempt], status="used")
