@@ -11,10 +11,12 @@ angle, the planner's estimate, the simulated single shot (``simulate``,
 ``NoiseModel.paper()``, success on the true angle within delta) and the warm planning time
 (median of ``--repeat`` calls after ``--warmup`` calls, so that the stop kernels of every
 lane bucket are compiled; the variants' calls interleaved, one of each per round, so that a
-change of the machine's load falls on all of them alike), and each variant's warm time over
-the optimum alone's. The optimum alone is "today's" action space of issue 28's speed goal:
-on a scene whose split may turn its pivot pose (``pivot_orientation_tolerance_deg`` > 0,
-exp3) also with the tolerance set to 0 (no pivot-pose search).
+change of the machine's load falls on all of them alike; also the process's CPU time per
+call, all threads, which a loaded machine inflates far less than the wall time), and each
+variant's warm time over the optimum alone's. The optimum alone is "today's" action space
+of issue 28's speed goal: on a scene whose split may turn its pivot pose
+(``pivot_orientation_tolerance_deg`` > 0, exp3) also with the tolerance set to 0 (no
+pivot-pose search).
 
 Run: ``.venv/bin/python benchmarks/release_family.py [--scenes exp1,exp2] [--n 1000]
 [--widened]``.
@@ -62,13 +64,16 @@ def measure(scene: str, runs: dict, n: int, seed: int, warmup: int, repeat: int)
         for sc, options in runs.values():
             plan_task(sc, action_options=options)
     times: dict = {k: [] for k in runs}
+    cpu: dict = {k: [] for k in runs}
     plans: dict = {}
     for _ in range(repeat):
         for k, (sc, options) in runs.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             plans[k] = plan_task(sc, action_options=options)
             times[k].append(time.perf_counter() - t0)
-    return {k: _row(plans[k], times[k], n, seed) for k in runs}
+            cpu[k].append(time.process_time() - c0)
+    return {k: {**_row(plans[k], times[k], n, seed), "cpu_s": statistics.median(cpu[k])}
+            for k in runs}  # fmt: skip
 
 
 def _row(plan, times, n: int, seed: int) -> dict:
@@ -95,7 +100,8 @@ def main() -> None:
     ap.add_argument("--run-ups", default="0.05,0.1", help="its run_up lengths, m")
     a = ap.parse_args()
     print("| scene | action space | share | brake | run-up mm | d mm | θ_f (θ_d) deg | estimate "
-          "| single shot | warm s |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| single shot | warm s | warm CPU s |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"
+          "---:|")
     for scene in a.scenes.split(","):
         shipped, off = _scenes(scene)
         runs = {k: (shipped, v) for k, v in variants(a).items()}
@@ -107,11 +113,13 @@ def main() -> None:
             print(f"| {scene} | {k} | {r['share']:.2f} | {r['brake']:.2f} | "
                   f"{r['run_up_mm']:.0f} | {r['d_mm']:.2f} | "
                   f"{r['theta_f_deg']:.2f} ({r['theta_d_deg']:.0f}) | {r['estimate']:.3f} | "
-                  f"{100 * r['single']:.1f} % | {r['warm_s']:.3f} |", flush=True)
+                  f"{100 * r['single']:.1f} % | {r['warm_s']:.3f} | {r['cpu_s']:.3f} |",
+                  flush=True)  # fmt: skip
         for k in out:
             if k != base:
                 ratio = out[k]["warm_s"] / out[base]["warm_s"]
-                print(f"| {scene} | warm {k} ÷ {base} | | | | | | | | {ratio:.2f} |",
+                cpu = out[k]["cpu_s"] / out[base]["cpu_s"]
+                print(f"| {scene} | warm {k} ÷ {base} | | | | | | | | {ratio:.2f} | {cpu:.2f} |",
                       flush=True)
         print("  (timed calls, s: " + "; ".join(
             f"{k} " + ", ".join(f"{t:.2f}" for t in r["times"]) for k, r in out.items())
