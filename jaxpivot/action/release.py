@@ -12,7 +12,8 @@ holding limit, :mod:`jaxpivot.action.holding`) and t_release in a window of the 
    nominal rest angles theta_f (one batched call).
 2. **Success windows.** For each d, the runs of release times whose theta_f lands within delta
    of theta_d; inside a run the crossing theta_f = theta_d is located by linear interpolation
-   and refined by secant steps (batched over the candidates). A run's ends, interpolated where
+   and refined by two zooms of the grid interval that holds it (batched over the candidates,
+   :mod:`jaxpivot.action._release_refine`). A run's ends, interpolated where
    |theta_f - theta_d| = delta, give the action's ``interval`` (s) and ``margin`` (s, the
    distance to the nearer end).
 3. **Robust choice.** With a :class:`~jaxpivot.action.noise.NoiseModel` (finger distance,
@@ -45,21 +46,25 @@ from typing import Any
 
 import numpy as np
 
+from jaxpivot.action._release_grid import candidates as _candidates
 from jaxpivot.action._release_mc import (
+    SCREEN_DRAWS,
+    keep_best,
     release_rest_angles,
     scaled_time,
     score,
-    screen,
+    screen_rates,
     success_rates,
 )
+from jaxpivot.action._release_refine import ZOOM, refine
 from jaxpivot.action.holding import loose_share, nearby
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError, NotHeldError
+from jaxpivot.pivot.batching import lane_bucket
 
 __all__ = ["ReleaseAction", "release_rest_angles", "scaled_time", "solve_release",
            "success_rates"]
 
-_SECANT = 4  # secant refinements of the crossing theta_f = theta_d
 AIM_SHARE = 0.25  # the chosen release lands within this share of delta of its aim, if any can
 
 
@@ -77,7 +82,8 @@ class ReleaseAction:
         interval: (lo, hi), s: the release times around ``t_release`` that land within delta
             at this d (grid resolution, ends interpolated); ``margin``: distance to the nearer
             end, s (0 when infeasible).
-        sensitivity: d theta_f / d t_release at the action, rad/s (secant estimate).
+        sensitivity: d theta_f / d t_release at the action, rad/s (the refinement's last
+            bracket).
         success_probability: Monte Carlo estimate under ``noise``, or None without noise.
         rollouts: stop-model rollouts spent; ``reason``: why infeasible ("" otherwise).
         method: ``"release"``.
@@ -126,57 +132,6 @@ def _check(params, theta0, theta_d, forcing, d_set, window, delta) -> tuple:
     return d_set, lo, hi
 
 
-def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
-    """Index ranges [i, j] (inclusive) of consecutive True values of a 1-D bool array."""
-    runs, start = [], None
-    for i, v in enumerate(ok):
-        if v and start is None:
-            start = i
-        if not v and start is not None:
-            runs.append((start, i - 1))
-            start = None
-    if start is not None:
-        runs.append((start, len(ok) - 1))
-    return runs
-
-
-def _edge(t, e, i_in, i_out, delta) -> float:
-    """Where |e| = delta between grid points i_in (inside) and i_out (outside), by linear
-    interpolation of |e|; the grid point itself past either end of the grid."""
-    if i_out < 0 or i_out >= len(t):
-        return float(t[i_in])
-    a, b = abs(e[i_in]), abs(e[i_out])
-    u = (delta - a) / (b - a) if b != a else 0.0
-    return float(t[i_in] + min(max(u, 0.0), 1.0) * (t[i_out] - t[i_in]))
-
-
-def _candidates(t, e, d_set, delta, aims=((0.0, 0.0),)) -> list[dict]:
-    """One candidate per success run per d and aim: its start time (crossing or middle) and
-    window. ``aims``: (offset, shift) pairs, rad: the candidate lands within delta of
-    theta_d + shift (``offset`` = |shift|, 0 for theta_d itself; see :func:`_aims`)."""
-    out = []
-    for off, shift in aims:
-        ea = e - shift  # theta_f minus the aim
-        for k, d in enumerate(d_set):
-            for i, j in _runs(np.abs(ea[k]) <= delta):
-                out.append({"d": float(d), **_window(t, ea[k], i, j, delta), "shift": shift,
-                            "offset": off})  # fmt: skip
-    return out
-
-
-def _window(t, e, i, j, delta) -> dict:
-    """The start time (the first crossing e = 0, else the smallest |e|) and the ends of the
-    success run [i, j] of one finger distance's errors ``e`` (T,)."""
-    cross = [m for m in range(i, j) if e[m] == 0 or e[m] * e[m + 1] < 0]
-    if cross:
-        m = cross[0]
-        u = e[m] / (e[m] - e[m + 1]) if e[m] != e[m + 1] else 0.0
-        tc = float(t[m] + u * (t[m + 1] - t[m]))
-    else:
-        tc = float(t[int(i + np.argmin(np.abs(e[i:j + 1])))])
-    return {"t": tc, "lo": _edge(t, e, i, i - 1, delta), "hi": _edge(t, e, j, j + 1, delta)}
-
-
 def _aims(theta0, theta_d, delta, undershoot, noise) -> tuple:
     """(offset, shift) pairs, rad, of the rest angles a release may aim at: theta_d itself,
     and with ``undershoot`` > 0 and noise also theta_d - sign * k * delta (k = 1, 2, ...,
@@ -188,42 +143,14 @@ def _aims(theta0, theta_d, delta, undershoot, noise) -> tuple:
     return tuple((float(k * delta), float(-sign * k * delta)) for k in ks)
 
 
-def _refine(params, theta0, theta_d, forcing, cands, lo, hi):
-    """Secant steps on theta_f(t) = aim for every candidate at once (its aim: theta_d +
-    ``shift``), each kept inside its success run: (t (C,), e = theta_f - aim (C,), slope
-    d theta_f / d t (C,))."""
-    d = np.array([c["d"] for c in cands])
-    aim = theta_d + np.array([c["shift"] for c in cands])
-    lo_c, hi_c = np.array([c["lo"] for c in cands]), np.array([c["hi"] for c in cands])
-    cur = np.array([c["t"] for c in cands])
-    h = 1e-3 * (hi - lo)
-    prev = np.where(cur + h <= hi_c, cur + h, cur - h)
-
-    def err(tt):
-        return release_rest_angles(params, theta0, d, forcing, tt) - aim
-
-    e_cur, e_prev = err(cur), err(prev)
-    for _ in range(_SECANT):
-        dt = cur - prev
-        slope = np.where(dt != 0, (e_cur - e_prev) / np.where(dt != 0, dt, 1.0), 0.0)
-        move = (np.abs(e_cur) > 1e-10) & (slope != 0) & np.isfinite(slope)
-        new = np.clip(cur - e_cur / np.where(slope != 0, slope, 1.0), lo_c, hi_c)
-        move &= new != cur
-        e_new = err(np.where(move, new, cur))
-        prev, e_prev = np.where(move, cur, prev), np.where(move, e_cur, e_prev)
-        cur, e_cur = np.where(move, new, cur), np.where(move, e_new, e_cur)
-    dt = cur - prev
-    slope = np.where(dt != 0, (e_cur - e_prev) / np.where(dt != 0, dt, 1.0), np.nan)
-    return cur, e_cur, slope
-
-
 def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d, keep, seed,
                 d_set, max_loose, sw, aims):  # fmt: skip
     """Candidates of the continuous finger distance: a coarse grid up to the band limit
     (:func:`jaxpivot.action.holding.range_grid`), then (with noise) the best of it screened
     by a short Monte Carlo (the chance constraint first) and a finer grid around the best
-    three distances. Returns (candidates, nominal errors of the coarse grid (D, T), its D
-    distances, rollouts, holding limit at theta_d m)."""
+    three distances (each candidate's screen score in ``c["screen"]``). Returns (candidates,
+    nominal errors of the coarse grid (D, T), its D distances, rollouts, holding limit at
+    theta_d m)."""
     from jaxpivot.action.holding import range_grid
 
     # at rest the field is gravity alone (the table's last row holds the braking's left limit
@@ -239,22 +166,26 @@ def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d,
     def ok(dd):
         return loose_share(dd, limit, noise.finger_distance) <= max_loose + 1e-12
 
-    best, used = screen(params, theta0, theta_d, forcing, t, delta, noise, cands, 3, seed, ok, sw)
-    rollouts += used
+    rate = screen_rates(params, theta0, theta_d, forcing, delta, noise, cands, seed, sw)
+    rollouts += rate.size * SCREEN_DRAWS
+    best = keep_best(cands, rate, 3, ok)
     fine = nearby(np.unique([c["d"] for c in best]), d)
     e2 = release_rest_angles(params, theta0, fine[:, None], forcing, t[None, :]) - theta_d
     rollouts += e2.size
-    cands += _candidates(t, e2, fine, delta, aims)
-    cands, used = screen(params, theta0, theta_d, forcing, t, delta, noise, cands, keep, seed,
-                         ok, sw)  # fmt: skip
-    return cands, e, d, rollouts + used, limit
+    new = _candidates(t, e2, fine, delta, aims)
+    if new:  # the first screen's rates stand: the same draws (common random numbers)
+        more = screen_rates(params, theta0, theta_d, forcing, delta, noise, new, seed, sw)
+        rollouts += more.size * SCREEN_DRAWS
+        cands, rate = cands + new, np.concatenate([rate, more])
+    cands = [{**c, "screen": float(r)} for c, r in zip(cands, rate, strict=True)]
+    return keep_best(cands, rate, keep, ok), e, d, rollouts, limit
 
 
 def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                   noise: NoiseModel | None = None, n_times: int = 64, n_samples: int = 256,
                   n_candidates: int = 8, seed: int = 0, d_range=None, n_d: int = 48,
                   max_loose: float = 0.0, short_weight: float = 0.0,
-                  undershoot: float = 0.0) -> ReleaseAction:  # fmt: skip
+                  undershoot: float = 0.0, refine: bool = True) -> ReleaseAction:  # fmt: skip
     """The release (d, t_release) that lands the object within ``delta`` of ``theta_d``.
 
     Args:
@@ -290,6 +221,11 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
             point too often (exp3). 0 (the default): aim at theta_d only. An aimed-short
             action is ``feasible`` when it lands within delta of its aim (``info["aim"]``,
             rad; ``info["undershoot"]`` its distance from theta_d, rad).
+        refine: False: a screen only, for ranking several tables (the braking's timing
+            family): no refinement and no final Monte Carlo; the candidates' screen scores
+            (``SCREEN_DRAWS`` draws at the grid's crossing times; with ``d_range`` those the
+            search already computed) choose, ``success_probability`` is the chosen one's
+            screen hit rate, ``theta_f`` the grid's estimate (``info["refined"]`` False).
 
     Returns:
         A :class:`ReleaseAction`; infeasible (with the nearest rest angle found and a reason)
@@ -329,29 +265,78 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                                  f"within {math.degrees(delta):.2f} deg (nearest "
                                  f"{math.degrees(theta_d + e[k, m]):.2f} deg)"),
                              info=info, **common)  # fmt: skip
-    return _choose(params, theta0, theta_d, forcing, cands, (lo, hi), delta, noise, n_samples,
-                   seed, rollouts, info, common, max_loose, short_weight)  # fmt: skip
+    if not refine:
+        return _screened(params, theta0, theta_d, forcing, cands, delta, noise, seed, rollouts,
+                         info, common, max_loose, short_weight)  # fmt: skip
+    return _choose(params, theta0, theta_d, forcing, cands, delta, noise, n_samples, seed,
+                   rollouts, info, common, max_loose, short_weight)  # fmt: skip
 
 
-def _choose(params, theta0, theta_d, forcing, cands, window, delta, noise, n_samples, seed,
-            rollouts, info, common, max_loose=1.0, sw=0.0) -> ReleaseAction:  # fmt: skip
-    """Secant refinement of every candidate's release time, then the likeliest success under
+def _screened(params, theta0, theta_d, forcing, cands, delta, noise, seed, rollouts, info,
+              common, max_loose, sw) -> ReleaseAction:  # fmt: skip
+    """The choice of ``refine=False``: :func:`_choose`'s order (aimed within AIM_SHARE delta,
+    the chance constraint, the score, the margin) on the candidates' grid estimates and screen
+    scores (scored here where the search did not: a discrete ``d_set``)."""
+    d_c = np.array([c["d"] for c in cands])
+    t_c = np.array([c["t"] for c in cands])
+    e_c = np.array([c["e"] for c in cands])
+    margin = np.array([min(c["t"] - c["lo"], c["hi"] - c["t"]) for c in cands])
+    aimed = np.abs(e_c) <= AIM_SHARE * delta
+    aimed = aimed if aimed.any() else np.ones_like(aimed)
+    prob, ok = None, np.ones(len(cands), bool)
+    if noise is not None and not noise.is_zero:
+        if sw == 0 and all("screen" in c for c in cands):  # the search's scores: hit rates
+            rate = np.array([c["screen"] for c in cands])
+        else:  # (with short_weight the score ranks, the hit rate is reported)
+            val, rate = score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
+                              SCREEN_DRAWS, seed, sw)  # fmt: skip
+            rollouts += rate.size * SCREEN_DRAWS
+        if "holding_limit" in info:
+            ok = loose_share(d_c, info["holding_limit"], noise.finger_distance) <= max_loose + 1e-12
+            ok = ok if ok.any() else np.ones_like(ok)
+        best = int(np.lexsort((-margin, -(rate if sw == 0 else val), ~ok, ~aimed))[0])
+        prob = float(rate[best])
+    else:
+        best = int(np.lexsort((-margin, ~aimed))[0])
+    c = cands[best]
+    return ReleaseAction(
+        float(d_c[best]), float(t_c[best]), float(theta_d + c["shift"] + e_c[best]),
+        bool(abs(e_c[best]) <= delta), interval=(c["lo"], c["hi"]),
+        margin=float(max(margin[best], 0.0)), success_probability=prob, rollouts=int(rollouts),
+        info={"candidates": len(cands), "refined": False, **info}, **common)  # fmt: skip
+
+
+def _choose(params, theta0, theta_d, forcing, cands, delta, noise, n_samples, seed, rollouts,
+            info, common, max_loose=1.0, sw=0.0) -> ReleaseAction:  # fmt: skip
+    """The crossing of every candidate's release time refined (two batched zooms,
+    :mod:`jaxpivot.action._release_refine`; its nominal rest angle there computed in the
+    Monte Carlo's call), then the likeliest success under
     ``noise`` (ties: the wider margin) among those within the chance constraint ``max_loose``
     (continuous d only; all of them when none is), or the widest margin without noise."""
     n_real = len(cands)  # (the stop model pads its lanes to a few bucket sizes itself)
-    t_c, e_c, slope = _refine(params, theta0, theta_d, forcing, cands, *window)
-    rollouts += (2 + _SECANT) * len(cands)
-    margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
     d_c = np.array([c["d"] for c in cands])
+    aim_c = theta_d + np.array([c["shift"] for c in cands])
+    t_c, slope = refine(params, theta0, forcing, d_c, aim_c, *(
+        np.array([c[k] for c in cands]) for k in ("a", "b", "t")))  # fmt: skip
+    rollouts += 2 * ZOOM * len(cands) + len(cands)
+    margin = np.array([min(tc - c["lo"], c["hi"] - tc) for tc, c in zip(t_c, cands, strict=True)])
+    robust = noise is not None and not noise.is_zero
+    n = int(n_samples)
+    # the nominal rest angles at t_c ride along in the Monte Carlo's call where its lanes stay
+    # in the same compiled bucket (8 x 256 draws fill one: then a call of their own)
+    fold = robust and lane_bucket(len(cands) * (n + 1)) == lane_bucket(len(cands) * n)
+    if robust:
+        val, rate, *nom = score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise, n,
+                                seed, sw, nominal=fold)  # fmt: skip
+        rollouts += rate.size * n
+    th_c = nom[0] if fold else release_rest_angles(params, theta0, d_c, forcing, t_c)
+    e_c = th_c - aim_c
     # the nominal plan aims at its target: a candidate whose refined rest angle misses it by
     # more than AIM_SHARE * delta (a run without a crossing) is taken only when all do
     aimed = np.abs(e_c) <= AIM_SHARE * delta
     aimed = aimed if aimed.any() else np.ones_like(aimed)
     prob = None
-    if noise is not None and not noise.is_zero:
-        val, rate = score(params, theta0, theta_d, forcing, d_c, t_c, delta, noise,
-                          int(n_samples), seed, sw)  # fmt: skip
-        rollouts += rate.size * int(n_samples)
+    if robust:
         ok = np.ones(len(cands), bool)
         if "holding_limit" in info:
             loose = loose_share(d_c, info["holding_limit"], noise.finger_distance)
