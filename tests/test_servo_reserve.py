@@ -114,3 +114,82 @@ def test_a_servo_that_no_slowdown_brings_within_the_limits_fails_the_candidate(s
         servo_reserve(ctx, traj)
     ctx = SimpleNamespace(robot=robot, action_options={"noise": NoiseModel.none()})
     assert servo_reserve(ctx, traj) is traj   # no speed error: the plan's own timing fits
+
+
+# --- every segment the plan executes, and the replay's step under a servo ------------------
+
+
+def _ctx(robot, noise):
+    """The pieces of a PlanningContext that ``timed_path`` and the reserve read."""
+    from types import SimpleNamespace
+
+    from jaxpivot.task._context import StageReporter, StageTimes
+    from jaxpivot.task.options import TimingOptions
+
+    return SimpleNamespace(robot=robot, n_grid=TimingOptions().n_grid, action_options={
+        "noise": noise}, timing_options=TimingOptions().law_keywords(robot.effort_limits),
+        stages=StageReporter(), timings=StageTimes())  # fmt: skip
+
+
+def _computed_torque(robot):
+    out = copy.copy(robot)
+    out.spec = dataclasses.replace(robot.spec, controller=ComputedTorque(
+        np.full(robot.nq, 1e4), np.full(robot.nq, 200.0)))
+    return out
+
+
+def test_every_rest_to_rest_timing_of_the_plan_gets_the_servo_reserve(servo_case):
+    # the carry, a split's last segment, a run-up's back-off, a re-pivot's back-off and an
+    # on-line station are all timed by timed_path (exp3's turned plan: the pivot segment had
+    # the reserve, its last segment did not); before, only the pivot's timing family had it
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.task._context import timed_path
+    from jaxpivot.timing.law import time_path
+
+    plan, robot = servo_case
+    path = plan.segments[plan.pivots[0].segment].path
+    ctx = _ctx(robot, NoiseModel.paper())
+    raw = time_path(robot, path, 0.0, n_grid=ctx.n_grid, **ctx.timing_options)
+    assert _ratio(robot, raw, FAST) > 1.1          # the time optimum: 1.63 at 1.15x
+    traj = timed_path(ctx, path, 0.0, "timing")
+    assert traj.duration > 1.02 * raw.duration
+    assert _ratio(robot, traj, FAST) <= 1.0
+    # a timing only measured (a probe, a family's base) is left alone
+    kept = timed_path(ctx, path, 0.0, "timing", reserve=False)
+    assert kept.duration == pytest.approx(raw.duration, rel=1e-12)
+    # under computed torque nothing changes: the same arrays as the timing law's
+    ct = _ctx(_computed_torque(robot), NoiseModel.paper())
+    same = timed_path(ct, path, 0.0, "timing")
+    assert same.duration == pytest.approx(raw.duration, rel=1e-12)
+    for a, b in ((same.t, raw.t), (same.q, raw.q), (same.qd, raw.qd), (same.qdd, raw.qdd)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_replay_steps_a_servo_within_its_fastest_mode(servo_case):
+    # the per-step engine holds each step's servo torque: its damping is explicit, and where
+    # lambda dt > 2 the wrist chattered at the step rate (exp3's turned plan asked for 1.79x
+    # w2's limit at dt = 1e-4 s where the servo needs 0.11x); the replay now divides the step
+    from jaxpivot.sim._replay_control import SERVO_STEP, servo_step
+    from jaxpivot.sim.mujoco_replay import replay
+    from jaxpivot.timing.tracking import closed_loop_step
+
+    plan, robot = servo_case
+    traj = _pivot_trajectory(plan)
+    servo = robot.spec.controller
+    lam = 1.0 / closed_loop_step(robot, servo, traj, np.inf)
+    for dt, gain in ((5e-4, 1.0), (1e-4, 1.0), (3e-4, 1.3)):
+        step = servo_step(robot, servo, [traj], dt, gain)
+        k = round(dt / step)
+        assert step == pytest.approx(dt / k, rel=1e-12)
+        assert gain * lam * step <= SERVO_STEP
+        assert k == 1 or gain * lam * dt / (k - 1) > SERVO_STEP
+    ct = _computed_torque(robot)
+    assert servo_step(ct, ct.spec.controller, [traj], 2e-4) == 2e-4
+    # the nominal replay at a coarse step asks for the torques of one at a stable step
+    coarse, fine = 5e-4, 1e-4  # exp2's lambda: 6.3e3 1/s (exp3's turned pose: 2.7e4)
+    assert lam * fine <= SERVO_STEP and lam * coarse > 2.0
+    rep, ref = replay(plan, dt=coarse, robot=robot), replay(plan, dt=fine, robot=robot)
+    assert ref.dt == fine and not any("servo's stiffest mode" in n for n in ref.notes)
+    assert rep.dt < coarse and any("servo's stiffest mode" in n for n in rep.notes)
+    np.testing.assert_allclose(rep.pivots[0].torque_ratio, ref.pivots[0].torque_ratio, atol=0.03)
+    assert rep.pivots[0].theta_f == pytest.approx(ref.pivots[0].theta_f, abs=np.radians(0.05))

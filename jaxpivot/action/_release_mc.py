@@ -48,9 +48,14 @@ def _draws(noise: NoiseModel, n: int, seed: int) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     u = (np.stack([rng.permutation(n) for _ in range(5)]) + rng.uniform(size=(5, n))) / n
     z = ndtri(np.clip(u[1:], 1e-12, 1 - 1e-12))
-    return {"d": noise.finger_distance * (2 * u[0] - 1), "theta0": noise.reading_std * z[0],
-            "speed": noise.speed * z[1], "direction": noise.direction * z[2],
-            "release_time": noise.release_time * z[3]}  # fmt: skip
+    out = {"d": noise.finger_distance * (2 * u[0] - 1), "theta0": noise.reading_std * z[0],
+           "speed": noise.speed * z[1], "direction": noise.direction * z[2],
+           "release_time": noise.release_time * z[3]}  # fmt: skip
+    if getattr(noise, "tables", None) is not None:  # the controller's tracking errors, drawn last
+        from jaxpivot.action.tracking_mc import draws
+
+        out.update(draws(noise, n, rng))
+    return out
 
 
 def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: NoiseModel,
@@ -62,17 +67,37 @@ def success_rates(params, theta0, theta_d, forcing, d, t_release, delta, noise: 
     A draw whose finger distance reaches d0 drops the object (no normal force): a failure."""
     w = _draws(noise, n, seed)
     col = lambda x: np.asarray(x, float)[:, None]  # noqa: E731
-    t = np.maximum(col(t_release) + w["release_time"], float(forcing.t0))  # not before the table
+    tables = getattr(noise, "tables", None)  # a TrackedNoise's (jaxpivot.action.tracking_mc)
+    t = col(t_release) + w["release_time"]
+    if tables is not None:  # the arm runs late by its latency's draw: earlier on its path
+        from jaxpivot.action.tracking_mc import shift
+
+        t = t - shift(tables, w["latency"])
+    t = np.maximum(t, float(forcing.t0))  # not before the table
     d_draw = col(d) + w["d"]
     dropped = d_draw >= np.asarray(params.d0, float)
     d_draw = np.where(dropped, col(d), d_draw)  # any held value: the lane counts as a miss
-    theta_f = release_rest_angles(params, theta0 - w["theta0"], d_draw, forcing, t,
-                                  speed_scale=1.0 + w["speed"], turn=w["direction"])  # fmt: skip
+    theta_f = _rest(params, theta0 - w["theta0"], d_draw, forcing, t, 1.0 + w["speed"],
+                    w["direction"], tables, w.get("gain"))  # fmt: skip
     hit = (np.abs(theta_f - theta_d) <= delta) & ~dropped
     if not short:
         return hit.mean(axis=1)
     stop_short = ~hit & ~dropped & (np.sign(theta_f - theta_d) == np.sign(theta0 - theta_d))
     return hit.mean(axis=1), stop_short.mean(axis=1)
+
+
+def _rest(params, theta0, d, forcing, t, k, turn, tables, gain):
+    """The Monte Carlo's rest angles: on ``forcing``, or with tracking ``tables`` whose gains
+    are drawn on the executed motion at each sample's ``gain`` factor
+    (:func:`jaxpivot.action.tracking_mc.tracked_rest_angles`)."""
+    if tables is None or len(tables.forcings) == 1:
+        return release_rest_angles(params, theta0, d, forcing, t, speed_scale=k, turn=turn)
+    from jaxpivot.action.tracking_mc import tracked_rest_angles
+
+    def one(th0, dd, table, tt, kk, tu):
+        return release_rest_angles(params, th0, dd, table, tt, speed_scale=kk, turn=tu)
+
+    return tracked_rest_angles(one, tables, gain, theta0, d, t, k, turn)
 
 
 def score(params, theta0, theta_d, forcing, d, t, delta, noise, n, seed, short_weight):

@@ -16,6 +16,13 @@ models it, so that the replay judges the prediction on an independent physics en
   is linear over a step), and the arm tracks the filtered reference by the default computed
   torque.
 
+The per-step engine holds each step's torque over the step (MuJoCo's ``qfrc_applied``): a
+servo's damping is then explicit, its fastest mode decays by 1 − λ dt per step and chatters at
+the step rate once λ dt > 2 (λ: :func:`jaxpivot.timing.tracking.closed_loop_step`'s 1/λ; on
+exp3's turned pose the wrist's λ ≈ 2.7e4 1/s, at dt = 1e-4 s a chatter of ±0.2 rad/s that asked
+for 1.8x the wrist's effort limit where the continuous servo needs 0.11x). :func:`servo_step`
+gives the step the replay runs a servo at: ``dt`` divided until λ dt ≤ ``SERVO_STEP``.
+
 The latency L of every kind delays the set-points: the reference is built from L earlier
 (:func:`jaxpivot.sim._replay_engine.pivot_reference`'s ``latency``). The motor supplies τ
 clipped at the effort limits; the springs of ``robot.gravity_compensated`` carry their static
@@ -23,6 +30,8 @@ gravity load as before.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -35,7 +44,11 @@ from jaxpivot.arm.controller import (
 )
 from jaxpivot.errors import InvalidInputError
 
-__all__ = ["describe", "engine_for", "feed_forward", "lag_reference", "lagged", "resolve"]
+__all__ = ["SERVO_STEP", "describe", "engine_for", "feed_forward", "lag_reference", "lagged",
+           "resolve", "servo_step"]
+
+SERVO_STEP = 1.5
+"""The largest λ dt a servo is stepped at (its explicit damping is stable below 2)."""
 
 
 def resolve(robot, controller) -> Controller:
@@ -55,6 +68,20 @@ def resolve(robot, controller) -> Controller:
         raise InvalidInputError(f"the controller's gains must have one value or {n} (one per "
                                 f"joint), got shapes {[g.shape for g in gains]}")  # fmt: skip
     return controller
+
+
+def servo_step(robot, ctrl: Controller, trajectories, dt: float, gain: float = 1.0) -> float:
+    """MuJoCo's time step for replaying ``trajectories`` under ``ctrl``: ``dt`` (s) itself unless
+    ``ctrl`` is a servo whose stiffest closed-loop mode, its gains scaled by ``gain`` (≥ 1: the
+    largest drawn factor), has λ dt > ``SERVO_STEP`` (module docstring); then ``dt / k`` with the
+    smallest whole k that brings it there."""
+    if not isinstance(ctrl, Servo):
+        return float(dt)
+    from jaxpivot.timing.tracking import closed_loop_step
+
+    h = min(closed_loop_step(robot, ctrl, tr, math.inf) for tr in trajectories)
+    lam = max(float(gain), 1.0) / h
+    return float(dt) / max(1, math.ceil(lam * float(dt) / SERVO_STEP - 1e-9))
 
 
 def engine_for(engine, ctrl, engines, *, gains_drawn: bool = False) -> str:

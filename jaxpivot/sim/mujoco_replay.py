@@ -303,6 +303,7 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
                         gains_drawn=bool(n) and bool(getattr(noise, "tracking_gain", 0.0)))
     if tail not in TAILS:
         raise InvalidInputError(f"tail must be one of {', '.join(TAILS)}, got {tail!r}")
+    asked, dt = dt, _servo_dt(robot, ctrl, rp, dt, noise if n else None)
     arm = build_arm_model(robot, rp.params, dt=dt)
     opts = {"controller": ctrl, "t_swing_max": float(t_swing_max)}
     pivots, runs = [], []
@@ -332,12 +333,26 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
                              tail=tail)  # fmt: skip
         mc = dataclasses.replace(mc, release_sigma=sigma)
     notes = rp.notes + _fixed_notes(rp.params)
+    if dt < asked:
+        notes += (f"MuJoCo stepped at {dt:.3g} s, not {asked:g} s: the servo's stiffest mode "
+                  "needs it (jaxpivot.sim._replay_control.servo_step)",)
     return ReplayReport(rp.scene, rp.source, rp.delta, float(dt), tuple(pivots), mc, notes,
                         time.perf_counter() - t_start, describe(ctrl))  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------
 # pieces
+
+
+def _servo_dt(robot, ctrl, rp, dt, noise) -> float:
+    """The time step to run (s): ``dt`` checked, divided under a servo whose fastest mode (its
+    gains up to 1 + 3 sigma of a drawn gain error) it would step unstably
+    (:func:`jaxpivot.sim._replay_control.servo_step`)."""
+    from jaxpivot.sim._replay_control import servo_step
+    from jaxpivot.sim.mujoco_model import _check_dt
+
+    gain = 1.0 + 3.0 * float(getattr(noise, "tracking_gain", 0.0) or 0.0)
+    return servo_step(robot, ctrl, [p.trajectory for p in rp.pivots], _check_dt(dt), gain)
 
 
 def _noise(noise, n):

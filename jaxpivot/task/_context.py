@@ -204,11 +204,15 @@ def signed_phi(v, R, theta) -> float:
 
 
 def timed_path(ctx: PlanningContext, path, end_speed: float, stage: str, *,
-               require: str | None = None):
+               require: str | None = None, reserve: bool = True):
     """The timing law on ``path`` ((N, n), rad) ending at gripper speed ``end_speed`` (m/s),
     with the context's grid and timing options, shown as ``stage`` and counted in
     ``ctx.timings.timing``. With ``require`` (a prefix for the reason) an infeasible
-    trajectory raises CandidateFailed instead of being returned."""
+    trajectory raises CandidateFailed instead of being returned. With ``reserve`` (the
+    default) a feasible rest-to-rest trajectory (``end_speed`` 0) is slowed for the robot
+    file's servo (:func:`servo_reserve`; unchanged under any other controller): every segment
+    the plan executes; pass False for a timing that is only measured (a probe, the base of the
+    braking pivot's timing family, whose members get their own reserve)."""
     from jaxpivot.timing.law import time_path
 
     ctx.stages.step(stage)
@@ -217,7 +221,28 @@ def timed_path(ctx: PlanningContext, path, end_speed: float, stage: str, *,
     ctx.timings.timing += time.perf_counter() - t0
     if require is not None and not traj.feasible:
         raise TimingInfeasible(f"{require}timing law infeasible ({traj.reason}): {traj.message}")
+    if reserve and end_speed == 0.0 and traj.feasible:
+        traj = servo_reserve(ctx, traj)
     return traj
+
+
+EXECUTED_TAIL = 0.3  # s of the predicted execution after the reference's end (a servo's lag)
+
+
+def servo_reserve(ctx: PlanningContext, traj):
+    """``traj`` slowed until the robot file's servo stays within the effort limits with the
+    arm 3 sigma of the noise model's speed error fast (:mod:`jaxpivot.timing.servo_reserve`);
+    ``traj`` itself otherwise. Raises CandidateFailed where no slowdown fits."""
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.errors import TimingError
+    from jaxpivot.timing.servo_reserve import fit_servo_effort
+
+    noise = ctx.action_options.get("noise")  # None (a caller's "no model"): the paper's
+    sigma = float((NoiseModel.paper() if noise is None else noise).speed)
+    try:
+        return fit_servo_effort(ctx.robot, traj, sigma, tail=EXECUTED_TAIL).trajectory
+    except TimingError as e:
+        raise CandidateFailed(str(e)) from None
 
 
 def pivot_position(robot, q) -> np.ndarray:

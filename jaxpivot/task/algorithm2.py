@@ -104,7 +104,7 @@ def pivot_at_end(ctx: PlanningContext, path, theta0: float, t_start: float,
     g_p, alpha = rb.gravity_in_plane(q_end)
     end = end_direction(ctx, path, theta0)
     v_hat, g_ratio, c, R = end.v_hat, end.gripper_ratio, end.cos_phi, end.R
-    probe = timed_path(ctx, path, 0.0, "timing (fastest stop)")
+    probe = timed_path(ctx, path, 0.0, "timing (fastest stop)", reserve=False)
     r = float(np.asarray(ctx.params.r))
     _, norm = transmission.planar_projection(v_hat, R)
     # the fastest pivot speed the limits allow -> the fastest omega0 (eqs. 7, 9)

@@ -36,9 +36,11 @@ import numpy as np
 
 from jaxpivot.pivot.batching import table_bucket
 from jaxpivot.task._context import (
+    EXECUTED_TAIL,
     CandidateFailed,
     PlanningContext,
     end_direction,
+    servo_reserve,
     signed_phi,
     timed_path,
 )
@@ -87,9 +89,6 @@ def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: b
                    omega=ch.omega[:, :2], omega_dot=ch.omega_dot_z)  # fmt: skip
 
 
-EXECUTED_TAIL = 0.3  # s of the predicted execution after the reference's end (a servo's lag)
-
-
 def executed_motion(robot, traj):
     """What the arm executes of ``traj`` under the robot file's controller: ``traj`` itself
     unless that is a servo (:class:`jaxpivot.arm.controller.Servo`); then the servo's predicted
@@ -106,22 +105,6 @@ def executed_motion(robot, traj):
     return executed_trajectory(ex, traj)
 
 
-def servo_reserve(ctx: PlanningContext, traj):
-    """``traj`` slowed until the robot file's servo stays within the effort limits with the
-    arm 3 sigma of the noise model's speed error fast (:mod:`jaxpivot.timing.servo_reserve`);
-    ``traj`` itself otherwise. Raises CandidateFailed where no slowdown fits."""
-    from jaxpivot.action.noise import NoiseModel
-    from jaxpivot.errors import TimingError
-    from jaxpivot.timing.servo_reserve import fit_servo_effort
-
-    noise = ctx.action_options.get("noise")  # None (a caller's "no model"): the paper's
-    sigma = float((NoiseModel.paper() if noise is None else noise).speed)
-    try:
-        return fit_servo_effort(ctx.robot, traj, sigma, tail=EXECUTED_TAIL).trajectory
-    except TimingError as e:
-        raise CandidateFailed(str(e)) from None
-
-
 def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, float]:
     """(lo, hi, t_peak), s: release times from LEAD s before the last instant at the peak
     pivot speed (the end of a cruise) to the end; never before the finger command could be
@@ -135,16 +118,23 @@ def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, flo
         raise CandidateFailed(str(e)) from None
 
 
-def _release(ctx: PlanningContext, theta0: float, forcing, window, screen: bool = False):
+def _release(ctx: PlanningContext, theta0: float, forcing, window, screen: bool = False,
+             traj=None):
     """The release on ``forcing`` over ``window`` (s); with ``screen`` a cheap one (SCREEN's
-    budgets) that only ranks the timing family's members. Raises CandidateFailed."""
+    budgets) that only ranks the timing family's members. With ``traj`` (the reference the
+    table's motion executes) and not ``screen``, a noise model's tracking errors are drawn
+    through the robot file's controller (:mod:`jaxpivot.task.tracking_tables`). Raises
+    CandidateFailed."""
     from jaxpivot.action.noise import NoiseModel
     from jaxpivot.action.release import solve_release
+    from jaxpivot.task.tracking_tables import tracked_noise
 
     ctx.stages.step("release (screen)" if screen else "release")
     integ = ctx.scene.integration
     options = {**ctx.action_options, **(SCREEN if screen else {})}
     noise = options.pop("noise", NoiseModel.paper())
+    if traj is not None and not screen:
+        noise = tracked_noise(ctx.robot, traj, forcing, noise)
     t0 = time.perf_counter()
     try:
         act = solve_release(ctx.params, theta0, ctx.scene.theta_d, forcing, d_set=integ.d_set,
@@ -196,7 +186,7 @@ def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
             m = m._replace(trajectory=servo_reserve(ctx, m.trajectory))
             lo, hi, t_peak = _release_window(ctx.robot, m.trajectory, ctx.robot.finger_delay)
             forcing = forcing_table(ctx.robot, executed_motion(ctx.robot, m.trajectory), lo)
-            act = _release(ctx, theta0, forcing, (lo, hi), screen=screen)
+            act = _release(ctx, theta0, forcing, (lo, hi), screen=screen, traj=m.trajectory)
         except CandidateFailed as e:
             reasons.append(f"{e} ({_member(m.share, m.brake)})")
             continue
@@ -218,7 +208,8 @@ def _final(ctx: PlanningContext, theta0: float, c: FamilyRelease, family) -> Any
     """The member's release in full (solved again where ``c`` holds the screen's), with
     ``info["speed_share"]`` and the family's screened estimates ``info["family"]``; raises
     CandidateFailed."""
-    act = _release(ctx, theta0, c.forcing, c.window) if c.screened else c.action
+    act = _release(ctx, theta0, c.forcing, c.window, traj=c.trajectory) if c.screened else \
+        c.action
     pairs, members = family
     return dataclasses.replace(act, info={**act.info, "speed_share": c.share,
                                           "brake_share": c.brake, "family": pairs,
@@ -302,7 +293,7 @@ def _options(ctx: PlanningContext, path, theta0: float, reasons: list[str]) -> l
     from jaxpivot.task.records import StrategyAttempt
     from jaxpivot.task.runup import run_up, velocity_limited
 
-    optimum = timed_path(ctx, path, 0.0, "timing (rest to rest)", require="")
+    optimum = timed_path(ctx, path, 0.0, "timing (rest to rest)", require="", reserve=False)
     direct = _Option(path, *_family_releases(ctx, path, theta0, optimum, reasons))
     out = [direct]
     if not ctx.run_ups or direct.ranked[0].share < 1.0:
@@ -314,7 +305,8 @@ def _options(ctx: PlanningContext, path, theta0: float, reasons: list[str]) -> l
         try:
             run = run_up(ctx, path, theta0, length)
             run = run._replace(hold_margin=_carry_hold(ctx, run.back, theta0))
-            opt = timed_path(ctx, run.pivot_path, 0.0, "timing (run-up)", require="")
+            opt = timed_path(ctx, run.pivot_path, 0.0, "timing (run-up)", require="",
+                             reserve=False)  # fmt: skip
             got = _Option(run.pivot_path, *_family_releases(ctx, run.pivot_path, theta0, opt,
                                                             []), run)  # fmt: skip
         except CandidateFailed as e:

@@ -33,7 +33,7 @@ from jaxpivot.errors import TimingInputError
 from jaxpivot.timing.torque import motor_gravity, motor_torques
 from jaxpivot.timing.trajectory import Trajectory
 
-__all__ = ["Execution", "executed_trajectory", "predict_execution"]
+__all__ = ["Execution", "closed_loop_step", "executed_trajectory", "predict_execution"]
 
 
 class Execution(NamedTuple):
@@ -83,8 +83,10 @@ def _reference(traj, times: np.ndarray):
     return q, qd, qdd
 
 
-def _step_size(robot, ctrl, traj, dt: float) -> float:
-    """The RK4 step: ≤ ``dt`` and ≤ 1/λ of the stiffest closed-loop mode (module docstring)."""
+def closed_loop_step(robot, ctrl, traj, dt: float) -> float:
+    """The RK4 step: ≤ ``dt`` and ≤ 1/λ of the stiffest closed-loop mode (module docstring),
+    s; λ (1/s) over 5 poses of ``traj`` for a servo (the largest eigenvalue of
+    √Kd M⁻¹ √Kd, and √ of √Kp M⁻¹ √Kp's), from the gains for computed torque and a lag."""
     if isinstance(ctrl, FirstOrderLag):
         return min(dt, 0.5 * float(np.min(ctrl.time_constant)))
     if isinstance(ctrl, ComputedTorque):
@@ -164,7 +166,7 @@ def predict_execution(robot, traj, controller: Controller | None = None, *, dt: 
     if not (np.isfinite(T) and T > 0.0 and np.isfinite(dt) and dt > 0.0):
         raise TimingInputError(f"predict_execution needs t_end > 0 s and dt > 0 s; got "
                                f"t_end={T!r}, dt={dt!r}")
-    h = _step_size(robot, ctrl, traj, float(dt))
+    h = closed_loop_step(robot, ctrl, traj, float(dt))
     K = max(int(np.ceil(T / h)), 1)
     h = T / K
     half = np.arange(2 * K + 1) * (0.5 * h)               # the RK4 stage times
