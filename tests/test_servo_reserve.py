@@ -193,3 +193,85 @@ def test_the_replay_steps_a_servo_within_its_fastest_mode(servo_case):
     assert rep.dt < coarse and any("servo's stiffest mode" in n for n in rep.notes)
     np.testing.assert_allclose(rep.pivots[0].torque_ratio, ref.pivots[0].torque_ratio, atol=0.03)
     assert rep.pivots[0].theta_f == pytest.approx(ref.pivots[0].theta_f, abs=np.radians(0.05))
+
+
+# --- the release's Monte Carlo under the servo's tracking errors -----------------------------
+
+
+def _release_args(plan):
+    piv, sc = plan.pivots[0], plan.scene_data
+    return (sc.object.params, piv.theta0, sc.theta_d, piv.stop.forcing, np.array([piv.d]),
+            np.array([piv.stop.t_release]), sc.integration.delta)  # fmt: skip
+
+
+def test_the_release_monte_carlo_draws_the_servo_tracking_errors(servo_case):
+    # before, the release solver's Monte Carlo ignored tracking_gain and latency_jitter: the
+    # planned release was judged as if the servo ran the nominal gains on time
+    from jaxpivot.action._release_mc import release_rest_angles, success_rates
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.action.tracking_mc import TrackedNoise, tracked_rest_angles
+    from jaxpivot.task.braking import forcing_table
+    from jaxpivot.task.tracking_tables import tracked_noise
+
+    plan, robot = servo_case
+    args, traj = _release_args(plan), _pivot_trajectory(plan)
+
+    def table(tr, t0):
+        return forcing_table(robot, tr, t0, bucket=False)
+
+    forcing = plan.pivots[0].stop.forcing
+    base = success_rates(*args, NoiseModel.paper(), 512, 1)
+    model = NoiseModel.paper_tracking().replace(tracking_gain=0.3)
+    np.testing.assert_array_equal(success_rates(*args, model, 512, 1), base)  # no tables: old path
+    tn = tracked_noise(robot, traj, forcing, model, table)
+    assert isinstance(tn, TrackedNoise) and tn.tables.latency == pytest.approx(0.0)
+    np.testing.assert_allclose(tn.tables.factors, np.linspace(0.1, 1.9, 7), atol=1e-12)
+    assert len(tn.tables.forcings) == 7
+    assert abs(float(success_rates(*args, tn, 512, 1)[0] - base[0])) >= 0.01  # 0.611 vs 0.639
+    # each lane swung on the servo's executed motion at its gain: on a node, that node's table;
+    # between two, the blend of both
+    th0, d, t_r = args[1], float(args[4][0]), float(args[5][0])
+    gain = np.array([1.0, 1.3, 1.45, 0.7])
+    got = tracked_rest_angles(
+        lambda a, b, f, c, k, u: release_rest_angles(args[0], a, b, f, c, speed_scale=k, turn=u),
+        tn.tables, gain, th0, d, t_r, 1.0, 0.0)  # fmt: skip
+    on = [float(release_rest_angles(args[0], th0, d, tn.tables.forcings[j], t_r))
+          for j in (3, 4, 5)]  # fmt: skip
+    assert got[0] == pytest.approx(on[0], abs=1e-9) and got[1] == pytest.approx(on[1], abs=1e-9)
+    assert got[2] == pytest.approx(0.5 * (on[1] + on[2]), abs=1e-9)
+    # latency alone under computed torque: the release's own table, the arm late by the draw
+    ct = _computed_torque(robot)
+    late = tracked_noise(ct, traj, forcing, NoiseModel.paper().replace(latency_jitter=0.01), table)
+    assert late.tables.forcings[0] is forcing and late.tables.factors.tolist() == [1.0]
+    assert abs(float(success_rates(*args, late, 512, 1)[0] - base[0])) >= 0.01  # 0.656
+
+
+def test_the_planner_hands_the_tracking_draws_to_the_full_release_solve(servo_case, monkeypatch):
+    from types import SimpleNamespace
+
+    import jaxpivot.action.release as release_mod
+    from jaxpivot.action.noise import NoiseModel
+    from jaxpivot.action.tracking_mc import TrackedNoise
+    from jaxpivot.task._context import StageReporter, StageTimes
+    from jaxpivot.task.braking import _release
+
+    plan, robot = servo_case
+    seen = []
+
+    def fake(*a, noise=None, **k):
+        seen.append(noise)
+        return SimpleNamespace(feasible=True)
+
+    monkeypatch.setattr(release_mod, "solve_release", fake)
+    piv = plan.pivots[0]
+    ctx = SimpleNamespace(robot=robot, scene=plan.scene_data, params=plan.params, seed=1,
+                          stages=StageReporter(), timings=StageTimes(),
+                          action_options={"noise": NoiseModel.paper_tracking()})  # fmt: skip
+    window = (piv.stop.forcing.t0 + 0.01, piv.stop.t_release)
+    traj = _pivot_trajectory(plan)
+    _release(ctx, piv.theta0, piv.stop.forcing, window, traj=traj)
+    _release(ctx, piv.theta0, piv.stop.forcing, window, screen=True, traj=traj)
+    ctx.action_options = {"noise": NoiseModel.paper()}
+    _release(ctx, piv.theta0, piv.stop.forcing, window, traj=traj)
+    assert isinstance(seen[0], TrackedNoise) and len(seen[0].tables.forcings) == 7
+    assert type(seen[1]) is NoiseModel and type(seen[2]) is NoiseModel  # the screen; no source

@@ -134,7 +134,8 @@ def _release(ctx: PlanningContext, theta0: float, forcing, window, screen: bool 
     options = {**ctx.action_options, **(SCREEN if screen else {})}
     noise = options.pop("noise", NoiseModel.paper())
     if traj is not None and not screen:
-        noise = tracked_noise(ctx.robot, traj, forcing, noise)
+        noise = tracked_noise(ctx.robot, traj, forcing, noise,
+                              lambda tr, t0: forcing_table(ctx.robot, tr, t0, bucket=False))
     t0 = time.perf_counter()
     try:
         act = solve_release(ctx.params, theta0, ctx.scene.theta_d, forcing, d_set=integ.d_set,

@@ -31,13 +31,12 @@ def _active(noise) -> bool:
     return bool(getattr(noise, "tracking_gain", 0.0) or getattr(noise, "latency_jitter", 0.0))
 
 
-def _node_tables(robot, traj, servo, factors, t0: float) -> tuple:
-    """The forcing tables (from ``t0`` s on, no bucket) of ``traj`` executed under ``servo``
-    with its gains scaled by each of ``factors``; the last few kept (same robot, trajectory,
-    servo, factors and clock)."""
+def _node_tables(robot, traj, servo, factors, t0: float, table) -> tuple:
+    """The forcing tables (``table(executed trajectory, t0)``) of ``traj`` executed under
+    ``servo`` with its gains scaled by each of ``factors``; the last few kept (same robot,
+    trajectory, servo, factors and clock)."""
     from jaxpivot.arm.controller import perturbed
     from jaxpivot.task._context import EXECUTED_TAIL
-    from jaxpivot.task.braking import forcing_table
     from jaxpivot.timing.tracking import executed_trajectory, predict_execution
 
     key = (id(robot), id(traj), repr(servo), tuple(np.asarray(factors, float)), float(t0))
@@ -48,19 +47,20 @@ def _node_tables(robot, traj, servo, factors, t0: float) -> tuple:
     out = []
     for g in factors:
         ex = predict_execution(robot, traj, perturbed(servo, float(g)), t_end=t_end)
-        out.append(forcing_table(robot, executed_trajectory(ex, traj), t0, bucket=False))
+        out.append(table(executed_trajectory(ex, traj), t0))
     while len(_CACHE) >= _CACHE_SIZE:
         _CACHE.pop(next(iter(_CACHE)))
     _CACHE[key] = (robot, traj, tuple(out))
     return tuple(out)
 
 
-def tracked_noise(robot, traj, forcing, noise):
+def tracked_noise(robot, traj, forcing, noise, table):
     """``noise`` with the executed motions of ``traj`` (the pivot's reference, rest to rest)
     under the robot file's controller attached for the release's Monte Carlo (module
     docstring); ``forcing``: the release's table (the executed motion at the robot file's
-    gains, from the release window's start). ``noise`` itself where it is None or has no
-    tracking source."""
+    gains, from the release window's start); ``table(trajectory, t0)``: the forcing table of
+    a motion from ``t0`` s on on ``forcing``'s grid (the braking pivot's ``forcing_table``
+    without the bucket). ``noise`` itself where it is None or has no tracking source."""
     if noise is None or not _active(noise):
         return noise
     from jaxpivot.action.tracking_mc import TrackingTables, tracked
@@ -72,5 +72,5 @@ def tracked_noise(robot, traj, forcing, noise):
     factors, tables = np.ones(1), (forcing,)
     if isinstance(ctrl, Servo) and noise.tracking_gain:
         factors = gain_nodes(np.ones(1), noise.tracking_gain)
-        tables = _node_tables(robot, traj, ctrl, factors, float(forcing.t0))
+        tables = _node_tables(robot, traj, ctrl, factors, float(forcing.t0), table)
     return tracked(noise, TrackingTables(factors, tables, float(ctrl.latency)))
