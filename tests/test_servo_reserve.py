@@ -266,7 +266,8 @@ def test_the_planner_hands_the_tracking_draws_to_the_full_release_solve(servo_ca
     piv = plan.pivots[0]
     ctx = SimpleNamespace(robot=robot, scene=plan.scene_data, params=plan.params, seed=1,
                           stages=StageReporter(), timings=StageTimes(),
-                          action_options={"noise": NoiseModel.paper_tracking()})  # fmt: skip
+                          action_options={"noise": NoiseModel.paper_tracking().replace(
+                              tracking_gain=0.3)})  # fmt: skip  (the test above's gain nodes)
     window = (piv.stop.forcing.t0 + 0.01, piv.stop.t_release)
     traj = _pivot_trajectory(plan)
     _release(ctx, piv.theta0, piv.stop.forcing, window, traj=traj)
