@@ -22,9 +22,11 @@ largest motor torque demand over the effort limits, and the replay's wall time (
 
 ``--servo-plan`` (instead of the rows above): plan each scene for a robot file whose
 controller is the gravity-compensated servo without feed-forward (Kp 3000, Kd 100; a copy of
-robots/ with that ``[controller]`` table; the planner slows the timing until the servo's
-predicted torques fit the limits at 1 + 3 sigma of the speed error,
-:mod:`jaxpivot.timing.servo_reserve`), replay it in MuJoCo under that servo and print the
+robots/ with that ``[controller]`` table; the planner slows every rest-to-rest timing it
+executes until the servo's predicted torques fit the limits at 1 + 3 sigma of the speed error,
+:mod:`jaxpivot.timing.servo_reserve`), replay it in MuJoCo under that servo (MuJoCo's step
+divided where the servo's fastest mode needs it, ``jaxpivot.sim._replay_control.servo_step``)
+and print the
 plan's predicted rest minus theta_d, the replay's rest minus theta_d and minus the prediction
 (deg), the largest tracking error and motor torque demand over the effort limits. With
 ``--mc N`` also the single-shot success of N ``simulate`` samples and of N MuJoCo Monte Carlo
