@@ -29,7 +29,7 @@ from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.gain_nodes import delays, node_weights
 
-__all__ = ["TrackedNoise", "TrackingTables", "draws", "tracked", "tracked_rest_angles"]
+__all__ = ["TrackedNoise", "TrackingTables", "draws", "shift", "tracked", "tracked_rest_angles"]
 
 
 class TrackingTables(NamedTuple):
