@@ -29,6 +29,7 @@ import threading
 from collections.abc import Iterator
 
 _STATE = {"interrupted": False}
+_PENDING: list[threading.Timer] = []  # redeliveries not yet fired (cancelled when a block ends)
 _REDELIVER_S = 0.005  # s: when a swallowed interrupt is raised again (the hook has returned)
 
 
@@ -66,6 +67,7 @@ def _unraisable(previous):
             # hook, it would be "ignored" once more
             timer = threading.Timer(_REDELIVER_S, _thread.interrupt_main, (signal.SIGINT,))
             timer.daemon = True  # an exit does not wait for it
+            _PENDING.append(timer)
             timer.start()
             return
         previous(unraisable)
@@ -91,6 +93,10 @@ def installed(*, restore: bool = True) -> Iterator[None]:
     try:
         yield
     finally:
+        # a redelivery still pending (its thread starved on a loaded machine) must not land
+        # after the block, in whatever the caller runs next
+        while _PENDING:
+            _PENDING.pop().cancel()
         sys.unraisablehook = old_hook
         if restore:
             signal.signal(signal.SIGINT, old_handler if old_handler is not None
