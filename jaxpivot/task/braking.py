@@ -11,16 +11,22 @@ and the object is released during the final deceleration:
    action: a release during a cruise does not feel the release instant's jitter.
 2. The gripper's motion along each (Pinocchio, :mod:`jaxpivot.arm.motion`), sampled every
    ``TABLE_DT`` s, becomes the pivot side's :class:`~jaxpivot.pivot.forcing.Forcing` table on
-   the segment's clock, padded with rest samples to a bucket size (so that plans share shapes).
+   the segment's clock, padded with rest samples to a bucket size (so that plans share shapes;
+   :mod:`jaxpivot.task.forcing_tables`).
 3. On each the release (d, t_release) is chosen by
    :func:`jaxpivot.action.release.solve_release` over the window from ``LEAD`` s before the
    last instant at the peak pivot-point speed (the end of the cruise) to the arm's rest, robust
    to the scene's noise model; the likeliest success of the family is kept (its share and the
-   family's estimates in ``action.info``). The finger command goes out ``finger_delay`` s
-   before.
+   family's estimates in ``action.info``; :mod:`jaxpivot.task.family_release`). The finger
+   command goes out ``finger_delay`` s before.
 4. Checks: the carrying grip at ``d_hold`` holds the object against gravity and the gripper's
    pseudo-forces from the segment start to the release (the margin is reported); the object
-   does not hit anything while it swings, at the arm's pose at each instant of the swing.
+   does not hit anything while it swings, at the arm's pose at each instant of the swing
+   (:mod:`jaxpivot.task.stop_checks`).
+
+This module puts them together: the options (the path as planned, run-ups) ranked, the first
+member whose full release and checks pass, and the segments and pivot event it makes. It also
+offers the names of its parts under their old addresses (``braking.forcing_table``, ...).
 
 Angles in rad, lengths in m, times in s from the segment start, world = robot base frame.
 """
@@ -29,12 +35,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from jaxpivot.pivot.batching import table_bucket
 from jaxpivot.task._context import (
     EXECUTED_TAIL,
     CandidateFailed,
@@ -45,215 +49,27 @@ from jaxpivot.task._context import (
     timed_path,
 )
 from jaxpivot.task._context import pivot_position as _pivot_position
+from jaxpivot.task.family_release import (
+    LEAD,
+    SCREEN,
+    FamilyRelease,
+    _family_releases,
+    _final,
+    _member,
+)
+from jaxpivot.task.family_release import _release as _release
+from jaxpivot.task.family_release import _release_window as _release_window
+from jaxpivot.task.forcing_tables import TABLE_DT, executed_motion, forcing_table, sample_motion
 from jaxpivot.task.records import GripperEvent, PivotEvent, ReleaseStop, Segment
+from jaxpivot.task.stop_checks import CARRY_DT, _carry_hold, _check_swing, _hold
 
-TABLE_DT = 1e-3  # s between forcing samples
-CARRY_DT = 5e-3  # s between the samples of the grip check
-LEAD = 0.1  # s before the last instant at the peak speed where the release window opens
-# the release solver's budgets when it only ranks the family's members (the one tried first
-# is solved again in full): 16 distances x 32 times, 64 draws, 4 candidates, ranked on the
-# screen's own scores (no refinement, no further Monte Carlo: solve_release's refine=False)
-SCREEN = {"n_d": 16, "n_times": 32, "n_samples": 64, "n_candidates": 4, "refine": False}
-_SWING_CHECKS = 24  # instants of the swing checked for collisions
-
-
-def sample_motion(robot, traj, times):
-    """The plane channels (:class:`jaxpivot.arm.motion.PlaneChannels`) at ``times`` (s, (M,),
-    within the trajectory; a time past its end gives the final pose at rest)."""
-    from jaxpivot.arm.motion import gripper_motion, plane_channels
-
-    T = float(traj.duration)
-    q, qd, qdd = traj.sample(np.minimum(times, T))
-    after = np.asarray(times) > T + 1e-12
-    qd[after], qdd[after] = 0.0, 0.0
-    return plane_channels(gripper_motion(robot, q, qd, qdd), robot.gravity)
-
-
-def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: bool = True):
-    """The :class:`~jaxpivot.pivot.forcing.Forcing` table of ``traj`` from ``t_from`` (s) on.
-
-    Samples every ``dt`` s on a grid that ends exactly at the trajectory's end (its last row
-    holds the left limits there; the arm is at rest from then on). With ``bucket`` the table
-    reaches further back, to a bucket size of samples (the state at t = 0 repeated before the
-    start), so that plans share table shapes; releases never fall in that part.
-    """
-    from jaxpivot.pivot.forcing import Forcing
-
-    T = float(traj.duration)
-    n = max(int(math.ceil((T - t_from) / dt - 1e-9)), 1)
-    K = table_bucket(n + 1) if bucket else n + 1
-    times = T - dt * (K - 1) + dt * np.arange(K)
-    before = int(np.count_nonzero(times < 0.0))  # rows before the start: the state at t = 0
-    ch = sample_motion(robot, traj, np.concatenate([[0.0], np.minimum(times[before:], T)]))
-    ch = type(ch)(*(np.concatenate([np.repeat(x[:1], before, axis=0), x[1:]]) for x in ch))
-    return Forcing(t0=float(times[0]), dt=float(dt), gravity=ch.gravity, accel=ch.accel,
-                   omega=ch.omega[:, :2], omega_dot=ch.omega_dot_z)  # fmt: skip
-
-
-def executed_motion(robot, traj):
-    """What the arm executes of ``traj`` under the robot file's controller: ``traj`` itself
-    unless that is a servo (:class:`jaxpivot.arm.controller.Servo`); then the servo's predicted
-    response (:func:`jaxpivot.timing.tracking.predict_execution` until ``EXECUTED_TAIL`` s
-    after the end, as a trajectory), so that the release is chosen on the motion the arm makes."""
-    from jaxpivot.arm.controller import Servo
-
-    ctrl = getattr(getattr(robot, "spec", None), "controller", None)
-    if not isinstance(ctrl, Servo):
-        return traj
-    from jaxpivot.timing.tracking import executed_trajectory, predict_execution
-
-    ex = predict_execution(robot, traj, ctrl, t_end=float(traj.duration) + EXECUTED_TAIL)
-    return executed_trajectory(ex, traj)
-
-
-def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, float]:
-    """(lo, hi, t_peak), s: release times from LEAD s before the last instant at the peak
-    pivot speed (the end of a cruise) to the end; never before the finger command could be
-    sent (``finger_delay``; :func:`jaxpivot.timing.release_family.release_window`)."""
-    from jaxpivot.errors import TimingInputError
-    from jaxpivot.timing.release_family import release_window
-
-    try:
-        return release_window(robot, traj, finger_delay, LEAD)
-    except TimingInputError as e:
-        raise CandidateFailed(str(e)) from None
-
-
-def _release(ctx: PlanningContext, theta0: float, forcing, window, screen: bool = False,
-             traj=None):
-    """The release on ``forcing`` over ``window`` (s); with ``screen`` a cheap one (SCREEN's
-    budgets) that only ranks the timing family's members. With ``traj`` (the reference the
-    table's motion executes) and not ``screen``, a noise model's tracking errors are drawn
-    through the robot file's controller (:mod:`jaxpivot.task.tracking_tables`). Raises
-    CandidateFailed."""
-    from jaxpivot.action.noise import NoiseModel
-    from jaxpivot.action.release import solve_release
-    from jaxpivot.task.tracking_tables import tracked_noise
-
-    ctx.stages.step("release (screen)" if screen else "release")
-    integ = ctx.scene.integration
-    options = {**ctx.action_options, **(SCREEN if screen else {})}
-    noise = options.pop("noise", NoiseModel.paper())
-    if traj is not None and not screen:
-        noise = tracked_noise(ctx.robot, traj, forcing, noise,
-                              lambda tr, t0: forcing_table(ctx.robot, tr, t0, bucket=False))
-    t0 = time.perf_counter()
-    try:
-        act = solve_release(ctx.params, theta0, ctx.scene.theta_d, forcing, d_set=integ.d_set,
-                            window=window, delta=integ.delta, noise=noise, seed=ctx.seed,
-                            **options)  # fmt: skip
-    finally:
-        ctx.timings.action += time.perf_counter() - t0
-    if not act.feasible:
-        raise CandidateFailed(act.reason)
-    return act
-
-
-class FamilyRelease(NamedTuple):
-    """The release solved on one timing of the family (:mod:`jaxpivot.timing.release_family`)."""
-
-    share: float  # the cruise cap, share of the time optimum's peak speed (1: the optimum)
-    trajectory: Any  # the member's rest-to-rest Trajectory
-    forcing: Any  # its Forcing table from the release window's start
-    action: Any  # the ReleaseAction solved on it (info["speed_share"], info["family"])
-    t_peak: float  # s: the last instant at the peak pivot speed
-    window: tuple[float, float] = (math.nan, math.nan)  # s: the release window
-    screened: bool = False  # the action is the screen's (solve again before use)
-    brake: float = 1.0  # the braking's share of the limits' room (1: time-optimal)
-
-
-def _member(share: float, brake: float = 1.0) -> str:
-    """The family member named in a reason."""
-    out = "the time optimum" if share >= 1.0 else f"a cruise at {share:.2f} of its peak speed"
-    return out if brake >= 1.0 else f"{out}, braking at {brake:.2f} of the limits"
-
-
-def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
-                     reasons: list[str]) -> tuple[list[FamilyRelease], tuple]:  # fmt: skip
-    """The release solved on every timing of the family (``ctx.speed_shares``), the likeliest
-    success first (the widest margin without noise; the optimum first on ties); the family's
-    (share, success probability) pairs go in each action's ``info["family"]``. With more than
-    one member the ranking is the screen's (cheap solves, ``SCREEN``; ``screened`` set: see
-    :func:`_final`). Members whose release fails append their reason to ``reasons``."""
-    from jaxpivot.timing.release_family import timing_family
-
-    ctx.stages.step("timing (release speeds)")
-    t0 = time.perf_counter()
-    members = timing_family(ctx.robot, path, ctx.speed_shares, brakes=ctx.brake_shares,
-                            optimum=optimum, n_grid=ctx.n_grid, **ctx.timing_options)  # fmt: skip
-    ctx.timings.timing += time.perf_counter() - t0
-    out, screen = [], len(members) > 1
-    for m in members:
-        try:
-            m = m._replace(trajectory=servo_reserve(ctx, m.trajectory))
-            lo, hi, t_peak = _release_window(ctx.robot, m.trajectory, ctx.robot.finger_delay)
-            forcing = forcing_table(ctx.robot, executed_motion(ctx.robot, m.trajectory), lo)
-            act = _release(ctx, theta0, forcing, (lo, hi), screen=screen, traj=m.trajectory)
-        except CandidateFailed as e:
-            reasons.append(f"{e} ({_member(m.share, m.brake)})")
-            continue
-        out.append(FamilyRelease(m.share, m.trajectory, forcing, act, t_peak, (lo, hi), screen,
-                                 m.brake))  # fmt: skip
-    if not out:
-        raise CandidateFailed("; ".join(reasons) if len(reasons) > 1 else reasons[0])
-    family = tuple((c.share, c.action.success_probability) for c in out)
-    members = tuple((c.share, c.brake, c.action.success_probability) for c in out)
-
-    def key(c):
-        p = c.action.success_probability
-        return -(c.action.margin if p is None else p)
-
-    return sorted(out, key=key), (family, members)  # stable: the optimum first on ties
-
-
-def _final(ctx: PlanningContext, theta0: float, c: FamilyRelease, family) -> Any:
-    """The member's release in full (solved again where ``c`` holds the screen's), with
-    ``info["speed_share"]`` and the family's screened estimates ``info["family"]``; raises
-    CandidateFailed."""
-    act = _release(ctx, theta0, c.forcing, c.window, traj=c.trajectory) if c.screened else \
-        c.action
-    pairs, members = family
-    return dataclasses.replace(act, info={**act.info, "speed_share": c.share,
-                                          "brake_share": c.brake, "family": pairs,
-                                          "family_members": members})  # fmt: skip
-
-
-def _hold(ctx: PlanningContext, traj, theta0: float, t_release: float) -> float:
-    """The grip check from the segment start to the release: the margin, N m (raises
-    CandidateFailed when the object would slip at d_hold)."""
-    from jaxpivot.pivot.stop import hold_margin
-
-    d_hold = ctx.robot.d_hold
-    carry = forcing_table(ctx.robot, traj, 0.0, dt=CARRY_DT)
-    margin = float(hold_margin(ctx.params, theta0, d_hold, carry, t_stop=t_release))
-    if not margin >= 0.0:
-        raise CandidateFailed(f"the carrying grip slips: at d_hold = {d_hold * 1e3:.2f} mm static "
-                              f"friction falls {-margin:.3g} N m short of the torque on the "
-                              f"object before the release")  # fmt: skip
-    return margin
-
-
-def _carry_hold(ctx: PlanningContext, traj, theta0: float) -> float:
-    """The carrying grip's margin (N m) all along ``traj`` (a run-up's back-off); raises
-    CandidateFailed where the object would slip at d_hold."""
-    from jaxpivot.pivot.stop import hold_margin
-
-    carry = forcing_table(ctx.robot, traj, 0.0, dt=CARRY_DT)
-    margin = float(hold_margin(ctx.params, theta0, float(ctx.robot.d_hold), carry))
-    if not margin >= 0.0:
-        raise CandidateFailed(f"run-up: the grip slips on the back-off ({-margin:.3g} N m short)")
-    return margin
-
-
-def _check_swing(ctx: PlanningContext, traj, t, theta) -> None:
-    """The object must not hit anything while it swings, with the arm where it is then."""
-    T = float(traj.duration)
-    idx = np.unique(np.linspace(0, len(t) - 1, _SWING_CHECKS).round().astype(int))
-    q = traj.sample(np.minimum(np.asarray(t)[idx], T))[0]
-    for qi, th in zip(q, np.asarray(theta)[idx], strict=True):
-        if not ctx.checker.is_free(qi, object_angle=float(th)):
-            raise CandidateFailed(f"the object would collide while swinging through "
-                                  f"{math.degrees(th):.1f} deg during the stop")
+# the names this module has always offered (its callers and tests import them from here)
+__all__ = [
+    "CARRY_DT", "EXECUTED_TAIL", "LEAD", "SCREEN", "TABLE_DT", "FamilyRelease",
+    "PreparedBraking", "executed_motion", "finish_braking", "forcing_table",
+    "pivot_with_braking", "prepare_braking", "release_command", "sample_motion",
+    "servo_reserve",
+]  # fmt: skip
 
 
 def _impulse_equivalent(ctx: PlanningContext, traj, theta0: float, t_release: float):
