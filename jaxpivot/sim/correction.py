@@ -21,7 +21,9 @@ finger distance of ``d_set`` (the paper's five, or with the plan's continuous fi
 within delta of theta_d at the stop pose, closer together near that holding limit) the omega0'
 that lands exactly on theta_d (batched bisection on
 :func:`jaxpivot.pivot.dynamics.swing`), then the distance whose success probability is the highest
-under the noise model (Monte Carlo with common random numbers, one batched swing call).
+under the noise model (Monte Carlo with common random numbers, one batched swing call:
+:func:`jaxpivot.sim.swing_lanes.swing_flat`). The finger distances come from
+:mod:`jaxpivot.sim.correction_fingers`.
 
 Not modelled: the time the correction takes (reported, not simulated), a change of the grasp
 (pivot point, r) when the fingers close again, and errors of the back-off motion itself.
@@ -39,8 +41,6 @@ import numpy as np
 from jaxpivot.action.noise import NoiseModel, executed_omega
 from jaxpivot.angles import wrap_angle
 from jaxpivot.errors import InvalidInputError, JaxPivotError
-from jaxpivot.pivot.batching import pad_lanes, padded_length
-from jaxpivot.pivot.dynamics import swing
 from jaxpivot.pivot.params import (
     PAPER_FINGER_DISTANCES,
     PAPER_OMEGA_MAX,
@@ -49,12 +49,13 @@ from jaxpivot.pivot.params import (
 )
 from jaxpivot.sim._errors import p_within
 from jaxpivot.sim._errors import perturbed as _perturbed
+from jaxpivot.sim.correction_fingers import N_CONTINUOUS, continuous_distances, finger_set
+from jaxpivot.sim.swing_lanes import swing_flat
 
-__all__ = ["CorrectionActions", "CorrectionPlan", "ReturnLine", "continuous_distances",
-           "plan_corrections"]
+__all__ = ["N_CONTINUOUS", "CorrectionActions", "CorrectionPlan", "ReturnLine",
+           "continuous_distances", "finger_set", "plan_corrections", "swing_flat"]
 
 _ROTATIONS_DEG = (0.0, 20.0, -20.0, 40.0, -40.0, 55.0, -55.0)
-N_CONTINUOUS = 12  # finger distances a continuous correction chooses from
 _BISECTIONS = 18
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -236,30 +237,6 @@ class CorrectionPlan:
         return hits / self.n_mc
 
 
-def swing_flat(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
-    """:func:`jaxpivot.pivot.dynamics.swing` on the broadcast arguments, flattened and padded to a
-    power-of-two lane count so that batches of nearby sizes share one compilation.
-
-    Array fields of ``params`` broadcast too. Returns (theta_f, regime) as numpy arrays of the
-    broadcast shape (rad; ``Regime`` codes).
-    """
-    fields = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
-    arrays = {k: v for k, v in fields.items() if v is not None and np.ndim(v) > 0}
-    args = [np.asarray(a, float) for a in (theta0, omega0, d, g_p, alpha)]
-    shape = np.broadcast_shapes(*(a.shape for a in args), *(np.shape(v) for v in arrays.values()))
-    size = int(np.prod(shape))
-    lanes = padded_length(size, minimum=64, power_of_two=True)
-
-    def flat(a):
-        return pad_lanes(np.broadcast_to(np.asarray(a, float), shape).reshape(-1), lanes)
-
-    if arrays:
-        params = params.replace(**{k: flat(v) for k, v in arrays.items()})
-    r = swing(params, *(flat(a) for a in args), **options)
-    cut = lambda x: np.asarray(x)[:size].reshape(shape)  # noqa: E731
-    return cut(r.theta_f), cut(r.regime)
-
-
 def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None = None,
                      backoff: float = 0.15, d_set=PAPER_FINGER_DISTANCES,
                      omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
@@ -321,15 +298,8 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
     piv = plan.pivots[-1]
     d_set = finger_set(plan, robot, params, d_set, delta, piv.theta_d, piv.g_p, piv.alpha,
                        choice=finger_distances, d_range=d_range)  # fmt: skip
-    r = float(np.asarray(params.r))
-    if robot is None:
-        cap = min(omega_max, ideal_speed / r)
-        lines = {s: ReturnLine(s, 0.0 if s > 0 else math.pi, cap, ideal_speed, backoff,
-                               status="ideal") for s in (1, -1)}  # fmt: skip
-    else:
-        checker = scene.collision_checker(robot) if scene is not None else robot.collision_checker()
-        lines = {s: _return_line(robot, checker, piv.q_stop, piv.theta_d, s, backoff, r,
-                                 omega_max, angle_span) for s in (1, -1)}  # fmt: skip
+    lines = _return_lines(scene, robot, piv, float(np.asarray(params.r)), backoff, omega_max,
+                          ideal_speed, angle_span)  # fmt: skip
     out = CorrectionPlan(params, float(piv.theta_d), float(piv.theta_d), float(piv.g_p),
                          float(piv.alpha), lines, tuple(float(x) for x in d_set),
                          float(omega_max), float(delta), int(n_mc), swing_options)  # fmt: skip
@@ -337,44 +307,18 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
     return out
 
 
-def continuous_distances(params: ObjectParams, d_range, theta_d: float, delta: float,
-                         g_p: float, alpha: float, n: int = N_CONTINUOUS) -> tuple[float, ...]:
-    """``n`` finger distances (m) from the gripper's tightest grip ``d_range[0]`` up to the
-    loosest that can rest within ``delta`` of ``theta_d`` at (g_p, alpha)
-    (:func:`jaxpivot.action.holding.band_limit`), spaced as 1 - u^2 so that they crowd near
-    that limit, where the landing depends most on d."""
-    from jaxpivot.action.holding import band_limit, finger_range
-
-    lo, hi = finger_range(params, d_range, band_limit(params, theta_d, delta, g_p, alpha))
-    hi = min(hi, float(np.asarray(params.d0)) - 1e-6)  # strictly held
-    u = np.linspace(0.0, 1.0, int(n))
-    return tuple(float(x) for x in hi - (hi - lo) * u**2)
-
-
-def finger_set(plan, robot, params, d_set, delta: float, theta_d: float, g_p: float,
-               alpha: float, *, choice=None, d_range=None) -> tuple[float, ...]:
-    """The finger distances (m) a re-pivot of ``plan`` chooses from: ``choice`` (default the
-    plan's ``settings["finger_distances"]``), i.e. ``d_set``, or the continuous ones up to the
-    holding limit at (``theta_d`` rad, ``g_p`` m/s^2, ``alpha`` rad) over ``d_range`` (default
-    the robot's; where the plan's choice is continuous but no range is known, ``d_set``).
-
-    Raises InvalidInputError for an explicit continuous ``choice`` without a range."""
-    from jaxpivot.task.choices import FingerDistances, parse_choice
-
-    explicit = choice is not None
-    if not explicit:
-        choice = (getattr(plan, "settings", None) or {}).get("finger_distances", "paper")
-    if parse_choice(FingerDistances, choice, "finger_distances") == FingerDistances.PAPER:
-        return tuple(float(x) for x in d_set)
-    if d_range is None:
-        d_range = None if robot is None else getattr(robot, "d_range", None)
-    if d_range is None and not explicit:
-        return tuple(float(x) for x in d_set)  # the plan's choice, but no range known here
-    if d_range is None:
-        raise InvalidInputError("a continuous correction needs the gripper's finger range: "
-                                "pass d_range=(lo, hi) m or a robot with gripper.d_range")
-    return continuous_distances(params, d_range, float(theta_d), float(delta), float(g_p),
-                                float(alpha))  # fmt: skip
+def _return_lines(scene, robot, piv, r: float, backoff: float, omega_max: float,
+                  ideal_speed: float, angle_span: float) -> dict:  # fmt: skip
+    """``{+1: ReturnLine, -1: ReturnLine}`` at the pivot event ``piv``'s stop pose: ideal lines
+    capped at ``ideal_speed`` (m/s) without a robot, else :func:`_return_line` for each sign
+    with the scene's obstacles (none without a scene). ``r`` is the pivot radius, m."""
+    if robot is None:
+        cap = min(omega_max, ideal_speed / r)
+        return {s: ReturnLine(s, 0.0 if s > 0 else math.pi, cap, ideal_speed, backoff,
+                              status="ideal") for s in (1, -1)}  # fmt: skip
+    checker = scene.collision_checker(robot) if scene is not None else robot.collision_checker()
+    return {s: _return_line(robot, checker, piv.q_stop, piv.theta_d, s, backoff, r, omega_max,
+                            angle_span) for s in (1, -1)}  # fmt: skip
 
 
 def _scene_robot(obj):
