@@ -17,13 +17,12 @@ speed cap ``ideal_speed``. The result is cached per plan.
 
 :meth:`CorrectionPlan.solve` chooses the action for a batch of perceived angles: for every
 finger distance of ``d_set`` (the paper's five, or with the plan's continuous finger distances
-``N_CONTINUOUS`` of them from the gripper's tightest grip up to where the object can rest
-within delta of theta_d at the stop pose, closer together near that holding limit) the omega0'
-that lands exactly on theta_d (batched bisection on
-:func:`jaxpivot.pivot.dynamics.swing`), then the distance whose success probability is the highest
-under the noise model (Monte Carlo with common random numbers, one batched swing call:
-:func:`jaxpivot.sim.swing_lanes.swing_flat`). The finger distances come from
-:mod:`jaxpivot.sim.correction_fingers`.
+``N_CONTINUOUS`` of them from the gripper's tightest grip up to where the object can rest within
+delta of theta_d at the stop pose, closer together near that holding limit:
+:mod:`jaxpivot.sim.correction_fingers`) the omega0' that lands exactly on theta_d (batched
+bisection on :func:`jaxpivot.pivot.dynamics.swing`), then the distance whose success probability
+is the highest under the noise model (Monte Carlo with common random numbers, one batched swing
+call).
 
 Not modelled: the time the correction takes (reported, not simulated), a change of the grasp
 (pivot point, r) when the fingers close again, and errors of the back-off motion itself.
@@ -41,6 +40,8 @@ import numpy as np
 from jaxpivot.action.noise import NoiseModel, executed_omega
 from jaxpivot.angles import wrap_angle
 from jaxpivot.errors import InvalidInputError, JaxPivotError
+from jaxpivot.pivot.batching import pad_lanes, padded_length
+from jaxpivot.pivot.dynamics import swing
 from jaxpivot.pivot.params import (
     PAPER_FINGER_DISTANCES,
     PAPER_OMEGA_MAX,
@@ -50,10 +51,9 @@ from jaxpivot.pivot.params import (
 from jaxpivot.sim._errors import p_within
 from jaxpivot.sim._errors import perturbed as _perturbed
 from jaxpivot.sim.correction_fingers import N_CONTINUOUS, continuous_distances, finger_set
-from jaxpivot.sim.swing_lanes import swing_flat
 
 __all__ = ["N_CONTINUOUS", "CorrectionActions", "CorrectionPlan", "ReturnLine",
-           "continuous_distances", "finger_set", "plan_corrections", "swing_flat"]
+           "continuous_distances", "finger_set", "plan_corrections"]
 
 _ROTATIONS_DEG = (0.0, 20.0, -20.0, 40.0, -40.0, 55.0, -55.0)
 _BISECTIONS = 18
@@ -237,6 +237,30 @@ class CorrectionPlan:
         return hits / self.n_mc
 
 
+def swing_flat(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
+    """:func:`jaxpivot.pivot.dynamics.swing` on the broadcast arguments, flattened and padded to a
+    power-of-two lane count so that batches of nearby sizes share one compilation.
+
+    Array fields of ``params`` broadcast too. Returns (theta_f, regime) as numpy arrays of the
+    broadcast shape (rad; ``Regime`` codes).
+    """
+    fields = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+    arrays = {k: v for k, v in fields.items() if v is not None and np.ndim(v) > 0}
+    args = [np.asarray(a, float) for a in (theta0, omega0, d, g_p, alpha)]
+    shape = np.broadcast_shapes(*(a.shape for a in args), *(np.shape(v) for v in arrays.values()))
+    size = int(np.prod(shape))
+    lanes = padded_length(size, minimum=64, power_of_two=True)
+
+    def flat(a):
+        return pad_lanes(np.broadcast_to(np.asarray(a, float), shape).reshape(-1), lanes)
+
+    if arrays:
+        params = params.replace(**{k: flat(v) for k, v in arrays.items()})
+    r = swing(params, *(flat(a) for a in args), **options)
+    cut = lambda x: np.asarray(x)[:size].reshape(shape)  # noqa: E731
+    return cut(r.theta_f), cut(r.regime)
+
+
 def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None = None,
                      backoff: float = 0.15, d_set=PAPER_FINGER_DISTANCES,
                      omega_max: float = PAPER_OMEGA_MAX, delta: float = PAPER_TOLERANCE,
@@ -298,27 +322,20 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
     piv = plan.pivots[-1]
     d_set = finger_set(plan, robot, params, d_set, delta, piv.theta_d, piv.g_p, piv.alpha,
                        choice=finger_distances, d_range=d_range)  # fmt: skip
-    lines = _return_lines(scene, robot, piv, float(np.asarray(params.r)), backoff, omega_max,
-                          ideal_speed, angle_span)  # fmt: skip
+    r = float(np.asarray(params.r))
+    if robot is None:
+        cap = min(omega_max, ideal_speed / r)
+        lines = {s: ReturnLine(s, 0.0 if s > 0 else math.pi, cap, ideal_speed, backoff,
+                               status="ideal") for s in (1, -1)}  # fmt: skip
+    else:
+        checker = scene.collision_checker(robot) if scene is not None else robot.collision_checker()
+        lines = {s: _return_line(robot, checker, piv.q_stop, piv.theta_d, s, backoff, r,
+                                 omega_max, angle_span) for s in (1, -1)}  # fmt: skip
     out = CorrectionPlan(params, float(piv.theta_d), float(piv.theta_d), float(piv.g_p),
                          float(piv.alpha), lines, tuple(float(x) for x in d_set),
                          float(omega_max), float(delta), int(n_mc), swing_options)  # fmt: skip
     per_plan[key] = out
     return out
-
-
-def _return_lines(scene, robot, piv, r: float, backoff: float, omega_max: float,
-                  ideal_speed: float, angle_span: float) -> dict:  # fmt: skip
-    """``{+1: ReturnLine, -1: ReturnLine}`` at the pivot event ``piv``'s stop pose: ideal lines
-    capped at ``ideal_speed`` (m/s) without a robot, else :func:`_return_line` for each sign
-    with the scene's obstacles (none without a scene). ``r`` is the pivot radius, m."""
-    if robot is None:
-        cap = min(omega_max, ideal_speed / r)
-        return {s: ReturnLine(s, 0.0 if s > 0 else math.pi, cap, ideal_speed, backoff,
-                              status="ideal") for s in (1, -1)}  # fmt: skip
-    checker = scene.collision_checker(robot) if scene is not None else robot.collision_checker()
-    return {s: _return_line(robot, checker, piv.q_stop, piv.theta_d, s, backoff, r, omega_max,
-                            angle_span) for s in (1, -1)}  # fmt: skip
 
 
 def _scene_robot(obj):
