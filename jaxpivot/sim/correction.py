@@ -17,11 +17,12 @@ speed cap ``ideal_speed``. The result is cached per plan.
 
 :meth:`CorrectionPlan.solve` chooses the action for a batch of perceived angles: for every
 finger distance of ``d_set`` (the paper's five, or with the plan's continuous finger distances
-``N_CONTINUOUS`` of them from the gripper's tightest grip up to where the object can rest
-within delta of theta_d at the stop pose, closer together near that holding limit) the omega0'
-that lands exactly on theta_d (batched bisection on
-:func:`jaxpivot.pivot.dynamics.swing`), then the distance whose success probability is the highest
-under the noise model (Monte Carlo with common random numbers, one batched swing call).
+``N_CONTINUOUS`` of them from the gripper's tightest grip up to where the object can rest within
+delta of theta_d at the stop pose, closer together near that holding limit:
+:mod:`jaxpivot.sim.correction_fingers`) the omega0' that lands exactly on theta_d (batched
+bisection on :func:`jaxpivot.pivot.dynamics.swing`), then the distance whose success probability
+is the highest under the noise model (Monte Carlo with common random numbers, one batched swing
+call).
 
 Not modelled: the time the correction takes (reported, not simulated), a change of the grasp
 (pivot point, r) when the fingers close again, and errors of the back-off motion itself.
@@ -49,12 +50,12 @@ from jaxpivot.pivot.params import (
 )
 from jaxpivot.sim._errors import p_within
 from jaxpivot.sim._errors import perturbed as _perturbed
+from jaxpivot.sim.correction_fingers import N_CONTINUOUS, continuous_distances, finger_set
 
-__all__ = ["CorrectionActions", "CorrectionPlan", "ReturnLine", "continuous_distances",
-           "plan_corrections"]
+__all__ = ["N_CONTINUOUS", "CorrectionActions", "CorrectionPlan", "ReturnLine",
+           "continuous_distances", "finger_set", "plan_corrections"]
 
 _ROTATIONS_DEG = (0.0, 20.0, -20.0, 40.0, -40.0, 55.0, -55.0)
-N_CONTINUOUS = 12  # finger distances a continuous correction chooses from
 _BISECTIONS = 18
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -335,46 +336,6 @@ def plan_corrections(plan, scene_or_robot=None, *, params: ObjectParams | None =
                          float(omega_max), float(delta), int(n_mc), swing_options)  # fmt: skip
     per_plan[key] = out
     return out
-
-
-def continuous_distances(params: ObjectParams, d_range, theta_d: float, delta: float,
-                         g_p: float, alpha: float, n: int = N_CONTINUOUS) -> tuple[float, ...]:
-    """``n`` finger distances (m) from the gripper's tightest grip ``d_range[0]`` up to the
-    loosest that can rest within ``delta`` of ``theta_d`` at (g_p, alpha)
-    (:func:`jaxpivot.action.holding.band_limit`), spaced as 1 - u^2 so that they crowd near
-    that limit, where the landing depends most on d."""
-    from jaxpivot.action.holding import band_limit, finger_range
-
-    lo, hi = finger_range(params, d_range, band_limit(params, theta_d, delta, g_p, alpha))
-    hi = min(hi, float(np.asarray(params.d0)) - 1e-6)  # strictly held
-    u = np.linspace(0.0, 1.0, int(n))
-    return tuple(float(x) for x in hi - (hi - lo) * u**2)
-
-
-def finger_set(plan, robot, params, d_set, delta: float, theta_d: float, g_p: float,
-               alpha: float, *, choice=None, d_range=None) -> tuple[float, ...]:
-    """The finger distances (m) a re-pivot of ``plan`` chooses from: ``choice`` (default the
-    plan's ``settings["finger_distances"]``), i.e. ``d_set``, or the continuous ones up to the
-    holding limit at (``theta_d`` rad, ``g_p`` m/s^2, ``alpha`` rad) over ``d_range`` (default
-    the robot's; where the plan's choice is continuous but no range is known, ``d_set``).
-
-    Raises InvalidInputError for an explicit continuous ``choice`` without a range."""
-    from jaxpivot.task.choices import FingerDistances, parse_choice
-
-    explicit = choice is not None
-    if not explicit:
-        choice = (getattr(plan, "settings", None) or {}).get("finger_distances", "paper")
-    if parse_choice(FingerDistances, choice, "finger_distances") == FingerDistances.PAPER:
-        return tuple(float(x) for x in d_set)
-    if d_range is None:
-        d_range = None if robot is None else getattr(robot, "d_range", None)
-    if d_range is None and not explicit:
-        return tuple(float(x) for x in d_set)  # the plan's choice, but no range known here
-    if d_range is None:
-        raise InvalidInputError("a continuous correction needs the gripper's finger range: "
-                                "pass d_range=(lo, hi) m or a robot with gripper.d_range")
-    return continuous_distances(params, d_range, float(theta_d), float(delta), float(g_p),
-                                float(alpha))  # fmt: skip
 
 
 def _scene_robot(obj):
