@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import textwrap
 
 import jaxpivot
 
@@ -23,21 +24,31 @@ def test_unknown_name_raises_attribute_error():
 
 
 def test_import_is_light_and_changes_no_jax_config():
-    code = (
-        "import sys, jaxpivot\n"
-        "mods = ('jax', 'pinocchio', 'ompl', 'casadi', 'matplotlib')\n"
-        "heavy = [m for m in mods if m in sys.modules]\n"
-        "print(heavy)\n"
-        "import jax, jaxpivot as jp\n"
-        "p = jp.ObjectParams.paper()\n"
-        "jp.rest_angle(p, 0.1, 2.0, 0.0179, 9.8, -1.0)\n"
-        "import jax.numpy as jnp\n"
-        "print(jax.config.jax_enable_x64, jnp.asarray(1.0).dtype)\n"
+    """``import jaxpivot`` imports none of the heavy dependencies; the pivot side computes in
+    float64 without turning on JAX's x64 mode, so the caller's JAX still works in float32.
+    (One interpreter for both, tests/test_dynamics.py's old copy of the x64 half included.)"""
+    code = textwrap.dedent(
+        """
+        import sys
+        import jaxpivot
+        mods = ("jax", "pinocchio", "ompl", "casadi", "matplotlib")
+        heavy = [m for m in mods if m in sys.modules]
+        assert not heavy, heavy
+        import jax, jax.numpy as jnp
+        import jaxpivot as jp
+        assert not jax.config.read("jax_enable_x64")
+        th = jp.rest_angle(jp.ObjectParams.paper(), 0.0, 5.0, 0.0179, 9.7, 0.2)
+        assert th.dtype == jnp.float64
+        jp.rest_angle(jp.ObjectParams.paper(), 0.1, 2.0, 0.0179, 9.8, -1.0)
+        assert not jax.config.read("jax_enable_x64") and not jax.config.jax_enable_x64
+        y = jax.jit(lambda x: x * 2)(jnp.ones(3))
+        assert y.dtype == jnp.float32 and jnp.asarray(1.0).dtype == jnp.float32
+        print("ok")
+        """
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    lines = out.stdout.strip().splitlines()
-    assert lines[0] == "[]"
-    assert lines[1] == "False float32"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
 
 
 def test_cli_help_lists_the_commands():

@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+from plans import default_plan
 
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.arm.motion import gripper_motion, plane_channels
@@ -24,7 +25,7 @@ SCENES = ("exp1", "exp2", "exp3")
 
 @pytest.fixture(scope="module")
 def plans():
-    return {name: plan_task(name) for name in SCENES}
+    return {name: default_plan(name) for name in SCENES}
 
 
 def _robot(name):

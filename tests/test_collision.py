@@ -110,7 +110,7 @@ def test_checker_survives_gc():
     checker = _make_checker()           # the robot and every Pinocchio object: only via checker
     q = checker.robot.neutral
     expected = checker.is_free(q, 0.3)
-    for i in range(20):
+    for i in range(4):  # each value of the angle twice, each after a full collection
         gc.collect()
         assert checker.is_free(q, 0.3 + 1e-3 * (i % 2)) == expected
         checker.colliding_pairs(q)

@@ -38,18 +38,33 @@ def test_the_default_demo_is_quick_and_full_is_the_study():
 
 def _without_mujoco(tmp_path) -> dict:
     """An environment whose ``import mujoco`` fails as a missing extra would: a ``mujoco``
-    module first on the path that raises ImportError."""
+    module first on the path that raises ImportError. A fresh HOME, but the suite's own
+    compilation cache (what a cold cache costs is tests/test_cold_start.py's subject)."""
+    from jaxpivot.cache import DEFAULT_CACHE_DIR, ENV_CACHE
+
     fake = tmp_path / "no_mujoco"
     fake.mkdir()
     (fake / "mujoco.py").write_text("raise ImportError(\"No module named 'mujoco'\")\n")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(fake), str(ROOT)]),
                HOME=str(tmp_path / "home"), JAXPIVOT_PROGRESS="0", MPLBACKEND="Agg")
+    env[ENV_CACHE] = os.environ.get(ENV_CACHE, str(DEFAULT_CACHE_DIR))
     return env
 
 
 def _demo(argv, env, cwd):
     return subprocess.run([sys.executable, "-m", "jaxpivot", "demo", *argv], env=env, cwd=cwd,
                           capture_output=True, text=True, timeout=900)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def demo_without_mujoco(tmp_path_factory):
+    """One demo of exp1 without the mujoco extra, every other part on at small counts (40
+    executions per policy, 1 on-line run, the 3D page): (the finished process, its --out)."""
+    tmp_path = tmp_path_factory.mktemp("demo")
+    out = tmp_path / "d"
+    proc = _demo(["--scenes", "exp1", "--n", "40", "--online-n", "1", "--out", str(out)],
+                 _without_mujoco(tmp_path), tmp_path)  # fmt: skip
+    return proc, out
 
 
 def test_an_asked_replay_without_mujoco_is_one_line_exit_2_before_any_work(tmp_path):
@@ -64,10 +79,8 @@ def test_an_asked_replay_without_mujoco_is_one_line_exit_2_before_any_work(tmp_p
     assert proc.stdout == "" and not out.exists()
 
 
-def test_without_mujoco_the_demo_says_so_first_and_does_the_rest(tmp_path):
-    env = _without_mujoco(tmp_path)
-    out = tmp_path / "d"
-    proc = _demo(["--scenes", "exp1", "--n", "50", "--out", str(out)], env, tmp_path)
+def test_without_mujoco_the_demo_says_so_first_and_does_the_rest(demo_without_mujoco):
+    proc, out = demo_without_mujoco
     assert proc.returncode == 0, proc.stderr[-3000:]
     said = [ln for ln in proc.stderr.splitlines() if "'mujoco'" in ln or "MuJoCo" in ln]
     assert said == ["jaxpivot demo: skipping the MuJoCo replay: the 'mujoco' package is not "
@@ -112,24 +125,32 @@ def _captioned(text: str) -> list[str]:
     return found
 
 
-def test_every_table_the_demo_prints_has_a_caption(tmp_path, capsys):
-    """One scene with every part on (small counts): five tables, five captions."""
-    out = tmp_path / "d"
-    argv = ["demo", "--scenes", "exp1", "--n", "40", "--online-n", "2", "--no-html", "--out",
-            str(out)]
-    if demo.missing_mujoco() is not None:
-        argv.append("--no-replay")
-    assert main(argv) == 0
-    text = capsys.readouterr().out
+def test_every_table_the_demo_prints_has_a_caption(demo_without_mujoco):
+    """One scene with every part but the MuJoCo replay on (small counts): four tables, four
+    captions (the replay's table: the next test)."""
+    proc, _ = demo_without_mujoco
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    text = proc.stdout
     tables = _captioned(text)
-    want = 5 if demo.missing_mujoco() is None else 4
-    assert len(tables) == want, text
+    assert len(tables) == 4, text
     for caption in ("Plans (braking stop model)", "Simulated success", "Robustness: simulated",
-                    "On-line estimation", "MuJoCo replay")[:want]:  # fmt: skip
+                    "On-line estimation"):  # fmt: skip
         assert caption in text, (caption, text)
-    assert "n = 40 executions per row" in text and "n = 2 runs per scene" in text
+    assert "n = 40 executions per row" in text and "n = 1 runs per scene" in text
     assert "n = 40 per width" in " ".join(text.split())  # (the caption is wrapped)
     assert "paper = " not in text and "robust = " in text and "full = " in text
+
+
+def test_the_mujoco_replay_table_has_a_caption(tmp_path, capsys):
+    """With the mujoco extra (the test venv has it), the plans and the nominal replay only:
+    two tables, two captions."""
+    assert demo.missing_mujoco() is None
+    argv = ["demo", "--scenes", "exp1", "--no-sim", "--no-html", "--out", str(tmp_path / "d")]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert len(_captioned(text)) == 2, text
+    assert "Plans (braking stop model)" in text and "MuJoCo replay" in text, text
+    assert "no noisy replays" in text, text
 
 
 def test_the_table_caption_is_wrapped_above_the_header():

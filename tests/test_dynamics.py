@@ -8,9 +8,6 @@ LSODA at rtol 1e-12) runs once per session.
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
-import textwrap
 
 import jax
 import jax.numpy as jnp
@@ -285,29 +282,6 @@ def test_not_held_and_invalid_lanes():
         rest_angle(P, 0.0, np.nan, 0.018, 9.7, 0.0)
     with pytest.raises(InvalidInputError, match=">= 0"):
         rest_angle(P, 0.0, 1.0, -0.001, 9.7, 0.0)
-
-
-def test_import_is_light_and_x64_stays_off():
-    code = textwrap.dedent(
-        """
-        import sys
-        import jaxpivot
-        heavy = [m for m in ("jax", "pinocchio", "ompl", "casadi") if m in sys.modules]
-        assert not heavy, heavy
-        import jax, jax.numpy as jnp
-        assert not jax.config.read("jax_enable_x64")
-        from jaxpivot import rest_angle, ObjectParams
-        th = rest_angle(ObjectParams.paper(), 0.0, 5.0, 0.0179, 9.7, 0.2)
-        assert th.dtype == jnp.float64
-        assert not jax.config.read("jax_enable_x64")
-        y = jax.jit(lambda x: x * 2)(jnp.ones(3))
-        assert y.dtype == jnp.float32 and jnp.asarray(1.0).dtype == jnp.float32
-        print("ok")
-        """
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "ok"
 
 
 # -- derivatives -----------------------------------------------------------------------------

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from plans import default_plan
 
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.arm.robot import shared_robot
@@ -18,12 +19,11 @@ from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.stop import stop_swing
 from jaxpivot.sim.executor import execute_online, mismatched, stations_along
 from jaxpivot.sim.online_braking import PATH, REPIVOT, online_context, station_motions
-from jaxpivot.task.algorithm1 import plan_task
 
 
 @pytest.fixture(scope="module")
 def exp2():
-    plan = plan_task("exp2")
+    plan = default_plan("exp2")
     robot = shared_robot(plan.scene_data.robot, plan.scene_data.arm)
     return plan, stations_along(plan, robot)
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plans import default_plan
 
 from jaxpivot.arm.robot import shared_robot
 from jaxpivot.cli.plan import format_plan
@@ -36,9 +37,7 @@ def robot():
 
 @pytest.fixture(scope="module")
 def braking_plan():
-    from jaxpivot.task.algorithm1 import plan_task
-
-    return plan_task("exp1")
+    return default_plan("exp1")
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,8 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")  # installed by `make test` (the mujoco extra)
 
-import jaxpivot  # noqa: E402
+from plans import default_plan  # noqa: E402
+
 from jaxpivot.action.noise import NoiseModel  # noqa: E402
 from jaxpivot.errors import InvalidInputError  # noqa: E402
 from jaxpivot.pivot.params import ObjectParams  # noqa: E402
@@ -203,7 +204,7 @@ def test_a_finger_error_past_d0_drops_the_object_in_the_monte_carlo_as_in_simula
     # at a pose where gravity's equilibrium is theta_d, land it), but it falls out: NaN, a miss
     from jaxpivot.sim.execution import simulate
 
-    plan = jaxpivot.plan_task("exp2")
+    plan = default_plan("exp2")
     gap = float(np.min(np.asarray(plan.scene_data.object.params.d0))) - plan.pivots[0].d
     noise = NoiseModel(finger_distance=2.0 * gap)  # about half the draws open past d0
     rep = replay(plan, noise=noise, n=12, seed=3, release_sigma=0.0)

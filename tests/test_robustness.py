@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from plans import default_plan
 
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError
@@ -15,7 +16,6 @@ from jaxpivot.pivot.dynamics import Regime
 from jaxpivot.sim.execution import simulate
 from jaxpivot.study.robustness import finger_error_curve, release_map
 from jaxpivot.study.robustness_plots import plot_finger_error_curves, plot_release_map
-from jaxpivot.task.algorithm1 import plan_task
 
 MM = 1e-3
 
@@ -23,7 +23,7 @@ MM = 1e-3
 @pytest.fixture(scope="module")
 def plan():
     """exp1, the cheapest of the three scenes to plan (direct, braking stop model)."""
-    return plan_task("exp1")
+    return default_plan("exp1")
 
 
 @pytest.fixture(scope="module")

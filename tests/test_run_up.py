@@ -8,6 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from plans import default_plan
 
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.path.check import verify_path
@@ -92,7 +93,7 @@ def test_a_used_run_up_is_a_segment_before_the_pivot_segment(monkeypatch):
     choice keeps it only where its release is likelier): the back-off is segment 0 (rest to
     rest, no pivot), the pivot segment starts where and when it ends and runs through the
     planned start; the release, its prediction and the attempt record follow it."""
-    plan = plan_task("exp2")
+    plan = default_plan("exp2")
     path, theta0 = plan.segments[plan.pivot.segment].path, plan.pivot.theta0
     ctx = _context("exp2", None, None, None, None, None, None, None, 300, None, "braking")
     _release_choices(ctx, None)

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from plans import default_plan
 
 from jaxpivot.arm import transmission
 from jaxpivot.arm.robot import shared_robot
@@ -166,7 +167,7 @@ def test_split_timeline_waits_for_the_swing_and_the_grip(plans, tmp_path):
 def test_braking_split_timeline_waits_for_the_swing_and_the_grip():
     """The same timeline under the braking stop model (the swing continues after the arm has
     come to rest: the next segment waits for its predicted end, then for the grip)."""
-    plan = plan_task("exp3")
+    plan = default_plan("exp3")
     assert plan.strategy == "split" and plan.pivot.stop is not None
     _check_split_timeline(plan, _robot(load_scene("exp3")))
 

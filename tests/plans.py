@@ -1,0 +1,20 @@
+"""The shipped scenes planned as shipped (``plan_task(name)``, no options), once per test
+session: several test files check the same default plan of exp1, exp2 or exp3, and exp3 alone
+takes tens of seconds to plan. A :class:`~jaxpivot.task.records.Plan` is frozen; a test that
+needs a changed plan makes a copy (``dataclasses.replace``)."""
+
+from __future__ import annotations
+
+import functools
+
+SCENES = ("exp1", "exp2", "exp3")
+
+
+@functools.cache
+def default_plan(name: str):
+    """``plan_task(name)`` for a shipped scene ``name`` (one of SCENES), planned on first use."""
+    from jaxpivot.task.algorithm1 import plan_task
+
+    if name not in SCENES:
+        raise ValueError(f"default_plan: a shipped scene name ({', '.join(SCENES)}), got {name!r}")
+    return plan_task(name)
