@@ -18,3 +18,20 @@ def default_plan(name: str):
     if name not in SCENES:
         raise ValueError(f"default_plan: a shipped scene name ({', '.join(SCENES)}), got {name!r}")
     return plan_task(name)
+
+
+def use_default_plans(monkeypatch) -> list:
+    """Make ``jaxpivot.task.algorithm1.plan_task(scene)`` (as the commands call it, no
+    options) return :func:`default_plan` for ``scene``'s name, for a command test whose
+    subject is not the planning; returns the list of the scene names it was asked for."""
+    import jaxpivot.task.algorithm1 as algorithm1
+
+    asked = []
+
+    def planner(scene, **kwargs):
+        assert not kwargs, f"use_default_plans: only the default plan, not {kwargs}"
+        asked.append(scene.name)
+        return default_plan(scene.name)
+
+    monkeypatch.setattr(algorithm1, "plan_task", planner)
+    return asked

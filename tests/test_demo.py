@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plans import use_default_plans
 
 from jaxpivot.cli import demo
 from jaxpivot.cli.app import build_parser, main
@@ -141,12 +142,14 @@ def test_every_table_the_demo_prints_has_a_caption(demo_without_mujoco):
     assert "paper = " not in text and "robust = " in text and "full = " in text
 
 
-def test_the_mujoco_replay_table_has_a_caption(tmp_path, capsys):
+def test_the_mujoco_replay_table_has_a_caption(tmp_path, capsys, monkeypatch):
     """With the mujoco extra (the test venv has it), the plans and the nominal replay only:
-    two tables, two captions."""
+    two tables, two captions (the plan: the session's default exp1 plan; the demo's own
+    planning runs in the demo above)."""
     assert demo.missing_mujoco() is None
+    planned = use_default_plans(monkeypatch)
     argv = ["demo", "--scenes", "exp1", "--no-sim", "--no-html", "--out", str(tmp_path / "d")]
-    assert main(argv) == 0
+    assert main(argv) == 0 and planned == ["exp1"]
     text = capsys.readouterr().out
     assert len(_captioned(text)) == 2, text
     assert "Plans (braking stop model)" in text and "MuJoCo replay" in text, text

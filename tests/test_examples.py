@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from suite_env import suite_cache_env
 
 from jaxpivot.resources import trial_log_file
 
@@ -32,7 +33,7 @@ def test_every_example_is_run_here():
 
 @pytest.mark.parametrize("name", sorted(EXPECT))
 def test_example_runs(name, tmp_path):
-    env = dict(os.environ, JAXPIVOT_PROGRESS="0")
+    env = dict(os.environ, JAXPIVOT_PROGRESS="0", **suite_cache_env())
     done = subprocess.run([sys.executable, str(EXAMPLES / name), "--quick"], cwd=tmp_path,
                           env=env, capture_output=True, text=True, timeout=600)  # fmt: skip
     assert done.returncode == 0, done.stderr[-3000:]

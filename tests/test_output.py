@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from suite_env import suite_cache_env
 
 from jaxpivot.errors import InvalidInputError, JaxPivotError, OutputPathError
 from jaxpivot.pivot.dynamics import rest_angle
@@ -281,7 +282,8 @@ plot_errors([res], {str(tmp_path / "box.png")!r})
 print(matplotlib.get_backend())
 """
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=ROOT, timeout=300, env=dict(os.environ, JAX_PLATFORMS="cpu"))
+                         cwd=ROOT, timeout=300,
+                         env=dict(os.environ, JAX_PLATFORMS="cpu", **suite_cache_env()))
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip().lower() == "svg"
     assert (tmp_path / "out" / "joints.png").read_bytes()[:4] == b"\x89PNG"

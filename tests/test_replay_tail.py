@@ -128,16 +128,14 @@ def test_both_tails_on_hand_overs_at_and_before_the_horizon():
 @pytest.fixture(scope="module")
 def plans(tmp_path_factory):
     from jaxpivot.arm.robot import shared_robot
-    from jaxpivot.task.algorithm1 import plan_task
     from jaxpivot.task.output import write_plan
-    from jaxpivot.task.scene import load_scene
 
     out = {}
     for name in ("exp1", "exp2", "exp3"):
-        scene = load_scene(name)
+        plan = default_plan(name)
+        scene = plan.scene_data
         folder = tmp_path_factory.mktemp("tail") / name
-        write_plan(plan_task(scene), shared_robot(scene.robot, scene.arm), folder,
-                   figures=False)  # fmt: skip
+        write_plan(plan, shared_robot(scene.robot, scene.arm), folder, figures=False)
         out[name] = folder
     return out
 

@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from plans import default_plan
+from plans import default_plan, use_default_plans
 
 from jaxpivot.arm import transmission
 from jaxpivot.arm.robot import shared_robot
@@ -476,9 +476,11 @@ def test_printed_numbers_have_no_negative_zero_or_nan():
     assert values.split()[3:] == ["93.0", "99.0", "100.0", "0.0", "0.00", "17.1", "none"]
 
 
-def test_cli_demo_writes_one_folder_and_replaces_it_only_with_force(tmp_path, capsys):
+def test_cli_demo_writes_one_folder_and_replaces_it_only_with_force(tmp_path, capsys,
+                                                                   monkeypatch):  # fmt: skip
     from jaxpivot.cli.app import main
 
+    planned = use_default_plans(monkeypatch)  # the subject is the folder, not the planning
     out = tmp_path / "demo"
     assert main(["demo", "--scenes", "exp1", "--no-sim", "--out", str(out)]) == 0
     assert {p.name for p in out.iterdir()} == {"exp1", "demo.json"}
@@ -494,6 +496,7 @@ def test_cli_demo_writes_one_folder_and_replaces_it_only_with_force(tmp_path, ca
     assert main(["demo", "--scenes", "exp1", "--no-sim", "--out", str(out), "--force"]) == 0
     assert {p.name for p in out.iterdir()} == {"exp1", "demo.json", "mine.txt"}
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".jaxpivot-")]
+    assert planned == ["exp1", "exp1"]  # the refused run planned nothing
 
 
 def test_a_bad_method_is_refused_with_every_stop_model():
