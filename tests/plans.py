@@ -7,17 +7,18 @@ from __future__ import annotations
 
 import functools
 
+# the real planner, bound before any test replaces the module's name (use_default_plans)
+from jaxpivot.task.algorithm1 import plan_task as _plan_task
+
 SCENES = ("exp1", "exp2", "exp3")
 
 
 @functools.cache
 def default_plan(name: str):
     """``plan_task(name)`` for a shipped scene ``name`` (one of SCENES), planned on first use."""
-    from jaxpivot.task.algorithm1 import plan_task
-
     if name not in SCENES:
         raise ValueError(f"default_plan: a shipped scene name ({', '.join(SCENES)}), got {name!r}")
-    return plan_task(name)
+    return _plan_task(name)
 
 
 def use_default_plans(monkeypatch) -> list:
