@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from suite_env import suite_cache_env
 
 from jaxpivot.errors import InvalidInputError, JaxPivotError, OutputPathError
 from jaxpivot.pivot.dynamics import rest_angle
@@ -282,8 +281,7 @@ plot_errors([res], {str(tmp_path / "box.png")!r})
 print(matplotlib.get_backend())
 """
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=ROOT, timeout=300,
-                         env=dict(os.environ, JAX_PLATFORMS="cpu", **suite_cache_env()))
+                         cwd=ROOT, timeout=300, env=dict(os.environ, JAX_PLATFORMS="cpu"))
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip().lower() == "svg"
     assert (tmp_path / "out" / "joints.png").read_bytes()[:4] == b"\x89PNG"

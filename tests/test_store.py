@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zarr
-from suite_env import suite_cache_env
 
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
@@ -129,7 +128,7 @@ sweep(ObjectParams.paper(), axes, fixed, theta_d=0.0, store=sys.argv[1], chunk_l
 
 def test_killed_half_way_and_resumed_gives_the_same_bytes(full_store, tmp_path):
     path = tmp_path / "killed.zarr"
-    env = dict(os.environ, PYTHONPATH=str(ROOT), JAXPIVOT_PROGRESS="0", **suite_cache_env())
+    env = dict(os.environ, PYTHONPATH=str(ROOT), JAXPIVOT_PROGRESS="0")
     proc = subprocess.Popen([sys.executable, "-c", _SLOW, str(path)], env=env)
     deadline = time.monotonic() + 120
     done = 0

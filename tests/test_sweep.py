@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from suite_env import suite_cache_env
 
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.dynamics import rest_angle
@@ -66,8 +65,7 @@ assert len(jax.devices()) == 2 and r.metadata["n_devices"] == 2
 np.save({str(tmp_path / "two.npy")!r}, r.theta_f)
 """
     env = dict(
-        os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu",
-        **suite_cache_env(),
+        os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu"
     )
     subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=ROOT, timeout=300)
     np.testing.assert_array_equal(np.load(tmp_path / "two.npy"), result.theta_f)
