@@ -11,7 +11,8 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")  # installed by `make test` (the mujoco extra)
 
-import jaxpivot  # noqa: E402
+from plans import default_plan  # noqa: E402
+
 from jaxpivot.action.noise import NoiseModel  # noqa: E402
 from jaxpivot.errors import InvalidInputError  # noqa: E402
 from jaxpivot.pivot.params import ObjectParams  # noqa: E402
@@ -127,16 +128,14 @@ def test_both_tails_on_hand_overs_at_and_before_the_horizon():
 @pytest.fixture(scope="module")
 def plans(tmp_path_factory):
     from jaxpivot.arm.robot import shared_robot
-    from jaxpivot.task.algorithm1 import plan_task
     from jaxpivot.task.output import write_plan
-    from jaxpivot.task.scene import load_scene
 
     out = {}
     for name in ("exp1", "exp2", "exp3"):
-        scene = load_scene(name)
+        plan = default_plan(name)
+        scene = plan.scene_data
         folder = tmp_path_factory.mktemp("tail") / name
-        write_plan(plan_task(scene), shared_robot(scene.robot, scene.arm), folder,
-                   figures=False)  # fmt: skip
+        write_plan(plan, shared_robot(scene.robot, scene.arm), folder, figures=False)
         out[name] = folder
     return out
 
@@ -203,7 +202,7 @@ def test_a_finger_error_past_d0_drops_the_object_in_the_monte_carlo_as_in_simula
     # at a pose where gravity's equilibrium is theta_d, land it), but it falls out: NaN, a miss
     from jaxpivot.sim.execution import simulate
 
-    plan = jaxpivot.plan_task("exp2")
+    plan = default_plan("exp2")
     gap = float(np.min(np.asarray(plan.scene_data.object.params.d0))) - plan.pivots[0].d
     noise = NoiseModel(finger_distance=2.0 * gap)  # about half the draws open past d0
     rep = replay(plan, noise=noise, n=12, seed=3, release_sigma=0.0)
