@@ -14,6 +14,8 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")  # installed by `make test` (the mujoco extra)
 
+from swing_cases import random_swings  # noqa: E402
+
 from jaxpivot.action.noise import NoiseModel  # noqa: E402
 from jaxpivot.arm.controller import default_controller  # noqa: E402
 from jaxpivot.arm.robot import shared_robot  # noqa: E402
@@ -59,14 +61,7 @@ def report(plan_dir):
 def _cases(n, seed):
     """Random swings, every fourth with a very weak grip under strong gravity: creep that
     settles within ~3 s (the slow rate is ~4/s when the Coulomb level is far below gravity's)."""
-    rng = np.random.default_rng(seed)
-    weak = np.arange(n) % 4 == 3
-    theta0 = rng.uniform(-1.0, 1.0, n)
-    omega0 = rng.uniform(-15.0, 15.0, n)
-    d = np.where(weak, rng.uniform(0.01887, 0.01889, n), rng.uniform(0.0165, 0.0187, n))
-    g_p = np.where(weak, rng.uniform(8.0, 9.81, n), rng.uniform(0.0, 9.81, n))
-    alpha = rng.uniform(-math.pi, math.pi, n)
-    return theta0, omega0, d, g_p, alpha
+    return random_swings(n, seed, weak_every=4, omega_max=15.0)
 
 
 def test_hinge_matches_rest_angle_stick_and_creep():

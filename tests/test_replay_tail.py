@@ -12,6 +12,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")  # installed by `make test` (the mujoco extra)
 
 from plans import default_plan  # noqa: E402
+from swing_cases import random_swings  # noqa: E402
 
 from jaxpivot.action.noise import NoiseModel  # noqa: E402
 from jaxpivot.errors import InvalidInputError  # noqa: E402
@@ -52,13 +53,7 @@ def test_the_equation_is_mujocos_hinge():
 
 def _swings(n, seed):
     """Random swings, every third with a very weak grip under strong gravity (creep)."""
-    rng = np.random.default_rng(seed)
-    weak = np.arange(n) % 3 == 2
-    theta0 = rng.uniform(-1.0, 1.0, n)
-    omega0 = rng.uniform(-12.0, 12.0, n)
-    d = np.where(weak, rng.uniform(0.01887, 0.01889, n), rng.uniform(0.0165, 0.0187, n))
-    g_p = np.where(weak, rng.uniform(8.0, 9.81, n), rng.uniform(0.0, 9.81, n))
-    return theta0, omega0, d, g_p, rng.uniform(-math.pi, math.pi, n)
+    return random_swings(n, seed, weak_every=3, omega_max=12.0)
 
 
 def test_stops_where_mujocos_rk4_hinge_stops():
