@@ -12,11 +12,10 @@ Units: SI, angles in rad, times on the forcing table's clock (s).
 from __future__ import annotations
 
 import functools
-import statistics
 
 import numpy as np
 
-from jaxpivot.action.noise import NoiseModel
+from jaxpivot.action.noise import NoiseModel, normal_quantile
 
 __all__ = ["SCREEN_DRAWS", "keep_best", "release_rest_angles", "scaled_time", "score",
            "screen_rates", "success_rates"]
@@ -45,9 +44,6 @@ def scaled_time(forcing, t, k):
     return t0 + (np.asarray(t, float) - t0) / np.asarray(k, float)
 
 
-_NORMAL_QUANTILE = np.frompyfunc(statistics.NormalDist().inv_cdf, 1, 1)
-
-
 @functools.lru_cache(maxsize=16)
 def _unit_draws(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """The Latin-hypercube draws of ``seed``: u (n,) uniform in (0, 1) and z (4, n) standard
@@ -59,7 +55,7 @@ def _unit_draws(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     in Python (16k values in 34 ms) and a plan asks for the same draws many times."""
     rng = np.random.default_rng(seed)
     u = (np.stack([rng.permutation(n) for _ in range(5)]) + rng.uniform(size=(5, n))) / n
-    z = _NORMAL_QUANTILE(np.clip(u[1:], 1e-12, 1 - 1e-12)).astype(np.float64)
+    z = normal_quantile(np.clip(u[1:], 1e-12, 1 - 1e-12))
     for arr in (u, z):
         arr.setflags(write=False)
     return u[0], z

@@ -43,12 +43,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import statistics
 
 import numpy as np
 
 from jaxpivot.errors import InvalidInputError
 
-__all__ = ["NoiseModel", "NoiseSample", "executed_omega", "noise_scales"]
+__all__ = ["NoiseModel", "NoiseSample", "executed_omega", "noise_scales", "normal_quantile"]
+
+_QUANTILE = np.frompyfunc(statistics.NormalDist().inv_cdf, 1, 1)
+
+
+def normal_quantile(u) -> np.ndarray:
+    """The standard normal quantile of ``u`` (any shape, each in (0, 1)), float64: the
+    standard library's (scipy's ``ndtri`` gives the same to 1.3e-15, and importing
+    ``scipy.special`` costs 0.2-0.3 CPU s of a cold plan)."""
+    return _QUANTILE(np.asarray(u, float)).astype(np.float64)
 
 _FIELDS_DOC = {
     "finger_distance": "half-width of the uniform finger-distance error, m",

@@ -21,12 +21,11 @@ Units: SI, angles in rad, times on the forcing table's clock (s).
 
 from __future__ import annotations
 
-import statistics
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from jaxpivot.action.noise import NoiseModel
+from jaxpivot.action.noise import NoiseModel, normal_quantile
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.gain_nodes import delays, node_weights
 
@@ -82,8 +81,7 @@ def draws(noise: NoiseModel, n: int, rng: np.random.Generator) -> dict[str, np.n
     """Latin-hypercube draws (n,) of the gain factor (``"gain"``, ``max(1 + tracking_gain z,
     0.1)``, as :meth:`NoiseModel.sample`) and the extra latency (``"latency"``, s)."""
     u = (np.stack([rng.permutation(n) for _ in range(2)]) + rng.uniform(size=(2, n))) / n
-    quantile = np.frompyfunc(statistics.NormalDist().inv_cdf, 1, 1)  # scipy's ndtri, no import
-    z = quantile(np.clip(u, 1e-12, 1 - 1e-12)).astype(np.float64)
+    z = normal_quantile(np.clip(u, 1e-12, 1 - 1e-12))
     return {"gain": np.maximum(1.0 + noise.tracking_gain * z[0], 0.1),
             "latency": noise.latency_jitter * z[1]}  # fmt: skip
 
