@@ -90,6 +90,19 @@ def test_forcing_table_is_the_gripper_motion_and_gives_the_prediction(plans, nam
     assert tuple(map(float, f.final_field())) == pytest.approx((g_p, alpha), abs=1e-9)
 
 
+@pytest.mark.parametrize("name", SCENES)
+def test_no_finger_error_of_the_planning_noise_drops_the_object(plans, name):
+    """The planned grip keeps every draw of the paper's +-0.5 mm finger error closed on the
+    object (d + 0.5 mm < d0): a draw that opens to d0 drops it, a miss no re-pivot undoes.
+    exp3's turned pose puts theta_d on gravity's balance line, where friction need hold almost
+    nothing; its release used to open to 18.62 mm of d0 = 18.9 and drop 22 % of the runs."""
+    plan = plans[name]
+    d0 = float(np.min(np.asarray(plan.params.d0)))
+    assert plan.pivot.d + NoiseModel.paper().finger_distance < d0
+    res = simulate(plan, NoiseModel.paper(), n=200, seed=5, scene=name)
+    assert np.all(res.record["d"] < d0) and np.all(np.isfinite(res.theta_f))
+
+
 def test_zero_noise_simulation_reproduces_the_braking_plan(plans):
     plan = plans["exp2"]
     res = simulate(plan, NoiseModel.none(), n=16, scene="exp2")

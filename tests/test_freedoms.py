@@ -18,6 +18,7 @@ import pytest
 
 from jaxpivot.action.holding import (
     band_limit,
+    closed_top,
     field_angles,
     finger_range,
     holding_limit,
@@ -225,6 +226,32 @@ def test_short_weight_prefers_misses_that_stop_short():
     assert hit[1] + short[1] >= hit[0] + short[0] - 0.01
     assert short[1] > short[0] + 0.02
     assert full.success_probability == pytest.approx(hit[1], abs=0.06)
+
+
+def test_the_search_never_opens_the_fingers_so_far_that_a_finger_error_drops_the_object():
+    """theta_d = 90 deg on gravity's balance line (alpha = +90 deg: the holding limit there is
+    d0), the arm braking from 1.5 m/s: the release's finger distances stop at d0 - 0.5 mm, so
+    no draw of the +-0.5 mm error opens the fingers to d0 (a drop), and the choice lands. In a
+    field that gives the object no launch only a grip within 0.5 mm of d0 lands 90 deg from
+    80 deg (gravity alone, from rest): that release is refused, not planned with its drops."""
+    p = ObjectParams.paper()
+    noise = NoiseModel.paper()
+    assert closed_top(p, 0.0005) == pytest.approx(p.d0 - 0.0005, abs=2e-6)
+    kw = dict(d_set=PAPER_FINGER_DISTANCES, window=(0.0, 0.2), delta=DELTA, noise=noise,
+              d_range=GRIPPER)  # fmt: skip
+    f = Forcing.line_brake(6.94, math.pi / 2, (-1.5, 0.0), 0.0, 0.2, K=64)
+    act = solve_release(p, math.radians(80.0), math.radians(90.0), f, **kw)
+    assert act.feasible and act.d + noise.finger_distance < p.d0
+    assert act.info["d_range"][1] <= closed_top(p, noise.finger_distance)
+    still = Forcing.line_brake(6.94, math.pi / 2, (0.0, 0.3), 0.0, 0.1, K=64)
+    act = solve_release(p, math.radians(70.0), math.radians(90.0), still,
+                        **{**kw, "window": (0.0, 0.1)})  # fmt: skip
+    assert not act.feasible and act.d + noise.finger_distance < p.d0
+    assert "no release" in act.reason
+    # without noise nothing is drawn, and the loosest grips may be used
+    free = solve_release(p, math.radians(70.0), math.radians(90.0), still,
+                         **{**kw, "window": (0.0, 0.1), "noise": None})  # fmt: skip
+    assert free.feasible and free.d > closed_top(p, noise.finger_distance)
 
 
 def test_loose_share_matches_the_draws():

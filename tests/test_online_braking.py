@@ -87,12 +87,14 @@ def test_where_the_paths_braking_cannot_land_the_run_re_pivots_at_the_station(ex
     assert station_release(ctx, m, reps, theta, run).kind == PATH
 
 
-def test_a_re_pivot_at_the_station_is_taken_where_it_is_likelier(exp2):
+def test_a_re_pivot_at_the_station_is_taken_where_the_path_cannot_land(exp2):
     """Under the paper's errors the short piece of path into exp2's first station lands the
-    object read at 24 deg only with a loose grip (which the finger error may open past d0);
-    the re-pivot motion at the station is likelier and is taken."""
+    object read at 24 deg only with a grip so loose that the +-0.5 mm finger error opens it
+    past d0 (a drop): the path's release is refused, naming the widest grip it may use, and
+    the re-pivot motion at the station is taken. Without the finger error the path lands."""
     from jaxpivot.sim.braking_correction import BrakingCorrections
     from jaxpivot.sim.online_braking import _checked_release, station_release
+    from jaxpivot.task._context import CandidateFailed
 
     plan, st = exp2
     sc = plan.scene_data
@@ -101,10 +103,13 @@ def test_a_re_pivot_at_the_station_is_taken_where_it_is_likelier(exp2):
     m = station_motions(ctx, plan, st[:1])[0]
     reps = BrakingCorrections(plan, ctx, sc.theta_d, sc.integration.delta, m.q)
     rel = station_release(ctx, m, reps, sc.theta0, P)
-    path = _checked_release(ctx, m.trajectory, m.forcing, m.window, sc.theta0, PATH)
-    assert rel.kind == REPIVOT
-    assert rel.action.success_probability > path.action.success_probability
-    assert path.action.d > rel.action.d  # the path's release needs the looser grip
+    assert rel.kind == REPIVOT and rel.action.feasible
+    assert rel.action.d + 0.0005 < P.d0
+    with pytest.raises(CandidateFailed, match=r"no release .* 18\.40\] mm lands"):
+        _checked_release(ctx, m.trajectory, m.forcing, m.window, sc.theta0, PATH)
+    exact = online_context(plan, None, NoiseModel.paper().replace(finger_distance=0.0))
+    path = _checked_release(exact, m.trajectory, m.forcing, m.window, sc.theta0, PATH)
+    assert path.action.feasible and path.action.d > P.d0 - 0.0005
 
 
 def test_the_estimate_converges_toward_the_true_friction_over_stations(exp2):

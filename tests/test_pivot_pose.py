@@ -265,8 +265,9 @@ def exp3_plans(exp3):
 def test_exp3_turns_its_pivot_pose_so_that_gravity_pulls_toward_theta_d(exp3, exp3_plans):
     """The shipped exp3 pivots at a turned pose with eq. 1's equilibrium at theta_d
     (alpha = pi - theta_d = +90 deg), the split's likeliest candidate among the solved turns:
-    a hanging pose (g_p = 9.81) and a tilted one (g_p = 9.81 cos 45 deg) were both solved, and
-    the tilted one won (its weaker pull needs a tighter grip, further from d0). Its attempt
+    a tilted pose (g_p = 9.81 cos 45 deg: its weaker pull needs a tighter grip, further from
+    d0); the hanging one (g_p = 9.81) lands only with grips the finger error opens past d0
+    and is refused. Its attempt
     holds the pivot's g_p, alpha and success estimate, which beats the estimate in the path's
     orientation (the tolerance-0 plan) and every other solved turn; every turn tried is
     recorded."""
@@ -282,7 +283,11 @@ def test_exp3_turns_its_pivot_pose_so_that_gravity_pulls_toward_theta_d(exp3, ex
     used = [a for a in tries if a.status == "used"]
     assert len(used) == 1
     solved = [a for a in tries if a.success is not None]
-    assert any("(hang" in a.base for a in solved) and any("(tilt" in a.base for a in solved)
+    assert any("(tilt" in a.base for a in solved)
+    # the hanging pose (g_p 9.81) lands the object only with a grip the +-0.5 mm finger error
+    # opens past d0: refused, naming the widest grip allowed (d0 - 0.5 mm)
+    assert any("(hang)" in a.base and a.success is None and "18.40] mm lands" in a.reason
+               for a in tries)  # fmt: skip
     assert used[0].success == pytest.approx(max(a.success for a in solved))
     assert "(tilt" in used[0].base
     assert p.g_p == pytest.approx(9.81 * math.cos(TILTS[0]), abs=0.01)
@@ -325,17 +330,23 @@ def test_zero_tolerance_plans_as_without_the_turns(exp3, exp3_plans, monkeypatch
 
 
 def test_a_finger_error_past_d0_drops_the_object_in_simulate(exp3_plans):
-    """The turned exp3 plan releases close to d0 (the object hangs: gravity needs no grip at
-    theta_d); a finger error that opens past d0 drops the object: simulate counts it as a
-    miss (NaN angle, NOT_HELD), as the release's Monte Carlo does, instead of raising."""
+    """The turned exp3 plan releases close to d0 (the object hangs: gravity needs little grip
+    at theta_d), but no closer than the planning noise's finger error allows: no draw of the
+    paper's +-0.5 mm opens the fingers to d0. A wider error does; simulate counts such a draw
+    as a dropped object (NaN angle, NOT_HELD), as the release's Monte Carlo does, instead of
+    raising."""
     import jaxpivot as jp
     from jaxpivot.action.noise import NoiseModel
     from jaxpivot.pivot.dynamics import Regime
 
     turned, _ = exp3_plans
     d0 = float(turned.params.d0)
-    assert d0 - turned.pivots[0].d < 0.0005  # within the finger error's half-width of d0
-    res = jp.simulate(turned, noise=NoiseModel.paper(), n=400, seed=321)
+    gap = d0 - turned.pivots[0].d
+    assert 0.0005 < gap < 0.001  # just outside the finger error's half-width of d0
+    safe = jp.simulate(turned, noise=NoiseModel.paper(), n=400, seed=321)
+    assert np.isfinite(safe.theta_f).all() and safe.summary()["not_held_rate"] == 0.0
+    res = jp.simulate(turned, noise=NoiseModel.paper().replace(finger_distance=gap + 0.0003),
+                      n=400, seed=321)  # fmt: skip
     past = np.asarray(res.record["d"]) >= d0
     assert past.any()
     assert np.isnan(res.theta_f[past]).all() and np.isfinite(res.theta_f[~past]).all()

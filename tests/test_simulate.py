@@ -89,18 +89,20 @@ def test_corrective_repivot_helps_and_only_where_needed(plans):
         assert full.first_success_rate == single.success_rate  # same first-stage samples
         assert full.success_rate >= single.success_rate + 0.1
         rec = full.record
-        # the default trigger is delta / 2 (the demo's full strategy): never below it
-        perceived_miss = np.abs(rec["theta_f_perceived_first"] - plan.pivot.theta_d) > 0.025
-        assert not np.any(rec["repivot"] & ~perceived_miss)  # never when it looked fine
         same = ~rec["repivot"]
         np.testing.assert_array_equal(full.theta_f[same], rec["theta_f_first"][same])
         assert np.all(np.isnan(rec["repivot1_omega0"][same]))
         if plan.scene == "exp2":  # the default also corrects the lucky-looking ones
+            zero = simulate(plan, n=N, seed=0, corrective=True, repivot_threshold=0.0)
+            np.testing.assert_array_equal(zero.theta_f, full.theta_f)  # the default is 0
             half = simulate(plan, n=N, seed=0, corrective=True, repivot_threshold=0.025)
-            np.testing.assert_array_equal(half.theta_f, full.theta_f)  # the default is delta/2
+            seen = np.abs(rec["theta_f_perceived_first"] - plan.pivot.theta_d)
+            assert not np.any(half.record["repivot"] & (seen <= 0.025))  # the gate holds
+            assert np.any(rec["repivot"] & (seen <= 0.025))  # the default looks inside it
+            assert full.repivot_rate > half.repivot_rate
+            assert full.success_rate >= half.success_rate
             high = simulate(plan, n=N, seed=0, corrective=True, repivot_threshold=0.05)
-            assert full.success_rate >= high.success_rate
-            assert full.repivot_rate > high.repivot_rate
+            assert half.success_rate >= high.success_rate
 
 
 @pytest.mark.slow  # the robust and Q-learning solvers compile for ~40 s on a cold start

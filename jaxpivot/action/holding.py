@@ -28,7 +28,7 @@ import numpy as np
 
 from jaxpivot.errors import InvalidInputError, NotHeldError
 
-__all__ = ["band_limit", "field_angles", "finger_range", "holding_limit",
+__all__ = ["band_limit", "closed_top", "field_angles", "finger_range", "holding_limit",
            "holding_limit_in_field", "loose_share", "nearby", "range_grid"]
 
 
@@ -101,20 +101,29 @@ def finger_range(params, gripper, limit: float) -> tuple[float, float]:
     return lo, top
 
 
-def range_grid(params, theta_d, delta, field, d_range, n_d: int,
-               d_set=()) -> tuple[np.ndarray, float]:  # fmt: skip
+def range_grid(params, theta_d, delta, field, d_range, n_d: int, d_set=(), *,
+               half_width: float = 0.0) -> tuple[np.ndarray, float]:
     """The continuous search's first finger distances, m: ``n_d`` from the gripper's tightest
     grip up to where the object can still rest within delta of theta_d in the field at rest
     ``field`` = (e_x, e_y), m/s^2 (:func:`band_limit`), spaced as
     1 - u^2 so that they crowd near that limit (where the landing depends most on d), joined
     by the values of ``d_set`` inside that range (so the search never misses what the set
-    finds); and the holding limit at theta_d itself, m."""
+    finds); and the holding limit at theta_d itself, m.
+
+    With a uniform finger error of ``half_width`` m the range ends below d0 - half_width too
+    (:func:`closed_top`) where that is above the tightest grip: no draw of the error then opens
+    the fingers to d0, which drops the object, a miss no re-pivot can undo. That bound bites
+    where theta_d lies near gravity's balance line, where friction need hold almost nothing and
+    the band's limit is d0 itself."""
     if int(n_d) < 2:
         raise InvalidInputError(f"n_d must be >= 2 finger distances, got {n_d!r}")
     g_p, alpha = field_angles(field)
     limit = float(holding_limit(params, theta_d, g_p, alpha))
     lo, hi = finger_range(params, d_range, band_limit(params, theta_d, delta, g_p, alpha))
     hi = min(hi, float(np.asarray(params.d0, float)) - 1e-6)  # strictly held
+    top = closed_top(params, half_width)
+    if lo < top < hi:
+        hi = top
     grid = hi - (hi - lo) * np.linspace(0.0, 1.0, int(n_d)) ** 2
     d_set = np.asarray(d_set, float).reshape(-1)
     inside = d_set[(d_set >= lo) & (d_set <= hi)]
@@ -129,6 +138,15 @@ def nearby(d_best: np.ndarray, grid: np.ndarray) -> np.ndarray:
     h = np.maximum(gaps[i - 1], gaps[np.minimum(i, len(gaps) - 1)])
     near = (d_best[:, None] + h[:, None] * np.array([-0.5, -0.25, 0.25, 0.5])[None, :]).ravel()
     return np.unique(np.clip(near, grid[0], grid[-1]))
+
+
+CLOSED_MARGIN = 1e-6  # m kept between the widest draw of the finger error and d0
+
+
+def closed_top(params, half_width: float) -> float:
+    """The widest finger distance (m) at which every draw of a uniform finger error in [-a, a]
+    (a = ``half_width``, m) keeps the fingers closed on the object: d0 - a - CLOSED_MARGIN."""
+    return float(np.asarray(params.d0, float)) - max(float(half_width), 0.0) - CLOSED_MARGIN
 
 
 def loose_share(d, limit: float, half_width: float) -> np.ndarray:

@@ -155,8 +155,10 @@ def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d,
 
     # at rest the field is gravity alone (the table's last row holds the braking's left limit
     # of the acceleration, not the rest that follows it)
+    robust = noise is not None and not noise.is_zero
     d, limit = range_grid(params, theta_d, delta, np.asarray(forcing.gravity, float)[-1],
-                          d_range, n_d, d_set)  # fmt: skip
+                          d_range, n_d, d_set,
+                          half_width=noise.finger_distance if robust else 0.0)  # fmt: skip
     e = release_rest_angles(params, theta0, d[:, None], forcing, t[None, :]) - theta_d
     rollouts = e.size
     cands = _candidates(t, e, d, delta, aims)

@@ -239,8 +239,8 @@ def _simulate(plans, args, out):
     """Success rates under NoiseModel.paper() for the policies ``args.policies`` (issue 9):
     the paper's (Q-learning action with the paper's instantaneous stop, simulated as the paper
     assumes it; planned again, so only with ``--full``), the robust release of the braking
-    stop model (single shot), and the full strategy (robust + at most two corrective re-pivots
-    where the perceived error exceeds delta/2)."""
+    stop model (single shot), and the full strategy (robust + at most two corrective re-pivots,
+    ``simulate(corrective=True)`` at its defaults)."""
     from jaxpivot.sim import report as sim
     from jaxpivot.task.algorithm1 import plan_task
 
@@ -251,9 +251,8 @@ def _simulate(plans, args, out):
         if "paper" in policies:
             entry["paper"] = plan_task(scene, method="qlearning", stop_model="paper")
         entries.append(entry)
-    delta = min(scene.integration.delta for scene, _ in plans.values())
     rows, results = sim.success_table(entries, n=args.n, seed=args.seed, return_results=True,
-                                      policies=policies, repivot_threshold=delta / 2)  # fmt: skip
+                                      policies=policies)  # fmt: skip
     sim.plot_errors(results, out / "errors_boxplot.png")
     keep = ("scene", "policy", "method", "success_rate", "perceived_success_rate",
             "within_5deg", "repivot_rate",

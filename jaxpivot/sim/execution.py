@@ -21,11 +21,12 @@
    success is judged on the **true** angle, the rate a camera would perceive is reported beside
    it (``perceived_success_rate``; a bias cancels in it, not in the true rate).
    With ``corrective=True``: where the reading misses
-   theta_d by more than ``repivot_threshold`` (default ``delta / 2``, ``REPIVOT_SHARE``: a
-   reading just inside the band is often a true miss), a correction is planned from
+   theta_d by more than ``repivot_threshold`` (default 0, ``REPIVOT_SHARE``: any reading off
+   theta_d may be a true miss), a correction is planned from
    the perceived angle at the stop pose (:mod:`jaxpivot.sim.correction`) and, where its estimated
    success probability beats the probability that the object is already within ``delta``
    (given the camera's error), executed with fresh errors; at most ``max_repivots`` times.
+   That comparison is the rule; the threshold is an extra gate a caller may set.
 
 Tracking errors (``NoiseModel.tracking_gain``, ``latency_jitter``; zero by default, and then
 none of this runs): a braking pivot's arm runs its controller with the sample's gain factor and
@@ -62,9 +63,12 @@ from jaxpivot.sim.correction import _perturbed, _scene_robot, plan_corrections, 
 __all__ = ["SimulationResult", "simulate"]
 
 FIVE_DEG = math.radians(5.0)
-# the default re-pivot trigger as a share of delta: a perceived error past delta / 2 is
-# corrected (with the camera's 2 deg error, a reading inside the band is often a true miss)
-REPIVOT_SHARE = 0.5
+# the default re-pivot trigger as a share of delta: 0, so that the re-pivot's estimated success
+# against the chance that the reading's object is within delta already decides alone (with the
+# camera's 1.1 deg error a reading inside the band is often a true miss). Measured at the
+# defaults (n = 1000, seed 321, NoiseModel.paper()): full strategy 67.0 / 95.6 / 96.1 % on
+# exp1-3 against 66.6 / 95.5 / 94.9 % with delta / 2 (benchmarks/RESULTS.md)
+REPIVOT_SHARE = 0.0
 MAX_REPIVOTS = 2  # corrections per execution by default: at most three pivots in all
 
 
@@ -157,10 +161,11 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
             and the object. robot: a loaded robot (instead of the scene's).
         corrections: a :class:`jaxpivot.sim.correction.CorrectionPlan` to use (default: planned
             with :func:`jaxpivot.sim.correction.plan_corrections`, cached per plan).
-        repivot_threshold: re-pivot where the perceived error exceeds this, rad (default
-            ``REPIVOT_SHARE * delta`` = delta / 2: it also corrects samples that only look
-            successful, the rule the demo's full strategy uses; ``delta`` re-pivots only
-            perceived misses).
+        repivot_threshold: consider a re-pivot only where the perceived error exceeds this,
+            rad (default ``REPIVOT_SHARE * delta`` = 0: wherever the re-pivot is likelier to
+            land than the object is to be within delta already, which also corrects samples
+            that only look successful; the demo's full strategy uses the default; ``delta``
+            re-pivots only perceived misses).
         swing_options: integrator options for ``swing`` (rtol, atol, max_steps). The
             integrator's tolerance also bounds how far a batched swing may differ from a
             one-case call (~1e-7 rad at the default rtol 1e-6).
