@@ -114,7 +114,13 @@ def test_wheel_lists_every_package():
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(config["packages"])
     on_disk = {"jaxpivot"} | {f"jaxpivot.{s}" for s in SUBPACKAGES}
-    assert listed == on_disk | {"jaxpivot.robots", "jaxpivot.data"}  # the two data packages
+    # the data packages: the trial logs, and robots/ with every folder under it (a folder
+    # setuptools finds but the list lacks is shipped with a "Package would be ignored" warning)
+    robots = ROOT / "robots"
+    data = {"jaxpivot.data", "jaxpivot.robots"} | {
+        "jaxpivot.robots." + ".".join(d.relative_to(robots).parts)
+        for d in robots.rglob("*") if d.is_dir() and d.name != "__pycache__"}  # fmt: skip
+    assert listed == on_disk | data
 
 
 def _mirror(path: Path) -> dict[str, str]:

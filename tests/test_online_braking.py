@@ -181,9 +181,9 @@ def test_bad_choices_are_refused(exp2):
 
 
 def test_the_cli_writes_a_plan_extended_by_a_repivot(tmp_path, capsys):
-    """``jaxpivot plan exp2 --repivot-from-deg 6``: the plan's files hold the re-pivot's two
-    segments (back-off with its grip, return with its release) and its pivot; the folder
-    reads back as a replay's input."""
+    """``jaxpivot plan exp2 --repivot-from-deg 6``: the plan's files hold the re-pivot's
+    segments (a grip first; the return with its release; at a turned pose the turns around
+    them) and its pivot; the folder reads back as a replay's input."""
     from jaxpivot.cli.app import main
     from jaxpivot.sim._replay_input import read_plan
 
@@ -194,11 +194,12 @@ def test_the_cli_writes_a_plan_extended_by_a_repivot(tmp_path, capsys):
     assert "pivot 1: theta 6.00 ->" in text
     doc = json.loads((out / "plan.json").read_text())
     assert len(doc["pivots"]) == 2
-    k = doc["pivots"][1]["segment"]
-    events = [json.loads((out / f"trajectory_{j}.json").read_text())["gripper_events"]
-              for j in (k - 1, k)]  # fmt: skip
-    assert [e["what"] for e in events[0]] == ["grip"]
-    assert [e["what"] for e in events[1]] == ["release"]
+    k, n0 = doc["pivots"][1]["segment"], doc["pivots"][0]["segment"] + 1
+    events = [[e["what"] for e in json.loads((out / f"trajectory_{j}.json").read_text())
+               ["gripper_events"]] for j in range(n0, len(list(out.glob("trajectory_*.json"))))]
+    # a grip, then the return's release; a re-pivot at a turned pose grips again to turn back
+    assert events[0] == ["grip"] and events[k - n0] == ["release"]
+    assert [w for ev in events for w in ev] in (["grip", "release"], ["grip", "release", "grip"])
     back = read_plan(out)
     assert len(back.pivots) == 2 and back.pivots[1].stop_model == "braking"
     assert back.pivots[1].theta0 == pytest.approx(math.radians(6.0))

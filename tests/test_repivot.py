@@ -21,7 +21,13 @@ from jaxpivot.sim.execution import _braking_pivot, simulate
 from jaxpivot.task.algorithm1 import plan_task
 from jaxpivot.task.choices import FingerDistances
 from jaxpivot.task.options import PlanOptions
-from jaxpivot.task.repivot import LENGTHS, extend_plan, plan_repivot, repivot_context
+from jaxpivot.task.repivot import (
+    LENGTHS,
+    REPIVOT_SHARES,
+    extend_plan,
+    plan_repivot,
+    repivot_context,
+)
 from jaxpivot.timing.release_family import DEFAULT_BRAKES, DEFAULT_SHARES
 
 MISS = math.radians(6.0)  # exp2's object read 6 deg off theta_d = 0 after the first shot
@@ -68,15 +74,16 @@ def test_a_repivot_is_planned_with_its_plans_own_options(exp2):
                                0.4 * ctx.robot.effort_limits, rtol=1e-12)  # fmt: skip
     assert ctx.action_options["n_samples"] == 96
     assert ctx.action_options["noise"] == own.action.noise
-    # where a re-pivot differs on purpose: it aims at theta_d, its back-off is its run-up
+    # where a re-pivot differs on purpose: it aims at theta_d, its back-off is its run-up,
+    # its timing is the time optimum alone
     assert ctx.action_options["short_weight"] == 0.0 and "undershoot" not in ctx.action_options
-    assert ctx.run_ups == ()
+    assert ctx.run_ups == () and default_ctx.speed_shares == REPIVOT_SHARES == (1.0,)
     # a noise model given for the re-pivots replaces the plan's
     assert repivot_context(_recorded(plan, own), noise=NoiseModel.none()).action_options[
         "noise"] == NoiseModel.none()  # fmt: skip
     # the default plan's context differs in each of these
     assert default_ctx.finger_distances == FingerDistances.CONTINUOUS
-    assert default_ctx.speed_shares != (1.0,) and default_ctx.n_grid == 300
+    assert default_ctx.brake_shares != (1.0, 0.6) and default_ctx.n_grid == 300
     # the planned re-pivot: a finger distance of the paper's set, the optimum's speed, and
     # every motion within 40 % of the effort limits (the default plan's re-pivot uses more)
     quick = dataclasses.replace(own, action=own.action.replace(brake_shares=(1.0,)))
@@ -100,7 +107,7 @@ def test_a_plan_without_recorded_options_repivots_at_the_defaults(exp2):
     ctx = repivot_context(dataclasses.replace(plan, settings={**old,
                                                               "finger_distances": "paper"}))
     for c in (bare, ctx):
-        assert c.speed_shares == default_ctx.speed_shares == DEFAULT_SHARES
+        assert c.speed_shares == default_ctx.speed_shares == REPIVOT_SHARES != DEFAULT_SHARES
         assert c.brake_shares == DEFAULT_BRAKES and c.run_ups == () and c.n_grid == 300
         np.testing.assert_allclose(c.timing_options["torque_limits"],
                                    default_ctx.timing_options["torque_limits"], rtol=1e-12)
@@ -281,8 +288,10 @@ def test_the_executor_replans_from_the_objects_state_up_to_max_pivots(exp2):
     assert second.theta0 == pytest.approx(math.radians(-4.0))
     assert math.cos(second.phi) > 0  # now theta must increase
     assert abs(second.theta_f - plan.pivots[-1].theta_d) <= plan.delta
-    assert second.segment == len(twice.segments) - 1
-    assert twice.segments[-2].t_start > once.duration  # after the first re-pivot settled
+    assert twice.segments[second.segment].ends_with_pivot
+    assert second.segment > len(once.segments)  # in the second re-pivot's segments
+    # which start after the first re-pivot settled
+    assert twice.segments[len(once.segments)].t_start > once.duration
     with pytest.raises(InvalidInputError, match="max_pivots = 3 allows no re-pivot"):
         replan(twice, MISS, ctx=ctx)
     with pytest.raises(InvalidInputError, match="finite angle"):

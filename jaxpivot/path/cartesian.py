@@ -28,7 +28,7 @@ from jaxpivot.errors import (
 from jaxpivot.path.check import TimedChecker
 from jaxpivot.path.records import PathResult, PathStatus
 
-__all__ = ["plan_cartesian_line", "rotation_log"]
+__all__ = ["follow_poses", "plan_cartesian_line", "rotation_log"]
 
 
 def rotation_log(R) -> np.ndarray:
@@ -83,24 +83,46 @@ def _line_ends(robot, q_start, goal, orientation_tol):
 
 def _follow_line(robot, check, q0, T0, p1, *, n, step, resolution, tol, max_iter, damping,
                  max_samples) -> list[np.ndarray]:
-    """Joint rows (n,) along the line from T0's position to p1 at T0's orientation.
-
-    The line parameter s in [0, 1] advances by steps that keep every joint step within
-    ``resolution`` (halved on a failed or too large step, grown towards 80 % of the limit).
-    """
+    """Joint rows (n,) along the line from T0's position to p1 at T0's orientation
+    (:func:`follow_poses` with the pose at s the start pose moved by s (p1 - p0))."""
     p0 = T0[:3, 3].copy()
     length = float(np.linalg.norm(p1 - p0))
+    target = T0.copy()
+
+    def pose_at(s):
+        target[:3, 3] = p0 + s * (p1 - p0)
+        return target
+
+    return follow_poses(robot, check, q0, pose_at, length, n=n, step=step,
+                        resolution=resolution, tol=tol, max_iter=max_iter, damping=damping,
+                        max_samples=max_samples)  # fmt: skip
+
+
+def follow_poses(robot, check, q0, pose_at, length: float, *, n=None, step: float = 0.01,
+                 resolution: float = 0.01, tol: float = 1e-7, max_iter: int = 30,
+                 damping: float = 1e-4, max_samples: int = 20000,
+                 what: str = "Cartesian line") -> list[np.ndarray]:
+    """Joint rows (n,) tracking the gripper poses ``pose_at(s)`` ((4, 4), base frame) for s
+    from 0 to 1, from ``q0`` (at pose_at(0)); ``length`` (m) is the motion's size in the
+    units of ``step`` (the path's length; for a turn, the angle times a lever arm).
+
+    s advances by steps that keep every joint step within ``resolution`` rad (halved on a
+    failed or too large step, grown towards 80 % of the limit) and the motion within ``step``
+    between rows; every row passes ``check`` (a :class:`~jaxpivot.path.check.TimedChecker`).
+    Raises UnreachablePoseError (IK fails: limits, singularity, a jump), NoPathFoundError (a
+    row collides) or GoalInCollisionError (the last one does); ``what`` names the motion in
+    their messages.
+    """
     lower, upper = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
     ds_max = min(1.0 / max(1, (n or 2) - 1), step / max(length, 1e-12))
     qs = [q0]
     s, ds = 0.0, min(ds_max, 0.005 / max(length, 1e-9))
-    target = T0.copy()
     while s < 1.0 and length > 0:
         if len(qs) > max_samples:
-            raise UnreachablePoseError(f"Cartesian line needs more than {max_samples} samples "
+            raise UnreachablePoseError(f"{what} needs more than {max_samples} samples "
                                        f"(near a singularity at s={s:.4f})")
         s_next = min(1.0, s + ds)
-        target[:3, 3] = p0 + s_next * (p1 - p0)
+        target = pose_at(s_next)
         q = _track(robot, qs[-1], target, lower, upper, tol=tol, max_iter=max_iter,
                    damping=damping)
         if q is None or np.max(np.abs(q - qs[-1])) > resolution:
@@ -109,10 +131,10 @@ def _follow_line(robot, check, q0, T0, p1, *, n, step, resolution, tol, max_iter
                 where = target[:3, 3].round(4).tolist()
                 why = "joint limits or singularity" if q is None else "a jump in joint space"
                 raise UnreachablePoseError(
-                    f"Cartesian line cannot be followed at s={s:.4f} (position {where} m): {why}")
+                    f"{what} cannot be followed at s={s:.4f} (position {where} m): {why}")
             continue
         if not check(q):
-            msg = (f"Cartesian line collides at s={s_next:.4f} (position "
+            msg = (f"{what} collides at s={s_next:.4f} (position "
                    f"{target[:3, 3].round(4).tolist()} m): {check.why(q)}")
             raise (GoalInCollisionError if s_next == 1.0 else NoPathFoundError)(msg)
         qs.append(q)

@@ -94,6 +94,9 @@ class BrakingCorrections:
         theta_d, delta: rad. bin_width: the near bins' width, rad. q_stop: the stop pose,
             (n,) rad.
         motions: bin -> :class:`jaxpivot.task.repivot.Repivot`, or the reason (str) none planned.
+        turns: the turned poses the bins' re-pivots may use
+            (:func:`jaxpivot.task.repivot_turn.stop_pose_turns`, listed on first use; the one
+            that won a bin first).
     """
 
     plan: object
@@ -103,6 +106,7 @@ class BrakingCorrections:
     q_stop: np.ndarray
     bin_width: float = BIN_WIDTH
     motions: dict = dataclasses.field(default_factory=dict)
+    turns: list | None = None  # the turned poses a bin's re-pivot may try (None: not yet listed)
 
     def _edges(self) -> np.ndarray:
         """Bin edges of |theta - theta_d|, rad: 0, w, 2 w, ... up to FINE_SPAN, then FAR_WIDTH
@@ -127,15 +131,27 @@ class BrakingCorrections:
         return self.theta_d + np.sign(key) * 0.5 * (edges[m] + edges[m + 1])
 
     def motion(self, key: int):
-        """The bin's :class:`~jaxpivot.task.repivot.Repivot` (planned once), or None."""
+        """The bin's :class:`~jaxpivot.task.repivot.Repivot` (planned once), or None.
+
+        Turned poses (:mod:`jaxpivot.task.repivot_turn`) are tried beside the stop pose's
+        own re-pivots; once one wins a bin, later bins try that one alone (each turn costs a
+        re-pivot's planning: measured, trying two more turns per bin doubled exp2's
+        corrections' planning time and gained nothing: 97.7 % against 98.0 %)."""
         from jaxpivot.task.repivot import plan_repivot
+        from jaxpivot.task.repivot_turn import stop_pose_turns
 
         key = int(key)
         if key not in self.motions:
+            if self.turns is None:
+                self.turns = stop_pose_turns(self.ctx, self.q_stop)
             try:
-                self.motions[key] = plan_repivot(self.ctx, self.q_stop, self.centre(key))
+                rp = plan_repivot(self.ctx, self.q_stop, self.centre(key), turns=self.turns)
             except TaskInfeasibleError as e:
                 self.motions[key] = str(e)
+            else:
+                self.motions[key] = rp
+                if rp.turn is not None:
+                    self.turns = [t for t in self.turns if t.label == rp.turn[0]]
         m = self.motions[key]
         return None if isinstance(m, str) else m
 

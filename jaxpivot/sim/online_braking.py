@@ -186,8 +186,8 @@ def station_release(ctx, motion: StationMotion, repivots, theta: float,
             raise CandidateFailed(f"{why}; re-pivot: {repivots.motions[key]}")
         return path
     try:
-        rel = _checked_release(run, rp.segments[1].trajectory, rp.forcing, rp.window, theta,
-                               REPIVOT)  # fmt: skip
+        rel = _checked_release(run, rp.segments[rp.release_index].trajectory, rp.forcing,
+                               rp.window, theta, REPIVOT)  # fmt: skip
     except CandidateFailed as e:
         if path is None:
             raise CandidateFailed(f"{why}; re-pivot: {e}") from None

@@ -39,6 +39,7 @@ from jaxpivot.errors import InvalidInputError, JaxPivotError, TaskInfeasibleErro
 from jaxpivot.task._context import CandidateFailed, PlanningContext, StopModel, timed_path
 from jaxpivot.task.options import PlanOptions
 from jaxpivot.task.records import GripperEvent, PivotEvent, Plan, Segment
+from jaxpivot.task.repivot_turn import MAX_TURNS, stop_pose_turns
 
 __all__ = ["LENGTHS", "ROTATIONS_DEG", "Repivot", "extend_plan", "plan_repivot",
            "repivot_context", "repivot_options"]
@@ -46,6 +47,7 @@ __all__ = ["LENGTHS", "ROTATIONS_DEG", "Repivot", "extend_plan", "plan_repivot",
 LENGTHS = (0.08, 0.15)  # back-off lengths tried, m (0.04 lands worse, 0.3 no better: exp2)
 ROTATIONS_DEG = (0.0, 25.0, -25.0, 55.0, -55.0)  # in-plane turns of the line when blocked
 _CARRY_DT = 5e-3  # s between the samples of the back-off's grip check
+REPIVOT_SHARES = (1.0,)  # a re-pivot's timing family: the time optimum (repivot_options)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -54,27 +56,36 @@ class Repivot:
 
     Attributes:
         theta0: the object angle it was planned for, rad. theta_d: the aim, rad.
-        segments: (back-off, return): times from the re-pivot's start (``t_start`` of the
-            back-off is ``finger_delay``, after the grip); shift them onto a plan's clock with
-            :meth:`shifted`.
-        pivot: the return's :class:`PivotEvent` (``stop`` set: the braking release).
+        segments: (back-off, return), or at a turned pose (turn, back-off, return, turn
+            back; :mod:`jaxpivot.task.repivot_turn`): times from the re-pivot's start (the
+            first ``t_start`` is ``finger_delay``, after the grip); shift them onto a plan's
+            clock with :meth:`shifted`.
+        pivot: the return's :class:`PivotEvent` (``stop`` set: the braking release; its
+            ``q_stop`` is the turned pose where there is one).
         length: back-off length, m. rotation: in-plane turn of the line from +-r_perp, rad.
         success_probability: the release's estimate under the planning noise (NaN: none).
         window: (lo, hi), s on the return segment's clock: the release times the release
             solver chose from (from LEAD s before the last speed peak, never before the finger
             delay, to the return's end), which a draw's own release time may use too.
         tried: one line per candidate that failed, with the reason.
+        turn: the turned pose's name and angle (rad), None where it runs at the stop pose.
     """
 
     theta0: float
     theta_d: float
-    segments: tuple[Segment, Segment]
+    segments: tuple[Segment, ...]
     pivot: PivotEvent
     length: float
     rotation: float
     success_probability: float
     window: tuple[float, float]
     tried: tuple[str, ...] = ()
+    turn: tuple[str, float] | None = None
+
+    @property
+    def release_index(self) -> int:
+        """The index in ``segments`` of the return, whose braking releases the object."""
+        return 1 if self.turn is None else 2
 
     @property
     def forcing(self):
@@ -82,14 +93,13 @@ class Repivot:
         return self.pivot.stop.forcing
 
 
-    def shifted(self, t0: float, segment: int) -> tuple[tuple[Segment, Segment], PivotEvent]:
-        """The segments and the pivot moved ``t0`` s later on a plan's clock, the return being
-        segment number ``segment + 1`` of that plan."""
-        back, ret = self.segments
-        segs = (dataclasses.replace(back, t_start=back.t_start + t0),
-                dataclasses.replace(ret, t_start=ret.t_start + t0))  # fmt: skip
+    def shifted(self, t0: float, segment: int) -> tuple[tuple[Segment, ...], PivotEvent]:
+        """The segments and the pivot moved ``t0`` s later on a plan's clock, the first being
+        segment number ``segment`` of that plan (the return ``segment + release_index``)."""
+        segs = tuple(dataclasses.replace(s, t_start=s.t_start + t0) for s in self.segments)
         p = self.pivot
-        piv = dataclasses.replace(p, t_stop=p.t_stop + t0, segment=int(segment) + 1,
+        piv = dataclasses.replace(p, t_stop=p.t_stop + t0,
+                                  segment=int(segment) + self.release_index,
                                   t_rest=None if p.t_rest is None else p.t_rest + t0)  # fmt: skip
         return segs, piv
 
@@ -110,12 +120,16 @@ def repivot_options(plan: Plan, *, noise=None) -> PlanOptions:
     * it aims at theta_d itself: ``short_weight`` 0 and no ``undershoot`` (exp2, 6 deg -> 0:
       P(hit) 0.67 against 0.52 with a first shot's short_weight 0.9);
     * no run-up (``run_up`` empty): its back-off (``LENGTHS``) is its run-up already;
+    * the time optimum alone (``speed_shares`` (1.0,)): the cruises capped below the peak
+      speed cost a re-pivot twice the planning and gave 0.2 points on exp2's full strategy
+      (97.8 % against 98.0 %; exp1 and exp3 the same, benchmarks/RESULTS.md);
     * the braking stop model, whatever the plan's (a re-pivot is a braking motion);
     * ``noise``, where given (a NoiseModel), replaces the plan's noise model (None: the
       plan's; the paper's where the plan names none).
     """
     opts = PlanOptions.from_settings(plan.settings or {})
     action = opts.action.replace(short_weight=0.0, undershoot=0.0, run_up=(),
+                                 speed_shares=REPIVOT_SHARES,
                                  noise=opts.action.noise if noise is None else noise)  # fmt: skip
     return dataclasses.replace(opts, action=action, stop_model=StopModel.BRAKING)
 
@@ -190,13 +204,17 @@ def _candidate(ctx: PlanningContext, q_stop, theta: float, length: float,
 
 
 def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
-                 rotations_deg=ROTATIONS_DEG) -> Repivot:  # fmt: skip
+                 rotations_deg=ROTATIONS_DEG, turns=()) -> Repivot:  # fmt: skip
     """The likeliest re-pivot from the object at ``theta`` (rad) with the arm at rest at
     ``q_stop`` ((n,), rad) to ``ctx.scene.theta_d``; see the module docstring.
 
     Each length is tried with its first rotation that plans (the unrotated line first; a
     turned line only where the previous one was blocked, not where its release cannot land).
-    Raises TaskInfeasibleError (every candidate's reason listed) when none plans.
+    Then the pivot poses ``turns`` (:class:`~jaxpivot.task.pivot_pose.PivotTurn`, in order, at
+    most ``repivot_turn.MAX_TURNS`` of them; :func:`jaxpivot.task.repivot_turn.stop_pose_turns`):
+    the same re-pivot at the turned pose, between a turn and a turn back
+    (:mod:`jaxpivot.task.repivot_turn`). The likeliest of all wins. Raises
+    TaskInfeasibleError (every candidate's reason listed) when none plans.
     """
     if not math.isfinite(float(theta)):
         raise InvalidInputError(f"a re-pivot needs a finite object angle (rad), got {theta!r}")
@@ -215,11 +233,34 @@ def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
                 tried.append(f"{length:.3g} m at {rot_deg:+.0f} deg: {e}")
                 if str(e).startswith("no release"):
                     break  # the line was free but cannot land it: a turned one transmits less
+    if turns:
+        for turn in list(turns)[:MAX_TURNS]:
+            try:
+                found.append(_turned(ctx, q_stop, float(theta), turn, lengths, rotations_deg))
+            except (CandidateFailed, TaskInfeasibleError) as e:
+                tried.append(f"turned {math.degrees(turn.angle):.1f} deg ({turn.label}): {e}")
     if not found:
         raise TaskInfeasibleError(f"no re-pivot from {math.degrees(theta):.2f} deg: "
                                   + "; ".join(tried))  # fmt: skip
-    best = max(found, key=lambda r: np.nan_to_num(r.success_probability, nan=-1.0))
+    best = max(found, key=_likelihood)
     return dataclasses.replace(best, tried=tuple(tried))
+
+
+def _likelihood(rp: Repivot) -> float:
+    return float(np.nan_to_num(rp.success_probability, nan=-1.0))
+
+
+def _turned(ctx: PlanningContext, q_stop, theta: float, turn, lengths, rotations_deg) -> Repivot:
+    """The re-pivot at the pose ``turn`` asks for (:mod:`jaxpivot.task.repivot_turn`);
+    raises CandidateFailed or TaskInfeasibleError."""
+    from jaxpivot.task import repivot_turn as rt
+
+    motion = rt.turn_motion(ctx, q_stop, theta, turn)
+    inner = plan_repivot(ctx, motion.q_turned, theta, lengths=lengths,
+                         rotations_deg=rotations_deg)  # fmt: skip
+    segs, piv = rt.turned_segments(ctx, motion, inner.segments, inner.pivot, theta)
+    return dataclasses.replace(inner, segments=segs, pivot=piv,
+                               turn=(motion.label, motion.angle))  # fmt: skip
 
 
 def extend_plan(plan: Plan, theta: float, *, ctx: PlanningContext | None = None,
@@ -229,17 +270,30 @@ def extend_plan(plan: Plan, theta: float, *, ctx: PlanningContext | None = None,
     release events) and its pivot event, on the plan's clock after the last swing settles.
 
     ``ctx``: the re-pivots' context (default :func:`repivot_context` of ``plan``);
-    ``repivot``: one already planned from ``theta`` (default: planned here).
+    ``repivot``: one already planned from ``theta`` (default: planned here, turned poses
+    included, :func:`plan_repivot`).
     """
     if not plan.pivots or plan.pivots[-1].stop is None:
         raise InvalidInputError(f"plan for {plan.scene!r} has no braking pivot to re-pivot "
                                 "after (plan it with stop_model='braking')")  # fmt: skip
     last = plan.pivots[-1]
     if repivot is None:
-        repivot = plan_repivot(ctx or repivot_context(plan), last.q_stop, theta)
+        # after a re-pivot the arm is back at its start, the first pivot's stop pose (a turned
+        # re-pivot's own stop lies at the turned pose)
+        ctx = ctx or repivot_context(plan)
+        q = _arm_rest(plan)
+        repivot = plan_repivot(ctx, q, theta, turns=stop_pose_turns(ctx, q))
     t0 = max(plan.duration, float(last.t_stop))
     segs, piv = repivot.shifted(t0, len(plan.segments))
     settings = {**(plan.settings or {}), "repivots": int((plan.settings or {})
                                                          .get("repivots", 0)) + 1}  # fmt: skip
     return dataclasses.replace(plan, segments=(*plan.segments, *segs),
                                pivots=(*plan.pivots, piv), settings=settings)  # fmt: skip
+
+
+def _arm_rest(plan: Plan) -> np.ndarray:
+    """The stop pose a re-pivot of ``plan`` starts from: the last pivot's, or after re-pivots
+    (``settings["repivots"]``) the end of the last one's last segment (its start pose)."""
+    if int((plan.settings or {}).get("repivots", 0)) > 0:
+        return np.asarray(plan.segments[-1].path[-1], float)
+    return np.asarray(plan.pivots[-1].q_stop, float)
