@@ -104,3 +104,21 @@ def test_the_full_strategy_recovers_exp1s_overshoots():
     fixed = over & (np.abs(res.errors) <= res.delta)
     assert fixed.sum() >= 0.6 * over.sum()
     assert res.success_rate >= 0.85
+
+
+def test_a_bin_tries_the_other_turns_where_the_winning_one_fails(exp1):
+    """Bins planned after a turn won one try that turn alone, and the others only where nothing
+    plans with it: here the remembered turn is the plain hanging one, which exp1's arm cannot
+    follow from its stop pose (a joint limit), so the bin's re-pivot comes from another."""
+    from jaxpivot.sim.braking_correction import BrakingCorrections
+
+    plan, ctx, q, _ = exp1
+    bc = BrakingCorrections(plan, ctx, float(plan.pivots[-1].theta_d), float(plan.delta), q)
+    bc.turns = stop_pose_turns(ctx, q)
+    assert bc.turns[0].label == "hang"
+    with pytest.raises(TaskInfeasibleError, match="the turn cannot be followed"):
+        plan_repivot(ctx, q, bc.centre(-2), turns=bc.turns[:1])
+    bc.won = "hang"
+    rp = bc.motion(-2)
+    assert rp is not None and rp.turn is not None and rp.turn[0] != "hang"
+    assert bc.won == "hang"  # the first winner stays the one tried first

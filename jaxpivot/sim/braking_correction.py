@@ -95,8 +95,9 @@ class BrakingCorrections:
             (n,) rad.
         motions: bin -> :class:`jaxpivot.task.repivot.Repivot`, or the reason (str) none planned.
         turns: the turned poses the bins' re-pivots may use
-            (:func:`jaxpivot.task.repivot_turn.stop_pose_turns`, listed on first use; the one
-            that won a bin first).
+            (:func:`jaxpivot.task.repivot_turn.stop_pose_turns`, listed on first use).
+        won: the label of the first turn that won a bin (tried first, and alone, by the
+            bins planned after it).
     """
 
     plan: object
@@ -107,6 +108,7 @@ class BrakingCorrections:
     bin_width: float = BIN_WIDTH
     motions: dict = dataclasses.field(default_factory=dict)
     turns: list | None = None  # the turned poses a bin's re-pivot may try (None: not yet listed)
+    won: str | None = None  # the label of the first turn that won a bin
 
     def _edges(self) -> np.ndarray:
         """Bin edges of |theta - theta_d|, rad: 0, w, 2 w, ... up to FINE_SPAN, then FAR_WIDTH
@@ -136,7 +138,8 @@ class BrakingCorrections:
         Turned poses (:mod:`jaxpivot.task.repivot_turn`) are tried beside the stop pose's
         own re-pivots; once one wins a bin, later bins try that one alone (each turn costs a
         re-pivot's planning: measured, trying two more turns per bin doubled exp2's
-        corrections' planning time and gained nothing: 97.7 % against 98.0 %)."""
+        corrections' planning time and gained nothing: 97.7 % against 98.0 %), and the
+        others only where nothing plans with it."""
         from jaxpivot.task.repivot import plan_repivot
         from jaxpivot.task.repivot_turn import stop_pose_turns
 
@@ -144,14 +147,23 @@ class BrakingCorrections:
         if key not in self.motions:
             if self.turns is None:
                 self.turns = stop_pose_turns(self.ctx, self.q_stop)
+            every = self.turns
+            first = every if self.won is None else [t for t in every if t.label == self.won]
+            theta = self.centre(key)
             try:
-                rp = plan_repivot(self.ctx, self.q_stop, self.centre(key), turns=self.turns)
+                try:
+                    rp = plan_repivot(self.ctx, self.q_stop, theta, turns=first)
+                except TaskInfeasibleError:
+                    if len(first) == len(every):
+                        raise
+                    rp = plan_repivot(self.ctx, self.q_stop, theta,
+                                      turns=[t for t in every if t.label != self.won])
             except TaskInfeasibleError as e:
                 self.motions[key] = str(e)
             else:
                 self.motions[key] = rp
-                if rp.turn is not None:
-                    self.turns = [t for t in self.turns if t.label == rp.turn[0]]
+                if rp.turn is not None and self.won is None:
+                    self.won = rp.turn[0]
         m = self.motions[key]
         return None if isinstance(m, str) else m
 
