@@ -206,7 +206,9 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
             theta_d in gravity at the table's end (:mod:`jaxpivot.action.holding`): ``n_d``
             distances crowded near that limit (with ``d_set``'s inside the range), and with
             noise a finer grid around the three likeliest (a 64-draw screen), before the
-            final ``n_samples`` estimate.
+            final ``n_samples`` estimate. With noise no distance within the finger error's
+            half-width of d0 is searched (``holding.closed_top``): a draw that opens the
+            fingers to d0 drops the object.
         max_loose: with ``d_range`` and noise, the largest share of finger errors that may
             loosen the grip past the holding limit at theta_d (a chance constraint, in closed
             form for the uniform finger error: such a miss overshoots and slides on, which a
