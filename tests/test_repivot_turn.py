@@ -122,3 +122,18 @@ def test_a_bin_tries_the_other_turns_where_the_winning_one_fails(exp1):
     rp = bc.motion(-2)
     assert rp is not None and rp.turn is not None and rp.turn[0] != "hang"
     assert bc.won == "hang"  # the first winner stays the one tried first
+
+
+def test_a_larger_miss_gets_a_longer_run_up_where_the_short_ones_land_nothing(exp1):
+    """From 24 deg below theta_d at the turned pose neither 0.08 nor 0.15 m of back-off gives
+    the object enough to come back; the re-pivot then tries the LONGER back-offs, and lands."""
+    from jaxpivot.task.repivot import LONGER
+
+    plan, ctx, q, rp = exp1
+    turn = [t for t in stop_pose_turns(ctx, q) if t.label == rp.turn[0]]
+    far = math.radians(-24.0)
+    with pytest.raises(TaskInfeasibleError, match="no release"):
+        plan_repivot(ctx, q, far, turns=turn, longer=())
+    got = plan_repivot(ctx, q, far, turns=turn)
+    assert got.turn is not None and got.length in LONGER and got.success_probability > 0.3
+    assert abs(got.pivot.theta_f - plan.pivots[-1].theta_d) <= plan.delta

@@ -45,6 +45,9 @@ __all__ = ["LENGTHS", "ROTATIONS_DEG", "Repivot", "extend_plan", "plan_repivot",
            "repivot_context", "repivot_options"]
 
 LENGTHS = (0.08, 0.15)  # back-off lengths tried, m (0.04 lands worse, 0.3 no better: exp2)
+# tried where none of LENGTHS lands: a longer run-up for a larger miss (exp1 at the turned pose
+# from -24 deg: 0.08 and 0.15 m land nothing, 0.25 m 41 %, 0.35 m 39 %)
+LONGER = (0.25,)
 ROTATIONS_DEG = (0.0, 25.0, -25.0, 55.0, -55.0)  # in-plane turns of the line when blocked
 _CARRY_DT = 5e-3  # s between the samples of the back-off's grip check
 REPIVOT_SHARES = (1.0,)  # a re-pivot's timing family: the time optimum (repivot_options)
@@ -204,13 +207,13 @@ def _candidate(ctx: PlanningContext, q_stop, theta: float, length: float,
 
 
 def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
-                 rotations_deg=ROTATIONS_DEG, turns=()) -> Repivot:  # fmt: skip
+                 rotations_deg=ROTATIONS_DEG, turns=(), longer=LONGER) -> Repivot:  # fmt: skip
     """The likeliest re-pivot from the object at ``theta`` (rad) with the arm at rest at
     ``q_stop`` ((n,), rad) to ``ctx.scene.theta_d``; see the module docstring.
 
     Each length is tried with its first rotation that plans (the unrotated line first; a
-    turned line only where the previous one was blocked, not where its release cannot land).
-    Then the pivot poses ``turns`` (:class:`~jaxpivot.task.pivot_pose.PivotTurn`, in order, at
+    turned line only where the previous one was blocked, not where its release cannot land);
+    the ``longer`` lengths (m) where none of them plans. Then the pivot poses ``turns`` (:class:`~jaxpivot.task.pivot_pose.PivotTurn`, in order, at
     most ``repivot_turn.MAX_TURNS`` of them; :func:`jaxpivot.task.repivot_turn.stop_pose_turns`):
     the same re-pivot at the turned pose, between a turn and a turn back
     (:mod:`jaxpivot.task.repivot_turn`). The likeliest of all wins. Raises
@@ -223,20 +226,14 @@ def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
                                 "(gripper.d_hold): a braking re-pivot needs one")  # fmt: skip
     q_stop = np.asarray(q_stop, float)
     found, tried = [], []
-    for length in lengths:
-        for rot_deg in rotations_deg:
-            try:
-                found.append(_candidate(ctx, q_stop, float(theta), float(length),
-                                        math.radians(rot_deg)))  # fmt: skip
-                break
-            except CandidateFailed as e:
-                tried.append(f"{length:.3g} m at {rot_deg:+.0f} deg: {e}")
-                if str(e).startswith("no release"):
-                    break  # the line was free but cannot land it: a turned one transmits less
+    _lines(ctx, q_stop, float(theta), lengths, rotations_deg, found, tried)
+    if not found:  # a larger miss: a longer run-up, where none of ``lengths`` landed
+        _lines(ctx, q_stop, float(theta), longer, rotations_deg, found, tried)
     if turns:
         for turn in list(turns)[:MAX_TURNS]:
             try:
-                found.append(_turned(ctx, q_stop, float(theta), turn, lengths, rotations_deg))
+                found.append(_turned(ctx, q_stop, float(theta), turn, lengths, rotations_deg,
+                                     longer))  # fmt: skip
             except (CandidateFailed, TaskInfeasibleError) as e:
                 tried.append(f"turned {math.degrees(turn.angle):.1f} deg ({turn.label}): {e}")
     if not found:
@@ -246,18 +243,34 @@ def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
     return dataclasses.replace(best, tried=tuple(tried))
 
 
+def _lines(ctx, q_stop, theta: float, lengths, rotations_deg, found: list, tried: list):
+    """Each length's line re-pivot with its first rotation that plans, into ``found``; the
+    failures' reasons into ``tried``."""
+    for length in lengths:
+        for rot_deg in rotations_deg:
+            try:
+                found.append(_candidate(ctx, q_stop, theta, float(length),
+                                        math.radians(rot_deg)))  # fmt: skip
+                break
+            except CandidateFailed as e:
+                tried.append(f"{length:.3g} m at {rot_deg:+.0f} deg: {e}")
+                if str(e).startswith("no release"):
+                    break  # the line was free but cannot land it: a turned one transmits less
+
+
 def _likelihood(rp: Repivot) -> float:
     return float(np.nan_to_num(rp.success_probability, nan=-1.0))
 
 
-def _turned(ctx: PlanningContext, q_stop, theta: float, turn, lengths, rotations_deg) -> Repivot:
+def _turned(ctx: PlanningContext, q_stop, theta: float, turn, lengths, rotations_deg,
+            longer) -> Repivot:  # fmt: skip
     """The re-pivot at the pose ``turn`` asks for (:mod:`jaxpivot.task.repivot_turn`);
     raises CandidateFailed or TaskInfeasibleError."""
     from jaxpivot.task import repivot_turn as rt
 
     motion = rt.turn_motion(ctx, q_stop, theta, turn)
     inner = plan_repivot(ctx, motion.q_turned, theta, lengths=lengths,
-                         rotations_deg=rotations_deg)  # fmt: skip
+                         rotations_deg=rotations_deg, longer=longer)  # fmt: skip
     segs, piv = rt.turned_segments(ctx, motion, inner.segments, inner.pivot, theta)
     return dataclasses.replace(inner, segments=segs, pivot=piv,
                                turn=(motion.label, motion.angle))  # fmt: skip
