@@ -1,5 +1,5 @@
-"""Compiling the stop model ahead, and small batches run in a larger compiled kernel while the
-process is cold (issue 15): same results, fewer compilations."""
+"""Compiling the stop model ahead, and every batch run in calls of one compiled stop kernel
+(issues 15, 29): same results, one compilation."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from jaxpivot.kernels import pending as _pending
 from jaxpivot.pivot import _stop_kernels as kernels
 from jaxpivot.pivot.forcing import Forcing
 from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot import stop
 from jaxpivot.pivot.stop import _stop_jit, stop_swing, stop_trace
 from jaxpivot.sweeps.ahead import compile_ahead
 
@@ -44,54 +45,57 @@ def cold(monkeypatch):
     kernels.reset()
 
 
-def test_small_batch_borrows_the_compiled_kernel_with_the_same_results(cold):
+def test_a_batch_of_any_size_runs_in_the_one_compiled_kernel(cold):
+    """The stop kernel is compiled once (KERNEL_LANES lanes) and every batch runs in calls of
+    it, its lanes sorted by their release on the host: a small batch, a large one and a
+    permuted one give the results of their lanes run one at a time."""
     fo = _forcing()
     th, d, tr = _cases(300)
-    stop_swing(P, th, d, fo, tr)  # compiles the 2048-lane kernel of this table
-    before = _stop_jit._cache_size()
-    th, d, tr = _cases(5)
-    borrowed = stop_swing(P, th, d, fo, tr)
-    assert _stop_jit._cache_size() == before  # nothing compiled: it ran in the 2048 kernel
-    assert kernels._BORROWED[0] == 1
-    kernels._BORROWED[0] = kernels.WARM_AFTER  # the process is warm now
-    own = stop_swing(P, th, d, fo, tr)
-    assert _stop_jit._cache_size() == before + 1  # its own 256-lane kernel
-    np.testing.assert_allclose(np.asarray(borrowed.theta_f), np.asarray(own.theta_f),
-                               rtol=0, atol=1e-12)  # fmt: skip
-    np.testing.assert_array_equal(np.asarray(borrowed.regime), np.asarray(own.regime))
-    assert kernels._BORROWED[0] == kernels.WARM_AFTER  # a warm call borrows no more
-
-
-def test_large_batch_runs_in_calls_of_the_compiled_kernel_with_the_same_results(cold):
-    fo = _forcing()
-    th, d, tr = _cases(300)
-    stop_swing(P, th, d, fo, tr)  # compiles (or finds) the 2048-lane kernel of this table
+    stop_swing(P, th, d, fo, tr)  # compiles the kernel of this table
     before = _stop_jit._cache_size()
     th, d, tr = _cases(3000)
-    split = stop_swing(P, th.reshape(30, 100), d.reshape(30, 100), fo, tr.reshape(30, 100))
-    assert _stop_jit._cache_size() == before  # two calls of the 2048 kernel
-    kernels._BORROWED[0] = kernels.WARM_AFTER
-    own = stop_swing(P, th, d, fo, tr)  # its own 4096-lane kernel
-    assert _stop_jit._cache_size() == before + 1
-    assert split.theta_f.shape == (30, 100)
-    np.testing.assert_allclose(np.asarray(split.theta_f).ravel(), np.asarray(own.theta_f),
+    tr = tr + np.linspace(0.0, 0.05, 3000)[::-1]  # releases out of order: sorted on the host
+    big = stop_swing(P, th.reshape(30, 100), d.reshape(30, 100), fo, tr.reshape(30, 100))
+    for _ in range(130):  # a warm process (a sweep, many plans) compiles no bucket of its own
+        small = stop_swing(P, th[:5], d[:5], fo, tr[:5])
+    perm = np.random.default_rng(1).permutation(3000)
+    shuffled = stop_swing(P, th[perm], d[perm], fo, tr[perm])
+    assert _stop_jit._cache_size() == before  # nothing compiled beyond the one kernel
+    assert big.theta_f.shape == (30, 100)
+    one = [stop_swing(P, th[i], d[i], fo, tr[i]) for i in (0, 4, 1234, 2999)]
+    got = np.asarray(big.theta_f).ravel()
+    np.testing.assert_allclose(got[[0, 4, 1234, 2999]], [float(r.theta_f) for r in one],
                                rtol=0, atol=1e-12)  # fmt: skip
-    np.testing.assert_array_equal(np.asarray(split.t_rest).ravel(), np.asarray(own.t_rest))
+    np.testing.assert_allclose(np.asarray(small.theta_f), got[:5], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(shuffled.theta_f), got[perm], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(np.asarray(shuffled.regime), np.asarray(big.regime).ravel()[perm])
+    assert np.all(np.isfinite(got))
+    assert kernels.is_compiled(fo.size, stop._options({}))
 
 
-def test_an_empty_batch_gives_empty_results_cold_or_warm(cold):
-    fo = _forcing()
-    for _ in range(2):  # before and after a kernel of this table exists
-        res = stop_swing(P, np.zeros((0, 3)), 0.018, fo, 0.01)
-        assert res.theta_f.shape == res.regime.shape == (0, 3)
-        assert res.regime.dtype == np.int32
-        stop_swing(P, np.zeros(3), 0.018, fo, 0.01)
+def test_the_host_table_is_the_traced_one(cold):
+    """The kernel takes the forcing table made on the host (numpy) as an input; the same stop
+    with the table made inside the program (a traced Forcing, as the fits run it) agrees to
+    1e-12."""
+    fo = Forcing.line_brake(9.7, np.deg2rad(-150), (0.4, 1.2), 2.5, 0.3, K=64)
+    host = stop._prepare(fo, 2)
+    assert all(isinstance(x, np.ndarray) for x in jax.tree_util.tree_leaves(host))
+    with jax.enable_x64(True):
+        traced = jax.jit(lambda f: stop._prepare(f, 2))(fo)
+    for a, b in zip(jax.tree_util.tree_leaves(host), jax.tree_util.tree_leaves(traced),
+                    strict=True):  # fmt: skip
+        np.testing.assert_allclose(a, np.asarray(b), rtol=1e-13, atol=1e-13)
+    th, d, tr = _cases(40)
+    res = stop_swing(P, th, d, fo, tr, substeps=2)
+    with jax.enable_x64(True):
+        core = jax.jit(lambda f: stop.stop_core(P, th, d, f, tr, substeps=2).theta_f)(fo)
+    np.testing.assert_allclose(np.asarray(res.theta_f), np.asarray(core), rtol=0, atol=1e-12)
 
 
-def test_no_larger_kernel_means_the_own_bucket(cold):
-    fo = _forcing(K=2 * 1024 * 16)  # a table size nothing has compiled
-    assert kernels.choose_lanes(5, fo.size, {"a": 1}) == 256
-    assert kernels._BORROWED[0] == 0
+def test_every_lane_bucket_is_the_same_kernel():
+    opts = stop._options({})
+    keys = {kernels.stop_key(n, 1024, opts) for n in (1, 256, 2048, 4096, 65536)}
+    assert keys == {("stop", kernels.KERNEL_LANES, 1024, tuple(sorted(opts.items())))}
 
 
 def test_compile_ahead_compiles_what_the_call_then_uses(cold):
@@ -103,7 +107,7 @@ def test_compile_ahead_compiles_what_the_call_then_uses(cold):
     assert ahead.done() and len(ahead.keys) == 2
     assert _stop_jit._cache_size() == before + 1
     th, d, tr = _cases(5)
-    res = stop_swing(P, th, d, fo, tr, substeps=2)  # borrows the 2048 kernel compiled ahead
+    res = stop_swing(P, th, d, fo, tr, substeps=2)  # runs in the kernel compiled ahead
     assert _stop_jit._cache_size() == before + 1
     assert np.all(np.isfinite(np.asarray(res.theta_f)))
     again = compile_ahead(P, table_size=K, **opts)  # already done: nothing new started
@@ -163,10 +167,8 @@ def test_a_swing_batch_runs_plain_first_then_packed_with_the_same_results():
 
 def test_a_one_shot_plan_compiles_the_stop_model_once():
     """A fresh process planning exp3 (the split plan: the most stop-model calls of the three,
-    40 of them small) compiles one stop kernel, and its plan is the one of a warm process.
-    exp3 with the gripper at P_i in the path's orientation: the shipped tolerance's turned
-    candidates add stop-model calls, past the borrowing's WARM_AFTER, and compile 2-3."""
-    import dataclasses
+    of every size, the turned pivot candidates' included) compiles one stop kernel, and its
+    plan is the one of a warm process."""
     import json
     import os
     import subprocess
@@ -175,27 +177,18 @@ def test_a_one_shot_plan_compiles_the_stop_model_once():
     code = (
         "import json, jaxpivot as jp\n"
         "from jaxpivot.pivot.stop import _stop_jit\n"
-        "from jaxpivot.pivot import _stop_kernels as K\n"
-        "import dataclasses\n"
-        "s = jp.load_scene('exp3')\n"
-        "s = dataclasses.replace(s, integration=dataclasses.replace(s.integration,"
-        " pivot_orientation_tolerance=0.0))\n"
-        "p = jp.plan_task(s)\n"
-        "print(json.dumps([_stop_jit._cache_size(), K._BORROWED[0], p.pivots[0].d,"
+        "p = jp.plan_task('exp3')\n"
+        "print(json.dumps([_stop_jit._cache_size(), p.pivots[0].d,"
         " p.pivots[0].stop.t_release, p.pivots[0].theta_f]))\n"
     )
     env = dict(os.environ, JAXPIVOT_XLA_CACHE="off", JAXPIVOT_PROGRESS="0")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          timeout=600, check=True)  # fmt: skip
-    n_stop, borrowed, d, t_release, theta_f = json.loads(out.stdout.strip().splitlines()[-1])
+    n_stop, d, t_release, theta_f = json.loads(out.stdout.strip().splitlines()[-1])
     assert n_stop == 1
-    assert 0 < borrowed < kernels.WARM_AFTER
     import jaxpivot as jp
 
-    scene = jp.load_scene("exp3")
-    scene = dataclasses.replace(scene, integration=dataclasses.replace(
-        scene.integration, pivot_orientation_tolerance=0.0))
-    warm = jp.plan_task(scene).pivots[0]
+    warm = jp.plan_task("exp3").pivots[0]
     assert d == pytest.approx(warm.d, abs=1e-12)
     assert t_release == pytest.approx(warm.stop.t_release, abs=1e-12)
     assert theta_f == pytest.approx(warm.theta_f, abs=1e-12)

@@ -67,6 +67,8 @@ class Table(NamedTuple):
     rate0: jax.Array  # (K - 1,), rad per sample, gravity's turning rate at the interval's start
     rate1: jax.Array  # (K - 1,), rad per sample, at its end
     tau_e: jax.Array  # samples (scalar), where the arm comes to rest
+    node_rows: jax.Array  # ((K - 1) S, 7), the interpolated rows at the grid nodes n = 1..
+    node_tau: jax.Array  # ((K - 1) S,), samples, those nodes' positions n / S
 
 
 class State(NamedTuple):
@@ -104,17 +106,19 @@ _PAIRS = ((0, 1), (2, 3), (4, 5))  # in-plane vector channels of a row: g, a_P, 
 _MAX_PHI = 0.5  # rad: gravity turning more between samples falls back to linear interpolation
 
 
-def _rot(row, sn, cs):
+def _rot(row, sn, cs, xp=jnp):
     """Each in-plane pair of ``row`` (..., 7) rotated by the angle with sine sn, cosine cs."""
     cols = [row[..., i] for i in range(7)]
     for i, k in _PAIRS:
         x, y = cols[i], cols[k]
         cols[i], cols[k] = cs * x - sn * y, sn * x + cs * y
-    return jnp.stack(cols, axis=-1)
+    return xp.stack(cols, axis=-1)
 
 
-def make_table(rows) -> Table:
-    """Table from the (K, 7) rows of ``Forcing.table`` (module docstring of ``stop``).
+def make_table(rows, S: int, xp=jnp) -> Table:
+    """Table from the (K, 7) rows of ``Forcing.table`` (module docstring of ``stop``) for
+    ``S`` substeps per sample; ``xp`` = jnp (traced tables) or np (a concrete table, made on
+    the host once per call, so the compiled stop kernel takes it as an input).
 
     Interpolation on interval j at fraction u: Omega'_z linearly; the in-plane vectors (g, a_P,
     Omega_xy) as Rot(psi(u)) (v_j + u (Rot(-phi_j) v_j+1 - v_j)), phi_j the angle gravity turns
@@ -129,18 +133,33 @@ def make_table(rows) -> Table:
     g0, g1 = rows[:-1, :2], rows[1:, :2]
     cross = g0[:, 0] * g1[:, 1] - g0[:, 1] * g1[:, 0]
     dot = g0[:, 0] * g1[:, 0] + g0[:, 1] * g1[:, 1]
-    tiny = jnp.minimum(jnp.hypot(*g0.T), jnp.hypot(*g1.T)) <= 1e-9
-    phi = jnp.arctan2(cross, jnp.where(tiny, 1.0, dot))
-    phi = jnp.where(tiny | (jnp.abs(phi) > _MAX_PHI), 0.0, phi)
-    nxt = _rot(rows[1:], -jnp.sin(phi), jnp.cos(phi))
+    tiny = xp.minimum(xp.hypot(*g0.T), xp.hypot(*g1.T)) <= 1e-9
+    phi = xp.arctan2(cross, xp.where(tiny, 1.0, dot))
+    phi = xp.where(tiny | (xp.abs(phi) > _MAX_PHI), 0.0, phi)
+    nxt = _rot(rows[1:], -xp.sin(phi), xp.cos(phi), xp)
     if K >= 3:
         inner = 0.5 * (phi[:-1] + phi[1:])  # rates at samples 1..K-2
         first, last = 0.5 * (3 * phi[0] - phi[1]), 0.5 * (3 * phi[-1] - phi[-2])
-        rates = jnp.concatenate([first[None], inner, last[None]])
+        rates = xp.concatenate([first[None], inner, last[None]])
     else:
-        rates = jnp.concatenate([phi, phi])
-    tau_e = rest_sample(rows, jnp).astype(rows.dtype)
-    return Table(rows[:-1], nxt - rows[:-1], phi, rates[:-1], rates[1:], tau_e)
+        rates = xp.concatenate([phi, phi])
+    tau_e = xp.asarray(rest_sample(rows, xp)).astype(rows.dtype)
+    base, slope = rows[:-1], nxt - rows[:-1]
+    node_rows, node_tau = _node_rows(base, slope, phi, rates[:-1], rates[1:], S, xp)
+    return Table(base, slope, phi, rates[:-1], rates[1:], tau_e, node_rows, node_tau)
+
+
+def _node_rows(base, slope, phi, rate0, rate1, S: int, xp):
+    """The interpolated forcing rows (N, 7) at the grid nodes n = 1..N (N = (K - 1) S) and
+    their positions tau (N,), samples (table-wide, no lane terms; see ``make_table``)."""
+    n = xp.arange(1, base.shape[0] * S + 1)
+    j = (n - 1) // S
+    u = n / S - j
+    row = base[j] + u[:, None] * slope[j]
+    u2 = u * u
+    psi = phi[j] * u2 * (3.0 - 2.0 * u) + rate0[j] * u * (1.0 - u) ** 2 + rate1[j] * u2 * (u - 1.0)
+    sp, cp = _sincos_small(psi)
+    return _rot(row, sp, cp, xp), n / S
 
 
 def rest_sample(rows, xp=jnp):

@@ -22,36 +22,21 @@ from jaxpivot.pivot._stop_integrator import (
     State,
     Table,
     _Field,
-    _rot,
-    _sincos_small,
     step,
     torque_cs,
 )
 
 CHUNK = 1024  # lanes per chunk: keeps the loop's working set in cache (measured: 512-2048)
-MIN_CHUNK, SPLIT = 128, 8  # small batches: at least SPLIT chunks of at least MIN_CHUNK lanes
-
-
-def _node_rows(tab: Table, S: int):
-    """The interpolated forcing rows (N, 7) at the grid nodes n = 1..N (N = (K - 1) S) and
-    their positions tau (N,), samples (table-wide, no lane terms)."""
-    K1 = tab.base.shape[0]
-    n = jnp.arange(1, K1 * S + 1)
-    j = (n - 1) // S
-    u = n / S - j
-    row = tab.base[j] + u[:, None] * tab.slope[j]
-    u2 = u * u
-    psi = tab.phi[j] * u2 * (3.0 - 2.0 * u) + tab.rate0[j] * u * (1.0 - u) ** 2 + (
-        tab.rate1[j] * u2 * (u - 1.0))
-    sp, cp = _sincos_small(psi)
-    return _rot(row, sp, cp), n / S
+MIN_CHUNK, SPLIT = 256, 8  # small batches: at least SPLIT chunks of at least MIN_CHUNK lanes
+# (so a batch of at most MIN_CHUNK lanes, one call of the stop kernel, runs in one loop)
 
 
 def _held(cs, sn, start, rows, tau_n, tau_e, c: Lanes):
     """Lanes (L,) that static friction holds at every grid node after ``start`` up to tau_e
     (the lanes' ends, (L, 1)):
     |T(theta0, node)| <= Cthr there, exactly the test the STUCK state applies node by node,
-    so such a lane never moves before the arm is at rest. rows, tau_n: ``_node_rows``."""
+    so such a lane never moves before the arm is at rest. rows, tau_n: ``Table.node_rows``,
+    ``Table.node_tau``."""
     col = lambda x: x[:, None]  # noqa: E731
     k2 = col(c.k * c.k)
     ct, st = col(c.ct), col(c.st)
@@ -71,11 +56,11 @@ _Lanes2D = Lanes  # the same record, with (L, 1) columns
 HELD_CHUNK = 256  # lanes per chunk of the held test; a chunk without a STUCK lane is skipped
 
 
-def _held_throughout(cs, sn, start, stuck, tab: Table, c: Lanes, S: int):
+def _held_throughout(cs, sn, start, stuck, tab: Table, c: Lanes):
     """``_held`` for the ``stuck`` lanes (bool, L; False elsewhere), in chunks of
     ``HELD_CHUNK`` lanes: a chunk with no stuck lane (a bucket's padding, lanes released
     sliding) skips the (lanes x nodes) test."""
-    rows, tau_n = _node_rows(tab, S)
+    rows, tau_n = tab.node_rows, tab.node_tau
     size = cs.shape[0]
     n_chunks = -(-size // HELD_CHUNK)
     pad = n_chunks * HELD_CHUNK - size
@@ -93,10 +78,10 @@ def _held_throughout(cs, sn, start, stuck, tab: Table, c: Lanes, S: int):
     return jax.lax.map(chunk, parts).reshape(-1)[:size]
 
 
-def settle_held(st: State, tab: Table, c: Lanes, S: int) -> State:
+def settle_held(st: State, tab: Table, c: Lanes) -> State:
     """``st`` with the STUCK lanes that stay held up to their end (``Lanes.tau_end``) marked
     DONE there."""
-    held = _held_throughout(st.cs, st.sn, st.tau, st.mode == STUCK, tab, c, S)
+    held = _held_throughout(st.cs, st.sn, st.tau, st.mode == STUCK, tab, c)
     return st._replace(mode=jnp.where(held, DONE, st.mode).astype(jnp.int32),
                        tau=jnp.where(held, c.tau_end, st.tau))  # fmt: skip
 

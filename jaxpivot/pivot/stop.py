@@ -45,7 +45,6 @@ from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.pivot import _stop_integrator as _si
 from jaxpivot.pivot import _stop_kernels as _kernels
 from jaxpivot.pivot import _stop_runner
-from jaxpivot.pivot.batching import pad_lanes
 from jaxpivot.pivot.dynamics import Regime, check_held, swing, swing_core
 from jaxpivot.pivot.forcing import Forcing, plane_torque
 from jaxpivot.pivot.params import ObjectParams
@@ -84,6 +83,30 @@ def _lanes(params, theta0, d, k, turn, dt):
     return lanes, ok, run
 
 
+class _Tab(NamedTuple):
+    """What the stop kernel takes of a Forcing: its table by intervals and grid nodes
+    (``_stop_integrator.Table``), the clock (t0, dt: s) and the final field (g_p m/s^2, alpha
+    rad; ``Forcing.final_field``)."""
+
+    tab: _si.Table
+    t0: jax.Array
+    dt: jax.Array
+    g_p: jax.Array
+    alpha: jax.Array
+
+
+def _prepare(forcing: Forcing, S: int) -> _Tab:
+    """The kernel's view of ``forcing`` for S substeps: made on the host in numpy when the
+    forcing is concrete (once per call, outside the compiled program), traced otherwise."""
+    rows = forcing.table()
+    concrete = isinstance(rows, np.ndarray) and not any(
+        isinstance(x, jax.core.Tracer) for x in (forcing.t0, forcing.dt))
+    xp = np if concrete else jnp
+    tab = _si.make_table(xp.asarray(rows, xp.float64), int(S), xp)
+    g_p, alpha = forcing.final_field()
+    return _Tab(tab, *(xp.asarray(x, xp.float64) for x in (forcing.t0, forcing.dt, g_p, alpha)))
+
+
 def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, turn=0.0,
               t_stop=np.inf, *, substeps=1, slack=16, rtol=1e-6, atol=1e-8,
               max_steps=4000) -> StopResult:  # fmt: skip
@@ -94,6 +117,14 @@ def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, t
     node before it) and theta_f, t_rest mean nothing for such a lane (``stop_trace`` samples
     the motion this way).
     """
+    return _stop_on(params, theta0, d, _prepare(forcing, substeps), t_release, speed_scale,
+                    turn, t_stop, substeps=substeps, slack=slack, rtol=rtol, atol=atol,
+                    max_steps=max_steps)  # fmt: skip
+
+
+def _stop_on(params, theta0, d, ft: _Tab, t_release, speed_scale, turn, t_stop, *, substeps,
+             slack, rtol, atol, max_steps) -> StopResult:  # fmt: skip
+    """``stop_core`` on a prepared table (``_prepare``)."""
     leaves = jax.tree_util.tree_leaves(params)
     args = jnp.broadcast_arrays(
         *(jnp.asarray(a, jnp.float64) for a in (theta0, d, t_release, speed_scale, turn, t_stop)),
@@ -103,21 +134,20 @@ def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, t
     flat = [a.ravel() for a in args]
     theta0, d, t_rel, k, turn, t_stop = flat[:6]
     p = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), flat[6:])
-    c, ok, run = _lanes(p, theta0, d, k, turn, forcing.dt)
-    tab = _si.make_table(jnp.asarray(forcing.table(), jnp.float64))
-    tau_end = jnp.minimum(tab.tau_e, jnp.maximum((t_stop - forcing.t0) / c.hs, 0.0))
+    tab = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), ft.tab)
+    c, ok, run = _lanes(p, theta0, d, k, turn, ft.dt)
+    tau_end = jnp.minimum(tab.tau_e, jnp.maximum((t_stop - ft.t0) / c.hs, 0.0))
     c = c._replace(tau_end=jnp.where(run & ~jnp.isnan(tau_end), tau_end, tab.tau_e))
-    tau_s = jnp.where(run, jnp.maximum((t_rel - forcing.t0) / c.hs, 0.0), tab.tau_e)
+    tau_s = jnp.where(run, jnp.maximum((t_rel - ft.t0) / c.hs, 0.0), tab.tau_e)
     ok = ok & jnp.isfinite(t_rel)
     S = int(substeps)
-    st0 = _stop_runner.settle_held(_si.initial_state(c.theta0, tau_s, tab, c, S), tab, c, S)
-    n_iter = (forcing.size - 1) * S + int(slack)
+    st0 = _stop_runner.settle_held(_si.initial_state(c.theta0, tau_s, tab, c, S), tab, c)
+    n_iter = (tab.base.shape[0]) * S + int(slack)
     st = _stop_runner.run(st0, tab, c, S, n_iter)
     theta_e = jnp.where(run, st.theta, theta0)
-    g_p, alpha = forcing.final_field()
     # plain loops (the final swings are short, and one copy of the step compiles fast) over
     # chunks of SWING_CHUNK lanes: a chunk of a bucket's padding costs nothing
-    sw = swing_core(p.replace(transmission=1.0), theta_e, st.omega, d, g_p, alpha,
+    sw = swing_core(p.replace(transmission=1.0), theta_e, st.omega, d, ft.g_p, ft.alpha,
                     rtol=rtol, atol=atol, max_steps=max_steps, pack=False,
                     chunk=SWING_CHUNK)  # fmt: skip
     static = sw.regime == int(Regime.STATIC)
@@ -138,8 +168,8 @@ def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, t
 
 
 @partial(jax.jit, static_argnames=_OPTIONS)
-def _stop_jit(params, theta0, d, forcing, t_release, speed_scale, turn, t_stop, **options):
-    return stop_core(params, theta0, d, forcing, t_release, speed_scale, turn, t_stop, **options)
+def _stop_jit(params, theta0, d, ft: _Tab, t_release, speed_scale, turn, t_stop, **options):
+    return _stop_on(params, theta0, d, ft, t_release, speed_scale, turn, t_stop, **options)
 
 
 def _f64(name, value):
@@ -210,28 +240,63 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     if any(isinstance(v, jax.core.Tracer) for v in [*arrays.values(), *jax.tree_util.tree_leaves(
             params)]):  # fmt: skip
         a = arrays  # inside a caller's transformation: its shapes, no padding
-        return _stop_jit(params, a["theta0"], a["d"], forcing, a["t_release"],
-                         a["speed_scale"], a["turn"], np.inf, **opts)  # fmt: skip
-    return _bucketed(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts)
+        return _stop_jit(params, a["theta0"], a["d"], _prepare(forcing, opts["substeps"]),
+                         a["t_release"], a["speed_scale"], a["turn"], np.inf, **opts)  # fmt: skip
+    return _in_chunks(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts)
 
 
-def padded_call(tree, flat: list, forcing: Forcing, opts: dict, size: int):
-    """``_stop_jit`` on ``m <= size`` lanes padded to ``size``: ``flat`` holds 1-D numpy
-    arrays of m values, theta0, d, t_release, speed_scale, turn, t_stop and then params'
-    leaves (``tree`` their structure). The padding lanes have theta0 = NaN: invalid, so DONE
-    before the loop and never integrated. Returns the padded outputs."""
+def _host_order(flat: list, ft: _Tab) -> np.ndarray:
+    """The lanes (1-D numpy ``flat`` as in :func:`padded_call`) in the order of their release
+    on the table's clock, in samples ((t_release - t0) k / dt), then of their end t_stop;
+    lanes with no finite start (invalid) last."""
+    start = (flat[2] - float(ft.t0)) * flat[3] / float(ft.dt)
+    return np.lexsort((flat[5], np.where(np.isfinite(start), start, np.inf)))
+
+
+def _run_lanes(tree, flat: list, forcing: Forcing, opts: dict) -> list:
+    """The stop of m lanes (``flat`` as in :func:`padded_call`) in calls of the one compiled
+    kernel of ``KERNEL_LANES`` lanes: sorted by their start on the host (a chunk of late
+    releases needs few iterations), the last chunk padded with lanes of theta0 = NaN
+    (invalid, so DONE before the loop and never integrated). Returns numpy outputs of the m
+    lanes in their own order."""
+    ft = _prepare(forcing, opts["substeps"])
+    m, width = flat[0].size, _kernels.KERNEL_LANES
+    order = _host_order(flat, ft)
+    ft = jax.device_put(ft)  # once, for every chunk's call
+    outs = []
+    for i in range(0, m, width):
+        idx = order[i:i + width]
+        idx = np.concatenate([idx, np.full(width - idx.size, idx[0])])
+        part = [v[idx] for v in flat]
+        part[0][order[i:i + width].size:] = np.nan  # padding lanes
+        args = (tree.unflatten(part[6:]), part[0], part[1], ft, *part[2:6])
+        outs.append(_kernel_store.call(_stop_jit, "stop", args, opts,
+                                       probe=_kernel_store.nan_theta0))  # fmt: skip
+    res = []
+    for field in zip(*outs, strict=True):
+        x = np.concatenate([np.asarray(v) for v in field])[:m]
+        out = np.empty_like(x)
+        out[order] = x
+        res.append(out)
+    return res
+
+
+def padded_call(tree, flat: list, forcing: Forcing, opts: dict, size: int) -> list:
+    """The stop of ``m <= size`` lanes (:func:`_run_lanes`), its outputs padded to ``size``
+    lanes with those of invalid lanes: ``flat`` holds 1-D numpy arrays of m values, theta0,
+    d, t_release, speed_scale, turn, t_stop and then params' leaves (``tree`` their
+    structure)."""
+    res = _run_lanes(tree, flat, forcing, opts)
     m = flat[0].size
-    full = [pad_lanes(v, size) for v in flat]
-    full[0] = np.concatenate([flat[0], np.full(size - m, np.nan)])
-    args = (tree.unflatten(full[6:]), full[0], full[1], forcing, *full[2:6])
-    return _kernel_store.call(_stop_jit, "stop", args, opts, probe=_kernel_store.nan_theta0)
+    pad = {"theta_f": np.nan, "regime": int(Regime.INVALID), "t_rest": np.nan}
+    return [np.concatenate([x, np.full(size - m, pad.get(f, 0), x.dtype)])
+            for f, x in zip(StopResult._fields, res, strict=True)]  # fmt: skip
 
 
-def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
-    """:func:`padded_call` in the kernel ``_stop_kernels.choose_lanes`` picks (the lanes'
-    ``lane_bucket``; while the process is cold, a kernel already compiled: a larger one padded,
-    or a smaller one in several calls), after any compilation ahead of that kernel
-    (``jaxpivot.sweeps.ahead``) is done; the real lanes' results."""
+def _in_chunks(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
+    """:func:`_run_lanes` on the broadcast lanes of ``arrays`` and params' fields, after any
+    compilation of the kernel ahead (``jaxpivot.sweeps.ahead``) is done; results of their
+    broadcast shape."""
     leaves, tree = jax.tree_util.tree_flatten(params)
     values = [*arrays.values(), *(np.asarray(x, np.float64) for x in leaves)]
     shape = np.broadcast_shapes(*(np.shape(v) for v in values))
@@ -240,18 +305,12 @@ def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
         kinds = {"regime": jnp.int32, "n_events": jnp.int32}
         return StopResult(*(jnp.zeros(shape, kinds.get(f, jnp.float64))
                             for f in StopResult._fields))  # fmt: skip
-    size = _kernels.choose_lanes(n, forcing.size, opts)
-    _pending.wait(_kernels.stop_key(size, forcing.size, opts))
-    flat = [np.broadcast_to(v, shape).reshape(-1) for v in values]
-    parts = []
-    for i in range(0, n, size):
-        out = padded_call(tree, [v[i:i + size] for v in flat], forcing, opts, size)
-        # sliced on the host: an eager slice of a device array would compile one more kernel
-        parts.append([np.asarray(x)[:min(size, n - i)] for x in out])
-    _kernels.compiled(size, forcing.size, opts)
+    _pending.wait(_kernels.stop_key(_kernels.KERNEL_LANES, forcing.size, opts))
+    flat = [np.array(np.broadcast_to(v, shape).reshape(-1)) for v in values]
+    res = _run_lanes(tree, flat, forcing, opts)
+    _kernels.compiled(_kernels.KERNEL_LANES, forcing.size, opts)
     # device_put, not jnp.asarray: the latter compiles a small copy program per shape and dtype
-    return StopResult(*(jax.device_put(np.concatenate(xs).reshape(shape))
-                        for xs in zip(*parts, strict=True)))
+    return StopResult(*(jax.device_put(x.reshape(shape)) for x in res))
 
 
 @x64
@@ -275,7 +334,7 @@ def stop_trace(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     t_node = _trace_nodes(forcing, float(arrays["t_release"]), float(arrays["speed_scale"]),
                           opts["substeps"])  # fmt: skip
     lanes = {**arrays, "t_stop": np.concatenate([t_node, [np.inf]])}
-    res = _bucketed(params, lanes, forcing, opts)
+    res = _in_chunks(params, lanes, forcing, opts)
     th, om = np.asarray(res.theta_rest), np.asarray(res.omega_rest)
     t_start = float(arrays["t_release"])
     t_arm = float(t_node[-1]) if t_node.size else t_start
