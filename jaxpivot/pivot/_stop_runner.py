@@ -5,7 +5,9 @@
   the loop starts.
 * ``run``: lanes sorted by their start, in chunks of ``CHUNK`` lanes (``lax.map``), each chunk
   in a ``while_loop`` until its lanes are DONE (at most ``n_iter`` iterations): a chunk of late
-  releases needs few iterations and the working set stays in cache.
+  releases needs few iterations and the working set stays in cache. The stop kernel's own
+  calls (``stop._run_lanes``) are one such chunk, sorted and cut on the host, so its program
+  holds one plain loop.
 
 Arrays are 1-D, one entry per lane; see ``jaxpivot.pivot._stop_integrator`` for the records.
 """
@@ -58,7 +60,7 @@ HELD_CHUNK = 256  # lanes per chunk of the held test; a chunk without a STUCK la
 
 def _held_throughout(cs, sn, start, stuck, tab: Table, c: Lanes):
     """``_held`` for the ``stuck`` lanes (bool, L; False elsewhere), in chunks of
-    ``HELD_CHUNK`` lanes: a chunk with no stuck lane (a bucket's padding, lanes released
+    ``HELD_CHUNK`` lanes: a chunk with no stuck lane (a call's padding, lanes released
     sliding) skips the (lanes x nodes) test."""
     rows, tau_n = tab.node_rows, tab.node_tau
     size = cs.shape[0]

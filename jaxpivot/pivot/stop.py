@@ -146,7 +146,7 @@ def _stop_on(params, theta0, d, ft: _Tab, t_release, speed_scale, turn, t_stop, 
     st = _stop_runner.run(st0, tab, c, S, n_iter)
     theta_e = jnp.where(run, st.theta, theta0)
     # plain loops (the final swings are short, and one copy of the step compiles fast) over
-    # chunks of SWING_CHUNK lanes: a chunk of a bucket's padding costs nothing
+    # chunks of SWING_CHUNK lanes (the kernel's KERNEL_LANES lanes are one chunk)
     sw = swing_core(p.replace(transmission=1.0), theta_e, st.omega, d, ft.g_p, ft.alpha,
                     rtol=rtol, atol=atol, max_steps=max_steps, pack=False,
                     chunk=SWING_CHUNK)  # fmt: skip
@@ -356,7 +356,7 @@ def trace_key(opts: dict) -> tuple:
 
 
 TRACE_NODES = 2047  # grid nodes a trace samples at most (one lane each; with the whole stop,
-# one lane bucket of the stop model)
+# 2048 lanes: eight calls of the stop kernel, sorted by their end)
 
 
 def _trace_nodes(forcing: Forcing, t_release: float, k: float, S: int) -> np.ndarray:
