@@ -16,6 +16,7 @@ from jaxpivot.kernels import pending as _pending
 from jaxpivot.pivot import _stop_kernels as kernels
 from jaxpivot.pivot.forcing import Forcing
 from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot import _stop_model as _model
 from jaxpivot.pivot import stop
 from jaxpivot.pivot.stop import _stop_jit, stop_swing, stop_trace
 from jaxpivot.sweeps.ahead import compile_ahead
@@ -46,13 +47,14 @@ def cold(monkeypatch):
 
 
 def test_a_batch_of_any_size_runs_in_the_one_compiled_kernel(cold):
-    """The stop kernel is compiled once (KERNEL_LANES lanes) and every batch runs in calls of
-    it, its lanes sorted by their release on the host: a small batch, a large one and a
-    permuted one give the results of their lanes run one at a time."""
+    """The stop's two kernels are compiled once (KERNEL_LANES lanes each) and every batch runs
+    in calls of them, its lanes sorted on the host between them: a small batch, a large one
+    and a permuted one give the results of their lanes run one at a time."""
     fo = _forcing()
     th, d, tr = _cases(300)
-    stop_swing(P, th, d, fo, tr)  # compiles the kernel of this table
-    before = _stop_jit._cache_size()
+    stop_swing(P, th, d, fo, tr)  # compiles the kernels of this table
+    n_compiled = lambda: _stop_jit._cache_size() + _model._start_jit._cache_size()  # noqa: E731
+    before = n_compiled()
     th, d, tr = _cases(3000)
     tr = tr + np.linspace(0.0, 0.05, 3000)[::-1]  # releases out of order: sorted on the host
     big = stop_swing(P, th.reshape(30, 100), d.reshape(30, 100), fo, tr.reshape(30, 100))
@@ -60,7 +62,7 @@ def test_a_batch_of_any_size_runs_in_the_one_compiled_kernel(cold):
         small = stop_swing(P, th[:5], d[:5], fo, tr[:5])
     perm = np.random.default_rng(1).permutation(3000)
     shuffled = stop_swing(P, th[perm], d[perm], fo, tr[perm])
-    assert _stop_jit._cache_size() == before  # nothing compiled beyond the one kernel
+    assert n_compiled() == before  # nothing compiled beyond the two kernels
     assert big.theta_f.shape == (30, 100)
     one = [stop_swing(P, th[i], d[i], fo, tr[i]) for i in (0, 4, 1234, 2999)]
     got = np.asarray(big.theta_f).ravel()
@@ -78,10 +80,10 @@ def test_the_host_table_is_the_traced_one(cold):
     with the table made inside the program (a traced Forcing, as the fits run it) agrees to
     1e-12."""
     fo = Forcing.line_brake(9.7, np.deg2rad(-150), (0.4, 1.2), 2.5, 0.3, K=64)
-    host = stop._prepare(fo, 2)
+    host = _model.prepare(fo, 2)
     assert all(isinstance(x, np.ndarray) for x in jax.tree_util.tree_leaves(host))
     with jax.enable_x64(True):
-        traced = jax.jit(lambda f: stop._prepare(f, 2))(fo)
+        traced = jax.jit(lambda f: _model.prepare(f, 2))(fo)
     for a, b in zip(jax.tree_util.tree_leaves(host), jax.tree_util.tree_leaves(traced),
                     strict=True):  # fmt: skip
         np.testing.assert_allclose(a, np.asarray(b), rtol=1e-13, atol=1e-13)

@@ -23,6 +23,11 @@ at a rate linear in time (``Forcing.line_brake``) and removes the O((omega dt)^2
 plain linear interpolation of a turning plane makes (measured: 1.7e-5 rad at K = 64 for a 0.45 s
 brake turning at 2.3 rad/s, 1e-7 with the carried vectors).
 
+Compiled (``jaxpivot.pivot._stop_model``, ``_stop_kernels``): the forcing table is made on the
+host in numpy, and every batch runs in calls of two kernels of 256 lanes (the start, then the
+loop and the final swing), its lanes sorted by their start between them: one compilation per
+table size and options, whatever the batch sizes.
+
 Accuracy at the defaults (substeps=1, K = 64, tests/test_stop_physics.py against an event-based
 scipy integration of the continuous motion in the world frame): <= 1e-5 rad on every case,
 typically 1e-7 (the final swing's tolerance); the RK4 error is ~4e-8 rad at K = 64.
@@ -31,9 +36,6 @@ typically 1e-7 (the final swing's tolerance); the RK4 error is ~4e-8 rad at K = 
 from __future__ import annotations
 
 import math
-from functools import partial
-from typing import NamedTuple
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -44,67 +46,15 @@ from jaxpivot.kernels import pending as _pending
 from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.pivot import _stop_integrator as _si
 from jaxpivot.pivot import _stop_kernels as _kernels
-from jaxpivot.pivot import _stop_runner
-from jaxpivot.pivot.dynamics import Regime, check_held, swing, swing_core
+from jaxpivot.pivot import _stop_model as _model
+from jaxpivot.pivot.dynamics import Regime, check_held, swing
 from jaxpivot.pivot.forcing import Forcing, plane_torque
 from jaxpivot.pivot.params import ObjectParams
 
 
-class StopResult(NamedTuple):
-    """Outcome of stops, each field of the lanes' broadcast shape S."""
-
-    theta_f: jax.Array  # rad, final rest angle (NaN where not held / invalid)
-    regime: jax.Array  # int32, Regime code of the final rest (STATIC: never moved at all)
-    theta_rest: jax.Array  # rad, theta when the arm comes to rest (t_end, or the release if later)
-    omega_rest: jax.Array  # rad/s, theta' then
-    t_rest: jax.Array  # s, from the release to the object's rest (NaN if it never rests)
-    max_slip: jax.Array  # rad, largest |theta - theta0| before the arm is at rest
-    n_events: jax.Array  # int32, stops and breakaways before the arm is at rest
-
-
-_OPTIONS = ("substeps", "slack", "rtol", "atol", "max_steps")
-SWING_CHUNK = 256  # lanes per chunk of the final swings
-
-
-def _lanes(params, theta0, d, k, turn, dt):
-    """Per-lane constants (shape S) and the mask of lanes whose inputs are usable."""
-    C = params.coulomb_torque(d)
-    Cthr = jnp.maximum(params.static_coefficient * (params.d0 - d), C)
-    ok = jnp.isfinite(theta0) & jnp.isfinite(d) & jnp.isfinite(k) & (k > 0) & jnp.isfinite(turn)
-    run = ok & (d < params.d0)
-    safe = lambda x, v: jnp.where(run, x, v)  # noqa: E731
-    ks = safe(k, 1.0)
-    lanes = _si.Lanes(
-        J=params.total_inertia, mu=params.mu, C=safe(C, 1.0), Cthr=safe(Cthr, 1.0),
-        mr=params.mass * params.r, mr2=params.mass * params.r**2, k=ks, ct=jnp.cos(safe(turn, 0.0)),
-        st=jnp.sin(safe(turn, 0.0)), hs=dt / ks, theta0=safe(theta0, 0.0),
-        tau_end=jnp.zeros_like(ks),  # set by the caller once the table is known
-    )  # fmt: skip
-    return lanes, ok, run
-
-
-class _Tab(NamedTuple):
-    """What the stop kernel takes of a Forcing: its table by intervals and grid nodes
-    (``_stop_integrator.Table``), the clock (t0, dt: s) and the final field (g_p m/s^2, alpha
-    rad; ``Forcing.final_field``)."""
-
-    tab: _si.Table
-    t0: jax.Array
-    dt: jax.Array
-    g_p: jax.Array
-    alpha: jax.Array
-
-
-def _prepare(forcing: Forcing, S: int) -> _Tab:
-    """The kernel's view of ``forcing`` for S substeps: made on the host in numpy when the
-    forcing is concrete (once per call, outside the compiled program), traced otherwise."""
-    rows = forcing.table()
-    concrete = isinstance(rows, np.ndarray) and not any(
-        isinstance(x, jax.core.Tracer) for x in (forcing.t0, forcing.dt))
-    xp = np if concrete else jnp
-    tab = _si.make_table(xp.asarray(rows, xp.float64), int(S), xp)
-    g_p, alpha = forcing.final_field()
-    return _Tab(tab, *(xp.asarray(x, xp.float64) for x in (forcing.t0, forcing.dt, g_p, alpha)))
+StopResult = _model.StopResult
+_OPTIONS = _model.OPTIONS
+_stop_jit = _model._stop_jit  # the stop kernel (the forced phase's loop and the final swing)
 
 
 def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, turn=0.0,
@@ -117,59 +67,9 @@ def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, t
     node before it) and theta_f, t_rest mean nothing for such a lane (``stop_trace`` samples
     the motion this way).
     """
-    return _stop_on(params, theta0, d, _prepare(forcing, substeps), t_release, speed_scale,
-                    turn, t_stop, substeps=substeps, slack=slack, rtol=rtol, atol=atol,
-                    max_steps=max_steps)  # fmt: skip
-
-
-def _stop_on(params, theta0, d, ft: _Tab, t_release, speed_scale, turn, t_stop, *, substeps,
-             slack, rtol, atol, max_steps) -> StopResult:  # fmt: skip
-    """``stop_core`` on a prepared table (``_prepare``)."""
-    leaves = jax.tree_util.tree_leaves(params)
-    args = jnp.broadcast_arrays(
-        *(jnp.asarray(a, jnp.float64) for a in (theta0, d, t_release, speed_scale, turn, t_stop)),
-        *(jnp.asarray(x, jnp.float64) for x in leaves),
-    )
-    shape = args[0].shape
-    flat = [a.ravel() for a in args]
-    theta0, d, t_rel, k, turn, t_stop = flat[:6]
-    p = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), flat[6:])
-    tab = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), ft.tab)
-    c, ok, run = _lanes(p, theta0, d, k, turn, ft.dt)
-    tau_end = jnp.minimum(tab.tau_e, jnp.maximum((t_stop - ft.t0) / c.hs, 0.0))
-    c = c._replace(tau_end=jnp.where(run & ~jnp.isnan(tau_end), tau_end, tab.tau_e))
-    tau_s = jnp.where(run, jnp.maximum((t_rel - ft.t0) / c.hs, 0.0), tab.tau_e)
-    ok = ok & jnp.isfinite(t_rel)
-    S = int(substeps)
-    st0 = _stop_runner.settle_held(_si.initial_state(c.theta0, tau_s, tab, c, S), tab, c)
-    n_iter = (tab.base.shape[0]) * S + int(slack)
-    st = _stop_runner.run(st0, tab, c, S, n_iter)
-    theta_e = jnp.where(run, st.theta, theta0)
-    # plain loops (the final swings are short, and one copy of the step compiles fast) over
-    # chunks of SWING_CHUNK lanes (the kernel's KERNEL_LANES lanes are one chunk)
-    sw = swing_core(p.replace(transmission=1.0), theta_e, st.omega, d, ft.g_p, ft.alpha,
-                    rtol=rtol, atol=atol, max_steps=max_steps, pack=False,
-                    chunk=SWING_CHUNK)  # fmt: skip
-    static = sw.regime == int(Regime.STATIC)
-    regime = jnp.where(static & st.moved, int(Regime.STICK), sw.regime)
-    regime = jnp.where(run & (st.mode != _si.DONE), int(Regime.MAX_STEPS), regime)
-    regime = jnp.where(ok, regime, int(Regime.INVALID)).astype(jnp.int32)
-    start = jnp.minimum(tau_s, tab.tau_e)
-    forced = (tab.tau_e - start) * c.hs
-    t_stick = jnp.where(st.moved, (st.tau_stick - start) * c.hs, 0.0)
-    t_rest = jnp.where(static, t_stick, forced + sw.t_stop)
-    bad = (regime == int(Regime.MAX_STEPS)) | (regime >= int(Regime.NOT_HELD))
-    out = StopResult(
-        theta_f=jnp.where(ok, sw.theta_f, jnp.nan), regime=regime, theta_rest=theta_e,
-        omega_rest=st.omega, t_rest=jnp.where(bad, jnp.nan, t_rest), max_slip=st.max_slip,
-        n_events=st.n_events,
-    )  # fmt: skip
-    return StopResult(*(x.reshape(shape) for x in out))
-
-
-@partial(jax.jit, static_argnames=_OPTIONS)
-def _stop_jit(params, theta0, d, ft: _Tab, t_release, speed_scale, turn, t_stop, **options):
-    return _stop_on(params, theta0, d, ft, t_release, speed_scale, turn, t_stop, **options)
+    return _model.stop_on(params, theta0, d, _model.prepare(forcing, substeps), t_release,
+                          speed_scale, turn, t_stop, substeps=substeps, slack=slack, rtol=rtol,
+                          atol=atol, max_steps=max_steps)  # fmt: skip
 
 
 def _f64(name, value):
@@ -240,45 +140,66 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     if any(isinstance(v, jax.core.Tracer) for v in [*arrays.values(), *jax.tree_util.tree_leaves(
             params)]):  # fmt: skip
         a = arrays  # inside a caller's transformation: its shapes, no padding
-        return _stop_jit(params, a["theta0"], a["d"], _prepare(forcing, opts["substeps"]),
-                         a["t_release"], a["speed_scale"], a["turn"], np.inf, **opts)  # fmt: skip
+        return _model._traced_jit(params, a["theta0"], a["d"],
+                                  _model.prepare(forcing, opts["substeps"]), a["t_release"],
+                                  a["speed_scale"], a["turn"], np.inf, **opts)  # fmt: skip
     return _in_chunks(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts)
 
 
-def _host_order(flat: list, ft: _Tab) -> np.ndarray:
-    """The lanes (1-D numpy ``flat`` as in :func:`padded_call`) in the order of their release
-    on the table's clock, in samples ((t_release - t0) k / dt), then of their end t_stop;
-    lanes with no finite start (invalid) last."""
-    start = (flat[2] - float(ft.t0)) * flat[3] / float(ft.dt)
-    return np.lexsort((flat[5], np.where(np.isfinite(start), start, np.inf)))
+def _calls(fn, name: str, lanes: list, idx: np.ndarray, fixed: tuple, static: dict, pad,
+           probe) -> list:
+    """``fn`` on the lanes ``idx`` in calls of ``KERNEL_LANES`` lanes (the kernel store's
+    ``name``): ``lanes`` a pytree of 1-D numpy arrays gathered by each call's indices (the
+    last call's padding repeats its first lane, then ``pad`` marks it), ``fixed`` the
+    arguments after them (the table). Returns each call's outputs as numpy, concatenated."""
+    width, m = _kernels.KERNEL_LANES, idx.size
+    outs = []
+    for i in range(0, m, width):
+        part = idx[i:i + width]
+        full = np.concatenate([part, np.full(width - part.size, part[0])])
+        args = pad(jax.tree_util.tree_map(lambda x: x[full], lanes), part.size)  # noqa: B023
+        args = (*args[:3], fixed, *args[3:])
+        outs.append(_kernel_store.call(fn, name, args, static, probe=probe))
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs])[:m],
+                                  *outs)  # fmt: skip
+
+
+def _pad_start(args, n: int):
+    """Start-kernel arguments with the lanes from ``n`` on invalid (theta0 = NaN: DONE before
+    the loop, never integrated)."""
+    theta0 = args[1].copy()
+    theta0[n:] = np.nan
+    return (args[0], theta0, *args[2:])
+
+
+def _pad_finish(args, n: int):
+    """Stop-kernel arguments with the lanes from ``n`` on DONE and not run."""
+    p, theta0, d, s0 = args
+    mode, run, ok, theta0 = s0.st.mode.copy(), s0.run.copy(), s0.ok.copy(), theta0.copy()
+    mode[n:], run[n:], ok[n:], theta0[n:] = _si.DONE, False, False, np.nan
+    return (p, theta0, d, s0._replace(st=s0.st._replace(mode=mode), run=run, ok=ok))
 
 
 def _run_lanes(tree, flat: list, forcing: Forcing, opts: dict) -> list:
-    """The stop of m lanes (``flat`` as in :func:`padded_call`) in calls of the one compiled
-    kernel of ``KERNEL_LANES`` lanes: sorted by their start on the host (a chunk of late
-    releases needs few iterations), the last chunk padded with lanes of theta0 = NaN
-    (invalid, so DONE before the loop and never integrated). Returns numpy outputs of the m
-    lanes in their own order."""
-    ft = _prepare(forcing, opts["substeps"])
-    m, width = flat[0].size, _kernels.KERNEL_LANES
-    order = _host_order(flat, ft)
-    ft = jax.device_put(ft)  # once, for every chunk's call
-    outs = []
-    for i in range(0, m, width):
-        idx = order[i:i + width]
-        idx = np.concatenate([idx, np.full(width - idx.size, idx[0])])
-        part = [v[idx] for v in flat]
-        part[0][order[i:i + width].size:] = np.nan  # padding lanes
-        args = (tree.unflatten(part[6:]), part[0], part[1], ft, *part[2:6])
-        outs.append(_kernel_store.call(_stop_jit, "stop", args, opts,
-                                       probe=_kernel_store.nan_theta0))  # fmt: skip
-    res = []
-    for field in zip(*outs, strict=True):
-        x = np.concatenate([np.asarray(v) for v in field])[:m]
-        out = np.empty_like(x)
-        out[order] = x
-        res.append(out)
-    return res
+    """The stop of m lanes (``flat`` as in :func:`padded_call`): the start kernel in calls
+    of ``KERNEL_LANES`` lanes, then the lanes sorted on the host by where their forced
+    phase starts (held lanes, DONE at the arm's rest, at the end: a call of late releases
+    needs few iterations, one of held lanes none) and the stop kernel in calls of as many.
+    Returns numpy outputs of the m lanes in their own order."""
+    ft = jax.device_put(_model.prepare(forcing, opts["substeps"]))  # once, for every call
+    m = flat[0].size
+    lanes = (tree.unflatten(flat[6:]), *flat[:6])
+    s0 = _calls(_model._start_jit, "stop-start", lanes, np.arange(m), ft,
+                {"substeps": opts["substeps"]}, _pad_start, _kernel_store.nan_theta0)  # fmt: skip
+    order = np.argsort(s0.st.tau, kind="stable")
+    lanes = (lanes[0], flat[0], flat[1], s0)
+    res = _calls(_stop_jit, "stop", lanes, order, ft, opts, _pad_finish, _model.done_probe)
+    out = []
+    for x in res:
+        y = np.empty_like(x)
+        y[order] = x
+        out.append(y)
+    return out
 
 
 def padded_call(tree, flat: list, forcing: Forcing, opts: dict, size: int) -> list:
