@@ -47,13 +47,14 @@ def cold(monkeypatch):
 
 
 def test_a_batch_of_any_size_runs_in_the_one_compiled_kernel(cold):
-    """The stop's two kernels are compiled once (KERNEL_LANES lanes each) and every batch runs
-    in calls of them, its lanes sorted on the host between them: a small batch, a large one
-    and a permuted one give the results of their lanes run one at a time."""
+    """The stop's three kernels are compiled once (KERNEL_LANES lanes each) and every batch
+    runs in calls of them, its lanes sorted on the host after the start: a small batch, a
+    large one and a permuted one give the results of their lanes run one at a time."""
     fo = _forcing()
     th, d, tr = _cases(300)
     stop_swing(P, th, d, fo, tr)  # compiles the kernels of this table
-    n_compiled = lambda: _stop_jit._cache_size() + _model._start_jit._cache_size()  # noqa: E731
+    n_compiled = lambda: sum(f._cache_size() for f in (  # noqa: E731
+        _model._start_jit, _stop_jit, _model._final_jit))
     before = n_compiled()
     th, d, tr = _cases(3000)
     tr = tr + np.linspace(0.0, 0.05, 3000)[::-1]  # releases out of order: sorted on the host
@@ -62,7 +63,7 @@ def test_a_batch_of_any_size_runs_in_the_one_compiled_kernel(cold):
         small = stop_swing(P, th[:5], d[:5], fo, tr[:5])
     perm = np.random.default_rng(1).permutation(3000)
     shuffled = stop_swing(P, th[perm], d[perm], fo, tr[perm])
-    assert n_compiled() == before  # nothing compiled beyond the two kernels
+    assert n_compiled() == before  # nothing compiled beyond the three kernels
     assert big.theta_f.shape == (30, 100)
     one = [stop_swing(P, th[i], d[i], fo, tr[i]) for i in (0, 4, 1234, 2999)]
     got = np.asarray(big.theta_f).ravel()
@@ -169,8 +170,8 @@ def test_a_swing_batch_runs_plain_first_then_packed_with_the_same_results():
 
 def test_a_one_shot_plan_compiles_the_stop_model_once():
     """A fresh process planning exp3 (the split plan: the most stop-model calls of the three,
-    of every size, the turned pivot candidates' included) compiles one stop kernel, and its
-    plan is the one of a warm process."""
+    of every size, the turned pivot candidates' included) compiles each of the stop's kernels
+    once, and its plan is the one of a warm process."""
     import json
     import os
     import subprocess
@@ -178,16 +179,17 @@ def test_a_one_shot_plan_compiles_the_stop_model_once():
 
     code = (
         "import json, jaxpivot as jp\n"
-        "from jaxpivot.pivot.stop import _stop_jit\n"
+        "from jaxpivot.pivot._stop_model import _final_jit, _start_jit, _stop_jit\n"
         "p = jp.plan_task('exp3')\n"
-        "print(json.dumps([_stop_jit._cache_size(), p.pivots[0].d,"
+        "n = [f._cache_size() for f in (_start_jit, _stop_jit, _final_jit)]\n"
+        "print(json.dumps([n, p.pivots[0].d,"
         " p.pivots[0].stop.t_release, p.pivots[0].theta_f]))\n"
     )
     env = dict(os.environ, JAXPIVOT_XLA_CACHE="off", JAXPIVOT_PROGRESS="0")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          timeout=600, check=True)  # fmt: skip
     n_stop, d, t_release, theta_f = json.loads(out.stdout.strip().splitlines()[-1])
-    assert n_stop == 1
+    assert n_stop == [1, 1, 1]  # each of the stop's three kernels once
     import jaxpivot as jp
 
     warm = jp.plan_task("exp3").pivots[0]

@@ -140,12 +140,12 @@ enable_compilation_cache(sys.argv[1])
 from jaxpivot.pivot.forcing import Forcing
 from jaxpivot.pivot.params import ObjectParams
 from jaxpivot.pivot.stop import _stop_jit, stop_swing
-from jaxpivot.pivot._stop_model import _start_jit
+from jaxpivot.pivot._stop_model import _final_jit, _start_jit
 fo = Forcing.line_brake(9.7, np.deg2rad(-169), (0.0, 1.5), 0.0, 0.08, K=1024)
 res = stop_swing(ObjectParams.paper(), np.linspace(0.2, 0.5, 300), np.linspace(0.0172, 0.0186,
                  300), fo, np.full(300, 0.01))
 np.save(sys.argv[2], np.stack([np.asarray(x, float) for x in res]))
-print("traced", _stop_jit._cache_size() + _start_jit._cache_size())
+print("traced", _stop_jit._cache_size() + _start_jit._cache_size() + _final_jit._cache_size())
 """
 
 
@@ -160,7 +160,7 @@ def test_the_stop_kernel_from_the_store_matches_the_traced_kernel_bit_for_bit(tm
         runs.append((done.stdout.split()[-1], np.load(out)))
     assert [r[0] for r in runs] == ["0", "0"]  # _stop_jit's own cache never used: the store ran
     names = sorted(p.name.rsplit("-", 1)[0] for p in (tmp_path / "cache").rglob("stop*.exe"))
-    assert names == ["stop", "stop-start"]  # the stop's two kernels, one entry each
+    assert names == ["stop", "stop-final", "stop-start"]  # the stop's kernels, one entry each
     from jaxpivot.pivot.forcing import Forcing
     from jaxpivot.pivot.params import ObjectParams
     from jaxpivot.pivot.stop import stop_swing

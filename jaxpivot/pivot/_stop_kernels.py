@@ -1,9 +1,9 @@
 """Which compiled stop kernels a batch of lanes runs in.
 
-The stop (``jaxpivot.pivot.stop``) runs in two kernels of ``KERNEL_LANES`` lanes
-(``_stop_model``: the start, then the forced phase's loop and the final swing), each compiled
-once per table size K and options (together 4-5 CPU s of XLA): every batch, of any size, runs
-in calls of them; between the two the host sorts the lanes by where their forced phase starts
+The stop (``jaxpivot.pivot.stop``) runs in three kernels of ``KERNEL_LANES`` lanes
+(``_stop_model``: the start, the forced phase's loop, the final swing), each compiled once per
+table size K and options (together 3-4 CPU s of XLA): every batch, of any size, runs in calls
+of them; after the start the host sorts the lanes by where their forced phase starts
 (held lanes last) and cuts them into chunks of ``KERNEL_LANES`` (the last one padded with
 lanes that are done before the loop). The lanes are independent, so a lane's result does not
 depend on the chunk it runs in. So a process compiles the stop model once per table size and
@@ -13,7 +13,7 @@ those kernels for every lane bucket at once.
 
 ``KERNEL_LANES`` = 256: the chunk the forced phase ran in for the plans' 2048-lane batches
 when the chunks were cut inside one compiled program (``_stop_runner.run``, still so for a
-caller's transformation), and the chunk of the final swings and the held test; so neither
+caller's transformation), and the chunk of the final swings and the held test; so no
 kernel holds a loop over chunks (smaller programs: their compilation is the cold plan's
 largest cost).
 """

@@ -4,15 +4,15 @@ A stop is computed in two parts:
 
 * :func:`start`: the per-lane constants, the state at the release (``_stop_integrator``) and
   the lanes that static friction holds until the arm is at rest (``_stop_runner.settle_held``);
-* :func:`finish`: the forced phase's loop (``_stop_runner.run``), the final swing
-  (``dynamics.swing_core``) and the :class:`StopResult`.
+* :func:`forced`: the forced phase's loop (``_stop_runner.run``);
+* :func:`final`: the final swing (``dynamics.swing_core``) and the :class:`StopResult`.
 
 :func:`stop_on` is the two together, traceable (``stop_core``, a caller's transformation).
-The concrete path of ``stop`` runs them as two kernels of ``_stop_kernels.KERNEL_LANES`` lanes
-each (``_start_jit``, ``_stop_jit``), compiled once per table size and options: between them
-the host sorts the lanes by where their forced phase starts (held lanes at the end), as
-``_stop_runner.run`` does inside a traced program, and cuts them into the second kernel's
-calls. The forcing comes as :class:`Tab`, made on the host in numpy for a concrete Forcing
+The concrete path of ``stop`` runs them as three kernels of ``_stop_kernels.KERNEL_LANES``
+lanes each (``_start_jit``, ``_stop_jit``, ``_final_jit``), compiled once per table size and
+options: after the start the host sorts the lanes by where their forced phase starts (held
+lanes at the end), as ``_stop_runner.run`` does inside a traced program, and cuts them into
+the other two kernels' calls. The forcing comes as :class:`Tab`, made on the host in numpy for a concrete Forcing
 (:func:`prepare`), so neither program builds the table.
 """
 
@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxpivot.kernels.options import CHEAP_COMPILE
 from jaxpivot.pivot import _stop_integrator as _si
 from jaxpivot.pivot import _stop_runner
 from jaxpivot.pivot.dynamics import Regime, swing_core
@@ -72,7 +73,7 @@ def prepare(forcing: Forcing, S: int) -> Tab:
 
 
 class Start(NamedTuple):
-    """What :func:`start` hands to :func:`finish`, per lane (L,)."""
+    """What :func:`start` hands to :func:`forced` and :func:`final`, per lane (L,)."""
 
     st: _si.State  # the state at the release, held lanes DONE
     c: _si.Lanes  # the per-lane constants
@@ -127,12 +128,17 @@ def start(p, theta0, d, ft: Tab, t_rel, k, turn, t_stop, *, substeps) -> Start:
     return Start(_stop_runner.settle_held(st0, tab, c), c, ok, run, tau_s)
 
 
-def finish(p, theta0, d, ft: Tab, s0: Start, *, substeps, slack, rtol, atol,
-           max_steps) -> StopResult:  # fmt: skip
-    """The lanes from :func:`start` to rest (1-D results)."""
-    tab, c, S = _f64_tab(ft), s0.c, int(substeps)
+def forced(ft: Tab, s0: Start, *, substeps, slack) -> _si.State:
+    """The forced phase of the lanes from :func:`start` to the arm's rest (or their end)."""
+    tab, S = _f64_tab(ft), int(substeps)
     n_iter = tab.base.shape[0] * S + int(slack)
-    st = _stop_runner.run(s0.st, tab, c, S, n_iter)
+    return _stop_runner.run(s0.st, tab, s0.c, S, n_iter)
+
+
+def final(p, theta0, d, ft: Tab, s0: Start, *, rtol, atol, max_steps) -> StopResult:
+    """The final swing from the forced phase's end (``s0.st``: the state :func:`forced`
+    returns) and the lanes' results (1-D)."""
+    tab, c, st = _f64_tab(ft), s0.c, s0.st
     run, ok = s0.run, s0.ok
     theta_e = jnp.where(run, st.theta, theta0)
     # plain loops (the final swings are short, and one copy of the step compiles fast) over
@@ -145,9 +151,9 @@ def finish(p, theta0, d, ft: Tab, s0: Start, *, substeps, slack, rtol, atol,
     regime = jnp.where(run & (st.mode != _si.DONE), int(Regime.MAX_STEPS), regime)
     regime = jnp.where(ok, regime, int(Regime.INVALID)).astype(jnp.int32)
     begin = jnp.minimum(s0.tau_s, tab.tau_e)
-    forced = (tab.tau_e - begin) * c.hs
+    forced_time = (tab.tau_e - begin) * c.hs
     t_stick = jnp.where(st.moved, (st.tau_stick - begin) * c.hs, 0.0)
-    t_rest = jnp.where(static, t_stick, forced + sw.t_stop)
+    t_rest = jnp.where(static, t_stick, forced_time + sw.t_stop)
     bad = (regime == int(Regime.MAX_STEPS)) | (regime >= int(Regime.NOT_HELD))
     return StopResult(
         theta_f=jnp.where(ok, sw.theta_f, jnp.nan), regime=regime, theta_rest=theta_e,
@@ -162,8 +168,8 @@ def stop_on(params, theta0, d, ft: Tab, t_release, speed_scale, turn, t_stop, *,
     shape, theta0, d, t_rel, k, turn, t_stop, p = flat_lanes(
         params, theta0, d, t_release, speed_scale, turn, t_stop)
     s0 = start(p, theta0, d, ft, t_rel, k, turn, t_stop, substeps=substeps)
-    out = finish(p, theta0, d, ft, s0, substeps=substeps, slack=slack, rtol=rtol, atol=atol,
-                 max_steps=max_steps)  # fmt: skip
+    s0 = s0._replace(st=forced(ft, s0, substeps=substeps, slack=slack))
+    out = final(p, theta0, d, ft, s0, rtol=rtol, atol=atol, max_steps=max_steps)
     return StopResult(*(x.reshape(shape) for x in out))
 
 
@@ -173,23 +179,37 @@ def _traced_jit(params, theta0, d, ft: Tab, t_release, speed_scale, turn, t_stop
     return stop_on(params, theta0, d, ft, t_release, speed_scale, turn, t_stop, **options)
 
 
-@partial(jax.jit, static_argnames=("substeps",))
+# Compiled once per table size and options, KERNEL_LANES lanes each. The start and the final
+# swing run briefly beside the forced phase (a 256-lane call of exp2: 1.1 ms, 0.2-0.4 ms,
+# 18-35 ms), so they compile with the elemental emitters (``kernels.options``): 1.0 -> 0.6 and
+# 1.6 -> 1.0 CPU s of compilation, their runs as fast within the noise.
+@partial(jax.jit, static_argnames=("substeps",), compiler_options=CHEAP_COMPILE)
 def _start_jit(p, theta0, d, ft: Tab, t_rel, k, turn, t_stop, *, substeps) -> Start:
     """:func:`start` on one call's lanes (1-D)."""
     return start(p, theta0, d, ft, t_rel, k, turn, t_stop, substeps=substeps)
 
 
-@partial(jax.jit, static_argnames=OPTIONS)
-def _stop_jit(p, theta0, d, ft: Tab, s0: Start, **options) -> StopResult:
-    """:func:`finish` on one call's lanes (1-D, sorted by ``Start.st.tau`` on the host)."""
-    return finish(p, theta0, d, ft, s0, **options)
+@partial(jax.jit, static_argnames=("substeps", "slack"))
+def _stop_jit(ft: Tab, s0: Start, *, substeps, slack) -> _si.State:
+    """:func:`forced` on one call's lanes (1-D, sorted by ``Start.st.tau`` on the host)."""
+    return forced(ft, s0, substeps=substeps, slack=slack)
+
+
+@partial(jax.jit, static_argnames=("rtol", "atol", "max_steps"), compiler_options=CHEAP_COMPILE)
+def _final_jit(p, theta0, d, ft: Tab, s0: Start, *, rtol, atol, max_steps) -> StopResult:
+    """:func:`final` on one call's lanes (1-D)."""
+    return final(p, theta0, d, ft, s0, rtol=rtol, atol=atol, max_steps=max_steps)
 
 
 def done_probe(args: tuple) -> tuple:
-    """``_stop_jit``'s arguments with every lane finished before the loop and not run (the
-    cheap check of a loaded kernel, ``kernels.store.call``'s ``probe``)."""
-    p, theta0, d, ft, s0 = args
+    """``_stop_jit``'s (ft, s0) or ``_final_jit``'s (p, theta0, d, ft, s0) arguments with
+    every lane finished before the loop and not run (the cheap check of a loaded kernel,
+    ``kernels.store.call``'s ``probe``)."""
+    s0 = args[-1]
     st = s0.st._replace(mode=np.full_like(s0.st.mode, _si.DONE))
-    nan = np.full_like(theta0, np.nan)
     no = np.zeros_like(s0.run)
-    return (p, nan, d, ft, s0._replace(st=st, ok=no, run=no))
+    s0 = s0._replace(st=st, ok=no, run=no)
+    if len(args) == 2:
+        return (args[0], s0)
+    p, theta0, d, ft, _ = args
+    return (p, np.full_like(theta0, np.nan), d, ft, s0)

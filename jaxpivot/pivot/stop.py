@@ -24,9 +24,9 @@ plain linear interpolation of a turning plane makes (measured: 1.7e-5 rad at K =
 brake turning at 2.3 rad/s, 1e-7 with the carried vectors).
 
 Compiled (``jaxpivot.pivot._stop_model``, ``_stop_kernels``): the forcing table is made on the
-host in numpy, and every batch runs in calls of two kernels of 256 lanes (the start, then the
-loop and the final swing), its lanes sorted by their start between them: one compilation per
-table size and options, whatever the batch sizes.
+host in numpy, and every batch runs in calls of three kernels of 256 lanes (the start, the
+forced loop, the final swing), its lanes sorted by their start after the first: one
+compilation each per table size and options, whatever the batch sizes.
 
 Accuracy at the defaults (substeps=1, K = 64, tests/test_stop_physics.py against an event-based
 scipy integration of the continuous motion in the world frame): <= 1e-5 rad on every case,
@@ -54,7 +54,7 @@ from jaxpivot.pivot.params import ObjectParams
 
 StopResult = _model.StopResult
 _OPTIONS = _model.OPTIONS
-_stop_jit = _model._stop_jit  # the stop kernel (the forced phase's loop and the final swing)
+_stop_jit = _model._stop_jit  # the stop kernel: the forced phase's loop
 
 
 def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, turn=0.0,
@@ -146,60 +146,66 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     return _in_chunks(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts)
 
 
-def _calls(fn, name: str, lanes: list, idx: np.ndarray, fixed: tuple, static: dict, pad,
-           probe) -> list:
-    """``fn`` on the lanes ``idx`` in calls of ``KERNEL_LANES`` lanes (the kernel store's
-    ``name``): ``lanes`` a pytree of 1-D numpy arrays gathered by each call's indices (the
-    last call's padding repeats its first lane, then ``pad`` marks it), ``fixed`` the
-    arguments after them (the table). Returns each call's outputs as numpy, concatenated."""
-    width, m = _kernels.KERNEL_LANES, idx.size
-    outs = []
-    for i in range(0, m, width):
+def _chunks(idx: np.ndarray):
+    """The calls' lane indices: ``idx`` in pieces of ``KERNEL_LANES``, the last one filled up
+    with its first lane; and each piece's count of real lanes."""
+    width = _kernels.KERNEL_LANES
+    for i in range(0, idx.size, width):
         part = idx[i:i + width]
-        full = np.concatenate([part, np.full(width - part.size, part[0])])
-        args = pad(jax.tree_util.tree_map(lambda x: x[full], lanes), part.size)  # noqa: B023
-        args = (*args[:3], fixed, *args[3:])
-        outs.append(_kernel_store.call(fn, name, args, static, probe=probe))
+        yield np.concatenate([part, np.full(width - part.size, part[0])]), part.size
+
+
+def _numpy(outs: list, m: int):
+    """The calls' outputs (pytrees of arrays) concatenated on the host, the first m lanes."""
     return jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs])[:m],
                                   *outs)  # fmt: skip
 
 
-def _pad_start(args, n: int):
-    """Start-kernel arguments with the lanes from ``n`` on invalid (theta0 = NaN: DONE before
-    the loop, never integrated)."""
-    theta0 = args[1].copy()
-    theta0[n:] = np.nan
-    return (args[0], theta0, *args[2:])
-
-
-def _pad_finish(args, n: int):
-    """Stop-kernel arguments with the lanes from ``n`` on DONE and not run."""
-    p, theta0, d, s0 = args
-    mode, run, ok, theta0 = s0.st.mode.copy(), s0.run.copy(), s0.ok.copy(), theta0.copy()
-    mode[n:], run[n:], ok[n:], theta0[n:] = _si.DONE, False, False, np.nan
-    return (p, theta0, d, s0._replace(st=s0.st._replace(mode=mode), run=run, ok=ok))
+def _invalid_from(x: np.ndarray, n: int, value) -> np.ndarray:
+    x = x.copy()
+    x[n:] = value
+    return x
 
 
 def _run_lanes(tree, flat: list, forcing: Forcing, opts: dict) -> list:
     """The stop of m lanes (``flat`` as in :func:`padded_call`): the start kernel in calls
-    of ``KERNEL_LANES`` lanes, then the lanes sorted on the host by where their forced
-    phase starts (held lanes, DONE at the arm's rest, at the end: a call of late releases
-    needs few iterations, one of held lanes none) and the stop kernel in calls of as many.
-    Returns numpy outputs of the m lanes in their own order."""
+    of ``KERNEL_LANES`` lanes (a call's padding has theta0 = NaN: invalid, done before the
+    loop), then the lanes sorted on the host by where their forced phase starts (held lanes,
+    done at the arm's rest, at the end: a call of late releases needs few iterations, one of
+    held lanes none) and the forced phase and the final swing in calls of as many (the
+    padding done and not run). Returns numpy outputs of the m lanes in their own order."""
     ft = jax.device_put(_model.prepare(forcing, opts["substeps"]))  # once, for every call
     m = flat[0].size
     lanes = (tree.unflatten(flat[6:]), *flat[:6])
-    s0 = _calls(_model._start_jit, "stop-start", lanes, np.arange(m), ft,
-                {"substeps": opts["substeps"]}, _pad_start, _kernel_store.nan_theta0)  # fmt: skip
+    starts = []
+    for full, n in _chunks(np.arange(m)):
+        p, th, *rest = jax.tree_util.tree_map(lambda x: x[full], lanes)  # noqa: B023
+        args = (p, _invalid_from(th, n, np.nan), rest[0], ft, *rest[1:])
+        starts.append(_kernel_store.call(_model._start_jit, "stop-start", args,
+                                         {"substeps": opts["substeps"]},
+                                         probe=_kernel_store.nan_theta0))  # fmt: skip
+    s0 = _numpy(starts, m)
     order = np.argsort(s0.st.tau, kind="stable")
-    lanes = (lanes[0], flat[0], flat[1], s0)
-    res = _calls(_stop_jit, "stop", lanes, order, ft, opts, _pad_finish, _model.done_probe)
-    out = []
-    for x in res:
+    loop = {"substeps": opts["substeps"], "slack": opts["slack"]}
+    swing_opts = {k: opts[k] for k in ("rtol", "atol", "max_steps")}
+    outs = []
+    for full, n in _chunks(order):
+        part = jax.tree_util.tree_map(lambda x: x[full], s0)  # noqa: B023
+        st = part.st._replace(mode=_invalid_from(part.st.mode, n, _si.DONE))
+        part = part._replace(st=st, run=_invalid_from(part.run, n, False),
+                             ok=_invalid_from(part.ok, n, False))  # fmt: skip
+        end = _kernel_store.call(_stop_jit, "stop", (ft, part), loop, probe=_model.done_probe)
+        args = (tree.unflatten([v[full] for v in flat[6:]]),
+                _invalid_from(flat[0][full], n, np.nan), flat[1][full], ft,
+                part._replace(st=end))  # fmt: skip
+        outs.append(_kernel_store.call(_model._final_jit, "stop-final", args, swing_opts,
+                                       probe=_model.done_probe))  # fmt: skip
+    res = []
+    for x in _numpy(outs, m):
         y = np.empty_like(x)
         y[order] = x
-        out.append(y)
-    return out
+        res.append(y)
+    return res
 
 
 def padded_call(tree, flat: list, forcing: Forcing, opts: dict, size: int) -> list:
