@@ -288,6 +288,41 @@ print(matplotlib.get_backend())
     assert (tmp_path / "box.png").stat().st_size > 1000
 
 
+_PRELOAD = """
+import sys, threading
+sys.path.insert(0, {tests!r})
+import matplotlib
+from jaxpivot.task import output
+if sys.argv[2] == "preload":
+    assert "matplotlib.figure" not in sys.modules
+    thread = output.preload_figures()
+    assert isinstance(thread, threading.Thread) and thread.daemon
+    thread.join()
+    wanted = {{"matplotlib.figure", "matplotlib.backends.backend_agg", "PIL.PngImagePlugin"}}
+    assert wanted <= set(sys.modules), wanted - set(sys.modules)
+from test_output import StubRobot, hand_plan
+output.write_plan(hand_plan(1), StubRobot(), sys.argv[1])
+"""
+
+
+def test_the_figure_imports_load_on_a_thread_and_the_figures_are_the_same(tmp_path):
+    """``preload_figures`` imports matplotlib's Figure, Agg canvas and PNG writer on a
+    background thread of a fresh process (the CLI starts it beside the planning), and the
+    figures drawn after it have the pixels of those drawn without it."""
+    code = _PRELOAD.format(tests=str(ROOT / "tests"))
+    for how in ("preload", "plain"):
+        run = subprocess.run([sys.executable, "-c", code, str(tmp_path / how), how],
+                             capture_output=True, text=True, cwd=ROOT, timeout=300,
+                             env=dict(os.environ, JAX_PLATFORMS="cpu"))  # fmt: skip
+        assert run.returncode == 0, run.stderr
+    from PIL import Image
+
+    for png in ("joints.png", "speed.png", "swing.png"):
+        a, b = (np.asarray(Image.open(tmp_path / how / png)) for how in ("preload", "plain"))
+        assert a.shape == b.shape and a.size > 1000
+        np.testing.assert_array_equal(a, b)
+
+
 # ---------------------------------------------------------------------------------------------
 # the plan carries its scene: a scene file outside robots/
 

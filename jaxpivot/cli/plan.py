@@ -94,9 +94,13 @@ def run(args) -> int:
     with output_lock(args.out):  # a second run on the same --out fails here, at once
         from jaxpivot.arm.robot import shared_robot
         from jaxpivot.task.algorithm1 import plan_task
+        from jaxpivot.task.output import preload_figures
 
+        preload = None if args.no_figures else preload_figures()  # beside the planning
         plan = plan_task(scene, options=options, seed=args.seed)
         plan = _repivots(plan, scene, repivots)
+        if preload is not None:
+            preload.join()
         files = _write(plan, shared_robot(scene.robot, scene.arm), args)
     print(format_plan(plan, time.perf_counter() - t0))
     print(f"wrote {len(files)} files to {args.out}"

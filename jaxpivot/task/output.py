@@ -151,6 +151,23 @@ def _figure(width: float, height: float, margins: tuple[float, float, float, flo
     return fig
 
 
+def preload_figures():
+    """Start importing what the figures are drawn with (matplotlib's ``Figure``, its Agg
+    canvas and PNG writer: 0.3-0.4 s in a fresh process) on a background thread, so that it
+    runs while the caller plans (whose main thread mostly waits for XLA's threads). Returns
+    the started thread; join it before drawing (the figures are then drawn on one thread)."""
+    import threading
+
+    def load() -> None:
+        import matplotlib.backends.backend_agg  # noqa: F401
+        import matplotlib.figure  # noqa: F401
+        import PIL.PngImagePlugin  # noqa: F401
+
+    thread = threading.Thread(target=load, name="jaxpivot-figure-imports", daemon=True)
+    thread.start()
+    return thread
+
+
 def plot_plan(plan, robot, folder, *, params=None) -> None:
     """The three figures of a plan (see the module docstring) into ``folder``."""
     params = plan.params if params is None else params
