@@ -113,11 +113,19 @@ def call(fn, name: str, args: tuple, static: dict, probe=None):
     the stored executable when the kernel store is on (module docstring). ``probe(args)``:
     arguments of the same signature that are cheap to run (a loaded entry's check; default
     ``args`` themselves)."""
+    return executable(fn, name, args, static, probe)(*args)
+
+
+def executable(fn, name: str, args: tuple, static: dict, probe=None):
+    """What :func:`call` runs for arguments of the signature of ``args``: the stored
+    executable (loaded or built now) when the kernel store is on, else ``fn`` with its static
+    arguments. A caller with many calls of one signature (``stop``'s chunks) looks it up once
+    (the signature's key costs ~1 ms per lookup)."""
     folder = kernel_folder()
     leaves = jax.tree_util.tree_leaves(args)
     if (folder is None or jax.config.jax_disable_jit
             or any(isinstance(x, jax.core.Tracer) for x in leaves)):  # fmt: skip
-        return fn(*args, **static)
+        return functools.partial(fn, **static)
     tree, avals = signature(args)
     mem = (name, tree, avals, tuple(sorted(static.items())))
     with _LOCK:
@@ -128,7 +136,7 @@ def call(fn, name: str, args: tuple, static: dict, probe=None):
             exe = _load_or_build(fn, folder, name, args, static,
                                  args if probe is None else probe(args))  # fmt: skip
             _LOADED[mem] = exe
-    return exe(*args)
+    return exe
 
 
 def _load_or_build(fn, folder: Path, name: str, args: tuple, static: dict, probe: tuple):

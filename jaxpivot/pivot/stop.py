@@ -177,29 +177,33 @@ def _run_lanes(tree, flat: list, forcing: Forcing, opts: dict) -> list:
     ft = jax.device_put(_model.prepare(forcing, opts["substeps"]))  # once, for every call
     m = flat[0].size
     lanes = (tree.unflatten(flat[6:]), *flat[:6])
-    starts = []
+    starts, exe = [], None
     for full, n in _chunks(np.arange(m)):
         p, th, *rest = jax.tree_util.tree_map(lambda x: x[full], lanes)  # noqa: B023
         args = (p, _invalid_from(th, n, np.nan), rest[0], ft, *rest[1:])
-        starts.append(_kernel_store.call(_model._start_jit, "stop-start", args,
-                                         {"substeps": opts["substeps"]},
-                                         probe=_kernel_store.nan_theta0))  # fmt: skip
+        exe = exe or _kernel_store.executable(_model._start_jit, "stop-start", args,
+                                              {"substeps": opts["substeps"]},
+                                              probe=_kernel_store.nan_theta0)  # fmt: skip
+        starts.append(exe(*args))
     s0 = _numpy(starts, m)
     order = np.argsort(s0.st.tau, kind="stable")
     loop = {"substeps": opts["substeps"], "slack": opts["slack"]}
     swing_opts = {k: opts[k] for k in ("rtol", "atol", "max_steps")}
-    outs = []
+    outs, loop_exe, final_exe = [], None, None
     for full, n in _chunks(order):
         part = jax.tree_util.tree_map(lambda x: x[full], s0)  # noqa: B023
         st = part.st._replace(mode=_invalid_from(part.st.mode, n, _si.DONE))
         part = part._replace(st=st, run=_invalid_from(part.run, n, False),
                              ok=_invalid_from(part.ok, n, False))  # fmt: skip
-        end = _kernel_store.call(_stop_jit, "stop", (ft, part), loop, probe=_model.done_probe)
+        loop_exe = loop_exe or _kernel_store.executable(_stop_jit, "stop", (ft, part), loop,
+                                                        probe=_model.done_probe)  # fmt: skip
+        end = loop_exe(ft, part)
         args = (tree.unflatten([v[full] for v in flat[6:]]),
                 _invalid_from(flat[0][full], n, np.nan), flat[1][full], ft,
                 part._replace(st=end))  # fmt: skip
-        outs.append(_kernel_store.call(_model._final_jit, "stop-final", args, swing_opts,
-                                       probe=_model.done_probe))  # fmt: skip
+        final_exe = final_exe or _kernel_store.executable(
+            _model._final_jit, "stop-final", args, swing_opts, probe=_model.done_probe)
+        outs.append(final_exe(*args))
     res = []
     for x in _numpy(outs, m):
         y = np.empty_like(x)
