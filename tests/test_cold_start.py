@@ -14,10 +14,10 @@ import pytest
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.kernels import pending as _pending
 from jaxpivot.pivot import _stop_kernels as kernels
-from jaxpivot.pivot.forcing import Forcing
-from jaxpivot.pivot.params import ObjectParams
 from jaxpivot.pivot import _stop_model as _model
 from jaxpivot.pivot import stop
+from jaxpivot.pivot.forcing import Forcing
+from jaxpivot.pivot.params import ObjectParams
 from jaxpivot.pivot.stop import _stop_jit, stop_swing, stop_trace
 from jaxpivot.sweeps.ahead import compile_ahead
 

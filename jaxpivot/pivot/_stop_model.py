@@ -12,8 +12,8 @@ The concrete path of ``stop`` runs them as three kernels of ``_stop_kernels.KERN
 lanes each (``_start_jit``, ``_stop_jit``, ``_final_jit``), compiled once per table size and
 options: after the start the host sorts the lanes by where their forced phase starts (held
 lanes at the end), as ``_stop_runner.run`` does inside a traced program, and cuts them into
-the other two kernels' calls. The forcing comes as :class:`Tab`, made on the host in numpy for a concrete Forcing
-(:func:`prepare`), so neither program builds the table.
+the other two kernels' calls. The forcing comes as :class:`Tab`, made on the host in numpy for
+a concrete Forcing (:func:`prepare`), so no program builds the table.
 """
 
 from __future__ import annotations

@@ -36,6 +36,7 @@ typically 1e-7 (the final swing's tolerance); the RK4 error is ~4e-8 rad at K = 
 from __future__ import annotations
 
 import math
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -50,7 +51,6 @@ from jaxpivot.pivot import _stop_model as _model
 from jaxpivot.pivot.dynamics import Regime, check_held, swing
 from jaxpivot.pivot.forcing import Forcing, plane_torque
 from jaxpivot.pivot.params import ObjectParams
-
 
 StopResult = _model.StopResult
 _OPTIONS = _model.OPTIONS
