@@ -23,6 +23,11 @@ at a rate linear in time (``Forcing.line_brake``) and removes the O((omega dt)^2
 plain linear interpolation of a turning plane makes (measured: 1.7e-5 rad at K = 64 for a 0.45 s
 brake turning at 2.3 rad/s, 1e-7 with the carried vectors).
 
+Compiled (``jaxpivot.pivot._stop_model``, ``_stop_kernels``): the forcing table is made on the
+host in numpy, and every batch runs in calls of three kernels of 256 lanes (the start, the
+forced loop, the final swing), its lanes sorted by their start after the first: one
+compilation each per table size and options, whatever the batch sizes.
+
 Accuracy at the defaults (substeps=1, K = 64, tests/test_stop_physics.py against an event-based
 scipy integration of the continuous motion in the world frame): <= 1e-5 rad on every case,
 typically 1e-7 (the final swing's tolerance); the RK4 error is ~4e-8 rad at K = 64.
@@ -31,8 +36,6 @@ typically 1e-7 (the final swing's tolerance); the RK4 error is ~4e-8 rad at K = 
 from __future__ import annotations
 
 import math
-from functools import partial
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -44,44 +47,14 @@ from jaxpivot.kernels import pending as _pending
 from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.pivot import _stop_integrator as _si
 from jaxpivot.pivot import _stop_kernels as _kernels
-from jaxpivot.pivot import _stop_runner
-from jaxpivot.pivot.batching import pad_lanes
-from jaxpivot.pivot.dynamics import Regime, check_held, swing, swing_core
+from jaxpivot.pivot import _stop_model as _model
+from jaxpivot.pivot.dynamics import Regime, check_held, swing
 from jaxpivot.pivot.forcing import Forcing, plane_torque
 from jaxpivot.pivot.params import ObjectParams
 
-
-class StopResult(NamedTuple):
-    """Outcome of stops, each field of the lanes' broadcast shape S."""
-
-    theta_f: jax.Array  # rad, final rest angle (NaN where not held / invalid)
-    regime: jax.Array  # int32, Regime code of the final rest (STATIC: never moved at all)
-    theta_rest: jax.Array  # rad, theta when the arm comes to rest (t_end, or the release if later)
-    omega_rest: jax.Array  # rad/s, theta' then
-    t_rest: jax.Array  # s, from the release to the object's rest (NaN if it never rests)
-    max_slip: jax.Array  # rad, largest |theta - theta0| before the arm is at rest
-    n_events: jax.Array  # int32, stops and breakaways before the arm is at rest
-
-
-_OPTIONS = ("substeps", "slack", "rtol", "atol", "max_steps")
-SWING_CHUNK = 256  # lanes per chunk of the final swings
-
-
-def _lanes(params, theta0, d, k, turn, dt):
-    """Per-lane constants (shape S) and the mask of lanes whose inputs are usable."""
-    C = params.coulomb_torque(d)
-    Cthr = jnp.maximum(params.static_coefficient * (params.d0 - d), C)
-    ok = jnp.isfinite(theta0) & jnp.isfinite(d) & jnp.isfinite(k) & (k > 0) & jnp.isfinite(turn)
-    run = ok & (d < params.d0)
-    safe = lambda x, v: jnp.where(run, x, v)  # noqa: E731
-    ks = safe(k, 1.0)
-    lanes = _si.Lanes(
-        J=params.total_inertia, mu=params.mu, C=safe(C, 1.0), Cthr=safe(Cthr, 1.0),
-        mr=params.mass * params.r, mr2=params.mass * params.r**2, k=ks, ct=jnp.cos(safe(turn, 0.0)),
-        st=jnp.sin(safe(turn, 0.0)), hs=dt / ks, theta0=safe(theta0, 0.0),
-        tau_end=jnp.zeros_like(ks),  # set by the caller once the table is known
-    )  # fmt: skip
-    return lanes, ok, run
+StopResult = _model.StopResult
+_OPTIONS = _model.OPTIONS
+_stop_jit = _model._stop_jit  # the stop kernel: the forced phase's loop
 
 
 def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, turn=0.0,
@@ -94,52 +67,9 @@ def stop_core(params, theta0, d, forcing: Forcing, t_release, speed_scale=1.0, t
     node before it) and theta_f, t_rest mean nothing for such a lane (``stop_trace`` samples
     the motion this way).
     """
-    leaves = jax.tree_util.tree_leaves(params)
-    args = jnp.broadcast_arrays(
-        *(jnp.asarray(a, jnp.float64) for a in (theta0, d, t_release, speed_scale, turn, t_stop)),
-        *(jnp.asarray(x, jnp.float64) for x in leaves),
-    )
-    shape = args[0].shape
-    flat = [a.ravel() for a in args]
-    theta0, d, t_rel, k, turn, t_stop = flat[:6]
-    p = jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), flat[6:])
-    c, ok, run = _lanes(p, theta0, d, k, turn, forcing.dt)
-    tab = _si.make_table(jnp.asarray(forcing.table(), jnp.float64))
-    tau_end = jnp.minimum(tab.tau_e, jnp.maximum((t_stop - forcing.t0) / c.hs, 0.0))
-    c = c._replace(tau_end=jnp.where(run & ~jnp.isnan(tau_end), tau_end, tab.tau_e))
-    tau_s = jnp.where(run, jnp.maximum((t_rel - forcing.t0) / c.hs, 0.0), tab.tau_e)
-    ok = ok & jnp.isfinite(t_rel)
-    S = int(substeps)
-    st0 = _stop_runner.settle_held(_si.initial_state(c.theta0, tau_s, tab, c, S), tab, c, S)
-    n_iter = (forcing.size - 1) * S + int(slack)
-    st = _stop_runner.run(st0, tab, c, S, n_iter)
-    theta_e = jnp.where(run, st.theta, theta0)
-    g_p, alpha = forcing.final_field()
-    # plain loops (the final swings are short, and one copy of the step compiles fast) over
-    # chunks of SWING_CHUNK lanes: a chunk of a bucket's padding costs nothing
-    sw = swing_core(p.replace(transmission=1.0), theta_e, st.omega, d, g_p, alpha,
-                    rtol=rtol, atol=atol, max_steps=max_steps, pack=False,
-                    chunk=SWING_CHUNK)  # fmt: skip
-    static = sw.regime == int(Regime.STATIC)
-    regime = jnp.where(static & st.moved, int(Regime.STICK), sw.regime)
-    regime = jnp.where(run & (st.mode != _si.DONE), int(Regime.MAX_STEPS), regime)
-    regime = jnp.where(ok, regime, int(Regime.INVALID)).astype(jnp.int32)
-    start = jnp.minimum(tau_s, tab.tau_e)
-    forced = (tab.tau_e - start) * c.hs
-    t_stick = jnp.where(st.moved, (st.tau_stick - start) * c.hs, 0.0)
-    t_rest = jnp.where(static, t_stick, forced + sw.t_stop)
-    bad = (regime == int(Regime.MAX_STEPS)) | (regime >= int(Regime.NOT_HELD))
-    out = StopResult(
-        theta_f=jnp.where(ok, sw.theta_f, jnp.nan), regime=regime, theta_rest=theta_e,
-        omega_rest=st.omega, t_rest=jnp.where(bad, jnp.nan, t_rest), max_slip=st.max_slip,
-        n_events=st.n_events,
-    )  # fmt: skip
-    return StopResult(*(x.reshape(shape) for x in out))
-
-
-@partial(jax.jit, static_argnames=_OPTIONS)
-def _stop_jit(params, theta0, d, forcing, t_release, speed_scale, turn, t_stop, **options):
-    return stop_core(params, theta0, d, forcing, t_release, speed_scale, turn, t_stop, **options)
+    return _model.stop_on(params, theta0, d, _model.prepare(forcing, substeps), t_release,
+                          speed_scale, turn, t_stop, substeps=substeps, slack=slack, rtol=rtol,
+                          atol=atol, max_steps=max_steps)  # fmt: skip
 
 
 def _f64(name, value):
@@ -210,28 +140,94 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     if any(isinstance(v, jax.core.Tracer) for v in [*arrays.values(), *jax.tree_util.tree_leaves(
             params)]):  # fmt: skip
         a = arrays  # inside a caller's transformation: its shapes, no padding
-        return _stop_jit(params, a["theta0"], a["d"], forcing, a["t_release"],
-                         a["speed_scale"], a["turn"], np.inf, **opts)  # fmt: skip
-    return _bucketed(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts)
+        return _model._traced_jit(params, a["theta0"], a["d"],
+                                  _model.prepare(forcing, opts["substeps"]), a["t_release"],
+                                  a["speed_scale"], a["turn"], np.inf, **opts)  # fmt: skip
+    return _in_chunks(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts)
 
 
-def padded_call(tree, flat: list, forcing: Forcing, opts: dict, size: int):
-    """``_stop_jit`` on ``m <= size`` lanes padded to ``size``: ``flat`` holds 1-D numpy
-    arrays of m values, theta0, d, t_release, speed_scale, turn, t_stop and then params'
-    leaves (``tree`` their structure). The padding lanes have theta0 = NaN: invalid, so DONE
-    before the loop and never integrated. Returns the padded outputs."""
+def _chunks(idx: np.ndarray):
+    """The calls' lane indices: ``idx`` in pieces of ``KERNEL_LANES``, the last one filled up
+    with its first lane; and each piece's count of real lanes."""
+    width = _kernels.KERNEL_LANES
+    for i in range(0, idx.size, width):
+        part = idx[i:i + width]
+        yield np.concatenate([part, np.full(width - part.size, part[0])]), part.size
+
+
+def _numpy(outs: list, m: int):
+    """The calls' outputs (pytrees of arrays) concatenated on the host, the first m lanes."""
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs])[:m],
+                                  *outs)  # fmt: skip
+
+
+def _invalid_from(x: np.ndarray, n: int, value) -> np.ndarray:
+    x = x.copy()
+    x[n:] = value
+    return x
+
+
+def _run_lanes(tree, flat: list, forcing: Forcing, opts: dict) -> list:
+    """The stop of m lanes (``flat`` as in :func:`padded_call`): the start kernel in calls
+    of ``KERNEL_LANES`` lanes (a call's padding has theta0 = NaN: invalid, done before the
+    loop), then the lanes sorted on the host by where their forced phase starts (held lanes,
+    done at the arm's rest, at the end: a call of late releases needs few iterations, one of
+    held lanes none) and the forced phase and the final swing in calls of as many (the
+    padding done and not run). Returns numpy outputs of the m lanes in their own order."""
+    ft = jax.device_put(_model.prepare(forcing, opts["substeps"]))  # once, for every call
     m = flat[0].size
-    full = [pad_lanes(v, size) for v in flat]
-    full[0] = np.concatenate([flat[0], np.full(size - m, np.nan)])
-    args = (tree.unflatten(full[6:]), full[0], full[1], forcing, *full[2:6])
-    return _kernel_store.call(_stop_jit, "stop", args, opts, probe=_kernel_store.nan_theta0)
+    lanes = (tree.unflatten(flat[6:]), *flat[:6])
+    starts, exe = [], None
+    for full, n in _chunks(np.arange(m)):
+        p, th, *rest = jax.tree_util.tree_map(lambda x: x[full], lanes)  # noqa: B023
+        args = (p, _invalid_from(th, n, np.nan), rest[0], ft, *rest[1:])
+        exe = exe or _kernel_store.executable(_model._start_jit, "stop-start", args,
+                                              {"substeps": opts["substeps"]},
+                                              probe=_kernel_store.nan_theta0)  # fmt: skip
+        starts.append(exe(*args))
+    s0 = _numpy(starts, m)
+    order = np.argsort(s0.st.tau, kind="stable")
+    loop = {"substeps": opts["substeps"], "slack": opts["slack"]}
+    swing_opts = {k: opts[k] for k in ("rtol", "atol", "max_steps")}
+    outs, loop_exe, final_exe = [], None, None
+    for full, n in _chunks(order):
+        part = jax.tree_util.tree_map(lambda x: x[full], s0)  # noqa: B023
+        st = part.st._replace(mode=_invalid_from(part.st.mode, n, _si.DONE))
+        part = part._replace(st=st, run=_invalid_from(part.run, n, False),
+                             ok=_invalid_from(part.ok, n, False))  # fmt: skip
+        loop_exe = loop_exe or _kernel_store.executable(_stop_jit, "stop", (ft, part), loop,
+                                                        probe=_model.done_probe)  # fmt: skip
+        end = loop_exe(ft, part)
+        args = (tree.unflatten([v[full] for v in flat[6:]]),
+                _invalid_from(flat[0][full], n, np.nan), flat[1][full], ft,
+                part._replace(st=end))  # fmt: skip
+        final_exe = final_exe or _kernel_store.executable(
+            _model._final_jit, "stop-final", args, swing_opts, probe=_model.done_probe)
+        outs.append(final_exe(*args))
+    res = []
+    for x in _numpy(outs, m):
+        y = np.empty_like(x)
+        y[order] = x
+        res.append(y)
+    return res
 
 
-def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
-    """:func:`padded_call` in the kernel ``_stop_kernels.choose_lanes`` picks (the lanes'
-    ``lane_bucket``; while the process is cold, a kernel already compiled: a larger one padded,
-    or a smaller one in several calls), after any compilation ahead of that kernel
-    (``jaxpivot.sweeps.ahead``) is done; the real lanes' results."""
+def padded_call(tree, flat: list, forcing: Forcing, opts: dict, size: int) -> list:
+    """The stop of ``m <= size`` lanes (:func:`_run_lanes`), its outputs padded to ``size``
+    lanes with those of invalid lanes: ``flat`` holds 1-D numpy arrays of m values, theta0,
+    d, t_release, speed_scale, turn, t_stop and then params' leaves (``tree`` their
+    structure)."""
+    res = _run_lanes(tree, flat, forcing, opts)
+    m = flat[0].size
+    pad = {"theta_f": np.nan, "regime": int(Regime.INVALID), "t_rest": np.nan}
+    return [np.concatenate([x, np.full(size - m, pad.get(f, 0), x.dtype)])
+            for f, x in zip(StopResult._fields, res, strict=True)]  # fmt: skip
+
+
+def _in_chunks(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
+    """:func:`_run_lanes` on the broadcast lanes of ``arrays`` and params' fields, after any
+    compilation of the kernel ahead (``jaxpivot.sweeps.ahead``) is done; results of their
+    broadcast shape."""
     leaves, tree = jax.tree_util.tree_flatten(params)
     values = [*arrays.values(), *(np.asarray(x, np.float64) for x in leaves)]
     shape = np.broadcast_shapes(*(np.shape(v) for v in values))
@@ -240,18 +236,12 @@ def _bucketed(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
         kinds = {"regime": jnp.int32, "n_events": jnp.int32}
         return StopResult(*(jnp.zeros(shape, kinds.get(f, jnp.float64))
                             for f in StopResult._fields))  # fmt: skip
-    size = _kernels.choose_lanes(n, forcing.size, opts)
-    _pending.wait(_kernels.stop_key(size, forcing.size, opts))
-    flat = [np.broadcast_to(v, shape).reshape(-1) for v in values]
-    parts = []
-    for i in range(0, n, size):
-        out = padded_call(tree, [v[i:i + size] for v in flat], forcing, opts, size)
-        # sliced on the host: an eager slice of a device array would compile one more kernel
-        parts.append([np.asarray(x)[:min(size, n - i)] for x in out])
-    _kernels.compiled(size, forcing.size, opts)
+    _pending.wait(_kernels.stop_key(_kernels.KERNEL_LANES, forcing.size, opts))
+    flat = [np.array(np.broadcast_to(v, shape).reshape(-1)) for v in values]
+    res = _run_lanes(tree, flat, forcing, opts)
+    _kernels.compiled(_kernels.KERNEL_LANES, forcing.size, opts)
     # device_put, not jnp.asarray: the latter compiles a small copy program per shape and dtype
-    return StopResult(*(jax.device_put(np.concatenate(xs).reshape(shape))
-                        for xs in zip(*parts, strict=True)))
+    return StopResult(*(jax.device_put(x.reshape(shape)) for x in res))
 
 
 @x64
@@ -275,7 +265,7 @@ def stop_trace(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     t_node = _trace_nodes(forcing, float(arrays["t_release"]), float(arrays["speed_scale"]),
                           opts["substeps"])  # fmt: skip
     lanes = {**arrays, "t_stop": np.concatenate([t_node, [np.inf]])}
-    res = _bucketed(params, lanes, forcing, opts)
+    res = _in_chunks(params, lanes, forcing, opts)
     th, om = np.asarray(res.theta_rest), np.asarray(res.omega_rest)
     t_start = float(arrays["t_release"])
     t_arm = float(t_node[-1]) if t_node.size else t_start
@@ -297,7 +287,7 @@ def trace_key(opts: dict) -> tuple:
 
 
 TRACE_NODES = 2047  # grid nodes a trace samples at most (one lane each; with the whole stop,
-# one lane bucket of the stop model)
+# 2048 lanes: eight calls of the stop kernel, sorted by their end)
 
 
 def _trace_nodes(forcing: Forcing, t_release: float, k: float, S: int) -> np.ndarray:
