@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from segment_checks import rest_to_rest_within_limits
 
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.arm.robot import shared_robot
@@ -133,15 +134,7 @@ def test_the_repivot_is_rest_to_rest_within_the_limits_and_collision_free(exp2):
     np.testing.assert_allclose(ret.path[-1], q_stop, atol=1e-12)  # and comes back to it
     assert ret.t_start == pytest.approx(back.t_start + back.duration)
     for seg in (back, ret):
-        tr = seg.trajectory
-        assert tr.feasible and not tr.final_velocity_nonzero
-        t = np.linspace(0.0, tr.duration, int(tr.duration / 0.002) + 2)
-        q, qd, qdd = tr.sample(t)
-        assert np.allclose(qd[0], 0.0, atol=1e-9) and np.allclose(qd[-1], 0.0, atol=1e-9)
-        assert np.all(np.abs(qd) <= robot.velocity_limits * 1.01)
-        assert np.all(np.abs(qdd) <= robot.acceleration_limits * 1.01)
-        tau = np.array([robot.motor_torque(*x) for x in zip(q, qd, qdd, strict=True)])
-        assert np.all(np.abs(tau) <= robot.effort_limits * 1.01)
+        q = rest_to_rest_within_limits(robot, seg, 0.002)
         # the object, held at the reading's angle, touches nothing along the way
         assert all(ctx.checker.is_free(qi, object_angle=MISS) for qi in q[::10])
     # the arm moves the object toward theta_d: along +-r_perp, turned at most 55 deg

@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pytest
 from plans import default_plan
+from segment_checks import rest_to_rest_within_limits
 
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import TaskInfeasibleError
@@ -71,14 +72,7 @@ def test_the_turned_repivot_is_rest_to_rest_within_the_limits_with_its_finger_co
     assert ret.t_start == pytest.approx(back.t_start + back.duration)
     assert out.t_start >= rp.pivot.t_rest + rb.finger_delay - 1e-12  # the swing has settled
     for seg in rp.segments:
-        tr = seg.trajectory
-        assert tr.feasible and not tr.final_velocity_nonzero
-        t = np.linspace(0.0, tr.duration, int(tr.duration / 0.004) + 2)
-        qs, qd, qdd = tr.sample(t)
-        assert np.allclose(qd[0], 0.0, atol=1e-9) and np.allclose(qd[-1], 0.0, atol=1e-9)
-        assert np.all(np.abs(qd) <= rb.velocity_limits * 1.01)
-        tau = np.array([rb.motor_torque(*x) for x in zip(qs, qd, qdd, strict=True)])
-        assert np.all(np.abs(tau) <= rb.effort_limits * 1.01)
+        qs = rest_to_rest_within_limits(rb, seg, 0.004)
         assert all(ctx.checker.is_free(qi, object_angle=seg.object_angle) for qi in qs[::15])
 
 
