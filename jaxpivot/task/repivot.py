@@ -213,8 +213,9 @@ def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
 
     Each length is tried with its first rotation that plans (the unrotated line first; a
     turned line only where the previous one was blocked, not where its release cannot land);
-    the ``longer`` lengths (m) where none of them plans. Then the pivot poses ``turns`` (:class:`~jaxpivot.task.pivot_pose.PivotTurn`, in order, at
-    most ``repivot_turn.MAX_TURNS`` of them; :func:`jaxpivot.task.repivot_turn.stop_pose_turns`):
+    the ``longer`` lengths (m) where none of them plans. Then the pivot poses ``turns``
+    (:class:`~jaxpivot.task.pivot_pose.PivotTurn`, in order, at most
+    ``repivot_turn.MAX_TURNS`` of them; :func:`jaxpivot.task.repivot_turn.stop_pose_turns`):
     the same re-pivot at the turned pose, between a turn and a turn back
     (:mod:`jaxpivot.task.repivot_turn`). The likeliest of all wins. Raises
     TaskInfeasibleError (every candidate's reason listed) when none plans.
