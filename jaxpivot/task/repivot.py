@@ -36,10 +36,10 @@ import math
 import numpy as np
 
 from jaxpivot.errors import InvalidInputError, JaxPivotError, TaskInfeasibleError
-from jaxpivot.task._context import CandidateFailed, PlanningContext, StopModel, timed_path
+from jaxpivot.task._context import CandidateFailed, PlanningContext, StopModel
 from jaxpivot.task.options import PlanOptions
 from jaxpivot.task.records import GripperEvent, PivotEvent, Plan, Segment
-from jaxpivot.task.repivot_turn import MAX_TURNS, stop_pose_turns
+from jaxpivot.task.repivot_turn import MAX_TURNS, stop_pose_turns, timed_gripped
 
 __all__ = ["LENGTHS", "ROTATIONS_DEG", "Repivot", "extend_plan", "plan_repivot",
            "repivot_context", "repivot_options"]
@@ -49,7 +49,6 @@ LENGTHS = (0.08, 0.15)  # back-off lengths tried, m (0.04 lands worse, 0.3 no be
 # from -24 deg: 0.08 and 0.15 m land nothing, 0.25 m 41 %, 0.35 m 39 %)
 LONGER = (0.25,)
 ROTATIONS_DEG = (0.0, 25.0, -25.0, 55.0, -55.0)  # in-plane turns of the line when blocked
-_CARRY_DT = 5e-3  # s between the samples of the back-off's grip check
 REPIVOT_SHARES = (1.0,)  # a re-pivot's timing family: the time optimum (repivot_options)
 
 
@@ -167,8 +166,6 @@ def _back_off(ctx: PlanningContext, q_stop, theta: float, u, length: float):
     """The back-off path (N, n) from q_stop and its rest-to-rest trajectory; raises
     CandidateFailed (path, timing or the grip slipping at d_hold)."""
     from jaxpivot.path.cartesian import plan_cartesian_line
-    from jaxpivot.pivot.stop import hold_margin
-    from jaxpivot.task.braking import forcing_table
 
     rb = ctx.robot
     p_stop = rb.gripper_pose(q_stop)[:3, 3]
@@ -178,12 +175,7 @@ def _back_off(ctx: PlanningContext, q_stop, theta: float, u, length: float):
     except JaxPivotError as e:
         raise CandidateFailed(f"back-off line: {type(e).__name__}: {e}") from None
     path = np.asarray(res.q, float)
-    traj = timed_path(ctx, path, 0.0, "re-pivot back-off", require="back-off: ")
-    carry = forcing_table(rb, traj, 0.0, dt=_CARRY_DT)
-    margin = float(hold_margin(ctx.params, theta, float(rb.d_hold), carry))
-    if not margin >= 0.0:
-        raise CandidateFailed(f"the grip slips on the back-off ({-margin:.3g} N m short)")
-    return path, traj
+    return path, timed_gripped(ctx, path, theta, "back-off")
 
 
 def _candidate(ctx: PlanningContext, q_stop, theta: float, length: float,

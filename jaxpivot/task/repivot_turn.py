@@ -38,11 +38,11 @@ from jaxpivot.errors import JaxPivotError
 from jaxpivot.task._context import CandidateFailed, PlanningContext, timed_path
 from jaxpivot.task.records import GripperEvent, Segment
 
-__all__ = ["MAX_TURNS", "TurnedMotion", "stop_pose_turns", "turn_motion",
+__all__ = ["MAX_TURNS", "TurnedMotion", "stop_pose_turns", "timed_gripped", "turn_motion",
            "turned_segments"]
 
 MAX_TURNS = 8  # turned poses tried per re-pivot at most (IK failures included)
-_CARRY_DT = 5e-3  # s between the samples of the turn's grip check
+_CARRY_DT = 5e-3  # s between the samples of the grip check along a gripped motion
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -105,9 +105,10 @@ def _turn_rows(ctx: PlanningContext, q_stop, theta: float, turn) -> np.ndarray:
     return np.array(rows)
 
 
-def _timed(ctx: PlanningContext, path, theta: float, what: str):
-    """``path`` timed rest to rest with the object gripped at ``theta`` (rad); raises
-    CandidateFailed (timing, slip)."""
+def timed_gripped(ctx: PlanningContext, path, theta: float, what: str):
+    """``path`` ((N, n) rad) timed rest to rest, the object gripped at d_hold at ``theta``
+    (rad) all along it (a re-pivot's back-off and turns; ``what`` names it in the stage and
+    the reasons); raises CandidateFailed (timing, slip)."""
     from jaxpivot.pivot.stop import hold_margin
     from jaxpivot.task.braking import forcing_table
 
@@ -134,8 +135,8 @@ def turn_motion(ctx: PlanningContext, q_stop, theta: float, turn) -> TurnedMotio
         raise CandidateFailed(f"the turn back collides with the object at "
                               f"{math.degrees(td):.1f} deg ({bad / (len(path_out) - 1):.2f} "
                               "of its way)")  # fmt: skip
-    return TurnedMotion(path_in[-1].copy(), _timed(ctx, path_in, theta, "turn"),
-                        _timed(ctx, path_out, td, "turn back"), path_in, path_out,
+    return TurnedMotion(path_in[-1].copy(), timed_gripped(ctx, path_in, theta, "turn"),
+                        timed_gripped(ctx, path_out, td, "turn back"), path_in, path_out,
                         str(turn.label), float(turn.angle))  # fmt: skip
 
 
