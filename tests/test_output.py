@@ -41,6 +41,9 @@ class StubRobot:
         J[0, 0] = 1.0
         return J
 
+    def point_velocities(self, q, dq, point=None):
+        return np.asarray(dq, float)[:, :1] * np.array([[1.0, 0.0, 0.0]])
+
     def inverse_dynamics(self, q, qd, qdd):
         """Two decoupled joints, inertias 2 and 0.5 kg m², a constant 1 N m load on the second:
         the trajectory files' efforts (N m)."""

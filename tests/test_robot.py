@@ -98,6 +98,40 @@ def test_jacobian_matches_finite_differences(robot):
                                            atol=1e-7)
 
 
+def test_point_velocities_are_finite_differences_of_the_pose(robot):
+    """The batched velocities against central differences of forward kinematics (an
+    independent route), for the gripper origin and for the pivot point; and bit-near the
+    per-configuration Jacobian's rows."""
+    rng = np.random.default_rng(3)
+    q = rng.uniform(robot.lower + 0.1, robot.upper - 0.1, (6, robot.nq))
+    dq = rng.normal(size=(6, robot.nq))
+    h = 1e-6
+    for point in (None, robot.pivot_point):
+        off = np.zeros(3) if point is None else point
+
+        def pos(x):
+            T = robot.gripper_pose(x)
+            return T[:3, 3] + T[:3, :3] @ off  # noqa: B023
+
+        v = robot.point_velocities(q, dq, point)
+        fd = np.array([(pos(a + h * b) - pos(a - h * b)) / (2 * h) for a, b in zip(q, dq)])
+        np.testing.assert_allclose(v, fd, atol=1e-7)
+        rows = np.array([(robot.jacobian(a) if point is None else
+                          robot.jacobian(a, point=point))[:3] @ b for a, b in zip(q, dq)])
+        np.testing.assert_allclose(v, rows, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("q, dq, point, match", [
+    (np.zeros((2, 3)), np.zeros((2, 3)), None, "shape"),
+    (np.zeros((2, 7)), np.zeros((3, 7)), None, "shape"),
+    (np.full((2, 7), np.nan), np.zeros((2, 7)), None, "finite"),
+    (np.zeros((2, 7)), np.zeros((2, 7)), (0.0, np.inf, 0.0), "point must be a finite"),
+])  # fmt: skip
+def test_point_velocities_refuse_bad_input(robot, q, dq, point, match):
+    with pytest.raises(InvalidInputError, match=match):
+        robot.point_velocities(q, dq, point)
+
+
 def test_ik_round_trips(robot):
     for k, q in enumerate(random_qs(robot, 12, seed=4)):
         T = robot.gripper_pose(q)

@@ -144,7 +144,7 @@ class Robot:
         q = np.asarray(q, dtype=np.float64)
         if q.shape != (self.nq,):
             raise InvalidInputError(f"q must have shape ({self.nq},), got {q.shape}")
-        if not np.all(np.isfinite(q)):
+        if not np.isfinite(q).all():
             raise InvalidInputError(f"q must be finite, got {q.tolist()}")
         return q
 
@@ -176,6 +176,35 @@ class Robot:
             skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
             J[:3] -= skew @ J[3:]                               # v_point = v + w x r
         return J
+
+    def point_velocities(self, q, dq, point=None) -> np.ndarray:
+        """Linear velocities (world frame, (M, 3)) of the gripper frame's origin, or of
+        ``point`` (m, (3,), gripper frame), at M configurations q (rad, (M, nq)) moving at dq
+        ((M, nq), per unit of whatever dq is the rate of: rad/s gives m/s). The rows of
+        :meth:`jacobian` times dq, the inputs checked once for the whole batch."""
+        q = np.asarray(q, dtype=np.float64)
+        dq = np.asarray(dq, dtype=np.float64)
+        if q.ndim != 2 or q.shape[1] != self.nq or dq.shape != q.shape:
+            raise InvalidInputError(f"q and dq must both have shape (M, {self.nq}), got "
+                                    f"{q.shape} and {dq.shape}")  # fmt: skip
+        if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+            raise InvalidInputError("q and dq must be finite")
+        r_local = None
+        if point is not None:
+            r_local = np.asarray(point, dtype=np.float64)
+            if r_local.shape != (3,) or not np.isfinite(r_local).all():
+                raise InvalidInputError(f"point must be a finite 3-vector (m), got {point!r}")
+        lin = np.empty((q.shape[0], 3, self.nq))
+        model, data, fid, frame = self._model, self._data, self._fid, pin.LOCAL_WORLD_ALIGNED
+        for i in range(q.shape[0]):  # the arithmetic of jacobian(), row by row
+            J = pin.computeFrameJacobian(model, data, q[i], fid, frame)
+            if r_local is None:
+                lin[i] = J[:3]
+                continue
+            r = data.oMf[fid].rotation @ r_local
+            skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+            lin[i] = J[:3] - skew @ J[3:]
+        return np.einsum("mij,mj->mi", lin, dq)
 
     def plane_frame(self, q) -> np.ndarray:
         """(4, 4) rotation-plane frame in the base frame; origin = pivot point."""

@@ -45,6 +45,7 @@ from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.kernels import pending as _pending
 from jaxpivot.kernels import store as _kernel_store
+from jaxpivot.kernels import threads as _threads
 from jaxpivot.pivot import _stop_integrator as _si
 from jaxpivot.pivot import _stop_kernels as _kernels
 from jaxpivot.pivot import _stop_model as _model
@@ -173,39 +174,44 @@ def _run_lanes(tree, flat: list, forcing: Forcing, opts: dict) -> list:
     loop), then the lanes sorted on the host by where their forced phase starts (held lanes,
     done at the arm's rest, at the end: a call of late releases needs few iterations, one of
     held lanes none) and the forced phase and the final swing in calls of as many (the
-    padding done and not run). Returns numpy outputs of the m lanes in their own order."""
+    padding done and not run). The calls of each phase run on the host's threads
+    (``kernels.threads``). Returns numpy outputs of the m lanes in their own order."""
     ft = jax.device_put(_model.prepare(forcing, opts["substeps"]))  # once, for every call
     m = flat[0].size
     lanes = (tree.unflatten(flat[6:]), *flat[:6])
-    starts, exe = [], None
-    for full, n in _chunks(np.arange(m)):
-        p, th, *rest = jax.tree_util.tree_map(lambda x: x[full], lanes)  # noqa: B023
+    start_exe = _threads.once(lambda args: _kernel_store.executable(
+        _model._start_jit, "stop-start", args, {"substeps": opts["substeps"]},
+        probe=_kernel_store.nan_theta0))  # fmt: skip
+
+    def begin(piece):
+        full, n = piece
+        p, th, *rest = jax.tree_util.tree_map(lambda x: x[full], lanes)
         args = (p, _invalid_from(th, n, np.nan), rest[0], ft, *rest[1:])
-        exe = exe or _kernel_store.executable(_model._start_jit, "stop-start", args,
-                                              {"substeps": opts["substeps"]},
-                                              probe=_kernel_store.nan_theta0)  # fmt: skip
-        starts.append(exe(*args))
-    s0 = _numpy(starts, m)
+        return start_exe(args)(*args)
+
+    s0 = _numpy(_threads.map_calls(begin, list(_chunks(np.arange(m)))), m)
     order = np.argsort(s0.st.tau, kind="stable")
     loop = {"substeps": opts["substeps"], "slack": opts["slack"]}
     swing_opts = {k: opts[k] for k in ("rtol", "atol", "max_steps")}
-    outs, loop_exe, final_exe = [], None, None
-    for full, n in _chunks(order):
-        part = jax.tree_util.tree_map(lambda x: x[full], s0)  # noqa: B023
+    loop_exe = _threads.once(lambda args: _kernel_store.executable(
+        _stop_jit, "stop", args, loop, probe=_model.done_probe))
+    final_exe = _threads.once(lambda args: _kernel_store.executable(
+        _model._final_jit, "stop-final", args, swing_opts, probe=_model.done_probe))
+
+    def finish(piece):
+        full, n = piece
+        part = jax.tree_util.tree_map(lambda x: x[full], s0)
         st = part.st._replace(mode=_invalid_from(part.st.mode, n, _si.DONE))
         part = part._replace(st=st, run=_invalid_from(part.run, n, False),
                              ok=_invalid_from(part.ok, n, False))  # fmt: skip
-        loop_exe = loop_exe or _kernel_store.executable(_stop_jit, "stop", (ft, part), loop,
-                                                        probe=_model.done_probe)  # fmt: skip
-        end = loop_exe(ft, part)
+        end = loop_exe((ft, part))(ft, part)
         args = (tree.unflatten([v[full] for v in flat[6:]]),
                 _invalid_from(flat[0][full], n, np.nan), flat[1][full], ft,
                 part._replace(st=end))  # fmt: skip
-        final_exe = final_exe or _kernel_store.executable(
-            _model._final_jit, "stop-final", args, swing_opts, probe=_model.done_probe)
-        outs.append(final_exe(*args))
+        return final_exe(args)(*args)
+
     res = []
-    for x in _numpy(outs, m):
+    for x in _numpy(_threads.map_calls(finish, list(_chunks(order))), m):
         y = np.empty_like(x)
         y[order] = x
         res.append(y)

@@ -14,8 +14,7 @@ import numpy as np
 def pivot_speeds(robot, q, qd) -> np.ndarray:
     """|v| of the pivot point (m/s), (M,), at joint states q (rad), qd (rad/s), (M, n) each:
     the linear rows of the pivot point's Jacobian times qd."""
-    return np.array([np.linalg.norm(robot.jacobian(a, point=robot.pivot_point)[:3] @ b)
-                     for a, b in zip(q, qd, strict=True)])  # fmt: skip
+    return np.linalg.norm(robot.point_velocities(q, qd, robot.pivot_point), axis=1)
 
 
 def speed_traces(pin, run, robot) -> dict:

@@ -126,10 +126,7 @@ def _write_trajectory(seg, robot, stem: Path) -> None:
 
 def pivot_speed(robot, q, qd) -> np.ndarray:
     """Speed of the pivot point, m/s, (M,), for joint samples q, qd (M, n)."""
-    return np.array([
-        np.linalg.norm(robot.jacobian(qi, point=robot.pivot_point)[:3] @ qdi)
-        for qi, qdi in zip(q, qd, strict=True)
-    ])  # fmt: skip
+    return np.linalg.norm(robot.point_velocities(q, qd, robot.pivot_point), axis=1)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -67,8 +67,7 @@ class DenseCheck(NamedTuple):
 
 def gripper_speed_rate(robot, q, dq) -> np.ndarray:
     """|J_lin(q) q'| (M, 1): gripper-origin speed per unit ṡ (m) at M path points."""
-    J = np.array([np.asarray(robot.jacobian(x), dtype=float)[:3] for x in q])
-    return np.linalg.norm(np.einsum("mij,mj->mi", J, dq), axis=1)[:, None]
+    return np.linalg.norm(robot.point_velocities(q, dq), axis=1)[:, None]
 
 
 def dense_check(robot, spl, grid, b, lim: Limits, factor: int) -> DenseCheck:

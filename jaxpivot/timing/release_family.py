@@ -89,10 +89,7 @@ def peak_speed(robot, traj, *, point=None, dt: float = _PEAK_DT) -> tuple[np.nda
     T = float(traj.duration)
     t = np.linspace(0.0, T, max(int(T / dt), 2) + 1)
     q, qd, _ = traj.sample(t)
-    speed = np.array([np.linalg.norm((robot.jacobian(a) if point is None else
-                                      robot.jacobian(a, point=point))[:3] @ b)
-                      for a, b in zip(q, qd, strict=True)])  # fmt: skip
-    return t, speed
+    return t, np.linalg.norm(robot.point_velocities(q, qd, point), axis=1)
 
 
 def release_window(robot, traj, finger_delay: float, lead: float) -> tuple[float, float, float]:
