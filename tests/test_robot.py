@@ -114,10 +114,11 @@ def test_point_velocities_are_finite_differences_of_the_pose(robot):
             return T[:3, 3] + T[:3, :3] @ off  # noqa: B023
 
         v = robot.point_velocities(q, dq, point)
-        fd = np.array([(pos(a + h * b) - pos(a - h * b)) / (2 * h) for a, b in zip(q, dq, strict=True)])
+        pairs = list(zip(q, dq, strict=True))
+        fd = np.array([(pos(a + h * b) - pos(a - h * b)) / (2 * h) for a, b in pairs])
         np.testing.assert_allclose(v, fd, atol=1e-7)
         rows = np.array([(robot.jacobian(a) if point is None else
-                          robot.jacobian(a, point=point))[:3] @ b for a, b in zip(q, dq, strict=True)])
+                          robot.jacobian(a, point=point))[:3] @ b for a, b in pairs])
         np.testing.assert_allclose(v, rows, rtol=0, atol=1e-13)
 
 
