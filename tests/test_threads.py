@@ -109,3 +109,22 @@ def test_a_forked_child_gets_a_pool_of_its_own(monkeypatch):
     child = threads._pool(2)
     assert child is not pool
     assert threads.map_calls(lambda x: x + 1, [1, 2]) == [2, 3]
+
+
+def test_the_batched_rnea_gives_the_same_torques_on_one_thread_and_on_two(monkeypatch):
+    """``timing.torque``'s RNEA over a pool of Pinocchio datas: each sample alone, so the
+    thread count changes no bit; and each is the per-sample RNEA."""
+    from jaxpivot.arm.robot import shared_robot
+    from jaxpivot.timing import torque
+
+    robot = shared_robot()
+    rng = np.random.default_rng(4)
+    q, qd, qdd = (rng.uniform(-1, 1, (300, robot.nq)) for _ in range(3))
+    monkeypatch.setenv("JAXPIVOT_THREADS", "1")
+    one = torque._rnea(robot, q, qd, qdd)
+    monkeypatch.setenv("JAXPIVOT_THREADS", "2")
+    two = torque._rnea(robot, q, qd, qdd)
+    assert torque._POOLS[id(robot.pin_model)][2] == 2  # the pool was made for two threads
+    np.testing.assert_array_equal(one, two)
+    ref = np.array([robot.inverse_dynamics(*x) for x in zip(q, qd, qdd, strict=True)])
+    np.testing.assert_allclose(two, ref, rtol=0, atol=1e-9)

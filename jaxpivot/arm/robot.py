@@ -266,28 +266,33 @@ class Robot:
         starts = [self.check_q(q_seed) if q_seed is not None else self.neutral]
         best = (math.inf, math.inf)
         rows = slice(0, 3) if position_only else slice(0, 6)
+        # the loop's hot path: each quantity computed once (np.linalg.norm of a vector is
+        # sqrt(x . x), np.clip is minimum(maximum(.)): the same arithmetic, less overhead)
+        model, data, fid, frame = self._model, self._data, self._fid, pin.LOCAL_WORLD_ALIGNED
+        lower, upper = self.lower, self.upper
+        eye = np.eye(3 if position_only else 6)
         for attempt in range(restarts + 1):
-            q = np.clip(starts[0] if attempt == 0 else rng.uniform(self.lower, self.upper),
-                        self.lower, self.upper)
+            q = np.clip(starts[0] if attempt == 0 else rng.uniform(lower, upper), lower, upper)
             for _ in range(max_iters):
-                pin.framesForwardKinematics(self._model, self._data, q)
-                M = self._data.oMf[self._fid]
+                pin.framesForwardKinematics(model, data, q)
+                M = data.oMf[fid]
+                R = M.rotation
                 e = np.empty(6)
                 e[:3] = p_t - M.translation
-                e[3:] = M.rotation @ pin.log3(M.rotation.T @ R_t)
-                ep, er = np.linalg.norm(e[:3]), (0.0 if position_only else np.linalg.norm(e[3:]))
+                e[3:] = R @ pin.log3(R.T @ R_t)
+                ep = math.sqrt(e[:3].dot(e[:3]))
+                er = 0.0 if position_only else math.sqrt(e[3:].dot(e[3:]))
                 if ep < pos_tol and er < rot_tol:
                     return q
                 if ep + er < best[0] + best[1]:
                     best = (ep, er)
-                J = pin.computeFrameJacobian(self._model, self._data, q, self._fid,
-                                             pin.LOCAL_WORLD_ALIGNED)[rows]
+                J = pin.computeFrameJacobian(model, data, q, fid, frame)[rows]
                 lam = damping + 0.1 * min(ep + er, 1.0) ** 2
-                dq = J.T @ np.linalg.solve(J @ J.T + lam * np.eye(J.shape[0]), e[rows])
+                dq = J.T @ np.linalg.solve(J @ J.T + lam * eye, e[rows])
                 step = np.abs(dq).max()
                 if step > 0.5:
                     dq *= 0.5 / step
-                q = np.clip(q + dq, self.lower, self.upper)
+                q = np.minimum(np.maximum(q + dq, lower), upper)
         raise UnreachablePoseError(
             f"IK failed after {restarts + 1} tries: best residual position {best[0]:.3g} m "
             f"(tol {pos_tol:g}), orientation {best[1]:.3g} rad (tol {rot_tol:g}); target "

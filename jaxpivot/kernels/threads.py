@@ -10,7 +10,9 @@ batch's results do not depend on the thread count.
 Threads: ``JAXPIVOT_THREADS`` (a whole number >= 1; 1 = every call in the caller's thread),
 else the cores this process may use, at most ``MAX_THREADS``. The pool is made on first use
 and again in a forked child (a fork copies no threads). JAX's thread-local settings (64-bit
-types) are the caller's in every worker.
+types) are the caller's in every worker. :func:`thread_count` is also what the arm side's
+batched dynamics use (``jaxpivot.timing.torque``); this module imports JAX only in
+:func:`map_calls`, so the numpy arm side stays free of it.
 """
 
 from __future__ import annotations
@@ -20,8 +22,6 @@ import threading
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import TypeVar
-
-import jax
 
 from jaxpivot.errors import InvalidInputError
 
@@ -74,6 +74,8 @@ def map_calls(fn: Callable[[T], R], items: Iterable[T]) -> list[R]:
     workers = min(thread_count(), len(items))
     if workers <= 1:
         return [fn(x) for x in items]
+    import jax
+
     x64 = bool(jax.config.read("jax_enable_x64"))  # the caller's thread-local setting
 
     def run(x: T) -> R:

@@ -28,9 +28,10 @@ from typing import NamedTuple
 import numpy as np
 
 from jaxpivot.errors import TimingInputError
+from jaxpivot.kernels.threads import thread_count
 from jaxpivot.timing.constraints import PointRows
 
-_POOLS: dict[int, tuple] = {}   # id(model) -> (model, ModelPool): one pool per Pinocchio model
+_POOLS: dict[int, tuple] = {}   # id(model) -> (model, ModelPool, threads): one per model
 
 
 class TorqueProfile(NamedTuple):
@@ -59,11 +60,12 @@ def _rnea(robot, q, qd, qdd) -> np.ndarray:
         return np.array([robot.inverse_dynamics(*x) for x in zip(q, qd, qdd, strict=True)])
     import pinocchio as pin
 
+    n = thread_count()  # each column is computed alone: the same torques on any count
     entry = _POOLS.get(id(model))
-    if entry is None or entry[0] is not model:
-        entry = _POOLS[id(model)] = (model, pin.ModelPool(model, 1))
+    if entry is None or entry[0] is not model or entry[2] != n:
+        entry = _POOLS[id(model)] = (model, pin.ModelPool(model, n), n)
     cols = [np.asfortranarray(np.asarray(x, dtype=float).T) for x in (q, qd, qdd)]
-    return np.asarray(pin.rneaInParallel(1, entry[1], *cols)).T
+    return np.asarray(pin.rneaInParallel(n, entry[1], *cols)).T
 
 
 def _spring(robot, n: int) -> np.ndarray:
