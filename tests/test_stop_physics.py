@@ -410,3 +410,18 @@ def test_bad_stop_inputs_raise():
         hold_torque(P, 0.0, f, t_start=5.0)
     with pytest.raises(InvalidInputError, match="forcing must be a Forcing"):
         stop_swing(P, 0.0, 0.018, "table", 1.0)
+
+
+def test_host_results_are_the_device_results_as_numpy():
+    """``stop_swing(host=True)``: the same bits as numpy arrays; refused under a trace."""
+    fo = Forcing.line_brake(9.7, np.deg2rad(-169), (0.0, 1.5), 0.0, 0.08, K=64)
+    th, d = np.linspace(0.2, 0.5, 300).reshape(3, 100), np.full((3, 100), 0.0178)
+    dev = stop_swing(P, th, d, fo, 0.01)
+    host = stop_swing(P, th, d, fo, 0.01, host=True)
+    for a, b in zip(dev, host, strict=True):
+        assert isinstance(b, np.ndarray) and b.shape == (3, 100)
+        np.testing.assert_array_equal(np.asarray(a), b)
+    empty = stop_swing(P, np.zeros(0), 0.0178, fo, 0.01, host=True)
+    assert isinstance(empty.theta_f, np.ndarray) and empty.theta_f.shape == (0,)
+    with pytest.raises(InvalidInputError, match=r"host=True\) needs concrete inputs"):
+        jax.jit(lambda x: stop_swing(P, x, 0.0178, fo, 0.01, host=True).theta_f)(0.3)

@@ -33,7 +33,7 @@ def release_rest_angles(params, theta0, d, forcing, t_release, *, speed_scale=1.
 
     k = np.asarray(speed_scale, dtype=float)
     res = stop_swing(params, theta0, d, forcing, scaled_time(forcing, t_release, k),
-                     speed_scale=k, turn=turn)  # fmt: skip
+                     speed_scale=k, turn=turn, host=True)  # fmt: skip
     return np.asarray(res.theta_f, dtype=float)
 
 

@@ -119,7 +119,7 @@ def _options(options: dict) -> dict:
 
 @x64
 def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
-               speed_scale=1.0, turn=0.0, **options) -> StopResult:  # fmt: skip
+               speed_scale=1.0, turn=0.0, host=False, **options) -> StopResult:  # fmt: skip
     """Release at ``t_release`` in the moving gripper, swing to rest (module docstring).
 
     Lanes broadcast over theta0 (rad, the held angle), d (m, finger distance after the release),
@@ -132,6 +132,9 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     for stops and breakaways, default 16: lanes that need more get Regime.MAX_STEPS), and the
     final swing's ``rtol``, ``atol``, ``max_steps`` (as for ``swing``).
 
+    ``host=True``: the fields as numpy arrays (computed on the host anyway; no copies to the
+    device for a caller that reads them there). Concrete inputs only.
+
     Raises InvalidInputError (NotHeldError for d >= d0) on concrete bad inputs.
     """
     arrays = dict(theta0=theta0, d=d, t_release=t_release, speed_scale=speed_scale, turn=turn)
@@ -140,11 +143,15 @@ def stop_swing(params: ObjectParams, theta0, d, forcing: Forcing, t_release, *,
     opts = _options(options)
     if any(isinstance(v, jax.core.Tracer) for v in [*arrays.values(), *jax.tree_util.tree_leaves(
             params)]):  # fmt: skip
+        if host:
+            raise InvalidInputError("stop_swing(host=True) needs concrete inputs, not traced "
+                                    "ones (inside jit, vmap or jvp leave host off)")  # fmt: skip
         a = arrays  # inside a caller's transformation: its shapes, no padding
         return _model._traced_jit(params, a["theta0"], a["d"],
                                   _model.prepare(forcing, opts["substeps"]), a["t_release"],
                                   a["speed_scale"], a["turn"], np.inf, **opts)  # fmt: skip
-    return _in_chunks(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts)
+    return _in_chunks(params, {**arrays, "t_stop": np.asarray(np.inf)}, forcing, opts,
+                      host=host)  # fmt: skip
 
 
 def _chunks(idx: np.ndarray):
@@ -230,22 +237,26 @@ def padded_call(tree, flat: list, forcing: Forcing, opts: dict, size: int) -> li
             for f, x in zip(StopResult._fields, res, strict=True)]  # fmt: skip
 
 
-def _in_chunks(params, arrays: dict, forcing: Forcing, opts: dict) -> StopResult:
+def _in_chunks(params, arrays: dict, forcing: Forcing, opts: dict, *,
+               host: bool = False) -> StopResult:  # fmt: skip
     """:func:`_run_lanes` on the broadcast lanes of ``arrays`` and params' fields, after any
     compilation of the kernel ahead (``jaxpivot.sweeps.ahead``) is done; results of their
-    broadcast shape."""
+    broadcast shape (numpy arrays with ``host``, else JAX arrays)."""
     leaves, tree = jax.tree_util.tree_flatten(params)
     values = [*arrays.values(), *(np.asarray(x, np.float64) for x in leaves)]
     shape = np.broadcast_shapes(*(np.shape(v) for v in values))
     n = math.prod(shape)
     if n == 0:  # nothing to run (and no kernel to compile for it)
-        kinds = {"regime": jnp.int32, "n_events": jnp.int32}
-        return StopResult(*(jnp.zeros(shape, kinds.get(f, jnp.float64))
+        xp = np if host else jnp
+        kinds = {"regime": xp.int32, "n_events": xp.int32}
+        return StopResult(*(xp.zeros(shape, kinds.get(f, xp.float64))
                             for f in StopResult._fields))  # fmt: skip
     _pending.wait(_kernels.stop_key(_kernels.KERNEL_LANES, forcing.size, opts))
     flat = [np.array(np.broadcast_to(v, shape).reshape(-1)) for v in values]
     res = _run_lanes(tree, flat, forcing, opts)
     _kernels.compiled(_kernels.KERNEL_LANES, forcing.size, opts)
+    if host:
+        return StopResult(*(x.reshape(shape) for x in res))
     # device_put, not jnp.asarray: the latter compiles a small copy program per shape and dtype
     return StopResult(*(jax.device_put(x.reshape(shape)) for x in res))
 

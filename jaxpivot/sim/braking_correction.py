@@ -80,7 +80,7 @@ def execute_release(params, theta_true, d, forcing, t_release, e) -> tuple[np.nd
     dd = np.asarray(d, float) + e.d
     held = dd < float(np.min(np.asarray(params.d0, float)))
     res = stop_swing(params, theta_true, np.where(held, dd, np.asarray(d, float)), forcing, t,
-                     speed_scale=k, turn=e.direction)  # fmt: skip
+                     speed_scale=k, turn=e.direction, host=True)  # fmt: skip
     theta = np.where(held, np.asarray(res.theta_f, float), np.nan)
     return theta, np.where(held, np.asarray(res.regime), -1)
 

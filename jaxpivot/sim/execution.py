@@ -318,7 +318,7 @@ def _braking_pivot(params, piv, theta_true, d, e, tracking=None):
     for forcing in [piv.stop.forcing] if tables is None else tables:
         t = scaled_time(forcing, piv.stop.t_release, k) + e.release_time - shift
         res = stop_swing(params, theta_true, d_held, forcing, np.maximum(t, forcing.t0),
-                         speed_scale=k, turn=e.direction)  # fmt: skip
+                         speed_scale=k, turn=e.direction, host=True)  # fmt: skip
         outs.append((np.asarray(res.theta_f, float), np.asarray(res.regime)))
     if tables is None:
         theta, regime = outs[0]
