@@ -93,7 +93,7 @@ class PivotPoseAttempt(StrategyAttempt):
     success: float | None = None
 
 
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+def axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rodrigues: the rotation by ``angle`` (rad) about the unit ``axis`` (3,), (3, 3)."""
     x, y, z = axis
     K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
@@ -147,15 +147,15 @@ def pivot_turns(R_plane, theta_d: float, gravity, tolerance: float) -> list[Pivo
     n = float(np.linalg.norm(axis))
     axis = axis / n if n > 1e-9 else R[:, 2]  # upside down: turn about the plane's normal
     step = min(need, tol)
-    first = _rotation(axis, step)
+    first = axis_rotation(axis, step)
     rots = [("hang" if step >= need else "toward hanging", "hang", first)]
-    rots += [(f"hang, yaw {math.degrees(y):+.0f} deg", "hang", _rotation(down, y) @ first)
+    rots += [(f"hang, yaw {math.degrees(y):+.0f} deg", "hang", axis_rotation(down, y) @ first)
              for y in YAWS if step >= need]  # fmt: skip
     if step >= need:  # the tilts' axis: horizontal, in the hanging plane, across the object
         w = first @ R @ np.array([-math.sin(theta_d), math.cos(theta_d), 0.0])
-        rots += [(f"tilt {math.degrees(b):+.0f} deg", "tilt", _rotation(w, b) @ first)
+        rots += [(f"tilt {math.degrees(b):+.0f} deg", "tilt", axis_rotation(w, b) @ first)
                  for b in TILTS]  # fmt: skip
-    rots.append(("half", "half", _rotation(axis, HALF * step)))
+    rots.append(("half", "half", axis_rotation(axis, HALF * step)))
     out = []
     for label, family, rot in rots:
         angle, ax = _angle_axis(rot)

@@ -89,14 +89,14 @@ def _turn_rows(ctx: PlanningContext, q_stop, theta: float, turn) -> np.ndarray:
     object at ``theta`` (rad); raises CandidateFailed (IK, limits, collisions)."""
     from jaxpivot.path.cartesian import follow_poses
     from jaxpivot.path.check import TimedChecker
-    from jaxpivot.task.pivot_pose import _rotation, turned_pose
+    from jaxpivot.task.pivot_pose import axis_rotation, turned_pose
 
     rb, q_stop = ctx.robot, np.asarray(q_stop, float)
     check = TimedChecker(rb, ctx.checker, float(theta))
     axis, angle = np.asarray(turn.axis, float), float(turn.angle)
 
     def pose_at(s):
-        return turned_pose(rb, q_stop, _Share(_rotation(axis, s * angle)))
+        return turned_pose(rb, q_stop, _Share(axis_rotation(axis, s * angle)))
 
     try:
         rows = follow_poses(rb, check, q_stop, pose_at, angle * LEVER, what="the turn")
