@@ -49,8 +49,9 @@ class Worker:
                    JAXPIVOT_XLA_CACHE="off", JAXPIVOT_PROGRESS="0")  # fmt: skip
         if threads:
             env["JAXPIVOT_THREADS"] = threads
-        self.proc = subprocess.Popen([sys.executable, "-c", WORKER], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, text=True, env=env, cwd=cwd)  # fmt: skip
+        pipe = subprocess.PIPE
+        self.proc = subprocess.Popen([sys.executable, "-c", WORKER], stdin=pipe, stdout=pipe,
+                                     text=True, env=env, cwd=cwd)  # fmt: skip
 
     def plan(self, scene: str) -> dict:
         self.proc.stdin.write(scene + "\n")
