@@ -9,10 +9,11 @@ and ``JAXPIVOT_ROBOTS`` set to that tree and the compilation cache off, in the s
 same machine:
 
 * a sweep (``jaxpivot.sweep``, the function): rest angles over omega0 x d, 2,000 swings;
-* a plan (``plan_task`` of ``--scene``): the pivot's d, release time, theta_f and every
+* a plan (``plan_task`` of ``--scene``, seed 1): the pivot's d, release time, theta_f and every
   segment's time, q, qd, qdd samples;
-* a fit (``fit_friction`` of mu, sigma_k from ``examples/data/trials.csv``): the estimates
-  and their standard errors.
+* a fit (``fit_friction`` of mu, sigma_k from the shipped log ``jaxpivot/data/trials.csv``, or
+  ``examples/data/trials.csv`` in a tree from before issue 29): the estimates and their
+  standard errors.
 
 Each array is compared byte for byte (``tobytes``); the script prints one line per array and
 exits 1 if any differs. Figures go in benchmarks/RESULTS.md ("Rooms").
@@ -45,7 +46,7 @@ sw = jp.sweep(params, axes={"omega0": np.linspace(-21.0, 0.0, 400),
               fixed={"theta0": np.deg2rad(24.0), "g_p": 9.7, "alpha": np.deg2rad(-169.0)},
               theta_d=0.0)
 res["sweep.theta_f"] = np.asarray(sw.theta_f)
-plan = jp.plan_task(jp.load_scene(scene_name), seed=0)
+plan = jp.plan_task(jp.load_scene(scene_name), seed=1)
 p = plan.pivot
 res["plan.pivot"] = np.array([p.d, p.theta_f, p.t_stop, p.stop.t_release], float)
 for k, seg in enumerate(plan.segments):
@@ -77,8 +78,9 @@ def _run(tree: Path, out: Path, scene: str) -> float:
     env = dict(os.environ, PYTHONPATH=str(tree), JAXPIVOT_ROBOTS=str(tree / "robots"),
                JAXPIVOT_XLA_CACHE="off")  # fmt: skip
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", WORKLOAD, str(out), scene,
-                    str(tree / "examples" / "data" / "trials.csv")],
+    log = tree / "jaxpivot" / "data" / "trials.csv"  # shipped with the package since issue 29
+    log = log if log.exists() else tree / "examples" / "data" / "trials.csv"
+    subprocess.run([sys.executable, "-c", WORKLOAD, str(out), scene, str(log)],
                    env=env, check=True, cwd=tree)  # fmt: skip
     return time.perf_counter() - t0
 
