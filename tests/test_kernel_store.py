@@ -220,3 +220,24 @@ def test_an_executable_that_cannot_serialise_is_marked_and_still_runs(folder, mo
     store.forget()
     monkeypatch.setattr(se, "serialize", lambda compiled: pytest.fail("tried again"))
     store.call(_toy, "toy", (x,), {"c": c})
+
+
+def test_the_grip_check_runs_through_the_store(folder):
+    """``hold_margin`` (a plan's grip check) is a stored kernel too: a cached process loads
+    it instead of tracing and lowering it; the loaded kernel gives the jitted one's bits."""
+    from jaxpivot.pivot import stop
+    from jaxpivot.pivot.forcing import Forcing
+    from jaxpivot.pivot.params import ObjectParams
+
+    fo = Forcing.line_brake(9.7, np.deg2rad(-169), (0.0, 1.5), 0.0, 0.08, K=96)
+    P = ObjectParams.paper()
+    first = stop.hold_margin(P, np.linspace(-0.4, 0.4, 5), 0.0172, fo)
+    assert [p.name.rsplit("-", 1)[0] for p in folder.iterdir()] == ["hold"]
+    store.forget()  # as a fresh process
+    loaded = stop.hold_margin(P, np.linspace(-0.4, 0.4, 5), 0.0172, fo)
+    assert isinstance(next(iter(store._LOADED.values())), jax.stages.Compiled)
+    with pytest.MonkeyPatch.context() as m:  # the store off: the jitted function itself
+        m.setattr(cache, "_KERNELS", [None])
+        plain = stop.hold_margin(P, np.linspace(-0.4, 0.4, 5), 0.0172, fo)
+    for got in (first, loaded):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(plain))

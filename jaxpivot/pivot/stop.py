@@ -340,8 +340,10 @@ def hold_torque(params: ObjectParams, theta, forcing: Forcing, *, t_start=None, 
     T is the plane torque of ``jaxpivot.pivot.forcing`` (gravity, a_P, Omega, Omega')."""
     _validate(params, forcing, {"theta": _f64("theta", theta)})
     t, mask = _sample_window(forcing, t_start, t_stop)
-    T, i = _hold_jit(params, jnp.asarray(theta, jnp.float64), forcing.table(), mask,
-                     speed_scale, turn)  # fmt: skip
+    args = (params, jnp.asarray(theta, jnp.float64), forcing.table(), mask,
+            jnp.asarray(speed_scale, jnp.float64), jnp.asarray(turn, jnp.float64))  # fmt: skip
+    # through the kernel store: a process with the cache filled neither traces nor lowers it
+    T, i = _kernel_store.call(_hold_jit, "hold", args, {})
     return T, jnp.asarray(t[np.asarray(i)])
 
 
