@@ -11,7 +11,9 @@ tree, the working directory outside the checkout and the compilation cache off. 
 plan every scene ``--warmup`` times, then in each of ``--rounds`` rounds the driver asks old,
 then new, for one ``plan_task(scene)`` per scene, one worker at a time (the other waits): a
 change of the machine's load falls on both alike. Printed per scene: the medians of the wall
-time and of the worker's CPU time (all its threads), and new / old.
+time and of the worker's CPU time (all its threads), new / old of the medians, and the
+median (and range) of each round's new / old (the two calls of a round ran back to back: the
+steadier figure on a shared machine).
 """
 
 from __future__ import annotations
@@ -101,16 +103,19 @@ def main() -> None:
         for w in workers.values():
             w.close()
     print(f"load after {os.getloadavg()[0]:.2f}")
-    print("| scene | old wall s | new wall s | new ÷ old (wall) | old CPU s | new CPU s "
-          "| new ÷ old (CPU) | d mm old / new |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print("| scene | old wall s | new wall s | new ÷ old (wall) | per-round ratio, median "
+          "(range) | old CPU s | new CPU s | new ÷ old (CPU) | d mm old / new |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for s in scenes:
         med = {(k, f): statistics.median(r[f] for r in runs[k, s])
                for k in workers for f in ("wall", "cpu")}  # fmt: skip
         d = [runs[k, s][-1]["d"] for k in workers]
         ds = " / ".join("-" if x is None else f"{1e3 * x:.2f}" for x in d)
+        pairs = [b["wall"] / a["wall"] for a, b in zip(runs["old", s], runs["new", s],
+                                                         strict=True)]  # fmt: skip
         print(f"| {s} | {med['old', 'wall']:.2f} | {med['new', 'wall']:.2f} | "
-              f"{med['new', 'wall'] / med['old', 'wall']:.2f} | {med['old', 'cpu']:.2f} | "
+              f"{med['new', 'wall'] / med['old', 'wall']:.2f} | {statistics.median(pairs):.2f} "
+              f"({min(pairs):.2f}-{max(pairs):.2f}) | {med['old', 'cpu']:.2f} | "
               f"{med['new', 'cpu']:.2f} | {med['new', 'cpu'] / med['old', 'cpu']:.2f} | {ds} |")
         print(f"  (wall s, old {[round(r['wall'], 2) for r in runs['old', s]]}, new "
               f"{[round(r['wall'], 2) for r in runs['new', s]]})")
