@@ -29,6 +29,27 @@ def run_python(argv: list[str], env: dict) -> tuple[float, float, str]:
     return wall, _children_cpu() - cpu, done.stdout
 
 
+def ensure_bytecode(enabled: bool = True) -> str:
+    """Compile jaxpivot's sources to bytecode (``__pycache__``), as installing the wheel does
+    (pip byte-compiles what it installs), so that the measured processes read it; returns a
+    line saying so. A checkout run with ``PYTHONDONTWRITEBYTECODE=1`` (this sandbox sets it)
+    has none, and every fresh process then compiles jaxpivot's modules itself: measured
+    0.20 s -> 0.40 s for the CLI's planning modules alone. ``enabled=False``
+    (``--no-bytecode``) leaves the tree as it is."""
+    import compileall
+    from pathlib import Path
+
+    import jaxpivot
+
+    pkg = Path(jaxpivot.__file__).resolve().parent
+    if not enabled:
+        flag = os.environ.get("PYTHONDONTWRITEBYTECODE", "")
+        return f"bytecode: as found (PYTHONDONTWRITEBYTECODE={flag!r})"
+    ok = compileall.compile_dir(str(pkg), quiet=1)
+    return (f"bytecode: compiled for {pkg} ({'ok' if ok else 'some files failed'}), as a "
+            "wheel install has")
+
+
 def env_for(cache: str | None) -> dict:
     """The environment of a measured process: no progress bar, the persistent compilation
     cache in folder ``cache`` (None: off)."""

@@ -27,6 +27,10 @@ stages: the imports, ``plan_task``, each figure (drawing and saving), the other 
 page, and the process's start and exit; wall and CPU seconds (the CPU of the whole process, its
 background compilation threads included), medians, and what JAX traced and lowered meanwhile.
 
+jaxpivot is byte-compiled first (``__pycache__``, as a wheel install is; ``--no-bytecode``
+skips it: a checkout under ``PYTHONDONTWRITEBYTECODE=1`` then compiles its modules in every
+process).
+
 Every table gives CPU seconds beside the wall time (the children's user + system time): the
 machine may be shared, and the CPU time is what a busy machine pays.
 """
@@ -42,7 +46,7 @@ import statistics
 import tempfile
 import time
 
-from _coldstart_common import FLOOR, run_python
+from _coldstart_common import FLOOR, ensure_bytecode, run_python
 from _coldstart_common import env_for as _env
 
 EXAMPLE = (
@@ -167,9 +171,12 @@ def main(argv=None) -> None:
     ap.add_argument("--stages", metavar="SCENE", help="split `jaxpivot plan SCENE` in stages")
     ap.add_argument("--cache", choices=("filled", "off"), default="filled",
                     help="--stages: with the persistent cache filled (default) or off")
+    ap.add_argument("--no-bytecode", action="store_true",
+                    help="do not byte-compile jaxpivot first (a checkout without __pycache__)")
     args = ap.parse_args(argv)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"{os.cpu_count()} CPU cores, load average {load:.1f}")
+    print(ensure_bytecode(not args.no_bytecode))
     if args.compiles:
         os.environ["JAXPIVOT_PROGRESS"] = "0"
         compiles(args.compiles)
