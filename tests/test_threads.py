@@ -101,6 +101,19 @@ def test_an_error_is_raised_in_the_caller_and_the_calls_not_started_are_cancelle
     assert len(started) <= 3, started
 
 
+def test_batches_of_any_size_share_one_pool_and_a_new_count_replaces_it(monkeypatch):
+    monkeypatch.setenv("JAXPIVOT_THREADS", "3")
+    threads.map_calls(lambda x: x, range(2))
+    pool = threads._POOL[2]
+    for n in (5, 2, 7):  # batches smaller and larger than the pool
+        assert threads.map_calls(lambda x: x * 2, range(n)) == [2 * x for x in range(n)]
+        assert threads._POOL[2] is pool
+    monkeypatch.setenv("JAXPIVOT_THREADS", "2")
+    threads.map_calls(lambda x: x, range(2))
+    assert threads._POOL[2] is not pool and threads._POOL[1] == 2
+    assert pool._shutdown  # the old pool's idle threads end
+
+
 def test_a_forked_child_gets_a_pool_of_its_own(monkeypatch):
     monkeypatch.setenv("JAXPIVOT_THREADS", "2")
     pool = threads._pool(2)

@@ -56,10 +56,14 @@ def thread_count() -> int:
 
 
 def _pool(workers: int) -> ThreadPoolExecutor:
-    """This process's pool of ``workers`` threads (a new one after a fork or a new count)."""
+    """This process's pool of ``workers`` threads: one pool, made again after a fork (the
+    child has none of its threads) or when the thread count changes (the old one is shut
+    down: its idle threads end)."""
     global _POOL
     with _LOCK:
         if _POOL is None or _POOL[0] != os.getpid() or _POOL[1] != workers:
+            if _POOL is not None and _POOL[0] == os.getpid():
+                _POOL[2].shutdown(wait=False)
             pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="jaxpivot-calls")
             _POOL = (os.getpid(), workers, pool)
         return _POOL[2]
@@ -71,8 +75,8 @@ def map_calls(fn: Callable[[T], R], items: Iterable[T]) -> list[R]:
     everything runs in the caller's thread. An error of a call is raised here; on an error or
     an interrupt in the caller the calls not yet started are cancelled."""
     items = list(items)
-    workers = min(thread_count(), len(items))
-    if workers <= 1:
+    workers = thread_count()
+    if workers <= 1 or len(items) <= 1:
         return [fn(x) for x in items]
     import jax
 
