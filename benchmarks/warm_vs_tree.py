@@ -83,6 +83,13 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--threads", default=None, help="JAXPIVOT_THREADS for the new tree")
     a = ap.parse_args()
+    for rev in (a.old, a.new):
+        known = rev is None or subprocess.run(
+            ["git", "-C", str(ROOT), "cat-file", "-e", f"{rev}^{{commit}}"],
+            capture_output=True).returncode == 0  # fmt: skip
+        if not known:
+            raise SystemExit(f"warm_vs_tree: revision {rev!r} is not in this checkout's history "
+                             "(a shallow clone?); fetch it, or pass --old/--new")  # fmt: skip
     scenes = a.scenes.split(",")
     print(f"cores {os.cpu_count()}, load {os.getloadavg()[0]:.2f}; old {a.old}, "
           f"new {a.new or 'working tree'}, threads {a.threads or 'default'}")
