@@ -166,16 +166,19 @@ class Robot:
         the linear rows then give that point's velocity, ``v = J[:3] @ dq`` (world frame).
         """
         q = self.check_q(q)
+        p = None if point is None else _check_point(point)
         J = pin.computeFrameJacobian(self._model, self._data, q, self._fid,
                                      pin.LOCAL_WORLD_ALIGNED).copy()
-        if point is not None:
-            p = np.asarray(point, dtype=np.float64)
-            if p.shape != (3,) or not np.all(np.isfinite(p)):
-                raise InvalidInputError(f"point must be a finite 3-vector (m), got {point!r}")
-            r = self._data.oMf[self._fid].rotation @ p          # frame origin -> point, world
-            skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-            J[:3] -= skew @ J[3:]                               # v_point = v + w x r
+        if p is not None:
+            J[:3] = self._point_rows(J, p)
         return J
+
+    def _point_rows(self, J: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The linear rows (3, nq) for the point ``p`` (m, gripper frame) from the frame's
+        Jacobian J at the configuration Pinocchio's data holds: v_point = v + w x r."""
+        r = self._data.oMf[self._fid].rotation @ p  # frame origin -> point, world
+        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        return J[:3] - skew @ J[3:]
 
     def point_velocities(self, q, dq, point=None) -> np.ndarray:
         """Linear velocities (world frame, (M, 3)) of the gripper frame's origin, or of
@@ -189,21 +192,12 @@ class Robot:
                                     f"{q.shape} and {dq.shape}")  # fmt: skip
         if not (np.isfinite(q).all() and np.isfinite(dq).all()):
             raise InvalidInputError("q and dq must be finite")
-        r_local = None
-        if point is not None:
-            r_local = np.asarray(point, dtype=np.float64)
-            if r_local.shape != (3,) or not np.isfinite(r_local).all():
-                raise InvalidInputError(f"point must be a finite 3-vector (m), got {point!r}")
+        p = None if point is None else _check_point(point)
         lin = np.empty((q.shape[0], 3, self.nq))
         model, data, fid, frame = self._model, self._data, self._fid, pin.LOCAL_WORLD_ALIGNED
         for i in range(q.shape[0]):  # the arithmetic of jacobian(), row by row
             J = pin.computeFrameJacobian(model, data, q[i], fid, frame)
-            if r_local is None:
-                lin[i] = J[:3]
-                continue
-            r = data.oMf[fid].rotation @ r_local
-            skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-            lin[i] = J[:3] - skew @ J[3:]
+            lin[i] = J[:3] if p is None else self._point_rows(J, p)
         return np.einsum("mij,mj->mi", lin, dq)
 
     def plane_frame(self, q) -> np.ndarray:
@@ -323,6 +317,14 @@ class Robot:
     @property
     def gripper_frame_id(self) -> int:
         return self._fid
+
+
+def _check_point(point) -> np.ndarray:
+    """A point offset (m, (3,), gripper frame) as float64; InvalidInputError otherwise."""
+    p = np.asarray(point, dtype=np.float64)
+    if p.shape != (3,) or not np.isfinite(p).all():
+        raise InvalidInputError(f"point must be a finite 3-vector (m), got {point!r}")
+    return p
 
 
 def _override(value, urdf_value, key: str) -> np.ndarray:

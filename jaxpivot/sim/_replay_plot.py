@@ -11,24 +11,19 @@ import math
 import numpy as np
 
 
-def pivot_speeds(robot, q, qd) -> np.ndarray:
-    """|v| of the pivot point (m/s), (M,), at joint states q (rad), qd (rad/s), (M, n) each:
-    the linear rows of the pivot point's Jacobian times qd."""
-    return np.linalg.norm(robot.point_velocities(q, qd, robot.pivot_point), axis=1)
-
-
 def speed_traces(pin, run, robot) -> dict:
     """The pivot point's speed every 5 ms of the run's arm trace (``run.arm``): ``speed_t``
     (s), on the plan's reference ``speed_ref`` and executed in MuJoCo ``speed`` (m/s)."""
     from jaxpivot.sim._replay_engine import pivot_reference
+    from jaxpivot.task.output import pivot_speed
 
     tr = run.arm
     t = tr.t[::5]
     nom = pivot_reference(pin, 0.005, t0=0.0)
     k = np.clip(np.round((t - nom.t0) / nom.dt).astype(int), 0, len(nom.q) - 1)
     qd = np.where((t <= nom.t_end)[:, None], nom.qd[k], 0.0)
-    return {"speed_t": t, "speed_ref": pivot_speeds(robot, nom.q[k], qd),
-            "speed": pivot_speeds(robot, tr.q[::5], tr.qd[::5])}
+    return {"speed_t": t, "speed_ref": pivot_speed(robot, nom.q[k], qd),
+            "speed": pivot_speed(robot, tr.q[::5], tr.qd[::5])}
 
 
 def plot_pivot(pr, delta: float, scene: str, controller: str = ""):
