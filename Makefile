@@ -16,9 +16,10 @@ demo: $(STAMP)
 	$(VENV)/bin/jaxpivot demo --out demo_out
 
 # the suite's files spread over the cores (one file's tests stay on one worker, so its
-# module fixtures are built once); `pytest tests/test_X.py` runs one file in this process
+# module fixtures are built once), handed out in collection order: the longest files first
+# (tests/conftest.py); `pytest tests/test_X.py` runs one file in this process
 test: $(STAMP)
-	$(PY) -m pytest -q -n auto --dist loadfile
+	$(PY) -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
 
 # the documentation site, into site/ (strict: any warning fails; NO_MKDOCS_2_WARNING quiets
 # mkdocs-material's end-of-life banner, which is not a build warning)

@@ -82,3 +82,25 @@ def test_no_bitwise_comparison_with_a_pasted_float(path):
         f"{path.name} compares computed floats bit for bit with constants computed elsewhere "
         f"(line, literal): {hits}; use np.testing.assert_allclose with a tight rtol")
 
+
+
+def test_the_longest_first_order_names_test_files_that_exist_and_runs_them_first(request):
+    """conftest.LONGEST_FIRST (the order ``make test`` hands out files) names existing test
+    files, each once; the hook moves their tests to the front in that order and keeps every
+    file's tests in their own order; the collected suite starts with them."""
+    from types import SimpleNamespace
+
+    from conftest import LONGEST_FIRST, pytest_collection_modifyitems
+
+    assert len(set(LONGEST_FIRST)) == len(LONGEST_FIRST)
+    missing = [name for name in LONGEST_FIRST if not (TESTS / name).is_file()]
+    assert not missing, f"conftest.LONGEST_FIRST names files that do not exist: {missing}"
+    names = ["test_a.py", LONGEST_FIRST[2], "test_b.py", LONGEST_FIRST[0], LONGEST_FIRST[2]]
+    items = [SimpleNamespace(path=TESTS / n, k=k) for k, n in enumerate(names)]
+    pytest_collection_modifyitems(request.config, items)
+    assert [(it.path.name, it.k) for it in items] == [
+        (LONGEST_FIRST[0], 3), (LONGEST_FIRST[2], 1), (LONGEST_FIRST[2], 4), ("test_a.py", 0),
+        ("test_b.py", 2)]
+    files = list(dict.fromkeys(item.path.name for item in request.session.items))
+    collected = [name for name in LONGEST_FIRST if name in files]
+    assert files[: len(collected)] == collected, files[: len(LONGEST_FIRST)]
