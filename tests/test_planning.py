@@ -276,3 +276,43 @@ def test_status_codes_are_str_enums(robot, walled):
     r = check_waypoint(robot, walled, Q_A, object_angle=THETA)
     assert r.status is WaypointStatus.USED and r.status == "used" and f"{r.status}" == "used"
     assert json.dumps({"status": r.status}) == '{"status": "used"}'
+
+
+def _track_reference(robot, q, target, lower, upper, *, tol, max_iter, damping):
+    """The Newton tracking step written with the robot's public kinematics (the arithmetic
+    ``cartesian._track`` runs on Pinocchio directly)."""
+    reg = damping**2 * np.eye(6)
+    e = np.empty(6)
+    for _ in range(max_iter):
+        T = robot.gripper_pose(q)
+        e[:3] = target[:3, 3] - T[:3, 3]
+        e[3:] = rotation_log(target[:3, :3] @ T[:3, :3].T)
+        if np.abs(e).max() < tol:
+            return q
+        J = robot.jacobian(q)
+        q = q + J.T @ np.linalg.solve(J @ J.T + reg, e)
+        if (q < lower - 1e-9).any() or (q > upper + 1e-9).any():
+            return None
+    return None
+
+
+def test_the_tracking_loop_computes_what_the_robots_kinematics_compute(robot):
+    """cartesian._track (Pinocchio called directly, the hot loop of every Cartesian motion)
+    gives bit for bit the rows of the same loop on robot.gripper_pose and robot.jacobian, for
+    steps that converge and for one that leaves the joint limits (None)."""
+    from jaxpivot.path.cartesian import _track
+
+    rng = np.random.default_rng(4)
+    lo, hi = robot.lower, robot.upper
+    opts = dict(tol=1e-7, max_iter=30, damping=1e-4)
+    for k in range(6):
+        q0 = robot.neutral + 0.3 * rng.uniform(-1, 1, robot.nq)
+        target = robot.gripper_pose(q0)
+        target[:3, 3] += 0.01 * rng.standard_normal(3)
+        got = _track(robot, q0, target, lo, hi, **opts)
+        ref = _track_reference(robot, q0.copy(), target, lo, hi, **opts)
+        assert got is not None and got.tobytes() == ref.tobytes(), k
+    far = robot.gripper_pose(robot.neutral)
+    far[:3, 3] += [1.5, 0.0, 0.0]  # out of reach: the steps run into a joint limit
+    assert _track(robot, robot.neutral, far, lo, hi, **opts) is None
+    assert _track_reference(robot, robot.neutral.copy(), far, lo, hi, **opts) is None

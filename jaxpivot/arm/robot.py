@@ -318,6 +318,12 @@ class Robot:
     def gripper_frame_id(self) -> int:
         return self._fid
 
+    @property
+    def pin_data(self):
+        """The Pinocchio Data this robot's own kinematics compute in (scratch: every call
+        overwrites it; for hot loops that call Pinocchio directly, one thread at a time)."""
+        return self._data
+
 
 def _check_point(point) -> np.ndarray:
     """A point offset (m, (3,), gripper frame) as float64; InvalidInputError otherwise."""

@@ -39,21 +39,31 @@ def rotation_log(R) -> np.ndarray:
 
 
 def _track(robot, q, target, lower, upper, *, tol, max_iter, damping):
-    """Damped Newton steps towards the pose ``target`` (4, 4) from q; returns q or None."""
+    """Damped Newton steps towards the pose ``target`` (4, 4) from q; returns q or None.
+
+    The arithmetic of ``robot.gripper_pose`` and ``robot.jacobian`` (linear rows first,
+    LOCAL_WORLD_ALIGNED), called on Pinocchio directly: q stays finite and of the right shape
+    inside the loop, so their input checks and copies are left out (the hot path of every
+    Cartesian motion)."""
     import pinocchio as pin
 
+    model, data, fid = robot.pin_model, robot.pin_data, robot.gripper_frame_id
+    frame = pin.LOCAL_WORLD_ALIGNED
+    p_t, R_t = target[:3, 3].copy(), target[:3, :3].copy()
+    lo, hi = lower - 1e-9, upper + 1e-9
     q = q.copy()
     reg = damping**2 * np.eye(6)
     e = np.empty(6)
     for _ in range(max_iter):
-        T = robot.gripper_pose(q)
-        e[:3] = target[:3, 3] - T[:3, 3]
-        e[3:] = pin.log3(target[:3, :3] @ T[:3, :3].T)  # world-frame rotation error
+        pin.framesForwardKinematics(model, data, q)
+        M = data.oMf[fid]
+        e[:3] = p_t - M.translation
+        e[3:] = pin.log3(R_t @ M.rotation.T)  # world-frame rotation error
         if np.abs(e).max() < tol:
             return q
-        J = robot.jacobian(q)  # (6, n), LOCAL_WORLD_ALIGNED, linear rows first
+        J = pin.computeFrameJacobian(model, data, q, fid, frame)
         q = q + J.T @ np.linalg.solve(J @ J.T + reg, e)
-        if (q < lower - 1e-9).any() or (q > upper + 1e-9).any():
+        if (q < lo).any() or (q > hi).any():
             return None
     return None
 
