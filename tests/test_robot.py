@@ -162,6 +162,51 @@ def test_ik_unreachable_raises(robot):
     assert "[3.0, 0.0, 0.0]" in str(info.value)
 
 
+def test_a_stalled_ik_try_stops_early_with_the_same_answer(robot, monkeypatch):
+    """A try whose step no longer moves the joints (STALL_STEP) ends there: an unreachable
+    pose fails after far fewer kinematics calls with the same residuals in its message, and
+    reachable poses give bit for bit the joints of the tries run to the end."""
+    import pinocchio as pin
+
+    from jaxpivot.arm import robot as robot_module
+
+    calls = {"n": 0}
+    fk = pin.framesForwardKinematics
+
+    def counted(*args):
+        calls["n"] += 1
+        return fk(*args)
+
+    monkeypatch.setattr(pin, "framesForwardKinematics", counted)
+    # reachable positions, orientations the wrist cannot take: tries end at a joint limit
+    T0, rng = robot.gripper_pose(robot.neutral), np.random.default_rng(0)
+    far = []
+    for _ in range(8):
+        T = T0.copy()
+        axis = rng.standard_normal(3)
+        T[:3, :3] = pin.exp3(axis / np.linalg.norm(axis) * rng.uniform(1.5, 3.1)) @ T0[:3, :3]
+        T[:3, 3] += rng.uniform(-0.3, 0.3, 3)
+        far.append(T)
+    far = [far[k] for k in (3, 6, 7)]
+    poses = [robot.gripper_pose(q) for q in random_qs(robot, 4, seed=9)]
+
+    def run():
+        calls["n"], msgs = 0, []
+        for T in far:
+            with pytest.raises(UnreachablePoseError) as info:
+                robot.ik(T, restarts=3)
+            msgs.append(str(info.value))
+        return msgs, calls["n"], [robot.ik(T, seed=k) for k, T in enumerate(poses)]
+
+    msg, n, qs = run()
+    monkeypatch.setattr(robot_module, "STALL_STEP", -1.0)  # never: every try to max_iters
+    msg_full, n_full, qs_full = run()
+    n_reach = n_full - 3 * 4 * 150  # the reachable poses' calls (the same in both runs)
+    assert n - n_reach < 0.9 * (n_full - n_reach), (n, n_full)
+    assert msg == msg_full
+    assert all(a.tobytes() == b.tobytes() for a, b in zip(qs, qs_full, strict=True))
+
+
 # fingers parallel to the ground (approach = world x), gripper x up: plane vertical, -y_plane down
 R_HORIZONTAL = np.column_stack([[0.0, 0, 1], [0, -1.0, 0], [1.0, 0, 0]])
 

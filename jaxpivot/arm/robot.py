@@ -35,6 +35,8 @@ from jaxpivot.errors import InvalidInputError, RobotFileError, UnreachablePoseEr
 
 __all__ = ["Robot", "load_robot", "shared_robot"]
 
+STALL_STEP = 1e-12  # rad: an IK try whose step moves no joint more than this has stalled
+
 
 def load_robot(name_or_path: str | os.PathLike = "baxter", *, arm: str | None = None) -> Robot:
     """Load a robot description: a name under ``robots/`` (or ``$JAXPIVOT_ROBOTS``) or a .toml path.
@@ -246,7 +248,9 @@ class Robot:
         Damped least squares on the world-frame error (position in m, rotation vector in rad),
         clamped to the joint limits. The first try starts at ``q_seed`` (or ``neutral``); then
         ``restarts`` tries from uniform random q drawn by ``np.random.default_rng(seed)`` — the
-        result is reproducible. ``position_only`` ignores orientation. Raises
+        result is reproducible; a try ends early where its step moves no joint by more than
+        ``STALL_STEP`` rad (stuck at a joint limit or a local minimum: the iterations left
+        would repeat it). ``position_only`` ignores orientation. Raises
         UnreachablePoseError (with the smallest residuals found) when no try converges.
         """
         T = np.asarray(pose, dtype=np.float64)
@@ -286,7 +290,11 @@ class Robot:
                 step = np.abs(dq).max()
                 if step > 0.5:
                     dq *= 0.5 / step
-                q = np.minimum(np.maximum(q + dq, lower), upper)
+                q_next = np.minimum(np.maximum(q + dq, lower), upper)
+                if np.abs(q_next - q).max() <= STALL_STEP:
+                    break  # a fixed point short of the tolerances (a joint limit, a local
+                    # minimum): the iterations left would repeat it; the next try starts
+                q = q_next
         raise UnreachablePoseError(
             f"IK failed after {restarts + 1} tries: best residual position {best[0]:.3g} m "
             f"(tol {pos_tol:g}), orientation {best[1]:.3g} rad (tol {rot_tol:g}); target "
