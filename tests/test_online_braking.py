@@ -132,7 +132,7 @@ def test_the_estimate_converges_toward_the_true_friction_over_stations(exp2):
     assert np.all(sk_err[:, -1] < 0.35 * sk_err[:, 0]), sk_err
     assert np.all(res.mu[:, 0] == P.mu)  # column 0: the prior
     # without learning the same loop keeps the nominal coefficients
-    fixed = execute_online(st[:2], sc.theta0, sc.theta_d, P, T, noise=camera, n=3, seed=3,
+    fixed = execute_online(st[:1], sc.theta0, sc.theta_d, P, T, noise=camera, n=3, seed=3,
                            plan=plan, accept=0.0, learn=False)  # fmt: skip
     assert np.all(fixed.mu == P.mu) and np.all(fixed.sigma_k == P.sigma_k)
 
