@@ -236,6 +236,114 @@ def test_arm_nodes_follow_the_robots_kinematics(robot):
         np.testing.assert_allclose(P[-1] @ frame, robot.gripper_pose(q), atol=1e-12)
 
 
+def _meshcat_reference(kind, *args):
+    """The set_object command MeshCat's own classes lower for what ``_commands`` builds."""
+    import meshcat.commands as mc_cmd
+    import meshcat.geometry as g
+    import meshcat.path as mc_path
+
+    from jaxpivot.viewer._commands import _UINT32, _attribute
+
+    def phong(color, opacity=1.0):
+        return g.MeshPhongMaterial(color=color, opacity=opacity, reflectivity=0.3)
+
+    class Buffer(g.Geometry):
+        def __init__(self, data):
+            super().__init__()
+            self.data = data
+
+        def lower(self, object_data):
+            return {"uuid": self.uuid, "type": "BufferGeometry", "data": self.data}
+
+    class ZCylinder(g.Cylinder):
+        def intrinsic_transform(self):
+            return np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]]).T
+
+    if kind == "box":
+        obj = g.Mesh(g.Box(args[0]), phong(*args[1:]))
+    elif kind == "sphere":
+        obj = g.Mesh(g.Sphere(args[0]), phong(*args[1:]))
+    elif kind == "cylinder":
+        obj = g.Mesh(ZCylinder(args[1], args[0]), phong(*args[2:]))
+    elif kind == "cone":
+        obj = g.Mesh(g.Cylinder(args[1], radiusTop=0.0, radiusBottom=args[0]), phong(*args[2:]))
+    elif kind == "line":
+        data = {"attributes": {"position": _attribute(args[0], 3)}}
+        obj = g.Line(Buffer(data), g.LineBasicMaterial(color=args[1]))
+    else:  # a mesh: vertices, faces, colour, opacity
+        data = {"attributes": {"position": _attribute(args[0], 3)},
+                "index": _attribute(args[1], 1, _UINT32, "<u4")}
+        obj = g.Mesh(Buffer(data), phong(*args[2:]))
+    return mc_cmd.SetObject(obj, path=mc_path.Path(("a", kind))).lower()
+
+
+def _canonical(x, ids=None):
+    """``x`` with every uuid replaced by its order of first appearance, numbers as floats and
+    msgpack extensions as (code, bytes): two commands compare equal when they draw the same."""
+    ids = {} if ids is None else ids
+    if isinstance(x, dict):
+        return {k: (ids.setdefault(v, len(ids)) if k in ("uuid", "geometry", "material")
+                    and isinstance(v, str) else _canonical(v, ids)) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_canonical(v, ids) for v in x]
+    if hasattr(x, "type") and hasattr(x, "data"):  # umsgpack.Ext
+        return ("ext", x.type, bytes(x.data))
+    if isinstance(x, bool | str) or x is None:
+        return x
+    return float(x)
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # meshcat's server imports zmq's old loop
+def test_the_commands_are_the_ones_meshcats_own_classes_lower():
+    """The page's set_object commands, written without importing meshcat (its server side),
+    equal what MeshCat's geometry and material classes lower, uuids aside: boxes, spheres,
+    z cylinders, cones, lines and meshes, opaque and transparent."""
+    from jaxpivot.viewer import _commands as cm
+
+    pts = np.array([[0.0, 0.1, 0.2], [0.3, 0.4, 0.5], [0.6, 0.7, 0.8]])
+    faces = np.array([[0, 1, 2]])
+    cases = [
+        (cm.set_shape("/a/box", "box", [0.1, 0.2, 0.3], cm.material(0x336699, opacity=0.85)),
+         ("box", [0.1, 0.2, 0.3], 0x336699, 0.85)),
+        (cm.set_shape("/a/sphere", "sphere", [0.05], cm.material(0x112233)),
+         ("sphere", 0.05, 0x112233)),
+        (cm.set_shape("/a/cylinder", "cylinder", [0.05, 0.3], cm.material(0x445566)),
+         ("cylinder", 0.05, 0.3, 0x445566)),
+        (cm.set_shape("/a/cone", "cone", [0.02, 0.1], cm.material(0x778899, opacity=0.5)),
+         ("cone", 0.02, 0.1, 0x778899, 0.5)),
+        (cm.set_line("/a/line", pts, 0xFF0000), ("line", pts, 0xFF0000)),
+        (cm.set_mesh("/a/mesh", pts, faces, cm.material(0x00FF00)),
+         ("mesh", pts, faces, 0x00FF00)),
+    ]
+    for ours, (kind, *args) in cases:
+        assert ours["path"] == f"/a/{kind}"
+        ref = _meshcat_reference(kind, *args)
+        assert _canonical({**ours, "path": ""}) == _canonical({**ref, "path": ""}), kind
+    with pytest.raises(ValueError, match="unknown shape kind"):
+        cm.set_shape("/a/b", "torus", [1.0], cm.material(0))
+
+
+def test_the_page_is_written_without_importing_meshcat(plan, tmp_path):
+    """Writing replay.html imports no part of the meshcat package (its __init__ starts on its
+    server side: IPython, tornado, zmq, ~0.2 s); the viewer script is read from its folder."""
+    import subprocess
+    import sys
+
+    from jaxpivot.task.output import write_plan
+
+    write_plan(plan, shared_robot(plan.scene_data.robot, plan.scene_data.arm), tmp_path / "p",
+               figures=False)  # fmt: skip
+    page = tmp_path / "r.html"
+    code = ("import sys; from jaxpivot.viewer.view import write_replay_html; "
+            f"write_replay_html({str(tmp_path / 'p')!r}, {str(page)!r}); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'meshcat'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)  # fmt: skip
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout
+    assert page.stat().st_size > 500_000  # MeshCat's viewer script is inlined
+
+
 def test_cluster_vertices_merges_duplicates_and_drops_collapsed_triangles():
     # a cube with every corner repeated per face (24 vertices, 12 triangles), jittered 1 um
     corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) * 0.1

@@ -3,30 +3,33 @@
 The page embeds MeshCat's viewer (``meshcat/viewer/dist/main.min.js``: three.js, its loaders and
 the dat.GUI controls) and feeds it the commands its websocket would carry: msgpack maps
 ``set_object`` / ``set_transform`` / ``set_property`` / ``set_animation``. This module writes
-them with MeshCat's own geometry and material classes (``meshcat.geometry``) and
-``umsgpack``; typed arrays travel as msgpack extensions (MeshCat's codes), so meshes and
-animation keys are binary. Poses are (4, 4) homogeneous matrices, m; colours 0xRRGGBB.
+them in the form MeshCat's messages have (three.js's JSON object format, version 4.5:
+geometries, materials and the object by uuid) with ``umsgpack``, without importing the
+``meshcat`` package (its server side costs ~0.2 s to import; tests/test_viewer.py checks the
+commands against MeshCat's own classes); typed arrays travel as msgpack extensions
+(MeshCat's codes), so meshes and animation keys are binary. Poses are (4, 4) homogeneous
+matrices, m; colours 0xRRGGBB.
 """
 
 from __future__ import annotations
+
+import importlib.util
+import uuid
+from pathlib import Path
 
 import numpy as np
 
 _FLOAT32, _UINT32 = 0x17, 0x16  # MeshCat's msgpack extension codes for typed arrays
 
 
-def meshcat_module():
-    """The ``meshcat`` package, imported without the DeprecationWarning its server module
-    raises on import (pyzmq's old event loop; the viewer never starts that server)."""
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        import meshcat
-        import meshcat.commands
-        import meshcat.geometry
-        import meshcat.path
-    return meshcat
+def viewer_assets() -> Path:
+    """MeshCat's viewer folder (``viewer/dist/main.min.js``), found without importing the
+    ``meshcat`` package (its ``__init__`` starts on its server side: IPython, tornado, zmq)."""
+    spec = importlib.util.find_spec("meshcat")
+    if spec is None or not spec.submodule_search_locations:
+        raise ModuleNotFoundError("the replay page needs the 'meshcat' package (a dependency "
+                                  "of jaxpivot): pip install meshcat")  # fmt: skip
+    return Path(spec.submodule_search_locations[0]) / "viewer"
 
 
 def _ext(a: np.ndarray, code: int, dtype: str):
@@ -47,75 +50,72 @@ def pack(command: dict) -> bytes:
     return umsgpack.packb(command)
 
 
-def material(color: int, *, opacity: float = 1.0, kind: str = "phong"):
-    """A MeshCat material: ``"phong"`` (lit surfaces) or ``"line"``."""
-    g = meshcat_module().geometry
-
-    if kind == "line":
-        return g.LineBasicMaterial(color=int(color))
-    return g.MeshPhongMaterial(color=int(color), opacity=float(opacity), reflectivity=0.3)
+def _uuid() -> str:
+    return str(uuid.uuid1())
 
 
-def _object_command(path: str, obj) -> dict:
-    mc = meshcat_module()
-    return mc.commands.SetObject(obj, path=mc.path.Path(tuple(p for p in path.split("/") if p))
-                                 ).lower()  # fmt: skip
+def material(color: int, *, opacity: float = 1.0, kind: str = "phong") -> dict:
+    """A three.js material in its JSON form: ``"phong"`` (lit surfaces, both sides drawn) or
+    ``"line"``; transparent where ``opacity`` < 1."""
+    line = kind == "line"
+    return {"uuid": _uuid(), "type": "LineBasicMaterial" if line else "MeshPhongMaterial",
+            "color": int(color), "reflectivity": 0.5 if line else 0.3, "side": 2,
+            "transparent": float(opacity) != 1.0, "opacity": float(opacity),
+            "linewidth": 1.0, "vertexColors": 0, "wireframe": False,
+            "wireframeLinewidth": 1.0}  # fmt: skip
 
 
-def set_mesh(path: str, vertices, faces, mat) -> dict:
+def _set_object(path: str, kind: str, geometry: dict, mat: dict, matrix=None) -> dict:
+    """A ``set_object`` command: one three.js object (``"Mesh"`` or ``"Line"``) of
+    ``geometry`` and ``mat`` at ``path``, its own transform ``matrix`` ((4, 4), default the
+    identity) flattened row by row (three.js reads the 16 numbers column by column)."""
+    geometry = {"uuid": _uuid(), **geometry}
+    flat = np.eye(4) if matrix is None else np.asarray(matrix, float)
+    obj = {"uuid": _uuid(), "type": kind, "geometry": geometry["uuid"], "material": mat["uuid"],
+           "matrix": [float(x) for x in flat.ravel()]}
+    return {"type": "set_object", "path": path,
+            "object": {"metadata": {"version": 4.5, "type": "Object"},
+                       "geometries": [geometry], "materials": [mat], "object": obj}}  # fmt: skip
+
+
+def set_mesh(path: str, vertices, faces, mat: dict) -> dict:
     """A triangle mesh (vertices (V, 3) m, faces (F, 3) indices) at ``path``; three.js adds
     the normals in the page."""
-    g = meshcat_module().geometry
-
-    class _Indexed(g.Geometry):
-        def lower(self, object_data):
-            return {"uuid": self.uuid, "type": "BufferGeometry",
-                    "data": {"attributes": {"position": _attribute(vertices, 3)},
-                             "index": _attribute(faces, 1, _UINT32, "<u4")}}  # fmt: skip
-
-    return _object_command(path, g.Mesh(_Indexed(), mat))
+    data = {"attributes": {"position": _attribute(vertices, 3)},
+            "index": _attribute(faces, 1, _UINT32, "<u4")}
+    return _set_object(path, "Mesh", {"type": "BufferGeometry", "data": data}, mat)
 
 
-def set_shape(path: str, kind: str, size, mat) -> dict:
+# three.js cylinders run along y; a "cylinder" runs along z (URDF and scene convention): the
+# object's matrix R_x(+90 deg), flattened row by row and read column by column
+_Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]]).T
+
+
+def set_shape(path: str, kind: str, size, mat: dict) -> dict:
     """A primitive at ``path``: ``"box"`` (edge lengths (3,)), ``"sphere"`` (radius,),
     ``"cylinder"`` (radius, length) along the local z axis, ``"cone"`` (radius, length) along
     local y with its tip at +y."""
-    g = meshcat_module().geometry
-
+    size = [float(s) for s in size]
+    matrix = None
     if kind == "box":
-        geom = g.Box([float(s) for s in size])
+        geom = {"type": "BoxGeometry", "width": size[0], "height": size[1], "depth": size[2]}
     elif kind == "sphere":
-        geom = g.Sphere(float(size[0]))
-    elif kind == "cylinder":
-        geom = _ZCylinder(float(size[1]), float(size[0]))
-    elif kind == "cone":
-        geom = g.Cylinder(float(size[1]), radiusTop=0.0, radiusBottom=float(size[0]))
+        geom = {"type": "SphereGeometry", "radius": size[0], "widthSegments": 20,
+                "heightSegments": 20}  # fmt: skip
+    elif kind in ("cylinder", "cone"):
+        top = size[0] if kind == "cylinder" else 0.0
+        geom = {"type": "CylinderGeometry", "radiusTop": top, "radiusBottom": size[0],
+                "height": size[1], "radialSegments": 50}  # fmt: skip
+        matrix = _Y_TO_Z if kind == "cylinder" else None
     else:
         raise ValueError(f"unknown shape kind {kind!r}")
-    return _object_command(path, g.Mesh(geom, mat))
-
-
-def _ZCylinder(length: float, radius: float):
-    """three.js cylinders run along y; this one runs along z (URDF and scene convention)."""
-    g = meshcat_module().geometry
-
-    class ZCylinder(g.Cylinder):
-        def intrinsic_transform(self):  # flattened row-major, read column-major: R_x(+90 deg)
-            return np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]]).T
-
-    return ZCylinder(length, radius)
+    return _set_object(path, "Mesh", geom, mat, matrix)
 
 
 def set_line(path: str, points, color: int) -> dict:
     """A polyline through ``points`` (N, 3) m at ``path``."""
-    g = meshcat_module().geometry
-
-    class _Points(g.Geometry):
-        def lower(self, object_data):
-            return {"uuid": self.uuid, "type": "BufferGeometry",
-                    "data": {"attributes": {"position": _attribute(points, 3)}}}  # fmt: skip
-
-    return _object_command(path, g.Line(_Points(), material(color, kind="line")))
+    geom = {"type": "BufferGeometry", "data": {"attributes": {"position": _attribute(points, 3)}}}
+    return _set_object(path, "Line", geom, material(color, kind="line"))
 
 
 def set_transform(path: str, pose) -> dict:

@@ -24,7 +24,6 @@ import base64
 import html
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -37,9 +36,9 @@ _PHASES = {int(Phase.CARRIED): "carried in the grip", int(Phase.SWINGING): "swin
 
 def viewer_script() -> tuple[str, str]:
     """(MeshCat's ``main.min.js``, its licence notices), read from the installed package."""
-    from jaxpivot.viewer._commands import meshcat_module
+    from jaxpivot.viewer._commands import viewer_assets
 
-    dist = Path(meshcat_module().viewer_assets_path()) / "dist"
+    dist = viewer_assets() / "dist"
     notices = dist / "main.min.js.LICENSE.txt"
     return ((dist / "main.min.js").read_text(encoding="utf-8"),
             notices.read_text(encoding="utf-8") if notices.is_file() else "")  # fmt: skip
