@@ -278,8 +278,9 @@ def _meshcat_reference(kind, *args):
 
 
 def _canonical(x, ids=None):
-    """``x`` with every uuid replaced by its order of first appearance, numbers as floats and
-    msgpack extensions as (code, bytes): two commands compare equal when they draw the same."""
+    """``x`` with every uuid replaced by its order of first appearance, numbers tagged int or
+    float (as msgpack writes them) and msgpack extensions as (code, bytes): two commands
+    compare equal when they draw the same."""
     ids = {} if ids is None else ids
     if isinstance(x, dict):
         return {k: (ids.setdefault(v, len(ids)) if k in ("uuid", "geometry", "material")
@@ -290,7 +291,9 @@ def _canonical(x, ids=None):
         return ("ext", x.type, bytes(x.data))
     if isinstance(x, bool | str) or x is None:
         return x
-    return float(x)
+    if isinstance(x, int | np.integer):  # msgpack writes ints and floats differently
+        return ("int", int(x))
+    return ("float", float(x))
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")  # meshcat's server imports zmq's old loop
