@@ -12,8 +12,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test,mujoco,ros,docs]'
 	touch $(STAMP)
 
+# demo_out/ is this target's own folder: a second `make demo` replaces the first one's files
 demo: $(STAMP)
-	$(VENV)/bin/jaxpivot demo --out demo_out
+	$(VENV)/bin/jaxpivot demo --out demo_out --force
 
 # the suite's files spread over the cores (one file's tests stay on one worker, so its
 # module fixtures are built once), handed out in collection order: the longest files first

@@ -51,7 +51,9 @@ def pack(command: dict) -> bytes:
 
 
 def _uuid() -> str:
-    return str(uuid.uuid1())
+    """A random uuid (version 4: unlike MeshCat's version 1, it holds no MAC address of the
+    machine that wrote the page)."""
+    return str(uuid.uuid4())
 
 
 def material(color: int, *, opacity: float = 1.0, kind: str = "phong") -> dict:
