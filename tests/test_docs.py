@@ -228,3 +228,20 @@ def test_a_broken_anchor_fails_the_build(tmp_path):
         capture_output=True, text=True, timeout=120)  # fmt: skip
     assert done.returncode != 0
     assert "nowhere" in done.stdout + done.stderr
+
+
+def test_make_demo_can_run_again():
+    """The Makefile's demo recipe writes into its own demo_out/ with --force, so a second
+    `make demo` replaces the first one's files instead of stopping on "not empty"; the
+    command it runs parses."""
+    import re
+    import shlex
+
+    from jaxpivot.cli.app import build_parser
+
+    recipe = re.search(r"^demo:.*\n\t(.+)$", (ROOT / "Makefile").read_text(), re.M)
+    assert recipe, "the Makefile has no demo target"
+    argv = shlex.split(recipe.group(1).replace("$(VENV)/bin/", ""))
+    assert argv[0] == "jaxpivot" and argv[1] == "demo", argv
+    args = build_parser().parse_args(argv[1:])
+    assert args.force and args.out == "demo_out", vars(args)
