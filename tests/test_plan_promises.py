@@ -114,6 +114,32 @@ def test_a_pivot_without_an_estimate_says_so():
     assert text.splitlines()[-1] == "  done in 1.50 s"  # a hand-built plan has no stage times
 
 
+def test_a_long_fallback_is_shortened_in_the_summary_and_whole_in_the_plan():
+    """exp3's rejected split points made one fallback line of ~5,000 characters: the summary
+    keeps whole parts up to FALLBACK_CHARS and says how many more plan.json holds."""
+    from jaxpivot.cli.plan import FALLBACK_CHARS
+
+    z = np.zeros(3)
+    piv = PivotEvent(theta0=0.1, theta_d=0.0, d=0.0171, omega0=-4.0, g_p=9.8, alpha=0.0,
+                     theta_f=0.01, v_star=z, cos_phi=-0.99, phi=3.0, q_stop=np.zeros(2),
+                     position=z, t_stop=1.0, segment=0, r_perp=z,
+                     gripper_end_speed=0.3)  # fmt: skip
+    parts = [f"P_{k}: no release lands within 2.86 deg (nearest {k}.00 deg)" for k in range(40)]
+    long = "split points rejected: " + "; ".join(parts)
+    one = "x" * (FALLBACK_CHARS + 50)  # a single part longer than the limit
+    hand = Plan("hand", "split", (), (piv,), (), ("direct path: cos(phi) too low", long, one),
+                {}, ("j0", "j1"))  # fmt: skip
+    lines = [ln for ln in format_plan(hand).splitlines() if ln.startswith("  fallback: ")]
+    assert lines[0] == "  fallback: direct path: cos(phi) too low"
+    shown = lines[1][len("  fallback: "):]
+    kept = shown.split("; ... (")[0].split("; ")
+    assert kept == long.split("; ")[: len(kept)] and 1 < len(kept) < 40
+    assert shown.endswith(f"; ... ({40 - len(kept)} more in plan.json's fallbacks)"), shown
+    assert len(shown) <= FALLBACK_CHARS + 60
+    assert lines[2] == "  fallback: " + "x" * FALLBACK_CHARS + " ..."
+    assert hand.summary()["fallbacks"][1] == long  # the plan keeps the whole reason
+
+
 # ---------------------------------------------------------------------------------------------
 # speed.png's caption
 

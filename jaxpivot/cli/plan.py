@@ -233,10 +233,30 @@ def format_plan(plan, seconds: float | None = None) -> str:
             lines.append(f"  pivot pose: {a.base} about ({axis}): g_p = {f(a.g_p, '.3f')} "
                          f"m/s^2, alpha = {f(math.degrees(a.alpha), '.1f')} deg; {a.reason}")
     for fb in plan.fallbacks:
-        lines.append(f"  fallback: {fb}")
+        lines.append(f"  fallback: {_shortened(fb)}")
     if seconds is not None:
         lines.append(_time_spent(plan, seconds))
     return "\n".join(lines)
+
+
+FALLBACK_CHARS = 300  # a fallback's line in the summary, at most (plan.json keeps it whole)
+
+
+def _shortened(reason: str, limit: int = FALLBACK_CHARS) -> str:
+    """``reason`` cut to about ``limit`` characters for the summary: whole "; "-separated parts
+    (a split's rejected points are one part each), then how many more plan.json holds."""
+    if len(reason) <= limit:
+        return reason
+    parts = reason.split("; ")
+    kept, size = [], 0
+    for part in parts:
+        if kept and size + len(part) > limit:
+            break
+        kept.append(part if len(part) <= limit else part[:limit].rstrip() + " ...")
+        size += len(part) + 2
+    more = len(parts) - len(kept)
+    tail = f"; ... ({more} more in plan.json's fallbacks)" if more else ""
+    return "; ".join(kept) + tail
 
 
 def _success(pivot) -> str:
