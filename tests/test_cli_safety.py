@@ -479,3 +479,25 @@ def test_a_bad_scene_file_is_reported_before_jax_is_imported(tmp_path):
                           cwd=ROOT, timeout=120)  # fmt: skip
     assert proc.stdout.split() == ["2", "False"], (proc.stdout, proc.stderr)
     assert "theta0_deg" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["fit", "{tmp}/missing.csv"], "cannot read trial log"),
+    (["fit", "{tmp}/bad.csv"], "missing column 'd'"),
+    (["view", "{tmp}/no_plan"], "is not a plan folder"),
+])  # fmt: skip
+def test_a_bad_log_or_plan_folder_is_reported_before_jax_is_imported(tmp_path, argv, message):
+    """fit and view read their inputs first: a missing or malformed trial log, a folder that
+    is not a plan's, is one line and exit 2 without importing JAX (~1.5 s on 2 cores)."""
+    (tmp_path / "bad.csv").write_text("theta0,omega0\n0.1,2.0\n")
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    code = textwrap.dedent(f"""
+        import sys
+        from jaxpivot.cli.app import main
+        rc = main({argv!r})
+        print(rc, "jax" in sys.modules)
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)  # fmt: skip
+    assert proc.stdout.split() == ["2", "False"], (proc.stdout, proc.stderr)
+    assert message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr

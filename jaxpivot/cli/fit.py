@@ -173,13 +173,15 @@ def _log_path(text: str) -> Path:
 
 def _fit(args):
     """(trials, FitResult) for the options; FitWarnings are kept in the result, not raised."""
-    from jaxpivot.fit.estimation import fit_friction
     from jaxpivot.fit.trials import load_trials
 
     if args.plot and Path(args.plot).exists() and not Path(args.plot).is_dir():
         raise UsageError("--plot", f"{args.plot!r} is a file, not a folder")
+    log = _log_path(args.trials)
+    load_trials(log)  # the log's own errors (unreadable, columns, numbers) before JAX's import
     params = _load_object(args.object)
-    trials = load_trials(_log_path(args.trials), params)
+    trials = load_trials(log, params)  # now also d < the object's d0
+    from jaxpivot.fit.estimation import fit_friction
     noise = None if args.noise_deg is None else float(np.deg2rad(args.noise_deg))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FitWarning)
@@ -261,9 +263,9 @@ def _refuse_meaningless(res) -> None:
 
 
 def run(args) -> int:
-    from jaxpivot.pivot.dynamics import Regime
-
     trials, res = _fit(args)
+    from jaxpivot.pivot.dynamics import Regime  # (after the inputs are read: it imports JAX)
+
     if not args.force:
         _refuse_meaningless(res)
     figures = _plot(res, trials, Path(args.plot)) if args.plot else []

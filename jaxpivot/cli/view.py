@@ -52,11 +52,11 @@ def _check_pivot_numbers(folder: Path) -> None:
     :func:`jaxpivot.viewer.view.show`, which says so."""
     import json
 
-    from jaxpivot.sim._replay_input import check_plan_numbers
-
     try:
         doc = json.loads((folder / "plan.json").read_text())
     except (OSError, UnicodeDecodeError, ValueError):
-        return
+        return  # (before the import below, which imports JAX)
     if isinstance(doc, dict):
+        from jaxpivot.sim._replay_input import check_plan_numbers
+
         check_plan_numbers(doc)

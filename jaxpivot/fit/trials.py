@@ -58,6 +58,7 @@ import json
 import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -74,7 +75,9 @@ from jaxpivot.fit._columns import (  # FIELDS, STOP_FIELDS, NUMERIC: public name
     parse_number,
     row_kind,
 )
-from jaxpivot.pivot.params import ObjectParams
+
+if TYPE_CHECKING:  # annotations only: reading a log needs no JAX
+    from jaxpivot.pivot.params import ObjectParams
 
 
 @dataclasses.dataclass(frozen=True)
