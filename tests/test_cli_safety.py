@@ -485,11 +485,29 @@ def test_a_bad_scene_file_is_reported_before_jax_is_imported(tmp_path):
     (["fit", "{tmp}/missing.csv"], "cannot read trial log"),
     (["fit", "{tmp}/bad.csv"], "missing column 'd'"),
     (["view", "{tmp}/no_plan"], "is not a plan folder"),
+    (["view", "{tmp}/abc"], "plan pivot 0: theta0 must be a finite number (rad), got 'abc'"),
+    (["replay", "{tmp}/no_plan"], "is not a plan folder (no such folder)"),
+    (["replay", "{tmp}/truncated"], "plan.json' is not readable JSON"),
+    (["replay", "{tmp}/abc"], "plan pivot 0: theta0 must be a finite number (rad), got 'abc'"),
+    (["study", "exp1", "--perturb", "{tmp}/missing.toml", "--out", "{tmp}/s.csv"],
+     "missing.toml: no such file"),
+    (["sweep", "--axis", "omega0=1,2", "--axis", "d=0.02", "--out", "{tmp}/sw"],
+     "finger distance 0.02 m is out of range"),
+    (["sweep", "--axis", "omega0=1,2", "--param", "mass=-1", "--out", "{tmp}/sw"],
+     "ObjectParams.mass must be > 0"),
+    (["sweep", "--axis", "mu=-1,0", "--axis", "omega0=1,2", "--out", "{tmp}/sw"],
+     "mu: ObjectParams.mu must be >= 0"),
+    (["sweep", "--axis", "omega0=1,2", "--out", "{tmp}/old"], "old.npz' exists; use --force"),
 ])  # fmt: skip
-def test_a_bad_log_or_plan_folder_is_reported_before_jax_is_imported(tmp_path, argv, message):
-    """fit and view read their inputs first: a missing or malformed trial log, a folder that
-    is not a plan's, is one line and exit 2 without importing JAX (~1.5 s on 2 cores)."""
+def test_a_bad_input_file_or_option_is_reported_before_jax_is_imported(tmp_path, argv, message):
+    """fit, view, replay, study and sweep check their inputs first: a missing or malformed
+    trial log, plan folder or perturbation file, a sweep's out-of-range value or existing
+    output, is one line and exit 2 without importing JAX (~1.5 s on 2 cores)."""
     (tmp_path / "bad.csv").write_text("theta0,omega0\n0.1,2.0\n")
+    for name, text in (("truncated", '{"pivots": ['), ("abc", '{"pivots": [{"theta0": "abc"}]}')):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "plan.json").write_text(text)
+    (tmp_path / "old.npz").write_bytes(b"a user's own file")
     argv = [a.format(tmp=tmp_path) for a in argv]
     code = textwrap.dedent(f"""
         import sys

@@ -422,7 +422,7 @@ def test_truncated_or_non_number_plan_is_one_line(plan_dir, tmp_path, capsys):
     text = (bad / "plan.json").read_text()
     (bad / "plan.json").write_text(text[: len(text) // 2])
     rc, err = _cli(["replay", str(bad)], capsys)
-    assert rc == 2 and len(err) == 1 and "is not valid JSON" in err[0]
+    assert rc == 2 and len(err) == 1 and "is not readable JSON" in err[0]
     doc = json.loads(text)
     doc["pivots"][0]["theta0"] = "abc"
     (bad / "plan.json").write_text(json.dumps(doc))

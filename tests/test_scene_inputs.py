@@ -18,7 +18,7 @@ from test_scene import MINIMAL, write
 
 from jaxpivot.errors import InvalidInputError, SceneFileError, SceneWarning
 from jaxpivot.pivot import _param_values as values
-from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
+from jaxpivot.pivot.params import PARAM_FIELDS, PARAM_UNITS, ObjectParams
 from jaxpivot.task.scene import load_scene
 
 
@@ -73,7 +73,8 @@ def test_cli_prints_the_warning_on_one_line(tmp_path, capsys, monkeypatch):
 
 
 def test_the_values_module_matches_object_params():
-    assert values.FIELDS == PARAM_FIELDS
+    assert values.FIELDS == PARAM_FIELDS and list(values.UNITS) == list(PARAM_FIELDS)
+    assert values.UNITS == PARAM_UNITS
     paper = ObjectParams.paper()
     assert {k: getattr(paper, k) for k in values.PAPER_VALUES} == values.PAPER_VALUES
     required = [f.name for f in dataclasses.fields(ObjectParams)

@@ -172,7 +172,7 @@ def span(lo=None, hi=None, *, hi_open=False, unit="", default_n=9, max_n=100_000
 # -- the object (--param) ----------------------------------------------------------------------
 def param_item(text: str) -> tuple[str, float]:
     """An argparse ``type`` for ``--param NAME=VALUE``: a known field and a finite number."""
-    from jaxpivot.pivot.params import PARAM_FIELDS
+    from jaxpivot.pivot._param_values import FIELDS as PARAM_FIELDS  # (without JAX)
 
     name, _, value = text.partition("=")
     name = name.strip()
@@ -196,14 +196,25 @@ def add_object_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def object_values(args) -> dict[str, float]:
+    """The fields of the paper's object with ``--param`` changes, checked as ObjectParams
+    checks them but without importing JAX (SI units)."""
+    from jaxpivot.pivot._param_values import PAPER_VALUES, check_value
+
+    values = {**PAPER_VALUES, **dict(args.param)}
+    for name, value in values.items():
+        try:
+            check_value(name, value)
+        except InvalidInputError as exc:
+            raise UsageError("--param", str(exc)) from None
+    return values
+
+
 def object_params(args):
-    """The paper's object with ``--param`` changes (validated by ObjectParams)."""
+    """The paper's object with ``--param`` changes (:func:`object_values`) as ObjectParams."""
     from jaxpivot.pivot.params import ObjectParams
 
-    try:
-        return ObjectParams.paper().replace(**dict(args.param))
-    except InvalidInputError as exc:
-        raise UsageError("--param", str(exc)) from None
+    return ObjectParams(**object_values(args))
 
 
 def check_d(option: str, values, d0: float) -> None:

@@ -103,12 +103,15 @@ def clear_out(out) -> None:
 
 
 def run(args) -> int:
+    from jaxpivot.task.plan_json import read_plan_json
+
+    t0 = time.perf_counter()
+    read_plan_json(args.plan_dir)  # a folder that is not a plan's: one line, before JAX
+    if args.out is not None:
+        check_out(args.out, force=args.force)
     from jaxpivot.action.noise import NoiseModel
     from jaxpivot.sim.mujoco_replay import replay
 
-    t0 = time.perf_counter()
-    if args.out is not None:
-        check_out(args.out, force=args.force)
     n = args.n if args.n is not None else (200 if args.noise else 0)
     noise = None
     if n:

@@ -59,13 +59,15 @@ def _check_out(out: str, force: bool) -> Path:
 
 
 def run(args) -> int:
-    from jaxpivot.study.batch import Status, run_study
-    from jaxpivot.study.perturb import load_perturbations
+    from jaxpivot.study.perturb import load_perturbations, read_perturbation_file
     from jaxpivot.task.scene import load_scene
 
     out = _check_out(args.out, args.force)
+    read_perturbation_file(args.perturb)  # a missing file or bad TOML: before JAX
     scene = load_scene(args.scene)
-    perturbations = load_perturbations(args.perturb, scene)
+    perturbations = load_perturbations(args.perturb, scene)  # all checked before JAX
+    from jaxpivot.study.batch import Status, run_study
+
     options = dict(stop_model=args.stop_model, method=args.method)
     res = run_study(scene, perturbations, workers=args.workers, scheduler=args.scheduler,
                     plan_options=options)  # fmt: skip

@@ -27,7 +27,7 @@ from jaxpivot.cli._common import (
     check_range,
     fmt,
     integer,
-    object_params,
+    object_values,
     real,
     refuse_existing,
     to_json,
@@ -64,7 +64,7 @@ def _axis_values(name: str, spec: str, unit: str) -> np.ndarray:
 
 def parse_axis(text: str):
     """``NAME=START:STOP:NUM`` or ``NAME=V1,V2,...`` -> (name in SI, values in SI)."""
-    from jaxpivot.sweeps.grid import NAMES, UNITS
+    from jaxpivot.sweeps.axes import NAMES, UNITS  # (without JAX)
 
     name, sep, spec = text.partition("=")
     name = name.strip()
@@ -157,8 +157,11 @@ def _check_out(out: str, *, png: bool, force: bool) -> None:
         raise UsageError("--out", f"folder {str(probe)!r} is not writable")
 
 
-def _inputs(args, params):
-    """(axes, fixed) in SI from the options; checks duplicates, d < d0 and the lane count."""
+def _inputs(args, values: dict[str, float]):
+    """(axes, fixed) in SI from the options and the object's field ``values`` (SI); checks
+    duplicates, the object's axes, d < d0 and the lane count, without JAX."""
+    from jaxpivot.pivot._param_values import FIELDS, check_value
+
     axes = dict(args.axis)
     if len(axes) != len(args.axis):
         raise UsageError("--axis", "an axis is given twice")
@@ -167,11 +170,9 @@ def _inputs(args, params):
     if lanes > limit:
         more = "" if args.store else " in memory (use --store DIR for more)"
         raise UsageError("--axis", f"{lanes} swings in all; allowed at most {limit}{more}")
-    from jaxpivot.pivot.params import PARAM_FIELDS
-
-    for name in set(axes) & set(PARAM_FIELDS):
+    for name in sorted(set(axes) & set(FIELDS)):
         try:
-            params.replace(**{name: axes[name]})
+            check_value(name, axes[name])
         except InvalidInputError as exc:
             raise UsageError("--axis", f"{name}: {exc}") from None
     fixed = dict(
@@ -182,7 +183,7 @@ def _inputs(args, params):
         d=args.d,
     )
     fixed = {k: v for k, v in fixed.items() if v is not None and k not in axes}  # axes win
-    d0 = float(params.d0)
+    d0 = float(values["d0"])
     if "d0" not in axes:
         if "d" in axes:
             check_d("--axis", axes["d"], d0)
@@ -192,20 +193,23 @@ def _inputs(args, params):
 
 
 def run(args) -> int:
-    from jaxpivot.sweeps.grid import sweep
-
-    params = object_params(args)
-    axes, fixed = _inputs(args, params)
+    values = object_values(args)  # every input is checked before JAX is imported
+    axes, fixed = _inputs(args, values)
     theta_d = None if args.theta_d_deg is None else math.radians(args.theta_d_deg)
     if args.processes > 1 and args.store is None:
         raise UsageError("--processes", "needs --store DIR (each process writes its chunks "
                          "there)")  # fmt: skip
+    if args.store is None:
+        _check_out(args.out, png=not args.no_png, force=args.force)
+    from jaxpivot.pivot.params import ObjectParams
+    from jaxpivot.sweeps.grid import sweep
+
+    params = ObjectParams(**values)
     if args.store is not None:
         res = sweep(params, axes, fixed, theta_d=theta_d, delta=math.radians(args.delta_deg),
                     store=args.store, chunk_lanes=args.chunk_lanes, processes=args.processes,
                     overwrite=args.overwrite)  # fmt: skip
         return _report_store(res, args)
-    _check_out(args.out, png=not args.no_png, force=args.force)
     res = sweep(params, axes, fixed, theta_d=theta_d, delta=math.radians(args.delta_deg))
     npz, png = res.save(args.out, png=not args.no_png)
     summary = dict(

@@ -28,14 +28,18 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     from jaxpivot.cli._common import refuse_existing
-    from jaxpivot.viewer._mesh_cache import enable_mesh_cache
-    from jaxpivot.viewer.view import REPLAY_HTML, show
+    from jaxpivot.task.plan_json import read_plan_json
+
+    from jaxpivot.viewer.view import REPLAY_HTML
 
     folder = Path(args.plan_dir)
-    _check_pivot_numbers(folder)
     out = Path(args.out) if args.out is not None else folder / REPLAY_HTML
     if out.absolute() != (folder / REPLAY_HTML).absolute():  # the folder's own page is rebuilt
         refuse_existing("--out", [out], args.force)
+    read_plan_json(folder)  # a folder that is not a plan's: one line, before JAX is imported
+    from jaxpivot.viewer._mesh_cache import enable_mesh_cache
+    from jaxpivot.viewer.view import show
+
     enable_mesh_cache()
     view = show(folder, replay=False if args.no_replay else None)
     view.write(out)
@@ -44,19 +48,3 @@ def run(args) -> int:
     print(f"wrote {out} ({len(view.html) / 1e6:.1f} MB, {view.duration:.2f} s of motion); "
           f"open it in a browser")
     return 0
-
-
-def _check_pivot_numbers(folder: Path) -> None:
-    """Refuse a plan.json whose pivots hold a non-number where a number belongs (``theta0:
-    "abc"``) with one line naming the field; a missing or unreadable plan.json is left to
-    :func:`jaxpivot.viewer.view.show`, which says so."""
-    import json
-
-    try:
-        doc = json.loads((folder / "plan.json").read_text())
-    except (OSError, UnicodeDecodeError, ValueError):
-        return  # (before the import below, which imports JAX)
-    if isinstance(doc, dict):
-        from jaxpivot.sim._replay_input import check_plan_numbers
-
-        check_plan_numbers(doc)

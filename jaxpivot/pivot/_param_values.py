@@ -18,6 +18,11 @@ FIELDS: tuple[str, ...] = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma
                            "transmission")  # fmt: skip
 """The fields of ``ObjectParams``, in its order (a test checks the two agree)."""
 
+UNITS: dict[str, str] = {"inertia": "kg m^2", "mass": "kg", "r": "m", "d0": "m",
+                         "mu": "N m s", "sigma_k": "N/m", "sigma_k_static": "N/m",
+                         "transmission": "-"}  # fmt: skip
+"""SI unit of each field (``"-"``: dimensionless): ``ObjectParams``' field metadata."""
+
 PAPER_VALUES: dict[str, float] = {"inertia": 0.000057248, "mass": 0.024, "r": 0.084,
                                   "d0": 0.0189, "mu": 0.00568, "sigma_k": 11.976}  # fmt: skip
 """The object of the paper's sec. VI-A (Cruciani & Smith), SI units; the other fields take

@@ -30,11 +30,18 @@ from jaxpivot.pivot._param_values import (
     PAPER_OMEGA_MAX,
     PAPER_TOLERANCE,
     PAPER_VALUES,
+    UNITS,
     check_value,
 )
 
 __all__ = ["PAPER_FINGER_DISTANCES", "PAPER_OMEGA_MAX", "PAPER_TOLERANCE", "PARAM_FIELDS",
            "PARAM_UNITS", "ObjectParams"]
+
+
+def _field(name: str, *default: float | None) -> Any:
+    """A field whose metadata holds its SI unit (``UNITS``); ``default`` if one is given."""
+    kw = {"default": default[0]} if default else {}
+    return dataclasses.field(metadata={"unit": UNITS[name]}, **kw)
 
 
 @jax.tree_util.register_dataclass
@@ -54,14 +61,14 @@ class ObjectParams:
         transmission: factor on the initial angular velocity (1 = lossless), dimensionless.
     """
 
-    inertia: Any = dataclasses.field(metadata={"unit": "kg m^2"})
-    mass: Any = dataclasses.field(metadata={"unit": "kg"})
-    r: Any = dataclasses.field(metadata={"unit": "m"})
-    d0: Any = dataclasses.field(metadata={"unit": "m"})
-    mu: Any = dataclasses.field(metadata={"unit": "N m s"})
-    sigma_k: Any = dataclasses.field(metadata={"unit": "N/m"})
-    sigma_k_static: Any = dataclasses.field(default=None, metadata={"unit": "N/m"})
-    transmission: Any = dataclasses.field(default=1.0, metadata={"unit": "-"})
+    inertia: Any = _field("inertia")
+    mass: Any = _field("mass")
+    r: Any = _field("r")
+    d0: Any = _field("d0")
+    mu: Any = _field("mu")
+    sigma_k: Any = _field("sigma_k")
+    sigma_k_static: Any = _field("sigma_k_static", None)
+    transmission: Any = _field("transmission", 1.0)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

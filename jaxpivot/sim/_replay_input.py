@@ -27,6 +27,8 @@ import numpy as np
 
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.params import PAPER_TOLERANCE, ObjectParams
+from jaxpivot.task.plan_json import field as _get
+from jaxpivot.task.plan_json import pivot_number, read_plan_json
 
 DEFAULT_BRAKE_MS = 20.0
 """The braking ramp given to a plan whose trajectory ends at speed (old plans), ms."""
@@ -84,12 +86,6 @@ class ReplayPlan:
     arm: str | None
     pivots: tuple[PivotInput, ...]
     notes: tuple[str, ...]
-
-
-def _get(obj, key, default=None):
-    if isinstance(obj, dict):
-        return obj.get(key, default)
-    return getattr(obj, key, default)
 
 
 def _scene_record(doc: dict):
@@ -162,37 +158,6 @@ def _predicted(piv, pred, params, theta0, t_stop):
     return t_stop + np.asarray(res.trace_t)[:m], np.asarray(res.trace_theta)[:m]
 
 
-PIVOT_NUMBERS = {"theta0": "rad", "theta_d": "rad", "theta_f": "rad", "d": "m",
-                 "omega0": "rad/s", "g_p": "m/s^2", "alpha": "rad", "phi": "rad"}
-"""The pivot fields the replay reads as numbers, and their units."""
-
-
-def pivot_number(piv, key: str, k: int) -> float:
-    """Field ``key`` of pivot ``k`` (a PivotEvent or its plan.json dict) as a finite float.
-
-    Raises:
-        InvalidInputError: the field is missing, not a number (``"abc"``, a bool) or not finite.
-    """
-    v = _get(piv, key)
-    ok = isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
-    if not ok or not math.isfinite(float(v)):
-        unit = PIVOT_NUMBERS.get(key, "")
-        raise InvalidInputError(f"plan pivot {k}: {key} must be a finite number"
-                                f"{f' ({unit})' if unit else ''}, got {v!r}")  # fmt: skip
-    return float(v)
-
-
-def check_plan_numbers(doc: dict) -> None:
-    """Check every pivot of a plan.json document (``doc``) for the numbers of
-    :data:`PIVOT_NUMBERS`; raises InvalidInputError naming the first bad one."""
-    pivots = doc.get("pivots", []) if isinstance(doc, dict) else None
-    if not isinstance(pivots, list) or not all(isinstance(p, dict) for p in pivots):
-        raise InvalidInputError("plan.json: 'pivots' must be a list of pivot records")
-    for k, piv in enumerate(pivots):
-        for key in PIVOT_NUMBERS:
-            pivot_number(piv, key, k)
-
-
 def pivot_input(k, piv, traj, events, params, brake_ms, notes) -> PivotInput:
     """The :class:`PivotInput` of pivot ``k`` (``piv``: a PivotEvent or its plan.json dict)."""
     T = float(traj.duration)
@@ -250,7 +215,7 @@ def read_plan(plan_or_dir, *, brake_ms: float | None = None,
     notes: list[str] = []
     if isinstance(plan_or_dir, str | Path):
         folder = Path(plan_or_dir)
-        doc = _plan_json(folder)
+        doc = read_plan_json(folder)
         pivots = doc.get("pivots", [])
         scene_data, name = _scene_record(doc), doc.get("scene", "?")
         scene_file = doc.get("scene_file")
@@ -272,22 +237,6 @@ def read_plan(plan_or_dir, *, brake_ms: float | None = None,
                                events.get(int(_get(p, "segment"))), params, brake_ms, notes)
                    for k, p in enumerate(pivots))  # fmt: skip
     return ReplayPlan(name, folder, params, delta, robot, arm, inputs, tuple(notes))
-
-
-def _plan_json(folder: Path) -> dict:
-    path = folder / "plan.json"
-    if not path.is_file():
-        raise InvalidInputError(f"{str(folder)!r} is not a plan folder: it has no plan.json "
-                                f"(write one with `jaxpivot plan SCENE --out DIR`)")  # fmt: skip
-    try:
-        doc = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InvalidInputError(f"{str(path)!r} is not valid JSON ({exc}); write the plan "
-                                f"again with `jaxpivot plan SCENE --out DIR`") from None
-    if not isinstance(doc, dict):
-        raise InvalidInputError(f"{str(path)!r} holds no plan record (a JSON object)")
-    check_plan_numbers(doc)
-    return doc
 
 
 def _trajectories(folder: Path, segments) -> tuple[dict, dict]:

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from jaxpivot.errors import InvalidInputError
-from jaxpivot.pivot.params import PARAM_FIELDS
+from jaxpivot.pivot._param_values import FIELDS as PARAM_FIELDS  # (without JAX)
 from jaxpivot.task.scene_records import Scene, Target
 
 __all__ = ["Perturbation", "PerturbationFileError", "apply_perturbation", "load_perturbations"]
@@ -176,6 +176,22 @@ def _draws(where: str, table: Any, scene: Scene, n: int, seed: int) -> list[Pert
     return out
 
 
+def read_perturbation_file(path) -> dict[str, Any]:
+    """The TOML document of the perturbation file ``path``, unchecked (no scene needed: the
+    CLI reads it before the scene, and JAX, are loaded).
+
+    Raises:
+        PerturbationFileError: a missing or unreadable file, bad TOML.
+    """
+    path = Path(path)
+    if not path.is_file():
+        _fail(str(path), "no such file")
+    try:
+        return tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        _fail(str(path), f"not valid TOML: {exc}")
+
+
 def load_perturbations(source, scene: Scene) -> tuple[Perturbation, ...]:
     """The perturbations of a file (path) or an already parsed dict, checked against ``scene``
     (its goal must be a position for goal offsets; obstacle names must be the scene's).
@@ -185,14 +201,7 @@ def load_perturbations(source, scene: Scene) -> tuple[Perturbation, ...]:
     """
     where = "perturbations"
     if not isinstance(source, dict):
-        path = Path(source)
-        where = str(path)
-        if not path.is_file():
-            _fail(where, "no such file")
-        try:
-            source = tomllib.loads(path.read_text())
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            _fail(where, f"not valid TOML: {exc}")
+        where, source = str(Path(source)), read_perturbation_file(source)
     t = _table(where, source, _TOP)
     seed = t.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:

@@ -22,11 +22,8 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxpivot.errors import InvalidInputError, NotHeldError
 from jaxpivot.pivot.batching import pad_lanes, padded_length
 from jaxpivot.pivot.dynamics import Regime, swing_core
-from jaxpivot.pivot.params import PARAM_FIELDS, PARAM_UNITS, ObjectParams
-
-TASK_FIELDS = ("theta0", "omega0", "d", "g_p", "alpha")
-NAMES = TASK_FIELDS + PARAM_FIELDS
-UNITS = dict(theta0="rad", omega0="rad/s", d="m", g_p="m/s^2", alpha="rad", **PARAM_UNITS)
+from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
+from jaxpivot.sweeps.axes import NAMES, TASK_FIELDS, UNITS
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -21,7 +21,6 @@ in the robot base frame.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from jaxpivot.errors import InvalidInputError
+from jaxpivot.task.plan_json import field as _get
+from jaxpivot.task.plan_json import read_json, read_plan_json
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -119,10 +120,6 @@ class PlanSource:
         return max(ends)
 
 
-def _get(obj, key, default=None):
-    return obj.get(key, default) if isinstance(obj, dict) else getattr(obj, key, default)
-
-
 def read_source(plan_or_dir, *, replay=None) -> PlanSource:
     """The :class:`PlanSource` of a plan folder or a ``Plan``.
 
@@ -136,7 +133,7 @@ def read_source(plan_or_dir, *, replay=None) -> PlanSource:
     notes: list[str] = []
     if isinstance(plan_or_dir, str | Path):
         folder = Path(plan_or_dir)
-        doc = _plan_json(folder)
+        doc = read_plan_json(folder)
         segments = _folder_segments(folder, doc)
         scene = _scene_of(_record(doc.get("scene_record")), doc.get("scene_file"),
                           doc.get("scene"), notes)  # fmt: skip
@@ -176,27 +173,6 @@ def read_source(plan_or_dir, *, replay=None) -> PlanSource:
         split_point=split, obstacles=tuple(scene.obstacles) if scene else (),
         shape=scene.grasped_shape() if scene else None, replay=traces, notes=tuple(notes),
         folder=folder)  # fmt: skip
-
-
-def _plan_json(folder: Path) -> dict:
-    if not folder.is_dir():
-        what = "a file" if folder.exists() else "no such folder"
-        raise InvalidInputError(f"{str(folder)!r} is not a plan folder ({what}); write one "
-                                f"with `jaxpivot plan SCENE --out DIR`")  # fmt: skip
-    return _read_json(folder / "plan.json", "is not a plan folder: it has no plan.json "
-                      "(write one with `jaxpivot plan SCENE --out DIR`)", folder)  # fmt: skip
-
-
-def _read_json(path: Path, missing: str, folder: Path | None = None) -> dict:
-    if not path.is_file():
-        raise InvalidInputError(f"{str(folder or path)!r} {missing}")
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InvalidInputError(f"{str(path)!r} is not readable JSON ({exc})") from None
-    if not isinstance(doc, dict):
-        raise InvalidInputError(f"{str(path)!r} holds no JSON object")
-    return doc
 
 
 def _folder_segments(folder: Path, doc: dict) -> tuple[SegmentView, ...]:
@@ -288,7 +264,7 @@ def _instant_swing(p, params) -> tuple[np.ndarray, np.ndarray]:
 def _replay_traces(replay, segments, notes) -> tuple[ReplayTrace, ...]:
     """The replayed θ(t) per pivot from a ReplayReport or a replay.json path."""
     if isinstance(replay, str | Path):
-        doc = _read_json(Path(replay), "is missing")
+        doc = read_json(Path(replay), "is missing")
         pivots = doc.get("pivots", [])
         rows = [(p, _get(p, "trace") or {}) for p in pivots]
         rows = [(p, _get(tr, "t"), _get(tr, "theta")) for p, tr in rows]
