@@ -498,9 +498,11 @@ def test_a_bad_scene_file_is_reported_before_jax_is_imported(tmp_path):
     (["sweep", "--axis", "mu=-1,0", "--axis", "omega0=1,2", "--out", "{tmp}/sw"],
      "mu: ObjectParams.mu must be >= 0"),
     (["sweep", "--axis", "omega0=1,2", "--out", "{tmp}/old"], "old.npz' exists; use --force"),
+    (["action", "--scenario", "exp1", "--d-set", "0.02"], "finger distance 0.02 m is out of range"),
+    (["action", "--scenario", "exp1", "--param", "mu=-1"], "ObjectParams.mu must be >= 0"),
 ])  # fmt: skip
 def test_a_bad_input_file_or_option_is_reported_before_jax_is_imported(tmp_path, argv, message):
-    """fit, view, replay, study and sweep check their inputs first: a missing or malformed
+    """fit, view, replay, study, sweep and action check their inputs first: a missing or malformed
     trial log, plan folder or perturbation file, a sweep's out-of-range value or existing
     output, is one line and exit 2 without importing JAX (~1.5 s on 2 cores)."""
     (tmp_path / "bad.csv").write_text("theta0,omega0\n0.1,2.0\n")

@@ -210,13 +210,6 @@ def object_values(args) -> dict[str, float]:
     return values
 
 
-def object_params(args):
-    """The paper's object with ``--param`` changes (:func:`object_values`) as ObjectParams."""
-    from jaxpivot.pivot.params import ObjectParams
-
-    return ObjectParams(**object_values(args))
-
-
 def check_d(option: str, values, d0: float) -> None:
     """Finger distances (m) must satisfy 0 <= d < d0 (the object is held)."""
     bad = [v for v in values if not 0.0 <= v < d0]

@@ -19,7 +19,7 @@ from jaxpivot.cli._common import (
     fmt,
     fmt_interval,
     integer,
-    object_params,
+    object_values,
     real,
     real_list,
     span,
@@ -147,11 +147,9 @@ def _method_options(args) -> dict:
 
 
 def run(args) -> int:
-    from jaxpivot.action.solve import solve_action
-
     vals = _task(args)
-    params = object_params(args)
-    d0 = float(params.d0)
+    values = object_values(args)  # every input is checked before JAX is imported
+    d0 = float(values["d0"])
     if args.d_set is not None:
         check_d("--d-set", args.d_set, d0)
     if args.d_range is not None:
@@ -159,7 +157,7 @@ def run(args) -> int:
     if args.d_set is not None and args.d_range is not None:
         raise UsageError("--d-range", "give either --d-set or --d-range, not both")
     if args.d_set is None and args.d_range is None:
-        from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES
+        from jaxpivot.pivot._param_values import PAPER_FINGER_DISTANCES
 
         try:
             check_d("--d-set", PAPER_FINGER_DISTANCES, d0)
@@ -167,8 +165,12 @@ def run(args) -> int:
             raise UsageError(
                 "--param", f"d0 = {d0:g} m: the default --d-set fails: {exc}"
             ) from None
+    options = _method_options(args)
+    from jaxpivot.action.solve import solve_action
+    from jaxpivot.pivot.params import ObjectParams
+
     act = solve_action(
-        params,
+        ObjectParams(**values),
         math.radians(vals["theta0"]),
         math.radians(vals["theta_d"]),
         vals["g_p"],
@@ -179,7 +181,7 @@ def run(args) -> int:
         n_d=9 if args.d_range is None else args.d_range[2],
         omega_max=args.omega_max,
         delta=math.radians(args.delta_deg),
-        **_method_options(args),
+        **options,
     )
     if args.json:
         print(to_json(act.to_dict()))

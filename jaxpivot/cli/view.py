@@ -29,7 +29,6 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     from jaxpivot.cli._common import refuse_existing
     from jaxpivot.task.plan_json import read_plan_json
-
     from jaxpivot.viewer.view import REPLAY_HTML
 
     folder = Path(args.plan_dir)
