@@ -273,7 +273,12 @@ def _edited(tmp_path: Path, old: str, new: str) -> Path:
     ('x_axis = [0.0, 0.0, 1.0]', 'x_axis = [0.0, 1.0, 0.0]', "arms.right.plane"),
     ('"right_w2"]', '"right_w9"]', "arms.right.joints"),
     ('urdf = "example-robot-data', 'urdf = "nowhere', "urdf"),
-])
+    ('gripper_frame = "right_gripper"', 'gripper_frame = "right_grip"',
+     "arms.right.gripper_frame: frame 'right_grip' is not in"),
+    ('["right_s0", "right_s1",', '["right_s1", "right_s0",', "arms.right.joints: list the joints "
+     "base to tip"),
+    ('head_pan = 0.0', 'head_pan = 0.0\nno_such_joint = 0.0', "locked: joint 'no_such_joint'"),
+])  # fmt: skip
 def test_robot_file_errors_name_the_key(tmp_path, old, new, key):
     with pytest.raises(RobotFileError, match=key):
         load_robot(_edited(tmp_path, old, new))

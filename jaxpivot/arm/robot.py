@@ -65,62 +65,64 @@ def shared_robot(name: str = "baxter", arm: str | None = None) -> Robot:
     return _SHARED[key]
 
 
+def _arm_models(spec: RobotSpec):
+    """(model, collision model, gripper frame id) of the file's arm: the URDF reduced to the
+    arm's joints, every other joint locked at the value the file gives (the other arms at
+    their park or neutral pose, the fingers at their positions).
+
+    Raises:
+        RobotFileError: a joint or frame the file names is not in the URDF, a locked joint
+            with more than one coordinate, the arm's joints not listed base to tip.
+    """
+    full = pin.buildModelFromUrdf(str(spec.urdf))
+    geom = pin.buildGeomFromUrdf(full, str(spec.urdf), pin.COLLISION,
+                                 package_dirs=list(spec.package_dirs))
+    arm = spec.arm
+    for key, names in ((f"arms.{arm.name}.joints", arm.joints),
+                       (f"arms.{arm.name}.fingers.joints", arm.finger_joints),
+                       ("locked", tuple(spec.locked))):
+        for n in names:
+            if not full.existJointName(n):
+                raise RobotFileError(f"{key}: joint {n!r} is not in {spec.urdf.name}")
+    if not full.existFrame(arm.gripper_frame):
+        raise RobotFileError(f"arms.{arm.name}.gripper_frame: frame {arm.gripper_frame!r} "
+                             f"is not in {spec.urdf.name}")
+    q_ref = pin.neutral(full)
+    values = dict(spec.locked)
+    for other in spec.other_arms:
+        values.update(zip(other.joints, other.park if other.park is not None
+                          else other.neutral, strict=True))
+        values.update(zip(other.finger_joints, other.finger_positions, strict=True))
+    values.update(zip(arm.finger_joints, arm.finger_positions, strict=True))
+    for name, value in values.items():
+        if full.existJointName(name):
+            j = full.joints[full.getJointId(name)]
+            if j.nq != 1:
+                raise RobotFileError(f"joint {name!r} has {j.nq} coordinates; only 1-dof "
+                                     "joints can be locked at a value")
+            q_ref[j.idx_q] = value
+    lock = [full.getJointId(n) for n in full.names[1:] if n not in arm.joints]
+    model, geom = pin.buildReducedModel(full, geom, lock, q_ref)
+    order = [model.getJointId(n) for n in arm.joints]
+    if order != sorted(order):
+        raise RobotFileError(f"arms.{arm.name}.joints: list the joints base to tip "
+                             f"(URDF order), got {list(arm.joints)}")
+    return model, geom, model.getFrameId(arm.gripper_frame)
+
+
 class Robot:
     """A one-arm kinematic model. All arrays float64; q in rad, shape (nq,)."""
 
     def __init__(self, spec: RobotSpec):
         self.spec = spec
-        full = pin.buildModelFromUrdf(str(spec.urdf))
-        geom = pin.buildGeomFromUrdf(full, str(spec.urdf), pin.COLLISION,
-                                     package_dirs=list(spec.package_dirs))
         arm = spec.arm
-        for key, names in ((f"arms.{arm.name}.joints", arm.joints),
-                           (f"arms.{arm.name}.fingers.joints", arm.finger_joints),
-                           ("locked", tuple(spec.locked))):
-            for n in names:
-                if not full.existJointName(n):
-                    raise RobotFileError(f"{key}: joint {n!r} is not in {spec.urdf.name}")
-        if not full.existFrame(arm.gripper_frame):
-            raise RobotFileError(f"arms.{arm.name}.gripper_frame: frame {arm.gripper_frame!r} "
-                                 f"is not in {spec.urdf.name}")
-        q_ref = pin.neutral(full)
-        values = dict(spec.locked)
-        for other in spec.other_arms:
-            values.update(zip(other.joints, other.park if other.park is not None
-                              else other.neutral, strict=True))
-            values.update(zip(other.finger_joints, other.finger_positions, strict=True))
-        values.update(zip(arm.finger_joints, arm.finger_positions, strict=True))
-        for name, value in values.items():
-            if full.existJointName(name):
-                j = full.joints[full.getJointId(name)]
-                if j.nq != 1:
-                    raise RobotFileError(f"joint {name!r} has {j.nq} coordinates; only 1-dof "
-                                         "joints can be locked at a value")
-                q_ref[j.idx_q] = value
-        lock = [full.getJointId(n) for n in full.names[1:] if n not in arm.joints]
-        self._model, self._geom = pin.buildReducedModel(full, geom, lock, q_ref)
+        self._model, self._geom, self._fid = _arm_models(spec)
         self._data = self._model.createData()
-        order = [self._model.getJointId(n) for n in arm.joints]
-        if order != sorted(order):
-            raise RobotFileError(f"arms.{arm.name}.joints: list the joints base to tip "
-                                 f"(URDF order), got {list(arm.joints)}")
-        self._fid = self._model.getFrameId(arm.gripper_frame)
-
         self.name = spec.name
         self.arm = arm.name
         self.joint_names: tuple[str, ...] = arm.joints
         self.nq = int(self._model.nq)
-        m = self._model
-        self.lower = _override(arm.lower, m.lowerPositionLimit, f"arms.{arm.name}.lower")
-        self.upper = _override(arm.upper, m.upperPositionLimit, f"arms.{arm.name}.upper")
-        if np.any(self.lower >= self.upper):
-            raise RobotFileError(f"arms.{arm.name}: lower {self.lower.tolist()} must be below "
-                                 f"upper {self.upper.tolist()}")
-        self.velocity_limits = _override(arm.velocity_limits, m.velocityLimit,
-                                         f"arms.{arm.name}.velocity_limits")
-        self.acceleration_limits = np.array(arm.acceleration_limits, dtype=np.float64)
-        self.effort_limits = _override(arm.effort_limits, m.effortLimit,
-                                       f"arms.{arm.name}.effort_limits")   # N m, (n,)
+        self._set_limits(arm)
         self.gravity_compensated: tuple[str, ...] = arm.gravity_compensated
         self.spring_mask = np.array([n in arm.gravity_compensated for n in arm.joints])
         self.d_hold = arm.d_hold              # m, carrying finger distance, or None
@@ -136,6 +138,21 @@ class Robot:
         self.pivot_point = self.plane_in_gripper[:3, 3].copy()   # m, gripper frame
         self.touch_links = arm.touch_links
         self.srdf = spec.srdf
+
+    def _set_limits(self, arm) -> None:
+        """Position (rad), velocity (rad/s), acceleration (rad/s²) and effort (N m) limits,
+        (n,) each: the robot file's where it gives them, else the URDF's."""
+        m = self._model
+        self.lower = _override(arm.lower, m.lowerPositionLimit, f"arms.{arm.name}.lower")
+        self.upper = _override(arm.upper, m.upperPositionLimit, f"arms.{arm.name}.upper")
+        if np.any(self.lower >= self.upper):
+            raise RobotFileError(f"arms.{arm.name}: lower {self.lower.tolist()} must be below "
+                                 f"upper {self.upper.tolist()}")
+        self.velocity_limits = _override(arm.velocity_limits, m.velocityLimit,
+                                         f"arms.{arm.name}.velocity_limits")
+        self.acceleration_limits = np.array(arm.acceleration_limits, dtype=np.float64)
+        self.effort_limits = _override(arm.effort_limits, m.effortLimit,
+                                       f"arms.{arm.name}.effort_limits")   # N m, (n,)
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, arm={self.arm!r}, nq={self.nq})"
