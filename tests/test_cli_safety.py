@@ -481,6 +481,9 @@ def test_a_bad_scene_file_is_reported_before_jax_is_imported(tmp_path):
     assert "theta0_deg" in proc.stderr and "Traceback" not in proc.stderr
 
 
+FIXED = ("--theta0-deg", "6", "--alpha-deg", "-90", "--g-p", "9.8")  # a sweep's fixed inputs
+
+
 @pytest.mark.parametrize(("argv", "message"), [
     (["fit", "{tmp}/missing.csv"], "cannot read trial log"),
     (["fit", "{tmp}/bad.csv"], "missing column 'd'"),
@@ -491,25 +494,40 @@ def test_a_bad_scene_file_is_reported_before_jax_is_imported(tmp_path):
     (["replay", "{tmp}/abc"], "plan pivot 0: theta0 must be a finite number (rad), got 'abc'"),
     (["study", "exp1", "--perturb", "{tmp}/missing.toml", "--out", "{tmp}/s.csv"],
      "missing.toml: no such file"),
-    (["sweep", "--axis", "omega0=1,2", "--axis", "d=0.02", "--out", "{tmp}/sw"],
+    (["sweep", "--axis", "omega0=1,2", "--axis", "d=0.02", *FIXED, "--out", "{tmp}/sw"],
      "finger distance 0.02 m is out of range"),
     (["sweep", "--axis", "omega0=1,2", "--param", "mass=-1", "--out", "{tmp}/sw"],
      "ObjectParams.mass must be > 0"),
     (["sweep", "--axis", "mu=-1,0", "--axis", "omega0=1,2", "--out", "{tmp}/sw"],
      "mu: ObjectParams.mu must be >= 0"),
-    (["sweep", "--axis", "omega0=1,2", "--out", "{tmp}/old"], "old.npz' exists; use --force"),
+    (["sweep", "--axis", "omega0=1,2", "--d", "0.017", *FIXED, "--out", "{tmp}/old"],
+     "old.npz' exists; use --force"),
     (["action", "--scenario", "exp1", "--d-set", "0.02"], "finger distance 0.02 m is out of range"),
     (["action", "--scenario", "exp1", "--param", "mu=-1"], "ObjectParams.mu must be >= 0"),
+    (["fit", "trials", "--fit", "mu,foo"], "expected distinct comma-separated names"),
+    (["fit", "{tmp}/mm.csv"], "finger distance d = 17.0 m is not below d0 = 0.0189 m"),
+    (["fit", "trials", "--object", "{tmp}/bad.csv"], "argument --object: '"),
+    (["replay", "{tmp}/no_pivots", "--controller", "lag", "--kp", "3"],
+     "not a lag's (use --lag-ms)"),
+    (["view", "{tmp}/abc", "--out", "{tmp}/nowhere/page.html"], "nowhere' is not a folder"),
+    (["study", "exp1", "--perturb", "{tmp}", "--out", "{tmp}/s.csv"], "is a folder; give a "
+     "perturbation file"),
+    (["sweep", "--axis", "omega0=1,2", "--d", "0.017", "--out", "{tmp}/sw"],
+     "no value for theta0, g_p, alpha: sweep it (--axis NAME=...) or fix it (--theta0-deg, "
+     "--g-p, --alpha-deg)"),
+    (["plan", "exp1", "--out", ""], "argument --out: an empty path"),
 ])  # fmt: skip
 def test_a_bad_input_file_or_option_is_reported_before_jax_is_imported(tmp_path, argv, message):
     """fit, view, replay, study, sweep and action check their inputs first: a missing or malformed
     trial log, plan folder or perturbation file, a sweep's out-of-range value or existing
     output, is one line and exit 2 without importing JAX (~1.5 s on 2 cores)."""
     (tmp_path / "bad.csv").write_text("theta0,omega0\n0.1,2.0\n")
-    for name, text in (("truncated", '{"pivots": ['), ("abc", '{"pivots": [{"theta0": "abc"}]}')):
+    for name, text in (("truncated", '{"pivots": ['), ("abc", '{"pivots": [{"theta0": "abc"}]}'),
+                       ("no_pivots", '{"pivots": []}')):
         (tmp_path / name).mkdir()
         (tmp_path / name / "plan.json").write_text(text)
     (tmp_path / "old.npz").write_bytes(b"a user's own file")
+    (tmp_path / "mm.csv").write_text("theta0,omega0,d,g_p,alpha,theta_f\n0.1,-2,17,9.8,-1.57,0\n")
     argv = [a.format(tmp=tmp_path) for a in argv]
     code = textwrap.dedent(f"""
         import sys

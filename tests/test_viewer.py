@@ -168,6 +168,8 @@ def test_python_view_writes_and_renders_inline(plan, tmp_path):
     assert view.write(tmp_path / "a.html").read_text() == view.html
     with pytest.raises(OutputPathError, match="is a folder"):
         view.write(tmp_path)
+    with pytest.raises(OutputPathError, match="'.*nowhere' is not a folder"):
+        view.write(tmp_path / "nowhere" / "a.html")
     with pytest.raises(InvalidInputError, match="fps"):
         show(plan, fps=0.0)
     with pytest.raises(InvalidInputError, match="expected a plan folder or a Plan"):

@@ -43,6 +43,15 @@ def one_line_errors(p: argparse.ArgumentParser, command: str) -> argparse.Argume
     return p
 
 
+def path_arg(text: str) -> str:
+    """An argparse ``type`` for a file or folder path: refuses an empty one (``--out ""``,
+    e.g. an unset shell variable in quotes), which would mean the current folder."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path; give a file or folder name (an unset "
+                                         "shell variable?)")  # fmt: skip
+    return text
+
+
 def refuse_existing(option: str, paths, force: bool) -> None:
     """Raise :class:`UsageError` for ``option`` if one of the output files ``paths`` exists
     and ``force`` (``--force``) was not given: a run never replaces a file unasked. A folder

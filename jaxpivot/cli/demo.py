@@ -43,11 +43,12 @@ MUJOCO_HINT = "pip install 'jaxpivot[mujoco]'"
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
-    from jaxpivot.cli._common import integer
+    from jaxpivot.cli._common import integer, path_arg
 
     p = sub.add_parser("demo", help="plan the paper's three experiments and report",
                        description=__doc__.split("\n\n")[1])  # fmt: skip
-    p.add_argument("--out", default="demo_out", help="output folder (default demo_out; must be "
+    p.add_argument("--out", default="demo_out",
+                   type=path_arg, help="output folder (default demo_out; must be "
                    "new or empty unless --force)")  # fmt: skip
     p.add_argument("--force", action="store_true",
                    help="replace the jaxpivot files of a non-empty --out folder")

@@ -9,15 +9,15 @@ columns: its warning says the fit is meaningless); ``--force`` prints such a fit
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
+import types
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from jaxpivot.cli._common import UsageError, fmt, integer, real, to_json
+from jaxpivot.cli._common import UsageError, fmt, integer, path_arg, real, to_json
 from jaxpivot.errors import FitWarning, InvalidInputError
 
 MAX_ITER = 10_000
@@ -25,7 +25,7 @@ MAX_ITER = 10_000
 
 def _fit_names(text: str) -> tuple[str, ...]:
     """An argparse ``type`` for ``--fit``: distinct names from FITTABLE."""
-    from jaxpivot.fit.estimation import FITTABLE
+    from jaxpivot.pivot._param_values import FRICTION as FITTABLE  # (without JAX)
 
     names = tuple(v.strip() for v in text.split(",") if v.strip())
     bad = [n for n in names if n not in FITTABLE]
@@ -77,7 +77,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help=f"Levenberg-Marquardt iterations, 1..{MAX_ITER} (default 50)",
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
-    p.add_argument("--plot", metavar="DIR", default=None, help="write figures to DIR")
+    p.add_argument("--plot", metavar="DIR", default=None,
+                   type=path_arg, help="write figures to DIR")
     p.add_argument("--force", action="store_true",
                    help="print a fit whose residuals no angle measurement explains (RMS above "
                    "180 deg, e.g. a log in degrees in the radian columns) instead of refusing "
@@ -85,21 +86,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def _required_fields() -> list[str]:
-    """The ObjectParams fields without a default (the others are optional in an object file)."""
-    from jaxpivot.pivot.params import ObjectParams
-
-    fields = dataclasses.fields(ObjectParams)
-    return [f.name for f in fields if f.default is dataclasses.MISSING]
-
-
-def _load_object(spec: str):
-    """ObjectParams.paper() or those of a JSON object file (every field but the optional
-    sigma_k_static and transmission, SI units); errors name ``--object``."""
-    from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
+def _object_values(spec: str) -> dict:
+    """The field values of ObjectParams.paper() or of a JSON object file (every field but the
+    optional sigma_k_static and transmission, SI units), checked as ObjectParams checks them
+    but without JAX; errors name ``--object``."""
+    from jaxpivot.pivot._param_values import FIELDS, PAPER_VALUES, check_values
 
     if spec == "paper":
-        return ObjectParams.paper()
+        return dict(PAPER_VALUES)
     try:
         data = json.loads(Path(spec).read_text())
     except OSError as exc:
@@ -107,23 +101,23 @@ def _load_object(spec: str):
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise UsageError("--object", f"{spec!r} is not JSON: {exc}") from None
     if not isinstance(data, dict):
-        raise UsageError("--object", f"{spec!r} must hold a JSON object of {PARAM_FIELDS}")
-    unknown = sorted(set(data) - set(PARAM_FIELDS))
-    missing = [f for f in _required_fields() if f not in data]
+        raise UsageError("--object", f"{spec!r} must hold a JSON object of {FIELDS}")
+    unknown = sorted(set(data) - set(FIELDS))
+    missing = [f for f in FIELDS[:6] if f not in data]  # the fields without a default
     if unknown or missing:
         what = (f"unknown field(s) {unknown}" if unknown else "") + (
             f"{', ' if unknown else ''}missing field(s) {missing}" if missing else ""
         )
         raise UsageError(
             "--object",
-            f"{spec!r}: {what}; fields {', '.join(PARAM_FIELDS)} (the last two optional)",
+            f"{spec!r}: {what}; fields {', '.join(FIELDS)} (the last two optional)",
         )
     for name, value in data.items():
         ok = isinstance(value, int | float) and not isinstance(value, bool)
         if not ok and not (value is None and name == "sigma_k_static"):
             raise UsageError("--object", f"{spec!r}: {name} must be a number (SI), got {value!r}")
     try:
-        return ObjectParams(**data)
+        return check_values(data)
     except InvalidInputError as exc:
         raise UsageError("--object", f"{spec!r}: {exc}") from None
 
@@ -179,9 +173,12 @@ def _fit(args):
         raise UsageError("--plot", f"{args.plot!r} is a file, not a folder")
     log = _log_path(args.trials)
     load_trials(log)  # the log's own errors (unreadable, columns, numbers) before JAX's import
-    params = _load_object(args.object)
-    trials = load_trials(log, params)  # now also d < the object's d0
+    values = _object_values(args.object)
+    trials = load_trials(log, types.SimpleNamespace(d0=values["d0"]))  # also d < the d0
     from jaxpivot.fit.estimation import fit_friction
+    from jaxpivot.pivot.params import ObjectParams
+
+    params = ObjectParams(**values)
     noise = None if args.noise_deg is None else float(np.deg2rad(args.noise_deg))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FitWarning)

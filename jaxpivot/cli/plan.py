@@ -9,7 +9,7 @@ import sys
 import time
 
 from jaxpivot.cli import _interrupt
-from jaxpivot.cli._common import fmt, integer, require_extra
+from jaxpivot.cli._common import fmt, integer, path_arg, require_extra
 from jaxpivot.errors import OutputPathError
 
 
@@ -23,7 +23,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument("scene", help="scene name under robots/<robot>/scenes (exp1, exp2, exp3) or a "
                    ".toml path")  # fmt: skip
-    p.add_argument("--out", required=True, help="output folder (created; must be new or empty "
+    p.add_argument("--out", required=True,
+                   type=path_arg, help="output folder (created; must be new or empty "
                    "unless --force)")  # fmt: skip
     p.add_argument("--force", action="store_true",
                    help="replace the jaxpivot files of a non-empty --out folder")
@@ -68,7 +69,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-html", action="store_true",
                    help="skip the 3D replay page replay.html (`jaxpivot view DIR` writes it later)")
-    p.add_argument("--rosbag", metavar="DIR", default=None,
+    p.add_argument("--rosbag", metavar="DIR", default=None, type=path_arg,
                    help="also write the plan as a ROS 2 bag (rosbag2 folder DIR, must be new): "
                    "a trajectory_msgs/JointTrajectory per segment, the gripper commands and the "
                    "pivot events (needs the ros extra: pip install 'jaxpivot[ros]')")

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from jaxpivot.cli._common import integer, real
+from jaxpivot.cli._common import integer, path_arg, real
 
 NOISE_MODELS = ("paper", "paper-tracking", "none")
 CONTROLLERS = ("robot", "computed-torque", "servo", "servo-ff", "lag")
@@ -64,7 +64,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    "with --controller robot, else 0)")
     p.add_argument("--lag-ms", type=real(0.0, 1000.0, lo_open=True, unit="ms"), default=20.0,
                    help="time constant of --controller lag, ms (default 20)")
-    p.add_argument("--out", default=None, help="the folder replay.json and the PNGs go to "
+    p.add_argument("--out", default=None,
+                   type=path_arg, help="the folder replay.json and the PNGs go to "
                    "(default: the plan folder); refused if it is a file or already holds a "
                    "replay.json, unless --force")  # fmt: skip
     p.add_argument("--force", action="store_true",
@@ -109,6 +110,10 @@ def run(args) -> int:
     read_plan_json(args.plan_dir)  # a folder that is not a plan's: one line, before JAX
     if args.out is not None:
         check_out(args.out, force=args.force)
+    controller = controller_of(args, args.plan_dir)  # conflicting options, before JAX too
+    from jaxpivot.sim.mujoco_model import mujoco_module
+
+    mujoco_module()  # the extra, before any work
     from jaxpivot.action.noise import NoiseModel
     from jaxpivot.sim.mujoco_replay import replay
 
@@ -120,7 +125,7 @@ def run(args) -> int:
     sigma = None if args.release_sigma_ms is None else args.release_sigma_ms / 1000.0
     report = replay(args.plan_dir, brake_ms=args.brake_ms, noise=noise, n=n, seed=args.seed,
                     dt=args.dt, release_sigma=sigma, engine=args.engine,
-                    controller=controller_of(args, args.plan_dir))  # fmt: skip
+                    controller=controller)  # fmt: skip
     if args.out is not None:
         clear_out(args.out)
     files = report.write(args.out if args.out is not None else args.plan_dir)

@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from jaxpivot.cli._common import UsageError, fmt, integer, refuse_existing, to_json
+from jaxpivot.cli._common import UsageError, fmt, integer, path_arg, refuse_existing, to_json
 
 EXAMPLE = "jaxpivot study exp1 --perturb perturb.toml --workers 2 --out study.csv"
 
@@ -29,13 +29,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
         epilog=f"example: {EXAMPLE}",
     )
     p.add_argument("scene", help="scene name (exp1, exp2, exp3) or a .toml path")
-    p.add_argument("--perturb", required=True, metavar="FILE",
+    p.add_argument("--perturb", required=True, metavar="FILE", type=path_arg,
                    help="perturbation file (TOML): [[case]] tables and/or n, seed, [random]")
     p.add_argument("--workers", type=integer(1, 256), default=1,
                    help="local worker processes (default 1: serial, in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="run on a dask.distributed cluster at ADDRESS (tcp://host:8786)")
-    p.add_argument("--out", default="study.csv", help="the table, CSV (default ./study.csv)")
+    p.add_argument("--out", default="study.csv",
+                   type=path_arg, help="the table, CSV (default ./study.csv)")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--method", choices=("robust", "refine", "grid", "qlearning"), default=None,
                    help="action solver (default: the scene's)")

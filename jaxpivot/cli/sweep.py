@@ -28,6 +28,7 @@ from jaxpivot.cli._common import (
     fmt,
     integer,
     object_values,
+    path_arg,
     real,
     refuse_existing,
     to_json,
@@ -42,6 +43,8 @@ MAX_NUM = 100_000  # values on one axis
 MAX_LANES = 4_000_000  # swings in one in-memory sweep (memory: about 100 bytes each)
 MAX_STORE_LANES = 10_000_000_000  # swings in one stored (out-of-core) sweep
 _DEG_NAMES = {"theta0_deg": "theta0", "alpha_deg": "alpha"}
+_FIXED_OPTION = {"theta0": "--theta0-deg", "omega0": "--omega0", "d": "--d", "g_p": "--g-p",
+                 "alpha": "--alpha-deg"}  # fmt: skip
 _LOWER = {"g_p": 0.0, "d": 0.0}  # task inputs with a lower bound (SI); d < d0 is checked in run
 
 
@@ -124,11 +127,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
         help="tolerance, deg, in (0, 180] (2.865)",
     )
     add_object_options(p)
-    p.add_argument("--out", default="sweep", help="output path prefix (default ./sweep)")
+    p.add_argument("--out", default="sweep",
+                   type=path_arg, help="output path prefix (default ./sweep)")
     p.add_argument("--force", action="store_true",
                    help="replace an existing OUT.npz / OUT.png (refused otherwise)")
     p.add_argument("--no-png", action="store_true", help="skip the heat map")
-    p.add_argument("--store", metavar="DIR", help="stream the result into a Zarr store DIR "
+    p.add_argument("--store", metavar="DIR",
+                   type=path_arg, help="stream the result into a Zarr store DIR "
                    "(out of core; resumes an interrupted run of the same sweep)")  # fmt: skip
     p.add_argument("--chunk-lanes", type=integer(1, 1 << 24), default=None,
                    help="swings per chunk of --store (default 65536): the memory bound")
@@ -161,6 +166,7 @@ def _inputs(args, values: dict[str, float]):
     """(axes, fixed) in SI from the options and the object's field ``values`` (SI); checks
     duplicates, the object's axes, d < d0 and the lane count, without JAX."""
     from jaxpivot.pivot._param_values import FIELDS, check_value
+    from jaxpivot.sweeps.axes import TASK_FIELDS
 
     axes = dict(args.axis)
     if len(axes) != len(args.axis):
@@ -183,6 +189,11 @@ def _inputs(args, values: dict[str, float]):
         d=args.d,
     )
     fixed = {k: v for k, v in fixed.items() if v is not None and k not in axes}  # axes win
+    missing = [k for k in TASK_FIELDS if k not in axes and k not in fixed]
+    if missing:
+        options = ", ".join(_FIXED_OPTION[k] for k in missing)
+        raise UsageError("--axis", f"no value for {', '.join(missing)}: sweep it (--axis "
+                         f"NAME=...) or fix it ({options})")  # fmt: skip
     d0 = float(values["d0"])
     if "d0" not in axes:
         if "d" in axes:

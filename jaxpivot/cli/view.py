@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from jaxpivot.cli._common import path_arg
+
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
@@ -18,7 +20,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "object beside it. One self-contained file, opened offline in any browser.",
     )
     p.add_argument("plan_dir", help="the plan folder (written by `jaxpivot plan SCENE --out DIR`)")
-    p.add_argument("--out", default=None, help="the page's file (default PLAN_DIR/replay.html, "
+    p.add_argument("--out", default=None,
+                   type=path_arg, help="the page's file (default PLAN_DIR/replay.html, "
                    "rebuilt; another file must be new unless --force)")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--no-replay", action="store_true",
@@ -29,12 +32,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     from jaxpivot.cli._common import refuse_existing
     from jaxpivot.task.plan_json import read_plan_json
-    from jaxpivot.viewer.view import REPLAY_HTML
+    from jaxpivot.viewer.view import REPLAY_HTML, check_page_path
 
     folder = Path(args.plan_dir)
     out = Path(args.out) if args.out is not None else folder / REPLAY_HTML
     if out.absolute() != (folder / REPLAY_HTML).absolute():  # the folder's own page is rebuilt
         refuse_existing("--out", [out], args.force)
+        check_page_path(out)
     read_plan_json(folder)  # a folder that is not a plan's: one line, before JAX is imported
     from jaxpivot.viewer._mesh_cache import enable_mesh_cache
     from jaxpivot.viewer.view import show

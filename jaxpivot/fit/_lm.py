@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpivot.fit import _predict
+from jaxpivot.pivot._param_values import FRICTION
 from jaxpivot.pivot.batching import pad_lanes, padded_length
 from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
 
@@ -63,7 +64,7 @@ def rho(loss: str, zz):
     raise ValueError(f"unknown loss {loss!r}")
 
 
-FITTABLE = ("mu", "sigma_k", "sigma_k_static", "transmission")  # the friction coefficients
+FITTABLE = FRICTION  # the friction coefficients
 _FIXED = tuple(f for f in PARAM_FIELDS if f not in FITTABLE)  # the measured body: I, m, r, d0
 
 

@@ -321,7 +321,8 @@ def load_trials(source, params: ObjectParams | None = None) -> Trials:
         source: a path (``.csv``; ``.jsonl``/``.ndjson`` for JSON lines), a ``Trials`` (returned
             as is, after the ``d0`` check), or an iterable of dicts (one per trial, keys as the
             CSV columns).
-        params: if given, finger distances must be below ``params.d0``.
+        params: if given, finger distances must be below ``params.d0`` (m; an
+            ``ObjectParams``, or any record with a ``d0``: the CLI checks before JAX loads).
 
     Returns:
         ``Trials`` with arrays of shape ``(n,)`` in SI units and radians (NaN where a trial's

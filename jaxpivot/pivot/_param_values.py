@@ -18,6 +18,9 @@ FIELDS: tuple[str, ...] = ("inertia", "mass", "r", "d0", "mu", "sigma_k", "sigma
                            "transmission")  # fmt: skip
 """The fields of ``ObjectParams``, in its order (a test checks the two agree)."""
 
+FRICTION: tuple[str, ...] = ("mu", "sigma_k", "sigma_k_static", "transmission")
+"""The fields a friction fit may estimate (the others are the measured body: I, m, r, d0)."""
+
 UNITS: dict[str, str] = {"inertia": "kg m^2", "mass": "kg", "r": "m", "d0": "m",
                          "mu": "N m s", "sigma_k": "N/m", "sigma_k_static": "N/m",
                          "transmission": "-"}  # fmt: skip

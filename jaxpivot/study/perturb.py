@@ -184,7 +184,9 @@ def read_perturbation_file(path) -> dict[str, Any]:
         PerturbationFileError: a missing or unreadable file, bad TOML.
     """
     path = Path(path)
-    if not path.is_file():
+    if path.is_dir():
+        _fail(str(path), "is a folder; give a perturbation file (TOML)")
+    if not path.exists():
         _fail(str(path), "no such file")
     try:
         return tomllib.loads(path.read_text())

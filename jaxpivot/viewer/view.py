@@ -41,13 +41,7 @@ class ReplayView:
 
     def write(self, path) -> Path:
         """Write the page to ``path`` (a file; its folder must exist); returns the path."""
-        path = Path(path)
-        if path.is_dir():
-            raise OutputPathError(f"{str(path)!r} is a folder; give the page's file path "
-                                  f"(e.g. {str(path / REPLAY_HTML)!r})")  # fmt: skip
-        if not path.parent.is_dir():
-            raise OutputPathError(f"cannot write {str(path)!r}: {str(path.parent)!r} is not a "
-                                  f"folder")  # fmt: skip
+        path = check_page_path(path)
         tmp = path.with_name(f".{path.name}.tmp")
         tmp.write_text(self.html, encoding="utf-8")
         os.replace(tmp, path)
@@ -58,6 +52,22 @@ class ReplayView:
         return (f'<iframe srcdoc="{html.escape(self.html, quote=True)}" style="width: 100%; '
                 f'height: 560px; border: none" title="jaxpivot replay: '
                 f'{html.escape(self.scene)}"></iframe>')  # fmt: skip
+
+
+def check_page_path(path) -> Path:
+    """``Path(path)`` if a page can be written there: not a folder, and its folder exists.
+
+    Raises:
+        OutputPathError: as above (checked before the page is built, and again at writing).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputPathError(f"{str(path)!r} is a folder; give the page's file path "
+                              f"(e.g. {str(path / REPLAY_HTML)!r})")  # fmt: skip
+    if not path.parent.is_dir():
+        raise OutputPathError(f"cannot write {str(path)!r}: {str(path.parent)!r} is not a "
+                              f"folder")  # fmt: skip
+    return path
 
 
 def show(plan_or_dir, *, replay=None, robot=None, fps: float = 50.0) -> ReplayView:
