@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import gc
 import os
+import re
 import signal
 import stat
 import subprocess
@@ -298,7 +299,9 @@ def _sigint_after_import(tmp_path: Path, module: str) -> tuple[int, str, Path]:
         raise AssertionError(f"the plan never imported {module}")
     lines += proc.stderr.readlines()
     proc.wait(timeout=300)
-    return proc.returncode, "".join(ln for ln in lines if not ln.startswith("import time:")), out
+    # a background thread's import may be reported in the middle of a line of ours (the C
+    # writes of -X importtime are not ordered with Python's): cut out each report, not lines
+    return proc.returncode, re.sub(r"import time:[^\n]*\n?", "", "".join(lines)), out
 
 
 # the first moments (the CLI's own imports), JAX's import, JAX's first compilations (scene
