@@ -105,6 +105,8 @@ class PlanningContext:
             braking; each cruise is timed with every share).
         run_ups: back-off lengths, m, of the longer run-ups the braking pivot tries
             (:mod:`jaxpivot.task.runup`; empty: none).
+        flick_angles: back-off angles, rad, of the flicks tried at a stop pose
+            (:mod:`jaxpivot.task.flick`; empty: none).
         timings: :class:`StageTimes`, accumulated; fallbacks: one sentence per fallback taken.
         attempts: one :class:`jaxpivot.task.records.StrategyAttempt` per path timed, in order.
         stages: :class:`StageReporter` for the progress bar.
@@ -132,6 +134,7 @@ class PlanningContext:
     speed_shares: tuple[float, ...] = DEFAULT_SHARES
     brake_shares: tuple[float, ...] = DEFAULT_BRAKES
     run_ups: tuple[float, ...] = ()
+    flick_angles: tuple[float, ...] = ()
     attempts: list[Any] = dataclasses.field(default_factory=list)
     timings: StageTimes = dataclasses.field(default_factory=StageTimes)
     fallbacks: list[str] = dataclasses.field(default_factory=list)

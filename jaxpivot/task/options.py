@@ -143,6 +143,11 @@ class ActionOptions(OptionRecord):
         run_up: back-off lengths, m, each in (0, 0.5], of the longer run-ups tried where the
             likeliest release wants the time optimum's full speed (default none,
             :mod:`jaxpivot.task.runup`).
+        flick_angles: back-off angles, rad, each in (0, pi], of the flicks tried
+            (:mod:`jaxpivot.task.flick`: one joint swung back and forth at the stop pose, the
+            release in its braking) in place of the path's own release where likelier, and
+            beside every re-pivot's lines (default none: off; ``FLICK_ANGLES`` = (0.5,) turns
+            them on; exp1's single shot 48.9 % -> 92.1 %, benchmarks/RESULTS.md).
         noise: the robust choice's :class:`~jaxpivot.action.noise.NoiseModel` (None: the
             paper's; the instantaneous stop models fold the direction error into it per stop).
         n_samples, n_times, n_candidates, n_d: the solver's budgets, integers >= 1 (None: the
@@ -165,6 +170,7 @@ class ActionOptions(OptionRecord):
     speed_shares: tuple[float, ...] = DEFAULT_SHARES
     brake_shares: tuple[float, ...] = DEFAULT_BRAKES
     run_up: tuple[float, ...] = dataclasses.field(default=(), metadata=_unit("m"))
+    flick_angles: tuple[float, ...] = dataclasses.field(default=(), metadata=_unit("rad"))
     noise: NoiseModel | None = None
     n_samples: int | None = None
     n_times: int | None = None
@@ -203,6 +209,14 @@ class ActionOptions(OptionRecord):
             _set(self, "run_up", check_run_ups(self.run_up))
         except InvalidInputError:
             fail(p + "run_up", self.run_up, f"back-off lengths in (0, {MAX_RUN_UP:g}] m")
+        angles = self.flick_angles
+        try:
+            angles = tuple(float(a) for a in angles)
+        except (TypeError, ValueError):
+            angles = None
+        if angles is None or not all(0.0 < a <= math.pi for a in angles):
+            fail(p + "flick_angles", self.flick_angles, "back-off angles in (0, pi] rad")
+        _set(self, "flick_angles", angles)
         if self.noise is not None and not isinstance(self.noise, NoiseModel):
             fail(p + "noise", self.noise, "a NoiseModel or None (the paper's)")
         for name in _RELEASE_BUDGETS:
@@ -225,6 +239,7 @@ class ActionOptions(OptionRecord):
             "speed_shares": self.speed_shares,
             "brake_shares": self.brake_shares,
             "run_up": self.run_up,
+            "flick_angles": self.flick_angles,
         }
         for name in ("noise", *_RELEASE_BUDGETS, "max_loose", "d_range", "short_weight"):
             if getattr(self, name) is not None:

@@ -38,7 +38,8 @@ import numpy as np
 from jaxpivot.errors import InvalidInputError, JaxPivotError, TaskInfeasibleError
 from jaxpivot.task._context import CandidateFailed, PlanningContext, StopModel
 from jaxpivot.task.options import PlanOptions
-from jaxpivot.task.records import GripperEvent, PivotEvent, Plan, Segment
+from jaxpivot.task.records import GripperEvent, Plan, Segment
+from jaxpivot.task.repivot_record import Repivot
 from jaxpivot.task.repivot_turn import MAX_TURNS, stop_pose_turns, timed_gripped
 
 __all__ = ["LENGTHS", "ROTATIONS_DEG", "Repivot", "extend_plan", "plan_repivot",
@@ -50,60 +51,6 @@ LENGTHS = (0.08, 0.15)  # back-off lengths tried, m (0.04 lands worse, 0.3 no be
 LONGER = (0.25,)
 ROTATIONS_DEG = (0.0, 25.0, -25.0, 55.0, -55.0)  # in-plane turns of the line when blocked
 REPIVOT_SHARES = (1.0,)  # a re-pivot's timing family: the time optimum (repivot_options)
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class Repivot:
-    """A planned re-pivot at a stop pose (see the module docstring).
-
-    Attributes:
-        theta0: the object angle it was planned for, rad. theta_d: the aim, rad.
-        segments: (back-off, return), or at a turned pose (turn, back-off, return, turn
-            back; :mod:`jaxpivot.task.repivot_turn`): times from the re-pivot's start (the
-            first ``t_start`` is ``finger_delay``, after the grip); shift them onto a plan's
-            clock with :meth:`shifted`.
-        pivot: the return's :class:`PivotEvent` (``stop`` set: the braking release; its
-            ``q_stop`` is the turned pose where there is one).
-        length: back-off length, m. rotation: in-plane turn of the line from +-r_perp, rad.
-        success_probability: the release's estimate under the planning noise (NaN: none).
-        window: (lo, hi), s on the return segment's clock: the release times the release
-            solver chose from (from LEAD s before the last speed peak, never before the finger
-            delay, to the return's end), which a draw's own release time may use too.
-        tried: one line per candidate that failed, with the reason.
-        turn: the turned pose's name and angle (rad), None where it runs at the stop pose.
-    """
-
-    theta0: float
-    theta_d: float
-    segments: tuple[Segment, ...]
-    pivot: PivotEvent
-    length: float
-    rotation: float
-    success_probability: float
-    window: tuple[float, float]
-    tried: tuple[str, ...] = ()
-    turn: tuple[str, float] | None = None
-
-    @property
-    def release_index(self) -> int:
-        """The index in ``segments`` of the return, whose braking releases the object."""
-        return 1 if self.turn is None else 2
-
-    @property
-    def forcing(self):
-        """The return's forcing table (segment clock of the return)."""
-        return self.pivot.stop.forcing
-
-
-    def shifted(self, t0: float, segment: int) -> tuple[tuple[Segment, ...], PivotEvent]:
-        """The segments and the pivot moved ``t0`` s later on a plan's clock, the first being
-        segment number ``segment`` of that plan (the return ``segment + release_index``)."""
-        segs = tuple(dataclasses.replace(s, t_start=s.t_start + t0) for s in self.segments)
-        p = self.pivot
-        piv = dataclasses.replace(p, t_stop=p.t_stop + t0,
-                                  segment=int(segment) + self.release_index,
-                                  t_rest=None if p.t_rest is None else p.t_rest + t0)  # fmt: skip
-        return segs, piv
 
 
 def repivot_options(plan: Plan, *, noise=None) -> PlanOptions:
@@ -199,7 +146,8 @@ def _candidate(ctx: PlanningContext, q_stop, theta: float, length: float,
 
 
 def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
-                 rotations_deg=ROTATIONS_DEG, turns=(), longer=LONGER) -> Repivot:  # fmt: skip
+                 rotations_deg=ROTATIONS_DEG, turns=(), longer=LONGER,
+                 flick_angles=None) -> Repivot:  # fmt: skip
     """The likeliest re-pivot from the object at ``theta`` (rad) with the arm at rest at
     ``q_stop`` ((n,), rad) to ``ctx.scene.theta_d``; see the module docstring.
 
@@ -209,8 +157,11 @@ def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
     (:class:`~jaxpivot.task.pivot_pose.PivotTurn`, in order, at most
     ``repivot_turn.MAX_TURNS`` of them; :func:`jaxpivot.task.repivot_turn.stop_pose_turns`):
     the same re-pivot at the turned pose, between a turn and a turn back
-    (:mod:`jaxpivot.task.repivot_turn`). The likeliest of all wins. Raises
-    TaskInfeasibleError (every candidate's reason listed) when none plans.
+    (:mod:`jaxpivot.task.repivot_turn`). And the flicks at the stop pose
+    (:mod:`jaxpivot.task.flick`: one joint swung back by each of ``flick_angles`` rad and
+    forth; None: ``ctx.flick_angles``, the plan's ``ActionOptions.flick_angles``; empty:
+    none). The likeliest of all wins. Raises TaskInfeasibleError (every candidate's reason
+    listed) when none plans.
     """
     if not math.isfinite(float(theta)):
         raise InvalidInputError(f"a re-pivot needs a finite object angle (rad), got {theta!r}")
@@ -229,6 +180,7 @@ def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,
                                      longer))  # fmt: skip
             except (CandidateFailed, TaskInfeasibleError) as e:
                 tried.append(f"turned {math.degrees(turn.angle):.1f} deg ({turn.label}): {e}")
+    _flicks(ctx, q_stop, float(theta), flick_angles, found, tried)
     if not found:
         raise TaskInfeasibleError(f"no re-pivot from {math.degrees(theta):.2f} deg: "
                                   + "; ".join(tried))  # fmt: skip
@@ -251,6 +203,23 @@ def _lines(ctx, q_stop, theta: float, lengths, rotations_deg, found: list, tried
                     break  # the line was free but cannot land it: a turned one transmits less
 
 
+def _flicks(ctx, q_stop, theta: float, angles, found: list, tried: list) -> None:
+    """The likeliest flick at the stop pose into ``found`` (none where ``angles`` is empty);
+    its candidates' failures into ``tried``."""
+    from jaxpivot.task.flick import plan_flick
+
+    angles = ctx.flick_angles if angles is None else tuple(angles)
+    if not angles:
+        return
+    try:
+        best = plan_flick(ctx, q_stop, theta, angles=angles)
+    except TaskInfeasibleError as e:
+        tried.append(str(e))
+        return
+    found.append(dataclasses.replace(best, tried=()))
+    tried.extend(best.tried)
+
+
 def _likelihood(rp: Repivot) -> float:
     return float(np.nan_to_num(rp.success_probability, nan=-1.0))
 
@@ -263,7 +232,7 @@ def _turned(ctx: PlanningContext, q_stop, theta: float, turn, lengths, rotations
 
     motion = rt.turn_motion(ctx, q_stop, theta, turn)
     inner = plan_repivot(ctx, motion.q_turned, theta, lengths=lengths,
-                         rotations_deg=rotations_deg, longer=longer)  # fmt: skip
+                         rotations_deg=rotations_deg, longer=longer, flick_angles=())  # fmt: skip
     segs, piv = rt.turned_segments(ctx, motion, inner.segments, inner.pivot, theta)
     return dataclasses.replace(inner, segments=segs, pivot=piv,
                                turn=(motion.label, motion.angle))  # fmt: skip

@@ -1,0 +1,241 @@
+"""A flick: the pivot driven by one joint's swing at a rest pose, back and forth.
+
+At a rest pose ``q`` (a path's stop pose, or the stop pose after a pivot) with the object
+gripped at theta (rad, in the gripper), a flick moves one joint by ``angle`` rad (the
+*back-off*, gripped at d_hold) and back to ``q`` (the *return*); the fingers open during the
+return's braking, at the release (d, t_release) that the braking stop model lands on
+theta_d, chosen robustly under the noise model (:func:`jaxpivot.task.braking.pivot_with_braking`:
+forcing table, release window, hold and swing checks, the direction check of Algorithm 1).
+
+Why a joint. A line's braking drives the object by m r a_P: about 0.012 N m at Baxter's
+6 m/s^2 on exp1, so only a loose grip lets it slide, and the paper's ±0.5 mm finger error is
+then a large share of the Coulomb torque. A wrist joint whose axis lies near the rotation
+plane's normal brakes the gripper's own rotation at up to 110-125 rad/s^2: the object is
+driven by J Omega'_z as well (J = I + m r^2, :mod:`jaxpivot.pivot.forcing`), about 0.03 N m,
+and a tighter grip, less sensitive to the finger error, lands it (exp1 from 6 deg: the line's
+release 0.49, a flick of right_w0 by 0.5 rad 0.89, under ``NoiseModel.paper()``).
+
+The joints tried are the robot's ``FLICK_JOINTS`` best by |axis . z_plane| times the joint's
+acceleration limit; each with the angles ``FLICK_ANGLES`` in both directions (the direction
+check keeps the one that turns the object toward theta_d). The back-off only has to get
+there: where its time optimum would slip the grip, it runs slower (``SLOWER``). The likeliest
+candidate wins. Angles in rad, times in s; world = robot base frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from jaxpivot.errors import TaskInfeasibleError
+from jaxpivot.task._context import CandidateFailed, PlanningContext
+from jaxpivot.task.records import GripperEvent, Segment
+
+__all__ = ["FLICK_ANGLES", "FLICK_JOINTS", "RATIOS", "REFINE", "SLOWER", "first_shot_flick",
+           "flick_joints", "flick_path", "gripped_rest_to_rest", "plan_flick"]
+
+FLICK_ANGLES = (0.5,)  # rad of the back-off (exp1 from 6 deg, right_w0: 0.4 0.875, 0.5-1.2 0.895)
+FLICK_JOINTS = 3  # joints tried per flick
+RATIOS = (0.15, -0.15, 0.3, -0.3)  # a second joint's share of the likeliest single flick
+REFINE = 2  # screened candidates solved again on the plan's whole timing family
+SLOWER = (0.5, 0.3, 0.2)  # speed factors of a back-off whose time optimum slips the grip
+_ROWS = 41  # rows of a flick's joint path
+_MIN_AXIS = 0.3  # |axis . z_plane| below this: the joint hardly turns the rotation plane
+
+
+def flick_joints(robot, q, count: int = FLICK_JOINTS) -> list[int]:
+    """The ``count`` joints (indices) that turn the rotation plane fastest at ``q`` ((n,)
+    rad): ranked by |axis . z_plane| x acceleration limit, those with |axis . z_plane| of at
+    least 0.3 only."""
+    q = robot.check_q(q)
+    axes = robot.jacobian(q, point=robot.pivot_point)[3:]  # (3, n): joint axes, world
+    z = robot.plane_frame(q)[:3, 2]
+    share = np.abs(z @ axes)
+    score = share * np.asarray(robot.acceleration_limits, float)
+    order = [int(j) for j in np.argsort(-score, kind="stable") if share[j] >= _MIN_AXIS]
+    return order[:count]
+
+
+def flick_path(robot, q, joint: int, angle: float, rows: int = _ROWS, *,
+               second: int | None = None, ratio: float = 0.0) -> np.ndarray:  # fmt: skip
+    """The back-off's joint path ((rows, n) rad), a straight line in joint space: joint
+    ``joint`` from q[joint] to q[joint] + angle and, with ``second``, that joint by
+    ``ratio * angle`` with it; every other joint at ``q``. Raises CandidateFailed outside the
+    limits."""
+    q = robot.check_q(q)
+    step = np.zeros(q.shape)
+    step[joint] = float(angle)
+    if second is not None:
+        step[second] += float(ratio) * float(angle)
+    path = q[None] + np.linspace(0.0, 1.0, rows)[:, None] * step[None]
+    if not robot.in_limits(path[-1]):
+        raise CandidateFailed("leaves the joint limits")
+    return path
+
+
+def gripped_rest_to_rest(ctx: PlanningContext, path, theta: float, what: str = "back-off"):
+    """``path`` ((N, n) rad) timed rest to rest, the object gripped at d_hold at ``theta``
+    (rad) all along it: the time optimum, or that run ``SLOWER`` times as fast where it would
+    slip the grip; raises CandidateFailed (timing, or a slip at every speed)."""
+    from jaxpivot.pivot.stop import hold_margin
+    from jaxpivot.task._context import timed_path
+    from jaxpivot.task.braking import forcing_table
+    from jaxpivot.task.repivot_turn import _CARRY_DT
+    from jaxpivot.timing.servo_reserve import sped_up
+
+    rb = ctx.robot
+    traj = timed_path(ctx, path, 0.0, f"flick {what}", require=f"flick {what}: ")
+    margin = math.nan
+    for k in (1.0, *SLOWER):
+        run = traj if k == 1.0 else sped_up(traj, k)
+        carry = forcing_table(rb, run, 0.0, dt=_CARRY_DT)
+        margin = float(hold_margin(ctx.params, float(theta), float(rb.d_hold), carry))
+        if margin >= 0.0:
+            return run
+    raise CandidateFailed(f"the grip slips on the {what} even at {SLOWER[-1]:g} of its "
+                          f"speed ({-margin:.3g} N m short)")  # fmt: skip
+
+
+def _candidate(ctx: PlanningContext, q_stop, theta: float, joint: int, angle: float,
+               second: int | None = None, ratio: float = 0.0):  # fmt: skip
+    """The flick of ``joint`` by ``angle`` rad (``second`` by ``ratio`` times as much with it)
+    as a :class:`jaxpivot.task.repivot.Repivot` (length 0, rotation 0, ``flick`` set);
+    raises CandidateFailed."""
+    from jaxpivot.path.check import verify_path
+    from jaxpivot.task.braking import LEAD, pivot_with_braking
+    from jaxpivot.task.repivot_record import Repivot
+
+    rb = ctx.robot
+    path = flick_path(rb, q_stop, joint, angle, second=second, ratio=ratio)
+    bad = verify_path(rb, ctx.checker, path, object_angle=theta, max_step=1.0, stride=8)
+    if bad is not None:
+        raise CandidateFailed(f"collides {bad / (len(path) - 1):.2f} of its way")
+    traj = gripped_rest_to_rest(ctx, path, theta)
+    delay = float(rb.finger_delay)
+    back = Segment(traj, theta, path, False, delay,
+                   gripper_events=(GripperEvent(-delay, float(rb.d_hold), delay, "grip"),))
+    ret_path = path[::-1].copy()
+    ret_path[-1] = np.asarray(q_stop, float)  # exactly back at the rest pose
+    segs, pivs = pivot_with_braking(ctx, ret_path, theta, delay + back.duration, segment=1)
+    prob = pivs[0].action.success_probability
+    stop, T = pivs[0].stop, float(segs[0].duration)
+    lo = max(float(stop.braking[0]) - LEAD, delay, 0.0)
+    return Repivot(float(theta), float(ctx.scene.theta_d), (back, segs[0]), pivs[0], 0.0, 0.0,
+                   math.nan if prob is None else float(prob),
+                   (min(lo, float(stop.t_release)), T),
+                   flick=(_label(rb, joint, angle, second, ratio), float(angle)))  # fmt: skip
+
+
+def _label(robot, joint: int, angle: float, second: int | None, ratio: float) -> str:
+    """``right_w0`` or ``right_w0 + -0.2 right_w1`` (the second joint's share of the angle)."""
+    name = robot.joint_names[joint]
+    return name if second is None or ratio == 0.0 else \
+        f"{name} {ratio:+.2g}x {robot.joint_names[second]}"  # fmt: skip
+
+
+def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLES,
+               joints: int = FLICK_JOINTS):  # fmt: skip
+    """The likeliest flick from the object at ``theta`` (rad) with the arm at rest at
+    ``q_stop`` ((n,) rad) to ``ctx.scene.theta_d`` (see the module docstring), as a
+    :class:`jaxpivot.task.repivot.Repivot` whose ``tried`` lists the failed candidates.
+
+    The candidates are screened on the time optimum alone (one timing each); the ``REFINE``
+    likeliest are then solved on ``ctx``'s whole timing family (``ctx.speed_shares``,
+    ``brake_shares``), where it has more than the optimum, and the likeliest of those wins.
+
+    Raises:
+        TaskInfeasibleError: no candidate plans (every reason listed).
+    """
+    tried: list[str] = []
+    fast = dataclasses.replace(ctx, speed_shares=(1.0,), brake_shares=(1.0,), run_ups=())
+    found = _screen(fast, q_stop, float(theta), flick_joints(ctx.robot, q_stop, joints),
+                    angles, tried)  # fmt: skip
+    if not found:
+        raise TaskInfeasibleError(f"no flick from {math.degrees(theta):.2f} deg: "
+                                  + "; ".join(tried))  # fmt: skip
+    found.sort(key=lambda f: -_estimate(f[1]))
+    if (tuple(ctx.speed_shares), tuple(ctx.brake_shares), tuple(ctx.run_ups)) != \
+            ((1.0,), (1.0,), ()):  # fmt: skip
+        refined = []
+        for args, rp in found[:REFINE]:
+            try:
+                refined.append(_candidate(ctx, q_stop, float(theta), *args))
+            except CandidateFailed as e:
+                tried.append(f"flick {rp.flick[0]} {rp.flick[1]:+.2f} rad (timing family): {e}")
+                refined.append(rp)  # its time optimum still plans
+        best = max(refined, key=_estimate)
+    else:
+        best = found[0][1]
+    return dataclasses.replace(best, tried=tuple(tried))
+
+
+def _screen(ctx, q_stop, theta: float, ranked, angles, tried: list) -> list:
+    """[(candidate arguments, Repivot)] of every flick that plans: each ranked joint by each
+    angle both ways, then the likeliest single joint with each other one's ``RATIOS``."""
+    found = []
+
+    def attempt(j, angle, second=None, ratio=0.0) -> None:
+        try:
+            found.append(((j, angle, second, ratio),
+                          _candidate(ctx, q_stop, theta, j, angle, second, ratio)))  # fmt: skip
+        except CandidateFailed as e:
+            tried.append(f"flick {_label(ctx.robot, j, angle, second, ratio)} {angle:+.2f} "
+                         f"rad: {e}")  # fmt: skip
+
+    for j in ranked:
+        for a in angles:
+            for angle in (a, -a):
+                attempt(j, angle)
+    if found:
+        (j, angle, _, _), _ = max(found, key=lambda f: _estimate(f[1]))
+        for k in (k for k in ranked if k != j):
+            for ratio in RATIOS:
+                attempt(j, angle, k, ratio)
+    return found
+
+
+def _estimate(rp) -> float:
+    return float(np.nan_to_num(rp.success_probability, nan=-1.0))
+
+
+def first_shot_flick(ctx: PlanningContext, outcome):
+    """``outcome`` (a strategy's :class:`jaxpivot.task.strategies.Outcome`) with its pivot
+    made by a flick at its stop pose where that is likelier to land: the pivot segment then
+    carries the object to the stop pose (gripped at d_hold, timed rest to rest,
+    :func:`gripped_rest_to_rest`) and the flick's back-off and return follow it. Only a
+    braking plan whose single pivot ends its last segment, with ``ctx.flick_angles`` set
+    (``ActionOptions.flick_angles``); ``outcome`` as given otherwise, or
+    where no flick plans or none beats the path's own release. Each try is recorded in
+    ``ctx.attempts`` (strategy ``"flick"``: used, not_better or failed, with the reason)."""
+    from jaxpivot.task._context import StopModel
+    from jaxpivot.task.records import StrategyAttempt
+
+    if (outcome is None or not ctx.flick_angles or ctx.stop_model is not StopModel.BRAKING
+            or ctx.robot.d_hold is None
+            or len(outcome.pivots) != 1 or outcome.pivots[0].segment != len(outcome.segments) - 1):
+        return outcome  # fmt: skip
+    piv, seg = outcome.pivots[0], outcome.segments[-1]
+    base = f"{outcome.strategy} stop pose"
+    try:
+        carry_traj = gripped_rest_to_rest(ctx, seg.path, float(seg.object_angle), "carry")
+        flick = plan_flick(ctx, piv.q_stop, float(seg.object_angle), angles=ctx.flick_angles)
+    except (CandidateFailed, TaskInfeasibleError) as e:
+        ctx.attempts.append(StrategyAttempt("flick", base, ctx.seed, "failed", str(e)[:400]))
+        return outcome
+    p_path = float(np.nan_to_num(piv.action.success_probability, nan=-1.0))
+    p_flick = float(np.nan_to_num(flick.success_probability, nan=-1.0))
+    joint, angle = flick.flick
+    what = f"{joint} {angle:+.2f} rad: {p_flick:.3f} against the path's release {p_path:.3f}"
+    if not p_flick > p_path:
+        ctx.attempts.append(StrategyAttempt("flick", base, ctx.seed, "not_better", what))
+        return outcome
+    ctx.attempts.append(StrategyAttempt("flick", base, ctx.seed, "used", what))
+    carry = Segment(carry_traj, seg.object_angle, seg.path, False, seg.t_start)
+    t_end = seg.t_start + carry.duration
+    delay = float(ctx.robot.finger_delay)  # the flick's clock starts at its grip, delay early
+    segs, pivot = flick.shifted(t_end - delay, len(outcome.segments))
+    back = dataclasses.replace(segs[0], gripper_events=())  # carried at d_hold already
+    return outcome._replace(segments=[*outcome.segments[:-1], carry, back, *segs[1:]],
+                            pivots=[pivot])  # fmt: skip

@@ -1,0 +1,155 @@
+"""The flick (jaxpivot.task.flick): one joint's swing back and forth at a rest pose, the fingers
+opening during the return's braking; as exp1's first shot and as a re-pivot.
+
+* its joint path is a straight line in joint space that moves only the flicked joints;
+* the joints are ranked by how fast they turn the rotation plane;
+* a back-off whose time optimum would slip the grip runs slower, and holds;
+* an option, off by default (``ActionOptions.flick_angles``); with it exp1 pivots by a flick:
+  carry, back-off, return; one clock, exactly back at the stop pose, the attempt recorded, the
+  aim at theta_d, likelier than the path's own release;
+* an independent engine (MuJoCo, the full arm) lands it where the plan predicts, within the
+  effort limits;
+* a re-pivot tries flicks beside its lines, and none where ``flick_angles`` is empty.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from plans import default_plan
+
+from jaxpivot.errors import InvalidInputError, TaskInfeasibleError
+from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.task import flick as F
+from jaxpivot.task._context import CandidateFailed
+from jaxpivot.task.algorithm1 import context_from_options, plan_task
+from jaxpivot.task.options import ActionOptions, PlanOptions
+from jaxpivot.task.repivot import plan_repivot, repivot_context
+
+FLICKS = PlanOptions(action=ActionOptions(flick_angles=F.FLICK_ANGLES))
+
+
+@pytest.fixture(scope="module")
+def exp1():
+    plan = plan_task("exp1", options=FLICKS)
+    ctx = context_from_options("exp1", FLICKS)
+    return plan, ctx, np.asarray(plan.pivots[0].q_stop, float)
+
+
+def test_flicks_are_an_option_off_by_default():
+    plan = default_plan("exp1")
+    assert plan.pivots[0].segment == 0 and len(plan.segments) == 1
+    assert not [a for a in plan.attempts if a.strategy == "flick"]
+    assert plan.settings["options"]["action"]["flick_angles_rad"] == []
+    assert ActionOptions(flick_angles=[0.5]).flick_angles == (0.5,)
+    for bad in ((0.0,), (4.0,), ("a",), 0.5):
+        with pytest.raises(InvalidInputError, match="ActionOptions.flick_angles"):
+            ActionOptions(flick_angles=bad)
+
+
+def test_the_flick_path_moves_only_its_joints_on_a_straight_line(exp1):
+    _, ctx, q = exp1
+    rb = ctx.robot
+    w0, w1 = rb.joint_names.index("right_w0"), rb.joint_names.index("right_w1")
+    path = F.flick_path(rb, q, w0, -0.5, rows=11, second=w1, ratio=-0.3)
+    assert path.shape == (11, rb.nq)
+    np.testing.assert_array_equal(path[0], q)
+    step = np.zeros(rb.nq)
+    step[w0], step[w1] = -0.5, 0.15
+    np.testing.assert_allclose(path[-1], q + step, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(np.diff(path, axis=0), np.tile(step / 10, (10, 1)), atol=1e-15)
+    with pytest.raises(CandidateFailed, match="joint limits"):
+        F.flick_path(rb, q, w0, 10.0)
+
+
+def test_the_joints_are_ranked_by_how_fast_they_turn_the_plane(exp1):
+    _, ctx, q = exp1
+    rb = ctx.robot
+    axes = rb.jacobian(q, point=rb.pivot_point)[3:]
+    share = np.abs(rb.plane_frame(q)[:3, 2] @ axes)
+    score = share * rb.acceleration_limits
+    ranked = F.flick_joints(rb, q, count=rb.nq)
+    assert ranked and all(share[j] >= 0.3 for j in ranked)
+    assert [score[j] for j in ranked] == sorted((score[j] for j in ranked), reverse=True)
+    assert set(ranked) == {j for j in range(rb.nq) if share[j] >= 0.3}
+    assert rb.joint_names.index("right_w2") not in ranked  # it spins about the approach axis
+    assert F.flick_joints(rb, q) == ranked[:F.FLICK_JOINTS]
+
+
+def test_a_back_off_that_would_slip_the_grip_runs_slower_and_holds(exp1):
+    from jaxpivot.pivot.stop import hold_margin
+    from jaxpivot.task._context import timed_path
+    from jaxpivot.task.braking import forcing_table
+
+    _, ctx, q = exp1
+    rb = ctx.robot
+    theta = math.radians(6.0)
+    path = F.flick_path(rb, q, rb.joint_names.index("right_w1"), 0.5)
+    fastest = timed_path(ctx, path, 0.0, "test")
+    margin = float(hold_margin(ctx.params, theta, float(rb.d_hold),
+                               forcing_table(rb, fastest, 0.0)))
+    assert margin < 0.0  # the time optimum slips the grip (exp1: about 0.047 N m short)
+    run = F.gripped_rest_to_rest(ctx, path, theta)
+    assert run.duration > fastest.duration * 1.5  # slowed by one of SLOWER
+    held = float(hold_margin(ctx.params, theta, float(rb.d_hold),
+                             forcing_table(rb, run, 0.0, dt=5e-3)))
+    assert held >= 0.0
+    slippery = dataclasses.replace(ctx, params=ObjectParams.paper().replace(sigma_k=0.5))
+    with pytest.raises(CandidateFailed, match="slips on the back-off even at 0.2"):
+        F.gripped_rest_to_rest(slippery, path, theta)  # not even held at rest
+
+
+def test_exp1_pivots_by_a_flick_at_its_stop_pose(exp1):
+    plan, _, q = exp1
+    carry, back, ret = plan.segments
+    piv = plan.pivots[0]
+    assert piv.segment == 2 and piv.stop is not None
+    assert not carry.ends_with_pivot and not back.ends_with_pivot and ret.ends_with_pivot
+    assert carry.gripper_events == () and back.gripper_events == ()  # carried at d_hold
+    assert [e.what for e in ret.gripper_events] == ["release"]
+    for a, b in ((carry, back), (back, ret)):  # one clock, no gap
+        assert b.t_start == pytest.approx(a.t_start + a.duration, abs=1e-12)
+    np.testing.assert_array_equal(ret.path[-1], carry.path[-1])  # exactly back at the stop
+    np.testing.assert_array_equal(piv.q_stop, carry.path[-1])
+    np.testing.assert_allclose(back.path[::-1], ret.path, atol=1e-15)
+    moved = np.nonzero(np.ptp(back.path, axis=0) > 0)[0]
+    assert 1 <= len(moved) <= 2  # one joint, or one with a second's share
+    (used,) = [a for a in plan.attempts if a.strategy == "flick"]
+    assert used.status == "used"
+    p_flick, p_path = (float(x) for x in used.reason.split(": ")[1].split(" against the path's "
+                                                                        "release "))
+    assert p_flick == pytest.approx(piv.action.success_probability, abs=5e-4)
+    assert p_flick > p_path + 0.2  # exp1: 0.93 against 0.50
+    assert abs(piv.theta_f - piv.theta_d) <= 0.05 / 4  # the nominal aim, delta / 4
+
+
+def test_mujoco_lands_the_flick_where_the_plan_predicts(exp1):
+    pytest.importorskip("mujoco")
+    from jaxpivot.sim.mujoco_replay import replay
+
+    plan, _, _ = exp1
+    (p,) = replay(plan).pivots
+    assert abs(p.theta_f - p.theta_f_predicted) <= math.radians(0.3)
+    assert abs(p.theta_f - plan.pivots[0].theta_d) <= math.radians(1.0)
+    assert p.slip <= math.radians(0.05)  # the carry and the back-off hold it
+    assert max(p.torque_ratio) <= 1.0
+
+
+def test_a_repivot_tries_flicks_beside_its_lines(exp1):
+    plan, _, q = exp1
+    ctx = repivot_context(plan)
+    theta = math.radians(3.0)
+    best = plan_repivot(ctx, q, theta)
+    lines = plan_repivot(ctx, q, theta, flick_angles=())
+    assert lines.flick is None and lines.length > 0
+    flicks = F.plan_flick(ctx, q, theta)
+    assert flicks.flick is not None and flicks.length == 0.0
+    assert best.success_probability == pytest.approx(
+        max(lines.success_probability, flicks.success_probability), abs=1e-12)
+    back, ret = flicks.segments
+    assert [e.what for e in back.gripper_events] == ["grip"]  # the fingers were open
+    with pytest.raises(TaskInfeasibleError, match="no flick"):
+        F.plan_flick(ctx, q, theta, angles=(20.0,))  # every one leaves the joint limits
