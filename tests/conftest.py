@@ -39,10 +39,12 @@ def pytest_collection_modifyitems(config, items):
 @pytest.fixture
 def scripted_planner(monkeypatch):
     """``install(script)``: path planning, Algorithm 2 and the split inside the strategies
-    replaced by ``script.plan``, ``script.pivot`` and ``script.split`` (returns the script)."""
-    from jaxpivot.task import strategies
+    replaced by ``script.plan``, ``script.pivot`` and ``script.split`` (returns the script);
+    the flick that may replace a pivot (part of the pivot's planning) is left out."""
+    from jaxpivot.task import algorithm1, strategies
 
     def install(script):
+        monkeypatch.setattr(algorithm1, "first_shot_flick", lambda ctx, outcome: outcome)
         monkeypatch.setattr(strategies, "plan_segment_path", script.plan)
         monkeypatch.setattr(strategies, "_pivot_at_end", script.pivot)
         monkeypatch.setattr(strategies, "_split", script.split)

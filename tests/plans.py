@@ -36,3 +36,16 @@ def use_default_plans(monkeypatch) -> list:
 
     monkeypatch.setattr(algorithm1, "plan_task", planner)
     return asked
+
+
+@functools.cache
+def line_plan(name: str):
+    """``plan_task(name)`` without the flick (``ActionOptions.flick_angles=()``): the path's
+    own release at its end, one segment on exp1, whose physics (its creep, its servo lag, its
+    overshoots at the stop pose) some tests describe; planned on first use."""
+    if name not in SCENES:
+        raise ValueError(f"line_plan: a shipped scene name ({', '.join(SCENES)}), got {name!r}")
+    from jaxpivot.task.options import ActionOptions, PlanOptions
+
+    return _plan_task(name, options=PlanOptions(action=ActionOptions(flick_angles=())))
+

@@ -19,7 +19,7 @@ EXPECT = {
     "success_region.py": (["% of the (d, omega0) grid lands within 3 deg", "wrote"],
                           ["success_region.png"]),
     "fit_and_plan.py": (["mu = ", "sigma_k = ", "exp2 with the fitted object"], []),
-    "plan_script.py": (["waypoint plan", "(wanted 10.0)", "wrote 3 files"],
+    "plan_script.py": (["waypoint plan", "(wanted 10.0)", "files to out/plan_script"],
                        ["out/plan_script/plan.json", "out/plan_script/trajectory_0.json"]),
     "custom_robot.py": (["panda: 7 joints panda_joint1 .. panda_joint7", "plan for the Panda",
                          "-> 0.00 deg (wanted 0.0)"],

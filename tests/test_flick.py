@@ -4,7 +4,7 @@ opening during the return's braking; as exp1's first shot and as a re-pivot.
 * its joint path is a straight line in joint space that moves only the flicked joints;
 * the joints are ranked by how fast they turn the rotation plane;
 * a back-off whose time optimum would slip the grip runs slower, and holds;
-* an option, off by default (``ActionOptions.flick_angles``); with it exp1 pivots by a flick:
+* on by default (``ActionOptions.flick_angles``; empty: off); exp1 pivots by a flick:
   carry, back-off, return; one clock, exactly back at the stop pose, the attempt recorded, the
   aim at theta_d, likelier than the path's own release;
 * an independent engine (MuJoCo, the full arm) lands it where the plan predicts, within the
@@ -29,21 +29,21 @@ from jaxpivot.task.algorithm1 import context_from_options, plan_task
 from jaxpivot.task.options import ActionOptions, PlanOptions
 from jaxpivot.task.repivot import plan_repivot, repivot_context
 
-FLICKS = PlanOptions(action=ActionOptions(flick_angles=F.FLICK_ANGLES))
-
 
 @pytest.fixture(scope="module")
 def exp1():
-    plan = plan_task("exp1", options=FLICKS)
-    ctx = context_from_options("exp1", FLICKS)
+    plan = default_plan("exp1")
+    ctx = context_from_options("exp1", PlanOptions())
     return plan, ctx, np.asarray(plan.pivots[0].q_stop, float)
 
 
-def test_flicks_are_an_option_off_by_default():
-    plan = default_plan("exp1")
-    assert plan.pivots[0].segment == 0 and len(plan.segments) == 1
-    assert not [a for a in plan.attempts if a.strategy == "flick"]
-    assert plan.settings["options"]["action"]["flick_angles_rad"] == []
+def test_flicks_are_on_by_default_and_an_option(exp1):
+    plan, ctx, _ = exp1
+    assert ctx.flick_angles == F.FLICK_ANGLES
+    assert plan.settings["options"]["action"]["flick_angles_rad"] == list(F.FLICK_ANGLES)
+    off = plan_task("exp1", options=PlanOptions(action=ActionOptions(flick_angles=())))
+    assert off.pivots[0].segment == 0 and len(off.segments) == 1
+    assert not [a for a in off.attempts if a.strategy == "flick"]
     assert ActionOptions(flick_angles=[0.5]).flick_angles == (0.5,)
     for bad in ((0.0,), (4.0,), ("a",), 0.5):
         with pytest.raises(InvalidInputError, match="ActionOptions.flick_angles"):

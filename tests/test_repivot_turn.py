@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from plans import default_plan
+from plans import line_plan
 from segment_checks import rest_to_rest_within_limits
 
 from jaxpivot.action.noise import NoiseModel
@@ -26,7 +26,7 @@ OVER = math.radians(-4.0)  # exp1's object read 4 deg past theta_d = 0 (below th
 
 @pytest.fixture(scope="module")
 def exp1():
-    plan = default_plan("exp1")
+    plan = line_plan("exp1")  # and its re-pivots: lines only (a flick lifts it at the stop)
     ctx = repivot_context(plan)
     q = np.asarray(plan.pivots[-1].q_stop, float)
     return plan, ctx, q, plan_repivot(ctx, q, OVER, turns=stop_pose_turns(ctx, q))
@@ -90,7 +90,7 @@ def test_the_extended_plan_carries_the_turned_repivot(exp1):
 def test_the_full_strategy_recovers_exp1s_overshoots():
     """At the defaults exp1's misses past theta_d are corrected now (they were not at all:
     66.6 % in all): most of the runs that miss in one shot land after at most two re-pivots."""
-    plan = default_plan("exp1")
+    plan = line_plan("exp1")  # the line release, whose overshoots these are
     res = simulate(plan, NoiseModel.paper(), n=400, seed=7, corrective=True)
     rec = res.record
     over = (rec["theta_f_first"] - plan.pivots[-1].theta_d) < -plan.delta

@@ -46,7 +46,7 @@ def plan_dir(tmp_path_factory):
     from jaxpivot.cli.app import main
 
     out = tmp_path_factory.mktemp("replay") / "exp1"
-    assert main(["plan", "exp1", "--out", str(out), "--no-figures"]) == 0
+    assert main(["plan", "exp1", "--out", str(out), "--no-figures", "--no-flick"]) == 0
     return out
 
 

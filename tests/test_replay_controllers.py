@@ -29,7 +29,7 @@ def plan_dir(tmp_path_factory):
     from jaxpivot.cli.app import main
 
     out = tmp_path_factory.mktemp("replay_ctl") / "exp1"
-    assert main(["plan", "exp1", "--out", str(out), "--no-figures"]) == 0
+    assert main(["plan", "exp1", "--out", str(out), "--no-figures", "--no-flick"]) == 0
     return out
 
 
@@ -253,7 +253,7 @@ def test_a_plan_for_a_servo_lands_where_it_predicts_under_that_servo(plan_dir, s
     monkeypatch.setattr(robot_mod, "_SHARED", {})
     out = tmp_path / "servo_plan"
     scene = robots / "baxter" / "scenes" / "exp1.toml"
-    assert main(["plan", str(scene), "--out", str(out), "--no-figures"]) == 0
+    assert main(["plan", str(scene), "--out", str(out), "--no-figures", "--no-flick"]) == 0
     rep = replay(out)
     assert rep.controller.startswith("servo Kp 3000")
     assert abs(servo3000.pivots[0].prediction_error) > math.radians(0.5)

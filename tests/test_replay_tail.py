@@ -11,7 +11,7 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")  # installed by `make test` (the mujoco extra)
 
-from plans import default_plan  # noqa: E402
+from plans import default_plan, line_plan  # noqa: E402
 from swing_cases import random_swings  # noqa: E402
 
 from jaxpivot.action.noise import NoiseModel  # noqa: E402
@@ -127,7 +127,7 @@ def plans(tmp_path_factory):
 
     out = {}
     for name in ("exp1", "exp2", "exp3"):
-        plan = default_plan(name)
+        plan = line_plan(name)  # exp1's line release creeps; its flick does not
         scene = plan.scene_data
         folder = tmp_path_factory.mktemp("tail") / name
         write_plan(plan, shared_robot(scene.robot, scene.arm), folder, figures=False)

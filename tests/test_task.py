@@ -236,7 +236,8 @@ def test_cli_plan_writes_files(tmp_path):
     names = {p.name for p in out.iterdir()}
     assert {"plan.json", "trajectory_0.json", "trajectory_0.csv", "joints.png", "speed.png",
             "swing.png"} <= names  # fmt: skip
-    data = json.loads((out / "trajectory_0.json").read_text())
+    k = json.loads((out / "plan.json").read_text())["pivots"][0]["segment"]  # exp1: 2, a flick
+    data = json.loads((out / f"trajectory_{k}.json").read_text())
     assert data["final_velocity_nonzero"] is False  # the braking stop model ends at rest
     assert data["gripper_events"][0]["what"] == "release"
 
@@ -292,10 +293,13 @@ def test_planner_stages_on_the_progress_bar(plans, monkeypatch):
                      "done: direct"]  # fmt: skip
     # the braking stop model: the rest-to-rest timing, the family of release speeds, a
     # screened release on each of its three members, then the chosen one's in full
+    # then the flick at the stop pose (its carry, each candidate's back-off and release)
     _, notes = _record_stages(monkeypatch, "exp1")
-    assert notes == ["start and goal (IK)", "direct", "direct: path",
-                     "direct: timing (rest to rest)", "direct: timing (release speeds)",
-                     *["direct: release (screen)"] * 3, "direct: release", "done: direct"]
+    assert notes[:9] == ["start and goal (IK)", "direct", "direct: path",
+                         "direct: timing (rest to rest)", "direct: timing (release speeds)",
+                         *["direct: release (screen)"] * 3, "direct: release"]
+    assert notes[9] == "direct: flick carry" and "direct: flick back-off" in notes
+    assert notes[-1] == "done: direct"
     # exp3: direct and waypoints fail, then each split candidate P_i and the last segment
     plan, notes = _record_stages(monkeypatch, "exp3", stop_model="paper")
     assert plan.strategy == "split" and plan.pivot.d == plans["exp3"].pivot.d

@@ -43,9 +43,12 @@ def robot():
 @pytest.fixture(scope="module")
 def plan():
     from jaxpivot.task.algorithm1 import plan_task
+    from jaxpivot.task.options import ActionOptions, PlanOptions
     from jaxpivot.task.scene import load_scene
 
-    return plan_task(load_scene("exp1"))
+    # exp1 pivoting at the end of its one segment (no flick: tests/test_flick.py draws one)
+    return plan_task(load_scene("exp1"), options=PlanOptions(action=ActionOptions(
+        flick_angles=())))
 
 
 @pytest.fixture(scope="module")

@@ -60,11 +60,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="let the release aim up to this far short of theta_d (deg, 0 to 90; "
                    "default 0 = off; braking stop model only): a first shot for the full "
                    "strategy, which a corrective re-pivot finishes")
-    p.add_argument("--flick", action="store_true",
-                   help="also try a flick at the stop pose (one wrist joint swung back and "
-                   "forth, the release in its braking; braking stop model only) in place of "
-                   "the path's release where likelier, and beside each re-pivot's lines "
-                   "(off by default; exp1's simulated single shot 49 -> 92 %%)")
+    p.add_argument("--no-flick", action="store_true",
+                   help="do not try a flick at the stop pose (one wrist joint swung back and "
+                   "forth, the release in its braking; braking stop model only), which "
+                   "replaces the path's release where likelier and stands beside each "
+                   "re-pivot's lines (on by default; exp1's simulated single shot 49 -> 90 %%)")
     p.add_argument("--repivot-from-deg", type=float, action="append", default=None,
                    metavar="DEG",
                    help="append a corrective re-pivot from the object read at DEG after the "
@@ -163,10 +163,8 @@ def plan_options(args):
     action = given(method=args.method, finger_distances=args.finger_distances)
     if args.undershoot_deg is not None:
         action["undershoot"] = _deg_in(args.undershoot_deg, "--undershoot-deg")
-    if args.flick:
-        from jaxpivot.task.flick import FLICK_ANGLES
-
-        action["flick_angles"] = FLICK_ANGLES
+    if args.no_flick:
+        action["flick_angles"] = ()
     return PlanOptions(StrategyOptions(**strategy), ActionOptions(**action),
                        **given(stop_model=args.stop_model))
 

@@ -48,7 +48,7 @@ from jaxpivot.task._context import (
 )
 from jaxpivot.task._keywords import options_from_keywords
 from jaxpivot.task.choices import FingerDistances, check_roll, parse_choice
-from jaxpivot.task.flick import first_shot_flick
+from jaxpivot.task.flick import FLICK_ANGLES, first_shot_flick
 from jaxpivot.task.options import SHORT_WEIGHT, TORQUE_RESERVE, PlanOptions, TimingOptions
 from jaxpivot.task.records import Plan, Segment, StrategyAttempt, WaypointAttempt
 from jaxpivot.task.roll import try_rolls
@@ -275,7 +275,7 @@ def context_from_options(scene, opts: PlanOptions, *, robot=None, params=None,
     ctx.speed_shares = check_shares(ctx.action_options.pop("speed_shares", DEFAULT_SHARES))
     ctx.brake_shares = check_brakes(ctx.action_options.pop("brake_shares", DEFAULT_BRAKES))
     ctx.run_ups = check_run_ups(ctx.action_options.pop("run_up", DEFAULT_RUN_UPS))
-    ctx.flick_angles = tuple(ctx.action_options.pop("flick_angles", ()))
+    ctx.flick_angles = tuple(ctx.action_options.pop("flick_angles", FLICK_ANGLES))
     return ctx
 
 

@@ -33,13 +33,20 @@ from jaxpivot.errors import TaskInfeasibleError
 from jaxpivot.task._context import CandidateFailed, PlanningContext
 from jaxpivot.task.records import GripperEvent, Segment
 
-__all__ = ["FLICK_ANGLES", "FLICK_JOINTS", "RATIOS", "REFINE", "SLOWER", "first_shot_flick",
-           "flick_joints", "flick_path", "gripped_rest_to_rest", "plan_flick"]
+__all__ = ["FLICK_ANGLES", "FLICK_JOINTS", "FLICK_RESERVE", "MARGINS", "RATIOS", "REFINE",
+           "SLOWER", "first_shot_flick", "flick_joints", "flick_path", "gripped_rest_to_rest",
+           "plan_flick"]
 
 FLICK_ANGLES = (0.5,)  # rad of the back-off (exp1 from 6 deg, right_w0: 0.4 0.875, 0.5-1.2 0.895)
 FLICK_JOINTS = 3  # joints tried per flick
 RATIOS = (0.15, -0.15, 0.3, -0.3)  # a second joint's share of the likeliest single flick
 REFINE = 2  # screened candidates solved again on the plan's whole timing family
+MARGINS = (0.1, 0.05)  # how far short of the estimate to beat the pairs, the refinement stop
+# the share of the effort limits a flick is timed within (the plan's other motions: 0.95): a
+# flick brakes at its wrist's torque limit, and the paper's speed error (5 %) 3 sigma fast asks
+# 1.15^2 = 1.32 times its inertial torques (timed at 0.95, 5 % of exp1's MuJoCo replays exceeded
+# a limit; the line plans' largest demand is 0.37-0.75)
+FLICK_RESERVE = 0.75
 SLOWER = (0.5, 0.3, 0.2)  # speed factors of a back-off whose time optimum slips the grip
 _ROWS = 41  # rows of a flick's joint path
 _MIN_AXIS = 0.3  # |axis . z_plane| below this: the joint hardly turns the rotation plane
@@ -136,7 +143,7 @@ def _label(robot, joint: int, angle: float, second: int | None, ratio: float) ->
 
 
 def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLES,
-               joints: int = FLICK_JOINTS):  # fmt: skip
+               joints: int = FLICK_JOINTS, to_beat: float = -1.0):  # fmt: skip
     """The likeliest flick from the object at ``theta`` (rad) with the arm at rest at
     ``q_stop`` ((n,) rad) to ``ctx.scene.theta_d`` (see the module docstring), as a
     :class:`jaxpivot.task.repivot.Repivot` whose ``tried`` lists the failed candidates.
@@ -144,20 +151,25 @@ def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLE
     The candidates are screened on the time optimum alone (one timing each); the ``REFINE``
     likeliest are then solved on ``ctx``'s whole timing family (``ctx.speed_shares``,
     ``brake_shares``), where it has more than the optimum, and the likeliest of those wins.
+    ``to_beat``: the success estimate the caller already has (a path's own release): where
+    the likeliest single joint falls more than ``MARGINS[0]`` short of it the second joints'
+    shares are not tried, and where the likeliest screened flick falls ``MARGINS[1]`` short
+    it is not refined (what they gained on exp1: +0.04, +0.02).
 
     Raises:
         TaskInfeasibleError: no candidate plans (every reason listed).
     """
     tried: list[str] = []
+    ctx = _reserved(ctx)
     fast = dataclasses.replace(ctx, speed_shares=(1.0,), brake_shares=(1.0,), run_ups=())
     found = _screen(fast, q_stop, float(theta), flick_joints(ctx.robot, q_stop, joints),
-                    angles, tried)  # fmt: skip
+                    angles, tried, to_beat - MARGINS[0])  # fmt: skip
     if not found:
         raise TaskInfeasibleError(f"no flick from {math.degrees(theta):.2f} deg: "
                                   + "; ".join(tried))  # fmt: skip
     found.sort(key=lambda f: -_estimate(f[1]))
-    if (tuple(ctx.speed_shares), tuple(ctx.brake_shares), tuple(ctx.run_ups)) != \
-            ((1.0,), (1.0,), ()):  # fmt: skip
+    family = (tuple(ctx.speed_shares), tuple(ctx.brake_shares), tuple(ctx.run_ups))
+    if family != ((1.0,), (1.0,), ()) and _estimate(found[0][1]) >= to_beat - MARGINS[1]:
         refined = []
         for args, rp in found[:REFINE]:
             try:
@@ -171,9 +183,22 @@ def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLE
     return dataclasses.replace(best, tried=tuple(tried))
 
 
-def _screen(ctx, q_stop, theta: float, ranked, angles, tried: list) -> list:
+def _reserved(ctx: PlanningContext) -> PlanningContext:
+    """``ctx`` with its timing's torque limits at ``FLICK_RESERVE`` of the effort limits
+    (unchanged where the timing has none)."""
+    limits = ctx.timing_options.get("torque_limits")
+    if limits is None:
+        return ctx
+    reserve = FLICK_RESERVE * np.asarray(ctx.robot.effort_limits, float)
+    timing = {**ctx.timing_options, "torque_limits": np.minimum(np.asarray(limits), reserve)}
+    return dataclasses.replace(ctx, timing_options=timing)
+
+
+def _screen(ctx, q_stop, theta: float, ranked, angles, tried: list,
+            pairs_from: float = -1.0) -> list:  # fmt: skip
     """[(candidate arguments, Repivot)] of every flick that plans: each ranked joint by each
-    angle both ways, then the likeliest single joint with each other one's ``RATIOS``."""
+    angle both ways, then (where the likeliest of those reaches ``pairs_from``) that joint
+    with each other one's ``RATIOS``."""
     found = []
 
     def attempt(j, angle, second=None, ratio=0.0) -> None:
@@ -188,7 +213,7 @@ def _screen(ctx, q_stop, theta: float, ranked, angles, tried: list) -> list:
         for a in angles:
             for angle in (a, -a):
                 attempt(j, angle)
-    if found:
+    if found and max(_estimate(f[1]) for f in found) >= pairs_from:
         (j, angle, _, _), _ = max(found, key=lambda f: _estimate(f[1]))
         for k in (k for k in ranked if k != j):
             for ratio in RATIOS:
@@ -218,13 +243,14 @@ def first_shot_flick(ctx: PlanningContext, outcome):
         return outcome  # fmt: skip
     piv, seg = outcome.pivots[0], outcome.segments[-1]
     base = f"{outcome.strategy} stop pose"
+    p_path = float(np.nan_to_num(piv.action.success_probability, nan=-1.0))
     try:
         carry_traj = gripped_rest_to_rest(ctx, seg.path, float(seg.object_angle), "carry")
-        flick = plan_flick(ctx, piv.q_stop, float(seg.object_angle), angles=ctx.flick_angles)
+        flick = plan_flick(ctx, piv.q_stop, float(seg.object_angle), angles=ctx.flick_angles,
+                           to_beat=p_path)  # fmt: skip
     except (CandidateFailed, TaskInfeasibleError) as e:
         ctx.attempts.append(StrategyAttempt("flick", base, ctx.seed, "failed", str(e)[:400]))
         return outcome
-    p_path = float(np.nan_to_num(piv.action.success_probability, nan=-1.0))
     p_flick = float(np.nan_to_num(flick.success_probability, nan=-1.0))
     joint, angle = flick.flick
     what = f"{joint} {angle:+.2f} rad: {p_flick:.3f} against the path's release {p_path:.3f}"

@@ -47,6 +47,7 @@ from jaxpivot.task.choices import (
     WaypointRetry,
     parse_choice,
 )
+from jaxpivot.task.flick import FLICK_ANGLES
 from jaxpivot.task.runup import MAX_RUN_UP, check_run_ups
 from jaxpivot.timing.release_family import (
     DEFAULT_BRAKES,
@@ -143,11 +144,6 @@ class ActionOptions(OptionRecord):
         run_up: back-off lengths, m, each in (0, 0.5], of the longer run-ups tried where the
             likeliest release wants the time optimum's full speed (default none,
             :mod:`jaxpivot.task.runup`).
-        flick_angles: back-off angles, rad, each in (0, pi], of the flicks tried
-            (:mod:`jaxpivot.task.flick`: one joint swung back and forth at the stop pose, the
-            release in its braking) in place of the path's own release where likelier, and
-            beside every re-pivot's lines (default none: off; ``FLICK_ANGLES`` = (0.5,) turns
-            them on; exp1's single shot 48.9 % -> 92.1 %, benchmarks/RESULTS.md).
         noise: the robust choice's :class:`~jaxpivot.action.noise.NoiseModel` (None: the
             paper's; the instantaneous stop models fold the direction error into it per stop).
         n_samples, n_times, n_candidates, n_d: the solver's budgets, integers >= 1 (None: the
@@ -161,6 +157,11 @@ class ActionOptions(OptionRecord):
             action, rad/s > 0 (None: the scene's ``omega_max``); it replaces the scene's.
         extra: other keywords for the solver, passed through as given (a method's own options,
             or a release option this record does not name).
+        flick_angles: back-off angles, rad, each in (0, pi], of the flicks tried
+            (:mod:`jaxpivot.task.flick`: one joint swung back and forth at the stop pose, the
+            release in its braking) in place of the path's own release where likelier, and
+            beside every re-pivot's lines (default ``FLICK_ANGLES`` = (0.5,); empty: none;
+            exp1's single shot 48.9 % -> 90.0 %, benchmarks/RESULTS.md).
     """
 
     method: str | None = None
@@ -170,7 +171,6 @@ class ActionOptions(OptionRecord):
     speed_shares: tuple[float, ...] = DEFAULT_SHARES
     brake_shares: tuple[float, ...] = DEFAULT_BRAKES
     run_up: tuple[float, ...] = dataclasses.field(default=(), metadata=_unit("m"))
-    flick_angles: tuple[float, ...] = dataclasses.field(default=(), metadata=_unit("rad"))
     noise: NoiseModel | None = None
     n_samples: int | None = None
     n_times: int | None = None
@@ -181,6 +181,8 @@ class ActionOptions(OptionRecord):
     d_set: tuple[float, ...] | None = dataclasses.field(default=None, metadata=_unit("m"))
     omega_max: float | None = dataclasses.field(default=None, metadata=_unit("rad_per_s"))
     extra: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    flick_angles: tuple[float, ...] = dataclasses.field(default=FLICK_ANGLES,
+                                                        metadata=_unit("rad"))
 
     def __post_init__(self) -> None:
         from jaxpivot.action.methods import METHODS
