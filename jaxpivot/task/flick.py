@@ -40,7 +40,7 @@ __all__ = ["FLICK_ANGLES", "FLICK_JOINTS", "FLICK_RESERVE", "MARGINS", "RATIOS",
 FLICK_ANGLES = (0.5,)  # rad of the back-off (exp1 from 6 deg, right_w0: 0.4 0.875, 0.5-1.2 0.895)
 FLICK_JOINTS = 3  # joints tried per flick
 RATIOS = (0.15, -0.15, 0.3, -0.3)  # a second joint's share of the likeliest single flick
-REFINE = 2  # screened candidates solved again on the plan's whole timing family
+REFINE = 1  # screened candidates solved again on the plan's whole timing family
 MARGINS = (0.1, 0.05)  # how far short of the estimate to beat the pairs, the refinement stop
 # the share of the effort limits a flick is timed within (the plan's other motions: 0.95): a
 # flick brakes at its wrist's torque limit, and the paper's speed error (5 %) 3 sigma fast asks
