@@ -124,6 +124,9 @@ def test_exp1_pivots_by_a_flick_at_its_stop_pose(exp1):
     assert p_flick == pytest.approx(piv.action.success_probability, abs=5e-4)
     assert p_flick > p_path + 0.2  # exp1: 0.93 against 0.50
     assert abs(piv.theta_f - piv.theta_d) <= 0.05 / 4  # the nominal aim, delta / 4
+    from jaxpivot.cli.plan import format_plan
+
+    assert f"  pivot by a flick at the direct stop pose: {used.reason}" in format_plan(plan)
 
 
 def test_mujoco_lands_the_flick_where_the_plan_predicts(exp1):

@@ -240,6 +240,8 @@ def format_plan(plan, seconds: float | None = None) -> str:
             axis = ", ".join(f(v, "+.3f") for v in a.turn_axis)
             lines.append(f"  pivot pose: {a.base} about ({axis}): g_p = {f(a.g_p, '.3f')} "
                          f"m/s^2, alpha = {f(math.degrees(a.alpha), '.1f')} deg; {a.reason}")
+        if getattr(a, "strategy", "") == "flick" and a.status == "used":  # (task.flick)
+            lines.append(f"  pivot by a flick at the {a.base}: {a.reason}")
     for fb in plan.fallbacks:
         lines.append(f"  fallback: {_shortened(fb)}")
     if seconds is not None:
