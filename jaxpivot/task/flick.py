@@ -143,7 +143,8 @@ def _label(robot, joint: int, angle: float, second: int | None, ratio: float) ->
 
 
 def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLES,
-               joints: int = FLICK_JOINTS, to_beat: float = -1.0):  # fmt: skip
+               joints: int = FLICK_JOINTS, to_beat: float = -1.0,
+               pairs: bool = True):  # fmt: skip
     """The likeliest flick from the object at ``theta`` (rad) with the arm at rest at
     ``q_stop`` ((n,) rad) to ``ctx.scene.theta_d`` (see the module docstring), as a
     :class:`jaxpivot.task.repivot.Repivot` whose ``tried`` lists the failed candidates.
@@ -154,7 +155,8 @@ def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLE
     ``to_beat``: the success estimate the caller already has (a path's own release): where
     the likeliest single joint falls more than ``MARGINS[0]`` short of it the second joints'
     shares are not tried, and where the likeliest screened flick falls ``MARGINS[1]`` short
-    it is not refined (what they gained on exp1: +0.04, +0.02).
+    it is not refined (what they gained on exp1: +0.04, +0.02). ``pairs`` False: single
+    joints only (a re-pivot's: :func:`jaxpivot.task.repivot.plan_repivot`).
 
     Raises:
         TaskInfeasibleError: no candidate plans (every reason listed).
@@ -163,7 +165,7 @@ def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLE
     ctx = _reserved(ctx)
     fast = dataclasses.replace(ctx, speed_shares=(1.0,), brake_shares=(1.0,), run_ups=())
     found = _screen(fast, q_stop, float(theta), flick_joints(ctx.robot, q_stop, joints),
-                    angles, tried, to_beat - MARGINS[0])  # fmt: skip
+                    angles, tried, to_beat - MARGINS[0] if pairs else math.inf)  # fmt: skip
     if not found:
         raise TaskInfeasibleError(f"no flick from {math.degrees(theta):.2f} deg: "
                                   + "; ".join(tried))  # fmt: skip

@@ -204,15 +204,17 @@ def _lines(ctx, q_stop, theta: float, lengths, rotations_deg, found: list, tried
 
 
 def _flicks(ctx, q_stop, theta: float, angles, found: list, tried: list) -> None:
-    """The likeliest flick at the stop pose into ``found`` (none where ``angles`` is empty);
-    its candidates' failures into ``tried``."""
+    """The likeliest single-joint flick at the stop pose into ``found`` (none where ``angles``
+    is empty); its candidates' failures into ``tried``. (Two joints' flicks as well doubled the
+    full strategy's planning: exp1 97.4 %, exp2 97.2 %, exp3 98.2 %, against 97.8, 97.2 and
+    97.0 % with single joints, n = 1000, seed 321.)"""
     from jaxpivot.task.flick import plan_flick
 
     angles = ctx.flick_angles if angles is None else tuple(angles)
     if not angles:
         return
     try:
-        best = plan_flick(ctx, q_stop, theta, angles=angles)
+        best = plan_flick(ctx, q_stop, theta, angles=angles, pairs=False)
     except TaskInfeasibleError as e:
         tried.append(str(e))
         return
