@@ -148,11 +148,13 @@ def test_a_repivot_tries_flicks_beside_its_lines(exp1):
     best = plan_repivot(ctx, q, theta)
     lines = plan_repivot(ctx, q, theta, flick_angles=())
     assert lines.flick is None and lines.length > 0
-    flicks = F.plan_flick(ctx, q, theta)
+    flicks = F.plan_flick(ctx, q, theta, pairs=False)  # a re-pivot tries single joints
     assert flicks.flick is not None and flicks.length == 0.0
     assert best.success_probability == pytest.approx(
         max(lines.success_probability, flicks.success_probability), abs=1e-12)
     back, ret = flicks.segments
     assert [e.what for e in back.gripper_events] == ["grip"]  # the fingers were open
+    pair = F.plan_flick(ctx, q, theta)  # with the second joints' shares: no less likely
+    assert pair.success_probability >= flicks.success_probability
     with pytest.raises(TaskInfeasibleError, match="no flick"):
         F.plan_flick(ctx, q, theta, angles=(20.0,))  # every one leaves the joint limits
