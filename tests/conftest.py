@@ -15,17 +15,17 @@ enable_compilation_cache()
 # order (``--dist loadfile --no-loadscope-reorder``): a long file handed out last would run
 # alone at the end while the other worker idles.
 LONGEST_FIRST = (
-    "test_wheel.py",  # 138 s: builds the wheel, installs it with its dependencies
-    "test_task.py",  # 81
-    "test_online_braking.py",  # 71
-    "test_demo.py",  # 61
-    "test_repivot.py",  # 57
-    "test_replay_tail.py",  # 52
-    "test_servo_reserve.py",  # 44
-    "test_cold_start.py",  # 38
-    "test_output.py",  # 33
-    "test_replay.py",  # 33
-    "test_repivot_turn.py",  # 31
+    "test_wheel.py",  # 159 s: builds the wheel, installs it with its dependencies
+    "test_online_braking.py",  # 74
+    "test_demo.py",  # 66
+    "test_task.py",  # 63
+    "test_replay_tail.py",  # 55
+    "test_cold_start.py",  # 49
+    "test_servo_reserve.py",  # 41
+    "test_replay.py",  # 41
+    "test_repivot.py",  # 37
+    "test_robustness.py",  # 36
+    "test_cache.py",  # 35
 )
 
 
