@@ -28,6 +28,7 @@ from jaxpivot.task._context import CandidateFailed
 from jaxpivot.task.algorithm1 import context_from_options, plan_task
 from jaxpivot.task.options import ActionOptions, PlanOptions
 from jaxpivot.task.repivot import plan_repivot, repivot_context
+from jaxpivot.task.repivot_turn import timed_gripped
 
 
 @pytest.fixture(scope="module")
@@ -92,14 +93,14 @@ def test_a_back_off_that_would_slip_the_grip_runs_slower_and_holds(exp1):
     margin = float(hold_margin(ctx.params, theta, float(rb.d_hold),
                                forcing_table(rb, fastest, 0.0)))
     assert margin < 0.0  # the time optimum slips the grip (exp1: about 0.047 N m short)
-    run = F.gripped_rest_to_rest(ctx, path, theta)
+    run = timed_gripped(ctx, path, theta, "back-off", slower=F.SLOWER)
     assert run.duration > fastest.duration * 1.5  # slowed by one of SLOWER
     held = float(hold_margin(ctx.params, theta, float(rb.d_hold),
                              forcing_table(rb, run, 0.0, dt=5e-3)))
     assert held >= 0.0
     slippery = dataclasses.replace(ctx, params=ObjectParams.paper().replace(sigma_k=0.5))
     with pytest.raises(CandidateFailed, match="slips on the back-off even at 0.2"):
-        F.gripped_rest_to_rest(slippery, path, theta)  # not even held at rest
+        timed_gripped(slippery, path, theta, "back-off", slower=F.SLOWER)  # not even at rest
 
 
 def test_exp1_pivots_by_a_flick_at_its_stop_pose(exp1):

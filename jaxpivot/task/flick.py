@@ -31,11 +31,10 @@ import numpy as np
 
 from jaxpivot.errors import TaskInfeasibleError
 from jaxpivot.task._context import CandidateFailed, PlanningContext
-from jaxpivot.task.records import GripperEvent, Segment
+from jaxpivot.task.records import Segment
 
 __all__ = ["FLICK_ANGLES", "FLICK_JOINTS", "FLICK_RESERVE", "MARGINS", "RATIOS", "REFINE",
-           "SLOWER", "first_shot_flick", "flick_joints", "flick_path", "gripped_rest_to_rest",
-           "plan_flick"]
+           "SLOWER", "first_shot_flick", "flick_joints", "flick_path", "plan_flick"]
 
 FLICK_ANGLES = (0.5,)  # rad of the back-off (exp1 from 6 deg, right_w0: 0.4 0.875, 0.5-1.2 0.895)
 FLICK_JOINTS = 3  # joints tried per flick
@@ -82,57 +81,22 @@ def flick_path(robot, q, joint: int, angle: float, rows: int = _ROWS, *,
     return path
 
 
-def gripped_rest_to_rest(ctx: PlanningContext, path, theta: float, what: str = "back-off"):
-    """``path`` ((N, n) rad) timed rest to rest, the object gripped at d_hold at ``theta``
-    (rad) all along it: the time optimum, or that run ``SLOWER`` times as fast where it would
-    slip the grip; raises CandidateFailed (timing, or a slip at every speed)."""
-    from jaxpivot.pivot.stop import hold_margin
-    from jaxpivot.task._context import timed_path
-    from jaxpivot.task.braking import forcing_table
-    from jaxpivot.task.repivot_turn import _CARRY_DT
-    from jaxpivot.timing.servo_reserve import sped_up
-
-    rb = ctx.robot
-    traj = timed_path(ctx, path, 0.0, f"flick {what}", require=f"flick {what}: ")
-    margin = math.nan
-    for k in (1.0, *SLOWER):
-        run = traj if k == 1.0 else sped_up(traj, k)
-        carry = forcing_table(rb, run, 0.0, dt=_CARRY_DT)
-        margin = float(hold_margin(ctx.params, float(theta), float(rb.d_hold), carry))
-        if margin >= 0.0:
-            return run
-    raise CandidateFailed(f"the grip slips on the {what} even at {SLOWER[-1]:g} of its "
-                          f"speed ({-margin:.3g} N m short)")  # fmt: skip
-
-
 def _candidate(ctx: PlanningContext, q_stop, theta: float, joint: int, angle: float,
                second: int | None = None, ratio: float = 0.0):  # fmt: skip
     """The flick of ``joint`` by ``angle`` rad (``second`` by ``ratio`` times as much with it)
-    as a :class:`jaxpivot.task.repivot.Repivot` (length 0, rotation 0, ``flick`` set);
-    raises CandidateFailed."""
+    as a :class:`jaxpivot.task.repivot_record.Repivot` (length 0, rotation 0, ``flick``
+    set); raises CandidateFailed."""
     from jaxpivot.path.check import verify_path
-    from jaxpivot.task.braking import LEAD, pivot_with_braking
-    from jaxpivot.task.repivot_record import Repivot
+    from jaxpivot.task.repivot_turn import back_and_return, timed_gripped
 
     rb = ctx.robot
     path = flick_path(rb, q_stop, joint, angle, second=second, ratio=ratio)
     bad = verify_path(rb, ctx.checker, path, object_angle=theta, max_step=1.0, stride=8)
     if bad is not None:
         raise CandidateFailed(f"collides {bad / (len(path) - 1):.2f} of its way")
-    traj = gripped_rest_to_rest(ctx, path, theta)
-    delay = float(rb.finger_delay)
-    back = Segment(traj, theta, path, False, delay,
-                   gripper_events=(GripperEvent(-delay, float(rb.d_hold), delay, "grip"),))
-    ret_path = path[::-1].copy()
-    ret_path[-1] = np.asarray(q_stop, float)  # exactly back at the rest pose
-    segs, pivs = pivot_with_braking(ctx, ret_path, theta, delay + back.duration, segment=1)
-    prob = pivs[0].action.success_probability
-    stop, T = pivs[0].stop, float(segs[0].duration)
-    lo = max(float(stop.braking[0]) - LEAD, delay, 0.0)
-    return Repivot(float(theta), float(ctx.scene.theta_d), (back, segs[0]), pivs[0], 0.0, 0.0,
-                   math.nan if prob is None else float(prob),
-                   (min(lo, float(stop.t_release)), T),
-                   flick=(_label(rb, joint, angle, second, ratio), float(angle)))  # fmt: skip
+    traj = timed_gripped(ctx, path, theta, "back-off", slower=SLOWER, stage="flick back-off")
+    return back_and_return(ctx, q_stop, theta, path, traj,
+                           flick=(_label(rb, joint, angle, second, ratio), float(angle)))
 
 
 def _label(robot, joint: int, angle: float, second: int | None, ratio: float) -> str:
@@ -231,13 +195,15 @@ def first_shot_flick(ctx: PlanningContext, outcome):
     """``outcome`` (a strategy's :class:`jaxpivot.task.strategies.Outcome`) with its pivot
     made by a flick at its stop pose where that is likelier to land: the pivot segment then
     carries the object to the stop pose (gripped at d_hold, timed rest to rest,
-    :func:`gripped_rest_to_rest`) and the flick's back-off and return follow it. Only a
+    :func:`jaxpivot.task.repivot_turn.timed_gripped`, slowed by ``SLOWER`` where needed) and
+    the flick's back-off and return follow it. Only a
     braking plan whose single pivot ends its last segment, with ``ctx.flick_angles`` set
     (``ActionOptions.flick_angles``); ``outcome`` as given otherwise, or
     where no flick plans or none beats the path's own release. Each try is recorded in
     ``ctx.attempts`` (strategy ``"flick"``: used, not_better or failed, with the reason)."""
     from jaxpivot.task._context import StopModel
     from jaxpivot.task.records import StrategyAttempt
+    from jaxpivot.task.repivot_turn import timed_gripped
 
     if (outcome is None or not ctx.flick_angles or ctx.stop_model is not StopModel.BRAKING
             or ctx.robot.d_hold is None
@@ -247,7 +213,8 @@ def first_shot_flick(ctx: PlanningContext, outcome):
     base = f"{outcome.strategy} stop pose"
     p_path = float(np.nan_to_num(piv.action.success_probability, nan=-1.0))
     try:
-        carry_traj = gripped_rest_to_rest(ctx, seg.path, float(seg.object_angle), "carry")
+        carry_traj = timed_gripped(ctx, seg.path, float(seg.object_angle), "carry",
+                                   slower=SLOWER, stage="flick carry")  # fmt: skip
         flick = plan_flick(ctx, piv.q_stop, float(seg.object_angle), angles=ctx.flick_angles,
                            to_beat=p_path)  # fmt: skip
     except (CandidateFailed, TaskInfeasibleError) as e:

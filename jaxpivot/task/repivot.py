@@ -38,9 +38,9 @@ import numpy as np
 from jaxpivot.errors import InvalidInputError, JaxPivotError, TaskInfeasibleError
 from jaxpivot.task._context import CandidateFailed, PlanningContext, StopModel
 from jaxpivot.task.options import PlanOptions
-from jaxpivot.task.records import GripperEvent, Plan, Segment
+from jaxpivot.task.records import Plan
 from jaxpivot.task.repivot_record import Repivot
-from jaxpivot.task.repivot_turn import MAX_TURNS, stop_pose_turns, timed_gripped
+from jaxpivot.task.repivot_turn import MAX_TURNS, back_and_return, stop_pose_turns, timed_gripped
 
 __all__ = ["LENGTHS", "ROTATIONS_DEG", "Repivot", "extend_plan", "plan_repivot",
            "repivot_context", "repivot_options"]
@@ -127,22 +127,9 @@ def _back_off(ctx: PlanningContext, q_stop, theta: float, u, length: float):
 
 def _candidate(ctx: PlanningContext, q_stop, theta: float, length: float,
                rotation: float) -> Repivot:  # fmt: skip
-    from jaxpivot.task.braking import LEAD, pivot_with_braking
-
     u = _line_direction(ctx, q_stop, theta, rotation)
     path, traj = _back_off(ctx, q_stop, theta, u, length)
-    delay = float(ctx.robot.finger_delay)
-    back = Segment(traj, theta, path, False, delay,
-                   gripper_events=(GripperEvent(-delay, float(ctx.robot.d_hold), delay, "grip"),))
-    ret_path = path[::-1].copy()
-    ret_path[-1] = np.asarray(q_stop, float)  # exactly back at the stop pose
-    segs, pivs = pivot_with_braking(ctx, ret_path, theta, delay + back.duration, segment=1)
-    prob = pivs[0].action.success_probability
-    stop, T = pivs[0].stop, float(segs[0].duration)
-    lo = max(float(stop.braking[0]) - LEAD, float(ctx.robot.finger_delay), 0.0)  # as braking's
-    return Repivot(float(theta), float(ctx.scene.theta_d), (back, segs[0]), pivs[0],
-                   float(length), float(rotation), math.nan if prob is None else float(prob),
-                   (min(lo, float(stop.t_release)), T))  # fmt: skip
+    return back_and_return(ctx, q_stop, theta, path, traj, length=length, rotation=rotation)
 
 
 def plan_repivot(ctx: PlanningContext, q_stop, theta: float, *, lengths=LENGTHS,

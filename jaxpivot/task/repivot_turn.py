@@ -38,7 +38,8 @@ from jaxpivot.errors import JaxPivotError
 from jaxpivot.task._context import CandidateFailed, PlanningContext, timed_path
 from jaxpivot.task.records import GripperEvent, Segment
 
-__all__ = ["MAX_TURNS", "TurnedMotion", "stop_pose_turns", "timed_gripped", "turn_motion",
+__all__ = ["MAX_TURNS", "TurnedMotion", "back_and_return", "stop_pose_turns", "timed_gripped",
+           "turn_motion",
            "turned_segments"]
 
 MAX_TURNS = 8  # turned poses tried per re-pivot at most (IK failures included)
@@ -105,20 +106,52 @@ def _turn_rows(ctx: PlanningContext, q_stop, theta: float, turn) -> np.ndarray:
     return np.array(rows)
 
 
-def timed_gripped(ctx: PlanningContext, path, theta: float, what: str):
+def timed_gripped(ctx: PlanningContext, path, theta: float, what: str, *, slower=(),
+                  stage: str | None = None):  # fmt: skip
     """``path`` ((N, n) rad) timed rest to rest, the object gripped at d_hold at ``theta``
-    (rad) all along it (a re-pivot's back-off and turns; ``what`` names it in the stage and
-    the reasons); raises CandidateFailed (timing, slip)."""
+    (rad) all along it (a re-pivot's back-off and turns, a flick's back-off and carry; ``what``
+    names it in the reasons, ``stage`` on the progress bar, default ``"re-pivot WHAT"``): the
+    time optimum, or that run ``slower`` times as fast (each < 1, in turn) where it would slip
+    the grip; raises CandidateFailed (timing, slip)."""
     from jaxpivot.pivot.stop import hold_margin
     from jaxpivot.task.braking import forcing_table
+    from jaxpivot.timing.servo_reserve import sped_up
 
     rb = ctx.robot
-    traj = timed_path(ctx, path, 0.0, f"re-pivot {what}", require=f"{what}: ")
-    carry = forcing_table(rb, traj, 0.0, dt=_CARRY_DT)
-    margin = float(hold_margin(ctx.params, float(theta), float(rb.d_hold), carry))
-    if not margin >= 0.0:
-        raise CandidateFailed(f"the grip slips on the {what} ({-margin:.3g} N m short)")
-    return traj
+    traj = timed_path(ctx, path, 0.0, stage or f"re-pivot {what}", require=f"{what}: ")
+    margin = math.nan
+    for k in (1.0, *slower):
+        run = traj if k == 1.0 else sped_up(traj, k)
+        carry = forcing_table(rb, run, 0.0, dt=_CARRY_DT)
+        margin = float(hold_margin(ctx.params, float(theta), float(rb.d_hold), carry))
+        if margin >= 0.0:
+            return run
+    even = f" even at {slower[-1]:g} of its speed" if slower else ""
+    raise CandidateFailed(f"the grip slips on the {what}{even} ({-margin:.3g} N m short)")
+
+
+def back_and_return(ctx: PlanningContext, q_stop, theta: float, path, traj, *,
+                    length: float = 0.0, rotation: float = 0.0, flick=None):  # fmt: skip
+    """The re-pivot (:class:`jaxpivot.task.repivot_record.Repivot`) whose back-off runs
+    ``path`` ((N, n) rad, from the rest pose ``q_stop``) on ``traj`` after the grip, and whose
+    return runs it backwards to exactly ``q_stop``, releasing the object (at ``theta``, rad)
+    during its braking (:func:`jaxpivot.task.braking.pivot_with_braking`); ``length``,
+    ``rotation`` and ``flick`` go into the record. Raises CandidateFailed."""
+    from jaxpivot.task.braking import LEAD, pivot_with_braking
+    from jaxpivot.task.repivot_record import Repivot
+
+    delay = float(ctx.robot.finger_delay)
+    back = Segment(traj, theta, path, False, delay,
+                   gripper_events=(GripperEvent(-delay, float(ctx.robot.d_hold), delay, "grip"),))
+    ret_path = np.asarray(path, float)[::-1].copy()
+    ret_path[-1] = np.asarray(q_stop, float)  # exactly back at the stop pose
+    segs, pivs = pivot_with_braking(ctx, ret_path, theta, delay + back.duration, segment=1)
+    prob = pivs[0].action.success_probability
+    stop, T = pivs[0].stop, float(segs[0].duration)
+    lo = max(float(stop.braking[0]) - LEAD, delay, 0.0)  # as braking's
+    return Repivot(float(theta), float(ctx.scene.theta_d), (back, segs[0]), pivs[0],
+                   float(length), float(rotation), math.nan if prob is None else float(prob),
+                   (min(lo, float(stop.t_release)), T), flick=flick)  # fmt: skip
 
 
 def turn_motion(ctx: PlanningContext, q_stop, theta: float, turn) -> TurnedMotion:
