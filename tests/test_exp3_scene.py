@@ -52,11 +52,13 @@ def _wrap_deg(a: float) -> float:
 def test_split_after_direct_and_waypoint_fail(plan):
     """Algorithm 1's branches in the paper's order of reasons: the straight direction agrees
     with the rotation, the direct path ends in a direction outside |cos phi| in [0.5, 1],
-    the waypoint fails, and the split of the direct path is used."""
+    the waypoint fails, and the split of the direct path is used; then a flick at P_i is
+    tried, and none lands there."""
     assert plan.strategy == "split"
     assert [(a.base, a.status) for a in plan.attempts] == [
         ("direct", "failed"), ("waypoint eq11", "failed"), ("waypoint eq11", "failed"),
-        ("direct", "used")]
+        ("direct", "used"), ("split stop pose (segment 0)", "failed")]
+    assert plan.attempts[-1].reason.startswith("no flick from 70.00 deg")
     assert "final direction has cos(phi)" in plan.attempts[0].reason
     assert len(plan.pivots) == 1 and len(plan.segments) == 2
 

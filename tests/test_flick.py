@@ -159,3 +159,62 @@ def test_a_repivot_tries_flicks_beside_its_lines(exp1):
     assert pair.success_probability >= flicks.success_probability
     with pytest.raises(TaskInfeasibleError, match="no flick"):
         F.plan_flick(ctx, q, theta, angles=(20.0,))  # every one leaves the joint limits
+
+
+def _split_outcome(ctx):
+    """exp1's line plan made a split: its pivot, then a gripped motion back along its path
+    (the P_i -> P_f of a split), starting when the swing has settled."""
+    from plans import line_plan
+
+    from jaxpivot.task.records import GripperEvent, Segment
+    from jaxpivot.task.strategies import Outcome, Strategy
+
+    line = line_plan("exp1")
+    (seg,), (piv,) = line.segments, line.pivots
+    back = seg.path[::-1].copy()
+    traj = timed_gripped(ctx, back, piv.theta_f, "after")
+    delay = float(ctx.robot.finger_delay)
+    grip = GripperEvent(-delay, float(ctx.robot.d_hold), delay, "grip")
+    after = Segment(traj, piv.theta_f, back, False, max(piv.t_rest, piv.t_stop) + delay,
+                    gripper_events=(grip,))  # fmt: skip
+    return Outcome(Strategy.SPLIT, [seg, after], [piv])
+
+
+def test_a_flick_at_a_mid_path_pivot_moves_the_rest_of_the_path_after_its_swing(exp1):
+    _, ctx, q = exp1
+    outcome = _split_outcome(ctx)
+    after, old = outcome.segments[1], outcome.pivots[0]
+    ctx.attempts.clear()
+    got = F.first_shot_flick(ctx, outcome)
+    (tried,) = [a for a in ctx.attempts if a.strategy == "flick"]
+    assert tried.status == "used" and "(segment 0)" in tried.base
+    carry, back, ret, moved = got.segments
+    (piv,) = got.pivots
+    assert piv.segment == 2 and ret.ends_with_pivot and not carry.ends_with_pivot
+    np.testing.assert_array_equal(piv.q_stop, q)
+    settled = max(piv.t_rest, piv.t_stop)
+    assert settled > max(old.t_rest, old.t_stop)  # the carry and the flick take longer
+    assert moved.t_start - settled == pytest.approx(after.t_start - max(old.t_rest, old.t_stop),
+                                                    abs=1e-12)  # fmt: skip
+    assert moved.object_angle == piv.theta_f != after.object_angle  # at the flick's rest angle
+    assert moved.trajectory is after.trajectory and moved.gripper_events == after.gripper_events
+    np.testing.assert_array_equal(moved.path, after.path)
+
+
+def test_a_flick_whose_later_motion_collides_is_not_used(exp1, monkeypatch):
+    from jaxpivot.path import check
+
+    _, ctx, _ = exp1
+    outcome = _split_outcome(ctx)
+    later = outcome.segments[1].path
+    real = check.verify_path
+
+    def collides_after(robot, checker, path, **kw):  # the later motion, at any other angle
+        return 5 if path is later else real(robot, checker, path, **kw)
+
+    monkeypatch.setattr(check, "verify_path", collides_after)
+    ctx.attempts.clear()
+    assert F.first_shot_flick(ctx, outcome) is outcome
+    (tried,) = [a for a in ctx.attempts if a.strategy == "flick"]
+    assert tried.status == "failed"
+    assert "the motion after the pivot collides at the flick's" in tried.reason

@@ -34,13 +34,14 @@ from jaxpivot.task._context import CandidateFailed, PlanningContext
 from jaxpivot.task.records import Segment
 
 __all__ = ["FLICK_ANGLES", "FLICK_JOINTS", "FLICK_RESERVE", "MARGINS", "RATIOS", "REFINE",
-           "SLOWER", "first_shot_flick", "flick_joints", "flick_path", "plan_flick"]
+           "SLOWER", "first_shot_flick", "flick_joints", "flick_path", "plan_flick",
+           "plane_rates"]
 
 FLICK_ANGLES = (0.5,)  # rad of the back-off (exp1 from 6 deg, right_w0: 0.4 0.875, 0.5-1.2 0.895)
 FLICK_JOINTS = 3  # joints tried per flick
-RATIOS = (0.15, -0.15, 0.3, -0.3)  # a second joint's share of the likeliest single flick
-REFINE = 1  # screened candidates solved again on the plan's whole timing family
-MARGINS = (0.1, 0.05)  # how far short of the estimate to beat the pairs, the refinement stop
+RATIOS = (0.15, 0.3)  # a second joint's share of the likeliest single flick (its sign: below)
+REFINE = 2  # the likeliest screened candidates solved in full, in turn, till one plans
+MARGINS = (0.1, 0.05)  # how far short of the estimate to beat the pairs, the family's stop
 # the share of the effort limits a flick is timed within (the plan's other motions: 0.95): a
 # flick brakes at its wrist's torque limit, and the paper's speed error (5 %) 3 sigma fast asks
 # 1.15^2 = 1.32 times its inertial torques (timed at 0.95, 5 % of exp1's MuJoCo replays exceeded
@@ -51,14 +52,19 @@ _ROWS = 41  # rows of a flick's joint path
 _MIN_AXIS = 0.3  # |axis . z_plane| below this: the joint hardly turns the rotation plane
 
 
+def plane_rates(robot, q) -> np.ndarray:
+    """Each joint's turn of the rotation plane about its normal at ``q`` ((n,) rad): the plane
+    normal's component of the joint's axis (world), (n,), signed."""
+    q = robot.check_q(q)
+    axes = robot.jacobian(q, point=robot.pivot_point)[3:]  # (3, n): joint axes, world
+    return robot.plane_frame(q)[:3, 2] @ axes
+
+
 def flick_joints(robot, q, count: int = FLICK_JOINTS) -> list[int]:
     """The ``count`` joints (indices) that turn the rotation plane fastest at ``q`` ((n,)
     rad): ranked by |axis . z_plane| x acceleration limit, those with |axis . z_plane| of at
     least 0.3 only."""
-    q = robot.check_q(q)
-    axes = robot.jacobian(q, point=robot.pivot_point)[3:]  # (3, n): joint axes, world
-    z = robot.plane_frame(q)[:3, 2]
-    share = np.abs(z @ axes)
+    share = np.abs(plane_rates(robot, q))
     score = share * np.asarray(robot.acceleration_limits, float)
     order = [int(j) for j in np.argsort(-score, kind="stable") if share[j] >= _MIN_AXIS]
     return order[:count]
@@ -113,40 +119,39 @@ def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLE
     ``q_stop`` ((n,) rad) to ``ctx.scene.theta_d`` (see the module docstring), as a
     :class:`jaxpivot.task.repivot.Repivot` whose ``tried`` lists the failed candidates.
 
-    The candidates are screened on the time optimum alone (one timing each); the ``REFINE``
-    likeliest are then solved on ``ctx``'s whole timing family (``ctx.speed_shares``,
-    ``brake_shares``), where it has more than the optimum, and the likeliest of those wins.
-    ``to_beat``: the success estimate the caller already has (a path's own release): where
-    the likeliest single joint falls more than ``MARGINS[0]`` short of it the second joints'
-    shares are not tried, and where the likeliest screened flick falls ``MARGINS[1]`` short
-    it is not refined (what they gained on exp1: +0.04, +0.02). ``pairs`` False: single
-    joints only (a re-pivot's: :func:`jaxpivot.task.repivot.plan_repivot`).
+    The candidates are screened cheaply: on the time optimum alone, their releases with the
+    family screen's budgets (:data:`jaxpivot.task.family_release.SCREEN`). The likeliest is
+    then solved in full, on ``ctx``'s whole timing family (``ctx.speed_shares``,
+    ``brake_shares``) where its screened estimate comes within ``MARGINS[1]`` of ``to_beat``,
+    else on the time optimum; where that fails, the next likeliest. ``to_beat``: the success
+    estimate the caller already has (a path's own release): where the likeliest single joint
+    falls more than ``MARGINS[0]`` short of it the second joints' shares are not tried.
+    ``pairs`` False: single joints only (a re-pivot's:
+    :func:`jaxpivot.task.repivot.plan_repivot`).
 
     Raises:
         TaskInfeasibleError: no candidate plans (every reason listed).
     """
+    from jaxpivot.task.family_release import SCREEN
+
     tried: list[str] = []
     ctx = _reserved(ctx)
     fast = dataclasses.replace(ctx, speed_shares=(1.0,), brake_shares=(1.0,), run_ups=())
-    found = _screen(fast, q_stop, float(theta), flick_joints(ctx.robot, q_stop, joints),
+    cheap = dataclasses.replace(fast, action_options={**ctx.action_options, **SCREEN})
+    found = _screen(cheap, q_stop, float(theta), flick_joints(ctx.robot, q_stop, joints),
                     angles, tried, to_beat - MARGINS[0] if pairs else math.inf)  # fmt: skip
-    if not found:
+    found.sort(key=lambda f: -_estimate(f[1]))
+    solved = []
+    for args, rp in found[:REFINE]:
+        full = ctx if _estimate(rp) >= to_beat - MARGINS[1] else fast
+        try:
+            solved.append(_candidate(full, q_stop, float(theta), *args))
+        except CandidateFailed as e:
+            tried.append(f"flick {rp.flick[0]} {rp.flick[1]:+.2f} rad (solved in full): {e}")
+    if not solved:
         raise TaskInfeasibleError(f"no flick from {math.degrees(theta):.2f} deg: "
                                   + "; ".join(tried))  # fmt: skip
-    found.sort(key=lambda f: -_estimate(f[1]))
-    family = (tuple(ctx.speed_shares), tuple(ctx.brake_shares), tuple(ctx.run_ups))
-    if family != ((1.0,), (1.0,), ()) and _estimate(found[0][1]) >= to_beat - MARGINS[1]:
-        refined = []
-        for args, rp in found[:REFINE]:
-            try:
-                refined.append(_candidate(ctx, q_stop, float(theta), *args))
-            except CandidateFailed as e:
-                tried.append(f"flick {rp.flick[0]} {rp.flick[1]:+.2f} rad (timing family): {e}")
-                refined.append(rp)  # its time optimum still plans
-        best = max(refined, key=_estimate)
-    else:
-        best = found[0][1]
-    return dataclasses.replace(best, tried=tuple(tried))
+    return dataclasses.replace(max(solved, key=_estimate), tried=tuple(tried))
 
 
 def _reserved(ctx: PlanningContext) -> PlanningContext:
@@ -164,7 +169,8 @@ def _screen(ctx, q_stop, theta: float, ranked, angles, tried: list,
             pairs_from: float = -1.0) -> list:  # fmt: skip
     """[(candidate arguments, Repivot)] of every flick that plans: each ranked joint by each
     angle both ways, then (where the likeliest of those reaches ``pairs_from``) that joint
-    with each other one's ``RATIOS``."""
+    with each other one's ``RATIOS``, signed so that the second joint turns the rotation
+    plane the same way (:func:`plane_rates`; exp1's other signs screened 0.08-0.1 lower)."""
     found = []
 
     def attempt(j, angle, second=None, ratio=0.0) -> None:
@@ -181,9 +187,11 @@ def _screen(ctx, q_stop, theta: float, ranked, angles, tried: list,
                 attempt(j, angle)
     if found and max(_estimate(f[1]) for f in found) >= pairs_from:
         (j, angle, _, _), _ = max(found, key=lambda f: _estimate(f[1]))
+        rates = plane_rates(ctx.robot, q_stop)
         for k in (k for k in ranked if k != j):
+            sign = 1.0 if rates[j] * rates[k] > 0 else -1.0  # k's turn adds to j's
             for ratio in RATIOS:
-                attempt(j, angle, k, ratio)
+                attempt(j, angle, k, sign * ratio)
     return found
 
 
@@ -196,8 +204,9 @@ def first_shot_flick(ctx: PlanningContext, outcome):
     made by a flick at its stop pose where that is likelier to land: the pivot segment then
     carries the object to the stop pose (gripped at d_hold, timed rest to rest,
     :func:`jaxpivot.task.repivot_turn.timed_gripped`, slowed by ``SLOWER`` where needed) and
-    the flick's back-off and return follow it. Only a
-    braking plan whose single pivot ends its last segment, with ``ctx.flick_angles`` set
+    the flick's back-off and return follow it; the segments after the pivot (a split's
+    P_i -> P_f) start when the flick's swing has settled, re-checked at its rest angle. Only
+    a braking plan with a single pivot, with ``ctx.flick_angles`` set
     (``ActionOptions.flick_angles``); ``outcome`` as given otherwise, or
     where no flick plans or none beats the path's own release. Each try is recorded in
     ``ctx.attempts`` (strategy ``"flick"``: used, not_better or failed, with the reason)."""
@@ -206,17 +215,22 @@ def first_shot_flick(ctx: PlanningContext, outcome):
     from jaxpivot.task.repivot_turn import timed_gripped
 
     if (outcome is None or not ctx.flick_angles or ctx.stop_model is not StopModel.BRAKING
-            or ctx.robot.d_hold is None
-            or len(outcome.pivots) != 1 or outcome.pivots[0].segment != len(outcome.segments) - 1):
+            or ctx.robot.d_hold is None or len(outcome.pivots) != 1):
         return outcome  # fmt: skip
-    piv, seg = outcome.pivots[0], outcome.segments[-1]
-    base = f"{outcome.strategy} stop pose"
+    piv = outcome.pivots[0]
+    k = piv.segment
+    seg = outcome.segments[k]
+    base = f"{outcome.strategy} stop pose" + (f" (segment {k})" if k < len(outcome.segments) - 1 else "")
     p_path = float(np.nan_to_num(piv.action.success_probability, nan=-1.0))
     try:
         carry_traj = timed_gripped(ctx, seg.path, float(seg.object_angle), "carry",
                                    slower=SLOWER, stage="flick carry")  # fmt: skip
         flick = plan_flick(ctx, piv.q_stop, float(seg.object_angle), angles=ctx.flick_angles,
                            to_beat=p_path)  # fmt: skip
+        carry = Segment(carry_traj, seg.object_angle, seg.path, False, seg.t_start)
+        delay = float(ctx.robot.finger_delay)  # the flick's clock starts at its grip, delay early
+        segs, pivot = flick.shifted(seg.t_start + carry.duration - delay, k + 1)
+        after = _after(ctx, outcome.segments[k + 1:], piv, pivot)
     except (CandidateFailed, TaskInfeasibleError) as e:
         ctx.attempts.append(StrategyAttempt("flick", base, ctx.seed, "failed", str(e)[:400]))
         return outcome
@@ -227,10 +241,31 @@ def first_shot_flick(ctx: PlanningContext, outcome):
         ctx.attempts.append(StrategyAttempt("flick", base, ctx.seed, "not_better", what))
         return outcome
     ctx.attempts.append(StrategyAttempt("flick", base, ctx.seed, "used", what))
-    carry = Segment(carry_traj, seg.object_angle, seg.path, False, seg.t_start)
-    t_end = seg.t_start + carry.duration
-    delay = float(ctx.robot.finger_delay)  # the flick's clock starts at its grip, delay early
-    segs, pivot = flick.shifted(t_end - delay, len(outcome.segments))
     back = dataclasses.replace(segs[0], gripper_events=())  # carried at d_hold already
-    return outcome._replace(segments=[*outcome.segments[:-1], carry, back, *segs[1:]],
+    return outcome._replace(segments=[*outcome.segments[:k], carry, back, *segs[1:], *after],
                             pivots=[pivot])  # fmt: skip
+
+
+def _settled(pivot) -> float:
+    """When the arm rests and the object has settled after ``pivot``, s on the plan clock."""
+    return pivot.t_stop if pivot.t_rest is None else max(pivot.t_rest, pivot.t_stop)
+
+
+def _after(ctx: PlanningContext, later, old, new) -> list:
+    """The segments ``later`` that followed the pivot ``old``, after the pivot ``new``: moved
+    on the clock by the change in when the swing settles, carrying the object at
+    ``new.theta_f``, each re-checked for collisions at that angle; raises CandidateFailed."""
+    from jaxpivot.path.check import verify_path
+
+    shift = _settled(new) - _settled(old)
+    out = []
+    for s in later:
+        angle = float(new.theta_f)
+        bad = verify_path(ctx.robot, ctx.checker, s.path, object_angle=angle, max_step=1.0,
+                          stride=8)  # fmt: skip
+        if bad is not None:
+            raise CandidateFailed(f"the motion after the pivot collides at the flick's "
+                                  f"{math.degrees(angle):.2f} deg, {bad / (len(s.path) - 1):.2f} "
+                                  f"of its way")  # fmt: skip
+        out.append(dataclasses.replace(s, t_start=s.t_start + shift, object_angle=angle))
+    return out
