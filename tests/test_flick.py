@@ -218,3 +218,28 @@ def test_a_flick_whose_later_motion_collides_is_not_used(exp1, monkeypatch):
     (tried,) = [a for a in ctx.attempts if a.strategy == "flick"]
     assert tried.status == "failed"
     assert "the motion after the pivot collides at the flick's" in tried.reason
+
+
+def test_a_screened_flick_that_fails_in_full_gives_way_to_the_next(exp1, monkeypatch):
+    from jaxpivot.task.family_release import SCREEN
+
+    plan, _, q = exp1
+    ctx = repivot_context(plan)
+    theta = math.radians(3.0)
+    first = F.plan_flick(ctx, q, theta, pairs=False, solve=1)
+    real = F._candidate
+
+    def fails_in_full(c, q_stop, th, *args):  # the screen's likeliest, solved in full
+        full = c.action_options.get("n_samples") != SCREEN["n_samples"]
+        if full and F._label(c.robot, args[0], args[1], *args[2:]) == first.flick[0] \
+                and args[1] == first.flick[1]:  # fmt: skip
+            raise CandidateFailed("made to fail")
+        return real(c, q_stop, th, *args)
+
+    monkeypatch.setattr(F, "_candidate", fails_in_full)
+    other = F.plan_flick(ctx, q, theta, pairs=False, solve=2)
+    assert other.flick != first.flick
+    assert f"flick {first.flick[0]} {first.flick[1]:+.2f} rad (solved in full): made to fail" \
+        in other.tried  # fmt: skip
+    with pytest.raises(TaskInfeasibleError, match="solved in full"):
+        F.plan_flick(ctx, q, theta, pairs=False, solve=1)

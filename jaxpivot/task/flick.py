@@ -114,19 +114,20 @@ def _label(robot, joint: int, angle: float, second: int | None, ratio: float) ->
 
 def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLES,
                joints: int = FLICK_JOINTS, to_beat: float = -1.0,
-               pairs: bool = True):  # fmt: skip
+               pairs: bool = True, solve: int = REFINE):  # fmt: skip
     """The likeliest flick from the object at ``theta`` (rad) with the arm at rest at
     ``q_stop`` ((n,) rad) to ``ctx.scene.theta_d`` (see the module docstring), as a
     :class:`jaxpivot.task.repivot.Repivot` whose ``tried`` lists the failed candidates.
 
     The candidates are screened cheaply: on the time optimum alone, their releases with the
-    family screen's budgets (:data:`jaxpivot.task.family_release.SCREEN`). The likeliest is
-    then solved in full, on ``ctx``'s whole timing family (``ctx.speed_shares``,
-    ``brake_shares``) where its screened estimate comes within ``MARGINS[1]`` of ``to_beat``,
-    else on the time optimum; where that fails, the next likeliest. ``to_beat``: the success
+    family screen's budgets (:data:`jaxpivot.task.family_release.SCREEN`). The ``solve``
+    likeliest are then solved in full, each on ``ctx``'s whole timing family
+    (``ctx.speed_shares``, ``brake_shares``) where its screened estimate comes within
+    ``MARGINS[1]`` of ``to_beat``, else on the time optimum. ``to_beat``: the success
     estimate the caller already has (a path's own release): where the likeliest single joint
     falls more than ``MARGINS[0]`` short of it the second joints' shares are not tried.
-    ``pairs`` False: single joints only (a re-pivot's:
+    ``pairs`` False: single joints only; ``solve``: how many of the likeliest are solved in
+    full, the likeliest of them kept (a re-pivot's: single joints, one solved,
     :func:`jaxpivot.task.repivot.plan_repivot`).
 
     Raises:
@@ -142,7 +143,7 @@ def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLE
                     angles, tried, to_beat - MARGINS[0] if pairs else math.inf)  # fmt: skip
     found.sort(key=lambda f: -_estimate(f[1]))
     solved = []
-    for args, rp in found[:REFINE]:
+    for args, rp in found[:max(1, int(solve))]:
         full = ctx if _estimate(rp) >= to_beat - MARGINS[1] else fast
         try:
             solved.append(_candidate(full, q_stop, float(theta), *args))

@@ -201,7 +201,7 @@ def _flicks(ctx, q_stop, theta: float, angles, found: list, tried: list) -> None
     if not angles:
         return
     try:
-        best = plan_flick(ctx, q_stop, theta, angles=angles, pairs=False)
+        best = plan_flick(ctx, q_stop, theta, angles=angles, pairs=False, solve=1)
     except TaskInfeasibleError as e:
         tried.append(str(e))
         return
