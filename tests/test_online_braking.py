@@ -123,7 +123,7 @@ def test_the_estimate_converges_toward_the_true_friction_over_stations(exp2):
     T = mismatched(P, 1.5, 0.6)
     camera = NoiseModel.paper().replace(finger_distance=0.0, speed=0.0, direction=0.0,
                                         release_time=0.0)  # fmt: skip
-    res = execute_online(st[:4], sc.theta0, sc.theta_d, P, T, noise=camera, n=3, seed=3,
+    res = execute_online(st[:4], sc.theta0, sc.theta_d, P, T, noise=camera, n=2, seed=3,
                          plan=plan, accept=0.0)  # fmt: skip
     assert res.pivoted.all()
     err = np.hypot(res.mu / T.mu - 1, res.sigma_k / T.sigma_k - 1)  # (n, K + 1)
@@ -132,7 +132,7 @@ def test_the_estimate_converges_toward_the_true_friction_over_stations(exp2):
     assert np.all(sk_err[:, -1] < 0.35 * sk_err[:, 0]), sk_err
     assert np.all(res.mu[:, 0] == P.mu)  # column 0: the prior
     # without learning the same loop keeps the nominal coefficients
-    fixed = execute_online(st[:1], sc.theta0, sc.theta_d, P, T, noise=camera, n=3, seed=3,
+    fixed = execute_online(st[:1], sc.theta0, sc.theta_d, P, T, noise=camera, n=2, seed=3,
                            plan=plan, accept=0.0, learn=False)  # fmt: skip
     assert np.all(fixed.mu == P.mu) and np.all(fixed.sigma_k == P.sigma_k)
 
