@@ -243,3 +243,15 @@ def test_a_screened_flick_that_fails_in_full_gives_way_to_the_next(exp1, monkeyp
         in other.tried  # fmt: skip
     with pytest.raises(TaskInfeasibleError, match="solved in full"):
         F.plan_flick(ctx, q, theta, pairs=False, solve=1)
+
+
+def test_a_flick_that_cannot_win_is_left_screened():
+    """exp2's likeliest flick screens more than MARGINS[0] below its path's own release: it
+    is not solved in full, and its attempt says the estimate is the screen's."""
+    plan = default_plan("exp2")
+    (tried,) = [a for a in plan.attempts if a.strategy == "flick"]
+    assert tried.status == "not_better" and "(screened) against the path's release" in tried.reason
+    p_flick, p_path = (float(x) for x in tried.reason.split(": ")[1].replace(" (screened)", "")
+                       .split(" against the path's release "))  # fmt: skip
+    assert p_flick < p_path - F.MARGINS[0]
+    assert p_path == pytest.approx(plan.pivots[0].action.success_probability, abs=5e-4)

@@ -120,15 +120,17 @@ def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLE
     :class:`jaxpivot.task.repivot.Repivot` whose ``tried`` lists the failed candidates.
 
     The candidates are screened cheaply: on the time optimum alone, their releases with the
-    family screen's budgets (:data:`jaxpivot.task.family_release.SCREEN`). The ``solve``
-    likeliest are then solved in full, each on ``ctx``'s whole timing family
-    (``ctx.speed_shares``, ``brake_shares``) where its screened estimate comes within
-    ``MARGINS[1]`` of ``to_beat``, else on the time optimum. ``to_beat``: the success
-    estimate the caller already has (a path's own release): where the likeliest single joint
-    falls more than ``MARGINS[0]`` short of it the second joints' shares are not tried.
-    ``pairs`` False: single joints only; ``solve``: how many of the likeliest are solved in
-    full, the likeliest of them kept (a re-pivot's: single joints, one solved,
-    :func:`jaxpivot.task.repivot.plan_repivot`).
+    family screen's budgets (:data:`jaxpivot.task.family_release.SCREEN`). The likeliest is
+    then solved in full, on ``ctx``'s whole timing family (``ctx.speed_shares``,
+    ``brake_shares``) where its screened estimate comes within ``MARGINS[1]`` of
+    ``to_beat``, else on the time optimum; the next ones (up to ``solve`` in all) where one
+    failed, or where the likeliest may beat ``to_beat`` and they screened within
+    ``MARGINS[1]`` of it (the screen's 64 draws do not rank close candidates); the likeliest
+    of those solved wins. ``to_beat``: the success estimate the caller already has (a path's
+    own release): where the likeliest single joint falls more than ``MARGINS[0]`` short of it
+    the second joints' shares are not tried, and where the likeliest screened one does, that
+    one is returned as screened (``screened`` set: it cannot win). ``pairs`` False: single
+    joints only (a re-pivot's, with ``solve`` 1: :func:`jaxpivot.task.repivot.plan_repivot`).
 
     Raises:
         TaskInfeasibleError: no candidate plans (every reason listed).
@@ -142,8 +144,12 @@ def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLE
     found = _screen(cheap, q_stop, float(theta), flick_joints(ctx.robot, q_stop, joints),
                     angles, tried, to_beat - MARGINS[0] if pairs else math.inf)  # fmt: skip
     found.sort(key=lambda f: -_estimate(f[1]))
-    solved = []
+    if found and _estimate(found[0][1]) < to_beat - MARGINS[0]:  # it cannot win: as screened
+        return dataclasses.replace(found[0][1], tried=tuple(tried), screened=True)
+    solved, top = [], _estimate(found[0][1]) if found else -1.0
     for args, rp in found[:max(1, int(solve))]:
+        if solved and not (top >= to_beat - MARGINS[1] and _estimate(rp) >= top - MARGINS[1]):
+            break  # the next only where the likeliest may win and the next is as likely
         full = ctx if _estimate(rp) >= to_beat - MARGINS[1] else fast
         try:
             solved.append(_candidate(full, q_stop, float(theta), *args))
@@ -237,7 +243,8 @@ def first_shot_flick(ctx: PlanningContext, outcome):
         return outcome
     p_flick = float(np.nan_to_num(flick.success_probability, nan=-1.0))
     joint, angle = flick.flick
-    what = f"{joint} {angle:+.2f} rad: {p_flick:.3f} against the path's release {p_path:.3f}"
+    what = (f"{joint} {angle:+.2f} rad: {p_flick:.3f}{' (screened)' if flick.screened else ''}"
+            f" against the path's release {p_path:.3f}")
     if not p_flick > p_path:
         ctx.attempts.append(StrategyAttempt("flick", base, ctx.seed, "not_better", what))
         return outcome

@@ -31,6 +31,9 @@ class Repivot:
         turn: the turned pose's name and angle (rad), None where it runs at the stop pose.
         flick: (joint name, back-off angle in rad) of a flick (:mod:`jaxpivot.task.flick`:
             one joint's swing instead of a line; ``length`` is then 0), else None.
+        screened: True where its release was only screened (the release solver's cheap
+            budgets, :data:`jaxpivot.task.family_release.SCREEN`): a candidate that could not
+            win, never used as planned.
     """
 
     theta0: float
@@ -44,6 +47,7 @@ class Repivot:
     tried: tuple[str, ...] = ()
     turn: tuple[str, float] | None = None
     flick: tuple[str, float] | None = None
+    screened: bool = False
 
     @property
     def release_index(self) -> int:
