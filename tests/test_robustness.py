@@ -27,9 +27,13 @@ def plan():
 
 
 @pytest.fixture(scope="module")
-def bare(plan):
-    """The finger error alone (every other error off), 0 to 1 mm."""
-    return finger_error_curve(plan, (0.0, 0.25 * MM, 0.5 * MM, 0.75 * MM, 1.0 * MM),
+def bare():
+    """The finger error alone (every other error off), 0 to 1 mm, on exp1's line release
+    (its grip 2 mm inside d0: the default flick's, 4.6 mm inside, lands every draw of this
+    curve, error-free as at 1 mm)."""
+    from plans import line_plan
+
+    return finger_error_curve(line_plan("exp1"), (0.0, 0.25 * MM, 0.5 * MM, 0.75 * MM, 1.0 * MM),
                               noise=NoiseModel.none(), n=400, seed=2, full=False)  # fmt: skip
 
 
@@ -44,9 +48,12 @@ def _lands(plan) -> bool:
 
 
 def test_without_any_error_the_curve_lands_as_the_nominal_plan(plan, bare):
-    # the plan aims within delta / 4 of theta_d: every error-free execution lands
+    # the plans aim within delta / 4 of theta_d: every error-free execution lands
     assert _lands(plan)
     assert bare.single[0] == pytest.approx(1.0, abs=1e-12)
+    flick = finger_error_curve(plan, (0.0, 1.0 * MM), noise=NoiseModel.none(), n=100, seed=2,
+                               full=False)  # fmt: skip
+    assert flick.single[0] == pytest.approx(1.0, abs=1e-12)
     # the same plan asked for an angle 3 delta away: its nominal rest angle misses, every time
     piv = plan.pivots[-1]
     off = dataclasses.replace(plan, pivots=(dataclasses.replace(
@@ -62,7 +69,7 @@ def test_success_does_not_rise_with_the_finger_error(bare):
     for k in range(len(bare.single) - 1):
         bound = 2 * math.hypot(se[k], se[k + 1]) + 1e-12
         assert bare.single[k + 1] <= bare.single[k] + bound, bare.single
-    assert bare.single[-1] < bare.single[0] - 0.1  # and the finger error does matter on exp1
+    assert bare.single[-1] < bare.single[0] - 0.1  # and the finger error does matter there
     assert bare.full is None and bare.full_half_widths is None
     assert bare.to_dict()["half_width_mm"][-1] == pytest.approx(1.0)
 
