@@ -107,6 +107,10 @@ class PlanningContext:
             (:mod:`jaxpivot.task.runup`; empty: none).
         flick_angles: back-off angles, rad, of the flicks tried at a stop pose
             (:mod:`jaxpivot.task.flick`; empty: none).
+        release_floor: the earliest release on a pivot segment's clock, s (None: the
+            robot's finger delay, the fingers commanded at the segment's start at the
+            earliest; a flick's return, which follows its back-off without a stop, may
+            command them during the back-off: :func:`jaxpivot.task.repivot_turn.back_and_return`).
         timings: :class:`StageTimes`, accumulated; fallbacks: one sentence per fallback taken.
         attempts: one :class:`jaxpivot.task.records.StrategyAttempt` per path timed, in order.
         stages: :class:`StageReporter` for the progress bar.
@@ -135,6 +139,7 @@ class PlanningContext:
     brake_shares: tuple[float, ...] = DEFAULT_BRAKES
     run_ups: tuple[float, ...] = ()
     flick_angles: tuple[float, ...] = ()
+    release_floor: float | None = None
     attempts: list[Any] = dataclasses.field(default_factory=list)
     timings: StageTimes = dataclasses.field(default_factory=StageTimes)
     fallbacks: list[str] = dataclasses.field(default_factory=list)

@@ -29,6 +29,11 @@ LEAD = 0.1  # s before the last instant at the peak speed where the release wind
 SCREEN = {"n_d": 16, "n_times": 32, "n_samples": 64, "n_candidates": 4, "refine": False}
 
 
+def release_floor(ctx: PlanningContext) -> float:
+    """The earliest release on a pivot segment's clock, s: ``ctx.release_floor``, else the
+    robot's finger delay (the fingers commanded at the segment's start at the earliest)."""
+    return float(ctx.robot.finger_delay if ctx.release_floor is None else ctx.release_floor)
+
 def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, float]:
     """(lo, hi, t_peak), s: release times from LEAD s before the last instant at the peak
     pivot speed (the end of a cruise) to the end; never before the finger command could be
@@ -109,7 +114,7 @@ def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
     for m in members:
         try:
             m = m._replace(trajectory=servo_reserve(ctx, m.trajectory))
-            lo, hi, t_peak = _release_window(ctx.robot, m.trajectory, ctx.robot.finger_delay)
+            lo, hi, t_peak = _release_window(ctx.robot, m.trajectory, release_floor(ctx))
             forcing = forcing_table(ctx.robot, executed_motion(ctx.robot, m.trajectory), lo)
             act = _release(ctx, theta0, forcing, (lo, hi), screen=screen, traj=m.trajectory)
         except CandidateFailed as e:

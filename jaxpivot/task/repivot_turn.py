@@ -136,8 +136,14 @@ def back_and_return(ctx: PlanningContext, q_stop, theta: float, path, traj, *,
     ``path`` ((N, n) rad, from the rest pose ``q_stop``) on ``traj`` after the grip, and whose
     return runs it backwards to exactly ``q_stop``, releasing the object (at ``theta``, rad)
     during its braking (:func:`jaxpivot.task.braking.pivot_with_braking`); ``length``,
-    ``rotation`` and ``flick`` go into the record. Raises CandidateFailed."""
+    ``rotation`` and ``flick`` go into the record. Raises CandidateFailed.
+
+    A flick's release may come from the return's first instant: its finger command is then
+    sent during the back-off's last ``finger_delay`` s (the grip modelled at d_hold until the
+    release, as every release is; exp1: 0.906 -> 0.934, released as the return starts). A
+    line's release keeps the finger delay after the return's start."""
     from jaxpivot.task.braking import LEAD, pivot_with_braking
+    from jaxpivot.task.family_release import release_floor
     from jaxpivot.task.repivot_record import Repivot
 
     delay = float(ctx.robot.finger_delay)
@@ -145,10 +151,12 @@ def back_and_return(ctx: PlanningContext, q_stop, theta: float, path, traj, *,
                    gripper_events=(GripperEvent(-delay, float(ctx.robot.d_hold), delay, "grip"),))
     ret_path = np.asarray(path, float)[::-1].copy()
     ret_path[-1] = np.asarray(q_stop, float)  # exactly back at the stop pose
+    if flick is not None:
+        ctx = dataclasses.replace(ctx, release_floor=max(0.0, delay - float(back.duration)))
     segs, pivs = pivot_with_braking(ctx, ret_path, theta, delay + back.duration, segment=1)
     prob = pivs[0].action.success_probability
     stop, T = pivs[0].stop, float(segs[0].duration)
-    lo = max(float(stop.braking[0]) - LEAD, delay, 0.0)  # as braking's
+    lo = max(float(stop.braking[0]) - LEAD, release_floor(ctx), 0.0)  # as braking's
     return Repivot(float(theta), float(ctx.scene.theta_d), (back, segs[0]), pivs[0],
                    float(length), float(rotation), math.nan if prob is None else float(prob),
                    (min(lo, float(stop.t_release)), T), flick=flick)  # fmt: skip
