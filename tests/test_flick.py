@@ -104,7 +104,7 @@ def test_a_back_off_that_would_slip_the_grip_runs_slower_and_holds(exp1):
 
 
 def test_exp1_pivots_by_a_flick_at_its_stop_pose(exp1):
-    plan, _, q = exp1
+    plan, ctx, q = exp1
     carry, back, ret = plan.segments
     piv = plan.pivots[0]
     assert piv.segment == 2 and piv.stop is not None
@@ -125,6 +125,13 @@ def test_exp1_pivots_by_a_flick_at_its_stop_pose(exp1):
     assert p_flick == pytest.approx(piv.action.success_probability, abs=5e-4)
     assert p_flick > p_path + 0.2  # exp1: 0.93 against 0.50
     assert abs(piv.theta_f - piv.theta_d) <= 0.05 / 4  # the nominal aim, delta / 4
+    # released as the return starts, commanded during the back-off; a line waits the delay
+    delay = float(ctx.robot.finger_delay)
+    assert piv.stop.t_release < delay and ret.gripper_events[0].time < 0.0
+    assert ret.t_start + ret.gripper_events[0].time > back.t_start  # within the back-off
+    from plans import line_plan
+
+    assert line_plan("exp1").pivots[0].stop.t_release >= delay
     from jaxpivot.cli.plan import format_plan
 
     assert f"  pivot by a flick at the direct stop pose: {used.reason}" in format_plan(plan)

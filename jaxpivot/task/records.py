@@ -22,7 +22,8 @@ STRATEGIES = ("direct", "waypoint", "split", "carry")
 @dataclasses.dataclass(frozen=True)
 class GripperEvent:
     """A finger command: at ``time`` (s from the segment start; negative: before the segment's
-    motion starts, during the wait at its start pose) the fingers are commanded to
+    motion starts, during the wait at its start pose, or for a flick's return during the
+    back-off before it) the fingers are commanded to
     ``finger_distance`` (m) and reach it ``delay`` s later (the robot file's finger delay).
     ``what``: ``"release"`` (open to the pivot's d) or ``"grip"`` (close to d_hold)."""
 
