@@ -34,6 +34,7 @@ def release_floor(ctx: PlanningContext) -> float:
     robot's finger delay (the fingers commanded at the segment's start at the earliest)."""
     return float(ctx.robot.finger_delay if ctx.release_floor is None else ctx.release_floor)
 
+
 def _release_window(robot, traj, finger_delay: float) -> tuple[float, float, float]:
     """(lo, hi, t_peak), s: release times from LEAD s before the last instant at the peak
     pivot speed (the end of a cruise) to the end; never before the finger command could be

@@ -227,7 +227,8 @@ def first_shot_flick(ctx: PlanningContext, outcome):
     piv = outcome.pivots[0]
     k = piv.segment
     seg = outcome.segments[k]
-    base = f"{outcome.strategy} stop pose" + (f" (segment {k})" if k < len(outcome.segments) - 1 else "")
+    mid = k < len(outcome.segments) - 1  # a split's P_i: segments follow the pivot
+    base = f"{outcome.strategy} stop pose" + (f" (segment {k})" if mid else "")
     p_path = float(np.nan_to_num(piv.action.success_probability, nan=-1.0))
     try:
         carry_traj = timed_gripped(ctx, seg.path, float(seg.object_angle), "carry",

@@ -140,7 +140,7 @@ def back_and_return(ctx: PlanningContext, q_stop, theta: float, path, traj, *,
 
     A flick's release may come from the return's first instant: its finger command is then
     sent during the back-off's last ``finger_delay`` s (the grip modelled at d_hold until the
-    release, as every release is; exp1: 0.906 -> 0.934, released as the return starts). A
+    release, as every release is; exp1: 0.906 -> 0.949, released as the return starts). A
     line's release keeps the finger delay after the return's start."""
     from jaxpivot.task.braking import LEAD, pivot_with_braking
     from jaxpivot.task.family_release import release_floor
