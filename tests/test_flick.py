@@ -137,6 +137,37 @@ def test_exp1_pivots_by_a_flick_at_its_stop_pose(exp1):
     assert f"  pivot by a flick at the direct stop pose: {used.reason}" in format_plan(plan)
 
 
+def test_the_returns_table_holds_the_back_off_before_its_start(exp1):
+    """A release drawn before the return's start lets go during the back-off's braking: the
+    pivot's forcing table holds that motion before t = 0 (the arm at rest before the back-off
+    starts), not the return's first row repeated."""
+    from jaxpivot.pivot.stop import stop_swing
+    from jaxpivot.task.forcing_tables import sample_motion
+
+    plan, ctx, _ = exp1
+    _, back, ret = plan.segments
+    piv = plan.pivots[0]
+    f = piv.stop.forcing
+    t = f.t0 + f.dt * np.arange(f.size)
+    T0 = float(back.duration)
+    early = t < 0.0
+    assert np.count_nonzero(early & (t > -T0)) > 100  # the table reaches into the back-off
+    want = sample_motion(ctx.robot, back.trajectory, T0 + t[early])
+    np.testing.assert_allclose(f.accel[early], want.accel, atol=1e-12)
+    np.testing.assert_allclose(f.gravity[early], want.gravity, atol=1e-12)
+    a_ret = sample_motion(ctx.robot, ret.trajectory, np.array([0.0])).accel[0]
+    a_back = f.accel[np.flatnonzero(early)[-1]]  # the back-off's last braking
+    assert 0.1 < np.dot(a_back, a_ret) / np.dot(a_ret, a_ret) < 0.5  # exp1: a quarter
+    assert np.all(f.accel[t < -T0 - 1e-9] == 0.0)  # at rest before the back-off
+    # exp1 at d*: static friction holds the object through that braking, so a release drawn
+    # up to 3 sigma of the jitter early lands as one at the return's start (the return's first
+    # row repeated instead moved such draws by up to 0.4 deg)
+    early_rel = np.array([-0.015, -0.01, -0.005, 0.0])
+    res = stop_swing(ctx.params, piv.theta0, piv.d, f, early_rel, host=True)
+    assert np.all(np.isfinite(res.theta_f))
+    assert np.ptp(res.theta_f) < 1e-6, np.degrees(res.theta_f)
+
+
 def test_mujoco_lands_the_flick_where_the_plan_predicts(exp1):
     pytest.importorskip("mujoco")
     from jaxpivot.sim.mujoco_replay import replay

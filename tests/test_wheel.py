@@ -8,9 +8,9 @@ runs the installed ``jaxpivot`` command and the README's library example from a 
 not the checkout, with ``PYTHONPATH`` removed, so nothing can come from the source tree.
 
 Cost (measured on the project's 2-core machine): building the wheel ~3 s, the venv and a real
-``pip install`` of the wheel and its dependencies ~40 s (from the local wheel cache / index the
-Makefile's own install uses), ~50 s of planning and loading, ~25 s deleting the venv (~2 GB)
-at the end: 115 s in all (a real install is well within budget, so no shortcut is taken).
+``pip install`` of the wheel and its dependencies ~33 s (from the local wheel cache / index the
+Makefile's own install uses; without byte-compiling them, 61 s with it), ~50 s of planning and
+loading, 2-10 s deleting the venv (~2 GB) at the end.
 """
 
 from __future__ import annotations
@@ -96,7 +96,10 @@ def installed(tmp_path_factory):
     env = _clean_env(vdir)
     work = base / "elsewhere"
     work.mkdir()
-    _ok(_run([vdir / "bin" / "python", "-m", "pip", "install", "--quiet", wheels[0]],
+    # --no-compile: pip byte-compiles every module of every dependency (jax, scipy, matplotlib,
+    # ...; 28 of 61 s measured); Python compiles the ones a run imports as it imports them
+    _ok(_run([vdir / "bin" / "python", "-m", "pip", "install", "--quiet", "--no-compile",
+              wheels[0]],
              cwd=work, env=env, timeout=900, what="pip install the wheel"),
         "pip install the wheel")
     yield vdir, wheels[0], work

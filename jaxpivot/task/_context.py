@@ -111,6 +111,9 @@ class PlanningContext:
             robot's finger delay, the fingers commanded at the segment's start at the
             earliest; a flick's return, which follows its back-off without a stop, may
             command them during the back-off: :func:`jaxpivot.task.repivot_turn.back_and_return`).
+        lead_in: the trajectory a pivot segment follows without a stop (a re-pivot's
+            back-off; None: the arm at rest before the segment): its forcing tables hold that
+            motion before the segment's start, where a release drawn early lets go.
         timings: :class:`StageTimes`, accumulated; fallbacks: one sentence per fallback taken.
         attempts: one :class:`jaxpivot.task.records.StrategyAttempt` per path timed, in order.
         stages: :class:`StageReporter` for the progress bar.
@@ -140,6 +143,7 @@ class PlanningContext:
     run_ups: tuple[float, ...] = ()
     flick_angles: tuple[float, ...] = ()
     release_floor: float | None = None
+    lead_in: Any = None
     attempts: list[Any] = dataclasses.field(default_factory=list)
     timings: StageTimes = dataclasses.field(default_factory=StageTimes)
     fallbacks: list[str] = dataclasses.field(default_factory=list)

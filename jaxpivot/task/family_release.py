@@ -116,7 +116,9 @@ def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
         try:
             m = m._replace(trajectory=servo_reserve(ctx, m.trajectory))
             lo, hi, t_peak = _release_window(ctx.robot, m.trajectory, release_floor(ctx))
-            forcing = forcing_table(ctx.robot, executed_motion(ctx.robot, m.trajectory), lo)
+            before = None if ctx.lead_in is None else executed_motion(ctx.robot, ctx.lead_in)
+            forcing = forcing_table(ctx.robot, executed_motion(ctx.robot, m.trajectory), lo,
+                                    before=before)  # fmt: skip
             act = _release(ctx, theta0, forcing, (lo, hi), screen=screen, traj=m.trajectory)
         except CandidateFailed as e:
             reasons.append(f"{e} ({_member(m.share, m.brake)})")

@@ -22,24 +22,31 @@ TABLE_DT = 1e-3  # s between forcing samples
 
 
 def sample_motion(robot, traj, times):
-    """The plane channels (:class:`jaxpivot.arm.motion.PlaneChannels`) at ``times`` (s, (M,),
-    within the trajectory; a time past its end gives the final pose at rest)."""
+    """The plane channels (:class:`jaxpivot.arm.motion.PlaneChannels`) at ``times`` (s, (M,));
+    a time past the trajectory's end gives the final pose at rest, one before its start the
+    first pose at rest."""
     from jaxpivot.arm.motion import gripper_motion, plane_channels
 
     T = float(traj.duration)
-    q, qd, qdd = traj.sample(np.minimum(times, T))
-    after = np.asarray(times) > T + 1e-12
-    qd[after], qdd[after] = 0.0, 0.0
+    times = np.asarray(times, float)
+    q, qd, qdd = traj.sample(np.clip(times, 0.0, T))
+    still = (times > T + 1e-12) | (times < -1e-12)
+    qd[still], qdd[still] = 0.0, 0.0
     return plane_channels(gripper_motion(robot, q, qd, qdd), robot.gravity)
 
 
-def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: bool = True):
+def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: bool = True,
+                  before=None):  # fmt: skip
     """The :class:`~jaxpivot.pivot.forcing.Forcing` table of ``traj`` from ``t_from`` (s) on.
 
     Samples every ``dt`` s on a grid that ends exactly at the trajectory's end (its last row
     holds the left limits there; the arm is at rest from then on). With ``bucket`` the table
-    reaches further back, to a bucket size of samples (the state at t = 0 repeated before the
-    start), so that plans share table shapes; releases never fall in that part.
+    reaches further back, to a bucket size of samples, so that plans share table shapes. Those
+    rows before the start hold the state at t = 0 repeated, or with ``before`` (the trajectory
+    that ``traj`` follows without a stop, ending at rest where ``traj`` starts: a flick's
+    back-off) that trajectory's motion, ``before``'s end at t = 0 (the arm at rest at its
+    start where the table reaches further back): a release jittered to before the start sees
+    the braking it lets go in.
     """
     from jaxpivot.pivot.forcing import Forcing
 
@@ -47,9 +54,14 @@ def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: b
     n = max(int(math.ceil((T - t_from) / dt - 1e-9)), 1)
     K = table_bucket(n + 1) if bucket else n + 1
     times = T - dt * (K - 1) + dt * np.arange(K)
-    before = int(np.count_nonzero(times < 0.0))  # rows before the start: the state at t = 0
-    ch = sample_motion(robot, traj, np.concatenate([[0.0], np.minimum(times[before:], T)]))
-    ch = type(ch)(*(np.concatenate([np.repeat(x[:1], before, axis=0), x[1:]]) for x in ch))
+    early = int(np.count_nonzero(times < 0.0))  # rows before the start
+    ch = sample_motion(robot, traj, np.concatenate([[0.0], np.minimum(times[early:], T)]))
+    if before is None or early == 0:  # the state at t = 0
+        head = type(ch)(*(np.repeat(x[:1], early, axis=0) for x in ch))
+    else:
+        T0 = float(before.duration)
+        head = sample_motion(robot, before, T0 + times[:early])
+    ch = type(ch)(*(np.concatenate([h, x[1:]]) for h, x in zip(head, ch, strict=True)))
     return Forcing(t0=float(times[0]), dt=float(dt), gravity=ch.gravity, accel=ch.accel,
                    omega=ch.omega[:, :2], omega_dot=ch.omega_dot_z)  # fmt: skip
 

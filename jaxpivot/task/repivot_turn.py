@@ -141,7 +141,10 @@ def back_and_return(ctx: PlanningContext, q_stop, theta: float, path, traj, *,
     A flick's release may come from the return's first instant: its finger command is then
     sent during the back-off's last ``finger_delay`` s (the grip modelled at d_hold until the
     release, as every release is; exp1: 0.906 -> 0.949, released as the return starts). A
-    line's release keeps the finger delay after the return's start."""
+    line's release keeps the finger delay after the return's start. The return's forcing
+    tables hold the back-off's motion before their t = 0 (``PlanningContext.lead_in``), so a
+    release jittered to before the return lets go in the back-off's braking (exp1: static
+    friction holds the object through it, and such a draw lands as a release at t = 0)."""
     from jaxpivot.task.braking import LEAD, pivot_with_braking
     from jaxpivot.task.family_release import release_floor
     from jaxpivot.task.repivot_record import Repivot
@@ -151,6 +154,7 @@ def back_and_return(ctx: PlanningContext, q_stop, theta: float, path, traj, *,
                    gripper_events=(GripperEvent(-delay, float(ctx.robot.d_hold), delay, "grip"),))
     ret_path = np.asarray(path, float)[::-1].copy()
     ret_path[-1] = np.asarray(q_stop, float)  # exactly back at the stop pose
+    ctx = dataclasses.replace(ctx, lead_in=traj)  # the return follows it without a stop
     if flick is not None:
         ctx = dataclasses.replace(ctx, release_floor=max(0.0, delay - float(back.duration)))
     segs, pivs = pivot_with_braking(ctx, ret_path, theta, delay + back.duration, segment=1)
