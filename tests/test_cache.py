@@ -27,10 +27,17 @@ def on(name, **kw):
     if name.endswith("/cache_misses"): events["misses"] += 1
 jax.monitoring.register_event_listener(on)
 import jaxpivot as jp
+from jaxpivot._x64 import x64
+from jaxpivot.pivot.dynamics import _swing_jit
 root, rtol = sys.argv[1], float(sys.argv[2])
 where = jp.enable_compilation_cache(root)
 p = jp.ObjectParams.paper()
-th = jp.swing(p, 0.4, -np.linspace(0, 21, 300), 0.0179, 9.7, -2.9, rtol=rtol).theta_f
+omega = -np.linspace(0, 21, 300)
+lanes = [np.full_like(omega, x) for x in (0.4, 0.0179, 9.7, -2.9)]
+# the jitted swing itself (jp.swing would load it from the kernel store once that is filled)
+run = x64(lambda: _swing_jit(p, lanes[0], omega, *lanes[1:], rtol=rtol, atol=1e-8,
+                             max_steps=4000, h_max=float("inf"), trace=False, pack=False))
+th = run().theta_f
 print(json.dumps({"where": str(where), "theta": np.asarray(th).tobytes().hex(), **events}))
 """
 

@@ -152,8 +152,11 @@ def test_compile_ahead_needs_object_params():
         compile_ahead({"mu": 1.0})
 
 
-def test_a_swing_batch_runs_plain_first_then_packed_with_the_same_results():
+def test_a_swing_batch_runs_plain_first_then_packed_with_the_same_results(monkeypatch):
+    from jaxpivot.kernels import store
     from jaxpivot.pivot.dynamics import _swing_jit, rest_angle
+
+    monkeypatch.setattr(store, "kernel_folder", lambda: None)  # the jitted function itself
 
     rng = np.random.default_rng(3)
     n = 777  # a shape no other test uses

@@ -241,3 +241,36 @@ def test_the_grip_check_runs_through_the_store(folder):
         plain = stop.hold_margin(P, np.linspace(-0.4, 0.4, 5), 0.0172, fo)
     for got in (first, loaded):
         np.testing.assert_array_equal(np.asarray(got), np.asarray(plain))
+
+
+def test_the_action_search_and_the_swing_run_through_the_store(folder):
+    """``solve_action`` (its search and the robust Monte Carlo) and ``rest_angle`` are stored
+    kernels: a cached process loads them instead of tracing and lowering them (the README's
+    library example: 3.1 -> 0.45 s and 0.45 -> 0.1 s with the cache filled); the loaded
+    kernels give the jitted ones' bits."""
+    from jaxpivot.action.methods import Robust
+    from jaxpivot.action.solve import solve_action
+    from jaxpivot.pivot.dynamics import rest_angle
+    from jaxpivot.pivot.params import ObjectParams
+
+    P = ObjectParams.paper()
+    omega = -np.linspace(0.0, 21.0, 50)
+
+    def both():
+        a = solve_action(P, 0.42, 0.0, 9.7, -2.95, method=Robust(n_samples=32))
+        th = rest_angle(P, 0.42, omega, 0.0179, 9.7, -2.95)
+        return np.array([a.d, a.omega0, a.theta_f, a.success_probability]), np.asarray(th)
+
+    first = both()
+    names = sorted(p.name.rsplit("-", 1)[0] for p in folder.iterdir())
+    assert names == ["action-hits", "action-search", "swing"], names
+    store.forget()  # as a fresh process
+    loaded = both()
+    assert all(isinstance(e, jax.stages.Compiled) for e in store._LOADED.values())
+    with pytest.MonkeyPatch.context() as m:  # the store off: the jitted functions themselves
+        m.setattr(cache, "_KERNELS", [None])
+        plain = both()
+    assert np.isfinite(plain[0]).all() and plain[0][3] > 0.5
+    for got in (first, loaded):
+        for x, y in zip(got, plain, strict=True):
+            np.testing.assert_array_equal(x, y)

@@ -55,10 +55,11 @@ def _ok(proc, what):
 
 
 def _clean_env(venv_dir: Path) -> dict:
-    """The environment of a user who activated the new venv: no PYTHONPATH, no other venv."""
+    """The environment of a user who activated the new venv: no PYTHONPATH, no other venv,
+    bytecode written as modules are first imported (the wheel is installed without it)."""
     env = {k: v for k, v in os.environ.items()
            if k not in ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "VIRTUAL_ENV",
-                        "JAXPIVOT_ROBOTS", "PYTHONSAFEPATH")}
+                        "JAXPIVOT_ROBOTS", "PYTHONSAFEPATH", "PYTHONDONTWRITEBYTECODE")}
     env["PATH"] = os.pathsep.join([str(venv_dir / "bin"), env.get("PATH", "")])
     env["VIRTUAL_ENV"] = str(venv_dir)
     env["MPLBACKEND"] = "Agg"
@@ -97,7 +98,7 @@ def installed(tmp_path_factory):
     work = base / "elsewhere"
     work.mkdir()
     # --no-compile: pip byte-compiles every module of every dependency (jax, scipy, matplotlib,
-    # ...; 28 of 61 s measured); Python compiles the ones a run imports as it imports them
+    # ...; 28 of 61 s measured); the first run compiles and writes those it imports
     _ok(_run([vdir / "bin" / "python", "-m", "pip", "install", "--quiet", "--no-compile",
               wheels[0]],
              cwd=work, env=env, timeout=900, what="pip install the wheel"),

@@ -23,26 +23,23 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.scipy.special import ndtri
 
 from jaxpivot._x64 import x64
 from jaxpivot.action._search import direction, lane_params
-from jaxpivot.action.noise import noise_scales
+from jaxpivot.action.noise import noise_scales, normal_quantile
 from jaxpivot.action.types import SWING_OPTS, Choice
 from jaxpivot.errors import InvalidInputError
+from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.pivot.dynamics import swing_core
 
 
-def draws(seed: int, n: int):
-    """Standardised noise draws, each (n,): uniform in [-1, 1], normal, normal (Latin hypercube)."""
-    key = jax.random.PRNGKey(int(seed))
-    k = jax.random.split(key, 6)
-    out = []
-    for i in range(3):
-        strata = jax.random.permutation(k[i], n)
-        u = (strata + jax.random.uniform(k[3 + i], (n,))) / n
-        out.append(2.0 * u - 1.0 if i == 0 else ndtri(jnp.clip(u, 1e-12, 1 - 1e-12)))
-    return tuple(out)
+def draws(seed: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Standardised noise draws, each (n,) float64: uniform in [-1, 1], normal, normal (Latin
+    hypercube, numpy's generator seeded by ``seed``: no JAX operation, so nothing compiles)."""
+    rng = np.random.default_rng(int(seed) % 2**64)
+    u = (np.stack([rng.permutation(n) for _ in range(3)]) + rng.uniform(size=(3, n))) / n
+    z = normal_quantile(np.clip(u[1:], 1e-12, 1 - 1e-12))
+    return 2.0 * u[0] - 1.0, z[0], z[1]
 
 
 def _hits(params, theta0, theta_d, g_p, alpha, d, omega, u_d, z_w, z_t, scale, delta, swing_opts):
@@ -85,21 +82,14 @@ def _rates(params, tasks, d, omega, n, seed, scale, delta, nominal=False):
     T, C = d.shape
     u_d, z_w, z_t = draws(seed, n)
     if nominal:
-        u_d, z_w, z_t = (x.at[-1].set(0.0) for x in (u_d, z_w, z_t))
-    rep = lambda x: np.repeat(x, n, axis=-1)  # noqa: E731
-    tile = lambda x: jnp.tile(x, C)  # noqa: E731
-    hit, e = _hits_jit(
-        params,
-        *tasks,
-        jnp.asarray(rep(d)),
-        jnp.asarray(rep(omega)),
-        tile(u_d),
-        tile(z_w),
-        tile(z_t),
-        scale,
-        np.float64(delta),
-        swing_opts=SWING_OPTS,
-    )
+        for x in (u_d, z_w, z_t):
+            x[-1] = 0.0
+    rep = lambda x: np.repeat(np.asarray(x, np.float64), n, axis=-1)  # noqa: E731
+    tile = lambda x: np.tile(x, C)  # noqa: E731
+    args = (params, *tasks, rep(d), rep(omega), tile(u_d), tile(z_w), tile(z_t), scale,
+            np.float64(delta))  # fmt: skip
+    hit, e = _kernel_store.call(_hits_jit, "action-hits", args, {"swing_opts": SWING_OPTS},
+                                probe=_kernel_store.nan_theta0)  # fmt: skip
     hit, e = np.asarray(hit).reshape(T, C, n), np.asarray(e).reshape(T, C, n)
     if nominal:
         return hit[..., :-1].mean(axis=-1), e[..., -1]
@@ -149,7 +139,7 @@ def robust_choice(
     (choice, success probability (T,) from the second stage). Tasks without any success keep
     refine's nearest action with probability 0.
     """
-    scale = jnp.asarray(noise_scales(method.noise))
+    scale = np.asarray(noise_scales(method.noise), np.float64)
     c = _flat_candidates(d_set, per_d, method.n_cand)
     tasks, n = (theta0, theta_d, g_p, alpha), int(method.n_samples)
     r1, _ = _rates(params, tasks, c.d, c.omega, n, seed * 7919, scale, delta)
@@ -216,8 +206,8 @@ def success_probability(
     """
     if isinstance(n_samples, bool) or not float(n_samples).is_integer() or n_samples < 1:
         raise InvalidInputError(f"n_samples must be an integer >= 1, got {n_samples!r}")
-    scale = jnp.asarray(noise_scales(noise))
-    arr = lambda x: jnp.asarray([float(x)])  # noqa: E731
+    scale = np.asarray(noise_scales(noise), np.float64)
+    arr = lambda x: np.asarray([float(x)])  # noqa: E731
     s = 1.0 if theta_d >= theta0 else -1.0
     rate, _ = _rates(
         params,

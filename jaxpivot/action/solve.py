@@ -56,6 +56,7 @@ from jaxpivot.action.types import (
     valid_tasks,
 )
 from jaxpivot.errors import InvalidInputError
+from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.pivot.batching import pad_lanes, padded_length
 from jaxpivot.pivot.params import PAPER_OMEGA_MAX, PAPER_TOLERANCE, ObjectParams
 
@@ -121,20 +122,12 @@ def run_search(params, theta0, theta_d, g_p, alpha, d, *, method, omega_max, del
     Returns (:class:`Choice`, :class:`PerDistance`) of numpy arrays.
     """
     grid = isinstance(method, Grid)
-    out = _search_jit(
-        params,
-        theta0,
-        theta_d,
-        g_p,
-        alpha,
-        d,
-        omega_grid(omega_max, method.grid_step),
-        np.float64(delta),
-        method="grid" if grid else "refine",
-        swing_opts=SWING_OPTS,
-        max_iter=0 if grid else int(method.max_iter),
-    )
-    return jax.device_get(out)
+    args = (params, theta0, theta_d, g_p, alpha, d, omega_grid(omega_max, method.grid_step),
+            np.float64(delta))  # fmt: skip
+    static = {"method": "grid" if grid else "refine", "swing_opts": SWING_OPTS,
+              "max_iter": 0 if grid else int(method.max_iter)}  # fmt: skip
+    return jax.device_get(_kernel_store.call(_search_jit, "action-search", args, static,
+                                             probe=_kernel_store.nan_theta0))  # fmt: skip
 
 
 def _choose(method: Method, tasks: _Tasks, d, omega_max, delta, seed):

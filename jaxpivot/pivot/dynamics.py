@@ -322,7 +322,8 @@ def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4
         return _kernel_store.call(_swing_trace_jit, "swing-trace", (params, *arrays.values()),
                                   {**opts, "pack": pack},
                                   probe=_kernel_store.nan_theta0)  # fmt: skip
-    return _swing_jit(params, *arrays.values(), **opts, pack=pack)
+    return _kernel_store.call(_swing_jit, "swing", (params, *arrays.values()),
+                              {**opts, "pack": pack}, probe=_kernel_store.nan_theta0)  # fmt: skip
 
 
 @x64
