@@ -274,3 +274,32 @@ def test_the_action_search_and_the_swing_run_through_the_store(folder):
     for got in (first, loaded):
         for x, y in zip(got, plain, strict=True):
             np.testing.assert_array_equal(x, y)
+
+
+def test_a_fit_runs_its_kernel_through_the_store(folder):
+    """The friction fit's swing-and-Jacobian kernel is stored too (the on-line loop's update,
+    which fits through the stop model, no longer traces it in a cached process: exp1's
+    learning run 15.1 -> 7.6-8.2 s); the loaded kernel gives the jitted one's bits."""
+    from jaxpivot.fit.estimation import fit_friction
+    from jaxpivot.fit.synthetic import simulate_trials
+    from jaxpivot.pivot.params import ObjectParams
+
+    trials = simulate_trials(ObjectParams.paper(), 12, seed=5)
+
+    def fitted():
+        res = fit_friction(trials, ObjectParams.paper())
+        return np.array([float(res.params.mu), float(res.params.sigma_k),
+                         res.stderr["mu"], res.stderr["sigma_k"]])  # fmt: skip
+
+    first = fitted()
+    names = sorted({p.name.rsplit("-", 1)[0] for p in folder.iterdir()})
+    assert names == ["fit-impulse"], names
+    store.forget()  # as a fresh process
+    loaded = fitted()
+    assert all(isinstance(e, jax.stages.Compiled) for e in store._LOADED.values())
+    with pytest.MonkeyPatch.context() as m:  # the store off: the jitted kernel itself
+        m.setattr(cache, "_KERNELS", [None])
+        plain = fitted()
+    assert np.isfinite(plain).all()
+    for got in (first, loaded):
+        np.testing.assert_array_equal(got, plain)

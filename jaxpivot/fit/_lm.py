@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpivot.fit import _predict
+from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.pivot._param_values import FRICTION
 from jaxpivot.pivot.batching import pad_lanes, padded_length
 from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
@@ -230,8 +231,12 @@ def _blocks(lane, settings, *, model, jac):
     max_steps)."""
     N = lane[1].shape[0]
     idx = pad_lanes(np.arange(N), padded_length(N, multiple=CHUNK)).reshape(-1, CHUNK)
-    pick = lambda b: jax.tree_util.tree_map(lambda x: x[b], lane)  # noqa: E731
-    outs = [kernel(*pick(b), *settings, jac=jac, model=model) for b in idx]
+    pick = lambda b: (*jax.tree_util.tree_map(lambda x: x[b], lane), *settings)  # noqa: E731
+    # a stored executable when the kernel store is on: a cached process does not trace the
+    # stop model's Jacobian again (exp1's on-line learning run, n = 1: 15.1 -> 7.6-8.2 s)
+    exe = _kernel_store.executable(kernel, f"fit-{model}", pick(idx[0]),
+                                   {"jac": jac, "model": model})  # fmt: skip
+    outs = [exe(*pick(b)) for b in idx]
     return [np.concatenate([np.asarray(o[j]) for o in outs])[:N] for j in range(len(outs[0]))]
 
 

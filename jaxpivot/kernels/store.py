@@ -16,9 +16,9 @@ the executable depends on: the versions of jaxpivot, jax, jaxlib, numpy and Pyth
 (platform, its version, the device kind, the CPU's feature flags), ``XLA_FLAGS``, the jax
 settings that change a trace (x64, dtype and rank promotion, matmul precision, debug checks),
 the source text of every module the kernel can be built from (``jaxpivot/*.py``,
-``jaxpivot/kernels/*.py``, the pivot physics ``jaxpivot/pivot/*.py`` and the action search
-``jaxpivot/action/*.py``, which import nothing else of jaxpivot: tests/test_layers.py enforces
-it), the kernel's name, the
+``jaxpivot/kernels/*.py``, the pivot physics ``jaxpivot/pivot/*.py``, the action search
+``jaxpivot/action/*.py`` and the fits ``jaxpivot/fit/*.py``, which import nothing else of
+jaxpivot: tests/test_layers.py enforces it), the kernel's name, the
 arguments' pytree structure, shapes, dtypes and weak types, and the static options. Any change
 gives another key; an old entry is then never looked up. An entry that cannot be read or whose
 executable fails its first run (on the caller's arguments, before its results are used) is
@@ -60,7 +60,7 @@ def _sources_digest() -> str:
     """SHA-256 of the source of every module a stored kernel can be built from."""
     pkg = Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
-    folders = ("kernels", "pivot", "action")
+    folders = ("kernels", "pivot", "action", "fit")
     for path in sorted([*pkg.glob("*.py"), *(p for f in folders for p in (pkg / f).glob("*.py"))]):
         h.update(str(path.relative_to(pkg)).encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
