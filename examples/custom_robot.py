@@ -25,6 +25,7 @@ ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--quick", action="store_true", help="no figures")
 ap.add_argument("--out", default="out/panda", help="output folder (replaced)")
 args = ap.parse_args()
+jp.enable_compilation_cache()  # optional: compiled kernels kept for the next run
 
 robot = jp.load_robot(HERE / "robot.toml")     # a path works where a name under robots/ does
 print(f"{robot.name}: {len(robot.joint_names)} joints {robot.joint_names[0]} .. "

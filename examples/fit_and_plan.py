@@ -27,6 +27,7 @@ ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--quick", action="store_true", help="accepted for symmetry with the others")
 ap.add_argument("--log", default=str(trial_log_file("trials")))
 args = ap.parse_args()
+jp.enable_compilation_cache()  # optional: compiled kernels kept for the next run
 
 # What is known of the object (geometry, mass, d0) and a starting guess for the friction: the
 # nominal coefficients of the scene's object.

@@ -21,6 +21,7 @@ ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--quick", action="store_true", help="no figures and no replay page")
 ap.add_argument("--out", default="out/plan_script", help="output folder (replaced)")
 args = ap.parse_args()
+jp.enable_compilation_cache()  # optional: compiled kernels kept for the next run
 
 scene = jp.load_scene("exp2")
 pose = scene.goal.pose.copy()                  # (4, 4), robot base frame, m

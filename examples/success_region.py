@@ -23,6 +23,7 @@ ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--quick", action="store_true", help="a small grid")
 ap.add_argument("--out", default="success_region.png", help="the figure's file")
 args = ap.parse_args()
+jp.enable_compilation_cache()  # optional: compiled kernels kept for the next run
 
 # A bar of 20 cm x 2 cm, 40 g, held 1 cm from its end; the same thickness between the fingers
 # (d0) and the same friction as the paper's object. SI units throughout.
