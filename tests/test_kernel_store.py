@@ -116,21 +116,31 @@ def test_a_damaged_entry_is_removed_and_the_traced_kernel_runs(folder):
     assert store._load(path, (x,)) is not None
 
 
-def test_an_executable_that_does_not_reload_is_not_kept(folder):
+def test_an_executable_that_xlas_cache_served_is_compiled_afresh_and_kept(folder):
     """XLA's persistent cache serves the second compilation of a program; such an executable
-    does not serialise completely on this jaxlib: the store must notice and keep nothing."""
+    does not serialise completely on this jaxlib: the store notices, compiles the program once
+    more under a key XLA's cache has not seen, and keeps that one (a fresh process loads it
+    without tracing; the same bits)."""
     x, c = np.linspace(0.0, 1.0, 16), _fresh_c()
-    store.call(_toy, "toy", (x,), {"c": c})
+    want = np.asarray(store.call(_toy, "toy", (x,), {"c": c}))
     for p in folder.iterdir():
         p.unlink()
     store.forget()
     jax.clear_caches()  # the next compilation comes from the persistent cache (conftest)
-    out = store.call(_toy, "toy", (x,), {"c": c})
-    np.testing.assert_array_equal(np.asarray(out), np.asarray(_toy(x, c=c)))
-    assert [p.suffix for p in folder.iterdir()] == [".skip"]
+    from jax.experimental import serialize_executable as se
+
+    seen = []
+    real = se.serialize
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(se, "serialize", lambda compiled: seen.append(compiled) or real(compiled))
+        out = store.call(_toy, "toy", (x,), {"c": c})
+    assert len(seen) == 2  # the served executable, then the fresh one
+    np.testing.assert_array_equal(np.asarray(out), want)
+    assert [p.suffix for p in folder.iterdir()] == [".exe"]
     store.forget()
-    store.call(_toy, "toy", (x,), {"c": c})  # the marker: no second attempt
-    assert [p.suffix for p in folder.iterdir()] == [".skip"]
+    traces = TRACES[0]
+    np.testing.assert_array_equal(np.asarray(store.call(_toy, "toy", (x,), {"c": c})), want)
+    assert TRACES[0] == traces  # loaded, not traced
 
 
 _STOP = """

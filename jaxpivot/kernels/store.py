@@ -26,8 +26,10 @@ deleted and the jitted function runs instead.
 
 An executable that XLA's persistent cache loaded does not serialise completely on this jaxlib
 (a later load fails to run: "Function ... not found"), so a new entry is loaded back and run
-once before it is kept; one that fails is not kept, and a marker stops later processes from
-trying again for that key (they trace as before).
+once before it is kept. One that fails is compiled once more with a no-op compile option
+(``_FRESH``: a key XLA's cache has not seen, so a fresh compilation) and that one is kept;
+where that fails too, a marker stops later processes from trying again for that key (they
+trace as before).
 """
 
 from __future__ import annotations
@@ -50,6 +52,8 @@ from jaxpivot.cache import kernel_folder
 _LOCK = threading.Lock()
 _LOADED: dict[tuple, object] = {}  # (name, signature, static) -> jax.stages.Compiled
 _BUILDING: dict[tuple, threading.Lock] = {}  # the same keys: held while one is loaded or built
+# a compile option at its default value: the same executable, under another key of XLA's cache
+_FRESH = {"xla_embed_ir_in_executable": False}
 _TRACE_SETTINGS = ("jax_enable_x64", "jax_numpy_dtype_promotion", "jax_numpy_rank_promotion",
                    "jax_default_matmul_precision", "jax_enable_checks", "jax_debug_nans",
                    "jax_debug_infs", "jax_disable_jit")  # fmt: skip
@@ -149,8 +153,13 @@ def _load_or_build(fn, folder: Path, name: str, args: tuple, static: dict, probe
     if exe is not None:
         return exe
     compiled = fn.lower(*args, **static).compile()
-    if not path.with_suffix(".skip").exists():
-        _store(path, compiled, probe)
+    if path.with_suffix(".skip").exists() or _store(path, compiled, probe):
+        return compiled
+    # XLA's persistent cache served it (its entry older than this store's): compile afresh
+    # under a key XLA has not seen (a no-op option) and keep that one
+    fresh = fn.lower(*args, **static).compile(compiler_options=_FRESH)
+    if not _store(path, fresh, probe):
+        _skip(path)
     return compiled
 
 
@@ -174,26 +183,26 @@ def _load(path: Path, args: tuple):
         return None
 
 
-def _store(path: Path, compiled, args: tuple) -> None:
-    """Serialise ``compiled`` to ``path`` (atomically) if it loads back and runs; else leave a
-    ``.skip`` marker (see the module docstring)."""
+def _store(path: Path, compiled, args: tuple) -> bool:
+    """Serialise ``compiled`` to ``path`` (atomically) if it loads back and runs. False where it
+    does not serialise or reload (see the module docstring); True otherwise, also where the
+    folder cannot be written (nothing to retry)."""
     from jax.experimental import serialize_executable as se
 
     try:
         data = pickle.dumps(se.serialize(compiled))
     except Exception:  # e.g. "`LessThan` is not serializable" for an executable XLA's cache
-        _skip(path)  # served: never stored, and no later process tries again
-        return
+        return False  # served
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}")
         tmp.write_bytes(data)
         if _load(tmp, args) is None:
-            _skip(path)
-            return
+            return False
         os.replace(tmp, path)
     except OSError:
         pass  # not storable here (no folder, a read-only one)
+    return True
 
 
 def _skip(path: Path) -> None:
