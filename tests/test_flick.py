@@ -139,10 +139,10 @@ def test_exp1_pivots_by_a_flick_at_its_stop_pose(exp1):
 
 def test_the_returns_table_holds_the_back_off_before_its_start(exp1):
     """A release drawn before the return's start lets go during the back-off's braking: the
-    pivot's forcing table holds that motion before t = 0 (the arm at rest before the back-off
-    starts), not the return's first row repeated."""
+    pivot's forcing table holds that motion's last LEAD_IN s before t = 0 (its first row
+    repeated further back), not the return's first row repeated."""
     from jaxpivot.pivot.stop import stop_swing
-    from jaxpivot.task.forcing_tables import sample_motion
+    from jaxpivot.task.forcing_tables import LEAD_IN, sample_motion
 
     plan, ctx, _ = exp1
     _, back, ret = plan.segments
@@ -150,15 +150,17 @@ def test_the_returns_table_holds_the_back_off_before_its_start(exp1):
     f = piv.stop.forcing
     t = f.t0 + f.dt * np.arange(f.size)
     T0 = float(back.duration)
-    early = t < 0.0
-    assert np.count_nonzero(early & (t > -T0)) > 100  # the table reaches into the back-off
-    want = sample_motion(ctx.robot, back.trajectory, T0 + t[early])
-    np.testing.assert_allclose(f.accel[early], want.accel, atol=1e-12)
-    np.testing.assert_allclose(f.gravity[early], want.gravity, atol=1e-12)
+    lead = (t < 0.0) & (t > -LEAD_IN - 1e-9)
+    assert np.count_nonzero(lead) == round(LEAD_IN / f.dt) and f.t0 < -LEAD_IN
+    want = sample_motion(ctx.robot, back.trajectory, T0 + t[lead])
+    np.testing.assert_allclose(f.accel[lead], want.accel, atol=1e-12)
+    np.testing.assert_allclose(f.gravity[lead], want.gravity, atol=1e-12)
     a_ret = sample_motion(ctx.robot, ret.trajectory, np.array([0.0])).accel[0]
-    a_back = f.accel[np.flatnonzero(early)[-1]]  # the back-off's last braking
+    a_back = f.accel[np.flatnonzero(lead)[-1]]  # the back-off's last braking
     assert 0.1 < np.dot(a_back, a_ret) / np.dot(a_ret, a_ret) < 0.5  # exp1: a quarter
-    assert np.all(f.accel[t < -T0 - 1e-9] == 0.0)  # at rest before the back-off
+    first = np.flatnonzero(lead)[0]
+    np.testing.assert_array_equal(f.accel[:first], np.broadcast_to(f.accel[first],
+                                                                    (first, 2)))  # fmt: skip
     # exp1 at d*: static friction holds the object through that braking, so a release drawn
     # up to 3 sigma of the jitter early lands as one at the return's start (the return's first
     # row repeated instead moved such draws by up to 0.4 deg)

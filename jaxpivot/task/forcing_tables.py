@@ -19,6 +19,9 @@ from jaxpivot.pivot.batching import table_bucket
 from jaxpivot.task._context import EXECUTED_TAIL
 
 TABLE_DT = 1e-3  # s between forcing samples
+# s of a preceding motion that a table holds before its start (20 sigma of the paper's release
+# jitter; sampling a whole back-off cost 18 ms a table, 0.3 s of exp1's plan)
+LEAD_IN = 0.1
 
 
 def sample_motion(robot, traj, times):
@@ -44,9 +47,9 @@ def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: b
     reaches further back, to a bucket size of samples, so that plans share table shapes. Those
     rows before the start hold the state at t = 0 repeated, or with ``before`` (the trajectory
     that ``traj`` follows without a stop, ending at rest where ``traj`` starts: a flick's
-    back-off) that trajectory's motion, ``before``'s end at t = 0 (the arm at rest at its
-    start where the table reaches further back): a release jittered to before the start sees
-    the braking it lets go in.
+    back-off) that trajectory's last ``LEAD_IN`` s, ``before``'s end at t = 0 (its first row
+    repeated where the table reaches further back, where no release is drawn): a release
+    jittered to before the start sees the braking it lets go in.
     """
     from jaxpivot.pivot.forcing import Forcing
 
@@ -58,9 +61,11 @@ def forcing_table(robot, traj, t_from: float, *, dt: float = TABLE_DT, bucket: b
     ch = sample_motion(robot, traj, np.concatenate([[0.0], np.minimum(times[early:], T)]))
     if before is None or early == 0:  # the state at t = 0
         head = type(ch)(*(np.repeat(x[:1], early, axis=0) for x in ch))
-    else:
-        T0 = float(before.duration)
-        head = sample_motion(robot, before, T0 + times[:early])
+    else:  # the preceding motion's last LEAD_IN s, its first row repeated before them
+        n_in = min(early, int(math.ceil(LEAD_IN / dt)))
+        got = sample_motion(robot, before, float(before.duration) + times[early - n_in:early])
+        head = type(ch)(*(np.concatenate([np.repeat(x[:1], early - n_in, axis=0), x])
+                          for x in got))  # fmt: skip
     ch = type(ch)(*(np.concatenate([h, x[1:]]) for h, x in zip(head, ch, strict=True)))
     return Forcing(t0=float(times[0]), dt=float(dt), gravity=ch.gravity, accel=ch.accel,
                    omega=ch.omega[:, :2], omega_dot=ch.omega_dot_z)  # fmt: skip
