@@ -271,19 +271,26 @@ def test_the_action_search_and_the_swing_run_through_the_store(folder):
         th = rest_angle(P, 0.42, omega, 0.0179, 9.7, -2.95)
         return np.array([a.d, a.omega0, a.theta_f, a.success_probability]), np.asarray(th)
 
-    first = both()
-    names = sorted(p.name.rsplit("-", 1)[0] for p in folder.iterdir())
-    assert names == ["action-hits", "action-search", "swing"], names
+    plain = _through_the_store(folder, both, ["action-hits", "action-search", "swing"])
+    assert np.isfinite(plain[0]).all() and plain[0][3] > 0.5
+
+
+def _through_the_store(folder, run, names: list[str]):
+    """``run()`` with the store on (its kernels ``names`` built), again as a fresh process
+    would (the executables from the store), and with the store off (the jitted functions):
+    the three give the same bits; returns the last."""
+    first = run()
+    assert sorted({p.name.rsplit("-", 1)[0] for p in folder.iterdir()}) == names
     store.forget()  # as a fresh process
-    loaded = both()
+    loaded = run()
     assert all(isinstance(e, jax.stages.Compiled) for e in store._LOADED.values())
     with pytest.MonkeyPatch.context() as m:  # the store off: the jitted functions themselves
         m.setattr(cache, "_KERNELS", [None])
-        plain = both()
-    assert np.isfinite(plain[0]).all() and plain[0][3] > 0.5
+        plain = run()
     for got in (first, loaded):
         for x, y in zip(got, plain, strict=True):
             np.testing.assert_array_equal(x, y)
+    return plain
 
 
 def test_a_fit_runs_its_kernel_through_the_store(folder):
@@ -298,18 +305,8 @@ def test_a_fit_runs_its_kernel_through_the_store(folder):
 
     def fitted():
         res = fit_friction(trials, ObjectParams.paper())
-        return np.array([float(res.params.mu), float(res.params.sigma_k),
-                         res.stderr["mu"], res.stderr["sigma_k"]])  # fmt: skip
+        return (np.array([float(res.params.mu), float(res.params.sigma_k),
+                          res.stderr["mu"], res.stderr["sigma_k"]]),)  # fmt: skip
 
-    first = fitted()
-    names = sorted({p.name.rsplit("-", 1)[0] for p in folder.iterdir()})
-    assert names == ["fit-impulse"], names
-    store.forget()  # as a fresh process
-    loaded = fitted()
-    assert all(isinstance(e, jax.stages.Compiled) for e in store._LOADED.values())
-    with pytest.MonkeyPatch.context() as m:  # the store off: the jitted kernel itself
-        m.setattr(cache, "_KERNELS", [None])
-        plain = fitted()
-    assert np.isfinite(plain).all()
-    for got in (first, loaded):
-        np.testing.assert_array_equal(got, plain)
+    plain = _through_the_store(folder, fitted, ["fit-impulse"])
+    assert np.isfinite(plain[0]).all()
