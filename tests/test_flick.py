@@ -170,6 +170,32 @@ def test_the_returns_table_holds_the_back_off_before_its_start(exp1):
     assert np.ptp(res.theta_f) < 1e-6, np.degrees(res.theta_f)
 
 
+def test_a_lead_in_shorter_than_the_window_starts_at_rest(exp1, monkeypatch):
+    """A preceding motion shorter than LEAD_IN: the table's rows before it hold the arm at
+    rest at its first pose (sample_motion before a trajectory's start), its own rows its
+    motion."""
+    from jaxpivot.task import forcing_tables
+    from jaxpivot.task.forcing_tables import forcing_table, sample_motion
+
+    plan, ctx, _ = exp1
+    _, back, ret = plan.segments
+    short = back.trajectory
+    T0 = float(short.duration)
+    got = sample_motion(ctx.robot, short, np.array([-0.05, -1e-3, 0.0, 0.5 * T0]))
+    rest = sample_motion(ctx.robot, short, np.array([0.0]))
+    assert np.all(got.accel[:2] == 0.0) and np.all(got.omega[:2] == 0.0)
+    np.testing.assert_array_equal(got.gravity[:2], np.repeat(rest.gravity, 2, axis=0))
+    assert np.any(got.accel[3] != 0.0)  # moving half-way
+    # a table whose lead-in window reaches before the preceding motion starts
+    monkeypatch.setattr(forcing_tables, "LEAD_IN", 2.0 * T0)
+    f = forcing_table(ctx.robot, ret.trajectory, 0.0, before=short)
+    t = f.t0 + f.dt * np.arange(f.size)
+    before_start = (t < -T0 - 1e-9) & (t > -2.0 * T0)
+    assert np.count_nonzero(before_start) > 10 and np.all(f.accel[before_start] == 0.0)
+    moving = (t < -1e-9) & (t > -T0 + 1e-9)
+    assert np.all(np.any(f.accel[moving] != 0.0, axis=1))
+
+
 def test_mujoco_lands_the_flick_where_the_plan_predicts(exp1):
     pytest.importorskip("mujoco")
     from jaxpivot.sim.mujoco_replay import replay
