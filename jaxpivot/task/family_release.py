@@ -29,6 +29,11 @@ LEAD = 0.1  # s before the last instant at the peak speed where the release wind
 SCREEN = {"n_d": 16, "n_times": 32, "n_samples": 64, "n_candidates": 4, "refine": False}
 
 
+def screen_options(ctx: PlanningContext) -> dict:
+    """``ctx``'s release-solver options with the screen's budgets (``SCREEN``)."""
+    return {**ctx.action_options, **SCREEN}
+
+
 def release_floor(ctx: PlanningContext) -> float:
     """The earliest release on a pivot segment's clock, s: ``ctx.release_floor``, else the
     robot's finger delay (the fingers commanded at the segment's start at the earliest)."""
@@ -61,7 +66,7 @@ def _release(ctx: PlanningContext, theta0: float, forcing, window, screen: bool 
 
     ctx.stages.step("release (screen)" if screen else "release")
     integ = ctx.scene.integration
-    options = {**ctx.action_options, **(SCREEN if screen else {})}
+    options = screen_options(ctx) if screen else dict(ctx.action_options)
     noise = options.pop("noise", NoiseModel.paper())
     if traj is not None and not screen:
         noise = tracked_noise(ctx.robot, traj, forcing, noise,
@@ -112,11 +117,11 @@ def _family_releases(ctx: PlanningContext, path, theta0: float, optimum,
                             optimum=optimum, n_grid=ctx.n_grid, **ctx.timing_options)  # fmt: skip
     ctx.timings.timing += time.perf_counter() - t0
     out, screen = [], len(members) > 1
+    before = None if ctx.lead_in is None else executed_motion(ctx.robot, ctx.lead_in)
     for m in members:
         try:
             m = m._replace(trajectory=servo_reserve(ctx, m.trajectory))
             lo, hi, t_peak = _release_window(ctx.robot, m.trajectory, release_floor(ctx))
-            before = None if ctx.lead_in is None else executed_motion(ctx.robot, ctx.lead_in)
             forcing = forcing_table(ctx.robot, executed_motion(ctx.robot, m.trajectory), lo,
                                     before=before)  # fmt: skip
             act = _release(ctx, theta0, forcing, (lo, hi), screen=screen, traj=m.trajectory)

@@ -135,12 +135,12 @@ def plan_flick(ctx: PlanningContext, q_stop, theta: float, *, angles=FLICK_ANGLE
     Raises:
         TaskInfeasibleError: no candidate plans (every reason listed).
     """
-    from jaxpivot.task.family_release import SCREEN
+    from jaxpivot.task.family_release import screen_options
 
     tried: list[str] = []
     ctx = _reserved(ctx)
     fast = dataclasses.replace(ctx, speed_shares=(1.0,), brake_shares=(1.0,), run_ups=())
-    cheap = dataclasses.replace(fast, action_options={**ctx.action_options, **SCREEN})
+    cheap = dataclasses.replace(fast, action_options=screen_options(ctx))
     found = _screen(cheap, q_stop, float(theta), flick_joints(ctx.robot, q_stop, joints),
                     angles, tried, to_beat - MARGINS[0] if pairs else math.inf)  # fmt: skip
     found.sort(key=lambda f: -_estimate(f[1]))
