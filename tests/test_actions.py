@@ -167,6 +167,11 @@ def test_robust_noise_model_changes_choice_and_validates():
         (dict(delta=-0.1), "delta"),
         (dict(method="magic"), "method"),
         (dict(d_range=(0.018, 0.017)), "d_range"),
+        (dict(seed="a"), "seed must be an integer, got 'a'"),
+        (dict(d_range=(0.015, 0.018), n_d=10**9), r"n_d \(finger distances searched in "
+                                                   r"d_range\) must be an integer in \[1, 1000\]"),
+        (dict(d_range=(0.015, 0.018), n_d=2.5), "got 2.5"),
+        (dict(seed=1.5, method="robust"), "seed must be an integer, got 1.5"),
     ],
 )
 def test_bad_input_raises(kwargs, match):

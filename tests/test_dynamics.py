@@ -284,6 +284,28 @@ def test_not_held_and_invalid_lanes():
         rest_angle(P, 0.0, 1.0, -0.001, 9.7, 0.0)
 
 
+@pytest.mark.parametrize("options, words", [
+    ({"rtol": float("nan")}, r"rtol must be a tolerance in \(0, 1\), got nan"),
+    ({"rtol": 0.0}, "rtol must be a tolerance"),
+    ({"atol": -1e-8}, r"atol must be a tolerance in \(0, 1\), got -1e-08"),
+    ({"max_steps": 0}, r"max_steps must be an integer in \[1, 1000000\], got 0"),
+    ({"max_steps": 10**12}, "got 1000000000000"),
+    ({"max_steps": 2.5}, "got 2.5"),
+    ({"h_max": 0.0}, r"h_max must be a step bound > 0 s \(inf: none\), got 0.0"),
+    ({"trace": "yes"}, "trace must be True or False, got 'yes'"),
+])
+def test_bad_integrator_settings_raise_instead_of_running(options, words):
+    """A NaN tolerance ran (to a wrong angle), a budget of 10^12 steps allocated a trace of
+    that size: each is refused with what is allowed, by swing and by rest_angle alike."""
+    with pytest.raises(InvalidInputError, match=words):
+        swing(P, 0.0, 5.0, 0.018, 9.7, 0.0, **options)
+    if "trace" not in options:
+        with pytest.raises(InvalidInputError, match=words):
+            rest_angle(P, 0.0, 5.0, 0.018, 9.7, 0.0, **options)
+    with pytest.raises(InvalidInputError, match=r"unknown option\(s\) \['rtl'\] of rest_angle"):
+        rest_angle(P, 0.0, 5.0, 0.018, 9.7, 0.0, rtl=1e-6)
+
+
 # -- derivatives -----------------------------------------------------------------------------
 
 _SMOOTH = dict(  # away from regime switches: a plain stop, a stop against gravity, a creep

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 import warnings
 
@@ -19,6 +20,7 @@ from jaxpivot.fit.estimation import (
     prediction_jacobian,
 )
 from jaxpivot.fit.fitresult import IMPLAUSIBLE_RMS
+from jaxpivot.fit.online import OnlineEstimator
 from jaxpivot.fit.synthetic import simulate_trials
 from jaxpivot.fit.trials import Trials
 from jaxpivot.pivot.dynamics import Regime, rest_angle, swing
@@ -185,6 +187,31 @@ def test_bad_arguments():
         fit_friction(t, TRUE, loss="l3")
     with pytest.raises(InvalidInputError, match=r"\(B, n\)"):
         fit_friction_batch(t, TRUE)
+    # budgets, tolerances and scales: refused before any swing, not numpy's shape error, an
+    # allocation of 10^9 starts, or a fit that divides by a zero scale and returns NaN
+    def no_swings(*a, **k):
+        raise AssertionError("the model ran before the settings were checked")
+
+    for kw, words in (
+        ({"n_starts": 0}, r"n_starts \(the coarse grid has 82 points for 2 fitted fields\) "
+                          r"must be an integer in \[1, 82\], got 0"),
+        ({"n_starts": 10**9}, r"in \[1, 82\], got 1000000000"),
+        ({"n_starts": 20, "fit": ("mu",)}, r"has 18 points for 1 fitted field\) .* got 20"),
+        ({"max_iter": 0}, r"max_iter must be an integer in \[1, 10000\], got 0"),
+        ({"max_iter": "a"}, "max_iter must be an integer"),
+        ({"xtol": -1.0}, "xtol must be a finite tolerance >= 0, got -1.0"),
+        ({"ftol": math.nan}, "ftol must be a finite tolerance >= 0, got nan"),
+        ({"f_scale": 0.0}, r"f_scale must be a finite angle > 0 rad or None, got 0.0"),
+        ({"noise_std": -1.0}, "noise_std must be a finite angle > 0 rad or None"),
+        ({"init": "best"}, "init must be 'grid' or 'start'"),
+    ):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(_lm, "evaluate", no_swings)
+            mp.setattr(_lm, "grid_costs", no_swings)
+            with pytest.raises(InvalidInputError, match=words):
+                fit_friction(t, TRUE, **kw)
+    with pytest.raises(InvalidInputError, match=r"max_iter must be an integer in \[1, 10000\]"):
+        OnlineEstimator(TRUE, max_iter=0)
 
 
 def test_cli_fit(tmp_path, capsys):

@@ -120,6 +120,25 @@ def test_input_errors():
         execute_online(STATIONS, math.nan, THETA_D, P, TRUE)
     with pytest.raises(InvalidInputError, match="noise"):
         execute_online(STATIONS, THETA0, THETA_D, P, TRUE, noise={"speed": 0.1})
+    with pytest.raises(InvalidInputError, match="theta_d must be a finite angle .*'abc'"):
+        execute_online(STATIONS, THETA0, "abc", P, TRUE)
+    # the run count and the seed before any station's motion is planned (a braking plan's
+    # stations are real motions: seconds each), not numpy's error after them
+    with pytest.raises(InvalidInputError, match=r"n \(number of samples\) must be an integer "
+                                                r"in \[1, 1000000\], got 0"):
+        execute_online(STATIONS, THETA0, THETA_D, P, TRUE, n=0, plan=_NOT_A_PLAN)
+    with pytest.raises(InvalidInputError, match="seed must be an integer >= 0, got -3"):
+        execute_online(STATIONS, THETA0, THETA_D, P, TRUE, seed=-3, plan=_NOT_A_PLAN)
+
+
+class _Refused:
+    """A plan that fails the test if the loop reads it (the inputs come first)."""
+
+    def __getattr__(self, name):
+        raise AssertionError(f"the plan was read ({name}) before the inputs were checked")
+
+
+_NOT_A_PLAN = _Refused()
 
 
 def test_demo_table_pivot_by_pivot(monkeypatch, capsys):

@@ -45,8 +45,17 @@ from jaxpivot.task.options import (
     (StrategyOptions, {"replans": -1}, "StrategyOptions.replans must be an integer in [0, 10]"),
     (StrategyOptions, {"replans": 2.5}, "got 2.5"),
     (StrategyOptions, {"replans": True}, "got True"),
-    (TimingOptions, {"n_grid": 2}, "TimingOptions.n_grid must be an integer >= 3, got 2"),
-    (ActionOptions, {"n_samples": 0}, "ActionOptions.n_samples must be an integer >= 1, got 0"),
+    (TimingOptions, {"n_grid": 2}, "TimingOptions.n_grid must be an integer in [3, 20000], "
+                                   "got 2"),
+    (ActionOptions, {"n_samples": 0}, "ActionOptions.n_samples must be an integer in "
+                                      "[1, 1000000], got 0"),
+    # budgets a typo makes a hang or an out-of-memory crash: refused when built
+    (TimingOptions, {"n_grid": 10**9}, "got 1000000000"),
+    (ActionOptions, {"n_samples": 10**12}, "got 1000000000000"),
+    (ActionOptions, {"n_times": 1}, "ActionOptions.n_times must be an integer in [2, 4096]"),
+    (ActionOptions, {"n_d": 10**6}, "ActionOptions.n_d must be an integer in [2, 1000]"),
+    (ActionOptions, {"n_candidates": 0}, "ActionOptions.n_candidates must be an integer in "
+                                         "[1, 256]"),
     # numbers: NaN, negative, out of range, not a number
     (StrategyOptions, {"h": math.nan}, "StrategyOptions.h must lie in (0, inf) m"),
     (StrategyOptions, {"h": -0.3}, "got -0.3"),

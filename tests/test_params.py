@@ -40,6 +40,20 @@ def test_rejects_non_positive_or_non_finite(field, bad):
         ObjectParams.paper().replace(**{field: bad})
 
 
+@pytest.mark.parametrize("bad", ["a", object(), {"value": 1.0}])
+def test_rejects_what_is_not_numbers(bad):
+    """A string or another object was let through as if it were an abstract JAX value."""
+    with pytest.raises(InvalidInputError, match="mu must be a number or an array of numbers"):
+        ObjectParams.paper().replace(mu=bad)
+
+
+def test_abstract_values_still_pass():
+    import jax
+
+    spec = jax.ShapeDtypeStruct((3,), np.float64)
+    assert ObjectParams.paper().replace(mu=spec).mu is spec
+
+
 def test_mu_may_be_zero_but_not_negative():
     assert ObjectParams.paper().replace(mu=0.0).mu == 0.0
     with pytest.raises(InvalidInputError, match="mu must be >= 0"):

@@ -98,13 +98,30 @@ def test_scaled_time_is_the_planned_point_of_a_faster_arm(case):
     ({"d_set": []}, InvalidInputError, "d_set"),
     ({"delta": 0.0}, InvalidInputError, "delta"),
     ({"theta0": float("nan")}, InvalidInputError, "theta0"),
+    # budgets and seeds: a typo is refused, not a hang, an out-of-memory crash or numpy's error
+    ({"n_samples": 10**12}, InvalidInputError, r"n_samples must be an integer in \[1, 1000000\]"),
+    ({"n_samples": 0}, InvalidInputError, "n_samples"),
+    ({"n_times": 1}, InvalidInputError, r"n_times must be an integer in \[2, 4096\], got 1"),
+    ({"n_times": 2.5}, InvalidInputError, "got 2.5"),
+    ({"n_candidates": 0}, InvalidInputError, r"n_candidates must be an integer in \[1, 256\]"),
+    ({"n_d": 10**6}, InvalidInputError, r"n_d must be an integer in \[2, 1000\]"),
+    ({"seed": -1}, InvalidInputError, "seed must be an integer >= 0, got -1"),
+    ({"seed": "a"}, InvalidInputError, "seed must be an integer"),
+    ({"refine": "no"}, InvalidInputError, "refine must be True or False"),
+    ({"noise": "paper"}, InvalidInputError, "noise must be a NoiseModel or None"),
 ])
-def test_bad_inputs_fail_clearly(case, kw, err, words):
+def test_bad_inputs_fail_clearly(case, kw, err, words, monkeypatch):
     p, f = case
     args = {"d_set": PAPER_FINGER_DISTANCES, "window": (0.0, 0.1), "delta": DELTA,
             "theta0": THETA0}
     args.update(kw)
     theta0 = args.pop("theta0")
+    import jaxpivot.action.release as release
+
+    def no_rollouts(*a, **k):
+        raise AssertionError("the stop model ran before the inputs were checked")
+
+    monkeypatch.setattr(release, "release_rest_angles", no_rollouts)
     with pytest.raises(err, match=words):
         solve_release(p, theta0, 0.0, f, **args)
 

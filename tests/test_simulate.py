@@ -173,6 +173,16 @@ def test_input_errors(plans):
         simulate(plan, noise={"speed": 0.05})
     with pytest.raises(InvalidInputError):
         simulate(plan, delta=-1.0)
+    # a typo is refused before any draw: not numpy's error, not a run of 10^12 samples
+    with pytest.raises(InvalidInputError, match=r"n \(number of samples\) must be an integer "
+                                                r"in \[1, 1000000\], got 1000000000000"):
+        simulate(plan, n=10**12)
+    with pytest.raises(InvalidInputError, match="seed must be an integer >= 0, got -1"):
+        simulate(plan, seed=-1)
+    with pytest.raises(InvalidInputError, match="seed must be an integer >= 0, got 'x'"):
+        simulate(plan, seed="x")
+    with pytest.raises(InvalidInputError, match="plan must be a Plan .*, got str"):
+        simulate("exp2")
     empty = Plan("x", "direct", (), (), (), (), {}, ())
     with pytest.raises(InvalidInputError):
         simulate(empty)

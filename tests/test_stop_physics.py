@@ -404,6 +404,10 @@ def test_bad_stop_inputs_raise():
         stop_swing(P, 0.0, 0.018, f, 1.0, speed_scale=0.0)
     with pytest.raises(InvalidInputError, match="unknown option"):
         stop_swing(P, 0.0, 0.018, f, 1.0, substep=2)
+    with pytest.raises(InvalidInputError, match=r"rtol must be a tolerance in \(0, 1\), got nan"):
+        stop_swing(P, 0.0, 0.018, f, 1.0, rtol=np.nan)
+    with pytest.raises(InvalidInputError, match=r"max_steps must be an integer in \[1, 1000000\]"):
+        stop_swing(P, 0.0, 0.018, f, 1.0, max_steps=10**9)
     with pytest.raises(InvalidInputError, match="t_brake must be"):
         Forcing.line_brake(9.81, 0.0, (1.0, 0.0), 0.0, 0.0)
     with pytest.raises(InvalidInputError, match="no forcing sample"):

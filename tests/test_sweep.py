@@ -80,6 +80,10 @@ def test_bad_sweeps_raise():
         sweep(P, {"g_p": [9.8]}, dict(FIXED, omega0=1.0, d=0.017))
     with pytest.raises(InvalidInputError, match="mass"):
         sweep(P, {"mass": [-1.0]}, dict(FIXED, omega0=1.0, d=0.017))
+    with pytest.raises(InvalidInputError, match=r"rtol must be a tolerance in \(0, 1\), got nan"):
+        sweep(P, {"omega0": [1.0]}, dict(FIXED, d=0.017), rtol=float("nan"))
+    with pytest.raises(InvalidInputError, match=r"max_steps must be an integer in \[1, 1000000\]"):
+        sweep(P, {"omega0": [1.0]}, dict(FIXED, d=0.017), max_steps=0)
 
 
 def test_cli_sweep(tmp_path, capsys):

@@ -347,6 +347,14 @@ def test_bad_scene_values_fail_before_planning():
     with pytest.raises(NotHeldError, match=r"each must be < d0 = 0.018 m") as err:
         plan_task(scene, params=loose)
     assert "0.0183" in str(err.value) and "0.0179" not in str(err.value)
+    # the call's own values: one-line errors, not int()'s ValueError or an attribute error
+    for kw, words in (({"seed": "x"}, "seed must be an integer >= 1, got 'x'"),
+                      ({"seed": 0}, "seed must be an integer >= 1, got 0"),
+                      ({"time_limit": float("nan")}, "time_limit must be a finite time > 0 s"),
+                      ({"time_limit": "5"}, "time_limit must be a finite time"),
+                      ({"params": {"mu": 1.0}}, "params must be ObjectParams or None")):
+        with pytest.raises(InvalidInputError, match=words):
+            plan_task(scene, **kw)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -326,6 +326,7 @@ def test_casadi_lp_matches_passes_and_is_built_once(arm, baxter):
     ({"acc_limits": [1.0, 2.0]}, "acc_limits"),
     ({"vel_limits": [1.0, np.nan, 1.0]}, "vel_limits"),
     ({"n_grid": 2}, "n_grid"),
+    ({"n_grid": 10**9}, r"n_grid must be an integer in \[3, 20000\]; got 1000000000"),
     ({"solver": "ipopt"}, "solver"),
     ({"accuracy": 0.0}, "accuracy"),
     ({"gripper_speed_limit": float("nan")}, "gripper_speed_limit"),

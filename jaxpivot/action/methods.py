@@ -17,6 +17,7 @@ import dataclasses
 import math
 from typing import ClassVar
 
+from jaxpivot._checks import MAX_DRAWS
 from jaxpivot.action.noise import NoiseModel, noise_scales
 from jaxpivot.errors import InvalidInputError
 
@@ -47,6 +48,7 @@ def _check(obj, name: str, ok, allowed: str, *, integer: bool = False) -> None:
 
 _POSITIVE = (lambda x: x > 0, "> 0")
 _AT_LEAST_1 = (lambda x: x >= 1, ">= 1")
+_DRAWS = (lambda x: 1 <= x <= MAX_DRAWS, f"in [1, {MAX_DRAWS}]")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,7 +112,7 @@ class Robust:
 
     def __post_init__(self) -> None:
         noise_scales(self.noise)  # validates: a NoiseModel without friction error
-        _check(self, "n_samples", *_AT_LEAST_1, integer=True)
+        _check(self, "n_samples", *_DRAWS, integer=True)
         _check(self, "grid_step", *_POSITIVE)
         for name in ("max_iter", "n_cand", "n_final"):
             _check(self, name, *_AT_LEAST_1, integer=True)

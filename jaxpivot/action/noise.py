@@ -47,6 +47,7 @@ import statistics
 
 import numpy as np
 
+import jaxpivot._checks as _checks
 from jaxpivot.errors import InvalidInputError
 
 __all__ = ["NoiseModel", "NoiseSample", "executed_omega", "noise_scales", "normal_quantile"]
@@ -331,6 +332,4 @@ def noise_scales(noise: NoiseModel | None) -> tuple[float, float, float]:
 
 
 def _count(n) -> int:
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise InvalidInputError(f"n (number of samples) must be an integer >= 1, got {n!r}")
-    return int(n)
+    return _checks.integer("n (number of samples)", n, 1, _checks.MAX_DRAWS)

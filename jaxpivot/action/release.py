@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+import jaxpivot._checks as _checks
 from jaxpivot.action._release_grid import candidates as _candidates
 from jaxpivot.action._release_mc import (
     SCREEN_DRAWS,
@@ -57,6 +58,7 @@ from jaxpivot.action._release_mc import (
     success_rates,
 )
 from jaxpivot.action._release_refine import ZOOM, refine
+from jaxpivot.action.budgets import MAX_CANDIDATES, MAX_D, MAX_TIMES
 from jaxpivot.action.holding import loose_share, nearby
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError, NotHeldError
@@ -183,6 +185,20 @@ def _continuous(params, theta0, theta_d, forcing, t, delta, noise, d_range, n_d,
     return keep_best(cands, rate, keep, ok), e, d, rollouts, limit
 
 
+def _budgets(n_times, n_samples, n_candidates, n_d, seed, noise, refine) -> None:
+    """InvalidInputError for a budget, seed, noise model or ``refine`` that
+    :func:`solve_release` cannot take (before any work)."""
+    _checks.integer("n_times", n_times, 2, MAX_TIMES)
+    _checks.integer("n_samples", n_samples, 1, _checks.MAX_DRAWS)
+    _checks.integer("n_candidates", n_candidates, 1, MAX_CANDIDATES)
+    _checks.integer("n_d", n_d, 2, MAX_D)
+    _checks.seed("seed", seed)
+    _checks.flag("refine", refine)
+    if noise is not None and not isinstance(noise, NoiseModel):
+        raise InvalidInputError(f"noise must be a NoiseModel or None (the nominal choice), "
+                                f"got {type(noise).__name__}")  # fmt: skip
+
+
 def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
                   noise: NoiseModel | None = None, n_times: int = 64, n_samples: int = 256,
                   n_candidates: int = 8, seed: int = 0, d_range=None, n_d: int = 48,
@@ -237,6 +253,7 @@ def solve_release(params, theta0, theta_d, forcing, *, d_set, window, delta,
         ``d_range`` and (with noise) ``loose`` (the action's share past the limit) and
         ``loose_fallback`` with ``d_range``.
     """
+    _budgets(n_times, n_samples, n_candidates, n_d, seed, noise, refine)
     for name, v in (("max_loose", max_loose), ("short_weight", short_weight)):
         if not 0.0 <= float(v) <= 1.0:
             raise InvalidInputError(f"{name} must lie in [0, 1], got {v!r}")

@@ -24,6 +24,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import jaxpivot._checks as _checks
+from jaxpivot._checks import MAX_DRAWS
 from jaxpivot._x64 import x64
 from jaxpivot.action._search import direction, lane_params
 from jaxpivot.action.noise import noise_scales, normal_quantile
@@ -202,10 +204,13 @@ def success_probability(
 
     For checking a choice on fresh samples (use a seed other than the one that chose it).
     ``noise``: a :class:`jaxpivot.action.noise.NoiseModel` (default ``NoiseModel.paper()``);
-    ``n_samples`` >= 1.
+    ``n_samples`` in [1, ``MAX_DRAWS``], ``seed`` an integer.
     """
-    if isinstance(n_samples, bool) or not float(n_samples).is_integer() or n_samples < 1:
-        raise InvalidInputError(f"n_samples must be an integer >= 1, got {n_samples!r}")
+    if (isinstance(n_samples, bool) or not float(n_samples).is_integer()
+            or not 1 <= n_samples <= MAX_DRAWS):  # fmt: skip
+        raise InvalidInputError(f"n_samples must be an integer in [1, {MAX_DRAWS}], "
+                                f"got {n_samples!r}")  # fmt: skip
+    _checks.seed("seed", seed, None)
     scale = np.asarray(noise_scales(noise), np.float64)
     arr = lambda x: np.asarray([float(x)])  # noqa: E731
     s = 1.0 if theta_d >= theta0 else -1.0

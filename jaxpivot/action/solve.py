@@ -39,6 +39,7 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
+import jaxpivot._checks as _checks
 from jaxpivot._x64 import x64
 from jaxpivot.action import _search
 from jaxpivot.action.methods import Grid, Method, QLearning, Robust, resolve_method
@@ -205,6 +206,7 @@ def solve_actions(
     :class:`InvalidInputError`. Arguments as for :func:`solve_action`.
     """
     m = resolve_method(method, **options)
+    _checks.seed("seed", seed, None)
     _check_params(params)
     check_options(omega_max, delta)
     d = finger_distances(params, d_set, d_range, n_d)
@@ -264,6 +266,7 @@ def solve_action(
             ``epsilon``; see :mod:`jaxpivot.action.methods`), set on it; None keeps the default.
     """
     m = resolve_method(method, **options)
+    _checks.seed("seed", seed, None)
     _check_params(params, scalar=True)
     check_task(theta0, theta_d, g_p, alpha)
     if isinstance(m, QLearning):

@@ -11,6 +11,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+import jaxpivot._checks as _checks
+from jaxpivot.action.budgets import MAX_D
 from jaxpivot.errors import InfeasibleActionError, InvalidInputError, NotHeldError
 from jaxpivot.pivot.params import PAPER_FINGER_DISTANCES, ObjectParams
 
@@ -188,9 +190,10 @@ def finger_distances(params: ObjectParams, d_set=None, d_range=None, n_d: int = 
     """
     if d_range is not None:
         lo, hi = (float(v) for v in _real("d_range", d_range).reshape(-1)[:2])
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi) or n_d < 1:
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
             raise InvalidInputError(f"d_range must be finite with 0 <= lo <= hi, got {d_range!r}")
-        d = np.linspace(lo, hi, int(n_d))
+        d = np.linspace(lo, hi, _checks.integer("n_d (finger distances searched in d_range)",
+                                                n_d, 1, MAX_D))  # fmt: skip
     else:
         d = _real("d_set", PAPER_FINGER_DISTANCES if d_set is None else d_set).reshape(-1)
     if d.size == 0 or not np.all(np.isfinite(d)):

@@ -19,8 +19,7 @@ import numpy as np
 
 from jaxpivot.cli._common import UsageError, fmt, integer, path_arg, real, to_json
 from jaxpivot.errors import FitWarning, InvalidInputError
-
-MAX_ITER = 10_000
+from jaxpivot.fit.limits import MAX_ITER
 
 
 def _fit_names(text: str) -> tuple[str, ...]:

@@ -20,15 +20,19 @@ coefficients get an infinite standard error and a :class:`~jaxpivot.errors.FitWa
 
 from __future__ import annotations
 
+import math
+import numbers
 import warnings
 from typing import Any, NamedTuple
 
 import numpy as np
 
+import jaxpivot._checks as _checks
 from jaxpivot._x64 import x64
 from jaxpivot.errors import FitWarning, InvalidInputError
 from jaxpivot.fit import _lm
 from jaxpivot.fit.fitresult import _FIELDS, BatchFitResult, FitResult, Solution, _value, finish
+from jaxpivot.fit.limits import MAX_ITER
 from jaxpivot.fit.trials import Trials, load_trials
 from jaxpivot.pivot.params import ObjectParams
 
@@ -161,6 +165,7 @@ def solve(
     """Run the batched fit on trials of shape (B, n) (or (n,): one problem), each trial by its
     kind's model (``_predict``): LM from each start (the grid's
     ``n_starts`` best, or ``z0`` / the params), the trapped ones retried, the best start kept."""
+    _check_settings(len(fit), init, n_starts, max_iter, (xtol, ftol), (f_scale, noise_std))
     conds = tuple(np.atleast_2d(np.asarray(a, float)) for a in trials.conditions())
     meas = np.atleast_2d(np.asarray(trials.theta_f, float))
     B, n = meas.shape
@@ -172,10 +177,8 @@ def solve(
     data = _lm.Data(base, conds, meas)
     if init == "grid":
         zs = _grid_start(z_start, data, prob, fit, n_starts)
-    elif init == "start":
+    else:  # "start" (checked above)
         zs, n_starts = z_start, 1
-    else:
-        raise InvalidInputError(f"init must be 'grid' or 'start', got {init!r}")
     data_s, prob_s = (data.repeat(n_starts), prob.repeat(n_starts)) if n_starts > 1 else (
         data, prob)
     opts = dict(fit=fit, xtol=float(xtol), ftol=float(ftol), **OPTIONS)
@@ -186,6 +189,28 @@ def solve(
         best = np.argmin(out.cost.reshape(B, n_starts), axis=1) + np.arange(B) * n_starts
         out = out.take(best)
     return Solution(out, prob, data, noise_std)
+
+
+def _check_settings(k: int, init, n_starts, max_iter, tols, scales) -> None:
+    """InvalidInputError for a start rule, start count (at most the coarse grid's points for
+    ``k`` fitted fields), iteration cap, tolerance (xtol, ftol: finite, >= 0) or scale
+    (f_scale, noise_std: rad, finite, > 0, or None) the fit cannot take."""
+    if init not in ("grid", "start"):
+        raise InvalidInputError(f"init must be 'grid' or 'start', got {init!r}")
+    points = 1 + _GRID_POINTS[k] ** k
+    _checks.integer(f"n_starts (the coarse grid has {points} points for {k} fitted field"
+                    f"{'s' if k > 1 else ''})", n_starts, 1, points)  # fmt: skip
+    _checks.integer("max_iter", max_iter, 1, MAX_ITER)
+    for name, v, least in (("xtol", tols[0], 0.0), ("ftol", tols[1], 0.0),
+                           ("f_scale", scales[0], None), ("noise_std", scales[1], None)):
+        if least is None and v is None:
+            continue
+        ok = not isinstance(v, bool) and isinstance(v, numbers.Real) and v < math.inf and (
+            v >= 0.0 if least == 0.0 else v > 0.0)  # fmt: skip
+        if not ok:
+            allowed = "a finite tolerance >= 0" if least == 0.0 else \
+                "a finite angle > 0 rad or None"  # fmt: skip
+            raise InvalidInputError(f"{name} must be {allowed}, got {v!r}")
 
 
 def _as_trials(trials, params) -> Trials:
@@ -289,7 +314,7 @@ def fit_friction(
     """
     fit = check_fit(fit)
     t = _as_trials(trials, params)
-    n_starts = (3 if len(t) <= 64 else 1) if n_starts is None else int(n_starts)
+    n_starts = (3 if len(t) <= 64 else 1) if n_starts is None else n_starts
     if t.theta0.ndim != 1:
         raise InvalidInputError("fit_friction takes one log; use fit_friction_batch for (B, n)")
     out = solve(

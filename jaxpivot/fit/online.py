@@ -27,10 +27,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+import jaxpivot._checks as _checks
 from jaxpivot._x64 import x64
 from jaxpivot.errors import FitWarning, InvalidInputError
 from jaxpivot.fit import _lm
 from jaxpivot.fit.estimation import OPTIONS, _value, check_fit, finish, prepare, solve
+from jaxpivot.fit.limits import MAX_ITER
 from jaxpivot.fit.trials import NUMERIC, Trials
 from jaxpivot.pivot.dynamics import Regime, rest_angle
 from jaxpivot.pivot.params import (
@@ -94,7 +96,7 @@ class OnlineEstimator:
             float(noise_std),
             loss,
             f_scale,
-            max_iter,
+            _checks.integer("max_iter", max_iter, 1, MAX_ITER),
         )
         self._rows: list[tuple[float, ...]] = []
         self.history: list[ObjectParams] = [self.params]

@@ -43,14 +43,18 @@ PAPER_TOLERANCE = 0.05
 
 def check_value(name: str, value: Any) -> None:
     """Raise :class:`InvalidInputError` unless ``value`` (a number or array) is a valid
-    ``ObjectParams.<name>``: finite, and > 0 (``mu``: >= 0). None and values that are not
-    numbers (abstract JAX values) pass unchecked."""
+    ``ObjectParams.<name>``: finite, and > 0 (``mu``: >= 0). None and abstract JAX values
+    (a shape and a dtype, no numbers) pass unchecked; anything else that is not numbers (a
+    string, say) is refused."""
     if value is None:
         return
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):  # abstract values (e.g. jax.ShapeDtypeStruct)
-        return
+    except (TypeError, ValueError):
+        if hasattr(value, "shape") and hasattr(value, "dtype"):
+            return  # an abstract value (e.g. jax.ShapeDtypeStruct)
+        raise InvalidInputError(f"ObjectParams.{name} must be a number or an array of numbers "
+                                f"(SI units), got {value!r}") from None
     if not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"ObjectParams.{name} must be finite, got {value!r}")
     allowed = ">= 0" if name == "mu" else "> 0"

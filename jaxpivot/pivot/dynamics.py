@@ -46,12 +46,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import jaxpivot._checks as _checks
 from jaxpivot._x64 import x64
 from jaxpivot.errors import InvalidInputError, NotHeldError
 from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.kernels.options import CHEAP_COMPILE
 from jaxpivot.pivot import _integrator as _ig
 from jaxpivot.pivot import _runner
+from jaxpivot.pivot.integrator_options import integrator_options
 from jaxpivot.pivot.params import ObjectParams
 
 
@@ -313,8 +315,8 @@ def check_held(params, d) -> None:
 def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4000, h_max=None):
     if h_max is None:
         h_max = 2e-3 if trace else float("inf")
-    opts = dict(rtol=float(rtol), atol=float(atol), max_steps=int(max_steps),
-                h_max=float(h_max), trace=bool(trace))  # fmt: skip
+    opts = {**integrator_options(rtol, atol, max_steps, h_max),
+            "trace": _checks.flag("trace", trace)}  # fmt: skip
     # the key only picks the loop (either gives the same results): the inputs' shapes suffice
     shapes = tuple(np.shape(a) for a in arrays.values())
     pack = trace or _pack_this_time((shapes, tuple(sorted(opts.items()))))
@@ -377,6 +379,10 @@ def rest_angle(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
     Example:
         >>> float(rest_angle(ObjectParams.paper(), 0.0, 5.0, 0.0179, 0.0, 0.0))  # doctest: +SKIP
     """
+    unknown = sorted(set(options) - {"rtol", "atol", "max_steps", "h_max"})
+    if unknown:
+        raise InvalidInputError(f"unknown option(s) {unknown} of rest_angle; allowed rtol, "
+                                "atol, max_steps, h_max")  # fmt: skip
     arrays = _prepare(params, theta0, omega0, d, g_p, alpha, strict=True)
     return _run_swing(params, arrays, **options).theta_f
 

@@ -51,6 +51,7 @@ from jaxpivot.pivot import _stop_kernels as _kernels
 from jaxpivot.pivot import _stop_model as _model
 from jaxpivot.pivot.dynamics import Regime, check_held, swing
 from jaxpivot.pivot.forcing import Forcing, plane_torque
+from jaxpivot.pivot.integrator_options import integrator_options
 from jaxpivot.pivot.params import ObjectParams
 
 StopResult = _model.StopResult
@@ -113,8 +114,9 @@ def _options(options: dict) -> dict:
     out.update(options)
     if int(out["substeps"]) < 1 or int(out["slack"]) < 0:
         raise InvalidInputError(f"need substeps >= 1 and slack >= 0, got {out!r}")
-    return dict(substeps=int(out["substeps"]), slack=int(out["slack"]), rtol=float(out["rtol"]),
-                atol=float(out["atol"]), max_steps=int(out["max_steps"]))  # fmt: skip
+    swing = integrator_options(out["rtol"], out["atol"], out["max_steps"])
+    return dict(substeps=int(out["substeps"]), slack=int(out["slack"]), rtol=swing["rtol"],
+                atol=swing["atol"], max_steps=swing["max_steps"])  # fmt: skip
 
 
 @x64

@@ -54,6 +54,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+import jaxpivot._checks as _checks
 from jaxpivot.action.noise import NoiseModel, _count, executed_omega
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.params import PAPER_TOLERANCE, ObjectParams
@@ -187,6 +188,12 @@ def simulate(plan, noise: NoiseModel | None = None, n: int = 1000, seed: int = 0
         >>> res = simulate(plan, n=1000, corrective=True, scene="exp2")  # doctest: +SKIP
         >>> res.success_rate, res.within_5deg  # doctest: +SKIP
     """
+    from jaxpivot.task.records import Plan
+
+    if not isinstance(plan, Plan):
+        raise InvalidInputError(f"plan must be a Plan (what plan_task returns), got "
+                                f"{type(plan).__name__}")  # fmt: skip
+    _checks.seed("seed", seed)
     noise = NoiseModel.paper() if noise is None else noise
     if not isinstance(noise, NoiseModel):
         raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")

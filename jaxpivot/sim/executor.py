@@ -57,6 +57,7 @@ import math
 
 import numpy as np
 
+import jaxpivot._checks as _checks
 from jaxpivot.action.noise import NoiseModel, _count
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.pivot.params import (
@@ -260,6 +261,8 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
     if not isinstance(noise, NoiseModel):
         raise InvalidInputError(f"noise must be a NoiseModel, got {type(noise).__name__}")
     stations, accept = _checked(stations, max_pivots, delta, accept, theta0, theta_d)
+    n = _count(n)  # before the stations' motions are planned
+    _checks.seed("seed", seed)
     if _braking(plan, stop_model):
         from jaxpivot.sim.online_braking import BrakingStations, online_context
 
@@ -270,7 +273,7 @@ def execute_online(stations, theta0: float, theta_d: float, nominal: ObjectParam
         if method == "robust":  # the robust choice under the runs' own errors
             options["noise"] = noise.replace(friction=0.0)
         step = Instantaneous(nominal, options, float(theta_d), int(seed))
-    n, rng = _count(n), np.random.default_rng(seed)
+    rng = np.random.default_rng(seed)
     loop = _Loop.start(n, len(stations), float(theta0), nominal, noise.sample(n, rng),
                        estimator_options)  # fmt: skip
     for k, st in enumerate(progress(stations, "on-line pivots")):
@@ -362,7 +365,11 @@ def _checked(stations, max_pivots, delta, accept, theta0, theta_d):
     if not (math.isfinite(accept) and accept >= 0):
         raise InvalidInputError(f"accept must be >= 0 rad, got {accept!r}")
     for name, v in (("theta0", theta0), ("theta_d", theta_d)):
-        if not math.isfinite(float(v)):
+        try:
+            x = math.nan if isinstance(v, str | bytes | bool) else float(v)
+        except (TypeError, ValueError):
+            x = math.nan
+        if not math.isfinite(x):
             raise InvalidInputError(f"{name} must be a finite angle (rad), got {v!r}")
     return stations[:max_pivots], accept
 

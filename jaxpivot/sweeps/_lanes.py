@@ -22,6 +22,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxpivot.errors import InvalidInputError, NotHeldError
 from jaxpivot.pivot.batching import pad_lanes, padded_length
 from jaxpivot.pivot.dynamics import Regime, swing_core
+from jaxpivot.pivot.integrator_options import integrator_options
 from jaxpivot.pivot.params import PARAM_FIELDS, ObjectParams
 from jaxpivot.sweeps.axes import NAMES, TASK_FIELDS, UNITS
 
@@ -141,7 +142,8 @@ def prepare(params, axes, fixed=None, *, theta_d=None, delta=0.05, rtol=1e-6, at
         raise InvalidInputError(f"delta must be finite and > 0 rad, got {delta!r}")
     params.replace(**{k: v for k, v in fx.items() if k in PARAM_FIELDS})  # validates
     _check_ranges(params, ax, fx)
-    opts = (("rtol", float(rtol)), ("atol", float(atol)), ("max_steps", int(max_steps)))
+    checked = integrator_options(rtol, atol, max_steps)
+    opts = tuple((k, checked[k]) for k in ("rtol", "atol", "max_steps"))
     theta_d = None if theta_d is None else float(_vector("theta_d", theta_d))
     return SweepSpec(params, ax, fx, theta_d, float(delta), opts)
 

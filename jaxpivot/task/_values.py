@@ -14,6 +14,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from jaxpivot._checks import flag, integer  # noqa: F401  (the records' checks of these kinds)
 from jaxpivot.errors import InvalidInputError
 
 
@@ -22,15 +23,6 @@ def fail(name: str, value, allowed: str):
     raise InvalidInputError(f"{name} must be {allowed}, got {value!r}")
 
 
-def integer(name: str, value, lo: int, hi: int | None = None, *, none: bool = False):
-    """``value`` as an int in [lo, hi] (no bool; None passes with ``none``)."""
-    if value is None and none:
-        return None
-    if (isinstance(value, bool) or not isinstance(value, numbers.Integral)
-            or value < lo or (hi is not None and value > hi)):  # fmt: skip
-        fail(name, value, f"an integer in [{lo}, {hi}]" if hi is not None
-             else f"an integer >= {lo}")  # fmt: skip
-    return int(value)
 
 
 def real(name: str, value, lo: float, hi: float, *, open_lo: bool = False,
@@ -51,13 +43,6 @@ def real(name: str, value, lo: float, hi: float, *, open_lo: bool = False,
         raise InvalidInputError(f"{name} must lie in {span}{' ' + unit if unit else ''}"
                                 f"{' or be None' if none else ''}, got {value!r}")
     return v
-
-
-def flag(name: str, value) -> bool:
-    """``value`` as a bool (a numpy bool too; nothing else)."""
-    if not isinstance(value, bool | np.bool_):
-        fail(name, value, "True or False")
-    return bool(value)
 
 
 def pair(name: str, value, ok, allowed: str):

@@ -32,10 +32,13 @@ Angles in rad, lengths in m, world = robot base frame.
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 import time
 
 import numpy as np
 
+import jaxpivot._checks as _checks
 from jaxpivot.errors import InvalidInputError, NotHeldError, TaskInfeasibleError
 from jaxpivot.progress import progress
 from jaxpivot.task._context import (
@@ -279,6 +282,23 @@ def context_from_options(scene, opts: PlanOptions, *, robot=None, params=None,
     return ctx
 
 
+def _check_call(seed, time_limit, params) -> None:
+    """InvalidInputError for a ``plan_task`` seed (an integer >= 1: OMPL ignores 0), time
+    limit (s, finite, > 0) or ``params`` (ObjectParams) that the planner cannot take; None
+    passes (the scene's)."""
+    from jaxpivot.pivot.params import ObjectParams
+
+    if seed is not None:
+        _checks.seed("seed", seed, 1)
+    if time_limit is not None and not (isinstance(time_limit, numbers.Real)
+                                       and 0.0 < float(time_limit) < math.inf):  # fmt: skip
+        raise InvalidInputError(f"time_limit must be a finite time > 0 s (RRTConnect's, per "
+                                f"segment), got {time_limit!r}")  # fmt: skip
+    if params is not None and not isinstance(params, ObjectParams):
+        raise InvalidInputError(f"params must be ObjectParams or None (the scene's object), "
+                                f"got {type(params).__name__}")  # fmt: skip
+
+
 def _context(scene, robot=None, params=None, method=None, seed=None, time_limit=None,
              cos_range=None, h=None, n_grid=300, options=None, stop_model="braking",
              timing_options=None, ahead=False) -> PlanningContext:  # fmt: skip
@@ -295,6 +315,7 @@ def _context(scene, robot=None, params=None, method=None, seed=None, time_limit=
         if not np.isfinite(getattr(scene, name)):
             raise InvalidInputError(f"scene {scene.name!r}: {name} must be a finite angle (rad), "
                                     f"got {getattr(scene, name)!r}")  # fmt: skip
+    _check_call(seed, time_limit, params)
     params = scene.object.params if params is None else params
     _check_fingers_hold(scene, params)
     stop_model = parse_choice(StopModel, stop_model, "stop_model")

@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from jaxpivot._checks import MAX_DRAWS
+from jaxpivot.action.budgets import MAX_CANDIDATES, MAX_D, MAX_TIMES
 from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.task._context import StopModel
@@ -49,6 +51,7 @@ from jaxpivot.task.choices import (
 )
 from jaxpivot.task.flick import FLICK_ANGLES
 from jaxpivot.task.runup import MAX_RUN_UP, check_run_ups
+from jaxpivot.timing.law import MAX_GRID
 from jaxpivot.timing.release_family import (
     DEFAULT_BRAKES,
     DEFAULT_SHARES,
@@ -119,7 +122,9 @@ class StrategyOptions(OptionRecord):
                                           span="[0, pi/2]"))  # fmt: skip
 
 
-_RELEASE_BUDGETS = ("n_samples", "n_times", "n_candidates", "n_d")
+# the release solver's budgets and their ranges (:func:`jaxpivot.action.release.solve_release`)
+_RELEASE_BUDGETS = {"n_samples": (1, MAX_DRAWS), "n_times": (2, MAX_TIMES),
+                    "n_candidates": (1, MAX_CANDIDATES), "n_d": (2, MAX_D)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,8 +151,9 @@ class ActionOptions(OptionRecord):
             :mod:`jaxpivot.task.runup`).
         noise: the robust choice's :class:`~jaxpivot.action.noise.NoiseModel` (None: the
             paper's; the instantaneous stop models fold the direction error into it per stop).
-        n_samples, n_times, n_candidates, n_d: the solver's budgets, integers >= 1 (None: the
-            solver's): Monte Carlo draws, release times, candidates estimated, distances.
+        n_samples, n_times, n_candidates, n_d: the solver's budgets (None: the solver's):
+            Monte Carlo draws, integer in [1, 1e6]; release times, [2, 4096]; candidates
+            estimated, [1, 256]; finger distances, [2, 1000].
         max_loose: in [0, 1], the release's chance constraint on loosened grips (None: 0).
         d_range: (tightest, widest) finger distances, m, 0 < lo < hi (None: the robot's,
             with continuous finger distances).
@@ -221,8 +227,8 @@ class ActionOptions(OptionRecord):
         _set(self, "flick_angles", angles)
         if self.noise is not None and not isinstance(self.noise, NoiseModel):
             fail(p + "noise", self.noise, "a NoiseModel or None (the paper's)")
-        for name in _RELEASE_BUDGETS:
-            _set(self, name, integer(p + name, getattr(self, name), 1, none=True))
+        for name, (lo, hi) in _RELEASE_BUDGETS.items():
+            _set(self, name, integer(p + name, getattr(self, name), lo, hi, none=True))
         _set(self, "d_range", pair(p + "d_range", self.d_range,
                                     lambda lo, hi: 0.0 < lo < hi < math.inf,
                                     "(lo, hi) m with 0 < lo < hi"))  # fmt: skip
@@ -263,7 +269,7 @@ class TimingOptions(OptionRecord):
     """The timing law's grid and limits (:func:`jaxpivot.timing.law.time_path`).
 
     Attributes:
-        n_grid: the timing-law grid size, an integer >= 3.
+        n_grid: the timing-law grid size, an integer in [3, 20000].
         torque_reserve: the share of the robot file's effort limits the motor torques may use,
             in (0, 1] (None: no torque limit; the default leaves the tracking controller and
             the object's own load a reserve).
@@ -282,7 +288,7 @@ class TimingOptions(OptionRecord):
 
     def __post_init__(self) -> None:
         p = "TimingOptions."
-        _set(self, "n_grid", integer(p + "n_grid", self.n_grid, 3))
+        _set(self, "n_grid", integer(p + "n_grid", self.n_grid, 3, MAX_GRID))
         _set(self, "torque_reserve", real(p + "torque_reserve", self.torque_reserve, 0.0, 1.0,
                                            open_lo=True, none=True))  # fmt: skip
         _set(

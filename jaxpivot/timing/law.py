@@ -82,6 +82,9 @@ REASONS = tuple(r.value for r in TimingStatus)  # the reason strings, in TimingS
 SOLVERS = ("passes", "casadi")
 _KINDS = ("velocity", "acceleration", "position")   # always in violations (torque etc. if used)
 
+MAX_GRID = 20_000  # grid points at most: 0.3 s a timing at 10k, the duration already within
+# ~1e-4 of the optimum at 500 (it converges like 1 / n_grid; see the module docstring)
+
 
 def _limits(value, default, n: int, what: str) -> np.ndarray:
     arr = np.asarray(default if value is None else value, dtype=float)
@@ -136,8 +139,8 @@ def _check_options(end_speed, solver, n_grid, tol, safety, dt, dense_factor, ref
         raise TimingInputError(f"end_speed must be a finite speed >= 0 m/s; got {end_speed!r}")
     if solver not in SOLVERS:
         raise TimingInputError(f"solver must be one of {SOLVERS}; got {solver!r}")
-    if int(n_grid) != n_grid or n_grid < 3:
-        raise TimingInputError(f"n_grid must be an integer >= 3; got {n_grid!r}")
+    if isinstance(n_grid, bool) or int(n_grid) != n_grid or not 3 <= n_grid <= MAX_GRID:
+        raise TimingInputError(f"n_grid must be an integer in [3, {MAX_GRID}]; got {n_grid!r}")
     grip = 1.0 if gripper_speed_limit is None else gripper_speed_limit
     acc = 1.0 if accuracy is None else accuracy
     for name, val, ok in (("tol", tol, tol >= 0), ("safety", safety, 0 < safety <= 1),
