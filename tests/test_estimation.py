@@ -212,6 +212,14 @@ def test_bad_arguments():
                 fit_friction(t, TRUE, **kw)
     with pytest.raises(InvalidInputError, match=r"max_iter must be an integer in \[1, 10000\]"):
         OnlineEstimator(TRUE, max_iter=0)
+    # a bootstrap of 0 resamples raised numpy's "need at least one array", 10^9 a MemoryError
+    # of 298 GiB, seed -1 numpy's "expected non-negative integer"
+    for kw, words in (({"n": 0}, r"n \(bootstrap resamples\) must be an integer in "
+                                 r"\[2, 100000\], got 0"),
+                      ({"n": 10**9}, "got 1000000000"),
+                      ({"n": 5, "seed": -1}, "seed must be an integer >= 0, got -1")):
+        with pytest.raises(InvalidInputError, match=words):
+            bootstrap(t, TRUE, **kw)
 
 
 def test_cli_fit(tmp_path, capsys):

@@ -183,6 +183,15 @@ def test_figures_need_the_object_parameters(tmp_path):
     write_plan(plan, StubRobot(), tmp_path / "c", figures=False)  # no figures: not needed
 
 
+def test_write_plan_refuses_what_is_not_a_plan_or_a_robot(tmp_path):
+    with pytest.raises(InvalidInputError, match="plan must be a Plan .*, got NoneType"):
+        write_plan(None, StubRobot(), tmp_path / "a")
+    with pytest.raises(InvalidInputError, match=r"robot must be the Robot .* got NoneType \(no "
+                                                r"lower, upper"):
+        write_plan(hand_plan(1), None, tmp_path / "b")
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
 # ---------------------------------------------------------------------------------------------
 # figures
 

@@ -330,6 +330,27 @@ def test_bad_input(plan_dir, tmp_path):
         mm.build_hinge_model(P, 9.81, 0.0, dt=0.5)
 
 
+@pytest.mark.parametrize("kw, words", [
+    ({"n": -1}, r"n \(number of samples\) must be an integer in \[1, 1000000\], got -1"),
+    ({"n": 10**9}, "got 1000000000"),
+    ({"n": 2, "seed": "a"}, "seed must be an integer >= 0, got 'a'"),
+    ({"t_swing_max": 0.0}, r"t_swing_max must lie in \(0, 600\] s, got 0.0"),
+    ({"lead": "soon"}, "lead must be finite and >= 0, got 'soon'"),
+    ({"n": 2, "release_sigma": -0.005}, "release_sigma must be finite and >= 0"),
+])
+def test_the_replays_settings_are_checked_before_any_replay(plan_dir, kw, words, monkeypatch):
+    """A bad run count, seed or time came after the nominal replays (seconds of per-step
+    MuJoCo) or not at all (int('a'), a swing cut off at t = 0)."""
+    import jaxpivot.sim.mujoco_replay as mujoco_replay
+
+    def refused(*a, **k):
+        raise AssertionError("the plan was read before the settings were checked")
+
+    monkeypatch.setattr(mujoco_replay, "read_plan", refused)
+    with pytest.raises(InvalidInputError, match=words):
+        replay(plan_dir, **kw)
+
+
 def test_missing_mujoco_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(mm.MujocoMissingError, match=r"jaxpivot\[mujoco\]"):

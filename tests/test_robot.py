@@ -250,6 +250,23 @@ def test_invalid_q(robot):
         robot.in_limits([0, 0, 0, 0, 0, 0, float("nan")])
 
 
+@pytest.mark.parametrize("kw, words", [
+    ({"restarts": 10**9}, r"restarts must be an integer in \[0, 1000\], got 1000000000"),
+    ({"restarts": -1}, "restarts must be an integer"),
+    ({"max_iters": 0}, r"max_iters must be an integer in \[1, 10000\], got 0"),
+    ({"pos_tol": float("nan")}, "pos_tol must be finite and > 0, got nan"),
+    ({"damping": 0.0}, "damping must be finite and > 0"),
+    ({"seed": "a"}, "seed must be an integer >= 0, got 'a'"),
+])
+def test_ik_settings_are_refused_before_any_try(robot, kw, words):
+    """10^9 restarts on a pose out of reach ran for hours; -1 reported "IK failed after 0
+    tries" as if the pose were the problem."""
+    far = np.eye(4)
+    far[:3, 3] = 5.0  # 5 m away: no try converges
+    with pytest.raises(InvalidInputError, match=words):
+        robot.ik(far, **kw)
+
+
 def _edited(tmp_path: Path, old: str, new: str) -> Path:
     text = BAXTER_TOML.read_text()
     assert old in text

@@ -195,6 +195,13 @@ def test_unknown_scene_name_suggests():
         load_scene("exp")
 
 
+@pytest.mark.parametrize("bad", [5, None, ["exp1"]])
+def test_a_scene_that_is_not_a_path_or_a_name_is_refused(bad):
+    """load_scene(5) raised Path's TypeError."""
+    with pytest.raises(SceneFileError, match="a scene is a file path or a built-in scene's name"):
+        load_scene(bad)
+
+
 def test_invalid_toml(tmp_path):
     with pytest.raises(SceneFileError, match="not valid TOML"):
         load_scene(write(tmp_path, "theta0_deg = = 3"))

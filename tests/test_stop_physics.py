@@ -410,6 +410,9 @@ def test_bad_stop_inputs_raise():
         stop_swing(P, 0.0, 0.018, f, 1.0, max_steps=10**9)
     with pytest.raises(InvalidInputError, match="t_brake must be"):
         Forcing.line_brake(9.81, 0.0, (1.0, 0.0), 0.0, 0.0)
+    with pytest.raises(InvalidInputError, match=r"line_brake's K \(samples\) must be an integer "
+                                                r"in \[2, 1000000\], got 1000000000"):
+        Forcing.line_brake(9.81, 0.0, (1.0, 0.0), 0.0, 0.1, K=10**9)  # was 1e9 samples built
     with pytest.raises(InvalidInputError, match="no forcing sample"):
         hold_torque(P, 0.0, f, t_start=5.0)
     with pytest.raises(InvalidInputError, match="forcing must be a Forcing"):

@@ -352,7 +352,8 @@ def test_bad_scene_values_fail_before_planning():
                       ({"seed": 0}, "seed must be an integer >= 1, got 0"),
                       ({"time_limit": float("nan")}, "time_limit must be a finite time > 0 s"),
                       ({"time_limit": "5"}, "time_limit must be a finite time"),
-                      ({"params": {"mu": 1.0}}, "params must be ObjectParams or None")):
+                      ({"params": {"mu": 1.0}}, "params must be ObjectParams or None"),
+                      ({"robot": "baxter"}, "robot must be a loaded Robot .* got str")):
         with pytest.raises(InvalidInputError, match=words):
             plan_task(scene, **kw)
 

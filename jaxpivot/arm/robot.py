@@ -24,11 +24,13 @@ Frames and conventions
 from __future__ import annotations
 
 import math
+import numbers
 import os
 
 import numpy as np
 import pinocchio as pin
 
+import jaxpivot._checks as _checks
 from jaxpivot.arm import transmission
 from jaxpivot.arm.robot_file import RobotSpec, read_robot_file
 from jaxpivot.errors import InvalidInputError, RobotFileError, UnreachablePoseError
@@ -108,6 +110,21 @@ def _arm_models(spec: RobotSpec):
         raise RobotFileError(f"arms.{arm.name}.joints: list the joints base to tip "
                              f"(URDF order), got {list(arm.joints)}")
     return model, geom, model.getFrameId(arm.gripper_frame)
+
+
+MAX_RESTARTS = 1000  # IK tries from random starts, at most (each up to max_iters steps)
+MAX_IK_ITERS = 10_000  # damped least-squares steps per try, at most
+
+
+def _ik_settings(restarts, max_iters, seed, pos_tol, rot_tol, damping) -> None:
+    """InvalidInputError for IK settings that would hang (10^9 restarts on an unreachable
+    pose), run no try at all, or compare against NaN."""
+    _checks.integer("restarts", restarts, 0, MAX_RESTARTS)
+    _checks.integer("max_iters", max_iters, 1, MAX_IK_ITERS)
+    _checks.seed("seed", seed)
+    for name, v in (("pos_tol", pos_tol), ("rot_tol", rot_tol), ("damping", damping)):
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not 0.0 < v < math.inf:
+            raise InvalidInputError(f"{name} must be finite and > 0, got {v!r}")
 
 
 class Robot:
@@ -268,8 +285,11 @@ class Robot:
         result is reproducible; a try ends early where its step moves no joint by more than
         ``STALL_STEP`` rad (stuck at a joint limit or a local minimum: the iterations left
         would repeat it). ``position_only`` ignores orientation. Raises
-        UnreachablePoseError (with the smallest residuals found) when no try converges.
+        UnreachablePoseError (with the smallest residuals found) when no try converges, and
+        InvalidInputError for settings out of range (``restarts`` in [0, MAX_RESTARTS],
+        ``max_iters`` in [1, MAX_IK_ITERS], tolerances and damping finite and > 0).
         """
+        _ik_settings(restarts, max_iters, seed, pos_tol, rot_tol, damping)
         T = np.asarray(pose, dtype=np.float64)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise InvalidInputError(f"pose must be a finite (4, 4) transform, got {T.shape}")

@@ -32,7 +32,7 @@ from jaxpivot._x64 import x64
 from jaxpivot.errors import FitWarning, InvalidInputError
 from jaxpivot.fit import _lm
 from jaxpivot.fit.fitresult import _FIELDS, BatchFitResult, FitResult, Solution, _value, finish
-from jaxpivot.fit.limits import MAX_ITER
+from jaxpivot.fit.limits import MAX_ITER, MAX_RESAMPLES
 from jaxpivot.fit.trials import Trials, load_trials
 from jaxpivot.pivot.params import ObjectParams
 
@@ -361,7 +361,10 @@ def bootstrap(
     """Refit ``n`` resamples (trials drawn with replacement) in one batched call.
 
     The resample fits start from the full-data fit. Returns the spread of the coefficients.
+    ``n``: an integer in [2, MAX_RESAMPLES]; ``seed``: numpy's, an integer >= 0.
     """
+    _checks.integer("n (bootstrap resamples)", n, 2, MAX_RESAMPLES)
+    _checks.seed("seed", seed)
     fit = check_fit(fit)
     t = _as_trials(trials, params)
     with warnings.catch_warnings():

@@ -57,7 +57,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import jaxpivot._checks as _checks
 from jaxpivot.errors import InvalidInputError
+
+MAX_SAMPLES = 1_000_000  # samples of a line_brake table, at most (1000 s at 1 ms)
 
 _SHAPES = {"gravity": 2, "accel": 2, "omega": 2, "omega_dot": None}  # trailing width per field
 
@@ -179,8 +182,7 @@ class Forcing:
         t_brake = float(t_brake)
         if not (math.isfinite(t_brake) and t_brake > 0):
             raise InvalidInputError(f"t_brake must be a finite time > 0 s, got {t_brake!r}")
-        if int(K) < 2:
-            raise InvalidInputError(f"line_brake needs K >= 2 samples, got {K!r}")
+        _checks.integer("line_brake's K (samples)", K, 2, MAX_SAMPLES)
         v = np.asarray(v, dtype=np.float64)
         if v.shape != (2,) or not np.all(np.isfinite(v)):
             raise InvalidInputError(f"v must be a finite (v_x, v_y) in m/s, got {v!r}")

@@ -60,6 +60,7 @@ import dataclasses
 import math
 import time
 
+import jaxpivot._checks as _checks
 from jaxpivot.action.noise import NoiseModel, _count
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.progress import progress
@@ -126,9 +127,9 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         MujocoMissingError: ``mujoco`` is not installed.
     """
     t_start = time.perf_counter()
+    n, lead, t_swing_max = _run_settings(n, seed, lead, t_swing_max, release_sigma)
     rp = read_plan(plan_or_dir, brake_ms=brake_ms, params=params)
     noise = _noise(noise, n)
-    lead = _positive(lead, "lead", 0.0)
     if robot is None:
         from jaxpivot.arm.robot import shared_robot
 
@@ -155,7 +156,6 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         sigma = float(noise.release_time) if own else (
             DEFAULT_RELEASE_SIGMA if release_sigma is None else release_sigma)  # fmt: skip
         sigma = _positive(sigma, "release_sigma", 0.0)
-        n = _count(n)
         servo_arm = None
         if engine == "batch":
             from jaxpivot.sim._replay_servo import build_servo_arm
@@ -190,6 +190,24 @@ def _servo_dt(robot, ctrl, rp, dt, noise) -> float:
     return servo_step(robot, ctrl, [p.trajectory for p in rp.pivots], _check_dt(dt), gain)
 
 
+MAX_SWING_S = 600.0  # s of simulated swing after the reference is at rest, at most
+
+
+def _run_settings(n, seed, lead, t_swing_max, release_sigma) -> tuple[int, float, float]:
+    """(n, lead, t_swing_max) checked before any replay runs: n an integer in [0, MAX_DRAWS]
+    (0: the nominal replay only), seed an integer >= 0, lead (s) finite >= 0, t_swing_max (s)
+    in (0, MAX_SWING_S], release_sigma (s) finite >= 0 or None; InvalidInputError if not."""
+    n = 0 if isinstance(n, int) and not isinstance(n, bool) and n == 0 else _count(n)
+    _checks.seed("seed", seed)
+    if release_sigma is not None:
+        _positive(release_sigma, "release_sigma", 0.0)
+    t = _positive(t_swing_max, "t_swing_max", 0.0)
+    if not 0.0 < t <= MAX_SWING_S:
+        raise InvalidInputError(f"t_swing_max must lie in (0, {MAX_SWING_S:g}] s, got "
+                                f"{t_swing_max!r}")  # fmt: skip
+    return n, _positive(lead, "lead", 0.0), t
+
+
 def _noise(noise, n):
     if noise is None:
         return NoiseModel.paper()
@@ -201,10 +219,13 @@ def _noise(noise, n):
     return noise
 
 
-def _positive(x, name, lo):
-    x = float(x)
+def _positive(value, name, lo):
+    try:
+        x = math.nan if isinstance(value, str | bool) else float(value)
+    except (TypeError, ValueError):
+        x = math.nan
     if not (math.isfinite(x) and x >= lo):
-        raise InvalidInputError(f"{name} must be finite and >= {lo:g}, got {x!r}")
+        raise InvalidInputError(f"{name} must be finite and >= {lo:g}, got {value!r}")
     return x
 
 

@@ -282,11 +282,18 @@ def context_from_options(scene, opts: PlanOptions, *, robot=None, params=None,
     return ctx
 
 
-def _check_call(seed, time_limit, params) -> None:
+def _check_call(seed, time_limit, params, robot) -> None:
     """InvalidInputError for a ``plan_task`` seed (an integer >= 1: OMPL ignores 0), time
-    limit (s, finite, > 0) or ``params`` (ObjectParams) that the planner cannot take; None
-    passes (the scene's)."""
+    limit (s, finite, > 0), ``params`` (ObjectParams) or ``robot`` (a loaded Robot) that the
+    planner cannot take; None passes (the scene's)."""
     from jaxpivot.pivot.params import ObjectParams
+
+    if robot is not None:
+        from jaxpivot.arm.robot import Robot
+
+        if not isinstance(robot, Robot):
+            raise InvalidInputError(f"robot must be a loaded Robot (jp.load_robot) or None (the "
+                                    f"scene's), got {type(robot).__name__}")  # fmt: skip
 
     if seed is not None:
         _checks.seed("seed", seed, 1)
@@ -315,7 +322,7 @@ def _context(scene, robot=None, params=None, method=None, seed=None, time_limit=
         if not np.isfinite(getattr(scene, name)):
             raise InvalidInputError(f"scene {scene.name!r}: {name} must be a finite angle (rad), "
                                     f"got {getattr(scene, name)!r}")  # fmt: skip
-    _check_call(seed, time_limit, params)
+    _check_call(seed, time_limit, params, robot)
     params = scene.object.params if params is None else params
     _check_fingers_hold(scene, params)
     stop_model = parse_choice(StopModel, stop_model, "stop_model")

@@ -73,6 +73,7 @@ def write_plan(plan, robot, out, *, params=None, figures: bool = True,
         InvalidInputError: figures asked for a plan that carries no object parameters.
     """
     check_plan_files(plan, params=params, figures=figures)
+    _check_robot(robot)
     with output_lock(out), staged_folder(out, force=force) as tmp:
         write_plan_files(plan, robot, tmp, params=params, figures=figures)
         names = sorted(p.name for p in tmp.iterdir())
@@ -80,11 +81,31 @@ def write_plan(plan, robot, out, *, params=None, figures: bool = True,
 
 
 def check_plan_files(plan, *, params=None, figures: bool = True) -> None:
-    """InvalidInputError if :func:`write_plan_files` cannot write ``plan`` as asked."""
+    """InvalidInputError if :func:`write_plan_files` cannot write ``plan`` as asked: not a
+    Plan, or no object parameters for the figures."""
+    from jaxpivot.task.records import Plan
+
+    if not isinstance(plan, Plan):
+        raise InvalidInputError(f"plan must be a Plan (what plan_task returns), got "
+                                f"{type(plan).__name__}")  # fmt: skip
     params = plan.params if params is None else params
     if figures and plan.pivots and params is None:
         raise InvalidInputError(f"plan for {plan.scene!r} carries no object parameters "
                                 f"(Plan.params); pass params= or figures=False")  # fmt: skip
+
+
+_ROBOT_NEEDS = ("lower", "upper", "velocity_limits", "pivot_point", "point_velocities",
+                "inverse_dynamics")  # what the files and figures read of the robot
+
+
+def _check_robot(robot) -> None:
+    """InvalidInputError unless ``robot`` has what the plan's files need (a
+    :class:`~jaxpivot.arm.robot.Robot`, or an object with the same members)."""
+    missing = [a for a in _ROBOT_NEEDS if not hasattr(robot, a)]
+    if missing:
+        raise InvalidInputError(f"robot must be the Robot the plan was made for "
+                                f"(jp.load_robot), got {type(robot).__name__} (no "
+                                f"{', '.join(missing)})")  # fmt: skip
 
 
 def write_plan_files(plan, robot, folder, *, params=None, figures: bool = True) -> None:

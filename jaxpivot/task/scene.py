@@ -21,6 +21,7 @@ the pose helpers in :mod:`jaxpivot.task.poses` (all re-exported here).
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -301,6 +302,9 @@ def _check_fingers_hold(src: SceneSource, values: dict, integ: IntegrationSettin
 
 
 def _resolve(path_or_name: str | Path) -> Path:
+    if not isinstance(path_or_name, str | os.PathLike):
+        raise SceneFileError(f"a scene is a file path or a built-in scene's name (str), got "
+                             f"{type(path_or_name).__name__} {path_or_name!r}")  # fmt: skip
     p = Path(path_or_name)
     if p.suffix == ".toml" or p.parent != Path(".") or p.exists():
         if not p.is_file():
