@@ -8,13 +8,14 @@ becoming a hang or an out-of-memory crash: what lies beyond them gains nothing.
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
 
 from jaxpivot.errors import InvalidInputError
 
-__all__ = ["MAX_DRAWS", "flag", "integer", "seed"]
+__all__ = ["MAX_DRAWS", "flag", "integer", "positive", "seed"]
 
 MAX_DRAWS = 1_000_000
 """Monte Carlo draws of one estimate, at most: a success rate's standard error is at most
@@ -31,6 +32,16 @@ def integer(name: str, value, lo: int, hi: int | None = None, *, none: bool = Fa
         allowed = f"an integer in [{lo}, {hi}]" if hi is not None else f"an integer >= {lo}"
         raise InvalidInputError(f"{name} must be {allowed}, got {value!r}")
     return int(value)
+
+
+def positive(name: str, value, allowed: str = "finite and > 0", *, zero: bool = False) -> float:
+    """``value`` as a float, finite and > 0 (>= 0 with ``zero``); no bool, no string. The
+    message reads "{name} must be {allowed}, got {value!r}"."""
+    ok = not isinstance(value, bool) and isinstance(value, numbers.Real) and (
+        0.0 <= value < math.inf if zero else 0.0 < value < math.inf)  # fmt: skip
+    if not ok:
+        raise InvalidInputError(f"{name} must be {allowed}, got {value!r}")
+    return float(value)
 
 
 def seed(name: str, value, lo: int | None = 0) -> int:

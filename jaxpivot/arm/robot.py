@@ -24,7 +24,6 @@ Frames and conventions
 from __future__ import annotations
 
 import math
-import numbers
 import os
 
 import numpy as np
@@ -123,8 +122,7 @@ def _ik_settings(restarts, max_iters, seed, pos_tol, rot_tol, damping) -> None:
     _checks.integer("max_iters", max_iters, 1, MAX_IK_ITERS)
     _checks.seed("seed", seed)
     for name, v in (("pos_tol", pos_tol), ("rot_tol", rot_tol), ("damping", damping)):
-        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not 0.0 < v < math.inf:
-            raise InvalidInputError(f"{name} must be finite and > 0, got {v!r}")
+        _checks.positive(name, v)
 
 
 class Robot:

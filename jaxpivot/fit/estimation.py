@@ -20,8 +20,6 @@ coefficients get an infinite standard error and a :class:`~jaxpivot.errors.FitWa
 
 from __future__ import annotations
 
-import math
-import numbers
 import warnings
 from typing import Any, NamedTuple
 
@@ -201,16 +199,11 @@ def _check_settings(k: int, init, n_starts, max_iter, tols, scales) -> None:
     _checks.integer(f"n_starts (the coarse grid has {points} points for {k} fitted field"
                     f"{'s' if k > 1 else ''})", n_starts, 1, points)  # fmt: skip
     _checks.integer("max_iter", max_iter, 1, MAX_ITER)
-    for name, v, least in (("xtol", tols[0], 0.0), ("ftol", tols[1], 0.0),
-                           ("f_scale", scales[0], None), ("noise_std", scales[1], None)):
-        if least is None and v is None:
-            continue
-        ok = not isinstance(v, bool) and isinstance(v, numbers.Real) and v < math.inf and (
-            v >= 0.0 if least == 0.0 else v > 0.0)  # fmt: skip
-        if not ok:
-            allowed = "a finite tolerance >= 0" if least == 0.0 else \
-                "a finite angle > 0 rad or None"  # fmt: skip
-            raise InvalidInputError(f"{name} must be {allowed}, got {v!r}")
+    for name, v in (("xtol", tols[0]), ("ftol", tols[1])):
+        _checks.positive(name, v, "a finite tolerance >= 0", zero=True)
+    for name, v in (("f_scale", scales[0]), ("noise_std", scales[1])):
+        if v is not None:
+            _checks.positive(name, v, "a finite angle > 0 rad or None")
 
 
 def _as_trials(trials, params) -> Trials:

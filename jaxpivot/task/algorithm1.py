@@ -32,8 +32,6 @@ Angles in rad, lengths in m, world = robot base frame.
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
 import time
 
 import numpy as np
@@ -297,10 +295,9 @@ def _check_call(seed, time_limit, params, robot) -> None:
 
     if seed is not None:
         _checks.seed("seed", seed, 1)
-    if time_limit is not None and not (isinstance(time_limit, numbers.Real)
-                                       and 0.0 < float(time_limit) < math.inf):  # fmt: skip
-        raise InvalidInputError(f"time_limit must be a finite time > 0 s (RRTConnect's, per "
-                                f"segment), got {time_limit!r}")  # fmt: skip
+    if time_limit is not None:
+        _checks.positive("time_limit", time_limit,
+                         "a finite time > 0 s (RRTConnect's, per segment)")
     if params is not None and not isinstance(params, ObjectParams):
         raise InvalidInputError(f"params must be ObjectParams or None (the scene's object), "
                                 f"got {type(params).__name__}")  # fmt: skip
