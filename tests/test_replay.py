@@ -331,10 +331,11 @@ def test_bad_input(plan_dir, tmp_path):
 
 
 @pytest.mark.parametrize("kw, words", [
-    ({"n": -1}, r"n \(number of samples\) must be an integer in \[1, 1000000\], got -1"),
+    ({"n": -1}, r"n \(number of samples\) must be an integer in \[0, 1000000\], got -1"),
     ({"n": 10**9}, "got 1000000000"),
     ({"n": 2, "seed": "a"}, "seed must be an integer >= 0, got 'a'"),
-    ({"t_swing_max": 0.0}, r"t_swing_max must lie in \(0, 600\] s, got 0.0"),
+    ({"t_swing_max": 0.0}, r"t_swing_max must be in \(0, 600\] s, got 0.0"),
+    ({"t_swing_max": 900.0}, r"t_swing_max must be in \(0, 600\] s, got 900.0"),
     ({"lead": "soon"}, "lead must be finite and >= 0, got 'soon'"),
     ({"n": 2, "release_sigma": -0.005}, "release_sigma must be finite and >= 0"),
 ])

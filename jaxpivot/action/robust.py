@@ -30,7 +30,6 @@ from jaxpivot._x64 import x64
 from jaxpivot.action._search import direction, lane_params
 from jaxpivot.action.noise import noise_scales, normal_quantile
 from jaxpivot.action.types import SWING_OPTS, Choice
-from jaxpivot.errors import InvalidInputError
 from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.pivot.dynamics import swing_core
 
@@ -206,10 +205,7 @@ def success_probability(
     ``noise``: a :class:`jaxpivot.action.noise.NoiseModel` (default ``NoiseModel.paper()``);
     ``n_samples`` in [1, ``MAX_DRAWS``], ``seed`` an integer.
     """
-    if (isinstance(n_samples, bool) or not float(n_samples).is_integer()
-            or not 1 <= n_samples <= MAX_DRAWS):  # fmt: skip
-        raise InvalidInputError(f"n_samples must be an integer in [1, {MAX_DRAWS}], "
-                                f"got {n_samples!r}")  # fmt: skip
+    _checks.integer("n_samples", n_samples, 1, MAX_DRAWS)
     _checks.seed("seed", seed, None)
     scale = np.asarray(noise_scales(noise), np.float64)
     arr = lambda x: np.asarray([float(x)])  # noqa: E731

@@ -57,11 +57,10 @@ in :mod:`jaxpivot.sim._replay_report`.
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 
 import jaxpivot._checks as _checks
-from jaxpivot.action.noise import NoiseModel, _count
+from jaxpivot.action.noise import NoiseModel
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.progress import progress
 from jaxpivot.sim import _replay_engine as step_engine
@@ -155,7 +154,6 @@ def replay(plan_or_dir, *, brake_ms: float | None = None, noise: NoiseModel | No
         own = release_sigma is None and hasattr(noise, "release_time")
         sigma = float(noise.release_time) if own else (
             DEFAULT_RELEASE_SIGMA if release_sigma is None else release_sigma)  # fmt: skip
-        sigma = _positive(sigma, "release_sigma", 0.0)
         servo_arm = None
         if engine == "batch":
             from jaxpivot.sim._replay_servo import build_servo_arm
@@ -197,15 +195,15 @@ def _run_settings(n, seed, lead, t_swing_max, release_sigma) -> tuple[int, float
     """(n, lead, t_swing_max) checked before any replay runs: n an integer in [0, MAX_DRAWS]
     (0: the nominal replay only), seed an integer >= 0, lead (s) finite >= 0, t_swing_max (s)
     in (0, MAX_SWING_S], release_sigma (s) finite >= 0 or None; InvalidInputError if not."""
-    n = 0 if isinstance(n, int) and not isinstance(n, bool) and n == 0 else _count(n)
+    n = _checks.integer("n (number of samples)", n, 0, _checks.MAX_DRAWS)
     _checks.seed("seed", seed)
     if release_sigma is not None:
-        _positive(release_sigma, "release_sigma", 0.0)
-    t = _positive(t_swing_max, "t_swing_max", 0.0)
-    if not 0.0 < t <= MAX_SWING_S:
-        raise InvalidInputError(f"t_swing_max must lie in (0, {MAX_SWING_S:g}] s, got "
+        _positive(release_sigma, "release_sigma")
+    t = _checks.positive("t_swing_max", t_swing_max, f"in (0, {MAX_SWING_S:g}] s")
+    if t > MAX_SWING_S:
+        raise InvalidInputError(f"t_swing_max must be in (0, {MAX_SWING_S:g}] s, got "
                                 f"{t_swing_max!r}")  # fmt: skip
-    return n, _positive(lead, "lead", 0.0), t
+    return n, _positive(lead, "lead"), t
 
 
 def _noise(noise, n):
@@ -219,14 +217,8 @@ def _noise(noise, n):
     return noise
 
 
-def _positive(value, name, lo):
-    try:
-        x = math.nan if isinstance(value, str | bool) else float(value)
-    except (TypeError, ValueError):
-        x = math.nan
-    if not (math.isfinite(x) and x >= lo):
-        raise InvalidInputError(f"{name} must be finite and >= {lo:g}, got {value!r}")
-    return x
+def _positive(value, name: str) -> float:
+    return _checks.positive(name, value, "finite and >= 0", zero=True)
 
 
 def _pivot_replay(pin: PivotInput, run: step_engine.Run, robot, wall: float) -> PivotReplay:
