@@ -297,8 +297,12 @@ def _sigint_after_import(tmp_path: Path, module: str) -> tuple[int, str, Path]:
             break
     else:
         raise AssertionError(f"the plan never imported {module}")
-    lines += proc.stderr.readlines()
-    proc.wait(timeout=300)
+    try:  # the rest of stderr and the exit, bounded: a hang fails here, it does not stall
+        rest = proc.communicate(timeout=300)[1]  # the suite (one did once, see the note)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise AssertionError(f"the plan hung after SIGINT at {module}") from None
+    lines.append(rest)
     # a background thread's import may be reported in the middle of a line of ours (the C
     # writes of -X importtime are not ordered with Python's): cut out each report, not lines
     return proc.returncode, re.sub(r"import time:[^\n]*\n?", "", "".join(lines)), out
