@@ -301,7 +301,8 @@ def _sigint_after_import(tmp_path: Path, module: str) -> tuple[int, str, Path]:
         rest = proc.communicate(timeout=300)[1]  # the suite (one did once, see the note)
     except subprocess.TimeoutExpired:
         proc.kill()
-        raise AssertionError(f"the plan hung after SIGINT at {module}") from None
+        tail = "".join(lines[-20:]) + proc.communicate()[1][-4000:]
+        raise AssertionError(f"the plan hung after SIGINT at {module}; stderr:\n{tail}") from None
     lines.append(rest)
     # a background thread's import may be reported in the middle of a line of ours (the C
     # writes of -X importtime are not ordered with Python's): cut out each report, not lines
@@ -322,6 +323,31 @@ def test_ctrl_c_at_any_moment_of_a_real_plan(tmp_path, module):
     assert "Traceback" not in stderr and "Exception ignored" not in stderr, stderr
     assert rc == 130 and stderr.strip().splitlines()[-1] == "interrupted", (rc, stderr)
     assert not out.exists() and leftovers(tmp_path) == []
+
+
+def test_an_interrupted_command_does_not_wait_for_a_kernel_compiling_ahead(tmp_path):
+    """A kernel still compiling on its (non-daemon) thread, here one that never ends: the
+    interrupted command exits at once with "interrupted" and 130; a normal exit would wait
+    for the thread (a plan that hung after SIGINT was once caught in such a wait)."""
+    code = textwrap.dedent("""
+        import os, signal, sys, threading, time
+        import jaxpivot.cli.app as app
+        from jaxpivot.kernels import pending
+        pending.submit("never", threading.Event().wait)
+        def command(argv):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(30)
+        app.run_argv = command
+        sys.argv = ["jaxpivot", "plan", "exp1"]
+        from jaxpivot.cli import console
+        console()
+    """)
+    try:
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              cwd=tmp_path, timeout=60)  # fmt: skip
+    except subprocess.TimeoutExpired as exc:
+        raise AssertionError(f"the interrupted command waited for the thread: {exc}") from None
+    assert proc.returncode == 130 and proc.stderr.strip() == "interrupted", proc
 
 
 def test_ctrl_c_at_the_interpreters_exit_is_not_a_traceback(tmp_path):

@@ -30,7 +30,8 @@ def console() -> None:
     """The ``jaxpivot`` program (and ``python -m jaxpivot``): the command on ``sys.argv``,
     then exit with its code. Ctrl-C is handled from the first line (:mod:`._interrupt`):
     "interrupted", exit 130; once the command is over a Ctrl-C is ignored (it used to print a
-    traceback from the interpreter's exit)."""
+    traceback from the interpreter's exit). An interrupted command exits at once, without
+    waiting for the kernels still compiling on background threads (:func:`._interrupt.abandon`)."""
     with _interrupt.installed(restore=False):
         try:
             from jaxpivot.cli.app import run_argv
@@ -40,5 +41,7 @@ def console() -> None:
         except KeyboardInterrupt:  # in the imports, or between the command's end and ignore()
             _interrupt.ignore()
             print("interrupted", file=sys.stderr)
-            code = 130
+            code = _interrupt.INTERRUPTED
+    if code == _interrupt.INTERRUPTED:
+        _interrupt.abandon(code)
     sys.exit(code)

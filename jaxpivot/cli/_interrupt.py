@@ -17,16 +17,26 @@ The command would then go on and write its output. This module closes both holes
   and is ignored, the command finishes.
 * :func:`ignore` is the end of a process: a Ctrl-C while the interpreter shuts down (JAX's
   exit handlers, joining threads) printed a traceback; after ``ignore`` it cannot.
+* :func:`abandon` ends an interrupted process at once. A normal exit waits for every
+  non-daemon thread: the kernels compiled ahead (``jaxpivot.kernels.pending``, seconds each
+  on a cold cache) and the stop's call pool. An interrupted command wants none of their
+  results, and a thread that never ends (one waiting on an import lock that the interrupt
+  left taken) would hang the exit.
 """
 
 from __future__ import annotations
 
 import _thread
 import contextlib
+import os
 import signal
 import sys
 import threading
 from collections.abc import Iterator
+from typing import NoReturn
+
+INTERRUPTED = 130
+"""The exit status of an interrupted command (128 + SIGINT, as a shell reports it)."""
 
 _STATE = {"interrupted": False}
 _PENDING: list[threading.Timer] = []  # redeliveries not yet fired (cancelled when a block ends)
@@ -55,6 +65,18 @@ def ignore() -> None:
     """Ignore SIGINT from now on (the command is over; the process is exiting)."""
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def abandon(code: int) -> NoReturn:
+    """End the process now with exit status ``code``: stdout and stderr flushed, then
+    ``os._exit``, without joining the background threads or running the exit handlers
+    (see the module docstring). The caller has removed its partial outputs already."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed or broken stream: nothing more to say
+            pass
+    os._exit(code)
 
 
 def _unraisable(previous):

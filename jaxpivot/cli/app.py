@@ -93,7 +93,7 @@ def run_argv(argv: list[str] | None) -> int:
     except KeyboardInterrupt:
         _interrupt.ignore()  # a second Ctrl-C while we report the first is not a traceback
         print("interrupted", file=sys.stderr)
-        return 130
+        return _interrupt.INTERRUPTED
 
 
 @contextlib.contextmanager
