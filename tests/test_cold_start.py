@@ -171,6 +171,40 @@ def test_a_swing_batch_runs_plain_first_then_packed_with_the_same_results(monkey
     np.testing.assert_array_equal(second, third)
 
 
+def test_tasks_of_different_reach_share_one_compiled_search(cold):
+    """Refine's coarse grid has a multiple of 8 points (``COARSE_MULTIPLE``): three reaches
+    (5, 7 and 8 points at its 1.5 rad/s) run in one compiled search, not three; each lands as
+    a task solved alone does. (A paper-model plan of exp3 compiled 7 searches of ~6 s.)"""
+    from jaxpivot.action.solve import _search_jit, solve_action
+
+    d_set = [0.0171, 0.0177, 0.0183]  # a distance count no other test uses: compiled here
+    n = _search_jit._cache_size()
+    hits = [solve_action(P, np.deg2rad(6.0), 0.0, 9.8, np.deg2rad(-90.0), d_set=d_set,
+                         omega_max=w) for w in (6.0, 9.0, 10.5)]  # exp1's task  # fmt: skip
+    assert _search_jit._cache_size() == n + 1
+    for w, a in zip((6.0, 9.0, 10.5), hits, strict=True):
+        assert a.feasible and abs(a.omega0) <= w
+        assert abs(a.theta_f - 0.0) <= 1e-6  # refine's exact hit of theta_d
+
+
+def test_one_task_with_one_element_coefficients_runs_in_the_scalar_search(cold):
+    """An estimator's coefficients come as (1,) arrays: one task with them runs in the
+    compiled search of scalar coefficients (it compiled a kernel of its own) and gives its
+    answer."""
+    from jaxpivot.action.solve import _search_jit, solve_actions
+
+    task = (np.deg2rad(6.0), 0.0, 9.8, np.deg2rad(-90.0))
+    d_set = [0.0170, 0.0176, 0.0182]  # a distance count no other test uses
+    scalar = solve_actions(P, *task, d_set=d_set)
+    n = _search_jit._cache_size()
+    arrays = solve_actions(P.replace(mu=np.array([P.mu]), sigma_k=np.array([P.sigma_k])), *task,
+                           d_set=d_set)  # fmt: skip
+    assert _search_jit._cache_size() == n
+    assert bool(arrays.feasible.all()) and arrays.omega0.shape == (1,)
+    np.testing.assert_array_equal(arrays.omega0.ravel(), scalar.omega0.ravel())  # same run
+    np.testing.assert_array_equal(arrays.d.ravel(), scalar.d.ravel())
+
+
 def test_a_one_shot_plan_compiles_the_stop_model_once():
     """A fresh process planning exp3 (the split plan: the most stop-model calls of the three,
     of every size, the turned pivot candidates' included) compiles each of the stop's kernels

@@ -243,17 +243,26 @@ def _smooth_case():
     return f, 0.3, 0.0179, 0.02
 
 
-@pytest.mark.parametrize("name, h", [("theta0", 1e-6), ("t_release", 1e-6), ("d", 1e-8)])
+_JVP_ARGS = ("theta0", "d", "t_release", "mu")
+
+
+def _theta_f_of(x):
+    """theta_f of the smooth case as a function of (theta0, d, t_release, mu): one traced
+    program, whichever direction a jvp takes through it (the tangents are dense arrays)."""
+    f, *_ = _smooth_case()
+    th0, d, tr, mu = x
+    return stop_swing(P.replace(mu=mu), th0, d, f, tr).theta_f
+
+
+@pytest.mark.parametrize("name, h", [("theta0", 1e-6), ("t_release", 1e-6), ("d", 1e-8),
+                                     ("mu", 1e-7)])  # fmt: skip
 def test_jvp_matches_central_differences(name, h):
-    f, th0, d, tr = _smooth_case()
-    x0 = dict(theta0=th0, d=d, t_release=tr)
-
-    def fn(x):
-        return stop_swing(P, forcing=f, **{**x0, name: x}).theta_f
-
+    _, th0, d, tr = _smooth_case()
+    x0 = np.array([th0, d, tr, P.mu])
+    one = np.eye(4)[_JVP_ARGS.index(name)]
     with jax.enable_x64(True):
-        _, tangent = jax.jvp(fn, (jnp.float64(x0[name]),), (jnp.float64(1.0),))
-    fd = (float(fn(x0[name] + h)) - float(fn(x0[name] - h))) / (2 * h)
+        _, tangent = jax.jvp(_theta_f_of, (jnp.asarray(x0),), (jnp.asarray(one),))
+    fd = (float(_theta_f_of(x0 + h * one)) - float(_theta_f_of(x0 - h * one))) / (2 * h)
     assert float(tangent) == pytest.approx(fd, rel=1e-4, abs=1e-6)
     assert abs(fd) > 1e-3  # the derivative is not trivially zero
 
@@ -275,19 +284,6 @@ def test_jvp_batched_through_sorted_chunks():
     smooth = np.abs((up - mid) - (mid - down)) / h < 1e-3 * (1 + np.abs(fd))  # no switch inside
     assert smooth.sum() > 280 and (np.abs(fd[smooth]) > 1e-3).sum() > 50
     np.testing.assert_allclose(np.asarray(tangent)[smooth], fd[smooth], rtol=1e-3, atol=1e-5)
-
-
-def test_jvp_through_params():
-    f, th0, d, tr = _smooth_case()
-
-    def fn(mu):
-        return stop_swing(P.replace(mu=mu), th0, d, f, tr).theta_f
-
-    with jax.enable_x64(True):
-        _, tangent = jax.jvp(fn, (jnp.float64(P.mu),), (jnp.float64(1.0),))
-    h = 1e-7
-    fd = (float(fn(P.mu + h)) - float(fn(P.mu - h))) / (2 * h)
-    assert float(tangent) == pytest.approx(fd, rel=1e-4)
 
 
 def test_vmap_and_batch_equal_loop_and_no_retrace():

@@ -56,7 +56,8 @@ class Refine:
     """Coarse grid, then Newton's method on omega0 per finger distance (the default method).
 
     Attributes:
-        grid_step: spacing of the coarse omega0 grid, rad/s (default 1.5).
+        grid_step: the largest spacing of the coarse omega0 grid, rad/s (default 1.5; the
+            point count is rounded up to a multiple of 8, so that tasks share a kernel).
         max_iter: Newton/bisection iterations per root, at most (default 16).
     """
 

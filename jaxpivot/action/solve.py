@@ -44,6 +44,7 @@ from jaxpivot._x64 import x64
 from jaxpivot.action import _search
 from jaxpivot.action.methods import Grid, Method, QLearning, Robust, resolve_method
 from jaxpivot.action.types import (
+    COARSE_MULTIPLE,
     SWING_OPTS,
     Action,
     Actions,
@@ -111,8 +112,10 @@ def _flatten_tasks(params, theta0, theta_d, g_p, alpha) -> _Tasks:
     T = int(np.prod(shape))
     Tp = 1 if T == 1 else padded_length(T, minimum=8, power_of_two=True)  # few compiled shapes
     flat = lambda x: pad_lanes(np.broadcast_to(x, shape).reshape(-1), Tp)  # noqa: E731
-    # batches always get (Tp,) leaves: one compiled shape for scalar and array params alike
-    p = params if Tp == 1 else jax.tree_util.tree_map(flat, params)
+    # batches always get (Tp,) leaves, one task scalar leaves (a (1,) leaf, as an estimator's
+    # coefficients come, is one too): one compiled shape for scalar and array params alike
+    one = lambda x: np.asarray(x, float).reshape(())  # noqa: E731
+    p = jax.tree_util.tree_map(one if Tp == 1 else flat, params)
     valid = valid_tasks(*arrays, shape).reshape(-1)
     return _Tasks(p, *(flat(a) for a in arrays), shape, T, valid)
 
@@ -123,8 +126,9 @@ def run_search(params, theta0, theta_d, g_p, alpha, d, *, method, omega_max, del
     Returns (:class:`Choice`, :class:`PerDistance`) of numpy arrays.
     """
     grid = isinstance(method, Grid)
-    args = (params, theta0, theta_d, g_p, alpha, d, omega_grid(omega_max, method.grid_step),
-            np.float64(delta))  # fmt: skip
+    # refine's coarse grid only brackets the roots: its length is rounded up (COARSE_MULTIPLE)
+    omegas = omega_grid(omega_max, method.grid_step, multiple=1 if grid else COARSE_MULTIPLE)
+    args = (params, theta0, theta_d, g_p, alpha, d, omegas, np.float64(delta))
     static = {"method": "grid" if grid else "refine", "swing_opts": SWING_OPTS,
               "max_iter": 0 if grid else int(method.max_iter)}  # fmt: skip
     return jax.device_get(_kernel_store.call(_search_jit, "action-search", args, static,

@@ -240,9 +240,20 @@ def valid_tasks(theta0, theta_d, g_p, alpha, shape) -> np.ndarray:
         return np.all([np.isfinite(a) for a in arrays], axis=0) & (arrays[2] >= 0)
 
 
-def omega_grid(omega_max: float, step: float) -> np.ndarray:
-    """Magnitudes 0..omega_max (rad/s) with spacing at most ``step``."""
+def omega_grid(omega_max: float, step: float, *, multiple: int = 1) -> np.ndarray:
+    """Magnitudes 0..omega_max (rad/s) with spacing at most ``step``: evenly spaced, their
+    count the least that keeps the spacing, rounded up to a multiple of ``multiple``.
+
+    ``multiple`` > 1 trades a few more grid points for fewer compiled kernels: a kernel is
+    compiled per grid length, and ``omega_max`` (the arm's reach) differs from task to task
+    (:data:`COARSE_MULTIPLE`, refine's coarse grid)."""
     if not (math.isfinite(step) and step > 0):
         raise InvalidInputError(f"grid step must be finite and > 0 rad/s, got {step!r}")
-    n = int(math.ceil(omega_max / step - 1e-9)) + 1
-    return np.linspace(0.0, float(omega_max), max(n, 2))
+    n = max(int(math.ceil(omega_max / step - 1e-9)) + 1, 2)
+    return np.linspace(0.0, float(omega_max), -(-n // multiple) * multiple)
+
+
+COARSE_MULTIPLE = 8
+"""Refine's coarse grid has a multiple of this many points: the planner's tasks, each with
+its own reach ``omega_max``, then share one or two compiled searches (3-15 points at the
+default 1.5 rad/s gave 7 kernels of ~6 s compilation each on the paper's three scenes)."""
