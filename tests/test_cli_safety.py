@@ -350,6 +350,38 @@ def test_an_interrupted_command_does_not_wait_for_a_kernel_compiling_ahead(tmp_p
     assert proc.returncode == 130 and proc.stderr.strip() == "interrupted", proc
 
 
+def test_ctrl_c_after_output_to_a_closed_pipe_is_still_interrupted(tmp_path):
+    """``jaxpivot ... | head``, head gone, then Ctrl-C: the exit's flush of the buffered
+    output fails (a broken pipe); still "interrupted", 130, no traceback."""
+    code = textwrap.dedent("""
+        import os, signal, sys, time
+        import jaxpivot.cli.app as app
+        def command(argv):
+            print("a line the reader will never read")  # buffered: stdout is a pipe
+            sys.stdin.readline()  # until the test has closed the pipe's reading end
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(30)
+        app.run_argv = command
+        sys.argv = ["jaxpivot", "plan", "exp1"]
+        from jaxpivot.cli import console
+        console()
+    """)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # a pipe: buffered
+    proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path, env=env)  # fmt: skip
+    proc.stdout.close()  # the reader is gone
+    proc.stdin.write("go\n")
+    proc.stdin.close()
+    try:
+        rc = proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise AssertionError("the interrupted command did not exit") from None
+    stderr = proc.stderr.read()
+    assert rc == 130 and stderr.strip() == "interrupted", (rc, stderr)
+
+
 def test_ctrl_c_at_the_interpreters_exit_is_not_a_traceback(tmp_path):
     code = textwrap.dedent("""
         import atexit, os, signal, sys, time
