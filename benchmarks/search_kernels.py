@@ -47,7 +47,7 @@ def measure(multiple: int, runs: int) -> dict:
         wall, cpu, stdout = run_python(["-c", CODE, str(multiple)], env_for(None))
         res = json.loads(stdout.strip().splitlines()[-1])
         out.append((wall, cpu, res))
-    med = lambda xs: statistics.median(xs)  # noqa: E731
+    med = statistics.median
     per_scene = [med([r[2]["rows"][i][1] for r in out]) for i in range(3)]
     return {"process": med([r[0] for r in out]), "cpu": med([r[1] for r in out]),
             "scenes": per_scene, "searches": out[0][2]["searches"],

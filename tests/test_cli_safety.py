@@ -325,23 +325,27 @@ def test_ctrl_c_at_any_moment_of_a_real_plan(tmp_path, module):
     assert not out.exists() and leftovers(tmp_path) == []
 
 
+def _program_interrupted_in(setup: str, command: str) -> str:
+    """The source of a ``jaxpivot`` program (``console()``) whose command, after ``setup``
+    (module-level lines), runs ``command`` (its body's lines) and then sends itself SIGINT."""
+    body = textwrap.indent(textwrap.dedent(command), "    ")
+    return (f"import os, signal, sys, threading, time\n{textwrap.dedent(setup)}"
+            f"import jaxpivot.cli.app as app\n"
+            f"def command(argv):\n{body}    os.kill(os.getpid(), signal.SIGINT)\n"
+            f"    time.sleep(30)\n"
+            f"app.run_argv = command\n"
+            f"sys.argv = ['jaxpivot', 'plan', 'exp1']\n"
+            f"from jaxpivot.cli import console\nconsole()\n")  # fmt: skip
+
+
 def test_an_interrupted_command_does_not_wait_for_a_kernel_compiling_ahead(tmp_path):
     """A kernel still compiling on its (non-daemon) thread, here one that never ends: the
     interrupted command exits at once with "interrupted" and 130; a normal exit would wait
     for the thread (a plan that hung after SIGINT was once caught in such a wait)."""
-    code = textwrap.dedent("""
-        import os, signal, sys, threading, time
-        import jaxpivot.cli.app as app
+    code = _program_interrupted_in("""
         from jaxpivot.kernels import pending
         pending.submit("never", threading.Event().wait)
-        def command(argv):
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(30)
-        app.run_argv = command
-        sys.argv = ["jaxpivot", "plan", "exp1"]
-        from jaxpivot.cli import console
-        console()
-    """)
+    """, "pass\n")
     try:
         proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                               cwd=tmp_path, timeout=60)  # fmt: skip
@@ -353,18 +357,9 @@ def test_an_interrupted_command_does_not_wait_for_a_kernel_compiling_ahead(tmp_p
 def test_ctrl_c_after_output_to_a_closed_pipe_is_still_interrupted(tmp_path):
     """``jaxpivot ... | head``, head gone, then Ctrl-C: the exit's flush of the buffered
     output fails (a broken pipe); still "interrupted", 130, no traceback."""
-    code = textwrap.dedent("""
-        import os, signal, sys, time
-        import jaxpivot.cli.app as app
-        def command(argv):
-            print("a line the reader will never read")  # buffered: stdout is a pipe
-            sys.stdin.readline()  # until the test has closed the pipe's reading end
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(30)
-        app.run_argv = command
-        sys.argv = ["jaxpivot", "plan", "exp1"]
-        from jaxpivot.cli import console
-        console()
+    code = _program_interrupted_in("", """
+        print("a line the reader will never read")  # buffered: stdout is a pipe
+        sys.stdin.readline()  # until the test has closed the pipe's reading end
     """)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # a pipe: buffered
     proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,

@@ -184,7 +184,7 @@ def test_tasks_of_different_reach_share_one_compiled_search(cold):
     assert _search_jit._cache_size() == n + 1
     for w, a in zip((6.0, 9.0, 10.5), hits, strict=True):
         assert a.feasible and abs(a.omega0) <= w
-        assert abs(a.theta_f - 0.0) <= 1e-6  # refine's exact hit of theta_d
+        assert abs(a.theta_f) <= 1e-6  # refine's exact hit of theta_d = 0
 
 
 def test_one_task_with_one_element_coefficients_runs_in_the_scalar_search(cold):
