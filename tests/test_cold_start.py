@@ -154,12 +154,15 @@ def test_compile_ahead_needs_object_params():
 
 def test_a_swing_batch_runs_plain_first_then_packed_with_the_same_results(monkeypatch):
     from jaxpivot.kernels import store
+    from jaxpivot.pivot import dynamics
     from jaxpivot.pivot.dynamics import _swing_jit, rest_angle
 
     monkeypatch.setattr(store, "kernel_folder", lambda: None)  # the jitted function itself
+    monkeypatch.setattr(dynamics, "_SEEN", set())  # no batch run yet (a fresh process)
+    _swing_jit.clear_cache()
 
     rng = np.random.default_rng(3)
-    n = 777  # a shape no other test uses
+    n = 777
     args = (rng.uniform(-1, 1, n), rng.uniform(-21, 21, n), rng.uniform(0.0171, 0.0187, n),
             rng.uniform(0, 9.81, n), rng.uniform(-np.pi, np.pi, n))  # fmt: skip
     before = _swing_jit._cache_size()

@@ -3,7 +3,8 @@
 Jitted batch functions compile once per input shape. Padding a batch to a few lane counts
 ("buckets") keeps the number of compilations small; the padded lanes repeat the last real lane
 (so they hold valid, finite inputs) and the caller drops them from the results. Every batched
-caller of the swing in jaxpivot pads through :func:`padded_length` and :func:`pad_lanes`.
+caller of the swing in jaxpivot pads through :func:`padded_length` and :func:`pad_lanes`; the
+public ``swing`` / ``rest_angle`` through :func:`to_lanes` (its padding lanes run no step).
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ import numpy as np
 
 from jaxpivot.errors import InvalidInputError
 
-__all__ = ["lane_bucket", "pad_lanes", "padded_length", "table_bucket"]
+__all__ = ["chunked_bucket", "lane_bucket", "pad_lanes", "padded_length", "table_bucket",
+           "to_lanes"]
 
 BUCKETS = (256, 2048)  # lane counts of the small buckets; past the last, powers of two
 
@@ -92,3 +94,60 @@ def pad_lanes(x, length: int) -> np.ndarray:
     if pad == 0:
         return x
     return np.concatenate([x, np.repeat(x[-1:], pad, axis=0)], axis=0)
+
+
+def chunked_bucket(n: int, chunk: int) -> int:
+    """The lane count for ``n`` lanes of a kernel that runs a batch of more than two chunks
+    of ``chunk`` lanes chunk by chunk (the public swing): up to ``2 chunk`` the next power of
+    two, at least ``BUCKETS[0]``; past it a whole number of chunks (the padding then fills
+    part of one chunk, as the kernel's own would). Finer than :func:`lane_bucket`: a warm
+    call of 1000 lanes padded to 2048 took 2x the time of 1000 (benchmarks/rollout.py).
+
+    Example:
+        >>> chunked_bucket(3, 2048), chunked_bucket(1000, 2048), chunked_bucket(10_000, 2048)
+        (256, 1024, 10240)
+    """
+    if n <= 2 * chunk:
+        return padded_length(n, minimum=BUCKETS[0], power_of_two=True)
+    return padded_length(n, multiple=chunk)
+
+
+def to_lanes(values, shape, *, chunk: int, dead: int = 0) -> tuple[list[np.ndarray], int]:
+    """``values`` (numpy arrays that broadcast to ``shape``) as one batch of lanes in a bucket:
+    returns (the values, the bucket's lane count).
+
+    A batch of one (``shape`` of size 1) becomes 0-d values: every single case shares one
+    program. Otherwise each value of more than one element is broadcast to ``shape``,
+    flattened and padded to ``chunked_bucket(n, chunk)`` lanes (its last lane repeated),
+    and ``values[dead]`` always is, padded with NaN instead: a lane with a NaN input runs no
+    step, so the padding costs a few iterations of the batch's first loop, not a swing per
+    padded lane.
+    The other 0-d values are returned as given (they broadcast); a batch of none, likewise.
+    The caller keeps the first ``n = prod(shape)`` lanes of each result and reshapes them to
+    ``shape``.
+
+    Example:
+        >>> vals, lanes = to_lanes([np.zeros(3), np.float64(2.0)], (3,), chunk=2048)
+        >>> lanes, vals[0].shape, vals[1].shape, bool(np.isnan(vals[0][-1]))
+        (256, (256,), (), True)
+    """
+    n = int(np.prod(shape, dtype=np.int64))
+    if n == 0:
+        return list(values), 0
+    lanes = 1 if n == 1 else chunked_bucket(n, chunk)
+    out = []
+    for i, v in enumerate(values):
+        if np.ndim(v) == 0 and (i != dead or n == 1):
+            out.append(v)  # as given (a Python float keeps its weak type)
+            continue
+        v = np.asarray(v)
+        if v.size == 1 and (i != dead or n == 1):
+            out.append(v.reshape(()))
+            continue
+        flat = np.broadcast_to(v, shape).reshape(-1)
+        if i == dead:
+            pad = np.full(lanes - n, np.nan, dtype=np.result_type(flat.dtype, np.float64))
+            out.append(np.concatenate([flat, pad]))
+        else:
+            out.append(pad_lanes(flat, lanes))
+    return out, lanes

@@ -53,6 +53,7 @@ from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.kernels.options import CHEAP_COMPILE
 from jaxpivot.pivot import _integrator as _ig
 from jaxpivot.pivot import _runner
+from jaxpivot.pivot.batching import to_lanes
 from jaxpivot.pivot.integrator_options import integrator_options
 from jaxpivot.pivot.params import ObjectParams
 
@@ -317,6 +318,29 @@ def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4
         h_max = 2e-3 if trace else float("inf")
     opts = {**integrator_options(rtol, atol, max_steps, h_max),
             "trace": _checks.flag("trace", trace)}  # fmt: skip
+    leaves, tree = jax.tree_util.tree_flatten(params)
+    if trace or any(isinstance(x, jax.core.Tracer) for x in (*leaves, *arrays.values())):
+        return _swing_kernel(params, arrays, opts)
+    # a concrete batch runs in its lane bucket (``batching.to_lanes``, theta0's padding NaN: no
+    # steps): one program per bucket, not per shape; a single case in the 0-d one
+    shapes = [np.shape(x) for x in (*arrays.values(), *leaves)]
+    try:
+        shape = np.broadcast_shapes(*shapes)
+    except ValueError:
+        raise InvalidInputError(f"theta0, omega0, d, g_p, alpha and the params' array fields "
+                                f"must broadcast together, got shapes {shapes}") from None
+    vals, _ = to_lanes([*arrays.values(), *leaves], shape, chunk=_runner.CHUNK, dead=0)
+    bucketed = dict(zip(arrays, vals[:5], strict=True))
+    res = _swing_kernel(jax.tree_util.tree_unflatten(tree, vals[5:]), bucketed, opts)
+    n = int(np.prod(shape, dtype=np.int64))
+    # device_put, not jnp.asarray: the latter compiles a small copy program per shape
+    return SwingResult(*(jax.device_put(np.asarray(x).reshape(-1)[:n].reshape(shape))
+                         for x in res[:4]))  # fmt: skip
+
+
+def _swing_kernel(params, arrays, opts):
+    """The swing kernel (its packed or plain loop, the traced one) on the prepared inputs."""
+    trace = opts["trace"]
     # the key only picks the loop (either gives the same results): the inputs' shapes suffice
     shapes = tuple(np.shape(a) for a in arrays.values())
     pack = trace or _pack_this_time((shapes, tuple(sorted(opts.items()))))
