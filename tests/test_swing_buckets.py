@@ -42,13 +42,13 @@ def _one_by_one(params, cases):
 
 def test_batches_of_one_bucket_share_one_program_with_each_lanes_own_result(fresh):
     results = {n: dynamics.swing(P, *_cases(n, n)) for n in (5, 37, 200)}  # all in 256 lanes
-    assert dynamics._swing_jit._cache_size() == 2  # the plain loop first, then the packed one
+    assert dynamics._swing_jit._cache_size() == 1  # under 512 lanes no packing: one loop
     for n, got in results.items():
         assert got.theta_f.shape == got.regime.shape == (n,)
         theta, regime = _one_by_one(P, _cases(n, n))
         np.testing.assert_allclose(np.asarray(got.theta_f), theta, rtol=0, atol=1e-12)
         np.testing.assert_array_equal(np.asarray(got.regime), regime)
-    assert dynamics._swing_jit._cache_size() == 4  # and the 0-d program's two
+    assert dynamics._swing_jit._cache_size() == 2  # and the 0-d program
 
 
 def test_a_single_case_of_any_shape_runs_in_the_0d_program(fresh):
@@ -56,7 +56,7 @@ def test_a_single_case_of_any_shape_runs_in_the_0d_program(fresh):
     got = [dynamics.rest_angle(P, np.full(s, 0.4), 3.0, 0.0179, 9.7, -2.9) for s in shapes]
     assert [g.shape for g in got] == shapes
     assert len({float(np.ravel(g)[0]) for g in got}) == 1
-    assert dynamics._swing_jit._cache_size() == 2
+    assert dynamics._swing_jit._cache_size() == 1
 
 
 def test_a_broadcast_batch_with_a_batched_parameter_keeps_its_shape(fresh):

@@ -122,7 +122,8 @@ def to_lanes(values, shape, *, chunk: int, dead: int = 0) -> tuple[list[np.ndarr
     and ``values[dead]`` always is, padded with NaN instead: a lane with a NaN input runs no
     step, so the padding costs a few iterations of the batch's first loop, not a swing per
     padded lane.
-    The other 0-d values are returned as given (they broadcast); a batch of none, likewise.
+    The other values of one element become 0-d numpy arrays (they broadcast); a batch of
+    none is returned as given.
     The caller keeps the first ``n = prod(shape)`` lanes of each result and reshapes them to
     ``shape``.
 
@@ -137,10 +138,7 @@ def to_lanes(values, shape, *, chunk: int, dead: int = 0) -> tuple[list[np.ndarr
     lanes = 1 if n == 1 else chunked_bucket(n, chunk)
     out = []
     for i, v in enumerate(values):
-        if np.ndim(v) == 0 and (i != dead or n == 1):
-            out.append(v)  # as given (a Python float keeps its weak type)
-            continue
-        v = np.asarray(v)
+        v = np.asarray(v)  # a Python float too: one signature, whatever the caller's types
         if v.size == 1 and (i != dead or n == 1):
             out.append(v.reshape(()))
             continue
