@@ -6,8 +6,9 @@
 ``swing`` / ``rest_angle`` compile one program per input signature. The library runs a
 concrete batch in its lane bucket (``jaxpivot.pivot.batching.to_lanes``: a single case in the
 0-d program, batches up to 4096 lanes in powers of two from 256, larger ones in whole chunks
-of 2048; theta0's padding NaN). The baseline, in the same run, is the exact shape: the swing
-kernel called on the inputs as they come (the code before the buckets).
+of 2048; theta0's padding NaN; under 512 lanes one program, where packing changes nothing).
+The baseline, in the same run, is the code before the buckets: the swing kernel called on the
+inputs as they come, each shape's first run in its plain loop and the later ones packed.
 
 Each variant runs, in one fresh process with the persistent compilation cache off, a user's
 session: ``SIZES`` batches of random paper-object swings, each size called twice (its plain
@@ -34,6 +35,8 @@ from jaxpivot.pivot import dynamics as D
 from jaxpivot.pivot.integrator_options import integrator_options
 
 exact, sizes, repeats = sys.argv[1] == "exact", json.loads(sys.argv[2]), int(sys.argv[3])
+if exact:  # before the buckets every batch size had its plain and its packed program
+    D.PACK_FROM = 0
 P = jp.ObjectParams.paper()
 OPTS = {**integrator_options(1e-6, 1e-8, 4000, float("inf")), "trace": False}
 

@@ -332,13 +332,16 @@ def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4
         raise InvalidInputError(f"theta0, omega0, d, g_p, alpha and the params' array fields "
                                 f"must broadcast together, got shapes {shapes}") from None
     conds = [np.broadcast_to(a, shape) for a in arrays.values()]  # one signature: 5 x lanes
-    vals, _ = to_lanes([*conds, *leaves], shape, chunk=_runner.CHUNK, dead=0)
-    bucketed = dict(zip(arrays, vals[:5], strict=True))
-    res = _swing_kernel(jax.tree_util.tree_unflatten(tree, vals[5:]), bucketed, opts)
+    batched = any(np.ndim(x) > 0 for x in leaves)  # params of one value each: as given
+    vals, _ = to_lanes([*conds, *(leaves if batched else ())], shape, chunk=_runner.CHUNK,
+                       dead=0)  # fmt: skip
+    if batched:
+        params = jax.tree_util.tree_unflatten(tree, vals[5:])
+    res = _swing_kernel(params, dict(zip(arrays, vals[:5], strict=True)), opts)
     n = int(np.prod(shape, dtype=np.int64))
     # device_put, not jnp.asarray: the latter compiles a small copy program per shape
-    return SwingResult(*(jax.device_put(np.asarray(x).reshape(-1)[:n].reshape(shape))
-                         for x in res[:4]))  # fmt: skip
+    return SwingResult(*jax.device_put([np.asarray(x).reshape(-1)[:n].reshape(shape)
+                                        for x in res[:4]]))  # fmt: skip
 
 
 def _swing_kernel(params, arrays, opts):
