@@ -172,15 +172,18 @@ def test_draws_of_a_bin_share_the_motion_and_land_from_their_own_angle(exp2):
     cp = plan_corrections(plan, plan.scene_data, params=plan.params, noise=NoiseModel.paper())
     assert isinstance(cp, BrakingCorrections) and cp is plan_corrections(
         plan, plan.scene_data, params=plan.params, noise=NoiseModel.paper())  # cached
-    theta = np.radians([6.2, 6.9, 7.8, 0.2, -4.5])  # bin 4: 6 to 8 deg
+    w = math.degrees(cp.bin_width)
+    k = int(6.5 // w) + 1  # the bin holding 6.5 deg: (k - 1) w to k w
+    low = (k - 1) * w
+    theta = np.radians([low + 0.1 * w, low + 0.45 * w, low + 0.9 * w, 0.2, -4.5])
     act = cp.solve(theta, [True, True, True, False, True])
-    assert act.key[0] == act.key[1] == act.key[2] == 4 and act.key[3] == 0 and act.key[4] < 0
-    assert len({k for k in cp.motions if k > 0}) == 1  # one motion for the three draws
+    assert act.key[0] == act.key[1] == act.key[2] == k and act.key[3] == 0 and act.key[4] < 0
+    assert len({b for b in cp.motions if b > 0}) == 1  # one motion for the three draws
     t = act.t_release[:3]
     # a larger turn releases earlier in the same braking (down to the window's first grid
     # point, where the turn left over is taken short)
     assert t[0] >= t[1] >= t[2] and t[0] > t[2]
-    rp = cp.motion(4)
+    rp = cp.motion(k)
     lo, hi = rp.window  # the release solver's window: from before the braking to the end
     assert ctx.robot.finger_delay - 1e-12 <= lo <= rp.pivot.stop.t_release <= hi
     assert lo <= rp.pivot.stop.braking[0] and hi == pytest.approx(rp.segments[1].duration)

@@ -110,10 +110,11 @@ def test_a_bin_tries_the_other_turns_where_the_winning_one_fails(exp1):
     bc = BrakingCorrections(plan, ctx, float(plan.pivots[-1].theta_d), float(plan.delta), q)
     bc.turns = stop_pose_turns(ctx, q)
     assert bc.turns[0].label == "hang"
+    key = int(bc.bin_of(np.array([bc.theta_d - math.radians(3.0)]))[0])  # 3 deg below
     with pytest.raises(TaskInfeasibleError, match="the turn cannot be followed"):
-        plan_repivot(ctx, q, bc.centre(-2), turns=bc.turns[:1])
+        plan_repivot(ctx, q, bc.centre(key), turns=bc.turns[:1])
     bc.won = "hang"
-    rp = bc.motion(-2)
+    rp = bc.motion(key)
     assert rp is not None and rp.turn is not None and rp.turn[0] != "hang"
     assert bc.won == "hang"  # the first winner stays the one tried first
 

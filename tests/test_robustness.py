@@ -81,6 +81,9 @@ def test_the_paper_width_gives_what_simulate_gives_at_its_defaults(plan):
     assert c.half_widths * 1e3 == pytest.approx([0.0, 0.5])
     assert c.full_half_widths * 1e3 == pytest.approx([0.5]) and c.full.shape == (1,)
     r = simulate(plan, n=30, seed=3, scene=plan.scene_data, corrective=True, max_repivots=1)
+    # the same tolerance as simulate's default, the scene's (2.86 deg, not the paper's 0.05
+    # rad: a draw between the two counted on one side only)
+    assert c.delta == r.delta == plan.scene_data.integration.delta
     single, full = c.at(0.5 * MM)
     assert single == pytest.approx(r.first_success_rate, abs=1e-12)
     assert full == pytest.approx(r.success_rate, abs=1e-12)

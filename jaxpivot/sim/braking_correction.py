@@ -41,7 +41,8 @@ from jaxpivot.sim._errors import perturbed as _perturbed
 __all__ = ["BIN_WIDTH", "BrakingActions", "BrakingCorrections", "braking_corrections",
            "execute_release"]
 
-BIN_WIDTH = math.radians(2.0)  # perceived-angle bins sharing one re-pivot motion, rad
+BIN_WIDTH = math.radians(1.0)  # perceived-angle bins sharing one re-pivot motion, rad (2 deg: exp3
+# 96.2 % full strategy at seed 0 against 97.1 % at 1 deg; the motions are planned per bin)
 FINE_SPAN = math.radians(12.0)  # |theta - theta_d| up to which bins are BIN_WIDTH wide, rad
 FAR_WIDTH = math.radians(8.0)  # width of the bins beyond, rad
 _GRID = 24  # release times of the per-draw grid

@@ -169,8 +169,8 @@ def finger_error_curve(plan, half_widths=DEFAULT_HALF_WIDTHS, *, noise: NoiseMod
             ``NoiseModel.paper()``, as ``simulate``'s default); planned once, shared by every
             width.
         max_repivots: corrections per execution (default ``simulate``'s, 2).
-        delta: success tolerance on the true angle, rad (default ``simulate``'s,
-            ``PAPER_TOLERANCE`` = 0.05 rad; the scene files' 2.86 deg is 0.0499 rad).
+        delta: success tolerance on the true angle, rad (default ``simulate``'s: the scene's
+            ``integration.delta``, 2.86 deg = 0.0499 rad in the shipped scenes).
         scene: a Scene or scene name (default ``plan.scene_data``).
 
     Returns:
@@ -180,7 +180,6 @@ def finger_error_curve(plan, half_widths=DEFAULT_HALF_WIDTHS, *, noise: NoiseMod
     Raises:
         InvalidInputError: a negative, NaN or empty width, a bad ``n`` or noise.
     """
-    from jaxpivot.pivot.params import PAPER_TOLERANCE
     from jaxpivot.sim.correction import plan_corrections
     from jaxpivot.sim.execution import MAX_REPIVOTS, simulate
 
@@ -193,7 +192,7 @@ def finger_error_curve(plan, half_widths=DEFAULT_HALF_WIDTHS, *, noise: NoiseMod
     noise, planning = _noise(noise, "noise"), _noise(planning_noise, "planning_noise")
     max_repivots = MAX_REPIVOTS if max_repivots is None else max_repivots
     sc = _scene_of(plan, scene)
-    delta = PAPER_TOLERANCE if delta is None else float(delta)
+    delta = float(sc.integration.delta) if delta is None else float(delta)  # as simulate's
     common = {"n": n, "seed": seed, "scene": sc, "delta": delta, "max_repivots": max_repivots}
     corrections = None
     if at_full.size:
