@@ -1,4 +1,5 @@
-"""Random pivot swings for the hinge tests (tests/test_replay.py, tests/test_replay_tail.py)."""
+"""Random pivot swings for the hinge tests (tests/test_replay.py, tests/test_replay_tail.py)
+and the swing's batch tests (tests/test_swing_buckets.py, tests/test_cold_start.py)."""
 
 from __future__ import annotations
 

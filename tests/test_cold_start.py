@@ -10,6 +10,7 @@ import threading
 import jax
 import numpy as np
 import pytest
+from swing_cases import random_swings
 
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.kernels import pending as _pending
@@ -161,10 +162,7 @@ def test_a_swing_batch_runs_plain_first_then_packed_with_the_same_results(monkey
     monkeypatch.setattr(dynamics, "_SEEN", set())  # no batch run yet (a fresh process)
     _swing_jit.clear_cache()
 
-    rng = np.random.default_rng(3)
-    n = 777
-    args = (rng.uniform(-1, 1, n), rng.uniform(-21, 21, n), rng.uniform(0.0171, 0.0187, n),
-            rng.uniform(0, 9.81, n), rng.uniform(-np.pi, np.pi, n))  # fmt: skip
+    args = random_swings(777, 3, weak_every=8, omega_max=21.0)
     before = _swing_jit._cache_size()
     first = np.asarray(rest_angle(P, *args))  # plain loop
     second = np.asarray(rest_angle(P, *args))  # packed: a second program

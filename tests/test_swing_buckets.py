@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from swing_cases import random_swings
 
 from jaxpivot.errors import InvalidInputError
 from jaxpivot.kernels import store
@@ -28,9 +29,8 @@ def fresh(monkeypatch):
 
 
 def _cases(n, seed):
-    rng = np.random.default_rng(seed)
-    return (rng.uniform(-1, 1, n), rng.uniform(-21, 21, n), rng.uniform(0.0171, 0.0187, n),
-            rng.uniform(0, 9.81, n), rng.uniform(-np.pi, np.pi, n))  # fmt: skip
+    """Random swings of the paper's object, every 8th a weak grip that creeps."""
+    return random_swings(n, seed, weak_every=8, omega_max=21.0)
 
 
 def _one_by_one(params, cases):
