@@ -35,8 +35,8 @@ _EXPORTS: dict[str, str] = {
     "SwingResult": "jaxpivot.pivot.dynamics",
     "swing": "jaxpivot.pivot.dynamics",
     "rest_angle": "jaxpivot.pivot.dynamics",
-    "rest_band": "jaxpivot.pivot.dynamics",
-    "static_equilibrium": "jaxpivot.pivot.dynamics",
+    "rest_band": "jaxpivot.pivot.statics",
+    "static_equilibrium": "jaxpivot.pivot.statics",
     "sweep": "jaxpivot.sweeps.grid",
     "Forcing": "jaxpivot.pivot.forcing",
     "stop_swing": "jaxpivot.pivot.stop",
@@ -83,12 +83,11 @@ if TYPE_CHECKING:
         Regime,
         SwingResult,
         rest_angle,
-        rest_band,
-        static_equilibrium,
         swing,
     )
     from jaxpivot.pivot.forcing import Forcing
     from jaxpivot.pivot.params import ObjectParams
+    from jaxpivot.pivot.statics import rest_band, static_equilibrium
     from jaxpivot.pivot.stop import stop_swing
     from jaxpivot.sim.execution import simulate
     from jaxpivot.sim.mujoco_replay import replay

@@ -20,12 +20,11 @@ from jaxpivot.pivot.dynamics import (
     Regime,
     _swing_jit,
     rest_angle,
-    rest_band,
-    static_equilibrium,
     swing,
     swing_core,
 )
 from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.statics import rest_band, static_equilibrium
 
 P = ObjectParams.paper()
 J = P.inertia + P.mass * P.r**2

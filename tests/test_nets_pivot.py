@@ -14,8 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jaxpivot.pivot.dynamics import Regime, rest_band, swing
+from jaxpivot.pivot.dynamics import Regime, swing
 from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.statics import rest_band
 
 # -- exact boundaries of the static test -----------------------------------------------------
 

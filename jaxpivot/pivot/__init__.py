@@ -17,8 +17,8 @@ _EXPORTS: dict[str, str] = {
     "Regime": "jaxpivot.pivot.dynamics",
     "SwingResult": "jaxpivot.pivot.dynamics",
     "rest_angle": "jaxpivot.pivot.dynamics",
-    "rest_band": "jaxpivot.pivot.dynamics",
-    "static_equilibrium": "jaxpivot.pivot.dynamics",
+    "rest_band": "jaxpivot.pivot.statics",
+    "static_equilibrium": "jaxpivot.pivot.statics",
     "swing": "jaxpivot.pivot.dynamics",
     "swing_core": "jaxpivot.pivot.dynamics",
     "Forcing": "jaxpivot.pivot.forcing",
@@ -47,13 +47,12 @@ if TYPE_CHECKING:
         Regime,
         SwingResult,
         rest_angle,
-        rest_band,
-        static_equilibrium,
         swing,
         swing_core,
     )
     from jaxpivot.pivot.forcing import Forcing, impulse_omega, paper_omega, plane_torque
     from jaxpivot.pivot.params import PARAM_FIELDS, PARAM_UNITS, ObjectParams
+    from jaxpivot.pivot.statics import rest_band, static_equilibrium
     from jaxpivot.pivot.stop import (
         StopResult,
         hold_margin,

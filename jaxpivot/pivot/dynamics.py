@@ -48,7 +48,7 @@ import numpy as np
 
 import jaxpivot._checks as _checks
 from jaxpivot._x64 import x64
-from jaxpivot.errors import InvalidInputError, NotHeldError
+from jaxpivot.errors import InvalidInputError
 from jaxpivot.kernels import store as _kernel_store
 from jaxpivot.kernels.options import CHEAP_COMPILE
 from jaxpivot.pivot import _integrator as _ig
@@ -56,6 +56,7 @@ from jaxpivot.pivot import _runner
 from jaxpivot.pivot.batching import to_lanes
 from jaxpivot.pivot.integrator_options import integrator_options
 from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.statics import check_held, coefficients
 
 
 class Regime(enum.IntEnum):
@@ -87,14 +88,6 @@ class SwingResult(NamedTuple):
 
 _SETTLE = 1e-6  # rad: creep "stop time" is when |theta - theta*| falls below this
 _H0 = 0.2  # first step as a fraction of the swing's time scale (tuned: fewest iterations)
-
-
-def _coefficients(params: ObjectParams, d, g_p):
-    J = params.total_inertia
-    G = params.gravity_torque(g_p)
-    C = params.coulomb_torque(d)
-    Cs = params.static_coefficient * (params.d0 - d)
-    return J, G, C, jnp.maximum(Cs, C), params.mu
 
 
 def _start_direction(theta0, omega0, G, Cthr, alpha):
@@ -152,7 +145,7 @@ def _setup(params: ObjectParams, theta0, omega0, d, g_p, alpha, h_max):
     """Lanes (1-D) and the initial state for broadcast inputs of shape S, and the mask (S) of
     lanes that run (held, finite inputs); the others start finished with their Regime code."""
     shape = theta0.shape
-    J, G, C, Cthr, mu = _coefficients(params, d, g_p)
+    J, G, C, Cthr, mu = coefficients(params, d, g_p)
     finite = jnp.isfinite(theta0) & jnp.isfinite(omega0) & jnp.isfinite(d)
     valid = finite & jnp.isfinite(g_p) & jnp.isfinite(alpha)
     held = d < params.d0
@@ -302,19 +295,6 @@ def _prepare(params, theta0, omega0, d, g_p, alpha, *, strict: bool):
     return arrays
 
 
-def check_held(params, d) -> None:
-    """NotHeldError where a concrete finger distance ``d`` (m) is not below ``params.d0`` (the
-    object is not held), InvalidInputError where it is negative."""
-    d0 = np.asarray(params.d0)
-    if np.any(d >= d0):
-        raise NotHeldError(
-            f"finger distance d={d!r} m is not below d0={d0!r} m: the fingers exert no "
-            "normal force and the object is not held; allowed 0 <= d < d0"
-        )
-    if np.any(d < 0):
-        raise InvalidInputError(f"finger distance d must be >= 0 m, got {d!r}")
-
-
 def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4000, h_max=None):
     if h_max is None:
         h_max = 2e-3 if trace else float("inf")
@@ -417,25 +397,3 @@ def rest_angle(params: ObjectParams, theta0, omega0, d, g_p, alpha, **options):
                                 "atol, max_steps, h_max")  # fmt: skip
     arrays = _prepare(params, theta0, omega0, d, g_p, alpha, strict=True)
     return _run_swing(params, arrays, **options).theta_f
-
-
-def static_equilibrium(alpha, theta_ref=0.0):
-    """Frictionless stable rest angle pi - alpha (rad), shifted by 2 pi k nearest theta_ref."""
-    alpha = np.asarray(alpha, dtype=float)
-    base = np.pi - alpha
-    return base + 2 * np.pi * np.round((np.asarray(theta_ref) - base) / (2 * np.pi))
-
-
-def rest_band(params: ObjectParams, d, g_p, alpha, theta_ref=0.0):
-    """Angles (lo, hi) in rad where the object can rest: |G sin(theta + alpha)| <= max(C_s, C).
-
-    The band is centred on the frictionless equilibrium nearest ``theta_ref``; where friction
-    alone can hold the object at every angle, returns (-inf, inf).
-    """
-    J, G, C, Cthr, _ = _coefficients(params, np.asarray(d, float), np.asarray(g_p, float))
-    G = np.abs(np.asarray(G, float))
-    Cthr = np.asarray(Cthr, float)
-    centre = static_equilibrium(alpha, theta_ref)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        half = np.where(Cthr >= G, np.inf, np.arcsin(np.clip(Cthr / np.where(G > 0, G, 1), 0, 1)))
-    return centre - half, centre + half

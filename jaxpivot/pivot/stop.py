@@ -49,10 +49,11 @@ from jaxpivot.kernels import threads as _threads
 from jaxpivot.pivot import _stop_integrator as _si
 from jaxpivot.pivot import _stop_kernels as _kernels
 from jaxpivot.pivot import _stop_model as _model
-from jaxpivot.pivot.dynamics import Regime, check_held, swing
+from jaxpivot.pivot.dynamics import Regime, swing
 from jaxpivot.pivot.forcing import Forcing, plane_torque
 from jaxpivot.pivot.integrator_options import integrator_options
 from jaxpivot.pivot.params import ObjectParams
+from jaxpivot.pivot.statics import check_held
 
 StopResult = _model.StopResult
 _OPTIONS = _model.OPTIONS
