@@ -84,3 +84,9 @@ def test_the_bucket_rule():
     np.testing.assert_array_equal(vals[0][:6], [0, 1, 2, 0, 1, 2])
     assert np.isnan(vals[0][6:]).all() and (vals[1][6:] == 1.0).all() and vals[2] == 7.0
     assert to_lanes([np.ones(1), 2.0], (1,), chunk=2048)[1] == 1
+    # the first ``full`` values fill the lanes even where they hold one value (the swing's five
+    # conditions: one signature per bucket); later one-value inputs stay 0-d
+    vals, _ = to_lanes([np.arange(3.0), 2.0, 7.0], (3,), chunk=2048, dead=0, full=2)
+    assert [np.shape(v) for v in vals] == [(256,), (256,), ()] and (vals[1] == 2.0).all()
+    with pytest.raises(ValueError, match="dead < full"):
+        to_lanes([np.arange(3.0), 2.0], (3,), chunk=2048, dead=1, full=1)

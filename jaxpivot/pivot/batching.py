@@ -112,16 +112,17 @@ def chunked_bucket(n: int, chunk: int) -> int:
     return padded_length(n, multiple=chunk)
 
 
-def to_lanes(values, shape, *, chunk: int, dead: int = 0) -> tuple[list[np.ndarray], int]:
+def to_lanes(values, shape, *, chunk: int, dead: int = 0,
+             full: int = 1) -> tuple[list[np.ndarray], int]:  # fmt: skip
     """``values`` (numpy arrays that broadcast to ``shape``) as one batch of lanes in a bucket:
     returns (the values, the bucket's lane count).
 
     A batch of one (``shape`` of size 1) becomes 0-d values: every single case shares one
-    program. Otherwise each value of more than one element is broadcast to ``shape``,
-    flattened and padded to ``chunked_bucket(n, chunk)`` lanes (its last lane repeated),
-    and ``values[dead]`` always is, padded with NaN instead: a lane with a NaN input runs no
-    step, so the padding costs a few iterations of the batch's first loop, not a swing per
-    padded lane.
+    program. Otherwise the first ``full`` values (``dead`` among them) and every value of more
+    than one element are broadcast to ``shape``, flattened and padded to
+    ``chunked_bucket(n, chunk)`` lanes (their last lane repeated), ``values[dead]`` with NaN
+    instead: a lane with a NaN input runs no step, so the padding costs a few iterations of the
+    batch's first loop, not a swing per padded lane.
     The other values of one element become 0-d numpy arrays (they broadcast); a batch of
     none is returned as given.
     The caller keeps the first ``n = prod(shape)`` lanes of each result and reshapes them to
@@ -132,6 +133,8 @@ def to_lanes(values, shape, *, chunk: int, dead: int = 0) -> tuple[list[np.ndarr
         >>> lanes, vals[0].shape, vals[1].shape, bool(np.isnan(vals[0][-1]))
         (256, (256,), (), True)
     """
+    if not 0 <= dead < full:
+        raise ValueError(f"need 0 <= dead < full, got dead={dead}, full={full}")
     n = int(np.prod(shape, dtype=np.int64))
     if n == 0:
         return list(values), 0
@@ -139,7 +142,7 @@ def to_lanes(values, shape, *, chunk: int, dead: int = 0) -> tuple[list[np.ndarr
     out = []
     for i, v in enumerate(values):
         v = np.asarray(v)  # a Python float too: one signature, whatever the caller's types
-        if v.size == 1 and (i != dead or n == 1):
+        if v.size == 1 and (i >= full or n == 1):
             out.append(v.reshape(()))
             continue
         flat = np.broadcast_to(v, shape).reshape(-1)

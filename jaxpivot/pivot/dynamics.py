@@ -253,12 +253,15 @@ PACK_FROM = _runner.MIN_PACK * _runner.COMPACT_SHARE  # lanes where packing star
 _SEEN_LOCK = threading.Lock()
 
 
-def _pack_this_time(key) -> bool:
+def _pack_this_time(key, lanes: int) -> bool:
     """A batch's first run in a process takes the plain loop (``pack=False``: one copy of the
     step, compiled in ~40 % of the packed kernel's time, measured 1.6 against 3.8 CPU s at
     16k lanes); from its second run on, the packed kernel (up to 3x faster on swings of mixed
     lengths). Same results either way; a one-shot script compiles only the cheap one. Batches
-    under ``PACK_FROM`` lanes have one program (the packed kernel is the plain loop there)."""
+    under ``PACK_FROM`` lanes have one program (the packed kernel is the plain loop there):
+    packed at once, nothing recorded."""
+    if lanes < PACK_FROM:
+        return True
     with _SEEN_LOCK:
         seen = key in _SEEN
         _SEEN.add(key)
@@ -311,10 +314,10 @@ def _run_swing(params, arrays, *, trace=False, rtol=1e-6, atol=1e-8, max_steps=4
     except ValueError:
         raise InvalidInputError(f"theta0, omega0, d, g_p, alpha and the params' array fields "
                                 f"must broadcast together, got shapes {shapes}") from None
-    conds = [np.broadcast_to(a, shape) for a in arrays.values()]  # one signature: 5 x lanes
     batched = any(np.ndim(x) > 0 for x in leaves)  # params of one value each: as given
-    vals, _ = to_lanes([*conds, *(leaves if batched else ())], shape, chunk=_runner.CHUNK,
-                       dead=0)  # fmt: skip
+    # the five conditions always fill the lanes: one signature per bucket, whatever their types
+    vals, _ = to_lanes([*arrays.values(), *(leaves if batched else ())], shape,
+                       chunk=_runner.CHUNK, dead=0, full=5)  # fmt: skip
     if batched:
         params = jax.tree_util.tree_unflatten(tree, vals[5:])
     res = _swing_kernel(params, dict(zip(arrays, vals[:5], strict=True)), opts)
@@ -330,8 +333,7 @@ def _swing_kernel(params, arrays, opts):
     # the key only picks the loop (either gives the same results): the inputs' shapes suffice
     shapes = tuple(np.shape(a) for a in arrays.values())
     lanes = max(int(np.prod(s, dtype=np.int64)) for s in shapes)
-    # below PACK_FROM lanes the packed kernel is the plain loop (``_runner.run``): one program
-    pack = trace or lanes < PACK_FROM or _pack_this_time((shapes, tuple(sorted(opts.items()))))
+    pack = trace or _pack_this_time((shapes, tuple(sorted(opts.items()))), lanes)
     if trace:  # one swing's plot (the stop's trace): a stored executable when the store is on
         return _kernel_store.call(_swing_trace_jit, "swing-trace", (params, *arrays.values()),
                                   {**opts, "pack": pack},
