@@ -60,9 +60,10 @@ def test_the_store_is_off_without_the_persistent_cache(monkeypatch, tmp_path):
     monkeypatch.setattr(cache, "_KERNELS", [None])
     assert cache.enable_compilation_cache("off") is None and cache.kernel_folder() is None
     x = np.linspace(0.0, 1.0, 8)
+    before = dict(store._LOADED)  # what other tests of this process loaded stays as it was
     np.testing.assert_array_equal(np.asarray(store.call(_toy, "toy", (x,), {"c": 1.5})),
                                   np.asarray(_toy(x, c=1.5)))  # fmt: skip
-    assert not store._LOADED
+    assert store._LOADED == before  # the call loaded and built nothing
 
 
 @jax.enable_x64(True)  # float64 arguments stay float64 (as under the pivot side's kernels)
